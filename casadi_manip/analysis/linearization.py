@@ -1,0 +1,56 @@
+"""Linearization of the state space of Eqs. 36-38 by automatic differentiation."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._checks import as_vector, as_wrench
+
+__all__ = ["linearize", "state_space"]
+
+
+def linearize(robot, x0, u0, wrench=None) -> tuple[np.ndarray, np.ndarray]:
+    """``A = df/dx`` and ``B = df/du`` at ``(x0, u0)`` (Eq. 38-39).
+
+    Parameters
+    ----------
+    robot : MobileManipulator
+    x0 : array_like, shape (2 n_dof,)
+        Operating state, interleaved as in Eq. 37.
+    u0 : array_like, shape (n_dof,)
+        Operating torques.
+    wrench : array_like, shape (6,), optional
+        Constant wrench at the wrist centre (default none).
+
+    Returns
+    -------
+    A : ndarray, shape (2 n_dof, 2 n_dof)
+    B : ndarray, shape (2 n_dof, n_dof)
+
+    Examples
+    --------
+    >>> import numpy as np, casadi_manip as cm
+    >>> robot = cm.MobileManipulator("eq39")
+    >>> x0 = cm.interleave([0, 0.45, 0.45, 0.45], np.zeros(4))
+    >>> A, B = cm.linearize(robot, x0, np.zeros(4))
+    >>> print(np.round(A[1, [2, 4, 6]], 4))
+    [ 1.1875 -4.0049  0.8202]
+    """
+    x0 = as_vector(x0, robot.n_state, "x0")
+    u0 = as_vector(u0, robot.n_dof, "u0")
+    A, B = robot.functions["linearization"](x0, u0, as_wrench(wrench))
+    return np.array(A), np.array(B)
+
+
+def state_space(robot, x0, u0, wrench=None) -> control.StateSpace:  # noqa: F821
+    """The linearization as a python-control ``StateSpace`` with ``C = I``, ``D = 0``.
+
+    States are named ``th0, th0d, th1, th1d, ...`` and inputs ``tau0 ...``.
+    """
+    import control  # imported here: it takes a second and only this function needs it
+
+    A, B = linearize(robot, x0, u0, wrench)
+    n, m = B.shape
+    states = [f"th{i // 2}" + ("d" if i % 2 else "") for i in range(n)]
+    return control.ss(A, B, np.eye(n), np.zeros((n, m)), states=states,
+                      inputs=[f"tau{i}" for i in range(m)], outputs=states)

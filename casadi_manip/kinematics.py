@@ -1,0 +1,92 @@
+"""Kinematics of the DH chain (Eqs. 1-11) as CasADi SX expressions.
+
+World frame: X along the rail, Z up.  The tool transform is
+``T = Tx(r*theta0) Tz(l) A1 ... An`` with standard DH ``A_i = Rz(theta_i) Tz(d_i)
+Tx(a_i) Rx(alpha_i)`` (CONVENTIONS.md).  Jacobians come from automatic
+differentiation of these expressions, never from hand-typed formulas.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+from .description import RobotDescription
+
+__all__ = [
+    "angular_velocity",
+    "chain_frames",
+    "dh_matrix",
+    "geometric_jacobian",
+    "pose_from_transform",
+    "zyx_angles",
+]
+
+
+def dh_matrix(a: float, alpha: float, d: float, theta: ca.SX) -> ca.SX:
+    """Standard DH transform ``Rz(theta) Tz(d) Tx(a) Rx(alpha)`` as a 4x4 SX."""
+    ct, st = ca.cos(theta), ca.sin(theta)
+    cal, sal = ca.cos(alpha), ca.sin(alpha)
+    # cos(pi/2) is 6e-17 in floating point; snap it so zeros stay structural.
+    cal = 0.0 if abs(float(cal)) < 1e-15 else float(cal)
+    sal = 0.0 if abs(float(sal)) < 1e-15 else float(sal)
+    return ca.vertcat(
+        ca.horzcat(ct, -st * cal, st * sal, a * ct),
+        ca.horzcat(st, ct * cal, -ct * sal, a * st),
+        ca.horzcat(0, sal, cal, d),
+        ca.horzcat(0, 0, 0, 1),
+    )
+
+
+def chain_frames(desc: RobotDescription, q: ca.SX) -> list[ca.SX]:
+    """World transforms of the arm base frame and of DH frames 1..k, ``k = len(q) - 1``.
+
+    ``q = (theta0, theta1, ..., theta_k)``; ``frames[0]`` is the arm base
+    ``Tx(r*theta0) Tz(l)``, ``frames[i]`` the frame at the far end of link ``i``.
+    """
+    k = q.numel() - 1
+    if k > len(desc.arm):
+        raise ValueError(f"q has {q.numel()} joints but the chain has {desc.n_joints}")
+    base = ca.SX.eye(4)
+    base[0, 3] = desc.base.wheel_radius * q[0]
+    base[2, 3] = desc.base.height
+    frames = [base]
+    for i in range(k):
+        link = desc.arm[i]
+        frames.append(frames[-1] @ dh_matrix(link.a, link.alpha, link.d, q[i + 1] + link.theta_offset))
+    return frames
+
+
+def zyx_angles(R: ca.SX) -> ca.SX:
+    """Z-Y-X angles ``(psi, theta, phi)`` with ``R = Rz(phi) Ry(theta) Rx(psi)``.
+
+    The standard two-argument form (Eqs. 4-6 as they should read):
+    ``psi = atan2(R32, R33)``, ``theta = atan2(-R31, hypot(R11, R21))``,
+    ``phi = atan2(R21, R11)``; ``theta`` lies in ``[-pi/2, pi/2]``.
+    """
+    psi = ca.atan2(R[2, 1], R[2, 2])
+    theta = ca.atan2(-R[2, 0], ca.sqrt(R[0, 0] ** 2 + R[1, 0] ** 2))
+    phi = ca.atan2(R[1, 0], R[0, 0])
+    return ca.vertcat(psi, theta, phi)
+
+
+def pose_from_transform(T: ca.SX) -> ca.SX:
+    """``(x, y, z, psi, theta, phi)`` of a homogeneous transform (CONVENTIONS.md)."""
+    return ca.vertcat(T[0:3, 3], zyx_angles(T[0:3, 0:3]))
+
+
+def angular_velocity(R: ca.SX, q: ca.SX, qd: ca.SX) -> ca.SX:
+    """World-frame angular velocity ``omega`` with ``skew(omega) = dR/dt R^T``."""
+    Rdot = ca.reshape(ca.jtimes(ca.vec(R), q, qd), 3, 3)
+    W = Rdot @ R.T
+    return ca.vertcat(W[2, 1] - W[1, 2], W[0, 2] - W[2, 0], W[1, 0] - W[0, 1]) / 2
+
+
+def geometric_jacobian(T: ca.SX, q: ca.SX) -> ca.SX:
+    """The 6xn geometric Jacobian ``[v; omega] = J(q) qd`` of the frame ``T(q)``.
+
+    Both blocks by automatic differentiation: ``v = d p / d q`` and ``omega`` from
+    :func:`angular_velocity`, which is linear in ``qd``.
+    """
+    qd = ca.SX.sym("qd_aux", q.numel())
+    omega = angular_velocity(T[0:3, 0:3], q, qd)
+    return ca.vertcat(ca.jacobian(T[0:3, 3], q), ca.jacobian(omega, qd))

@@ -1,0 +1,119 @@
+"""From kinetic and potential energy to the equations of motion, by automatic differentiation.
+
+``D(q) qdd + C(q, qd) qd + G(q) = tau - J(q)^T F`` (CONVENTIONS.md) with
+``D`` the Hessian of ``T`` in ``qd``, ``C`` the Christoffel-symbol factorisation
+(so that ``Ddot - 2C`` is skew-symmetric) and ``G`` the gradient of ``U``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import casadi as ca
+
+__all__ = ["EquationsOfMotion", "christoffel_matrix", "equations_of_motion", "ldl", "spd_solve"]
+
+
+def christoffel_matrix(D: ca.SX, q: ca.SX, qd: ca.SX) -> ca.SX:
+    """``C[k, j] = sum_i 1/2 (dD_kj/dq_i + dD_ki/dq_j - dD_ij/dq_k) qd_i``."""
+    n = q.numel()
+    dD = [ca.jacobian(D[:, j], q) for j in range(n)]  # dD[j][k, i] = dD_kj / dq_i
+    C = ca.SX.zeros(n, n)
+    for k in range(n):
+        for j in range(n):
+            acc = 0
+            for i in range(n):
+                acc += 0.5 * (dD[j][k, i] + dD[i][k, j] - dD[j][i, k]) * qd[i]
+            C[k, j] = acc
+    return C
+
+
+def ldl(M: ca.SX) -> tuple[list[list[ca.SX]], list[ca.SX]]:
+    """LDL^T factorisation of a symmetric positive definite SX matrix, written out.
+
+    Returns the strictly lower entries ``L[i][j]`` (``i > j``) and the diagonal ``d``;
+    no pivoting and no square root, so the generated code stays branch-free.
+    """
+    n = M.shape[0]
+    L: list[list[ca.SX]] = [[None] * n for _ in range(n)]
+    d: list[ca.SX] = [None] * n
+    for j in range(n):
+        dj = M[j, j]
+        for k in range(j):
+            dj -= L[j][k] * L[j][k] * d[k]
+        d[j] = dj
+        for i in range(j + 1, n):
+            lij = M[i, j]
+            for k in range(j):
+                lij -= L[i][k] * L[j][k] * d[k]
+            L[i][j] = lij / dj
+    return L, d
+
+
+def spd_solve(M: ca.SX, b: ca.SX) -> ca.SX:
+    """Solve ``M x = b`` for symmetric positive definite ``M`` through :func:`ldl`.
+
+    Never forms ``M^-1`` (CONVENTIONS.md).
+    """
+    n = M.shape[0]
+    L, d = ldl(M)
+    y: list[ca.SX] = [None] * n
+    for i in range(n):
+        yi = b[i]
+        for k in range(i):
+            yi -= L[i][k] * y[k]
+        y[i] = yi
+    x: list[ca.SX] = [None] * n
+    for i in reversed(range(n)):
+        xi = y[i] / d[i]
+        for k in range(i + 1, n):
+            xi -= L[k][i] * x[k]
+        x[i] = xi
+    return ca.vertcat(*x)
+
+
+@dataclasses.dataclass(frozen=True)
+class EquationsOfMotion:
+    """SX expressions of the dynamics in the symbols ``q, qd, qdd, tau, F``."""
+
+    q: ca.SX
+    qd: ca.SX
+    qdd: ca.SX
+    tau: ca.SX
+    F: ca.SX
+    T: ca.SX
+    U: ca.SX
+    D: ca.SX
+    C: ca.SX
+    Cqd: ca.SX
+    G: ca.SX
+    J: ca.SX
+    forward: ca.SX
+    inverse: ca.SX
+
+
+def equations_of_motion(q: ca.SX, qd: ca.SX, T: ca.SX, U: ca.SX, J: ca.SX) -> EquationsOfMotion:
+    """Assemble ``D, C, G`` and forward/inverse dynamics from the energies.
+
+    Parameters
+    ----------
+    q, qd : casadi.SX
+        Joint positions and velocities (n x 1 symbols).
+    T, U : casadi.SX
+        Kinetic and potential energy as scalar expressions of ``q, qd``.
+    J : casadi.SX
+        The 6xn Jacobian through which the wrench ``F`` acts (``J^T F``).
+    """
+    n = q.numel()
+    qdd = ca.SX.sym("qdd", n)
+    tau = ca.SX.sym("tau", n)
+    F = ca.SX.sym("F", 6)
+    D, dT_dqd = ca.hessian(T, qd)
+    # C(q, qd) qd = d/dt(dT/dqd) - dT/dq without the D qdd part.
+    Cqd = ca.jtimes(dT_dqd, q, qd) - ca.gradient(T, q)
+    C = christoffel_matrix(D, q, qd)
+    G = ca.gradient(U, q)
+    rhs = tau - Cqd - G - J.T @ F
+    forward = spd_solve(D, rhs)
+    inverse = D @ qdd + Cqd + G + J.T @ F
+    return EquationsOfMotion(q, qd, qdd, tau, F, T, U, D, C, Cqd, G, J, forward, inverse)

@@ -1,0 +1,171 @@
+"""The named model variants: which kinetic and potential energies the Lagrangian uses.
+
+* ``consistent`` -- the rigid-body energies of the :class:`RobotDescription`
+  (centres of mass at the link mid-points in both energies, inertia tensors that
+  rotate with their links), assembled from the DH chain.
+* ``paper`` -- Eqs. 12-31 exactly as printed, inconsistencies included.
+* ``eq39`` -- the printed energies read differently in one place (Eq. 24 with the
+  link-3 point at the mid-point ``a3/2``), the reading that reproduces the printed
+  A and B of Eq. 39 (see ``docs/paper-errata.md`` and
+  :func:`casadi_manip.analysis.fit_operating_point`).
+
+The paper's printed energies belong to a family, :class:`PaperReading`; each of its
+members is a valid ``model=`` argument too.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+
+import casadi as ca
+
+from .description import RobotDescription
+from .kinematics import angular_velocity, chain_frames
+from .params import Parameters
+
+__all__ = ["VARIANTS", "PaperReading", "chain_energies", "resolve_variant", "variant_names"]
+
+
+def chain_energies(desc: RobotDescription, q: ca.SX, qd: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """Kinetic and potential energy of the description's wheels, chassis and links.
+
+    Each dynamic link contributes ``1/2 m v^T v + 1/2 w_b^T I w_b`` with ``v`` the
+    velocity of its centre of mass and ``w_b = R^T omega`` its angular velocity in
+    its own DH frame, both by automatic differentiation of the DH chain.
+    """
+    b, g = desc.base, desc.gravity
+    v_base = b.wheel_radius * qd[0]
+    T = b.n_wheels * (0.5 * b.wheel_mass * v_base**2 + 0.5 * b.wheel_inertia * qd[0] ** 2)
+    T += 0.5 * b.chassis_mass * v_base**2
+    U = (b.n_wheels * b.wheel_mass + b.chassis_mass) * g * b.com_height
+    frames = chain_frames(desc, q)
+    for i in range(desc.n_dynamic_links):
+        link = desc.arm[i]
+        R, p = frames[i + 1][0:3, 0:3], frames[i + 1][0:3, 3]
+        com = p + R @ ca.DM(link.com)
+        v = ca.jtimes(com, q, qd)
+        w_b = R.T @ angular_velocity(R, q, qd)
+        T += 0.5 * link.mass * ca.dot(v, v) + 0.5 * w_b.T @ ca.DM(link.inertia) @ w_b
+        U += link.mass * g * com[2]
+    return T, U
+
+
+@dataclasses.dataclass(frozen=True)
+class PaperReading:
+    """One reading of the printed energies, Eqs. 12-31 (4 joints, Table 2).
+
+    Parameters
+    ----------
+    link2_z : float
+        Coefficient of ``a2`` in the z component of the link-2 point of Eq. 23
+        (printed: 1, although x and y use ``a2/2``; the mid-point is 0.5).
+    link3_a3 : float
+        Coefficient of ``a3`` in the link-3 point of Eq. 24 (printed: 1, the link's
+        tip, although Eq. 17 puts its mass at ``a3/2``; the mid-point is 0.5).
+    inertia_frame : {"world", "link"}
+        ``"world"``: the diagonal tensors of Eqs. 26-29 used with the angular
+        velocities of Eq. 25 as printed (fixed tensors, ``1/2 (I_2y th2d^2 + I_2z
+        th1d^2)``).  ``"link"``: the tensors rotate with their links.
+    n_wheels : int
+        Wheels carrying ``T_w`` and ``U_w`` (Eq. 31 prints 4; two are driven).
+    """
+
+    link2_z: float = 1.0
+    link3_a3: float = 1.0
+    inertia_frame: str = "world"
+    n_wheels: int = 4
+
+    def __post_init__(self) -> None:
+        if self.inertia_frame not in ("world", "link"):
+            raise ValueError(f"inertia_frame must be 'world' or 'link', got {self.inertia_frame!r}")
+        if not isinstance(self.n_wheels, int) or self.n_wheels < 1:
+            raise ValueError(f"n_wheels must be a positive integer, got {self.n_wheels!r}")
+
+    def label(self) -> str:
+        """A short description of how this reading differs from the printed text."""
+        diffs = []
+        if self.link2_z != 1.0:
+            diffs.append(f"Eq. 23 z uses {self.link2_z:g}*a2")
+        if self.link3_a3 != 1.0:
+            diffs.append(f"Eq. 24 uses {self.link3_a3:g}*a3")
+        if self.inertia_frame != "world":
+            diffs.append("Eqs. 26-29 tensors rotate with the links")
+        if self.n_wheels != 4:
+            diffs.append(f"Eq. 31 with {self.n_wheels} wheels")
+        return "; ".join(diffs) if diffs else "as printed"
+
+    def energies(self, p: Parameters, q: ca.SX, qd: ca.SX) -> tuple[ca.SX, ca.SX]:
+        """``(T, U)`` of Eqs. 12-31 under this reading."""
+        th1, th2, th3 = q[1], q[2], q[3]
+        c1, s1 = ca.cos(th1), ca.sin(th1)
+        rho2 = p.a2 / 2 * ca.cos(th2)  # Eq. 23, x and y
+        pos2 = ca.vertcat(rho2 * c1 + p.r * q[0], rho2 * s1, p.d1 + self.link2_z * p.a2 * ca.sin(th2))
+        rho3 = p.a2 * ca.cos(th2) + self.link3_a3 * p.a3 * ca.cos(th2 + th3)  # Eq. 24
+        pos3 = ca.vertcat(rho3 * c1 + p.r * q[0], rho3 * s1,
+                          p.d1 + p.a2 * ca.sin(th2) + self.link3_a3 * p.a3 * ca.sin(th2 + th3))
+        V2, V3 = ca.jtimes(pos2, q, qd), ca.jtimes(pos3, q, qd)
+        vb = p.r * qd[0]  # Eq. 22
+        # Eq. 25 angular velocities (in the frame turned by theta1 about Z).
+        w2 = ca.vertcat(0, -qd[2], qd[1])
+        w3 = ca.vertcat(0, -(qd[2] + qd[3]), qd[1])
+        if self.inertia_frame == "link":
+            w2 = _ry(th2) @ w2
+            w3 = _ry(th2 + th3) @ w3
+        I2 = ca.diag(ca.DM([0.0, p.I_2y, p.I_2z]))
+        I3 = ca.diag(ca.DM([0.0, p.I_3y, p.I_3z]))
+        T_w = 0.5 * p.m_w * vb**2 + 0.5 * p.I_wy * qd[0] ** 2  # Eq. 12 with Eq. 26
+        T_b = 0.5 * p.m_b * vb**2  # Eq. 18
+        T_1 = 0.5 * p.m1 * vb**2 + 0.5 * p.I_1z * qd[1] ** 2  # Eq. 19 with Eq. 27
+        T_2 = 0.5 * p.m2 * ca.dot(V2, V2) + 0.5 * w2.T @ I2 @ w2  # Eq. 20
+        T_3 = 0.5 * p.m3 * ca.dot(V3, V3) + 0.5 * w3.T @ I3 @ w3  # Eq. 21
+        U_w = p.m_w * p.g * p.l / 2  # Eq. 13
+        U_b = p.m_b * p.g * p.l / 2  # Eq. 14
+        U_1 = p.m1 * p.g * (p.l + p.d1 / 2)  # Eq. 15
+        U_2 = p.m2 * p.g * (p.l + p.d1 + p.a2 / 2 * ca.sin(th2))  # Eq. 16
+        U_3 = p.m3 * p.g * (p.l + p.d1 + p.a2 * ca.sin(th2) + p.a3 / 2 * ca.sin(th2 + th3))  # Eq. 17
+        n = self.n_wheels
+        return n * T_w + T_b + T_1 + T_2 + T_3, n * U_w + U_b + U_1 + U_2 + U_3  # Eq. 31
+
+
+def _ry(angle: ca.SX) -> ca.SX:
+    """``Ry(angle)``: maps the yaw-frame angular velocity into the link frame."""
+    c, s = ca.cos(angle), ca.sin(angle)
+    return ca.vertcat(ca.horzcat(c, 0, s), ca.horzcat(0, 1, 0), ca.horzcat(-s, 0, c))
+
+
+EnergyFn = Callable[[RobotDescription, Parameters, ca.SX, ca.SX], tuple[ca.SX, ca.SX]]
+
+
+def _reading(reading: PaperReading) -> EnergyFn:
+    def energies(desc: RobotDescription, p: Parameters, q: ca.SX, qd: ca.SX):
+        if desc.name != "paper" or desc.n_dof != 4:
+            raise ValueError("the paper's printed energies exist only for the paper's 4-joint robot; "
+                             "use model='consistent' for another description")
+        return reading.energies(p, q, qd)
+
+    return energies
+
+
+#: name -> (one-line description, energy function)
+VARIANTS: dict[str, tuple[str, EnergyFn]] = {
+    "consistent": ("rigid-body energies of the description (mid-point COMs, rotating inertia tensors)",
+                   lambda desc, p, q, qd: chain_energies(desc, q, qd)),
+    "paper": ("Eqs. 12-31 exactly as printed", _reading(PaperReading())),
+    "eq39": ("the printed energies with Eq. 24 at the link-3 mid-point (a3/2): reproduces Eq. 39",
+             _reading(PaperReading(link3_a3=0.5))),
+}
+
+
+def variant_names() -> tuple[str, ...]:
+    """Names accepted as ``model=``."""
+    return tuple(VARIANTS)
+
+
+def resolve_variant(model: str | PaperReading) -> tuple[str, EnergyFn]:
+    """``(name, energy function)`` of a variant name or a :class:`PaperReading`."""
+    if isinstance(model, PaperReading):
+        return f"paper[{model.label()}]", _reading(model)
+    if not isinstance(model, str) or model not in VARIANTS:
+        raise ValueError(f"unknown model {model!r}; expected one of {list(VARIANTS)} or a PaperReading")
+    return model, VARIANTS[model][1]

@@ -1,0 +1,29 @@
+"""Shared fixtures: one robot per variant, built once per test session."""
+
+import numpy as np
+import pytest
+
+import casadi_manip as cm
+
+
+@pytest.fixture(scope="session", params=cm.MobileManipulator.models())
+def robot(request):
+    return cm.MobileManipulator(request.param)
+
+
+@pytest.fixture(scope="session")
+def robots():
+    return {name: cm.MobileManipulator(name) for name in cm.MobileManipulator.models()}
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(20261212)
+
+
+def random_states(rng, n, n_dof=4, speed=3.0):
+    """``n`` random (q, qd) pairs: angles in [-pi, pi], rail in [-5, 5], rates in [-speed, speed]."""
+    q = rng.uniform(-np.pi, np.pi, (n, n_dof))
+    q[:, 0] = rng.uniform(-5, 5, n)
+    qd = rng.uniform(-speed, speed, (n, n_dof))
+    return q, qd
