@@ -87,6 +87,13 @@ def cmd_fit(args) -> int:
     return 0
 
 
+def cmd_reproduce(args) -> int:
+    from .reproduce import reproduce
+
+    reproduce(args.out, args.model, eq61=args.eq61, dt=args.dt, sweep=not args.no_sweep)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .variants import variant_names
 
@@ -106,6 +113,14 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--starts", type=int, default=8, help="starting points per reading")
     f.add_argument("--json", action="store_true", help="print JSON instead of text")
     f.set_defaults(func=cmd_fit)
+    r = sub.add_parser("reproduce", help="run every simulation of Section 4; figures, metrics.json, report.md")
+    r.add_argument("--out", default="results", help="output folder (default results/)")
+    r.add_argument("--model", default="consistent", choices=variant_names())
+    r.add_argument("--eq61", default="offset", choices=["offset", "printed", "eq60_shape"],
+                   help="reading of Eq. 61 (docs/paper-errata.md)")
+    r.add_argument("--dt", type=float, default=1e-3, help="output step [s]")
+    r.add_argument("--no-sweep", action="store_true", help="skip the gain sweep")
+    r.set_defaults(func=cmd_reproduce)
     return parser
 
 

@@ -1,0 +1,100 @@
+"""What every controller shares: one signature, gain validation, the symbols of the law.
+
+Every law is a ``casadi.Function`` named after it with inputs
+``(t, q, qd, z, q_ref, qd_ref, qdd_ref, F)`` and outputs ``(tau, zdot)``: ``z`` is the
+controller state (6 entries; the wrench estimate ``F_hat`` of the adaptive law,
+unused and constant for the others) and ``F`` the known or guessed wrench.  The
+simulator, the generated C and the benchmarks treat all laws alike through it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import casadi as ca
+import numpy as np
+
+__all__ = [
+    "CONTROLLER_INPUTS",
+    "CONTROLLER_OUTPUTS",
+    "N_STATE",
+    "Controller",
+    "LawSymbols",
+    "law_symbols",
+    "spd_gain",
+]
+
+CONTROLLER_INPUTS = ["t", "q", "qd", "z", "q_ref", "qd_ref", "qdd_ref", "F"]
+CONTROLLER_OUTPUTS = ["tau", "zdot"]
+N_STATE = 6  # controller state: a wrench estimate
+
+
+@dataclasses.dataclass(frozen=True)
+class Controller:
+    """A control law: its named Function, its gains and its initial state."""
+
+    name: str
+    function: ca.Function
+    gains: dict
+    z0: np.ndarray
+
+    def __call__(self, t, q, qd, z, q_ref, qd_ref, qdd_ref, F):
+        """Evaluate ``(tau, zdot)`` numerically (numpy in, numpy out)."""
+        tau, zdot = self.function(t, q, qd, z, q_ref, qd_ref, qdd_ref, F)
+        return np.array(tau).ravel(), np.array(zdot).ravel()
+
+
+@dataclasses.dataclass(frozen=True)
+class LawSymbols:
+    """The SX inputs of a law, in the order of :data:`CONTROLLER_INPUTS`."""
+
+    t: ca.SX
+    q: ca.SX
+    qd: ca.SX
+    z: ca.SX
+    q_ref: ca.SX
+    qd_ref: ca.SX
+    qdd_ref: ca.SX
+    F: ca.SX
+
+    def inputs(self) -> list[ca.SX]:
+        return [getattr(self, n) for n in CONTROLLER_INPUTS]
+
+    def function(self, name: str, tau: ca.SX, zdot: ca.SX | None = None) -> ca.Function:
+        """The law as a named Function of the shared signature."""
+        zdot = ca.SX.zeros(N_STATE) if zdot is None else zdot
+        return ca.Function(name, self.inputs(), [tau, zdot], CONTROLLER_INPUTS, CONTROLLER_OUTPUTS)
+
+
+def law_symbols(n_dof: int) -> LawSymbols:
+    """Fresh SX symbols for a law of a robot with ``n_dof`` joints."""
+    s = lambda name, n: ca.SX.sym(name, n)
+    return LawSymbols(s("t", 1), s("q", n_dof), s("qd", n_dof), s("z", N_STATE), s("q_ref", n_dof),
+                      s("qd_ref", n_dof), s("qdd_ref", n_dof), s("F", 6))
+
+
+def spd_gain(value, n: int, name: str) -> np.ndarray:
+    """A gain as a symmetric positive definite ``(n, n)`` matrix.
+
+    Accepts a scalar (times the identity), ``n`` diagonal entries, or an ``(n, n)``
+    matrix; raises ``ValueError`` naming ``name`` for any other shape, a non-finite
+    entry, an asymmetric matrix or one that is not positive definite.
+    """
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be numeric, got {value!r}") from None
+    if arr.ndim == 0:
+        arr = arr * np.eye(n)
+    elif arr.shape == (n,):
+        arr = np.diag(arr)
+    elif arr.shape != (n, n):
+        raise ValueError(f"{name} must be a scalar, {n} diagonal entries or a {n}x{n} matrix, "
+                         f"got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite")
+    if not np.allclose(arr, arr.T, rtol=0, atol=1e-12 * max(1.0, np.abs(arr).max())):
+        raise ValueError(f"{name} must be symmetric")
+    if np.linalg.eigvalsh(arr).min() <= 0:
+        raise ValueError(f"{name} must be positive definite, eigenvalues {np.linalg.eigvalsh(arr).tolist()}")
+    return arr

@@ -1,0 +1,184 @@
+"""The closed loop on CasADi integrators: plant and controller state integrated together.
+
+``simulate(plant, controller, reference, wrench)`` integrates
+``X = (x, z)`` -- the interleaved plant state of Eq. 37 and the controller state --
+with ``cvodes`` (default) or a fixed-step RK4, split at every break point of the
+reference and of the wrench so that no step straddles a discontinuity.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import casadi as ca
+import numpy as np
+
+from ._checks import as_vector
+from .control.base import N_STATE, Controller
+from .signals import Signal, constant_wrench
+from .simulation_result import SimulationResult
+
+__all__ = ["ClosedLoop", "SimulationError", "simulate"]
+
+
+_EDGE = 1e-12  # [s] how far inside its segment a signal is read
+_DIVERGED = 1e6  # a state entry beyond this (rad, rad/s, N) means the run diverged
+
+
+class SimulationError(RuntimeError):
+    """The integrator failed; the message names the time and the state."""
+
+
+class ClosedLoop:
+    """The closed-loop ODE of one plant, controller, reference and wrench, built once.
+
+    Parameters
+    ----------
+    plant : MobileManipulator
+        The robot simulated (it may differ from the one the controller was built on).
+    controller : Controller
+    reference : Signal
+        ``t -> (q_ref, qd_ref, qdd_ref)``.
+    wrench : Signal, optional
+        The true wrench ``F(t)`` acting on the plant (default none).
+    controller_wrench : Signal or array_like, optional
+        What the controller's ``F`` input receives: the exact profile (impedance with a
+        known wrench), a constant guess, or nothing (zeros, default).
+    """
+
+    def __init__(self, plant, controller: Controller, reference: Signal, wrench: Signal | None = None,
+                 controller_wrench: Signal | np.ndarray | None = None) -> None:
+        if not isinstance(controller, Controller):
+            raise ValueError(f"controller must be a casadi_manip Controller, got {type(controller).__name__}")
+        self.plant, self.controller, self.reference = plant, controller, reference
+        self.wrench = wrench if wrench is not None else constant_wrench(np.zeros(6))
+        if controller_wrench is None:
+            controller_wrench = np.zeros(6)
+        if not isinstance(controller_wrench, Signal):
+            controller_wrench = constant_wrench(controller_wrench)
+        self.controller_wrench = controller_wrench
+        self.breakpoints = tuple(sorted(set(reference.breakpoints) | set(self.wrench.breakpoints)
+                                        | set(controller_wrench.breakpoints)))
+        n = plant.n_dof
+        self.n_x = plant.n_state + N_STATE
+        t, X = ca.SX.sym("t"), ca.SX.sym("X", self.n_x)
+        x, z = X[: plant.n_state], X[plant.n_state:]
+        q, qd = x[0::2], x[1::2]
+        q_ref, qd_ref, qdd_ref = reference.function(t)
+        F_true = self.wrench.function(t)
+        tau, zdot = controller.function(t, q, qd, z, q_ref, qd_ref, qdd_ref, controller_wrench.function(t))
+        qdd = plant.functions["forward_dynamics"](q, qd, tau, F_true)
+        xdot = ca.SX.zeros(plant.n_state)
+        xdot[0::2], xdot[1::2] = qd, qdd
+        Xdot = ca.vertcat(xdot, zdot)
+        wrist = ca.DM.zeros(plant.n_joints - n)
+        tool = plant.functions["tool_transform"](ca.vertcat(q, wrist))[0:3, 3]
+        tool_ref = plant.functions["tool_transform"](ca.vertcat(q_ref, wrist))[0:3, 3]
+        self._t, self._X, self._Xdot = t, X, Xdot
+        self.ode = ca.Function("closed_loop_ode", [t, X], [Xdot], ["t", "X"], ["Xdot"])
+        self.outputs = ca.Function("closed_loop_outputs", [t, X],
+                                   [tau, qdd, F_true, q_ref, qd_ref, qdd_ref, tool, tool_ref],
+                                   ["t", "X"], ["tau", "qdd", "F", "q_ref", "qd_ref", "qdd_ref", "tool",
+                                                "tool_ref"])
+        # Within a segment [lo, hi] every signal is read strictly inside it, so that a
+        # step ending (or starting) on a break point sees the piece it belongs to.
+        lo, hi, h = ca.SX.sym("lo"), ca.SX.sym("hi"), ca.SX.sym("h")
+
+        def f(time, state):
+            inside = ca.fmin(ca.fmax(time, lo + _EDGE), hi - _EDGE)
+            return ca.substitute(Xdot, ca.vertcat(t, X), ca.vertcat(inside, state))
+
+        k1 = f(t, X)
+        k2 = f(t + h / 2, X + h / 2 * k1)
+        k3 = f(t + h / 2, X + h / 2 * k2)
+        k4 = f(t + h, X + h * k3)
+        self.rk4_step = ca.Function("closed_loop_rk4_step", [t, X, h, lo, hi],
+                                    [X + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)], ["t", "X", "h", "lo", "hi"],
+                                    ["X_next"])
+        self._segment_ode = f
+        self._lo, self._hi = lo, hi
+        self._cvodes: dict[tuple, ca.Function] = {}
+
+    def _integrator(self, K: int, rtol: float, atol: float) -> ca.Function:
+        """cvodes over a normalized segment ``[t0, t1]`` with K equally spaced outputs (cached)."""
+        key = (K, rtol, atol)
+        if key not in self._cvodes:
+            tau, p = ca.SX.sym("tau"), ca.SX.sym("p", 2)  # p = (t0, t1)
+            span = p[1] - p[0]
+            ode = span * ca.substitute(self._segment_ode(p[0] + span * tau, self._X),
+                                       ca.vertcat(self._lo, self._hi), p)
+            dae = {"t": tau, "x": self._X, "p": p, "ode": ode}
+            opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 100000}
+            self._cvodes[key] = ca.integrator(f"closed_loop_cvodes_{K}", "cvodes", dae, 0.0,
+                                              list(np.arange(1, K + 1) / K), opts)
+        return self._cvodes[key]
+
+    def segments(self, t_final: float, dt: float) -> list[tuple[float, float, int]]:
+        """``(t0, t1, K)``: the run split at break points, K output steps in each."""
+        edges = [0.0] + [b for b in self.breakpoints if 0.0 < b < t_final] + [t_final]
+        return [(a, b, max(1, round((b - a) / dt))) for a, b in itertools.pairwise(edges)]
+
+    def run(self, q0, qd0, z0=None, *, t_final: float = 1.0, dt: float = 1e-3, method: str = "cvodes",
+            rtol: float = 1e-12, atol: float = 1e-12, substeps: int = 1) -> SimulationResult:
+        """Integrate from ``(q0, qd0, z0)``; outputs every ``dt`` and at each break point."""
+        plant = self.plant
+        q0 = as_vector(q0, plant.n_dof, "q0")
+        qd0 = as_vector(qd0, plant.n_dof, "qd0")
+        z0 = self.controller.z0 if z0 is None else as_vector(z0, N_STATE, "z0")
+        if not (np.isfinite(t_final) and t_final > 0):
+            raise ValueError(f"t_final must be positive, got {t_final}")
+        if not (np.isfinite(dt) and 0 < dt <= t_final):
+            raise ValueError(f"dt must be in (0, t_final], got {dt}")
+        if method not in ("cvodes", "rk4"):
+            raise ValueError(f"method must be 'cvodes' or 'rk4', got {method!r}")
+        if not (isinstance(substeps, int) and substeps >= 1):
+            raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
+        X = np.concatenate([np.column_stack([q0, qd0]).ravel(), z0])
+        times, states = [0.0], [X]
+        for t0, t1, K in self.segments(t_final, dt):
+            if method == "cvodes":
+                try:
+                    out = np.array(self._integrator(K, rtol, atol)(x0=X, p=[t0, t1])["xf"])
+                except RuntimeError as exc:
+                    raise SimulationError(f"cvodes failed in [{t0:g}, {t1:g}] s starting from "
+                                          f"X = {np.round(X, 6).tolist()}: {str(exc).splitlines()[-1]}") from None
+                seg = list(out.T)
+            else:
+                seg, h = [], (t1 - t0) / (K * substeps)
+                Xk = X
+                for k in range(K * substeps):
+                    Xk = np.array(self.rk4_step(t0 + k * h, Xk, h, t0, t1)).ravel()
+                    if (k + 1) % substeps == 0:
+                        seg.append(Xk)
+            times += list(t0 + (t1 - t0) * np.arange(1, K + 1) / K)
+            states += seg
+            X = seg[-1]
+            bad_rows = ~np.all(np.isfinite(np.array(seg)) & (np.abs(np.array(seg)) < _DIVERGED), axis=1)
+            if bad_rows.any():
+                bad = int(np.argmax(bad_rows))
+                raise SimulationError(f"the state diverged (non-finite or beyond {_DIVERGED:g}) at t = "
+                                      f"{times[-K + bad]:.6g} s in segment [{t0:g}, {t1:g}] s, which started from "
+                                      f"X = {np.round(states[-K - 1], 6).tolist()}")
+        return self._result(np.array(times), np.array(states))
+
+    def _result(self, t: np.ndarray, S: np.ndarray) -> SimulationResult:
+        N = t.size
+        outs = self.outputs.map(N)(t[None, :], S.T)
+        tau, qdd, F, q_ref, qd_ref, qdd_ref, tool, tool_ref = (np.array(o).T for o in outs)
+        ns = self.plant.n_state
+        return SimulationResult(t=t, q=S[:, 0:ns:2], qd=S[:, 1:ns:2], qdd=qdd, tau=tau, F_hat=S[:, ns:], wrench=F,
+                                q_ref=q_ref, qd_ref=qd_ref, qdd_ref=qdd_ref, tool_position=tool,
+                                tool_position_ref=tool_ref, controller=self.controller.name, model=self.plant.model)
+
+
+def simulate(plant, controller: Controller, reference: Signal, wrench: Signal | None = None, *,
+             controller_wrench=None, q0=None, qd0=None, z0=None, **options) -> SimulationResult:
+    """Simulate the closed loop once; see :class:`ClosedLoop` and :meth:`ClosedLoop.run`.
+
+    ``q0`` and ``qd0`` default to the reference at ``t = 0``.  ``options`` go to
+    :meth:`ClosedLoop.run` (``t_final``, ``dt``, ``method``, ``rtol``, ``atol``,
+    ``substeps``).
+    """
+    loop = ClosedLoop(plant, controller, reference, wrench, controller_wrench)
+    r0 = reference(0.0)
+    return loop.run(r0[0] if q0 is None else q0, r0[1] if qd0 is None else qd0, z0, **options)

@@ -1,0 +1,83 @@
+"""The result of a closed-loop simulation: every signal on one time grid, with CSV and NPZ export."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["SimulationResult"]
+
+_SIGNALS = {  # name -> component labels (columns in CSV)
+    "q": ["th0", "th1", "th2", "th3"], "qd": ["th0d", "th1d", "th2d", "th3d"],
+    "qdd": ["th0dd", "th1dd", "th2dd", "th3dd"], "tau": ["tau0", "tau1", "tau2", "tau3"],
+    "F_hat": ["Fx_hat", "Fy_hat", "Fz_hat", "Mx_hat", "My_hat", "Mz_hat"],
+    "wrench": ["Fx", "Fy", "Fz", "Mx", "My", "Mz"],
+    "q_ref": ["th0_ref", "th1_ref", "th2_ref", "th3_ref"],
+    "qd_ref": ["th0d_ref", "th1d_ref", "th2d_ref", "th3d_ref"],
+    "qdd_ref": ["th0dd_ref", "th1dd_ref", "th2dd_ref", "th3dd_ref"],
+    "tool_position": ["x", "y", "z"], "tool_position_ref": ["x_ref", "y_ref", "z_ref"],
+}
+
+
+@dataclasses.dataclass
+class SimulationResult:
+    """Signals of one closed-loop run, sampled at the times ``t`` (shape ``(N,)``).
+
+    ``q, qd, qdd, tau, q_ref, qd_ref, qdd_ref`` have shape ``(N, 4)``; ``F_hat``
+    (the controller state: the wrench estimate of the adaptive law, constant for
+    the others) and ``wrench`` (the true wrench acting, CONVENTIONS.md) ``(N, 6)``;
+    ``tool_position`` and ``tool_position_ref`` ``(N, 3)`` [m] -- the tool point with
+    the wrist joints locked at zero.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    tau: np.ndarray
+    F_hat: np.ndarray
+    wrench: np.ndarray
+    q_ref: np.ndarray
+    qd_ref: np.ndarray
+    qdd_ref: np.ndarray
+    tool_position: np.ndarray
+    tool_position_ref: np.ndarray
+    controller: str = ""
+    model: str = ""
+
+    @property
+    def joint_error(self) -> np.ndarray:
+        """``e(t) = q(t) - q_d(t)``, shape ``(N, 4)``."""
+        return self.q - self.q_ref
+
+    @property
+    def tool_error_mm(self) -> np.ndarray:
+        """``|p(t) - p_d(t)|`` of the tool point in mm, shape ``(N,)``."""
+        return 1000.0 * np.linalg.norm(self.tool_position - self.tool_position_ref, axis=1)
+
+    def columns(self) -> tuple[list[str], np.ndarray]:
+        """CSV header and the ``(N, 1 + 49)`` table of every signal."""
+        names, blocks = ["t"], [self.t[:, None]]
+        for key, labels in _SIGNALS.items():
+            names += labels
+            blocks.append(getattr(self, key))
+        return names, np.hstack(blocks)
+
+    def to_csv(self, path: str | Path) -> None:
+        """Write every signal as CSV with a header line."""
+        names, table = self.columns()
+        np.savetxt(path, table, delimiter=",", header=",".join(names), comments="", fmt="%.17g")
+
+    def to_npz(self, path: str | Path) -> None:
+        """Write every signal (and the controller and model names) to a ``.npz`` file."""
+        arrays = {k: getattr(self, k) for k in ["t", *_SIGNALS]}
+        np.savez(path, controller=self.controller, model=self.model, **arrays)
+
+    @classmethod
+    def from_npz(cls, path: str | Path) -> SimulationResult:
+        """Read a result written by :meth:`to_npz`."""
+        with np.load(path) as data:
+            kw = {k: data[k] for k in ["t", *_SIGNALS]}
+            return cls(**kw, controller=str(data["controller"]), model=str(data["model"]))
