@@ -175,3 +175,24 @@ def test_spd_solve_against_numpy(rng):
         A = A @ A.T + 0.1 * np.eye(5)
         rhs = rng.normal(size=5)
         np.testing.assert_allclose(np.array(f(A, rhs)).ravel(), np.linalg.solve(A, rhs), rtol=1e-10)
+
+
+def test_full_arm_with_wrist_masses_is_one_description_away(rng):
+    """The 7-joint chain with massive wrist links: same code, a 7x7 model."""
+    base = cm.paper_robot()
+    wrist = tuple(cm.DHLink(link.a, link.alpha, link.d, mass=0.1, com=(0.0, 0.0, -0.01),
+                            inertia=((1e-4, 0, 0), (0, 1e-4, 0), (0, 0, 1e-4))) for link in base.arm[3:])
+    desc = cm.RobotDescription("full_arm", base.base, base.arm[:3] + wrist, n_dynamic_links=6)
+    robot = cm.MobileManipulator("consistent", description=desc)
+    q, qd = random_states(rng, 20, n_dof=7)
+    for x, v in zip(q, qd):
+        D = robot.mass_matrix(x)
+        assert D.shape == (7, 7) and np.linalg.eigvalsh(D).min() > 0
+        np.testing.assert_allclose(robot.inverse_dynamics(x, v, robot.forward_dynamics(x, v, np.ones(7))),
+                                   np.ones(7), atol=1e-9)
+    assert robot.wrench_jacobian(np.zeros(7)).shape == (6, 7)
+    # Massless wrist links leave the 4-joint dynamics of the paper's robot unchanged.
+    paper = cm.MobileManipulator("consistent")
+    light = cm.RobotDescription("light", base.base, base.arm, n_dynamic_links=3)
+    np.testing.assert_allclose(cm.MobileManipulator("consistent", description=light).mass_matrix(q[0, :4]),
+                               paper.mass_matrix(q[0, :4]), atol=1e-15)

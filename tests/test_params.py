@@ -3,6 +3,8 @@
 import math
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import casadi_manip as cm
 
@@ -52,3 +54,14 @@ def test_bad_toml(tmp_path, text, match):
 def test_missing_toml_file(tmp_path):
     with pytest.raises(ValueError, match="cannot read"):
         cm.Parameters.from_toml(tmp_path / "absent.toml")
+
+_positive = st.floats(min_value=1e-6, max_value=1e6, allow_nan=False, allow_infinity=False)
+
+
+@settings(max_examples=50, deadline=None)
+@given(m1=_positive, a2=_positive, I_2y=st.floats(min_value=0.0, max_value=1e3), g=_positive)
+def test_toml_round_trip_is_exact_for_any_valid_parameters(tmp_path_factory, m1, a2, I_2y, g):
+    p = cm.Parameters(m1=m1, a2=a2, I_2y=I_2y, g=g)
+    path = tmp_path_factory.mktemp("toml") / "p.toml"
+    p.to_toml(path)
+    assert cm.Parameters.from_toml(path) == p
