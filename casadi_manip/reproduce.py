@@ -15,7 +15,6 @@ from .analysis.lyapunov import evaluate_lyapunov
 from .control import GAMMA_EQ65, LAMBDA_EQ65, make_controller
 from .model import MobileManipulator
 from .scenarios import CLAIMS, section4_scenarios
-from .signals import Signal, constant_wrench
 from .simulate import ClosedLoop
 
 __all__ = ["reproduce"]
@@ -58,9 +57,7 @@ class _Runner:
         wrench_input = scenario.controllers[name]
         if isinstance(wrench_input, str):  # "exact": the controller knows the true profile
             wrench_input = scenario.wrench
-        loop = ClosedLoop(self.robot, ctrl, scenario.reference, scenario.wrench,
-                          wrench_input if isinstance(wrench_input, Signal) or wrench_input is None
-                          else constant_wrench(wrench_input))
+        loop = ClosedLoop(self.robot, ctrl, scenario.reference, scenario.wrench, wrench_input)
         r0 = scenario.reference(0.0)
         q0 = r0[0] if scenario.q0 is None else scenario.q0
         qd0 = r0[1] if scenario.q0 is None else np.zeros(self.robot.n_dof)
