@@ -86,9 +86,10 @@ def test_rk4_and_cvodes_agree_and_split_at_breakpoints(robot):
     loop = ClosedLoop(robot, make_controller("adaptive", robot), eq60_reference(), pulse_eq64())
     assert loop.segments(1.0, 1e-3) == [(0.0, 0.5, 500), (0.5, 0.6, 100), (0.6, 0.8, 200), (0.8, 1.0, 200)]
     a = loop.run(Q0_EQ62, np.zeros(4))
-    b = loop.run(Q0_EQ62, np.zeros(4), method="rk4", substeps=8)  # h = 1.25e-4 s
+    b = loop.run(Q0_EQ62, np.zeros(4), method="rk4", substeps=4)  # h = 2.5e-4 s
     assert np.isclose(a.t, 0.6).any() and np.isclose(a.t, 0.8).any()
-    assert np.abs(a.q - b.q).max() < 1e-5  # RK4 error ~ h^4; the adaptive loop is stiff (Gam^-1 = 1000)
+    # Measured 5.7e-10: RK4 error ~ h^4 once no step reads the pulse from the next segment.
+    assert np.abs(a.q - b.q).max() < 1e-8
 
 
 def test_printed_eq61_jump_is_integrated_without_straddling(robot):
