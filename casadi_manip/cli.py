@@ -94,6 +94,20 @@ def cmd_reproduce(args) -> int:
     return 0
 
 
+def cmd_codegen(args) -> int:
+    from .codegen.bundle import write_bundle
+
+    bundle = write_bundle(args.out, args.model, args.controller, dt=args.dt)
+    print(f"wrote {bundle.folder}/: casadi_manip_bundle.c/.h, example.c, check_noalloc.c, Makefile, "
+          "CMakeLists.txt, README.md, work_sizes.json")
+    print(f"model {bundle.model}, controller {bundle.controller}, fixed step {bundle.dt:g} s, "
+          f"{bundle.n_steps} steps; build with: make -C {bundle.folder} && {bundle.folder}/example")
+    print("work arrays (sz_arg sz_res sz_iw sz_w):")
+    for name, w in bundle.work.items():
+        print(f"  {name:22s} {w['sz_arg']:4d} {w['sz_res']:4d} {w['sz_iw']:4d} {w['sz_w']:6d}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .variants import variant_names
 
@@ -121,6 +135,13 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--dt", type=float, default=1e-3, help="output step [s]")
     r.add_argument("--no-sweep", action="store_true", help="skip the gain sweep")
     r.set_defaults(func=cmd_reproduce)
+    g = sub.add_parser("codegen", help="write a self-contained C bundle: model, controller, closed-loop step")
+    g.add_argument("--out", required=True, help="output folder")
+    g.add_argument("--model", default="consistent", choices=variant_names())
+    g.add_argument("--controller", default="adaptive",
+                   choices=["feedforward", "feedback_linearization", "impedance", "adaptive"])
+    g.add_argument("--dt", type=float, default=1e-3, help="fixed step of the example [s]")
+    g.set_defaults(func=cmd_codegen)
     return parser
 
 

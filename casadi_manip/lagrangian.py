@@ -31,23 +31,27 @@ def christoffel_matrix(D: ca.SX, q: ca.SX, qd: ca.SX) -> ca.SX:
 def ldl(M: ca.SX) -> tuple[list[list[ca.SX]], list[ca.SX]]:
     """LDL^T factorisation of a symmetric positive definite SX matrix, written out.
 
-    Returns the strictly lower entries ``L[i][j]`` (``i > j``) and the diagonal ``d``;
-    no pivoting and no square root, so the generated code stays branch-free.
+    Returns the strictly lower entries ``L[i][j]`` (``i > j``) and the reciprocals
+    ``1/d`` of the diagonal (one division per row, multiplications elsewhere); no
+    pivoting and no square root, so the generated code stays branch-free.
     """
     n = M.shape[0]
     L: list[list[ca.SX]] = [[None] * n for _ in range(n)]
-    d: list[ca.SX] = [None] * n
+    inv_d: list[ca.SX] = [None] * n
+    # With U[i][k] = L[i][k] d[k] kept, each entry needs one multiply-add per term.
+    U: list[list[ca.SX]] = [[None] * n for _ in range(n)]
     for j in range(n):
         dj = M[j, j]
         for k in range(j):
-            dj -= L[j][k] * L[j][k] * d[k]
-        d[j] = dj
+            dj -= L[j][k] * U[j][k]
+        inv_d[j] = 1 / dj
         for i in range(j + 1, n):
-            lij = M[i, j]
+            uij = M[i, j]
             for k in range(j):
-                lij -= L[i][k] * L[j][k] * d[k]
-            L[i][j] = lij / dj
-    return L, d
+                uij -= L[i][k] * U[j][k]
+            U[i][j] = uij
+            L[i][j] = uij * inv_d[j]
+    return L, inv_d
 
 
 def spd_solve(M: ca.SX, b: ca.SX) -> ca.SX:
@@ -56,7 +60,7 @@ def spd_solve(M: ca.SX, b: ca.SX) -> ca.SX:
     Never forms ``M^-1`` (CONVENTIONS.md).
     """
     n = M.shape[0]
-    L, d = ldl(M)
+    L, inv_d = ldl(M)
     y: list[ca.SX] = [None] * n
     for i in range(n):
         yi = b[i]
@@ -65,7 +69,7 @@ def spd_solve(M: ca.SX, b: ca.SX) -> ca.SX:
         y[i] = yi
     x: list[ca.SX] = [None] * n
     for i in reversed(range(n)):
-        xi = y[i] / d[i]
+        xi = y[i] * inv_d[i]
         for k in range(i + 1, n):
             xi -= L[k][i] * x[k]
         x[i] = xi
@@ -92,8 +96,25 @@ class EquationsOfMotion:
     inverse: ca.SX
 
 
+def assemble(q: ca.SX, qd: ca.SX, T: ca.SX, U: ca.SX, D: ca.SX, Cqd: ca.SX, G: ca.SX,
+             J: ca.SX) -> EquationsOfMotion:
+    """Complete ``D, C qd, G, J`` into the Christoffel ``C`` and forward/inverse dynamics.
+
+    ``forward = D^-1 (tau - C qd - G - J^T F)`` through :func:`spd_solve`,
+    ``inverse = D qdd + C qd + G + J^T F``.
+    """
+    n = q.numel()
+    qdd = ca.SX.sym("qdd", n)
+    tau = ca.SX.sym("tau", n)
+    F = ca.SX.sym("F", 6)
+    C = christoffel_matrix(D, q, qd)
+    forward = spd_solve(D, tau - Cqd - G - J.T @ F)
+    inverse = D @ qdd + Cqd + G + J.T @ F
+    return EquationsOfMotion(q, qd, qdd, tau, F, T, U, D, C, Cqd, G, J, forward, inverse)
+
+
 def equations_of_motion(q: ca.SX, qd: ca.SX, T: ca.SX, U: ca.SX, J: ca.SX) -> EquationsOfMotion:
-    """Assemble ``D, C, G`` and forward/inverse dynamics from the energies.
+    """The equations of motion of the Lagrangian ``T - U``, by automatic differentiation.
 
     Parameters
     ----------
@@ -104,16 +125,7 @@ def equations_of_motion(q: ca.SX, qd: ca.SX, T: ca.SX, U: ca.SX, J: ca.SX) -> Eq
     J : casadi.SX
         The 6xn Jacobian through which the wrench ``F`` acts (``J^T F``).
     """
-    n = q.numel()
-    qdd = ca.SX.sym("qdd", n)
-    tau = ca.SX.sym("tau", n)
-    F = ca.SX.sym("F", 6)
     D, dT_dqd = ca.hessian(T, qd)
     # C(q, qd) qd = d/dt(dT/dqd) - dT/dq without the D qdd part.
     Cqd = ca.jtimes(dT_dqd, q, qd) - ca.gradient(T, q)
-    C = christoffel_matrix(D, q, qd)
-    G = ca.gradient(U, q)
-    rhs = tau - Cqd - G - J.T @ F
-    forward = spd_solve(D, rhs)
-    inverse = D @ qdd + Cqd + G + J.T @ F
-    return EquationsOfMotion(q, qd, qdd, tau, F, T, U, D, C, Cqd, G, J, forward, inverse)
+    return assemble(q, qd, T, U, D, Cqd, ca.gradient(U, q), J)

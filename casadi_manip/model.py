@@ -12,6 +12,7 @@ from .description import RobotDescription, paper_robot
 from .kinematics import chain_frames, geometric_jacobian, pose_from_transform
 from .lagrangian import EquationsOfMotion, equations_of_motion, spd_solve
 from .params import Parameters
+from .projected_dynamics import projected_equations
 from .variants import PaperReading, resolve_variant, variant_names
 
 __all__ = [
@@ -96,6 +97,7 @@ class MobileManipulator:
         self.n_state = 2 * self.n_dof
         self.eom = self._build_equations(energies)
         self.functions: dict[str, ca.Function] = {}
+        self._compiled = None
         self._build_dynamics_functions()
         self._build_kinematics_functions()
 
@@ -107,10 +109,33 @@ class MobileManipulator:
     def __repr__(self) -> str:
         return f"MobileManipulator(model={self.model!r}, n_dof={self.n_dof}, n_joints={self.n_joints})"
 
+    def to_urdf(self) -> str:
+        """A URDF of the dynamic part (``consistent`` model only); see :mod:`casadi_manip.urdf`."""
+        from .urdf import to_urdf
+
+        return to_urdf(self)
+
+    def compiled(self):
+        """The dynamics and kinematics methods running generated, compiled C.
+
+        Built on first use (a C compiler is needed; ``CompilerNotFoundError``
+        otherwise) and cached on disk and on this robot.  See
+        :class:`casadi_manip.codegen.CompiledRobot`.
+        """
+        if self._compiled is None:
+            from .codegen.compiled import CompiledRobot
+
+            self._compiled = CompiledRobot(self)
+        return self._compiled
+
     # ----------------------------------------------------------------- building
     def _build_equations(self, energies) -> EquationsOfMotion:
         n = self.n_dof
         q, qd = ca.SX.sym("q", n), ca.SX.sym("qd", n)
+        if self.model == "consistent":
+            # A rigid-body chain: the projected Newton-Euler form of its Lagrangian,
+            # which generates to a fraction of the operations (projected_dynamics.py).
+            return projected_equations(self.description, q, qd)
         T, U = energies(self.description, self.params, q, qd)
         frames = chain_frames(self.description, q)
         J = geometric_jacobian(frames[-1], q)

@@ -80,24 +80,45 @@ class ClosedLoop:
                                    [tau, qdd, F_true, q_ref, qd_ref, qdd_ref, tool, tool_ref],
                                    ["t", "X"], ["tau", "qdd", "F", "q_ref", "qd_ref", "qdd_ref", "tool",
                                                 "tool_ref"])
-        # Within a segment [lo, hi] every signal is read strictly inside it, so that a
-        # step ending (or starting) on a break point sees the piece it belongs to.
+        # Within an interval [lo, hi] (a segment, or one fixed step, which never straddles a
+        # break point) every signal is read strictly inside it, so that a step ending or
+        # starting on a break point sees the piece it belongs to.
         lo, hi, h = ca.SX.sym("lo"), ca.SX.sym("hi"), ca.SX.sym("h")
 
-        def f(time, state):
-            inside = ca.fmin(ca.fmax(time, lo + _EDGE), hi - _EDGE)
+        def f(time, state, a=lo, b=hi):
+            inside = ca.fmin(ca.fmax(time, a + _EDGE), b - _EDGE)
             return ca.substitute(Xdot, ca.vertcat(t, X), ca.vertcat(inside, state))
 
-        k1 = f(t, X)
-        k2 = f(t + h / 2, X + h / 2 * k1)
-        k3 = f(t + h / 2, X + h / 2 * k2)
-        k4 = f(t + h, X + h * k3)
-        self.rk4_step = ca.Function("closed_loop_rk4_step", [t, X, h, lo, hi],
-                                    [X + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)], ["t", "X", "h", "lo", "hi"],
-                                    ["X_next"])
+        k1 = f(t, X, t, t + h)
+        k2 = f(t + h / 2, X + h / 2 * k1, t, t + h)
+        k3 = f(t + h / 2, X + h / 2 * k2, t, t + h)
+        k4 = f(t + h, X + h * k3, t, t + h)
+        self.rk4_step = ca.Function("closed_loop_step", [t, X, h], [X + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)],
+                                    ["t", "X", "h"], ["X_next"])
         self._segment_ode = f
         self._lo, self._hi = lo, hi
         self._cvodes: dict[tuple, ca.Function] = {}
+
+    def rollout(self, n_steps: int) -> ca.Function:
+        """``closed_loop_rollout(X0, t0, h) -> X``: ``n_steps`` RK4 steps, ``X`` of shape
+        ``(n_x, n_steps)`` (the state after each step); a ``mapaccum`` of
+        ``closed_loop_step``, so it generates to one C loop."""
+        if not (isinstance(n_steps, int) and n_steps >= 1):
+            raise ValueError(f"n_steps must be a positive integer, got {n_steps!r}")
+        t, X, h = ca.SX.sym("t"), ca.SX.sym("X", self.n_x), ca.SX.sym("h")
+        acc = ca.Function("closed_loop_step_acc", [X, t, h], [self.rk4_step(t, X, h)]).mapaccum(
+            "closed_loop_steps", n_steps)
+        X0, t0, hh = ca.MX.sym("X0", self.n_x), ca.MX.sym("t0"), ca.MX.sym("h")
+        times = t0 + hh * ca.DM(list(range(n_steps))).T
+        return ca.Function("closed_loop_rollout", [X0, t0, hh], [acc(X0, times, ca.repmat(hh, 1, n_steps))],
+                           ["X0", "t0", "h"], ["X"])
+
+    def initial_state(self, q0, qd0, z0=None) -> np.ndarray:
+        """``X0 = (x0, z0)`` with the interleaved plant state of Eq. 37."""
+        q0 = as_vector(q0, self.plant.n_dof, "q0")
+        qd0 = as_vector(qd0, self.plant.n_dof, "qd0")
+        z0 = self.controller.z0 if z0 is None else as_vector(z0, N_STATE, "z0")
+        return np.concatenate([np.column_stack([q0, qd0]).ravel(), z0])
 
     def _integrator(self, K: int, rtol: float, atol: float) -> ca.Function:
         """cvodes over a normalized segment ``[t0, t1]`` with K equally spaced outputs (cached)."""
@@ -121,10 +142,7 @@ class ClosedLoop:
     def run(self, q0, qd0, z0=None, *, t_final: float = 1.0, dt: float = 1e-3, method: str = "cvodes",
             rtol: float = 1e-12, atol: float = 1e-12, substeps: int = 1) -> SimulationResult:
         """Integrate from ``(q0, qd0, z0)``; outputs every ``dt`` and at each break point."""
-        plant = self.plant
-        q0 = as_vector(q0, plant.n_dof, "q0")
-        qd0 = as_vector(qd0, plant.n_dof, "qd0")
-        z0 = self.controller.z0 if z0 is None else as_vector(z0, N_STATE, "z0")
+        X = self.initial_state(q0, qd0, z0)
         if not (np.isfinite(t_final) and t_final > 0):
             raise ValueError(f"t_final must be positive, got {t_final}")
         if not (np.isfinite(dt) and 0 < dt <= t_final):
@@ -133,7 +151,6 @@ class ClosedLoop:
             raise ValueError(f"method must be 'cvodes' or 'rk4', got {method!r}")
         if not (isinstance(substeps, int) and substeps >= 1):
             raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
-        X = np.concatenate([np.column_stack([q0, qd0]).ravel(), z0])
         times, states = [0.0], [X]
         for t0, t1, K in self.segments(t_final, dt):
             if method == "cvodes":
@@ -147,7 +164,7 @@ class ClosedLoop:
                 seg, h = [], (t1 - t0) / (K * substeps)
                 Xk = X
                 for k in range(K * substeps):
-                    Xk = np.array(self.rk4_step(t0 + k * h, Xk, h, t0, t1)).ravel()
+                    Xk = np.array(self.rk4_step(t0 + k * h, Xk, h)).ravel()
                     if (k + 1) % substeps == 0:
                         seg.append(Xk)
             times += list(t0 + (t1 - t0) * np.arange(1, K + 1) / K)

@@ -196,3 +196,20 @@ def test_full_arm_with_wrist_masses_is_one_description_away(rng):
     light = cm.RobotDescription("light", base.base, base.arm, n_dynamic_links=3)
     np.testing.assert_allclose(cm.MobileManipulator("consistent", description=light).mass_matrix(q[0, :4]),
                                paper.mass_matrix(q[0, :4]), atol=1e-15)
+
+
+def test_projected_newton_euler_equals_lagrangian_of_the_chain(rng):
+    """The consistent model's lean equations against the Lagrangian of the same energies."""
+    from casadi_manip.kinematics import chain_frames, geometric_jacobian
+    from casadi_manip.lagrangian import equations_of_motion
+    from casadi_manip.variants import chain_energies
+
+    robot = cm.MobileManipulator("consistent")
+    e = robot.eom
+    T, U = chain_energies(robot.description, e.q, e.qd)
+    lag = equations_of_motion(e.q, e.qd, T, U, geometric_jacobian(chain_frames(robot.description, e.q)[-1], e.q))
+    f_lean = ca.Function("lean", [e.q, e.qd], [e.D, e.Cqd, e.G, e.J, e.C])
+    f_lag = ca.Function("lag", [lag.q, lag.qd], [lag.D, lag.Cqd, lag.G, lag.J, lag.C])
+    for q, qd in zip(*random_states(rng, 100)):
+        for a, b in zip(f_lean(q, qd), f_lag(q, qd)):
+            np.testing.assert_allclose(np.array(a), np.array(b), atol=1e-12)

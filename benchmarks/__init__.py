@@ -1,0 +1,1 @@
+"""Benchmarks of casadi-manip against Pinocchio and SciPy baselines (extra ``bench``)."""

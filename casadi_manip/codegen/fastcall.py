@@ -1,0 +1,199 @@
+"""A fast, memory-safe call path from Python into generated C.
+
+For each Function a small CPython extension method is generated next to the CasADi
+code, in one translation unit.  It converts each argument with numpy (lists, other
+dtypes, non-contiguous arrays all work), checks its shape and finiteness, calls the
+generated function on stack work arrays sized by its ``*_SZ_*`` macros, and returns
+a new numpy array.  Bad input raises ``ValueError``; nothing is kept between calls.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.machinery
+import importlib.util
+import sysconfig
+
+import casadi as ca
+import numpy as np
+
+from .compiler import STRICT_FLAGS, build_shared, compiler_id, find_compiler
+from .generate import functions_key, generate_c, lean
+
+__all__ = ["Method", "build_fast_module"]
+
+
+@dataclasses.dataclass(frozen=True)
+class Method:
+    """A Python-callable wrapper of one Function.
+
+    ``args`` are the Python argument names, one per Function input; the trailing
+    ``n_optional`` of them may be omitted or ``None`` (zeros, e.g. the wrench).
+    """
+
+    function: ca.Function
+    args: tuple[str, ...]
+    n_optional: int = 0
+
+
+_HELPERS = r"""
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
+#include <numpy/arrayobject.h>
+#include <math.h>
+#include <string.h>
+
+/* Copy obj into dst[n] after checking it is a finite real array of n entries. */
+static int cm_load(PyObject* obj, double* dst, npy_intp n, const char* fname, const char* name) {
+  PyArrayObject* arr = (PyArrayObject*)PyArray_FROMANY(obj, NPY_DOUBLE, 0, 2, NPY_ARRAY_IN_ARRAY);
+  npy_intp i;
+  int nd, ok;
+  npy_intp* d;
+  const double* src;
+  if (arr == NULL) {
+    PyErr_Clear();
+    PyErr_Format(PyExc_ValueError, "%s: %s must be a real numeric array of shape (%zd)", fname, name,
+                 (Py_ssize_t)n);
+    return -1;
+  }
+  nd = PyArray_NDIM(arr);
+  d = PyArray_DIMS(arr);
+  ok = (nd == 1 && d[0] == n) || (nd == 2 && ((d[0] == n && d[1] == 1) || (d[0] == 1 && d[1] == n)));
+  if (!ok) {
+    PyErr_Format(PyExc_ValueError, "%s: %s must have shape (%zd), got %d dimension(s) of size %zd", fname,
+                 name, (Py_ssize_t)n, nd, (Py_ssize_t)(nd ? d[0] : 1));
+    Py_DECREF(arr);
+    return -1;
+  }
+  src = (const double*)PyArray_DATA(arr);
+  for (i = 0; i < n; ++i) {
+    if (!isfinite(src[i])) {
+      PyErr_Format(PyExc_ValueError, "%s: %s must be finite (entry %zd is not)", fname, name, (Py_ssize_t)i);
+      Py_DECREF(arr);
+      return -1;
+    }
+    dst[i] = src[i];
+  }
+  Py_DECREF(arr);
+  return 0;
+}
+
+/* Positional then keyword arguments into slots[nin]; slots of omitted optional ones stay NULL. */
+static int cm_parse(PyObject* const* args, Py_ssize_t nargs, PyObject* kwnames, PyObject** slots, int nin,
+                    int nreq, const char* const* names, const char* fname) {
+  Py_ssize_t i, nkw = kwnames ? PyTuple_GET_SIZE(kwnames) : 0;
+  int j;
+  for (j = 0; j < nin; ++j) slots[j] = NULL;
+  if (nargs > nin) {
+    PyErr_Format(PyExc_ValueError, "%s takes at most %d arguments, got %zd", fname, nin, nargs);
+    return -1;
+  }
+  for (i = 0; i < nargs; ++i) slots[i] = args[i];
+  for (i = 0; i < nkw; ++i) {
+    const char* key = PyUnicode_AsUTF8(PyTuple_GET_ITEM(kwnames, i));
+    int found = 0;
+    if (key == NULL) return -1;
+    for (j = 0; j < nin; ++j) {
+      if (strcmp(key, names[j]) == 0) {
+        if (slots[j] != NULL) {
+          PyErr_Format(PyExc_ValueError, "%s got %s twice", fname, key);
+          return -1;
+        }
+        slots[j] = args[nargs + i];
+        found = 1;
+      }
+    }
+    if (!found) {
+      PyErr_Format(PyExc_ValueError, "%s got an unexpected argument %s", fname, key);
+      return -1;
+    }
+  }
+  for (j = 0; j < nin; ++j) {
+    if (slots[j] == Py_None) slots[j] = NULL;
+    if (slots[j] == NULL && j < nreq) {
+      PyErr_Format(PyExc_ValueError, "%s: missing argument %s", fname, names[j]);
+      return -1;
+    }
+  }
+  return 0;
+}
+"""
+
+
+def _method_c(m: Method) -> str:
+    f = m.function
+    name, n_in = f.name(), f.n_in()
+    if len(m.args) != n_in:
+        raise ValueError(f"{name}: {len(m.args)} argument names for {n_in} inputs")
+    sizes = [f.numel_in(i) for i in range(n_in)]
+    out = f.sparsity_out(0)
+    rows, cols = out.size1(), out.size2()
+    quoted = ", ".join(f'"{a}"' for a in m.args)
+    lines = [f"static PyObject* py_{name}(PyObject* self, PyObject* const* args, Py_ssize_t nargs, "
+             "PyObject* kwnames) {",
+             f"  static const char* const names[{n_in}] = {{{quoted}}};",
+             f"  PyObject* slots[{n_in}];"]
+    lines += [f"  double in{i}[{max(s, 1)}];" for i, s in enumerate(sizes)]
+    lines += [f"  const casadi_real* arg[{name}_SZ_ARG + 1];", f"  casadi_real* res[{name}_SZ_RES + 1];",
+              f"  casadi_int iw[{name}_SZ_IW + 1];", f"  casadi_real w[{name}_SZ_W + 1];",
+              "  PyObject* result;", "  (void)self;",
+              f"  if (cm_parse(args, nargs, kwnames, slots, {n_in}, {n_in - m.n_optional}, names, \"{name}\") < 0) "
+              "return NULL;"]
+    for i, s in enumerate(sizes):
+        lines.append(f"  if (slots[{i}] == NULL) memset(in{i}, 0, sizeof(in{i}));")
+        lines.append(f"  else if (cm_load(slots[{i}], in{i}, {s}, \"{name}\", names[{i}]) < 0) return NULL;")
+        lines.append(f"  arg[{i}] = in{i};")
+    if cols == 1:
+        lines.append(f"  {{ npy_intp dims[1] = {{{rows}}}; result = PyArray_SimpleNew(1, dims, NPY_DOUBLE); }}")
+    else:
+        lines.append(f"  {{ npy_intp dims[2] = {{{rows}, {cols}}}; result = PyArray_New(&PyArray_Type, 2, dims, "
+                     "NPY_DOUBLE, NULL, NULL, 0, NPY_ARRAY_FARRAY, NULL); }")
+    lines += ["  if (result == NULL) return NULL;",
+              "  res[0] = (casadi_real*)PyArray_DATA((PyArrayObject*)result);",
+              f"  if ({name}(arg, res, iw, w, 0)) {{",
+              f"    Py_DECREF(result); PyErr_SetString(PyExc_RuntimeError, \"{name} failed\"); return NULL;",
+              "  }", "  return result;", "}"]
+    return "\n".join(lines)
+
+
+def _module_c(module: str, c_name: str, methods: list[Method]) -> str:
+    table = ",\n".join(f'  {{"{m.function.name()}", (PyCFunction)(void(*)(void))py_{m.function.name()}, '
+                       f'METH_FASTCALL | METH_KEYWORDS, "{m.function.name()}({", ".join(m.args)}) in compiled C"}}'
+                       for m in methods)
+    return "\n".join([
+        _HELPERS, f'#include "{c_name}.h"', f'#include "{c_name}.c"', "", *(_method_c(m) for m in methods), "",
+        f"static PyMethodDef methods[] = {{\n{table},\n  {{NULL, NULL, 0, NULL}}\n}};",
+        f'static struct PyModuleDef moddef = {{PyModuleDef_HEAD_INIT, "{module}", NULL, -1, methods, NULL, NULL, '
+        "NULL, NULL};",
+        f"PyMODINIT_FUNC PyInit_{module}(void) {{", "  import_array();", "  return PyModule_Create(&moddef);",
+        "}", ""])
+
+
+def build_fast_module(methods: list[Method], stem: str = "fast"):
+    """Generate, compile (cached on disk) and import the extension for ``methods``."""
+    lean_methods = [dataclasses.replace(m, function=lean(m.function)) for m in methods]
+    for m in lean_methods:
+        if m.function.n_out() != 1:
+            raise ValueError(f"{m.function.name()}: the fast path handles one output")
+    cc = find_compiler()
+    includes = (f"-I{sysconfig.get_paths()['include']}", f"-I{np.get_include()}")
+    flags = (*STRICT_FLAGS, *includes)
+    key = functions_key([m.function for m in lean_methods], *(",".join(m.args) for m in lean_methods),
+                        compiler_id(cc), " ".join(flags), np.__version__, sysconfig.get_config_var("SOABI") or "")
+    module = f"cm_{stem}_{key[:16]}"
+
+    def write_sources(folder):
+        # The wrapper includes the model code: one translation unit, so the compiler
+        # can inline the generated functions into the wrappers.
+        generate_c([m.function for m in lean_methods], f"{module}_model", folder)
+        wrapper = folder / f"{module}.c"
+        wrapper.write_text(_module_c(module, f"{module}_model", lean_methods))
+        return [wrapper]
+
+    path = build_shared(module, key, write_sources, flags, ("-lm",))
+    loader = importlib.machinery.ExtensionFileLoader(module, str(path))
+    spec = importlib.util.spec_from_file_location(module, str(path), loader=loader)
+    mod = importlib.util.module_from_spec(spec)
+    loader.exec_module(mod)
+    return mod
