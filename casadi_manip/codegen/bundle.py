@@ -238,7 +238,7 @@ def write_bundle(out: str | Path, model: str = "consistent", controller: str = "
     except OSError as exc:
         raise ValueError(f"cannot write to output folder {out}: {exc.strerror}") from None
     robot, loop = bundle_closed_loop(model, controller)
-    n_steps = int(round(t_final / dt))
+    n_steps = round(t_final / dt)
     functions = [robot.functions[n] for n in _ROBOT_FUNCTIONS]
     functions += [loop.controller.function, loop.rk4_step, loop.outputs, loop.rollout(n_steps)]
     lean_fns = [lean(f) for f in functions]

@@ -130,16 +130,16 @@ def _method_c(m: Method) -> str:
     out = f.sparsity_out(0)
     rows, cols = out.size1(), out.size2()
     quoted = ", ".join(f'"{a}"' for a in m.args)
-    lines = [f"static PyObject* py_{name}(PyObject* self, PyObject* const* args, Py_ssize_t nargs, "
-             "PyObject* kwnames) {",
+    lines = [(f"static PyObject* py_{name}(PyObject* self, PyObject* const* args, Py_ssize_t nargs, "
+             "PyObject* kwnames) {"),
              f"  static const char* const names[{n_in}] = {{{quoted}}};",
              f"  PyObject* slots[{n_in}];"]
     lines += [f"  double in{i}[{max(s, 1)}];" for i, s in enumerate(sizes)]
     lines += [f"  const casadi_real* arg[{name}_SZ_ARG + 1];", f"  casadi_real* res[{name}_SZ_RES + 1];",
               f"  casadi_int iw[{name}_SZ_IW + 1];", f"  casadi_real w[{name}_SZ_W + 1];",
               "  PyObject* result;", "  (void)self;",
-              f"  if (cm_parse(args, nargs, kwnames, slots, {n_in}, {n_in - m.n_optional}, names, \"{name}\") < 0) "
-              "return NULL;"]
+              (f"  if (cm_parse(args, nargs, kwnames, slots, {n_in}, {n_in - m.n_optional}, names, \"{name}\") < 0) "
+              "return NULL;")]
     for i, s in enumerate(sizes):
         lines.append(f"  if (slots[{i}] == NULL) memset(in{i}, 0, sizeof(in{i}));")
         lines.append(f"  else if (cm_load(slots[{i}], in{i}, {s}, \"{name}\", names[{i}]) < 0) return NULL;")
@@ -164,8 +164,8 @@ def _module_c(module: str, c_name: str, methods: list[Method]) -> str:
     return "\n".join([
         _HELPERS, f'#include "{c_name}.h"', f'#include "{c_name}.c"', "", *(_method_c(m) for m in methods), "",
         f"static PyMethodDef methods[] = {{\n{table},\n  {{NULL, NULL, 0, NULL}}\n}};",
-        f'static struct PyModuleDef moddef = {{PyModuleDef_HEAD_INIT, "{module}", NULL, -1, methods, NULL, NULL, '
-        "NULL, NULL};",
+        (f'static struct PyModuleDef moddef = {{PyModuleDef_HEAD_INIT, "{module}", NULL, -1, methods, NULL, NULL, '
+        "NULL, NULL};"),
         f"PyMODINIT_FUNC PyInit_{module}(void) {{", "  import_array();", "  return PyModule_Create(&moddef);",
         "}", ""])
 
