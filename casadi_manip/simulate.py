@@ -106,7 +106,9 @@ class ClosedLoop:
         if not (isinstance(n_steps, int) and n_steps >= 1):
             raise ValueError(f"n_steps must be a positive integer, got {n_steps!r}")
         t, X, h = ca.SX.sym("t"), ca.SX.sym("X", self.n_x), ca.SX.sym("h")
-        acc = ca.Function("closed_loop_step_acc", [X, t, h], [self.rk4_step(t, X, h)]).mapaccum(
+        # The step with common subexpressions eliminated: plant and controller evaluate
+        # D, C qd, G and J at the same state, and the generated loop shares them.
+        acc = ca.Function("closed_loop_step_acc", [X, t, h], [self.rk4_step(t, X, h)], {"cse": True}).mapaccum(
             "closed_loop_steps", n_steps)
         X0, t0, hh = ca.MX.sym("X0", self.n_x), ca.MX.sym("t0"), ca.MX.sym("h")
         times = t0 + hh * ca.DM(list(range(n_steps))).T

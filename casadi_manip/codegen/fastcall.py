@@ -59,7 +59,8 @@ static int cm_load(PyObject* obj, double* dst, npy_intp n, const char* fname, co
   }
   nd = PyArray_NDIM(arr);
   d = PyArray_DIMS(arr);
-  ok = (nd == 1 && d[0] == n) || (nd == 2 && ((d[0] == n && d[1] == 1) || (d[0] == 1 && d[1] == n)));
+  ok = (nd == 0 && n == 1) || (nd == 1 && d[0] == n) ||
+       (nd == 2 && ((d[0] == n && d[1] == 1) || (d[0] == 1 && d[1] == n)));
   if (!ok) {
     PyErr_Format(PyExc_ValueError, "%s: %s must have shape (%zd), got %d dimension(s) of size %zd", fname,
                  name, (Py_ssize_t)n, nd, (Py_ssize_t)(nd ? d[0] : 1));

@@ -1,0 +1,177 @@
+"""``python -m benchmarks``: every speed figure of casadi-manip, each as a ratio against a
+baseline measured in the same run (medians over repeats; the machines are shared and noisy).
+
+Suites: per call (forward and inverse dynamics, mass matrix, adaptive controller step:
+interpreted, compiled through Python, compiled from a C loop, Pinocchio's Python
+bindings), a 1-s closed-loop adaptive simulation at 1 kHz (compiled RK4 rollout vs
+CasADi cvodes vs scipy solve_ivp with Pinocchio), and batch forward dynamics over
+100,000 states (Function.map serial and threaded, generated C on one thread and OpenMP).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+import casadi_manip as cm
+from casadi_manip.codegen.fastcall import Method, build_fast_module
+from casadi_manip.control import CONTROLLER_INPUTS, make_controller
+from casadi_manip.signals import Q0_EQ62
+
+from .batch import batch_seconds
+from .c_loop import c_loop_seconds
+from .timing import once_seconds, per_call_seconds
+
+TARGETS = {  # (suite, case) -> (bound, unit), from the issue
+    ("per_call", "forward_dynamics C loop"): (100e-9, "s"),
+    ("per_call", "adaptive controller C loop"): (300e-9, "s"),
+    ("per_call", "forward_dynamics compiled (Python)"): (1.5e-6, "s"),
+    ("closed_loop_1s", "compiled RK4 rollout (C loop)"): (0.3e-3, "s"),
+    ("batch_100k", "generated C, OpenMP"): (20e6, "evaluations/s"),
+}
+
+
+def _pinocchio():
+    try:
+        from . import baselines
+
+        if not baselines.scipy_numpy_rhs_available():
+            return None
+        return baselines
+    except ImportError:
+        return None
+
+
+def per_call(robot, rows, quick):
+    n = 2000 if quick else 20000
+    rng = np.random.default_rng(0)
+    q, qd, tau, F = rng.normal(size=4), rng.normal(size=4), rng.normal(size=4), rng.normal(size=6)
+    fast = robot.compiled()
+    ctrl = make_controller("adaptive", robot)
+    step = ca.Function("adaptive_step", ctrl.function.sx_in(), [ca.vertcat(*ctrl.function.call(ctrl.function.sx_in()))],
+                       CONTROLLER_INPUTS, ["tau_zdot"])
+    fast_ctrl = build_fast_module([Method(step, tuple(CONTROLLER_INPUTS))], stem="bench_ctrl")
+    ctrl_args = [0.3, q, qd, np.full(6, 2.25), q * 0.9, qd * 0.9, tau, F]
+    cases = {
+        "forward_dynamics": (robot.functions["forward_dynamics"], [q, qd, tau, F],
+                             lambda: fast.forward_dynamics(q, qd, tau, F)),
+        "inverse_dynamics": (robot.functions["inverse_dynamics"], [q, qd, tau, F],
+                             lambda: fast.inverse_dynamics(q, qd, tau, F)),
+        "mass_matrix": (robot.functions["mass_matrix"], [q], lambda: fast.mass_matrix(q)),
+        "adaptive controller": (step, ctrl_args, lambda: fast_ctrl.adaptive_step(*ctrl_args)),
+    }
+    c_loop = c_loop_seconds([(fn, [np.atleast_1d(a) for a in args], 1_000_000 if not quick else 100_000)
+                             for fn, args, _ in cases.values()])
+    pin = _pinocchio()
+    if pin is not None:
+        model, data = pin.pinocchio_model(robot)
+        import pinocchio
+
+        xq, xv, xt = q * np.r_[robot.params.r, 1, 1, 1], qd * np.r_[robot.params.r, 1, 1, 1], tau
+        pin_fd = per_call_seconds(lambda: pinocchio.aba(model, data, xq, xv, xt), n)
+        pin_crba = per_call_seconds(lambda: pinocchio.crba(model, data, xq), n)
+    for name, (fn, args, compiled_call) in cases.items():
+        interp = per_call_seconds(lambda fn=fn, args=args: fn(*args), max(200, n // 20))
+        comp = per_call_seconds(compiled_call, n)
+        cl = c_loop[fn.name()]
+        base = f"{name} interpreted"
+        rows.append(("per_call", base, interp, "s", None, None))
+        rows.append(("per_call", f"{name} compiled (Python)", comp, "s", base, interp / comp))
+        rows.append(("per_call", f"{name} C loop", cl, "s", base, interp / cl))
+        if pin is not None and name in ("forward_dynamics", "mass_matrix"):
+            pt = pin_fd if name == "forward_dynamics" else pin_crba
+            rows.append(("per_call", f"{name} Pinocchio (Python bindings)", pt, "s", base, interp / pt))
+            rows.append(("per_call", f"{name} compiled (Python) vs Pinocchio (Python)", comp, "s",
+                         f"{name} Pinocchio (Python bindings)", pt / comp))
+
+
+def closed_loop(robot, rows, quick):
+    from casadi_manip.codegen.bundle import bundle_closed_loop
+
+    _, loop = bundle_closed_loop(robot.model, "adaptive")
+    X0 = loop.initial_state(Q0_EQ62, np.zeros(4))
+    rollout = loop.rollout(1000)
+    fast = build_fast_module([Method(rollout, ("X0", "t0", "h"))], stem="bench_rollout")
+    repeats = 3 if quick else 7
+    cv = once_seconds(lambda: loop.run(Q0_EQ62, np.zeros(4)), repeats)
+    rows.append(("closed_loop_1s", "CasADi cvodes (rtol 1e-12)", cv, "s", None, None))
+    cv8 = once_seconds(lambda: loop.run(Q0_EQ62, np.zeros(4), rtol=1e-8, atol=1e-8), repeats)
+    rows.append(("closed_loop_1s", "CasADi cvodes (rtol 1e-8)", cv8, "s", "CasADi cvodes (rtol 1e-12)", cv / cv8))
+    py = per_call_seconds(lambda: fast.closed_loop_rollout(X0, 0.0, 1e-3), 5 if quick else 50)
+    rows.append(("closed_loop_1s", "compiled RK4 rollout (Python)", py, "s", "CasADi cvodes (rtol 1e-12)", cv / py))
+    c = c_loop_seconds([(rollout, [X0, np.array([0.0]), np.array([1e-3])], 50 if quick else 500)])
+    cl = c["closed_loop_rollout"]
+    rows.append(("closed_loop_1s", "compiled RK4 rollout (C loop)", cl, "s", "CasADi cvodes (rtol 1e-12)", cv / cl))
+    pin = _pinocchio()
+    if pin is not None:
+        model, data = pin.pinocchio_model(robot)
+        sp = once_seconds(lambda: pin.scipy_adaptive_simulation(model, data, robot), 1 if quick else 3)
+        rows.append(("closed_loop_1s", "scipy solve_ivp RK45 + Pinocchio", sp, "s", "CasADi cvodes (rtol 1e-12)",
+                     cv / sp))
+        rows.append(("closed_loop_1s", "compiled RK4 rollout (C loop) vs scipy + Pinocchio", cl, "s",
+                     "scipy solve_ivp RK45 + Pinocchio", sp / cl))
+
+
+def batch(robot, rows, quick):
+    n = 20_000 if quick else 100_000
+    fd = robot.functions["forward_dynamics"]
+    rng = np.random.default_rng(1)
+    args = [rng.uniform(-0.25, 0.25, (k, n)) for k in (4, 4, 4, 6)]
+    serial = fd.map(n, "serial")
+    threaded = fd.map(n, "thread", os.cpu_count() or 2)
+    t_serial = once_seconds(lambda: serial(*args), 3)
+    t_thread = once_seconds(lambda: threaded(*args), 3)
+    c = batch_seconds(fd, n, os.cpu_count() or 2)
+    base = "Function.map serial (interpreted)"
+    rows.append(("batch_100k", base, n / t_serial, "evaluations/s", None, None))
+    rows.append(("batch_100k", "Function.map thread (interpreted)", n / t_thread, "evaluations/s", base,
+                 t_serial / t_thread))
+    rows.append(("batch_100k", "generated C, one thread", n / c["serial"], "evaluations/s", base,
+                 t_serial / c["serial"]))
+    rows.append(("batch_100k", "generated C, OpenMP", n / c["openmp"], "evaluations/s", "generated C, one thread",
+                 c["serial"] / c["openmp"]))
+
+
+def _format(value, unit):
+    if unit == "s":
+        for scale, name in ((1e-6, "ns"), (1e-3, "us"), (1.0, "ms")):
+            if value < scale:
+                return f"{value / scale * 1e3:9.3g} {name}"
+        return f"{value:9.3g} s"
+    return f"{value / 1e6:9.3g} M{unit}"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default="benchmarks/results.json", help="JSON output file")
+    parser.add_argument("--quick", action="store_true", help="fewer repeats (a smoke run)")
+    parser.add_argument("--model", default="consistent", choices=cm.MobileManipulator.models())
+    args = parser.parse_args(argv)
+    robot = cm.MobileManipulator(args.model)
+    rows: list = []
+    for suite in (per_call, closed_loop, batch):
+        print(f"running {suite.__name__} ...", file=sys.stderr)
+        suite(robot, rows, args.quick)
+    print(f"{'suite':15s} {'case':55s} {'median':>13s}  {'ratio':>8s}  baseline")
+    out_rows = []
+    for suite, case, value, unit, base, ratio in rows:
+        target = TARGETS.get((suite, case))
+        met = None if target is None else (value <= target[0] if unit == "s" else value >= target[0])
+        flag = "" if met is None else ("  target met" if met else "  TARGET MISSED")
+        ratio_txt = f"{ratio:8.3g}x" if ratio is not None else " " * 9
+        print(f"{suite:15s} {case:55s} {_format(value, unit)}  {ratio_txt}  {base or '(baseline)'}{flag}")
+        out_rows.append({"suite": suite, "case": case, "median": value, "unit": unit, "baseline": base,
+                         "ratio": ratio, "target": None if target is None else target[0], "target_met": met})
+    meta = {"model": args.model, "machine": platform.machine(), "python": platform.python_version(),
+            "casadi": ca.__version__, "cpus": os.cpu_count(), "quick": args.quick}
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(json.dumps({"meta": meta, "results": out_rows}, indent=2) + "\n")
+    print(f"wrote {args.out}", file=sys.stderr)
+    return 0
