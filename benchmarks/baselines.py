@@ -196,7 +196,7 @@ def _output_times(t_final: float, dt: float) -> list[tuple[float, float, np.ndar
 
 
 def scipy_adaptive_simulation(model: pinocchio.Model, data: pinocchio.Data, robot: MobileManipulator,
-                              t_final: float = 1.0, dt: float = 1e-3
+                              t_final: float = 1.0, dt: float = 1e-3, rtol: float = 1e-8, atol: float = 1e-10
                               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The Section 4 adaptive run (Eqs. 47, 57, 60-66) on SciPy's RK45 with a numpy + Pinocchio RHS.
 
@@ -208,7 +208,7 @@ def scipy_adaptive_simulation(model: pinocchio.Model, data: pinocchio.Data, robo
     ``F_hat' = -Gam^-1 J (e' + Lam e)``, the plant Pinocchio's ABA.  The run is
     split at 0.5, 0.6 and 0.8 s and every signal is read strictly inside its segment,
     as :func:`casadi_manip.simulate.simulate` does; ``solve_ivp`` uses RK45 with
-    ``rtol=1e-8``, ``atol=1e-10``.
+    ``rtol=1e-8``, ``atol=1e-10`` by default.
 
     Parameters
     ----------
@@ -256,7 +256,7 @@ def scipy_adaptive_simulation(model: pinocchio.Model, data: pinocchio.Data, robo
     X = np.concatenate([Q0_EQ62, np.zeros(n), np.full(6, 2.25)])
     times, states = [np.zeros(1)], [X[None, :]]
     for lo, hi, t_eval in _output_times(t_final, dt):
-        sol = solve_ivp(rhs, (lo, hi), X, method="RK45", t_eval=t_eval, args=(lo, hi), rtol=1e-8, atol=1e-10)
+        sol = solve_ivp(rhs, (lo, hi), X, method="RK45", t_eval=t_eval, args=(lo, hi), rtol=rtol, atol=atol)
         if not sol.success:
             raise RuntimeError(f"solve_ivp failed in [{lo:g}, {hi:g}] s: {sol.message}")
         times.append(sol.t)

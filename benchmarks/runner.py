@@ -49,6 +49,18 @@ def _pinocchio():
         return None
 
 
+def pinocchio_agreement(pin, model, data, robot, n: int = 100) -> float:
+    """Largest relative difference of forward dynamics (with a wrench) at random states."""
+    fd = pin.pinocchio_forward_dynamics(model, data, robot)
+    rng = np.random.default_rng(2)
+    worst = 0.0
+    for _ in range(n):
+        q, qd, tau, F = rng.uniform(-3, 3, 4), rng.normal(size=4), rng.normal(size=4), rng.normal(size=6)
+        ref = robot.forward_dynamics(q, qd, tau, F)
+        worst = max(worst, float(np.abs(fd(q, qd, tau, F) - ref).max() / max(1.0, np.abs(ref).max())))
+    return worst
+
+
 def per_call(robot, rows, quick):
     n = 2000 if quick else 20000
     rng = np.random.default_rng(0)
@@ -74,6 +86,11 @@ def per_call(robot, rows, quick):
         model, data = pin.pinocchio_model(robot)
         import pinocchio
 
+        worst = pinocchio_agreement(pin, model, data, robot)
+        rows.append(("per_call", "Pinocchio vs casadi-manip forward dynamics, max relative difference", worst, "-",
+                     None, None))
+        if worst > 1e-9:
+            raise SystemExit(f"Pinocchio's model disagrees with casadi-manip by {worst:.3g} > 1e-9: not timing it")
         xq, xv, xt = q * np.r_[robot.params.r, 1, 1, 1], qd * np.r_[robot.params.r, 1, 1, 1], tau
         pin_fd = per_call_seconds(lambda: pinocchio.aba(model, data, xq, xv, xt), n)
         pin_crba = per_call_seconds(lambda: pinocchio.crba(model, data, xq), n)
@@ -113,10 +130,14 @@ def closed_loop(robot, rows, quick):
     if pin is not None:
         model, data = pin.pinocchio_model(robot)
         sp = once_seconds(lambda: pin.scipy_adaptive_simulation(model, data, robot), 1 if quick else 3)
-        rows.append(("closed_loop_1s", "scipy solve_ivp RK45 + Pinocchio", sp, "s", "CasADi cvodes (rtol 1e-12)",
+        rows.append(("closed_loop_1s", "scipy RK45 + Pinocchio (rtol 1e-8)", sp, "s", "CasADi cvodes (rtol 1e-12)",
                      cv / sp))
-        rows.append(("closed_loop_1s", "compiled RK4 rollout (C loop) vs scipy + Pinocchio", cl, "s",
-                     "scipy solve_ivp RK45 + Pinocchio", sp / cl))
+        sp3 = once_seconds(lambda: pin.scipy_adaptive_simulation(model, data, robot, rtol=1e-3, atol=1e-6),
+                           1 if quick else 3)
+        rows.append(("closed_loop_1s", "scipy RK45 + Pinocchio (scipy defaults, rtol 1e-3)", sp3, "s",
+                     "CasADi cvodes (rtol 1e-12)", cv / sp3))
+        rows.append(("closed_loop_1s", "compiled RK4 rollout (C loop) vs scipy + Pinocchio (rtol 1e-3)", cl, "s",
+                     "scipy RK45 + Pinocchio (scipy defaults, rtol 1e-3)", sp3 / cl))
 
 
 def batch(robot, rows, quick):
@@ -140,6 +161,8 @@ def batch(robot, rows, quick):
 
 
 def _format(value, unit):
+    if unit == "-":
+        return f"{value:12.3g}"
     if unit == "s":
         for scale, name in ((1e-6, "ns"), (1e-3, "us"), (1.0, "ms")):
             if value < scale:
