@@ -108,6 +108,21 @@ def cmd_codegen(args) -> int:
     return 0
 
 
+def cmd_montecarlo(args) -> int:
+    from .montecarlo import run_study
+
+    if args.runs < 1:
+        raise ValueError(f"--runs must be a positive integer, got {args.runs}")
+    summary = run_study(args.out, args.runs, args.seed, initial_guess=args.initial_guess,
+                        uncertainty=args.uncertainty)
+    print(f"{'controller':20s} {'ee p95 [mm]':>12s} {'pointing p95 [mrad]':>20s} {'settling p95 [s]':>17s}")
+    for name, s in summary["controllers"].items():
+        print(f"{name:20s} {s['ee_error_mm_p95']:12.4g} {s['pointing_error_mrad_p95']:20.4g} "
+              f"{s['settling_time_s_p95']:17.3g}")
+    print(f"wrote {args.out}/ (summary.json, report.md, histograms, box plots)")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .variants import variant_names
 
@@ -142,6 +157,14 @@ def build_parser() -> argparse.ArgumentParser:
                    choices=["feedforward", "feedback_linearization", "impedance", "adaptive"])
     g.add_argument("--dt", type=float, default=1e-3, help="fixed step of the example [s]")
     g.set_defaults(func=cmd_codegen)
+    m = sub.add_parser("montecarlo", help="firing-recoil Monte Carlo of the controllers under model error")
+    m.add_argument("--runs", type=int, default=1000, help="number of draws (each run with every controller)")
+    m.add_argument("--seed", type=int, default=0, help="random seed (same seed, same numbers)")
+    m.add_argument("--out", default="montecarlo", help="output folder (default montecarlo/)")
+    m.add_argument("--initial-guess", type=float, default=0.0,
+                   help="constant wrench guess and F_hat(0) on every component (Eq. 66: 2.25)")
+    m.add_argument("--uncertainty", type=float, default=0.2, help="relative mass and inertia error (0.2: +-20%%)")
+    m.set_defaults(func=cmd_montecarlo)
     return parser
 
 

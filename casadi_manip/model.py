@@ -63,7 +63,7 @@ class MobileManipulator:
         ``forward_dynamics(q, qd, tau, F) -> qdd``, ``inverse_dynamics(q, qd, qdd, F)
         -> tau``, ``mass_matrix(q) -> D``, ``coriolis_matrix(q, qd) -> C``,
         ``coriolis_vector(q, qd) -> Cqd``, ``gravity_vector(q) -> G``,
-        ``wrench_jacobian(q) -> J``, ``energy(q, qd) -> (T, U, E)``,
+        ``wrench_jacobian(q) -> J``, ``wrist_centre(q) -> p``, ``energy(q, qd) -> (T, U, E)``,
         ``state_derivative(x, u, F) -> xdot``, ``linearization(x, u, F) -> (A, B)``,
         ``tool_transform(q7) -> T``, ``tool_pose(q7) -> pose``,
         ``tool_jacobian(q7) -> J``, ``tool_geometric_jacobian(q7) -> J``,
@@ -151,6 +151,8 @@ class MobileManipulator:
         self._add("coriolis_vector", [e.q, e.qd], [e.Cqd], ["q", "qd"], ["Cqd"])
         self._add("gravity_vector", [e.q], [e.G], ["q"], ["G"])
         self._add("wrench_jacobian", [e.q], [e.J], ["q"], ["J"])
+        wc = chain_frames(self.description, e.q)[-1][0:3, 3]
+        self._add("wrist_centre", [e.q], [wc], ["q"], ["p"])
         self._add("forward_dynamics", [e.q, e.qd, e.tau, e.F], [e.forward], ["q", "qd", "tau", "F"], ["qdd"])
         self._add("inverse_dynamics", [e.q, e.qd, e.qdd, e.F], [e.inverse], ["q", "qd", "qdd", "F"], ["tau"])
         self._add("energy", [e.q, e.qd], [e.T, e.U, e.T + e.U], ["q", "qd"], ["T", "U", "E"])
@@ -217,6 +219,10 @@ class MobileManipulator:
     def wrench_jacobian(self, q) -> np.ndarray:
         """Geometric Jacobian ``[v; omega]`` of the wrist centre, shape ``(6, n_dof)``."""
         return self._eval("wrench_jacobian", self._q(q))[0]
+
+    def wrist_centre(self, q) -> np.ndarray:
+        """World position of the point where the wrench acts (end of the dynamic chain), ``(3,)``."""
+        return self._eval("wrist_centre", self._q(q))[0].ravel()
 
     def forward_dynamics(self, q, qd, tau, wrench=None) -> np.ndarray:
         """``qdd = D^-1 (tau - C qd - G - J^T F)``, shape ``(n_dof,)``.

@@ -23,19 +23,33 @@ from .kinematics import chain_frames
 from .lagrangian import EquationsOfMotion, assemble
 from .variants import chain_energies
 
-__all__ = ["projected_equations"]
+__all__ = ["n_bodies", "projected_equations", "projected_terms"]
 
 
-def projected_equations(desc: RobotDescription, q: ca.SX, qd: ca.SX) -> EquationsOfMotion:
-    """``D, C qd, G, J`` of ``desc`` by the projected Newton-Euler equations."""
+def n_bodies(desc: RobotDescription) -> int:
+    """Bodies with inertial data: the rail (wheels and chassis) and each dynamic link."""
+    return 1 + desc.n_dynamic_links
+
+
+def projected_terms(desc: RobotDescription, q: ca.SX, qd: ca.SX, mass_scale=None, inertia_scale=None):
+    """``(D, C qd, G, J)`` of ``desc`` by the projected Newton-Euler equations.
+
+    ``mass_scale`` and ``inertia_scale`` (length :func:`n_bodies`, numbers or SX;
+    default ones) multiply each body's mass and inertia: index 0 is the rail (wheel
+    and chassis masses, wheel inertia), index ``i`` link ``i``.  The dynamics are
+    linear in them, which is what a model-uncertainty study needs.
+    """
     n = q.numel()
+    nb = n_bodies(desc)
+    ms = ca.DM.ones(nb) if mass_scale is None else mass_scale
+    js = ca.DM.ones(nb) if inertia_scale is None else inertia_scale
     b = desc.base
     frames = chain_frames(desc, q)
     ez = ca.DM([0.0, 0.0, 1.0])
     # The rail: wheels and chassis translate with x = r q0; each wheel spins at qd0.
     m_rail = b.n_wheels * b.wheel_mass + b.chassis_mass
     D = ca.SX.zeros(n, n)
-    D[0, 0] = m_rail * b.wheel_radius**2 + b.n_wheels * b.wheel_inertia
+    D[0, 0] = ms[0] * m_rail * b.wheel_radius**2 + js[0] * b.n_wheels * b.wheel_inertia
     Cqd = ca.SX.zeros(n)
     G = ca.SX.zeros(n)
     omega = ca.SX.zeros(3)
@@ -44,15 +58,22 @@ def projected_equations(desc: RobotDescription, q: ca.SX, qd: ca.SX) -> Equation
         omega = omega + frames[i][0:3, 2] * qd[i + 1]  # revolute joint i+1 turns about z of frame i
         R, p = frames[i + 1][0:3, 0:3], frames[i + 1][0:3, 3]
         com = p + R @ ca.DM(link.com)
+        mass = ms[i + 1] * link.mass
         Jv = ca.jacobian(com, q)
         Jw = ca.jacobian(omega, qd)
-        Iw = R @ ca.DM(link.inertia) @ R.T
+        Iw = js[i + 1] * (R @ ca.DM(link.inertia) @ R.T)
         a_bias = ca.jtimes(Jv @ qd, q, qd)
         alpha_bias = ca.jtimes(omega, q, qd)
-        D += link.mass * Jv.T @ Jv + Jw.T @ Iw @ Jw
-        Cqd += Jv.T @ (link.mass * a_bias) + Jw.T @ (Iw @ alpha_bias + ca.cross(omega, Iw @ omega))
-        G += Jv.T @ (link.mass * desc.gravity * ez)
+        D += mass * Jv.T @ Jv + Jw.T @ Iw @ Jw
+        Cqd += Jv.T @ (mass * a_bias) + Jw.T @ (Iw @ alpha_bias + ca.cross(omega, Iw @ omega))
+        G += Jv.T @ (mass * desc.gravity * ez)
     wrist = frames[desc.n_dynamic_links]
     J = ca.vertcat(ca.jacobian(wrist[0:3, 3], q), ca.jacobian(omega, qd))
+    return D, Cqd, G, J
+
+
+def projected_equations(desc: RobotDescription, q: ca.SX, qd: ca.SX) -> EquationsOfMotion:
+    """The equations of motion of ``desc`` from :func:`projected_terms` (nominal inertia)."""
+    D, Cqd, G, J = projected_terms(desc, q, qd)
     T, U = chain_energies(desc, q, qd)
     return assemble(q, qd, T, U, D, Cqd, G, J)

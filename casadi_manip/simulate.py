@@ -14,15 +14,35 @@ import casadi as ca
 import numpy as np
 
 from ._checks import as_vector
-from .control.base import N_STATE, Controller
+from .control.base import Controller
 from .signals import Signal, constant_wrench
 from .simulation_result import SimulationResult
 
-__all__ = ["ClosedLoop", "SimulationError", "simulate"]
+__all__ = ["ClosedLoop", "SimulationError", "read_inside", "rk4_step", "simulate"]
 
 
 _EDGE = 1e-12  # [s] how far inside its segment a signal is read
 _DIVERGED = 1e6  # a state entry beyond this (rad, rad/s, N) means the run diverged
+
+
+def read_inside(time, lo, hi):
+    """``time`` clamped to ``[lo + 1e-12, hi - 1e-12]``: the instant at which the signals
+    of an interval ``[lo, hi]`` are read, so that a step ending or starting on a break
+    point sees the piece it belongs to."""
+    return ca.fmin(ca.fmax(time, lo + _EDGE), hi - _EDGE)
+
+
+def rk4_step(f, t, X, h):
+    """One classical RK4 step of ``X' = f(t, X, lo, hi)`` over ``[t, t + h]`` (SX).
+
+    ``f`` reads its signals inside the step (:func:`read_inside` with ``lo = t``,
+    ``hi = t + h``): a fixed step never straddles a break point that lies on its grid.
+    """
+    k1 = f(t, X, t, t + h)
+    k2 = f(t + h / 2, X + h / 2 * k1, t, t + h)
+    k3 = f(t + h / 2, X + h / 2 * k2, t, t + h)
+    k4 = f(t + h, X + h * k3, t, t + h)
+    return X + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
 class SimulationError(RuntimeError):
@@ -60,13 +80,13 @@ class ClosedLoop:
         self.breakpoints = tuple(sorted(set(reference.breakpoints) | set(self.wrench.breakpoints)
                                         | set(controller_wrench.breakpoints)))
         n = plant.n_dof
-        self.n_x = plant.n_state + N_STATE
+        self.n_x = plant.n_state + controller.n_z
         t, X = ca.SX.sym("t"), ca.SX.sym("X", self.n_x)
         x, z = X[: plant.n_state], X[plant.n_state:]
         q, qd = x[0::2], x[1::2]
         q_ref, qd_ref, qdd_ref = reference.function(t)
         F_true = self.wrench.function(t)
-        tau, zdot = controller.function(t, q, qd, z, q_ref, qd_ref, qdd_ref, controller_wrench.function(t))
+        tau, zdot, F_hat = controller.function(t, q, qd, z, q_ref, qd_ref, qdd_ref, controller_wrench.function(t))
         qdd = plant.functions["forward_dynamics"](q, qd, tau, F_true)
         xdot = ca.SX.zeros(plant.n_state)
         xdot[0::2], xdot[1::2] = qd, qdd
@@ -77,24 +97,17 @@ class ClosedLoop:
         self._t, self._X, self._Xdot = t, X, Xdot
         self.ode = ca.Function("closed_loop_ode", [t, X], [Xdot], ["t", "X"], ["Xdot"])
         self.outputs = ca.Function("closed_loop_outputs", [t, X],
-                                   [tau, qdd, F_true, q_ref, qd_ref, qdd_ref, tool, tool_ref],
+                                   [tau, qdd, F_true, q_ref, qd_ref, qdd_ref, tool, tool_ref, F_hat],
                                    ["t", "X"], ["tau", "qdd", "F", "q_ref", "qd_ref", "qdd_ref", "tool",
-                                                "tool_ref"])
-        # Within an interval [lo, hi] (a segment, or one fixed step, which never straddles a
-        # break point) every signal is read strictly inside it, so that a step ending or
-        # starting on a break point sees the piece it belongs to.
+                                                "tool_ref", "F_hat"])
+        # Within a segment [lo, hi] every signal is read strictly inside it (see rk4_step).
         lo, hi, h = ca.SX.sym("lo"), ca.SX.sym("hi"), ca.SX.sym("h")
 
         def f(time, state, a=lo, b=hi):
-            inside = ca.fmin(ca.fmax(time, a + _EDGE), b - _EDGE)
-            return ca.substitute(Xdot, ca.vertcat(t, X), ca.vertcat(inside, state))
+            return ca.substitute(Xdot, ca.vertcat(t, X), ca.vertcat(read_inside(time, a, b), state))
 
-        k1 = f(t, X, t, t + h)
-        k2 = f(t + h / 2, X + h / 2 * k1, t, t + h)
-        k3 = f(t + h / 2, X + h / 2 * k2, t, t + h)
-        k4 = f(t + h, X + h * k3, t, t + h)
-        self.rk4_step = ca.Function("closed_loop_step", [t, X, h], [X + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)],
-                                    ["t", "X", "h"], ["X_next"])
+        self.rk4_step = ca.Function("closed_loop_step", [t, X, h], [rk4_step(f, t, X, h)], ["t", "X", "h"],
+                                    ["X_next"])
         self._segment_ode = f
         self._lo, self._hi = lo, hi
         self._cvodes: dict[tuple, ca.Function] = {}
@@ -119,7 +132,7 @@ class ClosedLoop:
         """``X0 = (x0, z0)`` with the interleaved plant state of Eq. 37."""
         q0 = as_vector(q0, self.plant.n_dof, "q0")
         qd0 = as_vector(qd0, self.plant.n_dof, "qd0")
-        z0 = self.controller.z0 if z0 is None else as_vector(z0, N_STATE, "z0")
+        z0 = self.controller.z0 if z0 is None else as_vector(z0, self.controller.n_z, "z0")
         return np.concatenate([np.column_stack([q0, qd0]).ravel(), z0])
 
     def _integrator(self, K: int, rtol: float, atol: float) -> ca.Function:
@@ -183,9 +196,9 @@ class ClosedLoop:
     def _result(self, t: np.ndarray, S: np.ndarray) -> SimulationResult:
         N = t.size
         outs = self.outputs.map(N)(t[None, :], S.T)
-        tau, qdd, F, q_ref, qd_ref, qdd_ref, tool, tool_ref = (np.array(o).T for o in outs)
+        tau, qdd, F, q_ref, qd_ref, qdd_ref, tool, tool_ref, F_hat = (np.array(o).T for o in outs)
         ns = self.plant.n_state
-        return SimulationResult(t=t, q=S[:, 0:ns:2], qd=S[:, 1:ns:2], qdd=qdd, tau=tau, F_hat=S[:, ns:], wrench=F,
+        return SimulationResult(t=t, q=S[:, 0:ns:2], qd=S[:, 1:ns:2], qdd=qdd, tau=tau, F_hat=F_hat, wrench=F,
                                 q_ref=q_ref, qd_ref=qd_ref, qdd_ref=qdd_ref, tool_position=tool,
                                 tool_position_ref=tool_ref, controller=self.controller.name, model=self.plant.model)
 

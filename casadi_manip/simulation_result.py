@@ -26,8 +26,9 @@ class SimulationResult:
     """Signals of one closed-loop run, sampled at the times ``t`` (shape ``(N,)``).
 
     ``q, qd, qdd, tau, q_ref, qd_ref, qdd_ref`` have shape ``(N, 4)``; ``F_hat``
-    (the controller state: the wrench estimate of the adaptive law, constant for
-    the others) and ``wrench`` (the true wrench acting, CONVENTIONS.md) ``(N, 6)``;
+    (the wrench the controller assumes: the adaptive or observer estimate, the
+    impedance law's input, zero for the others) and ``wrench`` (the true wrench
+    acting, CONVENTIONS.md) ``(N, 6)``;
     ``tool_position`` and ``tool_position_ref`` ``(N, 3)`` [m] -- the tool point with
     the wrist joints locked at zero.
     """

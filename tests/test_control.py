@@ -25,7 +25,7 @@ def test_shared_signature(robot):
     for name in ("feedforward", "feedback_linearization", "impedance", "adaptive"):
         fn = make_controller(name, robot).function
         assert fn.name() == name
-        assert fn.name_in() == CONTROLLER_INPUTS and fn.name_out() == ["tau", "zdot"]
+        assert fn.name_in() == CONTROLLER_INPUTS and fn.name_out() == ["tau", "zdot", "F_hat"]
 
 
 def test_eq59_inverse_then_forward_dynamics_tracks(robot):

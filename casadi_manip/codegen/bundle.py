@@ -132,7 +132,7 @@ int main(void) {{
   casadi_real sw[closed_loop_step_SZ_W + 1];
   casadi_real q[4], qd[4];
   const casadi_real* carg[{controller}_SZ_ARG + 1] = {{&t, q, qd, X + 8, ref, ref + 4, ref + 8, F}};
-  casadi_real* cres[{controller}_SZ_RES + 1] = {{tau, zdot}};
+  casadi_real* cres[{controller}_SZ_RES + 1] = {{tau, zdot, 0}};
   casadi_int ciw[{controller}_SZ_IW + 1];
   casadi_real cw[{controller}_SZ_W + 1];
   int k, i;
@@ -211,7 +211,7 @@ static casadi_int iw[{b.controller}_SZ_IW + 1];
 static casadi_real w[{b.controller}_SZ_W + 1];
 /* inputs: t, q[4], qd[4], z[6] (controller state, F_hat), q_ref[4], qd_ref[4], qdd_ref[4], F[6] */
 const casadi_real* arg[{b.controller}_SZ_ARG + 1] = {{&t, q, qd, z, q_ref, qd_ref, qdd_ref, F}};
-casadi_real* res[{b.controller}_SZ_RES + 1] = {{tau, zdot}};
+casadi_real* res[{b.controller}_SZ_RES + 1] = {{tau, zdot, F_hat}};  /* a null pointer skips an output */
 {b.controller}(arg, res, iw, w, 0);     /* tau[4] to the motors, then integrate z += h * zdot */
 ```
 

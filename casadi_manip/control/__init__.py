@@ -2,29 +2,33 @@
 
 from .base import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, Controller, spd_gain
 from .laws import (
-                   CONTROLLERS,
-                   F_HAT0_EQ66,
-                   GAMMA_EQ65,
-                   LAMBDA_EQ65,
-                   adaptive,
-                   feedback_linearization,
-                   feedforward,
-                   impedance,
-                   make_controller,
+           F_HAT0_EQ66,
+           GAMMA_EQ65,
+           LAMBDA_EQ65,
+           adaptive,
+           feedback_linearization,
+           feedforward,
+           impedance,
 )
+from .observer import momentum_observer
+from .proven import adaptive_dinv, slotine_li
+from .registry import CONTROLLERS, make_controller
 
 __all__ = [
-                   "CONTROLLERS",
-                   "CONTROLLER_INPUTS",
-                   "CONTROLLER_OUTPUTS",
-                   "F_HAT0_EQ66",
-                   "GAMMA_EQ65",
-                   "LAMBDA_EQ65",
-                   "Controller",
-                   "adaptive",
-                   "feedback_linearization",
-                   "feedforward",
-                   "impedance",
-                   "make_controller",
-                   "spd_gain",
+           "CONTROLLERS",
+           "CONTROLLER_INPUTS",
+           "CONTROLLER_OUTPUTS",
+           "F_HAT0_EQ66",
+           "GAMMA_EQ65",
+           "LAMBDA_EQ65",
+           "Controller",
+           "adaptive",
+           "adaptive_dinv",
+           "feedback_linearization",
+           "feedforward",
+           "impedance",
+           "make_controller",
+           "momentum_observer",
+           "slotine_li",
+           "spd_gain",
 ]

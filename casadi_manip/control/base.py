@@ -1,10 +1,12 @@
 """What every controller shares: one signature, gain validation, the symbols of the law.
 
 Every law is a ``casadi.Function`` named after it with inputs
-``(t, q, qd, z, q_ref, qd_ref, qdd_ref, F)`` and outputs ``(tau, zdot)``: ``z`` is the
-controller state (6 entries; the wrench estimate ``F_hat`` of the adaptive law,
-unused and constant for the others) and ``F`` the known or guessed wrench.  The
-simulator, the generated C and the benchmarks treat all laws alike through it.
+``(t, q, qd, z, q_ref, qd_ref, qdd_ref, F)`` and outputs ``(tau, zdot, F_hat)``: ``z``
+is the controller state (the wrench estimate of the adaptive laws, the momentum
+integral of the observer; 6 entries unless a law says otherwise, unused for the
+laws without state), ``F`` the known or guessed wrench, and ``F_hat`` the wrench the
+law currently assumes (its estimate, its input, or zero).  The simulator, the
+generated C and the benchmarks treat all laws alike through it.
 """
 
 from __future__ import annotations
@@ -25,8 +27,8 @@ __all__ = [
 ]
 
 CONTROLLER_INPUTS = ["t", "q", "qd", "z", "q_ref", "qd_ref", "qdd_ref", "F"]
-CONTROLLER_OUTPUTS = ["tau", "zdot"]
-N_STATE = 6  # controller state: a wrench estimate
+CONTROLLER_OUTPUTS = ["tau", "zdot", "F_hat"]
+N_STATE = 6  # default size of the controller state: a wrench estimate
 
 
 @dataclasses.dataclass(frozen=True)
@@ -38,10 +40,15 @@ class Controller:
     gains: dict
     z0: np.ndarray
 
+    @property
+    def n_z(self) -> int:
+        """Size of the controller state ``z``."""
+        return int(np.size(self.z0))
+
     def __call__(self, t, q, qd, z, q_ref, qd_ref, qdd_ref, F):
-        """Evaluate ``(tau, zdot)`` numerically (numpy in, numpy out)."""
-        tau, zdot = self.function(t, q, qd, z, q_ref, qd_ref, qdd_ref, F)
-        return np.array(tau).ravel(), np.array(zdot).ravel()
+        """Evaluate ``(tau, zdot, F_hat)`` numerically (numpy in, numpy out)."""
+        out = self.function(t, q, qd, z, q_ref, qd_ref, qdd_ref, F)
+        return tuple(np.array(o).ravel() for o in out)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -60,16 +67,17 @@ class LawSymbols:
     def inputs(self) -> list[ca.SX]:
         return [getattr(self, n) for n in CONTROLLER_INPUTS]
 
-    def function(self, name: str, tau: ca.SX, zdot: ca.SX | None = None) -> ca.Function:
-        """The law as a named Function of the shared signature."""
-        zdot = ca.SX.zeros(N_STATE) if zdot is None else zdot
-        return ca.Function(name, self.inputs(), [tau, zdot], CONTROLLER_INPUTS, CONTROLLER_OUTPUTS)
+    def function(self, name: str, tau: ca.SX, zdot: ca.SX | None = None, F_hat: ca.SX | None = None) -> ca.Function:
+        """The law as a named Function of the shared signature (missing outputs are zero)."""
+        zdot = ca.SX.zeros(self.z.numel()) if zdot is None else zdot
+        F_hat = ca.SX.zeros(6) if F_hat is None else F_hat
+        return ca.Function(name, self.inputs(), [tau, zdot, F_hat], CONTROLLER_INPUTS, CONTROLLER_OUTPUTS)
 
 
-def law_symbols(n_dof: int) -> LawSymbols:
-    """Fresh SX symbols for a law of a robot with ``n_dof`` joints."""
+def law_symbols(n_dof: int, n_z: int = N_STATE) -> LawSymbols:
+    """Fresh SX symbols for a law of a robot with ``n_dof`` joints and ``n_z`` states."""
     s = lambda name, n: ca.SX.sym(name, n)
-    return LawSymbols(s("t", 1), s("q", n_dof), s("qd", n_dof), s("z", N_STATE), s("q_ref", n_dof),
+    return LawSymbols(s("t", 1), s("q", n_dof), s("qd", n_dof), s("z", n_z), s("q_ref", n_dof),
                       s("qd_ref", n_dof), s("qdd_ref", n_dof), s("F", 6))
 
 

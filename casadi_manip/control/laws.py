@@ -20,7 +20,6 @@ from .._checks import as_vector
 from .base import N_STATE, Controller, LawSymbols, law_symbols, spd_gain
 
 __all__ = [
-    "CONTROLLERS",
     "F_HAT0_EQ66",
     "GAMMA_EQ65",
     "LAMBDA_EQ65",
@@ -28,7 +27,6 @@ __all__ = [
     "feedback_linearization",
     "feedforward",
     "impedance",
-    "make_controller",
 ]
 
 LAMBDA_EQ65 = np.array([25.0, 35.0, 40.0, 80.0])
@@ -76,7 +74,8 @@ def impedance(robot, Lam=LAMBDA_EQ65) -> Controller:
     Lam = spd_gain(Lam, robot.n_dof, "Lambda")
     s = law_symbols(robot.n_dof)
     tau, J = _fl_torque(robot, s, Lam)
-    return Controller("impedance", s.function("impedance", tau + J.T @ s.F), {"Lambda": Lam}, np.zeros(N_STATE))
+    return Controller("impedance", s.function("impedance", tau + J.T @ s.F, F_hat=s.F), {"Lambda": Lam},
+                      np.zeros(N_STATE))
 
 
 def adaptive(robot, Lam=LAMBDA_EQ65, Gam=GAMMA_EQ65, F_hat0=F_HAT0_EQ66) -> Controller:
@@ -91,16 +90,5 @@ def adaptive(robot, Lam=LAMBDA_EQ65, Gam=GAMMA_EQ65, F_hat0=F_HAT0_EQ66) -> Cont
     tau, J = _fl_torque(robot, s, Lam)
     _, _, sliding = _errors(s, Lam)
     zdot = -ca.DM(np.linalg.inv(Gam)) @ J @ sliding
-    fn = s.function("adaptive", tau + J.T @ s.z, zdot)
+    fn = s.function("adaptive", tau + J.T @ s.z, zdot, s.z)
     return Controller("adaptive", fn, {"Lambda": Lam, "Gamma": Gam}, F_hat0)
-
-
-CONTROLLERS = {"feedforward": feedforward, "feedback_linearization": feedback_linearization,
-               "impedance": impedance, "adaptive": adaptive}
-
-
-def make_controller(name: str, robot, **gains) -> Controller:
-    """The controller called ``name`` for ``robot``, with optional gains."""
-    if name not in CONTROLLERS:
-        raise ValueError(f"unknown controller {name!r}; expected one of {list(CONTROLLERS)}")
-    return CONTROLLERS[name](robot, **gains)

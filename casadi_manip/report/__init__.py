@@ -1,6 +1,7 @@
 """Reporting of Section 4: tracking metrics, the figures (Figs. 2-16) and ``report.md``."""
 
 from .figures import (
+    distributions,
     force_estimate,
     joint_comparison,
     kinematic_check,
@@ -16,6 +17,7 @@ __all__ = [
     "METRIC_NAMES",
     "compare",
     "compute_metrics",
+    "distributions",
     "force_estimate",
     "improvement",
     "is_reproduced",

@@ -267,3 +267,32 @@ def kinematic_check(
         plot_signals(paths[2], t, {"generating": qd_generating, "Eq. 11 minimum-norm": qd_inverse},
                      "rad/s", titles[2], names=JOINT_RATES),
     )
+
+
+def distributions(path: str | Path, samples: Mapping[str, np.ndarray], xlabel: str, title: str,
+                  kind: str = "hist") -> Path:
+    """One figure of the distribution of ``samples`` per controller: overlaid histograms
+    (``kind="hist"``) or a box plot (``kind="box"``), e.g. the Monte-Carlo aim errors."""
+    if kind not in ("hist", "box"):
+        raise ValueError(f"kind must be 'hist' or 'box', got {kind!r}")
+    if not samples:
+        raise ValueError("no samples to plot")
+    fig = Figure(figsize=(8.0, 4.5))
+    ax = fig.add_subplot(1, 1, 1)
+    names = list(samples)
+    data = [np.asarray(samples[n], dtype=float).ravel() for n in names]
+    if kind == "hist":
+        edges = np.histogram_bin_edges(np.concatenate(data), bins=40)
+        for name, d in zip(names, data):
+            ax.hist(d, bins=edges, histtype="step", linewidth=1.5, label=name)
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel("count")
+        ax.legend()
+    else:
+        ax.boxplot(data, whis=(5, 95), showfliers=False)
+        ax.set_xticks(range(1, len(names) + 1), names, rotation=15)
+        ax.set_ylabel(xlabel)
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    fig.tight_layout()
+    return _save(fig, path)

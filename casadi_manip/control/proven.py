@@ -1,0 +1,87 @@
+"""Adaptive laws with complete Lyapunov proofs (docs/controllers.md).
+
+* :func:`adaptive_dinv` -- the paper's structure (Eq. 47) with the update
+  ``F_hat' = -Gam^-1 J D^-1 s``; ``V = 1/2 s^T s + 1/2 F~^T Gam F~`` gives
+  ``V' = -s^T Lam s`` exactly for a constant wrench.
+* :func:`slotine_li` -- ``qd_r = qd_d - Lam e``, ``tau = D qdd_r + C qd_r + G - K s +
+  J^T F_hat``, ``F_hat' = -Gam^-1 J s``; ``V = 1/2 s^T D s + 1/2 F~^T Gam F~`` and the
+  skew symmetry of ``D' - 2C`` give ``V' = -s^T K s``.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from .._checks import as_vector
+from ..lagrangian import spd_solve
+from ..signals import Q0_EQ62
+from .base import Controller, law_symbols, spd_gain
+from .laws import F_HAT0_EQ66, GAMMA_EQ65, LAMBDA_EQ65, _errors, _fl_torque
+
+__all__ = ["adaptive_dinv", "coriolis_product", "default_K", "slotine_li"]
+
+
+def coriolis_product(robot, q: ca.SX, a: ca.SX, b: ca.SX) -> ca.SX:
+    """``C(q, a) b`` for the Christoffel matrix without forming it.
+
+    The Christoffel symbols are symmetric in their velocity indices, so ``C(q, a) b =
+    C(q, b) a`` and, with ``h(v) = C(q, v) v`` the Coriolis vector,
+    ``C(q, a) b = (h(a + b) - h(a - b)) / 4``: two cheap evaluations instead of the
+    ``n^3`` symbols.
+    """
+    h = robot.functions["coriolis_vector"]
+    return 0.25 * (h(q, a + b) - h(q, a - b))
+
+
+def adaptive_dinv(robot, Lam=LAMBDA_EQ65, Gam=GAMMA_EQ65, F_hat0=F_HAT0_EQ66) -> Controller:
+    """Eq. 47 with ``F_hat' = -Gam^-1 J(q) D(q)^-1 s``, ``s = e' + Lam e``.
+
+    The closed loop is ``s' = -Lam s + D^-1 J^T F~`` (Eq. 51), so with
+    ``V = 1/2 s^T s + 1/2 F~^T Gam F~`` and a constant wrench,
+    ``V' = -s^T Lam s + s^T D^-1 J^T F~ - F~^T J D^-1 s = -s^T Lam s``.
+    """
+    Lam = spd_gain(Lam, robot.n_dof, "Lambda")
+    Gam = spd_gain(Gam, 6, "Gamma")
+    F_hat0 = as_vector(F_hat0, 6, "F_hat0")
+    s = law_symbols(robot.n_dof)
+    tau, J = _fl_torque(robot, s, Lam)
+    _, _, sliding = _errors(s, Lam)
+    D = robot.functions["mass_matrix"](s.q)
+    zdot = -ca.DM(np.linalg.inv(Gam)) @ J @ spd_solve(D, sliding)
+    fn = s.function("adaptive_dinv", tau + J.T @ s.z, zdot, s.z)
+    return Controller("adaptive_dinv", fn, {"Lambda": Lam, "Gamma": Gam}, F_hat0)
+
+
+def default_K(robot, Lam=LAMBDA_EQ65) -> np.ndarray:
+    """``K = Lam diag(D(q0))`` at the configuration of Eq. 62, so that ``s`` decays at
+    about the rates ``Lam`` of the other laws."""
+    Lam = spd_gain(Lam, robot.n_dof, "Lambda")
+    return np.diag(np.diag(Lam) * np.diag(robot.mass_matrix(Q0_EQ62)))
+
+
+def slotine_li(robot, Lam=LAMBDA_EQ65, K=None, Gam=GAMMA_EQ65, F_hat0=F_HAT0_EQ66) -> Controller:
+    """Slotine-Li adaptive wrench compensation.
+
+    ``qd_r = qd_d - Lam e``, ``s = qd - qd_r = e' + Lam e``,
+    ``tau = D qdd_r + C qd_r + G - K s + J^T F_hat`` (C the Christoffel matrix),
+    ``F_hat' = -Gam^-1 J s``.  The closed loop is ``D s' + C s + K s = J^T F~``; with
+    ``V = 1/2 s^T D s + 1/2 F~^T Gam F~`` and ``s^T (D' - 2C) s = 0``,
+    ``V' = -s^T K s`` for a constant wrench.  ``K`` defaults to :func:`default_K`.
+    """
+    Lam = spd_gain(Lam, robot.n_dof, "Lambda")
+    K = default_K(robot, Lam) if K is None else spd_gain(K, robot.n_dof, "K")
+    Gam = spd_gain(Gam, 6, "Gamma")
+    F_hat0 = as_vector(F_hat0, 6, "F_hat0")
+    s = law_symbols(robot.n_dof)
+    f = robot.functions
+    e, ed, sliding = _errors(s, Lam)
+    L = ca.DM(Lam)
+    qd_r = s.qd_ref - L @ e
+    qdd_r = s.qdd_ref - L @ ed
+    J = f["wrench_jacobian"](s.q)
+    tau = (f["mass_matrix"](s.q) @ qdd_r + coriolis_product(robot, s.q, s.qd, qd_r) + f["gravity_vector"](s.q)
+           - ca.DM(K) @ sliding + J.T @ s.z)
+    zdot = -ca.DM(np.linalg.inv(Gam)) @ J @ sliding
+    fn = s.function("slotine_li", tau, zdot, s.z)
+    return Controller("slotine_li", fn, {"Lambda": Lam, "K": K, "Gamma": Gam}, F_hat0)
