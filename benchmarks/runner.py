@@ -4,8 +4,9 @@ baseline measured in the same run (medians over repeats; the machines are shared
 Suites: per call (forward and inverse dynamics, mass matrix, adaptive controller step:
 interpreted, compiled through Python, compiled from a C loop, Pinocchio's Python
 bindings), a 1-s closed-loop adaptive simulation at 1 kHz (compiled RK4 rollout vs
-CasADi cvodes vs scipy solve_ivp with Pinocchio), and batch forward dynamics over
-100,000 states (Function.map serial and threaded, generated C on one thread and OpenMP).
+CasADi cvodes vs scipy solve_ivp with Pinocchio), batch forward dynamics over
+100,000 states (Function.map serial and threaded, generated C on one thread and OpenMP),
+and the throughput of the firing Monte Carlo (10,000 closed-loop 1-s runs).
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ TARGETS = {  # (suite, case) -> (bound, unit), from the issue
     ("per_call", "forward_dynamics compiled (Python)"): (1.5e-6, "s"),
     ("closed_loop_1s", "compiled RK4 rollout (C loop)"): (0.3e-3, "s"),
     ("batch_100k", "generated C, OpenMP"): (20e6, "evaluations/s"),
+    ("montecarlo", "10,000 closed-loop 1-s runs, compiled rollout, threads"): (10.0, "s"),
 }
 
 
@@ -160,6 +162,22 @@ def batch(robot, rows, quick):
                  c["serial"] / c["openmp"]))
 
 
+def montecarlo(robot, rows, quick):
+    from casadi_manip.montecarlo import MonteCarlo
+
+    mc = MonteCarlo(model=robot.model)
+    mc.compiled()  # compile (or load from the cache) before timing
+    draws = 200 if quick else 2000
+    runs = draws * len(mc.controllers)
+    single = mc.run(20, seed=1, threads=1)["seconds"] / (20 * len(mc.controllers))
+    rows.append(("montecarlo", "one run on one thread", single, "s", None, None))
+    seconds = mc.run(draws, seed=1)["seconds"]
+    name = "10,000 closed-loop 1-s runs, compiled rollout, threads" if not quick else f"{runs} runs"
+    rows.append(("montecarlo", name, seconds, "s", None, None))
+    rows.append(("montecarlo", "runs/s on all cores", runs / seconds, "runs/s", "one run on one thread",
+                 single * runs / seconds))
+
+
 def _format(value, unit):
     if unit == "-":
         return f"{value:12.3g}"
@@ -168,6 +186,8 @@ def _format(value, unit):
             if value < scale:
                 return f"{value / scale * 1e3:9.3g} {name}"
         return f"{value:9.3g} s"
+    if unit == "runs/s":
+        return f"{value:9.4g} {unit}"
     return f"{value / 1e6:9.3g} M{unit}"
 
 
@@ -179,7 +199,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     robot = cm.MobileManipulator(args.model)
     rows: list = []
-    for suite in (per_call, closed_loop, batch):
+    for suite in (per_call, closed_loop, batch, montecarlo):
         print(f"running {suite.__name__} ...", file=sys.stderr)
         suite(robot, rows, args.quick)
     print(f"{'suite':15s} {'case':55s} {'median':>13s}  {'ratio':>8s}  baseline")
