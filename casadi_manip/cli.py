@@ -81,7 +81,7 @@ def cmd_fit(args) -> int:
     best_reading, best = results[0]
     print(f"\nbest: {best_reading.label()} (model 'eq39' is this reading)")
     print(f"  operating point q0 = {np.round(best.q0, 4).tolist()}, qd0 = {best.qd0.tolist()}, "
-          f"u0 = {np.round(best.u0, 4).tolist()}")
+          f"u0 = {(np.round(best.u0, 4) + 0.0).tolist()}")
     print(f"  max |A - A_printed| = {best.max_abs_error_A:.2e} (printed to 4 decimals: 5e-05 is exact), "
           f"max |B - B_printed| = {best.max_abs_error_B:.2e}")
     return 0

@@ -1,0 +1,36 @@
+site_name: casadi-manip
+site_description: Model, analyse, control and deploy rail-guided mobile manipulators with CasADi
+docs_dir: docs
+strict: true
+theme:
+  name: material
+nav:
+  - Getting started: index.md
+  - Tutorials:
+      - Library: tutorials/library.md
+      - Controllability analysis: tutorials/controllability.md
+      - Compiled-C deployment: tutorials/deployment.md
+  - Controllers and proofs: controllers.md
+  - Firing and Monte Carlo: firing.md
+  - Command line:
+      - controllability: cli/controllability.md
+      - fit-operating-point: cli/fit-operating-point.md
+      - reproduce: cli/reproduce.md
+      - codegen: cli/codegen.md
+      - montecarlo: cli/montecarlo.md
+  - Paper errata: paper-errata.md
+  - Equations to code: equations.md
+  - API: api.md
+plugins:
+  - search
+  - mkdocstrings:
+      handlers:
+        python:
+          options:
+            docstring_style: numpy
+            show_source: false
+            show_root_heading: true
+markdown_extensions:
+  - tables
+  - toc:
+      permalink: true
