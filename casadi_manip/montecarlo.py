@@ -271,15 +271,10 @@ def run_study(out, runs: int, seed: int, *, progress: Callable[[str], None] | No
               **options) -> dict:
     """Run the Monte Carlo and write ``summary.json``, histograms, a box plot and ``report.md``."""
     import json
-    from pathlib import Path
 
+    from ._output import output_folder
     from .report import distributions
 
-    out = Path(out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ValueError(f"cannot write to output folder {out}: {exc.strerror}") from None
     mc = MonteCarlo(**options)
     if progress:
         progress(f"compiling {len(mc.controllers)} rollouts (cached after the first run) ...\n")
@@ -289,14 +284,16 @@ def run_study(out, runs: int, seed: int, *, progress: Callable[[str], None] | No
         progress("\n")
     summary = summarize(raw, runs, seed)
     ctrls = raw["controllers"]
-    distributions(out / "hist_ee_error.png", {n: m["ee_mm"] for n, m in ctrls.items()},
-                  "tool position error at the shot [mm]", "Tool error when each round leaves")
-    distributions(out / "hist_pointing_error.png", {n: m["pointing_mrad"] for n, m in ctrls.items()},
-                  "pointing error at the shot [mrad]", "Pointing error when each round leaves")
-    distributions(out / "box_pointing_error.png", {n: m["pointing_mrad"] for n, m in ctrls.items()},
-                  "pointing error at the shot [mrad]", "Pointing error at the shots (whiskers 5-95 %)", kind="box")
-    distributions(out / "box_ee_error.png", {n: m["ee_mm"] for n, m in ctrls.items()},
-                  "tool position error at the shot [mm]", "Tool error at the shots (whiskers 5-95 %)", kind="box")
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    (out / "report.md").write_text(_report_md(summary, mc))
+    with output_folder(out) as tmp:
+        distributions(tmp / "hist_ee_error.png", {n: m["ee_mm"] for n, m in ctrls.items()},
+                      "tool position error at the shot [mm]", "Tool error when each round leaves")
+        distributions(tmp / "hist_pointing_error.png", {n: m["pointing_mrad"] for n, m in ctrls.items()},
+                      "pointing error at the shot [mrad]", "Pointing error when each round leaves")
+        distributions(tmp / "box_pointing_error.png", {n: m["pointing_mrad"] for n, m in ctrls.items()},
+                      "pointing error at the shot [mrad]", "Pointing error at the shots (whiskers 5-95 %)",
+                      kind="box")
+        distributions(tmp / "box_ee_error.png", {n: m["ee_mm"] for n, m in ctrls.items()},
+                      "tool position error at the shot [mm]", "Tool error at the shots (whiskers 5-95 %)", kind="box")
+        (tmp / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+        (tmp / "report.md").write_text(_report_md(summary, mc))
     return summary

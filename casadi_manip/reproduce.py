@@ -11,6 +11,7 @@ import casadi as ca
 import numpy as np
 
 from . import report
+from ._output import output_folder
 from .analysis.lyapunov import evaluate_lyapunov
 from .control import GAMMA_EQ65, LAMBDA_EQ65, make_controller
 from .model import MobileManipulator
@@ -142,16 +143,18 @@ def reproduce(out: str | Path = "results", model: str = "consistent", *, eq61: s
               dt: float = 1e-3, sweep: bool = True, progress: Callable[[str], None] = print) -> dict:
     """Run Section 4 and write figures, ``metrics.json`` and ``report.md`` into ``out``.
 
-    Returns the metrics dictionary (the ``metrics.json`` schema).
+    Everything is written into a temporary folder first and moved into ``out`` at the
+    end, so a failure leaves no partial output.  Returns the metrics dictionary (the
+    ``metrics.json`` schema).
     """
-    out = Path(out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        probe = out / ".write-test"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as exc:
-        raise ValueError(f"cannot write to output folder {out}: {exc.strerror}") from None
+    with output_folder(out) as tmp:
+        metrics = _reproduce_into(tmp, model, eq61, dt, sweep, progress)
+    progress(f"moved the results into {out}/")
+    return metrics
+
+
+def _reproduce_into(out: Path, model: str, eq61: str, dt: float, sweep: bool,
+                    progress: Callable[[str], None]) -> dict:
     start = time.perf_counter()
     robot = MobileManipulator(model)
     runner = _Runner(robot, dt, progress)
@@ -205,5 +208,5 @@ def reproduce(out: str | Path = "results", model: str = "consistent", *, eq61: s
     ]
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
     report.write_report(out / "report.md", metrics, claims, sweep_rows, force, lyap, notes)
-    progress(f"wrote {out}/ (metrics.json, report.md, figures) in {time.perf_counter() - start:.1f} s")
+    progress(f"wrote metrics.json, report.md and the figures in {time.perf_counter() - start:.1f} s")
     return metrics

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._output import output_folder
 from ..control import make_controller
 from ..model import MobileManipulator
 from ..scenarios import section4_scenarios
@@ -233,10 +234,12 @@ def write_bundle(out: str | Path, model: str = "consistent", controller: str = "
     if not (np.isfinite(dt) and 0 < dt <= t_final):
         raise ValueError(f"dt must be in (0, t_final], got {dt}")
     out = Path(out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ValueError(f"cannot write to output folder {out}: {exc.strerror}") from None
+    with output_folder(out) as tmp:
+        bundle = _write_bundle_into(tmp, model, controller, dt, t_final)
+    return dataclasses.replace(bundle, folder=out)
+
+
+def _write_bundle_into(out: Path, model: str, controller: str, dt: float, t_final: float) -> Bundle:
     robot, loop = bundle_closed_loop(model, controller)
     n_steps = round(t_final / dt)
     functions = [robot.functions[n] for n in _ROBOT_FUNCTIONS]

@@ -8,6 +8,9 @@ import subprocess
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
+from typing import TypeVar
+
+T = TypeVar("T")
 
 __all__ = [
     "STRICT_FLAGS",
@@ -87,3 +90,20 @@ def build_shared(stem: str, key: str, write_sources: Callable[[Path], list[Path]
             raise CompilationError(f"{' '.join(cmd)} failed:\n{proc.stderr[-4000:]}")
         os.replace(out, target)
     return target
+
+
+def load_cached(stem: str, key: str, write_sources: Callable[[Path], list[Path]], load: Callable[[Path], T],
+                flags: tuple[str, ...] = STRICT_FLAGS, extra: tuple[str, ...] = ()) -> T:
+    """:func:`build_shared`, then ``load(path)``; a cached library that does not load
+    (truncated, corrupted, or built for another machine) is deleted and rebuilt once."""
+    path = build_shared(stem, key, write_sources, flags, extra)
+    try:
+        return load(path)
+    except (ImportError, OSError, RuntimeError) as first:
+        path.unlink(missing_ok=True)
+        path = build_shared(stem, key, write_sources, flags, extra)
+        try:
+            return load(path)
+        except (ImportError, OSError, RuntimeError) as exc:
+            raise CompilationError(f"{path} was rebuilt after it failed to load ({first}) but still does not "
+                                   f"load: {exc}") from None

@@ -17,7 +17,7 @@ import sysconfig
 import casadi as ca
 import numpy as np
 
-from .compiler import STRICT_FLAGS, build_shared, compiler_id, find_compiler
+from .compiler import STRICT_FLAGS, compiler_id, find_compiler, load_cached
 from .generate import functions_key, generate_c, lean
 
 __all__ = ["Method", "build_fast_module"]
@@ -192,9 +192,11 @@ def build_fast_module(methods: list[Method], stem: str = "fast"):
         wrapper.write_text(_module_c(module, f"{module}_model", lean_methods))
         return [wrapper]
 
-    path = build_shared(module, key, write_sources, flags, ("-lm",))
-    loader = importlib.machinery.ExtensionFileLoader(module, str(path))
-    spec = importlib.util.spec_from_file_location(module, str(path), loader=loader)
-    mod = importlib.util.module_from_spec(spec)
-    loader.exec_module(mod)
-    return mod
+    def load(path):
+        loader = importlib.machinery.ExtensionFileLoader(module, str(path))
+        spec = importlib.util.spec_from_file_location(module, str(path), loader=loader)
+        mod = importlib.util.module_from_spec(spec)
+        loader.exec_module(mod)
+        return mod
+
+    return load_cached(module, key, write_sources, load, flags, ("-lm",))

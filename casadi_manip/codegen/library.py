@@ -6,7 +6,7 @@ from collections.abc import Iterable
 
 import casadi as ca
 
-from .compiler import STRICT_FLAGS, build_shared, compiler_id, find_compiler
+from .compiler import STRICT_FLAGS, compiler_id, find_compiler, load_cached
 from .generate import functions_key, generate_c, lean
 
 __all__ = ["compile_functions"]
@@ -37,5 +37,5 @@ def compile_functions(functions: Iterable[ca.Function], stem: str = "lib",
     def write_sources(folder):
         return [generate_c(lean_fns, c_name, folder)[0]]
 
-    path = build_shared(c_name, key, write_sources, flags, ("-lm",))
-    return {n: ca.external(n, str(path)) for n in names}
+    return load_cached(c_name, key, write_sources, lambda path: {n: ca.external(n, str(path)) for n in names},
+                       flags, ("-lm",))
