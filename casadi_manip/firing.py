@@ -14,11 +14,16 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ._checks import as_vector
 from .signals import Signal, piecewise_constant_wrench
+
+if TYPE_CHECKING:
+    from .model import MobileManipulator
 
 __all__ = [
     "Band",
@@ -58,13 +63,13 @@ def _wrist_locked(robot, q) -> np.ndarray:
     return np.concatenate([as_vector(q, robot.n_dof, "q"), np.zeros(robot.n_joints - robot.n_dof)])
 
 
-def barrel(robot, q) -> tuple[np.ndarray, np.ndarray]:
+def barrel(robot: MobileManipulator, q: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """Tool point [m] and unit barrel axis (tool z axis) at ``q``, wrist locked at zero."""
     T = robot.tool_transform(_wrist_locked(robot, q))
     return T[:3, 3], T[:3, 2]
 
 
-def recoil_wrench(robot, q) -> np.ndarray:
+def recoil_wrench(robot: MobileManipulator, q: ArrayLike) -> np.ndarray:
     """The wrench of CONVENTIONS.md for 1 N of recoil at configuration ``q``, shape ``(6,)``."""
     p_tool, b = barrel(robot, q)
     return np.concatenate([b, np.cross(p_tool - robot.wrist_centre(q), b)])
@@ -78,7 +83,7 @@ def _check_schedule(shots: list[Shot]) -> list[Shot]:
     return shots
 
 
-def recoil_profile(robot, q_aim, shots: list[Shot]) -> Signal:
+def recoil_profile(robot: MobileManipulator, q_aim: ArrayLike, shots: list[Shot]) -> Signal:
     """The recoil of ``shots`` as a piecewise-constant wrench (a :class:`Signal`).
 
     Each pulse pushes along the barrel axis at the aim ``q_aim``; pulses may not overlap.
@@ -121,7 +126,7 @@ class RecoilDistribution:
         return shots
 
 
-def aim_errors(robot, q, q_aim) -> tuple[np.ndarray, np.ndarray]:
+def aim_errors(robot: MobileManipulator, q: ArrayLike, q_aim: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """Tool position error [mm] and pointing error [mrad] of each row of ``q`` (N, n_dof).
 
     The pointing error is the angle between the actual and the aimed barrel axes.

@@ -6,6 +6,7 @@ import warnings
 
 import casadi as ca
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ._checks import as_vector, as_wrench
 from .description import RobotDescription, paper_robot
@@ -200,31 +201,31 @@ class MobileManipulator:
         out = self.functions[name].call(list(args))
         return [np.array(o) for o in out]
 
-    def mass_matrix(self, q) -> np.ndarray:
+    def mass_matrix(self, q: ArrayLike) -> np.ndarray:
         """Inertia matrix ``D(q)``, shape ``(n_dof, n_dof)``, symmetric positive definite."""
         return self._eval("mass_matrix", self._q(q))[0]
 
-    def coriolis_matrix(self, q, qd) -> np.ndarray:
+    def coriolis_matrix(self, q: ArrayLike, qd: ArrayLike) -> np.ndarray:
         """Christoffel-symbol ``C(q, qd)``, shape ``(n_dof, n_dof)``; ``Ddot - 2C`` is skew."""
         return self._eval("coriolis_matrix", self._q(q), self._q(qd, "qd"))[0]
 
-    def coriolis_vector(self, q, qd) -> np.ndarray:
+    def coriolis_vector(self, q: ArrayLike, qd: ArrayLike) -> np.ndarray:
         """``C(q, qd) qd``, shape ``(n_dof,)``."""
         return self._eval("coriolis_vector", self._q(q), self._q(qd, "qd"))[0].ravel()
 
-    def gravity_vector(self, q) -> np.ndarray:
+    def gravity_vector(self, q: ArrayLike) -> np.ndarray:
         """``G(q) = dU/dq``, shape ``(n_dof,)``."""
         return self._eval("gravity_vector", self._q(q))[0].ravel()
 
-    def wrench_jacobian(self, q) -> np.ndarray:
+    def wrench_jacobian(self, q: ArrayLike) -> np.ndarray:
         """Geometric Jacobian ``[v; omega]`` of the wrist centre, shape ``(6, n_dof)``."""
         return self._eval("wrench_jacobian", self._q(q))[0]
 
-    def wrist_centre(self, q) -> np.ndarray:
+    def wrist_centre(self, q: ArrayLike) -> np.ndarray:
         """World position of the point where the wrench acts (end of the dynamic chain), ``(3,)``."""
         return self._eval("wrist_centre", self._q(q))[0].ravel()
 
-    def forward_dynamics(self, q, qd, tau, wrench=None) -> np.ndarray:
+    def forward_dynamics(self, q: ArrayLike, qd: ArrayLike, tau: ArrayLike, wrench: ArrayLike | None = None) -> np.ndarray:
         """``qdd = D^-1 (tau - C qd - G - J^T F)``, shape ``(n_dof,)``.
 
         ``wrench`` is ``F = (Fx, Fy, Fz, Mx, My, Mz)`` in world axes at the wrist
@@ -233,26 +234,26 @@ class MobileManipulator:
         args = self._q(q), self._q(qd, "qd"), self._q(tau, "tau"), as_wrench(wrench)
         return self._eval("forward_dynamics", *args)[0].ravel()
 
-    def inverse_dynamics(self, q, qd, qdd, wrench=None) -> np.ndarray:
+    def inverse_dynamics(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, wrench: ArrayLike | None = None) -> np.ndarray:
         """``tau = D qdd + C qd + G + J^T F``, shape ``(n_dof,)``."""
         args = self._q(q), self._q(qd, "qd"), self._q(qdd, "qdd"), as_wrench(wrench)
         return self._eval("inverse_dynamics", *args)[0].ravel()
 
-    def energy(self, q, qd) -> tuple[float, float]:
+    def energy(self, q: ArrayLike, qd: ArrayLike) -> tuple[float, float]:
         """Kinetic and potential energy ``(T, U)`` [J]."""
         T, U, _ = self._eval("energy", self._q(q), self._q(qd, "qd"))
         return float(T.item()), float(U.item())
 
-    def state_derivative(self, x, u, wrench=None) -> np.ndarray:
+    def state_derivative(self, x: ArrayLike, u: ArrayLike, wrench: ArrayLike | None = None) -> np.ndarray:
         """``f(x, u)`` of Eq. 36 with the interleaved state of Eq. 37."""
         args = as_vector(x, self.n_state, "x"), self._q(u, "u"), as_wrench(wrench)
         return self._eval("state_derivative", *args)[0].ravel()
 
-    def tool_transform(self, q7) -> np.ndarray:
+    def tool_transform(self, q7: ArrayLike) -> np.ndarray:
         """World transform of the tool (DH frame 6), shape ``(4, 4)``."""
         return self._eval("tool_transform", self._q7(q7))[0]
 
-    def tool_pose(self, q7, form: str = "standard") -> np.ndarray:
+    def tool_pose(self, q7: ArrayLike, form: str = "standard") -> np.ndarray:
         """``(x, y, z, psi, theta, phi)`` of the tool, shape ``(6,)``.
 
         ``form="standard"`` uses two-argument arctangents (the default,
@@ -267,20 +268,20 @@ class MobileManipulator:
             return self._eval("tool_pose_printed", self._q7(q7))[0].ravel()
         raise ValueError(f"form must be 'standard' or 'printed', got {form!r}")
 
-    def tool_jacobian(self, q7) -> np.ndarray:
+    def tool_jacobian(self, q7: ArrayLike) -> np.ndarray:
         """Analytical Jacobian of Eq. 7, ``d pose / d q7``, shape ``(6, n_joints)``."""
         return self._eval("tool_jacobian", self._q7(q7))[0]
 
-    def geometric_jacobian(self, q7) -> np.ndarray:
+    def geometric_jacobian(self, q7: ArrayLike) -> np.ndarray:
         """Geometric Jacobian ``[v; omega]`` of the tool, shape ``(6, n_joints)``."""
         return self._eval("tool_geometric_jacobian", self._q7(q7))[0]
 
-    def manipulability(self, q7) -> float:
+    def manipulability(self, q7: ArrayLike) -> float:
         """Yoshikawa's measure ``sqrt(det(J J^T))`` of the analytical Jacobian."""
         sigma = np.linalg.svd(self.tool_jacobian(q7), compute_uv=False)
         return float(np.prod(sigma))
 
-    def inverse_velocity(self, q7, pdot, method: str = "pinv", damping: float = 1e-2,
+    def inverse_velocity(self, q7: ArrayLike, pdot: ArrayLike, method: str = "pinv", damping: float = 1e-2,
                          rcond: float = 1e-6) -> np.ndarray:
         """Joint rates for a tool-pose rate ``pdot`` (Eq. 11), shape ``(n_joints,)``.
 

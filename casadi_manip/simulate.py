@@ -9,14 +9,19 @@ reference and of the wrench so that no step straddles a discontinuity.
 from __future__ import annotations
 
 import itertools
+from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ._checks import as_vector
 from .control.base import Controller
 from .signals import Signal, constant_wrench
 from .simulation_result import SimulationResult
+
+if TYPE_CHECKING:
+    from .model import MobileManipulator
 
 __all__ = ["ClosedLoop", "SimulationError", "read_inside", "rk4_step", "simulate"]
 
@@ -128,7 +133,7 @@ class ClosedLoop:
         return ca.Function("closed_loop_rollout", [X0, t0, hh], [acc(X0, times, ca.repmat(hh, 1, n_steps))],
                            ["X0", "t0", "h"], ["X"])
 
-    def initial_state(self, q0, qd0, z0=None) -> np.ndarray:
+    def initial_state(self, q0: ArrayLike, qd0: ArrayLike, z0: ArrayLike | None = None) -> np.ndarray:
         """``X0 = (x0, z0)`` with the interleaved plant state of Eq. 37."""
         q0 = as_vector(q0, self.plant.n_dof, "q0")
         qd0 = as_vector(qd0, self.plant.n_dof, "qd0")
@@ -154,7 +159,7 @@ class ClosedLoop:
         edges = [0.0] + [b for b in self.breakpoints if 0.0 < b < t_final] + [t_final]
         return [(a, b, max(1, round((b - a) / dt))) for a, b in itertools.pairwise(edges)]
 
-    def run(self, q0, qd0, z0=None, *, t_final: float = 1.0, dt: float = 1e-3, method: str = "cvodes",
+    def run(self, q0: ArrayLike, qd0: ArrayLike, z0: ArrayLike | None = None, *, t_final: float = 1.0, dt: float = 1e-3, method: str = "cvodes",
             rtol: float = 1e-12, atol: float = 1e-12, substeps: int = 1) -> SimulationResult:
         """Integrate from ``(q0, qd0, z0)``; outputs every ``dt`` and at each break point."""
         X = self.initial_state(q0, qd0, z0)
@@ -203,8 +208,8 @@ class ClosedLoop:
                                 tool_position_ref=tool_ref, controller=self.controller.name, model=self.plant.model)
 
 
-def simulate(plant, controller: Controller, reference: Signal, wrench: Signal | None = None, *,
-             controller_wrench=None, q0=None, qd0=None, z0=None, **options) -> SimulationResult:
+def simulate(plant: MobileManipulator, controller: Controller, reference: Signal, wrench: Signal | None = None, *,
+             controller_wrench=None, q0: ArrayLike | None = None, qd0: ArrayLike | None = None, z0: ArrayLike | None = None, **options) -> SimulationResult:
     """Simulate the closed loop once; see :class:`ClosedLoop` and :meth:`ClosedLoop.run`.
 
     ``q0`` and ``qd0`` default to the reference at ``t = 0``.  ``options`` go to

@@ -5,13 +5,14 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._checks import as_array
 
 __all__ = ["ControllabilityReport", "controllability", "controllability_matrix"]
 
 
-def controllability_matrix(A, B) -> np.ndarray:
+def controllability_matrix(A: ArrayLike, B: ArrayLike) -> np.ndarray:
     """``[B, AB, ..., A^(n-1) B]`` of Eq. 41, shape ``(n, n m)``."""
     A = np.asarray(A, dtype=float)
     blocks = [np.asarray(B, dtype=float)]
@@ -59,7 +60,7 @@ class ControllabilityReport:
                 "condition_number": self.condition_number}
 
 
-def controllability(A, B, tol: float | None = None) -> ControllabilityReport:
+def controllability(A: ArrayLike, B: ArrayLike, tol: float | None = None) -> ControllabilityReport:
     """Rank, singular values and condition number of the controllability matrix.
 
     Parameters

@@ -2,14 +2,20 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._checks import as_vector, as_wrench
+
+if TYPE_CHECKING:
+    from ..model import MobileManipulator
 
 __all__ = ["linearize", "state_space"]
 
 
-def linearize(robot, x0, u0, wrench=None) -> tuple[np.ndarray, np.ndarray]:
+def linearize(robot: MobileManipulator, x0: ArrayLike, u0: ArrayLike, wrench: ArrayLike | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``A = df/dx`` and ``B = df/du`` at ``(x0, u0)`` (Eq. 38-39).
 
     Parameters
@@ -42,7 +48,7 @@ def linearize(robot, x0, u0, wrench=None) -> tuple[np.ndarray, np.ndarray]:
     return np.array(A), np.array(B)
 
 
-def state_space(robot, x0, u0, wrench=None) -> control.StateSpace:  # noqa: F821
+def state_space(robot: MobileManipulator, x0: ArrayLike, u0: ArrayLike, wrench: ArrayLike | None = None) -> control.StateSpace:  # noqa: F821
     """The linearization as a python-control ``StateSpace`` with ``C = I``, ``D = 0``.
 
     States are named ``th0, th0d, th1, th1d, ...`` and inputs ``tau0 ...``.

@@ -9,13 +9,19 @@ paper's Eq. 56 drops ``1/2 s^T D' s`` and the ``D`` in ``s^T D Lam s`` and state
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import casadi as ca
 import numpy as np
+from numpy.typing import ArrayLike
+
+if TYPE_CHECKING:
+    from ..model import MobileManipulator
 
 __all__ = ["adaptive_lyapunov", "evaluate_lyapunov"]
 
 
-def adaptive_lyapunov(robot, Lam, Gam) -> ca.Function:
+def adaptive_lyapunov(robot: MobileManipulator, Lam: ArrayLike, Gam: ArrayLike) -> ca.Function:
     """``(q, qd, qdd, q_ref, qd_ref, qdd_ref, F_hat, F_hat_dot, F) -> (V, Vdot, Vdot_paper, Vdot_derived)``.
 
     ``Vdot`` is the exact time derivative for a wrench that is constant at that
@@ -42,7 +48,7 @@ def adaptive_lyapunov(robot, Lam, Gam) -> ca.Function:
                        ["V", "Vdot", "Vdot_paper", "Vdot_derived"])
 
 
-def evaluate_lyapunov(robot, controller, result) -> dict[str, np.ndarray]:
+def evaluate_lyapunov(robot: MobileManipulator, controller, result) -> dict[str, np.ndarray]:
     """V and its derivatives along an adaptive run (arrays of shape ``(N,)``)."""
     fn = adaptive_lyapunov(robot, controller.gains["Lambda"], controller.gains["Gamma"])
     N = result.t.size

@@ -17,6 +17,7 @@ import itertools
 
 import casadi as ca
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..model import MobileManipulator
 from ..variants import PaperReading
@@ -96,7 +97,7 @@ def _entries(M: np.ndarray | dict | None, shape: tuple[int, int], name: str) -> 
     return {(i, j): float(M[i, j]) for i in range(shape[0]) for j in range(shape[1])}
 
 
-def fit_operating_point(robot: MobileManipulator, A=PRINTED_A, B=None, *, fit_velocity: bool = False,
+def fit_operating_point(robot: MobileManipulator, A: ArrayLike = PRINTED_A, B: ArrayLike | None = None, *, fit_velocity: bool = False,
                         n_starts: int = 8, seed: int = 0) -> OperatingPointFit:
     """Fit ``(q0, u0)`` so that ``robot``'s linearization reproduces printed entries.
 
@@ -175,7 +176,7 @@ def reading_family() -> list[PaperReading]:
             for z2, a3, fr, nw in itertools.product((1.0, 0.5), (1.0, 0.5), ("world", "link"), (4, 2))]
 
 
-def search_readings(readings=None, A=PRINTED_A, B=None, **fit_options) -> list[tuple[PaperReading, OperatingPointFit]]:
+def search_readings(readings=None, A: ArrayLike = PRINTED_A, B: ArrayLike | None = None, **fit_options) -> list[tuple[PaperReading, OperatingPointFit]]:
     """Fit every reading (default :func:`reading_family`); best (lowest cost) first."""
     readings = reading_family() if readings is None else list(readings)
     results = []

@@ -13,11 +13,17 @@ gain for Eqs. 43 and 45; they use the same ``Lam`` (CONVENTIONS.md).
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import casadi as ca
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._checks import as_vector
 from .base import N_STATE, Controller, LawSymbols, law_symbols, spd_gain
+
+if TYPE_CHECKING:
+    from ..model import MobileManipulator
 
 __all__ = [
     "F_HAT0_EQ66",
@@ -53,14 +59,14 @@ def _fl_torque(robot, s: LawSymbols, Lam: np.ndarray):
     return D @ (s.qdd_ref - 2 * L @ ed - L @ L @ e) + Cqd + G, J
 
 
-def feedforward(robot) -> Controller:
+def feedforward(robot: MobileManipulator) -> Controller:
     """Eq. 42: ``tau = D(q_d) qdd_d + C(q_d, qd_d) qd_d + G(q_d)`` (no feedback, no wrench)."""
     s = law_symbols(robot.n_dof)
     D, Cqd, G, _ = _dynamics(robot, s.q_ref, s.qd_ref)
     return Controller("feedforward", s.function("feedforward", D @ s.qdd_ref + Cqd + G), {}, np.zeros(N_STATE))
 
 
-def feedback_linearization(robot, Lam=LAMBDA_EQ65) -> Controller:
+def feedback_linearization(robot: MobileManipulator, Lam: ArrayLike = LAMBDA_EQ65) -> Controller:
     """Eq. 43 with gain ``Lam`` (symmetric positive definite; default Eq. 65)."""
     Lam = spd_gain(Lam, robot.n_dof, "Lambda")
     s = law_symbols(robot.n_dof)
@@ -69,7 +75,7 @@ def feedback_linearization(robot, Lam=LAMBDA_EQ65) -> Controller:
     return Controller("feedback_linearization", fn, {"Lambda": Lam}, np.zeros(N_STATE))
 
 
-def impedance(robot, Lam=LAMBDA_EQ65) -> Controller:
+def impedance(robot: MobileManipulator, Lam: ArrayLike = LAMBDA_EQ65) -> Controller:
     """Eq. 45: Eq. 43 plus ``J(q)^T F`` for the wrench ``F`` given at the input."""
     Lam = spd_gain(Lam, robot.n_dof, "Lambda")
     s = law_symbols(robot.n_dof)
@@ -78,7 +84,7 @@ def impedance(robot, Lam=LAMBDA_EQ65) -> Controller:
                       np.zeros(N_STATE))
 
 
-def adaptive(robot, Lam=LAMBDA_EQ65, Gam=GAMMA_EQ65, F_hat0=F_HAT0_EQ66) -> Controller:
+def adaptive(robot: MobileManipulator, Lam: ArrayLike = LAMBDA_EQ65, Gam: ArrayLike = GAMMA_EQ65, F_hat0: ArrayLike = F_HAT0_EQ66) -> Controller:
     """Eqs. 47 and 57: Eq. 43 plus ``J^T F_hat`` with ``F_hat' = -Gam^-1 J s``.
 
     ``F_hat`` is the controller state ``z``; the wrench input ``F`` is unused.

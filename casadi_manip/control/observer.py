@@ -12,19 +12,25 @@ minimum-norm ``F_hat`` with ``J^T F_hat = -r``, i.e. the part of the wrench that
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import casadi as ca
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..lagrangian import spd_solve
 from .base import Controller, law_symbols, spd_gain
 from .laws import LAMBDA_EQ65, _fl_torque
+
+if TYPE_CHECKING:
+    from ..model import MobileManipulator
 
 __all__ = ["K_O_DEFAULT", "momentum_observer"]
 
 K_O_DEFAULT = 100.0  # [1/s]: the residual follows tau_ext with a 10 ms time constant
 
 
-def momentum_observer(robot, Lam=LAMBDA_EQ65, K_O=K_O_DEFAULT) -> Controller:
+def momentum_observer(robot: MobileManipulator, Lam: ArrayLike = LAMBDA_EQ65, K_O: ArrayLike = K_O_DEFAULT) -> Controller:
     """Eq. 43 with the momentum-observer estimate of ``J^T F`` fed forward.
 
     The controller state is ``z = xi`` (``n_dof`` entries).  ``z0`` is zero, which is

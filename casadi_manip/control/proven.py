@@ -10,8 +10,11 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import casadi as ca
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._checks import as_vector
 from ..lagrangian import spd_solve
@@ -19,10 +22,13 @@ from ..signals import Q0_EQ62
 from .base import Controller, law_symbols, spd_gain
 from .laws import F_HAT0_EQ66, GAMMA_EQ65, LAMBDA_EQ65, _errors, _fl_torque
 
+if TYPE_CHECKING:
+    from ..model import MobileManipulator
+
 __all__ = ["adaptive_dinv", "coriolis_product", "default_K", "slotine_li"]
 
 
-def coriolis_product(robot, q: ca.SX, a: ca.SX, b: ca.SX) -> ca.SX:
+def coriolis_product(robot: MobileManipulator, q: ca.SX, a: ca.SX, b: ca.SX) -> ca.SX:
     """``C(q, a) b`` for the Christoffel matrix without forming it.
 
     The Christoffel symbols are symmetric in their velocity indices, so ``C(q, a) b =
@@ -34,7 +40,7 @@ def coriolis_product(robot, q: ca.SX, a: ca.SX, b: ca.SX) -> ca.SX:
     return 0.25 * (h(q, a + b) - h(q, a - b))
 
 
-def adaptive_dinv(robot, Lam=LAMBDA_EQ65, Gam=GAMMA_EQ65, F_hat0=F_HAT0_EQ66) -> Controller:
+def adaptive_dinv(robot: MobileManipulator, Lam: ArrayLike = LAMBDA_EQ65, Gam: ArrayLike = GAMMA_EQ65, F_hat0: ArrayLike = F_HAT0_EQ66) -> Controller:
     """Eq. 47 with ``F_hat' = -Gam^-1 J(q) D(q)^-1 s``, ``s = e' + Lam e``.
 
     The closed loop is ``s' = -Lam s + D^-1 J^T F~`` (Eq. 51), so with
@@ -53,14 +59,14 @@ def adaptive_dinv(robot, Lam=LAMBDA_EQ65, Gam=GAMMA_EQ65, F_hat0=F_HAT0_EQ66) ->
     return Controller("adaptive_dinv", fn, {"Lambda": Lam, "Gamma": Gam}, F_hat0)
 
 
-def default_K(robot, Lam=LAMBDA_EQ65) -> np.ndarray:
+def default_K(robot: MobileManipulator, Lam: ArrayLike = LAMBDA_EQ65) -> np.ndarray:
     """``K = Lam diag(D(q0))`` at the configuration of Eq. 62, so that ``s`` decays at
     about the rates ``Lam`` of the other laws."""
     Lam = spd_gain(Lam, robot.n_dof, "Lambda")
     return np.diag(np.diag(Lam) * np.diag(robot.mass_matrix(Q0_EQ62)))
 
 
-def slotine_li(robot, Lam=LAMBDA_EQ65, K=None, Gam=GAMMA_EQ65, F_hat0=F_HAT0_EQ66) -> Controller:
+def slotine_li(robot: MobileManipulator, Lam: ArrayLike = LAMBDA_EQ65, K: ArrayLike = None, Gam: ArrayLike = GAMMA_EQ65, F_hat0: ArrayLike = F_HAT0_EQ66) -> Controller:
     """Slotine-Li adaptive wrench compensation.
 
     ``qd_r = qd_d - Lam e``, ``s = qd - qd_r = e' + Lam e``,

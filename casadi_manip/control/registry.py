@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from .base import Controller
 from .laws import adaptive, feedback_linearization, feedforward, impedance
 from .observer import momentum_observer
 from .proven import adaptive_dinv, slotine_li
+
+if TYPE_CHECKING:
+    from ..model import MobileManipulator
 
 __all__ = ["CONTROLLERS", "make_controller"]
 
@@ -14,7 +19,7 @@ CONTROLLERS = {"feedforward": feedforward, "feedback_linearization": feedback_li
                "slotine_li": slotine_li, "momentum_observer": momentum_observer}
 
 
-def make_controller(name: str, robot, **gains) -> Controller:
+def make_controller(name: str, robot: MobileManipulator, **gains) -> Controller:
     """The controller called ``name`` for ``robot``, with optional gains.
 
     Examples
