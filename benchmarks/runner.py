@@ -6,7 +6,8 @@ interpreted, compiled through Python, compiled from a C loop, Pinocchio's Python
 bindings), a 1-s closed-loop adaptive simulation at 1 kHz (compiled RK4 rollout vs
 CasADi cvodes vs scipy solve_ivp with Pinocchio), batch forward dynamics over
 100,000 states (Function.map serial and threaded, generated C on one thread and OpenMP),
-and the throughput of the firing Monte Carlo (10,000 closed-loop 1-s runs).
+the throughput of the firing Monte Carlo (10,000 closed-loop 1-s runs), and the
+per-step solve time of the NMPC.
 """
 
 from __future__ import annotations
@@ -178,6 +179,23 @@ def montecarlo(robot, rows, quick):
                  single * runs / seconds))
 
 
+def nmpc(robot, rows, quick):
+    """Per-step solve time of the NMPC (horizon 10, 10 ms) in closed loop on Eq. 59 with
+    the Eq. 64 pulse and the adaptive estimate: IPOPT, and SQP + qrqp."""
+    from casadi_manip.optimal import simulate_nmpc
+    from casadi_manip.signals import eq59_reference, pulse_eq64
+
+    t_final = 0.2 if quick else 1.0
+    med = {}
+    for solver in ("ipopt", "sqpmethod"):
+        res = simulate_nmpc(robot, eq59_reference(), pulse_eq64(), estimator="adaptive", t_final=t_final,
+                            solver=solver)
+        med[solver] = float(np.median(res.solve_times))
+    rows.append(("nmpc", "solve per step, IPOPT", med["ipopt"], "s", None, None))
+    rows.append(("nmpc", "solve per step, SQP + qrqp (interpreted)", med["sqpmethod"], "s",
+                 "solve per step, IPOPT", med["ipopt"] / med["sqpmethod"]))
+
+
 def _format(value, unit):
     if unit == "-":
         return f"{value:12.3g}"
@@ -199,7 +217,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     robot = cm.MobileManipulator(args.model)
     rows: list = []
-    for suite in (per_call, closed_loop, batch, montecarlo):
+    for suite in (per_call, closed_loop, batch, montecarlo, nmpc):
         print(f"running {suite.__name__} ...", file=sys.stderr)
         suite(robot, rows, args.quick)
     print(f"{'suite':15s} {'case':55s} {'median':>13s}  {'ratio':>8s}  baseline")

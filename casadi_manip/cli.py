@@ -165,6 +165,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="constant wrench guess and F_hat(0) on every component (Eq. 66: 2.25)")
     m.add_argument("--uncertainty", type=float, default=0.2, help="relative mass and inertia error (0.2: +-20%%)")
     m.set_defaults(func=cmd_montecarlo)
+    from .optimal.cli import add_parser as add_optimize_parser
+
+    add_optimize_parser(sub)
     return parser
 
 

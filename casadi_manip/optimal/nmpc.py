@@ -1,0 +1,535 @@
+"""Nonlinear MPC tracking with a disturbance estimate in the prediction model.
+
+:class:`NMPC` solves, at every sample, the tracking problem over ``horizon`` steps of ``dt``
+
+.. math::
+
+    \\min_{x, u} \\sum_{k=1}^{H-1} e_k^T Q e_k + e_H^T Q_H e_H
+    + \\sum_{k=0}^{H-1} (u_k - \\tau^{ref}_k)^T R (u_k - \\tau^{ref}_k)
+
+subject to ``x_0 = x`` (the measured, interleaved state of Eq. 37),
+``x_{k+1} = RK4(x_k, u_k, dt; F_hat)`` (:func:`~casadi_manip.optimal.rk4_interval` on
+``state_derivative``, i.e. ``forward_dynamics(q, qd, tau, F_hat)``) and
+``|u_k| <= torque_limit``, with ``e_k = x_k - x^{ref}_k``.  The torque reference
+``tau^ref_k = inverse_dynamics(q_ref_k, qd_ref_k, (qd_ref_{k+1} - qd_ref_k) / dt, F_hat)``
+is what the model needs to follow the reference exactly with the wrench ``F_hat``; penalising
+``u - tau^ref`` instead of ``u`` lets the loop hold a load without a steady offset, if
+``F_hat`` is right.  The wrench ``F_hat`` (6) is a parameter, held constant over the horizon.
+
+The problem is one ``nlpsol`` built once per :class:`NMPC`; its parameters are the state, the
+reference over the horizon and ``F_hat``.  The Hessian is the Gauss-Newton one (the cost is
+linear least squares in the decision variables, so it is the constant ``2 blockdiag(Q, ..., R)``;
+the curvature of the dynamics is left out), which needs first derivatives of the model only.
+Every step is warm started from the previous solution shifted by one sample.
+
+Code generation: CasADi generates C for ``nlpsol`` with ``sqpmethod`` and the ``qrqp`` QP
+solver, not for IPOPT: IPOPT is an external C++ library that CasADi calls through a plugin,
+while sqpmethod and qrqp are written in CasADi's own C runtime, which the generator emits.
+:meth:`NMPC.codegen_function` returns the same problem on ``sqpmethod``/``qrqp`` as one
+``casadi.Function`` (built on MX, so the generated C holds one RK4 interval and its Jacobian,
+looped over the horizon) that :func:`casadi_manip.codegen.compile_functions` compiles; the tests
+check that it returns the IPOPT torque.  Measured on 2 cores, horizon 10: about 11 s to compile
+at ``-O1`` (once; cached on disk), then about 2.3 ms per warm-started solve, against about 15-20
+ms for IPOPT and 9-14 ms for the interpreted ``sqpmethod``.
+
+:func:`simulate_nmpc` closes the loop on the true plant with a zero-order hold between samples
+and feeds the NMPC either nothing (``F_hat = 0``), the true wrench, or the estimate of a law of
+:mod:`casadi_manip.control` (``"adaptive"``: ``F_hat' = -Gamma^-1 J s`` of Eq. 57).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from .._checks import as_array, as_vector, as_wrench
+from ..control.base import Controller
+from ..control.laws import GAMMA_EQ65
+from ..signals import Signal, constant_wrench
+from .point_to_point import DEFAULT_TORQUE_LIMIT, as_torque_limit, rk4_interval
+
+__all__ = [
+    "ADAPTIVE_GAMMA",
+    "DEFAULT_Q",
+    "DEFAULT_R",
+    "NMPC",
+    "NMPCResult",
+    "simulate_nmpc",
+]
+
+#: Default state weight, interleaved like the state: 1e4 per rad^2 of angle error, 10 per
+#: (rad/s)^2 of rate error.
+DEFAULT_Q = np.tile([1e4, 10.0], 4)
+#: Default torque weight: 1 per (N m)^2 of departure from the model's reference torque.
+DEFAULT_R = np.ones(4)
+#: Gamma of the ``"adaptive"`` estimator in :func:`simulate_nmpc`: ten times Eq. 65's (an
+#: adaptation ten times slower).  With Eq. 65's own Gamma the estimate, updated in continuous
+#: time but acting through torques held for 10 ms, diverges (|F_hat| ~ 1e4 within 1 s).
+ADAPTIVE_GAMMA = 10.0 * GAMMA_EQ65
+
+_IPOPT = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False, "ipopt.max_iter": 100,
+          "ipopt.tol": 1e-8, "ipopt.acceptable_tol": 1e-6, "ipopt.warm_start_init_point": "yes",
+          "ipopt.mu_init": 1e-4}
+_SQP = {"qpsol": "qrqp", "qpsol_options": {"print_iter": False, "print_header": False, "print_info": False,
+                                           "error_on_fail": False},
+        "print_iteration": False, "print_header": False, "print_status": False, "print_time": False,
+        "max_iter": 50, "tol_pr": 1e-8, "tol_du": 1e-6, "error_on_fail": False}
+
+
+def _weight(value, n: int, name: str, definite: bool) -> np.ndarray:
+    """A weight as a symmetric ``(n, n)`` matrix: positive semidefinite (or definite)."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be numeric, got {value!r}") from None
+    if arr.ndim == 0:
+        arr = arr * np.eye(n)
+    elif arr.shape == (n,):
+        arr = np.diag(arr)
+    elif arr.shape != (n, n):
+        raise ValueError(f"{name} must be a scalar, {n} diagonal entries or a {n}x{n} matrix, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)) or not np.allclose(arr, arr.T):
+        raise ValueError(f"{name} must be finite and symmetric")
+    low = np.linalg.eigvalsh(arr).min()
+    if low < 0 or (definite and low <= 0):
+        kind = "positive definite" if definite else "positive semidefinite"
+        raise ValueError(f"{name} must be {kind}, smallest eigenvalue {low:g}")
+    return arr
+
+
+class NMPC:
+    """Nonlinear MPC tracking controller on the model's dynamics, built once.
+
+    Parameters
+    ----------
+    robot : MobileManipulator
+        The prediction model.
+    horizon : int, default 10
+        Prediction steps ``H``.
+    dt : float, default 0.01
+        Sample time and prediction step [s].
+    Q : array_like, optional
+        State weight, scalar, 8 diagonal entries or ``(8, 8)``, in the interleaved order of
+        Eq. 37; positive semidefinite.  Default :data:`DEFAULT_Q`.
+    R : array_like, optional
+        Torque weight (4 or ``(4, 4)``), positive definite.  Default :data:`DEFAULT_R`.
+    Q_terminal : array_like, optional
+        Weight of the last predicted state, default ``Q``.
+    torque_limit : float or array_like, default 10
+        ``|tau_i| <= torque_limit_i`` [N m].
+    substeps : int, default 1
+        RK4 steps per prediction step.
+    solver : {"ipopt", "sqpmethod"}
+        NLP solver of :meth:`step`; ``"sqpmethod"`` uses the ``qrqp`` QP solver.
+    solver_options : dict, optional
+        Added to the nlpsol options.
+
+    Attributes
+    ----------
+    solver : casadi.Function
+        The ``nlpsol``.
+    solve_times : list of float
+        Wall time of every :meth:`step` solve [s].
+    successes : list of bool
+        Whether each solve converged.
+
+    Notes
+    -----
+    IPOPT cannot be code-generated; :meth:`codegen_function` gives the same NLP on
+    ``sqpmethod`` + ``qrqp``, which can (see the module docstring for the measured speeds).
+
+    Examples
+    --------
+    >>> import numpy as np, casadi_manip as cm
+    >>> from casadi_manip.optimal import NMPC
+    >>> robot = cm.MobileManipulator()
+    >>> mpc = NMPC(robot, horizon=5)
+    >>> q = np.array([0.0, 0.1, 0.1, 0.1])
+    >>> tau = mpc.step(cm.interleave(q, np.zeros(4)), np.tile(q, (6, 1)), np.zeros((6, 4)), np.zeros(6))
+    >>> bool(np.allclose(tau, robot.gravity_vector(q), atol=1e-6))
+    True
+    """
+
+    def __init__(self, robot, horizon: int = 10, dt: float = 0.01, Q=None, R=None, Q_terminal=None,
+                 torque_limit=DEFAULT_TORQUE_LIMIT, substeps: int = 1, solver: str = "ipopt",
+                 solver_options: dict[str, Any] | None = None) -> None:
+        if not (isinstance(horizon, (int, np.integer)) and not isinstance(horizon, bool) and horizon >= 1):
+            raise ValueError(f"horizon must be a positive integer, got {horizon!r}")
+        try:
+            dt = float(dt)
+        except (TypeError, ValueError):
+            raise ValueError(f"dt must be a positive number, got {dt!r}") from None
+        if not (np.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be positive and finite, got {dt!r}")
+        if solver not in ("ipopt", "sqpmethod"):
+            raise ValueError(f"solver must be 'ipopt' or 'sqpmethod', got {solver!r}")
+        if solver_options is not None and not isinstance(solver_options, dict):
+            raise ValueError(f"solver_options must be a dict, got {type(solver_options).__name__}")
+        self.robot, self.horizon, self.dt = robot, int(horizon), dt
+        n, ns = robot.n_dof, robot.n_state
+        self.Q = _weight(DEFAULT_Q if Q is None else Q, ns, "Q", definite=False)
+        self.R = _weight(DEFAULT_R if R is None else R, n, "R", definite=True)
+        self.Q_terminal = self.Q if Q_terminal is None else _weight(Q_terminal, ns, "Q_terminal", definite=False)
+        self.torque_limit = as_torque_limit(torque_limit, n)
+        self.interval = rk4_interval(robot, substeps)
+        self.solver_name = solver
+        lim = np.tile(self.torque_limit, self.horizon)
+        self.lbw = np.concatenate([np.full(ns * (self.horizon + 1), -np.inf), -lim])
+        self.ubw = np.concatenate([np.full(ns * (self.horizon + 1), np.inf), lim])
+        opts = {**(_IPOPT if solver == "ipopt" else _SQP), **(solver_options or {})}
+        self.solver = self._nlpsol("nmpc_" + solver, solver, opts)
+        self.solve_times: list[float] = []
+        self.successes: list[bool] = []
+        self.reset()
+
+    # ----------------------------------------------------------------- building
+    def _build(self, S) -> tuple[dict, ca.Function]:
+        """The NLP ``{x, p, f, g}`` and its Gauss-Newton ``hess_lag`` in ``S`` (``ca.SX`` or ``ca.MX``)."""
+        H, n, ns, dt = self.horizon, self.robot.n_dof, self.robot.n_state, self.dt
+        x0 = S.sym("x0", ns)
+        q_ref, qd_ref = S.sym("q_ref", n, H + 1), S.sym("qd_ref", n, H + 1)
+        F_hat = S.sym("F_hat", 6)
+        X, U = S.sym("X", ns, H + 1), S.sym("U", n, H)
+        x_ref = ca.vertcat(*[v for i in range(n) for v in (q_ref[i, :], qd_ref[i, :])])
+        qdd_ref = (qd_ref[:, 1:] - qd_ref[:, :-1]) / dt
+        tau_ref = self.robot.functions["inverse_dynamics"].map(H)(q_ref[:, :-1], qd_ref[:, :-1], qdd_ref, F_hat)
+        X_next = self.interval.map(H)(X[:, :-1], U, dt, F_hat)
+        g = ca.vertcat(X[:, 0] - x0, ca.vec(X[:, 1:] - X_next))
+        E = X - x_ref
+        dU = U - tau_ref
+        f = (ca.sum1(ca.sum2(E[:, 1:H] * (ca.DM(self.Q) @ E[:, 1:H]))) + ca.bilin(ca.DM(self.Q_terminal), E[:, H], E[:, H])
+             + ca.sum1(ca.sum2(dU * (ca.DM(self.R) @ dU))))
+        w = ca.vertcat(ca.vec(X), ca.vec(U))
+        p = ca.vertcat(x0, ca.vec(q_ref), ca.vec(qd_ref), F_hat)
+        # Gauss-Newton: the cost is linear least squares in w, so its Hessian is the constant
+        # 2 blockdiag(0, Q, ..., Q, Q_terminal, R, ..., R); the constraint curvature is left out.
+        blocks = [np.zeros((ns, ns))] + [self.Q] * (H - 1) + [self.Q_terminal] + [self.R] * H
+        hess_f = ca.DM(ca.sparsify(ca.DM(2 * _blockdiag(blocks))))
+        lam_f, lam_g = S.sym("lam_f"), S.sym("lam_g", g.numel())
+        hess = ca.Function("nlp_hess_l", [w, p, lam_f, lam_g], [lam_f * ca.triu(hess_f)],
+                           ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
+        self.n_w, self.n_g, self.n_p = w.numel(), g.numel(), p.numel()
+        if S is ca.SX:
+            self.tau_ref = ca.Function("nmpc_tau_ref", [q_ref, qd_ref, F_hat], [tau_ref],
+                                       ["q_ref", "qd_ref", "F_hat"], ["tau_ref"])
+        return {"x": w, "p": p, "f": f, "g": g}, hess
+
+    def _nlpsol(self, name: str, plugin: str, opts: dict[str, Any], S=ca.SX) -> ca.Function:
+        nlp, hess = self._build(S)
+        return ca.nlpsol(name, plugin, nlp, {"hess_lag": hess, **opts})
+
+    # ------------------------------------------------------------------ solving
+    def reset(self) -> None:
+        """Forget the warm start (the next :meth:`step` starts from the reference)."""
+        self._w = None
+        self._lam_w = np.zeros(self.n_w)
+        self._lam_g = np.zeros(self.n_g)
+
+    def parameters(self, x, q_ref_traj, qd_ref_traj, F_hat=None) -> np.ndarray:
+        """The parameter vector ``p = (x, vec(q_ref^T), vec(qd_ref^T), F_hat)`` of the nlpsol."""
+        H, n, ns = self.horizon, self.robot.n_dof, self.robot.n_state
+        x = as_vector(x, ns, "x")
+        q_ref = as_array(q_ref_traj, (H + 1, n), "q_ref_traj")
+        qd_ref = as_array(qd_ref_traj, (H + 1, n), "qd_ref_traj")
+        F_hat = as_wrench(F_hat, "F_hat")
+        return np.concatenate([x, q_ref.ravel(), qd_ref.ravel(), F_hat])
+
+    def initial_guess(self, p: np.ndarray) -> np.ndarray:
+        """A cold start: the reference states and the model's reference torques (clipped)."""
+        H, n, ns = self.horizon, self.robot.n_dof, self.robot.n_state
+        q_ref = p[ns:ns + n * (H + 1)].reshape(H + 1, n).T
+        qd_ref = p[ns + n * (H + 1):ns + 2 * n * (H + 1)].reshape(H + 1, n).T
+        X = np.empty((ns, H + 1))
+        X[0::2], X[1::2] = q_ref, qd_ref
+        X[:, 0] = p[:ns]
+        U = np.clip(np.array(self.tau_ref(q_ref, qd_ref, p[-6:])), -self.torque_limit[:, None],
+                    self.torque_limit[:, None])
+        return np.concatenate([X.T.ravel(), U.T.ravel()])
+
+    def _shift(self, w: np.ndarray) -> np.ndarray:
+        H, n, ns = self.horizon, self.robot.n_dof, self.robot.n_state
+        X = w[:ns * (H + 1)].reshape(H + 1, ns)
+        U = w[ns * (H + 1):].reshape(H, n)
+        X = np.vstack([X[1:], X[-1:]])
+        U = np.vstack([U[1:], U[-1:]])
+        return np.concatenate([X.ravel(), U.ravel()])
+
+    def solve(self, x, q_ref_traj, qd_ref_traj, F_hat=None) -> dict[str, np.ndarray]:
+        """Solve once (warm started) and return ``tau`` (4,), ``X`` (H+1, 8), ``U`` (H, 4), ``cost``.
+
+        The arrays ``q_ref_traj`` and ``qd_ref_traj`` have shape ``(horizon + 1, 4)``: the
+        reference at ``t, t + dt, ..., t + H dt``.
+        """
+        p = self.parameters(x, q_ref_traj, qd_ref_traj, F_hat)
+        w0 = self.initial_guess(p) if self._w is None else self._shift(self._w)
+        w0[:self.robot.n_state] = p[:self.robot.n_state]
+        t0 = time.perf_counter()
+        out = self.solver(x0=w0, p=p, lbx=self.lbw, ubx=self.ubw, lbg=0, ubg=0,
+                          lam_x0=self._lam_w, lam_g0=self._lam_g)
+        self.solve_times.append(time.perf_counter() - t0)
+        stats = self.solver.stats()
+        self.successes.append(bool(stats.get("success", False)))
+        w = np.array(out["x"]).ravel()
+        if not np.all(np.isfinite(w)):
+            self.reset()
+            w = self.initial_guess(p)
+        else:
+            self._w = w
+            self._lam_w = np.array(out["lam_x"]).ravel()
+            self._lam_g = np.array(out["lam_g"]).ravel()
+        return self._unpack(w, float(out["f"]))
+
+    def _unpack(self, w: np.ndarray, cost: float) -> dict[str, np.ndarray]:
+        H, n, ns = self.horizon, self.robot.n_dof, self.robot.n_state
+        U = np.clip(w[ns * (H + 1):].reshape(H, n), -self.torque_limit, self.torque_limit)
+        return {"tau": U[0].copy(), "X": w[:ns * (H + 1)].reshape(H + 1, ns), "U": U, "cost": cost}
+
+    def step(self, x, q_ref_traj, qd_ref_traj, F_hat=None) -> np.ndarray:
+        """The torque to apply now (4,) [N m]: the first input of :meth:`solve`."""
+        return self.solve(x, q_ref_traj, qd_ref_traj, F_hat)["tau"]
+
+    # ------------------------------------------------------------ code generation
+    def codegen_function(self, name: str = "nmpc_step") -> ca.Function:
+        """The same problem on ``sqpmethod`` + ``qrqp`` as one code-generatable Function.
+
+        ``nmpc_step(x, q_ref, qd_ref, F_hat, w0, lam_w0, lam_g0) -> (tau, w, lam_w, lam_g, cost)``
+        with ``q_ref, qd_ref`` of shape ``(4, H + 1)`` (columns are time) and the warm start
+        ``w0`` (``n_w``), ``lam_w0`` (``n_w``), ``lam_g0`` (``n_g``) from the previous call
+        (:meth:`shift` them).  Generate and compile it with
+        ``casadi_manip.codegen.compile_functions([fn], flags=("-O1", "-fPIC"))``: CasADi's
+        generated solver code does not pass the project's ``-Wall -Wextra -Werror``.
+        """
+        sqp = self._nlpsol(name + "_sqp", "sqpmethod", dict(_SQP), ca.MX)
+        H, n, ns = self.horizon, self.robot.n_dof, self.robot.n_state
+        x0, F_hat = ca.MX.sym("x", ns), ca.MX.sym("F_hat", 6)
+        q_ref, qd_ref = ca.MX.sym("q_ref", n, H + 1), ca.MX.sym("qd_ref", n, H + 1)
+        w0, lam_w0, lam_g0 = ca.MX.sym("w0", self.n_w), ca.MX.sym("lam_w0", self.n_w), ca.MX.sym("lam_g0", self.n_g)
+        p = ca.vertcat(x0, ca.vec(q_ref), ca.vec(qd_ref), F_hat)
+        out = sqp(x0=w0, p=p, lbx=self.lbw, ubx=self.ubw, lbg=0, ubg=0, lam_x0=lam_w0, lam_g0=lam_g0)
+        w = out["x"]
+        tau = ca.fmin(ca.fmax(w[ns * (H + 1):ns * (H + 1) + n], -self.torque_limit), self.torque_limit)
+        return ca.Function(name, [x0, q_ref, qd_ref, F_hat, w0, lam_w0, lam_g0],
+                           [tau, w, out["lam_x"], out["lam_g"], out["f"]],
+                           ["x", "q_ref", "qd_ref", "F_hat", "w0", "lam_w0", "lam_g0"],
+                           ["tau", "w", "lam_w", "lam_g", "cost"])
+
+    def shift(self, w) -> np.ndarray:
+        """A solution ``w`` moved one sample ahead (the last state and input repeated): a warm start."""
+        return self._shift(as_vector(w, self.n_w, "w"))
+
+
+@dataclasses.dataclass
+class NMPCResult:
+    """A closed NMPC loop sampled every ``dt`` (SI units, radians).
+
+    ``t`` has shape ``(K + 1,)``; ``q, qd, q_ref, qd_ref`` ``(K + 1, 4)``; ``F_hat`` (the
+    estimate given to the NMPC) and ``wrench`` (the true one) ``(K + 1, 6)``; ``tau``
+    ``(K, 4)``, held on ``[t[k], t[k+1])``; ``solve_times`` and ``solver_success`` ``(K,)``.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    q_ref: np.ndarray
+    qd_ref: np.ndarray
+    tau: np.ndarray
+    F_hat: np.ndarray
+    wrench: np.ndarray
+    solve_times: np.ndarray
+    solver_success: np.ndarray
+    estimator: str = ""
+    model: str = ""
+
+    @property
+    def joint_error(self) -> np.ndarray:
+        """``e = q - q_ref``, shape ``(K + 1, 4)`` [rad]."""
+        return self.q - self.q_ref
+
+    def rms_error(self, t_from: float = 0.0) -> float:
+        """RMS over ``t >= t_from`` of the joint-error norm ``|e(t)|`` [rad]."""
+        mask = self.t >= t_from - 1e-12
+        return float(np.sqrt(np.mean(np.sum(self.joint_error[mask] ** 2, axis=1))))
+
+    def max_error(self, t_from: float = 0.0) -> float:
+        """Largest ``|e(t)|`` over ``t >= t_from`` [rad]."""
+        mask = self.t >= t_from - 1e-12
+        return float(np.linalg.norm(self.joint_error[mask], axis=1).max())
+
+    def as_dict(self) -> dict[str, Any]:
+        """Every field as JSON-serialisable Python."""
+        return {f.name: (getattr(self, f.name).tolist() if isinstance(getattr(self, f.name), np.ndarray)
+                         else getattr(self, f.name)) for f in dataclasses.fields(self)}
+
+
+def _blockdiag(blocks: list[np.ndarray]) -> np.ndarray:
+    size = sum(b.shape[0] for b in blocks)
+    out, i = np.zeros((size, size)), 0
+    for b in blocks:
+        out[i:i + b.shape[0], i:i + b.shape[0]] = b
+        i += b.shape[0]
+    return out
+
+
+_EDGE = 1e-12  # [s] a signal is read this far inside the step it belongs to
+
+
+def _estimator(robot, estimator, gains: dict | None) -> tuple[str, Controller | None]:
+    if isinstance(estimator, Controller):
+        return estimator.name, estimator
+    if estimator in ("none", "true"):
+        return estimator, None
+    if isinstance(estimator, str):
+        from ..control import make_controller
+
+        if gains is None:
+            gains = {"Gam": ADAPTIVE_GAMMA} if estimator == "adaptive" else {}
+        return estimator, make_controller(estimator, robot, **gains)
+    raise ValueError(f"estimator must be 'none', 'true', a controller name or a Controller, got {estimator!r}")
+
+
+def _wrench_signal(wrench) -> Signal:
+    if wrench is None:
+        return constant_wrench(np.zeros(6))
+    if isinstance(wrench, Signal):
+        return wrench
+    return constant_wrench(as_wrench(wrench))
+
+
+def simulate_nmpc(robot, reference: Signal, wrench=None, *, estimator="adaptive", t_final: float = 1.0,
+                  dt: float = 0.01, horizon: int = 10, q0=None, qd0=None, F_hat0=None, plant=None,
+                  plant_substeps: int = 10, nmpc: NMPC | None = None,
+                  estimator_gains: dict | None = None, **nmpc_options) -> NMPCResult:
+    """Close the loop of an :class:`NMPC` on the true plant.
+
+    At every sample ``t_k = k dt`` the NMPC gets the measured state, the reference at
+    ``t_k, ..., t_k + H dt`` and the current ``F_hat``; its torque is held over
+    ``[t_k, t_k + dt)`` while the plant (and the estimator) are integrated by
+    ``plant_substeps`` fixed RK4 steps, with the true wrench acting.
+
+    Parameters
+    ----------
+    robot : MobileManipulator
+        The NMPC's prediction model (and the plant, unless ``plant`` is given).
+    reference : Signal
+        ``t -> (q_ref, qd_ref, qdd_ref)``, e.g. :func:`casadi_manip.signals.eq59_reference`.
+    wrench : Signal or array_like, optional
+        The true wrench on the plant: a :class:`~casadi_manip.signals.Signal`
+        (e.g. :func:`~casadi_manip.signals.pulse_eq64`) or a constant 6-vector; default none.
+    estimator : str or Controller, default "adaptive"
+        Where ``F_hat`` comes from: ``"none"`` (held at ``F_hat0``, zeros by default),
+        ``"true"`` (the true wrench at the sample, an oracle), or a control law whose state
+        ``z`` is a wrench estimate -- a name for :func:`~casadi_manip.control.make_controller`
+        (``"adaptive"``: Eq. 57, ``F_hat' = -Gamma^-1 J s``) or a :class:`Controller`.  Only the
+        law's ``zdot`` output is used (integrated along the plant); its torque is not.
+    t_final, dt : float
+        Duration and sample time [s].
+    horizon : int
+        NMPC horizon (ignored when ``nmpc`` is given).
+    q0, qd0 : array_like, optional
+        Initial state, default the reference at ``t = 0``.
+    F_hat0 : array_like, optional
+        Initial estimate, default zeros (not the Eq. 66 guess, so that ``"none"`` and an
+        estimator start alike).
+    plant : MobileManipulator, optional
+        The true robot, default ``robot``.
+    plant_substeps : int, default 10
+        RK4 steps of the plant per sample.
+    nmpc : NMPC, optional
+        A controller built beforehand (its ``dt`` must equal ``dt``); it is reset first.
+    **nmpc_options
+        Passed to :class:`NMPC` (``Q``, ``R``, ``torque_limit``, ``solver``, ...).
+
+    Returns
+    -------
+    NMPCResult
+
+    Examples
+    --------
+    >>> import casadi_manip as cm
+    >>> from casadi_manip.optimal import simulate_nmpc
+    >>> from casadi_manip.signals import eq59_reference
+    >>> res = simulate_nmpc(cm.MobileManipulator(), eq59_reference(), [2, 2, 2, 2, 2, 2], t_final=0.05, horizon=3)
+    >>> res.q.shape, res.tau.shape, res.F_hat.shape, res.solve_times.shape
+    ((6, 4), (5, 4), (6, 6), (5,))
+    """
+    plant = robot if plant is None else plant
+    try:
+        t_final, dt = float(t_final), float(dt)
+    except (TypeError, ValueError):
+        raise ValueError(f"t_final and dt must be numbers, got {t_final!r}, {dt!r}") from None
+    if not (np.isfinite(t_final) and t_final > 0 and np.isfinite(dt) and 0 < dt <= t_final):
+        raise ValueError(f"need 0 < dt <= t_final, got dt={dt!r}, t_final={t_final!r}")
+    if not isinstance(reference, Signal):
+        raise ValueError(f"reference must be a casadi_manip.signals.Signal, got {type(reference).__name__}")
+    if not (isinstance(plant_substeps, int) and not isinstance(plant_substeps, bool) and plant_substeps >= 1):
+        raise ValueError(f"plant_substeps must be a positive integer, got {plant_substeps!r}")
+    name, law = _estimator(robot, estimator, estimator_gains)
+    F_true = _wrench_signal(wrench)
+    if nmpc is None:
+        nmpc = NMPC(robot, horizon=horizon, dt=dt, **nmpc_options)
+    elif not isinstance(nmpc, NMPC) or abs(nmpc.dt - dt) > 1e-12:
+        raise ValueError("nmpc must be an NMPC with the same dt")
+    nmpc.reset()
+    H, n, ns = nmpc.horizon, plant.n_dof, plant.n_state
+    K = max(1, round(t_final / dt))
+    r0 = reference(0.0)
+    q0 = as_vector(r0[0] if q0 is None else q0, n, "q0")
+    qd0 = as_vector(r0[1] if qd0 is None else qd0, n, "qd0")
+    z = np.zeros(6) if F_hat0 is None else as_wrench(F_hat0, "F_hat0")
+
+    # The sample step of plant and estimator, built once: plant_substeps RK4 steps.
+    t, X, tau, lo = ca.SX.sym("t"), ca.SX.sym("X", ns + 6), ca.SX.sym("tau", n), ca.SX.sym("lo")
+    h = dt / plant_substeps
+
+    def rhs(time_, state):
+        inside = ca.fmin(ca.fmax(time_, lo + _EDGE), lo + h - _EDGE)
+        x, zz = state[:ns], state[ns:]
+        q, qd = x[0::2], x[1::2]
+        qdd = plant.functions["forward_dynamics"](q, qd, tau, F_true.function(inside))
+        xdot = ca.SX.zeros(ns)
+        xdot[0::2], xdot[1::2] = qd, qdd
+        if law is None:
+            zdot = ca.SX.zeros(6)
+        else:
+            q_r, qd_r, qdd_r = reference.function(inside)
+            zdot = law.function(inside, q, qd, zz, q_r, qd_r, qdd_r, ca.DM.zeros(6))[1]
+        return ca.vertcat(xdot, zdot)
+
+    k1 = rhs(t, X)
+    k2 = rhs(t + h / 2, X + h / 2 * k1)
+    k3 = rhs(t + h / 2, X + h / 2 * k2)
+    k4 = rhs(t + h, X + h * k3)
+    rk4 = ca.Function("nmpc_plant_rk4", [X, t, tau], [ca.substitute(X + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4), lo, t)])
+    sample = rk4.mapaccum("nmpc_plant_sample", plant_substeps)
+    ref_map = reference.function.map(H + 1)
+    wrench_at = F_true.function
+
+    state = np.concatenate([np.column_stack([q0, qd0]).ravel(), z])
+    ts = dt * np.arange(K + 1)
+    Xs, taus, F_hats, F_trues = [state], [], [], []
+    n_times = len(nmpc.solve_times)
+    for k in range(K + 1):
+        tk = ts[k]
+        F_now = np.array(wrench_at(min(tk + _EDGE, t_final))).ravel()
+        F_trues.append(F_now)
+        F_hats.append(F_now if name == "true" else state[ns:].copy())
+        if k == K:
+            break
+        q_r, qd_r, _ = (np.array(o).T for o in ref_map(tk + dt * np.arange(H + 1)[None, :]))
+        u = nmpc.step(state[:ns], q_r, qd_r, F_hats[-1])
+        taus.append(u)
+        out = np.array(sample(state, tk + h * np.arange(plant_substeps)[None, :], np.tile(u[:, None], plant_substeps)))
+        state = out[:, -1]
+        if not np.all(np.isfinite(state)) or np.abs(state).max() > 1e6:
+            raise RuntimeError(f"the NMPC loop diverged at t = {ts[k + 1]:.4g} s")
+        Xs.append(state)
+    S = np.array(Xs)
+    refs = [np.array(o).T for o in reference.function.map(K + 1)(ts[None, :])]
+    return NMPCResult(t=ts, q=S[:, 0:ns:2], qd=S[:, 1:ns:2], q_ref=refs[0], qd_ref=refs[1], tau=np.array(taus),
+                      F_hat=np.array(F_hats), wrench=np.array(F_trues),
+                      solve_times=np.array(nmpc.solve_times[n_times:]),
+                      solver_success=np.array(nmpc.successes[n_times:]), estimator=name, model=plant.model)

@@ -1,0 +1,395 @@
+"""Torque-limited point-to-point moves: CasADi ``Opti`` and IPOPT, direct multiple shooting.
+
+:func:`point_to_point` moves the 4 dynamic joints ``q = (th0, th1, th2, th3)`` from rest at
+``q_start`` to rest at ``q_goal`` in minimum time or with minimum effort, subject to the
+torque limits ``|tau_i| <= tau_max_i`` and the joint bounds, on the model's
+``state_derivative(x, u, F)`` (the interleaved state of Eq. 37) integrated over each
+shooting interval by RK4 with a few substeps, the torque held constant on the interval.
+
+Defaults (SI units, radians):
+
+* torque limit :data:`DEFAULT_TORQUE_LIMIT` = 10 N m on every joint.  The gravity torques of
+  this robot are below 2 N m (about 1.96 N m on th2 and 0.49 N m on th3 with the arm
+  stretched out horizontally), so 10 N m leaves the motors about five times the holding
+  torque for accelerating;
+* joint bounds :data:`DEFAULT_JOINT_BOUNDS`: rail wheel angle th0 in [-2, 2] rad (the chassis
+  within +-0.3 m of its start, r = 0.15 m), arm joints in [-pi, pi];
+* minimum time: the final time is free in :data:`DEFAULT_T_BOUNDS` = [0.05, 10] s;
+  minimum effort: the duration is fixed, 1 s unless given.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+import weakref
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from .._checks import as_array, as_vector, as_wrench
+
+__all__ = [
+    "DEFAULT_JOINT_BOUNDS",
+    "DEFAULT_TORQUE_LIMIT",
+    "DEFAULT_T_BOUNDS",
+    "EFFORT_REGULARISATION",
+    "IPOPT_OPTIONS",
+    "MAX_SUBSTEP",
+    "OBJECTIVES",
+    "PointToPointResult",
+    "as_torque_limit",
+    "point_to_point",
+    "rk4_interval",
+]
+
+#: Default torque limit of every joint [N m] (about five times the largest gravity torque).
+DEFAULT_TORQUE_LIMIT = 10.0
+#: Default joint bounds, rows th0..th3, columns (lower, upper) [rad].
+DEFAULT_JOINT_BOUNDS = np.array([[-2.0, 2.0], [-np.pi, np.pi], [-np.pi, np.pi], [-np.pi, np.pi]])
+#: Bounds of the free final time of ``objective="min_time"`` [s].
+DEFAULT_T_BOUNDS = (0.05, 10.0)
+#: Weight of the effort term added to ``T`` in ``min_time``: the cost is
+#: ``T + EFFORT_REGULARISATION * integral of sum_i (tau_i / tau_max_i)^2 dt``.  The term is at
+#: most ``4e-4 T``, so it moves the optimal ``T`` by far less than 0.1 %, and it makes the
+#: torques of joints that are not time-critical unique (smooth instead of arbitrary).
+EFFORT_REGULARISATION = 1e-4
+#: Longest RK4 step of the default ``substeps`` of :func:`point_to_point` [s].
+MAX_SUBSTEP = 5e-3
+#: The objectives of :func:`point_to_point`.
+OBJECTIVES = ("min_time", "min_effort")
+#: IPOPT options of every solve (silent); ``ipopt_options`` adds to or overrides them.
+IPOPT_OPTIONS: dict[str, Any] = {"print_level": 0, "sb": "yes", "max_iter": 1000}
+
+_INTERVALS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def rk4_interval(robot, substeps: int = 2) -> ca.Function:
+    """``rk4_interval(x, u, h, F) -> x_next``: ``substeps`` RK4 steps of
+    ``robot.functions["state_derivative"]`` over an interval of length ``h`` with the
+    torque ``u`` and the wrench ``F`` held constant.
+
+    Built once per robot and ``substeps`` (cached), an SX Function.
+
+    Examples
+    --------
+    >>> import casadi_manip as cm
+    >>> from casadi_manip.optimal import rk4_interval
+    >>> rk4_interval(cm.MobileManipulator(), 2).name_in()
+    ['x', 'u', 'h', 'F']
+    """
+    if not (isinstance(substeps, int) and not isinstance(substeps, bool) and substeps >= 1):
+        raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
+    cache = _INTERVALS.setdefault(robot, {})
+    if substeps not in cache:
+        f = robot.functions["state_derivative"]
+        x, u = ca.SX.sym("x", robot.n_state), ca.SX.sym("u", robot.n_dof)
+        h, F = ca.SX.sym("h"), ca.SX.sym("F", 6)
+        dt = h / substeps
+        xk = x
+        for _ in range(substeps):
+            k1 = f(xk, u, F)
+            k2 = f(xk + dt / 2 * k1, u, F)
+            k3 = f(xk + dt / 2 * k2, u, F)
+            k4 = f(xk + dt * k3, u, F)
+            xk = xk + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        cache[substeps] = ca.Function(f"rk4_interval_{substeps}", [x, u, h, F], [xk],
+                                      ["x", "u", "h", "F"], ["x_next"])
+    return cache[substeps]
+
+
+def as_torque_limit(value, n: int = 4) -> np.ndarray:
+    """A torque limit as ``n`` positive finite numbers [N m] (a scalar applies to every joint)."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"torque_limit must be a positive number or {n} positive numbers, got {value!r}") from None
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    if arr.shape != (n,):
+        raise ValueError(f"torque_limit must be a scalar or have shape ({n},), got shape {arr.shape}")
+    if not (np.all(np.isfinite(arr)) and np.all(arr > 0)):
+        raise ValueError(f"torque_limit must be positive and finite, got {arr.tolist()}")
+    return arr
+
+
+def _joint_bounds(value, n: int) -> np.ndarray:
+    bounds = as_array(value, (n, 2), "joint_bounds")
+    if not np.all(bounds[:, 0] < bounds[:, 1]):
+        raise ValueError(f"joint_bounds must have lower < upper in every row, got {bounds.tolist()}")
+    return bounds
+
+
+def _positive_int(value, name: str, minimum: int) -> int:
+    if not (isinstance(value, (int, np.integer)) and not isinstance(value, bool) and value >= minimum):
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    return int(value)
+
+
+def _positive_float(value, name: str) -> float:
+    try:
+        out = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a positive number, got {value!r}") from None
+    if not (np.isfinite(out) and out > 0):
+        raise ValueError(f"{name} must be positive and finite, got {value!r}")
+    return out
+
+
+def _time_bounds(value) -> tuple[float, float]:
+    try:
+        lo, hi = (float(v) for v in value)
+    except (TypeError, ValueError):
+        raise ValueError(f"T_bounds must be two numbers (lower, upper) [s], got {value!r}") from None
+    if not (np.isfinite(lo) and np.isfinite(hi) and 0 < lo < hi):
+        raise ValueError(f"T_bounds must satisfy 0 < lower < upper < inf, got {value!r}")
+    return lo, hi
+
+
+def _inside(q: np.ndarray, bounds: np.ndarray, name: str) -> None:
+    outside = (q < bounds[:, 0]) | (q > bounds[:, 1])
+    if outside.any():
+        i = int(np.argmax(outside))
+        raise ValueError(f"{name}[{i}] = {q[i]:g} rad lies outside its joint bounds "
+                         f"[{bounds[i, 0]:g}, {bounds[i, 1]:g}] rad")
+
+
+@dataclasses.dataclass
+class PointToPointResult:
+    """The solution of :func:`point_to_point` (SI units, radians).
+
+    Attributes
+    ----------
+    success : bool
+        IPOPT reported success (``Solve_Succeeded`` or ``Solved_To_Acceptable_Level``).
+    status : str
+        IPOPT's return status.
+    objective : str
+        ``"min_time"`` or ``"min_effort"``.
+    cost : float
+        The objective value: ``T + EFFORT_REGULARISATION * int sum (tau/tau_max)^2 dt`` [s]
+        for ``min_time``, ``int sum tau^2 dt`` [N^2 m^2 s] for ``min_effort``.
+    torque_limit : numpy.ndarray
+        ``(4,)`` the limits used [N m].
+    max_abs_torque : float
+        ``max |tau|`` over joints and intervals [N m].
+    solve_time_s : float
+        Wall time of the IPOPT solve (problem building excluded) [s].
+    T : float
+        Duration of the move [s].
+    t : numpy.ndarray
+        ``(N + 1,)`` the shooting nodes [s].
+    q, qd : numpy.ndarray
+        ``(N + 1, 4)`` joint angles [rad] and rates [rad/s] at the nodes.
+    tau : numpy.ndarray
+        ``(N, 4)`` torques [N m], constant on ``[t[k], t[k+1])``.
+    iterations : int
+        IPOPT iterations.
+    substeps : int
+        RK4 steps per interval used.
+    build_time_s : float
+        Wall time spent building the ``Opti`` problem [s].
+    """
+
+    success: bool
+    status: str
+    objective: str
+    cost: float
+    torque_limit: np.ndarray
+    max_abs_torque: float
+    solve_time_s: float
+    T: float
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    tau: np.ndarray
+    iterations: int = 0
+    substeps: int = 1
+    build_time_s: float = 0.0
+    q_start: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(4))
+    q_goal: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(4))
+    joint_bounds: np.ndarray = dataclasses.field(default_factory=lambda: DEFAULT_JOINT_BOUNDS.copy())
+
+    def as_dict(self) -> dict[str, Any]:
+        """Every field as JSON-serialisable Python (floats, lists); ``torque_limit`` is a list of 4."""
+        out: dict[str, Any] = {}
+        for field in dataclasses.fields(self):
+            value = getattr(self, field.name)
+            if isinstance(value, np.ndarray):
+                value = value.tolist()
+            elif isinstance(value, (bool, np.bool_)):
+                value = bool(value)
+            elif isinstance(value, (int, np.integer)):
+                value = int(value)
+            elif isinstance(value, (float, np.floating)):
+                value = float(value)
+            out[field.name] = value
+        return out
+
+
+def point_to_point(robot, q_start, q_goal, *, torque_limit=DEFAULT_TORQUE_LIMIT, joint_bounds=None,
+                   objective: str = "min_time", N: int = 50, T: float | None = None,
+                   method: str = "multiple_shooting", substeps: int | None = None, wrench=None,
+                   T_bounds: tuple[float, float] = DEFAULT_T_BOUNDS,
+                   ipopt_options: dict[str, Any] | None = None) -> PointToPointResult:
+    """A torque-limited move from rest at ``q_start`` to rest at ``q_goal``.
+
+    Direct multiple shooting: the states ``x_k`` (interleaved, Eq. 37) at ``N + 1`` nodes and
+    the torques ``tau_k`` on ``N`` equal intervals are the decision variables; continuity
+    ``x_{k+1} = RK4(x_k, tau_k, T / N)`` (:func:`rk4_interval`) is imposed on every
+    interval, ``qd = 0`` at both ends.  The initial guess interpolates ``q`` linearly from
+    start to goal with the matching constant rate, and the torques hold gravity (clipped to
+    the limits).  One ``casadi.Opti`` is built per call, with all intervals evaluated by
+    one (threaded) ``map`` of the interval Function.
+
+    Parameters
+    ----------
+    robot : MobileManipulator
+    q_start, q_goal : array_like
+        ``(4,)`` joint angles [rad], inside ``joint_bounds``.
+    torque_limit : float or array_like, default 10
+        ``|tau_i| <= torque_limit_i`` [N m]; a scalar applies to every joint.
+    joint_bounds : array_like, optional
+        ``(4, 2)``: ``(lower, upper)`` of each joint [rad]; default
+        :data:`DEFAULT_JOINT_BOUNDS` (rail [-2, 2], arm [-pi, pi]).  Imposed at the nodes.
+    objective : {"min_time", "min_effort"}
+        ``min_time``: free ``T`` within ``T_bounds``, cost ``T`` plus
+        :data:`EFFORT_REGULARISATION` times the normalised effort.  ``min_effort``: fixed
+        ``T``, cost ``int_0^T sum_i tau_i^2 dt``.
+    N : int, default 50
+        Shooting intervals (>= 2).
+    T : float, optional
+        Duration of a ``min_effort`` move [s], default 1.0; must be omitted for ``min_time``.
+    method : {"multiple_shooting"}
+        The transcription (the only one implemented).
+    substeps : int, optional
+        RK4 steps per shooting interval; default the fewest that keep each step within
+        :data:`MAX_SUBSTEP` (5 ms) for the duration guessed (``min_time``) or given.
+    wrench : array_like, optional
+        A constant wrench ``F`` (6,) acting during the move (CONVENTIONS.md), default none.
+    T_bounds : (float, float), default (0.05, 10)
+        Bounds of the free final time of ``min_time`` [s].
+    ipopt_options : dict, optional
+        Added to :data:`IPOPT_OPTIONS` (e.g. ``{"hessian_approximation": "limited-memory"}``).
+
+    Returns
+    -------
+    PointToPointResult
+        Also when IPOPT fails (``success`` False, ``status`` says why): the last iterate.
+
+    Raises
+    ------
+    ValueError
+        For a wrong shape, a non-finite value, a non-positive limit, a start or goal outside
+        the joint bounds, an unknown objective or method.
+
+    Notes
+    -----
+    IPOPT finds a local optimum.  ``min_effort`` is markedly non-convex on this robot:
+    ``int tau^2`` includes the torque that holds the arm up against gravity, so over longer
+    durations the optimum swings joints towards configurations where gravity needs little
+    torque (on the default move over 1 s, th3 goes to its -pi bound), and which local optimum
+    is found can depend on ``N``.  For the same reason the minimum effort falls with ``T``
+    only while the inertial part (about ``1/T^3``) dominates the holding part (about ``T``).
+    The exact Hessian of the Lagrangian is used; its cost grows with ``substeps``
+    (``ipopt_options={"hessian_approximation": "limited-memory"}`` trades it for more
+    iterations).
+
+    Examples
+    --------
+    >>> import casadi_manip as cm
+    >>> from casadi_manip.optimal import point_to_point
+    >>> res = point_to_point(cm.MobileManipulator(), [0, 0.1, 0.1, 0.1], [0.2, 0.3, 0.2, 0.1], N=10)
+    >>> res.success, res.q.shape, res.tau.shape, res.max_abs_torque <= 10 + 1e-6
+    (True, (11, 4), (10, 4), True)
+    """
+    n = robot.n_dof
+    q_start = as_vector(q_start, n, "q_start")
+    q_goal = as_vector(q_goal, n, "q_goal")
+    limit = as_torque_limit(torque_limit, n)
+    bounds = _joint_bounds(DEFAULT_JOINT_BOUNDS if joint_bounds is None else joint_bounds, n)
+    _inside(q_start, bounds, "q_start")
+    _inside(q_goal, bounds, "q_goal")
+    if objective not in OBJECTIVES:
+        raise ValueError(f"objective must be one of {list(OBJECTIVES)}, got {objective!r}")
+    if method != "multiple_shooting":
+        raise ValueError(f"method must be 'multiple_shooting', got {method!r}")
+    N = _positive_int(N, "N", 2)
+    F = as_wrench(wrench)
+    T_lo, T_hi = _time_bounds(T_bounds)
+    if objective == "min_time":
+        if T is not None:
+            raise ValueError("T is the fixed duration of a min_effort move; min_time chooses it (see T_bounds)")
+    else:
+        T = 1.0 if T is None else _positive_float(T, "T")
+    if ipopt_options is not None and not isinstance(ipopt_options, dict):
+        raise ValueError(f"ipopt_options must be a dict, got {type(ipopt_options).__name__}")
+    t_build = time.perf_counter()
+    T_guess = T if objective == "min_effort" else float(np.clip(_time_guess(robot, q_start, q_goal, limit), T_lo, T_hi))
+    if substeps is None:
+        substeps = max(1, int(np.ceil(T_guess / N / MAX_SUBSTEP - 1e-9)))
+    interval = rk4_interval(robot, substeps)
+    opti = ca.Opti()
+    X = opti.variable(robot.n_state, N + 1)
+    U = opti.variable(n, N)
+    if objective == "min_time":
+        T_var = opti.variable()
+        opti.subject_to(opti.bounded(T_lo, T_var, T_hi))
+        opti.set_initial(T_var, T_guess)
+        duration = T_var
+    else:
+        duration = T
+    h = duration / N
+    X_next = interval.map(N, "thread", 2)(X[:, :-1], U, h, ca.DM(F))
+    opti.subject_to(X[:, 1:] == X_next)
+    opti.subject_to(X[:, 0] == ca.DM(_interleave(q_start, np.zeros(n))))
+    opti.subject_to(X[:, -1] == ca.DM(_interleave(q_goal, np.zeros(n))))
+    lim = ca.repmat(ca.DM(limit), 1, N)
+    opti.subject_to(opti.bounded(-lim, U, lim))
+    lo, hi = (ca.repmat(ca.DM(bounds[:, j]), 1, N + 1) for j in (0, 1))
+    opti.subject_to(opti.bounded(lo, X[0::2, :], hi))
+    if objective == "min_time":
+        opti.minimize(T_var + EFFORT_REGULARISATION * h * ca.sumsqr(U / lim))
+    else:
+        opti.minimize(h * ca.sumsqr(U))
+    # Initial guess: linear interpolation of q, the matching constant rate, gravity torques.
+    s = np.linspace(0.0, 1.0, N + 1)
+    Q0 = q_start[None, :] + s[:, None] * (q_goal - q_start)[None, :]
+    X0 = np.empty((robot.n_state, N + 1))
+    X0[0::2] = Q0.T
+    X0[1::2] = ((q_goal - q_start) / T_guess)[:, None]
+    opti.set_initial(X, X0)
+    hold = robot.functions["inverse_dynamics"].map(N)(Q0[:-1].T, np.zeros((n, N)), np.zeros((n, N)), F)
+    opti.set_initial(U, np.clip(np.array(hold), -limit[:, None], limit[:, None]))
+    opts = {**IPOPT_OPTIONS, **(ipopt_options or {})}
+    opti.solver("ipopt", {"print_time": False, "error_on_fail": False}, opts)
+    build_time = time.perf_counter() - t_build
+
+    t0 = time.perf_counter()
+    try:
+        value = opti.solve_limited().value  # the solution, or the last iterate at max_iter
+    except RuntimeError:  # IPOPT failed (infeasible, restoration failed, ...): the last iterate
+        value = opti.debug.value
+    solve_time = time.perf_counter() - t0
+    stats = opti.stats()
+    Tv = float(value(duration)) if objective == "min_time" else float(T)
+    Xv = np.array(value(X)).reshape(robot.n_state, N + 1)
+    Uv = np.array(value(U)).reshape(n, N)
+    return PointToPointResult(
+        success=bool(stats.get("success", False)), status=str(stats.get("return_status", "unknown")),
+        objective=objective, cost=float(value(opti.f)), torque_limit=limit,
+        max_abs_torque=float(np.abs(Uv).max()), solve_time_s=solve_time, T=Tv,
+        t=np.linspace(0.0, Tv, N + 1), q=Xv[0::2].T.copy(), qd=Xv[1::2].T.copy(), tau=Uv.T.copy(),
+        iterations=int(stats.get("iter_count", 0)), substeps=substeps, build_time_s=build_time,
+        q_start=q_start, q_goal=q_goal, joint_bounds=bounds)
+
+
+def _interleave(q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+    return np.column_stack([q, qd]).ravel()
+
+
+def _time_guess(robot, q_start: np.ndarray, q_goal: np.ndarray, limit: np.ndarray) -> float:
+    """1.5 times the slowest joint's bang-bang time ``2 sqrt(|dq| D_ii / tau_max)`` at the midpoint."""
+    D = np.array(robot.functions["mass_matrix"]((q_start + q_goal) / 2))
+    return 1.5 * float(np.max(2.0 * np.sqrt(np.abs(q_goal - q_start) * np.diag(D) / limit))) + 1e-3
