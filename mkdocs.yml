@@ -6,6 +6,7 @@ theme:
   name: material
 nav:
   - Getting started: index.md
+  - The model: model.md
   - Tutorials:
       - Library: tutorials/library.md
       - Controllability analysis: tutorials/controllability.md
@@ -18,6 +19,7 @@ nav:
       - reproduce: cli/reproduce.md
       - codegen: cli/codegen.md
       - montecarlo: cli/montecarlo.md
+      - optimize: cli/optimize.md
   - Paper errata: paper-errata.md
   - Equations to code: equations.md
   - API: api.md
