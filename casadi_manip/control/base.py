@@ -15,6 +15,7 @@ import dataclasses
 
 import casadi as ca
 import numpy as np
+from numpy.typing import ArrayLike
 
 __all__ = [
     "CONTROLLER_INPUTS",
@@ -81,12 +82,13 @@ def law_symbols(n_dof: int, n_z: int = N_STATE) -> LawSymbols:
                       s("qd_ref", n_dof), s("qdd_ref", n_dof), s("F", 6))
 
 
-def spd_gain(value, n: int, name: str) -> np.ndarray:
-    """A gain as a symmetric positive definite ``(n, n)`` matrix.
+def spd_gain(value: ArrayLike, n: int, name: str, definite: bool = True) -> np.ndarray:
+    """A gain (or weight) as a symmetric ``(n, n)`` matrix, positive definite
+    (``definite=True``) or semidefinite.
 
     Accepts a scalar (times the identity), ``n`` diagonal entries, or an ``(n, n)``
     matrix; raises ``ValueError`` naming ``name`` for any other shape, a non-finite
-    entry, an asymmetric matrix or one that is not positive definite.
+    entry, an asymmetric matrix or one that is not positive (semi)definite.
     """
     try:
         arr = np.asarray(value, dtype=float)
@@ -103,6 +105,8 @@ def spd_gain(value, n: int, name: str) -> np.ndarray:
         raise ValueError(f"{name} must be finite")
     if not np.allclose(arr, arr.T, rtol=0, atol=1e-12 * max(1.0, np.abs(arr).max())):
         raise ValueError(f"{name} must be symmetric")
-    if np.linalg.eigvalsh(arr).min() <= 0:
-        raise ValueError(f"{name} must be positive definite, eigenvalues {np.linalg.eigvalsh(arr).tolist()}")
+    low = np.linalg.eigvalsh(arr).min()
+    if low < 0 or (definite and low <= 0):
+        kind = "positive definite" if definite else "positive semidefinite"
+        raise ValueError(f"{name} must be {kind}, eigenvalues {np.linalg.eigvalsh(arr).tolist()}")
     return arr

@@ -84,10 +84,12 @@ def impedance(robot: MobileManipulator, Lam: ArrayLike = LAMBDA_EQ65) -> Control
                       np.zeros(N_STATE))
 
 
-def adaptive(robot: MobileManipulator, Lam: ArrayLike = LAMBDA_EQ65, Gam: ArrayLike = GAMMA_EQ65, F_hat0: ArrayLike = F_HAT0_EQ66) -> Controller:
-    """Eqs. 47 and 57: Eq. 43 plus ``J^T F_hat`` with ``F_hat' = -Gam^-1 J s``.
+def eq47_law(robot: MobileManipulator, name: str, Lam: ArrayLike, Gam: ArrayLike, F_hat0: ArrayLike,
+             update_direction=None) -> Controller:
+    """Eq. 47, ``tau = Eq. 43 + J^T F_hat``, with ``F_hat' = -Gam^-1 J w``.
 
-    ``F_hat`` is the controller state ``z``; the wrench input ``F`` is unused.
+    ``w = update_direction(robot, symbols, s)``; the default ``w = s`` is the paper's
+    Eq. 57.  ``F_hat`` is the controller state ``z``; the wrench input ``F`` is unused.
     """
     Lam = spd_gain(Lam, robot.n_dof, "Lambda")
     Gam = spd_gain(Gam, 6, "Gamma")
@@ -95,6 +97,13 @@ def adaptive(robot: MobileManipulator, Lam: ArrayLike = LAMBDA_EQ65, Gam: ArrayL
     s = law_symbols(robot.n_dof)
     tau, J = _fl_torque(robot, s, Lam)
     _, _, sliding = _errors(s, Lam)
-    zdot = -ca.DM(np.linalg.inv(Gam)) @ J @ sliding
-    fn = s.function("adaptive", tau + J.T @ s.z, zdot, s.z)
-    return Controller("adaptive", fn, {"Lambda": Lam, "Gamma": Gam}, F_hat0)
+    w = sliding if update_direction is None else update_direction(robot, s, sliding)
+    zdot = -ca.DM(np.linalg.inv(Gam)) @ J @ w
+    fn = s.function(name, tau + J.T @ s.z, zdot, s.z)
+    return Controller(name, fn, {"Lambda": Lam, "Gamma": Gam}, F_hat0)
+
+
+def adaptive(robot: MobileManipulator, Lam: ArrayLike = LAMBDA_EQ65, Gam: ArrayLike = GAMMA_EQ65,
+             F_hat0: ArrayLike = F_HAT0_EQ66) -> Controller:
+    """Eqs. 47 and 57: Eq. 43 plus ``J^T F_hat`` with ``F_hat' = -Gam^-1 J s``."""
+    return eq47_law(robot, "adaptive", Lam, Gam, F_hat0)

@@ -20,7 +20,7 @@ from .._checks import as_vector
 from ..lagrangian import spd_solve
 from ..signals import Q0_EQ62
 from .base import Controller, law_symbols, spd_gain
-from .laws import F_HAT0_EQ66, GAMMA_EQ65, LAMBDA_EQ65, _errors, _fl_torque
+from .laws import F_HAT0_EQ66, GAMMA_EQ65, LAMBDA_EQ65, _errors, eq47_law
 
 if TYPE_CHECKING:
     from ..model import MobileManipulator
@@ -47,16 +47,8 @@ def adaptive_dinv(robot: MobileManipulator, Lam: ArrayLike = LAMBDA_EQ65, Gam: A
     ``V = 1/2 s^T s + 1/2 F~^T Gam F~`` and a constant wrench,
     ``V' = -s^T Lam s + s^T D^-1 J^T F~ - F~^T J D^-1 s = -s^T Lam s``.
     """
-    Lam = spd_gain(Lam, robot.n_dof, "Lambda")
-    Gam = spd_gain(Gam, 6, "Gamma")
-    F_hat0 = as_vector(F_hat0, 6, "F_hat0")
-    s = law_symbols(robot.n_dof)
-    tau, J = _fl_torque(robot, s, Lam)
-    _, _, sliding = _errors(s, Lam)
-    D = robot.functions["mass_matrix"](s.q)
-    zdot = -ca.DM(np.linalg.inv(Gam)) @ J @ spd_solve(D, sliding)
-    fn = s.function("adaptive_dinv", tau + J.T @ s.z, zdot, s.z)
-    return Controller("adaptive_dinv", fn, {"Lambda": Lam, "Gamma": Gam}, F_hat0)
+    return eq47_law(robot, "adaptive_dinv", Lam, Gam, F_hat0,
+                    lambda robot, s, sliding: spd_solve(robot.functions["mass_matrix"](s.q), sliding))
 
 
 def default_K(robot: MobileManipulator, Lam: ArrayLike = LAMBDA_EQ65) -> np.ndarray:

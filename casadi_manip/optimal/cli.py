@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..cli import _floats
 from .point_to_point import DEFAULT_TORQUE_LIMIT, OBJECTIVES, PointToPointResult, point_to_point
 
 __all__ = ["DEFAULT_GOAL", "DEFAULT_START", "add_parser", "cmd_optimize", "plot_trajectory"]
@@ -30,19 +31,6 @@ DEFAULT_GOAL = (0.45, 1.0, 0.5, 0.3)
 #: Keys of ``result.json`` besides the trajectory.
 SUMMARY_KEYS = ("success", "status", "objective", "cost", "torque_limit", "max_abs_torque", "solve_time_s", "T",
                 "iterations")
-
-
-def _floats(n: int, name: str):
-    def parse(text: str) -> list[float]:
-        try:
-            values = [float(p) for p in text.replace(",", " ").split()]
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be {n} numbers, got {text!r}") from None
-        if len(values) != n or not all(np.isfinite(values)):
-            raise argparse.ArgumentTypeError(f"{name} must be {n} finite numbers, got {text!r}")
-        return values
-
-    return parse
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:

@@ -47,7 +47,7 @@ import casadi as ca
 import numpy as np
 
 from .._checks import as_array, as_vector, as_wrench
-from ..control.base import Controller
+from ..control.base import Controller, spd_gain
 from ..control.laws import GAMMA_EQ65
 from ..signals import Signal, constant_wrench
 from .point_to_point import DEFAULT_TORQUE_LIMIT, as_torque_limit, rk4_interval
@@ -81,24 +81,8 @@ _SQP = {"qpsol": "qrqp", "qpsol_options": {"print_iter": False, "print_header": 
 
 
 def _weight(value, n: int, name: str, definite: bool) -> np.ndarray:
-    """A weight as a symmetric ``(n, n)`` matrix: positive semidefinite (or definite)."""
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be numeric, got {value!r}") from None
-    if arr.ndim == 0:
-        arr = arr * np.eye(n)
-    elif arr.shape == (n,):
-        arr = np.diag(arr)
-    elif arr.shape != (n, n):
-        raise ValueError(f"{name} must be a scalar, {n} diagonal entries or a {n}x{n} matrix, got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)) or not np.allclose(arr, arr.T):
-        raise ValueError(f"{name} must be finite and symmetric")
-    low = np.linalg.eigvalsh(arr).min()
-    if low < 0 or (definite and low <= 0):
-        kind = "positive definite" if definite else "positive semidefinite"
-        raise ValueError(f"{name} must be {kind}, smallest eigenvalue {low:g}")
-    return arr
+    """A weight as a symmetric ``(n, n)`` matrix, positive semidefinite (or definite)."""
+    return spd_gain(value, n, name, definite=definite)
 
 
 class NMPC:
