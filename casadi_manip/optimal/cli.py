@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._output import output_folder
 from ..cli import _floats
 from .point_to_point import DEFAULT_TORQUE_LIMIT, OBJECTIVES, PointToPointResult, point_to_point
 
@@ -66,16 +67,13 @@ def cmd_optimize(args) -> int:
     res = point_to_point(robot, args.start, args.goal, torque_limit=args.torque_limit, objective=args.objective,
                          N=args.N, T=args.duration)
     out = Path(args.out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ValueError(f"cannot create the output folder {out}: {exc.strerror}") from None
     data = res.as_dict()
     payload = {k: data[k] for k in SUMMARY_KEYS}
     payload.update(model=robot.model, N=args.N, q_start=data["q_start"], q_goal=data["q_goal"],
                    joint_bounds=data["joint_bounds"], t=data["t"], q=data["q"], qd=data["qd"], tau=data["tau"])
-    (out / "result.json").write_text(json.dumps(payload, indent=2) + "\n")
-    plot_trajectory(res, out / "optimal_trajectory.png")
+    with output_folder(out) as tmp:  # both files or neither
+        (tmp / "result.json").write_text(json.dumps(payload, indent=2) + "\n")
+        plot_trajectory(res, tmp / "optimal_trajectory.png")
     print(f"{res.objective}: {res.status}, T = {res.T:.4f} s, cost = {res.cost:.6g}, max |tau| = "
           f"{res.max_abs_torque:.4g} N m (limit {args.torque_limit:g}), IPOPT {res.solve_time_s:.2f} s, "
           f"{res.iterations} iterations; wrote {out}/result.json and {out}/optimal_trajectory.png")
