@@ -44,3 +44,21 @@ def as_wrench(value: Any, name: str = "wrench") -> np.ndarray:
     if value is None:
         return np.zeros(6)
     return as_vector(value, 6, name)
+
+
+def as_positive(value: Any, name: str) -> float:
+    """``value`` as a positive finite float, else ``ValueError`` naming ``name``."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be positive and finite, got {value!r}") from None
+    if not (np.isfinite(x) and x > 0):
+        raise ValueError(f"{name} must be positive and finite, got {value!r}")
+    return x
+
+
+def as_int(value: Any, name: str, minimum: int = 1) -> int:
+    """``value`` as an integer ``>= minimum`` (not a bool), else ``ValueError`` naming ``name``."""
+    if not (isinstance(value, (int, np.integer)) and not isinstance(value, bool) and value >= minimum):
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    return int(value)

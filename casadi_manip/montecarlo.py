@@ -20,7 +20,7 @@ from collections.abc import Callable
 import casadi as ca
 import numpy as np
 
-from ._checks import as_vector
+from ._checks import as_int, as_vector
 from .codegen import compile_functions
 from .control import make_controller
 from .firing import Band, RecoilDistribution, barrel, recoil_wrench, shot_metrics
@@ -149,8 +149,7 @@ class MonteCarlo:
     # ------------------------------------------------------------------- drawing
     def draw(self, runs: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
         """``(P, shot_times)``: parameters ``(n_params, runs)`` and shot times ``(runs, n_shots)``."""
-        if not (isinstance(runs, int) and runs >= 1):
-            raise ValueError(f"runs must be a positive integer, got {runs!r}")
+        runs = as_int(runs, "runs")
         rng = np.random.default_rng(seed)
         nb, S = n_bodies(self.robot.description), self.distribution.n_shots
         P = np.empty((self.n_params, runs))

@@ -15,7 +15,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._checks import as_vector
+from ._checks import as_int, as_positive, as_vector
 from .control.base import Controller
 from .signals import Signal, constant_wrench
 from .simulation_result import SimulationResult
@@ -23,10 +23,10 @@ from .simulation_result import SimulationResult
 if TYPE_CHECKING:
     from .model import MobileManipulator
 
-__all__ = ["ClosedLoop", "SimulationError", "read_inside", "rk4_step", "simulate"]
+__all__ = ["EDGE", "ClosedLoop", "SimulationError", "read_inside", "rk4_step", "simulate"]
 
 
-_EDGE = 1e-12  # [s] how far inside its segment a signal is read
+EDGE = 1e-12  # [s] how far inside its segment a signal is read
 _DIVERGED = 1e6  # a state entry beyond this (rad, rad/s, N) means the run diverged
 
 
@@ -34,7 +34,7 @@ def read_inside(time, lo, hi):
     """``time`` clamped to ``[lo + 1e-12, hi - 1e-12]``: the instant at which the signals
     of an interval ``[lo, hi]`` are read, so that a step ending or starting on a break
     point sees the piece it belongs to."""
-    return ca.fmin(ca.fmax(time, lo + _EDGE), hi - _EDGE)
+    return ca.fmin(ca.fmax(time, lo + EDGE), hi - EDGE)
 
 
 def rk4_step(f, t, X, h):
@@ -121,8 +121,7 @@ class ClosedLoop:
         """``closed_loop_rollout(X0, t0, h) -> X``: ``n_steps`` RK4 steps, ``X`` of shape
         ``(n_x, n_steps)`` (the state after each step); a ``mapaccum`` of
         ``closed_loop_step``, so it generates to one C loop."""
-        if not (isinstance(n_steps, int) and n_steps >= 1):
-            raise ValueError(f"n_steps must be a positive integer, got {n_steps!r}")
+        n_steps = as_int(n_steps, "n_steps")
         t, X, h = ca.SX.sym("t"), ca.SX.sym("X", self.n_x), ca.SX.sym("h")
         # The step with common subexpressions eliminated: plant and controller evaluate
         # D, C qd, G and J at the same state, and the generated loop shares them.
@@ -163,14 +162,12 @@ class ClosedLoop:
             rtol: float = 1e-12, atol: float = 1e-12, substeps: int = 1) -> SimulationResult:
         """Integrate from ``(q0, qd0, z0)``; outputs every ``dt`` and at each break point."""
         X = self.initial_state(q0, qd0, z0)
-        if not (np.isfinite(t_final) and t_final > 0):
-            raise ValueError(f"t_final must be positive, got {t_final}")
-        if not (np.isfinite(dt) and 0 < dt <= t_final):
+        t_final, dt = as_positive(t_final, "t_final"), as_positive(dt, "dt")
+        if dt > t_final:
             raise ValueError(f"dt must be in (0, t_final], got {dt}")
         if method not in ("cvodes", "rk4"):
             raise ValueError(f"method must be 'cvodes' or 'rk4', got {method!r}")
-        if not (isinstance(substeps, int) and substeps >= 1):
-            raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
+        substeps = as_int(substeps, "substeps")
         times, states = [0.0], [X]
         for t0, t1, K in self.segments(t_final, dt):
             if method == "cvodes":

@@ -121,7 +121,7 @@ def test_improvement_by_hand():
 @pytest.mark.parametrize(("a", "b"), [(0.0, 1.0), (1.0, 0.0), (-1.0, 1.0), (1.0, -2.0),
                                       (float("nan"), 1.0), (1.0, float("inf")), ("x", 1.0)])
 def test_improvement_rejects_non_positive(a, b):
-    with pytest.raises(ValueError, match="positive finite"):
+    with pytest.raises(ValueError, match="must be positive and finite"):
         improvement(a, b)
 
 

@@ -46,10 +46,11 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from .._checks import as_array, as_vector, as_wrench
+from .._checks import as_array, as_int, as_positive, as_vector, as_wrench
 from ..control.base import Controller, spd_gain
 from ..control.laws import GAMMA_EQ65
 from ..signals import Signal, constant_wrench
+from ..simulate import EDGE, read_inside, rk4_step
 from .point_to_point import DEFAULT_TORQUE_LIMIT, as_torque_limit, rk4_interval
 
 __all__ = [
@@ -141,14 +142,8 @@ class NMPC:
     def __init__(self, robot, horizon: int = 10, dt: float = 0.01, Q=None, R=None, Q_terminal=None,
                  torque_limit=DEFAULT_TORQUE_LIMIT, substeps: int = 1, solver: str = "ipopt",
                  solver_options: dict[str, Any] | None = None) -> None:
-        if not (isinstance(horizon, (int, np.integer)) and not isinstance(horizon, bool) and horizon >= 1):
-            raise ValueError(f"horizon must be a positive integer, got {horizon!r}")
-        try:
-            dt = float(dt)
-        except (TypeError, ValueError):
-            raise ValueError(f"dt must be a positive number, got {dt!r}") from None
-        if not (np.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt must be positive and finite, got {dt!r}")
+        horizon = as_int(horizon, "horizon")
+        dt = as_positive(dt, "dt")
         if solver not in ("ipopt", "sqpmethod"):
             raise ValueError(f"solver must be 'ipopt' or 'sqpmethod', got {solver!r}")
         if solver_options is not None and not isinstance(solver_options, dict):
@@ -358,7 +353,6 @@ def _blockdiag(blocks: list[np.ndarray]) -> np.ndarray:
     return out
 
 
-_EDGE = 1e-12  # [s] a signal is read this far inside the step it belongs to
 
 
 def _estimator(robot, estimator, gains: dict | None) -> tuple[str, Controller | None]:
@@ -449,8 +443,7 @@ def simulate_nmpc(robot, reference: Signal, wrench=None, *, estimator="adaptive"
         raise ValueError(f"need 0 < dt <= t_final, got dt={dt!r}, t_final={t_final!r}")
     if not isinstance(reference, Signal):
         raise ValueError(f"reference must be a casadi_manip.signals.Signal, got {type(reference).__name__}")
-    if not (isinstance(plant_substeps, int) and not isinstance(plant_substeps, bool) and plant_substeps >= 1):
-        raise ValueError(f"plant_substeps must be a positive integer, got {plant_substeps!r}")
+    plant_substeps = as_int(plant_substeps, "plant_substeps")
     name, law = _estimator(robot, estimator, estimator_gains)
     F_true = _wrench_signal(wrench)
     if nmpc is None:
@@ -466,11 +459,11 @@ def simulate_nmpc(robot, reference: Signal, wrench=None, *, estimator="adaptive"
     z = np.zeros(6) if F_hat0 is None else as_wrench(F_hat0, "F_hat0")
 
     # The sample step of plant and estimator, built once: plant_substeps RK4 steps.
-    t, X, tau, lo = ca.SX.sym("t"), ca.SX.sym("X", ns + 6), ca.SX.sym("tau", n), ca.SX.sym("lo")
+    t, X, tau = ca.SX.sym("t"), ca.SX.sym("X", ns + 6), ca.SX.sym("tau", n)
     h = dt / plant_substeps
 
-    def rhs(time_, state):
-        inside = ca.fmin(ca.fmax(time_, lo + _EDGE), lo + h - _EDGE)
+    def rhs(time_, state, lo, hi):
+        inside = read_inside(time_, lo, hi)
         x, zz = state[:ns], state[ns:]
         q, qd = x[0::2], x[1::2]
         qdd = plant.functions["forward_dynamics"](q, qd, tau, F_true.function(inside))
@@ -483,11 +476,7 @@ def simulate_nmpc(robot, reference: Signal, wrench=None, *, estimator="adaptive"
             zdot = law.function(inside, q, qd, zz, q_r, qd_r, qdd_r, ca.DM.zeros(6))[1]
         return ca.vertcat(xdot, zdot)
 
-    k1 = rhs(t, X)
-    k2 = rhs(t + h / 2, X + h / 2 * k1)
-    k3 = rhs(t + h / 2, X + h / 2 * k2)
-    k4 = rhs(t + h, X + h * k3)
-    rk4 = ca.Function("nmpc_plant_rk4", [X, t, tau], [ca.substitute(X + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4), lo, t)])
+    rk4 = ca.Function("nmpc_plant_rk4", [X, t, tau], [rk4_step(rhs, t, X, h)])
     sample = rk4.mapaccum("nmpc_plant_sample", plant_substeps)
     ref_map = reference.function.map(H + 1)
     wrench_at = F_true.function
@@ -498,7 +487,7 @@ def simulate_nmpc(robot, reference: Signal, wrench=None, *, estimator="adaptive"
     n_times = len(nmpc.solve_times)
     for k in range(K + 1):
         tk = ts[k]
-        F_now = np.array(wrench_at(min(tk + _EDGE, t_final))).ravel()
+        F_now = np.array(wrench_at(min(tk + EDGE, t_final))).ravel()
         F_trues.append(F_now)
         F_hats.append(F_now if name == "true" else state[ns:].copy())
         if k == K:

@@ -28,7 +28,8 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from .._checks import as_array, as_vector, as_wrench
+from .._checks import as_array, as_int, as_positive, as_vector, as_wrench
+from ..simulate import rk4_step
 
 __all__ = [
     "DEFAULT_JOINT_BOUNDS",
@@ -79,8 +80,7 @@ def rk4_interval(robot, substeps: int = 2) -> ca.Function:
     >>> rk4_interval(cm.MobileManipulator(), 2).name_in()
     ['x', 'u', 'h', 'F']
     """
-    if not (isinstance(substeps, int) and not isinstance(substeps, bool) and substeps >= 1):
-        raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
+    substeps = as_int(substeps, "substeps")
     cache = _INTERVALS.setdefault(robot, {})
     if substeps not in cache:
         f = robot.functions["state_derivative"]
@@ -88,12 +88,8 @@ def rk4_interval(robot, substeps: int = 2) -> ca.Function:
         h, F = ca.SX.sym("h"), ca.SX.sym("F", 6)
         dt = h / substeps
         xk = x
-        for _ in range(substeps):
-            k1 = f(xk, u, F)
-            k2 = f(xk + dt / 2 * k1, u, F)
-            k3 = f(xk + dt / 2 * k2, u, F)
-            k4 = f(xk + dt * k3, u, F)
-            xk = xk + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        for _ in range(substeps):  # the project's RK4 step; the dynamics are autonomous here
+            xk = rk4_step(lambda _t, state, _lo, _hi: f(state, u, F), 0.0, xk, dt)
         cache[substeps] = ca.Function(f"rk4_interval_{substeps}", [x, u, h, F], [xk],
                                       ["x", "u", "h", "F"], ["x_next"])
     return cache[substeps]
@@ -119,22 +115,6 @@ def _joint_bounds(value, n: int) -> np.ndarray:
     if not np.all(bounds[:, 0] < bounds[:, 1]):
         raise ValueError(f"joint_bounds must have lower < upper in every row, got {bounds.tolist()}")
     return bounds
-
-
-def _positive_int(value, name: str, minimum: int) -> int:
-    if not (isinstance(value, (int, np.integer)) and not isinstance(value, bool) and value >= minimum):
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
-    return int(value)
-
-
-def _positive_float(value, name: str) -> float:
-    try:
-        out = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a positive number, got {value!r}") from None
-    if not (np.isfinite(out) and out > 0):
-        raise ValueError(f"{name} must be positive and finite, got {value!r}")
-    return out
 
 
 def _time_bounds(value) -> tuple[float, float]:
@@ -315,14 +295,14 @@ def point_to_point(robot, q_start, q_goal, *, torque_limit=DEFAULT_TORQUE_LIMIT,
         raise ValueError(f"objective must be one of {list(OBJECTIVES)}, got {objective!r}")
     if method != "multiple_shooting":
         raise ValueError(f"method must be 'multiple_shooting', got {method!r}")
-    N = _positive_int(N, "N", 2)
+    N = as_int(N, "N", 2)
     F = as_wrench(wrench)
     T_lo, T_hi = _time_bounds(T_bounds)
     if objective == "min_time":
         if T is not None:
             raise ValueError("T is the fixed duration of a min_effort move; min_time chooses it (see T_bounds)")
     else:
-        T = 1.0 if T is None else _positive_float(T, "T")
+        T = 1.0 if T is None else as_positive(T, "T")
     if ipopt_options is not None and not isinstance(ipopt_options, dict):
         raise ValueError(f"ipopt_options must be a dict, got {type(ipopt_options).__name__}")
     t_build = time.perf_counter()

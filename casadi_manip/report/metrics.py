@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from .._checks import as_positive
 from ..simulation_result import SimulationResult
 
 __all__ = ["METRIC_NAMES", "compare", "compute_metrics", "improvement"]
@@ -121,17 +122,6 @@ def compute_metrics(result: SimulationResult, transient: float = 0.2) -> dict[st
     }
 
 
-def _positive(value: Any, name: str) -> float:
-    """``value`` as a positive finite float, else ``ValueError`` naming ``name``."""
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a positive finite number, got {value!r}") from None
-    if not (math.isfinite(x) and x > 0):
-        raise ValueError(f"{name} must be a positive finite number, got {value!r}")
-    return x
-
-
 def improvement(a: float, b: float) -> dict[str, float]:
     """Improvement of controller B over baseline A for a metric where smaller is better.
 
@@ -155,8 +145,8 @@ def improvement(a: float, b: float) -> dict[str, float]:
     >>> improvement(2.0, 0.5)
     {'reduction': 0.75, 'ratio': 3.0}
     """
-    a = _positive(a, "a")
-    b = _positive(b, "b")
+    a = as_positive(a, "a")
+    b = as_positive(b, "b")
     return {"reduction": (a - b) / a, "ratio": a / b - 1.0}
 
 
