@@ -83,6 +83,7 @@ class MonteCarlo:
             raise ValueError("t_final must be a positive multiple of dt")
         self.robot = MobileManipulator(self.model)
         self._rollouts: dict[str, ca.Function] | None = None
+        self._controllers: dict[str, tuple] = {}
 
     # ------------------------------------------------------------------ building
     @property
@@ -90,10 +91,14 @@ class MonteCarlo:
         return 3 * self.distribution.n_shots + 2 * n_bodies(self.robot.description)
 
     def _controller(self, name: str):
-        guess = np.full(6, self.initial_guess)
-        if name in ("adaptive", "adaptive_dinv", "slotine_li"):
-            return make_controller(name, self.robot, F_hat0=guess), np.zeros(6)
-        return make_controller(name, self.robot), guess
+        """``(controller, constant wrench input)`` of ``name``, built once per study."""
+        if name not in self._controllers:
+            guess = np.full(6, self.initial_guess)
+            if name in ("adaptive", "adaptive_dinv", "slotine_li"):
+                self._controllers[name] = make_controller(name, self.robot, F_hat0=guess), np.zeros(6)
+            else:
+                self._controllers[name] = make_controller(name, self.robot), guess
+        return self._controllers[name]
 
     def rollout(self, name: str) -> ca.Function:
         """``mc_<name>(X0, P) -> E``: ``E`` (2 x n_steps) the tool error [mm] and the

@@ -116,6 +116,7 @@ class ClosedLoop:
         self._segment_ode = f
         self._lo, self._hi = lo, hi
         self._cvodes: dict[tuple, ca.Function] = {}
+        self._output_maps: dict[int, ca.Function] = {}
 
     def rollout(self, n_steps: int) -> ca.Function:
         """``closed_loop_rollout(X0, t0, h) -> X``: ``n_steps`` RK4 steps, ``X`` of shape
@@ -197,7 +198,9 @@ class ClosedLoop:
 
     def _result(self, t: np.ndarray, S: np.ndarray) -> SimulationResult:
         N = t.size
-        outs = self.outputs.map(N)(t[None, :], S.T)
+        if N not in self._output_maps:  # one map per output length, reused by later runs
+            self._output_maps[N] = self.outputs.map(N)
+        outs = self._output_maps[N](t[None, :], S.T)
         tau, qdd, F, q_ref, qd_ref, qdd_ref, tool, tool_ref, F_hat = (np.array(o).T for o in outs)
         ns = self.plant.n_state
         return SimulationResult(t=t, q=S[:, 0:ns:2], qd=S[:, 1:ns:2], qdd=qdd, tau=tau, F_hat=F_hat, wrench=F,
