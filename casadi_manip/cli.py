@@ -124,6 +124,7 @@ def cmd_montecarlo(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from . import EQ39_OPERATING_POINT
     from .variants import variant_names
 
     parser = argparse.ArgumentParser(prog="casadi-manip", description=__doc__.splitlines()[0])
@@ -131,10 +132,11 @@ def build_parser() -> argparse.ArgumentParser:
     c = sub.add_parser("controllability", help="linearize at an operating point; rank of Eq. 41")
     c.add_argument("--model", default="consistent", choices=variant_names())
     c.add_argument("--params", help="TOML file of Table 2 parameters (default: the paper's)")
-    c.add_argument("--q0", type=_floats(4, "--q0"), default=[0.0, 0.45, 0.45, 0.45],
+    point = {k: list(v) for k, v in EQ39_OPERATING_POINT.items()}
+    c.add_argument("--q0", type=_floats(4, "--q0"), default=point["q0"],
                    help="joint angles [rad] (default: the recovered Eq. 39 point 0 0.45 0.45 0.45)")
-    c.add_argument("--qd0", type=_floats(4, "--qd0"), default=[0.0] * 4, help="joint rates [rad/s]")
-    c.add_argument("--u0", type=_floats(4, "--u0"), default=[0.0] * 4, help="torques [N m]")
+    c.add_argument("--qd0", type=_floats(4, "--qd0"), default=point["qd0"], help="joint rates [rad/s]")
+    c.add_argument("--u0", type=_floats(4, "--u0"), default=point["u0"], help="torques [N m]")
     c.add_argument("--tol", type=float, default=None, help="rank tolerance (default sigma_max*n*eps)")
     c.add_argument("--json", action="store_true", help="print JSON instead of text")
     c.set_defaults(func=cmd_controllability)
