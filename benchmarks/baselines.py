@@ -4,7 +4,7 @@ Everything here needs the optional ``bench`` extra (Pinocchio, imported as
 ``pinocchio``); importing this module does not, so that callers can first ask
 :func:`scipy_numpy_rhs_available`.
 
-The Pinocchio model is built from :func:`casadi_manip.urdf.to_urdf`, whose rail
+The Pinocchio model is built from :func:`casadi_manip.model.urdf.to_urdf`, whose rail
 coordinate is the chassis position ``x = r * theta0``.  The callables below take
 and return the project's coordinates ``q = (theta0, theta1, ...)`` (CONVENTIONS.md)
 and convert at the boundary with ``s = (r, 1, ..., 1)``: ``q_x = s q``,
@@ -27,8 +27,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from casadi_manip.control import GAMMA_EQ65, LAMBDA_EQ65
-from casadi_manip.signals import Q0_EQ62
-from casadi_manip.urdf import to_urdf, urdf_armature, urdf_coordinate_scale
+from casadi_manip.model.urdf import to_urdf, urdf_armature, urdf_coordinate_scale
+from casadi_manip.simulate.signals import Q0_EQ62
 
 if TYPE_CHECKING:
     import pinocchio
@@ -64,7 +64,7 @@ def scipy_numpy_rhs_available() -> bool:
 def pinocchio_model(robot: MobileManipulator) -> tuple[pinocchio.Model, pinocchio.Data]:
     """A Pinocchio model and data of ``robot``'s rigid-body model, from its URDF.
 
-    The rail armature of :func:`casadi_manip.urdf.urdf_armature` (the wheels'
+    The rail armature of :func:`casadi_manip.model.urdf.urdf_armature` (the wheels'
     inertia) is set in ``model.armature`` and the gravity to
     ``robot.description.gravity`` along -Z; the model's coordinates are the URDF's
     (rail ``x = r * theta0``).
@@ -165,7 +165,7 @@ def eq60_offset_reference(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]
 
     ``theta0 = 0.225 (1 - cos 2 pi t)`` for ``t <= 0.5``, then 0.45; the arm joints
     0.1 for ``t <= 0.5``, then ``cos(2 pi t) + 1.1``.  Equal to
-    ``casadi_manip.signals.eq60_reference("offset")``.
+    ``casadi_manip.simulate.signals.eq60_reference("offset")``.
     """
     w = _TWO_PI
     c, s = np.cos(w * t), np.sin(w * t)

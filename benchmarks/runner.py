@@ -25,7 +25,7 @@ import numpy as np
 import casadi_manip as cm
 from casadi_manip.codegen.fastcall import Method, build_fast_module
 from casadi_manip.control import CONTROLLER_INPUTS, make_controller
-from casadi_manip.signals import Q0_EQ62
+from casadi_manip.simulate.signals import Q0_EQ62
 
 from .batch import batch_seconds
 from .c_loop import c_loop_seconds
@@ -164,7 +164,7 @@ def batch(robot, rows, quick):
 
 
 def montecarlo(robot, rows, quick):
-    from casadi_manip.montecarlo import MonteCarlo
+    from casadi_manip.studies.montecarlo import MonteCarlo
 
     mc = MonteCarlo(model=robot.model)
     mc.compiled()  # compile (or load from the cache) before timing
@@ -183,7 +183,7 @@ def nmpc(robot, rows, quick):
     """Per-step solve time of the NMPC (horizon 10, 10 ms) in closed loop on Eq. 59 with
     the Eq. 64 pulse and the adaptive estimate: IPOPT, and SQP + qrqp."""
     from casadi_manip.optimal import simulate_nmpc
-    from casadi_manip.signals import eq59_reference, pulse_eq64
+    from casadi_manip.simulate.signals import eq59_reference, pulse_eq64
 
     t_final = 0.2 if quick else 1.0
     med = {}

@@ -14,10 +14,16 @@ from .analysis import (
                        search_readings,
                        state_space,
 )
-from .description import DHLink, RailBase, RobotDescription, paper_robot
-from .model import MobileManipulator, SingularConfigurationError, SingularityWarning, deinterleave, interleave
-from .params import Parameters
-from .variants import PaperReading
+from .model.description import DHLink, RailBase, RobotDescription, paper_robot
+from .model.paper import (
+                       MobileManipulator,
+                       SingularConfigurationError,
+                       SingularityWarning,
+                       deinterleave,
+                       interleave,
+)
+from .model.parameters import Parameters
+from .model.variants import PaperReading
 
 __version__ = "0.1.0"
 

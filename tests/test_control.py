@@ -5,7 +5,8 @@ import pytest
 
 import casadi_manip as cm
 from casadi_manip.control import CONTROLLER_INPUTS, LAMBDA_EQ65, make_controller
-from casadi_manip.signals import (
+from casadi_manip.simulate import ClosedLoop, SimulationError, simulate
+from casadi_manip.simulate.signals import (
     Q0_EQ62,
     constant_wrench,
     eq59_reference,
@@ -13,7 +14,6 @@ from casadi_manip.signals import (
     pulse_eq64,
     reference,
 )
-from casadi_manip.simulate import ClosedLoop, SimulationError, simulate
 
 
 @pytest.fixture(scope="module")
@@ -132,6 +132,6 @@ def test_result_export(robot, tmp_path):
     assert table.shape == (101, 1 + 4 * 7 + 6 * 2 + 3 * 2)
     np.testing.assert_array_equal(table[:, 1:5], res.q)
     res.to_npz(tmp_path / "r.npz")
-    back = cm.simulation_result.SimulationResult.from_npz(tmp_path / "r.npz")
+    back = cm.simulate.SimulationResult.from_npz(tmp_path / "r.npz")
     np.testing.assert_array_equal(back.tau, res.tau)
     assert back.controller == "feedforward"

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import casadi_manip as cm
-from casadi_manip.lagrangian import spd_solve
+from casadi_manip.model.lagrangian import spd_solve
 
 from .conftest import random_states
 from .reference_dynamics import P, lagrange_terms, paper_energies, rnea
@@ -200,9 +200,9 @@ def test_full_arm_with_wrist_masses_is_one_description_away(rng):
 
 def test_projected_newton_euler_equals_lagrangian_of_the_chain(rng):
     """The consistent model's lean equations against the Lagrangian of the same energies."""
-    from casadi_manip.kinematics import chain_frames, geometric_jacobian
-    from casadi_manip.lagrangian import equations_of_motion
-    from casadi_manip.variants import chain_energies
+    from casadi_manip.model.kinematics import chain_frames, geometric_jacobian
+    from casadi_manip.model.lagrangian import equations_of_motion
+    from casadi_manip.model.variants import chain_energies
 
     robot = cm.MobileManipulator("consistent")
     e = robot.eom

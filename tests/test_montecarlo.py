@@ -7,7 +7,9 @@ import numpy as np
 import pytest
 
 import casadi_manip as cm
-from casadi_manip.firing import (
+from casadi_manip.simulate import ClosedLoop
+from casadi_manip.simulate.signals import reference
+from casadi_manip.studies.firing import (
     Band,
     RecoilDistribution,
     Shot,
@@ -17,9 +19,7 @@ from casadi_manip.firing import (
     recoil_wrench,
     shot_metrics,
 )
-from casadi_manip.montecarlo import AIM_Q, MonteCarlo, summarize
-from casadi_manip.signals import reference
-from casadi_manip.simulate import ClosedLoop
+from casadi_manip.studies.montecarlo import AIM_Q, MonteCarlo, summarize
 
 
 @pytest.fixture(scope="module")

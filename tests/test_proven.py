@@ -12,8 +12,8 @@ import pytest
 
 import casadi_manip as cm
 from casadi_manip.control import make_controller
-from casadi_manip.signals import constant_wrench, reference
 from casadi_manip.simulate import ClosedLoop
+from casadi_manip.simulate.signals import constant_wrench, reference
 
 F_CONST = np.array([1.5, -1.0, 2.0, 0.2, 0.3, -0.1])
 

@@ -21,7 +21,7 @@ from casadi_manip.report import (
     workspace_path,
     write_report,
 )
-from casadi_manip.simulation_result import SimulationResult
+from casadi_manip.simulate.result import SimulationResult
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 AMPLITUDES = np.array([0.01, 0.02, 0.03, 0.04])  # rad, per joint

@@ -1,4 +1,4 @@
-"""URDF export (casadi_manip.urdf) and the Pinocchio / SciPy baselines of benchmarks/baselines.py.
+"""URDF export (casadi_manip.model.urdf) and the Pinocchio / SciPy baselines of benchmarks/baselines.py.
 
 The Pinocchio comparisons convert the URDF's rail coordinate ``x = r theta0`` to
 theta coordinates: ``theta0 = x / r``, ``qd0 = xd / r``, ``tau0 = r f_x``,
@@ -13,8 +13,9 @@ import numpy as np
 import pytest
 
 import casadi_manip as cm
-import casadi_manip.urdf
-from casadi_manip.kinematics import chain_frames
+import casadi_manip.model.urdf
+import casadi_manip.simulate.signals
+from casadi_manip.model.kinematics import chain_frames
 
 N_STATES = 50
 TOL = 1e-9
@@ -59,14 +60,14 @@ def _states(rng, n, n_dof):
 
 # ----------------------------------------------------------------------- URDF text
 def test_urdf_parses_and_names(consistent):
-    root = ET.fromstring(casadi_manip.urdf.to_urdf(consistent))
+    root = ET.fromstring(casadi_manip.model.urdf.to_urdf(consistent))
     assert root.tag == "robot" and root.get("name") == "paper"
     assert [link.get("name") for link in root.iter("link")] == ["world", "chassis", "link1", "link2", "link3",
                                                                "wrist_centre"]
     joints = {j.get("name"): j for j in root.iter("joint")}
     assert list(joints) == ["rail", "joint1", "joint2", "joint3", "wrist_centre_joint"]
     assert joints["rail"].find("axis").get("xyz") == "1.0 0.0 0.0"
-    armature = joints["rail"].find(f"{{{casadi_manip.urdf.NAMESPACE}}}armature")
+    armature = joints["rail"].find(f"{{{casadi_manip.model.urdf.NAMESPACE}}}armature")
     p = consistent.params
     assert float(armature.get("value")) == pytest.approx(4 * p.I_wy / p.r**2, rel=1e-15)
     chassis = next(link for link in root.iter("link") if link.get("name") == "chassis")
@@ -75,27 +76,27 @@ def test_urdf_parses_and_names(consistent):
 
 def test_urdf_helpers(consistent, custom):
     p = consistent.params
-    np.testing.assert_array_equal(casadi_manip.urdf.urdf_armature(consistent), [4 * p.I_wy / p.r**2, 0, 0, 0])
-    np.testing.assert_array_equal(casadi_manip.urdf.urdf_coordinate_scale(consistent), [p.r, 1, 1, 1])
-    assert casadi_manip.urdf.urdf_joint_names(custom) == ["rail", "joint1", "joint2"]
+    np.testing.assert_array_equal(casadi_manip.model.urdf.urdf_armature(consistent), [4 * p.I_wy / p.r**2, 0, 0, 0])
+    np.testing.assert_array_equal(casadi_manip.model.urdf.urdf_coordinate_scale(consistent), [p.r, 1, 1, 1])
+    assert casadi_manip.model.urdf.urdf_joint_names(custom) == ["rail", "joint1", "joint2"]
 
 
 def test_urdf_full_precision(consistent):
-    text = casadi_manip.urdf.to_urdf(consistent)
+    text = casadi_manip.model.urdf.to_urdf(consistent)
     assert repr(4 * 0.005 / 0.15**2) in text
 
 
 @pytest.mark.parametrize("model", ["paper", "eq39"])
 def test_urdf_rejects_non_rigid_variants(robots, model):
     with pytest.raises(ValueError, match="consistent"):
-        casadi_manip.urdf.to_urdf(robots[model])
+        casadi_manip.model.urdf.to_urdf(robots[model])
     with pytest.raises(ValueError, match="consistent"):
-        casadi_manip.urdf.urdf_armature(robots[model])
+        casadi_manip.model.urdf.urdf_armature(robots[model])
 
 
 def test_urdf_rejects_non_robot():
     with pytest.raises(ValueError, match="MobileManipulator"):
-        casadi_manip.urdf.to_urdf("robot")
+        casadi_manip.model.urdf.to_urdf("robot")
 
 
 @pytest.mark.parametrize("R", [np.eye(3), np.diag([1.0, -1.0, -1.0])])
@@ -109,7 +110,7 @@ def test_rpy_round_trip(R, angles):
         out[i, i], out[i, j], out[j, i], out[j, j] = c, -s, s, c
         return out
     target = rot(2, y) @ rot(1, p) @ rot(0, r) @ R
-    r2, p2, y2 = casadi_manip.urdf._rpy(target)
+    r2, p2, y2 = casadi_manip.model.urdf._rpy(target)
     np.testing.assert_allclose(rot(2, y2) @ rot(1, p2) @ rot(0, r2), target, atol=1e-12)
 
 
@@ -127,8 +128,8 @@ def baselines(pin):
 
 
 def _pin_model(pin, robot):
-    model = pin.buildModelFromXML(casadi_manip.urdf.to_urdf(robot))
-    model.armature = casadi_manip.urdf.urdf_armature(robot)
+    model = pin.buildModelFromXML(casadi_manip.model.urdf.to_urdf(robot))
+    model.armature = casadi_manip.model.urdf.urdf_armature(robot)
     model.gravity.linear = np.array([0.0, 0.0, -robot.description.gravity])
     return model, model.createData()
 
@@ -145,7 +146,7 @@ def test_pinocchio_dynamics_agree(pin, which, request, rng):
     model, data = _pin_model(pin, robot)
     n = robot.n_dof
     assert (model.nq, model.nv) == (n, n)
-    s = casadi_manip.urdf.urdf_coordinate_scale(robot)
+    s = casadi_manip.model.urdf.urdf_coordinate_scale(robot)
     T = np.diag(s)
     fid = model.getFrameId("wrist_centre")
     errors: dict[str, float] = {}
@@ -174,7 +175,7 @@ def test_pinocchio_dynamics_agree(pin, which, request, rng):
 def test_pinocchio_wrist_centre_placement(pin, which, request, rng):
     robot = request.getfixturevalue(which)
     model, data = _pin_model(pin, robot)
-    s = casadi_manip.urdf.urdf_coordinate_scale(robot)
+    s = casadi_manip.model.urdf.urdf_coordinate_scale(robot)
     qs = ca.SX.sym("q", robot.n_dof)
     frame = ca.Function("wrist", [qs], [chain_frames(robot.description, qs)[-1]])
     fid = model.getFrameId("wrist_centre")
@@ -198,8 +199,8 @@ def test_baseline_forward_dynamics(baselines, which, request, rng):
 
 
 def test_baseline_signals(baselines):
-    ref = cm.signals.eq60_reference("offset")
-    wrench = cm.signals.pulse_eq64()
+    ref = cm.simulate.signals.eq60_reference("offset")
+    wrench = cm.simulate.signals.pulse_eq64()
     for t in np.linspace(0, 1, 201):
         for actual, expected in zip(baselines.eq60_offset_reference(t), ref(t)):
             np.testing.assert_allclose(actual, expected, rtol=0, atol=1e-12)
@@ -208,8 +209,8 @@ def test_baseline_signals(baselines):
 
 def test_scipy_adaptive_simulation_matches_simulate(baselines, consistent):
     from casadi_manip.control import make_controller
-    from casadi_manip.signals import Q0_EQ62, eq60_reference, pulse_eq64
     from casadi_manip.simulate import simulate
+    from casadi_manip.simulate.signals import Q0_EQ62, eq60_reference, pulse_eq64
 
     assert baselines.scipy_numpy_rhs_available()
     model, data = baselines.pinocchio_model(consistent)

@@ -10,7 +10,7 @@ from numpy.typing import ArrayLike
 from .._checks import as_vector, as_wrench
 
 if TYPE_CHECKING:
-    from ..model import MobileManipulator
+    from ..model.paper import MobileManipulator
 
 __all__ = ["linearize", "state_space"]
 

@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 if TYPE_CHECKING:
-    from ..model import MobileManipulator
+    from ..model.paper import MobileManipulator
 
 __all__ = ["adaptive_lyapunov", "evaluate_lyapunov"]
 

@@ -19,8 +19,8 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..model import MobileManipulator
-from ..variants import PaperReading
+from ..model.paper import MobileManipulator
+from ..model.variants import PaperReading
 
 __all__ = ["PRINTED_A", "PRINTED_B", "OperatingPointFit", "fit_operating_point",
            "reading_family", "search_readings"]
@@ -68,7 +68,7 @@ class OperatingPointFit:
 
     @property
     def x0(self) -> np.ndarray:
-        from ..model import interleave
+        from ..model.paper import interleave
 
         return interleave(self.q0, self.qd0)
 

@@ -16,9 +16,9 @@ import numpy as np
 
 from .._output import output_folder
 from ..control import make_controller
-from ..model import MobileManipulator
-from ..scenarios import section4_scenarios
-from ..simulate import ClosedLoop
+from ..model.paper import MobileManipulator
+from ..simulate.closed_loop import ClosedLoop
+from ..studies.scenarios import section4_scenarios
 from .generate import generate_c, lean
 
 __all__ = ["C_NAME", "Bundle", "bundle_closed_loop", "write_bundle"]

@@ -23,7 +23,7 @@ from .._checks import as_vector
 from .base import N_STATE, Controller, LawSymbols, law_symbols, spd_gain
 
 if TYPE_CHECKING:
-    from ..model import MobileManipulator
+    from ..model.paper import MobileManipulator
 
 __all__ = [
     "F_HAT0_EQ66",

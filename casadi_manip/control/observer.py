@@ -18,12 +18,12 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..lagrangian import spd_solve
+from ..model.lagrangian import spd_solve
 from .base import Controller, law_symbols, spd_gain
 from .laws import LAMBDA_EQ65, _fl_torque
 
 if TYPE_CHECKING:
-    from ..model import MobileManipulator
+    from ..model.paper import MobileManipulator
 
 __all__ = ["K_O_DEFAULT", "momentum_observer"]
 

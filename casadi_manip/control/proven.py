@@ -17,13 +17,13 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._checks import as_vector
-from ..lagrangian import spd_solve
-from ..signals import Q0_EQ62
+from ..model.lagrangian import spd_solve
+from ..simulate.signals import Q0_EQ62
 from .base import Controller, law_symbols, spd_gain
 from .laws import F_HAT0_EQ66, GAMMA_EQ65, LAMBDA_EQ65, _errors, eq47_law
 
 if TYPE_CHECKING:
-    from ..model import MobileManipulator
+    from ..model.paper import MobileManipulator
 
 __all__ = ["adaptive_dinv", "coriolis_product", "default_K", "slotine_li"]
 

@@ -10,7 +10,7 @@ from .observer import momentum_observer
 from .proven import adaptive_dinv, slotine_li
 
 if TYPE_CHECKING:
-    from ..model import MobileManipulator
+    from ..model.paper import MobileManipulator
 
 __all__ = ["CONTROLLERS", "make_controller"]
 

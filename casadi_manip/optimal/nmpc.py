@@ -49,8 +49,8 @@ import numpy as np
 from .._checks import as_array, as_int, as_positive, as_vector, as_wrench
 from ..control.base import Controller, spd_gain
 from ..control.laws import GAMMA_EQ65
-from ..signals import Signal, constant_wrench
-from ..simulate import EDGE, read_inside, rk4_step
+from ..simulate.closed_loop import EDGE, read_inside, rk4_step
+from ..simulate.signals import Signal, constant_wrench
 from .point_to_point import DEFAULT_TORQUE_LIMIT, as_torque_limit, rk4_interval
 
 __all__ = [
@@ -393,10 +393,10 @@ def simulate_nmpc(robot, reference: Signal, wrench=None, *, estimator="adaptive"
     robot : MobileManipulator
         The NMPC's prediction model (and the plant, unless ``plant`` is given).
     reference : Signal
-        ``t -> (q_ref, qd_ref, qdd_ref)``, e.g. :func:`casadi_manip.signals.eq59_reference`.
+        ``t -> (q_ref, qd_ref, qdd_ref)``, e.g. :func:`casadi_manip.simulate.signals.eq59_reference`.
     wrench : Signal or array_like, optional
-        The true wrench on the plant: a :class:`~casadi_manip.signals.Signal`
-        (e.g. :func:`~casadi_manip.signals.pulse_eq64`) or a constant 6-vector; default none.
+        The true wrench on the plant: a :class:`~casadi_manip.simulate.signals.Signal`
+        (e.g. :func:`~casadi_manip.simulate.signals.pulse_eq64`) or a constant 6-vector; default none.
     estimator : str or Controller, default "adaptive"
         Where ``F_hat`` comes from: ``"none"`` (held at ``F_hat0``, zeros by default),
         ``"true"`` (the true wrench at the sample, an oracle), or a control law whose state
@@ -429,7 +429,7 @@ def simulate_nmpc(robot, reference: Signal, wrench=None, *, estimator="adaptive"
     --------
     >>> import casadi_manip as cm
     >>> from casadi_manip.optimal import simulate_nmpc
-    >>> from casadi_manip.signals import eq59_reference
+    >>> from casadi_manip.simulate.signals import eq59_reference
     >>> res = simulate_nmpc(cm.MobileManipulator(), eq59_reference(), [2, 2, 2, 2, 2, 2], t_final=0.05, horizon=3)
     >>> res.q.shape, res.tau.shape, res.F_hat.shape, res.solve_times.shape
     ((6, 4), (5, 4), (6, 6), (5,))
@@ -442,7 +442,7 @@ def simulate_nmpc(robot, reference: Signal, wrench=None, *, estimator="adaptive"
     if not (np.isfinite(t_final) and t_final > 0 and np.isfinite(dt) and 0 < dt <= t_final):
         raise ValueError(f"need 0 < dt <= t_final, got dt={dt!r}, t_final={t_final!r}")
     if not isinstance(reference, Signal):
-        raise ValueError(f"reference must be a casadi_manip.signals.Signal, got {type(reference).__name__}")
+        raise ValueError(f"reference must be a casadi_manip.simulate.signals.Signal, got {type(reference).__name__}")
     plant_substeps = as_int(plant_substeps, "plant_substeps")
     name, law = _estimator(robot, estimator, estimator_gains)
     F_true = _wrench_signal(wrench)

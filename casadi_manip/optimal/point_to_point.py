@@ -29,7 +29,7 @@ import casadi as ca
 import numpy as np
 
 from .._checks import as_array, as_int, as_positive, as_vector, as_wrench
-from ..simulate import rk4_step
+from ..simulate.closed_loop import rk4_step
 
 __all__ = [
     "DEFAULT_JOINT_BOUNDS",

@@ -16,7 +16,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from mpl_toolkits.mplot3d import Axes3D  # noqa: F401  (registers the "3d" projection)
 
-from ..simulation_result import SimulationResult
+from ..simulate.result import SimulationResult
 
 __all__ = [
     "DPI",

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from .._checks import as_positive
-from ..simulation_result import SimulationResult
+from ..simulate.result import SimulationResult
 
 __all__ = ["METRIC_NAMES", "compare", "compute_metrics", "improvement"]
 

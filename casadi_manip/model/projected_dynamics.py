@@ -8,7 +8,7 @@ differentiation of the DH chain) and world inertia ``I_w = R I R^T``:
     C qd = sum  Jv^T m (Jv' qd) + Jw^T (I_w (Jw' qd) + omega x I_w omega)
     G    = sum  Jv^T m g e_z
 
-(Kane's method).  It is the Lagrangian of :func:`~casadi_manip.variants.chain_energies`
+(Kane's method).  It is the Lagrangian of :func:`~casadi_manip.model.variants.chain_energies`
 written so that no second derivative of the kinetic energy is formed: the generated
 forward dynamics needs a fraction of the operations (tests check the two agree to
 1e-12, and against an independent Newton-Euler recursion).

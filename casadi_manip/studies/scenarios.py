@@ -6,8 +6,8 @@ import dataclasses
 
 import numpy as np
 
-from .control import F_HAT0_EQ66
-from .signals import Q0_EQ62, eq59_reference, eq60_reference, pulse_eq64
+from ..control import F_HAT0_EQ66
+from ..simulate.signals import Q0_EQ62, eq59_reference, eq60_reference, pulse_eq64
 
 __all__ = ["CLAIMS", "Scenario", "section4_scenarios"]
 

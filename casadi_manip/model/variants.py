@@ -22,7 +22,7 @@ import casadi as ca
 
 from .description import RobotDescription
 from .kinematics import angular_velocity, chain_frames
-from .params import Parameters
+from .parameters import Parameters
 
 __all__ = ["VARIANTS", "PaperReading", "chain_energies", "resolve_variant", "variant_names"]
 

@@ -19,8 +19,8 @@ from pathlib import Path
 import numpy as np
 
 from .._output import output_folder
-from ..cli import _floats
-from .point_to_point import DEFAULT_TORQUE_LIMIT, OBJECTIVES, PointToPointResult, point_to_point
+from ..optimal.point_to_point import DEFAULT_TORQUE_LIMIT, OBJECTIVES, PointToPointResult, point_to_point
+from .args import _floats
 
 __all__ = ["DEFAULT_GOAL", "DEFAULT_START", "add_parser", "cmd_optimize", "plot_trajectory"]
 
@@ -36,7 +36,7 @@ SUMMARY_KEYS = ("success", "status", "objective", "cost", "torque_limit", "max_a
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register ``optimize`` on ``subparsers`` (from ``parser.add_subparsers()``); return its parser."""
-    from ..variants import variant_names
+    from ..model.variants import variant_names
 
     p = subparsers.add_parser(
         "optimize", help="torque-limited point-to-point move (Opti + IPOPT, multiple shooting)",
@@ -59,7 +59,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 def cmd_optimize(args) -> int:
     """Solve, write ``result.json`` and the figure; 0 if IPOPT succeeded, 1 if not."""
-    from ..model import MobileManipulator
+    from ..model.paper import MobileManipulator
 
     if args.objective == "min_time" and args.duration is not None:
         raise ValueError("--duration fixes the length of a min_effort move; min_time chooses it")

@@ -15,13 +15,13 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._checks import as_int, as_positive, as_vector
-from .control.base import Controller
+from .._checks import as_int, as_positive, as_vector
+from ..control.base import Controller
+from .result import SimulationResult
 from .signals import Signal, constant_wrench
-from .simulation_result import SimulationResult
 
 if TYPE_CHECKING:
-    from .model import MobileManipulator
+    from ..model.paper import MobileManipulator
 
 __all__ = ["EDGE", "ClosedLoop", "SimulationError", "read_inside", "rk4_step", "simulate"]
 

@@ -8,21 +8,9 @@ import sys
 
 import numpy as np
 
+from .args import _floats
+
 __all__ = ["main"]
-
-
-def _floats(n: int, name: str):
-    def parse(text: str) -> list[float]:
-        parts = text.replace(",", " ").split()
-        try:
-            values = [float(p) for p in parts]
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be {n} numbers, got {text!r}") from None
-        if len(values) != n or not all(np.isfinite(values)):
-            raise argparse.ArgumentTypeError(f"{name} must be {n} finite numbers, got {text!r}")
-        return values
-
-    return parse
 
 
 def _matrix_text(M: np.ndarray) -> str:
@@ -31,16 +19,16 @@ def _matrix_text(M: np.ndarray) -> str:
 
 
 def _robot(args):
-    from .model import MobileManipulator
-    from .params import Parameters
+    from ..model.paper import MobileManipulator
+    from ..model.parameters import Parameters
 
     params = Parameters.from_toml(args.params) if args.params else Parameters()
     return MobileManipulator(args.model, params)
 
 
 def cmd_controllability(args) -> int:
-    from .analysis import controllability, linearize
-    from .model import interleave
+    from ..analysis import controllability, linearize
+    from ..model.paper import interleave
 
     robot = _robot(args)
     x0 = interleave(np.asarray(args.q0), np.asarray(args.qd0))
@@ -66,7 +54,7 @@ def cmd_controllability(args) -> int:
 
 
 def cmd_fit(args) -> int:
-    from .analysis import search_readings
+    from ..analysis import search_readings
 
     results = search_readings(n_starts=args.starts)
     if args.json:
@@ -88,14 +76,14 @@ def cmd_fit(args) -> int:
 
 
 def cmd_reproduce(args) -> int:
-    from .reproduce import reproduce
+    from ..studies.reproduce import reproduce
 
     reproduce(args.out, args.model, eq61=args.eq61, dt=args.dt, sweep=not args.no_sweep)
     return 0
 
 
 def cmd_codegen(args) -> int:
-    from .codegen.bundle import write_bundle
+    from ..codegen.bundle import write_bundle
 
     bundle = write_bundle(args.out, args.model, args.controller, dt=args.dt)
     print(f"wrote {bundle.folder}/: casadi_manip_bundle.c/.h, example.c, check_noalloc.c, Makefile, "
@@ -109,7 +97,7 @@ def cmd_codegen(args) -> int:
 
 
 def cmd_montecarlo(args) -> int:
-    from .montecarlo import run_study
+    from ..studies.montecarlo import run_study
 
     if args.runs < 1:
         raise ValueError(f"--runs must be a positive integer, got {args.runs}")
@@ -124,8 +112,8 @@ def cmd_montecarlo(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import EQ39_OPERATING_POINT
-    from .variants import variant_names
+    from .. import EQ39_OPERATING_POINT
+    from ..model.variants import variant_names
 
     parser = argparse.ArgumentParser(prog="casadi-manip", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -167,7 +155,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="constant wrench guess and F_hat(0) on every component (Eq. 66: 2.25)")
     m.add_argument("--uncertainty", type=float, default=0.2, help="relative mass and inertia error (0.2: +-20%%)")
     m.set_defaults(func=cmd_montecarlo)
-    from .optimal.cli import add_parser as add_optimize_parser
+    from .optimize import add_parser as add_optimize_parser
 
     add_optimize_parser(sub)
     return parser
@@ -183,5 +171,3 @@ def main(argv: list[str] | None = None) -> int:
         return 2
 
 
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from .params import Parameters
+from .parameters import Parameters
 
 __all__ = ["DHLink", "RailBase", "RobotDescription", "dh_rotation", "paper_robot"]
 
@@ -138,7 +138,7 @@ def paper_robot(params: Parameters | None = None) -> RobotDescription:
 
     Examples
     --------
-    >>> from casadi_manip.description import paper_robot
+    >>> from casadi_manip.model.description import paper_robot
     >>> robot = paper_robot()
     >>> robot.n_joints, robot.n_dof
     (7, 4)

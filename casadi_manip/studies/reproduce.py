@@ -10,13 +10,13 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from . import report
-from ._output import output_folder
-from .analysis.lyapunov import evaluate_lyapunov
-from .control import GAMMA_EQ65, LAMBDA_EQ65, make_controller
-from .model import MobileManipulator
+from .. import report
+from .._output import output_folder
+from ..analysis.lyapunov import evaluate_lyapunov
+from ..control import GAMMA_EQ65, LAMBDA_EQ65, make_controller
+from ..model.paper import MobileManipulator
+from ..simulate.closed_loop import ClosedLoop
 from .scenarios import CLAIMS, section4_scenarios
-from .simulate import ClosedLoop
 
 __all__ = ["reproduce"]
 

@@ -8,11 +8,11 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._checks import as_vector, as_wrench
+from .._checks import as_vector, as_wrench
 from .description import RobotDescription, paper_robot
 from .kinematics import chain_frames, geometric_jacobian, pose_from_transform
 from .lagrangian import EquationsOfMotion, equations_of_motion, spd_solve
-from .params import Parameters
+from .parameters import Parameters
 from .projected_dynamics import projected_equations
 from .variants import PaperReading, resolve_variant, variant_names
 
@@ -56,7 +56,7 @@ class MobileManipulator:
         Table 2 values (default: the paper's).
     description : RobotDescription, optional
         Another robot; only the ``"consistent"`` model can use it.  Default:
-        :func:`~casadi_manip.description.paper_robot` of ``params``.
+        :func:`~casadi_manip.model.description.paper_robot` of ``params``.
 
     Attributes
     ----------
@@ -111,7 +111,7 @@ class MobileManipulator:
         return f"MobileManipulator(model={self.model!r}, n_dof={self.n_dof}, n_joints={self.n_joints})"
 
     def to_urdf(self) -> str:
-        """A URDF of the dynamic part (``consistent`` model only); see :mod:`casadi_manip.urdf`."""
+        """A URDF of the dynamic part (``consistent`` model only); see :mod:`casadi_manip.model.urdf`."""
         from .urdf import to_urdf
 
         return to_urdf(self)
@@ -124,7 +124,7 @@ class MobileManipulator:
         :class:`casadi_manip.codegen.CompiledRobot`.
         """
         if self._compiled is None:
-            from .codegen.compiled import CompiledRobot
+            from ..codegen.compiled import CompiledRobot
 
             self._compiled = CompiledRobot(self)
         return self._compiled

@@ -1,7 +1,7 @@
 """Firing-recoil Monte Carlo: many 1-s runs of each controller under random bursts and
 model error, through a compiled RK4 rollout mapped over threads.
 
-Every draw is one burst of recoil (:class:`~casadi_manip.firing.RecoilDistribution`) and
+Every draw is one burst of recoil (:class:`~casadi_manip.studies.firing.RecoilDistribution`) and
 one plant whose body masses and inertias are scaled by independent ``U(1 - u, 1 + u)``
 factors; the controllers keep the nominal model.  All controllers see the same draws.
 A draw starts at rest at the aim; the aim is held (the reference is constant).  The
@@ -20,15 +20,15 @@ from collections.abc import Callable
 import casadi as ca
 import numpy as np
 
-from ._checks import as_int, as_vector
-from .codegen import compile_functions
-from .control import make_controller
+from .._checks import as_int, as_vector
+from ..codegen import compile_functions
+from ..control import make_controller
+from ..model.kinematics import chain_frames
+from ..model.lagrangian import spd_solve
+from ..model.paper import MobileManipulator
+from ..model.projected_dynamics import n_bodies, projected_terms
+from ..simulate.closed_loop import read_inside, rk4_step
 from .firing import Band, RecoilDistribution, barrel, recoil_wrench, shot_metrics
-from .kinematics import chain_frames
-from .lagrangian import spd_solve
-from .model import MobileManipulator
-from .projected_dynamics import n_bodies, projected_terms
-from .simulate import read_inside, rk4_step
 
 __all__ = ["AIM_Q", "MC_CONTROLLERS", "MonteCarlo", "summarize"]
 
@@ -276,8 +276,8 @@ def run_study(out, runs: int, seed: int, *, progress: Callable[[str], None] | No
     """Run the Monte Carlo and write ``summary.json``, histograms, a box plot and ``report.md``."""
     import json
 
-    from ._output import output_folder
-    from .report import distributions
+    from .._output import output_folder
+    from ..report import distributions
 
     mc = MonteCarlo(**options)
     if progress:

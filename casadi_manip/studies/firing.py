@@ -19,11 +19,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._checks import as_vector
-from .signals import Signal, piecewise_constant_wrench
+from .._checks import as_vector
+from ..simulate.signals import Signal, piecewise_constant_wrench
 
 if TYPE_CHECKING:
-    from .model import MobileManipulator
+    from ..model.paper import MobileManipulator
 
 __all__ = [
     "Band",
