@@ -1,5 +1,5 @@
 site_name: casadi-manip
-site_description: Model, analyse, control and deploy rail-guided mobile manipulators with CasADi
+site_description: Model, analyse, control and deploy mobile manipulators with CasADi
 docs_dir: docs
 strict: true
 theme:
@@ -7,6 +7,8 @@ theme:
 nav:
   - Getting started: index.md
   - The model: model.md
+  - Conventions: conventions.md
+  - Your own robot: robots.md
   - Tutorials:
       - Library: tutorials/library.md
       - Controllability analysis: tutorials/controllability.md

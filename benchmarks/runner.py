@@ -72,15 +72,17 @@ def per_call(robot, rows, quick):
     ctrl = make_controller("adaptive", robot)
     step = ca.Function("adaptive_step", ctrl.function.sx_in(), [ca.vertcat(*ctrl.function.call(ctrl.function.sx_in()))],
                        CONTROLLER_INPUTS, ["tau_zdot"])
-    fast_ctrl = build_fast_module([Method(step, tuple(CONTROLLER_INPUTS))], stem="bench_ctrl")
+    fast_ctrl = build_fast_module([Method(step, tuple(CONTROLLER_INPUTS), n_optional=1, defaults=(ctrl.p0,))],
+                                  stem="bench_ctrl")
     ctrl_args = [0.3, q, qd, np.full(6, 2.25), q * 0.9, qd * 0.9, tau, F]
+    p0 = robot.inertial_parameters()
     cases = {
-        "forward_dynamics": (robot.functions["forward_dynamics"], [q, qd, tau, F],
+        "forward_dynamics": (robot.functions["forward_dynamics"], [q, qd, tau, F, p0],
                              lambda: fast.forward_dynamics(q, qd, tau, F)),
-        "inverse_dynamics": (robot.functions["inverse_dynamics"], [q, qd, tau, F],
+        "inverse_dynamics": (robot.functions["inverse_dynamics"], [q, qd, tau, F, p0],
                              lambda: fast.inverse_dynamics(q, qd, tau, F)),
-        "mass_matrix": (robot.functions["mass_matrix"], [q], lambda: fast.mass_matrix(q)),
-        "adaptive controller": (step, ctrl_args, lambda: fast_ctrl.adaptive_step(*ctrl_args)),
+        "mass_matrix": (robot.functions["mass_matrix"], [q, p0], lambda: fast.mass_matrix(q)),
+        "adaptive controller": (step, [*ctrl_args, ctrl.p0], lambda: fast_ctrl.adaptive_step(*ctrl_args)),
     }
     c_loop = c_loop_seconds([(fn, [np.atleast_1d(a) for a in args], 1_000_000 if not quick else 100_000)
                              for fn, args, _ in cases.values()])
@@ -118,7 +120,8 @@ def closed_loop(robot, rows, quick):
     _, loop = bundle_closed_loop(robot.model, "adaptive")
     X0 = loop.initial_state(Q0_EQ62, np.zeros(4))
     rollout = loop.rollout(1000)
-    fast = build_fast_module([Method(rollout, ("X0", "t0", "h"))], stem="bench_rollout")
+    fast = build_fast_module([Method(rollout, ("X0", "t0", "h", "p_plant", "p_controller"), n_optional=2,
+                                     defaults=(loop.p_plant, loop.p_controller))], stem="bench_rollout")
     repeats = 3 if quick else 7
     cv = once_seconds(lambda: loop.run(Q0_EQ62, np.zeros(4)), repeats)
     rows.append(("closed_loop_1s", "CasADi cvodes (rtol 1e-12)", cv, "s", None, None))
@@ -126,7 +129,8 @@ def closed_loop(robot, rows, quick):
     rows.append(("closed_loop_1s", "CasADi cvodes (rtol 1e-8)", cv8, "s", "CasADi cvodes (rtol 1e-12)", cv / cv8))
     py = per_call_seconds(lambda: fast.closed_loop_rollout(X0, 0.0, 1e-3), 5 if quick else 50)
     rows.append(("closed_loop_1s", "compiled RK4 rollout (Python)", py, "s", "CasADi cvodes (rtol 1e-12)", cv / py))
-    c = c_loop_seconds([(rollout, [X0, np.array([0.0]), np.array([1e-3])], 50 if quick else 500)])
+    c = c_loop_seconds([(rollout, [X0, np.array([0.0]), np.array([1e-3]), loop.p_plant, loop.p_controller],
+                         50 if quick else 500)])
     cl = c["closed_loop_rollout"]
     rows.append(("closed_loop_1s", "compiled RK4 rollout (C loop)", cl, "s", "CasADi cvodes (rtol 1e-12)", cv / cl))
     pin = _pinocchio()
@@ -145,7 +149,10 @@ def closed_loop(robot, rows, quick):
 
 def batch(robot, rows, quick):
     n = 20_000 if quick else 100_000
-    fd = robot.functions["forward_dynamics"]
+    full = robot.functions["forward_dynamics"]
+    ins = full.sx_in()[:4]  # the nominal parameters bound, as a deployed batch would
+    fd = ca.Function("forward_dynamics", ins, [full(*ins, robot.inertial_parameters())], full.name_in()[:4],
+                     full.name_out())
     rng = np.random.default_rng(1)
     args = [rng.uniform(-0.25, 0.25, (k, n)) for k in (4, 4, 4, 6)]
     serial = fd.map(n, "serial")

@@ -1,8 +1,11 @@
-"""casadi-manip: model, analyse, control and deploy rail-guided mobile manipulators with CasADi.
+"""casadi-manip: model, analyse, control and deploy mobile manipulators with CasADi.
 
-The first robot is the firing manipulator of Tourajizadeh & Afshari; see
-``docs/`` for the conventions and ``docs/paper-errata.md`` for every place where
-the implementation departs from the printed paper.
+A robot is a kinematic tree (:class:`Robot`: from a URDF, a DH table, or joints and
+bodies), with its inertial parameters as an input of every dynamics Function.  The
+first robot is the rail-guided firing manipulator of Tourajizadeh & Afshari
+(:class:`MobileManipulator`, with the paper's model variants); see ``docs/`` for the
+conventions and ``docs/paper-errata.md`` for every place where the implementation
+departs from the printed paper.
 """
 
 from .analysis import (
@@ -15,14 +18,12 @@ from .analysis import (
                        state_space,
 )
 from .model.description import DHLink, RailBase, RobotDescription, paper_robot
-from .model.paper import (
-                       MobileManipulator,
-                       SingularConfigurationError,
-                       SingularityWarning,
-                       deinterleave,
-                       interleave,
-)
+from .model.dh import DHRow, Rail
+from .model.dynamics import deinterleave, interleave
+from .model.paper import MobileManipulator, SingularConfigurationError, SingularityWarning
 from .model.parameters import Parameters
+from .model.robot import Robot
+from .model.tree import Body, Joint, Tool
 from .model.variants import PaperReading
 
 __version__ = "0.1.0"
@@ -33,23 +34,29 @@ EQ39_OPERATING_POINT = {"q0": (0.0, 0.45, 0.45, 0.45), "qd0": (0.0, 0.0, 0.0, 0.
                         "u0": (0.0, 0.0, 0.0, 0.0)}
 
 __all__ = [
-                       "EQ39_OPERATING_POINT",
-                       "ControllabilityReport",
-                       "DHLink",
-                       "MobileManipulator",
-                       "PaperReading",
-                       "Parameters",
-                       "RailBase",
-                       "RobotDescription",
-                       "SingularConfigurationError",
-                       "SingularityWarning",
-                       "controllability",
-                       "controllability_matrix",
-                       "deinterleave",
-                       "fit_operating_point",
-                       "interleave",
-                       "linearize",
-                       "paper_robot",
-                       "search_readings",
-                       "state_space",
+    "EQ39_OPERATING_POINT",
+    "Body",
+    "ControllabilityReport",
+    "DHLink",
+    "DHRow",
+    "Joint",
+    "MobileManipulator",
+    "PaperReading",
+    "Parameters",
+    "Rail",
+    "RailBase",
+    "Robot",
+    "RobotDescription",
+    "SingularConfigurationError",
+    "SingularityWarning",
+    "Tool",
+    "controllability",
+    "controllability_matrix",
+    "deinterleave",
+    "fit_operating_point",
+    "interleave",
+    "linearize",
+    "paper_robot",
+    "search_readings",
+    "state_space",
 ]

@@ -2,14 +2,18 @@
 
 * :func:`rnea` -- recursive Newton-Euler for the paper's robot as a rigid-body chain
   (variant ``consistent``), world-frame recursion with the wheels as rail inertia.
+* :func:`chain_energies` -- the rigid-body energies written on the DH chain (the first
+  edition's construction), for the Lagrangian check of the recursive algorithms.
 * :func:`paper_energies` and :func:`lagrange_terms` -- the printed energies of
   Eqs. 12-31 hand-coded in numpy, and ``D, C qd, G`` from them: ``D`` exactly by
   polarization of the quadratic form ``T``, ``G`` and ``dD/dq`` by central differences.
 """
 
+import casadi as ca
 import numpy as np
 
 import casadi_manip as cm
+from casadi_manip.model.kinematics import angular_velocity, chain_frames
 
 P = cm.Parameters()
 
@@ -110,3 +114,28 @@ def lagrange_terms(energies, q, qd, h=1e-5):
     # (C qd)_k = sum_ij (dD_kj/dq_i - 1/2 dD_ij/dq_k) qd_i qd_j
     Cqd = np.array([qd @ (dD[:, k, :] - 0.5 * dD[k]) @ qd for k in range(n)])
     return D, Cqd, G
+
+
+def chain_energies(desc, q, qd):
+    """Kinetic and potential energy of the description's wheels, chassis and links.
+
+    Each dynamic link contributes ``1/2 m v^T v + 1/2 w_b^T I w_b`` with ``v`` the
+    velocity of its centre of mass and ``w_b = R^T omega`` its angular velocity in
+    its own DH frame, both by automatic differentiation of the DH chain.
+    """
+    b, g = desc.base, desc.gravity
+    v_base = b.wheel_radius * qd[0]
+    T = b.n_wheels * (0.5 * b.wheel_mass * v_base**2 + 0.5 * b.wheel_inertia * qd[0] ** 2)
+    T += 0.5 * b.chassis_mass * v_base**2
+    U = (b.n_wheels * b.wheel_mass + b.chassis_mass) * g * b.com_height
+    frames = chain_frames(desc, q)
+    for i in range(desc.n_dynamic_links):
+        link = desc.arm[i]
+        R, p = frames[i + 1][0:3, 0:3], frames[i + 1][0:3, 3]
+        com = p + R @ ca.DM(link.com)
+        v = ca.jtimes(com, q, qd)
+        w_b = R.T @ angular_velocity(R, q, qd)
+        T += 0.5 * link.mass * ca.dot(v, v) + 0.5 * w_b.T @ ca.DM(link.inertia) @ w_b
+        U += link.mass * g * com[2]
+    return T, U
+

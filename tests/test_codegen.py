@@ -1,24 +1,56 @@
 """Generated C against the interpreted Functions, the fast call path, the bundle, the cache.
 
-CasADi's own test pattern: generate C, compile with -Wall -Wextra -Werror, load it back
-with ``casadi.external``, compare with the interpreted Function at random inputs.
+CasADi's own test pattern: generate C, compile with the strict flags, load it back with
+``casadi.external``, compare with the interpreted Function at random inputs -- for the
+paper's robot and for ``Robot`` models (a 3-joint arm with a prismatic joint, the UR5),
+with inertial parameters away from the nominal ones so that a C that ignored ``p``
+would fail.
 """
 
 import os
+import re
 import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
 import pytest
 
 import casadi_manip as cm
-from casadi_manip.codegen import CompilerNotFoundError, compile_functions, generate_c
+from casadi_manip.codegen import CompiledRobot, CompilerNotFoundError, compile_functions, generate_c, lean
 from casadi_manip.codegen.bundle import bundle_closed_loop, write_bundle
-from casadi_manip.control import make_controller
+from casadi_manip.codegen.compiler import STRICT_FLAGS, find_compiler
+from casadi_manip.codegen.generate import CODEGEN_OPTIONS
+from casadi_manip.control import CONTROLLERS, make_controller
+from casadi_manip.model import DHRow, Robot
 
 pytestmark = pytest.mark.skipif(shutil.which(os.environ.get("CC", "cc")) is None, reason="no C compiler")
+
+UR5 = Path(__file__).parent / "data" / "robots" / "ur5_robot.urdf"
+_P_INPUTS = ("p", "p_plant", "p_controller")
+
+
+def arm3() -> Robot:
+    """A 3-joint arm: two revolute joints, then a prismatic one with limits."""
+    rows = [DHRow(a=0.0, alpha=-np.pi / 2, d=0.3), DHRow(a=0.4, alpha=0.0, d=0.0),
+            DHRow(a=0.0, alpha=0.0, d=0.1, kind="prismatic", lower=-0.2, upper=0.3)]
+    return Robot.from_dh(rows, masses=[2.0, 1.5, 0.8], name="arm3")
+
+
+def ur5() -> Robot:
+    if not UR5.exists():
+        pytest.skip("tests/data/robots/ur5_robot.urdf is not there")
+    return Robot.from_urdf(UR5)
+
+
+def _model(name):
+    if name == "arm3":
+        return arm3()
+    if name == "ur5":
+        return ur5()
+    return cm.MobileManipulator(name)
 
 
 @pytest.fixture(scope="module")
@@ -26,78 +58,161 @@ def robot():
     return cm.MobileManipulator("consistent")
 
 
-def _random_inputs(fn, rng):
-    return [rng.uniform(-1.5, 1.5, fn.size_in(i)) for i in range(fn.n_in())]
+def _off_nominal(p0, rng):
+    """Physical but not nominal inertial parameters: each scaled by 0.7 to 1.3 (a body's
+    10 together, so that its inertia stays positive definite)."""
+    k = 10 if p0.size % 10 == 0 else 1
+    return p0 * np.repeat(rng.uniform(0.7, 1.3, p0.size // k), k)
 
 
-@pytest.mark.parametrize("model", cm.MobileManipulator.models())
+def _random_inputs(fn, rng, p0):
+    """Random inputs, off-nominal inertial parameters for the ``p`` inputs."""
+    args = []
+    for i in range(fn.n_in()):
+        if fn.name_in(i) in _P_INPUTS:
+            args.append(_off_nominal(p0, rng))
+        elif fn.name_in(i) == "h":
+            args.append(np.array([1e-3]))
+        else:
+            args.append(rng.uniform(-1.5, 1.5, fn.size_in(i)))
+    return args
+
+
+def _assert_close(fn, compiled, args):
+    for ref, got in zip(fn.call(args), compiled.call(args)):
+        ref, got = np.array(ref), np.array(got)
+        assert np.all(np.isfinite(ref)), fn.name()
+        assert np.abs(got - ref).max() <= 1e-12 * max(1.0, np.abs(ref).max()), fn.name()
+
+
+@pytest.mark.parametrize("model", [*cm.MobileManipulator.models(), "arm3", "ur5"])
 def test_generated_robot_functions_equal_interpreted(model):
-    robot = cm.MobileManipulator(model)
-    functions = list(robot.functions.values())
+    robot = _model(model)
+    functions = [robot.functions[n] for n in robot.functions.available()]
     compiled = compile_functions(functions, f"test_{model}")
     rng = np.random.default_rng(7)
+    p0 = robot.inertial_parameters()
     for fn in functions:
-        ext = compiled[fn.name()]
         for _ in range(20):
-            args = _random_inputs(fn, rng)
-            for ref, got in zip(fn.call(args), ext.call(args)):
-                ref, got = np.array(ref), np.array(got)
-                assert np.abs(got - ref).max() <= 1e-12 * max(1.0, np.abs(ref).max()), fn.name()
+            _assert_close(fn, compiled[fn.name()], _random_inputs(fn, rng, p0))
 
 
-def test_generated_controllers_and_closed_loop_equal_interpreted(robot):
-    _, loop = bundle_closed_loop("consistent", "adaptive")
-    functions = [make_controller(n, robot).function for n in ("feedforward", "feedback_linearization",
-                                                               "impedance", "adaptive")]
+@pytest.mark.parametrize("model", ["consistent", "arm3"])
+def test_generated_controllers_and_closed_loop_equal_interpreted(model):
+    robot, loop = bundle_closed_loop(_model(model), "adaptive")
+    functions = [make_controller(n, robot).function for n in CONTROLLERS]
     functions += [loop.rk4_step, loop.outputs, loop.rollout(50)]
-    compiled = compile_functions(functions, "test_control")
+    compiled = compile_functions(functions, f"test_control_{model}")
     rng = np.random.default_rng(8)
+    p0 = robot.inertial_parameters()
     for fn in functions:
         for _ in range(10):
-            args = _random_inputs(fn, rng)
-            if fn.name() == "closed_loop_rollout":
-                args[2] = np.array([1e-3])
-            for ref, got in zip(fn.call(args), compiled[fn.name()].call(args)):
-                ref, got = np.array(ref), np.array(got)
-                assert np.abs(got - ref).max() <= 1e-12 * max(1.0, np.abs(ref).max()), fn.name()
+            args = _random_inputs(fn, rng, p0)
+            _assert_close(fn, compiled[fn.name()], args)
+            if fn.name() == "closed_loop_step":  # the C follows p: nominal p gives another step
+                nominal = [p0 if fn.name_in(i) in _P_INPUTS else a for i, a in enumerate(args)]
+                assert np.abs(np.array(compiled[fn.name()].call(nominal)[0])
+                              - np.array(compiled[fn.name()].call(args)[0])).max() > 1e-9
+
+
+def test_generated_c_is_casadis_output_unchanged_and_compiles_without_warnings(robot, tmp_path):
+    fns = [lean(robot.functions[n]) for n in ("forward_dynamics", "mass_matrix")]
+    fns.append(lean(make_controller("adaptive", robot).function))
+    c_file, _ = generate_c(fns, "model", tmp_path / "ours")
+    cg = ca.CodeGenerator("model.c", CODEGEN_OPTIONS)
+    for f in fns:
+        cg.add(f)
+    (tmp_path / "casadi").mkdir()
+    cg.generate(str(tmp_path / "casadi") + "/")
+    assert c_file.read_bytes() == (tmp_path / "casadi" / "model.c").read_bytes()
+    proc = subprocess.run([find_compiler(), *STRICT_FLAGS, "-std=c99", "-c", str(c_file), "-o",
+                           str(tmp_path / "model.o")], capture_output=True, text=True, check=False)
+    assert proc.returncode == 0 and proc.stderr == "", proc.stderr
+    assert "-Wno-unused-parameter" in STRICT_FLAGS and "-Werror" in STRICT_FLAGS
 
 
 def test_generated_c_is_deterministic(robot, tmp_path):
     fns = [robot.functions["forward_dynamics"], robot.functions["mass_matrix"]]
-    a = generate_c(fns, "model", tmp_path / "a")[0].read_bytes()
-    b = generate_c(fns, "model", tmp_path / "b")[0].read_bytes()
-    assert a == b
+    a = generate_c(fns, "model", tmp_path / "a")
+    b = generate_c(fns, "model", tmp_path / "b")
+    assert all(x.read_bytes() == y.read_bytes() for x, y in zip(a, b))
 
 
 def test_forward_dynamics_signature(robot):
     fd = robot.functions["forward_dynamics"]
-    assert fd.name_in() == ["q", "qd", "tau", "F"] and fd.name_out() == ["qdd"]
-    assert [fd.size1_in(i) for i in range(4)] == [4, 4, 4, 6] and fd.size1_out(0) == 4
+    assert fd.name_in() == ["q", "qd", "tau", "F", "p"] and fd.name_out() == ["qdd"]
+    assert [fd.size1_in(i) for i in range(5)] == [4, 4, 4, 6, robot.n_params] and fd.size1_out(0) == 4
 
 
-def test_compiled_robot_matches_robot(robot):
-    fast = robot.compiled()
-    assert robot.compiled() is fast  # built once
+def _pairs(model, fast, rng):
+    """(compiled, interpreted, depends on p) for every compiled method at random inputs,
+    with the nominal parameters (p omitted) and with others."""
+    n = model.n_dof
+    q, qd, qdd = rng.uniform(-1.5, 1.5, (3, n))
+    F = rng.normal(size=6)
+    p = _off_nominal(model.inertial_parameters(), rng)
+    out = [(fast.forward_dynamics(q, qd, qdd, F), model.forward_dynamics(q, qd, qdd, F), None),
+           (fast.forward_dynamics(q, qd, qdd), model.forward_dynamics(q, qd, qdd), None),
+           (fast.forward_dynamics(q, qd, qdd, F, p), model.forward_dynamics(q, qd, qdd, F, p), "forward_dynamics"),
+           (fast.forward_dynamics(q, qd, qdd, p=p), model.forward_dynamics(q, qd, qdd, p=p), None),
+           (fast.inverse_dynamics(q, qd, qdd, wrench=F), model.inverse_dynamics(q, qd, qdd, F), None),
+           (fast.inverse_dynamics(q, qd, qdd, F, p=p), model.inverse_dynamics(q, qd, qdd, F, p),
+            "inverse_dynamics"),
+           (fast.mass_matrix(q), model.mass_matrix(q), None),
+           (fast.mass_matrix(q, p), model.mass_matrix(q, p), "mass_matrix"),
+           (fast.coriolis_vector(q, qd), model.coriolis_vector(q, qd), None),
+           (fast.coriolis_vector(q, qd, p=p), model.coriolis_vector(q, qd, p), "coriolis_vector"),
+           (fast.gravity_vector(q), model.gravity_vector(q), None),
+           (fast.gravity_vector(q, p), model.gravity_vector(q, p), "gravity_vector"),
+           (fast.wrench_jacobian(q), model.wrench_jacobian(q), None),
+           (fast.tool_position(q), model.tool_position(q), None),
+           (fast.regressor(q, qd, qdd), model.regressor(q, qd, qdd), None)]
+    if isinstance(model, cm.MobileManipulator):
+        q7 = rng.uniform(-1.5, 1.5, model.n_joints)
+        out += [(fast.tool_transform(q7), model.tool_transform(q7), None),
+                (fast.tool_pose(q7), model.tool_pose(q7), None),
+                (fast.tool_jacobian(q7), model.tool_jacobian(q7), None)]
+    else:
+        out.append((fast.tool_transform(q), model.tool_transform(q), None))
+    return out, (q, qd, qdd, F, p)
+
+
+@pytest.mark.parametrize("model", ["consistent", "ur5"])
+def test_compiled_robot_matches_robot(model):
+    model = _model(model)
+    fast = model.compiled()
+    assert model.compiled() is fast  # built once
+    assert not hasattr(fast, "coriolis_matrix")  # n^3: only when asked for
     rng = np.random.default_rng(9)
     for _ in range(50):
-        q, qd, tau, F = rng.normal(size=4), rng.normal(size=4), rng.normal(size=4), rng.normal(size=6)
-        q7 = rng.normal(size=7)
-        pairs = [(fast.forward_dynamics(q, qd, tau, F), robot.forward_dynamics(q, qd, tau, F)),
-                 (fast.forward_dynamics(q, qd, tau), robot.forward_dynamics(q, qd, tau)),
-                 (fast.inverse_dynamics(q, qd, tau, wrench=F), robot.inverse_dynamics(q, qd, tau, F)),
-                 (fast.mass_matrix(q), robot.mass_matrix(q)),
-                 (fast.coriolis_matrix(q, qd), robot.coriolis_matrix(q, qd)),
-                 (fast.gravity_vector(q), robot.gravity_vector(q)),
-                 (fast.wrench_jacobian(q), robot.wrench_jacobian(q)),
-                 (fast.tool_pose(q7), robot.tool_pose(q7)), (fast.tool_jacobian(q7), robot.tool_jacobian(q7))]
-        for got, ref in pairs:
+        pairs, (q, qd, qdd, F, _) = _pairs(model, fast, rng)
+        for got, ref, p_name in pairs:
             assert got.shape == ref.shape
             assert np.abs(got - ref).max() <= 1e-12 * max(1.0, np.abs(ref).max())
+        # p is used: the same call with the nominal parameters gives another result.
+        nominal = {"forward_dynamics": fast.forward_dynamics(q, qd, qdd, F),
+                   "inverse_dynamics": fast.inverse_dynamics(q, qd, qdd, F), "mass_matrix": fast.mass_matrix(q),
+                   "coriolis_vector": fast.coriolis_vector(q, qd), "gravity_vector": fast.gravity_vector(q)}
+        for got, _, p_name in pairs:
+            if p_name is not None:
+                assert np.abs(got - nominal[p_name]).max() > 1e-6 * max(1.0, np.abs(got).max()), p_name
+
+
+def test_compiled_robot_builds_extra_functions_when_asked(robot):
+    fast = CompiledRobot(robot, extra=("coriolis_matrix",))
+    q, qd = np.array([0.1, -0.2, 0.3, 0.4]), np.array([0.5, 0.1, -0.3, 0.2])
+    p = 1.2 * robot.inertial_parameters()
+    for args in ((q, qd), (q, qd, p)):
+        ref = robot.coriolis_matrix(*args)
+        assert np.abs(fast.coriolis_matrix(*args) - ref).max() <= 1e-12 * max(1.0, np.abs(ref).max())
+    with pytest.raises(ValueError, match="not a Function"):
+        CompiledRobot(robot, extra=("no_such_function",))
 
 
 _BAD_CALLS = """
 import numpy as np, casadi_manip as cm
-fast = cm.MobileManipulator("consistent").compiled()
+robot = cm.MobileManipulator("consistent")
+fast = robot.compiled()
 q = np.zeros(4)
 bad = [
     lambda: fast.forward_dynamics([1.0, 2.0, 3.0], q, q),
@@ -110,10 +225,15 @@ bad = [
     lambda: fast.forward_dynamics(np.array([1j, 0, 0, 0]), q, q),
     lambda: fast.forward_dynamics(np.array(["a", "b", "c", "d"], dtype=object), q, q),
     lambda: fast.forward_dynamics(q, q),
-    lambda: fast.forward_dynamics(q, q, q, q, q),
+    lambda: fast.forward_dynamics(q, q, q, q, q, q),
     lambda: fast.forward_dynamics(q, q, q, force=np.zeros(6)),
+    lambda: fast.forward_dynamics(q, q, q, p=np.zeros(robot.n_params - 1)),
+    lambda: fast.forward_dynamics(q, q, q, None, np.full(robot.n_params, np.nan)),
+    lambda: fast.forward_dynamics(q, q, q, np.zeros(6), robot.inertial_parameters(), p=None),
     lambda: fast.mass_matrix(None),
     lambda: fast.mass_matrix(3.0),
+    lambda: fast.mass_matrix(q, "p"),
+    lambda: fast.regressor(q, q),
     lambda: fast.tool_pose(np.zeros(4)),
 ]
 for k, call in enumerate(bad):
@@ -122,11 +242,13 @@ for k, call in enumerate(bad):
     except ValueError:
         continue
     raise SystemExit(f"case {k} did not raise ValueError")
-# Accepted: lists, integers, float32, non-contiguous views, (4, 1) columns.
+# Accepted: lists, integers, float32, non-contiguous views, (4, 1) columns; None is the default.
 ref = fast.forward_dynamics(q + 0.1, q, q)
 for x in ([0.1] * 4, np.full(4, 0.1, dtype=np.float32).astype(np.float64), np.full(8, 0.1)[::2],
           np.full((4, 1), 0.1)):
     assert np.allclose(fast.forward_dynamics(x, q, q), ref)
+assert np.array_equal(fast.forward_dynamics(q + 0.1, q, q, None, None), ref)
+assert np.array_equal(fast.forward_dynamics(q + 0.1, q, q, p=list(robot.inertial_parameters())), ref)
 print("ok")
 """
 
@@ -164,42 +286,152 @@ def test_cache_reuses_library_and_survives_concurrent_builds(tmp_path):
     assert libs[0].stat().st_mtime_ns == mtime  # loaded from the cache, not rebuilt
 
 
+# ------------------------------------------------------------------ the bundle
+# One bundle per robot, built once: the paper's robot (by its model name, as the CLI
+# did) and the 3-joint arm.
+_BUNDLE_ROBOTS = {"paper": "consistent", "arm3": None}
+
+
 @pytest.fixture(scope="module")
-def bundle(tmp_path_factory):
-    out = tmp_path_factory.mktemp("bundle")
-    b = write_bundle(out)
-    subprocess.run(["make", "-C", str(out)], check=True, capture_output=True)
-    return b
+def bundles(tmp_path_factory):
+    """``get(name) -> (Bundle, robot)``: the bundle of a robot, written and built with make once."""
+    built = {}
+
+    def get(name):
+        if name not in built:
+            robot = _BUNDLE_ROBOTS[name] or arm3()
+            out = tmp_path_factory.mktemp(f"bundle_{name}")
+            b = write_bundle(out, robot)
+            proc = subprocess.run(["make", "-C", str(out)], capture_output=True, text=True, check=False)
+            assert proc.returncode == 0, proc.stdout + proc.stderr
+            assert "warning" not in proc.stderr.lower(), proc.stderr
+            built[name] = b, robot
+        return built[name]
+
+    return get
+
+
+@pytest.fixture(scope="module", params=list(_BUNDLE_ROBOTS))
+def bundle(request, bundles):
+    return bundles(request.param)
+
+
+def _bundle_functions(robot, b):
+    """The Functions a bundle generated, rebuilt in Python, by name."""
+    robot, loop = bundle_closed_loop(robot, b.controller)
+    fns = {n: robot.functions[n] for n in b.work if n in robot.functions.available()}
+    fns.update({loop.controller.name: loop.controller.function, "closed_loop_step": loop.rk4_step,
+                "closed_loop_outputs": loop.outputs, "closed_loop_rollout": loop.rollout(b.n_steps)})
+    return robot, loop, {n: lean(f) for n, f in fns.items()}
 
 
 def test_bundle_example_matches_python_fixed_step(bundle):
-    csv = subprocess.run([str(bundle.folder / "example")], check=True, capture_output=True, text=True).stdout
+    b, robot = bundle
+    csv = subprocess.run([str(b.folder / "example")], check=True, capture_output=True, text=True).stdout
     header, *rows = csv.strip().splitlines()
     table = np.array([[float(v) for v in r.split(",")] for r in rows])
-    assert header.split(",")[:2] == ["t", "q0"] and table.shape == (1001, 19)
-    _, loop = bundle_closed_loop("consistent", "adaptive")
-    res = loop.run(np.full(4, 0.1), np.zeros(4), method="rk4", dt=1e-3)
+    robot, loop = bundle_closed_loop(robot, b.controller)
+    n = robot.n_dof
+    assert header.split(",")[:2] == ["t", f"q_{robot.joint_names[0]}"]
+    assert table.shape == (b.n_steps + 1, 1 + 3 * n + 6)
+    assert np.array_equal(table[0, 1:1 + n], robot.q_home)  # starts at q_home, at rest
+    res = loop.run(robot.q_home, np.zeros(n), method="rk4", dt=b.dt)
     ours = np.column_stack([res.t, res.q, res.qd, res.tau, res.F_hat])
     assert np.abs(table - ours).max() <= 1e-9
+    final = np.array(loop.rollout(b.n_steps)(loop.initial_state(robot.q_home, np.zeros(n)), 0.0, b.dt,
+                                             loop.p_plant, loop.p_controller))[:, -1]
+    assert np.abs(table[-1, 1:1 + 2 * n] - np.concatenate([final[0:2 * n:2], final[1:2 * n:2]])).max() <= 1e-9
+    assert np.abs(table[:, 1:1 + n] - table[0, 1:1 + n]).max() > 0.05  # the robot moved
 
 
 def test_bundle_step_allocates_no_heap(bundle):
-    proc = subprocess.run(["make", "-C", str(bundle.folder), "check"], capture_output=True, text=True, check=False)
+    b, _ = bundle
+    proc = subprocess.run(["make", "-C", str(b.folder), "check"], capture_output=True, text=True, check=False)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "heap allocations in 1000 steps: 0" in proc.stdout
 
 
-def test_bundle_reports_work_sizes(bundle):
-    assert bundle.work["forward_dynamics"]["sz_w"] > 0 and bundle.work["adaptive"]["sz_arg"] >= 8
-    readme = (bundle.folder / "README.md").read_text()
-    assert "adaptive_SZ_W" in readme and "| `closed_loop_step` |" in readme
+def _header_blocks(header: str) -> dict[str, list[tuple[str, int, str, int, int]]]:
+    """function -> [(arg|res, index, name, rows, cols)] read from the header's comment blocks."""
+    blocks, current = {}, None
+    for line in header.splitlines():
+        m = re.match(r"/\* (\w+): \d+ inputs?, \d+ outputs?\.$", line)
+        if m:
+            current = blocks.setdefault(m.group(1), [])
+            continue
+        m = re.match(r" \*   (arg|res)\[(\d+)\]  (\w+) +(\d+)x(\d+)", line)
+        if m and current is not None:
+            current.append((m.group(1), int(m.group(2)), m.group(3), int(m.group(4)), int(m.group(5))))
+        if line.endswith("*/"):
+            current = None
+    return blocks
+
+
+def test_bundle_header_documents_every_input_and_output(bundle):
+    b, robot = bundle
+    header = (b.folder / "casadi_manip_bundle.h").read_text()
+    blocks = _header_blocks(header)
+    robot, _, fns = _bundle_functions(robot, b)
+    assert set(blocks) == set(fns) == set(b.work)
+    for name, f in fns.items():
+        expected = [("arg", i, f.name_in(i), f.size1_in(i), f.size2_in(i)) for i in range(f.n_in())]
+        expected += [("res", i, f.name_out(i), f.size1_out(i), f.size2_out(i)) for i in range(f.n_out())]
+        assert blocks[name] == expected, name
+    assert "p" in fns[b.controller].name_in() and {"p_plant", "p_controller"} <= set(fns["closed_loop_step"].name_in())
+    assert ", ".join(robot.joint_names) in header  # the joint order, once
+    assert all(n in header for n in robot.parameter_names)  # and the parameter order
+
+
+def test_bundle_readme_work_sizes_equal_header_macros_and_functions(bundle):
+    b, robot = bundle
+    header = (b.folder / "casadi_manip_bundle.h").read_text()
+    macros = {(m.group(1), m.group(2).lower()): int(m.group(3))
+              for m in re.finditer(r"#define (\w+?)_SZ_(ARG|RES|IW|W) (\d+)", header)}
+    readme = (b.folder / "README.md").read_text()
+    rows = re.findall(r"^\| `(\w+)` \| (\d+) \| (\d+) \| (\d+) \| (\d+) \|$", readme, flags=re.MULTILINE)
+    _, _, fns = _bundle_functions(robot, b)
+    assert {r[0] for r in rows} == set(fns) == set(b.work)
+    for name, *sizes in rows:
+        f = fns[name]
+        from_function = [int(f.sz_arg()), int(f.sz_res()), int(f.sz_iw()), int(f.sz_w())]
+        from_header = [macros[(name, k)] for k in ("arg", "res", "iw", "w")]
+        assert [int(s) for s in sizes] == from_header == list(b.work[name].values()), name
+        if f.is_a("SXFunction"):
+            assert from_header == from_function, name  # every intermediate in w, none on the stack
+        else:  # the rollout (MX, a mapaccum): the C needs at most what the Function does
+            assert from_header[:3] == from_function[:3] and 0 < from_header[3] <= from_function[3], name
+    assert b.work["closed_loop_step"]["sz_w"] > 0
+
+
+def test_bundle_is_deterministic_and_sized_from_the_robot(bundle, tmp_path):
+    b, robot = bundle
+    again = write_bundle(tmp_path / "again", robot)
+    files = sorted(p.name for p in again.folder.iterdir())
+    assert {"example.c", "check_noalloc.c", "Makefile", "CMakeLists.txt", "README.md"} <= set(files)
+    assert all((b.folder / f).read_bytes() == (again.folder / f).read_bytes() for f in files)
+    example = (b.folder / "example.c").read_text()
+    assert f"#define N_DOF {b.n_dof}" in example and f"#define N_X {b.n_x}" in example
+    robot, loop, _ = _bundle_functions(robot, b)
+    assert f"P_PLANT[{robot.n_params}]" in example and f"P_CONTROLLER[{loop.p_controller.size}]" in example
 
 
 @pytest.mark.skipif(shutil.which("cmake") is None, reason="no cmake")
-def test_bundle_builds_with_cmake(bundle, tmp_path):
-    subprocess.run(["cmake", "-S", str(bundle.folder), "-B", str(tmp_path)], check=True, capture_output=True)
+def test_bundle_builds_with_cmake(bundles, tmp_path):
+    b, _ = bundles("arm3")  # one CMake build: the CMakeLists.txt is the same for every robot
+    subprocess.run(["cmake", "-S", str(b.folder), "-B", str(tmp_path)], check=True, capture_output=True)
     subprocess.run(["cmake", "--build", str(tmp_path)], check=True, capture_output=True)
     assert (tmp_path / "example").exists()
+    proc = subprocess.run(["cmake", "--build", str(tmp_path), "--target", "check"], capture_output=True, text=True,
+                          check=False)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "heap allocations in 1000 steps: 0" in proc.stdout
+
+
+def test_bundle_does_not_import_the_studies():
+    code = ("import sys, casadi_manip.codegen.bundle; "
+            "print([m for m in sys.modules if m.startswith('casadi_manip.studies')])")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert proc.stdout.strip() == "[]"
 
 
 def test_codegen_cli(tmp_path, capsys):
@@ -208,3 +440,15 @@ def test_codegen_cli(tmp_path, capsys):
     assert main(["codegen", "--out", str(tmp_path / "b"), "--controller", "impedance"]) == 0
     assert "closed_loop_step" in capsys.readouterr().out
     assert (tmp_path / "b" / "casadi_manip_bundle.h").exists()
+
+
+def test_codegen_cli_with_a_urdf(tmp_path, capsys):
+    from casadi_manip.cli import main
+
+    robot = ur5()
+    assert main(["codegen", "--out", str(tmp_path / "ur5"), "--robot", str(UR5)]) == 0
+    assert "model ur5" in capsys.readouterr().out
+    blocks = _header_blocks((tmp_path / "ur5" / "casadi_manip_bundle.h").read_text())
+    assert ("arg", 8, "p", robot.n_params, 1) in blocks["adaptive"]
+    assert ("arg", 1, "X", 2 * robot.n_dof + 6, 1) in blocks["closed_loop_step"]
+    assert "#define N_DOF 6" in (tmp_path / "ur5" / "example.c").read_text()

@@ -14,9 +14,9 @@ N_RANDOM = 1000
 
 
 def batch(robot, name, *args):
-    """Evaluate a robot Function on many points at once (columns)."""
+    """Evaluate a robot Function on many points at once (columns), nominal parameters."""
     f = robot.functions[name].map(args[0].shape[0])
-    out = f(*[a.T for a in args])
+    out = f(*[a.T for a in args], robot.inertial_parameters())
     return [np.array(o) for o in (out if isinstance(out, tuple) else [out])]
 
 
@@ -24,9 +24,10 @@ def test_mass_matrix_spd_and_skew_symmetry(robot, rng):
     """D symmetric positive definite and Ddot - 2C skew-symmetric at 1000 random states."""
     e = robot.eom
     Ddot = ca.reshape(ca.jtimes(ca.vec(e.D), e.q, e.qd), 4, 4)
-    N = ca.Function("N", [e.q, e.qd], [e.D, Ddot - 2 * e.C]).map(N_RANDOM)
+    N = ca.Function("N", [e.q, e.qd, e.p], [e.D, Ddot - 2 * e.christoffel()]).map(N_RANDOM)
     q, qd = random_states(rng, N_RANDOM)
-    D_all, N_all = (np.array(M).reshape(4, N_RANDOM, 4).transpose(1, 0, 2) for M in N(q.T, qd.T))
+    D_all, N_all = (np.array(M).reshape(4, N_RANDOM, 4).transpose(1, 0, 2)
+                    for M in N(q.T, qd.T, robot.inertial_parameters()))
     assert np.abs(D_all - D_all.transpose(0, 2, 1)).max() < 1e-15
     assert np.linalg.eigvalsh(D_all).min() > 1e-4
     scale = np.abs(N_all).max()
@@ -147,13 +148,16 @@ def test_structure_of_eq35(robot, rng):
     expected_G = PRINTED_G.copy()
     expected_G[1] = 0
     np.testing.assert_array_equal(mask(G), expected_G)
-    assert np.abs(C[:, :, 0]).max() == 0.0 and np.abs(G[:, :2]).max() == 0.0  # exact zeros
+    # Zero to round-off: no velocity term of the rail, no gravity torque on rail or yaw.
+    # (The recursive algorithms leave 1e-17 where the first edition's formulation had
+    # structural zeros.)
+    assert np.abs(C[:, :, 0]).max() < 1e-15 and np.abs(G[:, :2]).max() < 1e-15
 
 
 def test_unforced_model_conserves_energy(robot):
     """5 s from a moving state, no torque and no wrench: relative drift < 1e-8."""
     x = ca.SX.sym("x", 8)
-    ode = robot.functions["state_derivative"](x, ca.DM.zeros(4), ca.DM.zeros(6))
+    ode = robot.functions["state_derivative"](x, ca.DM.zeros(4), ca.DM.zeros(6), robot.inertial_parameters())
     sim = ca.integrator("sim", "cvodes", {"x": x, "ode": ode}, 0.0, np.linspace(0, 5, 51)[1:],
                         {"abstol": 1e-14, "reltol": 1e-13, "max_num_steps": 200000})
     q0, qd0 = np.array([0.0, 0.2, 0.4, -0.3]), np.array([0.5, 1.0, -1.5, 2.0])
@@ -198,18 +202,22 @@ def test_full_arm_with_wrist_masses_is_one_description_away(rng):
                                paper.mass_matrix(q[0, :4]), atol=1e-15)
 
 
-def test_projected_newton_euler_equals_lagrangian_of_the_chain(rng):
-    """The consistent model's lean equations against the Lagrangian of the same energies."""
+def test_recursive_algorithms_equal_lagrangian_of_the_dh_chain(rng):
+    """The consistent model's RNEA/CRBA on the kinematic tree against the Lagrangian of
+    the energies written on the DH chain (another forward kinematics, another route)."""
     from casadi_manip.model.kinematics import chain_frames, geometric_jacobian
     from casadi_manip.model.lagrangian import equations_of_motion
-    from casadi_manip.model.variants import chain_energies
+
+    from .reference_dynamics import chain_energies
 
     robot = cm.MobileManipulator("consistent")
     e = robot.eom
     T, U = chain_energies(robot.description, e.q, e.qd)
-    lag = equations_of_motion(e.q, e.qd, T, U, geometric_jacobian(chain_frames(robot.description, e.q)[-1], e.q))
-    f_lean = ca.Function("lean", [e.q, e.qd], [e.D, e.Cqd, e.G, e.J, e.C])
-    f_lag = ca.Function("lag", [lag.q, lag.qd], [lag.D, lag.Cqd, lag.G, lag.J, lag.C])
+    J = geometric_jacobian(chain_frames(robot.description, e.q)[-1], e.q)
+    lag = equations_of_motion(e.q, e.qd, T, U, J, e.p)
+    p0 = robot.inertial_parameters()
+    f_rec = ca.Function("recursive", [e.q, e.qd, e.p], [e.D, e.Cqd, e.G, e.J, e.christoffel()])
+    f_lag = ca.Function("lagrangian", [lag.q, lag.qd], [lag.D, lag.Cqd, lag.G, lag.J, lag.christoffel()])
     for q, qd in zip(*random_states(rng, 100)):
-        for a, b in zip(f_lean(q, qd), f_lag(q, qd)):
+        for a, b in zip(f_rec(q, qd, p0), f_lag(q, qd)):
             np.testing.assert_allclose(np.array(a), np.array(b), atol=1e-12)

@@ -1,14 +1,19 @@
-"""Firing model, targeting metrics and the recoil Monte Carlo (issue 5)."""
+"""Firing model, targeting metrics and the recoil Monte Carlo, on the paper's robot and on
+a 3-joint arm built from a DH table."""
 
 import json
+import math
 
 import casadi as ca
 import numpy as np
 import pytest
 
 import casadi_manip as cm
+from casadi_manip.model.dh import DHRow, dh_tree
+from casadi_manip.model.tree import Body, Tool, body_from_parameters
 from casadi_manip.simulate import ClosedLoop
 from casadi_manip.simulate.signals import reference
+from casadi_manip.studies import montecarlo
 from casadi_manip.studies.firing import (
     Band,
     RecoilDistribution,
@@ -19,7 +24,30 @@ from casadi_manip.studies.firing import (
     recoil_wrench,
     shot_metrics,
 )
-from casadi_manip.studies.montecarlo import AIM_Q, MonteCarlo, summarize
+from casadi_manip.studies.montecarlo import AIM_Q, MonteCarlo, run_study, summarize
+
+TWO_SHOTS = RecoilDistribution(n_shots=2)
+
+
+def _box(name, mass, com, a, b, c):
+    """A solid box of sides a, b, c: its principal moments about the centre of mass."""
+    moments = mass / 12 * np.array([b * b + c * c, a * a + c * c, a * a + b * b])
+    return Body(name, mass, np.array(com, dtype=float), np.diag(moments))
+
+
+def dh_arm() -> cm.Robot:
+    """Yaw, shoulder and elbow (standard DH) with box links; the tool frame at the elbow
+    link's tip, turned so that its z axis (the barrel) runs along the link."""
+    rows = [DHRow(a=0.0, alpha=math.pi / 2, d=0.3, lower=-math.pi, upper=math.pi),
+            DHRow(a=0.4, alpha=0.0, d=0.0, lower=0.0, upper=1.2),
+            DHRow(a=0.3, alpha=0.0, d=0.0, lower=-1.6, upper=0.0)]
+    bodies = [_box("link1", 2.0, [0.0, -0.15, 0.0], 0.1, 0.3, 0.1),
+              _box("link2", 1.5, [-0.2, 0.0, 0.0], 0.4, 0.06, 0.06),
+              _box("link3", 1.0, [-0.15, 0.0, 0.0], 0.3, 0.05, 0.05)]
+    parts = dh_tree(rows, bodies=bodies, name="arm3", tool="muzzle")
+    z_along_x = np.array([[0.0, 0.0, 1.0, 0.0], [0.0, 1.0, 0.0, 0.0], [-1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
+    parts["tool"] = Tool("muzzle", parts["tool"].joint, parts["tool"].placement @ z_along_x)
+    return cm.Robot(**parts)
 
 
 @pytest.fixture(scope="module")
@@ -27,6 +55,27 @@ def robot():
     return cm.MobileManipulator("consistent")
 
 
+@pytest.fixture(scope="module")
+def arm():
+    return dh_arm()
+
+
+@pytest.fixture(scope="module")
+def study(robot):
+    return MonteCarlo(robot=robot, distribution=TWO_SHOTS)
+
+
+@pytest.fixture(scope="module")
+def arm_study(arm):
+    return MonteCarlo(robot=arm, distribution=TWO_SHOTS, controllers=("impedance", "adaptive", "momentum_observer"))
+
+
+@pytest.fixture(scope="module")
+def studies(study, arm_study):
+    return {"paper": study, "arm": arm_study}
+
+
+# ------------------------------------------------------------------------ firing
 def test_recoil_pushes_along_the_barrel(robot):
     _, b = barrel(robot, AIM_Q)
     W = recoil_wrench(robot, AIM_Q)
@@ -34,6 +83,25 @@ def test_recoil_pushes_along_the_barrel(robot):
     np.testing.assert_allclose(W[:3], b, atol=1e-15)
     np.testing.assert_allclose(W[3:], 0.0, atol=1e-15)  # the tool lies on the barrel axis through the wrist centre
     assert b[2] > 0.1  # the aim points up
+
+
+def test_recoil_on_a_robot_is_a_force_along_the_tool_z_at_the_tool_origin(arm):
+    """The joint torques of 1 N of recoil are those of a force along the tool's z axis at
+    its origin: by virtual work, J^T W = (d p_tool / d q)^T b (central differences)."""
+    q = np.array([0.4, 0.7, -0.9])
+    T = arm.tool_transform(q)
+    p_tool, b = barrel(arm, q)
+    np.testing.assert_allclose(p_tool, T[:3, 3], atol=1e-15)
+    np.testing.assert_allclose(b, T[:3, 2], atol=1e-15)
+    W = recoil_wrench(arm, q)
+    np.testing.assert_allclose(W, np.concatenate([b, np.zeros(3)]), atol=1e-15)
+    h = 1e-6
+    dp = np.column_stack([(arm.tool_position(q + h * e) - arm.tool_position(q - h * e)) / (2 * h) for e in np.eye(3)])
+    np.testing.assert_allclose(arm.wrench_jacobian(q).T @ W, dp.T @ b, atol=1e-8)
+    # The barrel of this arm runs along the elbow link: from the elbow towards the tool.
+    elbow = T[:3, 3] - 0.3 * b
+    assert abs(np.linalg.norm(elbow - np.array([0.4 * math.cos(0.7) * math.cos(0.4), 0.4 * math.cos(0.7)
+                                                  * math.sin(0.4), 0.3 + 0.4 * math.sin(0.7)]))) < 1e-12
 
 
 def test_recoil_profile_carries_the_impulse(robot):
@@ -55,15 +123,20 @@ def test_overlapping_or_bad_shots_are_rejected(robot):
         Shot(np.nan, 0.4, 0.01)
 
 
-def test_aim_errors_closed_form(robot):
-    """Turning the yaw joint by d moves the tool on a circle about the yaw axis and
-    turns the barrel about Z: both errors have closed forms."""
-    p, b = barrel(robot, AIM_Q)
-    rho = np.hypot(p[0] - robot.params.r * AIM_Q[0], p[1])  # distance from the yaw axis
+@pytest.mark.parametrize("which", ["paper", "arm"])
+def test_aim_errors_closed_form(which, robot, arm):
+    """Turning the yaw joint by d moves the tool on a circle about the (vertical) yaw axis
+    and turns the barrel about Z: both errors have closed forms."""
+    if which == "paper":
+        rob, q_aim, yaw, axis_x = robot, AIM_Q, 1, robot.params.r * AIM_Q[0]  # the yaw axis rides on the rail
+    else:
+        rob, q_aim, yaw, axis_x = arm, arm.q_home + np.array([0.0, 0.1, -0.2]), 0, 0.0
+    p, b = barrel(rob, q_aim)
+    rho = np.hypot(p[0] - axis_x, p[1])  # distance from the yaw axis
     d = np.array([0.0, 1e-3, 0.02, 0.3])
-    q = np.tile(AIM_Q, (4, 1))
-    q[:, 1] += d
-    ee, point = aim_errors(robot, q, AIM_Q)
+    q = np.tile(q_aim, (4, 1))
+    q[:, yaw] += d
+    ee, point = aim_errors(rob, q, q_aim)
     np.testing.assert_allclose(ee, 1000 * 2 * rho * np.sin(d / 2), atol=1e-9)
     np.testing.assert_allclose(point, 1000 * np.arccos(np.clip(b[2] ** 2 + (1 - b[2] ** 2) * np.cos(d), -1, 1)),
                                atol=1e-5)
@@ -81,35 +154,104 @@ def test_shot_metrics_on_a_synthetic_signal():
     np.testing.assert_allclose(m["ee_mm"][0], [0.0, 2.0, 0.0])
 
 
-@pytest.fixture(scope="module")
-def study():
-    return MonteCarlo(distribution=RecoilDistribution(n_shots=2))
+# ------------------------------------------------------------------- the draw
+def test_drawn_plants_are_physical_and_scaled_as_documented(arm_study, arm):
+    """Each body: m' = a m, c' = c, I_c' = a b I_c with a, b independent U(0.8, 1.2)."""
+    P, a, b = arm_study.draw_scales(2000, seed=4)
+    S = arm_study.distribution.n_shots
+    assert P.shape == (3 * S + 30, 2000) and a.shape == b.shape == (2000, 3)
+    for f in (a, b):
+        assert f.min() >= 0.8 and f.max() <= 1.2
+        assert abs(f.mean() - 1) < 0.01 and abs(f.std() - 0.4 / math.sqrt(12)) < 0.01
+    assert abs(np.corrcoef(a.ravel(), b.ravel())[0, 1]) < 0.05
+    for r in range(0, 2000, 97):
+        for i, nominal in enumerate(arm.bodies):
+            body = body_from_parameters(nominal.name, P[3 * S + 10 * i:3 * S + 10 * i + 10, r])
+            assert body.is_physical()
+            assert body.mass == pytest.approx(a[r, i] * nominal.mass, rel=1e-14)
+            np.testing.assert_allclose(body.com, nominal.com, atol=1e-14)
+            np.testing.assert_allclose(body.inertia, a[r, i] * b[r, i] * nominal.inertia, atol=1e-14)
+        arm.with_parameters(P[3 * S:, r])  # refuses a non-physical body
 
 
-def test_compiled_rollout_equals_the_python_closed_loop(study, robot):
-    """One draw, rebuilt independently: a plant with the drawn masses and inertias as
-    Parameters, the recoil as a wrench profile, the nominal controller, RK4 at the same step."""
-    P, _ = study.draw(3, seed=11)
-    S, nb = study.distribution.n_shots, 4
-    for name in ("adaptive", "momentum_observer"):
-        E = np.array(study.compiled()[name](
-            np.concatenate([np.column_stack([AIM_Q, np.zeros(4)]).ravel(), study._controller(name)[0].z0]),
-            P[:, 0]))
-        p = P[:, 0]
-        ms, js = p[3 * S:3 * S + nb], p[3 * S + nb:]
-        pr = robot.params
-        plant = cm.MobileManipulator("consistent", cm.Parameters(
-            m_w=pr.m_w * ms[0], m_b=pr.m_b * ms[0], I_wy=pr.I_wy * js[0], m1=pr.m1 * ms[1], I_1z=pr.I_1z * js[1],
-            m2=pr.m2 * ms[2], I_2y=pr.I_2y * js[2], I_2z=pr.I_2z * js[2], m3=pr.m3 * ms[3], I_3y=pr.I_3y * js[3],
-            I_3z=pr.I_3z * js[3]))
-        shots = [Shot(p[k], p[S + k] * p[2 * S + k], p[2 * S + k]) for k in range(S)]
-        ctrl, guess = study._controller(name)
-        loop = ClosedLoop(plant, ctrl, reference("aim", lambda t: ca.DM(AIM_Q) + 0 * t),
-                          recoil_profile(robot, AIM_Q, shots), guess)
-        res = loop.run(AIM_Q, np.zeros(4), method="rk4", dt=1e-3)
-        ee, point = aim_errors(robot, res.q[1:], AIM_Q)
-        assert np.abs(ee - E[0]).max() < 1e-6 and np.abs(point - E[1]).max() < 1e-6
-        assert E[0].max() > 0.1  # the recoil really knocks the tool
+def test_the_wheel_spin_inertia_is_not_drawn(study, robot):
+    """On the rail D[0, 0] = r^2 (total mass) + the wheels' spin inertia (the rail's
+    armature, not in p): only the masses move with the draw."""
+    P, a, _ = study.draw_scales(5, seed=2)
+    S, pr = study.distribution.n_shots, robot.params
+    masses = np.array([b.mass for b in robot.robot.bodies])
+    for r in range(5):
+        D = robot.mass_matrix(AIM_Q, P[3 * S:, r])
+        assert D[0, 0] == pytest.approx(pr.r**2 * a[r] @ masses + 4 * pr.I_wy, rel=1e-12)
+
+
+def test_no_uncertainty_draws_the_nominal_plant(robot, arm):
+    for rob in (robot, arm):
+        mc = MonteCarlo(robot=rob, distribution=TWO_SHOTS, uncertainty=0.0)
+        P, _ = mc.draw(4, seed=9)
+        np.testing.assert_array_equal(P[6:], np.tile(rob.inertial_parameters()[:, None], (1, 4)))
+
+
+# -------------------------------------------------------------- the rollouts
+def _closed_loop_errors(mc, name, P, plant):
+    """One draw through the Python ClosedLoop: the recoil as a wrench profile, the nominal
+    controller, RK4 at the same step; ``plant`` is the robot simulated."""
+    S = mc.distribution.n_shots
+    shots = [Shot(P[k], P[S + k] * P[2 * S + k], P[2 * S + k]) for k in range(S)]
+    ctrl, guess = mc._controller(name)
+    q_aim = mc.q_aim
+    loop = ClosedLoop(plant, ctrl, reference("aim", lambda t: ca.DM(q_aim) + 0 * t),
+                      recoil_profile(mc.robot, q_aim, shots), guess)
+    return loop, shots
+
+
+@pytest.mark.parametrize("which,names", [("paper", ("adaptive", "momentum_observer")),
+                                         ("arm", ("impedance", "adaptive", "momentum_observer"))])
+def test_compiled_rollout_equals_the_python_closed_loop(which, names, studies):
+    """A drawn plant and the nominal one: the compiled rollout against ClosedLoop.run with
+    the same p_plant, and against ClosedLoop on the plant rebuilt from the drawn bodies."""
+    mc = studies[which]
+    rigid = mc.robot if isinstance(mc.robot, cm.Robot) else mc.robot.robot
+    S = mc.distribution.n_shots
+    P, _ = mc.draw(3, seed=11)
+    nominal = np.concatenate([P[:3 * S, 1], mc.robot.inertial_parameters()])
+    for name in names:
+        for p in (P[:, 0], nominal):
+            E = np.array(mc.compiled()[name](mc.initial_state(name), p))
+            loop, _ = _closed_loop_errors(mc, name, p, mc.robot)
+            res = loop.run(mc.q_aim, np.zeros(mc.robot.n_dof), method="rk4", dt=mc.dt, p_plant=p[3 * S:])
+            ee, point = aim_errors(mc.robot, res.q[1:], mc.q_aim)
+            assert np.abs(ee - E[0]).max() < 1e-9 and np.abs(point - E[1]).max() < 1e-9
+            rebuilt, _ = _closed_loop_errors(mc, name, p, rigid.with_parameters(p[3 * S:]))
+            res = rebuilt.run(mc.q_aim, np.zeros(mc.robot.n_dof), method="rk4", dt=mc.dt)
+            ee, point = aim_errors(mc.robot, res.q[1:], mc.q_aim)
+            assert np.abs(ee - E[0]).max() < 1e-9 and np.abs(point - E[1]).max() < 1e-9
+            assert E[0].max() > 0.1  # the recoil really knocks the tool
+
+
+@pytest.mark.parametrize("which,name", [("paper", "adaptive"), ("arm", "impedance")])
+def test_the_drawn_plant_reaches_the_rollout(which, name, studies):
+    """The same burst in every run: on the nominal plant every run is identical and the
+    aim holds exactly until the first shot (the controller's model is the plant's); on
+    drawn plants the runs differ and the arm sags before the first shot (the controller
+    compensates a gravity it does not feel)."""
+    mc = studies[which]
+    S = mc.distribution.n_shots
+    P, _ = mc.draw(4, seed=3)
+    P[:3 * S] = P[:3 * S, :1]  # one burst for all
+    first = round(P[0, 0] / mc.dt)  # E[:, k] is the state at (k + 1) dt: steps before the shot
+    nominal = P.copy()
+    nominal[3 * S:] = mc.robot.inertial_parameters()[:, None]
+    X0 = np.repeat(mc.initial_state(name)[:, None], 4, axis=1)
+    rollout = mc.compiled()[name].map(4)
+    E_nom = np.array(rollout(X0, nominal)).reshape(2, 4, -1)
+    E = np.array(rollout(X0, P)).reshape(2, 4, -1)
+    assert np.all(E_nom == E_nom[:, :1])
+    assert np.abs(E_nom[:, :, :first - 1]).max() < 1e-9
+    assert np.all(np.abs(P[3 * S:] - nominal[3 * S:]).max(axis=0) > 0)
+    for r in range(1, 4):
+        assert np.abs(E[0, r] - E[0, 0]).max() > 1e-3
+    assert np.all(E[0, :, first - 2] > 1e-4)  # sagged by more than 0.1 um before the shot
 
 
 def test_same_seed_same_numbers(study):
@@ -123,15 +265,66 @@ def test_same_seed_same_numbers(study):
                               "pointing_error_mrad_p95", "settling_time_s_p95"}
 
 
-def test_bad_study_options():
+def test_montecarlo_on_a_dh_arm(arm_study, arm):
+    """The study on a non-paper robot: aim at the middle of the joint limits, every run
+    finite, the recoil knocks the tool, and the momentum observer, which estimates the
+    model error as well as the recoil, holds the aim best."""
+    np.testing.assert_allclose(arm_study.q_aim, [0.0, 0.6, -0.8])
+    raw = arm_study.run(30, seed=1)
+    s = summarize(raw, 30, 1)
+    assert s["robot"].startswith("robot 'arm3'") and s["q_aim"] == [0.0, 0.6, -0.8]
+    for name, stats in s["controllers"].items():
+        assert all(np.isfinite(v) for v in stats.values()), name
+        assert stats["ee_max_mm_p95"] > 0.1
+    ee = {n: st["ee_error_mm_p95"] for n, st in s["controllers"].items()}
+    assert ee["momentum_observer"] < ee["impedance"]
+
+
+def test_bad_study_options(robot):
     with pytest.raises(ValueError, match="consistent"):
         MonteCarlo(model="paper")
+    with pytest.raises(ValueError, match="consistent"):
+        MonteCarlo(robot=cm.MobileManipulator("eq39"))
+    with pytest.raises(ValueError, match="robot must be"):
+        MonteCarlo(robot="ur5.urdf")
+    with pytest.raises(ValueError, match="not both"):
+        MonteCarlo(robot=robot, model="consistent")
     with pytest.raises(ValueError, match="unknown controller"):
-        MonteCarlo(controllers=("pid",))
+        MonteCarlo(robot=robot, controllers=("pid",))
     with pytest.raises(ValueError, match="uncertainty"):
-        MonteCarlo(uncertainty=1.5)
+        MonteCarlo(robot=robot, uncertainty=1.5)
+    with pytest.raises(ValueError, match="uncertainty"):
+        MonteCarlo(robot=robot, uncertainty=float("nan"))
+    with pytest.raises(ValueError, match="q_aim"):
+        MonteCarlo(robot=robot, q_aim=np.zeros(3))
+    with pytest.raises(ValueError, match="multiple of dt"):
+        MonteCarlo(robot=robot, t_final=0.0105)
+    mc = MonteCarlo(robot=robot)
     with pytest.raises(ValueError, match="runs"):
-        MonteCarlo().draw(0, 1)
+        mc.draw(0, 1)
+    with pytest.raises(ValueError, match="seed"):
+        mc.draw(2, -1)
+    with pytest.raises(ValueError, match="positive"):
+        mc.plant_parameters(np.ones(4), [1.0, 1.0, 0.0, 1.0])
+
+
+def test_run_study_checks_everything_before_compiling(tmp_path, robot, monkeypatch):
+    def no_compiling(self):
+        raise AssertionError("compiled before the arguments were checked")
+
+    monkeypatch.setattr(MonteCarlo, "compiled", no_compiling)
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    cases = [((blocker / "sub", 5, 0), {"robot": robot}, "cannot write"),
+             ((tmp_path / "a", 0, 0), {"robot": robot}, "runs"),
+             ((tmp_path / "b", 5, -2), {"robot": robot}, "seed"),
+             ((tmp_path / "c", 5, 0), {"robot": robot, "uncertainty": 2.0}, "uncertainty"),
+             ((tmp_path / "d", 5, 0), {"robot": cm.MobileManipulator("paper")}, "consistent"),
+             ((tmp_path / "e", 5, 0), {"robot": robot, "threads": 4}, "unknown Monte Carlo option")]
+    for args, options, message in cases:
+        with pytest.raises(ValueError, match=message):
+            run_study(*args, progress=None, **options)
+    assert not any((tmp_path / n).exists() for n in "abcde")
 
 
 def test_montecarlo_cli_writes_summary(tmp_path, capsys):
@@ -140,8 +333,26 @@ def test_montecarlo_cli_writes_summary(tmp_path, capsys):
     assert main(["montecarlo", "--runs", "10", "--seed", "2", "--out", str(tmp_path)]) == 0
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["runs"] == 10 and summary["seed"] == 2
-    assert set(summary["controllers"]) == {"impedance", "adaptive", "adaptive_dinv", "slotine_li",
-                                           "momentum_observer"}
+    assert summary["q_aim"] == AIM_Q.tolist()
+    assert set(summary["controllers"]) == set(montecarlo.MC_CONTROLLERS)
     for name in ("hist_ee_error.png", "hist_pointing_error.png", "box_pointing_error.png", "report.md"):
         assert (tmp_path / name).stat().st_size > 0
     assert main(["montecarlo", "--runs", "0", "--out", str(tmp_path)]) == 2
+
+
+def test_montecarlo_cli_on_a_urdf(tmp_path, arm, capsys):
+    from casadi_manip.cli import main
+
+    urdf = tmp_path / "arm3.urdf"
+    urdf.write_text(arm.to_urdf())
+    out = tmp_path / "mc"
+    argv = ["montecarlo", "--robot", str(urdf), "--tool", "muzzle", "--runs", "4", "--out", str(out)]
+    assert main([*argv, "--aim", "0.1", "0.5,-0.7"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["robot"].startswith("robot 'arm3' (3 joints, tool 'muzzle')")
+    assert summary["q_aim"] == [0.1, 0.5, -0.7]
+    assert "arm3" in (out / "report.md").read_text()
+    capsys.readouterr()
+    assert main([*argv, "--aim", "0.1", "0.5"]) == 2
+    assert "--aim must be 3 numbers" in capsys.readouterr().err
+    assert main([*argv, "--model", "paper"]) == 2

@@ -81,7 +81,8 @@ def test_slotine_li_lyapunov_derivative(robot):
     s, sd = sliding(ctrl, res)
     Ft = res.F_hat - F_CONST
     e = robot.eom
-    Ddot = ca.Function("Ddot", [e.q, e.qd], [ca.reshape(ca.jtimes(ca.vec(e.D), e.q, e.qd), 4, 4)])
+    Ddot = ca.Function("Ddot", [e.q, e.qd], [ca.substitute(ca.reshape(ca.jtimes(ca.vec(e.D), e.q, e.qd), 4, 4),
+                                                           e.p, ca.DM(robot.inertial_parameters()))])
     D = np.array([robot.mass_matrix(q) for q in res.q])
     Dd = np.array([np.array(Ddot(q, qd)) for q, qd in zip(res.q, res.qd)])
     V = 0.5 * np.einsum("ni,nij,nj->n", s, D, s) + 0.5 * np.einsum("ni,ij,nj->n", Ft, Gam, Ft)
@@ -142,7 +143,7 @@ def test_coriolis_product_without_forming_christoffel(robot):
 
     rng = np.random.default_rng(4)
     q, a, b = (ca.SX.sym(n, 4) for n in "qab")
-    f = ca.Function("Cab", [q, a, b], [coriolis_product(robot, q, a, b)])
+    f = ca.Function("Cab", [q, a, b], [coriolis_product(robot, q, a, b, robot.inertial_parameters())])
     for _ in range(20):
         qn, an, bn = rng.normal(size=(3, 4))
         np.testing.assert_allclose(np.array(f(qn, an, bn)).ravel(), robot.coriolis_matrix(qn, an) @ bn, atol=1e-12)

@@ -15,7 +15,8 @@ if TYPE_CHECKING:
 __all__ = ["linearize", "state_space"]
 
 
-def linearize(robot: MobileManipulator, x0: ArrayLike, u0: ArrayLike, wrench: ArrayLike | None = None) -> tuple[np.ndarray, np.ndarray]:
+def linearize(robot: MobileManipulator, x0: ArrayLike, u0: ArrayLike, wrench: ArrayLike | None = None,
+              p: ArrayLike | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``A = df/dx`` and ``B = df/du`` at ``(x0, u0)`` (Eq. 38-39).
 
     Parameters
@@ -27,6 +28,8 @@ def linearize(robot: MobileManipulator, x0: ArrayLike, u0: ArrayLike, wrench: Ar
         Operating torques.
     wrench : array_like, shape (6,), optional
         Constant wrench at the wrist centre (default none).
+    p : array_like, shape (n_params,), optional
+        Inertial parameters (default: the robot's nominal ones).
 
     Returns
     -------
@@ -44,19 +47,21 @@ def linearize(robot: MobileManipulator, x0: ArrayLike, u0: ArrayLike, wrench: Ar
     """
     x0 = as_vector(x0, robot.n_state, "x0")
     u0 = as_vector(u0, robot.n_dof, "u0")
-    A, B = robot.functions["linearization"](x0, u0, as_wrench(wrench))
+    A, B = robot.functions["linearization"](x0, u0, as_wrench(wrench), robot._params(p))
     return np.array(A), np.array(B)
 
 
-def state_space(robot: MobileManipulator, x0: ArrayLike, u0: ArrayLike, wrench: ArrayLike | None = None) -> control.StateSpace:  # noqa: F821
+def state_space(robot: MobileManipulator, x0: ArrayLike, u0: ArrayLike, wrench: ArrayLike | None = None,
+                p: ArrayLike | None = None) -> control.StateSpace:  # noqa: F821
     """The linearization as a python-control ``StateSpace`` with ``C = I``, ``D = 0``.
 
-    States are named ``th0, th0d, th1, th1d, ...`` and inputs ``tau0 ...``.
+    States are named after the joints and their rates (``th0, th0d, th1, th1d, ...`` for
+    the paper's robot) and inputs ``tau0 ...``.
     """
     import control  # imported here: it takes a second and only this function needs it
 
-    A, B = linearize(robot, x0, u0, wrench)
+    A, B = linearize(robot, x0, u0, wrench, p)
     n, m = B.shape
-    states = [f"th{i // 2}" + ("d" if i % 2 else "") for i in range(n)]
+    states = [robot.joint_names[i // 2] + ("d" if i % 2 else "") for i in range(n)]
     return control.ss(A, B, np.eye(n), np.zeros((n, m)), states=states,
                       inputs=[f"tau{i}" for i in range(m)], outputs=states)

@@ -33,7 +33,7 @@ def adaptive_lyapunov(robot: MobileManipulator, Lam: ArrayLike, Gam: ArrayLike) 
     qr, qdr, qddr = ca.SX.sym("q_ref", n), ca.SX.sym("qd_ref", n), ca.SX.sym("qdd_ref", n)
     Fh, Fhd, F = ca.SX.sym("F_hat", 6), ca.SX.sym("F_hat_dot", 6), ca.SX.sym("F", 6)
     L, Gm = ca.DM(Lam), ca.DM(Gam)
-    D = robot.functions["mass_matrix"](q)
+    D = robot.functions["mass_matrix"](q, robot.inertial_parameters())
     J = robot.functions["wrench_jacobian"](q)
     Ddot = ca.reshape(ca.jtimes(ca.vec(D), q, qd), n, n)
     e, ed, edd = q - qr, qd - qdr, qdd - qddr

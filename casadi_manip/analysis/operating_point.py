@@ -134,7 +134,8 @@ def fit_operating_point(robot: MobileManipulator, A: ArrayLike = PRINTED_A, B: A
     u = z[-n:]
     x = ca.SX.zeros(nx)
     x[0::2], x[1::2] = q, qd
-    Asym, Bsym = robot.functions["linearization"](x, u, ca.SX.zeros(6))
+    p0 = robot.inertial_parameters()
+    Asym, Bsym = robot.functions["linearization"](x, u, ca.SX.zeros(6), p0)
     # Absolute residuals: the printed entries carry four decimals, so their rounding
     # error is absolute and the same for every entry.
     res = [Asym[i, j] - v for (i, j), v in a_entries.items()]
@@ -160,7 +161,7 @@ def fit_operating_point(robot: MobileManipulator, A: ArrayLike = PRINTED_A, B: A
     qd0 = zopt[nq:nq + n] if fit_velocity else np.zeros(n)
     u0 = zopt[-n:]
     Af, Bf = (np.array(M) for M in robot.functions["linearization"](np.column_stack([q0, qd0]).ravel(),
-                                                                     u0, np.zeros(6)))
+                                                                     u0, np.zeros(6), p0))
     errA = [abs(Af[i, j] - v) for (i, j), v in a_entries.items()]
     relA = [abs(Af[i, j] - v) / abs(v) for (i, j), v in a_entries.items() if v != 0]
     errB = [abs(Bf[i, j] - v) for (i, j), v in (b_entries or PRINTED_B).items()]

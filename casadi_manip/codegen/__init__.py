@@ -1,9 +1,16 @@
 """Code generation: C from the named Functions, compiled strictly, loaded back fast.
 
-* :func:`generate_c` -- C and header from Functions (deterministic).
+* :func:`generate_c` -- C and a documented header from Functions (CasADi's C as
+  emitted, deterministic); :class:`~.interface.FunctionInterface` describes each
+  function's inputs, outputs and work sizes for the header and the bundle's README.
 * :func:`compile_functions` -- a cached shared library loaded with ``casadi.external``.
-* :class:`CompiledRobot` -- ``robot.compiled()``, the fast call path from Python.
-* :func:`write_bundle` -- the self-contained deployment folder of ``casadi-manip codegen``.
+* :class:`CompiledRobot` -- ``model.compiled()``, the fast call path from Python, with
+  the nominal inertial parameters as the default of ``p``.
+* :func:`~.bundle.write_bundle` -- the self-contained deployment folder of
+  ``casadi-manip codegen``, for any robot.
+
+Every build uses :data:`~.compiler.STRICT_FLAGS` (``-Wall -Wextra -Werror
+-Wno-unused-parameter``).
 """
 
 from .compiled import CompiledRobot

@@ -1,31 +1,54 @@
 """The deployment bundle of ``casadi-manip codegen``: C, header, build files, an example.
 
-The folder is self-contained: ``make`` builds ``./example``, which runs the closed
-loop of Section 4's adaptive scenario at a fixed step and prints a CSV, and
-``make check`` builds and runs ``./check_noalloc``, which counts heap allocations
-during 1000 control steps and fails if there is one.  Nothing in it needs Python.
+The folder is self-contained: ``make`` builds ``./example``, which runs a closed loop
+at a fixed step and prints a CSV, and ``make check`` builds and runs
+``./check_noalloc``, which counts heap allocations during 1000 control steps and fails
+if there is one.  Nothing in it needs Python.  Every size comes from the robot: any
+:class:`~casadi_manip.model.robot.Robot` or
+:class:`~casadi_manip.model.paper.MobileManipulator` works.  The C around the
+generated code lives in ``templates/`` and is filled with :class:`string.Template`.
+
+The controller and the closed-loop functions take the inertial parameters as inputs
+(``p``; ``p_plant`` and ``p_controller``), so a deployed controller follows a new
+payload without generating code again.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
+import string
+import textwrap
+from importlib import resources
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
+from numpy.typing import ArrayLike
 
+from .._checks import as_positive, as_vector
 from .._output import output_folder
 from ..control import make_controller
-from ..model.paper import MobileManipulator
+from ..control.base import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS
+from ..model.paper import F_HAT0_EQ66, MobileManipulator
 from ..simulate.closed_loop import ClosedLoop
-from ..studies.scenarios import section4_scenarios
-from .generate import generate_c, lean
+from ..simulate.signals import Signal, constant_wrench, eq60_reference, pulse_eq64, reference
+from .compiler import STRICT_FLAGS
+from .generate import generate_c, header_work_sizes, lean
+from .interface import FunctionInterface, signature_table, work_table
 
-__all__ = ["C_NAME", "Bundle", "bundle_closed_loop", "write_bundle"]
+__all__ = ["C_NAME", "Bundle", "bundle_closed_loop", "home_reference", "is_paper_robot", "write_bundle"]
 
 C_NAME = "casadi_manip_bundle"
+#: The model Functions of every bundle, then the kinematics the model has.
 _ROBOT_FUNCTIONS = ("forward_dynamics", "inverse_dynamics", "mass_matrix", "coriolis_vector", "gravity_vector",
-                    "wrench_jacobian", "tool_pose", "tool_jacobian")
+                    "wrench_jacobian", "tool_position")
+_KINEMATICS = ("tool_transform", "tool_pose", "tool_jacobian")
+#: The inputs and outputs the C templates rely on, checked before anything is written.
+_STEP_INPUTS = ["t", "X", "h", "p_plant", "p_controller"]
+_OUTPUTS_INPUTS = ["t", "X", "p_plant", "p_controller"]
+_F_HAT_LABELS = ("Fx_hat", "Fy_hat", "Fz_hat", "Mx_hat", "My_hat", "Mz_hat")
+_TEMPLATES = ("example.c", "check_noalloc.c", "Makefile", "CMakeLists.txt", "README.md")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -38,225 +61,230 @@ class Bundle:
     dt: float
     n_steps: int
     work: dict[str, dict[str, int]]
+    n_dof: int = 0
+    n_x: int = 0
+    joint_names: tuple[str, ...] = ()
 
 
-def bundle_closed_loop(model: str = "consistent", controller: str = "adaptive") -> tuple[MobileManipulator, ClosedLoop]:
-    """The robot and the closed loop of Section 4's last scenario (Eqs. 60-66) for a controller."""
-    robot = MobileManipulator(model)
-    scenario = section4_scenarios()[-1]
+class _Template(string.Template):
+    """``@name@`` placeholders (CMake's ``configure_file`` style), so that the ``$`` of
+    make and CMake and the braces of C need no escaping; any other ``@`` is kept."""
+
+    delimiter = "@"
+    pattern = r"@(?:(?P<named>[a-z][a-z0-9_]*)@|(?P<escaped>(?!))|(?P<braced>(?!))|(?P<invalid>(?!)))"
+
+
+def _fill(template: str, values: dict) -> str:
+    """The template ``templates/<template>.in`` with every placeholder replaced
+    (``KeyError`` for one without a value)."""
+    text = (resources.files(__package__) / "templates" / f"{template}.in").read_text(encoding="utf-8")
+    return _Template(text).substitute(values)
+
+
+def is_paper_robot(robot) -> bool:
+    """Whether ``robot`` is the paper's 4-joint mobile manipulator (any model variant)."""
+    return isinstance(robot, MobileManipulator) and robot.n_dof == 4
+
+
+def home_reference(robot, amplitude: float = 0.1, period: float = 1.0) -> Signal:
+    """``q_ref(t) = q_home + amplitude sin(2 pi t / period)`` for every joint: a smooth
+    reference around ``robot.q_home`` [rad or m], velocity and acceleration by AD."""
+    amplitude, period = as_positive(amplitude, "amplitude"), as_positive(period, "period")
+    q_home = ca.DM(np.asarray(robot.q_home, dtype=float))
+    return reference("home_reference", lambda t: q_home + amplitude * ca.sin(2 * ca.pi * t / period))
+
+
+def _as_robot(robot):
+    if isinstance(robot, str):
+        return MobileManipulator(robot)
+    if not (hasattr(robot, "functions") and hasattr(robot, "n_dof") and hasattr(robot, "inertial_parameters")):
+        raise ValueError(f"robot must be a Robot, a MobileManipulator or a model name, got {type(robot).__name__}")
+    return robot
+
+
+def bundle_closed_loop(robot="consistent", controller: str = "adaptive", *, reference: Signal | None = None,
+                       wrench: Signal | ArrayLike | None = None,
+                       controller_wrench: Signal | ArrayLike | None = None) -> tuple[object, ClosedLoop]:
+    """The robot and the closed loop a bundle runs, for a controller.
+
+    Defaults: for the paper's robot, Section 4's last scenario (the reference of Eqs.
+    60-61, the wrench pulse of Eqs. 63-64; the impedance law gets the constant guess of
+    Eq. 66); for any other robot :func:`home_reference` and no wrench.  ``robot`` is a
+    model or the name of a variant of the paper's robot.
+    """
+    robot = _as_robot(robot)
+    paper = is_paper_robot(robot)
+    if reference is None:
+        reference = eq60_reference() if paper else home_reference(robot)
+    if not isinstance(reference, Signal):
+        raise ValueError(f"reference must be a Signal (simulate.signals), got {type(reference).__name__}")
+    if wrench is None and paper:
+        wrench = pulse_eq64()
+    if wrench is not None and not isinstance(wrench, Signal):
+        wrench = constant_wrench(wrench)
+    if controller_wrench is None and paper and controller == "impedance":
+        controller_wrench = F_HAT0_EQ66
     ctrl = make_controller(controller, robot)
-    wrench_input = scenario.controllers.get(controller)
-    if isinstance(wrench_input, str):
-        wrench_input = scenario.wrench
-    return robot, ClosedLoop(robot, ctrl, scenario.reference, scenario.wrench, wrench_input)
+    return robot, ClosedLoop(robot, ctrl, reference, wrench, controller_wrench)
 
 
 def _c_array(values) -> str:
-    return "{" + ", ".join(repr(float(v)) for v in values) + "}"
+    """A C initializer, each double written so that it reads back exactly."""
+    body = ", ".join(repr(float(v)) for v in np.asarray(values, dtype=float).ravel())
+    return "{" + "\n    ".join(textwrap.wrap(body, 96, break_long_words=False, break_on_hyphens=False)) + "}"
 
 
-def _example_c(nx: int, n_dof: int, X0: np.ndarray, dt: float, n_steps: int) -> str:
-    q = ",".join(f"q{i}" for i in range(n_dof))
-    qd = ",".join(f"qd{i}" for i in range(n_dof))
-    tau = ",".join(f"tau{i}" for i in range(n_dof))
-    fh = ",".join(f"F_hat{i}" for i in range(6))
-    return f"""/* Closed loop of Section 4's adaptive scenario at a fixed step; CSV on stdout.
- * Generated by casadi-manip.  Every work array is on the stack, sized at compile time
- * by the *_SZ_* macros of the generated header: the loop allocates no heap memory. */
-#include <stdio.h>
-#include "{C_NAME}.h"
-
-#define NX {nx}
-#define NDOF {n_dof}
-
-static int step(casadi_real t, const casadi_real* X, casadi_real h, casadi_real* X_next) {{
-  const casadi_real* arg[closed_loop_step_SZ_ARG + 1] = {{&t, X, &h}};
-  casadi_real* res[closed_loop_step_SZ_RES + 1] = {{X_next}};
-  casadi_int iw[closed_loop_step_SZ_IW + 1];
-  casadi_real w[closed_loop_step_SZ_W + 1];
-  return closed_loop_step(arg, res, iw, w, 0);
-}}
-
-static int torque(casadi_real t, const casadi_real* X, casadi_real* tau) {{
-  const casadi_real* arg[closed_loop_outputs_SZ_ARG + 1] = {{&t, X}};
-  casadi_real* res[closed_loop_outputs_SZ_RES + 1] = {{tau, 0, 0, 0, 0, 0, 0, 0}};
-  casadi_int iw[closed_loop_outputs_SZ_IW + 1];
-  casadi_real w[closed_loop_outputs_SZ_W + 1];
-  return closed_loop_outputs(arg, res, iw, w, 0);
-}}
-
-int main(void) {{
-  casadi_real X[NX] = {_c_array(X0)};
-  casadi_real X_next[NX], tau[NDOF];
-  const casadi_real h = {dt!r};
-  int k, i;
-  printf("t,{q},{qd},{tau},{fh}\\n");
-  for (k = 0; k <= {n_steps}; ++k) {{
-    casadi_real t = k * h;
-    if (torque(t, X, tau)) return 1;
-    printf("%.17g", t);
-    for (i = 0; i < NDOF; ++i) printf(",%.17g", X[2 * i]);
-    for (i = 0; i < NDOF; ++i) printf(",%.17g", X[2 * i + 1]);
-    for (i = 0; i < NDOF; ++i) printf(",%.17g", tau[i]);
-    for (i = 2 * NDOF; i < NX; ++i) printf(",%.17g", X[i]);
-    printf("\\n");
-    if (k == {n_steps}) break;
-    if (step(t, X, h, X_next)) return 1;
-    for (i = 0; i < NX; ++i) X[i] = X_next[i];
-  }}
-  return 0;
-}}
-"""
+def _check_inputs(fn: ca.Function, expected: list[str]) -> None:
+    if fn.name_in() != list(expected):
+        raise RuntimeError(f"{fn.name()} takes {fn.name_in()}; the bundle's C expects {expected}")
 
 
-def _noalloc_c(nx: int, X0: np.ndarray, dt: float, controller: str) -> str:
-    return f"""/* Counts heap allocations during 1000 control and closed-loop steps (link with
- * -Wl,--wrap=malloc,--wrap=calloc,--wrap=realloc); exits 1 if there is one. */
-#include <stddef.h>
-#include <stdio.h>
-#include "{C_NAME}.h"
-
-void* __real_malloc(size_t n);
-void* __real_calloc(size_t n, size_t m);
-void* __real_realloc(void* p, size_t n);
-static long allocations = 0;
-void* __wrap_malloc(size_t n) {{ ++allocations; return __real_malloc(n); }}
-void* __wrap_calloc(size_t n, size_t m) {{ ++allocations; return __real_calloc(n, m); }}
-void* __wrap_realloc(void* p, size_t n) {{ ++allocations; return __real_realloc(p, n); }}
-
-int main(void) {{
-  casadi_real X[{nx}] = {_c_array(X0)};
-  casadi_real X_next[{nx}], tau[4], zdot[6], ref[12] = {{0}}, F[6] = {{0}}, t = 0, h = {dt!r};
-  const casadi_real* sarg[closed_loop_step_SZ_ARG + 1] = {{&t, X, &h}};
-  casadi_real* sres[closed_loop_step_SZ_RES + 1] = {{X_next}};
-  casadi_int siw[closed_loop_step_SZ_IW + 1];
-  casadi_real sw[closed_loop_step_SZ_W + 1];
-  casadi_real q[4], qd[4];
-  const casadi_real* carg[{controller}_SZ_ARG + 1] = {{&t, q, qd, X + 8, ref, ref + 4, ref + 8, F}};
-  casadi_real* cres[{controller}_SZ_RES + 1] = {{tau, zdot, 0}};
-  casadi_int ciw[{controller}_SZ_IW + 1];
-  casadi_real cw[{controller}_SZ_W + 1];
-  int k, i;
-  long before = allocations;
-  for (k = 0; k < 1000; ++k) {{
-    t = k * h;
-    for (i = 0; i < 4; ++i) {{ q[i] = X[2 * i]; qd[i] = X[2 * i + 1]; }}
-    if ({controller}(carg, cres, ciw, cw, 0)) return 2;
-    if (closed_loop_step(sarg, sres, siw, sw, 0)) return 2;
-    for (i = 0; i < {nx}; ++i) X[i] = X_next[i];
-  }}
-  printf("heap allocations in 1000 steps: %ld\\n", allocations - before);
-  return allocations == before ? 0 : 1;
-}}
-"""
+def _preamble(robot, loop: ClosedLoop) -> str:
+    """The comment that names the robot, its joint order and its parameter order once."""
+    body = [f"Robot {robot.model!r}, {robot.n_dof} joints; controller {loop.controller.name!r}.",
+            "Joint order (q, qd, qdd, tau, q_ref, qd_ref, qdd_ref and the pairs of X):",
+            *textwrap.wrap(", ".join(robot.joint_names), 92, initial_indent="  ", subsequent_indent="  "),
+            f"Inertial-parameter order (p, p_plant, p_controller; {robot.n_params} entries):",
+            *textwrap.wrap(", ".join(robot.parameter_names), 92, initial_indent="  ", subsequent_indent="  ")]
+    return "\n".join([f"/* {body[0]}", *(f" * {line}" for line in body[1:])]) + " */"
 
 
-_MAKEFILE = f"""# Builds the example closed loop and the allocation check; plain C99, no Python.
-CC ?= cc
-CFLAGS ?= -O3 -Wall -Wextra -Werror
-LDLIBS = -lm
-
-all: example
-
-example: example.c {C_NAME}.c {C_NAME}.h
-\t$(CC) $(CFLAGS) -o $@ example.c {C_NAME}.c $(LDLIBS)
-
-check_noalloc: check_noalloc.c {C_NAME}.c {C_NAME}.h
-\t$(CC) $(CFLAGS) -Wl,--wrap=malloc,--wrap=calloc,--wrap=realloc -o $@ check_noalloc.c {C_NAME}.c $(LDLIBS)
-
-check: check_noalloc
-\t./check_noalloc
-
-clean:
-\trm -f example check_noalloc
-
-.PHONY: all check clean
-"""
-
-_CMAKE = f"""cmake_minimum_required(VERSION 3.10)
-project(casadi_manip_bundle C)
-set(CMAKE_C_STANDARD 99)
-add_library(casadi_manip_model STATIC {C_NAME}.c)
-target_compile_options(casadi_manip_model PRIVATE -Wall -Wextra -Werror)
-target_link_libraries(casadi_manip_model PUBLIC m)
-add_executable(example example.c)
-target_link_libraries(example casadi_manip_model)
-"""
-
-
-def _readme(b: Bundle) -> str:
-    rows = "\n".join(f"| `{n}` | {w['sz_arg']} | {w['sz_res']} | {w['sz_iw']} | {w['sz_w']} |" for n, w in b.work.items())
-    return f"""# casadi-manip deployment bundle
-
-Generated C for the `{b.model}` model and the `{b.controller}` controller. Build and run the example:
-
-```
-make && ./example > closed_loop.csv      # or: cmake -S . -B build && cmake --build build
-make check                               # counts heap allocations in 1000 steps: must be 0
-```
-
-`./example` runs the closed loop of Section 4's adaptive scenario (Eqs. 60-66) with a fixed-step RK4
-(h = {b.dt:g} s, {b.n_steps} steps). It prints `t, q, qd, tau, F_hat` as CSV.
-
-## Embedding the controller in a control loop
-
-Every function has CasADi's calling convention,
-`int f(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem)`, and
-returns 0 on success. Give it arrays of `f_SZ_ARG`, `f_SZ_RES`, `f_SZ_IW` and `f_SZ_W` entries, from
-the macros in `{C_NAME}.h`. Allocate them once, statically or on the stack. A call then allocates
-nothing and is reentrant. In your loop, at each sample:
-
-```c
-#include "{C_NAME}.h"
-static casadi_int iw[{b.controller}_SZ_IW + 1];
-static casadi_real w[{b.controller}_SZ_W + 1];
-/* inputs: t, q[4], qd[4], z[6] (controller state, F_hat), q_ref[4], qd_ref[4], qdd_ref[4], F[6] */
-const casadi_real* arg[{b.controller}_SZ_ARG + 1] = {{&t, q, qd, z, q_ref, qd_ref, qdd_ref, F}};
-casadi_real* res[{b.controller}_SZ_RES + 1] = {{tau, zdot, F_hat}};  /* a null pointer skips an output */
-{b.controller}(arg, res, iw, w, 0);     /* tau[4] to the motors, then integrate z += h * zdot */
-```
-
-## Work-array sizes (from the generated `*_work` functions)
-
-| function | sz_arg | sz_res | sz_iw | sz_w |
-|---|---|---|---|---|
-{rows}
-
-`closed_loop_step(t, X, h) -> X_next` is one RK4 step of plant and controller. The state is
-`X = (th0, th0d, ..., th3, th3d, F_hat[6])`. `closed_loop_rollout(X0, t0, h) -> X` runs
-{b.n_steps} such steps in one call.
-"""
+def _notes(robot, loop: ClosedLoop) -> dict[str, str]:
+    """What each input and output holds, for the header's comment blocks."""
+    ctrl, n_z = loop.controller.name, loop.controller.n_z
+    first, last = robot.joint_names[0], robot.joint_names[-1]
+    return {
+        "t": "time [s]",
+        "q": "joint positions [rad or m], joint order",
+        "qd": "joint velocities [rad/s or m/s], joint order",
+        "qdd": "joint accelerations, joint order",
+        "tau": "joint torques or forces [N m or N], joint order",
+        "F": "wrench (Fx, Fy, Fz, Mx, My, Mz) [N, N m], world axes, at the wrench point of "
+             "wrench_jacobian: the load the motors bear",
+        "p": f"inertial parameters of the model ({robot.n_params}), parameter order",
+        "D": "mass matrix, column-major",
+        "Cqd": "Coriolis and centrifugal torques C(q, qd) qd",
+        "G": "gravity torques",
+        "J": "geometric Jacobian [v; omega] of the wrench point, world axes, column-major",
+        "position": "tool position [m], world axes",
+        "T": "tool transform (world from tool), column-major",
+        "pose": "tool pose (x, y, z, psi, theta, phi)",
+        "q7": "every joint of the chain, the dynamic ones first",
+        "tool_jacobian.J": "analytical Jacobian d pose / d q7, column-major",
+        "z": f"state of the {ctrl} law ({n_z} entries); integrate z += h zdot",
+        "q_ref": "reference joint positions, joint order",
+        "qd_ref": "reference joint velocities, joint order",
+        "qdd_ref": "reference joint accelerations, joint order",
+        f"{ctrl}.F": "the wrench the law is told (known or guessed; zeros if none) (Fx, Fy, Fz, Mx, My, Mz)",
+        f"{ctrl}.p": f"inertial parameters of the controller's model ({loop.p_controller.size}), parameter order",
+        "zdot": "derivative of the controller state z",
+        "F_hat": "the wrench the controller assumes (its estimate, its input or zero)",
+        "X": f"closed-loop state (q_{first}, qd_{first}, ..., q_{last}, qd_{last}, z[0..{n_z - 1}])",
+        "X0": "initial closed-loop state, the order of X",
+        "X_next": "closed-loop state after one RK4 step",
+        "closed_loop_rollout.X": "closed-loop state after each step, one column per step",
+        "h": "step [s]",
+        "t0": "time of X0 [s]",
+        "p_plant": f"inertial parameters of the plant ({loop.p_plant.size}), parameter order",
+        "p_controller": f"inertial parameters of the controller's model ({loop.p_controller.size}), parameter order",
+        "closed_loop_outputs.F": "the wrench acting on the plant at t",
+        "tool": "tool position [m] at q",
+        "tool_ref": "tool position [m] at q_ref",
+    }
 
 
-def write_bundle(out: str | Path, model: str = "consistent", controller: str = "adaptive", *,
-                 dt: float = 1e-3, t_final: float = 1.0) -> Bundle:
-    """Write the deployment bundle into ``out`` (created) and return what it holds."""
-    if not (np.isfinite(dt) and 0 < dt <= t_final):
+def write_bundle(out: str | Path, robot="consistent", controller: str = "adaptive", *, dt: float = 1e-3,
+                 t_final: float = 1.0, reference: Signal | None = None, wrench: Signal | ArrayLike | None = None,
+                 q0: ArrayLike | None = None, controller_wrench: Signal | ArrayLike | None = None) -> Bundle:
+    """Write the deployment bundle of ``robot`` and ``controller`` into ``out`` (created,
+    written all or nothing) and return what it holds.
+
+    Parameters
+    ----------
+    robot : Robot, MobileManipulator or str
+        The model; a string names a variant of the paper's robot (``"consistent"``).
+    controller : str
+        A name of the controller registry (``control.CONTROLLERS``).
+    dt, t_final : float
+        The example's fixed step and duration [s].
+    reference, wrench, controller_wrench : optional
+        The example's scenario, see :func:`bundle_closed_loop` for the defaults.
+    q0 : array_like, optional
+        The example's initial joint positions (default ``robot.q_home``), at rest.
+    """
+    dt, t_final = as_positive(dt, "dt"), as_positive(t_final, "t_final")
+    if dt > t_final:
         raise ValueError(f"dt must be in (0, t_final], got {dt}")
+    robot, loop = bundle_closed_loop(robot, controller, reference=reference, wrench=wrench,
+                                     controller_wrench=controller_wrench)
+    q0 = np.asarray(robot.q_home, dtype=float) if q0 is None else as_vector(q0, robot.n_dof, "q0")
     out = Path(out)
     with output_folder(out) as tmp:
-        bundle = _write_bundle_into(tmp, model, controller, dt, t_final)
+        scenario = _scenario(robot, loop, reference is None, wrench is None)
+        bundle = _write_bundle_into(tmp, robot, loop, dt, t_final, q0, scenario)
     return dataclasses.replace(bundle, folder=out)
 
 
-def _write_bundle_into(out: Path, model: str, controller: str, dt: float, t_final: float) -> Bundle:
-    robot, loop = bundle_closed_loop(model, controller)
+def _scenario(robot, loop: ClosedLoop, default_reference: bool, default_wrench: bool) -> tuple[str, str]:
+    """A title and a sentence that say what the example runs."""
+    if default_reference and default_wrench and is_paper_robot(robot):
+        return ("Section 4's last scenario", ("the closed loop of Section 4's last scenario (Eqs. 60-66: the "
+                                              "reference of Eqs. 60-61, the wrench pulse of Eqs. 63-64)"))
+    if default_reference and not is_paper_robot(robot):
+        ref = "the reference `q_home + 0.1 sin(2 pi t)` of every joint (`home_reference`)"
+    else:
+        ref = f"the reference `{loop.reference.function.name()}`"
+    wrench = "no wrench" if default_wrench and not is_paper_robot(robot) else \
+        f"the wrench `{loop.wrench.function.name()}`"
+    return f"The {robot.model} robot on {loop.reference.function.name()}", f"the closed loop on {ref}, {wrench}"
+
+
+def _write_bundle_into(out: Path, robot, loop: ClosedLoop, dt: float, t_final: float, q0: np.ndarray,
+                       scenario: tuple[str, str]) -> Bundle:
     n_steps = round(t_final / dt)
-    functions = [robot.functions[n] for n in _ROBOT_FUNCTIONS]
-    functions += [loop.controller.function, loop.rk4_step, loop.outputs, loop.rollout(n_steps)]
+    ctrl = loop.controller
+    available = robot.functions.available()
+    functions = [robot.functions[n] for n in (*_ROBOT_FUNCTIONS, *(k for k in _KINEMATICS if k in available))]
+    functions += [ctrl.function, loop.rk4_step, loop.outputs, loop.rollout(n_steps)]
     lean_fns = [lean(f) for f in functions]
-    generate_c(lean_fns, C_NAME, out)
-    work = {}
-    for f in lean_fns:
-        work[f.name()] = {"sz_arg": int(f.sz_arg()), "sz_res": int(f.sz_res()), "sz_iw": int(f.sz_iw()),
-                          "sz_w": int(f.sz_w())}
-    scenario_q0 = section4_scenarios()[-1].q0
-    X0 = loop.initial_state(scenario_q0, np.zeros(robot.n_dof))
-    bundle = Bundle(out, loop.controller.name, robot.model, dt, n_steps, work)
-    (out / "example.c").write_text(_example_c(loop.n_x, robot.n_dof, X0, dt, n_steps))
-    (out / "check_noalloc.c").write_text(_noalloc_c(loop.n_x, X0, dt, loop.controller.name))
-    (out / "Makefile").write_text(_MAKEFILE)
-    (out / "CMakeLists.txt").write_text(_CMAKE)
-    (out / "README.md").write_text(_readme(bundle))
+    _check_inputs(ctrl.function, CONTROLLER_INPUTS)
+    _check_inputs(loop.rk4_step, _STEP_INPUTS)
+    _check_inputs(loop.outputs, _OUTPUTS_INPUTS)
+    if ctrl.function.name_out()[:2] != CONTROLLER_OUTPUTS[:2]:
+        raise RuntimeError(f"{ctrl.name} returns {ctrl.function.name_out()}; the bundle's C expects tau, zdot first")
+    notes = _notes(robot, loop)
+    # avoid_stack: every intermediate in the caller's w (*_SZ_W == f.sz_w() for the SX
+    # Functions), so the deployed code keeps no large arrays on the stack.  The README
+    # and work_sizes.json give the header's sizes: what the C needs.
+    _, header = generate_c(lean_fns, C_NAME, out, notes=notes, preamble=_preamble(robot, loop), avoid_stack=True)
+    sizes = header_work_sizes(header.read_text())
+    interfaces = [FunctionInterface.of(f, notes, sizes[f.name()]) for f in lean_fns]
+    work = {f.name: f.work for f in interfaces}
+    X0 = loop.initial_state(q0, np.zeros(robot.n_dof))
+    names_out = loop.outputs.name_out()
+    f_hat_out, tau_out = names_out.index("F_hat"), names_out.index("tau")
+    n_f_hat = loop.outputs.size1_out(f_hat_out)
+    labels = _F_HAT_LABELS if n_f_hat == len(_F_HAT_LABELS) else tuple(f"F_hat{i}" for i in range(n_f_hat))
+    joints = robot.joint_names
+    csv = ["t", *(f"q_{j}" for j in joints), *(f"qd_{j}" for j in joints), *(f"tau_{j}" for j in joints), *labels]
+    title, scenario = scenario
+    ctrl_if = next(f for f in interfaces if f.name == ctrl.name)
+    values = {
+        "c_name": C_NAME, "model": robot.model, "controller": ctrl.name, "n_dof": robot.n_dof, "n_x": loop.n_x,
+        "n_z": ctrl.n_z, "n_f": ctrl.function.size1_in(CONTROLLER_INPUTS.index("F")), "n_f_hat": n_f_hat,
+        "n_steps": n_steps, "tau_out": tau_out, "f_hat_out": f_hat_out, "dt": repr(dt),
+        "joint_names": ", ".join(joints), "joint_names_md": ", ".join(f"`{j}`" for j in joints),
+        "n_p_plant": loop.p_plant.size, "p_plant": _c_array(loop.p_plant),
+        "n_p_controller": loop.p_controller.size, "p_controller": _c_array(loop.p_controller),
+        "x0": _c_array(X0), "q0": ", ".join(f"{v:g}" for v in q0), "csv_header": ",".join(csv),
+        "warnings": " ".join(f for f in STRICT_FLAGS if f.startswith("-W")),
+        "scenario_title": title, "scenario": scenario,
+        "controller_signature": ctrl_if.signature(),
+        "controller_args": ", ".join(["&t", *ctrl.function.name_in()[1:]]),
+        "controller_results": ", ".join(ctrl.function.name_out()),
+        "signature_table": signature_table(interfaces), "work_table": work_table(interfaces),
+    }
+    for name in _TEMPLATES:
+        (out / name).write_text(_fill(name, values), encoding="utf-8")
     (out / "work_sizes.json").write_text(json.dumps(work, indent=2) + "\n")
-    return bundle
+    return Bundle(out, ctrl.name, robot.model, dt, n_steps, work, robot.n_dof, loop.n_x, tuple(joints))

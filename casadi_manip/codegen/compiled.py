@@ -1,36 +1,61 @@
-"""``robot.compiled()``: the robot's dynamics running generated C through the fast path."""
+"""``model.compiled()``: a model's dynamics running generated C through the fast path."""
 
 from __future__ import annotations
 
 import re
+from collections.abc import Iterable
 
 from .fastcall import Method, build_fast_module
 
-__all__ = ["CompiledRobot"]
+__all__ = ["KINEMATICS", "METHODS", "CompiledRobot"]
 
-#: method name -> (Python argument names, how many trailing ones are optional)
-_METHODS = {
-    "forward_dynamics": (("q", "qd", "tau", "wrench"), 1),
-    "inverse_dynamics": (("q", "qd", "qdd", "wrench"), 1),
-    "mass_matrix": (("q",), 0),
-    "coriolis_matrix": (("q", "qd"), 0),
-    "coriolis_vector": (("q", "qd"), 0),
-    "gravity_vector": (("q",), 0),
-    "wrench_jacobian": (("q",), 0),
-    "tool_transform": (("q7",), 0),
-    "tool_pose": (("q7",), 0),
-    "tool_jacobian": (("q7",), 0),
-}
+#: The methods every compiled model has (the numpy methods of ``DynamicsModel``).
+METHODS = ("forward_dynamics", "inverse_dynamics", "mass_matrix", "coriolis_vector", "gravity_vector",
+           "wrench_jacobian", "tool_position", "regressor")
+#: Kinematics methods, compiled when the model has them: ``tool_transform(q)`` of a
+#: ``Robot``; ``tool_transform``, ``tool_pose`` and ``tool_jacobian`` of ``q7`` for a
+#: ``MobileManipulator``.
+KINEMATICS = ("tool_transform", "tool_pose", "tool_jacobian")
+#: Function inputs that may be omitted when they come last, and their Python names:
+#: the wrench (zeros when omitted) and the inertial parameters (the nominal ones).
+_OPTIONAL = {"F": "wrench", "p": "p"}
+
+
+def _method(model, name: str) -> Method:
+    fn = model.functions[name]
+    names_in = fn.name_in()
+    n_optional = 0
+    while n_optional < len(names_in) and names_in[len(names_in) - 1 - n_optional] in _OPTIONAL:
+        n_optional += 1
+    optional = names_in[len(names_in) - n_optional:]
+    args = tuple(_OPTIONAL.get(n, n) if i >= len(names_in) - n_optional else n for i, n in enumerate(names_in))
+    defaults = tuple(model.inertial_parameters() if n == "p" else None for n in optional)
+    return Method(fn, args, n_optional, defaults)
 
 
 class CompiledRobot:
-    """The dynamics and kinematics methods of a :class:`MobileManipulator`, compiled.
+    """The dynamics and kinematics methods of a model (``Robot`` or
+    ``MobileManipulator``), compiled.
 
-    Same names, arguments and results as the robot's methods; each is a C function
-    (about 0.5 us a call here against about 35-80 us interpreted).  Arguments may be
-    any array-like; a wrong shape, NaN, inf or a non-numeric value raises
-    ``ValueError``.  Built on first use and cached on disk, so a second process loads
-    it in milliseconds.
+    Same names, arguments and results as the model's numpy methods (:data:`METHODS`,
+    and the :data:`KINEMATICS` the model has): ``forward_dynamics(q, qd, tau,
+    wrench=None, p=None)``, ``inverse_dynamics(q, qd, qdd, wrench=None, p=None)``,
+    ``mass_matrix(q, p=None)``, ``coriolis_vector(q, qd, p=None)``,
+    ``gravity_vector(q, p=None)``, ``wrench_jacobian(q)``, ``tool_position(q)``,
+    ``regressor(q, qd, qdd)``.  An omitted ``wrench`` is zero; an omitted ``p`` is the
+    model's nominal :meth:`inertial_parameters`, stored in the generated C.  Each is a C
+    function (about a microsecond a call, against tens of microseconds interpreted).
+
+    Arguments may be any array-like; a wrong shape, NaN, inf or a non-numeric value
+    raises ``ValueError``.  Built on first use and cached on disk, so a second process
+    loads it in milliseconds.
+
+    Parameters
+    ----------
+    model : Robot or MobileManipulator
+    extra : iterable of str
+        More of ``model.functions`` to compile, each with one output, e.g.
+        ``("coriolis_matrix",)`` (not built by default: its cost grows as ``n^3``).
 
     Examples
     --------
@@ -40,13 +65,26 @@ class CompiledRobot:
     >>> q = np.array([0.0, 0.1, 0.2, 0.3])
     >>> bool(np.allclose(fast.mass_matrix(q), robot.mass_matrix(q), rtol=1e-14, atol=0))
     True
+    >>> p = 1.1 * robot.inertial_parameters()
+    >>> bool(np.allclose(fast.mass_matrix(q, p), robot.mass_matrix(q, p), rtol=1e-14, atol=0))
+    True
     """
 
-    def __init__(self, robot) -> None:
-        self.robot = robot
-        methods = [Method(robot.functions[name], args, n_opt) for name, (args, n_opt) in _METHODS.items()]
-        self.module = build_fast_module(methods, stem=re.sub(r"\W+", "_", robot.model)[:16])
-        for name in _METHODS:
+    def __init__(self, model, extra: Iterable[str] = ()) -> None:
+        self.robot = model
+        if isinstance(extra, str):
+            extra = (extra,)
+        available = model.functions.available()
+        names = [*METHODS, *(k for k in KINEMATICS if k in available)]
+        for name in extra:
+            if name not in available:
+                raise ValueError(f"{name!r} is not a Function of {model!r}; expected one of {sorted(available)}")
+            if name not in names:
+                names.append(name)
+        self.methods = tuple(names)
+        methods = [_method(model, name) for name in names]
+        self.module = build_fast_module(methods, stem=re.sub(r"\W+", "_", model.model)[:16])
+        for name in names:
             setattr(self, name, getattr(self.module, name))
 
     def __repr__(self) -> str:

@@ -22,8 +22,9 @@ __all__ = [
     "find_compiler",
 ]
 
-#: Flags of every build: optimised, position independent, and no warning tolerated.
-STRICT_FLAGS = ("-O3", "-fPIC", "-Wall", "-Wextra", "-Werror")
+#: Flags of every build: optimised, position independent, no warning tolerated but unused
+#: parameters (CasADi's functions take ``iw``, ``w`` and ``mem`` whether or not they use them).
+STRICT_FLAGS = ("-O3", "-fPIC", "-Wall", "-Wextra", "-Werror", "-Wno-unused-parameter")
 
 
 class CompilerNotFoundError(ValueError):

@@ -28,12 +28,40 @@ class Method:
     """A Python-callable wrapper of one Function.
 
     ``args`` are the Python argument names, one per Function input; the trailing
-    ``n_optional`` of them may be omitted or ``None`` (zeros, e.g. the wrench).
+    ``n_optional`` of them may be omitted or ``None``.  ``defaults`` gives, for each
+    optional argument in order, the vector an omitted one takes (baked into the C as
+    a ``static const`` array; ``None``, or no entry, means zeros): for example the
+    nominal inertial parameters.
     """
 
     function: ca.Function
     args: tuple[str, ...]
     n_optional: int = 0
+    defaults: tuple = ()
+
+    def default_vectors(self) -> list[np.ndarray | None]:
+        """One entry per input: its default vector, or ``None`` (zeros or required)."""
+        n_in, name = self.function.n_in(), self.function.name()
+        if not 0 <= self.n_optional <= n_in:
+            raise ValueError(f"{name}: n_optional must be in [0, {n_in}], got {self.n_optional}")
+        if len(self.defaults) > self.n_optional:
+            raise ValueError(f"{name}: {len(self.defaults)} defaults for {self.n_optional} optional arguments")
+        out: list[np.ndarray | None] = [None] * n_in
+        for k, value in enumerate(self.defaults):
+            i = n_in - self.n_optional + k
+            if value is None or self.function.numel_in(i) == 0:
+                continue
+            v = np.asarray(value, dtype=float).ravel(order="F")
+            if v.size != self.function.numel_in(i) or not np.all(np.isfinite(v)):
+                raise ValueError(f"{name}: the default of {self.args[i]} must be {self.function.numel_in(i)} "
+                                 f"finite numbers, got {np.shape(value)}")
+            out[i] = v
+        return out
+
+    def key(self) -> str:
+        """The argument names and defaults, exactly (part of the cache key)."""
+        defaults = ";".join("" if v is None else ",".join(float(x).hex() for x in v) for v in self.default_vectors())
+        return f"{','.join(self.args)}|{self.n_optional}|{defaults}"
 
 
 _HELPERS = r"""
@@ -135,6 +163,9 @@ def _method_c(m: Method) -> str:
              "PyObject* kwnames) {"),
              f"  static const char* const names[{n_in}] = {{{quoted}}};",
              f"  PyObject* slots[{n_in}];"]
+    defaults = m.default_vectors()
+    lines += [f"  static const double def{i}[{s}] = {{{', '.join(repr(float(x)) for x in d)}}};"
+              for i, (s, d) in enumerate(zip(sizes, defaults)) if d is not None]
     lines += [f"  double in{i}[{max(s, 1)}];" for i, s in enumerate(sizes)]
     lines += [f"  const casadi_real* arg[{name}_SZ_ARG + 1];", f"  casadi_real* res[{name}_SZ_RES + 1];",
               f"  casadi_int iw[{name}_SZ_IW + 1];", f"  casadi_real w[{name}_SZ_W + 1];",
@@ -142,9 +173,13 @@ def _method_c(m: Method) -> str:
               (f"  if (cm_parse(args, nargs, kwnames, slots, {n_in}, {n_in - m.n_optional}, names, \"{name}\") < 0) "
               "return NULL;")]
     for i, s in enumerate(sizes):
-        lines.append(f"  if (slots[{i}] == NULL) memset(in{i}, 0, sizeof(in{i}));")
-        lines.append(f"  else if (cm_load(slots[{i}], in{i}, {s}, \"{name}\", names[{i}]) < 0) return NULL;")
         lines.append(f"  arg[{i}] = in{i};")
+        if defaults[i] is not None:
+            lines.append(f"  if (slots[{i}] == NULL) arg[{i}] = def{i};")
+        elif i >= n_in - m.n_optional:
+            lines.append(f"  if (slots[{i}] == NULL) memset(in{i}, 0, sizeof(in{i}));")
+        lines.append(f"  if (slots[{i}] != NULL && cm_load(slots[{i}], in{i}, {s}, \"{name}\", names[{i}]) < 0) "
+                     "return NULL;")
     if cols == 1:
         lines.append(f"  {{ npy_intp dims[1] = {{{rows}}}; result = PyArray_SimpleNew(1, dims, NPY_DOUBLE); }}")
     else:
@@ -180,7 +215,7 @@ def build_fast_module(methods: list[Method], stem: str = "fast"):
     cc = find_compiler()
     includes = (f"-I{sysconfig.get_paths()['include']}", f"-I{np.get_include()}")
     flags = (*STRICT_FLAGS, *includes)
-    key = functions_key([m.function for m in lean_methods], *(",".join(m.args) for m in lean_methods),
+    key = functions_key([m.function for m in lean_methods], *(m.key() for m in lean_methods),
                         compiler_id(cc), " ".join(flags), np.__version__, sysconfig.get_config_var("SOABI") or "")
     module = f"cm_{stem}_{key[:16]}"
 

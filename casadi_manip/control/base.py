@@ -1,11 +1,13 @@
 """What every controller shares: one signature, gain validation, the symbols of the law.
 
 Every law is a ``casadi.Function`` named after it with inputs
-``(t, q, qd, z, q_ref, qd_ref, qdd_ref, F)`` and outputs ``(tau, zdot, F_hat)``: ``z``
+``(t, q, qd, z, q_ref, qd_ref, qdd_ref, F, p)`` and outputs ``(tau, zdot, F_hat)``: ``z``
 is the controller state (the wrench estimate of the adaptive laws, the momentum
 integral of the observer; 6 entries unless a law says otherwise, unused for the
-laws without state), ``F`` the known or guessed wrench, and ``F_hat`` the wrench the
-law currently assumes (its estimate, its input, or zero).  The simulator, the
+laws without state), ``F`` the known or guessed wrench, ``p`` the inertial parameters
+of the controller's model (so that generated C follows a new payload without being
+generated again), and ``F_hat`` the wrench the law currently assumes (its estimate,
+its input, or zero).  The simulator, the
 generated C and the benchmarks treat all laws alike through it.
 """
 
@@ -20,16 +22,30 @@ from numpy.typing import ArrayLike
 __all__ = [
     "CONTROLLER_INPUTS",
     "CONTROLLER_OUTPUTS",
+    "GENERIC_GAINS",
     "N_STATE",
     "Controller",
     "LawSymbols",
+    "default_gain",
     "law_symbols",
     "spd_gain",
 ]
 
-CONTROLLER_INPUTS = ["t", "q", "qd", "z", "q_ref", "qd_ref", "qdd_ref", "F"]
+CONTROLLER_INPUTS = ["t", "q", "qd", "z", "q_ref", "qd_ref", "qdd_ref", "F", "p"]
 CONTROLLER_OUTPUTS = ["tau", "zdot", "F_hat"]
 N_STATE = 6  # default size of the controller state: a wrench estimate
+
+#: Gains of every law for a robot that brings none (``robot.controller_defaults``
+#: overrides them; the paper's robot brings Eqs. 65-66): ``Lambda = 20 I`` [1/s], error
+#: dynamics with a double pole at -20 rad/s; ``Gamma = 0.01 I``, an adaptation rate
+#: ``Gamma^-1 = 100``; ``F_hat(0) = 0``; the observer's ``K_O = 100 I`` [1/s].
+GENERIC_GAINS = {"Lambda": 20.0, "Gamma": 0.01, "F_hat0": np.zeros(6), "K_O": 100.0}
+
+
+def default_gain(robot, name: str):
+    """The default of gain ``name`` for ``robot``: its own ``controller_defaults`` entry, else
+    :data:`GENERIC_GAINS`."""
+    return getattr(robot, "controller_defaults", {}).get(name, GENERIC_GAINS[name])
 
 
 @dataclasses.dataclass(frozen=True)
@@ -40,15 +56,17 @@ class Controller:
     function: ca.Function
     gains: dict
     z0: np.ndarray
+    p0: np.ndarray
 
     @property
     def n_z(self) -> int:
         """Size of the controller state ``z``."""
         return int(np.size(self.z0))
 
-    def __call__(self, t, q, qd, z, q_ref, qd_ref, qdd_ref, F):
-        """Evaluate ``(tau, zdot, F_hat)`` numerically (numpy in, numpy out)."""
-        out = self.function(t, q, qd, z, q_ref, qd_ref, qdd_ref, F)
+    def __call__(self, t, q, qd, z, q_ref, qd_ref, qdd_ref, F, p=None):
+        """Evaluate ``(tau, zdot, F_hat)`` numerically (numpy in, numpy out); ``p``
+        defaults to the nominal parameters of the controller's model."""
+        out = self.function(t, q, qd, z, q_ref, qd_ref, qdd_ref, F, self.p0 if p is None else p)
         return tuple(np.array(o).ravel() for o in out)
 
 
@@ -64,6 +82,7 @@ class LawSymbols:
     qd_ref: ca.SX
     qdd_ref: ca.SX
     F: ca.SX
+    p: ca.SX
 
     def inputs(self) -> list[ca.SX]:
         return [getattr(self, n) for n in CONTROLLER_INPUTS]
@@ -75,11 +94,13 @@ class LawSymbols:
         return ca.Function(name, self.inputs(), [tau, zdot, F_hat], CONTROLLER_INPUTS, CONTROLLER_OUTPUTS)
 
 
-def law_symbols(n_dof: int, n_z: int = N_STATE) -> LawSymbols:
-    """Fresh SX symbols for a law of a robot with ``n_dof`` joints and ``n_z`` states."""
+def law_symbols(robot, n_z: int = N_STATE) -> LawSymbols:
+    """Fresh SX symbols for a law of ``robot`` (its ``n_dof`` joints and ``n_params``
+    inertial parameters) with ``n_z`` controller states."""
+    n_dof = robot.n_dof
     s = lambda name, n: ca.SX.sym(name, n)
     return LawSymbols(s("t", 1), s("q", n_dof), s("qd", n_dof), s("z", n_z), s("q_ref", n_dof),
-                      s("qd_ref", n_dof), s("qdd_ref", n_dof), s("F", 6))
+                      s("qd_ref", n_dof), s("qdd_ref", n_dof), s("F", 6), s("p", robot.n_params))
 
 
 def spd_gain(value: ArrayLike, n: int, name: str, definite: bool = True) -> np.ndarray:

@@ -4,7 +4,7 @@ De Luca's residual: with ``p = D(q) qd`` and ``p' = tau + C^T qd - G + tau_ext``
 (``D' = C + C^T``), the observer state ``xi`` integrates
 ``xi' = tau + C^T qd - G + r`` from ``xi(0) = p(0)`` and the residual
 ``r = K_O (p - xi)`` obeys ``r' = K_O (tau_ext - r)``: a first-order filter of the
-external torque, here ``tau_ext = -J^T F`` (CONVENTIONS.md), that needs no
+external torque, here ``tau_ext = -J^T F`` (docs/conventions.md), that needs no
 acceleration measurement.  The law is Eq. 43 minus ``r``; its wrench estimate is the
 minimum-norm ``F_hat`` with ``J^T F_hat = -r``, i.e. the part of the wrench that
 ``J^T`` can see.
@@ -19,8 +19,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..model.lagrangian import spd_solve
-from .base import Controller, law_symbols, spd_gain
-from .laws import LAMBDA_EQ65, _fl_torque
+from .base import Controller, default_gain, law_symbols, spd_gain
+from .laws import _fl_torque, gains
 
 if TYPE_CHECKING:
     from ..model.paper import MobileManipulator
@@ -30,25 +30,25 @@ __all__ = ["K_O_DEFAULT", "momentum_observer"]
 K_O_DEFAULT = 100.0  # [1/s]: the residual follows tau_ext with a 10 ms time constant
 
 
-def momentum_observer(robot: MobileManipulator, Lam: ArrayLike = LAMBDA_EQ65, K_O: ArrayLike = K_O_DEFAULT) -> Controller:
+def momentum_observer(robot: MobileManipulator, Lam: ArrayLike | None = None, K_O: ArrayLike | None = None) -> Controller:
     """Eq. 43 with the momentum-observer estimate of ``J^T F`` fed forward.
 
     The controller state is ``z = xi`` (``n_dof`` entries).  ``z0`` is zero, which is
     ``p(0)`` for a robot that starts at rest; otherwise pass ``z0 = D(q0) qd0``.
     """
-    Lam = spd_gain(Lam, robot.n_dof, "Lambda")
-    K_O = spd_gain(K_O, robot.n_dof, "K_O")
+    Lam, _, _ = gains(robot, Lam)
+    K_O = spd_gain(default_gain(robot, "K_O") if K_O is None else K_O, robot.n_dof, "K_O")
     n = robot.n_dof
-    s = law_symbols(n, n_z=n)
+    s = law_symbols(robot, n_z=n)
     f = robot.functions
-    D, G, J = f["mass_matrix"](s.q), f["gravity_vector"](s.q), f["wrench_jacobian"](s.q)
-    p = D @ s.qd
+    D, G, J = f["mass_matrix"](s.q, s.p), f["gravity_vector"](s.q, s.p), f["wrench_jacobian"](s.q)
+    momentum = D @ s.qd
     # C^T qd = D' qd - C qd (D' = C + C^T), without forming C.
-    CT_qd = ca.jtimes(p, s.q, s.qd) - f["coriolis_vector"](s.q, s.qd)
-    r = ca.DM(K_O) @ (p - s.z)
+    CT_qd = ca.jtimes(momentum, s.q, s.qd) - f["coriolis_vector"](s.q, s.qd, s.p)
+    r = ca.DM(K_O) @ (momentum - s.z)
     tau_fl, _ = _fl_torque(robot, s, Lam)
     tau = tau_fl - r
     zdot = tau + CT_qd - G + r
     F_hat = -J @ spd_solve(J.T @ J + 1e-12 * ca.SX.eye(n), r)
     fn = s.function("momentum_observer", tau, zdot, F_hat)
-    return Controller("momentum_observer", fn, {"Lambda": Lam, "K_O": K_O}, np.zeros(n))
+    return Controller("momentum_observer", fn, {"Lambda": Lam, "K_O": K_O}, np.zeros(n), robot.inertial_parameters())

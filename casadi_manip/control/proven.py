@@ -16,11 +16,9 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._checks import as_vector
 from ..model.lagrangian import spd_solve
-from ..simulate.signals import Q0_EQ62
 from .base import Controller, law_symbols, spd_gain
-from .laws import F_HAT0_EQ66, GAMMA_EQ65, LAMBDA_EQ65, _errors, eq47_law
+from .laws import _errors, eq47_law, gains
 
 if TYPE_CHECKING:
     from ..model.paper import MobileManipulator
@@ -28,7 +26,7 @@ if TYPE_CHECKING:
 __all__ = ["adaptive_dinv", "coriolis_product", "default_K", "slotine_li"]
 
 
-def coriolis_product(robot: MobileManipulator, q: ca.SX, a: ca.SX, b: ca.SX) -> ca.SX:
+def coriolis_product(robot: MobileManipulator, q: ca.SX, a: ca.SX, b: ca.SX, p: ca.SX) -> ca.SX:
     """``C(q, a) b`` for the Christoffel matrix without forming it.
 
     The Christoffel symbols are symmetric in their velocity indices, so ``C(q, a) b =
@@ -37,10 +35,11 @@ def coriolis_product(robot: MobileManipulator, q: ca.SX, a: ca.SX, b: ca.SX) -> 
     ``n^3`` symbols.
     """
     h = robot.functions["coriolis_vector"]
-    return 0.25 * (h(q, a + b) - h(q, a - b))
+    return 0.25 * (h(q, a + b, p) - h(q, a - b, p))
 
 
-def adaptive_dinv(robot: MobileManipulator, Lam: ArrayLike = LAMBDA_EQ65, Gam: ArrayLike = GAMMA_EQ65, F_hat0: ArrayLike = F_HAT0_EQ66) -> Controller:
+def adaptive_dinv(robot: MobileManipulator, Lam: ArrayLike | None = None, Gam: ArrayLike | None = None,
+                  F_hat0: ArrayLike | None = None) -> Controller:
     """Eq. 47 with ``F_hat' = -Gam^-1 J(q) D(q)^-1 s``, ``s = e' + Lam e``.
 
     The closed loop is ``s' = -Lam s + D^-1 J^T F~`` (Eq. 51), so with
@@ -48,17 +47,18 @@ def adaptive_dinv(robot: MobileManipulator, Lam: ArrayLike = LAMBDA_EQ65, Gam: A
     ``V' = -s^T Lam s + s^T D^-1 J^T F~ - F~^T J D^-1 s = -s^T Lam s``.
     """
     return eq47_law(robot, "adaptive_dinv", Lam, Gam, F_hat0,
-                    lambda robot, s, sliding: spd_solve(robot.functions["mass_matrix"](s.q), sliding))
+                    lambda robot, s, sliding: spd_solve(robot.functions["mass_matrix"](s.q, s.p), sliding))
 
 
-def default_K(robot: MobileManipulator, Lam: ArrayLike = LAMBDA_EQ65) -> np.ndarray:
-    """``K = Lam diag(D(q0))`` at the configuration of Eq. 62, so that ``s`` decays at
-    about the rates ``Lam`` of the other laws."""
-    Lam = spd_gain(Lam, robot.n_dof, "Lambda")
-    return np.diag(np.diag(Lam) * np.diag(robot.mass_matrix(Q0_EQ62)))
+def default_K(robot: MobileManipulator, Lam: ArrayLike | None = None) -> np.ndarray:
+    """``K = Lam diag(D(q_home))`` at the robot's home configuration (Eq. 62 for the
+    paper's), so that ``s`` decays at about the rates ``Lam`` of the other laws."""
+    Lam, _, _ = gains(robot, Lam)
+    return np.diag(np.diag(Lam) * np.diag(robot.mass_matrix(robot.q_home)))
 
 
-def slotine_li(robot: MobileManipulator, Lam: ArrayLike = LAMBDA_EQ65, K: ArrayLike = None, Gam: ArrayLike = GAMMA_EQ65, F_hat0: ArrayLike = F_HAT0_EQ66) -> Controller:
+def slotine_li(robot: MobileManipulator, Lam: ArrayLike | None = None, K: ArrayLike | None = None,
+               Gam: ArrayLike | None = None, F_hat0: ArrayLike | None = None) -> Controller:
     """Slotine-Li adaptive wrench compensation.
 
     ``qd_r = qd_d - Lam e``, ``s = qd - qd_r = e' + Lam e``,
@@ -67,19 +67,18 @@ def slotine_li(robot: MobileManipulator, Lam: ArrayLike = LAMBDA_EQ65, K: ArrayL
     ``V = 1/2 s^T D s + 1/2 F~^T Gam F~`` and ``s^T (D' - 2C) s = 0``,
     ``V' = -s^T K s`` for a constant wrench.  ``K`` defaults to :func:`default_K`.
     """
-    Lam = spd_gain(Lam, robot.n_dof, "Lambda")
+    Lam, Gam, F_hat0 = gains(robot, Lam, Gam, F_hat0)
     K = default_K(robot, Lam) if K is None else spd_gain(K, robot.n_dof, "K")
-    Gam = spd_gain(Gam, 6, "Gamma")
-    F_hat0 = as_vector(F_hat0, 6, "F_hat0")
-    s = law_symbols(robot.n_dof)
+    s = law_symbols(robot)
     f = robot.functions
     e, ed, sliding = _errors(s, Lam)
     L = ca.DM(Lam)
     qd_r = s.qd_ref - L @ e
     qdd_r = s.qdd_ref - L @ ed
     J = f["wrench_jacobian"](s.q)
-    tau = (f["mass_matrix"](s.q) @ qdd_r + coriolis_product(robot, s.q, s.qd, qd_r) + f["gravity_vector"](s.q)
+    tau = (f["mass_matrix"](s.q, s.p) @ qdd_r + coriolis_product(robot, s.q, s.qd, qd_r, s.p)
+           + f["gravity_vector"](s.q, s.p)
            - ca.DM(K) @ sliding + J.T @ s.z)
     zdot = -ca.DM(np.linalg.inv(Gam)) @ J @ sliding
     fn = s.function("slotine_li", tau, zdot, s.z)
-    return Controller("slotine_li", fn, {"Lambda": Lam, "K": K, "Gamma": Gam}, F_hat0)
+    return Controller("slotine_li", fn, {"Lambda": Lam, "K": K, "Gamma": Gam}, F_hat0, robot.inertial_parameters())

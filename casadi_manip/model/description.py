@@ -95,7 +95,7 @@ class RobotDescription:
 
     The kinematics use every arm link (joints ``theta0 ... theta_n``); the dynamics
     use the rail joint and the first ``n_dynamic_links`` arm joints (the paper drops
-    the wrist, Section 2.2).  The wrench of CONVENTIONS.md acts at the origin of DH
+    the wrist, Section 2.2).  The wrench of docs/conventions.md acts at the origin of DH
     frame ``n_dynamic_links`` (the wrist centre for the paper's robot).
     """
 
@@ -121,6 +121,28 @@ class RobotDescription:
         """Joints of the dynamic model, rail joint included (4 for the paper)."""
         return 1 + self.n_dynamic_links
 
+    def to_robot(self):
+        """The dynamic part as a :class:`~casadi_manip.model.robot.Robot`: the rail (a
+        prismatic joint through the wheel radius, the wheels' spin inertia as its
+        armature, wheels and chassis as one translating body) and the first
+        ``n_dynamic_links`` DH links; the tool, ``wrist_centre``, at the origin of DH frame
+        ``n_dynamic_links``, where the wrench acts.
+
+        Raises ``ValueError`` if a dynamic link moves no inertia (a singular mass matrix).
+        """
+        from .dh import DHRow, Rail
+        from .robot import Robot
+        from .tree import Body
+
+        b = self.base
+        rail = Rail(b.wheel_radius, b.n_wheels * b.wheel_mass + b.chassis_mass, b.n_wheels * b.wheel_inertia,
+                    b.height, b.com_height)
+        links = self.arm[:self.n_dynamic_links]
+        rows = [DHRow(link.a, link.alpha, link.d, link.theta_offset) for link in links]
+        bodies = [Body(f"link{i + 1}", link.mass, link.com, link.inertia) for i, link in enumerate(links)]
+        return Robot.from_dh(rows, name=self.name, bodies=bodies, base=rail, tool="wrist_centre",
+                             gravity=(0.0, 0.0, -self.gravity))
+
 
 def _world_aligned(params_R0: np.ndarray, com_world: np.ndarray, inertia_world: np.ndarray):
     """Express a COM offset and an inertia tensor, given in world-aligned axes at the
@@ -134,7 +156,7 @@ def paper_robot(params: Parameters | None = None) -> RobotDescription:
     Link centres of mass sit at the links' mid-points (link 1 on the yaw axis at
     height ``l + d1/2``), and each inertia tensor is the paper's diagonal tensor of
     Eqs. 27-29 in a link-fixed frame aligned with the world at zero joint angles
-    (CONVENTIONS.md, variant ``consistent``).  The wrist links 4-6 are massless.
+    (docs/conventions.md, variant ``consistent``).  The wrist links 4-6 are massless.
 
     Examples
     --------

@@ -2,7 +2,7 @@
 
 World frame: X along the rail, Z up.  The tool transform is
 ``T = Tx(r*theta0) Tz(l) A1 ... An`` with standard DH ``A_i = Rz(theta_i) Tz(d_i)
-Tx(a_i) Rx(alpha_i)`` (CONVENTIONS.md).  Jacobians come from automatic
+Tx(a_i) Rx(alpha_i)`` (docs/conventions.md).  Jacobians come from automatic
 differentiation of these expressions, never from hand-typed formulas.
 """
 
@@ -70,7 +70,7 @@ def zyx_angles(R: ca.SX) -> ca.SX:
 
 
 def pose_from_transform(T: ca.SX) -> ca.SX:
-    """``(x, y, z, psi, theta, phi)`` of a homogeneous transform (CONVENTIONS.md)."""
+    """``(x, y, z, psi, theta, phi)`` of a homogeneous transform (docs/conventions.md)."""
     return ca.vertcat(T[0:3, 3], zyx_angles(T[0:3, 0:3]))
 
 

@@ -1,6 +1,6 @@
 """From kinetic and potential energy to the equations of motion, by automatic differentiation.
 
-``D(q) qdd + C(q, qd) qd + G(q) = tau - J(q)^T F`` (CONVENTIONS.md) with
+``D(q) qdd + C(q, qd) qd + G(q) = tau - J(q)^T F`` (docs/conventions.md) with
 ``D`` the Hessian of ``T`` in ``qd``, ``C`` the Christoffel-symbol factorisation
 (so that ``Ddot - 2C`` is skew-symmetric) and ``G`` the gradient of ``U``.
 """
@@ -57,7 +57,7 @@ def ldl(M: ca.SX) -> tuple[list[list[ca.SX]], list[ca.SX]]:
 def spd_solve(M: ca.SX, b: ca.SX) -> ca.SX:
     """Solve ``M x = b`` for symmetric positive definite ``M`` through :func:`ldl`.
 
-    Never forms ``M^-1`` (CONVENTIONS.md).
+    Never forms ``M^-1`` (docs/conventions.md).
     """
     n = M.shape[0]
     L, inv_d = ldl(M)
@@ -78,27 +78,38 @@ def spd_solve(M: ca.SX, b: ca.SX) -> ca.SX:
 
 @dataclasses.dataclass(frozen=True)
 class EquationsOfMotion:
-    """SX expressions of the dynamics in the symbols ``q, qd, qdd, tau, F``."""
+    """SX expressions of the dynamics in the symbols ``q, qd, qdd, tau, F`` and the
+    inertial parameters ``p``.
+
+    ``D, Cqd, G`` are ``D(q, p)``, ``C(q, qd, p) qd`` and ``G(q, p)``; ``J`` is the 6 x n
+    Jacobian through which the wrench acts; ``forward`` and ``inverse`` the forward
+    and inverse dynamics.  The Christoffel matrix ``C`` is built only on request
+    (:meth:`christoffel`): it costs ``n^3`` symbols.
+    """
 
     q: ca.SX
     qd: ca.SX
     qdd: ca.SX
     tau: ca.SX
     F: ca.SX
+    p: ca.SX
     T: ca.SX
     U: ca.SX
     D: ca.SX
-    C: ca.SX
     Cqd: ca.SX
     G: ca.SX
     J: ca.SX
     forward: ca.SX
     inverse: ca.SX
 
+    def christoffel(self) -> ca.SX:
+        """The Christoffel-symbol ``C(q, qd, p)`` (:func:`christoffel_matrix` of ``D``)."""
+        return christoffel_matrix(self.D, self.q, self.qd)
 
-def assemble(q: ca.SX, qd: ca.SX, T: ca.SX, U: ca.SX, D: ca.SX, Cqd: ca.SX, G: ca.SX,
+
+def assemble(q: ca.SX, qd: ca.SX, p: ca.SX, T: ca.SX, U: ca.SX, D: ca.SX, Cqd: ca.SX, G: ca.SX,
              J: ca.SX) -> EquationsOfMotion:
-    """Complete ``D, C qd, G, J`` into the Christoffel ``C`` and forward/inverse dynamics.
+    """Complete ``D, C qd, G, J`` into forward and inverse dynamics.
 
     ``forward = D^-1 (tau - C qd - G - J^T F)`` through :func:`spd_solve`,
     ``inverse = D qdd + C qd + G + J^T F``.
@@ -107,13 +118,12 @@ def assemble(q: ca.SX, qd: ca.SX, T: ca.SX, U: ca.SX, D: ca.SX, Cqd: ca.SX, G: c
     qdd = ca.SX.sym("qdd", n)
     tau = ca.SX.sym("tau", n)
     F = ca.SX.sym("F", 6)
-    C = christoffel_matrix(D, q, qd)
     forward = spd_solve(D, tau - Cqd - G - J.T @ F)
     inverse = D @ qdd + Cqd + G + J.T @ F
-    return EquationsOfMotion(q, qd, qdd, tau, F, T, U, D, C, Cqd, G, J, forward, inverse)
+    return EquationsOfMotion(q, qd, qdd, tau, F, p, T, U, D, Cqd, G, J, forward, inverse)
 
 
-def equations_of_motion(q: ca.SX, qd: ca.SX, T: ca.SX, U: ca.SX, J: ca.SX) -> EquationsOfMotion:
+def equations_of_motion(q: ca.SX, qd: ca.SX, T: ca.SX, U: ca.SX, J: ca.SX, p: ca.SX) -> EquationsOfMotion:
     """The equations of motion of the Lagrangian ``T - U``, by automatic differentiation.
 
     Parameters
@@ -121,11 +131,13 @@ def equations_of_motion(q: ca.SX, qd: ca.SX, T: ca.SX, U: ca.SX, J: ca.SX) -> Eq
     q, qd : casadi.SX
         Joint positions and velocities (n x 1 symbols).
     T, U : casadi.SX
-        Kinetic and potential energy as scalar expressions of ``q, qd``.
+        Kinetic and potential energy as scalar expressions of ``q, qd`` (and ``p``).
     J : casadi.SX
         The 6xn Jacobian through which the wrench ``F`` acts (``J^T F``).
+    p : casadi.SX
+        The parameter symbols the energies depend on.
     """
     D, dT_dqd = ca.hessian(T, qd)
     # C(q, qd) qd = d/dt(dT/dqd) - dT/dq without the D qdd part.
     Cqd = ca.jtimes(dT_dqd, q, qd) - ca.gradient(T, q)
-    return assemble(q, qd, T, U, D, Cqd, ca.gradient(U, q), J)
+    return assemble(q, qd, p, T, U, D, Cqd, ca.gradient(U, q), J)

@@ -1,4 +1,11 @@
-"""MobileManipulator: numpy in and out over named CasADi Functions built once per robot."""
+"""MobileManipulator: the paper's robot, its model variants and its 7-joint kinematics.
+
+The dynamics are those of the variant (:mod:`.variants`): ``consistent`` is the
+rigid-body :class:`~casadi_manip.model.robot.Robot` of the description (recursive
+algorithms), ``paper`` and ``eq39`` the printed energies through the Lagrangian.  Every
+dynamics Function takes the inertial parameters ``p`` of the variant as its last
+input; the numpy methods bind the nominal ones (:meth:`inertial_parameters`).
+"""
 
 from __future__ import annotations
 
@@ -8,21 +15,34 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._checks import as_vector, as_wrench
+from .._checks import as_vector
 from .description import RobotDescription, paper_robot
+from .dynamics import DynamicsModel, deinterleave, interleave
 from .kinematics import chain_frames, geometric_jacobian, pose_from_transform
-from .lagrangian import EquationsOfMotion, equations_of_motion, spd_solve
+from .lagrangian import spd_solve
 from .parameters import Parameters
-from .projected_dynamics import projected_equations
 from .variants import PaperReading, resolve_variant, variant_names
 
 __all__ = [
+    "F_HAT0_EQ66",
+    "GAMMA_EQ65",
+    "LAMBDA_EQ65",
+    "Q0_EQ62",
     "MobileManipulator",
     "SingularConfigurationError",
     "SingularityWarning",
     "deinterleave",
     "interleave",
 ]
+
+#: Eq. 65: the gain Lambda of the paper's controllers.
+LAMBDA_EQ65 = np.array([25.0, 35.0, 40.0, 80.0])
+#: Eq. 65: the adaptation gain Gamma of the wrench estimate.
+GAMMA_EQ65 = np.array([0.001, 0.002, 0.001, 1.0, 0.005, 0.005])
+#: Eq. 66: the initial wrench estimate (and the impedance law's guess).
+F_HAT0_EQ66 = np.full(6, 2.25)
+#: Eq. 62: initial joint angles of the Section 4.2 scenarios.
+Q0_EQ62 = np.full(4, 0.1)
 
 
 class SingularConfigurationError(ValueError):
@@ -33,18 +53,7 @@ class SingularityWarning(UserWarning):
     """Damped least squares used close to a singular configuration."""
 
 
-def interleave(q: np.ndarray, qd: np.ndarray) -> np.ndarray:
-    """State of Eq. 37: ``x = (th0, th0d, th1, th1d, ...)`` from ``q`` and ``qd``."""
-    return np.column_stack([q, qd]).ravel()
-
-
-def deinterleave(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(q, qd)`` of an interleaved state of Eq. 37."""
-    x = np.asarray(x)
-    return x[0::2], x[1::2]
-
-
-class MobileManipulator:
+class MobileManipulator(DynamicsModel):
     """The rail-guided mobile manipulator: kinematics of the full chain, dynamics of
     its first ``n_dof`` joints, all as named ``casadi.Function`` objects.
 
@@ -55,21 +64,25 @@ class MobileManipulator:
     params : Parameters, optional
         Table 2 values (default: the paper's).
     description : RobotDescription, optional
-        Another robot; only the ``"consistent"`` model can use it.  Default:
-        :func:`~casadi_manip.model.description.paper_robot` of ``params``.
+        Another rail-guided DH robot; only the ``"consistent"`` model can use it, and
+        it cannot be combined with ``params`` (the description carries its own numbers).
 
     Attributes
     ----------
+    robot : Robot or None
+        The rigid-body :class:`~casadi_manip.model.robot.Robot` of the dynamic part
+        (``consistent``); ``None`` for the printed energies, which are not a rigid-body chain.
     functions : dict of str to casadi.Function
-        ``forward_dynamics(q, qd, tau, F) -> qdd``, ``inverse_dynamics(q, qd, qdd, F)
-        -> tau``, ``mass_matrix(q) -> D``, ``coriolis_matrix(q, qd) -> C``,
-        ``coriolis_vector(q, qd) -> Cqd``, ``gravity_vector(q) -> G``,
-        ``wrench_jacobian(q) -> J``, ``wrist_centre(q) -> p``, ``energy(q, qd) -> (T, U, E)``,
-        ``state_derivative(x, u, F) -> xdot``, ``linearization(x, u, F) -> (A, B)``,
-        ``tool_transform(q7) -> T``, ``tool_pose(q7) -> pose``,
-        ``tool_jacobian(q7) -> J``, ``tool_geometric_jacobian(q7) -> J``,
-        ``inverse_velocity(q7, pdot) -> q7d``, ``inverse_velocity_dls(q7, pdot,
-        damping) -> q7d``.
+        ``forward_dynamics(q, qd, tau, F, p) -> qdd``, ``inverse_dynamics(q, qd, qdd, F, p)
+        -> tau``, ``mass_matrix(q, p) -> D``, ``coriolis_matrix(q, qd, p) -> C`` (built on
+        first use), ``coriolis_vector(q, qd, p) -> Cqd``, ``gravity_vector(q, p) -> G``,
+        ``regressor(q, qd, qdd) -> Y`` (on first use), ``wrench_jacobian(q) -> J``,
+        ``wrist_centre(q) -> position``, ``tool_position(q) -> position``,
+        ``energy(q, qd, p) -> (T, U, E)``, ``state_derivative(x, u, F, p) -> xdot``,
+        ``linearization(x, u, F, p) -> (A, B)``, ``tool_transform(q7) -> T``,
+        ``tool_pose(q7) -> pose``, ``tool_jacobian(q7) -> J``,
+        ``tool_geometric_jacobian(q7) -> J``, ``inverse_velocity(q7, pdot) -> q7d``,
+        ``inverse_velocity_dls(q7, pdot, damping) -> q7d``.
 
     Examples
     --------
@@ -79,27 +92,37 @@ class MobileManipulator:
     >>> bool(np.allclose(D, D.T)), D.shape
     (True, (4, 4))
     >>> robot.functions["forward_dynamics"].name_in()
-    ['q', 'qd', 'tau', 'F']
+    ['q', 'qd', 'tau', 'F', 'p']
     """
 
     def __init__(self, model: str | PaperReading = "consistent", params: Parameters | None = None,
                  description: RobotDescription | None = None) -> None:
-        if params is None:
-            params = Parameters()
-        if not isinstance(params, Parameters):
+        if params is not None and not isinstance(params, Parameters):
             raise ValueError(f"params must be a casadi_manip.Parameters, got {type(params).__name__}")
-        self.model, energies = resolve_variant(model)
-        if description is not None and self.model != "consistent":
+        if description is not None and not isinstance(description, RobotDescription):
+            raise ValueError(f"description must be a casadi_manip.RobotDescription, got "
+                             f"{type(description).__name__}")
+        self.model, variant = resolve_variant(model)
+        if description is not None and not variant.rigid_body:
             raise ValueError(f"a custom description needs model='consistent', got {self.model!r}")
-        self.params = params
-        self.description = description if description is not None else paper_robot(params)
+        if description is not None and params is not None:
+            raise ValueError("give params or description, not both: a description carries its own masses and "
+                             "lengths (build it with paper_robot(params) to use Table 2 values)")
+        self.params = Parameters() if params is None else params
+        self.description = description if description is not None else paper_robot(self.params)
         self.n_dof = self.description.n_dof
         self.n_joints = self.description.n_joints
-        self.n_state = 2 * self.n_dof
-        self.eom = self._build_equations(energies)
-        self.functions: dict[str, ca.Function] = {}
+        self.joint_names = tuple(f"th{i}" for i in range(self.n_dof))
+        self.q_home = Q0_EQ62.copy() if self.n_dof == 4 else np.zeros(self.n_dof)
+        self.controller_defaults = ({"Lambda": LAMBDA_EQ65, "Gamma": GAMMA_EQ65, "F_hat0": F_HAT0_EQ66}
+                                    if self.n_dof == 4 else {})
+        self.robot = self.description.to_robot() if variant.rigid_body else None
+        eom, self.parameter_names, self._p0 = variant.equations(self)
         self._compiled = None
-        self._build_dynamics_functions()
+        wrist = ca.DM.zeros(self.n_joints - self.n_dof)
+        self._build_dynamics(eom, chain_frames(self.description, ca.vertcat(eom.q, wrist))[-1][0:3, 3])
+        wc = chain_frames(self.description, eom.q)[-1][0:3, 3]
+        self._add("wrist_centre", [eom.q], [wc], ["q"], ["position"])
         self._build_kinematics_functions()
 
     @staticmethod
@@ -110,64 +133,13 @@ class MobileManipulator:
     def __repr__(self) -> str:
         return f"MobileManipulator(model={self.model!r}, n_dof={self.n_dof}, n_joints={self.n_joints})"
 
-    def to_urdf(self) -> str:
+    def to_urdf(self, regularize: float | None = None) -> str:
         """A URDF of the dynamic part (``consistent`` model only); see :mod:`casadi_manip.model.urdf`."""
         from .urdf import to_urdf
 
-        return to_urdf(self)
-
-    def compiled(self):
-        """The dynamics and kinematics methods running generated, compiled C.
-
-        Built on first use (a C compiler is needed; ``CompilerNotFoundError``
-        otherwise) and cached on disk and on this robot.  See
-        :class:`casadi_manip.codegen.CompiledRobot`.
-        """
-        if self._compiled is None:
-            from ..codegen.compiled import CompiledRobot
-
-            self._compiled = CompiledRobot(self)
-        return self._compiled
+        return to_urdf(self, regularize=regularize)
 
     # ----------------------------------------------------------------- building
-    def _build_equations(self, energies) -> EquationsOfMotion:
-        n = self.n_dof
-        q, qd = ca.SX.sym("q", n), ca.SX.sym("qd", n)
-        if self.model == "consistent":
-            # A rigid-body chain: the projected Newton-Euler form of its Lagrangian,
-            # which generates to a fraction of the operations (projected_dynamics.py).
-            return projected_equations(self.description, q, qd)
-        T, U = energies(self.description, self.params, q, qd)
-        frames = chain_frames(self.description, q)
-        J = geometric_jacobian(frames[-1], q)
-        return equations_of_motion(q, qd, T, U, J)
-
-    def _add(self, name: str, inputs: list, outputs: list, names_in: list[str], names_out: list[str]):
-        self.functions[name] = ca.Function(name, inputs, outputs, names_in, names_out)
-
-    def _build_dynamics_functions(self) -> None:
-        e = self.eom
-        self._add("mass_matrix", [e.q], [e.D], ["q"], ["D"])
-        self._add("coriolis_matrix", [e.q, e.qd], [e.C], ["q", "qd"], ["C"])
-        self._add("coriolis_vector", [e.q, e.qd], [e.Cqd], ["q", "qd"], ["Cqd"])
-        self._add("gravity_vector", [e.q], [e.G], ["q"], ["G"])
-        self._add("wrench_jacobian", [e.q], [e.J], ["q"], ["J"])
-        wc = chain_frames(self.description, e.q)[-1][0:3, 3]
-        self._add("wrist_centre", [e.q], [wc], ["q"], ["p"])
-        self._add("forward_dynamics", [e.q, e.qd, e.tau, e.F], [e.forward], ["q", "qd", "tau", "F"], ["qdd"])
-        self._add("inverse_dynamics", [e.q, e.qd, e.qdd, e.F], [e.inverse], ["q", "qd", "qdd", "F"], ["tau"])
-        self._add("energy", [e.q, e.qd], [e.T, e.U, e.T + e.U], ["q", "qd"], ["T", "U", "E"])
-        # State space of Eq. 37 (interleaved) and its linearization, Eqs. 36-39.
-        x = ca.SX.sym("x", self.n_state)
-        q, qd = x[0::2], x[1::2]
-        qdd = ca.substitute(e.forward, ca.vertcat(e.q, e.qd), ca.vertcat(q, qd))
-        xdot = ca.SX.zeros(self.n_state)
-        xdot[0::2] = qd
-        xdot[1::2] = qdd
-        self._add("state_derivative", [x, e.tau, e.F], [xdot], ["x", "u", "F"], ["xdot"])
-        self._add("linearization", [x, e.tau, e.F], [ca.jacobian(xdot, x), ca.jacobian(xdot, e.tau)],
-                  ["x", "u", "F"], ["A", "B"])
-
     def _build_kinematics_functions(self) -> None:
         q7 = ca.SX.sym("q7", self.n_joints)
         T = chain_frames(self.description, q7)[-1]
@@ -191,63 +163,12 @@ class MobileManipulator:
             self._add("tool_pose_printed", [q7], [printed_tool_pose(q7, self.params)], ["q7"], ["pose"])
 
     # ------------------------------------------------------------------ calling
-    def _q(self, q, name: str = "q") -> np.ndarray:
-        return as_vector(q, self.n_dof, name)
-
     def _q7(self, q7) -> np.ndarray:
         return as_vector(q7, self.n_joints, "q7")
-
-    def _eval(self, name: str, *args) -> list[np.ndarray]:
-        out = self.functions[name].call(list(args))
-        return [np.array(o) for o in out]
-
-    def mass_matrix(self, q: ArrayLike) -> np.ndarray:
-        """Inertia matrix ``D(q)``, shape ``(n_dof, n_dof)``, symmetric positive definite."""
-        return self._eval("mass_matrix", self._q(q))[0]
-
-    def coriolis_matrix(self, q: ArrayLike, qd: ArrayLike) -> np.ndarray:
-        """Christoffel-symbol ``C(q, qd)``, shape ``(n_dof, n_dof)``; ``Ddot - 2C`` is skew."""
-        return self._eval("coriolis_matrix", self._q(q), self._q(qd, "qd"))[0]
-
-    def coriolis_vector(self, q: ArrayLike, qd: ArrayLike) -> np.ndarray:
-        """``C(q, qd) qd``, shape ``(n_dof,)``."""
-        return self._eval("coriolis_vector", self._q(q), self._q(qd, "qd"))[0].ravel()
-
-    def gravity_vector(self, q: ArrayLike) -> np.ndarray:
-        """``G(q) = dU/dq``, shape ``(n_dof,)``."""
-        return self._eval("gravity_vector", self._q(q))[0].ravel()
-
-    def wrench_jacobian(self, q: ArrayLike) -> np.ndarray:
-        """Geometric Jacobian ``[v; omega]`` of the wrist centre, shape ``(6, n_dof)``."""
-        return self._eval("wrench_jacobian", self._q(q))[0]
 
     def wrist_centre(self, q: ArrayLike) -> np.ndarray:
         """World position of the point where the wrench acts (end of the dynamic chain), ``(3,)``."""
         return self._eval("wrist_centre", self._q(q))[0].ravel()
-
-    def forward_dynamics(self, q: ArrayLike, qd: ArrayLike, tau: ArrayLike, wrench: ArrayLike | None = None) -> np.ndarray:
-        """``qdd = D^-1 (tau - C qd - G - J^T F)``, shape ``(n_dof,)``.
-
-        ``wrench`` is ``F = (Fx, Fy, Fz, Mx, My, Mz)`` in world axes at the wrist
-        centre (CONVENTIONS.md), default none.
-        """
-        args = self._q(q), self._q(qd, "qd"), self._q(tau, "tau"), as_wrench(wrench)
-        return self._eval("forward_dynamics", *args)[0].ravel()
-
-    def inverse_dynamics(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, wrench: ArrayLike | None = None) -> np.ndarray:
-        """``tau = D qdd + C qd + G + J^T F``, shape ``(n_dof,)``."""
-        args = self._q(q), self._q(qd, "qd"), self._q(qdd, "qdd"), as_wrench(wrench)
-        return self._eval("inverse_dynamics", *args)[0].ravel()
-
-    def energy(self, q: ArrayLike, qd: ArrayLike) -> tuple[float, float]:
-        """Kinetic and potential energy ``(T, U)`` [J]."""
-        T, U, _ = self._eval("energy", self._q(q), self._q(qd, "qd"))
-        return float(T.item()), float(U.item())
-
-    def state_derivative(self, x: ArrayLike, u: ArrayLike, wrench: ArrayLike | None = None) -> np.ndarray:
-        """``f(x, u)`` of Eq. 36 with the interleaved state of Eq. 37."""
-        args = as_vector(x, self.n_state, "x"), self._q(u, "u"), as_wrench(wrench)
-        return self._eval("state_derivative", *args)[0].ravel()
 
     def tool_transform(self, q7: ArrayLike) -> np.ndarray:
         """World transform of the tool (DH frame 6), shape ``(4, 4)``."""
@@ -257,7 +178,7 @@ class MobileManipulator:
         """``(x, y, z, psi, theta, phi)`` of the tool, shape ``(6,)``.
 
         ``form="standard"`` uses two-argument arctangents (the default,
-        CONVENTIONS.md); ``form="printed"`` evaluates the paper's Eqs. 1-6 as
+        docs/conventions.md); ``form="printed"`` evaluates the paper's Eqs. 1-6 as
         printed, repaired where the extraction garbled them (paper robot only).
         """
         if form == "standard":

@@ -13,7 +13,30 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - exercised on Python 3.10 only
     import tomli as tomllib
 
-__all__ = ["Parameters"]
+__all__ = ["MAX_TOML_BYTES", "Parameters", "read_toml"]
+
+#: Largest parameter file read [bytes]: a parameter file is a few lines.
+MAX_TOML_BYTES = 1_000_000
+
+
+def read_toml(path: str | Path) -> dict[str, Any]:
+    """The table of a TOML file: a regular file below :data:`MAX_TOML_BYTES`, else
+    ``ValueError`` naming the file and the problem."""
+    path = Path(path)
+    try:
+        if not path.is_file():
+            raise ValueError(f"cannot read parameter file {path}: not a regular file")
+        if path.stat().st_size > MAX_TOML_BYTES:
+            raise ValueError(f"parameter file {path} is larger than {MAX_TOML_BYTES} bytes")
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ValueError(f"cannot read parameter file {path}: {exc.strerror}") from exc
+    except UnicodeDecodeError:
+        raise ValueError(f"parameter file {path} is not UTF-8 text") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"malformed TOML in {path}: {exc}") from exc
 
 # Fields that must be strictly positive (masses, lengths the geometry divides by or
 # builds on, gravity).  Inertias may be zero (a point mass) but not negative.
@@ -134,16 +157,12 @@ class Parameters:
         The file holds ``name = value`` pairs at top level or in a ``[parameters]``
         table; missing names keep their Table 2 defaults.
         """
-        path = Path(path)
-        try:
-            text = path.read_text(encoding="utf-8")
-        except OSError as exc:
-            raise ValueError(f"cannot read parameter file {path}: {exc.strerror}") from exc
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise ValueError(f"malformed TOML in {path}: {exc}") from exc
+        data = read_toml(path)
         if "parameters" in data:
+            extra = sorted(set(data) - {"parameters"})
+            if extra:
+                raise ValueError(f"{path}: give the parameters either at top level or in a [parameters] table, "
+                                 f"not both (top-level keys {extra})")
             data = data["parameters"]
         return cls.from_dict(data)
 

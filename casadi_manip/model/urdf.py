@@ -1,61 +1,99 @@
-"""URDF export of the rigid-body (``"consistent"``) model, for Pinocchio and other tools.
+"""URDF import and export of a robot tree (:mod:`casadi_manip.model.tree`).
 
-:func:`to_urdf` writes the dynamic part of a robot's description: the rail, the
-chassis and the first ``n_dynamic_links`` DH links (the massless links after them
-are left out), plus a fixed frame ``wrist_centre`` at the point where the wrench of
-CONVENTIONS.md acts.  Three things a URDF cannot say travel beside it:
+:func:`parse_urdf` reads a URDF into the plain data of a
+:class:`~casadi_manip.model.robot.Robot` (``Robot.from_urdf`` calls it) and
+:func:`to_urdf` writes any robot back.  Both keep only what the dynamics need:
+joints, inertial data, a tool frame; geometry (visual, collision, meshes),
+transmissions, ``<dynamics>`` damping and friction, safety controllers and
+simulator extensions are ignored.  URDF is plain XML, so the parser is the
+standard library's :mod:`xml.etree.ElementTree`: the URDF packages on PyPI are
+either unmaintained (``urdfpy``) or pull in mesh libraries (``yourdfpy``: trimesh,
+lxml) for the very parts ignored here.
 
-* **The rail coordinate.**  The URDF's prismatic joint ``rail`` moves the chassis by
-  ``x = r * theta0`` along world X, so a model built from it uses ``x``, not the
-  wheel angle: ``q_urdf = s * q``, ``qd_urdf = s * qd``, ``tau_urdf = tau / s`` and
-  ``D = S D_urdf S`` with ``s = urdf_coordinate_scale(robot) = (r, 1, ..., 1)`` and
-  ``S = diag(s)`` (so ``tau0 = r f_x``).
-* **The wheels' inertia.**  The wheels spin at ``theta0_dot = x_dot / r``; their
-  kinetic energy is that of an armature ``n_wheels * wheel_inertia / r^2`` on the
-  rail joint (in ``x`` coordinates).  URDF has no standard tag for it: the file
-  records it in a comment and in a custom element ``<casadi_manip:armature>`` that
-  URDF parsers ignore, and :func:`urdf_armature` returns it per URDF joint, ready
-  for ``pinocchio.Model.armature``.
-* **Gravity**, ``robot.description.gravity`` along -Z (URDF has no gravity; set
-  ``pinocchio.Model.gravity``).
+Reading follows Pinocchio's ``buildModel`` (checked against
+``pinocchio.buildModelFromXML`` in ``tests/test_urdf_import.py``):
 
-Frames: URDF link ``k`` is DH frame ``k-1`` turned by ``theta_k`` about its z axis
-(``link1`` is the arm base ``Tx(r theta0) Tz(l)`` turned by ``theta_1``), so joint
-``k``'s origin is the fixed part ``Tz(d_{k-1}) Tx(a_{k-1}) Rx(alpha_{k-1})`` of the
-previous link (``Tz(l)`` for joint 1), followed by ``Rz(theta_offset_k)``.  The DH
-inertial data, given in DH frame ``k = link_k * F_k`` with ``F_k = Tz(d_k) Tx(a_k)
-Rx(alpha_k)``, are carried into the link frame.  The chassis is a point mass
-``n_wheels * wheel_mass + chassis_mass`` at ``com_height``: it only translates, so
-its rotational inertia never enters the dynamics and is written as zero (Pinocchio
-accepts a zero rotational inertia).  The joint limits are placeholders (the paper
-gives none) wide enough never to bind.
+* **Joint order.**  Depth first from the root link; the child joints of a link are
+  visited in the order of their *names* (urdfdom, the C++ parser under Pinocchio
+  and ROS, keeps joints in a ``std::map``), not in file order.
+* **Joint kinds.**  ``revolute`` and ``prismatic`` joints are read as such,
+  ``continuous`` as ``revolute`` without position limits; ``floating`` and
+  ``planar`` joints are refused.  ``<mimic>`` is ignored: every joint is
+  independent.  ``axis`` defaults to ``(1, 0, 0)`` and is normalized; ``origin`` is
+  ``xyz`` then fixed-axis roll-pitch-yaw, ``R = Rz(yaw) Ry(pitch) Rx(roll)``.
+* **Fixed joints** do not become joints: the child link is merged into the body of
+  its nearest movable ancestor (or into the fixed base), and the placements of the
+  joints below it are composed with the fixed placement.
+* **Limits.**  ``lower``/``upper`` are read for revolute and prismatic joints;
+  ``lower = upper = 0`` (both default to 0 in the URDF specification, and exporters
+  such as SolidWorks' write ``0 0`` for "not set") is read as no position limit, as
+  are continuous joints.  A missing ``velocity`` or ``effort``, or one of ``0``
+  (again the exporters' "not set"), means no limit.  A missing ``<limit>`` means
+  none (Pinocchio's parser requires one for revolute and prismatic joints).
+* **Armature.**  A joint's rotor inertia travels in the custom element
+  ``<casadi_manip:armature value="..."/>`` (namespace :data:`NAMESPACE`), which
+  other URDF parsers ignore.
+* **Inertia.**  The ``<inertial>`` origin places the centre of mass and rotates the
+  inertia tensor; a link without ``<inertial>`` is massless.  Masses and tensors
+  must be physical (:func:`~casadi_manip.model.tree.check_inertia`).
+
+Writing (:func:`to_urdf`): the root link ``world`` (another name if a body has that
+one), each joint with its child link named after its body, and the tool as a fixed
+child link named after ``robot.tool.name``.  Three things a URDF cannot say travel
+beside it:
+
+* **Transmissions.**  A joint with ``scale != 1`` moves by ``x = s q``; the URDF
+  joint uses ``x``, so a model built from it has ``q_urdf = s * q``,
+  ``qd_urdf = s * qd``, ``tau_urdf = tau / s`` and ``D = S D_urdf S`` with
+  ``s = urdf_coordinate_scale(robot)`` and ``S = diag(s)``.  For the paper's robot
+  the rail joint is the chassis position ``x = r * theta0`` (``tau0 = r f_x``).
+* **Armature**, in URDF coordinates ``armature / s^2`` (:func:`urdf_armature`; set
+  ``pinocchio.Model.armature`` with it), written in ``<casadi_manip:armature>``.
+  For the paper's robot it is the wheels' inertia seen by the rail coordinate
+  ``x``, ``n_wheels * wheel_inertia / r^2``.
+* **Gravity**, in a comment (URDF has no gravity; set ``pinocchio.Model.gravity``).
 
 Examples
 --------
->>> import xml.etree.ElementTree as ET
->>> import casadi_manip as cm
->>> from casadi_manip.model.urdf import to_urdf, urdf_armature
->>> robot = cm.MobileManipulator("consistent")
->>> root = ET.fromstring(to_urdf(robot))
->>> [(j.get("name"), j.get("type")) for j in root.iter("joint")]  # doctest: +NORMALIZE_WHITESPACE
-[('rail', 'prismatic'), ('joint1', 'revolute'), ('joint2', 'revolute'),
- ('joint3', 'revolute'), ('wrist_centre_joint', 'fixed')]
->>> urdf_armature(robot).round(6).tolist()
-[0.888889, 0.0, 0.0, 0.0]
+>>> from casadi_manip.model.urdf import parse_urdf
+>>> parts = parse_urdf('''<robot name="arm">
+...   <link name="base"/>
+...   <joint name="shoulder" type="continuous">
+...     <parent link="base"/> <child link="upper"/> <axis xyz="0 0 1"/>
+...   </joint>
+...   <link name="upper">
+...     <inertial> <origin xyz="0.2 0 0"/> <mass value="2"/>
+...       <inertia ixx="0.01" iyy="0.03" izz="0.03" ixy="0" ixz="0" iyz="0"/> </inertial>
+...   </link>
+...   <joint name="wrist" type="fixed">
+...     <parent link="upper"/> <child link="hand"/> <origin xyz="0.4 0 0"/>
+...   </joint>
+...   <link name="hand"/>
+... </robot>''')
+>>> [(j.name, j.kind, j.lower, j.upper) for j in parts["joints"]]
+[('shoulder', 'revolute', -inf, inf)]
+>>> parts["tool"].name, parts["tool"].joint, parts["tool"].placement[:3, 3].tolist()
+('hand', 0, [0.4, 0.0, 0.0])
 """
 
 from __future__ import annotations
 
 import math
+import os
+import re
+import xml.etree.ElementTree as ET
+from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from .description import DHLink, RobotDescription
-from .paper import MobileManipulator
+from .tree import Body, Joint, Tool, check_inertia, transform
 
 __all__ = [
     "NAMESPACE",
+    "PLACEHOLDER_LIMIT",
+    "parse_urdf",
+    "regularize_inertia",
     "to_urdf",
     "urdf_armature",
     "urdf_coordinate_scale",
@@ -64,18 +102,434 @@ __all__ = [
 
 #: XML namespace of the custom ``<casadi_manip:armature value="..."/>`` element.
 NAMESPACE = "urn:casadi-manip:urdf"
+#: What :func:`to_urdf` writes for an infinite limit: position limits ``-/+ 1e4`` [rad or m],
+#: velocity ``1e4`` [rad/s or m/s] and effort ``1e4`` [N m or N] (URDF requires finite numbers).
+PLACEHOLDER_LIMIT = 1.0e4
 
-_LIMIT = 1.0e4  # placeholder joint limits [m or rad] and effort / velocity limits
 _SNAP = 1e-15  # |cos|, |sin| below this are exact zeros (as in kinematics.dh_matrix)
+_MOVABLE = {"revolute": "revolute", "continuous": "revolute", "prismatic": "prismatic"}
+_UNSUPPORTED = ("floating", "planar")
+# A decimal number as urdfdom reads one (no "nan", "inf", "1_000" or hexadecimal, which float() accepts).
+_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
 
 
-def _consistent_description(robot) -> RobotDescription:
-    if not isinstance(robot, MobileManipulator):
-        raise ValueError(f"robot must be a casadi_manip.MobileManipulator, got {type(robot).__name__}")
-    if robot.model != "consistent":
-        raise ValueError(f"only the rigid-body model 'consistent' has a URDF; robot.model is {robot.model!r} "
-                         "(the 'paper' and 'eq39' energies are not those of a rigid-body chain)")
-    return robot.description
+# ============================================================================ reading
+def _is_xml(source) -> bool:
+    return isinstance(source, str) and source.lstrip().startswith("<")
+
+
+def _read_root(source) -> ET.Element:
+    if _is_xml(source):
+        try:
+            return ET.fromstring(source)
+        except ET.ParseError as err:
+            raise ValueError(f"malformed URDF XML: {err}") from err
+    if not isinstance(source, (str, os.PathLike)):
+        raise ValueError(f"source must be a path to a .urdf file or a string of URDF XML, got "
+                         f"{type(source).__name__}")
+    path = Path(source)
+    if not path.is_file():
+        raise ValueError(f"URDF file {str(path)!r} does not exist")
+    try:
+        return ET.parse(path).getroot()
+    except ET.ParseError as err:
+        raise ValueError(f"malformed URDF XML in {str(path)!r}: {err}") from err
+
+
+def _floats(text: str | None, count: int, what: str, default=None) -> np.ndarray:
+    """``count`` decimal numbers separated by whitespace (``default`` if ``text`` is None)."""
+    if text is None:
+        if default is None:
+            raise ValueError(f"{what} is missing")
+        return np.array(default, dtype=float)
+    words = text.split()
+    if len(words) != count:
+        raise ValueError(f"{what} must have {count} number(s), got {text!r}")
+    for word in words:
+        if not _NUMBER.fullmatch(word):
+            raise ValueError(f"{what}: {word!r} is not a finite decimal number")
+    values = np.array([float(w) for w in words])
+    if not np.all(np.isfinite(values)):  # an overflowing exponent such as 1e999
+        raise ValueError(f"{what} must be finite, got {text!r}")
+    return values
+
+
+def _cos_sin(angle: float) -> tuple[float, float]:
+    c, s = math.cos(angle), math.sin(angle)
+    return (0.0 if abs(c) < _SNAP else c), (0.0 if abs(s) < _SNAP else s)
+
+
+def _rotation_rpy(rpy) -> np.ndarray:
+    """``Rz(yaw) Ry(pitch) Rx(roll)`` (URDF's fixed-axis roll, pitch, yaw)."""
+    (cr, sr), (cp, sp), (cy, sy) = (_cos_sin(float(a)) for a in rpy)
+    Rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
+    Ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
+    Rz = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
+    return Rz @ Ry @ Rx
+
+
+def _read_origin(element: ET.Element, what: str) -> np.ndarray:
+    origin = element.find("origin")
+    if origin is None:
+        return np.eye(4)
+    xyz = _floats(origin.get("xyz"), 3, f"{what}: origin xyz", (0.0, 0.0, 0.0))
+    rpy = _floats(origin.get("rpy"), 3, f"{what}: origin rpy", (0.0, 0.0, 0.0))
+    return transform(_rotation_rpy(rpy), xyz)
+
+
+def _attribute(element: ET.Element, name: str, what: str) -> float | None:
+    text = element.get(name)
+    return None if text is None else float(_floats(text, 1, f"{what}: {name}")[0])
+
+
+def _link_body(link: ET.Element, name: str) -> Body:
+    """The body of one URDF link, in the link frame."""
+    what = f"link {name!r}"
+    inertial = link.find("inertial")
+    if inertial is None:
+        return Body(name, 0.0)
+    mass_element, inertia_element = inertial.find("mass"), inertial.find("inertia")
+    if mass_element is None or inertia_element is None:
+        raise ValueError(f"{what}: <inertial> needs a <mass> and an <inertia> element")
+    mass = _attribute(mass_element, "value", f"{what}: mass")
+    if mass is None:
+        raise ValueError(f"{what}: <mass> needs a value")
+    entries = {}
+    for key in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"):
+        entries[key] = _attribute(inertia_element, key, f"{what}: inertia")
+        if entries[key] is None:
+            raise ValueError(f"{what}: <inertia> needs the attribute {key}")
+    I = np.array([[entries["ixx"], entries["ixy"], entries["ixz"]],
+                  [entries["ixy"], entries["iyy"], entries["iyz"]],
+                  [entries["ixz"], entries["iyz"], entries["izz"]]])
+    check_inertia(mass, I, what)
+    placement = _read_origin(inertial, f"{what}: inertial")
+    R = placement[:3, :3]
+    return Body(name, mass, placement[:3, 3], R @ I @ R.T)
+
+
+def _limits(joint: ET.Element, kind: str, what: str) -> dict[str, float]:
+    out = {"lower": -math.inf, "upper": math.inf, "velocity": math.inf, "effort": math.inf}
+    limit = joint.find("limit")
+    if limit is None:
+        return out
+    for key in ("velocity", "effort"):
+        value = _attribute(limit, key, f"{what}: limit")
+        if value is not None and value < 0:
+            raise ValueError(f"{what}: the {key} limit must not be negative, got {value}")
+        if value:  # None or 0: no limit
+            out[key] = value
+    if kind != "continuous":
+        lower = _attribute(limit, "lower", f"{what}: limit") or 0.0
+        upper = _attribute(limit, "upper", f"{what}: limit") or 0.0
+        if lower != 0.0 or upper != 0.0:
+            out["lower"], out["upper"] = lower, upper
+    return out
+
+
+def _armature(joint: ET.Element, what: str) -> float:
+    element = joint.find(f"{{{NAMESPACE}}}armature")
+    if element is None:
+        return 0.0
+    value = _attribute(element, "value", f"{what}: armature")
+    if value is None:
+        raise ValueError(f"{what}: <casadi_manip:armature> needs a value")
+    return value
+
+
+def _names(elements: list[ET.Element], tag: str) -> dict[str, ET.Element]:
+    out: dict[str, ET.Element] = {}
+    for element in elements:
+        name = element.get("name")
+        if not name:
+            raise ValueError(f"a <{tag}> without a name")
+        if name in out:
+            raise ValueError(f"{tag} {name!r} is defined twice")
+        out[name] = element
+    return out
+
+
+def _endpoint(joint: ET.Element, end: str, links: dict, what: str) -> str:
+    element = joint.find(end)
+    link = None if element is None else element.get("link")
+    if not link:
+        raise ValueError(f"{what} has no <{end} link=...>")
+    if link not in links:
+        raise ValueError(f"{what}: its {end} link {link!r} does not exist")
+    return link
+
+
+def _quoted(names) -> str:
+    names = list(names)
+    shown = ", ".join(repr(n) for n in names[:5])
+    return shown + (f" and {len(names) - 5} more" if len(names) > 5 else "")
+
+
+def parse_urdf(source: str | os.PathLike, tool: str | None = None) -> dict:
+    """Read a URDF into the parts of a :class:`~casadi_manip.model.robot.Robot`.
+
+    The rules (joint order, kinds, fixed joints, limits, armature) are those of the
+    module docstring.  ``Robot.from_urdf`` is ``Robot(**parse_urdf(source, tool=tool))``.
+
+    Parameters
+    ----------
+    source : str or path-like
+        The path of a ``.urdf`` file, or URDF XML itself (a ``str`` that starts,
+        after whitespace, with ``<``).
+    tool : str, optional
+        The link where the tool frame sits and the external wrench acts.  Default:
+        the last link in depth-first order (visiting children in the order of their
+        joints' names), a leaf of the tree, such as UR5's ``tool0``.  It may be a link
+        merged by a fixed joint: the tool is then placed in its movable ancestor's
+        joint frame (or the base) with the composed fixed placement.
+
+    Returns
+    -------
+    dict
+        ``name`` (str, the robot's name), ``joints`` (tuple of
+        :class:`~casadi_manip.model.tree.Joint`, Pinocchio's order), ``bodies``
+        (tuple of :class:`~casadi_manip.model.tree.Body`, one per joint, named after
+        the joint's child link, with the links fixed to it merged in), ``tool``
+        (:class:`~casadi_manip.model.tree.Tool`) and ``base`` (4x4 identity: the root
+        link is the base frame).
+
+    Raises
+    ------
+    ValueError
+        Naming the joint or link at fault: a missing file, malformed XML, a root
+        element other than ``<robot>``, a floating, planar or unknown joint type, a
+        joint naming a missing link, a link with two parents (closed loops), several
+        root links, a non-physical inertia, a number that is not a finite decimal,
+        a ``tool`` that is not a link, or a URDF without a movable joint.
+    """
+    root = _read_root(source)
+    if root.tag != "robot":
+        raise ValueError(f"a URDF's root element is <robot>, got <{root.tag}>")
+    robot_name = root.get("name")
+    if not robot_name:
+        raise ValueError("the URDF's <robot> has no name")
+    links = _names(root.findall("link"), "link")
+    joints = _names(root.findall("joint"), "joint")
+    if not links:
+        raise ValueError(f"URDF robot {robot_name!r} has no link")
+
+    parent_joint: dict[str, str] = {}
+    children: dict[str, list[str]] = {name: [] for name in links}
+    for name, joint in joints.items():
+        what = f"joint {name!r}"
+        kind = joint.get("type")
+        if kind in _UNSUPPORTED:
+            raise ValueError(f"{what} is {kind}: only revolute, continuous, prismatic and fixed joints "
+                             "are supported")
+        if kind not in _MOVABLE and kind != "fixed":
+            raise ValueError(f"{what} has unknown type {kind!r}; expected revolute, continuous, prismatic "
+                             "or fixed")
+        parent = _endpoint(joint, "parent", links, what)
+        child = _endpoint(joint, "child", links, what)
+        if parent == child:
+            raise ValueError(f"{what} connects link {parent!r} to itself (closed loop)")
+        if child in parent_joint:
+            raise ValueError(f"link {child!r} has two parent joints, {parent_joint[child]!r} and {name!r}: "
+                             "a URDF must be a tree (closed loops are not supported)")
+        parent_joint[child] = name
+        children[parent].append(name)
+
+    roots = [name for name in links if name not in parent_joint]
+    if not roots:
+        raise ValueError(f"closed loop: every link has a parent joint (links {_quoted(links)})")
+    if len(roots) > 1:
+        raise ValueError(f"several root links {_quoted(roots)}: a URDF has exactly one")
+
+    tree_joints: list[Joint] = []
+    bodies: list[Body] = []
+    # link -> (index of the joint whose frame carries it, -1 for the base; its placement in that frame)
+    frames: dict[str, tuple[int, np.ndarray]] = {}
+    order: list[str] = []
+    stack: list[tuple[str, str | None]] = [(roots[0], None)]  # (link, joint from its parent)
+    while stack:
+        link, joint_name = stack.pop()
+        order.append(link)
+        body = _link_body(links[link], link)
+        if joint_name is None:
+            frames[link] = (-1, np.eye(4))
+        else:
+            joint = joints[joint_name]
+            what = f"joint {joint_name!r}"
+            kind = joint.get("type")
+            owner, placement = frames[_endpoint(joint, "parent", links, what)]
+            origin = placement @ _read_origin(joint, what)
+            if kind == "fixed":
+                frames[link] = (owner, origin)
+                if owner >= 0:
+                    bodies[owner] = bodies[owner].merged(body, origin)
+            else:
+                axis_element = joint.find("axis")
+                axis = _floats(None if axis_element is None else axis_element.get("xyz"), 3,
+                               f"{what}: axis", (1.0, 0.0, 0.0))
+                tree_joints.append(Joint(joint_name, _MOVABLE[kind], owner, origin, axis,
+                                         **_limits(joint, kind, what), armature=_armature(joint, what)))
+                bodies.append(body)
+                frames[link] = (len(tree_joints) - 1, np.eye(4))
+        stack.extend((joints[j].find("child").get("link"), j) for j in sorted(children[link], reverse=True))
+
+    unreached = [name for name in links if name not in frames]
+    if unreached:
+        raise ValueError(f"closed loop through links {_quoted(unreached)}: they cannot be reached from the "
+                         f"root link {roots[0]!r}")
+    if not tree_joints:
+        raise ValueError(f"URDF robot {robot_name!r} has no movable joint (revolute, continuous or prismatic)")
+    tool_link = order[-1] if tool is None else tool
+    if not isinstance(tool_link, str) or tool_link not in frames:
+        raise ValueError(f"tool {tool_link!r} is not a link of the URDF (links {_quoted(order)})")
+    owner, placement = frames[tool_link]
+    return {"name": robot_name, "joints": tuple(tree_joints), "bodies": tuple(bodies),
+            "tool": Tool(tool_link, owner, placement), "base": np.eye(4)}
+
+
+# ============================================================================ writing
+def _robot_class():
+    try:
+        from .robot import Robot
+    except ModuleNotFoundError as err:  # casadi_manip.model.robot is optional here
+        if err.name != f"{__package__}.robot":
+            raise
+        return None
+    return Robot
+
+
+def _as_robot(robot):
+    """The robot tree of ``robot``: a ``Robot``, or the ``.robot`` of a ``MobileManipulator``."""
+    robot_class = _robot_class()
+    if robot_class is not None and isinstance(robot, robot_class):
+        return robot
+    if hasattr(robot, "robot"):
+        if robot.robot is None:
+            raise ValueError("only a rigid-body model has a URDF, such as the MobileManipulator model "
+                             f"'consistent'; this one's model is {getattr(robot, 'model', None)!r} (the "
+                             "'paper' and 'eq39' energies are not those of a rigid-body chain)")
+        return robot.robot
+    if all(hasattr(robot, attr) for attr in ("joints", "bodies", "tool")):
+        return robot
+    raise ValueError(f"robot must be a casadi_manip Robot or MobileManipulator, got {type(robot).__name__}")
+
+
+def _tree(robot) -> tuple[tuple[Joint, ...], tuple[Body, ...], Tool | None]:
+    joints, bodies = tuple(robot.joints), tuple(robot.bodies)
+    if len(bodies) != len(joints) or not joints:
+        raise ValueError(f"a robot needs one body per joint, got {len(joints)} joints and {len(bodies)} bodies")
+    for j in joints:
+        if not isinstance(j, Joint):
+            raise ValueError(f"robot.joints must hold casadi_manip Joints, got {type(j).__name__}")
+    for b in bodies:
+        if not isinstance(b, Body):
+            raise ValueError(f"robot.bodies must hold casadi_manip Bodies, got {type(b).__name__}")
+    return joints, bodies, getattr(robot, "tool", None)
+
+
+def _urdf_order(joints: tuple[Joint, ...]) -> list[int]:
+    """Indices of ``joints`` in the order Pinocchio numbers them in :func:`to_urdf`'s file
+    (depth first, the children of a joint by name): ``range(n)`` when siblings are sorted."""
+    children: dict[int, list[int]] = {i: [] for i in range(-1, len(joints))}
+    for i, j in enumerate(joints):
+        children[j.parent].append(i)
+    order, stack = [], sorted(children[-1], key=lambda i: joints[i].name, reverse=True)
+    while stack:
+        i = stack.pop()
+        order.append(i)
+        stack.extend(sorted(children[i], key=lambda k: joints[k].name, reverse=True))
+    return order
+
+
+def urdf_joint_names(robot) -> list[str]:
+    """Names of the URDF's movable joints, in the order Pinocchio numbers them.
+
+    That is depth first, the children of a link by joint name: ``robot.joint_names``
+    whenever sibling joints are in name order (a chain, or any robot read by
+    :func:`parse_urdf`).  :func:`urdf_armature` and :func:`urdf_coordinate_scale`
+    use the same order.
+    """
+    joints, _, _ = _tree(_as_robot(robot))
+    return [joints[i].name for i in _urdf_order(joints)]
+
+
+def urdf_armature(robot) -> np.ndarray:
+    """Armature (rotor inertia) of each URDF joint in URDF coordinates, ``armature / scale^2``.
+
+    Shape ``(n_joints,)``, in :func:`urdf_joint_names` order.  For the paper's robot,
+    entry 0 is the wheels' inertia seen by the rail coordinate ``x``,
+    ``n_wheels * wheel_inertia / r^2`` [kg].  Set it with
+    ``pinocchio_model.armature = urdf_armature(robot)``.
+    """
+    joints, _, _ = _tree(_as_robot(robot))
+    return np.array([joints[i].armature / joints[i].scale**2 for i in _urdf_order(joints)])
+
+
+def urdf_coordinate_scale(robot) -> np.ndarray:
+    """``s`` (the joints' ``scale``), shape ``(n_joints,)``: URDF coordinates are ``s * q``.
+
+    In :func:`urdf_joint_names` order.  Velocities and accelerations scale like
+    ``q``, generalized forces inversely (``tau_urdf = tau / s``), and the mass matrix
+    as ``D = diag(s) D_urdf diag(s)``.  For the paper's robot ``s = (r, 1, ..., 1)``:
+    the rail joint of the URDF is the chassis position ``x = r * theta0``.
+    """
+    joints, _, _ = _tree(_as_robot(robot))
+    return np.array([joints[i].scale for i in _urdf_order(joints)])
+
+
+def regularize_inertia(inertia, eps: float) -> np.ndarray:
+    """A rotational inertia (about the centre of mass) that MuJoCo accepts, close to ``inertia``.
+
+    With ``l1 <= l2 <= l3`` the principal moments (negative ones, from rounding,
+    taken as 0) and ``eps > 0``:
+
+    1. every moment below ``eps`` is increased by ``eps`` (so all are at least ``eps``);
+    2. if then ``l1 + l2 < l3 + eps``, the two smaller moments are raised to
+       ``max(l1, h)`` and ``max(l2, h)``, with the level ``h`` that makes their sum
+       exactly ``l3 + eps`` (the smallest is raised first, and both together once
+       they are equal).
+
+    The principal axes are kept, so equal moments stay equal and the result does
+    not depend on how an eigen-solver picks axes in a degenerate eigenspace.  The
+    result is positive definite and satisfies the triangle inequalities with a margin
+    ``eps`` (MuJoCo requires positive principal moments and ``A + B >= C``; the
+    margin keeps its own eigen-decomposition on the right side).  A tensor that
+    already has both margins is returned unchanged.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from casadi_manip.model.urdf import regularize_inertia
+    >>> np.diag(regularize_inertia(np.diag([0.0, 0.0, 1e-3]), 1e-6)).tolist()  # the paper's link 1
+    [0.0005005, 0.0005005, 0.001]
+    >>> np.diag(regularize_inertia(np.diag([1e-3, 1e-3, 0.0]), 1e-6)).tolist()  # a rod along z
+    [0.001, 0.001, 1e-06]
+    """
+    eps = _check_eps(eps)
+    I = np.asarray(inertia, dtype=float)
+    if I.shape != (3, 3) or not np.all(np.isfinite(I)):
+        raise ValueError(f"inertia must be a finite 3x3 matrix, got {I.tolist()}")
+    moments, axes = np.linalg.eigh(0.5 * (I + I.T))
+    moments = np.maximum(moments, 0.0)
+    new = np.where(moments < eps, moments + eps, moments)
+    order = np.argsort(new, kind="stable")
+    small = order[:2]
+    a, b = new[small]
+    target = new[order[2]] + eps
+    if a + b < target:
+        h = target - b if target - b <= b else 0.5 * target
+        new[small] = np.maximum(new[small], h)
+    if np.array_equal(new, moments) and np.array_equal(I, I.T):
+        return I.copy()
+    return (axes * new) @ axes.T
+
+
+def _check_eps(eps) -> float:
+    if isinstance(eps, bool) or not isinstance(eps, (int, float, np.integer, np.floating)):
+        raise ValueError(f"regularize must be None or a positive number [kg m^2], got {eps!r}")
+    eps = float(eps)
+    if not (math.isfinite(eps) and eps > 0):
+        raise ValueError(f"regularize must be None or a positive number [kg m^2], got {eps}")
+    return eps
 
 
 def _num(value: float) -> str:
@@ -88,21 +542,6 @@ def _vec(values) -> str:
     return " ".join(_num(v) for v in values)
 
 
-def _cos_sin(angle: float) -> tuple[float, float]:
-    c, s = math.cos(angle), math.sin(angle)
-    return (0.0 if abs(c) < _SNAP else c), (0.0 if abs(s) < _SNAP else s)
-
-
-def _rot_x(angle: float) -> np.ndarray:
-    c, s = _cos_sin(angle)
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
-
-
-def _rot_z(angle: float) -> np.ndarray:
-    c, s = _cos_sin(angle)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
 def _rpy(R: np.ndarray) -> tuple[float, float, float]:
     """URDF ``rpy`` (fixed axes x, y, z): ``R = Rz(yaw) Ry(pitch) Rx(roll)``."""
     pitch = math.atan2(-R[2, 0], math.hypot(R[0, 0], R[1, 0]))
@@ -112,139 +551,154 @@ def _rpy(R: np.ndarray) -> tuple[float, float, float]:
     return math.atan2(math.copysign(1.0, -R[2, 0]) * R[0, 1], R[1, 1]), pitch, 0.0
 
 
-def _fixed_part(link: DHLink) -> tuple[np.ndarray, np.ndarray]:
-    """``F = Tz(d) Tx(a) Rx(alpha)`` of a DH link as (rotation, translation)."""
-    return _rot_x(link.alpha), np.array([link.a, 0.0, link.d])
+def _origin(T: np.ndarray) -> str:
+    return f'<origin xyz="{_vec(T[:3, 3])}" rpy="{_vec(_rpy(T[:3, :3]))}"/>'
 
 
-def _origin(R: np.ndarray, p: np.ndarray) -> str:
-    return f'<origin xyz="{_vec(p)}" rpy="{_vec(_rpy(R))}"/>'
-
-
-def _inertial(mass: float, com: np.ndarray, inertia: np.ndarray, indent: str) -> list[str]:
-    I = 0.5 * (inertia + inertia.T)
+def _inertial(body: Body, eps: float | None, indent: str) -> list[str]:
+    I = body.inertia if eps is None else regularize_inertia(body.inertia, eps)
     names = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
     values = (I[0, 0], I[0, 1], I[0, 2], I[1, 1], I[1, 2], I[2, 2])
     attrs = " ".join(f'{n}="{_num(v)}"' for n, v in zip(names, values))
     return [f"{indent}<inertial>",
-            f'{indent}  <origin xyz="{_vec(com)}" rpy="0.0 0.0 0.0"/>',
-            f'{indent}  <mass value="{_num(mass)}"/>',
+            f'{indent}  <origin xyz="{_vec(body.com)}" rpy="0.0 0.0 0.0"/>',
+            f'{indent}  <mass value="{_num(body.mass)}"/>',
             f"{indent}  <inertia {attrs}/>",
             f"{indent}</inertial>"]
 
 
-def _limit() -> str:
-    lim = _num(_LIMIT)
-    return f'<limit lower="{_num(-_LIMIT)}" upper="{lim}" effort="{lim}" velocity="{lim}"/>'
+def _limit(joint: Joint) -> str:
+    """The ``<limit>`` of a joint in URDF coordinates ``x = s q``, placeholders for infinite limits."""
+    s = joint.scale
+    lower, upper = sorted((s * joint.lower, s * joint.upper))
+    velocity, effort = abs(s) * joint.velocity, joint.effort / abs(s)
+
+    def finite(value: float, placeholder: float) -> str:
+        return _num(value if math.isfinite(value) else placeholder)
+
+    return (f'<limit lower="{finite(lower, -PLACEHOLDER_LIMIT)}" upper="{finite(upper, PLACEHOLDER_LIMIT)}" '
+            f'effort="{finite(effort, PLACEHOLDER_LIMIT)}" velocity="{finite(velocity, PLACEHOLDER_LIMIT)}"/>')
 
 
-def urdf_joint_names(robot) -> list[str]:
-    """Names of the URDF's moving joints, in Pinocchio's order: ``rail, joint1, ..., jointk``."""
-    desc = _consistent_description(robot)
-    return ["rail"] + [f"joint{k}" for k in range(1, desc.n_dynamic_links + 1)]
+def _unique(name: str, taken: set[str]) -> str:
+    out, k = name, 0
+    while out in taken:
+        out, k = f"{name}_{k}", k + 1
+    return out
 
 
-def urdf_armature(robot) -> np.ndarray:
-    """Armature (rotor inertia) of each URDF joint, shape ``(n_dof,)``.
-
-    Entry 0 is the wheels' inertia seen by the rail coordinate ``x``,
-    ``n_wheels * wheel_inertia / r^2`` [kg]; the arm joints have none.  Set it with
-    ``pinocchio_model.armature[:] = urdf_armature(robot)``.
-    """
-    desc = _consistent_description(robot)
-    b = desc.base
-    arm = np.zeros(desc.n_dof)
-    arm[0] = b.n_wheels * b.wheel_inertia / b.wheel_radius**2
-    return arm
+def _comment(text: str) -> str:
+    return text.replace("--", "- -")
 
 
-def urdf_coordinate_scale(robot) -> np.ndarray:
-    """``s = (r, 1, ..., 1)``, shape ``(n_dof,)``: URDF coordinates are ``s * q``.
-
-    The rail joint of the URDF is the chassis position ``x = r * theta0``; the arm
-    joints are the same angles.  Velocities and accelerations scale like ``q``,
-    generalized forces inversely (``tau_urdf = tau / s``), and the mass matrix as
-    ``D = diag(s) D_urdf diag(s)``.
-    """
-    desc = _consistent_description(robot)
-    s = np.ones(desc.n_dof)
-    s[0] = desc.base.wheel_radius
-    return s
-
-
-def to_urdf(robot) -> str:
-    """URDF of the rigid-body model of ``robot`` (rail, chassis, dynamic links, wrist centre).
+def to_urdf(robot, regularize: float | None = None) -> str:
+    """URDF text of a robot tree: its joints, bodies and tool.
 
     Parameters
     ----------
-    robot : MobileManipulator
-        A robot whose ``model`` is ``"consistent"``.
+    robot : Robot or MobileManipulator
+        A :class:`~casadi_manip.model.robot.Robot` (or any object with its ``joints``,
+        ``bodies``, ``tool`` and, optionally, ``name``, ``base`` and ``gravity``), or
+        a :class:`~casadi_manip.MobileManipulator`, whose rigid-body tree
+        ``robot.robot`` is written.
+    regularize : float, optional
+        ``None`` (default): the exact inertia tensors.  A number ``eps`` [kg m^2]:
+        every body's rotational inertia about its centre of mass is replaced by
+        ``regularize_inertia(inertia, eps)``: principal moments below ``eps`` are
+        raised by ``eps``, then the smaller moments are raised until the two smaller
+        sum to the largest plus ``eps`` (exactly as :func:`regularize_inertia` says),
+        principal axes, masses and centres of mass unchanged.  MuJoCo needs it for
+        tensors such as the paper's ``diag(0, 0, I)`` (a link turned about z only),
+        a rod or a point mass; it does not help a massless moving body, which MuJoCo
+        refuses too.
 
     Returns
     -------
     str
-        The URDF document.  Its coordinates are ``urdf_coordinate_scale(robot) * q``;
-        the wheels' inertia is :func:`urdf_armature` and gravity
-        ``robot.description.gravity`` along -Z, neither of which URDF can express
-        (see the module docstring).
+        The URDF document.  The root link is ``world`` (``world_0``, ... if a body
+        is so named) and carries ``robot.base``, composed into the placements of the
+        joints on the base (the file has no base placement).  Joint ``i`` moves link
+        ``bodies[i].name``; the tool is a fixed child link ``robot.tool.name`` (no
+        extra link if the tool is a body's own frame, with that body's name).  Joint
+        coordinates are ``urdf_coordinate_scale(robot) * q``, the armature is
+        :func:`urdf_armature` in ``<casadi_manip:armature>``, infinite limits are
+        written as :data:`PLACEHOLDER_LIMIT` (so a continuous joint is written as a
+        revolute one with limits ``-/+ 1e4``, and a model built from the file has
+        ``nq == nv``), and gravity is in a comment (module docstring).  For a robot
+        with ``scale = 1`` everywhere, ``parse_urdf(to_urdf(robot))`` has the same
+        dynamics, to rounding, and ``parse_urdf(text, tool=robot.tool.name)`` its tool.
 
     Raises
     ------
     ValueError
-        If ``robot`` is not a :class:`~casadi_manip.MobileManipulator` or its model
-        is not ``"consistent"`` (the ``paper`` and ``eq39`` energies are not a
-        rigid-body chain).
+        If ``robot`` is neither a robot nor a ``MobileManipulator``, is a
+        ``MobileManipulator`` variant that is not a rigid-body tree (``"paper"``,
+        ``"eq39"``), has two bodies of the same name (or a tool named like a body
+        other than its own), or if ``regularize`` is not ``None`` or a positive number.
     """
-    desc = _consistent_description(robot)
-    b = desc.base
-    k_dyn = desc.n_dynamic_links
-    armature = urdf_armature(robot)[0]
-    eye, zero = np.eye(3), np.zeros(3)
+    robot = _as_robot(robot)
+    joints, bodies, tool = _tree(robot)
+    eps = None if regularize is None else _check_eps(regularize)
+    name = str(getattr(robot, "name", None) or "robot")
+    base = getattr(robot, "base", None)
+    base = np.eye(4) if base is None else np.asarray(base, dtype=float)
+    gravity = getattr(robot, "gravity", None)
+
+    link_names = [b.name for b in bodies]
+    duplicated = sorted({n for n in link_names if link_names.count(n) > 1})
+    if duplicated:
+        raise ValueError(f"bodies {_quoted(duplicated)} appear twice: URDF link names must be unique")
+    tool_joint = tool_link = None
+    if tool is not None:
+        at_body = tool.joint >= 0 and bodies[tool.joint].name == tool.name
+        if at_body and np.allclose(tool.placement, np.eye(4), rtol=0, atol=1e-15):
+            tool = None  # the tool frame is its body's frame: that link is the tool
+        elif tool.name in link_names:
+            raise ValueError(f"the tool {tool.name!r} is named like a body but is not that body's frame")
+        else:
+            tool_link = tool.name
+            tool_joint = _unique(f"{tool.name}_joint", {j.name for j in joints})
+    root = _unique("world", set(link_names) | {tool_link})
+
+    scaled = [j for j in joints if j.scale != 1.0]
     out = ['<?xml version="1.0"?>',
-           "<!-- Generated by casadi_manip.model.urdf.to_urdf: the rigid-body ('consistent') model of",
-           f"     {desc.name!s}: rail, chassis and DH links 1..{k_dyn}. The rail coordinate is",
-           f"     x = r*theta0 with r = {_num(b.wheel_radius)} m. Not expressible in URDF:",
-           f"     gravity {_num(desc.gravity)} m/s^2 along -Z, and the rail armature (wheel inertia)",
-           f"     n_wheels*wheel_inertia/r^2 = {_num(armature)} kg (see <casadi_manip:armature>).",
-           "     Joint limits are placeholders: the paper gives none. -->",
-           f'<robot name={quoteattr(desc.name)} xmlns:casadi_manip="{NAMESPACE}">',
-           '  <link name="world"/>',
-           '  <joint name="rail" type="prismatic">',
-           '    <parent link="world"/>',
-           '    <child link="chassis"/>',
-           f"    {_origin(eye, zero)}",
-           '    <axis xyz="1.0 0.0 0.0"/>',
-           f"    {_limit()}",
-           f"    <!-- armature {b.n_wheels} * {_num(b.wheel_inertia)} / {_num(b.wheel_radius)}^2 [kg] -->",
-           f'    <casadi_manip:armature value="{_num(armature)}"/>',
-           "  </joint>",
-           '  <link name="chassis">',
-           *_inertial(b.n_wheels * b.wheel_mass + b.chassis_mass, np.array([0.0, 0.0, b.com_height]),
-                      np.zeros((3, 3)), "    "),
-           "  </link>"]
-    parent, R_prev, p_prev = "chassis", eye, np.array([0.0, 0.0, b.height])
-    for k in range(1, k_dyn + 1):
-        link = desc.arm[k - 1]
-        name = f"link{k}"
-        out += [f'  <joint name="joint{k}" type="revolute">',
-                f'    <parent link="{parent}"/>',
-                f'    <child link="{name}"/>',
-                f"    {_origin(R_prev @ _rot_z(link.theta_offset), p_prev)}",
-                '    <axis xyz="0.0 0.0 1.0"/>',
-                f"    {_limit()}",
-                "  </joint>"]
-        R_F, p_F = _fixed_part(link)
-        com = R_F @ np.asarray(link.com) + p_F
-        inertia = R_F @ np.asarray(link.inertia) @ R_F.T
-        out += [f'  <link name="{name}">', *_inertial(link.mass, com, inertia, "    "), "  </link>"]
-        parent, R_prev, p_prev = name, R_F, p_F
-    out += [f"  <!-- The point where the wrench F acts: the origin of DH frame {k_dyn} (CONVENTIONS.md). -->",
-            '  <joint name="wrist_centre_joint" type="fixed">',
-            f'    <parent link="{parent}"/>',
-            '    <child link="wrist_centre"/>',
-            f"    {_origin(R_prev, p_prev)}",
-            "  </joint>",
-            '  <link name="wrist_centre"/>',
-            "</robot>",
-            ""]
+           f"<!-- Generated by casadi_manip.model.urdf.to_urdf from the robot {_comment(name)}.",
+           "     Not expressible in URDF:"]
+    if gravity is not None:
+        out.append(f"     gravity {_vec(np.asarray(gravity, dtype=float).ravel())} m/s^2 (world frame);")
+    if scaled:
+        out.append(f"     the transmissions of {_comment(_quoted(j.name for j in scaled))}: the URDF coordinate"
+                   " is x = scale*q;")
+    out += ["     the armature (rotor inertia, in URDF coordinates) in <casadi_manip:armature>.",
+            f"     Infinite joint limits are written as {_num(PLACEHOLDER_LIMIT)}."
+            + (f" Inertias regularized with eps = {_num(eps)} kg m^2." if eps is not None else ""),
+            "-->",
+            f'<robot name={quoteattr(name)} xmlns:casadi_manip="{NAMESPACE}">',
+            f"  <link name={quoteattr(root)}/>"]
+    for joint, body in zip(joints, bodies):
+        parent = root if joint.parent < 0 else bodies[joint.parent].name
+        origin = base @ joint.origin if joint.parent < 0 else joint.origin
+        out += [f"  <joint name={quoteattr(joint.name)} type=\"{joint.kind}\">",
+                f"    <parent link={quoteattr(parent)}/>",
+                f"    <child link={quoteattr(body.name)}/>",
+                f"    {_origin(origin)}",
+                f'    <axis xyz="{_vec(joint.axis)}"/>',
+                f"    {_limit(joint)}"]
+        if joint.scale != 1.0:
+            out.append(f"    <!-- x = {_num(joint.scale)} * q -->")
+        if joint.armature != 0.0:
+            out.append(f'    <casadi_manip:armature value="{_num(joint.armature / joint.scale**2)}"/>')
+        out += ["  </joint>",
+                f"  <link name={quoteattr(body.name)}>", *_inertial(body, eps, "    "), "  </link>"]
+    if tool is not None:
+        parent = root if tool.joint < 0 else bodies[tool.joint].name
+        placement = base @ tool.placement if tool.joint < 0 else tool.placement
+        out += ["  <!-- The tool frame, where the external wrench acts. -->",
+                f'  <joint name={quoteattr(tool_joint)} type="fixed">',
+                f"    <parent link={quoteattr(parent)}/>",
+                f"    <child link={quoteattr(tool_link)}/>",
+                f"    {_origin(placement)}",
+                "  </joint>",
+                f"  <link name={quoteattr(tool_link)}/>"]
+    out += ["</robot>", ""]
     return "\n".join(out)

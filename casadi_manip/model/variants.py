@@ -16,39 +16,38 @@ members is a valid ``model=`` argument too.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
+import types
+from typing import TYPE_CHECKING
 
 import casadi as ca
+import numpy as np
 
-from .description import RobotDescription
-from .kinematics import angular_velocity, chain_frames
+from .kinematics import chain_frames, geometric_jacobian
+from .lagrangian import EquationsOfMotion, equations_of_motion
 from .parameters import Parameters
 
-__all__ = ["VARIANTS", "PaperReading", "chain_energies", "resolve_variant", "variant_names"]
+if TYPE_CHECKING:
+    from .paper import MobileManipulator
+
+__all__ = ["PAPER_INERTIAL_FIELDS", "VARIANTS", "PaperReading", "RigidBody", "resolve_variant", "variant_names"]
+
+#: The inertial fields of Table 2: the parameter vector ``p`` of the printed energies.
+PAPER_INERTIAL_FIELDS = ("m_w", "m_b", "m1", "m2", "m3", "I_wy", "I_1z", "I_2y", "I_2z", "I_3y", "I_3z")
 
 
-def chain_energies(desc: RobotDescription, q: ca.SX, qd: ca.SX) -> tuple[ca.SX, ca.SX]:
-    """Kinetic and potential energy of the description's wheels, chassis and links.
+@dataclasses.dataclass(frozen=True)
+class RigidBody:
+    """The rigid-body model of the description: its :class:`~casadi_manip.model.robot.Robot`
+    (recursive algorithms), with ``p`` the 10 standard parameters of each body."""
 
-    Each dynamic link contributes ``1/2 m v^T v + 1/2 w_b^T I w_b`` with ``v`` the
-    velocity of its centre of mass and ``w_b = R^T omega`` its angular velocity in
-    its own DH frame, both by automatic differentiation of the DH chain.
-    """
-    b, g = desc.base, desc.gravity
-    v_base = b.wheel_radius * qd[0]
-    T = b.n_wheels * (0.5 * b.wheel_mass * v_base**2 + 0.5 * b.wheel_inertia * qd[0] ** 2)
-    T += 0.5 * b.chassis_mass * v_base**2
-    U = (b.n_wheels * b.wheel_mass + b.chassis_mass) * g * b.com_height
-    frames = chain_frames(desc, q)
-    for i in range(desc.n_dynamic_links):
-        link = desc.arm[i]
-        R, p = frames[i + 1][0:3, 0:3], frames[i + 1][0:3, 3]
-        com = p + R @ ca.DM(link.com)
-        v = ca.jtimes(com, q, qd)
-        w_b = R.T @ angular_velocity(R, q, qd)
-        T += 0.5 * link.mass * ca.dot(v, v) + 0.5 * w_b.T @ ca.DM(link.inertia) @ w_b
-        U += link.mass * g * com[2]
-    return T, U
+    rigid_body = True
+
+    def label(self) -> str:
+        return "consistent"
+
+    def equations(self, mm: MobileManipulator) -> tuple[EquationsOfMotion, tuple[str, ...], np.ndarray]:
+        robot = mm.robot
+        return robot.eom, robot.parameter_names, robot.inertial_parameters()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -76,6 +75,8 @@ class PaperReading:
     inertia_frame: str = "world"
     n_wheels: int = 4
 
+    rigid_body = False
+
     def __post_init__(self) -> None:
         if self.inertia_frame not in ("world", "link"):
             raise ValueError(f"inertia_frame must be 'world' or 'link', got {self.inertia_frame!r}")
@@ -95,8 +96,25 @@ class PaperReading:
             diffs.append(f"Eq. 31 with {self.n_wheels} wheels")
         return "; ".join(diffs) if diffs else "as printed"
 
+    def equations(self, mm: MobileManipulator) -> tuple[EquationsOfMotion, tuple[str, ...], np.ndarray]:
+        """The Lagrangian of the printed energies, with ``p`` the Table 2 inertial fields
+        (:data:`PAPER_INERTIAL_FIELDS`) as symbols and the lengths as numbers."""
+        desc = mm.description
+        if desc.name != "paper" or desc.n_dof != 4:
+            raise ValueError("the paper's printed energies exist only for the paper's 4-joint robot; "
+                             "use model='consistent' for another description")
+        n = desc.n_dof
+        q, qd = ca.SX.sym("q", n), ca.SX.sym("qd", n)
+        p = ca.SX.sym("p", len(PAPER_INERTIAL_FIELDS))
+        values = mm.params.as_dict()
+        values.update({name: p[k] for k, name in enumerate(PAPER_INERTIAL_FIELDS)})
+        T, U = self.energies(types.SimpleNamespace(**values), q, qd)
+        J = geometric_jacobian(chain_frames(desc, q)[-1], q)
+        p0 = np.array([getattr(mm.params, name) for name in PAPER_INERTIAL_FIELDS])
+        return equations_of_motion(q, qd, T, U, J, p), PAPER_INERTIAL_FIELDS, p0
+
     def energies(self, p: Parameters, q: ca.SX, qd: ca.SX) -> tuple[ca.SX, ca.SX]:
-        """``(T, U)`` of Eqs. 12-31 under this reading."""
+        """``(T, U)`` of Eqs. 12-31 under this reading (``p`` may hold SX masses and inertias)."""
         th1, th2, th3 = q[1], q[2], q[3]
         c1, s1 = ca.cos(th1), ca.sin(th1)
         rho2 = p.a2 / 2 * ca.cos(th2)  # Eq. 23, x and y
@@ -112,8 +130,8 @@ class PaperReading:
         if self.inertia_frame == "link":
             w2 = _ry(th2) @ w2
             w3 = _ry(th2 + th3) @ w3
-        I2 = ca.diag(ca.DM([0.0, p.I_2y, p.I_2z]))
-        I3 = ca.diag(ca.DM([0.0, p.I_3y, p.I_3z]))
+        I2 = ca.diag(ca.vertcat(0.0, p.I_2y, p.I_2z))
+        I3 = ca.diag(ca.vertcat(0.0, p.I_3y, p.I_3z))
         T_w = 0.5 * p.m_w * vb**2 + 0.5 * p.I_wy * qd[0] ** 2  # Eq. 12 with Eq. 26
         T_b = 0.5 * p.m_b * vb**2  # Eq. 18
         T_1 = 0.5 * p.m1 * vb**2 + 0.5 * p.I_1z * qd[1] ** 2  # Eq. 19 with Eq. 27
@@ -134,26 +152,12 @@ def _ry(angle: ca.SX) -> ca.SX:
     return ca.vertcat(ca.horzcat(c, 0, s), ca.horzcat(0, 1, 0), ca.horzcat(-s, 0, c))
 
 
-EnergyFn = Callable[[RobotDescription, Parameters, ca.SX, ca.SX], tuple[ca.SX, ca.SX]]
-
-
-def _reading(reading: PaperReading) -> EnergyFn:
-    def energies(desc: RobotDescription, p: Parameters, q: ca.SX, qd: ca.SX):
-        if desc.name != "paper" or desc.n_dof != 4:
-            raise ValueError("the paper's printed energies exist only for the paper's 4-joint robot; "
-                             "use model='consistent' for another description")
-        return reading.energies(p, q, qd)
-
-    return energies
-
-
-#: name -> (one-line description, energy function)
-VARIANTS: dict[str, tuple[str, EnergyFn]] = {
-    "consistent": ("rigid-body energies of the description (mid-point COMs, rotating inertia tensors)",
-                   lambda desc, p, q, qd: chain_energies(desc, q, qd)),
-    "paper": ("Eqs. 12-31 exactly as printed", _reading(PaperReading())),
+#: name -> (one-line description, variant)
+VARIANTS: dict[str, tuple[str, RigidBody | PaperReading]] = {
+    "consistent": ("rigid-body model of the description (mid-point COMs, rotating inertia tensors)", RigidBody()),
+    "paper": ("Eqs. 12-31 exactly as printed", PaperReading()),
     "eq39": ("the printed energies with Eq. 24 at the link-3 mid-point (a3/2): reproduces Eq. 39",
-             _reading(PaperReading(link3_a3=0.5))),
+             PaperReading(link3_a3=0.5)),
 }
 
 
@@ -162,10 +166,10 @@ def variant_names() -> tuple[str, ...]:
     return tuple(VARIANTS)
 
 
-def resolve_variant(model: str | PaperReading) -> tuple[str, EnergyFn]:
-    """``(name, energy function)`` of a variant name or a :class:`PaperReading`."""
+def resolve_variant(model: str | PaperReading) -> tuple[str, RigidBody | PaperReading]:
+    """``(name, variant)`` of a variant name or a :class:`PaperReading`."""
     if isinstance(model, PaperReading):
-        return f"paper[{model.label()}]", _reading(model)
+        return f"paper[{model.label()}]", model
     if not isinstance(model, str) or model not in VARIANTS:
         raise ValueError(f"unknown model {model!r}; expected one of {list(VARIANTS)} or a PaperReading")
     return model, VARIANTS[model][1]

@@ -1,21 +1,24 @@
-"""Optimal control: torque-limited point-to-point moves and nonlinear MPC tracking."""
+"""Optimal control of any robot: torque-limited point-to-point moves and nonlinear MPC tracking."""
 
-from .nmpc import ADAPTIVE_GAMMA, DEFAULT_Q, DEFAULT_R, NMPC, NMPCResult, simulate_nmpc
+from .nmpc import ADAPTIVE_GAMMA_FACTOR, DEFAULT_Q, DEFAULT_R, NMPC, NMPCResult, adaptive_gamma, simulate_nmpc
 from .point_to_point import (
-    DEFAULT_JOINT_BOUNDS,
     DEFAULT_T_BOUNDS,
     DEFAULT_TORQUE_LIMIT,
     EFFORT_REGULARISATION,
     MAX_SUBSTEP,
     OBJECTIVES,
+    PRISMATIC_BOUNDS,
+    RAIL_BOUNDS,
+    REVOLUTE_BOUNDS,
     PointToPointResult,
+    default_joint_bounds,
+    default_torque_limit,
     point_to_point,
     rk4_interval,
 )
 
 __all__ = [
-    "ADAPTIVE_GAMMA",
-    "DEFAULT_JOINT_BOUNDS",
+    "ADAPTIVE_GAMMA_FACTOR",
     "DEFAULT_Q",
     "DEFAULT_R",
     "DEFAULT_TORQUE_LIMIT",
@@ -24,8 +27,14 @@ __all__ = [
     "MAX_SUBSTEP",
     "NMPC",
     "OBJECTIVES",
+    "PRISMATIC_BOUNDS",
+    "RAIL_BOUNDS",
+    "REVOLUTE_BOUNDS",
     "NMPCResult",
     "PointToPointResult",
+    "adaptive_gamma",
+    "default_joint_bounds",
+    "default_torque_limit",
     "point_to_point",
     "rk4_interval",
     "simulate_nmpc",

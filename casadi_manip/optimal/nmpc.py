@@ -8,16 +8,25 @@
     + \\sum_{k=0}^{H-1} (u_k - \\tau^{ref}_k)^T R (u_k - \\tau^{ref}_k)
 
 subject to ``x_0 = x`` (the measured, interleaved state of Eq. 37),
-``x_{k+1} = RK4(x_k, u_k, dt; F_hat)`` (:func:`~casadi_manip.optimal.rk4_interval` on
-``state_derivative``, i.e. ``forward_dynamics(q, qd, tau, F_hat)``) and
+``x_{k+1} = RK4(x_k, u_k, dt; F_hat, p)`` (:func:`~casadi_manip.optimal.rk4_interval` on
+``state_derivative``, i.e. ``forward_dynamics(q, qd, tau, F_hat, p)``) and
 ``|u_k| <= torque_limit``, with ``e_k = x_k - x^{ref}_k``.  The torque reference
-``tau^ref_k = inverse_dynamics(q_ref_k, qd_ref_k, (qd_ref_{k+1} - qd_ref_k) / dt, F_hat)``
+``tau^ref_k = inverse_dynamics(q_ref_k, qd_ref_k, (qd_ref_{k+1} - qd_ref_k) / dt, F_hat, p)``
 is what the model needs to follow the reference exactly with the wrench ``F_hat``; penalising
 ``u - tau^ref`` instead of ``u`` lets the loop hold a load without a steady offset, if
-``F_hat`` is right.  The wrench ``F_hat`` (6) is a parameter, held constant over the horizon.
+``F_hat`` is right.  The wrench ``F_hat`` (6) and the inertial parameters ``p`` of the
+prediction model are parameters of the problem, held constant over the horizon; ``p``
+defaults to the model's nominal ones, so a new payload needs no new build.
+
+The robot is any model with the dynamics Functions of
+:class:`~casadi_manip.model.dynamics.DynamicsModel` (a
+:class:`~casadi_manip.model.robot.Robot` or the paper's
+:class:`~casadi_manip.model.paper.MobileManipulator`); the weights and the torque limits
+are sized from its ``n_dof`` joints, the limits default to its effort limits
+(:func:`~casadi_manip.optimal.point_to_point.default_torque_limit`).
 
 The problem is one ``nlpsol`` built once per :class:`NMPC`; its parameters are the state, the
-reference over the horizon and ``F_hat``.  The Hessian is the Gauss-Newton one (the cost is
+reference over the horizon, ``F_hat`` and ``p``.  The Hessian is the Gauss-Newton one (the cost is
 linear least squares in the decision variables, so it is the constant ``2 blockdiag(Q, ..., R)``;
 the curvature of the dynamics is left out), which needs first derivatives of the model only.
 Every step is warm started from the previous solution shifted by one sample.
@@ -28,13 +37,16 @@ while sqpmethod and qrqp are written in CasADi's own C runtime, which the genera
 :meth:`NMPC.codegen_function` returns the same problem on ``sqpmethod``/``qrqp`` as one
 ``casadi.Function`` (built on MX, so the generated C holds one RK4 interval and its Jacobian,
 looped over the horizon) that :func:`casadi_manip.codegen.compile_functions` compiles; the tests
-check that it returns the IPOPT torque.  Measured on 2 cores, horizon 10: about 11 s to compile
-at ``-O1`` (once; cached on disk), then about 2.3 ms per warm-started solve, against about 15-20
-ms for IPOPT and 9-14 ms for the interpreted ``sqpmethod``.
+check that it returns the IPOPT torque.  Measured on 2 cores for the paper's robot, horizon 10:
+about 11 s to compile at ``-O1`` (once; cached on disk), then about 2.3 ms per warm-started
+solve, against about 15-20 ms for IPOPT and 9-14 ms for the interpreted ``sqpmethod``.
 
 :func:`simulate_nmpc` closes the loop on the true plant with a zero-order hold between samples
 and feeds the NMPC either nothing (``F_hat = 0``), the true wrench, or the estimate of a law of
-:mod:`casadi_manip.control` (``"adaptive"``: ``F_hat' = -Gamma^-1 J s`` of Eq. 57).
+:mod:`casadi_manip.control` (``"adaptive"``: ``F_hat' = -Gamma^-1 J s`` of Eq. 57, made by
+:func:`~casadi_manip.control.make_controller` with the robot's gains and an adaptation
+:data:`ADAPTIVE_GAMMA_FACTOR` times slower).  The plant and the estimator are integrated together
+by :func:`~casadi_manip.simulate.closed_loop.closed_loop_rhs`, the one closed-loop builder.
 """
 
 from __future__ import annotations
@@ -47,30 +59,31 @@ import casadi as ca
 import numpy as np
 
 from .._checks import as_array, as_int, as_positive, as_vector, as_wrench
-from ..control.base import Controller, spd_gain
-from ..control.laws import GAMMA_EQ65
-from ..simulate.closed_loop import EDGE, read_inside, rk4_step
+from ..control.base import N_STATE, Controller, LawSymbols, default_gain, spd_gain
+from ..simulate.closed_loop import EDGE, closed_loop_rhs, read_inside, rk4_step
 from ..simulate.signals import Signal, constant_wrench
-from .point_to_point import DEFAULT_TORQUE_LIMIT, as_torque_limit, rk4_interval
+from .point_to_point import as_torque_limit, default_torque_limit, rk4_interval
 
 __all__ = [
-    "ADAPTIVE_GAMMA",
+    "ADAPTIVE_GAMMA_FACTOR",
     "DEFAULT_Q",
     "DEFAULT_R",
     "NMPC",
     "NMPCResult",
+    "adaptive_gamma",
     "simulate_nmpc",
 ]
 
-#: Default state weight, interleaved like the state: 1e4 per rad^2 of angle error, 10 per
-#: (rad/s)^2 of rate error.
-DEFAULT_Q = np.tile([1e4, 10.0], 4)
-#: Default torque weight: 1 per (N m)^2 of departure from the model's reference torque.
-DEFAULT_R = np.ones(4)
-#: Gamma of the ``"adaptive"`` estimator in :func:`simulate_nmpc`: ten times Eq. 65's (an
-#: adaptation ten times slower).  With Eq. 65's own Gamma the estimate, updated in continuous
-#: time but acting through torques held for 10 ms, diverges (|F_hat| ~ 1e4 within 1 s).
-ADAPTIVE_GAMMA = 10.0 * GAMMA_EQ65
+#: Default state weight of every joint, ``(angle, rate)``: 1e4 per rad^2 (or m^2) of position
+#: error, 10 per (rad/s)^2 of rate error; tiled over the joints in the interleaved order of Eq. 37.
+DEFAULT_Q = (1e4, 10.0)
+#: Default torque weight of every joint: 1 per (N m)^2 of departure from the model's reference torque.
+DEFAULT_R = 1.0
+#: The ``"adaptive"`` estimator of :func:`simulate_nmpc` uses this many times the robot's own
+#: Gamma (an adaptation ten times slower).  With the paper's Eq. 65 Gamma itself the estimate,
+#: updated in continuous time but acting through torques held for 10 ms, diverges
+#: (|F_hat| ~ 1e4 within 1 s).
+ADAPTIVE_GAMMA_FACTOR = 10.0
 
 _IPOPT = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False, "ipopt.max_iter": 100,
           "ipopt.tol": 1e-8, "ipopt.acceptable_tol": 1e-6, "ipopt.warm_start_init_point": "yes",
@@ -81,9 +94,25 @@ _SQP = {"qpsol": "qrqp", "qpsol_options": {"print_iter": False, "print_header": 
         "max_iter": 50, "tol_pr": 1e-8, "tol_du": 1e-6, "error_on_fail": False}
 
 
-def _weight(value, n: int, name: str, definite: bool) -> np.ndarray:
-    """A weight as a symmetric ``(n, n)`` matrix, positive semidefinite (or definite)."""
-    return spd_gain(value, n, name, definite=definite)
+def adaptive_gamma(robot) -> np.ndarray:
+    """Gamma of the ``"adaptive"`` estimator of :func:`simulate_nmpc`: :data:`ADAPTIVE_GAMMA_FACTOR`
+    times the robot's default (``robot.controller_defaults``, else the generic gains), ``(6, 6)``."""
+    return ADAPTIVE_GAMMA_FACTOR * spd_gain(default_gain(robot, "Gamma"), 6, "Gamma")
+
+
+def _state_weight(value, n: int, name: str) -> np.ndarray:
+    """A state weight as a symmetric ``(2n, 2n)`` matrix, positive semidefinite: a scalar, one
+    ``(angle, rate)`` pair for every joint, ``2n`` diagonal entries or a matrix."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be numeric, got {value!r}") from None
+    if arr.shape == (2,):
+        arr = np.tile(arr, n)
+    elif arr.ndim > 0 and arr.shape not in ((2 * n,), (2 * n, 2 * n)):
+        raise ValueError(f"{name} must be a scalar, 2 weights (angle, rate) for every joint, {2 * n} diagonal "
+                         f"entries or a {2 * n}x{2 * n} matrix, got shape {arr.shape}")
+    return spd_gain(arr, 2 * n, name, definite=False)
 
 
 class NMPC:
@@ -91,32 +120,43 @@ class NMPC:
 
     Parameters
     ----------
-    robot : MobileManipulator
-        The prediction model.
+    robot : Robot or MobileManipulator
+        The prediction model, ``n = robot.n_dof`` joints.
     horizon : int, default 10
         Prediction steps ``H``.
     dt : float, default 0.01
         Sample time and prediction step [s].
     Q : array_like, optional
-        State weight, scalar, 8 diagonal entries or ``(8, 8)``, in the interleaved order of
-        Eq. 37; positive semidefinite.  Default :data:`DEFAULT_Q`.
+        State weight, positive semidefinite, in the interleaved order of Eq. 37: a scalar, a
+        pair ``(angle, rate)`` for every joint, ``2n`` diagonal entries or ``(2n, 2n)``.
+        Default :data:`DEFAULT_Q` on every joint.
     R : array_like, optional
-        Torque weight (4 or ``(4, 4)``), positive definite.  Default :data:`DEFAULT_R`.
+        Torque weight, positive definite: a scalar, ``n`` diagonal entries or ``(n, n)``.
+        Default :data:`DEFAULT_R`, which suits joints of about 0.05 kg m^2 (the paper's robot).
+        The error a torque buys over the horizon scales as ``1 / D_ii``, so for heavier joints
+        lower ``R`` about as ``D_ii^-2`` (1e-2 for about 1 kg m^2) or lengthen the horizon.
     Q_terminal : array_like, optional
-        Weight of the last predicted state, default ``Q``.
-    torque_limit : float or array_like, default 10
-        ``|tau_i| <= torque_limit_i`` [N m].
+        Weight of the last predicted state (as ``Q``), default ``Q``.
+    torque_limit : float or array_like, optional
+        ``|tau_i| <= torque_limit_i`` [N m]; default
+        :func:`~casadi_manip.optimal.point_to_point.default_torque_limit` (the robot's effort
+        limits where finite, else 10).
     substeps : int, default 1
         RK4 steps per prediction step.
     solver : {"ipopt", "sqpmethod"}
         NLP solver of :meth:`step`; ``"sqpmethod"`` uses the ``qrqp`` QP solver.
     solver_options : dict, optional
         Added to the nlpsol options.
+    p : array_like, optional
+        The inertial parameters of the prediction model, default the nominal ones; each
+        :meth:`step` may give others.
 
     Attributes
     ----------
     solver : casadi.Function
         The ``nlpsol``.
+    p : numpy.ndarray
+        The default inertial parameters of the prediction.
     solve_times : list of float
         Wall time of every :meth:`step` solve [s].
     successes : list of bool
@@ -140,8 +180,8 @@ class NMPC:
     """
 
     def __init__(self, robot, horizon: int = 10, dt: float = 0.01, Q=None, R=None, Q_terminal=None,
-                 torque_limit=DEFAULT_TORQUE_LIMIT, substeps: int = 1, solver: str = "ipopt",
-                 solver_options: dict[str, Any] | None = None) -> None:
+                 torque_limit=None, substeps: int = 1, solver: str = "ipopt",
+                 solver_options: dict[str, Any] | None = None, p=None) -> None:
         horizon = as_int(horizon, "horizon")
         dt = as_positive(dt, "dt")
         if solver not in ("ipopt", "sqpmethod"):
@@ -150,10 +190,11 @@ class NMPC:
             raise ValueError(f"solver_options must be a dict, got {type(solver_options).__name__}")
         self.robot, self.horizon, self.dt = robot, int(horizon), dt
         n, ns = robot.n_dof, robot.n_state
-        self.Q = _weight(DEFAULT_Q if Q is None else Q, ns, "Q", definite=False)
-        self.R = _weight(DEFAULT_R if R is None else R, n, "R", definite=True)
-        self.Q_terminal = self.Q if Q_terminal is None else _weight(Q_terminal, ns, "Q_terminal", definite=False)
-        self.torque_limit = as_torque_limit(torque_limit, n)
+        self.Q = _state_weight(DEFAULT_Q if Q is None else Q, n, "Q")
+        self.R = spd_gain(DEFAULT_R if R is None else R, n, "R", definite=True)
+        self.Q_terminal = self.Q if Q_terminal is None else _state_weight(Q_terminal, n, "Q_terminal")
+        self.torque_limit = as_torque_limit(default_torque_limit(robot) if torque_limit is None else torque_limit, n)
+        self.p = robot.inertial_parameters() if p is None else as_vector(p, robot.n_params, "p")
         self.interval = rk4_interval(robot, substeps)
         self.solver_name = solver
         lim = np.tile(self.torque_limit, self.horizon)
@@ -172,18 +213,20 @@ class NMPC:
         x0 = S.sym("x0", ns)
         q_ref, qd_ref = S.sym("q_ref", n, H + 1), S.sym("qd_ref", n, H + 1)
         F_hat = S.sym("F_hat", 6)
+        theta = S.sym("p", self.robot.n_params)
         X, U = S.sym("X", ns, H + 1), S.sym("U", n, H)
         x_ref = ca.vertcat(*[v for i in range(n) for v in (q_ref[i, :], qd_ref[i, :])])
         qdd_ref = (qd_ref[:, 1:] - qd_ref[:, :-1]) / dt
-        tau_ref = self.robot.functions["inverse_dynamics"].map(H)(q_ref[:, :-1], qd_ref[:, :-1], qdd_ref, F_hat)
-        X_next = self.interval.map(H)(X[:, :-1], U, dt, F_hat)
+        tau_ref = self.robot.functions["inverse_dynamics"].map(H)(q_ref[:, :-1], qd_ref[:, :-1], qdd_ref, F_hat,
+                                                                  theta)
+        X_next = self.interval.map(H)(X[:, :-1], U, dt, F_hat, theta)
         g = ca.vertcat(X[:, 0] - x0, ca.vec(X[:, 1:] - X_next))
         E = X - x_ref
         dU = U - tau_ref
         f = (ca.sum1(ca.sum2(E[:, 1:H] * (ca.DM(self.Q) @ E[:, 1:H]))) + ca.bilin(ca.DM(self.Q_terminal), E[:, H], E[:, H])
              + ca.sum1(ca.sum2(dU * (ca.DM(self.R) @ dU))))
         w = ca.vertcat(ca.vec(X), ca.vec(U))
-        p = ca.vertcat(x0, ca.vec(q_ref), ca.vec(qd_ref), F_hat)
+        p = ca.vertcat(x0, ca.vec(q_ref), ca.vec(qd_ref), F_hat, theta)
         # Gauss-Newton: the cost is linear least squares in w, so its Hessian is the constant
         # 2 blockdiag(0, Q, ..., Q, Q_terminal, R, ..., R); the constraint curvature is left out.
         blocks = [np.zeros((ns, ns))] + [self.Q] * (H - 1) + [self.Q_terminal] + [self.R] * H
@@ -193,8 +236,8 @@ class NMPC:
                            ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
         self.n_w, self.n_g, self.n_p = w.numel(), g.numel(), p.numel()
         if S is ca.SX:
-            self.tau_ref = ca.Function("nmpc_tau_ref", [q_ref, qd_ref, F_hat], [tau_ref],
-                                       ["q_ref", "qd_ref", "F_hat"], ["tau_ref"])
+            self.tau_ref = ca.Function("nmpc_tau_ref", [q_ref, qd_ref, F_hat, theta], [tau_ref],
+                                       ["q_ref", "qd_ref", "F_hat", "p"], ["tau_ref"])
         return {"x": w, "p": p, "f": f, "g": g}, hess
 
     def _nlpsol(self, name: str, plugin: str, opts: dict[str, Any], S=ca.SX) -> ca.Function:
@@ -208,25 +251,30 @@ class NMPC:
         self._lam_w = np.zeros(self.n_w)
         self._lam_g = np.zeros(self.n_g)
 
-    def parameters(self, x, q_ref_traj, qd_ref_traj, F_hat=None) -> np.ndarray:
-        """The parameter vector ``p = (x, vec(q_ref^T), vec(qd_ref^T), F_hat)`` of the nlpsol."""
+    def parameters(self, x, q_ref_traj, qd_ref_traj, F_hat=None, p=None) -> np.ndarray:
+        """The parameter vector ``(x, vec(q_ref^T), vec(qd_ref^T), F_hat, p)`` of the nlpsol;
+        ``p`` (the inertial parameters) defaults to :attr:`p`."""
         H, n, ns = self.horizon, self.robot.n_dof, self.robot.n_state
         x = as_vector(x, ns, "x")
         q_ref = as_array(q_ref_traj, (H + 1, n), "q_ref_traj")
         qd_ref = as_array(qd_ref_traj, (H + 1, n), "qd_ref_traj")
         F_hat = as_wrench(F_hat, "F_hat")
-        return np.concatenate([x, q_ref.ravel(), qd_ref.ravel(), F_hat])
+        theta = self.p if p is None else as_vector(p, self.robot.n_params, "p")
+        return np.concatenate([x, q_ref.ravel(), qd_ref.ravel(), F_hat, theta])
 
-    def initial_guess(self, p: np.ndarray) -> np.ndarray:
-        """A cold start: the reference states and the model's reference torques (clipped)."""
+    def initial_guess(self, params: np.ndarray) -> np.ndarray:
+        """A cold start from the nlpsol parameters ``params`` (:meth:`parameters`): the
+        reference states and the model's reference torques (clipped)."""
         H, n, ns = self.horizon, self.robot.n_dof, self.robot.n_state
-        q_ref = p[ns:ns + n * (H + 1)].reshape(H + 1, n).T
-        qd_ref = p[ns + n * (H + 1):ns + 2 * n * (H + 1)].reshape(H + 1, n).T
+        params = as_vector(params, self.n_p, "params")
+        k = ns + 2 * n * (H + 1)
+        q_ref = params[ns:ns + n * (H + 1)].reshape(H + 1, n).T
+        qd_ref = params[ns + n * (H + 1):k].reshape(H + 1, n).T
         X = np.empty((ns, H + 1))
         X[0::2], X[1::2] = q_ref, qd_ref
-        X[:, 0] = p[:ns]
-        U = np.clip(np.array(self.tau_ref(q_ref, qd_ref, p[-6:])), -self.torque_limit[:, None],
-                    self.torque_limit[:, None])
+        X[:, 0] = params[:ns]
+        U = np.clip(np.array(self.tau_ref(q_ref, qd_ref, params[k:k + 6], params[k + 6:])),
+                    -self.torque_limit[:, None], self.torque_limit[:, None])
         return np.concatenate([X.T.ravel(), U.T.ravel()])
 
     def _shift(self, w: np.ndarray) -> np.ndarray:
@@ -237,17 +285,18 @@ class NMPC:
         U = np.vstack([U[1:], U[-1:]])
         return np.concatenate([X.ravel(), U.ravel()])
 
-    def solve(self, x, q_ref_traj, qd_ref_traj, F_hat=None) -> dict[str, np.ndarray]:
-        """Solve once (warm started) and return ``tau`` (4,), ``X`` (H+1, 8), ``U`` (H, 4), ``cost``.
+    def solve(self, x, q_ref_traj, qd_ref_traj, F_hat=None, p=None) -> dict[str, np.ndarray]:
+        """Solve once (warm started) and return ``tau`` (n,), ``X`` (H+1, 2n), ``U`` (H, n), ``cost``.
 
-        The arrays ``q_ref_traj`` and ``qd_ref_traj`` have shape ``(horizon + 1, 4)``: the
-        reference at ``t, t + dt, ..., t + H dt``.
+        The arrays ``q_ref_traj`` and ``qd_ref_traj`` have shape ``(horizon + 1, n)``: the
+        reference at ``t, t + dt, ..., t + H dt``; ``p`` the inertial parameters of the
+        prediction (default :attr:`p`).
         """
-        p = self.parameters(x, q_ref_traj, qd_ref_traj, F_hat)
-        w0 = self.initial_guess(p) if self._w is None else self._shift(self._w)
-        w0[:self.robot.n_state] = p[:self.robot.n_state]
+        params = self.parameters(x, q_ref_traj, qd_ref_traj, F_hat, p)
+        w0 = self.initial_guess(params) if self._w is None else self._shift(self._w)
+        w0[:self.robot.n_state] = params[:self.robot.n_state]
         t0 = time.perf_counter()
-        out = self.solver(x0=w0, p=p, lbx=self.lbw, ubx=self.ubw, lbg=0, ubg=0,
+        out = self.solver(x0=w0, p=params, lbx=self.lbw, ubx=self.ubw, lbg=0, ubg=0,
                           lam_x0=self._lam_w, lam_g0=self._lam_g)
         self.solve_times.append(time.perf_counter() - t0)
         stats = self.solver.stats()
@@ -255,7 +304,7 @@ class NMPC:
         w = np.array(out["x"]).ravel()
         if not np.all(np.isfinite(w)):
             self.reset()
-            w = self.initial_guess(p)
+            w = self.initial_guess(params)
         else:
             self._w = w
             self._lam_w = np.array(out["lam_x"]).ravel()
@@ -267,33 +316,35 @@ class NMPC:
         U = np.clip(w[ns * (H + 1):].reshape(H, n), -self.torque_limit, self.torque_limit)
         return {"tau": U[0].copy(), "X": w[:ns * (H + 1)].reshape(H + 1, ns), "U": U, "cost": cost}
 
-    def step(self, x, q_ref_traj, qd_ref_traj, F_hat=None) -> np.ndarray:
-        """The torque to apply now (4,) [N m]: the first input of :meth:`solve`."""
-        return self.solve(x, q_ref_traj, qd_ref_traj, F_hat)["tau"]
+    def step(self, x, q_ref_traj, qd_ref_traj, F_hat=None, p=None) -> np.ndarray:
+        """The torque to apply now (n,) [N m]: the first input of :meth:`solve`."""
+        return self.solve(x, q_ref_traj, qd_ref_traj, F_hat, p)["tau"]
 
     # ------------------------------------------------------------ code generation
     def codegen_function(self, name: str = "nmpc_step") -> ca.Function:
         """The same problem on ``sqpmethod`` + ``qrqp`` as one code-generatable Function.
 
-        ``nmpc_step(x, q_ref, qd_ref, F_hat, w0, lam_w0, lam_g0) -> (tau, w, lam_w, lam_g, cost)``
-        with ``q_ref, qd_ref`` of shape ``(4, H + 1)`` (columns are time) and the warm start
+        ``nmpc_step(x, q_ref, qd_ref, F_hat, w0, lam_w0, lam_g0, p) -> (tau, w, lam_w, lam_g, cost)``
+        with ``q_ref, qd_ref`` of shape ``(n, H + 1)`` (columns are time), the warm start
         ``w0`` (``n_w``), ``lam_w0`` (``n_w``), ``lam_g0`` (``n_g``) from the previous call
-        (:meth:`shift` them).  Generate and compile it with
+        (:meth:`shift` them) and the inertial parameters ``p`` last (:attr:`p` for the nominal
+        model).  Generate and compile it with
         ``casadi_manip.codegen.compile_functions([fn], flags=("-O1", "-fPIC"))``: CasADi's
         generated solver code does not pass the project's ``-Wall -Wextra -Werror``.
         """
         sqp = self._nlpsol(name + "_sqp", "sqpmethod", dict(_SQP), ca.MX)
         H, n, ns = self.horizon, self.robot.n_dof, self.robot.n_state
         x0, F_hat = ca.MX.sym("x", ns), ca.MX.sym("F_hat", 6)
+        theta = ca.MX.sym("p", self.robot.n_params)
         q_ref, qd_ref = ca.MX.sym("q_ref", n, H + 1), ca.MX.sym("qd_ref", n, H + 1)
         w0, lam_w0, lam_g0 = ca.MX.sym("w0", self.n_w), ca.MX.sym("lam_w0", self.n_w), ca.MX.sym("lam_g0", self.n_g)
-        p = ca.vertcat(x0, ca.vec(q_ref), ca.vec(qd_ref), F_hat)
+        p = ca.vertcat(x0, ca.vec(q_ref), ca.vec(qd_ref), F_hat, theta)
         out = sqp(x0=w0, p=p, lbx=self.lbw, ubx=self.ubw, lbg=0, ubg=0, lam_x0=lam_w0, lam_g0=lam_g0)
         w = out["x"]
         tau = ca.fmin(ca.fmax(w[ns * (H + 1):ns * (H + 1) + n], -self.torque_limit), self.torque_limit)
-        return ca.Function(name, [x0, q_ref, qd_ref, F_hat, w0, lam_w0, lam_g0],
+        return ca.Function(name, [x0, q_ref, qd_ref, F_hat, w0, lam_w0, lam_g0, theta],
                            [tau, w, out["lam_x"], out["lam_g"], out["f"]],
-                           ["x", "q_ref", "qd_ref", "F_hat", "w0", "lam_w0", "lam_g0"],
+                           ["x", "q_ref", "qd_ref", "F_hat", "w0", "lam_w0", "lam_g0", "p"],
                            ["tau", "w", "lam_w", "lam_g", "cost"])
 
     def shift(self, w) -> np.ndarray:
@@ -303,11 +354,11 @@ class NMPC:
 
 @dataclasses.dataclass
 class NMPCResult:
-    """A closed NMPC loop sampled every ``dt`` (SI units, radians).
+    """A closed NMPC loop sampled every ``dt`` (SI units; rad or m per joint), ``n`` joints.
 
-    ``t`` has shape ``(K + 1,)``; ``q, qd, q_ref, qd_ref`` ``(K + 1, 4)``; ``F_hat`` (the
+    ``t`` has shape ``(K + 1,)``; ``q, qd, q_ref, qd_ref`` ``(K + 1, n)``; ``F_hat`` (the
     estimate given to the NMPC) and ``wrench`` (the true one) ``(K + 1, 6)``; ``tau``
-    ``(K, 4)``, held on ``[t[k], t[k+1])``; ``solve_times`` and ``solver_success`` ``(K,)``.
+    ``(K, n)``, held on ``[t[k], t[k+1])``; ``solve_times`` and ``solver_success`` ``(K,)``.
     """
 
     t: np.ndarray
@@ -322,26 +373,31 @@ class NMPCResult:
     solver_success: np.ndarray
     estimator: str = ""
     model: str = ""
+    joint_names: tuple[str, ...] = ()
 
     @property
     def joint_error(self) -> np.ndarray:
-        """``e = q - q_ref``, shape ``(K + 1, 4)`` [rad]."""
+        """``e = q - q_ref``, shape ``(K + 1, n)``."""
         return self.q - self.q_ref
 
     def rms_error(self, t_from: float = 0.0) -> float:
-        """RMS over ``t >= t_from`` of the joint-error norm ``|e(t)|`` [rad]."""
+        """RMS over ``t >= t_from`` of the joint-error norm ``|e(t)|``."""
         mask = self.t >= t_from - 1e-12
         return float(np.sqrt(np.mean(np.sum(self.joint_error[mask] ** 2, axis=1))))
 
     def max_error(self, t_from: float = 0.0) -> float:
-        """Largest ``|e(t)|`` over ``t >= t_from`` [rad]."""
+        """Largest ``|e(t)|`` over ``t >= t_from``."""
         mask = self.t >= t_from - 1e-12
         return float(np.linalg.norm(self.joint_error[mask], axis=1).max())
 
     def as_dict(self) -> dict[str, Any]:
         """Every field as JSON-serialisable Python."""
-        return {f.name: (getattr(self, f.name).tolist() if isinstance(getattr(self, f.name), np.ndarray)
-                         else getattr(self, f.name)) for f in dataclasses.fields(self)}
+        out: dict[str, Any] = {}
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            out[f.name] = value.tolist() if isinstance(value, np.ndarray) else (
+                list(value) if isinstance(value, tuple) else value)
+        return out
 
 
 def _blockdiag(blocks: list[np.ndarray]) -> np.ndarray:
@@ -353,20 +409,47 @@ def _blockdiag(blocks: list[np.ndarray]) -> np.ndarray:
     return out
 
 
-
-
 def _estimator(robot, estimator, gains: dict | None) -> tuple[str, Controller | None]:
+    """The estimator's name and its law (``None`` for ``"none"`` and ``"true"``)."""
     if isinstance(estimator, Controller):
-        return estimator.name, estimator
-    if estimator in ("none", "true"):
+        name, law = estimator.name, estimator
+    elif estimator in ("none", "true"):
         return estimator, None
-    if isinstance(estimator, str):
+    elif isinstance(estimator, str):
         from ..control import make_controller
 
-        if gains is None:
-            gains = {"Gam": ADAPTIVE_GAMMA} if estimator == "adaptive" else {}
-        return estimator, make_controller(estimator, robot, **gains)
-    raise ValueError(f"estimator must be 'none', 'true', a controller name or a Controller, got {estimator!r}")
+        defaults = {"Gam": adaptive_gamma(robot)} if estimator == "adaptive" else {}
+        name, law = estimator, make_controller(estimator, robot, **{**defaults, **(gains or {})})
+    else:
+        raise ValueError(f"estimator must be 'none', 'true', a controller name or a Controller, got {estimator!r}")
+    if name == "momentum_observer" or law.n_z != N_STATE:
+        raise ValueError(f"estimator {name!r}: its state must be a wrench estimate (6 entries) updated without "
+                         "its own torque; the momentum observer integrates the torque it would apply, not the "
+                         "NMPC's")
+    if law.function.size1_in(1) != robot.n_dof:
+        raise ValueError(f"the estimator was built for {law.function.size1_in(1)} joints, the robot has "
+                         f"{robot.n_dof}")
+    return name, law
+
+
+def _held_torque(robot, law: Controller | None) -> Controller:
+    """The plant's input during one sample as a controller of the shared signature: the NMPC
+    torque ``u`` held (zero-order hold), carried in its parameters ``p = (u, p_law)``, and the
+    estimator's state ``z`` (its ``zdot`` and ``F_hat``; without a law ``z = F_hat`` is held)."""
+    n = robot.n_dof
+    n_law = 0 if law is None else int(np.size(law.p0))
+    sym = ca.SX.sym
+    s = LawSymbols(sym("t"), sym("q", n), sym("qd", n), sym("z", N_STATE), sym("q_ref", n), sym("qd_ref", n),
+                   sym("qdd_ref", n), sym("F", 6), sym("p", n + n_law))
+    u = s.p[:n]
+    if law is None:
+        zdot, F_hat = ca.SX.zeros(N_STATE), s.z
+        p_law0 = np.zeros(0)
+    else:
+        _, zdot, F_hat = law.function(s.t, s.q, s.qd, s.z, s.q_ref, s.qd_ref, s.qdd_ref, s.F, s.p[n:])
+        p_law0 = np.asarray(law.p0, dtype=float)
+    fn = s.function("nmpc_held_torque", u, zdot, F_hat)
+    return Controller("nmpc_held_torque", fn, {}, np.zeros(N_STATE), np.concatenate([np.zeros(n), p_law0]))
 
 
 def _wrench_signal(wrench) -> Signal:
@@ -380,20 +463,23 @@ def _wrench_signal(wrench) -> Signal:
 def simulate_nmpc(robot, reference: Signal, wrench=None, *, estimator="adaptive", t_final: float = 1.0,
                   dt: float = 0.01, horizon: int = 10, q0=None, qd0=None, F_hat0=None, plant=None,
                   plant_substeps: int = 10, nmpc: NMPC | None = None,
-                  estimator_gains: dict | None = None, **nmpc_options) -> NMPCResult:
+                  estimator_gains: dict | None = None, p=None, p_plant=None, **nmpc_options) -> NMPCResult:
     """Close the loop of an :class:`NMPC` on the true plant.
 
     At every sample ``t_k = k dt`` the NMPC gets the measured state, the reference at
     ``t_k, ..., t_k + H dt`` and the current ``F_hat``; its torque is held over
     ``[t_k, t_k + dt)`` while the plant (and the estimator) are integrated by
-    ``plant_substeps`` fixed RK4 steps, with the true wrench acting.
+    ``plant_substeps`` fixed RK4 steps of
+    :func:`~casadi_manip.simulate.closed_loop.closed_loop_rhs`, with the true wrench acting.
 
     Parameters
     ----------
-    robot : MobileManipulator
+    robot : Robot or MobileManipulator
         The NMPC's prediction model (and the plant, unless ``plant`` is given).
     reference : Signal
-        ``t -> (q_ref, qd_ref, qdd_ref)``, e.g. :func:`casadi_manip.simulate.signals.eq59_reference`.
+        ``t -> (q_ref, qd_ref, qdd_ref)`` of ``n`` joints, e.g.
+        :func:`casadi_manip.simulate.signals.eq59_reference` for the paper's robot or
+        :func:`casadi_manip.simulate.signals.reference` for any.
     wrench : Signal or array_like, optional
         The true wrench on the plant: a :class:`~casadi_manip.simulate.signals.Signal`
         (e.g. :func:`~casadi_manip.simulate.signals.pulse_eq64`) or a constant 6-vector; default none.
@@ -401,8 +487,9 @@ def simulate_nmpc(robot, reference: Signal, wrench=None, *, estimator="adaptive"
         Where ``F_hat`` comes from: ``"none"`` (held at ``F_hat0``, zeros by default),
         ``"true"`` (the true wrench at the sample, an oracle), or a control law whose state
         ``z`` is a wrench estimate -- a name for :func:`~casadi_manip.control.make_controller`
-        (``"adaptive"``: Eq. 57, ``F_hat' = -Gamma^-1 J s``) or a :class:`Controller`.  Only the
-        law's ``zdot`` output is used (integrated along the plant); its torque is not.
+        (``"adaptive"``: Eq. 57, ``F_hat' = -Gamma^-1 J s``, with Gamma :func:`adaptive_gamma`
+        unless ``estimator_gains`` gives ``Gam``) or a :class:`Controller`.  Only the law's
+        ``zdot`` and ``F_hat`` outputs are used (integrated along the plant); its torque is not.
     t_final, dt : float
         Duration and sample time [s].
     horizon : int
@@ -410,14 +497,21 @@ def simulate_nmpc(robot, reference: Signal, wrench=None, *, estimator="adaptive"
     q0, qd0 : array_like, optional
         Initial state, default the reference at ``t = 0``.
     F_hat0 : array_like, optional
-        Initial estimate, default zeros (not the Eq. 66 guess, so that ``"none"`` and an
-        estimator start alike).
-    plant : MobileManipulator, optional
+        Initial estimate, default zeros (not the robot's ``F_hat0`` gain, so that ``"none"``
+        and an estimator start alike).
+    plant : Robot or MobileManipulator, optional
         The true robot, default ``robot``.
     plant_substeps : int, default 10
         RK4 steps of the plant per sample.
     nmpc : NMPC, optional
         A controller built beforehand (its ``dt`` must equal ``dt``); it is reset first.
+    estimator_gains : dict, optional
+        Gains of the estimator law (passed to ``make_controller``).
+    p : array_like, optional
+        The inertial parameters of the prediction model (and of the estimator's model, when
+        it is a law of ``robot``); default the NMPC's :attr:`NMPC.p` (the nominal ones).
+    p_plant : array_like, optional
+        The inertial parameters of the plant, default its nominal ones.
     **nmpc_options
         Passed to :class:`NMPC` (``Q``, ``R``, ``torque_limit``, ``solver``, ...).
 
@@ -443,6 +537,8 @@ def simulate_nmpc(robot, reference: Signal, wrench=None, *, estimator="adaptive"
         raise ValueError(f"need 0 < dt <= t_final, got dt={dt!r}, t_final={t_final!r}")
     if not isinstance(reference, Signal):
         raise ValueError(f"reference must be a casadi_manip.simulate.signals.Signal, got {type(reference).__name__}")
+    if plant.n_dof != robot.n_dof:
+        raise ValueError(f"the plant has {plant.n_dof} joints, the prediction model {robot.n_dof}")
     plant_substeps = as_int(plant_substeps, "plant_substeps")
     name, law = _estimator(robot, estimator, estimator_gains)
     F_true = _wrench_signal(wrench)
@@ -451,33 +547,38 @@ def simulate_nmpc(robot, reference: Signal, wrench=None, *, estimator="adaptive"
     elif not isinstance(nmpc, NMPC) or abs(nmpc.dt - dt) > 1e-12:
         raise ValueError("nmpc must be an NMPC with the same dt")
     nmpc.reset()
+    p_model = nmpc.p if p is None else as_vector(p, robot.n_params, "p")
+    pp = plant.inertial_parameters() if p_plant is None else as_vector(p_plant, plant.n_params, "p_plant")
     H, n, ns = nmpc.horizon, plant.n_dof, plant.n_state
     K = max(1, round(t_final / dt))
     r0 = reference(0.0)
+    if np.size(r0[0]) != n:
+        raise ValueError(f"the reference has {np.size(r0[0])} joints, the robot {n}")
     q0 = as_vector(r0[0] if q0 is None else q0, n, "q0")
     qd0 = as_vector(r0[1] if qd0 is None else qd0, n, "qd0")
-    z = np.zeros(6) if F_hat0 is None else as_wrench(F_hat0, "F_hat0")
+    z = np.zeros(N_STATE) if F_hat0 is None else as_wrench(F_hat0, "F_hat0")
 
-    # The sample step of plant and estimator, built once: plant_substeps RK4 steps.
-    t, X, tau = ca.SX.sym("t"), ca.SX.sym("X", ns + 6), ca.SX.sym("tau", n)
+    # The sample step of plant and estimator, built once: plant_substeps RK4 steps of the one
+    # closed-loop right-hand side, the "controller" being the held NMPC torque and the estimator.
+    held = _held_torque(robot, law)
+    if law is None:
+        p_law = np.zeros(0)
+    else:
+        p_law = p_model if (p is not None and np.size(law.p0) == p_model.size) else np.asarray(law.p0, dtype=float)
+    t, X = ca.SX.sym("t"), ca.SX.sym("X", ns + N_STATE)
+    Pp, Pc = ca.SX.sym("p_plant", plant.n_params), ca.SX.sym("p_controller", held.p0.size)
     h = dt / plant_substeps
 
     def rhs(time_, state, lo, hi):
         inside = read_inside(time_, lo, hi)
-        x, zz = state[:ns], state[ns:]
-        q, qd = x[0::2], x[1::2]
-        qdd = plant.functions["forward_dynamics"](q, qd, tau, F_true.function(inside))
-        xdot = ca.SX.zeros(ns)
-        xdot[0::2], xdot[1::2] = qd, qdd
-        if law is None:
-            zdot = ca.SX.zeros(6)
-        else:
-            q_r, qd_r, qdd_r = reference.function(inside)
-            zdot = law.function(inside, q, qd, zz, q_r, qd_r, qdd_r, ca.DM.zeros(6))[1]
-        return ca.vertcat(xdot, zdot)
+        return closed_loop_rhs(plant, held, inside, state, Pp, Pc, reference.function(inside),
+                               F_true.function(inside), ca.DM.zeros(6))[0]
 
-    rk4 = ca.Function("nmpc_plant_rk4", [X, t, tau], [rk4_step(rhs, t, X, h)])
+    rk4 = ca.Function("nmpc_plant_rk4", [X, t, Pp, Pc], [rk4_step(rhs, t, X, h)])
     sample = rk4.mapaccum("nmpc_plant_sample", plant_substeps)
+    q_r, qd_r, qdd_r = reference.function(t)
+    F_hat_of = ca.Function("nmpc_estimate", [t, X, Pc],
+                           [held.function(t, X[0:ns:2], X[1:ns:2], X[ns:], q_r, qd_r, qdd_r, ca.DM.zeros(6), Pc)[2]])
     ref_map = reference.function.map(H + 1)
     wrench_at = F_true.function
 
@@ -485,17 +586,20 @@ def simulate_nmpc(robot, reference: Signal, wrench=None, *, estimator="adaptive"
     ts = dt * np.arange(K + 1)
     Xs, taus, F_hats, F_trues = [state], [], [], []
     n_times = len(nmpc.solve_times)
+    times = h * np.arange(plant_substeps)[None, :]
     for k in range(K + 1):
         tk = ts[k]
         F_now = np.array(wrench_at(min(tk + EDGE, t_final))).ravel()
         F_trues.append(F_now)
-        F_hats.append(F_now if name == "true" else state[ns:].copy())
+        pc = np.concatenate([np.zeros(n), p_law])
+        F_hats.append(F_now if name == "true" else np.array(F_hat_of(tk, state, pc)).ravel())
         if k == K:
             break
         q_r, qd_r, _ = (np.array(o).T for o in ref_map(tk + dt * np.arange(H + 1)[None, :]))
-        u = nmpc.step(state[:ns], q_r, qd_r, F_hats[-1])
+        u = nmpc.step(state[:ns], q_r, qd_r, F_hats[-1], p_model)
         taus.append(u)
-        out = np.array(sample(state, tk + h * np.arange(plant_substeps)[None, :], np.tile(u[:, None], plant_substeps)))
+        pc = np.concatenate([u, p_law])
+        out = np.array(sample(state, tk + times, pp, pc))
         state = out[:, -1]
         if not np.all(np.isfinite(state)) or np.abs(state).max() > 1e6:
             raise RuntimeError(f"the NMPC loop diverged at t = {ts[k + 1]:.4g} s")
@@ -505,4 +609,5 @@ def simulate_nmpc(robot, reference: Signal, wrench=None, *, estimator="adaptive"
     return NMPCResult(t=ts, q=S[:, 0:ns:2], qd=S[:, 1:ns:2], q_ref=refs[0], qd_ref=refs[1], tau=np.array(taus),
                       F_hat=np.array(F_hats), wrench=np.array(F_trues),
                       solve_times=np.array(nmpc.solve_times[n_times:]),
-                      solver_success=np.array(nmpc.successes[n_times:]), estimator=name, model=plant.model)
+                      solver_success=np.array(nmpc.successes[n_times:]), estimator=name, model=plant.model,
+                      joint_names=tuple(plant.joint_names))

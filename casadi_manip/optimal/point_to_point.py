@@ -1,19 +1,27 @@
 """Torque-limited point-to-point moves: CasADi ``Opti`` and IPOPT, direct multiple shooting.
 
-:func:`point_to_point` moves the 4 dynamic joints ``q = (th0, th1, th2, th3)`` from rest at
-``q_start`` to rest at ``q_goal`` in minimum time or with minimum effort, subject to the
-torque limits ``|tau_i| <= tau_max_i`` and the joint bounds, on the model's
-``state_derivative(x, u, F)`` (the interleaved state of Eq. 37) integrated over each
+:func:`point_to_point` moves the ``n`` joints ``q`` of any robot (a
+:class:`~casadi_manip.model.robot.Robot` or the paper's
+:class:`~casadi_manip.model.paper.MobileManipulator`) from rest at ``q_start`` to rest at
+``q_goal`` in minimum time or with minimum effort, subject to the torque limits
+``|tau_i| <= tau_max_i`` and the joint bounds, on the model's
+``state_derivative(x, u, F, p)`` (the interleaved state of Eq. 37) integrated over each
 shooting interval by RK4 with a few substeps, the torque held constant on the interval.
+The inertial parameters ``p`` are the model's nominal ones unless ``p=`` plans with others
+(a payload, identified parameters).
 
-Defaults (SI units, radians):
+Defaults (SI units; radians for revolute joints, metres for prismatic ones), taken from the
+robot (:func:`default_torque_limit`, :func:`default_joint_bounds`):
 
-* torque limit :data:`DEFAULT_TORQUE_LIMIT` = 10 N m on every joint.  The gravity torques of
-  this robot are below 2 N m (about 1.96 N m on th2 and 0.49 N m on th3 with the arm
-  stretched out horizontally), so 10 N m leaves the motors about five times the holding
-  torque for accelerating;
-* joint bounds :data:`DEFAULT_JOINT_BOUNDS`: rail wheel angle th0 in [-2, 2] rad (the chassis
-  within +-0.3 m of its start, r = 0.15 m), arm joints in [-pi, pi];
+* torque limit: the robot's ``effort_limit`` where it is finite, else
+  :data:`DEFAULT_TORQUE_LIMIT` = 10 N m.  The paper's robot has no effort limits, so 10 N m
+  on every joint: its gravity torques are below 2 N m (about 1.96 N m on th2 and 0.49 N m on
+  th3 with the arm stretched out horizontally), which leaves the motors about five times the
+  holding torque for accelerating;
+* joint bounds: the robot's ``lower``/``upper`` where finite, else :data:`REVOLUTE_BOUNDS`
+  ``[-pi, pi]`` rad for a revolute joint and :data:`PRISMATIC_BOUNDS` ``[-1, 1]`` m for a
+  prismatic one.  The paper's robot: rail wheel angle th0 in :data:`RAIL_BOUNDS` ``[-2, 2]``
+  rad (the chassis within +-0.3 m of its start, r = 0.15 m), arm joints in ``[-pi, pi]``;
 * minimum time: the final time is free in :data:`DEFAULT_T_BOUNDS` = [0.05, 10] s;
   minimum effort: the duration is fixed, 1 s unless given.
 """
@@ -32,28 +40,39 @@ from .._checks import as_array, as_int, as_positive, as_vector, as_wrench
 from ..simulate.closed_loop import rk4_step
 
 __all__ = [
-    "DEFAULT_JOINT_BOUNDS",
     "DEFAULT_TORQUE_LIMIT",
     "DEFAULT_T_BOUNDS",
     "EFFORT_REGULARISATION",
     "IPOPT_OPTIONS",
     "MAX_SUBSTEP",
     "OBJECTIVES",
+    "PRISMATIC_BOUNDS",
+    "RAIL_BOUNDS",
+    "REVOLUTE_BOUNDS",
     "PointToPointResult",
     "as_torque_limit",
+    "check_inside",
+    "default_joint_bounds",
+    "default_torque_limit",
+    "joint_units",
     "point_to_point",
     "rk4_interval",
 ]
 
-#: Default torque limit of every joint [N m] (about five times the largest gravity torque).
+#: Torque limit [N m] of a joint without an effort limit (the paper's robot: about five
+#: times its largest gravity torque).
 DEFAULT_TORQUE_LIMIT = 10.0
-#: Default joint bounds, rows th0..th3, columns (lower, upper) [rad].
-DEFAULT_JOINT_BOUNDS = np.array([[-2.0, 2.0], [-np.pi, np.pi], [-np.pi, np.pi], [-np.pi, np.pi]])
+#: Bounds of a revolute joint without position limits [rad].
+REVOLUTE_BOUNDS = (-np.pi, np.pi)
+#: Bounds of a prismatic joint without position limits [m].
+PRISMATIC_BOUNDS = (-1.0, 1.0)
+#: Bounds of the paper's rail wheel angle th0 [rad] (the chassis within +-0.3 m, r = 0.15 m).
+RAIL_BOUNDS = (-2.0, 2.0)
 #: Bounds of the free final time of ``objective="min_time"`` [s].
 DEFAULT_T_BOUNDS = (0.05, 10.0)
 #: Weight of the effort term added to ``T`` in ``min_time``: the cost is
 #: ``T + EFFORT_REGULARISATION * integral of sum_i (tau_i / tau_max_i)^2 dt``.  The term is at
-#: most ``4e-4 T``, so it moves the optimal ``T`` by far less than 0.1 %, and it makes the
+#: most ``n 1e-4 T``, so it moves the optimal ``T`` by far less than 0.1 %, and it makes the
 #: torques of joints that are not time-critical unique (smooth instead of arbitrary).
 EFFORT_REGULARISATION = 1e-4
 #: Longest RK4 step of the default ``substeps`` of :func:`point_to_point` [s].
@@ -67,35 +86,87 @@ _INTERVALS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def rk4_interval(robot, substeps: int = 2) -> ca.Function:
-    """``rk4_interval(x, u, h, F) -> x_next``: ``substeps`` RK4 steps of
-    ``robot.functions["state_derivative"]`` over an interval of length ``h`` with the
-    torque ``u`` and the wrench ``F`` held constant.
+    """``rk4_interval(x, u, h, F, p) -> x_next``: ``substeps`` RK4 steps of the plant alone,
+    ``robot.functions["state_derivative"](x, u, F, p)``, over an interval of length ``h``
+    with the torque ``u``, the wrench ``F`` and the inertial parameters ``p`` held constant.
 
-    Built once per robot and ``substeps`` (cached), an SX Function.
+    Built once per robot and ``substeps`` (cached), an SX Function on
+    :func:`casadi_manip.simulate.closed_loop.rk4_step`.
 
     Examples
     --------
     >>> import casadi_manip as cm
     >>> from casadi_manip.optimal import rk4_interval
     >>> rk4_interval(cm.MobileManipulator(), 2).name_in()
-    ['x', 'u', 'h', 'F']
+    ['x', 'u', 'h', 'F', 'p']
     """
     substeps = as_int(substeps, "substeps")
     cache = _INTERVALS.setdefault(robot, {})
     if substeps not in cache:
         f = robot.functions["state_derivative"]
         x, u = ca.SX.sym("x", robot.n_state), ca.SX.sym("u", robot.n_dof)
-        h, F = ca.SX.sym("h"), ca.SX.sym("F", 6)
+        h, F, p = ca.SX.sym("h"), ca.SX.sym("F", 6), ca.SX.sym("p", robot.n_params)
         dt = h / substeps
         xk = x
         for _ in range(substeps):  # the project's RK4 step; the dynamics are autonomous here
-            xk = rk4_step(lambda _t, state, _lo, _hi: f(state, u, F), 0.0, xk, dt)
-        cache[substeps] = ca.Function(f"rk4_interval_{substeps}", [x, u, h, F], [xk],
-                                      ["x", "u", "h", "F"], ["x_next"])
+            xk = rk4_step(lambda _t, state, _lo, _hi: f(state, u, F, p), 0.0, xk, dt)
+        cache[substeps] = ca.Function(f"rk4_interval_{substeps}", [x, u, h, F, p], [xk],
+                                      ["x", "u", "h", "F", "p"], ["x_next"])
     return cache[substeps]
 
 
-def as_torque_limit(value, n: int = 4) -> np.ndarray:
+def _is_paper_robot(robot) -> bool:
+    from ..model.paper import MobileManipulator
+
+    return isinstance(robot, MobileManipulator)
+
+
+def _joint_kinds(robot) -> list[str]:
+    """``"revolute"`` or ``"prismatic"`` per joint (the paper's robot: all angles)."""
+    joints = getattr(robot, "joints", None)
+    if joints is None or _is_paper_robot(robot):
+        return ["revolute"] * robot.n_dof
+    return [j.kind for j in joints]
+
+
+def joint_units(robot) -> list[str]:
+    """The unit of each joint coordinate: ``"rad"`` (revolute) or ``"m"`` (prismatic)."""
+    return ["m" if k == "prismatic" else "rad" for k in _joint_kinds(robot)]
+
+
+def default_torque_limit(robot) -> np.ndarray:
+    """``(n,)``: the robot's ``effort_limit`` where finite and positive, else
+    :data:`DEFAULT_TORQUE_LIMIT` (always the latter for the paper's robot) [N m or N]."""
+    n = robot.n_dof
+    effort = getattr(robot, "effort_limit", None)
+    if effort is None:
+        return np.full(n, DEFAULT_TORQUE_LIMIT)
+    effort = np.asarray(effort, dtype=float)
+    return np.where(np.isfinite(effort) & (effort > 0), effort, DEFAULT_TORQUE_LIMIT)
+
+
+def default_joint_bounds(robot) -> np.ndarray:
+    """``(n, 2)``: ``(lower, upper)`` of each joint, the robot's limits where finite.
+
+    A joint without a limit gets :data:`REVOLUTE_BOUNDS` (revolute) or
+    :data:`PRISMATIC_BOUNDS` (prismatic) on that side; the paper's robot, which has no
+    limits, gets :data:`RAIL_BOUNDS` on th0 and ``[-pi, pi]`` on the arm joints.  A joint
+    limited on one side only keeps a range of the default width on the other.
+    """
+    n = robot.n_dof
+    if _is_paper_robot(robot):
+        return np.array([RAIL_BOUNDS] + [REVOLUTE_BOUNDS] * (n - 1), dtype=float)
+    default = np.array([PRISMATIC_BOUNDS if k == "prismatic" else REVOLUTE_BOUNDS for k in _joint_kinds(robot)])
+    lower = np.asarray(getattr(robot, "lower", np.full(n, -np.inf)), dtype=float)
+    upper = np.asarray(getattr(robot, "upper", np.full(n, np.inf)), dtype=float)
+    width = default[:, 1] - default[:, 0]
+    lo = np.where(np.isfinite(lower), lower, np.where(np.isfinite(upper), np.minimum(default[:, 0], upper - width),
+                                                      default[:, 0]))
+    hi = np.where(np.isfinite(upper), upper, np.maximum(default[:, 1], lo + width))
+    return np.column_stack([lo, hi])
+
+
+def as_torque_limit(value, n: int) -> np.ndarray:
     """A torque limit as ``n`` positive finite numbers [N m] (a scalar applies to every joint)."""
     try:
         arr = np.asarray(value, dtype=float)
@@ -127,17 +198,19 @@ def _time_bounds(value) -> tuple[float, float]:
     return lo, hi
 
 
-def _inside(q: np.ndarray, bounds: np.ndarray, name: str) -> None:
+def check_inside(robot, q: np.ndarray, bounds: np.ndarray, name: str) -> None:
+    """``ValueError`` naming the first joint of ``q`` outside ``bounds`` (``(n, 2)``), if any."""
     outside = (q < bounds[:, 0]) | (q > bounds[:, 1])
     if outside.any():
         i = int(np.argmax(outside))
-        raise ValueError(f"{name}[{i}] = {q[i]:g} rad lies outside its joint bounds "
-                         f"[{bounds[i, 0]:g}, {bounds[i, 1]:g}] rad")
+        unit = joint_units(robot)[i]
+        raise ValueError(f"{name}[{i}] (joint {robot.joint_names[i]}) = {q[i]:g} {unit} lies outside its joint "
+                         f"bounds [{bounds[i, 0]:g}, {bounds[i, 1]:g}] {unit}")
 
 
 @dataclasses.dataclass
 class PointToPointResult:
-    """The solution of :func:`point_to_point` (SI units, radians).
+    """The solution of :func:`point_to_point` (SI units; rad or m per joint), ``n`` joints.
 
     Attributes
     ----------
@@ -151,7 +224,7 @@ class PointToPointResult:
         The objective value: ``T + EFFORT_REGULARISATION * int sum (tau/tau_max)^2 dt`` [s]
         for ``min_time``, ``int sum tau^2 dt`` [N^2 m^2 s] for ``min_effort``.
     torque_limit : numpy.ndarray
-        ``(4,)`` the limits used [N m].
+        ``(n,)`` the limits used [N m].
     max_abs_torque : float
         ``max |tau|`` over joints and intervals [N m].
     solve_time_s : float
@@ -161,15 +234,23 @@ class PointToPointResult:
     t : numpy.ndarray
         ``(N + 1,)`` the shooting nodes [s].
     q, qd : numpy.ndarray
-        ``(N + 1, 4)`` joint angles [rad] and rates [rad/s] at the nodes.
+        ``(N + 1, n)`` joint positions and rates at the nodes.
     tau : numpy.ndarray
-        ``(N, 4)`` torques [N m], constant on ``[t[k], t[k+1])``.
+        ``(N, n)`` torques [N m], constant on ``[t[k], t[k+1])``.
     iterations : int
         IPOPT iterations.
     substeps : int
         RK4 steps per interval used.
     build_time_s : float
         Wall time spent building the ``Opti`` problem [s].
+    q_start, q_goal : numpy.ndarray
+        ``(n,)`` the end points.
+    joint_bounds : numpy.ndarray
+        ``(n, 2)`` the joint bounds used.
+    joint_names : tuple of str
+        The robot's joint names.
+    p : numpy.ndarray
+        The inertial parameters planned with.
     """
 
     success: bool
@@ -187,17 +268,21 @@ class PointToPointResult:
     iterations: int = 0
     substeps: int = 1
     build_time_s: float = 0.0
-    q_start: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(4))
-    q_goal: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(4))
-    joint_bounds: np.ndarray = dataclasses.field(default_factory=lambda: DEFAULT_JOINT_BOUNDS.copy())
+    q_start: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
+    q_goal: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
+    joint_bounds: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 2)))
+    joint_names: tuple[str, ...] = ()
+    p: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
 
     def as_dict(self) -> dict[str, Any]:
-        """Every field as JSON-serialisable Python (floats, lists); ``torque_limit`` is a list of 4."""
+        """Every field as JSON-serialisable Python (floats, lists); ``torque_limit`` is a list of ``n``."""
         out: dict[str, Any] = {}
         for field in dataclasses.fields(self):
             value = getattr(self, field.name)
             if isinstance(value, np.ndarray):
                 value = value.tolist()
+            elif isinstance(value, tuple):
+                value = list(value)
             elif isinstance(value, (bool, np.bool_)):
                 value = bool(value)
             elif isinstance(value, (int, np.integer)):
@@ -208,11 +293,11 @@ class PointToPointResult:
         return out
 
 
-def point_to_point(robot, q_start, q_goal, *, torque_limit=DEFAULT_TORQUE_LIMIT, joint_bounds=None,
+def point_to_point(robot, q_start, q_goal, *, torque_limit=None, joint_bounds=None,
                    objective: str = "min_time", N: int = 50, T: float | None = None,
                    method: str = "multiple_shooting", substeps: int | None = None, wrench=None,
                    T_bounds: tuple[float, float] = DEFAULT_T_BOUNDS,
-                   ipopt_options: dict[str, Any] | None = None) -> PointToPointResult:
+                   ipopt_options: dict[str, Any] | None = None, p=None) -> PointToPointResult:
     """A torque-limited move from rest at ``q_start`` to rest at ``q_goal``.
 
     Direct multiple shooting: the states ``x_k`` (interleaved, Eq. 37) at ``N + 1`` nodes and
@@ -225,14 +310,18 @@ def point_to_point(robot, q_start, q_goal, *, torque_limit=DEFAULT_TORQUE_LIMIT,
 
     Parameters
     ----------
-    robot : MobileManipulator
+    robot : Robot or MobileManipulator
+        Any model with the dynamics Functions of
+        :class:`~casadi_manip.model.dynamics.DynamicsModel`; ``n = robot.n_dof`` joints.
     q_start, q_goal : array_like
-        ``(4,)`` joint angles [rad], inside ``joint_bounds``.
-    torque_limit : float or array_like, default 10
-        ``|tau_i| <= torque_limit_i`` [N m]; a scalar applies to every joint.
+        ``(n,)`` joint positions [rad or m], inside ``joint_bounds``.
+    torque_limit : float or array_like, optional
+        ``|tau_i| <= torque_limit_i`` [N m or N]; a scalar applies to every joint.  Default
+        :func:`default_torque_limit`: the robot's effort limits where finite, else 10.
     joint_bounds : array_like, optional
-        ``(4, 2)``: ``(lower, upper)`` of each joint [rad]; default
-        :data:`DEFAULT_JOINT_BOUNDS` (rail [-2, 2], arm [-pi, pi]).  Imposed at the nodes.
+        ``(n, 2)``: ``(lower, upper)`` of each joint; default :func:`default_joint_bounds`
+        (the robot's limits where finite; rail [-2, 2] rad and arm [-pi, pi] for the paper's
+        robot).  Imposed at the nodes.
     objective : {"min_time", "min_effort"}
         ``min_time``: free ``T`` within ``T_bounds``, cost ``T`` plus
         :data:`EFFORT_REGULARISATION` times the normalised effort.  ``min_effort``: fixed
@@ -252,6 +341,9 @@ def point_to_point(robot, q_start, q_goal, *, torque_limit=DEFAULT_TORQUE_LIMIT,
         Bounds of the free final time of ``min_time`` [s].
     ipopt_options : dict, optional
         Added to :data:`IPOPT_OPTIONS` (e.g. ``{"hessian_approximation": "limited-memory"}``).
+    p : array_like, optional
+        The inertial parameters to plan with, ``(robot.n_params,)``; default the model's
+        nominal ones (``robot.inertial_parameters()``).
 
     Returns
     -------
@@ -266,13 +358,13 @@ def point_to_point(robot, q_start, q_goal, *, torque_limit=DEFAULT_TORQUE_LIMIT,
 
     Notes
     -----
-    IPOPT finds a local optimum.  ``min_effort`` is markedly non-convex on this robot:
-    ``int tau^2`` includes the torque that holds the arm up against gravity, so over longer
-    durations the optimum swings joints towards configurations where gravity needs little
-    torque (on the default move over 1 s, th3 goes to its -pi bound), and which local optimum
-    is found can depend on ``N``.  For the same reason the minimum effort falls with ``T``
-    only while the inertial part (about ``1/T^3``) dominates the holding part (about ``T``).
-    The exact Hessian of the Lagrangian is used; its cost grows with ``substeps``
+    IPOPT finds a local optimum.  ``min_effort`` is markedly non-convex when gravity acts:
+    ``int tau^2`` includes the torque that holds the arm up, so over longer durations the
+    optimum swings joints towards configurations where gravity needs little torque (on the
+    paper's robot's default move over 1 s, th3 goes to its -pi bound), and which local
+    optimum is found can depend on ``N``.  For the same reason the minimum effort falls with
+    ``T`` only while the inertial part (about ``1/T^3``) dominates the holding part (about
+    ``T``).  The exact Hessian of the Lagrangian is used; its cost grows with ``substeps``
     (``ipopt_options={"hessian_approximation": "limited-memory"}`` trades it for more
     iterations).
 
@@ -287,16 +379,17 @@ def point_to_point(robot, q_start, q_goal, *, torque_limit=DEFAULT_TORQUE_LIMIT,
     n = robot.n_dof
     q_start = as_vector(q_start, n, "q_start")
     q_goal = as_vector(q_goal, n, "q_goal")
-    limit = as_torque_limit(torque_limit, n)
-    bounds = _joint_bounds(DEFAULT_JOINT_BOUNDS if joint_bounds is None else joint_bounds, n)
-    _inside(q_start, bounds, "q_start")
-    _inside(q_goal, bounds, "q_goal")
+    limit = as_torque_limit(default_torque_limit(robot) if torque_limit is None else torque_limit, n)
+    bounds = _joint_bounds(default_joint_bounds(robot) if joint_bounds is None else joint_bounds, n)
+    check_inside(robot, q_start, bounds, "q_start")
+    check_inside(robot, q_goal, bounds, "q_goal")
     if objective not in OBJECTIVES:
         raise ValueError(f"objective must be one of {list(OBJECTIVES)}, got {objective!r}")
     if method != "multiple_shooting":
         raise ValueError(f"method must be 'multiple_shooting', got {method!r}")
     N = as_int(N, "N", 2)
     F = as_wrench(wrench)
+    params = robot.inertial_parameters() if p is None else as_vector(p, robot.n_params, "p")
     T_lo, T_hi = _time_bounds(T_bounds)
     if objective == "min_time":
         if T is not None:
@@ -306,7 +399,10 @@ def point_to_point(robot, q_start, q_goal, *, torque_limit=DEFAULT_TORQUE_LIMIT,
     if ipopt_options is not None and not isinstance(ipopt_options, dict):
         raise ValueError(f"ipopt_options must be a dict, got {type(ipopt_options).__name__}")
     t_build = time.perf_counter()
-    T_guess = T if objective == "min_effort" else float(np.clip(_time_guess(robot, q_start, q_goal, limit), T_lo, T_hi))
+    if objective == "min_effort":
+        T_guess = T
+    else:
+        T_guess = float(np.clip(_time_guess(robot, q_start, q_goal, limit, params), T_lo, T_hi))
     if substeps is None:
         substeps = max(1, int(np.ceil(T_guess / N / MAX_SUBSTEP - 1e-9)))
     interval = rk4_interval(robot, substeps)
@@ -321,7 +417,7 @@ def point_to_point(robot, q_start, q_goal, *, torque_limit=DEFAULT_TORQUE_LIMIT,
     else:
         duration = T
     h = duration / N
-    X_next = interval.map(N, "thread", 2)(X[:, :-1], U, h, ca.DM(F))
+    X_next = interval.map(N, "thread", 2)(X[:, :-1], U, h, ca.DM(F), ca.DM(params))
     opti.subject_to(X[:, 1:] == X_next)
     opti.subject_to(X[:, 0] == ca.DM(_interleave(q_start, np.zeros(n))))
     opti.subject_to(X[:, -1] == ca.DM(_interleave(q_goal, np.zeros(n))))
@@ -340,7 +436,7 @@ def point_to_point(robot, q_start, q_goal, *, torque_limit=DEFAULT_TORQUE_LIMIT,
     X0[0::2] = Q0.T
     X0[1::2] = ((q_goal - q_start) / T_guess)[:, None]
     opti.set_initial(X, X0)
-    hold = robot.functions["inverse_dynamics"].map(N)(Q0[:-1].T, np.zeros((n, N)), np.zeros((n, N)), F)
+    hold = robot.functions["inverse_dynamics"].map(N)(Q0[:-1].T, np.zeros((n, N)), np.zeros((n, N)), F, params)
     opti.set_initial(U, np.clip(np.array(hold), -limit[:, None], limit[:, None]))
     opts = {**IPOPT_OPTIONS, **(ipopt_options or {})}
     opti.solver("ipopt", {"print_time": False, "error_on_fail": False}, opts)
@@ -362,14 +458,14 @@ def point_to_point(robot, q_start, q_goal, *, torque_limit=DEFAULT_TORQUE_LIMIT,
         max_abs_torque=float(np.abs(Uv).max()), solve_time_s=solve_time, T=Tv,
         t=np.linspace(0.0, Tv, N + 1), q=Xv[0::2].T.copy(), qd=Xv[1::2].T.copy(), tau=Uv.T.copy(),
         iterations=int(stats.get("iter_count", 0)), substeps=substeps, build_time_s=build_time,
-        q_start=q_start, q_goal=q_goal, joint_bounds=bounds)
+        q_start=q_start, q_goal=q_goal, joint_bounds=bounds, joint_names=tuple(robot.joint_names), p=params)
 
 
 def _interleave(q: np.ndarray, qd: np.ndarray) -> np.ndarray:
     return np.column_stack([q, qd]).ravel()
 
 
-def _time_guess(robot, q_start: np.ndarray, q_goal: np.ndarray, limit: np.ndarray) -> float:
+def _time_guess(robot, q_start: np.ndarray, q_goal: np.ndarray, limit: np.ndarray, p: np.ndarray) -> float:
     """1.5 times the slowest joint's bang-bang time ``2 sqrt(|dq| D_ii / tau_max)`` at the midpoint."""
-    D = np.array(robot.functions["mass_matrix"]((q_start + q_goal) / 2))
+    D = np.array(robot.functions["mass_matrix"]((q_start + q_goal) / 2, p))
     return 1.5 * float(np.max(2.0 * np.sqrt(np.abs(q_goal - q_start) * np.diag(D) / limit))) + 1e-3

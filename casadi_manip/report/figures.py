@@ -37,9 +37,7 @@ DESIRED = "desired"
 
 _STYLES: dict[str, dict] = {DESIRED: {"color": "black", "linestyle": "--", "linewidth": 1.3}}
 
-JOINTS = tuple(rf"$\theta_{i}$" for i in range(4))
 JOINT_RATES = tuple(rf"$\dot\theta_{i}$" for i in range(7))
-TORQUES = tuple(rf"$\tau_{i}$" for i in range(4))
 POSITION = ("x", "y", "z")
 WRENCH = ("$F_x$", "$F_y$", "$F_z$", "$M_x$", "$M_y$", "$M_z$")
 WRENCH_UNITS = ("N", "N", "N", "N m", "N m", "N m")
@@ -187,9 +185,18 @@ def _comparison(
     return plot_signals(path, first.t, series, units, title, names=names)
 
 
+def joint_labels(result: SimulationResult, symbol: str = "theta") -> tuple[str, ...]:
+    """Panel labels of the joint signals: ``theta_0 ...`` for the paper's joints
+    (named ``th0, th1, ...``), the joint names otherwise."""
+    names = result.joint_names
+    if all(n == f"th{i}" for i, n in enumerate(names)):
+        return tuple(rf"$\{symbol}_{i}$" for i in range(len(names)))
+    return tuple(f"{symbol.replace('theta', 'q')} {n}" for n in names)
+
+
 def joint_comparison(path: str | Path, results: Mapping[str, SimulationResult], title: str) -> Path:
     """Desired ``q_ref`` (of the first result) and each result's ``q``; Figs. 5, 7, 10, 13."""
-    return _comparison(path, results, title, "q", "q_ref", "rad", JOINTS)
+    return _comparison(path, results, title, "q", "q_ref", "rad", joint_labels(_first(results)))
 
 
 def tool_comparison(path: str | Path, results: Mapping[str, SimulationResult], title: str) -> Path:
@@ -199,7 +206,7 @@ def tool_comparison(path: str | Path, results: Mapping[str, SimulationResult], t
 
 def torque_comparison(path: str | Path, results: Mapping[str, SimulationResult], title: str) -> Path:
     """Joint torques ``tau`` of each result [N m]; Figs. 6, 9, 12, 15."""
-    return _comparison(path, results, title, "tau", None, "N m", TORQUES)
+    return _comparison(path, results, title, "tau", None, "N m", joint_labels(_first(results), "tau"))
 
 
 def force_estimate(path: str | Path, result: SimulationResult, title: str) -> Path:

@@ -1,6 +1,6 @@
 """Tracking metrics of one run and the improvement of one controller over another (Section 4).
 
-Conventions (CONVENTIONS.md, "Scenarios and metrics"): the joint error is ``e(t) = q(t) - q_d(t)``,
+Conventions (docs/conventions.md, "Scenarios and metrics"): the joint error is ``e(t) = q(t) - q_d(t)``,
 the tool error is the tool-point position error in mm; RMS values are weighted by time with the
 trapezoidal rule, ``sqrt(trapz(y**2, t) / (t[-1] - t[0]))``; an improvement of controller B over a
 baseline A is given both as the reduction ``(A - B)/A`` and as the ratio ``A/B - 1``.
@@ -29,7 +29,8 @@ METRIC_NAMES: tuple[str, ...] = (
     "ee_max_mm",
 )
 
-_WIDTHS = {"q": 4, "q_ref": 4, "tau": 4, "tool_position": 3, "tool_position_ref": 3}
+#: Width of each signal the metrics use; ``None``: one column per joint.
+_WIDTHS = {"q": None, "q_ref": None, "tau": None, "tool_position": 3, "tool_position_ref": 3}
 
 
 def _trapezoid(y: np.ndarray, t: np.ndarray) -> float:
@@ -58,7 +59,9 @@ def _checked_signals(result: SimulationResult) -> dict[str, np.ndarray]:
     """The signals the metrics use, each checked for shape ``(N, width)`` and finiteness."""
     t = _checked_time(result)
     signals = {"t": t}
+    n_joints = np.shape(result.q)[1] if np.ndim(result.q) == 2 else -1
     for name, width in _WIDTHS.items():
+        width = n_joints if width is None else width
         arr = np.asarray(getattr(result, name), dtype=float)
         if arr.shape != (t.size, width):
             raise ValueError(f"result.{name} must have shape ({t.size}, {width}), got shape {arr.shape}")
@@ -92,11 +95,11 @@ def compute_metrics(result: SimulationResult, transient: float = 0.2) -> dict[st
     -------
     dict
         Plain Python floats (JSON-serialisable), with ``e = ||q - q_d||_2`` per sample:
-        ``"joint_rms"`` [rad] time-weighted RMS of ``e``; ``"joint_rms_per_joint"`` list of 4 RMS
+        ``"joint_rms"`` [rad] time-weighted RMS of ``e``; ``"joint_rms_per_joint"`` list of n RMS
         values of each joint's error; ``"joint_iae"`` [rad s] ``trapz(e, t)``; ``"joint_max"`` [rad]
         ``max e``; ``"joint_rms_after_0.2s"`` [rad] RMS of ``e`` over ``t >= transient``;
         ``"ee_rms_mm"``, ``"ee_max_mm"`` RMS and max of ``result.tool_error_mm``; ``"torque_peak"``
-        list of 4 values ``max |tau_i|``.
+        list of n values ``max |tau_i|``.
 
     Raises
     ------

@@ -9,14 +9,13 @@ import numpy as np
 
 __all__ = ["SimulationResult"]
 
-_SIGNALS = {  # name -> component labels (columns in CSV)
-    "q": ["th0", "th1", "th2", "th3"], "qd": ["th0d", "th1d", "th2d", "th3d"],
-    "qdd": ["th0dd", "th1dd", "th2dd", "th3dd"], "tau": ["tau0", "tau1", "tau2", "tau3"],
+#: signal -> (per-joint suffix, or the fixed component labels); the joint signals get one
+#: column per joint, named after the joint (``q_<joint>``, ``qd_<joint>``, ...).
+_SIGNALS = {
+    "q": "q_{}", "qd": "qd_{}", "qdd": "qdd_{}", "tau": "tau_{}",
     "F_hat": ["Fx_hat", "Fy_hat", "Fz_hat", "Mx_hat", "My_hat", "Mz_hat"],
     "wrench": ["Fx", "Fy", "Fz", "Mx", "My", "Mz"],
-    "q_ref": ["th0_ref", "th1_ref", "th2_ref", "th3_ref"],
-    "qd_ref": ["th0d_ref", "th1d_ref", "th2d_ref", "th3d_ref"],
-    "qdd_ref": ["th0dd_ref", "th1dd_ref", "th2dd_ref", "th3dd_ref"],
+    "q_ref": "q_ref_{}", "qd_ref": "qd_ref_{}", "qdd_ref": "qdd_ref_{}",
     "tool_position": ["x", "y", "z"], "tool_position_ref": ["x_ref", "y_ref", "z_ref"],
 }
 
@@ -25,10 +24,11 @@ _SIGNALS = {  # name -> component labels (columns in CSV)
 class SimulationResult:
     """Signals of one closed-loop run, sampled at the times ``t`` (shape ``(N,)``).
 
-    ``q, qd, qdd, tau, q_ref, qd_ref, qdd_ref`` have shape ``(N, 4)``; ``F_hat``
+    ``q, qd, qdd, tau, q_ref, qd_ref, qdd_ref`` have shape ``(N, n)`` for ``n`` joints,
+    named ``joint_names`` (default ``th0, th1, ...``); ``F_hat``
     (the wrench the controller assumes: the adaptive or observer estimate, the
     impedance law's input, zero for the others) and ``wrench`` (the true wrench
-    acting, CONVENTIONS.md) ``(N, 6)``;
+    acting, docs/conventions.md) ``(N, 6)``;
     ``tool_position`` and ``tool_position_ref`` ``(N, 3)`` [m] -- the tool point with
     the wrist joints locked at zero.
     """
@@ -47,10 +47,19 @@ class SimulationResult:
     tool_position_ref: np.ndarray
     controller: str = ""
     model: str = ""
+    joint_names: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        n = self.q.shape[1]
+        if not self.joint_names:
+            self.joint_names = tuple(f"th{i}" for i in range(n))
+        self.joint_names = tuple(str(j) for j in self.joint_names)
+        if len(self.joint_names) != n:
+            raise ValueError(f"joint_names must have {n} entries, got {len(self.joint_names)}")
 
     @property
     def joint_error(self) -> np.ndarray:
-        """``e(t) = q(t) - q_d(t)``, shape ``(N, 4)``."""
+        """``e(t) = q(t) - q_d(t)``, shape ``(N, n)``."""
         return self.q - self.q_ref
 
     @property
@@ -59,10 +68,10 @@ class SimulationResult:
         return 1000.0 * np.linalg.norm(self.tool_position - self.tool_position_ref, axis=1)
 
     def columns(self) -> tuple[list[str], np.ndarray]:
-        """CSV header and the ``(N, 1 + 49)`` table of every signal."""
+        """CSV header and the ``(N, 1 + 7 n + 18)`` table of every signal (``n`` joints)."""
         names, blocks = ["t"], [self.t[:, None]]
         for key, labels in _SIGNALS.items():
-            names += labels
+            names += [labels.format(j) for j in self.joint_names] if isinstance(labels, str) else labels
             blocks.append(getattr(self, key))
         return names, np.hstack(blocks)
 
@@ -74,11 +83,13 @@ class SimulationResult:
     def to_npz(self, path: str | Path) -> None:
         """Write every signal (and the controller and model names) to a ``.npz`` file."""
         arrays = {k: getattr(self, k) for k in ["t", *_SIGNALS]}
-        np.savez(path, controller=self.controller, model=self.model, **arrays)
+        np.savez(path, controller=self.controller, model=self.model, joint_names=np.array(self.joint_names),
+                 **arrays)
 
     @classmethod
     def from_npz(cls, path: str | Path) -> SimulationResult:
         """Read a result written by :meth:`to_npz`."""
         with np.load(path) as data:
             kw = {k: data[k] for k in ["t", *_SIGNALS]}
-            return cls(**kw, controller=str(data["controller"]), model=str(data["model"]))
+            names = tuple(str(j) for j in data["joint_names"]) if "joint_names" in data else ()
+            return cls(**kw, controller=str(data["controller"]), model=str(data["model"]), joint_names=names)

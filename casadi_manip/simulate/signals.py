@@ -13,6 +13,8 @@ from collections.abc import Callable, Sequence
 import casadi as ca
 import numpy as np
 
+from ..model.paper import Q0_EQ62  # re-exported: the start of the Section 4 scenarios
+
 __all__ = [
     "EQ61_REPAIRS",
     "Q0_EQ62",
@@ -20,14 +22,13 @@ __all__ = [
     "constant_wrench",
     "eq59_reference",
     "eq60_reference",
+    "home_reference",
     "piecewise_constant_wrench",
     "pulse_eq64",
     "reference",
     "wrench_profile",
 ]
 
-#: Eq. 62: initial joint angles and rates of the Section 4.2 scenarios.
-Q0_EQ62 = np.full(4, 0.1)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -94,8 +95,23 @@ def eq60_reference(eq61: str = "offset") -> Signal:
     return reference(f"eq60_reference_{eq61}", q, breakpoints=[0.5])
 
 
+def home_reference(robot, amplitude: float = 0.1, period: float = 1.0) -> Signal:
+    """The default reference of a robot that brings none: a smooth swing around its home
+    configuration, ``q_home + amplitude (1 - cos(2 pi t / period)) / 2`` on every joint
+    (``amplitude`` in rad, or in m for a prismatic joint; at rest at ``t = 0``).
+    """
+    from .._checks import as_positive
+
+    amplitude = float(amplitude)
+    if not np.isfinite(amplitude):
+        raise ValueError(f"amplitude must be finite, got {amplitude}")
+    period = as_positive(period, "period")
+    home = ca.DM(np.asarray(robot.q_home, dtype=float))
+    return reference("home_reference", lambda t: home + amplitude * (1 - ca.cos(2 * ca.pi * t / period)) / 2)
+
+
 def wrench_profile(name: str, expr: Callable[[ca.SX], ca.SX], breakpoints: Sequence[float] = ()) -> Signal:
-    """A wrench ``F(t)`` (6 components, CONVENTIONS.md) from an SX expression of ``t``."""
+    """A wrench ``F(t)`` (6 components, docs/conventions.md) from an SX expression of ``t``."""
     t = ca.SX.sym("t")
     F = ca.vertcat(expr(t))
     if F.shape != (6, 1):

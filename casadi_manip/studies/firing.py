@@ -1,29 +1,40 @@
 """Firing: recoil as a wrench along the barrel, shot schedules, and targeting accuracy.
 
-The barrel is the tool's z axis (DH frame 6) with the wrist locked at zero, the
-configuration of the 4-joint dynamic model.  A shot of impulse ``I`` over ``d``
-seconds pushes the tool back along the barrel with ``I/d`` newtons.  In the wrench
-convention of CONVENTIONS.md (``F`` is the load the motors bear, at the wrist centre)
-that is ``F = (I/d) (b, (p_tool - p_wc) x b)``, where ``b`` is the unit barrel axis;
-the moment vanishes here because the tool lies on the barrel axis through the wrist
-centre.  The recoil direction of each shot is the barrel axis at the aim: the barrel
-turns by well under a milliradian during a pulse of a few milliseconds.
+The barrel is the z axis of a frame that the robot carries:
+
+* the paper's robot (:class:`~casadi_manip.model.paper.MobileManipulator`): the tool's
+  z axis (DH frame 6) with the wrist locked at zero, the configuration of the 4-joint
+  dynamic model; the wrench acts at the wrist centre;
+* any other robot (:class:`~casadi_manip.model.robot.Robot`): the z axis of its tool
+  frame, ``robot.tool_transform(q)[:3, 2]``, at the tool origin, where the wrench acts.
+
+A shot of impulse ``I`` over ``d`` seconds pushes the tool back along the barrel with
+``I/d`` newtons.  In the wrench convention of CONVENTIONS.md (``F`` is the load the
+motors bear, at the wrench point ``p_w``) that is ``F = (I/d) (b, (p_tool - p_w) x b)``,
+where ``b`` is the unit barrel axis; the moment vanishes for both kinds of robot,
+because the paper's tool lies on the barrel axis through the wrist centre and a
+``Robot``'s wrench point is the tool origin.  The recoil direction of each shot is the
+barrel axis at the aim: the barrel turns by well under a milliradian during a pulse of
+a few milliseconds.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import itertools
+import weakref
 from typing import TYPE_CHECKING
 
+import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
 from .._checks import as_vector
+from ..model.paper import MobileManipulator
 from ..simulate.signals import Signal, piecewise_constant_wrench
 
 if TYPE_CHECKING:
-    from ..model.paper import MobileManipulator
+    from ..model.robot import Robot
 
 __all__ = [
     "Band",
@@ -31,9 +42,11 @@ __all__ = [
     "Shot",
     "aim_errors",
     "barrel",
+    "barrel_function",
     "recoil_profile",
     "recoil_wrench",
     "shot_metrics",
+    "wrench_point",
 ]
 
 
@@ -59,20 +72,42 @@ class Shot:
         return self.impulse / self.duration
 
 
-def _wrist_locked(robot, q) -> np.ndarray:
-    return np.concatenate([as_vector(q, robot.n_dof, "q"), np.zeros(robot.n_joints - robot.n_dof)])
+_BARRELS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # robot -> its barrel_frame Function
 
 
-def barrel(robot: MobileManipulator, q: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
-    """Tool point [m] and unit barrel axis (tool z axis) at ``q``, wrist locked at zero."""
-    T = robot.tool_transform(_wrist_locked(robot, q))
+def barrel_function(robot: Robot | MobileManipulator) -> ca.Function:
+    """``barrel_frame(q) -> T``: the world transform (4x4) of the frame whose origin is the
+    tool point and whose z axis is the barrel, as a Function of the ``n_dof`` joint
+    coordinates of the dynamic model (called with SX it goes into generated rollouts)."""
+    if robot not in _BARRELS:
+        q = ca.SX.sym("q", robot.n_dof)
+        if isinstance(robot, MobileManipulator):
+            T = robot.functions["tool_transform"](ca.vertcat(q, ca.DM.zeros(robot.n_joints - robot.n_dof)))
+        else:
+            T = robot.functions["tool_transform"](q)
+        _BARRELS[robot] = ca.Function("barrel_frame", [q], [T], ["q"], ["T"])
+    return _BARRELS[robot]
+
+
+def barrel(robot: Robot | MobileManipulator, q: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """Tool point [m] and unit barrel axis at ``q`` (``n_dof`` joints; for the paper's
+    robot the wrist is locked at zero)."""
+    T = np.array(barrel_function(robot)(as_vector(q, robot.n_dof, "q")))
     return T[:3, 3], T[:3, 2]
 
 
-def recoil_wrench(robot: MobileManipulator, q: ArrayLike) -> np.ndarray:
+def wrench_point(robot: Robot | MobileManipulator, q: ArrayLike) -> np.ndarray:
+    """World position [m] of the point where the wrench acts: the paper's wrist centre, a
+    ``Robot``'s tool origin."""
+    if isinstance(robot, MobileManipulator):
+        return robot.wrist_centre(q)
+    return robot.tool_position(q)
+
+
+def recoil_wrench(robot: Robot | MobileManipulator, q: ArrayLike) -> np.ndarray:
     """The wrench of CONVENTIONS.md for 1 N of recoil at configuration ``q``, shape ``(6,)``."""
     p_tool, b = barrel(robot, q)
-    return np.concatenate([b, np.cross(p_tool - robot.wrist_centre(q), b)])
+    return np.concatenate([b, np.cross(p_tool - wrench_point(robot, q), b)])
 
 
 def _check_schedule(shots: list[Shot]) -> list[Shot]:
@@ -83,7 +118,7 @@ def _check_schedule(shots: list[Shot]) -> list[Shot]:
     return shots
 
 
-def recoil_profile(robot: MobileManipulator, q_aim: ArrayLike, shots: list[Shot]) -> Signal:
+def recoil_profile(robot: Robot | MobileManipulator, q_aim: ArrayLike, shots: list[Shot]) -> Signal:
     """The recoil of ``shots`` as a piecewise-constant wrench (a :class:`Signal`).
 
     Each pulse pushes along the barrel axis at the aim ``q_aim``; pulses may not overlap.
@@ -126,15 +161,16 @@ class RecoilDistribution:
         return shots
 
 
-def aim_errors(robot: MobileManipulator, q: ArrayLike, q_aim: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+def aim_errors(robot: Robot | MobileManipulator, q: ArrayLike, q_aim: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """Tool position error [mm] and pointing error [mrad] of each row of ``q`` (N, n_dof).
 
     The pointing error is the angle between the actual and the aimed barrel axes.
     """
     q = np.atleast_2d(np.asarray(q, dtype=float))
+    if q.ndim != 2 or q.shape[1] != robot.n_dof:
+        raise ValueError(f"q must have shape (N, {robot.n_dof}), got {q.shape}")
     p_aim, b_aim = barrel(robot, q_aim)
-    T = np.array(robot.functions["tool_transform"].map(q.shape[0])(
-        np.vstack([q.T, np.zeros((robot.n_joints - robot.n_dof, q.shape[0]))])))
+    T = np.array(barrel_function(robot).map(q.shape[0])(q.T))
     p, b = T[0:3, 3::4].T, T[0:3, 2::4].T
     ee = 1000 * np.linalg.norm(p - p_aim, axis=1)
     angle = np.arctan2(np.linalg.norm(np.cross(b, b_aim), axis=1), b @ b_aim)

@@ -13,7 +13,8 @@ import numpy as np
 from .. import report
 from .._output import output_folder
 from ..analysis.lyapunov import evaluate_lyapunov
-from ..control import GAMMA_EQ65, LAMBDA_EQ65, make_controller
+from ..control import make_controller
+from ..control.base import default_gain
 from ..model.paper import MobileManipulator
 from ..simulate.closed_loop import ClosedLoop
 from .scenarios import CLAIMS, section4_scenarios
@@ -25,7 +26,11 @@ GAMMA_SCALES = (0.1, 1.0, 10.0)
 
 
 class _Runner:
-    """Runs closed loops of one plant, building each controller once per gain set."""
+    """Runs closed loops of one plant, building each controller once per gain set.
+
+    The gains are the robot's own (``robot.controller_defaults``: Eqs. 65-66 for the
+    paper's robot), scaled by the sweep's factors.
+    """
 
     def __init__(self, robot, dt: float, progress: Callable[[str], None]):
         self.robot, self.dt, self.progress = robot, dt, progress
@@ -36,10 +41,10 @@ class _Runner:
         key = (name, lam_scale, gam_scale)
         if key not in self._controllers:
             gains = {}
-            if name != "feedforward":
-                gains["Lam"] = LAMBDA_EQ65 * lam_scale
-            if name == "adaptive":
-                gains["Gam"] = GAMMA_EQ65 * gam_scale
+            if name != "feedforward" and lam_scale != 1.0:
+                gains["Lam"] = np.asarray(default_gain(self.robot, "Lambda")) * lam_scale
+            if name == "adaptive" and gam_scale != 1.0:
+                gains["Gam"] = np.asarray(default_gain(self.robot, "Gamma")) * gam_scale
             self._controllers[key] = make_controller(name, self.robot, **gains)
         return self._controllers[key]
 
@@ -74,10 +79,10 @@ def _kinematic_check(robot, out: Path, dt: float) -> dict:
     recovered by Eq. 11, integrated back and mapped through the forward kinematics."""
     t = ca.SX.sym("t")
     base = 5.2360 * t**2 - 7.8540 * t**3 + 3.1416 * t**4
-    q7d = ca.vertcat(*[base + 0.1 * k for k in range(7)])
+    q7d = ca.vertcat(*[base + 0.1 * k for k in range(robot.n_joints)])
     q7dot = ca.jacobian(q7d, t)
     pdot = robot.functions["tool_jacobian"](q7d) @ q7dot
-    q7 = ca.SX.sym("q7", 7)
+    q7 = ca.SX.sym("q7", robot.n_joints)
     ode = robot.functions["inverse_velocity"](q7, pdot)
     grid = np.arange(1, round(1.0 / dt) + 1) * dt
     sim = ca.integrator("eq11_inverse_kinematics", "cvodes", {"t": t, "x": q7, "ode": ode}, 0.0, list(grid),
@@ -96,11 +101,16 @@ def _kinematic_check(robot, out: Path, dt: float) -> dict:
             "joint_rate_difference_max": float(np.abs(qd_inv - Q7dot.T).max())}
 
 
+def _count(k: int) -> str:
+    return ("no", "one", "two", "three", "four", "five")[k] if 0 <= k <= 5 else str(k)
+
+
 def _force_analysis(robot, result) -> dict:
     """How much of F_hat - F lies in the null space of J^T over the adaptive run."""
     Ft = result.F_hat - result.wrench
-    J = np.array(robot.functions["wrench_jacobian"].map(result.t.size)(result.q.T)).reshape(6, -1, 4)
-    J = J.transpose(1, 0, 2)  # (N, 6, 4)
+    n_dof = robot.n_dof
+    J = np.array(robot.functions["wrench_jacobian"].map(result.t.size)(result.q.T)).reshape(6, -1, n_dof)
+    J = J.transpose(1, 0, 2)  # (N, 6, n)
     frac, visible = [], []
     for Jk, fk in zip(J, Ft):
         P = Jk @ np.linalg.solve(Jk.T @ Jk, Jk.T)  # projector onto range(J) = complement of null(J^T)
@@ -112,7 +122,7 @@ def _force_analysis(robot, result) -> dict:
     return {"null_space_fraction": {"mean": float(np.mean(frac)), "final": float(frac[-1])},
             "initial_error_norm": init, "final_error_norm": final, "visible_error_final": float(visible[-1]),
             "converges": bool(converges),
-            "comment": (f"J^T is 4x6, so at least two wrench directions are invisible to the joints. "
+            "comment": (f"J^T is {n_dof}x6, so at least {_count(6 - n_dof)} wrench directions are invisible to the joints. "
                         f"||F_hat - F|| goes from {init:.3g} to {final:.3g}; at the end "
                         f"{100 * frac[-1]:.1f} % of it lies in the null space of J^T (run mean "
                         f"{100 * np.mean(frac):.1f} %), and the visible part is {visible[-1]:.3g}. "

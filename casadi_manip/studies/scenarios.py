@@ -6,8 +6,8 @@ import dataclasses
 
 import numpy as np
 
-from ..control import F_HAT0_EQ66
-from ..simulate.signals import Q0_EQ62, eq59_reference, eq60_reference, pulse_eq64
+from ..model.paper import F_HAT0_EQ66, Q0_EQ62
+from ..simulate.signals import eq59_reference, eq60_reference, pulse_eq64
 
 __all__ = ["CLAIMS", "Scenario", "section4_scenarios"]
 

@@ -1,0 +1,34 @@
+"""``casadi-manip codegen``: a self-contained C bundle of the model, a controller and the closed loop."""
+
+from __future__ import annotations
+
+from .args import load_robot, robot_parent
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(sub) -> None:
+    from ..control import CONTROLLERS
+
+    g = sub.add_parser("codegen", parents=[robot_parent()],
+                       help="write a self-contained C bundle: model, controller, closed-loop step")
+    g.add_argument("--out", required=True, help="output folder")
+    g.add_argument("--controller", default="adaptive", choices=list(CONTROLLERS),
+                   help="control law (default adaptive)")
+    g.add_argument("--dt", type=float, default=1e-3, help="fixed step of the example [s] (default 0.001)")
+    g.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..codegen.bundle import write_bundle
+
+    robot = load_robot(args)
+    bundle = write_bundle(args.out, robot, args.controller, dt=args.dt)
+    print(f"wrote {bundle.folder}/: casadi_manip_bundle.c/.h, example.c, check_noalloc.c, Makefile, "
+          "CMakeLists.txt, README.md, work_sizes.json")
+    print(f"model {bundle.model}, controller {bundle.controller}, fixed step {bundle.dt:g} s, "
+          f"{bundle.n_steps} steps; build with: make -C {bundle.folder} && {bundle.folder}/example")
+    print("work arrays (sz_arg sz_res sz_iw sz_w):")
+    for name, w in bundle.work.items():
+        print(f"  {name:22s} {w['sz_arg']:4d} {w['sz_res']:4d} {w['sz_iw']:4d} {w['sz_w']:6d}")
+    return 0

@@ -1,0 +1,45 @@
+"""``casadi-manip montecarlo``: the firing-recoil Monte Carlo of the controllers under model error."""
+
+from __future__ import annotations
+
+from .args import joint_vector, load_robot, robot_parent, vector
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(sub) -> None:
+    m = sub.add_parser("montecarlo", parents=[robot_parent()],
+                       help="firing-recoil Monte Carlo of the controllers under model error (any rigid-body robot: "
+                            "the paper's, or --robot FILE.urdf --tool LINK with the barrel along the tool's z axis)")
+    m.add_argument("--runs", type=int, default=1000, help="number of draws, each run with every controller "
+                   "(default 1000)")
+    m.add_argument("--seed", type=int, default=0, help="random seed: same seed, same numbers (default 0)")
+    m.add_argument("--out", default="montecarlo", help="output folder (default montecarlo/)")
+    m.add_argument("--initial-guess", type=float, default=0.0,
+                   help="constant wrench guess and F_hat(0) on every component (default 0; Eq. 66 uses 2.25)")
+    m.add_argument("--uncertainty", type=float, default=0.2,
+                   help="half-width u of the plant's two scale factors per body, U(1-u, 1+u): one for the whole "
+                        "body (mass and inertia), one more for its rotational inertia (default 0.2: +-20%%)")
+    m.add_argument("--aim", nargs="+", type=vector("--aim"), metavar="Q",
+                   help="the joint angles held (one per joint; default: the paper's aim, or robot.q_home, the "
+                        "middle of the joint limits, for a --robot)")
+    m.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..studies.montecarlo import run_study
+
+    if args.runs < 1:
+        raise ValueError(f"--runs must be a positive integer, got {args.runs}")
+    if args.seed < 0:
+        raise ValueError(f"--seed must be a non-negative integer, got {args.seed}")
+    robot = load_robot(args)  # run_study checks the rest, and the output folder, before compiling
+    q_aim = None if args.aim is None else joint_vector(args.aim, robot.n_dof, "--aim")
+    summary = run_study(args.out, args.runs, args.seed, robot=robot, initial_guess=args.initial_guess,
+                        uncertainty=args.uncertainty, q_aim=q_aim)
+    print(f"{'controller':20s} {'ee p95 [mm]':>12s} {'pointing p95 [mrad]':>20s} {'settling p95 [s]':>17s}")
+    for name, s in summary["controllers"].items():
+        print(f"{name:20s} {s['ee_error_mm_p95']:12.4g} {s['pointing_error_mrad_p95']:20.4g} "
+              f"{s['settling_time_s_p95']:17.3g}")
+    print(f"wrote {args.out}/ (summary.json, report.md, histograms, box plots)")
+    return 0

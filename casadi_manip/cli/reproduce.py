@@ -1,0 +1,27 @@
+"""``casadi-manip reproduce``: every simulation of Section 4, figures, metrics, report."""
+
+from __future__ import annotations
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(sub) -> None:
+    from ..model.variants import variant_names
+    from ..simulate.signals import EQ61_REPAIRS
+
+    r = sub.add_parser("reproduce", help="run every simulation of Section 4; figures, metrics.json, report.md")
+    r.add_argument("--out", default="results", help="output folder (default results/)")
+    r.add_argument("--model", default="consistent", choices=variant_names(),
+                   help="model variant of the paper's robot (default consistent)")
+    r.add_argument("--eq61", default="offset", choices=list(EQ61_REPAIRS),
+                   help="reading of Eq. 61 (docs/paper-errata.md; default offset)")
+    r.add_argument("--dt", type=float, default=1e-3, help="output step [s] (default 0.001)")
+    r.add_argument("--no-sweep", action="store_true", help="skip the gain sweep")
+    r.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..studies.reproduce import reproduce
+
+    reproduce(args.out, args.model, eq61=args.eq61, dt=args.dt, sweep=not args.no_sweep)
+    return 0

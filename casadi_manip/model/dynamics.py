@@ -1,0 +1,212 @@
+"""What every dynamic model offers: named CasADi Functions with the inertial parameters
+``p`` as an input, and numpy methods that bind ``p`` to its nominal value.
+
+:class:`DynamicsModel` is shared by :class:`~casadi_manip.model.robot.Robot` (any
+kinematic tree, recursive algorithms) and
+:class:`~casadi_manip.model.paper.MobileManipulator` (the paper's robot and its
+variants).  Its Functions (see :data:`FUNCTION_SIGNATURES`) are built once, from one
+:class:`~casadi_manip.model.lagrangian.EquationsOfMotion`; the Christoffel
+``coriolis_matrix`` and the ``regressor`` are built only on first use.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import casadi as ca
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .._checks import as_vector, as_wrench
+from .lagrangian import EquationsOfMotion
+
+__all__ = ["FUNCTION_SIGNATURES", "DynamicsModel", "FunctionTable", "deinterleave", "interleave"]
+
+#: name -> (inputs, outputs) of every dynamics Function of a model.
+FUNCTION_SIGNATURES = {
+    "mass_matrix": (["q", "p"], ["D"]),
+    "coriolis_vector": (["q", "qd", "p"], ["Cqd"]),
+    "gravity_vector": (["q", "p"], ["G"]),
+    "wrench_jacobian": (["q"], ["J"]),
+    "tool_position": (["q"], ["position"]),
+    "forward_dynamics": (["q", "qd", "tau", "F", "p"], ["qdd"]),
+    "inverse_dynamics": (["q", "qd", "qdd", "F", "p"], ["tau"]),
+    "energy": (["q", "qd", "p"], ["T", "U", "E"]),
+    "state_derivative": (["x", "u", "F", "p"], ["xdot"]),
+    "linearization": (["x", "u", "F", "p"], ["A", "B"]),
+    "coriolis_matrix": (["q", "qd", "p"], ["C"]),
+    "regressor": (["q", "qd", "qdd"], ["Y"]),
+}
+
+
+def interleave(q: ArrayLike, qd: ArrayLike) -> np.ndarray:
+    """State of Eq. 37: ``x = (q1, qd1, q2, qd2, ...)`` from ``q`` and ``qd``."""
+    return np.column_stack([np.asarray(q, dtype=float), np.asarray(qd, dtype=float)]).ravel()
+
+
+def deinterleave(x: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """``(q, qd)`` of an interleaved state."""
+    x = np.asarray(x)
+    return x[0::2], x[1::2]
+
+
+class FunctionTable(dict):
+    """A dict of named Functions in which some entries are built on first access."""
+
+    def __init__(self, lazy: dict[str, Callable[[], ca.Function]] | None = None) -> None:
+        super().__init__()
+        self._lazy = dict(lazy or {})
+
+    def __missing__(self, key: str) -> ca.Function:
+        if key in self._lazy:
+            fn = self._lazy.pop(key)()
+            self[key] = fn
+            return fn
+        raise KeyError(key)
+
+    def available(self) -> list[str]:
+        """Names of every Function, built or not."""
+        return [*self, *self._lazy]
+
+
+class DynamicsModel:
+    """Named dynamics Functions of one model and numpy methods over them.
+
+    Subclasses set ``self.n_dof``, ``self.model``, ``self.parameter_names`` and the
+    nominal ``self._p0``, then call :meth:`_build_dynamics` with the equations of motion
+    and the SX of the tool point.
+    """
+
+    n_dof: int
+    model: str
+    parameter_names: tuple[str, ...]
+    _p0: np.ndarray
+
+    # ----------------------------------------------------------------- building
+    def _build_dynamics(self, e: EquationsOfMotion, tool_point: ca.SX) -> None:
+        self.n_state = 2 * self.n_dof
+        self.eom = e
+        self.functions = FunctionTable({
+            "coriolis_matrix": lambda: self._function("coriolis_matrix", [e.q, e.qd, e.p], [e.christoffel()]),
+            "regressor": lambda: self._function("regressor", [e.q, e.qd, e.qdd],
+                                                [ca.jacobian(ca.substitute(e.inverse, e.F, ca.DM.zeros(6)), e.p)]),
+        })
+        add = self._add
+        add("mass_matrix", [e.q, e.p], [e.D])
+        add("coriolis_vector", [e.q, e.qd, e.p], [e.Cqd])
+        add("gravity_vector", [e.q, e.p], [e.G])
+        add("wrench_jacobian", [e.q], [e.J])
+        add("tool_position", [e.q], [tool_point])
+        add("forward_dynamics", [e.q, e.qd, e.tau, e.F, e.p], [e.forward])
+        add("inverse_dynamics", [e.q, e.qd, e.qdd, e.F, e.p], [e.inverse])
+        add("energy", [e.q, e.qd, e.p], [e.T, e.U, e.T + e.U])
+        # State space of Eq. 37 (interleaved) and its linearization, Eqs. 36-39.
+        x = ca.SX.sym("x", self.n_state)
+        q, qd = x[0::2], x[1::2]
+        qdd = ca.substitute(e.forward, ca.vertcat(e.q, e.qd), ca.vertcat(q, qd))
+        xdot = ca.SX.zeros(self.n_state)
+        xdot[0::2] = qd
+        xdot[1::2] = qdd
+        add("state_derivative", [x, e.tau, e.F, e.p], [xdot])
+        add("linearization", [x, e.tau, e.F, e.p], [ca.jacobian(xdot, x), ca.jacobian(xdot, e.tau)])
+
+    def _function(self, name: str, inputs: list, outputs: list) -> ca.Function:
+        names_in, names_out = FUNCTION_SIGNATURES.get(name, (None, None))
+        return ca.Function(name, inputs, outputs, names_in, names_out)
+
+    def _add(self, name: str, inputs: list, outputs: list, names_in=None, names_out=None) -> None:
+        if names_in is None:
+            self.functions[name] = self._function(name, inputs, outputs)
+        else:
+            self.functions[name] = ca.Function(name, inputs, outputs, names_in, names_out)
+
+    def compiled(self):
+        """The dynamics methods running generated, compiled C.
+
+        Built on first use (a C compiler is needed; ``CompilerNotFoundError``
+        otherwise) and cached on disk and on this model.  See
+        :class:`casadi_manip.codegen.CompiledRobot`.
+        """
+        if getattr(self, "_compiled", None) is None:
+            from ..codegen.compiled import CompiledRobot
+
+            self._compiled = CompiledRobot(self)
+        return self._compiled
+
+    # -------------------------------------------------------------- parameters
+    @property
+    def n_params(self) -> int:
+        """Length of the inertial-parameter vector ``p``."""
+        return len(self._p0)
+
+    def inertial_parameters(self) -> np.ndarray:
+        """The nominal inertial parameters ``p`` (a copy), shape ``(n_params,)``."""
+        return self._p0.copy()
+
+    def _params(self, p) -> np.ndarray:
+        return self._p0 if p is None else as_vector(p, self.n_params, "p")
+
+    # ------------------------------------------------------------------ calling
+    def _q(self, q, name: str = "q") -> np.ndarray:
+        return as_vector(q, self.n_dof, name)
+
+    def _eval(self, name: str, *args) -> list[np.ndarray]:
+        out = self.functions[name].call(list(args))
+        return [np.array(o) for o in out]
+
+    def mass_matrix(self, q: ArrayLike, p: ArrayLike | None = None) -> np.ndarray:
+        """Inertia matrix ``D(q)``, shape ``(n_dof, n_dof)``, symmetric positive definite."""
+        return self._eval("mass_matrix", self._q(q), self._params(p))[0]
+
+    def coriolis_matrix(self, q: ArrayLike, qd: ArrayLike, p: ArrayLike | None = None) -> np.ndarray:
+        """Christoffel-symbol ``C(q, qd)``, shape ``(n_dof, n_dof)``; ``Ddot - 2C`` is skew."""
+        return self._eval("coriolis_matrix", self._q(q), self._q(qd, "qd"), self._params(p))[0]
+
+    def coriolis_vector(self, q: ArrayLike, qd: ArrayLike, p: ArrayLike | None = None) -> np.ndarray:
+        """``C(q, qd) qd``, shape ``(n_dof,)``."""
+        return self._eval("coriolis_vector", self._q(q), self._q(qd, "qd"), self._params(p))[0].ravel()
+
+    def gravity_vector(self, q: ArrayLike, p: ArrayLike | None = None) -> np.ndarray:
+        """``G(q) = dU/dq``, shape ``(n_dof,)``."""
+        return self._eval("gravity_vector", self._q(q), self._params(p))[0].ravel()
+
+    def wrench_jacobian(self, q: ArrayLike) -> np.ndarray:
+        """Geometric Jacobian ``[v; omega]`` (world axes) of the point where the wrench acts,
+        shape ``(6, n_dof)``."""
+        return self._eval("wrench_jacobian", self._q(q))[0]
+
+    def tool_position(self, q: ArrayLike) -> np.ndarray:
+        """World position of the tool point, shape ``(3,)``."""
+        return self._eval("tool_position", self._q(q))[0].ravel()
+
+    def forward_dynamics(self, q: ArrayLike, qd: ArrayLike, tau: ArrayLike, wrench: ArrayLike | None = None,
+                         p: ArrayLike | None = None) -> np.ndarray:
+        """``qdd = D^-1 (tau - C qd - G - J^T F)``, shape ``(n_dof,)``.
+
+        ``wrench`` is ``F = (Fx, Fy, Fz, Mx, My, Mz)`` in world axes at the wrench point,
+        the load the motors bear (default none).
+        """
+        args = self._q(q), self._q(qd, "qd"), self._q(tau, "tau"), as_wrench(wrench), self._params(p)
+        return self._eval("forward_dynamics", *args)[0].ravel()
+
+    def inverse_dynamics(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, wrench: ArrayLike | None = None,
+                         p: ArrayLike | None = None) -> np.ndarray:
+        """``tau = D qdd + C qd + G + J^T F``, shape ``(n_dof,)``."""
+        args = self._q(q), self._q(qd, "qd"), self._q(qdd, "qdd"), as_wrench(wrench), self._params(p)
+        return self._eval("inverse_dynamics", *args)[0].ravel()
+
+    def regressor(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> np.ndarray:
+        """``Y(q, qd, qdd)``, shape ``(n_dof, n_params)``, with ``Y p = tau`` less the rotor
+        (armature) torques, which do not depend on ``p``; by automatic differentiation."""
+        return self._eval("regressor", self._q(q), self._q(qd, "qd"), self._q(qdd, "qdd"))[0]
+
+    def energy(self, q: ArrayLike, qd: ArrayLike, p: ArrayLike | None = None) -> tuple[float, float]:
+        """Kinetic and potential energy ``(T, U)`` [J]."""
+        T, U, _ = self._eval("energy", self._q(q), self._q(qd, "qd"), self._params(p))
+        return float(T.item()), float(U.item())
+
+    def state_derivative(self, x: ArrayLike, u: ArrayLike, wrench: ArrayLike | None = None,
+                         p: ArrayLike | None = None) -> np.ndarray:
+        """``f(x, u)`` of Eq. 36 with the interleaved state ``x = (q1, qd1, ...)``."""
+        args = as_vector(x, self.n_state, "x"), self._q(u, "u"), as_wrench(wrench), self._params(p)
+        return self._eval("state_derivative", *args)[0].ravel()

@@ -1,0 +1,206 @@
+"""Recursive rigid-body algorithms on CasADi SX: kinematics, RNEA, CRBA, energies.
+
+Spatial algebra after Featherstone, written with 3-vectors so that CasADi folds the
+constant structure (joint axes along coordinate axes, zero inertia entries) away.
+A motion vector is ``(w, v)`` (angular, linear), a force ``(n, f)`` (moment about
+the frame origin, force), both in the body's joint frame.  The inertial parameters
+``p`` are SX symbols (or numbers), 10 per body in Pinocchio's order, so every
+expression is linear in them.
+
+The functions take the tree as a sequence of :class:`~casadi_manip.model.tree.Joint`
+and the joint coordinates as SX columns; a joint moves ``scale * q`` and adds
+``armature * qdd`` to its torque.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import casadi as ca
+import numpy as np
+
+from .tree import N_BODY_PARAMETERS, Joint
+
+__all__ = [
+    "body_inertia",
+    "crba",
+    "forward_kinematics",
+    "kinetic_potential_energy",
+    "link_placements",
+    "rnea",
+]
+
+
+def _rotation_about(axis: np.ndarray, angle) -> ca.SX:
+    """Rodrigues' rotation by ``angle`` about a constant unit ``axis`` (exact zeros kept)."""
+    c, s = ca.cos(angle), ca.sin(angle)
+    x, y, z = (float(a) for a in axis)
+    K = ca.DM([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+    return ca.DM.eye(3) + s * K + (1 - c) * (K @ K)
+
+
+def _snap(M: np.ndarray) -> ca.DM:
+    """A constant matrix with round-off zeros (|x| < 1e-15) made exact zeros."""
+    M = np.where(np.abs(M) < 1e-15, 0.0, M)
+    return ca.DM(M)
+
+
+def link_placements(joints: Sequence[Joint], q: ca.SX) -> list[tuple[ca.SX, ca.SX]]:
+    """``(R_i, r_i)`` of each joint frame in its parent's: ``R_i`` the rotation (parent
+    axes of the child's), ``r_i`` the child origin in the parent's frame."""
+    out = []
+    for i, j in enumerate(joints):
+        R0, p0 = _snap(j.origin[:3, :3]), _snap(j.origin[:3, 3])
+        if j.kind == "revolute":
+            R = R0 @ _rotation_about(j.axis, j.scale * q[i])
+            r = p0
+        else:
+            R = R0
+            r = p0 + R0 @ (_snap(j.axis) * (j.scale * q[i]))
+        out.append((R, r))
+    return out
+
+
+def forward_kinematics(joints: Sequence[Joint], q: ca.SX, base: np.ndarray) -> list[ca.SX]:
+    """World transform (4x4 SX) of each joint frame."""
+    base = _snap(np.asarray(base, dtype=float))
+    frames: list[ca.SX] = []
+    for (R, r), j in zip(link_placements(joints, q), joints):
+        T = ca.SX.eye(4)
+        T[0:3, 0:3], T[0:3, 3] = R, r
+        frames.append((base if j.parent < 0 else frames[j.parent]) @ T)
+    return frames
+
+
+def body_inertia(p: ca.SX, i: int) -> tuple[ca.SX, ca.SX, ca.SX]:
+    """``(m, h, I)`` of body ``i``: mass, first moment ``m c`` and the rotational inertia
+    about the joint-frame origin, from the 10 parameters at ``p[10 i : 10 i + 10]``."""
+    k = N_BODY_PARAMETERS * i
+    m, h = p[k], p[k + 1:k + 4]
+    Ixx, Ixy, Iyy, Ixz, Iyz, Izz = (p[k + 4 + j] for j in range(6))
+    I = ca.vertcat(ca.horzcat(Ixx, Ixy, Ixz), ca.horzcat(Ixy, Iyy, Iyz), ca.horzcat(Ixz, Iyz, Izz))
+    return m, h, I
+
+
+def _apply_inertia(m, h, I, w, v):
+    """Spatial inertia times the motion ``(w, v)``: the momentum ``(n, f)``."""
+    return I @ w + ca.cross(h, v), m * v - ca.cross(h, w)
+
+
+def _motion_subspace(j: Joint) -> tuple[ca.DM, ca.DM]:
+    a = _snap(j.axis) * j.scale
+    zero = ca.DM.zeros(3)
+    return (a, zero) if j.kind == "revolute" else (zero, a)
+
+
+def rnea(joints: Sequence[Joint], q: ca.SX, qd, qdd, p: ca.SX, gravity: np.ndarray,
+         base: np.ndarray) -> ca.SX:
+    """Inverse dynamics ``tau = D(q) qdd + C(q, qd) qd + G(q)`` by the recursive
+    Newton-Euler algorithm; ``qd = None`` or ``qdd = None`` stand for zeros, and a
+    ``gravity`` of zeros drops ``G``.  The armature adds ``armature * qdd``."""
+    n = len(joints)
+    placements = link_placements(joints, q)
+    g_base = np.asarray(base, dtype=float)[:3, :3].T @ np.asarray(gravity, dtype=float)
+    # The base accelerates upwards at -g: gravity through the recursion (Featherstone).
+    base_w, base_v, base_a_w, base_a_v = ca.DM.zeros(3), ca.DM.zeros(3), ca.DM.zeros(3), _snap(-g_base)
+    w, v, aw, av, fn, ff = [None] * n, [None] * n, [None] * n, [None] * n, [None] * n, [None] * n
+    for i, j in enumerate(joints):
+        R, r = placements[i]
+        E = R.T
+        pw, pv, paw, pav = ((base_w, base_v, base_a_w, base_a_v) if j.parent < 0 else
+                            (w[j.parent], v[j.parent], aw[j.parent], av[j.parent]))
+        Sw, Sv = _motion_subspace(j)
+        # Parent motion in this frame: w = E w_p, v = E (v_p + w_p x r).
+        wi, vi = E @ pw, E @ (pv + ca.cross(pw, r))
+        awi, avi = E @ paw, E @ (pav + ca.cross(paw, r))
+        if qd is not None:
+            wj, vj = Sw * qd[i], Sv * qd[i]
+            # a += v x (S qd) (spatial cross product of motions), v += S qd
+            awi = awi + ca.cross(wi, wj)
+            avi = avi + ca.cross(wi, vj) + ca.cross(vi, wj)
+            wi, vi = wi + wj, vi + vj
+        if qdd is not None:
+            awi, avi = awi + Sw * qdd[i], avi + Sv * qdd[i]
+        m, h, I = body_inertia(p, i)
+        n_i, f_i = _apply_inertia(m, h, I, awi, avi)
+        if qd is not None:
+            hn, hf = _apply_inertia(m, h, I, wi, vi)
+            # v x* (I v): (w x hn + v x hf, w x hf)
+            n_i = n_i + ca.cross(wi, hn) + ca.cross(vi, hf)
+            f_i = f_i + ca.cross(wi, hf)
+        w[i], v[i], aw[i], av[i], fn[i], ff[i] = wi, vi, awi, avi, n_i, f_i
+    tau = [None] * n
+    for i in reversed(range(n)):
+        j = joints[i]
+        Sw, Sv = _motion_subspace(j)
+        tau[i] = ca.dot(Sw, fn[i]) + ca.dot(Sv, ff[i])
+        if qdd is not None and j.armature:
+            tau[i] = tau[i] + j.armature * qdd[i]
+        if j.parent >= 0:
+            R, r = placements[i]
+            f_p = R @ ff[i]
+            fn[j.parent] = fn[j.parent] + R @ fn[i] + ca.cross(r, f_p)
+            ff[j.parent] = ff[j.parent] + f_p
+    return ca.vertcat(*tau)
+
+
+def _x_motion(R: ca.SX, r: ca.SX) -> ca.SX:
+    """6x6 Plucker transform of motion vectors ``(w, v)`` from parent to child."""
+    E = R.T
+    rx = ca.skew(r)
+    X = ca.SX.zeros(6, 6)
+    X[0:3, 0:3] = E
+    X[3:6, 3:6] = E
+    X[3:6, 0:3] = -E @ rx
+    return X
+
+
+def crba(joints: Sequence[Joint], q: ca.SX, p: ca.SX) -> ca.SX:
+    """The joint-space inertia matrix ``D(q)`` by the composite-rigid-body algorithm
+    (armature on the diagonal)."""
+    n = len(joints)
+    placements = link_placements(joints, q)
+    X = [_x_motion(R, r) for R, r in placements]
+    Ic = []
+    for i in range(n):
+        m, h, I = body_inertia(p, i)
+        M = ca.SX.zeros(6, 6)
+        hx = ca.skew(h)
+        M[0:3, 0:3], M[0:3, 3:6], M[3:6, 0:3], M[3:6, 3:6] = I, hx, -hx, m * ca.SX.eye(3)
+        Ic.append(M)
+    S = [ca.vertcat(*_motion_subspace(j)) for j in joints]
+    D = ca.SX.zeros(n, n)
+    for i in reversed(range(n)):
+        j = joints[i]
+        if j.parent >= 0:
+            Ic[j.parent] = Ic[j.parent] + X[i].T @ Ic[i] @ X[i]
+        F = Ic[i] @ S[i]
+        D[i, i] = ca.dot(S[i], F) + j.armature
+        k = i
+        while joints[k].parent >= 0:
+            F = X[k].T @ F
+            k = joints[k].parent
+            D[i, k] = D[k, i] = ca.dot(F, S[k])
+    return D
+
+
+def kinetic_potential_energy(joints: Sequence[Joint], q: ca.SX, qd: ca.SX, p: ca.SX, gravity: np.ndarray,
+                             base: np.ndarray) -> tuple[ca.SX, ca.SX]:
+    """``(T, U)``: kinetic energy ``1/2 sum v_i^T I_i v_i + 1/2 armature qd^2`` and
+    potential energy ``-sum g^T (m_i p_i + R_i h_i)`` (world positions, by forward
+    kinematics).  The independent, Lagrangian route to the same dynamics."""
+    frames = forward_kinematics(joints, q, base)
+    g = ca.DM(np.asarray(gravity, dtype=float))
+    T, U = 0, 0
+    for i, j in enumerate(joints):
+        R, pos = frames[i][0:3, 0:3], frames[i][0:3, 3]
+        # Body velocity in its own frame: v = R^T d(pos)/dt, w from R^T dR/dt.
+        Rdot = ca.reshape(ca.jtimes(ca.vec(R), q, qd), 3, 3)
+        W = R.T @ Rdot
+        w = ca.vertcat(W[2, 1], W[0, 2], W[1, 0])
+        v = R.T @ ca.jtimes(pos, q, qd)
+        m, h, I = body_inertia(p, i)
+        n_i, f_i = _apply_inertia(m, h, I, w, v)
+        T = T + 0.5 * (ca.dot(w, n_i) + ca.dot(v, f_i)) + 0.5 * j.armature * qd[i] ** 2
+        U = U - ca.dot(g, m * pos + R @ h)
+    return T, U

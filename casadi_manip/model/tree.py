@@ -1,0 +1,271 @@
+"""What a robot is: a kinematic tree of joints and rigid bodies, as plain validated data.
+
+A robot is a tree of joints in Pinocchio's order (depth-first; see :mod:`.urdf`): each
+joint has a parent (``-1``: the base), a fixed placement in its parent's joint frame,
+a motion (a rotation about, or a translation along, a constant unit axis) and the
+rigid body it moves.  Fixed joints do not appear: their child bodies are merged into
+the parent body, as Pinocchio does.  A joint may move through a transmission
+(``scale``: the joint displacement is ``scale * q``, the paper's wheel radius) and
+carry a rotor inertia (``armature``, on ``q``).
+
+Each body's inertia is given in its joint frame.  Its 10 standard parameters, in the
+order of Pinocchio's ``Inertia.toDynamicParameters()``, are
+``(m, m cx, m cy, m cz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz)`` with the rotational inertia
+taken about the joint-frame origin (:func:`body_parameters`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+__all__ = [
+    "JOINT_KINDS",
+    "N_BODY_PARAMETERS",
+    "PARAMETER_NAMES",
+    "Body",
+    "Joint",
+    "Tool",
+    "body_from_parameters",
+    "body_parameters",
+    "check_inertia",
+    "transform",
+]
+
+#: Kinds of movable joint (a URDF ``continuous`` joint is a ``revolute`` one without limits).
+JOINT_KINDS = ("revolute", "prismatic")
+#: The standard parameters of one body, Pinocchio's order.
+PARAMETER_NAMES = ("m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")
+N_BODY_PARAMETERS = len(PARAMETER_NAMES)
+
+_TOL = 1e-10  # relative tolerance of the physical-consistency checks
+
+
+def _finite(value, shape, what: str) -> np.ndarray:
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{what} must be numeric, got {value!r}") from None
+    if arr.shape != shape:
+        raise ValueError(f"{what} must have shape {shape}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{what} must be finite, got {arr.tolist()}")
+    return arr
+
+
+def _real(value, what: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{what} must be a real number, got {value!r}")
+    return float(value)
+
+
+def transform(R=None, p=None) -> np.ndarray:
+    """A 4x4 homogeneous transform from a rotation ``R`` (3x3) and a translation ``p`` (3)."""
+    T = np.eye(4)
+    if R is not None:
+        T[:3, :3] = R
+    if p is not None:
+        T[:3, 3] = p
+    return T
+
+
+def check_inertia(mass: float, inertia: np.ndarray, what: str, triangle: bool = True) -> None:
+    """Raise ``ValueError`` naming ``what`` unless ``mass >= 0`` and the rotational inertia
+    about the centre of mass is symmetric, positive semidefinite and (``triangle=True``)
+    obeys the triangle inequalities of its principal moments (``Ixx + Iyy >= Izz`` and
+    permutations), which every real rigid body does."""
+    if not math.isfinite(mass) or mass < 0:
+        raise ValueError(f"{what}: the mass must be finite and non-negative, got {mass}")
+    scale = max(1.0, float(np.abs(inertia).max()))
+    if not np.allclose(inertia, inertia.T, rtol=0, atol=_TOL * scale):
+        raise ValueError(f"{what}: the inertia tensor must be symmetric, got {inertia.tolist()}")
+    eig = np.linalg.eigvalsh(0.5 * (inertia + inertia.T))
+    if eig.min() < -_TOL * scale:
+        raise ValueError(f"{what}: the inertia tensor must be positive semidefinite, "
+                         f"principal moments {eig.tolist()}")
+    for k in range(3 if triangle else 0):
+        others = eig.sum() - eig[k]
+        if others < eig[k] - _TOL * scale:
+            raise ValueError(f"{what}: the principal moments {eig.tolist()} break the triangle inequality "
+                             "(no rigid body has them)")
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Joint:
+    """One movable joint of the tree.
+
+    Parameters
+    ----------
+    name : str
+    kind : {"revolute", "prismatic"}
+    parent : int
+        Index of the parent joint (``-1``: the robot's base).
+    origin : array_like, shape (4, 4)
+        Placement of this joint's frame in the parent joint's frame (at ``q = 0``).
+    axis : array_like, shape (3,)
+        Unit axis of rotation or translation, in this joint's frame.
+    lower, upper : float
+        Position limits of ``q`` [rad or m]; ``-inf``/``inf`` for none.
+    velocity, effort : float
+        Limits of ``|qd|`` and ``|tau|``; ``inf`` for none.
+    scale : float
+        Transmission: the joint turns or slides by ``scale * q`` (default 1).
+    armature : float
+        Rotor inertia on the coordinate ``q`` [kg m^2 or kg] (default 0).
+    """
+
+    name: str
+    kind: str
+    parent: int
+    origin: np.ndarray
+    axis: np.ndarray
+    lower: float = -math.inf
+    upper: float = math.inf
+    velocity: float = math.inf
+    effort: float = math.inf
+    scale: float = 1.0
+    armature: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name:
+            raise ValueError(f"a joint needs a non-empty name, got {self.name!r}")
+        what = f"joint {self.name!r}"
+        if self.kind not in JOINT_KINDS:
+            raise ValueError(f"{what}: unknown kind {self.kind!r}; expected one of {list(JOINT_KINDS)}")
+        if isinstance(self.parent, bool) or not isinstance(self.parent, (int, np.integer)) or self.parent < -1:
+            raise ValueError(f"{what}: parent must be a joint index or -1, got {self.parent!r}")
+        origin = _finite(self.origin, (4, 4), f"{what}: origin")
+        R = origin[:3, :3]
+        if not np.allclose(R @ R.T, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0:
+            raise ValueError(f"{what}: the origin's rotation is not a rotation matrix")
+        if not np.allclose(origin[3], [0.0, 0.0, 0.0, 1.0]):
+            raise ValueError(f"{what}: the origin's last row must be (0, 0, 0, 1)")
+        axis = _finite(self.axis, (3,), f"{what}: axis")
+        norm = float(np.linalg.norm(axis))
+        if norm < 1e-9:
+            raise ValueError(f"{what}: the axis must not be zero")
+        for attr in ("lower", "upper", "velocity", "effort", "scale", "armature"):
+            value = _real(getattr(self, attr), f"{what}: {attr}")
+            if math.isnan(value):
+                raise ValueError(f"{what}: {attr} must not be NaN")
+            object.__setattr__(self, attr, value)
+        if not self.lower <= self.upper:
+            raise ValueError(f"{what}: lower limit {self.lower} is above the upper limit {self.upper}")
+        if not (self.velocity > 0 and self.effort > 0):
+            raise ValueError(f"{what}: velocity and effort limits must be positive")
+        if not (math.isfinite(self.scale) and self.scale != 0):
+            raise ValueError(f"{what}: scale must be finite and non-zero, got {self.scale}")
+        if not (math.isfinite(self.armature) and self.armature >= 0):
+            raise ValueError(f"{what}: armature must be finite and non-negative, got {self.armature}")
+        object.__setattr__(self, "parent", int(self.parent))
+        object.__setattr__(self, "origin", origin)
+        object.__setattr__(self, "axis", axis / norm)
+        origin.setflags(write=False)
+        self.axis.setflags(write=False)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Body:
+    """The rigid body moved by a joint: mass [kg], centre of mass [m] and the rotational
+    inertia about the centre of mass [kg m^2], both in the joint frame.
+
+    The inertia must be symmetric positive semidefinite.  The triangle inequality of
+    the principal moments is not enforced here, because the paper's idealized links
+    (``diag(0, 0, I)``) break it; :meth:`is_physical` tells, and URDF import requires it.
+    """
+
+    name: str
+    mass: float
+    com: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
+    inertia: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((3, 3)))
+
+    def __post_init__(self) -> None:
+        what = f"body {self.name!r}"
+        mass = _real(self.mass, f"{what}: mass")
+        com = _finite(self.com, (3,), f"{what}: com")
+        inertia = _finite(self.inertia, (3, 3), f"{what}: inertia")
+        check_inertia(mass, inertia, what, triangle=False)
+        inertia = 0.5 * (inertia + inertia.T)
+        object.__setattr__(self, "mass", mass)
+        object.__setattr__(self, "com", com)
+        object.__setattr__(self, "inertia", inertia)
+        com.setflags(write=False)
+        inertia.setflags(write=False)
+
+    def is_physical(self) -> bool:
+        """Whether the principal moments obey the triangle inequality (a real rigid body)."""
+        try:
+            check_inertia(self.mass, self.inertia, self.name)
+        except ValueError:
+            return False
+        return True
+
+    def parameters(self) -> np.ndarray:
+        """The 10 standard parameters (:func:`body_parameters`)."""
+        return body_parameters(self.mass, self.com, self.inertia)
+
+    def merged(self, other: Body, placement: np.ndarray) -> Body:
+        """This body with ``other`` rigidly attached at ``placement`` (4x4, other's frame in
+        this one): the union of the two, as a fixed joint merges its child."""
+        p_other = transform_parameters(other.parameters(), placement)
+        return body_from_parameters(self.name, self.parameters() + p_other)
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def body_parameters(mass: float, com, inertia_com) -> np.ndarray:
+    """``(m, m cx, m cy, m cz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz)`` with the rotational inertia
+    about the frame origin, ``I_o = I_c + m (|c|^2 1 - c c^T)`` (Pinocchio's order)."""
+    c = np.asarray(com, dtype=float)
+    I = np.asarray(inertia_com, dtype=float) - mass * _skew(c) @ _skew(c)
+    return np.array([mass, *(mass * c), I[0, 0], I[0, 1], I[1, 1], I[0, 2], I[1, 2], I[2, 2]])
+
+
+def _inertia_from(pi: np.ndarray) -> np.ndarray:
+    return np.array([[pi[4], pi[5], pi[7]], [pi[5], pi[6], pi[8]], [pi[7], pi[8], pi[9]]])
+
+
+def transform_parameters(pi: np.ndarray, placement: np.ndarray) -> np.ndarray:
+    """The 10 parameters of a body given in frame B, expressed in frame A (``placement`` = A_T_B)."""
+    R, t = placement[:3, :3], placement[:3, 3]
+    m, h, I_o = pi[0], pi[1:4], _inertia_from(pi)
+    h_a = R @ h + m * t
+    # I about A's origin = R I_B R^T - m [t]x^2 - [t]x [Rh]x - [Rh]x [t]x
+    Rh = R @ h
+    I_a = R @ I_o @ R.T - m * _skew(t) @ _skew(t) - _skew(t) @ _skew(Rh) - _skew(Rh) @ _skew(t)
+    return np.array([m, *h_a, I_a[0, 0], I_a[0, 1], I_a[1, 1], I_a[0, 2], I_a[1, 2], I_a[2, 2]])
+
+
+def body_from_parameters(name: str, pi) -> Body:
+    """The :class:`Body` of 10 standard parameters (``ValueError`` if they are not physical)."""
+    pi = _finite(pi, (N_BODY_PARAMETERS,), f"body {name!r}: parameters")
+    m = pi[0]
+    if m < 0:
+        raise ValueError(f"body {name!r}: the mass must be non-negative, got {m}")
+    c = pi[1:4] / m if m > 0 else np.zeros(3)
+    if m == 0 and np.any(pi[1:4] != 0):
+        raise ValueError(f"body {name!r}: a massless body cannot have a first moment {pi[1:4].tolist()}")
+    I_c = _inertia_from(pi) + m * _skew(c) @ _skew(c)
+    return Body(name, m, c, I_c)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Tool:
+    """The frame where the tool sits and the external wrench acts.
+
+    ``joint`` is the index of the joint whose frame carries it (``-1``: the base);
+    ``placement`` (4x4) is the tool frame in that joint frame.
+    """
+
+    name: str
+    joint: int
+    placement: np.ndarray = dataclasses.field(default_factory=lambda: np.eye(4))
+
+    def __post_init__(self) -> None:
+        placement = _finite(self.placement, (4, 4), f"tool {self.name!r}: placement")
+        object.__setattr__(self, "placement", placement)
+        placement.setflags(write=False)

@@ -1,0 +1,66 @@
+"""The package layout is the architecture: each layer imports only the layers before it,
+and there are no import cycles (issue 9)."""
+
+import ast
+from pathlib import Path
+
+PACKAGE = Path(__file__).resolve().parents[1] / "casadi_manip"
+
+#: Layers in order: a module may import its own layer and the ones before it.
+LAYERS = ["model", "analysis", "control", "simulate", "codegen", "optimal", "report", "studies", "cli"]
+#: Shared private helpers, below every layer.
+BASE = {"_checks", "_output"}
+#: The one upward arrow, taken lazily at call time: ``model.compiled()`` is a convenience
+#: that hands the model to ``codegen.compiled.CompiledRobot``.
+ALLOWED = {("model", "codegen")}
+
+
+def _layer(module: str) -> str | None:
+    parts = module.split(".")
+    if parts[0] != "casadi_manip" or len(parts) == 1:
+        return None
+    return parts[1]
+
+
+def _imports(path: Path):
+    rel = path.relative_to(PACKAGE.parent).with_suffix("")
+    parts = list(rel.parts)
+    package = parts[:-1]  # the package of a module and of an __init__ alike
+    tree = ast.parse(path.read_text())
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package[: len(package) - node.level + 1]
+                target = ".".join(base + ([node.module] if node.module else []))
+                if node.module is None:  # from .. import x: x may be a module
+                    for alias in node.names:
+                        yield node.lineno, f"{target}.{alias.name}"
+                    continue
+                yield node.lineno, target
+            elif node.module:
+                yield node.lineno, node.module
+        elif isinstance(node, ast.Import):
+            for alias in node.names:
+                yield node.lineno, alias.name
+
+
+def test_layers_import_only_downwards():
+    bad = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        rel = path.relative_to(PACKAGE.parent)
+        own = rel.parts[1] if len(rel.parts) > 2 else None
+        if own not in LAYERS:
+            continue
+        for line, target in _imports(path):
+            layer = _layer(target)
+            if layer is None or layer in BASE or layer not in LAYERS or layer == own:
+                continue
+            if LAYERS.index(layer) > LAYERS.index(own) and (own, layer) not in ALLOWED:
+                bad.append(f"{rel}:{line} imports {target} ({own} may not use {layer})")
+    assert not bad, "\n".join(bad)
+
+
+def test_codegen_does_not_know_the_studies():
+    hits = [f"{p.name}:{line}" for p in (PACKAGE / "codegen").rglob("*.py") for line, t in _imports(p)
+            if _layer(t) == "studies"]
+    assert not hits
