@@ -32,12 +32,12 @@ from ..control import make_controller
 from ..control.base import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS
 from ..model.paper import F_HAT0_EQ66, MobileManipulator
 from ..simulate.closed_loop import ClosedLoop
-from ..simulate.signals import Signal, constant_wrench, eq60_reference, pulse_eq64, reference
+from ..simulate.signals import Signal, constant_wrench, eq60_reference, home_reference, pulse_eq64
 from .compiler import STRICT_FLAGS
 from .generate import generate_c, header_work_sizes, lean
 from .interface import FunctionInterface, signature_table, work_table
 
-__all__ = ["C_NAME", "Bundle", "bundle_closed_loop", "home_reference", "is_paper_robot", "write_bundle"]
+__all__ = ["C_NAME", "Bundle", "bundle_closed_loop", "is_paper_robot", "write_bundle"]
 
 C_NAME = "casadi_manip_bundle"
 #: The model Functions of every bundle, then the kinematics the model has.
@@ -84,14 +84,6 @@ def _fill(template: str, values: dict) -> str:
 def is_paper_robot(robot) -> bool:
     """Whether ``robot`` is the paper's 4-joint mobile manipulator (any model variant)."""
     return isinstance(robot, MobileManipulator) and robot.n_dof == 4
-
-
-def home_reference(robot, amplitude: float = 0.1, period: float = 1.0) -> Signal:
-    """``q_ref(t) = q_home + amplitude sin(2 pi t / period)`` for every joint: a smooth
-    reference around ``robot.q_home`` [rad or m], velocity and acceleration by AD."""
-    amplitude, period = as_positive(amplitude, "amplitude"), as_positive(period, "period")
-    q_home = ca.DM(np.asarray(robot.q_home, dtype=float))
-    return reference("home_reference", lambda t: q_home + amplitude * ca.sin(2 * ca.pi * t / period))
 
 
 def _as_robot(robot):
@@ -231,7 +223,7 @@ def _scenario(robot, loop: ClosedLoop, default_reference: bool, default_wrench: 
         return ("Section 4's last scenario", ("the closed loop of Section 4's last scenario (Eqs. 60-66: the "
                                               "reference of Eqs. 60-61, the wrench pulse of Eqs. 63-64)"))
     if default_reference and not is_paper_robot(robot):
-        ref = "the reference `q_home + 0.1 sin(2 pi t)` of every joint (`home_reference`)"
+        ref = "the reference `q_home + 0.1 (1 - cos(2 pi t)) / 2` of every joint (`home_reference`)"
     else:
         ref = f"the reference `{loop.reference.function.name()}`"
     wrench = "no wrench" if default_wrench and not is_paper_robot(robot) else \
