@@ -64,3 +64,53 @@ def test_codegen_does_not_know_the_studies():
     hits = [f"{p.name}:{line}" for p in (PACKAGE / "codegen").rglob("*.py") for line, t in _imports(p)
             if _layer(t) == "studies"]
     assert not hits
+
+
+def _module_name(path: Path) -> str:
+    rel = path.relative_to(PACKAGE.parent).with_suffix("")
+    parts = list(rel.parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _top_level_imports(path: Path, modules: set[str]):
+    """Modules imported when ``path`` is imported: module-level statements only (not inside
+    functions, not under ``if TYPE_CHECKING``)."""
+    name = _module_name(path)
+    package = name if path.name == "__init__.py" else name.rsplit(".", 1)[0]
+    for node in ast.parse(path.read_text()).body:
+        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
+            continue
+        if isinstance(node, ast.ImportFrom) and node.level:
+            parts = package.split(".")
+            base = ".".join(parts[: len(parts) - node.level + 1])
+            target = f"{base}.{node.module}" if node.module else base
+            subs = [f"{target}.{a.name}" for a in node.names if f"{target}.{a.name}" in modules]
+            yield from subs or [target]
+        elif isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("casadi_manip"):
+            yield node.module
+
+
+def test_no_import_cycles():
+    """No module imports, at import time, a module that imports it back (through any chain)."""
+    paths = {_module_name(p): p for p in PACKAGE.rglob("*.py")}
+    graph = {m: {t for t in _top_level_imports(p, set(paths)) if t in paths and t != m} for m, p in paths.items()}
+    # A package's __init__ re-exports its submodules; a submodule must not import its own package back.
+    state: dict[str, int] = {}
+    stack: list[str] = []
+    cycles = []
+
+    def visit(m: str) -> None:
+        state[m] = 1
+        stack.append(m)
+        for t in sorted(graph[m]):
+            if state.get(t) == 1:
+                cycles.append(" -> ".join([*stack[stack.index(t):], t]))
+            elif t not in state:
+                visit(t)
+        stack.pop()
+        state[m] = 2
+
+    for m in sorted(graph):
+        if m not in state:
+            visit(m)
+    assert not cycles, "\n".join(cycles)

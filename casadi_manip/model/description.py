@@ -12,7 +12,10 @@ import math
 
 import numpy as np
 
+from .dh import DHRow, Rail
 from .parameters import Parameters
+from .robot import Robot
+from .tree import Body
 
 __all__ = ["DHLink", "RailBase", "RobotDescription", "dh_rotation", "paper_robot"]
 
@@ -130,10 +133,6 @@ class RobotDescription:
 
         Raises ``ValueError`` if a dynamic link moves no inertia (a singular mass matrix).
         """
-        from .dh import DHRow, Rail
-        from .robot import Robot
-        from .tree import Body
-
         b = self.base
         rail = Rail(b.wheel_radius, b.n_wheels * b.wheel_mass + b.chassis_mass, b.n_wheels * b.wheel_inertia,
                     b.height, b.com_height)

@@ -19,8 +19,10 @@ from .._checks import as_vector
 from .description import RobotDescription, paper_robot
 from .dynamics import DynamicsModel, deinterleave, interleave
 from .kinematics import chain_frames, geometric_jacobian, pose_from_transform
+from .kinematics_printed import printed_tool_pose
 from .lagrangian import spd_solve
 from .parameters import Parameters
+from .urdf import to_urdf
 from .variants import PaperReading, resolve_variant, variant_names
 
 __all__ = [
@@ -135,8 +137,6 @@ class MobileManipulator(DynamicsModel):
 
     def to_urdf(self, regularize: float | None = None) -> str:
         """A URDF of the dynamic part (``consistent`` model only); see :mod:`casadi_manip.model.urdf`."""
-        from .urdf import to_urdf
-
         return to_urdf(self, regularize=regularize)
 
     # ----------------------------------------------------------------- building
@@ -158,8 +158,6 @@ class MobileManipulator(DynamicsModel):
                   [J.T @ spd_solve(JJt + damping**2 * ca.SX.eye(6), pdot)],
                   ["q7", "pdot", "damping"], ["q7d"])
         if self.description.name == "paper":
-            from .kinematics_printed import printed_tool_pose
-
             self._add("tool_pose_printed", [q7], [printed_tool_pose(q7, self.params)], ["q7"], ["pose"])
 
     # ------------------------------------------------------------------ calling

@@ -19,10 +19,13 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._checks import as_vector
+from .dh import dh_tree
 from .dynamics import DynamicsModel
 from .lagrangian import assemble
+from .parameters import read_toml
 from .rnea import crba, forward_kinematics, kinetic_potential_energy, rnea
 from .tree import N_BODY_PARAMETERS, PARAMETER_NAMES, Body, Joint, Tool, body_from_parameters
+from .urdf import parse_urdf, to_urdf
 
 __all__ = ["Robot"]
 
@@ -177,16 +180,12 @@ class Robot(DynamicsModel):
 
         ``tool`` names the link where the tool frame and the external wrench sit.
         """
-        from .urdf import parse_urdf
-
         return cls(**parse_urdf(source, tool=tool))
 
     @classmethod
     def from_dh(cls, rows, convention: str = "standard", *, name: str = "dh_robot", masses=None, bodies=None,
                 base=None, gravity: ArrayLike = _GRAVITY, tool: str = "tool") -> Robot:
         """The robot of a DH table; see :func:`casadi_manip.model.dh.dh_tree`."""
-        from .dh import dh_tree
-
         return cls(**dh_tree(rows, convention, name=name, masses=masses, bodies=bodies, base=base, tool=tool),
                    gravity=gravity)
 
@@ -202,8 +201,6 @@ class Robot(DynamicsModel):
     def parameters_from_toml(self, path: str | Path) -> np.ndarray:
         """The nominal ``p`` with the entries of a TOML file's ``[parameters]`` table
         replaced; the keys are :attr:`parameter_names` (``m_<body>``, ``mcx_<body>``, ...)."""
-        from .parameters import read_toml
-
         data = read_toml(path)
         table = data.get("parameters", data)
         if not isinstance(table, dict):
@@ -221,8 +218,6 @@ class Robot(DynamicsModel):
 
     def to_urdf(self, regularize: float | None = None) -> str:
         """A URDF of this robot; see :func:`casadi_manip.model.urdf.to_urdf`."""
-        from .urdf import to_urdf
-
         return to_urdf(self, regularize=regularize)
 
     def __repr__(self) -> str:

@@ -387,21 +387,8 @@ def parse_urdf(source: str | os.PathLike, tool: str | None = None) -> dict:
 
 
 # ============================================================================ writing
-def _robot_class():
-    try:
-        from .robot import Robot
-    except ModuleNotFoundError as err:  # casadi_manip.model.robot is optional here
-        if err.name != f"{__package__}.robot":
-            raise
-        return None
-    return Robot
-
-
 def _as_robot(robot):
     """The robot tree of ``robot``: a ``Robot``, or the ``.robot`` of a ``MobileManipulator``."""
-    robot_class = _robot_class()
-    if robot_class is not None and isinstance(robot, robot_class):
-        return robot
     if hasattr(robot, "robot"):
         if robot.robot is None:
             raise ValueError("only a rigid-body model has a URDF, such as the MobileManipulator model "
