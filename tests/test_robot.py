@@ -238,3 +238,23 @@ def test_every_controller_works_for_a_three_joint_robot():
     names, table = res.columns()
     assert len(names) == table.shape[1] == 1 + 7 * 3 + 18
     assert "q_joint2" in names and "tau_joint3" in names
+
+
+def test_articulated_body_algorithm_equals_mass_matrix_solve():
+    """ABA (used from ABA_FROM joints on) and the CRBA + LDL^T solve (used below) are the
+    same forward dynamics, on the paper's 4-joint robot and on a 12-joint tree."""
+    from casadi_manip.model.lagrangian import spd_solve
+    from casadi_manip.model.rnea import aba
+    from casadi_manip.model.robot import ABA_FROM
+
+    rng = np.random.default_rng(8)
+    for robot in (cm.MobileManipulator("consistent").robot, random_tree(np.random.default_rng(9))):
+        e = robot.eom
+        f = ca.Function("both", [e.q, e.qd, e.tau, e.p],
+                        [aba(robot.joints, e.q, e.qd, e.tau, e.p, robot.gravity, robot.base),
+                         spd_solve(e.D, e.tau - e.Cqd - e.G)])
+        for _ in range(20):
+            q, qd, tau = robot.random_configuration(rng), rng.normal(size=robot.n_dof), rng.normal(size=robot.n_dof)
+            a, b = (np.array(x).ravel() for x in f(q, qd, tau, robot.inertial_parameters()))
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * max(1.0, np.abs(b).max()))
+    assert random_tree(np.random.default_rng(9)).n_dof >= ABA_FROM > 4

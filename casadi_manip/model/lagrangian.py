@@ -108,18 +108,23 @@ class EquationsOfMotion:
 
 
 def assemble(q: ca.SX, qd: ca.SX, p: ca.SX, T: ca.SX, U: ca.SX, D: ca.SX, Cqd: ca.SX, G: ca.SX,
-             J: ca.SX) -> EquationsOfMotion:
+             J: ca.SX, recursive=None) -> EquationsOfMotion:
     """Complete ``D, C qd, G, J`` into forward and inverse dynamics.
 
-    ``forward = D^-1 (tau - C qd - G - J^T F)`` through :func:`spd_solve`,
-    ``inverse = D qdd + C qd + G + J^T F``.
+    By default ``forward = D^-1 (tau - C qd - G - J^T F)`` through :func:`spd_solve` and
+    ``inverse = D qdd + C qd + G + J^T F``.  ``recursive(qdd, tau, F) -> (forward,
+    inverse)`` gives them another way (the recursive algorithms of a robot tree) in the
+    symbols it is handed.
     """
     n = q.numel()
     qdd = ca.SX.sym("qdd", n)
     tau = ca.SX.sym("tau", n)
     F = ca.SX.sym("F", 6)
-    forward = spd_solve(D, tau - Cqd - G - J.T @ F)
-    inverse = D @ qdd + Cqd + G + J.T @ F
+    if recursive is None:
+        forward = spd_solve(D, tau - Cqd - G - J.T @ F)
+        inverse = D @ qdd + Cqd + G + J.T @ F
+    else:
+        forward, inverse = recursive(qdd, tau, F)
     return EquationsOfMotion(q, qd, qdd, tau, F, p, T, U, D, Cqd, G, J, forward, inverse)
 
 

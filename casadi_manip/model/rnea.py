@@ -22,6 +22,7 @@ import numpy as np
 from .tree import N_BODY_PARAMETERS, Joint
 
 __all__ = [
+    "aba",
     "body_inertia",
     "crba",
     "forward_kinematics",
@@ -161,13 +162,7 @@ def crba(joints: Sequence[Joint], q: ca.SX, p: ca.SX) -> ca.SX:
     n = len(joints)
     placements = link_placements(joints, q)
     X = [_x_motion(R, r) for R, r in placements]
-    Ic = []
-    for i in range(n):
-        m, h, I = body_inertia(p, i)
-        M = ca.SX.zeros(6, 6)
-        hx = ca.skew(h)
-        M[0:3, 0:3], M[0:3, 3:6], M[3:6, 0:3], M[3:6, 3:6] = I, hx, -hx, m * ca.SX.eye(3)
-        Ic.append(M)
+    Ic = [_spatial_inertia(p, i) for i in range(n)]
     S = [ca.vertcat(*_motion_subspace(j)) for j in joints]
     D = ca.SX.zeros(n, n)
     for i in reversed(range(n)):
@@ -182,6 +177,65 @@ def crba(joints: Sequence[Joint], q: ca.SX, p: ca.SX) -> ca.SX:
             k = joints[k].parent
             D[i, k] = D[k, i] = ca.dot(F, S[k])
     return D
+
+
+def _spatial_inertia(p: ca.SX, i: int) -> ca.SX:
+    """The 6x6 spatial inertia of body ``i`` (motion ``(w, v)``, force ``(n, f)``)."""
+    m, h, I = body_inertia(p, i)
+    M = ca.SX.zeros(6, 6)
+    hx = ca.skew(h)
+    M[0:3, 0:3], M[0:3, 3:6], M[3:6, 0:3], M[3:6, 3:6] = I, hx, -hx, m * ca.SX.eye(3)
+    return M
+
+
+def _cross_motion(v: ca.SX, m: ca.SX) -> ca.SX:
+    """``v x m`` of two motion vectors."""
+    w, u = v[0:3], v[3:6]
+    return ca.vertcat(ca.cross(w, m[0:3]), ca.cross(w, m[3:6]) + ca.cross(u, m[0:3]))
+
+
+def _cross_force(v: ca.SX, f: ca.SX) -> ca.SX:
+    """``v x* f`` of a motion and a force vector."""
+    w, u = v[0:3], v[3:6]
+    return ca.vertcat(ca.cross(w, f[0:3]) + ca.cross(u, f[3:6]), ca.cross(w, f[3:6]))
+
+
+def aba(joints: Sequence[Joint], q: ca.SX, qd: ca.SX, tau: ca.SX, p: ca.SX, gravity: np.ndarray,
+        base: np.ndarray) -> ca.SX:
+    """Forward dynamics ``qdd = D^-1 (tau - C qd - G)`` by the articulated-body algorithm
+    (Featherstone): three recursions, ``O(n)`` operations, no mass matrix and no
+    factorization.  The armature adds to each joint's articulated inertia."""
+    n = len(joints)
+    placements = link_placements(joints, q)
+    X = [_x_motion(R, r) for R, r in placements]
+    S = [ca.vertcat(*_motion_subspace(j)) for j in joints]
+    g_base = np.asarray(base, dtype=float)[:3, :3].T @ np.asarray(gravity, dtype=float)
+    v, c, IA, pA = [None] * n, [None] * n, [None] * n, [None] * n
+    for i, j in enumerate(joints):
+        vj = S[i] * qd[i]
+        v[i] = vj if j.parent < 0 else X[i] @ v[j.parent] + vj
+        c[i] = _cross_motion(v[i], vj)
+        IA[i] = _spatial_inertia(p, i)
+        pA[i] = _cross_force(v[i], IA[i] @ v[i])
+    U, d_inv, u = [None] * n, [None] * n, [None] * n
+    for i in reversed(range(n)):
+        j = joints[i]
+        U[i] = IA[i] @ S[i]
+        d_inv[i] = 1 / (ca.dot(S[i], U[i]) + j.armature)
+        u[i] = tau[i] - ca.dot(S[i], pA[i])
+        if j.parent >= 0:
+            Ia = IA[i] - d_inv[i] * (U[i] @ U[i].T)
+            pa = pA[i] + Ia @ c[i] + U[i] * (d_inv[i] * u[i])
+            IA[j.parent] = IA[j.parent] + X[i].T @ Ia @ X[i]
+            pA[j.parent] = pA[j.parent] + X[i].T @ pa
+    # The base accelerates upwards at -g: gravity through the recursion.
+    a_base = ca.DM(np.r_[0.0, 0.0, 0.0, -g_base])
+    a, qdd = [None] * n, [None] * n
+    for i, j in enumerate(joints):
+        a_in = X[i] @ (a_base if j.parent < 0 else a[j.parent]) + c[i]
+        qdd[i] = d_inv[i] * (u[i] - ca.dot(U[i], a_in))
+        a[i] = a_in + S[i] * qdd[i]
+    return ca.vertcat(*qdd)
 
 
 def kinetic_potential_energy(joints: Sequence[Joint], q: ca.SX, qd: ca.SX, p: ca.SX, gravity: np.ndarray,

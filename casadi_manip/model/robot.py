@@ -2,8 +2,9 @@
 
 A :class:`Robot` is built from a URDF (:meth:`Robot.from_urdf`), a DH table
 (:meth:`Robot.from_dh`) or its joints and bodies directly.  Its dynamics come from
-the recursive Newton-Euler algorithm (inverse dynamics, the bias terms) and the
-composite-rigid-body algorithm (the mass matrix) on CasADi SX, with the inertial
+the recursive Newton-Euler algorithm (inverse dynamics, the bias terms), the
+composite-rigid-body algorithm (the mass matrix) and, from :data:`ABA_FROM` joints on,
+the articulated-body algorithm (forward dynamics) on CasADi SX, with the inertial
 parameters ``p`` (10 per body, Pinocchio's order) as a symbolic input of every
 dynamics Function; the numpy methods bind them to the nominal values.
 """
@@ -21,15 +22,19 @@ from numpy.typing import ArrayLike
 from .._checks import as_vector
 from .dh import dh_tree
 from .dynamics import DynamicsModel
-from .lagrangian import assemble
+from .lagrangian import assemble, spd_solve
 from .parameters import read_toml
-from .rnea import crba, forward_kinematics, kinetic_potential_energy, rnea
+from .rnea import aba, crba, forward_kinematics, kinetic_potential_energy, rnea
 from .tree import N_BODY_PARAMETERS, PARAMETER_NAMES, Body, Joint, Tool, body_from_parameters
 from .urdf import parse_urdf, to_urdf
 
 __all__ = ["Robot"]
 
 _GRAVITY = (0.0, 0.0, -9.81)
+#: From this many joints on, forward dynamics use the articulated-body algorithm (O(n));
+#: below, the mass matrix and its LDL^T solve, which generate fewer operations there
+#: (measured: 680 against 798 at 4 joints, 2927 against 2865 at 7, 16053 against 10223 at 20).
+ABA_FROM = 7
 
 
 def _geometric_jacobian(T: ca.SX, q: ca.SX) -> ca.SX:
@@ -135,9 +140,19 @@ class Robot(DynamicsModel):
         Cqd = rnea(js, q, qd, None, p, np.zeros(3), base)
         T, U = kinetic_potential_energy(js, q, qd, p, g, base)
         J = _geometric_jacobian(tool_T, q)
+
+        def recursive(qdd, tau, F):
+            """Inverse dynamics in one RNEA pass; forward by ABA (or CRBA + LDL^T when small)."""
+            inverse = rnea(js, q, qd, qdd, p, g, base) + J.T @ F
+            if n >= ABA_FROM:
+                forward = aba(js, q, qd, tau - J.T @ F, p, g, base)
+            else:
+                forward = spd_solve(D, tau - Cqd - G - J.T @ F)
+            return forward, inverse
+
         self._tool_T = tool_T
         self._frames = frames
-        self._build_dynamics(assemble(q, qd, p, T, U, D, Cqd, G, J), tool_T[0:3, 3])
+        self._build_dynamics(assemble(q, qd, p, T, U, D, Cqd, G, J, recursive), tool_T[0:3, 3])
         self._add("tool_transform", [q], [tool_T], ["q"], ["T"])
 
     def _check_mass_matrix(self) -> None:
