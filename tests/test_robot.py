@@ -236,8 +236,13 @@ def test_every_controller_works_for_a_three_joint_robot():
     expected = np.sqrt(3) * 0.05 * (1 + lam * res.t) * np.exp(-lam * res.t)
     np.testing.assert_allclose(e, expected, rtol=1e-6, atol=1e-9)
     names, table = res.columns()
-    assert len(names) == table.shape[1] == 1 + 7 * 3 + 18
+    assert len(names) == table.shape[1] == 1 + 7 * 3 + 18  # gh-9: 47 names for 40 columns before
     assert "q_joint2" in names and "tau_joint3" in names
+    from casadi_manip.report import compute_metrics
+
+    metrics = compute_metrics(res)
+    assert len(metrics["joint_rms_per_joint"]) == 3
+    assert metrics["joint_rms"] == pytest.approx(np.sqrt(np.trapezoid(e**2, res.t) / res.t[-1]), rel=1e-12)
 
 
 def test_articulated_body_algorithm_equals_mass_matrix_solve():
