@@ -6,9 +6,28 @@ import json
 
 import numpy as np
 
+from .._checks import as_positive
+from ..analysis.gramian import gramian_report
 from .args import joint_vector, load_robot, robot_parent, vector
 
-__all__ = ["add_parser", "run"]
+__all__ = ["DEFAULT_SPEED_SCALE", "add_parser", "run", "state_and_input_scales"]
+
+#: Where a robot has no velocity limit, one unit of joint speed in the scaled Gramian [rad/s or m/s].
+DEFAULT_SPEED_SCALE = 1.0
+
+
+def state_and_input_scales(robot, speed_scale: float = DEFAULT_SPEED_SCALE) -> tuple[np.ndarray, np.ndarray]:
+    """Units of the scaled controllability: half of each joint's range (the planner's
+    bounds, :func:`casadi_manip.optimal.point_to_point.default_joint_bounds`), its velocity
+    limit (else ``speed_scale``), and its torque limit
+    (:func:`~casadi_manip.optimal.point_to_point.default_torque_limit`)."""
+    from ..optimal.point_to_point import default_joint_bounds, default_torque_limit
+
+    bounds = default_joint_bounds(robot)
+    half_range = 0.5 * (bounds[:, 1] - bounds[:, 0])
+    speed = np.asarray(getattr(robot, "velocity_limit", np.full(robot.n_dof, np.inf)), dtype=float)
+    speed = np.where(np.isfinite(speed) & (speed > 0), speed, speed_scale)
+    return np.column_stack([half_range, speed]).ravel(), default_torque_limit(robot)
 
 
 def _matrix_text(M: np.ndarray) -> str:
@@ -28,6 +47,11 @@ def add_parser(sub) -> None:
     c.add_argument("--u0", nargs="+", type=vector("--u0"),
                    help="joint torques (default G(q0), an equilibrium; the paper's Eq. 39 uses 0)")
     c.add_argument("--tol", type=float, default=None, help="rank tolerance (default sigma_max * n * eps)")
+    c.add_argument("--horizon", type=float, default=1.0,
+                   help="horizon T of the finite-horizon controllability Gramian [s] (default 1)")
+    c.add_argument("--speed-scale", type=float, default=DEFAULT_SPEED_SCALE,
+                   help="joint speed taken as one unit where the robot has no velocity limit [rad/s or m/s] "
+                        f"(default {DEFAULT_SPEED_SCALE:g})")
     c.add_argument("--json", action="store_true", help="print JSON instead of text")
     c.set_defaults(func=run)
 
@@ -48,10 +72,13 @@ def run(args) -> int:
     A, B = linearize(robot, x0, u0)
     rep = controllability(A, B, tol=args.tol)
     residual = float(np.linalg.norm(robot.state_derivative(x0, u0)))
+    x_scale, u_scale = state_and_input_scales(robot, as_positive(args.speed_scale, "--speed-scale"))
+    names = [name for j in robot.joint_names for name in (j, f"{j} velocity")]
+    gram = gramian_report(A, B, as_positive(args.horizon, "--horizon"), names, x_scale, u_scale)
     if args.json:
         print(json.dumps({"model": robot.model, "joints": list(robot.joint_names), "q0": q0.tolist(),
                           "qd0": qd0.tolist(), "u0": u0.tolist(), "f_norm": residual,
-                          "A": A.tolist(), "B": B.tolist(), **rep.as_dict()}, indent=2))
+                          "A": A.tolist(), "B": B.tolist(), **rep.as_dict(), **gram.as_dict()}, indent=2))
         return 0
     print(f"model {robot.model}: linearization at q0 = {q0.tolist()}, qd0 = {qd0.tolist()}, u0 = {u0.tolist()}")
     kind = "an equilibrium" if residual < 1e-9 * max(1.0, float(np.abs(u0).max())) else "NOT an equilibrium"
@@ -68,4 +95,11 @@ def run(args) -> int:
     print("singular values: " + " ".join(f"{s:.6g}" for s in rep.singular_values))
     print(f"condition number: {rep.condition_number:.6g}")
     print("controllable" if rep.controllable else "NOT controllable")
+    print(f"\nfinite-horizon Gramian W(T), T = {gram.horizon:g} s, scaled: each state by half its joint range or "
+          "its speed limit, each torque by its limit")
+    print("  eigenvalues: " + " ".join(f"{v:.4g}" for v in gram.eigenvalues))
+    print(f"  condition number {gram.condition_number:.4g}; the hardest unit state needs {gram.worst_energy:.4g} "
+          "(torque limit)^2 s of input energy")
+    print(f"  weakest direction: {gram.weakest}")
+    print(f"  strongest direction: {gram.strongest}")
     return 0
