@@ -110,3 +110,14 @@ def test_urdf_robot_parameters_from_toml(tmp_path, capsys):
     toml.write_text("[parameters]\nm_no_such_body = 3.0\n")
     assert main(["controllability", "--robot", UR5, "--params", str(toml)]) == 2
     assert "m_no_such_body" in capsys.readouterr().err
+
+
+def test_version_and_top_level_help(capsys):
+    import casadi_manip as cm
+
+    with pytest.raises(SystemExit) as exc:
+        main(["--version"])
+    assert exc.value.code == 0 and capsys.readouterr().out.strip() == f"casadi-manip {cm.__version__}"
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    assert "your own URDF" in capsys.readouterr().out

@@ -452,3 +452,22 @@ def test_codegen_cli_with_a_urdf(tmp_path, capsys):
     assert ("arg", 8, "p", robot.n_params, 1) in blocks["adaptive"]
     assert ("arg", 1, "X", 2 * robot.n_dof + 6, 1) in blocks["closed_loop_step"]
     assert "#define N_DOF 6" in (tmp_path / "ur5" / "example.c").read_text()
+
+
+def test_codegen_refuses_a_step_at_which_the_example_diverges(tmp_path):
+    """gh-13: `codegen --dt 0.3` was accepted and the example blew up to 1e10. The step is
+    checked by running the fixed-step loop first; nothing is written."""
+    from casadi_manip.codegen.bundle import bundle_closed_loop, largest_stable_step
+
+    out = tmp_path / "bundle"
+    with pytest.raises(ValueError, match=r"dt = 0\.3 s.*stable up to about dt"):
+        write_bundle(out, "consistent", "adaptive", dt=0.3)
+    assert not out.exists()
+    _, loop = bundle_closed_loop("consistent", "adaptive")
+    X0 = loop.initial_state(np.full(4, 0.1), np.zeros(4))
+    limit = largest_stable_step(loop, X0, 0.3)
+    assert 1e-3 < limit < 0.3
+    t, X, h = ca.SX.sym("t"), ca.SX.sym("X", loop.n_x), ca.SX.sym("h")
+    jac = ca.Function("j", [t, X, h], [ca.jacobian(loop.rk4_step(t, X, h, loop.p_plant, loop.p_controller), X)])
+    radius = lambda step: np.abs(np.linalg.eigvals(np.array(jac(0.0, X0, step)))).max()
+    assert radius(limit) <= 1 + 1e-9 < radius(1.05 * limit)

@@ -20,7 +20,10 @@ DESCRIPTION = ("casadi-manip: model, analyse, control and deploy mobile manipula
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from .. import __version__
+
     parser = argparse.ArgumentParser(prog="casadi-manip", description=DESCRIPTION)
+    parser.add_argument("--version", action="version", version=f"casadi-manip {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     for command in COMMANDS:
         command.add_parser(sub)

@@ -37,7 +37,8 @@ from .compiler import STRICT_FLAGS
 from .generate import generate_c, header_work_sizes, lean
 from .interface import FunctionInterface, signature_table, work_table
 
-__all__ = ["C_NAME", "Bundle", "bundle_closed_loop", "is_paper_robot", "write_bundle"]
+__all__ = ["C_NAME", "Bundle", "bundle_closed_loop", "check_fixed_step", "is_paper_robot", "largest_stable_step",
+           "write_bundle"]
 
 C_NAME = "casadi_manip_bundle"
 #: The model Functions of every bundle, then the kinematics the model has.
@@ -185,6 +186,43 @@ def _notes(robot, loop: ClosedLoop) -> dict[str, str]:
     }
 
 
+def largest_stable_step(loop: ClosedLoop, X0: np.ndarray, dt: float, p_plant=None, p_controller=None) -> float:
+    """The largest step ``h <= dt`` for which the RK4 step of the closed loop, linearized at
+    ``X0`` and ``t = 0``, has spectral radius at most 1 (bisection, 30 halvings): a local
+    estimate of the stability limit of the fixed-step loop."""
+    pp = loop.p_plant if p_plant is None else p_plant
+    pc = loop.p_controller if p_controller is None else p_controller
+    t, X, h = ca.SX.sym("t"), ca.SX.sym("X", loop.n_x), ca.SX.sym("h")
+    jac = ca.Function("step_jacobian", [t, X, h], [ca.jacobian(loop.rk4_step(t, X, h, pp, pc), X)])
+
+    def stable(step: float) -> bool:
+        radius = np.abs(np.linalg.eigvals(np.array(jac(0.0, X0, step)))).max()
+        return bool(radius <= 1.0 + 1e-9)
+
+    if stable(dt):
+        return dt
+    lo, hi = 0.0, dt
+    for _ in range(30):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if stable(mid) else (lo, mid)
+    return lo
+
+
+def check_fixed_step(loop: ClosedLoop, q0: np.ndarray, dt: float, t_final: float) -> None:
+    """Refuse a step at which the example's fixed-step closed loop blows up: run it in Python
+    (RK4 at ``dt``, as the generated example does) and raise ``ValueError`` naming ``dt`` and
+    the estimated stability limit (:func:`largest_stable_step`) if the state diverges."""
+    from ..simulate.closed_loop import SimulationError
+
+    X0 = loop.initial_state(q0, np.zeros(loop.plant.n_dof))
+    try:
+        loop.run(q0, np.zeros(loop.plant.n_dof), t_final=t_final, dt=dt, method="rk4")
+    except SimulationError as exc:
+        limit = largest_stable_step(loop, X0, dt)
+        raise ValueError(f"dt = {dt:g} s: the fixed-step (RK4) closed loop of the example diverges ({exc}); "
+                         f"its linearization at the start is stable up to about dt = {limit:.3g} s") from None
+
+
 def write_bundle(out: str | Path, robot="consistent", controller: str = "adaptive", *, dt: float = 1e-3,
                  t_final: float = 1.0, reference: Signal | None = None, wrench: Signal | ArrayLike | None = None,
                  q0: ArrayLike | None = None, controller_wrench: Signal | ArrayLike | None = None) -> Bundle:
@@ -210,6 +248,7 @@ def write_bundle(out: str | Path, robot="consistent", controller: str = "adaptiv
     robot, loop = bundle_closed_loop(robot, controller, reference=reference, wrench=wrench,
                                      controller_wrench=controller_wrench)
     q0 = np.asarray(robot.q_home, dtype=float) if q0 is None else as_vector(q0, robot.n_dof, "q0")
+    check_fixed_step(loop, q0, dt, t_final)
     out = Path(out)
     with output_folder(out) as tmp:
         scenario = _scenario(robot, loop, reference is None, wrench is None)
