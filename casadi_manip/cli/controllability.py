@@ -46,7 +46,8 @@ def add_parser(sub) -> None:
     c.add_argument("--qd0", nargs="+", type=vector("--qd0"), help="joint rates (default 0)")
     c.add_argument("--u0", nargs="+", type=vector("--u0"),
                    help="joint torques (default G(q0), an equilibrium; the paper's Eq. 39 uses 0)")
-    c.add_argument("--tol", type=float, default=None, help="rank tolerance (default sigma_max * max(n, n m) * eps, numpy's matrix_rank rule)")
+    c.add_argument("--tol", type=float, default=None,
+                   help="rank tolerance (default sigma_max * max(n, n m) * eps, numpy's matrix_rank rule)")
     c.add_argument("--horizon", type=float, default=1.0,
                    help="horizon T of the finite-horizon controllability Gramian [s] (default 1)")
     c.add_argument("--speed-scale", type=float, default=DEFAULT_SPEED_SCALE,
