@@ -135,3 +135,21 @@ def test_result_export(robot, tmp_path):
     back = cm.simulate.SimulationResult.from_npz(tmp_path / "r.npz")
     np.testing.assert_array_equal(back.tau, res.tau)
     assert back.controller == "feedforward"
+
+
+def test_rollout_specialized_for_deployment_equals_the_general_one(robot):
+    """rollout(parameters="nominal") binds p_plant and p_controller as constants (so CasADi
+    folds them); it must equal the rollout with p as inputs at the nominal values, and the
+    general rollout must follow a changed p_plant."""
+    from casadi_manip.simulate.signals import Q0_EQ62, eq60_reference
+
+    loop = ClosedLoop(robot, make_controller("adaptive", robot), eq60_reference())
+    X0 = loop.initial_state(Q0_EQ62, np.zeros(4))
+    general, nominal = loop.rollout(200), loop.rollout(200, parameters="nominal")
+    assert nominal.name_in() == ["X0", "t0", "h"]
+    a = np.array(general(X0, 0.0, 1e-3, loop.p_plant, loop.p_controller))
+    np.testing.assert_allclose(np.array(nominal(X0, 0.0, 1e-3)), a, rtol=0, atol=1e-12)
+    heavier = np.array(general(X0, 0.0, 1e-3, 1.5 * loop.p_plant, loop.p_controller))
+    assert np.abs(heavier - a).max() > 1e-4
+    with pytest.raises(ValueError, match="parameters"):
+        loop.rollout(10, parameters="bound")

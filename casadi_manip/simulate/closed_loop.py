@@ -140,20 +140,33 @@ class ClosedLoop:
         self._cvodes: dict[tuple, ca.Function] = {}
         self._output_maps: dict[int, ca.Function] = {}
 
-    def rollout(self, n_steps: int) -> ca.Function:
+    def rollout(self, n_steps: int, parameters: str = "inputs") -> ca.Function:
         """``closed_loop_rollout(X0, t0, h, p_plant, p_controller) -> X``: ``n_steps`` RK4
         steps, ``X`` of shape ``(n_x, n_steps)`` (the state after each step); a
-        ``mapaccum`` of ``closed_loop_step``, so it generates to one C loop."""
+        ``mapaccum`` of ``closed_loop_step``, so it generates to one C loop.
+
+        ``parameters="nominal"`` specializes it for deployment: the nominal ``p_plant`` and
+        ``p_controller`` are bound as constants, so that CasADi folds the zero inertia
+        entries away, and the Function is ``closed_loop_rollout(X0, t0, h) -> X``.
+        """
         n_steps = as_int(n_steps, "n_steps")
+        if parameters not in ("inputs", "nominal"):
+            raise ValueError(f"parameters must be 'inputs' or 'nominal', got {parameters!r}")
         t, X, h = ca.SX.sym("t"), ca.SX.sym("X", self.n_x), ca.SX.sym("h")
         pp, pc = ca.SX.sym("p_plant", self.p_plant.size), ca.SX.sym("p_controller", self.p_controller.size)
+        X0, t0, hh = ca.MX.sym("X0", self.n_x), ca.MX.sym("t0"), ca.MX.sym("h")
+        times = t0 + hh * ca.DM(list(range(n_steps))).T
         # The step with common subexpressions eliminated: plant and controller evaluate
         # D, C qd, G and J at the same state, and the generated loop shares them.
+        if parameters == "nominal":
+            step = self.rk4_step(t, X, h, ca.DM(self.p_plant), ca.DM(self.p_controller))
+            acc = ca.Function("closed_loop_step_acc", [X, t, h], [step], {"cse": True}).mapaccum(
+                "closed_loop_steps", n_steps)
+            return ca.Function("closed_loop_rollout", [X0, t0, hh], [acc(X0, times, ca.repmat(hh, 1, n_steps))],
+                               ["X0", "t0", "h"], ["X"])
         acc = ca.Function("closed_loop_step_acc", [X, t, h, pp, pc], [self.rk4_step(t, X, h, pp, pc)],
                           {"cse": True}).mapaccum("closed_loop_steps", n_steps)
-        X0, t0, hh = ca.MX.sym("X0", self.n_x), ca.MX.sym("t0"), ca.MX.sym("h")
         Pp, Pc = ca.MX.sym("p_plant", self.p_plant.size), ca.MX.sym("p_controller", self.p_controller.size)
-        times = t0 + hh * ca.DM(list(range(n_steps))).T
         X = acc(X0, times, ca.repmat(hh, 1, n_steps), ca.repmat(Pp, 1, n_steps), ca.repmat(Pc, 1, n_steps))
         return ca.Function("closed_loop_rollout", [X0, t0, hh, Pp, Pc], [X],
                            ["X0", "t0", "h", "p_plant", "p_controller"], ["X"])
