@@ -9,6 +9,7 @@ nav:
   - The model: model.md
   - Conventions: conventions.md
   - Your own robot: robots.md
+  - Identification: identification.md
   - Tutorials:
       - Library: tutorials/library.md
       - Controllability analysis: tutorials/controllability.md
