@@ -3,6 +3,9 @@ a 3-joint arm built from a DH table."""
 
 import json
 import math
+import subprocess
+import sys
+from fractions import Fraction
 
 import casadi as ca
 import numpy as np
@@ -24,7 +27,7 @@ from casadi_manip.studies.firing import (
     recoil_wrench,
     shot_metrics,
 )
-from casadi_manip.studies.montecarlo import AIM_Q, MonteCarlo, run_study, summarize
+from casadi_manip.studies.montecarlo import AIM_Q, MonteCarlo, StreamingStats, run_study, summarize
 
 TWO_SHOTS = RecoilDistribution(n_shots=2)
 
@@ -192,6 +195,81 @@ def test_no_uncertainty_draws_the_nominal_plant(robot, arm):
         np.testing.assert_array_equal(P[6:], np.tile(rob.inertial_parameters()[:, None], (1, 4)))
 
 
+def test_draws_come_chunk_by_chunk(arm_study):
+    """Chunk i draws from SeedSequence(seed, spawn_key=(i,)), the i-th child of
+    SeedSequence(seed).spawn(...): a run's draw depends on the seed, the chunk size and
+    its place only, not on how many runs there are; each chunk's stream is its own."""
+    c = arm_study.chunk
+    P, a, b = arm_study.draw_scales(2 * c + 7, seed=8)
+    P_long, a_long, _ = arm_study.draw_scales(4 * c, seed=8)
+    np.testing.assert_array_equal(P, P_long[:, :2 * c + 7])
+    np.testing.assert_array_equal(a, a_long[:2 * c + 7])
+    for i in range(3):
+        Pi, ai, bi = arm_study.draw_chunk(i, seed=8, runs=min(c, 2 * c + 7 - i * c))
+        np.testing.assert_array_equal(Pi, P[:, i * c:i * c + Pi.shape[1]])
+        np.testing.assert_array_equal(ai, a[i * c:i * c + Pi.shape[1]])
+        np.testing.assert_array_equal(bi, b[i * c:i * c + Pi.shape[1]])
+    # Run 0 of chunk 1 draws from the generator of the spawned child 1: the first shot's
+    # time, then per shot a duration, an impulse and an interval; then the factors a, b.
+    S = arm_study.distribution.n_shots
+    child = np.random.SeedSequence(8).spawn(2)[1]
+    u = np.random.default_rng(child).uniform(1 - arm_study.uncertainty, 1 + arm_study.uncertainty, 3 * S + 2)
+    assert a[c, 0] == u[3 * S + 1]
+    assert not np.array_equal(P[:, :7], P[:, c:c + 7])
+    with pytest.raises(ValueError, match="at most"):
+        arm_study.draw_chunk(0, seed=8, runs=c + 1)
+
+
+def test_streaming_stats_mean_is_exact_and_percentiles_within_their_bound():
+    """Chunks of positive values over 12 decades, zeros, a value above the histogram:
+    the mean is the correctly rounded exact mean, each percentile lies within its bound
+    of np.percentile and the bound within the stated one, and the state is the same bit
+    for bit whatever the chunks and their order."""
+    rng = np.random.default_rng(3)
+    x = np.concatenate([np.exp(rng.uniform(-16, 13, 20000)), np.zeros(500), rng.uniform(0.0, 1e-6, 300),
+                        [2e6, 5e-324, 1e-300]])
+    rng.shuffle(x)
+    chunks = np.array_split(x, 37)
+    a, b = StreamingStats(), StreamingStats()
+    for c in chunks:
+        a.add(c)
+    for k in rng.permutation(len(chunks)):
+        b.add(chunks[k])
+    exact = sum((Fraction(v) for v in x), Fraction(0)) / x.size
+    assert a.mean() == float(exact) == b.mean()
+    assert a.n == x.size and a.minimum == 0.0 and a.maximum == 2e6
+    np.testing.assert_array_equal(a.counts, b.counts)
+    assert a.percentile(0.1) == (0.0, 0.0)  # exact zeros have a bin of their own
+    for q in (2, 5, 25, 50, 75, 95, 99.5):
+        est, bound = a.percentile(q)
+        assert (est, bound) == b.percentile(q)
+        p = np.percentile(x, q)
+        assert abs(est - p) <= bound, q
+        assert bound <= (montecarlo.PERCENTILE_RELATIVE_ERROR * p + montecarlo.PERCENTILE_ABSOLUTE_ERROR) * (1 + 1e-11)
+    assert a.percentile(100) == (2e6, 4 * np.finfo(float).eps * 2e6)  # the top bin is cut at the maximum
+    # Equal values: exact percentiles.
+    s = StreamingStats()
+    s.add(np.full(10, 0.123))
+    assert s.percentile(95) == (0.123, 4 * np.finfo(float).eps * 0.123)
+    assert montecarlo.PERCENTILE_RELATIVE_ERROR == pytest.approx((montecarlo.HIST_RATIO - 1) / 2, rel=1e-9)
+    with pytest.raises(ValueError, match="non-negative"):
+        s.add([1.0, -1.0])
+
+
+def test_memory_is_checked_up_front(study, monkeypatch):
+    """Streaming bookkeeping does not grow with the runs; keeping every run does, and a
+    run count whose per-run bookkeeping would not fit is refused before anything runs."""
+    assert study.memory_needed(100) == study.memory_needed(10**9) < 50e6
+    per_run = (study.memory_needed(2000, keep_runs=True) - study.memory_needed(1000, keep_runs=True)) / 1000
+    assert per_run > 8 * (study.n_params + len(study.controllers) * 3 * study.distribution.n_shots)
+    monkeypatch.setattr(montecarlo, "_available_memory", lambda: 2 * 10**9)
+    study.check_memory(10**9)
+    with pytest.raises(ValueError, match=r"runs=10000000 \(--runs\) in chunks of 200 needs about .* GB .* keep_runs"):
+        study.run(10**7, seed=1, keep_runs=True)
+    with pytest.raises(ValueError, match="--runs"):
+        MonteCarlo(robot=study.robot, distribution=TWO_SHOTS).run(10**7, keep_runs=True)
+
+
 # -------------------------------------------------------------- the rollouts
 def _closed_loop_errors(mc, name, P, plant):
     """One draw through the Python ClosedLoop: the recoil as a wrench profile, the nominal
@@ -299,6 +377,10 @@ def test_bad_study_options(robot):
         MonteCarlo(robot=robot, q_aim=np.zeros(3))
     with pytest.raises(ValueError, match="multiple of dt"):
         MonteCarlo(robot=robot, t_final=0.0105)
+    with pytest.raises(ValueError, match=r"last shot of a burst may come at 0.66 s: t_final \(0.5 s\)"):
+        MonteCarlo(robot=robot, t_final=0.5)  # 0.30 + 2 x 0.18
+    with pytest.raises(ValueError, match="chunk"):
+        MonteCarlo(robot=robot, chunk=0)
     mc = MonteCarlo(robot=robot)
     with pytest.raises(ValueError, match="runs"):
         mc.draw(0, 1)
@@ -320,11 +402,28 @@ def test_run_study_checks_everything_before_compiling(tmp_path, robot, monkeypat
              ((tmp_path / "b", 5, -2), {"robot": robot}, "seed"),
              ((tmp_path / "c", 5, 0), {"robot": robot, "uncertainty": 2.0}, "uncertainty"),
              ((tmp_path / "d", 5, 0), {"robot": cm.MobileManipulator("paper")}, "consistent"),
-             ((tmp_path / "e", 5, 0), {"robot": robot, "threads": 4}, "unknown Monte Carlo option")]
+             ((tmp_path / "e", 5, 0), {"robot": robot, "threads": 4}, "unknown Monte Carlo option"),
+             ((tmp_path / "f", 5, 0), {"robot": robot, "workers": 2}, "--scheduler local"),
+             ((tmp_path / "g", 5, 0), {"robot": robot, "scheduler": "tcp://h:8786", "workers": 2}, "remote"),
+             ((tmp_path / "h", 5, 0), {"robot": robot, "scheduler": "local", "workers": 0}, "workers"),
+             ((tmp_path / "i", 5, 0), {"robot": robot, "scheduler": " "}, "scheduler"),
+             ((tmp_path / "j", 10**9, 0), {"robot": robot, "chunk": 10**9}, r"--runs\) in chunks of 1000000000 needs")]
     for args, options, message in cases:
         with pytest.raises(ValueError, match=message):
             run_study(*args, progress=None, **options)
-    assert not any((tmp_path / n).exists() for n in "abcde")
+    monkeypatch.setitem(sys.modules, "distributed", None)  # Dask not installed
+    with pytest.raises(ValueError, match=r"'dask' extra, pip install 'casadi-manip\[dask\]'"):
+        run_study(tmp_path / "k", 5, 0, progress=None, robot=robot, scheduler="local")
+    assert not any((tmp_path / n).exists() for n in "abcdefghijk")
+
+
+def test_the_default_run_does_not_import_dask(tmp_path):
+    code = ("import sys; from casadi_manip.cli import main; "
+            f"assert main(['montecarlo', '--runs', '2', '--out', {str(tmp_path)!r}]) == 0; "
+            "assert not {'dask', 'distributed'} & set(sys.modules), 'dask imported'")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=False)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert json.loads((tmp_path / "summary.json").read_text())["runs"] == 2
 
 
 def test_montecarlo_cli_writes_summary(tmp_path, capsys):

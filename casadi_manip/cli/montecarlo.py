@@ -23,6 +23,12 @@ def add_parser(sub) -> None:
     m.add_argument("--aim", nargs="+", type=vector("--aim"), metavar="Q",
                    help="the joint angles held (one per joint; default: the paper's aim, or robot.q_home, the "
                         "middle of the joint limits, for a --robot)")
+    m.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run the runs on a Dask cluster: the address of its scheduler (tcp://host:8786), or "
+                        "'local' for a local cluster of --workers processes (needs the 'dask' extra: pip install "
+                        "'casadi-manip[dask]'); default: in this process, over all cores. Same seed, same summary")
+    m.add_argument("--workers", type=int, metavar="N",
+                   help="worker processes of --scheduler local (default: the CPU count)")
     m.set_defaults(func=run)
 
 
@@ -33,10 +39,12 @@ def run(args) -> int:
         raise ValueError(f"--runs must be a positive integer, got {args.runs}")
     if args.seed < 0:
         raise ValueError(f"--seed must be a non-negative integer, got {args.seed}")
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers must be a positive integer, got {args.workers}")
     robot = load_robot(args)  # run_study checks the rest, and the output folder, before compiling
     q_aim = None if args.aim is None else joint_vector(args.aim, robot.n_dof, "--aim")
     summary = run_study(args.out, args.runs, args.seed, robot=robot, initial_guess=args.initial_guess,
-                        uncertainty=args.uncertainty, q_aim=q_aim)
+                        uncertainty=args.uncertainty, q_aim=q_aim, scheduler=args.scheduler, workers=args.workers)
     print(f"{'controller':20s} {'ee p95 [mm]':>12s} {'pointing p95 [mrad]':>20s} {'settling p95 [s]':>17s}")
     for name, s in summary["controllers"].items():
         print(f"{name:20s} {s['ee_error_mm_p95']:12.4g} {s['pointing_error_mrad_p95']:20.4g} "

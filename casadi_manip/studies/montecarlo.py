@@ -22,16 +22,40 @@ controllers keep the nominal model (``p_controller`` is the controller's ``p0``)
 controllers see the same draws.  A draw starts at rest at the aim; the aim is held
 (the reference is constant).  The rollout of each controller is one generated C
 function; ``Function.map(..., "thread")`` spreads a chunk of runs over the cores.
+
+Scale-out and memory.  The runs are cut into chunks of :attr:`MonteCarlo.chunk` draws
+(fixed by the study, never by the machine).  Chunk ``i`` draws its parameters from its
+own stream, ``np.random.SeedSequence(seed, spawn_key=(i,))`` (the ``i``-th child of
+``SeedSequence(seed).spawn(...)``), so a draw depends on the seed, the chunk size and
+its index only: not on the number of workers nor on the order the chunks run in.  One
+task is one ``(controller, chunk)`` pair; an :class:`Executor` runs the tasks, here
+(:class:`InProcess`, the default: Dask is not imported) or on a Dask cluster
+(:class:`DaskExecutor`, :func:`open_executor`), and hands the results back in task
+order.  A task returns the streaming aggregates of its chunk (:class:`StreamingStats`),
+not its runs, and the client merges them chunk by chunk: memory does not grow with the
+number of runs.  Means are exact (an exact integer sum of the float64 values, rounded
+once); percentiles come from a fixed histogram of log-spaced bins, within
+:data:`PERCENTILE_RELATIVE_ERROR` of the value (plus :data:`PERCENTILE_ABSOLUTE_ERROR`
+below :data:`HIST_LOW`); every percentile in ``summary.json`` carries its own bound.
+Both aggregates are sums of integers, so the summary is the same bit for bit whatever
+runs the tasks.
 """
 
 from __future__ import annotations
 
+import collections
+import contextlib
 import dataclasses
+import hashlib
+import itertools
+import logging
 import math
 import os
 import sys
+import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Iterator
+from typing import Protocol
 
 import casadi as ca
 import numpy as np
@@ -46,7 +70,9 @@ from ..model.tree import N_BODY_PARAMETERS, body_parameters
 from ..simulate.closed_loop import closed_loop_rhs, read_inside, rk4_step
 from .firing import Band, RecoilDistribution, barrel, barrel_function, recoil_wrench, shot_metrics
 
-__all__ = ["AIM_Q", "MC_CONTROLLERS", "MonteCarlo", "default_aim", "run_study", "summarize"]
+__all__ = ["AIM_Q", "HIST_HIGH", "HIST_LOW", "HIST_RATIO", "MC_CONTROLLERS", "METRICS", "PERCENTILE_ABSOLUTE_ERROR",
+           "PERCENTILE_RELATIVE_ERROR", "ControllerStats", "DaskExecutor", "Executor", "InProcess", "MonteCarlo",
+           "StreamingStats", "check_scheduler", "default_aim", "open_executor", "run_study", "summarize"]
 
 #: The aim held on the paper's robot: barrel 10.3 degrees up, 0.3 rad to the left.
 AIM_Q = np.array([0.2, 0.3, 0.8, 0.95])
@@ -85,6 +111,387 @@ def _robot_label(robot) -> str:
     return f"robot {robot.name!r} ({robot.n_dof} joints, tool {robot.tool.name!r})"
 
 
+# ------------------------------------------------------------ streaming statistics
+#: The per-run metrics streamed for each controller: the errors at the shots, the settling
+#: times after them, and the worst errors of each run.
+METRICS = ("ee_mm", "pointing_mrad", "settling_s", "ee_max_mm", "pointing_max_mrad")
+
+#: The percentile histogram: a bin for exact zeros, ``(0, HIST_LOW)``, then log-spaced bins
+#: of ratio ``HIST_RATIO`` up to at least ``HIST_HIGH``, then ``[HIST_HIGH, inf)``, in the
+#: metric's unit (mm, mrad, s).
+HIST_LOW, HIST_HIGH, HIST_RATIO = 1e-6, 1e6, 1.001
+_N_LOG = math.ceil(math.log(HIST_HIGH / HIST_LOW) / math.log(HIST_RATIO))
+_EDGES = np.concatenate([[0.0], HIST_LOW * HIST_RATIO ** np.arange(_N_LOG + 1)])  # bin k + 1 = [_EDGES[k], _EDGES[k+1])
+#: ``|p_hat - p| <= PERCENTILE_RELATIVE_ERROR |p|`` for a percentile ``p`` (of the values,
+#: as ``np.percentile`` computes it) in ``[HIST_LOW, HIST_HIGH]``: half the widest relative bin.
+PERCENTILE_RELATIVE_ERROR = float(np.max(np.diff(_EDGES[1:]) / _EDGES[1:-1])) / 2
+#: ... and ``|p_hat - p| <= PERCENTILE_ABSOLUTE_ERROR`` below ``HIST_LOW``.
+PERCENTILE_ABSOLUTE_ERROR = HIST_LOW / 2
+_SUM_SHIFT = 1126  # a float64 is m 2**(e - 53) with |m| < 2**53 and e - 53 >= -1126
+
+
+def _exact_sum(x: np.ndarray) -> int:
+    """``sum(x) * 2**_SUM_SHIFT`` as an exact integer (no rounding at all)."""
+    f, e = np.frexp(x)
+    m = (f * 2.0**53).astype(np.int64)  # exact: x = m 2**(e - 53)
+    hi, lo = m >> 26, m & ((1 << 26) - 1)  # m = hi 2**26 + lo: the int64 sums below cannot overflow
+    total = 0
+    for u in np.unique(e):
+        sel = e == u
+        total += ((int(hi[sel].sum()) << 26) + int(lo[sel].sum())) << (int(u) - 53 + _SUM_SHIFT)
+    return total
+
+
+class StreamingStats:
+    """Streaming statistics of one non-negative metric in bounded memory: the count, the
+    exact sum (so an exact mean), the minimum, the maximum and a fixed histogram
+    (``_EDGES.size + 1`` int64 counts, whatever the number of values).
+
+    :meth:`partial` turns a chunk of values into a small sparse partial; :meth:`merge`
+    adds one in.  Every field is an integer sum, a minimum or a maximum, so the result is
+    the same bit for bit whatever the chunks and the order they are merged in.
+    """
+
+    __slots__ = ("counts", "maximum", "minimum", "n", "total")
+
+    def __init__(self) -> None:
+        self.counts = np.zeros(_EDGES.size + 1, dtype=np.int64)
+        self.n, self.total, self.minimum, self.maximum = 0, 0, math.inf, -math.inf
+
+    @staticmethod
+    def partial(values) -> tuple:
+        """``(bins, counts, n, exact sum, min, max)`` of a chunk of finite values >= 0."""
+        x = np.asarray(values, dtype=float).ravel()
+        if x.size == 0:
+            return np.zeros(0, np.int64), np.zeros(0, np.int64), 0, 0, math.inf, -math.inf
+        if not np.all(np.isfinite(x)) or x.min() < 0:
+            raise ValueError("streamed metrics must be finite and non-negative")
+        bins, counts = np.unique(np.where(x > 0, np.searchsorted(_EDGES, x, side="right"), 0), return_counts=True)
+        return bins.astype(np.int64), counts.astype(np.int64), x.size, _exact_sum(x), float(x.min()), float(x.max())
+
+    def merge(self, part: tuple) -> None:
+        bins, counts, n, total, lo, hi = part
+        self.counts[bins] += counts
+        self.n += n
+        self.total += total
+        self.minimum, self.maximum = min(self.minimum, lo), max(self.maximum, hi)
+
+    def add(self, values) -> None:
+        self.merge(self.partial(values))
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held: the histogram, and the exact sum (at most 2213 bits)."""
+        return self.counts.nbytes + 8 * (self.total.bit_length() // 64 + 1) + 24
+
+    def mean(self) -> float:
+        """The mean, correctly rounded (int / int is)."""
+        if self.n == 0:
+            raise ValueError("no values streamed")
+        return self.total / (self.n << _SUM_SHIFT)
+
+    def _order_statistic(self, cum: np.ndarray, r: int) -> tuple[float, float]:
+        """Estimate and error bound of the ``r``-th smallest value (0-based): the middle of
+        its bin, cut to ``[minimum, maximum]`` (the smallest and largest: exact)."""
+        if r in (0, self.n - 1):
+            return (self.minimum, 0.0) if r == 0 else (self.maximum, 0.0)
+        j = int(np.searchsorted(cum, r, side="right"))
+        if j == 0:
+            return 0.0, 0.0
+        a = max(float(_EDGES[j - 1]), self.minimum)
+        b = min(float(_EDGES[j]) if j < _EDGES.size else math.inf, self.maximum)
+        return (a + b) / 2, (b - a) / 2
+
+    def percentile(self, q: float) -> tuple[float, float]:
+        """``(estimate, bound)`` of ``np.percentile(values, q)`` (linear interpolation
+        between order statistics): ``|estimate - np.percentile(values, q)| <= bound``, and
+        ``bound <= PERCENTILE_RELATIVE_ERROR * |value| + PERCENTILE_ABSOLUTE_ERROR``
+        (up to rounding) while the value is below :data:`HIST_HIGH`."""
+        if self.n == 0:
+            raise ValueError("no values streamed")
+        h = (self.n - 1) * (q / 100)
+        k = math.floor(h)
+        frac = h - k
+        cum = np.cumsum(self.counts)
+        est, bound = self._order_statistic(cum, k)
+        if frac > 0:
+            est2, bound2 = self._order_statistic(cum, k + 1)
+            est, bound = est + frac * (est2 - est), (1 - frac) * bound + frac * bound2
+        return est, bound + 4 * np.finfo(float).eps * abs(est)
+
+    def coarse(self, edges: np.ndarray) -> np.ndarray:
+        """The counts re-binned onto ``edges`` (for a figure): each histogram bin goes
+        whole to the display bin of its middle (cut to ``[minimum, maximum]``)."""
+        nz = np.nonzero(self.counts)[0]
+        lower, upper = np.concatenate([[0.0], _EDGES])[nz], np.concatenate([[0.0], _EDGES[1:], [math.inf]])[nz]
+        mid = (np.maximum(lower, self.minimum) + np.minimum(upper, self.maximum)) / 2
+        idx = np.clip(np.searchsorted(edges, mid, side="right") - 1, 0, len(edges) - 2)
+        return np.bincount(idx, weights=self.counts[nz], minlength=len(edges) - 1)
+
+
+class ControllerStats:
+    """The streamed aggregate of one controller: a :class:`StreamingStats` per metric of
+    :data:`METRICS` and the count of censored settlings."""
+
+    def __init__(self) -> None:
+        self.metrics = {k: StreamingStats() for k in METRICS}
+        self.censored = 0
+        self.shots = 0
+
+    def merge(self, part: dict) -> None:
+        for k in METRICS:
+            self.metrics[k].merge(part[k])
+        self.censored += part["censored"][0]
+        self.shots += part["censored"][1]
+
+    @property
+    def nbytes(self) -> int:
+        return sum(m.nbytes for m in self.metrics.values()) + 16
+
+
+# ------------------------------------------------------------------ the draw
+@dataclasses.dataclass(frozen=True)
+class _Draw:
+    """Everything a chunk's draw needs (picklable, for the workers)."""
+
+    distribution: RecoilDistribution
+    dt: float
+    uncertainty: float
+    bodies: tuple  # ((mass, com, inertia about the centre of mass), ...)
+    chunk: int
+
+    @property
+    def n_params(self) -> int:
+        return 3 * self.distribution.n_shots + N_BODY_PARAMETERS * len(self.bodies)
+
+    def chunk_draws(self, seed: int, index: int, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(P (n_params, m), a (m, nb), b (m, nb))``: the first ``m`` draws of chunk ``index``."""
+        rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(index,)))
+        nb, S, u = len(self.bodies), self.distribution.n_shots, self.uncertainty
+        P = np.empty((self.n_params, m))
+        a, b = np.empty((m, nb)), np.empty((m, nb))
+        for r in range(m):
+            shots = self.distribution.draw(rng, self.dt)
+            P[0:S, r] = [s.time for s in shots]
+            P[S:2 * S, r] = [s.force for s in shots]
+            P[2 * S:3 * S, r] = [s.duration for s in shots]
+            factors = rng.uniform(1 - u, 1 + u, 2 * nb)
+            a[r], b[r] = factors[:nb], factors[nb:]
+            P[3 * S:, r] = _plant_parameters(self.bodies, a[r], b[r])
+        return P, a, b
+
+
+def _plant_parameters(bodies, a, b) -> np.ndarray:
+    return np.concatenate([body_parameters(ai * mass, com, (ai * bi) * inertia)
+                           for ai, bi, (mass, com, inertia) in zip(a, b, bodies)])
+
+
+# ----------------------------------------------------------------- the tasks
+@dataclasses.dataclass(frozen=True)
+class _Spec:
+    """What a task needs, shipped once to each worker: the draw, the initial states, the
+    serialized rollouts (a worker compiles them into its own cache, or finds them there)."""
+
+    draw: _Draw
+    runs: int
+    seed: int
+    n_steps: int
+    band: Band
+    x0: dict
+    token: str
+    functions: tuple[str, ...]
+    keep_runs: bool
+
+    @property
+    def n_chunks(self) -> int:
+        return -(-self.runs // self.draw.chunk)
+
+
+_LOADED: collections.OrderedDict[str, dict[str, ca.Function]] = collections.OrderedDict()
+_MAPPED: dict[tuple, ca.Function] = {}
+_LOCK = threading.Lock()
+_KEEP_LOADED = 4  # libraries kept loaded per process
+
+
+def _register(token: str, rollouts: dict[str, ca.Function]) -> None:
+    with _LOCK:
+        _LOADED[token] = rollouts
+        _LOADED.move_to_end(token)
+        while len(_LOADED) > _KEEP_LOADED:
+            old, _ = _LOADED.popitem(last=False)
+            for key in [k for k in _MAPPED if k[0] == old]:
+                del _MAPPED[key]
+
+
+def _mapped(spec: _Spec, name: str, m: int, threads: int) -> ca.Function:
+    """The rollout of ``name`` mapped over ``m`` runs: loaded once per process, from the
+    library compiled here (in-process) or compiled from ``spec.functions`` by
+    :func:`~casadi_manip.codegen.compile_functions`, whose disk cache it usually hits."""
+    key = (spec.token, name, m, threads)
+    if key not in _MAPPED:
+        with _LOCK:
+            rollouts = _LOADED.get(spec.token)
+        if rollouts is None:
+            fns = [ca.Function.deserialize(text) for text in spec.functions]
+            rollouts = compile_functions(fns, "montecarlo")
+            _register(spec.token, rollouts)
+        f = rollouts[f"mc_{name}"]
+        _MAPPED[key] = f.map(m, "thread", threads) if threads > 1 else f.map(m, "serial")
+    return _MAPPED[key]
+
+
+def _chunk_task(spec: _Spec, task: tuple[str, int], threads: int) -> tuple[tuple[str, int], dict, dict | None]:
+    """Run chunk ``index`` of controller ``name`` (``task``): ``(task, partial aggregate,
+    per-run metrics or None)``."""
+    name, index = task
+    lo = index * spec.draw.chunk
+    m = min(spec.runs, lo + spec.draw.chunk) - lo
+    P, a, b = spec.draw.chunk_draws(spec.seed, index, m)
+    S = spec.draw.distribution.n_shots
+    E = np.array(_mapped(spec, name, m, threads)(np.repeat(spec.x0[name][:, None], m, axis=1), P))
+    E = E.reshape(2, m, spec.n_steps)
+    ee, pt = E[0], E[1]
+    finite = np.all(np.isfinite(ee), axis=1) & np.all(np.isfinite(pt), axis=1)
+    if not np.all(finite):
+        bad = int(np.argmax(~finite))
+        raise RuntimeError(f"{name}: run {lo + bad} diverged (non-finite state); its shots "
+                           f"{P[:3 * S, bad].round(4).tolist()}, mass scales {a[bad].round(4).tolist()}, "
+                           f"inertia scales {b[bad].round(4).tolist()}")
+    t_grid = spec.draw.dt * np.arange(1, spec.n_steps + 1)
+    metrics = shot_metrics(t_grid, ee, pt, P[0:S].T, spec.band)
+    metrics["ee_max_mm"], metrics["pointing_max_mrad"] = ee.max(axis=1), pt.max(axis=1)
+    part = {k: StreamingStats.partial(metrics[k]) for k in METRICS}
+    part["censored"] = (int(np.count_nonzero(metrics["censored"])), metrics["censored"].size)
+    return task, part, (metrics if spec.keep_runs else None)
+
+
+# ---------------------------------------------------------------- executors
+class Executor(Protocol):
+    """Runs ``fn(shared, item, threads)`` for every item and yields the results in the
+    order of ``items``; ``shared`` is shipped once, ``threads`` is the number of threads
+    one task may use (``Function.map(..., "thread")``)."""
+
+    def map(self, fn: Callable, shared, items: Iterable) -> Iterator: ...
+
+
+class InProcess:
+    """The tasks one after the other in this process, each over ``threads`` threads
+    (default: the CPU count).  The default executor: Dask is not imported."""
+
+    def __init__(self, threads: int | None = None) -> None:
+        self.threads = as_int(threads, "threads") if threads is not None else (os.cpu_count() or 1)
+
+    def map(self, fn: Callable, shared, items: Iterable) -> Iterator:
+        for item in items:
+            yield fn(shared, item, self.threads)
+
+
+class DaskExecutor:
+    """The tasks on a Dask ``distributed.Client``: ``shared`` is scattered to every worker
+    once, at most ``window`` tasks are in flight (default twice the cluster's threads),
+    and the results come back in task order.  Each task runs its chunk on one thread.  A
+    worker with several threads runs several tasks at once (the CasADi call releases the
+    GIL; the draw and the metrics, a few per cent of a task, do not): one single-threaded
+    worker process per core is what ``open_executor("local")`` starts."""
+
+    threads = 1
+
+    def __init__(self, client, window: int | None = None) -> None:
+        self.client = client
+        if window is None:
+            window = 2 * max(1, sum(client.nthreads().values()))
+        self.window = as_int(window, "window")
+
+    def map(self, fn: Callable, shared, items: Iterable) -> Iterator:
+        handle = self.client.scatter(shared, broadcast=True, hash=False)
+        items = iter(items)
+        pending = collections.deque(self.client.submit(fn, handle, item, self.threads, pure=False)
+                                    for item in itertools.islice(items, self.window))
+        try:
+            while pending:
+                future = pending.popleft()
+                result = future.result()
+                future.release()
+                for item in itertools.islice(items, 1):
+                    pending.append(self.client.submit(fn, handle, item, self.threads, pure=False))
+                yield result
+        finally:
+            for future in pending:
+                future.cancel()
+            handle.release()
+
+
+def _distributed():
+    try:
+        import distributed
+    except ImportError:
+        raise ValueError("a Dask scheduler needs Dask: install the 'dask' extra, "
+                         "pip install 'casadi-manip[dask]'") from None
+    return distributed
+
+
+def check_scheduler(scheduler: str | None, workers: int | None = None) -> None:
+    """Check the ``scheduler`` (``None``: in-process; ``"local"``: a ``LocalCluster`` of
+    ``workers`` processes; else the address of a Dask scheduler) and that Dask is
+    installed when one is named; ``ValueError`` otherwise."""
+    if scheduler is None:
+        if workers is not None:
+            raise ValueError("workers (--workers) needs the local Dask cluster: scheduler='local' (--scheduler local)")
+        return
+    if not isinstance(scheduler, str) or not scheduler.strip():
+        raise ValueError(f"scheduler (--scheduler) must be 'local' or the address of a Dask scheduler, "
+                         f"got {scheduler!r}")
+    if workers is not None:
+        if scheduler != "local":
+            raise ValueError("workers (--workers) sets the size of the local cluster (--scheduler local); a "
+                             f"remote cluster at {scheduler!r} has the workers it was started with")
+        as_int(workers, "workers (--workers)")
+    _distributed()
+
+
+@contextlib.contextmanager
+def open_executor(scheduler: str | None = None, workers: int | None = None,
+                  threads: int | None = None) -> Iterator[Executor]:
+    """The executor of ``scheduler`` (see :func:`check_scheduler`), closed at the end:
+    :class:`InProcess` (over ``threads``), or a :class:`DaskExecutor` on a new
+    ``LocalCluster(n_workers=workers or the CPU count, threads_per_worker=1,
+    processes=True)`` or on ``distributed.Client(scheduler)``."""
+    check_scheduler(scheduler, workers)
+    if scheduler is None:
+        yield InProcess(threads)
+        return
+    distributed = _distributed()
+    if scheduler == "local":
+        n = workers if workers is not None else (os.cpu_count() or 1)
+        # No dashboard; the scheduler's HTTP server (health, metrics) on a free local port, not 8787.
+        with distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                                      scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+                                      silence_logs=logging.ERROR) as cluster, distributed.Client(cluster) as client:
+            yield DaskExecutor(client)
+        return
+    try:
+        client = distributed.Client(scheduler)  # times out after distributed.comm.timeouts.connect
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise ValueError(f"cannot connect to the Dask scheduler at {scheduler!r}: {exc}") from None
+    with client:
+        yield DaskExecutor(client)
+
+
+def _available_memory() -> int | None:
+    """Bytes of memory available (Linux ``MemAvailable``, else free pages), or None."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (AttributeError, ValueError, OSError):
+        return None
+
+
 @dataclasses.dataclass
 class MonteCarlo:
     """The Monte Carlo study: builds and compiles one rollout per controller (once).
@@ -111,6 +518,10 @@ class MonteCarlo:
         The aim held (``n_dof``): default :func:`default_aim`.
     band : Band
         The settling band.
+    chunk : int
+        Draws per chunk (default 200): chunk ``i`` draws from
+        ``SeedSequence(seed, spawn_key=(i,))`` and is one task per controller.  The
+        chunk size is part of the study: another one gives other draws.
 
     The controllers' gains are the robot's (``robot.controller_defaults``: Eq. 65 for the
     paper's robot), else :data:`~casadi_manip.control.base.GENERIC_GAINS`.
@@ -126,6 +537,7 @@ class MonteCarlo:
     t_final: float = 1.0
     q_aim: np.ndarray | None = None
     band: Band = dataclasses.field(default_factory=Band)
+    chunk: int = 200
 
     def __post_init__(self) -> None:
         if self.robot is not None and self.model is not None:
@@ -158,7 +570,17 @@ class MonteCarlo:
         self.n_steps = round(self.t_final / self.dt)
         if self.n_steps < 1 or abs(self.n_steps * self.dt - self.t_final) > 1e-9:
             raise ValueError("t_final must be a positive multiple of dt")
+        d = self.distribution
+        last = d.first_shot[1] + (d.n_shots - 1) * d.interval[1]
+        if not last < self.t_final:
+            raise ValueError(f"the last shot of a burst may come at {last:g} s: t_final ({self.t_final:g} s) must "
+                             "be later, for every shot to fall inside the run")
+        self.chunk = as_int(self.chunk, "chunk")
+        self._draw = _Draw(d, self.dt, self.uncertainty,
+                           tuple((b.mass, np.array(b.com, dtype=float), np.array(b.inertia, dtype=float))
+                                 for b in self.bodies), self.chunk)
         self._rollouts: dict[str, ca.Function] | None = None
+        self._library: tuple[str, tuple[str, ...]] | None = None
         self._controllers: dict[str, tuple] = {}
 
     # ------------------------------------------------------------------ building
@@ -227,11 +649,19 @@ class MonteCarlo:
         return ca.Function(f"mc_{name}", [X0, Pm], [E], ["X0", "P"], ["E"])
 
     def compiled(self) -> dict[str, ca.Function]:
-        """The compiled rollouts (generated, compiled and cached on first use)."""
+        """The compiled rollouts (generated, compiled and cached on disk on first use).
+
+        The serialized rollouts are kept for the workers of a cluster: each compiles them
+        with :func:`~casadi_manip.codegen.compile_functions` into its own cache, and a
+        worker on this machine (same cache folder) finds the library already there."""
         if self._rollouts is None:
             fns = [self.rollout(c) for c in self.controllers]
             lib = compile_functions(fns, "montecarlo")
+            texts = tuple(f.serialize() for f in fns)
+            token = hashlib.sha256("\0".join(texts).encode()).hexdigest()
             self._rollouts = {c: lib[f"mc_{c}"] for c in self.controllers}
+            self._library = token, texts
+            _register(token, lib)
         return self._rollouts
 
     # ------------------------------------------------------------------- drawing
@@ -244,27 +674,27 @@ class MonteCarlo:
         a, b = as_vector(mass_scale, nb, "mass_scale"), as_vector(inertia_scale, nb, "inertia_scale")
         if np.any(a <= 0) or np.any(b <= 0):
             raise ValueError("the scale factors must be positive (a body keeps a positive mass and inertia)")
-        return np.concatenate([body_parameters(ai * body.mass, body.com, (ai * bi) * body.inertia)
-                               for ai, bi, body in zip(a, b, self.bodies)])
+        return _plant_parameters(self._draw.bodies, a, b)
+
+    def draw_chunk(self, index: int, seed: int, runs: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(P, mass_scale, inertia_scale)`` of chunk ``index``: its first ``runs``
+        (default :attr:`chunk`) draws, from ``SeedSequence(seed, spawn_key=(index,))``."""
+        index = as_int(index, "index", minimum=0)
+        runs = self.chunk if runs is None else as_int(runs, "runs")
+        if runs > self.chunk:
+            raise ValueError(f"a chunk has at most {self.chunk} runs, got {runs}")
+        return self._draw.chunk_draws(_seed(seed), index, runs)
 
     def draw_scales(self, runs: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(P, mass_scale, inertia_scale)``: the draws ``(n_params, runs)`` and the factors
-        ``a, b`` of each run ``(runs, n_bodies)``."""
+        ``a, b`` of each run ``(runs, n_bodies)``, chunk after chunk: exactly the draws
+        of :meth:`run` with the same ``runs`` and ``seed``.  Sequential within a chunk:
+        the shots of a run, then its ``2 n_bodies`` scale factors."""
         runs = as_int(runs, "runs")
-        rng = np.random.default_rng(_seed(seed))
-        nb, S = self.n_bodies, self.distribution.n_shots
-        P = np.empty((self.n_params, runs))
-        a, b = np.empty((runs, nb)), np.empty((runs, nb))
-        u = self.uncertainty
-        for r in range(runs):
-            shots = self.distribution.draw(rng, self.dt)
-            P[0:S, r] = [s.time for s in shots]
-            P[S:2 * S, r] = [s.force for s in shots]
-            P[2 * S:3 * S, r] = [s.duration for s in shots]
-            factors = rng.uniform(1 - u, 1 + u, 2 * nb)
-            a[r], b[r] = factors[:nb], factors[nb:]
-            P[3 * S:, r] = self.plant_parameters(a[r], b[r])
-        return P, a, b
+        seed = _seed(seed)
+        parts = [self._draw.chunk_draws(seed, i, min(self.chunk, runs - i * self.chunk))
+                 for i in range(-(-runs // self.chunk))]
+        return tuple(np.concatenate(x, axis=axis) for x, axis in zip(zip(*parts), (1, 0, 0)))
 
     def draw(self, runs: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
         """``(P, shot_times)``: parameters ``(n_params, runs)`` and shot times ``(runs, n_shots)``."""
@@ -272,49 +702,77 @@ class MonteCarlo:
         return P, P[0:self.distribution.n_shots].T.copy()
 
     # ------------------------------------------------------------------- running
-    def run(self, runs: int, seed: int = 0, *, threads: int | None = None, chunk: int = 200,
-            progress: Callable[[str], None] | None = None) -> dict:
-        """Simulate ``runs`` draws with every controller; returns raw per-shot metrics.
+    def memory_needed(self, runs: int, *, keep_runs: bool = False) -> int:
+        """Bytes of bookkeeping :meth:`run` needs for ``runs`` draws on the client: the
+        streamed aggregates and the arrays of one chunk in flight (independent of
+        ``runs``), plus, with ``keep_runs``, every run's draw and metrics."""
+        runs = as_int(runs, "runs")
+        S, nc = self.distribution.n_shots, len(self.controllers)
+        state = nc * (len(METRICS) * StreamingStats().nbytes + 16)
+        chunk = self.chunk * (2 * self.n_steps * 8 * 3 + 8 * (self.n_params + 2 * self.n_bodies + 4 * S))
+        per_run = 0
+        if keep_runs:
+            per_run = runs * (8 * (self.n_params + 2 * self.n_bodies + S) + nc * (8 * (3 * S + 2) + S))
+        return state + 2 * chunk + per_run
 
-        Returns ``{"P": ..., "shot_times": ..., "mass_scale": ..., "inertia_scale": ...,
-        "controllers": {name: shot_metrics}}`` and the wall time of the simulations in
-        ``"seconds"``.
+    def check_memory(self, runs: int, *, keep_runs: bool = False) -> int:
+        """:meth:`memory_needed`, refused (``ValueError`` naming ``runs``/``--runs`` and the
+        memory) when it exceeds half the memory available."""
+        need = self.memory_needed(runs, keep_runs=keep_runs)
+        avail = _available_memory()
+        if avail is not None and need > avail / 2:
+            hint = ("; keep_runs keeps every run: without it the summary streams, in memory that does not grow "
+                    "with the runs" if keep_runs else "; use smaller chunks")
+            raise ValueError(f"runs={runs} (--runs) in chunks of {self.chunk} needs about {need / 1e9:.3g} GB of "
+                             f"bookkeeping, more than half the {avail / 1e9:.3g} GB of memory available{hint}")
+        return need
+
+    def spec(self, runs: int, seed: int, *, keep_runs: bool = False) -> _Spec:
+        """What a task needs (compiles the rollouts on first use)."""
+        self.compiled()
+        token, texts = self._library
+        return _Spec(self._draw, as_int(runs, "runs"), _seed(seed), self.n_steps, self.band,
+                     {c: self.initial_state(c) for c in self.controllers}, token, texts, bool(keep_runs))
+
+    def run(self, runs: int, seed: int = 0, *, executor: Executor | None = None, threads: int | None = None,
+            progress: Callable[[str], None] | None = None, keep_runs: bool = False) -> dict:
+        """Simulate ``runs`` draws with every controller and stream the metrics.
+
+        One task per controller and chunk goes through ``executor`` (default
+        :class:`InProcess` over ``threads`` threads); the results are merged in task order
+        into one :class:`ControllerStats` per controller.  Returns ``{"aggregates": {name:
+        ControllerStats}, "robot", "q_aim", "runs", "seed", "chunk"}`` and the wall time of
+        the simulations in ``"seconds"``.  ``keep_runs=True`` (a debugging aid, checked
+        against the memory available) also returns every run: ``"P"``, ``"shot_times"``,
+        ``"mass_scale"``, ``"inertia_scale"`` and ``"controllers": {name: shot_metrics}``
+        with ``ee_max_mm`` and ``pointing_max_mrad``.
         """
         runs = as_int(runs, "runs")
-        chunk = as_int(chunk, "chunk")
-        threads = as_int(threads, "threads") if threads is not None else (os.cpu_count() or 1)
-        rollouts = self.compiled()
-        P, a, b = self.draw_scales(runs, seed)
-        shot_times = P[0:self.distribution.n_shots].T.copy()
-        t_grid = self.dt * np.arange(1, self.n_steps + 1)
-        out = {"P": P, "shot_times": shot_times, "mass_scale": a, "inertia_scale": b, "controllers": {},
-               "robot": _robot_label(self.robot), "q_aim": self.q_aim.tolist()}
+        seed = _seed(seed)
+        if executor is not None and threads is not None:
+            raise ValueError("give executor or threads, not both (threads sets the in-process executor)")
+        self.check_memory(runs, keep_runs=keep_runs)
+        executor = InProcess(threads) if executor is None else executor
+        spec = self.spec(runs, seed, keep_runs=keep_runs)
+        aggregates = {name: ControllerStats() for name in self.controllers}
+        kept: dict[str, list] = {name: [] for name in self.controllers}
+        tasks = ((name, i) for name in self.controllers for i in range(spec.n_chunks))
         start = time.perf_counter()
         total, done = runs * len(self.controllers), 0
-        for name in self.controllers:
-            X0 = self.initial_state(name)
-            ee = np.empty((runs, self.n_steps))
-            pt = np.empty((runs, self.n_steps))
-            mapped: dict[int, ca.Function] = {}
-            for lo in range(0, runs, chunk):
-                hi = min(runs, lo + chunk)
-                m = hi - lo
-                if m not in mapped:
-                    mapped[m] = rollouts[name].map(m, "thread", threads)
-                E = np.array(mapped[m](np.repeat(X0[:, None], m, axis=1), P[:, lo:hi])).reshape(2, m, self.n_steps)
-                ee[lo:hi], pt[lo:hi] = E[0], E[1]
-                done += m
-                if progress:
-                    progress(_bar(done, total, name, time.perf_counter() - start))
-            if not (np.all(np.isfinite(ee)) and np.all(np.isfinite(pt))):
-                bad = int(np.argmax(~(np.all(np.isfinite(ee), axis=1) & np.all(np.isfinite(pt), axis=1))))
-                raise RuntimeError(f"{name}: run {bad} diverged (non-finite state); its shots "
-                                   f"{P[:3 * self.distribution.n_shots, bad].round(4).tolist()}, mass scales "
-                                   f"{a[bad].round(4).tolist()}, inertia scales {b[bad].round(4).tolist()}")
-            out["controllers"][name] = shot_metrics(t_grid, ee, pt, shot_times, self.band)
-            out["controllers"][name]["ee_max_mm"] = ee.max(axis=1)
-            out["controllers"][name]["pointing_max_mrad"] = pt.max(axis=1)
-        out["seconds"] = time.perf_counter() - start
+        for (name, i), part, per_run in executor.map(_chunk_task, spec, tasks):
+            aggregates[name].merge(part)
+            if keep_runs:
+                kept[name].append(per_run)
+            done += min(runs, (i + 1) * self.chunk) - i * self.chunk
+            if progress:
+                progress(_bar(done, total, name, time.perf_counter() - start))
+        out = {"aggregates": aggregates, "robot": _robot_label(self.robot), "q_aim": self.q_aim.tolist(),
+               "runs": runs, "seed": seed, "chunk": self.chunk, "seconds": time.perf_counter() - start}
+        if keep_runs:
+            P, a, b = self.draw_scales(runs, seed)
+            out.update(P=P, shot_times=P[0:self.distribution.n_shots].T.copy(), mass_scale=a, inertia_scale=b)
+            out["controllers"] = {name: {k: np.concatenate([c[k] for c in chunks]) for k in chunks[0]}
+                                  for name, chunks in kept.items()}
         return out
 
 
@@ -335,24 +793,94 @@ def _bar(done: int, total: int, name: str, seconds: float, width: int = 30) -> s
     return f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{total} runs ({name}) {seconds:5.1f} s"
 
 
+#: summary key -> streamed metric, for the p95 entries.
+_P95_KEYS = {"ee_error_mm_p95": "ee_mm", "pointing_error_mrad_p95": "pointing_mrad",
+             "settling_time_s_p95": "settling_s", "ee_max_mm_p95": "ee_max_mm",
+             "pointing_max_mrad_p95": "pointing_max_mrad"}
+
+
 def summarize(raw: dict, runs: int, seed: int) -> dict:
-    """The ``summary.json`` schema of the Monte Carlo (errors taken at the shot instants)."""
-    ctrls = {}
-    for name, m in raw["controllers"].items():
-        ctrls[name] = {
-            "ee_error_mm_mean": float(np.mean(m["ee_mm"])), "ee_error_mm_p95": float(np.percentile(m["ee_mm"], 95)),
-            "pointing_error_mrad_mean": float(np.mean(m["pointing_mrad"])),
-            "pointing_error_mrad_p95": float(np.percentile(m["pointing_mrad"], 95)),
-            "settling_time_s_p95": float(np.percentile(m["settling_s"], 95)),
-            "settling_censored_fraction": float(np.mean(m["censored"])),
-            "ee_max_mm_p95": float(np.percentile(m["ee_max_mm"], 95)),
-            "pointing_max_mrad_p95": float(np.percentile(m["pointing_max_mrad"], 95)),
-        }
+    """The ``summary.json`` schema of the Monte Carlo (errors taken at the shot instants),
+    from the streamed aggregates of :meth:`MonteCarlo.run`.
+
+    Means are exact (correctly rounded); each p95 comes from the histogram and its bound
+    is in ``summary["percentiles"]["bounds"][controller][key]``: ``|p95 - np.percentile(
+    values, 95)| <= bound``.  Everything but ``simulation_seconds`` is a function of the
+    study, ``runs`` and ``seed`` alone."""
+    ctrls, bounds = {}, {}
+    for name, agg in raw["aggregates"].items():
+        m = agg.metrics
+        stats = {"ee_error_mm_mean": m["ee_mm"].mean(), "pointing_error_mrad_mean": m["pointing_mrad"].mean()}
+        b = {}
+        for key, metric in _P95_KEYS.items():
+            stats[key], b[key] = (float(v) for v in m[metric].percentile(95))
+        stats["settling_censored_fraction"] = agg.censored / agg.shots
+        order = ("ee_error_mm_mean", "ee_error_mm_p95", "pointing_error_mrad_mean", "pointing_error_mrad_p95",
+                 "settling_time_s_p95", "settling_censored_fraction", "ee_max_mm_p95", "pointing_max_mrad_p95")
+        ctrls[name], bounds[name] = {k: stats[k] for k in order}, b
     out = {"runs": runs, "seed": seed}
-    for key in ("robot", "q_aim"):
+    for key in ("robot", "q_aim", "chunk"):
         if key in raw:
             out[key] = raw[key]
-    return {**out, "controllers": ctrls, "simulation_seconds": raw["seconds"]}
+    if "chunk" in raw:
+        out["draw"] = (f"chunk i (runs {raw['chunk']} i to {raw['chunk']} (i + 1) - 1) from numpy "
+                       "SeedSequence(seed, spawn_key=(i,)), the i-th child of SeedSequence(seed).spawn(...)")
+    percentiles = {
+        "method": (f"fixed histogram: [0, {HIST_LOW:g}), then log-spaced bins of ratio {HIST_RATIO:g} up to "
+                   f"{HIST_HIGH:g}, then [{HIST_HIGH:g}, max); each order statistic at the middle of its bin cut "
+                   "to [min, max], interpolated as np.percentile (linear)"),
+        "relative_error": PERCENTILE_RELATIVE_ERROR, "absolute_error": PERCENTILE_ABSOLUTE_ERROR,
+        "bound": ("|p_hat - np.percentile(values, q)| <= relative_error |value| + absolute_error (values below "
+                  f"{HIST_HIGH:g}); bounds: the bound of each p95 here"),
+        "bounds": bounds}
+    return {**out, "controllers": ctrls, "percentiles": percentiles, "simulation_seconds": raw["seconds"]}
+
+
+def _figure():
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(8.0, 4.5))
+    return fig, fig.add_subplot(1, 1, 1)
+
+
+def _save(fig, ax, path, title) -> None:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from ..report.figures import DPI
+
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    fig.tight_layout()
+    FigureCanvasAgg(fig)
+    fig.savefig(path, dpi=DPI, format="png")
+    fig.clear()
+
+
+def _histograms(path, stats: dict[str, StreamingStats], xlabel: str, title: str) -> None:
+    """Overlaid histograms (40 bins over the range of all values) from the streamed ones."""
+    lo = min(s.minimum for s in stats.values())
+    hi = max(s.maximum for s in stats.values())
+    edges = np.linspace(lo, hi if hi > lo else lo + 1.0, 41)
+    fig, ax = _figure()
+    for name, s in stats.items():
+        ax.stairs(s.coarse(edges), edges, linewidth=1.5, label=name)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("count")
+    ax.legend()
+    _save(fig, ax, path, title)
+
+
+def _boxes(path, stats: dict[str, StreamingStats], ylabel: str, title: str) -> None:
+    """Box plots (whiskers 5-95 %, quartiles, median) from the streamed percentiles."""
+    boxes = []
+    for name, s in stats.items():
+        q = [s.percentile(v)[0] for v in (5, 25, 50, 75, 95)]
+        boxes.append({"label": name, "whislo": q[0], "q1": q[1], "med": q[2], "q3": q[3], "whishi": q[4]})
+    fig, ax = _figure()
+    ax.bxp(boxes, showfliers=False)
+    ax.set_xticks(range(1, len(boxes) + 1), list(stats), rotation=15)
+    ax.set_ylabel(ylabel)
+    _save(fig, ax, path, title)
 
 
 def _stderr(msg: str) -> None:
@@ -390,6 +918,11 @@ def _report_md(summary: dict, mc: MonteCarlo) -> str:
         f"the tool error stays within {mc.band.ee_mm:g} mm and the pointing error within {mc.band.pointing_mrad:g} "
         "mrad, up to the next shot. A run that never settles counts its whole window, and the share of such runs "
         "is given as censored. The last two columns are the worst error over the run."), "",
+        (f"The runs were drawn and simulated in chunks of {mc.chunk}, and the statistics streamed chunk by chunk: "
+        "the means are exact, and each p95 comes from a fixed histogram of log-spaced bins, within "
+        f"{100 * summary['percentiles']['relative_error']:.2g} % of the value (plus "
+        f"{summary['percentiles']['absolute_error']:.2g} below {HIST_LOW:g}); summary.json gives the bound of "
+        "each."), "",
         ("| controller | ee error mean [mm] | ee error p95 [mm] | pointing mean [mrad] | pointing p95 [mrad] | "
         "settling p95 [s] | censored | ee max p95 [mm] | pointing max p95 [mrad] |"),
         "|---|---|---|---|---|---|---|---|---|", *rows, "",
@@ -398,42 +931,50 @@ def _report_md(summary: dict, mc: MonteCarlo) -> str:
 
 
 def run_study(out, runs: int, seed: int, *, progress: Callable[[str], None] | None = _stderr,
+              scheduler: str | None = None, workers: int | None = None, executor: Executor | None = None,
               **options) -> dict:
     """Run the Monte Carlo and write ``summary.json``, histograms, box plots and ``report.md``.
 
     ``options`` are those of :class:`MonteCarlo` (``robot=``, ``uncertainty=``,
-    ``initial_guess=``, ...).  Every argument and the output folder are checked before
-    anything is compiled (``ValueError``); the folder is written all or nothing.
+    ``initial_guess=``, ...).  ``scheduler`` and ``workers`` choose where the runs go
+    (:func:`open_executor`: in-process by default, ``"local"`` for a ``LocalCluster``, or
+    a Dask scheduler's address); ``executor`` passes one already open instead.  Every
+    argument, the memory and the output folder are checked, and the cluster is reached,
+    before anything is compiled (``ValueError``); the folder is written all or nothing.
     """
     import json
 
     from .._output import output_folder
-    from ..report import distributions
 
     runs = as_int(runs, "runs")
     seed = _seed(seed)
     unknown = sorted(set(options) - {f.name for f in dataclasses.fields(MonteCarlo)})
     if unknown:
         raise ValueError(f"unknown Monte Carlo option(s) {unknown}")
+    if executor is not None and (scheduler is not None or workers is not None):
+        raise ValueError("give executor or scheduler/workers, not both")
+    check_scheduler(scheduler, workers)
     mc = MonteCarlo(**options)
-    with output_folder(out) as tmp:
+    mc.check_memory(runs)
+    opened = contextlib.nullcontext(executor) if executor is not None else open_executor(scheduler, workers)
+    with opened as ex, output_folder(out) as tmp:  # reach the cluster before creating the folder
         if progress:
             progress(f"compiling {len(mc.controllers)} rollouts (cached after the first run) ...\n")
         mc.compiled()
-        raw = mc.run(runs, seed, progress=progress)
+        raw = mc.run(runs, seed, executor=ex, progress=progress)
         if progress:
             progress("\n")
         summary = summarize(raw, runs, seed)
-        ctrls = raw["controllers"]
-        distributions(tmp / "hist_ee_error.png", {n: m["ee_mm"] for n, m in ctrls.items()},
-                      "tool position error at the shot [mm]", "Tool error when each round leaves")
-        distributions(tmp / "hist_pointing_error.png", {n: m["pointing_mrad"] for n, m in ctrls.items()},
-                      "pointing error at the shot [mrad]", "Pointing error when each round leaves")
-        distributions(tmp / "box_pointing_error.png", {n: m["pointing_mrad"] for n, m in ctrls.items()},
-                      "pointing error at the shot [mrad]", "Pointing error at the shots (whiskers 5-95 %)",
-                      kind="box")
-        distributions(tmp / "box_ee_error.png", {n: m["ee_mm"] for n, m in ctrls.items()},
-                      "tool position error at the shot [mm]", "Tool error at the shots (whiskers 5-95 %)", kind="box")
+        stats = {metric: {n: agg.metrics[metric] for n, agg in raw["aggregates"].items()}
+                 for metric in ("ee_mm", "pointing_mrad")}
+        _histograms(tmp / "hist_ee_error.png", stats["ee_mm"], "tool position error at the shot [mm]",
+                    "Tool error when each round leaves")
+        _histograms(tmp / "hist_pointing_error.png", stats["pointing_mrad"], "pointing error at the shot [mrad]",
+                    "Pointing error when each round leaves")
+        _boxes(tmp / "box_pointing_error.png", stats["pointing_mrad"], "pointing error at the shot [mrad]",
+               "Pointing error at the shots (whiskers 5-95 %)")
+        _boxes(tmp / "box_ee_error.png", stats["ee_mm"], "tool position error at the shot [mm]",
+               "Tool error at the shots (whiskers 5-95 %)")
         (tmp / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
         (tmp / "report.md").write_text(_report_md(summary, mc))
     return summary
