@@ -16,6 +16,7 @@ nav:
       - Compiled-C deployment: tutorials/deployment.md
   - Controllers and proofs: controllers.md
   - Firing and Monte Carlo: firing.md
+  - Payloads and adaptive control: payload.md
   - Command line:
       - controllability: cli/controllability.md
       - fit-operating-point: cli/fit-operating-point.md

@@ -9,11 +9,11 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import codegen, controllability, fit, identify, montecarlo, optimize, reproduce
+from . import codegen, controllability, fit, identify, montecarlo, optimize, payload, reproduce
 
 __all__ = ["build_parser", "main"]
 
-COMMANDS = (reproduce, controllability, fit, identify, codegen, montecarlo, optimize)
+COMMANDS = (reproduce, controllability, fit, identify, codegen, montecarlo, payload, optimize)
 
 DESCRIPTION = ("casadi-manip: model, analyse, control and deploy mobile manipulators with CasADi -- the paper's "
                "rail-guided robot or your own URDF (--robot).")

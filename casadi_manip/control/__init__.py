@@ -11,6 +11,7 @@ from .laws import (
            impedance,
 )
 from .observer import momentum_observer
+from .parameter_adaptive import PARAMETER_LAWS, combined, composite, slotine_li_parameters
 from .proven import adaptive_dinv, slotine_li
 from .registry import CONTROLLERS, make_controller
 
@@ -21,14 +22,18 @@ __all__ = [
            "F_HAT0_EQ66",
            "GAMMA_EQ65",
            "LAMBDA_EQ65",
+           "PARAMETER_LAWS",
            "Controller",
            "adaptive",
            "adaptive_dinv",
+           "combined",
+           "composite",
            "feedback_linearization",
            "feedforward",
            "impedance",
            "make_controller",
            "momentum_observer",
            "slotine_li",
+           "slotine_li_parameters",
            "spd_gain",
 ]

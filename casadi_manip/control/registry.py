@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING
 from .base import Controller
 from .laws import adaptive, feedback_linearization, feedforward, impedance
 from .observer import momentum_observer
+from .parameter_adaptive import combined, composite, slotine_li_parameters
 from .proven import adaptive_dinv, slotine_li
 
 if TYPE_CHECKING:
@@ -16,7 +17,8 @@ __all__ = ["CONTROLLERS", "make_controller"]
 
 CONTROLLERS = {"feedforward": feedforward, "feedback_linearization": feedback_linearization,
                "impedance": impedance, "adaptive": adaptive, "adaptive_dinv": adaptive_dinv,
-               "slotine_li": slotine_li, "momentum_observer": momentum_observer}
+               "slotine_li": slotine_li, "momentum_observer": momentum_observer,
+               "slotine_li_parameters": slotine_li_parameters, "composite": composite, "combined": combined}
 
 
 def make_controller(name: str, robot: MobileManipulator, **gains) -> Controller:
