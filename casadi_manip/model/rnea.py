@@ -156,26 +156,43 @@ def _x_motion(R: ca.SX, r: ca.SX) -> ca.SX:
     return X
 
 
+def _inertia_to_parent(m, h, I, R, r):
+    """A body's ``(m, h, I)`` (mass, first moment, rotational inertia about the origin) in
+    its parent's frame: ``h' = R h + m r``, ``I' = R I R^T - [r]x[R h]x - [R h]x[r]x -
+    m [r]x^2``.  Kept in this compact form, the composite inertias stay exact sums of
+    rigid-body terms, which CasADi folds better than a dense 6x6 product."""
+    Rh = R @ h
+    rx, Rhx = ca.skew(r), ca.skew(Rh)
+    return m, Rh + m * r, R @ I @ R.T - rx @ Rhx - Rhx @ rx - m * (rx @ rx)
+
+
 def crba(joints: Sequence[Joint], q: ca.SX, p: ca.SX) -> ca.SX:
     """The joint-space inertia matrix ``D(q)`` by the composite-rigid-body algorithm
-    (armature on the diagonal)."""
+    (armature on the diagonal), with the composite inertias in compact form
+    ``(m, h, I)`` (as Pinocchio keeps them)."""
     n = len(joints)
     placements = link_placements(joints, q)
-    X = [_x_motion(R, r) for R, r in placements]
-    Ic = [_spatial_inertia(p, i) for i in range(n)]
-    S = [ca.vertcat(*_motion_subspace(j)) for j in joints]
+    comp = [list(body_inertia(p, i)) for i in range(n)]
     D = ca.SX.zeros(n, n)
     for i in reversed(range(n)):
         j = joints[i]
+        m, h, I = comp[i]
         if j.parent >= 0:
-            Ic[j.parent] = Ic[j.parent] + X[i].T @ Ic[i] @ X[i]
-        F = Ic[i] @ S[i]
-        D[i, i] = ca.dot(S[i], F) + j.armature
+            pm, ph, pI = _inertia_to_parent(m, h, I, *placements[i])
+            comp[j.parent][0] = comp[j.parent][0] + pm
+            comp[j.parent][1] = comp[j.parent][1] + ph
+            comp[j.parent][2] = comp[j.parent][2] + pI
+        Sw, Sv = _motion_subspace(j)
+        fn, ff = _apply_inertia(m, h, I, Sw, Sv)  # the force of a unit motion of joint i
+        D[i, i] = ca.dot(Sw, fn) + ca.dot(Sv, ff) + j.armature
         k = i
         while joints[k].parent >= 0:
-            F = X[k].T @ F
+            R, r = placements[k]
+            ff = R @ ff
+            fn = R @ fn + ca.cross(r, ff)
             k = joints[k].parent
-            D[i, k] = D[k, i] = ca.dot(F, S[k])
+            Sw, Sv = _motion_subspace(joints[k])
+            D[i, k] = D[k, i] = ca.dot(Sw, fn) + ca.dot(Sv, ff)
     return D
 
 
@@ -224,8 +241,10 @@ def aba(joints: Sequence[Joint], q: ca.SX, qd: ca.SX, tau: ca.SX, p: ca.SX, grav
         d_inv[i] = 1 / (ca.dot(S[i], U[i]) + j.armature)
         u[i] = tau[i] - ca.dot(S[i], pA[i])
         if j.parent >= 0:
-            Ia = IA[i] - d_inv[i] * (U[i] @ U[i].T)
-            pa = pA[i] + Ia @ c[i] + U[i] * (d_inv[i] * u[i])
+            # U/d once per joint: CasADi writes x * (1/d) as x / d, one division per use.
+            Ud = U[i] * d_inv[i]
+            Ia = IA[i] - Ud @ U[i].T
+            pa = pA[i] + Ia @ c[i] + Ud * u[i]
             IA[j.parent] = IA[j.parent] + X[i].T @ Ia @ X[i]
             pA[j.parent] = pA[j.parent] + X[i].T @ pa
     # The base accelerates upwards at -g: gravity through the recursion.

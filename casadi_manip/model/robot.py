@@ -32,9 +32,11 @@ __all__ = ["Robot"]
 
 _GRAVITY = (0.0, 0.0, -9.81)
 #: From this many joints on, forward dynamics use the articulated-body algorithm (O(n));
-#: below, the mass matrix and its LDL^T solve, which generate fewer operations there
-#: (measured: 680 against 798 at 4 joints, 2927 against 2865 at 7, 16053 against 10223 at 20).
-ABA_FROM = 7
+#: below, the mass matrix (compact CRBA) and its LDL^T solve, which generate fewer
+#: operations there.  Measured on serial chains with the parameters bound, CRBA + LDL^T
+#: against ABA: 868 / 1066 at 4 joints, 2251 / 2687 at 7, 5343 / 5365 at 12,
+#: 12889 / 9655 at 20.
+ABA_FROM = 12
 
 
 def _geometric_jacobian(T: ca.SX, q: ca.SX) -> ca.SX:
