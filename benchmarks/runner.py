@@ -6,8 +6,13 @@ interpreted, compiled through Python, compiled from a C loop, Pinocchio's Python
 bindings), a 1-s closed-loop adaptive simulation at 1 kHz (compiled RK4 rollout vs
 CasADi cvodes vs scipy solve_ivp with Pinocchio), batch forward dynamics over
 100,000 states (Function.map serial and threaded, generated C on one thread and OpenMP),
-the throughput of the firing Monte Carlo (10,000 closed-loop 1-s runs), and the
-per-step solve time of the NMPC.
+the throughput of the firing Monte Carlo (10,000 closed-loop 1-s runs), the
+per-step solve time of the NMPC, and the scaling with the number of joints against
+casadi_kin_dyn and Pinocchio (:mod:`benchmarks.scaling`; its ratios are ours / baseline).
+
+``--suite NAME`` (repeatable) runs some suites only; their results then go to
+``benchmarks/results_<names>.json``, so that a partial run never replaces
+``benchmarks/results.json``.
 """
 
 from __future__ import annotations
@@ -27,11 +32,13 @@ from casadi_manip.codegen.fastcall import Method, build_fast_module
 from casadi_manip.control import CONTROLLER_INPUTS, make_controller
 from casadi_manip.simulate.signals import Q0_EQ62
 
+from . import scaling
 from .batch import batch_seconds
 from .c_loop import c_loop_seconds
+from .scaling import Target
 from .timing import once_seconds, per_call_seconds
 
-TARGETS = {  # (suite, case) -> (bound, unit), from the issue
+TARGETS = {  # (suite, case) -> (bound, unit), from the issue: at most a time, at least a rate
     ("per_call", "forward_dynamics C loop"): (100e-9, "s"),
     ("per_call", "adaptive controller C loop"): (300e-9, "s"),
     ("per_call", "forward_dynamics compiled (Python)"): (1.5e-6, "s"),
@@ -39,6 +46,7 @@ TARGETS = {  # (suite, case) -> (bound, unit), from the issue
     ("batch_100k", "generated C, OpenMP"): (20e6, "evaluations/s"),
     ("montecarlo", "10,000 closed-loop 1-s runs, compiled rollout, threads"): (10.0, "s"),
 }
+TARGETS.update(scaling.targets())  # (suite, case) -> Target: on the value or on the ratio
 
 
 def _pinocchio():
@@ -206,6 +214,8 @@ def nmpc(robot, rows, quick):
 def _format(value, unit):
     if unit == "-":
         return f"{value:12.3g}"
+    if unit == "ops":
+        return f"{value:9.0f} ops"
     if unit == "s":
         for scale, name in ((1e-6, "ns"), (1e-3, "us"), (1.0, "ms")):
             if value < scale:
@@ -216,30 +226,73 @@ def _format(value, unit):
     return f"{value / 1e6:9.3g} M{unit}"
 
 
+def _target(key, unit) -> Target | None:
+    """The target of a row: a ``Target``, or the ``(bound, unit)`` of :data:`TARGETS` (a time at
+    most, a rate at least)."""
+    target = TARGETS.get(key)
+    if target is None or isinstance(target, Target):
+        return target
+    bound, _ = target
+    text = f"{'<=' if unit == 's' else '>='} {_format(bound, unit).strip()}"
+    return Target(bound, "value", unit == "s", text)
+
+
+def _ratio_is(suite: str, unit: str) -> str:
+    """How a row's ratio is formed: the speed-up over the baseline (a time's inverse ratio, a
+    rate's ratio), except in the scaling suite, where it is always ours / baseline."""
+    return "value / baseline" if suite == scaling.SUITE or unit != "s" else "baseline / value"
+
+
+SUITES = ("per_call", "closed_loop", "batch", "montecarlo", "nmpc", "scaling")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="benchmarks/results.json", help="JSON output file")
+    parser.add_argument("--out", default=None, help="JSON output file (default benchmarks/results.json for "
+                        "every suite, benchmarks/results_<suites>.json for some)")
     parser.add_argument("--quick", action="store_true", help="fewer repeats (a smoke run)")
     parser.add_argument("--model", default="consistent", choices=cm.MobileManipulator.models())
+    parser.add_argument("--suite", action="append", choices=SUITES, help="run this suite only (repeatable; "
+                        "default: all)")
+    parser.add_argument("--ckd-python", default=None, help="python of the environment with casadi_kin_dyn "
+                        "(default $CKD_PYTHON; without it the scaling suite skips casadi_kin_dyn)")
     args = parser.parse_args(argv)
+    chosen = [s for s in SUITES if s in (args.suite or SUITES)]
+    out = args.out or ("benchmarks/results.json" if len(chosen) == len(SUITES)
+                       else f"benchmarks/results_{'_'.join(chosen)}.json")
+    load_start = list(os.getloadavg()) if hasattr(os, "getloadavg") else None
     robot = cm.MobileManipulator(args.model)
     rows: list = []
-    for suite in (per_call, closed_loop, batch, montecarlo, nmpc):
-        print(f"running {suite.__name__} ...", file=sys.stderr)
-        suite(robot, rows, args.quick)
+    notes: list[str] = []
+    ckd = scaling.ckd_python(args.ckd_python)
+    suites = {"per_call": per_call, "closed_loop": closed_loop, "batch": batch, "montecarlo": montecarlo,
+              "nmpc": nmpc, "scaling": lambda robot, rows, quick: scaling.run(rows, quick, ckd, notes)}
+    for name in chosen:
+        print(f"running {name} ...", file=sys.stderr)
+        suites[name](robot, rows, args.quick)
     print(f"{'suite':15s} {'case':55s} {'median':>13s}  {'ratio':>8s}  baseline")
     out_rows = []
     for suite, case, value, unit, base, ratio in rows:
-        target = TARGETS.get((suite, case))
-        met = None if target is None else (value <= target[0] if unit == "s" else value >= target[0])
-        flag = "" if met is None else ("  target met" if met else "  TARGET MISSED")
+        target = _target((suite, case), unit)
+        met = None if target is None else target.met(value, ratio)
+        verdict = "no baseline" if met is None else ("met" if met else "MISSED")
+        flag = "" if target is None else f"  [target {target.describe()}: {verdict}]"
         ratio_txt = f"{ratio:8.3g}x" if ratio is not None else " " * 9
         print(f"{suite:15s} {case:55s} {_format(value, unit)}  {ratio_txt}  {base or '(baseline)'}{flag}")
         out_rows.append({"suite": suite, "case": case, "median": value, "unit": unit, "baseline": base,
-                         "ratio": ratio, "target": None if target is None else target[0], "target_met": met})
+                         "ratio": ratio, "ratio_is": _ratio_is(suite, unit),
+                         "target": None if target is None else target.bound,
+                         "target_on": None if target is None else target.on,
+                         "target_text": None if target is None else target.describe(), "target_met": met})
+    if "scaling" in chosen:
+        print(scaling.ops_table(rows))
+    for note in notes:
+        print(f"note: {note}")
     meta = {"model": args.model, "machine": platform.machine(), "python": platform.python_version(),
-            "casadi": ca.__version__, "cpus": os.cpu_count(), "quick": args.quick}
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps({"meta": meta, "results": out_rows}, indent=2) + "\n")
-    print(f"wrote {args.out}", file=sys.stderr)
+            "casadi": ca.__version__, "cpus": os.cpu_count(), "quick": args.quick, "suites": chosen,
+            "load_average_start": load_start,
+            "load_average_end": list(os.getloadavg()) if hasattr(os, "getloadavg") else None, "notes": notes}
+    Path(out).parent.mkdir(parents=True, exist_ok=True)
+    Path(out).write_text(json.dumps({"meta": meta, "results": out_rows}, indent=2) + "\n")
+    print(f"wrote {out}", file=sys.stderr)
     return 0
