@@ -24,6 +24,7 @@ nav:
       - codegen: cli/codegen.md
       - montecarlo: cli/montecarlo.md
       - optimize: cli/optimize.md
+  - Benchmarks: benchmarks.md
   - Paper errata: paper-errata.md
   - Equations to code: equations.md
   - API: api.md

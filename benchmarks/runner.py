@@ -127,9 +127,9 @@ def closed_loop(robot, rows, quick):
 
     _, loop = bundle_closed_loop(robot.model, "adaptive")
     X0 = loop.initial_state(Q0_EQ62, np.zeros(4))
-    rollout = loop.rollout(1000)
-    fast = build_fast_module([Method(rollout, ("X0", "t0", "h", "p_plant", "p_controller"), n_optional=2,
-                                     defaults=(loop.p_plant, loop.p_controller))], stem="bench_rollout")
+    # The deployed case: the parameters bound as constants (ClosedLoop.rollout(parameters="nominal")).
+    rollout = loop.rollout(1000, parameters="nominal")
+    fast = build_fast_module([Method(rollout, ("X0", "t0", "h"))], stem="bench_rollout")
     repeats = 3 if quick else 7
     cv = once_seconds(lambda: loop.run(Q0_EQ62, np.zeros(4)), repeats)
     rows.append(("closed_loop_1s", "CasADi cvodes (rtol 1e-12)", cv, "s", None, None))
@@ -137,8 +137,7 @@ def closed_loop(robot, rows, quick):
     rows.append(("closed_loop_1s", "CasADi cvodes (rtol 1e-8)", cv8, "s", "CasADi cvodes (rtol 1e-12)", cv / cv8))
     py = per_call_seconds(lambda: fast.closed_loop_rollout(X0, 0.0, 1e-3), 5 if quick else 50)
     rows.append(("closed_loop_1s", "compiled RK4 rollout (Python)", py, "s", "CasADi cvodes (rtol 1e-12)", cv / py))
-    c = c_loop_seconds([(rollout, [X0, np.array([0.0]), np.array([1e-3]), loop.p_plant, loop.p_controller],
-                         50 if quick else 500)])
+    c = c_loop_seconds([(rollout, [X0, np.array([0.0]), np.array([1e-3])], 50 if quick else 500)])
     cl = c["closed_loop_rollout"]
     rows.append(("closed_loop_1s", "compiled RK4 rollout (C loop)", cl, "s", "CasADi cvodes (rtol 1e-12)", cv / cl))
     pin = _pinocchio()
