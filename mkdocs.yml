@@ -17,6 +17,7 @@ nav:
   - Controllers and proofs: controllers.md
   - Firing and Monte Carlo: firing.md
   - Payloads and adaptive control: payload.md
+  - NMPC in real time: nmpc.md
   - Command line:
       - controllability: cli/controllability.md
       - fit-operating-point: cli/fit-operating-point.md

@@ -32,6 +32,7 @@ from casadi_manip.codegen.fastcall import Method, build_fast_module
 from casadi_manip.control import CONTROLLER_INPUTS, make_controller
 from casadi_manip.simulate.signals import Q0_EQ62
 
+from . import nmpc_rti as rti_suite
 from . import scaling
 from .batch import batch_seconds
 from .c_loop import c_loop_seconds
@@ -47,6 +48,7 @@ TARGETS = {  # (suite, case) -> (bound, unit), from the issue: at most a time, a
     ("montecarlo", "10,000 closed-loop 1-s runs, compiled rollout, threads"): (10.0, "s"),
 }
 TARGETS.update(scaling.targets())  # (suite, case) -> Target: on the value or on the ratio
+TARGETS.update(rti_suite.runner_targets())
 
 
 def _pinocchio():
@@ -242,7 +244,7 @@ def _ratio_is(suite: str, unit: str) -> str:
     return "value / baseline" if suite == scaling.SUITE or unit != "s" else "baseline / value"
 
 
-SUITES = ("per_call", "closed_loop", "batch", "montecarlo", "nmpc", "scaling")
+SUITES = ("per_call", "closed_loop", "batch", "montecarlo", "nmpc", "nmpc_rti", "scaling")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -265,6 +267,7 @@ def main(argv: list[str] | None = None) -> int:
     notes: list[str] = []
     ckd = scaling.ckd_python(args.ckd_python)
     suites = {"per_call": per_call, "closed_loop": closed_loop, "batch": batch, "montecarlo": montecarlo,
+              "nmpc_rti": rti_suite.nmpc_rti,
               "nmpc": nmpc, "scaling": lambda robot, rows, quick: scaling.run(rows, quick, ckd, notes)}
     for name in chosen:
         print(f"running {name} ...", file=sys.stderr)

@@ -1,4 +1,5 @@
-"""Optimal control of any robot: torque-limited point-to-point moves and nonlinear MPC tracking."""
+"""Optimal control of any robot: torque-limited point-to-point moves and nonlinear MPC tracking
+(converged, :class:`NMPC`, or one real-time iteration per sample, :class:`RTI`)."""
 
 from .nmpc import ADAPTIVE_GAMMA_FACTOR, DEFAULT_Q, DEFAULT_R, NMPC, NMPCResult, adaptive_gamma, simulate_nmpc
 from .point_to_point import (
@@ -16,6 +17,7 @@ from .point_to_point import (
     point_to_point,
     rk4_interval,
 )
+from .rti import RTI, simulate_rti
 
 __all__ = [
     "ADAPTIVE_GAMMA_FACTOR",
@@ -30,6 +32,7 @@ __all__ = [
     "PRISMATIC_BOUNDS",
     "RAIL_BOUNDS",
     "REVOLUTE_BOUNDS",
+    "RTI",
     "NMPCResult",
     "PointToPointResult",
     "adaptive_gamma",
@@ -38,4 +41,5 @@ __all__ = [
     "point_to_point",
     "rk4_interval",
     "simulate_nmpc",
+    "simulate_rti",
 ]

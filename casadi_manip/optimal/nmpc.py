@@ -528,6 +528,25 @@ def simulate_nmpc(robot, reference: Signal, wrench=None, *, estimator="adaptive"
     >>> res.q.shape, res.tau.shape, res.F_hat.shape, res.solve_times.shape
     ((6, 4), (5, 4), (6, 6), (5,))
     """
+    if nmpc is None:
+        nmpc = NMPC(robot, horizon=horizon, dt=dt, **nmpc_options)
+    elif not isinstance(nmpc, NMPC):
+        raise ValueError("nmpc must be an NMPC")
+    return run_mpc_loop(robot, reference, wrench, nmpc, estimator=estimator, t_final=t_final, dt=dt, q0=q0,
+                        qd0=qd0, F_hat0=F_hat0, plant=plant, plant_substeps=plant_substeps,
+                        estimator_gains=estimator_gains, p=p, p_plant=p_plant)
+
+
+def run_mpc_loop(robot, reference: Signal, wrench, controller, *, estimator="adaptive", t_final: float = 1.0,
+                 dt: float = 0.01, q0=None, qd0=None, F_hat0=None, plant=None, plant_substeps: int = 10,
+                 estimator_gains: dict | None = None, p=None, p_plant=None) -> NMPCResult:
+    """The sampled loop of a predictive controller on the true plant, shared by
+    :func:`simulate_nmpc` and :func:`~casadi_manip.optimal.rti.simulate_rti`.
+
+    ``controller`` has ``dt`` (equal to ``dt``), ``horizon``, ``p``, ``reset()``,
+    ``step(x, q_ref, qd_ref, F_hat, p) -> u`` and the lists ``solve_times`` and ``successes``;
+    the other arguments are those of :func:`simulate_nmpc`.
+    """
     plant = robot if plant is None else plant
     try:
         t_final, dt = float(t_final), float(dt)
@@ -535,6 +554,8 @@ def simulate_nmpc(robot, reference: Signal, wrench=None, *, estimator="adaptive"
         raise ValueError(f"t_final and dt must be numbers, got {t_final!r}, {dt!r}") from None
     if not (np.isfinite(t_final) and t_final > 0 and np.isfinite(dt) and 0 < dt <= t_final):
         raise ValueError(f"need 0 < dt <= t_final, got dt={dt!r}, t_final={t_final!r}")
+    if abs(controller.dt - dt) > 1e-12 * max(1.0, dt):
+        raise ValueError(f"the controller must have the same dt: its dt is {controller.dt}, the loop's {dt}")
     if not isinstance(reference, Signal):
         raise ValueError(f"reference must be a casadi_manip.simulate.signals.Signal, got {type(reference).__name__}")
     if plant.n_dof != robot.n_dof:
@@ -542,14 +563,10 @@ def simulate_nmpc(robot, reference: Signal, wrench=None, *, estimator="adaptive"
     plant_substeps = as_int(plant_substeps, "plant_substeps")
     name, law = _estimator(robot, estimator, estimator_gains)
     F_true = _wrench_signal(wrench)
-    if nmpc is None:
-        nmpc = NMPC(robot, horizon=horizon, dt=dt, **nmpc_options)
-    elif not isinstance(nmpc, NMPC) or abs(nmpc.dt - dt) > 1e-12:
-        raise ValueError("nmpc must be an NMPC with the same dt")
-    nmpc.reset()
-    p_model = nmpc.p if p is None else as_vector(p, robot.n_params, "p")
+    controller.reset()
+    p_model = controller.p if p is None else as_vector(p, robot.n_params, "p")
     pp = plant.inertial_parameters() if p_plant is None else as_vector(p_plant, plant.n_params, "p_plant")
-    H, n, ns = nmpc.horizon, plant.n_dof, plant.n_state
+    H, n, ns = controller.horizon, plant.n_dof, plant.n_state
     K = max(1, round(t_final / dt))
     r0 = reference(0.0)
     if np.size(r0[0]) != n:
@@ -559,7 +576,7 @@ def simulate_nmpc(robot, reference: Signal, wrench=None, *, estimator="adaptive"
     z = np.zeros(N_STATE) if F_hat0 is None else as_wrench(F_hat0, "F_hat0")
 
     # The sample step of plant and estimator, built once: plant_substeps RK4 steps of the one
-    # closed-loop right-hand side, the "controller" being the held NMPC torque and the estimator.
+    # closed-loop right-hand side, the "controller" being the held torque and the estimator.
     held = _held_torque(robot, law)
     if law is None:
         p_law = np.zeros(0)
@@ -574,10 +591,10 @@ def simulate_nmpc(robot, reference: Signal, wrench=None, *, estimator="adaptive"
         return closed_loop_rhs(plant, held, inside, state, Pp, Pc, reference.function(inside),
                                F_true.function(inside), ca.DM.zeros(6))[0]
 
-    rk4 = ca.Function("nmpc_plant_rk4", [X, t, Pp, Pc], [rk4_step(rhs, t, X, h)])
-    sample = rk4.mapaccum("nmpc_plant_sample", plant_substeps)
+    rk4 = ca.Function("mpc_plant_rk4", [X, t, Pp, Pc], [rk4_step(rhs, t, X, h)])
+    sample = rk4.mapaccum("mpc_plant_sample", plant_substeps)
     q_r, qd_r, qdd_r = reference.function(t)
-    F_hat_of = ca.Function("nmpc_estimate", [t, X, Pc],
+    F_hat_of = ca.Function("mpc_estimate", [t, X, Pc],
                            [held.function(t, X[0:ns:2], X[1:ns:2], X[ns:], q_r, qd_r, qdd_r, ca.DM.zeros(6), Pc)[2]])
     ref_map = reference.function.map(H + 1)
     wrench_at = F_true.function
@@ -585,7 +602,7 @@ def simulate_nmpc(robot, reference: Signal, wrench=None, *, estimator="adaptive"
     state = np.concatenate([np.column_stack([q0, qd0]).ravel(), z])
     ts = dt * np.arange(K + 1)
     Xs, taus, F_hats, F_trues = [state], [], [], []
-    n_times = len(nmpc.solve_times)
+    n_times = len(controller.solve_times)
     times = h * np.arange(plant_substeps)[None, :]
     for k in range(K + 1):
         tk = ts[k]
@@ -596,18 +613,18 @@ def simulate_nmpc(robot, reference: Signal, wrench=None, *, estimator="adaptive"
         if k == K:
             break
         q_r, qd_r, _ = (np.array(o).T for o in ref_map(tk + dt * np.arange(H + 1)[None, :]))
-        u = nmpc.step(state[:ns], q_r, qd_r, F_hats[-1], p_model)
+        u = controller.step(state[:ns], q_r, qd_r, F_hats[-1], p_model)
         taus.append(u)
         pc = np.concatenate([u, p_law])
         out = np.array(sample(state, tk + times, pp, pc))
         state = out[:, -1]
         if not np.all(np.isfinite(state)) or np.abs(state).max() > 1e6:
-            raise RuntimeError(f"the NMPC loop diverged at t = {ts[k + 1]:.4g} s")
+            raise RuntimeError(f"the predictive control loop diverged at t = {ts[k + 1]:.4g} s")
         Xs.append(state)
     S = np.array(Xs)
     refs = [np.array(o).T for o in reference.function.map(K + 1)(ts[None, :])]
     return NMPCResult(t=ts, q=S[:, 0:ns:2], qd=S[:, 1:ns:2], q_ref=refs[0], qd_ref=refs[1], tau=np.array(taus),
                       F_hat=np.array(F_hats), wrench=np.array(F_trues),
-                      solve_times=np.array(nmpc.solve_times[n_times:]),
-                      solver_success=np.array(nmpc.successes[n_times:]), estimator=name, model=plant.model,
+                      solve_times=np.array(controller.solve_times[n_times:]),
+                      solver_success=np.array(controller.successes[n_times:]), estimator=name, model=plant.model,
                       joint_names=tuple(plant.joint_names))

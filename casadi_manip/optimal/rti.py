@@ -1,0 +1,546 @@
+"""Real-time iteration (RTI) NMPC: one Gauss-Newton SQP step per sample, split into a
+preparation and a feedback phase, code-generated as heap-free C.
+
+:class:`RTI` poses the tracking problem of :class:`~casadi_manip.optimal.NMPC` (same
+weights, same torque reference ``tau^ref`` from ``inverse_dynamics`` with ``F_hat``, same
+multiple-shooting grid of ``horizon`` RK4 intervals of ``dt`` on the model's
+``state_derivative``, same box ``|u_k| <= torque_limit``) but, as Diehl's real-time
+iteration, takes a single SQP step per sample from the previous solution shifted by one
+sample, instead of iterating to convergence:
+
+* **preparation** (before the new state is known): along the shifted trajectory
+  ``w = (x_0..x_H, u_0..u_{H-1})``, linearise every interval,
+  ``dx_{k+1} = A_k dx_k + B_k du_k + d_k`` (``d_k`` the shooting gap), and condense the
+  Gauss-Newton QP onto the torque steps ``du`` -- Hessian ``H``, gradient ``g0 + M dx_0``,
+  bounds -- in ``O(H^2)`` block products, and factorise ``H``;
+* **feedback** (when the state ``x`` arrives): ``dx_0 = x - x_0``, solve the QP, apply
+  ``u_0 + du_0``, expand the new trajectory and shift it for the next sample.
+
+The Jacobians ``A_k, B_k`` are those of the RK4 map itself (internal numerical
+differentiation: :func:`~casadi_manip.simulate.closed_loop.rk4_step` applied to the state
+and its variational equation), with the continuous Jacobian built from ``inverse_dynamics``:
+``d qdd / d(q, qd) = -M^-1 d ID / d(q, qd)`` at ``qdd = FD(q, qd, tau)`` and
+``d qdd / d tau = M^-1`` (:func:`interval_linearization`).  Exact, and for the UR5 5.1e4
+operations per interval against 2.5e5 when AD differentiates RK4 of ``forward_dynamics``
+(whose C took 0.5 ms per interval and minutes to compile).
+
+**The QP** has only box constraints on the torques, so it is condensed (``n H`` variables,
+dense) and solved exactly in one of two ways: the unconstrained minimiser
+``du = -H^-1 (g0 + M dx_0)`` (CasADi's ``ldl``) is the solution whenever it respects the
+bounds -- the usual case when tracking; only when it violates one is the QP solved by
+CasADi's active-set ``qrqp``, warm started with the active set of the previous sample
+(the torques of ``w`` at a limit), through a ``Function.conditional`` so that the generated
+C runs one branch.  HPIPM (``ca.conic(..., "hpipm")``, in the CasADi 3.8.2 wheel) is the
+structure-exploiting alternative on the sparse QP, but it is not used: its generated C calls
+``malloc`` five times per solve (``d_ocp_qp_*_memsize`` then ``malloc``), needs ``libhpipm`` and
+``libblasfeo`` at link time, and called from an MX Function that does not request every
+output it crashes (a null output pointer, CasADi 3.8.2).  ``qrqp`` and ``ldl`` are CasADi's own
+C runtime, use only the work arrays: the generated step allocates nothing.
+
+**A 1 kHz loop** is ``dt = 1e-3``: ten intervals of 1 ms cover only 10 ms, so the default
+weights, set for the NMPC's 0.1 s, need a terminal cost for the rest:
+``Q_terminal="lqr"`` is the cost-to-go of the discrete LQR of the model linearised at home
+(:func:`lqr_terminal_weight`, the infinite-horizon tail of the same stage cost).
+
+**Code generation.**  :meth:`RTI.codegen_functions` returns the named Functions
+
+* ``nmpc_rti_step(x, w, ref, F_hat, p) -> (u0, w_next)`` -- the whole sample;
+* ``nmpc_rti_preparation(w, ref, F_hat, p) -> qp`` and ``nmpc_rti_feedback(x, w, qp) -> (u0, w_next)``
+  -- the same sample in its two phases (``qp`` a packed vector, :attr:`RTI.n_qp` entries);
+* ``nmpc_rti_initial_guess(x, ref, F_hat, p) -> w`` -- a cold start from the reference;
+
+with ``x`` the measured interleaved state (``2n``), ``w`` the linearisation trajectory
+(:attr:`RTI.n_w` entries: the states column by column, then the torques, as in
+:class:`~casadi_manip.optimal.NMPC`; pass the previous ``w_next``), ``ref`` the reference
+states ``(2n, H + 1)`` (interleaved, at ``t, t + dt, ..., t + H dt``), ``F_hat`` (6) and the
+inertial parameters ``p`` of the prediction model last.  Each returns 0 on success; if qrqp
+fails (not met in the benchmarks) the step returns nonzero and its outputs are not written.
+:meth:`RTI.compile` builds them with :func:`casadi_manip.codegen.compile_functions`.
+``benchmarks/nmpc_rti.py`` times them in C on recorded closed loops (``docs/nmpc.md``).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from .._checks import as_array, as_int, as_positive, as_vector, as_wrench
+from ..control.base import spd_gain
+from ..simulate.closed_loop import rk4_step
+from ..simulate.signals import Signal
+from .nmpc import DEFAULT_Q, DEFAULT_R, NMPCResult, _state_weight, run_mpc_loop
+from .point_to_point import as_torque_limit, default_torque_limit
+
+__all__ = ["DEFAULT_COMPILE_FLAGS", "RTI", "interval_linearization", "lqr_terminal_weight", "simulate_rti"]
+
+#: Flags of :meth:`RTI.compile`: CasADi's generated QP code (qrqp) does not pass the
+#: project's ``-Wall -Wextra -Werror``, so only optimisation and position independence.
+DEFAULT_COMPILE_FLAGS = ("-O2", "-fPIC")
+
+#: qrqp's options; 100 iterations is far more than the QPs met need (at most 20).  The generated
+#: C returns nonzero (``nmpc_rti_step(...) != 0``, outputs not written) if qrqp fails.
+_QRQP = {"print_iter": False, "print_header": False, "print_info": False, "error_on_fail": False,
+         "max_iter": 100}
+_CACHE: dict = {}
+
+
+def _spd_solve(M: ca.SX, B: ca.SX) -> ca.SX:
+    """``M^-1 B`` for a symmetric positive definite SX ``M`` (small): Cholesky, two substitutions."""
+    n = M.size1()
+    R = ca.chol(M)  # M = R^T R, R upper triangular
+    Y = ca.SX(n, B.size2())
+    for i in range(n):  # R^T Y = B
+        Y[i, :] = (B[i, :] - R[:i, i].T @ Y[:i, :]) / R[i, i]
+    X = ca.SX(n, B.size2())
+    for i in reversed(range(n)):  # R X = Y
+        X[i, :] = (Y[i, :] - R[i, i + 1:] @ X[i + 1:, :]) / R[i, i]
+    return X
+
+
+def interval_linearization(robot) -> ca.Function:
+    """``rti_interval(x, u, h, F, p) -> (x_next, A, B)``: one RK4 step of length ``h`` of the
+    model's ``state_derivative`` (as :func:`~casadi_manip.optimal.rk4_interval` with one
+    substep) and its exact Jacobians ``A = dx_next/dx`` (``2n x 2n``) and ``B = dx_next/du``
+    (``2n x n``), an SX Function (cached per robot).
+
+    The Jacobians come from :func:`~casadi_manip.simulate.closed_loop.rk4_step` applied to the
+    state together with its sensitivity ``S = d x / d(x_0, u)``, ``S' = J_x S + [0, J_u]``
+    (the RK4 step of the variational equation is the derivative of the RK4 step); the
+    continuous Jacobian is ``qd``'s selector on the angle rows and, on the rate rows,
+    ``d qdd / d(q, qd) = -M^-1 d ID / d(q, qd)`` (``ID = inverse_dynamics`` at ``qdd`` of the
+    forward dynamics, by reverse-mode AD: ``n`` sweeps of the RNEA) and ``d qdd / d tau = M^-1``.
+
+    Examples
+    --------
+    >>> import casadi_manip as cm
+    >>> from casadi_manip.optimal.rti import interval_linearization
+    >>> f = interval_linearization(cm.MobileManipulator())
+    >>> f.name_in(), f.name_out()
+    (['x', 'u', 'h', 'F', 'p'], ['x_next', 'A', 'B'])
+    """
+    if robot in _CACHE:
+        return _CACHE[robot]
+    n, ns, n_p = robot.n_dof, robot.n_state, robot.n_params
+    sd, ID, MM = (robot.functions[k] for k in ("state_derivative", "inverse_dynamics", "mass_matrix"))
+    x, u, h = ca.SX.sym("x", ns), ca.SX.sym("u", n), ca.SX.sym("h")
+    F, p = ca.SX.sym("F", 6), ca.SX.sym("p", n_p)
+    qdd_s = ca.SX.sym("qdd", n)
+    tau_id = ID(x[0::2], x[1::2], qdd_s, F, p)
+    # reverse mode: n adjoint sweeps of the RNEA give d ID / dx (n x 2n) with qdd held
+    dID = ca.Function("rti_dID", [x, qdd_s, F, p],
+                      [ca.vertcat(*[ca.jtimes(tau_id, x, ca.DM.eye(n)[:, i], True).T for i in range(n)])])
+
+    def variational(_t, Z, _lo, _hi):
+        xs, S = Z[:ns], ca.reshape(Z[ns:], ns, ns + n)
+        xdot = sd(xs, u, F, p)
+        Z_n = _spd_solve(MM(xs[0::2], p), ca.horzcat(-dID(xs, xdot[1::2], F, p), ca.SX.eye(n)))  # [dqdd/dx, M^-1]
+        J = ca.SX(ns, ns + n)
+        for i in range(n):
+            J[2 * i, 2 * i + 1] = 1
+        J[1::2, :] = Z_n
+        Sdot = J[:, :ns] @ S
+        Sdot[:, ns:] += J[:, ns:]
+        return ca.vertcat(xdot, ca.vec(Sdot))
+
+    S0 = ca.densify(ca.DM(np.eye(ns, ns + n)))  # d x / d(x, u) at the start of the interval
+    Z_next = rk4_step(variational, 0.0, ca.vertcat(x, ca.vec(S0)), h)
+    S_next = ca.reshape(Z_next[ns:], ns, ns + n)
+    fn = ca.Function("rti_interval", [x, u, h, F, p], [Z_next[:ns], S_next[:, :ns], S_next[:, ns:]],
+                     ["x", "u", "h", "F", "p"], ["x_next", "A", "B"], {"cse": True})
+    _CACHE[robot] = fn
+    return fn
+
+
+def lqr_terminal_weight(robot, dt: float, Q, R, q=None, p=None) -> np.ndarray:
+    """The cost-to-go ``P`` (``2n x 2n``) of the discrete LQR of the RK4 step of ``dt``
+    linearised at rest at ``q`` (default ``robot.q_home``) holding gravity:
+    ``P = Q + A^T P A - A^T P B (R + B^T P B)^-1 B^T P A`` (the structure-preserving doubling
+    algorithm), the stage cost ``x^T Q x + u^T R u`` summed over an infinite horizon -- a
+    terminal weight for a horizon shorter than the motion (``Q_terminal="lqr"`` of :class:`RTI`).
+
+    Examples
+    --------
+    >>> import numpy as np, casadi_manip as cm
+    >>> from casadi_manip.optimal.rti import lqr_terminal_weight
+    >>> P = lqr_terminal_weight(cm.MobileManipulator(), 1e-3, np.eye(8), np.eye(4))
+    >>> P.shape, bool(np.all(np.linalg.eigvalsh(P) >= 1 - 1e-9))
+    ((8, 8), True)
+    """
+    n = robot.n_dof
+    q = np.asarray(robot.q_home, dtype=float) if q is None else as_vector(q, n, "q")
+    p = robot.inertial_parameters() if p is None else as_vector(p, robot.n_params, "p")
+    x = np.zeros(2 * n)
+    x[0::2] = q
+    u = np.array(robot.functions["gravity_vector"](q, p)).ravel()
+    _, A, B = (np.array(v) for v in interval_linearization(robot)(x, u, as_positive(dt, "dt"), np.zeros(6), p))
+    Q, R = np.asarray(Q, dtype=float), np.asarray(R, dtype=float)
+    Ak, G, Hk, eye = A, B @ np.linalg.solve(R, B.T), Q.copy(), np.eye(2 * n)
+    for _ in range(100):
+        W = np.linalg.solve(eye + G @ Hk, eye)
+        Ak, G, H_next = Ak @ W @ Ak, G + Ak @ W @ G @ Ak.T, Hk + Ak.T @ Hk @ W @ Ak
+        done = np.abs(H_next - Hk).max() <= 1e-12 * max(1.0, np.abs(H_next).max())
+        Hk = (H_next + H_next.T) / 2
+        if done:
+            break
+    else:
+        raise ValueError("Q_terminal='lqr': the Riccati equation of the linearised model did not converge "
+                         "(is Q positive definite?)")
+    if not np.all(np.isfinite(Hk)):
+        raise ValueError("Q_terminal='lqr': the Riccati equation of the linearised model has no finite solution")
+    return Hk
+
+
+class RTI:
+    """Real-time-iteration NMPC on the model's dynamics: the problem of
+    :class:`~casadi_manip.optimal.NMPC`, one Gauss-Newton SQP step per sample.
+
+    Parameters
+    ----------
+    robot : Robot or MobileManipulator
+        The prediction model, ``n = robot.n_dof`` joints.
+    horizon : int, default 10
+        Prediction steps ``H`` (at least 1).
+    dt : float, default 0.01
+        Prediction step [s]: the length of each of the ``horizon`` RK4 intervals.
+    Q, R, Q_terminal, torque_limit, p
+        As :class:`~casadi_manip.optimal.NMPC`: ``Q`` and ``Q_terminal`` positive
+        semidefinite, ``R`` positive definite (it makes the condensed Hessian definite).
+        ``Q_terminal="lqr"``: :func:`lqr_terminal_weight` of ``dt``, ``Q``, ``R`` and ``p``
+        (for a horizon shorter than the motion, such as 10 x 1 ms).
+    record : bool, default False
+        Keep the inputs of every :meth:`step` in :attr:`records` (to replay them in C).
+
+    Attributes
+    ----------
+    functions : dict of casadi.Function
+        ``"step"``, ``"preparation"``, ``"feedback"``, ``"initial_guess"``: interpreted, or
+        compiled after :meth:`compile`.
+    n_w, n_qp : int
+        Sizes of the trajectory ``w`` and of the packed QP ``qp``.
+    grid : numpy.ndarray
+        The node times ``k dt`` ``(H + 1,)`` relative to the sample [s], where the reference is wanted.
+    solve_times : list of float
+        Wall time of every :meth:`step` or :meth:`feedback` [s] (the call from Python,
+        overhead included; ``benchmarks/nmpc_rti.py`` times the C itself).
+    successes : list of bool
+        Whether each succeeded (a failed compiled QP, or a non-finite result, applies the
+        plan's first torque and restarts the next sample from the reference).
+    records : list of tuple or None
+        With ``record=True``, the inputs ``(x, w, ref, F_hat, p)`` of every :meth:`step`.
+
+    Examples
+    --------
+    >>> import numpy as np, casadi_manip as cm
+    >>> from casadi_manip.optimal import RTI
+    >>> robot = cm.MobileManipulator()
+    >>> rti = RTI(robot, horizon=5)
+    >>> q = np.array([0.0, 0.1, 0.1, 0.1])
+    >>> tau = rti.step(cm.interleave(q, np.zeros(4)), np.tile(q, (6, 1)), np.zeros((6, 4)))
+    >>> bool(np.allclose(tau, robot.gravity_vector(q), atol=1e-6))
+    True
+    """
+
+    def __init__(self, robot, horizon: int = 10, dt: float = 0.01, Q=None, R=None, Q_terminal=None,
+                 torque_limit=None, p=None, record: bool = False) -> None:
+        horizon = as_int(horizon, "horizon")
+        dt = as_positive(dt, "dt")
+        self.robot, self.horizon, self.dt = robot, horizon, dt
+        n = robot.n_dof
+        self.Q = _state_weight(DEFAULT_Q if Q is None else Q, n, "Q")
+        self.R = spd_gain(DEFAULT_R if R is None else R, n, "R", definite=True)
+        self.torque_limit = as_torque_limit(default_torque_limit(robot) if torque_limit is None else torque_limit, n)
+        self.p = robot.inertial_parameters() if p is None else as_vector(p, robot.n_params, "p")
+        if isinstance(Q_terminal, str):
+            if Q_terminal != "lqr":
+                raise ValueError(f"Q_terminal must be a weight or 'lqr', got {Q_terminal!r}")
+            self.Q_terminal = lqr_terminal_weight(robot, dt, self.Q, self.R, p=self.p)
+        else:
+            self.Q_terminal = self.Q if Q_terminal is None else _state_weight(Q_terminal, n, "Q_terminal")
+        self.interval = interval_linearization(robot)
+        self.grid = dt * np.arange(horizon + 1)
+        self.n_x, self.n_u = robot.n_state, n
+        self.n_w = self.n_x * (horizon + 1) + n * horizon
+        self.interpreted = self._build()
+        self.functions = dict(self.interpreted)
+        self.n_qp = self.functions["preparation"].numel_out(0)
+        self.compiled = False
+        self.record = bool(record)
+        self.solve_times: list[float] = []
+        self.successes: list[bool] = []
+        self.records: list[tuple] | None = [] if record else None
+        self.reset()
+
+    # ----------------------------------------------------------------- building
+    def _build(self) -> dict[str, ca.Function]:
+        H, n, ns, dt = self.horizon, self.n_u, self.n_x, self.dt
+        nX, nU = ns * (H + 1), n * H
+        lim = ca.DM(np.tile(self.torque_limit, H))
+        Qm, Rm, QT = (ca.sparsify(ca.DM(m)) for m in (self.Q, self.R, self.Q_terminal))
+        MX = ca.MX
+        w, ref, F_hat, p, x = MX.sym("w", self.n_w), MX.sym("ref", ns, H + 1), MX.sym("F_hat", 6), \
+            MX.sym("p", self.robot.n_params), MX.sym("x", ns)
+
+        def split(wv):
+            return ca.reshape(wv[:nX], ns, H + 1), ca.reshape(wv[nX:], n, H)
+
+        def tau_ref_of(ref_, F_, p_):
+            q_ref, qd_ref = ref_[0::2, :], ref_[1::2, :]
+            qdd_ref = (qd_ref[:, 1:] - qd_ref[:, :-1]) / dt
+            return self.robot.functions["inverse_dynamics"].map(H)(q_ref[:, :-1], qd_ref[:, :-1], qdd_ref, F_, p_)
+
+        # ---- preparation: linearise along w, condense (Gauss-Newton), factorise
+        X, U = split(w)
+        X_next, A, B = self.interval.map(H)(X[:, :H], U, dt, F_hat, p)
+        d = X_next - X[:, 1:]
+        E = X - ref
+        r = U - tau_ref_of(ref, F_hat, p)
+        Ak = [A[:, k * ns:(k + 1) * ns] for k in range(H)]
+        Bk = [B[:, k * n:(k + 1) * n] for k in range(H)]
+        # free response c_k (dx_0 = 0, du = 0) and transition Phi_k = A_{k-1} ... A_0
+        c, Phi = [MX.zeros(ns)], [MX.eye(ns)]
+        for k in range(H):
+            c.append(Ak[k] @ c[k] + d[:, k])
+            Phi.append(Ak[k] @ Phi[k])
+        # P_k = sum_{m >= k} Phi(m, k)^T Q_m Phi(m, k) and lambda_k likewise for the residuals
+        P, lam = [None] * (H + 1), [None] * (H + 1)
+        P[H], lam[H] = QT, QT @ (E[:, H] + c[H])
+        for k in range(H - 1, 0, -1):
+            P[k] = Qm + Ak[k].T @ P[k + 1] @ Ak[k]
+            lam[k] = Qm @ (E[:, k] + c[k]) + Ak[k].T @ lam[k + 1]
+        BP = [Bk[j].T @ P[j + 1] for j in range(H)]
+        g0 = ca.vertcat(*[Bk[j].T @ lam[j + 1] + Rm @ r[:, j] for j in range(H)])
+        M = ca.vertcat(*[BP[j] @ Phi[j + 1] for j in range(H)])
+        blocks: list[list[Any]] = [[None] * H for _ in range(H)]
+        for j in range(H):
+            blocks[j][j] = BP[j] @ Bk[j] + Rm
+            G = Bk[j]  # d x_{i+1} / d u_j
+            for i in range(j + 1, H):
+                G = Ak[i] @ G
+                blocks[i][j] = BP[i] @ G
+                blocks[j][i] = blocks[i][j].T
+        Hc = ca.blockcat(blocks)
+        Hc = (Hc + Hc.T) / 2
+        lb, ub = -lim - ca.vec(U), lim - ca.vec(U)
+        # the unconstrained step is k + K dx_0
+        KK = -ca.solve(Hc, ca.horzcat(g0, M), "ldl")  # only the preparation's output uses it
+        qp_parts = [Hc, g0, M, lb, ub, KK, A, B, d]
+        qp = ca.vertcat(*[ca.vec(v) for v in qp_parts])
+        sizes = [v.numel() for v in qp_parts]
+        preparation = ca.Function("nmpc_rti_preparation", [w, ref, F_hat, p], [qp], ["w", "ref", "F_hat", "p"],
+                                  ["qp"])
+
+        # ---- feedback: fix x_0, solve the QP, expand and shift
+        solver = ca.conic("nmpc_rti_qrqp", "qrqp", {"h": ca.Sparsity.dense(nU, nU), "a": ca.Sparsity(0, nU)},
+                          dict(_QRQP))
+        hs, gs, lbs, ubs, du_s = MX.sym("H", nU, nU), MX.sym("g", nU), MX.sym("lb", nU), MX.sym("ub", nU), \
+            MX.sym("du", nU)
+        # warm start: the active set of the previous sample, shifted (the torques of w at a bound:
+        # their step's bound is 0); qrqp's iterations are about the changes to the active set
+        eps = ca.DM(1e-9 * np.tile(self.torque_limit, H))
+        sol = solver(h=hs, g=gs, lbx=lbs, ubx=ubs,
+                     lam_x0=ca.if_else(ubs <= eps, 1.0, 0.0) - ca.if_else(lbs >= -eps, 1.0, 0.0))
+        io = ["H", "g", "lb", "ub", "du_free"]
+        # clipped: within the bounds to the last bit
+        boxed = ca.Function("nmpc_rti_qp", [hs, gs, lbs, ubs, du_s], [ca.fmin(ca.fmax(sol["x"], lbs), ubs)], io,
+                            ["du"])
+        free = ca.Function("nmpc_rti_unconstrained", [hs, gs, lbs, ubs, du_s], [du_s], io, ["du"])
+        branch = ca.Function.conditional("nmpc_rti_branch", [free], boxed)
+
+        def feedback_graph(x_, w_, parts, factorised=True):
+            Xl, Ul = split(w_)
+            Hq, g0q, Mq, lbq, ubq, KKq, Aq, Bq, dq = parts
+            dx0 = x_ - Xl[:, 0]
+            g = g0q + Mq @ dx0
+            if factorised:  # the preparation solved for the affine unconstrained step
+                du_free = KKq[:, 0] + KKq[:, 1:] @ dx0
+            else:  # all at once: one right-hand side
+                du_free = -ca.solve(Hq, g, "ldl")
+            # the unconstrained minimiser is the QP's solution if it is within the bounds
+            violated = ca.mmax(ca.vertcat(lbq - du_free, du_free - ubq)) > 0
+            du = ca.reshape(branch(violated, Hq, g, lbq, ubq, du_free), n, H)
+            dX = [dx0]
+            for k in range(H):
+                dX.append(Aq[:, k * ns:(k + 1) * ns] @ dX[k] + Bq[:, k * n:(k + 1) * n] @ du[:, k] + dq[:, k])
+            X_new, U_new = Xl + ca.horzcat(*dX), Ul + du
+            lim0 = ca.DM(self.torque_limit)
+            u0 = ca.fmin(ca.fmax(U_new[:, 0], -lim0), lim0)
+            w_sol = ca.vertcat(ca.vec(X_new), ca.vec(U_new))
+            w_next = ca.vertcat(ca.vec(ca.horzcat(X_new[:, 1:], X_new[:, H])),
+                                ca.vec(ca.horzcat(U_new[:, 1:], U_new[:, H - 1])))
+            return u0, w_next, w_sol
+
+        qp_in = MX.sym("qp", qp.numel())
+        offsets = np.cumsum([0, *sizes])
+        parts_in = [ca.reshape(qp_in[offsets[i]:offsets[i + 1]], v.size1(), v.size2()) for i, v in enumerate(qp_parts)]
+        u0_f, w_next_f, _ = feedback_graph(x, w, parts_in)
+        feedback = ca.Function("nmpc_rti_feedback", [x, w, qp_in], [u0_f, w_next_f], ["x", "w", "qp"],
+                               ["u0", "w_next"])
+        u0, w_next, w_sol = feedback_graph(x, w, qp_parts, factorised=False)
+        step = ca.Function("nmpc_rti_step", [x, w, ref, F_hat, p], [u0, w_next], ["x", "w", "ref", "F_hat", "p"],
+                           ["u0", "w_next"])
+        sqp_step = ca.Function("nmpc_rti_sqp_step", [x, w, ref, F_hat, p], [u0, w_sol],
+                               ["x", "w", "ref", "F_hat", "p"], ["u0", "w_solution"])
+
+        # ---- cold start: the reference states (x_0 = x), the clipped reference torques
+        X0 = ca.horzcat(x, ref[:, 1:])
+        lim_nH = ca.reshape(lim, n, H)
+        U0 = ca.fmin(ca.fmax(tau_ref_of(ref, F_hat, p), -lim_nH), lim_nH)
+        guess = ca.Function("nmpc_rti_initial_guess", [x, ref, F_hat, p], [ca.vertcat(ca.vec(X0), ca.vec(U0))],
+                            ["x", "ref", "F_hat", "p"], ["w"])
+        return {"step": step, "preparation": preparation, "feedback": feedback, "initial_guess": guess,
+                "sqp_step": sqp_step}
+
+    def codegen_functions(self) -> list[ca.Function]:
+        """The Functions to generate C from (interpreted): step, preparation, feedback, initial guess."""
+        return [self.interpreted[k] for k in ("step", "preparation", "feedback", "initial_guess")]
+
+    def compile(self, stem: str | None = None, flags: tuple[str, ...] = DEFAULT_COMPILE_FLAGS) -> RTI:
+        """Generate C for :meth:`codegen_functions`, compile it with
+        :func:`casadi_manip.codegen.compile_functions` (cached on disk) and use it from now on;
+        returns ``self``.  Raises :class:`~casadi_manip.codegen.CompilerNotFoundError` without a
+        C compiler."""
+        from ..codegen import compile_functions
+
+        stem = stem or f"rti_{self.robot.model}_{self.horizon}".replace("-", "_")
+        compiled = compile_functions(self.codegen_functions(), stem, flags)
+        self.functions = {**self.functions, "step": compiled["nmpc_rti_step"],
+                          "preparation": compiled["nmpc_rti_preparation"],
+                          "feedback": compiled["nmpc_rti_feedback"],
+                          "initial_guess": compiled["nmpc_rti_initial_guess"]}
+        self.compiled = True
+        return self
+
+    # ------------------------------------------------------------------ solving
+    def reset(self) -> None:
+        """Forget the trajectory (the next sample starts from the reference)."""
+        self._w: np.ndarray | None = None
+        self._qp: np.ndarray | None = None
+
+    @property
+    def w(self) -> np.ndarray | None:
+        """The current linearisation trajectory (``None`` after :meth:`reset`)."""
+        return None if self._w is None else self._w.copy()
+
+    def reference(self, q_ref_traj, qd_ref_traj) -> np.ndarray:
+        """The ``ref`` input ``(2n, H + 1)`` from ``q_ref_traj`` and ``qd_ref_traj`` of shape ``(H + 1, n)``."""
+        H, n = self.horizon, self.n_u
+        q_ref = as_array(q_ref_traj, (H + 1, n), "q_ref_traj")
+        qd_ref = as_array(qd_ref_traj, (H + 1, n), "qd_ref_traj")
+        ref = np.empty((2 * n, H + 1))
+        ref[0::2], ref[1::2] = q_ref.T, qd_ref.T
+        return ref
+
+    def _inputs(self, q_ref_traj, qd_ref_traj, F_hat, p):
+        ref = self.reference(q_ref_traj, qd_ref_traj)
+        F_hat = as_wrench(F_hat, "F_hat")
+        theta = self.p if p is None else as_vector(p, self.robot.n_params, "p")
+        return ref, F_hat, theta
+
+    def initial_guess(self, x, q_ref_traj, qd_ref_traj, F_hat=None, p=None) -> np.ndarray:
+        """A cold start ``w``: the reference states (the first one ``x``), the clipped reference torques."""
+        ref, F_hat, theta = self._inputs(q_ref_traj, qd_ref_traj, F_hat, p)
+        x = as_vector(x, self.n_x, "x")
+        return np.array(self.functions["initial_guess"](x, ref, F_hat, theta)).ravel()
+
+    def step(self, x, q_ref_traj, qd_ref_traj, F_hat=None, p=None) -> np.ndarray:
+        """One real-time iteration, both phases at once: the torque to apply now (n,) [N m].
+
+        ``q_ref_traj, qd_ref_traj`` have shape ``(horizon + 1, n)`` (the reference at
+        ``t, t + dt, ..., t + H dt``), ``F_hat`` (6) the wrench estimate, ``p`` the inertial
+        parameters of the prediction (default :attr:`p`).
+        """
+        x = as_vector(x, self.n_x, "x")
+        ref, F_hat, theta = self._inputs(q_ref_traj, qd_ref_traj, F_hat, p)
+        if self._w is None:
+            self._w = np.array(self.functions["initial_guess"](x, ref, F_hat, theta)).ravel()
+        if self.records is not None:
+            self.records.append((x.copy(), self._w.copy(), ref.copy(), F_hat.copy(), theta.copy()))
+        return self._call("step", x, self._w, ref, F_hat, theta)
+
+    def _call(self, which: str, *args) -> np.ndarray:
+        """Run the step or the feedback; on a failure (the compiled QP returns an error, or a
+        non-finite result) apply the current plan's first torque and start the next sample
+        from the reference."""
+        t0 = time.perf_counter()
+        try:
+            u0, w_next = (np.array(v).ravel() for v in self.functions[which](*args))
+        except RuntimeError:
+            u0 = w_next = np.array([np.nan])
+        self.solve_times.append(time.perf_counter() - t0)
+        ok = bool(np.all(np.isfinite(w_next)) and np.all(np.isfinite(u0)))
+        self.successes.append(ok)
+        if ok:
+            self._w = w_next
+        else:
+            u0 = self._w[self.n_x * (self.horizon + 1):][:self.n_u]
+            self._w = None
+        return np.clip(u0, -self.torque_limit, self.torque_limit)
+
+    def prepare(self, q_ref_traj, qd_ref_traj, F_hat=None, p=None) -> None:
+        """The preparation phase for the next sample (before its state is known): linearise
+        along the current trajectory and build the condensed QP.  After a :meth:`reset` the
+        trajectory is the cold start from the reference (its first state the reference's)."""
+        ref, F_hat, theta = self._inputs(q_ref_traj, qd_ref_traj, F_hat, p)
+        if self._w is None:
+            self._w = np.array(self.functions["initial_guess"](ref[:, 0], ref, F_hat, theta)).ravel()
+        self._qp = np.array(self.functions["preparation"](self._w, ref, F_hat, theta)).ravel()
+
+    def feedback(self, x) -> np.ndarray:
+        """The feedback phase: the QP of the last :meth:`prepare` with the measured state ``x``;
+        returns the torque to apply now (n,) and shifts the trajectory for the next sample."""
+        if self._qp is None:
+            raise ValueError("call prepare() before feedback()")
+        x = as_vector(x, self.n_x, "x")
+        qp, self._qp = self._qp, None
+        return self._call("feedback", x, self._w, qp)
+
+    def iterate(self, x, q_ref_traj, qd_ref_traj, F_hat=None, p=None, iterations: int = 1) -> dict[str, Any]:
+        """``iterations`` full Gauss-Newton SQP steps at the same sample (no shift), from the
+        current trajectory (or the cold start): at convergence the solution of the NMPC problem.
+        Returns ``tau`` (n,), ``X`` (H+1, 2n), ``U`` (H, n) and ``w``; the trajectory is kept."""
+        iterations = as_int(iterations, "iterations")
+        x = as_vector(x, self.n_x, "x")
+        ref, F_hat, theta = self._inputs(q_ref_traj, qd_ref_traj, F_hat, p)
+        w = self._w if self._w is not None else np.array(
+            self.interpreted["initial_guess"](x, ref, F_hat, theta)).ravel()
+        for _ in range(iterations):
+            u0, w = (np.array(v).ravel() for v in self.interpreted["sqp_step"](x, w, ref, F_hat, theta))
+        self._w = w
+        H, n, ns = self.horizon, self.n_u, self.n_x
+        return {"tau": u0, "X": w[:ns * (H + 1)].reshape(H + 1, ns), "U": w[ns * (H + 1):].reshape(H, n), "w": w}
+
+
+def simulate_rti(robot, reference: Signal, wrench=None, *, estimator="adaptive", t_final: float = 1.0,
+                 dt: float = 0.01, horizon: int = 10, q0=None, qd0=None, F_hat0=None, plant=None,
+                 plant_substeps: int = 10, rti: RTI | None = None, estimator_gains: dict | None = None,
+                 p=None, p_plant=None, **rti_options) -> NMPCResult:
+    """Close the loop of an :class:`RTI` on the true plant: the loop of
+    :func:`~casadi_manip.optimal.simulate_nmpc` (same plant integration by
+    :func:`~casadi_manip.simulate.closed_loop.closed_loop_rhs`, zero-order hold over the sample
+    ``dt``, estimators ``"none"``, ``"true"``, ``"adaptive"`` or a law), one real-time iteration
+    per sample.
+
+    ``rti`` is a controller built beforehand (its ``dt`` must equal ``dt``; it is reset first,
+    and it may be compiled); else one is built from ``horizon`` and ``rti_options``
+    (``Q``, ``R``, ``Q_terminal``, ``torque_limit``).
+    ``solve_times`` of the result are the Python-side step times.
+
+    Examples
+    --------
+    >>> import casadi_manip as cm
+    >>> from casadi_manip.optimal import simulate_rti
+    >>> from casadi_manip.simulate.signals import eq59_reference
+    >>> res = simulate_rti(cm.MobileManipulator(), eq59_reference(), t_final=0.05, horizon=3)
+    >>> res.q.shape, res.tau.shape
+    ((6, 4), (5, 4))
+    """
+    if rti is None:
+        rti = RTI(robot, horizon=horizon, dt=dt, **rti_options)
+    elif not isinstance(rti, RTI):
+        raise ValueError("rti must be an RTI")
+    return run_mpc_loop(robot, reference, wrench, rti, estimator=estimator, t_final=t_final, dt=dt, q0=q0, qd0=qd0,
+                        F_hat0=F_hat0, plant=plant, plant_substeps=plant_substeps, estimator_gains=estimator_gains,
+                        p=p, p_plant=p_plant)
