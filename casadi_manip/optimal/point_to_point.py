@@ -336,7 +336,7 @@ def point_to_point(robot, q_start, q_goal, *, torque_limit=None, joint_bounds=No
         RK4 steps per shooting interval; default the fewest that keep each step within
         :data:`MAX_SUBSTEP` (5 ms) for the duration guessed (``min_time``) or given.
     wrench : array_like, optional
-        A constant wrench ``F`` (6,) acting during the move (CONVENTIONS.md), default none.
+        A constant wrench ``F`` (6,) acting during the move (docs/conventions.md), default none.
     T_bounds : (float, float), default (0.05, 10)
         Bounds of the free final time of ``min_time`` [s].
     ipopt_options : dict, optional

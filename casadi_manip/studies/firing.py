@@ -9,7 +9,7 @@ The barrel is the z axis of a frame that the robot carries:
   frame, ``robot.tool_transform(q)[:3, 2]``, at the tool origin, where the wrench acts.
 
 A shot of impulse ``I`` over ``d`` seconds pushes the tool back along the barrel with
-``I/d`` newtons.  In the wrench convention of CONVENTIONS.md (``F`` is the load the
+``I/d`` newtons.  In the wrench convention of docs/conventions.md (``F`` is the load the
 motors bear, at the wrench point ``p_w``) that is ``F = (I/d) (b, (p_tool - p_w) x b)``,
 where ``b`` is the unit barrel axis; the moment vanishes for both kinds of robot,
 because the paper's tool lies on the barrel axis through the wrist centre and a
@@ -105,7 +105,7 @@ def wrench_point(robot: Robot | MobileManipulator, q: ArrayLike) -> np.ndarray:
 
 
 def recoil_wrench(robot: Robot | MobileManipulator, q: ArrayLike) -> np.ndarray:
-    """The wrench of CONVENTIONS.md for 1 N of recoil at configuration ``q``, shape ``(6,)``."""
+    """The wrench of docs/conventions.md for 1 N of recoil at configuration ``q``, shape ``(6,)``."""
     p_tool, b = barrel(robot, q)
     return np.concatenate([b, np.cross(p_tool - wrench_point(robot, q), b)])
 
