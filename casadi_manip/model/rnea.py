@@ -29,6 +29,7 @@ __all__ = [
     "kinetic_potential_energy",
     "link_placements",
     "rnea",
+    "tool_load",
 ]
 
 
@@ -95,10 +96,14 @@ def _motion_subspace(j: Joint) -> tuple[ca.DM, ca.DM]:
 
 
 def rnea(joints: Sequence[Joint], q: ca.SX, qd, qdd, p: ca.SX, gravity: np.ndarray,
-         base: np.ndarray) -> ca.SX:
+         base: np.ndarray, load=None) -> ca.SX:
     """Inverse dynamics ``tau = D(q) qdd + C(q, qd) qd + G(q)`` by the recursive
     Newton-Euler algorithm; ``qd = None`` or ``qdd = None`` stand for zeros, and a
-    ``gravity`` of zeros drops ``G``.  The armature adds ``armature * qdd``."""
+    ``gravity`` of zeros drops ``G``.  The armature adds ``armature * qdd``.
+
+    ``load = (i, n, f)``: a wrench the motors bear at body ``i`` (moment ``n`` about its
+    origin and force ``f``, in its frame), which adds ``J_i^T (n, f)`` without forming the
+    Jacobian (:func:`tool_load`)."""
     n = len(joints)
     placements = link_placements(joints, q)
     g_base = np.asarray(base, dtype=float)[:3, :3].T @ np.asarray(gravity, dtype=float)
@@ -129,6 +134,8 @@ def rnea(joints: Sequence[Joint], q: ca.SX, qd, qdd, p: ca.SX, gravity: np.ndarr
             # v x* (I v): (w x hn + v x hf, w x hf)
             n_i = n_i + ca.cross(wi, hn) + ca.cross(vi, hf)
             f_i = f_i + ca.cross(wi, hf)
+        if load is not None and load[0] == i:
+            n_i, f_i = n_i + load[1], f_i + load[2]
         w[i], v[i], aw[i], av[i], fn[i], ff[i] = wi, vi, awi, avi, n_i, f_i
     tau = [None] * n
     for i in reversed(range(n)):
@@ -218,10 +225,11 @@ def _cross_force(v: ca.SX, f: ca.SX) -> ca.SX:
 
 
 def aba(joints: Sequence[Joint], q: ca.SX, qd: ca.SX, tau: ca.SX, p: ca.SX, gravity: np.ndarray,
-        base: np.ndarray) -> ca.SX:
+        base: np.ndarray, load=None) -> ca.SX:
     """Forward dynamics ``qdd = D^-1 (tau - C qd - G)`` by the articulated-body algorithm
     (Featherstone): three recursions, ``O(n)`` operations, no mass matrix and no
-    factorization.  The armature adds to each joint's articulated inertia."""
+    factorization.  The armature adds to each joint's articulated inertia; ``load`` as in
+    :func:`rnea` (a wrench the motors bear, ``- J^T F`` on the right-hand side)."""
     n = len(joints)
     placements = link_placements(joints, q)
     X = [_x_motion(R, r) for R, r in placements]
@@ -234,6 +242,8 @@ def aba(joints: Sequence[Joint], q: ca.SX, qd: ca.SX, tau: ca.SX, p: ca.SX, grav
         c[i] = _cross_motion(v[i], vj)
         IA[i] = _spatial_inertia(p, i)
         pA[i] = _cross_force(v[i], IA[i] @ v[i])
+        if load is not None and load[0] == i:
+            pA[i] = pA[i] + ca.vertcat(load[1], load[2])
     U, d_inv, u = [None] * n, [None] * n, [None] * n
     for i in reversed(range(n)):
         j = joints[i]
@@ -255,6 +265,18 @@ def aba(joints: Sequence[Joint], q: ca.SX, qd: ca.SX, tau: ca.SX, p: ca.SX, grav
         qdd[i] = d_inv[i] * (u[i] - ca.dot(U[i], a_in))
         a[i] = a_in + S[i] * qdd[i]
     return ca.vertcat(*qdd)
+
+
+def tool_load(frames: list[ca.SX], joint: int, placement: np.ndarray, F: ca.SX):
+    """The wrench ``F = (f, m)`` (world axes, at the tool origin; the load the motors bear)
+    as ``(joint, n, f)`` in the frame of the body that carries the tool, for :func:`rnea`
+    and :func:`aba`; ``None`` for a tool on the base, which no joint feels."""
+    if joint < 0:
+        return None
+    R = frames[joint][0:3, 0:3]
+    f_body, m_body = R.T @ F[0:3], R.T @ F[3:6]
+    c = _snap(np.asarray(placement, dtype=float)[:3, 3])
+    return joint, m_body + ca.cross(c, f_body), f_body
 
 
 def kinetic_potential_energy(joints: Sequence[Joint], q: ca.SX, qd: ca.SX, p: ca.SX, gravity: np.ndarray,

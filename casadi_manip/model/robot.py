@@ -24,7 +24,7 @@ from .dh import dh_tree
 from .dynamics import DynamicsModel
 from .lagrangian import assemble, spd_solve
 from .parameters import read_toml
-from .rnea import aba, crba, forward_kinematics, kinetic_potential_energy, rnea
+from .rnea import aba, crba, forward_kinematics, kinetic_potential_energy, rnea, tool_load
 from .tree import N_BODY_PARAMETERS, PARAMETER_NAMES, Body, Joint, Tool, body_from_parameters
 from .urdf import parse_urdf, to_urdf
 
@@ -144,10 +144,12 @@ class Robot(DynamicsModel):
         J = _geometric_jacobian(tool_T, q)
 
         def recursive(qdd, tau, F):
-            """Inverse dynamics in one RNEA pass; forward by ABA (or CRBA + LDL^T when small)."""
-            inverse = rnea(js, q, qd, qdd, p, g, base) + J.T @ F
+            """Inverse dynamics in one RNEA pass, forward by ABA (or CRBA + LDL^T when small);
+            the wrench enters the recursions as a load on the tool's body, not through J^T."""
+            load = tool_load(frames, self.tool.joint, self.tool.placement, F)
+            inverse = rnea(js, q, qd, qdd, p, g, base, load)
             if n >= ABA_FROM:
-                forward = aba(js, q, qd, tau - J.T @ F, p, g, base)
+                forward = aba(js, q, qd, tau, p, g, base, load)
             else:
                 forward = spd_solve(D, tau - Cqd - G - J.T @ F)
             return forward, inverse
