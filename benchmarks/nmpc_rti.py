@@ -42,6 +42,7 @@ import casadi as ca
 import numpy as np
 
 import casadi_manip as cm
+from casadi_manip.codegen.bundle import allocation_counter_c
 from casadi_manip.codegen.compiler import find_compiler
 from casadi_manip.codegen.generate import generate_c
 from casadi_manip.optimal import RTI, simulate_nmpc, simulate_rti
@@ -71,13 +72,7 @@ _MAIN = r"""
 #define NREC (NX + NW + NREF + 6 + NP)
 #define K @K@
 #define REPEATS @REPEATS@
-void* __real_malloc(size_t n);
-void* __real_calloc(size_t n, size_t m);
-void* __real_realloc(void* p, size_t n);
-static long allocations = 0;
-void* __wrap_malloc(size_t n) { ++allocations; return __real_malloc(n); }
-void* __wrap_calloc(size_t n, size_t m) { ++allocations; return __real_calloc(n, m); }
-void* __wrap_realloc(void* p, size_t n) { ++allocations; return __real_realloc(p, n); }
+@allocation_counter@
 static double now(void) { struct timespec t; clock_gettime(CLOCK_MONOTONIC, &t); return t.tv_sec + 1e-9 * t.tv_nsec; }
 static double rec[K][NREC], times[3][REPEATS][K], u_out[K][NU], u_split[K][NU];
 static double u0[NU], w_next[NW], qp[NQP];
@@ -138,7 +133,7 @@ def replay_c(rti: RTI, records: list[tuple], repeats: int = 5, flags: tuple[str,
     """
     K, n = len(records), rti.n_u
     values = {"NX": rti.n_x, "NW": rti.n_w, "NREF": rti.n_x * (rti.horizon + 1), "NP": rti.robot.n_params,
-              "NU": n, "NQP": rti.n_qp, "K": K, "REPEATS": repeats}
+              "NU": n, "NQP": rti.n_qp, "K": K, "REPEATS": repeats, "allocation_counter": allocation_counter_c()}
     main = _MAIN
     for key, value in values.items():
         main = main.replace(f"@{key}@", str(value))

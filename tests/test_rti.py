@@ -21,6 +21,7 @@ import pytest
 
 import casadi_manip as cm
 from casadi_manip.codegen import CompilerNotFoundError, generate_c
+from casadi_manip.codegen.bundle import allocation_counter_c
 from casadi_manip.codegen.compiler import find_compiler
 from casadi_manip.optimal import NMPC, RTI, rk4_interval, simulate_nmpc, simulate_rti
 from casadi_manip.optimal.rti import interval_linearization, lqr_terminal_weight
@@ -230,13 +231,7 @@ _NOALLOC = r"""
 #include <stddef.h>
 #include <stdio.h>
 #include "rti_noalloc.h"
-void* __real_malloc(size_t n);
-void* __real_calloc(size_t n, size_t m);
-void* __real_realloc(void* p, size_t n);
-static long allocations = 0;
-void* __wrap_malloc(size_t n) { ++allocations; return __real_malloc(n); }
-void* __wrap_calloc(size_t n, size_t m) { ++allocations; return __real_calloc(n, m); }
-void* __wrap_realloc(void* p, size_t n) { ++allocations; return __real_realloc(p, n); }
+@allocation_counter@
 static const double REC[@K@][@NREC@] = {@RECORDS@};
 static double u0[@NU@], w_next[@NW@], qp[@NQP@];
 static double ws[nmpc_rti_step_SZ_W + 1], wp[nmpc_rti_preparation_SZ_W + 1], wf[nmpc_rti_feedback_SZ_W + 1];
@@ -275,7 +270,8 @@ def test_generated_c_allocates_nothing(robot, records, tmp_path):
     rows = [np.concatenate([x, w, np.asarray(ref).ravel(order="F"), F, p]) for x, w, ref, F, p in recs]
     values = {"K": len(rows), "NREC": rows[0].size, "NU": rti.n_u, "NW": rti.n_w, "NQP": rti.n_qp, "NX": rti.n_x,
               "NREF": rti.n_x * (rti.horizon + 1),
-              "RECORDS": ",\n".join("{" + ", ".join(repr(float(v)) for v in row) + "}" for row in rows)}
+              "RECORDS": ",\n".join("{" + ", ".join(repr(float(v)) for v in row) + "}" for row in rows),
+              "allocation_counter": allocation_counter_c()}
     main = _NOALLOC
     for key, value in values.items():
         main = main.replace(f"@{key}@", str(value))

@@ -37,7 +37,7 @@ from .compiler import STRICT_FLAGS
 from .generate import generate_c, header_work_sizes, lean
 from .interface import FunctionInterface, signature_table, work_table
 
-__all__ = ["C_NAME", "Bundle", "bundle_closed_loop", "check_fixed_step", "is_paper_robot", "largest_stable_step",
+__all__ = ["C_NAME", "Bundle", "allocation_counter_c", "bundle_closed_loop", "check_fixed_step", "is_paper_robot", "largest_stable_step",
            "write_bundle"]
 
 C_NAME = "casadi_manip_bundle"
@@ -80,6 +80,13 @@ def _fill(template: str, values: dict) -> str:
     (``KeyError`` for one without a value)."""
     text = (resources.files(__package__) / "templates" / f"{template}.in").read_text(encoding="utf-8")
     return _Template(text).substitute(values)
+
+
+def allocation_counter_c() -> str:
+    """C that counts heap allocations (``allocations``) when linked with
+    ``-Wl,--wrap=malloc,--wrap=calloc,--wrap=realloc``: the one copy used by the bundle's
+    ``check_noalloc.c`` and by every allocation check of generated code."""
+    return (resources.files(__package__) / "templates" / "allocation_counter.c.in").read_text(encoding="utf-8")
 
 
 def is_paper_robot(robot) -> bool:
@@ -314,6 +321,7 @@ def _write_bundle_into(out: Path, robot, loop: ClosedLoop, dt: float, t_final: f
         "controller_args": ", ".join(["&t", *ctrl.function.name_in()[1:]]),
         "controller_results": ", ".join(ctrl.function.name_out()),
         "signature_table": signature_table(interfaces), "work_table": work_table(interfaces),
+        "allocation_counter": allocation_counter_c(),
     }
     for name in _TEMPLATES:
         (out / name).write_text(_fill(name, values), encoding="utf-8")
