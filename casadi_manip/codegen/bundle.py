@@ -30,7 +30,7 @@ from .._checks import as_positive, as_vector
 from .._output import output_folder
 from ..control import make_controller
 from ..control.base import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS
-from ..model.paper import F_HAT0_EQ66, MobileManipulator
+from ..model.paper import F_HAT0_EQ66, MobileManipulator, is_paper_robot
 from ..simulate.closed_loop import ClosedLoop
 from ..simulate.signals import Signal, constant_wrench, eq60_reference, home_reference, pulse_eq64
 from .compiler import STRICT_FLAGS
@@ -87,11 +87,6 @@ def allocation_counter_c() -> str:
     ``-Wl,--wrap=malloc,--wrap=calloc,--wrap=realloc``: the one copy used by the bundle's
     ``check_noalloc.c`` and by every allocation check of generated code."""
     return (resources.files(__package__) / "templates" / "allocation_counter.c.in").read_text(encoding="utf-8")
-
-
-def is_paper_robot(robot) -> bool:
-    """Whether ``robot`` is the paper's 4-joint mobile manipulator (any model variant)."""
-    return isinstance(robot, MobileManipulator) and robot.n_dof == 4
 
 
 def _as_robot(robot):

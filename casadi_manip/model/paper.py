@@ -35,6 +35,7 @@ __all__ = [
     "SingularityWarning",
     "deinterleave",
     "interleave",
+    "is_paper_robot",
 ]
 
 #: Eq. 65: the gain Lambda of the paper's controllers.
@@ -45,6 +46,13 @@ GAMMA_EQ65 = np.array([0.001, 0.002, 0.001, 1.0, 0.005, 0.005])
 F_HAT0_EQ66 = np.full(6, 2.25)
 #: Eq. 62: initial joint angles of the Section 4.2 scenarios.
 Q0_EQ62 = np.full(4, 0.1)
+
+
+def is_paper_robot(robot) -> bool:
+    """Whether ``robot`` is the paper's robot: a :class:`MobileManipulator` (any model variant)
+    of the paper's description, with its 4 dynamic joints.  It alone gets the paper's
+    defaults (Eqs. 62, 65, 66 and the Section 4 scenarios)."""
+    return isinstance(robot, MobileManipulator) and robot.description.name == "paper" and robot.n_dof == 4
 
 
 class SingularConfigurationError(ValueError):
@@ -115,9 +123,9 @@ class MobileManipulator(DynamicsModel):
         self.n_dof = self.description.n_dof
         self.n_joints = self.description.n_joints
         self.joint_names = tuple(f"th{i}" for i in range(self.n_dof))
-        self.q_home = Q0_EQ62.copy() if self.n_dof == 4 else np.zeros(self.n_dof)
-        self.controller_defaults = ({"Lambda": LAMBDA_EQ65, "Gamma": GAMMA_EQ65, "F_hat0": F_HAT0_EQ66}
-                                    if self.n_dof == 4 else {})
+        paper = is_paper_robot(self)
+        self.q_home = Q0_EQ62.copy() if paper else np.zeros(self.n_dof)
+        self.controller_defaults = {"Lambda": LAMBDA_EQ65, "Gamma": GAMMA_EQ65, "F_hat0": F_HAT0_EQ66} if paper else {}
         self.robot = self.description.to_robot() if variant.rigid_body else None
         eom, self.parameter_names, self._p0 = variant.equations(self)
         self._compiled = None

@@ -64,7 +64,7 @@ from .._checks import as_int, as_positive, as_vector
 from ..codegen import compile_functions
 from ..control import make_controller
 from ..model.dynamics import interleave
-from ..model.paper import MobileManipulator
+from ..model.paper import MobileManipulator, is_paper_robot
 from ..model.robot import Robot
 from ..model.tree import N_BODY_PARAMETERS, body_parameters
 from ..simulate.closed_loop import closed_loop_rhs, read_inside, rk4_step
@@ -80,14 +80,10 @@ MC_CONTROLLERS = ("impedance", "adaptive", "adaptive_dinv", "slotine_li", "momen
 _ESTIMATORS = ("adaptive", "adaptive_dinv", "slotine_li")  # laws whose state is F_hat, starting at F_hat0
 
 
-def _is_paper_robot(robot) -> bool:
-    return isinstance(robot, MobileManipulator) and robot.description.name == "paper" and robot.n_dof == AIM_Q.size
-
-
 def default_aim(robot) -> np.ndarray:
     """The aim the study holds by default: :data:`AIM_Q` on the paper's robot, else
     ``robot.q_home`` (the middle of the joint limits)."""
-    return AIM_Q.copy() if _is_paper_robot(robot) else np.array(robot.q_home, dtype=float)
+    return AIM_Q.copy() if is_paper_robot(robot) else np.array(robot.q_home, dtype=float)
 
 
 def _rigid_bodies(robot) -> tuple:
@@ -104,7 +100,7 @@ def _rigid_bodies(robot) -> tuple:
 
 
 def _robot_label(robot) -> str:
-    if _is_paper_robot(robot):
+    if is_paper_robot(robot):
         return f"the paper's robot (model {robot.model!r})"
     if isinstance(robot, MobileManipulator):
         return f"rail-guided robot {robot.description.name!r} (model {robot.model!r})"
