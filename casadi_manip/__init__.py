@@ -8,6 +8,7 @@ conventions and ``docs/paper-errata.md`` for every place where the implementatio
 departs from the printed paper.
 """
 
+from ._checks import NumericalError
 from .analysis import (
                        ControllabilityReport,
                        controllability,
@@ -41,6 +42,7 @@ __all__ = [
     "DHRow",
     "Joint",
     "MobileManipulator",
+    "NumericalError",
     "PaperReading",
     "Parameters",
     "Rail",

@@ -1,36 +1,77 @@
-"""Input checks shared by the public API: array-likes of a documented shape, finite reals."""
+"""Input and output checks shared by the public API.
+
+Every public function validates its arguments here before any work, so that bad input
+raises a ``ValueError`` naming the argument and the problem (never an error from deep
+inside CasADi or numpy), and every numeric result is checked so that finite inputs
+never return NaN or inf silently (:class:`NumericalError`).
+"""
 
 from __future__ import annotations
 
+import numbers
 from typing import Any
 
 import numpy as np
+
+__all__ = [
+    "NumericalError",
+    "as_array",
+    "as_choice",
+    "as_float",
+    "as_instance",
+    "as_int",
+    "as_positive",
+    "as_vector",
+    "as_wrench",
+    "check_finite",
+]
+
+
+class NumericalError(ValueError):
+    """A computation given finite inputs produced NaN or inf (an overflow, or a singular
+    matrix).  ``function`` names the computation and ``inputs`` the inputs it had."""
+
+    def __init__(self, message: str, function: str = "", inputs: tuple[str, ...] = ()) -> None:
+        super().__init__(message)
+        self.function = function
+        self.inputs = tuple(inputs)
+
+
+def _real_array(value: Any, name: str, what: str) -> np.ndarray:
+    """``value`` as a real float ndarray (any shape); refuse None, strings, complex,
+    masked and non-numeric values with a message naming ``name``."""
+    if value is None:
+        raise ValueError(f"{name} must be {what}, got None")
+    if isinstance(value, (str, bytes)):
+        raise ValueError(f"{name} must be {what}, got the string {value!r}")
+    if np.ma.isMaskedArray(value):
+        raise ValueError(f"{name} must be {what}, got a masked array (fill or drop the masked entries first)")
+    if np.iscomplexobj(value):
+        raise ValueError(f"{name} must be {what} with real entries, got a complex value")
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        shown = repr(value)
+        raise ValueError(f"{name} must be {what}, got {shown[:80]}{'...' if len(shown) > 80 else ''}") from None
 
 
 def as_array(value: Any, shape: tuple[int, ...], name: str) -> np.ndarray:
     """Return ``value`` as a float array of exactly ``shape`` or raise ``ValueError``.
 
     A vector of length ``n`` is also accepted as an ``(n, 1)`` or ``(1, n)`` array, so
-    that casadi ``DM`` columns pass; every other shape, a string, a non-numeric entry,
-    NaN or inf is refused with a message naming ``name`` and the expected shape.
+    that casadi ``DM`` columns pass; every other shape, a string, a complex or masked
+    array, a non-numeric entry, NaN or inf is refused with a message naming ``name`` and
+    the expected shape.
     """
     expected = "x".join(str(s) for s in shape)
-    if value is None:
-        raise ValueError(f"{name} must be a numeric array of shape ({expected}), got None")
-    if isinstance(value, (str, bytes)):
-        raise ValueError(f"{name} must be a numeric array of shape ({expected}), got a string")
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(
-            f"{name} must be a numeric array of shape ({expected}), got {value!r}"
-        ) from None
+    arr = _real_array(value, name, f"a real numeric array of shape ({expected})")
     if len(shape) == 1 and arr.ndim == 2 and shape[0] in arr.shape and 1 in arr.shape:
         arr = arr.reshape(shape)
     if arr.shape != shape:
         raise ValueError(f"{name} must have shape ({expected}), got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite, got {arr.tolist()}")
+        bad = int(np.flatnonzero(~np.isfinite(arr.ravel()))[0])
+        raise ValueError(f"{name} must be finite, got {arr.ravel()[bad]} at entry {bad}")
     return arr
 
 
@@ -46,19 +87,76 @@ def as_wrench(value: Any, name: str = "wrench") -> np.ndarray:
     return as_vector(value, 6, name)
 
 
-def as_positive(value: Any, name: str) -> float:
-    """``value`` as a positive finite float, else ``ValueError`` naming ``name``."""
+def as_float(value: Any, name: str, low: float | None = None, high: float | None = None,
+             low_open: bool = False, high_open: bool = False) -> float:
+    """``value`` as a finite real float in ``[low, high]`` (ends open when asked), else
+    ``ValueError`` naming ``name``.  A bool, a string, a complex number, an array or
+    ``None`` is refused, even when Python could convert it."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        if not (isinstance(value, np.ndarray) and value.shape == () and np.isrealobj(value)
+                and value.dtype.kind in "fiu"):
+            raise ValueError(f"{name} must be a real number, got {value!r}")
     try:
         x = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be positive and finite, got {value!r}") from None
-    if not (np.isfinite(x) and x > 0):
-        raise ValueError(f"{name} must be positive and finite, got {value!r}")
+    except (TypeError, ValueError, OverflowError):
+        raise ValueError(f"{name} must be a finite real number, got {value!r}") from None
+    if not np.isfinite(x):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    if low is not None and (x < low or (low_open and x == low)):
+        raise ValueError(f"{name} must be {'>' if low_open else '>='} {low:g}, got {value!r}")
+    if high is not None and (x > high or (high_open and x == high)):
+        raise ValueError(f"{name} must be {'<' if high_open else '<='} {high:g}, got {value!r}")
     return x
 
 
-def as_int(value: Any, name: str, minimum: int = 1) -> int:
-    """``value`` as an integer ``>= minimum`` (not a bool), else ``ValueError`` naming ``name``."""
-    if not (isinstance(value, (int, np.integer)) and not isinstance(value, bool) and value >= minimum):
+def as_positive(value: Any, name: str) -> float:
+    """``value`` as a positive finite float, else ``ValueError`` naming ``name``."""
+    try:
+        return as_float(value, name, low=0.0, low_open=True)
+    except ValueError:
+        raise ValueError(f"{name} must be positive and finite, got {value!r}") from None
+
+
+def as_int(value: Any, name: str, minimum: int = 1, maximum: int | None = None) -> int:
+    """``value`` as an integer in ``[minimum, maximum]`` (not a bool), else ``ValueError``
+    naming ``name``."""
+    if not (isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_)) and value >= minimum):
         raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    if maximum is not None and value > maximum:
+        raise ValueError(f"{name} must be an integer <= {maximum}, got {value!r}")
     return int(value)
+
+
+def as_choice(value: Any, name: str, choices) -> str:
+    """``value`` if it is one of the strings ``choices``, else ``ValueError`` listing them."""
+    choices = tuple(choices)
+    if not isinstance(value, str) or value not in choices:
+        raise ValueError(f"{name} must be one of {', '.join(map(repr, choices))}; got {value!r}")
+    return value
+
+
+def as_instance(value: Any, cls, name: str):
+    """``value`` if it is an instance of ``cls`` (a class or tuple of classes), else
+    ``ValueError`` naming ``name``, the expected type and the type it got."""
+    if not isinstance(value, cls):
+        names = " or ".join(c.__name__ for c in (cls if isinstance(cls, tuple) else (cls,)))
+        raise ValueError(f"{name} must be a {names}, got {type(value).__name__} {value!r:.60}")
+    return value
+
+
+def check_finite(outputs, function: str, inputs: tuple[str, ...] = (), hint: str = "") -> None:
+    """Raise :class:`NumericalError` if any array of ``outputs`` holds NaN or inf.
+
+    Called on the results of a computation whose inputs were checked finite, so a
+    non-finite result means an overflow or a singular matrix; the message names
+    ``function`` and its ``inputs`` (and adds ``hint``).
+    """
+    for k, out in enumerate(outputs if isinstance(outputs, (list, tuple)) else [outputs]):
+        arr = np.asarray(out, dtype=float)
+        if not np.all(np.isfinite(arr)):
+            which = f" (output {k})" if isinstance(outputs, (list, tuple)) and len(outputs) > 1 else ""
+            args = f" at the given {', '.join(inputs)}" if inputs else ""
+            raise NumericalError(
+                f"{function} returned a non-finite result{which}{args}: the inputs are finite, so the "
+                f"computation overflowed or met a singular matrix{'; ' + hint if hint else ''}",
+                function, inputs)
