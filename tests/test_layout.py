@@ -9,7 +9,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "casadi_manip"
 #: Layers in order: a module may import its own layer and the ones before it.
 LAYERS = ["model", "analysis", "control", "simulate", "codegen", "optimal", "report", "studies", "cli"]
 #: Shared private helpers, below every layer.
-BASE = {"_checks", "_output"}
+BASE = {"_budget", "_checks", "_output"}
 #: The one upward arrow, taken lazily at call time: ``model.compiled()`` is a convenience
 #: that hands the model to ``codegen.compiled.CompiledRobot``.
 ALLOWED = {("model", "codegen")}
