@@ -46,7 +46,11 @@ def _real_array(value: Any, name: str, what: str) -> np.ndarray:
         raise ValueError(f"{name} must be {what}, got the string {value!r}")
     if np.ma.isMaskedArray(value):
         raise ValueError(f"{name} must be {what}, got a masked array (fill or drop the masked entries first)")
-    if np.iscomplexobj(value):
+    try:
+        complex_value = np.iscomplexobj(value)
+    except (TypeError, ValueError):  # a ragged nesting: refused by the conversion below
+        complex_value = False
+    if complex_value:
         raise ValueError(f"{name} must be {what} with real entries, got a complex value")
     try:
         return np.asarray(value, dtype=float)

@@ -7,18 +7,41 @@ import dataclasses
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._checks import as_array
+from .._checks import NumericalError, _real_array, as_array, as_float, check_finite
 
-__all__ = ["ControllabilityReport", "controllability", "controllability_matrix"]
+__all__ = ["ControllabilityReport", "as_system", "controllability", "controllability_matrix"]
+
+
+def as_system(A: ArrayLike, B: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """``(A, B)`` as finite float arrays of shapes ``(n, n)`` and ``(n, m)``, ``n, m >= 1``,
+    else ``ValueError`` naming ``A`` or ``B``."""
+    A = _real_array(A, "A", "a real square matrix")
+    if A.ndim != 2 or A.shape[0] != A.shape[1] or A.shape[0] == 0:
+        raise ValueError(f"A must be a non-empty square matrix, got shape {A.shape}")
+    n = A.shape[0]
+    A = as_array(A, (n, n), "A")
+    B = _real_array(B, "B", f"a real ({n}, m) matrix")
+    if B.ndim != 2 or B.shape[0] != n or B.shape[1] == 0:
+        raise ValueError(f"B must have shape ({n}, m) with m >= 1, got shape {B.shape}")
+    return A, as_array(B, B.shape, "B")
 
 
 def controllability_matrix(A: ArrayLike, B: ArrayLike) -> np.ndarray:
-    """``[B, AB, ..., A^(n-1) B]`` of Eq. 41, shape ``(n, n m)``."""
-    A = np.asarray(A, dtype=float)
-    blocks = [np.asarray(B, dtype=float)]
-    for _ in range(A.shape[0] - 1):
-        blocks.append(A @ blocks[-1])
-    return np.hstack(blocks)
+    """``[B, AB, ..., A^(n-1) B]`` of Eq. 41, shape ``(n, n m)``.
+
+    Raises ``ValueError`` for bad shapes (:func:`as_system`) and
+    :class:`~casadi_manip.NumericalError` where the powers of ``A`` overflow.
+    """
+    A, B = as_system(A, B)
+    blocks = [B]
+    with np.errstate(over="ignore", invalid="ignore"):
+        for _ in range(A.shape[0] - 1):
+            blocks.append(A @ blocks[-1])
+    M = np.hstack(blocks)
+    check_finite(M, "controllability_matrix", ("A", "B"),
+                 hint=f"the powers of A (entries up to {np.abs(A).max():.3g}) overflow; scale the system "
+                      "(scale_system) or check the operating point")
+    return M
 
 
 @dataclasses.dataclass(frozen=True)
@@ -68,8 +91,18 @@ def controllability(A: ArrayLike, B: ArrayLike, tol: float | None = None) -> Con
     A : array_like, shape (n, n)
     B : array_like, shape (n, m)
     tol : float, optional
-        Singular values at or below ``tol`` count as zero.  Default (as
-        ``numpy.linalg.matrix_rank``): ``sigma_max * max(n, n m) * eps``.
+        Singular values at or below ``tol`` count as zero: positive and finite.  Default
+        (as ``numpy.linalg.matrix_rank``): ``sigma_max * max(n, n m) * eps``.
+
+    Raises
+    ------
+    ValueError
+        For bad shapes, non-finite entries or a ``tol`` that is not a positive number.
+    NumericalError
+        Where the controllability matrix overflows, or where the default tolerance is at
+        least ``sigma_max(B)``: the matrix then spans more orders of magnitude than floating
+        point resolves (``A`` far too large, as at an absurd operating point), ``B`` itself
+        counts as zero and the rank would be decided by rounding.
 
     Examples
     --------
@@ -83,21 +116,24 @@ def controllability(A: ArrayLike, B: ArrayLike, tol: float | None = None) -> Con
     >>> cm.controllability(A, [[0.0], [0.0]]).controllable
     False
     """
-    A = np.asarray(A, dtype=float) if not isinstance(A, np.ndarray) else A
-    if A.ndim != 2 or A.shape[0] != A.shape[1]:
-        raise ValueError(f"A must be a square matrix, got shape {np.shape(A)}")
-    n = A.shape[0]
-    A = as_array(A, (n, n), "A")
-    Bm = np.asarray(B, dtype=float)
-    if Bm.ndim != 2 or Bm.shape[0] != n:
-        raise ValueError(f"B must have shape ({n}, m), got shape {Bm.shape}")
-    Bm = as_array(Bm, Bm.shape, "B")
-    M = controllability_matrix(A, Bm)
+    A, B = as_system(A, B)
+    if tol is not None:
+        try:
+            tol = as_float(tol, "tol", low=0.0, low_open=True)
+        except ValueError:
+            raise ValueError(f"tol must be a positive finite number, got {tol!r:.60}") from None
+    M = controllability_matrix(A, B)
     s = np.linalg.svd(M, compute_uv=False)
     if tol is None:
-        tol = float(s[0] * max(M.shape) * np.finfo(float).eps) if s.size else 0.0
-    elif not (np.isfinite(tol) and tol >= 0):
-        raise ValueError(f"tol must be a non-negative finite number, got {tol}")
+        tol = float(s[0] * max(M.shape) * np.finfo(float).eps)
+        sigma_b = float(np.linalg.norm(B, 2))
+        if sigma_b > 0 and tol >= sigma_b:
+            raise NumericalError(
+                f"controllability: the rank of [B AB ...] cannot be decided at these A, B: its largest singular "
+                f"value {s[0]:.3g} is so far above sigma_max(B) = {sigma_b:.3g} that the default tolerance "
+                f"{tol:.3g} counts B itself as zero (A has entries up to {np.abs(A).max():.3g}); check the "
+                "operating point (x0, qd0) or scale the system (scale_system)", "controllability", ("A", "B"))
     rank = int(np.sum(s > tol))
-    cond = float(s[0] / s[-1]) if s[-1] > 0 else float("inf")
+    with np.errstate(over="ignore", divide="ignore"):
+        cond = float(s[0] / s[-1]) if s[-1] > 0 else float("inf")
     return ControllabilityReport(M, s, rank, float(tol), cond)

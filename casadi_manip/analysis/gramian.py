@@ -22,22 +22,12 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.linalg import expm
 
-from .._checks import as_array, as_positive
+from .._checks import NumericalError, _real_array, as_array, as_float, as_positive, check_finite
+from ..model.tree import as_items
+from .controllability import as_system
 
 __all__ = ["GramianReport", "controllability_gramian", "describe_direction", "gramian_report", "minimum_energy",
            "scale_system"]
-
-
-def _pair(A: ArrayLike, B: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
-    A = np.asarray(A, dtype=float)
-    if A.ndim != 2 or A.shape[0] != A.shape[1] or A.shape[0] == 0:
-        raise ValueError(f"A must be a non-empty square matrix, got shape {A.shape}")
-    n = A.shape[0]
-    A = as_array(A, (n, n), "A")
-    B = np.asarray(B, dtype=float)
-    if B.ndim != 2 or B.shape[0] != n or B.shape[1] == 0:
-        raise ValueError(f"B must have shape ({n}, m) with m >= 1, got shape {B.shape}")
-    return A, as_array(B, B.shape, "B")
 
 
 def controllability_gramian(A: ArrayLike, B: ArrayLike, horizon: float) -> np.ndarray:
@@ -78,26 +68,29 @@ def controllability_gramian(A: ArrayLike, B: ArrayLike, horizon: float) -> np.nd
     >>> np.round(W, 12).tolist()
     [[0.333333333333, 0.5], [0.5, 1.0]]
     """
-    A, B = _pair(A, B)
+    A, B = as_system(A, B)
     T = as_positive(horizon, "horizon")
     n = A.shape[0]
     growth = float(np.linalg.eigvals(A).real.max()) * T
     if growth > 300:
         raise ValueError(f"horizon {T} s is too long for this A: e^(A T) overflows (max Re lambda * T = "
                          f"{growth:.3g} > 300); use a shorter horizon")
-    norm = float(np.abs(A).sum(axis=1).max())
-    k = max(0, int(np.ceil(np.log2(max(norm * T / 0.5, 1.0)))))
-    h = T / 2**k
-    M = np.zeros((2 * n, 2 * n))
-    M[:n, :n], M[:n, n:], M[n:, n:] = -A, B @ B.T, A.T
-    E = expm(M * h)
-    W = E[n:, n:].T @ E[:n, n:]
-    Phi = E[n:, n:].T  # e^{A h}
-    for _ in range(k):
-        W = W + Phi @ W @ Phi.T
-        Phi = Phi @ Phi
+    with np.errstate(over="ignore", invalid="ignore"):
+        norm = float(np.abs(A).sum(axis=1).max())
+        k = max(0, int(np.ceil(np.log2(max(norm * T / 0.5, 1.0)))))
+        h = T / 2**k
+        M = np.zeros((2 * n, 2 * n))
+        M[:n, :n], M[:n, n:], M[n:, n:] = -A, B @ B.T, A.T
+        E = expm(M * h) if np.all(np.isfinite(M)) else M
+        W = E[n:, n:].T @ E[:n, n:]
+        Phi = E[n:, n:].T  # e^{A h}
+        for _ in range(k):
+            W = W + Phi @ W @ Phi.T
+            Phi = Phi @ Phi
     if not np.all(np.isfinite(W)):
-        raise ValueError(f"the Gramian over {T} s overflows: use a shorter horizon")
+        raise NumericalError(f"the Gramian over {T} s overflows (A has entries up to {np.abs(A).max():.3g}, B up "
+                             f"to {np.abs(B).max():.3g}): use a shorter horizon or scale the system",
+                             "controllability_gramian", ("A", "B", "horizon"))
     return 0.5 * (W + W.T)
 
 
@@ -108,7 +101,7 @@ def minimum_energy(A: ArrayLike, B: ArrayLike, horizon: float, x_target: ArrayLi
 
     Raises ``ValueError`` if ``d`` has a component the Gramian cannot reach.
     """
-    A, B = _pair(A, B)
+    A, B = as_system(A, B)
     n = A.shape[0]
     xT = as_array(x_target, (n,), "x_target")
     x0 = np.zeros(n) if x_start is None else as_array(x_start, (n,), "x_start")
@@ -128,20 +121,31 @@ def scale_system(A: ArrayLike, B: ArrayLike, state_scale: ArrayLike,
     """``(A, B)`` in scaled variables ``x = S_x x~``, ``u = S_u u~``: ``A~ = S_x^-1 A S_x``,
     ``B~ = S_x^-1 B S_u`` (``S = diag(scale)``), so that a unit of every state and every
     input is equally large (a joint range, a speed limit, a torque limit)."""
-    A, B = _pair(A, B)
+    A, B = as_system(A, B)
     n, m = B.shape
     sx = as_array(state_scale, (n,), "state_scale")
     su = as_array(input_scale, (m,), "input_scale")
     if np.any(sx <= 0) or np.any(su <= 0):
         raise ValueError("state_scale and input_scale must be positive")
-    return (A * sx[None, :]) / sx[:, None], (B * su[None, :]) / sx[:, None]
+    with np.errstate(over="ignore", invalid="ignore"):
+        scaled = (A * sx[None, :]) / sx[:, None], (B * su[None, :]) / sx[:, None]
+    check_finite(list(scaled), "scale_system", ("A", "B", "state_scale", "input_scale"))
+    return scaled
 
 
 def describe_direction(v: ArrayLike, names, share: float = 0.8) -> str:
     """The states that make up most of the unit vector ``v``, by name, largest first:
     ``"mostly th3d (0.93) and th2d (0.31)"``, until their squares sum to ``share``."""
-    v = np.asarray(v, dtype=float)
-    v = v / np.linalg.norm(v)
+    v = _real_array(v, "v", "a real vector")
+    v = as_array(v, (v.size,), "v")
+    names = as_items(names, "names")
+    if len(names) != v.size or v.size == 0:
+        raise ValueError(f"names must have one entry per entry of v ({v.size}), got {len(names)}")
+    share = as_float(share, "share", low=0.0, high=1.0, low_open=True)
+    norm = float(np.linalg.norm(v))
+    if not 0 < norm < np.inf:
+        raise ValueError(f"v must be a non-zero vector, got norm {norm:g}")
+    v = v / norm
     order = np.argsort(-np.abs(v))
     parts, total = [], 0.0
     for k in order:
@@ -204,12 +208,12 @@ class GramianReport:
 def gramian_report(A: ArrayLike, B: ArrayLike, horizon: float, state_names, state_scale: ArrayLike,
                    input_scale: ArrayLike) -> GramianReport:
     """The scaled Gramian over ``horizon`` with its eigen-directions named."""
+    names = list(as_items(state_names, "state_names"))
     As, Bs = scale_system(A, B, state_scale, input_scale)
+    if len(names) != As.shape[0]:
+        raise ValueError(f"state_names must have {As.shape[0]} entries, got {len(names)}")
     W = controllability_gramian(As, Bs, horizon)
     lam, V = np.linalg.eigh(W)
-    names = list(state_names)
-    if len(names) != W.shape[0]:
-        raise ValueError(f"state_names must have {W.shape[0]} entries, got {len(names)}")
     return GramianReport(float(horizon), W, lam, V, describe_direction(V[:, 0], names),
                          describe_direction(V[:, -1], names), np.asarray(state_scale, dtype=float),
                          np.asarray(input_scale, dtype=float))

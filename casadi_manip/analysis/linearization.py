@@ -2,26 +2,22 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 from numpy.typing import ArrayLike
 
 from .._checks import as_vector, as_wrench
-
-if TYPE_CHECKING:
-    from ..model.paper import MobileManipulator
+from ..model.dynamics import DynamicsModel, as_model
 
 __all__ = ["linearize", "state_space"]
 
 
-def linearize(robot: MobileManipulator, x0: ArrayLike, u0: ArrayLike, wrench: ArrayLike | None = None,
+def linearize(robot: DynamicsModel, x0: ArrayLike, u0: ArrayLike, wrench: ArrayLike | None = None,
               p: ArrayLike | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``A = df/dx`` and ``B = df/du`` at ``(x0, u0)`` (Eq. 38-39).
 
     Parameters
     ----------
-    robot : MobileManipulator
+    robot : Robot or MobileManipulator
     x0 : array_like, shape (2 n_dof,)
         Operating state, interleaved as in Eq. 37.
     u0 : array_like, shape (n_dof,)
@@ -36,6 +32,15 @@ def linearize(robot: MobileManipulator, x0: ArrayLike, u0: ArrayLike, wrench: Ar
     A : ndarray, shape (2 n_dof, 2 n_dof)
     B : ndarray, shape (2 n_dof, n_dof)
 
+    Raises
+    ------
+    ValueError
+        If ``robot`` is not a model, or for a bad ``x0``, ``u0``, ``wrench`` or ``p``.
+    NumericalError
+        Where the mass matrix is singular or ill-conditioned at ``x0`` (reciprocal
+        condition below :data:`~casadi_manip.model.dynamics.RCOND_MIN`) or ``A``, ``B``
+        overflow (an operating point such as ``qd0 = 1e200``).
+
     Examples
     --------
     >>> import numpy as np, casadi_manip as cm
@@ -45,22 +50,24 @@ def linearize(robot: MobileManipulator, x0: ArrayLike, u0: ArrayLike, wrench: Ar
     >>> print(np.round(A[1, [2, 4, 6]], 4))
     [ 1.1875 -4.0049  0.8202]
     """
+    robot = as_model(robot)
     x0 = as_vector(x0, robot.n_state, "x0")
     u0 = as_vector(u0, robot.n_dof, "u0")
-    A, B = robot.functions["linearization"](x0, u0, as_wrench(wrench), robot._params(p))
-    return np.array(A), np.array(B)
+    A, B = robot._eval_solving("linearization", x0, u0, as_wrench(wrench), robot._params(p),
+                               inputs=("x0", "u0", "wrench", "p"))
+    return A, B
 
 
-def state_space(robot: MobileManipulator, x0: ArrayLike, u0: ArrayLike, wrench: ArrayLike | None = None,
+def state_space(robot: DynamicsModel, x0: ArrayLike, u0: ArrayLike, wrench: ArrayLike | None = None,
                 p: ArrayLike | None = None) -> control.StateSpace:  # noqa: F821
     """The linearization as a python-control ``StateSpace`` with ``C = I``, ``D = 0``.
 
     States are named after the joints and their rates (``th0, th0d, th1, th1d, ...`` for
     the paper's robot) and inputs ``tau0 ...``.
     """
+    A, B = linearize(robot, x0, u0, wrench, p)
     import control  # imported here: it takes a second and only this function needs it
 
-    A, B = linearize(robot, x0, u0, wrench, p)
     n, m = B.shape
     states = [robot.joint_names[i // 2] + ("d" if i % 2 else "") for i in range(n)]
     return control.ss(A, B, np.eye(n), np.zeros((n, m)), states=states,

@@ -15,6 +15,9 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .._checks import as_array
+from ..model.dynamics import as_model
+
 if TYPE_CHECKING:
     from ..model.paper import MobileManipulator
 
@@ -27,8 +30,11 @@ def adaptive_lyapunov(robot: MobileManipulator, Lam: ArrayLike, Gam: ArrayLike) 
     ``Vdot`` is the exact time derivative for a wrench that is constant at that
     instant; ``Vdot_paper = -s^T Lam s`` (Eq. 58); ``Vdot_derived = -s^T D Lam s +
     1/2 s^T D' s + s^T J^T F~ + F~^T Gam F_hat'``, which equals ``Vdot`` identically.
+    ``Lam`` is ``(n_dof, n_dof)`` and ``Gam`` ``(6, 6)``, the controller's gain matrices.
     """
+    robot = as_model(robot)
     n = robot.n_dof
+    Lam, Gam = as_array(Lam, (n, n), "Lam"), as_array(Gam, (6, 6), "Gam")
     q, qd, qdd = ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("qdd", n)
     qr, qdr, qddr = ca.SX.sym("q_ref", n), ca.SX.sym("qd_ref", n), ca.SX.sym("qdd_ref", n)
     Fh, Fhd, F = ca.SX.sym("F_hat", 6), ca.SX.sym("F_hat_dot", 6), ca.SX.sym("F", 6)

@@ -19,6 +19,8 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .._checks import as_array, as_float, as_int
+from ..model.dynamics import as_model
 from ..model.paper import MobileManipulator
 from ..model.variants import PaperReading
 
@@ -84,16 +86,16 @@ def _entries(M: np.ndarray | dict | None, shape: tuple[int, int], name: str) -> 
         return {}
     if isinstance(M, dict):
         out = {}
-        for (i, j), v in M.items():
+        for key, v in M.items():
+            if not (isinstance(key, tuple) and len(key) == 2
+                    and all(isinstance(k, (int, np.integer)) and not isinstance(k, bool) for k in key)):
+                raise ValueError(f"{name} keys must be (row, col) integer pairs, got {key!r}")
+            i, j = key
             if not (0 <= i < shape[0] and 0 <= j < shape[1]):
                 raise ValueError(f"{name} entry ({i}, {j}) is outside shape {shape}")
-            if not np.isfinite(v):
-                raise ValueError(f"{name} entry ({i}, {j}) must be finite, got {v}")
-            out[(int(i), int(j))] = float(v)
+            out[(int(i), int(j))] = as_float(v, f"{name} entry ({i}, {j})")
         return out
-    M = np.asarray(M, dtype=float)
-    if M.shape != shape:
-        raise ValueError(f"{name} must have shape {shape}, got {M.shape}")
+    M = as_array(M, shape, name)
     return {(i, j): float(M[i, j]) for i in range(shape[0]) for j in range(shape[1])}
 
 
@@ -119,14 +121,17 @@ def fit_operating_point(robot: MobileManipulator, A: ArrayLike = PRINTED_A, B: A
     -------
     OperatingPointFit
     """
+    robot = as_model(robot)
     n = robot.n_dof
     nx = robot.n_state
     a_entries = _entries(A, (nx, nx), "A")
     b_entries = _entries(B, (nx, n), "B")
     if not a_entries and not b_entries:
         raise ValueError("give at least one printed entry of A or B")
-    if n_starts < 1:
-        raise ValueError(f"n_starts must be at least 1, got {n_starts}")
+    if not isinstance(fit_velocity, (bool, np.bool_)):
+        raise ValueError(f"fit_velocity must be True or False, got {fit_velocity!r}")
+    as_int(n_starts, "n_starts", minimum=1)
+    as_int(seed, "seed", minimum=0)
     nq = n - 1
     z = ca.SX.sym("z", nq + (n if fit_velocity else 0) + n)
     q = ca.vertcat(0, z[:nq])

@@ -5,7 +5,8 @@ from __future__ import annotations
 import re
 from collections.abc import Iterable
 
-from .fastcall import Method, build_fast_module
+from ..model.dynamics import RCOND_MIN, as_model
+from .fastcall import ConditionCheck, Method, build_fast_module
 
 __all__ = ["KINEMATICS", "METHODS", "CompiledRobot"]
 
@@ -22,7 +23,10 @@ _OPTIONAL = {"F": "wrench", "p": "p"}
 
 
 def _method(model, name: str) -> Method:
-    fn = model.functions[name]
+    # forward_dynamics solves with D(q): its Function with the reciprocal condition of D as a
+    # second output, checked in C at the same call, as the numpy method does.
+    solving = name == "forward_dynamics"
+    fn = model.check_functions[name] if solving else model.functions[name]
     names_in = fn.name_in()
     n_optional = 0
     while n_optional < len(names_in) and names_in[len(names_in) - 1 - n_optional] in _OPTIONAL:
@@ -30,7 +34,8 @@ def _method(model, name: str) -> Method:
     optional = names_in[len(names_in) - n_optional:]
     args = tuple(_OPTIONAL.get(n, n) if i >= len(names_in) - n_optional else n for i, n in enumerate(names_in))
     defaults = tuple(model.inertial_parameters() if n == "p" else None for n in optional)
-    return Method(fn, args, n_optional, defaults)
+    condition = ConditionCheck(RCOND_MIN, names_in.index("q")) if solving else None
+    return Method(fn, args, n_optional, defaults, condition)
 
 
 class CompiledRobot:
@@ -47,8 +52,13 @@ class CompiledRobot:
     function (about a microsecond a call, against tens of microseconds interpreted).
 
     Arguments may be any array-like; a wrong shape, NaN, inf or a non-numeric value
-    raises ``ValueError``.  Built on first use and cached on disk, so a second process
-    loads it in milliseconds.
+    raises ``ValueError``.  A result with NaN or inf (finite arguments that overflowed)
+    raises :class:`~casadi_manip.NumericalError`, and so does ``forward_dynamics`` where the
+    mass matrix is singular or ill-conditioned (reciprocal condition below
+    :data:`~casadi_manip.model.dynamics.RCOND_MIN`), checked in C at the same call, as the
+    numpy methods do.  The compiled ``tool_jacobian`` does not check the Euler-angle
+    singularity (``MobileManipulator.tool_jacobian`` does).  Built on first use and cached
+    on disk, so a second process loads it in milliseconds.
 
     Parameters
     ----------
@@ -71,9 +81,12 @@ class CompiledRobot:
     """
 
     def __init__(self, model, extra: Iterable[str] = ()) -> None:
-        self.robot = model
+        self.robot = as_model(model, "model")
         if isinstance(extra, str):
             extra = (extra,)
+        extra = tuple(extra) if isinstance(extra, Iterable) else extra
+        if not isinstance(extra, tuple) or not all(isinstance(name, str) for name in extra):
+            raise ValueError(f"extra must be a Function name or an iterable of Function names, got {extra!r:.60}")
         available = model.functions.available()
         names = [*METHODS, *(k for k in KINEMATICS if k in available)]
         for name in extra:

@@ -5,14 +5,23 @@ code, in one translation unit.  It converts each argument with numpy (lists, oth
 dtypes, non-contiguous arrays all work), checks its shape and finiteness, calls the
 generated function on stack work arrays sized by its ``*_SZ_*`` macros, and returns
 a new numpy array.  Bad input raises ``ValueError``; nothing is kept between calls.
+
+A masked array is refused (its mask would be ignored).  Every result is checked before it
+is returned: an entry that is NaN or inf (finite inputs that overflowed) raises
+:class:`~casadi_manip.NumericalError` naming the function and its arguments, as the
+interpreted methods do.  A method may also carry a :class:`ConditionCheck`:
+``forward_dynamics`` computes the reciprocal condition of the mass matrix in the same call
+and refuses a singular or ill-conditioned one.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import importlib.machinery
 import importlib.util
 import sysconfig
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -20,7 +29,29 @@ import numpy as np
 from .compiler import STRICT_FLAGS, compiler_id, find_compiler, load_cached
 from .generate import functions_key, generate_c, lean
 
-__all__ = ["Method", "build_fast_module"]
+__all__ = ["ConditionCheck", "Method", "build_fast_module"]
+
+#: Part of every cache key: this module's source, which writes the wrapper C, so that a
+#: change of the wrappers rebuilds the extensions.
+_WRAPPER_KEY = hashlib.sha256(Path(__file__).read_bytes()).hexdigest()
+
+
+@dataclasses.dataclass(frozen=True)
+class ConditionCheck:
+    """Refuse a call where the mass matrix it solves with is singular or ill-conditioned.
+
+    The method's Function then has a second output: the reciprocal condition number of
+    the mass matrix at the same inputs (a model's ``check_functions``, whose common
+    subexpressions with the result cost little).  The wrapper raises
+    :class:`~casadi_manip.NumericalError` where it is below ``rcond_min`` (or NaN),
+    showing the input numbered ``shown`` (``q``), and returns the first output only.
+    """
+
+    rcond_min: float
+    shown: int = 0
+
+    def key(self) -> str:
+        return f"{float(self.rcond_min).hex()}|{self.shown}"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -31,13 +62,14 @@ class Method:
     ``n_optional`` of them may be omitted or ``None``.  ``defaults`` gives, for each
     optional argument in order, the vector an omitted one takes (baked into the C as
     a ``static const`` array; ``None``, or no entry, means zeros): for example the
-    nominal inertial parameters.
+    nominal inertial parameters.  ``condition``: an optional :class:`ConditionCheck`.
     """
 
     function: ca.Function
     args: tuple[str, ...]
     n_optional: int = 0
     defaults: tuple = ()
+    condition: ConditionCheck | None = None
 
     def default_vectors(self) -> list[np.ndarray | None]:
         """One entry per input: its default vector, or ``None`` (zeros or required)."""
@@ -61,7 +93,8 @@ class Method:
     def key(self) -> str:
         """The argument names and defaults, exactly (part of the cache key)."""
         defaults = ";".join("" if v is None else ",".join(float(x).hex() for x in v) for v in self.default_vectors())
-        return f"{','.join(self.args)}|{self.n_optional}|{defaults}"
+        condition = "" if self.condition is None else self.condition.key()
+        return f"{','.join(self.args)}|{self.n_optional}|{defaults}|{condition}"
 
 
 _HELPERS = r"""
@@ -72,13 +105,27 @@ _HELPERS = r"""
 #include <math.h>
 #include <string.h>
 
-/* Copy obj into dst[n] after checking it is a finite real array of n entries. */
+/* casadi_manip.NumericalError and numpy.ma.MaskedArray, set when the module is imported. */
+static PyObject* cm_NumericalError = NULL;
+static PyObject* cm_MaskedArray = NULL;
+
+/* Copy obj into dst[n] after checking it is a finite real array of n entries (not masked). */
 static int cm_load(PyObject* obj, double* dst, npy_intp n, const char* fname, const char* name) {
-  PyArrayObject* arr = (PyArrayObject*)PyArray_FROMANY(obj, NPY_DOUBLE, 0, 2, NPY_ARRAY_IN_ARRAY);
+  PyArrayObject* arr;
   npy_intp i;
   int nd, ok;
   npy_intp* d;
   const double* src;
+  if (!PyArray_CheckExact(obj) && PyArray_Check(obj)) {
+    int masked = PyObject_IsInstance(obj, cm_MaskedArray);
+    if (masked < 0) return -1;
+    if (masked) {
+      PyErr_Format(PyExc_ValueError, "%s: %s must be a real numeric array of shape (%zd), got a masked array "
+                   "(fill or drop the masked entries first)", fname, name, (Py_ssize_t)n);
+      return -1;
+    }
+  }
+  arr = (PyArrayObject*)PyArray_FROMANY(obj, NPY_DOUBLE, 0, 2, NPY_ARRAY_IN_ARRAY);
   if (arr == NULL) {
     PyErr_Clear();
     PyErr_Format(PyExc_ValueError, "%s: %s must be a real numeric array of shape (%zd)", fname, name,
@@ -147,6 +194,65 @@ static int cm_parse(PyObject* const* args, Py_ssize_t nargs, PyObject* kwnames, 
   }
   return 0;
 }
+
+/* Raise NumericalError(message, fname, names[0:nin]). */
+static void cm_raise_numerical(const char* message, const char* fname, const char* const* names, int nin) {
+  PyObject* inputs = PyTuple_New(nin);
+  PyObject* exc;
+  int j;
+  if (inputs == NULL) return;
+  for (j = 0; j < nin; ++j) {
+    PyObject* s = PyUnicode_FromString(names[j]);
+    if (s == NULL) {
+      Py_DECREF(inputs);
+      return;
+    }
+    PyTuple_SET_ITEM(inputs, j, s);
+  }
+  exc = PyObject_CallFunction(cm_NumericalError, "ssO", message, fname, inputs);
+  Py_DECREF(inputs);
+  if (exc != NULL) {
+    PyErr_SetObject(cm_NumericalError, exc);
+    Py_DECREF(exc);
+  }
+}
+
+/* NumericalError unless every entry of out[n] is finite; args names the arguments. */
+static int cm_check_finite(const double* out, npy_intp n, const char* fname, const char* args,
+                           const char* const* names, int nin) {
+  npy_intp i;
+  char message[512];
+  for (i = 0; i < n; ++i) {
+    if (!isfinite(out[i])) {
+      snprintf(message, sizeof(message), "%s returned a non-finite result at the given %s: the inputs are "
+               "finite, so the computation overflowed or met a singular matrix (entry %ld is %g)", fname, args,
+               (long)i, out[i]);
+      cm_raise_numerical(message, fname, names, nin);
+      return -1;
+    }
+  }
+  return 0;
+}
+
+"""
+
+#: C of the :class:`ConditionCheck` blocks, in a module only when a method has one.
+_CONDITION_HELPERS = r"""
+/* NumericalError: the mass matrix is singular or ill-conditioned at q[nq]. */
+static void cm_raise_ill_conditioned(const char* fname, const double* q, int nq, double rcond, double rcond_min,
+                                     const char* const* names, int nin) {
+  char message[2048];
+  size_t at;
+  int i;
+  at = (size_t)snprintf(message, sizeof(message), "%s: the mass matrix is singular or ill-conditioned at q=[", fname);
+  for (i = 0; i < nq && at < sizeof(message); ++i)
+    at += (size_t)snprintf(message + at, sizeof(message) - at, i ? ", %.6g" : "%.6g", q[i]);
+  if (at < sizeof(message))
+    snprintf(message + at, sizeof(message) - at, "] (reciprocal condition %.3g < %g), so the accelerations are "
+             "not defined there: a joint moves (almost) no inertia in this configuration; give the bodies it "
+             "moves inertia about its axis", rcond, rcond_min);
+  cm_raise_numerical(message, fname, names, nin);
+}
 """
 
 
@@ -169,7 +275,7 @@ def _method_c(m: Method) -> str:
     lines += [f"  double in{i}[{max(s, 1)}];" for i, s in enumerate(sizes)]
     lines += [f"  const casadi_real* arg[{name}_SZ_ARG + 1];", f"  casadi_real* res[{name}_SZ_RES + 1];",
               f"  casadi_int iw[{name}_SZ_IW + 1];", f"  casadi_real w[{name}_SZ_W + 1];",
-              "  PyObject* result;", "  (void)self;",
+              "  PyObject* result;", *(["  double rc = 0.0;"] if m.condition is not None else []), "  (void)self;",
               (f"  if (cm_parse(args, nargs, kwnames, slots, {n_in}, {n_in - m.n_optional}, names, \"{name}\") < 0) "
               "return NULL;")]
     for i, s in enumerate(sizes):
@@ -187,10 +293,28 @@ def _method_c(m: Method) -> str:
                      "NPY_DOUBLE, NULL, NULL, 0, NPY_ARRAY_FARRAY, NULL); }")
     lines += ["  if (result == NULL) return NULL;",
               "  res[0] = (casadi_real*)PyArray_DATA((PyArrayObject*)result);",
+              *(["  res[1] = &rc;"] if m.condition is not None else []),
               f"  if ({name}(arg, res, iw, w, 0)) {{",
               f"    Py_DECREF(result); PyErr_SetString(PyExc_RuntimeError, \"{name} failed\"); return NULL;",
-              "  }", "  return result;", "}"]
+              "  }"]
+    if m.condition is not None:
+        lines += _condition_c(m, name, n_in)
+    lines += [f"  if (cm_check_finite(res[0], {rows * cols}, \"{name}\", \"{', '.join(m.args)}\", names, {n_in}) < 0) {{",
+              "    Py_DECREF(result); return NULL;", "  }", "  return result;", "}"]
     return "\n".join(lines)
+
+
+def _condition_c(m: Method, name: str, n_in: int) -> list[str]:
+    """The lines of a wrapper that check ``m.condition`` (the second output, ``rc``)."""
+    c = m.condition
+    if m.function.numel_out(1) != 1 or not 0 <= c.shown < n_in or not 0 < c.rcond_min < 1:
+        raise ValueError(f"{name}: a ConditionCheck needs a scalar second output, an input to show and "
+                         f"rcond_min in (0, 1), got {m.function.numel_out(1)} entries, {c.shown}, {c.rcond_min}")
+    return [f"  if (!(rc >= {float(c.rcond_min)!r})) {{",
+            (f"    cm_raise_ill_conditioned(\"{name}\", arg[{c.shown}], {m.function.numel_in(c.shown)}, rc, "
+             f"{float(c.rcond_min)!r}, names, {n_in});"),
+            "    Py_DECREF(result); return NULL;",
+            "  }"]
 
 
 def _module_c(module: str, c_name: str, methods: list[Method]) -> str:
@@ -198,31 +322,39 @@ def _module_c(module: str, c_name: str, methods: list[Method]) -> str:
                        f'METH_FASTCALL | METH_KEYWORDS, "{m.function.name()}({", ".join(m.args)}) in compiled C"}}'
                        for m in methods)
     return "\n".join([
-        _HELPERS, f'#include "{c_name}.h"', f'#include "{c_name}.c"', "", *(_method_c(m) for m in methods), "",
+        _HELPERS, *([_CONDITION_HELPERS] if any(m.condition is not None for m in methods) else []),
+        f'#include "{c_name}.h"', f'#include "{c_name}.c"', "", *(_method_c(m) for m in methods), "",
         f"static PyMethodDef methods[] = {{\n{table},\n  {{NULL, NULL, 0, NULL}}\n}};",
         (f'static struct PyModuleDef moddef = {{PyModuleDef_HEAD_INIT, "{module}", NULL, -1, methods, NULL, NULL, '
         "NULL, NULL};"),
-        f"PyMODINIT_FUNC PyInit_{module}(void) {{", "  import_array();", "  return PyModule_Create(&moddef);",
-        "}", ""])
+        f"PyMODINIT_FUNC PyInit_{module}(void) {{", "  PyObject* from;", "  import_array();",
+        '  from = PyImport_ImportModule("casadi_manip._checks");', "  if (from == NULL) return NULL;",
+        '  cm_NumericalError = PyObject_GetAttrString(from, "NumericalError");', "  Py_DECREF(from);",
+        "  if (cm_NumericalError == NULL) return NULL;",
+        '  from = PyImport_ImportModule("numpy.ma");', "  if (from == NULL) return NULL;",
+        '  cm_MaskedArray = PyObject_GetAttrString(from, "MaskedArray");', "  Py_DECREF(from);",
+        "  if (cm_MaskedArray == NULL) return NULL;", "  return PyModule_Create(&moddef);", "}", ""])
 
 
 def build_fast_module(methods: list[Method], stem: str = "fast"):
     """Generate, compile (cached on disk) and import the extension for ``methods``."""
     lean_methods = [dataclasses.replace(m, function=lean(m.function)) for m in methods]
     for m in lean_methods:
-        if m.function.n_out() != 1:
-            raise ValueError(f"{m.function.name()}: the fast path handles one output")
+        if m.function.n_out() != (1 if m.condition is None else 2):
+            raise ValueError(f"{m.function.name()}: the fast path handles one output (and a reciprocal condition "
+                             "number with a ConditionCheck)")
+    functions = [m.function for m in lean_methods]
     cc = find_compiler()
     includes = (f"-I{sysconfig.get_paths()['include']}", f"-I{np.get_include()}")
     flags = (*STRICT_FLAGS, *includes)
-    key = functions_key([m.function for m in lean_methods], *(m.key() for m in lean_methods),
+    key = functions_key(functions, *(m.key() for m in lean_methods), _WRAPPER_KEY,
                         compiler_id(cc), " ".join(flags), np.__version__, sysconfig.get_config_var("SOABI") or "")
     module = f"cm_{stem}_{key[:16]}"
 
     def write_sources(folder):
         # The wrapper includes the model code: one translation unit, so the compiler
         # can inline the generated functions into the wrappers.
-        generate_c([m.function for m in lean_methods], f"{module}_model", folder)
+        generate_c(functions, f"{module}_model", folder)
         wrapper = folder / f"{module}.c"
         wrapper.write_text(_module_c(module, f"{module}_model", lean_methods))
         return [wrapper]

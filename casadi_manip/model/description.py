@@ -12,10 +12,11 @@ import math
 
 import numpy as np
 
+from .._checks import as_array, as_float, as_instance, as_int
 from .dh import DHRow, Rail
 from .parameters import Parameters
 from .robot import Robot
-from .tree import Body
+from .tree import Body, as_items
 
 __all__ = ["DHLink", "RailBase", "RobotDescription", "dh_rotation", "paper_robot"]
 
@@ -49,17 +50,11 @@ class DHLink:
 
     def __post_init__(self) -> None:
         for name in ("a", "alpha", "d", "theta_offset", "mass"):
-            v = getattr(self, name)
-            if not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise ValueError(f"DHLink.{name} must be a finite number, got {v!r}")
+            object.__setattr__(self, name, as_float(getattr(self, name), f"DHLink.{name}"))
         if self.mass < 0:
             raise ValueError(f"DHLink.mass must be non-negative, got {self.mass}")
-        com = np.asarray(self.com, dtype=float)
-        inertia = np.asarray(self.inertia, dtype=float)
-        if com.shape != (3,) or not np.all(np.isfinite(com)):
-            raise ValueError(f"DHLink.com must be 3 finite numbers, got {self.com!r}")
-        if inertia.shape != (3, 3) or not np.all(np.isfinite(inertia)):
-            raise ValueError("DHLink.inertia must be a finite 3x3 matrix")
+        com = as_array(self.com, (3,), "DHLink.com")
+        inertia = as_array(self.inertia, (3, 3), "DHLink.inertia")
         if not np.allclose(inertia, inertia.T, atol=1e-14):
             raise ValueError("DHLink.inertia must be symmetric")
         if np.linalg.eigvalsh(inertia).min() < -1e-14:
@@ -86,10 +81,15 @@ class RailBase:
     com_height: float
 
     def __post_init__(self) -> None:
-        if not isinstance(self.n_wheels, int) or self.n_wheels < 1:
+        if isinstance(self.n_wheels, bool) or not isinstance(self.n_wheels, int) or self.n_wheels < 1:
             raise ValueError(f"RailBase.n_wheels must be a positive integer, got {self.n_wheels!r}")
+        for name in ("wheel_radius", "wheel_mass", "wheel_inertia", "chassis_mass", "height", "com_height"):
+            object.__setattr__(self, name, as_float(getattr(self, name), f"RailBase.{name}"))
         if not self.wheel_radius > 0:
             raise ValueError(f"RailBase.wheel_radius must be positive, got {self.wheel_radius}")
+        for name in ("wheel_mass", "wheel_inertia", "chassis_mass"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"RailBase.{name} must be non-negative, got {getattr(self, name)}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -109,10 +109,22 @@ class RobotDescription:
     gravity: float = 9.81
 
     def __post_init__(self) -> None:
-        if not 1 <= self.n_dynamic_links <= len(self.arm):
+        if not isinstance(self.name, str) or not self.name:
+            raise ValueError(f"RobotDescription.name must be a non-empty string, got {self.name!r}")
+        as_instance(self.base, RailBase, "RobotDescription.base")
+        arm = as_items(self.arm, "RobotDescription.arm")
+        for i, link in enumerate(arm):
+            as_instance(link, DHLink, f"RobotDescription.arm[{i}]")
+        object.__setattr__(self, "arm", arm)
+        if not arm:
+            raise ValueError("RobotDescription.arm must have at least one DHLink")
+        try:
+            as_int(self.n_dynamic_links, "n_dynamic_links", minimum=1, maximum=len(arm))
+        except ValueError:
             raise ValueError(
-                f"n_dynamic_links must be between 1 and {len(self.arm)}, got {self.n_dynamic_links}"
-            )
+                f"n_dynamic_links must be an integer between 1 and {len(arm)}, got {self.n_dynamic_links!r}"
+            ) from None
+        object.__setattr__(self, "gravity", as_float(self.gravity, "RobotDescription.gravity"))
 
     @property
     def n_joints(self) -> int:

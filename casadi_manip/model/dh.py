@@ -22,7 +22,8 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from .tree import Body, Joint, Tool, body_from_parameters, transform, transform_parameters
+from .._checks import as_array, as_float
+from .tree import Body, Joint, Tool, as_items, body_from_parameters, transform, transform_parameters
 
 __all__ = ["CONVENTIONS", "DHRow", "Rail", "dh_tree"]
 
@@ -69,10 +70,8 @@ class DHRow:
 
     def __post_init__(self) -> None:
         for field in ("a", "alpha", "d", "theta"):
-            v = getattr(self, field)
-            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not math.isfinite(v):
-                raise ValueError(f"DHRow.{field} must be a finite number, got {v!r}")
-        if self.kind not in ("revolute", "prismatic"):
+            object.__setattr__(self, field, as_float(getattr(self, field), f"DHRow.{field}"))
+        if not isinstance(self.kind, str) or self.kind not in ("revolute", "prismatic"):
             raise ValueError(f"DHRow.kind must be 'revolute' or 'prismatic', got {self.kind!r}")
 
 
@@ -95,9 +94,14 @@ class Rail:
     name: str = "rail"
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.wheel_radius, (int, float)) and self.wheel_radius > 0
-                and math.isfinite(self.wheel_radius)):
-            raise ValueError(f"Rail.wheel_radius must be positive and finite, got {self.wheel_radius!r}")
+        try:
+            as_float(self.wheel_radius, "Rail.wheel_radius", low=0.0, low_open=True)
+        except ValueError:
+            raise ValueError(f"Rail.wheel_radius must be positive and finite, got {self.wheel_radius!r}") from None
+        for field in ("mass", "armature", "height", "com_height"):
+            object.__setattr__(self, field, as_float(getattr(self, field), f"Rail.{field}",
+                                                     low=0.0 if field in ("mass", "armature") else None))
+        object.__setattr__(self, "axis", tuple(as_array(self.axis, (3,), "Rail.axis")))
 
     def joint(self) -> Joint:
         return Joint(self.name, "prismatic", -1, np.eye(4), np.asarray(self.axis, dtype=float),
@@ -147,20 +151,22 @@ def dh_tree(rows: Sequence, convention: str = "standard", *, name: str = "dh_rob
     tool : str
         Name of the tool frame, at the last DH frame.
     """
-    if convention not in CONVENTIONS:
+    if not isinstance(convention, str) or convention not in CONVENTIONS:
         raise ValueError(f"unknown DH convention {convention!r}; expected one of {list(CONVENTIONS)}")
     if isinstance(rows, (str, bytes)) or not isinstance(rows, Sequence) or not rows:
-        raise ValueError("rows must be a non-empty sequence of DH rows")
+        raise ValueError(f"rows must be a non-empty sequence of DH rows, got {type(rows).__name__}")
     rows = [_row(r, i) for i, r in enumerate(rows)]
     n = len(rows)
     if masses is not None and bodies is not None:
         raise ValueError("give masses or bodies, not both")
+    if not isinstance(tool, str) or not tool:
+        raise ValueError(f"tool must be the non-empty name of the tool frame, got {tool!r}")
     if bodies is None:
-        masses = [0.0] * n if masses is None else list(masses)
+        masses = [0.0] * n if masses is None else as_items(masses, "masses")
         if len(masses) != n:
             raise ValueError(f"masses must have {n} entries, one per DH row, got {len(masses)}")
         bodies = [Body(f"link{i + 1}", m) for i, m in enumerate(masses)]
-    bodies = list(bodies)
+    bodies = as_items(bodies, "bodies")
     if len(bodies) != n or not all(isinstance(b, Body) for b in bodies):
         raise ValueError(f"bodies must be {n} casadi_manip Body objects, one per DH row")
     joints: list[Joint] = []
@@ -174,9 +180,7 @@ def dh_tree(rows: Sequence, convention: str = "standard", *, name: str = "dh_rob
         before = trans(z=base.height)
         offset = 1
     elif base is not None:
-        placement = np.array(base, dtype=float)
-        if placement.shape != (4, 4) or not np.all(np.isfinite(placement)):
-            raise ValueError("base must be a Rail or a finite 4x4 transform")
+        placement = as_array(base, (4, 4), "base (a Rail or a 4x4 transform)")
     for i, row in enumerate(rows):
         pre, post = _split(row, convention)
         parent = offset + i - 1

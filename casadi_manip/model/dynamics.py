@@ -7,6 +7,12 @@ kinematic tree, recursive algorithms) and
 variants).  Its Functions (see :data:`FUNCTION_SIGNATURES`) are built once, from one
 :class:`~casadi_manip.model.lagrangian.EquationsOfMotion`; the Christoffel
 ``coriolis_matrix`` and the ``regressor`` are built only on first use.
+
+Every numpy method checks its result: finite inputs that produce NaN or inf (an
+overflow) raise :class:`~casadi_manip.NumericalError` naming the Function and its inputs,
+and the methods that solve with the mass matrix (``forward_dynamics``,
+``state_derivative`` and the linearization) also raise it where ``D(q)`` is singular or
+ill-conditioned: reciprocal condition number below :data:`RCOND_MIN`.
 """
 
 from __future__ import annotations
@@ -17,10 +23,19 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._checks import as_vector, as_wrench
-from .lagrangian import EquationsOfMotion
+from .._checks import NumericalError, as_instance, as_vector, as_wrench, check_finite
+from .lagrangian import EquationsOfMotion, spd_reciprocal_condition
 
-__all__ = ["FUNCTION_SIGNATURES", "DynamicsModel", "FunctionTable", "deinterleave", "interleave"]
+__all__ = ["FUNCTION_SIGNATURES", "RCOND_MIN", "DynamicsModel", "FunctionTable", "as_model", "check_mass_matrix",
+           "deinterleave", "interleave"]
+
+#: Smallest reciprocal condition number ``1 / (|D|_1 |D^-1|_1)`` of the mass matrix (0 where
+#: ``D`` is not positive definite; :func:`~.lagrangian.spd_reciprocal_condition`) that the
+#: methods solving with it accept, interpreted and compiled.  Below it, ``D^-1`` amplifies
+#: the rounding of ``D`` (about ``1e-16`` of it) beyond ``1e-4`` of the result: a joint that
+#: moves (almost) no inertia at this configuration, such as a link with no inertia about an
+#: axis it turns about.
+RCOND_MIN = 1e-12
 
 #: name -> (inputs, outputs) of every dynamics Function of a model.
 FUNCTION_SIGNATURES = {
@@ -50,6 +65,27 @@ def deinterleave(x: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     return x[0::2], x[1::2]
 
 
+def check_mass_matrix(rcond: float, q: np.ndarray, function: str, inputs: tuple[str, ...] = ()) -> None:
+    """Raise :class:`~casadi_manip.NumericalError` if ``rcond``, the reciprocal condition of
+    the mass matrix at ``q`` (``mass_matrix_rcond``), is below :data:`RCOND_MIN`."""
+    if not rcond >= RCOND_MIN:
+        raise NumericalError(
+            f"{function}: the mass matrix is singular or ill-conditioned at q={np.asarray(q).tolist()} "
+            f"(reciprocal condition {rcond:.3g} < {RCOND_MIN:g}), so the accelerations are not defined there: "
+            "a joint moves (almost) no inertia in this configuration; give the bodies it moves inertia "
+            "about its axis", function, inputs)
+
+
+#: The Functions that solve with the mass matrix.
+_SOLVING = ("forward_dynamics", "state_derivative", "linearization")
+#: Function input names that the numpy methods call otherwise.
+_ARGUMENT_NAMES = {"F": "wrench"}
+
+
+def _argument_names(fn: ca.Function) -> tuple[str, ...]:
+    return tuple(_ARGUMENT_NAMES.get(n, n) for n in fn.name_in())
+
+
 class FunctionTable(dict):
     """A dict of named Functions in which some entries are built on first access."""
 
@@ -75,6 +111,10 @@ class DynamicsModel:
     Subclasses set ``self.n_dof``, ``self.model``, ``self.parameter_names`` and the
     nominal ``self._p0``, then call :meth:`_build_dynamics` with the equations of motion
     and the SX of the tool point.
+
+    ``check_functions`` holds ``mass_matrix_rcond(q, p) -> rcond``, the reciprocal
+    condition of ``D`` that the methods solving with it compare with :data:`RCOND_MIN`,
+    and those Functions with ``rcond`` as one more output (built on first use).
     """
 
     n_dof: int
@@ -109,6 +149,19 @@ class DynamicsModel:
         xdot[1::2] = qdd
         add("state_derivative", [x, e.tau, e.F, e.p], [xdot])
         add("linearization", [x, e.tau, e.F, e.p], [ca.jacobian(xdot, x), ca.jacobian(xdot, e.tau)])
+        # The reciprocal condition of D, and the Functions that solve with D with it as one
+        # more output (one call for the numpy methods' check); built on first use.
+        rcond = {"mass_matrix_rcond": lambda: ca.Function("mass_matrix_rcond", [e.q, e.p],
+                                                          [spd_reciprocal_condition(e.D)], ["q", "p"], ["rcond"])}
+        self.check_functions = FunctionTable({**rcond, **{name: (lambda name=name: self._append_rcond(name))
+                                                         for name in _SOLVING}})
+
+    def _append_rcond(self, name: str) -> ca.Function:
+        fn = self.functions[name]
+        ins = fn.sx_in() if fn.is_a("SXFunction") else fn.mx_in()
+        q = ins[0][0::2] if fn.name_in(0) == "x" else ins[0]
+        rcond = self.check_functions["mass_matrix_rcond"](q, ins[-1])
+        return ca.Function(name, ins, [*fn.call(ins), rcond], fn.name_in(), [*fn.name_out(), "rcond"])
 
     def _function(self, name: str, inputs: list, outputs: list) -> ca.Function:
         names_in, names_out = FUNCTION_SIGNATURES.get(name, (None, None))
@@ -150,9 +203,25 @@ class DynamicsModel:
     def _q(self, q, name: str = "q") -> np.ndarray:
         return as_vector(q, self.n_dof, name)
 
-    def _eval(self, name: str, *args) -> list[np.ndarray]:
-        out = self.functions[name].call(list(args))
-        return [np.array(o) for o in out]
+    def _eval(self, name: str, *args, inputs: tuple[str, ...] | None = None) -> list[np.ndarray]:
+        """The outputs of Function ``name`` at ``args``; NumericalError if one is not finite,
+        naming the ``inputs`` (default: the method arguments, ``wrench`` for ``F``)."""
+        fn = self.functions[name]
+        out = [np.array(o) for o in fn.call(list(args))]
+        check_finite(out, name, inputs or _argument_names(fn))
+        return out
+
+    def _eval_solving(self, name: str, *args, inputs: tuple[str, ...] | None = None) -> list[np.ndarray]:
+        """:meth:`_eval` of a Function that solves with ``D(q)`` (``forward_dynamics``,
+        ``state_derivative``, ``linearization``), after checking ``D`` with
+        :func:`check_mass_matrix` at the same call."""
+        fn = self.check_functions[name]
+        *out, rcond = (np.array(o) for o in fn.call(list(args)))
+        inputs = inputs or _argument_names(fn)
+        q = args[0][0::2] if fn.name_in(0) == "x" else args[0]
+        check_mass_matrix(float(rcond.item()), q, name, inputs)
+        check_finite(out, name, inputs)
+        return out
 
     def mass_matrix(self, q: ArrayLike, p: ArrayLike | None = None) -> np.ndarray:
         """Inertia matrix ``D(q)``, shape ``(n_dof, n_dof)``, symmetric positive definite."""
@@ -184,10 +253,11 @@ class DynamicsModel:
         """``qdd = D^-1 (tau - C qd - G - J^T F)``, shape ``(n_dof,)``.
 
         ``wrench`` is ``F = (Fx, Fy, Fz, Mx, My, Mz)`` in world axes at the wrench point,
-        the load the motors bear (default none).
+        the load the motors bear (default none).  Raises :class:`~casadi_manip.NumericalError`
+        where ``D(q)`` is singular or ill-conditioned (:data:`RCOND_MIN`) or the result overflows.
         """
         args = self._q(q), self._q(qd, "qd"), self._q(tau, "tau"), as_wrench(wrench), self._params(p)
-        return self._eval("forward_dynamics", *args)[0].ravel()
+        return self._eval_solving("forward_dynamics", *args)[0].ravel()
 
     def inverse_dynamics(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, wrench: ArrayLike | None = None,
                          p: ArrayLike | None = None) -> np.ndarray:
@@ -207,6 +277,14 @@ class DynamicsModel:
 
     def state_derivative(self, x: ArrayLike, u: ArrayLike, wrench: ArrayLike | None = None,
                          p: ArrayLike | None = None) -> np.ndarray:
-        """``f(x, u)`` of Eq. 36 with the interleaved state ``x = (q1, qd1, ...)``."""
+        """``f(x, u)`` of Eq. 36 with the interleaved state ``x = (q1, qd1, ...)``; the checks of
+        :meth:`forward_dynamics`."""
         args = as_vector(x, self.n_state, "x"), self._q(u, "u"), as_wrench(wrench), self._params(p)
-        return self._eval("state_derivative", *args)[0].ravel()
+        return self._eval_solving("state_derivative", *args)[0].ravel()
+
+
+def as_model(robot, name: str = "robot") -> DynamicsModel:
+    """``robot`` if it is a model: a :class:`DynamicsModel` (``Robot`` or
+    ``MobileManipulator``, with its ``functions`` and ``n_dof``), else ``ValueError``
+    naming ``name``."""
+    return as_instance(robot, DynamicsModel, name)

@@ -11,7 +11,8 @@ import dataclasses
 
 import casadi as ca
 
-__all__ = ["EquationsOfMotion", "christoffel_matrix", "equations_of_motion", "ldl", "spd_solve"]
+__all__ = ["EquationsOfMotion", "christoffel_matrix", "equations_of_motion", "ldl", "spd_reciprocal_condition",
+           "spd_solve"]
 
 
 def christoffel_matrix(D: ca.SX, q: ca.SX, qd: ca.SX) -> ca.SX:
@@ -59,8 +60,12 @@ def spd_solve(M: ca.SX, b: ca.SX) -> ca.SX:
 
     Never forms ``M^-1`` (docs/conventions.md).
     """
-    n = M.shape[0]
-    L, inv_d = ldl(M)
+    return _ldl_solve(*ldl(M), b)
+
+
+def _ldl_solve(L: list[list[ca.SX]], inv_d: list[ca.SX], b: ca.SX) -> ca.SX:
+    """``x`` with ``L D L^T x = b`` (a vector ``b``), from the factors of :func:`ldl`."""
+    n = len(inv_d)
     y: list[ca.SX] = [None] * n
     for i in range(n):
         yi = b[i]
@@ -74,6 +79,20 @@ def spd_solve(M: ca.SX, b: ca.SX) -> ca.SX:
             xi -= L[k][i] * x[k]
         x[i] = xi
     return ca.vertcat(*x)
+
+
+def spd_reciprocal_condition(M: ca.SX) -> ca.SX:
+    """``1 / (|M|_1 |M^-1|_1)`` of a symmetric SX matrix, through :func:`ldl` (``M^-1`` column
+    by column); 0 where a pivot is not positive, that is where ``M`` is not (numerically)
+    positive definite, and where the product overflows."""
+    n = M.shape[0]
+    L, inv_d = ldl(M)
+    inverse = ca.horzcat(*(_ldl_solve(L, inv_d, ca.DM.eye(n)[:, j]) for j in range(n)))
+    norm = ca.mmax(ca.sum1(ca.fabs(M))) * ca.mmax(ca.sum1(ca.fabs(inverse)))
+    positive = inv_d[0] > 0
+    for v in inv_d[1:]:
+        positive = ca.logic_and(positive, v > 0)
+    return ca.if_else(ca.logic_and(positive, norm < ca.inf), 1 / norm, 0)
 
 
 @dataclasses.dataclass(frozen=True)

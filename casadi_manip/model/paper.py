@@ -15,7 +15,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._checks import as_vector
+from .._checks import as_choice, as_float, as_instance, as_positive, as_vector
 from .description import RobotDescription, paper_robot
 from .dynamics import DynamicsModel, deinterleave, interleave
 from .kinematics import chain_frames, geometric_jacobian, pose_from_transform
@@ -26,6 +26,8 @@ from .urdf import to_urdf
 from .variants import PaperReading, resolve_variant, variant_names
 
 __all__ = [
+    "EULER_COS_MIN",
+    "EULER_COS_WARN",
     "F_HAT0_EQ66",
     "GAMMA_EQ65",
     "LAMBDA_EQ65",
@@ -46,6 +48,14 @@ GAMMA_EQ65 = np.array([0.001, 0.002, 0.001, 1.0, 0.005, 0.005])
 F_HAT0_EQ66 = np.full(6, 2.25)
 #: Eq. 62: initial joint angles of the Section 4.2 scenarios.
 Q0_EQ62 = np.full(4, 0.1)
+#: :meth:`MobileManipulator.tool_jacobian` warns (:class:`SingularityWarning`) where
+#: ``cos(theta)`` of the tool's Z-Y-X angles is below this: the rows of ``psi`` and ``phi``
+#: grow as ``1 / cos(theta)``, here more than ``1e4`` times the geometric Jacobian's.
+EULER_COS_WARN = 1e-4
+#: ... and raises :class:`SingularConfigurationError` below this: ``cos(theta)`` is computed
+#: to about ``1e-16``, so its relative error, and that of the angle rows, exceeds ``1e-8``;
+#: at ``cos(theta) = 0`` (``theta = +-pi/2``) ``psi`` and ``phi`` are not defined at all.
+EULER_COS_MIN = 1e-8
 
 
 def is_paper_robot(robot) -> bool:
@@ -56,11 +66,13 @@ def is_paper_robot(robot) -> bool:
 
 
 class SingularConfigurationError(ValueError):
-    """Eq. 11 asked for at a configuration where ``J J^T`` is (numerically) singular."""
+    """Eq. 11 asked for at a configuration where ``J J^T`` is (numerically) singular, or the
+    analytical Jacobian at the Euler-angle singularity (``cos(theta) < EULER_COS_MIN``)."""
 
 
 class SingularityWarning(UserWarning):
-    """Damped least squares used close to a singular configuration."""
+    """Close to a singular configuration: damped least squares, or an analytical Jacobian
+    near the Euler-angle singularity."""
 
 
 class MobileManipulator(DynamicsModel):
@@ -107,11 +119,10 @@ class MobileManipulator(DynamicsModel):
 
     def __init__(self, model: str | PaperReading = "consistent", params: Parameters | None = None,
                  description: RobotDescription | None = None) -> None:
-        if params is not None and not isinstance(params, Parameters):
-            raise ValueError(f"params must be a casadi_manip.Parameters, got {type(params).__name__}")
-        if description is not None and not isinstance(description, RobotDescription):
-            raise ValueError(f"description must be a casadi_manip.RobotDescription, got "
-                             f"{type(description).__name__}")
+        if params is not None:
+            as_instance(params, Parameters, "params")
+        if description is not None:
+            as_instance(description, RobotDescription, "description")
         self.model, variant = resolve_variant(model)
         if description is not None and not variant.rigid_body:
             raise ValueError(f"a custom description needs model='consistent', got {self.model!r}")
@@ -187,24 +198,44 @@ class MobileManipulator(DynamicsModel):
         docs/conventions.md); ``form="printed"`` evaluates the paper's Eqs. 1-6 as
         printed, repaired where the extraction garbled them (paper robot only).
         """
+        as_choice(form, "form", ("standard", "printed"))
         if form == "standard":
             return self._eval("tool_pose", self._q7(q7))[0].ravel()
-        if form == "printed":
-            if "tool_pose_printed" not in self.functions:
-                raise ValueError("form='printed' exists only for the paper's robot")
-            return self._eval("tool_pose_printed", self._q7(q7))[0].ravel()
-        raise ValueError(f"form must be 'standard' or 'printed', got {form!r}")
+        if "tool_pose_printed" not in self.functions:
+            raise ValueError("form='printed' exists only for the paper's robot")
+        return self._eval("tool_pose_printed", self._q7(q7))[0].ravel()
 
     def tool_jacobian(self, q7: ArrayLike) -> np.ndarray:
-        """Analytical Jacobian of Eq. 7, ``d pose / d q7``, shape ``(6, n_joints)``."""
-        return self._eval("tool_jacobian", self._q7(q7))[0]
+        """Analytical Jacobian of Eq. 7, ``d pose / d q7``, shape ``(6, n_joints)``.
+
+        Its ``psi`` and ``phi`` rows grow as ``1 / cos(theta)`` towards the Euler-angle
+        singularity ``theta = +-pi/2`` (the tool's X axis vertical), a singularity of the
+        angles, not of the arm: it warns with :class:`SingularityWarning` where ``cos(theta)
+        < EULER_COS_WARN`` and raises :class:`SingularConfigurationError` where ``cos(theta)
+        < EULER_COS_MIN``, whose rows would be rounding noise (``1e16`` at ``theta = pi/2``
+        exactly).  :meth:`geometric_jacobian` has no such singularity.
+        """
+        q7 = self._q7(q7)
+        R = self._eval("tool_transform", q7)[0]
+        cos_theta = float(np.hypot(R[0, 0], R[1, 0]))
+        if cos_theta < EULER_COS_MIN:
+            raise SingularConfigurationError(
+                f"the analytical Jacobian is not defined at q7={q7.tolist()}: the tool is at the Euler-angle "
+                f"singularity (cos(theta) = {cos_theta:.2e} < {EULER_COS_MIN:g}), where psi and phi are not "
+                "defined; use geometric_jacobian, which has no such singularity")
+        if cos_theta < EULER_COS_WARN:
+            warnings.warn(f"near the Euler-angle singularity (cos(theta) = {cos_theta:.2e} < {EULER_COS_WARN:g}): "
+                          f"the psi and phi rows of the analytical Jacobian are amplified {1 / cos_theta:.2g} times",
+                          SingularityWarning, stacklevel=2)
+        return self._eval("tool_jacobian", q7)[0]
 
     def geometric_jacobian(self, q7: ArrayLike) -> np.ndarray:
         """Geometric Jacobian ``[v; omega]`` of the tool, shape ``(6, n_joints)``."""
         return self._eval("tool_geometric_jacobian", self._q7(q7))[0]
 
     def manipulability(self, q7: ArrayLike) -> float:
-        """Yoshikawa's measure ``sqrt(det(J J^T))`` of the analytical Jacobian."""
+        """Yoshikawa's measure ``sqrt(det(J J^T))`` of the analytical Jacobian (the checks of
+        :meth:`tool_jacobian`)."""
         sigma = np.linalg.svd(self.tool_jacobian(q7), compute_uv=False)
         return float(np.prod(sigma))
 
@@ -221,9 +252,21 @@ class MobileManipulator(DynamicsModel):
             squares ``J^T (J J^T + damping^2 I)^-1``; it warns with
             :class:`SingularityWarning` where ``sigma_min(J) < damping``, since the
             result there no longer achieves ``pdot`` exactly.
+        damping : float
+            Positive and finite (``"dls"``).
+        rcond : float
+            In ``(0, 1)`` (``"pinv"``).
+
+        Raises
+        ------
+        SingularConfigurationError
+            Also at the Euler-angle singularity (:meth:`tool_jacobian`).
         """
         q7 = self._q7(q7)
         pdot = as_vector(pdot, 6, "pdot")
+        as_choice(method, "method", ("pinv", "dls"))
+        damping = as_positive(damping, "damping")
+        rcond = as_float(rcond, "rcond", low=0.0, high=1.0, low_open=True, high_open=True)
         sigma = np.linalg.svd(self.tool_jacobian(q7), compute_uv=False)
         if method == "pinv":
             if sigma[-1] < rcond * sigma[0]:
@@ -231,13 +274,9 @@ class MobileManipulator(DynamicsModel):
                     f"J J^T is singular at q7={q7.tolist()} (sigma_min/sigma_max = "
                     f"{sigma[-1] / sigma[0]:.2e} < rcond={rcond:g}); use method='dls'")
             return self._eval("inverse_velocity", q7, pdot)[0].ravel()
-        if method == "dls":
-            if not (np.isfinite(damping) and damping > 0):
-                raise ValueError(f"damping must be positive and finite, got {damping}")
-            if sigma[-1] < damping:
-                warnings.warn(f"near a singular configuration (sigma_min(J) = {sigma[-1]:.2e} < "
-                              f"damping = {damping:g}): the damped solution does not achieve pdot "
-                              "exactly", SingularityWarning, stacklevel=2)
-            return self._eval("inverse_velocity_dls", q7, pdot, float(damping))[0].ravel()
-        raise ValueError(f"method must be 'pinv' or 'dls', got {method!r}")
+        if sigma[-1] < damping:
+            warnings.warn(f"near a singular configuration (sigma_min(J) = {sigma[-1]:.2e} < "
+                          f"damping = {damping:g}): the damped solution does not achieve pdot "
+                          "exactly", SingularityWarning, stacklevel=2)
+        return self._eval("inverse_velocity_dls", q7, pdot, damping)[0].ravel()
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
-import math
+import os
 import sys
 from pathlib import Path
 from typing import Any
@@ -13,15 +13,24 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - exercised on Python 3.10 only
     import tomli as tomllib
 
-__all__ = ["MAX_TOML_BYTES", "Parameters", "read_toml"]
+from .._checks import as_float
+
+__all__ = ["MAX_PARAMETER", "MAX_TOML_BYTES", "Parameters", "read_toml"]
 
 #: Largest parameter file read [bytes]: a parameter file is a few lines.
 MAX_TOML_BYTES = 1_000_000
+#: Largest magnitude of a parameter (SI units).  The energies and the mass matrix multiply
+#: up to four parameters (a mass, two lengths and ``g``), which stay below ``1e200``: a
+#: state up to ``1e50`` then still gives finite results, and no robot is within tens of
+#: orders of magnitude of it.  Beyond it the results overflow (:class:`NumericalError`).
+MAX_PARAMETER = 1e50
 
 
 def read_toml(path: str | Path) -> dict[str, Any]:
     """The table of a TOML file: a regular file below :data:`MAX_TOML_BYTES`, else
     ``ValueError`` naming the file and the problem."""
+    if not isinstance(path, (str, os.PathLike)):
+        raise ValueError(f"the parameter file must be a path, got {type(path).__name__} {path!r:.60}")
     path = Path(path)
     try:
         if not path.is_file():
@@ -67,7 +76,8 @@ class Parameters:
     ------
     ValueError
         If a field is not a finite real number, if a mass, ``g``, ``r``, ``a2`` or
-        ``a3`` is not positive, or if an inertia or another length is negative.
+        ``a3`` is not positive, if an inertia or another length is negative, or if a
+        field is larger than :data:`MAX_PARAMETER`.
 
     Examples
     --------
@@ -102,25 +112,14 @@ class Parameters:
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                try:
-                    import numpy as np
-
-                    ok = isinstance(value, np.floating | np.integer)
-                except ImportError:  # pragma: no cover
-                    ok = False
-                if not ok:
-                    raise ValueError(
-                        f"Parameters.{f.name} must be a real number, got {value!r}"
-                    )
-            value = float(value)
-            if not math.isfinite(value):
-                raise ValueError(f"Parameters.{f.name} must be finite, got {value}")
+            value = as_float(getattr(self, f.name), f"Parameters.{f.name}")
             if f.name in _POSITIVE and value <= 0.0:
                 raise ValueError(f"Parameters.{f.name} must be positive, got {value}")
             if f.name in _NONNEGATIVE and value < 0.0:
                 raise ValueError(f"Parameters.{f.name} must be non-negative, got {value}")
+            if value > MAX_PARAMETER:
+                raise ValueError(f"Parameters.{f.name} must be at most {MAX_PARAMETER:g} (the energies would "
+                                 f"overflow), got {value}")
             object.__setattr__(self, f.name, value)
 
     # ------------------------------------------------------------------ helpers

@@ -19,13 +19,13 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._checks import as_vector
+from .._checks import NumericalError, as_array, as_vector
 from .dh import dh_tree
 from .dynamics import DynamicsModel
 from .lagrangian import assemble, spd_solve
 from .parameters import read_toml
 from .rnea import aba, crba, forward_kinematics, kinetic_potential_energy, rnea, tool_load
-from .tree import N_BODY_PARAMETERS, PARAMETER_NAMES, Body, Joint, Tool, body_from_parameters
+from .tree import N_BODY_PARAMETERS, PARAMETER_NAMES, Body, Joint, Tool, as_items, body_from_parameters
 from .urdf import parse_urdf, to_urdf
 
 __all__ = ["Robot"]
@@ -89,7 +89,7 @@ class Robot(DynamicsModel):
                  gravity: ArrayLike = _GRAVITY, base: ArrayLike | None = None) -> None:
         if not isinstance(name, str) or not name:
             raise ValueError(f"name must be a non-empty string, got {name!r}")
-        joints, bodies = tuple(joints), tuple(bodies)
+        joints, bodies = as_items(joints, "joints"), as_items(bodies, "bodies")
         if not joints:
             raise ValueError("a robot needs at least one movable joint")
         for i, j in enumerate(joints):
@@ -111,9 +111,7 @@ class Robot(DynamicsModel):
         self.model = name
         self.joints, self.bodies, self.tool = joints, bodies, tool
         self.gravity = as_vector(gravity, 3, "gravity")
-        self.base = np.eye(4) if base is None else np.array(base, dtype=float)
-        if self.base.shape != (4, 4) or not np.all(np.isfinite(self.base)):
-            raise ValueError("base must be a finite 4x4 transform")
+        self.base = np.eye(4) if base is None else np.array(as_array(base, (4, 4), "base"))
         self.n_dof = len(joints)
         self.joint_names = tuple(names)
         self.parameter_names = tuple(f"{n}_{b.name}" for b in bodies for n in PARAMETER_NAMES)
@@ -214,8 +212,13 @@ class Robot(DynamicsModel):
         semidefinite)."""
         p = as_vector(p, self.n_params, "p")
         k = N_BODY_PARAMETERS
-        bodies = [body_from_parameters(b.name, p[k * i:k * i + k]) for i, b in enumerate(self.bodies)]
-        return Robot(self.name, self.joints, bodies, self.tool, self.gravity, self.base)
+        try:
+            bodies = [body_from_parameters(b.name, p[k * i:k * i + k]) for i, b in enumerate(self.bodies)]
+            return Robot(self.name, self.joints, bodies, self.tool, self.gravity, self.base)
+        except NumericalError as exc:
+            raise NumericalError(f"p does not describe a valid robot: {exc}", exc.function, exc.inputs) from None
+        except ValueError as exc:
+            raise ValueError(f"p does not describe a valid robot: {exc}") from None
 
     def parameters_from_toml(self, path: str | Path) -> np.ndarray:
         """The nominal ``p`` with the entries of a TOML file's ``[parameters]`` table

@@ -18,8 +18,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Iterable
 
 import numpy as np
+
+from .._checks import as_array
 
 __all__ = [
     "JOINT_KINDS",
@@ -28,6 +31,7 @@ __all__ = [
     "Body",
     "Joint",
     "Tool",
+    "as_items",
     "body_from_parameters",
     "body_parameters",
     "check_inertia",
@@ -43,22 +47,26 @@ N_BODY_PARAMETERS = len(PARAMETER_NAMES)
 _TOL = 1e-10  # relative tolerance of the physical-consistency checks
 
 
+def as_items(value, name: str) -> tuple:
+    """``value`` (a list, tuple or other iterable, not a string) as a tuple, else
+    ``ValueError`` naming ``name``."""
+    if isinstance(value, (str, bytes, dict)) or not isinstance(value, Iterable):
+        raise ValueError(f"{name} must be a sequence, got {type(value).__name__} {value!r:.60}")
+    return tuple(value)
+
+
 def _finite(value, shape, what: str) -> np.ndarray:
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{what} must be numeric, got {value!r}") from None
-    if arr.shape != shape:
-        raise ValueError(f"{what} must have shape {shape}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{what} must be finite, got {arr.tolist()}")
-    return arr
+    """A finite real array of ``shape`` (a copy), else ``ValueError`` naming ``what``."""
+    return np.array(as_array(value, shape, what))
 
 
 def _real(value, what: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{what} must be a real number, got {value!r}")
-    return float(value)
+        raise ValueError(f"{what} must be a real number, got {value!r:.60}")
+    try:
+        return float(value)
+    except OverflowError:
+        raise ValueError(f"{what} must be a real number within the float range, got {value!r:.60}") from None
 
 
 def transform(R=None, p=None) -> np.ndarray:
@@ -81,7 +89,7 @@ def check_inertia(mass: float, inertia: np.ndarray, what: str, triangle: bool = 
     scale = max(1.0, float(np.abs(inertia).max()))
     if not np.allclose(inertia, inertia.T, rtol=0, atol=_TOL * scale):
         raise ValueError(f"{what}: the inertia tensor must be symmetric, got {inertia.tolist()}")
-    eig = np.linalg.eigvalsh(0.5 * (inertia + inertia.T))
+    eig = _eigvalsh(inertia)
     if eig.min() < -_TOL * scale:
         raise ValueError(f"{what}: the inertia tensor must be positive semidefinite, "
                          f"principal moments {eig.tolist()}")
@@ -90,6 +98,18 @@ def check_inertia(mass: float, inertia: np.ndarray, what: str, triangle: bool = 
         if others < eig[k] - _TOL * scale:
             raise ValueError(f"{what}: the principal moments {eig.tolist()} break the triangle inequality "
                              "(no rigid body has them)")
+
+
+def _eigh(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``eigh`` of the symmetric part of a finite 3x3 matrix, scaled by a power of two first so
+    that entries near the float limit do not overflow."""
+    scale = 2.0 ** math.frexp(max(1.0, float(np.abs(matrix).max())))[1]
+    eig, V = np.linalg.eigh(0.5 * (matrix / scale) + 0.5 * (matrix / scale).T)
+    return eig * scale, V
+
+
+def _eigvalsh(matrix: np.ndarray) -> np.ndarray:
+    return _eigh(matrix)[0]
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -182,6 +202,8 @@ class Body:
     inertia: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((3, 3)))
 
     def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name:
+            raise ValueError(f"a body needs a non-empty name, got {self.name!r}")
         what = f"body {self.name!r}"
         mass = _real(self.mass, f"{what}: mass")
         com = _finite(self.com, (3,), f"{what}: com")
@@ -249,7 +271,17 @@ def body_from_parameters(name: str, pi) -> Body:
     c = pi[1:4] / m if m > 0 else np.zeros(3)
     if m == 0 and np.any(pi[1:4] != 0):
         raise ValueError(f"body {name!r}: a massless body cannot have a first moment {pi[1:4].tolist()}")
-    I_c = _inertia_from(pi) + m * _skew(c) @ _skew(c)
+    I_o = _inertia_from(pi)
+    with np.errstate(over="ignore", invalid="ignore"):
+        I_c = I_o + m * _skew(c) @ _skew(c)
+    if not np.all(np.isfinite(I_c)):
+        raise ValueError(f"body {name!r}: parameters {pi.tolist()} overflow the inertia about the centre of mass")
+    # Shifting to the centre of mass cancels terms of size m |c|^2, which may dwarf I_c:
+    # clip the eigenvalues that rounding at that size made negative.
+    eig, V = _eigh(I_c)
+    rounding = _TOL * max(1.0, float(np.abs(I_o).max()), m * float(c @ c))
+    if -rounding <= eig.min() < -_TOL * max(1.0, float(np.abs(I_c).max())):
+        I_c = V @ np.diag(np.maximum(eig, 0.0)) @ V.T
     return Body(name, m, c, I_c)
 
 
@@ -266,6 +298,11 @@ class Tool:
     placement: np.ndarray = dataclasses.field(default_factory=lambda: np.eye(4))
 
     def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name:
+            raise ValueError(f"a tool needs a non-empty name, got {self.name!r}")
+        if isinstance(self.joint, bool) or not isinstance(self.joint, (int, np.integer)) or self.joint < -1:
+            raise ValueError(f"tool {self.name!r}: joint must be a joint index or -1, got {self.joint!r}")
+        object.__setattr__(self, "joint", int(self.joint))
         placement = _finite(self.placement, (4, 4), f"tool {self.name!r}: placement")
         object.__setattr__(self, "placement", placement)
         placement.setflags(write=False)

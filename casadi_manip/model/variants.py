@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING
 import casadi as ca
 import numpy as np
 
+from .._checks import as_choice, as_float, as_int
 from .kinematics import chain_frames, geometric_jacobian
 from .lagrangian import EquationsOfMotion, equations_of_motion
 from .parameters import Parameters
@@ -78,10 +79,10 @@ class PaperReading:
     rigid_body = False
 
     def __post_init__(self) -> None:
-        if self.inertia_frame not in ("world", "link"):
-            raise ValueError(f"inertia_frame must be 'world' or 'link', got {self.inertia_frame!r}")
-        if not isinstance(self.n_wheels, int) or self.n_wheels < 1:
-            raise ValueError(f"n_wheels must be a positive integer, got {self.n_wheels!r}")
+        for name in ("link2_z", "link3_a3"):
+            object.__setattr__(self, name, as_float(getattr(self, name), name))
+        as_choice(self.inertia_frame, "inertia_frame", ("world", "link"))
+        as_int(self.n_wheels, "n_wheels", minimum=1)
 
     def label(self) -> str:
         """A short description of how this reading differs from the printed text."""
