@@ -69,7 +69,7 @@ def test_cvodes_failure_names_time_and_state():
     (["reproduce", "--eq61", "guess"], "invalid choice"),
     (["controllability", "--tol", "-1"], "tol"),
     (["controllability", "--params"], "expected one argument"),
-    (["montecarlo", "--runs", "ten"], "invalid int"),
+    (["montecarlo", "--runs", "ten"], "argument --runs: --runs must be a positive integer, got 'ten'"),  # gh-12
     (["codegen", "--out", "/dev/null/bundle"], "cannot write"),
     (["montecarlo", "--runs", "2", "--out", "/dev/null/mc"], "cannot write"),
     (["montecarlo", "--runs", "2", "--uncertainty", "3"], "uncertainty"),

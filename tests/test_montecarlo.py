@@ -262,9 +262,11 @@ def test_memory_is_checked_up_front(study, monkeypatch):
     assert study.memory_needed(100) == study.memory_needed(10**9) < 50e6
     per_run = (study.memory_needed(2000, keep_runs=True) - study.memory_needed(1000, keep_runs=True)) / 1000
     assert per_run > 8 * (study.n_params + len(study.controllers) * 3 * study.distribution.n_shots)
-    monkeypatch.setattr(montecarlo, "_available_memory", lambda: 2 * 10**9)
+    from casadi_manip import _budget  # gh-12: one memory check, _budget's
+
+    monkeypatch.setattr(_budget, "available_memory", lambda: 2 * 10**9)
     study.check_memory(10**9)
-    with pytest.raises(ValueError, match=r"runs=10000000 \(--runs\) in chunks of 200 needs about .* GB .* keep_runs"):
+    with pytest.raises(ValueError, match=r"runs=10000000 \(--runs\) in chunks of 200 would need about .* GB .* keep_runs"):
         study.run(10**7, seed=1, keep_runs=True)
     with pytest.raises(ValueError, match="--runs"):
         MonteCarlo(robot=study.robot, distribution=TWO_SHOTS).run(10**7, keep_runs=True)
@@ -407,7 +409,7 @@ def test_run_study_checks_everything_before_compiling(tmp_path, robot, monkeypat
              ((tmp_path / "g", 5, 0), {"robot": robot, "scheduler": "tcp://h:8786", "workers": 2}, "remote"),
              ((tmp_path / "h", 5, 0), {"robot": robot, "scheduler": "local", "workers": 0}, "workers"),
              ((tmp_path / "i", 5, 0), {"robot": robot, "scheduler": " "}, "scheduler"),
-             ((tmp_path / "j", 10**9, 0), {"robot": robot, "chunk": 10**9}, r"--runs\) in chunks of 1000000000 needs")]
+             ((tmp_path / "j", 10**9, 0), {"robot": robot, "chunk": 10**9}, r"--runs\) in chunks of 1000000000 would need")]
     for args, options, message in cases:
         with pytest.raises(ValueError, match=message):
             run_study(*args, progress=None, **options)

@@ -367,9 +367,9 @@ def test_payload_monte_carlo_and_the_command(study, tmp_path, capsys):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["subspace"]["confounded"] == 2  # planar: payload weight and in-plane wrench look alike
     assert summary["monte_carlo"]["runs"] == 6
-    bad = parser.parse_args(["payload", "--runs", "0", "--out", str(tmp_path / "bad")])
-    with pytest.raises(ValueError, match="--runs"):
-        bad.func(bad)
+    with pytest.raises(SystemExit):  # gh-12: refused by the option's type, before any work
+        parser.parse_args(["payload", "--runs", "0", "--out", str(tmp_path / "bad")])
+    assert "--runs must be a positive integer" in capsys.readouterr().err
 
 
 def test_payload_study_rejects_bad_options(pendulum):

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .args import load_robot, robot_parent
+from .args import check_out, load_robot, positive_float, robot_parent
 
 __all__ = ["add_parser", "run"]
 
@@ -12,16 +12,19 @@ def add_parser(sub) -> None:
 
     g = sub.add_parser("codegen", parents=[robot_parent()],
                        help="write a self-contained C bundle: model, controller, closed-loop step")
-    g.add_argument("--out", required=True, help="output folder")
-    g.add_argument("--controller", default="adaptive", choices=list(CONTROLLERS),
-                   help="control law (default adaptive)")
-    g.add_argument("--dt", type=float, default=1e-3, help="fixed step of the example [s] (default 0.001)")
+    g.add_argument("--out", required=True,
+                   help="output folder, replaced as a whole when the bundle is complete (what it held is gone)")
+    g.add_argument("--controller", default="adaptive", choices=list(CONTROLLERS), help="control law")
+    g.add_argument("--dt", type=positive_float("--dt"), default=1e-3,
+                   help="fixed step of the example [s]; its 1 s run takes 1/dt steps, and the memory to "
+                        "generate them is checked first")
     g.set_defaults(func=run)
 
 
 def run(args) -> int:
     from ..codegen.bundle import write_bundle
 
+    check_out(args)
     robot = load_robot(args)
     bundle = write_bundle(args.out, robot, args.controller, dt=args.dt)
     print(f"wrote {bundle.folder}/: casadi_manip_bundle.c/.h, example.c, check_noalloc.c, Makefile, "

@@ -6,9 +6,8 @@ import json
 
 import numpy as np
 
-from .._checks import as_positive
 from ..analysis.gramian import gramian_report
-from .args import joint_vector, load_robot, robot_parent, vector
+from .args import joint_vector, load_robot, nonnegative_float, positive_float, robot_parent, vector
 
 __all__ = ["DEFAULT_SPEED_SCALE", "add_parser", "run", "state_and_input_scales"]
 
@@ -42,17 +41,16 @@ def add_parser(sub) -> None:
                                    "values of the controllability matrix. By default the point is an equilibrium: "
                                    "q0 = the robot's home configuration (the recovered Eq. 39 point "
                                    "0 0.45 0.45 0.45 for the paper's robot), qd0 = 0 and u0 = G(q0).")
-    c.add_argument("--q0", nargs="+", type=vector("--q0"), help="joint positions [rad or m]")
+    c.add_argument("--q0", nargs="+", type=vector("--q0"), help="joint positions [rad or m] (default: the robot's home configuration, see above)")
     c.add_argument("--qd0", nargs="+", type=vector("--qd0"), help="joint rates (default 0)")
     c.add_argument("--u0", nargs="+", type=vector("--u0"),
                    help="joint torques (default G(q0), an equilibrium; the paper's Eq. 39 uses 0)")
-    c.add_argument("--tol", type=float, default=None,
+    c.add_argument("--tol", type=nonnegative_float("--tol"), default=None,
                    help="rank tolerance (default sigma_max * max(n, n m) * eps, numpy's matrix_rank rule)")
-    c.add_argument("--horizon", type=float, default=1.0,
-                   help="horizon T of the finite-horizon controllability Gramian [s] (default 1)")
-    c.add_argument("--speed-scale", type=float, default=DEFAULT_SPEED_SCALE,
-                   help="joint speed taken as one unit where the robot has no velocity limit [rad/s or m/s] "
-                        f"(default {DEFAULT_SPEED_SCALE:g})")
+    c.add_argument("--horizon", type=positive_float("--horizon"), default=1.0,
+                   help="horizon T of the finite-horizon controllability Gramian [s]")
+    c.add_argument("--speed-scale", type=positive_float("--speed-scale"), default=DEFAULT_SPEED_SCALE,
+                   help="joint speed taken as one unit where the robot has no velocity limit [rad/s or m/s]")
     c.add_argument("--json", action="store_true", help="print JSON instead of text")
     c.set_defaults(func=run)
 
@@ -73,9 +71,9 @@ def run(args) -> int:
     A, B = linearize(robot, x0, u0)
     rep = controllability(A, B, tol=args.tol)
     residual = float(np.linalg.norm(robot.state_derivative(x0, u0)))
-    x_scale, u_scale = state_and_input_scales(robot, as_positive(args.speed_scale, "--speed-scale"))
+    x_scale, u_scale = state_and_input_scales(robot, args.speed_scale)
     names = [name for j in robot.joint_names for name in (j, f"{j} velocity")]
-    gram = gramian_report(A, B, as_positive(args.horizon, "--horizon"), names, x_scale, u_scale)
+    gram = gramian_report(A, B, args.horizon, names, x_scale, u_scale)
     if args.json:
         print(json.dumps({"model": robot.model, "joints": list(robot.joint_names), "q0": q0.tolist(),
                           "qd0": qd0.tolist(), "u0": u0.tolist(), "f_norm": residual,

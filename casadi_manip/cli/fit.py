@@ -6,12 +6,18 @@ import json
 
 import numpy as np
 
-__all__ = ["add_parser", "run"]
+from .args import positive_int
+
+__all__ = ["MAX_STARTS", "add_parser", "run"]
+
+#: The most starting points per reading (each is one IPOPT solve, about 0.1 s).
+MAX_STARTS = 10_000
 
 
 def add_parser(sub) -> None:
     f = sub.add_parser("fit-operating-point", help="recover the unprinted operating point of Eq. 39 (paper only)")
-    f.add_argument("--starts", type=int, default=8, help="starting points per reading (default 8)")
+    f.add_argument("--starts", type=positive_int("--starts", MAX_STARTS), default=8,
+                   help="starting points per reading")
     f.add_argument("--json", action="store_true", help="print JSON instead of text")
     f.set_defaults(func=run)
 

@@ -5,18 +5,26 @@ names of the URDF's joints; other columns are ignored, so the CSV of
 ``SimulationResult.to_csv`` works as is), filters and differentiates with a zero-phase
 Savitzky-Golay filter, estimates the base parameters by weighted least squares, fits a
 physically consistent parameter vector, and writes ``identified.toml``,
-``identified.urdf`` and ``report.md`` into ``--out`` (all or nothing).
+``identified.urdf`` and ``report.md`` into ``--out`` (all or nothing: the folder is
+replaced as a whole when the run succeeds, so what it held before is gone).
 """
 
 from __future__ import annotations
 
-import math
-import os
 from pathlib import Path
 
 import numpy as np
 
-from .args import load_robot, robot_parent
+from .args import (
+    check_out,
+    finite_float,
+    input_file,
+    integer,
+    load_robot,
+    positive_float,
+    positive_int,
+    robot_parent,
+)
 
 __all__ = ["add_parser", "read_recording", "run"]
 
@@ -30,7 +38,8 @@ _DESCRIPTION = (
     "derivatives giving qd and qdd; zero phase by construction; the window//2 samples at each end are "
     "dropped. The torques are used unfiltered. The last --holdout of the samples is held out to measure the "
     "torque-prediction error. Writes identified.toml ([parameters] named as robot.parameter_names, for "
-    "--params), identified.urdf and report.md into --out, all or nothing. The --robot's parameters (or "
+    "--params), identified.urdf and report.md into --out, all or nothing (the folder is replaced as a whole: what "
+    "it held is gone). The --robot's parameters (or "
     "--params) are the prior: what the data cannot identify keeps its value.")
 
 
@@ -38,36 +47,24 @@ def add_parser(sub) -> None:
     c = sub.add_parser("identify", parents=[robot_parent()],
                        help="identify the inertial parameters of a --robot URDF from a recorded CSV",
                        description=_DESCRIPTION)
-    c.add_argument("--data", required=True, metavar="FILE.csv", help="the recording")
+    c.add_argument("--data", required=True, metavar="FILE.csv", type=input_file("--data"), help="the recording")
     c.add_argument("--out", required=True, metavar="DIR",
-                   help="output folder (created; its other files are kept)")
-    c.add_argument("--window", type=int, default=None, metavar="SAMPLES",
+                   help="output folder, replaced as a whole when the run succeeds (what it held is gone)")
+    c.add_argument("--window", type=positive_int("--window"), default=None, metavar="SAMPLES",
                    help="Savitzky-Golay window, an odd number of samples (default: the odd number nearest "
                         "0.1 s of samples, at least order + 3: 101 at 1 kHz, a -3 dB cutoff near 16 Hz with "
                         "order 4)")
-    c.add_argument("--order", type=int, default=4, help="Savitzky-Golay polynomial order (>= 2; default 4)")
-    c.add_argument("--holdout", type=float, default=0.25,
-                   help="fraction of the samples (the last ones) held out for the torque-prediction error "
-                        "(default 0.25)")
-    c.add_argument("--regularization", type=float, default=1e-3,
-                   help="weight of the divergence to the prior in the physically consistent fit "
-                        "(default 1e-3)")
+    c.add_argument("--order", type=integer("--order", 2, 100, "an integer >= 2"), default=4,
+                   help="Savitzky-Golay polynomial order (>= 2)")
+    c.add_argument("--holdout", type=finite_float("--holdout"), default=0.25,
+                   help="fraction of the samples (the last ones) held out for the torque-prediction error, in "
+                        "[0, 1)")
+    c.add_argument("--regularization", type=positive_float("--regularization"), default=1e-3,
+                   help="weight of the divergence to the prior in the physically consistent fit")
     c.set_defaults(func=run)
 
 
 # ============================================================================ input
-def _check_out(out: Path) -> None:
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"--out {out} exists and is not a folder")
-    probe = out
-    while not probe.exists():
-        if probe.parent == probe:
-            break
-        probe = probe.parent
-    if not probe.is_dir() or not os.access(probe, os.W_OK | os.X_OK):
-        raise ValueError(f"cannot write to output folder {out}: {probe} is not a writable folder")
-
-
 def read_recording(path: str | Path, joint_names) -> tuple:
     """``(t, q, qd or None, tau)`` of a CSV recording for the joints ``joint_names``.
 
@@ -222,16 +219,9 @@ def run(args) -> int:
 
     if not getattr(args, "robot", None):
         raise ValueError("identify needs --robot FILE.urdf: the robot whose parameters are identified")
-    for name in ("order", "window"):
-        value = getattr(args, name)
-        if value is not None and value < 0:
-            raise ValueError(f"--{name} must be positive, got {value}")
-    if not (math.isfinite(args.holdout) and 0 <= args.holdout < 1):
+    if not 0 <= args.holdout < 1:  # finite already (its type); the range checked here
         raise ValueError(f"--holdout must be a fraction in [0, 1), got {args.holdout}")
-    if not (math.isfinite(args.regularization) and args.regularization > 0):
-        raise ValueError(f"--regularization must be positive, got {args.regularization}")
-    out = Path(args.out)
-    _check_out(out)
+    out = check_out(args, args.data)
     robot = load_robot(args)
     if not isinstance(robot, Robot):
         raise ValueError("identify needs a rigid-body --robot")
@@ -244,7 +234,7 @@ def run(args) -> int:
     toml = _toml(robot, result.p, result, result.chosen)
     urdf = identified.to_urdf()
     report = _report(robot, args, result, t, qd is not None)
-    with output_folder(out) as tmp:
+    with output_folder(out, "--out") as tmp:
         (tmp / "identified.toml").write_text(toml, encoding="utf-8")
         (tmp / "identified.urdf").write_text(urdf, encoding="utf-8")
         (tmp / "report.md").write_text(report, encoding="utf-8")
@@ -253,5 +243,5 @@ def run(args) -> int:
     if result.holdout_rms is not None:
         print(f"held-out RMS torque error per joint: {_vector(result.holdout_rms)} (RMS torque "
               f"{_vector(result.torque_rms)})")
-    print(f"wrote identified.toml, identified.urdf ({result.chosen} estimate) and report.md to {out}")
+    print(f"wrote identified.toml, identified.urdf ({result.chosen} estimate) and report.md to {args.out}")
     return 0

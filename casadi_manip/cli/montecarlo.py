@@ -2,24 +2,40 @@
 
 from __future__ import annotations
 
-from .args import joint_vector, load_robot, robot_parent, vector
+from .args import (
+    check_out,
+    finite_float,
+    fraction,
+    joint_vector,
+    load_robot,
+    nonnegative_int,
+    positive_int,
+    robot_parent,
+    vector,
+)
 
-__all__ = ["add_parser", "run"]
+__all__ = ["MAX_RUNS", "add_parser", "run"]
+
+#: The most draws one command takes (the memory does not grow with them, the time does:
+#: the progress bar shows the time left, measured as the runs go).
+MAX_RUNS = 10**9
 
 
 def add_parser(sub) -> None:
     m = sub.add_parser("montecarlo", parents=[robot_parent()],
                        help="firing-recoil Monte Carlo of the controllers under model error (any rigid-body robot: "
                             "the paper's, or --robot FILE.urdf --tool LINK with the barrel along the tool's z axis)")
-    m.add_argument("--runs", type=int, default=1000, help="number of draws, each run with every controller "
-                   "(default 1000)")
-    m.add_argument("--seed", type=int, default=0, help="random seed: same seed, same numbers (default 0)")
-    m.add_argument("--out", default="montecarlo", help="output folder (default montecarlo/)")
-    m.add_argument("--initial-guess", type=float, default=0.0,
-                   help="constant wrench guess and F_hat(0) on every component (default 0; Eq. 66 uses 2.25)")
-    m.add_argument("--uncertainty", type=float, default=0.2,
+    m.add_argument("--runs", type=positive_int("--runs", MAX_RUNS), default=1000,
+                   help="number of draws, each run with every controller")
+    m.add_argument("--seed", type=nonnegative_int("--seed"), default=0,
+                   help="random seed: same seed, same numbers")
+    m.add_argument("--out", default="montecarlo",
+                   help="output folder, replaced as a whole when the run succeeds (what it held is gone)")
+    m.add_argument("--initial-guess", type=finite_float("--initial-guess"), default=0.0,
+                   help="constant wrench guess and F_hat(0) on every component (Eq. 66 uses 2.25)")
+    m.add_argument("--uncertainty", type=fraction("--uncertainty"), default=0.2,
                    help="half-width u of the plant's two scale factors per body, U(1-u, 1+u): one for the whole "
-                        "body (mass and inertia), one more for its rotational inertia (default 0.2: +-20%%)")
+                        "body (mass and inertia), one more for its rotational inertia (0.2: +-20%%)")
     m.add_argument("--aim", nargs="+", type=vector("--aim"), metavar="Q",
                    help="the joint angles held (one per joint; default: the paper's aim, or robot.q_home, the "
                         "middle of the joint limits, for a --robot)")
@@ -27,7 +43,7 @@ def add_parser(sub) -> None:
                    help="run the runs on a Dask cluster: the address of its scheduler (tcp://host:8786), or "
                         "'local' for a local cluster of --workers processes (needs the 'dask' extra: pip install "
                         "'casadi-manip[dask]'); default: in this process, over all cores. Same seed, same summary")
-    m.add_argument("--workers", type=int, metavar="N",
+    m.add_argument("--workers", type=positive_int("--workers"), metavar="N",
                    help="worker processes of --scheduler local (default: the CPU count)")
     m.set_defaults(func=run)
 
@@ -35,13 +51,8 @@ def add_parser(sub) -> None:
 def run(args) -> int:
     from ..studies.montecarlo import run_study
 
-    if args.runs < 1:
-        raise ValueError(f"--runs must be a positive integer, got {args.runs}")
-    if args.seed < 0:
-        raise ValueError(f"--seed must be a non-negative integer, got {args.seed}")
-    if args.workers is not None and args.workers < 1:
-        raise ValueError(f"--workers must be a positive integer, got {args.workers}")
-    robot = load_robot(args)  # run_study checks the rest, and the output folder, before compiling
+    check_out(args)
+    robot = load_robot(args)  # run_study checks the rest (memory, scheduler) before compiling
     q_aim = None if args.aim is None else joint_vector(args.aim, robot.n_dof, "--aim")
     summary = run_study(args.out, args.runs, args.seed, robot=robot, initial_guess=args.initial_guess,
                         uncertainty=args.uncertainty, q_aim=q_aim, scheduler=args.scheduler, workers=args.workers)

@@ -5,9 +5,12 @@ from __future__ import annotations
 
 import sys
 
-from .args import load_robot, robot_parent
+from .args import check_out, load_robot, nonnegative_int, positive_float, positive_int, robot_parent
 
-__all__ = ["add_parser", "run"]
+__all__ = ["MAX_RUNS", "add_parser", "run"]
+
+#: The most payload draws one command takes (every run is kept: the memory is checked too).
+MAX_RUNS = 10**7
 
 
 def add_parser(sub) -> None:
@@ -16,18 +19,19 @@ def add_parser(sub) -> None:
                             "parameter-adaptive laws (slotine_li_parameters, composite, combined) against "
                             "slotine_li, adaptive and feedback_linearization, with a Monte Carlo over the "
                             "payload error")
-    m.add_argument("--out", default="payload", help="output folder (default payload/)")
-    m.add_argument("--runs", type=int, default=300, help="Monte Carlo draws, each run with every controller "
-                   "(default 300)")
-    m.add_argument("--seed", type=int, default=0, help="random seed of the Monte Carlo (default 0)")
-    m.add_argument("--payload-mass", type=float, metavar="KG",
+    m.add_argument("--out", default="payload",
+                   help="output folder, replaced as a whole when the run succeeds (what it held is gone)")
+    m.add_argument("--runs", type=positive_int("--runs", MAX_RUNS), default=300,
+                   help="Monte Carlo draws, each run with every controller")
+    m.add_argument("--seed", type=nonnegative_int("--seed"), default=0, help="random seed of the Monte Carlo")
+    m.add_argument("--payload-mass", type=positive_float("--payload-mass"), metavar="KG",
                    help="a point payload of KG kg at the tool point, added to the nominal model (a --robot "
                         "only); default: the payload is the robot's last body itself")
-    m.add_argument("--t-final", type=float, default=4.0, help="length of each run [s] (default 4)")
-    m.add_argument("--t-switch", type=float, default=2.0,
-                   help="when the part is picked up in the picked_up scenario [s] (default 2)")
-    m.add_argument("--dt", type=float, default=1e-3,
-                   help="fixed RK4 step, the control period [s] (default 1e-3)")
+    m.add_argument("--t-final", type=positive_float("--t-final"), default=4.0, help="length of each run [s]")
+    m.add_argument("--t-switch", type=positive_float("--t-switch"), default=2.0,
+                   help="when the part is picked up in the picked_up scenario [s]")
+    m.add_argument("--dt", type=positive_float("--dt"), default=1e-3,
+                   help="fixed RK4 step, the control period [s]")
     m.set_defaults(func=run)
 
 
@@ -39,10 +43,7 @@ def _stderr(msg: str) -> None:
 def run(args) -> int:
     from ..studies.payload import run_study
 
-    if args.runs < 1:
-        raise ValueError(f"--runs must be a positive integer, got {args.runs}")
-    if args.seed < 0:
-        raise ValueError(f"--seed must be a non-negative integer, got {args.seed}")
+    check_out(args)
     robot = load_robot(args)
     summary = run_study(args.out, args.runs, args.seed, progress=_stderr, robot=robot,
                         payload_mass=args.payload_mass, t_final=args.t_final, t_switch=args.t_switch,

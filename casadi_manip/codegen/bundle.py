@@ -26,15 +26,16 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .._budget import check_memory
 from .._checks import as_positive, as_vector
-from .._output import output_folder
+from .._output import check_output_folder, output_folder
 from ..control import make_controller
 from ..control.base import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS
 from ..model.paper import F_HAT0_EQ66, MobileManipulator, is_paper_robot
 from ..simulate.closed_loop import ClosedLoop
 from ..simulate.signals import Signal, constant_wrench, eq60_reference, home_reference, pulse_eq64
 from .compiler import STRICT_FLAGS
-from .generate import generate_c, header_work_sizes, lean
+from .generate import generate_c, header_work_sizes, lean, rollout_memory
 from .interface import FunctionInterface, signature_table, work_table
 
 __all__ = ["C_NAME", "Bundle", "allocation_counter_c", "bundle_closed_loop", "check_fixed_step", "is_paper_robot", "largest_stable_step",
@@ -243,10 +244,20 @@ def write_bundle(out: str | Path, robot="consistent", controller: str = "adaptiv
         The example's scenario, see :func:`bundle_closed_loop` for the defaults.
     q0 : array_like, optional
         The example's initial joint positions (default ``robot.q_home``), at rest.
+
+    Every argument, ``out`` and the memory are checked before anything is built: the
+    example's rollout has ``t_final / dt`` steps, and building it takes memory in
+    proportion (:func:`~casadi_manip.codegen.generate.rollout_memory`).  ``out`` is
+    written all or nothing and, when complete, replaces the folder as a whole (what it
+    held before is gone: :func:`casadi_manip._output.output_folder`).
     """
+    check_output_folder(out, "out")
     dt, t_final = as_positive(dt, "dt"), as_positive(t_final, "t_final")
     if dt > t_final:
         raise ValueError(f"dt must be in (0, t_final], got {dt}")
+    steps = t_final / dt
+    check_memory(rollout_memory(steps), f"dt={dt:g} (--dt) with t_final={t_final:g}",
+                 f"the example's closed-loop rollout has t_final / dt = {steps:.3g} steps; use a larger dt")
     robot, loop = bundle_closed_loop(robot, controller, reference=reference, wrench=wrench,
                                      controller_wrench=controller_wrench)
     q0 = np.asarray(robot.q_home, dtype=float) if q0 is None else as_vector(q0, robot.n_dof, "q0")

@@ -7,7 +7,7 @@ from collections.abc import Iterable
 import casadi as ca
 
 from .compiler import STRICT_FLAGS, compiler_id, find_compiler, load_cached
-from .generate import functions_key, generate_c, lean
+from .generate import check_c_identifier, functions_key, generate_c, lean
 
 __all__ = ["compile_functions"]
 
@@ -16,6 +16,10 @@ def compile_functions(functions: Iterable[ca.Function], stem: str = "lib",
                       flags: tuple[str, ...] = STRICT_FLAGS) -> dict[str, ca.Function]:
     """Generate C for ``functions``, compile it (cached on disk) and load each with
     ``casadi.external``; returns ``{name: external Function}``.
+
+    ``stem`` (part of the library's C name, ``cm_<stem>_<hash>``) and every Function's
+    name must be C identifiers (:func:`~casadi_manip.codegen.generate.check_c_identifier`):
+    ``ValueError`` naming them otherwise, before anything is generated.
 
     Examples
     --------
@@ -26,6 +30,12 @@ def compile_functions(functions: Iterable[ca.Function], stem: str = "lib",
     >>> compile_functions([f], "doctest")["square"]([3, 4]).full().ravel().tolist()
     [9.0, 16.0]
     """
+    check_c_identifier(stem, "stem")
+    functions = list(functions)
+    for k, fn in enumerate(functions):
+        if not isinstance(fn, ca.Function):
+            raise ValueError(f"functions[{k}] must be a casadi Function, got {type(fn).__name__}")
+        check_c_identifier(fn.name(), f"functions[{k}].name()")
     lean_fns = [lean(f) for f in functions]
     names = [f.name() for f in lean_fns]
     if len(set(names)) != len(names):

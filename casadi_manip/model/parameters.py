@@ -46,6 +46,8 @@ def read_toml(path: str | Path) -> dict[str, Any]:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"malformed TOML in {path}: {exc}") from exc
+    except RecursionError:  # gh-12: arrays or tables nested thousands deep
+        raise ValueError(f"malformed TOML in {path}: nested too deeply to read") from None
 
 # Fields that must be strictly positive (masses, lengths the geometry divides by or
 # builds on, gravity).  Inertias may be zero (a point mass) but not negative.

@@ -16,6 +16,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from mpl_toolkits.mplot3d import Axes3D  # noqa: F401  (registers the "3d" projection)
 
+from .._output import atomic_file
 from ..simulate.result import SimulationResult
 
 __all__ = [
@@ -56,11 +57,13 @@ Line = np.ndarray | tuple[np.ndarray, np.ndarray]
 
 
 def _save(fig: Figure, path: str | Path) -> Path:
-    """Write ``fig`` as PNG at :data:`DPI` with the Agg canvas and return the path."""
+    """Write ``fig`` as PNG at :data:`DPI` with the Agg canvas and return the path; the
+    file replaces an old one whole (:func:`casadi_manip._output.atomic_file`)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     FigureCanvasAgg(fig)
-    fig.savefig(path, dpi=DPI, format="png")
+    with atomic_file(path) as tmp:
+        fig.savefig(tmp, dpi=DPI, format="png")
     fig.clear()
     return path
 

@@ -10,6 +10,8 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from .._output import atomic_file
+
 __all__ = ["REPRODUCED_TOLERANCE", "is_reproduced", "write_report"]
 
 #: Relative tolerance of "reproduced": ``|ours - paper| <= REPRODUCED_TOLERANCE * |paper|``.
@@ -265,4 +267,5 @@ def write_report(
              *_lyapunov_section(lyapunov), *_notes_section(notes)]
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text("\n".join(lines), encoding="utf-8")
+    with atomic_file(path) as tmp:  # never seen half written
+        tmp.write_text("\n".join(lines), encoding="utf-8")

@@ -60,8 +60,10 @@ from typing import Protocol
 import casadi as ca
 import numpy as np
 
+from .. import _budget
 from .._checks import as_int, as_positive, as_vector
 from ..codegen import compile_functions
+from ..codegen.generate import rollout_memory
 from ..control import make_controller
 from ..model.dynamics import interleave
 from ..model.paper import MobileManipulator, is_paper_robot
@@ -417,6 +419,11 @@ class DaskExecutor:
             handle.release()
 
 
+#: Memory of one local Dask worker process with the rollouts loaded (Python, NumPy,
+#: CasADi, distributed): an estimate, for the up-front check of ``workers``.
+_WORKER_BYTES = 200e6
+
+
 def _distributed():
     try:
         import distributed
@@ -441,7 +448,9 @@ def check_scheduler(scheduler: str | None, workers: int | None = None) -> None:
         if scheduler != "local":
             raise ValueError("workers (--workers) sets the size of the local cluster (--scheduler local); a "
                              f"remote cluster at {scheduler!r} has the workers it was started with")
-        as_int(workers, "workers (--workers)")
+        workers = as_int(workers, "workers (--workers)")
+        _budget.check_memory(workers * _WORKER_BYTES, f"workers={workers} (--workers)",
+                             f"each local Dask worker process takes about {_budget.format_bytes(_WORKER_BYTES)}")
     _distributed()
 
 
@@ -471,21 +480,6 @@ def open_executor(scheduler: str | None = None, workers: int | None = None,
         raise ValueError(f"cannot connect to the Dask scheduler at {scheduler!r}: {exc}") from None
     with client:
         yield DaskExecutor(client)
-
-
-def _available_memory() -> int | None:
-    """Bytes of memory available (Linux ``MemAvailable``, else free pages), or None."""
-    try:
-        with open("/proc/meminfo") as f:
-            for line in f:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    try:
-        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-    except (AttributeError, ValueError, OSError):
-        return None
 
 
 @dataclasses.dataclass
@@ -563,7 +557,11 @@ class MonteCarlo:
         self.dt, self.t_final = as_positive(self.dt, "dt"), as_positive(self.t_final, "t_final")
         self.q_aim = as_vector(default_aim(self.robot) if self.q_aim is None else self.q_aim, self.robot.n_dof,
                                "q_aim")
-        self.n_steps = round(self.t_final / self.dt)
+        steps = self.t_final / self.dt
+        _budget.check_memory(rollout_memory(steps, len(self.controllers)),
+                             f"dt={self.dt:g} with t_final={self.t_final:g} ({steps:.3g} steps)",
+                             "each controller's rollout is built over every step; use a larger dt")
+        self.n_steps = round(steps)
         if self.n_steps < 1 or abs(self.n_steps * self.dt - self.t_final) > 1e-9:
             raise ValueError("t_final must be a positive multiple of dt")
         d = self.distribution
@@ -715,12 +713,9 @@ class MonteCarlo:
         """:meth:`memory_needed`, refused (``ValueError`` naming ``runs``/``--runs`` and the
         memory) when it exceeds half the memory available."""
         need = self.memory_needed(runs, keep_runs=keep_runs)
-        avail = _available_memory()
-        if avail is not None and need > avail / 2:
-            hint = ("; keep_runs keeps every run: without it the summary streams, in memory that does not grow "
-                    "with the runs" if keep_runs else "; use smaller chunks")
-            raise ValueError(f"runs={runs} (--runs) in chunks of {self.chunk} needs about {need / 1e9:.3g} GB of "
-                             f"bookkeeping, more than half the {avail / 1e9:.3g} GB of memory available{hint}")
+        hint = ("keep_runs keeps every run: without it the summary streams, in memory that does not grow with the "
+                "runs" if keep_runs else "use smaller chunks")
+        _budget.check_memory(need, f"runs={runs} (--runs) in chunks of {self.chunk}", hint)
         return need
 
     def spec(self, runs: int, seed: int, *, keep_runs: bool = False) -> _Spec:
@@ -785,8 +780,10 @@ def _seed(seed) -> int:
 
 
 def _bar(done: int, total: int, name: str, seconds: float, width: int = 30) -> str:
+    """The progress line, with the time left at the rate measured so far on this machine."""
     filled = int(width * done / total)
-    return f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{total} runs ({name}) {seconds:5.1f} s"
+    left = f", about {seconds / done * (total - done):.0f} s left" if 0 < done < total else ""
+    return f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{total} runs ({name}) {seconds:5.1f} s{left}  "
 
 
 #: summary key -> streamed metric, for the p95 entries.
@@ -936,12 +933,16 @@ def run_study(out, runs: int, seed: int, *, progress: Callable[[str], None] | No
     (:func:`open_executor`: in-process by default, ``"local"`` for a ``LocalCluster``, or
     a Dask scheduler's address); ``executor`` passes one already open instead.  Every
     argument, the memory and the output folder are checked, and the cluster is reached,
-    before anything is compiled (``ValueError``); the folder is written all or nothing.
+    before anything is compiled (``ValueError``); the folder is written all or nothing
+    and, on success, replaces ``out`` as a whole (what it held before is gone:
+    :func:`casadi_manip._output.output_folder`).  The progress line gives the time left,
+    measured from the chunks done (no estimate is made before the first one).
     """
     import json
 
-    from .._output import output_folder
+    from .._output import check_output_folder, output_folder
 
+    check_output_folder(out, "out")
     runs = as_int(runs, "runs")
     seed = _seed(seed)
     unknown = sorted(set(options) - {f.name for f in dataclasses.fields(MonteCarlo)})
@@ -957,9 +958,11 @@ def run_study(out, runs: int, seed: int, *, progress: Callable[[str], None] | No
         if progress:
             progress(f"compiling {len(mc.controllers)} rollouts (cached after the first run) ...\n")
         mc.compiled()
-        raw = mc.run(runs, seed, executor=ex, progress=progress)
-        if progress:
-            progress("\n")
+        try:
+            raw = mc.run(runs, seed, executor=ex, progress=progress)
+        finally:  # end the progress line, also when interrupted
+            if progress:
+                progress("\n")
         summary = summarize(raw, runs, seed)
         stats = {metric: {n: agg.metrics[metric] for n, agg in raw["aggregates"].items()}
                  for metric in ("ee_mm", "pointing_mrad")}

@@ -43,8 +43,10 @@ from collections.abc import Callable
 import casadi as ca
 import numpy as np
 
+from .._budget import check_memory
 from .._checks import as_int, as_positive
 from ..codegen import compile_functions
+from ..codegen.generate import rollout_memory
 from ..control import make_controller
 from ..control.parameter_adaptive import PARAMETER_LAWS, parameter_scales
 from ..model.dynamics import interleave
@@ -208,7 +210,11 @@ class PayloadStudy:
                              f"{list(self.controllers)}")
         self.dt, self.t_final = as_positive(self.dt, "dt"), as_positive(self.t_final, "t_final")
         self.t_switch = as_positive(self.t_switch, "t_switch")
-        self.n_steps = round(self.t_final / self.dt)
+        steps = self.t_final / self.dt
+        check_memory(rollout_memory(steps, 2 * len(self.controllers)),
+                     f"dt={self.dt:g} (--dt) with t_final={self.t_final:g} (--t-final)",
+                     f"each controller's two rollouts are built over t_final / dt = {steps:.3g} steps; use a larger dt")
+        self.n_steps = round(steps)
         if self.n_steps < 1 or abs(self.n_steps * self.dt - self.t_final) > 1e-9:
             raise ValueError("t_final must be a positive multiple of dt")
         k = round(self.t_switch / self.dt)
@@ -381,6 +387,20 @@ class PayloadStudy:
         before, after, _ = SCENARIOS[key]
         return {name: self.run(name, before, after) for name in self.controllers}
 
+    def memory_needed(self, runs: int) -> int:
+        """Bytes :meth:`monte_carlo` keeps for ``runs`` draws: the errors of every run and
+        step of one controller (``2 x runs x n_steps``), the draws, and three numbers per
+        run and controller; the rollouts themselves are checked when the study is made."""
+        runs = as_int(runs, "runs")
+        per_run = 8 * (2 * self.n_steps + 2 * self.robot.n_params + 2 + 3 * len(self.controllers))
+        return runs * per_run
+
+    def check_memory(self, runs: int) -> int:
+        """:meth:`memory_needed`, refused (``ValueError`` naming ``runs`` / ``--runs``) when it
+        exceeds half the memory available."""
+        return int(check_memory(self.memory_needed(runs), f"runs={runs} (--runs) of {self.n_steps} steps each",
+                                "every run's errors are kept for the percentiles; use fewer runs or a larger dt"))
+
     def monte_carlo(self, runs: int, seed: int = 0, *, threads: int | None = None, chunk: int = 100,
                     progress: Callable[[str], None] | None = None) -> dict:
         """``runs`` payload errors ``delta ~ U(-0.5, 0.5)`` (constant along each run), each
@@ -392,6 +412,7 @@ class PayloadStudy:
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
         threads = as_int(threads, "threads") if threads is not None else (os.cpu_count() or 1)
+        self.check_memory(runs)
         compiled = self.compiled()
         delta = np.random.default_rng(int(seed)).uniform(-0.5, 0.5, runs)
         P = np.column_stack([self.drawn(d) for d in delta])
@@ -546,13 +567,16 @@ def _report_md(study: PayloadStudy, summary: dict) -> str:
 def run_study(out, runs: int = 300, seed: int = 0, *, progress: Callable[[str], None] | None = None,
               **options) -> dict:
     """Run the three scenarios and the Monte Carlo; write ``report.md``, ``summary.json``
-    and the figures into ``out`` (all or nothing).  ``options`` are those of
-    :class:`PayloadStudy`; every argument is checked before anything is compiled."""
+    and the figures into ``out`` (all or nothing; on success the folder is replaced as a
+    whole, so what it held before is gone: :func:`casadi_manip._output.output_folder`).
+    ``options`` are those of :class:`PayloadStudy`; every argument, ``out`` and the memory
+    are checked before anything is compiled."""
     import json
 
-    from .._output import output_folder
+    from .._output import check_output_folder, output_folder
     from ..report import distributions
 
+    check_output_folder(out, "out")
     runs = as_int(runs, "runs")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
@@ -560,6 +584,7 @@ def run_study(out, runs: int = 300, seed: int = 0, *, progress: Callable[[str], 
     if unknown:
         raise ValueError(f"unknown payload-study option(s) {unknown}")
     study = PayloadStudy(**options)
+    study.check_memory(runs)
     with output_folder(out) as tmp:
         if progress:
             progress(f"compiling {len(study.controllers)} rollouts (cached after the first run) ...\n")
@@ -573,9 +598,11 @@ def run_study(out, runs: int = 300, seed: int = 0, *, progress: Callable[[str], 
             res = study.scenario(key)
             summary["scenarios"][key] = scenario_summary(study, key, res)
             _scenario_figure(tmp / f"payload_{key}.png", study, key, res)
-        mc = study.monte_carlo(runs, seed, progress=progress)
-        if progress:
-            progress("\n")
+        try:
+            mc = study.monte_carlo(runs, seed, progress=progress)
+        finally:  # end the progress line, also when interrupted
+            if progress:
+                progress("\n")
         summary["monte_carlo"] = {"runs": runs, "seed": int(seed), "seconds": mc["seconds"],
                                   "controllers": monte_carlo_summary(mc)}
         samples = {n: m["tool_rms_mm"] for n, m in mc["controllers"].items()}

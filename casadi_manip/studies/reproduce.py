@@ -11,7 +11,9 @@ import casadi as ca
 import numpy as np
 
 from .. import report
-from .._output import output_folder
+from .._budget import check_memory
+from .._checks import as_choice, as_positive
+from .._output import check_output_folder, output_folder
 from ..analysis.lyapunov import evaluate_lyapunov
 from ..control import make_controller
 from ..control.base import default_gain
@@ -23,6 +25,12 @@ __all__ = ["reproduce"]
 
 LAMBDA_SCALES = (0.25, 0.5, 1.0, 2.0, 4.0)
 GAMMA_SCALES = (0.1, 1.0, 10.0)
+#: The largest output step: at least two samples of every 1-s run [s].
+MAX_DT = 0.5
+#: Bytes kept per output sample of one closed-loop run (t, q, qd, qdd, tau, the references,
+#: the wrench, F_hat and the controller state: about 60 doubles), with a factor of 2 for the
+#: figures and the metrics computed from them.
+_BYTES_PER_SAMPLE = 2 * 8 * 64
 
 
 class _Runner:
@@ -153,17 +161,38 @@ def reproduce(out: str | Path = "results", model: str = "consistent", *, eq61: s
               dt: float = 1e-3, sweep: bool = True, progress: Callable[[str], None] = print) -> dict:
     """Run Section 4 and write figures, ``metrics.json`` and ``report.md`` into ``out``.
 
-    Everything is written into a temporary folder first and moved into ``out`` at the
-    end, so a failure leaves no partial output.  Returns the metrics dictionary (the
+    Everything is written into a temporary folder first and swapped in for ``out`` at
+    the end (:func:`casadi_manip._output.output_folder`), so a failure leaves ``out`` as
+    it was, and a success replaces it as a whole: what it held before is gone.  Every
+    argument, the output folder and the memory (``dt`` sets the samples kept) are checked
+    before any work (``ValueError``).  Returns the metrics dictionary (the
     ``metrics.json`` schema).
     """
+    from ..model.variants import resolve_variant
+    from ..simulate.signals import EQ61_REPAIRS
+
+    check_output_folder(out, "out")
+    resolve_variant(model)  # ValueError naming the variants
+    eq61 = as_choice(eq61, "eq61", EQ61_REPAIRS)
+    dt = as_positive(dt, "dt")
+    if dt > MAX_DT:
+        raise ValueError(f"dt (--dt) must be at most {MAX_DT:g} s (two samples of each 1-s run), got {dt:g}")
+    if not isinstance(sweep, bool):
+        raise ValueError(f"sweep must be True or False, got {sweep!r}")
+    if not callable(progress):
+        raise ValueError(f"progress must be a callable taking a str, got {type(progress).__name__}")
+    runs = len(CLAIMS) * (len(LAMBDA_SCALES) * len(GAMMA_SCALES) * 2) if sweep else 0
+    scenarios = {s.name: s for s in section4_scenarios(eq61)}
+    runs += sum(len(s.controllers) for s in scenarios.values())
+    check_memory(runs * (1.0 / dt + 1) * _BYTES_PER_SAMPLE, f"dt={dt:g} (--dt)",
+                 f"{runs} runs of 1 s keep {1.0 / dt:.3g} samples each; use a larger dt")
     with output_folder(out) as tmp:
-        metrics = _reproduce_into(tmp, model, eq61, dt, sweep, progress)
+        metrics = _reproduce_into(tmp, model, eq61, scenarios, dt, sweep, progress)
     progress(f"moved the results into {out}/")
     return metrics
 
 
-def _reproduce_into(out: Path, model: str, eq61: str, dt: float, sweep: bool,
+def _reproduce_into(out: Path, model: str, eq61: str, scenarios: dict, dt: float, sweep: bool,
                     progress: Callable[[str], None]) -> dict:
     start = time.perf_counter()
     robot = MobileManipulator(model)
@@ -171,7 +200,6 @@ def _reproduce_into(out: Path, model: str, eq61: str, dt: float, sweep: bool,
     progress(f"casadi-manip reproduce: model {robot.model}, Eq. 61 reading {eq61!r}, output every {dt:g} s")
     progress("Section 4.1 kinematics (Figs. 2-4)")
     kin = _kinematic_check(robot, out, dt)
-    scenarios = {s.name: s for s in section4_scenarios(eq61)}
     metrics: dict = {"scenarios": {}}
     results: dict = {}
     progress("Section 4 scenarios")
