@@ -46,6 +46,8 @@ def _real_array(value: Any, name: str, what: str) -> np.ndarray:
         raise ValueError(f"{name} must be {what}, got the string {value!r}")
     if np.ma.isMaskedArray(value):
         raise ValueError(f"{name} must be {what}, got a masked array (fill or drop the masked entries first)")
+    if callable(getattr(value, "full", None)):  # a casadi DM: its dense numpy array
+        value = value.full()
     try:
         complex_value = np.iscomplexobj(value)
     except (TypeError, ValueError):  # a ragged nesting: refused by the conversion below
@@ -96,10 +98,9 @@ def as_float(value: Any, name: str, low: float | None = None, high: float | None
     """``value`` as a finite real float in ``[low, high]`` (ends open when asked), else
     ``ValueError`` naming ``name``.  A bool, a string, a complex number, an array or
     ``None`` is refused, even when Python could convert it."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
-        if not (isinstance(value, np.ndarray) and value.shape == () and np.isrealobj(value)
-                and value.dtype.kind in "fiu"):
-            raise ValueError(f"{name} must be a real number, got {value!r}")
+    real_0d = isinstance(value, np.ndarray) and value.shape == () and value.dtype.kind in "fiu"
+    if (isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real)) and not real_0d:
+        raise ValueError(f"{name} must be a real number, got {value!r}")
     try:
         x = float(value)
     except (TypeError, ValueError, OverflowError):

@@ -14,6 +14,14 @@ and for any other robot from its home configuration ``robot.q_home`` (the middle
 limits, 0 where there are none) to home plus :data:`GOAL_STEP_REVOLUTE` (0.3 rad) on every
 revolute joint and :data:`GOAL_STEP_PRISMATIC` (0.05 m) on every prismatic one, clipped into
 the joint bounds.
+
+Every option is checked before any work (exit 2 with a message naming it): a torque limit
+below the holding torque of the start or the goal, or an ``--N`` whose problem would not fit
+in memory, is refused at once.  IPOPT stops after ``--max-iter`` iterations or
+``--time-limit`` seconds; the progress goes to stderr (the problem's size first, then a line
+at most every :data:`PROGRESS_INTERVAL` seconds), and a solve that stops without converging
+exits with status 1 and IPOPT's status (e.g. ``Maximum_Iterations_Exceeded``), after writing
+its last iterate.
 """
 
 from __future__ import annotations
@@ -25,20 +33,35 @@ from pathlib import Path
 
 import numpy as np
 
+from .._budget import format_bytes
+from .._checks import as_int
 from .._output import output_folder
 from ..optimal.point_to_point import (
+    DEFAULT_MAX_ITER,
+    DEFAULT_TIME_LIMIT,
     DEFAULT_TORQUE_LIMIT,
     OBJECTIVES,
     PointToPointResult,
+    SolverProgress,
+    as_torque_limit,
     check_inside,
     default_joint_bounds,
     joint_units,
     point_to_point,
 )
-from .args import joint_vector, load_robot, robot_parent, vector
+from .args import (
+    check_out,
+    integer,
+    joint_vector,
+    load_robot,
+    positive_float,
+    positive_int,
+    robot_parent,
+    vector,
+)
 
-__all__ = ["DEFAULT_GOAL", "DEFAULT_START", "GOAL_STEP_PRISMATIC", "GOAL_STEP_REVOLUTE", "add_parser",
-           "default_move", "plot_trajectory", "run"]
+__all__ = ["DEFAULT_GOAL", "DEFAULT_START", "GOAL_STEP_PRISMATIC", "GOAL_STEP_REVOLUTE", "PROGRESS_INTERVAL",
+           "ProgressPrinter", "add_parser", "default_move", "plot_trajectory", "run"]
 
 #: Start of the default move of the paper's robot [rad].
 DEFAULT_START = (0.0, 0.1, 0.1, 0.1)
@@ -51,7 +74,9 @@ GOAL_STEP_PRISMATIC = 0.05
 
 #: Keys of ``result.json`` besides the trajectory.
 SUMMARY_KEYS = ("success", "status", "objective", "cost", "torque_limit", "max_abs_torque", "solve_time_s", "T",
-                "iterations")
+                "iterations", "build_time_s", "wall_time_s", "max_iter", "time_limit", "substeps")
+#: Shortest time between two progress lines on stderr [s].
+PROGRESS_INTERVAL = 2.0
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -67,17 +92,22 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                     f"+ {GOAL_STEP_PRISMATIC:g} m on every prismatic one, clipped into the joint bounds. "
                     "Joint bounds: the URDF limits where given, else [-pi, pi] rad (revolute) and [-1, 1] m "
                     "(prismatic); the paper's robot: rail [-2, 2] rad, arm [-pi, pi] rad.")
-    p.add_argument("--out", default="results/optimize", help="output folder (default results/optimize)")
+    p.add_argument("--out", default="results/optimize", help="output folder")
     p.add_argument("--objective", default="min_time", choices=list(OBJECTIVES))
     p.add_argument("--torque-limit", nargs="+", type=vector("--torque-limit"), default=None,
                    help="|tau_i| bound [N m or N]: one number for every joint or one per joint (default: the "
                         f"URDF effort limits where given, else {DEFAULT_TORQUE_LIMIT:g})")
-    p.add_argument("--N", type=int, default=50, help="shooting intervals (default 50)")
-    p.add_argument("--duration", type=float, default=None,
+    p.add_argument("--N", type=integer("--N"), default=50,
+                   help="shooting intervals (>= 2; the memory of the problem is estimated and checked first)")
+    p.add_argument("--duration", type=positive_float("--duration"), default=None,
                    help="fixed duration of a min_effort move [s] (default 1)")
     p.add_argument("--hessian", default="exact", choices=["exact", "limited-memory"],
-                   help="IPOPT's Hessian: exact (default) or L-BFGS (cheaper iterations, often faster for "
+                   help="IPOPT's Hessian: exact or L-BFGS (cheaper iterations and less memory, often faster for "
                         "many joints)")
+    p.add_argument("--max-iter", type=positive_int("--max-iter"), default=DEFAULT_MAX_ITER,
+                   help="IPOPT's iteration limit")
+    p.add_argument("--time-limit", type=positive_float("--time-limit"), default=DEFAULT_TIME_LIMIT, metavar="SECONDS",
+                   help="wall-time limit of the IPOPT solve [s]")
     p.add_argument("--start", nargs="+", type=vector("--start"),
                    help="start position of every joint [rad or m] (default: see above)")
     p.add_argument("--goal", nargs="+", type=vector("--goal"),
@@ -102,13 +132,39 @@ def _torque_limit(values, n: int):
     if values is None:
         return None
     flat = [v for chunk in values for v in chunk]
-    return flat[0] if len(flat) == 1 else joint_vector(values, n, "--torque-limit")
+    limit = flat[0] if len(flat) == 1 else joint_vector(values, n, "--torque-limit")
+    return as_torque_limit(limit, n, "--torque-limit")
+
+
+class ProgressPrinter:
+    """The ``progress`` of :func:`~casadi_manip.optimal.point_to_point` for the command line:
+    the problem's size on ``stream`` before it is built, then a line at most every
+    ``interval`` seconds (and the first iteration)."""
+
+    def __init__(self, hessian: str, max_iter: int, time_limit: float, stream=None,
+                 interval: float = PROGRESS_INTERVAL) -> None:
+        self.hessian, self.max_iter, self.time_limit = hessian, max_iter, time_limit
+        self.stream, self.interval, self.shown = stream, interval, -np.inf
+
+    def __call__(self, p: SolverProgress) -> None:
+        out = sys.stderr if self.stream is None else self.stream
+        if p.stage == "build":
+            steps = f"{p.substeps} RK4 substep{'s' if p.substeps > 1 else ''}"
+            print(f"optimize: building N={p.N} intervals x {steps}, {self.hessian} Hessian (about "
+                  f"{format_bytes(p.memory_bytes)} of memory); IPOPT stops after {self.max_iter} iterations or "
+                  f"{self.time_limit:g} s", file=out, flush=True)
+        elif p.iteration == 0 or p.elapsed_s >= self.shown + self.interval:
+            self.shown = p.elapsed_s
+            print(f"optimize: iteration {p.iteration} at {p.elapsed_s:.1f} s: cost {p.cost:.6g}, constraint "
+                  f"violation {p.infeasibility:.2g}", file=out, flush=True)
 
 
 def run(args) -> int:
     """Solve, write ``result.json`` and the figure; 0 if IPOPT succeeded, 1 if not."""
+    check_out(args)
     if args.objective == "min_time" and args.duration is not None:
         raise ValueError("--duration fixes the length of a min_effort move; min_time chooses it")
+    N = as_int(args.N, "--N", 2)
     robot = load_robot(args)
     n = robot.n_dof
     start0, goal0 = default_move(robot)
@@ -118,14 +174,16 @@ def run(args) -> int:
     check_inside(robot, start, bounds, "--start")
     check_inside(robot, goal, bounds, "--goal")
     res = point_to_point(robot, start, goal, torque_limit=_torque_limit(args.torque_limit, n),
-                         joint_bounds=bounds, objective=args.objective, N=args.N, T=args.duration,
-                         ipopt_options={"hessian_approximation": args.hessian})
+                         joint_bounds=bounds, objective=args.objective, N=N, T=args.duration,
+                         ipopt_options={"hessian_approximation": args.hessian}, max_iter=args.max_iter,
+                         time_limit=args.time_limit,
+                         progress=ProgressPrinter(args.hessian, args.max_iter, args.time_limit))
     out = Path(args.out)
     data = res.as_dict()
     payload = {k: data[k] for k in SUMMARY_KEYS}
-    payload.update(model=robot.model, joint_names=data["joint_names"], N=args.N, q_start=data["q_start"],
-                   q_goal=data["q_goal"], joint_bounds=data["joint_bounds"], t=data["t"], q=data["q"],
-                   qd=data["qd"], tau=data["tau"])
+    payload.update(message=res.message, model=robot.model, joint_names=data["joint_names"], N=N,
+                   q_start=data["q_start"], q_goal=data["q_goal"], joint_bounds=data["joint_bounds"], t=data["t"],
+                   q=data["q"], qd=data["qd"], tau=data["tau"])
     with output_folder(out) as tmp:  # both files or neither
         (tmp / "result.json").write_text(json.dumps(payload, indent=2) + "\n")
         plot_trajectory(res, tmp / "optimal_trajectory.png")
@@ -134,7 +192,7 @@ def run(args) -> int:
           f"max |tau| = {res.max_abs_torque:.4g} N m (limit {limits}), IPOPT {res.solve_time_s:.2f} s, "
           f"{res.iterations} iterations; wrote {out}/result.json and {out}/optimal_trajectory.png")
     if not res.success:
-        print(f"casadi-manip: IPOPT did not converge ({res.status})", file=sys.stderr)
+        print(f"casadi-manip: error: {res.message} (in {out}/result.json)", file=sys.stderr)
         return 1
     return 0
 

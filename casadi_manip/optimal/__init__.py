@@ -3,7 +3,9 @@
 
 from .nmpc import ADAPTIVE_GAMMA_FACTOR, DEFAULT_Q, DEFAULT_R, NMPC, NMPCResult, adaptive_gamma, simulate_nmpc
 from .point_to_point import (
+    DEFAULT_MAX_ITER,
     DEFAULT_T_BOUNDS,
+    DEFAULT_TIME_LIMIT,
     DEFAULT_TORQUE_LIMIT,
     EFFORT_REGULARISATION,
     MAX_SUBSTEP,
@@ -12,8 +14,11 @@ from .point_to_point import (
     RAIL_BOUNDS,
     REVOLUTE_BOUNDS,
     PointToPointResult,
+    SolverProgress,
+    check_holding,
     default_joint_bounds,
     default_torque_limit,
+    memory_needed,
     point_to_point,
     rk4_interval,
 )
@@ -21,8 +26,10 @@ from .rti import RTI, simulate_rti
 
 __all__ = [
     "ADAPTIVE_GAMMA_FACTOR",
+    "DEFAULT_MAX_ITER",
     "DEFAULT_Q",
     "DEFAULT_R",
+    "DEFAULT_TIME_LIMIT",
     "DEFAULT_TORQUE_LIMIT",
     "DEFAULT_T_BOUNDS",
     "EFFORT_REGULARISATION",
@@ -35,9 +42,12 @@ __all__ = [
     "RTI",
     "NMPCResult",
     "PointToPointResult",
+    "SolverProgress",
     "adaptive_gamma",
+    "check_holding",
     "default_joint_bounds",
     "default_torque_limit",
+    "memory_needed",
     "point_to_point",
     "rk4_interval",
     "simulate_nmpc",

@@ -23,23 +23,48 @@ robot (:func:`default_torque_limit`, :func:`default_joint_bounds`):
   prismatic one.  The paper's robot: rail wheel angle th0 in :data:`RAIL_BOUNDS` ``[-2, 2]``
   rad (the chassis within +-0.3 m of its start, r = 0.15 m), arm joints in ``[-pi, pi]``;
 * minimum time: the final time is free in :data:`DEFAULT_T_BOUNDS` = [0.05, 10] s;
-  minimum effort: the duration is fixed, 1 s unless given.
+  minimum effort: the duration is fixed, 1 s unless given;
+* solver limits: IPOPT stops after :data:`DEFAULT_MAX_ITER` = 1000 iterations or
+  :data:`DEFAULT_TIME_LIMIT` = 300 s of solving, and the result reports IPOPT's status
+  (``Maximum_Iterations_Exceeded``, ``Maximum_WallTime_Exceeded``, ...).
+
+Before anything is built, a move is refused (``ValueError``) when it cannot be made or would
+not fit in memory: when holding the start or the goal at rest needs more torque than the
+limit (:func:`check_holding`), or when the problem's estimated memory
+(:func:`memory_needed`) exceeds half the memory available.
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import numbers
+import signal
+import threading
 import time
 import weakref
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
-from .._checks import as_array, as_int, as_positive, as_vector, as_wrench
+from .._budget import check_memory
+from .._checks import (
+    as_array,
+    as_choice,
+    as_instance,
+    as_int,
+    as_positive,
+    as_vector,
+    as_wrench,
+    check_finite,
+)
 from ..simulate.closed_loop import rk4_step
 
 __all__ = [
+    "DEFAULT_MAX_ITER",
+    "DEFAULT_TIME_LIMIT",
     "DEFAULT_TORQUE_LIMIT",
     "DEFAULT_T_BOUNDS",
     "EFFORT_REGULARISATION",
@@ -50,11 +75,14 @@ __all__ = [
     "RAIL_BOUNDS",
     "REVOLUTE_BOUNDS",
     "PointToPointResult",
+    "SolverProgress",
     "as_torque_limit",
+    "check_holding",
     "check_inside",
     "default_joint_bounds",
     "default_torque_limit",
     "joint_units",
+    "memory_needed",
     "point_to_point",
     "rk4_interval",
 ]
@@ -80,7 +108,29 @@ MAX_SUBSTEP = 5e-3
 #: The objectives of :func:`point_to_point`.
 OBJECTIVES = ("min_time", "min_effort")
 #: IPOPT options of every solve (silent); ``ipopt_options`` adds to or overrides them.
-IPOPT_OPTIONS: dict[str, Any] = {"print_level": 0, "sb": "yes", "max_iter": 1000}
+IPOPT_OPTIONS: dict[str, Any] = {"print_level": 0, "sb": "yes"}
+#: IPOPT's iteration limit (``max_iter``) unless given: the moves of the tests converge in 30 to
+#: 110 iterations, a UR5 in a few hundred.
+DEFAULT_MAX_ITER = 1000
+#: Wall-time limit of the IPOPT solve unless given [s] (``max_wall_time``): a UR5 move with the
+#: exact Hessian takes about 75 s on 2 cores.
+DEFAULT_TIME_LIMIT = 300.0
+#: Memory model of :func:`memory_needed` [bytes], fitted to the peak memory on the paper's robot
+#: and a UR5 (N = 10 to 3000, 1 to 50 substeps; the fits are within 5 %) and rounded up by about
+#: 30 %, so that the estimate is 1.3 (large problems) to 2 (small ones) times the measured peak:
+#: per node of the interval Function and per variable of an interval (the exact Hessian's
+#: symbolic construction dominates: 776 measured; L-BFGS needs the Jacobian only: 307) ...
+_BYTES_PER_NODE_VARIABLE = {"exact": 1000, "limited-memory": 400}
+#: ... per entry ``m (m + n_state)`` of an interval's Hessian and Jacobian blocks, per interval
+#: (sparse matrices, factorisation, IPOPT's vectors: 700 measured with the exact Hessian, 560
+#: with L-BFGS) ...
+_BYTES_PER_INTERVAL_ENTRY = {"exact": 1000, "limited-memory": 800}
+#: ... and a fixed part (solver, Opti, the problem's graph).
+_BYTES_FIXED = 64e6
+#: Most RK4 substeps per interval (far beyond any memory: it bounds the arithmetic of the estimate).
+_MAX_SUBSTEPS = 2**31
+#: IPOPT statuses that mean a solution.
+_SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
 _INTERVALS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
@@ -166,19 +216,30 @@ def default_joint_bounds(robot) -> np.ndarray:
     return np.column_stack([lo, hi])
 
 
-def as_torque_limit(value, n: int) -> np.ndarray:
-    """A torque limit as ``n`` positive finite numbers [N m] (a scalar applies to every joint)."""
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"torque_limit must be a positive number or {n} positive numbers, got {value!r}") from None
-    if arr.ndim == 0:
-        arr = np.full(n, float(arr))
-    if arr.shape != (n,):
-        raise ValueError(f"torque_limit must be a scalar or have shape ({n},), got shape {arr.shape}")
-    if not (np.all(np.isfinite(arr)) and np.all(arr > 0)):
-        raise ValueError(f"torque_limit must be positive and finite, got {arr.tolist()}")
+def as_torque_limit(value, n: int, name: str = "torque_limit") -> np.ndarray:
+    """A torque limit as ``n`` positive finite numbers [N m] (a scalar applies to every joint);
+    ``ValueError`` naming ``name`` otherwise (a string, a bool, NaN, a wrong shape, ...)."""
+    if value is None or isinstance(value, (numbers.Number, np.generic, str, bytes)) or \
+            (isinstance(value, np.ndarray) and value.ndim == 0):
+        return np.full(n, as_positive(value, name))
+    shape = _shape(value)
+    if shape is not None and shape not in ((n,), (n, 1), (1, n)):
+        raise ValueError(f"{name} must be a scalar or have shape ({n},), got shape {shape}")
+    arr = as_vector(value, n, name)
+    if not np.all(arr > 0):
+        raise ValueError(f"{name} must be positive and finite, got {arr.tolist()}")
     return arr
+
+
+def _shape(value) -> tuple[int, ...] | None:
+    """The shape of an array, a casadi matrix or a (regular) nested sequence, else None."""
+    shape = getattr(value, "shape", None)
+    if shape is None:
+        try:
+            shape = np.shape(value)
+        except ValueError:  # a ragged sequence: as_vector says what is wrong
+            return None
+    return tuple(int(k) for k in shape)
 
 
 def _joint_bounds(value, n: int) -> np.ndarray:
@@ -189,13 +250,61 @@ def _joint_bounds(value, n: int) -> np.ndarray:
 
 
 def _time_bounds(value) -> tuple[float, float]:
-    try:
-        lo, hi = (float(v) for v in value)
-    except (TypeError, ValueError):
-        raise ValueError(f"T_bounds must be two numbers (lower, upper) [s], got {value!r}") from None
-    if not (np.isfinite(lo) and np.isfinite(hi) and 0 < lo < hi):
+    lo, hi = as_array(value, (2,), "T_bounds (lower, upper) [s]")
+    if not 0 < lo < hi:
         raise ValueError(f"T_bounds must satisfy 0 < lower < upper < inf, got {value!r}")
-    return lo, hi
+    return float(lo), float(hi)
+
+
+def _torque_unit(unit: str) -> str:
+    return "N" if unit == "m" else "N m"
+
+
+def check_holding(robot, q: np.ndarray, limit: np.ndarray, F: np.ndarray, p: np.ndarray, what: str) -> None:
+    """``ValueError`` if holding ``q`` at rest under the wrench ``F`` needs more torque than ``limit``.
+
+    A move from rest to rest holds the robot at its start before the move and at its goal after
+    it, with the torque ``tau = G(q) + J(q)^T F`` (``inverse_dynamics`` at rest), so each
+    ``|tau_i|`` must be within ``limit_i``.  ``what`` names the configuration, e.g.
+    ``"the start q_start (--start)"``.  The message names the joint, the torque needed, the limit
+    and the argument ``torque_limit`` (``--torque-limit``).
+    """
+    n = robot.n_dof
+    tau = np.asarray(robot.functions["inverse_dynamics"](q, np.zeros(n), np.zeros(n), F, p), dtype=float).ravel()
+    check_finite(tau, "inverse_dynamics (the holding torque)", ("q", "F", "p"))
+    # round-off (a rail's gravity of 5e-17 N m) is not an excess
+    over = np.abs(tau) - limit > 1e-9 * max(1.0, float(np.abs(tau).max()))
+    if over.any():
+        i = int(np.argmax(np.where(over, np.abs(tau) / limit, 0.0)))
+        unit = _torque_unit(joint_units(robot)[i])
+        cause = "gravity and the wrench" if np.any(F) else "gravity"
+        raise ValueError(f"holding {what} at rest needs {abs(tau[i]):.4g} {unit} at joint {robot.joint_names[i]} "
+                         f"({cause}), more than the torque limit {limit[i]:.4g} {unit} (torque_limit, "
+                         f"--torque-limit): no move can start or end there; raise the limit of "
+                         f"{robot.joint_names[i]} above {abs(tau[i]):.4g} {unit} or choose another configuration")
+
+
+def memory_needed(robot, N: int, substeps: int, hessian: str = "exact") -> float:
+    """Estimated peak memory of :func:`point_to_point` [bytes], an upper estimate.
+
+    One interval has ``m = n_state + n + 1`` variables (state, torque, duration) and its RK4
+    Function about ``4 substeps`` copies of the ``state_derivative`` nodes.  IPOPT's derivatives
+    are built symbolically from that Function (``m`` directions over its nodes), and the
+    sparse problem has about ``m (m + n_state)`` entries per interval (its Hessian and
+    Jacobian blocks)::
+
+        bytes = a * nodes * m + b * N * m * (m + n_state) + 64 MB
+
+    with ``a = 1000`` (exact Hessian) or ``400`` (``hessian="limited-memory"``) and ``b = 1000``
+    or ``800``: measured peaks on the paper's robot and a UR5 rounded up by 30 %; the estimate
+    is 1.3 to 2 times the measured peak (e.g. 9.6 GB for a measured 7.1 GB at N = 10 with 200
+    substeps, ``tests/test_optimize_limits.py``).
+    """
+    key = "limited-memory" if hessian == "limited-memory" else "exact"
+    m = robot.n_state + robot.n_dof + 1
+    nodes = 4 * substeps * robot.functions["state_derivative"].n_nodes()
+    return (_BYTES_PER_NODE_VARIABLE[key] * nodes * m
+            + _BYTES_PER_INTERVAL_ENTRY[key] * N * m * (m + robot.n_state) + _BYTES_FIXED)
 
 
 def check_inside(robot, q: np.ndarray, bounds: np.ndarray, name: str) -> None:
@@ -217,7 +326,9 @@ class PointToPointResult:
     success : bool
         IPOPT reported success (``Solve_Succeeded`` or ``Solved_To_Acceptable_Level``).
     status : str
-        IPOPT's return status.
+        IPOPT's return status (``return_status``), e.g. ``Solve_Succeeded``,
+        ``Maximum_Iterations_Exceeded``, ``Maximum_WallTime_Exceeded``,
+        ``Infeasible_Problem_Detected``; :attr:`message` explains it.
     objective : str
         ``"min_time"`` or ``"min_effort"``.
     cost : float
@@ -251,6 +362,12 @@ class PointToPointResult:
         The robot's joint names.
     p : numpy.ndarray
         The inertial parameters planned with.
+    wall_time_s : float
+        Wall time of the whole call: validation, building and solving [s].
+    max_iter : int
+        IPOPT's iteration limit used.
+    time_limit : float
+        IPOPT's wall-time limit used [s].
     """
 
     success: bool
@@ -273,6 +390,29 @@ class PointToPointResult:
     joint_bounds: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 2)))
     joint_names: tuple[str, ...] = ()
     p: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
+    wall_time_s: float = 0.0
+    max_iter: int = DEFAULT_MAX_ITER
+    time_limit: float = DEFAULT_TIME_LIMIT
+
+    @property
+    def message(self) -> str:
+        """One sentence: the outcome, and for a failure what stopped IPOPT and what to change."""
+        reasons = {
+            "Maximum_Iterations_Exceeded": f"it reached the iteration limit max_iter={self.max_iter} (--max-iter) "
+                                           "before converging",
+            "Maximum_WallTime_Exceeded": f"it reached the time limit time_limit={self.time_limit:g} s "
+                                         "(--time-limit) before converging",
+            "Maximum_CpuTime_Exceeded": "it reached its CPU-time limit (max_cpu_time) before converging",
+            "Infeasible_Problem_Detected": "it found the constraints locally infeasible: the torque limits, joint "
+                                           "bounds and time bounds may not allow this move (a larger torque limit, "
+                                           "wider bounds or a longer duration may)",
+            "Restoration_Failed": "its restoration phase failed to find a feasible point (the move may be "
+                                  "infeasible, or a larger N or another objective may help)",
+        }
+        done = f"IPOPT {self.status} after {self.iterations} iterations in {self.solve_time_s:.3g} s"
+        if self.success:
+            return done
+        return f"{done}: {reasons.get(self.status, 'it did not converge')}; the result holds the last iterate"
 
     def as_dict(self) -> dict[str, Any]:
         """Every field as JSON-serialisable Python (floats, lists); ``torque_limit`` is a list of ``n``."""
@@ -297,7 +437,9 @@ def point_to_point(robot, q_start, q_goal, *, torque_limit=None, joint_bounds=No
                    objective: str = "min_time", N: int = 50, T: float | None = None,
                    method: str = "multiple_shooting", substeps: int | None = None, wrench=None,
                    T_bounds: tuple[float, float] = DEFAULT_T_BOUNDS,
-                   ipopt_options: dict[str, Any] | None = None, p=None) -> PointToPointResult:
+                   ipopt_options: dict[str, Any] | None = None, p=None, max_iter: int | None = None,
+                   time_limit: float | None = None,
+                   progress: Callable[[SolverProgress], None] | None = None) -> PointToPointResult:
     """A torque-limited move from rest at ``q_start`` to rest at ``q_goal``.
 
     Direct multiple shooting: the states ``x_k`` (interleaved, Eq. 37) at ``N + 1`` nodes and
@@ -340,21 +482,40 @@ def point_to_point(robot, q_start, q_goal, *, torque_limit=None, joint_bounds=No
     T_bounds : (float, float), default (0.05, 10)
         Bounds of the free final time of ``min_time`` [s].
     ipopt_options : dict, optional
-        Added to :data:`IPOPT_OPTIONS` (e.g. ``{"hessian_approximation": "limited-memory"}``).
+        Added to :data:`IPOPT_OPTIONS` (e.g. ``{"hessian_approximation": "limited-memory"}``);
+        its ``max_iter`` or ``max_wall_time`` stand for the arguments below.
     p : array_like, optional
         The inertial parameters to plan with, ``(robot.n_params,)``; default the model's
         nominal ones (``robot.inertial_parameters()``).
+    max_iter : int, optional
+        IPOPT's iteration limit (>= 1), default :data:`DEFAULT_MAX_ITER` (1000).
+    time_limit : float, optional
+        Wall-time limit of the IPOPT solve [s] (IPOPT's ``max_wall_time``, checked once per
+        iteration), default :data:`DEFAULT_TIME_LIMIT` (300 s).  Building the problem is not
+        counted; its memory is estimated and refused up front instead.
+    progress : callable, optional
+        Called with a :class:`SolverProgress` once before the problem is built (its size and
+        estimated memory), then after every IPOPT iteration (iteration, elapsed time, cost,
+        constraint violation); IPOPT itself prints nothing.
 
     Returns
     -------
     PointToPointResult
-        Also when IPOPT fails (``success`` False, ``status`` says why): the last iterate.
+        Also when IPOPT fails or stops at a limit (``success`` False; ``status`` is IPOPT's
+        ``return_status`` and ``message`` explains it): the last iterate.
 
     Raises
     ------
     ValueError
-        For a wrong shape, a non-finite value, a non-positive limit, a start or goal outside
-        the joint bounds, an unknown objective or method.
+        Before any work, for a wrong type, shape or range of any argument, a non-finite
+        value, a non-positive limit, a start or goal outside the joint bounds, an unknown
+        objective or method; when holding the start or the goal at rest needs more torque
+        than the limit (:func:`check_holding`); when the problem would need more than half
+        the available memory (:func:`memory_needed`, naming ``N``); when IPOPT refuses an
+        entry of ``ipopt_options``.
+    KeyboardInterrupt
+        On Ctrl-C during the solve (CasADi would turn it into the status
+        ``NonIpopt_Exception_Thrown``).
 
     Notes
     -----
@@ -376,6 +537,10 @@ def point_to_point(robot, q_start, q_goal, *, torque_limit=None, joint_bounds=No
     >>> res.success, res.q.shape, res.tau.shape, res.max_abs_torque <= 10 + 1e-6
     (True, (11, 4), (10, 4), True)
     """
+    t_call = time.perf_counter()
+    from ..model.dynamics import DynamicsModel
+
+    as_instance(robot, DynamicsModel, "robot")
     n = robot.n_dof
     q_start = as_vector(q_start, n, "q_start")
     q_goal = as_vector(q_goal, n, "q_goal")
@@ -383,10 +548,8 @@ def point_to_point(robot, q_start, q_goal, *, torque_limit=None, joint_bounds=No
     bounds = _joint_bounds(default_joint_bounds(robot) if joint_bounds is None else joint_bounds, n)
     check_inside(robot, q_start, bounds, "q_start")
     check_inside(robot, q_goal, bounds, "q_goal")
-    if objective not in OBJECTIVES:
-        raise ValueError(f"objective must be one of {list(OBJECTIVES)}, got {objective!r}")
-    if method != "multiple_shooting":
-        raise ValueError(f"method must be 'multiple_shooting', got {method!r}")
+    as_choice(objective, "objective", OBJECTIVES)
+    as_choice(method, "method", ("multiple_shooting",))
     N = as_int(N, "N", 2)
     F = as_wrench(wrench)
     params = robot.inertial_parameters() if p is None else as_vector(p, robot.n_params, "p")
@@ -396,15 +559,26 @@ def point_to_point(robot, q_start, q_goal, *, torque_limit=None, joint_bounds=No
             raise ValueError("T is the fixed duration of a min_effort move; min_time chooses it (see T_bounds)")
     else:
         T = 1.0 if T is None else as_positive(T, "T")
-    if ipopt_options is not None and not isinstance(ipopt_options, dict):
-        raise ValueError(f"ipopt_options must be a dict, got {type(ipopt_options).__name__}")
+    if substeps is not None:
+        substeps = as_int(substeps, "substeps", maximum=_MAX_SUBSTEPS)
+    opts = _ipopt_options(ipopt_options, max_iter, time_limit)
+    if progress is not None and not callable(progress):
+        raise ValueError(f"progress must be a callable or None, got {type(progress).__name__}")
+    check_holding(robot, q_start, limit, F, params, "the start q_start (--start)")
+    check_holding(robot, q_goal, limit, F, params, "the goal q_goal (--goal)")
+
     t_build = time.perf_counter()
     if objective == "min_effort":
         T_guess = T
     else:
         T_guess = float(np.clip(_time_guess(robot, q_start, q_goal, limit, params), T_lo, T_hi))
-    if substeps is None:
-        substeps = max(1, int(np.ceil(T_guess / N / MAX_SUBSTEP - 1e-9)))
+    given = substeps is not None
+    if not given:
+        substeps = int(np.clip(np.ceil(T_guess / N / MAX_SUBSTEP - 1e-9), 1, _MAX_SUBSTEPS))
+    memory = _check_size(robot, N, substeps, given, T_guess, str(opts.get("hessian_approximation", "exact")))
+    start = SolverProgress("build", -1, time.perf_counter() - t_call, float("nan"), float("nan"), N, substeps, memory)
+    if progress is not None:
+        progress(start)
     interval = rk4_interval(robot, substeps)
     opti = ca.Opti()
     X = opti.variable(robot.n_state, N + 1)
@@ -438,27 +612,131 @@ def point_to_point(robot, q_start, q_goal, *, torque_limit=None, joint_bounds=No
     opti.set_initial(X, X0)
     hold = robot.functions["inverse_dynamics"].map(N)(Q0[:-1].T, np.zeros((n, N)), np.zeros((n, N)), F, params)
     opti.set_initial(U, np.clip(np.array(hold), -limit[:, None], limit[:, None]))
-    opts = {**IPOPT_OPTIONS, **(ipopt_options or {})}
     opti.solver("ipopt", {"print_time": False, "error_on_fail": False}, opts)
     build_time = time.perf_counter() - t_build
 
     t0 = time.perf_counter()
-    try:
-        value = opti.solve_limited().value  # the solution, or the last iterate at max_iter
-    except RuntimeError:  # IPOPT failed (infeasible, restoration failed, ...): the last iterate
-        value = opti.debug.value
+    if progress is not None:
+        opti.callback(_reporter(opti, progress, start, t_call))
+    value, stats = _solve(opti, ipopt_options)
     solve_time = time.perf_counter() - t0
-    stats = opti.stats()
     Tv = float(value(duration)) if objective == "min_time" else float(T)
     Xv = np.array(value(X)).reshape(robot.n_state, N + 1)
     Uv = np.array(value(U)).reshape(n, N)
+    status = str(stats.get("return_status", "unknown"))
     return PointToPointResult(
-        success=bool(stats.get("success", False)), status=str(stats.get("return_status", "unknown")),
+        success=bool(stats.get("success", False)) and status in _SUCCESS, status=status,
         objective=objective, cost=float(value(opti.f)), torque_limit=limit,
         max_abs_torque=float(np.abs(Uv).max()), solve_time_s=solve_time, T=Tv,
         t=np.linspace(0.0, Tv, N + 1), q=Xv[0::2].T.copy(), qd=Xv[1::2].T.copy(), tau=Uv.T.copy(),
         iterations=int(stats.get("iter_count", 0)), substeps=substeps, build_time_s=build_time,
-        q_start=q_start, q_goal=q_goal, joint_bounds=bounds, joint_names=tuple(robot.joint_names), p=params)
+        q_start=q_start, q_goal=q_goal, joint_bounds=bounds, joint_names=tuple(robot.joint_names), p=params,
+        wall_time_s=time.perf_counter() - t_call, max_iter=int(opts["max_iter"]),
+        time_limit=float(opts["max_wall_time"]))
+
+
+@dataclasses.dataclass(frozen=True)
+class SolverProgress:
+    """What :func:`point_to_point` passes to ``progress``: once with ``stage="build"`` before
+    the problem is built (IPOPT's derivatives can take minutes for many substeps), then with
+    ``stage="iterate"`` after every IPOPT iteration."""
+
+    #: ``"build"`` or ``"iterate"``.
+    stage: str
+    #: IPOPT's iteration number (0 is the initial point; -1 while building).
+    iteration: int
+    #: Wall time since :func:`point_to_point` was called [s].
+    elapsed_s: float
+    #: The objective at the iterate (NaN while building).
+    cost: float
+    #: IPOPT's primal infeasibility, the largest constraint violation ``inf_pr`` (NaN while building).
+    infeasibility: float
+    #: Shooting intervals and RK4 substeps per interval.
+    N: int
+    substeps: int
+    #: :func:`memory_needed` for the problem [bytes].
+    memory_bytes: float
+
+
+def _ipopt_options(ipopt_options, max_iter, time_limit) -> dict[str, Any]:
+    """:data:`IPOPT_OPTIONS`, the limits and the user's options, validated."""
+    if ipopt_options is None:
+        ipopt_options = {}
+    if not isinstance(ipopt_options, dict) or not all(isinstance(k, str) for k in ipopt_options):
+        raise ValueError(f"ipopt_options must be a dict with option names as keys, got {ipopt_options!r:.80}")
+    for arg, option in (("max_iter", "max_iter"), ("time_limit", "max_wall_time")):
+        if option in ipopt_options and {"max_iter": max_iter, "time_limit": time_limit}[arg] is not None:
+            raise ValueError(f"give {arg} or ipopt_options[{option!r}], not both")
+    max_iter = ipopt_options.get("max_iter", DEFAULT_MAX_ITER if max_iter is None else max_iter)
+    time_limit = ipopt_options.get("max_wall_time", DEFAULT_TIME_LIMIT if time_limit is None else time_limit)
+    return {**IPOPT_OPTIONS, **ipopt_options, "max_iter": as_int(max_iter, "max_iter"),
+            "max_wall_time": as_positive(time_limit, "time_limit")}
+
+
+def _check_size(robot, N: int, substeps: int, given: bool, T_guess: float, hessian: str) -> float:
+    """:func:`memory_needed`, refused naming ``N`` and the substeps if it exceeds half the memory
+    available; the estimate [bytes]."""
+    argument = f"N={N} (--N)" + (f" with substeps={substeps}" if given or substeps > 1 else "")
+    why = "" if given or substeps == 1 else (f"the {substeps} substeps are one RK4 step per {MAX_SUBSTEP * 1e3:g} ms "
+                                             f"of the {T_guess:.3g} s move; ")
+    return check_memory(memory_needed(robot, N, substeps, hessian), argument,
+                        f"{why}choose a smaller N, fewer substeps (substeps=), or the L-BFGS Hessian "
+                        "(ipopt_options={'hessian_approximation': 'limited-memory'}, --hessian limited-memory)")
+
+
+def _reporter(opti: ca.Opti, progress: Callable[[SolverProgress], None], start: SolverProgress,
+              t_call: float) -> Callable[[int], None]:
+    """The ``Opti.callback`` that passes a :class:`SolverProgress` to ``progress``."""
+
+    def report(i: int) -> None:
+        iterations = opti.debug.stats().get("iterations", {})
+        last = {k: float(v[-1]) for k, v in iterations.items() if k in ("obj", "inf_pr") and len(v)}
+        progress(dataclasses.replace(start, stage="iterate", iteration=int(i), elapsed_s=time.perf_counter() - t_call,
+                                     cost=last.get("obj", float("nan")), infeasibility=last.get("inf_pr", float("nan"))))
+
+    return report
+
+
+@contextlib.contextmanager
+def _interrupts() -> Iterator[list]:
+    """Record a Ctrl-C during the solve: CasADi turns it into the IPOPT status
+    ``NonIpopt_Exception_Thrown`` (and a warning), so the caller re-raises it."""
+    hits: list = []
+    if threading.current_thread() is not threading.main_thread() or \
+            signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
+        yield hits
+        return
+
+    def handler(signum, frame):
+        hits.append(signum)
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGINT, handler)
+    try:
+        yield hits
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _solve(opti: ca.Opti, ipopt_options) -> tuple[Callable, dict]:
+    """Run IPOPT: ``(value, stats)`` of the solution or the last iterate."""
+    with _interrupts() as hits:
+        try:
+            value = opti.solve_limited().value  # the solution, or the last iterate at a limit
+        except RuntimeError as exc:  # IPOPT failed (infeasible, restoration failed, ...): the last iterate
+            value, failure = opti.debug.value, str(exc)
+        else:
+            failure = ""
+    if hits:
+        raise KeyboardInterrupt
+    try:
+        return value, opti.stats()
+    except RuntimeError:  # no iterate at all: the solver could not start
+        pass
+    if "Invalid options" in failure or "option" in failure.lower():
+        raise ValueError(f"IPOPT refused an option of ipopt_options {ipopt_options!r:.200}: check the names and "
+                         "values against IPOPT's option list") from None
+    raise RuntimeError(f"IPOPT could not start: {failure.strip().splitlines()[-1][-300:]}") from None
 
 
 def _interleave(q: np.ndarray, qd: np.ndarray) -> np.ndarray:
