@@ -93,6 +93,12 @@ def as_wrench(value: Any, name: str = "wrench") -> np.ndarray:
     return as_vector(value, 6, name)
 
 
+def _shown(value: Any) -> str:
+    """``repr(value)``, cut to 60 characters (a 400-digit integer stays readable)."""
+    text = repr(value)
+    return text if len(text) <= 60 else f"{text[:57]}..."
+
+
 def as_float(value: Any, name: str, low: float | None = None, high: float | None = None,
              low_open: bool = False, high_open: bool = False) -> float:
     """``value`` as a finite real float in ``[low, high]`` (ends open when asked), else
@@ -100,17 +106,17 @@ def as_float(value: Any, name: str, low: float | None = None, high: float | None
     ``None`` is refused, even when Python could convert it."""
     real_0d = isinstance(value, np.ndarray) and value.shape == () and value.dtype.kind in "fiu"
     if (isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real)) and not real_0d:
-        raise ValueError(f"{name} must be a real number, got {value!r}")
+        raise ValueError(f"{name} must be a real number, got {_shown(value)}")
     try:
         x = float(value)
     except (TypeError, ValueError, OverflowError):
-        raise ValueError(f"{name} must be a finite real number, got {value!r}") from None
+        raise ValueError(f"{name} must be a finite real number, got {_shown(value)}") from None
     if not np.isfinite(x):
-        raise ValueError(f"{name} must be finite, got {value!r}")
+        raise ValueError(f"{name} must be finite, got {_shown(value)}")
     if low is not None and (x < low or (low_open and x == low)):
-        raise ValueError(f"{name} must be {'>' if low_open else '>='} {low:g}, got {value!r}")
+        raise ValueError(f"{name} must be {'>' if low_open else '>='} {low:g}, got {_shown(value)}")
     if high is not None and (x > high or (high_open and x == high)):
-        raise ValueError(f"{name} must be {'<' if high_open else '<='} {high:g}, got {value!r}")
+        raise ValueError(f"{name} must be {'<' if high_open else '<='} {high:g}, got {_shown(value)}")
     return x
 
 

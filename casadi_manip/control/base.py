@@ -14,20 +14,28 @@ generated C and the benchmarks treat all laws alike through it.
 from __future__ import annotations
 
 import dataclasses
+import inspect
 
 import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .._checks import as_array, as_choice, as_float, as_instance, as_int, as_vector, check_finite
+from ..model.dynamics import DynamicsModel
+
 __all__ = [
     "CONTROLLER_INPUTS",
     "CONTROLLER_OUTPUTS",
+    "GAIN_BOUNDS",
     "GENERIC_GAINS",
     "N_STATE",
     "Controller",
     "LawSymbols",
+    "as_robot",
+    "check_keywords",
     "default_gain",
     "law_symbols",
+    "real_array",
     "spd_gain",
 ]
 
@@ -41,11 +49,43 @@ N_STATE = 6  # default size of the controller state: a wrench estimate
 #: ``Gamma^-1 = 100``; ``F_hat(0) = 0``; the observer's ``K_O = 100 I`` [1/s].
 GENERIC_GAINS = {"Lambda": 20.0, "Gamma": 0.01, "F_hat0": np.zeros(6), "K_O": 100.0}
 
+#: The range of the eigenvalues of every gain and weight (:func:`spd_gain`), in SI units: a
+#: positive definite gain needs all of them in ``[1e-12, 1e12]``, a semidefinite one at most
+#: ``1e12``.  The laws use a gain's inverse (``Gamma^-1``, ``K^-1``), its square (``Lambda^2``)
+#: and its products with the model (``D``, ``J``: entries up to about 1e3 for the robots met),
+#: so with these bounds every such term stays below about 1e30, far from the float overflow at
+#: 1.8e308, and a gain too small to invert (``Gamma = 1e-320``, whose inverse is inf) or so
+#: large that its square overflows (``Lambda = 1e200``) is refused when the law is made instead
+#: of giving NaN along a run.  The bounds are 12 decades either side of 1, far beyond any gain
+#: of the paper (Eq. 65: from 1e-3 to 80) or of the defaults.
+GAIN_BOUNDS = (1e-12, 1e12)
+
+
+def as_robot(robot, name: str = "robot"):
+    """``robot`` if it is a model with dynamics Functions (a
+    :class:`~casadi_manip.model.dynamics.DynamicsModel`: a ``Robot`` or a ``MobileManipulator``),
+    else ``ValueError`` naming ``name``."""
+    return as_instance(robot, DynamicsModel, name)
+
+
+def check_keywords(given: dict, function, what: str, owner: str, exclude: tuple[str, ...] = ()) -> None:
+    """Refuse any key of ``given`` that ``function`` does not take as a keyword argument (less
+    ``exclude``): ``ValueError`` "unknown <what> <names> of <owner>; it takes ..."."""
+    as_instance(given, dict, "given")
+    kinds = (inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY)
+    accepted = [name for name, par in inspect.signature(function).parameters.items()
+                if par.kind in kinds and name not in exclude]
+    unknown = sorted(set(given) - set(accepted))
+    if unknown:
+        raise ValueError(f"unknown {what} {', '.join(unknown)} of {owner}; it takes "
+                         f"{', '.join(accepted) if accepted else 'none'}")
+
 
 def default_gain(robot, name: str):
     """The default of gain ``name`` for ``robot``: its own ``controller_defaults`` entry, else
     :data:`GENERIC_GAINS`."""
-    return getattr(robot, "controller_defaults", {}).get(name, GENERIC_GAINS[name])
+    name = as_choice(name, "name", GENERIC_GAINS)
+    return getattr(as_robot(robot), "controller_defaults", {}).get(name, GENERIC_GAINS[name])
 
 
 @dataclasses.dataclass(frozen=True)
@@ -58,6 +98,16 @@ class Controller:
     z0: np.ndarray
     p0: np.ndarray
 
+    def __post_init__(self) -> None:
+        as_instance(self.name, str, "name")
+        as_instance(self.function, ca.Function, "function")
+        if self.function.name_in() != CONTROLLER_INPUTS or self.function.name_out() != CONTROLLER_OUTPUTS:
+            raise ValueError(f"function must have the inputs {CONTROLLER_INPUTS} and the outputs "
+                             f"{CONTROLLER_OUTPUTS}, got {self.function.name_in()} and {self.function.name_out()}")
+        as_instance(self.gains, dict, "gains")
+        object.__setattr__(self, "z0", as_vector(self.z0, self.function.numel_in(3), "z0"))
+        object.__setattr__(self, "p0", as_vector(self.p0, self.function.numel_in(8), "p0"))
+
     @property
     def n_z(self) -> int:
         """Size of the controller state ``z``."""
@@ -65,9 +115,18 @@ class Controller:
 
     def __call__(self, t, q, qd, z, q_ref, qd_ref, qdd_ref, F, p=None):
         """Evaluate ``(tau, zdot, F_hat)`` numerically (numpy in, numpy out); ``p``
-        defaults to the nominal parameters of the controller's model."""
-        out = self.function(t, q, qd, z, q_ref, qd_ref, qdd_ref, F, self.p0 if p is None else p)
-        return tuple(np.array(o).ravel() for o in out)
+        defaults to the nominal parameters of the controller's model.
+
+        Every input is checked first (``t`` a real number, the others finite real vectors of
+        the sizes of :attr:`function`), so a bad one raises ``ValueError`` naming it; a
+        non-finite output raises :class:`~casadi_manip.NumericalError`.
+        """
+        values = (t, q, qd, z, q_ref, qd_ref, qdd_ref, F, self.p0 if p is None else p)
+        args = [as_float(t, CONTROLLER_INPUTS[0])]
+        args += [as_vector(v, self.function.numel_in(i), CONTROLLER_INPUTS[i]) for i, v in enumerate(values) if i]
+        out = [np.array(o).ravel() for o in self.function.call(args)]
+        check_finite(out, self.function.name(), tuple(CONTROLLER_INPUTS))
+        return tuple(out)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -84,37 +143,68 @@ class LawSymbols:
     F: ca.SX
     p: ca.SX
 
+    def __post_init__(self) -> None:
+        for name in CONTROLLER_INPUTS:
+            as_instance(getattr(self, name), ca.SX, name)
+
     def inputs(self) -> list[ca.SX]:
         return [getattr(self, n) for n in CONTROLLER_INPUTS]
 
     def function(self, name: str, tau: ca.SX, zdot: ca.SX | None = None, F_hat: ca.SX | None = None) -> ca.Function:
-        """The law as a named Function of the shared signature (missing outputs are zero)."""
+        """The law as a named Function of the shared signature (missing outputs are zero).
+
+        ``tau`` has the size of ``q``, ``zdot`` that of ``z``, ``F_hat`` 6 entries (SX);
+        ``name`` is a valid identifier."""
+        if not (isinstance(name, str) and name.isidentifier()):
+            raise ValueError(f"name must be an identifier (letters, digits, underscores), got {name!r:.60}")
         zdot = ca.SX.zeros(self.z.numel()) if zdot is None else zdot
         F_hat = ca.SX.zeros(6) if F_hat is None else F_hat
+        for label, expr, size in (("tau", tau, self.q.numel()), ("zdot", zdot, self.z.numel()), ("F_hat", F_hat, 6)):
+            if as_instance(expr, (ca.SX, ca.DM), label).numel() != size:
+                raise ValueError(f"{label} must have {size} entries, got shape {expr.shape}")
         return ca.Function(name, self.inputs(), [tau, zdot, F_hat], CONTROLLER_INPUTS, CONTROLLER_OUTPUTS)
 
 
 def law_symbols(robot, n_z: int = N_STATE) -> LawSymbols:
     """Fresh SX symbols for a law of ``robot`` (its ``n_dof`` joints and ``n_params``
     inertial parameters) with ``n_z`` controller states."""
-    n_dof = robot.n_dof
+    n_dof = as_robot(robot).n_dof
+    n_z = as_int(n_z, "n_z", minimum=0)
     s = lambda name, n: ca.SX.sym(name, n)
     return LawSymbols(s("t", 1), s("q", n_dof), s("qd", n_dof), s("z", n_z), s("q_ref", n_dof),
                       s("qd_ref", n_dof), s("qdd_ref", n_dof), s("F", 6), s("p", robot.n_params))
 
 
+def real_array(value: ArrayLike, name: str) -> np.ndarray:
+    """``value`` as a real, finite float array of its own shape (a scalar gives a 0-d array):
+    the one conversion of a numeric argument of any shape (a gain, a weight, a signal) before its
+    shape is checked.
+
+    ``None``, a string, a bool, a ragged sequence, a complex or masked value, NaN or inf
+    raise ``ValueError`` naming ``name``.
+    """
+    if isinstance(value, ca.DM):
+        value = np.array(value)
+    try:
+        shape = np.shape(value)
+    except ValueError:  # a ragged nested sequence
+        shape = None
+    if shape is None or value is None or isinstance(value, (str, bytes, bool, np.bool_)):
+        raise ValueError(f"{name} must be numeric: a real scalar, vector or matrix, got {value!r:.60}")
+    return np.asarray(as_float(value, name)) if shape == () else as_array(value, shape, name)
+
+
 def spd_gain(value: ArrayLike, n: int, name: str, definite: bool = True) -> np.ndarray:
     """A gain (or weight) as a symmetric ``(n, n)`` matrix, positive definite
-    (``definite=True``) or semidefinite.
+    (``definite=True``) or semidefinite, within :data:`GAIN_BOUNDS`.
 
     Accepts a scalar (times the identity), ``n`` diagonal entries, or an ``(n, n)``
-    matrix; raises ``ValueError`` naming ``name`` for any other shape, a non-finite
-    entry, an asymmetric matrix or one that is not positive (semi)definite.
+    matrix; raises ``ValueError`` naming ``name`` for anything else (:func:`real_array`), any
+    other shape, an asymmetric matrix, one that is not positive (semi)definite, or one out of
+    range: a definite gain needs every eigenvalue in ``[1e-12, 1e12]`` (so that its inverse is
+    finite too), a semidefinite one every eigenvalue at most ``1e12``.
     """
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be numeric, got {value!r}") from None
+    arr = real_array(value, name)
     if arr.ndim == 0:
         arr = arr * np.eye(n)
     elif arr.shape == (n,):
@@ -122,12 +212,20 @@ def spd_gain(value: ArrayLike, n: int, name: str, definite: bool = True) -> np.n
     elif arr.shape != (n, n):
         raise ValueError(f"{name} must be a scalar, {n} diagonal entries or a {n}x{n} matrix, "
                          f"got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite")
-    if not np.allclose(arr, arr.T, rtol=0, atol=1e-12 * max(1.0, np.abs(arr).max())):
+    low, high = GAIN_BOUNDS
+    # A positive semidefinite matrix has |a_ij| <= lambda_max: larger entries are out of range
+    # (checked first, so that the tests below cannot overflow).
+    if np.abs(arr).max(initial=0.0) > high:
+        raise ValueError(f"{name} is out of range: its entries reach {np.abs(arr).max():g}, and a gain's "
+                         f"eigenvalues must be at most {high:g} (GAIN_BOUNDS)")
+    if not np.allclose(arr, arr.T, rtol=0, atol=1e-12 * max(1.0, np.abs(arr).max(initial=0.0))):
         raise ValueError(f"{name} must be symmetric")
-    low = np.linalg.eigvalsh(arr).min()
-    if low < 0 or (definite and low <= 0):
+    eig = np.linalg.eigvalsh(arr)
+    if eig.min() < 0 or (definite and eig.min() <= 0):
         kind = "positive definite" if definite else "positive semidefinite"
-        raise ValueError(f"{name} must be {kind}, eigenvalues {np.linalg.eigvalsh(arr).tolist()}")
+        raise ValueError(f"{name} must be {kind}, eigenvalues {eig.tolist()}")
+    if (definite and eig.min() < low) or eig.max() > high:
+        bounds = f"in [{low:g}, {high:g}]" if definite else f"at most {high:g}"
+        raise ValueError(f"{name} is out of range: its eigenvalues must be {bounds} (GAIN_BOUNDS) so that its "
+                         f"inverse and products stay finite, got {eig.min():g} to {eig.max():g}")
     return arr

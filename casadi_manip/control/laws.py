@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike
 
 from .._checks import as_vector
 from ..model.paper import F_HAT0_EQ66, GAMMA_EQ65, LAMBDA_EQ65
-from .base import N_STATE, Controller, LawSymbols, default_gain, law_symbols, spd_gain
+from .base import N_STATE, Controller, LawSymbols, as_robot, default_gain, law_symbols, spd_gain
 
 if TYPE_CHECKING:
     from ..model.paper import MobileManipulator
@@ -48,6 +48,7 @@ def _dynamics(robot, q, qd, p):
 
 def gains(robot, Lam=None, Gam=None, F_hat0=None):
     """``(Lambda, Gamma, F_hat0)`` validated, each defaulting to :func:`default_gain`."""
+    as_robot(robot)
     Lam = spd_gain(default_gain(robot, "Lambda") if Lam is None else Lam, robot.n_dof, "Lambda")
     Gam = spd_gain(default_gain(robot, "Gamma") if Gam is None else Gam, 6, "Gamma")
     F_hat0 = as_vector(default_gain(robot, "F_hat0") if F_hat0 is None else F_hat0, 6, "F_hat0")

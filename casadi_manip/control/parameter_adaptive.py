@@ -46,8 +46,8 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._checks import as_positive, as_vector
-from .base import Controller, LawSymbols, law_symbols, spd_gain
+from .._checks import as_float, as_instance, as_positive, as_vector
+from .base import Controller, LawSymbols, as_robot, law_symbols, real_array, spd_gain
 from .laws import gains
 from .proven import coriolis_product, default_K
 
@@ -92,7 +92,7 @@ def _default(robot, name: str, value):
 
 
 def _check_rigid(robot) -> None:
-    n_p = robot.n_params
+    n_p = as_robot(robot).n_params
     if n_p % _N_BODY or n_p == 0:
         raise ValueError(f"parameter adaptation needs the 10 standard inertial parameters of each body "
                          f"(a Robot or MobileManipulator('consistent')); model {robot.model!r} has {n_p} "
@@ -129,6 +129,7 @@ def default_gamma_p(robot, omega_p: float | None = None) -> float:
     and inertia): the fastest exchange between ``s`` and ``p~`` of the Slotine-Li loop
     ``D s' = -K s + Y p~``, ``p~' = -Gam_p^-1 Y^T s`` there has the frequency ``omega_p``
     (default 200 rad/s, a fifth of a 1 kHz control rate)."""
+    _check_rigid(robot)
     omega_p = as_positive(_default(robot, "omega_p", omega_p), "omega_p")
     q, n = np.asarray(robot.q_home, dtype=float), robot.n_dof
     YS = robot.regressor(q, np.zeros(n), np.full(n, A_REF)) * parameter_scales(robot)
@@ -169,6 +170,15 @@ class ParameterSet:
     radius: float
     layer: float
 
+    def __post_init__(self) -> None:
+        scales = real_array(self.scales, "scales")
+        if scales.ndim != 1 or scales.size == 0 or scales.size % _N_BODY or np.any(scales <= 0):
+            raise ValueError(f"scales must be a vector of positive entries, {_N_BODY} per body, got shape "
+                             f"{scales.shape}")
+        object.__setattr__(self, "scales", scales)
+        object.__setattr__(self, "radius", as_positive(self.radius, "radius"))
+        object.__setattr__(self, "layer", as_float(self.layer, "layer", low=0.0, high=1.0, low_open=True))
+
     @property
     def mass_index(self) -> np.ndarray:
         return np.arange(0, self.scales.size, _N_BODY)
@@ -186,7 +196,8 @@ class ParameterSet:
 
     def contains(self, p: ArrayLike, centre: ArrayLike, layer: float = 0.0) -> bool:
         """Whether ``p`` is in ``Omega_0`` (``layer=0``) or in the set ``P_j <= layer``."""
-        p, centre = np.asarray(p, dtype=float), np.asarray(centre, dtype=float)
+        p, centre = as_vector(p, self.scales.size, "p"), as_vector(centre, self.scales.size, "centre")
+        layer = as_float(layer, "layer", low=0.0)
         return all(float(P) <= layer + 1e-12 for P, _ in self.constraints(ca.DM(p), ca.DM(centre)))
 
     def project(self, p_hat: ca.SX, centre: ca.SX, u: ca.SX, Gam_inv: np.ndarray) -> ca.SX:
@@ -209,7 +220,7 @@ def slotine_li_regressor(robot, q: ca.SX, qd: ca.SX, qd_r: ca.SX, qdd_r: ca.SX) 
     every ``p`` (C the Christoffel matrix): ``Y`` is the Jacobian in ``p`` of the
     right-hand side (automatic differentiation), ``tau_a`` the right-hand side at ``p = 0``,
     the armature torque ``A qdd_r``.  ``ValueError`` if the model is not linear in ``p``."""
-    p = ca.SX.sym("p", robot.n_params)
+    p = ca.SX.sym("p", as_robot(robot).n_params)
     f = robot.functions
     rhs = f["mass_matrix"](q, p) @ qdd_r + coriolis_product(robot, q, qd, qd_r, p) + f["gravity_vector"](q, p)
     Y = ca.jacobian(rhs, p)
@@ -222,7 +233,7 @@ def momentum_regressors(robot, q: ca.SX, qd: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX
     """``(Y_M, m_a, Y_h, h_a)`` with ``D(q, p) qd = Y_M p + m_a`` (the momentum) and
     ``-C(q, qd, p)^T qd + G(q, p) = Y_h p + h_a``, so that ``D qdd + C qd + G =
     d/dt(Y_M p + m_a) + Y_h p + h_a`` (``D' = C + C^T``): the dynamics without ``qdd``."""
-    p = ca.SX.sym("p", robot.n_params)
+    p = ca.SX.sym("p", as_robot(robot).n_params)
     f = robot.functions
     momentum = f["mass_matrix"](q, p) @ qd
     # -C^T qd = C qd - D' qd, without forming C.
@@ -366,7 +377,8 @@ def composite_z0(robot, ctrl: Controller, q0: ArrayLike, qd0: ArrayLike,
     """The composite law's initial state for a start at ``(q0, qd0)``: ``Phi(0) =
     lambda_f Y_M(q0, qd0)``, ``T(0) = lambda_f m_a(q0, qd0)``, which make ``W(0) = 0``
     and ``eps = W p~`` hold from ``t = 0``; ``p_hat(0)`` defaults to the nominal ``p``."""
-    if ctrl.name != "composite":
+    as_robot(robot)
+    if as_instance(ctrl, Controller, "ctrl").name != "composite":
         raise ValueError(f"composite_z0 is for the composite law, got {ctrl.name!r}")
     n = robot.n_dof
     q0, qd0 = as_vector(q0, n, "q0"), as_vector(qd0, n, "qd0")

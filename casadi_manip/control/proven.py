@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..model.lagrangian import spd_solve
-from .base import Controller, law_symbols, spd_gain
+from .base import Controller, as_robot, law_symbols, spd_gain
 from .laws import _errors, eq47_law, gains
 
 if TYPE_CHECKING:
@@ -34,7 +34,7 @@ def coriolis_product(robot: MobileManipulator, q: ca.SX, a: ca.SX, b: ca.SX, p: 
     ``C(q, a) b = (h(a + b) - h(a - b)) / 4``: two cheap evaluations instead of the
     ``n^3`` symbols.
     """
-    h = robot.functions["coriolis_vector"]
+    h = as_robot(robot).functions["coriolis_vector"]
     return 0.25 * (h(q, a + b, p) - h(q, a - b, p))
 
 

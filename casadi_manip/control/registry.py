@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from .base import Controller
+from .._checks import as_choice
+from .base import Controller, as_robot, check_keywords
 from .laws import adaptive, feedback_linearization, feedforward, impedance
 from .observer import momentum_observer
 from .parameter_adaptive import combined, composite, slotine_li_parameters
@@ -24,6 +25,10 @@ CONTROLLERS = {"feedforward": feedforward, "feedback_linearization": feedback_li
 def make_controller(name: str, robot: MobileManipulator, **gains) -> Controller:
     """The controller called ``name`` for ``robot``, with optional gains.
 
+    ``name`` must be a key of :data:`CONTROLLERS`, ``robot`` a model
+    (:func:`~casadi_manip.control.base.as_robot`) and every gain one that law takes (its
+    keyword arguments); otherwise ``ValueError`` naming the argument.
+
     Examples
     --------
     >>> import casadi_manip as cm
@@ -31,6 +36,10 @@ def make_controller(name: str, robot: MobileManipulator, **gains) -> Controller:
     >>> make_controller("slotine_li", cm.MobileManipulator()).function.name_out()
     ['tau', 'zdot', 'F_hat']
     """
-    if name not in CONTROLLERS:
-        raise ValueError(f"unknown controller {name!r}; expected one of {list(CONTROLLERS)}")
+    try:
+        as_choice(name, "name", CONTROLLERS)
+    except ValueError as exc:
+        raise ValueError(f"unknown controller {name!r:.60}: {exc}") from None
+    as_robot(robot)
+    check_keywords(gains, CONTROLLERS[name], "gain", f"controller {name!r}", exclude=("robot",))
     return CONTROLLERS[name](robot, **gains)

@@ -58,10 +58,37 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from .._checks import as_array, as_int, as_positive, as_vector, as_wrench
-from ..control.base import N_STATE, Controller, LawSymbols, default_gain, spd_gain
-from ..simulate.closed_loop import EDGE, closed_loop_rhs, read_inside, rk4_step
-from ..simulate.signals import Signal, constant_wrench
+from .._budget import check_memory
+from .._checks import (
+    NumericalError,
+    as_array,
+    as_choice,
+    as_float,
+    as_instance,
+    as_int,
+    as_positive,
+    as_vector,
+    as_wrench,
+)
+from ..control.base import (
+    N_STATE,
+    Controller,
+    LawSymbols,
+    as_robot,
+    check_keywords,
+    default_gain,
+    real_array,
+    spd_gain,
+)
+from ..simulate.closed_loop import (
+    EDGE,
+    SimulationError,
+    casadi_reason,
+    closed_loop_rhs,
+    read_inside,
+    rk4_step,
+)
+from ..simulate.signals import Signal, as_reference_signal, as_wrench_signal
 from .point_to_point import as_torque_limit, default_torque_limit, rk4_interval
 
 __all__ = [
@@ -71,6 +98,8 @@ __all__ = [
     "NMPC",
     "NMPCResult",
     "adaptive_gamma",
+    "check_solver_options",
+    "run_mpc_loop",
     "simulate_nmpc",
 ]
 
@@ -92,21 +121,23 @@ _SQP = {"qpsol": "qrqp", "qpsol_options": {"print_iter": False, "print_header": 
                                            "error_on_fail": False},
         "print_iteration": False, "print_header": False, "print_status": False, "print_time": False,
         "max_iter": 50, "tol_pr": 1e-8, "tol_du": 1e-6, "error_on_fail": False}
+#: Bytes per horizon step and per instruction of the interval and torque-reference Functions
+#: that the NMPC's NLP takes (measured: about 1.1 kB on the paper's robot, 4.6 MB per step).
+_BYTES_PER_INSTRUCTION = 1200
+#: The names of the inputs of a solve, named by a NumericalError.
+_SOLVE_INPUTS = ("x", "q_ref_traj", "qd_ref_traj", "F_hat", "p")
 
 
 def adaptive_gamma(robot) -> np.ndarray:
     """Gamma of the ``"adaptive"`` estimator of :func:`simulate_nmpc`: :data:`ADAPTIVE_GAMMA_FACTOR`
     times the robot's default (``robot.controller_defaults``, else the generic gains), ``(6, 6)``."""
-    return ADAPTIVE_GAMMA_FACTOR * spd_gain(default_gain(robot, "Gamma"), 6, "Gamma")
+    return ADAPTIVE_GAMMA_FACTOR * spd_gain(default_gain(as_robot(robot), "Gamma"), 6, "Gamma")
 
 
 def _state_weight(value, n: int, name: str) -> np.ndarray:
     """A state weight as a symmetric ``(2n, 2n)`` matrix, positive semidefinite: a scalar, one
     ``(angle, rate)`` pair for every joint, ``2n`` diagonal entries or a matrix."""
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be numeric, got {value!r}") from None
+    arr = real_array(value, name)
     if arr.shape == (2,):
         arr = np.tile(arr, n)
     elif arr.ndim > 0 and arr.shape not in ((2 * n,), (2 * n, 2 * n)):
@@ -146,7 +177,9 @@ class NMPC:
     solver : {"ipopt", "sqpmethod"}
         NLP solver of :meth:`step`; ``"sqpmethod"`` uses the ``qrqp`` QP solver.
     solver_options : dict, optional
-        Added to the nlpsol options.
+        Added to the nlpsol options.  They are tried first on a one-variable problem (built,
+        and for IPOPT solved once), so that an option the solver does not know or a value it
+        refuses raises ``ValueError`` naming it before the NLP is built.
     p : array_like, optional
         The inertial parameters of the prediction model, default the nominal ones; each
         :meth:`step` may give others.
@@ -182,12 +215,11 @@ class NMPC:
     def __init__(self, robot, horizon: int = 10, dt: float = 0.01, Q=None, R=None, Q_terminal=None,
                  torque_limit=None, substeps: int = 1, solver: str = "ipopt",
                  solver_options: dict[str, Any] | None = None, p=None) -> None:
+        as_robot(robot)
         horizon = as_int(horizon, "horizon")
         dt = as_positive(dt, "dt")
-        if solver not in ("ipopt", "sqpmethod"):
-            raise ValueError(f"solver must be 'ipopt' or 'sqpmethod', got {solver!r}")
-        if solver_options is not None and not isinstance(solver_options, dict):
-            raise ValueError(f"solver_options must be a dict, got {type(solver_options).__name__}")
+        solver = as_choice(solver, "solver", ("ipopt", "sqpmethod"))
+        substeps = as_int(substeps, "substeps")
         self.robot, self.horizon, self.dt = robot, int(horizon), dt
         n, ns = robot.n_dof, robot.n_state
         self.Q = _state_weight(DEFAULT_Q if Q is None else Q, n, "Q")
@@ -196,11 +228,14 @@ class NMPC:
         self.torque_limit = as_torque_limit(default_torque_limit(robot) if torque_limit is None else torque_limit, n)
         self.p = robot.inertial_parameters() if p is None else as_vector(p, robot.n_params, "p")
         self.interval = rk4_interval(robot, substeps)
+        size = self.interval.n_instructions() + robot.functions["inverse_dynamics"].n_instructions()
+        check_memory(float(horizon) * size * _BYTES_PER_INSTRUCTION, f"horizon={horizon}",
+                     "use a shorter horizon (or a longer dt for the same time span)")
+        opts = {**(_IPOPT if solver == "ipopt" else _SQP), **check_solver_options(solver, solver_options)}
         self.solver_name = solver
         lim = np.tile(self.torque_limit, self.horizon)
         self.lbw = np.concatenate([np.full(ns * (self.horizon + 1), -np.inf), -lim])
         self.ubw = np.concatenate([np.full(ns * (self.horizon + 1), np.inf), lim])
-        opts = {**(_IPOPT if solver == "ipopt" else _SQP), **(solver_options or {})}
         self.solver = self._nlpsol("nmpc_" + solver, solver, opts)
         self.solve_times: list[float] = []
         self.successes: list[bool] = []
@@ -300,16 +335,19 @@ class NMPC:
                           lam_x0=self._lam_w, lam_g0=self._lam_g)
         self.solve_times.append(time.perf_counter() - t0)
         stats = self.solver.stats()
-        self.successes.append(bool(stats.get("success", False)))
-        w = np.array(out["x"]).ravel()
-        if not np.all(np.isfinite(w)):
+        w, cost = np.array(out["x"]).ravel(), float(out["f"])
+        finite = bool(np.all(np.isfinite(w)) and np.isfinite(cost))
+        self.successes.append(bool(stats.get("success", False)) and finite)
+        if not finite:
             self.reset()
-            w = self.initial_guess(params)
-        else:
-            self._w = w
-            self._lam_w = np.array(out["lam_x"]).ravel()
-            self._lam_g = np.array(out["lam_g"]).ravel()
-        return self._unpack(w, float(out["f"]))
+            raise NumericalError(f"{self.solver.name()} returned a non-finite solution at the given "
+                                 f"{', '.join(_SOLVE_INPUTS)} (status {stats.get('return_status', '?')!r}): the inputs "
+                                 "are finite, so the problem overflowed; the warm start is reset", self.solver.name(),
+                                 _SOLVE_INPUTS)
+        self._w = w
+        self._lam_w = np.array(out["lam_x"]).ravel()
+        self._lam_g = np.array(out["lam_g"]).ravel()
+        return self._unpack(w, cost)
 
     def _unpack(self, w: np.ndarray, cost: float) -> dict[str, np.ndarray]:
         H, n, ns = self.horizon, self.robot.n_dof, self.robot.n_state
@@ -332,6 +370,8 @@ class NMPC:
         ``casadi_manip.codegen.compile_functions([fn], flags=("-O1", "-fPIC"))``: CasADi's
         generated solver code does not pass the project's ``-Wall -Wextra -Werror``.
         """
+        if not (isinstance(name, str) and name.isidentifier()):
+            raise ValueError(f"name must be an identifier (letters, digits, underscores), got {name!r:.60}")
         sqp = self._nlpsol(name + "_sqp", "sqpmethod", dict(_SQP), ca.MX)
         H, n, ns = self.horizon, self.robot.n_dof, self.robot.n_state
         x0, F_hat = ca.MX.sym("x", ns), ca.MX.sym("F_hat", 6)
@@ -375,20 +415,46 @@ class NMPCResult:
     model: str = ""
     joint_names: tuple[str, ...] = ()
 
+    def __post_init__(self) -> None:
+        self.t = t = real_array(self.t, "t")
+        q = real_array(self.q, "q")
+        if t.ndim != 1 or t.size < 1 or q.ndim != 2:
+            raise ValueError(f"t must have shape (K + 1,) and q (K + 1, n), got shapes {t.shape} and {q.shape}")
+        K, n = t.size - 1, q.shape[1]
+        shapes = {"q": (K + 1, n), "qd": (K + 1, n), "q_ref": (K + 1, n), "qd_ref": (K + 1, n), "tau": (K, n),
+                  "F_hat": (K + 1, 6), "wrench": (K + 1, 6), "solve_times": (K,)}
+        for key, shape in shapes.items():
+            value = getattr(self, key)
+            empty = shape[0] == 0 and isinstance(value, (np.ndarray, list, tuple)) and len(value) == 0
+            setattr(self, key, np.zeros(shape) if empty else as_array(value, shape, key))
+        success = np.asarray(as_instance(self.solver_success, (np.ndarray, list, tuple), "solver_success"))
+        if success.shape != (K,) or (K and success.dtype != bool):
+            raise ValueError(f"solver_success must be {K} booleans, got {success!r:.60}")
+        self.solver_success = success.astype(bool)
+        for key in ("estimator", "model"):
+            as_instance(getattr(self, key), str, key)
+        self.joint_names = tuple(str(j) for j in as_instance(self.joint_names, (tuple, list), "joint_names"))
+
     @property
     def joint_error(self) -> np.ndarray:
         """``e = q - q_ref``, shape ``(K + 1, n)``."""
         return self.q - self.q_ref
 
+    def _after(self, t_from) -> np.ndarray:
+        """The samples with ``t >= t_from`` (at least one, else ``ValueError`` naming ``t_from``)."""
+        t_from = as_float(t_from, "t_from")
+        mask = np.asarray(self.t) >= t_from - 1e-12
+        if not mask.any():
+            raise ValueError(f"t_from = {t_from:g} s is after the last sample ({np.asarray(self.t)[-1]:g} s)")
+        return mask
+
     def rms_error(self, t_from: float = 0.0) -> float:
         """RMS over ``t >= t_from`` of the joint-error norm ``|e(t)|``."""
-        mask = self.t >= t_from - 1e-12
-        return float(np.sqrt(np.mean(np.sum(self.joint_error[mask] ** 2, axis=1))))
+        return float(np.sqrt(np.mean(np.sum(self.joint_error[self._after(t_from)] ** 2, axis=1))))
 
     def max_error(self, t_from: float = 0.0) -> float:
         """Largest ``|e(t)|`` over ``t >= t_from``."""
-        mask = self.t >= t_from - 1e-12
-        return float(np.linalg.norm(self.joint_error[mask], axis=1).max())
+        return float(np.linalg.norm(self.joint_error[self._after(t_from)], axis=1).max())
 
     def as_dict(self) -> dict[str, Any]:
         """Every field as JSON-serialisable Python."""
@@ -398,6 +464,40 @@ class NMPCResult:
             out[f.name] = value.tolist() if isinstance(value, np.ndarray) else (
                 list(value) if isinstance(value, tuple) else value)
         return out
+
+
+def check_solver_options(plugin: str, options: dict | None) -> dict:
+    """``options`` (a dict of nlpsol options, or None) if ``plugin`` accepts them, else
+    ``ValueError`` naming the option: they are tried on a one-variable problem on top of the
+    defaults, built and (for IPOPT, which checks some values only then) solved once; after a
+    refusal each option is tried alone to name the culprit."""
+    options = {} if options is None else as_instance(options, dict, "solver_options")
+    for key in options:
+        if not isinstance(key, str):
+            raise ValueError(f"solver_options must have string keys (option names), got {key!r:.60}")
+    if not options:
+        return options
+    plugin = as_choice(plugin, "plugin", ("ipopt", "sqpmethod"))
+    base = {**(_IPOPT if plugin == "ipopt" else _SQP), "error_on_fail": False}
+    x = ca.SX.sym("x")
+    nlp = {"x": x, "f": (x - 1) ** 2, "g": x}
+
+    def refusal(opts: dict) -> str | None:
+        try:
+            probe = ca.nlpsol("nmpc_options_probe", plugin, nlp, {**base, **opts})
+            probe(x0=0.0, lbg=-10.0, ubg=10.0)
+        except RuntimeError as exc:
+            return casadi_reason(exc)
+        status = probe.stats().get("return_status", "")
+        return f"IPOPT's status is {status}" if status == "Invalid_Option" else None
+
+    if refusal(options) is None:
+        return options
+    for key, value in options.items():
+        reason = refusal({key: value})
+        if reason is not None:
+            raise ValueError(f"solver_options[{key!r}] = {value!r:.60}: {plugin} refuses it ({reason})")
+    raise ValueError(f"solver_options: {plugin} refuses the options {sorted(options)} together ({refusal(options)})")
 
 
 def _blockdiag(blocks: list[np.ndarray]) -> np.ndarray:
@@ -411,15 +511,19 @@ def _blockdiag(blocks: list[np.ndarray]) -> np.ndarray:
 
 def _estimator(robot, estimator, gains: dict | None) -> tuple[str, Controller | None]:
     """The estimator's name and its law (``None`` for ``"none"`` and ``"true"``)."""
+    gains = {} if gains is None else as_instance(gains, dict, "estimator_gains")
     if isinstance(estimator, Controller):
         name, law = estimator.name, estimator
-    elif estimator in ("none", "true"):
+    elif isinstance(estimator, str) and estimator in ("none", "true"):
         return estimator, None
     elif isinstance(estimator, str):
-        from ..control import make_controller
+        from ..control import CONTROLLERS, make_controller
 
+        if estimator not in CONTROLLERS:
+            raise ValueError(f"estimator: unknown controller {estimator!r:.60}; expected 'none', 'true', a Controller "
+                             f"or one of {', '.join(map(repr, CONTROLLERS))}")
         defaults = {"Gam": adaptive_gamma(robot)} if estimator == "adaptive" else {}
-        name, law = estimator, make_controller(estimator, robot, **{**defaults, **(gains or {})})
+        name, law = estimator, make_controller(estimator, robot, **{**defaults, **gains})
     else:
         raise ValueError(f"estimator must be 'none', 'true', a controller name or a Controller, got {estimator!r}")
     if name == "momentum_observer" or law.n_z != N_STATE:
@@ -450,14 +554,6 @@ def _held_torque(robot, law: Controller | None) -> Controller:
         p_law0 = np.asarray(law.p0, dtype=float)
     fn = s.function("nmpc_held_torque", u, zdot, F_hat)
     return Controller("nmpc_held_torque", fn, {}, np.zeros(N_STATE), np.concatenate([np.zeros(n), p_law0]))
-
-
-def _wrench_signal(wrench) -> Signal:
-    if wrench is None:
-        return constant_wrench(np.zeros(6))
-    if isinstance(wrench, Signal):
-        return wrench
-    return constant_wrench(as_wrench(wrench))
 
 
 def simulate_nmpc(robot, reference: Signal, wrench=None, *, estimator="adaptive", t_final: float = 1.0,
@@ -529,9 +625,10 @@ def simulate_nmpc(robot, reference: Signal, wrench=None, *, estimator="adaptive"
     ((6, 4), (5, 4), (6, 6), (5,))
     """
     if nmpc is None:
+        check_keywords(nmpc_options, NMPC, "option", "simulate_nmpc (for NMPC)", exclude=("robot", "horizon", "dt"))
         nmpc = NMPC(robot, horizon=horizon, dt=dt, **nmpc_options)
-    elif not isinstance(nmpc, NMPC):
-        raise ValueError("nmpc must be an NMPC")
+    else:
+        as_instance(nmpc, NMPC, "nmpc")
     return run_mpc_loop(robot, reference, wrench, nmpc, estimator=estimator, t_final=t_final, dt=dt, q0=q0,
                         qd0=qd0, F_hat0=F_hat0, plant=plant, plant_substeps=plant_substeps,
                         estimator_gains=estimator_gains, p=p, p_plant=p_plant)
@@ -547,30 +644,34 @@ def run_mpc_loop(robot, reference: Signal, wrench, controller, *, estimator="ada
     ``step(x, q_ref, qd_ref, F_hat, p) -> u`` and the lists ``solve_times`` and ``successes``;
     the other arguments are those of :func:`simulate_nmpc`.
     """
-    plant = robot if plant is None else plant
-    try:
-        t_final, dt = float(t_final), float(dt)
-    except (TypeError, ValueError):
-        raise ValueError(f"t_final and dt must be numbers, got {t_final!r}, {dt!r}") from None
-    if not (np.isfinite(t_final) and t_final > 0 and np.isfinite(dt) and 0 < dt <= t_final):
-        raise ValueError(f"need 0 < dt <= t_final, got dt={dt!r}, t_final={t_final!r}")
+    as_robot(robot)
+    missing = [a for a in ("dt", "horizon", "p", "reset", "step", "solve_times", "successes")
+               if not hasattr(controller, a)]
+    if missing:
+        raise ValueError(f"controller must be an NMPC or an RTI (a predictive controller), got "
+                         f"{type(controller).__name__} without {', '.join(missing)}")
+    plant = robot if plant is None else as_robot(plant, "plant")
+    t_final, dt = as_positive(t_final, "t_final"), as_positive(dt, "dt")
+    if dt > t_final:
+        raise ValueError(f"dt must be in (0, t_final], got dt={dt!r}, t_final={t_final!r}")
     if abs(controller.dt - dt) > 1e-12 * max(1.0, dt):
-        raise ValueError(f"the controller must have the same dt: its dt is {controller.dt}, the loop's {dt}")
-    if not isinstance(reference, Signal):
-        raise ValueError(f"reference must be a casadi_manip.simulate.signals.Signal, got {type(reference).__name__}")
+        raise ValueError(f"dt: the controller must have the same dt: its dt is {controller.dt}, the loop's {dt}")
     if plant.n_dof != robot.n_dof:
-        raise ValueError(f"the plant has {plant.n_dof} joints, the prediction model {robot.n_dof}")
+        raise ValueError(f"plant: the plant has {plant.n_dof} joints, the prediction model {robot.n_dof}")
+    reference = as_reference_signal(reference, robot.n_dof)
     plant_substeps = as_int(plant_substeps, "plant_substeps")
+    H, n, ns = controller.horizon, plant.n_dof, plant.n_state
+    K = max(1, round(t_final / dt))
+    # per sample: the state (the list and the stacked copy), the torque, two wrenches, the two
+    # references (CasADi's and numpy's copies), and about 600 bytes of Python objects
+    check_memory(float(K + 1) * (8.0 * (2 * (ns + N_STATE) + 5 * n + 12) + 600.0),
+                 f"dt={dt:g} with t_final={t_final:g}", "use a larger dt or a shorter t_final")
     name, law = _estimator(robot, estimator, estimator_gains)
-    F_true = _wrench_signal(wrench)
+    F_true = as_wrench_signal(wrench, "wrench")
     controller.reset()
     p_model = controller.p if p is None else as_vector(p, robot.n_params, "p")
     pp = plant.inertial_parameters() if p_plant is None else as_vector(p_plant, plant.n_params, "p_plant")
-    H, n, ns = controller.horizon, plant.n_dof, plant.n_state
-    K = max(1, round(t_final / dt))
     r0 = reference(0.0)
-    if np.size(r0[0]) != n:
-        raise ValueError(f"the reference has {np.size(r0[0])} joints, the robot {n}")
     q0 = as_vector(r0[0] if q0 is None else q0, n, "q0")
     qd0 = as_vector(r0[1] if qd0 is None else qd0, n, "qd0")
     z = np.zeros(N_STATE) if F_hat0 is None else as_wrench(F_hat0, "F_hat0")
@@ -619,7 +720,9 @@ def run_mpc_loop(robot, reference: Signal, wrench, controller, *, estimator="ada
         out = np.array(sample(state, tk + times, pp, pc))
         state = out[:, -1]
         if not np.all(np.isfinite(state)) or np.abs(state).max() > 1e6:
-            raise RuntimeError(f"the predictive control loop diverged at t = {ts[k + 1]:.4g} s")
+            raise SimulationError(f"the predictive control loop diverged (a state non-finite or beyond 1e6) at "
+                                  f"t = {ts[k + 1]:.4g} s; try a smaller dt, more plant_substeps or other weights",
+                                  "mpc_plant_sample", ("t", "X"))
         Xs.append(state)
     S = np.array(Xs)
     refs = [np.array(o).T for o in reference.function.map(K + 1)(ts[None, :])]

@@ -67,8 +67,9 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from .._checks import as_array, as_int, as_positive, as_vector, as_wrench
-from ..control.base import spd_gain
+from .._budget import check_memory
+from .._checks import as_array, as_instance, as_int, as_positive, as_vector, as_wrench, check_finite
+from ..control.base import as_robot, check_keywords, spd_gain
 from ..simulate.closed_loop import rk4_step
 from ..simulate.signals import Signal
 from .nmpc import DEFAULT_Q, DEFAULT_R, NMPCResult, _state_weight, run_mpc_loop
@@ -85,6 +86,10 @@ DEFAULT_COMPILE_FLAGS = ("-O2", "-fPIC")
 _QRQP = {"print_iter": False, "print_header": False, "print_info": False, "error_on_fail": False,
          "max_iter": 100}
 _CACHE: dict = {}
+#: Bytes of the condensed problem per block ``(i, j)`` of its ``H x H`` blocks, plus per entry of a
+#: block (measured: about 2.2 kB a block on the paper's robot, 130 MB for ``H = 240``).
+_BYTES_PER_BLOCK, _BYTES_PER_BLOCK_ENTRY = 2000, 64
+_STEP_INPUTS = ("x", "w", "ref", "F_hat", "p")
 
 
 def _spd_solve(M: ca.SX, B: ca.SX) -> ca.SX:
@@ -121,7 +126,7 @@ def interval_linearization(robot) -> ca.Function:
     >>> f.name_in(), f.name_out()
     (['x', 'u', 'h', 'F', 'p'], ['x_next', 'A', 'B'])
     """
-    if robot in _CACHE:
+    if as_robot(robot) in _CACHE:
         return _CACHE[robot]
     n, ns, n_p = robot.n_dof, robot.n_state, robot.n_params
     sd, ID, MM = (robot.functions[k] for k in ("state_derivative", "inverse_dynamics", "mass_matrix"))
@@ -169,14 +174,15 @@ def lqr_terminal_weight(robot, dt: float, Q, R, q=None, p=None) -> np.ndarray:
     >>> P.shape, bool(np.all(np.linalg.eigvalsh(P) >= 1 - 1e-9))
     ((8, 8), True)
     """
-    n = robot.n_dof
+    n = as_robot(robot).n_dof
+    dt = as_positive(dt, "dt")
+    Q, R = _state_weight(Q, n, "Q"), spd_gain(R, n, "R")
     q = np.asarray(robot.q_home, dtype=float) if q is None else as_vector(q, n, "q")
     p = robot.inertial_parameters() if p is None else as_vector(p, robot.n_params, "p")
     x = np.zeros(2 * n)
     x[0::2] = q
     u = np.array(robot.functions["gravity_vector"](q, p)).ravel()
-    _, A, B = (np.array(v) for v in interval_linearization(robot)(x, u, as_positive(dt, "dt"), np.zeros(6), p))
-    Q, R = np.asarray(Q, dtype=float), np.asarray(R, dtype=float)
+    _, A, B = (np.array(v) for v in interval_linearization(robot)(x, u, dt, np.zeros(6), p))
     Ak, G, Hk, eye = A, B @ np.linalg.solve(R, B.T), Q.copy(), np.eye(2 * n)
     for _ in range(100):
         W = np.linalg.solve(eye + G @ Hk, eye)
@@ -245,10 +251,15 @@ class RTI:
 
     def __init__(self, robot, horizon: int = 10, dt: float = 0.01, Q=None, R=None, Q_terminal=None,
                  torque_limit=None, p=None, record: bool = False) -> None:
+        as_robot(robot)
         horizon = as_int(horizon, "horizon")
         dt = as_positive(dt, "dt")
+        if not isinstance(record, (bool, np.bool_)):
+            raise ValueError(f"record must be True or False, got {record!r:.60}")
         self.robot, self.horizon, self.dt = robot, horizon, dt
         n = robot.n_dof
+        check_memory(float(horizon) ** 2 * (_BYTES_PER_BLOCK + _BYTES_PER_BLOCK_ENTRY * n**2), f"horizon={horizon}",
+                     "the condensed problem grows as horizon^2; use a shorter horizon (or a longer dt)")
         self.Q = _state_weight(DEFAULT_Q if Q is None else Q, n, "Q")
         self.R = spd_gain(DEFAULT_R if R is None else R, n, "R", definite=True)
         self.torque_limit = as_torque_limit(default_torque_limit(robot) if torque_limit is None else torque_limit, n)
@@ -404,6 +415,10 @@ class RTI:
         C compiler."""
         from ..codegen import compile_functions
 
+        if stem is not None and not (isinstance(stem, str) and stem.isidentifier()):
+            raise ValueError(f"stem must be an identifier (letters, digits, underscores) or None, got {stem!r:.60}")
+        if not (isinstance(flags, (tuple, list)) and all(isinstance(f, str) for f in flags)):
+            raise ValueError(f"flags must be a tuple of compiler flags (strings), got {flags!r:.60}")
         stem = stem or f"rti_{self.robot.model}_{self.horizon}".replace("-", "_")
         compiled = compile_functions(self.codegen_functions(), stem, flags)
         self.functions = {**self.functions, "step": compiled["nmpc_rti_step"],
@@ -455,10 +470,16 @@ class RTI:
         x = as_vector(x, self.n_x, "x")
         ref, F_hat, theta = self._inputs(q_ref_traj, qd_ref_traj, F_hat, p)
         if self._w is None:
-            self._w = np.array(self.functions["initial_guess"](x, ref, F_hat, theta)).ravel()
+            self._w = self._initial(x, ref, F_hat, theta)
         if self.records is not None:
             self.records.append((x.copy(), self._w.copy(), ref.copy(), F_hat.copy(), theta.copy()))
         return self._call("step", x, self._w, ref, F_hat, theta)
+
+    def _initial(self, x, ref, F_hat, theta) -> np.ndarray:
+        """The cold start from the reference, checked finite (it is the fallback of every step)."""
+        w = np.array(self.functions["initial_guess"](x, ref, F_hat, theta)).ravel()
+        check_finite(w, "nmpc_rti_initial_guess", ("x", "q_ref_traj", "qd_ref_traj", "F_hat", "p"))
+        return w
 
     def _call(self, which: str, *args) -> np.ndarray:
         """Run the step or the feedback; on a failure (the compiled QP returns an error, or a
@@ -485,7 +506,7 @@ class RTI:
         trajectory is the cold start from the reference (its first state the reference's)."""
         ref, F_hat, theta = self._inputs(q_ref_traj, qd_ref_traj, F_hat, p)
         if self._w is None:
-            self._w = np.array(self.functions["initial_guess"](ref[:, 0], ref, F_hat, theta)).ravel()
+            self._w = self._initial(ref[:, 0], ref, F_hat, theta)
         self._qp = np.array(self.functions["preparation"](self._w, ref, F_hat, theta)).ravel()
 
     def feedback(self, x) -> np.ndarray:
@@ -504,10 +525,10 @@ class RTI:
         iterations = as_int(iterations, "iterations")
         x = as_vector(x, self.n_x, "x")
         ref, F_hat, theta = self._inputs(q_ref_traj, qd_ref_traj, F_hat, p)
-        w = self._w if self._w is not None else np.array(
-            self.interpreted["initial_guess"](x, ref, F_hat, theta)).ravel()
+        w = self._w if self._w is not None else self._initial(x, ref, F_hat, theta)
         for _ in range(iterations):
             u0, w = (np.array(v).ravel() for v in self.interpreted["sqp_step"](x, w, ref, F_hat, theta))
+            check_finite([u0, w], "nmpc_rti_sqp_step", _STEP_INPUTS)
         self._w = w
         H, n, ns = self.horizon, self.n_u, self.n_x
         return {"tau": u0, "X": w[:ns * (H + 1)].reshape(H + 1, ns), "U": w[ns * (H + 1):].reshape(H, n), "w": w}
@@ -538,9 +559,10 @@ def simulate_rti(robot, reference: Signal, wrench=None, *, estimator="adaptive",
     ((6, 4), (5, 4))
     """
     if rti is None:
+        check_keywords(rti_options, RTI, "option", "simulate_rti (for RTI)", exclude=("robot", "horizon", "dt"))
         rti = RTI(robot, horizon=horizon, dt=dt, **rti_options)
-    elif not isinstance(rti, RTI):
-        raise ValueError("rti must be an RTI")
+    else:
+        as_instance(rti, RTI, "rti")
     return run_mpc_loop(robot, reference, wrench, rti, estimator=estimator, t_final=t_final, dt=dt, q0=q0, qd0=qd0,
                         F_hat0=F_hat0, plant=plant, plant_substeps=plant_substeps, estimator_gains=estimator_gains,
                         p=p, p_plant=p_plant)

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from .._checks import as_positive
+from .._checks import _real_array, as_float, as_instance, as_positive
 from ..simulate.result import SimulationResult
 
 __all__ = ["METRIC_NAMES", "compare", "compute_metrics", "improvement"]
@@ -27,6 +27,8 @@ METRIC_NAMES: tuple[str, ...] = (
     "joint_rms_after_0.2s",
     "ee_rms_mm",
     "ee_max_mm",
+    "joint_max_after_0.2s",
+    "ee_max_mm_after_0.2s",
 )
 
 #: Width of each signal the metrics use; ``None``: one column per joint.
@@ -45,7 +47,7 @@ def _rms(y: np.ndarray, t: np.ndarray) -> float:
 
 def _checked_time(result: SimulationResult) -> np.ndarray:
     """``result.t`` as a finite, strictly increasing float vector of at least 2 samples."""
-    t = np.asarray(result.t, dtype=float)
+    t = _real_array(result.t, "result.t", "a real vector")
     if t.ndim != 1 or t.size < 2:
         raise ValueError(f"result.t must have shape (N,) with N >= 2 samples, got shape {t.shape}")
     if not np.all(np.isfinite(t)):
@@ -57,12 +59,13 @@ def _checked_time(result: SimulationResult) -> np.ndarray:
 
 def _checked_signals(result: SimulationResult) -> dict[str, np.ndarray]:
     """The signals the metrics use, each checked for shape ``(N, width)`` and finiteness."""
+    as_instance(result, SimulationResult, "result")
     t = _checked_time(result)
     signals = {"t": t}
     n_joints = np.shape(result.q)[1] if np.ndim(result.q) == 2 else -1
     for name, width in _WIDTHS.items():
         width = n_joints if width is None else width
-        arr = np.asarray(getattr(result, name), dtype=float)
+        arr = _real_array(getattr(result, name), f"result.{name}", "a real array")
         if arr.shape != (t.size, width):
             raise ValueError(f"result.{name} must have shape ({t.size}, {width}), got shape {arr.shape}")
         if not np.all(np.isfinite(arr)):
@@ -73,8 +76,7 @@ def _checked_signals(result: SimulationResult) -> dict[str, np.ndarray]:
 
 def _after(t: np.ndarray, transient: float) -> np.ndarray:
     """Boolean mask of the samples with ``t >= transient``; at least 2 of them are required."""
-    if not (isinstance(transient, (int, float)) and math.isfinite(transient)):
-        raise ValueError(f"transient must be a finite number of seconds, got {transient!r}")
+    transient = as_float(transient, "transient")
     mask = t >= transient
     if np.count_nonzero(mask) < 2:
         raise ValueError(f"fewer than 2 samples with t >= transient = {transient} (t ends at {t[-1]})")
@@ -89,7 +91,7 @@ def compute_metrics(result: SimulationResult, transient: float = 0.2) -> dict[st
     result : SimulationResult
         The run; ``t`` strictly increasing with at least 2 samples, every used signal finite.
     transient : float, optional
-        Start [s] of the window of ``"joint_rms_after_0.2s"`` (the key keeps its name).
+        Start [s] of the window of the ``"..._after_0.2s"`` metrics (the keys keep their names).
 
     Returns
     -------
@@ -98,7 +100,9 @@ def compute_metrics(result: SimulationResult, transient: float = 0.2) -> dict[st
         ``"joint_rms"`` [rad] time-weighted RMS of ``e``; ``"joint_rms_per_joint"`` list of n RMS
         values of each joint's error; ``"joint_iae"`` [rad s] ``trapz(e, t)``; ``"joint_max"`` [rad]
         ``max e``; ``"joint_rms_after_0.2s"`` [rad] RMS of ``e`` over ``t >= transient``;
-        ``"ee_rms_mm"``, ``"ee_max_mm"`` RMS and max of ``result.tool_error_mm``; ``"torque_peak"``
+        ``"ee_rms_mm"``, ``"ee_max_mm"`` RMS and max of ``result.tool_error_mm``;
+        ``"joint_max_after_0.2s"``, ``"ee_max_mm_after_0.2s"`` the two maxima over ``t >= transient``
+        (the whole-run maxima are those of the start offset in Section 4); ``"torque_peak"``
         list of n values ``max |tau_i|``.
 
     Raises
@@ -121,6 +125,8 @@ def compute_metrics(result: SimulationResult, transient: float = 0.2) -> dict[st
         "joint_rms_after_0.2s": _rms(norm[late], t[late]),
         "ee_rms_mm": _rms(ee, t),
         "ee_max_mm": float(ee.max()),
+        "joint_max_after_0.2s": float(norm[late].max()),
+        "ee_max_mm_after_0.2s": float(ee[late].max()),
         "torque_peak": [float(v) for v in np.abs(s["tau"]).max(axis=0)],
     }
 
@@ -171,6 +177,8 @@ def compare(metrics_a: Mapping[str, Any], metrics_b: Mapping[str, Any]) -> dict[
     ValueError
         A metric is missing or not a positive finite number.
     """
+    as_instance(metrics_a, Mapping, "metrics_a")
+    as_instance(metrics_b, Mapping, "metrics_b")
     out = {}
     for name in METRIC_NAMES:
         if name not in metrics_a or name not in metrics_b:

@@ -9,31 +9,67 @@ reference and of the wrench so that no step straddles a discontinuity.
 from __future__ import annotations
 
 import itertools
+import numbers
+import re
 from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._checks import as_int, as_positive, as_vector
-from ..control.base import Controller
+from .._budget import check_memory
+from .._checks import NumericalError, as_choice, as_instance, as_int, as_positive, as_vector, check_finite
+from ..control.base import Controller, as_robot, check_keywords
 from .result import SimulationResult
-from .signals import Signal, constant_wrench
+from .signals import Signal, as_reference_signal, as_wrench_signal
 
 if TYPE_CHECKING:
     from ..model.paper import MobileManipulator
 
-__all__ = ["EDGE", "ClosedLoop", "SimulationError", "closed_loop_rhs", "read_inside", "rk4_step", "simulate"]
+__all__ = ["EDGE", "ClosedLoop", "SimulationError", "casadi_reason", "closed_loop_rhs", "read_inside", "rk4_step",
+           "simulate"]
 
 
 EDGE = 1e-12  # [s] how far inside its segment a signal is read
 _DIVERGED = 1e6  # a state entry beyond this (rad, rad/s, N) means the run diverged
+_MAX_NUM_STEPS = 100000  # cvodes steps allowed within one output interval
+#: What a cvodes return flag means for a closed loop.
+_CVODES_FLAGS = {
+    "CV_TOO_MUCH_WORK": f"more than {_MAX_NUM_STEPS} internal steps within one output interval (a stiff or very "
+                        "fast closed loop: large gains, or a state running away)",
+    "CV_TOO_MUCH_ACC": "rtol and atol ask for more accuracy than double precision gives",
+    "CV_ERR_FAILURE": "the error test failed repeatedly (a state running away, or a discontinuity inside a segment)",
+    "CV_CONV_FAILURE": "the corrector iteration failed repeatedly (a stiff or diverging closed loop)",
+    "CV_FIRST_RHSFUNC_ERR": "the right-hand side was not finite at the start of the segment",
+    "CV_RHSFUNC_FAIL": "the right-hand side was not finite (a state running away)",
+    "CV_REPTD_RHSFUNC_ERR": "the right-hand side was not finite repeatedly (a state running away)",
+    "CV_UNREC_RHSFUNC_ERR": "the right-hand side was not finite (a state running away)",
+}
+#: What the symbolic builders take for a time, a state or a step: an expression or a number.
+_EXPRESSION = (ca.SX, ca.MX, ca.DM, numbers.Real)
+
+
+def _state_text(X) -> str:
+    """A state vector for a message: 6 significant digits per entry (no overflow for huge ones)."""
+    return "[" + ", ".join(f"{v:.6g}" for v in np.ravel(X)) + "]"
+
+
+def casadi_reason(message: str) -> str:
+    """The line of a CasADi error ``message`` that says what went wrong, without CasADi's
+    source locations, call chain and option listings (at most 200 characters)."""
+    lines = [re.sub(r"^.*?\.[ch]pp:\d+:\s*", "", line).strip() for line in str(message).splitlines()]
+    skip = ("Error calling", "Error in Function", ">", "Did you mean", "Use print_options", "Assertion", "CasADi -")
+    useful = [line for line in lines if line and not line.startswith(skip)]
+    reason = useful[0] if useful else (lines[-1] if lines else "")
+    return reason if len(reason) <= 200 else reason[:197] + "..."
 
 
 def read_inside(time, lo, hi):
     """``time`` clamped to ``[lo + 1e-12, hi - 1e-12]``: the instant at which the signals
     of an interval ``[lo, hi]`` are read, so that a step ending or starting on a break
     point sees the piece it belongs to."""
+    for name, value in (("time", time), ("lo", lo), ("hi", hi)):
+        as_instance(value, _EXPRESSION, name)
     return ca.fmin(ca.fmax(time, lo + EDGE), hi - EDGE)
 
 
@@ -43,6 +79,10 @@ def rk4_step(f, t, X, h):
     ``f`` reads its signals inside the step (:func:`read_inside` with ``lo = t``,
     ``hi = t + h``): a fixed step never straddles a break point that lies on its grid.
     """
+    if not callable(f):
+        raise ValueError(f"f must be a callable f(t, X, lo, hi), got {type(f).__name__}")
+    for name, value in (("t", t), ("X", X), ("h", h)):
+        as_instance(value, _EXPRESSION, name)
     k1 = f(t, X, t, t + h)
     k2 = f(t + h / 2, X + h / 2 * k1, t, t + h)
     k3 = f(t + h / 2, X + h / 2 * k2, t, t + h)
@@ -60,7 +100,8 @@ def closed_loop_rhs(plant, controller: Controller, t, X, p_plant, p_controller, 
     ``p_controller`` the inertial parameters of the plant and of the controller's model.
     All SX.  Returns ``(Xdot, tau, qdd, F_hat)``.
     """
-    ns = plant.n_state
+    ns = as_robot(plant, "plant").n_state
+    as_instance(controller, Controller, "controller")
     x, z = X[:ns], X[ns:]
     q, qd = x[0::2], x[1::2]
     q_ref, qd_ref, qdd_ref = reference
@@ -71,8 +112,11 @@ def closed_loop_rhs(plant, controller: Controller, t, X, p_plant, p_controller, 
     return ca.vertcat(xdot, zdot), tau, qdd, F_hat
 
 
-class SimulationError(RuntimeError):
-    """The integrator failed; the message names the time and the state."""
+class SimulationError(NumericalError, RuntimeError):
+    """The integrator failed or the state diverged; the message names the time and the state.
+
+    A :class:`~casadi_manip.NumericalError` (so a ``ValueError``: finite inputs gave no finite
+    run) and, as before, a ``RuntimeError``."""
 
 
 class ClosedLoop:
@@ -85,8 +129,9 @@ class ClosedLoop:
     controller : Controller
     reference : Signal
         ``t -> (q_ref, qd_ref, qdd_ref)``.
-    wrench : Signal, optional
-        The true wrench ``F(t)`` acting on the plant (default none).
+    wrench : Signal or array_like, optional
+        The true wrench ``F(t)`` acting on the plant: a profile or a constant 6-vector
+        (default none).
     controller_wrench : Signal or array_like, optional
         What the controller's ``F`` input receives: the exact profile (impedance with a
         known wrench), a constant guess, or nothing (zeros, default).
@@ -94,26 +139,23 @@ class ClosedLoop:
 
     def __init__(self, plant, controller: Controller, reference: Signal, wrench: Signal | None = None,
                  controller_wrench: Signal | np.ndarray | None = None) -> None:
-        if not isinstance(controller, Controller):
-            raise ValueError(f"controller must be a casadi_manip Controller, got {type(controller).__name__}")
-        self.plant, self.controller, self.reference = plant, controller, reference
-        self.wrench = wrench if wrench is not None else constant_wrench(np.zeros(6))
-        if controller_wrench is None:
-            controller_wrench = np.zeros(6)
-        if not isinstance(controller_wrench, Signal):
-            controller_wrench = constant_wrench(controller_wrench)
-        self.controller_wrench = controller_wrench
-        self.breakpoints = tuple(sorted(set(reference.breakpoints) | set(self.wrench.breakpoints)
-                                        | set(controller_wrench.breakpoints)))
+        as_robot(plant, "plant")
+        as_instance(controller, Controller, "controller")
         if controller.function.size1_in(1) != plant.n_dof:
-            raise ValueError(f"the controller was built for {controller.function.size1_in(1)} joints, the plant has "
-                             f"{plant.n_dof}")
+            raise ValueError(f"controller: it was built for {controller.function.size1_in(1)} joints, the plant "
+                             f"has {plant.n_dof}")
+        self.plant, self.controller = plant, controller
+        self.reference = as_reference_signal(reference, plant.n_dof)
+        self.wrench = as_wrench_signal(wrench, "wrench")
+        self.controller_wrench = controller_wrench = as_wrench_signal(controller_wrench, "controller_wrench")
+        self.breakpoints = tuple(sorted(set(self.reference.breakpoints) | set(self.wrench.breakpoints)
+                                        | set(controller_wrench.breakpoints)))
         self.n_x = plant.n_state + controller.n_z
         self.p_plant, self.p_controller = plant.inertial_parameters(), np.asarray(controller.p0, dtype=float)
         t, X = ca.SX.sym("t"), ca.SX.sym("X", self.n_x)
         pp, pc = ca.SX.sym("p_plant", plant.n_params), ca.SX.sym("p_controller", self.p_controller.size)
         q = X[0:plant.n_state:2]
-        ref = reference.function(t)
+        ref = self.reference.function(t)
         q_ref = ref[0]
         F_true = self.wrench.function(t)
         Xdot, tau, qdd, F_hat = closed_loop_rhs(plant, controller, t, X, pp, pc, ref, F_true,
@@ -140,36 +182,122 @@ class ClosedLoop:
         self._cvodes: dict[tuple, ca.Function] = {}
         self._output_maps: dict[int, ca.Function] = {}
 
-    def rollout(self, n_steps: int, parameters: str = "inputs") -> ca.Function:
-        """``closed_loop_rollout(X0, t0, h, p_plant, p_controller) -> X``: ``n_steps`` RK4
-        steps, ``X`` of shape ``(n_x, n_steps)`` (the state after each step); a
-        ``mapaccum`` of ``closed_loop_step``, so it generates to one C loop.
+    #: The explicit Runge-Kutta schemes a sampled-data rollout can integrate the plant with over a
+    #: sample: ``(name, stages, weights, denominator)``, each stage after the first ``(c, a)`` (its
+    #: time ``t + c h`` and its state ``x + h sum(a_j k_j)``), the step ``x + h / denominator *
+    #: sum(weights_i k_i)``.
+    PLANT_SCHEMES = (
+        ("rk4", ((0.5, (0.5,)), (0.5, (0.0, 0.5)), (1.0, (0.0, 0.0, 1.0))), (1, 2, 2, 1), 6),  # classical, order 4
+        ("rk3", ((0.5, (0.5,)), (1.0, (-1.0, 2.0))), (1, 4, 1), 6),  # Kutta's, order 3
+        ("midpoint", ((0.5, (0.5,)),), (0, 1), 1),  # order 2
+    )
+
+    def rollout(self, n_steps: int, parameters: str = "inputs", sampling: str = "continuous",
+                plant_scheme: str = "rk4") -> ca.Function:
+        """``closed_loop_rollout(X0, t0, h, p_plant, p_controller) -> X``: ``n_steps`` steps
+        of ``h`` from ``X0`` at ``t0``, ``X`` of shape ``(n_x, n_steps)`` (the state after each
+        step), generated to C as nested calls of one step (:meth:`_accumulate`).
+
+        ``sampling="continuous"`` (default): RK4 of the whole closed loop (``closed_loop_step``),
+        the controller evaluated in each of the four stages, as :meth:`run` with
+        ``method="rk4"``.
+
+        ``sampling="zoh"``: a digital controller sampled every ``h`` (``closed_loop_rollout_zoh_
+        <plant_scheme>``).  At each sample ``t_k`` the controller runs once, on ``X_k``; its torque
+        is held (zero-order hold) while the plant evolves over ``[t_k, t_k + h]`` under the wrench
+        ``F(t)``, integrated by ``plant_scheme`` (:attr:`PLANT_SCHEMES`: ``"rk4"``, ``"rk3"`` or
+        ``"midpoint"``, 4, 3 or 2 forward dynamics per step); the controller's state advances by
+        its derivative held over the sample, ``z_{k+1} = z_k + h zdot_k``, as a discrete-time
+        implementation of the law computes it.  This is another closed loop than the continuous
+        one, which it approaches as ``h -> 0`` (to first order, docs/benchmarks.md).
 
         ``parameters="nominal"`` specializes it for deployment: the nominal ``p_plant`` and
         ``p_controller`` are bound as constants, so that CasADi folds the zero inertia
-        entries away, and the Function is ``closed_loop_rollout(X0, t0, h) -> X``.
+        entries away, and the Function is ``(X0, t0, h) -> X``.  Otherwise the parameters are
+        handed to every step as they are (not repeated ``n_steps`` times).
         """
         n_steps = as_int(n_steps, "n_steps")
-        if parameters not in ("inputs", "nominal"):
-            raise ValueError(f"parameters must be 'inputs' or 'nominal', got {parameters!r}")
+        parameters = as_choice(parameters, "parameters", ("inputs", "nominal"))
+        sampling = as_choice(sampling, "sampling", ("continuous", "zoh"))
+        plant_scheme = as_choice(plant_scheme, "plant_scheme", [scheme[0] for scheme in self.PLANT_SCHEMES])
+        if sampling == "continuous" and plant_scheme != "rk4":
+            raise ValueError(f"plant_scheme={plant_scheme!r} needs sampling='zoh': the continuous rollout is RK4 of "
+                             "the whole closed loop")
         t, X, h = ca.SX.sym("t"), ca.SX.sym("X", self.n_x), ca.SX.sym("h")
         pp, pc = ca.SX.sym("p_plant", self.p_plant.size), ca.SX.sym("p_controller", self.p_controller.size)
-        X0, t0, hh = ca.MX.sym("X0", self.n_x), ca.MX.sym("t0"), ca.MX.sym("h")
-        times = t0 + hh * ca.DM(list(range(n_steps))).T
+        shared, P = ([], (ca.DM(self.p_plant), ca.DM(self.p_controller))) if parameters == "nominal" else \
+            ([pp, pc], (pp, pc))
+        if sampling == "continuous":
+            name, X_next = "closed_loop_rollout", self.rk4_step(t, X, h, *P)
+        else:
+            name, X_next = f"closed_loop_rollout_zoh_{plant_scheme}", self._sampled_step(t, X, h, *P, plant_scheme)
         # The step with common subexpressions eliminated: plant and controller evaluate
-        # D, C qd, G and J at the same state, and the generated loop shares them.
-        if parameters == "nominal":
-            step = self.rk4_step(t, X, h, ca.DM(self.p_plant), ca.DM(self.p_controller))
-            acc = ca.Function("closed_loop_step_acc", [X, t, h], [step], {"cse": True}).mapaccum(
-                "closed_loop_steps", n_steps)
-            return ca.Function("closed_loop_rollout", [X0, t0, hh], [acc(X0, times, ca.repmat(hh, 1, n_steps))],
-                               ["X0", "t0", "h"], ["X"])
-        acc = ca.Function("closed_loop_step_acc", [X, t, h, pp, pc], [self.rk4_step(t, X, h, pp, pc)],
-                          {"cse": True}).mapaccum("closed_loop_steps", n_steps)
-        Pp, Pc = ca.MX.sym("p_plant", self.p_plant.size), ca.MX.sym("p_controller", self.p_controller.size)
-        X = acc(X0, times, ca.repmat(hh, 1, n_steps), ca.repmat(Pp, 1, n_steps), ca.repmat(Pc, 1, n_steps))
-        return ca.Function("closed_loop_rollout", [X0, t0, hh, Pp, Pc], [X],
-                           ["X0", "t0", "h", "p_plant", "p_controller"], ["X"])
+        # D, C qd, G and J at the same state, and the generated code shares them.
+        step = ca.Function(f"{name}_step", [X, t, h, *shared], [X_next], {"cse": True})
+        names = ["X0", "t0", "h"] + (["p_plant", "p_controller"] if shared else [])
+        return self._accumulate(step, n_steps, name, names)
+
+    def _sampled_step(self, t, X, h, pp, pc, plant_scheme: str) -> ca.SX:
+        """One sample of the sampled-data loop (see :meth:`rollout`): the controller at
+        ``(t, X)`` (its signals read just inside ``[t, t + h]``), its torque held over the
+        plant's ``plant_scheme`` step, ``z + h zdot``."""
+        ns, fd = self.plant.n_state, self.plant.functions["forward_dynamics"]
+        tr = read_inside(t, t, t + h)
+        Xdot, tau, _, _ = closed_loop_rhs(self.plant, self.controller, tr, X, pp, pc, self.reference.function(tr),
+                                          self.wrench.function(tr), self.controller_wrench.function(tr))
+
+        def plant(time, x):
+            xdot = ca.SX.zeros(ns)
+            F = self.wrench.function(read_inside(time, t, t + h))
+            xdot[0::2], xdot[1::2] = x[1::2], fd(x[0::2], x[1::2], tau, F, pp)
+            return xdot
+
+        stages, weights, denominator = next(s[1:] for s in self.PLANT_SCHEMES if s[0] == plant_scheme)
+        x, ks = X[:ns], [Xdot[:ns]]  # the first stage is the closed loop's own plant derivative
+        for c, a in stages:
+            ks.append(plant(t + c * h, x + h * sum(aj * kj for aj, kj in zip(a, ks) if aj)))
+        x_next = x + h / denominator * sum(w * k if w != 1 else k for w, k in zip(weights, ks) if w)
+        return ca.vertcat(x_next, X[ns:] + h * Xdot[ns:])
+
+    @staticmethod
+    def _accumulate(step: ca.Function, n_steps: int, name: str, names: list[str], base: int = 10) -> ca.Function:
+        """``name(X0, t0, h, *shared) -> X``: ``step(X, t, h, *shared) -> X_next`` applied
+        ``n_steps`` times at ``t = t0 + k h``, the states after each step side by side.
+
+        As ``mapaccum``, a tower of blocks of ``base`` unrolled calls of the block below (so the
+        graph and the generated C stay small), but each block takes the index ``k0`` of its
+        first step and forms ``t0 + k h`` itself, and the shared inputs (the parameters) reach
+        every call as they are: no ``n_steps``-long copies of ``t``, ``h`` and ``p``."""
+        nx, n_shared = step.size1_in(0), step.n_in() - 3
+
+        def symbols():
+            return (ca.MX.sym("X0", nx), ca.MX.sym("k0"), ca.MX.sym("t0"), ca.MX.sym("h"),
+                    [ca.MX.sym(f"s{k}", step.sparsity_in(3 + k)) for k in range(n_shared)])
+
+        def chain(block, size: int, count: int, x, k0, t0, hh, shared) -> list:
+            """``count`` calls of ``block`` (``size`` steps each, 1: ``step``) one after the other."""
+            out = []
+            for j in range(count):
+                k = k0 + j * size
+                x = step(x, t0 + k * hh, hh, *shared) if block is None else block(x, k, t0, hh, *shared)
+                out.append(x)
+                x = x[:, -1]
+            return out
+
+        blocks, size = {1: None}, 1  # steps -> the block of that many steps (1: the step itself)
+        while size * base <= n_steps:
+            X0, k0, t0, hh, shared = symbols()
+            blocks[size * base] = ca.Function(f"{name}_{size * base}", [X0, k0, t0, hh, *shared],
+                                              [ca.horzcat(*chain(blocks[size], size, base, X0, k0, t0, hh, shared))])
+            size *= base
+        X0, _, t0, hh, shared = symbols()
+        out, x, done = [], X0, 0
+        for size in sorted(blocks, reverse=True):  # n_steps in base-`base` digits: the largest blocks first
+            count = (n_steps - done) // size
+            if count:
+                out += chain(blocks[size], size, count, x, done, t0, hh, shared)
+                x, done = out[-1][:, -1], done + count * size
+        return ca.Function(name, [X0, t0, hh, *shared], [ca.horzcat(*out)], names, ["X"])
 
     def initial_state(self, q0: ArrayLike, qd0: ArrayLike, z0: ArrayLike | None = None) -> np.ndarray:
         """``X0 = (x0, z0)`` with the interleaved plant state of Eq. 37."""
@@ -187,13 +315,14 @@ class ClosedLoop:
             ode = span * ca.substitute(self._segment_ode(p[0] + span * tau, self._X),
                                        ca.vertcat(self._lo, self._hi), p)
             dae = {"t": tau, "x": self._X, "p": ca.vertcat(p, self._P), "ode": ode}
-            opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 100000}
+            opts = {"abstol": atol, "reltol": rtol, "max_num_steps": _MAX_NUM_STEPS}
             self._cvodes[key] = ca.integrator(f"closed_loop_cvodes_{K}", "cvodes", dae, 0.0,
                                               list(np.arange(1, K + 1) / K), opts)
         return self._cvodes[key]
 
     def segments(self, t_final: float, dt: float) -> list[tuple[float, float, int]]:
         """``(t0, t1, K)``: the run split at break points, K output steps in each."""
+        t_final, dt = as_positive(t_final, "t_final"), as_positive(dt, "dt")
         edges = [0.0] + [b for b in self.breakpoints if 0.0 < b < t_final] + [t_final]
         return [(a, b, max(1, round((b - a) / dt))) for a, b in itertools.pairwise(edges)]
 
@@ -204,26 +333,38 @@ class ClosedLoop:
 
         ``p_plant`` and ``p_controller`` default to the nominal inertial parameters of the
         plant and of the controller's model.
+
+        Raises
+        ------
+        ValueError
+            Before any work: an argument of the wrong type, shape or range (named), a run
+            whose output would not fit in memory (``dt`` and ``t_final`` named), or an initial
+            state with an entry beyond 1e6 (``q0``, ``qd0`` or ``z0`` named).
+        NumericalError
+            The closed loop's right-hand side is not finite at the initial state.
+        SimulationError
+            (a ``NumericalError`` and a ``RuntimeError``) cvodes failed -- the message names
+            the output interval and the state where, the reason and the remedies -- or the
+            state became non-finite or beyond 1e6 -- the message names the time.
         """
+        t_final, dt = as_positive(t_final, "t_final"), as_positive(dt, "dt")
+        if dt > t_final:
+            raise ValueError(f"dt must be in (0, t_final], got {dt}")
+        method = as_choice(method, "method", ("cvodes", "rk4"))
+        rtol, atol = as_positive(rtol, "rtol"), as_positive(atol, "atol")
+        substeps = as_int(substeps, "substeps")
         X = self.initial_state(q0, qd0, z0)
         pp = self.p_plant if p_plant is None else as_vector(p_plant, self.p_plant.size, "p_plant")
         pc = self.p_controller if p_controller is None else as_vector(p_controller, self.p_controller.size,
                                                                      "p_controller")
-        t_final, dt = as_positive(t_final, "t_final"), as_positive(dt, "dt")
-        if dt > t_final:
-            raise ValueError(f"dt must be in (0, t_final], got {dt}")
-        if method not in ("cvodes", "rk4"):
-            raise ValueError(f"method must be 'cvodes' or 'rk4', got {method!r}")
-        substeps = as_int(substeps, "substeps")
+        segments = self.segments(t_final, dt)
+        check_memory(self._run_bytes(1 + sum(K for _, _, K in segments)), f"dt={dt:g} with t_final={t_final:g}",
+                     "use a larger dt or a shorter t_final")
+        self._check_start(X, pp, pc)
         times, states = [0.0], [X]
-        for t0, t1, K in self.segments(t_final, dt):
+        for t0, t1, K in segments:
             if method == "cvodes":
-                try:
-                    out = np.array(self._integrator(K, rtol, atol)(x0=X, p=np.concatenate([[t0, t1], pp, pc]))["xf"])
-                except RuntimeError as exc:
-                    raise SimulationError(f"cvodes failed in [{t0:g}, {t1:g}] s starting from "
-                                          f"X = {np.round(X, 6).tolist()}: {str(exc).splitlines()[-1]}") from None
-                seg = list(out.T)
+                seg = self._run_cvodes(K, rtol, atol, X, t0, t1, pp, pc)
             else:
                 seg, h = [], (t1 - t0) / (K * substeps)
                 Xk = X
@@ -239,15 +380,75 @@ class ClosedLoop:
                 bad = int(np.argmax(bad_rows))
                 raise SimulationError(f"the state diverged (non-finite or beyond {_DIVERGED:g}) at t = "
                                       f"{times[-K + bad]:.6g} s in segment [{t0:g}, {t1:g}] s, which started from "
-                                      f"X = {np.round(states[-K - 1], 6).tolist()}")
+                                      f"X = {_state_text(states[-K - 1])}; lower the gains, or use a "
+                                      "smaller dt with method='rk4'", "closed_loop_ode", ("t", "X"))
         return self._result(np.array(times), np.array(states), pp, pc)
+
+    def _check_start(self, X: np.ndarray, pp: np.ndarray, pc: np.ndarray) -> None:
+        """Refuse an initial state the run would call diverged at once (an entry beyond 1e6:
+        ``ValueError`` naming ``q0``, ``qd0`` or ``z0``) and one where the closed loop's right-hand
+        side is not finite (:class:`~casadi_manip.NumericalError` naming the inputs)."""
+        big = np.flatnonzero(np.abs(X) >= _DIVERGED)
+        if big.size:
+            i, ns = int(big[0]), self.plant.n_state
+            name, k = (("q0", i // 2) if i % 2 == 0 else ("qd0", i // 2)) if i < ns else ("z0", i - ns)
+            raise ValueError(f"{name} has the entry {X[i]:g} at {k}, beyond the {_DIVERGED:g} at which a run counts as "
+                             "diverged")
+        check_finite(np.array(self.ode(0.0, X, pp, pc)), self.ode.name(), ("q0", "qd0", "z0", "p_plant",
+                                                                            "p_controller"))
+
+    def _run_bytes(self, n_samples: int) -> float:
+        """Bytes a run of ``n_samples`` output samples holds at its peak: the states (the
+        integrator's output, its numpy copy, the list of rows and the stacked array), the
+        signals of the result (CasADi's and numpy's copies) and about 200 bytes of Python
+        objects per sample."""
+        n_signals = 5 * self.plant.n_dof + 19  # tau, qdd, q_ref, qd_ref, qdd_ref, F, F_hat, tool, tool_ref, t
+        return float(n_samples) * (8.0 * (4 * self.n_x + 2 * n_signals) + 200.0)
+
+    def _run_cvodes(self, K: int, rtol: float, atol: float, X: np.ndarray, t0: float, t1: float, pp: np.ndarray,
+                    pc: np.ndarray) -> list[np.ndarray]:
+        """The K output states of cvodes over ``[t0, t1]`` from ``X``.  A failure raises
+        :class:`SimulationError` naming the segment, the output interval where it failed (found
+        again one interval at a time) and the state there, the reason and the remedies."""
+        try:
+            return list(np.array(self._integrator(K, rtol, atol)(x0=X, p=np.concatenate([[t0, t1], pp, pc]))["xf"]).T)
+        except RuntimeError as exc:
+            message = str(exc)
+        flag = re.search(r'CVode returned "(\w+)"', message)
+        if flag:
+            reason = f"{flag.group(1)}, {_CVODES_FLAGS.get(flag.group(1), 'see the CVODES documentation')}"
+        else:
+            reason = casadi_reason(message)
+        where = self._cvodes_failure(K, rtol, atol, X, t0, t1, pp, pc)
+        at = "" if where is None else (f"; it failed between t = {where[0]:.6g} and {where[1]:.6g} s, from "
+                                       f"X = {_state_text(where[2])}")
+        raise SimulationError(f"cvodes failed in [{t0:g}, {t1:g}] s starting from X = {_state_text(X)}: "
+                              f"{reason}{at}. Remedies: a smaller dt (each output interval has its own budget of "
+                              f"{_MAX_NUM_STEPS} steps), looser rtol/atol, method='rk4' with a small dt, or smaller "
+                              "gains", "cvodes", ("t", "X"))
+
+    def _cvodes_failure(self, K, rtol, atol, X, t0, t1, pp, pc) -> tuple[float, float, np.ndarray] | None:
+        """``(ta, tb, X(ta))``: the first output interval of ``[t0, t1]`` on which cvodes fails
+        when run one interval at a time, or None if it does not fail so."""
+        step = self._integrator(1, rtol, atol)
+        edges = t0 + (t1 - t0) * np.arange(K + 1) / K
+        for ta, tb in itertools.pairwise(edges):
+            try:
+                X_next = np.array(step(x0=X, p=np.concatenate([[ta, tb], pp, pc]))["xf"]).ravel()
+            except RuntimeError:
+                return float(ta), float(tb), X
+            if not np.all(np.isfinite(X_next)):
+                return float(ta), float(tb), X
+            X = X_next
+        return None
 
     def _result(self, t: np.ndarray, S: np.ndarray, pp: np.ndarray, pc: np.ndarray) -> SimulationResult:
         N = t.size
         if N not in self._output_maps:  # one map per output length, reused by later runs
             self._output_maps[N] = self.outputs.map(N)
-        outs = self._output_maps[N](t[None, :], S.T, pp, pc)
-        tau, qdd, F, q_ref, qd_ref, qdd_ref, tool, tool_ref, F_hat = (np.array(o).T for o in outs)
+        outs = [np.array(o).T for o in self._output_maps[N](t[None, :], S.T, pp, pc)]
+        check_finite(outs, self.outputs.name(), ("t", "X", "p_plant", "p_controller"))
+        tau, qdd, F, q_ref, qd_ref, qdd_ref, tool, tool_ref, F_hat = outs
         ns = self.plant.n_state
         return SimulationResult(t=t, q=S[:, 0:ns:2], qd=S[:, 1:ns:2], qdd=qdd, tau=tau, F_hat=F_hat, wrench=F,
                                 q_ref=q_ref, qd_ref=qd_ref, qdd_ref=qdd_ref, tool_position=tool,
@@ -261,8 +462,10 @@ def simulate(plant: MobileManipulator, controller: Controller, reference: Signal
 
     ``q0`` and ``qd0`` default to the reference at ``t = 0``.  ``options`` go to
     :meth:`ClosedLoop.run` (``t_final``, ``dt``, ``method``, ``rtol``, ``atol``,
-    ``substeps``).
+    ``substeps``, ``p_plant``, ``p_controller``); any other raises ``ValueError`` naming it.
     """
+    check_keywords(options, ClosedLoop.run, "option", "simulate", exclude=("self", "q0", "qd0", "z0"))
     loop = ClosedLoop(plant, controller, reference, wrench, controller_wrench)
-    r0 = reference(0.0)
+    r0 = loop.reference(0.0)
     return loop.run(r0[0] if q0 is None else q0, r0[1] if qd0 is None else qd0, z0, **options)
+

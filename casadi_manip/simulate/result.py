@@ -2,10 +2,16 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import os
+import zipfile
 from pathlib import Path
 
 import numpy as np
+
+from .._checks import as_array, as_instance
+from ..control.base import real_array
 
 __all__ = ["SimulationResult"]
 
@@ -31,6 +37,10 @@ class SimulationResult:
     acting, docs/conventions.md) ``(N, 6)``;
     ``tool_position`` and ``tool_position_ref`` ``(N, 3)`` [m] -- the tool point with
     the wrist joints locked at zero.
+
+    Every signal is checked when the result is made: ``t`` finite and strictly increasing
+    with ``N >= 2`` samples (a run from 0 to ``t_final``), the others finite real arrays of
+    the shapes above; ``ValueError`` naming the field otherwise.
     """
 
     t: np.ndarray
@@ -50,10 +60,23 @@ class SimulationResult:
     joint_names: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
-        n = self.q.shape[1]
-        if not self.joint_names:
-            self.joint_names = tuple(f"th{i}" for i in range(n))
-        self.joint_names = tuple(str(j) for j in self.joint_names)
+        self.t = t = real_array(self.t, "t")
+        if t.ndim != 1 or t.size < 2:
+            raise ValueError(f"t must have shape (N,) with N >= 2 samples (a run from 0 to t_final), got shape "
+                             f"{t.shape}")
+        if np.any(np.diff(t) <= 0):
+            raise ValueError("t must be strictly increasing")
+        q = real_array(self.q, "q")
+        if q.ndim != 2:
+            raise ValueError(f"q must have shape (N, n), got shape {q.shape}")
+        n = q.shape[1]
+        for key, labels in _SIGNALS.items():
+            width = n if isinstance(labels, str) else len(labels)
+            setattr(self, key, as_array(getattr(self, key), (t.size, width), key))
+        self.controller = as_instance(self.controller, str, "controller")
+        self.model = as_instance(self.model, str, "model")
+        names = as_instance(self.joint_names, (tuple, list, np.ndarray), "joint_names")
+        self.joint_names = tuple(str(j) for j in names) if len(names) else tuple(f"th{i}" for i in range(n))
         if len(self.joint_names) != n:
             raise ValueError(f"joint_names must have {n} entries, got {len(self.joint_names)}")
 
@@ -78,18 +101,39 @@ class SimulationResult:
     def to_csv(self, path: str | Path) -> None:
         """Write every signal as CSV with a header line."""
         names, table = self.columns()
-        np.savetxt(path, table, delimiter=",", header=",".join(names), comments="", fmt="%.17g")
+        with _file_errors(path, "write"):
+            np.savetxt(path, table, delimiter=",", header=",".join(names), comments="", fmt="%.17g")
 
     def to_npz(self, path: str | Path) -> None:
         """Write every signal (and the controller and model names) to a ``.npz`` file."""
         arrays = {k: getattr(self, k) for k in ["t", *_SIGNALS]}
-        np.savez(path, controller=self.controller, model=self.model, joint_names=np.array(self.joint_names),
-                 **arrays)
+        with _file_errors(path, "write"):
+            np.savez(path, controller=self.controller, model=self.model, joint_names=np.array(self.joint_names),
+                     **arrays)
 
     @classmethod
     def from_npz(cls, path: str | Path) -> SimulationResult:
-        """Read a result written by :meth:`to_npz`."""
-        with np.load(path) as data:
+        """Read a result written by :meth:`to_npz`; ``ValueError`` naming ``path`` if it cannot
+        be read or holds no result."""
+        with _file_errors(path, "read"):
+            data = np.load(path, allow_pickle=False)
+        if not isinstance(data, np.lib.npyio.NpzFile):
+            raise ValueError(f"path {os.fspath(path)!r} is not a .npz archive of a SimulationResult")
+        with data:
+            missing = [k for k in ["t", *_SIGNALS, "controller", "model"] if k not in data]
+            if missing:
+                raise ValueError(f"path {os.fspath(path)!r} holds no SimulationResult: it lacks {', '.join(missing)}")
             kw = {k: data[k] for k in ["t", *_SIGNALS]}
             names = tuple(str(j) for j in data["joint_names"]) if "joint_names" in data else ()
             return cls(**kw, controller=str(data["controller"]), model=str(data["model"]), joint_names=names)
+
+
+@contextlib.contextmanager
+def _file_errors(path, what: str):
+    """``path`` must be a string or a path; an ``OSError`` or a damaged file while reading or
+    writing it becomes a ``ValueError`` naming it."""
+    shown = os.fspath(as_instance(path, (str, os.PathLike), "path"))
+    try:
+        yield
+    except (OSError, EOFError, zipfile.BadZipFile, ValueError) as exc:
+        raise ValueError(f"path {shown!r}: cannot {what} it: {getattr(exc, 'strerror', None) or exc}") from None

@@ -8,17 +8,31 @@ References give ``(q_ref, qd_ref, qdd_ref)``, derived by automatic differentiati
 from __future__ import annotations
 
 import dataclasses
+import numbers
 from collections.abc import Callable, Sequence
 
 import casadi as ca
 import numpy as np
 
+from .._checks import (
+    as_array,
+    as_choice,
+    as_float,
+    as_instance,
+    as_positive,
+    as_vector,
+    as_wrench,
+    check_finite,
+)
+from ..control.base import as_robot
 from ..model.paper import Q0_EQ62  # re-exported: the start of the Section 4 scenarios
 
 __all__ = [
     "EQ61_REPAIRS",
     "Q0_EQ62",
     "Signal",
+    "as_reference_signal",
+    "as_wrench_signal",
     "constant_wrench",
     "eq59_reference",
     "eq60_reference",
@@ -38,9 +52,95 @@ class Signal:
     function: ca.Function
     breakpoints: tuple[float, ...] = ()
 
+    def __post_init__(self) -> None:
+        fn = as_instance(self.function, ca.Function, "function")
+        if fn.n_in() != 1 or fn.numel_in(0) != 1:
+            raise ValueError(f"function must take the time t alone, got the inputs {fn.name_in()}")
+        object.__setattr__(self, "breakpoints", tuple(sorted(_times(self.breakpoints, "breakpoints").tolist())))
+
     def __call__(self, t: float):
-        out = self.function(t)
-        return [np.array(o).ravel() for o in out] if isinstance(out, tuple) else np.array(out).ravel()
+        """The outputs at the time ``t`` (a real number) as numpy vectors (a list of them for
+        a Function with several outputs); a non-finite output raises
+        :class:`~casadi_manip.NumericalError`."""
+        out = [np.array(o).ravel() for o in self.function.call([as_float(t, "t")])]
+        check_finite(out, self.function.name(), ("t",))
+        return out if len(out) > 1 else out[0]
+
+
+def _times(values, name: str) -> np.ndarray:
+    """``values`` (a sequence of times [s]) as a finite float vector, else ``ValueError`` naming ``name``."""
+    try:
+        n = len(values)
+    except TypeError:
+        raise ValueError(f"{name} must be a sequence of times [s], got {values!r:.60}") from None
+    return as_vector(values, n, name)
+
+
+def _expression(name: str, expr: Callable[[ca.SX], ca.SX], rows: int | None = None) -> tuple[ca.SX, ca.SX]:
+    """``(t, expr(t))`` for a fresh symbol ``t``: ``name`` an identifier, ``expr`` a callable
+    returning a column (SX, DM, a list of them, a real vector or a number; ``rows`` entries
+    when given)."""
+    if not (isinstance(name, str) and name.isidentifier()):
+        raise ValueError(f"name must be an identifier (letters, digits, underscores), got {name!r:.60}")
+    if not callable(expr):
+        raise ValueError(f"expr must be a callable t -> expression, got {type(expr).__name__}")
+    t = ca.SX.sym("t")
+    out = expr(t)
+    if isinstance(out, (list, tuple)):
+        out = ca.vertcat(*out)
+    numeric = isinstance(out, np.ndarray) and out.dtype.kind in "fiu" and out.ndim <= 1
+    if isinstance(out, (bool, np.bool_)) or not (numeric or isinstance(out, (ca.SX, ca.DM, numbers.Real))):
+        raise ValueError(f"expr must return a casadi SX expression of t (a column), got {type(out).__name__}")
+    value = ca.SX(out)
+    if value.size2() != 1 or (rows is not None and value.numel() != rows):
+        want = f"{rows} components" if rows is not None else "a column"
+        raise ValueError(f"expr must return {want}, got shape {value.shape}")
+    return t, value
+
+
+def _as_signal(value, name: str) -> Signal | None:
+    """``value`` as a :class:`Signal`: itself, or one made of the ``function`` and
+    ``breakpoints`` of an object that has both (such as
+    :class:`~casadi_manip.analysis.excitation.FourierTrajectory`); None for anything else."""
+    if isinstance(value, Signal):
+        return value
+    function, breakpoints = getattr(value, "function", None), getattr(value, "breakpoints", None)
+    if not isinstance(function, ca.Function) or breakpoints is None:
+        return None
+    try:
+        return Signal(function, tuple(breakpoints))
+    except (ValueError, TypeError) as exc:
+        raise ValueError(f"{name}: {exc}") from None
+
+
+def as_reference_signal(value, n_dof: int, name: str = "reference") -> Signal:
+    """``value`` as a joint reference of ``n_dof`` joints: a :class:`Signal` (or an object with a
+    casadi ``function`` of ``t`` and ``breakpoints``) with the outputs ``(q_ref, qd_ref, qdd_ref)``
+    of ``n_dof`` entries each, else ``ValueError`` naming ``name``."""
+    signal = _as_signal(value, name)
+    if signal is None:
+        raise ValueError(f"{name} must be a Signal (or have a casadi function of t and breakpoints), got "
+                         f"{type(value).__name__} {value!r:.60}")
+    fn = signal.function
+    sizes = [fn.numel_out(i) for i in range(fn.n_out())]
+    if len(sizes) != 3 or len(set(sizes)) != 1:
+        raise ValueError(f"{name} must give (q_ref, qd_ref, qdd_ref) of one size each, got outputs of sizes {sizes}")
+    if sizes[0] != n_dof:
+        raise ValueError(f"{name} does not fit: the reference has {sizes[0]} joints, the robot {n_dof}")
+    return signal
+
+
+def as_wrench_signal(value, name: str = "wrench") -> Signal:
+    """A wrench input as a :class:`Signal`: a Signal of 6 components (or an object with a casadi
+    ``function`` of ``t`` and ``breakpoints``) as it is, ``None`` as no wrench (zeros), else a
+    constant 6-vector (:func:`constant_wrench`); ``ValueError`` naming ``name`` for anything else."""
+    signal = _as_signal(value, name)
+    if signal is None:
+        return constant_wrench(as_wrench(value, name))
+    if signal.function.n_out() != 1 or signal.function.numel_out(0) != 6:
+        raise ValueError(f"{name} must be a Signal of 6 components (a wrench), got outputs "
+                         f"{signal.function.name_out()}")
+    return signal
 
 
 def reference(name: str, expr: Callable[[ca.SX], ca.SX], breakpoints: Sequence[float] = ()) -> Signal:
@@ -48,12 +148,11 @@ def reference(name: str, expr: Callable[[ca.SX], ca.SX], breakpoints: Sequence[f
 
     Velocity and acceleration come from automatic differentiation in ``t``.
     """
-    t = ca.SX.sym("t")
-    q = expr(t)
+    t, q = _expression(name, expr)
     qd = ca.jacobian(q, t)
     qdd = ca.jacobian(qd, t)
     fn = ca.Function(name, [t], [q, qd, qdd], ["t"], ["q_ref", "qd_ref", "qdd_ref"])
-    return Signal(fn, tuple(sorted(float(b) for b in breakpoints)))
+    return Signal(fn, breakpoints)
 
 
 def eq59_reference() -> Signal:
@@ -72,6 +171,7 @@ EQ61_REPAIRS: dict[str, Callable[[ca.SX], ca.SX]] = {
     "offset": lambda t: ca.cos(2 * ca.pi * t) + 1.1,
     "printed": lambda t: ca.cos(2 * ca.pi * t) + 0.225,  # jumps from 0.1 to -0.775 at t = 0.5
     "eq60_shape": lambda t: -0.225 * ca.cos(2 * ca.pi * t) - 0.125,  # Eq. 60's amplitude, continuous
+    "coefficient": lambda t: 0.125 * ca.cos(2 * ca.pi * t) + 0.225,  # a lost 0.125 restored: continuous, C1
 }
 
 
@@ -80,12 +180,10 @@ def eq60_reference(eq61: str = "offset") -> Signal:
 
     Parameters
     ----------
-    eq61 : {"offset", "printed", "eq60_shape"}
+    eq61 : {"offset", "printed", "eq60_shape", "coefficient"}
         The reading of Eq. 61 (docs/paper-errata.md); ``"printed"`` jumps at 0.5.
     """
-    if eq61 not in EQ61_REPAIRS:
-        raise ValueError(f"unknown reading of Eq. 61 {eq61!r}; expected one of {list(EQ61_REPAIRS)}")
-    late = EQ61_REPAIRS[eq61]
+    late = EQ61_REPAIRS[as_choice(eq61, "eq61", EQ61_REPAIRS)]
 
     def q(t):
         th0 = ca.if_else(t <= 0.5, -0.225 * ca.cos(2 * ca.pi * t) + 0.225, 0.45)
@@ -100,11 +198,8 @@ def home_reference(robot, amplitude: float = 0.1, period: float = 1.0) -> Signal
     configuration, ``q_home + amplitude (1 - cos(2 pi t / period)) / 2`` on every joint
     (``amplitude`` in rad, or in m for a prismatic joint; at rest at ``t = 0``).
     """
-    from .._checks import as_positive
-
-    amplitude = float(amplitude)
-    if not np.isfinite(amplitude):
-        raise ValueError(f"amplitude must be finite, got {amplitude}")
+    robot = as_robot(robot)
+    amplitude = as_float(amplitude, "amplitude")
     period = as_positive(period, "period")
     home = ca.DM(np.asarray(robot.q_home, dtype=float))
     return reference("home_reference", lambda t: home + amplitude * (1 - ca.cos(2 * ca.pi * t / period)) / 2)
@@ -112,11 +207,8 @@ def home_reference(robot, amplitude: float = 0.1, period: float = 1.0) -> Signal
 
 def wrench_profile(name: str, expr: Callable[[ca.SX], ca.SX], breakpoints: Sequence[float] = ()) -> Signal:
     """A wrench ``F(t)`` (6 components, docs/conventions.md) from an SX expression of ``t``."""
-    t = ca.SX.sym("t")
-    F = ca.vertcat(expr(t))
-    if F.shape != (6, 1):
-        raise ValueError(f"a wrench profile must have 6 components, got shape {F.shape}")
-    return Signal(ca.Function(name, [t], [F], ["t"], ["F"]), tuple(sorted(float(b) for b in breakpoints)))
+    t, F = _expression(name, expr, rows=6)
+    return Signal(ca.Function(name, [t], [F], ["t"], ["F"]), breakpoints)
 
 
 def piecewise_constant_wrench(times: Sequence[float], values) -> Signal:
@@ -124,12 +216,10 @@ def piecewise_constant_wrench(times: Sequence[float], values) -> Signal:
 
     ``values`` has shape ``(len(times), 6)``; the last value holds after ``times[-1]``.
     """
-    times = np.asarray(times, dtype=float)
-    values = np.asarray(values, dtype=float)
-    if times.ndim != 1 or values.shape != (times.size, 6):
-        raise ValueError(f"values must have shape ({times.size}, 6), got {values.shape}")
-    if np.any(np.diff(times) <= 0) or not np.all(np.isfinite(times)) or not np.all(np.isfinite(values)):
-        raise ValueError("times must be finite and strictly increasing, values finite")
+    times = _times(times, "times")
+    values = as_array(values, (times.size, 6), "values")
+    if np.any(np.diff(times) <= 0):
+        raise ValueError(f"times must be strictly increasing, got {times.tolist()}")
 
     def F(t):
         out = ca.DM.zeros(6)
@@ -142,12 +232,12 @@ def piecewise_constant_wrench(times: Sequence[float], values) -> Signal:
 
 def pulse_eq64(amplitude: float = 2.0, t_on: float = 0.6, t_off: float = 0.8) -> Signal:
     """Eqs. 63-64: every force and moment component ``amplitude`` on ``[t_on, t_off)``."""
+    amplitude, t_on = as_float(amplitude, "amplitude"), as_float(t_on, "t_on")
+    t_off = as_float(t_off, "t_off", low=t_on, low_open=True)
     return piecewise_constant_wrench([t_on, t_off], [np.full(6, amplitude), np.zeros(6)])
 
 
 def constant_wrench(value) -> Signal:
     """A constant wrench (e.g. the guess of Eq. 66 given to the impedance law)."""
-    value = np.asarray(value, dtype=float)
-    if value.shape != (6,) or not np.all(np.isfinite(value)):
-        raise ValueError(f"a constant wrench must be 6 finite numbers, got {value!r}")
+    value = as_vector(value, 6, "value")
     return wrench_profile("constant_wrench", lambda t: ca.DM(value))
