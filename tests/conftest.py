@@ -27,3 +27,12 @@ def random_states(rng, n, n_dof=4, speed=3.0):
     q[:, 0] = rng.uniform(-5, 5, n)
     qd = rng.uniform(-speed, speed, (n, n_dof))
     return q, qd
+
+
+def pytest_terminal_summary(terminalreporter):
+    """Print the counts of the hostile-input campaign, when it ran (tests/test_hostile.py)."""
+    from . import hostile_campaign
+
+    for text in hostile_campaign._REPORTED:
+        terminalreporter.write_sep("-", "hostile-input campaign (gh-12)")
+        terminalreporter.write_line(text)
