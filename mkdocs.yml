@@ -2,6 +2,14 @@ site_name: casadi-manip
 site_description: Model, analyse, control and deploy mobile manipulators with CasADi
 docs_dir: docs
 strict: true
+# Every problem of a page is a warning, so that --strict fails on it: a page left out of the nav,
+# a link to a page or an anchor that does not exist, an absolute link.
+validation:
+  omitted_files: warn
+  not_found: warn
+  absolute_links: warn
+  unrecognized_links: warn
+  anchors: warn
 theme:
   name: material
 nav:
@@ -14,6 +22,7 @@ nav:
       - Library: tutorials/library.md
       - Controllability analysis: tutorials/controllability.md
       - Compiled-C deployment: tutorials/deployment.md
+      - Embedding at 1 kHz: embedding.md
   - Controllers and proofs: controllers.md
   - Firing and Monte Carlo: firing.md
   - Payloads and adaptive control: payload.md
@@ -25,6 +34,7 @@ nav:
       - codegen: cli/codegen.md
       - montecarlo: cli/montecarlo.md
       - optimize: cli/optimize.md
+  - Reliability: reliability.md
   - Benchmarks: benchmarks.md
   - Paper errata: paper-errata.md
   - Equations to code: equations.md

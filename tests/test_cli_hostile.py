@@ -135,6 +135,17 @@ def test_value_error_os_error_interrupt_and_bugs(tmp_path, monkeypatch, capsys):
     assert code == 130 and err == "casadi-manip: interrupted\n"
     assert sorted(os.listdir(tmp_path)) == []
 
+    def interrupted_in_c(*args, **kwargs):
+        # Ctrl-C inside a C extension's callback surfaces as a SystemError caused by it.
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as exc:
+            raise SystemError("<function DM.__array__> returned a result with an exception set") from exc
+
+    monkeypatch.setattr(reproduce, "_reproduce_into", interrupted_in_c)
+    code, err = _run(argv, capsys)  # gh-12: found by the real-SIGINT test below
+    assert code == 130 and err == "casadi-manip: interrupted\n"
+
     def bug(*args, **kwargs):
         raise ZeroDivisionError("a bug")
 

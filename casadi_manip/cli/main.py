@@ -64,6 +64,17 @@ def _os_error(exc: OSError) -> str:
     return f"{' -> '.join(map(str, names))}: {reason}" if names else reason
 
 
+def _caused_by_interrupt(exc: BaseException) -> bool:
+    """Whether ``exc`` was caused, directly or through its chain, by a KeyboardInterrupt."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
+
+
 def _silence_stdout() -> None:
     """After a broken pipe: send the rest of stdout nowhere (no second error at exit)."""
     try:
@@ -97,3 +108,10 @@ def main(argv: list[str] | None = None) -> int:
         return error(str(exc))
     except OSError as exc:
         return error(_os_error(exc))
+    except SystemError as exc:
+        # Ctrl-C that lands inside a C extension's callback (a CasADi DM converted to numpy)
+        # comes back as "returned a result with an exception set", caused by the interrupt.
+        if not _caused_by_interrupt(exc):
+            raise
+        print(f"{PROG}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
