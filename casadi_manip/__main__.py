@@ -1,4 +1,4 @@
-"""``python -m casadi_manip.cli``: the command line."""
+"""``python -m casadi_manip``: the command line (the same as ``casadi-manip``)."""
 
 import sys
 
