@@ -7,11 +7,13 @@ with inertial parameters away from the nominal ones so that a C that ignored ``p
 would fail.
 """
 
+import ctypes
 import os
 import re
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import casadi as ca
@@ -20,7 +22,7 @@ import pytest
 
 import casadi_manip as cm
 from casadi_manip.codegen import CompiledRobot, CompilerNotFoundError, compile_functions, generate_c, lean
-from casadi_manip.codegen.bundle import bundle_closed_loop, write_bundle
+from casadi_manip.codegen.bundle import THREAD_SAFETY, bundle_closed_loop, check_reentrant, write_bundle
 from casadi_manip.codegen.compiler import STRICT_FLAGS, find_compiler
 from casadi_manip.codegen.generate import CODEGEN_OPTIONS
 from casadi_manip.control import CONTROLLERS, make_controller
@@ -351,19 +353,25 @@ def test_bundle_step_allocates_no_heap(bundle):
     assert "heap allocations in 1000 steps: 0" in proc.stdout
 
 
-def _header_blocks(header: str) -> dict[str, list[tuple[str, int, str, int, int]]]:
-    """function -> [(arg|res, index, name, rows, cols)] read from the header's comment blocks."""
-    blocks, current = {}, None
+def _header_blocks(header: str, notes: dict | None = None) -> dict[str, list[tuple[str, int, str, int, int]]]:
+    """function -> [(arg|res, index, name, rows, cols)] read from the header's comment blocks;
+    ``notes`` (if given) gets ``(function, name) -> what the header says it holds``."""
+    blocks, current, last = {}, None, None
     for line in header.splitlines():
         m = re.match(r"/\* (\w+): \d+ inputs?, \d+ outputs?\.$", line)
         if m:
-            current = blocks.setdefault(m.group(1), [])
+            current, function = blocks.setdefault(m.group(1), []), m.group(1)
             continue
-        m = re.match(r" \*   (arg|res)\[(\d+)\]  (\w+) +(\d+)x(\d+)", line)
+        m = re.match(r" \*   (arg|res)\[(\d+)\]  (\w+) +(\d+)x(\d+)(.*)", line)
         if m and current is not None:
             current.append((m.group(1), int(m.group(2)), m.group(3), int(m.group(4)), int(m.group(5))))
+            last = (function, m.group(3))
+            if notes is not None:
+                notes[last] = m.group(6).strip()
+        elif current is not None and notes is not None and last and re.match(r" \* {20,}\S", line):
+            notes[last] += " " + line[2:].strip()  # a wrapped note
         if line.endswith("*/"):
-            current = None
+            current, last = None, None
     return blocks
 
 
@@ -382,20 +390,66 @@ def test_bundle_header_documents_every_input_and_output(bundle):
     assert all(n in header for n in robot.parameter_names)  # and the parameter order
 
 
-def test_bundle_readme_work_sizes_equal_header_macros_and_functions(bundle):
+# Every input and output whose entries carry a physical unit, with a unit it must name.
+_UNITS = {"t": "[s]", "h": "[s]", "t0": "[s]", "q": "[rad or m]", "qd": "[rad/s or m/s]",
+          "qdd": "[rad/s^2 or m/s^2]", "tau": "[N m or N]", "F": "[N]", "F_hat": "[N m]",
+          "q_ref": "[rad or m]", "qd_ref": "[rad/s or m/s]", "qdd_ref": "[rad/s^2 or m/s^2]",
+          "Cqd": "[N m or N]", "G": "[N m or N]", "D": "[kg m^2", "position": "[m]", "tool": "[m]",
+          "tool_ref": "[m]", "X": "[rad, rad/s or m, m/s]", "pose": "[rad]"}
+
+
+def test_bundle_header_gives_every_input_and_output_what_it_holds_and_its_unit(bundle):
+    """gh-13: a user can embed the bundle from the header alone: every argument and result
+    has a description, the dimensional ones their unit, the parameters their order."""
+    b, _ = bundle
+    notes = {}
+    _header_blocks((b.folder / "casadi_manip_bundle.h").read_text(), notes)
+    assert len(notes) > 40
+    missing = [key for key, note in notes.items() if not note]
+    assert not missing, missing
+    for (function, name), note in notes.items():
+        if name in _UNITS:
+            assert _UNITS[name] in note, (function, name, note)
+        if name in ("p", "p_plant", "p_controller"):
+            assert "parameter order" in note, (function, name, note)
+    assert "state of the adaptive law (6 entries): the wrench estimate F_hat" in notes[("adaptive", "z")]
+
+
+def _compiled_work_sizes(b, tmp_path) -> dict[str, list[int]]:
+    """function -> what ``f_work()`` of the compiled bundle returns (sz_arg, sz_res, sz_iw, sz_w)."""
+    lib = tmp_path / "bundle.so"
+    subprocess.run([os.environ.get("CC", "cc"), "-shared", "-fPIC", "-O0", "-o", str(lib),
+                    str(b.folder / "casadi_manip_bundle.c"), "-lm"], check=True, capture_output=True)
+    dll = ctypes.CDLL(str(lib))
+    sizes = {}
+    for name in b.work:
+        out = [ctypes.c_longlong() for _ in range(4)]
+        assert getattr(dll, f"{name}_work")(*map(ctypes.byref, out)) == 0
+        sizes[name] = [v.value for v in out]
+    return sizes
+
+
+def test_bundle_readme_work_sizes_equal_header_macros_and_functions(bundle, tmp_path):
+    """gh-13: the README said sz_w 89 for forward_dynamics where the header and
+    forward_dynamics_work() said 0 (the README took the un-leaned Function's sizes, the C was
+    generated from the leaned one without avoid_stack). Now the README table, work_sizes.json,
+    the *_SZ_* macros and f_work() of the compiled library are one set of numbers."""
     b, robot = bundle
     header = (b.folder / "casadi_manip_bundle.h").read_text()
     macros = {(m.group(1), m.group(2).lower()): int(m.group(3))
               for m in re.finditer(r"#define (\w+?)_SZ_(ARG|RES|IW|W) (\d+)", header)}
     readme = (b.folder / "README.md").read_text()
-    rows = re.findall(r"^\| `(\w+)` \| (\d+) \| (\d+) \| (\d+) \| (\d+) \|$", readme, flags=re.MULTILINE)
+    rows = re.findall(r"^\| `(\w+)` \| (\d+) \| (\d+) \| (\d+) \| (\d+) \| (\d+) \|$", readme,
+                      flags=re.MULTILINE)
     _, _, fns = _bundle_functions(robot, b)
-    assert {r[0] for r in rows} == set(fns) == set(b.work)
-    for name, *sizes in rows:
+    compiled = _compiled_work_sizes(b, tmp_path)
+    assert {r[0] for r in rows} == set(fns) == set(b.work) == set(compiled)
+    for name, *sizes, nbytes in rows:
         f = fns[name]
         from_function = [int(f.sz_arg()), int(f.sz_res()), int(f.sz_iw()), int(f.sz_w())]
         from_header = [macros[(name, k)] for k in ("arg", "res", "iw", "w")]
-        assert [int(s) for s in sizes] == from_header == list(b.work[name].values()), name
+        assert [int(s) for s in sizes] == from_header == list(b.work[name].values()) == compiled[name], name
+        assert int(nbytes) == 8 * sum(from_header), name
         if f.is_a("SXFunction"):
             assert from_header == from_function, name  # every intermediate in w, none on the stack
         else:  # the rollout (MX, a mapaccum): the C needs at most what the Function does
@@ -407,7 +461,8 @@ def test_bundle_is_deterministic_and_sized_from_the_robot(bundle, tmp_path):
     b, robot = bundle
     again = write_bundle(tmp_path / "again", robot)
     files = sorted(p.name for p in again.folder.iterdir())
-    assert {"example.c", "check_noalloc.c", "Makefile", "CMakeLists.txt", "README.md"} <= set(files)
+    assert {"example.c", "check_noalloc.c", "timing.c", "control_loop.c", "Makefile", "CMakeLists.txt",
+            "README.md"} <= set(files)
     assert all((b.folder / f).read_bytes() == (again.folder / f).read_bytes() for f in files)
     example = (b.folder / "example.c").read_text()
     assert f"#define N_DOF {b.n_dof}" in example and f"#define N_X {b.n_x}" in example
@@ -415,16 +470,54 @@ def test_bundle_is_deterministic_and_sized_from_the_robot(bundle, tmp_path):
     assert f"P_PLANT[{robot.n_params}]" in example and f"P_CONTROLLER[{loop.p_controller.size}]" in example
 
 
-@pytest.mark.skipif(shutil.which("cmake") is None, reason="no cmake")
-def test_bundle_builds_with_cmake(bundles, tmp_path):
+def test_bundle_threads_and_mem_are_documented_and_true(bundle):
+    """gh-13: the header and the README say what threads may do and what mem is, and the
+    generated C backs it: no writable static or global variable, mem never read."""
+    b, _ = bundle
+    header = " ".join((b.folder / "casadi_manip_bundle.h").read_text().replace(" * ", " ").split())
+    readme = " ".join((b.folder / "README.md").read_text().split())
+    for text in THREAD_SAFETY:
+        assert " ".join(text.split()) in header and text in readme
+    source = (b.folder / "casadi_manip_bundle.c").read_text()
+    check_reentrant(source)
+    assert re.search(r"int adaptive_checkout\(void\) \{\s*return 0;\s*\}", source)
+    with pytest.raises(RuntimeError, match="writable static or global variable, line 1"):
+        check_reentrant("static casadi_real memory[10];\n" + source)
+    with pytest.raises(RuntimeError, match="reads mem"):
+        check_reentrant(source.replace("return casadi_f0(arg, res, iw, w, mem);", "return casadi_f0(arg, res, iw, w, mem + 1);"))
+
+
+def test_bundle_times_one_call_and_runs_the_1khz_loop(bundles):
+    """The timing of the README and docs/embedding.md: medians of the controller and of a
+    closed-loop step; the 1 kHz loop of control_loop.c runs its cycles on the clock."""
+    b, _ = bundles("paper")
+    proc = subprocess.run(["make", "-C", str(b.folder), "timing", "control_loop"], capture_output=True, text=True,
+                          check=False)
+    assert proc.returncode == 0 and "warning" not in proc.stderr.lower(), proc.stdout + proc.stderr
+    timing = subprocess.run([str(b.folder / "timing"), "2000"], capture_output=True, text=True, check=True).stdout
+    medians = dict(re.findall(r"^(\w+) +median +([\d.]+) us", timing, flags=re.MULTILINE))
+    assert set(medians) == {b.controller, "closed_loop_step"}, timing
+    assert all(0 < float(v) < 1000 for v in medians.values()), timing
+    t0 = time.perf_counter()
+    loop = subprocess.run([str(b.folder / "control_loop"), "200"], capture_output=True, text=True, check=True)
+    assert re.match(r"200 cycles at 1 kHz: \d+ overran the period", loop.stdout), loop.stdout
+    assert time.perf_counter() - t0 >= 0.19  # paced by the clock: 200 periods of 1 ms
+
+
+@pytest.mark.skipif(shutil.which("cmake") is None, reason="cmake is not installed: the CMake build is not tested")
+def test_bundle_builds_with_cmake_and_make_check(bundles, tmp_path):
+    """gh-13: the CMake build has a check target, as the Makefile has: cmake, then make check."""
     b, _ = bundles("arm3")  # one CMake build: the CMakeLists.txt is the same for every robot
     subprocess.run(["cmake", "-S", str(b.folder), "-B", str(tmp_path)], check=True, capture_output=True)
     subprocess.run(["cmake", "--build", str(tmp_path)], check=True, capture_output=True)
     assert (tmp_path / "example").exists()
-    proc = subprocess.run(["cmake", "--build", str(tmp_path), "--target", "check"], capture_output=True, text=True,
-                          check=False)
+    proc = subprocess.run(["make", "-C", str(tmp_path), "check"], capture_output=True, text=True, check=False)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "heap allocations in 1000 steps: 0" in proc.stdout
+    proc = subprocess.run(["make", "-C", str(tmp_path), "timing", "control_loop"], capture_output=True, text=True,
+                          check=False)
+    assert proc.returncode == 0 and (tmp_path / "timing").exists() and (tmp_path / "control_loop").exists(), \
+        proc.stdout + proc.stderr
 
 
 def test_bundle_does_not_import_the_studies():

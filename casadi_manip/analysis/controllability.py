@@ -31,6 +31,13 @@ def controllability_matrix(A: ArrayLike, B: ArrayLike) -> np.ndarray:
 
     Raises ``ValueError`` for bad shapes (:func:`as_system`) and
     :class:`~casadi_manip.NumericalError` where the powers of ``A`` overflow.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+        The state matrix.
+    B : array_like, shape (n, m)
+        The input matrix.
     """
     A, B = as_system(A, B)
     blocks = [B]

@@ -34,6 +34,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .._progress import bar_for, ipopt_iterations, is_enabled
 from .identification import BaseParameters, base_parameters, stacked_regressor
 
 __all__ = [
@@ -111,7 +112,13 @@ class FourierTrajectory:
         return wk, np.sin(arg), np.cos(arg)
 
     def evaluate(self, t: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(q, qd, qdd)`` at the times ``t``, each of shape ``(len(t), n)``."""
+        """``(q, qd, qdd)`` at the times ``t``, each of shape ``(len(t), n)``.
+
+        Parameters
+        ----------
+        t : array_like, shape (N,)
+            Times [s].
+        """
         t = np.atleast_1d(np.asarray(t, dtype=float))
         wk, S, C = self._basis(t)
         q = self.q0 + (S / wk) @ self.a.T - (C / wk) @ self.b.T
@@ -120,7 +127,13 @@ class FourierTrajectory:
         return q, qd, qdd
 
     def expression(self, t: ca.SX) -> ca.SX:
-        """``q(t)`` as a casadi expression (column of ``n``)."""
+        """``q(t)`` as a casadi expression (column of ``n``).
+
+        Parameters
+        ----------
+        t : casadi.SX
+            The time symbol [s].
+        """
         out = []
         for i in range(self.q0.size):
             qi = self.q0[i]
@@ -231,7 +244,8 @@ def _condition(robot, base: BaseParameters, traj: FourierTrajectory, times: np.n
 def exciting_trajectory(robot, *, harmonics: int = 5, period: float = 10.0, n_samples: int | None = None,
                         base: BaseParameters | None = None, position_limits: ArrayLike | None = None,
                         velocity_limits: ArrayLike | None = None, torque_limits: ArrayLike | None = None,
-                        limit_scale: float = 0.95, seed: int = 0, max_iter: int = 200) -> ExcitingTrajectory:
+                        limit_scale: float = 0.95, seed: int = 0, max_iter: int = 200,
+                        progress=False) -> ExcitingTrajectory:
     """An exciting trajectory: Fourier coefficients that make the base regressor well conditioned.
 
     The variables are ``q0`` and the coefficients ``a``, ``b`` of every joint
@@ -269,6 +283,15 @@ def exciting_trajectory(robot, *, harmonics: int = 5, period: float = 10.0, n_sa
         Override the position limits (rows ``lower, upper``).
     velocity_limits, torque_limits : array_like, optional
         Override the speed and torque limits (a number or one per joint).
+    limit_scale : float
+        Every limit scaled about its middle by this, in (0, 1] (default 0.95).
+    seed : int
+        Seed of the random start.
+    max_iter : int
+        IPOPT's iteration limit (default 200).
+    progress : bool or tqdm
+        A progress bar of the IPOPT iterations on stderr (``casadi_manip._progress``):
+        False (default) shows nothing, True a bar when stderr is a terminal.
 
     Returns
     -------
@@ -286,6 +309,7 @@ def exciting_trajectory(robot, *, harmonics: int = 5, period: float = 10.0, n_sa
         raise ValueError(f"period must be positive, got {period!r}")
     if not (isinstance(limit_scale, (int, float)) and 0 < limit_scale <= 1):
         raise ValueError(f"limit_scale must be in (0, 1], got {limit_scale!r}")
+    is_enabled(progress)
     n, K = robot.n_dof, int(harmonics)
     base = base_parameters(robot) if base is None else base
     r = base.rank
@@ -341,8 +365,12 @@ def exciting_trajectory(robot, *, harmonics: int = 5, period: float = 10.0, n_sa
     opts = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False, "ipopt.max_iter": int(max_iter),
             "ipopt.hessian_approximation": "limited-memory", "ipopt.tol": 1e-6, "ipopt.acceptable_tol": 1e-4,
             "show_eval_warnings": False}
-    solver = ca.nlpsol("exciting_trajectory", "ipopt", {"x": x, "f": objective, "g": g}, opts)
-    sol = solver(x0=x0, lbg=lbg, ubg=ubg)
+    with bar_for(progress, int(max_iter), desc="exciting trajectory", unit="it") as bar:
+        if is_enabled(progress):
+            opts["iteration_callback"] = ipopt_iterations("exciting_trajectory_progress", x.numel(), g.numel(), 0,
+                                                          bar)
+        solver = ca.nlpsol("exciting_trajectory", "ipopt", {"x": x, "f": objective, "g": g}, opts)
+        sol = solver(x0=x0, lbg=lbg, ubg=ubg)
     status = str(solver.stats().get("return_status", ""))
     xs = np.array(sol["x"]).ravel()
     traj = FourierTrajectory(period, xs[:n], xs[n:n + n * K].reshape((n, K), order="F"),

@@ -52,6 +52,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .._progress import bar_for, ipopt_iterations, is_enabled
 from ..model.tree import N_BODY_PARAMETERS
 
 __all__ = [
@@ -193,19 +194,39 @@ class BaseParameters:
         return tuple(n for n, col in zip(self.parameter_names, self.K.T) if not np.any(col))
 
     def beta(self, p: ArrayLike) -> np.ndarray:
-        """``K p``: the base parameters of a full parameter vector."""
+        """``K p``: the base parameters of a full parameter vector.
+
+        Parameters
+        ----------
+        p : array_like, shape (n_params,)
+            A full inertial-parameter vector.
+        """
         p = np.asarray(p, dtype=float)
         if p.shape != (self.n_params,):
             raise ValueError(f"p must have {self.n_params} entries, got shape {p.shape}")
         return self.K @ p
 
     def regressor(self, Y: np.ndarray) -> np.ndarray:
-        """The base regressor ``Y_b`` (the columns ``independent`` of ``Y``): ``Y p = Y_b K p``."""
+        """The base regressor ``Y_b`` (the columns ``independent`` of ``Y``): ``Y p = Y_b K p``.
+
+        Parameters
+        ----------
+        Y : ndarray, shape (rows, n_params)
+            A regressor of the full parameters (stacked samples).
+        """
         return np.asarray(Y)[:, list(self.independent)]
 
     def full_parameters(self, beta: ArrayLike, prior: ArrayLike) -> np.ndarray:
         """A full ``p`` with ``K p = beta``: ``prior`` for the parameters the data cannot see
-        apart, each lead parameter adjusted."""
+        apart, each lead parameter adjusted.
+
+        Parameters
+        ----------
+        beta : array_like, shape (rank,)
+            The base parameters.
+        prior : array_like, shape (n_params,)
+            The full vector that gives what ``beta`` does not determine.
+        """
         beta = np.asarray(beta, dtype=float)
         p = np.array(prior, dtype=float)
         lead = list(self.independent)
@@ -225,7 +246,13 @@ class BaseParameters:
 
     def describe(self, values: ArrayLike | None = None) -> str:
         """One line per base parameter, ``beta3 = Izz_link2 + 0.04 m_link3 + ...``, with its
-        value when ``values`` is given; then the parameters that appear in none."""
+        value when ``values`` is given; then the parameters that appear in none.
+
+        Parameters
+        ----------
+        values : array_like, shape (rank,), optional
+            Values of the base parameters to print beside them.
+        """
         lines = []
         for i, (name, text) in enumerate(zip(self.names, self.expressions())):
             lines.append(f"{name} = {text}" + ("" if values is None else f"  = {float(values[i]):.6g}"))
@@ -385,12 +412,26 @@ class Estimate:
 
     def chi2(self, beta_true: ArrayLike) -> float:
         """``(beta - beta_true)^T Cov^-1 (beta - beta_true)``: chi-square with ``rank``
-        degrees of freedom when the model holds and the noise is white."""
+        degrees of freedom when the model holds and the noise is white.
+
+        Parameters
+        ----------
+        beta_true : array_like, shape (rank,)
+            The true base parameters.
+        """
         e = self.beta - np.asarray(beta_true, dtype=float)
         return float(e @ self.information @ e)
 
     def predict(self, robot, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> np.ndarray:
-        """Joint torques ``Y_b beta + tau_a`` at the samples, shape ``(N, n_dof)``."""
+        """Joint torques ``Y_b beta + tau_a`` at the samples, shape ``(N, n_dof)``.
+
+        Parameters
+        ----------
+        robot : Robot
+            The robot the estimate is of.
+        q, qd, qdd : array_like, shape (N, n_dof)
+            The samples, one row each.
+        """
         W = stacked_regressor(robot, q, qd, qdd)
         tau = (self.base.regressor(W) @ self.beta).reshape(-1, robot.n_dof)
         return tau + armature_torque(robot, q, qd, qdd)
@@ -641,7 +682,7 @@ class PhysicalEstimate:
 
 
 def physically_consistent(robot, est: Estimate, prior: ArrayLike | None = None, regularization: float = 1e-3,
-                          max_iter: int = 500) -> PhysicalEstimate:
+                          max_iter: int = 500, progress=False) -> PhysicalEstimate:
     """The physically consistent parameters closest to an estimate.
 
     Each body's pseudo-inertia is ``J = U U^T`` with ``U`` upper triangular with a
@@ -675,7 +716,16 @@ def physically_consistent(robot, est: Estimate, prior: ArrayLike | None = None, 
         Weight of the divergence to the prior (default ``1e-3``: a shift of one standard
         deviation of the estimate costs 1000 times more than a unit of divergence).
     max_iter : int
+        IPOPT's iteration limit.
+    progress : bool or tqdm
+        A progress bar of the IPOPT iterations on stderr (``casadi_manip._progress``):
+        False (default) shows nothing, True a bar when stderr is a terminal.
+
+    Returns
+    -------
+    PhysicalEstimate
     """
+    is_enabled(progress)
     prior = robot.inertial_parameters() if prior is None else np.asarray(prior, dtype=float)
     if prior.shape != (robot.n_params,):
         raise ValueError(f"prior must have {robot.n_params} entries, got shape {prior.shape}")
@@ -720,8 +770,12 @@ def physically_consistent(robot, est: Estimate, prior: ArrayLike | None = None, 
     nlp = {"x": ca.vertcat(theta, e), "f": ca.dot(e, e) + regularization * divergence, "g": residual - e}
     opts = {"ipopt.print_level": 0, "ipopt.max_iter": int(max_iter), "ipopt.sb": "yes", "print_time": False,
             "ipopt.tol": 1e-10, "show_eval_warnings": False}
-    solver = ca.nlpsol("physically_consistent", "ipopt", nlp, opts)
-    sol = solver(x0=np.concatenate([theta0, e0]), lbg=0, ubg=0)
+    with bar_for(progress, desc="physically consistent fit", unit="it") as bar:
+        if is_enabled(progress):
+            opts["iteration_callback"] = ipopt_iterations("physically_consistent_progress", nlp["x"].numel(),
+                                                          nlp["g"].numel(), 0, bar)
+        solver = ca.nlpsol("physically_consistent", "ipopt", nlp, opts)
+        sol = solver(x0=np.concatenate([theta0, e0]), lbg=0, ubg=0)
     stats = solver.stats()
     x = np.array(sol["x"]).ravel()
     p = np.array(ca.Function("p_of_theta", [theta], [p_expr])(x[:theta.numel()])).ravel()
@@ -795,7 +849,17 @@ class SavitzkyGolay:
     def default(cls, dt: float, order: int = 4, span: float = 0.1) -> SavitzkyGolay:
         """The default filter: ``order`` 4 over about ``span = 0.1`` s (the odd number of
         samples nearest ``span / dt``, at least ``order + 3``): a -3 dB cutoff of about
-        16 Hz at 1 kHz sampling."""
+        16 Hz at 1 kHz sampling.
+
+        Parameters
+        ----------
+        dt : float
+            Sample interval [s].
+        order : int
+            Polynomial order (default 4).
+        span : float
+            The window's length in time [s] (default 0.1).
+        """
         window = max(2 * round(span / dt / 2) + 1, order + 3 + (order % 2 == 1))
         return cls(int(window), int(order), float(dt))
 
@@ -917,7 +981,7 @@ def check_recording(robot, t: ArrayLike, q: ArrayLike, tau: ArrayLike, qd: Array
 def identify(robot, t: ArrayLike, q: ArrayLike, tau: ArrayLike, qd: ArrayLike | None = None, *,
              window: int | None = None, order: int = 4, holdout: float = 0.25, prior: ArrayLike | None = None,
              base: BaseParameters | None = None, rcond: float = EXCITATION_RCOND,
-             regularization: float = 1e-3) -> Identification:
+             regularization: float = 1e-3, progress=False) -> Identification:
     """Identify the inertial parameters of ``robot`` from a recording.
 
     The positions ``q`` (and the rates ``qd``, when measured) are filtered and
@@ -944,35 +1008,78 @@ def identify(robot, t: ArrayLike, q: ArrayLike, tau: ArrayLike, qd: ArrayLike | 
         Polynomial order of the filter (>= 2; default 4).
     holdout : float
         Fraction of the samples held out for the torque-prediction error (default 0.25).
+    prior : array_like, shape (n_params,), optional
+        The prior parameters (default the robot's nominal ones).
+    base : BaseParameters, optional
+        Default :func:`base_parameters` of ``robot``.
+    rcond : float
+        The excitation threshold of :func:`estimate`.
+    regularization : float
+        Weight of the divergence to the prior (:func:`physically_consistent`).
+    progress : bool or tqdm
+        A progress bar over the stages (base parameters, filter, least squares, physically
+        consistent fit, held-out prediction) on stderr (``casadi_manip._progress``): False
+        (default) shows nothing, True a bar when stderr is a terminal.
+
+    Returns
+    -------
+    Identification
 
     Raises
     ------
     ValueError
         See :func:`check_recording` and :func:`estimate`.
     """
-    base = base_parameters(robot) if base is None else base
-    checked = check_recording(robot, t, q, tau, qd, window, order, holdout, base)
-    t, q, tau, qd, filt, n_fit, n_holdout = checked
-    h = filt.half
-    qf = filt(q)
-    qdf = filt(q, 1) if qd is None else filt(qd)
-    qddf = filt(q, 2) if qd is None else filt(qd, 1)
-    tauf = tau[h:tau.shape[0] - h]
-    fit = slice(0, n_fit)
-    est = estimate(robot, qf[fit], qdf[fit], qddf[fit], tauf[fit], base, rcond)
-    prior = robot.inertial_parameters() if prior is None else np.asarray(prior, dtype=float)
-    phys = physically_consistent(robot, est, prior, regularization)
-    p_ls = base.full_parameters(est.beta, prior)
-    ls_physical = is_physical(p_ls)
-    p, chosen = (p_ls, "least squares") if ls_physical else (phys.p, "physically consistent")
-    if n_holdout:
-        test = slice(n_fit, n_fit + n_holdout)
-        args = (qf[test], qdf[test], qddf[test], tauf[test])
-        rms_ls = torque_rms(robot, est, *args)
-        rms_phys = torque_rms(robot, phys.beta, *args, base=base)
-        scale = np.sqrt(np.mean(tauf[test] ** 2, axis=0))
-    else:
-        rms_ls = rms_phys = None
-        scale = np.sqrt(np.mean(tauf[fit] ** 2, axis=0))
+    is_enabled(progress)
+    with bar_for(progress, len(_STAGES), desc="identify", unit="stage") as bar:
+        stage = _stage_reporter(bar)
+        stage("base parameters")
+        base = base_parameters(robot) if base is None else base
+        checked = check_recording(robot, t, q, tau, qd, window, order, holdout, base)
+        t, q, tau, qd, filt, n_fit, n_holdout = checked
+        stage("filter")
+        h = filt.half
+        qf = filt(q)
+        qdf = filt(q, 1) if qd is None else filt(qd)
+        qddf = filt(q, 2) if qd is None else filt(qd, 1)
+        tauf = tau[h:tau.shape[0] - h]
+        fit = slice(0, n_fit)
+        stage("least squares")
+        est = estimate(robot, qf[fit], qdf[fit], qddf[fit], tauf[fit], base, rcond)
+        stage("physically consistent fit")
+        prior = robot.inertial_parameters() if prior is None else np.asarray(prior, dtype=float)
+        phys = physically_consistent(robot, est, prior, regularization)
+        p_ls = base.full_parameters(est.beta, prior)
+        ls_physical = is_physical(p_ls)
+        p, chosen = (p_ls, "least squares") if ls_physical else (phys.p, "physically consistent")
+        stage("held-out prediction")
+        if n_holdout:
+            test = slice(n_fit, n_fit + n_holdout)
+            args = (qf[test], qdf[test], qddf[test], tauf[test])
+            rms_ls = torque_rms(robot, est, *args)
+            rms_phys = torque_rms(robot, phys.beta, *args, base=base)
+            scale = np.sqrt(np.mean(tauf[test] ** 2, axis=0))
+        else:
+            rms_ls = rms_phys = None
+            scale = np.sqrt(np.mean(tauf[fit] ** 2, axis=0))
+        stage(None)
     return Identification(base, est, phys, p_ls, ls_physical, p, chosen, filt, n_fit, n_holdout, rms_ls,
                           rms_phys, scale)
+
+
+#: The stages of :func:`identify`, for its progress bar.
+_STAGES = ("base parameters", "filter", "least squares", "physically consistent fit", "held-out prediction")
+
+
+def _stage_reporter(bar):
+    """``stage(name)``: count the stage before as done and show ``name`` (None: the last is done)."""
+    started = []
+
+    def stage(name: str | None) -> None:
+        if started:
+            bar.update(1)
+        started.append(name)
+        if name is not None:
+            bar.set_postfix_str(name)
+
+    return stage

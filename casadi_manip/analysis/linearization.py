@@ -64,6 +64,19 @@ def state_space(robot: DynamicsModel, x0: ArrayLike, u0: ArrayLike, wrench: Arra
 
     States are named after the joints and their rates (``th0, th0d, th1, th1d, ...`` for
     the paper's robot) and inputs ``tau0 ...``.
+
+    Parameters
+    ----------
+    robot : Robot or MobileManipulator
+        The model.
+    x0 : array_like, shape (2 n_dof,)
+        The operating state, interleaved (Eq. 37).
+    u0 : array_like, shape (n_dof,)
+        The operating torques [N m or N].
+    wrench : array_like, shape (6,), optional
+        A constant wrench at the operating point; default none.
+    p : array_like, optional
+        Inertial parameters; default the nominal ones.
     """
     A, B = linearize(robot, x0, u0, wrench, p)
     import control  # imported here: it takes a second and only this function needs it

@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._checks import as_array, as_float, as_int
+from .._progress import bar_for, is_enabled
 from ..model.dynamics import as_model
 from ..model.paper import MobileManipulator
 from ..model.variants import PaperReading
@@ -100,7 +101,7 @@ def _entries(M: np.ndarray | dict | None, shape: tuple[int, int], name: str) -> 
 
 
 def fit_operating_point(robot: MobileManipulator, A: ArrayLike = PRINTED_A, B: ArrayLike | None = None, *, fit_velocity: bool = False,
-                        n_starts: int = 8, seed: int = 0) -> OperatingPointFit:
+                        n_starts: int = 8, seed: int = 0, progress=False) -> OperatingPointFit:
     """Fit ``(q0, u0)`` so that ``robot``'s linearization reproduces printed entries.
 
     Parameters
@@ -116,6 +117,12 @@ def fit_operating_point(robot: MobileManipulator, A: ArrayLike = PRINTED_A, B: A
     n_starts : int
         Starting points (the first at ``q = (0, 0.1, ...), u = 0``, the others drawn
         with ``seed``).
+    seed : int
+        Seed of the random starting points.
+    progress : bool or tqdm
+        A progress bar over the starts on stderr (``casadi_manip._progress``): False
+        (default) shows nothing, True a bar when stderr is a terminal; a bar passed in is
+        advanced by one per start.
 
     Returns
     -------
@@ -132,6 +139,7 @@ def fit_operating_point(robot: MobileManipulator, A: ArrayLike = PRINTED_A, B: A
         raise ValueError(f"fit_velocity must be True or False, got {fit_velocity!r}")
     as_int(n_starts, "n_starts", minimum=1)
     as_int(seed, "seed", minimum=0)
+    is_enabled(progress)
     nq = n - 1
     z = ca.SX.sym("z", nq + (n if fit_velocity else 0) + n)
     q = ca.vertcat(0, z[:nq])
@@ -154,13 +162,15 @@ def fit_operating_point(robot: MobileManipulator, A: ArrayLike = PRINTED_A, B: A
     lbz[:nq], ubz[:nq] = -np.pi, np.pi
     rng = np.random.default_rng(seed)
     best = None
-    for k in range(n_starts):
-        z0 = np.zeros(z.numel())
-        z0[:nq] = 0.1 if k == 0 else rng.uniform(-1.5, 1.5, nq)
-        sol = solver(x0=z0, lbx=lbz, ubx=ubz)
-        cost = float(sol["f"])
-        if best is None or cost < best[0]:
-            best = (cost, np.array(sol["x"]).ravel())
+    with bar_for(progress, n_starts, desc="fit", unit="start") as bar:
+        for k in range(n_starts):
+            z0 = np.zeros(z.numel())
+            z0[:nq] = 0.1 if k == 0 else rng.uniform(-1.5, 1.5, nq)
+            sol = solver(x0=z0, lbx=lbz, ubx=ubz)
+            cost = float(sol["f"])
+            if best is None or cost < best[0]:
+                best = (cost, np.array(sol["x"]).ravel())
+            bar.update(1)
     cost, zopt = best
     q0 = np.concatenate([[0.0], zopt[:nq]])
     qd0 = zopt[nq:nq + n] if fit_velocity else np.zeros(n)
@@ -182,11 +192,34 @@ def reading_family() -> list[PaperReading]:
             for z2, a3, fr, nw in itertools.product((1.0, 0.5), (1.0, 0.5), ("world", "link"), (4, 2))]
 
 
-def search_readings(readings=None, A: ArrayLike = PRINTED_A, B: ArrayLike | None = None, **fit_options) -> list[tuple[PaperReading, OperatingPointFit]]:
-    """Fit every reading (default :func:`reading_family`); best (lowest cost) first."""
+def search_readings(readings=None, A: ArrayLike = PRINTED_A, B: ArrayLike | None = None, *, progress=False,
+                    **fit_options) -> list[tuple[PaperReading, OperatingPointFit]]:
+    """Fit every reading (default :func:`reading_family`); best (lowest cost) first.
+
+    Parameters
+    ----------
+    readings : iterable of PaperReading, optional
+        The readings of the printed energies to fit (default :func:`reading_family`).
+    A, B : ndarray or dict, optional
+        The printed entries, as in :func:`fit_operating_point`.
+    progress : bool or tqdm
+        One progress bar over every start of every reading on stderr: False (default) shows
+        nothing, True a bar when stderr is a terminal.
+    **fit_options
+        Passed to :func:`fit_operating_point` (``n_starts``, ``seed``, ``fit_velocity``).
+
+    Returns
+    -------
+    list of (PaperReading, OperatingPointFit)
+        Sorted by the cost of the fit, lowest first.
+    """
+    is_enabled(progress)
     readings = reading_family() if readings is None else list(readings)
+    n_starts = as_int(fit_options.get("n_starts", 8), "n_starts", minimum=1)
     results = []
-    for reading in readings:
-        robot = MobileManipulator(reading)
-        results.append((reading, fit_operating_point(robot, A, B, **fit_options)))
+    with bar_for(progress, len(readings) * n_starts, desc="fit Eq. 39", unit="start") as bar:
+        for reading in readings:
+            robot = MobileManipulator(reading)
+            bar.set_postfix_str(reading.label()[:40], refresh=False)
+            results.append((reading, fit_operating_point(robot, A, B, progress=bar, **fit_options)))
     return sorted(results, key=lambda item: item[1].cost)

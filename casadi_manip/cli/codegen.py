@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from .args import check_out, load_robot, positive_float, robot_parent
+from .table import format_table
 
 __all__ = ["add_parser", "run"]
 
@@ -27,11 +28,11 @@ def run(args) -> int:
     check_out(args)
     robot = load_robot(args)
     bundle = write_bundle(args.out, robot, args.controller, dt=args.dt)
-    print(f"wrote {bundle.folder}/: casadi_manip_bundle.c/.h, example.c, check_noalloc.c, Makefile, "
-          "CMakeLists.txt, README.md, work_sizes.json")
+    print(f"wrote {bundle.folder}/: casadi_manip_bundle.c/.h, example.c, check_noalloc.c, timing.c, control_loop.c, "
+          "Makefile, CMakeLists.txt, README.md, work_sizes.json")
     print(f"model {bundle.model}, controller {bundle.controller}, fixed step {bundle.dt:g} s, "
           f"{bundle.n_steps} steps; build with: make -C {bundle.folder} && {bundle.folder}/example")
-    print("work arrays (sz_arg sz_res sz_iw sz_w):")
-    for name, w in bundle.work.items():
-        print(f"  {name:22s} {w['sz_arg']:4d} {w['sz_res']:4d} {w['sz_iw']:4d} {w['sz_w']:6d}")
+    print("work arrays (the *_SZ_* macros of casadi_manip_bundle.h, in entries):")
+    rows = [(name, *(str(w[k]) for k in ("sz_arg", "sz_res", "sz_iw", "sz_w"))) for name, w in bundle.work.items()]
+    print(format_table(["function", "sz_arg", "sz_res", "sz_iw", "sz_w"], rows, indent="  "))
     return 0

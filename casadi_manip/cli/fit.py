@@ -7,6 +7,7 @@ import json
 import numpy as np
 
 from .args import positive_int
+from .table import format_table
 
 __all__ = ["MAX_STARTS", "add_parser", "run"]
 
@@ -25,16 +26,17 @@ def add_parser(sub) -> None:
 def run(args) -> int:
     from ..analysis import search_readings
 
-    results = search_readings(n_starts=args.starts)
+    results = search_readings(n_starts=args.starts, progress=True)
     if args.json:
         print(json.dumps([{"reading": r.label(), **f.as_dict()} for r, f in results], indent=2))
         return 0
     print("Eq. 39 operating-point fit: least squares (IPOPT) on all 64 printed entries of A,")
     print(f"{args.starts} starts per reading, theta0 = 0 (cyclic), qd0 = 0; B checked on its legible entries.")
-    print(f"{'reading of Eqs. 22-31':70s} {'max|dA|':>9s} {'max|dB|':>9s}  q0 (th1, th2, th3)      u0")
-    for reading, f in results:
-        print(f"{reading.label():70s} {f.max_abs_error_A:9.2e} {f.max_abs_error_B:9.2e}  "
-              f"{np.array2string(f.q0[1:], precision=4)} {np.array2string(f.u0, precision=4)}")
+    rows = [(reading.label(), f"{f.max_abs_error_A:.2e}", f"{f.max_abs_error_B:.2e}", *_numbers(f.q0[1:]),
+             *_numbers(f.u0)) for reading, f in results]
+    header = ["reading of Eqs. 22-31", "max|dA|", "max|dB|", *(f"q0 th{i}" for i in (1, 2, 3)),
+              *(f"u0 th{i}" for i in range(4))]
+    print(format_table(header, rows))
     best_reading, best = results[0]
     print(f"\nbest: {best_reading.label()} (model 'eq39' is this reading)")
     print(f"  operating point q0 = {np.round(best.q0, 4).tolist()}, qd0 = {best.qd0.tolist()}, "
@@ -42,3 +44,8 @@ def run(args) -> int:
     print(f"  max |A - A_printed| = {best.max_abs_error_A:.2e} (printed to 4 decimals: 5e-05 is exact), "
           f"max |B - B_printed| = {best.max_abs_error_B:.2e}")
     return 0
+
+
+def _numbers(values) -> list[str]:
+    """Each entry to 4 decimals, without ``-0.0000``."""
+    return [f"{v + 0.0:.4f}" for v in np.round(values, 4)]

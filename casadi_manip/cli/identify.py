@@ -229,7 +229,7 @@ def run(args) -> int:
     base = base_parameters(robot)
     check_recording(robot, t, q, tau, qd, args.window, args.order, args.holdout, base)
     result = identify(robot, t, q, tau, qd, window=args.window, order=args.order, holdout=args.holdout,
-                      base=base, regularization=args.regularization)
+                      base=base, regularization=args.regularization, progress=True)
     identified = robot.with_parameters(result.p)
     toml = _toml(robot, result.p, result, result.chosen)
     urdf = identified.to_urdf()

@@ -88,7 +88,13 @@ def main(argv: list[str] | None = None) -> int:
     """Run the command line on ``argv`` (default ``sys.argv[1:]``) and return the exit
     status (see the module docstring).  A usage error is returned as status 2 after
     argparse's message; ``--help`` and ``--version`` exit through ``SystemExit(0)`` as
-    argparse does."""
+    argparse does.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments after the program's name; default ``sys.argv[1:]``.
+    """
     try:
         parser = build_parser()
         try:

@@ -13,6 +13,7 @@ from .args import (
     robot_parent,
     vector,
 )
+from .table import format_table
 
 __all__ = ["MAX_RUNS", "add_parser", "run"]
 
@@ -55,10 +56,10 @@ def run(args) -> int:
     robot = load_robot(args)  # run_study checks the rest (memory, scheduler) before compiling
     q_aim = None if args.aim is None else joint_vector(args.aim, robot.n_dof, "--aim")
     summary = run_study(args.out, args.runs, args.seed, robot=robot, initial_guess=args.initial_guess,
-                        uncertainty=args.uncertainty, q_aim=q_aim, scheduler=args.scheduler, workers=args.workers)
-    print(f"{'controller':20s} {'ee p95 [mm]':>12s} {'pointing p95 [mrad]':>20s} {'settling p95 [s]':>17s}")
-    for name, s in summary["controllers"].items():
-        print(f"{name:20s} {s['ee_error_mm_p95']:12.4g} {s['pointing_error_mrad_p95']:20.4g} "
-              f"{s['settling_time_s_p95']:17.3g}")
+                        uncertainty=args.uncertainty, q_aim=q_aim, scheduler=args.scheduler, workers=args.workers,
+                        progress=True)
+    rows = [(name, f"{s['ee_error_mm_p95']:.4g}", f"{s['pointing_error_mrad_p95']:.4g}",
+             f"{s['settling_time_s_p95']:.3g}") for name, s in summary["controllers"].items()]
+    print(format_table(["controller", "ee p95 [mm]", "pointing p95 [mrad]", "settling p95 [s]"], rows))
     print(f"wrote {args.out}/ (summary.json, report.md, histograms, box plots)")
     return 0

@@ -18,8 +18,9 @@ the joint bounds.
 Every option is checked before any work (exit 2 with a message naming it): a torque limit
 below the holding torque of the start or the goal, or an ``--N`` whose problem would not fit
 in memory, is refused at once.  IPOPT stops after ``--max-iter`` iterations or
-``--time-limit`` seconds; the progress goes to stderr (the problem's size first, then a line
-at most every :data:`PROGRESS_INTERVAL` seconds), and a solve that stops without converging
+``--time-limit`` seconds; the progress goes to stderr (the problem's size and the first iterate as
+lines, then a bar of the iterations when stderr is a terminal:
+:class:`~casadi_manip.optimal.point_to_point.SolverBar`), and a solve that stops without converging
 exits with status 1 and IPOPT's status (e.g. ``Maximum_Iterations_Exceeded``), after writing
 its last iterate.
 """
@@ -33,7 +34,6 @@ from pathlib import Path
 
 import numpy as np
 
-from .._budget import format_bytes
 from .._checks import as_int
 from .._output import output_folder
 from ..optimal.point_to_point import (
@@ -42,7 +42,7 @@ from ..optimal.point_to_point import (
     DEFAULT_TORQUE_LIMIT,
     OBJECTIVES,
     PointToPointResult,
-    SolverProgress,
+    SolverBar,
     as_torque_limit,
     check_inside,
     default_joint_bounds,
@@ -60,8 +60,8 @@ from .args import (
     vector,
 )
 
-__all__ = ["DEFAULT_GOAL", "DEFAULT_START", "GOAL_STEP_PRISMATIC", "GOAL_STEP_REVOLUTE", "PROGRESS_INTERVAL",
-           "ProgressPrinter", "add_parser", "default_move", "plot_trajectory", "run"]
+__all__ = ["DEFAULT_GOAL", "DEFAULT_START", "GOAL_STEP_PRISMATIC", "GOAL_STEP_REVOLUTE", "add_parser",
+           "default_move", "plot_trajectory", "run"]
 
 #: Start of the default move of the paper's robot [rad].
 DEFAULT_START = (0.0, 0.1, 0.1, 0.1)
@@ -75,8 +75,6 @@ GOAL_STEP_PRISMATIC = 0.05
 #: Keys of ``result.json`` besides the trajectory.
 SUMMARY_KEYS = ("success", "status", "objective", "cost", "torque_limit", "max_abs_torque", "solve_time_s", "T",
                 "iterations", "build_time_s", "wall_time_s", "max_iter", "time_limit", "substeps")
-#: Shortest time between two progress lines on stderr [s].
-PROGRESS_INTERVAL = 2.0
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -136,29 +134,6 @@ def _torque_limit(values, n: int):
     return as_torque_limit(limit, n, "--torque-limit")
 
 
-class ProgressPrinter:
-    """The ``progress`` of :func:`~casadi_manip.optimal.point_to_point` for the command line:
-    the problem's size on ``stream`` before it is built, then a line at most every
-    ``interval`` seconds (and the first iteration)."""
-
-    def __init__(self, hessian: str, max_iter: int, time_limit: float, stream=None,
-                 interval: float = PROGRESS_INTERVAL) -> None:
-        self.hessian, self.max_iter, self.time_limit = hessian, max_iter, time_limit
-        self.stream, self.interval, self.shown = stream, interval, -np.inf
-
-    def __call__(self, p: SolverProgress) -> None:
-        out = sys.stderr if self.stream is None else self.stream
-        if p.stage == "build":
-            steps = f"{p.substeps} RK4 substep{'s' if p.substeps > 1 else ''}"
-            print(f"optimize: building N={p.N} intervals x {steps}, {self.hessian} Hessian (about "
-                  f"{format_bytes(p.memory_bytes)} of memory); IPOPT stops after {self.max_iter} iterations or "
-                  f"{self.time_limit:g} s", file=out, flush=True)
-        elif p.iteration == 0 or p.elapsed_s >= self.shown + self.interval:
-            self.shown = p.elapsed_s
-            print(f"optimize: iteration {p.iteration} at {p.elapsed_s:.1f} s: cost {p.cost:.6g}, constraint "
-                  f"violation {p.infeasibility:.2g}", file=out, flush=True)
-
-
 def run(args) -> int:
     """Solve, write ``result.json`` and the figure; 0 if IPOPT succeeded, 1 if not."""
     check_out(args)
@@ -173,11 +148,11 @@ def run(args) -> int:
     bounds = default_joint_bounds(robot)
     check_inside(robot, start, bounds, "--start")
     check_inside(robot, goal, bounds, "--goal")
-    res = point_to_point(robot, start, goal, torque_limit=_torque_limit(args.torque_limit, n),
-                         joint_bounds=bounds, objective=args.objective, N=N, T=args.duration,
-                         ipopt_options={"hessian_approximation": args.hessian}, max_iter=args.max_iter,
-                         time_limit=args.time_limit,
-                         progress=ProgressPrinter(args.hessian, args.max_iter, args.time_limit))
+    with SolverBar("optimize") as progress:
+        res = point_to_point(robot, start, goal, torque_limit=_torque_limit(args.torque_limit, n),
+                             joint_bounds=bounds, objective=args.objective, N=N, T=args.duration,
+                             ipopt_options={"hessian_approximation": args.hessian}, max_iter=args.max_iter,
+                             time_limit=args.time_limit, progress=progress)
     out = Path(args.out)
     data = res.as_dict()
     payload = {k: data[k] for k in SUMMARY_KEYS}

@@ -3,9 +3,8 @@ computed torque under a wrong or changing payload (scenarios and a Monte Carlo).
 
 from __future__ import annotations
 
-import sys
-
 from .args import check_out, load_robot, nonnegative_int, positive_float, positive_int, robot_parent
+from .table import format_table
 
 __all__ = ["MAX_RUNS", "add_parser", "run"]
 
@@ -35,21 +34,16 @@ def add_parser(sub) -> None:
     m.set_defaults(func=run)
 
 
-def _stderr(msg: str) -> None:
-    sys.stderr.write(msg)
-    sys.stderr.flush()
-
-
 def run(args) -> int:
     from ..studies.payload import run_study
 
     check_out(args)
     robot = load_robot(args)
-    summary = run_study(args.out, args.runs, args.seed, progress=_stderr, robot=robot,
+    summary = run_study(args.out, args.runs, args.seed, progress=True, robot=robot,
                         payload_mass=args.payload_mass, t_final=args.t_final, t_switch=args.t_switch,
                         dt=args.dt)
-    print(f"{'controller':24s} {'tool RMS p95 [mm]':>18s} {'tool max p95 [mm]':>18s}")
-    for name, s in summary["monte_carlo"]["controllers"].items():
-        print(f"{name:24s} {s['tool_rms_mm_p95']:18.4g} {s['tool_max_mm_p95']:18.4g}")
+    rows = [(name, f"{s['tool_rms_mm_p95']:.4g}", f"{s['tool_max_mm_p95']:.4g}")
+            for name, s in summary["monte_carlo"]["controllers"].items()]
+    print(format_table(["controller", "tool RMS p95 [mm]", "tool max p95 [mm]"], rows))
     print(f"wrote {args.out}/ (report.md, summary.json, figures)")
     return 0

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import re
 import string
 import textwrap
 from importlib import resources
@@ -38,8 +39,8 @@ from .compiler import STRICT_FLAGS
 from .generate import generate_c, header_work_sizes, lean, rollout_memory
 from .interface import FunctionInterface, signature_table, work_table
 
-__all__ = ["C_NAME", "Bundle", "allocation_counter_c", "bundle_closed_loop", "check_fixed_step", "is_paper_robot", "largest_stable_step",
-           "write_bundle"]
+__all__ = ["C_NAME", "THREAD_SAFETY", "Bundle", "allocation_counter_c", "bundle_closed_loop", "check_fixed_step",
+           "check_reentrant", "is_paper_robot", "largest_stable_step", "write_bundle"]
 
 C_NAME = "casadi_manip_bundle"
 #: The model Functions of every bundle, then the kinematics the model has.
@@ -50,7 +51,7 @@ _KINEMATICS = ("tool_transform", "tool_pose", "tool_jacobian")
 _STEP_INPUTS = ["t", "X", "h", "p_plant", "p_controller"]
 _OUTPUTS_INPUTS = ["t", "X", "p_plant", "p_controller"]
 _F_HAT_LABELS = ("Fx_hat", "Fy_hat", "Fz_hat", "Mx_hat", "My_hat", "Mz_hat")
-_TEMPLATES = ("example.c", "check_noalloc.c", "Makefile", "CMakeLists.txt", "README.md")
+_TEMPLATES = ("example.c", "check_noalloc.c", "timing.c", "control_loop.c", "Makefile", "CMakeLists.txt", "README.md")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -135,14 +136,83 @@ def _check_inputs(fn: ca.Function, expected: list[str]) -> None:
         raise RuntimeError(f"{fn.name()} takes {fn.name_in()}; the bundle's C expects {expected}")
 
 
+#: What the header and the README say about threads and ``mem``: checked against the generated C
+#: by :func:`check_reentrant` before the bundle is written.
+THREAD_SAFETY = (
+    ("Threads: the generated code keeps no state between calls. Its only static data are constant tables "
+     "(sparsity patterns, constants); there is no global or static variable that a call writes. So every "
+     "function is reentrant and thread-safe as long as each thread (or each concurrent call) has its own "
+     "arg, res, iw and w arrays and its own output buffers; two threads must not share a w."),
+    ("mem: CasADi's index of a memory object (from f_checkout()). These functions have none: f_checkout() "
+     "returns 0, f_release(), f_incref() and f_decref() do nothing, and no function reads mem. Pass 0."))
+
+#: The unit of each entry of the wrench (Fx, Fy, Fz, Mx, My, Mz).
+_WRENCH = "(Fx, Fy, Fz [N], Mx, My, Mz [N m])"
+
+
+def check_reentrant(c_source: str) -> None:
+    """Check that generated C backs :data:`THREAD_SAFETY`: no static or global variable
+    other than ``const`` tables, and ``mem`` never read except to be passed on.
+
+    Parameters
+    ----------
+    c_source : str
+        The text of the generated ``.c`` file.
+
+    Raises
+    ------
+    RuntimeError
+        Naming the first line that breaks either rule (a CasADi version that generates
+        memory objects or global state would need its documentation changed).
+    """
+    for number, line in enumerate(c_source.splitlines(), 1):
+        code = line.strip()
+        declaration = code.split("=")[0]
+        writable_static = code.startswith("static ") and not code.startswith("static const ") and "(" not in declaration
+        writable_global = line[:1].isalpha() and _GLOBAL.match(code) is not None and "(" not in declaration
+        if writable_static or writable_global:
+            raise RuntimeError(f"the generated C has a writable static or global variable, line {number}: {code}")
+        if re.search(r"\bmem\b", code) and not _PASSES_MEM.fullmatch(code):
+            raise RuntimeError(f"the generated C reads mem, line {number}: {code}")
+
+
+#: A declaration at file scope of a variable of a plain type (not const).
+_GLOBAL = re.compile(r"(casadi_real|casadi_int|int|long|double|float|char|unsigned)\b")
+#: The only lines of generated C that may name ``mem``: a signature, or passing it on.
+_PASSES_MEM = re.compile(r"(CASADI_SYMBOL_EXPORT )?(static )?(int|void) \w+\(.*\bint mem\)\s*\{?|"
+                         r"return casadi_f\d+\(arg, res, iw, w, mem\);")
+
+
 def _preamble(robot, loop: ClosedLoop) -> str:
-    """The comment that names the robot, its joint order and its parameter order once."""
+    """The comment that names the robot, its joint order and its parameter order once, and
+    says what threads may do and what ``mem`` is (:data:`THREAD_SAFETY`)."""
     body = [f"Robot {robot.model!r}, {robot.n_dof} joints; controller {loop.controller.name!r}.",
             "Joint order (q, qd, qdd, tau, q_ref, qd_ref, qdd_ref and the pairs of X):",
             *textwrap.wrap(", ".join(robot.joint_names), 92, initial_indent="  ", subsequent_indent="  "),
             f"Inertial-parameter order (p, p_plant, p_controller; {robot.n_params} entries):",
-            *textwrap.wrap(", ".join(robot.parameter_names), 92, initial_indent="  ", subsequent_indent="  ")]
+            *textwrap.wrap(", ".join(robot.parameter_names), 92, initial_indent="  ", subsequent_indent="  "),
+            "  per body: m [kg], m c (mcx, mcy, mcz) [kg m], the inertia about the joint-frame origin",
+            "  (Ixx, Ixy, Iyy, Ixz, Iyz, Izz) [kg m^2], in the joint frame.",
+            "Units: SI; [rad or m] means rad for a revolute joint and m for a prismatic one, in joint order.",
+            *(line for text in THREAD_SAFETY for line in textwrap.wrap(text, 96))]
     return "\n".join([f"/* {body[0]}", *(f" * {line}" for line in body[1:])]) + " */"
+
+
+def _state_note(robot, controller) -> str:
+    """What the controller state ``z`` holds, entry by entry, for ``controller``."""
+    n, n_p, n_z = robot.n_dof, robot.n_params, controller.n_z
+    estimate = f"the wrench estimate F_hat {_WRENCH}"
+    layout = {
+        "adaptive": estimate, "adaptive_dinv": estimate, "slotine_li": estimate,
+        "momentum_observer": f"the observer's momentum integral xi [N m s or N s] ({n}), joint order",
+        "slotine_li_parameters": f"the parameter estimate p_hat ({n_p}), parameter order",
+        "combined": f"(p_hat ({n_p}), parameter order; then F_hat {_WRENCH})",
+        "composite": (f"(p_hat ({n_p}), parameter order; Phi, the filtered regressor ({n}x{n_p}, column-major); "
+                      f"T, the filtered torque [N m or N] ({n}))"),
+    }.get(controller.name)
+    if layout is None:
+        return f"unused by the {controller.name} law ({n_z} entries; its zdot is 0)"
+    return f"state of the {controller.name} law ({n_z} entries): {layout}; integrate z += h zdot"
 
 
 def _notes(robot, loop: ClosedLoop) -> dict[str, str]:
@@ -153,39 +223,41 @@ def _notes(robot, loop: ClosedLoop) -> dict[str, str]:
         "t": "time [s]",
         "q": "joint positions [rad or m], joint order",
         "qd": "joint velocities [rad/s or m/s], joint order",
-        "qdd": "joint accelerations, joint order",
+        "qdd": "joint accelerations [rad/s^2 or m/s^2], joint order",
         "tau": "joint torques or forces [N m or N], joint order",
-        "F": "wrench (Fx, Fy, Fz, Mx, My, Mz) [N, N m], world axes, at the wrench point of "
-             "wrench_jacobian: the load the motors bear",
+        "F": f"wrench {_WRENCH}, world axes, at the wrench point of wrench_jacobian: the load the motors bear",
         "p": f"inertial parameters of the model ({robot.n_params}), parameter order",
-        "D": "mass matrix, column-major",
-        "Cqd": "Coriolis and centrifugal torques C(q, qd) qd",
-        "G": "gravity torques",
-        "J": "geometric Jacobian [v; omega] of the wrench point, world axes, column-major",
-        "position": "tool position [m], world axes",
-        "T": "tool transform (world from tool), column-major",
-        "pose": "tool pose (x, y, z, psi, theta, phi)",
-        "q7": "every joint of the chain, the dynamic ones first",
-        "tool_jacobian.J": "analytical Jacobian d pose / d q7, column-major",
-        "z": f"state of the {ctrl} law ({n_z} entries); integrate z += h zdot",
-        "q_ref": "reference joint positions, joint order",
-        "qd_ref": "reference joint velocities, joint order",
-        "qdd_ref": "reference joint accelerations, joint order",
-        f"{ctrl}.F": "the wrench the law is told (known or guessed; zeros if none) (Fx, Fy, Fz, Mx, My, Mz)",
+        "D": "mass matrix [kg m^2, kg m or kg by joint pair], joint order, column-major",
+        "Cqd": "Coriolis and centrifugal torques C(q, qd) qd [N m or N], joint order",
+        "G": "gravity torques [N m or N], joint order",
+        "J": ("geometric Jacobian (v [m/s]; omega [rad/s]) of the wrench point per unit joint rate, world "
+              "axes: 6 rows (vx, vy, vz, wx, wy, wz), one column per joint, column-major"),
+        "position": "tool position (x, y, z) [m], world axes",
+        "T": "tool transform (world from tool; rotation [1], translation [m]), 4x4, column-major",
+        "pose": "tool pose (x, y, z [m], psi, theta, phi [rad]), R = Rz(phi) Ry(theta) Rx(psi)",
+        "q7": "every joint of the chain [rad or m], the dynamic ones first",
+        "tool_jacobian.J": "analytical Jacobian d pose / d q7 (rows: the pose entries; columns: q7), column-major",
+        "z": _state_note(robot, loop.controller),
+        "q_ref": "reference joint positions [rad or m], joint order",
+        "qd_ref": "reference joint velocities [rad/s or m/s], joint order",
+        "qdd_ref": "reference joint accelerations [rad/s^2 or m/s^2], joint order",
+        f"{ctrl}.F": f"the wrench the law is told (known or guessed; zeros if none) {_WRENCH}, world axes",
         f"{ctrl}.p": f"inertial parameters of the controller's model ({loop.p_controller.size}), parameter order",
-        "zdot": "derivative of the controller state z",
-        "F_hat": "the wrench the controller assumes (its estimate, its input or zero)",
-        "X": f"closed-loop state (q_{first}, qd_{first}, ..., q_{last}, qd_{last}, z[0..{n_z - 1}])",
+        "zdot": "derivative of the controller state z [its units per s], the order of z",
+        "F_hat": f"the wrench the controller assumes (its estimate, its input or zero) {_WRENCH}",
+        "X": (f"closed-loop state (q_{first}, qd_{first}, ..., q_{last}, qd_{last} [rad, rad/s or m, m/s]; "
+              f"then z[0..{n_z - 1}], the controller state)"),
         "X0": "initial closed-loop state, the order of X",
-        "X_next": "closed-loop state after one RK4 step",
-        "closed_loop_rollout.X": "closed-loop state after each step, one column per step",
+        "X_next": "closed-loop state after one RK4 step of h, the order of X",
+        "closed_loop_rollout.X": ("closed-loop state after each step, one column per step, each the order of X "
+                                  "(joint pairs [rad, rad/s or m, m/s], then z)"),
         "h": "step [s]",
         "t0": "time of X0 [s]",
         "p_plant": f"inertial parameters of the plant ({loop.p_plant.size}), parameter order",
         "p_controller": f"inertial parameters of the controller's model ({loop.p_controller.size}), parameter order",
-        "closed_loop_outputs.F": "the wrench acting on the plant at t",
-        "tool": "tool position [m] at q",
-        "tool_ref": "tool position [m] at q_ref",
+        "closed_loop_outputs.F": f"the wrench acting on the plant at t {_WRENCH}, world axes",
+        "tool": "tool position (x, y, z) [m] at q, world axes",
+        "tool_ref": "tool position (x, y, z) [m] at q_ref, world axes",
     }
 
 
@@ -222,7 +294,7 @@ def check_fixed_step(loop: ClosedLoop, q0: np.ndarray, dt: float, t_final: float
         loop.run(q0, np.zeros(loop.plant.n_dof), t_final=t_final, dt=dt, method="rk4")
     except SimulationError as exc:
         limit = largest_stable_step(loop, X0, dt)
-        raise ValueError(f"dt = {dt:g} s: the fixed-step (RK4) closed loop of the example diverges ({exc}); "
+        raise ValueError(f"dt = {dt:g} s (--dt): the fixed-step (RK4) closed loop of the example diverges ({exc}); "
                          f"its linearization at the start is stable up to about dt = {limit:.3g} s") from None
 
 
@@ -245,6 +317,13 @@ def write_bundle(out: str | Path, robot="consistent", controller: str = "adaptiv
     q0 : array_like, optional
         The example's initial joint positions (default ``robot.q_home``), at rest.
 
+    Returns
+    -------
+    Bundle
+        The folder, the step and each function's work sizes.
+
+    Notes
+    -----
     Every argument, ``out`` and the memory are checked before anything is built: the
     example's rollout has ``t_final / dt`` steps, and building it takes memory in
     proportion (:func:`~casadi_manip.codegen.generate.rollout_memory`).  ``out`` is
@@ -300,7 +379,9 @@ def _write_bundle_into(out: Path, robot, loop: ClosedLoop, dt: float, t_final: f
     # avoid_stack: every intermediate in the caller's w (*_SZ_W == f.sz_w() for the SX
     # Functions), so the deployed code keeps no large arrays on the stack.  The README
     # and work_sizes.json give the header's sizes: what the C needs.
-    _, header = generate_c(lean_fns, C_NAME, out, notes=notes, preamble=_preamble(robot, loop), avoid_stack=True)
+    source, header = generate_c(lean_fns, C_NAME, out, notes=notes, preamble=_preamble(robot, loop),
+                                avoid_stack=True)
+    check_reentrant(source.read_text())
     sizes = header_work_sizes(header.read_text())
     interfaces = [FunctionInterface.of(f, notes, sizes[f.name()]) for f in lean_fns]
     work = {f.name: f.work for f in interfaces}
@@ -320,7 +401,9 @@ def _write_bundle_into(out: Path, robot, loop: ClosedLoop, dt: float, t_final: f
         "joint_names": ", ".join(joints), "joint_names_md": ", ".join(f"`{j}`" for j in joints),
         "n_p_plant": loop.p_plant.size, "p_plant": _c_array(loop.p_plant),
         "n_p_controller": loop.p_controller.size, "p_controller": _c_array(loop.p_controller),
-        "x0": _c_array(X0), "q0": ", ".join(f"{v:g}" for v in q0), "csv_header": ",".join(csv),
+        "x0": _c_array(X0), "z0": _c_array(ctrl.z0), "q0": ", ".join(f"{v:g}" for v in q0),
+        "q0_c": ", ".join(repr(float(v)) for v in q0),
+        "csv_header": ",".join(csv), "thread_safety": "\n\n".join(THREAD_SAFETY),
         "warnings": " ".join(f for f in STRICT_FLAGS if f.startswith("-W")),
         "scenario_title": title, "scenario": scenario,
         "controller_signature": ctrl_if.signature(),

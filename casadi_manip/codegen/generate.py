@@ -103,6 +103,11 @@ def lean(fn: ca.Function) -> ca.Function:
 
     SX Functions are rebuilt from their expressions with ``cse``; others (MX, for
     example a ``mapaccum``) only get dense outputs.
+
+    Parameters
+    ----------
+    fn : casadi.Function
+        An SX or MX Function.
     """
     if fn.is_a("SXFunction"):
         ins = fn.sx_in()
@@ -135,6 +140,21 @@ def generate_c(functions: Iterable[ca.Function], name: str, directory: str | Pat
     and each replaces its old version in one rename, so neither is ever seen half
     written (the two renames are two steps: a process killed between them leaves a new
     ``.h`` beside an old ``.c``).
+
+    Parameters
+    ----------
+    functions : iterable of casadi.Function
+        The Functions, each a C function of its name.
+    name : str
+        The files' stem: ``name.c`` and ``name.h`` (a C identifier).
+    directory : str or Path
+        Where to write them (created if missing).
+    notes : mapping of str to str, optional
+        What an input or output holds, by its name (or ``"function.name"``), for the header.
+    preamble : str
+        A C comment put after the calling conventions in the header.
+    avoid_stack : bool
+        Every intermediate in ``w`` (see above); default False.
     """
     check_c_identifier(name, "name (the C file name)")
     functions = list(functions)

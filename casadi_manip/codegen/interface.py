@@ -74,6 +74,12 @@ class FunctionInterface:
         return cls(fn.name(), ins, outs, *(int(sizes[k]) for k in ("sz_arg", "sz_res", "sz_iw", "sz_w")))
 
     @property
+    def work_bytes(self) -> int:
+        """Bytes of ``arg``, ``res``, ``iw`` and ``w`` on a 64-bit target (8-byte pointers,
+        ``long long`` and ``double``): the memory one caller needs for a call."""
+        return 8 * (self.sz_arg + self.sz_res + self.sz_iw + self.sz_w)
+
+    @property
     def work(self) -> dict[str, int]:
         """``{"sz_arg": ..., "sz_res": ..., "sz_iw": ..., "sz_w": ...}``."""
         return {"sz_arg": self.sz_arg, "sz_res": self.sz_res, "sz_iw": self.sz_iw, "sz_w": self.sz_w}
@@ -116,7 +122,19 @@ def signature_table(interfaces: Iterable[FunctionInterface]) -> str:
 
 
 def work_table(interfaces: Iterable[FunctionInterface]) -> str:
-    """A Markdown table of the work sizes, equal to the header's ``*_SZ_*`` macros."""
-    rows = ["| function | sz_arg | sz_res | sz_iw | sz_w |", "|---|---|---|---|---|"]
-    rows += [f"| `{f.name}` | {f.sz_arg} | {f.sz_res} | {f.sz_iw} | {f.sz_w} |" for f in interfaces]
+    """A Markdown table of the work sizes, equal to the header's ``*_SZ_*`` macros, and the
+    bytes of the four arrays (:attr:`FunctionInterface.work_bytes`).
+
+    Parameters
+    ----------
+    interfaces : iterable of FunctionInterface
+        The functions, in the order of the table.
+
+    Returns
+    -------
+    str
+        The table, one row per function.
+    """
+    rows = ["| function | sz_arg | sz_res | sz_iw | sz_w | bytes |", "|---|---|---|---|---|---|"]
+    rows += [f"| `{f.name}` | {f.sz_arg} | {f.sz_res} | {f.sz_iw} | {f.sz_w} | {f.work_bytes} |" for f in interfaces]
     return "\n".join(rows)

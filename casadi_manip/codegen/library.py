@@ -21,6 +21,15 @@ def compile_functions(functions: Iterable[ca.Function], stem: str = "lib",
     name must be C identifiers (:func:`~casadi_manip.codegen.generate.check_c_identifier`):
     ``ValueError`` naming them otherwise, before anything is generated.
 
+    Parameters
+    ----------
+    functions : iterable of casadi.Function
+        The Functions to compile together.
+    stem : str
+        Part of the library's name (a C identifier).
+    flags : tuple of str
+        Compiler flags (default the strict ones, ``-O3 -fPIC -Wall -Wextra -Werror ...``).
+
     Examples
     --------
     >>> import casadi as ca

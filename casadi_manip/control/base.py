@@ -203,6 +203,17 @@ def spd_gain(value: ArrayLike, n: int, name: str, definite: bool = True) -> np.n
     other shape, an asymmetric matrix, one that is not positive (semi)definite, or one out of
     range: a definite gain needs every eigenvalue in ``[1e-12, 1e12]`` (so that its inverse is
     finite too), a semidefinite one every eigenvalue at most ``1e12``.
+
+    Parameters
+    ----------
+    value : array_like
+        A number, ``n`` diagonal entries or an ``(n, n)`` matrix.
+    n : int
+        The size of the gain.
+    name : str
+        The gain's name, for the messages.
+    definite : bool
+        Positive definite (default) rather than semidefinite.
     """
     arr = real_array(value, name)
     if arr.ndim == 0:

@@ -70,7 +70,13 @@ def _fl_torque(robot, s: LawSymbols, Lam: np.ndarray):
 
 
 def feedforward(robot: MobileManipulator) -> Controller:
-    """Eq. 42: ``tau = D(q_d) qdd_d + C(q_d, qd_d) qd_d + G(q_d)`` (no feedback, no wrench)."""
+    """Eq. 42: ``tau = D(q_d) qdd_d + C(q_d, qd_d) qd_d + G(q_d)`` (no feedback, no wrench).
+
+    Parameters
+    ----------
+    robot : Robot or MobileManipulator
+        The model.
+    """
     s = law_symbols(robot)
     D, Cqd, G, _ = _dynamics(robot, s.q_ref, s.qd_ref, s.p)
     return Controller("feedforward", s.function("feedforward", D @ s.qdd_ref + Cqd + G), {}, np.zeros(N_STATE),
@@ -79,7 +85,17 @@ def feedforward(robot: MobileManipulator) -> Controller:
 
 def feedback_linearization(robot: MobileManipulator, Lam: ArrayLike | None = None) -> Controller:
     """Eq. 43 with gain ``Lam`` (symmetric positive definite; default: the robot's, Eq. 65
-    for the paper's)."""
+    for the paper's).
+
+    Parameters
+    ----------
+    robot : Robot or MobileManipulator
+        The model.
+    Lam : array_like, optional
+        Lambda [1/s]: a number, ``n_dof`` diagonal entries or an ``(n_dof, n_dof)`` symmetric positive
+        definite matrix; default the robot's (``robot.controller_defaults``; Eq. 65 for the paper's robot),
+        else ``GENERIC_GAINS``.
+    """
     Lam, _, _ = gains(robot, Lam)
     s = law_symbols(robot)
     tau, _ = _fl_torque(robot, s, Lam)
@@ -88,7 +104,17 @@ def feedback_linearization(robot: MobileManipulator, Lam: ArrayLike | None = Non
 
 
 def impedance(robot: MobileManipulator, Lam: ArrayLike | None = None) -> Controller:
-    """Eq. 45: Eq. 43 plus ``J(q)^T F`` for the wrench ``F`` given at the input."""
+    """Eq. 45: Eq. 43 plus ``J(q)^T F`` for the wrench ``F`` given at the input.
+
+    Parameters
+    ----------
+    robot : Robot or MobileManipulator
+        The model.
+    Lam : array_like, optional
+        Lambda [1/s]: a number, ``n_dof`` diagonal entries or an ``(n_dof, n_dof)`` symmetric positive
+        definite matrix; default the robot's (``robot.controller_defaults``; Eq. 65 for the paper's robot),
+        else ``GENERIC_GAINS``.
+    """
     Lam, _, _ = gains(robot, Lam)
     s = law_symbols(robot)
     tau, J = _fl_torque(robot, s, Lam)
@@ -115,5 +141,20 @@ def eq47_law(robot: MobileManipulator, name: str, Lam: ArrayLike | None, Gam: Ar
 
 def adaptive(robot: MobileManipulator, Lam: ArrayLike | None = None, Gam: ArrayLike | None = None,
              F_hat0: ArrayLike | None = None) -> Controller:
-    """Eqs. 47 and 57: Eq. 43 plus ``J^T F_hat`` with ``F_hat' = -Gam^-1 J s``."""
+    """Eqs. 47 and 57: Eq. 43 plus ``J^T F_hat`` with ``F_hat' = -Gam^-1 J s``.
+
+    Parameters
+    ----------
+    robot : Robot or MobileManipulator
+        The model.
+    Lam : array_like, optional
+        Lambda [1/s]: a number, ``n_dof`` diagonal entries or an ``(n_dof, n_dof)`` symmetric positive
+        definite matrix; default the robot's (``robot.controller_defaults``; Eq. 65 for the paper's robot),
+        else ``GENERIC_GAINS``.
+    Gam : array_like, optional
+        Gamma, the wrench adaptation gain of ``F_hat' = -Gam^-1 J s``: a number, 6 diagonal entries or a
+        ``(6, 6)`` symmetric positive definite matrix; default as ``Lam``.
+    F_hat0 : array_like, shape (6,), optional
+        The initial wrench estimate ``z0`` [N, N m]; default as ``Lam``.
+    """
     return eq47_law(robot, "adaptive", Lam, Gam, F_hat0)

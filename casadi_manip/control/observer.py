@@ -35,6 +35,18 @@ def momentum_observer(robot: MobileManipulator, Lam: ArrayLike | None = None, K_
 
     The controller state is ``z = xi`` (``n_dof`` entries).  ``z0`` is zero, which is
     ``p(0)`` for a robot that starts at rest; otherwise pass ``z0 = D(q0) qd0``.
+
+    Parameters
+    ----------
+    robot : Robot or MobileManipulator
+        The model.
+    Lam : array_like, optional
+        Lambda [1/s]: a number, ``n_dof`` diagonal entries or an ``(n_dof, n_dof)`` symmetric positive
+        definite matrix; default the robot's (``robot.controller_defaults``; Eq. 65 for the paper's robot),
+        else ``GENERIC_GAINS``.
+    K_O : array_like, optional
+        The observer gain [1/s] (a number, ``n_dof`` entries or a matrix); default the robot's, else
+        ``GENERIC_GAINS`` (100: a 10 ms time constant).
     """
     Lam, _, _ = gains(robot, Lam)
     K_O = spd_gain(default_gain(robot, "K_O") if K_O is None else K_O, robot.n_dof, "K_O")

@@ -309,6 +309,31 @@ def slotine_li_parameters(robot: MobileManipulator, Lam: ArrayLike | None = None
     ``p``; the ``p`` input is the projection centre.  The closed loop is
     ``D s' + C s + K s = Y p~`` and ``V = 1/2 s^T D s + 1/2 p~^T Gam_p p~`` gives
     ``V' = -s^T K s`` (``<=`` with the projection active) for constant ``p``.
+
+    Parameters
+    ----------
+    robot : Robot or MobileManipulator
+        The model.
+    Lam : array_like, optional
+        Lambda [1/s]: a number, ``n_dof`` diagonal entries or an ``(n_dof, n_dof)`` symmetric positive
+        definite matrix; default the robot's (``robot.controller_defaults``; Eq. 65 for the paper's robot),
+        else ``GENERIC_GAINS``.
+    K : array_like, optional
+        The damping gain of ``-K s`` (a number, ``n_dof`` entries or a matrix; symmetric positive definite);
+        default :func:`~casadi_manip.control.proven.default_K`, ``Lam diag(D(q_home))``.
+    Gam_p : array_like, optional
+        Gamma_p, the parameter adaptation gain ``(n_params, n_params)``; default ``gamma_p S^-2``
+        (:func:`parameter_gain`).
+    gamma_p : float, optional
+        The scale of the default ``Gam_p`` [J]; default :func:`default_gamma_p`.
+    omega_p : float, optional
+        The adaptation frequency [rad/s] that sizes the default ``gamma_p`` (``PARAMETER_GAINS``: 200).
+    radius : float, optional
+        Radius of the projection set of ``p_hat`` (relative units of ``S``; default 2).
+    layer : float, optional
+        Boundary layer of the projection, in (0, 1] (default 0.1).
+    projection : bool
+        Keep ``p_hat`` in the projection set (default True); ``radius`` and ``layer`` need it.
     """
     c = _common(robot, Lam, K, Gam_p, gamma_p, omega_p, radius, layer, projection)
     s = law_symbols(robot, n_z=robot.n_params)
@@ -342,6 +367,39 @@ def composite(robot: MobileManipulator, Lam: ArrayLike | None = None, K: ArrayLi
 
     ``z = (p_hat, vec(Phi), T)`` (``Phi`` column-major).  ``z0 = (p, 0, 0)`` is exact for
     a robot that starts at rest; otherwise use :func:`composite_z0`.
+
+    Parameters
+    ----------
+    robot : Robot or MobileManipulator
+        The model.
+    Lam : array_like, optional
+        Lambda [1/s]: a number, ``n_dof`` diagonal entries or an ``(n_dof, n_dof)`` symmetric positive
+        definite matrix; default the robot's (``robot.controller_defaults``; Eq. 65 for the paper's robot),
+        else ``GENERIC_GAINS``.
+    K : array_like, optional
+        The damping gain of ``-K s`` (a number, ``n_dof`` entries or a matrix; symmetric positive definite);
+        default :func:`~casadi_manip.control.proven.default_K`, ``Lam diag(D(q_home))``.
+    Gam_p : array_like, optional
+        Gamma_p, the parameter adaptation gain ``(n_params, n_params)``; default ``gamma_p S^-2``
+        (:func:`parameter_gain`).
+    gamma_p : float, optional
+        The scale of the default ``Gam_p`` [J]; default :func:`default_gamma_p`.
+    omega_p : float, optional
+        The adaptation frequency [rad/s] that sizes the default ``gamma_p`` (``PARAMETER_GAINS``: 200).
+    lambda_f : float, optional
+        Bandwidth of the first-order filters [1/s] (default 10).
+    R : array_like, optional
+        Weight of the prediction error (``n_dof x n_dof``); default ``kappa K^-1``.
+    kappa : float, optional
+        Scale of the default ``R`` (default 1; not with ``R``).
+    nu : float, optional
+        Cap on the rates of the prediction term [1/s] (default 100).
+    radius : float, optional
+        Radius of the projection set of ``p_hat`` (relative units of ``S``; default 2).
+    layer : float, optional
+        Boundary layer of the projection, in (0, 1] (default 0.1).
+    projection : bool
+        Keep ``p_hat`` in the projection set (default True); ``radius`` and ``layer`` need it.
     """
     c = _common(robot, Lam, K, Gam_p, gamma_p, omega_p, radius, layer, projection)
     lam_f = as_positive(_default(robot, "lambda_f", lambda_f), "lambda_f")
@@ -402,6 +460,36 @@ def combined(robot: MobileManipulator, Lam: ArrayLike | None = None, K: ArrayLik
     ``V = 1/2 s^T D s + 1/2 p~^T Gam_p p~ + 1/2 F~^T Gam F~`` gives ``V' = -s^T K s``
     for constant ``p`` and ``F``.  ``Gam`` and ``F_hat0`` default as for
     :func:`~casadi_manip.control.proven.slotine_li`.
+
+    Parameters
+    ----------
+    robot : Robot or MobileManipulator
+        The model.
+    Lam : array_like, optional
+        Lambda [1/s]: a number, ``n_dof`` diagonal entries or an ``(n_dof, n_dof)`` symmetric positive
+        definite matrix; default the robot's (``robot.controller_defaults``; Eq. 65 for the paper's robot),
+        else ``GENERIC_GAINS``.
+    K : array_like, optional
+        The damping gain of ``-K s`` (a number, ``n_dof`` entries or a matrix; symmetric positive definite);
+        default :func:`~casadi_manip.control.proven.default_K`, ``Lam diag(D(q_home))``.
+    Gam_p : array_like, optional
+        Gamma_p, the parameter adaptation gain ``(n_params, n_params)``; default ``gamma_p S^-2``
+        (:func:`parameter_gain`).
+    Gam : array_like, optional
+        Gamma, the wrench adaptation gain of ``F_hat' = -Gam^-1 J s``: a number, 6 diagonal entries or a
+        ``(6, 6)`` symmetric positive definite matrix; default as ``Lam``.
+    F_hat0 : array_like, shape (6,), optional
+        The initial wrench estimate ``z0`` [N, N m]; default as ``Lam``.
+    gamma_p : float, optional
+        The scale of the default ``Gam_p`` [J]; default :func:`default_gamma_p`.
+    omega_p : float, optional
+        The adaptation frequency [rad/s] that sizes the default ``gamma_p`` (``PARAMETER_GAINS``: 200).
+    radius : float, optional
+        Radius of the projection set of ``p_hat`` (relative units of ``S``; default 2).
+    layer : float, optional
+        Boundary layer of the projection, in (0, 1] (default 0.1).
+    projection : bool
+        Keep ``p_hat`` in the projection set (default True); ``radius`` and ``layer`` need it.
     """
     c = _common(robot, Lam, K, Gam_p, gamma_p, omega_p, radius, layer, projection)
     _, Gam, F_hat0 = gains(robot, c.Lam, Gam, F_hat0)

@@ -45,6 +45,20 @@ def adaptive_dinv(robot: MobileManipulator, Lam: ArrayLike | None = None, Gam: A
     The closed loop is ``s' = -Lam s + D^-1 J^T F~`` (Eq. 51), so with
     ``V = 1/2 s^T s + 1/2 F~^T Gam F~`` and a constant wrench,
     ``V' = -s^T Lam s + s^T D^-1 J^T F~ - F~^T J D^-1 s = -s^T Lam s``.
+
+    Parameters
+    ----------
+    robot : Robot or MobileManipulator
+        The model.
+    Lam : array_like, optional
+        Lambda [1/s]: a number, ``n_dof`` diagonal entries or an ``(n_dof, n_dof)`` symmetric positive
+        definite matrix; default the robot's (``robot.controller_defaults``; Eq. 65 for the paper's robot),
+        else ``GENERIC_GAINS``.
+    Gam : array_like, optional
+        Gamma, the wrench adaptation gain of ``F_hat' = -Gam^-1 J s``: a number, 6 diagonal entries or a
+        ``(6, 6)`` symmetric positive definite matrix; default as ``Lam``.
+    F_hat0 : array_like, shape (6,), optional
+        The initial wrench estimate ``z0`` [N, N m]; default as ``Lam``.
     """
     return eq47_law(robot, "adaptive_dinv", Lam, Gam, F_hat0,
                     lambda robot, s, sliding: spd_solve(robot.functions["mass_matrix"](s.q, s.p), sliding))
@@ -66,6 +80,23 @@ def slotine_li(robot: MobileManipulator, Lam: ArrayLike | None = None, K: ArrayL
     ``F_hat' = -Gam^-1 J s``.  The closed loop is ``D s' + C s + K s = J^T F~``; with
     ``V = 1/2 s^T D s + 1/2 F~^T Gam F~`` and ``s^T (D' - 2C) s = 0``,
     ``V' = -s^T K s`` for a constant wrench.  ``K`` defaults to :func:`default_K`.
+
+    Parameters
+    ----------
+    robot : Robot or MobileManipulator
+        The model.
+    Lam : array_like, optional
+        Lambda [1/s]: a number, ``n_dof`` diagonal entries or an ``(n_dof, n_dof)`` symmetric positive
+        definite matrix; default the robot's (``robot.controller_defaults``; Eq. 65 for the paper's robot),
+        else ``GENERIC_GAINS``.
+    K : array_like, optional
+        The damping gain of ``-K s`` (a number, ``n_dof`` entries or a matrix; symmetric positive definite);
+        default :func:`~casadi_manip.control.proven.default_K`, ``Lam diag(D(q_home))``.
+    Gam : array_like, optional
+        Gamma, the wrench adaptation gain of ``F_hat' = -Gam^-1 J s``: a number, 6 diagonal entries or a
+        ``(6, 6)`` symmetric positive definite matrix; default as ``Lam``.
+    F_hat0 : array_like, shape (6,), optional
+        The initial wrench estimate ``z0`` [N, N m]; default as ``Lam``.
     """
     Lam, Gam, F_hat0 = gains(robot, Lam, Gam, F_hat0)
     K = default_K(robot, Lam) if K is None else spd_gain(K, robot.n_dof, "K")

@@ -29,6 +29,15 @@ def make_controller(name: str, robot: MobileManipulator, **gains) -> Controller:
     (:func:`~casadi_manip.control.base.as_robot`) and every gain one that law takes (its
     keyword arguments); otherwise ``ValueError`` naming the argument.
 
+    Parameters
+    ----------
+    name : str
+        A key of :data:`CONTROLLERS`.
+    robot : Robot or MobileManipulator
+        The controller's model.
+    **gains
+        The law's gains, by the names of its keyword arguments (``Lam``, ``Gam``, ...).
+
     Examples
     --------
     >>> import casadi_manip as cm

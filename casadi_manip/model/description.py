@@ -169,6 +169,11 @@ def paper_robot(params: Parameters | None = None) -> RobotDescription:
     Eqs. 27-29 in a link-fixed frame aligned with the world at zero joint angles
     (docs/conventions.md, variant ``consistent``).  The wrist links 4-6 are massless.
 
+    Parameters
+    ----------
+    params : Parameters, optional
+        Table 2's values, or others; default ``Parameters()``.
+
     Examples
     --------
     >>> from casadi_manip.model.description import paper_robot

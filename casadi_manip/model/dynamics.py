@@ -55,12 +55,26 @@ FUNCTION_SIGNATURES = {
 
 
 def interleave(q: ArrayLike, qd: ArrayLike) -> np.ndarray:
-    """State of Eq. 37: ``x = (q1, qd1, q2, qd2, ...)`` from ``q`` and ``qd``."""
+    """State of Eq. 37: ``x = (q1, qd1, q2, qd2, ...)`` from ``q`` and ``qd``.
+
+    Parameters
+    ----------
+    q : array_like, shape (n,)
+        Joint positions.
+    qd : array_like, shape (n,)
+        Joint velocities.
+    """
     return np.column_stack([np.asarray(q, dtype=float), np.asarray(qd, dtype=float)]).ravel()
 
 
 def deinterleave(x: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
-    """``(q, qd)`` of an interleaved state."""
+    """``(q, qd)`` of an interleaved state.
+
+    Parameters
+    ----------
+    x : array_like, shape (2 n,)
+        An interleaved state ``(q1, qd1, q2, qd2, ...)``.
+    """
     x = np.asarray(x)
     return x[0::2], x[1::2]
 
@@ -224,28 +238,76 @@ class DynamicsModel:
         return out
 
     def mass_matrix(self, q: ArrayLike, p: ArrayLike | None = None) -> np.ndarray:
-        """Inertia matrix ``D(q)``, shape ``(n_dof, n_dof)``, symmetric positive definite."""
+        """Inertia matrix ``D(q)``, shape ``(n_dof, n_dof)``, symmetric positive definite.
+
+        Parameters
+        ----------
+        q : array_like, shape (n_dof,)
+            Joint positions [rad or m].
+        p : array_like, shape (n_params,), optional
+            Inertial parameters (10 per body, ``parameter_names`` order); default the nominal ones.
+        """
         return self._eval("mass_matrix", self._q(q), self._params(p))[0]
 
     def coriolis_matrix(self, q: ArrayLike, qd: ArrayLike, p: ArrayLike | None = None) -> np.ndarray:
-        """Christoffel-symbol ``C(q, qd)``, shape ``(n_dof, n_dof)``; ``Ddot - 2C`` is skew."""
+        """Christoffel-symbol ``C(q, qd)``, shape ``(n_dof, n_dof)``; ``Ddot - 2C`` is skew.
+
+        Parameters
+        ----------
+        q : array_like, shape (n_dof,)
+            Joint positions [rad or m].
+        qd : array_like, shape (n_dof,)
+            Joint velocities [rad/s or m/s].
+        p : array_like, shape (n_params,), optional
+            Inertial parameters (10 per body, ``parameter_names`` order); default the nominal ones.
+        """
         return self._eval("coriolis_matrix", self._q(q), self._q(qd, "qd"), self._params(p))[0]
 
     def coriolis_vector(self, q: ArrayLike, qd: ArrayLike, p: ArrayLike | None = None) -> np.ndarray:
-        """``C(q, qd) qd``, shape ``(n_dof,)``."""
+        """``C(q, qd) qd``, shape ``(n_dof,)``.
+
+        Parameters
+        ----------
+        q : array_like, shape (n_dof,)
+            Joint positions [rad or m].
+        qd : array_like, shape (n_dof,)
+            Joint velocities [rad/s or m/s].
+        p : array_like, shape (n_params,), optional
+            Inertial parameters (10 per body, ``parameter_names`` order); default the nominal ones.
+        """
         return self._eval("coriolis_vector", self._q(q), self._q(qd, "qd"), self._params(p))[0].ravel()
 
     def gravity_vector(self, q: ArrayLike, p: ArrayLike | None = None) -> np.ndarray:
-        """``G(q) = dU/dq``, shape ``(n_dof,)``."""
+        """``G(q) = dU/dq``, shape ``(n_dof,)``.
+
+        Parameters
+        ----------
+        q : array_like, shape (n_dof,)
+            Joint positions [rad or m].
+        p : array_like, shape (n_params,), optional
+            Inertial parameters (10 per body, ``parameter_names`` order); default the nominal ones.
+        """
         return self._eval("gravity_vector", self._q(q), self._params(p))[0].ravel()
 
     def wrench_jacobian(self, q: ArrayLike) -> np.ndarray:
         """Geometric Jacobian ``[v; omega]`` (world axes) of the point where the wrench acts,
-        shape ``(6, n_dof)``."""
+        shape ``(6, n_dof)``.
+
+        Parameters
+        ----------
+        q : array_like, shape (n_dof,)
+            Joint positions [rad or m].
+        """
         return self._eval("wrench_jacobian", self._q(q))[0]
 
     def tool_position(self, q: ArrayLike) -> np.ndarray:
-        """World position of the tool point, shape ``(3,)``."""
+        """World position of the tool point, shape ``(3,)``.
+
+        Parameters
+        ----------
+        q : array_like, shape (n_dof,)
+            Joint positions [rad or m].
+        """
         return self._eval("tool_position", self._q(q))[0].ravel()
 
     def forward_dynamics(self, q: ArrayLike, qd: ArrayLike, tau: ArrayLike, wrench: ArrayLike | None = None,
@@ -255,30 +317,89 @@ class DynamicsModel:
         ``wrench`` is ``F = (Fx, Fy, Fz, Mx, My, Mz)`` in world axes at the wrench point,
         the load the motors bear (default none).  Raises :class:`~casadi_manip.NumericalError`
         where ``D(q)`` is singular or ill-conditioned (:data:`RCOND_MIN`) or the result overflows.
+
+        Parameters
+        ----------
+        q : array_like, shape (n_dof,)
+            Joint positions [rad or m].
+        qd : array_like, shape (n_dof,)
+            Joint velocities [rad/s or m/s].
+        tau : array_like, shape (n_dof,)
+            Joint torques or forces [N m or N].
+        wrench : array_like, shape (6,), optional
+            ``F = (Fx, Fy, Fz, Mx, My, Mz)`` [N, N m] in world axes at the wrench point; default none.
+        p : array_like, shape (n_params,), optional
+            Inertial parameters (10 per body, ``parameter_names`` order); default the nominal ones.
         """
         args = self._q(q), self._q(qd, "qd"), self._q(tau, "tau"), as_wrench(wrench), self._params(p)
         return self._eval_solving("forward_dynamics", *args)[0].ravel()
 
     def inverse_dynamics(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, wrench: ArrayLike | None = None,
                          p: ArrayLike | None = None) -> np.ndarray:
-        """``tau = D qdd + C qd + G + J^T F``, shape ``(n_dof,)``."""
+        """``tau = D qdd + C qd + G + J^T F``, shape ``(n_dof,)``.
+
+        Parameters
+        ----------
+        q : array_like, shape (n_dof,)
+            Joint positions [rad or m].
+        qd : array_like, shape (n_dof,)
+            Joint velocities [rad/s or m/s].
+        qdd : array_like, shape (n_dof,)
+            Joint accelerations [rad/s^2 or m/s^2].
+        wrench : array_like, shape (6,), optional
+            ``F = (Fx, Fy, Fz, Mx, My, Mz)`` [N, N m] in world axes at the wrench point; default none.
+        p : array_like, shape (n_params,), optional
+            Inertial parameters (10 per body, ``parameter_names`` order); default the nominal ones.
+        """
         args = self._q(q), self._q(qd, "qd"), self._q(qdd, "qdd"), as_wrench(wrench), self._params(p)
         return self._eval("inverse_dynamics", *args)[0].ravel()
 
     def regressor(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> np.ndarray:
         """``Y(q, qd, qdd)``, shape ``(n_dof, n_params)``, with ``Y p = tau`` less the rotor
-        (armature) torques, which do not depend on ``p``; by automatic differentiation."""
+        (armature) torques, which do not depend on ``p``; by automatic differentiation.
+
+        Parameters
+        ----------
+        q : array_like, shape (n_dof,)
+            Joint positions [rad or m].
+        qd : array_like, shape (n_dof,)
+            Joint velocities [rad/s or m/s].
+        qdd : array_like, shape (n_dof,)
+            Joint accelerations [rad/s^2 or m/s^2].
+        """
         return self._eval("regressor", self._q(q), self._q(qd, "qd"), self._q(qdd, "qdd"))[0]
 
     def energy(self, q: ArrayLike, qd: ArrayLike, p: ArrayLike | None = None) -> tuple[float, float]:
-        """Kinetic and potential energy ``(T, U)`` [J]."""
+        """Kinetic and potential energy ``(T, U)`` [J].
+
+        Parameters
+        ----------
+        q : array_like, shape (n_dof,)
+            Joint positions [rad or m].
+        qd : array_like, shape (n_dof,)
+            Joint velocities [rad/s or m/s].
+        p : array_like, shape (n_params,), optional
+            Inertial parameters (10 per body, ``parameter_names`` order); default the nominal ones.
+        """
         T, U, _ = self._eval("energy", self._q(q), self._q(qd, "qd"), self._params(p))
         return float(T.item()), float(U.item())
 
     def state_derivative(self, x: ArrayLike, u: ArrayLike, wrench: ArrayLike | None = None,
                          p: ArrayLike | None = None) -> np.ndarray:
         """``f(x, u)`` of Eq. 36 with the interleaved state ``x = (q1, qd1, ...)``; the checks of
-        :meth:`forward_dynamics`."""
+        :meth:`forward_dynamics`.
+
+        Parameters
+        ----------
+        x : array_like, shape (2 n_dof,)
+            The state ``(q1, qd1, q2, qd2, ...)``.
+        u : array_like, shape (n_dof,)
+            Joint torques or forces [N m or N].
+        wrench : array_like, shape (6,), optional
+            ``F = (Fx, Fy, Fz, Mx, My, Mz)`` [N, N m] in world axes at the wrench point; default none.
+        p : array_like, shape (n_params,), optional
+            Inertial parameters (10 per body, ``parameter_names`` order); default the nominal ones.
+        """
         args = as_vector(x, self.n_state, "x"), self._q(u, "u"), as_wrench(wrench), self._params(p)
         return self._eval_solving("state_derivative", *args)[0].ravel()
 

@@ -155,7 +155,14 @@ class MobileManipulator(DynamicsModel):
         return f"MobileManipulator(model={self.model!r}, n_dof={self.n_dof}, n_joints={self.n_joints})"
 
     def to_urdf(self, regularize: float | None = None) -> str:
-        """A URDF of the dynamic part (``consistent`` model only); see :mod:`casadi_manip.model.urdf`."""
+        """A URDF of the dynamic part (``consistent`` model only); see :mod:`casadi_manip.model.urdf`.
+
+        Parameters
+        ----------
+        regularize : float, optional
+            Make every inertia acceptable to MuJoCo with this margin [kg m^2]
+            (:func:`~casadi_manip.model.urdf.regularize_inertia`); default as written.
+        """
         return to_urdf(self, regularize=regularize)
 
     # ----------------------------------------------------------------- building
@@ -184,11 +191,23 @@ class MobileManipulator(DynamicsModel):
         return as_vector(q7, self.n_joints, "q7")
 
     def wrist_centre(self, q: ArrayLike) -> np.ndarray:
-        """World position of the point where the wrench acts (end of the dynamic chain), ``(3,)``."""
+        """World position of the point where the wrench acts (end of the dynamic chain), ``(3,)``.
+
+        Parameters
+        ----------
+        q : array_like, shape (n_dof,)
+            The dynamic joints [rad].
+        """
         return self._eval("wrist_centre", self._q(q))[0].ravel()
 
     def tool_transform(self, q7: ArrayLike) -> np.ndarray:
-        """World transform of the tool (DH frame 6), shape ``(4, 4)``."""
+        """World transform of the tool (DH frame 6), shape ``(4, 4)``.
+
+        Parameters
+        ----------
+        q7 : array_like, shape (n_joints,)
+            Every joint of the chain [rad or m], the dynamic ones first.
+        """
         return self._eval("tool_transform", self._q7(q7))[0]
 
     def tool_pose(self, q7: ArrayLike, form: str = "standard") -> np.ndarray:
@@ -197,6 +216,13 @@ class MobileManipulator(DynamicsModel):
         ``form="standard"`` uses two-argument arctangents (the default,
         docs/conventions.md); ``form="printed"`` evaluates the paper's Eqs. 1-6 as
         printed, repaired where the extraction garbled them (paper robot only).
+
+        Parameters
+        ----------
+        q7 : array_like, shape (n_joints,)
+            Every joint of the chain [rad or m], the dynamic ones first.
+        form : {"standard", "printed"}
+            The angles by two-argument arctangents, or the paper's Eqs. 1-6 as printed.
         """
         as_choice(form, "form", ("standard", "printed"))
         if form == "standard":
@@ -214,6 +240,11 @@ class MobileManipulator(DynamicsModel):
         < EULER_COS_WARN`` and raises :class:`SingularConfigurationError` where ``cos(theta)
         < EULER_COS_MIN``, whose rows would be rounding noise (``1e16`` at ``theta = pi/2``
         exactly).  :meth:`geometric_jacobian` has no such singularity.
+
+        Parameters
+        ----------
+        q7 : array_like, shape (n_joints,)
+            Every joint of the chain [rad or m], the dynamic ones first.
         """
         q7 = self._q7(q7)
         R = self._eval("tool_transform", q7)[0]
@@ -230,12 +261,24 @@ class MobileManipulator(DynamicsModel):
         return self._eval("tool_jacobian", q7)[0]
 
     def geometric_jacobian(self, q7: ArrayLike) -> np.ndarray:
-        """Geometric Jacobian ``[v; omega]`` of the tool, shape ``(6, n_joints)``."""
+        """Geometric Jacobian ``[v; omega]`` of the tool, shape ``(6, n_joints)``.
+
+        Parameters
+        ----------
+        q7 : array_like, shape (n_joints,)
+            Every joint of the chain [rad or m], the dynamic ones first.
+        """
         return self._eval("tool_geometric_jacobian", self._q7(q7))[0]
 
     def manipulability(self, q7: ArrayLike) -> float:
         """Yoshikawa's measure ``sqrt(det(J J^T))`` of the analytical Jacobian (the checks of
-        :meth:`tool_jacobian`)."""
+        :meth:`tool_jacobian`).
+
+        Parameters
+        ----------
+        q7 : array_like, shape (n_joints,)
+            Every joint of the chain [rad or m], the dynamic ones first.
+        """
         sigma = np.linalg.svd(self.tool_jacobian(q7), compute_uv=False)
         return float(np.prod(sigma))
 
@@ -256,6 +299,10 @@ class MobileManipulator(DynamicsModel):
             Positive and finite (``"dls"``).
         rcond : float
             In ``(0, 1)`` (``"pinv"``).
+        q7 : array_like, shape (n_joints,)
+            Every joint of the chain [rad].
+        pdot : array_like, shape (6,)
+            The rate of the tool pose.
 
         Raises
         ------

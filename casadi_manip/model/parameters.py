@@ -135,13 +135,25 @@ class Parameters:
         return dataclasses.asdict(self)
 
     def replace(self, **changes: float) -> Parameters:
-        """A copy with some fields changed (validated again)."""
+        """A copy with some fields changed (validated again).
+
+        Parameters
+        ----------
+        **changes : float
+            New values of fields, by name.
+        """
         return dataclasses.replace(self, **changes)
 
     # --------------------------------------------------------------------- TOML
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Parameters:
-        """Build from a mapping; unknown keys raise ``ValueError`` naming them."""
+        """Build from a mapping; unknown keys raise ``ValueError`` naming them.
+
+        Parameters
+        ----------
+        data : dict
+            Field names and values.
+        """
         if not isinstance(data, dict):
             raise ValueError(f"parameters must be a table of name = value, got {type(data).__name__}")
         unknown = sorted(set(data) - set(cls.names()))
@@ -157,6 +169,11 @@ class Parameters:
 
         The file holds ``name = value`` pairs at top level or in a ``[parameters]``
         table; missing names keep their Table 2 defaults.
+
+        Parameters
+        ----------
+        path : str or Path
+            The TOML file.
         """
         data = read_toml(path)
         if "parameters" in data:
@@ -168,7 +185,13 @@ class Parameters:
         return cls.from_dict(data)
 
     def to_toml(self, path: str | Path | None = None) -> str:
-        """Write the parameters as TOML (to ``path`` if given); return the text."""
+        """Write the parameters as TOML (to ``path`` if given); return the text.
+
+        Parameters
+        ----------
+        path : str or Path, optional
+            The file to write; default none (the text only).
+        """
         lines = ["# casadi-manip parameters (Table 2 symbols, SI units)", "[parameters]"]
         lines += [f"{k} = {v!r}" for k, v in self.as_dict().items()]
         text = "\n".join(lines) + "\n"

@@ -184,7 +184,13 @@ class Robot(DynamicsModel):
 
     def random_configuration(self, rng: np.random.Generator) -> np.ndarray:
         """A configuration drawn uniformly within the joint limits (``[-pi, pi]`` where a
-        revolute joint has none, ``[-1, 1]`` m for a prismatic one)."""
+        revolute joint has none, ``[-1, 1]`` m for a prismatic one).
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            The random generator.
+        """
         default = np.array([math.pi if j.kind == "revolute" else 1.0 for j in self.joints])
         lo = np.where(np.isfinite(self.lower), self.lower, -default)
         hi = np.where(np.isfinite(self.upper), self.upper, default)
@@ -196,20 +202,53 @@ class Robot(DynamicsModel):
         """The robot of a URDF file or XML string; see :func:`casadi_manip.model.urdf.parse_urdf`.
 
         ``tool`` names the link where the tool frame and the external wrench sit.
+
+        Parameters
+        ----------
+        source : str or Path
+            A URDF file or its XML text.
+        tool : str, optional
+            The link of the tool; default the last link.
         """
         return cls(**parse_urdf(source, tool=tool))
 
     @classmethod
     def from_dh(cls, rows, convention: str = "standard", *, name: str = "dh_robot", masses=None, bodies=None,
                 base=None, gravity: ArrayLike = _GRAVITY, tool: str = "tool") -> Robot:
-        """The robot of a DH table; see :func:`casadi_manip.model.dh.dh_tree`."""
+        """The robot of a DH table; see :func:`casadi_manip.model.dh.dh_tree`.
+
+        Parameters
+        ----------
+        rows : sequence of DHRow
+            The DH table, one row per joint.
+        convention : {"standard", "modified"}
+            The DH convention of the rows.
+        name : str
+            The robot's name.
+        masses : sequence of float, optional
+            A mass per link [kg] (uniform rods); or give ``bodies``.
+        bodies : sequence of Body, optional
+            The links' inertial data.
+        base : Rail, optional
+            A rail the chain rides on; default a fixed base.
+        gravity : array_like, shape (3,)
+            Gravity in world axes [m/s^2].
+        tool : str
+            Name of the tool frame.
+        """
         return cls(**dh_tree(rows, convention, name=name, masses=masses, bodies=bodies, base=base, tool=tool),
                    gravity=gravity)
 
     def with_parameters(self, p: ArrayLike) -> Robot:
         """The same robot with other inertial parameters ``p`` (10 per body); ``ValueError``
         if a body's parameters are not physical (negative mass, inertia not positive
-        semidefinite)."""
+        semidefinite).
+
+        Parameters
+        ----------
+        p : array_like, shape (n_params,)
+            The new inertial parameters.
+        """
         p = as_vector(p, self.n_params, "p")
         k = N_BODY_PARAMETERS
         try:
@@ -222,7 +261,13 @@ class Robot(DynamicsModel):
 
     def parameters_from_toml(self, path: str | Path) -> np.ndarray:
         """The nominal ``p`` with the entries of a TOML file's ``[parameters]`` table
-        replaced; the keys are :attr:`parameter_names` (``m_<body>``, ``mcx_<body>``, ...)."""
+        replaced; the keys are :attr:`parameter_names` (``m_<body>``, ``mcx_<body>``, ...).
+
+        Parameters
+        ----------
+        path : str or Path
+            The TOML file.
+        """
         data = read_toml(path)
         table = data.get("parameters", data)
         if not isinstance(table, dict):
@@ -239,7 +284,13 @@ class Robot(DynamicsModel):
         return p
 
     def to_urdf(self, regularize: float | None = None) -> str:
-        """A URDF of this robot; see :func:`casadi_manip.model.urdf.to_urdf`."""
+        """A URDF of this robot; see :func:`casadi_manip.model.urdf.to_urdf`.
+
+        Parameters
+        ----------
+        regularize : float, optional
+            Make every inertia acceptable to MuJoCo with this margin [kg m^2]; default as they are.
+        """
         return to_urdf(self, regularize=regularize)
 
     def __repr__(self) -> str:
@@ -247,5 +298,11 @@ class Robot(DynamicsModel):
 
     # ------------------------------------------------------------------ calling
     def tool_transform(self, q: ArrayLike) -> np.ndarray:
-        """World transform of the tool frame, shape ``(4, 4)``."""
+        """World transform of the tool frame, shape ``(4, 4)``.
+
+        Parameters
+        ----------
+        q : array_like, shape (n_dof,)
+            Joint positions [rad or m].
+        """
         return self._eval("tool_transform", self._q(q))[0]

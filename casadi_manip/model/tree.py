@@ -230,7 +230,15 @@ class Body:
 
     def merged(self, other: Body, placement: np.ndarray) -> Body:
         """This body with ``other`` rigidly attached at ``placement`` (4x4, other's frame in
-        this one): the union of the two, as a fixed joint merges its child."""
+        this one): the union of the two, as a fixed joint merges its child.
+
+        Parameters
+        ----------
+        other : Body
+            The body attached.
+        placement : ndarray, shape (4, 4)
+            Its frame in this body's.
+        """
         p_other = transform_parameters(other.parameters(), placement)
         return body_from_parameters(self.name, self.parameters() + p_other)
 

@@ -434,6 +434,11 @@ def urdf_joint_names(robot) -> list[str]:
     whenever sibling joints are in name order (a chain, or any robot read by
     :func:`parse_urdf`).  :func:`urdf_armature` and :func:`urdf_coordinate_scale`
     use the same order.
+
+    Parameters
+    ----------
+    robot : Robot or MobileManipulator
+        The model.
     """
     joints, _, _ = _tree(_as_robot(robot))
     return [joints[i].name for i in _urdf_order(joints)]
@@ -446,6 +451,11 @@ def urdf_armature(robot) -> np.ndarray:
     entry 0 is the wheels' inertia seen by the rail coordinate ``x``,
     ``n_wheels * wheel_inertia / r^2`` [kg].  Set it with
     ``pinocchio_model.armature = urdf_armature(robot)``.
+
+    Parameters
+    ----------
+    robot : Robot or MobileManipulator
+        The model.
     """
     joints, _, _ = _tree(_as_robot(robot))
     return np.array([joints[i].armature / joints[i].scale**2 for i in _urdf_order(joints)])
@@ -458,6 +468,11 @@ def urdf_coordinate_scale(robot) -> np.ndarray:
     ``q``, generalized forces inversely (``tau_urdf = tau / s``), and the mass matrix
     as ``D = diag(s) D_urdf diag(s)``.  For the paper's robot ``s = (r, 1, ..., 1)``:
     the rail joint of the URDF is the chassis position ``x = r * theta0``.
+
+    Parameters
+    ----------
+    robot : Robot or MobileManipulator
+        The model.
     """
     joints, _, _ = _tree(_as_robot(robot))
     return np.array([joints[i].scale for i in _urdf_order(joints)])
@@ -481,6 +496,13 @@ def regularize_inertia(inertia, eps: float) -> np.ndarray:
     ``eps`` (MuJoCo requires positive principal moments and ``A + B >= C``; the
     margin keeps its own eigen-decomposition on the right side).  A tensor that
     already has both margins is returned unchanged.
+
+    Parameters
+    ----------
+    inertia : array_like, shape (3, 3)
+        A symmetric rotational inertia about the centre of mass [kg m^2].
+    eps : float
+        The margin [kg m^2], positive.
 
     Examples
     --------

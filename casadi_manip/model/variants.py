@@ -99,7 +99,13 @@ class PaperReading:
 
     def equations(self, mm: MobileManipulator) -> tuple[EquationsOfMotion, tuple[str, ...], np.ndarray]:
         """The Lagrangian of the printed energies, with ``p`` the Table 2 inertial fields
-        (:data:`PAPER_INERTIAL_FIELDS`) as symbols and the lengths as numbers."""
+        (:data:`PAPER_INERTIAL_FIELDS`) as symbols and the lengths as numbers.
+
+        Parameters
+        ----------
+        mm : MobileManipulator
+            The robot whose geometry the equations use.
+        """
         desc = mm.description
         if desc.name != "paper" or desc.n_dof != 4:
             raise ValueError("the paper's printed energies exist only for the paper's 4-joint robot; "
@@ -115,7 +121,15 @@ class PaperReading:
         return equations_of_motion(q, qd, T, U, J, p), PAPER_INERTIAL_FIELDS, p0
 
     def energies(self, p: Parameters, q: ca.SX, qd: ca.SX) -> tuple[ca.SX, ca.SX]:
-        """``(T, U)`` of Eqs. 12-31 under this reading (``p`` may hold SX masses and inertias)."""
+        """``(T, U)`` of Eqs. 12-31 under this reading (``p`` may hold SX masses and inertias).
+
+        Parameters
+        ----------
+        p : Parameters
+            The paper's parameters (SX entries allowed).
+        q, qd : casadi.SX
+            Joint positions and velocities.
+        """
         th1, th2, th3 = q[1], q[2], q[3]
         c1, s1 = ca.cos(th1), ca.sin(th1)
         rho2 = p.a2 / 2 * ca.cos(th2)  # Eq. 23, x and y

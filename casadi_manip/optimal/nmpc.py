@@ -130,7 +130,13 @@ _SOLVE_INPUTS = ("x", "q_ref_traj", "qd_ref_traj", "F_hat", "p")
 
 def adaptive_gamma(robot) -> np.ndarray:
     """Gamma of the ``"adaptive"`` estimator of :func:`simulate_nmpc`: :data:`ADAPTIVE_GAMMA_FACTOR`
-    times the robot's default (``robot.controller_defaults``, else the generic gains), ``(6, 6)``."""
+    times the robot's default (``robot.controller_defaults``, else the generic gains), ``(6, 6)``.
+
+    Parameters
+    ----------
+    robot : Robot or MobileManipulator
+        The model.
+    """
     return ADAPTIVE_GAMMA_FACTOR * spd_gain(default_gain(as_robot(robot), "Gamma"), 6, "Gamma")
 
 
@@ -288,7 +294,19 @@ class NMPC:
 
     def parameters(self, x, q_ref_traj, qd_ref_traj, F_hat=None, p=None) -> np.ndarray:
         """The parameter vector ``(x, vec(q_ref^T), vec(qd_ref^T), F_hat, p)`` of the nlpsol;
-        ``p`` (the inertial parameters) defaults to :attr:`p`."""
+        ``p`` (the inertial parameters) defaults to :attr:`p`.
+
+        Parameters
+        ----------
+        x : array_like, shape (2 n,)
+            The measured state, interleaved (Eq. 37).
+        q_ref_traj, qd_ref_traj : array_like, shape (horizon + 1, n)
+            The reference positions and velocities at ``t, t + dt, ..., t + H dt``.
+        F_hat : array_like, shape (6,), optional
+            The wrench estimate the prediction assumes [N, N m]; default zeros.
+        p : array_like, optional
+            The inertial parameters of the prediction; default :attr:`p`.
+        """
         H, n, ns = self.horizon, self.robot.n_dof, self.robot.n_state
         x = as_vector(x, ns, "x")
         q_ref = as_array(q_ref_traj, (H + 1, n), "q_ref_traj")
@@ -299,7 +317,13 @@ class NMPC:
 
     def initial_guess(self, params: np.ndarray) -> np.ndarray:
         """A cold start from the nlpsol parameters ``params`` (:meth:`parameters`): the
-        reference states and the model's reference torques (clipped)."""
+        reference states and the model's reference torques (clipped).
+
+        Parameters
+        ----------
+        params : ndarray
+            The nlpsol parameters of :meth:`parameters`.
+        """
         H, n, ns = self.horizon, self.robot.n_dof, self.robot.n_state
         params = as_vector(params, self.n_p, "params")
         k = ns + 2 * n * (H + 1)
@@ -326,6 +350,17 @@ class NMPC:
         The arrays ``q_ref_traj`` and ``qd_ref_traj`` have shape ``(horizon + 1, n)``: the
         reference at ``t, t + dt, ..., t + H dt``; ``p`` the inertial parameters of the
         prediction (default :attr:`p`).
+
+        Parameters
+        ----------
+        x : array_like, shape (2 n,)
+            The measured state, interleaved (Eq. 37).
+        q_ref_traj, qd_ref_traj : array_like, shape (horizon + 1, n)
+            The reference positions and velocities at ``t, t + dt, ..., t + H dt``.
+        F_hat : array_like, shape (6,), optional
+            The wrench estimate the prediction assumes [N, N m]; default zeros.
+        p : array_like, optional
+            The inertial parameters of the prediction; default :attr:`p`.
         """
         params = self.parameters(x, q_ref_traj, qd_ref_traj, F_hat, p)
         w0 = self.initial_guess(params) if self._w is None else self._shift(self._w)
@@ -355,7 +390,19 @@ class NMPC:
         return {"tau": U[0].copy(), "X": w[:ns * (H + 1)].reshape(H + 1, ns), "U": U, "cost": cost}
 
     def step(self, x, q_ref_traj, qd_ref_traj, F_hat=None, p=None) -> np.ndarray:
-        """The torque to apply now (n,) [N m]: the first input of :meth:`solve`."""
+        """The torque to apply now (n,) [N m]: the first input of :meth:`solve`.
+
+        Parameters
+        ----------
+        x : array_like, shape (2 n,)
+            The measured state, interleaved (Eq. 37).
+        q_ref_traj, qd_ref_traj : array_like, shape (horizon + 1, n)
+            The reference positions and velocities at ``t, t + dt, ..., t + H dt``.
+        F_hat : array_like, shape (6,), optional
+            The wrench estimate the prediction assumes [N, N m]; default zeros.
+        p : array_like, optional
+            The inertial parameters of the prediction; default :attr:`p`.
+        """
         return self.solve(x, q_ref_traj, qd_ref_traj, F_hat, p)["tau"]
 
     # ------------------------------------------------------------ code generation
@@ -369,6 +416,11 @@ class NMPC:
         model).  Generate and compile it with
         ``casadi_manip.codegen.compile_functions([fn], flags=("-O1", "-fPIC"))``: CasADi's
         generated solver code does not pass the project's ``-Wall -Wextra -Werror``.
+
+        Parameters
+        ----------
+        name : str
+            The Function's name (a C identifier).
         """
         if not (isinstance(name, str) and name.isidentifier()):
             raise ValueError(f"name must be an identifier (letters, digits, underscores), got {name!r:.60}")
@@ -388,7 +440,13 @@ class NMPC:
                            ["tau", "w", "lam_w", "lam_g", "cost"])
 
     def shift(self, w) -> np.ndarray:
-        """A solution ``w`` moved one sample ahead (the last state and input repeated): a warm start."""
+        """A solution ``w`` moved one sample ahead (the last state and input repeated): a warm start.
+
+        Parameters
+        ----------
+        w : array_like, shape (n_w,)
+            A solution of :meth:`solve`.
+        """
         return self._shift(as_vector(w, self.n_w, "w"))
 
 
@@ -449,11 +507,23 @@ class NMPCResult:
         return mask
 
     def rms_error(self, t_from: float = 0.0) -> float:
-        """RMS over ``t >= t_from`` of the joint-error norm ``|e(t)|``."""
+        """RMS over ``t >= t_from`` of the joint-error norm ``|e(t)|``.
+
+        Parameters
+        ----------
+        t_from : float
+            Start of the window [s] (default 0).
+        """
         return float(np.sqrt(np.mean(np.sum(self.joint_error[self._after(t_from)] ** 2, axis=1))))
 
     def max_error(self, t_from: float = 0.0) -> float:
-        """Largest ``|e(t)|`` over ``t >= t_from``."""
+        """Largest ``|e(t)|`` over ``t >= t_from``.
+
+        Parameters
+        ----------
+        t_from : float
+            Start of the window [s] (default 0).
+        """
         return float(np.linalg.norm(self.joint_error[self._after(t_from)], axis=1).max())
 
     def as_dict(self) -> dict[str, Any]:

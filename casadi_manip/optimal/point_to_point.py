@@ -49,7 +49,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from .._budget import check_memory
+from .._budget import check_memory, format_bytes
 from .._checks import (
     as_array,
     as_choice,
@@ -60,6 +60,8 @@ from .._checks import (
     as_wrench,
     check_finite,
 )
+from .._progress import CallbackBar, note
+from .._progress import progress as progress_bar
 from ..simulate.closed_loop import rk4_step
 
 __all__ = [
@@ -75,6 +77,7 @@ __all__ = [
     "RAIL_BOUNDS",
     "REVOLUTE_BOUNDS",
     "PointToPointResult",
+    "SolverBar",
     "SolverProgress",
     "as_torque_limit",
     "check_holding",
@@ -143,6 +146,13 @@ def rk4_interval(robot, substeps: int = 2) -> ca.Function:
     Built once per robot and ``substeps`` (cached), an SX Function on
     :func:`casadi_manip.simulate.closed_loop.rk4_step`.
 
+    Parameters
+    ----------
+    robot : Robot or MobileManipulator
+        The model.
+    substeps : int
+        RK4 steps per interval (default 2).
+
     Examples
     --------
     >>> import casadi_manip as cm
@@ -186,7 +196,13 @@ def joint_units(robot) -> list[str]:
 
 def default_torque_limit(robot) -> np.ndarray:
     """``(n,)``: the robot's ``effort_limit`` where finite and positive, else
-    :data:`DEFAULT_TORQUE_LIMIT` (always the latter for the paper's robot) [N m or N]."""
+    :data:`DEFAULT_TORQUE_LIMIT` (always the latter for the paper's robot) [N m or N].
+
+    Parameters
+    ----------
+    robot : Robot or MobileManipulator
+        The model.
+    """
     n = robot.n_dof
     effort = getattr(robot, "effort_limit", None)
     if effort is None:
@@ -202,6 +218,11 @@ def default_joint_bounds(robot) -> np.ndarray:
     :data:`PRISMATIC_BOUNDS` (prismatic) on that side; the paper's robot, which has no
     limits, gets :data:`RAIL_BOUNDS` on th0 and ``[-pi, pi]`` on the arm joints.  A joint
     limited on one side only keeps a range of the default width on the other.
+
+    Parameters
+    ----------
+    robot : Robot or MobileManipulator
+        The model.
     """
     n = robot.n_dof
     if _is_paper_robot(robot):
@@ -268,6 +289,21 @@ def check_holding(robot, q: np.ndarray, limit: np.ndarray, F: np.ndarray, p: np.
     ``|tau_i|`` must be within ``limit_i``.  ``what`` names the configuration, e.g.
     ``"the start q_start (--start)"``.  The message names the joint, the torque needed, the limit
     and the argument ``torque_limit`` (``--torque-limit``).
+
+    Parameters
+    ----------
+    robot : Robot or MobileManipulator
+        The model.
+    q : ndarray, shape (n,)
+        The configuration held [rad or m].
+    limit : ndarray, shape (n,)
+        The torque limits [N m or N].
+    F : ndarray, shape (6,)
+        The wrench acting.
+    p : ndarray, shape (n_params,)
+        The inertial parameters.
+    what : str
+        Names the configuration in the message.
     """
     n = robot.n_dof
     tau = np.asarray(robot.functions["inverse_dynamics"](q, np.zeros(n), np.zeros(n), F, p), dtype=float).ravel()
@@ -299,6 +335,17 @@ def memory_needed(robot, N: int, substeps: int, hessian: str = "exact") -> float
     or ``800``: measured peaks on the paper's robot and a UR5 rounded up by 30 %; the estimate
     is 1.3 to 2 times the measured peak (e.g. 9.6 GB for a measured 7.1 GB at N = 10 with 200
     substeps, ``tests/test_optimize_limits.py``).
+
+    Parameters
+    ----------
+    robot : Robot or MobileManipulator
+        The model.
+    N : int
+        Shooting intervals.
+    substeps : int
+        RK4 steps per interval.
+    hessian : {"exact", "limited-memory"}
+        IPOPT's Hessian.
     """
     key = "limited-memory" if hessian == "limited-memory" else "exact"
     m = robot.n_state + robot.n_dof + 1
@@ -439,7 +486,7 @@ def point_to_point(robot, q_start, q_goal, *, torque_limit=None, joint_bounds=No
                    T_bounds: tuple[float, float] = DEFAULT_T_BOUNDS,
                    ipopt_options: dict[str, Any] | None = None, p=None, max_iter: int | None = None,
                    time_limit: float | None = None,
-                   progress: Callable[[SolverProgress], None] | None = None) -> PointToPointResult:
+                   progress: bool | Callable[[SolverProgress], None] | None = False) -> PointToPointResult:
     """A torque-limited move from rest at ``q_start`` to rest at ``q_goal``.
 
     Direct multiple shooting: the states ``x_k`` (interleaved, Eq. 37) at ``N + 1`` nodes and
@@ -493,10 +540,13 @@ def point_to_point(robot, q_start, q_goal, *, torque_limit=None, joint_bounds=No
         Wall-time limit of the IPOPT solve [s] (IPOPT's ``max_wall_time``, checked once per
         iteration), default :data:`DEFAULT_TIME_LIMIT` (300 s).  Building the problem is not
         counted; its memory is estimated and refused up front instead.
-    progress : callable, optional
-        Called with a :class:`SolverProgress` once before the problem is built (its size and
-        estimated memory), then after every IPOPT iteration (iteration, elapsed time, cost,
-        constraint violation); IPOPT itself prints nothing.
+    progress : bool or callable
+        False (default) or None: nothing is shown (IPOPT itself prints nothing).  True: the
+        problem's size on stderr, then a progress bar of the IPOPT iterations with the cost
+        and the constraint violation when stderr is a terminal (:class:`SolverBar`).  A
+        callable is called with a :class:`SolverProgress` once before the problem is built
+        (its size and estimated memory), then after every IPOPT iteration (iteration,
+        elapsed time, cost, constraint violation).
 
     Returns
     -------
@@ -562,8 +612,21 @@ def point_to_point(robot, q_start, q_goal, *, torque_limit=None, joint_bounds=No
     if substeps is not None:
         substeps = as_int(substeps, "substeps", maximum=_MAX_SUBSTEPS)
     opts = _ipopt_options(ipopt_options, max_iter, time_limit)
-    if progress is not None and not callable(progress):
-        raise ValueError(f"progress must be a callable or None, got {type(progress).__name__}")
+    if not (isinstance(progress, bool) or progress is None or callable(progress)):
+        raise ValueError(f"progress must be a callable, True, False or None, got {type(progress).__name__}")
+    with contextlib.ExitStack() as stack:
+        if progress is True:
+            progress = stack.enter_context(SolverBar("point_to_point"))
+        return _point_to_point(robot, t_call, n, q_start, q_goal, limit, bounds, objective, N, T, F, params,
+                               (T_lo, T_hi), substeps, opts, ipopt_options, progress or None)
+
+
+def _point_to_point(robot, t_call: float, n: int, q_start: np.ndarray, q_goal: np.ndarray, limit: np.ndarray,
+                    bounds: np.ndarray, objective: str, N: int, T: float | None, F: np.ndarray, params: np.ndarray,
+                    T_bounds: tuple[float, float], substeps: int | None, opts: dict, ipopt_options,
+                    progress: Callable[[SolverProgress], None] | None) -> PointToPointResult:
+    """:func:`point_to_point` once every argument is checked."""
+    T_lo, T_hi = T_bounds
     check_holding(robot, q_start, limit, F, params, "the start q_start (--start)")
     check_holding(robot, q_goal, limit, F, params, "the goal q_goal (--goal)")
 
@@ -575,8 +638,10 @@ def point_to_point(robot, q_start, q_goal, *, torque_limit=None, joint_bounds=No
     given = substeps is not None
     if not given:
         substeps = int(np.clip(np.ceil(T_guess / N / MAX_SUBSTEP - 1e-9), 1, _MAX_SUBSTEPS))
-    memory = _check_size(robot, N, substeps, given, T_guess, str(opts.get("hessian_approximation", "exact")))
-    start = SolverProgress("build", -1, time.perf_counter() - t_call, float("nan"), float("nan"), N, substeps, memory)
+    hessian = str(opts.get("hessian_approximation", "exact"))
+    memory = _check_size(robot, N, substeps, given, T_guess, hessian)
+    start = SolverProgress("build", -1, time.perf_counter() - t_call, float("nan"), float("nan"), N, substeps, memory,
+                           hessian, int(opts["max_iter"]), float(opts["max_wall_time"]))
     if progress is not None:
         progress(start)
     interval = rk4_interval(robot, substeps)
@@ -656,6 +721,66 @@ class SolverProgress:
     substeps: int
     #: :func:`memory_needed` for the problem [bytes].
     memory_bytes: float
+    #: IPOPT's Hessian (``"exact"`` or ``"limited-memory"``) and its limits: iterations and wall time [s].
+    hessian: str = "exact"
+    max_iter: int = DEFAULT_MAX_ITER
+    time_limit: float = DEFAULT_TIME_LIMIT
+
+
+class SolverBar(contextlib.AbstractContextManager):
+    """The ``progress`` of :func:`point_to_point` that shows it on stderr
+    (``casadi_manip._progress``): the problem's size before it is built and the first
+    iterate as lines of their own (shown also when stderr is not a terminal, so that a log
+    says what runs), then a bar of the IPOPT iterations with the cost and the constraint
+    violation (shown when stderr is a terminal).  Use it as a context manager, so that the
+    bar is closed when the solve ends.
+
+    Parameters
+    ----------
+    prefix : str
+        Put in front of each line (``"optimize"`` for the command line).
+    enabled : bool, optional
+        Whether the bar is shown: None (default) when stderr is a terminal, True always,
+        False never (the lines are printed all the same).
+    """
+
+    def __init__(self, prefix: str = "point_to_point", enabled: bool | None = None) -> None:
+        self.prefix, self.enabled, self.bar = prefix, enabled, None
+
+    def __call__(self, p: SolverProgress) -> None:
+        """Show one :class:`SolverProgress`.
+
+        Parameters
+        ----------
+        p : SolverProgress
+            What :func:`point_to_point` reports.
+        """
+        if p.stage == "build":
+            steps = f"{p.substeps} RK4 substep{'s' if p.substeps > 1 else ''}"
+            note(f"{self.prefix}: building N={p.N} intervals x {steps}, {p.hessian} Hessian (about "
+                 f"{format_bytes(p.memory_bytes)} of memory); IPOPT stops after {p.max_iter} iterations or "
+                 f"{p.time_limit:g} s")
+            self.close()
+            bar = progress_bar(None, desc=f"{self.prefix}: IPOPT", unit="it", enabled=self.enabled)
+            self.bar = CallbackBar(bar, _describe_iterate, lambda q: q.iteration)
+            return
+        if p.iteration == 0:
+            note(f"{self.prefix}: iteration 0 at {p.elapsed_s:.1f} s: {_describe_iterate(p)}")
+        if self.bar is not None:
+            self.bar(p)
+
+    def close(self) -> None:
+        """End the bar's line (nothing if none is open)."""
+        if self.bar is not None:
+            self.bar.bar.close()
+            self.bar = None
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _describe_iterate(p: SolverProgress) -> str:
+    return f"cost {p.cost:.6g}, constraint violation {p.infeasibility:.2g}"
 
 
 def _ipopt_options(ipopt_options, max_iter, time_limit) -> dict[str, Any]:

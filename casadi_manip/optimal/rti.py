@@ -412,7 +412,15 @@ class RTI:
         """Generate C for :meth:`codegen_functions`, compile it with
         :func:`casadi_manip.codegen.compile_functions` (cached on disk) and use it from now on;
         returns ``self``.  Raises :class:`~casadi_manip.codegen.CompilerNotFoundError` without a
-        C compiler."""
+        C compiler.
+
+        Parameters
+        ----------
+        stem : str, optional
+            Part of the library's name; default from the problem.
+        flags : tuple of str
+            Compiler flags (default ``-O2 -fPIC``).
+        """
         from ..codegen import compile_functions
 
         if stem is not None and not (isinstance(stem, str) and stem.isidentifier()):
@@ -440,7 +448,13 @@ class RTI:
         return None if self._w is None else self._w.copy()
 
     def reference(self, q_ref_traj, qd_ref_traj) -> np.ndarray:
-        """The ``ref`` input ``(2n, H + 1)`` from ``q_ref_traj`` and ``qd_ref_traj`` of shape ``(H + 1, n)``."""
+        """The ``ref`` input ``(2n, H + 1)`` from ``q_ref_traj`` and ``qd_ref_traj`` of shape ``(H + 1, n)``.
+
+        Parameters
+        ----------
+        q_ref_traj, qd_ref_traj : array_like, shape (horizon + 1, n)
+            The reference positions and velocities at ``t, t + dt, ..., t + H dt``.
+        """
         H, n = self.horizon, self.n_u
         q_ref = as_array(q_ref_traj, (H + 1, n), "q_ref_traj")
         qd_ref = as_array(qd_ref_traj, (H + 1, n), "qd_ref_traj")
@@ -455,7 +469,19 @@ class RTI:
         return ref, F_hat, theta
 
     def initial_guess(self, x, q_ref_traj, qd_ref_traj, F_hat=None, p=None) -> np.ndarray:
-        """A cold start ``w``: the reference states (the first one ``x``), the clipped reference torques."""
+        """A cold start ``w``: the reference states (the first one ``x``), the clipped reference torques.
+
+        Parameters
+        ----------
+        x : array_like, shape (2 n,)
+            The measured state, interleaved (Eq. 37).
+        q_ref_traj, qd_ref_traj : array_like, shape (horizon + 1, n)
+            The reference positions and velocities at ``t, t + dt, ..., t + H dt``.
+        F_hat : array_like, shape (6,), optional
+            The wrench estimate the prediction assumes [N, N m]; default zeros.
+        p : array_like, optional
+            The inertial parameters of the prediction; default :attr:`p`.
+        """
         ref, F_hat, theta = self._inputs(q_ref_traj, qd_ref_traj, F_hat, p)
         x = as_vector(x, self.n_x, "x")
         return np.array(self.functions["initial_guess"](x, ref, F_hat, theta)).ravel()
@@ -466,6 +492,17 @@ class RTI:
         ``q_ref_traj, qd_ref_traj`` have shape ``(horizon + 1, n)`` (the reference at
         ``t, t + dt, ..., t + H dt``), ``F_hat`` (6) the wrench estimate, ``p`` the inertial
         parameters of the prediction (default :attr:`p`).
+
+        Parameters
+        ----------
+        x : array_like, shape (2 n,)
+            The measured state, interleaved (Eq. 37).
+        q_ref_traj, qd_ref_traj : array_like, shape (horizon + 1, n)
+            The reference positions and velocities at ``t, t + dt, ..., t + H dt``.
+        F_hat : array_like, shape (6,), optional
+            The wrench estimate the prediction assumes [N, N m]; default zeros.
+        p : array_like, optional
+            The inertial parameters of the prediction; default :attr:`p`.
         """
         x = as_vector(x, self.n_x, "x")
         ref, F_hat, theta = self._inputs(q_ref_traj, qd_ref_traj, F_hat, p)
@@ -503,7 +540,17 @@ class RTI:
     def prepare(self, q_ref_traj, qd_ref_traj, F_hat=None, p=None) -> None:
         """The preparation phase for the next sample (before its state is known): linearise
         along the current trajectory and build the condensed QP.  After a :meth:`reset` the
-        trajectory is the cold start from the reference (its first state the reference's)."""
+        trajectory is the cold start from the reference (its first state the reference's).
+
+        Parameters
+        ----------
+        q_ref_traj, qd_ref_traj : array_like, shape (horizon + 1, n)
+            The reference positions and velocities at ``t, t + dt, ..., t + H dt``.
+        F_hat : array_like, shape (6,), optional
+            The wrench estimate the prediction assumes [N, N m]; default zeros.
+        p : array_like, optional
+            The inertial parameters of the prediction; default :attr:`p`.
+        """
         ref, F_hat, theta = self._inputs(q_ref_traj, qd_ref_traj, F_hat, p)
         if self._w is None:
             self._w = self._initial(ref[:, 0], ref, F_hat, theta)
@@ -511,7 +558,13 @@ class RTI:
 
     def feedback(self, x) -> np.ndarray:
         """The feedback phase: the QP of the last :meth:`prepare` with the measured state ``x``;
-        returns the torque to apply now (n,) and shifts the trajectory for the next sample."""
+        returns the torque to apply now (n,) and shifts the trajectory for the next sample.
+
+        Parameters
+        ----------
+        x : array_like, shape (2 n,)
+            The measured state, interleaved (Eq. 37).
+        """
         if self._qp is None:
             raise ValueError("call prepare() before feedback()")
         x = as_vector(x, self.n_x, "x")
@@ -521,7 +574,21 @@ class RTI:
     def iterate(self, x, q_ref_traj, qd_ref_traj, F_hat=None, p=None, iterations: int = 1) -> dict[str, Any]:
         """``iterations`` full Gauss-Newton SQP steps at the same sample (no shift), from the
         current trajectory (or the cold start): at convergence the solution of the NMPC problem.
-        Returns ``tau`` (n,), ``X`` (H+1, 2n), ``U`` (H, n) and ``w``; the trajectory is kept."""
+        Returns ``tau`` (n,), ``X`` (H+1, 2n), ``U`` (H, n) and ``w``; the trajectory is kept.
+
+        Parameters
+        ----------
+        x : array_like, shape (2 n,)
+            The measured state, interleaved (Eq. 37).
+        q_ref_traj, qd_ref_traj : array_like, shape (horizon + 1, n)
+            The reference positions and velocities at ``t, t + dt, ..., t + H dt``.
+        F_hat : array_like, shape (6,), optional
+            The wrench estimate the prediction assumes [N, N m]; default zeros.
+        p : array_like, optional
+            The inertial parameters of the prediction; default :attr:`p`.
+        iterations : int
+            SQP steps (default 1).
+        """
         iterations = as_int(iterations, "iterations")
         x = as_vector(x, self.n_x, "x")
         ref, F_hat, theta = self._inputs(q_ref_traj, qd_ref_traj, F_hat, p)
@@ -548,6 +615,39 @@ def simulate_rti(robot, reference: Signal, wrench=None, *, estimator="adaptive",
     and it may be compiled); else one is built from ``horizon`` and ``rti_options``
     (``Q``, ``R``, ``Q_terminal``, ``torque_limit``).
     ``solve_times`` of the result are the Python-side step times.
+
+    Parameters
+    ----------
+    robot : Robot or MobileManipulator
+        The prediction model (and the plant, unless ``plant`` is given).
+    reference : Signal
+        ``t -> (q_ref, qd_ref, qdd_ref)`` of ``n`` joints.
+    wrench : Signal or array_like, optional
+        The true wrench on the plant; default none.
+    estimator : str or Controller
+        Where ``F_hat`` comes from, as in :func:`~casadi_manip.optimal.simulate_nmpc` (default "adaptive").
+    t_final, dt : float
+        Duration and sample time [s].
+    horizon : int
+        Horizon of the RTI built here (not with ``rti``).
+    q0, qd0 : array_like, optional
+        Initial state, default the reference at ``t = 0``.
+    F_hat0 : array_like, optional
+        Initial estimate, default zeros.
+    plant : Robot or MobileManipulator, optional
+        The true robot, default ``robot``.
+    plant_substeps : int
+        RK4 steps of the plant per sample (default 10).
+    rti : RTI, optional
+        A controller built beforehand (see above).
+    estimator_gains : dict, optional
+        Gains of the estimator law.
+    p : array_like, optional
+        Inertial parameters of the prediction model; default the nominal ones.
+    p_plant : array_like, optional
+        Inertial parameters of the plant; default its nominal ones.
+    **rti_options
+        Passed to :class:`RTI` (``Q``, ``R``, ``Q_terminal``, ``torque_limit``).
 
     Examples
     --------

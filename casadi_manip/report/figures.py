@@ -268,23 +268,63 @@ def joint_labels(result: SimulationResult, symbol: str = "theta") -> tuple[str, 
 
 
 def joint_comparison(path: str | Path, results: Mapping[str, SimulationResult], title: str) -> Path:
-    """Desired ``q_ref`` (of the first result) and each result's ``q``; Figs. 5, 7, 10, 13."""
+    """Desired ``q_ref`` (of the first result) and each result's ``q``; Figs. 5, 7, 10, 13.
+
+    Parameters
+    ----------
+    path : str or Path
+        The PNG to write.
+    results : mapping of str to SimulationResult
+        The runs to compare, by the label of their legend.
+    title : str
+        The figure's title.
+    """
     return _comparison(path, results, title, "q", "q_ref", "rad", joint_labels(_first(results)))
 
 
 def tool_comparison(path: str | Path, results: Mapping[str, SimulationResult], title: str) -> Path:
-    """Desired and actual tool position x, y, z [m]; Figs. 8, 11, 14."""
+    """Desired and actual tool position x, y, z [m]; Figs. 8, 11, 14.
+
+    Parameters
+    ----------
+    path : str or Path
+        The PNG to write.
+    results : mapping of str to SimulationResult
+        The runs to compare, by the label of their legend.
+    title : str
+        The figure's title.
+    """
     return _comparison(path, results, title, "tool_position", "tool_position_ref", "m", POSITION)
 
 
 def torque_comparison(path: str | Path, results: Mapping[str, SimulationResult], title: str) -> Path:
-    """Joint torques ``tau`` of each result [N m]; Figs. 6, 9, 12, 15."""
+    """Joint torques ``tau`` of each result [N m]; Figs. 6, 9, 12, 15.
+
+    Parameters
+    ----------
+    path : str or Path
+        The PNG to write.
+    results : mapping of str to SimulationResult
+        The runs to compare, by the label of their legend.
+    title : str
+        The figure's title.
+    """
     return _comparison(path, results, title, "tau", None, "N m", joint_labels(_first(results), "tau"))
 
 
 def tracking_errors(path: str | Path, results: Mapping[str, SimulationResult], title: str) -> Path:
     """The tracking errors of each result: ``|q_i - q_d,i|`` per joint [rad] and the tool-position
-    error [mm], on log axes where they span more than two decades (companions of Figs. 5-14)."""
+    error [mm], on log axes where they span more than two decades (companions of Figs. 5-14).
+
+    Parameters
+    ----------
+    path : str or Path
+        The PNG to write.
+    results : mapping of str to SimulationResult
+        The runs to compare, by the label of their legend.
+    title : str
+        The figure's title.
+    """
     first = _first(results)
     names = [f"|{label} error|" for label in joint_labels(first)] + ["tool error"]
     units = ["rad"] * len(first.joint_names) + ["mm"]
@@ -293,7 +333,17 @@ def tracking_errors(path: str | Path, results: Mapping[str, SimulationResult], t
 
 
 def force_estimate(path: str | Path, result: SimulationResult, title: str) -> Path:
-    """Wrench estimate ``F_hat`` of the adaptive law against the true wrench; Fig. 16."""
+    """Wrench estimate ``F_hat`` of the adaptive law against the true wrench; Fig. 16.
+
+    Parameters
+    ----------
+    path : str or Path
+        The PNG to write.
+    result : SimulationResult
+        A run of an adaptive law.
+    title : str
+        The figure's title.
+    """
     series = {"true wrench $F$": result.wrench, r"estimate $\hat{F}$": result.F_hat}
     return plot_signals(path, result.t, series, WRENCH_UNITS, title, names=WRENCH,
                         styles={"true wrench $F$": style.line_style(DESIRED)})  # the reference of the estimate
@@ -301,7 +351,17 @@ def force_estimate(path: str | Path, result: SimulationResult, title: str) -> Pa
 
 @style.styled
 def workspace_path(path: str | Path, results: Mapping[str, SimulationResult], title: str) -> Path:
-    """3-D path of the desired (first result) and each actual tool position [m]; Figs. 8, 11, 14."""
+    """3-D path of the desired (first result) and each actual tool position [m]; Figs. 8, 11, 14.
+
+    Parameters
+    ----------
+    path : str or Path
+        The PNG to write.
+    results : mapping of str to SimulationResult
+        The runs to compare, by the label of their legend.
+    title : str
+        The figure's title.
+    """
     first = _first(results)
     paths = {DESIRED: first.tool_position_ref, **{label: r.tool_position for label, r in results.items()}}
     fig = style.new_figure(7.0, 6.5)
@@ -449,7 +509,21 @@ def sweep_heatmap(
 def distributions(path: str | Path, samples: Mapping[str, np.ndarray], xlabel: str, title: str,
                   kind: str = "hist") -> Path:
     """One figure of the distribution of ``samples`` per controller: overlaid histograms
-    (``kind="hist"``) or a box plot (``kind="box"``), e.g. the Monte-Carlo aim errors."""
+    (``kind="hist"``) or a box plot (``kind="box"``), e.g. the Monte-Carlo aim errors.
+
+    Parameters
+    ----------
+    path : str or Path
+        The PNG to write.
+    samples : mapping of str to ndarray
+        The values of each controller.
+    xlabel : str
+        The label of the values' axis.
+    title : str
+        The figure's title.
+    kind : {"hist", "box"}
+        Histograms or a box plot (default "hist").
+    """
     if kind not in ("hist", "box"):
         raise ValueError(f"kind must be 'hist' or 'box', got {kind!r}")
     if not samples:

@@ -99,13 +99,25 @@ class SimulationResult:
         return names, np.hstack(blocks)
 
     def to_csv(self, path: str | Path) -> None:
-        """Write every signal as CSV with a header line."""
+        """Write every signal as CSV with a header line.
+
+        Parameters
+        ----------
+        path : str or Path
+            The file to write.
+        """
         names, table = self.columns()
         with _file_errors(path, "write"):
             np.savetxt(path, table, delimiter=",", header=",".join(names), comments="", fmt="%.17g")
 
     def to_npz(self, path: str | Path) -> None:
-        """Write every signal (and the controller and model names) to a ``.npz`` file."""
+        """Write every signal (and the controller and model names) to a ``.npz`` file.
+
+        Parameters
+        ----------
+        path : str or Path
+            The file to write.
+        """
         arrays = {k: getattr(self, k) for k in ["t", *_SIGNALS]}
         with _file_errors(path, "write"):
             np.savez(path, controller=self.controller, model=self.model, joint_names=np.array(self.joint_names),
@@ -114,7 +126,13 @@ class SimulationResult:
     @classmethod
     def from_npz(cls, path: str | Path) -> SimulationResult:
         """Read a result written by :meth:`to_npz`; ``ValueError`` naming ``path`` if it cannot
-        be read or holds no result."""
+        be read or holds no result.
+
+        Parameters
+        ----------
+        path : str or Path
+            A file written by :meth:`to_npz`.
+        """
         with _file_errors(path, "read"):
             data = np.load(path, allow_pickle=False)
         if not isinstance(data, np.lib.npyio.NpzFile):

@@ -116,7 +116,17 @@ def _as_signal(value, name: str) -> Signal | None:
 def as_reference_signal(value, n_dof: int, name: str = "reference") -> Signal:
     """``value`` as a joint reference of ``n_dof`` joints: a :class:`Signal` (or an object with a
     casadi ``function`` of ``t`` and ``breakpoints``) with the outputs ``(q_ref, qd_ref, qdd_ref)``
-    of ``n_dof`` entries each, else ``ValueError`` naming ``name``."""
+    of ``n_dof`` entries each, else ``ValueError`` naming ``name``.
+
+    Parameters
+    ----------
+    value : Signal
+        The reference.
+    n_dof : int
+        Joints of the robot.
+    name : str
+        The argument's name, for the message.
+    """
     signal = _as_signal(value, name)
     if signal is None:
         raise ValueError(f"{name} must be a Signal (or have a casadi function of t and breakpoints), got "
@@ -133,7 +143,15 @@ def as_reference_signal(value, n_dof: int, name: str = "reference") -> Signal:
 def as_wrench_signal(value, name: str = "wrench") -> Signal:
     """A wrench input as a :class:`Signal`: a Signal of 6 components (or an object with a casadi
     ``function`` of ``t`` and ``breakpoints``) as it is, ``None`` as no wrench (zeros), else a
-    constant 6-vector (:func:`constant_wrench`); ``ValueError`` naming ``name`` for anything else."""
+    constant 6-vector (:func:`constant_wrench`); ``ValueError`` naming ``name`` for anything else.
+
+    Parameters
+    ----------
+    value : Signal, array_like or None
+        The wrench.
+    name : str
+        The argument's name, for the message.
+    """
     signal = _as_signal(value, name)
     if signal is None:
         return constant_wrench(as_wrench(value, name))
@@ -147,6 +165,15 @@ def reference(name: str, expr: Callable[[ca.SX], ca.SX], breakpoints: Sequence[f
     """A joint reference from ``expr(t) -> q_ref`` (SX, piecewise via ``if_else``).
 
     Velocity and acceleration come from automatic differentiation in ``t``.
+
+    Parameters
+    ----------
+    name : str
+        The Signal's name.
+    expr : callable
+        ``expr(t) -> q_ref`` on an SX ``t``.
+    breakpoints : sequence of float
+        Times where ``expr`` switches piece [s].
     """
     t, q = _expression(name, expr)
     qd = ca.jacobian(q, t)
@@ -197,6 +224,15 @@ def home_reference(robot, amplitude: float = 0.1, period: float = 1.0) -> Signal
     """The default reference of a robot that brings none: a smooth swing around its home
     configuration, ``q_home + amplitude (1 - cos(2 pi t / period)) / 2`` on every joint
     (``amplitude`` in rad, or in m for a prismatic joint; at rest at ``t = 0``).
+
+    Parameters
+    ----------
+    robot : Robot or MobileManipulator
+        The model (its ``q_home``).
+    amplitude : float
+        The swing [rad or m] (default 0.1).
+    period : float
+        Its period [s] (default 1).
     """
     robot = as_robot(robot)
     amplitude = as_float(amplitude, "amplitude")
@@ -206,7 +242,17 @@ def home_reference(robot, amplitude: float = 0.1, period: float = 1.0) -> Signal
 
 
 def wrench_profile(name: str, expr: Callable[[ca.SX], ca.SX], breakpoints: Sequence[float] = ()) -> Signal:
-    """A wrench ``F(t)`` (6 components, docs/conventions.md) from an SX expression of ``t``."""
+    """A wrench ``F(t)`` (6 components, docs/conventions.md) from an SX expression of ``t``.
+
+    Parameters
+    ----------
+    name : str
+        The Signal's name.
+    expr : callable
+        ``expr(t) -> F`` (6 entries) on an SX ``t``.
+    breakpoints : sequence of float
+        Times where ``expr`` switches piece [s].
+    """
     t, F = _expression(name, expr, rows=6)
     return Signal(ca.Function(name, [t], [F], ["t"], ["F"]), breakpoints)
 
@@ -215,6 +261,13 @@ def piecewise_constant_wrench(times: Sequence[float], values) -> Signal:
     """``F(t) = values[k]`` for ``times[k] <= t < times[k+1]`` (zero before ``times[0]``).
 
     ``values`` has shape ``(len(times), 6)``; the last value holds after ``times[-1]``.
+
+    Parameters
+    ----------
+    times : sequence of float
+        Increasing switching times [s].
+    values : array_like, shape (len(times), 6)
+        The wrench from each time on [N, N m].
     """
     times = _times(times, "times")
     values = as_array(values, (times.size, 6), "values")
@@ -231,13 +284,27 @@ def piecewise_constant_wrench(times: Sequence[float], values) -> Signal:
 
 
 def pulse_eq64(amplitude: float = 2.0, t_on: float = 0.6, t_off: float = 0.8) -> Signal:
-    """Eqs. 63-64: every force and moment component ``amplitude`` on ``[t_on, t_off)``."""
+    """Eqs. 63-64: every force and moment component ``amplitude`` on ``[t_on, t_off)``.
+
+    Parameters
+    ----------
+    amplitude : float
+        Every component of the pulse [N, N m] (default 2).
+    t_on, t_off : float
+        Start and end of the pulse [s].
+    """
     amplitude, t_on = as_float(amplitude, "amplitude"), as_float(t_on, "t_on")
     t_off = as_float(t_off, "t_off", low=t_on, low_open=True)
     return piecewise_constant_wrench([t_on, t_off], [np.full(6, amplitude), np.zeros(6)])
 
 
 def constant_wrench(value) -> Signal:
-    """A constant wrench (e.g. the guess of Eq. 66 given to the impedance law)."""
+    """A constant wrench (e.g. the guess of Eq. 66 given to the impedance law).
+
+    Parameters
+    ----------
+    value : array_like, shape (6,)
+        ``(Fx, Fy, Fz, Mx, My, Mz)`` [N, N m].
+    """
     value = as_vector(value, 6, "value")
     return wrench_profile("constant_wrench", lambda t: ca.DM(value))

@@ -51,7 +51,6 @@ import itertools
 import logging
 import math
 import os
-import sys
 import threading
 import time
 from collections.abc import Callable, Iterable, Iterator
@@ -62,6 +61,7 @@ import numpy as np
 
 from .. import _budget
 from .._checks import as_int, as_positive, as_vector
+from .._progress import bar_for, is_enabled, note
 from ..codegen import compile_functions
 from ..codegen.generate import rollout_memory
 from ..control import make_controller
@@ -84,7 +84,13 @@ _ESTIMATORS = ("adaptive", "adaptive_dinv", "slotine_li")  # laws whose state is
 
 def default_aim(robot) -> np.ndarray:
     """The aim the study holds by default: :data:`AIM_Q` on the paper's robot, else
-    ``robot.q_home`` (the middle of the joint limits)."""
+    ``robot.q_home`` (the middle of the joint limits).
+
+    Parameters
+    ----------
+    robot : Robot or MobileManipulator
+        The model.
+    """
     return AIM_Q.copy() if is_paper_robot(robot) else np.array(robot.q_home, dtype=float)
 
 
@@ -158,7 +164,13 @@ class StreamingStats:
 
     @staticmethod
     def partial(values) -> tuple:
-        """``(bins, counts, n, exact sum, min, max)`` of a chunk of finite values >= 0."""
+        """``(bins, counts, n, exact sum, min, max)`` of a chunk of finite values >= 0.
+
+        Parameters
+        ----------
+        values : array_like
+            Finite values >= 0.
+        """
         x = np.asarray(values, dtype=float).ravel()
         if x.size == 0:
             return np.zeros(0, np.int64), np.zeros(0, np.int64), 0, 0, math.inf, -math.inf
@@ -168,6 +180,13 @@ class StreamingStats:
         return bins.astype(np.int64), counts.astype(np.int64), x.size, _exact_sum(x), float(x.min()), float(x.max())
 
     def merge(self, part: tuple) -> None:
+        """Add the partial statistics of a chunk (:meth:`partial`).
+
+        Parameters
+        ----------
+        part : tuple
+            The output of :meth:`partial`.
+        """
         bins, counts, n, total, lo, hi = part
         self.counts[bins] += counts
         self.n += n
@@ -175,6 +194,13 @@ class StreamingStats:
         self.minimum, self.maximum = min(self.minimum, lo), max(self.maximum, hi)
 
     def add(self, values) -> None:
+        """Add finite values >= 0 to the statistics.
+
+        Parameters
+        ----------
+        values : array_like
+            The values of one chunk.
+        """
         self.merge(self.partial(values))
 
     @property
@@ -204,7 +230,13 @@ class StreamingStats:
         """``(estimate, bound)`` of ``np.percentile(values, q)`` (linear interpolation
         between order statistics): ``|estimate - np.percentile(values, q)| <= bound``, and
         ``bound <= PERCENTILE_RELATIVE_ERROR * |value| + PERCENTILE_ABSOLUTE_ERROR``
-        (up to rounding) while the value is below :data:`HIST_HIGH`."""
+        (up to rounding) while the value is below :data:`HIST_HIGH`.
+
+        Parameters
+        ----------
+        q : float
+            The percentile, in [0, 100].
+        """
         if self.n == 0:
             raise ValueError("no values streamed")
         h = (self.n - 1) * (q / 100)
@@ -219,7 +251,13 @@ class StreamingStats:
 
     def coarse(self, edges: np.ndarray) -> np.ndarray:
         """The counts re-binned onto ``edges`` (for a figure): each histogram bin goes
-        whole to the display bin of its middle (cut to ``[minimum, maximum]``)."""
+        whole to the display bin of its middle (cut to ``[minimum, maximum]``).
+
+        Parameters
+        ----------
+        edges : ndarray
+            The display bins' edges.
+        """
         nz = np.nonzero(self.counts)[0]
         lower, upper = np.concatenate([[0.0], _EDGES])[nz], np.concatenate([[0.0], _EDGES[1:], [math.inf]])[nz]
         mid = (np.maximum(lower, self.minimum) + np.minimum(upper, self.maximum)) / 2
@@ -237,6 +275,13 @@ class ControllerStats:
         self.shots = 0
 
     def merge(self, part: dict) -> None:
+        """Add the aggregates of one chunk (``part``: metric -> partial of :meth:`StreamingStats.partial`).
+
+        Parameters
+        ----------
+        part : dict
+            The chunk's partial aggregates, by metric.
+        """
         for k in METRICS:
             self.metrics[k].merge(part[k])
         self.censored += part["censored"][0]
@@ -369,7 +414,19 @@ class Executor(Protocol):
     order of ``items``; ``shared`` is shipped once, ``threads`` is the number of threads
     one task may use (``Function.map(..., "thread")``)."""
 
-    def map(self, fn: Callable, shared, items: Iterable) -> Iterator: ...
+    def map(self, fn: Callable, shared, items: Iterable) -> Iterator:
+        """Run ``fn`` on every item and yield the results in the order of ``items``.
+
+        Parameters
+        ----------
+        fn : callable
+            ``fn(shared, item, threads) -> result``, a module-level function (it may be sent to workers).
+        shared : object
+            What every task needs, sent once.
+        items : iterable
+            One task per item.
+        """
+        ...
 
 
 class InProcess:
@@ -380,6 +437,17 @@ class InProcess:
         self.threads = as_int(threads, "threads") if threads is not None else (os.cpu_count() or 1)
 
     def map(self, fn: Callable, shared, items: Iterable) -> Iterator:
+        """Run ``fn(shared, item, threads)`` for every item in this process; yield the results in order.
+
+        Parameters
+        ----------
+        fn : callable
+            ``fn(shared, item, threads) -> result``, a module-level function (it may be sent to workers).
+        shared : object
+            What every task needs, sent once.
+        items : iterable
+            One task per item.
+        """
         for item in items:
             yield fn(shared, item, self.threads)
 
@@ -401,6 +469,17 @@ class DaskExecutor:
         self.window = as_int(window, "window")
 
     def map(self, fn: Callable, shared, items: Iterable) -> Iterator:
+        """Run ``fn(shared, item, 1)`` for every item on the cluster, at most ``window`` tasks in flight; yield the results in the order of ``items``.
+
+        Parameters
+        ----------
+        fn : callable
+            ``fn(shared, item, threads) -> result``, a module-level function (it may be sent to workers).
+        shared : object
+            What every task needs, sent once.
+        items : iterable
+            One task per item.
+        """
         handle = self.client.scatter(shared, broadcast=True, hash=False)
         items = iter(items)
         pending = collections.deque(self.client.submit(fn, handle, item, self.threads, pure=False)
@@ -436,7 +515,15 @@ def _distributed():
 def check_scheduler(scheduler: str | None, workers: int | None = None) -> None:
     """Check the ``scheduler`` (``None``: in-process; ``"local"``: a ``LocalCluster`` of
     ``workers`` processes; else the address of a Dask scheduler) and that Dask is
-    installed when one is named; ``ValueError`` otherwise."""
+    installed when one is named; ``ValueError`` otherwise.
+
+    Parameters
+    ----------
+    scheduler : str, optional
+        ``"local"`` or a Dask scheduler's address; None for in-process.
+    workers : int, optional
+        Worker processes of ``"local"``.
+    """
     if scheduler is None:
         if workers is not None:
             raise ValueError("workers (--workers) needs the local Dask cluster: scheduler='local' (--scheduler local)")
@@ -460,7 +547,17 @@ def open_executor(scheduler: str | None = None, workers: int | None = None,
     """The executor of ``scheduler`` (see :func:`check_scheduler`), closed at the end:
     :class:`InProcess` (over ``threads``), or a :class:`DaskExecutor` on a new
     ``LocalCluster(n_workers=workers or the CPU count, threads_per_worker=1,
-    processes=True)`` or on ``distributed.Client(scheduler)``."""
+    processes=True)`` or on ``distributed.Client(scheduler)``.
+
+    Parameters
+    ----------
+    scheduler : str, optional
+        See :func:`check_scheduler`.
+    workers : int, optional
+        Worker processes of ``"local"``.
+    threads : int, optional
+        Threads of the in-process executor.
+    """
     check_scheduler(scheduler, workers)
     if scheduler is None:
         yield InProcess(threads)
@@ -513,6 +610,8 @@ class MonteCarlo:
         ``SeedSequence(seed, spawn_key=(i,))`` and is one task per controller.  The
         chunk size is part of the study: another one gives other draws.
 
+    Notes
+    -----
     The controllers' gains are the robot's (``robot.controller_defaults``: Eq. 65 for the
     paper's robot), else :data:`~casadi_manip.control.base.GENERIC_GAINS`.
     """
@@ -599,7 +698,13 @@ class MonteCarlo:
         return self._controllers[name]
 
     def initial_state(self, name: str) -> np.ndarray:
-        """``X0`` of controller ``name``: at rest at the aim, the controller state at its ``z0``."""
+        """``X0`` of controller ``name``: at rest at the aim, the controller state at its ``z0``.
+
+        Parameters
+        ----------
+        name : str
+            A controller of the study.
+        """
         return np.concatenate([interleave(self.q_aim, np.zeros(self.robot.n_dof)), self._controller(name)[0].z0])
 
     def rollout(self, name: str) -> ca.Function:
@@ -609,6 +714,11 @@ class MonteCarlo:
 
         The step is :func:`~casadi_manip.simulate.closed_loop.closed_loop_rhs` under RK4,
         with the controller's nominal ``p0`` as its ``p_controller``.
+
+        Parameters
+        ----------
+        name : str
+            A controller of the study.
         """
         robot = self.robot
         ctrl, F_guess = self._controller(name)
@@ -663,7 +773,15 @@ class MonteCarlo:
         """The plant's ``p`` with body ``i`` scaled by ``a_i = mass_scale[i]`` (the whole
         body: mass and inertia) and its rotational inertia about the centre of mass
         further by ``b_i = inertia_scale[i]``: ``m' = a m``, ``c' = c``, ``I_c' = a b I_c``.
-        Both factors must be positive; with all ones it is the nominal ``p``."""
+        Both factors must be positive; with all ones it is the nominal ``p``.
+
+        Parameters
+        ----------
+        mass_scale : array_like, shape (n_bodies,)
+            The factors ``a`` of the bodies.
+        inertia_scale : array_like, shape (n_bodies,)
+            The factors ``b`` of their rotational inertias.
+        """
         nb = self.n_bodies
         a, b = as_vector(mass_scale, nb, "mass_scale"), as_vector(inertia_scale, nb, "inertia_scale")
         if np.any(a <= 0) or np.any(b <= 0):
@@ -672,7 +790,17 @@ class MonteCarlo:
 
     def draw_chunk(self, index: int, seed: int, runs: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(P, mass_scale, inertia_scale)`` of chunk ``index``: its first ``runs``
-        (default :attr:`chunk`) draws, from ``SeedSequence(seed, spawn_key=(index,))``."""
+        (default :attr:`chunk`) draws, from ``SeedSequence(seed, spawn_key=(index,))``.
+
+        Parameters
+        ----------
+        index : int
+            The chunk.
+        seed : int
+            Random seed.
+        runs : int, optional
+            Draws of the chunk; default :attr:`chunk`.
+        """
         index = as_int(index, "index", minimum=0)
         runs = self.chunk if runs is None else as_int(runs, "runs")
         if runs > self.chunk:
@@ -683,7 +811,15 @@ class MonteCarlo:
         """``(P, mass_scale, inertia_scale)``: the draws ``(n_params, runs)`` and the factors
         ``a, b`` of each run ``(runs, n_bodies)``, chunk after chunk: exactly the draws
         of :meth:`run` with the same ``runs`` and ``seed``.  Sequential within a chunk:
-        the shots of a run, then its ``2 n_bodies`` scale factors."""
+        the shots of a run, then its ``2 n_bodies`` scale factors.
+
+        Parameters
+        ----------
+        runs : int
+            Number of draws.
+        seed : int
+            Random seed: same seed, same draws.
+        """
         runs = as_int(runs, "runs")
         seed = _seed(seed)
         parts = [self._draw.chunk_draws(seed, i, min(self.chunk, runs - i * self.chunk))
@@ -691,7 +827,15 @@ class MonteCarlo:
         return tuple(np.concatenate(x, axis=axis) for x, axis in zip(zip(*parts), (1, 0, 0)))
 
     def draw(self, runs: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
-        """``(P, shot_times)``: parameters ``(n_params, runs)`` and shot times ``(runs, n_shots)``."""
+        """``(P, shot_times)``: parameters ``(n_params, runs)`` and shot times ``(runs, n_shots)``.
+
+        Parameters
+        ----------
+        runs : int
+            Number of draws.
+        seed : int
+            Random seed: same seed, same draws.
+        """
         P, _, _ = self.draw_scales(runs, seed)
         return P, P[0:self.distribution.n_shots].T.copy()
 
@@ -699,7 +843,15 @@ class MonteCarlo:
     def memory_needed(self, runs: int, *, keep_runs: bool = False) -> int:
         """Bytes of bookkeeping :meth:`run` needs for ``runs`` draws on the client: the
         streamed aggregates and the arrays of one chunk in flight (independent of
-        ``runs``), plus, with ``keep_runs``, every run's draw and metrics."""
+        ``runs``), plus, with ``keep_runs``, every run's draw and metrics.
+
+        Parameters
+        ----------
+        runs : int
+            Number of draws.
+        keep_runs : bool
+            Every run kept as well.
+        """
         runs = as_int(runs, "runs")
         S, nc = self.distribution.n_shots, len(self.controllers)
         state = nc * (len(METRICS) * StreamingStats().nbytes + 16)
@@ -711,7 +863,15 @@ class MonteCarlo:
 
     def check_memory(self, runs: int, *, keep_runs: bool = False) -> int:
         """:meth:`memory_needed`, refused (``ValueError`` naming ``runs``/``--runs`` and the
-        memory) when it exceeds half the memory available."""
+        memory) when it exceeds half the memory available.
+
+        Parameters
+        ----------
+        runs : int
+            Number of draws.
+        keep_runs : bool
+            Every run kept as well.
+        """
         need = self.memory_needed(runs, keep_runs=keep_runs)
         hint = ("keep_runs keeps every run: without it the summary streams, in memory that does not grow with the "
                 "runs" if keep_runs else "use smaller chunks")
@@ -719,14 +879,24 @@ class MonteCarlo:
         return need
 
     def spec(self, runs: int, seed: int, *, keep_runs: bool = False) -> _Spec:
-        """What a task needs (compiles the rollouts on first use)."""
+        """What a task needs (compiles the rollouts on first use).
+
+        Parameters
+        ----------
+        runs : int
+            Number of draws.
+        seed : int
+            Random seed: same seed, same draws.
+        keep_runs : bool
+            Every run kept as well.
+        """
         self.compiled()
         token, texts = self._library
         return _Spec(self._draw, as_int(runs, "runs"), _seed(seed), self.n_steps, self.band,
                      {c: self.initial_state(c) for c in self.controllers}, token, texts, bool(keep_runs))
 
     def run(self, runs: int, seed: int = 0, *, executor: Executor | None = None, threads: int | None = None,
-            progress: Callable[[str], None] | None = None, keep_runs: bool = False) -> dict:
+            progress=False, keep_runs: bool = False) -> dict:
         """Simulate ``runs`` draws with every controller and stream the metrics.
 
         One task per controller and chunk goes through ``executor`` (default
@@ -737,9 +907,32 @@ class MonteCarlo:
         against the memory available) also returns every run: ``"P"``, ``"shot_times"``,
         ``"mass_scale"``, ``"inertia_scale"`` and ``"controllers": {name: shot_metrics}``
         with ``ee_max_mm`` and ``pointing_max_mrad``.
+
+        Parameters
+        ----------
+        runs : int
+            Number of draws, each simulated with every controller.
+        seed : int
+            Random seed: same seed, same draws and same summary.
+        executor : Executor, optional
+            Where the chunks run (default :class:`InProcess`).
+        threads : int, optional
+            Threads of the default in-process executor (not with ``executor``).
+        progress : bool or tqdm
+            A progress bar over the runs on stderr (``casadi_manip._progress``), with the
+            time left as the runs go: False (default) shows nothing, True a bar when stderr
+            is a terminal.
+        keep_runs : bool
+            Also return every run (a debugging aid).
+
+        Returns
+        -------
+        dict
+            See above.
         """
         runs = as_int(runs, "runs")
         seed = _seed(seed)
+        is_enabled(progress)
         if executor is not None and threads is not None:
             raise ValueError("give executor or threads, not both (threads sets the in-process executor)")
         self.check_memory(runs, keep_runs=keep_runs)
@@ -749,14 +942,13 @@ class MonteCarlo:
         kept: dict[str, list] = {name: [] for name in self.controllers}
         tasks = ((name, i) for name in self.controllers for i in range(spec.n_chunks))
         start = time.perf_counter()
-        total, done = runs * len(self.controllers), 0
-        for (name, i), part, per_run in executor.map(_chunk_task, spec, tasks):
-            aggregates[name].merge(part)
-            if keep_runs:
-                kept[name].append(per_run)
-            done += min(runs, (i + 1) * self.chunk) - i * self.chunk
-            if progress:
-                progress(_bar(done, total, name, time.perf_counter() - start))
+        with bar_for(progress, runs * len(self.controllers), desc="Monte Carlo", unit="run") as bar:
+            for (name, i), part, per_run in executor.map(_chunk_task, spec, tasks):
+                aggregates[name].merge(part)
+                if keep_runs:
+                    kept[name].append(per_run)
+                bar.set_postfix_str(name, refresh=False)
+                bar.update(min(runs, (i + 1) * self.chunk) - i * self.chunk)
         out = {"aggregates": aggregates, "robot": _robot_label(self.robot), "q_aim": self.q_aim.tolist(),
                "runs": runs, "seed": seed, "chunk": self.chunk, "seconds": time.perf_counter() - start}
         if keep_runs:
@@ -779,13 +971,6 @@ def _seed(seed) -> int:
     return int(seed)
 
 
-def _bar(done: int, total: int, name: str, seconds: float, width: int = 30) -> str:
-    """The progress line, with the time left at the rate measured so far on this machine."""
-    filled = int(width * done / total)
-    left = f", about {seconds / done * (total - done):.0f} s left" if 0 < done < total else ""
-    return f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{total} runs ({name}) {seconds:5.1f} s{left}  "
-
-
 #: summary key -> streamed metric, for the p95 entries.
 _P95_KEYS = {"ee_error_mm_p95": "ee_mm", "pointing_error_mrad_p95": "pointing_mrad",
              "settling_time_s_p95": "settling_s", "ee_max_mm_p95": "ee_max_mm",
@@ -799,7 +984,17 @@ def summarize(raw: dict, runs: int, seed: int) -> dict:
     Means are exact (correctly rounded); each p95 comes from the histogram and its bound
     is in ``summary["percentiles"]["bounds"][controller][key]``: ``|p95 - np.percentile(
     values, 95)| <= bound``.  Everything but ``simulation_seconds`` is a function of the
-    study, ``runs`` and ``seed`` alone."""
+    study, ``runs`` and ``seed`` alone.
+
+    Parameters
+    ----------
+    raw : dict
+        The output of :meth:`MonteCarlo.run`.
+    runs : int
+        Number of draws.
+    seed : int
+        Random seed.
+    """
     ctrls, bounds = {}, {}
     for name, agg in raw["aggregates"].items():
         m = agg.metrics
@@ -876,11 +1071,6 @@ def _boxes(path, stats: dict[str, StreamingStats], ylabel: str, title: str) -> N
     _save(fig, ax, path, title)
 
 
-def _stderr(msg: str) -> None:
-    sys.stderr.write(msg)
-    sys.stderr.flush()
-
-
 def _report_md(summary: dict, mc: MonteCarlo) -> str:
     rows = []
     for name, s in summary["controllers"].items():
@@ -923,7 +1113,7 @@ def _report_md(summary: dict, mc: MonteCarlo) -> str:
         f"**{best_ee}**."), ""])
 
 
-def run_study(out, runs: int, seed: int, *, progress: Callable[[str], None] | None = _stderr,
+def run_study(out, runs: int, seed: int, *, progress=False,
               scheduler: str | None = None, workers: int | None = None, executor: Executor | None = None,
               **options) -> dict:
     """Run the Monte Carlo and write ``summary.json``, histograms, box plots and ``report.md``.
@@ -935,8 +1125,33 @@ def run_study(out, runs: int, seed: int, *, progress: Callable[[str], None] | No
     argument, the memory and the output folder are checked, and the cluster is reached,
     before anything is compiled (``ValueError``); the folder is written all or nothing
     and, on success, replaces ``out`` as a whole (what it held before is gone:
-    :func:`casadi_manip._output.output_folder`).  The progress line gives the time left,
-    measured from the chunks done (no estimate is made before the first one).
+    :func:`casadi_manip._output.output_folder`).
+
+    Parameters
+    ----------
+    out : str or Path
+        The output folder.
+    runs : int
+        Number of draws, each simulated with every controller.
+    seed : int
+        Random seed: same seed, same summary.
+    progress : bool or tqdm
+        False (default) is quiet; True prints what is being done on stderr and shows a
+        progress bar over the runs there when stderr is a terminal, with the time left
+        measured from the chunks done (``casadi_manip._progress``).
+    scheduler : str, optional
+        ``"local"`` or a Dask scheduler's address (:func:`open_executor`).
+    workers : int, optional
+        Worker processes of ``scheduler="local"``.
+    executor : Executor, optional
+        An executor already open, instead of ``scheduler``.
+    **options
+        The fields of :class:`MonteCarlo`.
+
+    Returns
+    -------
+    dict
+        The summary written to ``summary.json`` (:func:`summarize`).
     """
     import json
 
@@ -945,6 +1160,7 @@ def run_study(out, runs: int, seed: int, *, progress: Callable[[str], None] | No
     check_output_folder(out, "out")
     runs = as_int(runs, "runs")
     seed = _seed(seed)
+    is_enabled(progress)
     unknown = sorted(set(options) - {f.name for f in dataclasses.fields(MonteCarlo)})
     if unknown:
         raise ValueError(f"unknown Monte Carlo option(s) {unknown}")
@@ -955,14 +1171,9 @@ def run_study(out, runs: int, seed: int, *, progress: Callable[[str], None] | No
     mc.check_memory(runs)
     opened = contextlib.nullcontext(executor) if executor is not None else open_executor(scheduler, workers)
     with opened as ex, output_folder(out) as tmp:  # reach the cluster before creating the folder
-        if progress:
-            progress(f"compiling {len(mc.controllers)} rollouts (cached after the first run) ...\n")
+        note(f"compiling {len(mc.controllers)} rollouts (cached after the first run) ...", progress)
         mc.compiled()
-        try:
-            raw = mc.run(runs, seed, executor=ex, progress=progress)
-        finally:  # end the progress line, also when interrupted
-            if progress:
-                progress("\n")
+        raw = mc.run(runs, seed, executor=ex, progress=progress)
         summary = summarize(raw, runs, seed)
         stats = {metric: {n: agg.metrics[metric] for n, agg in raw["aggregates"].items()}
                  for metric in ("ee_mm", "pointing_mrad")}

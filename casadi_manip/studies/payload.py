@@ -38,13 +38,13 @@ from __future__ import annotations
 import dataclasses
 import os
 import time
-from collections.abc import Callable
 
 import casadi as ca
 import numpy as np
 
 from .._budget import check_memory
 from .._checks import as_int, as_positive
+from .._progress import bar_for, is_enabled, note
 from ..codegen import compile_functions
 from ..codegen.generate import rollout_memory
 from ..control import make_controller
@@ -402,13 +402,34 @@ class PayloadStudy:
                                 "every run's errors are kept for the percentiles; use fewer runs or a larger dt"))
 
     def monte_carlo(self, runs: int, seed: int = 0, *, threads: int | None = None, chunk: int = 100,
-                    progress: Callable[[str], None] | None = None) -> dict:
+                    progress=False) -> dict:
         """``runs`` payload errors ``delta ~ U(-0.5, 0.5)`` (constant along each run), each
         simulated with every controller.  Returns ``delta`` and, per controller, the RMS
         and the maximum over each run of the tool error [mm] (``tool_rms_mm``,
-        ``tool_max_mm``) and of the joint error norm (``joint_rms``), and ``seconds``."""
+        ``tool_max_mm``) and of the joint error norm (``joint_rms``), and ``seconds``.
+
+        Parameters
+        ----------
+        runs : int
+            Number of payload errors drawn, each run with every controller.
+        seed : int
+            Random seed of the draws.
+        threads : int, optional
+            Threads of the mapped rollouts (default: the CPU count).
+        chunk : int
+            Runs per mapped call.
+        progress : bool or tqdm
+            A progress bar over the runs on stderr (``casadi_manip._progress``): False
+            (default) shows nothing, True a bar when stderr is a terminal.
+
+        Returns
+        -------
+        dict
+            See above.
+        """
         runs = as_int(runs, "runs")
         chunk = as_int(chunk, "chunk")
+        is_enabled(progress)
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
         threads = as_int(threads, "threads") if threads is not None else (os.cpu_count() or 1)
@@ -418,27 +439,35 @@ class PayloadStudy:
         P = np.column_stack([self.drawn(d) for d in delta])
         out = {"delta": delta, "controllers": {}}
         start = time.perf_counter()
-        for name in self.controllers:
-            X0 = self.initial_state(name)
-            E = np.empty((2, runs, self.n_steps))
-            mapped: dict[int, ca.Function] = {}
-            for lo in range(0, runs, chunk):
-                hi = min(runs, lo + chunk)
-                m = hi - lo
-                if m not in mapped:
-                    mapped[m] = compiled[name][1].map(m, "thread", threads)
-                Em = mapped[m](np.repeat(X0[:, None], m, axis=1), P[:, lo:hi])
-                E[:, lo:hi] = np.array(Em).reshape(2, m, self.n_steps)
-                if progress:
-                    progress(f"\r{name}: {hi}/{runs} runs, {time.perf_counter() - start:5.1f} s")
-            if not np.all(np.isfinite(E)):
-                bad = int(np.argmax(~np.all(np.isfinite(E), axis=(0, 2))))
-                raise RuntimeError(f"{name}: run {bad} (payload error {delta[bad]:+.3f}) diverged")
-            out["controllers"][name] = {"tool_rms_mm": np.sqrt(np.mean(E[0] ** 2, axis=1)),
-                                        "tool_max_mm": E[0].max(axis=1),
-                                        "joint_rms": np.sqrt(np.mean(E[1] ** 2, axis=1))}
+        with bar_for(progress, runs * len(self.controllers), desc="payload Monte Carlo", unit="run") as bar:
+            for name in self.controllers:
+                bar.set_postfix_str(name, refresh=False)
+                out["controllers"][name] = self._monte_carlo_runs(name, compiled[name][1], P, delta, chunk, threads,
+                                                                  bar)
         out["seconds"] = time.perf_counter() - start
         return out
+
+    def _monte_carlo_runs(self, name: str, rollout: ca.Function, P: np.ndarray, delta: np.ndarray, chunk: int,
+                          threads: int, bar) -> dict:
+        """The runs of one controller for :meth:`monte_carlo`, ``chunk`` per mapped call,
+        ``bar`` advanced by each chunk."""
+        runs = delta.size
+        X0 = self.initial_state(name)
+        E = np.empty((2, runs, self.n_steps))
+        mapped: dict[int, ca.Function] = {}
+        for lo in range(0, runs, chunk):
+            hi = min(runs, lo + chunk)
+            m = hi - lo
+            if m not in mapped:
+                mapped[m] = rollout.map(m, "thread", threads)
+            Em = mapped[m](np.repeat(X0[:, None], m, axis=1), P[:, lo:hi])
+            E[:, lo:hi] = np.array(Em).reshape(2, m, self.n_steps)
+            bar.update(m)
+        if not np.all(np.isfinite(E)):
+            bad = int(np.argmax(~np.all(np.isfinite(E), axis=(0, 2))))
+            raise RuntimeError(f"{name}: run {bad} (payload error {delta[bad]:+.3f}) diverged")
+        return {"tool_rms_mm": np.sqrt(np.mean(E[0] ** 2, axis=1)), "tool_max_mm": E[0].max(axis=1),
+                "joint_rms": np.sqrt(np.mean(E[1] ** 2, axis=1))}
 
 
 # --------------------------------------------------------------------- summary and report
@@ -564,13 +593,33 @@ def _report_md(study: PayloadStudy, summary: dict) -> str:
     return "\n".join(lines)
 
 
-def run_study(out, runs: int = 300, seed: int = 0, *, progress: Callable[[str], None] | None = None,
-              **options) -> dict:
+def run_study(out, runs: int = 300, seed: int = 0, *, progress=False, **options) -> dict:
     """Run the three scenarios and the Monte Carlo; write ``report.md``, ``summary.json``
     and the figures into ``out`` (all or nothing; on success the folder is replaced as a
     whole, so what it held before is gone: :func:`casadi_manip._output.output_folder`).
     ``options`` are those of :class:`PayloadStudy`; every argument, ``out`` and the memory
-    are checked before anything is compiled."""
+    are checked before anything is compiled.
+
+    Parameters
+    ----------
+    out : str or Path
+        The output folder.
+    runs : int
+        Monte Carlo draws, each run with every controller.
+    seed : int
+        Random seed of the Monte Carlo.
+    progress : bool or tqdm
+        False (default) is quiet; True prints what is being done on stderr and shows a
+        progress bar over the Monte Carlo runs there when stderr is a terminal
+        (``casadi_manip._progress``).
+    **options
+        The fields of :class:`PayloadStudy`.
+
+    Returns
+    -------
+    dict
+        The summary written to ``summary.json``.
+    """
     import json
 
     from .._output import check_output_folder, output_folder
@@ -580,29 +629,26 @@ def run_study(out, runs: int = 300, seed: int = 0, *, progress: Callable[[str], 
     runs = as_int(runs, "runs")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+    is_enabled(progress)
     unknown = sorted(set(options) - {f.name for f in dataclasses.fields(PayloadStudy)})
     if unknown:
         raise ValueError(f"unknown payload-study option(s) {unknown}")
     study = PayloadStudy(**options)
     study.check_memory(runs)
     with output_folder(out) as tmp:
-        if progress:
-            progress(f"compiling {len(study.controllers)} rollouts (cached after the first run) ...\n")
+        note(f"compiling {len(study.controllers)} rollouts (cached after the first run) ...", progress)
         study.compiled()
         sub = study.subspace()
         summary = {"robot": _robot_label(study.robot), "payload_body": study.body,
                    "payload_mass_kg": float(study.direction[10 * study.body]),
                    "subspace": {k: int(sub[k]) for k in ("rank_Y", "rank_J", "rank_YJ", "confounded")},
                    "scenarios": {}}
+        note(f"running the {len(SCENARIOS)} scenarios ({', '.join(SCENARIOS)}) ...", progress)
         for key in SCENARIOS:
             res = study.scenario(key)
             summary["scenarios"][key] = scenario_summary(study, key, res)
             _scenario_figure(tmp / f"payload_{key}.png", study, key, res)
-        try:
-            mc = study.monte_carlo(runs, seed, progress=progress)
-        finally:  # end the progress line, also when interrupted
-            if progress:
-                progress("\n")
+        mc = study.monte_carlo(runs, seed, progress=progress)
         summary["monte_carlo"] = {"runs": runs, "seed": int(seed), "seconds": mc["seconds"],
                                   "controllers": monte_carlo_summary(mc)}
         samples = {n: m["tool_rms_mm"] for n, m in mc["controllers"].items()}
