@@ -42,11 +42,11 @@ def add_parser(sub) -> None:
                                    "q0 = the robot's home configuration (the recovered Eq. 39 point "
                                    "0 0.45 0.45 0.45 for the paper's robot), qd0 = 0 and u0 = G(q0).")
     c.add_argument("--q0", nargs="+", type=vector("--q0"), help="joint positions [rad or m] (default: the robot's home configuration, see above)")
-    c.add_argument("--qd0", nargs="+", type=vector("--qd0"), help="joint rates (default 0)")
+    c.add_argument("--qd0", nargs="+", type=vector("--qd0"), help="joint rates (default: 0)")
     c.add_argument("--u0", nargs="+", type=vector("--u0"),
                    help="joint torques (default G(q0), an equilibrium; the paper's Eq. 39 uses 0)")
     c.add_argument("--tol", type=nonnegative_float("--tol"), default=None,
-                   help="rank tolerance (default sigma_max * max(n, n m) * eps, numpy's matrix_rank rule)")
+                   help="rank tolerance (default: sigma_max * max(n, n m) * eps, numpy's matrix_rank rule)")
     c.add_argument("--horizon", type=positive_float("--horizon"), default=1.0,
                    help="horizon T of the finite-horizon controllability Gramian [s]")
     c.add_argument("--speed-scale", type=positive_float("--speed-scale"), default=DEFAULT_SPEED_SCALE,

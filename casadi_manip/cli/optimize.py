@@ -91,14 +91,16 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                     "Joint bounds: the URDF limits where given, else [-pi, pi] rad (revolute) and [-1, 1] m "
                     "(prismatic); the paper's robot: rail [-2, 2] rad, arm [-pi, pi] rad.")
     p.add_argument("--out", default="results/optimize", help="output folder")
-    p.add_argument("--objective", default="min_time", choices=list(OBJECTIVES))
+    p.add_argument("--objective", default="min_time", choices=list(OBJECTIVES),
+                   help="min_time: the shortest move within the torque limit; min_effort: the least integral of "
+                        "|tau|^2 over a fixed --duration")
     p.add_argument("--torque-limit", nargs="+", type=vector("--torque-limit"), default=None,
                    help="|tau_i| bound [N m or N]: one number for every joint or one per joint (default: the "
                         f"URDF effort limits where given, else {DEFAULT_TORQUE_LIMIT:g})")
     p.add_argument("--N", type=integer("--N"), default=50,
                    help="shooting intervals (>= 2; the memory of the problem is estimated and checked first)")
     p.add_argument("--duration", type=positive_float("--duration"), default=None,
-                   help="fixed duration of a min_effort move [s] (default 1)")
+                   help="fixed duration of a min_effort move [s] (default: 1)")
     p.add_argument("--hessian", default="exact", choices=["exact", "limited-memory"],
                    help="IPOPT's Hessian: exact or L-BFGS (cheaper iterations and less memory, often faster for "
                         "many joints)")
