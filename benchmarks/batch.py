@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import tempfile
 from pathlib import Path
@@ -11,16 +12,19 @@ import casadi as ca
 from casadi_manip.codegen.compiler import STRICT_FLAGS, find_compiler
 from casadi_manip.codegen.generate import generate_c, lean
 
+CHUNK = 1000  #: states per chunk
+
 _MAIN = r"""
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
 #include "batch_model.h"
-#define REPEATS 9
+#define REPEATS 21
 #define N %N%
 #define THREADS %THREADS%
-#define CHUNK (N / THREADS)
+#define CHUNK %CHUNK%
+#define CHUNKS (N / CHUNK)
 static double now(void) { struct timespec t; clock_gettime(CLOCK_MONOTONIC, &t); return t.tv_sec + 1e-9 * t.tv_nsec; }
 static int cmp(const void* a, const void* b) { double x = *(const double*)a, y = *(const double*)b; return (x > y) - (x < y); }
 /* One chunk of CHUNK states on one thread, with its own cache-line-aligned work array:
@@ -47,11 +51,11 @@ int main(void) {
   memset(out, 0, sizeof(double) * 4 * N);
   for (r = 0; r < REPEATS; ++r) {
     double t0 = now();
-    for (c = 0; c < THREADS; ++c) chunk(in, out, c);
+    for (c = 0; c < CHUNKS; ++c) chunk(in, out, c);
     serial[r] = now() - t0;
     t0 = now();
-#pragma omp parallel for schedule(static, 1) num_threads(THREADS)
-    for (c = 0; c < THREADS; ++c) chunk(in, out, c);
+#pragma omp parallel for schedule(dynamic, 1) num_threads(THREADS)
+    for (c = 0; c < CHUNKS; ++c) chunk(in, out, c);
     parallel[r] = now() - t0;
   }
   qsort(serial, REPEATS, sizeof(double), cmp);
@@ -62,23 +66,30 @@ int main(void) {
 """
 
 
-def batch_seconds(fd: ca.Function, n: int, threads: int) -> dict[str, float]:
-    """Median seconds to evaluate ``fd`` on ``n`` states in generated C: ``threads``
-    chunks one after the other, and the same chunks on ``threads`` OpenMP threads.
+def batch_seconds(fd: ca.Function, n: int, threads: int, chunk_size: int = CHUNK) -> dict[str, float]:
+    """Median seconds to evaluate ``fd`` on ``n`` states in generated C: chunks of
+    ``chunk_size`` states one after the other, and the same chunks handed out to
+    ``threads`` OpenMP threads one at a time (``schedule(dynamic, 1)``).
 
-    Each chunk is one ``Function.map(n/threads, "serial")`` call: one call per item,
-    as the map itself, would give every item its own work array and not scale.
+    Each chunk is one ``Function.map(chunk_size, "serial")`` call: one call per item, as
+    the map itself, would give every item its own work array and not scale.  Small
+    chunks dealt out dynamically keep both cores busy when one of them is shared with
+    another process; a chunk of 1000 states (about 0.1 ms) makes the handing out
+    negligible.
     """
-    if n % threads:
-        raise ValueError("n must be a multiple of threads")
-    chunk = lean(fd).map(n // threads, "serial")
+    if n % chunk_size:
+        raise ValueError("n must be a multiple of chunk_size")
+    chunk = lean(fd).map(chunk_size, "serial")
     with tempfile.TemporaryDirectory() as tmp:
         c_file, _ = generate_c([chunk], "batch_model", tmp)
         src = Path(tmp, "main.c")
-        src.write_text(_MAIN.replace("%N%", str(n)).replace("%THREADS%", str(threads))
+        src.write_text(_MAIN.replace("%N%", str(n)).replace("%THREADS%", str(threads)).replace("%CHUNK%", str(chunk_size))
                        .replace("%CHUNKFN%", chunk.name()).replace("%%", "%"))
         exe = Path(tmp, "batch")
         subprocess.run([find_compiler(), *STRICT_FLAGS, "-fopenmp", "-o", str(exe), str(src), str(c_file), "-lm"],
                        check=True, capture_output=True, text=True)
-        out = subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout
+        # A thread done with its chunks sleeps instead of spinning at the end of the parallel loop:
+        # on a shared machine a spinning thread takes the core from the one still working.
+        env = dict(os.environ, OMP_WAIT_POLICY="PASSIVE")
+        out = subprocess.run([str(exe)], check=True, capture_output=True, text=True, env=env).stdout
     return {label: float(seconds) for label, seconds in (line.split() for line in out.strip().splitlines())}

@@ -21,6 +21,7 @@ import argparse
 import json
 import os
 import platform
+import statistics
 import sys
 from pathlib import Path
 
@@ -44,6 +45,11 @@ TARGETS = {  # (suite, case) -> (bound, unit), from the issue: at most a time, a
     ("per_call", "adaptive controller C loop"): (300e-9, "s"),
     ("per_call", "forward_dynamics compiled (Python)"): (1.5e-6, "s"),
     ("closed_loop_1s", "compiled RK4 rollout (C loop)"): (0.3e-3, "s"),
+    **{("closed_loop_1s", f"sampled-data rollout (zoh), {p} plant (C loop)"): (0.3e-3, "s")
+       for p in ("RK4", "RK3", "midpoint")},
+    ("closed_loop_1s", "chain 7: compiled RK4 rollout (C loop)"): (1e-3, "s"),
+    **{("closed_loop_1s", f"chain 7: sampled-data rollout (zoh), {p} plant (C loop)"): (1e-3, "s")
+       for p in ("RK4", "RK3", "midpoint")},
     ("batch_100k", "generated C, OpenMP"): (20e6, "evaluations/s"),
     ("montecarlo", "10,000 closed-loop 1-s runs, compiled rollout, threads"): (10.0, "s"),
 }
@@ -124,34 +130,93 @@ def per_call(robot, rows, quick):
                          f"{name} Pinocchio (Python bindings)", pt / comp))
 
 
-def closed_loop(robot, rows, quick):
+#: The rollouts the closed-loop suite times: row label -> ClosedLoop.rollout keywords (parameters bound).
+ROLLOUTS = {
+    "compiled RK4 rollout": {},
+    "sampled-data rollout (zoh), RK4 plant": {"sampling": "zoh"},
+    "sampled-data rollout (zoh), RK3 plant": {"sampling": "zoh", "plant_scheme": "rk3"},
+    "sampled-data rollout (zoh), midpoint plant": {"sampling": "zoh", "plant_scheme": "midpoint"},
+}
+CLOSED_LOOP_ROUNDS = 5  #: interleaved rounds of the rollouts' C loops (each a median of 15 repeats)
+
+
+def _closed_loops() -> dict:
+    """``key -> (ClosedLoop, X0, row prefix, C-loop calls per repeat)``: the adaptive law on the
+    paper's robot (Section 4's last scenario) and on the 7-joint chain of the scaling suite (its
+    home reference, no wrench)."""
     from casadi_manip.codegen.bundle import bundle_closed_loop
 
-    _, loop = bundle_closed_loop(robot.model, "adaptive")
-    X0 = loop.initial_state(Q0_EQ62, np.zeros(4))
-    # The deployed case: the parameters bound as constants (ClosedLoop.rollout(parameters="nominal")).
-    rollout = loop.rollout(1000, parameters="nominal")
-    fast = build_fast_module([Method(rollout, ("X0", "t0", "h"))], stem="bench_rollout")
-    repeats = 3 if quick else 7
-    cv = once_seconds(lambda: loop.run(Q0_EQ62, np.zeros(4)), repeats)
-    rows.append(("closed_loop_1s", "CasADi cvodes (rtol 1e-12)", cv, "s", None, None))
-    cv8 = once_seconds(lambda: loop.run(Q0_EQ62, np.zeros(4), rtol=1e-8, atol=1e-8), repeats)
-    rows.append(("closed_loop_1s", "CasADi cvodes (rtol 1e-8)", cv8, "s", "CasADi cvodes (rtol 1e-12)", cv / cv8))
+    _, paper = bundle_closed_loop("consistent", "adaptive")
+    _, seven = bundle_closed_loop(scaling.chain(7), "adaptive")
+    return {4: (paper, paper.initial_state(Q0_EQ62, np.zeros(4)), "", 60),
+            7: (seven, seven.initial_state(seven.plant.q_home, np.zeros(7)), "chain 7: ", 15)}
+
+
+def _plant_states(result) -> np.ndarray:
+    """The interleaved plant states ``(n_state, samples)`` of a SimulationResult after t = 0."""
+    n = result.q.shape[1]
+    return np.stack([result.q[1:], result.qd[1:]], axis=2).reshape(-1, 2 * n).T
+
+
+def _closed_loop_rows(rows: list, loop, X0: np.ndarray, prefix: str, timed: dict, repeats: int) -> None:
+    """The rows of one closed loop: cvodes (rtol 1e-12, the baseline), each rollout's C-loop time
+    (``timed``: label -> (seconds, Function)) and its largest joint error against cvodes of the
+    same loop (the continuous one, or the sampled-data one for a zoh rollout), and the gap
+    between the sampled-data and the continuous loop."""
+    from .sampled import max_joint_error, sampled_data_cvodes
+
+    ns = loop.plant.n_state
+    q0, qd0 = X0[0:ns:2], X0[1:ns:2]
+    base = f"{prefix}CasADi cvodes (rtol 1e-12)"
+    cv = once_seconds(lambda: loop.run(q0, qd0), repeats)
+    rows.append(("closed_loop_1s", base, cv, "s", None, None))
+    continuous, sampled = _plant_states(loop.run(q0, qd0)), sampled_data_cvodes(loop, X0, 1000, 1e-3)
+    for label, (seconds, f) in timed.items():
+        rows.append(("closed_loop_1s", f"{prefix}{label} (C loop)", seconds, "s", base, cv / seconds))
+        ref, against = (continuous, "cvodes") if label == "compiled RK4 rollout" else \
+            (sampled, "cvodes of the sampled-data loop")
+        rows.append(("closed_loop_1s", f"{prefix}{label}: max joint error vs {against} [rad]",
+                     max_joint_error(np.array(f(X0, 0.0, 1e-3)), ref, ns), "-", None, None))
+    gap = f"{prefix}sampled-data vs continuous loop (both cvodes): max joint error [rad]"
+    rows.append(("closed_loop_1s", gap, max_joint_error(sampled, continuous, ns), "-", None, None))
+
+
+def closed_loop(robot, rows, quick):
+    """The 1-s closed loop at 1 kHz on the paper's robot (4 joints, Section 4's last scenario) and
+    on the 7-joint chain: cvodes, the continuous RK4 rollout (the controller in every stage) and
+    the sampled-data rollouts (the controller once per sample, its torque held), timed in C in
+    interleaved rounds; the largest joint error of each against cvodes of the same loop."""
+    loops = _closed_loops()
+    repeats, rounds = (3, 2) if quick else (7, CLOSED_LOOP_ROUNDS)
+    fns = {(dof, label): loop.rollout(1000, parameters="nominal", **options)
+           for dof, (loop, *_) in loops.items() for label, options in ROLLOUTS.items()}
+    names = {key: f"rollout{key[0]}_{i % len(ROLLOUTS)}" for i, key in enumerate(fns)}
+    cases = [(ca.Function(f"{names[key]}_r{k}", f.mx_in(), f.call(f.mx_in())),
+              [loops[key[0]][1], np.array([0.0]), np.array([1e-3])], max(2, loops[key[0]][3] // (4 if quick else 1)))
+             for k in range(rounds) for key, f in fns.items()]
+    by_round = c_loop_seconds(cases)
+    c_loop = {key: statistics.median(by_round[f"{name}_r{k}"] for k in range(rounds)) for key, name in names.items()}
+    for dof, (loop, X0, prefix, _) in loops.items():
+        _closed_loop_rows(rows, loop, X0, prefix, {label: (c_loop[dof, label], fns[dof, label]) for label in ROLLOUTS},
+                          repeats)
+    loop, X0, _, _ = loops[4]
+    base = "CasADi cvodes (rtol 1e-12)"
+    cv = next(r[2] for r in rows if r[1] == base)
+    q0, qd0 = X0[0:loop.plant.n_state:2], X0[1:loop.plant.n_state:2]
+    cv8 = once_seconds(lambda: loop.run(q0, qd0, rtol=1e-8, atol=1e-8), repeats)
+    rows.append(("closed_loop_1s", "CasADi cvodes (rtol 1e-8)", cv8, "s", base, cv / cv8))
+    fast = build_fast_module([Method(fns[4, "compiled RK4 rollout"], ("X0", "t0", "h"))], stem="bench_rollout")
     py = per_call_seconds(lambda: fast.closed_loop_rollout(X0, 0.0, 1e-3), 5 if quick else 50)
-    rows.append(("closed_loop_1s", "compiled RK4 rollout (Python)", py, "s", "CasADi cvodes (rtol 1e-12)", cv / py))
-    c = c_loop_seconds([(rollout, [X0, np.array([0.0]), np.array([1e-3])], 50 if quick else 500)])
-    cl = c["closed_loop_rollout"]
-    rows.append(("closed_loop_1s", "compiled RK4 rollout (C loop)", cl, "s", "CasADi cvodes (rtol 1e-12)", cv / cl))
+    rows.append(("closed_loop_1s", "compiled RK4 rollout (Python)", py, "s", base, cv / py))
     pin = _pinocchio()
     if pin is not None:
         model, data = pin.pinocchio_model(robot)
+        cl = c_loop[4, "compiled RK4 rollout"]
         sp = once_seconds(lambda: pin.scipy_adaptive_simulation(model, data, robot), 1 if quick else 3)
-        rows.append(("closed_loop_1s", "scipy RK45 + Pinocchio (rtol 1e-8)", sp, "s", "CasADi cvodes (rtol 1e-12)",
-                     cv / sp))
+        rows.append(("closed_loop_1s", "scipy RK45 + Pinocchio (rtol 1e-8)", sp, "s", base, cv / sp))
         sp3 = once_seconds(lambda: pin.scipy_adaptive_simulation(model, data, robot, rtol=1e-3, atol=1e-6),
                            1 if quick else 3)
-        rows.append(("closed_loop_1s", "scipy RK45 + Pinocchio (scipy defaults, rtol 1e-3)", sp3, "s",
-                     "CasADi cvodes (rtol 1e-12)", cv / sp3))
+        rows.append(("closed_loop_1s", "scipy RK45 + Pinocchio (scipy defaults, rtol 1e-3)", sp3, "s", base, cv / sp3))
         rows.append(("closed_loop_1s", "compiled RK4 rollout (C loop) vs scipy + Pinocchio (rtol 1e-3)", cl, "s",
                      "scipy RK45 + Pinocchio (scipy defaults, rtol 1e-3)", sp3 / cl))
 

@@ -3,7 +3,9 @@
 Spatial algebra after Featherstone, written with 3-vectors so that CasADi folds the
 constant structure (joint axes along coordinate axes, zero inertia entries) away.
 A motion vector is ``(w, v)`` (angular, linear), a force ``(n, f)`` (moment about
-the frame origin, force), both in the body's joint frame.  The inertial parameters
+the frame origin, force), both in the body's joint frame (:func:`rnea` propagates the
+classical linear acceleration of the origin instead of the spatial one: fewer
+operations for the same forces).  The inertial parameters
 ``p`` are SX symbols (or numbers), 10 per body in Pinocchio's order, so every
 expression is linear in them.
 
@@ -103,40 +105,49 @@ def rnea(joints: Sequence[Joint], q: ca.SX, qd, qdd, p: ca.SX, gravity: np.ndarr
 
     ``load = (i, n, f)``: a wrench the motors bear at body ``i`` (moment ``n`` about its
     origin and force ``f``, in its frame), which adds ``J_i^T (n, f)`` without forming the
-    Jacobian (:func:`tool_load`)."""
+    Jacobian (:func:`tool_load`).
+
+    The forward pass propagates the angular velocity ``w``, the angular acceleration
+    ``dw`` and the classical (not the spatial) linear acceleration ``a`` of each joint
+    frame's origin, in the body's frame, as in Luh, Walker and Paul's formulation:
+
+        a = E (a_p + dw_p x r + w_p x (w_p x r))  [+ 2 w x (S qd) + S qdd for a prismatic joint]
+
+    so that the linear velocity of the origin is never needed, and the net force and
+    moment about the origin of a body of mass ``m``, first moment ``h`` and inertia ``I``
+    about its origin are ``f = m a + dw x h + w x (w x h)``, ``n = I dw + w x (I w) +
+    h x a``.  This is the same spatial force as Featherstone's ``I a_s + v x* I v`` (with
+    the spatial acceleration ``a_s = a - w x v``) in about 15 % fewer operations.  The
+    base accelerates upwards at ``-g``: gravity through the recursion."""
     n = len(joints)
     placements = link_placements(joints, q)
     g_base = np.asarray(base, dtype=float)[:3, :3].T @ np.asarray(gravity, dtype=float)
-    # The base accelerates upwards at -g: gravity through the recursion (Featherstone).
-    base_w, base_v, base_a_w, base_a_v = ca.DM.zeros(3), ca.DM.zeros(3), ca.DM.zeros(3), _snap(-g_base)
-    w, v, aw, av, fn, ff = [None] * n, [None] * n, [None] * n, [None] * n, [None] * n, [None] * n
+    zero = ca.DM.zeros(3)
+    w, dw, a, fn, ff = [None] * n, [None] * n, [None] * n, [None] * n, [None] * n
     for i, j in enumerate(joints):
         R, r = placements[i]
         E = R.T
-        pw, pv, paw, pav = ((base_w, base_v, base_a_w, base_a_v) if j.parent < 0 else
-                            (w[j.parent], v[j.parent], aw[j.parent], av[j.parent]))
+        pw, pdw, pa = (zero, zero, _snap(-g_base)) if j.parent < 0 else (w[j.parent], dw[j.parent], a[j.parent])
         Sw, Sv = _motion_subspace(j)
-        # Parent motion in this frame: w = E w_p, v = E (v_p + w_p x r).
-        wi, vi = E @ pw, E @ (pv + ca.cross(pw, r))
-        awi, avi = E @ paw, E @ (pav + ca.cross(paw, r))
+        wi, dwi = E @ pw, E @ pdw
+        ai = E @ (pa + ca.cross(pdw, r) + ca.cross(pw, ca.cross(pw, r)))
         if qd is not None:
-            wj, vj = Sw * qd[i], Sv * qd[i]
-            # a += v x (S qd) (spatial cross product of motions), v += S qd
-            awi = awi + ca.cross(wi, wj)
-            avi = avi + ca.cross(wi, vj) + ca.cross(vi, wj)
-            wi, vi = wi + wj, vi + vj
+            wj = Sw * qd[i]
+            dwi = dwi + ca.cross(wi, wj)
+            if j.kind != "revolute":  # the Coriolis term of a sliding origin
+                ai = ai + 2 * ca.cross(wi, Sv * qd[i])
+            wi = wi + wj
         if qdd is not None:
-            awi, avi = awi + Sw * qdd[i], avi + Sv * qdd[i]
+            dwi, ai = dwi + Sw * qdd[i], ai + Sv * qdd[i]
         m, h, I = body_inertia(p, i)
-        n_i, f_i = _apply_inertia(m, h, I, awi, avi)
+        f_i = m * ai + ca.cross(dwi, h)
+        n_i = I @ dwi + ca.cross(h, ai)
         if qd is not None:
-            hn, hf = _apply_inertia(m, h, I, wi, vi)
-            # v x* (I v): (w x hn + v x hf, w x hf)
-            n_i = n_i + ca.cross(wi, hn) + ca.cross(vi, hf)
-            f_i = f_i + ca.cross(wi, hf)
+            f_i = f_i + ca.cross(wi, ca.cross(wi, h))
+            n_i = n_i + ca.cross(wi, I @ wi)
         if load is not None and load[0] == i:
             n_i, f_i = n_i + load[1], f_i + load[2]
-        w[i], v[i], aw[i], av[i], fn[i], ff[i] = wi, vi, awi, avi, n_i, f_i
+        w[i], dw[i], a[i], fn[i], ff[i] = wi, dwi, ai, n_i, f_i
     tau = [None] * n
     for i in reversed(range(n)):
         j = joints[i]
@@ -152,15 +163,45 @@ def rnea(joints: Sequence[Joint], q: ca.SX, qd, qdd, p: ca.SX, gravity: np.ndarr
     return ca.vertcat(*tau)
 
 
-def _x_motion(R: ca.SX, r: ca.SX) -> ca.SX:
-    """6x6 Plucker transform of motion vectors ``(w, v)`` from parent to child."""
+def _motion_in_child(R: ca.SX, r: ca.SX, m: ca.SX) -> ca.SX:
+    """``X m``: a motion ``m = (w, v)`` of the parent's frame in the child's, ``(E w, E (v - r x w))``
+    with ``E = R^T`` (the 6x6 Plucker transform, applied with 3-vectors)."""
     E = R.T
+    return ca.vertcat(E @ m[0:3], E @ (m[3:6] - ca.cross(r, m[0:3])))
+
+
+def _force_in_parent(R: ca.SX, r: ca.SX, f: ca.SX) -> ca.SX:
+    """``X^T f``: a force ``f = (n, f)`` of the child's frame in the parent's, ``(R n + r x R f, R f)``."""
+    Rf = R @ f[3:6]
+    return ca.vertcat(R @ f[0:3] + ca.cross(r, Rf), Rf)
+
+
+def _symmetric(M: ca.SX) -> ca.SX:
+    """``M`` with its lower triangle the mirror of its upper one: for a matrix symmetric by
+    construction, whose two triangles CasADi would compute as different expressions."""
+    n = M.shape[0]
+    out = ca.SX(n, n)
+    for i in range(n):
+        for k in range(i, n):
+            out[i, k] = out[k, i] = M[i, k]
+    return out
+
+
+def _articulated_to_parent(R: ca.SX, r: ca.SX, M: ca.SX) -> ca.SX:
+    """``X^T M X``: a symmetric 6x6 inertia ``M = [[A, B], [B^T, C]]`` of the child's frame in the
+    parent's, rotated by ``R`` block by block, then shifted by ``r``: ``C' = R C R^T``, ``B' = R B
+    R^T + [r]x C'``, ``A' = R A R^T + [r]x (R B R^T)^T - (R B R^T) [r]x - [r]x C' [r]x`` (each
+    symmetric block computed once)."""
+    A, B, C = (M[0:3, 0:3], M[0:3, 3:6], M[3:6, 3:6])
+    A, B, C = _symmetric(R @ A @ R.T), R @ B @ R.T, _symmetric(R @ C @ R.T)
     rx = ca.skew(r)
-    X = ca.SX.zeros(6, 6)
-    X[0:3, 0:3] = E
-    X[3:6, 3:6] = E
-    X[3:6, 0:3] = -E @ rx
-    return X
+    rC = rx @ C
+    out = ca.SX(6, 6)
+    out[0:3, 0:3] = _symmetric(A + rx @ B.T - B @ rx - rC @ rx)
+    out[0:3, 3:6] = B + rC
+    out[3:6, 0:3] = (B + rC).T
+    out[3:6, 3:6] = C
+    return out
 
 
 def _inertia_to_parent(m, h, I, R, r):
@@ -218,10 +259,14 @@ def _cross_motion(v: ca.SX, m: ca.SX) -> ca.SX:
     return ca.vertcat(ca.cross(w, m[0:3]), ca.cross(w, m[3:6]) + ca.cross(u, m[0:3]))
 
 
-def _cross_force(v: ca.SX, f: ca.SX) -> ca.SX:
-    """``v x* f`` of a motion and a force vector."""
+def _velocity_product_force(inertia, v: ca.SX) -> ca.SX:
+    """``v x* (I v)`` of a body's ``inertia = (m, h, I)`` (about its origin) and the motion
+    ``v = (w, u)``, without the 6x6 product: ``(w x (I w) + h x (w x u), w x (m u - h x w))``
+    (``u x (m u) = 0``, and the Jacobi identity turns ``w x (h x u) - u x (h x w)`` into
+    ``h x (w x u)``)."""
+    m, h, I = inertia
     w, u = v[0:3], v[3:6]
-    return ca.vertcat(ca.cross(w, f[0:3]) + ca.cross(u, f[3:6]), ca.cross(w, f[3:6]))
+    return ca.vertcat(ca.cross(w, I @ w) + ca.cross(h, ca.cross(w, u)), ca.cross(w, m * u - ca.cross(h, w)))
 
 
 def aba(joints: Sequence[Joint], q: ca.SX, qd: ca.SX, tau: ca.SX, p: ca.SX, gravity: np.ndarray,
@@ -229,19 +274,21 @@ def aba(joints: Sequence[Joint], q: ca.SX, qd: ca.SX, tau: ca.SX, p: ca.SX, grav
     """Forward dynamics ``qdd = D^-1 (tau - C qd - G)`` by the articulated-body algorithm
     (Featherstone): three recursions, ``O(n)`` operations, no mass matrix and no
     factorization.  The armature adds to each joint's articulated inertia; ``load`` as in
-    :func:`rnea` (a wrench the motors bear, ``- J^T F`` on the right-hand side)."""
+    :func:`rnea` (a wrench the motors bear, ``- J^T F`` on the right-hand side).
+
+    The transforms act on 3-vectors and 3x3 blocks, and the articulated inertias are kept
+    symmetric (one expression per pair of entries), as Pinocchio does."""
     n = len(joints)
     placements = link_placements(joints, q)
-    X = [_x_motion(R, r) for R, r in placements]
     S = [ca.vertcat(*_motion_subspace(j)) for j in joints]
     g_base = np.asarray(base, dtype=float)[:3, :3].T @ np.asarray(gravity, dtype=float)
     v, c, IA, pA = [None] * n, [None] * n, [None] * n, [None] * n
     for i, j in enumerate(joints):
         vj = S[i] * qd[i]
-        v[i] = vj if j.parent < 0 else X[i] @ v[j.parent] + vj
+        v[i] = vj if j.parent < 0 else _motion_in_child(*placements[i], v[j.parent]) + vj
         c[i] = _cross_motion(v[i], vj)
         IA[i] = _spatial_inertia(p, i)
-        pA[i] = _cross_force(v[i], IA[i] @ v[i])
+        pA[i] = _velocity_product_force(body_inertia(p, i), v[i])
         if load is not None and load[0] == i:
             pA[i] = pA[i] + ca.vertcat(load[1], load[2])
     U, d_inv, u = [None] * n, [None] * n, [None] * n
@@ -253,15 +300,15 @@ def aba(joints: Sequence[Joint], q: ca.SX, qd: ca.SX, tau: ca.SX, p: ca.SX, grav
         if j.parent >= 0:
             # U/d once per joint: CasADi writes x * (1/d) as x / d, one division per use.
             Ud = U[i] * d_inv[i]
-            Ia = IA[i] - Ud @ U[i].T
+            Ia = _symmetric(IA[i] - Ud @ U[i].T)
             pa = pA[i] + Ia @ c[i] + Ud * u[i]
-            IA[j.parent] = IA[j.parent] + X[i].T @ Ia @ X[i]
-            pA[j.parent] = pA[j.parent] + X[i].T @ pa
+            IA[j.parent] = IA[j.parent] + _articulated_to_parent(*placements[i], Ia)
+            pA[j.parent] = pA[j.parent] + _force_in_parent(*placements[i], pa)
     # The base accelerates upwards at -g: gravity through the recursion.
     a_base = ca.DM(np.r_[0.0, 0.0, 0.0, -g_base])
     a, qdd = [None] * n, [None] * n
     for i, j in enumerate(joints):
-        a_in = X[i] @ (a_base if j.parent < 0 else a[j.parent]) + c[i]
+        a_in = _motion_in_child(*placements[i], a_base if j.parent < 0 else a[j.parent]) + c[i]
         qdd[i] = d_inv[i] * (u[i] - ca.dot(U[i], a_in))
         a[i] = a_in + S[i] * qdd[i]
     return ca.vertcat(*qdd)

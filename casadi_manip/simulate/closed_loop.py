@@ -67,7 +67,15 @@ def casadi_reason(message: str) -> str:
 def read_inside(time, lo, hi):
     """``time`` clamped to ``[lo + 1e-12, hi - 1e-12]``: the instant at which the signals
     of an interval ``[lo, hi]`` are read, so that a step ending or starting on a break
-    point sees the piece it belongs to."""
+    point sees the piece it belongs to.
+
+    Parameters
+    ----------
+    time : casadi.SX or float
+        The instant.
+    lo, hi : casadi.SX or float
+        The interval's ends.
+    """
     for name, value in (("time", time), ("lo", lo), ("hi", hi)):
         as_instance(value, _EXPRESSION, name)
     return ca.fmin(ca.fmax(time, lo + EDGE), hi - EDGE)
@@ -78,6 +86,17 @@ def rk4_step(f, t, X, h):
 
     ``f`` reads its signals inside the step (:func:`read_inside` with ``lo = t``,
     ``hi = t + h``): a fixed step never straddles a break point that lies on its grid.
+
+    Parameters
+    ----------
+    f : callable
+        ``f(t, X, lo, hi) -> X'``.
+    t : casadi.SX or float
+        Start of the step.
+    X : casadi.SX
+        State at ``t``.
+    h : casadi.SX or float
+        The step.
     """
     if not callable(f):
         raise ValueError(f"f must be a callable f(t, X, lo, hi), got {type(f).__name__}")
@@ -191,6 +210,11 @@ class ClosedLoop:
         ("rk3", ((0.5, (0.5,)), (1.0, (-1.0, 2.0))), (1, 4, 1), 6),  # Kutta's, order 3
         ("midpoint", ((0.5, (0.5,)),), (0, 1), 1),  # order 2
     )
+    #: Operations of a rollout's step up to which its stages are inlined into one function (shared
+    #: subexpressions, constants folded across stages); a larger step calls one function per stage,
+    #: whose code is reused by every stage and stays in the instruction cache (from 5 to 7 joints on,
+    #: docs/benchmarks.md).
+    INLINE_STEP_MAX = 6000
 
     def rollout(self, n_steps: int, parameters: str = "inputs", sampling: str = "continuous",
                 plant_scheme: str = "rk4") -> ca.Function:
@@ -215,6 +239,17 @@ class ClosedLoop:
         ``p_controller`` are bound as constants, so that CasADi folds the zero inertia
         entries away, and the Function is ``(X0, t0, h) -> X``.  Otherwise the parameters are
         handed to every step as they are (not repeated ``n_steps`` times).
+
+        Parameters
+        ----------
+        n_steps : int
+            Steps of the rollout.
+        parameters : {"inputs", "nominal"}
+            The inertial parameters as inputs, or bound to the nominal ones (see above).
+        sampling : {"continuous", "zoh"}
+            RK4 of the whole loop, or a sampled controller (see above).
+        plant_scheme : str
+            The plant's integrator with ``sampling="zoh"`` (default "rk4").
         """
         n_steps = as_int(n_steps, "n_steps")
         parameters = as_choice(parameters, "parameters", ("inputs", "nominal"))
@@ -223,41 +258,65 @@ class ClosedLoop:
         if sampling == "continuous" and plant_scheme != "rk4":
             raise ValueError(f"plant_scheme={plant_scheme!r} needs sampling='zoh': the continuous rollout is RK4 of "
                              "the whole closed loop")
-        t, X, h = ca.SX.sym("t"), ca.SX.sym("X", self.n_x), ca.SX.sym("h")
-        pp, pc = ca.SX.sym("p_plant", self.p_plant.size), ca.SX.sym("p_controller", self.p_controller.size)
-        shared, P = ([], (ca.DM(self.p_plant), ca.DM(self.p_controller))) if parameters == "nominal" else \
-            ([pp, pc], (pp, pc))
-        if sampling == "continuous":
-            name, X_next = "closed_loop_rollout", self.rk4_step(t, X, h, *P)
-        else:
-            name, X_next = f"closed_loop_rollout_zoh_{plant_scheme}", self._sampled_step(t, X, h, *P, plant_scheme)
-        # The step with common subexpressions eliminated: plant and controller evaluate
-        # D, C qd, G and J at the same state, and the generated code shares them.
-        step = ca.Function(f"{name}_step", [X, t, h, *shared], [X_next], {"cse": True})
-        names = ["X0", "t0", "h"] + (["p_plant", "p_controller"] if shared else [])
+        name = "closed_loop_rollout" if sampling == "continuous" else f"closed_loop_rollout_zoh_{plant_scheme}"
+        nominal = parameters == "nominal"
+        stages = self._stage_functions(sampling, nominal)
+        step = self._step(name, stages, plant_scheme, nominal, ca.SX)
+        if step.n_instructions() > self.INLINE_STEP_MAX:
+            step = self._step(name, stages, plant_scheme, nominal, ca.MX)
+        names = ["X0", "t0", "h"] + ([] if nominal else ["p_plant", "p_controller"])
         return self._accumulate(step, n_steps, name, names)
 
-    def _sampled_step(self, t, X, h, pp, pc, plant_scheme: str) -> ca.SX:
-        """One sample of the sampled-data loop (see :meth:`rollout`): the controller at
-        ``(t, X)`` (its signals read just inside ``[t, t + h]``), its torque held over the
-        plant's ``plant_scheme`` step, ``z + h zdot``."""
-        ns, fd = self.plant.n_state, self.plant.functions["forward_dynamics"]
-        tr = read_inside(t, t, t + h)
-        Xdot, tau, _, _ = closed_loop_rhs(self.plant, self.controller, tr, X, pp, pc, self.reference.function(tr),
+    def _stage_functions(self, sampling: str, nominal: bool) -> tuple[ca.Function, ...]:
+        """The SX Functions of a rollout's stages, with the nominal parameters folded in or as
+        the last inputs.  ``continuous``: ``(ode,)``, ``ode(time, X, lo, hi, [p_plant,
+        p_controller]) -> Xdot`` (the signals read inside ``[lo, hi]``).  ``zoh``: ``(sample,
+        plant)``, ``sample(t, X, h, [p_plant, p_controller]) -> (Xdot, tau)`` the closed loop at
+        the sample and ``plant(time, x, tau, t, h, [p_plant]) -> xdot`` the plant under the held
+        ``tau`` and the wrench at ``time`` (read inside ``[t, t + h]``)."""
+        pp, pc = ca.SX.sym("p_plant", self.p_plant.size), ca.SX.sym("p_controller", self.p_controller.size)
+        t, X, h, lo, hi = ca.SX.sym("t"), ca.SX.sym("X", self.n_x), ca.SX.sym("h"), ca.SX.sym("lo"), ca.SX.sym("hi")
+        P = (ca.DM(self.p_plant), ca.DM(self.p_controller)) if nominal else (pp, pc)
+
+        def function(fname, inputs, outputs, params):
+            return ca.Function(fname, inputs + ([] if nominal else params), outputs, {"cse": True})
+
+        if sampling == "continuous":
+            Xdot = ca.substitute(self._segment_ode(t, X, lo, hi), self._P, ca.vertcat(*P))
+            return (function("closed_loop_stage", [t, X, lo, hi], [Xdot], [pp, pc]),)
+        ns, tr = self.plant.n_state, read_inside(t, t, t + h)
+        Xdot, tau, _, _ = closed_loop_rhs(self.plant, self.controller, tr, X, *P, self.reference.function(tr),
                                           self.wrench.function(tr), self.controller_wrench.function(tr))
+        time, x, u = ca.SX.sym("time"), ca.SX.sym("x", ns), ca.SX.sym("tau", self.plant.n_dof)
+        xdot = ca.SX.zeros(ns)
+        F = self.wrench.function(read_inside(time, t, t + h))
+        xdot[0::2], xdot[1::2] = x[1::2], self.plant.functions["forward_dynamics"](x[0::2], x[1::2], u, F, P[0])
+        return (function("closed_loop_sample", [t, X, h], [Xdot, tau], [pp, pc]),
+                function("plant_stage", [time, x, u, t, h], [xdot], [pp]))
 
-        def plant(time, x):
-            xdot = ca.SX.zeros(ns)
-            F = self.wrench.function(read_inside(time, t, t + h))
-            xdot[0::2], xdot[1::2] = x[1::2], fd(x[0::2], x[1::2], tau, F, pp)
-            return xdot
-
-        stages, weights, denominator = next(s[1:] for s in self.PLANT_SCHEMES if s[0] == plant_scheme)
-        x, ks = X[:ns], [Xdot[:ns]]  # the first stage is the closed loop's own plant derivative
-        for c, a in stages:
-            ks.append(plant(t + c * h, x + h * sum(aj * kj for aj, kj in zip(a, ks) if aj)))
-        x_next = x + h / denominator * sum(w * k if w != 1 else k for w, k in zip(weights, ks) if w)
-        return ca.vertcat(x_next, X[ns:] + h * Xdot[ns:])
+    def _step(self, name: str, stages: tuple[ca.Function, ...], plant_scheme: str, nominal: bool,
+              sym) -> ca.Function:
+        """``<name>_step(X, t, h, [p_plant, p_controller]) -> X_next`` from the ``stages`` of
+        :meth:`_stage_functions` (``nominal``: they take no parameters): with ``sym = ca.SX`` the
+        stages are inlined (common subexpressions eliminated across them), with ``ca.MX`` each
+        is a call."""
+        t, X, h = sym.sym("t"), sym.sym("X", self.n_x), sym.sym("h")
+        shared = [] if nominal else [sym.sym("p_plant", self.p_plant.size), sym.sym("p_controller",
+                                                                                     self.p_controller.size)]
+        if len(stages) == 1:  # continuous: RK4 of the closed loop
+            X_next = rk4_step(lambda time, state, lo, hi: stages[0](time, state, lo, hi, *shared), t, X, h)
+        else:  # sampled: the controller once, the plant under the held torque
+            sample, plant = stages
+            ns = self.plant.n_state
+            Xdot, tau = sample(t, X, h, *shared)
+            _, stage_list, weights, denominator = next(s for s in self.PLANT_SCHEMES if s[0] == plant_scheme)
+            x, ks = X[:ns], [Xdot[:ns]]  # the first stage is the closed loop's own plant derivative
+            for c, a in stage_list:
+                ks.append(plant(t + c * h, x + h * sum(aj * kj for aj, kj in zip(a, ks) if aj), tau, t, h, *shared[:1]))
+            x_next = x + h / denominator * sum(w * k if w != 1 else k for w, k in zip(weights, ks) if w)
+            X_next = ca.vertcat(x_next, X[ns:] + h * Xdot[ns:])
+        opts = {"cse": True} if sym is ca.SX else {}
+        return ca.Function(f"{name}_step", [X, t, h, *shared], [X_next], opts)
 
     @staticmethod
     def _accumulate(step: ca.Function, n_steps: int, name: str, names: list[str], base: int = 10) -> ca.Function:
@@ -300,7 +359,17 @@ class ClosedLoop:
         return ca.Function(name, [X0, t0, hh, *shared], [ca.horzcat(*out)], names, ["X"])
 
     def initial_state(self, q0: ArrayLike, qd0: ArrayLike, z0: ArrayLike | None = None) -> np.ndarray:
-        """``X0 = (x0, z0)`` with the interleaved plant state of Eq. 37."""
+        """``X0 = (x0, z0)`` with the interleaved plant state of Eq. 37.
+
+        Parameters
+        ----------
+        q0 : array_like, shape (n_dof,)
+            Initial joint positions.
+        qd0 : array_like, shape (n_dof,)
+            Initial joint velocities.
+        z0 : array_like, optional
+            Initial controller state; default the controller's ``z0``.
+        """
         q0 = as_vector(q0, self.plant.n_dof, "q0")
         qd0 = as_vector(qd0, self.plant.n_dof, "qd0")
         z0 = self.controller.z0 if z0 is None else as_vector(z0, self.controller.n_z, "z0")
@@ -321,7 +390,15 @@ class ClosedLoop:
         return self._cvodes[key]
 
     def segments(self, t_final: float, dt: float) -> list[tuple[float, float, int]]:
-        """``(t0, t1, K)``: the run split at break points, K output steps in each."""
+        """``(t0, t1, K)``: the run split at break points, K output steps in each.
+
+        Parameters
+        ----------
+        t_final : float
+            Duration [s].
+        dt : float
+            Output step [s].
+        """
         t_final, dt = as_positive(t_final, "t_final"), as_positive(dt, "dt")
         edges = [0.0] + [b for b in self.breakpoints if 0.0 < b < t_final] + [t_final]
         return [(a, b, max(1, round((b - a) / dt))) for a, b in itertools.pairwise(edges)]
@@ -333,6 +410,27 @@ class ClosedLoop:
 
         ``p_plant`` and ``p_controller`` default to the nominal inertial parameters of the
         plant and of the controller's model.
+
+        Parameters
+        ----------
+        q0 : array_like, shape (n_dof,)
+            Initial joint positions.
+        qd0 : array_like, shape (n_dof,)
+            Initial joint velocities.
+        z0 : array_like, optional
+            Initial controller state; default the controller's ``z0``.
+        t_final : float
+            Duration [s].
+        dt : float
+            Output step [s] (and the step of ``method="rk4"``).
+        method : {"cvodes", "rk4"}
+            The integrator.
+        rtol, atol : float
+            Tolerances of cvodes.
+        substeps : int
+            RK4 steps per output step.
+        p_plant, p_controller : array_like, optional
+            See above.
 
         Raises
         ------
@@ -463,6 +561,25 @@ def simulate(plant: MobileManipulator, controller: Controller, reference: Signal
     ``q0`` and ``qd0`` default to the reference at ``t = 0``.  ``options`` go to
     :meth:`ClosedLoop.run` (``t_final``, ``dt``, ``method``, ``rtol``, ``atol``,
     ``substeps``, ``p_plant``, ``p_controller``); any other raises ``ValueError`` naming it.
+
+    Parameters
+    ----------
+    plant : Robot or MobileManipulator
+        The robot simulated.
+    controller : Controller
+        The control law.
+    reference : Signal
+        The joint reference.
+    wrench : Signal, optional
+        The wrench on the plant; default none.
+    controller_wrench : Signal or array_like, optional
+        What the controller's wrench input receives; default zeros.
+    q0, qd0 : array_like, optional
+        Initial state; default the reference at ``t = 0``.
+    z0 : array_like, optional
+        Initial controller state; default the controller's.
+    **options
+        See above.
     """
     check_keywords(options, ClosedLoop.run, "option", "simulate", exclude=("self", "q0", "qd0", "z0"))
     loop = ClosedLoop(plant, controller, reference, wrench, controller_wrench)
