@@ -32,11 +32,12 @@ __all__ = ["Robot"]
 
 _GRAVITY = (0.0, 0.0, -9.81)
 #: From this many joints on, forward dynamics use the articulated-body algorithm (O(n));
-#: below, the mass matrix (compact CRBA) and its LDL^T solve, which generate fewer
-#: operations there.  Measured on serial chains with the parameters bound, CRBA + LDL^T
-#: against ABA: 868 / 1066 at 4 joints, 2251 / 2687 at 7, 5343 / 5365 at 12,
-#: 12889 / 9655 at 20.
-ABA_FROM = 12
+#: below, the mass matrix (compact CRBA) and its LDL^T solve with the bias of one RNEA
+#: pass, which generate fewer operations there.  Measured on the serial chains of
+#: ``benchmarks/scaling.py`` with the parameters bound and no wrench, CRBA + LDL^T against
+#: ABA: 735 / 933 at 4 joints, 1921 / 2148 at 7, 2898 / 2958 at 9, 3448 / 3363 at 10,
+#: 4683 / 4173 at 12.
+ABA_FROM = 10
 
 
 def _geometric_jacobian(T: ca.SX, q: ca.SX) -> ca.SX:
@@ -149,7 +150,10 @@ class Robot(DynamicsModel):
             if n >= ABA_FROM:
                 forward = aba(js, q, qd, tau, p, g, base, load)
             else:
-                forward = spd_solve(D, tau - Cqd - G - J.T @ F)
+                # The bias C qd + G + J^T F in one RNEA pass with the wrench as a load:
+                # cheaper than the three terms apart (357 against 513 operations on the
+                # paper's robot, 1003 against 1738 on the UR5).
+                forward = spd_solve(D, tau - rnea(js, q, qd, None, p, g, base, load))
             return forward, inverse
 
         self._tool_T = tool_T
