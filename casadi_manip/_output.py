@@ -46,7 +46,7 @@ import sys
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 
-__all__ = ["atomic_file", "check_output_folder", "output_folder", "temporary_folder"]
+__all__ = ["atomic_file", "check_output_folder", "output_folder", "process_alive", "temporary_folder"]
 
 #: Characters a private temporary adds to the name it shadows: ``.{name}.tmp-{pid}-{8 hex}``
 #: with a pid of up to 10 digits.
@@ -145,7 +145,7 @@ def check_output_folder(out, option: str = "out", inputs: Iterable = ()) -> Path
 
 
 # ------------------------------------------------------------------ temporaries
-def _alive(pid: int) -> bool:
+def process_alive(pid: int) -> bool:
     """Whether process ``pid`` runs on this machine (always True where unknowable)."""
     if os.name != "posix" or pid == os.getpid():
         return True
@@ -177,7 +177,7 @@ def _clean_stale(parent: Path, name: str, target: Path | None = None) -> None:
         return
     for entry in entries:
         match = pattern.fullmatch(entry.name)
-        if not match or _alive(int(match[2])):
+        if not match or process_alive(int(match[2])):
             continue
         stale = Path(entry.path)
         if match[1] == "old" and target is not None and not os.path.lexists(target):

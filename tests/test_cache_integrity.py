@@ -164,6 +164,17 @@ def test_missing_digest_is_rebuilt(cache):  # gh-12
     assert lib.stat().st_mtime_ns != mtime and _digest_matches(lib)
 
 
+def test_load_folder_of_a_killed_process_is_removed(cache):  # gh-12
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True,
+                          check=True).stdout.strip()
+    stale, alive = cache / f".load-{dead}-abc123", cache / f".load-{os.getpid()}-abc123"
+    for folder in (stale, alive):
+        folder.mkdir()
+        (folder / "lib.so").write_bytes(b"partial copy")
+    assert _result(_run(cache)) == pytest.approx(EXPECTED, rel=1e-15)
+    assert not stale.exists() and alive.exists()  # a running process keeps its own
+
+
 def test_cache_folder_and_files_are_owner_only(pristine):  # gh-12
     assert stat.S_IMODE(pristine.stat().st_mode) == 0o700
     for _, pattern in SCRIPTS.values():

@@ -34,6 +34,7 @@ import contextlib
 import hashlib
 import hmac
 import os
+import re
 import shutil
 import stat
 import subprocess
@@ -41,6 +42,8 @@ import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TypeVar
+
+from .._output import process_alive
 
 try:
     import fcntl
@@ -240,9 +243,23 @@ def _library(stem: str, key: str, write_sources: Callable[[Path], list[Path]], f
         return target, _compile(target, cc, write_sources, flags, extra)
 
 
+def _clean_stale_loads(cache: Path) -> None:
+    """Remove the private load folders ``.load-<pid>-*`` of processes that no longer run
+    (a process killed while loading leaves its folder behind)."""
+    try:
+        entries = list(os.scandir(cache))
+    except OSError:
+        return
+    for entry in entries:
+        match = re.fullmatch(r"\.load-(\d+)-\w+", entry.name)
+        if match and not process_alive(int(match[1])):
+            shutil.rmtree(entry.path, ignore_errors=True)
+
+
 def _load_copy(target: Path, data: bytes, load: Callable[[Path], T]) -> T:
     """``load`` a private copy of ``data`` (the verified bytes), removed once loaded."""
-    folder = tempfile.mkdtemp(prefix=".load-", dir=target.parent)
+    _clean_stale_loads(target.parent)
+    folder = tempfile.mkdtemp(prefix=f".load-{os.getpid()}-", dir=target.parent)
     try:
         copy = Path(folder, target.name)
         _write_private(copy, data)
