@@ -592,7 +592,7 @@ def test_the_sweep_covers_every_public_callable():  # gh-12
                metrics]
     constants = {"CONTROLLERS", "CONTROLLER_INPUTS", "CONTROLLER_OUTPUTS", "GAIN_BOUNDS", "GENERIC_GAINS", "N_STATE", "F_HAT0_EQ66",
                  "GAMMA_EQ65", "LAMBDA_EQ65", "K_O_DEFAULT", "A_REF", "PARAMETER_GAINS", "PARAMETER_LAWS", "EDGE",
-                 "EQ61_REPAIRS", "Q0_EQ62", "ADAPTIVE_GAMMA_FACTOR", "DEFAULT_Q", "DEFAULT_R", "DEFAULT_COMPILE_FLAGS",
+                 "EQ61_DEFAULT", "EQ61_REPAIRS", "Q0_EQ62", "ADAPTIVE_GAMMA_FACTOR", "DEFAULT_Q", "DEFAULT_R", "DEFAULT_COMPILE_FLAGS",
                  "METRIC_NAMES", "SimulationError", "casadi_reason", "eq59_reference"}
     swept = {slot.label.split(":")[0].split(".")[0].split("(")[0] for slot in SLOTS}
     public = {name for m in modules for name in m.__all__} - constants

@@ -215,7 +215,7 @@ def test_scipy_adaptive_simulation_matches_simulate(baselines, consistent):
     assert baselines.scipy_numpy_rhs_available()
     model, data = baselines.pinocchio_model(consistent)
     t, q, F_hat = baselines.scipy_adaptive_simulation(model, data, consistent)
-    ours = simulate(consistent, make_controller("adaptive", consistent), eq60_reference(), pulse_eq64(),
+    ours = simulate(consistent, make_controller("adaptive", consistent), eq60_reference("offset"), pulse_eq64(),
                     q0=Q0_EQ62, qd0=np.zeros(4))
     assert q.shape == ours.q.shape and F_hat.shape == ours.F_hat.shape
     np.testing.assert_allclose(t, ours.t, rtol=0, atol=1e-12)

@@ -28,6 +28,7 @@ from ..control.base import as_robot
 from ..model.paper import Q0_EQ62  # re-exported: the start of the Section 4 scenarios
 
 __all__ = [
+    "EQ61_DEFAULT",
     "EQ61_REPAIRS",
     "Q0_EQ62",
     "Signal",
@@ -202,13 +203,20 @@ EQ61_REPAIRS: dict[str, Callable[[ca.SX], ca.SX]] = {
 }
 
 
-def eq60_reference(eq61: str = "offset") -> Signal:
+#: The reading of Eq. 61 used by default, by ``eq60_reference`` and by ``reproduce``
+#: (docs/paper-errata.md, Eq. 61): the printed ``cos(2 pi t) + 0.225`` with its lost
+#: coefficient 0.125 restored.
+EQ61_DEFAULT = "coefficient"
+
+
+def eq60_reference(eq61: str = EQ61_DEFAULT) -> Signal:
     """Eqs. 60-61: the rail regulates to 0.45 in 0.5 s, then the arm joints track.
 
     Parameters
     ----------
-    eq61 : {"offset", "printed", "eq60_shape", "coefficient"}
-        The reading of Eq. 61 (docs/paper-errata.md); ``"printed"`` jumps at 0.5.
+    eq61 : {"coefficient", "offset", "printed", "eq60_shape"}
+        The reading of Eq. 61 (docs/paper-errata.md; default :data:`EQ61_DEFAULT`,
+        ``"coefficient"``); ``"printed"`` jumps at 0.5.
     """
     late = EQ61_REPAIRS[as_choice(eq61, "eq61", EQ61_REPAIRS)]
 

@@ -8,13 +8,10 @@ import dataclasses
 import numpy as np
 
 from ..model.paper import F_HAT0_EQ66, Q0_EQ62
-from ..simulate.signals import eq59_reference, eq60_reference, pulse_eq64
+from ..simulate.signals import EQ61_DEFAULT, eq59_reference, eq60_reference, pulse_eq64
 
 __all__ = ["CLAIMS", "EQ61_ALTERNATIVE", "EQ61_DEFAULT", "EQ61_FORMULAS", "Claim", "Scenario", "section4_scenarios"]
 
-#: The reading of Eq. 61 the verdicts rest on (docs/paper-errata.md, Eq. 61): the printed
-#: ``cos(2 pi t) + 0.225`` with its lost coefficient 0.125 restored.
-EQ61_DEFAULT = "coefficient"
 #: The other continuous reading that keeps the printed ``cos(2 pi t)``: the constant changed to 1.1.
 EQ61_ALTERNATIVE = "offset"
 #: Every reading of Eq. 61 as a formula for ``t > 0.5`` (``EQ61_REPAIRS`` holds their code).
