@@ -383,6 +383,20 @@ def _mapped(spec: _Spec, name: str, m: int, threads: int) -> ca.Function:
     return _MAPPED[key]
 
 
+def _evaluate(f: ca.Function, *args: np.ndarray) -> np.ndarray:
+    """``f(*args)`` of a one-output Function as a numpy array of its shape, through a
+    function buffer: the arrays are read and written in place, with no conversion to and
+    from ``DM`` (0.1 ms of the 0.7 ms a run takes)."""
+    buf, run = f.buffer()
+    inputs = [np.ascontiguousarray(np.asarray(a, dtype=float).ravel(order="F")) for a in args]
+    for i, x in enumerate(inputs):  # kept alive in ``inputs`` until run() has read them
+        buf.set_arg(i, memoryview(x))
+    out = np.empty(f.nnz_out(0))
+    buf.set_res(0, memoryview(out))
+    run()
+    return out.reshape(f.size_out(0), order="F")
+
+
 def _chunk_task(spec: _Spec, task: tuple[str, int], threads: int) -> tuple[tuple[str, int], dict, dict | None]:
     """Run chunk ``index`` of controller ``name`` (``task``): ``(task, partial aggregate,
     per-run metrics or None)``."""
@@ -391,7 +405,7 @@ def _chunk_task(spec: _Spec, task: tuple[str, int], threads: int) -> tuple[tuple
     m = min(spec.runs, lo + spec.draw.chunk) - lo
     P, a, b = spec.draw.chunk_draws(spec.seed, index, m)
     S = spec.draw.distribution.n_shots
-    E = np.array(_mapped(spec, name, m, threads)(np.repeat(spec.x0[name][:, None], m, axis=1), P))
+    E = _evaluate(_mapped(spec, name, m, threads), np.repeat(spec.x0[name][:, None], m, axis=1), P)
     E = E.reshape(2, m, spec.n_steps)
     ee, pt = E[0], E[1]
     finite = np.all(np.isfinite(ee), axis=1) & np.all(np.isfinite(pt), axis=1)
