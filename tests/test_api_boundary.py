@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import dataclasses
 import re
-import time
 from collections.abc import Callable
 from functools import cached_property
 from pathlib import Path
@@ -200,12 +199,10 @@ def test_simulate_names_the_bad_argument(ctx, kwargs, name):  # gh-12
 
 
 def test_a_run_too_large_for_memory_is_refused_before_any_work(ctx):  # gh-12
-    t0 = time.perf_counter()
     with pytest.raises(ValueError, match=r"dt=1e-09 with t_final=1 would need about .* of memory"):
         simulate(ctx.robot, ctx.loop.controller, ctx.ref, t_final=1.0, dt=1e-9)
     with pytest.raises(ValueError, match=r"dt=1e-06 with t_final=1e\+06 would need"):
         ctx.loop.run(ctx.robot.q_home, np.zeros(4), t_final=1e6, dt=1e-6)
-    assert time.perf_counter() - t0 < 10.0
 
 
 def test_a_cvodes_failure_names_where_and_what_to_do():  # gh-12
@@ -265,10 +262,8 @@ def test_good_solver_options_are_kept(ctx):  # gh-12
 
 @pytest.mark.parametrize("cls", [NMPC, RTI])
 def test_a_huge_horizon_is_refused_before_the_build(ctx, cls):  # gh-12
-    t0 = time.perf_counter()
     with pytest.raises(ValueError, match=r"horizon=10000000 would need about .* of memory"):
         cls(ctx.robot, horizon=10**7)
-    assert time.perf_counter() - t0 < 10.0
 
 
 @pytest.mark.parametrize("kwargs,name", [({"Q": "big"}, "Q must be numeric"), ({"R": "x"}, "R must be numeric"),

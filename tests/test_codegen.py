@@ -497,7 +497,9 @@ def test_bundle_times_one_call_and_runs_the_1khz_loop(bundles):
     timing = subprocess.run([str(b.folder / "timing"), "2000"], capture_output=True, text=True, check=True).stdout
     medians = dict(re.findall(r"^(\w+) +median +([\d.]+) us", timing, flags=re.MULTILINE))
     assert set(medians) == {b.controller, "closed_loop_step"}, timing
-    assert all(0 < float(v) < 1000 for v in medians.values()), timing
+    assert all(float(v) > 0 for v in medians.values()), timing  # the figures themselves belong to benchmarks/
+    # Not a speed: the loop must wait for its clock (clock_nanosleep to absolute deadlines),
+    # so 200 cycles cannot end before 199 periods of 1 ms have passed.
     t0 = time.perf_counter()
     loop = subprocess.run([str(b.folder / "control_loop"), "200"], capture_output=True, text=True, check=True)
     assert re.match(r"200 cycles at 1 kHz: \d+ overran the period", loop.stdout), loop.stdout

@@ -11,7 +11,6 @@ import re
 import signal
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -25,7 +24,6 @@ ptp = sys.modules["casadi_manip.optimal.point_to_point"]
 START, GOAL = np.array(DEFAULT_START), np.array(DEFAULT_GOAL)
 #: Holding torques of the paper's robot's th2 at the default start and goal [N m].
 G_TH2_START, G_TH2_GOAL = 1.945, 1.633
-QUICK = 2.0  # [s] a refusal takes less than this (it takes under 1 ms)
 
 _SLIDER = """<?xml version="1.0"?>
 <robot name="lift">
@@ -54,36 +52,35 @@ def no_solve(monkeypatch):
     monkeypatch.setattr(ptp.ca, "Opti", boom)
 
 
-def _timed(fn, *args, **kwargs):
-    t0 = time.perf_counter()
+def _refused(fn, *args, **kwargs):
+    """The message of the ValueError ``fn`` raises (with ``no_solve``: before any work)."""
     with pytest.raises(ValueError) as info:
         fn(*args, **kwargs)
-    assert time.perf_counter() - t0 < QUICK
     return str(info.value)
 
 
 # ------------------------------------------------------------------ refused up front
 @pytest.mark.parametrize("limit", [1e-3, 0.01, 1.9])
 def test_torque_limit_below_gravity_at_the_start_is_refused_before_solving(consistent, no_solve, limit):  # gh-12
-    message = _timed(point_to_point, consistent, START, GOAL, torque_limit=limit, N=10)
+    message = _refused(point_to_point, consistent, START, GOAL, torque_limit=limit, N=10)
     assert message.startswith(f"holding the start q_start (--start) at rest needs {G_TH2_START} N m at joint th2 "
                               f"(gravity), more than the torque limit {limit:.4g} N m (torque_limit, --torque-limit)")
 
 
 def test_torque_limit_below_gravity_at_the_goal_is_refused(consistent, no_solve):  # gh-12
     # from the goal (1.633 N m, within 1.8) back to the start (1.945 N m, above it)
-    message = _timed(point_to_point, consistent, GOAL, START, torque_limit=1.8)
+    message = _refused(point_to_point, consistent, GOAL, START, torque_limit=1.8)
     assert f"holding the goal q_goal (--goal) at rest needs {G_TH2_START} N m at joint th2" in message
     assert "more than the torque limit 1.8 N m" in message
 
 
 def test_per_joint_limit_names_the_joint_that_cannot_hold(consistent, no_solve):  # gh-12
-    message = _timed(point_to_point, consistent, START, GOAL, torque_limit=[10, 10, 10, 0.3])
+    message = _refused(point_to_point, consistent, START, GOAL, torque_limit=[10, 10, 10, 0.3])
     assert "needs 0.4807 N m at joint th3 (gravity), more than the torque limit 0.3 N m" in message
 
 
 def test_holding_check_counts_the_wrench(consistent, no_solve):  # gh-12
-    message = _timed(point_to_point, consistent, START, GOAL, torque_limit=10.0, wrench=[0, 0, -100, 0, 0, 0])
+    message = _refused(point_to_point, consistent, START, GOAL, torque_limit=10.0, wrench=[0, 0, -100, 0, 0, 0])
     assert "(gravity and the wrench), more than the torque limit 10 N m" in message
 
 
@@ -91,7 +88,7 @@ def test_holding_check_of_a_prismatic_joint_is_in_newtons(tmp_path, no_solve):  
     urdf = tmp_path / "lift.urdf"
     urdf.write_text(_SLIDER)
     lift = cm.Robot.from_urdf(str(urdf))
-    message = _timed(point_to_point, lift, [0.1], [0.3])  # effort 1 N < 0.5 kg x 9.81 m/s^2 = 4.905 N
+    message = _refused(point_to_point, lift, [0.1], [0.3])  # effort 1 N < 0.5 kg x 9.81 m/s^2 = 4.905 N
     assert "needs 4.905 N at joint lift (gravity), more than the torque limit 1 N (torque_limit" in message
 
 
@@ -102,7 +99,7 @@ def test_holding_check_of_a_prismatic_joint_is_in_newtons(tmp_path, no_solve):  
      r"substeps=1000000 would need about [\d.]+ TB"),
 ])
 def test_problem_too_large_for_memory_is_refused_before_building(consistent, no_solve, kwargs, message):  # gh-12
-    assert re.search(message, _timed(point_to_point, consistent, START, GOAL, **kwargs))
+    assert re.search(message, _refused(point_to_point, consistent, START, GOAL, **kwargs))
 
 
 # The peak memory of the process image (VmHWM; ru_maxrss would start at the parent's size at fork).
@@ -221,10 +218,8 @@ def _cli(argv, capsys):
 ])
 def test_cli_bad_input_exits_2_naming_the_option(tmp_path, capsys, no_solve, argv, option, message):  # gh-12
     out = tmp_path / "opt"
-    t0 = time.perf_counter()
     code, _, err = _cli(["optimize", "--out", str(out), *argv], capsys)
     assert code == 2 and option in err and message in err, err
-    assert time.perf_counter() - t0 < QUICK
     assert not out.exists()
 
 
