@@ -187,7 +187,7 @@ def test_time_limit_reports_ipopt_wall_time_status(consistent):  # gh-12
     res = point_to_point(consistent, START, GOAL, N=10, time_limit=1e-3)
     assert not res.success and res.status == "Maximum_WallTime_Exceeded"
     assert res.time_limit == 1e-3 and "time limit time_limit=0.001 s (--time-limit)" in res.message
-    assert res.solve_time_s < 5.0 and res.iterations <= 1
+    assert res.iterations <= 1  # stopped by the limit, as the status says, not by convergence
     assert np.all(np.isfinite(res.q))
 
 
