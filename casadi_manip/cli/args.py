@@ -24,10 +24,11 @@ from __future__ import annotations
 
 import argparse
 import decimal
-import math
 from pathlib import Path
 
 import numpy as np
+
+from .._checks import as_float
 
 __all__ = ["MAX_INT", "HelpFormatter", "Parser", "_floats", "check_out", "finite_float", "fraction", "input_file",
            "integer", "joint_vector", "load_robot", "nonnegative_float", "nonnegative_int", "positive_float", "positive_int",
@@ -57,15 +58,10 @@ def real(option: str, *, low: float | None = None, high: float | None = None, lo
         what = "a finite number" + (f" {lo}" if lo else "") + (" and" if lo and hi else "") + (f" {hi}" if hi else "")
 
     def parse(text: str) -> float:
-        try:
-            x = float(text)
+        try:  # the range check of the library's own arguments (_checks.as_float)
+            return as_float(float(text), option, low, high, low_open, high_open)
         except ValueError:
             raise argparse.ArgumentTypeError(f"{option} must be {what}, got {_shown(text)}") from None
-        inside = math.isfinite(x) and (low is None or x > low or (not low_open and x == low)) and \
-            (high is None or x < high or (not high_open and x == high))
-        if not inside:
-            raise argparse.ArgumentTypeError(f"{option} must be {what}, got {_shown(text)}")
-        return x
 
     return parse
 
