@@ -23,7 +23,7 @@ import casadi_manip as cm
 from casadi_manip import NumericalError
 from casadi_manip.control import base, laws, make_controller, observer, parameter_adaptive, proven, registry
 from casadi_manip.control.base import GAIN_BOUNDS, Controller, LawSymbols, spd_gain
-from casadi_manip.optimal import NMPC, RTI, nmpc, rti, simulate_nmpc, simulate_rti
+from casadi_manip.optimal import NMPC, RTI, nmpc, rti, simulate_nmpc, simulate_rti, solver_options
 from casadi_manip.report import metrics
 from casadi_manip.simulate import (
     ClosedLoop,
@@ -533,8 +533,8 @@ SLOTS: list[Slot] = [
     *_slots("NMPCResult", lambda c, kw: nmpc.NMPCResult(**{**vars(c.mpc_result), **kw}),
             {"t": (), "q": (), "tau": (), "solver_success": (), "estimator": NAME}),
     *_slots("adaptive_gamma", lambda c, kw: nmpc.adaptive_gamma(kw["robot"]), {"robot": OBJ}),
-    *_slots("check_solver_options", lambda c, kw: nmpc.check_solver_options(**{"plugin": "ipopt", "options": {"a": 1},
-                                                                              **kw}),
+    *_slots("check_solver_options", lambda c, kw: solver_options.check_solver_options(
+                **{"plugin": "ipopt", "options": {"a": 1}, **kw}),
             {"plugin": (), "options": OPTIONAL}, {"options": "solver_options"}),
     *_slots("simulate_nmpc", _loop(simulate_nmpc, "nmpc", "mpc"),
             {"reference": OBJ, "wrench": OPTIONAL, "estimator": (), "t_final": POS, "dt": POS, "q0": OPTIONAL,
@@ -583,7 +583,7 @@ def test_hostile_value_is_a_value_error_naming_the_argument(ctx, slot, key):  # 
 
 
 def test_the_sweep_covers_every_public_callable():  # gh-12
-    modules = [base, laws, observer, proven, parameter_adaptive, registry, closed_loop, signals, result, nmpc, rti,
+    modules = [base, laws, observer, proven, parameter_adaptive, registry, closed_loop, signals, result, nmpc, rti, solver_options,
                metrics]
     constants = {"CONTROLLERS", "CONTROLLER_INPUTS", "CONTROLLER_OUTPUTS", "GAIN_BOUNDS", "GENERIC_GAINS", "N_STATE", "F_HAT0_EQ66",
                  "GAMMA_EQ65", "LAMBDA_EQ65", "K_O_DEFAULT", "A_REF", "PARAMETER_GAINS", "PARAMETER_LAWS", "EDGE",

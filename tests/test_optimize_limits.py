@@ -162,7 +162,7 @@ def test_robot_of_the_wrong_type_is_a_value_error(no_solve):  # gh-12
 
 
 def test_option_ipopt_refuses_is_a_value_error_not_an_opti_message(consistent):  # gh-12
-    with pytest.raises(ValueError, match="IPOPT refused an option of ipopt_options") as info:
+    with pytest.raises(ValueError, match=r"ipopt_options\['no_such_option'\] = 1: ipopt refuses it") as info:
         point_to_point(consistent, START, GOAL, N=5, ipopt_options={"no_such_option": 1})
     assert "Opti stack" not in str(info.value)
 

@@ -83,13 +83,13 @@ from ..control.base import (
 from ..simulate.closed_loop import (
     EDGE,
     SimulationError,
-    casadi_reason,
     closed_loop_rhs,
     read_inside,
     rk4_step,
 )
 from ..simulate.signals import Signal, as_reference_signal, as_wrench_signal
 from .point_to_point import as_torque_limit, default_torque_limit, rk4_interval
+from .solver_options import check_solver_options
 
 __all__ = [
     "ADAPTIVE_GAMMA_FACTOR",
@@ -98,7 +98,6 @@ __all__ = [
     "NMPC",
     "NMPCResult",
     "adaptive_gamma",
-    "check_solver_options",
     "run_mpc_loop",
     "simulate_nmpc",
 ]
@@ -237,7 +236,8 @@ class NMPC:
         size = self.interval.n_instructions() + robot.functions["inverse_dynamics"].n_instructions()
         check_memory(float(horizon) * size * _BYTES_PER_INSTRUCTION, f"horizon={horizon}",
                      "use a shorter horizon (or a longer dt for the same time span)")
-        opts = {**(_IPOPT if solver == "ipopt" else _SQP), **check_solver_options(solver, solver_options)}
+        opts = {**(_IPOPT if solver == "ipopt" else _SQP), **check_solver_options(
+            solver, solver_options, _IPOPT if solver == "ipopt" else _SQP)}
         self.solver_name = solver
         lim = np.tile(self.torque_limit, self.horizon)
         self.lbw = np.concatenate([np.full(ns * (self.horizon + 1), -np.inf), -lim])
@@ -534,40 +534,6 @@ class NMPCResult:
             out[f.name] = value.tolist() if isinstance(value, np.ndarray) else (
                 list(value) if isinstance(value, tuple) else value)
         return out
-
-
-def check_solver_options(plugin: str, options: dict | None) -> dict:
-    """``options`` (a dict of nlpsol options, or None) if ``plugin`` accepts them, else
-    ``ValueError`` naming the option: they are tried on a one-variable problem on top of the
-    defaults, built and (for IPOPT, which checks some values only then) solved once; after a
-    refusal each option is tried alone to name the culprit."""
-    options = {} if options is None else as_instance(options, dict, "solver_options")
-    for key in options:
-        if not isinstance(key, str):
-            raise ValueError(f"solver_options must have string keys (option names), got {key!r:.60}")
-    if not options:
-        return options
-    plugin = as_choice(plugin, "plugin", ("ipopt", "sqpmethod"))
-    base = {**(_IPOPT if plugin == "ipopt" else _SQP), "error_on_fail": False}
-    x = ca.SX.sym("x")
-    nlp = {"x": x, "f": (x - 1) ** 2, "g": x}
-
-    def refusal(opts: dict) -> str | None:
-        try:
-            probe = ca.nlpsol("nmpc_options_probe", plugin, nlp, {**base, **opts})
-            probe(x0=0.0, lbg=-10.0, ubg=10.0)
-        except RuntimeError as exc:
-            return casadi_reason(exc)
-        status = probe.stats().get("return_status", "")
-        return f"IPOPT's status is {status}" if status == "Invalid_Option" else None
-
-    if refusal(options) is None:
-        return options
-    for key, value in options.items():
-        reason = refusal({key: value})
-        if reason is not None:
-            raise ValueError(f"solver_options[{key!r}] = {value!r:.60}: {plugin} refuses it ({reason})")
-    raise ValueError(f"solver_options: {plugin} refuses the options {sorted(options)} together ({refusal(options)})")
 
 
 def _blockdiag(blocks: list[np.ndarray]) -> np.ndarray:

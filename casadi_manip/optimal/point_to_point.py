@@ -63,6 +63,7 @@ from .._checks import (
 from .._progress import CallbackBar, note
 from .._progress import progress as progress_bar
 from ..simulate.closed_loop import rk4_step
+from .solver_options import check_solver_options
 
 __all__ = [
     "DEFAULT_MAX_ITER",
@@ -618,12 +619,12 @@ def point_to_point(robot, q_start, q_goal, *, torque_limit=None, joint_bounds=No
         if progress is True:
             progress = stack.enter_context(SolverBar("point_to_point"))
         return _point_to_point(robot, t_call, n, q_start, q_goal, limit, bounds, objective, N, T, F, params,
-                               (T_lo, T_hi), substeps, opts, ipopt_options, progress or None)
+                               (T_lo, T_hi), substeps, opts, progress or None)
 
 
 def _point_to_point(robot, t_call: float, n: int, q_start: np.ndarray, q_goal: np.ndarray, limit: np.ndarray,
                     bounds: np.ndarray, objective: str, N: int, T: float | None, F: np.ndarray, params: np.ndarray,
-                    T_bounds: tuple[float, float], substeps: int | None, opts: dict, ipopt_options,
+                    T_bounds: tuple[float, float], substeps: int | None, opts: dict,
                     progress: Callable[[SolverProgress], None] | None) -> PointToPointResult:
     """:func:`point_to_point` once every argument is checked."""
     T_lo, T_hi = T_bounds
@@ -683,7 +684,7 @@ def _point_to_point(robot, t_call: float, n: int, q_start: np.ndarray, q_goal: n
     t0 = time.perf_counter()
     if progress is not None:
         opti.callback(_reporter(opti, progress, start, t_call))
-    value, stats = _solve(opti, ipopt_options)
+    value, stats = _solve(opti)
     solve_time = time.perf_counter() - t0
     Tv = float(value(duration)) if objective == "min_time" else float(T)
     Xv = np.array(value(X)).reshape(robot.n_state, N + 1)
@@ -789,6 +790,9 @@ def _ipopt_options(ipopt_options, max_iter, time_limit) -> dict[str, Any]:
         ipopt_options = {}
     if not isinstance(ipopt_options, dict) or not all(isinstance(k, str) for k in ipopt_options):
         raise ValueError(f"ipopt_options must be a dict with option names as keys, got {ipopt_options!r:.80}")
+    check_solver_options("ipopt", ipopt_options, {"print_time": False, **{f"ipopt.{k}": v for k, v in
+                                                                           IPOPT_OPTIONS.items()}},
+                         "ipopt_options", prefix="ipopt.")
     for arg, option in (("max_iter", "max_iter"), ("time_limit", "max_wall_time")):
         if option in ipopt_options and {"max_iter": max_iter, "time_limit": time_limit}[arg] is not None:
             raise ValueError(f"give {arg} or ipopt_options[{option!r}], not both")
@@ -843,7 +847,7 @@ def _interrupts() -> Iterator[list]:
         signal.signal(signal.SIGINT, previous)
 
 
-def _solve(opti: ca.Opti, ipopt_options) -> tuple[Callable, dict]:
+def _solve(opti: ca.Opti) -> tuple[Callable, dict]:
     """Run IPOPT: ``(value, stats)`` of the solution or the last iterate."""
     with _interrupts() as hits:
         try:
@@ -856,11 +860,8 @@ def _solve(opti: ca.Opti, ipopt_options) -> tuple[Callable, dict]:
         raise KeyboardInterrupt
     try:
         return value, opti.stats()
-    except RuntimeError:  # no iterate at all: the solver could not start
+    except RuntimeError:  # no iterate at all: the solver could not start (its options were checked before)
         pass
-    if "Invalid options" in failure or "option" in failure.lower():
-        raise ValueError(f"IPOPT refused an option of ipopt_options {ipopt_options!r:.200}: check the names and "
-                         "values against IPOPT's option list") from None
     raise RuntimeError(f"IPOPT could not start: {failure.strip().splitlines()[-1][-300:]}") from None
 
 
