@@ -100,19 +100,20 @@ def _shown(value: Any) -> str:
 
 
 def as_float(value: Any, name: str, low: float | None = None, high: float | None = None,
-             low_open: bool = False, high_open: bool = False) -> float:
+             low_open: bool = False, high_open: bool = False, finite: bool = True) -> float:
     """``value`` as a finite real float in ``[low, high]`` (ends open when asked), else
     ``ValueError`` naming ``name``.  A bool, a string, a complex number, an array or
-    ``None`` is refused, even when Python could convert it."""
+    ``None`` is refused, even when Python could convert it.  ``finite=False`` also takes
+    ±inf (a joint without a limit), never NaN."""
     real_0d = isinstance(value, np.ndarray) and value.shape == () and value.dtype.kind in "fiu"
     if (isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real)) and not real_0d:
         raise ValueError(f"{name} must be a real number, got {_shown(value)}")
     try:
         x = float(value)
     except (TypeError, ValueError, OverflowError):
-        raise ValueError(f"{name} must be a finite real number, got {_shown(value)}") from None
-    if not np.isfinite(x):
-        raise ValueError(f"{name} must be finite, got {_shown(value)}")
+        raise ValueError(f"{name} must be a real number within the float range, got {_shown(value)}") from None
+    if np.isnan(x) or (finite and not np.isfinite(x)):
+        raise ValueError(f"{name} must be {'finite' if finite else 'a number, not NaN'}, got {_shown(value)}")
     if low is not None and (x < low or (low_open and x == low)):
         raise ValueError(f"{name} must be {'>' if low_open else '>='} {low:g}, got {_shown(value)}")
     if high is not None and (x > high or (high_open and x == high)):

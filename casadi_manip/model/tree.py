@@ -22,7 +22,7 @@ from collections.abc import Iterable
 
 import numpy as np
 
-from .._checks import as_array
+from .._checks import as_array, as_float
 
 __all__ = [
     "JOINT_KINDS",
@@ -58,15 +58,6 @@ def as_items(value, name: str) -> tuple:
 def _finite(value, shape, what: str) -> np.ndarray:
     """A finite real array of ``shape`` (a copy), else ``ValueError`` naming ``what``."""
     return np.array(as_array(value, shape, what))
-
-
-def _real(value, what: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{what} must be a real number, got {value!r:.60}")
-    try:
-        return float(value)
-    except OverflowError:
-        raise ValueError(f"{what} must be a real number within the float range, got {value!r:.60}") from None
 
 
 def transform(R=None, p=None) -> np.ndarray:
@@ -167,10 +158,7 @@ class Joint:
         if norm < 1e-9:
             raise ValueError(f"{what}: the axis must not be zero")
         for attr in ("lower", "upper", "velocity", "effort", "scale", "armature"):
-            value = _real(getattr(self, attr), f"{what}: {attr}")
-            if math.isnan(value):
-                raise ValueError(f"{what}: {attr} must not be NaN")
-            object.__setattr__(self, attr, value)
+            object.__setattr__(self, attr, as_float(getattr(self, attr), f"{what}: {attr}", finite=False))
         if not self.lower <= self.upper:
             raise ValueError(f"{what}: lower limit {self.lower} is above the upper limit {self.upper}")
         if not (self.velocity > 0 and self.effort > 0):
@@ -205,7 +193,7 @@ class Body:
         if not isinstance(self.name, str) or not self.name:
             raise ValueError(f"a body needs a non-empty name, got {self.name!r}")
         what = f"body {self.name!r}"
-        mass = _real(self.mass, f"{what}: mass")
+        mass = as_float(self.mass, f"{what}: mass", finite=False)
         com = _finite(self.com, (3,), f"{what}: com")
         inertia = _finite(self.inertia, (3, 3), f"{what}: inertia")
         check_inertia(mass, inertia, what, triangle=False)
