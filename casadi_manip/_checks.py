@@ -15,6 +15,7 @@ import numpy as np
 
 __all__ = [
     "NumericalError",
+    "SolverError",
     "as_array",
     "as_choice",
     "as_float",
@@ -35,6 +36,27 @@ class NumericalError(ValueError):
         super().__init__(message)
         self.function = function
         self.inputs = tuple(inputs)
+
+
+class SolverError(RuntimeError):
+    """A solver-backed step (NMPC, RTI, point-to-point, identification) did not succeed.
+
+    Raised by default instead of returning a number the solver did not vouch for: never a
+    stale or initial-guess torque.  ``solver`` names the solver, ``status`` is its own
+    return status (IPOPT's ``return_status``, the QP's status, ``'non-finite'`` ...),
+    ``iteration`` the iteration count it reached (``None`` when it has none), ``inputs``
+    the names and values of the inputs the step was given (small arrays, for the log).
+    A caller that wants a fallback asks for it explicitly (``on_failure="hold"``) and then
+    looks at the status each step returns.
+    """
+
+    def __init__(self, message: str, *, solver: str = "", status: str = "", iteration: int | None = None,
+                 inputs: dict[str, Any] | None = None) -> None:
+        super().__init__(message)
+        self.solver = solver
+        self.status = status
+        self.iteration = iteration
+        self.inputs = dict(inputs or {})
 
 
 def _real_array(value: Any, name: str, what: str) -> np.ndarray:
