@@ -8,7 +8,7 @@ conventions and ``docs/paper-errata.md`` for every place where the implementatio
 departs from the printed paper.
 """
 
-from ._checks import NumericalError, SolverError
+from ._checks import NumericalError, RunError, SolverError
 from .analysis import (
                        ControllabilityReport,
                        controllability,
@@ -51,6 +51,7 @@ __all__ = [
     "RobotDescription",
     "SingularConfigurationError",
     "SingularityWarning",
+    "RunError",
     "SolverError",
     "Tool",
     "controllability",

@@ -15,6 +15,7 @@ import numpy as np
 
 __all__ = [
     "NumericalError",
+    "RunError",
     "SolverError",
     "as_array",
     "as_choice",
@@ -38,7 +39,13 @@ class NumericalError(ValueError):
         self.inputs = tuple(inputs)
 
 
-class SolverError(RuntimeError):
+class RunError(RuntimeError):
+    """A computation that did not succeed for a reason other than its input: a solver that
+    failed (:class:`SolverError`), a lost Dask cluster.  The command line reports it in one
+    line and exits with status 1; nothing is written."""
+
+
+class SolverError(RunError):
     """A solver-backed step (NMPC, RTI, point-to-point, identification) did not succeed.
 
     Raised by default instead of returning a number the solver did not vouch for: never a

@@ -132,3 +132,68 @@ def test_cli_on_a_local_cluster(tmp_path, capsys):
         assert main([*argv, "--out", str(tmp_path / "x"), "--scheduler", "tcp://127.0.0.1:9"]) == 2
     assert "cannot connect to the Dask scheduler at 'tcp://127.0.0.1:9'" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+
+
+@pytest.fixture
+def remote_scheduler(tmp_path):
+    """A scheduler and one worker in processes of their own, as a user's cluster runs:
+    yields (address, scheduler process)."""
+    import subprocess
+    import sys
+    import time
+
+    file = tmp_path / "scheduler.json"
+    env = {**__import__("os").environ, "CASADI_MANIP_CACHE": str(tmp_path / "cache")}
+    scheduler = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1",
+                                  "--port", "0", "--no-dashboard", "--scheduler-file", str(file)],
+                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+    worker = None
+    try:
+        for _ in range(300):
+            if file.exists() and file.stat().st_size:
+                break
+            time.sleep(0.1)
+        address = json.loads(file.read_text())["address"]
+        worker = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address, "--nworkers", "1",
+                                   "--nthreads", "1", "--no-dashboard"],
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+        yield address, scheduler
+    finally:
+        for process in (worker, scheduler):
+            if process is not None:
+                process.kill()
+                process.wait()
+
+
+def test_a_scheduler_killed_mid_run_is_one_clear_error(remote_scheduler, tmp_path, capsys):
+    """The first task kills the scheduler (SIGKILL) while the others wait: the executor
+    raises ClusterError (a RunError) naming the scheduler, not distributed's
+    FutureCancelledError; the command line says so in one line, exit status 1, and writes
+    nothing."""
+    import os
+    import signal
+
+    from casadi_manip.cli import main
+    from casadi_manip.studies.montecarlo import ClusterError, open_executor
+
+    address, scheduler = remote_scheduler
+
+    def kill_then_wait(pid, item, threads):
+        if item == 0:
+            os.kill(pid, signal.SIGKILL)
+        import time
+        time.sleep(5)
+        return item
+
+    with pytest.raises(ClusterError, match=f"lost the Dask cluster at {address}") as info, \
+            open_executor(address) as executor:
+        list(executor.map(kill_then_wait, scheduler.pid, range(8)))
+    assert isinstance(info.value, cm.RunError) and "run the command again" in str(info.value)
+    scheduler.wait(timeout=10)
+    # The command line on a scheduler that is gone before the run: refused, nothing written.
+    capsys.readouterr()
+    with dask.config.set({"distributed.comm.timeouts.connect": "1s"}):
+        status = main(["montecarlo", "--runs", "12", "--out", str(tmp_path / "mc"), "--scheduler", address])
+    err = capsys.readouterr().err
+    assert status in (1, 2) and "Traceback" not in err and err.count("casadi-manip: error:") == 1, err
+    assert not (tmp_path / "mc").exists()

@@ -12,6 +12,8 @@ Errors take one path, :func:`main`:
   ``casadi-manip: error: <message>``, status 2;
 * ``OSError`` (a full disk, a permission refused): ``casadi-manip: error: <file>: <reason>``,
   status 2;
+* a :class:`~casadi_manip._checks.RunError` (a solver that failed, ``SolverError``; a Dask
+  cluster lost mid-run): ``casadi-manip: error: <message>``, status 1, nothing written;
 * Ctrl-C (SIGINT): ``casadi-manip: interrupted``, status 130; an output folder is then
   left as it was (:func:`casadi_manip._output.output_folder`);
 * a closed standard output (``casadi-manip ... | head``): silent, status 141.
@@ -24,16 +26,19 @@ from __future__ import annotations
 import os
 import sys
 
+from .._checks import RunError
 from . import codegen, controllability, fit, identify, montecarlo, optimize, payload, reproduce
 from .args import Parser
 
-__all__ = ["EXIT_ERROR", "EXIT_INTERRUPTED", "PROG", "build_parser", "error", "main"]
+__all__ = ["EXIT_ERROR", "EXIT_FAILED", "EXIT_INTERRUPTED", "PROG", "build_parser", "error", "main"]
 
 COMMANDS = (reproduce, controllability, fit, identify, codegen, montecarlo, payload, optimize)
 
 PROG = "casadi-manip"
 #: Exit status of a usage or input error (argparse's), and of Ctrl-C (128 + SIGINT).
 EXIT_ERROR, EXIT_INTERRUPTED = 2, 130
+#: Exit status of a run that did not succeed although its input was valid (a RunError).
+EXIT_FAILED = 1
 _EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a shell reports for a pipe closed early
 
 DESCRIPTION = ("casadi-manip: model, analyse, control and deploy mobile manipulators with CasADi -- the paper's "
@@ -114,6 +119,8 @@ def main(argv: list[str] | None = None) -> int:
         return error(str(exc))
     except OSError as exc:
         return error(_os_error(exc))
+    except RunError as exc:
+        return error(str(exc), EXIT_FAILED)
     except SystemError as exc:
         # Ctrl-C that lands inside a C extension's callback (a CasADi DM converted to numpy)
         # comes back as "returned a result with an exception set", caused by the interrupt.

@@ -44,6 +44,7 @@ runs the tasks.
 from __future__ import annotations
 
 import collections
+import concurrent.futures
 import contextlib
 import dataclasses
 import hashlib
@@ -60,7 +61,7 @@ import casadi as ca
 import numpy as np
 
 from .. import _budget
-from .._checks import as_int, as_positive, as_vector
+from .._checks import RunError, as_int, as_positive, as_vector
 from .._progress import bar_for, is_enabled, note
 from ..codegen import compile_functions
 from ..codegen.generate import rollout_memory
@@ -72,7 +73,7 @@ from ..model.tree import N_BODY_PARAMETERS, body_parameters
 from ..simulate.closed_loop import closed_loop_rhs, read_inside, rk4_step
 from .firing import Band, RecoilDistribution, barrel, barrel_function, recoil_wrench, shot_metrics
 
-__all__ = ["AIM_Q", "HIST_HIGH", "HIST_LOW", "HIST_RATIO", "MC_CONTROLLERS", "METRICS", "PERCENTILE_ABSOLUTE_ERROR",
+__all__ = ["AIM_Q", "ClusterError", "HIST_HIGH", "HIST_LOW", "HIST_RATIO", "MC_CONTROLLERS", "METRICS", "PERCENTILE_ABSOLUTE_ERROR",
            "PERCENTILE_RELATIVE_ERROR", "ControllerStats", "DaskExecutor", "Executor", "InProcess", "MonteCarlo",
            "StreamingStats", "check_scheduler", "default_aim", "open_executor", "run_study", "summarize"]
 
@@ -494,22 +495,56 @@ class DaskExecutor:
         items : iterable
             One task per item.
         """
-        handle = self.client.scatter(shared, broadcast=True, hash=False)
+        with _cluster_errors(self.client):
+            handle = self.client.scatter(shared, broadcast=True, hash=False)
         items = iter(items)
-        pending = collections.deque(self.client.submit(fn, handle, item, self.threads, pure=False)
-                                    for item in itertools.islice(items, self.window))
+        pending: collections.deque = collections.deque()
         try:
+            with _cluster_errors(self.client):
+                pending.extend(self.client.submit(fn, handle, item, self.threads, pure=False)
+                               for item in itertools.islice(items, self.window))
             while pending:
                 future = pending.popleft()
-                result = future.result()
-                future.release()
-                for item in itertools.islice(items, 1):
-                    pending.append(self.client.submit(fn, handle, item, self.threads, pure=False))
+                with _cluster_errors(self.client):
+                    result = future.result()
+                    future.release()
+                    for item in itertools.islice(items, 1):
+                        pending.append(self.client.submit(fn, handle, item, self.threads, pure=False))
                 yield result
         finally:
-            for future in pending:
-                future.cancel()
-            handle.release()
+            with contextlib.suppress(Exception):  # a lost cluster has nothing left to cancel
+                for future in pending:
+                    future.cancel()
+                handle.release()
+
+
+class ClusterError(RunError):
+    """The Dask cluster was lost in the middle of a run: the scheduler stopped answering, the
+    connection to it closed, or the workers died (``KilledWorker``).  A
+    :class:`~casadi_manip._checks.RunError`: the command line reports it in one line and
+    exits with status 1; nothing is written."""
+
+
+def _lost_cluster(exc: BaseException) -> bool:
+    """Whether ``exc``, raised while waiting for a task, means the cluster is gone (not that
+    the task itself failed, which is a bug to show with its traceback)."""
+    return (isinstance(exc, (concurrent.futures.CancelledError, OSError, TimeoutError))
+            or type(exc).__name__ == "KilledWorker")
+
+
+@contextlib.contextmanager
+def _cluster_errors(client) -> Iterator[None]:
+    """Turn the errors of a lost cluster into one :class:`ClusterError` naming the scheduler."""
+    try:
+        yield
+    except Exception as exc:
+        if not _lost_cluster(exc):
+            raise
+        address = getattr(getattr(client, "scheduler", None), "address", None) or "the Dask scheduler"
+        reason = " ".join(str(exc).split()) or type(exc).__name__
+        raise ClusterError(f"lost the Dask cluster at {address} in the middle of the run ({type(exc).__name__}: "
+                           f"{reason}); no result was written: restart the scheduler and its workers, then run "
+                           "the command again (the same seed gives the same summary)") from None
 
 
 #: Memory of one local Dask worker process with the rollouts loaded (Python, NumPy,
@@ -589,8 +624,24 @@ def open_executor(scheduler: str | None = None, workers: int | None = None,
         client = distributed.Client(scheduler)  # times out after distributed.comm.timeouts.connect
     except (OSError, TimeoutError, ValueError) as exc:
         raise ValueError(f"cannot connect to the Dask scheduler at {scheduler!r}: {exc}") from None
-    with client:
+    with _quiet_reconnects(), client:
         yield DaskExecutor(client)
+
+
+@contextlib.contextmanager
+def _quiet_reconnects() -> Iterator[None]:
+    """Silence the tracebacks that ``distributed`` logs while its client tries to reconnect
+    to a scheduler that is gone: the run reports a lost cluster itself, in one line
+    (:class:`ClusterError`)."""
+    loggers = [logging.getLogger(name) for name in ("distributed.client", "distributed.utils")]
+    levels = [logger.level for logger in loggers]
+    for logger in loggers:
+        logger.setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        for logger, level in zip(loggers, levels):
+            logger.setLevel(level)
 
 
 @dataclasses.dataclass
