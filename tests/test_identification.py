@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import tomli_w
 
 import casadi_manip as cm
 from casadi_manip.analysis.excitation import FourierTrajectory, exciting_trajectory
@@ -376,24 +377,24 @@ def recording(tmp_path_factory, pendulum):
     res.to_csv(csv)
     prior = pendulum.inertial_parameters() * 1.3
     toml = folder / "prior.toml"
-    toml.write_text("[parameters]\n" + "".join(f'"{n}" = {float(v)!r}\n'
-                                               for n, v in zip(pendulum.parameter_names, prior)))
+    toml.write_text(tomli_w.dumps({"parameters": dict(zip(pendulum.parameter_names, prior.tolist()))}))
     return folder, csv, toml, res
 
 
 def test_cli_identifies_a_simulated_run(recording, pendulum, capsys):
-    """Three files written; identified.toml reads back with parameters_from_toml; the base
-    parameters of the written parameters are the truth's within 5 reported standard
-    deviations; the held-out RMS torque error is the noise (1e-3 N m) within 20%; the URDF
-    written has the same base parameters."""
+    """Four files written; identified.toml reads back with parameters_from_toml; the base
+    parameters of the written parameters are the truth's within 5 standard deviations (those
+    of base_parameters.toml); the held-out RMS torque error is the noise (1e-3 N m) within
+    20%; the URDF written has the same base parameters."""
     folder, csv, toml, _ = recording
     out = folder / "out"
     assert _run(["--robot", str(PENDULUM), "--params", str(toml), "--data", str(csv), "--out", str(out)]) == 0
-    assert sorted(p.name for p in out.iterdir()) == ["identified.toml", "identified.urdf", "report.md"]
+    assert sorted(p.name for p in out.iterdir()) == ["base_parameters.toml", "identified.toml", "identified.urdf",
+                                                    "report.md"]
     p = pendulum.parameters_from_toml(out / "identified.toml")
     base = base_parameters(pendulum)
     beta_true = base.beta(pendulum.inertial_parameters())
-    data = read_toml(out / "identified.toml")
+    data = read_toml(out / "base_parameters.toml")
     std = np.array([data["base_parameters_std"][n] for n in base.names])
     assert np.all(np.abs(base.beta(p) - beta_true) <= 5 * std + 1e-9 * np.abs(beta_true).max())
     assert is_physical(p)

@@ -34,8 +34,10 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .._budget import check_memory
+from .._checks import _real_array, as_array, as_float, as_int, as_positive
 from .._progress import bar_for, ipopt_iterations, is_enabled
-from .identification import BaseParameters, base_parameters, stacked_regressor
+from .identification import BaseParameters, _base_for, _check_robot, stacked_regressor
 
 __all__ = [
     "DEFAULT_POSITION_RANGE",
@@ -78,19 +80,19 @@ class FourierTrajectory:
     b: np.ndarray
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.period, (int, float)) and math.isfinite(self.period) and self.period > 0):
-            raise ValueError(f"period must be positive and finite, got {self.period!r}")
-        q0 = np.array(self.q0, dtype=float).ravel()
-        a, b = np.array(self.a, dtype=float), np.array(self.b, dtype=float)
+        period = as_positive(self.period, "period")
+        q0 = _real_array(self.q0, "q0", "a vector of joint positions").ravel()
+        a, b = (_real_array(v, name, "a real array (n_joints, n_harmonics)").copy() for v, name in
+                ((self.a, "a"), (self.b, "b")))
         if a.ndim != 2 or a.shape != b.shape or a.shape[0] != q0.size or a.shape[1] < 1:
             raise ValueError(f"a and b must have shape (n_joints, n_harmonics) = ({q0.size}, K >= 1), got "
                              f"{a.shape} and {b.shape}")
         if not (np.all(np.isfinite(q0)) and np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
             raise ValueError("q0, a and b must be finite")
-        for name, value in (("q0", q0), ("a", a), ("b", b)):
+        for name, value in (("q0", q0.copy()), ("a", a), ("b", b)):
             value.setflags(write=False)
             object.__setattr__(self, name, value)
-        object.__setattr__(self, "period", float(self.period))
+        object.__setattr__(self, "period", period)
 
     @property
     def w_f(self) -> float:
@@ -119,7 +121,10 @@ class FourierTrajectory:
         t : array_like, shape (N,)
             Times [s].
         """
-        t = np.atleast_1d(np.asarray(t, dtype=float))
+        t = np.atleast_1d(_real_array(t, "t", "a vector of times"))
+        if t.ndim != 1 or not np.all(np.isfinite(t)):
+            raise ValueError(f"t must be a finite vector of times, got shape {t.shape}")
+        check_memory(8.0 * 6 * t.size * max(self.n_harmonics, self.q0.size), f"t ({t.size} times)")
         wk, S, C = self._basis(t)
         q = self.q0 + (S / wk) @ self.a.T - (C / wk) @ self.b.T
         qd = C @ self.a.T + S @ self.b.T
@@ -196,6 +201,20 @@ class ExcitingTrajectory:
         return self.trajectory
 
 
+def _per_joint(value, n: int, name: str, finite: bool) -> np.ndarray:
+    """A positive limit per joint from a number or ``n`` numbers (``inf`` taken unless ``finite``)."""
+    arr = _real_array(value, name, f"a number or {n} numbers (one per joint)")
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    if arr.shape != (n,):
+        raise ValueError(f"{name} must be a number or {n} numbers (one per joint), got shape {arr.shape}")
+    if np.any(np.isnan(arr)) or (finite and not np.all(np.isfinite(arr))):
+        raise ValueError(f"{name} must be {'finite' if finite else 'numbers, not NaN'}, got {arr.tolist()}")
+    if np.any(arr <= 0):
+        raise ValueError(f"{name} must be positive, got {arr.tolist()}")
+    return arr
+
+
 def _limits(robot, position_limits, velocity_limits, torque_limits, scale: float) -> dict:
     n = robot.n_dof
     kinds = [j.kind for j in robot.joints]
@@ -204,19 +223,22 @@ def _limits(robot, position_limits, velocity_limits, torque_limits, scale: float
     lower = np.where(np.isfinite(robot.lower), robot.lower, home - half)
     upper = np.where(np.isfinite(robot.upper), robot.upper, home + half)
     if position_limits is not None:
-        lim = np.array(position_limits, dtype=float)
-        if lim.shape != (n, 2) or np.any(lim[:, 0] >= lim[:, 1]):
-            raise ValueError(f"position_limits must be ({n}, 2) rows (lower, upper) with lower < upper")
+        lim = as_array(position_limits, (n, 2), "position_limits")
+        bad = np.flatnonzero(lim[:, 0] >= lim[:, 1])
+        if bad.size:
+            i = int(bad[0])
+            raise ValueError(f"position_limits must be {n} rows (lower, upper) with lower < upper; joint "
+                             f"{robot.joint_names[i]!r} has {lim[i].tolist()}")
         lower, upper = lim[:, 0], lim[:, 1]
     velocity = np.where(np.isfinite(robot.velocity_limit), robot.velocity_limit,
                         [DEFAULT_VELOCITY_LIMIT[k] for k in kinds])
     if velocity_limits is not None:
-        velocity = np.broadcast_to(np.array(velocity_limits, dtype=float), (n,)).copy()
+        velocity = _per_joint(velocity_limits, n, "velocity_limits", finite=True)
     effort = np.array(robot.effort_limit, dtype=float)
     if torque_limits is not None:
-        effort = np.broadcast_to(np.array(torque_limits, dtype=float), (n,)).copy()
+        effort = _per_joint(torque_limits, n, "torque_limits", finite=False)
     if not (np.all(velocity > 0) and np.all(effort > 0) and np.all(np.isfinite(velocity))):
-        raise ValueError("velocity limits must be positive and finite, torque limits positive")
+        raise ValueError("the robot's velocity limits must be positive and finite, its torque limits positive")
     mid, rng = 0.5 * (lower + upper), 0.5 * (upper - lower)
     return {"lower": mid - scale * rng, "upper": mid + scale * rng, "velocity": scale * velocity,
             "effort": scale * effort}
@@ -234,6 +256,16 @@ def _ldl_logdet(n: int) -> ca.Function:
         for i in range(j + 1, n):
             L[i][j] = (M[i, j] - sum((L[i][k] * L[j][k] * D[k] for k in range(j)), ca.SX(0))) / D[j]
     return ca.Function("logdet", [M], [logdet])
+
+
+def _check_problem_memory(n: int, K: int, N: int, n_samples, r: int) -> None:
+    """Refuse an exciting-trajectory problem whose matrices would not fit in memory: the
+    six ``N x K`` Fourier bases (numpy and CasADi copies), the constraint Jacobian (``3 n N``
+    rows of up to ``n (2 K + 1)`` entries, values and indices, kept a few times by IPOPT and
+    its linear solver) and the ``r x r`` information matrices of the ``N`` samples."""
+    nbytes = 8.0 * 12 * N * K + 16.0 * 4 * 3 * n * N * n * (2 * K + 1) + 8.0 * 2 * N * r * r
+    given = "" if n_samples is not None else " (the default)"
+    check_memory(nbytes, f"harmonics={K}, n_samples={N}{given}", hint="use fewer harmonics or samples per period")
 
 
 def _condition(robot, base: BaseParameters, traj: FourierTrajectory, times: np.ndarray) -> float:
@@ -300,23 +332,40 @@ def exciting_trajectory(robot, *, harmonics: int = 5, period: float = 10.0, n_sa
     Raises
     ------
     ValueError
-        For bad options or when no trajectory within the limits is found (e.g. torque
-        limits below what gravity needs).
+        For a bad argument, before any work (``harmonics``, ``n_samples``, ``max_iter`` not
+        positive integers, ``n_samples`` fewer than ``2 harmonics + 1`` or too few rows for
+        the base parameters, ``period`` not positive and finite, ``limit_scale`` not in
+        (0, 1], ``seed`` not an integer >= 0, limits that are not finite positive numbers,
+        ``base`` not of this robot, a problem whose matrices would not fit in memory), and
+        when no trajectory within the limits is found (e.g. torque limits below what gravity
+        needs).
     """
-    if isinstance(harmonics, bool) or not isinstance(harmonics, (int, np.integer)) or harmonics < 1:
-        raise ValueError(f"harmonics must be a positive integer, got {harmonics!r}")
-    if not (isinstance(period, (int, float)) and math.isfinite(period) and period > 0):
-        raise ValueError(f"period must be positive, got {period!r}")
-    if not (isinstance(limit_scale, (int, float)) and 0 < limit_scale <= 1):
-        raise ValueError(f"limit_scale must be in (0, 1], got {limit_scale!r}")
+    _check_robot(robot)
+    K = as_int(harmonics, "harmonics", 1)
+    period = as_positive(period, "period")
+    limit_scale = as_float(limit_scale, "limit_scale", low=0.0, high=1.0, low_open=True)
+    seed = as_int(seed, "seed", 0)
+    max_iter = as_int(max_iter, "max_iter", 1)
     is_enabled(progress)
-    n, K = robot.n_dof, int(harmonics)
-    base = base_parameters(robot) if base is None else base
+    n = robot.n_dof
+    if n_samples is not None:
+        n_samples = as_int(n_samples, "n_samples", 1)
+        if n_samples < 2 * K + 1:
+            raise ValueError(f"n_samples = {n_samples} samples per period cannot resolve {K} harmonics: it must be "
+                             f"at least 2 harmonics + 1 = {2 * K + 1} (the Nyquist rate)")
+    lim = _limits(robot, position_limits, velocity_limits, torque_limits, limit_scale)
+
+    def samples_per_period(rank: int) -> int:
+        return max(40, 8 * K, math.ceil(3 * rank / n)) if n_samples is None else n_samples
+
+    if base is None:  # before the base is computed: with the bound n_params of its rank
+        _check_problem_memory(n, K, samples_per_period(robot.n_params), n_samples, robot.n_params)
+    base = _base_for(robot, base)
     r = base.rank
-    N = max(40, 8 * K, math.ceil(3 * r / n)) if n_samples is None else int(n_samples)
+    N = samples_per_period(r)
     if N * n < r:
         raise ValueError(f"n_samples = {N} gives {N * n} rows for {r} base parameters")
-    lim = _limits(robot, position_limits, velocity_limits, torque_limits, float(limit_scale))
+    _check_problem_memory(n, K, N, n_samples, r)
     times = np.arange(N) * period / N
     proto = FourierTrajectory(period, np.zeros(n), np.zeros((n, K)), np.zeros((n, K)))
     wk, S, C = proto._basis(times)

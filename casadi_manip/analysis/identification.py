@@ -52,6 +52,18 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .._budget import check_memory, format_bytes
+from .._checks import (
+    NumericalError,
+    SolverError,
+    _real_array,
+    as_float,
+    as_instance,
+    as_int,
+    as_positive,
+    as_vector,
+    check_finite,
+)
 from .._progress import bar_for, ipopt_iterations, is_enabled
 from ..model.tree import N_BODY_PARAMETERS
 
@@ -82,16 +94,67 @@ __all__ = [
 RANK_TOL = 1e-8
 #: Default relative tolerance below which a recording is said not to excite a base parameter.
 EXCITATION_RCOND = 1e-6
+#: The smallest ``rcond`` taken: below it the rounding of the SVD (1e-16 relative) decides the
+#: rank, and a recording without motion would pass with standard deviations of 1e13 and more.
+MIN_RCOND = 1e-12
+#: The largest polynomial order of the Savitzky-Golay filter: up to it the weights reproduce
+#: polynomials to 1e-10 (4e-11 at order 30, 6e-10 at 40); practical orders are 2 to 6.
+MAX_FILTER_ORDER = 30
+#: The most random states :func:`base_parameters` stacks: the rank needs a few times
+#: ``n_params / n_dof`` (the default); 10^4 states of a 6-joint arm take seconds already.
+MAX_BASE_SAMPLES = 100_000
 _MAX_REWEIGHTING = 20  # re-estimations of the noise variances (they settle in a few)
 
 
 # ================================================================= samples, regressor
+def _check_robot(robot):
+    """``robot`` if it is a rigid-body :class:`~casadi_manip.Robot`, else ``ValueError``."""
+    from ..model.robot import Robot
+
+    return as_instance(robot, Robot, "robot")
+
+
+def _base_for(robot, base) -> BaseParameters:
+    """``base``, checked to be the base parameters of ``robot``; ``None``: :func:`base_parameters`."""
+    if base is None:
+        return base_parameters(robot)
+    as_instance(base, BaseParameters, "base")
+    if base.parameter_names != tuple(robot.parameter_names):
+        raise ValueError(f"base was computed for {base.n_params} parameters {list(base.parameter_names[:3])}..., "
+                         f"not for this robot's {robot.n_params} {list(robot.parameter_names[:3])}...")
+    return base
+
+
+def _check_rcond(rcond) -> float:
+    try:
+        return as_float(rcond, "rcond", low=MIN_RCOND, high=1.0, high_open=True)
+    except ValueError as exc:
+        raise ValueError(f"{exc} (rcond, the relative singular value below which a base parameter counts as "
+                         f"unexcited, must be in [{MIN_RCOND:g}, 1))") from None
+
+
+def _check_prior(robot, prior) -> np.ndarray:
+    """The prior parameters: the robot's own for ``None``, else a finite vector whose bodies
+    are valid (non-negative masses, positive-semidefinite inertias)."""
+    if prior is None:
+        return robot.inertial_parameters()
+    prior = as_vector(prior, robot.n_params, "prior")
+    try:
+        robot.with_parameters(prior)
+    except ValueError as exc:
+        raise ValueError(f"prior must be the parameters of a valid robot: {exc}") from None
+    return prior
+
+
+def _regressor_bytes(robot, n_samples: int) -> float:
+    """Bytes of the stacked regressor of ``n_samples`` samples and the copies made of it (the
+    CasADi result, its numpy copy and reordering, the base columns and their weighting)."""
+    return 8.0 * 5 * n_samples * robot.n_dof * robot.n_params
+
+
 def _samples(robot, value: ArrayLike, name: str, n_rows: int | None = None) -> np.ndarray:
     """``value`` as a finite ``(N, n_dof)`` array (one row per sample)."""
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be numeric, shape (N, {robot.n_dof})") from None
+    arr = _real_array(value, name, f"a real numeric array of shape (N, {robot.n_dof})")
     if arr.ndim == 1 and robot.n_dof == 1:
         arr = arr[:, None]
     if arr.ndim != 2 or arr.shape[1] != robot.n_dof:
@@ -124,8 +187,10 @@ def stacked_regressor(robot, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> np.
     q, qd, qdd : array_like, shape (N, n_dof)
         Joint positions, rates and accelerations, one row per sample.
     """
+    _check_robot(robot)
     q, qd, qdd = _states(robot, q, qd, qdd)
     N, n = q.shape
+    check_memory(_regressor_bytes(robot, N), f"the regressor of {N} samples")
     out = np.array(robot.functions["regressor"].map(N)(q.T, qd.T, qdd.T))
     return out.reshape(n, N, -1).transpose(1, 0, 2).reshape(N * n, -1)
 
@@ -133,6 +198,7 @@ def stacked_regressor(robot, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> np.
 def armature_torque(robot, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> np.ndarray:
     """The part of the inverse dynamics that does not depend on ``p`` (the rotor torques
     ``armature * qdd``), shape ``(N, n_dof)``: the inverse dynamics with ``p = 0``."""
+    _check_robot(robot)
     q, qd, qdd = _states(robot, q, qd, qdd)
     N = q.shape[0]
     f = robot.functions["inverse_dynamics"].map(N)
@@ -201,10 +267,7 @@ class BaseParameters:
         p : array_like, shape (n_params,)
             A full inertial-parameter vector.
         """
-        p = np.asarray(p, dtype=float)
-        if p.shape != (self.n_params,):
-            raise ValueError(f"p must have {self.n_params} entries, got shape {p.shape}")
-        return self.K @ p
+        return self.K @ as_vector(p, self.n_params, "p")
 
     def regressor(self, Y: np.ndarray) -> np.ndarray:
         """The base regressor ``Y_b`` (the columns ``independent`` of ``Y``): ``Y p = Y_b K p``.
@@ -227,8 +290,8 @@ class BaseParameters:
         prior : array_like, shape (n_params,)
             The full vector that gives what ``beta`` does not determine.
         """
-        beta = np.asarray(beta, dtype=float)
-        p = np.array(prior, dtype=float)
+        beta = as_vector(beta, self.rank, "beta")
+        p = as_vector(prior, self.n_params, "prior").copy()
         lead = list(self.independent)
         p[lead] = 0.0
         p[lead] = beta - self.K @ p
@@ -307,10 +370,15 @@ def base_from_regressor(W: np.ndarray, parameter_names: Sequence[str],
     ``W_dep = W_lead R`` (least squares, exact to rounding) and ``K = [I, R]``, permuted back;
     coefficients below ``1e-9`` (in the normalized columns) are set to zero.
     """
-    W = np.asarray(W, dtype=float)
+    W = _real_array(W, "W", "a real numeric matrix (rows: samples, columns: parameters)")
     names = tuple(parameter_names)
-    if W.ndim != 2 or W.shape[1] != len(names):
-        raise ValueError(f"W must have one column per parameter ({len(names)}), got shape {W.shape}")
+    if not all(isinstance(n, str) for n in names):
+        raise ValueError("parameter_names must be strings")
+    if W.ndim != 2 or W.shape[1] != len(names) or W.shape[0] == 0:
+        raise ValueError(f"W must have rows and one column per parameter ({len(names)}), got shape {W.shape}")
+    if not np.all(np.isfinite(W)):
+        raise ValueError("W must be finite")
+    tol = _check_tol(tol)
     norms = np.linalg.norm(W, axis=0)
     if not np.any(norms > 0):
         raise ValueError("the regressor is zero: the samples do not move the robot at all")
@@ -331,6 +399,10 @@ def base_from_regressor(W: np.ndarray, parameter_names: Sequence[str],
     return BaseParameters(tuple(f"beta{i + 1}" for i in range(rank)), K, rank, tuple(lead), names, s)
 
 
+def _check_tol(tol) -> float:
+    return as_float(tol, "tol", low=0.0, high=1.0, low_open=True, high_open=True)
+
+
 def base_parameters(robot, n_samples: int | None = None, rng: np.random.Generator | None = None,
                     tol: float = RANK_TOL) -> BaseParameters:
     """The base parameters of ``robot`` from its regressor stacked at random states.
@@ -339,7 +411,8 @@ def base_parameters(robot, n_samples: int | None = None, rng: np.random.Generato
     ----------
     robot : Robot
     n_samples : int, optional
-        Number of random states (default: enough for four rows per parameter, at least 50).
+        Number of random states (default: enough for four rows per parameter, at least 50;
+        at most :data:`MAX_BASE_SAMPLES`, and as many as fit in memory).
         Positions are uniform within the joint limits (``robot.random_configuration``),
         rates and accelerations standard normal.
     rng : numpy.random.Generator, optional
@@ -350,11 +423,23 @@ def base_parameters(robot, n_samples: int | None = None, rng: np.random.Generato
     Returns
     -------
     BaseParameters
+
+    Raises
+    ------
+    ValueError
+        For a bad argument, before any work: ``n_samples`` not an integer in
+        ``[1, MAX_BASE_SAMPLES]`` or too many for the memory, ``tol`` not in (0, 1), ``rng``
+        not a ``numpy.random.Generator``.
     """
-    rng = np.random.default_rng(0) if rng is None else rng
-    n_samples = max(50, math.ceil(4 * robot.n_params / robot.n_dof)) if n_samples is None else int(n_samples)
-    if n_samples < 1:
-        raise ValueError(f"n_samples must be positive, got {n_samples}")
+    _check_robot(robot)
+    rng = np.random.default_rng(0) if rng is None else as_instance(rng, np.random.Generator, "rng")
+    tol = _check_tol(tol)
+    default = max(50, math.ceil(4 * robot.n_params / robot.n_dof))
+    n_samples = default if n_samples is None else as_int(n_samples, "n_samples", 1)
+    if n_samples > MAX_BASE_SAMPLES:
+        raise ValueError(f"n_samples must be an integer <= {MAX_BASE_SAMPLES}, got {n_samples}: the rank needs a "
+                         f"few states per parameter (the default is {default}), more only cost time")
+    check_memory(_regressor_bytes(robot, n_samples), f"n_samples={n_samples}")
     W = stacked_regressor(robot, *_random_states(robot, n_samples, rng))
     return base_from_regressor(W, robot.parameter_names, tol)
 
@@ -513,20 +598,27 @@ def estimate(robot, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, tau: ArrayLike,
     rcond : float
         A recording whose column-normalized base regressor has a singular value below
         ``rcond`` times the largest does not excite every base parameter: ``ValueError``.
+        In ``[MIN_RCOND, 1)`` = ``[1e-12, 1)`` (default ``1e-6``): below, the rounding of the
+        SVD would decide, and a recording without motion would pass.
 
     Raises
     ------
     ValueError
-        For malformed samples, too few of them (fewer rows than twice the number of base
-        parameters), or too little excitation, naming the directions of ``beta`` the data
-        cannot see and the parameters with the largest weights in them.
+        For a bad argument or malformed samples (before any work), too few samples (fewer
+        rows than twice the number of base parameters), or too little excitation, naming the
+        directions of ``beta`` the data cannot see and the parameters with the largest
+        weights in them.
+    NumericalError
+        When the finite torques still give a non-finite estimate or covariance (torques so
+        large, ``1e300``, that their squares overflow).
     """
+    _check_robot(robot)
+    rcond = _check_rcond(rcond)
     q, qd, qdd = _states(robot, q, qd, qdd)
     tau = _samples(robot, tau, "tau", q.shape[0])
-    base = base_parameters(robot) if base is None else base
-    if base.n_params != robot.n_params:
-        raise ValueError(f"base was computed for {base.n_params} parameters, the robot has {robot.n_params}")
     N, n = q.shape
+    check_memory(_regressor_bytes(robot, N), f"q, qd, qdd and tau ({N} samples)")
+    base = _base_for(robot, base)
     r = base.rank
     if N * n < 2 * r:
         raise ValueError(f"too few samples: {N} samples of {n} joints give {N * n} equations for {r} base "
@@ -536,38 +628,66 @@ def estimate(robot, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, tau: ArrayLike,
     problem = _unexcited(base, Wb, rcond)
     if problem:
         raise ValueError(problem)
+    cond = float(np.linalg.cond(Wb))
+    # Least squares on the torques scaled to a largest magnitude of 1 (the weighting does not
+    # depend on their scale), scaled back at the end: torques of 1e200 do not overflow on the way,
+    # and a result that does not fit in a float (a covariance of 1e600) is refused.
+    check_finite(y, "estimate", ("tau",), hint="the torques less the rotor torques overflow")
+    scale = np.float64(np.abs(y).max() or 1.0)  # numpy: an overflow gives inf, not an OverflowError
+    yn = y / scale
     dof = max(N - r / n, 1.0)
-    floor = 1e-12 * max(float(np.sqrt(np.mean(y**2))), 1e-300)  # noise-free data: any weights will do
-    beta = np.linalg.lstsq(Wb, y, rcond=None)[0]
+    floor = 1e-12 * (float(np.sqrt(np.mean(yn**2))) or 1.0)  # noise-free data: any weights will do
+    beta = np.linalg.lstsq(Wb, yn, rcond=None)[0]
     sigma = np.zeros(n)
     for _ in range(_MAX_REWEIGHTING):
-        res = (y - Wb @ beta).reshape(N, n)
+        res = (yn - Wb @ beta).reshape(N, n)
         new_sigma = np.maximum(np.sqrt(np.sum(res**2, axis=0) / dof), floor)
         settled = np.all(np.abs(new_sigma - sigma) <= 1e-4 * new_sigma)
         sigma = new_sigma
         w = np.tile(1.0 / sigma, N)
         A = Wb * w[:, None]
-        beta = np.linalg.lstsq(A, y * w, rcond=None)[0]
+        beta = np.linalg.lstsq(A, yn * w, rcond=None)[0]
         if settled:
             break
-    _, s, Vt = np.linalg.svd(A, full_matrices=False)
-    cov = (Vt.T / s**2) @ Vt
-    info = A.T @ A
-    res = (y - Wb @ beta).reshape(N, n)
-    cond = float(np.linalg.cond(Wb))
-    return Estimate(base, beta, 0.5 * (cov + cov.T), info, sigma, np.sqrt(np.mean(res**2, axis=0)), cond, N,
-                    tuple(robot.joint_names))
+    _, sv, Vt = np.linalg.svd(A, full_matrices=False)
+    res = (yn - Wb @ beta).reshape(N, n)
+    info_n, cov_n = A.T @ A, (Vt.T / sv**2) @ Vt
+    with np.errstate(over="ignore", under="ignore"):
+        cov = cov_n * scale**2
+        info = info_n / scale**2
+        beta, sigma = beta * scale, sigma * scale
+        rms = np.sqrt(np.mean(res**2, axis=0)) * scale
+    hint = (f"the torques reach {np.abs(tau).max():.3g}: the covariance of the estimate does not fit in a float; "
+            "give them in other units")
+    check_finite([beta, sigma, cov, info, rms], "estimate", ("tau",), hint=hint)
+    if np.any((info == 0) & (info_n != 0)) or np.any((cov == 0) & (cov_n != 0)):
+        raise NumericalError(f"estimate: the covariance or its inverse underflows; {hint}", "estimate", ("tau",))
+    return Estimate(base, beta, 0.5 * (cov + cov.T), info, sigma, rms, cond, N, tuple(robot.joint_names))
 
 
 def torque_rms(robot, beta_or_estimate, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, tau: ArrayLike,
                base: BaseParameters | None = None) -> np.ndarray:
-    """RMS per joint of the measured ``tau`` minus the torques the parameters predict."""
+    """RMS per joint of the measured ``tau`` minus the torques the parameters predict.
+
+    Parameters
+    ----------
+    robot : Robot
+    beta_or_estimate : Estimate or array_like, shape (rank,)
+        An estimate, or base-parameter values of ``base``.
+    q, qd, qdd, tau : array_like, shape (N, n_dof)
+        The samples, one row each.
+    base : BaseParameters, optional
+        The base of ``beta`` (default :func:`base_parameters` of ``robot``).
+    """
+    _check_robot(robot)
     if isinstance(beta_or_estimate, Estimate):
+        _base_for(robot, beta_or_estimate.base)
         pred = beta_or_estimate.predict(robot, q, qd, qdd)
     else:
-        base = base_parameters(robot) if base is None else base
+        base = _base_for(robot, base)
+        beta = as_vector(beta_or_estimate, base.rank, "beta")
         W = base.regressor(stacked_regressor(robot, q, qd, qdd))
-        pred = (W @ np.asarray(beta_or_estimate, dtype=float)).reshape(-1, robot.n_dof)
+        pred = (W @ beta).reshape(-1, robot.n_dof)
         pred = pred + armature_torque(robot, q, qd, qdd)
     tau = _samples(robot, tau, "tau", pred.shape[0])
     return np.sqrt(np.mean((tau - pred) ** 2, axis=0))
@@ -724,13 +844,25 @@ def physically_consistent(robot, est: Estimate, prior: ArrayLike | None = None, 
     Returns
     -------
     PhysicalEstimate
+
+    Raises
+    ------
+    ValueError
+        For a bad argument, before any work: ``est`` not an :class:`Estimate` of this robot,
+        ``prior`` not the parameters of a valid robot (a negative mass, an inertia that is
+        not positive semidefinite), ``regularization`` not positive and finite, ``max_iter``
+        not a positive integer.
+    SolverError
+        When IPOPT does not succeed (its ``status``, e.g. ``Maximum_Iterations_Exceeded``,
+        and ``iteration``), or hands back a point that is not finite or not physical.
     """
+    _check_robot(robot)
+    as_instance(est, Estimate, "est")
+    _base_for(robot, est.base)
+    prior = _check_prior(robot, prior)
+    regularization = as_positive(regularization, "regularization")
+    max_iter = as_int(max_iter, "max_iter", 1)
     is_enabled(progress)
-    prior = robot.inertial_parameters() if prior is None else np.asarray(prior, dtype=float)
-    if prior.shape != (robot.n_params,):
-        raise ValueError(f"prior must have {robot.n_params} entries, got shape {prior.shape}")
-    if not (math.isfinite(regularization) and regularization > 0):
-        raise ValueError(f"regularization must be positive, got {regularization}")
     nb = robot.n_params // N_BODY_PARAMETERS
     # The prior bodies with their pseudo-inertia's eigenvalues raised to 1% of its largest (a
     # massless link: to 1e-5 of the heaviest body's): the divergence stays well conditioned, and
@@ -777,15 +909,42 @@ def physically_consistent(robot, est: Estimate, prior: ArrayLike | None = None, 
         solver = ca.nlpsol("physically_consistent", "ipopt", nlp, opts)
         sol = solver(x0=np.concatenate([theta0, e0]), lbg=0, ubg=0)
     stats = solver.stats()
+    status, iterations = str(stats.get("return_status", "")), int(stats.get("iter_count", 0))
     x = np.array(sol["x"]).ravel()
     p = np.array(ca.Function("p_of_theta", [theta], [p_expr])(x[:theta.numel()])).ravel()
+    failure = None
+    if not stats.get("success", False):
+        failure = status
+    elif not np.all(np.isfinite(p)):
+        failure = "non-finite"
+    elif not is_physical(p):
+        failure = "not physical"
+    if failure is not None:
+        raise SolverError(f"the physically consistent fit did not succeed: IPOPT returned {status} after "
+                          f"{iterations} iterations (max_iter={max_iter})"
+                          + ("" if failure == status else f", with a point that is {failure}"),
+                          solver="ipopt", status=failure, iteration=iterations,
+                          inputs={"regularization": regularization, "max_iter": max_iter})
     beta = est.base.K @ p
     eig = pseudo_inertia_eigenvalues(p)
-    return PhysicalEstimate(p, beta, est.chi2(beta), eig[:, 0], str(stats.get("return_status", "")),
-                            int(stats.get("iter_count", 0)))
+    return PhysicalEstimate(p, beta, est.chi2(beta), eig[:, 0], status, iterations)
 
 
 # ======================================================================== the filter
+def _check_filter(window, order) -> int:
+    """``window`` (an odd integer >= 3) after checking ``order`` and the memory of the fit."""
+    window = as_int(window, "window", 3)
+    order = as_int(order, "order", 0, MAX_FILTER_ORDER)
+    if window % 2 == 0:
+        raise ValueError(f"the Savitzky-Golay window must be an odd number of samples >= 3, got {window}")
+    if order >= window:
+        raise ValueError(f"the Savitzky-Golay order must be in [0, window - 1] = [0, {window - 1}], got {order}")
+    # the Vandermonde matrix, its pseudo-inverse and the SVD's factors: about 4 copies
+    check_memory(4 * 8.0 * window * (order + 1), f"window={window} (order {order})",
+                 hint="the filter window is a number of samples, far fewer than the recording's")
+    return window
+
+
 def savgol_coefficients(window: int, order: int, deriv: int = 0, dt: float = 1.0) -> np.ndarray:
     """Savitzky-Golay weights: ``c @ x[k - m : k + m + 1]`` is the ``deriv``-th derivative at
     sample ``k`` of the least-squares polynomial of degree ``order`` through the ``window =
@@ -803,17 +962,18 @@ def savgol_coefficients(window: int, order: int, deriv: int = 0, dt: float = 1.0
     >>> t = np.arange(-2, 3) * 0.1
     >>> float(np.round(c @ t**2, 12)), float(np.round(c @ t, 12))  # d/dt t^2 and d/dt t at t = 0
     (0.0, 1.0)
+
+    Raises
+    ------
+    ValueError
+        Before any work: ``window`` not an odd integer >= 3, ``order`` not an integer in
+        ``[0, min(window - 1, MAX_FILTER_ORDER)]``, ``deriv`` not in ``[0, order]``, ``dt``
+        not positive and finite, or a window whose least-squares fit would not fit in memory.
     """
-    window, order, deriv = int(window), int(order), int(deriv)
-    if window < 3 or window % 2 == 0:
-        raise ValueError(f"the Savitzky-Golay window must be an odd number of samples >= 3, got {window}")
-    if not 0 <= order < window:
-        raise ValueError(f"the Savitzky-Golay order must be in [0, window - 1] = [0, {window - 1}], "
-                         f"got {order}")
-    if not 0 <= deriv <= order:
+    window, order, deriv = _check_filter(window, order), int(order), as_int(deriv, "deriv", 0)
+    if deriv > order:
         raise ValueError(f"the derivative order must be in [0, order] = [0, {order}], got {deriv}")
-    if not (math.isfinite(dt) and dt > 0):
-        raise ValueError(f"dt must be positive, got {dt}")
+    dt = as_positive(dt, "dt")
     m = window // 2
     x = np.arange(-m, m + 1) / m
     V = x[:, None] ** np.arange(order + 1)[None, :]
@@ -824,13 +984,40 @@ def savgol_coefficients(window: int, order: int, deriv: int = 0, dt: float = 1.0
 def savgol_filter(x: ArrayLike, window: int, order: int, deriv: int = 0, dt: float = 1.0) -> np.ndarray:
     """The Savitzky-Golay estimate (:func:`savgol_coefficients`) at every sample whose window
     lies inside the record: ``len(x) - window + 1`` rows (``window // 2`` dropped at each
-    end), along the first axis."""
-    x = np.asarray(x, dtype=float)
+    end), along the first axis.
+
+    Parameters
+    ----------
+    x : array_like, shape (N, ...)
+        The samples (finite, real), along the first axis.
+    window, order, deriv, dt
+        As in :func:`savgol_coefficients`.
+    """
+    x = _real_array(x, "x", "a real numeric array with the samples along its first axis")
+    if x.ndim == 0:
+        raise ValueError("x must have the samples along its first axis, got a single number")
+    if not np.all(np.isfinite(x)):
+        raise ValueError(f"x must be finite, got {x.ravel()[np.flatnonzero(~np.isfinite(x.ravel()))[0]]}")
+    window = as_int(window, "window", 3)
     if x.shape[0] < window:
-        raise ValueError(f"{x.shape[0]} samples are fewer than the filter window ({window})")
+        raise ValueError(f"x has {x.shape[0]} samples, fewer than the filter window ({window})")
     c = savgol_coefficients(window, order, deriv, dt)
     views = np.lib.stride_tricks.sliding_window_view(x, window, axis=0)
     return views @ c
+
+
+def _default_window(dt, order, span) -> int:
+    """The window of :meth:`SavitzkyGolay.default`: the odd number of samples nearest
+    ``span / dt``, at least ``order + 3`` (checked for the memory it needs)."""
+    dt, span = as_positive(dt, "dt"), as_positive(span, "span")
+    order = as_int(order, "order", 0, MAX_FILTER_ORDER)
+    samples = span / dt
+    if not samples < 1e15:
+        raise ValueError(f"span={span:g} s at dt={dt:g} s would be a window of {samples:.3g} samples, which would "
+                         f"need about {format_bytes(4 * 8.0 * samples * (order + 1))} of memory; pass a window")
+    window = max(2 * round(samples / 2) + 1, order + 3 + (order % 2 == 1))
+    check_memory(4 * 8.0 * window * (order + 1), f"span={span:g} s at dt={dt:g} s (a window of {window} samples)")
+    return window
 
 
 @dataclasses.dataclass(frozen=True)
@@ -843,7 +1030,9 @@ class SavitzkyGolay:
     dt: float
 
     def __post_init__(self) -> None:
-        savgol_coefficients(self.window, self.order, min(2, self.order), self.dt)
+        object.__setattr__(self, "window", _check_filter(self.window, self.order))
+        object.__setattr__(self, "order", int(self.order))
+        object.__setattr__(self, "dt", as_positive(self.dt, "dt"))
 
     @classmethod
     def default(cls, dt: float, order: int = 4, span: float = 0.1) -> SavitzkyGolay:
@@ -860,8 +1049,7 @@ class SavitzkyGolay:
         span : float
             The window's length in time [s] (default 0.1).
         """
-        window = max(2 * round(span / dt / 2) + 1, order + 3 + (order % 2 == 1))
-        return cls(int(window), int(order), float(dt))
+        return cls(_default_window(dt, order, span), int(order), float(dt))
 
     @property
     def half(self) -> int:
@@ -873,11 +1061,13 @@ class SavitzkyGolay:
 
     @property
     def cutoff(self) -> float:
-        """The -3 dB frequency [Hz] of the smoothing filter (``deriv = 0``)."""
+        """The -3 dB frequency [Hz] of the smoothing filter (``deriv = 0``), on a grid of
+        4001 frequencies from 0 to Nyquist (finer for windows over 8000 samples)."""
         c = savgol_coefficients(self.window, self.order, 0, self.dt)
-        k = np.arange(self.window) - self.half
-        f = np.linspace(0.0, 0.5 / self.dt, 4001)
-        H = np.abs(np.cos(2 * np.pi * np.outer(f, k) * self.dt) @ c)
+        # |H(f)| of the symmetric weights: the magnitude of their DFT, zero-padded to M >= window
+        M = 8000 * math.ceil(self.window / 8000)
+        H = np.abs(np.fft.rfft(c, n=M))
+        f = np.arange(H.size) / (M * self.dt)
         below = np.flatnonzero(H < 1 / math.sqrt(2))
         return float(f[below[0]]) if below.size else 0.5 / self.dt
 
@@ -937,17 +1127,32 @@ def check_recording(robot, t: ArrayLike, q: ArrayLike, tau: ArrayLike, qd: Array
                     base: BaseParameters | None = None) -> tuple:
     """Validate a recording before any work: ``(t, q, tau, qd, filter, n_fit, n_holdout)``.
 
-    ``ValueError`` for NaN or infinite values (naming the sample and joint), non-increasing
-    or non-uniform time (the row), shapes that do not match the robot's joints, and too few
-    samples for the filter window and the base parameters.
+    ``ValueError`` for NaN or infinite values (naming the sample and joint), masked or
+    complex arrays, non-increasing or non-uniform time (the row), shapes that do not match
+    the robot's joints, a filter ``order`` not in ``[2, MAX_FILTER_ORDER]``, a ``window``
+    (given or the default) longer than the recording, a recording whose regressor would
+    not fit in memory, and too few samples for the filter window and the base parameters.
+    See :func:`identify` for the arguments.
     """
-    t = np.asarray(t, dtype=float)
+    t, q, tau, qd, filt, holdout = _recording(robot, t, q, tau, qd, window, order, holdout)
+    n_fit, n_holdout = _split(robot, t.size, filt, holdout, _base_for(robot, base))
+    return t, q, tau, qd, filt, n_fit, n_holdout
+
+
+def _recording(robot, t, q, tau, qd, window, order, holdout) -> tuple:
+    """The checks of :func:`check_recording` that do not need the base parameters:
+    ``(t, q, tau, qd, filter, holdout)``."""
+    _check_robot(robot)
+    t = _real_array(t, "t", "a vector of sample times")
     if t.ndim != 1 or t.size < 3:
         raise ValueError(f"t must be a vector of at least 3 sample times, got shape {t.shape}")
     bad = np.flatnonzero(~np.isfinite(t))
     if bad.size:
         raise ValueError(f"t must be finite: sample {bad[0]} is {t[bad[0]]}")
-    steps = np.diff(t)
+    with np.errstate(over="ignore"):
+        steps = np.diff(t)
+    if not np.all(np.isfinite(steps)):
+        raise ValueError(f"t must have finite steps, got t[0] = {t[0]!r} and t[-1] = {t[-1]!r}")
     if np.any(steps <= 0):
         k = int(np.flatnonzero(steps <= 0)[0])
         raise ValueError(f"time must increase strictly: t[{k + 1}] = {t[k + 1]!r} follows t[{k}] = {t[k]!r}")
@@ -960,22 +1165,34 @@ def check_recording(robot, t: ArrayLike, q: ArrayLike, tau: ArrayLike, qd: Array
     q = _samples(robot, q, "q", t.size)
     tau = _samples(robot, tau, "tau", t.size)
     qd = None if qd is None else _samples(robot, qd, "qd", t.size)
-    if isinstance(holdout, bool) or not (isinstance(holdout, (int, float)) and 0 <= holdout < 1):
-        raise ValueError(f"holdout must be a fraction in [0, 1), got {holdout!r}")
-    filt = SavitzkyGolay.default(dt, order) if window is None else SavitzkyGolay(int(window), int(order), dt)
-    if filt.order < 2:
-        raise ValueError(f"the filter order must be at least 2 (it differentiates q twice), got {filt.order}")
-    kept = t.size - 2 * filt.half
-    base = base_parameters(robot) if base is None else base
+    try:
+        holdout = as_float(holdout, "holdout", low=0.0, high=1.0, high_open=True)
+    except ValueError:
+        raise ValueError(f"holdout must be a fraction in [0, 1), got {holdout!r}") from None
+    order = as_int(order, "order", 2, MAX_FILTER_ORDER)  # the filter differentiates q twice
+    given = window is not None
+    window = as_int(window, "window", 3) if given else _default_window(dt, order, 0.1)
+    if window > t.size:
+        what = "" if given else f", the default for 0.1 s at the step {dt:.6g} s"
+        raise ValueError(f"the filter window ({window} samples{what}) is longer than the recording ({t.size} "
+                         "samples): pass a shorter window")
+    filt = SavitzkyGolay(window, order, dt)
+    check_memory(_regressor_bytes(robot, t.size), f"the recording ({t.size} samples of {robot.n_dof} joints)")
+    return t, q, tau, qd, filt, holdout
+
+
+def _split(robot, n_samples: int, filt: SavitzkyGolay, holdout: float, base: BaseParameters) -> tuple[int, int]:
+    """``(n_fit, n_holdout)``, or ``ValueError`` when too few samples are left to fit ``base``."""
+    kept = n_samples - 2 * filt.half
     n_holdout = round(holdout * kept) if kept > 0 else 0
     n_fit = kept - n_holdout
     need = math.ceil(2 * base.rank / robot.n_dof)
     if n_fit < need or (holdout > 0 and n_holdout < 1):
         least = need + 2 * filt.half + max(n_holdout, int(holdout > 0))
-        raise ValueError(f"too few samples: {t.size} samples less {2 * filt.half} at the ends of the filter "
+        raise ValueError(f"too few samples: {n_samples} samples less {2 * filt.half} at the ends of the filter "
                          f"window ({filt.window}) and {n_holdout} held out leave {max(n_fit, 0)} to fit "
                          f"{base.rank} base parameters; at least {least} are needed")
-    return t, q, tau, qd, filt, n_fit, n_holdout
+    return n_fit, n_holdout
 
 
 def identify(robot, t: ArrayLike, q: ArrayLike, tau: ArrayLike, qd: ArrayLike | None = None, *,
@@ -1028,15 +1245,28 @@ def identify(robot, t: ArrayLike, q: ArrayLike, tau: ArrayLike, qd: ArrayLike | 
     Raises
     ------
     ValueError
-        See :func:`check_recording` and :func:`estimate`.
+        For a bad argument, before any work (see :func:`check_recording`; ``rcond`` not in
+        ``[MIN_RCOND, 1)``, ``prior`` not the parameters of a valid robot, ``regularization``
+        not positive), and for too little excitation (:func:`estimate`).
+    NumericalError
+        When the finite recording gives a non-finite result (torques so large that the
+        covariance overflows).
+    SolverError
+        When the physically consistent fit fails (:func:`physically_consistent`).
     """
+    _check_robot(robot)
     is_enabled(progress)
+    rcond = _check_rcond(rcond)
+    regularization = as_positive(regularization, "regularization")
+    prior = _check_prior(robot, prior)
+    if base is not None:
+        _base_for(robot, base)
+    t, q, tau, qd, filt, holdout = _recording(robot, t, q, tau, qd, window, order, holdout)
     with bar_for(progress, len(_STAGES), desc="identify", unit="stage") as bar:
         stage = _stage_reporter(bar)
         stage("base parameters")
-        base = base_parameters(robot) if base is None else base
-        checked = check_recording(robot, t, q, tau, qd, window, order, holdout, base)
-        t, q, tau, qd, filt, n_fit, n_holdout = checked
+        base = _base_for(robot, base)
+        n_fit, n_holdout = _split(robot, t.size, filt, holdout, base)
         stage("filter")
         h = filt.half
         qf = filt(q)
@@ -1047,7 +1277,6 @@ def identify(robot, t: ArrayLike, q: ArrayLike, tau: ArrayLike, qd: ArrayLike | 
         stage("least squares")
         est = estimate(robot, qf[fit], qdf[fit], qddf[fit], tauf[fit], base, rcond)
         stage("physically consistent fit")
-        prior = robot.inertial_parameters() if prior is None else np.asarray(prior, dtype=float)
         phys = physically_consistent(robot, est, prior, regularization)
         p_ls = base.full_parameters(est.beta, prior)
         ls_physical = is_physical(p_ls)
@@ -1063,6 +1292,7 @@ def identify(robot, t: ArrayLike, q: ArrayLike, tau: ArrayLike, qd: ArrayLike | 
             rms_ls = rms_phys = None
             scale = np.sqrt(np.mean(tauf[fit] ** 2, axis=0))
         stage(None)
+    check_finite([p_ls, scale] + ([] if rms_ls is None else [rms_ls, rms_phys]), "identify", ("tau",))
     return Identification(base, est, phys, p_ls, ls_physical, p, chosen, filt, n_fit, n_holdout, rms_ls,
                           rms_phys, scale)
 

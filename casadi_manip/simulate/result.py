@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import csv
 import dataclasses
 import os
 import zipfile
@@ -11,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from .._checks import as_array, as_instance
+from .._output import atomic_file
 from ..control.base import real_array
 
 __all__ = ["SimulationResult"]
@@ -99,7 +101,8 @@ class SimulationResult:
         return names, np.hstack(blocks)
 
     def to_csv(self, path: str | Path) -> None:
-        """Write every signal as CSV with a header line.
+        """Write every signal as CSV with a header line (names quoted as RFC 4180 says when
+        they hold a comma, a quote or a line break), complete or not at all.
 
         Parameters
         ----------
@@ -107,8 +110,11 @@ class SimulationResult:
             The file to write.
         """
         names, table = self.columns()
-        with _file_errors(path, "write"):
-            np.savetxt(path, table, delimiter=",", header=",".join(names), comments="", fmt="%.17g")
+        with _file_errors(path, "write"), atomic_file(path) as tmp, open(tmp, "w", newline="", encoding="utf-8") as f:
+            # The header through the csv module: a joint name holding a comma, a quote or a
+            # line break is quoted (RFC 4180), so the columns still line up.
+            csv.writer(f, lineterminator="\n").writerow(names)
+            np.savetxt(f, table, delimiter=",", fmt="%.17g")
 
     def to_npz(self, path: str | Path) -> None:
         """Write every signal (and the controller and model names) to a ``.npz`` file.
