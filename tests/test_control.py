@@ -153,3 +153,27 @@ def test_rollout_specialized_for_deployment_equals_the_general_one(robot):
     assert np.abs(heavier - a).max() > 1e-4
     with pytest.raises(ValueError, match="parameters"):
         loop.rollout(10, parameters="bound")
+
+
+def test_csv_header_keeps_hostile_joint_names(tmp_path):  # gh-17
+    """Joint names with a comma, a quote and a line break reach the CSV header quoted as RFC
+    4180 says: the csv module reads back every name and the columns line up with the data."""
+    import csv
+
+    from casadi_manip.simulate.signals import home_reference
+
+    names = ("a,b", 'say "hi"\nnext')
+    robot = cm.Robot.from_urdf(_renamed_pendulum(names))
+    res = simulate(robot, make_controller("feedforward", robot), home_reference(robot), t_final=0.02, dt=0.01)
+    res.to_csv(tmp_path / "r.csv")
+    with open(tmp_path / "r.csv", newline="", encoding="utf-8") as f:
+        header, *rows = list(csv.reader(f))
+    assert f"q_{names[0]}" in header and f"tau_{names[1]}" in header
+    assert all(len(row) == len(header) for row in rows) and len(rows) == 3
+    np.testing.assert_array_equal(np.array(rows, dtype=float)[:, header.index(f"q_{names[1]}")], res.q[:, 1])
+
+
+def _renamed_pendulum(joints):
+    from tests.hostile_families import renamed_urdf
+
+    return renamed_urdf(tuple(joints))
