@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -106,7 +107,8 @@ def controllability(A: ArrayLike, B: ArrayLike, tol: float | None = None) -> Con
     ValueError
         For bad shapes, non-finite entries or a ``tol`` that is not a positive number.
     NumericalError
-        Where the controllability matrix overflows, or where the default tolerance is at
+        Where the controllability matrix or its singular values overflow, where the singular
+        value decomposition fails, or where the default tolerance is at
         least ``sigma_max(B)``: the matrix then spans more orders of magnitude than floating
         point resolves (``A`` far too large, as at an absurd operating point), ``B`` itself
         counts as zero and the rank would be decided by rounding.
@@ -130,17 +132,34 @@ def controllability(A: ArrayLike, B: ArrayLike, tol: float | None = None) -> Con
         except ValueError:
             raise ValueError(f"tol must be a positive finite number, got {tol!r:.60}") from None
     M = controllability_matrix(A, B)
-    s = np.linalg.svd(M, compute_uv=False)
+    # The SVD of M scaled by a power of two (exact), so that denormal entries keep their
+    # precision and huge ones do not overflow inside LAPACK; the rank is decided in those units.
+    largest = float(np.abs(M).max())
+    unit = math.ldexp(1.0, math.frexp(largest)[1] - 1) if largest > 0 else 1.0  # M / unit in [1, 2)
+    try:
+        s_unit = np.linalg.svd(M / unit, compute_uv=False)
+    except np.linalg.LinAlgError as exc:
+        raise NumericalError(f"controllability: the singular value decomposition of [B AB ...] failed ({exc}) at "
+                             f"these A, B (entries up to {np.abs(A).max():.3g} and {np.abs(B).max():.3g}); "
+                             "scale the system (scale_system) or check the operating point",
+                             "controllability", ("A", "B")) from None
+    with np.errstate(over="ignore", under="ignore"):
+        s = s_unit * unit
+    check_finite(s, "controllability", ("A", "B"), hint=f"the singular values of [B AB ...] (entries up to "
+                 f"{largest:.3g}) overflow; scale the system (scale_system) or check the operating point")
     if tol is None:
-        tol = float(s[0] * max(M.shape) * np.finfo(float).eps)
-        sigma_b = float(np.linalg.norm(B, 2))
-        if sigma_b > 0 and tol >= sigma_b:
+        tol_unit = float(s_unit[0] * (max(M.shape) * np.finfo(float).eps))
+        with np.errstate(over="ignore", under="ignore"):
+            tol = tol_unit * unit
+        sigma_b = float(np.linalg.norm(B / unit, 2))
+        if sigma_b > 0 and tol_unit >= sigma_b:
             raise NumericalError(
                 f"controllability: the rank of [B AB ...] cannot be decided at these A, B: its largest singular "
-                f"value {s[0]:.3g} is so far above sigma_max(B) = {sigma_b:.3g} that the default tolerance "
+                f"value {s[0]:.3g} is so far above sigma_max(B) = {sigma_b * unit:.3g} that the default tolerance "
                 f"{tol:.3g} counts B itself as zero (A has entries up to {np.abs(A).max():.3g}); check the "
                 "operating point (x0, qd0) or scale the system (scale_system)", "controllability", ("A", "B"))
-    rank = int(np.sum(s > tol))
-    with np.errstate(over="ignore", divide="ignore"):
-        cond = float(s[0] / s[-1]) if s[-1] > 0 else float("inf")
+        rank = int(np.sum(s_unit > tol_unit))
+    else:
+        rank = int(np.sum(s > tol))
+    cond = float(s_unit[0] / s_unit[-1]) if s_unit[-1] > 0 else float("inf")
     return ControllabilityReport(M, s, rank, float(tol), cond)

@@ -17,6 +17,7 @@ hard or easy to reach, reported by name ("the weakest direction is mostly th3d")
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -57,6 +58,9 @@ def controllability_gramian(A: ArrayLike, B: ArrayLike, horizon: float) -> np.nd
     ------
     ValueError
         For bad shapes or a horizon over which ``e^{A T}`` would overflow.
+    NumericalError
+        Where ``|A| T``, the eigenvalues of ``A`` or the Gramian overflow (an ``A`` of
+        absurd size: scale the system).
 
     Examples
     --------
@@ -71,14 +75,24 @@ def controllability_gramian(A: ArrayLike, B: ArrayLike, horizon: float) -> np.nd
     A, B = as_system(A, B)
     T = as_positive(horizon, "horizon")
     n = A.shape[0]
-    growth = float(np.linalg.eigvals(A).real.max()) * T
-    if growth > 300:
-        raise ValueError(f"horizon {T} s is too long for this A: e^(A T) overflows (max Re lambda * T = "
-                         f"{growth:.3g} > 300); use a shorter horizon")
     with np.errstate(over="ignore", invalid="ignore"):
         norm = float(np.abs(A).sum(axis=1).max())
-        k = max(0, int(np.ceil(np.log2(max(norm * T / 0.5, 1.0)))))
-        h = T / 2**k
+        steps = norm * T / 0.5
+    if not math.isfinite(steps):
+        raise NumericalError(f"the Gramian over {T} s cannot be computed: |A| T overflows (A has entries up to "
+                             f"{np.abs(A).max():.3g}); use a shorter horizon or scale the system",
+                             "controllability_gramian", ("A", "B", "horizon"))
+    try:
+        growth = float(np.linalg.eigvals(A).real.max()) * T
+    except np.linalg.LinAlgError as exc:
+        raise NumericalError(f"the eigenvalues of A did not converge ({exc}; entries up to {np.abs(A).max():.3g}): "
+                             "scale the system", "controllability_gramian", ("A", "B", "horizon")) from None
+    if not growth <= 300:
+        raise ValueError(f"horizon {T} s is too long for this A: e^(A T) overflows (max Re lambda * T = "
+                         f"{growth:.3g} > 300); use a shorter horizon")
+    k = max(0, int(np.ceil(np.log2(max(steps, 1.0)))))
+    h = math.ldexp(T, -k)  # T / 2^k, also where 2^k is beyond the floats
+    with np.errstate(over="ignore", invalid="ignore"):
         M = np.zeros((2 * n, 2 * n))
         M[:n, :n], M[:n, n:], M[n:, n:] = -A, B @ B.T, A.T
         E = expm(M * h) if np.all(np.isfinite(M)) else M
@@ -129,7 +143,9 @@ def scale_system(A: ArrayLike, B: ArrayLike, state_scale: ArrayLike,
         raise ValueError("state_scale and input_scale must be positive")
     with np.errstate(over="ignore", invalid="ignore"):
         scaled = (A * sx[None, :]) / sx[:, None], (B * su[None, :]) / sx[:, None]
-    check_finite(list(scaled), "scale_system", ("A", "B", "state_scale", "input_scale"))
+    check_finite(list(scaled), "scale_system", ("A", "B", "state_scale", "input_scale"),
+                 hint=f"the scales are too far apart for A (state_scale from {sx.min():.3g} to {sx.max():.3g}, "
+                      f"input_scale up to {su.max():.3g}, A up to {np.abs(A).max():.3g})")
     return scaled
 
 

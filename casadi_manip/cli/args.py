@@ -219,6 +219,7 @@ def check_out(args, *inputs, option: str = "--out") -> Path:
 
 def robot_parent() -> argparse.ArgumentParser:
     """The options that choose the robot, shared by every command that takes one."""
+    from ..model.robot import MAX_JOINTS
     from ..model.variants import variant_names
 
     parent = Parser(add_help=False)
@@ -230,9 +231,12 @@ def robot_parent() -> argparse.ArgumentParser:
     group.add_argument("--model", default="consistent", choices=variant_names(),
                        help="the paper's robot: which model variant")
     group.add_argument("--params", metavar="FILE.toml", type=input_file("--params"),
-                       help="TOML parameters: Table 2 fields for the paper's robot, or a [parameters] table of "
-                            "inertial parameters named as in robot.parameter_names for --robot (default: the "
-                            "robot's own)")
+                       help="TOML parameters: Table 2 fields for the paper's robot, or the inertial parameters "
+                            "named as in robot.parameter_names for --robot; at top level or in a [parameters] "
+                            "table, not both (default: the robot's own)")
+    group.add_argument("--max-joints", metavar="N", type=positive_int("--max-joints"),
+                       help="with --robot: the most movable joints accepted; building the dynamics takes time and "
+                            f"memory growing as the square of the joints (default: {MAX_JOINTS})")
     return parent
 
 
@@ -242,19 +246,23 @@ def load_robot(args):
     reader is given the option it comes from (``--robot: URDF file ... does not exist``)."""
     from ..model.paper import MobileManipulator
     from ..model.parameters import Parameters
-    from ..model.robot import Robot
+    from ..model.robot import MAX_JOINTS, Robot
     from ..model.variants import resolve_variant
 
     robot_file, params = getattr(args, "robot", None), getattr(args, "params", None)
     if robot_file is not None:
         if not resolve_variant(args.model)[1].rigid_body:
             raise ValueError("--model chooses a variant of the paper's robot; a --robot URDF is a rigid-body model")
-        robot = _reading("--robot --tool" if args.tool else "--robot", Robot.from_urdf, robot_file, tool=args.tool)
+        max_joints = getattr(args, "max_joints", None) or MAX_JOINTS
+        robot = _reading("--robot --tool" if args.tool else "--robot", Robot.from_urdf, robot_file, tool=args.tool,
+                         max_joints=max_joints)
         if params is not None:
-            robot = robot.with_parameters(_reading("--params", robot.parameters_from_toml, params))
+            robot = _reading("--params", lambda path: robot.with_parameters(robot.parameters_from_toml(path)), params)
         return robot
     if getattr(args, "tool", None) is not None:
         raise ValueError("--tool names a link of a --robot URDF")
+    if getattr(args, "max_joints", None) is not None:
+        raise ValueError("--max-joints is for a --robot URDF")
     return MobileManipulator(args.model, None if params is None else _reading("--params", Parameters.from_toml, params))
 
 

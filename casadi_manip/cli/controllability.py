@@ -9,23 +9,46 @@ import numpy as np
 from ..analysis.gramian import gramian_report
 from .args import joint_vector, load_robot, nonnegative_float, positive_float, robot_parent, vector
 
-__all__ = ["DEFAULT_SPEED_SCALE", "add_parser", "run", "state_and_input_scales"]
+__all__ = ["DEFAULT_SPEED_SCALE", "UNBOUNDED", "add_parser", "run", "state_and_input_scales"]
 
 #: Where a robot has no velocity limit, one unit of joint speed in the scaled Gramian [rad/s or m/s].
 DEFAULT_SPEED_SCALE = 1.0
+#: A half range or a velocity limit above this [rad, m, rad/s or m/s] counts as none in the
+#: scaled Gramian: URDF exporters write limits such as +-1e308 for "no limit", and a unit of
+#: 1e308 rad would overflow the scaled system.
+UNBOUNDED = 1e6
 
 
 def state_and_input_scales(robot, speed_scale: float = DEFAULT_SPEED_SCALE) -> tuple[np.ndarray, np.ndarray]:
     """Units of the scaled controllability: half of each joint's range (the planner's
     bounds, :func:`casadi_manip.optimal.point_to_point.default_joint_bounds`), its velocity
     limit (else ``speed_scale``), and its torque limit
-    (:func:`~casadi_manip.optimal.point_to_point.default_torque_limit`)."""
-    from ..optimal.point_to_point import default_joint_bounds, default_torque_limit
+    (:func:`~casadi_manip.optimal.point_to_point.default_torque_limit`).  A half range or a
+    velocity limit above :data:`UNBOUNDED` is taken as none: the default bounds of a joint
+    without limits (``[-pi, pi]`` or ``[-1, 1]`` m), ``speed_scale``.
+
+    Parameters
+    ----------
+    robot : Robot or MobileManipulator
+        The model.
+    speed_scale : float
+        The unit of speed of a joint without a velocity limit [rad/s or m/s].
+    """
+    from ..optimal.point_to_point import (
+        PRISMATIC_BOUNDS,
+        REVOLUTE_BOUNDS,
+        default_joint_bounds,
+        default_torque_limit,
+    )
 
     bounds = default_joint_bounds(robot)
-    half_range = 0.5 * (bounds[:, 1] - bounds[:, 0])
+    half_range = 0.5 * bounds[:, 1] - 0.5 * bounds[:, 0]  # no overflow at +-1e308
+    if not np.all(half_range <= UNBOUNDED):  # only a Robot has limits
+        none = [0.5 * (b[1] - b[0]) for b in (PRISMATIC_BOUNDS if j.kind == "prismatic" else REVOLUTE_BOUNDS
+                                              for j in robot.joints)]
+        half_range = np.where(half_range <= UNBOUNDED, half_range, none)
     speed = np.asarray(getattr(robot, "velocity_limit", np.full(robot.n_dof, np.inf)), dtype=float)
-    speed = np.where(np.isfinite(speed) & (speed > 0), speed, speed_scale)
+    speed = np.where((speed > 0) & (speed <= UNBOUNDED), speed, speed_scale)
     return np.column_stack([half_range, speed]).ravel(), default_torque_limit(robot)
 
 

@@ -78,6 +78,13 @@ class CompiledRobot:
     >>> p = 1.1 * robot.inertial_parameters()
     >>> bool(np.allclose(fast.mass_matrix(q, p), robot.mass_matrix(q, p), rtol=1e-14, atol=0))
     True
+
+    Notes
+    -----
+    It pickles as its model and ``extra``: unpickling builds the model again and loads the
+    compiled module from the disk cache (compiling it only where the cache lacks it), the
+    same machine code, so the results are bitwise the same.  Without ``extra`` it is the
+    unpickled model's own :meth:`~casadi_manip.model.dynamics.DynamicsModel.compiled`.
     """
 
     def __init__(self, model, extra: Iterable[str] = ()) -> None:
@@ -95,10 +102,20 @@ class CompiledRobot:
             if name not in names:
                 names.append(name)
         self.methods = tuple(names)
+        self._extra = extra
         methods = [_method(model, name) for name in names]
         self.module = build_fast_module(methods, stem=re.sub(r"\W+", "_", model.model)[:16])
         for name in names:
             setattr(self, name, getattr(self.module, name))
 
+    def __reduce__(self):
+        # The loaded extension module cannot be pickled: the model and the Function names are.
+        return _unpickle, (self.robot, self._extra)
+
     def __repr__(self) -> str:
         return f"CompiledRobot({self.robot!r}, module={self.module.__name__!r})"
+
+
+def _unpickle(model, extra: tuple[str, ...]) -> CompiledRobot:
+    """A pickled :class:`CompiledRobot`: ``model.compiled()``, or one with ``extra`` Functions."""
+    return CompiledRobot(model, extra) if extra else model.compiled()

@@ -131,7 +131,8 @@ def _check_private(st: os.stat_result, path: Path, what: str, fix: str) -> None:
 
 
 def _cache_folder() -> Path:
-    """:func:`cache_dir`, created owner-only (``0o700``) if absent and refused if not private."""
+    """:func:`cache_dir`, created owner-only (``0o700``) if absent; refused if not private or
+    not writable."""
     folder = cache_dir()
     try:
         folder.mkdir(mode=_FOLDER_MODE, parents=True, exist_ok=True)
@@ -143,6 +144,10 @@ def _cache_folder() -> Path:
         raise ValueError(f"the compilation cache {folder} is not a folder; set CASADI_MANIP_CACHE to a folder")
     _check_private(st, folder, "the compilation cache folder",
                    f"run 'chmod 700 {folder}' if it is yours, or set CASADI_MANIP_CACHE to a folder of your own")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise ValueError(f"the compilation cache folder {folder} is not writable (a read-only folder or file system): "
+                         "compiled models are built, verified and loaded there; set CASADI_MANIP_CACHE to a "
+                         "folder you can write")
     return folder
 
 

@@ -13,10 +13,16 @@ overflow) raise :class:`~casadi_manip.NumericalError` naming the Function and it
 and the methods that solve with the mass matrix (``forward_dynamics``,
 ``state_derivative`` and the linearization) also raise it where ``D(q)`` is singular or
 ill-conditioned: reciprocal condition number below :data:`RCOND_MIN`.
+
+Threads and pickling: the Functions built on first use, and :meth:`DynamicsModel.compiled`,
+are built once under a lock, so many threads may ask for them at once; a model pickles as
+the arguments it is built from and is built again when unpickled (its CasADi SX cannot be
+pickled), with identical results.
 """
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable
 
 import casadi as ca
@@ -101,22 +107,40 @@ def _argument_names(fn: ca.Function) -> tuple[str, ...]:
 
 
 class FunctionTable(dict):
-    """A dict of named Functions in which some entries are built on first access."""
+    """A dict of named Functions in which some entries are built on first access.
+
+    Safe from many threads: an entry is built once, under a lock, by the first thread that
+    asks for it; the others wait for it, and a name is always either built or buildable.
+    """
 
     def __init__(self, lazy: dict[str, Callable[[], ca.Function]] | None = None) -> None:
         super().__init__()
         self._lazy = dict(lazy or {})
+        # Re-entrant: building one entry may ask for another of the same table.
+        self._lock = threading.RLock()
 
     def __missing__(self, key: str) -> ca.Function:
-        if key in self._lazy:
-            fn = self._lazy.pop(key)()
+        with self._lock:
+            if dict.__contains__(self, key):  # built by another thread while this one waited
+                return dict.__getitem__(self, key)
+            if key not in self._lazy:
+                raise KeyError(key)
+            fn = self._lazy[key]()
             self[key] = fn
+            del self._lazy[key]
             return fn
-        raise KeyError(key)
 
     def available(self) -> list[str]:
         """Names of every Function, built or not."""
-        return [*self, *self._lazy]
+        with self._lock:
+            return [*self, *self._lazy]
+
+
+def _rebuild(cls: type, arguments: dict, state: dict) -> DynamicsModel:
+    """Unpickle a model: build it from its constructor ``arguments``, then set ``state``."""
+    model = cls(**arguments)
+    model.__dict__.update(state)
+    return model
 
 
 class DynamicsModel:
@@ -129,17 +153,28 @@ class DynamicsModel:
     ``check_functions`` holds ``mass_matrix_rcond(q, p) -> rcond``, the reciprocal
     condition of ``D`` that the methods solving with it compare with :data:`RCOND_MIN`,
     and those Functions with ``rcond`` as one more output (built on first use).
+
+    A model pickles as ``self._arguments``, the keyword arguments of its constructor that
+    subclasses record, and ``controller_defaults``.
     """
 
     n_dof: int
     model: str
     parameter_names: tuple[str, ...]
     _p0: np.ndarray
+    _arguments: dict
+
+    def __reduce__(self):
+        # The SX Functions cannot be pickled: the model is built again from its arguments,
+        # the same expressions in the same order, so its results are bitwise the same.
+        return _rebuild, (type(self), self._arguments, {"controller_defaults": self.controller_defaults})
 
     # ----------------------------------------------------------------- building
     def _build_dynamics(self, e: EquationsOfMotion, tool_point: ca.SX) -> None:
         self.n_state = 2 * self.n_dof
         self.eom = e
+        self._compiled = None
+        self._compile_lock = threading.Lock()
         self.functions = FunctionTable({
             "coriolis_matrix": lambda: self._function("coriolis_matrix", [e.q, e.qd, e.p], [e.christoffel()]),
             "regressor": lambda: self._function("regressor", [e.q, e.qd, e.qdd],
@@ -191,14 +226,16 @@ class DynamicsModel:
         """The dynamics methods running generated, compiled C.
 
         Built on first use (a C compiler is needed; ``CompilerNotFoundError``
-        otherwise) and cached on disk and on this model.  See
+        otherwise) and cached on disk and on this model.  Safe from many threads: the
+        first builds it under a lock, the others wait and get the same one.  See
         :class:`casadi_manip.codegen.CompiledRobot`.
         """
-        if getattr(self, "_compiled", None) is None:
-            from ..codegen.compiled import CompiledRobot
+        with self._compile_lock:
+            if self._compiled is None:
+                from ..codegen.compiled import CompiledRobot
 
-            self._compiled = CompiledRobot(self)
-        return self._compiled
+                self._compiled = CompiledRobot(self)
+            return self._compiled
 
     # -------------------------------------------------------------- parameters
     @property

@@ -123,6 +123,7 @@ class MobileManipulator(DynamicsModel):
             as_instance(params, Parameters, "params")
         if description is not None:
             as_instance(description, RobotDescription, "description")
+        self._arguments = {"model": model, "params": params, "description": description}
         self.model, variant = resolve_variant(model)
         if description is not None and not variant.rigid_body:
             raise ValueError(f"a custom description needs model='consistent', got {self.model!r}")
@@ -139,7 +140,6 @@ class MobileManipulator(DynamicsModel):
         self.controller_defaults = {"Lambda": LAMBDA_EQ65, "Gamma": GAMMA_EQ65, "F_hat0": F_HAT0_EQ66} if paper else {}
         self.robot = self.description.to_robot() if variant.rigid_body else None
         eom, self.parameter_names, self._p0 = variant.equations(self)
-        self._compiled = None
         wrist = ca.DM.zeros(self.n_joints - self.n_dof)
         self._build_dynamics(eom, chain_frames(self.description, ca.vertcat(eom.q, wrist))[-1][0:3, 3])
         wc = chain_frames(self.description, eom.q)[-1][0:3, 3]

@@ -13,9 +13,11 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - exercised on Python 3.10 only
     import tomli as tomllib
 
+import tomli_w
+
 from .._checks import as_float
 
-__all__ = ["MAX_PARAMETER", "MAX_TOML_BYTES", "Parameters", "read_toml"]
+__all__ = ["MAX_PARAMETER", "MAX_TOML_BYTES", "Parameters", "parameter_table", "read_toml"]
 
 #: Largest parameter file read [bytes]: a parameter file is a few lines.
 MAX_TOML_BYTES = 1_000_000
@@ -27,8 +29,8 @@ MAX_PARAMETER = 1e50
 
 
 def read_toml(path: str | Path) -> dict[str, Any]:
-    """The table of a TOML file: a regular file below :data:`MAX_TOML_BYTES`, else
-    ``ValueError`` naming the file and the problem."""
+    """The table of a TOML file: a regular file below :data:`MAX_TOML_BYTES` (a leading
+    byte-order mark is skipped), else ``ValueError`` naming the file and the problem."""
     if not isinstance(path, (str, os.PathLike)):
         raise ValueError(f"the parameter file must be a path, got {type(path).__name__} {path!r:.60}")
     path = Path(path)
@@ -37,7 +39,7 @@ def read_toml(path: str | Path) -> dict[str, Any]:
             raise ValueError(f"cannot read parameter file {path}: not a regular file")
         if path.stat().st_size > MAX_TOML_BYTES:
             raise ValueError(f"parameter file {path} is larger than {MAX_TOML_BYTES} bytes")
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")
     except OSError as exc:
         raise ValueError(f"cannot read parameter file {path}: {exc.strerror}") from exc
     except UnicodeDecodeError:
@@ -48,6 +50,33 @@ def read_toml(path: str | Path) -> dict[str, Any]:
         raise ValueError(f"malformed TOML in {path}: {exc}") from exc
     except RecursionError:  # gh-12: arrays or tables nested thousands deep
         raise ValueError(f"malformed TOML in {path}: nested too deeply to read") from None
+
+
+def parameter_table(data: dict[str, Any], path: str | Path) -> dict[str, Any]:
+    """The ``name = value`` pairs of a parameter file read by :func:`read_toml`: its
+    ``[parameters]`` table, or its top level when it has none.  ``ValueError`` naming
+    ``path`` for a file with both (top-level keys beside the table would be ignored) or a
+    ``parameters`` that is not a table; other tables beside ``[parameters]`` are ignored.  The one reading of every robot's ``--params``.
+
+    Parameters
+    ----------
+    data : dict
+        The file's top-level table.
+    path : str or Path
+        The file, for the messages.
+    """
+    if "parameters" not in data:
+        return data
+    # Other tables (the base parameters beside an identified set, a tool's own data) are
+    # not parameters and are left alone; a plain key beside [parameters] is ambiguous.
+    extra = sorted(k for k, v in data.items() if k != "parameters" and not isinstance(v, dict))
+    if extra:
+        raise ValueError(f"{path}: give the parameters either at top level or in a [parameters] table, "
+                         f"not both (top-level keys {extra})")
+    if not isinstance(data["parameters"], dict):
+        raise ValueError(f"{path}: [parameters] must be a table of name = value")
+    return data["parameters"]
+
 
 # Fields that must be strictly positive (masses, lengths the geometry divides by or
 # builds on, gravity).  Inertias may be zero (a point mass) but not negative.
@@ -175,14 +204,7 @@ class Parameters:
         path : str or Path
             The TOML file.
         """
-        data = read_toml(path)
-        if "parameters" in data:
-            extra = sorted(set(data) - {"parameters"})
-            if extra:
-                raise ValueError(f"{path}: give the parameters either at top level or in a [parameters] table, "
-                                 f"not both (top-level keys {extra})")
-            data = data["parameters"]
-        return cls.from_dict(data)
+        return cls.from_dict(parameter_table(read_toml(path), path))
 
     def to_toml(self, path: str | Path | None = None) -> str:
         """Write the parameters as TOML (to ``path`` if given); return the text.
@@ -192,9 +214,8 @@ class Parameters:
         path : str or Path, optional
             The file to write; default none (the text only).
         """
-        lines = ["# casadi-manip parameters (Table 2 symbols, SI units)", "[parameters]"]
-        lines += [f"{k} = {v!r}" for k, v in self.as_dict().items()]
-        text = "\n".join(lines) + "\n"
+        text = "# casadi-manip parameters (Table 2 symbols, SI units)\n" + tomli_w.dumps(
+            {"parameters": {k: float(v) for k, v in self.as_dict().items()}})
         if path is not None:
             Path(path).write_text(text, encoding="utf-8")
         return text

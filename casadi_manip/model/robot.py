@@ -7,6 +7,11 @@ composite-rigid-body algorithm (the mass matrix) and, from :data:`ABA_FROM` join
 the articulated-body algorithm (forward dynamics) on CasADi SX, with the inertial
 parameters ``p`` (10 per body, Pinocchio's order) as a symbolic input of every
 dynamics Function; the numpy methods bind them to the nominal values.
+
+Building the Functions costs time and memory that grow as the square of the number of
+joints (:func:`build_cost`), so a robot of more than :data:`MAX_JOINTS` joints is refused
+before anything is built unless ``max_joints`` allows it, and the memory is checked up
+front in every case.
 """
 
 from __future__ import annotations
@@ -19,16 +24,17 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._checks import NumericalError, as_array, as_vector
-from .dh import dh_tree
+from .._budget import check_memory, format_bytes
+from .._checks import NumericalError, as_array, as_float, as_int, as_vector
+from .dh import Rail, dh_tree
 from .dynamics import DynamicsModel
 from .lagrangian import assemble, spd_solve
-from .parameters import read_toml
+from .parameters import parameter_table, read_toml
 from .rnea import aba, crba, forward_kinematics, kinetic_potential_energy, rnea, tool_load
 from .tree import N_BODY_PARAMETERS, PARAMETER_NAMES, Body, Joint, Tool, as_items, body_from_parameters
 from .urdf import parse_urdf, to_urdf
 
-__all__ = ["Robot"]
+__all__ = ["MAX_JOINTS", "Robot", "build_cost"]
 
 _GRAVITY = (0.0, 0.0, -9.81)
 #: From this many joints on, forward dynamics use the articulated-body algorithm (O(n));
@@ -38,6 +44,21 @@ _GRAVITY = (0.0, 0.0, -9.81)
 #: ABA: 735 / 933 at 4 joints, 1921 / 2148 at 7, 2898 / 2958 at 9, 3448 / 3363 at 10,
 #: 4683 / 4173 at 12.
 ABA_FROM = 10
+#: Most joints a :class:`Robot` is built with unless its ``max_joints`` says otherwise.  The
+#: cost of building its Functions grows as the square of the joints (:func:`build_cost`):
+#: about 2.5 million expression nodes and 0.3 GB at 60 joints, which take 10 to 30 s to
+#: build; 28 million nodes, 3.6 GB and many minutes at 200.
+MAX_JOINTS = 64
+#: Expression nodes of a robot's Functions per squared joint: 590 to 650 measured on serial
+#: chains of 30 to 90 joints (the linearization is nearly all of it), rounded up; a tree of
+#: the same joints has fewer.
+_NODES_PER_SQUARED_JOINT = 700
+#: Memory per expression node while the Functions are built [bytes]: about 105 measured,
+#: rounded up.
+_BYTES_PER_NODE = 128
+#: A mass matrix whose smallest eigenvalue is at most this share of its largest entry is
+#: refused when the robot is built (singular or ill-conditioned).
+_SINGULAR = 1e-12
 
 
 def _geometric_jacobian(T: ca.SX, q: ca.SX) -> ca.SX:
@@ -47,6 +68,35 @@ def _geometric_jacobian(T: ca.SX, q: ca.SX) -> ca.SX:
     W = ca.reshape(ca.jtimes(ca.vec(R), q, qd), 3, 3) @ R.T
     omega = ca.vertcat(W[2, 1] - W[1, 2], W[0, 2] - W[2, 0], W[1, 0] - W[0, 1]) / 2
     return ca.vertcat(ca.jacobian(T[0:3, 3], q), ca.jacobian(omega, qd))
+
+
+def build_cost(n_joints: int) -> tuple[int, int]:
+    """``(nodes, bytes)``: an upper estimate of the expression nodes of a robot's Functions and
+    of the memory that building them takes, for ``n_joints`` joints (a serial chain; a
+    tree has fewer nodes).  Both grow as ``n_joints**2``.
+
+    Parameters
+    ----------
+    n_joints : int
+        The number of movable joints.
+    """
+    n = as_int(n_joints, "n_joints")
+    nodes = _NODES_PER_SQUARED_JOINT * n * n
+    return nodes, nodes * _BYTES_PER_NODE
+
+
+def _check_build_size(n: int, max_joints: int) -> None:
+    """Refuse a robot of ``n`` joints beyond ``max_joints``, or whose build would not fit in memory."""
+    nodes, nbytes = build_cost(n)
+    if n > max_joints:
+        raise ValueError(
+            f"a robot of {n} joints is more than max_joints={max_joints} (MAX_JOINTS is {MAX_JOINTS}): building "
+            f"its dynamics would create about {nodes / 1e6:.3g} million expression nodes and need about "
+            f"{format_bytes(nbytes)} of memory, growing as the square of the number of joints (60 joints take "
+            f"10 to 30 s); pass max_joints={n} (--max-joints {n} on the command line) to build it anyway, or "
+            "model fewer joints (a fixed joint for each that does not move)")
+    check_memory(nbytes, f"a robot of {n} joints",
+                 hint="its dynamics grow as the square of the number of joints; model fewer joints")
 
 
 class Robot(DynamicsModel):
@@ -66,13 +116,23 @@ class Robot(DynamicsModel):
         Gravitational acceleration in world axes (default ``(0, 0, -9.81)``).
     base : array_like, shape (4, 4), optional
         World placement of the base (default identity).
+    max_joints : int
+        The most joints accepted (default :data:`MAX_JOINTS`): the cost of building the
+        dynamics grows as the square of the joints (:func:`build_cost`).
 
     Raises
     ------
     ValueError
         For a malformed tree (parent after child, duplicate names, bodies and joints of
-        different counts) or a mass matrix that is singular, naming the joints that move
-        no inertia.
+        different counts), more joints than ``max_joints`` or than the memory holds
+        (before anything is built), or a mass matrix that is singular or ill-conditioned:
+        naming the joints that move no inertia where that is the cause, else giving its
+        reciprocal condition.
+
+    Notes
+    -----
+    A robot pickles (to Dask workers, to a file) as its joints, bodies, tool, gravity and
+    base, and is built again from them when unpickled: bitwise the same results.
 
     Examples
     --------
@@ -87,12 +147,15 @@ class Robot(DynamicsModel):
     """
 
     def __init__(self, name: str, joints: Sequence[Joint], bodies: Sequence[Body], tool: Tool | None = None,
-                 gravity: ArrayLike = _GRAVITY, base: ArrayLike | None = None) -> None:
+                 gravity: ArrayLike = _GRAVITY, base: ArrayLike | None = None, *,
+                 max_joints: int = MAX_JOINTS) -> None:
         if not isinstance(name, str) or not name:
             raise ValueError(f"name must be a non-empty string, got {name!r}")
+        max_joints = as_int(max_joints, "max_joints")
         joints, bodies = as_items(joints, "joints"), as_items(bodies, "bodies")
         if not joints:
             raise ValueError("a robot needs at least one movable joint")
+        _check_build_size(len(joints), max_joints)
         for i, j in enumerate(joints):
             if not isinstance(j, Joint):
                 raise ValueError(f"joints[{i}] must be a casadi_manip Joint, got {type(j).__name__}")
@@ -122,7 +185,8 @@ class Robot(DynamicsModel):
         self.velocity_limit = np.array([j.velocity for j in joints])
         self.effort_limit = np.array([j.effort for j in joints])
         self.controller_defaults: dict = {}
-        self._compiled = None
+        self._arguments = {"name": name, "joints": joints, "bodies": bodies, "tool": tool,
+                           "gravity": self.gravity.copy(), "base": self.base.copy(), "max_joints": max_joints}
         self._build()
         self._check_mass_matrix()
 
@@ -162,20 +226,47 @@ class Robot(DynamicsModel):
         self._add("tool_transform", [q], [tool_T], ["q"], ["T"])
 
     def _check_mass_matrix(self) -> None:
-        """Refuse a robot whose mass matrix is singular (a joint that moves no inertia)."""
+        """Refuse a robot whose mass matrix is singular or ill-conditioned at the home
+        configuration or a random one (smallest eigenvalue at most :data:`_SINGULAR` of the
+        largest entry), saying why (:meth:`_why_singular`)."""
         rng = np.random.default_rng(0)
         for q in (self.q_home, self.random_configuration(rng)):
-            D = self.mass_matrix(q)
-            scale = max(1e-300, float(np.abs(D).max()))
+            try:
+                D = self.mass_matrix(q)
+            except NumericalError:
+                raise ValueError(f"the mass matrix overflows at q = {q.tolist()}, a configuration within the joint "
+                                 "limits: the limits or the inertial data are too large") from None
             eig = np.linalg.eigvalsh(D)
-            if eig.min() > 1e-12 * scale:
-                continue
-            idle = [self.joint_names[i] for i in range(self.n_dof) if D[i, i] <= 1e-12 * scale]
-            if idle:
-                raise ValueError(f"the mass matrix is singular: joint(s) {idle} move no mass or inertia about "
-                                 "their axis; give the bodies they move inertial data")
-            raise ValueError(f"the mass matrix is singular at q = {np.round(q, 6).tolist()} (smallest eigenvalue "
-                             f"{eig.min():.3g} of {eig.max():.3g}): two joints move the same inertia only")
+            if eig.min() <= _SINGULAR * max(1e-300, float(np.abs(D).max())):
+                raise ValueError(self._why_singular(q, D, eig))
+
+    def _why_singular(self, q: np.ndarray, D: np.ndarray, eig: np.ndarray) -> str:
+        """Why ``D = D(q)`` (eigenvalues ``eig``) is refused, saying only what is true: the
+        joints that move no mass or inertia about their axis (their ``D_ii`` is zero up to the
+        rounding of the terms it sums), or inertias too far apart in size (``D`` scaled to a
+        unit diagonal is well-conditioned), else the reciprocal condition alone."""
+        e = self.eom
+        Y = np.array(ca.Function("diagonal_terms", [e.q, e.p], [ca.jacobian(ca.diag(e.D), e.p)])(q, self._p0))
+        d, terms = np.diag(D), np.abs(Y) @ np.abs(self._p0)
+        at = f"at q = {np.round(q, 6).tolist()}"
+        idle = [self.joint_names[i] for i in range(self.n_dof) if d[i] <= _SINGULAR * terms[i]]
+        if idle:
+            return (f"the mass matrix is singular {at}: joint(s) {idle} move no mass or inertia about their axis; "
+                    "give the bodies they move inertial data")
+        rcond = max(float(eig.min()), 0.0) / float(eig.max()) if eig.max() > 0 else 0.0
+        condition = f"(reciprocal condition {rcond:.3g}, at most {_SINGULAR:g})"
+        with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+            s = 1.0 / np.sqrt(d)
+            unit = np.linalg.eigvalsh(D * s[:, None] * s[None, :]) if np.all(np.isfinite(s)) else np.zeros(1)
+        if unit.min() > _SINGULAR * unit.max():
+            lo, hi = int(np.argmin(d)), int(np.argmax(d))
+            return (f"the mass matrix is ill-conditioned {at} {condition}: the inertia joint "
+                    f"{self.joint_names[lo]!r} moves (D = {d[lo]:.3g}) is {d[lo] / d[hi]:.3g} of the inertia joint "
+                    f"{self.joint_names[hi]!r} moves (D = {d[hi]:.3g}), more orders of magnitude apart than floating "
+                    "point resolves; give the bodies inertial data of comparable size, or make the joint of the "
+                    "smaller a fixed one")
+        return (f"the mass matrix is singular or ill-conditioned {at} {condition}: some joints move (nearly) the "
+                "same inertia only, such as parallel joints carrying the same bodies")
 
     # --------------------------------------------------------------- defaults
     @property
@@ -183,12 +274,13 @@ class Robot(DynamicsModel):
         """A home configuration: the middle of each finite joint range, else 0 (clipped)."""
         finite = np.isfinite(self.lower) & np.isfinite(self.upper)
         mid = np.zeros(self.n_dof)
-        mid[finite] = 0.5 * (self.lower[finite] + self.upper[finite])
+        mid[finite] = 0.5 * self.lower[finite] + 0.5 * self.upper[finite]  # no overflow at +-1e308
         return np.clip(mid, self.lower, self.upper)
 
     def random_configuration(self, rng: np.random.Generator) -> np.ndarray:
         """A configuration drawn uniformly within the joint limits (``[-pi, pi]`` where a
-        revolute joint has none, ``[-1, 1]`` m for a prismatic one).
+        revolute joint has none, ``[-1, 1]`` m for a prismatic one; also where the range is
+        wider than the largest float, such as ``+-1e308``, an exporter's "no limit").
 
         Parameters
         ----------
@@ -198,11 +290,13 @@ class Robot(DynamicsModel):
         default = np.array([math.pi if j.kind == "revolute" else 1.0 for j in self.joints])
         lo = np.where(np.isfinite(self.lower), self.lower, -default)
         hi = np.where(np.isfinite(self.upper), self.upper, default)
-        return rng.uniform(lo, hi)
+        with np.errstate(over="ignore"):
+            unbounded = ~np.isfinite(hi - lo)
+        return rng.uniform(np.where(unbounded, -default, lo), np.where(unbounded, default, hi))
 
     # ---------------------------------------------------------- constructors
     @classmethod
-    def from_urdf(cls, source: str | Path, tool: str | None = None) -> Robot:
+    def from_urdf(cls, source: str | Path, tool: str | None = None, *, max_joints: int = MAX_JOINTS) -> Robot:
         """The robot of a URDF file or XML string; see :func:`casadi_manip.model.urdf.parse_urdf`.
 
         ``tool`` names the link where the tool frame and the external wrench sit.
@@ -213,12 +307,14 @@ class Robot(DynamicsModel):
             A URDF file or its XML text.
         tool : str, optional
             The link of the tool; default the last link.
+        max_joints : int
+            The most movable joints accepted (default :data:`MAX_JOINTS`).
         """
-        return cls(**parse_urdf(source, tool=tool))
+        return cls(**parse_urdf(source, tool=tool), max_joints=max_joints)
 
     @classmethod
     def from_dh(cls, rows, convention: str = "standard", *, name: str = "dh_robot", masses=None, bodies=None,
-                base=None, gravity: ArrayLike = _GRAVITY, tool: str = "tool") -> Robot:
+                base=None, gravity: ArrayLike = _GRAVITY, tool: str = "tool", max_joints: int = MAX_JOINTS) -> Robot:
         """The robot of a DH table; see :func:`casadi_manip.model.dh.dh_tree`.
 
         Parameters
@@ -239,9 +335,13 @@ class Robot(DynamicsModel):
             Gravity in world axes [m/s^2].
         tool : str
             Name of the tool frame.
+        max_joints : int
+            The most joints accepted, a rail included (default :data:`MAX_JOINTS`).
         """
+        if isinstance(rows, Sequence) and not isinstance(rows, (str, bytes)):  # before the tree is made
+            _check_build_size(len(rows) + isinstance(base, Rail), as_int(max_joints, "max_joints"))
         return cls(**dh_tree(rows, convention, name=name, masses=masses, bodies=bodies, base=base, tool=tool),
-                   gravity=gravity)
+                   gravity=gravity, max_joints=max_joints)
 
     def with_parameters(self, p: ArrayLike) -> Robot:
         """The same robot with other inertial parameters ``p`` (10 per body); ``ValueError``
@@ -257,34 +357,31 @@ class Robot(DynamicsModel):
         k = N_BODY_PARAMETERS
         try:
             bodies = [body_from_parameters(b.name, p[k * i:k * i + k]) for i, b in enumerate(self.bodies)]
-            return Robot(self.name, self.joints, bodies, self.tool, self.gravity, self.base)
+            return Robot(self.name, self.joints, bodies, self.tool, self.gravity, self.base,
+                         max_joints=self._arguments["max_joints"])
         except NumericalError as exc:
             raise NumericalError(f"p does not describe a valid robot: {exc}", exc.function, exc.inputs) from None
         except ValueError as exc:
             raise ValueError(f"p does not describe a valid robot: {exc}") from None
 
     def parameters_from_toml(self, path: str | Path) -> np.ndarray:
-        """The nominal ``p`` with the entries of a TOML file's ``[parameters]`` table
-        replaced; the keys are :attr:`parameter_names` (``m_<body>``, ``mcx_<body>``, ...).
+        """The nominal ``p`` with the entries of a TOML file replaced: ``name = value`` pairs
+        in a ``[parameters]`` table or at top level (not both; :func:`.parameters.parameter_table`),
+        named as :attr:`parameter_names` (``m_<body>``, ``mcx_<body>``, ...).
 
         Parameters
         ----------
         path : str or Path
             The TOML file.
         """
-        data = read_toml(path)
-        table = data.get("parameters", data)
-        if not isinstance(table, dict):
-            raise ValueError(f"{path}: [parameters] must be a table of name = value")
+        table = parameter_table(read_toml(path), path)
         unknown = sorted(set(table) - set(self.parameter_names))
         if unknown:
             raise ValueError(f"{path}: unknown parameter(s) {unknown}; this robot's are "
                              f"{list(self.parameter_names)}")
         p = self.inertial_parameters()
         for name, value in table.items():
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ValueError(f"{path}: parameter {name} must be a number, got {value!r}")
-            p[self.parameter_names.index(name)] = float(value)
+            p[self.parameter_names.index(name)] = as_float(value, f"{path}: parameter {name}")
         return p
 
     def to_urdf(self, regularize: float | None = None) -> str:

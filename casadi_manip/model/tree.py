@@ -94,7 +94,7 @@ def check_inertia(mass: float, inertia: np.ndarray, what: str, triangle: bool = 
 def _eigh(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``eigh`` of the symmetric part of a finite 3x3 matrix, scaled by a power of two first so
     that entries near the float limit do not overflow."""
-    scale = 2.0 ** math.frexp(max(1.0, float(np.abs(matrix).max())))[1]
+    scale = math.ldexp(1.0, math.frexp(max(1.0, float(np.abs(matrix).max())))[1] - 1)  # 2^1024 is not a float
     eig, V = np.linalg.eigh(0.5 * (matrix / scale) + 0.5 * (matrix / scale).T)
     return eig * scale, V
 
@@ -103,8 +103,19 @@ def _eigvalsh(matrix: np.ndarray) -> np.ndarray:
     return _eigh(matrix)[0]
 
 
+class _ReadOnlyArrays:
+    """Keeps the arrays of a frozen dataclass read-only when it is unpickled (pickle gives
+    arrays back writable)."""
+
+    def __setstate__(self, state: dict) -> None:
+        for value in state.values():
+            if isinstance(value, np.ndarray):
+                value.setflags(write=False)
+        self.__dict__.update(state)
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
-class Joint:
+class Joint(_ReadOnlyArrays):
     """One movable joint of the tree.
 
     Parameters
@@ -175,7 +186,7 @@ class Joint:
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
-class Body:
+class Body(_ReadOnlyArrays):
     """The rigid body moved by a joint: mass [kg], centre of mass [m] and the rotational
     inertia about the centre of mass [kg m^2], both in the joint frame.
 
@@ -282,7 +293,7 @@ def body_from_parameters(name: str, pi) -> Body:
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
-class Tool:
+class Tool(_ReadOnlyArrays):
     """The frame where the tool sits and the external wrench acts.
 
     ``joint`` is the index of the joint whose frame carries it (``-1``: the base);

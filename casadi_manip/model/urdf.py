@@ -81,8 +81,8 @@ from __future__ import annotations
 import math
 import os
 import re
+import stat
 import xml.etree.ElementTree as ET
-from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
@@ -90,6 +90,7 @@ import numpy as np
 from .tree import Body, Joint, Tool, check_inertia, transform
 
 __all__ = [
+    "MAX_URDF_BYTES",
     "NAMESPACE",
     "PLACEHOLDER_LIMIT",
     "parse_urdf",
@@ -105,6 +106,9 @@ NAMESPACE = "urn:casadi-manip:urdf"
 #: What :func:`to_urdf` writes for an infinite limit: position limits ``-/+ 1e4`` [rad or m],
 #: velocity ``1e4`` [rad/s or m/s] and effort ``1e4`` [N m or N] (URDF requires finite numbers).
 PLACEHOLDER_LIMIT = 1.0e4
+#: Largest URDF read, a file or a text [bytes or characters]: the URDFs of real robots, with
+#: every visual and collision element, are at most a few MB.
+MAX_URDF_BYTES = 16 * 2**20
 
 _SNAP = 1e-15  # |cos|, |sin| below this are exact zeros (as in kinematics.dh_matrix)
 _MOVABLE = {"revolute": "revolute", "continuous": "revolute", "prismatic": "prismatic"}
@@ -114,26 +118,66 @@ _NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
 
 
 # ============================================================================ reading
-def _is_xml(source) -> bool:
-    return isinstance(source, str) and source.lstrip().startswith("<")
+def _xml_text(source) -> str | None:
+    """``source`` as URDF XML text (a ``str`` that starts with ``<`` after a byte-order mark
+    and white space, which are dropped), else None: a path."""
+    if not isinstance(source, str):
+        return None
+    text = source.lstrip("\ufeff").lstrip()
+    return text if text.startswith("<") else None
+
+
+def _parse(text: str | bytes, shown: str | None = None) -> ET.Element:
+    """The root of URDF XML ``text``, the contents of the file ``shown`` if given."""
+    if len(text) > MAX_URDF_BYTES:
+        what = "the URDF XML" if shown is None else f"URDF file {shown}"
+        raise ValueError(f"{what} is larger than {MAX_URDF_BYTES} bytes (MAX_URDF_BYTES): not a robot's URDF")
+    try:
+        return ET.fromstring(text)
+    except ET.ParseError as err:
+        raise ValueError(f"malformed URDF XML{'' if shown is None else ' in ' + shown}: {err}") from err
+
+
+def _kind(mode: int) -> str:
+    """What a file that is not a regular one is, for a message."""
+    for test, kind in ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a named pipe (FIFO)"),
+                       (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
+                       (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return kind
+    return "a special file"
 
 
 def _read_root(source) -> ET.Element:
-    if _is_xml(source):
-        try:
-            return ET.fromstring(source)
-        except ET.ParseError as err:
-            raise ValueError(f"malformed URDF XML: {err}") from err
+    text = _xml_text(source)
+    if text is not None:
+        return _parse(text)
     if not isinstance(source, (str, os.PathLike)):
         raise ValueError(f"source must be a path to a .urdf file or a string of URDF XML, got "
                          f"{type(source).__name__}")
-    path = Path(source)
-    if not path.is_file():
-        raise ValueError(f"URDF file {str(path)!r} does not exist")
+    shown = repr(str(source))
     try:
-        return ET.parse(path).getroot()
-    except ET.ParseError as err:
-        raise ValueError(f"malformed URDF XML in {str(path)!r}: {err}") from err
+        st = os.stat(source)
+    except (OSError, ValueError) as exc:  # ValueError: a NUL character
+        if isinstance(source, str) and any(c in source for c in "<>\n"):
+            raise ValueError(f"source {source[:60]!r}{'...' if len(source) > 60 else ''} is not URDF XML (the "
+                             "text must start with '<', after white space and a byte-order mark) and names no "
+                             "file") from None
+        if isinstance(exc, FileNotFoundError):
+            raise ValueError(f"URDF file {shown} does not exist") from None
+        if isinstance(exc, ValueError):
+            raise ValueError(f"URDF file {shown[:80]} is not a path: it holds a NUL character") from None
+        where = str(source)[:80] + ("..." if len(str(source)) > 80 else "")
+        raise ValueError(f"cannot read {where}: {getattr(exc, 'strerror', None) or exc}") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise ValueError(f"URDF file {shown} is {_kind(st.st_mode)}, not a regular file")
+    try:
+        with open(source, "rb") as f:
+            data = f.read(MAX_URDF_BYTES + 1)
+    except OSError as exc:
+        raise ValueError(f"cannot read the URDF file {shown}: {exc.strerror or exc}") from None
+    # Bytes: the parser follows the file's encoding declaration and skips a byte-order mark.
+    return _parse(data, shown)
 
 
 def _floats(text: str | None, count: int, what: str, default=None) -> np.ndarray:
@@ -275,7 +319,8 @@ def parse_urdf(source: str | os.PathLike, tool: str | None = None) -> dict:
     ----------
     source : str or path-like
         The path of a ``.urdf`` file, or URDF XML itself (a ``str`` that starts,
-        after whitespace, with ``<``).
+        after a byte-order mark and white space, with ``<``); at most
+        :data:`MAX_URDF_BYTES`.
     tool : str, optional
         The link where the tool frame sits and the external wrench acts.  Default:
         the last link in depth-first order (visiting children in the order of their
@@ -296,7 +341,9 @@ def parse_urdf(source: str | os.PathLike, tool: str | None = None) -> dict:
     Raises
     ------
     ValueError
-        Naming the joint or link at fault: a missing file, malformed XML, a root
+        Naming the joint or link at fault: a missing file, a path that is a directory
+        or another file that is not a regular one, a file or text larger than
+        :data:`MAX_URDF_BYTES`, a text that is not XML, malformed XML, a root
         element other than ``<robot>``, a floating, planar or unknown joint type, a
         joint naming a missing link, a link with two parents (closed loops), several
         root links, a non-physical inertia, a number that is not a finite decimal,
