@@ -197,7 +197,9 @@ def measure(name: str, quick: bool = False, repeats: int | None = None) -> dict:
     common = {"estimator": estimator, "t_final": t_final, "q0": q0}
     out: dict = {"robot": name, "n_dof": robot.n_dof, "t_final": t_final, "horizon": HORIZON}
     for solver in ("ipopt", "sqpmethod"):
-        res = simulate_nmpc(robot, reference, wrench, dt=0.01, horizon=HORIZON, solver=solver, **common, **options)
+        # hold: a step that does not converge is counted in "converged" instead of stopping the loop
+        res = simulate_nmpc(robot, reference, wrench, dt=0.01, horizon=HORIZON, solver=solver, on_failure="hold",
+                            **common, **options)
         out[solver] = {"median": float(np.median(res.solve_times)), "p99": float(np.percentile(res.solve_times, 99)),
                        "rms": res.rms_error(), "rms_after_0.2": res.rms_error(0.2),
                        "converged": float(np.mean(res.solver_success))}

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 import casadi_manip as cm
-from casadi_manip import NumericalError
+from casadi_manip import NumericalError, SolverError
 from casadi_manip.control import base, laws, make_controller, observer, parameter_adaptive, proven, registry
 from casadi_manip.control.base import GAIN_BOUNDS, Controller, LawSymbols, spd_gain
 from casadi_manip.optimal import NMPC, RTI, nmpc, rti, simulate_nmpc, simulate_rti, solver_options
@@ -291,19 +291,19 @@ class _NaNSolver:
         return "nmpc_ipopt"
 
 
-def test_non_finite_solver_output_is_a_numerical_error(ctx):  # gh-12
+def test_non_finite_solver_output_is_a_solver_error(ctx):  # gh-12, gh-17: never a torque after a failed solve
     mpc = NMPC(ctx.robot, horizon=2)
     mpc.solver = _NaNSolver(mpc.n_w, mpc.n_g)
-    with pytest.raises(NumericalError, match="nmpc_ipopt returned a non-finite solution"):
+    with pytest.raises(SolverError, match="nmpc_ipopt did not solve .*its solution is not finite"):
         mpc.step(np.zeros(8), ctx.traj, ctx.traj)
     assert mpc.successes == [False]
     rti_ = RTI(ctx.robot, horizon=2)
     huge = np.full((3, 4), 1e200)  # finite, but the linearisation overflows
-    with pytest.raises(NumericalError, match="nmpc_rti_sqp_step returned a non-finite result"):
+    with pytest.raises(SolverError, match="RTI.iterate: SQP step 1 of 1 returned a non-finite result"):
         rti_.iterate(np.zeros(8), huge, huge)
-    # a real-time step applies the plan's first torque instead (documented), and records the failure
-    tau = rti_.step(np.zeros(8), huge, huge)
-    assert rti_.successes[-1] is False and np.all(np.abs(tau) <= rti_.torque_limit)
+    with pytest.raises(SolverError, match="RTI.step: the real-time iteration failed"):
+        rti_.step(np.zeros(8), huge, huge)
+    assert rti_.successes[-1] is False
 
 
 @pytest.mark.parametrize("kwargs,name", [({"estimator": "oracle"}, "estimator: unknown controller"),

@@ -106,10 +106,16 @@ def test_min_effort_cost_decreases_with_duration(consistent):
     assert np.abs(X[-1, 0::2] - GOAL).max() < GOAL_TOL_Q and np.abs(X[-1, 1::2]).max() < GOAL_TOL_QD
 
 
-def test_failed_solve_returns_the_last_iterate(consistent):
-    res = point_to_point(consistent, START, GOAL, N=10, ipopt_options={"max_iter": 2})
+def test_failed_solve_raises_or_returns_the_last_iterate_flagged(consistent):  # gh-17
+    with pytest.raises(cm.SolverError, match="point_to_point: IPOPT Maximum_Iterations_Exceeded after 2 iterations") \
+            as info:
+        point_to_point(consistent, START, GOAL, N=10, ipopt_options={"max_iter": 2})
+    assert info.value.status == "Maximum_Iterations_Exceeded" and info.value.iteration == 2
+    assert "no trajectory is returned" in str(info.value) and np.array_equal(info.value.inputs["q_goal"], GOAL)
+    res = point_to_point(consistent, START, GOAL, N=10, ipopt_options={"max_iter": 2}, on_failure="return")
     assert not res.success and res.status == "Maximum_Iterations_Exceeded"
     assert res.q.shape == (11, 4) and np.all(np.isfinite(res.tau))
+    assert res.message.endswith("; the result holds the last iterate")
 
 
 def test_result_is_json_serialisable(min_time):
@@ -331,6 +337,9 @@ def test_point_to_point_rejects_bad_input(consistent, kwargs, message):
     ({"Q": "big"}, "Q must be numeric"),
     ({"R": np.ones(3)}, "R must be"),
     ({"p": np.ones(3)}, r"p must have shape \(40\)"),
+    ({"p": -np.ones(40)}, "p does not describe a valid robot"),  # gh-17
+    ({"on_failure": "ignore"}, "on_failure must be one of 'raise', 'hold'"),  # gh-17
+    ({"substeps": 10**6}, "substeps=1000000 would need about"),  # gh-17
 ])
 def test_nmpc_rejects_bad_input(consistent, kwargs, message):
     with pytest.raises(ValueError, match=message):

@@ -115,7 +115,7 @@ def peak():
 robot = cm.MobileManipulator("consistent")
 base = peak()
 point_to_point(robot, [0, 0.1, 0.1, 0.1], [0.45, 1.0, 0.5, 0.3], N=int(sys.argv[1]), substeps=int(sys.argv[2]),
-               max_iter=2, ipopt_options={"hessian_approximation": sys.argv[3]})
+               max_iter=2, ipopt_options={"hessian_approximation": sys.argv[3]}, on_failure="return")
 print(peak() - base)
 """
 
@@ -150,6 +150,8 @@ def test_memory_estimate_is_generous_but_honest(consistent, N, substeps, hessian
     ({"objective": None}, "objective must be one of"),
     ({"N": "50"}, "N must be an integer"),
     ({"substeps": 2.0}, "substeps must be an integer"),
+    ({"on_failure": "hold"}, "on_failure must be one of 'raise', 'return'"),  # gh-17
+    ({"p": -np.ones(40)}, "p does not describe a valid robot: body 'chassis'"),  # gh-17
 ])
 def test_bad_arguments_are_refused_naming_them(consistent, no_solve, kwargs, message):  # gh-12
     with pytest.raises(ValueError, match=message):
@@ -170,7 +172,7 @@ def test_option_ipopt_refuses_is_a_value_error_not_an_opti_message(consistent): 
 # ------------------------------------------------------------------ stopped at a limit
 def test_iteration_limit_reports_ipopt_status(consistent):  # gh-12
     seen = []
-    res = point_to_point(consistent, START, GOAL, N=10, max_iter=3, progress=seen.append)
+    res = point_to_point(consistent, START, GOAL, N=10, max_iter=3, progress=seen.append, on_failure="return")
     assert not res.success and res.status == "Maximum_Iterations_Exceeded"
     assert res.iterations == 3 and res.max_iter == 3
     assert "iteration limit max_iter=3 (--max-iter)" in res.message
@@ -184,7 +186,7 @@ def test_iteration_limit_reports_ipopt_status(consistent):  # gh-12
 
 
 def test_time_limit_reports_ipopt_wall_time_status(consistent):  # gh-12
-    res = point_to_point(consistent, START, GOAL, N=10, time_limit=1e-3)
+    res = point_to_point(consistent, START, GOAL, N=10, time_limit=1e-3, on_failure="return")
     assert not res.success and res.status == "Maximum_WallTime_Exceeded"
     assert res.time_limit == 1e-3 and "time limit time_limit=0.001 s (--time-limit)" in res.message
     assert res.iterations <= 1  # stopped by the limit, as the status says, not by convergence

@@ -98,16 +98,16 @@ def test_point_to_point_shows_its_size_and_the_iterations(capfd):
 
     start, goal = [0, 0.1, 0.1, 0.1], [0.2, 0.3, 0.2, 0.1]
     robot = cm.MobileManipulator("consistent")
-    point_to_point(robot, start, goal, N=8, max_iter=5)
+    point_to_point(robot, start, goal, N=8, max_iter=5, on_failure="return")  # stopped at the limit, on purpose
     assert capfd.readouterr().err == ""  # quiet by default
     with SolverBar("p2p", enabled=True) as shown:
-        res = point_to_point(robot, start, goal, N=8, max_iter=5, progress=shown)
+        res = point_to_point(robot, start, goal, N=8, max_iter=5, progress=shown, on_failure="return")
         bar = shown.bar.bar
         assert bar.n == res.iterations == 5 and not bar.disable
     err = capfd.readouterr().err
     assert "p2p: building N=8 intervals" in err and "IPOPT stops after 5 iterations" in err
     assert "p2p: iteration 0 at" in err and "constraint violation" in err and "p2p: IPOPT: 5it" in err
-    res = point_to_point(robot, start, goal, N=8, max_iter=2, progress=True)  # not a terminal: the lines only
+    res = point_to_point(robot, start, goal, N=8, max_iter=2, progress=True, on_failure="return")  # not a terminal
     err = capfd.readouterr().err
     assert "point_to_point: building N=8" in err and "\r" not in err
 

@@ -309,6 +309,8 @@ def test_generated_c_allocates_nothing(robot, records, tmp_path):
     ({"torque_limit": [1.0, 2.0]}, "torque_limit must be a scalar or have shape"),
     ({"torque_limit": -1.0}, "torque_limit must be positive"),
     ({"p": np.zeros(3)}, "p must have shape"),
+    ({"p": -np.ones(40)}, "p does not describe a valid robot"),  # gh-17
+    ({"on_failure": "zero"}, "on_failure must be one of 'raise', 'hold'"),  # gh-17
 ])
 def test_bad_construction_is_a_value_error(robot, kwargs, message):
     with pytest.raises(ValueError, match=message):

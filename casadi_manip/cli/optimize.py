@@ -22,7 +22,9 @@ in memory, is refused at once.  IPOPT stops after ``--max-iter`` iterations or
 lines, then a bar of the iterations when stderr is a terminal:
 :class:`~casadi_manip.optimal.point_to_point.SolverBar`), and a solve that stops without converging
 exits with status 1 and IPOPT's status (e.g. ``Maximum_Iterations_Exceeded``), after writing
-its last iterate.
+its last iterate with ``"success": false`` (``point_to_point(..., on_failure="return")``).  If
+IPOPT cannot start at all, the :class:`~casadi_manip.SolverError` exits with status 1 and
+nothing is written.
 """
 
 from __future__ import annotations
@@ -154,7 +156,7 @@ def run(args) -> int:
         res = point_to_point(robot, start, goal, torque_limit=_torque_limit(args.torque_limit, n),
                              joint_bounds=bounds, objective=args.objective, N=N, T=args.duration,
                              ipopt_options={"hessian_approximation": args.hessian}, max_iter=args.max_iter,
-                             time_limit=args.time_limit, progress=progress)
+                             time_limit=args.time_limit, progress=progress, on_failure="return")
     out = Path(args.out)
     data = res.as_dict()
     payload = {k: data[k] for k in SUMMARY_KEYS}

@@ -1,7 +1,17 @@
 """Optimal control of any robot: torque-limited point-to-point moves and nonlinear MPC tracking
 (converged, :class:`NMPC`, or one real-time iteration per sample, :class:`RTI`)."""
 
-from .nmpc import ADAPTIVE_GAMMA_FACTOR, DEFAULT_Q, DEFAULT_R, NMPC, NMPCResult, adaptive_gamma, simulate_nmpc
+from ._guards import MAX_BUILD_SECONDS
+from .nmpc import (
+    ADAPTIVE_GAMMA_FACTOR,
+    DEFAULT_Q,
+    DEFAULT_R,
+    NMPC,
+    NMPCResult,
+    StepStatus,
+    adaptive_gamma,
+    simulate_nmpc,
+)
 from .point_to_point import (
     DEFAULT_MAX_ITER,
     DEFAULT_T_BOUNDS,
@@ -33,6 +43,7 @@ __all__ = [
     "DEFAULT_TORQUE_LIMIT",
     "DEFAULT_T_BOUNDS",
     "EFFORT_REGULARISATION",
+    "MAX_BUILD_SECONDS",
     "MAX_SUBSTEP",
     "NMPC",
     "OBJECTIVES",
@@ -43,6 +54,7 @@ __all__ = [
     "NMPCResult",
     "PointToPointResult",
     "SolverProgress",
+    "StepStatus",
     "adaptive_gamma",
     "check_holding",
     "default_joint_bounds",

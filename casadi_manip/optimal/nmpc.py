@@ -29,7 +29,11 @@ The problem is one ``nlpsol`` built once per :class:`NMPC`; its parameters are t
 reference over the horizon, ``F_hat`` and ``p``.  The Hessian is the Gauss-Newton one (the cost is
 linear least squares in the decision variables, so it is the constant ``2 blockdiag(Q, ..., R)``;
 the curvature of the dynamics is left out), which needs first derivatives of the model only.
-Every step is warm started from the previous solution shifted by one sample.
+Every step is warm started from the previous solution shifted by one sample.  A solve that fails
+never gives a torque as if it had succeeded: by default it raises :class:`~casadi_manip.SolverError`
+(the solver's status, its iteration count, the step's inputs); ``NMPC(..., on_failure="hold")``
+makes every step return ``(u, status)`` instead, ``u`` after a failure the torque of the last
+successful step (zeros if none).
 
 Code generation: CasADi generates C for ``nlpsol`` with ``sqpmethod`` and the ``qrqp`` QP
 solver, not for IPOPT: IPOPT is an external C++ library that CasADi calls through a plugin,
@@ -60,7 +64,7 @@ import numpy as np
 
 from .._budget import check_memory
 from .._checks import (
-    NumericalError,
+    SolverError,
     as_array,
     as_choice,
     as_float,
@@ -83,11 +87,13 @@ from ..control.base import (
 from ..simulate.closed_loop import (
     EDGE,
     SimulationError,
+    casadi_reason,
     closed_loop_rhs,
     read_inside,
     rk4_step,
 )
 from ..simulate.signals import Signal, as_reference_signal, as_wrench_signal
+from ._guards import as_parameters, check_build
 from .point_to_point import as_torque_limit, default_torque_limit, rk4_interval
 from .solver_options import check_solver_options
 
@@ -120,11 +126,47 @@ _SQP = {"qpsol": "qrqp", "qpsol_options": {"print_iter": False, "print_header": 
                                            "error_on_fail": False},
         "print_iteration": False, "print_header": False, "print_status": False, "print_time": False,
         "max_iter": 50, "tol_pr": 1e-8, "tol_du": 1e-6, "error_on_fail": False}
-#: Bytes per horizon step and per instruction of the interval and torque-reference Functions
-#: that the NMPC's NLP takes (measured: about 1.1 kB on the paper's robot, 4.6 MB per step).
-_BYTES_PER_INSTRUCTION = 1200
-#: The names of the inputs of a solve, named by a NumericalError.
+#: Bytes and build time per instruction of the NLP (``horizon`` RK4 intervals and torque
+#: references), estimated before it is built as ``horizon (4 substeps n_sd + n_id)`` with
+#: ``n_sd``, ``n_id`` the instructions of ``state_derivative`` and ``inverse_dynamics``.
+#: Measured on the paper's robot (2 cores): 1.2 kB and 13 us per instruction at horizon 10,
+#: 1.8 kB and 20 us with 32 substeps (0.7 M instructions, 1.25 GB, 14 s); rounded up.
+_BYTES_PER_INSTRUCTION, _SECONDS_PER_INSTRUCTION = 2000, 2.5e-5
+#: Largest ``horizon`` and ``substeps`` taken (far beyond any memory: they bound the estimate's arithmetic).
+MAX_HORIZON = MAX_SUBSTEPS = 2**31
+#: The names of the inputs of a solve, carried by a SolverError.
 _SOLVE_INPUTS = ("x", "q_ref_traj", "qd_ref_traj", "F_hat", "p")
+#: What a step does when its solver fails: ``"raise"`` a :class:`~casadi_manip.SolverError`
+#: (the default), or ``"hold"``: return the torque of the last successful step (zeros if there
+#: was none since the controller was built or reset) together with a failed :class:`StepStatus`.
+ON_FAILURE = ("raise", "hold")
+
+
+@dataclasses.dataclass(frozen=True)
+class StepStatus:
+    """How a step of an :class:`NMPC` or :class:`~casadi_manip.optimal.RTI` built with
+    ``on_failure="hold"`` went; such a step returns ``(u, status)``.
+
+    Attributes
+    ----------
+    success : bool
+        The solver vouched for ``u`` (it converged, or for the RTI its QP was solved, with a
+        finite result).  When False, ``u`` is the held torque: that of the last successful
+        step since the controller was built or reset, zeros if there was none.
+    status : str
+        The solver's own status: IPOPT's or sqpmethod's ``return_status`` for the NMPC; for
+        the RTI ``"solved"``, ``"qp_failed"`` (the compiled QP returned an error) or
+        ``"non_finite"`` (NaN or inf in the step's result: the linearisation overflowed).
+    iteration : int or None
+        The solver's iteration count (the RTI takes 1 SQP step), None if it never started.
+    solver : str
+        The name of the solver.
+    """
+
+    success: bool
+    status: str
+    iteration: int | None
+    solver: str
 
 
 def adaptive_gamma(robot) -> np.ndarray:
@@ -137,6 +179,14 @@ def adaptive_gamma(robot) -> np.ndarray:
         The model.
     """
     return ADAPTIVE_GAMMA_FACTOR * spd_gain(default_gain(as_robot(robot), "Gamma"), 6, "Gamma")
+
+
+def _nlp_size(robot, horizon: int, substeps: int) -> float:
+    """The instructions of the NMPC's NLP, estimated from the model's Functions before anything is
+    built: ``horizon`` RK4 intervals of ``substeps`` steps (4 state derivatives each) and torque
+    references, ``horizon (4 substeps n_sd + n_id)``."""
+    return float(horizon) * (4.0 * substeps * robot.functions["state_derivative"].n_instructions()
+                             + robot.functions["inverse_dynamics"].n_instructions())
 
 
 def _state_weight(value, n: int, name: str) -> np.ndarray:
@@ -187,7 +237,10 @@ class NMPC:
         refuses raises ``ValueError`` naming it before the NLP is built.
     p : array_like, optional
         The inertial parameters of the prediction model, default the nominal ones; each
-        :meth:`step` may give others.
+        :meth:`step` may give others.  They must describe a physical robot, as the model
+        checks them (no negative mass, every inertia positive semidefinite, ...).
+    on_failure : {"raise", "hold"}
+        What :meth:`step` does when the solver fails (see Notes).
 
     Attributes
     ----------
@@ -195,13 +248,37 @@ class NMPC:
         The ``nlpsol``.
     p : numpy.ndarray
         The default inertial parameters of the prediction.
+    on_failure : str
+        ``"raise"`` or ``"hold"``.
     solve_times : list of float
         Wall time of every :meth:`step` solve [s].
     successes : list of bool
         Whether each solve converged.
+    last_status : StepStatus or None
+        How the last solve went (None before the first).
+
+    Raises
+    ------
+    ValueError
+        Before anything is built, for a wrong type, shape or range of any argument, a ``p``
+        that is not physical, or a problem whose estimated memory (more than half the memory
+        available) or build time (more than ``casadi_manip.optimal.MAX_BUILD_SECONDS``, 60 s)
+        is out of reach: about
+        ``horizon (4 substeps n_sd + n_id)`` instructions, ``n_sd`` and ``n_id`` those of the
+        model's ``state_derivative`` and ``inverse_dynamics``.
 
     Notes
     -----
+    A failed solve (IPOPT or sqpmethod reports no success, or returns NaN or inf) never gives a
+    torque as if it had succeeded.  With ``on_failure="raise"`` (the default) :meth:`step` and
+    :meth:`solve` raise :class:`~casadi_manip.SolverError` (its ``status`` the solver's
+    ``return_status``, ``iteration`` its iteration count, ``inputs`` the step's inputs).  With
+    ``on_failure="hold"`` :meth:`step` returns ``(u, status)`` at every step, a
+    :class:`StepStatus`; after a failure ``u`` is the torque of the last successful step (zeros
+    if there was none since the controller was built or :meth:`reset`).  Either way a failure
+    resets the warm start (the next step starts from the reference) and is recorded in
+    :attr:`successes`.
+
     IPOPT cannot be code-generated; :meth:`codegen_function` gives the same NLP on
     ``sqpmethod`` + ``qrqp``, which can (see the module docstring for the measured speeds).
 
@@ -219,25 +296,30 @@ class NMPC:
 
     def __init__(self, robot, horizon: int = 10, dt: float = 0.01, Q=None, R=None, Q_terminal=None,
                  torque_limit=None, substeps: int = 1, solver: str = "ipopt",
-                 solver_options: dict[str, Any] | None = None, p=None) -> None:
+                 solver_options: dict[str, Any] | None = None, p=None, on_failure: str = "raise") -> None:
         as_robot(robot)
-        horizon = as_int(horizon, "horizon")
+        horizon = as_int(horizon, "horizon", maximum=MAX_HORIZON)
         dt = as_positive(dt, "dt")
         solver = as_choice(solver, "solver", ("ipopt", "sqpmethod"))
-        substeps = as_int(substeps, "substeps")
+        substeps = as_int(substeps, "substeps", maximum=MAX_SUBSTEPS)
+        self.on_failure = as_choice(on_failure, "on_failure", ON_FAILURE)
         self.robot, self.horizon, self.dt = robot, int(horizon), dt
         n, ns = robot.n_dof, robot.n_state
         self.Q = _state_weight(DEFAULT_Q if Q is None else Q, n, "Q")
         self.R = spd_gain(DEFAULT_R if R is None else R, n, "R", definite=True)
         self.Q_terminal = self.Q if Q_terminal is None else _state_weight(Q_terminal, n, "Q_terminal")
         self.torque_limit = as_torque_limit(default_torque_limit(robot) if torque_limit is None else torque_limit, n)
-        self.p = robot.inertial_parameters() if p is None else as_vector(p, robot.n_params, "p")
-        self.interval = rk4_interval(robot, substeps)
-        size = self.interval.n_instructions() + robot.functions["inverse_dynamics"].n_instructions()
-        check_memory(float(horizon) * size * _BYTES_PER_INSTRUCTION, f"horizon={horizon}",
-                     "use a shorter horizon (or a longer dt for the same time span)")
+        self.p = as_parameters(robot, p)
+        if solver_options is not None:
+            as_instance(solver_options, dict, "solver_options")
+        size = _nlp_size(robot, horizon, substeps)
+        check_build(size * _BYTES_PER_INSTRUCTION, size * _SECONDS_PER_INSTRUCTION,
+                    f"horizon={horizon}" + (f" with substeps={substeps}" if substeps > 1 else ""),
+                    "use a shorter horizon (or a longer dt for the same time span)"
+                    + (" or fewer substeps" if substeps > 1 else ""))
         opts = {**(_IPOPT if solver == "ipopt" else _SQP), **check_solver_options(
             solver, solver_options, _IPOPT if solver == "ipopt" else _SQP)}
+        self.interval = rk4_interval(robot, substeps)
         self.solver_name = solver
         lim = np.tile(self.torque_limit, self.horizon)
         self.lbw = np.concatenate([np.full(ns * (self.horizon + 1), -np.inf), -lim])
@@ -245,6 +327,7 @@ class NMPC:
         self.solver = self._nlpsol("nmpc_" + solver, solver, opts)
         self.solve_times: list[float] = []
         self.successes: list[bool] = []
+        self.last_status: StepStatus | None = None
         self.reset()
 
     # ----------------------------------------------------------------- building
@@ -287,7 +370,13 @@ class NMPC:
 
     # ------------------------------------------------------------------ solving
     def reset(self) -> None:
-        """Forget the warm start (the next :meth:`step` starts from the reference)."""
+        """Forget the warm start (the next :meth:`step` starts from the reference) and the held
+        torque (until the next successful step it is zeros)."""
+        self._cold_start()
+        self._hold = np.zeros(self.robot.n_dof)
+
+    def _cold_start(self) -> None:
+        """Forget the warm start only (after a failed solve)."""
         self._w = None
         self._lam_w = np.zeros(self.n_w)
         self._lam_g = np.zeros(self.n_g)
@@ -305,14 +394,14 @@ class NMPC:
         F_hat : array_like, shape (6,), optional
             The wrench estimate the prediction assumes [N, N m]; default zeros.
         p : array_like, optional
-            The inertial parameters of the prediction; default :attr:`p`.
+            The inertial parameters of the prediction (physical); default :attr:`p`.
         """
         H, n, ns = self.horizon, self.robot.n_dof, self.robot.n_state
         x = as_vector(x, ns, "x")
         q_ref = as_array(q_ref_traj, (H + 1, n), "q_ref_traj")
         qd_ref = as_array(qd_ref_traj, (H + 1, n), "qd_ref_traj")
         F_hat = as_wrench(F_hat, "F_hat")
-        theta = self.p if p is None else as_vector(p, self.robot.n_params, "p")
+        theta = self.p if p is None else as_parameters(self.robot, p)
         return np.concatenate([x, q_ref.ravel(), qd_ref.ravel(), F_hat, theta])
 
     def initial_guess(self, params: np.ndarray) -> np.ndarray:
@@ -349,7 +438,81 @@ class NMPC:
 
         The arrays ``q_ref_traj`` and ``qd_ref_traj`` have shape ``(horizon + 1, n)``: the
         reference at ``t, t + dt, ..., t + H dt``; ``p`` the inertial parameters of the
-        prediction (default :attr:`p`).
+        prediction (default :attr:`p`).  A failed solve raises
+        :class:`~casadi_manip.SolverError` whatever :attr:`on_failure` is (there is no plan to
+        hold), after resetting the warm start.
+
+        Parameters
+        ----------
+        x : array_like, shape (2 n,)
+            The measured state, interleaved (Eq. 37).
+        q_ref_traj, qd_ref_traj : array_like, shape (horizon + 1, n)
+            The reference positions and velocities at ``t, t + dt, ..., t + H dt``.
+        F_hat : array_like, shape (6,), optional
+            The wrench estimate the prediction assumes [N, N m]; default zeros.
+        p : array_like, optional
+            The inertial parameters of the prediction; default :attr:`p`.
+        """
+        return self._solve(self.parameters(x, q_ref_traj, qd_ref_traj, F_hat, p), "NMPC.solve")
+
+    def _solve(self, params: np.ndarray, caller: str) -> dict[str, np.ndarray]:
+        """:meth:`solve` from the nlpsol parameters; sets :attr:`last_status`."""
+        ns = self.robot.n_state
+        w0 = self.initial_guess(params) if self._w is None else self._shift(self._w)
+        w0[:ns] = params[:ns]
+        name = self.solver.name()
+        t0 = time.perf_counter()
+        try:
+            out, why = self.solver(x0=w0, p=params, lbx=self.lbw, ubx=self.ubw, lbg=0, ubg=0,
+                                   lam_x0=self._lam_w, lam_g0=self._lam_g), ""
+        except RuntimeError as exc:  # a solver option such as error_on_fail=True makes the nlpsol raise
+            out, why = None, casadi_reason(exc)
+        self.solve_times.append(time.perf_counter() - t0)
+        stats = self.solver.stats()
+        status, iteration = str(stats.get("return_status", "unknown")), stats.get("iter_count")
+        iteration = None if iteration is None else int(iteration)
+        finite = False
+        if out is not None:
+            w, cost = np.array(out["x"]).ravel(), float(out["f"])
+            finite = bool(np.all(np.isfinite(w)) and np.isfinite(cost))
+            why = why or ("" if finite else "its solution is not finite")
+        ok = finite and bool(stats.get("success", False))
+        self.successes.append(ok)
+        self.last_status = StepStatus(ok, status, iteration, name)
+        if not ok:
+            self._cold_start()
+            steps = "" if iteration is None else f" after {iteration} iteration{'s' if iteration != 1 else ''}"
+            raise SolverError(
+                f"{caller}: {name} did not solve the tracking problem (status {status!r}{steps}"
+                f"{'; ' + why if why else ''}) at the given {', '.join(_SOLVE_INPUTS)}: no torque is returned and "
+                "the next step starts from the reference (NMPC(..., on_failure='hold') holds the last good torque "
+                "and returns the status instead)", solver=name, status=status, iteration=iteration,
+                inputs=self._inputs(params))
+        self._w = w
+        self._lam_w = np.array(out["lam_x"]).ravel()
+        self._lam_g = np.array(out["lam_g"]).ravel()
+        return self._unpack(w, cost)
+
+    def _inputs(self, params: np.ndarray) -> dict[str, np.ndarray]:
+        """The step's inputs by name, from the nlpsol parameters (for a SolverError)."""
+        H, n, ns = self.horizon, self.robot.n_dof, self.robot.n_state
+        cuts = np.cumsum([ns, n * (H + 1), n * (H + 1), 6])
+        x, q_ref, qd_ref, F_hat, theta = np.split(params.copy(), cuts)
+        return dict(zip(_SOLVE_INPUTS, (x, q_ref.reshape(H + 1, n), qd_ref.reshape(H + 1, n), F_hat, theta)))
+
+    def _unpack(self, w: np.ndarray, cost: float) -> dict[str, np.ndarray]:
+        H, n, ns = self.horizon, self.robot.n_dof, self.robot.n_state
+        U = np.clip(w[ns * (H + 1):].reshape(H, n), -self.torque_limit, self.torque_limit)
+        return {"tau": U[0].copy(), "X": w[:ns * (H + 1)].reshape(H + 1, ns), "U": U, "cost": cost}
+
+    def step(self, x, q_ref_traj, qd_ref_traj, F_hat=None, p=None):
+        """The torque to apply now (n,) [N m]: the first input of :meth:`solve`.
+
+        With ``on_failure="raise"`` (the default) the torque alone; a failed solve raises
+        :class:`~casadi_manip.SolverError`.  With ``on_failure="hold"`` the pair
+        ``(u, status)`` at every step, ``status`` a :class:`StepStatus`: after a failed solve
+        ``u`` is the torque of the last successful step (zeros if none since the controller was
+        built or reset) and ``status.success`` is False.
 
         Parameters
         ----------
@@ -363,47 +526,14 @@ class NMPC:
             The inertial parameters of the prediction; default :attr:`p`.
         """
         params = self.parameters(x, q_ref_traj, qd_ref_traj, F_hat, p)
-        w0 = self.initial_guess(params) if self._w is None else self._shift(self._w)
-        w0[:self.robot.n_state] = params[:self.robot.n_state]
-        t0 = time.perf_counter()
-        out = self.solver(x0=w0, p=params, lbx=self.lbw, ubx=self.ubw, lbg=0, ubg=0,
-                          lam_x0=self._lam_w, lam_g0=self._lam_g)
-        self.solve_times.append(time.perf_counter() - t0)
-        stats = self.solver.stats()
-        w, cost = np.array(out["x"]).ravel(), float(out["f"])
-        finite = bool(np.all(np.isfinite(w)) and np.isfinite(cost))
-        self.successes.append(bool(stats.get("success", False)) and finite)
-        if not finite:
-            self.reset()
-            raise NumericalError(f"{self.solver.name()} returned a non-finite solution at the given "
-                                 f"{', '.join(_SOLVE_INPUTS)} (status {stats.get('return_status', '?')!r}): the inputs "
-                                 "are finite, so the problem overflowed; the warm start is reset", self.solver.name(),
-                                 _SOLVE_INPUTS)
-        self._w = w
-        self._lam_w = np.array(out["lam_x"]).ravel()
-        self._lam_g = np.array(out["lam_g"]).ravel()
-        return self._unpack(w, cost)
-
-    def _unpack(self, w: np.ndarray, cost: float) -> dict[str, np.ndarray]:
-        H, n, ns = self.horizon, self.robot.n_dof, self.robot.n_state
-        U = np.clip(w[ns * (H + 1):].reshape(H, n), -self.torque_limit, self.torque_limit)
-        return {"tau": U[0].copy(), "X": w[:ns * (H + 1)].reshape(H + 1, ns), "U": U, "cost": cost}
-
-    def step(self, x, q_ref_traj, qd_ref_traj, F_hat=None, p=None) -> np.ndarray:
-        """The torque to apply now (n,) [N m]: the first input of :meth:`solve`.
-
-        Parameters
-        ----------
-        x : array_like, shape (2 n,)
-            The measured state, interleaved (Eq. 37).
-        q_ref_traj, qd_ref_traj : array_like, shape (horizon + 1, n)
-            The reference positions and velocities at ``t, t + dt, ..., t + H dt``.
-        F_hat : array_like, shape (6,), optional
-            The wrench estimate the prediction assumes [N, N m]; default zeros.
-        p : array_like, optional
-            The inertial parameters of the prediction; default :attr:`p`.
-        """
-        return self.solve(x, q_ref_traj, qd_ref_traj, F_hat, p)["tau"]
+        try:
+            tau = self._solve(params, "NMPC.step")["tau"]
+        except SolverError:
+            if self.on_failure == "raise":
+                raise
+            return self._hold.copy(), self.last_status
+        self._hold = tau.copy()
+        return (tau, self.last_status) if self.on_failure == "hold" else tau
 
     # ------------------------------------------------------------ code generation
     def codegen_function(self, name: str = "nmpc_step") -> ca.Function:
@@ -645,11 +775,20 @@ def simulate_nmpc(robot, reference: Signal, wrench=None, *, estimator="adaptive"
     p_plant : array_like, optional
         The inertial parameters of the plant, default its nominal ones.
     **nmpc_options
-        Passed to :class:`NMPC` (``Q``, ``R``, ``torque_limit``, ``solver``, ...).
+        Passed to :class:`NMPC` (``Q``, ``R``, ``torque_limit``, ``solver``, ``on_failure``, ...).
 
     Returns
     -------
     NMPCResult
+        ``solver_success`` records every step's success.
+
+    Raises
+    ------
+    SolverError
+        When a step's solve fails and the NMPC's ``on_failure`` is ``"raise"`` (the default):
+        the loop stops at that sample (its time is in the message).  With ``on_failure="hold"``
+        the loop goes on with the held torque (:class:`NMPC`) and ``solver_success`` is False
+        at that step.
 
     Examples
     --------
@@ -677,8 +816,11 @@ def run_mpc_loop(robot, reference: Signal, wrench, controller, *, estimator="ada
     :func:`simulate_nmpc` and :func:`~casadi_manip.optimal.rti.simulate_rti`.
 
     ``controller`` has ``dt`` (equal to ``dt``), ``horizon``, ``p``, ``reset()``,
-    ``step(x, q_ref, qd_ref, F_hat, p) -> u`` and the lists ``solve_times`` and ``successes``;
-    the other arguments are those of :func:`simulate_nmpc`.
+    ``step(x, q_ref, qd_ref, F_hat, p) -> u`` (``(u, status)`` if its ``on_failure`` is
+    ``"hold"``) and the lists ``solve_times`` and ``successes``; the other arguments are those
+    of :func:`simulate_nmpc`.  A controller that raises :class:`~casadi_manip.SolverError`
+    stops the loop with that error, the sample time added to its message and its ``inputs``;
+    one that holds is recorded in ``solver_success``.
     """
     as_robot(robot)
     missing = [a for a in ("dt", "horizon", "p", "reset", "step", "solve_times", "successes")
@@ -704,9 +846,10 @@ def run_mpc_loop(robot, reference: Signal, wrench, controller, *, estimator="ada
                  f"dt={dt:g} with t_final={t_final:g}", "use a larger dt or a shorter t_final")
     name, law = _estimator(robot, estimator, estimator_gains)
     F_true = as_wrench_signal(wrench, "wrench")
+    holding = getattr(controller, "on_failure", "raise") == "hold"
     controller.reset()
-    p_model = controller.p if p is None else as_vector(p, robot.n_params, "p")
-    pp = plant.inertial_parameters() if p_plant is None else as_vector(p_plant, plant.n_params, "p_plant")
+    p_model = controller.p if p is None else as_parameters(robot, p)
+    pp = as_parameters(plant, p_plant, "p_plant")
     r0 = reference(0.0)
     q0 = as_vector(r0[0] if q0 is None else q0, n, "q0")
     qd0 = as_vector(r0[1] if qd0 is None else qd0, n, "qd0")
@@ -750,7 +893,13 @@ def run_mpc_loop(robot, reference: Signal, wrench, controller, *, estimator="ada
         if k == K:
             break
         q_r, qd_r, _ = (np.array(o).T for o in ref_map(tk + dt * np.arange(H + 1)[None, :]))
-        u = controller.step(state[:ns], q_r, qd_r, F_hats[-1], p_model)
+        try:
+            u = controller.step(state[:ns], q_r, qd_r, F_hats[-1], p_model)
+        except SolverError as exc:
+            raise SolverError(f"the closed loop at the sample t = {tk:.6g} s: {exc}", solver=exc.solver,
+                              status=exc.status, iteration=exc.iteration, inputs={**exc.inputs, "t": tk}) from None
+        if holding:
+            u, _ = u
         taus.append(u)
         pc = np.concatenate([u, p_law])
         out = np.array(sample(state, tk + times, pp, pc))

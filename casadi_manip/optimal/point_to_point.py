@@ -51,6 +51,7 @@ import numpy as np
 
 from .._budget import check_memory, format_bytes
 from .._checks import (
+    SolverError,
     as_array,
     as_choice,
     as_instance,
@@ -63,6 +64,7 @@ from .._checks import (
 from .._progress import CallbackBar, note
 from .._progress import progress as progress_bar
 from ..simulate.closed_loop import rk4_step
+from ._guards import as_parameters
 from .solver_options import check_solver_options
 
 __all__ = [
@@ -74,6 +76,7 @@ __all__ = [
     "IPOPT_OPTIONS",
     "MAX_SUBSTEP",
     "OBJECTIVES",
+    "ON_FAILURE",
     "PRISMATIC_BOUNDS",
     "RAIL_BOUNDS",
     "REVOLUTE_BOUNDS",
@@ -135,6 +138,10 @@ _BYTES_FIXED = 64e6
 _MAX_SUBSTEPS = 2**31
 #: IPOPT statuses that mean a solution.
 _SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+#: What :func:`point_to_point` does when IPOPT does not succeed: ``"raise"`` a
+#: :class:`~casadi_manip.SolverError` (the default), or ``"return"`` the last iterate in a
+#: :class:`PointToPointResult` whose ``success`` is False.
+ON_FAILURE = ("raise", "return")
 
 _INTERVALS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
@@ -372,7 +379,9 @@ class PointToPointResult:
     Attributes
     ----------
     success : bool
-        IPOPT reported success (``Solve_Succeeded`` or ``Solved_To_Acceptable_Level``).
+        IPOPT reported success (``Solve_Succeeded`` or ``Solved_To_Acceptable_Level``) and its
+        solution is finite.  :func:`point_to_point` returns a result without success only with
+        ``on_failure="return"``.
     status : str
         IPOPT's return status (``return_status``), e.g. ``Solve_Succeeded``,
         ``Maximum_Iterations_Exceeded``, ``Maximum_WallTime_Exceeded``,
@@ -460,6 +469,8 @@ class PointToPointResult:
         done = f"IPOPT {self.status} after {self.iterations} iterations in {self.solve_time_s:.3g} s"
         if self.success:
             return done
+        if self.status in _SUCCESS:  # IPOPT's word, but NaN or inf in its solution
+            return f"{done}: its solution is not finite; the result holds the last iterate"
         return f"{done}: {reasons.get(self.status, 'it did not converge')}; the result holds the last iterate"
 
     def as_dict(self) -> dict[str, Any]:
@@ -487,7 +498,8 @@ def point_to_point(robot, q_start, q_goal, *, torque_limit=None, joint_bounds=No
                    T_bounds: tuple[float, float] = DEFAULT_T_BOUNDS,
                    ipopt_options: dict[str, Any] | None = None, p=None, max_iter: int | None = None,
                    time_limit: float | None = None,
-                   progress: bool | Callable[[SolverProgress], None] | None = False) -> PointToPointResult:
+                   progress: bool | Callable[[SolverProgress], None] | None = False,
+                   on_failure: str = "raise") -> PointToPointResult:
     """A torque-limited move from rest at ``q_start`` to rest at ``q_goal``.
 
     Direct multiple shooting: the states ``x_k`` (interleaved, Eq. 37) at ``N + 1`` nodes and
@@ -548,15 +560,25 @@ def point_to_point(robot, q_start, q_goal, *, torque_limit=None, joint_bounds=No
         callable is called with a :class:`SolverProgress` once before the problem is built
         (its size and estimated memory), then after every IPOPT iteration (iteration,
         elapsed time, cost, constraint violation).
+    on_failure : {"raise", "return"}
+        When IPOPT does not succeed (it fails, or stops at a limit): ``"raise"`` (default) a
+        :class:`~casadi_manip.SolverError`; ``"return"`` the last iterate in a result whose
+        ``success`` is False (``status`` is IPOPT's ``return_status``, ``message`` explains it),
+        as the command line does to write it.
 
     Returns
     -------
     PointToPointResult
-        Also when IPOPT fails or stops at a limit (``success`` False; ``status`` is IPOPT's
-        ``return_status`` and ``message`` explains it): the last iterate.
+        The solution (``success`` True); with ``on_failure="return"`` also the last iterate of
+        a solve that did not succeed (``success`` False).
 
     Raises
     ------
+    SolverError
+        With ``on_failure="raise"``, when IPOPT does not succeed or its solution is not finite:
+        ``status`` is IPOPT's ``return_status``, ``iteration`` its iteration count, ``inputs``
+        the move's ``q_start``, ``q_goal``, ``N``, ``T``, ``torque_limit`` and ``p``; the
+        message says what stopped IPOPT and what to change.  Also when IPOPT cannot start.
     ValueError
         Before any work, for a wrong type, shape or range of any argument, a non-finite
         value, a non-positive limit, a start or goal outside the joint bounds, an unknown
@@ -603,7 +625,7 @@ def point_to_point(robot, q_start, q_goal, *, torque_limit=None, joint_bounds=No
     as_choice(method, "method", ("multiple_shooting",))
     N = as_int(N, "N", 2)
     F = as_wrench(wrench)
-    params = robot.inertial_parameters() if p is None else as_vector(p, robot.n_params, "p")
+    params = as_parameters(robot, p)
     T_lo, T_hi = _time_bounds(T_bounds)
     if objective == "min_time":
         if T is not None:
@@ -615,11 +637,19 @@ def point_to_point(robot, q_start, q_goal, *, torque_limit=None, joint_bounds=No
     opts = _ipopt_options(ipopt_options, max_iter, time_limit)
     if not (isinstance(progress, bool) or progress is None or callable(progress)):
         raise ValueError(f"progress must be a callable, True, False or None, got {type(progress).__name__}")
+    as_choice(on_failure, "on_failure", ON_FAILURE)
     with contextlib.ExitStack() as stack:
         if progress is True:
             progress = stack.enter_context(SolverBar("point_to_point"))
-        return _point_to_point(robot, t_call, n, q_start, q_goal, limit, bounds, objective, N, T, F, params,
-                               (T_lo, T_hi), substeps, opts, progress or None)
+        res = _point_to_point(robot, t_call, n, q_start, q_goal, limit, bounds, objective, N, T, F, params,
+                              (T_lo, T_hi), substeps, opts, progress or None)
+    if not res.success and on_failure == "raise":
+        reason = res.message.removesuffix("; the result holds the last iterate")
+        raise SolverError(f"point_to_point: {reason}; no trajectory is returned (on_failure='return' gives the "
+                          "last iterate, flagged success=False)", solver="ipopt", status=res.status,
+                          iteration=res.iterations, inputs={"q_start": q_start, "q_goal": q_goal, "N": N, "T": T,
+                                                            "torque_limit": limit, "p": params})
+    return res
 
 
 def _point_to_point(robot, t_call: float, n: int, q_start: np.ndarray, q_goal: np.ndarray, limit: np.ndarray,
@@ -690,8 +720,9 @@ def _point_to_point(robot, t_call: float, n: int, q_start: np.ndarray, q_goal: n
     Xv = np.array(value(X)).reshape(robot.n_state, N + 1)
     Uv = np.array(value(U)).reshape(n, N)
     status = str(stats.get("return_status", "unknown"))
+    finite = bool(np.all(np.isfinite(Xv)) and np.all(np.isfinite(Uv)) and np.isfinite(Tv))
     return PointToPointResult(
-        success=bool(stats.get("success", False)) and status in _SUCCESS, status=status,
+        success=bool(stats.get("success", False)) and status in _SUCCESS and finite, status=status,
         objective=objective, cost=float(value(opti.f)), torque_limit=limit,
         max_abs_torque=float(np.abs(Uv).max()), solve_time_s=solve_time, T=Tv,
         t=np.linspace(0.0, Tv, N + 1), q=Xv[0::2].T.copy(), qd=Xv[1::2].T.copy(), tau=Uv.T.copy(),
@@ -862,7 +893,9 @@ def _solve(opti: ca.Opti) -> tuple[Callable, dict]:
         return value, opti.stats()
     except RuntimeError:  # no iterate at all: the solver could not start (its options were checked before)
         pass
-    raise RuntimeError(f"IPOPT could not start: {failure.strip().splitlines()[-1][-300:]}") from None
+    last = (failure.strip().splitlines() or ["no message"])[-1][-300:]
+    raise SolverError(f"point_to_point: IPOPT could not start: {last}",
+                      solver="ipopt", status="not_started") from None
 
 
 def _interleave(q: np.ndarray, qd: np.ndarray) -> np.ndarray:

@@ -67,12 +67,31 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from .._budget import check_memory
-from .._checks import as_array, as_instance, as_int, as_positive, as_vector, as_wrench, check_finite
+from .._checks import (
+    SolverError,
+    as_array,
+    as_choice,
+    as_instance,
+    as_int,
+    as_positive,
+    as_vector,
+    as_wrench,
+    check_finite,
+)
 from ..control.base import as_robot, check_keywords, spd_gain
 from ..simulate.closed_loop import rk4_step
 from ..simulate.signals import Signal
-from .nmpc import DEFAULT_Q, DEFAULT_R, NMPCResult, _state_weight, run_mpc_loop
+from ._guards import as_parameters, check_build
+from .nmpc import (
+    DEFAULT_Q,
+    DEFAULT_R,
+    MAX_HORIZON,
+    ON_FAILURE,
+    NMPCResult,
+    StepStatus,
+    _state_weight,
+    run_mpc_loop,
+)
 from .point_to_point import as_torque_limit, default_torque_limit
 
 __all__ = ["DEFAULT_COMPILE_FLAGS", "RTI", "interval_linearization", "lqr_terminal_weight", "simulate_rti"]
@@ -87,9 +106,15 @@ _QRQP = {"print_iter": False, "print_header": False, "print_info": False, "error
          "max_iter": 100}
 _CACHE: dict = {}
 #: Bytes of the condensed problem per block ``(i, j)`` of its ``H x H`` blocks, plus per entry of a
-#: block (measured: about 2.2 kB a block on the paper's robot, 130 MB for ``H = 240``).
-_BYTES_PER_BLOCK, _BYTES_PER_BLOCK_ENTRY = 2000, 64
-_STEP_INPUTS = ("x", "w", "ref", "F_hat", "p")
+#: block (measured: about 2.2 kB a block on the paper's robot, 130 MB for ``H = 240``), and the
+#: time to build one block (measured on 2 cores: 1 s for ``H = 100``, about 100 us a block).
+_BYTES_PER_BLOCK, _BYTES_PER_BLOCK_ENTRY, _SECONDS_PER_BLOCK = 2000, 64, 1.5e-4
+#: Bytes and build time per instruction of :func:`interval_linearization` (built once per robot),
+#: estimated by :func:`_linearization_size` (measured on 2 cores: 540 B and 13 us an instruction,
+#: 0.08 M instructions and 1 s for 7 joints, 0.97 M and 12 s for 20); rounded up.
+_BYTES_PER_INSTRUCTION, _SECONDS_PER_INSTRUCTION = 800, 2e-5
+#: The inputs of :meth:`RTI.step`, carried by a SolverError.
+_INPUT_NAMES = ("x", "q_ref_traj", "qd_ref_traj", "F_hat", "p")
 
 
 def _spd_solve(M: ca.SX, B: ca.SX) -> ca.SX:
@@ -103,6 +128,19 @@ def _spd_solve(M: ca.SX, B: ca.SX) -> ca.SX:
     for i in reversed(range(n)):  # R X = Y
         X[i, :] = (Y[i, :] - R[i, i + 1:] @ X[i + 1:, :]) / R[i, i]
     return X
+
+
+def _linearization_size(robot) -> float:
+    """The instructions of :func:`interval_linearization`, estimated before it is built: per RK4
+    stage the state derivative, ``n`` reverse sweeps of the inverse dynamics, the mass matrix and
+    about ``15 n^3`` for its Cholesky solve and the sensitivity product (within 1.4 times the
+    built size on the paper's robot, 5 % on chains of 7 and 20 joints); 0 once it is cached."""
+    if robot in _CACHE:
+        return 0.0
+    n = robot.n_dof
+    sd, ID, MM = (robot.functions[k].n_instructions() for k in ("state_derivative", "inverse_dynamics",
+                                                                  "mass_matrix"))
+    return 4.0 * (sd + n * ID + MM + 15.0 * n**3)
 
 
 def interval_linearization(robot) -> ca.Function:
@@ -128,6 +166,9 @@ def interval_linearization(robot) -> ca.Function:
     """
     if as_robot(robot) in _CACHE:
         return _CACHE[robot]
+    size = _linearization_size(robot)
+    check_build(size * _BYTES_PER_INSTRUCTION, size * _SECONDS_PER_INSTRUCTION,
+                f"the linearisation of a robot of {robot.n_dof} joints", "the RTI needs a shorter chain")
     n, ns, n_p = robot.n_dof, robot.n_state, robot.n_params
     sd, ID, MM = (robot.functions[k] for k in ("state_derivative", "inverse_dynamics", "mass_matrix"))
     x, u, h = ca.SX.sym("x", ns), ca.SX.sym("u", n), ca.SX.sym("h")
@@ -178,7 +219,7 @@ def lqr_terminal_weight(robot, dt: float, Q, R, q=None, p=None) -> np.ndarray:
     dt = as_positive(dt, "dt")
     Q, R = _state_weight(Q, n, "Q"), spd_gain(R, n, "R")
     q = np.asarray(robot.q_home, dtype=float) if q is None else as_vector(q, n, "q")
-    p = robot.inertial_parameters() if p is None else as_vector(p, robot.n_params, "p")
+    p = as_parameters(robot, p)
     x = np.zeros(2 * n)
     x[0::2] = q
     u = np.array(robot.functions["gravity_vector"](q, p)).ravel()
@@ -218,6 +259,8 @@ class RTI:
         (for a horizon shorter than the motion, such as 10 x 1 ms).
     record : bool, default False
         Keep the inputs of every :meth:`step` in :attr:`records` (to replay them in C).
+    on_failure : {"raise", "hold"}
+        What :meth:`step` and :meth:`feedback` do when the step fails (see Notes).
 
     Attributes
     ----------
@@ -232,10 +275,36 @@ class RTI:
         Wall time of every :meth:`step` or :meth:`feedback` [s] (the call from Python,
         overhead included; ``benchmarks/nmpc_rti.py`` times the C itself).
     successes : list of bool
-        Whether each succeeded (a failed compiled QP, or a non-finite result, applies the
-        plan's first torque and restarts the next sample from the reference).
+        Whether each step succeeded.
+    last_status : StepStatus or None
+        How the last step went (None before the first).
+    on_failure : str
+        ``"raise"`` or ``"hold"``.
     records : list of tuple or None
         With ``record=True``, the inputs ``(x, w, ref, F_hat, p)`` of every :meth:`step`.
+
+    Raises
+    ------
+    ValueError
+        Before anything is built, for a wrong type, shape or range of any argument, a ``p``
+        that is not physical, or a problem whose estimated memory (more than half the memory
+        available) or build time (more than ``casadi_manip.optimal.MAX_BUILD_SECONDS``, 60 s)
+        is out of reach: the condensed problem grows as ``horizon^2``, the linearisation of
+        the interval (built once per robot) about as ``n^3``.
+
+    Notes
+    -----
+    A step fails when the compiled QP returns an error (status ``"qp_failed"``) or the step's
+    result holds NaN or inf (``"non_finite"``: the linearisation overflowed, e.g. at a state
+    of 1e150).  It never gives a torque as if it had succeeded: with ``on_failure="raise"``
+    (the default) :meth:`step` and :meth:`feedback` raise :class:`~casadi_manip.SolverError`;
+    with ``on_failure="hold"`` they return ``(u, status)`` at every step (a
+    :class:`~casadi_manip.optimal.nmpc.StepStatus`), ``u`` after a failure the torque of the
+    last successful step (zeros if there was none since the controller was built or
+    :meth:`reset`).  Either way the next sample starts from the reference, and the failure is
+    recorded in :attr:`successes`.  A successful step is one Gauss-Newton step on the model
+    linearised along the previous plan: the RTI does not iterate to convergence, so a state far
+    from that plan gets the answer of the linearisation (typically saturated torques).
 
     Examples
     --------
@@ -250,26 +319,33 @@ class RTI:
     """
 
     def __init__(self, robot, horizon: int = 10, dt: float = 0.01, Q=None, R=None, Q_terminal=None,
-                 torque_limit=None, p=None, record: bool = False) -> None:
+                 torque_limit=None, p=None, record: bool = False, on_failure: str = "raise") -> None:
         as_robot(robot)
-        horizon = as_int(horizon, "horizon")
+        horizon = as_int(horizon, "horizon", maximum=MAX_HORIZON)
         dt = as_positive(dt, "dt")
         if not isinstance(record, (bool, np.bool_)):
             raise ValueError(f"record must be True or False, got {record!r:.60}")
+        self.on_failure = as_choice(on_failure, "on_failure", ON_FAILURE)
         self.robot, self.horizon, self.dt = robot, horizon, dt
         n = robot.n_dof
-        check_memory(float(horizon) ** 2 * (_BYTES_PER_BLOCK + _BYTES_PER_BLOCK_ENTRY * n**2), f"horizon={horizon}",
-                     "the condensed problem grows as horizon^2; use a shorter horizon (or a longer dt)")
         self.Q = _state_weight(DEFAULT_Q if Q is None else Q, n, "Q")
         self.R = spd_gain(DEFAULT_R if R is None else R, n, "R", definite=True)
         self.torque_limit = as_torque_limit(default_torque_limit(robot) if torque_limit is None else torque_limit, n)
-        self.p = robot.inertial_parameters() if p is None else as_vector(p, robot.n_params, "p")
-        if isinstance(Q_terminal, str):
-            if Q_terminal != "lqr":
-                raise ValueError(f"Q_terminal must be a weight or 'lqr', got {Q_terminal!r}")
+        self.p = as_parameters(robot, p)
+        lqr = isinstance(Q_terminal, str)
+        if lqr and Q_terminal != "lqr":
+            raise ValueError(f"Q_terminal must be a weight or 'lqr', got {Q_terminal!r:.60}")
+        self.Q_terminal = self.Q if Q_terminal is None or lqr else _state_weight(Q_terminal, n, "Q_terminal")
+        # the size of the problem before anything is built: the condensed QP (horizon^2 blocks)
+        # and the interval's linearisation (once per robot)
+        blocks, lin = float(horizon) ** 2, _linearization_size(robot)
+        check_build(blocks * (_BYTES_PER_BLOCK + _BYTES_PER_BLOCK_ENTRY * n**2) + lin * _BYTES_PER_INSTRUCTION,
+                    blocks * _SECONDS_PER_BLOCK + lin * _SECONDS_PER_INSTRUCTION,
+                    f"horizon={horizon}", "the condensed problem grows as horizon^2 (use a shorter horizon, or a "
+                    "longer dt)" + (f"; the linearisation of an interval, built once per robot, as about joints^3 "
+                                    f"({lin:.3g} instructions for {n} joints)" if lin else ""))
+        if lqr:
             self.Q_terminal = lqr_terminal_weight(robot, dt, self.Q, self.R, p=self.p)
-        else:
-            self.Q_terminal = self.Q if Q_terminal is None else _state_weight(Q_terminal, n, "Q_terminal")
         self.interval = interval_linearization(robot)
         self.grid = dt * np.arange(horizon + 1)
         self.n_x, self.n_u = robot.n_state, n
@@ -281,6 +357,7 @@ class RTI:
         self.record = bool(record)
         self.solve_times: list[float] = []
         self.successes: list[bool] = []
+        self.last_status: StepStatus | None = None
         self.records: list[tuple] | None = [] if record else None
         self.reset()
 
@@ -438,9 +515,12 @@ class RTI:
 
     # ------------------------------------------------------------------ solving
     def reset(self) -> None:
-        """Forget the trajectory (the next sample starts from the reference)."""
+        """Forget the trajectory (the next sample starts from the reference) and the held
+        torque (until the next successful step it is zeros)."""
         self._w: np.ndarray | None = None
         self._qp: np.ndarray | None = None
+        self._prepared: dict[str, np.ndarray] = {}
+        self._hold = np.zeros(self.n_u)
 
     @property
     def w(self) -> np.ndarray | None:
@@ -465,7 +545,7 @@ class RTI:
     def _inputs(self, q_ref_traj, qd_ref_traj, F_hat, p):
         ref = self.reference(q_ref_traj, qd_ref_traj)
         F_hat = as_wrench(F_hat, "F_hat")
-        theta = self.p if p is None else as_vector(p, self.robot.n_params, "p")
+        theta = self.p if p is None else as_parameters(self.robot, p)
         return ref, F_hat, theta
 
     def initial_guess(self, x, q_ref_traj, qd_ref_traj, F_hat=None, p=None) -> np.ndarray:
@@ -486,12 +566,14 @@ class RTI:
         x = as_vector(x, self.n_x, "x")
         return np.array(self.functions["initial_guess"](x, ref, F_hat, theta)).ravel()
 
-    def step(self, x, q_ref_traj, qd_ref_traj, F_hat=None, p=None) -> np.ndarray:
+    def step(self, x, q_ref_traj, qd_ref_traj, F_hat=None, p=None):
         """One real-time iteration, both phases at once: the torque to apply now (n,) [N m].
 
         ``q_ref_traj, qd_ref_traj`` have shape ``(horizon + 1, n)`` (the reference at
         ``t, t + dt, ..., t + H dt``), ``F_hat`` (6) the wrench estimate, ``p`` the inertial
-        parameters of the prediction (default :attr:`p`).
+        parameters of the prediction (default :attr:`p`).  With ``on_failure="raise"`` (the
+        default) the torque alone, and a failed step raises :class:`~casadi_manip.SolverError`;
+        with ``on_failure="hold"`` the pair ``(u, status)`` (see the class's Notes).
 
         Parameters
         ----------
@@ -510,32 +592,44 @@ class RTI:
             self._w = self._initial(x, ref, F_hat, theta)
         if self.records is not None:
             self.records.append((x.copy(), self._w.copy(), ref.copy(), F_hat.copy(), theta.copy()))
-        return self._call("step", x, self._w, ref, F_hat, theta)
+        inputs = dict(zip(_INPUT_NAMES, (x, ref[0::2].T, ref[1::2].T, F_hat, theta)))
+        return self._call("step", "RTI.step", inputs, x, self._w, ref, F_hat, theta)
 
     def _initial(self, x, ref, F_hat, theta) -> np.ndarray:
-        """The cold start from the reference, checked finite (it is the fallback of every step)."""
+        """The cold start from the reference, checked finite."""
         w = np.array(self.functions["initial_guess"](x, ref, F_hat, theta)).ravel()
         check_finite(w, "nmpc_rti_initial_guess", ("x", "q_ref_traj", "qd_ref_traj", "F_hat", "p"))
         return w
 
-    def _call(self, which: str, *args) -> np.ndarray:
-        """Run the step or the feedback; on a failure (the compiled QP returns an error, or a
-        non-finite result) apply the current plan's first torque and start the next sample
-        from the reference."""
+    def _call(self, which: str, caller: str, inputs: dict[str, np.ndarray], *args):
+        """Run the step or the feedback and apply :attr:`on_failure` to a failure (the QP
+        returns an error, or the result is not finite); a failure starts the next sample from
+        the reference."""
         t0 = time.perf_counter()
         try:
             u0, w_next = (np.array(v).ravel() for v in self.functions[which](*args))
-        except RuntimeError:
-            u0 = w_next = np.array([np.nan])
+            status = "solved" if np.all(np.isfinite(w_next)) and np.all(np.isfinite(u0)) else "non_finite"
+        except RuntimeError:  # the compiled QP (qrqp) returned an error
+            status = "qp_failed"
         self.solve_times.append(time.perf_counter() - t0)
-        ok = bool(np.all(np.isfinite(w_next)) and np.all(np.isfinite(u0)))
+        ok = status == "solved"
         self.successes.append(ok)
+        self.last_status = StepStatus(ok, status, 1, "nmpc_rti")
         if ok:
             self._w = w_next
-        else:
-            u0 = self._w[self.n_x * (self.horizon + 1):][:self.n_u]
-            self._w = None
-        return np.clip(u0, -self.torque_limit, self.torque_limit)
+            self._hold = np.clip(u0, -self.torque_limit, self.torque_limit)
+            u = self._hold.copy()
+            return (u, self.last_status) if self.on_failure == "hold" else u
+        self._w = None
+        if self.on_failure == "hold":
+            return self._hold.copy(), self.last_status
+        what = ("the QP returned an error" if status == "qp_failed" else
+                "its result is not finite: the linearisation overflowed")
+        raise SolverError(f"{caller}: the real-time iteration failed (status {status!r}: {what}) at the given "
+                          f"{', '.join(inputs)}: no torque is returned and the next sample starts from the reference "
+                          "(RTI(..., on_failure='hold') holds the last good torque and returns the status instead)",
+                          solver="nmpc_rti", status=status, iteration=1,
+                          inputs={k: np.array(v, dtype=float) for k, v in inputs.items()})
 
     def prepare(self, q_ref_traj, qd_ref_traj, F_hat=None, p=None) -> None:
         """The preparation phase for the next sample (before its state is known): linearise
@@ -555,10 +649,13 @@ class RTI:
         if self._w is None:
             self._w = self._initial(ref[:, 0], ref, F_hat, theta)
         self._qp = np.array(self.functions["preparation"](self._w, ref, F_hat, theta)).ravel()
+        self._prepared = dict(zip(_INPUT_NAMES[1:], (ref[0::2].T, ref[1::2].T, F_hat, theta)))
 
-    def feedback(self, x) -> np.ndarray:
+    def feedback(self, x):
         """The feedback phase: the QP of the last :meth:`prepare` with the measured state ``x``;
         returns the torque to apply now (n,) and shifts the trajectory for the next sample.
+        A failure is handled as in :meth:`step`: ``SolverError``, or with
+        ``on_failure="hold"`` the pair ``(u, status)``.
 
         Parameters
         ----------
@@ -569,12 +666,14 @@ class RTI:
             raise ValueError("call prepare() before feedback()")
         x = as_vector(x, self.n_x, "x")
         qp, self._qp = self._qp, None
-        return self._call("feedback", x, self._w, qp)
+        return self._call("feedback", "RTI.feedback", {"x": x, **self._prepared}, x, self._w, qp)
 
     def iterate(self, x, q_ref_traj, qd_ref_traj, F_hat=None, p=None, iterations: int = 1) -> dict[str, Any]:
         """``iterations`` full Gauss-Newton SQP steps at the same sample (no shift), from the
         current trajectory (or the cold start): at convergence the solution of the NMPC problem.
         Returns ``tau`` (n,), ``X`` (H+1, 2n), ``U`` (H, n) and ``w``; the trajectory is kept.
+        A step whose result is not finite raises :class:`~casadi_manip.SolverError` (status
+        ``"non_finite"``) whatever :attr:`on_failure` is, and resets the trajectory.
 
         Parameters
         ----------
@@ -593,9 +692,14 @@ class RTI:
         x = as_vector(x, self.n_x, "x")
         ref, F_hat, theta = self._inputs(q_ref_traj, qd_ref_traj, F_hat, p)
         w = self._w if self._w is not None else self._initial(x, ref, F_hat, theta)
-        for _ in range(iterations):
+        for k in range(iterations):
             u0, w = (np.array(v).ravel() for v in self.interpreted["sqp_step"](x, w, ref, F_hat, theta))
-            check_finite([u0, w], "nmpc_rti_sqp_step", _STEP_INPUTS)
+            if not (np.all(np.isfinite(u0)) and np.all(np.isfinite(w))):
+                self._w = None
+                raise SolverError(f"RTI.iterate: SQP step {k + 1} of {iterations} returned a non-finite result (the "
+                                  f"linearisation overflowed) at the given {', '.join(_INPUT_NAMES)}; the trajectory "
+                                  "is reset", solver="nmpc_rti_sqp_step", status="non_finite", iteration=k + 1,
+                                  inputs=dict(zip(_INPUT_NAMES, (x, ref[0::2].T, ref[1::2].T, F_hat, theta))))
         self._w = w
         H, n, ns = self.horizon, self.n_u, self.n_x
         return {"tau": u0, "X": w[:ns * (H + 1)].reshape(H + 1, ns), "U": w[ns * (H + 1):].reshape(H, n), "w": w}
@@ -613,7 +717,7 @@ def simulate_rti(robot, reference: Signal, wrench=None, *, estimator="adaptive",
 
     ``rti`` is a controller built beforehand (its ``dt`` must equal ``dt``; it is reset first,
     and it may be compiled); else one is built from ``horizon`` and ``rti_options``
-    (``Q``, ``R``, ``Q_terminal``, ``torque_limit``).
+    (``Q``, ``R``, ``Q_terminal``, ``torque_limit``, ``on_failure``).
     ``solve_times`` of the result are the Python-side step times.
 
     Parameters
@@ -647,7 +751,19 @@ def simulate_rti(robot, reference: Signal, wrench=None, *, estimator="adaptive",
     p_plant : array_like, optional
         Inertial parameters of the plant; default its nominal ones.
     **rti_options
-        Passed to :class:`RTI` (``Q``, ``R``, ``Q_terminal``, ``torque_limit``).
+        Passed to :class:`RTI` (``Q``, ``R``, ``Q_terminal``, ``torque_limit``, ``on_failure``).
+
+    Returns
+    -------
+    NMPCResult
+        ``solver_success`` records every step's success.
+
+    Raises
+    ------
+    SolverError
+        When a step fails and the RTI's ``on_failure`` is ``"raise"`` (the default): the loop
+        stops at that sample (its time is in the message).  With ``on_failure="hold"`` the loop
+        goes on with the held torque and ``solver_success`` is False at that step.
 
     Examples
     --------
