@@ -322,6 +322,7 @@ def _bundle_functions(robot, b):
     """The Functions a bundle generated, rebuilt in Python, by name."""
     robot, loop = bundle_closed_loop(robot, b.controller)
     fns = {n: robot.functions[n] for n in b.work if n in robot.functions.available()}
+    fns["forward_dynamics"] = robot.check_functions["forward_dynamics"]  # qdd, then rcond (gh-17)
     fns.update({loop.controller.name: loop.controller.function, "closed_loop_step": loop.rk4_step,
                 "closed_loop_outputs": loop.outputs, "closed_loop_rollout": loop.rollout(b.n_steps)})
     return robot, loop, {n: lean(f) for n, f in fns.items()}
@@ -386,8 +387,11 @@ def test_bundle_header_documents_every_input_and_output(bundle):
         expected += [("res", i, f.name_out(i), f.size1_out(i), f.size2_out(i)) for i in range(f.n_out())]
         assert blocks[name] == expected, name
     assert "p" in fns[b.controller].name_in() and {"p_plant", "p_controller"} <= set(fns["closed_loop_step"].name_in())
-    assert ", ".join(robot.joint_names) in header  # the joint order, once
-    assert all(n in header for n in robot.parameter_names)  # and the parameter order
+    assert fns["forward_dynamics"].name_out() == ["qdd", "rcond"]
+    joints = re.findall(r'^#define CASADI_MANIP_JOINT_\w+ (\d+) /\* "(.*)" \*/$', header, flags=re.MULTILINE)
+    assert joints == [(str(i), n) for i, n in enumerate(robot.joint_names)]  # the joint order, once
+    assert ", ".join(f'"{n}"' for n in robot.parameter_names[:3]) in header  # and the parameter order
+    assert all(f'"{n}"' in header for n in robot.parameter_names)
 
 
 # Every input and output whose entries carry a physical unit, with a unit it must name.
@@ -484,7 +488,7 @@ def test_bundle_threads_and_mem_are_documented_and_true(bundle):
     with pytest.raises(RuntimeError, match="writable static or global variable, line 1"):
         check_reentrant("static casadi_real memory[10];\n" + source)
     with pytest.raises(RuntimeError, match="reads mem"):
-        check_reentrant(source.replace("return casadi_f0(arg, res, iw, w, mem);", "return casadi_f0(arg, res, iw, w, mem + 1);"))
+        check_reentrant(source.replace("casadi_f0(arg, res, iw, w, mem)", "casadi_f0(arg, res, iw, w, mem + 1)"))
 
 
 def test_bundle_times_one_call_and_runs_the_1khz_loop(bundles):

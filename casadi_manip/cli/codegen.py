@@ -24,14 +24,17 @@ def add_parser(sub) -> None:
 
 def run(args) -> int:
     from ..codegen.bundle import write_bundle
+    from ..codegen.encode import printable, shell_word
 
     check_out(args)
     robot = load_robot(args)
     bundle = write_bundle(args.out, robot, args.controller, dt=args.dt)
-    print(f"wrote {bundle.folder}/: casadi_manip_bundle.c/.h, example.c, check_noalloc.c, timing.c, control_loop.c, "
-          "Makefile, CMakeLists.txt, README.md, work_sizes.json")
-    print(f"model {bundle.model}, controller {bundle.controller}, fixed step {bundle.dt:g} s, "
-          f"{bundle.n_steps} steps; build with: make -C {bundle.folder} && {bundle.folder}/example")
+    folder = bundle.folder
+    print(f"wrote {printable(folder)}/: casadi_manip_bundle.c/.h, example.c, check_noalloc.c, timing.c, "
+          "control_loop.c, Makefile, CMakeLists.txt, README.md, work_sizes.json")
+    # The model's name comes from the URDF: shown printable; the command line is quoted for a shell.
+    print(f"model {printable(bundle.model)}, controller {bundle.controller}, fixed step {bundle.dt:g} s, "
+          f"{bundle.n_steps} steps; build with: make -C {shell_word(folder)} && {shell_word(folder / 'example')}")
     print("work arrays (the *_SZ_* macros of casadi_manip_bundle.h, in entries):")
     rows = [(name, *(str(w[k]) for k in ("sz_arg", "sz_res", "sz_iw", "sz_w"))) for name, w in bundle.work.items()]
     print(format_table(["function", "sz_arg", "sz_res", "sz_iw", "sz_w"], rows, indent="  "))

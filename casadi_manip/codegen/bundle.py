@@ -11,6 +11,14 @@ generated code lives in ``templates/`` and is filled with :class:`string.Templat
 The controller and the closed-loop functions take the inertial parameters as inputs
 (``p``; ``p_plant`` and ``p_controller``), so a deployed controller follows a new
 payload without generating code again.
+
+Every function returns a code (:data:`~.generate.RETURN_CODES`, macros of the header):
+``CASADI_MANIP_NONFINITE`` for an output with NaN or inf, and ``forward_dynamics``
+``CASADI_MANIP_ILL_CONDITIONED`` where the mass matrix is singular, checked as the
+compiled Python path does; the programs of the bundle stop on any code but
+``CASADI_MANIP_OK``.  The names of the robot, its joints and its bodies come from the
+user's file: each reaches the C, the README and the CSV header encoded for the place
+(:mod:`~casadi_manip.codegen.encode`), so that a name can never become code or markup.
 """
 
 from __future__ import annotations
@@ -32,24 +40,33 @@ from .._checks import as_positive, as_vector
 from .._output import check_output_folder, output_folder
 from ..control import make_controller
 from ..control.base import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS
+from ..model.dynamics import RCOND_MIN
 from ..model.paper import F_HAT0_EQ66, MobileManipulator, is_paper_robot
 from ..simulate.closed_loop import ClosedLoop
 from ..simulate.signals import Signal, constant_wrench, eq60_reference, home_reference, pulse_eq64
 from .compiler import STRICT_FLAGS
-from .generate import generate_c, header_work_sizes, lean, rollout_memory
+from .encode import c_string_literal, csv_row, markdown_text, unique_c_identifiers
+from .generate import RETURN_CODES, generate_c, header_work_sizes, lean, rollout_memory, write_file
 from .interface import FunctionInterface, signature_table, work_table
 
-__all__ = ["C_NAME", "THREAD_SAFETY", "Bundle", "allocation_counter_c", "bundle_closed_loop", "check_fixed_step",
-           "check_reentrant", "is_paper_robot", "largest_stable_step", "write_bundle"]
+__all__ = ["C_NAME", "JOINT_MACRO_PREFIX", "THREAD_SAFETY", "Bundle", "allocation_counter_c", "bundle_closed_loop",
+           "check_fixed_step", "check_reentrant", "is_paper_robot", "joint_macros", "largest_stable_step",
+           "write_bundle"]
 
 C_NAME = "casadi_manip_bundle"
-#: The model Functions of every bundle, then the kinematics the model has.
+#: The model Functions of every bundle, then the kinematics the model has.  forward_dynamics
+#: is the model's with its reciprocal condition as a second output (``check_functions``),
+#: which its return code checks, as the compiled Python path does.
 _ROBOT_FUNCTIONS = ("forward_dynamics", "inverse_dynamics", "mass_matrix", "coriolis_vector", "gravity_vector",
                     "wrench_jacobian", "tool_position")
 _KINEMATICS = ("tool_transform", "tool_pose", "tool_jacobian")
 #: The inputs and outputs the C templates rely on, checked before anything is written.
 _STEP_INPUTS = ["t", "X", "h", "p_plant", "p_controller"]
 _OUTPUTS_INPUTS = ["t", "X", "p_plant", "p_controller"]
+#: The output of forward_dynamics holding the reciprocal condition of the mass matrix.
+_RCOND = {"forward_dynamics": "rcond"}
+#: Prefix of the header's joint-index macros.
+JOINT_MACRO_PREFIX = "CASADI_MANIP_JOINT_"
 _F_HAT_LABELS = ("Fx_hat", "Fy_hat", "Fz_hat", "Mx_hat", "My_hat", "Mz_hat")
 _TEMPLATES = ("example.c", "check_noalloc.c", "timing.c", "control_loop.c", "Makefile", "CMakeLists.txt", "README.md")
 
@@ -131,6 +148,14 @@ def _c_array(values) -> str:
     return "{" + "\n    ".join(textwrap.wrap(body, 96, break_long_words=False, break_on_hyphens=False)) + "}"
 
 
+def _c_lines(text: str, width: int = 72) -> str:
+    """``text`` as adjacent C string literals, one per line of at most about ``width``
+    characters of ``text`` (C joins them; each piece is :func:`~.encode.c_string_literal`,
+    cut between characters, so no escape is split)."""
+    pieces = [text[i:i + width] for i in range(0, len(text), width)] or [""]
+    return "\n  ".join(c_string_literal(piece) for piece in pieces)
+
+
 def _check_inputs(fn: ca.Function, expected: list[str]) -> None:
     if fn.name_in() != list(expected):
         raise RuntimeError(f"{fn.name()} takes {fn.name_in()}; the bundle's C expects {expected}")
@@ -178,24 +203,58 @@ def check_reentrant(c_source: str) -> None:
 
 #: A declaration at file scope of a variable of a plain type (not const).
 _GLOBAL = re.compile(r"(casadi_real|casadi_int|int|long|double|float|char|unsigned)\b")
-#: The only lines of generated C that may name ``mem``: a signature, or passing it on.
+#: The only lines of generated C that may name ``mem``: a signature, or passing it on (to
+#: CasADi's function, inside the return-code check of :func:`~.generate.add_return_codes`).
 _PASSES_MEM = re.compile(r"(CASADI_SYMBOL_EXPORT )?(static )?(int|void) \w+\(.*\bint mem\)\s*\{?|"
-                         r"return casadi_f\d+\(arg, res, iw, w, mem\);")
+                         r"return casadi_f\d+\(arg, res, iw, w, mem\);|"
+                         r"(return|flag =) casadi_manip_return_code\(casadi_f\d+\(arg, res, iw, w, mem\), res, \d+, "
+                         r"(\w+|0), -?\d+\);")
+
+
+def _listed(items: list[str], width: int = 92) -> list[str]:
+    """``items`` joined by ``", "`` in lines of about ``width`` characters, broken only
+    between items (so an item's escapes are never split)."""
+    lines, line = [], ""
+    for item in items:
+        if line and len(line) + 2 + len(item) > width:
+            lines.append(line + ",")
+            line = item
+        else:
+            line = f"{line}, {item}" if line else item
+    return [*lines, line] if line else lines
 
 
 def _preamble(robot, loop: ClosedLoop) -> str:
-    """The comment that names the robot, its joint order and its parameter order once, and
-    says what threads may do and what ``mem`` is (:data:`THREAD_SAFETY`)."""
-    body = [f"Robot {robot.model!r}, {robot.n_dof} joints; controller {loop.controller.name!r}.",
-            "Joint order (q, qd, qdd, tau, q_ref, qd_ref, qdd_ref and the pairs of X):",
-            *textwrap.wrap(", ".join(robot.joint_names), 92, initial_indent="  ", subsequent_indent="  "),
-            f"Inertial-parameter order (p, p_plant, p_controller; {robot.n_params} entries):",
-            *textwrap.wrap(", ".join(robot.parameter_names), 92, initial_indent="  ", subsequent_indent="  "),
+    """The header's description of the robot: its name, the joint-index macros (one per
+    joint, in joint order) and the parameter order, every name a C string literal
+    (:func:`~.encode.c_string_literal`); then what threads may do and what ``mem`` is
+    (:data:`THREAD_SAFETY`)."""
+    body = [f"Robot {c_string_literal(robot.model)}, {robot.n_dof} joints; controller {loop.controller.name!r}.",
+            "Joint order (q, qd, qdd, tau, q_ref, qd_ref, qdd_ref and the pairs of X): the",
+            f"{JOINT_MACRO_PREFIX}* macros below, each the index of a joint, its name as a C string literal.",
+            f"Inertial-parameter order (p, p_plant, p_controller; {robot.n_params} entries), as C string literals:",
+            *(f"  {line}" for line in _listed([c_string_literal(n) for n in robot.parameter_names])),
             "  per body: m [kg], m c (mcx, mcy, mcz) [kg m], the inertia about the joint-frame origin",
             "  (Ixx, Ixy, Iyy, Ixz, Iyz, Izz) [kg m^2], in the joint frame.",
             "Units: SI; [rad or m] means rad for a revolute joint and m for a prismatic one, in joint order.",
             *(line for text in THREAD_SAFETY for line in textwrap.wrap(text, 96))]
-    return "\n".join([f"/* {body[0]}", *(f" * {line}" for line in body[1:])]) + " */"
+    comment = "\n".join([f"/* {body[0]}", *(f" * {line}" for line in body[1:])]) + " */"
+    macros = [f"#define CASADI_MANIP_N_JOINTS {robot.n_dof}"]
+    macros += [f"#define {macro} {i} /* {c_string_literal(name)} */"
+               for i, (macro, name) in enumerate(zip(joint_macros(robot.joint_names), robot.joint_names))]
+    return "\n".join([comment, *macros])
+
+
+def joint_macros(joint_names) -> list[str]:
+    """The header's macro of each joint (its index in ``q``): :data:`JOINT_MACRO_PREFIX`
+    and the joint's name as a C identifier, unique (:func:`~.encode.unique_c_identifiers`).
+
+    Examples
+    --------
+    >>> joint_macros(["elbow", "wrist 1", "wrist-1"])
+    ['CASADI_MANIP_JOINT_elbow', 'CASADI_MANIP_JOINT_wrist_1', 'CASADI_MANIP_JOINT_wrist_1_2']
+    """
+    return unique_c_identifiers(joint_names, JOINT_MACRO_PREFIX)
 
 
 def _state_note(robot, controller) -> str:
@@ -218,7 +277,6 @@ def _state_note(robot, controller) -> str:
 def _notes(robot, loop: ClosedLoop) -> dict[str, str]:
     """What each input and output holds, for the header's comment blocks."""
     ctrl, n_z = loop.controller.name, loop.controller.n_z
-    first, last = robot.joint_names[0], robot.joint_names[-1]
     return {
         "t": "time [s]",
         "q": "joint positions [rad or m], joint order",
@@ -245,8 +303,11 @@ def _notes(robot, loop: ClosedLoop) -> dict[str, str]:
         f"{ctrl}.p": f"inertial parameters of the controller's model ({loop.p_controller.size}), parameter order",
         "zdot": "derivative of the controller state z [its units per s], the order of z",
         "F_hat": f"the wrench the controller assumes (its estimate, its input or zero) {_WRENCH}",
-        "X": (f"closed-loop state (q_{first}, qd_{first}, ..., q_{last}, qd_{last} [rad, rad/s or m, m/s]; "
-              f"then z[0..{n_z - 1}], the controller state)"),
+        "X": (f"closed-loop state (q and qd of the first joint, ..., q and qd of the last [rad, rad/s or m, "
+              f"m/s], joint order; then z[0..{n_z - 1}], the controller state)"),
+        "forward_dynamics.rcond": ("reciprocal condition 1/(|D|_1 |D^-1|_1) of the mass matrix at q (0 where D is "
+                                   "not positive definite), computed even when res[1] is null; below "
+                                   "CASADI_MANIP_RCOND_MIN the call returns CASADI_MANIP_ILL_CONDITIONED"),
         "X0": "initial closed-loop state, the order of X",
         "X_next": "closed-loop state after one RK4 step of h, the order of X",
         "closed_loop_rollout.X": ("closed-loop state after each step, one column per step, each the order of X "
@@ -344,22 +405,36 @@ def write_bundle(out: str | Path, robot="consistent", controller: str = "adaptiv
     out = Path(out)
     with output_folder(out) as tmp:
         scenario = _scenario(robot, loop, reference is None, wrench is None)
-        bundle = _write_bundle_into(tmp, robot, loop, dt, t_final, q0, scenario)
+        try:
+            bundle = _write_bundle_into(tmp, robot, loop, dt, t_final, q0, scenario)
+        except OSError as exc:  # a full disk: name the file of out, not of the temporary folder
+            raise _shown_in(exc, tmp, out) from None
     return dataclasses.replace(bundle, folder=out)
 
 
+def _shown_in(exc: OSError, tmp: Path, out: Path) -> OSError:
+    """``exc`` with a file of ``tmp`` named as the same file of ``out``."""
+    name = exc.filename
+    if name is not None and Path(name).is_relative_to(tmp):
+        name = str(out / Path(name).relative_to(tmp))
+    return OSError(exc.errno, exc.strerror or str(exc), name)
+
+
 def _scenario(robot, loop: ClosedLoop, default_reference: bool, default_wrench: bool) -> tuple[str, str]:
-    """A title and a sentence that say what the example runs."""
+    """A title for a C comment and a Markdown sentence that say what the example runs
+    (names encoded for each: :mod:`~.encode`)."""
     if default_reference and default_wrench and is_paper_robot(robot):
         return ("Section 4's last scenario", ("the closed loop of Section 4's last scenario (Eqs. 60-66: the "
                                               "reference of Eqs. 60-61, the wrench pulse of Eqs. 63-64)"))
+    reference = loop.reference.function.name()
     if default_reference and not is_paper_robot(robot):
         ref = "the reference `q_home + 0.1 (1 - cos(2 pi t)) / 2` of every joint (`home_reference`)"
     else:
-        ref = f"the reference `{loop.reference.function.name()}`"
+        ref = f"the reference {markdown_text(reference)}"
     wrench = "no wrench" if default_wrench and not is_paper_robot(robot) else \
-        f"the wrench `{loop.wrench.function.name()}`"
-    return f"The {robot.model} robot on {loop.reference.function.name()}", f"the closed loop on {ref}, {wrench}"
+        f"the wrench {markdown_text(loop.wrench.function.name())}"
+    return (f"The robot {c_string_literal(robot.model)} on {c_string_literal(reference)}",
+            f"the closed loop on {ref}, {wrench}")
 
 
 def _write_bundle_into(out: Path, robot, loop: ClosedLoop, dt: float, t_final: float, q0: np.ndarray,
@@ -367,7 +442,8 @@ def _write_bundle_into(out: Path, robot, loop: ClosedLoop, dt: float, t_final: f
     n_steps = round(t_final / dt)
     ctrl = loop.controller
     available = robot.functions.available()
-    functions = [robot.functions[n] for n in (*_ROBOT_FUNCTIONS, *(k for k in _KINEMATICS if k in available))]
+    functions = [(robot.check_functions if n in _RCOND else robot.functions)[n]
+                 for n in (*_ROBOT_FUNCTIONS, *(k for k in _KINEMATICS if k in available))]
     functions += [ctrl.function, loop.rk4_step, loop.outputs, loop.rollout(n_steps)]
     lean_fns = [lean(f) for f in functions]
     _check_inputs(ctrl.function, CONTROLLER_INPUTS)
@@ -380,7 +456,7 @@ def _write_bundle_into(out: Path, robot, loop: ClosedLoop, dt: float, t_final: f
     # Functions), so the deployed code keeps no large arrays on the stack.  The README
     # and work_sizes.json give the header's sizes: what the C needs.
     source, header = generate_c(lean_fns, C_NAME, out, notes=notes, preamble=_preamble(robot, loop),
-                                avoid_stack=True)
+                                avoid_stack=True, return_codes=True, rcond=_RCOND)
     check_reentrant(source.read_text())
     sizes = header_work_sizes(header.read_text())
     interfaces = [FunctionInterface.of(f, notes, sizes[f.name()]) for f in lean_fns]
@@ -393,17 +469,20 @@ def _write_bundle_into(out: Path, robot, loop: ClosedLoop, dt: float, t_final: f
     joints = robot.joint_names
     csv = ["t", *(f"q_{j}" for j in joints), *(f"qd_{j}" for j in joints), *(f"tau_{j}" for j in joints), *labels]
     title, scenario = scenario
+    macros = joint_macros(joints)
     ctrl_if = next(f for f in interfaces if f.name == ctrl.name)
     values = {
-        "c_name": C_NAME, "model": robot.model, "controller": ctrl.name, "n_dof": robot.n_dof, "n_x": loop.n_x,
+        "c_name": C_NAME, "model_c": c_string_literal(robot.model), "model_md": markdown_text(robot.model),
+        "controller": ctrl.name, "n_dof": robot.n_dof, "n_x": loop.n_x,
         "n_z": ctrl.n_z, "n_f": ctrl.function.size1_in(CONTROLLER_INPUTS.index("F")), "n_f_hat": n_f_hat,
         "n_steps": n_steps, "tau_out": tau_out, "f_hat_out": f_hat_out, "dt": repr(dt),
-        "joint_names": ", ".join(joints), "joint_names_md": ", ".join(f"`{j}`" for j in joints),
+        "joint_table": "\n".join(f"| {i} | {markdown_text(j)} | `{m}` |"
+                                 for i, (j, m) in enumerate(zip(joints, macros, strict=True))),
         "n_p_plant": loop.p_plant.size, "p_plant": _c_array(loop.p_plant),
         "n_p_controller": loop.p_controller.size, "p_controller": _c_array(loop.p_controller),
         "x0": _c_array(X0), "z0": _c_array(ctrl.z0), "q0": ", ".join(f"{v:g}" for v in q0),
         "q0_c": ", ".join(repr(float(v)) for v in q0),
-        "csv_header": ",".join(csv), "thread_safety": "\n\n".join(THREAD_SAFETY),
+        "csv_header": _c_lines(csv_row(csv) + "\n"), "thread_safety": "\n\n".join(THREAD_SAFETY),
         "warnings": " ".join(f for f in STRICT_FLAGS if f.startswith("-W")),
         "scenario_title": title, "scenario": scenario,
         "controller_signature": ctrl_if.signature(),
@@ -411,8 +490,10 @@ def _write_bundle_into(out: Path, robot, loop: ClosedLoop, dt: float, t_final: f
         "controller_results": ", ".join(ctrl.function.name_out()),
         "signature_table": signature_table(interfaces), "work_table": work_table(interfaces),
         "allocation_counter": allocation_counter_c(),
+        "return_codes": "\n".join(f"- `{m}` ({v}): {text}." for m, (v, text) in RETURN_CODES.items()),
+        "rcond_min": repr(RCOND_MIN),
     }
     for name in _TEMPLATES:
-        (out / name).write_text(_fill(name, values), encoding="utf-8")
-    (out / "work_sizes.json").write_text(json.dumps(work, indent=2) + "\n")
+        write_file(out / name, _fill(name, values))
+    write_file(out / "work_sizes.json", json.dumps(work, indent=2) + "\n")
     return Bundle(out, ctrl.name, robot.model, dt, n_steps, work, robot.n_dof, loop.n_x, tuple(joints))

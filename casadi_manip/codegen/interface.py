@@ -15,6 +15,8 @@ from collections.abc import Iterable, Mapping
 
 import casadi as ca
 
+from .encode import check_c_comment
+
 __all__ = ["FunctionInterface", "Port", "signature_table", "work_table"]
 
 _WIDTH = 100  # of the header's comment lines
@@ -91,9 +93,17 @@ class FunctionInterface:
 
         return f"{self.name}({', '.join(map(fmt, self.inputs))}) -> ({', '.join(map(fmt, self.outputs))})"
 
-    def header_comment(self) -> str:
+    def header_comment(self, returns: str | None = None) -> str:
         """The C comment block that documents every input and output, one line each:
-        ``arg[i] name rowsxcols what it holds``."""
+        ``arg[i] name rowsxcols what it holds``, then ``returns`` (what the function
+        returns) if given.  Each note is checked to be safe in a C comment
+        (:func:`~.encode.check_c_comment`: ``ValueError`` otherwise).
+
+        Parameters
+        ----------
+        returns : str, optional
+            A sentence on the return codes.
+        """
         width = max(len(p.name) for p in (*self.inputs, *self.outputs))
         n_in, n_out = len(self.inputs), len(self.outputs)
         lines = [f"/* {self.name}: {n_in} input{'s' * (n_in != 1)}, {n_out} output{'s' * (n_out != 1)}.",
@@ -104,9 +114,12 @@ class FunctionInterface:
             if not p.note:
                 lines.append(head)
                 continue
-            wrapped = textwrap.wrap(p.note, _WIDTH - len(head) - 2) or [""]
+            note = check_c_comment(p.note, f"the note of {self.name}'s {p.name}")
+            wrapped = textwrap.wrap(note, _WIDTH - len(head) - 2) or [""]
             lines.append(f"{head}  {wrapped[0]}")
             lines += [f" *{' ' * (len(head) - 1)}  {w}" for w in wrapped[1:]]
+        if returns:
+            lines += [f" * {line}" for line in textwrap.wrap(check_c_comment(returns, "returns"), _WIDTH - 3)]
         lines.append(f" * Work arrays: the {self.name}_SZ_ARG, _SZ_RES, _SZ_IW and _SZ_W macros below. */")
         return "\n".join(lines)
 
