@@ -18,7 +18,8 @@ campaign resumes after it; the child's memory is capped so that an unchecked all
 fails fast instead of taking the machine.
 
 Run it from the repository: ``python -m tests.hostile_campaign`` prints the counts per
-area and outcome (``--list`` shows every case that is not clear or valid).
+area and outcome (``--list`` shows every case that is not clear or valid; ``--area names,toml``
+runs some areas only).
 """
 
 from __future__ import annotations
@@ -48,6 +49,8 @@ DATA = Path(__file__).resolve().parent / "data" / "robots"
 OUTCOMES = ("clear", "valid", "unclear", "silent", "crash")
 #: Seconds one case may take before it counts as unclear (work done before validation).
 CASE_TIMEOUT = 30
+#: The environment variable that limits a run to some areas (comma-separated; ``--area``).
+AREAS_VARIABLE = "CASADI_MANIP_CAMPAIGN_AREAS"
 #: Memory cap of the child process [bytes]: an unchecked allocation fails fast.
 MEMORY_CAP = 6 * 2**30
 
@@ -62,6 +65,7 @@ class Case:
     call: Callable[[], Any]
     expect: str
     names: tuple[str, ...]
+    timeout: int = CASE_TIMEOUT
 
 
 def _masked(n: int):
@@ -425,7 +429,12 @@ def _home(robot):
 
 def all_cases() -> list[Case]:
     """Every case of the campaign, in a fixed order."""
-    return [*model_cases(), *analysis_cases(), *control_cases(), *simulate_cases(), *cli_cases(), *reported_cases()]
+    from .hostile_families import third_round_cases
+
+    cases = [*model_cases(), *analysis_cases(), *control_cases(), *simulate_cases(), *cli_cases(), *reported_cases(),
+             *third_round_cases()]
+    areas = os.environ.get(AREAS_VARIABLE)
+    return [c for c in cases if c.area in areas.split(",")] if areas else cases
 
 
 # ------------------------------------------------------------------------- the runner
@@ -447,16 +456,18 @@ def _finite(value: Any) -> bool:
 
 def classify(case: Case) -> tuple[str, str]:
     """Run one case in this process: ``(outcome, detail)``."""
+    from casadi_manip import RunError
+
     def alarm(signum, frame):
-        raise TimeoutError(f"no answer in {CASE_TIMEOUT} s")
+        raise TimeoutError(f"no answer in {case.timeout} s")
 
     old = signal.signal(signal.SIGALRM, alarm)
-    signal.alarm(CASE_TIMEOUT)
+    signal.alarm(case.timeout)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             result = case.call()
-    except ValueError as exc:
+    except (ValueError, RunError) as exc:  # RunError: a solver that failed, a lost cluster
         text = str(exc)
         if case.expect == "valid":
             return "unclear", f"valid input refused: {text[:200]}"
@@ -557,6 +568,8 @@ def main(argv: list[str]) -> int:
     if argv[:1] == ["--child"]:
         _child(int(argv[1]))
         return 0
+    if "--area" in argv:
+        os.environ[AREAS_VARIABLE] = argv[argv.index("--area") + 1]
     t0 = time.perf_counter()
     records = run_campaign()
     print(summary(records))

@@ -21,6 +21,7 @@ import numpy as np
 import tomli_w
 
 from ..analysis.identification import MAX_FILTER_ORDER
+from ..codegen.encode import markdown_text, printable
 from .args import (
     check_out,
     finite_float,
@@ -179,28 +180,11 @@ def _base_toml(result) -> str:
             "# and its standard deviations, by casadi-manip identify.\n" + tomli_w.dumps(tables))
 
 
-#: Characters that mean something inside a line of Markdown (CommonMark, GitHub's tables,
-#: strikethrough and math, Python-Markdown's attribute lists), written as character references.
-_MARKDOWN_SPECIAL = frozenset("\\`*_[]<>|&~$#{}!")
-
-
 def _md(text) -> str:
-    """``text`` as literal Markdown text for a line, a table cell or a heading: every
-    character with a meaning in Markdown as a numeric character reference (``|`` as
-    ``&#124;``), an underscore inside a word kept (it cannot make emphasis), and line
-    breaks, tabs and other unprintable characters shown as their escapes (``\\n``)."""
-    text = str(text)
-    out = []
-    for k, c in enumerate(text):
-        if c == "_" and 0 < k < len(text) - 1 and text[k - 1].isalnum() and text[k + 1].isalnum():
-            out.append(c)
-        elif c in _MARKDOWN_SPECIAL:
-            out.append(f"&#{ord(c)};")
-        elif not c.isprintable():
-            out.append("&#92;" + c.encode("unicode_escape").decode("ascii")[1:])
-        else:
-            out.append(c)
-    return "".join(out)
+    """``text`` as literal Markdown text for a line, a table cell or a heading
+    (:func:`casadi_manip.codegen.encode.markdown_text`), line breaks, tabs and other
+    unprintable characters shown as their escapes (``\\n``)."""
+    return markdown_text(printable(str(text)))
 
 
 def _verbatim(text) -> str:

@@ -73,9 +73,28 @@ from ..model.tree import N_BODY_PARAMETERS, body_parameters
 from ..simulate.closed_loop import closed_loop_rhs, read_inside, rk4_step
 from .firing import Band, RecoilDistribution, barrel, barrel_function, recoil_wrench, shot_metrics
 
-__all__ = ["AIM_Q", "ClusterError", "HIST_HIGH", "HIST_LOW", "HIST_RATIO", "MC_CONTROLLERS", "METRICS", "PERCENTILE_ABSOLUTE_ERROR",
-           "PERCENTILE_RELATIVE_ERROR", "ControllerStats", "DaskExecutor", "Executor", "InProcess", "MonteCarlo",
-           "StreamingStats", "check_scheduler", "default_aim", "open_executor", "run_study", "summarize"]
+__all__ = [
+    "AIM_Q",
+    "HIST_HIGH",
+    "HIST_LOW",
+    "HIST_RATIO",
+    "MC_CONTROLLERS",
+    "METRICS",
+    "PERCENTILE_ABSOLUTE_ERROR",
+    "PERCENTILE_RELATIVE_ERROR",
+    "ClusterError",
+    "ControllerStats",
+    "DaskExecutor",
+    "Executor",
+    "InProcess",
+    "MonteCarlo",
+    "StreamingStats",
+    "check_scheduler",
+    "default_aim",
+    "open_executor",
+    "run_study",
+    "summarize",
+]
 
 #: The aim held on the paper's robot: barrel 10.3 degrees up, 0.3 rad to the left.
 AIM_Q = np.array([0.2, 0.3, 0.8, 0.95])
