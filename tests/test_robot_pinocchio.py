@@ -19,13 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-try:
-    from casadi_manip.model.robot import Robot
-except ModuleNotFoundError as err:  # only while casadi_manip.model.robot is being written
-    if err.name != "casadi_manip.model.robot":
-        raise
-    pytest.skip("casadi_manip.model.robot does not exist yet", allow_module_level=True)
-
+from casadi_manip.model.robot import Robot
 from casadi_manip.model.tree import Body, Joint, Tool, transform
 from casadi_manip.model.urdf import parse_urdf, to_urdf, urdf_armature, urdf_coordinate_scale
 
