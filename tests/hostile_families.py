@@ -553,15 +553,17 @@ def process_cases() -> list[Case]:
 
 
 # ------------------------------------------------------------------- lost cluster
-def _lost_cluster() -> None:
-    """A scheduler killed by the first task: the study raises ClusterError (a RunError)."""
-    from casadi_manip.studies.montecarlo import open_executor
-
+@contextlib.contextmanager
+def scheduler_processes(env: dict | None = None):
+    """A Dask scheduler and one single-threaded worker in processes of their own, on the
+    loopback interface, as a user's cluster runs: yields ``(address, scheduler process)``;
+    both are killed at the end."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT), **(env or {})}  # the workers import the tasks from tests/
     with tempfile.TemporaryDirectory() as tmp:
         file = Path(tmp) / "scheduler.json"
         scheduler = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1",
                                       "--port", "0", "--no-dashboard", "--scheduler-file", str(file)],
-                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
         worker = None
         try:
             for _ in range(300):
@@ -571,9 +573,8 @@ def _lost_cluster() -> None:
             address = json.loads(file.read_text())["address"]
             worker = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address, "--nworkers",
                                        "1", "--nthreads", "1", "--no-dashboard"], stdout=subprocess.DEVNULL,
-                                      stderr=subprocess.DEVNULL)
-            with open_executor(address) as executor, contextlib.redirect_stderr(io.StringIO()):
-                list(executor.map(_kill_first, scheduler.pid, range(8)))
+                                      stderr=subprocess.DEVNULL, env=env)
+            yield address, scheduler
         finally:
             for process in (worker, scheduler):
                 if process is not None:
@@ -581,7 +582,17 @@ def _lost_cluster() -> None:
                     process.wait()
 
 
-def _kill_first(pid: int, item: int, threads: int) -> int:
+def _lost_cluster() -> None:
+    """A scheduler killed by the first task: the study raises ClusterError (a RunError)."""
+    from casadi_manip.studies.montecarlo import open_executor
+
+    with scheduler_processes() as (address, scheduler), open_executor(address) as executor, \
+            contextlib.redirect_stderr(io.StringIO()):
+        list(executor.map(kill_first, scheduler.pid, range(8)))
+
+
+def kill_first(pid: int, item: int, threads: int) -> int:
+    """A task that kills process ``pid`` when it is the first (``item == 0``), then waits."""
     if item == 0:
         os.kill(pid, signal.SIGKILL)
     time.sleep(5)

@@ -136,33 +136,11 @@ def test_cli_on_a_local_cluster(tmp_path, capsys):
 
 @pytest.fixture
 def remote_scheduler(tmp_path):
-    """A scheduler and one worker in processes of their own, as a user's cluster runs:
-    yields (address, scheduler process)."""
-    import subprocess
-    import sys
-    import time
+    """A scheduler and one worker in processes of their own: (address, scheduler process)."""
+    from tests.hostile_families import scheduler_processes
 
-    file = tmp_path / "scheduler.json"
-    env = {**__import__("os").environ, "CASADI_MANIP_CACHE": str(tmp_path / "cache")}
-    scheduler = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1",
-                                  "--port", "0", "--no-dashboard", "--scheduler-file", str(file)],
-                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
-    worker = None
-    try:
-        for _ in range(300):
-            if file.exists() and file.stat().st_size:
-                break
-            time.sleep(0.1)
-        address = json.loads(file.read_text())["address"]
-        worker = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address, "--nworkers", "1",
-                                   "--nthreads", "1", "--no-dashboard"],
-                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
-        yield address, scheduler
-    finally:
-        for process in (worker, scheduler):
-            if process is not None:
-                process.kill()
-                process.wait()
+    with scheduler_processes({"CASADI_MANIP_CACHE": str(tmp_path / "cache")}) as cluster:
+        yield cluster
 
 
 def test_a_scheduler_killed_mid_run_is_one_clear_error(remote_scheduler, tmp_path, capsys):
@@ -170,24 +148,15 @@ def test_a_scheduler_killed_mid_run_is_one_clear_error(remote_scheduler, tmp_pat
     raises ClusterError (a RunError) naming the scheduler, not distributed's
     FutureCancelledError; the command line says so in one line, exit status 1, and writes
     nothing."""
-    import os
-    import signal
-
     from casadi_manip.cli import main
     from casadi_manip.studies.montecarlo import ClusterError, open_executor
+    from tests.hostile_families import kill_first
 
     address, scheduler = remote_scheduler
 
-    def kill_then_wait(pid, item, threads):
-        if item == 0:
-            os.kill(pid, signal.SIGKILL)
-        import time
-        time.sleep(5)
-        return item
-
     with pytest.raises(ClusterError, match=f"lost the Dask cluster at {address}") as info, \
             open_executor(address) as executor:
-        list(executor.map(kill_then_wait, scheduler.pid, range(8)))
+        list(executor.map(kill_first, scheduler.pid, range(8)))
     assert isinstance(info.value, cm.RunError) and "run the command again" in str(info.value)
     scheduler.wait(timeout=10)
     # The command line on a scheduler that is gone before the run: refused, nothing written.
