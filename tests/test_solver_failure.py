@@ -12,7 +12,6 @@ returns NaN (its linearisation overflows).  The refusals take under 10 ms.
 from __future__ import annotations
 
 import sys
-import time
 
 import casadi as ca
 import numpy as np
@@ -37,7 +36,6 @@ budget = sys.modules["casadi_manip._budget"]
 
 Q = np.array([0.0, 0.1, 0.1, 0.1])  # the paper robot's arm held at rest here
 TORQUE_TOL = 1e-6  # [N m] a converged NMPC/RTI holds gravity at rest on a resting reference
-REFUSAL_SECONDS = 5.0  # a refusal comes before any build (measured under 10 ms): generous bound, not a speed test
 
 
 @pytest.fixture(scope="module")
@@ -317,10 +315,9 @@ def test_nominal_parameters_of_every_kind_of_robot_pass(robot):  # gh-17
 
 # ----------------------------------------------------- size and build cost, before building
 def _refused(make) -> str:
-    t0 = time.perf_counter()
+    """The message of the ValueError ``make()`` raises (with ``nothing_built``: before any build)."""
     with pytest.raises(ValueError) as info:
         make()
-    assert time.perf_counter() - t0 < REFUSAL_SECONDS
     return str(info.value)
 
 
