@@ -26,9 +26,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from casadi_manip.control import GAMMA_EQ65, LAMBDA_EQ65
 from casadi_manip.model.urdf import to_urdf, urdf_armature, urdf_coordinate_scale
-from casadi_manip.simulate.signals import Q0_EQ62
+from casadi_manip.paper import GAMMA_EQ65, LAMBDA_EQ65, Q0_EQ62
 
 if TYPE_CHECKING:
     import pinocchio
@@ -165,7 +164,7 @@ def eq60_offset_reference(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]
 
     ``theta0 = 0.225 (1 - cos 2 pi t)`` for ``t <= 0.5``, then 0.45; the arm joints
     0.1 for ``t <= 0.5``, then ``cos(2 pi t) + 1.1``.  Equal to
-    ``casadi_manip.simulate.signals.eq60_reference("offset")``.
+    ``casadi_manip.paper.eq60_reference("offset")``.
     """
     w = _TWO_PI
     c, s = np.cos(w * t), np.sin(w * t)

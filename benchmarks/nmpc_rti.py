@@ -47,7 +47,8 @@ from casadi_manip.codegen.compiler import find_compiler
 from casadi_manip.codegen.generate import generate_c
 from casadi_manip.optimal import RTI, simulate_nmpc, simulate_rti
 from casadi_manip.optimal.rti import DEFAULT_COMPILE_FLAGS
-from casadi_manip.simulate.signals import eq59_reference, home_reference, pulse_eq64
+from casadi_manip.paper import eq59_reference, pulse_eq64
+from casadi_manip.simulate.signals import home_reference
 
 UR5_URDF = Path(__file__).resolve().parent.parent / "tests" / "data" / "robots" / "ur5_robot.urdf"
 HORIZON = 10

@@ -31,7 +31,7 @@ import numpy as np
 import casadi_manip as cm
 from casadi_manip.codegen.fastcall import Method, build_fast_module
 from casadi_manip.control import CONTROLLER_INPUTS, make_controller
-from casadi_manip.simulate.signals import Q0_EQ62
+from casadi_manip.paper import Q0_EQ62
 
 from . import nmpc_rti as rti_suite
 from . import scaling
@@ -146,7 +146,8 @@ def _closed_loops() -> dict:
     home reference, no wrench)."""
     from casadi_manip.codegen.bundle import bundle_closed_loop
 
-    _, paper = bundle_closed_loop("consistent", "adaptive")
+    _, paper = bundle_closed_loop(cm.MobileManipulator(), "adaptive", reference=cm.paper.eq60_reference(),
+                                  wrench=cm.paper.pulse_eq64())
     _, seven = bundle_closed_loop(scaling.chain(7), "adaptive")
     return {4: (paper, paper.initial_state(Q0_EQ62, np.zeros(4)), "", 60),
             7: (seven, seven.initial_state(seven.plant.q_home, np.zeros(7)), "chain 7: ", 15)}
@@ -264,7 +265,7 @@ def nmpc(robot, rows, quick):
     """Per-step solve time of the NMPC (horizon 10, 10 ms) in closed loop on Eq. 59 with
     the Eq. 64 pulse and the adaptive estimate: IPOPT, and SQP + qrqp."""
     from casadi_manip.optimal import simulate_nmpc
-    from casadi_manip.simulate.signals import eq59_reference, pulse_eq64
+    from casadi_manip.paper import eq59_reference, pulse_eq64
 
     t_final = 0.2 if quick else 1.0
     med = {}

@@ -3,7 +3,7 @@
 A robot is a kinematic tree (:class:`Robot`: from a URDF, a DH table, or joints and
 bodies), with its inertial parameters as an input of every dynamics Function.  The
 first robot is the rail-guided firing manipulator of Tourajizadeh & Afshari
-(:class:`MobileManipulator`, with the paper's model variants); see ``docs/`` for the
+(:class:`MobileManipulator`, with the paper's model variants, in :mod:`casadi_manip.paper`); see ``docs/`` for the
 conventions and ``docs/paper-errata.md`` for every place where the implementation
 departs from the printed paper.
 """
@@ -13,26 +13,29 @@ from .analysis import (
                        ControllabilityReport,
                        controllability,
                        controllability_matrix,
-                       fit_operating_point,
                        linearize,
-                       search_readings,
                        state_space,
 )
-from .model.description import DHLink, RailBase, RobotDescription, paper_robot
 from .model.dh import DHRow, Rail
 from .model.dynamics import deinterleave, interleave
-from .model.paper import MobileManipulator, SingularConfigurationError, SingularityWarning
-from .model.parameters import Parameters
 from .model.robot import Robot
 from .model.tree import Body, Joint, Tool
-from .model.variants import PaperReading
+from .paper import (
+                       EQ39_OPERATING_POINT,
+                       DHLink,
+                       MobileManipulator,
+                       PaperReading,
+                       Parameters,
+                       RailBase,
+                       RobotDescription,
+                       SingularConfigurationError,
+                       SingularityWarning,
+                       fit_operating_point,
+                       paper_robot,
+                       search_readings,
+)
 
 __version__ = "0.1.0"
-
-#: The operating point of Eq. 39 recovered by ``fit_operating_point`` for the
-#: ``eq39`` model (docs/paper-errata.md): ``q0``, ``qd0 = 0``, ``u0 = 0``.
-EQ39_OPERATING_POINT = {"q0": (0.0, 0.45, 0.45, 0.45), "qd0": (0.0, 0.0, 0.0, 0.0),
-                        "u0": (0.0, 0.0, 0.0, 0.0)}
 
 __all__ = [
                        "EQ39_OPERATING_POINT",

@@ -11,7 +11,9 @@ from __future__ import annotations
 import numbers
 from typing import Any
 
+import casadi as ca
 import numpy as np
+from numpy.typing import ArrayLike
 
 __all__ = [
     "NumericalError",
@@ -23,9 +25,11 @@ __all__ = [
     "as_instance",
     "as_int",
     "as_positive",
+    "as_real_array",
     "as_vector",
     "as_wrench",
     "check_finite",
+    "real_array",
 ]
 
 
@@ -66,9 +70,20 @@ class SolverError(RunError):
         self.inputs = dict(inputs or {})
 
 
-def _real_array(value: Any, name: str, what: str) -> np.ndarray:
-    """``value`` as a real float ndarray (any shape); refuse None, strings, complex,
-    masked and non-numeric values with a message naming ``name``."""
+def as_real_array(value: Any, name: str, what: str) -> np.ndarray:
+    """``value`` as a real float ndarray (any shape, NaN and inf kept); refuse None, strings,
+    complex, masked and non-numeric values with a message naming ``name``: "``name`` must be
+    ``what``, got ...".  :func:`real_array` also refuses NaN and inf.
+
+    Parameters
+    ----------
+    value : array_like
+        The value to convert (a casadi DM gives its dense array).
+    name : str
+        The argument's name, for the messages.
+    what : str
+        What it must be, for the messages (``"a real vector"``).
+    """
     if value is None:
         raise ValueError(f"{name} must be {what}, got None")
     if isinstance(value, (str, bytes)):
@@ -99,7 +114,7 @@ def as_array(value: Any, shape: tuple[int, ...], name: str) -> np.ndarray:
     the expected shape.
     """
     expected = "x".join(str(s) for s in shape)
-    arr = _real_array(value, name, f"a real numeric array of shape ({expected})")
+    arr = as_real_array(value, name, f"a real numeric array of shape ({expected})")
     if len(shape) == 1 and arr.ndim == 2 and shape[0] in arr.shape and 1 in arr.shape:
         arr = arr.reshape(shape)
     if arr.shape != shape:
@@ -108,6 +123,32 @@ def as_array(value: Any, shape: tuple[int, ...], name: str) -> np.ndarray:
         bad = int(np.flatnonzero(~np.isfinite(arr.ravel()))[0])
         raise ValueError(f"{name} must be finite, got {arr.ravel()[bad]} at entry {bad}")
     return arr
+
+
+def real_array(value: ArrayLike, name: str) -> np.ndarray:
+    """``value`` as a real, finite float array of its own shape (a scalar gives a 0-d array):
+    the one conversion of a numeric argument of any shape (a gain, a weight, a signal) before its
+    shape is checked.
+
+    ``None``, a string, a bool, a ragged sequence, a complex or masked value, NaN or inf
+    raise ``ValueError`` naming ``name``.
+
+    Parameters
+    ----------
+    value : array_like
+        The value (a casadi DM gives its dense array).
+    name : str
+        The argument's name, for the messages.
+    """
+    if isinstance(value, ca.DM):
+        value = np.array(value)
+    try:
+        shape = np.shape(value)
+    except ValueError:  # a ragged nested sequence
+        shape = None
+    if shape is None or value is None or isinstance(value, (str, bytes, bool, np.bool_)):
+        raise ValueError(f"{name} must be numeric: a real scalar, vector or matrix, got {value!r:.60}")
+    return np.asarray(as_float(value, name)) if shape == () else as_array(value, shape, name)
 
 
 def as_vector(value: Any, n: int, name: str) -> np.ndarray:

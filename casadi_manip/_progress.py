@@ -7,7 +7,7 @@ command line passes ``progress=True``.  The value of such an argument means:
 * ``True``: a ``tqdm`` bar on stderr, shown only when stderr is a terminal (a log or a pipe
   gets no control characters);
 * a bar of :func:`progress` (a ``tqdm``): that bar is advanced and left open, so that one
-  bar can follow several calls (:func:`casadi_manip.analysis.search_readings` shares one
+  bar can follow several calls (:func:`casadi_manip.paper.search_readings` shares one
   over the fits of every reading).
 
 :func:`progress` makes a bar (``enabled=True`` forces it also when stderr is not a

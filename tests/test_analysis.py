@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import casadi_manip as cm
-from casadi_manip.analysis import PRINTED_A, PRINTED_B, reading_family
+from casadi_manip.paper import PRINTED_A, PRINTED_B, reading_family
 
 EQ39_X0 = cm.interleave(np.array(cm.EQ39_OPERATING_POINT["q0"]), np.zeros(4))
 

@@ -23,7 +23,8 @@ import casadi_manip as cm
 from casadi_manip import NumericalError, SolverError
 from casadi_manip.control import base, laws, make_controller, observer, parameter_adaptive, proven, registry
 from casadi_manip.control.base import GAIN_BOUNDS, Controller, LawSymbols, spd_gain
-from casadi_manip.optimal import NMPC, RTI, nmpc, rti, simulate_nmpc, simulate_rti, solver_options
+from casadi_manip.optimal import NMPC, RTI, nmpc, problem, rti, simulate_nmpc, simulate_rti, solver_options
+from casadi_manip.paper import Q0_EQ62, eq59_reference, eq60_reference, scenario
 from casadi_manip.report import metrics
 from casadi_manip.simulate import (
     ClosedLoop,
@@ -34,7 +35,7 @@ from casadi_manip.simulate import (
     signals,
     simulate,
 )
-from casadi_manip.simulate.signals import Q0_EQ62, eq59_reference, eq60_reference, home_reference
+from casadi_manip.simulate.signals import home_reference
 
 DATA = Path(__file__).parent / "data" / "robots"
 
@@ -93,6 +94,10 @@ class Context:
     @cached_property
     def rti(self):
         return RTI(self.robot, horizon=2)
+
+    @cached_property
+    def problem(self):
+        return problem.TrackingProblem(self.robot, horizon=2)
 
     @cached_property
     def mpc_result(self):
@@ -435,6 +440,7 @@ SLOTS: list[Slot] = [
             {"name": (), "robot": OBJ, "Lam": GAIN, "Gam": GAIN, "F_hat0": GAIN},
             {"Lam": "Lambda", "Gam": "Gamma"}),
     *_slots("feedforward", _law(laws.feedforward), {"robot": OBJ}),
+    *_slots("bundle_scenario", lambda c, kw: scenario.bundle_scenario(**kw), {"controller": ()}),
     *_slots("feedback_linearization", _law(laws.feedback_linearization), {"robot": OBJ, "Lam": GAIN}, {"Lam": "Lambda"}),
     *_slots("impedance", _law(laws.impedance), {"robot": OBJ, "Lam": GAIN}, {"Lam": "Lambda"}),
     *_slots("adaptive", _law(laws.adaptive), {"robot": OBJ, "Gam": GAIN}, {"Gam": "Gamma"}),
@@ -506,7 +512,7 @@ SLOTS: list[Slot] = [
             {"robot": OBJ, "amplitude": REAL, "period": POS}),
     *_slots("piecewise_constant_wrench", lambda c, kw: signals.piecewise_constant_wrench(
         **{"times": [0.5], "values": np.ones((1, 6)), **kw}), {"times": (), "values": ()}),
-    *_slots("pulse_eq64", lambda c, kw: signals.pulse_eq64(**kw), {"amplitude": REAL, "t_on": REAL, "t_off": ()}),
+    *_slots("pulse_eq64", lambda c, kw: scenario.pulse_eq64(**kw), {"amplitude": REAL, "t_on": REAL, "t_off": ()}),
     *_slots("constant_wrench", lambda c, kw: signals.constant_wrench(**kw), {"value": VEC}),
     *_slots("as_reference_signal", lambda c, kw: signals.as_reference_signal(kw["value"], 4), {"value": OBJ},
             {"value": "reference"}),
@@ -544,6 +550,15 @@ SLOTS: list[Slot] = [
                                                                 estimator="none", t_final=0.02), {"robot": OBJ}),
     *_slots("run_mpc_loop", lambda c, kw: nmpc.run_mpc_loop(c.robot, eq59_reference(), None, kw["controller"],
                                                             t_final=0.02), {"controller": OBJ}),
+    # optimal.problem
+    *_slots("TrackingProblem", lambda c, kw: problem.TrackingProblem(**{"robot": c.robot, "horizon": 2, **kw}),
+            {"robot": OBJ, "horizon": (), "dt": POS, "Q": GAIN, "R": GAIN, "Q_terminal": GAIN,
+             "torque_limit": OPTIONAL, "p": OPTIONAL, "substeps": (), "on_failure": ()}),
+    *_slots("state_weight", lambda c, kw: problem.state_weight(kw["value"], 4, "Q"), {"value": VEC}, {"value": "Q"}),
+    *_slots("NMPC.from_problem", lambda c, kw: NMPC.from_problem(**{"problem": c.problem, **kw}),
+            {"problem": OBJ, "solver": (), "solver_options": OPTIONAL}),
+    *_slots("RTI.from_problem", lambda c, kw: RTI.from_problem(**{"problem": c.problem, **kw}),
+            {"problem": OBJ, "record": ()}),
     # optimal.rti
     *_slots("RTI", lambda c, kw: RTI(**{"robot": c.robot, "horizon": 2, **kw}),
             {"robot": OBJ, "horizon": (), "dt": POS, "Q": GAIN, "R": GAIN, "Q_terminal": GAIN, "p": OPTIONAL,
@@ -583,12 +598,14 @@ def test_hostile_value_is_a_value_error_naming_the_argument(ctx, slot, key):  # 
 
 
 def test_the_sweep_covers_every_public_callable():  # gh-12
-    modules = [base, laws, observer, proven, parameter_adaptive, registry, closed_loop, signals, result, nmpc, rti, solver_options,
-               metrics]
+    modules = [base, laws, observer, proven, parameter_adaptive, registry, closed_loop, signals, scenario, result, nmpc, problem, rti,
+               solver_options, metrics]
     constants = {"CONTROLLERS", "CONTROLLER_INPUTS", "CONTROLLER_OUTPUTS", "GAIN_BOUNDS", "GENERIC_GAINS", "N_STATE", "F_HAT0_EQ66",
                  "GAMMA_EQ65", "LAMBDA_EQ65", "K_O_DEFAULT", "A_REF", "PARAMETER_GAINS", "PARAMETER_LAWS", "EDGE",
                  "EQ61_DEFAULT", "EQ61_REPAIRS", "Q0_EQ62", "ADAPTIVE_GAMMA_FACTOR", "DEFAULT_Q", "DEFAULT_R", "DEFAULT_COMPILE_FLAGS",
-                 "METRIC_NAMES", "SimulationError", "casadi_reason", "eq59_reference"}
+                 "MAX_HORIZON", "MAX_SUBSTEPS", "ON_FAILURE",
+                 "METRIC_NAMES", "SimulationError", "casadi_reason", "eq59_reference", "EQ61_ALTERNATIVE",
+                 "EQ61_FORMULAS"}
     swept = {slot.label.split(":")[0].split(".")[0].split("(")[0] for slot in SLOTS}
     public = {name for m in modules for name in m.__all__} - constants
     assert public - swept == set()

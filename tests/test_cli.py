@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from casadi_manip.analysis import PRINTED_A
 from casadi_manip.cli import main
+from casadi_manip.paper import PRINTED_A
 
 
 def test_controllability_json_shows_eq39(capsys):

@@ -212,7 +212,7 @@ def test_library_functions_check_their_folder_first(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("")
     for call in (lambda o: reproduce(o), lambda o: run_study(o, 5, 0), lambda o: payload_study(o, 5, 0),
-                 lambda o: write_bundle(o)):
+                 lambda o: write_bundle(o, None)):
         for out, message in (("", "out must name a folder"), (blocker, "exists and is not a folder"),
                              (None, "out must be a folder path")):
             with pytest.raises(ValueError, match=message):

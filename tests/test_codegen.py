@@ -27,6 +27,7 @@ from casadi_manip.codegen.compiler import STRICT_FLAGS, find_compiler
 from casadi_manip.codegen.generate import CODEGEN_OPTIONS
 from casadi_manip.control import CONTROLLERS, make_controller
 from casadi_manip.model import DHRow, Robot
+from casadi_manip.paper import bundle_scenario, is_paper_robot
 
 pytestmark = pytest.mark.skipif(shutil.which(os.environ.get("CC", "cc")) is None, reason="no C compiler")
 
@@ -45,6 +46,16 @@ def ur5() -> Robot:
     if not UR5.exists():
         pytest.skip("tests/data/robots/ur5_robot.urdf is not there")
     return Robot.from_urdf(UR5)
+
+
+def _scenario(robot, controller="adaptive", summary=True) -> dict:
+    """The scenario the CLI gives a bundle of ``robot``: Section 4's last for the paper's robot,
+    the bundle's default for any other; ``summary=False`` leaves out the text (for
+    ``bundle_closed_loop``)."""
+    scenario = bundle_scenario(controller) if is_paper_robot(robot) else {}
+    if not summary:
+        scenario.pop("summary", None)
+    return scenario
 
 
 def _model(name):
@@ -101,7 +112,8 @@ def test_generated_robot_functions_equal_interpreted(model):
 
 @pytest.mark.parametrize("model", ["consistent", "arm3"])
 def test_generated_controllers_and_closed_loop_equal_interpreted(model):
-    robot, loop = bundle_closed_loop(_model(model), "adaptive")
+    robot = _model(model)
+    robot, loop = bundle_closed_loop(robot, "adaptive", **_scenario(robot, summary=False))
     functions = [make_controller(n, robot).function for n in CONTROLLERS]
     functions += [loop.rk4_step, loop.outputs, loop.rollout(50)]
     compiled = compile_functions(functions, f"test_control_{model}")
@@ -289,8 +301,8 @@ def test_cache_reuses_library_and_survives_concurrent_builds(tmp_path):
 
 
 # ------------------------------------------------------------------ the bundle
-# One bundle per robot, built once: the paper's robot (by its model name, as the CLI
-# did) and the 3-joint arm.
+# One bundle per robot, built once: the paper's robot (with the scenario the CLI gives it)
+# and the 3-joint arm.
 _BUNDLE_ROBOTS = {"paper": "consistent", "arm3": None}
 
 
@@ -301,9 +313,9 @@ def bundles(tmp_path_factory):
 
     def get(name):
         if name not in built:
-            robot = _BUNDLE_ROBOTS[name] or arm3()
+            robot = _model(_BUNDLE_ROBOTS[name] or "arm3")
             out = tmp_path_factory.mktemp(f"bundle_{name}")
-            b = write_bundle(out, robot)
+            b = write_bundle(out, robot, **_scenario(robot))
             proc = subprocess.run(["make", "-C", str(out)], capture_output=True, text=True, check=False)
             assert proc.returncode == 0, proc.stdout + proc.stderr
             assert "warning" not in proc.stderr.lower(), proc.stderr
@@ -320,7 +332,7 @@ def bundle(request, bundles):
 
 def _bundle_functions(robot, b):
     """The Functions a bundle generated, rebuilt in Python, by name."""
-    robot, loop = bundle_closed_loop(robot, b.controller)
+    robot, loop = bundle_closed_loop(robot, b.controller, **_scenario(robot, b.controller, summary=False))
     fns = {n: robot.functions[n] for n in b.work if n in robot.functions.available()}
     fns["forward_dynamics"] = robot.check_functions["forward_dynamics"]  # qdd, then rcond (gh-17)
     fns.update({loop.controller.name: loop.controller.function, "closed_loop_step": loop.rk4_step,
@@ -333,7 +345,7 @@ def test_bundle_example_matches_python_fixed_step(bundle):
     csv = subprocess.run([str(b.folder / "example")], check=True, capture_output=True, text=True).stdout
     header, *rows = csv.strip().splitlines()
     table = np.array([[float(v) for v in r.split(",")] for r in rows])
-    robot, loop = bundle_closed_loop(robot, b.controller)
+    robot, loop = bundle_closed_loop(robot, b.controller, **_scenario(robot, b.controller, summary=False))
     n = robot.n_dof
     assert header.split(",")[:2] == ["t", f"q_{robot.joint_names[0]}"]
     assert table.shape == (b.n_steps + 1, 1 + 3 * n + 6)
@@ -463,7 +475,7 @@ def test_bundle_readme_work_sizes_equal_header_macros_and_functions(bundle, tmp_
 
 def test_bundle_is_deterministic_and_sized_from_the_robot(bundle, tmp_path):
     b, robot = bundle
-    again = write_bundle(tmp_path / "again", robot)
+    again = write_bundle(tmp_path / "again", robot, **_scenario(robot))
     files = sorted(p.name for p in again.folder.iterdir())
     assert {"example.c", "check_noalloc.c", "timing.c", "control_loop.c", "Makefile", "CMakeLists.txt",
             "README.md"} <= set(files)
@@ -558,11 +570,11 @@ def test_codegen_refuses_a_step_at_which_the_example_diverges(tmp_path):
     checked by running the fixed-step loop first; nothing is written."""
     from casadi_manip.codegen.bundle import bundle_closed_loop, largest_stable_step
 
-    out = tmp_path / "bundle"
+    out, robot = tmp_path / "bundle", cm.MobileManipulator()
     with pytest.raises(ValueError, match=r"dt = 0\.3 s.*stable up to about dt"):
-        write_bundle(out, "consistent", "adaptive", dt=0.3)
+        write_bundle(out, robot, "adaptive", dt=0.3, **_scenario(robot))
     assert not out.exists()
-    _, loop = bundle_closed_loop("consistent", "adaptive")
+    _, loop = bundle_closed_loop(robot, "adaptive", **_scenario(robot, summary=False))
     X0 = loop.initial_state(np.full(4, 0.1), np.zeros(4))
     limit = largest_stable_step(loop, X0, 0.3)
     assert 1e-3 < limit < 0.3

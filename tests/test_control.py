@@ -4,16 +4,10 @@ import numpy as np
 import pytest
 
 import casadi_manip as cm
-from casadi_manip.control import CONTROLLER_INPUTS, LAMBDA_EQ65, make_controller
+from casadi_manip.control import CONTROLLER_INPUTS, make_controller
+from casadi_manip.paper import LAMBDA_EQ65, Q0_EQ62, eq59_reference, eq60_reference, pulse_eq64
 from casadi_manip.simulate import ClosedLoop, SimulationError, simulate
-from casadi_manip.simulate.signals import (
-    Q0_EQ62,
-    constant_wrench,
-    eq59_reference,
-    eq60_reference,
-    pulse_eq64,
-    reference,
-)
+from casadi_manip.simulate.signals import constant_wrench, reference
 
 
 @pytest.fixture(scope="module")
@@ -141,7 +135,7 @@ def test_rollout_specialized_for_deployment_equals_the_general_one(robot):
     """rollout(parameters="nominal") binds p_plant and p_controller as constants (so CasADi
     folds them); it must equal the rollout with p as inputs at the nominal values, and the
     general rollout must follow a changed p_plant."""
-    from casadi_manip.simulate.signals import Q0_EQ62, eq60_reference
+    from casadi_manip.paper import Q0_EQ62, eq60_reference
 
     loop = ClosedLoop(robot, make_controller("adaptive", robot), eq60_reference())
     X0 = loop.initial_state(Q0_EQ62, np.zeros(4))

@@ -72,11 +72,12 @@ def test_the_site_refers_to_no_file_outside_the_repository():
 def test_the_embedding_page_shows_the_generated_control_loop(tmp_path):
     """docs/embedding.md's loop is an excerpt of the control_loop.c the default bundle writes:
     every line of it (but the ``...`` marks) is in the generated file, in order."""
+    import casadi_manip as cm
     from casadi_manip.codegen.bundle import write_bundle
 
     text = (DOCS / "embedding.md").read_text(encoding="utf-8")
     block = re.search(r"```c\n(.*?)```", text, flags=re.DOTALL).group(1).splitlines()
-    generated = (write_bundle(tmp_path / "bundle").folder / "control_loop.c").read_text().splitlines()
+    generated = (write_bundle(tmp_path / "bundle", cm.MobileManipulator(), **cm.paper.bundle_scenario("adaptive")).folder / "control_loop.c").read_text().splitlines()
     at = 0
     for line in (b for b in block if b.strip() and b.strip() != "..."):
         assert line in generated[at:], line

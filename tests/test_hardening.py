@@ -11,8 +11,8 @@ import pytest
 import casadi_manip as cm
 from casadi_manip.cli import main
 from casadi_manip.control import make_controller
+from casadi_manip.paper import Q0_EQ62, eq60_reference
 from casadi_manip.simulate import ClosedLoop, SimulationError
-from casadi_manip.simulate.signals import Q0_EQ62, eq60_reference
 from casadi_manip.studies.reproduce import reproduce
 
 _CORRUPT = """

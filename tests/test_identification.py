@@ -344,6 +344,29 @@ def test_savitzky_golay_of_a_sinusoid_and_its_phase():
         savgol_coefficients(10, 2)
 
 
+def test_savitzky_golay_weights_are_exact_where_scipys_are_not():
+    """The weights reproduce x^k (k <= order) at the window's centre to 1e-12 on windows where
+    ``scipy.signal.savgol_coeffs`` (a fit on the unscaled sample positions) is off by 4e-10
+    (101 samples, order 4, smoothing) and entirely wrong (101 samples, order 10): the
+    reason the filter computes its own weights (issue 18); and they agree with scipy's to
+    1e-12 relative where scipy's fit is well conditioned (11 samples, order 4)."""
+    signal = pytest.importorskip("scipy.signal")
+    for window, order in [(101, 4), (101, 10), (1001, 4)]:
+        m = window // 2
+        s = np.arange(-m, m + 1) / m  # the sample positions over the half window
+        for deriv in range(3):
+            c = savgol_coefficients(window, order, deriv, 1.0) * m**deriv  # per unit of s
+            for k in range(order + 1):
+                exact = math.factorial(k) if k == deriv else 0.0
+                assert abs(c @ s**k - exact) <= 1e-12 * math.factorial(k), (window, order, deriv, k)
+    ours = savgol_coefficients(101, 10, 0, 1.0)
+    assert np.abs(signal.savgol_coeffs(101, 10, use="dot") - ours).max() > 0.1 * np.abs(ours).max()
+    for deriv in range(5):
+        ours = savgol_coefficients(11, 4, deriv, 1e-3)
+        theirs = signal.savgol_coeffs(11, 4, deriv, delta=1e-3, use="dot")
+        np.testing.assert_allclose(theirs, ours, rtol=0, atol=1e-12 * np.abs(ours).max())
+
+
 # ============================================================================ CLI
 def _parser():
     from casadi_manip.cli.identify import add_parser

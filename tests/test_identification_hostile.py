@@ -25,10 +25,13 @@ from casadi_manip.analysis.identification import (
     check_recording,
     estimate,
     identify,
+    least_squares,
+    physical,
     physically_consistent,
     savgol_coefficients,
     savgol_filter,
 )
+from casadi_manip.analysis.identification import base as identification_base
 from casadi_manip.cli import main
 from casadi_manip.cli.identify import read_recording
 from casadi_manip.model.parameters import read_toml
@@ -277,10 +280,11 @@ def no_work(monkeypatch):
     def boom(*args, **kwargs):
         raise AssertionError("work was done: the refusal must come before it")
 
-    monkeypatch.setattr(identification, "stacked_regressor", boom)
-    monkeypatch.setattr(identification, "_random_states", boom)
+    monkeypatch.setattr(identification_base, "stacked_regressor", boom)
+    monkeypatch.setattr(identification_base, "_random_states", boom)
+    monkeypatch.setattr(least_squares, "stacked_regressor", boom)
     monkeypatch.setattr(excitation, "stacked_regressor", boom)
-    monkeypatch.setattr(identification.ca, "nlpsol", boom)
+    monkeypatch.setattr(physical.ca, "nlpsol", boom)
 
 
 def test_base_parameters_refuses_a_billion_samples_up_front(arm, no_work):

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import casadi_manip as cm
-from casadi_manip.model.kinematics_printed import AGREES_WITH_DH
+from casadi_manip.paper.printed_kinematics import AGREES_WITH_DH
 
 P = cm.Parameters()
 DH = [(0.0, np.pi / 2, P.d1), (P.a2, 0.0, 0.0), (P.a3, np.pi / 2, 0.0),

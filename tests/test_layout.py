@@ -7,7 +7,9 @@ from pathlib import Path
 PACKAGE = Path(__file__).resolve().parents[1] / "casadi_manip"
 
 #: Layers in order: a module may import its own layer and the ones before it.
-LAYERS = ["model", "analysis", "control", "simulate", "codegen", "optimal", "report", "studies", "cli"]
+LAYERS = ["model", "analysis", "control", "simulate", "codegen", "optimal", "paper", "report", "studies", "cli"]
+#: The generic core: it knows nothing of the paper (issue 18).
+GENERIC = ["model", "analysis", "control", "simulate", "codegen", "optimal"]
 #: Shared private helpers, below every layer.
 BASE = {"_budget", "_checks", "_output"}
 #: The one upward arrow, taken lazily at call time: ``model.compiled()`` is a convenience
@@ -64,6 +66,14 @@ def test_codegen_does_not_know_the_studies():
     hits = [f"{p.name}:{line}" for p in (PACKAGE / "codegen").rglob("*.py") for line, t in _imports(p)
             if _layer(t) == "studies"]
     assert not hits
+
+
+def test_the_generic_core_does_not_know_the_paper():
+    """gh-18: no module of the generic layers imports ``casadi_manip.paper``, not even for type
+    hints (which use the ``model.dynamics`` protocol) nor inside a function."""
+    hits = [f"{p.relative_to(PACKAGE.parent)}:{line} imports {t}" for layer in GENERIC
+            for p in sorted((PACKAGE / layer).rglob("*.py")) for line, t in _imports(p) if _layer(t) == "paper"]
+    assert not hits, "\n".join(hits)
 
 
 def _module_name(path: Path) -> str:

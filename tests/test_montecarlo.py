@@ -457,3 +457,44 @@ def test_montecarlo_cli_on_a_urdf(tmp_path, arm, capsys):
     assert main([*argv, "--aim", "0.1", "0.5"]) == 2
     assert "--aim must be 3 numbers" in capsys.readouterr().err
     assert main([*argv, "--model", "paper"]) == 2
+
+
+def test_the_figures_are_drawn_in_the_style_of_every_figure(tmp_path, recwarn, monkeypatch):
+    """The histograms and box plots of the streamed statistics are PNGs drawn through
+    report.style (issue 18): each controller in its colour of every figure, its name in
+    words, the layout checked (no LayoutWarning)."""
+    import matplotlib.colors
+    import matplotlib.image
+
+    from casadi_manip.report import style
+    from casadi_manip.studies.montecarlo import figures
+
+    rng = np.random.default_rng(1)
+    stats = {}
+    for name in ("impedance", "adaptive_dinv", "slotine_li"):
+        stats[name] = StreamingStats()
+        stats[name].add(rng.gamma(2.0, 1.0, 500))
+    drawn = []
+    original = style.write_png
+
+    def spy(fig, path):
+        ax = fig.axes[0]
+        legend = ax.get_legend()
+        colors = ({t.get_text(): matplotlib.colors.to_rgba(h.get_color()) for t, h in zip(legend.get_texts(), legend.legend_handles)}
+                  if legend else None)
+        drawn.append((fig.get_suptitle(), colors, [t.get_text() for t in ax.get_xticklabels()]))
+        return original(fig, path)
+
+    monkeypatch.setattr(figures.style, "write_png", spy)
+    figures.histograms(tmp_path / "hist.png", stats, "error [mm]", "Tool error when each round leaves")
+    figures.boxes(tmp_path / "box.png", stats, "error [mm]", "Tool error at the shots")
+    (hist_title, colors, _), (box_title, _, ticks) = drawn
+    assert (hist_title, box_title) == ("Tool error when each round leaves", "Tool error at the shots")
+    assert set(colors) == {"impedance", "adaptive (D⁻¹ form)", "Slotine–Li"}
+    for name in stats:
+        assert colors[style.words(name)] == pytest.approx(matplotlib.colors.to_rgba(style.line_style(name)["color"]))
+    assert ticks == ["impedance", "adaptive (D⁻¹ form)", "Slotine–Li"]
+    for path in (tmp_path / "hist.png", tmp_path / "box.png"):
+        image = matplotlib.image.imread(path)
+        assert image.shape[:2] == (round(4.5 * style.DPI), round(8.0 * style.DPI))
+    assert not [w for w in recwarn if issubclass(w.category, style.LayoutWarning)]

@@ -14,7 +14,8 @@ distributed = pytest.importorskip("distributed")
 import casadi_manip as cm
 from casadi_manip.studies import montecarlo
 from casadi_manip.studies.firing import RecoilDistribution
-from casadi_manip.studies.montecarlo import DaskExecutor, InProcess, MonteCarlo, summarize
+from casadi_manip.studies.montecarlo import DaskExecutor, InProcess, MonteCarlo, library, summarize
+from casadi_manip.studies.montecarlo.report import _P95_KEYS
 
 #: Two rounds in the first 0.1 s, so that a run of 0.15 s sees both.
 EARLY = RecoilDistribution(n_shots=2, first_shot=(0.02, 0.04), interval=(0.03, 0.05), duration=(0.002, 0.005))
@@ -63,7 +64,7 @@ def test_same_seed_same_summary_in_process_and_on_the_cluster(study, client, wor
     assert all(other["controllers"][n]["ee_error_mm_mean"] != here["controllers"][n]["ee_error_mm_mean"]
                for n in study.controllers)
     # The tasks ran in the workers, which compiled the shipped rollouts into their own cache.
-    loaded = client.run(lambda: list(montecarlo._LOADED))
+    loaded = client.run(lambda: list(library._LOADED))
     token = study._library[0]
     assert any(token in tokens for tokens in loaded.values())
     assert list(worker_cache.glob("cm_montecarlo_*.so"))
@@ -81,7 +82,7 @@ def test_streamed_percentiles_are_within_their_bounds(study, client):
     assert pc["relative_error"] <= 5.001e-4 and pc["absolute_error"] == 5e-7
     for name, stats in s["controllers"].items():
         runs = raw["controllers"][name]
-        for key, metric in montecarlo._P95_KEYS.items():
+        for key, metric in _P95_KEYS.items():
             np.testing.assert_array_equal(runs[metric], here["controllers"][name][metric])
             exact = np.percentile(runs[metric], 95)
             bound = pc["bounds"][name][key]

@@ -18,11 +18,11 @@ import casadi_manip as cm
 from casadi_manip.analysis.controllability import controllability_matrix
 from casadi_manip.analysis.gramian import controllability_gramian, describe_direction, gramian_report
 from casadi_manip.analysis.lyapunov import adaptive_lyapunov
-from casadi_manip.analysis.operating_point import fit_operating_point
 from casadi_manip.codegen import CompiledRobot
 from casadi_manip.model.dynamics import RCOND_MIN
-from casadi_manip.model.paper import EULER_COS_MIN, EULER_COS_WARN
 from casadi_manip.model.parameters import MAX_PARAMETER
+from casadi_manip.paper.operating_point import fit_operating_point
+from casadi_manip.paper.robot import EULER_COS_MIN, EULER_COS_WARN
 
 Q = np.array([0.0, 0.1, 0.2, 0.3])
 #: The configuration where link 2 points straight up: with no link inertia the rail and the

@@ -22,7 +22,8 @@ import pytest
 import casadi_manip as cm
 from casadi_manip.cli.optimize import DEFAULT_GOAL, DEFAULT_START, add_parser
 from casadi_manip.optimal import NMPC, point_to_point, simulate_nmpc
-from casadi_manip.simulate.signals import eq59_reference, reference
+from casadi_manip.paper import eq59_reference
+from casadi_manip.simulate.signals import reference
 
 START, GOAL = np.array(DEFAULT_START), np.array(DEFAULT_GOAL)
 GOAL_TOL_Q = 2e-3  # [rad] the replayed move ends this close to the goal ...

@@ -86,7 +86,7 @@ def test_the_fit_is_quiet_by_default_and_counts_every_start(capfd):
     cm.fit_operating_point(robot, n_starts=2)
     assert capfd.readouterr().err == ""
     with progress(None, enabled=True) as bar:
-        results = cm.search_readings(cm.analysis.reading_family()[:3], n_starts=2, progress=bar)
+        results = cm.search_readings(cm.paper.reading_family()[:3], n_starts=2, progress=bar)
     assert len(results) == 3 and bar.n == 6
     with pytest.raises(ValueError, match="progress must be True, False or a progress bar"):
         cm.fit_operating_point(robot, n_starts=1, progress="on")

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from casadi_manip.cli import main
+from casadi_manip.paper import EQ61_REPAIRS, eq60_reference
 from casadi_manip.report import NOT_ASSESSED, NOT_REPRODUCED, QUALITATIVE, REPRODUCED
-from casadi_manip.simulate.signals import EQ61_REPAIRS, eq60_reference
 from casadi_manip.studies.reproduce import GAMMA_SCALES, LAMBDA_SCALES
 from casadi_manip.studies.scenarios import CLAIMS, EQ61_ALTERNATIVE, EQ61_DEFAULT
 

@@ -7,8 +7,8 @@ import pytest
 import casadi_manip as cm
 from benchmarks.sampled import max_joint_error, sampled_data_cvodes
 from casadi_manip.control import make_controller
+from casadi_manip.paper import Q0_EQ62, eq60_reference, pulse_eq64
 from casadi_manip.simulate.closed_loop import EDGE, ClosedLoop
-from casadi_manip.simulate.signals import Q0_EQ62, eq60_reference, pulse_eq64
 
 
 @pytest.fixture(scope="module")

@@ -25,7 +25,8 @@ from casadi_manip.codegen.bundle import allocation_counter_c
 from casadi_manip.codegen.compiler import find_compiler
 from casadi_manip.optimal import NMPC, RTI, rk4_interval, simulate_nmpc, simulate_rti
 from casadi_manip.optimal.rti import interval_linearization, lqr_terminal_weight
-from casadi_manip.simulate.signals import eq59_reference, reference
+from casadi_manip.paper import eq59_reference
+from casadi_manip.simulate.signals import reference
 
 TRACKING_FACTOR = 1.02  # the RTI's RMS error is at most this times the converged SQP's (measured 0.999)
 BOUND_TOL = 1e-9  # [N m]
@@ -338,3 +339,62 @@ def test_bad_step_input_is_a_value_error(robot):
     with pytest.raises(ValueError, match="the reference has 4 joints, the robot 2"):
         arm = cm.Robot.from_dh([{"a": 0.5, "alpha": 0.0, "d": 0.0}] * 2, masses=[1.0, 1.0])
         simulate_rti(arm, eq59_reference(), t_final=0.05, horizon=2)
+
+
+# ------------------------------------------------------------------ one tracking problem (gh-18)
+def test_nmpc_and_rti_built_from_one_problem_equal_their_constructors(robot):  # gh-18
+    from casadi_manip.optimal import TrackingProblem
+
+    args = {"horizon": 3, "Q": (1e3, 1.0), "R": 0.5, "torque_limit": 8.0}
+    problem = TrackingProblem(robot, **args)
+    q = np.array([0.0, 0.1, 0.1, 0.1])
+    x, q_ref, qd_ref = cm.interleave(q, np.zeros(4)), np.tile(q + 0.02, (4, 1)), np.zeros((4, 4))
+    for cls in (NMPC, RTI):
+        shared, own = cls.from_problem(problem), cls(robot, **args)
+        assert shared.problem is problem
+        assert np.array_equal(shared.Q, own.Q) and np.array_equal(shared.torque_limit, own.torque_limit)
+        assert np.allclose(shared.step(x, q_ref, qd_ref), own.step(x, q_ref, qd_ref), rtol=0, atol=1e-12)
+
+
+def test_a_tracking_problem_is_checked_once_and_frozen(robot):  # gh-18
+    import dataclasses
+
+    from casadi_manip.optimal import TrackingProblem
+
+    problem = TrackingProblem(robot, horizon=2, Q=(1.0, 2.0))
+    assert problem.Q.shape == (8, 8) and np.allclose(np.diag(problem.Q), [1.0, 2.0] * 4)
+    assert problem.Q_terminal is problem.Q and problem.torque_limit.tolist() == [10.0] * 4
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        problem.horizon = 5
+    with pytest.raises(ValueError, match="^horizon"):
+        TrackingProblem(robot, horizon=0)
+    with pytest.raises(ValueError, match="^Q_terminal must be a weight or 'lqr'"):
+        TrackingProblem(robot, Q_terminal="infinite")
+    # what one controller cannot take is refused before anything is built
+    with pytest.raises(ValueError, match="^substeps=2: the RTI linearises one RK4 step"):
+        RTI.from_problem(TrackingProblem(robot, horizon=2, substeps=2))
+    with pytest.raises(ValueError, match="^Q_terminal='lqr'.*the NMPC takes a weight"):
+        NMPC.from_problem(TrackingProblem(robot, horizon=2, Q_terminal="lqr"))
+    with pytest.raises(ValueError, match="^problem must be"):
+        NMPC.from_problem("horizon=2")
+
+
+def test_the_rail_bounds_come_from_the_robots_description(robot):  # gh-18
+    from casadi_manip.optimal import RAIL_BOUNDS, REVOLUTE_BOUNDS, default_joint_bounds
+    from casadi_manip.optimal.limits import PRISMATIC_BOUNDS
+
+    for model in ("paper", "eq39", "consistent"):
+        assert default_joint_bounds(cm.MobileManipulator(model)).tolist() == \
+            [list(RAIL_BOUNDS)] + [list(REVOLUTE_BOUNDS)] * 3
+    # the same robot as a Robot with joint data: the rail is a prismatic joint without limits
+    assert default_joint_bounds(robot.robot).tolist() == [list(PRISMATIC_BOUNDS)] + [list(REVOLUTE_BOUNDS)] * 3
+
+
+def test_casadi_reason_has_one_home():  # gh-18
+    from casadi_manip._casadi_errors import casadi_reason
+    from casadi_manip.optimal import solver_options
+    from casadi_manip.simulate import closed_loop
+
+    assert closed_loop.casadi_reason is casadi_reason and solver_options.casadi_reason is casadi_reason
+    assert casadi_reason('.../casadi/core/x.cpp:12: Error in Function\nnlpsol: unknown option "foo"') == \
+        'nlpsol: unknown option "foo"'

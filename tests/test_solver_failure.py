@@ -27,10 +27,11 @@ from casadi_manip.optimal import (
     simulate_nmpc,
     simulate_rti,
 )
-from casadi_manip.simulate.signals import eq59_reference
+from casadi_manip.paper import eq59_reference
 
 nmpc_module = sys.modules["casadi_manip.optimal.nmpc"]
 rti_module = sys.modules["casadi_manip.optimal.rti"]
+integrators_module = sys.modules["casadi_manip.optimal.integrators"]
 ptp_module = sys.modules["casadi_manip.optimal.point_to_point"]
 budget = sys.modules["casadi_manip._budget"]
 
@@ -359,8 +360,8 @@ def test_the_nmpc_size_estimate_bounds_the_built_size(robot, substeps):  # gh-17
 def test_the_rti_size_estimate_bounds_the_built_linearisation(model):  # gh-17
     robot = cm.MobileManipulator("consistent") if model == "paper robot" else \
         cm.Robot.from_dh([{"a": 0.3, "alpha": 0.5, "d": 0.1}] * 5, masses=[1.0] * 5)  # new: not cached yet
-    estimate = rti_module._linearization_size(robot)
-    built = rti_module.interval_linearization(robot).n_instructions()
+    estimate = integrators_module.linearization_size(robot)
+    built = integrators_module.interval_linearization(robot).n_instructions()
     # measured: 1.43 times on the paper's robot, 1.05 on chains of 7 and 20 joints
     assert built <= estimate <= 1.5 * built
-    assert rti_module._linearization_size(robot) == 0.0  # cached: nothing more to build
+    assert integrators_module.linearization_size(robot) == 0.0  # cached: nothing more to build

@@ -199,8 +199,8 @@ def test_baseline_forward_dynamics(baselines, which, request, rng):
 
 
 def test_baseline_signals(baselines):
-    ref = cm.simulate.signals.eq60_reference("offset")
-    wrench = cm.simulate.signals.pulse_eq64()
+    ref = cm.paper.eq60_reference("offset")
+    wrench = cm.paper.pulse_eq64()
     for t in np.linspace(0, 1, 201):
         for actual, expected in zip(baselines.eq60_offset_reference(t), ref(t)):
             np.testing.assert_allclose(actual, expected, rtol=0, atol=1e-12)
@@ -209,8 +209,8 @@ def test_baseline_signals(baselines):
 
 def test_scipy_adaptive_simulation_matches_simulate(baselines, consistent):
     from casadi_manip.control import make_controller
+    from casadi_manip.paper import Q0_EQ62, eq60_reference, pulse_eq64
     from casadi_manip.simulate import simulate
-    from casadi_manip.simulate.signals import Q0_EQ62, eq60_reference, pulse_eq64
 
     assert baselines.scipy_numpy_rhs_available()
     model, data = baselines.pinocchio_model(consistent)

@@ -87,7 +87,8 @@ def _run_line(f, calls: int) -> str:
 @pytest.mark.parametrize(("model", "avoid_stack"), [("consistent", True), ("arm3", False)])
 def test_generated_code_is_memory_clean_under_valgrind(tmp_path, model, avoid_stack):
     robot = cm.MobileManipulator(model) if model != "arm3" else _arm3()
-    _, loop = bundle_closed_loop(robot, "adaptive")
+    scenario = {"reference": cm.paper.eq60_reference(), "wrench": cm.paper.pulse_eq64()} if model != "arm3" else {}
+    _, loop = bundle_closed_loop(robot, "adaptive", **scenario)
     kinematics = "tool_jacobian" if "tool_jacobian" in robot.functions.available() else "tool_transform"
     calls = {"forward_dynamics": 40000, "inverse_dynamics": 20000, kinematics: 20000, "adaptive": 15000,
              "closed_loop_step": 5000}

@@ -255,8 +255,8 @@ def _controllers(snap: Snapshot, name: str, robot, state) -> dict:
 
 def _simulations(snap: Snapshot, robot, controllers: dict) -> None:
     """A short fixed-step simulate per controller, one with cvodes."""
+    from casadi_manip.paper import eq60_reference, pulse_eq64
     from casadi_manip.simulate import simulate
-    from casadi_manip.simulate.signals import eq60_reference, pulse_eq64
 
     ref, wrench = eq60_reference(), pulse_eq64(t_on=0.01, t_off=0.03)
     for law, ctrl in controllers.items():

@@ -1,5 +1,5 @@
-"""Analysis of the model: linearization, controllability, the Eq. 39 operating-point fit,
-inertial-parameter identification and exciting trajectories."""
+"""Analysis of the model: linearization, controllability, inertial-parameter identification
+and exciting trajectories (the paper's Eq. 39 operating-point fit is in :mod:`casadi_manip.paper`)."""
 
 from .controllability import ControllabilityReport, controllability, controllability_matrix
 from .excitation import ExcitingTrajectory, FourierTrajectory, exciting_trajectory
@@ -15,25 +15,14 @@ from .identification import (
                               physically_consistent,
 )
 from .linearization import linearize, state_space
-from .operating_point import (
-                              PRINTED_A,
-                              PRINTED_B,
-                              OperatingPointFit,
-                              fit_operating_point,
-                              reading_family,
-                              search_readings,
-)
 
 __all__ = [
-                              "PRINTED_A",
-                              "PRINTED_B",
                               "BaseParameters",
                               "ControllabilityReport",
                               "Estimate",
                               "ExcitingTrajectory",
                               "FourierTrajectory",
                               "Identification",
-                              "OperatingPointFit",
                               "PhysicalEstimate",
                               "SavitzkyGolay",
                               "base_parameters",
@@ -41,11 +30,8 @@ __all__ = [
                               "controllability_matrix",
                               "estimate",
                               "exciting_trajectory",
-                              "fit_operating_point",
                               "identify",
                               "linearize",
                               "physically_consistent",
-                              "reading_family",
-                              "search_readings",
                               "state_space",
 ]

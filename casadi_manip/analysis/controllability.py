@@ -8,7 +8,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._checks import NumericalError, _real_array, as_array, as_float, check_finite
+from .._checks import NumericalError, as_array, as_float, as_real_array, check_finite
 
 __all__ = ["ControllabilityReport", "as_system", "controllability", "controllability_matrix"]
 
@@ -16,12 +16,12 @@ __all__ = ["ControllabilityReport", "as_system", "controllability", "controllabi
 def as_system(A: ArrayLike, B: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """``(A, B)`` as finite float arrays of shapes ``(n, n)`` and ``(n, m)``, ``n, m >= 1``,
     else ``ValueError`` naming ``A`` or ``B``."""
-    A = _real_array(A, "A", "a real square matrix")
+    A = as_real_array(A, "A", "a real square matrix")
     if A.ndim != 2 or A.shape[0] != A.shape[1] or A.shape[0] == 0:
         raise ValueError(f"A must be a non-empty square matrix, got shape {A.shape}")
     n = A.shape[0]
     A = as_array(A, (n, n), "A")
-    B = _real_array(B, "B", f"a real ({n}, m) matrix")
+    B = as_real_array(B, "B", f"a real ({n}, m) matrix")
     if B.ndim != 2 or B.shape[0] != n or B.shape[1] == 0:
         raise ValueError(f"B must have shape ({n}, m) with m >= 1, got shape {B.shape}")
     return A, as_array(B, B.shape, "B")

@@ -35,9 +35,11 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._budget import check_memory
-from .._checks import _real_array, as_array, as_float, as_int, as_positive
+from .._checks import as_array, as_float, as_instance, as_int, as_positive, as_real_array
 from .._progress import bar_for, ipopt_iterations, is_enabled
-from .identification import BaseParameters, _base_for, _check_robot, stacked_regressor
+from ..model.robot import Robot
+from .identification.base import BaseParameters, base_for
+from .identification.regressor import stacked_regressor
 
 __all__ = [
     "DEFAULT_POSITION_RANGE",
@@ -81,8 +83,8 @@ class FourierTrajectory:
 
     def __post_init__(self) -> None:
         period = as_positive(self.period, "period")
-        q0 = _real_array(self.q0, "q0", "a vector of joint positions").ravel()
-        a, b = (_real_array(v, name, "a real array (n_joints, n_harmonics)").copy() for v, name in
+        q0 = as_real_array(self.q0, "q0", "a vector of joint positions").ravel()
+        a, b = (as_real_array(v, name, "a real array (n_joints, n_harmonics)").copy() for v, name in
                 ((self.a, "a"), (self.b, "b")))
         if a.ndim != 2 or a.shape != b.shape or a.shape[0] != q0.size or a.shape[1] < 1:
             raise ValueError(f"a and b must have shape (n_joints, n_harmonics) = ({q0.size}, K >= 1), got "
@@ -121,7 +123,7 @@ class FourierTrajectory:
         t : array_like, shape (N,)
             Times [s].
         """
-        t = np.atleast_1d(_real_array(t, "t", "a vector of times"))
+        t = np.atleast_1d(as_real_array(t, "t", "a vector of times"))
         if t.ndim != 1 or not np.all(np.isfinite(t)):
             raise ValueError(f"t must be a finite vector of times, got shape {t.shape}")
         check_memory(8.0 * 6 * t.size * max(self.n_harmonics, self.q0.size), f"t ({t.size} times)")
@@ -203,7 +205,7 @@ class ExcitingTrajectory:
 
 def _per_joint(value, n: int, name: str, finite: bool) -> np.ndarray:
     """A positive limit per joint from a number or ``n`` numbers (``inf`` taken unless ``finite``)."""
-    arr = _real_array(value, name, f"a number or {n} numbers (one per joint)")
+    arr = as_real_array(value, name, f"a number or {n} numbers (one per joint)")
     if arr.ndim == 0:
         arr = np.full(n, float(arr))
     if arr.shape != (n,):
@@ -215,7 +217,7 @@ def _per_joint(value, n: int, name: str, finite: bool) -> np.ndarray:
     return arr
 
 
-def _limits(robot, position_limits, velocity_limits, torque_limits, scale: float) -> dict:
+def _limits(robot: Robot, position_limits, velocity_limits, torque_limits, scale: float) -> dict:
     n = robot.n_dof
     kinds = [j.kind for j in robot.joints]
     home = np.asarray(robot.q_home, dtype=float)
@@ -268,12 +270,12 @@ def _check_problem_memory(n: int, K: int, N: int, n_samples, r: int) -> None:
     check_memory(nbytes, f"harmonics={K}, n_samples={N}{given}", hint="use fewer harmonics or samples per period")
 
 
-def _condition(robot, base: BaseParameters, traj: FourierTrajectory, times: np.ndarray) -> float:
+def _condition(robot: Robot, base: BaseParameters, traj: FourierTrajectory, times: np.ndarray) -> float:
     W = base.regressor(stacked_regressor(robot, *traj.evaluate(times)))
     return float(np.linalg.cond(W))
 
 
-def exciting_trajectory(robot, *, harmonics: int = 5, period: float = 10.0, n_samples: int | None = None,
+def exciting_trajectory(robot: Robot, *, harmonics: int = 5, period: float = 10.0, n_samples: int | None = None,
                         base: BaseParameters | None = None, position_limits: ArrayLike | None = None,
                         velocity_limits: ArrayLike | None = None, torque_limits: ArrayLike | None = None,
                         limit_scale: float = 0.95, seed: int = 0, max_iter: int = 200,
@@ -340,7 +342,7 @@ def exciting_trajectory(robot, *, harmonics: int = 5, period: float = 10.0, n_sa
         when no trajectory within the limits is found (e.g. torque limits below what gravity
         needs).
     """
-    _check_robot(robot)
+    as_instance(robot, Robot, "robot")
     K = as_int(harmonics, "harmonics", 1)
     period = as_positive(period, "period")
     limit_scale = as_float(limit_scale, "limit_scale", low=0.0, high=1.0, low_open=True)
@@ -360,7 +362,7 @@ def exciting_trajectory(robot, *, harmonics: int = 5, period: float = 10.0, n_sa
 
     if base is None:  # before the base is computed: with the bound n_params of its rank
         _check_problem_memory(n, K, samples_per_period(robot.n_params), n_samples, robot.n_params)
-    base = _base_for(robot, base)
+    base = base_for(robot, base)
     r = base.rank
     N = samples_per_period(r)
     if N * n < r:

@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.linalg import expm
 
-from .._checks import NumericalError, _real_array, as_array, as_float, as_positive, check_finite
+from .._checks import NumericalError, as_array, as_float, as_positive, as_real_array, check_finite
 from ..model.tree import as_items
 from .controllability import as_system
 
@@ -152,7 +152,7 @@ def scale_system(A: ArrayLike, B: ArrayLike, state_scale: ArrayLike,
 def describe_direction(v: ArrayLike, names, share: float = 0.8) -> str:
     """The states that make up most of the unit vector ``v``, by name, largest first:
     ``"mostly th3d (0.93) and th2d (0.31)"``, until their squares sum to ``share``."""
-    v = _real_array(v, "v", "a real vector")
+    v = as_real_array(v, "v", "a real vector")
     v = as_array(v, (v.size,), "v")
     names = as_items(names, "names")
     if len(names) != v.size or v.size == 0:

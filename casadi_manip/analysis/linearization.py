@@ -5,15 +5,16 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._checks import as_vector, as_wrench
-from ..model.dynamics import DynamicsModel, as_model
+from ..model.dynamics import Model, as_model
 
 __all__ = ["linearize", "state_space"]
 
 
-def linearize(robot: DynamicsModel, x0: ArrayLike, u0: ArrayLike, wrench: ArrayLike | None = None,
+def linearize(robot: Model, x0: ArrayLike, u0: ArrayLike, wrench: ArrayLike | None = None,
               p: ArrayLike | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``A = df/dx`` and ``B = df/du`` at ``(x0, u0)`` (Eq. 38-39).
+
+    The model's :meth:`~casadi_manip.model.dynamics.DynamicsModel.linearize`.
 
     Parameters
     ----------
@@ -50,15 +51,10 @@ def linearize(robot: DynamicsModel, x0: ArrayLike, u0: ArrayLike, wrench: ArrayL
     >>> print(np.round(A[1, [2, 4, 6]], 4))
     [ 1.1875 -4.0049  0.8202]
     """
-    robot = as_model(robot)
-    x0 = as_vector(x0, robot.n_state, "x0")
-    u0 = as_vector(u0, robot.n_dof, "u0")
-    A, B = robot._eval_solving("linearization", x0, u0, as_wrench(wrench), robot._params(p),
-                               inputs=("x0", "u0", "wrench", "p"))
-    return A, B
+    return as_model(robot).linearize(x0, u0, wrench, p)
 
 
-def state_space(robot: DynamicsModel, x0: ArrayLike, u0: ArrayLike, wrench: ArrayLike | None = None,
+def state_space(robot: Model, x0: ArrayLike, u0: ArrayLike, wrench: ArrayLike | None = None,
                 p: ArrayLike | None = None) -> control.StateSpace:  # noqa: F821
     """The linearization as a python-control ``StateSpace`` with ``C = I``, ``D = 0``.
 

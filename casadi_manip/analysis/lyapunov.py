@@ -19,12 +19,12 @@ from .._checks import as_array
 from ..model.dynamics import as_model
 
 if TYPE_CHECKING:
-    from ..model.paper import MobileManipulator
+    from ..model.dynamics import Model
 
 __all__ = ["adaptive_lyapunov", "evaluate_lyapunov"]
 
 
-def adaptive_lyapunov(robot: MobileManipulator, Lam: ArrayLike, Gam: ArrayLike) -> ca.Function:
+def adaptive_lyapunov(robot: Model, Lam: ArrayLike, Gam: ArrayLike) -> ca.Function:
     """``(q, qd, qdd, q_ref, qd_ref, qdd_ref, F_hat, F_hat_dot, F) -> (V, Vdot, Vdot_paper, Vdot_derived)``.
 
     ``Vdot`` is the exact time derivative for a wrench that is constant at that
@@ -54,7 +54,7 @@ def adaptive_lyapunov(robot: MobileManipulator, Lam: ArrayLike, Gam: ArrayLike) 
                        ["V", "Vdot", "Vdot_paper", "Vdot_derived"])
 
 
-def evaluate_lyapunov(robot: MobileManipulator, controller, result) -> dict[str, np.ndarray]:
+def evaluate_lyapunov(robot: Model, controller, result) -> dict[str, np.ndarray]:
     """V and its derivatives along an adaptive run (arrays of shape ``(N,)``)."""
     fn = adaptive_lyapunov(robot, controller.gains["Lambda"], controller.gains["Gamma"])
     N = result.t.size

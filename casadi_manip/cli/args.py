@@ -220,7 +220,7 @@ def check_out(args, *inputs, option: str = "--out") -> Path:
 def robot_parent() -> argparse.ArgumentParser:
     """The options that choose the robot, shared by every command that takes one."""
     from ..model.robot import MAX_JOINTS
-    from ..model.variants import variant_names
+    from ..paper.variants import variant_names
 
     parent = Parser(add_help=False)
     group = parent.add_argument_group("robot")
@@ -244,10 +244,9 @@ def load_robot(args):
     """The robot the options name: ``Robot.from_urdf`` for ``--robot``, else the paper's
     ``MobileManipulator`` of ``--model``; ``--params`` applied.  A ``ValueError`` of a
     reader is given the option it comes from (``--robot: URDF file ... does not exist``)."""
-    from ..model.paper import MobileManipulator
-    from ..model.parameters import Parameters
     from ..model.robot import MAX_JOINTS, Robot
-    from ..model.variants import resolve_variant
+    from ..paper import MobileManipulator, Parameters
+    from ..paper.variants import resolve_variant
 
     robot_file, params = getattr(args, "robot", None), getattr(args, "params", None)
     if robot_file is not None:

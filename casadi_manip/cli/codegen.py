@@ -25,10 +25,13 @@ def add_parser(sub) -> None:
 def run(args) -> int:
     from ..codegen.bundle import write_bundle
     from ..codegen.encode import printable, shell_word
+    from ..paper import bundle_scenario, is_paper_robot
 
     check_out(args)
     robot = load_robot(args)
-    bundle = write_bundle(args.out, robot, args.controller, dt=args.dt)
+    # The paper's robot runs Section 4's last scenario; any other robot the bundle's default.
+    scenario = bundle_scenario(args.controller) if is_paper_robot(robot) else {}
+    bundle = write_bundle(args.out, robot, args.controller, dt=args.dt, **scenario)
     folder = bundle.folder
     print(f"wrote {printable(folder)}/: casadi_manip_bundle.c/.h, example.c, check_noalloc.c, timing.c, "
           "control_loop.c, Makefile, CMakeLists.txt, README.md, work_sizes.json")

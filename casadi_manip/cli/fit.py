@@ -24,7 +24,7 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    from ..analysis import search_readings
+    from ..paper import search_readings
 
     results = search_readings(n_starts=args.starts, progress=True)
     if args.json:

@@ -120,7 +120,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 def default_move(robot) -> tuple[np.ndarray, np.ndarray]:
     """``(start, goal)`` of the default move (see the module docstring)."""
-    from ..model.paper import MobileManipulator
+    from ..paper import MobileManipulator
 
     if isinstance(robot, MobileManipulator):
         return np.array(DEFAULT_START, dtype=float), np.array(DEFAULT_GOAL, dtype=float)

@@ -8,8 +8,8 @@ __all__ = ["add_parser", "run"]
 
 
 def add_parser(sub) -> None:
-    from ..model.variants import variant_names
-    from ..simulate.signals import EQ61_REPAIRS
+    from ..paper import EQ61_REPAIRS
+    from ..paper.variants import variant_names
     from ..studies.scenarios import EQ61_DEFAULT
 
     r = sub.add_parser("reproduce", help="run every simulation of Section 4; figures, metrics.json, report.md")

@@ -5,7 +5,9 @@ at a fixed step and prints a CSV, and ``make check`` builds and runs
 ``./check_noalloc``, which counts heap allocations during 1000 control steps and fails
 if there is one.  Nothing in it needs Python.  Every size comes from the robot: any
 :class:`~casadi_manip.model.robot.Robot` or
-:class:`~casadi_manip.model.paper.MobileManipulator` works.  The C around the
+:class:`~casadi_manip.paper.MobileManipulator` works.  The scenario the example runs
+(a reference, a wrench, the controller's wrench guess) is given by the caller, as data; by
+default :func:`~casadi_manip.simulate.signals.home_reference` and no wrench.  The C around the
 generated code lives in ``templates/`` and is filled with :class:`string.Template`.
 
 The controller and the closed-loop functions take the inertial parameters as inputs
@@ -41,16 +43,15 @@ from .._output import check_output_folder, output_folder
 from ..control import make_controller
 from ..control.base import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS
 from ..model.dynamics import RCOND_MIN
-from ..model.paper import F_HAT0_EQ66, MobileManipulator, is_paper_robot
 from ..simulate.closed_loop import ClosedLoop
-from ..simulate.signals import Signal, constant_wrench, eq60_reference, home_reference, pulse_eq64
+from ..simulate.signals import Signal, constant_wrench, home_reference
 from .compiler import STRICT_FLAGS
 from .encode import c_string_literal, csv_row, markdown_text, unique_c_identifiers
 from .generate import RETURN_CODES, generate_c, header_work_sizes, lean, rollout_memory, write_file
 from .interface import FunctionInterface, signature_table, work_table
 
 __all__ = ["C_NAME", "JOINT_MACRO_PREFIX", "THREAD_SAFETY", "Bundle", "allocation_counter_c", "bundle_closed_loop",
-           "check_fixed_step", "check_reentrant", "is_paper_robot", "joint_macros", "largest_stable_step",
+           "check_fixed_step", "check_reentrant", "joint_macros", "largest_stable_step",
            "write_bundle"]
 
 C_NAME = "casadi_manip_bundle"
@@ -109,37 +110,45 @@ def allocation_counter_c() -> str:
 
 
 def _as_robot(robot):
-    if isinstance(robot, str):
-        return MobileManipulator(robot)
     if not (hasattr(robot, "functions") and hasattr(robot, "n_dof") and hasattr(robot, "inertial_parameters")):
-        raise ValueError(f"robot must be a Robot, a MobileManipulator or a model name, got {type(robot).__name__}")
+        raise ValueError(f"robot must be a Robot or a MobileManipulator, got {type(robot).__name__}")
     return robot
 
 
-def bundle_closed_loop(robot="consistent", controller: str = "adaptive", *, reference: Signal | None = None,
+def bundle_closed_loop(robot, controller: str = "adaptive", *, reference: Signal | None = None,
                        wrench: Signal | ArrayLike | None = None,
                        controller_wrench: Signal | ArrayLike | None = None) -> tuple[object, ClosedLoop]:
     """The robot and the closed loop a bundle runs, for a controller.
 
-    Defaults: for the paper's robot, Section 4's last scenario (the reference of Eqs.
-    60-61, the wrench pulse of Eqs. 63-64; the impedance law gets the constant guess of
-    Eq. 66); for any other robot :func:`home_reference` and no wrench.  ``robot`` is a
-    model or the name of a variant of the paper's robot.
+    The scenario is the caller's: ``reference`` (default :func:`home_reference`),
+    ``wrench`` (default none) and ``controller_wrench``, what the controller's wrench input
+    receives (default none); the paper's Section 4 scenario is
+    :func:`casadi_manip.paper.bundle_scenario`.
     """
     robot = _as_robot(robot)
-    paper = is_paper_robot(robot)
     if reference is None:
-        reference = eq60_reference() if paper else home_reference(robot)
+        reference = home_reference(robot)
     if not isinstance(reference, Signal):
         raise ValueError(f"reference must be a Signal (simulate.signals), got {type(reference).__name__}")
-    if wrench is None and paper:
-        wrench = pulse_eq64()
     if wrench is not None and not isinstance(wrench, Signal):
         wrench = constant_wrench(wrench)
-    if controller_wrench is None and paper and controller == "impedance":
-        controller_wrench = F_HAT0_EQ66
     ctrl = make_controller(controller, robot)
     return robot, ClosedLoop(robot, ctrl, reference, wrench, controller_wrench)
+
+
+#: What a ``summary`` of :func:`write_bundle` may hold: it reaches a C comment and a Markdown
+#: line as it is, so plain words and ``,;:'().-`` only, starting with a letter.
+_SUMMARY = re.compile(r"[A-Za-z][A-Za-z0-9 ,;:'().-]*")
+
+
+def _check_summary(summary) -> tuple[str, str] | None:
+    if summary is None:
+        return None
+    if not (isinstance(summary, tuple) and len(summary) == 2
+            and all(isinstance(s, str) and _SUMMARY.fullmatch(s) and "*/" not in s for s in summary)):
+        raise ValueError("summary must be a (title, sentence) pair of plain text (letters, digits, spaces and "
+                         f",;:'().-, starting with a letter), got {summary!r:.80}")
+    return summary
 
 
 def _c_array(values) -> str:
@@ -359,22 +368,27 @@ def check_fixed_step(loop: ClosedLoop, q0: np.ndarray, dt: float, t_final: float
                          f"its linearization at the start is stable up to about dt = {limit:.3g} s") from None
 
 
-def write_bundle(out: str | Path, robot="consistent", controller: str = "adaptive", *, dt: float = 1e-3,
+def write_bundle(out: str | Path, robot, controller: str = "adaptive", *, dt: float = 1e-3,
                  t_final: float = 1.0, reference: Signal | None = None, wrench: Signal | ArrayLike | None = None,
-                 q0: ArrayLike | None = None, controller_wrench: Signal | ArrayLike | None = None) -> Bundle:
+                 q0: ArrayLike | None = None, controller_wrench: Signal | ArrayLike | None = None,
+                 summary: tuple[str, str] | None = None) -> Bundle:
     """Write the deployment bundle of ``robot`` and ``controller`` into ``out`` (created,
     written all or nothing) and return what it holds.
 
     Parameters
     ----------
-    robot : Robot, MobileManipulator or str
-        The model; a string names a variant of the paper's robot (``"consistent"``).
+    robot : Robot or MobileManipulator
+        The model.
     controller : str
         A name of the controller registry (``control.CONTROLLERS``).
     dt, t_final : float
         The example's fixed step and duration [s].
     reference, wrench, controller_wrench : optional
         The example's scenario, see :func:`bundle_closed_loop` for the defaults.
+    summary : (str, str), optional
+        What the example runs, as a title for a C comment and a sentence of the README
+        (plain text: letters, digits, spaces and ``,;:'().-``); default: which reference and
+        wrench (their Function names).
     q0 : array_like, optional
         The example's initial joint positions (default ``robot.q_home``), at rest.
 
@@ -392,6 +406,7 @@ def write_bundle(out: str | Path, robot="consistent", controller: str = "adaptiv
     held before is gone: :func:`casadi_manip._output.output_folder`).
     """
     check_output_folder(out, "out")
+    summary = _check_summary(summary)
     dt, t_final = as_positive(dt, "dt"), as_positive(t_final, "t_final")
     if dt > t_final:
         raise ValueError(f"dt must be in (0, t_final], got {dt}")
@@ -404,7 +419,7 @@ def write_bundle(out: str | Path, robot="consistent", controller: str = "adaptiv
     check_fixed_step(loop, q0, dt, t_final)
     out = Path(out)
     with output_folder(out) as tmp:
-        scenario = _scenario(robot, loop, reference is None, wrench is None)
+        scenario = summary if summary is not None else _scenario(robot, loop, reference is None, wrench is None)
         try:
             bundle = _write_bundle_into(tmp, robot, loop, dt, t_final, q0, scenario)
         except OSError as exc:  # a full disk: name the file of out, not of the temporary folder
@@ -423,15 +438,12 @@ def _shown_in(exc: OSError, tmp: Path, out: Path) -> OSError:
 def _scenario(robot, loop: ClosedLoop, default_reference: bool, default_wrench: bool) -> tuple[str, str]:
     """A title for a C comment and a Markdown sentence that say what the example runs
     (names encoded for each: :mod:`~.encode`)."""
-    if default_reference and default_wrench and is_paper_robot(robot):
-        return ("Section 4's last scenario", ("the closed loop of Section 4's last scenario (Eqs. 60-66: the "
-                                              "reference of Eqs. 60-61, the wrench pulse of Eqs. 63-64)"))
     reference = loop.reference.function.name()
-    if default_reference and not is_paper_robot(robot):
+    if default_reference:
         ref = "the reference `q_home + 0.1 (1 - cos(2 pi t)) / 2` of every joint (`home_reference`)"
     else:
         ref = f"the reference {markdown_text(reference)}"
-    wrench = "no wrench" if default_wrench and not is_paper_robot(robot) else \
+    wrench = "no wrench" if default_wrench else \
         f"the wrench {markdown_text(loop.wrench.function.name())}"
     return (f"The robot {c_string_literal(robot.model)} on {c_string_literal(reference)}",
             f"the closed loop on {ref}, {wrench}")

@@ -1,15 +1,7 @@
 """Control laws as named casadi Functions of one shared signature (see :mod:`.base`)."""
 
 from .base import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, Controller, spd_gain
-from .laws import (
-           F_HAT0_EQ66,
-           GAMMA_EQ65,
-           LAMBDA_EQ65,
-           adaptive,
-           feedback_linearization,
-           feedforward,
-           impedance,
-)
+from .laws import adaptive, feedback_linearization, feedforward, impedance
 from .observer import momentum_observer
 from .parameter_adaptive import PARAMETER_LAWS, combined, composite, slotine_li_parameters
 from .proven import adaptive_dinv, slotine_li
@@ -19,9 +11,6 @@ __all__ = [
            "CONTROLLERS",
            "CONTROLLER_INPUTS",
            "CONTROLLER_OUTPUTS",
-           "F_HAT0_EQ66",
-           "GAMMA_EQ65",
-           "LAMBDA_EQ65",
            "PARAMETER_LAWS",
            "Controller",
            "adaptive",

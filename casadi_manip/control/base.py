@@ -20,8 +20,8 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._checks import as_array, as_choice, as_float, as_instance, as_int, as_vector, check_finite
-from ..model.dynamics import DynamicsModel
+from .._checks import as_choice, as_float, as_instance, as_int, as_vector, check_finite, real_array
+from ..model.dynamics import DynamicsModel, Model
 
 __all__ = [
     "CONTROLLER_INPUTS",
@@ -35,7 +35,6 @@ __all__ = [
     "check_keywords",
     "default_gain",
     "law_symbols",
-    "real_array",
     "spd_gain",
 ]
 
@@ -61,7 +60,7 @@ GENERIC_GAINS = {"Lambda": 20.0, "Gamma": 0.01, "F_hat0": np.zeros(6), "K_O": 10
 GAIN_BOUNDS = (1e-12, 1e12)
 
 
-def as_robot(robot, name: str = "robot"):
+def as_robot(robot: object, name: str = "robot") -> DynamicsModel:
     """``robot`` if it is a model with dynamics Functions (a
     :class:`~casadi_manip.model.dynamics.DynamicsModel`: a ``Robot`` or a ``MobileManipulator``),
     else ``ValueError`` naming ``name``."""
@@ -81,7 +80,7 @@ def check_keywords(given: dict, function, what: str, owner: str, exclude: tuple[
                          f"{', '.join(accepted) if accepted else 'none'}")
 
 
-def default_gain(robot, name: str):
+def default_gain(robot: Model, name: str):
     """The default of gain ``name`` for ``robot``: its own ``controller_defaults`` entry, else
     :data:`GENERIC_GAINS`."""
     name = as_choice(name, "name", GENERIC_GAINS)
@@ -165,7 +164,7 @@ class LawSymbols:
         return ca.Function(name, self.inputs(), [tau, zdot, F_hat], CONTROLLER_INPUTS, CONTROLLER_OUTPUTS)
 
 
-def law_symbols(robot, n_z: int = N_STATE) -> LawSymbols:
+def law_symbols(robot: Model, n_z: int = N_STATE) -> LawSymbols:
     """Fresh SX symbols for a law of ``robot`` (its ``n_dof`` joints and ``n_params``
     inertial parameters) with ``n_z`` controller states."""
     n_dof = as_robot(robot).n_dof
@@ -173,25 +172,6 @@ def law_symbols(robot, n_z: int = N_STATE) -> LawSymbols:
     s = lambda name, n: ca.SX.sym(name, n)
     return LawSymbols(s("t", 1), s("q", n_dof), s("qd", n_dof), s("z", n_z), s("q_ref", n_dof),
                       s("qd_ref", n_dof), s("qdd_ref", n_dof), s("F", 6), s("p", robot.n_params))
-
-
-def real_array(value: ArrayLike, name: str) -> np.ndarray:
-    """``value`` as a real, finite float array of its own shape (a scalar gives a 0-d array):
-    the one conversion of a numeric argument of any shape (a gain, a weight, a signal) before its
-    shape is checked.
-
-    ``None``, a string, a bool, a ragged sequence, a complex or masked value, NaN or inf
-    raise ``ValueError`` naming ``name``.
-    """
-    if isinstance(value, ca.DM):
-        value = np.array(value)
-    try:
-        shape = np.shape(value)
-    except ValueError:  # a ragged nested sequence
-        shape = None
-    if shape is None or value is None or isinstance(value, (str, bytes, bool, np.bool_)):
-        raise ValueError(f"{name} must be numeric: a real scalar, vector or matrix, got {value!r:.60}")
-    return np.asarray(as_float(value, name)) if shape == () else as_array(value, shape, name)
 
 
 def spd_gain(value: ArrayLike, n: int, name: str, definite: bool = True) -> np.ndarray:

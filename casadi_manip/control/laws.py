@@ -7,7 +7,8 @@
   ``s = e' + Lam e``.
 
 Gains default to the robot's own (``robot.controller_defaults``), else to
-:data:`~casadi_manip.control.base.GENERIC_GAINS`.  The paper's robot brings Eqs. 65-66:
+:data:`~casadi_manip.control.base.GENERIC_GAINS`.  The paper's robot brings Eqs. 65-66
+(:mod:`casadi_manip.paper.scenario`):
 ``Lam = diag(25, 35, 40, 80)``, ``Gam = diag(0.001, 0.002, 0.001, 1, 0.005, 0.005)``,
 ``F_hat(0) = 2.25 (1, ..., 1)``.  The paper gives no gain for Eqs. 43 and 45; they use
 the same ``Lam`` (docs/conventions.md).
@@ -22,16 +23,12 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._checks import as_vector
-from ..model.paper import F_HAT0_EQ66, GAMMA_EQ65, LAMBDA_EQ65
 from .base import N_STATE, Controller, LawSymbols, as_robot, default_gain, law_symbols, spd_gain
 
 if TYPE_CHECKING:
-    from ..model.paper import MobileManipulator
+    from ..model.dynamics import Model
 
 __all__ = [
-    "F_HAT0_EQ66",
-    "GAMMA_EQ65",
-    "LAMBDA_EQ65",
     "adaptive",
     "feedback_linearization",
     "feedforward",
@@ -41,12 +38,12 @@ __all__ = [
 
 
 
-def _dynamics(robot, q, qd, p):
+def _dynamics(robot: Model, q, qd, p):
     f = robot.functions
     return f["mass_matrix"](q, p), f["coriolis_vector"](q, qd, p), f["gravity_vector"](q, p), f["wrench_jacobian"](q)
 
 
-def gains(robot, Lam=None, Gam=None, F_hat0=None):
+def gains(robot: Model, Lam=None, Gam=None, F_hat0=None):
     """``(Lambda, Gamma, F_hat0)`` validated, each defaulting to :func:`default_gain`."""
     as_robot(robot)
     Lam = spd_gain(default_gain(robot, "Lambda") if Lam is None else Lam, robot.n_dof, "Lambda")
@@ -61,7 +58,7 @@ def _errors(s: LawSymbols, Lam: np.ndarray):
     return e, ed, ed + ca.DM(Lam) @ e
 
 
-def _fl_torque(robot, s: LawSymbols, Lam: np.ndarray):
+def _fl_torque(robot: Model, s: LawSymbols, Lam: np.ndarray):
     """Eq. 43: ``D(q)(qdd_ref - 2 Lam e' - Lam^2 e) + C(q, qd) qd + G(q)``, and ``J(q)``."""
     D, Cqd, G, J = _dynamics(robot, s.q, s.qd, s.p)
     e, ed, _ = _errors(s, Lam)
@@ -69,7 +66,7 @@ def _fl_torque(robot, s: LawSymbols, Lam: np.ndarray):
     return D @ (s.qdd_ref - 2 * L @ ed - L @ L @ e) + Cqd + G, J
 
 
-def feedforward(robot: MobileManipulator) -> Controller:
+def feedforward(robot: Model) -> Controller:
     """Eq. 42: ``tau = D(q_d) qdd_d + C(q_d, qd_d) qd_d + G(q_d)`` (no feedback, no wrench).
 
     Parameters
@@ -83,7 +80,7 @@ def feedforward(robot: MobileManipulator) -> Controller:
                       robot.inertial_parameters())
 
 
-def feedback_linearization(robot: MobileManipulator, Lam: ArrayLike | None = None) -> Controller:
+def feedback_linearization(robot: Model, Lam: ArrayLike | None = None) -> Controller:
     """Eq. 43 with gain ``Lam`` (symmetric positive definite; default: the robot's, Eq. 65
     for the paper's).
 
@@ -103,7 +100,7 @@ def feedback_linearization(robot: MobileManipulator, Lam: ArrayLike | None = Non
     return Controller("feedback_linearization", fn, {"Lambda": Lam}, np.zeros(N_STATE), robot.inertial_parameters())
 
 
-def impedance(robot: MobileManipulator, Lam: ArrayLike | None = None) -> Controller:
+def impedance(robot: Model, Lam: ArrayLike | None = None) -> Controller:
     """Eq. 45: Eq. 43 plus ``J(q)^T F`` for the wrench ``F`` given at the input.
 
     Parameters
@@ -122,7 +119,7 @@ def impedance(robot: MobileManipulator, Lam: ArrayLike | None = None) -> Control
                       np.zeros(N_STATE), robot.inertial_parameters())
 
 
-def eq47_law(robot: MobileManipulator, name: str, Lam: ArrayLike | None, Gam: ArrayLike | None,
+def eq47_law(robot: Model, name: str, Lam: ArrayLike | None, Gam: ArrayLike | None,
              F_hat0: ArrayLike | None, update_direction=None) -> Controller:
     """Eq. 47, ``tau = Eq. 43 + J^T F_hat``, with ``F_hat' = -Gam^-1 J w``.
 
@@ -139,7 +136,7 @@ def eq47_law(robot: MobileManipulator, name: str, Lam: ArrayLike | None, Gam: Ar
     return Controller(name, fn, {"Lambda": Lam, "Gamma": Gam}, F_hat0, robot.inertial_parameters())
 
 
-def adaptive(robot: MobileManipulator, Lam: ArrayLike | None = None, Gam: ArrayLike | None = None,
+def adaptive(robot: Model, Lam: ArrayLike | None = None, Gam: ArrayLike | None = None,
              F_hat0: ArrayLike | None = None) -> Controller:
     """Eqs. 47 and 57: Eq. 43 plus ``J^T F_hat`` with ``F_hat' = -Gam^-1 J s``.
 

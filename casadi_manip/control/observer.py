@@ -23,14 +23,14 @@ from .base import Controller, default_gain, law_symbols, spd_gain
 from .laws import _fl_torque, gains
 
 if TYPE_CHECKING:
-    from ..model.paper import MobileManipulator
+    from ..model.dynamics import Model
 
 __all__ = ["K_O_DEFAULT", "momentum_observer"]
 
 K_O_DEFAULT = 100.0  # [1/s]: the residual follows tau_ext with a 10 ms time constant
 
 
-def momentum_observer(robot: MobileManipulator, Lam: ArrayLike | None = None, K_O: ArrayLike | None = None) -> Controller:
+def momentum_observer(robot: Model, Lam: ArrayLike | None = None, K_O: ArrayLike | None = None) -> Controller:
     """Eq. 43 with the momentum-observer estimate of ``J^T F`` fed forward.
 
     The controller state is ``z = xi`` (``n_dof`` entries).  ``z0`` is zero, which is

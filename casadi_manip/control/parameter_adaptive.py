@@ -46,13 +46,13 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._checks import as_float, as_instance, as_positive, as_vector
-from .base import Controller, LawSymbols, as_robot, law_symbols, real_array, spd_gain
+from .._checks import as_float, as_instance, as_positive, as_vector, real_array
+from .base import Controller, LawSymbols, as_robot, law_symbols, spd_gain
 from .laws import gains
 from .proven import coriolis_product, default_K
 
 if TYPE_CHECKING:
-    from ..model.paper import MobileManipulator
+    from ..model.dynamics import Model
 
 __all__ = [
     "A_REF",
@@ -85,13 +85,13 @@ _N_BODY = 10  # standard parameters per body: m, m c (3), I about the joint orig
 _MASS, _FIRST, _INERTIA = 0, (1, 2, 3), (4, 5, 6, 7, 8, 9)
 
 
-def _default(robot, name: str, value):
+def _default(robot: Model, name: str, value):
     if value is not None:
         return value
     return getattr(robot, "controller_defaults", {}).get(name, PARAMETER_GAINS[name])
 
 
-def _check_rigid(robot) -> None:
+def _check_rigid(robot: Model) -> None:
     n_p = as_robot(robot).n_params
     if n_p % _N_BODY or n_p == 0:
         raise ValueError(f"parameter adaptation needs the 10 standard inertial parameters of each body "
@@ -99,7 +99,7 @@ def _check_rigid(robot) -> None:
                          "parameters")
 
 
-def parameter_scales(robot) -> np.ndarray:
+def parameter_scales(robot: Model) -> np.ndarray:
     """``S``: the scale of each inertial parameter, by its type, from the nominal ``p``.
 
     For body ``i`` with nominal mass ``m_i`` and rotational inertia ``I_i`` about its
@@ -123,7 +123,7 @@ def parameter_scales(robot) -> np.ndarray:
     return S.ravel()
 
 
-def default_gamma_p(robot, omega_p: float | None = None) -> float:
+def default_gamma_p(robot: Model, omega_p: float | None = None) -> float:
     """``gamma_p = lambda_max(D^-1 Y S^2 Y^T) / omega_p^2`` at ``q_home``, with ``Y`` the
     regressor at rest under the joint acceleration :data:`A_REF` on every joint (gravity
     and inertia): the fastest exchange between ``s`` and ``p~`` of the Slotine-Li loop
@@ -137,7 +137,7 @@ def default_gamma_p(robot, omega_p: float | None = None) -> float:
     return float(np.linalg.norm(M, 2) ** 2 / omega_p**2)
 
 
-def parameter_gain(robot, Gam_p: ArrayLike | None = None, gamma_p: float | None = None,
+def parameter_gain(robot: Model, Gam_p: ArrayLike | None = None, gamma_p: float | None = None,
                    omega_p: float | None = None) -> np.ndarray:
     """``Gamma_p`` (``n_params x n_params``, symmetric positive definite): the given one
     (a scalar, ``n_params`` diagonal entries or a matrix, in the parameters' own units),
@@ -215,7 +215,7 @@ class ParameterSet:
         return out
 
 
-def slotine_li_regressor(robot, q: ca.SX, qd: ca.SX, qd_r: ca.SX, qdd_r: ca.SX) -> tuple[ca.SX, ca.SX]:
+def slotine_li_regressor(robot: Model, q: ca.SX, qd: ca.SX, qd_r: ca.SX, qdd_r: ca.SX) -> tuple[ca.SX, ca.SX]:
     """``(Y, tau_a)`` with ``Y p + tau_a = D(q, p) qdd_r + C(q, qd, p) qd_r + G(q, p)`` for
     every ``p`` (C the Christoffel matrix): ``Y`` is the Jacobian in ``p`` of the
     right-hand side (automatic differentiation), ``tau_a`` the right-hand side at ``p = 0``,
@@ -229,7 +229,7 @@ def slotine_li_regressor(robot, q: ca.SX, qd: ca.SX, qd_r: ca.SX, qdd_r: ca.SX) 
     return Y, ca.substitute(rhs, p, ca.DM.zeros(robot.n_params))
 
 
-def momentum_regressors(robot, q: ca.SX, qd: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
+def momentum_regressors(robot: Model, q: ca.SX, qd: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
     """``(Y_M, m_a, Y_h, h_a)`` with ``D(q, p) qd = Y_M p + m_a`` (the momentum) and
     ``-C(q, qd, p)^T qd + G(q, p) = Y_h p + h_a``, so that ``D qdd + C qd + G =
     d/dt(Y_M p + m_a) + Y_h p + h_a`` (``D' = C + C^T``): the dynamics without ``qdd``."""
@@ -259,7 +259,7 @@ class _Common:
         return g
 
 
-def _common(robot, Lam, K, Gam_p, gamma_p, omega_p, radius, layer, projection) -> _Common:
+def _common(robot: Model, Lam, K, Gam_p, gamma_p, omega_p, radius, layer, projection) -> _Common:
     _check_rigid(robot)
     Lam, _, _ = gains(robot, Lam)
     K = default_K(robot, Lam) if K is None else spd_gain(K, robot.n_dof, "K")
@@ -298,7 +298,7 @@ def _rate(c: _Common, p_hat, centre, w) -> ca.SX:
     return u if c.pset is None else c.pset.project(p_hat, centre, u, Gam_inv)
 
 
-def slotine_li_parameters(robot: MobileManipulator, Lam: ArrayLike | None = None, K: ArrayLike | None = None,
+def slotine_li_parameters(robot: Model, Lam: ArrayLike | None = None, K: ArrayLike | None = None,
                           Gam_p: ArrayLike | None = None, *, gamma_p: float | None = None,
                           omega_p: float | None = None, radius: float | None = None,
                           layer: float | None = None, projection: bool = True) -> Controller:
@@ -346,7 +346,7 @@ def slotine_li_parameters(robot: MobileManipulator, Lam: ArrayLike | None = None
                       robot.inertial_parameters())
 
 
-def composite(robot: MobileManipulator, Lam: ArrayLike | None = None, K: ArrayLike | None = None,
+def composite(robot: Model, Lam: ArrayLike | None = None, K: ArrayLike | None = None,
               Gam_p: ArrayLike | None = None, *, gamma_p: float | None = None, omega_p: float | None = None,
               lambda_f: float | None = None, R: ArrayLike | None = None, kappa: float | None = None,
               nu: float | None = None, radius: float | None = None, layer: float | None = None,
@@ -430,7 +430,7 @@ def composite(robot: MobileManipulator, Lam: ArrayLike | None = None, K: ArrayLi
                       np.concatenate([p0, np.zeros(n * n_p + n)]), p0)
 
 
-def composite_z0(robot, ctrl: Controller, q0: ArrayLike, qd0: ArrayLike,
+def composite_z0(robot: Model, ctrl: Controller, q0: ArrayLike, qd0: ArrayLike,
                  p_hat0: ArrayLike | None = None) -> np.ndarray:
     """The composite law's initial state for a start at ``(q0, qd0)``: ``Phi(0) =
     lambda_f Y_M(q0, qd0)``, ``T(0) = lambda_f m_a(q0, qd0)``, which make ``W(0) = 0``
@@ -448,7 +448,7 @@ def composite_z0(robot, ctrl: Controller, q0: ArrayLike, qd0: ArrayLike,
     return np.concatenate([p_hat0, (lam_f * Y_M0).ravel(order="F"), lam_f * m_a0.ravel()])
 
 
-def combined(robot: MobileManipulator, Lam: ArrayLike | None = None, K: ArrayLike | None = None,
+def combined(robot: Model, Lam: ArrayLike | None = None, K: ArrayLike | None = None,
              Gam_p: ArrayLike | None = None, Gam: ArrayLike | None = None, F_hat0: ArrayLike | None = None, *,
              gamma_p: float | None = None, omega_p: float | None = None, radius: float | None = None,
              layer: float | None = None, projection: bool = True) -> Controller:

@@ -21,12 +21,12 @@ from .base import Controller, as_robot, law_symbols, spd_gain
 from .laws import _errors, eq47_law, gains
 
 if TYPE_CHECKING:
-    from ..model.paper import MobileManipulator
+    from ..model.dynamics import Model
 
 __all__ = ["adaptive_dinv", "coriolis_product", "default_K", "slotine_li"]
 
 
-def coriolis_product(robot: MobileManipulator, q: ca.SX, a: ca.SX, b: ca.SX, p: ca.SX) -> ca.SX:
+def coriolis_product(robot: Model, q: ca.SX, a: ca.SX, b: ca.SX, p: ca.SX) -> ca.SX:
     """``C(q, a) b`` for the Christoffel matrix without forming it.
 
     The Christoffel symbols are symmetric in their velocity indices, so ``C(q, a) b =
@@ -38,7 +38,7 @@ def coriolis_product(robot: MobileManipulator, q: ca.SX, a: ca.SX, b: ca.SX, p: 
     return 0.25 * (h(q, a + b, p) - h(q, a - b, p))
 
 
-def adaptive_dinv(robot: MobileManipulator, Lam: ArrayLike | None = None, Gam: ArrayLike | None = None,
+def adaptive_dinv(robot: Model, Lam: ArrayLike | None = None, Gam: ArrayLike | None = None,
                   F_hat0: ArrayLike | None = None) -> Controller:
     """Eq. 47 with ``F_hat' = -Gam^-1 J(q) D(q)^-1 s``, ``s = e' + Lam e``.
 
@@ -64,14 +64,14 @@ def adaptive_dinv(robot: MobileManipulator, Lam: ArrayLike | None = None, Gam: A
                     lambda robot, s, sliding: spd_solve(robot.functions["mass_matrix"](s.q, s.p), sliding))
 
 
-def default_K(robot: MobileManipulator, Lam: ArrayLike | None = None) -> np.ndarray:
+def default_K(robot: Model, Lam: ArrayLike | None = None) -> np.ndarray:
     """``K = Lam diag(D(q_home))`` at the robot's home configuration (Eq. 62 for the
     paper's), so that ``s`` decays at about the rates ``Lam`` of the other laws."""
     Lam, _, _ = gains(robot, Lam)
     return np.diag(np.diag(Lam) * np.diag(robot.mass_matrix(robot.q_home)))
 
 
-def slotine_li(robot: MobileManipulator, Lam: ArrayLike | None = None, K: ArrayLike | None = None,
+def slotine_li(robot: Model, Lam: ArrayLike | None = None, K: ArrayLike | None = None,
                Gam: ArrayLike | None = None, F_hat0: ArrayLike | None = None) -> Controller:
     """Slotine-Li adaptive wrench compensation.
 

@@ -12,7 +12,7 @@ from .parameter_adaptive import combined, composite, slotine_li_parameters
 from .proven import adaptive_dinv, slotine_li
 
 if TYPE_CHECKING:
-    from ..model.paper import MobileManipulator
+    from ..model.dynamics import Model
 
 __all__ = ["CONTROLLERS", "make_controller"]
 
@@ -22,7 +22,7 @@ CONTROLLERS = {"feedforward": feedforward, "feedback_linearization": feedback_li
                "slotine_li_parameters": slotine_li_parameters, "composite": composite, "combined": combined}
 
 
-def make_controller(name: str, robot: MobileManipulator, **gains) -> Controller:
+def make_controller(name: str, robot: Model, **gains) -> Controller:
     """The controller called ``name`` for ``robot``, with optional gains.
 
     ``name`` must be a key of :data:`CONTROLLERS`, ``robot`` a model

@@ -23,26 +23,20 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from .._checks import as_array, as_float
-from .tree import Body, Joint, Tool, as_items, body_from_parameters, transform, transform_parameters
+from .tree import Body, Joint, Tool, as_items, body_from_parameters, cos_sin, transform, transform_parameters
 
 __all__ = ["CONVENTIONS", "DHRow", "Rail", "dh_tree"]
 
 CONVENTIONS = ("standard", "modified")
-_SNAP = 1e-15
-
-
-def _cs(angle: float) -> tuple[float, float]:
-    c, s = math.cos(angle), math.sin(angle)
-    return (0.0 if abs(c) < _SNAP else c), (0.0 if abs(s) < _SNAP else s)
 
 
 def rot_x(angle: float) -> np.ndarray:
-    c, s = _cs(angle)
+    c, s = cos_sin(angle)
     return transform(np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]]))
 
 
 def rot_z(angle: float) -> np.ndarray:
-    c, s = _cs(angle)
+    c, s = cos_sin(angle)
     return transform(np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]))
 
 

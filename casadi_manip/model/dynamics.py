@@ -3,7 +3,7 @@
 
 :class:`DynamicsModel` is shared by :class:`~casadi_manip.model.robot.Robot` (any
 kinematic tree, recursive algorithms) and
-:class:`~casadi_manip.model.paper.MobileManipulator` (the paper's robot and its
+:class:`~casadi_manip.paper.robot.MobileManipulator` (the paper's robot and its
 variants).  Its Functions (see :data:`FUNCTION_SIGNATURES`) are built once, from one
 :class:`~casadi_manip.model.lagrangian.EquationsOfMotion`; the Christoffel
 ``coriolis_matrix`` and the ``regressor`` are built only on first use.
@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Callable
+from typing import Protocol
 
 import casadi as ca
 import numpy as np
@@ -32,8 +33,8 @@ from numpy.typing import ArrayLike
 from .._checks import NumericalError, as_instance, as_vector, as_wrench, check_finite
 from .lagrangian import EquationsOfMotion, spd_reciprocal_condition
 
-__all__ = ["FUNCTION_SIGNATURES", "RCOND_MIN", "DynamicsModel", "FunctionTable", "as_model", "check_mass_matrix",
-           "deinterleave", "interleave"]
+__all__ = ["FUNCTION_SIGNATURES", "RCOND_MIN", "DynamicsModel", "FunctionTable", "Model", "as_model",
+           "check_mass_matrix", "deinterleave", "interleave"]
 
 #: Smallest reciprocal condition number ``1 / (|D|_1 |D^-1|_1)`` of the mass matrix (0 where
 #: ``D`` is not positive definite; :func:`~.lagrangian.spd_reciprocal_condition`) that the
@@ -439,6 +440,96 @@ class DynamicsModel:
         """
         args = as_vector(x, self.n_state, "x"), self._q(u, "u"), as_wrench(wrench), self._params(p)
         return self._eval_solving("state_derivative", *args)[0].ravel()
+
+    def linearize(self, x0: ArrayLike, u0: ArrayLike, wrench: ArrayLike | None = None,
+                  p: ArrayLike | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """``A = df/dx`` and ``B = df/du`` of :meth:`state_derivative` at ``(x0, u0)`` (Eqs.
+        38-39); the checks of :meth:`forward_dynamics`.
+
+        Parameters
+        ----------
+        x0 : array_like, shape (2 n_dof,)
+            The operating state, interleaved as in Eq. 37.
+        u0 : array_like, shape (n_dof,)
+            The operating torques or forces [N m or N].
+        wrench : array_like, shape (6,), optional
+            A constant wrench at the wrench point [N, N m]; default none.
+        p : array_like, shape (n_params,), optional
+            Inertial parameters (10 per body, ``parameter_names`` order); default the nominal ones.
+
+        Returns
+        -------
+        A : ndarray, shape (2 n_dof, 2 n_dof)
+        B : ndarray, shape (2 n_dof, n_dof)
+        """
+        args = as_vector(x0, self.n_state, "x0"), self._q(u0, "u0"), as_wrench(wrench), self._params(p)
+        A, B = self._eval_solving("linearization", *args, inputs=("x0", "u0", "wrench", "p"))
+        return A, B
+
+
+class Model(Protocol):
+    """What the analyses, control laws, simulations and code generation take as "a model",
+    their ``robot`` (or ``plant``) argument: the protocol of their type hints.
+
+    Every :class:`DynamicsModel` (a :class:`~casadi_manip.model.robot.Robot` or a
+    :class:`~casadi_manip.paper.robot.MobileManipulator`) is one.  This is the one
+    definition of the idea for the whole package (``casadi_manip.model.dynamics.Model``);
+    at run time the functions that take a model check it with :func:`as_model`.
+
+    Attributes
+    ----------
+    n_dof : int
+        Number of joints (length of ``q``, ``qd``, ``tau``).
+    n_state : int
+        Length of the interleaved state ``x`` (``2 n_dof``).
+    n_params : int
+        Length of the inertial-parameter vector ``p``.
+    model : str
+        The model's name.
+    joint_names : tuple of str
+    parameter_names : tuple of str
+    controller_defaults : dict
+        The model's own default controller gains (may be empty).
+    q_home : ndarray, shape (n_dof,)
+        A home configuration.
+    functions : FunctionTable
+        The named dynamics Functions (:data:`FUNCTION_SIGNATURES`).
+    """
+
+    @property
+    def n_dof(self) -> int: ...
+    @property
+    def n_state(self) -> int: ...
+    @property
+    def n_params(self) -> int: ...
+    @property
+    def model(self) -> str: ...
+    @property
+    def joint_names(self) -> tuple[str, ...]: ...
+    @property
+    def parameter_names(self) -> tuple[str, ...]: ...
+    @property
+    def controller_defaults(self) -> dict: ...
+    @property
+    def q_home(self) -> np.ndarray: ...
+    @property
+    def functions(self) -> FunctionTable: ...
+
+    def inertial_parameters(self) -> np.ndarray: ...
+    def mass_matrix(self, q: ArrayLike, p: ArrayLike | None = None) -> np.ndarray: ...
+    def coriolis_vector(self, q: ArrayLike, qd: ArrayLike, p: ArrayLike | None = None) -> np.ndarray: ...
+    def gravity_vector(self, q: ArrayLike, p: ArrayLike | None = None) -> np.ndarray: ...
+    def wrench_jacobian(self, q: ArrayLike) -> np.ndarray: ...
+    def tool_position(self, q: ArrayLike) -> np.ndarray: ...
+    def forward_dynamics(self, q: ArrayLike, qd: ArrayLike, tau: ArrayLike, wrench: ArrayLike | None = None,
+                         p: ArrayLike | None = None) -> np.ndarray: ...
+    def inverse_dynamics(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, wrench: ArrayLike | None = None,
+                         p: ArrayLike | None = None) -> np.ndarray: ...
+    def regressor(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> np.ndarray: ...
+    def state_derivative(self, x: ArrayLike, u: ArrayLike, wrench: ArrayLike | None = None,
+                         p: ArrayLike | None = None) -> np.ndarray: ...
+    def linearize(self, x0: ArrayLike, u0: ArrayLike, wrench: ArrayLike | None = None,
+                  p: ArrayLike | None = None) -> tuple[np.ndarray, np.ndarray]: ...
 
 
 def as_model(robot, name: str = "robot") -> DynamicsModel:

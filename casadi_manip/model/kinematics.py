@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import casadi as ca
 
-from .description import RobotDescription
+from .tree import cos_sin
 
 __all__ = [
     "angular_velocity",
@@ -25,10 +25,7 @@ __all__ = [
 def dh_matrix(a: float, alpha: float, d: float, theta: ca.SX) -> ca.SX:
     """Standard DH transform ``Rz(theta) Tz(d) Tx(a) Rx(alpha)`` as a 4x4 SX."""
     ct, st = ca.cos(theta), ca.sin(theta)
-    cal, sal = ca.cos(alpha), ca.sin(alpha)
-    # cos(pi/2) is 6e-17 in floating point; snap it so zeros stay structural.
-    cal = 0.0 if abs(float(cal)) < 1e-15 else float(cal)
-    sal = 0.0 if abs(float(sal)) < 1e-15 else float(sal)
+    cal, sal = cos_sin(float(alpha))  # cos(pi/2) is 6e-17: snapped so that zeros stay structural
     return ca.vertcat(
         ca.horzcat(ct, -st * cal, st * sal, a * ct),
         ca.horzcat(st, ct * cal, -ct * sal, a * st),
@@ -37,8 +34,10 @@ def dh_matrix(a: float, alpha: float, d: float, theta: ca.SX) -> ca.SX:
     )
 
 
-def chain_frames(desc: RobotDescription, q: ca.SX) -> list[ca.SX]:
-    """World transforms of the arm base frame and of DH frames 1..k, ``k = len(q) - 1``.
+def chain_frames(desc, q: ca.SX) -> list[ca.SX]:
+    """World transforms of the arm base frame and of DH frames 1..k, ``k = len(q) - 1``, of a
+    rail-guided DH description ``desc`` (its ``base`` and ``arm``, such as
+    :class:`casadi_manip.paper.RobotDescription`).
 
     ``q = (theta0, theta1, ..., theta_k)``; ``frames[0]`` is the arm base
     ``Tx(r*theta0) Tz(l)``, ``frames[i]`` the frame at the far end of link ``i``.

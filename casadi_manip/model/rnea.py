@@ -21,7 +21,7 @@ from collections.abc import Sequence
 import casadi as ca
 import numpy as np
 
-from .tree import N_BODY_PARAMETERS, Joint
+from .tree import N_BODY_PARAMETERS, Joint, snap
 
 __all__ = [
     "aba",
@@ -44,9 +44,8 @@ def _rotation_about(axis: np.ndarray, angle) -> ca.SX:
 
 
 def _snap(M: np.ndarray) -> ca.DM:
-    """A constant matrix with round-off zeros (|x| < 1e-15) made exact zeros."""
-    M = np.where(np.abs(M) < 1e-15, 0.0, M)
-    return ca.DM(M)
+    """A constant matrix with round-off zeros made exact zeros (:func:`~.tree.snap`), as a DM."""
+    return ca.DM(snap(M))
 
 
 def link_placements(joints: Sequence[Joint], q: ca.SX) -> list[tuple[ca.SX, ca.SX]]:

@@ -28,6 +28,7 @@ from .._budget import check_memory, format_bytes
 from .._checks import NumericalError, as_array, as_float, as_int, as_vector
 from .dh import Rail, dh_tree
 from .dynamics import DynamicsModel
+from .kinematics import geometric_jacobian
 from .lagrangian import assemble, spd_solve
 from .parameters import parameter_table, read_toml
 from .rnea import aba, crba, forward_kinematics, kinetic_potential_energy, rnea, tool_load
@@ -59,15 +60,6 @@ _BYTES_PER_NODE = 128
 #: A mass matrix whose smallest eigenvalue is at most this share of its largest entry is
 #: refused when the robot is built (singular or ill-conditioned).
 _SINGULAR = 1e-12
-
-
-def _geometric_jacobian(T: ca.SX, q: ca.SX) -> ca.SX:
-    """``[v; omega]`` (world axes) of the frame ``T(q)`` with respect to ``q``, by AD."""
-    qd = ca.SX.sym("qd_aux", q.numel())
-    R = T[0:3, 0:3]
-    W = ca.reshape(ca.jtimes(ca.vec(R), q, qd), 3, 3) @ R.T
-    omega = ca.vertcat(W[2, 1] - W[1, 2], W[0, 2] - W[2, 0], W[1, 0] - W[0, 1]) / 2
-    return ca.vertcat(ca.jacobian(T[0:3, 3], q), ca.jacobian(omega, qd))
 
 
 def build_cost(n_joints: int) -> tuple[int, int]:
@@ -204,7 +196,7 @@ class Robot(DynamicsModel):
         G = rnea(js, q, None, None, p, g, base)
         Cqd = rnea(js, q, qd, None, p, np.zeros(3), base)
         T, U = kinetic_potential_energy(js, q, qd, p, g, base)
-        J = _geometric_jacobian(tool_T, q)
+        J = geometric_jacobian(tool_T, q)
 
         def recursive(qdd, tau, F):
             """Inverse dynamics in one RNEA pass, forward by ABA (or CRBA + LDL^T when small);

@@ -28,6 +28,7 @@ __all__ = [
     "JOINT_KINDS",
     "N_BODY_PARAMETERS",
     "PARAMETER_NAMES",
+    "SNAP",
     "Body",
     "Joint",
     "Tool",
@@ -35,6 +36,8 @@ __all__ = [
     "body_from_parameters",
     "body_parameters",
     "check_inertia",
+    "cos_sin",
+    "snap",
     "transform",
 ]
 
@@ -44,7 +47,41 @@ JOINT_KINDS = ("revolute", "prismatic")
 PARAMETER_NAMES = ("m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")
 N_BODY_PARAMETERS = len(PARAMETER_NAMES)
 
+#: Round-off threshold of constant geometry: an entry of a placement or an axis, or the cosine
+#: or sine of a constant angle, with ``|x|`` below this is an exact zero (``cos(pi/2)`` is
+#: ``6e-17`` in floating point), so that the zeros stay structural in the CasADi expressions.
+SNAP = 1e-15
+
 _TOL = 1e-10  # relative tolerance of the physical-consistency checks
+
+
+def snap(x):
+    """``x`` with its round-off entries (``|x| <`` :data:`SNAP`) made exact zeros.
+
+    Parameters
+    ----------
+    x : float or array_like
+        A constant number or array.
+
+    Returns
+    -------
+    float or ndarray
+        A float for a scalar ``x``, else a float array of the shape of ``x``.
+    """
+    a = np.asarray(x, dtype=float)
+    a = np.where(np.abs(a) < SNAP, 0.0, a)
+    return float(a) if a.ndim == 0 else a
+
+
+def cos_sin(angle: float) -> tuple[float, float]:
+    """``(cos(angle), sin(angle))`` of a constant angle [rad], round-off :func:`snap` ped to zero.
+
+    Parameters
+    ----------
+    angle : float
+        The angle [rad].
+    """
+    return snap(math.cos(angle)), snap(math.sin(angle))
 
 
 def as_items(value, name: str) -> tuple:

@@ -87,7 +87,7 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from .tree import Body, Joint, Tool, check_inertia, transform
+from .tree import Body, Joint, Tool, check_inertia, cos_sin, transform
 
 __all__ = [
     "MAX_URDF_BYTES",
@@ -110,7 +110,6 @@ PLACEHOLDER_LIMIT = 1.0e4
 #: every visual and collision element, are at most a few MB.
 MAX_URDF_BYTES = 16 * 2**20
 
-_SNAP = 1e-15  # |cos|, |sin| below this are exact zeros (as in kinematics.dh_matrix)
 _MOVABLE = {"revolute": "revolute", "continuous": "revolute", "prismatic": "prismatic"}
 _UNSUPPORTED = ("floating", "planar")
 # A decimal number as urdfdom reads one (no "nan", "inf", "1_000" or hexadecimal, which float() accepts).
@@ -198,14 +197,9 @@ def _floats(text: str | None, count: int, what: str, default=None) -> np.ndarray
     return values
 
 
-def _cos_sin(angle: float) -> tuple[float, float]:
-    c, s = math.cos(angle), math.sin(angle)
-    return (0.0 if abs(c) < _SNAP else c), (0.0 if abs(s) < _SNAP else s)
-
-
 def _rotation_rpy(rpy) -> np.ndarray:
     """``Rz(yaw) Ry(pitch) Rx(roll)`` (URDF's fixed-axis roll, pitch, yaw)."""
-    (cr, sr), (cp, sp), (cy, sy) = (_cos_sin(float(a)) for a in rpy)
+    (cr, sr), (cp, sp), (cy, sy) = (cos_sin(float(a)) for a in rpy)
     Rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
     Ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
     Rz = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])

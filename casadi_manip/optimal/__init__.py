@@ -1,11 +1,20 @@
 """Optimal control of any robot: torque-limited point-to-point moves and nonlinear MPC tracking
-(converged, :class:`NMPC`, or one real-time iteration per sample, :class:`RTI`)."""
+(converged, :class:`NMPC`, or one real-time iteration per sample, :class:`RTI`) of one
+:class:`TrackingProblem`; the RK4 intervals are :mod:`.integrators`, the limits :mod:`.limits`."""
 
 from ._guards import MAX_BUILD_SECONDS
+from .integrators import rk4_interval
+from .limits import (
+    DEFAULT_TORQUE_LIMIT,
+    PRISMATIC_BOUNDS,
+    RAIL_BOUNDS,
+    REVOLUTE_BOUNDS,
+    check_holding,
+    default_joint_bounds,
+    default_torque_limit,
+)
 from .nmpc import (
     ADAPTIVE_GAMMA_FACTOR,
-    DEFAULT_Q,
-    DEFAULT_R,
     NMPC,
     NMPCResult,
     StepStatus,
@@ -16,22 +25,15 @@ from .point_to_point import (
     DEFAULT_MAX_ITER,
     DEFAULT_T_BOUNDS,
     DEFAULT_TIME_LIMIT,
-    DEFAULT_TORQUE_LIMIT,
     EFFORT_REGULARISATION,
     MAX_SUBSTEP,
     OBJECTIVES,
-    PRISMATIC_BOUNDS,
-    RAIL_BOUNDS,
-    REVOLUTE_BOUNDS,
     PointToPointResult,
     SolverProgress,
-    check_holding,
-    default_joint_bounds,
-    default_torque_limit,
     memory_needed,
     point_to_point,
-    rk4_interval,
 )
+from .problem import DEFAULT_Q, DEFAULT_R, TrackingProblem
 from .rti import RTI, simulate_rti
 
 __all__ = [
@@ -55,6 +57,7 @@ __all__ = [
     "PointToPointResult",
     "SolverProgress",
     "StepStatus",
+    "TrackingProblem",
     "adaptive_gamma",
     "check_holding",
     "default_joint_bounds",

@@ -35,7 +35,7 @@ def as_parameters(robot, p, name: str = "p") -> np.ndarray:
     :func:`~casadi_manip.model.tree.body_from_parameters` (a mass not negative, an inertia
     positive semidefinite, as :meth:`Robot.with_parameters` checks); for a printed reading of
     the paper (``"paper"``, ``"eq39"``) the Table 2 fields through
-    :class:`~casadi_manip.model.parameters.Parameters` (masses positive, inertias not negative).
+    :class:`~casadi_manip.paper.parameters.Parameters` (masses positive, inertias not negative).
     Otherwise ``ValueError`` naming ``name``.
     """
     from ..model.parameters import MAX_PARAMETER

@@ -21,9 +21,12 @@ defaults to the model's nominal ones, so a new payload needs no new build.
 The robot is any model with the dynamics Functions of
 :class:`~casadi_manip.model.dynamics.DynamicsModel` (a
 :class:`~casadi_manip.model.robot.Robot` or the paper's
-:class:`~casadi_manip.model.paper.MobileManipulator`); the weights and the torque limits
+:class:`~casadi_manip.paper.robot.MobileManipulator`); the weights and the torque limits
 are sized from its ``n_dof`` joints, the limits default to its effort limits
-(:func:`~casadi_manip.optimal.point_to_point.default_torque_limit`).
+(:func:`~casadi_manip.optimal.limits.default_torque_limit`).  The problem is a
+:class:`~casadi_manip.optimal.problem.TrackingProblem`, shared with the
+:class:`~casadi_manip.optimal.RTI`: ``NMPC(robot, horizon=..., ...)`` makes it from its
+arguments, ``NMPC.from_problem(problem)`` takes one made beforehand.
 
 The problem is one ``nlpsol`` built once per :class:`NMPC`; its parameters are the state, the
 reference over the horizon, ``F_hat`` and ``p``.  The Hessian is the Gauss-Newton one (the cost is
@@ -61,8 +64,10 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
+from scipy.linalg import block_diag
 
 from .._budget import check_memory
+from .._casadi_errors import casadi_reason
 from .._checks import (
     SolverError,
     as_array,
@@ -84,17 +89,11 @@ from ..control.base import (
     real_array,
     spd_gain,
 )
-from ..simulate.closed_loop import (
-    EDGE,
-    SimulationError,
-    casadi_reason,
-    closed_loop_rhs,
-    read_inside,
-    rk4_step,
-)
+from ..simulate.closed_loop import EDGE, SimulationError, closed_loop_rhs, read_inside, rk4_step
 from ..simulate.signals import Signal, as_reference_signal, as_wrench_signal
 from ._guards import as_parameters, check_build
-from .point_to_point import as_torque_limit, default_torque_limit, rk4_interval
+from .integrators import rk4_interval
+from .problem import DEFAULT_Q, DEFAULT_R, TrackingProblem
 from .solver_options import check_solver_options
 
 __all__ = [
@@ -108,11 +107,6 @@ __all__ = [
     "simulate_nmpc",
 ]
 
-#: Default state weight of every joint, ``(angle, rate)``: 1e4 per rad^2 (or m^2) of position
-#: error, 10 per (rad/s)^2 of rate error; tiled over the joints in the interleaved order of Eq. 37.
-DEFAULT_Q = (1e4, 10.0)
-#: Default torque weight of every joint: 1 per (N m)^2 of departure from the model's reference torque.
-DEFAULT_R = 1.0
 #: The ``"adaptive"`` estimator of :func:`simulate_nmpc` uses this many times the robot's own
 #: Gamma (an adaptation ten times slower).  With the paper's Eq. 65 Gamma itself the estimate,
 #: updated in continuous time but acting through torques held for 10 ms, diverges
@@ -132,14 +126,8 @@ _SQP = {"qpsol": "qrqp", "qpsol_options": {"print_iter": False, "print_header": 
 #: Measured on the paper's robot (2 cores): 1.2 kB and 13 us per instruction at horizon 10,
 #: 1.8 kB and 20 us with 32 substeps (0.7 M instructions, 1.25 GB, 14 s); rounded up.
 _BYTES_PER_INSTRUCTION, _SECONDS_PER_INSTRUCTION = 2000, 2.5e-5
-#: Largest ``horizon`` and ``substeps`` taken (far beyond any memory: they bound the estimate's arithmetic).
-MAX_HORIZON = MAX_SUBSTEPS = 2**31
 #: The names of the inputs of a solve, carried by a SolverError.
 _SOLVE_INPUTS = ("x", "q_ref_traj", "qd_ref_traj", "F_hat", "p")
-#: What a step does when its solver fails: ``"raise"`` a :class:`~casadi_manip.SolverError`
-#: (the default), or ``"hold"``: return the torque of the last successful step (zeros if there
-#: was none since the controller was built or reset) together with a failed :class:`StepStatus`.
-ON_FAILURE = ("raise", "hold")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -189,18 +177,6 @@ def _nlp_size(robot, horizon: int, substeps: int) -> float:
                              + robot.functions["inverse_dynamics"].n_instructions())
 
 
-def _state_weight(value, n: int, name: str) -> np.ndarray:
-    """A state weight as a symmetric ``(2n, 2n)`` matrix, positive semidefinite: a scalar, one
-    ``(angle, rate)`` pair for every joint, ``2n`` diagonal entries or a matrix."""
-    arr = real_array(value, name)
-    if arr.shape == (2,):
-        arr = np.tile(arr, n)
-    elif arr.ndim > 0 and arr.shape not in ((2 * n,), (2 * n, 2 * n)):
-        raise ValueError(f"{name} must be a scalar, 2 weights (angle, rate) for every joint, {2 * n} diagonal "
-                         f"entries or a {2 * n}x{2 * n} matrix, got shape {arr.shape}")
-    return spd_gain(arr, 2 * n, name, definite=False)
-
-
 class NMPC:
     """Nonlinear MPC tracking controller on the model's dynamics, built once.
 
@@ -225,7 +201,7 @@ class NMPC:
         Weight of the last predicted state (as ``Q``), default ``Q``.
     torque_limit : float or array_like, optional
         ``|tau_i| <= torque_limit_i`` [N m]; default
-        :func:`~casadi_manip.optimal.point_to_point.default_torque_limit` (the robot's effort
+        :func:`~casadi_manip.optimal.limits.default_torque_limit` (the robot's effort
         limits where finite, else 10).
     substeps : int, default 1
         RK4 steps per prediction step.
@@ -244,6 +220,10 @@ class NMPC:
 
     Attributes
     ----------
+    problem : TrackingProblem
+        The problem, checked (:meth:`from_problem` builds an NMPC from one); its fields are
+        also attributes: ``robot``, ``horizon``, ``dt``, ``Q``, ``R``, ``Q_terminal``,
+        ``torque_limit``.
     solver : casadi.Function
         The ``nlpsol``.
     p : numpy.ndarray
@@ -297,24 +277,44 @@ class NMPC:
     def __init__(self, robot, horizon: int = 10, dt: float = 0.01, Q=None, R=None, Q_terminal=None,
                  torque_limit=None, substeps: int = 1, solver: str = "ipopt",
                  solver_options: dict[str, Any] | None = None, p=None, on_failure: str = "raise") -> None:
-        as_robot(robot)
-        horizon = as_int(horizon, "horizon", maximum=MAX_HORIZON)
-        dt = as_positive(dt, "dt")
+        self._setup(TrackingProblem(robot, horizon, dt, Q, R, Q_terminal, torque_limit, p, substeps, on_failure),
+                    solver, solver_options)
+
+    @classmethod
+    def from_problem(cls, problem: TrackingProblem, solver: str = "ipopt",
+                     solver_options: dict[str, Any] | None = None) -> NMPC:
+        """The NMPC of a :class:`~casadi_manip.optimal.problem.TrackingProblem` (the same as
+        ``NMPC(robot, horizon=..., ...)`` with the problem's fields).
+
+        Parameters
+        ----------
+        problem : TrackingProblem
+            The tracking problem (its ``Q_terminal`` a weight, not ``"lqr"``).
+        solver : {"ipopt", "sqpmethod"}
+            NLP solver of :meth:`step`.
+        solver_options : dict, optional
+            Added to the nlpsol options (as for the constructor).
+        """
+        controller = cls.__new__(cls)
+        controller._setup(problem, solver, solver_options)
+        return controller
+
+    def _setup(self, problem: TrackingProblem, solver: str, solver_options: dict[str, Any] | None) -> None:
+        """Check the solver's arguments and the problem's size, then build the nlpsol."""
+        problem = as_instance(problem, TrackingProblem, "problem")
         solver = as_choice(solver, "solver", ("ipopt", "sqpmethod"))
-        substeps = as_int(substeps, "substeps", maximum=MAX_SUBSTEPS)
-        self.on_failure = as_choice(on_failure, "on_failure", ON_FAILURE)
-        self.robot, self.horizon, self.dt = robot, int(horizon), dt
-        n, ns = robot.n_dof, robot.n_state
-        self.Q = _state_weight(DEFAULT_Q if Q is None else Q, n, "Q")
-        self.R = spd_gain(DEFAULT_R if R is None else R, n, "R", definite=True)
-        self.Q_terminal = self.Q if Q_terminal is None else _state_weight(Q_terminal, n, "Q_terminal")
-        self.torque_limit = as_torque_limit(default_torque_limit(robot) if torque_limit is None else torque_limit, n)
-        self.p = as_parameters(robot, p)
+        if isinstance(problem.Q_terminal, str):
+            raise ValueError("Q_terminal='lqr' (the LQR cost-to-go) is the RTI's; the NMPC takes a weight, as Q")
         if solver_options is not None:
             as_instance(solver_options, dict, "solver_options")
+        self.problem = problem
+        self.robot, self.horizon, self.dt, self.on_failure = problem.robot, problem.horizon, problem.dt, \
+            problem.on_failure
+        self.Q, self.R, self.Q_terminal = problem.Q, problem.R, problem.Q_terminal
+        self.torque_limit, self.p = problem.torque_limit, problem.p
+        robot, horizon, substeps, ns = problem.robot, problem.horizon, problem.substeps, problem.robot.n_state
         size = _nlp_size(robot, horizon, substeps)
-        check_build(size * _BYTES_PER_INSTRUCTION, size * _SECONDS_PER_INSTRUCTION,
-                    f"horizon={horizon}" + (f" with substeps={substeps}" if substeps > 1 else ""),
+        check_build(size * _BYTES_PER_INSTRUCTION, size * _SECONDS_PER_INSTRUCTION, problem.argument,
                     "use a shorter horizon (or a longer dt for the same time span)"
                     + (" or fewer substeps" if substeps > 1 else ""))
         opts = {**(_IPOPT if solver == "ipopt" else _SQP), **check_solver_options(
@@ -354,7 +354,7 @@ class NMPC:
         # Gauss-Newton: the cost is linear least squares in w, so its Hessian is the constant
         # 2 blockdiag(0, Q, ..., Q, Q_terminal, R, ..., R); the constraint curvature is left out.
         blocks = [np.zeros((ns, ns))] + [self.Q] * (H - 1) + [self.Q_terminal] + [self.R] * H
-        hess_f = ca.DM(ca.sparsify(ca.DM(2 * _blockdiag(blocks))))
+        hess_f = ca.DM(ca.sparsify(ca.DM(2 * block_diag(*blocks))))
         lam_f, lam_g = S.sym("lam_f"), S.sym("lam_g", g.numel())
         hess = ca.Function("nlp_hess_l", [w, p, lam_f, lam_g], [lam_f * ca.triu(hess_f)],
                            ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
@@ -666,15 +666,6 @@ class NMPCResult:
         return out
 
 
-def _blockdiag(blocks: list[np.ndarray]) -> np.ndarray:
-    size = sum(b.shape[0] for b in blocks)
-    out, i = np.zeros((size, size)), 0
-    for b in blocks:
-        out[i:i + b.shape[0], i:i + b.shape[0]] = b
-        i += b.shape[0]
-    return out
-
-
 def _estimator(robot, estimator, gains: dict | None) -> tuple[str, Controller | None]:
     """The estimator's name and its law (``None`` for ``"none"`` and ``"true"``)."""
     gains = {} if gains is None else as_instance(gains, dict, "estimator_gains")
@@ -740,11 +731,11 @@ def simulate_nmpc(robot, reference: Signal, wrench=None, *, estimator="adaptive"
         The NMPC's prediction model (and the plant, unless ``plant`` is given).
     reference : Signal
         ``t -> (q_ref, qd_ref, qdd_ref)`` of ``n`` joints, e.g.
-        :func:`casadi_manip.simulate.signals.eq59_reference` for the paper's robot or
+        :func:`casadi_manip.paper.eq59_reference` for the paper's robot or
         :func:`casadi_manip.simulate.signals.reference` for any.
     wrench : Signal or array_like, optional
         The true wrench on the plant: a :class:`~casadi_manip.simulate.signals.Signal`
-        (e.g. :func:`~casadi_manip.simulate.signals.pulse_eq64`) or a constant 6-vector; default none.
+        (e.g. :func:`~casadi_manip.paper.pulse_eq64`) or a constant 6-vector; default none.
     estimator : str or Controller, default "adaptive"
         Where ``F_hat`` comes from: ``"none"`` (held at ``F_hat0``, zeros by default),
         ``"true"`` (the true wrench at the sample, an oracle), or a control law whose state
@@ -794,7 +785,7 @@ def simulate_nmpc(robot, reference: Signal, wrench=None, *, estimator="adaptive"
     --------
     >>> import casadi_manip as cm
     >>> from casadi_manip.optimal import simulate_nmpc
-    >>> from casadi_manip.simulate.signals import eq59_reference
+    >>> from casadi_manip.paper import eq59_reference
     >>> res = simulate_nmpc(cm.MobileManipulator(), eq59_reference(), [2, 2, 2, 2, 2, 2], t_final=0.05, horizon=3)
     >>> res.q.shape, res.tau.shape, res.F_hat.shape, res.solve_times.shape
     ((6, 4), (5, 4), (6, 6), (5,))

@@ -2,7 +2,7 @@
 
 :func:`point_to_point` moves the ``n`` joints ``q`` of any robot (a
 :class:`~casadi_manip.model.robot.Robot` or the paper's
-:class:`~casadi_manip.model.paper.MobileManipulator`) from rest at ``q_start`` to rest at
+:class:`~casadi_manip.paper.robot.MobileManipulator`) from rest at ``q_start`` to rest at
 ``q_goal`` in minimum time or with minimum effort, subject to the torque limits
 ``|tau_i| <= tau_max_i`` and the joint bounds, on the model's
 ``state_derivative(x, u, F, p)`` (the interleaved state of Eq. 37) integrated over each
@@ -11,7 +11,9 @@ The inertial parameters ``p`` are the model's nominal ones unless ``p=`` plans w
 (a payload, identified parameters).
 
 Defaults (SI units; radians for revolute joints, metres for prismatic ones), taken from the
-robot (:func:`default_torque_limit`, :func:`default_joint_bounds`):
+robot (:func:`default_torque_limit`, :func:`default_joint_bounds`, defined with the other limit
+helpers in :mod:`casadi_manip.optimal.limits`; :func:`rk4_interval` is
+:mod:`casadi_manip.optimal.integrators`'):
 
 * torque limit: the robot's ``effort_limit`` where it is finite, else
   :data:`DEFAULT_TORQUE_LIMIT` = 10 N m.  The paper's robot has no effort limits, so 10 N m
@@ -38,11 +40,9 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import numbers
 import signal
 import threading
 import time
-import weakref
 from collections.abc import Callable, Iterator
 from typing import Any
 
@@ -59,12 +59,24 @@ from .._checks import (
     as_positive,
     as_vector,
     as_wrench,
-    check_finite,
 )
 from .._progress import CallbackBar, note
 from .._progress import progress as progress_bar
-from ..simulate.closed_loop import rk4_step
 from ._guards import as_parameters
+from .integrators import rk4_interval
+from .limits import (
+    DEFAULT_TORQUE_LIMIT,
+    PRISMATIC_BOUNDS,
+    RAIL_BOUNDS,
+    REVOLUTE_BOUNDS,
+    as_joint_bounds,
+    as_torque_limit,
+    check_holding,
+    check_inside,
+    default_joint_bounds,
+    default_torque_limit,
+    joint_units,
+)
 from .solver_options import check_solver_options
 
 __all__ = [
@@ -94,15 +106,6 @@ __all__ = [
     "rk4_interval",
 ]
 
-#: Torque limit [N m] of a joint without an effort limit (the paper's robot: about five
-#: times its largest gravity torque).
-DEFAULT_TORQUE_LIMIT = 10.0
-#: Bounds of a revolute joint without position limits [rad].
-REVOLUTE_BOUNDS = (-np.pi, np.pi)
-#: Bounds of a prismatic joint without position limits [m].
-PRISMATIC_BOUNDS = (-1.0, 1.0)
-#: Bounds of the paper's rail wheel angle th0 [rad] (the chassis within +-0.3 m, r = 0.15 m).
-RAIL_BOUNDS = (-2.0, 2.0)
 #: Bounds of the free final time of ``objective="min_time"`` [s].
 DEFAULT_T_BOUNDS = (0.05, 10.0)
 #: Weight of the effort term added to ``T`` in ``min_time``: the cost is
@@ -143,189 +146,12 @@ _SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 #: :class:`PointToPointResult` whose ``success`` is False.
 ON_FAILURE = ("raise", "return")
 
-_INTERVALS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-
-
-def rk4_interval(robot, substeps: int = 2) -> ca.Function:
-    """``rk4_interval(x, u, h, F, p) -> x_next``: ``substeps`` RK4 steps of the plant alone,
-    ``robot.functions["state_derivative"](x, u, F, p)``, over an interval of length ``h``
-    with the torque ``u``, the wrench ``F`` and the inertial parameters ``p`` held constant.
-
-    Built once per robot and ``substeps`` (cached), an SX Function on
-    :func:`casadi_manip.simulate.closed_loop.rk4_step`.
-
-    Parameters
-    ----------
-    robot : Robot or MobileManipulator
-        The model.
-    substeps : int
-        RK4 steps per interval (default 2).
-
-    Examples
-    --------
-    >>> import casadi_manip as cm
-    >>> from casadi_manip.optimal import rk4_interval
-    >>> rk4_interval(cm.MobileManipulator(), 2).name_in()
-    ['x', 'u', 'h', 'F', 'p']
-    """
-    substeps = as_int(substeps, "substeps")
-    cache = _INTERVALS.setdefault(robot, {})
-    if substeps not in cache:
-        f = robot.functions["state_derivative"]
-        x, u = ca.SX.sym("x", robot.n_state), ca.SX.sym("u", robot.n_dof)
-        h, F, p = ca.SX.sym("h"), ca.SX.sym("F", 6), ca.SX.sym("p", robot.n_params)
-        dt = h / substeps
-        xk = x
-        for _ in range(substeps):  # the project's RK4 step; the dynamics are autonomous here
-            xk = rk4_step(lambda _t, state, _lo, _hi: f(state, u, F, p), 0.0, xk, dt)
-        cache[substeps] = ca.Function(f"rk4_interval_{substeps}", [x, u, h, F, p], [xk],
-                                      ["x", "u", "h", "F", "p"], ["x_next"])
-    return cache[substeps]
-
-
-def _is_paper_robot(robot) -> bool:
-    from ..model.paper import MobileManipulator
-
-    return isinstance(robot, MobileManipulator)
-
-
-def _joint_kinds(robot) -> list[str]:
-    """``"revolute"`` or ``"prismatic"`` per joint (the paper's robot: all angles)."""
-    joints = getattr(robot, "joints", None)
-    if joints is None or _is_paper_robot(robot):
-        return ["revolute"] * robot.n_dof
-    return [j.kind for j in joints]
-
-
-def joint_units(robot) -> list[str]:
-    """The unit of each joint coordinate: ``"rad"`` (revolute) or ``"m"`` (prismatic)."""
-    return ["m" if k == "prismatic" else "rad" for k in _joint_kinds(robot)]
-
-
-def default_torque_limit(robot) -> np.ndarray:
-    """``(n,)``: the robot's ``effort_limit`` where finite and positive, else
-    :data:`DEFAULT_TORQUE_LIMIT` (always the latter for the paper's robot) [N m or N].
-
-    Parameters
-    ----------
-    robot : Robot or MobileManipulator
-        The model.
-    """
-    n = robot.n_dof
-    effort = getattr(robot, "effort_limit", None)
-    if effort is None:
-        return np.full(n, DEFAULT_TORQUE_LIMIT)
-    effort = np.asarray(effort, dtype=float)
-    return np.where(np.isfinite(effort) & (effort > 0), effort, DEFAULT_TORQUE_LIMIT)
-
-
-def default_joint_bounds(robot) -> np.ndarray:
-    """``(n, 2)``: ``(lower, upper)`` of each joint, the robot's limits where finite.
-
-    A joint without a limit gets :data:`REVOLUTE_BOUNDS` (revolute) or
-    :data:`PRISMATIC_BOUNDS` (prismatic) on that side; the paper's robot, which has no
-    limits, gets :data:`RAIL_BOUNDS` on th0 and ``[-pi, pi]`` on the arm joints.  A joint
-    limited on one side only keeps a range of the default width on the other.
-
-    Parameters
-    ----------
-    robot : Robot or MobileManipulator
-        The model.
-    """
-    n = robot.n_dof
-    if _is_paper_robot(robot):
-        return np.array([RAIL_BOUNDS] + [REVOLUTE_BOUNDS] * (n - 1), dtype=float)
-    default = np.array([PRISMATIC_BOUNDS if k == "prismatic" else REVOLUTE_BOUNDS for k in _joint_kinds(robot)])
-    lower = np.asarray(getattr(robot, "lower", np.full(n, -np.inf)), dtype=float)
-    upper = np.asarray(getattr(robot, "upper", np.full(n, np.inf)), dtype=float)
-    width = default[:, 1] - default[:, 0]
-    lo = np.where(np.isfinite(lower), lower, np.where(np.isfinite(upper), np.minimum(default[:, 0], upper - width),
-                                                      default[:, 0]))
-    hi = np.where(np.isfinite(upper), upper, np.maximum(default[:, 1], lo + width))
-    return np.column_stack([lo, hi])
-
-
-def as_torque_limit(value, n: int, name: str = "torque_limit") -> np.ndarray:
-    """A torque limit as ``n`` positive finite numbers [N m] (a scalar applies to every joint);
-    ``ValueError`` naming ``name`` otherwise (a string, a bool, NaN, a wrong shape, ...)."""
-    if value is None or isinstance(value, (numbers.Number, np.generic, str, bytes)) or \
-            (isinstance(value, np.ndarray) and value.ndim == 0):
-        return np.full(n, as_positive(value, name))
-    shape = _shape(value)
-    if shape is not None and shape not in ((n,), (n, 1), (1, n)):
-        raise ValueError(f"{name} must be a scalar or have shape ({n},), got shape {shape}")
-    arr = as_vector(value, n, name)
-    if not np.all(arr > 0):
-        raise ValueError(f"{name} must be positive and finite, got {arr.tolist()}")
-    return arr
-
-
-def _shape(value) -> tuple[int, ...] | None:
-    """The shape of an array, a casadi matrix or a (regular) nested sequence, else None."""
-    shape = getattr(value, "shape", None)
-    if shape is None:
-        try:
-            shape = np.shape(value)
-        except ValueError:  # a ragged sequence: as_vector says what is wrong
-            return None
-    return tuple(int(k) for k in shape)
-
-
-def _joint_bounds(value, n: int) -> np.ndarray:
-    bounds = as_array(value, (n, 2), "joint_bounds")
-    if not np.all(bounds[:, 0] < bounds[:, 1]):
-        raise ValueError(f"joint_bounds must have lower < upper in every row, got {bounds.tolist()}")
-    return bounds
-
 
 def _time_bounds(value) -> tuple[float, float]:
     lo, hi = as_array(value, (2,), "T_bounds (lower, upper) [s]")
     if not 0 < lo < hi:
         raise ValueError(f"T_bounds must satisfy 0 < lower < upper < inf, got {value!r}")
     return float(lo), float(hi)
-
-
-def _torque_unit(unit: str) -> str:
-    return "N" if unit == "m" else "N m"
-
-
-def check_holding(robot, q: np.ndarray, limit: np.ndarray, F: np.ndarray, p: np.ndarray, what: str) -> None:
-    """``ValueError`` if holding ``q`` at rest under the wrench ``F`` needs more torque than ``limit``.
-
-    A move from rest to rest holds the robot at its start before the move and at its goal after
-    it, with the torque ``tau = G(q) + J(q)^T F`` (``inverse_dynamics`` at rest), so each
-    ``|tau_i|`` must be within ``limit_i``.  ``what`` names the configuration, e.g.
-    ``"the start q_start (--start)"``.  The message names the joint, the torque needed, the limit
-    and the argument ``torque_limit`` (``--torque-limit``).
-
-    Parameters
-    ----------
-    robot : Robot or MobileManipulator
-        The model.
-    q : ndarray, shape (n,)
-        The configuration held [rad or m].
-    limit : ndarray, shape (n,)
-        The torque limits [N m or N].
-    F : ndarray, shape (6,)
-        The wrench acting.
-    p : ndarray, shape (n_params,)
-        The inertial parameters.
-    what : str
-        Names the configuration in the message.
-    """
-    n = robot.n_dof
-    tau = np.asarray(robot.functions["inverse_dynamics"](q, np.zeros(n), np.zeros(n), F, p), dtype=float).ravel()
-    check_finite(tau, "inverse_dynamics (the holding torque)", ("q", "F", "p"))
-    # round-off (a rail's gravity of 5e-17 N m) is not an excess
-    over = np.abs(tau) - limit > 1e-9 * max(1.0, float(np.abs(tau).max()))
-    if over.any():
-        i = int(np.argmax(np.where(over, np.abs(tau) / limit, 0.0)))
-        unit = _torque_unit(joint_units(robot)[i])
-        cause = "gravity and the wrench" if np.any(F) else "gravity"
-        raise ValueError(f"holding {what} at rest needs {abs(tau[i]):.4g} {unit} at joint {robot.joint_names[i]} "
-                         f"({cause}), more than the torque limit {limit[i]:.4g} {unit} (torque_limit, "
-                         f"--torque-limit): no move can start or end there; raise the limit of "
-                         f"{robot.joint_names[i]} above {abs(tau[i]):.4g} {unit} or choose another configuration")
 
 
 def memory_needed(robot, N: int, substeps: int, hessian: str = "exact") -> float:
@@ -360,16 +186,6 @@ def memory_needed(robot, N: int, substeps: int, hessian: str = "exact") -> float
     nodes = 4 * substeps * robot.functions["state_derivative"].n_nodes()
     return (_BYTES_PER_NODE_VARIABLE[key] * nodes * m
             + _BYTES_PER_INTERVAL_ENTRY[key] * N * m * (m + robot.n_state) + _BYTES_FIXED)
-
-
-def check_inside(robot, q: np.ndarray, bounds: np.ndarray, name: str) -> None:
-    """``ValueError`` naming the first joint of ``q`` outside ``bounds`` (``(n, 2)``), if any."""
-    outside = (q < bounds[:, 0]) | (q > bounds[:, 1])
-    if outside.any():
-        i = int(np.argmax(outside))
-        unit = joint_units(robot)[i]
-        raise ValueError(f"{name}[{i}] (joint {robot.joint_names[i]}) = {q[i]:g} {unit} lies outside its joint "
-                         f"bounds [{bounds[i, 0]:g}, {bounds[i, 1]:g}] {unit}")
 
 
 @dataclasses.dataclass
@@ -618,7 +434,7 @@ def point_to_point(robot, q_start, q_goal, *, torque_limit=None, joint_bounds=No
     q_start = as_vector(q_start, n, "q_start")
     q_goal = as_vector(q_goal, n, "q_goal")
     limit = as_torque_limit(default_torque_limit(robot) if torque_limit is None else torque_limit, n)
-    bounds = _joint_bounds(default_joint_bounds(robot) if joint_bounds is None else joint_bounds, n)
+    bounds = as_joint_bounds(default_joint_bounds(robot) if joint_bounds is None else joint_bounds, n)
     check_inside(robot, q_start, bounds, "q_start")
     check_inside(robot, q_goal, bounds, "q_goal")
     as_choice(objective, "objective", OBJECTIVES)

@@ -1,7 +1,8 @@
 """Real-time iteration (RTI) NMPC: one Gauss-Newton SQP step per sample, split into a
 preparation and a feedback phase, code-generated as heap-free C.
 
-:class:`RTI` poses the tracking problem of :class:`~casadi_manip.optimal.NMPC` (same
+:class:`RTI` poses the tracking problem of :class:`~casadi_manip.optimal.NMPC` (the same
+:class:`~casadi_manip.optimal.problem.TrackingProblem`, ``RTI.from_problem(problem)``: same
 weights, same torque reference ``tau^ref`` from ``inverse_dynamics`` with ``F_hat``, same
 multiple-shooting grid of ``horizon`` RK4 intervals of ``dt`` on the model's
 ``state_derivative``, same box ``|u_k| <= torque_limit``) but, as Diehl's real-time
@@ -70,7 +71,6 @@ import numpy as np
 from .._checks import (
     SolverError,
     as_array,
-    as_choice,
     as_instance,
     as_int,
     as_positive,
@@ -79,20 +79,16 @@ from .._checks import (
     check_finite,
 )
 from ..control.base import as_robot, check_keywords, spd_gain
-from ..simulate.closed_loop import rk4_step
 from ..simulate.signals import Signal
 from ._guards import as_parameters, check_build
-from .nmpc import (
-    DEFAULT_Q,
-    DEFAULT_R,
-    MAX_HORIZON,
-    ON_FAILURE,
-    NMPCResult,
-    StepStatus,
-    _state_weight,
-    run_mpc_loop,
+from .integrators import (
+    BYTES_PER_INSTRUCTION,
+    SECONDS_PER_INSTRUCTION,
+    interval_linearization,
+    linearization_size,
 )
-from .point_to_point import as_torque_limit, default_torque_limit
+from .nmpc import NMPCResult, StepStatus, run_mpc_loop
+from .problem import TrackingProblem, state_weight
 
 __all__ = ["DEFAULT_COMPILE_FLAGS", "RTI", "interval_linearization", "lqr_terminal_weight", "simulate_rti"]
 
@@ -104,100 +100,12 @@ DEFAULT_COMPILE_FLAGS = ("-O2", "-fPIC")
 #: C returns nonzero (``nmpc_rti_step(...) != 0``, outputs not written) if qrqp fails.
 _QRQP = {"print_iter": False, "print_header": False, "print_info": False, "error_on_fail": False,
          "max_iter": 100}
-_CACHE: dict = {}
 #: Bytes of the condensed problem per block ``(i, j)`` of its ``H x H`` blocks, plus per entry of a
 #: block (measured: about 2.2 kB a block on the paper's robot, 130 MB for ``H = 240``), and the
 #: time to build one block (measured on 2 cores: 1 s for ``H = 100``, about 100 us a block).
 _BYTES_PER_BLOCK, _BYTES_PER_BLOCK_ENTRY, _SECONDS_PER_BLOCK = 2000, 64, 1.5e-4
-#: Bytes and build time per instruction of :func:`interval_linearization` (built once per robot),
-#: estimated by :func:`_linearization_size` (measured on 2 cores: 540 B and 13 us an instruction,
-#: 0.08 M instructions and 1 s for 7 joints, 0.97 M and 12 s for 20); rounded up.
-_BYTES_PER_INSTRUCTION, _SECONDS_PER_INSTRUCTION = 800, 2e-5
 #: The inputs of :meth:`RTI.step`, carried by a SolverError.
 _INPUT_NAMES = ("x", "q_ref_traj", "qd_ref_traj", "F_hat", "p")
-
-
-def _spd_solve(M: ca.SX, B: ca.SX) -> ca.SX:
-    """``M^-1 B`` for a symmetric positive definite SX ``M`` (small): Cholesky, two substitutions."""
-    n = M.size1()
-    R = ca.chol(M)  # M = R^T R, R upper triangular
-    Y = ca.SX(n, B.size2())
-    for i in range(n):  # R^T Y = B
-        Y[i, :] = (B[i, :] - R[:i, i].T @ Y[:i, :]) / R[i, i]
-    X = ca.SX(n, B.size2())
-    for i in reversed(range(n)):  # R X = Y
-        X[i, :] = (Y[i, :] - R[i, i + 1:] @ X[i + 1:, :]) / R[i, i]
-    return X
-
-
-def _linearization_size(robot) -> float:
-    """The instructions of :func:`interval_linearization`, estimated before it is built: per RK4
-    stage the state derivative, ``n`` reverse sweeps of the inverse dynamics, the mass matrix and
-    about ``15 n^3`` for its Cholesky solve and the sensitivity product (within 1.4 times the
-    built size on the paper's robot, 5 % on chains of 7 and 20 joints); 0 once it is cached."""
-    if robot in _CACHE:
-        return 0.0
-    n = robot.n_dof
-    sd, ID, MM = (robot.functions[k].n_instructions() for k in ("state_derivative", "inverse_dynamics",
-                                                                  "mass_matrix"))
-    return 4.0 * (sd + n * ID + MM + 15.0 * n**3)
-
-
-def interval_linearization(robot) -> ca.Function:
-    """``rti_interval(x, u, h, F, p) -> (x_next, A, B)``: one RK4 step of length ``h`` of the
-    model's ``state_derivative`` (as :func:`~casadi_manip.optimal.rk4_interval` with one
-    substep) and its exact Jacobians ``A = dx_next/dx`` (``2n x 2n``) and ``B = dx_next/du``
-    (``2n x n``), an SX Function (cached per robot).
-
-    The Jacobians come from :func:`~casadi_manip.simulate.closed_loop.rk4_step` applied to the
-    state together with its sensitivity ``S = d x / d(x_0, u)``, ``S' = J_x S + [0, J_u]``
-    (the RK4 step of the variational equation is the derivative of the RK4 step); the
-    continuous Jacobian is ``qd``'s selector on the angle rows and, on the rate rows,
-    ``d qdd / d(q, qd) = -M^-1 d ID / d(q, qd)`` (``ID = inverse_dynamics`` at ``qdd`` of the
-    forward dynamics, by reverse-mode AD: ``n`` sweeps of the RNEA) and ``d qdd / d tau = M^-1``.
-
-    Examples
-    --------
-    >>> import casadi_manip as cm
-    >>> from casadi_manip.optimal.rti import interval_linearization
-    >>> f = interval_linearization(cm.MobileManipulator())
-    >>> f.name_in(), f.name_out()
-    (['x', 'u', 'h', 'F', 'p'], ['x_next', 'A', 'B'])
-    """
-    if as_robot(robot) in _CACHE:
-        return _CACHE[robot]
-    size = _linearization_size(robot)
-    check_build(size * _BYTES_PER_INSTRUCTION, size * _SECONDS_PER_INSTRUCTION,
-                f"the linearisation of a robot of {robot.n_dof} joints", "the RTI needs a shorter chain")
-    n, ns, n_p = robot.n_dof, robot.n_state, robot.n_params
-    sd, ID, MM = (robot.functions[k] for k in ("state_derivative", "inverse_dynamics", "mass_matrix"))
-    x, u, h = ca.SX.sym("x", ns), ca.SX.sym("u", n), ca.SX.sym("h")
-    F, p = ca.SX.sym("F", 6), ca.SX.sym("p", n_p)
-    qdd_s = ca.SX.sym("qdd", n)
-    tau_id = ID(x[0::2], x[1::2], qdd_s, F, p)
-    # reverse mode: n adjoint sweeps of the RNEA give d ID / dx (n x 2n) with qdd held
-    dID = ca.Function("rti_dID", [x, qdd_s, F, p],
-                      [ca.vertcat(*[ca.jtimes(tau_id, x, ca.DM.eye(n)[:, i], True).T for i in range(n)])])
-
-    def variational(_t, Z, _lo, _hi):
-        xs, S = Z[:ns], ca.reshape(Z[ns:], ns, ns + n)
-        xdot = sd(xs, u, F, p)
-        Z_n = _spd_solve(MM(xs[0::2], p), ca.horzcat(-dID(xs, xdot[1::2], F, p), ca.SX.eye(n)))  # [dqdd/dx, M^-1]
-        J = ca.SX(ns, ns + n)
-        for i in range(n):
-            J[2 * i, 2 * i + 1] = 1
-        J[1::2, :] = Z_n
-        Sdot = J[:, :ns] @ S
-        Sdot[:, ns:] += J[:, ns:]
-        return ca.vertcat(xdot, ca.vec(Sdot))
-
-    S0 = ca.densify(ca.DM(np.eye(ns, ns + n)))  # d x / d(x, u) at the start of the interval
-    Z_next = rk4_step(variational, 0.0, ca.vertcat(x, ca.vec(S0)), h)
-    S_next = ca.reshape(Z_next[ns:], ns, ns + n)
-    fn = ca.Function("rti_interval", [x, u, h, F, p], [Z_next[:ns], S_next[:, :ns], S_next[:, ns:]],
-                     ["x", "u", "h", "F", "p"], ["x_next", "A", "B"], {"cse": True})
-    _CACHE[robot] = fn
-    return fn
 
 
 def lqr_terminal_weight(robot, dt: float, Q, R, q=None, p=None) -> np.ndarray:
@@ -217,7 +125,7 @@ def lqr_terminal_weight(robot, dt: float, Q, R, q=None, p=None) -> np.ndarray:
     """
     n = as_robot(robot).n_dof
     dt = as_positive(dt, "dt")
-    Q, R = _state_weight(Q, n, "Q"), spd_gain(R, n, "R")
+    Q, R = state_weight(Q, n, "Q"), spd_gain(R, n, "R")
     q = np.asarray(robot.q_home, dtype=float) if q is None else as_vector(q, n, "q")
     p = as_parameters(robot, p)
     x = np.zeros(2 * n)
@@ -264,6 +172,9 @@ class RTI:
 
     Attributes
     ----------
+    problem : TrackingProblem
+        The problem, checked (:meth:`from_problem` builds an RTI from one; ``substeps`` 1);
+        its fields are also attributes, ``Q_terminal`` resolved (``"lqr"``: the LQR weight).
     functions : dict of casadi.Function
         ``"step"``, ``"preparation"``, ``"feedback"``, ``"initial_guess"``: interpreted, or
         compiled after :meth:`compile`.
@@ -320,28 +231,49 @@ class RTI:
 
     def __init__(self, robot, horizon: int = 10, dt: float = 0.01, Q=None, R=None, Q_terminal=None,
                  torque_limit=None, p=None, record: bool = False, on_failure: str = "raise") -> None:
-        as_robot(robot)
-        horizon = as_int(horizon, "horizon", maximum=MAX_HORIZON)
-        dt = as_positive(dt, "dt")
         if not isinstance(record, (bool, np.bool_)):
             raise ValueError(f"record must be True or False, got {record!r:.60}")
-        self.on_failure = as_choice(on_failure, "on_failure", ON_FAILURE)
+        self._setup(TrackingProblem(robot, horizon, dt, Q, R, Q_terminal, torque_limit, p, on_failure=on_failure),
+                    record)
+
+    @classmethod
+    def from_problem(cls, problem: TrackingProblem, record: bool = False) -> RTI:
+        """The RTI of a :class:`~casadi_manip.optimal.problem.TrackingProblem` (the same as
+        ``RTI(robot, horizon=..., ...)`` with the problem's fields).
+
+        Parameters
+        ----------
+        problem : TrackingProblem
+            The tracking problem, with one RK4 step per interval (``substeps=1``);
+            ``Q_terminal="lqr"`` is resolved here (:func:`lqr_terminal_weight`).
+        record : bool
+            Keep the inputs of every :meth:`step` (default False).
+        """
+        if not isinstance(record, (bool, np.bool_)):
+            raise ValueError(f"record must be True or False, got {record!r:.60}")
+        controller = cls.__new__(cls)
+        controller._setup(problem, record)
+        return controller
+
+    def _setup(self, problem: TrackingProblem, record: bool) -> None:
+        """Check the problem's size, then build the RTI's Functions."""
+        problem = as_instance(problem, TrackingProblem, "problem")
+        if problem.substeps != 1:
+            raise ValueError(f"substeps={problem.substeps}: the RTI linearises one RK4 step per interval "
+                             "(substeps=1); use a smaller dt instead")
+        self.problem = problem
+        robot, horizon, dt, n = problem.robot, problem.horizon, problem.dt, problem.robot.n_dof
+        self.on_failure = problem.on_failure
         self.robot, self.horizon, self.dt = robot, horizon, dt
-        n = robot.n_dof
-        self.Q = _state_weight(DEFAULT_Q if Q is None else Q, n, "Q")
-        self.R = spd_gain(DEFAULT_R if R is None else R, n, "R", definite=True)
-        self.torque_limit = as_torque_limit(default_torque_limit(robot) if torque_limit is None else torque_limit, n)
-        self.p = as_parameters(robot, p)
-        lqr = isinstance(Q_terminal, str)
-        if lqr and Q_terminal != "lqr":
-            raise ValueError(f"Q_terminal must be a weight or 'lqr', got {Q_terminal!r:.60}")
-        self.Q_terminal = self.Q if Q_terminal is None or lqr else _state_weight(Q_terminal, n, "Q_terminal")
+        self.Q, self.R, self.torque_limit, self.p = problem.Q, problem.R, problem.torque_limit, problem.p
+        lqr = isinstance(problem.Q_terminal, str)
+        self.Q_terminal = self.Q if lqr else problem.Q_terminal
         # the size of the problem before anything is built: the condensed QP (horizon^2 blocks)
         # and the interval's linearisation (once per robot)
-        blocks, lin = float(horizon) ** 2, _linearization_size(robot)
-        check_build(blocks * (_BYTES_PER_BLOCK + _BYTES_PER_BLOCK_ENTRY * n**2) + lin * _BYTES_PER_INSTRUCTION,
-                    blocks * _SECONDS_PER_BLOCK + lin * _SECONDS_PER_INSTRUCTION,
-                    f"horizon={horizon}", "the condensed problem grows as horizon^2 (use a shorter horizon, or a "
+        blocks, lin = float(horizon) ** 2, linearization_size(robot)
+        check_build(blocks * (_BYTES_PER_BLOCK + _BYTES_PER_BLOCK_ENTRY * n**2) + lin * BYTES_PER_INSTRUCTION,
+                    blocks * _SECONDS_PER_BLOCK + lin * SECONDS_PER_INSTRUCTION,
+                    problem.argument, "the condensed problem grows as horizon^2 (use a shorter horizon, or a "
                     "longer dt)" + (f"; the linearisation of an interval, built once per robot, as about joints^3 "
                                     f"({lin:.3g} instructions for {n} joints)" if lin else ""))
         if lqr:
@@ -769,7 +701,7 @@ def simulate_rti(robot, reference: Signal, wrench=None, *, estimator="adaptive",
     --------
     >>> import casadi_manip as cm
     >>> from casadi_manip.optimal import simulate_rti
-    >>> from casadi_manip.simulate.signals import eq59_reference
+    >>> from casadi_manip.paper import eq59_reference
     >>> res = simulate_rti(cm.MobileManipulator(), eq59_reference(), t_final=0.05, horizon=3)
     >>> res.q.shape, res.tau.shape
     ((6, 4), (5, 4))

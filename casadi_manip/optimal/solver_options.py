@@ -6,8 +6,8 @@ from __future__ import annotations
 
 import casadi as ca
 
+from .._casadi_errors import casadi_reason
 from .._checks import as_choice, as_instance
-from ..simulate.closed_loop import casadi_reason
 
 __all__ = ["check_solver_options"]
 

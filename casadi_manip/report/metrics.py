@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from .._checks import _real_array, as_float, as_instance, as_positive
+from .._checks import as_float, as_instance, as_positive, as_real_array
 from ..simulate.result import SimulationResult
 
 __all__ = ["METRIC_NAMES", "compare", "compute_metrics", "improvement"]
@@ -47,7 +47,7 @@ def _rms(y: np.ndarray, t: np.ndarray) -> float:
 
 def _checked_time(result: SimulationResult) -> np.ndarray:
     """``result.t`` as a finite, strictly increasing float vector of at least 2 samples."""
-    t = _real_array(result.t, "result.t", "a real vector")
+    t = as_real_array(result.t, "result.t", "a real vector")
     if t.ndim != 1 or t.size < 2:
         raise ValueError(f"result.t must have shape (N,) with N >= 2 samples, got shape {t.shape}")
     if not np.all(np.isfinite(t)):
@@ -65,7 +65,7 @@ def _checked_signals(result: SimulationResult) -> dict[str, np.ndarray]:
     n_joints = np.shape(result.q)[1] if np.ndim(result.q) == 2 else -1
     for name, width in _WIDTHS.items():
         width = n_joints if width is None else width
-        arr = _real_array(getattr(result, name), f"result.{name}", "a real array")
+        arr = as_real_array(getattr(result, name), f"result.{name}", "a real array")
         if arr.shape != (t.size, width):
             raise ValueError(f"result.{name} must have shape ({t.size}, {width}), got shape {arr.shape}")
         if not np.all(np.isfinite(arr)):

@@ -15,6 +15,7 @@ import re
 import textwrap
 import warnings
 from collections.abc import Callable, Iterable
+from pathlib import Path
 from typing import TypeVar
 
 import matplotlib as mpl
@@ -22,6 +23,8 @@ import numpy as np
 from cycler import cycler
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+
+from .._output import atomic_file
 
 __all__ = [
     "DESIRED",
@@ -40,6 +43,7 @@ __all__ = [
     "text_overflow_px",
     "title",
     "words",
+    "write_png",
 ]
 
 #: Resolution of every PNG [dots per inch].
@@ -174,6 +178,29 @@ def check_layout(fig: Figure, what: str, draw: bool = True) -> float:
     if excess > TEXT_TOLERANCE_PX:
         warnings.warn(f"{what}: text reaches {excess:.1f} px beyond the canvas", LayoutWarning, stacklevel=3)
     return excess
+
+
+def write_png(fig: Figure, path: str | Path) -> Path:
+    """Write ``fig`` as a PNG at :data:`DPI` (replacing an old file whole) and check that no
+    text left the canvas (:func:`check_layout`, on the drawing just saved).
+
+    Parameters
+    ----------
+    fig : Figure
+        The figure, drawn.
+    path : str or Path
+        The PNG to write.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    path = Path(path)
+    with atomic_file(path) as tmp:
+        fig.savefig(tmp, dpi=DPI, format="png")
+    check_layout(fig, path.name, draw=False)
+    return path
 
 
 def log_limits(values: Iterable[np.ndarray], decades: float = 8.0) -> tuple[float, float] | None:

@@ -18,13 +18,14 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._budget import check_memory
+from .._casadi_errors import casadi_reason
 from .._checks import NumericalError, as_choice, as_instance, as_int, as_positive, as_vector, check_finite
 from ..control.base import Controller, as_robot, check_keywords
 from .result import SimulationResult
 from .signals import Signal, as_reference_signal, as_wrench_signal
 
 if TYPE_CHECKING:
-    from ..model.paper import MobileManipulator
+    from ..model.dynamics import Model
 
 __all__ = ["EDGE", "ClosedLoop", "SimulationError", "casadi_reason", "closed_loop_rhs", "read_inside", "rk4_step",
            "simulate"]
@@ -52,16 +53,6 @@ _EXPRESSION = (ca.SX, ca.MX, ca.DM, numbers.Real)
 def _state_text(X) -> str:
     """A state vector for a message: 6 significant digits per entry (no overflow for huge ones)."""
     return "[" + ", ".join(f"{v:.6g}" for v in np.ravel(X)) + "]"
-
-
-def casadi_reason(message: str) -> str:
-    """The line of a CasADi error ``message`` that says what went wrong, without CasADi's
-    source locations, call chain and option listings (at most 200 characters)."""
-    lines = [re.sub(r"^.*?\.[ch]pp:\d+:\s*", "", line).strip() for line in str(message).splitlines()]
-    skip = ("Error calling", "Error in Function", ">", "Did you mean", "Use print_options", "Assertion", "CasADi -")
-    useful = [line for line in lines if line and not line.startswith(skip)]
-    reason = useful[0] if useful else (lines[-1] if lines else "")
-    return reason if len(reason) <= 200 else reason[:197] + "..."
 
 
 def read_inside(time, lo, hi):
@@ -109,7 +100,7 @@ def rk4_step(f, t, X, h):
     return X + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
-def closed_loop_rhs(plant, controller: Controller, t, X, p_plant, p_controller, reference, F_plant, F_controller):
+def closed_loop_rhs(plant: Model, controller: Controller, t, X, p_plant, p_controller, reference, F_plant, F_controller):
     """The closed-loop right-hand side, the one builder of every closed loop (simulator,
     Monte Carlo, NMPC plant, deployment bundle).
 
@@ -143,7 +134,7 @@ class ClosedLoop:
 
     Parameters
     ----------
-    plant : MobileManipulator
+    plant : Robot or MobileManipulator
         The robot simulated (it may differ from the one the controller was built on).
     controller : Controller
     reference : Signal
@@ -156,7 +147,7 @@ class ClosedLoop:
         known wrench), a constant guess, or nothing (zeros, default).
     """
 
-    def __init__(self, plant, controller: Controller, reference: Signal, wrench: Signal | None = None,
+    def __init__(self, plant: Model, controller: Controller, reference: Signal, wrench: Signal | None = None,
                  controller_wrench: Signal | np.ndarray | None = None) -> None:
         as_robot(plant, "plant")
         as_instance(controller, Controller, "controller")
@@ -554,7 +545,7 @@ class ClosedLoop:
                                 joint_names=tuple(self.plant.joint_names))
 
 
-def simulate(plant: MobileManipulator, controller: Controller, reference: Signal, wrench: Signal | None = None, *,
+def simulate(plant: Model, controller: Controller, reference: Signal, wrench: Signal | None = None, *,
              controller_wrench=None, q0: ArrayLike | None = None, qd0: ArrayLike | None = None, z0: ArrayLike | None = None, **options) -> SimulationResult:
     """Simulate the closed loop once; see :class:`ClosedLoop` and :meth:`ClosedLoop.run`.
 

@@ -11,9 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .._checks import as_array, as_instance
+from .._checks import as_array, as_instance, real_array
 from .._output import atomic_file
-from ..control.base import real_array
 
 __all__ = ["SimulationResult"]
 

@@ -1,4 +1,5 @@
-"""Time signals of Section 4: joint references (Eqs. 59-61) and wrench profiles (Eqs. 63-64).
+"""Time signals: joint references and wrench profiles (the paper's Section 4 ones are in
+:mod:`casadi_manip.paper.scenario`).
 
 A :class:`Signal` is a casadi Function of time with the times where it is not
 smooth; the simulator splits its integration there so that no step straddles one.
@@ -16,7 +17,6 @@ import numpy as np
 
 from .._checks import (
     as_array,
-    as_choice,
     as_float,
     as_instance,
     as_positive,
@@ -25,21 +25,15 @@ from .._checks import (
     check_finite,
 )
 from ..control.base import as_robot
-from ..model.paper import Q0_EQ62  # re-exported: the start of the Section 4 scenarios
+from ..model.dynamics import Model
 
 __all__ = [
-    "EQ61_DEFAULT",
-    "EQ61_REPAIRS",
-    "Q0_EQ62",
     "Signal",
     "as_reference_signal",
     "as_wrench_signal",
     "constant_wrench",
-    "eq59_reference",
-    "eq60_reference",
     "home_reference",
     "piecewise_constant_wrench",
-    "pulse_eq64",
     "reference",
     "wrench_profile",
 ]
@@ -183,52 +177,7 @@ def reference(name: str, expr: Callable[[ca.SX], ca.SX], breakpoints: Sequence[f
     return Signal(fn, breakpoints)
 
 
-def eq59_reference() -> Signal:
-    """Eq. 59: ``theta_i = 5.2360 t^2 - 7.8540 t^3 + 3.1416 t^4 + (0, 0.1, 0.2, 0.3)_i``."""
-    def q(t):
-        base = 5.2360 * t**2 - 7.8540 * t**3 + 3.1416 * t**4
-        return ca.vertcat(base, base + 0.1, base + 0.2, base + 0.3)
-
-    return reference("eq59_reference", q)
-
-
-#: Readings of Eq. 61 (theta_1 = theta_2 = theta_3 for t > 0.5).  "offset", the default,
-#: keeps the printed cos(2 pi t) and shifts the constant so that the reference is
-#: continuous (and, since sin(pi) = 0, continuously differentiable) at t = 0.5.
-EQ61_REPAIRS: dict[str, Callable[[ca.SX], ca.SX]] = {
-    "offset": lambda t: ca.cos(2 * ca.pi * t) + 1.1,
-    "printed": lambda t: ca.cos(2 * ca.pi * t) + 0.225,  # jumps from 0.1 to -0.775 at t = 0.5
-    "eq60_shape": lambda t: -0.225 * ca.cos(2 * ca.pi * t) - 0.125,  # Eq. 60's amplitude, continuous
-    "coefficient": lambda t: 0.125 * ca.cos(2 * ca.pi * t) + 0.225,  # a lost 0.125 restored: continuous, C1
-}
-
-
-#: The reading of Eq. 61 used by default, by ``eq60_reference`` and by ``reproduce``
-#: (docs/paper-errata.md, Eq. 61): the printed ``cos(2 pi t) + 0.225`` with its lost
-#: coefficient 0.125 restored.
-EQ61_DEFAULT = "coefficient"
-
-
-def eq60_reference(eq61: str = EQ61_DEFAULT) -> Signal:
-    """Eqs. 60-61: the rail regulates to 0.45 in 0.5 s, then the arm joints track.
-
-    Parameters
-    ----------
-    eq61 : {"coefficient", "offset", "printed", "eq60_shape"}
-        The reading of Eq. 61 (docs/paper-errata.md; default :data:`EQ61_DEFAULT`,
-        ``"coefficient"``); ``"printed"`` jumps at 0.5.
-    """
-    late = EQ61_REPAIRS[as_choice(eq61, "eq61", EQ61_REPAIRS)]
-
-    def q(t):
-        th0 = ca.if_else(t <= 0.5, -0.225 * ca.cos(2 * ca.pi * t) + 0.225, 0.45)
-        arm = ca.if_else(t <= 0.5, 0.1, late(t))
-        return ca.vertcat(th0, arm, arm, arm)
-
-    return reference(f"eq60_reference_{eq61}", q, breakpoints=[0.5])
-
-
-def home_reference(robot, amplitude: float = 0.1, period: float = 1.0) -> Signal:
+def home_reference(robot: Model, amplitude: float = 0.1, period: float = 1.0) -> Signal:
     """The default reference of a robot that brings none: a smooth swing around its home
     configuration, ``q_home + amplitude (1 - cos(2 pi t / period)) / 2`` on every joint
     (``amplitude`` in rad, or in m for a prismatic joint; at rest at ``t = 0``).
@@ -289,21 +238,6 @@ def piecewise_constant_wrench(times: Sequence[float], values) -> Signal:
         return out
 
     return wrench_profile("piecewise_constant_wrench", F, times)
-
-
-def pulse_eq64(amplitude: float = 2.0, t_on: float = 0.6, t_off: float = 0.8) -> Signal:
-    """Eqs. 63-64: every force and moment component ``amplitude`` on ``[t_on, t_off)``.
-
-    Parameters
-    ----------
-    amplitude : float
-        Every component of the pulse [N, N m] (default 2).
-    t_on, t_off : float
-        Start and end of the pulse [s].
-    """
-    amplitude, t_on = as_float(amplitude, "amplitude"), as_float(t_on, "t_on")
-    t_off = as_float(t_off, "t_off", low=t_on, low_open=True)
-    return piecewise_constant_wrench([t_on, t_off], [np.full(6, amplitude), np.zeros(6)])
 
 
 def constant_wrench(value) -> Signal:

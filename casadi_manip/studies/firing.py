@@ -2,7 +2,7 @@
 
 The barrel is the z axis of a frame that the robot carries:
 
-* the paper's robot (:class:`~casadi_manip.model.paper.MobileManipulator`): the tool's
+* the paper's robot (:class:`~casadi_manip.paper.robot.MobileManipulator`): the tool's
   z axis (DH frame 6) with the wrist locked at zero, the configuration of the 4-joint
   dynamic model; the wrench acts at the wrist centre;
 * any other robot (:class:`~casadi_manip.model.robot.Robot`): the z axis of its tool
@@ -30,7 +30,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._checks import as_vector
-from ..model.paper import MobileManipulator
+from ..paper import MobileManipulator
 from ..simulate.signals import Signal, piecewise_constant_wrench
 
 if TYPE_CHECKING:

@@ -50,7 +50,7 @@ from ..codegen.generate import rollout_memory
 from ..control import make_controller
 from ..control.parameter_adaptive import PARAMETER_LAWS, parameter_scales
 from ..model.dynamics import interleave
-from ..model.paper import MobileManipulator
+from ..paper import MobileManipulator
 from ..simulate.closed_loop import closed_loop_rhs, read_inside, rk4_step
 from ..simulate.signals import Signal, reference
 

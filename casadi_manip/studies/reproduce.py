@@ -18,7 +18,7 @@ from .._output import check_output_folder, output_folder
 from ..analysis.lyapunov import evaluate_lyapunov
 from ..control import make_controller
 from ..control.base import default_gain
-from ..model.paper import MobileManipulator
+from ..paper import MobileManipulator
 from ..simulate.closed_loop import ClosedLoop
 from .scenarios import CLAIMS, EQ61_ALTERNATIVE, EQ61_DEFAULT, EQ61_FORMULAS, section4_scenarios
 
@@ -174,7 +174,7 @@ def _lyapunov(robot, controller, result) -> dict:
 def _readings(eq61: str, sweep: bool) -> tuple[tuple[str, ...], tuple[str, ...]]:
     """The Eq. 61 readings of the claims table (``eq61`` first, then every other one) and of
     the sweep (``eq61`` and the main other candidate)."""
-    from ..simulate.signals import EQ61_REPAIRS
+    from ..paper import EQ61_REPAIRS
 
     every = (eq61, *(r for r in EQ61_REPAIRS if r != eq61))
     other = EQ61_ALTERNATIVE if eq61 == EQ61_DEFAULT else EQ61_DEFAULT
@@ -217,8 +217,8 @@ def reproduce(out: str | Path = "results", model: str = "consistent", *, eq61: s
     dict
         The metrics dictionary (the ``metrics.json`` schema).
     """
-    from ..model.variants import resolve_variant
-    from ..simulate.signals import EQ61_REPAIRS
+    from ..paper import EQ61_REPAIRS
+    from ..paper.variants import resolve_variant
 
     check_output_folder(out, "out")
     resolve_variant(model)  # ValueError naming the variants

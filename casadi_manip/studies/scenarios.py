@@ -7,21 +7,18 @@ import dataclasses
 
 import numpy as np
 
-from ..model.paper import F_HAT0_EQ66, Q0_EQ62
-from ..simulate.signals import EQ61_DEFAULT, eq59_reference, eq60_reference, pulse_eq64
+from ..paper.scenario import (
+    EQ61_ALTERNATIVE,
+    EQ61_DEFAULT,
+    EQ61_FORMULAS,
+    F_HAT0_EQ66,
+    Q0_EQ62,
+    eq59_reference,
+    eq60_reference,
+    pulse_eq64,
+)
 
 __all__ = ["CLAIMS", "EQ61_ALTERNATIVE", "EQ61_DEFAULT", "EQ61_FORMULAS", "Claim", "Scenario", "section4_scenarios"]
-
-#: The other continuous reading that keeps the printed ``cos(2 pi t)``: the constant changed to 1.1.
-EQ61_ALTERNATIVE = "offset"
-#: Every reading of Eq. 61 as a formula for ``t > 0.5`` (``EQ61_REPAIRS`` holds their code).
-EQ61_FORMULAS = {
-    "coefficient": "0.125 cos(2πt) + 0.225 (a lost coefficient 0.125 restored; continuous at t = 0.5)",
-    "offset": "cos(2πt) + 1.1 (the constant changed so that it is continuous at t = 0.5)",
-    "printed": "cos(2πt) + 0.225 (as printed: jumps from 0.1 to −0.775 rad at t = 0.5)",
-    "eq60_shape": "−0.225 cos(2πt) − 0.125 (the amplitude of Eq. 60; continuous at t = 0.5)",
-}
-
 
 @dataclasses.dataclass(frozen=True)
 class Scenario:

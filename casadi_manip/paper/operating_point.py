@@ -21,13 +21,17 @@ from numpy.typing import ArrayLike
 
 from .._checks import as_array, as_float, as_int
 from .._progress import bar_for, is_enabled
-from ..model.dynamics import as_model
-from ..model.paper import MobileManipulator
-from ..model.variants import PaperReading
+from ..model.dynamics import as_model, interleave
+from .robot import MobileManipulator
+from .variants import PaperReading
 
-__all__ = ["PRINTED_A", "PRINTED_B", "OperatingPointFit", "fit_operating_point",
+__all__ = ["EQ39_OPERATING_POINT", "PRINTED_A", "PRINTED_B", "OperatingPointFit", "fit_operating_point",
            "reading_family", "search_readings"]
 
+#: The operating point of Eq. 39 recovered by ``fit_operating_point`` for the
+#: ``eq39`` model (docs/paper-errata.md): ``q0``, ``qd0 = 0``, ``u0 = 0``.
+EQ39_OPERATING_POINT = {"q0": (0.0, 0.45, 0.45, 0.45), "qd0": (0.0, 0.0, 0.0, 0.0),
+                        "u0": (0.0, 0.0, 0.0, 0.0)}
 #: Eq. 39, A as printed (every entry is legible).
 PRINTED_A = np.array([
     [0, 1, 0, 0, 0, 0, 0, 0],
@@ -71,8 +75,6 @@ class OperatingPointFit:
 
     @property
     def x0(self) -> np.ndarray:
-        from ..model.paper import interleave
-
         return interleave(self.q0, self.qd0)
 
     def as_dict(self) -> dict:

@@ -7,7 +7,7 @@
 * ``eq39`` -- the printed energies read differently in one place (Eq. 24 with the
   link-3 point at the mid-point ``a3/2``), the reading that reproduces the printed
   A and B of Eq. 39 (see ``docs/paper-errata.md`` and
-  :func:`casadi_manip.analysis.fit_operating_point`).
+  :func:`casadi_manip.paper.fit_operating_point`).
 
 The paper's printed energies belong to a family, :class:`PaperReading`; each of its
 members is a valid ``model=`` argument too.
@@ -23,12 +23,12 @@ import casadi as ca
 import numpy as np
 
 from .._checks import as_choice, as_float, as_int
-from .kinematics import chain_frames, geometric_jacobian
-from .lagrangian import EquationsOfMotion, equations_of_motion
+from ..model.kinematics import chain_frames, geometric_jacobian
+from ..model.lagrangian import EquationsOfMotion, equations_of_motion
 from .parameters import Parameters
 
 if TYPE_CHECKING:
-    from .paper import MobileManipulator
+    from .robot import MobileManipulator
 
 __all__ = ["PAPER_INERTIAL_FIELDS", "VARIANTS", "PaperReading", "RigidBody", "resolve_variant", "variant_names"]
 

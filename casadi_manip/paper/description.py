@@ -13,10 +13,10 @@ import math
 import numpy as np
 
 from .._checks import as_array, as_float, as_instance, as_int
-from .dh import DHRow, Rail
+from ..model.dh import DHRow, Rail
+from ..model.robot import Robot
+from ..model.tree import Body, as_items
 from .parameters import Parameters
-from .robot import Robot
-from .tree import Body, as_items
 
 __all__ = ["DHLink", "RailBase", "RobotDescription", "dh_rotation", "paper_robot"]
 
@@ -176,7 +176,7 @@ def paper_robot(params: Parameters | None = None) -> RobotDescription:
 
     Examples
     --------
-    >>> from casadi_manip.model.description import paper_robot
+    >>> from casadi_manip.paper import paper_robot
     >>> robot = paper_robot()
     >>> robot.n_joints, robot.n_dof
     (7, 4)

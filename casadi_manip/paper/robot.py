@@ -16,22 +16,19 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._checks import as_choice, as_float, as_instance, as_positive, as_vector
+from ..model.dynamics import DynamicsModel, deinterleave, interleave
+from ..model.kinematics import chain_frames, geometric_jacobian, pose_from_transform
+from ..model.lagrangian import spd_solve
+from ..model.urdf import to_urdf
 from .description import RobotDescription, paper_robot
-from .dynamics import DynamicsModel, deinterleave, interleave
-from .kinematics import chain_frames, geometric_jacobian, pose_from_transform
-from .kinematics_printed import printed_tool_pose
-from .lagrangian import spd_solve
 from .parameters import Parameters
-from .urdf import to_urdf
+from .printed_kinematics import printed_tool_pose
+from .scenario import F_HAT0_EQ66, GAMMA_EQ65, LAMBDA_EQ65, Q0_EQ62
 from .variants import PaperReading, resolve_variant, variant_names
 
 __all__ = [
     "EULER_COS_MIN",
     "EULER_COS_WARN",
-    "F_HAT0_EQ66",
-    "GAMMA_EQ65",
-    "LAMBDA_EQ65",
-    "Q0_EQ62",
     "MobileManipulator",
     "SingularConfigurationError",
     "SingularityWarning",
@@ -40,14 +37,6 @@ __all__ = [
     "is_paper_robot",
 ]
 
-#: Eq. 65: the gain Lambda of the paper's controllers.
-LAMBDA_EQ65 = np.array([25.0, 35.0, 40.0, 80.0])
-#: Eq. 65: the adaptation gain Gamma of the wrench estimate.
-GAMMA_EQ65 = np.array([0.001, 0.002, 0.001, 1.0, 0.005, 0.005])
-#: Eq. 66: the initial wrench estimate (and the impedance law's guess).
-F_HAT0_EQ66 = np.full(6, 2.25)
-#: Eq. 62: initial joint angles of the Section 4.2 scenarios.
-Q0_EQ62 = np.full(4, 0.1)
 #: :meth:`MobileManipulator.tool_jacobian` warns (:class:`SingularityWarning`) where
 #: ``cos(theta)`` of the tool's Z-Y-X angles is below this: the rows of ``psi`` and ``phi``
 #: grow as ``1 / cos(theta)``, here more than ``1e4`` times the geometric Jacobian's.

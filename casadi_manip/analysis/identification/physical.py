@@ -1,0 +1,263 @@
+"""Physically consistent inertial parameters: pseudo-inertias, and the fit closest to an
+estimate in Rucker & Wensing's log-Cholesky coordinates (IPOPT)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import casadi as ca
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ..._checks import SolverError, as_instance, as_int, as_positive, as_vector
+from ..._progress import bar_for, ipopt_iterations, is_enabled
+from ...model.robot import Robot
+from ...model.tree import N_BODY_PARAMETERS, _inertia_from
+from .base import base_for
+from .least_squares import Estimate
+
+__all__ = [
+    "PhysicalEstimate",
+    "is_physical",
+    "physically_consistent",
+    "pseudo_inertia",
+    "pseudo_inertia_eigenvalues",
+]
+
+
+def _check_prior(robot, prior) -> np.ndarray:
+    """The prior parameters: the robot's own for ``None``, else a finite vector whose bodies
+    are valid (non-negative masses, positive-semidefinite inertias)."""
+    if prior is None:
+        return robot.inertial_parameters()
+    prior = as_vector(prior, robot.n_params, "prior")
+    try:
+        robot.with_parameters(prior)
+    except ValueError as exc:
+        raise ValueError(f"prior must be the parameters of a valid robot: {exc}") from None
+    return prior
+
+
+def pseudo_inertia(pi: ArrayLike) -> np.ndarray:
+    """The 4x4 pseudo-inertia ``J = [[Sigma, h], [h^T, m]]`` of one body's 10 parameters.
+
+    ``Sigma = tr(I)/2 1 - I`` is the second moment of the mass distribution about the frame
+    origin and ``h = m c``.  A body is physical (a real, non-negative density gives it)
+    exactly when ``J`` is positive semidefinite (Wensing, Kim & Slotine 2017).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from casadi_manip.model.tree import body_parameters
+    >>> pi = body_parameters(2.0, [0.1, 0.0, 0.0], np.diag([0.01, 0.02, 0.02]))
+    >>> bool(np.linalg.eigvalsh(pseudo_inertia(pi)).min() > 0)
+    True
+    """
+    pi = np.asarray(pi, dtype=float)
+    if pi.shape != (N_BODY_PARAMETERS,):
+        raise ValueError(f"a body has {N_BODY_PARAMETERS} parameters, got shape {pi.shape}")
+    I = _inertia_from(pi)
+    J = np.zeros((4, 4))
+    J[:3, :3] = 0.5 * np.trace(I) * np.eye(3) - I
+    J[:3, 3] = J[3, :3] = pi[1:4]
+    J[3, 3] = pi[0]
+    return J
+
+
+
+def pseudo_inertia_eigenvalues(p: ArrayLike) -> np.ndarray:
+    """The eigenvalues of every body's pseudo-inertia, shape ``(n_bodies, 4)``, ascending."""
+    p = np.asarray(p, dtype=float)
+    if p.ndim != 1 or p.size % N_BODY_PARAMETERS:
+        raise ValueError(f"p must hold {N_BODY_PARAMETERS} parameters per body, got shape {p.shape}")
+    return np.array([np.linalg.eigvalsh(pseudo_inertia(pi)) for pi in p.reshape(-1, N_BODY_PARAMETERS)])
+
+
+def is_physical(p: ArrayLike) -> bool:
+    """Whether every body's pseudo-inertia is positive definite (its smallest eigenvalue
+    above ``1e-12`` times its largest)."""
+    eig = pseudo_inertia_eigenvalues(p)
+    return bool(np.all(eig[:, 0] > 1e-12 * np.maximum(np.abs(eig[:, -1]), 1e-300)))
+
+
+def _log_cholesky_symbolic(theta: ca.SX) -> ca.SX:
+    """``J = U U^T`` (SX) of Rucker & Wensing's log-Cholesky coordinates
+    ``theta = (alpha, d1, d2, d3, s12, s23, s13, t1, t2, t3)``."""
+    a, d1, d2, d3, s12, s23, s13, t1, t2, t3 = (theta[i] for i in range(10))
+    U = ca.exp(a) * ca.vertcat(ca.horzcat(ca.exp(d1), s12, s13, t1), ca.horzcat(0, ca.exp(d2), s23, t2),
+                               ca.horzcat(0, 0, ca.exp(d3), t3), ca.horzcat(0, 0, 0, 1))
+    return U @ U.T
+
+
+def _log_cholesky(J: np.ndarray) -> np.ndarray:
+    """The log-Cholesky coordinates of a positive-definite pseudo-inertia."""
+    P = np.eye(4)[::-1]
+    U = P @ np.linalg.cholesky(P @ J @ P) @ P  # upper triangular, J = U U^T
+    e = U[3, 3]
+    V = U / e
+    return np.array([math.log(e), *np.log(np.diag(V)[:3]), V[0, 1], V[1, 2], V[0, 2], *V[:3, 3]])
+
+
+def _nearest_positive(J: np.ndarray, floor: float) -> np.ndarray:
+    lam, V = np.linalg.eigh(0.5 * (J + J.T))
+    return (V * np.maximum(lam, floor)) @ V.T
+
+
+@dataclasses.dataclass(frozen=True)
+class PhysicalEstimate:
+    """A physically consistent full parameter vector fitted to an :class:`Estimate`.
+
+    Attributes
+    ----------
+    p : ndarray, shape (n_params,)
+        Every body's pseudo-inertia is positive definite.
+    beta : ndarray, shape (rank,)
+        Its base parameters ``K p``.
+    fit : float
+        ``(K p - beta_hat)^T Cov^-1 (K p - beta_hat)``: how far, in the estimate's own
+        statistics, it is from the least-squares estimate (0 when that one is physical
+        and the regularization negligible; compare with a chi-square of ``rank`` degrees
+        of freedom).
+    min_eigenvalues : ndarray, shape (n_bodies,)
+        The smallest eigenvalue of each body's pseudo-inertia (all positive).
+    status : str
+        IPOPT's return status.
+    iterations : int
+    """
+
+    p: np.ndarray
+    beta: np.ndarray
+    fit: float
+    min_eigenvalues: np.ndarray
+    status: str
+    iterations: int
+
+
+def physically_consistent(robot, est: Estimate, prior: ArrayLike | None = None, regularization: float = 1e-3,
+                          max_iter: int = 500, progress=False) -> PhysicalEstimate:
+    """The physically consistent parameters closest to an estimate.
+
+    Each body's pseudo-inertia is ``J = U U^T`` with ``U`` upper triangular with a
+    positive diagonal, in the log-Cholesky coordinates of Rucker & Wensing (2022),
+    ``U = e^alpha [[e^d1, s12, s13, t1], [0, e^d2, s23, t2], [0, 0, e^d3, t3], [0, 0, 0, 1]]``:
+    every real ``theta`` gives a positive-definite ``J`` (a physical body) and the
+    problem is unconstrained.  IPOPT minimizes
+
+    ``(K p(theta) - beta_hat)^T Cov^-1 (K p(theta) - beta_hat)
+    + regularization * sum_b [tr(J0_b^-1 J_b) - log det(J0_b^-1 J_b) - 4]``,
+
+    the estimate's chi-square distance plus a small entropic (log-det) divergence to the
+    prior bodies ``J0_b``, which fixes what the data cannot see and keeps every body away
+    from the boundary of the physical set (Lee, Wensing & Park 2020).  ``J0_b`` is the
+    prior body's pseudo-inertia with its eigenvalues raised to at least 1% of its largest,
+    so that a thin or massless prior link does not make the divergence stiff.  The
+    chi-square term is written ``e^T e`` with ``e = L (K p - beta_hat)``, ``L^T L =
+    Cov^-1``, and ``e`` an extra variable tied by equality constraints, so that the large
+    weights sit in the constraint Jacobian, which IPOPT scales.  The start is the
+    least-squares estimate made full with the prior
+    (:meth:`BaseParameters.full_parameters`) and projected body by body onto the
+    positive-definite pseudo-inertias (eigenvalues raised to 1e-6 of the largest).
+
+    Parameters
+    ----------
+    robot : Robot
+    est : Estimate
+    prior : array_like, shape (n_params,), optional
+        Default: the robot's nominal parameters.
+    regularization : float
+        Weight of the divergence to the prior (default ``1e-3``: a shift of one standard
+        deviation of the estimate costs 1000 times more than a unit of divergence).
+    max_iter : int
+        IPOPT's iteration limit.
+    progress : bool or tqdm
+        A progress bar of the IPOPT iterations on stderr (``casadi_manip._progress``):
+        False (default) shows nothing, True a bar when stderr is a terminal.
+
+    Returns
+    -------
+    PhysicalEstimate
+
+    Raises
+    ------
+    ValueError
+        For a bad argument, before any work: ``est`` not an :class:`Estimate` of this robot,
+        ``prior`` not the parameters of a valid robot (a negative mass, an inertia that is
+        not positive semidefinite), ``regularization`` not positive and finite, ``max_iter``
+        not a positive integer.
+    SolverError
+        When IPOPT does not succeed (its ``status``, e.g. ``Maximum_Iterations_Exceeded``,
+        and ``iteration``), or hands back a point that is not finite or not physical.
+    """
+    as_instance(robot, Robot, "robot")
+    as_instance(est, Estimate, "est")
+    base_for(robot, est.base)
+    prior = _check_prior(robot, prior)
+    regularization = as_positive(regularization, "regularization")
+    max_iter = as_int(max_iter, "max_iter", 1)
+    is_enabled(progress)
+    nb = robot.n_params // N_BODY_PARAMETERS
+    # The prior bodies with their pseudo-inertia's eigenvalues raised to 1% of its largest (a
+    # massless link: to 1e-5 of the heaviest body's): the divergence stays well conditioned, and
+    # a thin prior link does not turn into a stiff pull on the data's directions.
+    J0 = [pseudo_inertia(pi) for pi in prior.reshape(nb, N_BODY_PARAMETERS)]
+    heaviest = max(max(float(np.linalg.eigvalsh(J).max()) for J in J0), 1e-12)
+    J0 = [_nearest_positive(J, 1e-2 * max(float(np.linalg.eigvalsh(J).max()), 1e-3 * heaviest)) for J in J0]
+    start = est.base.full_parameters(est.beta, prior)
+    theta0 = []
+    for b, pi in enumerate(start.reshape(nb, N_BODY_PARAMETERS)):
+        J = pseudo_inertia(pi)
+        floor = 1e-6 * max(float(np.linalg.eigvalsh(J).max()), float(np.linalg.eigvalsh(J0[b]).max()))
+        theta0.append(_log_cholesky(_nearest_positive(J, floor)))
+    theta = ca.SX.sym("theta", 10 * nb)
+    p_sym, divergence = [], 0
+    for b in range(nb):
+        th = theta[10 * b:10 * b + 10]
+        J = _log_cholesky_symbolic(th)
+        p_sym += [J[3, 3], J[0, 3], J[1, 3], J[2, 3]]
+        tr = J[0, 0] + J[1, 1] + J[2, 2]
+        I = tr * ca.DM.eye(3) - J[:3, :3]
+        p_sym += [I[0, 0], I[0, 1], I[1, 1], I[0, 2], I[1, 2], I[2, 2]]
+        J0inv = np.linalg.inv(J0[b])
+        logdet = 8 * th[0] + 2 * (th[1] + th[2] + th[3]) - np.linalg.slogdet(J0[b])[1]
+        divergence += ca.sum1(ca.sum2(ca.DM(J0inv) * J)) - logdet - 4
+    p_expr = ca.vertcat(*p_sym)
+    # The chi-square distance as e^T e with e = L (K p - beta_hat), L^T L = Cov^-1, and e a variable
+    # tied by equality constraints: the stiff data term (weights 1/std^2) then sits in the constraint
+    # Jacobian, which IPOPT scales, instead of in a badly conditioned objective.
+    lam, Q = np.linalg.eigh(est.information)
+    L = np.sqrt(np.maximum(lam, 0.0))[:, None] * Q.T
+    r = est.base.rank
+    e = ca.SX.sym("e", r)
+    residual = ca.DM(L @ est.base.K) @ p_expr - ca.DM(L @ est.beta)
+    theta0 = np.concatenate(theta0)
+    e0 = np.array(ca.Function("e0", [theta], [residual])(theta0)).ravel()
+    nlp = {"x": ca.vertcat(theta, e), "f": ca.dot(e, e) + regularization * divergence, "g": residual - e}
+    opts = {"ipopt.print_level": 0, "ipopt.max_iter": int(max_iter), "ipopt.sb": "yes", "print_time": False,
+            "ipopt.tol": 1e-10, "show_eval_warnings": False}
+    with bar_for(progress, desc="physically consistent fit", unit="it") as bar:
+        if is_enabled(progress):
+            opts["iteration_callback"] = ipopt_iterations("physically_consistent_progress", nlp["x"].numel(),
+                                                          nlp["g"].numel(), 0, bar)
+        solver = ca.nlpsol("physically_consistent", "ipopt", nlp, opts)
+        sol = solver(x0=np.concatenate([theta0, e0]), lbg=0, ubg=0)
+    stats = solver.stats()
+    status, iterations = str(stats.get("return_status", "")), int(stats.get("iter_count", 0))
+    x = np.array(sol["x"]).ravel()
+    p = np.array(ca.Function("p_of_theta", [theta], [p_expr])(x[:theta.numel()])).ravel()
+    failure = None
+    if not stats.get("success", False):
+        failure = status
+    elif not np.all(np.isfinite(p)):
+        failure = "non-finite"
+    elif not is_physical(p):
+        failure = "not physical"
+    if failure is not None:
+        raise SolverError(f"the physically consistent fit did not succeed: IPOPT returned {status} after "
+                          f"{iterations} iterations (max_iter={max_iter})"
+                          + ("" if failure == status else f", with a point that is {failure}"),
+                          solver="ipopt", status=failure, iteration=iterations,
+                          inputs={"regularization": regularization, "max_iter": max_iter})
+    beta = est.base.K @ p
+    eig = pseudo_inertia_eigenvalues(p)
+    return PhysicalEstimate(p, beta, est.chi2(beta), eig[:, 0], status, iterations)
