@@ -107,7 +107,9 @@ class PinocchioDynamics:
             raise ValueError(f"the Pinocchio model has nv = {model.nv}, the robot n_dof = {self.scale.size}")
         self.frame_id = model.getFrameId(WRIST_FRAME)
         if self.frame_id >= model.nframes:
-            raise ValueError(f"the Pinocchio model has no frame {WRIST_FRAME!r}; build it with pinocchio_model")
+            raise ValueError(
+                f"the Pinocchio model has no frame {WRIST_FRAME!r}; build it with pinocchio_model"
+            )
         self._lwa = pinocchio.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
@@ -136,8 +138,9 @@ class PinocchioDynamics:
         return self._pin.aba(self.model, self.data, q_x, s * qd, tau_x) / s
 
 
-def pinocchio_forward_dynamics(model: pinocchio.Model, data: pinocchio.Data,
-                               robot: MobileManipulator) -> Callable[..., np.ndarray]:
+def pinocchio_forward_dynamics(
+    model: pinocchio.Model, data: pinocchio.Data, robot: MobileManipulator
+) -> Callable[..., np.ndarray]:
     """Forward dynamics ``fd(q, qd, tau, F) -> qdd`` by Pinocchio's ABA, in theta coordinates.
 
     Parameters
@@ -194,9 +197,15 @@ def _output_times(t_final: float, dt: float) -> list[tuple[float, float, np.ndar
     return out
 
 
-def scipy_adaptive_simulation(model: pinocchio.Model, data: pinocchio.Data, robot: MobileManipulator,
-                              t_final: float = 1.0, dt: float = 1e-3, rtol: float = 1e-8, atol: float = 1e-10
-                              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def scipy_adaptive_simulation(
+    model: pinocchio.Model,
+    data: pinocchio.Data,
+    robot: MobileManipulator,
+    t_final: float = 1.0,
+    dt: float = 1e-3,
+    rtol: float = 1e-8,
+    atol: float = 1e-10,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The Section 4 adaptive run (Eqs. 47, 57, 60-66) on SciPy's RK45 with a numpy + Pinocchio RHS.
 
     Reference: Eqs. 60-61, ``"offset"`` reading (:func:`eq60_offset_reference`);
@@ -243,12 +252,15 @@ def scipy_adaptive_simulation(model: pinocchio.Model, data: pinocchio.Data, robo
 
     def rhs(t: float, X: np.ndarray, lo: float, hi: float) -> np.ndarray:
         tc = min(max(t, lo + _EDGE), hi - _EDGE)
-        q, qd, F_hat = X[:n], X[n:2 * n], X[2 * n:]
+        q, qd, F_hat = X[:n], X[n : 2 * n], X[2 * n :]
         q_ref, qd_ref, qdd_ref = eq60_offset_reference(tc)
         e, ed = q - q_ref, qd - qd_ref
         J = dyn.wrench_jacobian(q)
-        tau = (dyn.mass_matrix(q) @ (qdd_ref - 2.0 * Lam @ ed - Lam2 @ e)
-               + dyn.nonlinear_effects(q, qd) + J.T @ F_hat)
+        tau = (
+            dyn.mass_matrix(q) @ (qdd_ref - 2.0 * Lam @ ed - Lam2 @ e)
+            + dyn.nonlinear_effects(q, qd)
+            + J.T @ F_hat
+        )
         qdd = dyn.forward_dynamics(q, qd, tau, pulse_eq64_wrench(tc))
         return np.concatenate([qd, qdd, -Gam_inv * (J @ (ed + Lam @ e))])
 
@@ -263,4 +275,4 @@ def scipy_adaptive_simulation(model: pinocchio.Model, data: pinocchio.Data, robo
         X = sol.y[:, -1]
     t = np.concatenate(times)
     S = np.concatenate(states)
-    return t, S[:, :n], S[:, 2 * n:]
+    return t, S[:, :n], S[:, 2 * n :]

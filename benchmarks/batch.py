@@ -26,7 +26,10 @@ _MAIN = r"""
 #define CHUNK %CHUNK%
 #define CHUNKS (N / CHUNK)
 static double now(void) { struct timespec t; clock_gettime(CLOCK_MONOTONIC, &t); return t.tv_sec + 1e-9 * t.tv_nsec; }
-static int cmp(const void* a, const void* b) { double x = *(const double*)a, y = *(const double*)b; return (x > y) - (x < y); }
+static int cmp(const void* a, const void* b) {
+  double x = *(const double*)a, y = *(const double*)b;
+  return (x > y) - (x < y);
+}
 /* One chunk of CHUNK states on one thread, with its own cache-line-aligned work array:
  * work arrays of neighbouring threads must not share a cache line. */
 static void chunk(double* const* in, double* out, int c) {
@@ -83,11 +86,20 @@ def batch_seconds(fd: ca.Function, n: int, threads: int, chunk_size: int = CHUNK
     with tempfile.TemporaryDirectory() as tmp:
         c_file, _ = generate_c([chunk], "batch_model", tmp)
         src = Path(tmp, "main.c")
-        src.write_text(_MAIN.replace("%N%", str(n)).replace("%THREADS%", str(threads)).replace("%CHUNK%", str(chunk_size))
-                       .replace("%CHUNKFN%", chunk.name()).replace("%%", "%"))
+        src.write_text(
+            _MAIN.replace("%N%", str(n))
+            .replace("%THREADS%", str(threads))
+            .replace("%CHUNK%", str(chunk_size))
+            .replace("%CHUNKFN%", chunk.name())
+            .replace("%%", "%")
+        )
         exe = Path(tmp, "batch")
-        subprocess.run([find_compiler(), *STRICT_FLAGS, "-fopenmp", "-o", str(exe), str(src), str(c_file), "-lm"],
-                       check=True, capture_output=True, text=True)
+        subprocess.run(
+            [find_compiler(), *STRICT_FLAGS, "-fopenmp", "-o", str(exe), str(src), str(c_file), "-lm"],
+            check=True,
+            capture_output=True,
+            text=True,
+        )
         # A thread done with its chunks sleeps instead of spinning at the end of the parallel loop:
         # on a shared machine a spinning thread takes the core from the one still working.
         env = dict(os.environ, OMP_WAIT_POLICY="PASSIVE")

@@ -123,8 +123,13 @@ int main(int argc, char** argv) {
 """
 
 
-def replay_c(rti: RTI, records: list[tuple], repeats: int = 5, flags: tuple[str, ...] = DEFAULT_COMPILE_FLAGS,
-             folder: str | Path | None = None) -> dict:
+def replay_c(
+    rti: RTI,
+    records: list[tuple],
+    repeats: int = 5,
+    flags: tuple[str, ...] = DEFAULT_COMPILE_FLAGS,
+    folder: str | Path | None = None,
+) -> dict:
     """Time the generated step, preparation and feedback on ``records`` (inputs
     ``(x, w, ref, F_hat, p)`` of :attr:`RTI.records`) in C, ``repeats`` passes.
 
@@ -133,13 +138,23 @@ def replay_c(rti: RTI, records: list[tuple], repeats: int = 5, flags: tuple[str,
     allocations counted during the calls) and ``"compile_seconds"``.
     """
     K, n = len(records), rti.n_u
-    values = {"NX": rti.n_x, "NW": rti.n_w, "NREF": rti.n_x * (rti.horizon + 1), "NP": rti.robot.n_params,
-              "NU": n, "NQP": rti.n_qp, "K": K, "REPEATS": repeats, "allocation_counter": allocation_counter_c()}
+    values = {
+        "NX": rti.n_x,
+        "NW": rti.n_w,
+        "NREF": rti.n_x * (rti.horizon + 1),
+        "NP": rti.robot.n_params,
+        "NU": n,
+        "NQP": rti.n_qp,
+        "K": K,
+        "REPEATS": repeats,
+        "allocation_counter": allocation_counter_c(),
+    }
     main = _MAIN
     for key, value in values.items():
         main = main.replace(f"@{key}@", str(value))
-    data = np.concatenate([np.concatenate([x, w, np.asarray(ref).ravel(order="F"), F, p])
-                           for x, w, ref, F, p in records])
+    data = np.concatenate(
+        [np.concatenate([x, w, np.asarray(ref).ravel(order="F"), F, p]) for x, w, ref, F, p in records]
+    )
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(folder) if folder is not None else Path(tmp)
         tmp.mkdir(parents=True, exist_ok=True)
@@ -147,21 +162,40 @@ def replay_c(rti: RTI, records: list[tuple], repeats: int = 5, flags: tuple[str,
         (tmp / "main.c").write_text(main)
         exe = tmp / "rti_bench"
         t0 = time.perf_counter()
-        cmd = [find_compiler(), "-std=c99", *flags, "-Wl,--wrap=malloc,--wrap=calloc,--wrap=realloc",
-               "-o", str(exe), str(tmp / "main.c"), str(c_file), "-lm"]
+        cmd = [
+            find_compiler(),
+            "-std=c99",
+            *flags,
+            "-Wl,--wrap=malloc,--wrap=calloc,--wrap=realloc",
+            "-o",
+            str(exe),
+            str(tmp / "main.c"),
+            str(c_file),
+            "-lm",
+        ]
         proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
         if proc.returncode != 0:
             raise RuntimeError(f"{' '.join(cmd)} failed:\n{proc.stderr[-4000:]}")
         compile_seconds = time.perf_counter() - t0
         data.tofile(tmp / "records.bin")
-        out = subprocess.run([str(exe), str(tmp / "records.bin"), str(tmp / "times.bin")], check=True,
-                             capture_output=True, text=True).stdout
+        out = subprocess.run(
+            [str(exe), str(tmp / "records.bin"), str(tmp / "times.bin")],
+            check=True,
+            capture_output=True,
+            text=True,
+        ).stdout
         raw = np.fromfile(tmp / "times.bin")
-    times = raw[:3 * repeats * K].reshape(3, repeats, K)
-    rest = raw[3 * repeats * K:]
-    return {"step": times[0], "preparation": times[1], "feedback": times[2],
-            "u0": rest[:K * n].reshape(K, n), "u0_split": rest[K * n:].reshape(K, n),
-            "allocations": int(out.split()[0]), "compile_seconds": compile_seconds}
+    times = raw[: 3 * repeats * K].reshape(3, repeats, K)
+    rest = raw[3 * repeats * K :]
+    return {
+        "step": times[0],
+        "preparation": times[1],
+        "feedback": times[2],
+        "u0": rest[: K * n].reshape(K, n),
+        "u0_split": rest[K * n :].reshape(K, n),
+        "allocations": int(out.split()[0]),
+        "compile_seconds": compile_seconds,
+    }
 
 
 def _scenario(name: str):
@@ -178,15 +212,18 @@ def _stats(seconds: np.ndarray) -> dict[str, float]:
     maximum over the K steps of each step's median over the passes (what the inputs cost,
     without the preemptions of a shared machine); the 99th percentile of every call (with them)."""
     per_step = np.median(seconds, axis=0)
-    return {"median": float(np.median(seconds)), "p99": float(np.percentile(per_step, 99)),
-            "max": float(per_step.max()), "p99_all_calls": float(np.percentile(seconds, 99))}
+    return {
+        "median": float(np.median(seconds)),
+        "p99": float(np.percentile(per_step, 99)),
+        "max": float(per_step.max()),
+        "p99_all_calls": float(np.percentile(seconds, 99)),
+    }
 
 
 #: (label, RTI options, loop sample time): the SQP's problem (10 intervals of 10 ms) solved with
 #: one iteration per 10-ms sample; and a 1 kHz loop, 10 intervals of 1 ms, whose 10-ms horizon
 #: ends on the LQR cost-to-go (``Q_terminal="lqr"``).
-CONFIGS = (("rti_10ms", {"dt": 0.01}, 0.01),
-           ("rti_1kHz", {"dt": 0.001, "Q_terminal": "lqr"}, 0.001))
+CONFIGS = (("rti_10ms", {"dt": 0.01}, 0.01), ("rti_1kHz", {"dt": 0.001, "Q_terminal": "lqr"}, 0.001))
 
 
 def measure(name: str, quick: bool = False, repeats: int | None = None) -> dict:
@@ -199,11 +236,24 @@ def measure(name: str, quick: bool = False, repeats: int | None = None) -> dict:
     out: dict = {"robot": name, "n_dof": robot.n_dof, "t_final": t_final, "horizon": HORIZON}
     for solver in ("ipopt", "sqpmethod"):
         # hold: a step that does not converge is counted in "converged" instead of stopping the loop
-        res = simulate_nmpc(robot, reference, wrench, dt=0.01, horizon=HORIZON, solver=solver, on_failure="hold",
-                            **common, **options)
-        out[solver] = {"median": float(np.median(res.solve_times)), "p99": float(np.percentile(res.solve_times, 99)),
-                       "rms": res.rms_error(), "rms_after_0.2": res.rms_error(0.2),
-                       "converged": float(np.mean(res.solver_success))}
+        res = simulate_nmpc(
+            robot,
+            reference,
+            wrench,
+            dt=0.01,
+            horizon=HORIZON,
+            solver=solver,
+            on_failure="hold",
+            **common,
+            **options,
+        )
+        out[solver] = {
+            "median": float(np.median(res.solve_times)),
+            "p99": float(np.percentile(res.solve_times, 99)),
+            "rms": res.rms_error(),
+            "rms_after_0.2": res.rms_error(0.2),
+            "converged": float(np.mean(res.solver_success)),
+        }
     for label, config, sample in CONFIGS:
         rti = RTI(robot, horizon=HORIZON, record=True, **options, **config)
         t0 = time.perf_counter()
@@ -212,23 +262,45 @@ def measure(name: str, quick: bool = False, repeats: int | None = None) -> dict:
         res = simulate_rti(robot, reference, wrench, dt=sample, rti=rti, **common)
         c = replay_c(rti, rti.records, repeats)
         every = max(1, len(rti.records) // 30)
-        interpreted = np.array([np.array(rti.interpreted["step"](*r)[0]).ravel() for r in rti.records[::every]])
-        out[label] = {"dt": rti.dt, "rms": res.rms_error(),
-                      "rms_after_0.2": res.rms_error(0.2), "python_median": float(np.median(res.solve_times)),
-                      "compile_seconds": build, "step": _stats(c["step"]), "preparation": _stats(c["preparation"]),
-                      "feedback": _stats(c["feedback"]), "allocations": c["allocations"],
-                      "saturated_steps": int(np.sum(np.any(np.abs(res.tau) >= rti.torque_limit - 1e-9, axis=1))),
-                      "steps": len(rti.records), "calls": 3 * (repeats + 1) * len(rti.records),
-                      "c_vs_interpreted": float(np.abs(c["u0"][::every] - interpreted).max()),
-                      "split_vs_step": float(np.abs(c["u0_split"] - c["u0"]).max())}
+        interpreted = np.array(
+            [np.array(rti.interpreted["step"](*r)[0]).ravel() for r in rti.records[::every]]
+        )
+        out[label] = {
+            "dt": rti.dt,
+            "rms": res.rms_error(),
+            "rms_after_0.2": res.rms_error(0.2),
+            "python_median": float(np.median(res.solve_times)),
+            "compile_seconds": build,
+            "step": _stats(c["step"]),
+            "preparation": _stats(c["preparation"]),
+            "feedback": _stats(c["feedback"]),
+            "allocations": c["allocations"],
+            "saturated_steps": int(np.sum(np.any(np.abs(res.tau) >= rti.torque_limit - 1e-9, axis=1))),
+            "steps": len(rti.records),
+            "calls": 3 * (repeats + 1) * len(rti.records),
+            "c_vs_interpreted": float(np.abs(c["u0"][::every] - interpreted).max()),
+            "split_vs_step": float(np.abs(c["u0_split"] - c["u0"]).max()),
+        }
         if label == "rti_10ms":  # a transient that saturates the torques: the qrqp branch's cost
             rti.records = []
-            res = simulate_rti(robot, reference, wrench, dt=sample, rti=rti, estimator=estimator, t_final=0.3,
-                               q0=reference(0.0)[0] + STRESS_OFFSET)
+            res = simulate_rti(
+                robot,
+                reference,
+                wrench,
+                dt=sample,
+                rti=rti,
+                estimator=estimator,
+                t_final=0.3,
+                q0=reference(0.0)[0] + STRESS_OFFSET,
+            )
             c = replay_c(rti, rti.records, repeats)
-            out["saturated"] = {"offset": STRESS_OFFSET, "step": _stats(c["step"]), "allocations": c["allocations"],
-                                "saturated_steps": int(np.sum(np.any(np.abs(res.tau) >= rti.torque_limit - 1e-9,
-                                                                     axis=1))), "steps": len(rti.records)}
+            out["saturated"] = {
+                "offset": STRESS_OFFSET,
+                "step": _stats(c["step"]),
+                "allocations": c["allocations"],
+                "saturated_steps": int(np.sum(np.any(np.abs(res.tau) >= rti.torque_limit - 1e-9, axis=1))),
+                "steps": len(rti.records),
+            }
     return out
 
 
@@ -247,29 +319,50 @@ def rows_of(m: dict) -> list[tuple]:
         r = m[label]
         tag = _tag(name, r)
         st = r["step"]
-        rows += [(s, f"{tag}, step median (C)", st["median"], "s", base_i, ipopt / st["median"]),
-                 (s, f"{tag}, step median (C) vs SQP", st["median"], "s", base_s, sqp / st["median"]),
-                 (s, f"{tag}, step p99 (C)", st["p99"], "s", None, None),
-                 (s, f"{tag}, step max (C)", st["max"], "s", None, None),
-                 (s, f"{tag}, step p99 of all calls (C, with preemptions)", st["p99_all_calls"], "s", None, None),
-                 (s, f"{tag}, preparation median (C)", r["preparation"]["median"], "s", None, None),
-                 (s, f"{tag}, feedback median (C)", r["feedback"]["median"], "s", None, None),
-                 (s, f"{tag}, feedback p99 (C)", r["feedback"]["p99"], "s", None, None),
-                 (s, f"{tag}, step from Python (compiled)", r["python_median"], "s", base_i,
-                  ipopt / r["python_median"]),
-                 (s, f"{tag}, heap allocations in {r['calls']} calls", r["allocations"], "-", None, None),
-                 (s, f"{tag}, saturated steps of {r['steps']}", r["saturated_steps"], "-", None, None)]
+        rows += [
+            (s, f"{tag}, step median (C)", st["median"], "s", base_i, ipopt / st["median"]),
+            (s, f"{tag}, step median (C) vs SQP", st["median"], "s", base_s, sqp / st["median"]),
+            (s, f"{tag}, step p99 (C)", st["p99"], "s", None, None),
+            (s, f"{tag}, step max (C)", st["max"], "s", None, None),
+            (s, f"{tag}, step p99 of all calls (C, with preemptions)", st["p99_all_calls"], "s", None, None),
+            (s, f"{tag}, preparation median (C)", r["preparation"]["median"], "s", None, None),
+            (s, f"{tag}, feedback median (C)", r["feedback"]["median"], "s", None, None),
+            (s, f"{tag}, feedback p99 (C)", r["feedback"]["p99"], "s", None, None),
+            (
+                s,
+                f"{tag}, step from Python (compiled)",
+                r["python_median"],
+                "s",
+                base_i,
+                ipopt / r["python_median"],
+            ),
+            (s, f"{tag}, heap allocations in {r['calls']} calls", r["allocations"], "-", None, None),
+            (s, f"{tag}, saturated steps of {r['steps']}", r["saturated_steps"], "-", None, None),
+        ]
     sat = m["saturated"]
-    tag = f"{name}: RTI 100 Hz from {sat['offset']:g} rad off ({sat['saturated_steps']} of {sat['steps']} steps saturated)"
-    rows += [(s, f"{tag}, step median (C)", sat["step"]["median"], "s", None, None),
-             (s, f"{tag}, step max (C)", sat["step"]["max"], "s", None, None),
-             (s, f"{tag}, heap allocations", sat["allocations"], "-", None, None)]
+    tag = (
+        f"{name}: RTI 100 Hz from {sat['offset']:g} rad off "
+        f"({sat['saturated_steps']} of {sat['steps']} steps saturated)"
+    )
+    rows += [
+        (s, f"{tag}, step median (C)", sat["step"]["median"], "s", None, None),
+        (s, f"{tag}, step max (C)", sat["step"]["max"], "s", None, None),
+        (s, f"{tag}, heap allocations", sat["allocations"], "-", None, None),
+    ]
     base_e = f"{name}: SQP RMS joint error [rad]"
     rows.append((s, base_e, m["sqpmethod"]["rms"], "-", None, None))
     for label, _, _ in CONFIGS:
         r = m[label]
-        rows.append((s, f"{_tag(name, r)}, RMS joint error [rad]", r["rms"], "-", base_e,
-                     m["sqpmethod"]["rms"] / r["rms"]))
+        rows.append(
+            (
+                s,
+                f"{_tag(name, r)}, RMS joint error [rad]",
+                r["rms"],
+                "-",
+                base_e,
+                m["sqpmethod"]["rms"] / r["rms"],
+            )
+        )
     return rows
 
 
@@ -298,7 +391,9 @@ def _format(value: float, unit: str) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.nmpc_rti", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m benchmarks.nmpc_rti", description=__doc__.splitlines()[0]
+    )
     parser.add_argument("--quick", action="store_true", help="0.3-s runs, 2 passes")
     parser.add_argument("--robot", choices=("paper", "ur5", "both"), default="both")
     parser.add_argument("--out", help="JSON file for the measurements")
@@ -318,8 +413,13 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{case:70s} {_format(value, unit)}  {ratio_txt}{flag}")
         print(json.dumps({k: v for k, v in m.items() if k.startswith("rti")}, indent=1), file=sys.stderr)
     if args.out:
-        meta = {"machine": platform.machine(), "python": platform.python_version(), "casadi": ca.__version__,
-                "cpus": os.cpu_count(), "quick": args.quick}
+        meta = {
+            "machine": platform.machine(),
+            "python": platform.python_version(),
+            "casadi": ca.__version__,
+            "cpus": os.cpu_count(),
+            "quick": args.quick,
+        }
         Path(args.out).write_text(json.dumps({"meta": meta, "results": results}, indent=2) + "\n")
     return 0
 

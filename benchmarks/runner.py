@@ -45,11 +45,15 @@ TARGETS = {  # (suite, case) -> (bound, unit), from the issue: at most a time, a
     ("per_call", "adaptive controller C loop"): (300e-9, "s"),
     ("per_call", "forward_dynamics compiled (Python)"): (1.5e-6, "s"),
     ("closed_loop_1s", "compiled RK4 rollout (C loop)"): (0.3e-3, "s"),
-    **{("closed_loop_1s", f"sampled-data rollout (zoh), {p} plant (C loop)"): (0.3e-3, "s")
-       for p in ("RK4", "RK3", "midpoint")},
+    **{
+        ("closed_loop_1s", f"sampled-data rollout (zoh), {p} plant (C loop)"): (0.3e-3, "s")
+        for p in ("RK4", "RK3", "midpoint")
+    },
     ("closed_loop_1s", "chain 7: compiled RK4 rollout (C loop)"): (1e-3, "s"),
-    **{("closed_loop_1s", f"chain 7: sampled-data rollout (zoh), {p} plant (C loop)"): (1e-3, "s")
-       for p in ("RK4", "RK3", "midpoint")},
+    **{
+        ("closed_loop_1s", f"chain 7: sampled-data rollout (zoh), {p} plant (C loop)"): (1e-3, "s")
+        for p in ("RK4", "RK3", "midpoint")
+    },
     ("batch_100k", "generated C, OpenMP"): (20e6, "evaluations/s"),
     ("montecarlo", "10,000 closed-loop 1-s runs, compiled rollout, threads"): (10.0, "s"),
 }
@@ -86,32 +90,58 @@ def per_call(robot, rows, quick):
     q, qd, tau, F = rng.normal(size=4), rng.normal(size=4), rng.normal(size=4), rng.normal(size=6)
     fast = robot.compiled()
     ctrl = make_controller("adaptive", robot)
-    step = ca.Function("adaptive_step", ctrl.function.sx_in(), [ca.vertcat(*ctrl.function.call(ctrl.function.sx_in()))],
-                       CONTROLLER_INPUTS, ["tau_zdot"])
-    fast_ctrl = build_fast_module([Method(step, tuple(CONTROLLER_INPUTS), n_optional=1, defaults=(ctrl.p0,))],
-                                  stem="bench_ctrl")
+    step = ca.Function(
+        "adaptive_step",
+        ctrl.function.sx_in(),
+        [ca.vertcat(*ctrl.function.call(ctrl.function.sx_in()))],
+        CONTROLLER_INPUTS,
+        ["tau_zdot"],
+    )
+    fast_ctrl = build_fast_module(
+        [Method(step, tuple(CONTROLLER_INPUTS), n_optional=1, defaults=(ctrl.p0,))], stem="bench_ctrl"
+    )
     ctrl_args = [0.3, q, qd, np.full(6, 2.25), q * 0.9, qd * 0.9, tau, F]
     p0 = robot.inertial_parameters()
     cases = {
-        "forward_dynamics": (robot.functions["forward_dynamics"], [q, qd, tau, F, p0],
-                             lambda: fast.forward_dynamics(q, qd, tau, F)),
-        "inverse_dynamics": (robot.functions["inverse_dynamics"], [q, qd, tau, F, p0],
-                             lambda: fast.inverse_dynamics(q, qd, tau, F)),
+        "forward_dynamics": (
+            robot.functions["forward_dynamics"],
+            [q, qd, tau, F, p0],
+            lambda: fast.forward_dynamics(q, qd, tau, F),
+        ),
+        "inverse_dynamics": (
+            robot.functions["inverse_dynamics"],
+            [q, qd, tau, F, p0],
+            lambda: fast.inverse_dynamics(q, qd, tau, F),
+        ),
         "mass_matrix": (robot.functions["mass_matrix"], [q, p0], lambda: fast.mass_matrix(q)),
         "adaptive controller": (step, [*ctrl_args, ctrl.p0], lambda: fast_ctrl.adaptive_step(*ctrl_args)),
     }
-    c_loop = c_loop_seconds([(fn, [np.atleast_1d(a) for a in args], 1_000_000 if not quick else 100_000)
-                             for fn, args, _ in cases.values()])
+    c_loop = c_loop_seconds(
+        [
+            (fn, [np.atleast_1d(a) for a in args], 1_000_000 if not quick else 100_000)
+            for fn, args, _ in cases.values()
+        ]
+    )
     pin = _pinocchio()
     if pin is not None:
         model, data = pin.pinocchio_model(robot)
         import pinocchio
 
         worst = pinocchio_agreement(pin, model, data, robot)
-        rows.append(("per_call", "Pinocchio vs casadi-manip forward dynamics, max relative difference", worst, "-",
-                     None, None))
+        rows.append(
+            (
+                "per_call",
+                "Pinocchio vs casadi-manip forward dynamics, max relative difference",
+                worst,
+                "-",
+                None,
+                None,
+            )
+        )
         if worst > 1e-9:
-            raise SystemExit(f"Pinocchio's model disagrees with casadi-manip by {worst:.3g} > 1e-9: not timing it")
+            raise SystemExit(
+                f"Pinocchio's model disagrees with casadi-manip by {worst:.3g} > 1e-9: not timing it"
+            )
         xq, xv, xt = q * np.r_[robot.params.r, 1, 1, 1], qd * np.r_[robot.params.r, 1, 1, 1], tau
         pin_fd = per_call_seconds(lambda: pinocchio.aba(model, data, xq, xv, xt), n)
         pin_crba = per_call_seconds(lambda: pinocchio.crba(model, data, xq), n)
@@ -126,8 +156,16 @@ def per_call(robot, rows, quick):
         if pin is not None and name in ("forward_dynamics", "mass_matrix"):
             pt = pin_fd if name == "forward_dynamics" else pin_crba
             rows.append(("per_call", f"{name} Pinocchio (Python bindings)", pt, "s", base, interp / pt))
-            rows.append(("per_call", f"{name} compiled (Python) vs Pinocchio (Python)", comp, "s",
-                         f"{name} Pinocchio (Python bindings)", pt / comp))
+            rows.append(
+                (
+                    "per_call",
+                    f"{name} compiled (Python) vs Pinocchio (Python)",
+                    comp,
+                    "s",
+                    f"{name} Pinocchio (Python bindings)",
+                    pt / comp,
+                )
+            )
 
 
 #: The rollouts the closed-loop suite times: row label -> ClosedLoop.rollout keywords (parameters bound).
@@ -146,11 +184,14 @@ def _closed_loops() -> dict:
     home reference, no wrench)."""
     from casadi_manip.codegen.bundle import bundle_closed_loop
 
-    _, paper = bundle_closed_loop(cm.MobileManipulator(), "adaptive", reference=cm.paper.eq60_reference(),
-                                  wrench=cm.paper.pulse_eq64())
+    _, paper = bundle_closed_loop(
+        cm.MobileManipulator(), "adaptive", reference=cm.paper.eq60_reference(), wrench=cm.paper.pulse_eq64()
+    )
     _, seven = bundle_closed_loop(scaling.chain(7), "adaptive")
-    return {4: (paper, paper.initial_state(Q0_EQ62, np.zeros(4)), "", 60),
-            7: (seven, seven.initial_state(seven.plant.q_home, np.zeros(7)), "chain 7: ", 15)}
+    return {
+        4: (paper, paper.initial_state(Q0_EQ62, np.zeros(4)), "", 60),
+        7: (seven, seven.initial_state(seven.plant.q_home, np.zeros(7)), "chain 7: ", 15),
+    }
 
 
 def _plant_states(result) -> np.ndarray:
@@ -174,10 +215,21 @@ def _closed_loop_rows(rows: list, loop, X0: np.ndarray, prefix: str, timed: dict
     continuous, sampled = _plant_states(loop.run(q0, qd0)), sampled_data_cvodes(loop, X0, 1000, 1e-3)
     for label, (seconds, f) in timed.items():
         rows.append(("closed_loop_1s", f"{prefix}{label} (C loop)", seconds, "s", base, cv / seconds))
-        ref, against = (continuous, "cvodes") if label == "compiled RK4 rollout" else \
-            (sampled, "cvodes of the sampled-data loop")
-        rows.append(("closed_loop_1s", f"{prefix}{label}: max joint error vs {against} [rad]",
-                     max_joint_error(np.array(f(X0, 0.0, 1e-3)), ref, ns), "-", None, None))
+        ref, against = (
+            (continuous, "cvodes")
+            if label == "compiled RK4 rollout"
+            else (sampled, "cvodes of the sampled-data loop")
+        )
+        rows.append(
+            (
+                "closed_loop_1s",
+                f"{prefix}{label}: max joint error vs {against} [rad]",
+                max_joint_error(np.array(f(X0, 0.0, 1e-3)), ref, ns),
+                "-",
+                None,
+                None,
+            )
+        )
     gap = f"{prefix}sampled-data vs continuous loop (both cvodes): max joint error [rad]"
     rows.append(("closed_loop_1s", gap, max_joint_error(sampled, continuous, ns), "-", None, None))
 
@@ -189,24 +241,43 @@ def closed_loop(robot, rows, quick):
     interleaved rounds; the largest joint error of each against cvodes of the same loop."""
     loops = _closed_loops()
     repeats, rounds = (3, 2) if quick else (7, CLOSED_LOOP_ROUNDS)
-    fns = {(dof, label): loop.rollout(1000, parameters="nominal", **options)
-           for dof, (loop, *_) in loops.items() for label, options in ROLLOUTS.items()}
+    fns = {
+        (dof, label): loop.rollout(1000, parameters="nominal", **options)
+        for dof, (loop, *_) in loops.items()
+        for label, options in ROLLOUTS.items()
+    }
     names = {key: f"rollout{key[0]}_{i % len(ROLLOUTS)}" for i, key in enumerate(fns)}
-    cases = [(ca.Function(f"{names[key]}_r{k}", f.mx_in(), f.call(f.mx_in())),
-              [loops[key[0]][1], np.array([0.0]), np.array([1e-3])], max(2, loops[key[0]][3] // (4 if quick else 1)))
-             for k in range(rounds) for key, f in fns.items()]
+    cases = [
+        (
+            ca.Function(f"{names[key]}_r{k}", f.mx_in(), f.call(f.mx_in())),
+            [loops[key[0]][1], np.array([0.0]), np.array([1e-3])],
+            max(2, loops[key[0]][3] // (4 if quick else 1)),
+        )
+        for k in range(rounds)
+        for key, f in fns.items()
+    ]
     by_round = c_loop_seconds(cases)
-    c_loop = {key: statistics.median(by_round[f"{name}_r{k}"] for k in range(rounds)) for key, name in names.items()}
+    c_loop = {
+        key: statistics.median(by_round[f"{name}_r{k}"] for k in range(rounds)) for key, name in names.items()
+    }
     for dof, (loop, X0, prefix, _) in loops.items():
-        _closed_loop_rows(rows, loop, X0, prefix, {label: (c_loop[dof, label], fns[dof, label]) for label in ROLLOUTS},
-                          repeats)
+        _closed_loop_rows(
+            rows,
+            loop,
+            X0,
+            prefix,
+            {label: (c_loop[dof, label], fns[dof, label]) for label in ROLLOUTS},
+            repeats,
+        )
     loop, X0, _, _ = loops[4]
     base = "CasADi cvodes (rtol 1e-12)"
     cv = next(r[2] for r in rows if r[1] == base)
-    q0, qd0 = X0[0:loop.plant.n_state:2], X0[1:loop.plant.n_state:2]
+    q0, qd0 = X0[0 : loop.plant.n_state : 2], X0[1 : loop.plant.n_state : 2]
     cv8 = once_seconds(lambda: loop.run(q0, qd0, rtol=1e-8, atol=1e-8), repeats)
     rows.append(("closed_loop_1s", "CasADi cvodes (rtol 1e-8)", cv8, "s", base, cv / cv8))
-    fast = build_fast_module([Method(fns[4, "compiled RK4 rollout"], ("X0", "t0", "h"))], stem="bench_rollout")
+    fast = build_fast_module(
+        [Method(fns[4, "compiled RK4 rollout"], ("X0", "t0", "h"))], stem="bench_rollout"
+    )
     py = per_call_seconds(lambda: fast.closed_loop_rollout(X0, 0.0, 1e-3), 5 if quick else 50)
     rows.append(("closed_loop_1s", "compiled RK4 rollout (Python)", py, "s", base, cv / py))
     pin = _pinocchio()
@@ -215,19 +286,35 @@ def closed_loop(robot, rows, quick):
         cl = c_loop[4, "compiled RK4 rollout"]
         sp = once_seconds(lambda: pin.scipy_adaptive_simulation(model, data, robot), 1 if quick else 3)
         rows.append(("closed_loop_1s", "scipy RK45 + Pinocchio (rtol 1e-8)", sp, "s", base, cv / sp))
-        sp3 = once_seconds(lambda: pin.scipy_adaptive_simulation(model, data, robot, rtol=1e-3, atol=1e-6),
-                           1 if quick else 3)
-        rows.append(("closed_loop_1s", "scipy RK45 + Pinocchio (scipy defaults, rtol 1e-3)", sp3, "s", base, cv / sp3))
-        rows.append(("closed_loop_1s", "compiled RK4 rollout (C loop) vs scipy + Pinocchio (rtol 1e-3)", cl, "s",
-                     "scipy RK45 + Pinocchio (scipy defaults, rtol 1e-3)", sp3 / cl))
+        sp3 = once_seconds(
+            lambda: pin.scipy_adaptive_simulation(model, data, robot, rtol=1e-3, atol=1e-6), 1 if quick else 3
+        )
+        rows.append(
+            ("closed_loop_1s", "scipy RK45 + Pinocchio (scipy defaults, rtol 1e-3)", sp3, "s", base, cv / sp3)
+        )
+        rows.append(
+            (
+                "closed_loop_1s",
+                "compiled RK4 rollout (C loop) vs scipy + Pinocchio (rtol 1e-3)",
+                cl,
+                "s",
+                "scipy RK45 + Pinocchio (scipy defaults, rtol 1e-3)",
+                sp3 / cl,
+            )
+        )
 
 
 def batch(robot, rows, quick):
     n = 20_000 if quick else 100_000
     full = robot.functions["forward_dynamics"]
     ins = full.sx_in()[:4]  # the nominal parameters bound, as a deployed batch would
-    fd = ca.Function("forward_dynamics", ins, [full(*ins, robot.inertial_parameters())], full.name_in()[:4],
-                     full.name_out())
+    fd = ca.Function(
+        "forward_dynamics",
+        ins,
+        [full(*ins, robot.inertial_parameters())],
+        full.name_in()[:4],
+        full.name_out(),
+    )
     rng = np.random.default_rng(1)
     args = [rng.uniform(-0.25, 0.25, (k, n)) for k in (4, 4, 4, 6)]
     serial = fd.map(n, "serial")
@@ -237,12 +324,36 @@ def batch(robot, rows, quick):
     c = batch_seconds(fd, n, os.cpu_count() or 2)
     base = "Function.map serial (interpreted)"
     rows.append(("batch_100k", base, n / t_serial, "evaluations/s", None, None))
-    rows.append(("batch_100k", "Function.map thread (interpreted)", n / t_thread, "evaluations/s", base,
-                 t_serial / t_thread))
-    rows.append(("batch_100k", "generated C, one thread", n / c["serial"], "evaluations/s", base,
-                 t_serial / c["serial"]))
-    rows.append(("batch_100k", "generated C, OpenMP", n / c["openmp"], "evaluations/s", "generated C, one thread",
-                 c["serial"] / c["openmp"]))
+    rows.append(
+        (
+            "batch_100k",
+            "Function.map thread (interpreted)",
+            n / t_thread,
+            "evaluations/s",
+            base,
+            t_serial / t_thread,
+        )
+    )
+    rows.append(
+        (
+            "batch_100k",
+            "generated C, one thread",
+            n / c["serial"],
+            "evaluations/s",
+            base,
+            t_serial / c["serial"],
+        )
+    )
+    rows.append(
+        (
+            "batch_100k",
+            "generated C, OpenMP",
+            n / c["openmp"],
+            "evaluations/s",
+            "generated C, one thread",
+            c["serial"] / c["openmp"],
+        )
+    )
 
 
 def montecarlo(robot, rows, quick):
@@ -257,8 +368,16 @@ def montecarlo(robot, rows, quick):
     seconds = mc.run(draws, seed=1)["seconds"]
     name = "10,000 closed-loop 1-s runs, compiled rollout, threads" if not quick else f"{runs} runs"
     rows.append(("montecarlo", name, seconds, "s", None, None))
-    rows.append(("montecarlo", "runs/s on all cores", runs / seconds, "runs/s", "one run on one thread",
-                 single * runs / seconds))
+    rows.append(
+        (
+            "montecarlo",
+            "runs/s on all cores",
+            runs / seconds,
+            "runs/s",
+            "one run on one thread",
+            single * runs / seconds,
+        )
+    )
 
 
 def nmpc(robot, rows, quick):
@@ -270,12 +389,21 @@ def nmpc(robot, rows, quick):
     t_final = 0.2 if quick else 1.0
     med = {}
     for solver in ("ipopt", "sqpmethod"):
-        res = simulate_nmpc(robot, eq59_reference(), pulse_eq64(), estimator="adaptive", t_final=t_final,
-                            solver=solver)
+        res = simulate_nmpc(
+            robot, eq59_reference(), pulse_eq64(), estimator="adaptive", t_final=t_final, solver=solver
+        )
         med[solver] = float(np.median(res.solve_times))
     rows.append(("nmpc", "solve per step, IPOPT", med["ipopt"], "s", None, None))
-    rows.append(("nmpc", "solve per step, SQP + qrqp (interpreted)", med["sqpmethod"], "s",
-                 "solve per step, IPOPT", med["ipopt"] / med["sqpmethod"]))
+    rows.append(
+        (
+            "nmpc",
+            "solve per step, SQP + qrqp (interpreted)",
+            med["sqpmethod"],
+            "s",
+            "solve per step, IPOPT",
+            med["ipopt"] / med["sqpmethod"],
+        )
+    )
 
 
 def _format(value, unit):
@@ -315,26 +443,44 @@ SUITES = ("per_call", "closed_loop", "batch", "montecarlo", "nmpc", "nmpc_rti", 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default=None, help="JSON output file (default benchmarks/results.json for "
-                        "every suite, benchmarks/results_<suites>.json for some)")
+    parser.add_argument(
+        "--out",
+        default=None,
+        help="JSON output file (default benchmarks/results.json for "
+        "every suite, benchmarks/results_<suites>.json for some)",
+    )
     parser.add_argument("--quick", action="store_true", help="fewer repeats (a smoke run)")
     parser.add_argument("--model", default="consistent", choices=cm.MobileManipulator.models())
-    parser.add_argument("--suite", action="append", choices=SUITES, help="run this suite only (repeatable; "
-                        "default: all)")
-    parser.add_argument("--ckd-python", default=None, help="python of the environment with casadi_kin_dyn "
-                        "(default $CKD_PYTHON; without it the scaling suite skips casadi_kin_dyn)")
+    parser.add_argument(
+        "--suite", action="append", choices=SUITES, help="run this suite only (repeatable; default: all)"
+    )
+    parser.add_argument(
+        "--ckd-python",
+        default=None,
+        help="python of the environment with casadi_kin_dyn "
+        "(default $CKD_PYTHON; without it the scaling suite skips casadi_kin_dyn)",
+    )
     args = parser.parse_args(argv)
     chosen = [s for s in SUITES if s in (args.suite or SUITES)]
-    out = args.out or ("benchmarks/results.json" if len(chosen) == len(SUITES)
-                       else f"benchmarks/results_{'_'.join(chosen)}.json")
+    out = args.out or (
+        "benchmarks/results.json"
+        if len(chosen) == len(SUITES)
+        else f"benchmarks/results_{'_'.join(chosen)}.json"
+    )
     load_start = list(os.getloadavg()) if hasattr(os, "getloadavg") else None
     robot = cm.MobileManipulator(args.model)
     rows: list = []
     notes: list[str] = []
     ckd = scaling.ckd_python(args.ckd_python)
-    suites = {"per_call": per_call, "closed_loop": closed_loop, "batch": batch, "montecarlo": montecarlo,
-              "nmpc_rti": rti_suite.nmpc_rti,
-              "nmpc": nmpc, "scaling": lambda robot, rows, quick: scaling.run(rows, quick, ckd, notes)}
+    suites = {
+        "per_call": per_call,
+        "closed_loop": closed_loop,
+        "batch": batch,
+        "montecarlo": montecarlo,
+        "nmpc_rti": rti_suite.nmpc_rti,
+        "nmpc": nmpc,
+        "scaling": lambda robot, rows, quick: scaling.run(rows, quick, ckd, notes),
+    }
     for name in chosen:
         print(f"running {name} ...", file=sys.stderr)
         suites[name](robot, rows, args.quick)
@@ -347,19 +493,37 @@ def main(argv: list[str] | None = None) -> int:
         flag = "" if target is None else f"  [target {target.describe()}: {verdict}]"
         ratio_txt = f"{ratio:8.3g}x" if ratio is not None else " " * 9
         print(f"{suite:15s} {case:55s} {_format(value, unit)}  {ratio_txt}  {base or '(baseline)'}{flag}")
-        out_rows.append({"suite": suite, "case": case, "median": value, "unit": unit, "baseline": base,
-                         "ratio": ratio, "ratio_is": _ratio_is(suite, unit),
-                         "target": None if target is None else target.bound,
-                         "target_on": None if target is None else target.on,
-                         "target_text": None if target is None else target.describe(), "target_met": met})
+        out_rows.append(
+            {
+                "suite": suite,
+                "case": case,
+                "median": value,
+                "unit": unit,
+                "baseline": base,
+                "ratio": ratio,
+                "ratio_is": _ratio_is(suite, unit),
+                "target": None if target is None else target.bound,
+                "target_on": None if target is None else target.on,
+                "target_text": None if target is None else target.describe(),
+                "target_met": met,
+            }
+        )
     if "scaling" in chosen:
         print(scaling.ops_table(rows))
     for note in notes:
         print(f"note: {note}")
-    meta = {"model": args.model, "machine": platform.machine(), "python": platform.python_version(),
-            "casadi": ca.__version__, "cpus": os.cpu_count(), "quick": args.quick, "suites": chosen,
-            "load_average_start": load_start,
-            "load_average_end": list(os.getloadavg()) if hasattr(os, "getloadavg") else None, "notes": notes}
+    meta = {
+        "model": args.model,
+        "machine": platform.machine(),
+        "python": platform.python_version(),
+        "casadi": ca.__version__,
+        "cpus": os.cpu_count(),
+        "quick": args.quick,
+        "suites": chosen,
+        "load_average_start": load_start,
+        "load_average_end": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
+        "notes": notes,
+    }
     Path(out).parent.mkdir(parents=True, exist_ok=True)
     Path(out).write_text(json.dumps({"meta": meta, "results": out_rows}, indent=2) + "\n")
     print(f"wrote {out}", file=sys.stderr)

@@ -79,8 +79,14 @@ def chain(n: int, seed: int = SEED) -> cm.Robot:
     for i in range(n):
         A = 0.15 * rng.normal(size=(3, 3))
         S = A @ A.T
-        bodies.append(Body(f"link{i + 1}", float(rng.uniform(0.5, 3.0)), rng.uniform(-0.15, 0.15, 3),
-                           np.trace(S) * np.eye(3) - S))
+        bodies.append(
+            Body(
+                f"link{i + 1}",
+                float(rng.uniform(0.5, 3.0)),
+                rng.uniform(-0.15, 0.15, 3),
+                np.trace(S) * np.eye(3) - S,
+            )
+        )
     rows = [{"a": 0.3, "alpha": math.pi / 2 if i % 2 == 0 else -math.pi / 2, "d": 0.1} for i in range(n)]
     return cm.Robot.from_dh(rows, bodies=bodies, name=f"chain{n}")
 
@@ -98,7 +104,9 @@ def robots(sizes=SIZES) -> dict[str, cm.Robot]:
     """``label -> Robot``: the chains, the paper's robot and the UR5."""
     out = {f"chain {n}": chain(n) for n in sizes}
     out["paper (4 dof)"] = paper_robot()
-    out["UR5 (6 dof)"] = cm.Robot.from_urdf(_REPO / "tests" / "data" / "robots" / "ur5_robot.urdf", tool="tool0")
+    out["UR5 (6 dof)"] = cm.Robot.from_urdf(
+        _REPO / "tests" / "data" / "robots" / "ur5_robot.urdf", tool="tool0"
+    )
     return out
 
 
@@ -114,7 +122,11 @@ def ours(robot: cm.Robot, bound: bool = True, wrench: bool = False) -> dict[str,
     (the problem casadi_kin_dyn solves) or an input after the others."""
     p0 = ca.DM(robot.inertial_parameters())
     out = {}
-    for label, name in (("FD", "forward_dynamics"), ("ID", "inverse_dynamics"), ("mass matrix", "mass_matrix")):
+    for label, name in (
+        ("FD", "forward_dynamics"),
+        ("ID", "inverse_dynamics"),
+        ("mass matrix", "mass_matrix"),
+    ):
         f = robot.functions[name]
         ins = f.sx_in()
         args, keep = list(ins), []
@@ -125,8 +137,9 @@ def ours(robot: cm.Robot, bound: bool = True, wrench: bool = False) -> dict[str,
                 args[k] = ca.DM.zeros(6)
             else:
                 keep.append(k)
-        out[label] = ca.Function(name, [ins[k] for k in keep], f.call(args), [f.name_in(k) for k in keep],
-                                 f.name_out())
+        out[label] = ca.Function(
+            name, [ins[k] for k in keep], f.call(args), [f.name_in(k) for k in keep], f.name_out()
+        )
     return out
 
 
@@ -146,13 +159,24 @@ def ckd_functions(python: str, urdfs: dict[str, str], folder: Path) -> tuple[dic
         path.write_text(text)
         files.append(str(path))
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME", "VIRTUAL_ENV")}
-    run = subprocess.run([python, str(Path(__file__).with_name("ckd_export.py")), str(folder / "ckd"), *files],
-                         capture_output=True, text=True, env=env, cwd=folder, check=False)
+    run = subprocess.run(
+        [python, str(Path(__file__).with_name("ckd_export.py")), str(folder / "ckd"), *files],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=folder,
+        check=False,
+    )
     if run.returncode:
         raise RuntimeError(f"ckd_export.py failed ({python}):\n{run.stderr.strip()[-2000:]}")
     report = json.loads(run.stdout.strip().splitlines()[-1])
-    functions = {label: {name: ca.Function.deserialize((folder / "ckd" / f"{stem}.{name}.casadi").read_text())
-                         for name in ("aba", "rnea", "crba")} for label, stem in stems.items()}
+    functions = {
+        label: {
+            name: ca.Function.deserialize((folder / "ckd" / f"{stem}.{name}.casadi").read_text())
+            for name in ("aba", "rnea", "crba")
+        }
+        for label, stem in stems.items()
+    }
     report["robots"] = {label: report["robots"][stems[label]] for label in urdfs}
     return functions, report
 
@@ -171,7 +195,9 @@ def ckd_agreement(robot: cm.Robot, fns: dict[str, ca.Function], joint_names) -> 
     """Largest relative difference of casadi_kin_dyn's aba, rnea and crba from our forward
     and inverse dynamics and mass matrix at random states (URDF coordinates ``x = s q``)."""
     if list(joint_names) != list(urdf_joint_names(robot)) or list(joint_names) != list(robot.joint_names):
-        raise SystemExit(f"{robot.name}: casadi_kin_dyn's joints {joint_names} are not ours {robot.joint_names}")
+        raise SystemExit(
+            f"{robot.name}: casadi_kin_dyn's joints {joint_names} are not ours {robot.joint_names}"
+        )
     s = urdf_coordinate_scale(robot)
     worst = 0.0
     for q, qd, u in _states(robot, np.random.default_rng(3)):
@@ -227,8 +253,14 @@ def compile_seconds(n: int, repeats: int) -> float:
     for _ in range(repeats):
         with tempfile.TemporaryDirectory() as cache:
             env = dict(os.environ, CASADI_MANIP_CACHE=cache)
-            run = subprocess.run([sys.executable, "-c", code, str(n)], env=env, cwd=_REPO, capture_output=True,
-                                 text=True, check=True)
+            run = subprocess.run(
+                [sys.executable, "-c", code, str(n)],
+                env=env,
+                cwd=_REPO,
+                capture_output=True,
+                text=True,
+                check=True,
+            )
         samples.append(float(run.stdout.strip().splitlines()[-1]))
     return statistics.median(samples)
 
@@ -249,22 +281,27 @@ def _fit_label() -> str:
 
 def targets(sizes=SIZES, labels=None) -> dict[tuple[str, str], Target]:
     """The issue's targets, keyed like the rows: ``(suite, case) -> Target``."""
-    labels = list(labels) if labels is not None else [_label(n) for n in sizes] + ["paper (4 dof)", "UR5 (6 dof)"]
+    labels = (
+        list(labels) if labels is not None else [_label(n) for n in sizes] + ["paper (4 dof)", "UR5 (6 dof)"]
+    )
     out = {}
     for label in labels:
         for ours_name, ckd_name in PAIRS:
-            out[(SUITE, f"{label}: {ours_name} ops, p bound")] = Target(1.0, "ratio", True,
-                                                                        f"<= casadi_kin_dyn {ckd_name}")
+            out[(SUITE, f"{label}: {ours_name} ops, p bound")] = Target(
+                1.0, "ratio", True, f"<= casadi_kin_dyn {ckd_name}"
+            )
     for ours_name, ckd_name in PAIRS:
         for where in ("", ", chains"):
             out[(SUITE, f"worst {ours_name} ops / casadi_kin_dyn {ckd_name}, p bound{where}")] = Target(
-                1.0, text="<= 1")
+                1.0, text="<= 1"
+            )
     out[(SUITE, f"FD ops growth exponent, p bound, {_fit_label()}")] = Target(1.3)
     for n in TIMED:
         out[(SUITE, f"{_label(n)}: FD C loop, p bound")] = Target(1.0, "ratio", True, "<= casadi_kin_dyn aba")
         if n >= 7:
-            out[(SUITE, f"{_label(n)}: FD C loop vs Pinocchio aba")] = Target(0.5, "ratio", True,
-                                                                              "<= 0.5 Pinocchio (2x faster)")
+            out[(SUITE, f"{_label(n)}: FD C loop vs Pinocchio aba")] = Target(
+                0.5, "ratio", True, "<= 0.5 Pinocchio (2x faster)"
+            )
     for n, bound in ((7, 5.0), (20, 30.0)):
         out[(SUITE, f"{_label(n)}: robot.compiled(), cold cache")] = Target(bound, text=f"<= {bound:g} s")
     return out
@@ -278,22 +315,38 @@ def run(rows: list, quick: bool, ckd: str | None = None, notes: list | None = No
     ckd_fns: dict = {}
     with tempfile.TemporaryDirectory() as tmp:
         if ckd is not None and shutil.which(ckd) is None:
-            notes.append(f"scaling: casadi_kin_dyn rows skipped: {ckd!r} (--ckd-python or CKD_PYTHON) is not an "
-                         "executable")
+            notes.append(
+                f"scaling: casadi_kin_dyn rows skipped: {ckd!r} (--ckd-python or CKD_PYTHON) is not an "
+                "executable"
+            )
             ckd = None
         elif ckd is None:
-            notes.append("scaling: casadi_kin_dyn rows skipped: give its environment's python with --ckd-python "
-                         "PATH or CKD_PYTHON")
+            notes.append(
+                "scaling: casadi_kin_dyn rows skipped: give its environment's python with --ckd-python "
+                "PATH or CKD_PYTHON"
+            )
         else:
-            ckd_fns, report = ckd_functions(ckd, {label: r.to_urdf() for label, r in models.items()}, Path(tmp))
+            ckd_fns, report = ckd_functions(
+                ckd, {label: r.to_urdf() for label, r in models.items()}, Path(tmp)
+            )
             notes.append(f"scaling: casadi_kin_dyn {report['casadi_kin_dyn']} on CasADi {report['casadi']}")
             for label, r in models.items():
                 worst = ckd_agreement(r, ckd_fns[label], report["robots"][label]["joint_names"])
-                rows.append((SUITE, f"{label}: casadi_kin_dyn vs ours, max relative difference", worst, "-",
-                             None, None))
+                rows.append(
+                    (
+                        SUITE,
+                        f"{label}: casadi_kin_dyn vs ours, max relative difference",
+                        worst,
+                        "-",
+                        None,
+                        None,
+                    )
+                )
                 if worst > AGREEMENT:
-                    raise SystemExit(f"{label}: casadi_kin_dyn disagrees with casadi-manip by {worst:.3g} > "
-                                     f"{AGREEMENT:g}: not comparing")
+                    raise SystemExit(
+                        f"{label}: casadi_kin_dyn disagrees with casadi-manip by {worst:.3g} > "
+                        f"{AGREEMENT:g}: not comparing"
+                    )
                 ops_ckd[label] = {name: n_ops(f) for name, f in ckd_fns[label].items()}
 
     # Operation counts.
@@ -312,15 +365,33 @@ def run(rows: list, quick: bool, ckd: str | None = None, notes: list | None = No
             for variant, fns in variants:
                 k = n_ops(fns[name])
                 ops_ours[label][f"{name}, {variant}"] = k
-                rows.append((SUITE, f"{label}: {name} ops, {variant}", k, "ops", b_case if base else None,
-                             k / base[ckd_name] if base else None))
+                rows.append(
+                    (
+                        SUITE,
+                        f"{label}: {name} ops, {variant}",
+                        k,
+                        "ops",
+                        b_case if base else None,
+                        k / base[ckd_name] if base else None,
+                    )
+                )
     if ops_ckd:
         chains = [_label(n) for n in SIZES]
         for name, ckd_name in PAIRS:
             for where, labels in (("", list(models)), (", chains", chains)):
-                worst = max(ops_ours[label][f"{name}, p bound"] / ops_ckd[label][ckd_name] for label in labels)
-                rows.append((SUITE, f"worst {name} ops / casadi_kin_dyn {ckd_name}, p bound{where}", worst, "-",
-                             None, None))
+                worst = max(
+                    ops_ours[label][f"{name}, p bound"] / ops_ckd[label][ckd_name] for label in labels
+                )
+                rows.append(
+                    (
+                        SUITE,
+                        f"worst {name} ops / casadi_kin_dyn {ckd_name}, p bound{where}",
+                        worst,
+                        "-",
+                        None,
+                        None,
+                    )
+                )
     fit = _fit_sizes()
     for name, ckd_name in PAIRS:
         b_case = f"casadi_kin_dyn {ckd_name} ops growth exponent, {_fit_label()}"
@@ -330,8 +401,16 @@ def run(rows: list, quick: bool, ckd: str | None = None, notes: list | None = No
             rows.append((SUITE, b_case, b_exp, "-", None, None))
         for variant in ("p bound", "p symbolic"):
             e = growth_exponent(fit, [ops_ours[_label(n)][f"{name}, {variant}"] for n in fit])
-            rows.append((SUITE, f"{name} ops growth exponent, {variant}, {_fit_label()}", e, "-",
-                         b_case if b_exp else None, e / b_exp if b_exp else None))
+            rows.append(
+                (
+                    SUITE,
+                    f"{name} ops growth exponent, {variant}, {_fit_label()}",
+                    e,
+                    "-",
+                    b_case if b_exp else None,
+                    e / b_exp if b_exp else None,
+                )
+            )
 
     # Time per call: generated C (-O3) in a C loop; Pinocchio's C++ through its bindings.  The C
     # functions run in interleaved rounds (ours, ours with the wrench, casadi_kin_dyn; again ...),
@@ -342,11 +421,18 @@ def run(rows: list, quick: bool, ckd: str | None = None, notes: list | None = No
     cases, fast, keys = [], {}, []
     for n in timed:
         r = models[_label(n)]
-        q, qd, tau, F = r.random_configuration(rng), rng.normal(size=n), rng.normal(size=n), rng.normal(size=6)
+        q, qd, tau, F = (
+            r.random_configuration(rng),
+            rng.normal(size=n),
+            rng.normal(size=n),
+            rng.normal(size=6),
+        )
         budget = 2e7 if quick else 1e8  # operations per repeat of the C loop: about 0.03 s
-        for key, f, args in (("ours", ours(r)["FD"], [q, qd, tau]),
-                             ("ours_wrench", ours(r, wrench=True)["FD"], [q, qd, tau, F]),
-                             ("ckd", ckd_fns.get(_label(n), {}).get("aba"), [q, qd, tau])):
+        for key, f, args in (
+            ("ours", ours(r)["FD"], [q, qd, tau]),
+            ("ours_wrench", ours(r, wrench=True)["FD"], [q, qd, tau, F]),
+            ("ckd", ckd_fns.get(_label(n), {}).get("aba"), [q, qd, tau]),
+        ):
             if f is None:
                 continue
             keys.append(f"{key}_fd_{n}")
@@ -357,8 +443,9 @@ def run(rows: list, quick: bool, ckd: str | None = None, notes: list | None = No
         if not quick:
             p0 = r.inertial_parameters()
             full = r.functions["forward_dynamics"]
-            fast[n] = build_fast_module([Method(full, ("q", "qd", "tau", "wrench", "p"), 2, (None, p0))],
-                                        stem=f"bench_chain{n}").forward_dynamics
+            fast[n] = build_fast_module(
+                [Method(full, ("q", "qd", "tau", "wrench", "p"), 2, (None, p0))], stem=f"bench_chain{n}"
+            ).forward_dynamics
     order = sorted(range(len(cases)), key=lambda i: (int(cases[i][0].name().rsplit("_r", 1)[1]), i))
     by_round = c_loop_seconds([cases[i] for i in order])
     samples = {key: [by_round[f"{key}_r{k}"] for k in range(rounds)] for key in keys}
@@ -366,7 +453,7 @@ def run(rows: list, quick: bool, ckd: str | None = None, notes: list | None = No
 
     def c_ratio(key: str, base: str) -> float:
         """Median over the rounds of the ratio within a round."""
-        return statistics.median(a / b for a, b in zip(samples[key], samples[base]))
+        return statistics.median(a / b for a, b in zip(samples[key], samples[base], strict=False))
 
     pin = _pinocchio_available()
     if not pin:
@@ -376,41 +463,74 @@ def run(rows: list, quick: bool, ckd: str | None = None, notes: list | None = No
 
         floor_model, floor_data = pinocchio_model(chain(1))
         z = np.zeros(1)
-        floor = per_call_seconds(lambda: pinocchio.aba(floor_model, floor_data, z, z, z), 2000 if quick else 20000)
-        rows.append((SUITE, "Pinocchio aba (Python bindings), 1 joint: the call overhead", floor, "s", None, None))
+        floor = per_call_seconds(
+            lambda: pinocchio.aba(floor_model, floor_data, z, z, z), 2000 if quick else 20000
+        )
+        rows.append(
+            (SUITE, "Pinocchio aba (Python bindings), 1 joint: the call overhead", floor, "s", None, None)
+        )
     for n in timed:
         r, label = models[_label(n)], _label(n)
         b_case = f"{label}: casadi_kin_dyn aba C loop"
         base = c.get(f"ckd_fd_{n}")
         if base is not None:
             rows.append((SUITE, b_case, base, "s", None, None))
-        for key, case in (("ours", "FD C loop, p bound"), ("ours_wrench", "FD C loop, p bound, wrench input")):
+        for key, case in (
+            ("ours", "FD C loop, p bound"),
+            ("ours_wrench", "FD C loop, p bound, wrench input"),
+        ):
             t = c[f"{key}_fd_{n}"]
-            rows.append((SUITE, f"{label}: {case}", t, "s", b_case if base else None,
-                         c_ratio(f"{key}_fd_{n}", f"ckd_fd_{n}") if base else None))
+            rows.append(
+                (
+                    SUITE,
+                    f"{label}: {case}",
+                    t,
+                    "s",
+                    b_case if base else None,
+                    c_ratio(f"{key}_fd_{n}", f"ckd_fd_{n}") if base else None,
+                )
+            )
         if pin:
             model, data = pinocchio_model(r)
             worst = 0.0
             for q, qd, tau in _states(r, np.random.default_rng(5)):
-                worst = max(worst, _rel(pinocchio.aba(model, data, q, qd, tau), r.forward_dynamics(q, qd, tau)))
-            rows.append((SUITE, f"{label}: Pinocchio vs ours FD, max relative difference", worst, "-", None, None))
+                worst = max(
+                    worst, _rel(pinocchio.aba(model, data, q, qd, tau), r.forward_dynamics(q, qd, tau))
+                )
+            rows.append(
+                (SUITE, f"{label}: Pinocchio vs ours FD, max relative difference", worst, "-", None, None)
+            )
             if worst > AGREEMENT:
-                raise SystemExit(f"{label}: Pinocchio disagrees with casadi-manip by {worst:.3g} > {AGREEMENT:g}")
+                raise SystemExit(
+                    f"{label}: Pinocchio disagrees with casadi-manip by {worst:.3g} > {AGREEMENT:g}"
+                )
             q, qd, tau = r.random_configuration(rng), rng.normal(size=n), rng.normal(size=n)
-            pt = per_call_seconds(lambda m=model, d=data, q=q, qd=qd, tau=tau: pinocchio.aba(m, d, q, qd, tau),
-                                  2000 if quick else 20000)
+            pt = per_call_seconds(
+                lambda m=model, d=data, q=q, qd=qd, tau=tau: pinocchio.aba(m, d, q, qd, tau),
+                2000 if quick else 20000,
+            )
             p_case = f"{label}: Pinocchio aba (Python bindings)"
             rows.append((SUITE, p_case, pt, "s", None, None))
             t = c[f"ours_fd_{n}"]
             rows.append((SUITE, f"{label}: FD C loop vs Pinocchio aba", t, "s", p_case, t / pt))
             if n in fast:
                 tp = per_call_seconds(lambda f=fast[n], q=q, qd=qd, tau=tau: f(q, qd, tau), 20000)
-                rows.append((SUITE, f"{label}: FD compiled (Python) vs Pinocchio aba", tp, "s", p_case, tp / pt))
+                rows.append(
+                    (SUITE, f"{label}: FD compiled (Python) vs Pinocchio aba", tp, "s", p_case, tp / pt)
+                )
 
     # robot.compiled() from a cold cache, each in a fresh process.
     for n in COMPILED if not quick else (7,):
-        rows.append((SUITE, f"{_label(n)}: robot.compiled(), cold cache", compile_seconds(n, 1 if quick else 3), "s",
-                     None, None))
+        rows.append(
+            (
+                SUITE,
+                f"{_label(n)}: robot.compiled(), cold cache",
+                compile_seconds(n, 1 if quick else 3),
+                "s",
+                None,
+                None,
+            )
+        )
 
 
 def ops_table(rows: list) -> str:
@@ -421,16 +541,29 @@ def ops_table(rows: list) -> str:
         label = case.split(":")[0]
         if case.endswith("ops, p bound") and label not in labels:
             labels.append(label)
-    cols = [("FD", "FD ops, p bound"), ("FD p", "FD ops, p symbolic"), ("FD F", "FD ops, p bound, wrench input"),
-            ("aba", "casadi_kin_dyn aba ops"), ("ID", "ID ops, p bound"), ("ID p", "ID ops, p symbolic"),
-            ("rnea", "casadi_kin_dyn rnea ops"), ("D", "mass matrix ops, p bound"),
-            ("D p", "mass matrix ops, p symbolic"), ("crba", "casadi_kin_dyn crba ops")]
-    lines = [f"{'operations after CSE':16s}" + "".join(f"{h:>8s}" for h, _ in cols)
-             + f"{'FD/aba':>8s}{'ID/rnea':>8s}{'D/crba':>8s}"]
+    cols = [
+        ("FD", "FD ops, p bound"),
+        ("FD p", "FD ops, p symbolic"),
+        ("FD F", "FD ops, p bound, wrench input"),
+        ("aba", "casadi_kin_dyn aba ops"),
+        ("ID", "ID ops, p bound"),
+        ("ID p", "ID ops, p symbolic"),
+        ("rnea", "casadi_kin_dyn rnea ops"),
+        ("D", "mass matrix ops, p bound"),
+        ("D p", "mass matrix ops, p symbolic"),
+        ("crba", "casadi_kin_dyn crba ops"),
+    ]
+    lines = [
+        f"{'operations after CSE':16s}"
+        + "".join(f"{h:>8s}" for h, _ in cols)
+        + f"{'FD/aba':>8s}{'ID/rnea':>8s}{'D/crba':>8s}"
+    ]
     for label in labels:
         v = [values.get(f"{label}: {c}") for _, c in cols]
         cells = "".join(f"{x:8d}" if x is not None else f"{'-':>8s}" for x in v)
-        ratios = "".join(f"{a / b:8.3f}" if a and b else f"{'-':>8s}" for a, b in ((v[0], v[3]), (v[4], v[6]),
-                                                                                     (v[7], v[9])))
+        ratios = "".join(
+            f"{a / b:8.3f}" if a and b else f"{'-':>8s}"
+            for a, b in ((v[0], v[3]), (v[4], v[6]), (v[7], v[9]))
+        )
         lines.append(f"{label:16s}{cells}{ratios}")
     return "\n".join(lines)

@@ -50,6 +50,7 @@ def check_memory(nbytes: float, argument: str, hint: str = "") -> float:
     limit = 1e12 if avail is None else MEMORY_FRACTION * avail
     if not nbytes <= limit:
         have = "" if avail is None else f", more than half the {format_bytes(avail)} available"
-        raise ValueError(f"{argument} would need about {format_bytes(nbytes)} of memory{have}"
-                         f"{'; ' + hint if hint else ''}")
+        raise ValueError(
+            f"{argument} would need about {format_bytes(nbytes)} of memory{have}{'; ' + hint if hint else ''}"
+        )
     return nbytes

@@ -18,7 +18,15 @@ def casadi_reason(message: str) -> str:
         CasADi's message (an exception is taken as its text).
     """
     lines = [re.sub(r"^.*?\.[ch]pp:\d+:\s*", "", line).strip() for line in str(message).splitlines()]
-    skip = ("Error calling", "Error in Function", ">", "Did you mean", "Use print_options", "Assertion", "CasADi -")
+    skip = (
+        "Error calling",
+        "Error in Function",
+        ">",
+        "Did you mean",
+        "Use print_options",
+        "Assertion",
+        "CasADi -",
+    )
     useful = [line for line in lines if line and not line.startswith(skip)]
     reason = useful[0] if useful else (lines[-1] if lines else "")
     return reason if len(reason) <= 200 else reason[:197] + "..."

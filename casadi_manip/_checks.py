@@ -61,8 +61,15 @@ class SolverError(RunError):
     looks at the status each step returns.
     """
 
-    def __init__(self, message: str, *, solver: str = "", status: str = "", iteration: int | None = None,
-                 inputs: dict[str, Any] | None = None) -> None:
+    def __init__(
+        self,
+        message: str,
+        *,
+        solver: str = "",
+        status: str = "",
+        iteration: int | None = None,
+        inputs: dict[str, Any] | None = None,
+    ) -> None:
         super().__init__(message)
         self.solver = solver
         self.status = status
@@ -102,7 +109,9 @@ def as_real_array(value: Any, name: str, what: str) -> np.ndarray:
         return np.asarray(value, dtype=float)
     except (TypeError, ValueError, OverflowError):
         shown = repr(value)
-        raise ValueError(f"{name} must be {what}, got {shown[:80]}{'...' if len(shown) > 80 else ''}") from None
+        raise ValueError(
+            f"{name} must be {what}, got {shown[:80]}{'...' if len(shown) > 80 else ''}"
+        ) from None
 
 
 def as_array(value: Any, shape: tuple[int, ...], name: str) -> np.ndarray:
@@ -169,8 +178,15 @@ def _shown(value: Any) -> str:
     return text if len(text) <= 60 else f"{text[:57]}..."
 
 
-def as_float(value: Any, name: str, low: float | None = None, high: float | None = None,
-             low_open: bool = False, high_open: bool = False, finite: bool = True) -> float:
+def as_float(
+    value: Any,
+    name: str,
+    low: float | None = None,
+    high: float | None = None,
+    low_open: bool = False,
+    high_open: bool = False,
+    finite: bool = True,
+) -> float:
     """``value`` as a finite real float in ``[low, high]`` (ends open when asked), else
     ``ValueError`` naming ``name``.  A bool, a string, a complex number, an array or
     ``None`` is refused, even when Python could convert it.  ``finite=False`` also takes
@@ -181,7 +197,9 @@ def as_float(value: Any, name: str, low: float | None = None, high: float | None
     try:
         x = float(value)
     except (TypeError, ValueError, OverflowError):
-        raise ValueError(f"{name} must be a real number within the float range, got {_shown(value)}") from None
+        raise ValueError(
+            f"{name} must be a real number within the float range, got {_shown(value)}"
+        ) from None
     if np.isnan(x) or (finite and not np.isfinite(x)):
         raise ValueError(f"{name} must be {'finite' if finite else 'a number, not NaN'}, got {_shown(value)}")
     if low is not None and (x < low or (low_open and x == low)):
@@ -202,7 +220,9 @@ def as_positive(value: Any, name: str) -> float:
 def as_int(value: Any, name: str, minimum: int = 1, maximum: int | None = None) -> int:
     """``value`` as an integer in ``[minimum, maximum]`` (not a bool), else ``ValueError``
     naming ``name``."""
-    if not (isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_)) and value >= minimum):
+    if not (
+        isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_)) and value >= minimum
+    ):
         raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
     if maximum is not None and value > maximum:
         raise ValueError(f"{name} must be an integer <= {maximum}, got {value!r}")
@@ -241,4 +261,6 @@ def check_finite(outputs, function: str, inputs: tuple[str, ...] = (), hint: str
             raise NumericalError(
                 f"{function} returned a non-finite result{which}{args}: the inputs are finite, so the "
                 f"computation overflowed or met a singular matrix{'; ' + hint if hint else ''}",
-                function, inputs)
+                function,
+                inputs,
+            )

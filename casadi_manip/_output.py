@@ -110,7 +110,9 @@ def check_output_folder(out, option: str = "out", inputs: Iterable = ()) -> Path
     the run reads; ``None`` entries are skipped).  Nothing is created.
     """
     if isinstance(out, bytes) or not isinstance(out, (str, os.PathLike)):
-        raise ValueError(f"{option} must be a folder path (str or Path), got {type(out).__name__} {out!r:.60}")
+        raise ValueError(
+            f"{option} must be a folder path (str or Path), got {type(out).__name__} {out!r:.60}"
+        )
     text = os.fspath(out)
     if not isinstance(text, str) or not text.strip():
         raise ValueError(f"{option} must name a folder, got {_display(out)}")
@@ -123,21 +125,29 @@ def check_output_folder(out, option: str = "out", inputs: Iterable = ()) -> Path
     except (OSError, ValueError, AttributeError):
         name_max = 255
     if len(os.fsencode(path.name)) + _TEMP_EXTRA > name_max:
-        raise ValueError(f"{option}: the folder name {path.name[:40]!r}... is too long (at most "
-                         f"{name_max - _TEMP_EXTRA} bytes, to leave room for the temporary written beside it)")
+        raise ValueError(
+            f"{option}: the folder name {path.name[:40]!r}... is too long (at most "
+            f"{name_max - _TEMP_EXTRA} bytes, to leave room for the temporary written beside it)"
+        )
     if os.path.lexists(path) and not path.is_dir():
         raise ValueError(f"{option} {text} exists and is not a folder")
     why = _protected(path)
     if why:
-        raise ValueError(f"{option} {text} {why}: an output folder is replaced as a whole (whatever it held is "
-                         f"gone), so give a folder of its own, e.g. {os.path.join(text, 'results')}")
+        raise ValueError(
+            f"{option} {text} {why}: an output folder is replaced as a whole (whatever it held is "
+            f"gone), so give a folder of its own, e.g. {os.path.join(text, 'results')}"
+        )
     if path.is_dir() and _has_subfolder(path):
-        raise ValueError(f"{option} {text} holds folders, so it is not an earlier result: an output folder is "
-                         "replaced as a whole (whatever it held is gone); give a new or empty folder")
+        raise ValueError(
+            f"{option} {text} holds folders, so it is not an earlier result: an output folder is "
+            "replaced as a whole (whatever it held is gone); give a new or empty folder"
+        )
     for item in inputs:
         if item is not None and _holds(path, Path(os.fspath(item)).resolve()):
-            raise ValueError(f"{option} {text} holds the input {os.fspath(item)}: an output folder is replaced "
-                             "as a whole, so give another folder")
+            raise ValueError(
+                f"{option} {text} holds the input {os.fspath(item)}: an output folder is replaced "
+                "as a whole, so give another folder"
+            )
     if not anchor.is_dir() or not os.access(anchor, os.W_OK | os.X_OK):
         what = "not a folder" if not anchor.is_dir() else "not a writable folder"
         raise ValueError(f"cannot write to output folder {text} ({option}): {anchor} is {what}")
@@ -301,7 +311,9 @@ def output_folder(out: str | Path, option: str = "out") -> Iterator[Path]:
     try:
         tmp = _make_temp(parent, target.name)
     except OSError as exc:
-        raise ValueError(f"cannot write to output folder {os.fspath(out)} ({option}): {exc.strerror}") from None
+        raise ValueError(
+            f"cannot write to output folder {os.fspath(out)} ({option}): {exc.strerror}"
+        ) from None
     try:
         yield tmp
         _commit(tmp, target)

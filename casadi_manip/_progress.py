@@ -39,8 +39,15 @@ def _stderr_is_terminal() -> bool:
         return False
 
 
-def progress(total: float | None = None, *, desc: str = "", unit: str = "it", enabled: bool | None = None,
-             leave: bool = True, **options: Any) -> tqdm:
+def progress(
+    total: float | None = None,
+    *,
+    desc: str = "",
+    unit: str = "it",
+    enabled: bool | None = None,
+    leave: bool = True,
+    **options: Any,
+) -> tqdm:
     """A ``tqdm`` progress bar on stderr.
 
     Parameters
@@ -70,8 +77,16 @@ def progress(total: float | None = None, *, desc: str = "", unit: str = "it", en
     options.setdefault("dynamic_ncols", sized)
     if not sized:
         options.setdefault("ncols", 100)
-    return tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, disable=not show, leave=leave, mininterval=0.2,
-                **options)
+    return tqdm(
+        total=total,
+        desc=desc,
+        unit=unit,
+        file=sys.stderr,
+        disable=not show,
+        leave=leave,
+        mininterval=0.2,
+        **options,
+    )
 
 
 def _terminal_columns() -> int:
@@ -100,8 +115,9 @@ def is_enabled(value) -> bool:
         return False
     if value is True or isinstance(value, tqdm):
         return True
-    raise ValueError(f"progress must be True, False or a progress bar (a tqdm), got {type(value).__name__} "
-                     f"{value!r:.40}")
+    raise ValueError(
+        f"progress must be True, False or a progress bar (a tqdm), got {type(value).__name__} {value!r:.40}"
+    )
 
 
 @contextlib.contextmanager
@@ -167,8 +183,12 @@ class CallbackBar:
         ``event -> int``, the bar's new count (e.g. the iteration number).
     """
 
-    def __init__(self, bar: tqdm, describe: Callable[[Any], str] | None = None,
-                 position: Callable[[Any], int] | None = None) -> None:
+    def __init__(
+        self,
+        bar: tqdm,
+        describe: Callable[[Any], str] | None = None,
+        position: Callable[[Any], int] | None = None,
+    ) -> None:
         self.bar, self.describe, self.position = bar, describe, position
 
     def __call__(self, event=None) -> None:
@@ -191,7 +211,9 @@ class _IpoptIterations(ca.Callback):
     """``nlpsol``'s ``iteration_callback``: calls ``on_iteration(objective)`` after every
     iteration and returns 0 (go on)."""
 
-    def __init__(self, name: str, solver_sizes: dict[str, int], on_iteration: Callable[[float], None]) -> None:
+    def __init__(
+        self, name: str, solver_sizes: dict[str, int], on_iteration: Callable[[float], None]
+    ) -> None:
         ca.Callback.__init__(self)
         self._sizes, self._on_iteration = solver_sizes, on_iteration
         self.construct(name, {})

@@ -76,13 +76,23 @@ def vector_values(n: int, optional: bool = False) -> list[tuple[str, Any, str]]:
     """Hostile values for a slot that takes a real vector of ``n`` entries:
     ``(label, value, expect)``."""
     values = [
-        ("string", "abc", "error"), ("complex", np.full(n, 1 + 1j), "error"), ("masked", _masked(n), "error"),
-        ("nan", np.full(n, np.nan), "error"), ("inf", np.full(n, np.inf), "error"),
-        ("-inf", np.full(n, -np.inf), "error"), ("short", np.zeros(n - 1) if n > 1 else np.zeros(2), "error"),
-        ("long", np.zeros(n + 1), "error"), ("matrix", np.zeros((n, n + 1)), "error"), ("empty", [], "error"),
-        ("object", object(), "error"), ("strings", ["a"] * n, "error"), ("bool", True, "error"),
-        ("dict", {"q": 1}, "error"), ("nested", [[0.0]] * n + [[0.0, 1.0]], "error"),
-        ("huge", np.full(n, 1e200), "either"), ("max", np.full(n, 1.7e308), "either"),
+        ("string", "abc", "error"),
+        ("complex", np.full(n, 1 + 1j), "error"),
+        ("masked", _masked(n), "error"),
+        ("nan", np.full(n, np.nan), "error"),
+        ("inf", np.full(n, np.inf), "error"),
+        ("-inf", np.full(n, -np.inf), "error"),
+        ("short", np.zeros(n - 1) if n > 1 else np.zeros(2), "error"),
+        ("long", np.zeros(n + 1), "error"),
+        ("matrix", np.zeros((n, n + 1)), "error"),
+        ("empty", [], "error"),
+        ("object", object(), "error"),
+        ("strings", ["a"] * n, "error"),
+        ("bool", True, "error"),
+        ("dict", {"q": 1}, "error"),
+        ("nested", [[0.0]] * n + [[0.0, 1.0]], "error"),
+        ("huge", np.full(n, 1e200), "either"),
+        ("max", np.full(n, 1.7e308), "either"),
         ("tiny", np.full(n, 1e-320), "either"),
     ]
     if not optional:
@@ -92,9 +102,16 @@ def vector_values(n: int, optional: bool = False) -> list[tuple[str, Any, str]]:
 
 def scalar_values(positive: bool = True, optional: bool = False) -> list[tuple[str, Any, str]]:
     """Hostile values for a slot that takes a real number (positive when ``positive``)."""
-    values = [("string", "1e-9", "error"), ("complex", 1 + 1j, "error"), ("nan", float("nan"), "error"),
-              ("inf", float("inf"), "error"), ("list", [1.0, 2.0], "error"), ("bool", True, "error"),
-              ("object", object(), "error"), ("huge-int", 10**400, "error")]
+    values = [
+        ("string", "1e-9", "error"),
+        ("complex", 1 + 1j, "error"),
+        ("nan", float("nan"), "error"),
+        ("inf", float("inf"), "error"),
+        ("list", [1.0, 2.0], "error"),
+        ("bool", True, "error"),
+        ("object", object(), "error"),
+        ("huge-int", 10**400, "error"),
+    ]
     if positive:
         values += [("negative", -1.0, "error"), ("zero", 0.0, "error")]
     if not optional:
@@ -102,19 +119,29 @@ def scalar_values(positive: bool = True, optional: bool = False) -> list[tuple[s
     return values
 
 
-def _substitute(area: str, label: str, fn: Callable, slots: dict[str, Any], name: str,
-                values: list[tuple[str, Any, str]], names: tuple[str, ...] | None = None) -> list[Case]:
+def _substitute(
+    area: str,
+    label: str,
+    fn: Callable,
+    slots: dict[str, Any],
+    name: str,
+    values: list[tuple[str, Any, str]],
+    names: tuple[str, ...] | None = None,
+) -> list[Case]:
     """One case per hostile value of slot ``name``; the other slots keep their good values."""
     cases = []
     for tag, value, expect in values:
         kwargs = dict(slots)
         kwargs[name] = value
-        cases.append(Case(f"{label}({name}={tag})", area, lambda kw=kwargs: fn(**kw), expect, names or (name,)))
+        cases.append(
+            Case(f"{label}({name}={tag})", area, lambda kw=kwargs: fn(**kw), expect, names or (name,))
+        )
     return cases
 
 
-def _signature_cases(area: str, label: str, fn: Callable, slots: dict[str, Any],
-                     kinds: dict[str, tuple[str, int | bool]]) -> list[Case]:
+def _signature_cases(
+    area: str, label: str, fn: Callable, slots: dict[str, Any], kinds: dict[str, tuple[str, int | bool]]
+) -> list[Case]:
     """Cases for every slot of ``fn``: ``kinds[name] = ("vector", n)``, ``("optvector", n)``,
     ``("positive", optional)`` or ``("real", optional)``; plus the good call itself."""
     cases = [Case(f"{label}(good)", area, lambda: fn(**slots), "valid", ())]
@@ -146,54 +173,146 @@ def model_cases() -> list[Case]:
             def method(name, t=target):
                 return lambda **kw: getattr(t(), name)(**kw)
 
-            dyn = {"q": ("vector", n), "qd": ("vector", n), "tau": ("vector", n), "wrench": ("optvector", 6),
-                   "p": ("optvector", npar)}
-            cases += _signature_cases(area, f"{tag}.forward_dynamics", method("forward_dynamics"),
-                                      {"q": q, "qd": qd, "tau": np.ones(n)}, dyn)
-            cases += _signature_cases(area, f"{tag}.inverse_dynamics", method("inverse_dynamics"),
-                                      {"q": q, "qd": qd, "qdd": np.ones(n)},
-                                      {**{k: v for k, v in dyn.items() if k != "tau"}, "qdd": ("vector", n)})
-            cases += _signature_cases(area, f"{tag}.mass_matrix", method("mass_matrix"), {"q": q},
-                                      {"q": ("vector", n), "p": ("optvector", npar)})
-            cases += _signature_cases(area, f"{tag}.gravity_vector", method("gravity_vector"), {"q": q},
-                                      {"q": ("vector", n)})
-            cases += _signature_cases(area, f"{tag}.tool_position", method("tool_position"), {"q": q},
-                                      {"q": ("vector", n)})
-        cases += _signature_cases("model-interpreted", f"{tag}.energy", robot.energy, {"q": q, "qd": qd},
-                                  {"qd": ("vector", n), "p": ("optvector", npar)})
-    cases += _signature_cases("model-interpreted", "urdf.with_parameters", urdf.with_parameters,
-                              {"p": urdf.inertial_parameters()}, {"p": ("vector", urdf.n_params)})
+            dyn = {
+                "q": ("vector", n),
+                "qd": ("vector", n),
+                "tau": ("vector", n),
+                "wrench": ("optvector", 6),
+                "p": ("optvector", npar),
+            }
+            cases += _signature_cases(
+                area,
+                f"{tag}.forward_dynamics",
+                method("forward_dynamics"),
+                {"q": q, "qd": qd, "tau": np.ones(n)},
+                dyn,
+            )
+            cases += _signature_cases(
+                area,
+                f"{tag}.inverse_dynamics",
+                method("inverse_dynamics"),
+                {"q": q, "qd": qd, "qdd": np.ones(n)},
+                {**{k: v for k, v in dyn.items() if k != "tau"}, "qdd": ("vector", n)},
+            )
+            cases += _signature_cases(
+                area,
+                f"{tag}.mass_matrix",
+                method("mass_matrix"),
+                {"q": q},
+                {"q": ("vector", n), "p": ("optvector", npar)},
+            )
+            cases += _signature_cases(
+                area, f"{tag}.gravity_vector", method("gravity_vector"), {"q": q}, {"q": ("vector", n)}
+            )
+            cases += _signature_cases(
+                area, f"{tag}.tool_position", method("tool_position"), {"q": q}, {"q": ("vector", n)}
+            )
+        cases += _signature_cases(
+            "model-interpreted",
+            f"{tag}.energy",
+            robot.energy,
+            {"q": q, "qd": qd},
+            {"qd": ("vector", n), "p": ("optvector", npar)},
+        )
+    cases += _signature_cases(
+        "model-interpreted",
+        "urdf.with_parameters",
+        urdf.with_parameters,
+        {"p": urdf.inertial_parameters()},
+        {"p": ("vector", urdf.n_params)},
+    )
     q7 = np.array([0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6])
-    cases += _signature_cases("model-interpreted", "paper.inverse_velocity", paper.inverse_velocity,
-                              {"q7": q7, "pdot": np.ones(6) * 0.01},
-                              {"q7": ("vector", 7), "pdot": ("vector", 6), "rcond": ("positive", True)})
-    cases += _substitute("model-interpreted", "paper.inverse_velocity", paper.inverse_velocity,
-                         {"q7": q7, "pdot": np.ones(6) * 0.01, "method": "dls"}, "damping",
-                         scalar_values(positive=True, optional=True))
+    cases += _signature_cases(
+        "model-interpreted",
+        "paper.inverse_velocity",
+        paper.inverse_velocity,
+        {"q7": q7, "pdot": np.ones(6) * 0.01},
+        {"q7": ("vector", 7), "pdot": ("vector", 6), "rcond": ("positive", True)},
+    )
+    cases += _substitute(
+        "model-interpreted",
+        "paper.inverse_velocity",
+        paper.inverse_velocity,
+        {"q7": q7, "pdot": np.ones(6) * 0.01, "method": "dls"},
+        "damping",
+        scalar_values(positive=True, optional=True),
+    )
     cases += [
-        Case("MobileManipulator(description='robot')", "model-build",
-             lambda: cm.MobileManipulator(description="robot"), "error", ("description",)),
-        Case("MobileManipulator(params='x')", "model-build", lambda: cm.MobileManipulator(params="x"), "error",
-             ("params",)),
-        Case("MobileManipulator(model=None)", "model-build", lambda: cm.MobileManipulator(None), "error",
-             ("model",)),
-        Case("Parameters(m1=m2=m3=1e308)", "model-build",
-             lambda: cm.MobileManipulator("consistent", cm.Parameters(m1=1e308, m2=1e308, m3=1e308))
-             .forward_dynamics(np.zeros(4), np.zeros(4), np.ones(4)), "either", ("m1", "mass", "forward_dynamics")),
+        Case(
+            "MobileManipulator(description='robot')",
+            "model-build",
+            lambda: cm.MobileManipulator(description="robot"),
+            "error",
+            ("description",),
+        ),
+        Case(
+            "MobileManipulator(params='x')",
+            "model-build",
+            lambda: cm.MobileManipulator(params="x"),
+            "error",
+            ("params",),
+        ),
+        Case(
+            "MobileManipulator(model=None)",
+            "model-build",
+            lambda: cm.MobileManipulator(None),
+            "error",
+            ("model",),
+        ),
+        Case(
+            "Parameters(m1=m2=m3=1e308)",
+            "model-build",
+            lambda: cm.MobileManipulator(
+                "consistent", cm.Parameters(m1=1e308, m2=1e308, m3=1e308)
+            ).forward_dynamics(np.zeros(4), np.zeros(4), np.ones(4)),
+            "either",
+            ("m1", "mass", "forward_dynamics"),
+        ),
         Case("Parameters(m1=-1)", "model-build", lambda: cm.Parameters(m1=-1.0), "error", ("m1",)),
         Case("Parameters(m1='a')", "model-build", lambda: cm.Parameters(m1="a"), "error", ("m1",)),
         Case("Parameters(m1=nan)", "model-build", lambda: cm.Parameters(m1=float("nan")), "error", ("m1",)),
-        Case("Robot.from_urdf('<robot')", "model-build", lambda: cm.Robot.from_urdf("<robot"), "error",
-             ("URDF", "XML", "urdf")),
-        Case("Robot.from_urdf(None)", "model-build", lambda: cm.Robot.from_urdf(None), "error", ("urdf", "URDF")),
-        Case("Robot.from_urdf(missing file)", "model-build", lambda: cm.Robot.from_urdf("no-such-file.urdf"),
-             "error", ("no-such-file",)),
-        Case("Robot.from_dh(rows=None)", "model-build", lambda: cm.Robot.from_dh(None, masses=[1.0]), "error",
-             ("rows",)),
-        Case("Robot.from_dh(rows='x')", "model-build", lambda: cm.Robot.from_dh("x", masses=[1.0]), "error",
-             ("rows",)),
-        Case("CompiledRobot(extra=123)", "model-build", lambda: CompiledRobot(paper, extra=123), "error",
-             ("extra",)),
+        Case(
+            "Robot.from_urdf('<robot')",
+            "model-build",
+            lambda: cm.Robot.from_urdf("<robot"),
+            "error",
+            ("URDF", "XML", "urdf"),
+        ),
+        Case(
+            "Robot.from_urdf(None)",
+            "model-build",
+            lambda: cm.Robot.from_urdf(None),
+            "error",
+            ("urdf", "URDF"),
+        ),
+        Case(
+            "Robot.from_urdf(missing file)",
+            "model-build",
+            lambda: cm.Robot.from_urdf("no-such-file.urdf"),
+            "error",
+            ("no-such-file",),
+        ),
+        Case(
+            "Robot.from_dh(rows=None)",
+            "model-build",
+            lambda: cm.Robot.from_dh(None, masses=[1.0]),
+            "error",
+            ("rows",),
+        ),
+        Case(
+            "Robot.from_dh(rows='x')",
+            "model-build",
+            lambda: cm.Robot.from_dh("x", masses=[1.0]),
+            "error",
+            ("rows",),
+        ),
+        Case(
+            "CompiledRobot(extra=123)",
+            "model-build",
+            lambda: CompiledRobot(paper, extra=123),
+            "error",
+            ("extra",),
+        ),
     ]
     return cases
 
@@ -204,24 +323,63 @@ def analysis_cases() -> list[Case]:
 
     paper = cm.MobileManipulator("consistent")
     x0, u0 = np.zeros(8), paper.gravity_vector(np.zeros(4))
-    cases = _signature_cases("analysis", "linearize", lambda **kw: cm.linearize(paper, **kw), {"x0": x0, "u0": u0},
-                             {"x0": ("vector", 8), "u0": ("vector", 4), "wrench": ("optvector", 6),
-                              "p": ("optvector", paper.n_params)})
+    cases = _signature_cases(
+        "analysis",
+        "linearize",
+        lambda **kw: cm.linearize(paper, **kw),
+        {"x0": x0, "u0": u0},
+        {
+            "x0": ("vector", 8),
+            "u0": ("vector", 4),
+            "wrench": ("optvector", 6),
+            "p": ("optvector", paper.n_params),
+        },
+    )
     A, B = np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [1.0]])
-    cases += _signature_cases("analysis", "controllability", cm.controllability, {"A": A, "B": B},
-                              {"tol": ("positive", True)})
-    for name, bad in (("A", None), ("A", "x"), ("A", np.zeros((0, 0))), ("A", np.full((2, 2), np.nan)),
-                      ("A", np.zeros((2, 3))), ("A", np.eye(2) * (1 + 1j)), ("B", None), ("B", np.zeros((3, 1))),
-                      ("B", np.zeros((2, 0))), ("A", np.full((2, 2), 1e300))):
+    cases += _signature_cases(
+        "analysis", "controllability", cm.controllability, {"A": A, "B": B}, {"tol": ("positive", True)}
+    )
+    for name, bad in (
+        ("A", None),
+        ("A", "x"),
+        ("A", np.zeros((0, 0))),
+        ("A", np.full((2, 2), np.nan)),
+        ("A", np.zeros((2, 3))),
+        ("A", np.eye(2) * (1 + 1j)),
+        ("B", None),
+        ("B", np.zeros((3, 1))),
+        ("B", np.zeros((2, 0))),
+        ("A", np.full((2, 2), 1e300)),
+    ):
         kw = {"A": A, "B": B, name: bad}
-        expect = "either" if isinstance(bad, np.ndarray) and bad.size and np.all(np.abs(bad) == 1e300) else "error"
-        cases.append(Case(f"controllability({name}={np.shape(bad) if bad is not None else None})", "analysis",
-                          lambda kw=kw: cm.controllability(**kw), expect, (name,)))
+        expect = (
+            "either" if isinstance(bad, np.ndarray) and bad.size and np.all(np.abs(bad) == 1e300) else "error"
+        )
+        cases.append(
+            Case(
+                f"controllability({name}={np.shape(bad) if bad is not None else None})",
+                "analysis",
+                lambda kw=kw: cm.controllability(**kw),
+                expect,
+                (name,),
+            )
+        )
     cases += [
         Case("linearize(None, ...)", "analysis", lambda: cm.linearize(None, x0, u0), "error", ("robot",)),
-        Case("state_space('robot', ...)", "analysis", lambda: cm.state_space("robot", x0, u0), "error", ("robot",)),
-        Case("linearize(qd=1e200)", "analysis", lambda: cm.linearize(paper, np.tile([0.0, 1e200], 4), u0),
-             "either", ("linearization", "x0")),
+        Case(
+            "state_space('robot', ...)",
+            "analysis",
+            lambda: cm.state_space("robot", x0, u0),
+            "error",
+            ("robot",),
+        ),
+        Case(
+            "linearize(qd=1e200)",
+            "analysis",
+            lambda: cm.linearize(paper, np.tile([0.0, 1e200], 4), u0),
+            "either",
+            ("linearization", "x0"),
+        ),
     ]
     return cases
 
@@ -234,24 +392,67 @@ def control_cases() -> list[Case]:
     paper = cm.MobileManipulator("consistent")
     ctrl = make_controller("adaptive", paper)
     n = paper.n_dof
-    good = {"t": 0.0, "q": np.zeros(n), "qd": np.zeros(n), "z": np.zeros(ctrl.n_z), "q_ref": np.zeros(n),
-            "qd_ref": np.zeros(n), "qdd_ref": np.zeros(n), "F": np.zeros(6)}
-    kinds = {"q": ("vector", n), "qd": ("vector", n), "z": ("vector", ctrl.n_z), "q_ref": ("vector", n),
-             "F": ("vector", 6), "p": ("optvector", paper.n_params), "t": ("real", False)}
+    good = {
+        "t": 0.0,
+        "q": np.zeros(n),
+        "qd": np.zeros(n),
+        "z": np.zeros(ctrl.n_z),
+        "q_ref": np.zeros(n),
+        "qd_ref": np.zeros(n),
+        "qdd_ref": np.zeros(n),
+        "F": np.zeros(6),
+    }
+    kinds = {
+        "q": ("vector", n),
+        "qd": ("vector", n),
+        "z": ("vector", ctrl.n_z),
+        "q_ref": ("vector", n),
+        "F": ("vector", 6),
+        "p": ("optvector", paper.n_params),
+        "t": ("real", False),
+    }
     cases = _signature_cases("control", "adaptive(...)", ctrl, good, kinds)
-    for gain, values in (("Gam", scalar_values(positive=True, optional=True) + [("denormal", 1e-320, "error")]),
-                         ("Lam", scalar_values(positive=True, optional=True) + [("overflow", 1e200, "error")])):
-        cases += _substitute("control", "make_controller(adaptive)",
-                             lambda **kw: make_controller("adaptive", paper, **kw), {}, gain, values)
+    for gain, values in (
+        ("Gam", scalar_values(positive=True, optional=True) + [("denormal", 1e-320, "error")]),
+        ("Lam", scalar_values(positive=True, optional=True) + [("overflow", 1e200, "error")]),
+    ):
+        cases += _substitute(
+            "control",
+            "make_controller(adaptive)",
+            lambda **kw: make_controller("adaptive", paper, **kw),
+            {},
+            gain,
+            values,
+        )
     cases += [
-        Case("make_controller('adaptive', None)", "control", lambda: make_controller("adaptive", None), "error",
-             ("robot",)),
-        Case("make_controller('nope', robot)", "control", lambda: make_controller("nope", paper), "error",
-             ("nope", "controller")),
-        Case("make_controller(3, robot)", "control", lambda: make_controller(3, paper), "error", ("name",
-             "controller")),
-        Case("make_controller(adaptive, bogus=1)", "control", lambda: make_controller("adaptive", paper, bogus=1.0),
-             "error", ("bogus",)),
+        Case(
+            "make_controller('adaptive', None)",
+            "control",
+            lambda: make_controller("adaptive", None),
+            "error",
+            ("robot",),
+        ),
+        Case(
+            "make_controller('nope', robot)",
+            "control",
+            lambda: make_controller("nope", paper),
+            "error",
+            ("nope", "controller"),
+        ),
+        Case(
+            "make_controller(3, robot)",
+            "control",
+            lambda: make_controller(3, paper),
+            "error",
+            ("name", "controller"),
+        ),
+        Case(
+            "make_controller(adaptive, bogus=1)",
+            "control",
+            lambda: make_controller("adaptive", paper, bogus=1.0),
+            "error",
+            ("bogus",),
+        ),
     ]
     return cases
 
@@ -271,18 +472,33 @@ def simulate_cases() -> list[Case]:
         args = {"plant": paper, "controller": ctrl, "reference": ref, "t_final": 0.05, "dt": 0.01, **kw}
         return simulate(args.pop("plant"), args.pop("controller"), args.pop("reference"), **args).q
 
-    cases = _signature_cases("simulate", "simulate", sim, {},
-                             {"dt": ("positive", True), "t_final": ("positive", True), "rtol": ("positive", True),
-                              "atol": ("positive", True), "q0": ("optvector", 4), "qd0": ("optvector", 4)})
+    cases = _signature_cases(
+        "simulate",
+        "simulate",
+        sim,
+        {},
+        {
+            "dt": ("positive", True),
+            "t_final": ("positive", True),
+            "rtol": ("positive", True),
+            "atol": ("positive", True),
+            "q0": ("optvector", 4),
+            "qd0": ("optvector", 4),
+        },
+    )
     # A huge but finite initial state may be refused by the integrator: clear when the
     # message names the state it started from.
-    cases = [dataclasses.replace(c, names=(*c.names, "starting from X")) if c.expect == "either" else c
-             for c in cases]
+    cases = [
+        dataclasses.replace(c, names=(*c.names, "starting from X")) if c.expect == "either" else c
+        for c in cases
+    ]
     cases += [
         Case("simulate(reference=None)", "simulate", lambda: sim(reference=None), "error", ("reference",)),
         Case("simulate(plant='x')", "simulate", lambda: sim(plant="x"), "error", ("plant",)),
         Case("simulate(controller=None)", "simulate", lambda: sim(controller=None), "error", ("controller",)),
-        Case("simulate(dt=1e-9, t_final=10)", "simulate", lambda: sim(dt=1e-9, t_final=10.0), "error", ("dt",)),
+        Case(
+            "simulate(dt=1e-9, t_final=10)", "simulate", lambda: sim(dt=1e-9, t_final=10.0), "error", ("dt",)
+        ),
         Case("simulate(method='euler')", "simulate", lambda: sim(method="euler"), "error", ("method",)),
     ]
     return cases
@@ -298,10 +514,19 @@ def cli_cases() -> list[Case]:
     for command, cparser in sub.choices.items():
         for action in cparser._actions:
             opt = next((s for s in action.option_strings if s.startswith("--")), None)
-            if opt is None or action.nargs == 0 or action.choices is not None or opt in ("--help", "--version"):
+            if (
+                opt is None
+                or action.nargs == 0
+                or action.choices is not None
+                or opt in ("--help", "--version")
+            ):
                 continue
-            if action.type in (int, float) or getattr(action.type, "__name__", "") in ("parse",) \
-                    or "float" in repr(action.type) or "int" in repr(action.type):
+            if (
+                action.type in (int, float)
+                or getattr(action.type, "__name__", "") in ("parse",)
+                or "float" in repr(action.type)
+                or "int" in repr(action.type)
+            ):
                 bad = ["nan", "inf", "abc", "", "1e400", "9" * 400]
             elif opt in ("--out", "--params", "--robot"):
                 bad = ["", "/dev/zero" if opt == "--params" else "/dev/null/x"]
@@ -309,8 +534,15 @@ def cli_cases() -> list[Case]:
                 continue
             for value in bad:
                 argv = [command, opt, value]
-                cases.append(Case(f"cli {command} {opt} {value[:12]!r}", "cli", lambda a=argv: _run_cli(a), "error",
-                                  (opt,)))
+                cases.append(
+                    Case(
+                        f"cli {command} {opt} {value[:12]!r}",
+                        "cli",
+                        lambda a=argv: _run_cli(a),
+                        "error",
+                        (opt,),
+                    )
+                )
     return cases
 
 
@@ -355,51 +587,149 @@ def reported_cases() -> list[Case]:
     malloc = ca.Function("malloc", [x], [2 * x])
     zero_inertia = cm.Parameters(**dict.fromkeys(("I_wy", "I_1z", "I_2y", "I_2z", "I_3y", "I_3z"), 0.0))
     cases = [
-        Case("forward_dynamics(q, 1e155, 1)", "reported", lambda: paper.forward_dynamics(q, 1e155 * ones, ones),
-             "either", ("forward_dynamics",)),
-        Case("forward_dynamics(tau=1.7e308)", "reported", lambda: paper.forward_dynamics(q, 0 * ones, 1.7e308 * ones),
-             "either", ("forward_dynamics",)),
-        Case("compiled forward_dynamics(q, 1e155, 1)", "reported",
-             lambda: paper.compiled().forward_dynamics(q, 1e155 * ones, ones), "either", ("forward_dynamics",)),
-        Case("compiled forward_dynamics(tau=1.7e308)", "reported",
-             lambda: paper.compiled().forward_dynamics(q, 0 * ones, 1.7e308 * ones), "either", ("forward_dynamics",)),
-        Case("zero inertias at q=[0,0,pi/2,0]", "reported",
-             lambda: cm.MobileManipulator("consistent", zero_inertia).forward_dynamics(
-                 [0, 0, np.pi / 2, 0], 0 * ones, ones), "either", ("mass matrix", "inert")),
-        Case("tool_jacobian at the Euler singularity", "reported",
-             lambda: paper.tool_jacobian([0.0, 0.0, np.pi / 2, 0.0, 0.0, 0.0, 0.0]), "either", ("singular",)),
-        Case("controller(q=nan)", "reported",
-             lambda: make_controller("adaptive", paper)(0.0, [np.nan] * 4, 0 * ones, np.zeros(6), 0 * ones,
-                                                         0 * ones, 0 * ones, np.zeros(6)), "error", ("q",)),
-        Case("controllability --qd0 1e40", "reported",
-             lambda: _run_cli(["controllability", "--qd0", "1e40", "1e40", "1e40", "1e40"]), "error", ("qd0",)),
-        Case("optimize --torque-limit 1e-3 --N 10", "reported",
-             lambda: _run_cli(["optimize", "--torque-limit", "1e-3", "--N", "10", "--out", "opt"]), "error",
-             ("--torque-limit",)),
-        Case("optimize --N 1e7", "reported", lambda: _run_cli(["optimize", "--N", "10000000", "--out", "opt"]),
-             "error", ("--N",)),
+        Case(
+            "forward_dynamics(q, 1e155, 1)",
+            "reported",
+            lambda: paper.forward_dynamics(q, 1e155 * ones, ones),
+            "either",
+            ("forward_dynamics",),
+        ),
+        Case(
+            "forward_dynamics(tau=1.7e308)",
+            "reported",
+            lambda: paper.forward_dynamics(q, 0 * ones, 1.7e308 * ones),
+            "either",
+            ("forward_dynamics",),
+        ),
+        Case(
+            "compiled forward_dynamics(q, 1e155, 1)",
+            "reported",
+            lambda: paper.compiled().forward_dynamics(q, 1e155 * ones, ones),
+            "either",
+            ("forward_dynamics",),
+        ),
+        Case(
+            "compiled forward_dynamics(tau=1.7e308)",
+            "reported",
+            lambda: paper.compiled().forward_dynamics(q, 0 * ones, 1.7e308 * ones),
+            "either",
+            ("forward_dynamics",),
+        ),
+        Case(
+            "zero inertias at q=[0,0,pi/2,0]",
+            "reported",
+            lambda: cm.MobileManipulator("consistent", zero_inertia).forward_dynamics(
+                [0, 0, np.pi / 2, 0], 0 * ones, ones
+            ),
+            "either",
+            ("mass matrix", "inert"),
+        ),
+        Case(
+            "tool_jacobian at the Euler singularity",
+            "reported",
+            lambda: paper.tool_jacobian([0.0, 0.0, np.pi / 2, 0.0, 0.0, 0.0, 0.0]),
+            "either",
+            ("singular",),
+        ),
+        Case(
+            "controller(q=nan)",
+            "reported",
+            lambda: make_controller("adaptive", paper)(
+                0.0, [np.nan] * 4, 0 * ones, np.zeros(6), 0 * ones, 0 * ones, 0 * ones, np.zeros(6)
+            ),
+            "error",
+            ("q",),
+        ),
+        Case(
+            "controllability --qd0 1e40",
+            "reported",
+            lambda: _run_cli(["controllability", "--qd0", "1e40", "1e40", "1e40", "1e40"]),
+            "error",
+            ("qd0",),
+        ),
+        Case(
+            "optimize --torque-limit 1e-3 --N 10",
+            "reported",
+            lambda: _run_cli(["optimize", "--torque-limit", "1e-3", "--N", "10", "--out", "opt"]),
+            "error",
+            ("--torque-limit",),
+        ),
+        Case(
+            "optimize --N 1e7",
+            "reported",
+            lambda: _run_cli(["optimize", "--N", "10000000", "--out", "opt"]),
+            "error",
+            ("--N",),
+        ),
         # The summary streams, so 1e8 runs need no more memory than 1e3 (they need time: the
         # progress bar says how much); keeping every run is refused up front.
         Case("MonteCarlo.check_memory(1e8 runs)", "reported", lambda: _streams(10**8), "valid", ()),
-        Case("MonteCarlo.check_memory(1e9 runs, keep_runs)", "reported",
-             lambda: MonteCarlo().check_memory(10**9, keep_runs=True), "error", ("runs",)),
-        Case("codegen --dt 1e-7", "reported", lambda: _run_cli(["codegen", "--out", "bundle", "--dt", "1e-7"]),
-             "error", ("--dt",)),
-        Case("codegen --dt 0.3", "reported", lambda: _run_cli(["codegen", "--out", "bundle", "--dt", "0.3"]),
-             "error", ("--dt",)),
-        Case("reproduce --dt 0", "reported", lambda: _run_cli(["reproduce", "--dt", "0"]), "error", ("--dt",)),
-        Case("montecarlo --seed -1", "reported", lambda: _run_cli(["montecarlo", "--seed", "-1"]), "error",
-             ("--seed",)),
-        Case("montecarlo --out FILE", "reported", lambda: _run_cli(["montecarlo", "--runs", "5", "--out",
-                                                                    _a_file()]), "error", ("--out", "out")),
-        Case("reproduce --out ''", "reported", lambda: _run_cli(["reproduce", "--out", ""]), "error", ("--out",)),
-        Case("simulate(dt=1e-9)", "reported",
-             lambda: simulate(paper, make_controller("feedforward", paper), _home(paper), dt=1e-9),
-             "error", ("dt",)),
-        Case("compile_functions(stem='rob\u00f6t')", "reported", lambda: compile_functions([twice], stem="roböt"),
-             "error", ("stem",)),
-        Case("compile_functions(Function 'malloc')", "reported", lambda: compile_functions([malloc], stem="lib"),
-             "error", ("malloc",)),
+        Case(
+            "MonteCarlo.check_memory(1e9 runs, keep_runs)",
+            "reported",
+            lambda: MonteCarlo().check_memory(10**9, keep_runs=True),
+            "error",
+            ("runs",),
+        ),
+        Case(
+            "codegen --dt 1e-7",
+            "reported",
+            lambda: _run_cli(["codegen", "--out", "bundle", "--dt", "1e-7"]),
+            "error",
+            ("--dt",),
+        ),
+        Case(
+            "codegen --dt 0.3",
+            "reported",
+            lambda: _run_cli(["codegen", "--out", "bundle", "--dt", "0.3"]),
+            "error",
+            ("--dt",),
+        ),
+        Case(
+            "reproduce --dt 0", "reported", lambda: _run_cli(["reproduce", "--dt", "0"]), "error", ("--dt",)
+        ),
+        Case(
+            "montecarlo --seed -1",
+            "reported",
+            lambda: _run_cli(["montecarlo", "--seed", "-1"]),
+            "error",
+            ("--seed",),
+        ),
+        Case(
+            "montecarlo --out FILE",
+            "reported",
+            lambda: _run_cli(["montecarlo", "--runs", "5", "--out", _a_file()]),
+            "error",
+            ("--out", "out"),
+        ),
+        Case(
+            "reproduce --out ''",
+            "reported",
+            lambda: _run_cli(["reproduce", "--out", ""]),
+            "error",
+            ("--out",),
+        ),
+        Case(
+            "simulate(dt=1e-9)",
+            "reported",
+            lambda: simulate(paper, make_controller("feedforward", paper), _home(paper), dt=1e-9),
+            "error",
+            ("dt",),
+        ),
+        Case(
+            "compile_functions(stem='rob\u00f6t')",
+            "reported",
+            lambda: compile_functions([twice], stem="roböt"),
+            "error",
+            ("stem",),
+        ),
+        Case(
+            "compile_functions(Function 'malloc')",
+            "reported",
+            lambda: compile_functions([malloc], stem="lib"),
+            "error",
+            ("malloc",),
+        ),
         Case("compile_functions(f)", "reported", lambda: compile_functions([f], stem="lib"), "valid", ()),
     ]
     return cases
@@ -431,8 +761,15 @@ def all_cases() -> list[Case]:
     """Every case of the campaign, in a fixed order."""
     from .hostile_families import third_round_cases
 
-    cases = [*model_cases(), *analysis_cases(), *control_cases(), *simulate_cases(), *cli_cases(), *reported_cases(),
-             *third_round_cases()]
+    cases = [
+        *model_cases(),
+        *analysis_cases(),
+        *control_cases(),
+        *simulate_cases(),
+        *cli_cases(),
+        *reported_cases(),
+        *third_round_cases(),
+    ]
     areas = os.environ.get(AREAS_VARIABLE)
     return [c for c in cases if c.area in areas.split(",")] if areas else cases
 
@@ -502,8 +839,10 @@ def _child(start: int) -> None:
         print(json.dumps({"i": i, "started": True}), flush=True)
         t0 = time.perf_counter()
         outcome, detail = classify(cases[i])
-        print(json.dumps({"i": i, "outcome": outcome, "detail": detail, "seconds": time.perf_counter() - t0}),
-              flush=True)
+        print(
+            json.dumps({"i": i, "outcome": outcome, "detail": detail, "seconds": time.perf_counter() - t0}),
+            flush=True,
+        )
 
 
 def run_campaign() -> list[dict]:
@@ -513,9 +852,14 @@ def run_campaign() -> list[dict]:
     records: dict[int, dict] = {}
     start = 0
     while start < len(cases):
-        proc = subprocess.run([sys.executable, "-m", "tests.hostile_campaign", "--child", str(start)],
-                              capture_output=True, text=True, check=False, cwd=ROOT,
-                              env={**os.environ, "PYTHONPATH": str(ROOT)})
+        proc = subprocess.run(
+            [sys.executable, "-m", "tests.hostile_campaign", "--child", str(start)],
+            capture_output=True,
+            text=True,
+            check=False,
+            cwd=ROOT,
+            env={**os.environ, "PYTHONPATH": str(ROOT)},
+        )
         started = None
         for line in proc.stdout.splitlines():
             try:
@@ -528,11 +872,16 @@ def run_campaign() -> list[dict]:
                 records[msg["i"]] = {k: msg[k] for k in ("outcome", "detail", "seconds")}
         if started is None or (started in records and len(records) == len(cases)):
             if started is None:
-                raise RuntimeError(f"the campaign's child process failed before its first case:\n{proc.stderr}")
+                raise RuntimeError(
+                    f"the campaign's child process failed before its first case:\n{proc.stderr}"
+                )
             break
         if started not in records:
-            records[started] = {"outcome": "crash", "detail": f"exit {proc.returncode}: {proc.stderr[-200:]}",
-                                "seconds": float("nan")}
+            records[started] = {
+                "outcome": "crash",
+                "detail": f"exit {proc.returncode}: {proc.stderr[-200:]}",
+                "seconds": float("nan"),
+            }
         start = started + 1
     return [{"id": c.id, "area": c.area, **records[i]} for i, c in enumerate(cases)]
 

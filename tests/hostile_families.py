@@ -61,11 +61,11 @@ def renamed_urdf(joint_names: tuple[str, str], link_names: tuple[str, str] | Non
 
     root = ET.fromstring((DATA / "double_pendulum.urdf").read_text())
     joints = [j for j in root.iter("joint") if j.get("type") != "fixed"]
-    for joint, new in zip(joints, joint_names):
+    for joint, new in zip(joints, joint_names, strict=False):
         joint.set("name", new)
     if link_names is not None:
         moving = [j.find("child").get("link") for j in joints]
-        mapping = dict(zip(moving, link_names))
+        mapping = dict(zip(moving, link_names, strict=False))
         for link in root.iter("link"):
             link.set("name", mapping.get(link.get("name"), link.get("name")))
         for joint in root.iter("joint"):
@@ -89,15 +89,33 @@ def names_cases() -> list[Case]:
     """Hostile joint and link names: every one imports with its name kept; written to TOML
     by identify they read back; in C they compile as data and run nothing."""
     cases = []
-    for i, name in enumerate(HOSTILE_NAMES):
+    for _i, name in enumerate(HOSTILE_NAMES):
         joints = (name, f"{name}_2")
         urdf = renamed_urdf(joints)
-        cases.append(Case(f"from_urdf(joint name {name[:16]!r})", "names", lambda u=urdf, j=joints: _names_kept(u, j),
-                          "valid", ()))
-    cases.append(Case("C literals and comments of every hostile name", "names", _c_round_trip, "valid", (),
-                      timeout=120))
-    cases.append(Case("identify: TOML of hostile link names reads back", "names", _identify_hostile_names,
-                      "valid", (), timeout=240))
+        cases.append(
+            Case(
+                f"from_urdf(joint name {name[:16]!r})",
+                "names",
+                lambda u=urdf, j=joints: _names_kept(u, j),
+                "valid",
+                (),
+            )
+        )
+    cases.append(
+        Case(
+            "C literals and comments of every hostile name", "names", _c_round_trip, "valid", (), timeout=120
+        )
+    )
+    cases.append(
+        Case(
+            "identify: TOML of hostile link names reads back",
+            "names",
+            _identify_hostile_names,
+            "valid",
+            (),
+            timeout=240,
+        )
+    )
     return cases
 
 
@@ -118,8 +136,12 @@ def _c_round_trip() -> bool:
     with tempfile.TemporaryDirectory() as tmp:
         src, exe = Path(tmp) / "names.c", Path(tmp) / "names"
         src.write_text("\n".join(lines) + "\n", encoding="ascii")
-        subprocess.run(["cc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-Wtrigraphs", "-o", str(exe), str(src)],
-                       check=True, capture_output=True, cwd=tmp)
+        subprocess.run(
+            ["cc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-Wtrigraphs", "-o", str(exe), str(src)],
+            check=True,
+            capture_output=True,
+            cwd=tmp,
+        )
         out = subprocess.run([str(exe)], check=True, capture_output=True, cwd=tmp).stdout
         if (Path(tmp) / "PWNED").exists():
             raise RuntimeError("a name ran as code")
@@ -136,7 +158,9 @@ def _pendulum_recording(folder: Path, robot) -> Path:
     from casadi_manip.simulate import simulate
 
     ex = exciting_trajectory(robot, harmonics=3, period=2.0)
-    res = simulate(robot, make_controller("feedback_linearization", robot), ex.reference, t_final=4.0, dt=2e-3)
+    res = simulate(
+        robot, make_controller("feedback_linearization", robot), ex.reference, t_final=4.0, dt=2e-3
+    )
     rng = np.random.default_rng(0)
     res.tau = res.tau + rng.normal(0, 1e-3, res.tau.shape)
     csv = folder / "run.csv"
@@ -195,8 +219,17 @@ def _identify_on(make) -> int:
     """``identify`` of the double pendulum on the CSV that ``make(folder)`` writes."""
     with tempfile.TemporaryDirectory() as tmp:
         data = make(Path(tmp))
-        return _run_cli(["identify", "--robot", str(DATA / "double_pendulum.urdf"), "--data", str(data),
-                         "--out", str(Path(tmp) / "out")])
+        return _run_cli(
+            [
+                "identify",
+                "--robot",
+                str(DATA / "double_pendulum.urdf"),
+                "--data",
+                str(data),
+                "--out",
+                str(Path(tmp) / "out"),
+            ]
+        )
 
 
 def _mutated(mutate, **kw):
@@ -204,6 +237,7 @@ def _mutated(mutate, **kw):
         names, table = _good_table()
         names, table = mutate(names, table)
         return _write_csv(folder / "run.csv", names, table, **kw)
+
     return make
 
 
@@ -219,16 +253,19 @@ def _column(names, table, prefix, scale=None, value=None):
 
 def recording_cases() -> list[Case]:
     """identify on recordings as they come from real loggers, right and wrong."""
+
     def set_cell(row, prefix, value):
         def mutate(names, table):
             table[row, next(k for k, n in enumerate(names) if n.startswith(prefix))] = value
             return names, table
+
         return mutate
 
     def raw(text: bytes):
         def make(folder):
             (folder / "run.csv").write_bytes(text)
             return folder / "run.csv"
+
         return make
 
     names, _ = _good_table()
@@ -240,26 +277,59 @@ def recording_cases() -> list[Case]:
         ("torques x 1e-310 (denormal)", _mutated(lambda n, t: _column(n, t, "tau_", scale=1e-310)), "error"),
         ("a NaN torque", _mutated(set_cell(40, "tau_", np.nan)), "error"),
         ("an inf angle", _mutated(set_cell(40, "q_", np.inf)), "error"),
-        ("no motion", _mutated(lambda n, t: _column(*_column(n, t, "q_", value=0.3), "qd_", value=0.0)), "error"),
+        (
+            "no motion",
+            _mutated(lambda n, t: _column(*_column(n, t, "q_", value=0.3), "qd_", value=0.0)),
+            "error",
+        ),
         ("time reversed", _mutated(lambda n, t: (n, t[::-1])), "error"),
         ("a repeated time", _mutated(lambda n, t: (n, np.insert(t, 30, t[30], axis=0))), "error"),
         ("three samples", _mutated(lambda n, t: (n, t[:3])), "error"),
         ("an empty file", raw(b""), "error"),
         ("a header only", raw(header + b"\n"), "error"),
-        ("a word in a cell", raw(header + b"\n" + b",".join([b"0"] + [b"abc"] * (len(names) - 1)) + b"\n"),
-         "error"),
+        (
+            "a word in a cell",
+            raw(header + b"\n" + b",".join([b"0"] + [b"abc"] * (len(names) - 1)) + b"\n"),
+            "error",
+        ),
         ("binary junk", raw(bytes(range(256)) * 8), "error"),
         ("a ragged row", raw(header + b"\n0,1\n"), "error"),
-        ("semicolons", raw(header.replace(b",", b";") + b"\n" + b";".join([b"0"] * len(names)) + b"\n"), "error"),
+        (
+            "semicolons",
+            raw(header.replace(b",", b";") + b"\n" + b";".join([b"0"] * len(names)) + b"\n"),
+            "error",
+        ),
         ("UTF-16", _mutated(lambda n, t: (n, t), encoding="utf-16"), "error"),
     ]
-    out = [Case(f"identify on a recording with {label}", "recordings", lambda m=make: _identify_on(m), expect,
-                ("--data", "run.csv", "recording", "column", "torque", "time", "samples"), timeout=120)
-           for label, make, expect in cases]
-    out.append(Case("identify --data a folder", "recordings",
-                    lambda: _identify_on(lambda folder: folder), "error", ("--data", "recording")))
-    out.append(Case("identify --data /dev/zero", "recordings", lambda: _identify_on(lambda folder: Path("/dev/zero")),
-                    "error", ("--data", "/dev/zero")))
+    out = [
+        Case(
+            f"identify on a recording with {label}",
+            "recordings",
+            lambda m=make: _identify_on(m),
+            expect,
+            ("--data", "run.csv", "recording", "column", "torque", "time", "samples"),
+            timeout=120,
+        )
+        for label, make, expect in cases
+    ]
+    out.append(
+        Case(
+            "identify --data a folder",
+            "recordings",
+            lambda: _identify_on(lambda folder: folder),
+            "error",
+            ("--data", "recording"),
+        )
+    )
+    out.append(
+        Case(
+            "identify --data /dev/zero",
+            "recordings",
+            lambda: _identify_on(lambda folder: Path("/dev/zero")),
+            "error",
+            ("--data", "/dev/zero"),
+        )
+    )
     return out
 
 
@@ -283,9 +353,15 @@ def toml_cases() -> list[Case]:
         ("invalid TOML", "[parameters\n", "error"),
         ("an array for a number", f'[parameters]\n"{first}" = [1.0]\n', "error"),
         ("a byte-order mark", f'\ufeff[parameters]\n"{first}" = 1.5\n', "valid"),
-        ("its own values", "[parameters]\n" + "".join(f'"{n}" = {float(v)!r}\n' for n, v in
-                                                       zip(robot.parameter_names, robot.inertial_parameters())),
-         "valid"),
+        (
+            "its own values",
+            "[parameters]\n"
+            + "".join(
+                f'"{n}" = {float(v)!r}\n'
+                for n, v in zip(robot.parameter_names, robot.inertial_parameters(), strict=False)
+            ),
+            "valid",
+        ),
     ]
 
     def through_library(text):
@@ -300,15 +376,30 @@ def toml_cases() -> list[Case]:
         with tempfile.TemporaryDirectory() as tmp:
             path = Path(tmp) / "p.toml"
             path.write_text(text, encoding="utf-8")
-            return _run_cli(["controllability", "--robot", str(DATA / "double_pendulum.urdf"), "--params",
-                             str(path)])
+            return _run_cli(
+                ["controllability", "--robot", str(DATA / "double_pendulum.urdf"), "--params", str(path)]
+            )
 
     cases = []
     for label, text, expect in files:
-        cases.append(Case(f"parameters_from_toml({label})", "toml", lambda t=text: through_library(t), expect,
-                          ("p.toml", "p", first)))
-        cases.append(Case(f"--params with {label}", "toml", lambda t=text: through_cli(t), expect,
-                          ("--params", "p.toml")))
+        cases.append(
+            Case(
+                f"parameters_from_toml({label})",
+                "toml",
+                lambda t=text: through_library(t),
+                expect,
+                ("p.toml", "p", first),
+            )
+        )
+        cases.append(
+            Case(
+                f"--params with {label}",
+                "toml",
+                lambda t=text: through_cli(t),
+                expect,
+                ("--params", "p.toml"),
+            )
+        )
     return cases
 
 
@@ -337,18 +428,43 @@ def solver_cases() -> list[Case]:
     big = np.full(2 * n, 1e308)
     return [
         Case("NMPC.step(x=1e308)", "solvers", lambda: nmpc_step(big), "error", ("x", "solve", "status")),
-        Case("NMPC(dt=1e300).step", "solvers", lambda: nmpc_step(np.zeros(2 * n), dt=1e300), "error",
-             ("dt", "did not solve")),
-        Case("RTI.step(x=1e150)", "solvers", lambda: rti_step(np.full(2 * n, 1e150)), "error",
-             ("x", "solve", "status")),
-        Case("NMPC(p=-ones)", "solvers", lambda: NMPC(paper, horizon=5, p=-np.ones(paper.n_params)), "error",
-             ("p",)),
-        Case("NMPC(substeps=10**6)", "solvers", lambda: NMPC(paper, horizon=5, substeps=10**6), "error",
-             ("substeps",)),
+        Case(
+            "NMPC(dt=1e300).step",
+            "solvers",
+            lambda: nmpc_step(np.zeros(2 * n), dt=1e300),
+            "error",
+            ("dt", "did not solve"),
+        ),
+        Case(
+            "RTI.step(x=1e150)",
+            "solvers",
+            lambda: rti_step(np.full(2 * n, 1e150)),
+            "error",
+            ("x", "solve", "status"),
+        ),
+        Case(
+            "NMPC(p=-ones)",
+            "solvers",
+            lambda: NMPC(paper, horizon=5, p=-np.ones(paper.n_params)),
+            "error",
+            ("p",),
+        ),
+        Case(
+            "NMPC(substeps=10**6)",
+            "solvers",
+            lambda: NMPC(paper, horizon=5, substeps=10**6),
+            "error",
+            ("substeps",),
+        ),
         Case("RTI(horizon=10**7)", "solvers", lambda: RTI(paper, horizon=10**7), "error", ("horizon",)),
         Case("NMPC(horizon=10**7)", "solvers", lambda: NMPC(paper, horizon=10**7), "error", ("horizon",)),
-        Case("base_parameters(n_samples=10**9)", "solvers", lambda: base_parameters(urdf, n_samples=10**9),
-             "error", ("n_samples",)),
+        Case(
+            "base_parameters(n_samples=10**9)",
+            "solvers",
+            lambda: base_parameters(urdf, n_samples=10**9),
+            "error",
+            ("n_samples",),
+        ),
         Case("NMPC.step(x=0) (good)", "solvers", lambda: nmpc_step(np.zeros(2 * n)), "valid", ()),
     ]
 
@@ -379,8 +495,9 @@ def _threads_compile_once() -> bool:
         if len({id(r) for r in results}) != 1:
             raise RuntimeError(f"{len({id(r) for r in results})} compiled robots for one robot")
         q = np.array([0.3, -0.2])
-        np.testing.assert_allclose(results[0].forward_dynamics(q, q, q), robot.forward_dynamics(q, q, q),
-                                   rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(
+            results[0].forward_dynamics(q, q, q), robot.forward_dynamics(q, q, q), rtol=1e-12, atol=1e-12
+        )
     return True
 
 
@@ -397,7 +514,7 @@ def _threads_call_at_once(compiled: bool) -> bool:
     failures = []
 
     def work():
-        for s, expected in zip(states, alone):
+        for s, expected in zip(states, alone, strict=False):
             if not np.array_equal(model.forward_dynamics(*s), expected):
                 failures.append(s)
 
@@ -420,8 +537,11 @@ def _round_trip(make, compiled=False) -> bool:
     n = robot.n_dof
     for _ in range(5):
         q, qd, tau = rng.uniform(-1, 1, (3, n))
-        for name, args in (("forward_dynamics", (q, qd, tau)), ("inverse_dynamics", (q, qd, tau)),
-                           ("mass_matrix", (q,))):
+        for name, args in (
+            ("forward_dynamics", (q, qd, tau)),
+            ("inverse_dynamics", (q, qd, tau)),
+            ("mass_matrix", (q,)),
+        ):
             if not np.array_equal(getattr(copy, name)(*args), getattr(model, name)(*args)):
                 raise RuntimeError(f"{name} differs after pickling")
     return True
@@ -434,23 +554,51 @@ def concurrency_cases() -> list[Case]:
     makes = {
         "Robot.from_urdf(ur5)": lambda: cm.Robot.from_urdf(ur5, tool="tool0"),
         "Robot.from_urdf(text)": lambda: cm.Robot.from_urdf((DATA / "double_pendulum.urdf").read_text()),
-        "Robot.from_dh": lambda: cm.Robot.from_dh([cm.DHRow(a=0.3, alpha=0.2, d=0.0), cm.DHRow(a=0.2, alpha=0.0, d=0.1)],
-                                                  masses=[1.0, 0.5]),
+        "Robot.from_dh": lambda: cm.Robot.from_dh(
+            [cm.DHRow(a=0.3, alpha=0.2, d=0.0), cm.DHRow(a=0.2, alpha=0.0, d=0.1)], masses=[1.0, 0.5]
+        ),
         "MobileManipulator(consistent)": lambda: cm.MobileManipulator("consistent"),
         "MobileManipulator(paper)": lambda: cm.MobileManipulator("paper"),
         "MobileManipulator(eq39)": lambda: cm.MobileManipulator("eq39"),
     }
-    cases = [Case(f"pickle {label}", "threads", lambda m=make: _round_trip(m), "valid", ())
-             for label, make in makes.items()]
+    cases = [
+        Case(f"pickle {label}", "threads", lambda m=make: _round_trip(m), "valid", ())
+        for label, make in makes.items()
+    ]
     cases += [
-        Case("pickle compiled ur5", "threads", lambda: _round_trip(makes["Robot.from_urdf(ur5)"], True), "valid", (),
-             timeout=300),
-        Case("pickle compiled paper robot", "threads", lambda: _round_trip(makes["MobileManipulator(consistent)"],
-                                                                          True), "valid", (), timeout=300),
+        Case(
+            "pickle compiled ur5",
+            "threads",
+            lambda: _round_trip(makes["Robot.from_urdf(ur5)"], True),
+            "valid",
+            (),
+            timeout=300,
+        ),
+        Case(
+            "pickle compiled paper robot",
+            "threads",
+            lambda: _round_trip(makes["MobileManipulator(consistent)"], True),
+            "valid",
+            (),
+            timeout=300,
+        ),
         Case("8 threads, first compiled()", "threads", _threads_compile_once, "valid", (), timeout=300),
-        Case("8 threads, interpreted calls", "threads", lambda: _threads_call_at_once(False), "valid", (),
-             timeout=120),
-        Case("8 threads, compiled calls", "threads", lambda: _threads_call_at_once(True), "valid", (), timeout=300),
+        Case(
+            "8 threads, interpreted calls",
+            "threads",
+            lambda: _threads_call_at_once(False),
+            "valid",
+            (),
+            timeout=120,
+        ),
+        Case(
+            "8 threads, compiled calls",
+            "threads",
+            lambda: _threads_call_at_once(True),
+            "valid",
+            (),
+            timeout=300,
+        ),
     ]
     return cases
 
@@ -467,8 +615,14 @@ def long_chain_cases() -> list[Case]:
     return [
         Case("a 12-joint chain (good)", "long-chains", lambda: chain(12), "valid", (), timeout=120),
         Case("a 200-joint chain", "long-chains", lambda: chain(200), "error", ("200", "joints"), timeout=60),
-        Case("a 10**5-joint chain", "long-chains", lambda: chain(10**5), "error", ("joints", "100000"),
-             timeout=60),
+        Case(
+            "a 10**5-joint chain",
+            "long-chains",
+            lambda: chain(10**5),
+            "error",
+            ("joints", "100000"),
+            timeout=60,
+        ),
     ]
 
 
@@ -487,8 +641,14 @@ def _env(name: str, value: str):
 
 
 def _command(argv: list[str], cwd: Path) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "casadi_manip", *argv], cwd=cwd, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    return subprocess.Popen(
+        [sys.executable, "-m", "casadi_manip", *argv],
+        cwd=cwd,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+    )
 
 
 def _killed_mid_run(sig: int, argv: list[str], after: float) -> bool:
@@ -515,16 +675,29 @@ def _full_disk(argv: list[str], size: str = "96k") -> int:
     with tempfile.TemporaryDirectory() as tmp:
         disk = Path(tmp) / "disk"
         disk.mkdir()
-        script = (f"mount -t tmpfs -o size={size} tmpfs {disk} && cd {tmp} && "
-                  f"{sys.executable} -m casadi_manip {' '.join(argv)} --out {disk}/out; status=$?; "
-                  f"ls -A {disk} >&2; exit $status")
+        script = (
+            f"mount -t tmpfs -o size={size} tmpfs {disk} && cd {tmp} && "
+            f"{sys.executable} -m casadi_manip {' '.join(argv)} --out {disk}/out; status=$?; "
+            f"ls -A {disk} >&2; exit $status"
+        )
         unshare = shutil.which("unshare")
-        command = [unshare, "-rm", "sh", "-c", script] if os.geteuid() and unshare else \
-            [unshare, "-m", "sh", "-c", script] if unshare else None
+        command = (
+            [unshare, "-rm", "sh", "-c", script]
+            if os.geteuid() and unshare
+            else [unshare, "-m", "sh", "-c", script]
+            if unshare
+            else None
+        )
         if command is None:
             raise RuntimeError("unshare is needed to mount a small disk")
-        proc = subprocess.run(command, check=False, capture_output=True, text=True, timeout=600,
-                              env={**os.environ, "PYTHONPATH": str(ROOT)})
+        proc = subprocess.run(
+            command,
+            check=False,
+            capture_output=True,
+            text=True,
+            timeout=600,
+            env={**os.environ, "PYTHONPATH": str(ROOT)},
+        )
         if proc.returncode == 0:
             raise RuntimeError(f"wrote to a full disk and exited 0: {proc.stdout[-200:]}")
         if "Traceback" in proc.stderr:
@@ -538,17 +711,46 @@ def _full_disk(argv: list[str], size: str = "96k") -> int:
 def process_cases() -> list[Case]:
     names = ("No space left", "space", "disk")
     return [
-        Case("reproduce: SIGTERM mid-run", "processes",
-             lambda: _killed_mid_run(signal.SIGTERM, ["reproduce", "--dt", "0.01"], 3.0), "valid", (), timeout=180),
-        Case("montecarlo: SIGKILL mid-run", "processes",
-             lambda: _killed_mid_run(signal.SIGKILL, ["montecarlo", "--runs", "5000"], 4.0), "valid", (),
-             timeout=180),
-        Case("reproduce on a full disk", "processes", lambda: _full_disk(["reproduce", "--dt", "0.01"]), "error",
-             names, timeout=600),
-        Case("montecarlo on a full disk", "processes", lambda: _full_disk(["montecarlo", "--runs", "50"], "16k"),
-             "error", names, timeout=600),
-        Case("codegen on a full disk", "processes", lambda: _full_disk(["codegen"], "64k"), "error", names,
-             timeout=600),
+        Case(
+            "reproduce: SIGTERM mid-run",
+            "processes",
+            lambda: _killed_mid_run(signal.SIGTERM, ["reproduce", "--dt", "0.01"], 3.0),
+            "valid",
+            (),
+            timeout=180,
+        ),
+        Case(
+            "montecarlo: SIGKILL mid-run",
+            "processes",
+            lambda: _killed_mid_run(signal.SIGKILL, ["montecarlo", "--runs", "5000"], 4.0),
+            "valid",
+            (),
+            timeout=180,
+        ),
+        Case(
+            "reproduce on a full disk",
+            "processes",
+            lambda: _full_disk(["reproduce", "--dt", "0.01"]),
+            "error",
+            names,
+            timeout=600,
+        ),
+        Case(
+            "montecarlo on a full disk",
+            "processes",
+            lambda: _full_disk(["montecarlo", "--runs", "50"], "16k"),
+            "error",
+            names,
+            timeout=600,
+        ),
+        Case(
+            "codegen on a full disk",
+            "processes",
+            lambda: _full_disk(["codegen"], "64k"),
+            "error",
+            names,
+            timeout=600,
+        ),
     ]
 
 
@@ -561,9 +763,23 @@ def scheduler_processes(env: dict | None = None):
     env = {**os.environ, "PYTHONPATH": str(ROOT), **(env or {})}  # the workers import the tasks from tests/
     with tempfile.TemporaryDirectory() as tmp:
         file = Path(tmp) / "scheduler.json"
-        scheduler = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1",
-                                      "--port", "0", "--no-dashboard", "--scheduler-file", str(file)],
-                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+        scheduler = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "distributed.cli.dask_scheduler",
+                "--host",
+                "127.0.0.1",
+                "--port",
+                "0",
+                "--no-dashboard",
+                "--scheduler-file",
+                str(file),
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            env=env,
+        )
         worker = None
         try:
             for _ in range(300):
@@ -571,9 +787,22 @@ def scheduler_processes(env: dict | None = None):
                     break
                 time.sleep(0.1)
             address = json.loads(file.read_text())["address"]
-            worker = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address, "--nworkers",
-                                       "1", "--nthreads", "1", "--no-dashboard"], stdout=subprocess.DEVNULL,
-                                      stderr=subprocess.DEVNULL, env=env)
+            worker = subprocess.Popen(
+                [
+                    sys.executable,
+                    "-m",
+                    "distributed.cli.dask_worker",
+                    address,
+                    "--nworkers",
+                    "1",
+                    "--nthreads",
+                    "1",
+                    "--no-dashboard",
+                ],
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+                env=env,
+            )
             yield address, scheduler
         finally:
             for process in (worker, scheduler):
@@ -586,8 +815,11 @@ def _lost_cluster() -> None:
     """A scheduler killed by the first task: the study raises ClusterError (a RunError)."""
     from casadi_manip.studies.montecarlo import open_executor
 
-    with scheduler_processes() as (address, scheduler), open_executor(address) as executor, \
-            contextlib.redirect_stderr(io.StringIO()):
+    with (
+        scheduler_processes() as (address, scheduler),
+        open_executor(address) as executor,
+        contextlib.redirect_stderr(io.StringIO()),
+    ):
         list(executor.map(kill_first, scheduler.pid, range(8)))
 
 
@@ -600,11 +832,27 @@ def kill_first(pid: int, item: int, threads: int) -> int:
 
 
 def cluster_cases() -> list[Case]:
-    return [Case("Dask scheduler killed mid-run", "cluster", _lost_cluster, "error", ("lost the Dask cluster",),
-                 timeout=180)]
+    return [
+        Case(
+            "Dask scheduler killed mid-run",
+            "cluster",
+            _lost_cluster,
+            "error",
+            ("lost the Dask cluster",),
+            timeout=180,
+        )
+    ]
 
 
 def third_round_cases() -> list[Case]:
     """Every family of this module, in a fixed order."""
-    return [*names_cases(), *recording_cases(), *toml_cases(), *solver_cases(), *concurrency_cases(),
-            *long_chain_cases(), *process_cases(), *cluster_cases()]
+    return [
+        *names_cases(),
+        *recording_cases(),
+        *toml_cases(),
+        *solver_cases(),
+        *concurrency_cases(),
+        *long_chain_cases(),
+        *process_cases(),
+        *cluster_cases(),
+    ]

@@ -20,8 +20,9 @@ P = cm.Parameters()
 
 def _dh(a, alpha, d, theta):
     ct, st, ca, sa = np.cos(theta), np.sin(theta), np.cos(alpha), np.sin(alpha)
-    return np.array([[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st],
-                     [0, sa, ca, d], [0, 0, 0, 1]])
+    return np.array(
+        [[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st], [0, sa, ca, d], [0, 0, 0, 1]]
+    )
 
 
 def rnea(q, qd, qdd, F=None, gravity=True):
@@ -78,20 +79,33 @@ def paper_energies(q, qd, link3_a3=1.0):
     d0, d1, d2, d3 = qd
     vb = p.r * d0
     # Link 2 point of Eq. 23: ((a2/2) c2 c1 + r t0, (a2/2) c2 s1, d1 + a2 s2), differentiated by hand.
-    v2 = np.array([-p.a2 / 2 * np.sin(t2) * d2 * np.cos(t1) - p.a2 / 2 * np.cos(t2) * np.sin(t1) * d1 + vb,
-                   -p.a2 / 2 * np.sin(t2) * d2 * np.sin(t1) + p.a2 / 2 * np.cos(t2) * np.cos(t1) * d1,
-                   p.a2 * np.cos(t2) * d2])
+    v2 = np.array(
+        [
+            -p.a2 / 2 * np.sin(t2) * d2 * np.cos(t1) - p.a2 / 2 * np.cos(t2) * np.sin(t1) * d1 + vb,
+            -p.a2 / 2 * np.sin(t2) * d2 * np.sin(t1) + p.a2 / 2 * np.cos(t2) * np.cos(t1) * d1,
+            p.a2 * np.cos(t2) * d2,
+        ]
+    )
     a3 = link3_a3 * p.a3
     rho = p.a2 * np.cos(t2) + a3 * np.cos(t2 + t3)
     rho_d = -p.a2 * np.sin(t2) * d2 - a3 * np.sin(t2 + t3) * (d2 + d3)
-    v3 = np.array([rho_d * np.cos(t1) - rho * np.sin(t1) * d1 + vb, rho_d * np.sin(t1) + rho * np.cos(t1) * d1,
-                   p.a2 * np.cos(t2) * d2 + a3 * np.cos(t2 + t3) * (d2 + d3)])
+    v3 = np.array(
+        [
+            rho_d * np.cos(t1) - rho * np.sin(t1) * d1 + vb,
+            rho_d * np.sin(t1) + rho * np.cos(t1) * d1,
+            p.a2 * np.cos(t2) * d2 + a3 * np.cos(t2 + t3) * (d2 + d3),
+        ]
+    )
     T = 4 * (0.5 * p.m_w * vb**2 + 0.5 * p.I_wy * d0**2) + 0.5 * p.m_b * vb**2
     T += 0.5 * p.m1 * vb**2 + 0.5 * p.I_1z * d1**2
     T += 0.5 * p.m2 * v2 @ v2 + 0.5 * (p.I_2y * d2**2 + p.I_2z * d1**2)
     T += 0.5 * p.m3 * v3 @ v3 + 0.5 * (p.I_3y * (d2 + d3) ** 2 + p.I_3z * d1**2)
-    U = p.g * ((4 * p.m_w + p.m_b) * p.l / 2 + p.m1 * (p.l + p.d1 / 2) + p.m2 * (p.l + p.d1 + p.a2 / 2 * np.sin(t2))
-               + p.m3 * (p.l + p.d1 + p.a2 * np.sin(t2) + p.a3 / 2 * np.sin(t2 + t3)))
+    U = p.g * (
+        (4 * p.m_w + p.m_b) * p.l / 2
+        + p.m1 * (p.l + p.d1 / 2)
+        + p.m2 * (p.l + p.d1 + p.a2 / 2 * np.sin(t2))
+        + p.m3 * (p.l + p.d1 + p.a2 * np.sin(t2) + p.a3 / 2 * np.sin(t2 + t3))
+    )
     return T, U
 
 
@@ -101,7 +115,9 @@ def lagrange_terms(energies, q, qd, h=1e-5):
     E = np.eye(n)
 
     def D_of(qq):
-        T = lambda v: energies(qq, v)[0]
+        def T(v):
+            return energies(qq, v)[0]
+
         D = np.empty((n, n))
         for i in range(n):
             for j in range(n):
@@ -110,7 +126,9 @@ def lagrange_terms(energies, q, qd, h=1e-5):
 
     D = D_of(q)
     dD = np.array([(D_of(q + h * E[k]) - D_of(q - h * E[k])) / (2 * h) for k in range(n)])  # dD[k] = dD/dq_k
-    G = np.array([(energies(q + h * E[k], qd)[1] - energies(q - h * E[k], qd)[1]) / (2 * h) for k in range(n)])
+    G = np.array(
+        [(energies(q + h * E[k], qd)[1] - energies(q - h * E[k], qd)[1]) / (2 * h) for k in range(n)]
+    )
     # (C qd)_k = sum_ij (dD_kj/dq_i - 1/2 dD_ij/dq_k) qd_i qd_j
     Cqd = np.array([qd @ (dD[:, k, :] - 0.5 * dD[k]) @ qd for k in range(n)])
     return D, Cqd, G
@@ -138,4 +156,3 @@ def chain_energies(desc, q, qd):
         T += 0.5 * link.mass * ca.dot(v, v) + 0.5 * w_b.T @ ca.DM(link.inertia) @ w_b
         U += link.mass * g * com[2]
     return T, U
-

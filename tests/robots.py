@@ -83,7 +83,7 @@ def _inertial(rng: np.random.Generator) -> str:
     inertia = R @ np.diag(moments) @ R.T
     names = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
     values = (inertia[0, 0], inertia[0, 1], inertia[0, 2], inertia[1, 1], inertia[1, 2], inertia[2, 2])
-    attrs = " ".join(f'{n}="{_num(v)}"' for n, v in zip(names, values))
+    attrs = " ".join(f'{n}="{_num(v)}"' for n, v in zip(names, values, strict=False))
     return f'<inertial>{_origin(rng)}<mass value="{_num(mass)}"/><inertia {attrs}/></inertial>'
 
 
@@ -122,12 +122,16 @@ def tree_urdf(seed: int = 0) -> str:
         axis = np.array(_AXES.get(name) or rng.normal(size=3))
         axis /= np.linalg.norm(axis)
         mimic = '<mimic joint="m01" multiplier="2.0"/>' if name == "b05" else ""
-        elements.append(f'<joint name="{name}" type="{kind}"><parent link="{parent}"/>'
-                        f'<child link="{name}_link"/>{_origin(rng)}<axis xyz="{_vec(axis)}"/>'
-                        f'{_limit(rng, kind)}<dynamics damping="0.1"/>{mimic}</joint>')
+        elements.append(
+            f'<joint name="{name}" type="{kind}"><parent link="{parent}"/>'
+            f'<child link="{name}_link"/>{_origin(rng)}<axis xyz="{_vec(axis)}"/>'
+            f'{_limit(rng, kind)}<dynamics damping="0.1"/>{mimic}</joint>'
+        )
     for name, (parent, child) in _FIXED.items():
-        elements.append(f'<joint name="{name}" type="fixed"><parent link="{parent}"/><child link="{child}"/>'
-                        f"{_origin(rng)}</joint>")
+        elements.append(
+            f'<joint name="{name}" type="fixed"><parent link="{parent}"/><child link="{child}"/>'
+            f"{_origin(rng)}</joint>"
+        )
     order = rng.permutation(len(elements))
     body = "\n  ".join(elements[i] for i in order)
     return f'<?xml version="1.0"?>\n<robot name="tree{seed}">\n  {body}\n</robot>\n'

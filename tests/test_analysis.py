@@ -11,7 +11,11 @@ EQ39_X0 = cm.interleave(np.array(cm.EQ39_OPERATING_POINT["q0"]), np.zeros(4))
 
 
 def test_state_derivative_interleaves_eq37(robot):
-    q, qd, tau = np.array([0.1, 0.2, 0.3, 0.4]), np.array([1.0, -1.0, 0.5, 2.0]), np.array([1.0, 0.0, -1.0, 0.5])
+    q, qd, tau = (
+        np.array([0.1, 0.2, 0.3, 0.4]),
+        np.array([1.0, -1.0, 0.5, 2.0]),
+        np.array([1.0, 0.0, -1.0, 0.5]),
+    )
     xdot = robot.state_derivative(cm.interleave(q, qd), tau)
     np.testing.assert_array_equal(xdot[0::2], qd)
     np.testing.assert_allclose(xdot[1::2], robot.forward_dynamics(q, qd, tau), atol=1e-14)
@@ -23,10 +27,18 @@ def test_linearization_against_finite_differences(robot, rng):
     F = rng.uniform(-1, 1, 6)
     A, B = cm.linearize(robot, x0, u0, F)
     h = 1e-6
-    Afd = np.column_stack([(robot.state_derivative(x0 + h * e, u0, F) - robot.state_derivative(x0 - h * e, u0, F))
-                           / (2 * h) for e in np.eye(8)])
-    Bfd = np.column_stack([(robot.state_derivative(x0, u0 + h * e, F) - robot.state_derivative(x0, u0 - h * e, F))
-                           / (2 * h) for e in np.eye(4)])
+    Afd = np.column_stack(
+        [
+            (robot.state_derivative(x0 + h * e, u0, F) - robot.state_derivative(x0 - h * e, u0, F)) / (2 * h)
+            for e in np.eye(8)
+        ]
+    )
+    Bfd = np.column_stack(
+        [
+            (robot.state_derivative(x0, u0 + h * e, F) - robot.state_derivative(x0, u0 - h * e, F)) / (2 * h)
+            for e in np.eye(4)
+        ]
+    )
     np.testing.assert_allclose(A, Afd, atol=1e-6 * max(1, np.abs(A).max()))
     np.testing.assert_allclose(B, Bfd, atol=1e-6 * max(1, np.abs(B).max()))
 

@@ -24,7 +24,7 @@ pytestmark = pytest.mark.skipif(shutil.which(os.environ.get("CC", "cc")) is None
 #: The constants: distinctive doubles, so that their bytes occur once in the library.
 SCALE = (1.2345678901234567, -7.654321098765432, 3.0517578125e-05)
 X = (1.0, 2.0, 3.0)
-EXPECTED = [x * s for x, s in zip(X, SCALE)]
+EXPECTED = [x * s for x, s in zip(X, SCALE, strict=False)]
 
 _SCRIPT = f"""
 import sys
@@ -64,12 +64,20 @@ __attribute__((constructor)) static void planted(void) {
 
 
 def _run(cache: Path, script: str = _SCRIPT, *args: str, **env: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-c", script, *args], env=dict(os.environ, CASADI_MANIP_CACHE=str(cache),
-                          **env), capture_output=True, text=True, timeout=300, check=False)
+    return subprocess.run(
+        [sys.executable, "-c", script, *args],
+        env=dict(os.environ, CASADI_MANIP_CACHE=str(cache), **env),
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
 
 
 def _result(proc: subprocess.CompletedProcess) -> list[float]:
-    assert proc.returncode == 0, f"exit {proc.returncode} ({_signal_name(proc.returncode)}): {proc.stderr[-2000:]}"
+    assert proc.returncode == 0, (
+        f"exit {proc.returncode} ({_signal_name(proc.returncode)}): {proc.stderr[-2000:]}"
+    )
     return eval(proc.stdout.strip())  # a list of floats printed with repr
 
 
@@ -138,7 +146,9 @@ def test_planted_library_is_rebuilt_not_run(cache, tmp_path, how):  # gh-12
     planted = tmp_path / "planted.so"
     source = tmp_path / "planted.c"
     source.write_text(_PLANTED_C)
-    subprocess.run([os.environ.get("CC", "cc"), "-shared", "-fPIC", str(source), "-o", str(planted)], check=True)
+    subprocess.run(
+        [os.environ.get("CC", "cc"), "-shared", "-fPIC", str(source), "-o", str(planted)], check=True
+    )
     marker = tmp_path / "marker"
     # the planted library runs its code as soon as it is loaded ...
     _run(cache, "import ctypes, sys; ctypes.CDLL(sys.argv[1])", str(planted), GH12_MARKER=str(marker))
@@ -165,8 +175,9 @@ def test_missing_digest_is_rebuilt(cache):  # gh-12
 
 
 def test_load_folder_of_a_killed_process_is_removed(cache):  # gh-12
-    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True,
-                          check=True).stdout.strip()
+    dead = subprocess.run(
+        [sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True, check=True
+    ).stdout.strip()
     stale, alive = cache / f".load-{dead}-abc123", cache / f".load-{os.getpid()}-abc123"
     for folder in (stale, alive):
         folder.mkdir()
@@ -194,8 +205,11 @@ def _load_in_process(cache: Path, monkeypatch):
 @pytest.mark.parametrize("mode", [0o770, 0o707, 0o1777])
 def test_cache_folder_writable_by_others_is_refused(cache, monkeypatch, mode):  # gh-12
     cache.chmod(mode)
-    with pytest.raises(ValueError, match=rf"compilation cache folder {cache} can be written by other users.*"
-                                         rf"chmod 700 {cache}.*CASADI_MANIP_CACHE"):
+    with pytest.raises(
+        ValueError,
+        match=rf"compilation cache folder {cache} can be written by other users.*"
+        rf"chmod 700 {cache}.*CASADI_MANIP_CACHE",
+    ):
         _load_in_process(cache, monkeypatch)
 
 
@@ -215,10 +229,18 @@ def test_cache_folder_of_another_user_is_refused(cache, monkeypatch):  # gh-12
 def test_concurrent_builds_end_with_library_and_matching_digest(tmp_path):  # gh-12
     cache = tmp_path / "cache"
     env = dict(os.environ, CASADI_MANIP_CACHE=str(cache))
-    procs = [subprocess.Popen([sys.executable, "-c", _SCRIPT], env=env, stdout=subprocess.PIPE,
-                              stderr=subprocess.PIPE, text=True) for _ in range(3)]
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-c", _SCRIPT],
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for _ in range(3)
+    ]
     outs = [p.communicate(timeout=300) for p in procs]
-    for p, (out, err) in zip(procs, outs):
+    for p, (out, err) in zip(procs, outs, strict=False):
         assert p.returncode == 0, err
         assert eval(out.strip()) == pytest.approx(EXPECTED, rel=1e-15)
     assert _digest_matches(_library(cache))

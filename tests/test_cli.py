@@ -38,18 +38,24 @@ def test_controllability_defaults_to_an_equilibrium(capsys):
 
 
 def test_controllability_other_point(capsys):
-    assert main(["controllability", "--q0", "0 0.1 0.2 0.3", "--qd0", "0,0,0,0", "--u0", "1 0 0 0", "--json"]) == 0
+    assert (
+        main(["controllability", "--q0", "0 0.1 0.2 0.3", "--qd0", "0,0,0,0", "--u0", "1 0 0 0", "--json"])
+        == 0
+    )
     out = json.loads(capsys.readouterr().out)
     assert out["q0"] == [0.0, 0.1, 0.2, 0.3] and out["model"] == "consistent"
 
 
-@pytest.mark.parametrize("argv,message", [
-    (["controllability", "--model", "nonsense"], "invalid choice"),
-    (["controllability", "--q0", "0 1 2"], "--q0 must be 4"),
-    (["controllability", "--u0", "a b c d"], "--u0 must be numbers"),
-    (["controllability", "--qd0", "nan 0 0 0"], "finite"),
-    (["controllability", "--params", "/nonexistent/p.toml"], "cannot read"),
-])
+@pytest.mark.parametrize(
+    "argv,message",
+    [
+        (["controllability", "--model", "nonsense"], "invalid choice"),
+        (["controllability", "--q0", "0 1 2"], "--q0 must be 4"),
+        (["controllability", "--u0", "a b c d"], "--u0 must be numbers"),
+        (["controllability", "--qd0", "nan 0 0 0"], "finite"),
+        (["controllability", "--params", "/nonexistent/p.toml"], "cannot read"),
+    ],
+)
 def test_bad_arguments_exit_nonzero(argv, message, capsys):
     with pytest.raises(SystemExit) as exc:
         code = main(argv)
@@ -67,8 +73,13 @@ def test_fit_operating_point_command(capsys):
 
 
 def test_entry_point_runs_as_module():
-    proc = subprocess.run([sys.executable, "-m", "casadi_manip.cli", "controllability", "--json"],
-                          capture_output=True, text=True, timeout=120, check=False)
+    proc = subprocess.run(
+        [sys.executable, "-m", "casadi_manip.cli", "controllability", "--json"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout)["rank"] == 8
 
@@ -87,12 +98,15 @@ def test_controllability_of_a_urdf_robot(capsys):
     assert "--q0 must be 6 numbers" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("argv,message", [
-    (["controllability", "--robot", "/nonexistent/arm.urdf"], "arm.urdf"),
-    (["controllability", "--robot", UR5, "--model", "paper"], "--model"),
-    (["controllability", "--tool", "tool0"], "--tool"),
-    (["controllability", "--robot", UR5, "--tool", "no_such_link"], "no_such_link"),
-])
+@pytest.mark.parametrize(
+    "argv,message",
+    [
+        (["controllability", "--robot", "/nonexistent/arm.urdf"], "arm.urdf"),
+        (["controllability", "--robot", UR5, "--model", "paper"], "--model"),
+        (["controllability", "--tool", "tool0"], "--tool"),
+        (["controllability", "--robot", UR5, "--tool", "no_such_link"], "no_such_link"),
+    ],
+)
 def test_bad_robot_options_exit_nonzero(argv, message, capsys):
     assert main(argv) == 2
     assert message in capsys.readouterr().err

@@ -23,8 +23,13 @@ from casadi_manip.cli import main
 from casadi_manip.cli.main import build_parser
 
 #: Commands that write an output folder, with the arguments they need besides --out.
-WRITERS = {"reproduce": [], "montecarlo": [], "payload": [], "codegen": [],
-           "identify": ["--robot", "r.urdf", "--data", "d.csv"]}
+WRITERS = {
+    "reproduce": [],
+    "montecarlo": [],
+    "payload": [],
+    "codegen": [],
+    "identify": ["--robot", "r.urdf", "--data", "d.csv"],
+}
 
 
 def _run(argv, capsys) -> tuple[int, str]:
@@ -50,36 +55,51 @@ def _no_work(monkeypatch):
 
 
 # ------------------------------------------------------------ option types
-@pytest.mark.parametrize("argv,message", [
-    (["reproduce", "--dt", "nan"], "argument --dt: --dt must be positive and finite, got 'nan'"),  # gh-12
-    (["reproduce", "--dt", "0"], "--dt must be positive and finite, got '0'"),  # gh-12
-    (["montecarlo", "--seed", "-1"], "--seed must be a non-negative integer, got '-1'"),  # gh-12
-    (["montecarlo", "--runs", "1e400"], "--runs must be at most"),  # gh-12: no OverflowError
-    (["montecarlo", "--runs", "9" * 400], "--runs must be at most"),  # gh-12: a 400-digit number
-    (["montecarlo", "--runs", "2.5"], "--runs must be a positive integer, got '2.5'"),  # gh-12
-    (["montecarlo", "--runs", "0x10"], "--runs must be a positive integer"),  # gh-12
-    (["montecarlo", "--uncertainty", "inf"], "--uncertainty must be a fraction in [0, 1), got 'inf'"),  # gh-12
-    (["montecarlo", "--initial-guess", "nan"], "--initial-guess must be a finite number"),  # gh-12
-    (["montecarlo", "--workers", "0"], "--workers must be a positive integer"),  # gh-12
-    (["payload", "--dt", "inf"], "--dt must be positive and finite, got 'inf'"),  # gh-12
-    (["payload", "--t-final", "1e400"], "--t-final must be positive and finite"),  # gh-12: overflows to inf
-    (["payload", "--payload-mass=-1"], "--payload-mass must be positive and finite"),  # gh-12
-    (["payload", "--seed", "abc"], "--seed must be a non-negative integer, got 'abc'"),  # gh-12
-    (["codegen", "--out", "b", "--dt", "nan"], "--dt must be positive and finite"),  # gh-12
-    (["controllability", "--horizon", "0"], "--horizon must be positive and finite"),  # gh-12
-    (["controllability", "--speed-scale", "nan"], "--speed-scale must be positive and finite"),  # gh-12
-    (["controllability", "--tol", "-1"], "--tol must be non-negative and finite"),  # gh-12
-    (["fit-operating-point", "--starts", "1e400"], "--starts must be at most"),  # gh-12
-    (["identify", "--order", "1"], "--order must be an integer >= 2, got '1'"),  # gh-12
-    (["identify", "--window", "0"], "--window must be a positive integer"),  # gh-12
-    (["identify", "--holdout", "nan"], "--holdout must be a finite number"),  # gh-12
-    (["identify", "--regularization", "0"], "--regularization must be positive and finite"),  # gh-12
-    (["payload", "--robot", ""], "--robot must name a file, got ''"),  # gh-12: '' read as "not given" before
-    (["montecarlo", "--params", ""], "--params must name a file, got ''"),  # gh-12
-    (["controllability", "--tool", " "], "--tool must be a name"),  # gh-12
-    (["identify", "--data", ""], "--data must name a file"),  # gh-12
-    (["controllability", "--robot", "9" * 400], "--robot: cannot read 999"),  # gh-12: a name too long (OSError)
-])
+@pytest.mark.parametrize(
+    "argv,message",
+    [
+        (["reproduce", "--dt", "nan"], "argument --dt: --dt must be positive and finite, got 'nan'"),  # gh-12
+        (["reproduce", "--dt", "0"], "--dt must be positive and finite, got '0'"),  # gh-12
+        (["montecarlo", "--seed", "-1"], "--seed must be a non-negative integer, got '-1'"),  # gh-12
+        (["montecarlo", "--runs", "1e400"], "--runs must be at most"),  # gh-12: no OverflowError
+        (["montecarlo", "--runs", "9" * 400], "--runs must be at most"),  # gh-12: a 400-digit number
+        (["montecarlo", "--runs", "2.5"], "--runs must be a positive integer, got '2.5'"),  # gh-12
+        (["montecarlo", "--runs", "0x10"], "--runs must be a positive integer"),  # gh-12
+        (
+            ["montecarlo", "--uncertainty", "inf"],
+            "--uncertainty must be a fraction in [0, 1), got 'inf'",
+        ),  # gh-12
+        (["montecarlo", "--initial-guess", "nan"], "--initial-guess must be a finite number"),  # gh-12
+        (["montecarlo", "--workers", "0"], "--workers must be a positive integer"),  # gh-12
+        (["payload", "--dt", "inf"], "--dt must be positive and finite, got 'inf'"),  # gh-12
+        (
+            ["payload", "--t-final", "1e400"],
+            "--t-final must be positive and finite",
+        ),  # gh-12: overflows to inf
+        (["payload", "--payload-mass=-1"], "--payload-mass must be positive and finite"),  # gh-12
+        (["payload", "--seed", "abc"], "--seed must be a non-negative integer, got 'abc'"),  # gh-12
+        (["codegen", "--out", "b", "--dt", "nan"], "--dt must be positive and finite"),  # gh-12
+        (["controllability", "--horizon", "0"], "--horizon must be positive and finite"),  # gh-12
+        (["controllability", "--speed-scale", "nan"], "--speed-scale must be positive and finite"),  # gh-12
+        (["controllability", "--tol", "-1"], "--tol must be non-negative and finite"),  # gh-12
+        (["fit-operating-point", "--starts", "1e400"], "--starts must be at most"),  # gh-12
+        (["identify", "--order", "1"], "--order must be an integer >= 2, got '1'"),  # gh-12
+        (["identify", "--window", "0"], "--window must be a positive integer"),  # gh-12
+        (["identify", "--holdout", "nan"], "--holdout must be a finite number"),  # gh-12
+        (["identify", "--regularization", "0"], "--regularization must be positive and finite"),  # gh-12
+        (
+            ["payload", "--robot", ""],
+            "--robot must name a file, got ''",
+        ),  # gh-12: '' read as "not given" before
+        (["montecarlo", "--params", ""], "--params must name a file, got ''"),  # gh-12
+        (["controllability", "--tool", " "], "--tool must be a name"),  # gh-12
+        (["identify", "--data", ""], "--data must name a file"),  # gh-12
+        (
+            ["controllability", "--robot", "9" * 400],
+            "--robot: cannot read 999",
+        ),  # gh-12: a name too long (OSError)
+    ],
+)
 def test_option_types_name_the_option(argv, message, capsys):
     code, err = _run(argv, capsys)
     assert code == 2
@@ -157,8 +177,12 @@ def test_value_error_os_error_interrupt_and_bugs(tmp_path, monkeypatch, capsys):
 def test_sigint_during_a_run_is_one_line_and_status_130(tmp_path):
     # gh-12: a real SIGINT to a running montecarlo: status 130, one line, no traceback, no output.
     out = tmp_path / "mc"
-    proc = subprocess.Popen([sys.executable, "-m", "casadi_manip.cli", "montecarlo", "--runs", "1000000",
-                             "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "casadi_manip.cli", "montecarlo", "--runs", "1000000", "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         lines = iter(proc.stderr.readline, "")
         first = next((line for line in lines if line.startswith("compiling")), "")  # the command is running
@@ -171,7 +195,9 @@ def test_sigint_during_a_run_is_one_line_and_status_130(tmp_path):
         proc.wait()
     assert proc.returncode == 130, rest
     assert "Traceback" not in rest and rest.count("casadi-manip: interrupted") == 1
-    assert rest.endswith("\ncasadi-manip: interrupted\n") or rest == "casadi-manip: interrupted\n"  # a line of its own
+    assert (
+        rest.endswith("\ncasadi-manip: interrupted\n") or rest == "casadi-manip: interrupted\n"
+    )  # a line of its own
     assert os.listdir(tmp_path) == []  # no output folder, no temporary
 
 
@@ -188,13 +214,16 @@ def test_output_folder_checked_before_any_work(command, tmp_path, monkeypatch, c
     project = tmp_path / "project"
     (project / "src").mkdir(parents=True)
     reads = [] if command == "reproduce" else ["--params", str(params)]  # reproduce reads no file
-    cases = [("", "--out must name a folder, got ''"),  # gh-12: '' would write into the current folder
-             (str(blocker), f"--out {blocker} exists and is not a folder"),  # gh-12
-             (str(blocker / "sub"), "cannot write to output folder"),  # gh-12
-             (".", "is the current folder"),  # gh-12: the folder is replaced as a whole
-             (str(project), "holds folders, so it is not an earlier result"),  # gh-12: e.g. /tmp or a project
-             *([(str(tmp_path / "inputs"), "holds the input")] if reads else []),  # gh-12: it would delete --params
-             ]
+    cases = [
+        ("", "--out must name a folder, got ''"),  # gh-12: '' would write into the current folder
+        (str(blocker), f"--out {blocker} exists and is not a folder"),  # gh-12
+        (str(blocker / "sub"), "cannot write to output folder"),  # gh-12
+        (".", "is the current folder"),  # gh-12: the folder is replaced as a whole
+        (str(project), "holds folders, so it is not an earlier result"),  # gh-12: e.g. /tmp or a project
+        *(
+            [(str(tmp_path / "inputs"), "holds the input")] if reads else []
+        ),  # gh-12: it would delete --params
+    ]
     for out, message in cases:
         code, err = _run([command, *WRITERS[command], *reads, "--out", out], capsys)
         assert code == 2, (out, err)
@@ -211,10 +240,17 @@ def test_library_functions_check_their_folder_first(tmp_path):
 
     blocker = tmp_path / "file"
     blocker.write_text("")
-    for call in (lambda o: reproduce(o), lambda o: run_study(o, 5, 0), lambda o: payload_study(o, 5, 0),
-                 lambda o: write_bundle(o, None)):
-        for out, message in (("", "out must name a folder"), (blocker, "exists and is not a folder"),
-                             (None, "out must be a folder path")):
+    for call in (
+        lambda o: reproduce(o),
+        lambda o: run_study(o, 5, 0),
+        lambda o: payload_study(o, 5, 0),
+        lambda o: write_bundle(o, None),
+    ):
+        for out, message in (
+            ("", "out must name a folder"),
+            (blocker, "exists and is not a folder"),
+            (None, "out must be a folder path"),
+        ):
             with pytest.raises(ValueError, match=message):
                 call(out)
 
@@ -230,9 +266,11 @@ def test_memory_estimates_refuse_before_work(tmp_path, monkeypatch, capsys):
         raise AssertionError("built before the memory was checked")
 
     monkeypatch.setattr(bundle, "bundle_closed_loop", boom)
-    cases = [(["codegen", "--dt", "1e-7"], r"dt=1e-07 (--dt) with t_final=1 would need about 250 GB"),  # gh-12
-             (["reproduce", "--dt", "1e-9", "--no-sweep"], "dt=1e-09 (--dt) would need about"),  # gh-12
-             (["payload", "--runs", "10000000"], "runs=10000000 (--runs) of 4000 steps each would need about")]
+    cases = [
+        (["codegen", "--dt", "1e-7"], r"dt=1e-07 (--dt) with t_final=1 would need about 250 GB"),  # gh-12
+        (["reproduce", "--dt", "1e-9", "--no-sweep"], "dt=1e-09 (--dt) would need about"),  # gh-12
+        (["payload", "--runs", "10000000"], "runs=10000000 (--runs) of 4000 steps each would need about"),
+    ]
     for argv, message in cases:
         code, err = _run([*argv, "--out", str(tmp_path / "out")], capsys)
         assert code == 2 and message in err and "more than half the 8 GB available" in err, err
@@ -242,15 +280,22 @@ def test_memory_estimates_refuse_before_work(tmp_path, monkeypatch, capsys):
 
 
 # ------------------------------------------------------------------ C names
-@pytest.mark.parametrize("name,stem,message", [
-    ("malloc", "lib", r"functions\[0\]\.name\(\) 'malloc' is a C keyword or a C standard-library name"),  # gh-12
-    ("main", "lib", r"'main' is a C keyword"),  # gh-12
-    ("casadi_copy", "lib", "a name CasADi's generated C defines for itself"),  # gh-12
-    ("f", "__f", "stem '__f' starts with a prefix C reserves"),  # gh-12
-    ("f", "é", r"stem must be a C identifier .* 'é' holds characters other than ASCII"),  # gh-12
-    ("f", "2d", r"stem must be a C identifier .* starts with a digit"),  # gh-12
-    ("f", "int", r"stem 'int' is a C keyword"),  # gh-12
-])
+@pytest.mark.parametrize(
+    "name,stem,message",
+    [
+        (
+            "malloc",
+            "lib",
+            r"functions\[0\]\.name\(\) 'malloc' is a C keyword or a C standard-library name",
+        ),  # gh-12
+        ("main", "lib", r"'main' is a C keyword"),  # gh-12
+        ("casadi_copy", "lib", "a name CasADi's generated C defines for itself"),  # gh-12
+        ("f", "__f", "stem '__f' starts with a prefix C reserves"),  # gh-12
+        ("f", "é", r"stem must be a C identifier .* 'é' holds characters other than ASCII"),  # gh-12
+        ("f", "2d", r"stem must be a C identifier .* starts with a digit"),  # gh-12
+        ("f", "int", r"stem 'int' is a C keyword"),  # gh-12
+    ],
+)
 def test_c_names_are_checked(name, stem, message):
     from casadi_manip.codegen import compile_functions, generate_c
 
@@ -265,8 +310,10 @@ def test_c_names_are_checked(name, stem, message):
 def test_hostile_parameter_files(tmp_path, capsys):
     big = tmp_path / "big.toml"
     big.write_text("[a]\n" + "b = [" * 10 + "1" + "]" * 10 + "\n" + "#" * 10_000_000)
-    for path, message in (("/dev/zero", "not a regular file"),  # gh-12: an endless device
-                          (str(big), "larger than")):  # gh-12: a 10 MB file
+    for path, message in (
+        ("/dev/zero", "not a regular file"),  # gh-12: an endless device
+        (str(big), "larger than"),
+    ):  # gh-12: a 10 MB file
         code, err = _run(["controllability", "--params", path], capsys)
         assert code == 2 and message in err and path in err and "Traceback" not in err
 
@@ -275,8 +322,13 @@ def test_a_fifo_as_parameter_file_does_not_block(tmp_path):
     # gh-12: a FIFO is refused without being opened (opening it would wait for a writer).
     fifo = tmp_path / "p.toml"
     os.mkfifo(fifo)
-    proc = subprocess.run([sys.executable, "-m", "casadi_manip.cli", "controllability", "--params", str(fifo)],
-                          capture_output=True, text=True, timeout=120, check=False)
+    proc = subprocess.run(
+        [sys.executable, "-m", "casadi_manip.cli", "controllability", "--params", str(fifo)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
     assert proc.returncode == 2 and "not a regular file" in proc.stderr and "Traceback" not in proc.stderr
 
 
@@ -312,7 +364,9 @@ def test_sigkill_leaves_the_old_result_and_the_next_run_cleans_up(tmp_path):
     with _output.output_folder(out) as tmp:
         for name in "abc":
             (tmp / f"{name}.txt").write_text("old")
-    proc = subprocess.Popen([sys.executable, "-c", _WRITER, str(out), "60"], stdout=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", _WRITER, str(out), "60"], stdout=subprocess.PIPE, text=True
+    )
     try:
         assert proc.stdout.readline().strip() == "ready"
         proc.send_signal(signal.SIGKILL)  # gh-12: killed while writing
@@ -320,7 +374,9 @@ def test_sigkill_leaves_the_old_result_and_the_next_run_cleans_up(tmp_path):
         proc.kill()
         proc.wait()
     assert _contents(out) == {"a.txt": "old", "b.txt": "old", "c.txt": "old"}  # the complete old result
-    assert [s.startswith(f".out.tmp-{proc.pid}-") for s in _siblings(out)] == [True]  # the dead run's temporary
+    assert [s.startswith(f".out.tmp-{proc.pid}-") for s in _siblings(out)] == [
+        True
+    ]  # the dead run's temporary
     subprocess.run([sys.executable, "-c", _WRITER, str(out), "0"], check=True, capture_output=True)
     # gh-12: the new result replaces the folder as a whole (c.txt is gone) and the stale temporary too.
     assert _contents(out) == {"a.txt": "new", "b.txt": "new"} and _siblings(out) == []
@@ -343,8 +399,9 @@ def test_fallback_swap_and_its_recovery(tmp_path, monkeypatch):
         with _output.output_folder(out) as tmp:
             (tmp / "a.txt").write_text(text)
     assert _contents(out) == {"a.txt": "two"} and _siblings(out) == []
-    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True,
-                          text=True, check=True)
+    dead = subprocess.run(
+        [sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True, check=True
+    )
     pid = int(dead.stdout)
     out.rename(tmp_path / f".out.old-{pid}-0123abcd")  # the state right after the first rename
     (tmp_path / f".out.tmp-{pid}-4567ef89").mkdir()

@@ -37,8 +37,11 @@ _P_INPUTS = ("p", "p_plant", "p_controller")
 
 def arm3() -> Robot:
     """A 3-joint arm: two revolute joints, then a prismatic one with limits."""
-    rows = [DHRow(a=0.0, alpha=-np.pi / 2, d=0.3), DHRow(a=0.4, alpha=0.0, d=0.0),
-            DHRow(a=0.0, alpha=0.0, d=0.1, kind="prismatic", lower=-0.2, upper=0.3)]
+    rows = [
+        DHRow(a=0.0, alpha=-np.pi / 2, d=0.3),
+        DHRow(a=0.4, alpha=0.0, d=0.0),
+        DHRow(a=0.0, alpha=0.0, d=0.1, kind="prismatic", lower=-0.2, upper=0.3),
+    ]
     return Robot.from_dh(rows, masses=[2.0, 1.5, 0.8], name="arm3")
 
 
@@ -92,7 +95,7 @@ def _random_inputs(fn, rng, p0):
 
 
 def _assert_close(fn, compiled, args):
-    for ref, got in zip(fn.call(args), compiled.call(args)):
+    for ref, got in zip(fn.call(args), compiled.call(args), strict=False):
         ref, got = np.array(ref), np.array(got)
         assert np.all(np.isfinite(ref)), fn.name()
         assert np.abs(got - ref).max() <= 1e-12 * max(1.0, np.abs(ref).max()), fn.name()
@@ -125,8 +128,13 @@ def test_generated_controllers_and_closed_loop_equal_interpreted(model):
             _assert_close(fn, compiled[fn.name()], args)
             if fn.name() == "closed_loop_step":  # the C follows p: nominal p gives another step
                 nominal = [p0 if fn.name_in(i) in _P_INPUTS else a for i, a in enumerate(args)]
-                assert np.abs(np.array(compiled[fn.name()].call(nominal)[0])
-                              - np.array(compiled[fn.name()].call(args)[0])).max() > 1e-9
+                assert (
+                    np.abs(
+                        np.array(compiled[fn.name()].call(nominal)[0])
+                        - np.array(compiled[fn.name()].call(args)[0])
+                    ).max()
+                    > 1e-9
+                )
 
 
 def test_generated_c_is_casadis_output_unchanged_and_compiles_without_warnings(robot, tmp_path):
@@ -139,8 +147,12 @@ def test_generated_c_is_casadis_output_unchanged_and_compiles_without_warnings(r
     (tmp_path / "casadi").mkdir()
     cg.generate(str(tmp_path / "casadi") + "/")
     assert c_file.read_bytes() == (tmp_path / "casadi" / "model.c").read_bytes()
-    proc = subprocess.run([find_compiler(), *STRICT_FLAGS, "-std=c99", "-c", str(c_file), "-o",
-                           str(tmp_path / "model.o")], capture_output=True, text=True, check=False)
+    proc = subprocess.run(
+        [find_compiler(), *STRICT_FLAGS, "-std=c99", "-c", str(c_file), "-o", str(tmp_path / "model.o")],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
     assert proc.returncode == 0 and proc.stderr == "", proc.stderr
     assert "-Wno-unused-parameter" in STRICT_FLAGS and "-Werror" in STRICT_FLAGS
 
@@ -149,7 +161,7 @@ def test_generated_c_is_deterministic(robot, tmp_path):
     fns = [robot.functions["forward_dynamics"], robot.functions["mass_matrix"]]
     a = generate_c(fns, "model", tmp_path / "a")
     b = generate_c(fns, "model", tmp_path / "b")
-    assert all(x.read_bytes() == y.read_bytes() for x, y in zip(a, b))
+    assert all(x.read_bytes() == y.read_bytes() for x, y in zip(a, b, strict=False))
 
 
 def test_forward_dynamics_signature(robot):
@@ -165,27 +177,38 @@ def _pairs(model, fast, rng):
     q, qd, qdd = rng.uniform(-1.5, 1.5, (3, n))
     F = rng.normal(size=6)
     p = _off_nominal(model.inertial_parameters(), rng)
-    out = [(fast.forward_dynamics(q, qd, qdd, F), model.forward_dynamics(q, qd, qdd, F), None),
-           (fast.forward_dynamics(q, qd, qdd), model.forward_dynamics(q, qd, qdd), None),
-           (fast.forward_dynamics(q, qd, qdd, F, p), model.forward_dynamics(q, qd, qdd, F, p), "forward_dynamics"),
-           (fast.forward_dynamics(q, qd, qdd, p=p), model.forward_dynamics(q, qd, qdd, p=p), None),
-           (fast.inverse_dynamics(q, qd, qdd, wrench=F), model.inverse_dynamics(q, qd, qdd, F), None),
-           (fast.inverse_dynamics(q, qd, qdd, F, p=p), model.inverse_dynamics(q, qd, qdd, F, p),
-            "inverse_dynamics"),
-           (fast.mass_matrix(q), model.mass_matrix(q), None),
-           (fast.mass_matrix(q, p), model.mass_matrix(q, p), "mass_matrix"),
-           (fast.coriolis_vector(q, qd), model.coriolis_vector(q, qd), None),
-           (fast.coriolis_vector(q, qd, p=p), model.coriolis_vector(q, qd, p), "coriolis_vector"),
-           (fast.gravity_vector(q), model.gravity_vector(q), None),
-           (fast.gravity_vector(q, p), model.gravity_vector(q, p), "gravity_vector"),
-           (fast.wrench_jacobian(q), model.wrench_jacobian(q), None),
-           (fast.tool_position(q), model.tool_position(q), None),
-           (fast.regressor(q, qd, qdd), model.regressor(q, qd, qdd), None)]
+    out = [
+        (fast.forward_dynamics(q, qd, qdd, F), model.forward_dynamics(q, qd, qdd, F), None),
+        (fast.forward_dynamics(q, qd, qdd), model.forward_dynamics(q, qd, qdd), None),
+        (
+            fast.forward_dynamics(q, qd, qdd, F, p),
+            model.forward_dynamics(q, qd, qdd, F, p),
+            "forward_dynamics",
+        ),
+        (fast.forward_dynamics(q, qd, qdd, p=p), model.forward_dynamics(q, qd, qdd, p=p), None),
+        (fast.inverse_dynamics(q, qd, qdd, wrench=F), model.inverse_dynamics(q, qd, qdd, F), None),
+        (
+            fast.inverse_dynamics(q, qd, qdd, F, p=p),
+            model.inverse_dynamics(q, qd, qdd, F, p),
+            "inverse_dynamics",
+        ),
+        (fast.mass_matrix(q), model.mass_matrix(q), None),
+        (fast.mass_matrix(q, p), model.mass_matrix(q, p), "mass_matrix"),
+        (fast.coriolis_vector(q, qd), model.coriolis_vector(q, qd), None),
+        (fast.coriolis_vector(q, qd, p=p), model.coriolis_vector(q, qd, p), "coriolis_vector"),
+        (fast.gravity_vector(q), model.gravity_vector(q), None),
+        (fast.gravity_vector(q, p), model.gravity_vector(q, p), "gravity_vector"),
+        (fast.wrench_jacobian(q), model.wrench_jacobian(q), None),
+        (fast.tool_position(q), model.tool_position(q), None),
+        (fast.regressor(q, qd, qdd), model.regressor(q, qd, qdd), None),
+    ]
     if isinstance(model, cm.MobileManipulator):
         q7 = rng.uniform(-1.5, 1.5, model.n_joints)
-        out += [(fast.tool_transform(q7), model.tool_transform(q7), None),
-                (fast.tool_pose(q7), model.tool_pose(q7), None),
-                (fast.tool_jacobian(q7), model.tool_jacobian(q7), None)]
+        out += [
+            (fast.tool_transform(q7), model.tool_transform(q7), None),
+            (fast.tool_pose(q7), model.tool_pose(q7), None),
+            (fast.tool_jacobian(q7), model.tool_jacobian(q7), None),
+        ]
     else:
         out.append((fast.tool_transform(q), model.tool_transform(q), None))
     return out, (q, qd, qdd, F, p)
@@ -200,13 +223,17 @@ def test_compiled_robot_matches_robot(model):
     rng = np.random.default_rng(9)
     for _ in range(50):
         pairs, (q, qd, qdd, F, _) = _pairs(model, fast, rng)
-        for got, ref, p_name in pairs:
+        for got, ref, _p_name in pairs:
             assert got.shape == ref.shape
             assert np.abs(got - ref).max() <= 1e-12 * max(1.0, np.abs(ref).max())
         # p is used: the same call with the nominal parameters gives another result.
-        nominal = {"forward_dynamics": fast.forward_dynamics(q, qd, qdd, F),
-                   "inverse_dynamics": fast.inverse_dynamics(q, qd, qdd, F), "mass_matrix": fast.mass_matrix(q),
-                   "coriolis_vector": fast.coriolis_vector(q, qd), "gravity_vector": fast.gravity_vector(q)}
+        nominal = {
+            "forward_dynamics": fast.forward_dynamics(q, qd, qdd, F),
+            "inverse_dynamics": fast.inverse_dynamics(q, qd, qdd, F),
+            "mass_matrix": fast.mass_matrix(q),
+            "coriolis_vector": fast.coriolis_vector(q, qd),
+            "gravity_vector": fast.gravity_vector(q),
+        }
         for got, _, p_name in pairs:
             if p_name is not None:
                 assert np.abs(got - nominal[p_name]).max() > 1e-6 * max(1.0, np.abs(got).max()), p_name
@@ -269,8 +296,9 @@ print("ok")
 
 def test_compiled_path_rejects_bad_input_without_crashing():
     """Run in a subprocess, so that a segfault shows as a failure rather than killing pytest."""
-    proc = subprocess.run([sys.executable, "-c", _BAD_CALLS], capture_output=True, text=True, timeout=300,
-                          check=False)
+    proc = subprocess.run(
+        [sys.executable, "-c", _BAD_CALLS], capture_output=True, text=True, timeout=300, check=False
+    )
     assert proc.returncode == 0, proc.stderr + proc.stdout
     assert proc.stdout.strip() == "ok"
 
@@ -285,11 +313,15 @@ def test_missing_compiler_is_a_clear_error(robot, monkeypatch, tmp_path):
 
 def test_cache_reuses_library_and_survives_concurrent_builds(tmp_path):
     env = dict(os.environ, CASADI_MANIP_CACHE=str(tmp_path))
-    script = ("import casadi as ca; from casadi_manip.codegen import compile_functions; x = ca.SX.sym('x', 3); "
-              "f = compile_functions([ca.Function('race', [x], [ca.sin(x) * 2])], 'race')['race']; "
-              "print(float(f([1, 2, 3])[0]))")
-    procs = [subprocess.Popen([sys.executable, "-c", script], env=env, stdout=subprocess.PIPE, text=True)
-             for _ in range(3)]
+    script = (
+        "import casadi as ca; from casadi_manip.codegen import compile_functions; x = ca.SX.sym('x', 3); "
+        "f = compile_functions([ca.Function('race', [x], [ca.sin(x) * 2])], 'race')['race']; "
+        "print(float(f([1, 2, 3])[0]))"
+    )
+    procs = [
+        subprocess.Popen([sys.executable, "-c", script], env=env, stdout=subprocess.PIPE, text=True)
+        for _ in range(3)
+    ]
     outs = [p.communicate(timeout=300)[0] for p in procs]
     assert all(p.returncode == 0 for p in procs)
     assert all(abs(float(o) - 2 * np.sin(1)) < 1e-15 for o in outs)
@@ -335,8 +367,14 @@ def _bundle_functions(robot, b):
     robot, loop = bundle_closed_loop(robot, b.controller, **_scenario(robot, b.controller, summary=False))
     fns = {n: robot.functions[n] for n in b.work if n in robot.functions.available()}
     fns["forward_dynamics"] = robot.check_functions["forward_dynamics"]  # qdd, then rcond (gh-17)
-    fns.update({loop.controller.name: loop.controller.function, "closed_loop_step": loop.rk4_step,
-                "closed_loop_outputs": loop.outputs, "closed_loop_rollout": loop.rollout(b.n_steps)})
+    fns.update(
+        {
+            loop.controller.name: loop.controller.function,
+            "closed_loop_step": loop.rk4_step,
+            "closed_loop_outputs": loop.outputs,
+            "closed_loop_rollout": loop.rollout(b.n_steps),
+        }
+    )
     return robot, loop, {n: lean(f) for n, f in fns.items()}
 
 
@@ -349,14 +387,20 @@ def test_bundle_example_matches_python_fixed_step(bundle):
     n = robot.n_dof
     assert header.split(",")[:2] == ["t", f"q_{robot.joint_names[0]}"]
     assert table.shape == (b.n_steps + 1, 1 + 3 * n + 6)
-    assert np.array_equal(table[0, 1:1 + n], robot.q_home)  # starts at q_home, at rest
+    assert np.array_equal(table[0, 1 : 1 + n], robot.q_home)  # starts at q_home, at rest
     res = loop.run(robot.q_home, np.zeros(n), method="rk4", dt=b.dt)
     ours = np.column_stack([res.t, res.q, res.qd, res.tau, res.F_hat])
     assert np.abs(table - ours).max() <= 1e-9
-    final = np.array(loop.rollout(b.n_steps)(loop.initial_state(robot.q_home, np.zeros(n)), 0.0, b.dt,
-                                             loop.p_plant, loop.p_controller))[:, -1]
-    assert np.abs(table[-1, 1:1 + 2 * n] - np.concatenate([final[0:2 * n:2], final[1:2 * n:2]])).max() <= 1e-9
-    assert np.abs(table[:, 1:1 + n] - table[0, 1:1 + n]).max() > 0.05  # the robot moved
+    final = np.array(
+        loop.rollout(b.n_steps)(
+            loop.initial_state(robot.q_home, np.zeros(n)), 0.0, b.dt, loop.p_plant, loop.p_controller
+        )
+    )[:, -1]
+    assert (
+        np.abs(table[-1, 1 : 1 + 2 * n] - np.concatenate([final[0 : 2 * n : 2], final[1 : 2 * n : 2]])).max()
+        <= 1e-9
+    )
+    assert np.abs(table[:, 1 : 1 + n] - table[0, 1 : 1 + n]).max() > 0.05  # the robot moved
 
 
 def test_bundle_step_allocates_no_heap(bundle):
@@ -398,7 +442,9 @@ def test_bundle_header_documents_every_input_and_output(bundle):
         expected = [("arg", i, f.name_in(i), f.size1_in(i), f.size2_in(i)) for i in range(f.n_in())]
         expected += [("res", i, f.name_out(i), f.size1_out(i), f.size2_out(i)) for i in range(f.n_out())]
         assert blocks[name] == expected, name
-    assert "p" in fns[b.controller].name_in() and {"p_plant", "p_controller"} <= set(fns["closed_loop_step"].name_in())
+    assert "p" in fns[b.controller].name_in() and {"p_plant", "p_controller"} <= set(
+        fns["closed_loop_step"].name_in()
+    )
     assert fns["forward_dynamics"].name_out() == ["qdd", "rcond"]
     joints = re.findall(r'^#define CASADI_MANIP_JOINT_\w+ (\d+) /\* "(.*)" \*/$', header, flags=re.MULTILINE)
     assert joints == [(str(i), n) for i, n in enumerate(robot.joint_names)]  # the joint order, once
@@ -407,11 +453,28 @@ def test_bundle_header_documents_every_input_and_output(bundle):
 
 
 # Every input and output whose entries carry a physical unit, with a unit it must name.
-_UNITS = {"t": "[s]", "h": "[s]", "t0": "[s]", "q": "[rad or m]", "qd": "[rad/s or m/s]",
-          "qdd": "[rad/s^2 or m/s^2]", "tau": "[N m or N]", "F": "[N]", "F_hat": "[N m]",
-          "q_ref": "[rad or m]", "qd_ref": "[rad/s or m/s]", "qdd_ref": "[rad/s^2 or m/s^2]",
-          "Cqd": "[N m or N]", "G": "[N m or N]", "D": "[kg m^2", "position": "[m]", "tool": "[m]",
-          "tool_ref": "[m]", "X": "[rad, rad/s or m, m/s]", "pose": "[rad]"}
+_UNITS = {
+    "t": "[s]",
+    "h": "[s]",
+    "t0": "[s]",
+    "q": "[rad or m]",
+    "qd": "[rad/s or m/s]",
+    "qdd": "[rad/s^2 or m/s^2]",
+    "tau": "[N m or N]",
+    "F": "[N]",
+    "F_hat": "[N m]",
+    "q_ref": "[rad or m]",
+    "qd_ref": "[rad/s or m/s]",
+    "qdd_ref": "[rad/s^2 or m/s^2]",
+    "Cqd": "[N m or N]",
+    "G": "[N m or N]",
+    "D": "[kg m^2",
+    "position": "[m]",
+    "tool": "[m]",
+    "tool_ref": "[m]",
+    "X": "[rad, rad/s or m, m/s]",
+    "pose": "[rad]",
+}
 
 
 def test_bundle_header_gives_every_input_and_output_what_it_holds_and_its_unit(bundle):
@@ -434,8 +497,20 @@ def test_bundle_header_gives_every_input_and_output_what_it_holds_and_its_unit(b
 def _compiled_work_sizes(b, tmp_path) -> dict[str, list[int]]:
     """function -> what ``f_work()`` of the compiled bundle returns (sz_arg, sz_res, sz_iw, sz_w)."""
     lib = tmp_path / "bundle.so"
-    subprocess.run([os.environ.get("CC", "cc"), "-shared", "-fPIC", "-O0", "-o", str(lib),
-                    str(b.folder / "casadi_manip_bundle.c"), "-lm"], check=True, capture_output=True)
+    subprocess.run(
+        [
+            os.environ.get("CC", "cc"),
+            "-shared",
+            "-fPIC",
+            "-O0",
+            "-o",
+            str(lib),
+            str(b.folder / "casadi_manip_bundle.c"),
+            "-lm",
+        ],
+        check=True,
+        capture_output=True,
+    )
     dll = ctypes.CDLL(str(lib))
     sizes = {}
     for name in b.work:
@@ -452,11 +527,14 @@ def test_bundle_readme_work_sizes_equal_header_macros_and_functions(bundle, tmp_
     the *_SZ_* macros and f_work() of the compiled library are one set of numbers."""
     b, robot = bundle
     header = (b.folder / "casadi_manip_bundle.h").read_text()
-    macros = {(m.group(1), m.group(2).lower()): int(m.group(3))
-              for m in re.finditer(r"#define (\w+?)_SZ_(ARG|RES|IW|W) (\d+)", header)}
+    macros = {
+        (m.group(1), m.group(2).lower()): int(m.group(3))
+        for m in re.finditer(r"#define (\w+?)_SZ_(ARG|RES|IW|W) (\d+)", header)
+    }
     readme = (b.folder / "README.md").read_text()
-    rows = re.findall(r"^\| `(\w+)` \| (\d+) \| (\d+) \| (\d+) \| (\d+) \| (\d+) \|$", readme,
-                      flags=re.MULTILINE)
+    rows = re.findall(
+        r"^\| `(\w+)` \| (\d+) \| (\d+) \| (\d+) \| (\d+) \| (\d+) \|$", readme, flags=re.MULTILINE
+    )
     _, _, fns = _bundle_functions(robot, b)
     compiled = _compiled_work_sizes(b, tmp_path)
     assert {r[0] for r in rows} == set(fns) == set(b.work) == set(compiled)
@@ -477,8 +555,15 @@ def test_bundle_is_deterministic_and_sized_from_the_robot(bundle, tmp_path):
     b, robot = bundle
     again = write_bundle(tmp_path / "again", robot, **_scenario(robot))
     files = sorted(p.name for p in again.folder.iterdir())
-    assert {"example.c", "check_noalloc.c", "timing.c", "control_loop.c", "Makefile", "CMakeLists.txt",
-            "README.md"} <= set(files)
+    assert {
+        "example.c",
+        "check_noalloc.c",
+        "timing.c",
+        "control_loop.c",
+        "Makefile",
+        "CMakeLists.txt",
+        "README.md",
+    } <= set(files)
     assert all((b.folder / f).read_bytes() == (again.folder / f).read_bytes() for f in files)
     example = (b.folder / "example.c").read_text()
     assert f"#define N_DOF {b.n_dof}" in example and f"#define N_X {b.n_x}" in example
@@ -500,17 +585,22 @@ def test_bundle_threads_and_mem_are_documented_and_true(bundle):
     with pytest.raises(RuntimeError, match="writable static or global variable, line 1"):
         check_reentrant("static casadi_real memory[10];\n" + source)
     with pytest.raises(RuntimeError, match="reads mem"):
-        check_reentrant(source.replace("casadi_f0(arg, res, iw, w, mem)", "casadi_f0(arg, res, iw, w, mem + 1)"))
+        check_reentrant(
+            source.replace("casadi_f0(arg, res, iw, w, mem)", "casadi_f0(arg, res, iw, w, mem + 1)")
+        )
 
 
 def test_bundle_times_one_call_and_runs_the_1khz_loop(bundles):
     """The timing of the README and docs/embedding.md: medians of the controller and of a
     closed-loop step; the 1 kHz loop of control_loop.c runs its cycles on the clock."""
     b, _ = bundles("paper")
-    proc = subprocess.run(["make", "-C", str(b.folder), "timing", "control_loop"], capture_output=True, text=True,
-                          check=False)
+    proc = subprocess.run(
+        ["make", "-C", str(b.folder), "timing", "control_loop"], capture_output=True, text=True, check=False
+    )
     assert proc.returncode == 0 and "warning" not in proc.stderr.lower(), proc.stdout + proc.stderr
-    timing = subprocess.run([str(b.folder / "timing"), "2000"], capture_output=True, text=True, check=True).stdout
+    timing = subprocess.run(
+        [str(b.folder / "timing"), "2000"], capture_output=True, text=True, check=True
+    ).stdout
     medians = dict(re.findall(r"^(\w+) +median +([\d.]+) us", timing, flags=re.MULTILINE))
     assert set(medians) == {b.controller, "closed_loop_step"}, timing
     assert all(float(v) > 0 for v in medians.values()), timing  # the figures themselves belong to benchmarks/
@@ -522,7 +612,9 @@ def test_bundle_times_one_call_and_runs_the_1khz_loop(bundles):
     assert time.perf_counter() - t0 >= 0.19  # paced by the clock: 200 periods of 1 ms
 
 
-@pytest.mark.skipif(shutil.which("cmake") is None, reason="cmake is not installed: the CMake build is not tested")
+@pytest.mark.skipif(
+    shutil.which("cmake") is None, reason="cmake is not installed: the CMake build is not tested"
+)
 def test_bundle_builds_with_cmake_and_make_check(bundles, tmp_path):
     """gh-13: the CMake build has a check target, as the Makefile has: cmake, then make check."""
     b, _ = bundles("arm3")  # one CMake build: the CMakeLists.txt is the same for every robot
@@ -532,15 +624,19 @@ def test_bundle_builds_with_cmake_and_make_check(bundles, tmp_path):
     proc = subprocess.run(["make", "-C", str(tmp_path), "check"], capture_output=True, text=True, check=False)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "heap allocations in 1000 steps: 0" in proc.stdout
-    proc = subprocess.run(["make", "-C", str(tmp_path), "timing", "control_loop"], capture_output=True, text=True,
-                          check=False)
-    assert proc.returncode == 0 and (tmp_path / "timing").exists() and (tmp_path / "control_loop").exists(), \
+    proc = subprocess.run(
+        ["make", "-C", str(tmp_path), "timing", "control_loop"], capture_output=True, text=True, check=False
+    )
+    assert proc.returncode == 0 and (tmp_path / "timing").exists() and (tmp_path / "control_loop").exists(), (
         proc.stdout + proc.stderr
+    )
 
 
 def test_bundle_does_not_import_the_studies():
-    code = ("import sys, casadi_manip.codegen.bundle; "
-            "print([m for m in sys.modules if m.startswith('casadi_manip.studies')])")
+    code = (
+        "import sys, casadi_manip.codegen.bundle; "
+        "print([m for m in sys.modules if m.startswith('casadi_manip.studies')])"
+    )
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert proc.stdout.strip() == "[]"
 
@@ -579,6 +675,11 @@ def test_codegen_refuses_a_step_at_which_the_example_diverges(tmp_path):
     limit = largest_stable_step(loop, X0, 0.3)
     assert 1e-3 < limit < 0.3
     t, X, h = ca.SX.sym("t"), ca.SX.sym("X", loop.n_x), ca.SX.sym("h")
-    jac = ca.Function("j", [t, X, h], [ca.jacobian(loop.rk4_step(t, X, h, loop.p_plant, loop.p_controller), X)])
-    radius = lambda step: np.abs(np.linalg.eigvals(np.array(jac(0.0, X0, step)))).max()
+    jac = ca.Function(
+        "j", [t, X, h], [ca.jacobian(loop.rk4_step(t, X, h, loop.p_plant, loop.p_controller), X)]
+    )
+
+    def radius(step):
+        return np.abs(np.linalg.eigvals(np.array(jac(0.0, X0, step)))).max()
+
     assert radius(limit) <= 1 + 1e-9 < radius(1.05 * limit)

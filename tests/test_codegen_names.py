@@ -55,20 +55,26 @@ pytestmark = pytest.mark.skipif(shutil.which(CC) is None, reason="no C compiler"
 
 ROBOTS = Path(__file__).parent / "data" / "robots"
 UR5, PENDULUM = ROBOTS / "ur5_robot.urdf", ROBOTS / "double_pendulum.urdf"
-_MARKDOWN = 'a|b `code` <b>bold</b> *x* [l](u) &amp;'
+_MARKDOWN = "a|b `code` <b>bold</b> *x* [l](u) &amp;"
 #: The UR5's joints renamed: the injection of the issue, a name that closes a comment and
 #: holds a newline, two names with the same C identifier (printf formats, trigraphs, non-ASCII
 #: letters, Markdown and HTML, a trailing backslash), and two C keywords.
 JOINTS = {
     "shoulder_pan_joint": 'x"); fclose(fopen("PWNED", "w")); printf("',
-    "shoulder_lift_joint": ('*/ __attribute__((constructor)) static void pwn(void) { fclose(fopen("PWNED", "w")); '
-                            '} /*\n#error newline'),
+    "shoulder_lift_joint": (
+        '*/ __attribute__((constructor)) static void pwn(void) { fclose(fopen("PWNED", "w")); '
+        "} /*\n#error newline"
+    ),
     "elbow_joint": f"wrist 1 %n%s ??= ??/ é1ab ☃ {_MARKDOWN} \\",
     "wrist_1_joint": f"wrist-1-%n%s ??= ??/ é1ab ☃ {_MARKDOWN} \\",
     "wrist_2_joint": "int",
     "wrist_3_joint": "return",
 }
-LINKS = {"upper_arm_link": 'int */ "%n" ??/ \\', "forearm_link": "return\t\\x41 ??' */ /*", "tool0": 'tool */ "0" ??/ \\'}
+LINKS = {
+    "upper_arm_link": 'int */ "%n" ??/ \\',
+    "forearm_link": "return\t\\x41 ??' */ /*",
+    "tool0": 'tool */ "0" ??/ \\',
+}
 ROBOT_NAME = 'ur5 */ "x"\n#error robot \\'
 TOOL = LINKS["tool0"]
 
@@ -97,14 +103,38 @@ def hostile(tmp_path_factory):
     urdf = hostile_urdf(root / "hostile.urdf")
     out = root / "bundle $(touch PWNED) 'q' `touch PWNED`"
     env = {**os.environ, "MAKEFLAGS": "-s --no-print-directory"}
-    cli = subprocess.run([sys.executable, "-m", "casadi_manip", "codegen", "--robot", str(urdf), "--tool", TOOL,
-                          "--out", str(out)], cwd=root, capture_output=True, text=True, env=env, check=False)
+    cli = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "casadi_manip",
+            "codegen",
+            "--robot",
+            str(urdf),
+            "--tool",
+            TOOL,
+            "--out",
+            str(out),
+        ],
+        cwd=root,
+        capture_output=True,
+        text=True,
+        env=env,
+        check=False,
+    )
     assert cli.returncode == 0, cli.stderr
     line = re.search(r"build with: (.*)$", cli.stdout, flags=re.MULTILINE).group(1)
     build = subprocess.run(["sh", "-c", line], cwd=root, capture_output=True, text=True, env=env, check=False)
-    return SimpleNamespace(root=root, out=out, urdf=urdf, cli=cli, line=line, build=build,
-                           robot=Robot.from_urdf(urdf, tool=TOOL),
-                           header=(out / "casadi_manip_bundle.h").read_text(encoding="utf-8"))
+    return SimpleNamespace(
+        root=root,
+        out=out,
+        urdf=urdf,
+        cli=cli,
+        line=line,
+        build=build,
+        robot=Robot.from_urdf(urdf, tool=TOOL),
+        header=(out / "casadi_manip_bundle.h").read_text(encoding="utf-8"),
+    )
 
 
 def test_the_hostile_robot_reads_back_its_names(hostile):
@@ -125,8 +155,18 @@ def test_no_name_runs_and_the_bundle_builds_without_warnings(hostile):
 def test_example_csv_header_names_every_joint(hostile):
     rows = list(csv.reader(io.StringIO(hostile.build.stdout, newline="")))
     joints = hostile.robot.joint_names
-    assert rows[0] == ["t", *(f"q_{j}" for j in joints), *(f"qd_{j}" for j in joints), *(f"tau_{j}" for j in joints),
-                       "Fx_hat", "Fy_hat", "Fz_hat", "Mx_hat", "My_hat", "Mz_hat"]
+    assert rows[0] == [
+        "t",
+        *(f"q_{j}" for j in joints),
+        *(f"qd_{j}" for j in joints),
+        *(f"tau_{j}" for j in joints),
+        "Fx_hat",
+        "Fy_hat",
+        "Fz_hat",
+        "Mx_hat",
+        "My_hat",
+        "Mz_hat",
+    ]
     assert len(rows) == 1002 and all(len(r) == len(rows[0]) for r in rows)
     assert np.all(np.isfinite(np.array(rows[1:], dtype=float)))
 
@@ -139,8 +179,12 @@ def _literals(text: str) -> list[str]:
 def test_header_holds_the_names_only_inside_comments(hostile):
     """The preprocessor (which removes comments) finds no trace of any name in the header: no
     code, no string, no #error; the names are in the comments as C string literals."""
-    pre = subprocess.run([CC, "-std=c99", "-E", "-P", "-x", "c", str(hostile.out / "casadi_manip_bundle.h")],
-                         capture_output=True, text=True, check=False)
+    pre = subprocess.run(
+        [CC, "-std=c99", "-E", "-P", "-x", "c", str(hostile.out / "casadi_manip_bundle.h")],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
     assert pre.returncode == 0 and pre.stderr == "", pre.stderr
     for word in ("PWNED", "fclose", "constructor", "ur5", "error", "%n"):
         assert word not in pre.stdout, word
@@ -184,12 +228,17 @@ def test_readme_names_every_joint_and_renders_as_text(hostile):
     robot = hostile.robot
     assert [markdown_value(name) for _, name, _ in rows] == list(robot.joint_names)
     assert [m for _, _, m in rows] == joint_macros(robot.joint_names)
-    assert markdown_value(re.search(r"Generated C for the model (.*) \(6 joints", readme).group(1)) == ROBOT_NAME
+    assert (
+        markdown_value(re.search(r"Generated C for the model (.*) \(6 joints", readme).group(1)) == ROBOT_NAME
+    )
     page = markdown.markdown(readme, extensions=["tables"])
-    body = page[page.index("<th>joint</th>"):]
-    body = body[:body.index("</table>")]
-    cells = re.findall(r"<tr>\n<td[^>]*>(\d+)</td>\n<td>(.*?)</td>\n<td><code>(\w+)</code></td>\n</tr>", body,
-                       flags=re.DOTALL)
+    body = page[page.index("<th>joint</th>") :]
+    body = body[: body.index("</table>")]
+    cells = re.findall(
+        r"<tr>\n<td[^>]*>(\d+)</td>\n<td>(.*?)</td>\n<td><code>(\w+)</code></td>\n</tr>",
+        body,
+        flags=re.DOTALL,
+    )
     assert [html.unescape(text) for _, text, _ in cells] == list(robot.joint_names)
     assert "<b>" not in page and "<code>code</code>" not in page and "<em>x</em>" not in page
 
@@ -202,7 +251,7 @@ def test_cli_output_shows_the_names_printable(hostile):
 
 
 # ---------------------------------------------------------------- the encoders
-_HOSTILE_CHARS = list('*/\\?"\'\n\r\t\x00\x01\x7f %nxX0123456789abcdefABCDEF=(|`<>&é☃名\u200b\U0001F600')
+_HOSTILE_CHARS = list("*/\\?\"'\n\r\t\x00\x01\x7f %nxX0123456789abcdefABCDEF=(|`<>&é☃名\u200b\U0001f600")
 
 
 def _compile_and_print(literals: list[str], folder: Path) -> list[str]:
@@ -210,22 +259,29 @@ def _compile_and_print(literals: list[str], folder: Path) -> list[str]:
     them, each also written inside a comment (which must not end early)."""
     body = "\n".join(f"  /* {lit} */ {lit}," for lit in literals)
     program = folder / "literals.c"
-    program.write_text("#include <stdio.h>\n"
-                       f"static const char* const TEXT[] = {{\n{body}\n}};\n"
-                       f"static const size_t SIZE[] = {{{', '.join(f'sizeof {lit} - 1' for lit in literals)}}};\n"
-                       "int main(void) {\n  size_t i;\n"
-                       "  for (i = 0; i < sizeof SIZE / sizeof SIZE[0]; ++i) {\n"
-                       "    printf(\"%zu:\", SIZE[i]);\n    fwrite(TEXT[i], 1, SIZE[i], stdout);\n"
-                       "  }\n  return 0;\n}\n", encoding="ascii")
+    program.write_text(
+        "#include <stdio.h>\n"
+        f"static const char* const TEXT[] = {{\n{body}\n}};\n"
+        f"static const size_t SIZE[] = {{{', '.join(f'sizeof {lit} - 1' for lit in literals)}}};\n"
+        "int main(void) {\n  size_t i;\n"
+        "  for (i = 0; i < sizeof SIZE / sizeof SIZE[0]; ++i) {\n"
+        '    printf("%zu:", SIZE[i]);\n    fwrite(TEXT[i], 1, SIZE[i], stdout);\n'
+        "  }\n  return 0;\n}\n",
+        encoding="ascii",
+    )
     exe = folder / "literals"
-    proc = subprocess.run([CC, "-std=c99", *STRICT_FLAGS, "-o", str(exe), str(program)], capture_output=True,
-                          text=True, check=False)
+    proc = subprocess.run(
+        [CC, "-std=c99", *STRICT_FLAGS, "-o", str(exe), str(program)],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
     assert proc.returncode == 0 and proc.stderr == "", proc.stderr
     out, values = subprocess.run([str(exe)], capture_output=True, check=True).stdout, []
     while out:  # each value: its length in bytes, ":", its bytes
         size, out = out.split(b":", 1)
-        values.append(out[:int(size)].decode("utf-8", "surrogatepass"))
-        out = out[int(size):]
+        values.append(out[: int(size)].decode("utf-8", "surrogatepass"))
+        out = out[int(size) :]
     return values
 
 
@@ -261,7 +317,11 @@ def test_unique_c_identifiers_are_unique_and_valid(names):
 
 
 # ------------------------------------------------------------- return codes
-_SANITIZE = ("-fsanitize=address,undefined,float-cast-overflow", "-fno-sanitize-recover=all", "-fno-omit-frame-pointer")
+_SANITIZE = (
+    "-fsanitize=address,undefined,float-cast-overflow",
+    "-fno-sanitize-recover=all",
+    "-fno-omit-frame-pointer",
+)
 _CODES = {"CASADI_MANIP_OK": 0, "CASADI_MANIP_NONFINITE": 2, "CASADI_MANIP_ILL_CONDITIONED": 3}
 
 #: A driver for every function of a bundle: each line of stdin is a function's index, a mask of
@@ -327,10 +387,13 @@ int main(void) {
 def _sanitizers_work(folder: Path) -> bool:
     probe = folder / "probe.c"
     probe.write_text("#include <stdlib.h>\nint main(void) { free(malloc(8)); return 0; }\n")
-    built = subprocess.run([CC, *_SANITIZE, "-o", str(folder / "probe"), str(probe)], capture_output=True,
-                           check=False)
-    return built.returncode == 0 and subprocess.run([str(folder / "probe")], capture_output=True,
-                                                     check=False).returncode == 0
+    built = subprocess.run(
+        [CC, *_SANITIZE, "-o", str(folder / "probe"), str(probe)], capture_output=True, check=False
+    )
+    return (
+        built.returncode == 0
+        and subprocess.run([str(folder / "probe")], capture_output=True, check=False).returncode == 0
+    )
 
 
 @pytest.fixture(scope="module")
@@ -345,31 +408,53 @@ def sanitized(tmp_path_factory):
     names = list(b.work)
     flags = [CC, "-std=c99", "-O1", "-g", *STRICT_FLAGS, *_SANITIZE]
     obj = b.folder / "casadi_manip_bundle.o"
-    subprocess.run([*flags, "-c", "-o", str(obj), str(b.folder / "casadi_manip_bundle.c")], check=True,
-                   capture_output=True)
+    subprocess.run(
+        [*flags, "-c", "-o", str(obj), str(b.folder / "casadi_manip_bundle.c")],
+        check=True,
+        capture_output=True,
+    )
     (b.folder / "driver.c").write_text(_DRIVER.replace("@entries@", ", ".join(f"ENTRY({n})" for n in names)))
     example = (b.folder / "example.c").read_text()
     example, n = re.subn(r"const casadi_real h = [^;]+;", "const casadi_real h = 1e300;", example)
     assert n == 1
     (b.folder / "huge_step.c").write_text(example)
     for program in ("driver", "huge_step"):
-        proc = subprocess.run([*flags, "-o", str(b.folder / program), str(b.folder / f"{program}.c"), str(obj), "-lm"],
-                              capture_output=True, text=True, check=False)
+        proc = subprocess.run(
+            [*flags, "-o", str(b.folder / program), str(b.folder / f"{program}.c"), str(obj), "-lm"],
+            capture_output=True,
+            text=True,
+            check=False,
+        )
         assert proc.returncode == 0 and proc.stderr == "", proc.stderr
     _, loop = bundle_closed_loop(robot, b.controller)
     functions = {n: robot.functions[n] for n in names if n in robot.functions.available()}
     functions["forward_dynamics"] = robot.check_functions["forward_dynamics"]
-    functions.update({loop.controller.name: loop.controller.function, "closed_loop_step": loop.rk4_step,
-                      "closed_loop_outputs": loop.outputs, "closed_loop_rollout": loop.rollout(b.n_steps)})
-    return SimpleNamespace(bundle=b, robot=robot, loop=loop, names=names,
-                           functions={n: lean(functions[n]) for n in names})
+    functions.update(
+        {
+            loop.controller.name: loop.controller.function,
+            "closed_loop_step": loop.rk4_step,
+            "closed_loop_outputs": loop.outputs,
+            "closed_loop_rollout": loop.rollout(b.n_steps),
+        }
+    )
+    return SimpleNamespace(
+        bundle=b, robot=robot, loop=loop, names=names, functions={n: lean(functions[n]) for n in names}
+    )
 
 
 def _run_driver(s, calls: list[tuple[str, int, list[np.ndarray]]]) -> list[tuple[int, np.ndarray]]:
-    lines = [f"{s.names.index(name)} {mask} " + " ".join(repr(float(v)) for a in args for v in np.ravel(a, "F"))
-             for name, mask, args in calls]
-    proc = subprocess.run([str(s.bundle.folder / "driver")], input="\n".join(lines) + "\n", capture_output=True,
-                          text=True, timeout=600, check=False)
+    lines = [
+        f"{s.names.index(name)} {mask} " + " ".join(repr(float(v)) for a in args for v in np.ravel(a, "F"))
+        for name, mask, args in calls
+    ]
+    proc = subprocess.run(
+        [str(s.bundle.folder / "driver")],
+        input="\n".join(lines) + "\n",
+        capture_output=True,
+        text=True,
+        timeout=600,
+        check=False,
+    )
     assert proc.returncode == 0 and proc.stderr == "", proc.stderr[-3000:]
     results = [line.split() for line in proc.stdout.splitlines()]
     assert len(results) == len(calls)
@@ -393,8 +478,15 @@ def _nominal(s, fn: ca.Function, rng) -> list[np.ndarray]:
 def _expected(fn: ca.Function, args) -> tuple[int, np.ndarray, float | None]:
     """The code the bundle must return (the Function evaluated by CasADi), its outputs
     flattened, and the reciprocal condition (forward_dynamics) or None."""
-    outs = [np.array(o, dtype=float).ravel("F") for o in fn.call([ca.DM(np.atleast_2d(a).reshape(
-        fn.size1_in(i), fn.size2_in(i), order="F")) for i, a in enumerate(args)])]
+    outs = [
+        np.array(o, dtype=float).ravel("F")
+        for o in fn.call(
+            [
+                ca.DM(np.atleast_2d(a).reshape(fn.size1_in(i), fn.size2_in(i), order="F"))
+                for i, a in enumerate(args)
+            ]
+        )
+    ]
     rcond = float(outs[fn.name_out().index("rcond")][0]) if "rcond" in fn.name_out() else None
     if rcond is not None and not rcond >= RCOND_MIN:
         code = _CODES["CASADI_MANIP_ILL_CONDITIONED"]
@@ -412,7 +504,9 @@ def test_header_defines_the_documented_return_codes(sanitized):
     assert f"#define CASADI_MANIP_RCOND_MIN {RCOND_MIN!r}\n" in header
     assert "On any nonzero code every entry of every output whose res[i] is not null is NaN" in header
     readme = (sanitized.bundle.folder / "README.md").read_text()
-    assert "## Return codes" in readme and all(f"`{macro}` ({value})" in readme for macro, value in _CODES.items())
+    assert "## Return codes" in readme and all(
+        f"`{macro}` ({value})" in readme for macro, value in _CODES.items()
+    )
 
 
 def test_every_function_returns_the_documented_code_on_extreme_inputs(sanitized):
@@ -437,7 +531,7 @@ def test_every_function_returns_the_documented_code_on_extreme_inputs(sanitized)
             expected.append((name, *_expected(fn, args)))
     results = _run_driver(sanitized, calls)
     seen = set()
-    for (name, code, outs, rcond), (got_code, got) in zip(expected, results):
+    for (name, code, outs, rcond), (got_code, got) in zip(expected, results, strict=False):
         assert got_code == code, (name, got_code, code)
         seen.add(code)
         if code == 0:
@@ -459,11 +553,17 @@ def test_forward_dynamics_refuses_a_singular_mass_matrix(sanitized):
     p0 = sanitized.robot.inertial_parameters()
     massless = p0.copy()
     massless[10:] = 0.0
-    calls = [("forward_dynamics", mask, [q, qd, tau, F, p]) for p in (p0, massless, np.zeros_like(p0)) for mask in (0, 2)]
+    calls = [
+        ("forward_dynamics", mask, [q, qd, tau, F, p])
+        for p in (p0, massless, np.zeros_like(p0))
+        for mask in (0, 2)
+    ]
     (ok, ok_null, *singular) = _run_driver(sanitized, calls)
     qdd_ref = sanitized.robot.forward_dynamics(q, qd, tau)
     assert ok[0] == ok_null[0] == 0
-    assert np.abs(ok[1][:2] - qdd_ref).max() <= 1e-9 * np.abs(qdd_ref).max() and np.array_equal(ok_null[1], ok[1][:2])
+    assert np.abs(ok[1][:2] - qdd_ref).max() <= 1e-9 * np.abs(qdd_ref).max() and np.array_equal(
+        ok_null[1], ok[1][:2]
+    )
     assert ok[1][2] == pytest.approx(float(fn(q, qd, tau, F, p0)[1]), rel=1e-12) and ok[1][2] >= RCOND_MIN
     for k, (code, got) in enumerate(singular):
         assert code == _CODES["CASADI_MANIP_ILL_CONDITIONED"], k
@@ -471,11 +571,13 @@ def test_forward_dynamics_refuses_a_singular_mass_matrix(sanitized):
 
 
 def test_example_stops_with_a_message_when_a_step_is_not_finite(sanitized):
-    proc = subprocess.run([str(sanitized.bundle.folder / "huge_step")], capture_output=True, text=True,
-                          timeout=120, check=False)
+    proc = subprocess.run(
+        [str(sanitized.bundle.folder / "huge_step")], capture_output=True, text=True, timeout=120, check=False
+    )
     assert proc.returncode == 1
-    assert re.fullmatch(r"example: closed_loop_step returned 2 at t = 0 \(an output is NaN or inf\): stopped\n",
-                        proc.stderr), proc.stderr
+    assert re.fullmatch(
+        r"example: closed_loop_step returned 2 at t = 0 \(an output is NaN or inf\): stopped\n", proc.stderr
+    ), proc.stderr
     header, first, *rest = proc.stdout.splitlines()
     assert header.startswith("t,q_") and first.startswith("0,") and not rest  # stopped after the first row
 
@@ -505,8 +607,10 @@ def test_full_disk_while_casadi_writes_is_a_clear_error(tmp_path, monkeypatch, c
     out = tmp_path / "bundle"
     code, stdout, err = _run_cli(["codegen", "--out", str(out)], capsys)
     assert code == 2 and stdout == ""
-    assert err == (f"casadi-manip: error: {out / 'casadi_manip_bundle.h'}: could not be written completely "
-                   "(CasADi stopped short: is the disk full?)\n")
+    assert err == (
+        f"casadi-manip: error: {out / 'casadi_manip_bundle.h'}: could not be written completely "
+        "(CasADi stopped short: is the disk full?)\n"
+    )
     assert os.listdir(tmp_path) == []
 
 
@@ -515,7 +619,9 @@ def test_full_disk_while_the_bundle_is_written_is_a_clear_error(tmp_path, monkey
 
     def full(self, *args, **kwargs):
         if self.name == "README.md":
-            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))  # as a write() on a full disk: no file name
+            raise OSError(
+                errno.ENOSPC, os.strerror(errno.ENOSPC)
+            )  # as a write() on a full disk: no file name
         return write_text(self, *args, **kwargs)
 
     monkeypatch.setattr(Path, "write_text", full)

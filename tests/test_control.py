@@ -27,8 +27,9 @@ def test_eq59_inverse_then_forward_dynamics_tracks(robot):
     assert np.abs(res.joint_error).max() < 1e-8
     # The feedforward torque is the inverse dynamics along the reference (Eq. 42).
     k = 400
-    np.testing.assert_allclose(res.tau[k], robot.inverse_dynamics(res.q_ref[k], res.qd_ref[k], res.qdd_ref[k]),
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        res.tau[k], robot.inverse_dynamics(res.q_ref[k], res.qd_ref[k], res.qdd_ref[k]), atol=1e-12
+    )
 
 
 def test_feedback_linearization_error_has_closed_form(robot):
@@ -49,8 +50,15 @@ def test_impedance_with_exact_wrench_recovers_unforced_response(robot):
     fl = make_controller("feedback_linearization", robot)
     free = simulate(robot, fl, ref, q0=Q0_EQ62, qd0=np.zeros(4))
     forced = simulate(robot, fl, ref, pulse, q0=Q0_EQ62, qd0=np.zeros(4))
-    imp = simulate(robot, make_controller("impedance", robot), ref, pulse, controller_wrench=pulse,
-                   q0=Q0_EQ62, qd0=np.zeros(4))
+    imp = simulate(
+        robot,
+        make_controller("impedance", robot),
+        ref,
+        pulse,
+        controller_wrench=pulse,
+        q0=Q0_EQ62,
+        qd0=np.zeros(4),
+    )
     assert np.abs(imp.q - free.q).max() < 1e-8
     assert np.abs(forced.q - free.q).max() > 1e-3  # the uncompensated wrench degrades tracking
 
@@ -71,8 +79,9 @@ def test_adaptive_law_identifies_the_visible_wrench(robot):
 
 
 def test_adaptive_estimate_bounded_under_pulse(robot):
-    res = simulate(robot, make_controller("adaptive", robot), eq60_reference(), pulse_eq64(), q0=Q0_EQ62,
-                   qd0=np.zeros(4))
+    res = simulate(
+        robot, make_controller("adaptive", robot), eq60_reference(), pulse_eq64(), q0=Q0_EQ62, qd0=np.zeros(4)
+    )
     assert np.all(np.isfinite(res.F_hat)) and np.abs(res.F_hat).max() < 100
 
 
@@ -97,11 +106,18 @@ def test_printed_eq61_jump_is_integrated_without_straddling(robot):
     assert np.abs(a.q - b.q).max() < 1e-6
 
 
-@pytest.mark.parametrize("gains,match", [({"Lam": [1.0, 2.0, 3.0]}, "Lambda"), ({"Lam": [1.0, -2.0, 3.0, 4.0]},
-                                         "positive definite"), ({"Lam": np.ones((4, 4))}, "positive definite"),
-                                        ({"Lam": [[1, 2, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]},
-                                         "symmetric"), ({"Gam": np.zeros(6)}, "Gamma"),
-                                        ({"Gam": [1.0] * 5}, "Gamma"), ({"F_hat0": [np.nan] * 6}, "F_hat0")])
+@pytest.mark.parametrize(
+    "gains,match",
+    [
+        ({"Lam": [1.0, 2.0, 3.0]}, "Lambda"),
+        ({"Lam": [1.0, -2.0, 3.0, 4.0]}, "positive definite"),
+        ({"Lam": np.ones((4, 4))}, "positive definite"),
+        ({"Lam": [[1, 2, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]}, "symmetric"),
+        ({"Gam": np.zeros(6)}, "Gamma"),
+        ({"Gam": [1.0] * 5}, "Gamma"),
+        ({"F_hat0": [np.nan] * 6}, "F_hat0"),
+    ],
+)
 def test_bad_gains(robot, gains, match):
     with pytest.raises(ValueError, match=match):
         make_controller("adaptive", robot, **gains)

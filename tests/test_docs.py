@@ -20,15 +20,33 @@ def test_docs_build_strictly(tmp_path):
     """Strict (mkdocs.yml's validation makes a page left out of the nav, a dead link or anchor
     a warning), and without the theme's end-of-life banner: the test runs with the banner
     allowed, so a theme version that prints it fails here (gh-13; pyproject.toml pins one)."""
-    env = {k: v for k, v in os.environ.items() if k not in ("NO_MKDOCS_2_WARNING", "DISABLE_MKDOCS_2_WARNING")}
-    proc = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "-d", str(tmp_path / "site")],
-                          cwd=ROOT, capture_output=True, text=True, timeout=300, env=env, check=False)
+    env = {
+        k: v for k, v in os.environ.items() if k not in ("NO_MKDOCS_2_WARNING", "DISABLE_MKDOCS_2_WARNING")
+    }
+    proc = subprocess.run(
+        [sys.executable, "-m", "mkdocs", "build", "--strict", "-d", str(tmp_path / "site")],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=env,
+        check=False,
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "Material for MkDocs" not in proc.stderr and "MkDocs 2.0" not in proc.stderr, proc.stderr[:2000]
     site = tmp_path / "site"
     api = (site / "api" / "index.html").read_text()
-    for name in ("forward_dynamics", "make_controller", "slotine_li_parameters", "eq60_reference", "parse_urdf",
-                 "point_to_point", "simulate_rti", "run_study", "write_bundle"):
+    for name in (
+        "forward_dynamics",
+        "make_controller",
+        "slotine_li_parameters",
+        "eq60_reference",
+        "parse_urdf",
+        "point_to_point",
+        "simulate_rti",
+        "run_study",
+        "write_bundle",
+    ):
         assert name in api, name  # mkdocstrings rendered the API
     assert (site / "embedding" / "index.html").exists()
     banner = re.search(r'<div class="md-banner', (site / "index.html").read_text())
@@ -39,7 +57,9 @@ def test_docs_build_strictly(tmp_path):
 #: Folders of the repository and of the package a page may name a file in.
 _REPO_FOLDERS = {"docs", "tests", "benchmarks", "casadi_manip"}
 _PACKAGES = {"analysis", "cli", "codegen", "control", "model", "optimal", "report", "simulate", "studies"}
-_PATH = re.compile(r"(?<![\w/.-])((?:[\w.-]+/)+[\w.-]+\.(?:md|py|urdf|toml|json|csv|c|h|in|yml|txt|png))(?![\w/])")
+_PATH = re.compile(
+    r"(?<![\w/.-])((?:[\w.-]+/)+[\w.-]+\.(?:md|py|urdf|toml|json|csv|c|h|in|yml|txt|png))(?![\w/])"
+)
 
 
 def _pages():
@@ -77,7 +97,16 @@ def test_the_embedding_page_shows_the_generated_control_loop(tmp_path):
 
     text = (DOCS / "embedding.md").read_text(encoding="utf-8")
     block = re.search(r"```c\n(.*?)```", text, flags=re.DOTALL).group(1).splitlines()
-    generated = (write_bundle(tmp_path / "bundle", cm.MobileManipulator(), **cm.paper.bundle_scenario("adaptive")).folder / "control_loop.c").read_text().splitlines()
+    generated = (
+        (
+            write_bundle(
+                tmp_path / "bundle", cm.MobileManipulator(), **cm.paper.bundle_scenario("adaptive")
+            ).folder
+            / "control_loop.c"
+        )
+        .read_text()
+        .splitlines()
+    )
     at = 0
     for line in (b for b in block if b.strip() and b.strip() != "..."):
         assert line in generated[at:], line
@@ -93,9 +122,22 @@ def test_the_api_page_lists_every_part_and_every_law_with_its_gains():
 
     text = (DOCS / "api.md").read_text(encoding="utf-8")
     rendered = set(re.findall(r"^::: (\S+)$", text, flags=re.MULTILINE))
-    for module in ("simulate.signals", "model.urdf", "control.registry", "control.laws", "control.proven",
-                   "control.observer", "control.parameter_adaptive", "optimal.point_to_point", "optimal.nmpc",
-                   "optimal.rti", "studies.montecarlo", "studies.payload", "studies.firing", "codegen.bundle"):
+    for module in (
+        "simulate.signals",
+        "model.urdf",
+        "control.registry",
+        "control.laws",
+        "control.proven",
+        "control.observer",
+        "control.parameter_adaptive",
+        "optimal.point_to_point",
+        "optimal.nmpc",
+        "optimal.rti",
+        "studies.montecarlo",
+        "studies.payload",
+        "studies.firing",
+        "codegen.bundle",
+    ):
         assert f"casadi_manip.{module}" in rendered, module
     table = dict(re.findall(r"^\| `(\w+)` \| `control\.\w+` \| (.*) \|$", text, flags=re.MULTILINE))
     assert set(table) == set(CONTROLLERS)
@@ -107,10 +149,20 @@ def test_the_api_page_lists_every_part_and_every_law_with_its_gains():
 
 #: The public API: every package's ``__all__``, and the modules the API page names as parts of
 #: their own (signals, urdf, the Monte Carlo).
-_PUBLIC = ("casadi_manip", "casadi_manip.analysis", "casadi_manip.codegen", "casadi_manip.control",
-           "casadi_manip.model", "casadi_manip.optimal", "casadi_manip.report", "casadi_manip.simulate",
-           "casadi_manip.cli", "casadi_manip.simulate.signals", "casadi_manip.model.urdf",
-           "casadi_manip.studies.montecarlo")
+_PUBLIC = (
+    "casadi_manip",
+    "casadi_manip.analysis",
+    "casadi_manip.codegen",
+    "casadi_manip.control",
+    "casadi_manip.model",
+    "casadi_manip.optimal",
+    "casadi_manip.report",
+    "casadi_manip.simulate",
+    "casadi_manip.cli",
+    "casadi_manip.simulate.signals",
+    "casadi_manip.model.urdf",
+    "casadi_manip.studies.montecarlo",
+)
 
 
 def _takes_parameters(fn) -> bool:
@@ -150,12 +202,17 @@ def test_every_public_function_documents_its_parameters():
         if not _takes_parameters(fn):
             continue
         doc = inspect.getdoc(fn) or ""
-        section = re.search(r"^Parameters\n-{3,}\n(.*?)(?:^\w[\w ]*\n-{3,}\n|\Z)", doc, flags=re.DOTALL | re.MULTILINE)
+        section = re.search(
+            r"^Parameters\n-{3,}\n(.*?)(?:^\w[\w ]*\n-{3,}\n|\Z)", doc, flags=re.DOTALL | re.MULTILINE
+        )
         if section is None:
             lacking.append(f"{name}: no Parameters section")
             continue
-        named = {n.strip().lstrip("*") for line in re.findall(r"^(\S[^:\n]*?)(?: :|$)", section.group(1),
-                                                               flags=re.MULTILINE) for n in line.split(",")}
+        named = {
+            n.strip().lstrip("*")
+            for line in re.findall(r"^(\S[^:\n]*?)(?: :|$)", section.group(1), flags=re.MULTILINE)
+            for n in line.split(",")
+        }
         params = [p.lstrip("*") for p in inspect.signature(fn).parameters if p not in ("self", "cls")]
         missing = [p for p in params if p not in named]
         if missing:
@@ -187,4 +244,9 @@ def test_robots_tutorial_runs(tmp_path, monkeypatch):
     res, robot = namespace["res"], namespace["robot"]
     assert res.q.shape == (101, 6) and (tmp_path / "ur5.csv").exists()
     # The payload line of the tutorial is not ignored: 2 kg more needs more torque.
-    assert abs(namespace["tau_payload"] - robot.inverse_dynamics(robot.q_home, np.full(6, 0.1), np.zeros(6))).max() > 1
+    assert (
+        abs(
+            namespace["tau_payload"] - robot.inverse_dynamics(robot.q_home, np.full(6, 0.1), np.zeros(6))
+        ).max()
+        > 1
+    )

@@ -69,8 +69,9 @@ def test_minimum_energy_control_reaches_the_target_with_that_energy():
     t = np.linspace(0, T, 6001)
     u = np.array([(B.T @ expm(A.T * (T - s)) @ lam).item() for s in t])
     # x(T) = e^{AT} x0 + int e^{A (T - s)} B u(s) ds
-    xs = expm(A * T) @ x0 + np.trapezoid(np.array([expm(A * (T - s)) @ B[:, 0] * us for s, us in zip(t, u)]),
-                                          t, axis=0)
+    xs = expm(A * T) @ x0 + np.trapezoid(
+        np.array([expm(A * (T - s)) @ B[:, 0] * us for s, us in zip(t, u, strict=False)]), t, axis=0
+    )
     np.testing.assert_allclose(xs, xT, atol=1e-6)
     assert minimum_energy(A, B, T, xT, x0) == pytest.approx(np.trapezoid(u**2, t), rel=1e-6)
 
@@ -98,7 +99,9 @@ def test_scaling_and_directions():
     names = ["a", "b", "c", "d"]
     assert describe_direction([0, 0, -1.0, 0], names) == "mostly c (1.00)"
     assert describe_direction([0.6, 0.0, 0.0, 0.8], names) == "mostly d (0.80) and a (0.60)"
-    rep = gramian_report(np.zeros((2, 2)), np.diag([1.0, 10.0]), 1.0, ["slow", "fast"], [1.0, 1.0], [1.0, 1.0])
+    rep = gramian_report(
+        np.zeros((2, 2)), np.diag([1.0, 10.0]), 1.0, ["slow", "fast"], [1.0, 1.0], [1.0, 1.0]
+    )
     assert rep.weakest == "mostly slow (1.00)" and rep.strongest == "mostly fast (1.00)"
     assert rep.condition_number == pytest.approx(100.0) and rep.worst_energy == pytest.approx(1.0)
 

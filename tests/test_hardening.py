@@ -33,8 +33,9 @@ else:
 def test_corrupted_cache_entry_is_rebuilt(tmp_path):
     env = dict(os.environ, CASADI_MANIP_CACHE=str(tmp_path))
     subprocess.run([sys.executable, "-c", _CORRUPT, "build"], env=env, check=True, capture_output=True)
-    proc = subprocess.run([sys.executable, "-c", _CORRUPT, "load"], env=env, capture_output=True, text=True,
-                          check=False)
+    proc = subprocess.run(
+        [sys.executable, "-c", _CORRUPT, "load"], env=env, capture_output=True, text=True, check=False
+    )
     assert proc.returncode == 0, proc.stderr
     assert float(proc.stdout) == 4.0
     assert next(tmp_path.glob("cm_corrupt_*.so")).read_bytes()[:4] == b"\x7fELF"
@@ -64,17 +65,23 @@ def test_cvodes_failure_names_time_and_state():
         loop.run(Q0_EQ62, np.zeros(4), rtol=1e-12, atol=1e-12)
 
 
-@pytest.mark.parametrize("argv,message", [
-    (["codegen", "--out", "x", "--controller", "pid"], "invalid choice"),
-    (["reproduce", "--eq61", "guess"], "invalid choice"),
-    (["controllability", "--tol", "-1"], "tol"),
-    (["controllability", "--params"], "expected one argument"),
-    (["montecarlo", "--runs", "ten"], "argument --runs: --runs must be a positive integer, got 'ten'"),  # gh-12
-    (["codegen", "--out", "/dev/null/bundle"], "cannot write"),
-    (["montecarlo", "--runs", "2", "--out", "/dev/null/mc"], "cannot write"),
-    (["montecarlo", "--runs", "2", "--uncertainty", "3"], "uncertainty"),
-    (["nonsense"], "invalid choice"),
-])
+@pytest.mark.parametrize(
+    "argv,message",
+    [
+        (["codegen", "--out", "x", "--controller", "pid"], "invalid choice"),
+        (["reproduce", "--eq61", "guess"], "invalid choice"),
+        (["controllability", "--tol", "-1"], "tol"),
+        (["controllability", "--params"], "expected one argument"),
+        (
+            ["montecarlo", "--runs", "ten"],
+            "argument --runs: --runs must be a positive integer, got 'ten'",
+        ),  # gh-12
+        (["codegen", "--out", "/dev/null/bundle"], "cannot write"),
+        (["montecarlo", "--runs", "2", "--out", "/dev/null/mc"], "cannot write"),
+        (["montecarlo", "--runs", "2", "--uncertainty", "3"], "uncertainty"),
+        (["nonsense"], "invalid choice"),
+    ],
+)
 def test_bad_cli_input_exits_nonzero_with_a_message(argv, message, capsys):
     try:
         code = main(argv)

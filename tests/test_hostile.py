@@ -51,10 +51,15 @@ def test_campaign_valid_inputs_stay_valid(campaign):  # gh-12
 
 # ---------------------------------------------------------------------------- fuzzing
 _anything = st.one_of(
-    st.none(), st.booleans(), st.integers(), st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=5),
-    st.complex_numbers(), st.lists(st.floats(allow_nan=True, allow_infinity=True), max_size=8),
-    st.lists(st.lists(st.floats(), max_size=3), max_size=4), st.dictionaries(st.text(max_size=2), st.floats(),
-                                                                             max_size=2),
+    st.none(),
+    st.booleans(),
+    st.integers(),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.text(max_size=5),
+    st.complex_numbers(),
+    st.lists(st.floats(allow_nan=True, allow_infinity=True), max_size=8),
+    st.lists(st.lists(st.floats(), max_size=3), max_size=4),
+    st.dictionaries(st.text(max_size=2), st.floats(), max_size=2),
 )
 
 
@@ -76,8 +81,10 @@ def test_forward_dynamics_refuses_or_answers_finite(paper, value, slot):  # gh-1
 
 
 @settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(x=st.lists(st.floats(min_value=-1e300, max_value=1e300), min_size=8, max_size=8),
-       u=st.lists(st.floats(min_value=-1e300, max_value=1e300), min_size=4, max_size=4))
+@given(
+    x=st.lists(st.floats(min_value=-1e300, max_value=1e300), min_size=8, max_size=8),
+    u=st.lists(st.floats(min_value=-1e300, max_value=1e300), min_size=4, max_size=4),
+)
 def test_linearize_of_finite_inputs_is_finite_or_refused(paper, x, u):  # gh-12
     try:
         A, B = cm.linearize(paper, np.array(x), np.array(u))

@@ -46,19 +46,23 @@ def _box(name, mass, com, sides, rpy=(0.0, 0.0, 0.0)):
 
 def dh_arm(masses_only=False):
     """A 3-joint DH arm: revolute, prismatic (limited), revolute; full inertia tensors."""
-    rows = [{"a": 0.0, "alpha": -math.pi / 2, "d": 0.3},
-            {"a": 0.4, "alpha": 0.0, "d": 0.0, "kind": "prismatic", "lower": -0.2, "upper": 0.3},
-            {"a": 0.3, "alpha": 0.0, "d": 0.0}]
+    rows = [
+        {"a": 0.0, "alpha": -math.pi / 2, "d": 0.3},
+        {"a": 0.4, "alpha": 0.0, "d": 0.0, "kind": "prismatic", "lower": -0.2, "upper": 0.3},
+        {"a": 0.3, "alpha": 0.0, "d": 0.0},
+    ]
     if masses_only:
         return cm.Robot.from_dh(rows, masses=[2.0, 1.5, 0.8], name="arm3")
-    bodies = [_box("link1", 2.0, [0.0, 0.05, 0.0], [0.1, 0.3, 0.1], (0.3, 0, 0.2)),
-              _box("link2", 1.5, [-0.2, 0.0, 0.01], [0.4, 0.08, 0.06], (0, 0, 0.1)),
-              _box("link3", 0.8, [-0.15, 0.01, 0.0], [0.3, 0.05, 0.04], (0.2, 0, -0.3))]
+    bodies = [
+        _box("link1", 2.0, [0.0, 0.05, 0.0], [0.1, 0.3, 0.1], (0.3, 0, 0.2)),
+        _box("link2", 1.5, [-0.2, 0.0, 0.01], [0.4, 0.08, 0.06], (0, 0, 0.1)),
+        _box("link3", 0.8, [-0.15, 0.01, 0.0], [0.3, 0.05, 0.04], (0.2, 0, -0.3)),
+    ]
     return cm.Robot.from_dh(rows, bodies=bodies, name="arm3")
 
 
 def with_armature(robot, armature):
-    joints = [dataclasses.replace(j, armature=a) for j, a in zip(robot.joints, armature)]
+    joints = [dataclasses.replace(j, armature=a) for j, a in zip(robot.joints, armature, strict=False)]
     return cm.Robot(robot.name, joints, robot.bodies, robot.tool, robot.gravity, robot.base)
 
 
@@ -94,7 +98,7 @@ def test_regressor_times_parameters_is_inverse_dynamics_less_armature(which, req
     q, qd, qdd = _random_states(robot, rng, 8)
     Y = stacked_regressor(robot, q, qd, qdd)
     for p in (robot.inertial_parameters(), rng.normal(size=robot.n_params)):
-        tau = np.array([robot.inverse_dynamics(*s, p=p) for s in zip(q, qd, qdd)])
+        tau = np.array([robot.inverse_dynamics(*s, p=p) for s in zip(q, qd, qdd, strict=False)])
         expected = tau - arm_q * qdd
         assert np.abs(Y @ p - expected.ravel()).max() <= 1e-10 * max(1.0, np.abs(tau).max())
     if which == "arm":  # the armature is really there, and armature_torque finds it
@@ -132,7 +136,7 @@ def test_base_parameters_regroup_as_the_textbook_says():
     arm2 = cm.Robot.from_dh(rows, masses=[2.0, 1.0], gravity=(0.0, -9.81, 0.0))
     base = base_parameters(arm2)
     names = arm2.parameter_names
-    by_lead = {names[j]: row for j, row in zip(base.independent, base.K)}
+    by_lead = {names[j]: row for j, row in zip(base.independent, base.K, strict=False)}
     assert by_lead["mcx_link1"][names.index("m_link2")] == pytest.approx(0.5, abs=1e-12)
     assert by_lead["Izz_link1"][names.index("m_link2")] == pytest.approx(0.25, abs=1e-12)
     assert "Izz_link1 + 0.25 m_link2" in base.describe()
@@ -164,7 +168,7 @@ def test_fourier_trajectory_is_a_consistent_periodic_reference():
     np.testing.assert_allclose(q[-1], q[0], atol=1e-12)
     signal = reference("excitation", traj.expression)
     for k in (0, 7, 19):
-        for mine, theirs, exact in zip(traj(t[k]), signal(t[k]), (q[k], qd[k], qdd[k])):
+        for mine, theirs, exact in zip(traj(t[k]), signal(t[k]), (q[k], qd[k], qdd[k]), strict=False):
             np.testing.assert_allclose(mine, exact, atol=1e-12)
             np.testing.assert_allclose(theirs, exact, atol=1e-12)
 
@@ -186,7 +190,7 @@ def test_exciting_trajectory_is_well_conditioned_and_within_the_limits():
     assert np.all(q >= lo - 1e-9) and np.all(q <= hi + 1e-9)
     assert np.ptp(q[:, 1]) > 0.1  # the prismatic joint moves
     assert np.all(np.abs(qd) <= np.array([2.0, 0.5, 2.0]))  # the documented default speed limits
-    tau = np.array([robot.inverse_dynamics(*s) for s in zip(q, qd, qdd)])
+    tau = np.array([robot.inverse_dynamics(*s) for s in zip(q, qd, qdd, strict=False)])
     assert np.all(np.abs(tau) <= effort)
     assert np.all(np.abs(tau).max(axis=0)[:2] > 0.9 * effort[:2])  # the torque limits are active
     # the condition number reported is the one of the samples' base regressor
@@ -207,15 +211,21 @@ def _true_parameters(robot, rng):
     """A physical parameter vector other than the nominal: masses, centres and inertias changed."""
     bodies = []
     for b in robot.bodies:
-        bodies.append(Body(b.name, b.mass * rng.uniform(0.7, 1.4), b.com + rng.normal(0, 0.02, 3),
-                           b.inertia * rng.uniform(0.7, 1.4)))
+        bodies.append(
+            Body(
+                b.name,
+                b.mass * rng.uniform(0.7, 1.4),
+                b.com + rng.normal(0, 0.02, 3),
+                b.inertia * rng.uniform(0.7, 1.4),
+            )
+        )
     return np.concatenate([b.parameters() for b in bodies])
 
 
 def _samples(robot, ex, p, n=500, periods=1):
     t = np.arange(n) * periods * ex.trajectory.period / n
     q, qd, qdd = ex.trajectory.evaluate(t)
-    tau = np.array([robot.inverse_dynamics(*s, p=p) for s in zip(q, qd, qdd)])
+    tau = np.array([robot.inverse_dynamics(*s, p=p) for s in zip(q, qd, qdd, strict=False)])
     return q, qd, qdd, tau
 
 
@@ -265,7 +275,9 @@ def test_too_little_excitation_names_the_directions(pendulum):
     q = np.column_stack([np.full_like(t, 0.4), np.sin(1.3 * t) + 0.3 * np.sin(3.1 * t)])
     qd = np.gradient(q, t, axis=0)
     qdd = np.gradient(qd, t, axis=0)
-    tau = np.array([pendulum.inverse_dynamics(*s) for s in zip(q, qd, qdd)]) + rng.normal(0, 1e-3, q.shape)
+    tau = np.array([pendulum.inverse_dynamics(*s) for s in zip(q, qd, qdd, strict=False)]) + rng.normal(
+        0, 1e-3, q.shape
+    )
     with pytest.raises(ValueError, match="too little excitation") as err:
         estimate(pendulum, q, qd, qdd, tau)
     msg = str(err.value)
@@ -285,11 +297,16 @@ def test_physically_consistent_estimate_is_physical_at_every_body():
     is no farther from the estimate than the true parameters are (the truth is a physical
     candidate: the fit is at most its chi-square plus the regularization's share, 1e-3 times
     a divergence of order 0.1 here), far inside the noise (a chi-square of 15 degrees of freedom)."""
-    rows = [{"a": 0.0, "alpha": -math.pi / 2, "d": 0.3}, {"a": 0.4, "alpha": 0.0, "d": 0.0},
-            {"a": 0.3, "alpha": 0.0, "d": 0.0}]
-    bodies = [_box("link1", 2.0, [0.0, 0.0, 0.0], [0.05, 0.05, 0.3]),
-              _box("link2", 1.5, [-0.2, 0.0, 0.0], [0.4, 0.01, 0.01]),
-              _box("link3", 0.8, [-0.15, 0.0, 0.0], [0.3, 0.005, 0.005])]
+    rows = [
+        {"a": 0.0, "alpha": -math.pi / 2, "d": 0.3},
+        {"a": 0.4, "alpha": 0.0, "d": 0.0},
+        {"a": 0.3, "alpha": 0.0, "d": 0.0},
+    ]
+    bodies = [
+        _box("link1", 2.0, [0.0, 0.0, 0.0], [0.05, 0.05, 0.3]),
+        _box("link2", 1.5, [-0.2, 0.0, 0.0], [0.4, 0.01, 0.01]),
+        _box("link3", 0.8, [-0.15, 0.0, 0.0], [0.3, 0.005, 0.005]),
+    ]
     robot = cm.Robot.from_dh(rows, bodies=bodies, name="thin")
     ex = exciting_trajectory(robot, harmonics=4, period=5.0)
     p_true = robot.inertial_parameters()
@@ -391,8 +408,9 @@ def recording(tmp_path_factory, pendulum):
 
     folder = tmp_path_factory.mktemp("identify")
     ex = exciting_trajectory(pendulum, harmonics=3, period=4.0)
-    res = simulate(pendulum, make_controller("feedback_linearization", pendulum), ex.reference, t_final=8.0,
-                   dt=2e-3)
+    res = simulate(
+        pendulum, make_controller("feedback_linearization", pendulum), ex.reference, t_final=8.0, dt=2e-3
+    )
     rng = np.random.default_rng(2)
     res.tau = res.tau + rng.normal(0, 1e-3, res.tau.shape)
     res.q = res.q + rng.normal(0, 1e-6, res.q.shape)
@@ -400,7 +418,9 @@ def recording(tmp_path_factory, pendulum):
     res.to_csv(csv)
     prior = pendulum.inertial_parameters() * 1.3
     toml = folder / "prior.toml"
-    toml.write_text(tomli_w.dumps({"parameters": dict(zip(pendulum.parameter_names, prior.tolist()))}))
+    toml.write_text(
+        tomli_w.dumps({"parameters": dict(zip(pendulum.parameter_names, prior.tolist(), strict=False))})
+    )
     return folder, csv, toml, res
 
 
@@ -412,8 +432,12 @@ def test_cli_identifies_a_simulated_run(recording, pendulum, capsys):
     folder, csv, toml, _ = recording
     out = folder / "out"
     assert _run(["--robot", str(PENDULUM), "--params", str(toml), "--data", str(csv), "--out", str(out)]) == 0
-    assert sorted(p.name for p in out.iterdir()) == ["base_parameters.toml", "identified.toml", "identified.urdf",
-                                                    "report.md"]
+    assert sorted(p.name for p in out.iterdir()) == [
+        "base_parameters.toml",
+        "identified.toml",
+        "identified.urdf",
+        "report.md",
+    ]
     p = pendulum.parameters_from_toml(out / "identified.toml")
     base = base_parameters(pendulum)
     beta_true = base.beta(pendulum.inertial_parameters())
@@ -422,15 +446,25 @@ def test_cli_identifies_a_simulated_run(recording, pendulum, capsys):
     assert np.all(np.abs(base.beta(p) - beta_true) <= 5 * std + 1e-9 * np.abs(beta_true).max())
     assert is_physical(p)
     urdf_robot = cm.Robot.from_urdf(out / "identified.urdf")
-    np.testing.assert_allclose(base.beta(urdf_robot.inertial_parameters()), base.beta(p), rtol=1e-9,
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        base.beta(urdf_robot.inertial_parameters()), base.beta(p), rtol=1e-9, atol=1e-12
+    )
     report = (out / "report.md").read_text()
-    for needle in ("Savitzky-Golay, window 51 samples", "polynomial order 4",
-                   "beta3 = Ixx_link1 + 0.01 m_link2",
-                   "rel. std", "condition number of the covariance", "Held-out", "physically consistent"):
+    for needle in (
+        "Savitzky-Golay, window 51 samples",
+        "polynomial order 4",
+        "beta3 = Ixx_link1 + 0.01 m_link2",
+        "rel. std",
+        "condition number of the covariance",
+        "Held-out",
+        "physically consistent",
+    ):
         assert needle in report
-    rms = [float(line.split("|")[2]) for line in report.splitlines() if line.startswith("| joint")
-           and line.count("|") == 5 and "least squares" not in line]
+    rms = [
+        float(line.split("|")[2])
+        for line in report.splitlines()
+        if line.startswith("| joint") and line.count("|") == 5 and "least squares" not in line
+    ]
     assert len(rms) == 2 and all(0.8e-3 < v < 1.2e-3 for v in rms)
     assert "wrote identified.toml" in capsys.readouterr().out
 
@@ -447,7 +481,7 @@ def _write(path, names, table):
 
 def _bad_missing(names, table):
     k = names.index("tau_joint2")
-    return names[:k] + names[k + 1:], np.delete(table, k, axis=1)
+    return names[:k] + names[k + 1 :], np.delete(table, k, axis=1)
 
 
 def _bad_nan(names, table):
@@ -480,14 +514,17 @@ def _bad_still(names, table):
     return names, table
 
 
-@pytest.mark.parametrize(("mutate", "message"), [
-    (_bad_missing, r"lacks the column\(s\) \['tau_joint2'\]"),
-    (_bad_nan, r"column q_joint1, data row 18, is nan"),
-    (_bad_time, r"time must increase strictly"),
-    (_bad_short, r"too few samples"),
-    (_bad_joints, r"wrong joint count: .* 3 joints"),
-    (_bad_still, r"too little excitation: .* rank 2 of the 6"),
-])
+@pytest.mark.parametrize(
+    ("mutate", "message"),
+    [
+        (_bad_missing, r"lacks the column\(s\) \['tau_joint2'\]"),
+        (_bad_nan, r"column q_joint1, data row 18, is nan"),
+        (_bad_time, r"time must increase strictly"),
+        (_bad_short, r"too few samples"),
+        (_bad_joints, r"wrong joint count: .* 3 joints"),
+        (_bad_still, r"too little excitation: .* rank 2 of the 6"),
+    ],
+)
 def test_cli_bad_recordings_write_nothing(recording, tmp_path, mutate, message):
     _, csv, _, _ = recording
     bad = _write(tmp_path / "bad.csv", *mutate(*_table(csv)))
@@ -504,16 +541,24 @@ def test_cli_bad_paths_and_options(recording, tmp_path):
     blocker.write_text("")
     cases = [
         (["--data", str(csv), "--out", str(tmp_path / "o")], "needs --robot"),
-        (["--robot", str(PENDULUM), "--data", str(tmp_path / "none.csv"), "--out", str(tmp_path / "o")],
-         "cannot read the recording"),
-        (["--robot", str(tmp_path / "none.urdf"), "--data", str(csv), "--out", str(tmp_path / "o")],
-         "does not exist"),
+        (
+            ["--robot", str(PENDULUM), "--data", str(tmp_path / "none.csv"), "--out", str(tmp_path / "o")],
+            "cannot read the recording",
+        ),
+        (
+            ["--robot", str(tmp_path / "none.urdf"), "--data", str(csv), "--out", str(tmp_path / "o")],
+            "does not exist",
+        ),
         (["--robot", str(PENDULUM), "--data", str(csv), "--out", str(blocker)], "not a folder"),
         (["--robot", str(PENDULUM), "--data", str(csv), "--out", str(blocker / "sub")], "cannot write"),
-        (["--robot", str(PENDULUM), "--data", str(csv), "--out", str(tmp_path / "o"), "--window", "50"],
-         "odd"),
-        (["--robot", str(PENDULUM), "--data", str(csv), "--out", str(tmp_path / "o"), "--holdout", "1.5"],
-         "holdout"),
+        (
+            ["--robot", str(PENDULUM), "--data", str(csv), "--out", str(tmp_path / "o"), "--window", "50"],
+            "odd",
+        ),
+        (
+            ["--robot", str(PENDULUM), "--data", str(csv), "--out", str(tmp_path / "o"), "--holdout", "1.5"],
+            "holdout",
+        ),
     ]
     for argv, message in cases:
         with pytest.raises(ValueError, match=message):

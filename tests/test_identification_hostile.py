@@ -39,7 +39,7 @@ from casadi_manip.model.tree import Body, Joint
 
 #: Link names that break TOML and Markdown written by hand: quotes, a backslash, newlines
 #: that open a table, brackets, '=', a tab, non-ASCII, emphasis, code, HTML and a table pipe.
-HOSTILE_LINKS = ('l"x\\y', 'a"\n[parameters]\n"m_x', ']=[é\t€ 🤖 *_b_* `c` <i>&amp; |')
+HOSTILE_LINKS = ('l"x\\y', 'a"\n[parameters]\n"m_x', "]=[é\t€ 🤖 *_b_* `c` <i>&amp; |")
 #: Joint names that are fine in a CSV header but not in Markdown.
 HOSTILE_JOINTS = ("j|1*", "j`2<b>", "j_3_ ~$x$")
 HOSTILE_ROBOT = 'arm "#1"\n[x]'
@@ -48,27 +48,39 @@ HOSTILE_ROBOT = 'arm "#1"\n[x]'
 def planar_arm(links=("link1", "link2", "link3"), joints=("joint1", "joint2", "joint3"), name="arm"):
     """A planar 3R arm in the vertical plane (axes y, links 0.4 m along x; the default gravity
     -z, which a URDF keeps), physical bodies."""
+
     def placement(x):
         T = np.eye(4)
         T[0, 3] = x
         return T
 
-    J = [Joint(joints[i], "revolute", i - 1, placement(0.0 if i == 0 else 0.4), [0.0, 1.0, 0.0]) for i in range(3)]
-    B = [Body(links[i], 1.0 + 0.3 * i, np.array([0.2, 0.0, 0.02 * i]), np.diag([0.02, 0.03 + 0.005 * i, 0.025]))
-         for i in range(3)]
+    J = [
+        Joint(joints[i], "revolute", i - 1, placement(0.0 if i == 0 else 0.4), [0.0, 1.0, 0.0])
+        for i in range(3)
+    ]
+    B = [
+        Body(
+            links[i], 1.0 + 0.3 * i, np.array([0.2, 0.0, 0.02 * i]), np.diag([0.02, 0.03 + 0.005 * i, 0.025])
+        )
+        for i in range(3)
+    ]
     return cm.Robot(name, J, B)
 
 
 #: Every joint moves with speed and acceleration: all 9 base parameters of the arm are seen.
-TRAJECTORY = FourierTrajectory(2.0, [0.1, -0.2, 0.3], [[0.8, 0.3, 0.2], [0.5, -0.4, 0.3], [-0.6, 0.2, 0.4]],
-                               [[0.2, -0.5, 0.3], [0.6, 0.2, -0.3], [0.3, 0.4, -0.2]])
+TRAJECTORY = FourierTrajectory(
+    2.0,
+    [0.1, -0.2, 0.3],
+    [[0.8, 0.3, 0.2], [0.5, -0.4, 0.3], [-0.6, 0.2, 0.4]],
+    [[0.2, -0.5, 0.3], [0.6, 0.2, -0.3], [0.3, 0.4, -0.2]],
+)
 
 
 def recording(robot, n=200, dt=0.01, noise=1e-3, seed=0):
     """``(t, q, tau)``: TRAJECTORY sampled at ``dt``, exact torques plus white noise."""
     t = np.arange(n) * dt
     q, qd, qdd = TRAJECTORY.evaluate(t)
-    tau = np.array([robot.inverse_dynamics(*s) for s in zip(q, qd, qdd)])
+    tau = np.array([robot.inverse_dynamics(*s) for s in zip(q, qd, qdd, strict=False)])
     return t, q, tau + np.random.default_rng(seed).normal(0.0, noise, tau.shape)
 
 
@@ -118,11 +130,19 @@ def test_hostile_names_round_trip_through_identified_toml(hostile, tmp_path):
     np.testing.assert_array_equal(robot.parameters_from_toml(toml), result.p)
     base = read_toml(out / "base_parameters.toml")
     assert set(base) == {"base_parameters", "base_parameters_std"}
-    np.testing.assert_array_equal([base["base_parameters"][n] for n in result.base.names], result.estimate.beta)
-    np.testing.assert_array_equal([base["base_parameters_std"][n] for n in result.base.names], result.estimate.std)
+    np.testing.assert_array_equal(
+        [base["base_parameters"][n] for n in result.base.names], result.estimate.beta
+    )
+    np.testing.assert_array_equal(
+        [base["base_parameters_std"][n] for n in result.base.names], result.estimate.std
+    )
     again = tmp_path / "again"
-    assert main(["identify", "--robot", str(urdf), "--params", str(toml), "--data", str(csv), "--out",
-                 str(again)]) == 0
+    assert (
+        main(
+            ["identify", "--robot", str(urdf), "--params", str(toml), "--data", str(csv), "--out", str(again)]
+        )
+        == 0
+    )
     assert set(read_toml(again / "identified.toml")["parameters"]) == set(robot.parameter_names)
 
 
@@ -173,13 +193,36 @@ def test_report_shows_hostile_names_as_text(hostile):
     _, _, _, out, status, _ = hostile
     assert status == 0
     page = _Html()
-    page.feed(markdown.markdown((out / "report.md").read_text(encoding="utf-8"),
-                                extensions=["tables", "fenced_code"]))
-    assert page.headings == [f"Identification of {_visible(HOSTILE_ROBOT)}", "Filter", "Base parameters (9 of 30)",
-                             "Weighted least-squares estimate", "Physically consistent estimate",
-                             "Held-out torque prediction", "Written"]
-    assert page.tags <= {"h1", "h2", "p", "ul", "li", "table", "thead", "tbody", "tr", "th", "td", "pre", "code",
-                         "strong"}
+    page.feed(
+        markdown.markdown(
+            (out / "report.md").read_text(encoding="utf-8"), extensions=["tables", "fenced_code"]
+        )
+    )
+    assert page.headings == [
+        f"Identification of {_visible(HOSTILE_ROBOT)}",
+        "Filter",
+        "Base parameters (9 of 30)",
+        "Weighted least-squares estimate",
+        "Physically consistent estimate",
+        "Held-out torque prediction",
+        "Written",
+    ]
+    assert page.tags <= {
+        "h1",
+        "h2",
+        "p",
+        "ul",
+        "li",
+        "table",
+        "thead",
+        "tbody",
+        "tr",
+        "th",
+        "td",
+        "pre",
+        "code",
+        "strong",
+    }
     widths = {3: 0, 4: 0, 5: 0}  # the noise, the comparison and held-out tables, the estimate's
     for row in page.rows:
         assert len(row) in widths, row
@@ -237,12 +280,15 @@ def test_a_prior_with_a_negative_mass_is_refused(arm):
         physically_consistent(robot, est, prior)
 
 
-@pytest.mark.parametrize(("options", "message"), [
-    ({"window": 10**9 + 1}, r"window .*1000000001.* longer than the recording \(200 samples\)"),
-    ({"order": 10**6}, r"order must be an integer <= 30"),
-    ({"window": 11, "order": 10**6}, r"order must be an integer <= 30"),
-    ({"window": 201}, r"window .*201.* longer than the recording"),
-])
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        ({"window": 10**9 + 1}, r"window .*1000000001.* longer than the recording \(200 samples\)"),
+        ({"order": 10**6}, r"order must be an integer <= 30"),
+        ({"window": 11, "order": 10**6}, r"order must be an integer <= 30"),
+        ({"window": 201}, r"window .*201.* longer than the recording"),
+    ],
+)
 def test_filter_arguments_are_checked_against_the_recording(arm, options, message):
     """A window longer than the recording, or an order beyond the 30 the filter computes
     accurately, is refused with ValueError (not a MemoryError building the filter)."""
@@ -267,7 +313,9 @@ def test_masked_and_complex_arrays_are_refused(arm, which, kind):
     robot, (t, q, tau), base = arm
     arrays = {"t": t, "q": q, "tau": tau}
     value = arrays[which]
-    arrays[which] = np.ma.masked_array(value, mask=np.zeros(value.shape, bool)) if kind == "masked" else value + 0j
+    arrays[which] = (
+        np.ma.masked_array(value, mask=np.zeros(value.shape, bool)) if kind == "masked" else value + 0j
+    )
     with pytest.raises(ValueError, match=f"{which} must be .*{'masked' if kind == 'masked' else 'complex'}"):
         identify(robot, arrays["t"], arrays["q"], arrays["tau"], base=base)
 
@@ -297,8 +345,10 @@ def test_base_parameters_refuses_a_billion_samples_up_front(arm, no_work):
 def test_a_csv_with_a_byte_order_mark_is_read(arm, tmp_path):
     robot, (t, q, tau), _ = arm
     plain = read_recording(write_csv(tmp_path / "plain.csv", robot, t, q, tau), robot.joint_names)
-    marked = read_recording(write_csv(tmp_path / "bom.csv", robot, t, q, tau, prefix="\ufeff"), robot.joint_names)
-    for a, b in zip(plain, marked):
+    marked = read_recording(
+        write_csv(tmp_path / "bom.csv", robot, t, q, tau, prefix="\ufeff"), robot.joint_names
+    )
+    for a, b in zip(plain, marked, strict=False):
         if a is None:
             assert b is None
         else:
@@ -315,7 +365,9 @@ def test_a_csv_header_with_quoted_names_is_read(tmp_path):
     path = tmp_path / "quoted.csv"
     with path.open("w", newline="", encoding="utf-8") as f:
         writer = csv.writer(f)
-        writer.writerow(["t", *(f"q_{j}" for j in robot.joint_names), *(f"tau_{j}" for j in robot.joint_names)])
+        writer.writerow(
+            ["t", *(f"q_{j}" for j in robot.joint_names), *(f"tau_{j}" for j in robot.joint_names)]
+        )
         writer.writerows(np.column_stack([t, q, tau]).tolist())
     t2, q2, qd2, tau2 = read_recording(path, robot.joint_names)
     np.testing.assert_array_equal(t2, t)
@@ -331,7 +383,7 @@ def test_a_failed_physically_consistent_fit_raises_solver_error(arm):
     _, q, tau, _, filt, n_fit, _ = check_recording(robot, t, q, tau, base=base)
     qf, qdf, qddf = filt(q), filt(q, 1), filt(q, 2)
     h = filt.half
-    est = estimate(robot, qf[:n_fit], qdf[:n_fit], qddf[:n_fit], tau[h:h + n_fit], base)
+    est = estimate(robot, qf[:n_fit], qdf[:n_fit], qddf[:n_fit], tau[h : h + n_fit], base)
     with pytest.raises(cm.SolverError, match="physically consistent") as err:
         physically_consistent(robot, est, prior=robot.inertial_parameters() * 3, max_iter=1)
     assert err.value.status == "Maximum_Iterations_Exceeded" and err.value.solver == "ipopt"
@@ -432,24 +484,36 @@ BAD = [
 ]
 
 
-@pytest.mark.parametrize(("function", "options", "message"), BAD,
-                         ids=[f"{f}-{next(iter(o))}-{i}" for i, (f, o, _) in enumerate(BAD)])
-def test_every_argument_is_checked_before_any_work(arm, fitted, other_base, no_work, function, options, message):
+@pytest.mark.parametrize(
+    ("function", "options", "message"),
+    BAD,
+    ids=[f"{f}-{next(iter(o))}-{i}" for i, (f, o, _) in enumerate(BAD)],
+)
+def test_every_argument_is_checked_before_any_work(
+    arm, fitted, other_base, no_work, function, options, message
+):
     robot, (t, q, tau), base = arm
     options = dict(options)
     if options.get("base") == "other":
         options["base"] = other_base
     calls = {
-        "identify": lambda: identify(robot, options.pop("t", t), options.pop("q", q), options.pop("tau", tau),
-                                     options.pop("qd", None), **{"base": base, **options}),
+        "identify": lambda: identify(
+            robot,
+            options.pop("t", t),
+            options.pop("q", q),
+            options.pop("tau", tau),
+            options.pop("qd", None),
+            **{"base": base, **options},
+        ),
         "estimate": lambda: estimate(robot, q, q, options.pop("qdd", q), tau, **{"base": base, **options}),
         "physical": lambda: physically_consistent(robot, options.pop("est", fitted), **options),
         "base": lambda: base_parameters(robot, **options),
-        "savgol": lambda: savgol_coefficients(**{"window": 11, "order": 4, "deriv": 0, "dt": 0.01, **options}),
+        "savgol": lambda: savgol_coefficients(
+            **{"window": 11, "order": 4, "deriv": 0, "dt": 0.01, **options}
+        ),
         "filter": lambda: savgol_filter(options["x"], 11, 4),
         "default": lambda: SavitzkyGolay.default(**{"dt": 0.01, **options}),
         "excite": lambda: exciting_trajectory(robot, **{"base": base, "harmonics": 3, **options}),
     }
     with pytest.raises(ValueError, match=message):
         calls[function]()
-

@@ -9,8 +9,14 @@ import casadi_manip as cm
 from casadi_manip.paper.printed_kinematics import AGREES_WITH_DH
 
 P = cm.Parameters()
-DH = [(0.0, np.pi / 2, P.d1), (P.a2, 0.0, 0.0), (P.a3, np.pi / 2, 0.0),
-      (0.0, np.pi / 2, 0.0), (0.0, -np.pi / 2, 0.0), (0.0, 0.0, P.d6)]
+DH = [
+    (0.0, np.pi / 2, P.d1),
+    (P.a2, 0.0, 0.0),
+    (P.a3, np.pi / 2, 0.0),
+    (0.0, np.pi / 2, 0.0),
+    (0.0, -np.pi / 2, 0.0),
+    (0.0, 0.0, P.d6),
+]
 
 
 def numpy_chain(q7, upto=6):
@@ -18,10 +24,15 @@ def numpy_chain(q7, upto=6):
     T = np.eye(4)
     T[0, 3], T[2, 3] = P.r * q7[0], P.l
     frames = [T]
-    for (a, al, d), th in zip(DH[:upto], q7[1:upto + 1]):
-        A = np.array([[np.cos(th), -np.sin(th) * np.cos(al), np.sin(th) * np.sin(al), a * np.cos(th)],
-                      [np.sin(th), np.cos(th) * np.cos(al), -np.cos(th) * np.sin(al), a * np.sin(th)],
-                      [0, np.sin(al), np.cos(al), d], [0, 0, 0, 1]])
+    for (a, al, d), th in zip(DH[:upto], q7[1 : upto + 1], strict=False):
+        A = np.array(
+            [
+                [np.cos(th), -np.sin(th) * np.cos(al), np.sin(th) * np.sin(al), a * np.cos(th)],
+                [np.sin(th), np.cos(th) * np.cos(al), -np.cos(th) * np.sin(al), a * np.sin(th)],
+                [0, np.sin(al), np.cos(al), d],
+                [0, 0, 0, 1],
+            ]
+        )
         frames.append(frames[-1] @ A)
     return frames
 
@@ -131,8 +142,9 @@ def test_wrench_jacobian_is_wrist_centre_jacobian(kin, configs):
             Tp, Tm = numpy_chain(q7 + dq, 3)[-1], numpy_chain(q7 - dq, 3)[-1]
             R = numpy_chain(q7, 3)[-1][:3, :3]
             W = (Tp[:3, :3] - Tm[:3, :3]) / (2 * h) @ R.T
-            np.testing.assert_allclose(J[:, i], np.r_[(Tp[:3, 3] - Tm[:3, 3]) / (2 * h),
-                                                      W[2, 1], W[0, 2], W[1, 0]], atol=1e-8)
+            np.testing.assert_allclose(
+                J[:, i], np.r_[(Tp[:3, 3] - Tm[:3, 3]) / (2 * h), W[2, 1], W[0, 2], W[1, 0]], atol=1e-8
+            )
     # Closed form of the rail column and of the yaw axis.
     J = kin.wrench_jacobian([0.3, 0.2, 0.1, -0.4])
     np.testing.assert_allclose(J[:, 0], [P.r, 0, 0, 0, 0, 0], atol=1e-15)
@@ -154,8 +166,9 @@ def test_inverse_velocity_eq11_is_minimum_norm(kin, configs):
 def test_dls_tends_to_eq11_and_is_bounded_at_singularity(kin):
     q = np.array([0.1, 0.2, 0.3, -0.4, 0.5, 0.6, 0.7])
     pdot = np.array([0.1, -0.2, 0.05, 0.3, 0.0, -0.1])
-    np.testing.assert_allclose(kin.inverse_velocity(q, pdot, method="dls", damping=1e-7),
-                               kin.inverse_velocity(q, pdot), atol=1e-8)
+    np.testing.assert_allclose(
+        kin.inverse_velocity(q, pdot, method="dls", damping=1e-7), kin.inverse_velocity(q, pdot), atol=1e-8
+    )
     home = np.zeros(7)  # sigma_min(J) = 0 at the home pose
     assert kin.manipulability(home) < 1e-12
     with pytest.raises(cm.SingularConfigurationError, match="use method='dls'"):

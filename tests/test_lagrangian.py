@@ -26,8 +26,10 @@ def test_mass_matrix_spd_and_skew_symmetry(robot, rng):
     Ddot = ca.reshape(ca.jtimes(ca.vec(e.D), e.q, e.qd), 4, 4)
     N = ca.Function("N", [e.q, e.qd, e.p], [e.D, Ddot - 2 * e.christoffel()]).map(N_RANDOM)
     q, qd = random_states(rng, N_RANDOM)
-    D_all, N_all = (np.array(M).reshape(4, N_RANDOM, 4).transpose(1, 0, 2)
-                    for M in N(q.T, qd.T, robot.inertial_parameters()))
+    D_all, N_all = (
+        np.array(M).reshape(4, N_RANDOM, 4).transpose(1, 0, 2)
+        for M in N(q.T, qd.T, robot.inertial_parameters())
+    )
     assert np.abs(D_all - D_all.transpose(0, 2, 1)).max() < 1e-15
     assert np.linalg.eigvalsh(D_all).min() > 1e-4
     scale = np.abs(N_all).max()
@@ -55,7 +57,9 @@ def test_forward_and_inverse_dynamics_are_inverse(robot, rng):
 def test_wrench_enters_through_jacobian_transpose(robot, rng):
     q, qd = random_states(rng, 1)
     F = np.array([1.0, -2.0, 0.5, 0.3, 0.2, -0.1])
-    dtau = robot.inverse_dynamics(q[0], qd[0], np.zeros(4), F) - robot.inverse_dynamics(q[0], qd[0], np.zeros(4))
+    dtau = robot.inverse_dynamics(q[0], qd[0], np.zeros(4), F) - robot.inverse_dynamics(
+        q[0], qd[0], np.zeros(4)
+    )
     np.testing.assert_allclose(dtau, robot.wrench_jacobian(q[0]).T @ F, atol=1e-13)
 
 
@@ -63,15 +67,19 @@ def test_consistent_against_newton_euler(rng):
     """D, C qd, G and the wrench term against an independent recursive Newton-Euler."""
     robot = cm.MobileManipulator("consistent")
     worst = 0.0
-    for q, qd in zip(*random_states(rng, 100)):
+    for q, qd in zip(*random_states(rng, 100), strict=False):
         qdd = rng.normal(size=4)
         F = rng.normal(size=6)
         G = rnea(q, np.zeros(4), np.zeros(4))
         D = np.column_stack([rnea(q, np.zeros(4), e, gravity=False) for e in np.eye(4)])
         Cqd = rnea(q, qd, np.zeros(4), gravity=False)
-        worst = max(worst, np.abs(robot.mass_matrix(q) - D).max(), np.abs(robot.gravity_vector(q) - G).max(),
-                    np.abs(robot.coriolis_vector(q, qd) - Cqd).max(),
-                    np.abs(robot.inverse_dynamics(q, qd, qdd, F) - rnea(q, qd, qdd, F)).max())
+        worst = max(
+            worst,
+            np.abs(robot.mass_matrix(q) - D).max(),
+            np.abs(robot.gravity_vector(q) - G).max(),
+            np.abs(robot.coriolis_vector(q, qd) - Cqd).max(),
+            np.abs(robot.inverse_dynamics(q, qd, qdd, F) - rnea(q, qd, qdd, F)).max(),
+        )
     assert worst < 1e-9
 
 
@@ -79,8 +87,11 @@ def test_consistent_against_newton_euler(rng):
 def test_printed_variants_against_numeric_lagrangian(model, a3, rng):
     """D, C qd, G of the printed energies against a numpy Lagrangian derivation."""
     robot = cm.MobileManipulator(model)
-    energies = lambda q, qd: paper_energies(q, qd, link3_a3=a3)
-    for q, qd in zip(*random_states(rng, 30)):
+
+    def energies(q, qd):
+        return paper_energies(q, qd, link3_a3=a3)
+
+    for q, qd in zip(*random_states(rng, 30), strict=False):
         D, Cqd, G = lagrange_terms(energies, q, qd)
         np.testing.assert_allclose(robot.mass_matrix(q), D, atol=1e-12)
         np.testing.assert_allclose(robot.gravity_vector(q), G, atol=1e-9)
@@ -94,7 +105,7 @@ def test_mid_point_reading_of_print_equals_consistent_chain(rng):
     rigid-body chain: two independent constructions of the same Lagrangian."""
     chain = cm.MobileManipulator("consistent")
     reading = cm.MobileManipulator(cm.PaperReading(link2_z=0.5, link3_a3=0.5, inertia_frame="link"))
-    for q, qd in zip(*random_states(rng, 50)):
+    for q, qd in zip(*random_states(rng, 50), strict=False):
         np.testing.assert_allclose(reading.mass_matrix(q), chain.mass_matrix(q), atol=1e-14)
         np.testing.assert_allclose(reading.coriolis_vector(q, qd), chain.coriolis_vector(q, qd), atol=1e-13)
         np.testing.assert_allclose(reading.gravity_vector(q), chain.gravity_vector(q), atol=1e-13)
@@ -106,17 +117,30 @@ def test_hand_derived_closed_forms(robots):
     for q in ([0.0, 0.0, 0.0, 0.0], [1.0, 0.3, -0.5, 0.7], [-2.0, 1.2, 0.4, -1.1]):
         t2, t23 = q[2], q[2] + q[3]
         c2, c23 = np.cos(t2), np.cos(t23)
-        G = np.array([0, 0, p.g * (p.m2 * p.a2 / 2 * c2 + p.m3 * (p.a2 * c2 + p.a3 / 2 * c23)),
-                      p.g * p.m3 * p.a3 / 2 * c23])
+        G = np.array(
+            [
+                0,
+                0,
+                p.g * (p.m2 * p.a2 / 2 * c2 + p.m3 * (p.a2 * c2 + p.a3 / 2 * c23)),
+                p.g * p.m3 * p.a3 / 2 * c23,
+            ]
+        )
         for robot in robots.values():
             D = robot.mass_matrix(q)
             assert D[0, 0] == pytest.approx(m_rail * p.r**2 + 4 * p.I_wy, abs=1e-15)
             np.testing.assert_allclose(robot.gravity_vector(q), G, atol=1e-14)  # Eqs. 15-17 in every variant
         # d22 (yaw inertia) of the printed reading: fixed tensors, link-2 radius a2/2, link-3 radius at the tip.
-        d22_paper = p.I_1z + p.I_2z + p.I_3z + p.m2 * (p.a2 / 2 * c2) ** 2 + p.m3 * (p.a2 * c2 + p.a3 * c23) ** 2
+        d22_paper = (
+            p.I_1z + p.I_2z + p.I_3z + p.m2 * (p.a2 / 2 * c2) ** 2 + p.m3 * (p.a2 * c2 + p.a3 * c23) ** 2
+        )
         assert robots["paper"].mass_matrix(q)[1, 1] == pytest.approx(d22_paper, abs=1e-15)
-        d22_chain = p.I_1z + p.I_2z * c2**2 + p.I_3z * c23**2 + p.m2 * (p.a2 / 2 * c2) ** 2 \
+        d22_chain = (
+            p.I_1z
+            + p.I_2z * c2**2
+            + p.I_3z * c23**2
+            + p.m2 * (p.a2 / 2 * c2) ** 2
             + p.m3 * (p.a2 * c2 + p.a3 / 2 * c23) ** 2
+        )
         assert robots["consistent"].mass_matrix(q)[1, 1] == pytest.approx(d22_chain, abs=1e-15)
         # d44 = I_3y + m3 |d(point)/d th3|^2
         assert robots["paper"].mass_matrix(q)[3, 3] == pytest.approx(p.I_3y + p.m3 * p.a3**2, abs=1e-15)
@@ -138,9 +162,12 @@ def test_structure_of_eq35(robot, rng):
     """
     q, qd = random_states(rng, 50)
     D = np.array([robot.mass_matrix(x) for x in q])
-    C = np.array([robot.coriolis_matrix(x, v) for x, v in zip(q, qd)])
+    C = np.array([robot.coriolis_matrix(x, v) for x, v in zip(q, qd, strict=False)])
     G = np.array([robot.gravity_vector(x) for x in q])
-    mask = lambda M: (np.abs(M).max(axis=0) > 1e-12).astype(int)
+
+    def mask(M):
+        return (np.abs(M).max(axis=0) > 1e-12).astype(int)
+
     np.testing.assert_array_equal(mask(D), PRINTED_D)
     expected_C = PRINTED_C.copy()
     expected_C[3, 3] = 0
@@ -158,8 +185,14 @@ def test_unforced_model_conserves_energy(robot):
     """5 s from a moving state, no torque and no wrench: relative drift < 1e-8."""
     x = ca.SX.sym("x", 8)
     ode = robot.functions["state_derivative"](x, ca.DM.zeros(4), ca.DM.zeros(6), robot.inertial_parameters())
-    sim = ca.integrator("sim", "cvodes", {"x": x, "ode": ode}, 0.0, np.linspace(0, 5, 51)[1:],
-                        {"abstol": 1e-14, "reltol": 1e-13, "max_num_steps": 200000})
+    sim = ca.integrator(
+        "sim",
+        "cvodes",
+        {"x": x, "ode": ode},
+        0.0,
+        np.linspace(0, 5, 51)[1:],
+        {"abstol": 1e-14, "reltol": 1e-13, "max_num_steps": 200000},
+    )
     q0, qd0 = np.array([0.0, 0.2, 0.4, -0.3]), np.array([0.5, 1.0, -1.5, 2.0])
     X = np.array(sim(x0=cm.interleave(q0, qd0))["xf"])
     E = np.array([sum(robot.energy(col[0::2], col[1::2])) for col in X.T])
@@ -184,22 +217,35 @@ def test_spd_solve_against_numpy(rng):
 def test_full_arm_with_wrist_masses_is_one_description_away(rng):
     """The 7-joint chain with massive wrist links: same code, a 7x7 model."""
     base = cm.paper_robot()
-    wrist = tuple(cm.DHLink(link.a, link.alpha, link.d, mass=0.1, com=(0.0, 0.0, -0.01),
-                            inertia=((1e-4, 0, 0), (0, 1e-4, 0), (0, 0, 1e-4))) for link in base.arm[3:])
+    wrist = tuple(
+        cm.DHLink(
+            link.a,
+            link.alpha,
+            link.d,
+            mass=0.1,
+            com=(0.0, 0.0, -0.01),
+            inertia=((1e-4, 0, 0), (0, 1e-4, 0), (0, 0, 1e-4)),
+        )
+        for link in base.arm[3:]
+    )
     desc = cm.RobotDescription("full_arm", base.base, base.arm[:3] + wrist, n_dynamic_links=6)
     robot = cm.MobileManipulator("consistent", description=desc)
     q, qd = random_states(rng, 20, n_dof=7)
-    for x, v in zip(q, qd):
+    for x, v in zip(q, qd, strict=False):
         D = robot.mass_matrix(x)
         assert D.shape == (7, 7) and np.linalg.eigvalsh(D).min() > 0
-        np.testing.assert_allclose(robot.inverse_dynamics(x, v, robot.forward_dynamics(x, v, np.ones(7))),
-                                   np.ones(7), atol=1e-9)
+        np.testing.assert_allclose(
+            robot.inverse_dynamics(x, v, robot.forward_dynamics(x, v, np.ones(7))), np.ones(7), atol=1e-9
+        )
     assert robot.wrench_jacobian(np.zeros(7)).shape == (6, 7)
     # Massless wrist links leave the 4-joint dynamics of the paper's robot unchanged.
     paper = cm.MobileManipulator("consistent")
     light = cm.RobotDescription("light", base.base, base.arm, n_dynamic_links=3)
-    np.testing.assert_allclose(cm.MobileManipulator("consistent", description=light).mass_matrix(q[0, :4]),
-                               paper.mass_matrix(q[0, :4]), atol=1e-15)
+    np.testing.assert_allclose(
+        cm.MobileManipulator("consistent", description=light).mass_matrix(q[0, :4]),
+        paper.mass_matrix(q[0, :4]),
+        atol=1e-15,
+    )
 
 
 def test_recursive_algorithms_equal_lagrangian_of_the_dh_chain(rng):
@@ -218,6 +264,6 @@ def test_recursive_algorithms_equal_lagrangian_of_the_dh_chain(rng):
     p0 = robot.inertial_parameters()
     f_rec = ca.Function("recursive", [e.q, e.qd, e.p], [e.D, e.Cqd, e.G, e.J, e.christoffel()])
     f_lag = ca.Function("lagrangian", [lag.q, lag.qd], [lag.D, lag.Cqd, lag.G, lag.J, lag.christoffel()])
-    for q, qd in zip(*random_states(rng, 100)):
-        for a, b in zip(f_rec(q, qd, p0), f_lag(q, qd)):
+    for q, qd in zip(*random_states(rng, 100), strict=False):
+        for a, b in zip(f_rec(q, qd, p0), f_lag(q, qd), strict=False):
             np.testing.assert_allclose(np.array(a), np.array(b), atol=1e-12)

@@ -7,7 +7,18 @@ from pathlib import Path
 PACKAGE = Path(__file__).resolve().parents[1] / "casadi_manip"
 
 #: Layers in order: a module may import its own layer and the ones before it.
-LAYERS = ["model", "analysis", "control", "simulate", "codegen", "optimal", "paper", "report", "studies", "cli"]
+LAYERS = [
+    "model",
+    "analysis",
+    "control",
+    "simulate",
+    "codegen",
+    "optimal",
+    "paper",
+    "report",
+    "studies",
+    "cli",
+]
 #: The generic core: it knows nothing of the paper (issue 18).
 GENERIC = ["model", "analysis", "control", "simulate", "codegen", "optimal"]
 #: Shared private helpers, below every layer.
@@ -63,16 +74,25 @@ def test_layers_import_only_downwards():
 
 
 def test_codegen_does_not_know_the_studies():
-    hits = [f"{p.name}:{line}" for p in (PACKAGE / "codegen").rglob("*.py") for line, t in _imports(p)
-            if _layer(t) == "studies"]
+    hits = [
+        f"{p.name}:{line}"
+        for p in (PACKAGE / "codegen").rglob("*.py")
+        for line, t in _imports(p)
+        if _layer(t) == "studies"
+    ]
     assert not hits
 
 
 def test_the_generic_core_does_not_know_the_paper():
     """gh-18: no module of the generic layers imports ``casadi_manip.paper``, not even for type
     hints (which use the ``model.dynamics`` protocol) nor inside a function."""
-    hits = [f"{p.relative_to(PACKAGE.parent)}:{line} imports {t}" for layer in GENERIC
-            for p in sorted((PACKAGE / layer).rglob("*.py")) for line, t in _imports(p) if _layer(t) == "paper"]
+    hits = [
+        f"{p.relative_to(PACKAGE.parent)}:{line} imports {t}"
+        for layer in GENERIC
+        for p in sorted((PACKAGE / layer).rglob("*.py"))
+        for line, t in _imports(p)
+        if _layer(t) == "paper"
+    ]
     assert not hits, "\n".join(hits)
 
 
@@ -103,7 +123,9 @@ def _top_level_imports(path: Path, modules: set[str]):
 def test_no_import_cycles():
     """No module imports, at import time, a module that imports it back (through any chain)."""
     paths = {_module_name(p): p for p in PACKAGE.rglob("*.py")}
-    graph = {m: {t for t in _top_level_imports(p, set(paths)) if t in paths and t != m} for m, p in paths.items()}
+    graph = {
+        m: {t for t in _top_level_imports(p, set(paths)) if t in paths and t != m} for m, p in paths.items()
+    }
     # A package's __init__ re-exports its submodules; a submodule must not import its own package back.
     state: dict[str, int] = {}
     stack: list[str] = []
@@ -114,7 +136,7 @@ def test_no_import_cycles():
         stack.append(m)
         for t in sorted(graph[m]):
             if state.get(t) == 1:
-                cycles.append(" -> ".join([*stack[stack.index(t):], t]))
+                cycles.append(" -> ".join([*stack[stack.index(t) :], t]))
             elif t not in state:
                 visit(t)
         stack.pop()

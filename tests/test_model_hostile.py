@@ -20,25 +20,36 @@ from casadi_manip.codegen import compiler
 from casadi_manip.model import urdf
 
 DATA = Path(__file__).resolve().parent / "data" / "robots"
-_LINK = ('<link name="{name}"><inertial><origin xyz="0.5 0 0"/><mass value="{mass}"/>'
-         '<inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>')
+_LINK = (
+    '<link name="{name}"><inertial><origin xyz="0.5 0 0"/><mass value="{mass}"/>'
+    '<inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>'
+)
 
 
 def two_link_urdf(limit: str = "3") -> str:
     """A two-joint arm whose joints have position limits ``-limit, limit``."""
-    joint = ('<joint name="{name}" type="revolute"><parent link="{parent}"/><child link="{child}"/>'
-             '<origin xyz="{x} 0 0"/><axis xyz="{axis}"/>'
-             f'<limit lower="-{limit}" upper="{limit}" effort="10" velocity="2"/></joint>')
-    return "\n".join(['<robot name="two">', '<link name="base"/>',
-                      joint.format(name="j1", parent="base", child="l1", x=0, axis="0 0 1"),
-                      _LINK.format(name="l1", mass=1),
-                      joint.format(name="j2", parent="l1", child="l2", x=1, axis="0 1 0"),
-                      _LINK.format(name="l2", mass=1), "</robot>"])
+    joint = (
+        '<joint name="{name}" type="revolute"><parent link="{parent}"/><child link="{child}"/>'
+        '<origin xyz="{x} 0 0"/><axis xyz="{axis}"/>'
+        f'<limit lower="-{limit}" upper="{limit}" effort="10" velocity="2"/></joint>'
+    )
+    return "\n".join(
+        [
+            '<robot name="two">',
+            '<link name="base"/>',
+            joint.format(name="j1", parent="base", child="l1", x=0, axis="0 0 1"),
+            _LINK.format(name="l1", mass=1),
+            joint.format(name="j2", parent="l1", child="l2", x=1, axis="0 1 0"),
+            _LINK.format(name="l2", mass=1),
+            "</robot>",
+        ]
+    )
 
 
 def two_joint_robot(**kwargs) -> cm.Robot:
-    return cm.Robot.from_dh([{"a": 1.0, "alpha": 0.0, "d": 0.0}, {"a": 1.0, "alpha": 0.5, "d": 0.0}], masses=[1.0, 1.0],
-                            **kwargs)
+    return cm.Robot.from_dh(
+        [{"a": 1.0, "alpha": 0.0, "d": 0.0}, {"a": 1.0, "alpha": 0.5, "d": 0.0}], masses=[1.0, 1.0], **kwargs
+    )
 
 
 def random_calls(robot, seed: int = 7, n: int = 5):
@@ -50,14 +61,17 @@ def random_calls(robot, seed: int = 7, n: int = 5):
     for _ in range(n):
         q, qd, u = rng.uniform(-1, 1, (3, n_dof))
         wrench = rng.uniform(-1, 1, 6)
-        out += [robot.forward_dynamics(q, qd, u, wrench), robot.inverse_dynamics(q, qd, u, wrench),
-                robot.mass_matrix(q)]
+        out += [
+            robot.forward_dynamics(q, qd, u, wrench),
+            robot.inverse_dynamics(q, qd, u, wrench),
+            robot.mass_matrix(q),
+        ]
     return out
 
 
 def assert_bitwise_equal(a, b):
     assert len(a) == len(b)
-    for x, y in zip(a, b):
+    for x, y in zip(a, b, strict=False):
         assert x.shape == y.shape and x.tobytes() == y.tobytes()
 
 
@@ -133,14 +147,18 @@ def test_long_chains_are_refused_before_they_are_built(monkeypatch):
 
     n = MAX_JOINTS + 1
     rows = [{"a": 0.1, "alpha": 0.3, "d": 0.05}] * n
-    with pytest.raises(ValueError, match=rf"{n} joints.*max_joints={MAX_JOINTS}.*B of memory.*max_joints={n}"):
+    with pytest.raises(
+        ValueError, match=rf"{n} joints.*max_joints={MAX_JOINTS}.*B of memory.*max_joints={n}"
+    ):
         cm.Robot.from_dh(rows, masses=[1.0] * n)
     with pytest.raises(ValueError, match="100000 joints"):  # refused before its tree is made
         cm.Robot.from_dh(rows[:1] * 10**5, masses=[1.0] * 10**5)
     with pytest.raises(ValueError, match="3 joints"):
         cm.Robot.from_dh(rows[:3], masses=[1.0] * 3, max_joints=2)
     assert cm.Robot.from_dh(rows[:3], masses=[1.0] * 3, max_joints=3).n_dof == 3
-    monkeypatch.setattr(_budget, "available_memory", lambda: 10**8)  # the override does not skip the memory check
+    monkeypatch.setattr(
+        _budget, "available_memory", lambda: 10**8
+    )  # the override does not skip the memory check
     with pytest.raises(ValueError, match="a robot of 40 joints would need about .* of memory"):
         cm.Robot.from_dh(rows[:40], masses=[1.0] * 40, max_joints=40)
 
@@ -237,8 +255,13 @@ def test_a_read_only_cache_is_named_with_the_way_out(tmp_path, monkeypatch):
     monkeypatch.setenv("CASADI_MANIP_CACHE", str(cache))
     if os.geteuid() == 0:  # root writes anywhere: make the access check see what any other user would
         real_access = os.access
-        monkeypatch.setattr(os, "access", lambda path, mode, **kw: real_access(path, mode, **kw) and not (
-            mode & os.W_OK and Path(path) == cache))
+        monkeypatch.setattr(
+            os,
+            "access",
+            lambda path, mode, **kw: (
+                real_access(path, mode, **kw) and not (mode & os.W_OK and Path(path) == cache)
+            ),
+        )
     try:
         with pytest.raises(ValueError, match=r"cache folder .*cache is not writable.*CASADI_MANIP_CACHE"):
             two_joint_robot().compiled()

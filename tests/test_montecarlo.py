@@ -41,14 +41,20 @@ def _box(name, mass, com, a, b, c):
 def dh_arm() -> cm.Robot:
     """Yaw, shoulder and elbow (standard DH) with box links; the tool frame at the elbow
     link's tip, turned so that its z axis (the barrel) runs along the link."""
-    rows = [DHRow(a=0.0, alpha=math.pi / 2, d=0.3, lower=-math.pi, upper=math.pi),
-            DHRow(a=0.4, alpha=0.0, d=0.0, lower=0.0, upper=1.2),
-            DHRow(a=0.3, alpha=0.0, d=0.0, lower=-1.6, upper=0.0)]
-    bodies = [_box("link1", 2.0, [0.0, -0.15, 0.0], 0.1, 0.3, 0.1),
-              _box("link2", 1.5, [-0.2, 0.0, 0.0], 0.4, 0.06, 0.06),
-              _box("link3", 1.0, [-0.15, 0.0, 0.0], 0.3, 0.05, 0.05)]
+    rows = [
+        DHRow(a=0.0, alpha=math.pi / 2, d=0.3, lower=-math.pi, upper=math.pi),
+        DHRow(a=0.4, alpha=0.0, d=0.0, lower=0.0, upper=1.2),
+        DHRow(a=0.3, alpha=0.0, d=0.0, lower=-1.6, upper=0.0),
+    ]
+    bodies = [
+        _box("link1", 2.0, [0.0, -0.15, 0.0], 0.1, 0.3, 0.1),
+        _box("link2", 1.5, [-0.2, 0.0, 0.0], 0.4, 0.06, 0.06),
+        _box("link3", 1.0, [-0.15, 0.0, 0.0], 0.3, 0.05, 0.05),
+    ]
     parts = dh_tree(rows, bodies=bodies, name="arm3", tool="muzzle")
-    z_along_x = np.array([[0.0, 0.0, 1.0, 0.0], [0.0, 1.0, 0.0, 0.0], [-1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
+    z_along_x = np.array(
+        [[0.0, 0.0, 1.0, 0.0], [0.0, 1.0, 0.0, 0.0], [-1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]]
+    )
     parts["tool"] = Tool("muzzle", parts["tool"].joint, parts["tool"].placement @ z_along_x)
     return cm.Robot(**parts)
 
@@ -70,7 +76,9 @@ def study(robot):
 
 @pytest.fixture(scope="module")
 def arm_study(arm):
-    return MonteCarlo(robot=arm, distribution=TWO_SHOTS, controllers=("impedance", "adaptive", "momentum_observer"))
+    return MonteCarlo(
+        robot=arm, distribution=TWO_SHOTS, controllers=("impedance", "adaptive", "momentum_observer")
+    )
 
 
 @pytest.fixture(scope="module")
@@ -84,7 +92,9 @@ def test_recoil_pushes_along_the_barrel(robot):
     W = recoil_wrench(robot, AIM_Q)
     assert abs(np.linalg.norm(b) - 1) < 1e-14
     np.testing.assert_allclose(W[:3], b, atol=1e-15)
-    np.testing.assert_allclose(W[3:], 0.0, atol=1e-15)  # the tool lies on the barrel axis through the wrist centre
+    np.testing.assert_allclose(
+        W[3:], 0.0, atol=1e-15
+    )  # the tool lies on the barrel axis through the wrist centre
     assert b[2] > 0.1  # the aim points up
 
 
@@ -99,12 +109,27 @@ def test_recoil_on_a_robot_is_a_force_along_the_tool_z_at_the_tool_origin(arm):
     W = recoil_wrench(arm, q)
     np.testing.assert_allclose(W, np.concatenate([b, np.zeros(3)]), atol=1e-15)
     h = 1e-6
-    dp = np.column_stack([(arm.tool_position(q + h * e) - arm.tool_position(q - h * e)) / (2 * h) for e in np.eye(3)])
+    dp = np.column_stack(
+        [(arm.tool_position(q + h * e) - arm.tool_position(q - h * e)) / (2 * h) for e in np.eye(3)]
+    )
     np.testing.assert_allclose(arm.wrench_jacobian(q).T @ W, dp.T @ b, atol=1e-8)
     # The barrel of this arm runs along the elbow link: from the elbow towards the tool.
     elbow = T[:3, 3] - 0.3 * b
-    assert abs(np.linalg.norm(elbow - np.array([0.4 * math.cos(0.7) * math.cos(0.4), 0.4 * math.cos(0.7)
-                                                  * math.sin(0.4), 0.3 + 0.4 * math.sin(0.7)]))) < 1e-12
+    assert (
+        abs(
+            np.linalg.norm(
+                elbow
+                - np.array(
+                    [
+                        0.4 * math.cos(0.7) * math.cos(0.4),
+                        0.4 * math.cos(0.7) * math.sin(0.4),
+                        0.3 + 0.4 * math.sin(0.7),
+                    ]
+                )
+            )
+        )
+        < 1e-12
+    )
 
 
 def test_recoil_profile_carries_the_impulse(robot):
@@ -141,8 +166,9 @@ def test_aim_errors_closed_form(which, robot, arm):
     q[:, yaw] += d
     ee, point = aim_errors(rob, q, q_aim)
     np.testing.assert_allclose(ee, 1000 * 2 * rho * np.sin(d / 2), atol=1e-9)
-    np.testing.assert_allclose(point, 1000 * np.arccos(np.clip(b[2] ** 2 + (1 - b[2] ** 2) * np.cos(d), -1, 1)),
-                               atol=1e-5)
+    np.testing.assert_allclose(
+        point, 1000 * np.arccos(np.clip(b[2] ** 2 + (1 - b[2] ** 2) * np.cos(d), -1, 1)), atol=1e-5
+    )
 
 
 def test_shot_metrics_on_a_synthetic_signal():
@@ -169,12 +195,12 @@ def test_drawn_plants_are_physical_and_scaled_as_documented(arm_study, arm):
     assert abs(np.corrcoef(a.ravel(), b.ravel())[0, 1]) < 0.05
     for r in range(0, 2000, 97):
         for i, nominal in enumerate(arm.bodies):
-            body = body_from_parameters(nominal.name, P[3 * S + 10 * i:3 * S + 10 * i + 10, r])
+            body = body_from_parameters(nominal.name, P[3 * S + 10 * i : 3 * S + 10 * i + 10, r])
             assert body.is_physical()
             assert body.mass == pytest.approx(a[r, i] * nominal.mass, rel=1e-14)
             np.testing.assert_allclose(body.com, nominal.com, atol=1e-14)
             np.testing.assert_allclose(body.inertia, a[r, i] * b[r, i] * nominal.inertia, atol=1e-14)
-        arm.with_parameters(P[3 * S:, r])  # refuses a non-physical body
+        arm.with_parameters(P[3 * S :, r])  # refuses a non-physical body
 
 
 def test_the_wheel_spin_inertia_is_not_drawn(study, robot):
@@ -184,7 +210,7 @@ def test_the_wheel_spin_inertia_is_not_drawn(study, robot):
     S, pr = study.distribution.n_shots, robot.params
     masses = np.array([b.mass for b in robot.robot.bodies])
     for r in range(5):
-        D = robot.mass_matrix(AIM_Q, P[3 * S:, r])
+        D = robot.mass_matrix(AIM_Q, P[3 * S :, r])
         assert D[0, 0] == pytest.approx(pr.r**2 * a[r] @ masses + 4 * pr.I_wy, rel=1e-12)
 
 
@@ -202,20 +228,20 @@ def test_draws_come_chunk_by_chunk(arm_study):
     c = arm_study.chunk
     P, a, b = arm_study.draw_scales(2 * c + 7, seed=8)
     P_long, a_long, _ = arm_study.draw_scales(4 * c, seed=8)
-    np.testing.assert_array_equal(P, P_long[:, :2 * c + 7])
-    np.testing.assert_array_equal(a, a_long[:2 * c + 7])
+    np.testing.assert_array_equal(P, P_long[:, : 2 * c + 7])
+    np.testing.assert_array_equal(a, a_long[: 2 * c + 7])
     for i in range(3):
         Pi, ai, bi = arm_study.draw_chunk(i, seed=8, runs=min(c, 2 * c + 7 - i * c))
-        np.testing.assert_array_equal(Pi, P[:, i * c:i * c + Pi.shape[1]])
-        np.testing.assert_array_equal(ai, a[i * c:i * c + Pi.shape[1]])
-        np.testing.assert_array_equal(bi, b[i * c:i * c + Pi.shape[1]])
+        np.testing.assert_array_equal(Pi, P[:, i * c : i * c + Pi.shape[1]])
+        np.testing.assert_array_equal(ai, a[i * c : i * c + Pi.shape[1]])
+        np.testing.assert_array_equal(bi, b[i * c : i * c + Pi.shape[1]])
     # Run 0 of chunk 1 draws from the generator of the spawned child 1: the first shot's
     # time, then per shot a duration, an impulse and an interval; then the factors a, b.
     S = arm_study.distribution.n_shots
     child = np.random.SeedSequence(8).spawn(2)[1]
     u = np.random.default_rng(child).uniform(1 - arm_study.uncertainty, 1 + arm_study.uncertainty, 3 * S + 2)
     assert a[c, 0] == u[3 * S + 1]
-    assert not np.array_equal(P[:, :7], P[:, c:c + 7])
+    assert not np.array_equal(P[:, :7], P[:, c : c + 7])
     with pytest.raises(ValueError, match="at most"):
         arm_study.draw_chunk(0, seed=8, runs=c + 1)
 
@@ -226,8 +252,14 @@ def test_streaming_stats_mean_is_exact_and_percentiles_within_their_bound():
     of np.percentile and the bound within the stated one, and the state is the same bit
     for bit whatever the chunks and their order."""
     rng = np.random.default_rng(3)
-    x = np.concatenate([np.exp(rng.uniform(-16, 13, 20000)), np.zeros(500), rng.uniform(0.0, 1e-6, 300),
-                        [2e6, 5e-324, 1e-300]])
+    x = np.concatenate(
+        [
+            np.exp(rng.uniform(-16, 13, 20000)),
+            np.zeros(500),
+            rng.uniform(0.0, 1e-6, 300),
+            [2e6, 5e-324, 1e-300],
+        ]
+    )
     rng.shuffle(x)
     chunks = np.array_split(x, 37)
     a, b = StreamingStats(), StreamingStats()
@@ -245,7 +277,9 @@ def test_streaming_stats_mean_is_exact_and_percentiles_within_their_bound():
         assert (est, bound) == b.percentile(q)
         p = np.percentile(x, q)
         assert abs(est - p) <= bound, q
-        assert bound <= (montecarlo.PERCENTILE_RELATIVE_ERROR * p + montecarlo.PERCENTILE_ABSOLUTE_ERROR) * (1 + 1e-11)
+        assert bound <= (montecarlo.PERCENTILE_RELATIVE_ERROR * p + montecarlo.PERCENTILE_ABSOLUTE_ERROR) * (
+            1 + 1e-11
+        )
     assert a.percentile(100) == (2e6, 4 * np.finfo(float).eps * 2e6)  # the top bin is cut at the maximum
     # Equal values: exact percentiles.
     s = StreamingStats()
@@ -266,7 +300,9 @@ def test_memory_is_checked_up_front(study, monkeypatch):
 
     monkeypatch.setattr(_budget, "available_memory", lambda: 2 * 10**9)
     study.check_memory(10**9)
-    with pytest.raises(ValueError, match=r"runs=10000000 \(--runs\) in chunks of 200 would need about .* GB .* keep_runs"):
+    with pytest.raises(
+        ValueError, match=r"runs=10000000 \(--runs\) in chunks of 200 would need about .* GB .* keep_runs"
+    ):
         study.run(10**7, seed=1, keep_runs=True)
     with pytest.raises(ValueError, match="--runs"):
         MonteCarlo(robot=study.robot, distribution=TWO_SHOTS).run(10**7, keep_runs=True)
@@ -280,13 +316,20 @@ def _closed_loop_errors(mc, name, P, plant):
     shots = [Shot(P[k], P[S + k] * P[2 * S + k], P[2 * S + k]) for k in range(S)]
     ctrl, guess = mc._controller(name)
     q_aim = mc.q_aim
-    loop = ClosedLoop(plant, ctrl, reference("aim", lambda t: ca.DM(q_aim) + 0 * t),
-                      recoil_profile(mc.robot, q_aim, shots), guess)
+    loop = ClosedLoop(
+        plant,
+        ctrl,
+        reference("aim", lambda t: ca.DM(q_aim) + 0 * t),
+        recoil_profile(mc.robot, q_aim, shots),
+        guess,
+    )
     return loop, shots
 
 
-@pytest.mark.parametrize("which,names", [("paper", ("adaptive", "momentum_observer")),
-                                         ("arm", ("impedance", "adaptive", "momentum_observer"))])
+@pytest.mark.parametrize(
+    "which,names",
+    [("paper", ("adaptive", "momentum_observer")), ("arm", ("impedance", "adaptive", "momentum_observer"))],
+)
 def test_compiled_rollout_equals_the_python_closed_loop(which, names, studies):
     """A drawn plant and the nominal one: the compiled rollout against ClosedLoop.run with
     the same p_plant, and against ClosedLoop on the plant rebuilt from the drawn bodies."""
@@ -294,15 +337,15 @@ def test_compiled_rollout_equals_the_python_closed_loop(which, names, studies):
     rigid = mc.robot if isinstance(mc.robot, cm.Robot) else mc.robot.robot
     S = mc.distribution.n_shots
     P, _ = mc.draw(3, seed=11)
-    nominal = np.concatenate([P[:3 * S, 1], mc.robot.inertial_parameters()])
+    nominal = np.concatenate([P[: 3 * S, 1], mc.robot.inertial_parameters()])
     for name in names:
         for p in (P[:, 0], nominal):
             E = np.array(mc.compiled()[name](mc.initial_state(name), p))
             loop, _ = _closed_loop_errors(mc, name, p, mc.robot)
-            res = loop.run(mc.q_aim, np.zeros(mc.robot.n_dof), method="rk4", dt=mc.dt, p_plant=p[3 * S:])
+            res = loop.run(mc.q_aim, np.zeros(mc.robot.n_dof), method="rk4", dt=mc.dt, p_plant=p[3 * S :])
             ee, point = aim_errors(mc.robot, res.q[1:], mc.q_aim)
             assert np.abs(ee - E[0]).max() < 1e-9 and np.abs(point - E[1]).max() < 1e-9
-            rebuilt, _ = _closed_loop_errors(mc, name, p, rigid.with_parameters(p[3 * S:]))
+            rebuilt, _ = _closed_loop_errors(mc, name, p, rigid.with_parameters(p[3 * S :]))
             res = rebuilt.run(mc.q_aim, np.zeros(mc.robot.n_dof), method="rk4", dt=mc.dt)
             ee, point = aim_errors(mc.robot, res.q[1:], mc.q_aim)
             assert np.abs(ee - E[0]).max() < 1e-9 and np.abs(point - E[1]).max() < 1e-9
@@ -318,17 +361,17 @@ def test_the_drawn_plant_reaches_the_rollout(which, name, studies):
     mc = studies[which]
     S = mc.distribution.n_shots
     P, _ = mc.draw(4, seed=3)
-    P[:3 * S] = P[:3 * S, :1]  # one burst for all
+    P[: 3 * S] = P[: 3 * S, :1]  # one burst for all
     first = round(P[0, 0] / mc.dt)  # E[:, k] is the state at (k + 1) dt: steps before the shot
     nominal = P.copy()
-    nominal[3 * S:] = mc.robot.inertial_parameters()[:, None]
+    nominal[3 * S :] = mc.robot.inertial_parameters()[:, None]
     X0 = np.repeat(mc.initial_state(name)[:, None], 4, axis=1)
     rollout = mc.compiled()[name].map(4)
     E_nom = np.array(rollout(X0, nominal)).reshape(2, 4, -1)
     E = np.array(rollout(X0, P)).reshape(2, 4, -1)
     assert np.all(E_nom == E_nom[:, :1])
-    assert np.abs(E_nom[:, :, :first - 1]).max() < 1e-9
-    assert np.all(np.abs(P[3 * S:] - nominal[3 * S:]).max(axis=0) > 0)
+    assert np.abs(E_nom[:, :, : first - 1]).max() < 1e-9
+    assert np.all(np.abs(P[3 * S :] - nominal[3 * S :]).max(axis=0) > 0)
     for r in range(1, 4):
         assert np.abs(E[0, r] - E[0, 0]).max() > 1e-3
     assert np.all(E[0, :, first - 2] > 1e-4)  # sagged by more than 0.1 um before the shot
@@ -341,8 +384,13 @@ def test_same_seed_same_numbers(study):
     a.pop("simulation_seconds"), b.pop("simulation_seconds"), c.pop("simulation_seconds")
     assert a == b and a != c
     for stats in a["controllers"].values():
-        assert set(stats) >= {"ee_error_mm_mean", "ee_error_mm_p95", "pointing_error_mrad_mean",
-                              "pointing_error_mrad_p95", "settling_time_s_p95"}
+        assert set(stats) >= {
+            "ee_error_mm_mean",
+            "ee_error_mm_p95",
+            "pointing_error_mrad_mean",
+            "pointing_error_mrad_p95",
+            "settling_time_s_p95",
+        }
 
 
 def test_montecarlo_on_a_dh_arm(arm_study, arm):
@@ -399,17 +447,23 @@ def test_run_study_checks_everything_before_compiling(tmp_path, robot, monkeypat
     monkeypatch.setattr(MonteCarlo, "compiled", no_compiling)
     blocker = tmp_path / "file"
     blocker.write_text("")
-    cases = [((blocker / "sub", 5, 0), {"robot": robot}, "cannot write"),
-             ((tmp_path / "a", 0, 0), {"robot": robot}, "runs"),
-             ((tmp_path / "b", 5, -2), {"robot": robot}, "seed"),
-             ((tmp_path / "c", 5, 0), {"robot": robot, "uncertainty": 2.0}, "uncertainty"),
-             ((tmp_path / "d", 5, 0), {"robot": cm.MobileManipulator("paper")}, "consistent"),
-             ((tmp_path / "e", 5, 0), {"robot": robot, "threads": 4}, "unknown Monte Carlo option"),
-             ((tmp_path / "f", 5, 0), {"robot": robot, "workers": 2}, "--scheduler local"),
-             ((tmp_path / "g", 5, 0), {"robot": robot, "scheduler": "tcp://h:8786", "workers": 2}, "remote"),
-             ((tmp_path / "h", 5, 0), {"robot": robot, "scheduler": "local", "workers": 0}, "workers"),
-             ((tmp_path / "i", 5, 0), {"robot": robot, "scheduler": " "}, "scheduler"),
-             ((tmp_path / "j", 10**9, 0), {"robot": robot, "chunk": 10**9}, r"--runs\) in chunks of 1000000000 would need")]
+    cases = [
+        ((blocker / "sub", 5, 0), {"robot": robot}, "cannot write"),
+        ((tmp_path / "a", 0, 0), {"robot": robot}, "runs"),
+        ((tmp_path / "b", 5, -2), {"robot": robot}, "seed"),
+        ((tmp_path / "c", 5, 0), {"robot": robot, "uncertainty": 2.0}, "uncertainty"),
+        ((tmp_path / "d", 5, 0), {"robot": cm.MobileManipulator("paper")}, "consistent"),
+        ((tmp_path / "e", 5, 0), {"robot": robot, "threads": 4}, "unknown Monte Carlo option"),
+        ((tmp_path / "f", 5, 0), {"robot": robot, "workers": 2}, "--scheduler local"),
+        ((tmp_path / "g", 5, 0), {"robot": robot, "scheduler": "tcp://h:8786", "workers": 2}, "remote"),
+        ((tmp_path / "h", 5, 0), {"robot": robot, "scheduler": "local", "workers": 0}, "workers"),
+        ((tmp_path / "i", 5, 0), {"robot": robot, "scheduler": " "}, "scheduler"),
+        (
+            (tmp_path / "j", 10**9, 0),
+            {"robot": robot, "chunk": 10**9},
+            r"--runs\) in chunks of 1000000000 would need",
+        ),
+    ]
     for args, options, message in cases:
         with pytest.raises(ValueError, match=message):
             run_study(*args, progress=None, **options)
@@ -420,10 +474,14 @@ def test_run_study_checks_everything_before_compiling(tmp_path, robot, monkeypat
 
 
 def test_the_default_run_does_not_import_dask(tmp_path):
-    code = ("import sys; from casadi_manip.cli import main; "
-            f"assert main(['montecarlo', '--runs', '2', '--out', {str(tmp_path)!r}]) == 0; "
-            "assert not {'dask', 'distributed'} & set(sys.modules), 'dask imported'")
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=False)
+    code = (
+        "import sys; from casadi_manip.cli import main; "
+        f"assert main(['montecarlo', '--runs', '2', '--out', {str(tmp_path)!r}]) == 0; "
+        "assert not {'dask', 'distributed'} & set(sys.modules), 'dask imported'"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=False
+    )
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert json.loads((tmp_path / "summary.json").read_text())["runs"] == 2
 
@@ -480,8 +538,14 @@ def test_the_figures_are_drawn_in_the_style_of_every_figure(tmp_path, recwarn, m
     def spy(fig, path):
         ax = fig.axes[0]
         legend = ax.get_legend()
-        colors = ({t.get_text(): matplotlib.colors.to_rgba(h.get_color()) for t, h in zip(legend.get_texts(), legend.legend_handles)}
-                  if legend else None)
+        colors = (
+            {
+                t.get_text(): matplotlib.colors.to_rgba(h.get_color())
+                for t, h in zip(legend.get_texts(), legend.legend_handles, strict=False)
+            }
+            if legend
+            else None
+        )
         drawn.append((fig.get_suptitle(), colors, [t.get_text() for t in ax.get_xticklabels()]))
         return original(fig, path)
 
@@ -492,7 +556,9 @@ def test_the_figures_are_drawn_in_the_style_of_every_figure(tmp_path, recwarn, m
     assert (hist_title, box_title) == ("Tool error when each round leaves", "Tool error at the shots")
     assert set(colors) == {"impedance", "adaptive (D⁻¹ form)", "Slotine–Li"}
     for name in stats:
-        assert colors[style.words(name)] == pytest.approx(matplotlib.colors.to_rgba(style.line_style(name)["color"]))
+        assert colors[style.words(name)] == pytest.approx(
+            matplotlib.colors.to_rgba(style.line_style(name)["color"])
+        )
     assert ticks == ["impedance", "adaptive (D⁻¹ form)", "Slotine–Li"]
     for path in (tmp_path / "hist.png", tmp_path / "box.png"):
         image = matplotlib.image.imread(path)

@@ -11,11 +11,11 @@ import pytest
 
 distributed = pytest.importorskip("distributed")
 
-import casadi_manip as cm
-from casadi_manip.studies import montecarlo
-from casadi_manip.studies.firing import RecoilDistribution
-from casadi_manip.studies.montecarlo import DaskExecutor, InProcess, MonteCarlo, library, summarize
-from casadi_manip.studies.montecarlo.report import _P95_KEYS
+import casadi_manip as cm  # noqa: E402 -- after the importorskip of distributed
+from casadi_manip.studies import montecarlo  # noqa: E402 -- after the importorskip of distributed
+from casadi_manip.studies.firing import RecoilDistribution  # noqa: E402 -- after the importorskip of distributed
+from casadi_manip.studies.montecarlo import DaskExecutor, InProcess, MonteCarlo, library, summarize  # noqa: E402 -- after the importorskip of distributed
+from casadi_manip.studies.montecarlo.report import _P95_KEYS  # noqa: E402 -- after the importorskip of distributed
 
 #: Two rounds in the first 0.1 s, so that a run of 0.15 s sees both.
 EARLY = RecoilDistribution(n_shots=2, first_shot=(0.02, 0.04), interval=(0.03, 0.05), duration=(0.002, 0.005))
@@ -30,17 +30,29 @@ def worker_cache(tmp_path_factory):
 def client(worker_cache):
     """Two single-threaded worker processes with a compilation cache of their own: like
     remote workers, they compile the shipped rollouts themselves."""
-    with distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None,
-                                  scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
-                                  env={"CASADI_MANIP_CACHE": str(worker_cache)}) as cluster, \
-            distributed.Client(cluster) as c:
+    with (
+        distributed.LocalCluster(
+            n_workers=2,
+            processes=True,
+            threads_per_worker=1,
+            dashboard_address=None,
+            scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+            env={"CASADI_MANIP_CACHE": str(worker_cache)},
+        ) as cluster,
+        distributed.Client(cluster) as c,
+    ):
         yield c
 
 
 @pytest.fixture(scope="module")
 def study():
-    mc = MonteCarlo(robot=cm.MobileManipulator("consistent"), distribution=EARLY, t_final=0.15, chunk=64,
-                    controllers=("impedance", "adaptive", "momentum_observer"))
+    mc = MonteCarlo(
+        robot=cm.MobileManipulator("consistent"),
+        distribution=EARLY,
+        t_final=0.15,
+        chunk=64,
+        controllers=("impedance", "adaptive", "momentum_observer"),
+    )
     mc.compiled()
     return mc
 
@@ -61,8 +73,10 @@ def test_same_seed_same_summary_in_process_and_on_the_cluster(study, client, wor
     assert _summary(study, 300, 7, DaskExecutor(client, window=1)) == here
     other = _summary(study, 300, 8, DaskExecutor(client))
     assert other != here
-    assert all(other["controllers"][n]["ee_error_mm_mean"] != here["controllers"][n]["ee_error_mm_mean"]
-               for n in study.controllers)
+    assert all(
+        other["controllers"][n]["ee_error_mm_mean"] != here["controllers"][n]["ee_error_mm_mean"]
+        for n in study.controllers
+    )
     # The tasks ran in the workers, which compiled the shipped rollouts into their own cache.
     loaded = client.run(lambda: list(library._LOADED))
     token = study._library[0]
@@ -155,8 +169,10 @@ def test_a_scheduler_killed_mid_run_is_one_clear_error(remote_scheduler, tmp_pat
 
     address, scheduler = remote_scheduler
 
-    with pytest.raises(ClusterError, match=f"lost the Dask cluster at {address}") as info, \
-            open_executor(address) as executor:
+    with (
+        pytest.raises(ClusterError, match=f"lost the Dask cluster at {address}") as info,
+        open_executor(address) as executor,
+    ):
         list(executor.map(kill_first, scheduler.pid, range(8)))
     assert isinstance(info.value, cm.RunError) and "run the command again" in str(info.value)
     scheduler.wait(timeout=10)

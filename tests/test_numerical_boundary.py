@@ -57,7 +57,9 @@ OVERFLOWING = [
 
 @pytest.mark.parametrize("function,call,argument", OVERFLOWING)
 def test_overflow_raises_numerical_error_interpreted(robot, function, call, argument):  # gh-12
-    with pytest.raises(cm.NumericalError, match=rf"{function} returned a non-finite result .*{argument}") as info:
+    with pytest.raises(
+        cm.NumericalError, match=rf"{function} returned a non-finite result .*{argument}"
+    ) as info:
         call(robot)
     assert info.value.function == function and argument in info.value.inputs
 
@@ -70,12 +72,15 @@ def test_overflow_raises_numerical_error_compiled(fast, function, call, argument
     assert info.value.function == function and argument in info.value.inputs and "wrench" in info.value.inputs
 
 
-@pytest.mark.parametrize("call,function", [
-    (lambda r: r.energy(Q, np.full(4, 1e200)), "energy"),
-    (lambda r: r.regressor(Q, np.full(4, 1e200), np.ones(4)), "regressor"),
-    (lambda r: r.state_derivative(cm.interleave(Q, np.full(4, 1e200)), np.zeros(4)), "state_derivative"),
-    (lambda r: r.mass_matrix(Q, np.full(r.n_params, 1.7e308)), "mass_matrix"),
-])
+@pytest.mark.parametrize(
+    "call,function",
+    [
+        (lambda r: r.energy(Q, np.full(4, 1e200)), "energy"),
+        (lambda r: r.regressor(Q, np.full(4, 1e200), np.ones(4)), "regressor"),
+        (lambda r: r.state_derivative(cm.interleave(Q, np.full(4, 1e200)), np.zeros(4)), "state_derivative"),
+        (lambda r: r.mass_matrix(Q, np.full(r.n_params, 1.7e308)), "mass_matrix"),
+    ],
+)
 def test_every_numpy_method_checks_its_outputs(robot, call, function):  # gh-12
     with pytest.raises(cm.NumericalError, match=function):
         call(robot)
@@ -91,7 +96,9 @@ def test_huge_parameters_are_refused_up_front():  # gh-12
 
 
 def test_linearize_at_an_absurd_rate_raises_numerical_error(robot):  # gh-12
-    with pytest.raises(cm.NumericalError, match="linearization returned a non-finite result .* x0, u0, wrench, p"):
+    with pytest.raises(
+        cm.NumericalError, match="linearization returned a non-finite result .* x0, u0, wrench, p"
+    ):
         cm.linearize(robot, cm.interleave(Q, np.full(4, 1e200)), np.zeros(4))
 
 
@@ -117,8 +124,10 @@ def test_with_parameters_that_overflow_name_p():  # gh-12
 
 def test_huge_bodies_build_without_a_spurious_inertia_error():  # gh-12
     # The shift of the inertia to the centre of mass rounds at the size of m |c|^2 = 1e198.
-    robot = cm.Robot.from_dh([{"a": 1.0, "alpha": 0.0, "d": 0.0}] * 2,
-                             bodies=[cm.Body("b1", 1e200, [0.1, 0.0, 0.0]), cm.Body("b2", 1e200, [0.1, 0.0, 0.0])])
+    robot = cm.Robot.from_dh(
+        [{"a": 1.0, "alpha": 0.0, "d": 0.0}] * 2,
+        bodies=[cm.Body("b1", 1e200, [0.1, 0.0, 0.0]), cm.Body("b2", 1e200, [0.1, 0.0, 0.0])],
+    )
     assert np.all(np.isfinite(robot.forward_dynamics([0.1, 0.2], [0.0, 0.0], [1.0, 1.0])))
 
 
@@ -146,12 +155,18 @@ def test_singular_mass_matrix_of_a_built_model_and_controllability():  # gh-12
 
 
 def test_singular_mass_matrix_raises_compiled(fast, robot, p_singular):  # gh-12
-    with pytest.raises(cm.NumericalError, match=r"forward_dynamics: the mass matrix is singular or ill-conditioned "
-                                                r"at q=\[0, 0, 1\.5708, 0\] \(reciprocal condition .* < 1e-12\)"):
+    with pytest.raises(
+        cm.NumericalError,
+        match=r"forward_dynamics: the mass matrix is singular or ill-conditioned "
+        r"at q=\[0, 0, 1\.5708, 0\] \(reciprocal condition .* < 1e-12\)",
+    ):
         fast.forward_dynamics(Q_UP, np.zeros(4), np.ones(4), p=p_singular)
     q = np.array([0.0, 0.1, 1.0, 0.3])
-    np.testing.assert_allclose(fast.forward_dynamics(q, np.zeros(4), np.ones(4), p=p_singular),
-                               robot.forward_dynamics(q, np.zeros(4), np.ones(4), p=p_singular), rtol=1e-12)
+    np.testing.assert_allclose(
+        fast.forward_dynamics(q, np.zeros(4), np.ones(4), p=p_singular),
+        robot.forward_dynamics(q, np.zeros(4), np.ones(4), p=p_singular),
+        rtol=1e-12,
+    )
 
 
 def test_the_threshold_passes_the_nominal_robot(robot, rng):  # gh-12
@@ -184,42 +199,55 @@ def test_analytical_jacobian_at_the_euler_singularity(robot):  # gh-12
 
 
 # ------------------------------------------------------------ 4. inverse_velocity
-@pytest.mark.parametrize("kwargs,argument", [
-    ({"rcond": 0.0}, "rcond"), ({"rcond": -1.0}, "rcond"), ({"rcond": np.nan}, "rcond"), ({"rcond": 1.0}, "rcond"),
-    ({"rcond": "1e-6"}, "rcond"), ({"method": "dls", "damping": None}, "damping"),
-    ({"method": "dls", "damping": 0.0}, "damping"), ({"method": "dls", "damping": np.inf}, "damping"),
-    ({"method": "dls", "damping": "0.1"}, "damping"), ({"method": 3}, "method"), ({"method": "svd"}, "method"),
-])
+@pytest.mark.parametrize(
+    "kwargs,argument",
+    [
+        ({"rcond": 0.0}, "rcond"),
+        ({"rcond": -1.0}, "rcond"),
+        ({"rcond": np.nan}, "rcond"),
+        ({"rcond": 1.0}, "rcond"),
+        ({"rcond": "1e-6"}, "rcond"),
+        ({"method": "dls", "damping": None}, "damping"),
+        ({"method": "dls", "damping": 0.0}, "damping"),
+        ({"method": "dls", "damping": np.inf}, "damping"),
+        ({"method": "dls", "damping": "0.1"}, "damping"),
+        ({"method": 3}, "method"),
+        ({"method": "svd"}, "method"),
+    ],
+)
 def test_inverse_velocity_validates_its_options(robot, kwargs, argument):  # gh-12
     with pytest.raises(ValueError, match=argument):
         robot.inverse_velocity(np.full(7, 0.3), np.ones(6), **kwargs)
 
 
 # ------------------------------------------------------------- 5. wrong objects
-@pytest.mark.parametrize("call,argument", [
-    (lambda r: cm.MobileManipulator(description="robot"), "description"),
-    (lambda r: cm.MobileManipulator(params="x"), "params"),
-    (lambda r: cm.linearize(None, np.zeros(8), np.zeros(4)), "robot must be a DynamicsModel"),
-    (lambda r: cm.state_space("robot", np.zeros(8), np.zeros(4)), "robot must be a DynamicsModel"),
-    (lambda r: cm.controllability(None, np.zeros((8, 4))), "A must be"),
-    (lambda r: cm.controllability(np.eye(2), None), "B must be"),
-    (lambda r: cm.controllability([[1.0, 2.0], [3.0]], [[0.0], [1.0]]), "A must be"),
-    (lambda r: cm.controllability(np.eye(2), [[0.0], [1.0]], tol="1e-9"), "tol"),
-    (lambda r: cm.controllability(np.eye(2), [[0.0], [1.0]], tol=0.0), "tol"),
-    (lambda r: cm.controllability(np.eye(2), [[0.0], [1.0]], tol=10**400), "tol"),
-    (lambda r: cm.controllability(np.zeros((0, 0)), np.zeros((0, 0))), "A must be a non-empty"),
-    (lambda r: cm.controllability(np.eye(2), np.zeros((2, 0))), "B must have shape"),
-    (lambda r: controllability_matrix(np.zeros((0, 0)), np.zeros((0, 1))), "A must be a non-empty"),
-    (lambda r: controllability_gramian(np.zeros((0, 0)), np.zeros((0, 0)), 1.0), "A must be a non-empty"),
-    (lambda r: gramian_report(np.eye(2), np.ones((2, 1)), 1.0, 3, [1.0, 1.0], [1.0]), "state_names"),
-    (lambda r: describe_direction(np.zeros(2), ["a", "b"]), "v must be a non-zero"),
-    (lambda r: CompiledRobot(None), "model must be a DynamicsModel"),
-    (lambda r: CompiledRobot(r, extra=123), "extra"),
-    (lambda r: fit_operating_point(None), "robot must be a DynamicsModel"),
-    (lambda r: fit_operating_point(r, n_starts="3"), "n_starts"),
-    (lambda r: adaptive_lyapunov(None, np.eye(4), np.eye(6)), "robot must be a DynamicsModel"),
-    (lambda r: adaptive_lyapunov(r, np.ones(4), np.eye(6)), "Lam"),
-])
+@pytest.mark.parametrize(
+    "call,argument",
+    [
+        (lambda r: cm.MobileManipulator(description="robot"), "description"),
+        (lambda r: cm.MobileManipulator(params="x"), "params"),
+        (lambda r: cm.linearize(None, np.zeros(8), np.zeros(4)), "robot must be a DynamicsModel"),
+        (lambda r: cm.state_space("robot", np.zeros(8), np.zeros(4)), "robot must be a DynamicsModel"),
+        (lambda r: cm.controllability(None, np.zeros((8, 4))), "A must be"),
+        (lambda r: cm.controllability(np.eye(2), None), "B must be"),
+        (lambda r: cm.controllability([[1.0, 2.0], [3.0]], [[0.0], [1.0]]), "A must be"),
+        (lambda r: cm.controllability(np.eye(2), [[0.0], [1.0]], tol="1e-9"), "tol"),
+        (lambda r: cm.controllability(np.eye(2), [[0.0], [1.0]], tol=0.0), "tol"),
+        (lambda r: cm.controllability(np.eye(2), [[0.0], [1.0]], tol=10**400), "tol"),
+        (lambda r: cm.controllability(np.zeros((0, 0)), np.zeros((0, 0))), "A must be a non-empty"),
+        (lambda r: cm.controllability(np.eye(2), np.zeros((2, 0))), "B must have shape"),
+        (lambda r: controllability_matrix(np.zeros((0, 0)), np.zeros((0, 1))), "A must be a non-empty"),
+        (lambda r: controllability_gramian(np.zeros((0, 0)), np.zeros((0, 0)), 1.0), "A must be a non-empty"),
+        (lambda r: gramian_report(np.eye(2), np.ones((2, 1)), 1.0, 3, [1.0, 1.0], [1.0]), "state_names"),
+        (lambda r: describe_direction(np.zeros(2), ["a", "b"]), "v must be a non-zero"),
+        (lambda r: CompiledRobot(None), "model must be a DynamicsModel"),
+        (lambda r: CompiledRobot(r, extra=123), "extra"),
+        (lambda r: fit_operating_point(None), "robot must be a DynamicsModel"),
+        (lambda r: fit_operating_point(r, n_starts="3"), "n_starts"),
+        (lambda r: adaptive_lyapunov(None, np.eye(4), np.eye(6)), "robot must be a DynamicsModel"),
+        (lambda r: adaptive_lyapunov(r, np.ones(4), np.eye(6)), "Lam"),
+    ],
+)
 def test_wrong_objects_name_the_argument(robot, call, argument):  # gh-12
     with pytest.raises(ValueError, match=argument):
         call(robot)
@@ -236,33 +264,59 @@ def test_controllability_refuses_an_absurd_operating_point(robot):  # gh-12
         controllability_matrix(np.full((4, 4), 1e200), np.ones((4, 1)))
     # An ordinary operating point still decides: the double integrator and the robot at rest.
     assert cm.controllability([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]]).controllable
-    assert cm.controllability(*cm.linearize(robot, cm.interleave(Q, np.zeros(4)), robot.gravity_vector(Q))).rank > 0
+    assert (
+        cm.controllability(*cm.linearize(robot, cm.interleave(Q, np.zeros(4)), robot.gravity_vector(Q))).rank
+        > 0
+    )
 
 
 # ------------------------------------------------- 7. types, shapes and ranges
-@pytest.mark.parametrize("call,argument", [
-    (lambda: cm.Robot.from_dh([{"a": 1.0, "alpha": 0.0, "d": 0.0}], masses=1.0), "masses must be a sequence"),
-    (lambda: cm.Robot.from_dh([{"a": 1.0, "alpha": 0.0, "d": 0.0}], bodies=3), "bodies must be a sequence"),
-    (lambda: cm.Robot.from_dh([{"a": 1.0, "alpha": 0.0, "d": 0.0}], masses=[1.0], base="x"), "base"),
-    (lambda: cm.Robot.from_dh([{"a": 1.0, "alpha": 0.0, "d": 0.0}], masses=[1.0], base=[[1, 2], [3]]), "base"),
-    (lambda: cm.Robot.from_dh([{"a": 1.0, "alpha": 0.0, "d": 0.0}], masses=[1.0], tool=3), "tool"),
-    (lambda: cm.Robot.from_dh([{"a": 10**400, "alpha": 0.0, "d": 0.0}], masses=[1.0]), r"DHRow\.a"),
-    (lambda: cm.Robot("x", 3, []), "joints must be a sequence"),
-    (lambda: cm.Robot("x", None, None), "joints must be a sequence"),
-    (lambda: cm.Tool("t", "x"), "joint must be a joint index"),
-    (lambda: cm.Body(3, 1.0), "body needs a non-empty name"),
-    (lambda: cm.Joint("j", "revolute", -1, "x", [0, 0, 1]), "origin"),
-    (lambda: cm.Rail(0.1, "x"), r"Rail\.mass"),
-    (lambda: cm.DHLink(1.0, 0.0, 0.0, inertia=[[1, 2], [3]]), r"DHLink\.inertia"),
-    (lambda: cm.RailBase("x", 4, 1.0, 1.0, 1.0, 1.0, 1.0), r"RailBase\.wheel_radius"),
-    (lambda: cm.RobotDescription("x", None, (), 1), r"RobotDescription\.base"),
-    (lambda: cm.RobotDescription("x", cm.paper_robot().base, 3, 1), r"RobotDescription\.arm"),
-    (lambda: cm.RobotDescription("x", cm.paper_robot().base, cm.paper_robot().arm, "1"), "n_dynamic_links"),
-    (lambda: cm.Robot.from_dh([{"a": 1.0, "alpha": 0.0, "d": 0.0}], masses=[1.0]).parameters_from_toml(None),
-     "parameter file must be a path"),
-    (lambda: cm.Robot.from_dh([{"a": 1.0, "alpha": 0.0, "d": 0.0}] * 2, masses=[1.0, 1.0])
-     .with_parameters(np.ones(3)), r"p must have shape \(20\)"),
-])
+@pytest.mark.parametrize(
+    "call,argument",
+    [
+        (
+            lambda: cm.Robot.from_dh([{"a": 1.0, "alpha": 0.0, "d": 0.0}], masses=1.0),
+            "masses must be a sequence",
+        ),
+        (
+            lambda: cm.Robot.from_dh([{"a": 1.0, "alpha": 0.0, "d": 0.0}], bodies=3),
+            "bodies must be a sequence",
+        ),
+        (lambda: cm.Robot.from_dh([{"a": 1.0, "alpha": 0.0, "d": 0.0}], masses=[1.0], base="x"), "base"),
+        (
+            lambda: cm.Robot.from_dh([{"a": 1.0, "alpha": 0.0, "d": 0.0}], masses=[1.0], base=[[1, 2], [3]]),
+            "base",
+        ),
+        (lambda: cm.Robot.from_dh([{"a": 1.0, "alpha": 0.0, "d": 0.0}], masses=[1.0], tool=3), "tool"),
+        (lambda: cm.Robot.from_dh([{"a": 10**400, "alpha": 0.0, "d": 0.0}], masses=[1.0]), r"DHRow\.a"),
+        (lambda: cm.Robot("x", 3, []), "joints must be a sequence"),
+        (lambda: cm.Robot("x", None, None), "joints must be a sequence"),
+        (lambda: cm.Tool("t", "x"), "joint must be a joint index"),
+        (lambda: cm.Body(3, 1.0), "body needs a non-empty name"),
+        (lambda: cm.Joint("j", "revolute", -1, "x", [0, 0, 1]), "origin"),
+        (lambda: cm.Rail(0.1, "x"), r"Rail\.mass"),
+        (lambda: cm.DHLink(1.0, 0.0, 0.0, inertia=[[1, 2], [3]]), r"DHLink\.inertia"),
+        (lambda: cm.RailBase("x", 4, 1.0, 1.0, 1.0, 1.0, 1.0), r"RailBase\.wheel_radius"),
+        (lambda: cm.RobotDescription("x", None, (), 1), r"RobotDescription\.base"),
+        (lambda: cm.RobotDescription("x", cm.paper_robot().base, 3, 1), r"RobotDescription\.arm"),
+        (
+            lambda: cm.RobotDescription("x", cm.paper_robot().base, cm.paper_robot().arm, "1"),
+            "n_dynamic_links",
+        ),
+        (
+            lambda: cm.Robot.from_dh([{"a": 1.0, "alpha": 0.0, "d": 0.0}], masses=[1.0]).parameters_from_toml(
+                None
+            ),
+            "parameter file must be a path",
+        ),
+        (
+            lambda: cm.Robot.from_dh(
+                [{"a": 1.0, "alpha": 0.0, "d": 0.0}] * 2, masses=[1.0, 1.0]
+            ).with_parameters(np.ones(3)),
+            r"p must have shape \(20\)",
+        ),
+    ],
+)
 def test_bad_model_construction_names_the_argument(call, argument):  # gh-12
     with pytest.raises(ValueError, match=argument):
         call()
@@ -270,8 +324,11 @@ def test_bad_model_construction_names_the_argument(call, argument):  # gh-12
 
 # --------------------------------------------------------------- properties
 _sane = st.lists(st.floats(-1e3, 1e3, allow_nan=False), min_size=4, max_size=4)
-_huge = st.lists(st.tuples(st.floats(150.0, 300.0), st.sampled_from([-1.0, 1.0])).map(lambda t: t[1] * 10 ** t[0]),
-                 min_size=4, max_size=4)
+_huge = st.lists(
+    st.tuples(st.floats(150.0, 300.0), st.sampled_from([-1.0, 1.0])).map(lambda t: t[1] * 10 ** t[0]),
+    min_size=4,
+    max_size=4,
+)
 
 
 @settings(max_examples=60, deadline=None)

@@ -40,7 +40,9 @@ def consistent():
 def min_time(consistent):
     # L-BFGS: the same T (0.112031 s) in about 80 cheap iterations; with the exact Hessian (the
     # default, exercised by the other tests) IPOPT needs 110 iterations of 0.1 s on this move
-    return point_to_point(consistent, START, GOAL, N=20, ipopt_options={"hessian_approximation": "limited-memory"})
+    return point_to_point(
+        consistent, START, GOAL, N=20, ipopt_options={"hessian_approximation": "limited-memory"}
+    )
 
 
 def replay(robot, res, outputs_per_interval: int = 4, p=None) -> np.ndarray:
@@ -54,11 +56,14 @@ def replay(robot, res, outputs_per_interval: int = 4, p=None) -> np.ndarray:
     x, u = ca.SX.sym("x", 2 * n), ca.SX.sym("u", n)
     xdot = ca.SX.zeros(2 * n)
     xdot[0::2] = x[1::2]
-    xdot[1::2] = robot.functions["forward_dynamics"](x[0::2], x[1::2], u, ca.DM.zeros(6), res.p if p is None else p)
+    xdot[1::2] = robot.functions["forward_dynamics"](
+        x[0::2], x[1::2], u, ca.DM.zeros(6), res.p if p is None else p
+    )
     h = res.T / res.tau.shape[0]
     grid = list(h * np.arange(1, outputs_per_interval + 1) / outputs_per_interval)
-    sim = ca.integrator("replay", "cvodes", {"x": x, "p": u, "ode": xdot}, 0.0, grid,
-                        {"abstol": 1e-11, "reltol": 1e-11})
+    sim = ca.integrator(
+        "replay", "cvodes", {"x": x, "p": u, "ode": xdot}, 0.0, grid, {"abstol": 1e-11, "reltol": 1e-11}
+    )
     xk = cm.interleave(res.q_start, np.zeros(n))
     rows = [xk]
     for tau in res.tau:
@@ -71,7 +76,12 @@ def replay(robot, res, outputs_per_interval: int = 4, p=None) -> np.ndarray:
 def test_min_time_replay_reaches_goal_within_bounds(consistent, min_time):
     res = min_time
     assert res.success and res.status == "Solve_Succeeded"
-    assert res.t.shape == (21,) and res.q.shape == (21, 4) and res.qd.shape == (21, 4) and res.tau.shape == (20, 4)
+    assert (
+        res.t.shape == (21,)
+        and res.q.shape == (21, 4)
+        and res.qd.shape == (21, 4)
+        and res.tau.shape == (20, 4)
+    )
     assert 0.05 < res.T < 1.0 and res.t[-1] == pytest.approx(res.T)
     X = replay(consistent, res)
     q_end, qd_end = X[-1, 0::2], X[-1, 1::2]
@@ -108,11 +118,14 @@ def test_min_effort_cost_decreases_with_duration(consistent):
 
 
 def test_failed_solve_raises_or_returns_the_last_iterate_flagged(consistent):  # gh-17
-    with pytest.raises(cm.SolverError, match="point_to_point: IPOPT Maximum_Iterations_Exceeded after 2 iterations") \
-            as info:
+    with pytest.raises(
+        cm.SolverError, match="point_to_point: IPOPT Maximum_Iterations_Exceeded after 2 iterations"
+    ) as info:
         point_to_point(consistent, START, GOAL, N=10, ipopt_options={"max_iter": 2})
     assert info.value.status == "Maximum_Iterations_Exceeded" and info.value.iteration == 2
-    assert "no trajectory is returned" in str(info.value) and np.array_equal(info.value.inputs["q_goal"], GOAL)
+    assert "no trajectory is returned" in str(info.value) and np.array_equal(
+        info.value.inputs["q_goal"], GOAL
+    )
     res = point_to_point(consistent, START, GOAL, N=10, ipopt_options={"max_iter": 2}, on_failure="return")
     assert not res.success and res.status == "Maximum_Iterations_Exceeded"
     assert res.q.shape == (11, 4) and np.all(np.isfinite(res.tau))
@@ -247,7 +260,9 @@ def test_planning_with_a_heavier_payload_takes_longer(arm, arm_min_time):
 
 @pytest.fixture(scope="module")
 def arm_reference():
-    return reference("arm_reference", lambda t: ca.vertcat(-np.pi / 2 + 0.3 * ca.sin(2 * t), 0.2 * ca.sin(3 * t)))
+    return reference(
+        "arm_reference", lambda t: ca.vertcat(-np.pi / 2 + 0.3 * ca.sin(2 * t), 0.2 * ca.sin(3 * t))
+    )
 
 
 @pytest.fixture(scope="module")
@@ -282,15 +297,18 @@ def test_nmpc_predicts_with_the_parameters_given(arm, arm_mpc, arm_reference):
     # closed loop on a plant with a 1.5 times heavier payload: measured RMS error for t >= 0.2 s
     # 2.6e-3 rad predicting with the nominal parameters, 6.1e-5 rad with the plant's
     blind = simulate_nmpc(arm, arm_reference, None, estimator="none", nmpc=arm_mpc, t_final=0.5, p_plant=p)
-    informed = simulate_nmpc(arm, arm_reference, None, estimator="none", nmpc=arm_mpc, t_final=0.5, p=p,
-                             p_plant=p)
+    informed = simulate_nmpc(
+        arm, arm_reference, None, estimator="none", nmpc=arm_mpc, t_final=0.5, p=p, p_plant=p
+    )
     assert informed.rms_error(0.2) < 0.1 * blind.rms_error(0.2)
 
 
 def test_adaptive_estimate_with_generic_gains_helps_the_arm(arm, arm_mpc, arm_reference):
     wrench = np.array([0.0, 3.0, 0.0, 0.0, 0.0, 0.0])
-    runs = {est: simulate_nmpc(arm, arm_reference, wrench, estimator=est, nmpc=arm_mpc, t_final=1.0)
-            for est in ("none", "adaptive", "true")}
+    runs = {
+        est: simulate_nmpc(arm, arm_reference, wrench, estimator=est, nmpc=arm_mpc, t_final=1.0)
+        for est in ("none", "adaptive", "true")
+    }
     e = {est: r.rms_error(0.2) for est, r in runs.items()}
     # measured: 2.6e-3 rad blind, 1.4e-3 rad adaptive (Gamma = 10 x the generic 0.01), 1.9e-5 rad oracle
     assert e["adaptive"] < 0.75 * e["none"]
@@ -300,48 +318,54 @@ def test_adaptive_estimate_with_generic_gains_helps_the_arm(arm, arm_mpc, arm_re
 
 
 # ------------------------------------------------------------------------ bad input
-@pytest.mark.parametrize("kwargs,message", [
-    ({"q_start": [0, 0, 0]}, "q_start must have shape"),
-    ({"q_goal": [0, np.nan, 0, 0]}, "finite"),
-    ({"torque_limit": 0.0}, "positive"),
-    ({"torque_limit": [1, 2, 3]}, "shape"),
-    ({"torque_limit": "big"}, "torque_limit"),
-    ({"q_goal": [2.5, 0, 0, 0]}, "outside its joint bounds"),
-    ({"q_start": [0, 4.0, 0, 0]}, "outside its joint bounds"),
-    ({"joint_bounds": np.zeros((4, 3))}, "joint_bounds must have shape"),
-    ({"joint_bounds": [[1, -1]] * 4}, "lower < upper"),
-    ({"objective": "fastest"}, "objective"),
-    ({"method": "collocation"}, "method"),
-    ({"N": 1}, "N must be"),
-    ({"N": 2.5}, "N must be"),
-    ({"T": 1.0}, "min_effort"),
-    ({"objective": "min_effort", "T": -1.0}, "T must be positive"),
-    ({"T_bounds": (1.0, 0.5)}, "T_bounds"),
-    ({"substeps": 0}, "substeps"),
-    ({"wrench": [1, 2]}, "wrench"),
-    ({"p": np.ones(3)}, r"p must have shape \(40\)"),
-])
+@pytest.mark.parametrize(
+    "kwargs,message",
+    [
+        ({"q_start": [0, 0, 0]}, "q_start must have shape"),
+        ({"q_goal": [0, np.nan, 0, 0]}, "finite"),
+        ({"torque_limit": 0.0}, "positive"),
+        ({"torque_limit": [1, 2, 3]}, "shape"),
+        ({"torque_limit": "big"}, "torque_limit"),
+        ({"q_goal": [2.5, 0, 0, 0]}, "outside its joint bounds"),
+        ({"q_start": [0, 4.0, 0, 0]}, "outside its joint bounds"),
+        ({"joint_bounds": np.zeros((4, 3))}, "joint_bounds must have shape"),
+        ({"joint_bounds": [[1, -1]] * 4}, "lower < upper"),
+        ({"objective": "fastest"}, "objective"),
+        ({"method": "collocation"}, "method"),
+        ({"N": 1}, "N must be"),
+        ({"N": 2.5}, "N must be"),
+        ({"T": 1.0}, "min_effort"),
+        ({"objective": "min_effort", "T": -1.0}, "T must be positive"),
+        ({"T_bounds": (1.0, 0.5)}, "T_bounds"),
+        ({"substeps": 0}, "substeps"),
+        ({"wrench": [1, 2]}, "wrench"),
+        ({"p": np.ones(3)}, r"p must have shape \(40\)"),
+    ],
+)
 def test_point_to_point_rejects_bad_input(consistent, kwargs, message):
     args = {"q_start": START, "q_goal": GOAL, **kwargs}
     with pytest.raises(ValueError, match=message):
         point_to_point(consistent, args.pop("q_start"), args.pop("q_goal"), **args)
 
 
-@pytest.mark.parametrize("kwargs,message", [
-    ({"horizon": 0}, "horizon"),
-    ({"dt": 0.0}, "dt"),
-    ({"Q": -1.0}, "semidefinite"),
-    ({"R": np.zeros(4)}, "positive definite"),
-    ({"Q": np.ones(3)}, "Q must be"),
-    ({"torque_limit": -1}, "positive"),
-    ({"solver": "snopt"}, "solver"),
-    ({"Q": "big"}, "Q must be numeric"),
-    ({"R": np.ones(3)}, "R must be"),
-    ({"p": np.ones(3)}, r"p must have shape \(40\)"),
-    ({"p": -np.ones(40)}, "p does not describe a valid robot"),  # gh-17
-    ({"on_failure": "ignore"}, "on_failure must be one of 'raise', 'hold'"),  # gh-17
-    ({"substeps": 10**6}, "substeps=1000000 would need about"),  # gh-17
-])
+@pytest.mark.parametrize(
+    "kwargs,message",
+    [
+        ({"horizon": 0}, "horizon"),
+        ({"dt": 0.0}, "dt"),
+        ({"Q": -1.0}, "semidefinite"),
+        ({"R": np.zeros(4)}, "positive definite"),
+        ({"Q": np.ones(3)}, "Q must be"),
+        ({"torque_limit": -1}, "positive"),
+        ({"solver": "snopt"}, "solver"),
+        ({"Q": "big"}, "Q must be numeric"),
+        ({"R": np.ones(3)}, "R must be"),
+        ({"p": np.ones(3)}, r"p must have shape \(40\)"),
+        ({"p": -np.ones(40)}, "p does not describe a valid robot"),  # gh-17
+        ({"on_failure": "ignore"}, "on_failure must be one of 'raise', 'hold'"),  # gh-17
+        ({"substeps": 10**6}, "substeps=1000000 would need about"),  # gh-17
+    ],
+)
 def test_nmpc_rejects_bad_input(consistent, kwargs, message):
     with pytest.raises(ValueError, match=message):
         NMPC(consistent, **kwargs)
@@ -375,10 +399,23 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def test_cli_writes_result_json_and_figure(tmp_path, capsys):
-    args = _parser().parse_args(["optimize", "--out", str(tmp_path / "opt"), "--N", "12", "--torque-limit", "12"])
+    args = _parser().parse_args(
+        ["optimize", "--out", str(tmp_path / "opt"), "--N", "12", "--torque-limit", "12"]
+    )
     assert args.func(args) == 0
     data = json.loads((tmp_path / "opt" / "result.json").read_text())
-    for key in ("success", "status", "cost", "torque_limit", "max_abs_torque", "solve_time_s", "t", "q", "qd", "tau"):
+    for key in (
+        "success",
+        "status",
+        "cost",
+        "torque_limit",
+        "max_abs_torque",
+        "solve_time_s",
+        "t",
+        "q",
+        "qd",
+        "tau",
+    ):
         assert key in data
     assert data["success"] is True and data["status"] == "Solve_Succeeded"
     assert data["torque_limit"] == [12.0] * 4 and data["max_abs_torque"] <= 12.0 + BOUND_TOL
@@ -390,12 +427,15 @@ def test_cli_writes_result_json_and_figure(tmp_path, capsys):
     assert "wrote" in capsys.readouterr().out
 
 
-@pytest.mark.parametrize("argv,message", [
-    (["optimize", "--torque-limit", "-1"], "positive"),
-    (["optimize", "--N", "1"], "N must be"),
-    (["optimize", "--duration", "0.5"], "min_effort"),
-    (["optimize", "--goal", "0 0 0 9"], "outside its joint bounds"),
-])
+@pytest.mark.parametrize(
+    "argv,message",
+    [
+        (["optimize", "--torque-limit", "-1"], "positive"),
+        (["optimize", "--N", "1"], "N must be"),
+        (["optimize", "--duration", "0.5"], "min_effort"),
+        (["optimize", "--goal", "0 0 0 9"], "outside its joint bounds"),
+    ],
+)
 def test_cli_bad_input_is_a_value_error(tmp_path, argv, message):
     args = _parser().parse_args([*argv, "--out", str(tmp_path)])
     with pytest.raises(ValueError, match=message):
@@ -448,8 +488,21 @@ def test_cli_optimizes_a_urdf_robot(tmp_path, capsys):
     urdf = tmp_path / "swing_slider.urdf"
     urdf.write_text(_urdf())
     out = tmp_path / "opt"
-    args = _parser().parse_args(["optimize", "--robot", str(urdf), "--tool", "slider", "--out", str(out),
-                                 "--N", "12", "--hessian", "limited-memory"])
+    args = _parser().parse_args(
+        [
+            "optimize",
+            "--robot",
+            str(urdf),
+            "--tool",
+            "slider",
+            "--out",
+            str(out),
+            "--N",
+            "12",
+            "--hessian",
+            "limited-memory",
+        ]
+    )
     assert args.func(args) == 0
     data = json.loads((out / "result.json").read_text())
     assert data["success"] is True and data["model"] == "swing_slider"
@@ -469,12 +522,18 @@ def test_cli_optimizes_a_urdf_robot(tmp_path, capsys):
     assert "swing_slider (2 joints)" in capsys.readouterr().out
 
 
-@pytest.mark.parametrize("extra,message", [
-    (["--goal", "0.5", "0.09"], r"--goal\[1\] \(joint slide\) = 0.09 m lies outside its joint bounds \[0, 0.08\] m"),
-    (["--start", "0.1 0.04 0.0"], "--start must be 2 numbers"),
-    (["--torque-limit", "1", "2", "3"], "--torque-limit must be 2 numbers"),
-    (["--model", "paper"], "--model"),
-])
+@pytest.mark.parametrize(
+    "extra,message",
+    [
+        (
+            ["--goal", "0.5", "0.09"],
+            r"--goal\[1\] \(joint slide\) = 0.09 m lies outside its joint bounds \[0, 0.08\] m",
+        ),
+        (["--start", "0.1 0.04 0.0"], "--start must be 2 numbers"),
+        (["--torque-limit", "1", "2", "3"], "--torque-limit must be 2 numbers"),
+        (["--model", "paper"], "--model"),
+    ],
+)
 def test_cli_urdf_bad_input_is_a_value_error(tmp_path, extra, message):
     urdf = tmp_path / "swing_slider.urdf"
     urdf.write_text(_urdf())

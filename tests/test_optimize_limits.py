@@ -61,10 +61,14 @@ def _refused(fn, *args, **kwargs):
 
 # ------------------------------------------------------------------ refused up front
 @pytest.mark.parametrize("limit", [1e-3, 0.01, 1.9])
-def test_torque_limit_below_gravity_at_the_start_is_refused_before_solving(consistent, no_solve, limit):  # gh-12
+def test_torque_limit_below_gravity_at_the_start_is_refused_before_solving(
+    consistent, no_solve, limit
+):  # gh-12
     message = _refused(point_to_point, consistent, START, GOAL, torque_limit=limit, N=10)
-    assert message.startswith(f"holding the start q_start (--start) at rest needs {G_TH2_START} N m at joint th2 "
-                              f"(gravity), more than the torque limit {limit:.4g} N m (torque_limit, --torque-limit)")
+    assert message.startswith(
+        f"holding the start q_start (--start) at rest needs {G_TH2_START} N m at joint th2 "
+        f"(gravity), more than the torque limit {limit:.4g} N m (torque_limit, --torque-limit)"
+    )
 
 
 def test_torque_limit_below_gravity_at_the_goal_is_refused(consistent, no_solve):  # gh-12
@@ -80,7 +84,9 @@ def test_per_joint_limit_names_the_joint_that_cannot_hold(consistent, no_solve):
 
 
 def test_holding_check_counts_the_wrench(consistent, no_solve):  # gh-12
-    message = _refused(point_to_point, consistent, START, GOAL, torque_limit=10.0, wrench=[0, 0, -100, 0, 0, 0])
+    message = _refused(
+        point_to_point, consistent, START, GOAL, torque_limit=10.0, wrench=[0, 0, -100, 0, 0, 0]
+    )
     assert "(gravity and the wrench), more than the torque limit 10 N m" in message
 
 
@@ -92,13 +98,23 @@ def test_holding_check_of_a_prismatic_joint_is_in_newtons(tmp_path, no_solve):  
     assert "needs 4.905 N at joint lift (gravity), more than the torque limit 1 N (torque_limit" in message
 
 
-@pytest.mark.parametrize("kwargs,message", [
-    ({"N": 10**7}, r"^N=10000000 \(--N\) would need about [\d.]+ TB of memory, more than half the"),
-    ({"N": 10, "substeps": 10**6}, r"^N=10 \(--N\) with substeps=1000000 would need about [\d.]+ TB of memory"),
-    ({"N": 10, "substeps": 10**6, "ipopt_options": {"hessian_approximation": "limited-memory"}},
-     r"substeps=1000000 would need about [\d.]+ TB"),
-])
-def test_problem_too_large_for_memory_is_refused_before_building(consistent, no_solve, kwargs, message):  # gh-12
+@pytest.mark.parametrize(
+    "kwargs,message",
+    [
+        ({"N": 10**7}, r"^N=10000000 \(--N\) would need about [\d.]+ TB of memory, more than half the"),
+        (
+            {"N": 10, "substeps": 10**6},
+            r"^N=10 \(--N\) with substeps=1000000 would need about [\d.]+ TB of memory",
+        ),
+        (
+            {"N": 10, "substeps": 10**6, "ipopt_options": {"hessian_approximation": "limited-memory"}},
+            r"substeps=1000000 would need about [\d.]+ TB",
+        ),
+    ],
+)
+def test_problem_too_large_for_memory_is_refused_before_building(
+    consistent, no_solve, kwargs, message
+):  # gh-12
     assert re.search(message, _refused(point_to_point, consistent, START, GOAL, **kwargs))
 
 
@@ -120,39 +136,52 @@ print(peak() - base)
 """
 
 
-@pytest.mark.parametrize("N,substeps,hessian", [(10, 8, "exact"), (400, 1, "exact"), (10, 8, "limited-memory")])
+@pytest.mark.parametrize(
+    "N,substeps,hessian", [(10, 8, "exact"), (400, 1, "exact"), (10, 8, "limited-memory")]
+)
 @pytest.mark.skipif(not os.path.exists("/proc/self/status"), reason="reads VmHWM from /proc")
 def test_memory_estimate_is_generous_but_honest(consistent, N, substeps, hessian):  # gh-12
-    proc = subprocess.run([sys.executable, "-c", _MEASURE, str(N), str(substeps), hessian], capture_output=True,
-                          text=True, timeout=300, check=True)
+    proc = subprocess.run(
+        [sys.executable, "-c", _MEASURE, str(N), str(substeps), hessian],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=True,
+    )
     measured = float(proc.stdout.split()[-1])
     estimate = memory_needed(consistent, N, substeps, hessian)
     assert measured <= estimate <= 3 * measured + 64e6, (measured, estimate)
 
 
-@pytest.mark.parametrize("kwargs,message", [
-    ({"max_iter": 0}, "max_iter must be an integer >= 1"),
-    ({"max_iter": 2.5}, "max_iter must be an integer"),
-    ({"max_iter": True}, "max_iter must be an integer"),
-    ({"max_iter": "10"}, "max_iter must be an integer"),
-    ({"time_limit": 0}, "time_limit must be positive"),
-    ({"time_limit": float("nan")}, "time_limit must be positive"),
-    ({"time_limit": "5"}, "time_limit must be positive"),
-    ({"torque_limit": "1e-3"}, "torque_limit must be positive"),
-    ({"torque_limit": True}, "torque_limit must be positive"),
-    ({"torque_limit": [1, 2, np.nan, 4]}, "torque_limit must be finite"),
-    ({"torque_limit": [1, 2, 0, 4]}, "torque_limit must be positive"),
-    ({"progress": 3}, "progress must be a callable"),
-    ({"ipopt_options": {"max_iter": 3}, "max_iter": 4}, r"give max_iter or ipopt_options\['max_iter'\], not both"),
-    ({"ipopt_options": {"max_wall_time": 3}, "time_limit": 4}, "give time_limit or ipopt_options"),
-    ({"ipopt_options": {1: 2}}, "ipopt_options must be a dict with option names"),
-    ({"ipopt_options": [("max_iter", 3)]}, "ipopt_options must be a dict"),
-    ({"objective": None}, "objective must be one of"),
-    ({"N": "50"}, "N must be an integer"),
-    ({"substeps": 2.0}, "substeps must be an integer"),
-    ({"on_failure": "hold"}, "on_failure must be one of 'raise', 'return'"),  # gh-17
-    ({"p": -np.ones(40)}, "p does not describe a valid robot: body 'chassis'"),  # gh-17
-])
+@pytest.mark.parametrize(
+    "kwargs,message",
+    [
+        ({"max_iter": 0}, "max_iter must be an integer >= 1"),
+        ({"max_iter": 2.5}, "max_iter must be an integer"),
+        ({"max_iter": True}, "max_iter must be an integer"),
+        ({"max_iter": "10"}, "max_iter must be an integer"),
+        ({"time_limit": 0}, "time_limit must be positive"),
+        ({"time_limit": float("nan")}, "time_limit must be positive"),
+        ({"time_limit": "5"}, "time_limit must be positive"),
+        ({"torque_limit": "1e-3"}, "torque_limit must be positive"),
+        ({"torque_limit": True}, "torque_limit must be positive"),
+        ({"torque_limit": [1, 2, np.nan, 4]}, "torque_limit must be finite"),
+        ({"torque_limit": [1, 2, 0, 4]}, "torque_limit must be positive"),
+        ({"progress": 3}, "progress must be a callable"),
+        (
+            {"ipopt_options": {"max_iter": 3}, "max_iter": 4},
+            r"give max_iter or ipopt_options\['max_iter'\], not both",
+        ),
+        ({"ipopt_options": {"max_wall_time": 3}, "time_limit": 4}, "give time_limit or ipopt_options"),
+        ({"ipopt_options": {1: 2}}, "ipopt_options must be a dict with option names"),
+        ({"ipopt_options": [("max_iter", 3)]}, "ipopt_options must be a dict"),
+        ({"objective": None}, "objective must be one of"),
+        ({"N": "50"}, "N must be an integer"),
+        ({"substeps": 2.0}, "substeps must be an integer"),
+        ({"on_failure": "hold"}, "on_failure must be one of 'raise', 'return'"),  # gh-17
+        ({"p": -np.ones(40)}, "p does not describe a valid robot: body 'chassis'"),  # gh-17
+    ],
+)
 def test_bad_arguments_are_refused_naming_them(consistent, no_solve, kwargs, message):  # gh-12
     with pytest.raises(ValueError, match=message):
         point_to_point(consistent, START, GOAL, **kwargs)
@@ -203,21 +232,24 @@ def _cli(argv, capsys):
     return code, out, err
 
 
-@pytest.mark.parametrize("argv,option,message", [
-    (["--torque-limit", "0.01", "--N", "10"], "--torque-limit", "needs 1.945 N m at joint th2"),
-    (["--torque-limit", "1e-3"], "--torque-limit", "more than the torque limit 0.001 N m"),
-    (["--N", "10000000"], "--N", "would need about"),
-    (["--N", "1e7"], "--N", "would need about"),
-    (["--N", "1"], "--N", "--N must be an integer >= 2"),
-    (["--N", "2.5"], "--N", "--N must be an integer"),
-    (["--N", "1e400"], "--N", "--N must be"),
-    (["--max-iter", "0"], "--max-iter", "positive integer"),
-    (["--max-iter", "ten"], "--max-iter", "positive integer"),
-    (["--time-limit", "nan"], "--time-limit", "positive and finite"),
-    (["--time-limit", "-5"], "--time-limit", "positive and finite"),
-    (["--duration", "inf", "--objective", "min_effort"], "--duration", "positive and finite"),
-    (["--torque-limit", "-1"], "--torque-limit", "positive"),
-])
+@pytest.mark.parametrize(
+    "argv,option,message",
+    [
+        (["--torque-limit", "0.01", "--N", "10"], "--torque-limit", "needs 1.945 N m at joint th2"),
+        (["--torque-limit", "1e-3"], "--torque-limit", "more than the torque limit 0.001 N m"),
+        (["--N", "10000000"], "--N", "would need about"),
+        (["--N", "1e7"], "--N", "would need about"),
+        (["--N", "1"], "--N", "--N must be an integer >= 2"),
+        (["--N", "2.5"], "--N", "--N must be an integer"),
+        (["--N", "1e400"], "--N", "--N must be"),
+        (["--max-iter", "0"], "--max-iter", "positive integer"),
+        (["--max-iter", "ten"], "--max-iter", "positive integer"),
+        (["--time-limit", "nan"], "--time-limit", "positive and finite"),
+        (["--time-limit", "-5"], "--time-limit", "positive and finite"),
+        (["--duration", "inf", "--objective", "min_effort"], "--duration", "positive and finite"),
+        (["--torque-limit", "-1"], "--torque-limit", "positive"),
+    ],
+)
 def test_cli_bad_input_exits_2_naming_the_option(tmp_path, capsys, no_solve, argv, option, message):  # gh-12
     out = tmp_path / "opt"
     code, _, err = _cli(["optimize", "--out", str(out), *argv], capsys)
@@ -234,10 +266,17 @@ def test_cli_help_shows_the_limits_and_their_defaults(capsys):  # gh-12
     assert "--time-limit SECONDS wall-time limit of the IPOPT solve [s] (default: 300.0)" in text
 
 
-@pytest.mark.parametrize("argv,status,reason", [
-    (["--max-iter", "2"], "Maximum_Iterations_Exceeded", "iteration limit max_iter=2 (--max-iter)"),
-    (["--time-limit", "0.001"], "Maximum_WallTime_Exceeded", "time limit time_limit=0.001 s (--time-limit)"),
-])
+@pytest.mark.parametrize(
+    "argv,status,reason",
+    [
+        (["--max-iter", "2"], "Maximum_Iterations_Exceeded", "iteration limit max_iter=2 (--max-iter)"),
+        (
+            ["--time-limit", "0.001"],
+            "Maximum_WallTime_Exceeded",
+            "time limit time_limit=0.001 s (--time-limit)",
+        ),
+    ],
+)
 def test_cli_solver_limit_exits_1_with_ipopt_status(tmp_path, capsys, argv, status, reason):  # gh-12
     out = tmp_path / "opt"
     code, stdout, err = _cli(["optimize", "--out", str(out), "--N", "10", *argv], capsys)
@@ -251,9 +290,13 @@ def test_cli_solver_limit_exits_1_with_ipopt_status(tmp_path, capsys, argv, stat
 
 def test_cli_ctrl_c_during_the_solve_exits_130(tmp_path):  # gh-12
     out = tmp_path / "opt"
-    proc = subprocess.Popen([sys.executable, "-m", "casadi_manip.cli", "optimize", "--out", str(out), "--N", "100"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "casadi_manip.cli", "optimize", "--out", str(out), "--N", "100"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=dict(os.environ, PYTHONUNBUFFERED="1"),
+    )
     try:
         for line in proc.stderr:  # wait until IPOPT iterates
             if "optimize: iteration 0" in line:
@@ -264,4 +307,3 @@ def test_cli_ctrl_c_during_the_solve_exits_130(tmp_path):  # gh-12
         proc.kill()
     assert proc.returncode == 130 and "interrupted" in err, err
     assert not out.exists()
-

@@ -43,8 +43,11 @@ def paper():
 
 @pytest.fixture(scope="module")
 def arm3():
-    rows = [{"a": 0.0, "alpha": np.pi / 2, "d": 0.3}, {"a": 0.4, "alpha": 0.0, "d": 0.0},
-            {"a": 0.3, "alpha": 0.0, "d": 0.0}]
+    rows = [
+        {"a": 0.0, "alpha": np.pi / 2, "d": 0.3},
+        {"a": 0.4, "alpha": 0.0, "d": 0.0},
+        {"a": 0.3, "alpha": 0.0, "d": 0.0},
+    ]
     return cm.Robot.from_dh(rows, masses=[1.0, 1.5, 0.8], name="arm3")
 
 
@@ -68,8 +71,9 @@ def trajectory(loop, X0, t, pp, tol=1e-11):
     """The closed-loop state at the instants ``t`` (cvodes on ``loop.ode``), shape (N, n_x)."""
     ts, X = ca.SX.sym("t"), ca.SX.sym("X", loop.n_x)
     dae = {"t": ts, "x": X, "ode": loop.ode(ts, X, pp, loop.p_controller)}
-    F = ca.integrator("traj", "cvodes", dae, 0.0, list(t[1:]), {"abstol": tol, "reltol": tol,
-                                                                "max_num_steps": 100000})
+    F = ca.integrator(
+        "traj", "cvodes", dae, 0.0, list(t[1:]), {"abstol": tol, "reltol": tol, "max_num_steps": 100000}
+    )
     return np.vstack([X0, np.array(F(x0=X0)["xf"]).T])
 
 
@@ -100,12 +104,19 @@ class Run:
         self.D, self.Dd = (np.array(M).reshape(nd, n, nd).transpose(1, 0, 2) for M in DDd)
         self.zdot = self.controller_rates(ctrl)
         self.n_p = robot.n_params
-        self.pt = self.z[:, :self.n_p] - pp  # p~
+        self.pt = self.z[:, : self.n_p] - pp  # p~
 
     def controller_rates(self, ctrl):
         f = ctrl.function.map(self.t.size)
-        out = f(self.t[None, :], self.q.T, self.qd.T, self.z.T, *(r.T for r in self.refs), np.zeros((6, 1)),
-                self.ctrl.p0)
+        out = f(
+            self.t[None, :],
+            self.q.T,
+            self.qd.T,
+            self.z.T,
+            *(r.T for r in self.refs),
+            np.zeros((6, 1)),
+            self.ctrl.p0,
+        )
         return np.array(out[1]).T
 
     def quad(self, a, M, b=None):
@@ -121,10 +132,13 @@ class Run:
     def Vdot(self, F_tilde=None):
         """V' from the state: s^T D s' + 1/2 s^T D' s + p~^T Gam_p p_hat' (+ F~^T Gam F_hat')."""
         n_p = self.n_p
-        Vd = (np.einsum("ni,nij,nj->n", self.s, self.D, self.sd) + 0.5 * self.quad(self.s, self.Dd)
-              + self.quad(self.pt, self.ctrl.gains["Gamma_p"], self.zdot[:, :n_p]))
+        Vd = (
+            np.einsum("ni,nij,nj->n", self.s, self.D, self.sd)
+            + 0.5 * self.quad(self.s, self.Dd)
+            + self.quad(self.pt, self.ctrl.gains["Gamma_p"], self.zdot[:, :n_p])
+        )
         if F_tilde is not None:
-            Vd = Vd + self.quad(F_tilde, self.ctrl.gains["Gamma"], self.zdot[:, n_p:n_p + 6])
+            Vd = Vd + self.quad(F_tilde, self.ctrl.gains["Gamma"], self.zdot[:, n_p : n_p + 6])
         return Vd
 
 
@@ -134,7 +148,7 @@ def integral_gap(V, Vdot, t):
     h = t[1] - t[0]
     pieces = h / 3 * (Vdot[0:-2:2] + 4 * Vdot[1:-1:2] + Vdot[2::2])
     integral = np.concatenate([[0.0], np.cumsum(pieces)])
-    return np.abs(V[0::2][:integral.size] - V[0] - integral).max() / V[0]
+    return np.abs(V[0::2][: integral.size] - V[0] - integral).max() / V[0]
 
 
 def assert_proven(V, Vdot, proven, t, floor=1e-3):
@@ -201,7 +215,7 @@ def test_composite_lyapunov(arm3):
     Gi = np.linalg.inv(ctrl.gains["Gamma_p"])
     proven = np.empty(run.t.size)
     for k in range(run.t.size):
-        Phi = run.z[k, n_p:n_p + n * n_p].reshape(n, n_p, order="F")
+        Phi = run.z[k, n_p : n_p + n * n_p].reshape(n, n_p, order="F")
         W = lam_f * np.array(YM(run.q[k], run.qd[k])) - Phi
         eps = W @ run.pt[k]
         m2 = 1 + np.trace(R @ W @ Gi @ W.T) / nu
@@ -214,8 +228,9 @@ def test_composite_lyapunov(arm3):
 def test_composite_z0_makes_the_filter_exact_from_a_moving_start(arm3):
     """From a moving start, composite_z0 sets Phi(0), T(0) so that eps = W p~ holds at once."""
     ctrl = make_controller("composite", arm3)
-    ref = reference("wave", lambda t: ca.vertcat(0.3 * ca.sin(3 * t), 0.5 + 0.2 * ca.sin(2 * t),
-                                                 0.4 * ca.sin(t)))
+    ref = reference(
+        "wave", lambda t: ca.vertcat(0.3 * ca.sin(3 * t), 0.5 + 0.2 * ca.sin(2 * t), 0.4 * ca.sin(t))
+    )
     q0, qd0, _ = ref(0.0)
     assert np.abs(qd0).max() > 0.5
     z0 = composite_z0(arm3, ctrl, q0, qd0)
@@ -226,11 +241,13 @@ def test_composite_z0_makes_the_filter_exact_from_a_moving_start(arm3):
     YM = ca.Function("YM", [q, qd], [momentum_regressors(arm3, q, qd)[0]])
     Gi, R = np.linalg.inv(ctrl.gains["Gamma_p"]), ctrl.gains["R"]
     for k in range(run.t.size):
-        W = ctrl.gains["lambda_f"] * np.array(YM(run.q[k], run.qd[k])) - run.z[k, n_p:n_p + n * n_p].reshape(
-            n, n_p, order="F")
+        W = ctrl.gains["lambda_f"] * np.array(YM(run.q[k], run.qd[k])) - run.z[
+            k, n_p : n_p + n * n_p
+        ].reshape(n, n_p, order="F")
         eps = W @ run.pt[k]
-        proven[k] = (-run.s[k] @ ctrl.gains["K"] @ run.s[k]
-                     - eps @ R @ eps / (1 + np.trace(R @ W @ Gi @ W.T) / ctrl.gains["nu"]))
+        proven[k] = -run.s[k] @ ctrl.gains["K"] @ run.s[k] - eps @ R @ eps / (
+            1 + np.trace(R @ W @ Gi @ W.T) / ctrl.gains["nu"]
+        )
     assert np.abs(run.Vdot() - proven).max() <= 1e-8 * np.abs(proven).max()
 
 
@@ -239,7 +256,7 @@ def test_combined_lyapunov(paper):
     1/2 F~^T Gam F~ and V' = -s^T K s."""
     ctrl = make_controller("combined", paper, F_hat0=np.zeros(6))
     run = Run(paper, ctrl, heavier_payload(paper), wrench=F_CONST)
-    Ft = run.z[:, paper.n_params:] - F_CONST
+    Ft = run.z[:, paper.n_params :] - F_CONST
     proven = -run.quad(run.s, ctrl.gains["K"])
     assert_proven(run.V(Ft), run.Vdot(Ft), proven, run.t)
 
@@ -297,8 +314,8 @@ def test_projection_active_along_a_run(paper):
     pset = ParameterSet(ctrl.gains["scales"], 0.6, ctrl.gains["layer"])
     assert pset.contains(pp, paper.inertial_parameters())
     run = Run(paper, ctrl, pp, n=8001)  # V' has kinks where a bound becomes active
-    u = run.controller_rates(free)[:, :paper.n_params]
-    extra = run.quad(run.pt, ctrl.gains["Gamma_p"], run.zdot[:, :paper.n_params] - u)
+    u = run.controller_rates(free)[:, : paper.n_params]
+    extra = run.quad(run.pt, ctrl.gains["Gamma_p"], run.zdot[:, : paper.n_params] - u)
     proven = -run.quad(run.s, ctrl.gains["K"]) + extra
     assert extra.min() < -1e-3 * np.abs(proven).max()  # the projection acted
     assert extra.max() <= 0
@@ -353,15 +370,33 @@ def test_payload_monte_carlo_and_the_command(study, tmp_path, capsys):
     parser = argparse.ArgumentParser()
     command.add_parser(parser.add_subparsers(dest="command"))
     out = tmp_path / "out"
-    args = parser.parse_args(["payload", "--robot", str(DATA / "double_pendulum.urdf"), "--runs", "6",
-                              "--t-final", "2", "--t-switch", "1", "--out", str(out)])
+    args = parser.parse_args(
+        [
+            "payload",
+            "--robot",
+            str(DATA / "double_pendulum.urdf"),
+            "--runs",
+            "6",
+            "--t-final",
+            "2",
+            "--t-switch",
+            "1",
+            "--out",
+            str(out),
+        ]
+    )
     assert args.func(args) == 0  # the same rollouts as the study's: taken from the cache
     assert "composite" in capsys.readouterr().out
     text = (out / "report.md").read_text()
     assert "| composite |" in text and "## picked_up" in text and "## Monte Carlo" in text
     written = {p.name for p in out.iterdir()}
-    assert written >= {"report.md", "summary.json", "payload_heavier.png", "payload_picked_up.png",
-                       "montecarlo_tool_rms.png"}
+    assert written >= {
+        "report.md",
+        "summary.json",
+        "payload_heavier.png",
+        "payload_picked_up.png",
+        "montecarlo_tool_rms.png",
+    }
     import json
 
     summary = json.loads((out / "summary.json").read_text())
@@ -405,7 +440,7 @@ def _random_inputs(fn, rng, p0):
             args.append(p0 * rng.uniform(0.7, 1.3, p0.size))
         elif name == "z":
             z = rng.uniform(-1.0, 1.0, fn.size1_in(i))
-            z[:p0.size] = p0 * rng.uniform(-1.0, 3.0, p0.size)  # inside and outside the projection set
+            z[: p0.size] = p0 * rng.uniform(-1.0, 3.0, p0.size)  # inside and outside the projection set
             args.append(z)
         else:
             args.append(rng.uniform(-1.5, 1.5, fn.size_in(i)))
@@ -422,7 +457,7 @@ def test_generated_c_equals_the_interpreted_laws(pendulum, rng):
     for fn in functions:
         for _ in range(20):
             args = _random_inputs(fn, rng, p0)
-            for ref, got in zip(fn.call(args), compiled[fn.name()].call(args)):
+            for ref, got in zip(fn.call(args), compiled[fn.name()].call(args), strict=False):
                 ref, got = np.array(ref), np.array(got)
                 assert np.all(np.isfinite(ref))
                 assert np.abs(got - ref).max() <= 1e-12 * max(1.0, np.abs(ref).max()), fn.name()
@@ -443,17 +478,20 @@ def test_bundle_of_each_law_allocates_nothing(pendulum, law, tmp_path):
 
 # ------------------------------------------------------------------ bad input
 @pytest.mark.parametrize("law", PARAMETER_LAWS)
-@pytest.mark.parametrize("gains,match", [
-    ({"Gam_p": -1.0}, "Gamma_p must be positive definite"),
-    ({"Gam_p": np.ones((20, 20))}, "Gamma_p must be positive definite"),
-    ({"Gam_p": np.eye(5)}, "Gamma_p must be a scalar, 20 diagonal entries or a 20x20 matrix"),
-    ({"K": np.eye(3)}, "K must be"),
-    ({"Lam": [1.0, -1.0]}, "Lambda must be positive definite"),
-    ({"gamma_p": 0.0}, "gamma_p must be positive"),
-    ({"gamma_p": 1.0, "omega_p": 10.0}, "give one of"),
-    ({"radius": -1.0}, "radius must be positive"),
-    ({"projection": False, "radius": 1.0}, "need projection=True"),
-])
+@pytest.mark.parametrize(
+    "gains,match",
+    [
+        ({"Gam_p": -1.0}, "Gamma_p must be positive definite"),
+        ({"Gam_p": np.ones((20, 20))}, "Gamma_p must be positive definite"),
+        ({"Gam_p": np.eye(5)}, "Gamma_p must be a scalar, 20 diagonal entries or a 20x20 matrix"),
+        ({"K": np.eye(3)}, "K must be"),
+        ({"Lam": [1.0, -1.0]}, "Lambda must be positive definite"),
+        ({"gamma_p": 0.0}, "gamma_p must be positive"),
+        ({"gamma_p": 1.0, "omega_p": 10.0}, "give one of"),
+        ({"radius": -1.0}, "radius must be positive"),
+        ({"projection": False, "radius": 1.0}, "need projection=True"),
+    ],
+)
 def test_bad_gains_raise_a_clear_error(pendulum, law, gains, match):
     with pytest.raises(ValueError, match=match):
         make_controller(law, pendulum, **gains)

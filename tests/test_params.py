@@ -17,9 +17,22 @@ def test_table2_defaults():
     assert cm.Parameters.names()[:3] == ("g", "m_w", "m_b")
 
 
-@pytest.mark.parametrize("field,value", [("m1", 0.0), ("m_b", -1.0), ("r", 0.0), ("g", -9.81),
-                                         ("I_2y", -0.1), ("l", -0.2), ("a2", math.nan),
-                                         ("m3", math.inf), ("d1", "0.1"), ("m2", None), ("a3", True)])
+@pytest.mark.parametrize(
+    "field,value",
+    [
+        ("m1", 0.0),
+        ("m_b", -1.0),
+        ("r", 0.0),
+        ("g", -9.81),
+        ("I_2y", -0.1),
+        ("l", -0.2),
+        ("a2", math.nan),
+        ("m3", math.inf),
+        ("d1", "0.1"),
+        ("m2", None),
+        ("a3", True),
+    ],
+)
 def test_invalid_field_names_the_field(field, value):
     with pytest.raises(ValueError, match=f"Parameters.{field}"):
         cm.Parameters(**{field: value})
@@ -42,8 +55,15 @@ def test_toml_partial_top_level(tmp_path):
     assert cm.Parameters.from_toml(path) == cm.Parameters(m1=0.4)
 
 
-@pytest.mark.parametrize("text,match", [("m1 = [1, 2", "malformed TOML"), ("mass = 1.0", "unknown parameter"),
-                                        ("m1 = -0.3", "Parameters.m1"), ("m1 = 'heavy'", "Parameters.m1")])
+@pytest.mark.parametrize(
+    "text,match",
+    [
+        ("m1 = [1, 2", "malformed TOML"),
+        ("mass = 1.0", "unknown parameter"),
+        ("m1 = -0.3", "Parameters.m1"),
+        ("m1 = 'heavy'", "Parameters.m1"),
+    ],
+)
 def test_bad_toml(tmp_path, text, match):
     path = tmp_path / "p.toml"
     path.write_text(text)
@@ -54,6 +74,7 @@ def test_bad_toml(tmp_path, text, match):
 def test_missing_toml_file(tmp_path):
     with pytest.raises(ValueError, match="cannot read"):
         cm.Parameters.from_toml(tmp_path / "absent.toml")
+
 
 _positive = st.floats(min_value=1e-6, max_value=1e6, allow_nan=False, allow_infinity=False)
 

@@ -41,9 +41,13 @@ def test_a_progress_argument_is_false_true_or_a_bar(capsys):
         note("a status line", quiet)
     assert capsys.readouterr().err == ""
     assert is_enabled(True)
-    with pytest.raises(ValueError, match=r"progress must be True, False or a progress bar \(a tqdm\), got int 3"):
+    with pytest.raises(
+        ValueError, match=r"progress must be True, False or a progress bar \(a tqdm\), got int 3"
+    ):
         is_enabled(3)
-    with pytest.raises(ValueError, match=r"progress must be True, False or a progress bar \(a tqdm\), got str"):
+    with pytest.raises(
+        ValueError, match=r"progress must be True, False or a progress bar \(a tqdm\), got str"
+    ):
         is_enabled("yes")
     with progress(10, desc="shared", enabled=True) as shared:
         with bar_for(shared, 4) as bar:  # a bar passed in is that bar, left open
@@ -72,8 +76,12 @@ def test_ipopt_iterations_advance_the_bar_once_per_iterate(capsys):
     nlp = {"x": x, "f": (x[0] - 1) ** 2 + 100 * (x[1] - x[0] ** 2) ** 2, "g": x[0] + x[1]}
     with progress(None, desc="ipopt", enabled=True) as bar:
         callback = ipopt_iterations("rosenbrock_progress", 2, 1, 0, bar)
-        solver = ca.nlpsol("rosenbrock", "ipopt", nlp, {"iteration_callback": callback, "ipopt.print_level": 0,
-                                                        "print_time": False, "ipopt.sb": "yes"})
+        solver = ca.nlpsol(
+            "rosenbrock",
+            "ipopt",
+            nlp,
+            {"iteration_callback": callback, "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes"},
+        )
         solver(x0=[0, 0], lbg=-10, ubg=10)
     iterations = solver.stats()["iter_count"]
     assert iterations > 5 and bar.n == iterations + 1  # iteration 0 is the starting point
@@ -98,7 +106,9 @@ def test_point_to_point_shows_its_size_and_the_iterations(capfd):
 
     start, goal = [0, 0.1, 0.1, 0.1], [0.2, 0.3, 0.2, 0.1]
     robot = cm.MobileManipulator("consistent")
-    point_to_point(robot, start, goal, N=8, max_iter=5, on_failure="return")  # stopped at the limit, on purpose
+    point_to_point(
+        robot, start, goal, N=8, max_iter=5, on_failure="return"
+    )  # stopped at the limit, on purpose
     assert capfd.readouterr().err == ""  # quiet by default
     with SolverBar("p2p", enabled=True) as shown:
         res = point_to_point(robot, start, goal, N=8, max_iter=5, progress=shown, on_failure="return")
@@ -107,7 +117,9 @@ def test_point_to_point_shows_its_size_and_the_iterations(capfd):
     err = capfd.readouterr().err
     assert "p2p: building N=8 intervals" in err and "IPOPT stops after 5 iterations" in err
     assert "p2p: iteration 0 at" in err and "constraint violation" in err and "p2p: IPOPT: 5it" in err
-    res = point_to_point(robot, start, goal, N=8, max_iter=2, progress=True, on_failure="return")  # not a terminal
+    res = point_to_point(
+        robot, start, goal, N=8, max_iter=2, progress=True, on_failure="return"
+    )  # not a terminal
     err = capfd.readouterr().err
     assert "point_to_point: building N=8" in err and "\r" not in err
 
@@ -115,12 +127,14 @@ def test_point_to_point_shows_its_size_and_the_iterations(capfd):
 def test_identify_counts_its_stages(capfd):
     from casadi_manip.analysis import exciting_trajectory, identify
 
-    robot = cm.Robot.from_urdf(os.path.join(os.path.dirname(__file__), "data", "robots", "double_pendulum.urdf"))
+    robot = cm.Robot.from_urdf(
+        os.path.join(os.path.dirname(__file__), "data", "robots", "double_pendulum.urdf")
+    )
     ex = exciting_trajectory(robot, harmonics=3, period=4.0)
     assert capfd.readouterr().err == ""
     t = np.arange(1500) * 2e-3
     q, qd, qdd = ex.trajectory.evaluate(t)
-    tau = np.array([robot.inverse_dynamics(*s) for s in zip(q, qd, qdd)])
+    tau = np.array([robot.inverse_dynamics(*s) for s in zip(q, qd, qdd, strict=False)])
     identify(robot, t, q, tau)
     assert capfd.readouterr().err == ""
     with progress(5, enabled=True) as bar:
@@ -135,8 +149,13 @@ def test_the_monte_carlo_counts_every_run(capfd):
     from casadi_manip.studies.firing import RecoilDistribution
     from casadi_manip.studies.montecarlo import MonteCarlo
 
-    study = MonteCarlo(robot=cm.MobileManipulator("consistent"), controllers=("impedance",), t_final=0.2,
-                       distribution=RecoilDistribution(n_shots=1, first_shot=(0.05, 0.06)), chunk=4)
+    study = MonteCarlo(
+        robot=cm.MobileManipulator("consistent"),
+        controllers=("impedance",),
+        t_final=0.2,
+        distribution=RecoilDistribution(n_shots=1, first_shot=(0.05, 0.06)),
+        chunk=4,
+    )
     study.run(10, 0)
     assert capfd.readouterr().err == ""
     with progress(None, enabled=True) as bar:
@@ -147,10 +166,7 @@ def test_the_monte_carlo_counts_every_run(capfd):
 # ------------------------------------------------------------------ the CLI
 def test_tables_are_aligned_on_their_widest_cell():
     lines = format_table(["name", "value"], [("a", "1.5"), ("longer name", "-20")]).splitlines()
-    assert lines == ["name         value",
-                     "-----------  -----",
-                     "a              1.5",
-                     "longer name    -20"]
+    assert lines == ["name         value", "-----------  -----", "a              1.5", "longer name    -20"]
     assert format_table(["x"], [("1",)], indent="  ").splitlines() == ["  x", "  -", "  1"]
     with pytest.raises(ValueError, match="every row must have 2 cells"):
         format_table(["a", "b"], [("1",)])
@@ -159,8 +175,14 @@ def test_tables_are_aligned_on_their_widest_cell():
 
 
 def _fit_cli(stderr):
-    return subprocess.run([sys.executable, "-m", "casadi_manip.cli", "fit-operating-point", "--starts", "1"],
-                          stdout=subprocess.PIPE, stderr=stderr, text=True, timeout=300, check=True)
+    return subprocess.run(
+        [sys.executable, "-m", "casadi_manip.cli", "fit-operating-point", "--starts", "1"],
+        stdout=subprocess.PIPE,
+        stderr=stderr,
+        text=True,
+        timeout=300,
+        check=True,
+    )
 
 
 def test_fit_operating_point_prints_an_aligned_table_and_a_bar_on_a_terminal():
@@ -168,7 +190,7 @@ def test_fit_operating_point_prints_an_aligned_table_and_a_bar_on_a_terminal():
     assert piped.stderr == ""  # a log gets no bar
     lines = piped.stdout.splitlines()
     head = next(i for i, line in enumerate(lines) if line.startswith("reading of Eqs. 22-31"))
-    table = lines[head:head + 18]
+    table = lines[head : head + 18]
     assert set(table[1]) <= {"-", " "}
     rules = list(re.finditer(r"-+", table[1]))
     ends = {m.end() for m in rules[1:]}

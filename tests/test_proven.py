@@ -24,8 +24,15 @@ def robot():
 
 
 def moving_reference():
-    return reference("wave", lambda t: ca.vertcat(0.2 * ca.sin(3 * t), 0.3 + 0.4 * ca.sin(2 * t),
-                                                    0.4 - 0.3 * ca.cos(2.5 * t), 0.2 + 0.2 * ca.sin(4 * t)))
+    return reference(
+        "wave",
+        lambda t: ca.vertcat(
+            0.2 * ca.sin(3 * t),
+            0.3 + 0.4 * ca.sin(2 * t),
+            0.4 - 0.3 * ca.cos(2.5 * t),
+            0.2 + 0.2 * ca.sin(4 * t),
+        ),
+    )
 
 
 def run(robot, name, **gains):
@@ -45,8 +52,14 @@ def sliding(ctrl, res):
 
 
 def zdots(ctrl, res):
-    return np.array([ctrl(t, q, qd, z, qr, qdr, qddr, np.zeros(6))[1] for t, q, qd, z, qr, qdr, qddr in
-                     zip(res.t, res.q, res.qd, res.F_hat, res.q_ref, res.qd_ref, res.qdd_ref)])
+    return np.array(
+        [
+            ctrl(t, q, qd, z, qr, qdr, qddr, np.zeros(6))[1]
+            for t, q, qd, z, qr, qdr, qddr in zip(
+                res.t, res.q, res.qd, res.F_hat, res.q_ref, res.qd_ref, res.qdd_ref, strict=False
+            )
+        ]
+    )
 
 
 def integral_gap(V, Vdot, t, t0=0.1):
@@ -81,13 +94,23 @@ def test_slotine_li_lyapunov_derivative(robot):
     s, sd = sliding(ctrl, res)
     Ft = res.F_hat - F_CONST
     e = robot.eom
-    Ddot = ca.Function("Ddot", [e.q, e.qd], [ca.substitute(ca.reshape(ca.jtimes(ca.vec(e.D), e.q, e.qd), 4, 4),
-                                                           e.p, ca.DM(robot.inertial_parameters()))])
+    Ddot = ca.Function(
+        "Ddot",
+        [e.q, e.qd],
+        [
+            ca.substitute(
+                ca.reshape(ca.jtimes(ca.vec(e.D), e.q, e.qd), 4, 4), e.p, ca.DM(robot.inertial_parameters())
+            )
+        ],
+    )
     D = np.array([robot.mass_matrix(q) for q in res.q])
-    Dd = np.array([np.array(Ddot(q, qd)) for q, qd in zip(res.q, res.qd)])
+    Dd = np.array([np.array(Ddot(q, qd)) for q, qd in zip(res.q, res.qd, strict=False)])
     V = 0.5 * np.einsum("ni,nij,nj->n", s, D, s) + 0.5 * np.einsum("ni,ij,nj->n", Ft, Gam, Ft)
-    Vdot = (np.einsum("ni,nij,nj->n", s, D, sd) + 0.5 * np.einsum("ni,nij,nj->n", s, Dd, s)
-            + np.einsum("ni,ij,nj->n", Ft, Gam, zdots(ctrl, res)))
+    Vdot = (
+        np.einsum("ni,nij,nj->n", s, D, sd)
+        + 0.5 * np.einsum("ni,nij,nj->n", s, Dd, s)
+        + np.einsum("ni,ij,nj->n", Ft, Gam, zdots(ctrl, res))
+    )
     proven = -np.einsum("ni,ij,nj->n", s, K, s)
     assert np.abs(proven).max() > 1e-4
     assert np.abs(Vdot - proven).max() <= 1e-8 * np.abs(proven).max()
@@ -109,11 +132,13 @@ def test_momentum_observer_residual_is_a_first_order_filter(robot):
     J^T F follows 1 - exp(-K_O t) and the wrench estimate reproduces J^T F."""
     q_hold = np.array([0.1, 0.3, 0.4, 0.5])
     ctrl = make_controller("momentum_observer", robot, K_O=50.0)
-    loop = ClosedLoop(robot, ctrl, reference("hold", lambda t: ca.DM(q_hold) + 0 * t), constant_wrench(F_CONST))
+    loop = ClosedLoop(
+        robot, ctrl, reference("hold", lambda t: ca.DM(q_hold) + 0 * t), constant_wrench(F_CONST)
+    )
     res = loop.run(q_hold, np.zeros(4), t_final=0.5, dt=1e-3)
     J = robot.wrench_jacobian(q_hold)
     seen = J.T @ F_CONST
-    est = np.array([robot.wrench_jacobian(q).T @ f for q, f in zip(res.q, res.F_hat)])
+    est = np.array([robot.wrench_jacobian(q).T @ f for q, f in zip(res.q, res.F_hat, strict=False)])
     closed = np.outer(1 - np.exp(-50.0 * res.t), seen)
     assert np.abs(est - closed).max() < 5e-3 * np.abs(seen).max()
     np.testing.assert_allclose(est[-1], seen, rtol=1e-6, atol=1e-9)
@@ -123,16 +148,25 @@ def test_momentum_observer_residual_is_a_first_order_filter(robot):
 @pytest.mark.parametrize("name", ["adaptive_dinv", "slotine_li", "momentum_observer"])
 def test_new_laws_regulate_under_a_constant_wrench(robot, name):
     q_goal = np.array([0.0, 0.3, 0.4, 0.5])
-    ctrl = make_controller(name, robot) if name == "momentum_observer" else \
-        make_controller(name, robot, F_hat0=np.zeros(6))
-    res = ClosedLoop(robot, ctrl, reference("hold", lambda t: ca.DM(q_goal) + 0 * t),
-                     constant_wrench(F_CONST)).run(q_goal, np.zeros(4), t_final=3.0, dt=1e-2)
+    ctrl = (
+        make_controller(name, robot)
+        if name == "momentum_observer"
+        else make_controller(name, robot, F_hat0=np.zeros(6))
+    )
+    res = ClosedLoop(
+        robot, ctrl, reference("hold", lambda t: ca.DM(q_goal) + 0 * t), constant_wrench(F_CONST)
+    ).run(q_goal, np.zeros(4), t_final=3.0, dt=1e-2)
     assert np.abs(res.joint_error[-1]).max() < 1e-4
 
 
-@pytest.mark.parametrize("name,gains,match", [("slotine_li", {"K": -np.eye(4)}, "K"),
-                                              ("momentum_observer", {"K_O": 0.0}, "K_O"),
-                                              ("adaptive_dinv", {"Gam": np.ones((6, 6))}, "Gamma")])
+@pytest.mark.parametrize(
+    "name,gains,match",
+    [
+        ("slotine_li", {"K": -np.eye(4)}, "K"),
+        ("momentum_observer", {"K_O": 0.0}, "K_O"),
+        ("adaptive_dinv", {"Gam": np.ones((6, 6))}, "Gamma"),
+    ],
+)
 def test_bad_gains_of_the_new_laws(robot, name, gains, match):
     with pytest.raises(ValueError, match=match):
         make_controller(name, robot, **gains)
@@ -146,4 +180,6 @@ def test_coriolis_product_without_forming_christoffel(robot):
     f = ca.Function("Cab", [q, a, b], [coriolis_product(robot, q, a, b, robot.inertial_parameters())])
     for _ in range(20):
         qn, an, bn = rng.normal(size=(3, 4))
-        np.testing.assert_allclose(np.array(f(qn, an, bn)).ravel(), robot.coriolis_matrix(qn, an) @ bn, atol=1e-12)
+        np.testing.assert_allclose(
+            np.array(f(qn, an, bn)).ravel(), robot.coriolis_matrix(qn, an) @ bn, atol=1e-12
+        )

@@ -66,9 +66,22 @@ def synthetic_result(n=10001, controller="synthetic", error_scale=1.0):
     wrench = np.outer(((t >= 0.6) & (t < 0.8)) * 2.0, np.ones(6))
     F_hat = wrench + 2.25 * np.exp(-5 * t)[:, None]
     zeros = np.zeros((n, 4))
-    return SimulationResult(t=t, q=q_ref + err, qd=zeros, qdd=zeros, tau=-np.outer(np.cos(2 * np.pi * t), TORQUE_PEAKS),
-                            F_hat=F_hat, wrench=wrench, q_ref=q_ref, qd_ref=zeros, qdd_ref=zeros,
-                            tool_position=p, tool_position_ref=p_ref, controller=controller, model="test")
+    return SimulationResult(
+        t=t,
+        q=q_ref + err,
+        qd=zeros,
+        qdd=zeros,
+        tau=-np.outer(np.cos(2 * np.pi * t), TORQUE_PEAKS),
+        F_hat=F_hat,
+        wrench=wrench,
+        q_ref=q_ref,
+        qd_ref=zeros,
+        qdd_ref=zeros,
+        tool_position=p,
+        tool_position_ref=p_ref,
+        controller=controller,
+        model="test",
+    )
 
 
 def assert_png(path):
@@ -110,15 +123,25 @@ def test_transient_window_moves():
     r = synthetic_result()
     a = np.linalg.norm(AMPLITUDES)
     # from t = 0 the window holds the whole run.
-    assert compute_metrics(r, transient=0.0)["joint_rms_after_0.2s"] == pytest.approx(a * math.sqrt(1.3), abs=1e-6)
+    assert compute_metrics(r, transient=0.0)["joint_rms_after_0.2s"] == pytest.approx(
+        a * math.sqrt(1.3), abs=1e-6
+    )
 
 
 def test_metrics_reject_short_or_non_finite_runs():
     r = synthetic_result(n=101)
     with pytest.raises(ValueError, match="2 samples"):
-        compute_metrics(SimulationResult(**{**vars(r), **{k: getattr(r, k)[:1] for k in
-                                                          ("t", "q", "q_ref", "tau", "tool_position",
-                                                           "tool_position_ref")}}))
+        compute_metrics(
+            SimulationResult(
+                **{
+                    **vars(r),
+                    **{
+                        k: getattr(r, k)[:1]
+                        for k in ("t", "q", "q_ref", "tau", "tool_position", "tool_position_ref")
+                    },
+                }
+            )
+        )
     bad = synthetic_result(n=101)
     bad.q[10, 2] = np.nan
     with pytest.raises(ValueError, match="non-finite"):
@@ -138,8 +161,10 @@ def test_improvement_by_hand():
     assert worse["reduction"] == pytest.approx(-3.0) and worse["ratio"] == pytest.approx(-0.75)
 
 
-@pytest.mark.parametrize(("a", "b"), [(0.0, 1.0), (1.0, 0.0), (-1.0, 1.0), (1.0, -2.0),
-                                      (float("nan"), 1.0), (1.0, float("inf")), ("x", 1.0)])
+@pytest.mark.parametrize(
+    ("a", "b"),
+    [(0.0, 1.0), (1.0, 0.0), (-1.0, 1.0), (1.0, -2.0), (float("nan"), 1.0), (1.0, float("inf")), ("x", 1.0)],
+)
 def test_improvement_rejects_non_positive(a, b):
     with pytest.raises(ValueError, match="must be positive and finite"):
         improvement(a, b)
@@ -160,14 +185,18 @@ def test_compare_uses_every_metric_name():
 
 # ---------------------------------------------------------------- figures
 
-LONG_TITLE = ("Eqs. 60-66: impedance with the constant guess of Eq. 66 vs the adaptive law starting from it "
-              "(Figs. 13-16), a title longer than any figure is wide")
+LONG_TITLE = (
+    "Eqs. 60-66: impedance with the constant guess of Eq. 66 vs the adaptive law starting from it "
+    "(Figs. 13-16), a title longer than any figure is wide"
+)
 
 
 @pytest.fixture(scope="module")
 def results():
-    return {"feedforward": synthetic_result(n=501, controller="ff", error_scale=3.0),
-            "feedback_linearization": synthetic_result(n=501, controller="fl")}
+    return {
+        "feedforward": synthetic_result(n=501, controller="ff", error_scale=3.0),
+        "feedback_linearization": synthetic_result(n=501, controller="fl"),
+    }
 
 
 @pytest.fixture
@@ -179,10 +208,18 @@ def drawn(monkeypatch):
 
     def spy(fig, what, draw=True):
         lines = [(line.get_label(), line.get_zorder()) for ax in fig.axes for line in ax.get_lines()]
-        record.append({"name": what, "overflow": style.text_overflow_px(fig, draw), "lines": lines,
-                       "legend": [t.get_text() for leg in fig.legends for t in leg.get_texts()]
-                       + [t.get_text() for ax in fig.axes if ax.get_legend() for t in ax.get_legend().get_texts()],
-                       "yscales": [ax.get_yscale() for ax in fig.axes if ax.get_visible() and ax.get_label() != "<colorbar>"]})
+        record.append(
+            {
+                "name": what,
+                "overflow": style.text_overflow_px(fig, draw),
+                "lines": lines,
+                "legend": [t.get_text() for leg in fig.legends for t in leg.get_texts()]
+                + [t.get_text() for ax in fig.axes if ax.get_legend() for t in ax.get_legend().get_texts()],
+                "yscales": [
+                    ax.get_yscale() for ax in fig.axes if ax.get_visible() and ax.get_label() != "<colorbar>"
+                ],
+            }
+        )
         return real(fig, what, draw)
 
     monkeypatch.setattr(figures_module.style, "check_layout", spy)
@@ -191,19 +228,26 @@ def drawn(monkeypatch):
 
 def _heatmap(path):
     v = np.array([[0.55, 0.85, np.nan], [-0.2, 0.03, 1.4]])
-    return sweep_heatmap(path, {"reading 'coefficient' (used)": v, "reading 'offset'": -v},
-                         ["FL over feedforward (289 %)", "adaptive over impedance (8.5 %), Γ×10"],
-                         ["Λ×0.25", "Λ×1", "Λ×4"], LONG_TITLE, "log₁₀(A/B)",
-                         annotations={"reading 'coefficient' (used)": [["a", "b", "n/a"], ["d", "e", "f"]]},
-                         marks={"reading 'offset'": v > 1}, xlabel="Λ scaled by")
+    return sweep_heatmap(
+        path,
+        {"reading 'coefficient' (used)": v, "reading 'offset'": -v},
+        ["FL over feedforward (289 %)", "adaptive over impedance (8.5 %), Γ×10"],
+        ["Λ×0.25", "Λ×1", "Λ×4"],
+        LONG_TITLE,
+        "log₁₀(A/B)",
+        annotations={"reading 'coefficient' (used)": [["a", "b", "n/a"], ["d", "e", "f"]]},
+        marks={"reading 'offset'": v > 1},
+        xlabel="Λ scaled by",
+    )
 
 
 def _kinematic(path):
     t = np.linspace(0, 1, 301)
     wave = np.sin(np.outer(t, np.arange(1, 8)))
     paths = tuple(path.with_name(f"{path.stem}_{i}.png") for i in (2, 3, 4))
-    return kinematic_check(paths, t, wave[:, :3], wave[:, :6], wave, 1.01 * wave, 0.99 * wave[:, :3],
-                           titles=(LONG_TITLE,) * 3)
+    return kinematic_check(
+        paths, t, wave[:, :3], wave[:, :6], wave, 1.01 * wave, 0.99 * wave[:, :3], titles=(LONG_TITLE,) * 3
+    )
 
 
 #: Every figure function, called with a title longer than the figure is wide.
@@ -216,11 +260,19 @@ FIGURES = {
     "force_estimate": lambda p, r: force_estimate(p, r["feedforward"], LONG_TITLE),
     "kinematic_check": lambda p, r: _kinematic(p),
     "sweep_heatmap": lambda p, r: _heatmap(p),
-    "distributions_hist": lambda p, r: distributions(p, {"feedback_linearization": np.arange(50.0),
-                                                         "adaptive": np.arange(50.0) / 2}, "aim error [mm]", LONG_TITLE),
-    "distributions_box": lambda p, r: distributions(p, {"feedback_linearization": np.arange(50.0),
-                                                        "adaptive": np.arange(50.0) / 2}, "aim error [mm]", LONG_TITLE,
-                                                    kind="box"),
+    "distributions_hist": lambda p, r: distributions(
+        p,
+        {"feedback_linearization": np.arange(50.0), "adaptive": np.arange(50.0) / 2},
+        "aim error [mm]",
+        LONG_TITLE,
+    ),
+    "distributions_box": lambda p, r: distributions(
+        p,
+        {"feedback_linearization": np.arange(50.0), "adaptive": np.arange(50.0) / 2},
+        "aim error [mm]",
+        LONG_TITLE,
+        kind="box",
+    ),
 }
 
 
@@ -276,7 +328,15 @@ def test_legends_use_words_and_desired_is_drawn_on_top(tmp_path, results, drawn)
 def test_controllers_keep_their_colour_and_the_palette_is_okabe_ito():
     assert style.line_style("feedback_linearization") == style.line_style("feedback linearization")
     assert style.line_style("feedforward")["color"] != style.line_style("feedback_linearization")["color"]
-    assert set(style.OKABE_ITO) <= {"#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#F0E442"}
+    assert set(style.OKABE_ITO) <= {
+        "#0072B2",
+        "#D55E00",
+        "#009E73",
+        "#CC79A7",
+        "#E69F00",
+        "#56B4E9",
+        "#F0E442",
+    }
     assert style.line_style("desired")["color"] == "black"
 
 
@@ -292,15 +352,19 @@ def test_error_axes_are_logarithmic_where_errors_span_decades(tmp_path, drawn):
 def test_tracking_errors_panels(tmp_path, results, drawn):
     fast = synthetic_result(n=501)
     fast.q[:] = fast.q_ref + 0.1 * np.exp(-25 * fast.t)[:, None]  # decays over 10 decades
-    tracking_errors(tmp_path / "err.png", {"feedforward": results["feedforward"], "feedback_linearization": fast},
-                    "errors")
+    tracking_errors(
+        tmp_path / "err.png",
+        {"feedforward": results["feedforward"], "feedback_linearization": fast},
+        "errors",
+    )
     (fig,) = drawn
     assert len(fig["yscales"]) == 5  # 4 joints and the tool
     assert fig["yscales"][:4] == ["log"] * 4
 
 
-@pytest.mark.parametrize("figure", [joint_comparison, tool_comparison, torque_comparison, workspace_path,
-                                    tracking_errors])
+@pytest.mark.parametrize(
+    "figure", [joint_comparison, tool_comparison, torque_comparison, workspace_path, tracking_errors]
+)
 def test_comparison_figures_write_png(tmp_path, results, figure):
     out = figure(tmp_path / f"{figure.__name__}.png", results, "test figure")
     assert out == tmp_path / f"{figure.__name__}.png"
@@ -344,8 +408,13 @@ def test_heatmap_rejects_mismatched_panels(tmp_path):
 def test_many_figures_leave_no_open_figure(tmp_path, results):
     t = results["feedforward"].t
     for i in range(12):
-        plot_signals(tmp_path / "many.png", t, {"desired": results["feedforward"].q_ref,
-                                                "actual": results["feedforward"].q}, "rad", f"run {i}")
+        plot_signals(
+            tmp_path / "many.png",
+            t,
+            {"desired": results["feedforward"].q_ref, "actual": results["feedforward"].q},
+            "rad",
+            f"run {i}",
+        )
     for i in range(3):
         workspace_path(tmp_path / "many3d.png", results, f"run {i}")
     assert plt.get_fignums() == []
@@ -422,14 +491,26 @@ def _sweep_row(reading, claim, ls, gs, a, b):
     ma = {name: a for name in METRIC_NAMES}
     mb = {name: b for name in METRIC_NAMES}
     c = compare(ma, mb)
-    return {"eq61": reading, "claim": claim, "baseline": "impedance", "controller": "adaptive", "lambda_scale": ls,
-            "gamma_scale": gs, "paper_value": 0.085, "verdict": verdict(0.085, c["joint_rms"]["ratio"]),
-            "metrics_a": ma, "metrics_b": mb, "compare": c}
+    return {
+        "eq61": reading,
+        "claim": claim,
+        "baseline": "impedance",
+        "controller": "adaptive",
+        "lambda_scale": ls,
+        "gamma_scale": gs,
+        "paper_value": 0.085,
+        "verdict": verdict(0.085, c["joint_rms"]["ratio"]),
+        "metrics_a": ma,
+        "metrics_b": mb,
+        "compare": c,
+    }
 
 
-SWEEP = [_sweep_row("coefficient", "adaptive_over_impedance", 4.0, 10.0, 1.07, 1.0),
-         _sweep_row("coefficient", "adaptive_over_impedance", 1.0, 1.0, 2.0, 1.0),
-         _sweep_row("offset", "impedance_over_fl", 0.25, None, 1.0, 2.0)]
+SWEEP = [
+    _sweep_row("coefficient", "adaptive_over_impedance", 4.0, 10.0, 1.07, 1.0),
+    _sweep_row("coefficient", "adaptive_over_impedance", 1.0, 1.0, 2.0, 1.0),
+    _sweep_row("offset", "impedance_over_fl", 0.25, None, 1.0, 2.0),
+]
 
 
 def test_sweep_csv_rows_and_numbers(tmp_path):
@@ -442,7 +523,9 @@ def test_sweep_csv_rows_and_numbers(tmp_path):
     assert float(rows[0]["ratio_pct"]) == pytest.approx(7.0)
     assert float(rows[1]["reduction_pct"]) == pytest.approx(50.0)
     assert rows[2]["gamma_scale"] == "n/a" and float(rows[0]["gamma_scale"]) == 10.0
-    numeric = [k for k in rows[0] if k not in ("eq61", "claim", "baseline", "controller", "metric", "verdict")]
+    numeric = [
+        k for k in rows[0] if k not in ("eq61", "claim", "baseline", "controller", "metric", "verdict")
+    ]
     assert {f"{name}_ratio_pct" for name in METRIC_NAMES} <= set(numeric)
     for row in rows:
         for key in numeric:
@@ -453,20 +536,42 @@ def test_sweep_csv_rows_and_numbers(tmp_path):
 
 
 def _claim(text, paper_value, ratio, reduction, key="c", **extra):
-    return {"key": key, "claim": text, "scenario": "s", "baseline": "feedforward",
-            "controller": "feedback_linearization", "paper_value": paper_value,
-            "ours": {name: {"reduction": reduction, "ratio": ratio} for name in METRIC_NAMES}, **extra}
+    return {
+        "key": key,
+        "claim": text,
+        "scenario": "s",
+        "baseline": "feedforward",
+        "controller": "feedback_linearization",
+        "paper_value": paper_value,
+        "ours": {name: {"reduction": reduction, "ratio": ratio} for name in METRIC_NAMES},
+        **extra,
+    }
 
 
 def _report_text(tmp_path, claims, sweep, **options):
     base = compute_metrics(synthetic_result(n=201, error_scale=2.0))
     better = compute_metrics(synthetic_result(n=201))
-    metrics = {"scenarios": {"eq60_no_force": {"feedforward": base, "feedback_linearization": better},
-                             "eq64_adaptive": {"impedance": base, "adaptive": better}}, "eq61": "coefficient"}
-    force = {"null_space_fraction": {"mean": 0.61, "final": 0.97}, "initial_error_norm": 5.51,
-             "final_error_norm": 1.23, "converges": False, "visible_error_final": 0.0042, "comment": "FORCE-COMMENT"}
-    lyap = {"max_abs_Vdot_minus_paper": 1.5e-9, "max_Vdot": -0.002, "fraction_positive_Vdot": 0.0,
-            "comment": "LYAPUNOV-COMMENT"}
+    metrics = {
+        "scenarios": {
+            "eq60_no_force": {"feedforward": base, "feedback_linearization": better},
+            "eq64_adaptive": {"impedance": base, "adaptive": better},
+        },
+        "eq61": "coefficient",
+    }
+    force = {
+        "null_space_fraction": {"mean": 0.61, "final": 0.97},
+        "initial_error_norm": 5.51,
+        "final_error_norm": 1.23,
+        "converges": False,
+        "visible_error_final": 0.0042,
+        "comment": "FORCE-COMMENT",
+    }
+    lyap = {
+        "max_abs_Vdot_minus_paper": 1.5e-9,
+        "max_Vdot": -0.002,
+        "fraction_positive_Vdot": 0.0,
+        "comment": "LYAPUNOV-COMMENT",
+    }
     path = tmp_path / "out" / "report.md"
     write_report(path, metrics, claims, sweep, force, lyap, ["NOTE-ONE", "NOTE-TWO"], **options)
     return path.read_text(encoding="utf-8")
@@ -483,27 +588,68 @@ def _row(text, marker):
     return [c.strip() for c in rows[0].strip("|").split("|")]
 
 
-READINGS = {"coefficient": {"ratio": 0.777, "reduction": 0.437, "verdict": QUALITATIVE, "baseline_value": 0.0397,
-                            "controller_value": 0.0224},
-            "offset": {"ratio": 1.289, "reduction": 0.563, "verdict": QUALITATIVE, "baseline_value": 0.0512,
-                       "controller_value": 0.0224}}
+READINGS = {
+    "coefficient": {
+        "ratio": 0.777,
+        "reduction": 0.437,
+        "verdict": QUALITATIVE,
+        "baseline_value": 0.0397,
+        "controller_value": 0.0224,
+    },
+    "offset": {
+        "ratio": 1.289,
+        "reduction": 0.563,
+        "verdict": QUALITATIVE,
+        "baseline_value": 0.0512,
+        "controller_value": 0.0224,
+    },
+}
 
 
 def test_report_states_the_rule_once_and_gives_one_verdict_per_claim(tmp_path):
-    claims = [_claim('FL "289%" better', 2.89, 2.846, 0.74, key="fl"),
-              _claim('impedance "7%" better', 0.07, 0.777, 0.437, key="imp", eq61=READINGS,
-                     quote='"the improvement of tracking is about 7%"'),
-              _claim("half", 0.5, 1.0, 0.5, key="half")]
-    text = _report_text(tmp_path, claims, SWEEP, readings={"coefficient": "0.125 cos(2πt) + 0.225",
-                                                           "offset": "cos(2πt) + 1.1"},
-                        figures=[("fig07_joints_ff_vs_fl.png", "Fig. 7")], heatmap="sweep_heatmap.png", dt=1e-3)
+    claims = [
+        _claim('FL "289%" better', 2.89, 2.846, 0.74, key="fl"),
+        _claim(
+            'impedance "7%" better',
+            0.07,
+            0.777,
+            0.437,
+            key="imp",
+            eq61=READINGS,
+            quote='"the improvement of tracking is about 7%"',
+        ),
+        _claim("half", 0.5, 1.0, 0.5, key="half"),
+    ]
+    text = _report_text(
+        tmp_path,
+        claims,
+        SWEEP,
+        readings={"coefficient": "0.125 cos(2πt) + 0.225", "offset": "cos(2πt) + 1.1"},
+        figures=[("fig07_joints_ff_vs_fl.png", "Fig. 7")],
+        heatmap="sweep_heatmap.png",
+        dt=1e-3,
+    )
     assert text.count("## How to read the verdicts") == 1
     assert text.count("≤ 25 % of the paper's figure") == 1
-    for needle in ("A/B − 1", "(A − B)/A", "## The paper's claims", "## How much each claim depends on Eq. 61",
-                   "## Gain sweep", "## Force estimate (Fig. 16)", "## Lyapunov argument (Eqs. 52-58)",
-                   "FORCE-COMMENT", "LYAPUNOV-COMMENT", "- NOTE-ONE", "- NOTE-TWO", "![Gain sweep heat map]",
-                   "sweep.csv", "[fig07_joints_ff_vs_fl.png](fig07_joints_ff_vs_fl.png)", "figures.pdf",
-                   "about 7%", "feedback linearization"):
+    for needle in (
+        "A/B − 1",
+        "(A − B)/A",
+        "## The paper's claims",
+        "## How much each claim depends on Eq. 61",
+        "## Gain sweep",
+        "## Force estimate (Fig. 16)",
+        "## Lyapunov argument (Eqs. 52-58)",
+        "FORCE-COMMENT",
+        "LYAPUNOV-COMMENT",
+        "- NOTE-ONE",
+        "- NOTE-TWO",
+        "![Gain sweep heat map]",
+        "sweep.csv",
+        "[fig07_joints_ff_vs_fl.png](fig07_joints_ff_vs_fl.png)",
+        "figures.pdf",
+        "about 7%",
+        "feedback linearization",
+    ):
         assert needle in text, needle
     claims_table = _section(text, "The paper's claims")
     header = _row(claims_table, "| claim | B over A |")
@@ -518,8 +664,9 @@ def test_report_states_the_rule_once_and_gives_one_verdict_per_claim(tmp_path):
 
 def test_report_shows_each_claim_under_both_readings_of_eq61(tmp_path):
     claims = [_claim('impedance "7%" better', 0.07, 0.777, 0.437, key="imp", eq61=READINGS)]
-    text = _report_text(tmp_path, claims, [], readings={"coefficient": "0.125 cos(2πt) + 0.225",
-                                                        "offset": "cos(2πt) + 1.1"})
+    text = _report_text(
+        tmp_path, claims, [], readings={"coefficient": "0.125 cos(2πt) + 0.225", "offset": "cos(2πt) + 1.1"}
+    )
     row = _row(_section(text, "How much each claim depends on Eq. 61"), 'impedance "7%" better')
     assert row[1:] == ["7.0 %", "77.7 %, qualitatively only", "128.9 %, qualitatively only"]
     assert "`coefficient` (used)" in text and "0.125 cos(2πt) + 0.225" in text and "cos(2πt) + 1.1" in text
@@ -527,8 +674,10 @@ def test_report_shows_each_claim_under_both_readings_of_eq61(tmp_path):
 
 
 def test_report_sweep_lists_the_gains_that_reproduce(tmp_path):
-    claims = [_claim("adaptive 8.5%", 0.085, 2.93, 0.746, key="adaptive_over_impedance"),
-              _claim("impedance 7%", 0.07, 1.289, 0.563, key="impedance_over_fl")]
+    claims = [
+        _claim("adaptive 8.5%", 0.085, 2.93, 0.746, key="adaptive_over_impedance"),
+        _claim("impedance 7%", 0.07, 1.289, 0.563, key="impedance_over_fl"),
+    ]
     text = _report_text(tmp_path, claims, SWEEP)
     row = _row(text, "| adaptive 8.5% | `coefficient` |")
     assert row[2] == "Λ×4, Γ×10 (7.0 %)"

@@ -15,12 +15,24 @@ from casadi_manip.report import NOT_ASSESSED, NOT_REPRODUCED, QUALITATIVE, REPRO
 from casadi_manip.studies.reproduce import GAMMA_SCALES, LAMBDA_SCALES
 from casadi_manip.studies.scenarios import CLAIMS, EQ61_ALTERNATIVE, EQ61_DEFAULT
 
-SCHEMA = {"joint_rms": float, "joint_rms_per_joint": list, "joint_iae": float, "joint_max": float,
-          "joint_rms_after_0.2s": float, "ee_rms_mm": float, "ee_max_mm": float, "joint_max_after_0.2s": float,
-          "ee_max_mm_after_0.2s": float, "torque_peak": list}
-SCENARIOS = {"eq59_open_loop": {"feedforward"}, "ff_vs_fl": {"feedforward", "feedback_linearization"},
-             "fl_vs_impedance": {"feedback_linearization", "impedance"},
-             "impedance_vs_adaptive": {"impedance", "adaptive"}}
+SCHEMA = {
+    "joint_rms": float,
+    "joint_rms_per_joint": list,
+    "joint_iae": float,
+    "joint_max": float,
+    "joint_rms_after_0.2s": float,
+    "ee_rms_mm": float,
+    "ee_max_mm": float,
+    "joint_max_after_0.2s": float,
+    "ee_max_mm_after_0.2s": float,
+    "torque_peak": list,
+}
+SCENARIOS = {
+    "eq59_open_loop": {"feedforward"},
+    "ff_vs_fl": {"feedforward", "feedback_linearization"},
+    "fl_vs_impedance": {"feedback_linearization", "impedance"},
+    "impedance_vs_adaptive": {"impedance", "adaptive"},
+}
 VERDICTS = {REPRODUCED, QUALITATIVE, NOT_REPRODUCED, NOT_ASSESSED}
 
 
@@ -64,7 +76,9 @@ def test_physics_in_the_metrics(outdir):
     m = json.loads((outdir / "metrics.json").read_text())["scenarios"]
     assert m["eq59_open_loop"]["feedforward"]["joint_max"] < 1e-8
     # Impedance with the exact wrench has the unforced feedback-linearization response.
-    assert m["fl_vs_impedance"]["impedance"]["joint_rms"] == pytest.approx(m["ff_vs_fl"]["feedback_linearization"]["joint_rms"], rel=1e-6)
+    assert m["fl_vs_impedance"]["impedance"]["joint_rms"] == pytest.approx(
+        m["ff_vs_fl"]["feedback_linearization"]["joint_rms"], rel=1e-6
+    )
     # The start offset of Eq. 62 is the whole-run peak of feedback linearization; after 0.2 s it has decayed
     # as 0.1 (1 + 25 t) exp(-25 t) (critically damped, Lambda_0 = 25), 6 % of it at t = 0.2 s.
     fl = m["ff_vs_fl"]["feedback_linearization"]
@@ -96,8 +110,11 @@ def test_figures_report_and_pdf_written(outdir, report_text):
 
 def test_one_verdict_per_claim_and_the_rule_once(report_text):
     assert report_text.count("## How to read the verdicts") == 1
-    rows = [line for line in _section(report_text, "The paper's claims").splitlines()
-            if line.startswith("| ") and "B over A" not in line]
+    rows = [
+        line
+        for line in _section(report_text, "The paper's claims").splitlines()
+        if line.startswith("| ") and "B over A" not in line
+    ]
     assert len(rows) == len(CLAIMS)
     for row in rows:
         assert row.rstrip(" |").rsplit("**", 2)[1] in VERDICTS
@@ -114,8 +131,10 @@ def test_both_eq61_readings_in_the_report(report_text):
 def test_sweep_csv(outdir):
     with open(outdir / "sweep.csv", newline="", encoding="utf-8") as handle:
         rows = list(csv.DictReader(handle))
-    gain_sets = sum(len(LAMBDA_SCALES) * (len(GAMMA_SCALES) if "adaptive" in (c.baseline, c.controller) else 1)
-                    for c in CLAIMS)
+    gain_sets = sum(
+        len(LAMBDA_SCALES) * (len(GAMMA_SCALES) if "adaptive" in (c.baseline, c.controller) else 1)
+        for c in CLAIMS
+    )
     assert len(rows) == 2 * gain_sets  # two readings of Eq. 61 x gain sets x claims
     assert {r["eq61"] for r in rows} == {EQ61_DEFAULT, EQ61_ALTERNATIVE}
     assert {r["claim"] for r in rows} == {c.key for c in CLAIMS}

@@ -39,8 +39,17 @@ def random_tree(rng, n=12):
         origin = np.eye(4)
         origin[:3, :3], origin[:3, 3] = random_rotation(rng), 0.3 * rng.normal(size=3)
         kind = "prismatic" if i in (0, 4, 10) else "revolute"
-        joints.append(cm.Joint(f"j{i}", kind, parent, origin, rng.normal(size=3), scale=0.15 if i == 0 else 1.0,
-                               armature=0.02 * (i % 3)))
+        joints.append(
+            cm.Joint(
+                f"j{i}",
+                kind,
+                parent,
+                origin,
+                rng.normal(size=3),
+                scale=0.15 if i == 0 else 1.0,
+                armature=0.02 * (i % 3),
+            )
+        )
         bodies.append(random_body(rng, f"b{i}"))
     return cm.Robot("tree", joints, bodies, tool=cm.Tool("tip", n - 1, np.eye(4)))
 
@@ -63,14 +72,18 @@ def test_two_link_arm_against_closed_form():
         D = np.array([[d11, d12], [d12, m2 * l2**2]])
         h = m2 * l1 * l2 * s2
         Cqd = np.array([-h * (2 * qd[0] * qd[1] + qd[1] ** 2), h * qd[0] ** 2])
-        G = G0 * np.array([(m1 + m2) * l1 * np.cos(q[0]) + m2 * l2 * np.cos(q[0] + q[1]),
-                           m2 * l2 * np.cos(q[0] + q[1])])
+        G = G0 * np.array(
+            [(m1 + m2) * l1 * np.cos(q[0]) + m2 * l2 * np.cos(q[0] + q[1]), m2 * l2 * np.cos(q[0] + q[1])]
+        )
         np.testing.assert_allclose(robot.mass_matrix(q), D, rtol=0, atol=1e-14)
         np.testing.assert_allclose(robot.coriolis_vector(q, qd), Cqd, rtol=0, atol=1e-14)
         np.testing.assert_allclose(robot.gravity_vector(q), G, rtol=0, atol=1e-13)
         tip = robot.tool_position(q)
-        np.testing.assert_allclose(tip, [l1 * np.cos(q[0]) + l2 * np.cos(q[0] + q[1]),
-                                         l1 * np.sin(q[0]) + l2 * np.sin(q[0] + q[1]), 0.0], atol=1e-15)
+        np.testing.assert_allclose(
+            tip,
+            [l1 * np.cos(q[0]) + l2 * np.cos(q[0] + q[1]), l1 * np.sin(q[0]) + l2 * np.sin(q[0] + q[1]), 0.0],
+            atol=1e-15,
+        )
 
 
 def test_recursive_algorithms_equal_lagrangian_on_a_branched_tree(tree):
@@ -85,7 +98,7 @@ def test_recursive_algorithms_equal_lagrangian_on_a_branched_tree(tree):
     for _ in range(50):
         q, qd = rng.uniform(-2, 2, tree.n_dof), rng.normal(size=tree.n_dof)
         p = tree.inertial_parameters() * rng.uniform(0.5, 1.5)  # any p: the identity holds for all of them
-        for a, b in zip(rec(q, qd, p), ref(q, qd, p)):
+        for a, b in zip(rec(q, qd, p), ref(q, qd, p), strict=False):
             a, b = np.array(a), np.array(b)
             np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * max(1.0, np.abs(b).max()))
 
@@ -121,7 +134,9 @@ def test_parameters_are_an_input_not_constants(tree):
     armature = np.diag([j.armature for j in tree.joints])
     D1, D2 = tree.mass_matrix(q), tree.mass_matrix(q, p=2 * p0)
     np.testing.assert_allclose(D2 - armature, 2 * (D1 - armature), rtol=1e-13, atol=1e-13)
-    np.testing.assert_allclose(tree.gravity_vector(q, p=2 * p0), 2 * tree.gravity_vector(q), rtol=1e-13, atol=1e-13)
+    np.testing.assert_allclose(
+        tree.gravity_vector(q, p=2 * p0), 2 * tree.gravity_vector(q), rtol=1e-13, atol=1e-13
+    )
     assert tree.functions["forward_dynamics"].name_in() == ["q", "qd", "tau", "F", "p"]
     heavier = tree.with_parameters(2 * p0)
     np.testing.assert_allclose(heavier.mass_matrix(q), D2, rtol=1e-14, atol=1e-14)
@@ -145,23 +160,45 @@ def test_body_parameters_round_trip_and_transform():
     c = np.array([0.1, -0.2, 0.3])
     point = body_parameters(2.0, c, np.zeros((3, 3)))
     expected = 2.0 * (c @ c * np.eye(3) - np.outer(c, c))
-    np.testing.assert_allclose(point, [2.0, *(2 * c), expected[0, 0], expected[0, 1], expected[1, 1],
-                                       expected[0, 2], expected[1, 2], expected[2, 2]], atol=1e-15)
+    np.testing.assert_allclose(
+        point,
+        [
+            2.0,
+            *(2 * c),
+            expected[0, 0],
+            expected[0, 1],
+            expected[1, 1],
+            expected[0, 2],
+            expected[1, 2],
+            expected[2, 2],
+        ],
+        atol=1e-15,
+    )
 
 
 def test_standard_and_modified_dh_describe_the_same_arm():
     """A 3-joint arm (one prismatic joint) in both conventions: the same tool pose and the
     same dynamics when the masses sit at the same points."""
-    std = [{"a": 0.3, "alpha": np.pi / 2, "d": 0.2}, {"a": 0.0, "alpha": -np.pi / 2, "d": 0.1, "kind": "prismatic"},
-           {"a": 0.25, "alpha": 0.0, "d": 0.0, "theta": 0.3}]
+    std = [
+        {"a": 0.3, "alpha": np.pi / 2, "d": 0.2},
+        {"a": 0.0, "alpha": -np.pi / 2, "d": 0.1, "kind": "prismatic"},
+        {"a": 0.25, "alpha": 0.0, "d": 0.0, "theta": 0.3},
+    ]
     # Modified DH: row i holds (a_{i-1}, alpha_{i-1}, d_i, theta_i); the tool is a_3 further.
-    mod = [{"a": 0.0, "alpha": 0.0, "d": 0.2}, {"a": 0.3, "alpha": np.pi / 2, "d": 0.1, "kind": "prismatic"},
-           {"a": 0.0, "alpha": -np.pi / 2, "d": 0.0, "theta": 0.3}]
+    mod = [
+        {"a": 0.0, "alpha": 0.0, "d": 0.2},
+        {"a": 0.3, "alpha": np.pi / 2, "d": 0.1, "kind": "prismatic"},
+        {"a": 0.0, "alpha": -np.pi / 2, "d": 0.0, "theta": 0.3},
+    ]
     m = [1.0, 0.7, 0.4]
     standard = cm.Robot.from_dh(std, masses=m)  # point masses at the origins of DH frames 1-3
     # The same points in the modified frames: (a1, 0, 0) in frame 1, the origin of frame 2
     # (a2 = 0, d3 = 0), and the tool point (a3, 0, 0) in frame 3.
-    bodies = [cm.Body("link1", m[0], [0.3, 0.0, 0.0]), cm.Body("link2", m[1]), cm.Body("link3", m[2], [0.25, 0, 0])]
+    bodies = [
+        cm.Body("link1", m[0], [0.3, 0.0, 0.0]),
+        cm.Body("link2", m[1]),
+        cm.Body("link3", m[2], [0.25, 0, 0]),
+    ]
     modified = cm.Robot.from_dh(mod, "modified", bodies=bodies)
     rng = np.random.default_rng(5)
     for _ in range(10):
@@ -194,23 +231,49 @@ def test_paper_robot_is_one_robot():
     assert not np.allclose(mm.mass_matrix(np.full(4, 0.3)), default.mass_matrix(np.full(4, 0.3)))
 
 
-@pytest.mark.parametrize("build,match", [
-    (lambda: cm.Robot.from_dh([{"a": 1.0, "alpha": 0.0, "d": 0.0}, {"a": 1.0, "alpha": 0.0, "d": 0.0}], masses=[1.0, 0.0]),
-     "joint2"),
-    (lambda: cm.MobileManipulator("consistent", params=cm.Parameters(m2=3), description=cm.paper_robot()),
-     "params or description"),
-    (lambda: cm.RobotDescription("x", cm.paper_robot().base, cm.paper_robot().arm, n_dynamic_links=6).to_robot(),
-     "joint4"),
-    (lambda: cm.Joint("j", "planar", -1, np.eye(4), [0, 0, 1]), "unknown kind"),
-    (lambda: cm.Joint("j", "revolute", -1, np.eye(4), [0, 0, 0]), "axis must not be zero"),
-    (lambda: cm.Joint("j", "revolute", -1, 2 * np.eye(4), [0, 0, 1]), "rotation"),
-    (lambda: cm.Body("b", -1.0), "non-negative"),
-    (lambda: cm.Body("b", 1.0, inertia=-np.eye(3)), "positive semidefinite"),
-    (lambda: cm.Robot("r", [cm.Joint("a", "revolute", 1, np.eye(4), [0, 0, 1]),
-                            cm.Joint("b", "revolute", -1, np.eye(4), [0, 0, 1])],
-                      [cm.Body("x", 1.0), cm.Body("y", 1.0)]), "must come before"),
-    (lambda: cm.Robot.from_dh([{"a": 1.0, "alpha": 0.0, "d": 0.0}], convention="craig"), "unknown DH convention"),
-])
+@pytest.mark.parametrize(
+    "build,match",
+    [
+        (
+            lambda: cm.Robot.from_dh(
+                [{"a": 1.0, "alpha": 0.0, "d": 0.0}, {"a": 1.0, "alpha": 0.0, "d": 0.0}], masses=[1.0, 0.0]
+            ),
+            "joint2",
+        ),
+        (
+            lambda: cm.MobileManipulator(
+                "consistent", params=cm.Parameters(m2=3), description=cm.paper_robot()
+            ),
+            "params or description",
+        ),
+        (
+            lambda: cm.RobotDescription(
+                "x", cm.paper_robot().base, cm.paper_robot().arm, n_dynamic_links=6
+            ).to_robot(),
+            "joint4",
+        ),
+        (lambda: cm.Joint("j", "planar", -1, np.eye(4), [0, 0, 1]), "unknown kind"),
+        (lambda: cm.Joint("j", "revolute", -1, np.eye(4), [0, 0, 0]), "axis must not be zero"),
+        (lambda: cm.Joint("j", "revolute", -1, 2 * np.eye(4), [0, 0, 1]), "rotation"),
+        (lambda: cm.Body("b", -1.0), "non-negative"),
+        (lambda: cm.Body("b", 1.0, inertia=-np.eye(3)), "positive semidefinite"),
+        (
+            lambda: cm.Robot(
+                "r",
+                [
+                    cm.Joint("a", "revolute", 1, np.eye(4), [0, 0, 1]),
+                    cm.Joint("b", "revolute", -1, np.eye(4), [0, 0, 1]),
+                ],
+                [cm.Body("x", 1.0), cm.Body("y", 1.0)],
+            ),
+            "must come before",
+        ),
+        (
+            lambda: cm.Robot.from_dh([{"a": 1.0, "alpha": 0.0, "d": 0.0}], convention="craig"),
+            "unknown DH convention",
+        ),
+    ],
+)
 def test_bad_robots_raise_naming_the_problem(build, match):
     with pytest.raises(ValueError, match=match):
         build()
@@ -223,9 +286,15 @@ def test_every_controller_works_for_a_three_joint_robot():
     from casadi_manip.simulate import simulate
     from casadi_manip.simulate.signals import reference
 
-    rows = [{"a": 0.0, "alpha": np.pi / 2, "d": 0.3}, {"a": 0.4, "alpha": 0.0, "d": 0.0}, {"a": 0.3, "alpha": 0.0, "d": 0.0}]
+    rows = [
+        {"a": 0.0, "alpha": np.pi / 2, "d": 0.3},
+        {"a": 0.4, "alpha": 0.0, "d": 0.0},
+        {"a": 0.3, "alpha": 0.0, "d": 0.0},
+    ]
     robot = cm.Robot.from_dh(rows, masses=[1.0, 1.5, 0.8])
-    ref = reference("arm_ref", lambda t: ca.vertcat(0.3 * ca.sin(2 * t), 0.5 + 0.2 * ca.cos(3 * t), -0.4 + 0 * t))
+    ref = reference(
+        "arm_ref", lambda t: ca.vertcat(0.3 * ca.sin(2 * t), 0.5 + 0.2 * ca.cos(3 * t), -0.4 + 0 * t)
+    )
     for name in CONTROLLERS:
         ctrl = make_controller(name, robot)
         assert ctrl.function.size1_in(1) == 3 and ctrl.p0.size == robot.n_params
@@ -255,11 +324,20 @@ def test_articulated_body_algorithm_equals_mass_matrix_solve():
     rng = np.random.default_rng(8)
     for robot in (cm.MobileManipulator("consistent").robot, random_tree(np.random.default_rng(9))):
         e = robot.eom
-        f = ca.Function("both", [e.q, e.qd, e.tau, e.p],
-                        [aba(robot.joints, e.q, e.qd, e.tau, e.p, robot.gravity, robot.base),
-                         spd_solve(e.D, e.tau - e.Cqd - e.G)])
+        f = ca.Function(
+            "both",
+            [e.q, e.qd, e.tau, e.p],
+            [
+                aba(robot.joints, e.q, e.qd, e.tau, e.p, robot.gravity, robot.base),
+                spd_solve(e.D, e.tau - e.Cqd - e.G),
+            ],
+        )
         for _ in range(20):
-            q, qd, tau = robot.random_configuration(rng), rng.normal(size=robot.n_dof), rng.normal(size=robot.n_dof)
+            q, qd, tau = (
+                robot.random_configuration(rng),
+                rng.normal(size=robot.n_dof),
+                rng.normal(size=robot.n_dof),
+            )
             a, b = (np.array(x).ravel() for x in f(q, qd, tau, robot.inertial_parameters()))
             np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * max(1.0, np.abs(b).max()))
     assert random_tree(np.random.default_rng(9)).n_dof >= ABA_FROM > 4

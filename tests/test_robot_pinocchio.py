@@ -58,7 +58,7 @@ class Pair:
         out = np.zeros(self.model.nq)
         for i in range(1, self.model.njoints):
             k, v, nq = self.model.idx_qs[i], self.model.idx_vs[i], self.model.nqs[i]
-            out[k:k + nq] = (math.cos(q[v]), math.sin(q[v])) if nq == 2 else q[v]
+            out[k : k + nq] = (math.cos(q[v]), math.sin(q[v])) if nq == 2 else q[v]
         return out
 
     def states(self, seed: int, n: int = N_STATES):
@@ -67,12 +67,21 @@ class Pair:
         rng = np.random.default_rng(seed)
         joints = self.robot.joints
         default = np.array([math.pi if j.kind == "revolute" else 1.0 for j in joints])
-        lo = np.array([j.lower if math.isfinite(j.lower) else -d for j, d in zip(joints, default)])
-        hi = np.array([j.upper if math.isfinite(j.upper) else d for j, d in zip(joints, default)])
+        lo = np.array(
+            [j.lower if math.isfinite(j.lower) else -d for j, d in zip(joints, default, strict=False)]
+        )
+        hi = np.array(
+            [j.upper if math.isfinite(j.upper) else d for j, d in zip(joints, default, strict=False)]
+        )
         n_dof = len(joints)
         for _ in range(n):
-            yield (rng.uniform(lo, hi), rng.uniform(-2, 2, n_dof), rng.uniform(-5, 5, n_dof),
-                   rng.uniform(-3, 3, n_dof), rng.uniform(-4, 4, 6))
+            yield (
+                rng.uniform(lo, hi),
+                rng.uniform(-2, 2, n_dof),
+                rng.uniform(-5, 5, n_dof),
+                rng.uniform(-3, 3, n_dof),
+                rng.uniform(-4, 4, 6),
+            )
 
     def tool_jacobian(self, q_pin: np.ndarray) -> np.ndarray:
         """``[v; omega]`` in world axes of the tool frame origin."""
@@ -102,7 +111,9 @@ def _symmetric(M: np.ndarray) -> np.ndarray:
 
 
 def test_parameters_are_pinocchio_s(pair):
-    expected = np.concatenate([pair.model.inertias[i].toDynamicParameters() for i in range(1, pair.model.njoints)])
+    expected = np.concatenate(
+        [pair.model.inertias[i].toDynamicParameters() for i in range(1, pair.model.njoints)]
+    )
     np.testing.assert_allclose(pair.robot.inertial_parameters(), expected, rtol=0, atol=1e-12)
     assert list(pair.robot.joint_names) == list(pair.model.names)[1:]
 
@@ -120,8 +131,11 @@ def test_coriolis_and_gravity(pair):
         qp = pair.q(q)
         gravity = pin.rnea(m, d, qp, zero, zero)
         pair.check("C qd (rnea)", pair.robot.coriolis_vector(q, qd), pin.rnea(m, d, qp, qd, zero) - gravity)
-        pair.check("G (computeGeneralizedGravity)", pair.robot.gravity_vector(q),
-                   pin.computeGeneralizedGravity(m, d, qp))
+        pair.check(
+            "G (computeGeneralizedGravity)",
+            pair.robot.gravity_vector(q),
+            pin.computeGeneralizedGravity(m, d, qp),
+        )
     pair.report()
 
 
@@ -131,13 +145,22 @@ def test_inverse_and_forward_dynamics(pair):
     for q, qd, qdd, tau, F in pair.states(3):
         qp = pair.q(q)
         JtF = pair.tool_jacobian(qp).T @ F
-        pair.check("inverse dynamics (rnea)", pair.robot.inverse_dynamics(q, qd, qdd),
-                   pin.rnea(m, d, qp, qd, qdd))
-        pair.check("inverse dynamics + J^T F", pair.robot.inverse_dynamics(q, qd, qdd, F),
-                   pin.rnea(m, d, qp, qd, qdd) + JtF)
-        pair.check("forward dynamics (aba)", pair.robot.forward_dynamics(q, qd, tau), pin.aba(m, d, qp, qd, tau))
-        pair.check("forward dynamics - J^T F", pair.robot.forward_dynamics(q, qd, tau, F),
-                   pin.aba(m, d, qp, qd, tau - JtF))
+        pair.check(
+            "inverse dynamics (rnea)", pair.robot.inverse_dynamics(q, qd, qdd), pin.rnea(m, d, qp, qd, qdd)
+        )
+        pair.check(
+            "inverse dynamics + J^T F",
+            pair.robot.inverse_dynamics(q, qd, qdd, F),
+            pin.rnea(m, d, qp, qd, qdd) + JtF,
+        )
+        pair.check(
+            "forward dynamics (aba)", pair.robot.forward_dynamics(q, qd, tau), pin.aba(m, d, qp, qd, tau)
+        )
+        pair.check(
+            "forward dynamics - J^T F",
+            pair.robot.forward_dynamics(q, qd, tau, F),
+            pin.aba(m, d, qp, qd, tau - JtF),
+        )
     pair.report()
 
 
@@ -147,7 +170,9 @@ def test_regressor(pair):
     for q, qd, qdd, *_ in pair.states(4, 30):
         qp = pair.q(q)
         Y = pair.robot.regressor(q, qd, qdd)
-        pair.check("regressor (computeJointTorqueRegressor)", Y, pin.computeJointTorqueRegressor(m, d, qp, qd, qdd))
+        pair.check(
+            "regressor (computeJointTorqueRegressor)", Y, pin.computeJointTorqueRegressor(m, d, qp, qd, qdd)
+        )
         pair.check("regressor @ p (rnea)", Y @ p, pin.rnea(m, d, qp, qd, qdd))
     pair.report()
 
@@ -165,8 +190,10 @@ def test_export_keeps_the_dynamics(pair):
     again = Robot(**parse_urdf(to_urdf(pair.robot)), gravity=GRAVITY)
     worst = 0.0
     for q, qd, qdd, _, F in pair.states(6, 10):
-        for ours, theirs in [(again.mass_matrix(q), pair.robot.mass_matrix(q)),
-                             (again.inverse_dynamics(q, qd, qdd, F), pair.robot.inverse_dynamics(q, qd, qdd, F))]:
+        for ours, theirs in [
+            (again.mass_matrix(q), pair.robot.mass_matrix(q)),
+            (again.inverse_dynamics(q, qd, qdd, F), pair.robot.inverse_dynamics(q, qd, qdd, F)),
+        ]:
             worst = max(worst, float(np.max(np.abs(ours - theirs))))
             np.testing.assert_allclose(ours, theirs, rtol=1e-12, atol=1e-12)
     print(pair.which, f"round trip: {worst:.1e}")
@@ -176,13 +203,18 @@ def test_scaled_joint_with_armature_in_pinocchio():
     """A transmission (``scale``) and a rotor inertia (``armature``) through the URDF:
     ``D = S D_urdf S``, ``tau = s * tau_urdf`` with ``s = urdf_coordinate_scale(robot)`` and
     ``pinocchio.Model.armature = urdf_armature(robot)``."""
-    joints = (Joint("rail", "prismatic", -1, np.eye(4), (1.0, 0.0, 0.0), scale=0.15, armature=0.02),
-              Joint("yaw", "revolute", 0, transform(p=(0.0, 0.0, 0.3)), (0.0, 0.0, 1.0), armature=0.01),
-              Joint("pitch", "revolute", 1, transform(p=(0.1, 0.0, 0.2)), (0.0, 1.0, 0.0), scale=-2.0,
-                    armature=0.003))
-    bodies = (Body("chassis", 10.0, (0.0, 0.0, 0.1)),
-              Body("turret", 2.0, (0.01, 0.02, 0.1), np.diag([0.02, 0.02, 0.01])),
-              Body("arm", 1.0, (0.3, 0.0, 0.0), np.diag([0.001, 0.03, 0.03])))
+    joints = (
+        Joint("rail", "prismatic", -1, np.eye(4), (1.0, 0.0, 0.0), scale=0.15, armature=0.02),
+        Joint("yaw", "revolute", 0, transform(p=(0.0, 0.0, 0.3)), (0.0, 0.0, 1.0), armature=0.01),
+        Joint(
+            "pitch", "revolute", 1, transform(p=(0.1, 0.0, 0.2)), (0.0, 1.0, 0.0), scale=-2.0, armature=0.003
+        ),
+    )
+    bodies = (
+        Body("chassis", 10.0, (0.0, 0.0, 0.1)),
+        Body("turret", 2.0, (0.01, 0.02, 0.1), np.diag([0.02, 0.02, 0.01])),
+        Body("arm", 1.0, (0.3, 0.0, 0.0), np.diag([0.001, 0.03, 0.03])),
+    )
     robot = Robot("scaled", joints, bodies, Tool("hand", 2, transform(p=(0.6, 0.0, 0.0))), gravity=GRAVITY)
     model = pin.buildModelFromXML(to_urdf(robot))
     model.gravity.linear = GRAVITY
@@ -192,10 +224,18 @@ def test_scaled_joint_with_armature_in_pinocchio():
     rng = np.random.default_rng(7)
     for _ in range(20):
         q, qd, qdd = rng.uniform(-2, 2, 3), rng.uniform(-2, 2, 3), rng.uniform(-5, 5, 3)
-        np.testing.assert_allclose(robot.mass_matrix(q), np.diag(s) @ _symmetric(pin.crba(model, data, s * q))
-                                   @ np.diag(s), rtol=RTOL, atol=ATOL)
-        np.testing.assert_allclose(robot.inverse_dynamics(q, qd, qdd), s * pin.rnea(model, data, s * q, s * qd,
-                                                                                    s * qdd), rtol=RTOL, atol=ATOL)
+        np.testing.assert_allclose(
+            robot.mass_matrix(q),
+            np.diag(s) @ _symmetric(pin.crba(model, data, s * q)) @ np.diag(s),
+            rtol=RTOL,
+            atol=ATOL,
+        )
+        np.testing.assert_allclose(
+            robot.inverse_dynamics(q, qd, qdd),
+            s * pin.rnea(model, data, s * q, s * qd, s * qdd),
+            rtol=RTOL,
+            atol=ATOL,
+        )
 
 
 def test_compiled_forward_dynamics():
@@ -210,7 +250,12 @@ def test_compiled_forward_dynamics():
     m, d = pair.model, pair.data
     for q, qd, _, tau, F in pair.states(8):
         qp = pair.q(q)
-        pair.check("compiled forward dynamics (aba)", fast.forward_dynamics(q, qd, tau), pin.aba(m, d, qp, qd, tau))
-        pair.check("compiled forward dynamics - J^T F", fast.forward_dynamics(q, qd, tau, F),
-                   pin.aba(m, d, qp, qd, tau - pair.tool_jacobian(qp).T @ F))
+        pair.check(
+            "compiled forward dynamics (aba)", fast.forward_dynamics(q, qd, tau), pin.aba(m, d, qp, qd, tau)
+        )
+        pair.check(
+            "compiled forward dynamics - J^T F",
+            fast.forward_dynamics(q, qd, tau, F),
+            pin.aba(m, d, qp, qd, tau - pair.tool_jacobian(qp).T @ F),
+        )
     pair.report()

@@ -40,8 +40,12 @@ def _hand_sample(loop, paper, X, t, h, scheme):
     q, qd, z = X[0:ns:2], X[1:ns:2], X[ns:]
     q_ref, qd_ref, qdd_ref = loop.reference(t + EDGE)
     F_ctrl = loop.controller_wrench(t + EDGE)
-    tau, zdot, _ = (np.array(v).ravel() for v in loop.controller.function(
-        t + EDGE, q, qd, z, q_ref, qd_ref, qdd_ref, F_ctrl, loop.p_controller))
+    tau, zdot, _ = (
+        np.array(v).ravel()
+        for v in loop.controller.function(
+            t + EDGE, q, qd, z, q_ref, qd_ref, qdd_ref, F_ctrl, loop.p_controller
+        )
+    )
 
     def f(time, x):
         wrench = loop.wrench(min(max(time, t + EDGE), t + h - EDGE))
@@ -142,10 +146,16 @@ def test_called_stages_equal_inlined_stages(loop, X0, monkeypatch):
         np.testing.assert_allclose(np.array(f(X0, 0.6, 1e-3)), expected, rtol=0, atol=1e-12)
 
 
-@pytest.mark.parametrize("kwargs, name", [({"sampling": "foh"}, "sampling"), ({"plant_scheme": "euler"}, "plant_scheme"),
-                                          ({"sampling": "zoh", "plant_scheme": 4}, "plant_scheme"),
-                                          ({"plant_scheme": "rk3"}, "plant_scheme"),
-                                          ({"parameters": "bound"}, "parameters")])
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [
+        ({"sampling": "foh"}, "sampling"),
+        ({"plant_scheme": "euler"}, "plant_scheme"),
+        ({"sampling": "zoh", "plant_scheme": 4}, "plant_scheme"),
+        ({"plant_scheme": "rk3"}, "plant_scheme"),
+        ({"parameters": "bound"}, "parameters"),
+    ],
+)
 def test_rollout_refuses_unknown_options_by_name(loop, kwargs, name):
     with pytest.raises(ValueError, match=name):
         loop.rollout(10, **kwargs)

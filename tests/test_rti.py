@@ -67,9 +67,13 @@ def test_interval_jacobians_are_those_of_the_rk4_step(which, robot, arm):
     rng = np.random.default_rng(3)
     p0 = model.inertial_parameters()
     for _ in range(5):
-        args = [rng.uniform(-1, 1, model.n_state), rng.uniform(-3, 3, model.n_dof), rng.normal(size=6),
-                p0 * np.repeat(rng.uniform(0.7, 1.3, p0.size // 10), 10)]
-        for got, ref in zip(lin(args[0], args[1], 0.01, *args[2:]), ad(*args)):
+        args = [
+            rng.uniform(-1, 1, model.n_state),
+            rng.uniform(-3, 3, model.n_dof),
+            rng.normal(size=6),
+            p0 * np.repeat(rng.uniform(0.7, 1.3, p0.size // 10), 10),
+        ]
+        for got, ref in zip(lin(args[0], args[1], 0.01, *args[2:]), ad(*args), strict=False):
             ref = np.array(ref)
             assert np.abs(np.array(got) - ref).max() <= 1e-12 * max(1.0, np.abs(ref).max())
 
@@ -100,7 +104,9 @@ def test_iterated_rti_reaches_the_nmpc_optimum(robot, offset, saturated):
 def test_rti_tracks_eq59_as_well_as_the_converged_sqp(robot, rti):
     ref = eq59_reference()
     q0 = ref(0.0)[0] + 0.05
-    sqp = simulate_nmpc(robot, ref, None, estimator="none", t_final=0.5, q0=q0, horizon=10, solver="sqpmethod")
+    sqp = simulate_nmpc(
+        robot, ref, None, estimator="none", t_final=0.5, q0=q0, horizon=10, solver="sqpmethod"
+    )
     res = simulate_rti(robot, ref, None, estimator="none", t_final=0.5, q0=q0, rti=rti)
     assert res.q.shape == (51, 4) and res.tau.shape == (50, 4) and res.solver_success.all()
     assert sqp.solver_success.all()
@@ -145,8 +151,12 @@ def test_lqr_terminal_weight_solves_the_riccati_equation(robot):
     P = lqr_terminal_weight(robot, 1e-3, Q, R)
     x = np.zeros(8)
     x[0::2] = robot.q_home
-    _, A, B = (np.array(v) for v in interval_linearization(robot)(x, robot.gravity_vector(robot.q_home), 1e-3,
-                                                                  np.zeros(6), robot.inertial_parameters()))
+    _, A, B = (
+        np.array(v)
+        for v in interval_linearization(robot)(
+            x, robot.gravity_vector(robot.q_home), 1e-3, np.zeros(6), robot.inertial_parameters()
+        )
+    )
     residual = Q + A.T @ P @ A - A.T @ P @ B @ np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A) - P
     assert np.abs(residual).max() <= 1e-10 * np.abs(P).max()
     assert np.allclose(P, P.T) and np.linalg.eigvalsh(P - Q).min() >= -1e-6 * np.abs(P).max()
@@ -160,14 +170,17 @@ def test_1khz_loop_with_the_lqr_terminal_weight(robot):
     assert np.allclose(rti.grid, 0.001 * np.arange(11))
     ref = eq59_reference()
     q0 = ref(0.0)[0] + 0.05
-    res = simulate_rti(robot, ref, None, estimator="none", t_final=0.2, dt=0.001, q0=q0, rti=rti, plant_substeps=1)
+    res = simulate_rti(
+        robot, ref, None, estimator="none", t_final=0.2, dt=0.001, q0=q0, rti=rti, plant_substeps=1
+    )
     assert res.tau.shape == (200, 4) and res.solver_success.all()
     assert np.abs(res.tau).max() <= 10.0 + BOUND_TOL
     # measured: |e| 0.1 rad at 0, 8.3e-3 rad at 0.1 s, 2.9e-4 rad at 0.2 s (at 100 Hz: 7.8e-3, 2.3e-4 rad)
     assert np.linalg.norm(res.joint_error[100]) < 1.2e-2 and np.linalg.norm(res.joint_error[-1]) < 6e-4
     # without it the same horizon hardly acts: measured 7.2e-2 rad at 0.1 s
-    short = simulate_rti(robot, ref, None, estimator="none", t_final=0.1, dt=0.001, q0=q0, horizon=10,
-                         plant_substeps=1)
+    short = simulate_rti(
+        robot, ref, None, estimator="none", t_final=0.1, dt=0.001, q0=q0, horizon=10, plant_substeps=1
+    )
     assert np.linalg.norm(short.joint_error[-1]) > 5 * np.linalg.norm(res.joint_error[100])
 
 
@@ -218,7 +231,8 @@ def test_compiled_step_equals_interpreted(robot, records):
         assert np.abs(got_u - ref_u).max() <= 1e-10 and np.abs(got_w - ref_w).max() <= 1e-10
         qp = rti.functions["preparation"](*rec[1:])
         assert np.abs(np.array(qp) - np.array(rti.interpreted["preparation"](*rec[1:]))).max() <= 1e-10 * max(
-            1.0, float(np.abs(np.array(qp)).max()))
+            1.0, float(np.abs(np.array(qp)).max())
+        )
         split_u, split_w = (np.array(v) for v in rti.functions["feedback"](rec[0], rec[1], qp))
         assert np.abs(split_u - ref_u).max() <= 1e-10 and np.abs(split_w - ref_w).max() <= 1e-10
     # the compiled controller in closed loop: the same torques as the interpreted one
@@ -269,18 +283,34 @@ def test_generated_c_allocates_nothing(robot, records, tmp_path):
     rti = RTI(robot, horizon=10, dt=0.01)
     recs = records[:12]
     rows = [np.concatenate([x, w, np.asarray(ref).ravel(order="F"), F, p]) for x, w, ref, F, p in recs]
-    values = {"K": len(rows), "NREC": rows[0].size, "NU": rti.n_u, "NW": rti.n_w, "NQP": rti.n_qp, "NX": rti.n_x,
-              "NREF": rti.n_x * (rti.horizon + 1),
-              "RECORDS": ",\n".join("{" + ", ".join(repr(float(v)) for v in row) + "}" for row in rows),
-              "allocation_counter": allocation_counter_c()}
+    values = {
+        "K": len(rows),
+        "NREC": rows[0].size,
+        "NU": rti.n_u,
+        "NW": rti.n_w,
+        "NQP": rti.n_qp,
+        "NX": rti.n_x,
+        "NREF": rti.n_x * (rti.horizon + 1),
+        "RECORDS": ",\n".join("{" + ", ".join(repr(float(v)) for v in row) + "}" for row in rows),
+        "allocation_counter": allocation_counter_c(),
+    }
     main = _NOALLOC
     for key, value in values.items():
         main = main.replace(f"@{key}@", str(value))
     c_file, _ = generate_c(rti.codegen_functions(), "rti_noalloc", tmp_path)
     (tmp_path / "main.c").write_text(main)
     exe = tmp_path / "check_noalloc"
-    cmd = [find_compiler(), "-std=c99", "-O1", "-Wl,--wrap=malloc,--wrap=calloc,--wrap=realloc", "-o", str(exe),
-           str(tmp_path / "main.c"), str(c_file), "-lm"]
+    cmd = [
+        find_compiler(),
+        "-std=c99",
+        "-O1",
+        "-Wl,--wrap=malloc,--wrap=calloc,--wrap=realloc",
+        "-o",
+        str(exe),
+        str(tmp_path / "main.c"),
+        str(c_file),
+        "-lm",
+    ]
     proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
     if proc.returncode != 0 and "wrap" in proc.stderr:
         pytest.skip(f"the linker does not support --wrap: {proc.stderr[-300:]}")
@@ -290,29 +320,32 @@ def test_generated_c_allocates_nothing(robot, records, tmp_path):
     assert lines[-1] == "allocations 0" and run.returncode == 0, run.stdout[-500:]
     got = np.array([[float(v) for v in line.split()] for line in lines[:-1]])
     expected = np.array([np.array(rti.interpreted["step"](*r)[0]).ravel() for r in recs])
-    assert np.abs(got[:, :rti.n_u] - expected).max() <= 1e-10
-    assert np.abs(got[:, rti.n_u:] - expected).max() <= 1e-10
+    assert np.abs(got[:, : rti.n_u] - expected).max() <= 1e-10
+    assert np.abs(got[:, rti.n_u :] - expected).max() <= 1e-10
     assert any(np.abs(expected).max(axis=1) >= 10 - 1e-9)  # the qrqp branch ran too
 
 
 # ------------------------------------------------------------------------ bad input
-@pytest.mark.parametrize("kwargs,message", [
-    ({"horizon": 0}, "horizon must be an integer >= 1"),
-    ({"horizon": 2.5}, "horizon must be an integer"),
-    ({"dt": 0.0}, "dt must be positive"),
-    ({"Q_terminal": "infinite"}, "Q_terminal must be a weight or 'lqr'"),
-    ({"R": 0.0}, "R must be positive definite"),
-    ({"R": [1.0, -1.0, 1.0, 1.0]}, "R must be positive definite"),
-    ({"R": np.ones((3, 3))}, "R must be a scalar, 4 diagonal entries"),
-    ({"Q": -1.0}, "Q must be positive semidefinite"),
-    ({"Q": np.ones(5)}, "Q must be a scalar, 2 weights"),
-    ({"Q_terminal": [[1.0, 2.0], [3.0, 4.0]]}, "Q_terminal must be a scalar"),
-    ({"torque_limit": [1.0, 2.0]}, "torque_limit must be a scalar or have shape"),
-    ({"torque_limit": -1.0}, "torque_limit must be positive"),
-    ({"p": np.zeros(3)}, "p must have shape"),
-    ({"p": -np.ones(40)}, "p does not describe a valid robot"),  # gh-17
-    ({"on_failure": "zero"}, "on_failure must be one of 'raise', 'hold'"),  # gh-17
-])
+@pytest.mark.parametrize(
+    "kwargs,message",
+    [
+        ({"horizon": 0}, "horizon must be an integer >= 1"),
+        ({"horizon": 2.5}, "horizon must be an integer"),
+        ({"dt": 0.0}, "dt must be positive"),
+        ({"Q_terminal": "infinite"}, "Q_terminal must be a weight or 'lqr'"),
+        ({"R": 0.0}, "R must be positive definite"),
+        ({"R": [1.0, -1.0, 1.0, 1.0]}, "R must be positive definite"),
+        ({"R": np.ones((3, 3))}, "R must be a scalar, 4 diagonal entries"),
+        ({"Q": -1.0}, "Q must be positive semidefinite"),
+        ({"Q": np.ones(5)}, "Q must be a scalar, 2 weights"),
+        ({"Q_terminal": [[1.0, 2.0], [3.0, 4.0]]}, "Q_terminal must be a scalar"),
+        ({"torque_limit": [1.0, 2.0]}, "torque_limit must be a scalar or have shape"),
+        ({"torque_limit": -1.0}, "torque_limit must be positive"),
+        ({"p": np.zeros(3)}, "p must have shape"),
+        ({"p": -np.ones(40)}, "p does not describe a valid robot"),  # gh-17
+        ({"on_failure": "zero"}, "on_failure must be one of 'raise', 'hold'"),  # gh-17
+    ],
+)
 def test_bad_construction_is_a_value_error(robot, kwargs, message):
     with pytest.raises(ValueError, match=message):
         RTI(robot, **kwargs)
@@ -384,10 +417,14 @@ def test_the_rail_bounds_come_from_the_robots_description(robot):  # gh-18
     from casadi_manip.optimal.limits import PRISMATIC_BOUNDS
 
     for model in ("paper", "eq39", "consistent"):
-        assert default_joint_bounds(cm.MobileManipulator(model)).tolist() == \
-            [list(RAIL_BOUNDS)] + [list(REVOLUTE_BOUNDS)] * 3
+        assert (
+            default_joint_bounds(cm.MobileManipulator(model)).tolist()
+            == [list(RAIL_BOUNDS)] + [list(REVOLUTE_BOUNDS)] * 3
+        )
     # the same robot as a Robot with joint data: the rail is a prismatic joint without limits
-    assert default_joint_bounds(robot.robot).tolist() == [list(PRISMATIC_BOUNDS)] + [list(REVOLUTE_BOUNDS)] * 3
+    assert (
+        default_joint_bounds(robot.robot).tolist() == [list(PRISMATIC_BOUNDS)] + [list(REVOLUTE_BOUNDS)] * 3
+    )
 
 
 def test_casadi_reason_has_one_home():  # gh-18
@@ -396,5 +433,7 @@ def test_casadi_reason_has_one_home():  # gh-18
     from casadi_manip.simulate import closed_loop
 
     assert closed_loop.casadi_reason is casadi_reason and solver_options.casadi_reason is casadi_reason
-    assert casadi_reason('.../casadi/core/x.cpp:12: Error in Function\nnlpsol: unknown option "foo"') == \
-        'nlpsol: unknown option "foo"'
+    assert (
+        casadi_reason('.../casadi/core/x.cpp:12: Error in Function\nnlpsol: unknown option "foo"')
+        == 'nlpsol: unknown option "foo"'
+    )

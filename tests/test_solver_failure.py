@@ -74,15 +74,19 @@ def test_nmpc_step_after_a_failed_solve_raises_solver_error(robot, rest, x_value
     x, q_ref, qd_ref, _ = rest
     mpc = NMPC(robot, horizon=3, dt=dt)
     bad = x + x_value
-    with pytest.raises(cm.SolverError, match=r"NMPC.step: nmpc_ipopt did not solve the tracking problem "
-                                             r"\(status 'Invalid_Number_Detected' after 0 iterations\)") as info:
+    with pytest.raises(
+        cm.SolverError,
+        match=r"NMPC.step: nmpc_ipopt did not solve the tracking problem "
+        r"\(status 'Invalid_Number_Detected' after 0 iterations\)",
+    ) as info:
         mpc.step(bad, q_ref, qd_ref)
     err = info.value
     assert err.solver == "nmpc_ipopt" and err.status == "Invalid_Number_Detected" and err.iteration == 0
     assert set(err.inputs) == {"x", "q_ref_traj", "qd_ref_traj", "F_hat", "p"}
     assert np.array_equal(err.inputs["x"], bad) and np.array_equal(err.inputs["q_ref_traj"], q_ref)
-    assert mpc.successes == [False] and mpc.last_status == StepStatus(False, "Invalid_Number_Detected", 0,
-                                                                      "nmpc_ipopt")
+    assert mpc.successes == [False] and mpc.last_status == StepStatus(
+        False, "Invalid_Number_Detected", 0, "nmpc_ipopt"
+    )
     with pytest.raises(cm.SolverError):  # solve() too: there is no plan to return
         mpc.solve(bad, q_ref, qd_ref)
 
@@ -94,7 +98,11 @@ def test_a_failed_solve_resets_the_warm_start(robot, rest):  # gh-17
     with pytest.raises(cm.SolverError):
         mpc.step(_huge(8, 1e308), q_ref, qd_ref)
     assert mpc._w is None  # the next step starts from the reference, not from the failed iterate
-    assert np.allclose(mpc.step(x, q_ref, qd_ref), gravity, atol=TORQUE_TOL) and mpc.successes == [True, False, True]
+    assert np.allclose(mpc.step(x, q_ref, qd_ref), gravity, atol=TORQUE_TOL) and mpc.successes == [
+        True,
+        False,
+        True,
+    ]
 
 
 def test_a_solver_that_raises_inside_casadi_is_a_solver_error(robot, rest):  # gh-17
@@ -117,8 +125,9 @@ def test_sqpmethod_failure_raises_with_its_status(robot, rest):  # gh-17
 def test_rti_step_at_a_huge_state_raises(robot, rest):  # gh-17
     x, q_ref, qd_ref, gravity = rest
     rti = RTI(robot, horizon=3)
-    with pytest.raises(cm.SolverError, match=r"RTI.step: the real-time iteration failed \(status 'non_finite'") \
-            as info:
+    with pytest.raises(
+        cm.SolverError, match=r"RTI.step: the real-time iteration failed \(status 'non_finite'"
+    ) as info:
         rti.step(_huge(8, 1e150), q_ref, qd_ref)
     assert info.value.status == "non_finite" and info.value.iteration == 1
     assert np.array_equal(info.value.inputs["x"], _huge(8, 1e150))
@@ -126,7 +135,9 @@ def test_rti_step_at_a_huge_state_raises(robot, rest):  # gh-17
     assert rti.w is None  # the next sample starts from the reference
     assert np.allclose(rti.step(x, q_ref, qd_ref), gravity, atol=TORQUE_TOL)
     rti.reset()  # from the cold start the first SQP step overflows (from the plan, the second)
-    with pytest.raises(cm.SolverError, match="RTI.iterate: SQP step 1 of 2 returned a non-finite result") as info:
+    with pytest.raises(
+        cm.SolverError, match="RTI.iterate: SQP step 1 of 2 returned a non-finite result"
+    ) as info:
         rti.iterate(_huge(8, 1e150), q_ref, qd_ref, iterations=2)
     assert info.value.iteration == 1 and rti.w is None
 
@@ -204,18 +215,25 @@ class _FailsSecond:
 def test_closed_loop_stops_at_the_failed_sample_or_records_the_hold(robot):  # gh-17
     ref = eq59_reference()
     q0 = ref(0.0)[0] + 0.2
-    with pytest.raises(cm.SolverError, match=r"^the closed loop at the sample t = 0 s: NMPC.step: nmpc_ipopt did "
-                                             r"not solve .*status 'Maximum_Iterations_Exceeded' after 1 iteration\)"
-                       ) as info:
+    with pytest.raises(
+        cm.SolverError,
+        match=r"^the closed loop at the sample t = 0 s: NMPC.step: nmpc_ipopt did "
+        r"not solve .*status 'Maximum_Iterations_Exceeded' after 1 iteration\)",
+    ) as info:
         simulate_nmpc(robot, ref, None, estimator="none", nmpc=_limited(robot), t_final=0.03, q0=q0)
     assert info.value.inputs["t"] == 0.0 and info.value.iteration == 1
-    res = simulate_nmpc(robot, ref, None, estimator="none", nmpc=_limited(robot, on_failure="hold"), t_final=0.03,
-                        q0=q0)
-    assert res.solver_success.tolist() == [False] * 3 and np.array_equal(res.tau, np.zeros((3, 4)))  # never a good one
+    res = simulate_nmpc(
+        robot, ref, None, estimator="none", nmpc=_limited(robot, on_failure="hold"), t_final=0.03, q0=q0
+    )
+    assert res.solver_success.tolist() == [False] * 3 and np.array_equal(
+        res.tau, np.zeros((3, 4))
+    )  # never a good one
     # one failure amid good solves: the loop stops there, or holds the torque of the sample before
     mpc = NMPC(robot, horizon=2)
     mpc.solver = _FailsSecond(mpc.solver)
-    with pytest.raises(cm.SolverError, match=r"^the closed loop at the sample t = 0.01 s: .*its solution is not finite"):
+    with pytest.raises(
+        cm.SolverError, match=r"^the closed loop at the sample t = 0.01 s: .*its solution is not finite"
+    ):
         simulate_nmpc(robot, ref, None, estimator="none", nmpc=mpc, t_final=0.03)
     mpc = NMPC(robot, horizon=2, on_failure="hold")
     mpc.solver = _FailsSecond(mpc.solver)
@@ -236,21 +254,30 @@ def test_rti_closed_loop_with_a_failing_qp(robot):  # gh-17
             if len(calls) == 2:
                 raise RuntimeError("qrqp failed")
             return step(*args)
+
         rti.functions = {**rti.functions, "step": wrapped}
         return rti
 
-    with pytest.raises(cm.SolverError, match=r"^the closed loop at the sample t = 0.01 s: RTI.step: .*qp_failed"):
+    with pytest.raises(
+        cm.SolverError, match=r"^the closed loop at the sample t = 0.01 s: RTI.step: .*qp_failed"
+    ):
         simulate_rti(robot, ref, estimator="none", rti=fails_second(RTI(robot, horizon=3)), t_final=0.03)
     calls.clear()
-    res = simulate_rti(robot, ref, estimator="none", rti=fails_second(RTI(robot, horizon=3, on_failure="hold")),
-                       t_final=0.03)
+    res = simulate_rti(
+        robot, ref, estimator="none", rti=fails_second(RTI(robot, horizon=3, on_failure="hold")), t_final=0.03
+    )
     assert res.solver_success.tolist() == [True, False, True]
     assert np.array_equal(res.tau[1], res.tau[0])
 
 
-@pytest.mark.parametrize("make", [lambda r: NMPC(r, horizon=2, on_failure="fallback"),
-                                  lambda r: RTI(r, horizon=2, on_failure=None),
-                                  lambda r: point_to_point(r, Q, Q + 0.1, N=4, on_failure="hold")])
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda r: NMPC(r, horizon=2, on_failure="fallback"),
+        lambda r: RTI(r, horizon=2, on_failure=None),
+        lambda r: point_to_point(r, Q, Q + 0.1, N=4, on_failure="hold"),
+    ],
+)
 def test_on_failure_must_be_a_known_choice(robot, nothing_built, make):  # gh-17
     with pytest.raises(ValueError, match="on_failure must be one of"):
         make(robot)
@@ -259,8 +286,11 @@ def test_on_failure_must_be_a_known_choice(robot, nothing_built, make):  # gh-17
 # -------------------------------------------------------------- point-to-point and the CLI
 def test_point_to_point_at_a_limit_raises_by_default(robot):  # gh-17
     goal = np.array([0.45, 1.0, 0.5, 0.3])
-    with pytest.raises(cm.SolverError, match=r"point_to_point: IPOPT Maximum_WallTime_Exceeded after \d+ iterations"
-                                             r".*time limit time_limit=0.001 s \(--time-limit\)") as info:
+    with pytest.raises(
+        cm.SolverError,
+        match=r"point_to_point: IPOPT Maximum_WallTime_Exceeded after \d+ iterations"
+        r".*time limit time_limit=0.001 s \(--time-limit\)",
+    ) as info:
         point_to_point(robot, Q, goal, N=10, time_limit=1e-3)
     assert info.value.status == "Maximum_WallTime_Exceeded" and info.value.solver == "ipopt"
     assert np.array_equal(info.value.inputs["q_start"], Q) and info.value.inputs["N"] == 10
@@ -271,8 +301,14 @@ def test_point_to_point_at_a_limit_raises_by_default(robot):  # gh-17
 NEGATIVE = "p does not describe a valid robot: body 'chassis': the mass must be non-negative, got -1.0"
 
 
-@pytest.mark.parametrize("make", [lambda r, p: NMPC(r, horizon=2, p=p), lambda r, p: RTI(r, horizon=2, p=p),
-                                  lambda r, p: point_to_point(r, Q, Q + 0.1, N=4, p=p)])
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda r, p: NMPC(r, horizon=2, p=p),
+        lambda r, p: RTI(r, horizon=2, p=p),
+        lambda r, p: point_to_point(r, Q, Q + 0.1, N=4, p=p),
+    ],
+)
 def test_negative_masses_are_refused_before_anything_is_built(robot, nothing_built, make):  # gh-17
     with pytest.raises(ValueError, match=f"^{NEGATIVE}$"):
         make(robot, -np.ones(robot.n_params))
@@ -324,7 +360,9 @@ def _refused(make) -> str:
 
 def test_a_million_substeps_are_refused_before_anything_is_built(robot, nothing_built):  # gh-17
     message = _refused(lambda: NMPC(robot, substeps=10**6))
-    assert message.startswith("horizon=10 with substeps=1000000 would need about") and "TB of memory" in message
+    assert (
+        message.startswith("horizon=10 with substeps=1000000 would need about") and "TB of memory" in message
+    )
     assert "fewer substeps" in message
 
 
@@ -352,14 +390,19 @@ def test_the_rti_refuses_a_chain_whose_linearisation_is_too_long_to_build(nothin
 
 @pytest.mark.parametrize("substeps", [1, 3])
 def test_the_nmpc_size_estimate_bounds_the_built_size(robot, substeps):  # gh-17
-    built = 2 * (rk4_interval(robot, substeps).n_instructions() + robot.functions["inverse_dynamics"].n_instructions())
+    built = 2 * (
+        rk4_interval(robot, substeps).n_instructions() + robot.functions["inverse_dynamics"].n_instructions()
+    )
     assert built <= nmpc_module._nlp_size(robot, 2, substeps) <= 1.2 * built  # measured 1.03
 
 
 @pytest.mark.parametrize("model", ["paper robot", "chain of 5"])
 def test_the_rti_size_estimate_bounds_the_built_linearisation(model):  # gh-17
-    robot = cm.MobileManipulator("consistent") if model == "paper robot" else \
-        cm.Robot.from_dh([{"a": 0.3, "alpha": 0.5, "d": 0.1}] * 5, masses=[1.0] * 5)  # new: not cached yet
+    robot = (
+        cm.MobileManipulator("consistent")
+        if model == "paper robot"
+        else cm.Robot.from_dh([{"a": 0.3, "alpha": 0.5, "d": 0.1}] * 5, masses=[1.0] * 5)
+    )  # new: not cached yet
     estimate = integrators_module.linearization_size(robot)
     built = integrators_module.interval_linearization(robot).n_instructions()
     # measured: 1.43 times on the paper's robot, 1.05 on chains of 7 and 20 joints

@@ -34,13 +34,20 @@ def _custom_description() -> cm.RobotDescription:
         A = rng.normal(size=(3, 3))
         return A @ A.T * 0.01
 
-    links = (cm.DHLink(0.05, 0.7, 0.12, theta_offset=0.3, mass=0.4, com=(0.01, -0.02, -0.05),
-                       inertia=tensor()),
-             cm.DHLink(0.25, -1.1, 0.03, theta_offset=-1.2, mass=0.6, com=(-0.1, 0.02, 0.01),
-                       inertia=tensor()),
-             cm.DHLink(0.0, math.pi / 2, 0.05))
-    base = cm.RailBase(wheel_radius=0.11, n_wheels=3, wheel_mass=0.2, wheel_inertia=0.004,
-                       chassis_mass=1.2, height=0.3, com_height=0.12)
+    links = (
+        cm.DHLink(0.05, 0.7, 0.12, theta_offset=0.3, mass=0.4, com=(0.01, -0.02, -0.05), inertia=tensor()),
+        cm.DHLink(0.25, -1.1, 0.03, theta_offset=-1.2, mass=0.6, com=(-0.1, 0.02, 0.01), inertia=tensor()),
+        cm.DHLink(0.0, math.pi / 2, 0.05),
+    )
+    base = cm.RailBase(
+        wheel_radius=0.11,
+        n_wheels=3,
+        wheel_mass=0.2,
+        wheel_inertia=0.004,
+        chassis_mass=1.2,
+        height=0.3,
+        com_height=0.12,
+    )
     return cm.RobotDescription("custom", base, links, n_dynamic_links=2, gravity=9.7)
 
 
@@ -62,8 +69,14 @@ def _states(rng, n, n_dof):
 def test_urdf_parses_and_names(consistent):
     root = ET.fromstring(casadi_manip.model.urdf.to_urdf(consistent))
     assert root.tag == "robot" and root.get("name") == "paper"
-    assert [link.get("name") for link in root.iter("link")] == ["world", "chassis", "link1", "link2", "link3",
-                                                               "wrist_centre"]
+    assert [link.get("name") for link in root.iter("link")] == [
+        "world",
+        "chassis",
+        "link1",
+        "link2",
+        "link3",
+        "wrist_centre",
+    ]
     joints = {j.get("name"): j for j in root.iter("joint")}
     assert list(joints) == ["rail", "joint1", "joint2", "joint3", "wrist_centre_joint"]
     assert joints["rail"].find("axis").get("xyz") == "1.0 0.0 0.0"
@@ -76,7 +89,9 @@ def test_urdf_parses_and_names(consistent):
 
 def test_urdf_helpers(consistent, custom):
     p = consistent.params
-    np.testing.assert_array_equal(casadi_manip.model.urdf.urdf_armature(consistent), [4 * p.I_wy / p.r**2, 0, 0, 0])
+    np.testing.assert_array_equal(
+        casadi_manip.model.urdf.urdf_armature(consistent), [4 * p.I_wy / p.r**2, 0, 0, 0]
+    )
     np.testing.assert_array_equal(casadi_manip.model.urdf.urdf_coordinate_scale(consistent), [p.r, 1, 1, 1])
     assert casadi_manip.model.urdf.urdf_joint_names(custom) == ["rail", "joint1", "joint2"]
 
@@ -103,12 +118,14 @@ def test_urdf_rejects_non_robot():
 @pytest.mark.parametrize("angles", [(0.3, -0.4, 2.0), (0.0, math.pi / 2, 0.0), (1.1, -math.pi / 2, 0.0)])
 def test_rpy_round_trip(R, angles):
     r, p, y = angles
+
     def rot(axis, a):
         c, s = math.cos(a), math.sin(a)
         i, j = [(1, 2), (2, 0), (0, 1)][axis]
         out = np.eye(3)
         out[i, i], out[i, j], out[j, i], out[j, j] = c, -s, s, c
         return out
+
     target = rot(2, y) @ rot(1, p) @ rot(0, r) @ R
     r2, p2, y2 = casadi_manip.model.urdf._rpy(target)
     np.testing.assert_allclose(rot(2, y2) @ rot(1, p2) @ rot(0, r2), target, atol=1e-12)
@@ -150,7 +167,7 @@ def test_pinocchio_dynamics_agree(pin, which, request, rng):
     T = np.diag(s)
     fid = model.getFrameId("wrist_centre")
     errors: dict[str, float] = {}
-    for q, qd, tau, F in zip(*_states(rng, N_STATES, n)):
+    for q, qd, tau, F in zip(*_states(rng, N_STATES, n), strict=False):
         q_x, v_x, tau_x = s * q, s * qd, tau / s
         M = pin.crba(model, data, q_x)
         M = np.triu(M) + np.triu(M, 1).T
@@ -179,7 +196,7 @@ def test_pinocchio_wrist_centre_placement(pin, which, request, rng):
     qs = ca.SX.sym("q", robot.n_dof)
     frame = ca.Function("wrist", [qs], [chain_frames(robot.description, qs)[-1]])
     fid = model.getFrameId("wrist_centre")
-    for q, *_ in zip(*_states(rng, 10, robot.n_dof)):
+    for q, *_ in zip(*_states(rng, 10, robot.n_dof), strict=False):
         pin.framesForwardKinematics(model, data, s * q)
         np.testing.assert_allclose(data.oMf[fid].homogeneous, np.array(frame(q)), rtol=0, atol=1e-12)
 
@@ -190,7 +207,7 @@ def test_baseline_forward_dynamics(baselines, which, request, rng):
     model, data = baselines.pinocchio_model(robot)
     fd = baselines.pinocchio_forward_dynamics(model, data, robot)
     err = 0.0
-    for q, qd, tau, F in zip(*_states(rng, N_STATES, robot.n_dof)):
+    for q, qd, tau, F in zip(*_states(rng, N_STATES, robot.n_dof), strict=False):
         expected = robot.forward_dynamics(q, qd, tau, F)
         actual = fd(q, qd, tau, F)
         err = max(err, float(np.max(np.abs(actual - expected))))
@@ -202,7 +219,7 @@ def test_baseline_signals(baselines):
     ref = cm.paper.eq60_reference("offset")
     wrench = cm.paper.pulse_eq64()
     for t in np.linspace(0, 1, 201):
-        for actual, expected in zip(baselines.eq60_offset_reference(t), ref(t)):
+        for actual, expected in zip(baselines.eq60_offset_reference(t), ref(t), strict=False):
             np.testing.assert_allclose(actual, expected, rtol=0, atol=1e-12)
         np.testing.assert_array_equal(baselines.pulse_eq64_wrench(t), wrench(t))
 
@@ -215,8 +232,14 @@ def test_scipy_adaptive_simulation_matches_simulate(baselines, consistent):
     assert baselines.scipy_numpy_rhs_available()
     model, data = baselines.pinocchio_model(consistent)
     t, q, F_hat = baselines.scipy_adaptive_simulation(model, data, consistent)
-    ours = simulate(consistent, make_controller("adaptive", consistent), eq60_reference("offset"), pulse_eq64(),
-                    q0=Q0_EQ62, qd0=np.zeros(4))
+    ours = simulate(
+        consistent,
+        make_controller("adaptive", consistent),
+        eq60_reference("offset"),
+        pulse_eq64(),
+        q0=Q0_EQ62,
+        qd0=np.zeros(4),
+    )
     assert q.shape == ours.q.shape and F_hat.shape == ours.F_hat.shape
     np.testing.assert_allclose(t, ours.t, rtol=0, atol=1e-12)
     err_q = float(np.max(np.abs(q - ours.q)))

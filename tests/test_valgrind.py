@@ -23,8 +23,10 @@ from casadi_manip.codegen.compiler import STRICT_FLAGS
 from casadi_manip.codegen.generate import generate_c, lean
 from casadi_manip.model import DHRow, Robot
 
-pytestmark = pytest.mark.skipif(shutil.which("valgrind") is None or shutil.which(os.environ.get("CC", "cc")) is None,
-                                reason="needs valgrind and a C compiler")
+pytestmark = pytest.mark.skipif(
+    shutil.which("valgrind") is None or shutil.which(os.environ.get("CC", "cc")) is None,
+    reason="needs valgrind and a C compiler",
+)
 
 _MAIN = r"""
 #include <math.h>
@@ -73,8 +75,11 @@ int main(void) {
 
 
 def _arm3() -> Robot:
-    rows = [DHRow(a=0.0, alpha=-np.pi / 2, d=0.3), DHRow(a=0.4, alpha=0.0, d=0.0),
-            DHRow(a=0.0, alpha=0.0, d=0.1, kind="prismatic", lower=-0.2, upper=0.3)]
+    rows = [
+        DHRow(a=0.0, alpha=-np.pi / 2, d=0.3),
+        DHRow(a=0.4, alpha=0.0, d=0.0),
+        DHRow(a=0.0, alpha=0.0, d=0.1, kind="prismatic", lower=-0.2, upper=0.3),
+    ]
     return Robot.from_dh(rows, masses=[2.0, 1.5, 0.8], name="arm3")
 
 
@@ -87,25 +92,64 @@ def _run_line(f, calls: int) -> str:
 @pytest.mark.parametrize(("model", "avoid_stack"), [("consistent", True), ("arm3", False)])
 def test_generated_code_is_memory_clean_under_valgrind(tmp_path, model, avoid_stack):
     robot = cm.MobileManipulator(model) if model != "arm3" else _arm3()
-    scenario = {"reference": cm.paper.eq60_reference(), "wrench": cm.paper.pulse_eq64()} if model != "arm3" else {}
+    scenario = (
+        {"reference": cm.paper.eq60_reference(), "wrench": cm.paper.pulse_eq64()} if model != "arm3" else {}
+    )
     _, loop = bundle_closed_loop(robot, "adaptive", **scenario)
     kinematics = "tool_jacobian" if "tool_jacobian" in robot.functions.available() else "tool_transform"
-    calls = {"forward_dynamics": 40000, "inverse_dynamics": 20000, kinematics: 20000, "adaptive": 15000,
-             "closed_loop_step": 5000}
+    calls = {
+        "forward_dynamics": 40000,
+        "inverse_dynamics": 20000,
+        kinematics: 20000,
+        "adaptive": 15000,
+        "closed_loop_step": 5000,
+    }
     assert sum(calls.values()) == 100000
-    fns = [lean(f) for f in (robot.functions["forward_dynamics"], robot.functions["inverse_dynamics"],
-                             robot.functions[kinematics], loop.controller.function, loop.rk4_step)]
+    fns = [
+        lean(f)
+        for f in (
+            robot.functions["forward_dynamics"],
+            robot.functions["inverse_dynamics"],
+            robot.functions[kinematics],
+            loop.controller.function,
+            loop.rk4_step,
+        )
+    ]
     assert any(f.name_in(i) in ("p", "p_plant") for f in fns for i in range(f.n_in()))
     generate_c(fns, "vg_model", tmp_path, avoid_stack=avoid_stack)
     runs = "\n  ".join(_run_line(f, calls[f.name()]) for f in fns)
     (tmp_path / "main.c").write_text(_MAIN.replace("%RUNS%", runs))
     exe = tmp_path / "vg"
-    proc = subprocess.run([os.environ.get("CC", "cc"), *STRICT_FLAGS, "-g", "-o", str(exe), str(tmp_path / "main.c"),
-                           str(tmp_path / "vg_model.c"), "-lm"], capture_output=True, text=True, check=False)
+    proc = subprocess.run(
+        [
+            os.environ.get("CC", "cc"),
+            *STRICT_FLAGS,
+            "-g",
+            "-o",
+            str(exe),
+            str(tmp_path / "main.c"),
+            str(tmp_path / "vg_model.c"),
+            "-lm",
+        ],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
-    proc = subprocess.run(["valgrind", "--tool=memcheck", "--error-exitcode=3", "--leak-check=full",
-                           "--errors-for-leak-kinds=all", str(exe)], capture_output=True, text=True, timeout=600,
-                          check=False)
+    proc = subprocess.run(
+        [
+            "valgrind",
+            "--tool=memcheck",
+            "--error-exitcode=3",
+            "--leak-check=full",
+            "--errors-for-leak-kinds=all",
+            str(exe),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        check=False,
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "ERROR SUMMARY: 0 errors" in proc.stderr
     assert "All heap blocks were freed" in proc.stderr

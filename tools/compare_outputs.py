@@ -81,7 +81,9 @@ Q7_METHODS = ("tool_transform", "geometric_jacobian", "tool_jacobian", "tool_pos
 #: A duration in a message ("... in 2.92 s"), replaced by "in <t> s".
 DURATION = re.compile(r"\bin \d+(?:\.\d+)? s\b")
 #: The last part of a key naming a timing field, left out of a snapshot.
-TIMING = re.compile(r"(^|_)(times?|time_s|seconds|elapsed|wall|duration_s)$|(solve|build|wall|run)_times?(_s)?$")
+TIMING = re.compile(
+    r"(^|_)(times?|time_s|seconds|elapsed|wall|duration_s)$|(solve|build|wall|run)_times?(_s)?$"
+)
 
 
 class Snapshot:
@@ -150,17 +152,27 @@ def _numeric(value) -> bool:
         array = np.asarray(value)
     except (ValueError, TypeError):
         return False
-    return array.dtype.kind in "biufc" and array.size > 0 or (isinstance(value, np.ndarray)
-                                                              and value.dtype.kind in "biufc")
+    return (
+        array.dtype.kind in "biufc"
+        and array.size > 0
+        or (isinstance(value, np.ndarray) and value.dtype.kind in "biufc")
+    )
 
 
 # ------------------------------------------------------------------ snapshot parts
 def _states(robot, rng: np.random.Generator, centre) -> list[dict[str, np.ndarray]]:
     """``N_STATES`` random states near ``centre``: q, qd, qdd, tau and a wrench."""
     n = robot.n_dof
-    return [{"q": np.asarray(centre, float) + rng.uniform(-0.3, 0.3, n), "qd": rng.normal(0, 0.5, n),
-             "qdd": rng.normal(0, 1.0, n), "tau": rng.normal(0, 1.0, n), "F": rng.normal(0, 1.0, 6)}
-            for _ in range(N_STATES)]
+    return [
+        {
+            "q": np.asarray(centre, float) + rng.uniform(-0.3, 0.3, n),
+            "qd": rng.normal(0, 0.5, n),
+            "qdd": rng.normal(0, 1.0, n),
+            "tau": rng.normal(0, 1.0, n),
+            "F": rng.normal(0, 1.0, 6),
+        }
+        for _ in range(N_STATES)
+    ]
 
 
 def _dynamics(snap: Snapshot, name: str, robot, states) -> None:
@@ -170,8 +182,20 @@ def _dynamics(snap: Snapshot, name: str, robot, states) -> None:
 
     snap.record(f"{name}.inertial_parameters", robot.inertial_parameters)
     snap.record(f"{name}.q_home", lambda: robot.q_home)
-    kinematic = [m for m in ("tool_position", "tool_transform", "wrench_jacobian", "geometric_jacobian",
-                             "tool_jacobian", "tool_pose", "manipulability", "wrist_centre") if hasattr(robot, m)]
+    kinematic = [
+        m
+        for m in (
+            "tool_position",
+            "tool_transform",
+            "wrench_jacobian",
+            "geometric_jacobian",
+            "tool_jacobian",
+            "tool_pose",
+            "manipulability",
+            "wrist_centre",
+        )
+        if hasattr(robot, m)
+    ]
 
     for i, state in enumerate(states):
         for method, call in _model_calls(robot, kinematic, **state).items():
@@ -187,27 +211,33 @@ def _dynamics(snap: Snapshot, name: str, robot, states) -> None:
     snap.record(f"{name}.gramian", lambda: gramian.controllability_gramian(A, B, 0.5))
     n = A.shape[0]
     names = [f"x{k}" for k in range(n)]
-    snap.record(f"{name}.gramian_report",
-                lambda: gramian.gramian_report(A, B, 0.5, names, np.linspace(1, 2, n), np.linspace(1, 3, B.shape[1])))
+    snap.record(
+        f"{name}.gramian_report",
+        lambda: gramian.gramian_report(A, B, 0.5, names, np.linspace(1, 2, n), np.linspace(1, 3, B.shape[1])),
+    )
     snap.record(f"{name}.minimum_energy", lambda: gramian.minimum_energy(A, B, 0.5, np.linspace(0.1, 0.2, n)))
-    snap.record(f"{name}.scale_system",
-                lambda: gramian.scale_system(A, B, np.linspace(1, 2, n), np.linspace(1, 3, B.shape[1])))
+    snap.record(
+        f"{name}.scale_system",
+        lambda: gramian.scale_system(A, B, np.linspace(1, 2, n), np.linspace(1, 3, B.shape[1])),
+    )
 
 
 def _model_calls(robot, kinematic, q, qd, qdd, tau, F) -> dict[str, Callable[[], object]]:
     """The model's methods at one state, by name, ``kinematic`` ones included."""
     import casadi_manip as cm
 
-    calls = {"forward_dynamics": lambda: robot.forward_dynamics(q, qd, tau, F),
-             "forward_dynamics_nowrench": lambda: robot.forward_dynamics(q, qd, tau),
-             "inverse_dynamics": lambda: robot.inverse_dynamics(q, qd, qdd, F),
-             "mass_matrix": lambda: robot.mass_matrix(q),
-             "coriolis_vector": lambda: robot.coriolis_vector(q, qd),
-             "coriolis_matrix": lambda: robot.coriolis_matrix(q, qd),
-             "gravity_vector": lambda: robot.gravity_vector(q),
-             "energy": lambda: robot.energy(q, qd),
-             "regressor": lambda: robot.regressor(q, qd, qdd),
-             "state_derivative": lambda: robot.state_derivative(cm.interleave(q, qd), tau, F)}
+    calls = {
+        "forward_dynamics": lambda: robot.forward_dynamics(q, qd, tau, F),
+        "forward_dynamics_nowrench": lambda: robot.forward_dynamics(q, qd, tau),
+        "inverse_dynamics": lambda: robot.inverse_dynamics(q, qd, qdd, F),
+        "mass_matrix": lambda: robot.mass_matrix(q),
+        "coriolis_vector": lambda: robot.coriolis_vector(q, qd),
+        "coriolis_matrix": lambda: robot.coriolis_matrix(q, qd),
+        "gravity_vector": lambda: robot.gravity_vector(q),
+        "energy": lambda: robot.energy(q, qd),
+        "regressor": lambda: robot.regressor(q, qd, qdd),
+        "state_derivative": lambda: robot.state_derivative(cm.interleave(q, qd), tau, F),
+    }
     for method in kinematic:
         joints = _kinematic_q(robot, q) if method in Q7_METHODS else q
         calls[method] = lambda m=method, joints=joints: getattr(robot, m)(joints)
@@ -227,10 +257,12 @@ def _compiled(snap: Snapshot, name: str, robot, states) -> None:
         return
     fast = robot.compiled()
     s = states[0]
-    for method, call in {"forward_dynamics": lambda: fast.forward_dynamics(s["q"], s["qd"], s["tau"], s["F"]),
-                         "inverse_dynamics": lambda: fast.inverse_dynamics(s["q"], s["qd"], s["qdd"], s["F"]),
-                         "mass_matrix": lambda: fast.mass_matrix(s["q"]),
-                         "gravity_vector": lambda: fast.gravity_vector(s["q"])}.items():
+    for method, call in {
+        "forward_dynamics": lambda: fast.forward_dynamics(s["q"], s["qd"], s["tau"], s["F"]),
+        "inverse_dynamics": lambda: fast.inverse_dynamics(s["q"], s["qd"], s["qdd"], s["F"]),
+        "mass_matrix": lambda: fast.mass_matrix(s["q"]),
+        "gravity_vector": lambda: fast.gravity_vector(s["q"]),
+    }.items():
         snap.record(f"{name}.compiled.{method}", call)
 
 
@@ -260,11 +292,15 @@ def _simulations(snap: Snapshot, robot, controllers: dict) -> None:
 
     ref, wrench = eq60_reference(), pulse_eq64(t_on=0.01, t_off=0.03)
     for law, ctrl in controllers.items():
-        snap.record(f"paper.consistent.simulate.{law}",
-                    lambda c=ctrl: simulate(robot, c, ref, wrench, t_final=0.05, dt=1e-3, method="rk4"))
+        snap.record(
+            f"paper.consistent.simulate.{law}",
+            lambda c=ctrl: simulate(robot, c, ref, wrench, t_final=0.05, dt=1e-3, method="rk4"),
+        )
     if "adaptive" in controllers:
-        snap.record("paper.consistent.simulate_cvodes.adaptive",
-                    lambda: simulate(robot, controllers["adaptive"], ref, wrench, t_final=0.05, dt=5e-3))
+        snap.record(
+            "paper.consistent.simulate_cvodes.adaptive",
+            lambda: simulate(robot, controllers["adaptive"], ref, wrench, t_final=0.05, dt=5e-3),
+        )
 
 
 def _optimal(snap: Snapshot, robot, pendulum) -> None:
@@ -277,18 +313,25 @@ def _optimal(snap: Snapshot, robot, pendulum) -> None:
     x = np.ravel(np.column_stack([q + 0.01, np.zeros(n)]))
     q_ref, qd_ref = np.tile(q, (H + 1, 1)), np.zeros((H + 1, n))
     F_hat = np.linspace(-0.5, 0.5, 6)
-    snap.record("paper.consistent.nmpc.solve", lambda: NMPC(robot, horizon=H, dt=0.01).solve(x, q_ref, qd_ref, F_hat))
+    snap.record(
+        "paper.consistent.nmpc.solve", lambda: NMPC(robot, horizon=H, dt=0.01).solve(x, q_ref, qd_ref, F_hat)
+    )
     rti = snap.record("paper.consistent.rti.build", lambda: type(RTI(robot, horizon=5, dt=0.01)).__name__)
     if rti is not None:
         rti = RTI(robot, horizon=5, dt=0.01)
         q_ref5, qd_ref5 = np.tile(q, (6, 1)), np.zeros((6, n))
         for k in range(2):
             snap.record(f"paper.consistent.rti.step.{k}", lambda: rti.step(x, q_ref5, qd_ref5, F_hat))
-    snap.record("paper.consistent.point_to_point",
-                lambda: point_to_point(robot, np.array(DEFAULT_START), np.array(DEFAULT_GOAL), N=10))
-    snap.record("pendulum.point_to_point.min_effort",
-                lambda: point_to_point(pendulum, np.zeros(2), np.array([0.3, -0.2]), objective="min_effort", T=0.5,
-                                       N=10))
+    snap.record(
+        "paper.consistent.point_to_point",
+        lambda: point_to_point(robot, np.array(DEFAULT_START), np.array(DEFAULT_GOAL), N=10),
+    )
+    snap.record(
+        "pendulum.point_to_point.min_effort",
+        lambda: point_to_point(
+            pendulum, np.zeros(2), np.array([0.3, -0.2]), objective="min_effort", T=0.5, N=10
+        ),
+    )
 
 
 def _identification(snap: Snapshot, pendulum, folder: Path) -> Path | None:
@@ -298,12 +341,16 @@ def _identification(snap: Snapshot, pendulum, folder: Path) -> Path | None:
     from casadi_manip.control import make_controller
     from casadi_manip.simulate import simulate
 
-    ex = snap.record("pendulum.exciting_trajectory",
-                     lambda: exciting_trajectory(pendulum, harmonics=2, period=2.0, max_iter=50).reference.breakpoints)
+    ex = snap.record(
+        "pendulum.exciting_trajectory",
+        lambda: exciting_trajectory(pendulum, harmonics=2, period=2.0, max_iter=50).reference.breakpoints,
+    )
     if ex is None:
         return None
     ex = exciting_trajectory(pendulum, harmonics=2, period=2.0, max_iter=50)
-    res = simulate(pendulum, make_controller("feedback_linearization", pendulum), ex.reference, t_final=2.0, dt=2e-3)
+    res = simulate(
+        pendulum, make_controller("feedback_linearization", pendulum), ex.reference, t_final=2.0, dt=2e-3
+    )
     rng = np.random.default_rng(SEED + 1)
     res.tau = res.tau + rng.normal(0, 1e-3, res.tau.shape)
     res.q = res.q + rng.normal(0, 1e-6, res.q.shape)
@@ -352,8 +399,12 @@ def _read(snap: Snapshot, key: str, path: Path) -> None:
 def _commands(snap: Snapshot, folder: Path, recording: Path | None) -> None:
     """The numerical output of every command of the command line."""
     pendulum, ur5 = str(ROBOTS / "double_pendulum.urdf"), str(ROBOTS / "ur5_robot.urdf")
-    for tag, extra in {"paper": [], "eq39": ["--model", "eq39"], "pendulum": ["--robot", pendulum],
-                       "ur5": ["--robot", ur5, "--tool", "tool0"]}.items():
+    for tag, extra in {
+        "paper": [],
+        "eq39": ["--model", "eq39"],
+        "pendulum": ["--robot", pendulum],
+        "ur5": ["--robot", ur5, "--tool", "tool0"],
+    }.items():
         text = _cli(snap, ["controllability", *extra, "--json"])
         snap.record(f"cli.controllability.{tag}", lambda text=text: json.loads(text))
     text = _cli(snap, ["fit-operating-point", "--starts", "2", "--json"])
@@ -362,14 +413,31 @@ def _commands(snap: Snapshot, folder: Path, recording: Path | None) -> None:
     _read(snap, "cli.reproduce.metrics", folder / "reproduce" / "metrics.json")
     _cli(snap, ["montecarlo", "--runs", "20", "--out", str(folder / "montecarlo")])
     _read(snap, "cli.montecarlo.summary", folder / "montecarlo" / "summary.json")
-    _cli(snap, ["payload", "--runs", "2", "--t-final", "0.2", "--t-switch", "0.1", "--dt", "0.002",
-                "--out", str(folder / "payload")])
+    _cli(
+        snap,
+        [
+            "payload",
+            "--runs",
+            "2",
+            "--t-final",
+            "0.2",
+            "--t-switch",
+            "0.1",
+            "--dt",
+            "0.002",
+            "--out",
+            str(folder / "payload"),
+        ],
+    )
     for path in sorted((folder / "payload").glob("*.json")) + sorted((folder / "payload").glob("*.csv")):
         _read(snap, f"cli.payload.{path.name}", path)
     _cli(snap, ["optimize", "--N", "10", "--out", str(folder / "optimize")])
     _read(snap, "cli.optimize.result", folder / "optimize" / "result.json")
     if recording is not None:
-        _cli(snap, ["identify", "--robot", pendulum, "--data", str(recording), "--out", str(folder / "identify")])
+        _cli(
+            snap,
+            ["identify", "--robot", pendulum, "--data", str(recording), "--out", str(folder / "identify")],
+        )
         for name in ("identified.toml", "base_parameters.toml", "identified.urdf"):
             _read(snap, f"cli.identify.{name}", folder / "identify" / name)
     _cli(snap, ["codegen", "--out", str(folder / "codegen"), "--dt", "0.01"])
@@ -399,7 +467,10 @@ def snapshot(progress: bool = True) -> dict[str, np.ndarray | str]:
 
         def done(part: str) -> None:
             if progress:
-                print(f"{part:<24} {time.perf_counter() - start:7.1f} s, {len(snap.values)} keys", file=sys.stderr)
+                print(
+                    f"{part:<24} {time.perf_counter() - start:7.1f} s, {len(snap.values)} keys",
+                    file=sys.stderr,
+                )
 
         pendulum = cm.Robot.from_urdf(ROBOTS / "double_pendulum.urdf")
         robots = {f"paper.{v}": cm.MobileManipulator(v) for v in cm.MobileManipulator.models()}
@@ -499,7 +570,9 @@ def main(argv: list[str] | None = None) -> int:
     cmp = sub.add_parser("compare", help="compare two snapshots key by key")
     cmp.add_argument("a", help="the reference snapshot")
     cmp.add_argument("b", help="the snapshot checked")
-    cmp.add_argument("--rtol", type=float, default=1e-12, help="largest relative error accepted (default: 1e-12)")
+    cmp.add_argument(
+        "--rtol", type=float, default=1e-12, help="largest relative error accepted (default: 1e-12)"
+    )
     args = parser.parse_args(argv)
     if args.command == "snapshot":
         start = time.perf_counter()

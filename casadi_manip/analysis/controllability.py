@@ -46,9 +46,13 @@ def controllability_matrix(A: ArrayLike, B: ArrayLike) -> np.ndarray:
         for _ in range(A.shape[0] - 1):
             blocks.append(A @ blocks[-1])
     M = np.hstack(blocks)
-    check_finite(M, "controllability_matrix", ("A", "B"),
-                 hint=f"the powers of A (entries up to {np.abs(A).max():.3g}) overflow; scale the system "
-                      "(scale_system) or check the operating point")
+    check_finite(
+        M,
+        "controllability_matrix",
+        ("A", "B"),
+        hint=f"the powers of A (entries up to {np.abs(A).max():.3g}) overflow; scale the system "
+        "(scale_system) or check the operating point",
+    )
     return M
 
 
@@ -86,9 +90,14 @@ class ControllabilityReport:
         return self.rank == self.n_states
 
     def as_dict(self) -> dict:
-        return {"rank": self.rank, "n_states": self.n_states, "controllable": self.controllable,
-                "tol": self.tol, "singular_values": self.singular_values.tolist(),
-                "condition_number": self.condition_number}
+        return {
+            "rank": self.rank,
+            "n_states": self.n_states,
+            "controllable": self.controllable,
+            "tol": self.tol,
+            "singular_values": self.singular_values.tolist(),
+            "condition_number": self.condition_number,
+        }
 
 
 def controllability(A: ArrayLike, B: ArrayLike, tol: float | None = None) -> ControllabilityReport:
@@ -139,14 +148,22 @@ def controllability(A: ArrayLike, B: ArrayLike, tol: float | None = None) -> Con
     try:
         s_unit = np.linalg.svd(M / unit, compute_uv=False)
     except np.linalg.LinAlgError as exc:
-        raise NumericalError(f"controllability: the singular value decomposition of [B AB ...] failed ({exc}) at "
-                             f"these A, B (entries up to {np.abs(A).max():.3g} and {np.abs(B).max():.3g}); "
-                             "scale the system (scale_system) or check the operating point",
-                             "controllability", ("A", "B")) from None
+        raise NumericalError(
+            f"controllability: the singular value decomposition of [B AB ...] failed ({exc}) at "
+            f"these A, B (entries up to {np.abs(A).max():.3g} and {np.abs(B).max():.3g}); "
+            "scale the system (scale_system) or check the operating point",
+            "controllability",
+            ("A", "B"),
+        ) from None
     with np.errstate(over="ignore", under="ignore"):
         s = s_unit * unit
-    check_finite(s, "controllability", ("A", "B"), hint=f"the singular values of [B AB ...] (entries up to "
-                 f"{largest:.3g}) overflow; scale the system (scale_system) or check the operating point")
+    check_finite(
+        s,
+        "controllability",
+        ("A", "B"),
+        hint=f"the singular values of [B AB ...] (entries up to "
+        f"{largest:.3g}) overflow; scale the system (scale_system) or check the operating point",
+    )
     if tol is None:
         tol_unit = float(s_unit[0] * (max(M.shape) * np.finfo(float).eps))
         with np.errstate(over="ignore", under="ignore"):
@@ -157,7 +174,10 @@ def controllability(A: ArrayLike, B: ArrayLike, tol: float | None = None) -> Con
                 f"controllability: the rank of [B AB ...] cannot be decided at these A, B: its largest singular "
                 f"value {s[0]:.3g} is so far above sigma_max(B) = {sigma_b * unit:.3g} that the default tolerance "
                 f"{tol:.3g} counts B itself as zero (A has entries up to {np.abs(A).max():.3g}); check the "
-                "operating point (x0, qd0) or scale the system (scale_system)", "controllability", ("A", "B"))
+                "operating point (x0, qd0) or scale the system (scale_system)",
+                "controllability",
+                ("A", "B"),
+            )
         rank = int(np.sum(s_unit > tol_unit))
     else:
         rank = int(np.sum(s > tol))

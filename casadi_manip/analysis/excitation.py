@@ -84,11 +84,15 @@ class FourierTrajectory:
     def __post_init__(self) -> None:
         period = as_positive(self.period, "period")
         q0 = as_real_array(self.q0, "q0", "a vector of joint positions").ravel()
-        a, b = (as_real_array(v, name, "a real array (n_joints, n_harmonics)").copy() for v, name in
-                ((self.a, "a"), (self.b, "b")))
+        a, b = (
+            as_real_array(v, name, "a real array (n_joints, n_harmonics)").copy()
+            for v, name in ((self.a, "a"), (self.b, "b"))
+        )
         if a.ndim != 2 or a.shape != b.shape or a.shape[0] != q0.size or a.shape[1] < 1:
-            raise ValueError(f"a and b must have shape (n_joints, n_harmonics) = ({q0.size}, K >= 1), got "
-                             f"{a.shape} and {b.shape}")
+            raise ValueError(
+                f"a and b must have shape (n_joints, n_harmonics) = ({q0.size}, K >= 1), got "
+                f"{a.shape} and {b.shape}"
+            )
         if not (np.all(np.isfinite(q0)) and np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
             raise ValueError("q0, a and b must be finite")
         for name, value in (("q0", q0.copy()), ("a", a), ("b", b)):
@@ -156,8 +160,9 @@ class FourierTrajectory:
         t = ca.SX.sym("t")
         q = self.expression(t)
         qd = ca.jacobian(q, t)
-        return ca.Function("exciting_trajectory", [t], [q, qd, ca.jacobian(qd, t)], ["t"],
-                           ["q_ref", "qd_ref", "qdd_ref"])
+        return ca.Function(
+            "exciting_trajectory", [t], [q, qd, ca.jacobian(qd, t)], ["t"], ["q_ref", "qd_ref", "qdd_ref"]
+        )
 
     def __call__(self, t: float) -> list[np.ndarray]:
         return [np.array(o).ravel() for o in self.function(t)]
@@ -229,21 +234,30 @@ def _limits(robot: Robot, position_limits, velocity_limits, torque_limits, scale
         bad = np.flatnonzero(lim[:, 0] >= lim[:, 1])
         if bad.size:
             i = int(bad[0])
-            raise ValueError(f"position_limits must be {n} rows (lower, upper) with lower < upper; joint "
-                             f"{robot.joint_names[i]!r} has {lim[i].tolist()}")
+            raise ValueError(
+                f"position_limits must be {n} rows (lower, upper) with lower < upper; joint "
+                f"{robot.joint_names[i]!r} has {lim[i].tolist()}"
+            )
         lower, upper = lim[:, 0], lim[:, 1]
-    velocity = np.where(np.isfinite(robot.velocity_limit), robot.velocity_limit,
-                        [DEFAULT_VELOCITY_LIMIT[k] for k in kinds])
+    velocity = np.where(
+        np.isfinite(robot.velocity_limit), robot.velocity_limit, [DEFAULT_VELOCITY_LIMIT[k] for k in kinds]
+    )
     if velocity_limits is not None:
         velocity = _per_joint(velocity_limits, n, "velocity_limits", finite=True)
     effort = np.array(robot.effort_limit, dtype=float)
     if torque_limits is not None:
         effort = _per_joint(torque_limits, n, "torque_limits", finite=False)
     if not (np.all(velocity > 0) and np.all(effort > 0) and np.all(np.isfinite(velocity))):
-        raise ValueError("the robot's velocity limits must be positive and finite, its torque limits positive")
+        raise ValueError(
+            "the robot's velocity limits must be positive and finite, its torque limits positive"
+        )
     mid, rng = 0.5 * (lower + upper), 0.5 * (upper - lower)
-    return {"lower": mid - scale * rng, "upper": mid + scale * rng, "velocity": scale * velocity,
-            "effort": scale * effort}
+    return {
+        "lower": mid - scale * rng,
+        "upper": mid + scale * rng,
+        "velocity": scale * velocity,
+        "effort": scale * effort,
+    }
 
 
 def _ldl_logdet(n: int) -> ca.Function:
@@ -267,7 +281,9 @@ def _check_problem_memory(n: int, K: int, N: int, n_samples, r: int) -> None:
     its linear solver) and the ``r x r`` information matrices of the ``N`` samples."""
     nbytes = 8.0 * 12 * N * K + 16.0 * 4 * 3 * n * N * n * (2 * K + 1) + 8.0 * 2 * N * r * r
     given = "" if n_samples is not None else " (the default)"
-    check_memory(nbytes, f"harmonics={K}, n_samples={N}{given}", hint="use fewer harmonics or samples per period")
+    check_memory(
+        nbytes, f"harmonics={K}, n_samples={N}{given}", hint="use fewer harmonics or samples per period"
+    )
 
 
 def _condition(robot: Robot, base: BaseParameters, traj: FourierTrajectory, times: np.ndarray) -> float:
@@ -275,11 +291,21 @@ def _condition(robot: Robot, base: BaseParameters, traj: FourierTrajectory, time
     return float(np.linalg.cond(W))
 
 
-def exciting_trajectory(robot: Robot, *, harmonics: int = 5, period: float = 10.0, n_samples: int | None = None,
-                        base: BaseParameters | None = None, position_limits: ArrayLike | None = None,
-                        velocity_limits: ArrayLike | None = None, torque_limits: ArrayLike | None = None,
-                        limit_scale: float = 0.95, seed: int = 0, max_iter: int = 200,
-                        progress=False) -> ExcitingTrajectory:
+def exciting_trajectory(
+    robot: Robot,
+    *,
+    harmonics: int = 5,
+    period: float = 10.0,
+    n_samples: int | None = None,
+    base: BaseParameters | None = None,
+    position_limits: ArrayLike | None = None,
+    velocity_limits: ArrayLike | None = None,
+    torque_limits: ArrayLike | None = None,
+    limit_scale: float = 0.95,
+    seed: int = 0,
+    max_iter: int = 200,
+    progress=False,
+) -> ExcitingTrajectory:
     """An exciting trajectory: Fourier coefficients that make the base regressor well conditioned.
 
     The variables are ``q0`` and the coefficients ``a``, ``b`` of every joint
@@ -353,8 +379,10 @@ def exciting_trajectory(robot: Robot, *, harmonics: int = 5, period: float = 10.
     if n_samples is not None:
         n_samples = as_int(n_samples, "n_samples", 1)
         if n_samples < 2 * K + 1:
-            raise ValueError(f"n_samples = {n_samples} samples per period cannot resolve {K} harmonics: it must be "
-                             f"at least 2 harmonics + 1 = {2 * K + 1} (the Nyquist rate)")
+            raise ValueError(
+                f"n_samples = {n_samples} samples per period cannot resolve {K} harmonics: it must be "
+                f"at least 2 harmonics + 1 = {2 * K + 1} (the Nyquist rate)"
+            )
     lim = _limits(robot, position_limits, velocity_limits, torque_limits, limit_scale)
 
     def samples_per_period(rank: int) -> int:
@@ -386,12 +414,16 @@ def exciting_trajectory(robot: Robot, *, harmonics: int = 5, period: float = 10.
     M = info(Q, QD, QDD)
     objective = ca.log(ca.trace(M) / r) - _ldl_logdet(r)(M) / r
 
-    g, lbg, ubg = [ca.vec(Q), ca.vec(QD)], [np.tile(lim["lower"], N), np.tile(-lim["velocity"], N)], \
-        [np.tile(lim["upper"], N), np.tile(lim["velocity"], N)]
+    g, lbg, ubg = (
+        [ca.vec(Q), ca.vec(QD)],
+        [np.tile(lim["lower"], N), np.tile(-lim["velocity"], N)],
+        [np.tile(lim["upper"], N), np.tile(lim["velocity"], N)],
+    )
     limited = np.flatnonzero(np.isfinite(lim["effort"]))
     if limited.size:
-        tau = robot.functions["inverse_dynamics"].map(N)(Q, QD, QDD, ca.DM.zeros(6, N),
-                                                        ca.repmat(ca.DM(robot.inertial_parameters()), 1, N))
+        tau = robot.functions["inverse_dynamics"].map(N)(
+            Q, QD, QDD, ca.DM.zeros(6, N), ca.repmat(ca.DM(robot.inertial_parameters()), 1, N)
+        )
         g.append(ca.vec(tau[list(limited), :]))
         e = lim["effort"][limited]
         lbg.append(np.tile(-e, N))
@@ -413,19 +445,31 @@ def exciting_trajectory(robot: Robot, *, harmonics: int = 5, period: float = 10.
     x0 = np.concatenate([mid, a0.ravel(order="F"), b0.ravel(order="F")])
     start = FourierTrajectory(period, mid, a0, b0)
 
-    opts = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False, "ipopt.max_iter": int(max_iter),
-            "ipopt.hessian_approximation": "limited-memory", "ipopt.tol": 1e-6, "ipopt.acceptable_tol": 1e-4,
-            "show_eval_warnings": False}
+    opts = {
+        "ipopt.print_level": 0,
+        "ipopt.sb": "yes",
+        "print_time": False,
+        "ipopt.max_iter": int(max_iter),
+        "ipopt.hessian_approximation": "limited-memory",
+        "ipopt.tol": 1e-6,
+        "ipopt.acceptable_tol": 1e-4,
+        "show_eval_warnings": False,
+    }
     with bar_for(progress, int(max_iter), desc="exciting trajectory", unit="it") as bar:
         if is_enabled(progress):
-            opts["iteration_callback"] = ipopt_iterations("exciting_trajectory_progress", x.numel(), g.numel(), 0,
-                                                          bar)
+            opts["iteration_callback"] = ipopt_iterations(
+                "exciting_trajectory_progress", x.numel(), g.numel(), 0, bar
+            )
         solver = ca.nlpsol("exciting_trajectory", "ipopt", {"x": x, "f": objective, "g": g}, opts)
         sol = solver(x0=x0, lbg=lbg, ubg=ubg)
     status = str(solver.stats().get("return_status", ""))
     xs = np.array(sol["x"]).ravel()
-    traj = FourierTrajectory(period, xs[:n], xs[n:n + n * K].reshape((n, K), order="F"),
-                             xs[n + n * K:].reshape((n, K), order="F"))
+    traj = FourierTrajectory(
+        period,
+        xs[:n],
+        xs[n : n + n * K].reshape((n, K), order="F"),
+        xs[n + n * K :].reshape((n, K), order="F"),
+    )
     g_fn = ca.Function("limits", [x], [g])
     scale = np.where(np.isfinite(ubg), np.maximum(np.abs(ubg), 1e-12), 1.0)
 
@@ -440,7 +484,9 @@ def exciting_trajectory(robot: Robot, *, harmonics: int = 5, period: float = 10.
         if viol0 <= 1e-6:
             traj, cond, viol = start, cond0, viol0
         else:
-            raise ValueError(f"no exciting trajectory within the limits was found (IPOPT: {status}; largest "
-                             f"violation {100 * viol:.3g}% of a limit); check that the torque limits "
-                             f"{lim['effort'].tolist()} can hold the robot against gravity")
+            raise ValueError(
+                f"no exciting trajectory within the limits was found (IPOPT: {status}; largest "
+                f"violation {100 * viol:.3g}% of a limit); check that the torque limits "
+                f"{lim['effort'].tolist()} can hold the robot against gravity"
+            )
     return ExcitingTrajectory(traj, cond, cond0, times, base, lim, viol, status)

@@ -27,8 +27,14 @@ from .._checks import NumericalError, as_array, as_float, as_positive, as_real_a
 from ..model.tree import as_items
 from .controllability import as_system
 
-__all__ = ["GramianReport", "controllability_gramian", "describe_direction", "gramian_report", "minimum_energy",
-           "scale_system"]
+__all__ = [
+    "GramianReport",
+    "controllability_gramian",
+    "describe_direction",
+    "gramian_report",
+    "minimum_energy",
+    "scale_system",
+]
 
 
 def controllability_gramian(A: ArrayLike, B: ArrayLike, horizon: float) -> np.ndarray:
@@ -79,17 +85,26 @@ def controllability_gramian(A: ArrayLike, B: ArrayLike, horizon: float) -> np.nd
         norm = float(np.abs(A).sum(axis=1).max())
         steps = norm * T / 0.5
     if not math.isfinite(steps):
-        raise NumericalError(f"the Gramian over {T} s cannot be computed: |A| T overflows (A has entries up to "
-                             f"{np.abs(A).max():.3g}); use a shorter horizon or scale the system",
-                             "controllability_gramian", ("A", "B", "horizon"))
+        raise NumericalError(
+            f"the Gramian over {T} s cannot be computed: |A| T overflows (A has entries up to "
+            f"{np.abs(A).max():.3g}); use a shorter horizon or scale the system",
+            "controllability_gramian",
+            ("A", "B", "horizon"),
+        )
     try:
         growth = float(np.linalg.eigvals(A).real.max()) * T
     except np.linalg.LinAlgError as exc:
-        raise NumericalError(f"the eigenvalues of A did not converge ({exc}; entries up to {np.abs(A).max():.3g}): "
-                             "scale the system", "controllability_gramian", ("A", "B", "horizon")) from None
+        raise NumericalError(
+            f"the eigenvalues of A did not converge ({exc}; entries up to {np.abs(A).max():.3g}): "
+            "scale the system",
+            "controllability_gramian",
+            ("A", "B", "horizon"),
+        ) from None
     if not growth <= 300:
-        raise ValueError(f"horizon {T} s is too long for this A: e^(A T) overflows (max Re lambda * T = "
-                         f"{growth:.3g} > 300); use a shorter horizon")
+        raise ValueError(
+            f"horizon {T} s is too long for this A: e^(A T) overflows (max Re lambda * T = "
+            f"{growth:.3g} > 300); use a shorter horizon"
+        )
     k = max(0, int(np.ceil(np.log2(max(steps, 1.0)))))
     h = math.ldexp(T, -k)  # T / 2^k, also where 2^k is beyond the floats
     with np.errstate(over="ignore", invalid="ignore"):
@@ -102,14 +117,18 @@ def controllability_gramian(A: ArrayLike, B: ArrayLike, horizon: float) -> np.nd
             W = W + Phi @ W @ Phi.T
             Phi = Phi @ Phi
     if not np.all(np.isfinite(W)):
-        raise NumericalError(f"the Gramian over {T} s overflows (A has entries up to {np.abs(A).max():.3g}, B up "
-                             f"to {np.abs(B).max():.3g}): use a shorter horizon or scale the system",
-                             "controllability_gramian", ("A", "B", "horizon"))
+        raise NumericalError(
+            f"the Gramian over {T} s overflows (A has entries up to {np.abs(A).max():.3g}, B up "
+            f"to {np.abs(B).max():.3g}): use a shorter horizon or scale the system",
+            "controllability_gramian",
+            ("A", "B", "horizon"),
+        )
     return 0.5 * (W + W.T)
 
 
-def minimum_energy(A: ArrayLike, B: ArrayLike, horizon: float, x_target: ArrayLike,
-                   x_start: ArrayLike | None = None) -> float:
+def minimum_energy(
+    A: ArrayLike, B: ArrayLike, horizon: float, x_target: ArrayLike, x_start: ArrayLike | None = None
+) -> float:
     """Least ``integral_0^T |u|^2 dt`` that steers ``x' = A x + B u`` from ``x_start``
     (default 0) to ``x_target`` in ``T``: ``d^T W(T)^-1 d``, ``d = x_T - e^{A T} x_0``.
 
@@ -130,8 +149,9 @@ def minimum_energy(A: ArrayLike, B: ArrayLike, horizon: float, x_target: ArrayLi
     return float(np.sum(coeff**2 / lam[lam > tol]))
 
 
-def scale_system(A: ArrayLike, B: ArrayLike, state_scale: ArrayLike,
-                 input_scale: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+def scale_system(
+    A: ArrayLike, B: ArrayLike, state_scale: ArrayLike, input_scale: ArrayLike
+) -> tuple[np.ndarray, np.ndarray]:
     """``(A, B)`` in scaled variables ``x = S_x x~``, ``u = S_u u~``: ``A~ = S_x^-1 A S_x``,
     ``B~ = S_x^-1 B S_u`` (``S = diag(scale)``), so that a unit of every state and every
     input is equally large (a joint range, a speed limit, a torque limit)."""
@@ -143,9 +163,13 @@ def scale_system(A: ArrayLike, B: ArrayLike, state_scale: ArrayLike,
         raise ValueError("state_scale and input_scale must be positive")
     with np.errstate(over="ignore", invalid="ignore"):
         scaled = (A * sx[None, :]) / sx[:, None], (B * su[None, :]) / sx[:, None]
-    check_finite(list(scaled), "scale_system", ("A", "B", "state_scale", "input_scale"),
-                 hint=f"the scales are too far apart for A (state_scale from {sx.min():.3g} to {sx.max():.3g}, "
-                      f"input_scale up to {su.max():.3g}, A up to {np.abs(A).max():.3g})")
+    check_finite(
+        list(scaled),
+        "scale_system",
+        ("A", "B", "state_scale", "input_scale"),
+        hint=f"the scales are too far apart for A (state_scale from {sx.min():.3g} to {sx.max():.3g}, "
+        f"input_scale up to {su.max():.3g}, A up to {np.abs(A).max():.3g})",
+    )
     return scaled
 
 
@@ -215,14 +239,21 @@ class GramianReport:
         return float(1.0 / lo) if lo > 0 else float("inf")
 
     def as_dict(self) -> dict:
-        return {"horizon": self.horizon, "gramian_eigenvalues": self.eigenvalues.tolist(),
-                "gramian_condition_number": self.condition_number, "worst_unit_energy": self.worst_energy,
-                "weakest_direction": self.weakest, "strongest_direction": self.strongest,
-                "state_scale": self.state_scale.tolist(), "input_scale": self.input_scale.tolist()}
+        return {
+            "horizon": self.horizon,
+            "gramian_eigenvalues": self.eigenvalues.tolist(),
+            "gramian_condition_number": self.condition_number,
+            "worst_unit_energy": self.worst_energy,
+            "weakest_direction": self.weakest,
+            "strongest_direction": self.strongest,
+            "state_scale": self.state_scale.tolist(),
+            "input_scale": self.input_scale.tolist(),
+        }
 
 
-def gramian_report(A: ArrayLike, B: ArrayLike, horizon: float, state_names, state_scale: ArrayLike,
-                   input_scale: ArrayLike) -> GramianReport:
+def gramian_report(
+    A: ArrayLike, B: ArrayLike, horizon: float, state_names, state_scale: ArrayLike, input_scale: ArrayLike
+) -> GramianReport:
     """The scaled Gramian over ``horizon`` with its eigen-directions named."""
     names = list(as_items(state_names, "state_names"))
     As, Bs = scale_system(A, B, state_scale, input_scale)
@@ -230,6 +261,13 @@ def gramian_report(A: ArrayLike, B: ArrayLike, horizon: float, state_names, stat
         raise ValueError(f"state_names must have {As.shape[0]} entries, got {len(names)}")
     W = controllability_gramian(As, Bs, horizon)
     lam, V = np.linalg.eigh(W)
-    return GramianReport(float(horizon), W, lam, V, describe_direction(V[:, 0], names),
-                         describe_direction(V[:, -1], names), np.asarray(state_scale, dtype=float),
-                         np.asarray(input_scale, dtype=float))
+    return GramianReport(
+        float(horizon),
+        W,
+        lam,
+        V,
+        describe_direction(V[:, 0], names),
+        describe_direction(V[:, -1], names),
+        np.asarray(state_scale, dtype=float),
+        np.asarray(input_scale, dtype=float),
+    )

@@ -10,8 +10,9 @@ from ..model.dynamics import Model, as_model
 __all__ = ["linearize", "state_space"]
 
 
-def linearize(robot: Model, x0: ArrayLike, u0: ArrayLike, wrench: ArrayLike | None = None,
-              p: ArrayLike | None = None) -> tuple[np.ndarray, np.ndarray]:
+def linearize(
+    robot: Model, x0: ArrayLike, u0: ArrayLike, wrench: ArrayLike | None = None, p: ArrayLike | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """``A = df/dx`` and ``B = df/du`` at ``(x0, u0)`` (Eq. 38-39).
 
     The model's :meth:`~casadi_manip.model.dynamics.DynamicsModel.linearize`.
@@ -54,8 +55,9 @@ def linearize(robot: Model, x0: ArrayLike, u0: ArrayLike, wrench: ArrayLike | No
     return as_model(robot).linearize(x0, u0, wrench, p)
 
 
-def state_space(robot: Model, x0: ArrayLike, u0: ArrayLike, wrench: ArrayLike | None = None,
-                p: ArrayLike | None = None) -> control.StateSpace:  # noqa: F821
+def state_space(
+    robot: Model, x0: ArrayLike, u0: ArrayLike, wrench: ArrayLike | None = None, p: ArrayLike | None = None
+) -> control.StateSpace:  # noqa: F821
     """The linearization as a python-control ``StateSpace`` with ``C = I``, ``D = 0``.
 
     States are named after the joints and their rates (``th0, th0d, th1, th1d, ...`` for
@@ -79,5 +81,6 @@ def state_space(robot: Model, x0: ArrayLike, u0: ArrayLike, wrench: ArrayLike | 
 
     n, m = B.shape
     states = [robot.joint_names[i // 2] + ("d" if i % 2 else "") for i in range(n)]
-    return control.ss(A, B, np.eye(n), np.zeros((n, m)), states=states,
-                      inputs=[f"tau{i}" for i in range(m)], outputs=states)
+    return control.ss(
+        A, B, np.eye(n), np.zeros((n, m)), states=states, inputs=[f"tau{i}" for i in range(m)], outputs=states
+    )

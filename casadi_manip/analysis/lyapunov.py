@@ -49,17 +49,45 @@ def adaptive_lyapunov(robot: Model, Lam: ArrayLike, Gam: ArrayLike) -> ca.Functi
     Vdot = s.T @ D @ sd + 0.5 * s.T @ Ddot @ s + Ft.T @ Gm @ Fhd
     paper = -s.T @ L @ s
     derived = -s.T @ D @ L @ s + 0.5 * s.T @ Ddot @ s + s.T @ J.T @ Ft + Ft.T @ Gm @ Fhd
-    return ca.Function("adaptive_lyapunov", [q, qd, qdd, qr, qdr, qddr, Fh, Fhd, F], [V, Vdot, paper, derived],
-                       ["q", "qd", "qdd", "q_ref", "qd_ref", "qdd_ref", "F_hat", "F_hat_dot", "F"],
-                       ["V", "Vdot", "Vdot_paper", "Vdot_derived"])
+    return ca.Function(
+        "adaptive_lyapunov",
+        [q, qd, qdd, qr, qdr, qddr, Fh, Fhd, F],
+        [V, Vdot, paper, derived],
+        ["q", "qd", "qdd", "q_ref", "qd_ref", "qdd_ref", "F_hat", "F_hat_dot", "F"],
+        ["V", "Vdot", "Vdot_paper", "Vdot_derived"],
+    )
 
 
 def evaluate_lyapunov(robot: Model, controller, result) -> dict[str, np.ndarray]:
     """V and its derivatives along an adaptive run (arrays of shape ``(N,)``)."""
     fn = adaptive_lyapunov(robot, controller.gains["Lambda"], controller.gains["Gamma"])
     N = result.t.size
-    zdot = np.array([controller(t, q, qd, z, qr, qdr, qddr, np.zeros(6))[1] for t, q, qd, z, qr, qdr, qddr in
-                     zip(result.t, result.q, result.qd, result.F_hat, result.q_ref, result.qd_ref, result.qdd_ref)])
-    out = fn.map(N)(result.q.T, result.qd.T, result.qdd.T, result.q_ref.T, result.qd_ref.T, result.qdd_ref.T,
-                    result.F_hat.T, zdot.T, result.wrench.T)
-    return dict(zip(["V", "Vdot", "Vdot_paper", "Vdot_derived"], (np.array(o).ravel() for o in out)))
+    zdot = np.array(
+        [
+            controller(t, q, qd, z, qr, qdr, qddr, np.zeros(6))[1]
+            for t, q, qd, z, qr, qdr, qddr in zip(
+                result.t,
+                result.q,
+                result.qd,
+                result.F_hat,
+                result.q_ref,
+                result.qd_ref,
+                result.qdd_ref,
+                strict=False,
+            )
+        ]
+    )
+    out = fn.map(N)(
+        result.q.T,
+        result.qd.T,
+        result.qdd.T,
+        result.q_ref.T,
+        result.qd_ref.T,
+        result.qdd_ref.T,
+        result.F_hat.T,
+        zdot.T,
+        result.wrench.T,
+    )
+    return dict(
+        zip(["V", "Vdot", "Vdot_paper", "Vdot_derived"], (np.array(o).ravel() for o in out), strict=False)
+    )

@@ -30,9 +30,27 @@ import numpy as np
 
 from .._checks import as_float
 
-__all__ = ["MAX_INT", "HelpFormatter", "Parser", "_floats", "check_out", "finite_float", "fraction", "input_file",
-           "integer", "joint_vector", "load_robot", "nonnegative_float", "nonnegative_int", "positive_float", "positive_int",
-           "probability", "real", "robot_parent", "vector"]
+__all__ = [
+    "MAX_INT",
+    "HelpFormatter",
+    "Parser",
+    "_floats",
+    "check_out",
+    "finite_float",
+    "fraction",
+    "input_file",
+    "integer",
+    "joint_vector",
+    "load_robot",
+    "nonnegative_float",
+    "nonnegative_int",
+    "positive_float",
+    "positive_int",
+    "probability",
+    "real",
+    "robot_parent",
+    "vector",
+]
 
 #: The largest integer an option takes unless it says otherwise: a C ``int64``.
 MAX_INT = 2**63 - 1
@@ -48,14 +66,26 @@ def _bound(value: float) -> str:
     return f"{value:g}"
 
 
-def real(option: str, *, low: float | None = None, high: float | None = None, low_open: bool = False,
-         high_open: bool = False, what: str | None = None):
+def real(
+    option: str,
+    *,
+    low: float | None = None,
+    high: float | None = None,
+    low_open: bool = False,
+    high_open: bool = False,
+    what: str | None = None,
+):
     """An argument type: a finite real number in the range given (ends open when asked),
     else ``argparse.ArgumentTypeError`` "``option`` must be ``what``, got 'text'"."""
     if what is None:
         lo = "" if low is None else f"{'>' if low_open else '>='} {_bound(low)}"
         hi = "" if high is None else f"{'<' if high_open else '<='} {_bound(high)}"
-        what = "a finite number" + (f" {lo}" if lo else "") + (" and" if lo and hi else "") + (f" {hi}" if hi else "")
+        what = (
+            "a finite number"
+            + (f" {lo}" if lo else "")
+            + (" and" if lo and hi else "")
+            + (f" {hi}" if hi else "")
+        )
 
     def parse(text: str) -> float:
         try:  # the range check of the library's own arguments (_checks.as_float)
@@ -192,8 +222,13 @@ class HelpFormatter(argparse.HelpFormatter):
     def _get_help_string(self, action: argparse.Action) -> str:
         text = action.help or ""
         default = action.default
-        if (action.option_strings and "%(default)" not in text and default is not None and default is not False
-                and default is not argparse.SUPPRESS):
+        if (
+            action.option_strings
+            and "%(default)" not in text
+            and default is not None
+            and default is not False
+            and default is not argparse.SUPPRESS
+        ):
             text += " (default: %(default)s)"
         return text
 
@@ -224,19 +259,39 @@ def robot_parent() -> argparse.ArgumentParser:
 
     parent = Parser(add_help=False)
     group = parent.add_argument_group("robot")
-    group.add_argument("--robot", metavar="FILE.urdf", type=input_file("--robot"),
-                       help="a URDF of your robot (default: the paper's robot)")
-    group.add_argument("--tool", metavar="LINK", type=_name("--tool"),
-                       help="with --robot: the link where the tool and the wrench sit (default: the last link)")
-    group.add_argument("--model", default="consistent", choices=variant_names(),
-                       help="the paper's robot: which model variant")
-    group.add_argument("--params", metavar="FILE.toml", type=input_file("--params"),
-                       help="TOML parameters: Table 2 fields for the paper's robot, or the inertial parameters "
-                            "named as in robot.parameter_names for --robot; at top level or in a [parameters] "
-                            "table, not both (default: the robot's own)")
-    group.add_argument("--max-joints", metavar="N", type=positive_int("--max-joints"),
-                       help="with --robot: the most movable joints accepted; building the dynamics takes time and "
-                            f"memory growing as the square of the joints (default: {MAX_JOINTS})")
+    group.add_argument(
+        "--robot",
+        metavar="FILE.urdf",
+        type=input_file("--robot"),
+        help="a URDF of your robot (default: the paper's robot)",
+    )
+    group.add_argument(
+        "--tool",
+        metavar="LINK",
+        type=_name("--tool"),
+        help="with --robot: the link where the tool and the wrench sit (default: the last link)",
+    )
+    group.add_argument(
+        "--model",
+        default="consistent",
+        choices=variant_names(),
+        help="the paper's robot: which model variant",
+    )
+    group.add_argument(
+        "--params",
+        metavar="FILE.toml",
+        type=input_file("--params"),
+        help="TOML parameters: Table 2 fields for the paper's robot, or the inertial parameters "
+        "named as in robot.parameter_names for --robot; at top level or in a [parameters] "
+        "table, not both (default: the robot's own)",
+    )
+    group.add_argument(
+        "--max-joints",
+        metavar="N",
+        type=positive_int("--max-joints"),
+        help="with --robot: the most movable joints accepted; building the dynamics takes time and "
+        f"memory growing as the square of the joints (default: {MAX_JOINTS})",
+    )
     return parent
 
 
@@ -251,18 +306,29 @@ def load_robot(args):
     robot_file, params = getattr(args, "robot", None), getattr(args, "params", None)
     if robot_file is not None:
         if not resolve_variant(args.model)[1].rigid_body:
-            raise ValueError("--model chooses a variant of the paper's robot; a --robot URDF is a rigid-body model")
+            raise ValueError(
+                "--model chooses a variant of the paper's robot; a --robot URDF is a rigid-body model"
+            )
         max_joints = getattr(args, "max_joints", None) or MAX_JOINTS
-        robot = _reading("--robot --tool" if args.tool else "--robot", Robot.from_urdf, robot_file, tool=args.tool,
-                         max_joints=max_joints)
+        robot = _reading(
+            "--robot --tool" if args.tool else "--robot",
+            Robot.from_urdf,
+            robot_file,
+            tool=args.tool,
+            max_joints=max_joints,
+        )
         if params is not None:
-            robot = _reading("--params", lambda path: robot.with_parameters(robot.parameters_from_toml(path)), params)
+            robot = _reading(
+                "--params", lambda path: robot.with_parameters(robot.parameters_from_toml(path)), params
+            )
         return robot
     if getattr(args, "tool", None) is not None:
         raise ValueError("--tool names a link of a --robot URDF")
     if getattr(args, "max_joints", None) is not None:
         raise ValueError("--max-joints is for a --robot URDF")
-    return MobileManipulator(args.model, None if params is None else _reading("--params", Parameters.from_toml, params))
+    return MobileManipulator(
+        args.model, None if params is None else _reading("--params", Parameters.from_toml, params)
+    )
 
 
 def _reading(option: str, reader, *args, **kwargs):

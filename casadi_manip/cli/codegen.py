@@ -11,14 +11,24 @@ __all__ = ["add_parser", "run"]
 def add_parser(sub) -> None:
     from ..control import CONTROLLERS
 
-    g = sub.add_parser("codegen", parents=[robot_parent()],
-                       help="write a self-contained C bundle: model, controller, closed-loop step")
-    g.add_argument("--out", required=True,
-                   help="output folder, replaced as a whole when the bundle is complete (what it held is gone)")
+    g = sub.add_parser(
+        "codegen",
+        parents=[robot_parent()],
+        help="write a self-contained C bundle: model, controller, closed-loop step",
+    )
+    g.add_argument(
+        "--out",
+        required=True,
+        help="output folder, replaced as a whole when the bundle is complete (what it held is gone)",
+    )
     g.add_argument("--controller", default="adaptive", choices=list(CONTROLLERS), help="control law")
-    g.add_argument("--dt", type=positive_float("--dt"), default=1e-3,
-                   help="fixed step of the example [s]; its 1 s run takes 1/dt steps, and the memory to "
-                        "generate them is checked first")
+    g.add_argument(
+        "--dt",
+        type=positive_float("--dt"),
+        default=1e-3,
+        help="fixed step of the example [s]; its 1 s run takes 1/dt steps, and the memory to "
+        "generate them is checked first",
+    )
     g.set_defaults(func=run)
 
 
@@ -33,12 +43,18 @@ def run(args) -> int:
     scenario = bundle_scenario(args.controller) if is_paper_robot(robot) else {}
     bundle = write_bundle(args.out, robot, args.controller, dt=args.dt, **scenario)
     folder = bundle.folder
-    print(f"wrote {printable(folder)}/: casadi_manip_bundle.c/.h, example.c, check_noalloc.c, timing.c, "
-          "control_loop.c, Makefile, CMakeLists.txt, README.md, work_sizes.json")
+    print(
+        f"wrote {printable(folder)}/: casadi_manip_bundle.c/.h, example.c, check_noalloc.c, timing.c, "
+        "control_loop.c, Makefile, CMakeLists.txt, README.md, work_sizes.json"
+    )
     # The model's name comes from the URDF: shown printable; the command line is quoted for a shell.
-    print(f"model {printable(bundle.model)}, controller {bundle.controller}, fixed step {bundle.dt:g} s, "
-          f"{bundle.n_steps} steps; build with: make -C {shell_word(folder)} && {shell_word(folder / 'example')}")
+    print(
+        f"model {printable(bundle.model)}, controller {bundle.controller}, fixed step {bundle.dt:g} s, "
+        f"{bundle.n_steps} steps; build with: make -C {shell_word(folder)} && {shell_word(folder / 'example')}"
+    )
     print("work arrays (the *_SZ_* macros of casadi_manip_bundle.h, in entries):")
-    rows = [(name, *(str(w[k]) for k in ("sz_arg", "sz_res", "sz_iw", "sz_w"))) for name, w in bundle.work.items()]
+    rows = [
+        (name, *(str(w[k]) for k in ("sz_arg", "sz_res", "sz_iw", "sz_w"))) for name, w in bundle.work.items()
+    ]
     print(format_table(["function", "sz_arg", "sz_res", "sz_iw", "sz_w"], rows, indent="  "))
     return 0

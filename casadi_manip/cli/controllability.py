@@ -44,8 +44,10 @@ def state_and_input_scales(robot, speed_scale: float = DEFAULT_SPEED_SCALE) -> t
     bounds = default_joint_bounds(robot)
     half_range = 0.5 * bounds[:, 1] - 0.5 * bounds[:, 0]  # no overflow at +-1e308
     if not np.all(half_range <= UNBOUNDED):  # only a Robot has limits
-        none = [0.5 * (b[1] - b[0]) for b in (PRISMATIC_BOUNDS if j.kind == "prismatic" else REVOLUTE_BOUNDS
-                                              for j in robot.joints)]
+        none = [
+            0.5 * (b[1] - b[0])
+            for b in (PRISMATIC_BOUNDS if j.kind == "prismatic" else REVOLUTE_BOUNDS for j in robot.joints)
+        ]
         half_range = np.where(half_range <= UNBOUNDED, half_range, none)
     speed = np.asarray(getattr(robot, "velocity_limit", np.full(robot.n_dof, np.inf)), dtype=float)
     speed = np.where((speed > 0) & (speed <= UNBOUNDED), speed, speed_scale)
@@ -58,22 +60,46 @@ def _matrix_text(M: np.ndarray) -> str:
 
 
 def add_parser(sub) -> None:
-    c = sub.add_parser("controllability", parents=[robot_parent()],
-                       help="linearize at an operating point; rank of Eq. 41",
-                       description="Linearize the state space at (q0, qd0, u0) and report the rank and singular "
-                                   "values of the controllability matrix. By default the point is an equilibrium: "
-                                   "q0 = the robot's home configuration (the recovered Eq. 39 point "
-                                   "0 0.45 0.45 0.45 for the paper's robot), qd0 = 0 and u0 = G(q0).")
-    c.add_argument("--q0", nargs="+", type=vector("--q0"), help="joint positions [rad or m] (default: the robot's home configuration, see above)")
+    c = sub.add_parser(
+        "controllability",
+        parents=[robot_parent()],
+        help="linearize at an operating point; rank of Eq. 41",
+        description="Linearize the state space at (q0, qd0, u0) and report the rank and singular "
+        "values of the controllability matrix. By default the point is an equilibrium: "
+        "q0 = the robot's home configuration (the recovered Eq. 39 point "
+        "0 0.45 0.45 0.45 for the paper's robot), qd0 = 0 and u0 = G(q0).",
+    )
+    c.add_argument(
+        "--q0",
+        nargs="+",
+        type=vector("--q0"),
+        help="joint positions [rad or m] (default: the robot's home configuration, see above)",
+    )
     c.add_argument("--qd0", nargs="+", type=vector("--qd0"), help="joint rates (default: 0)")
-    c.add_argument("--u0", nargs="+", type=vector("--u0"),
-                   help="joint torques (default G(q0), an equilibrium; the paper's Eq. 39 uses 0)")
-    c.add_argument("--tol", type=nonnegative_float("--tol"), default=None,
-                   help="rank tolerance (default: sigma_max * max(n, n m) * eps, numpy's matrix_rank rule)")
-    c.add_argument("--horizon", type=positive_float("--horizon"), default=1.0,
-                   help="horizon T of the finite-horizon controllability Gramian [s]")
-    c.add_argument("--speed-scale", type=positive_float("--speed-scale"), default=DEFAULT_SPEED_SCALE,
-                   help="joint speed taken as one unit where the robot has no velocity limit [rad/s or m/s]")
+    c.add_argument(
+        "--u0",
+        nargs="+",
+        type=vector("--u0"),
+        help="joint torques (default G(q0), an equilibrium; the paper's Eq. 39 uses 0)",
+    )
+    c.add_argument(
+        "--tol",
+        type=nonnegative_float("--tol"),
+        default=None,
+        help="rank tolerance (default: sigma_max * max(n, n m) * eps, numpy's matrix_rank rule)",
+    )
+    c.add_argument(
+        "--horizon",
+        type=positive_float("--horizon"),
+        default=1.0,
+        help="horizon T of the finite-horizon controllability Gramian [s]",
+    )
+    c.add_argument(
+        "--speed-scale",
+        type=positive_float("--speed-scale"),
+        default=DEFAULT_SPEED_SCALE,
+        help="joint speed taken as one unit where the robot has no velocity limit [rad/s or m/s]",
+    )
     c.add_argument("--json", action="store_true", help="print JSON instead of text")
     c.set_defaults(func=run)
 
@@ -98,11 +124,27 @@ def run(args) -> int:
     names = [name for j in robot.joint_names for name in (j, f"{j} velocity")]
     gram = gramian_report(A, B, args.horizon, names, x_scale, u_scale)
     if args.json:
-        print(json.dumps({"model": robot.model, "joints": list(robot.joint_names), "q0": q0.tolist(),
-                          "qd0": qd0.tolist(), "u0": u0.tolist(), "f_norm": residual,
-                          "A": A.tolist(), "B": B.tolist(), **rep.as_dict(), **gram.as_dict()}, indent=2))
+        print(
+            json.dumps(
+                {
+                    "model": robot.model,
+                    "joints": list(robot.joint_names),
+                    "q0": q0.tolist(),
+                    "qd0": qd0.tolist(),
+                    "u0": u0.tolist(),
+                    "f_norm": residual,
+                    "A": A.tolist(),
+                    "B": B.tolist(),
+                    **rep.as_dict(),
+                    **gram.as_dict(),
+                },
+                indent=2,
+            )
+        )
         return 0
-    print(f"model {robot.model}: linearization at q0 = {q0.tolist()}, qd0 = {qd0.tolist()}, u0 = {u0.tolist()}")
+    print(
+        f"model {robot.model}: linearization at q0 = {q0.tolist()}, qd0 = {qd0.tolist()}, u0 = {u0.tolist()}"
+    )
     kind = "an equilibrium" if residual < 1e-9 * max(1.0, float(np.abs(u0).max())) else "NOT an equilibrium"
     print(f"|f(x0, u0)| = {residual:.3g}: {kind}")
     states = ", ".join(f"{j}, {j}d" for j in robot.joint_names)
@@ -112,16 +154,22 @@ def run(args) -> int:
     print("B =")
     print(_matrix_text(B))
     rows, cols = rep.matrix.shape
-    print(f"rank of the controllability matrix [B AB ... A^{rows - 1} B] ({rows}x{cols}, Eq. 41): "
-          f"{rep.rank} of {rep.n_states} (tolerance {rep.tol:.3g})")
+    print(
+        f"rank of the controllability matrix [B AB ... A^{rows - 1} B] ({rows}x{cols}, Eq. 41): "
+        f"{rep.rank} of {rep.n_states} (tolerance {rep.tol:.3g})"
+    )
     print("singular values: " + " ".join(f"{s:.6g}" for s in rep.singular_values))
     print(f"condition number: {rep.condition_number:.6g}")
     print("controllable" if rep.controllable else "NOT controllable")
-    print(f"\nfinite-horizon Gramian W(T), T = {gram.horizon:g} s, scaled: each state by half its joint range or "
-          "its speed limit, each torque by its limit")
+    print(
+        f"\nfinite-horizon Gramian W(T), T = {gram.horizon:g} s, scaled: each state by half its joint range or "
+        "its speed limit, each torque by its limit"
+    )
     print("  eigenvalues: " + " ".join(f"{v:.4g}" for v in gram.eigenvalues))
-    print(f"  condition number {gram.condition_number:.4g}; the hardest unit state needs {gram.worst_energy:.4g} "
-          "(torque limit)^2 s of input energy")
+    print(
+        f"  condition number {gram.condition_number:.4g}; the hardest unit state needs {gram.worst_energy:.4g} "
+        "(torque limit)^2 s of input energy"
+    )
     print(f"  weakest direction: {gram.weakest}")
     print(f"  strongest direction: {gram.strongest}")
     return 0

@@ -41,8 +41,10 @@ EXIT_ERROR, EXIT_INTERRUPTED = 2, 130
 EXIT_FAILED = 1
 _EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a shell reports for a pipe closed early
 
-DESCRIPTION = ("casadi-manip: model, analyse, control and deploy mobile manipulators with CasADi -- the paper's "
-               "rail-guided robot or your own URDF (--robot).")
+DESCRIPTION = (
+    "casadi-manip: model, analyse, control and deploy mobile manipulators with CasADi -- the paper's "
+    "rail-guided robot or your own URDF (--robot)."
+)
 
 
 def build_parser() -> Parser:

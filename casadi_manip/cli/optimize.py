@@ -62,8 +62,16 @@ from .args import (
     vector,
 )
 
-__all__ = ["DEFAULT_GOAL", "DEFAULT_START", "GOAL_STEP_PRISMATIC", "GOAL_STEP_REVOLUTE", "add_parser",
-           "default_move", "plot_trajectory", "run"]
+__all__ = [
+    "DEFAULT_GOAL",
+    "DEFAULT_START",
+    "GOAL_STEP_PRISMATIC",
+    "GOAL_STEP_REVOLUTE",
+    "add_parser",
+    "default_move",
+    "plot_trajectory",
+    "run",
+]
 
 #: Start of the default move of the paper's robot [rad].
 DEFAULT_START = (0.0, 0.1, 0.1, 0.1)
@@ -75,45 +83,99 @@ GOAL_STEP_REVOLUTE = 0.3
 GOAL_STEP_PRISMATIC = 0.05
 
 #: Keys of ``result.json`` besides the trajectory.
-SUMMARY_KEYS = ("success", "status", "objective", "cost", "torque_limit", "max_abs_torque", "solve_time_s", "T",
-                "iterations", "build_time_s", "wall_time_s", "max_iter", "time_limit", "substeps")
+SUMMARY_KEYS = (
+    "success",
+    "status",
+    "objective",
+    "cost",
+    "torque_limit",
+    "max_abs_torque",
+    "solve_time_s",
+    "T",
+    "iterations",
+    "build_time_s",
+    "wall_time_s",
+    "max_iter",
+    "time_limit",
+    "substeps",
+)
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register ``optimize`` on ``subparsers`` (from ``parser.add_subparsers()``); return its parser."""
     p = subparsers.add_parser(
-        "optimize", parents=[robot_parent()],
+        "optimize",
+        parents=[robot_parent()],
         help="torque-limited point-to-point move (Opti + IPOPT, multiple shooting)",
         description="Minimum-time or minimum-effort move from rest at --start to rest at --goal; writes "
-                    "DIR/result.json and DIR/optimal_trajectory.png. Default move: for the paper's robot "
-                    f"{' '.join(map(str, DEFAULT_START))} -> {' '.join(map(str, DEFAULT_GOAL))} rad; for a "
-                    "--robot URDF from its home configuration (the middle of the joint limits, 0 where there "
-                    f"are none) to home + {GOAL_STEP_REVOLUTE:g} rad on every revolute joint and "
-                    f"+ {GOAL_STEP_PRISMATIC:g} m on every prismatic one, clipped into the joint bounds. "
-                    "Joint bounds: the URDF limits where given, else [-pi, pi] rad (revolute) and [-1, 1] m "
-                    "(prismatic); the paper's robot: rail [-2, 2] rad, arm [-pi, pi] rad.")
+        "DIR/result.json and DIR/optimal_trajectory.png. Default move: for the paper's robot "
+        f"{' '.join(map(str, DEFAULT_START))} -> {' '.join(map(str, DEFAULT_GOAL))} rad; for a "
+        "--robot URDF from its home configuration (the middle of the joint limits, 0 where there "
+        f"are none) to home + {GOAL_STEP_REVOLUTE:g} rad on every revolute joint and "
+        f"+ {GOAL_STEP_PRISMATIC:g} m on every prismatic one, clipped into the joint bounds. "
+        "Joint bounds: the URDF limits where given, else [-pi, pi] rad (revolute) and [-1, 1] m "
+        "(prismatic); the paper's robot: rail [-2, 2] rad, arm [-pi, pi] rad.",
+    )
     p.add_argument("--out", default="results/optimize", help="output folder")
-    p.add_argument("--objective", default="min_time", choices=list(OBJECTIVES),
-                   help="min_time: the shortest move within the torque limit; min_effort: the least integral of "
-                        "|tau|^2 over a fixed --duration")
-    p.add_argument("--torque-limit", nargs="+", type=vector("--torque-limit"), default=None,
-                   help="|tau_i| bound [N m or N]: one number for every joint or one per joint (default: the "
-                        f"URDF effort limits where given, else {DEFAULT_TORQUE_LIMIT:g})")
-    p.add_argument("--N", type=integer("--N"), default=50,
-                   help="shooting intervals (>= 2; the memory of the problem is estimated and checked first)")
-    p.add_argument("--duration", type=positive_float("--duration"), default=None,
-                   help="fixed duration of a min_effort move [s] (default: 1)")
-    p.add_argument("--hessian", default="exact", choices=["exact", "limited-memory"],
-                   help="IPOPT's Hessian: exact or L-BFGS (cheaper iterations and less memory, often faster for "
-                        "many joints)")
-    p.add_argument("--max-iter", type=positive_int("--max-iter"), default=DEFAULT_MAX_ITER,
-                   help="IPOPT's iteration limit")
-    p.add_argument("--time-limit", type=positive_float("--time-limit"), default=DEFAULT_TIME_LIMIT, metavar="SECONDS",
-                   help="wall-time limit of the IPOPT solve [s]")
-    p.add_argument("--start", nargs="+", type=vector("--start"),
-                   help="start position of every joint [rad or m] (default: see above)")
-    p.add_argument("--goal", nargs="+", type=vector("--goal"),
-                   help="goal position of every joint [rad or m] (default: see above)")
+    p.add_argument(
+        "--objective",
+        default="min_time",
+        choices=list(OBJECTIVES),
+        help="min_time: the shortest move within the torque limit; min_effort: the least integral of "
+        "|tau|^2 over a fixed --duration",
+    )
+    p.add_argument(
+        "--torque-limit",
+        nargs="+",
+        type=vector("--torque-limit"),
+        default=None,
+        help="|tau_i| bound [N m or N]: one number for every joint or one per joint (default: the "
+        f"URDF effort limits where given, else {DEFAULT_TORQUE_LIMIT:g})",
+    )
+    p.add_argument(
+        "--N",
+        type=integer("--N"),
+        default=50,
+        help="shooting intervals (>= 2; the memory of the problem is estimated and checked first)",
+    )
+    p.add_argument(
+        "--duration",
+        type=positive_float("--duration"),
+        default=None,
+        help="fixed duration of a min_effort move [s] (default: 1)",
+    )
+    p.add_argument(
+        "--hessian",
+        default="exact",
+        choices=["exact", "limited-memory"],
+        help="IPOPT's Hessian: exact or L-BFGS (cheaper iterations and less memory, often faster for "
+        "many joints)",
+    )
+    p.add_argument(
+        "--max-iter",
+        type=positive_int("--max-iter"),
+        default=DEFAULT_MAX_ITER,
+        help="IPOPT's iteration limit",
+    )
+    p.add_argument(
+        "--time-limit",
+        type=positive_float("--time-limit"),
+        default=DEFAULT_TIME_LIMIT,
+        metavar="SECONDS",
+        help="wall-time limit of the IPOPT solve [s]",
+    )
+    p.add_argument(
+        "--start",
+        nargs="+",
+        type=vector("--start"),
+        help="start position of every joint [rad or m] (default: see above)",
+    )
+    p.add_argument(
+        "--goal",
+        nargs="+",
+        type=vector("--goal"),
+        help="goal position of every joint [rad or m] (default: see above)",
+    )
     p.set_defaults(func=run)
     return p
 
@@ -153,23 +215,46 @@ def run(args) -> int:
     check_inside(robot, start, bounds, "--start")
     check_inside(robot, goal, bounds, "--goal")
     with SolverBar("optimize") as progress:
-        res = point_to_point(robot, start, goal, torque_limit=_torque_limit(args.torque_limit, n),
-                             joint_bounds=bounds, objective=args.objective, N=N, T=args.duration,
-                             ipopt_options={"hessian_approximation": args.hessian}, max_iter=args.max_iter,
-                             time_limit=args.time_limit, progress=progress, on_failure="return")
+        res = point_to_point(
+            robot,
+            start,
+            goal,
+            torque_limit=_torque_limit(args.torque_limit, n),
+            joint_bounds=bounds,
+            objective=args.objective,
+            N=N,
+            T=args.duration,
+            ipopt_options={"hessian_approximation": args.hessian},
+            max_iter=args.max_iter,
+            time_limit=args.time_limit,
+            progress=progress,
+            on_failure="return",
+        )
     out = Path(args.out)
     data = res.as_dict()
     payload = {k: data[k] for k in SUMMARY_KEYS}
-    payload.update(message=res.message, model=robot.model, joint_names=data["joint_names"], N=N,
-                   q_start=data["q_start"], q_goal=data["q_goal"], joint_bounds=data["joint_bounds"], t=data["t"],
-                   q=data["q"], qd=data["qd"], tau=data["tau"])
+    payload.update(
+        message=res.message,
+        model=robot.model,
+        joint_names=data["joint_names"],
+        N=N,
+        q_start=data["q_start"],
+        q_goal=data["q_goal"],
+        joint_bounds=data["joint_bounds"],
+        t=data["t"],
+        q=data["q"],
+        qd=data["qd"],
+        tau=data["tau"],
+    )
     with output_folder(out) as tmp:  # both files or neither
         (tmp / "result.json").write_text(json.dumps(payload, indent=2) + "\n")
         plot_trajectory(res, tmp / "optimal_trajectory.png")
     limits = " ".join(f"{v:g}" for v in np.unique(res.torque_limit))
-    print(f"{robot.model} ({n} joints) {res.objective}: {res.status}, T = {res.T:.4f} s, cost = {res.cost:.6g}, "
-          f"max |tau| = {res.max_abs_torque:.4g} N m (limit {limits}), IPOPT {res.solve_time_s:.2f} s, "
-          f"{res.iterations} iterations; wrote {out}/result.json and {out}/optimal_trajectory.png")
+    print(
+        f"{robot.model} ({n} joints) {res.objective}: {res.status}, T = {res.T:.4f} s, cost = {res.cost:.6g}, "
+        f"max |tau| = {res.max_abs_torque:.4g} N m (limit {limits}), IPOPT {res.solve_time_s:.2f} s, "
+        f"{res.iterations} iterations; wrote {out}/result.json and {out}/optimal_trajectory.png"
+    )
     if not res.success:
         print(f"casadi-manip: error: {res.message} (in {out}/result.json)", file=sys.stderr)
         return 1
@@ -189,25 +274,38 @@ def plot_trajectory(res: PointToPointResult, path: str | Path) -> Path:
     for i, c in enumerate(colors):
         ax_q.plot(res.t, res.q[:, i], color=c, marker=".", label=names[i])
         ax_q.plot(res.t[-1], res.q_goal[i], color=c, marker="x", markersize=9, linestyle="none")
-        ax_tau.step(res.t, np.append(res.tau[:, i], res.tau[-1, i]), where="post", color=c,
-                    label=f"tau {names[i]}")
+        ax_tau.step(
+            res.t, np.append(res.tau[:, i], res.tau[-1, i]), where="post", color=c, label=f"tau {names[i]}"
+        )
     lo, hi = res.joint_bounds[:, 0], res.joint_bounds[:, 1]
     span = max(float(res.q.max() - res.q.min()), 0.1)
     labelled = False
     for i, c in enumerate(colors):  # the bounds within view
         for b in (lo[i], hi[i]):
             if res.q.min() - 0.5 * span <= b <= res.q.max() + 0.5 * span:
-                ax_q.axhline(b, color=c, linestyle=":", linewidth=1.2,
-                             label=None if labelled else "joint bounds (joint colour)")
+                ax_q.axhline(
+                    b,
+                    color=c,
+                    linestyle=":",
+                    linewidth=1.2,
+                    label=None if labelled else "joint bounds (joint colour)",
+                )
                 labelled = True
     for i, c in enumerate(colors):
         for sign in (-1, 1):
-            ax_tau.axhline(sign * res.torque_limit[i], color=c if np.ptp(res.torque_limit) else "black",
-                           linestyle="--", linewidth=1, label="torque limit" if (i == 0 and sign == 1) else None)
+            ax_tau.axhline(
+                sign * res.torque_limit[i],
+                color=c if np.ptp(res.torque_limit) else "black",
+                linestyle="--",
+                linewidth=1,
+                label="torque limit" if (i == 0 and sign == 1) else None,
+            )
     ax_q.set_ylabel("joint position [rad or m]")
     ax_q.plot([], [], color="gray", marker="x", linestyle="none", label="goal")
-    ax_q.set_title(f"{res.objective}: T = {res.T:.4f} s, cost = {res.cost:.4g}, max |tau| = {res.max_abs_torque:.3g} N m, "
-                   f"{res.status}")
+    ax_q.set_title(
+        f"{res.objective}: T = {res.T:.4f} s, cost = {res.cost:.4g}, max |tau| = {res.max_abs_torque:.3g} N m, "
+        f"{res.status}"
+    )
     ax_q.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax_tau.set_ylabel("torque [N m or N]")
     ax_tau.set_xlabel("time [s]")

@@ -13,24 +13,43 @@ MAX_RUNS = 10**7
 
 
 def add_parser(sub) -> None:
-    m = sub.add_parser("payload", parents=[robot_parent()],
-                       help="payload mass wrong by +-50 %% or changing during the run: the "
-                            "parameter-adaptive laws (slotine_li_parameters, composite, combined) against "
-                            "slotine_li, adaptive and feedback_linearization, with a Monte Carlo over the "
-                            "payload error")
-    m.add_argument("--out", default="payload",
-                   help="output folder, replaced as a whole when the run succeeds (what it held is gone)")
-    m.add_argument("--runs", type=positive_int("--runs", MAX_RUNS), default=300,
-                   help="Monte Carlo draws, each run with every controller")
+    m = sub.add_parser(
+        "payload",
+        parents=[robot_parent()],
+        help="payload mass wrong by +-50 %% or changing during the run: the "
+        "parameter-adaptive laws (slotine_li_parameters, composite, combined) against "
+        "slotine_li, adaptive and feedback_linearization, with a Monte Carlo over the "
+        "payload error",
+    )
+    m.add_argument(
+        "--out",
+        default="payload",
+        help="output folder, replaced as a whole when the run succeeds (what it held is gone)",
+    )
+    m.add_argument(
+        "--runs",
+        type=positive_int("--runs", MAX_RUNS),
+        default=300,
+        help="Monte Carlo draws, each run with every controller",
+    )
     m.add_argument("--seed", type=nonnegative_int("--seed"), default=0, help="random seed of the Monte Carlo")
-    m.add_argument("--payload-mass", type=positive_float("--payload-mass"), metavar="KG",
-                   help="a point payload of KG kg at the tool point, added to the nominal model (a --robot "
-                        "only); default: the payload is the robot's last body itself")
+    m.add_argument(
+        "--payload-mass",
+        type=positive_float("--payload-mass"),
+        metavar="KG",
+        help="a point payload of KG kg at the tool point, added to the nominal model (a --robot "
+        "only); default: the payload is the robot's last body itself",
+    )
     m.add_argument("--t-final", type=positive_float("--t-final"), default=4.0, help="length of each run [s]")
-    m.add_argument("--t-switch", type=positive_float("--t-switch"), default=2.0,
-                   help="when the part is picked up in the picked_up scenario [s]")
-    m.add_argument("--dt", type=positive_float("--dt"), default=1e-3,
-                   help="fixed RK4 step, the control period [s]")
+    m.add_argument(
+        "--t-switch",
+        type=positive_float("--t-switch"),
+        default=2.0,
+        help="when the part is picked up in the picked_up scenario [s]",
+    )
+    m.add_argument(
+        "--dt", type=positive_float("--dt"), default=1e-3, help="fixed RK4 step, the control period [s]"
+    )
     m.set_defaults(func=run)
 
 
@@ -39,11 +58,21 @@ def run(args) -> int:
 
     check_out(args)
     robot = load_robot(args)
-    summary = run_study(args.out, args.runs, args.seed, progress=True, robot=robot,
-                        payload_mass=args.payload_mass, t_final=args.t_final, t_switch=args.t_switch,
-                        dt=args.dt)
-    rows = [(name, f"{s['tool_rms_mm_p95']:.4g}", f"{s['tool_max_mm_p95']:.4g}")
-            for name, s in summary["monte_carlo"]["controllers"].items()]
+    summary = run_study(
+        args.out,
+        args.runs,
+        args.seed,
+        progress=True,
+        robot=robot,
+        payload_mass=args.payload_mass,
+        t_final=args.t_final,
+        t_switch=args.t_switch,
+        dt=args.dt,
+    )
+    rows = [
+        (name, f"{s['tool_rms_mm_p95']:.4g}", f"{s['tool_max_mm_p95']:.4g}")
+        for name, s in summary["monte_carlo"]["controllers"].items()
+    ]
     print(format_table(["controller", "tool RMS p95 [mm]", "tool max p95 [mm]"], rows))
     print(f"wrote {args.out}/ (report.md, summary.json, figures)")
     return 0

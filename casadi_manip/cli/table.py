@@ -7,8 +7,9 @@ from collections.abc import Iterable, Sequence
 __all__ = ["format_table"]
 
 
-def format_table(header: Sequence[str], rows: Iterable[Sequence[str]], align: str | None = None,
-                 indent: str = "") -> str:
+def format_table(
+    header: Sequence[str], rows: Iterable[Sequence[str]], align: str | None = None, indent: str = ""
+) -> str:
     """A plain-text table: a header line, a rule, and one line per row.
 
     Parameters
@@ -34,13 +35,17 @@ def format_table(header: Sequence[str], rows: Iterable[Sequence[str]], align: st
     rows = [[str(c) for c in row] for row in rows]
     n = len(header)
     if any(len(row) != n for row in rows):
-        raise ValueError(f"every row must have {n} cells (the header's), got {sorted({len(r) for r in rows})}")
+        raise ValueError(
+            f"every row must have {n} cells (the header's), got {sorted({len(r) for r in rows})}"
+        )
     align = align or "<" + ">" * (n - 1)
     if len(align) != n or set(align) - {"<", ">"}:
         raise ValueError(f"align must be {n} characters '<' or '>', got {align!r}")
-    widths = [max(len(cell) for cell in column) for column in zip(header, *rows)]
+    widths = [max(len(cell) for cell in column) for column in zip(header, *rows, strict=False)]
 
     def line(cells: Sequence[str]) -> str:
-        return (indent + "  ".join(f"{c:{a}{w}}" for c, a, w in zip(cells, align, widths))).rstrip()
+        return (
+            indent + "  ".join(f"{c:{a}{w}}" for c, a, w in zip(cells, align, widths, strict=False))
+        ).rstrip()
 
     return "\n".join([line(header), indent + "  ".join("-" * w for w in widths), *map(line, rows)])

@@ -18,5 +18,13 @@ from .compiler import CompilationError, CompilerNotFoundError, cache_dir, find_c
 from .generate import generate_c, lean
 from .library import compile_functions
 
-__all__ = ["CompilationError", "CompiledRobot", "CompilerNotFoundError", "cache_dir", "compile_functions",
-           "find_compiler", "generate_c", "lean"]
+__all__ = [
+    "CompilationError",
+    "CompiledRobot",
+    "CompilerNotFoundError",
+    "cache_dir",
+    "compile_functions",
+    "find_compiler",
+    "generate_c",
+    "lean",
+]

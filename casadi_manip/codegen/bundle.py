@@ -50,16 +50,33 @@ from .encode import c_string_literal, csv_row, markdown_text, unique_c_identifie
 from .generate import RETURN_CODES, generate_c, header_work_sizes, lean, rollout_memory, write_file
 from .interface import FunctionInterface, signature_table, work_table
 
-__all__ = ["C_NAME", "JOINT_MACRO_PREFIX", "THREAD_SAFETY", "Bundle", "allocation_counter_c", "bundle_closed_loop",
-           "check_fixed_step", "check_reentrant", "joint_macros", "largest_stable_step",
-           "write_bundle"]
+__all__ = [
+    "C_NAME",
+    "JOINT_MACRO_PREFIX",
+    "THREAD_SAFETY",
+    "Bundle",
+    "allocation_counter_c",
+    "bundle_closed_loop",
+    "check_fixed_step",
+    "check_reentrant",
+    "joint_macros",
+    "largest_stable_step",
+    "write_bundle",
+]
 
 C_NAME = "casadi_manip_bundle"
 #: The model Functions of every bundle, then the kinematics the model has.  forward_dynamics
 #: is the model's with its reciprocal condition as a second output (``check_functions``),
 #: which its return code checks, as the compiled Python path does.
-_ROBOT_FUNCTIONS = ("forward_dynamics", "inverse_dynamics", "mass_matrix", "coriolis_vector", "gravity_vector",
-                    "wrench_jacobian", "tool_position")
+_ROBOT_FUNCTIONS = (
+    "forward_dynamics",
+    "inverse_dynamics",
+    "mass_matrix",
+    "coriolis_vector",
+    "gravity_vector",
+    "wrench_jacobian",
+    "tool_position",
+)
 _KINEMATICS = ("tool_transform", "tool_pose", "tool_jacobian")
 #: The inputs and outputs the C templates rely on, checked before anything is written.
 _STEP_INPUTS = ["t", "X", "h", "p_plant", "p_controller"]
@@ -69,7 +86,15 @@ _RCOND = {"forward_dynamics": "rcond"}
 #: Prefix of the header's joint-index macros.
 JOINT_MACRO_PREFIX = "CASADI_MANIP_JOINT_"
 _F_HAT_LABELS = ("Fx_hat", "Fy_hat", "Fz_hat", "Mx_hat", "My_hat", "Mz_hat")
-_TEMPLATES = ("example.c", "check_noalloc.c", "timing.c", "control_loop.c", "Makefile", "CMakeLists.txt", "README.md")
+_TEMPLATES = (
+    "example.c",
+    "check_noalloc.c",
+    "timing.c",
+    "control_loop.c",
+    "Makefile",
+    "CMakeLists.txt",
+    "README.md",
+)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -106,18 +131,27 @@ def allocation_counter_c() -> str:
     """C that counts heap allocations (``allocations``) when linked with
     ``-Wl,--wrap=malloc,--wrap=calloc,--wrap=realloc``: the one copy used by the bundle's
     ``check_noalloc.c`` and by every allocation check of generated code."""
-    return (resources.files(__package__) / "templates" / "allocation_counter.c.in").read_text(encoding="utf-8")
+    return (resources.files(__package__) / "templates" / "allocation_counter.c.in").read_text(
+        encoding="utf-8"
+    )
 
 
 def _as_robot(robot):
-    if not (hasattr(robot, "functions") and hasattr(robot, "n_dof") and hasattr(robot, "inertial_parameters")):
+    if not (
+        hasattr(robot, "functions") and hasattr(robot, "n_dof") and hasattr(robot, "inertial_parameters")
+    ):
         raise ValueError(f"robot must be a Robot or a MobileManipulator, got {type(robot).__name__}")
     return robot
 
 
-def bundle_closed_loop(robot, controller: str = "adaptive", *, reference: Signal | None = None,
-                       wrench: Signal | ArrayLike | None = None,
-                       controller_wrench: Signal | ArrayLike | None = None) -> tuple[object, ClosedLoop]:
+def bundle_closed_loop(
+    robot,
+    controller: str = "adaptive",
+    *,
+    reference: Signal | None = None,
+    wrench: Signal | ArrayLike | None = None,
+    controller_wrench: Signal | ArrayLike | None = None,
+) -> tuple[object, ClosedLoop]:
     """The robot and the closed loop a bundle runs, for a controller.
 
     The scenario is the caller's: ``reference`` (default :func:`home_reference`),
@@ -144,10 +178,15 @@ _SUMMARY = re.compile(r"[A-Za-z][A-Za-z0-9 ,;:'().-]*")
 def _check_summary(summary) -> tuple[str, str] | None:
     if summary is None:
         return None
-    if not (isinstance(summary, tuple) and len(summary) == 2
-            and all(isinstance(s, str) and _SUMMARY.fullmatch(s) and "*/" not in s for s in summary)):
-        raise ValueError("summary must be a (title, sentence) pair of plain text (letters, digits, spaces and "
-                         f",;:'().-, starting with a letter), got {summary!r:.80}")
+    if not (
+        isinstance(summary, tuple)
+        and len(summary) == 2
+        and all(isinstance(s, str) and _SUMMARY.fullmatch(s) and "*/" not in s for s in summary)
+    ):
+        raise ValueError(
+            "summary must be a (title, sentence) pair of plain text (letters, digits, spaces and "
+            f",;:'().-, starting with a letter), got {summary!r:.80}"
+        )
     return summary
 
 
@@ -161,7 +200,7 @@ def _c_lines(text: str, width: int = 72) -> str:
     """``text`` as adjacent C string literals, one per line of at most about ``width``
     characters of ``text`` (C joins them; each piece is :func:`~.encode.c_string_literal`,
     cut between characters, so no escape is split)."""
-    pieces = [text[i:i + width] for i in range(0, len(text), width)] or [""]
+    pieces = [text[i : i + width] for i in range(0, len(text), width)] or [""]
     return "\n  ".join(c_string_literal(piece) for piece in pieces)
 
 
@@ -173,12 +212,17 @@ def _check_inputs(fn: ca.Function, expected: list[str]) -> None:
 #: What the header and the README say about threads and ``mem``: checked against the generated C
 #: by :func:`check_reentrant` before the bundle is written.
 THREAD_SAFETY = (
-    ("Threads: the generated code keeps no state between calls. Its only static data are constant tables "
-     "(sparsity patterns, constants); there is no global or static variable that a call writes. So every "
-     "function is reentrant and thread-safe as long as each thread (or each concurrent call) has its own "
-     "arg, res, iw and w arrays and its own output buffers; two threads must not share a w."),
-    ("mem: CasADi's index of a memory object (from f_checkout()). These functions have none: f_checkout() "
-     "returns 0, f_release(), f_incref() and f_decref() do nothing, and no function reads mem. Pass 0."))
+    (
+        "Threads: the generated code keeps no state between calls. Its only static data are constant tables "
+        "(sparsity patterns, constants); there is no global or static variable that a call writes. So every "
+        "function is reentrant and thread-safe as long as each thread (or each concurrent call) has its own "
+        "arg, res, iw and w arrays and its own output buffers; two threads must not share a w."
+    ),
+    (
+        "mem: CasADi's index of a memory object (from f_checkout()). These functions have none: f_checkout() "
+        "returns 0, f_release(), f_incref() and f_decref() do nothing, and no function reads mem. Pass 0."
+    ),
+)
 
 #: The unit of each entry of the wrench (Fx, Fy, Fz, Mx, My, Mz).
 _WRENCH = "(Fx, Fy, Fz [N], Mx, My, Mz [N m])"
@@ -202,10 +246,14 @@ def check_reentrant(c_source: str) -> None:
     for number, line in enumerate(c_source.splitlines(), 1):
         code = line.strip()
         declaration = code.split("=")[0]
-        writable_static = code.startswith("static ") and not code.startswith("static const ") and "(" not in declaration
+        writable_static = (
+            code.startswith("static ") and not code.startswith("static const ") and "(" not in declaration
+        )
         writable_global = line[:1].isalpha() and _GLOBAL.match(code) is not None and "(" not in declaration
         if writable_static or writable_global:
-            raise RuntimeError(f"the generated C has a writable static or global variable, line {number}: {code}")
+            raise RuntimeError(
+                f"the generated C has a writable static or global variable, line {number}: {code}"
+            )
         if re.search(r"\bmem\b", code) and not _PASSES_MEM.fullmatch(code):
             raise RuntimeError(f"the generated C reads mem, line {number}: {code}")
 
@@ -214,10 +262,12 @@ def check_reentrant(c_source: str) -> None:
 _GLOBAL = re.compile(r"(casadi_real|casadi_int|int|long|double|float|char|unsigned)\b")
 #: The only lines of generated C that may name ``mem``: a signature, or passing it on (to
 #: CasADi's function, inside the return-code check of :func:`~.generate.add_return_codes`).
-_PASSES_MEM = re.compile(r"(CASADI_SYMBOL_EXPORT )?(static )?(int|void) \w+\(.*\bint mem\)\s*\{?|"
-                         r"return casadi_f\d+\(arg, res, iw, w, mem\);|"
-                         r"(return|flag =) casadi_manip_return_code\(casadi_f\d+\(arg, res, iw, w, mem\), res, \d+, "
-                         r"(\w+|0), -?\d+\);")
+_PASSES_MEM = re.compile(
+    r"(CASADI_SYMBOL_EXPORT )?(static )?(int|void) \w+\(.*\bint mem\)\s*\{?|"
+    r"return casadi_f\d+\(arg, res, iw, w, mem\);|"
+    r"(return|flag =) casadi_manip_return_code\(casadi_f\d+\(arg, res, iw, w, mem\), res, \d+, "
+    r"(\w+|0), -?\d+\);"
+)
 
 
 def _listed(items: list[str], width: int = 92) -> list[str]:
@@ -238,19 +288,25 @@ def _preamble(robot, loop: ClosedLoop) -> str:
     joint, in joint order) and the parameter order, every name a C string literal
     (:func:`~.encode.c_string_literal`); then what threads may do and what ``mem`` is
     (:data:`THREAD_SAFETY`)."""
-    body = [f"Robot {c_string_literal(robot.model)}, {robot.n_dof} joints; controller {loop.controller.name!r}.",
-            "Joint order (q, qd, qdd, tau, q_ref, qd_ref, qdd_ref and the pairs of X): the",
-            f"{JOINT_MACRO_PREFIX}* macros below, each the index of a joint, its name as a C string literal.",
-            f"Inertial-parameter order (p, p_plant, p_controller; {robot.n_params} entries), as C string literals:",
-            *(f"  {line}" for line in _listed([c_string_literal(n) for n in robot.parameter_names])),
-            "  per body: m [kg], m c (mcx, mcy, mcz) [kg m], the inertia about the joint-frame origin",
-            "  (Ixx, Ixy, Iyy, Ixz, Iyz, Izz) [kg m^2], in the joint frame.",
-            "Units: SI; [rad or m] means rad for a revolute joint and m for a prismatic one, in joint order.",
-            *(line for text in THREAD_SAFETY for line in textwrap.wrap(text, 96))]
+    body = [
+        f"Robot {c_string_literal(robot.model)}, {robot.n_dof} joints; controller {loop.controller.name!r}.",
+        "Joint order (q, qd, qdd, tau, q_ref, qd_ref, qdd_ref and the pairs of X): the",
+        f"{JOINT_MACRO_PREFIX}* macros below, each the index of a joint, its name as a C string literal.",
+        f"Inertial-parameter order (p, p_plant, p_controller; {robot.n_params} entries), as C string literals:",
+        *(f"  {line}" for line in _listed([c_string_literal(n) for n in robot.parameter_names])),
+        "  per body: m [kg], m c (mcx, mcy, mcz) [kg m], the inertia about the joint-frame origin",
+        "  (Ixx, Ixy, Iyy, Ixz, Iyz, Izz) [kg m^2], in the joint frame.",
+        "Units: SI; [rad or m] means rad for a revolute joint and m for a prismatic one, in joint order.",
+        *(line for text in THREAD_SAFETY for line in textwrap.wrap(text, 96)),
+    ]
     comment = "\n".join([f"/* {body[0]}", *(f" * {line}" for line in body[1:])]) + " */"
     macros = [f"#define CASADI_MANIP_N_JOINTS {robot.n_dof}"]
-    macros += [f"#define {macro} {i} /* {c_string_literal(name)} */"
-               for i, (macro, name) in enumerate(zip(joint_macros(robot.joint_names), robot.joint_names))]
+    macros += [
+        f"#define {macro} {i} /* {c_string_literal(name)} */"
+        for i, (macro, name) in enumerate(
+            zip(joint_macros(robot.joint_names), robot.joint_names, strict=False)
+        )
+    ]
     return "\n".join([comment, *macros])
 
 
@@ -271,12 +327,16 @@ def _state_note(robot, controller) -> str:
     n, n_p, n_z = robot.n_dof, robot.n_params, controller.n_z
     estimate = f"the wrench estimate F_hat {_WRENCH}"
     layout = {
-        "adaptive": estimate, "adaptive_dinv": estimate, "slotine_li": estimate,
+        "adaptive": estimate,
+        "adaptive_dinv": estimate,
+        "slotine_li": estimate,
         "momentum_observer": f"the observer's momentum integral xi [N m s or N s] ({n}), joint order",
         "slotine_li_parameters": f"the parameter estimate p_hat ({n_p}), parameter order",
         "combined": f"(p_hat ({n_p}), parameter order; then F_hat {_WRENCH})",
-        "composite": (f"(p_hat ({n_p}), parameter order; Phi, the filtered regressor ({n}x{n_p}, column-major); "
-                      f"T, the filtered torque [N m or N] ({n}))"),
+        "composite": (
+            f"(p_hat ({n_p}), parameter order; Phi, the filtered regressor ({n}x{n_p}, column-major); "
+            f"T, the filtered torque [N m or N] ({n}))"
+        ),
     }.get(controller.name)
     if layout is None:
         return f"unused by the {controller.name} law ({n_z} entries; its zdot is 0)"
@@ -297,8 +357,10 @@ def _notes(robot, loop: ClosedLoop) -> dict[str, str]:
         "D": "mass matrix [kg m^2, kg m or kg by joint pair], joint order, column-major",
         "Cqd": "Coriolis and centrifugal torques C(q, qd) qd [N m or N], joint order",
         "G": "gravity torques [N m or N], joint order",
-        "J": ("geometric Jacobian (v [m/s]; omega [rad/s]) of the wrench point per unit joint rate, world "
-              "axes: 6 rows (vx, vy, vz, wx, wy, wz), one column per joint, column-major"),
+        "J": (
+            "geometric Jacobian (v [m/s]; omega [rad/s]) of the wrench point per unit joint rate, world "
+            "axes: 6 rows (vx, vy, vz, wx, wy, wz), one column per joint, column-major"
+        ),
         "position": "tool position (x, y, z) [m], world axes",
         "T": "tool transform (world from tool; rotation [1], translation [m]), 4x4, column-major",
         "pose": "tool pose (x, y, z [m], psi, theta, phi [rad]), R = Rz(phi) Ry(theta) Rx(psi)",
@@ -312,15 +374,21 @@ def _notes(robot, loop: ClosedLoop) -> dict[str, str]:
         f"{ctrl}.p": f"inertial parameters of the controller's model ({loop.p_controller.size}), parameter order",
         "zdot": "derivative of the controller state z [its units per s], the order of z",
         "F_hat": f"the wrench the controller assumes (its estimate, its input or zero) {_WRENCH}",
-        "X": (f"closed-loop state (q and qd of the first joint, ..., q and qd of the last [rad, rad/s or m, "
-              f"m/s], joint order; then z[0..{n_z - 1}], the controller state)"),
-        "forward_dynamics.rcond": ("reciprocal condition 1/(|D|_1 |D^-1|_1) of the mass matrix at q (0 where D is "
-                                   "not positive definite), computed even when res[1] is null; below "
-                                   "CASADI_MANIP_RCOND_MIN the call returns CASADI_MANIP_ILL_CONDITIONED"),
+        "X": (
+            f"closed-loop state (q and qd of the first joint, ..., q and qd of the last [rad, rad/s or m, "
+            f"m/s], joint order; then z[0..{n_z - 1}], the controller state)"
+        ),
+        "forward_dynamics.rcond": (
+            "reciprocal condition 1/(|D|_1 |D^-1|_1) of the mass matrix at q (0 where D is "
+            "not positive definite), computed even when res[1] is null; below "
+            "CASADI_MANIP_RCOND_MIN the call returns CASADI_MANIP_ILL_CONDITIONED"
+        ),
         "X0": "initial closed-loop state, the order of X",
         "X_next": "closed-loop state after one RK4 step of h, the order of X",
-        "closed_loop_rollout.X": ("closed-loop state after each step, one column per step, each the order of X "
-                                  "(joint pairs [rad, rad/s or m, m/s], then z)"),
+        "closed_loop_rollout.X": (
+            "closed-loop state after each step, one column per step, each the order of X "
+            "(joint pairs [rad, rad/s or m, m/s], then z)"
+        ),
         "h": "step [s]",
         "t0": "time of X0 [s]",
         "p_plant": f"inertial parameters of the plant ({loop.p_plant.size}), parameter order",
@@ -331,7 +399,9 @@ def _notes(robot, loop: ClosedLoop) -> dict[str, str]:
     }
 
 
-def largest_stable_step(loop: ClosedLoop, X0: np.ndarray, dt: float, p_plant=None, p_controller=None) -> float:
+def largest_stable_step(
+    loop: ClosedLoop, X0: np.ndarray, dt: float, p_plant=None, p_controller=None
+) -> float:
     """The largest step ``h <= dt`` for which the RK4 step of the closed loop, linearized at
     ``X0`` and ``t = 0``, has spectral radius at most 1 (bisection, 30 halvings): a local
     estimate of the stability limit of the fixed-step loop."""
@@ -364,14 +434,25 @@ def check_fixed_step(loop: ClosedLoop, q0: np.ndarray, dt: float, t_final: float
         loop.run(q0, np.zeros(loop.plant.n_dof), t_final=t_final, dt=dt, method="rk4")
     except SimulationError as exc:
         limit = largest_stable_step(loop, X0, dt)
-        raise ValueError(f"dt = {dt:g} s (--dt): the fixed-step (RK4) closed loop of the example diverges ({exc}); "
-                         f"its linearization at the start is stable up to about dt = {limit:.3g} s") from None
+        raise ValueError(
+            f"dt = {dt:g} s (--dt): the fixed-step (RK4) closed loop of the example diverges ({exc}); "
+            f"its linearization at the start is stable up to about dt = {limit:.3g} s"
+        ) from None
 
 
-def write_bundle(out: str | Path, robot, controller: str = "adaptive", *, dt: float = 1e-3,
-                 t_final: float = 1.0, reference: Signal | None = None, wrench: Signal | ArrayLike | None = None,
-                 q0: ArrayLike | None = None, controller_wrench: Signal | ArrayLike | None = None,
-                 summary: tuple[str, str] | None = None) -> Bundle:
+def write_bundle(
+    out: str | Path,
+    robot,
+    controller: str = "adaptive",
+    *,
+    dt: float = 1e-3,
+    t_final: float = 1.0,
+    reference: Signal | None = None,
+    wrench: Signal | ArrayLike | None = None,
+    q0: ArrayLike | None = None,
+    controller_wrench: Signal | ArrayLike | None = None,
+    summary: tuple[str, str] | None = None,
+) -> Bundle:
     """Write the deployment bundle of ``robot`` and ``controller`` into ``out`` (created,
     written all or nothing) and return what it holds.
 
@@ -411,15 +492,21 @@ def write_bundle(out: str | Path, robot, controller: str = "adaptive", *, dt: fl
     if dt > t_final:
         raise ValueError(f"dt must be in (0, t_final], got {dt}")
     steps = t_final / dt
-    check_memory(rollout_memory(steps), f"dt={dt:g} (--dt) with t_final={t_final:g}",
-                 f"the example's closed-loop rollout has t_final / dt = {steps:.3g} steps; use a larger dt")
-    robot, loop = bundle_closed_loop(robot, controller, reference=reference, wrench=wrench,
-                                     controller_wrench=controller_wrench)
+    check_memory(
+        rollout_memory(steps),
+        f"dt={dt:g} (--dt) with t_final={t_final:g}",
+        f"the example's closed-loop rollout has t_final / dt = {steps:.3g} steps; use a larger dt",
+    )
+    robot, loop = bundle_closed_loop(
+        robot, controller, reference=reference, wrench=wrench, controller_wrench=controller_wrench
+    )
     q0 = np.asarray(robot.q_home, dtype=float) if q0 is None else as_vector(q0, robot.n_dof, "q0")
     check_fixed_step(loop, q0, dt, t_final)
     out = Path(out)
     with output_folder(out) as tmp:
-        scenario = summary if summary is not None else _scenario(robot, loop, reference is None, wrench is None)
+        scenario = (
+            summary if summary is not None else _scenario(robot, loop, reference is None, wrench is None)
+        )
         try:
             bundle = _write_bundle_into(tmp, robot, loop, dt, t_final, q0, scenario)
         except OSError as exc:  # a full disk: name the file of out, not of the temporary folder
@@ -443,32 +530,46 @@ def _scenario(robot, loop: ClosedLoop, default_reference: bool, default_wrench: 
         ref = "the reference `q_home + 0.1 (1 - cos(2 pi t)) / 2` of every joint (`home_reference`)"
     else:
         ref = f"the reference {markdown_text(reference)}"
-    wrench = "no wrench" if default_wrench else \
-        f"the wrench {markdown_text(loop.wrench.function.name())}"
-    return (f"The robot {c_string_literal(robot.model)} on {c_string_literal(reference)}",
-            f"the closed loop on {ref}, {wrench}")
+    wrench = "no wrench" if default_wrench else f"the wrench {markdown_text(loop.wrench.function.name())}"
+    return (
+        f"The robot {c_string_literal(robot.model)} on {c_string_literal(reference)}",
+        f"the closed loop on {ref}, {wrench}",
+    )
 
 
-def _write_bundle_into(out: Path, robot, loop: ClosedLoop, dt: float, t_final: float, q0: np.ndarray,
-                       scenario: tuple[str, str]) -> Bundle:
+def _write_bundle_into(
+    out: Path, robot, loop: ClosedLoop, dt: float, t_final: float, q0: np.ndarray, scenario: tuple[str, str]
+) -> Bundle:
     n_steps = round(t_final / dt)
     ctrl = loop.controller
     available = robot.functions.available()
-    functions = [(robot.check_functions if n in _RCOND else robot.functions)[n]
-                 for n in (*_ROBOT_FUNCTIONS, *(k for k in _KINEMATICS if k in available))]
+    functions = [
+        (robot.check_functions if n in _RCOND else robot.functions)[n]
+        for n in (*_ROBOT_FUNCTIONS, *(k for k in _KINEMATICS if k in available))
+    ]
     functions += [ctrl.function, loop.rk4_step, loop.outputs, loop.rollout(n_steps)]
     lean_fns = [lean(f) for f in functions]
     _check_inputs(ctrl.function, CONTROLLER_INPUTS)
     _check_inputs(loop.rk4_step, _STEP_INPUTS)
     _check_inputs(loop.outputs, _OUTPUTS_INPUTS)
     if ctrl.function.name_out()[:2] != CONTROLLER_OUTPUTS[:2]:
-        raise RuntimeError(f"{ctrl.name} returns {ctrl.function.name_out()}; the bundle's C expects tau, zdot first")
+        raise RuntimeError(
+            f"{ctrl.name} returns {ctrl.function.name_out()}; the bundle's C expects tau, zdot first"
+        )
     notes = _notes(robot, loop)
     # avoid_stack: every intermediate in the caller's w (*_SZ_W == f.sz_w() for the SX
     # Functions), so the deployed code keeps no large arrays on the stack.  The README
     # and work_sizes.json give the header's sizes: what the C needs.
-    source, header = generate_c(lean_fns, C_NAME, out, notes=notes, preamble=_preamble(robot, loop),
-                                avoid_stack=True, return_codes=True, rcond=_RCOND)
+    source, header = generate_c(
+        lean_fns,
+        C_NAME,
+        out,
+        notes=notes,
+        preamble=_preamble(robot, loop),
+        avoid_stack=True,
+        return_codes=True,
+        rcond=_RCOND,
+    )
     check_reentrant(source.read_text())
     sizes = header_work_sizes(header.read_text())
     interfaces = [FunctionInterface.of(f, notes, sizes[f.name()]) for f in lean_fns]
@@ -479,28 +580,52 @@ def _write_bundle_into(out: Path, robot, loop: ClosedLoop, dt: float, t_final: f
     n_f_hat = loop.outputs.size1_out(f_hat_out)
     labels = _F_HAT_LABELS if n_f_hat == len(_F_HAT_LABELS) else tuple(f"F_hat{i}" for i in range(n_f_hat))
     joints = robot.joint_names
-    csv = ["t", *(f"q_{j}" for j in joints), *(f"qd_{j}" for j in joints), *(f"tau_{j}" for j in joints), *labels]
+    csv = [
+        "t",
+        *(f"q_{j}" for j in joints),
+        *(f"qd_{j}" for j in joints),
+        *(f"tau_{j}" for j in joints),
+        *labels,
+    ]
     title, scenario = scenario
     macros = joint_macros(joints)
     ctrl_if = next(f for f in interfaces if f.name == ctrl.name)
     values = {
-        "c_name": C_NAME, "model_c": c_string_literal(robot.model), "model_md": markdown_text(robot.model),
-        "controller": ctrl.name, "n_dof": robot.n_dof, "n_x": loop.n_x,
-        "n_z": ctrl.n_z, "n_f": ctrl.function.size1_in(CONTROLLER_INPUTS.index("F")), "n_f_hat": n_f_hat,
-        "n_steps": n_steps, "tau_out": tau_out, "f_hat_out": f_hat_out, "dt": repr(dt),
-        "joint_table": "\n".join(f"| {i} | {markdown_text(j)} | `{m}` |"
-                                 for i, (j, m) in enumerate(zip(joints, macros, strict=True))),
-        "n_p_plant": loop.p_plant.size, "p_plant": _c_array(loop.p_plant),
-        "n_p_controller": loop.p_controller.size, "p_controller": _c_array(loop.p_controller),
-        "x0": _c_array(X0), "z0": _c_array(ctrl.z0), "q0": ", ".join(f"{v:g}" for v in q0),
+        "c_name": C_NAME,
+        "model_c": c_string_literal(robot.model),
+        "model_md": markdown_text(robot.model),
+        "controller": ctrl.name,
+        "n_dof": robot.n_dof,
+        "n_x": loop.n_x,
+        "n_z": ctrl.n_z,
+        "n_f": ctrl.function.size1_in(CONTROLLER_INPUTS.index("F")),
+        "n_f_hat": n_f_hat,
+        "n_steps": n_steps,
+        "tau_out": tau_out,
+        "f_hat_out": f_hat_out,
+        "dt": repr(dt),
+        "joint_table": "\n".join(
+            f"| {i} | {markdown_text(j)} | `{m}` |"
+            for i, (j, m) in enumerate(zip(joints, macros, strict=True))
+        ),
+        "n_p_plant": loop.p_plant.size,
+        "p_plant": _c_array(loop.p_plant),
+        "n_p_controller": loop.p_controller.size,
+        "p_controller": _c_array(loop.p_controller),
+        "x0": _c_array(X0),
+        "z0": _c_array(ctrl.z0),
+        "q0": ", ".join(f"{v:g}" for v in q0),
         "q0_c": ", ".join(repr(float(v)) for v in q0),
-        "csv_header": _c_lines(csv_row(csv) + "\n"), "thread_safety": "\n\n".join(THREAD_SAFETY),
+        "csv_header": _c_lines(csv_row(csv) + "\n"),
+        "thread_safety": "\n\n".join(THREAD_SAFETY),
         "warnings": " ".join(f for f in STRICT_FLAGS if f.startswith("-W")),
-        "scenario_title": title, "scenario": scenario,
+        "scenario_title": title,
+        "scenario": scenario,
         "controller_signature": ctrl_if.signature(),
         "controller_args": ", ".join(["&t", *ctrl.function.name_in()[1:]]),
         "controller_results": ", ".join(ctrl.function.name_out()),
-        "signature_table": signature_table(interfaces), "work_table": work_table(interfaces),
+        "signature_table": signature_table(interfaces),
+        "work_table": work_table(interfaces),
         "allocation_counter": allocation_counter_c(),
         "return_codes": "\n".join(f"- `{m}` ({v}): {text}." for m, (v, text) in RETURN_CODES.items()),
         "rcond_min": repr(RCOND_MIN),

@@ -11,8 +11,16 @@ from .fastcall import ConditionCheck, Method, build_fast_module
 __all__ = ["KINEMATICS", "METHODS", "CompiledRobot"]
 
 #: The methods every compiled model has (the numpy methods of ``DynamicsModel``).
-METHODS = ("forward_dynamics", "inverse_dynamics", "mass_matrix", "coriolis_vector", "gravity_vector",
-           "wrench_jacobian", "tool_position", "regressor")
+METHODS = (
+    "forward_dynamics",
+    "inverse_dynamics",
+    "mass_matrix",
+    "coriolis_vector",
+    "gravity_vector",
+    "wrench_jacobian",
+    "tool_position",
+    "regressor",
+)
 #: Kinematics methods, compiled when the model has them: ``tool_transform(q)`` of a
 #: ``Robot``; ``tool_transform``, ``tool_pose`` and ``tool_jacobian`` of ``q7`` for a
 #: ``MobileManipulator``.
@@ -31,8 +39,10 @@ def _method(model, name: str) -> Method:
     n_optional = 0
     while n_optional < len(names_in) and names_in[len(names_in) - 1 - n_optional] in _OPTIONAL:
         n_optional += 1
-    optional = names_in[len(names_in) - n_optional:]
-    args = tuple(_OPTIONAL.get(n, n) if i >= len(names_in) - n_optional else n for i, n in enumerate(names_in))
+    optional = names_in[len(names_in) - n_optional :]
+    args = tuple(
+        _OPTIONAL.get(n, n) if i >= len(names_in) - n_optional else n for i, n in enumerate(names_in)
+    )
     defaults = tuple(model.inertial_parameters() if n == "p" else None for n in optional)
     condition = ConditionCheck(RCOND_MIN, names_in.index("q")) if solving else None
     return Method(fn, args, n_optional, defaults, condition)
@@ -93,12 +103,16 @@ class CompiledRobot:
             extra = (extra,)
         extra = tuple(extra) if isinstance(extra, Iterable) else extra
         if not isinstance(extra, tuple) or not all(isinstance(name, str) for name in extra):
-            raise ValueError(f"extra must be a Function name or an iterable of Function names, got {extra!r:.60}")
+            raise ValueError(
+                f"extra must be a Function name or an iterable of Function names, got {extra!r:.60}"
+            )
         available = model.functions.available()
         names = [*METHODS, *(k for k in KINEMATICS if k in available)]
         for name in extra:
             if name not in available:
-                raise ValueError(f"{name!r} is not a Function of {model!r}; expected one of {sorted(available)}")
+                raise ValueError(
+                    f"{name!r} is not a Function of {model!r}; expected one of {sorted(available)}"
+                )
             if name not in names:
                 names.append(name)
         self.methods = tuple(names)

@@ -90,14 +90,17 @@ def find_compiler() -> str:
     if path is None:
         raise CompilerNotFoundError(
             f"no C compiler found ({cc!r} is not on the PATH): install one, for example "
-            "'apt-get install gcc' on Debian or Ubuntu, or set CC to its path")
+            "'apt-get install gcc' on Debian or Ubuntu, or set CC to its path"
+        )
     return path
 
 
 def compiler_id(cc: str) -> str:
     """The compiler's path and the first line of ``cc --version`` (part of every cache key)."""
     try:
-        out = subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=30, check=False).stdout
+        out = subprocess.run(
+            [cc, "--version"], capture_output=True, text=True, timeout=30, check=False
+        ).stdout
     except OSError as exc:
         raise CompilerNotFoundError(f"the C compiler {cc!r} cannot be run: {exc}") from None
     return f"{cc} {out.splitlines()[0] if out else ''}"
@@ -123,11 +126,15 @@ def _check_private(st: os.stat_result, path: Path, what: str, fix: str) -> None:
         return
     uid = os.geteuid()
     if st.st_uid != uid:
-        raise ValueError(f"{what} {path} belongs to another user (uid {st.st_uid}, you are {uid}), who could "
-                         f"replace the code it runs: {fix}")
+        raise ValueError(
+            f"{what} {path} belongs to another user (uid {st.st_uid}, you are {uid}), who could "
+            f"replace the code it runs: {fix}"
+        )
     if st.st_mode & _OTHERS_WRITE:
-        raise ValueError(f"{what} {path} can be written by other users (mode {stat.S_IMODE(st.st_mode):o}), who "
-                         f"could replace the code it runs: {fix}")
+        raise ValueError(
+            f"{what} {path} can be written by other users (mode {stat.S_IMODE(st.st_mode):o}), who "
+            f"could replace the code it runs: {fix}"
+        )
 
 
 def _cache_folder() -> Path:
@@ -138,16 +145,26 @@ def _cache_folder() -> Path:
         folder.mkdir(mode=_FOLDER_MODE, parents=True, exist_ok=True)
         st = os.stat(folder)
     except OSError as exc:
-        raise ValueError(f"cannot create the compilation cache {folder}: {exc.strerror}; "
-                         "set CASADI_MANIP_CACHE to a writable folder") from None
+        raise ValueError(
+            f"cannot create the compilation cache {folder}: {exc.strerror}; "
+            "set CASADI_MANIP_CACHE to a writable folder"
+        ) from None
     if not stat.S_ISDIR(st.st_mode):
-        raise ValueError(f"the compilation cache {folder} is not a folder; set CASADI_MANIP_CACHE to a folder")
-    _check_private(st, folder, "the compilation cache folder",
-                   f"run 'chmod 700 {folder}' if it is yours, or set CASADI_MANIP_CACHE to a folder of your own")
+        raise ValueError(
+            f"the compilation cache {folder} is not a folder; set CASADI_MANIP_CACHE to a folder"
+        )
+    _check_private(
+        st,
+        folder,
+        "the compilation cache folder",
+        f"run 'chmod 700 {folder}' if it is yours, or set CASADI_MANIP_CACHE to a folder of your own",
+    )
     if not os.access(folder, os.W_OK | os.X_OK):
-        raise ValueError(f"the compilation cache folder {folder} is not writable (a read-only folder or file system): "
-                         "compiled models are built, verified and loaded there; set CASADI_MANIP_CACHE to a "
-                         "folder you can write")
+        raise ValueError(
+            f"the compilation cache folder {folder} is not writable (a read-only folder or file system): "
+            "compiled models are built, verified and loaded there; set CASADI_MANIP_CACHE to a "
+            "folder you can write"
+        )
     return folder
 
 
@@ -162,8 +179,12 @@ def _read_private(path: Path) -> bytes | None:
         st = os.fstat(f.fileno())
         if not stat.S_ISREG(st.st_mode):
             return None
-        _check_private(st, path, "the cached file",
-                       f"delete it (it is rebuilt) or run 'chmod go-w {path}' if it is yours")
+        _check_private(
+            st,
+            path,
+            "the cached file",
+            f"delete it (it is rebuilt) or run 'chmod go-w {path}' if it is yours",
+        )
         return f.read()
 
 
@@ -202,8 +223,11 @@ def _locked(target: Path) -> Iterator[None]:
     if fcntl is None:
         yield
         return
-    fd = os.open(target.with_suffix(".lock"), os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0)
-                 | getattr(os, "O_CLOEXEC", 0), _FILE_MODE)
+    fd = os.open(
+        target.with_suffix(".lock"),
+        os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_CLOEXEC", 0),
+        _FILE_MODE,
+    )
     try:
         fcntl.flock(fd, fcntl.LOCK_EX)
         yield
@@ -211,8 +235,13 @@ def _locked(target: Path) -> Iterator[None]:
         os.close(fd)  # releases the lock
 
 
-def _compile(target: Path, cc: str, write_sources: Callable[[Path], list[Path]], flags: tuple[str, ...],
-             extra: tuple[str, ...]) -> bytes:
+def _compile(
+    target: Path,
+    cc: str,
+    write_sources: Callable[[Path], list[Path]],
+    flags: tuple[str, ...],
+    extra: tuple[str, ...],
+) -> bytes:
     """Compile in a private temporary folder, install the library then its digest; its bytes."""
     with tempfile.TemporaryDirectory(prefix=f"{target.stem}-", dir=target.parent) as tmp:
         c_files = [str(p) for p in write_sources(Path(tmp))]
@@ -230,8 +259,14 @@ def _compile(target: Path, cc: str, write_sources: Callable[[Path], list[Path]],
     return data
 
 
-def _library(stem: str, key: str, write_sources: Callable[[Path], list[Path]], flags: tuple[str, ...],
-             extra: tuple[str, ...], stale: bytes | None = None) -> tuple[Path, bytes]:
+def _library(
+    stem: str,
+    key: str,
+    write_sources: Callable[[Path], list[Path]],
+    flags: tuple[str, ...],
+    extra: tuple[str, ...],
+    stale: bytes | None = None,
+) -> tuple[Path, bytes]:
     """``(path, bytes)`` of the verified library, built if it is missing, fails its digest, or
     is ``stale`` (bytes that were verified but did not load)."""
     cc = find_compiler()
@@ -273,8 +308,13 @@ def _load_copy(target: Path, data: bytes, load: Callable[[Path], T]) -> T:
         shutil.rmtree(folder, ignore_errors=True)
 
 
-def build_shared(stem: str, key: str, write_sources: Callable[[Path], list[Path]],
-                 flags: tuple[str, ...] = STRICT_FLAGS, extra: tuple[str, ...] = ()) -> Path:
+def build_shared(
+    stem: str,
+    key: str,
+    write_sources: Callable[[Path], list[Path]],
+    flags: tuple[str, ...] = STRICT_FLAGS,
+    extra: tuple[str, ...] = (),
+) -> Path:
     """Compile into a cached shared library ``<cache>/<stem>-<key>.so``; return its path.
 
     ``write_sources(folder)`` writes the sources into ``folder`` and returns the
@@ -286,8 +326,14 @@ def build_shared(stem: str, key: str, write_sources: Callable[[Path], list[Path]
     return _library(stem, key, write_sources, flags, extra)[0]
 
 
-def load_cached(stem: str, key: str, write_sources: Callable[[Path], list[Path]], load: Callable[[Path], T],
-                flags: tuple[str, ...] = STRICT_FLAGS, extra: tuple[str, ...] = ()) -> T:
+def load_cached(
+    stem: str,
+    key: str,
+    write_sources: Callable[[Path], list[Path]],
+    load: Callable[[Path], T],
+    flags: tuple[str, ...] = STRICT_FLAGS,
+    extra: tuple[str, ...] = (),
+) -> T:
     """The cached library (:func:`build_shared`) verified against its digest, then
     ``load(path)`` on a private copy of the verified bytes.  A library that does not
     match its digest is never loaded but rebuilt; one that matches but does not load
@@ -300,5 +346,6 @@ def load_cached(stem: str, key: str, write_sources: Callable[[Path], list[Path]]
         try:
             return _load_copy(target, data, load)
         except (ImportError, OSError, RuntimeError) as exc:
-            raise CompilationError(f"{target} was rebuilt after it failed to load ({first}) but still does not "
-                                   f"load: {exc}") from None
+            raise CompilationError(
+                f"{target} was rebuilt after it failed to load ({first}) but still does not load: {exc}"
+            ) from None

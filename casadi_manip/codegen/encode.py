@@ -38,42 +38,176 @@ import shlex
 import unicodedata
 from collections.abc import Iterable
 
-__all__ = ["C_IDENTIFIER", "C_RESERVED", "c_identifier", "c_identifier_problem", "c_string_literal", "c_string_value",
-           "check_c_comment", "csv_row", "markdown_text", "markdown_value", "printable", "shell_word",
-           "unique_c_identifiers"]
+__all__ = [
+    "C_IDENTIFIER",
+    "C_RESERVED",
+    "c_identifier",
+    "c_identifier_problem",
+    "c_string_literal",
+    "c_string_value",
+    "check_c_comment",
+    "csv_row",
+    "markdown_text",
+    "markdown_value",
+    "printable",
+    "shell_word",
+    "unique_c_identifiers",
+]
 
 #: Names a generated C symbol must not take: the C keywords (C89 to C23) and the C
 #: standard-library functions and macros that generated code or its callers are likely
 #: to meet (memory, strings, I/O, process control, the math of ``math.h``), plus
 #: ``main``.  Not every reserved name of the standard, but the ones a user would pick.
-C_RESERVED = frozenset({
-    "auto", "break", "case", "char", "const", "continue", "default", "do", "double", "else", "enum", "extern",
-    "float", "for", "goto", "if", "inline", "int", "long",
-    "register", "restrict", "return", "short", "signed", "sizeof", "static", "struct", "switch", "typedef", "union",
-    "unsigned", "void", "volatile", "while",
-    "bool", "true", "false", "nullptr", "alignas", "alignof", "constexpr", "static_assert", "thread_local", "typeof",
-    "typeof_unqual",
-    "main", "malloc", "calloc", "realloc", "free", "aligned_alloc", "alloca", "memcpy", "memmove", "memset", "memcmp",
-    "memchr",
-    "strlen", "strcpy", "strncpy", "strcat", "strncat", "strcmp", "strncmp", "strchr", "strrchr", "strstr", "strdup",
-    "printf", "fprintf", "sprintf", "snprintf", "vprintf", "puts", "putchar", "fputs", "fopen", "fclose", "fread",
-    "fwrite", "fflush", "getchar", "scanf",
-    "exit", "abort", "atexit", "quick_exit", "_Exit", "system", "getenv", "assert", "errno", "signal", "raise",
-    "setjmp", "longjmp",
-    "abs", "labs", "fabs", "sqrt", "cbrt", "exp", "exp2", "log", "log2", "log10", "pow", "sin", "cos", "tan", "asin",
-    "acos", "atan", "atan2", "sinh", "cosh", "tanh",
-    "floor", "ceil", "round", "trunc", "fmod", "fmin", "fmax", "hypot", "erf", "isnan", "isinf", "qsort", "bsearch",
-    "rand", "srand", "time", "clock",
-    "NULL", "EOF",
-})
+C_RESERVED = frozenset(
+    {
+        "auto",
+        "break",
+        "case",
+        "char",
+        "const",
+        "continue",
+        "default",
+        "do",
+        "double",
+        "else",
+        "enum",
+        "extern",
+        "float",
+        "for",
+        "goto",
+        "if",
+        "inline",
+        "int",
+        "long",
+        "register",
+        "restrict",
+        "return",
+        "short",
+        "signed",
+        "sizeof",
+        "static",
+        "struct",
+        "switch",
+        "typedef",
+        "union",
+        "unsigned",
+        "void",
+        "volatile",
+        "while",
+        "bool",
+        "true",
+        "false",
+        "nullptr",
+        "alignas",
+        "alignof",
+        "constexpr",
+        "static_assert",
+        "thread_local",
+        "typeof",
+        "typeof_unqual",
+        "main",
+        "malloc",
+        "calloc",
+        "realloc",
+        "free",
+        "aligned_alloc",
+        "alloca",
+        "memcpy",
+        "memmove",
+        "memset",
+        "memcmp",
+        "memchr",
+        "strlen",
+        "strcpy",
+        "strncpy",
+        "strcat",
+        "strncat",
+        "strcmp",
+        "strncmp",
+        "strchr",
+        "strrchr",
+        "strstr",
+        "strdup",
+        "printf",
+        "fprintf",
+        "sprintf",
+        "snprintf",
+        "vprintf",
+        "puts",
+        "putchar",
+        "fputs",
+        "fopen",
+        "fclose",
+        "fread",
+        "fwrite",
+        "fflush",
+        "getchar",
+        "scanf",
+        "exit",
+        "abort",
+        "atexit",
+        "quick_exit",
+        "_Exit",
+        "system",
+        "getenv",
+        "assert",
+        "errno",
+        "signal",
+        "raise",
+        "setjmp",
+        "longjmp",
+        "abs",
+        "labs",
+        "fabs",
+        "sqrt",
+        "cbrt",
+        "exp",
+        "exp2",
+        "log",
+        "log2",
+        "log10",
+        "pow",
+        "sin",
+        "cos",
+        "tan",
+        "asin",
+        "acos",
+        "atan",
+        "atan2",
+        "sinh",
+        "cosh",
+        "tanh",
+        "floor",
+        "ceil",
+        "round",
+        "trunc",
+        "fmod",
+        "fmin",
+        "fmax",
+        "hypot",
+        "erf",
+        "isnan",
+        "isinf",
+        "qsort",
+        "bsearch",
+        "rand",
+        "srand",
+        "time",
+        "clock",
+        "NULL",
+        "EOF",
+    }
+)
 #: An ASCII C identifier (whether or not it is reserved).
 C_IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 #: Names CasADi's generated C defines for itself: its numbered functions, sparsities and
 #: constants (``casadi_f0``, ``casadi_s1``, ``casadi_c0``, ...), its types and the runtime
 #: helpers a generated file commonly holds (not every one of them).
-_CASADI_NAME = re.compile(r"casadi_(?:[a-z]\d+|real|int|copy|clear|fill|zeros|sq|sign|fmin|fmax|dot|"
-                          r"norm_1|norm_2|norm_inf|mtimes|trans|project|densify|axpy|scal|bilin|rank1|"
-                          r"clip_min|clip_max|vfmin|vfmax|iszero|printme|mmin|mmax|low|flip|sparsify)")
+_CASADI_NAME = re.compile(
+    r"casadi_(?:[a-z]\d+|real|int|copy|clear|fill|zeros|sq|sign|fmin|fmax|dot|"
+    r"norm_1|norm_2|norm_inf|mtimes|trans|project|densify|axpy|scal|bilin|rank1|"
+    r"clip_min|clip_max|vfmin|vfmax|iszero|printme|mmin|mmax|low|flip|sparsify)"
+)
 #: C99's minimum of significant initial characters of a macro name or internal identifier.
 _C_SIGNIFICANT = 63
 
@@ -167,7 +301,7 @@ def unique_c_identifiers(names: Iterable[str], prefix: str = "") -> list[str]:
         while candidate in used or (candidate != base and candidate in reserved):
             k += 1
             suffix = f"_{k}"
-            candidate = _fix(base[:_C_SIGNIFICANT - len(suffix) - 1].rstrip("_") + suffix)
+            candidate = _fix(base[: _C_SIGNIFICANT - len(suffix) - 1].rstrip("_") + suffix)
         used.add(candidate)
         out.append(candidate)
     return out
@@ -209,7 +343,7 @@ def c_string_literal(text: str) -> str:
             out.append(_C_ESCAPES[char])
         elif char == "?" and i > 0 and text[i - 1] == "?":
             out.append("\\?")
-        elif char == "/" and "*" in text[max(i - 1, 0):i] + text[i + 1:i + 2]:
+        elif char == "/" and "*" in text[max(i - 1, 0) : i] + text[i + 1 : i + 2]:
             out.append("\\057")
         elif " " <= char <= "~":
             out.append(char)
@@ -218,8 +352,19 @@ def c_string_literal(text: str) -> str:
     return '"' + "".join(out) + '"'
 
 
-_C_SIMPLE = {"\\": 0x5C, '"': 0x22, "'": 0x27, "?": 0x3F, "a": 7, "b": 8, "f": 12, "n": 10, "r": 13, "t": 9,
-             "v": 11}
+_C_SIMPLE = {
+    "\\": 0x5C,
+    '"': 0x22,
+    "'": 0x27,
+    "?": 0x3F,
+    "a": 7,
+    "b": 8,
+    "f": 12,
+    "n": 10,
+    "r": 13,
+    "t": 9,
+    "v": 11,
+}
 
 
 def c_string_value(literal: str) -> str:
@@ -240,16 +385,16 @@ def c_string_value(literal: str) -> str:
             out += char.encode("utf-8", "surrogatepass")
             i += 1
             continue
-        nxt = body[i + 1:i + 2]
+        nxt = body[i + 1 : i + 2]
         if nxt in _C_SIMPLE:
             out.append(_C_SIMPLE[nxt])
             i += 2
         elif nxt.isdigit() and nxt < "8":
-            digits = re.match(r"[0-7]{1,3}", body[i + 1:]).group()
+            digits = re.match(r"[0-7]{1,3}", body[i + 1 :]).group()
             out.append(int(digits, 8) & 0xFF)
             i += 1 + len(digits)
         elif nxt == "x":
-            digits = re.match(r"[0-9A-Fa-f]*", body[i + 2:]).group()
+            digits = re.match(r"[0-9A-Fa-f]*", body[i + 2 :]).group()
             if not digits:
                 raise ValueError(f"a \\x escape without digits in {literal[:60]!r}")
             out.append(int(digits, 16) & 0xFF)
@@ -308,10 +453,18 @@ def markdown_text(text: str) -> str:
     """
     out = []
     for i, char in enumerate(text):
-        inert_underscore = char == "_" and 0 < i < len(text) - 1 and all(
-            c.isascii() and c.isalnum() for c in (text[i - 1], text[i + 1]))
-        if (char.isascii() and char.isalnum()) or char == " " or char in _MD_PLAIN or inert_underscore or (
-                not char.isascii() and char.isprintable()):
+        inert_underscore = (
+            char == "_"
+            and 0 < i < len(text) - 1
+            and all(c.isascii() and c.isalnum() for c in (text[i - 1], text[i + 1]))
+        )
+        if (
+            (char.isascii() and char.isalnum())
+            or char == " "
+            or char in _MD_PLAIN
+            or inert_underscore
+            or (not char.isascii() and char.isprintable())
+        ):
             out.append(char)
         elif char in _MD_BACKSLASH:
             out.append("\\" + char)

@@ -77,7 +77,9 @@ class Method:
         if not 0 <= self.n_optional <= n_in:
             raise ValueError(f"{name}: n_optional must be in [0, {n_in}], got {self.n_optional}")
         if len(self.defaults) > self.n_optional:
-            raise ValueError(f"{name}: {len(self.defaults)} defaults for {self.n_optional} optional arguments")
+            raise ValueError(
+                f"{name}: {len(self.defaults)} defaults for {self.n_optional} optional arguments"
+            )
         out: list[np.ndarray | None] = [None] * n_in
         for k, value in enumerate(self.defaults):
             i = n_in - self.n_optional + k
@@ -85,14 +87,18 @@ class Method:
                 continue
             v = np.asarray(value, dtype=float).ravel(order="F")
             if v.size != self.function.numel_in(i) or not np.all(np.isfinite(v)):
-                raise ValueError(f"{name}: the default of {self.args[i]} must be {self.function.numel_in(i)} "
-                                 f"finite numbers, got {np.shape(value)}")
+                raise ValueError(
+                    f"{name}: the default of {self.args[i]} must be {self.function.numel_in(i)} "
+                    f"finite numbers, got {np.shape(value)}"
+                )
             out[i] = v
         return out
 
     def key(self) -> str:
         """The argument names and defaults, exactly (part of the cache key)."""
-        defaults = ";".join("" if v is None else ",".join(float(x).hex() for x in v) for v in self.default_vectors())
+        defaults = ";".join(
+            "" if v is None else ",".join(float(x).hex() for x in v) for v in self.default_vectors()
+        )
         condition = "" if self.condition is None else self.condition.key()
         return f"{','.join(self.args)}|{self.n_optional}|{defaults}|{condition}"
 
@@ -265,42 +271,70 @@ def _method_c(m: Method) -> str:
     out = f.sparsity_out(0)
     rows, cols = out.size1(), out.size2()
     quoted = ", ".join(f'"{a}"' for a in m.args)
-    lines = [(f"static PyObject* py_{name}(PyObject* self, PyObject* const* args, Py_ssize_t nargs, "
-             "PyObject* kwnames) {"),
-             f"  static const char* const names[{n_in}] = {{{quoted}}};",
-             f"  PyObject* slots[{n_in}];"]
+    lines = [
+        (
+            f"static PyObject* py_{name}(PyObject* self, PyObject* const* args, Py_ssize_t nargs, "
+            "PyObject* kwnames) {"
+        ),
+        f"  static const char* const names[{n_in}] = {{{quoted}}};",
+        f"  PyObject* slots[{n_in}];",
+    ]
     defaults = m.default_vectors()
-    lines += [f"  static const double def{i}[{s}] = {{{', '.join(repr(float(x)) for x in d)}}};"
-              for i, (s, d) in enumerate(zip(sizes, defaults)) if d is not None]
+    lines += [
+        f"  static const double def{i}[{s}] = {{{', '.join(repr(float(x)) for x in d)}}};"
+        for i, (s, d) in enumerate(zip(sizes, defaults, strict=False))
+        if d is not None
+    ]
     lines += [f"  double in{i}[{max(s, 1)}];" for i, s in enumerate(sizes)]
-    lines += [f"  const casadi_real* arg[{name}_SZ_ARG + 1];", f"  casadi_real* res[{name}_SZ_RES + 1];",
-              f"  casadi_int iw[{name}_SZ_IW + 1];", f"  casadi_real w[{name}_SZ_W + 1];",
-              "  PyObject* result;", *(["  double rc = 0.0;"] if m.condition is not None else []), "  (void)self;",
-              (f"  if (cm_parse(args, nargs, kwnames, slots, {n_in}, {n_in - m.n_optional}, names, \"{name}\") < 0) "
-              "return NULL;")]
+    lines += [
+        f"  const casadi_real* arg[{name}_SZ_ARG + 1];",
+        f"  casadi_real* res[{name}_SZ_RES + 1];",
+        f"  casadi_int iw[{name}_SZ_IW + 1];",
+        f"  casadi_real w[{name}_SZ_W + 1];",
+        "  PyObject* result;",
+        *(["  double rc = 0.0;"] if m.condition is not None else []),
+        "  (void)self;",
+        (
+            f'  if (cm_parse(args, nargs, kwnames, slots, {n_in}, {n_in - m.n_optional}, names, "{name}") < 0) '
+            "return NULL;"
+        ),
+    ]
     for i, s in enumerate(sizes):
         lines.append(f"  arg[{i}] = in{i};")
         if defaults[i] is not None:
             lines.append(f"  if (slots[{i}] == NULL) arg[{i}] = def{i};")
         elif i >= n_in - m.n_optional:
             lines.append(f"  if (slots[{i}] == NULL) memset(in{i}, 0, sizeof(in{i}));")
-        lines.append(f"  if (slots[{i}] != NULL && cm_load(slots[{i}], in{i}, {s}, \"{name}\", names[{i}]) < 0) "
-                     "return NULL;")
+        lines.append(
+            f'  if (slots[{i}] != NULL && cm_load(slots[{i}], in{i}, {s}, "{name}", names[{i}]) < 0) '
+            "return NULL;"
+        )
     if cols == 1:
-        lines.append(f"  {{ npy_intp dims[1] = {{{rows}}}; result = PyArray_SimpleNew(1, dims, NPY_DOUBLE); }}")
+        lines.append(
+            f"  {{ npy_intp dims[1] = {{{rows}}}; result = PyArray_SimpleNew(1, dims, NPY_DOUBLE); }}"
+        )
     else:
-        lines.append(f"  {{ npy_intp dims[2] = {{{rows}, {cols}}}; result = PyArray_New(&PyArray_Type, 2, dims, "
-                     "NPY_DOUBLE, NULL, NULL, 0, NPY_ARRAY_FARRAY, NULL); }")
-    lines += ["  if (result == NULL) return NULL;",
-              "  res[0] = (casadi_real*)PyArray_DATA((PyArrayObject*)result);",
-              *(["  res[1] = &rc;"] if m.condition is not None else []),
-              f"  if ({name}(arg, res, iw, w, 0)) {{",
-              f"    Py_DECREF(result); PyErr_SetString(PyExc_RuntimeError, \"{name} failed\"); return NULL;",
-              "  }"]
+        lines.append(
+            f"  {{ npy_intp dims[2] = {{{rows}, {cols}}}; result = PyArray_New(&PyArray_Type, 2, dims, "
+            "NPY_DOUBLE, NULL, NULL, 0, NPY_ARRAY_FARRAY, NULL); }"
+        )
+    lines += [
+        "  if (result == NULL) return NULL;",
+        "  res[0] = (casadi_real*)PyArray_DATA((PyArrayObject*)result);",
+        *(["  res[1] = &rc;"] if m.condition is not None else []),
+        f"  if ({name}(arg, res, iw, w, 0)) {{",
+        f'    Py_DECREF(result); PyErr_SetString(PyExc_RuntimeError, "{name} failed"); return NULL;',
+        "  }",
+    ]
     if m.condition is not None:
         lines += _condition_c(m, name, n_in)
-    lines += [f"  if (cm_check_finite(res[0], {rows * cols}, \"{name}\", \"{', '.join(m.args)}\", names, {n_in}) < 0) {{",
-              "    Py_DECREF(result); return NULL;", "  }", "  return result;", "}"]
+    lines += [
+        f'  if (cm_check_finite(res[0], {rows * cols}, "{name}", "{", ".join(m.args)}", names, {n_in}) < 0) {{',
+        "    Py_DECREF(result); return NULL;",
+        "  }",
+        "  return result;",
+        "}",
+    ]
     return "\n".join(lines)
 
 
@@ -308,32 +342,60 @@ def _condition_c(m: Method, name: str, n_in: int) -> list[str]:
     """The lines of a wrapper that check ``m.condition`` (the second output, ``rc``)."""
     c = m.condition
     if m.function.numel_out(1) != 1 or not 0 <= c.shown < n_in or not 0 < c.rcond_min < 1:
-        raise ValueError(f"{name}: a ConditionCheck needs a scalar second output, an input to show and "
-                         f"rcond_min in (0, 1), got {m.function.numel_out(1)} entries, {c.shown}, {c.rcond_min}")
-    return [f"  if (!(rc >= {float(c.rcond_min)!r})) {{",
-            (f"    cm_raise_ill_conditioned(\"{name}\", arg[{c.shown}], {m.function.numel_in(c.shown)}, rc, "
-             f"{float(c.rcond_min)!r}, names, {n_in});"),
-            "    Py_DECREF(result); return NULL;",
-            "  }"]
+        raise ValueError(
+            f"{name}: a ConditionCheck needs a scalar second output, an input to show and "
+            f"rcond_min in (0, 1), got {m.function.numel_out(1)} entries, {c.shown}, {c.rcond_min}"
+        )
+    return [
+        f"  if (!(rc >= {float(c.rcond_min)!r})) {{",
+        (
+            f'    cm_raise_ill_conditioned("{name}", arg[{c.shown}], {m.function.numel_in(c.shown)}, rc, '
+            f"{float(c.rcond_min)!r}, names, {n_in});"
+        ),
+        "    Py_DECREF(result); return NULL;",
+        "  }",
+    ]
 
 
 def _module_c(module: str, c_name: str, methods: list[Method]) -> str:
-    table = ",\n".join(f'  {{"{m.function.name()}", (PyCFunction)(void(*)(void))py_{m.function.name()}, '
-                       f'METH_FASTCALL | METH_KEYWORDS, "{m.function.name()}({", ".join(m.args)}) in compiled C"}}'
-                       for m in methods)
-    return "\n".join([
-        _HELPERS, *([_CONDITION_HELPERS] if any(m.condition is not None for m in methods) else []),
-        f'#include "{c_name}.h"', f'#include "{c_name}.c"', "", *(_method_c(m) for m in methods), "",
-        f"static PyMethodDef methods[] = {{\n{table},\n  {{NULL, NULL, 0, NULL}}\n}};",
-        (f'static struct PyModuleDef moddef = {{PyModuleDef_HEAD_INIT, "{module}", NULL, -1, methods, NULL, NULL, '
-        "NULL, NULL};"),
-        f"PyMODINIT_FUNC PyInit_{module}(void) {{", "  PyObject* from;", "  import_array();",
-        '  from = PyImport_ImportModule("casadi_manip._checks");', "  if (from == NULL) return NULL;",
-        '  cm_NumericalError = PyObject_GetAttrString(from, "NumericalError");', "  Py_DECREF(from);",
-        "  if (cm_NumericalError == NULL) return NULL;",
-        '  from = PyImport_ImportModule("numpy.ma");', "  if (from == NULL) return NULL;",
-        '  cm_MaskedArray = PyObject_GetAttrString(from, "MaskedArray");', "  Py_DECREF(from);",
-        "  if (cm_MaskedArray == NULL) return NULL;", "  return PyModule_Create(&moddef);", "}", ""])
+    table = ",\n".join(
+        f'  {{"{m.function.name()}", (PyCFunction)(void(*)(void))py_{m.function.name()}, '
+        f'METH_FASTCALL | METH_KEYWORDS, "{m.function.name()}({", ".join(m.args)}) in compiled C"}}'
+        for m in methods
+    )
+    return "\n".join(
+        [
+            _HELPERS,
+            *([_CONDITION_HELPERS] if any(m.condition is not None for m in methods) else []),
+            f'#include "{c_name}.h"',
+            f'#include "{c_name}.c"',
+            "",
+            *(_method_c(m) for m in methods),
+            "",
+            f"static PyMethodDef methods[] = {{\n{table},\n  {{NULL, NULL, 0, NULL}}\n}};",
+            (
+                "static struct PyModuleDef moddef = "
+                f'{{PyModuleDef_HEAD_INIT, "{module}", NULL, -1, methods, NULL, NULL, '
+                "NULL, NULL};"
+            ),
+            f"PyMODINIT_FUNC PyInit_{module}(void) {{",
+            "  PyObject* from;",
+            "  import_array();",
+            '  from = PyImport_ImportModule("casadi_manip._checks");',
+            "  if (from == NULL) return NULL;",
+            '  cm_NumericalError = PyObject_GetAttrString(from, "NumericalError");',
+            "  Py_DECREF(from);",
+            "  if (cm_NumericalError == NULL) return NULL;",
+            '  from = PyImport_ImportModule("numpy.ma");',
+            "  if (from == NULL) return NULL;",
+            '  cm_MaskedArray = PyObject_GetAttrString(from, "MaskedArray");',
+            "  Py_DECREF(from);",
+            "  if (cm_MaskedArray == NULL) return NULL;",
+            "  return PyModule_Create(&moddef);",
+            "}",
+            "",
+        ]
+    )
 
 
 def build_fast_module(methods: list[Method], stem: str = "fast"):
@@ -341,14 +403,23 @@ def build_fast_module(methods: list[Method], stem: str = "fast"):
     lean_methods = [dataclasses.replace(m, function=lean(m.function)) for m in methods]
     for m in lean_methods:
         if m.function.n_out() != (1 if m.condition is None else 2):
-            raise ValueError(f"{m.function.name()}: the fast path handles one output (and a reciprocal condition "
-                             "number with a ConditionCheck)")
+            raise ValueError(
+                f"{m.function.name()}: the fast path handles one output (and a reciprocal condition "
+                "number with a ConditionCheck)"
+            )
     functions = [m.function for m in lean_methods]
     cc = find_compiler()
     includes = (f"-I{sysconfig.get_paths()['include']}", f"-I{np.get_include()}")
     flags = (*STRICT_FLAGS, *includes)
-    key = functions_key(functions, *(m.key() for m in lean_methods), _WRAPPER_KEY,
-                        compiler_id(cc), " ".join(flags), np.__version__, sysconfig.get_config_var("SOABI") or "")
+    key = functions_key(
+        functions,
+        *(m.key() for m in lean_methods),
+        _WRAPPER_KEY,
+        compiler_id(cc),
+        " ".join(flags),
+        np.__version__,
+        sysconfig.get_config_var("SOABI") or "",
+    )
     module = f"cm_{stem}_{key[:16]}"
 
     def write_sources(folder):

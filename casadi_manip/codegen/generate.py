@@ -30,8 +30,19 @@ from ..model.dynamics import RCOND_MIN
 from .encode import C_IDENTIFIER, C_RESERVED, c_identifier_problem
 from .interface import FunctionInterface
 
-__all__ = ["C_RESERVED", "RETURN_CODES", "add_return_codes", "check_c_identifier", "document_header",
-           "functions_key", "generate_c", "header_work_sizes", "lean", "rollout_memory", "write_file"]
+__all__ = [
+    "C_RESERVED",
+    "RETURN_CODES",
+    "add_return_codes",
+    "check_c_identifier",
+    "document_header",
+    "functions_key",
+    "generate_c",
+    "header_work_sizes",
+    "lean",
+    "rollout_memory",
+    "write_file",
+]
 
 #: Memory to build one ``mapaccum`` rollout symbolically, per step: measured at about 18 kB
 #: per step (the paper's robot, 14 states) while it is built, and about 4 kB per step per
@@ -55,14 +66,19 @@ def check_c_identifier(value, argument: str) -> str:
     or ``_`` and a capital letter: :func:`~.encode.c_identifier_problem`), else
     ``ValueError`` naming ``argument``."""
     if not isinstance(value, str):
-        raise ValueError(f"{argument} must be a str naming a C symbol, got {type(value).__name__} {value!r:.60}")
+        raise ValueError(
+            f"{argument} must be a str naming a C symbol, got {type(value).__name__} {value!r:.60}"
+        )
     problem = c_identifier_problem(value)
     if problem is None:
         return value
     if not C_IDENTIFIER.fullmatch(value):
-        raise ValueError(f"{argument} must be a C identifier (ASCII letters, digits and _, not starting with a "
-                         f"digit); {value[:60]!r} {problem}")
+        raise ValueError(
+            f"{argument} must be a C identifier (ASCII letters, digits and _, not starting with a "
+            f"digit); {value[:60]!r} {problem}"
+        )
     raise ValueError(f"{argument} {value!r} {problem}; choose another name")
+
 
 #: Options of every CodeGenerator of the project: a header, plain doubles.
 CODEGEN_OPTIONS = {"with_header": True, "casadi_real": "double", "casadi_int": "long long int"}
@@ -89,10 +105,17 @@ def lean(fn: ca.Function) -> ca.Function:
     return ca.Function(fn.name(), ins, outs, fn.name_in(), fn.name_out())
 
 
-def generate_c(functions: Iterable[ca.Function], name: str, directory: str | Path, *,
-               notes: Mapping[str, str] | None = None, preamble: str = "",
-               avoid_stack: bool = False, return_codes: bool = False,
-               rcond: Mapping[str, str] | None = None) -> tuple[Path, Path]:
+def generate_c(
+    functions: Iterable[ca.Function],
+    name: str,
+    directory: str | Path,
+    *,
+    notes: Mapping[str, str] | None = None,
+    preamble: str = "",
+    avoid_stack: bool = False,
+    return_codes: bool = False,
+    rcond: Mapping[str, str] | None = None,
+) -> tuple[Path, Path]:
     """Write ``name.c`` and ``name.h`` with every Function into ``directory``.
 
     The C is CasADi's, compiled as emitted (it needs ``-Wno-unused-parameter``:
@@ -150,8 +173,10 @@ def generate_c(functions: Iterable[ca.Function], name: str, directory: str | Pat
         check_c_identifier(fn.name(), f"functions[{k}].name()")
         for port in (*fn.name_in(), *fn.name_out()):
             if not C_IDENTIFIER.fullmatch(port):
-                raise ValueError(f"functions[{k}] ({fn.name()}): the input or output name {port[:60]!r} must be a "
-                                 "C identifier (ASCII letters, digits and _, not starting with a digit)")
+                raise ValueError(
+                    f"functions[{k}] ({fn.name()}): the input or output name {port[:60]!r} must be a "
+                    "C identifier (ASCII letters, digits and _, not starting with a digit)"
+                )
     names = [fn.name() for fn in functions]
     if len(set(names)) != len(names):
         raise ValueError(f"Function names must be unique, got {names}")
@@ -161,8 +186,9 @@ def generate_c(functions: Iterable[ca.Function], name: str, directory: str | Pat
     for fname, out in rcond.items():
         fn = next((f for f in functions if f.name() == fname), None)
         if fn is None or out not in fn.name_out() or fn.numel_out(fn.name_out().index(out)) != 1:
-            raise ValueError(f"rcond: {fname!r} must be one of the Functions and {out!r} one of its outputs with "
-                             "one entry")
+            raise ValueError(
+                f"rcond: {fname!r} must be one of the Functions and {out!r} one of its outputs with one entry"
+            )
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     cg = ca.CodeGenerator(f"{name}.c", {**CODEGEN_OPTIONS, "avoid_stack": bool(avoid_stack)})
@@ -175,8 +201,10 @@ def generate_c(functions: Iterable[ca.Function], name: str, directory: str | Pat
             cg.generate(str(tmp) + "/")
         except RuntimeError as exc:  # CasADi could not open a file
             raise OSError(errno.EIO, f"CasADi could not write it: {exc}", str(source)) from None
-        c_text, h_text = (_read_generated(tmp / f"{name}{suffix}", shown) for suffix, shown in
-                          ((".c", source), (".h", header)))
+        c_text, h_text = (
+            _read_generated(tmp / f"{name}{suffix}", shown)
+            for suffix, shown in ((".c", source), (".h", header))
+        )
         h_text = document_header(h_text, interfaces, preamble, rcond if return_codes else None)
         if return_codes:
             c_text = add_return_codes(c_text, interfaces, name, rcond)
@@ -199,8 +227,9 @@ def _read_generated(path: Path, shown: Path) -> str:
     except OSError as exc:
         raise OSError(exc.errno, exc.strerror or str(exc), str(shown)) from None
     if not text.endswith(_CASADI_END):
-        raise OSError(errno.EIO, "could not be written completely (CasADi stopped short: is the disk full?)",
-                      str(shown))
+        raise OSError(
+            errno.EIO, "could not be written completely (CasADi stopped short: is the disk full?)", str(shown)
+        )
     return text
 
 
@@ -220,19 +249,31 @@ def write_file(path: str | Path, text: str, shown: str | Path | None = None) -> 
     try:
         Path(path).write_text(text, encoding="utf-8")
     except OSError as exc:
-        raise OSError(exc.errno, exc.strerror or str(exc), str(shown if shown is not None else path)) from None
+        raise OSError(
+            exc.errno, exc.strerror or str(exc), str(shown if shown is not None else path)
+        ) from None
     return Path(path)
 
 
 #: The return codes of generated functions with ``return_codes``: name -> (value, meaning).
 RETURN_CODES = {
     "CASADI_MANIP_OK": (0, "success: every output whose res[i] is not null holds its result"),
-    "CASADI_MANIP_NONFINITE": (2, ("an entry of an output is NaN or inf: an input was NaN or inf, or so large "
-                                   "that the result overflowed")),
-    "CASADI_MANIP_ILL_CONDITIONED": (3, ("the mass matrix D(q) is singular or ill-conditioned: its reciprocal "
-                                         "condition, the output rcond, is below CASADI_MANIP_RCOND_MIN (rcond is 0 "
-                                         "where D is not positive definite and where q or p is not finite), so the "
-                                         "result is not defined")),
+    "CASADI_MANIP_NONFINITE": (
+        2,
+        (
+            "an entry of an output is NaN or inf: an input was NaN or inf, or so large "
+            "that the result overflowed"
+        ),
+    ),
+    "CASADI_MANIP_ILL_CONDITIONED": (
+        3,
+        (
+            "the mass matrix D(q) is singular or ill-conditioned: its reciprocal "
+            "condition, the output rcond, is below CASADI_MANIP_RCOND_MIN (rcond is 0 "
+            "where D is not positive definite and where q or p is not finite), so the "
+            "result is not defined"
+        ),
+    ),
 }
 
 _CONVENTIONS = """/* Calling convention of every function below (CasADi's): arg[i] points to input i and res[i]
@@ -256,13 +297,19 @@ def _return_code_block(rcond: Mapping[str, str]) -> list[str]:
         for k, text in enumerate(textwrap.wrap(meaning, 96 - width)):
             lines.append(f" *   {head if k == 0 else '':<{width}}{text}")
     lines.append(f" *   {'any other value':<{width}}CasADi's code itself failed.")
-    text = ("On any nonzero code every entry of every output whose res[i] is not null is NaN"
-            + (", except rcond, which holds the reciprocal condition found" if rcond else "")
-            + "; an output whose res[i] is null is never written."
-            + (f" {', '.join(sorted(rcond))} computes rcond and checks it even when its res[i] is null (it points "
-               "res[i] at a local variable during the call and restores it)." if rcond else "")
-            + " The checks read every entry of the outputs after CasADi's code: do not compile with -ffast-math "
-              "(-ffinite-math-only), which removes them.")
+    text = (
+        "On any nonzero code every entry of every output whose res[i] is not null is NaN"
+        + (", except rcond, which holds the reciprocal condition found" if rcond else "")
+        + "; an output whose res[i] is null is never written."
+        + (
+            f" {', '.join(sorted(rcond))} computes rcond and checks it even when its res[i] is null (it points "
+            "res[i] at a local variable during the call and restores it)."
+            if rcond
+            else ""
+        )
+        + " The checks read every entry of the outputs after CasADi's code: do not compile with -ffast-math "
+        "(-ffinite-math-only), which removes them."
+    )
     lines += [f" * {line}" for line in textwrap.wrap(text, 96)]
     lines[-1] += " */"
     lines += [f"#define {macro} {value}" for macro, (value, _) in RETURN_CODES.items()]
@@ -270,16 +317,23 @@ def _return_code_block(rcond: Mapping[str, str]) -> list[str]:
     return lines
 
 
-def document_header(header: str, interfaces: Iterable[FunctionInterface], preamble: str = "",
-                    rcond: Mapping[str, str] | None = None) -> str:
+def document_header(
+    header: str,
+    interfaces: Iterable[FunctionInterface],
+    preamble: str = "",
+    rcond: Mapping[str, str] | None = None,
+) -> str:
     """CasADi's header with the conventions (and ``preamble``) after its own preamble and
     each function's comment block above its declarations (unchanged otherwise).  With
     ``rcond`` (a mapping, possibly empty: the functions have return codes, see
     :func:`add_return_codes`) the header also defines and explains the return codes."""
     lines = header.splitlines()
     first = next((i for i, line in enumerate(lines) if line.startswith("#ifdef __cplusplus")), 0)
-    returns = "Each function returns 0 on success." if rcond is None else \
-        "Each function returns CASADI_MANIP_OK (0) on success, another code below otherwise."
+    returns = (
+        "Each function returns 0 on success."
+        if rcond is None
+        else "Each function returns CASADI_MANIP_OK (0) on success, another code below otherwise."
+    )
     block = _CONVENTIONS.replace("@returns@", returns).splitlines()
     if rcond is not None:
         block += _return_code_block(rcond)
@@ -321,13 +375,17 @@ static int casadi_manip_return_code(int flag, casadi_real** res, casadi_int n_ou
   return flag;
 }
 """
-_WRAPPER = re.compile(r"^CASADI_SYMBOL_EXPORT int (\w+)\(const casadi_real\*\* arg, casadi_real\*\* res, "
-                      r"casadi_int\* iw, casadi_real\* w, int mem\)\{\n  return (casadi_f\d+)\(arg, res, iw, w, "
-                      r"mem\);\n\}\n", re.MULTILINE)
+_WRAPPER = re.compile(
+    r"^CASADI_SYMBOL_EXPORT int (\w+)\(const casadi_real\*\* arg, casadi_real\*\* res, "
+    r"casadi_int\* iw, casadi_real\* w, int mem\)\{\n  return (casadi_f\d+)\(arg, res, iw, w, "
+    r"mem\);\n\}\n",
+    re.MULTILINE,
+)
 
 
-def add_return_codes(source: str, interfaces: Iterable[FunctionInterface], name: str,
-                     rcond: Mapping[str, str] | None = None) -> str:
+def add_return_codes(
+    source: str, interfaces: Iterable[FunctionInterface], name: str, rcond: Mapping[str, str] | None = None
+) -> str:
     """CasADi's C with each public function's body replaced by one that reports what
     CasADi's code does not, in its return code (:data:`RETURN_CODES`).
 
@@ -366,14 +424,22 @@ def add_return_codes(source: str, interfaces: Iterable[FunctionInterface], name:
         found.add(f.name)
         call, n_out = f"{match.group(2)}(arg, res, iw, w, mem)", len(f.outputs)
         table = f"casadi_manip_numel_{f.name}" if n_out else "0"
-        out = [f"static const casadi_int {table}[{n_out}] = {{{', '.join(str(p.numel) for p in f.outputs)}}};\n"
-               if n_out else "", match.group(0).split("\n")[0] + "\n"]
+        out = [
+            f"static const casadi_int {table}[{n_out}] = {{{', '.join(str(p.numel) for p in f.outputs)}}};\n"
+            if n_out
+            else "",
+            match.group(0).split("\n")[0] + "\n",
+        ]
         if f.name in rcond:
             r = [p.name for p in f.outputs].index(rcond[f.name])
-            out += [f"  casadi_real rcond, *given = res[{r}];\n", "  int flag;\n",
-                    f"  if (!given) res[{r}] = &rcond;\n",
-                    f"  flag = casadi_manip_return_code({call}, res, {n_out}, {table}, {r});\n",
-                    f"  res[{r}] = given;\n", "  return flag;\n"]
+            out += [
+                f"  casadi_real rcond, *given = res[{r}];\n",
+                "  int flag;\n",
+                f"  if (!given) res[{r}] = &rcond;\n",
+                f"  flag = casadi_manip_return_code({call}, res, {n_out}, {table}, {r});\n",
+                f"  res[{r}] = given;\n",
+                "  return flag;\n",
+            ]
         else:
             out.append(f"  return casadi_manip_return_code({call}, res, {n_out}, {table}, -1);\n")
         return "".join(out) + "}\n"
@@ -381,11 +447,16 @@ def add_return_codes(source: str, interfaces: Iterable[FunctionInterface], name:
     text = _WRAPPER.sub(wrap, source)
     missing = sorted(set(by_name) - found)
     if missing or "#include <math.h>\n" not in text:
-        raise RuntimeError(f"the generated C does not define {missing or 'math.h'} as expected: the return codes "
-                           "cannot be added")
+        raise RuntimeError(
+            f"the generated C does not define {missing or 'math.h'} as expected: the return codes "
+            "cannot be added"
+        )
     text = text.replace("#include <math.h>\n", f'#include <math.h>\n#include "{name}.h"\n', 1)
-    at = re.search(r"^static const casadi_int casadi_manip_numel_|^CASADI_SYMBOL_EXPORT int \w+\(const casadi_real",
-                   text, re.MULTILINE).start()
+    at = re.search(
+        r"^static const casadi_int casadi_manip_numel_|^CASADI_SYMBOL_EXPORT int \w+\(const casadi_real",
+        text,
+        re.MULTILINE,
+    ).start()
     return text[:at] + _RETURN_CODE_C.lstrip("\n") + "\n" + text[at:]
 
 

@@ -56,8 +56,9 @@ class FunctionInterface:
     sz_w: int
 
     @classmethod
-    def of(cls, fn: ca.Function, notes: Mapping[str, str] | None = None,
-           work: Mapping[str, int] | None = None) -> FunctionInterface:
+    def of(
+        cls, fn: ca.Function, notes: Mapping[str, str] | None = None, work: Mapping[str, int] | None = None
+    ) -> FunctionInterface:
         """The interface of ``fn``; ``notes`` maps an input or output name (or
         ``"function.name"``, which wins) to what it holds.  The work sizes are ``work``
         (``sz_arg``, ``sz_res``, ``sz_iw``, ``sz_w``: those of the generated C, see
@@ -67,12 +68,19 @@ class FunctionInterface:
         def note(name: str) -> str:
             return notes.get(f"{fn.name()}.{name}", notes.get(name, ""))
 
-        ins = tuple(Port("arg", i, fn.name_in(i), fn.size1_in(i), fn.size2_in(i), note(fn.name_in(i)))
-                    for i in range(fn.n_in()))
-        outs = tuple(Port("res", i, fn.name_out(i), fn.size1_out(i), fn.size2_out(i), note(fn.name_out(i)))
-                     for i in range(fn.n_out()))
-        sizes = dict(work) if work is not None else {"sz_arg": fn.sz_arg(), "sz_res": fn.sz_res(),
-                                                     "sz_iw": fn.sz_iw(), "sz_w": fn.sz_w()}
+        ins = tuple(
+            Port("arg", i, fn.name_in(i), fn.size1_in(i), fn.size2_in(i), note(fn.name_in(i)))
+            for i in range(fn.n_in())
+        )
+        outs = tuple(
+            Port("res", i, fn.name_out(i), fn.size1_out(i), fn.size2_out(i), note(fn.name_out(i)))
+            for i in range(fn.n_out())
+        )
+        sizes = (
+            dict(work)
+            if work is not None
+            else {"sz_arg": fn.sz_arg(), "sz_res": fn.sz_res(), "sz_iw": fn.sz_iw(), "sz_w": fn.sz_w()}
+        )
         return cls(fn.name(), ins, outs, *(int(sizes[k]) for k in ("sz_arg", "sz_res", "sz_iw", "sz_w")))
 
     @property
@@ -88,6 +96,7 @@ class FunctionInterface:
 
     def signature(self) -> str:
         """``name(q[4], p[40]) -> (D[4x4])``: names and sizes in call order."""
+
         def fmt(p: Port) -> str:
             return f"{p.name}[{p.rows if p.cols == 1 else p.shape}]"
 
@@ -106,9 +115,13 @@ class FunctionInterface:
         """
         width = max(len(p.name) for p in (*self.inputs, *self.outputs))
         n_in, n_out = len(self.inputs), len(self.outputs)
-        lines = [f"/* {self.name}: {n_in} input{'s' * (n_in != 1)}, {n_out} output{'s' * (n_out != 1)}.",
-                 (f" * int {self.name}(const casadi_real** arg, casadi_real** res, casadi_int* iw, "
-                  "casadi_real* w, int mem);")]
+        lines = [
+            f"/* {self.name}: {n_in} input{'s' * (n_in != 1)}, {n_out} output{'s' * (n_out != 1)}.",
+            (
+                f" * int {self.name}(const casadi_real** arg, casadi_real** res, casadi_int* iw, "
+                "casadi_real* w, int mem);"
+            ),
+        ]
         for p in (*self.inputs, *self.outputs):
             head = f" *   {p.kind}[{p.index}]  {p.name:<{width}}  {p.shape:>6}"
             if not p.note:
@@ -149,5 +162,8 @@ def work_table(interfaces: Iterable[FunctionInterface]) -> str:
         The table, one row per function.
     """
     rows = ["| function | sz_arg | sz_res | sz_iw | sz_w | bytes |", "|---|---|---|---|---|---|"]
-    rows += [f"| `{f.name}` | {f.sz_arg} | {f.sz_res} | {f.sz_iw} | {f.sz_w} | {f.work_bytes} |" for f in interfaces]
+    rows += [
+        f"| `{f.name}` | {f.sz_arg} | {f.sz_res} | {f.sz_iw} | {f.sz_w} | {f.work_bytes} |"
+        for f in interfaces
+    ]
     return "\n".join(rows)

@@ -12,8 +12,9 @@ from .generate import check_c_identifier, functions_key, generate_c, lean
 __all__ = ["compile_functions"]
 
 
-def compile_functions(functions: Iterable[ca.Function], stem: str = "lib",
-                      flags: tuple[str, ...] = STRICT_FLAGS) -> dict[str, ca.Function]:
+def compile_functions(
+    functions: Iterable[ca.Function], stem: str = "lib", flags: tuple[str, ...] = STRICT_FLAGS
+) -> dict[str, ca.Function]:
     """Generate C for ``functions``, compile it (cached on disk) and load each with
     ``casadi.external``; returns ``{name: external Function}``.
 
@@ -56,5 +57,11 @@ def compile_functions(functions: Iterable[ca.Function], stem: str = "lib",
     def write_sources(folder):
         return [generate_c(lean_fns, c_name, folder)[0]]
 
-    return load_cached(c_name, key, write_sources, lambda path: {n: ca.external(n, str(path)) for n in names},
-                       flags, ("-lm",))
+    return load_cached(
+        c_name,
+        key,
+        write_sources,
+        lambda path: {n: ca.external(n, str(path)) for n in names},
+        flags,
+        ("-lm",),
+    )

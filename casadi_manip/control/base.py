@@ -72,12 +72,17 @@ def check_keywords(given: dict, function, what: str, owner: str, exclude: tuple[
     ``exclude``): ``ValueError`` "unknown <what> <names> of <owner>; it takes ..."."""
     as_instance(given, dict, "given")
     kinds = (inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY)
-    accepted = [name for name, par in inspect.signature(function).parameters.items()
-                if par.kind in kinds and name not in exclude]
+    accepted = [
+        name
+        for name, par in inspect.signature(function).parameters.items()
+        if par.kind in kinds and name not in exclude
+    ]
     unknown = sorted(set(given) - set(accepted))
     if unknown:
-        raise ValueError(f"unknown {what} {', '.join(unknown)} of {owner}; it takes "
-                         f"{', '.join(accepted) if accepted else 'none'}")
+        raise ValueError(
+            f"unknown {what} {', '.join(unknown)} of {owner}; it takes "
+            f"{', '.join(accepted) if accepted else 'none'}"
+        )
 
 
 def default_gain(robot: Model, name: str):
@@ -101,8 +106,10 @@ class Controller:
         as_instance(self.name, str, "name")
         as_instance(self.function, ca.Function, "function")
         if self.function.name_in() != CONTROLLER_INPUTS or self.function.name_out() != CONTROLLER_OUTPUTS:
-            raise ValueError(f"function must have the inputs {CONTROLLER_INPUTS} and the outputs "
-                             f"{CONTROLLER_OUTPUTS}, got {self.function.name_in()} and {self.function.name_out()}")
+            raise ValueError(
+                f"function must have the inputs {CONTROLLER_INPUTS} and the outputs "
+                f"{CONTROLLER_OUTPUTS}, got {self.function.name_in()} and {self.function.name_out()}"
+            )
         as_instance(self.gains, dict, "gains")
         object.__setattr__(self, "z0", as_vector(self.z0, self.function.numel_in(3), "z0"))
         object.__setattr__(self, "p0", as_vector(self.p0, self.function.numel_in(8), "p0"))
@@ -122,7 +129,9 @@ class Controller:
         """
         values = (t, q, qd, z, q_ref, qd_ref, qdd_ref, F, self.p0 if p is None else p)
         args = [as_float(t, CONTROLLER_INPUTS[0])]
-        args += [as_vector(v, self.function.numel_in(i), CONTROLLER_INPUTS[i]) for i, v in enumerate(values) if i]
+        args += [
+            as_vector(v, self.function.numel_in(i), CONTROLLER_INPUTS[i]) for i, v in enumerate(values) if i
+        ]
         out = [np.array(o).ravel() for o in self.function.call(args)]
         check_finite(out, self.function.name(), tuple(CONTROLLER_INPUTS))
         return tuple(out)
@@ -149,7 +158,9 @@ class LawSymbols:
     def inputs(self) -> list[ca.SX]:
         return [getattr(self, n) for n in CONTROLLER_INPUTS]
 
-    def function(self, name: str, tau: ca.SX, zdot: ca.SX | None = None, F_hat: ca.SX | None = None) -> ca.Function:
+    def function(
+        self, name: str, tau: ca.SX, zdot: ca.SX | None = None, F_hat: ca.SX | None = None
+    ) -> ca.Function:
         """The law as a named Function of the shared signature (missing outputs are zero).
 
         ``tau`` has the size of ``q``, ``zdot`` that of ``z``, ``F_hat`` 6 entries (SX);
@@ -158,7 +169,11 @@ class LawSymbols:
             raise ValueError(f"name must be an identifier (letters, digits, underscores), got {name!r:.60}")
         zdot = ca.SX.zeros(self.z.numel()) if zdot is None else zdot
         F_hat = ca.SX.zeros(6) if F_hat is None else F_hat
-        for label, expr, size in (("tau", tau, self.q.numel()), ("zdot", zdot, self.z.numel()), ("F_hat", F_hat, 6)):
+        for label, expr, size in (
+            ("tau", tau, self.q.numel()),
+            ("zdot", zdot, self.z.numel()),
+            ("F_hat", F_hat, 6),
+        ):
             if as_instance(expr, (ca.SX, ca.DM), label).numel() != size:
                 raise ValueError(f"{label} must have {size} entries, got shape {expr.shape}")
         return ca.Function(name, self.inputs(), [tau, zdot, F_hat], CONTROLLER_INPUTS, CONTROLLER_OUTPUTS)
@@ -169,9 +184,21 @@ def law_symbols(robot: Model, n_z: int = N_STATE) -> LawSymbols:
     inertial parameters) with ``n_z`` controller states."""
     n_dof = as_robot(robot).n_dof
     n_z = as_int(n_z, "n_z", minimum=0)
-    s = lambda name, n: ca.SX.sym(name, n)
-    return LawSymbols(s("t", 1), s("q", n_dof), s("qd", n_dof), s("z", n_z), s("q_ref", n_dof),
-                      s("qd_ref", n_dof), s("qdd_ref", n_dof), s("F", 6), s("p", robot.n_params))
+
+    def s(name, n):
+        return ca.SX.sym(name, n)
+
+    return LawSymbols(
+        s("t", 1),
+        s("q", n_dof),
+        s("qd", n_dof),
+        s("z", n_z),
+        s("q_ref", n_dof),
+        s("qd_ref", n_dof),
+        s("qdd_ref", n_dof),
+        s("F", 6),
+        s("p", robot.n_params),
+    )
 
 
 def spd_gain(value: ArrayLike, n: int, name: str, definite: bool = True) -> np.ndarray:
@@ -201,14 +228,17 @@ def spd_gain(value: ArrayLike, n: int, name: str, definite: bool = True) -> np.n
     elif arr.shape == (n,):
         arr = np.diag(arr)
     elif arr.shape != (n, n):
-        raise ValueError(f"{name} must be a scalar, {n} diagonal entries or a {n}x{n} matrix, "
-                         f"got shape {arr.shape}")
+        raise ValueError(
+            f"{name} must be a scalar, {n} diagonal entries or a {n}x{n} matrix, got shape {arr.shape}"
+        )
     low, high = GAIN_BOUNDS
     # A positive semidefinite matrix has |a_ij| <= lambda_max: larger entries are out of range
     # (checked first, so that the tests below cannot overflow).
     if np.abs(arr).max(initial=0.0) > high:
-        raise ValueError(f"{name} is out of range: its entries reach {np.abs(arr).max():g}, and a gain's "
-                         f"eigenvalues must be at most {high:g} (GAIN_BOUNDS)")
+        raise ValueError(
+            f"{name} is out of range: its entries reach {np.abs(arr).max():g}, and a gain's "
+            f"eigenvalues must be at most {high:g} (GAIN_BOUNDS)"
+        )
     if not np.allclose(arr, arr.T, rtol=0, atol=1e-12 * max(1.0, np.abs(arr).max(initial=0.0))):
         raise ValueError(f"{name} must be symmetric")
     eig = np.linalg.eigvalsh(arr)
@@ -217,6 +247,8 @@ def spd_gain(value: ArrayLike, n: int, name: str, definite: bool = True) -> np.n
         raise ValueError(f"{name} must be {kind}, eigenvalues {eig.tolist()}")
     if (definite and eig.min() < low) or eig.max() > high:
         bounds = f"in [{low:g}, {high:g}]" if definite else f"at most {high:g}"
-        raise ValueError(f"{name} is out of range: its eigenvalues must be {bounds} (GAIN_BOUNDS) so that its "
-                         f"inverse and products stay finite, got {eig.min():g} to {eig.max():g}")
+        raise ValueError(
+            f"{name} is out of range: its eigenvalues must be {bounds} (GAIN_BOUNDS) so that its "
+            f"inverse and products stay finite, got {eig.min():g} to {eig.max():g}"
+        )
     return arr

@@ -37,10 +37,14 @@ __all__ = [
 ]
 
 
-
 def _dynamics(robot: Model, q, qd, p):
     f = robot.functions
-    return f["mass_matrix"](q, p), f["coriolis_vector"](q, qd, p), f["gravity_vector"](q, p), f["wrench_jacobian"](q)
+    return (
+        f["mass_matrix"](q, p),
+        f["coriolis_vector"](q, qd, p),
+        f["gravity_vector"](q, p),
+        f["wrench_jacobian"](q),
+    )
 
 
 def gains(robot: Model, Lam=None, Gam=None, F_hat0=None):
@@ -76,8 +80,13 @@ def feedforward(robot: Model) -> Controller:
     """
     s = law_symbols(robot)
     D, Cqd, G, _ = _dynamics(robot, s.q_ref, s.qd_ref, s.p)
-    return Controller("feedforward", s.function("feedforward", D @ s.qdd_ref + Cqd + G), {}, np.zeros(N_STATE),
-                      robot.inertial_parameters())
+    return Controller(
+        "feedforward",
+        s.function("feedforward", D @ s.qdd_ref + Cqd + G),
+        {},
+        np.zeros(N_STATE),
+        robot.inertial_parameters(),
+    )
 
 
 def feedback_linearization(robot: Model, Lam: ArrayLike | None = None) -> Controller:
@@ -97,7 +106,9 @@ def feedback_linearization(robot: Model, Lam: ArrayLike | None = None) -> Contro
     s = law_symbols(robot)
     tau, _ = _fl_torque(robot, s, Lam)
     fn = s.function("feedback_linearization", tau)
-    return Controller("feedback_linearization", fn, {"Lambda": Lam}, np.zeros(N_STATE), robot.inertial_parameters())
+    return Controller(
+        "feedback_linearization", fn, {"Lambda": Lam}, np.zeros(N_STATE), robot.inertial_parameters()
+    )
 
 
 def impedance(robot: Model, Lam: ArrayLike | None = None) -> Controller:
@@ -115,12 +126,23 @@ def impedance(robot: Model, Lam: ArrayLike | None = None) -> Controller:
     Lam, _, _ = gains(robot, Lam)
     s = law_symbols(robot)
     tau, J = _fl_torque(robot, s, Lam)
-    return Controller("impedance", s.function("impedance", tau + J.T @ s.F, F_hat=s.F), {"Lambda": Lam},
-                      np.zeros(N_STATE), robot.inertial_parameters())
+    return Controller(
+        "impedance",
+        s.function("impedance", tau + J.T @ s.F, F_hat=s.F),
+        {"Lambda": Lam},
+        np.zeros(N_STATE),
+        robot.inertial_parameters(),
+    )
 
 
-def eq47_law(robot: Model, name: str, Lam: ArrayLike | None, Gam: ArrayLike | None,
-             F_hat0: ArrayLike | None, update_direction=None) -> Controller:
+def eq47_law(
+    robot: Model,
+    name: str,
+    Lam: ArrayLike | None,
+    Gam: ArrayLike | None,
+    F_hat0: ArrayLike | None,
+    update_direction=None,
+) -> Controller:
     """Eq. 47, ``tau = Eq. 43 + J^T F_hat``, with ``F_hat' = -Gam^-1 J w``.
 
     ``w = update_direction(robot, symbols, s)``; the default ``w = s`` is the paper's
@@ -136,8 +158,9 @@ def eq47_law(robot: Model, name: str, Lam: ArrayLike | None, Gam: ArrayLike | No
     return Controller(name, fn, {"Lambda": Lam, "Gamma": Gam}, F_hat0, robot.inertial_parameters())
 
 
-def adaptive(robot: Model, Lam: ArrayLike | None = None, Gam: ArrayLike | None = None,
-             F_hat0: ArrayLike | None = None) -> Controller:
+def adaptive(
+    robot: Model, Lam: ArrayLike | None = None, Gam: ArrayLike | None = None, F_hat0: ArrayLike | None = None
+) -> Controller:
     """Eqs. 47 and 57: Eq. 43 plus ``J^T F_hat`` with ``F_hat' = -Gam^-1 J s``.
 
     Parameters

@@ -63,4 +63,6 @@ def momentum_observer(robot: Model, Lam: ArrayLike | None = None, K_O: ArrayLike
     zdot = tau + CT_qd - G + r
     F_hat = -J @ spd_solve(J.T @ J + 1e-12 * ca.SX.eye(n), r)
     fn = s.function("momentum_observer", tau, zdot, F_hat)
-    return Controller("momentum_observer", fn, {"Lambda": Lam, "K_O": K_O}, np.zeros(n), robot.inertial_parameters())
+    return Controller(
+        "momentum_observer", fn, {"Lambda": Lam, "K_O": K_O}, np.zeros(n), robot.inertial_parameters()
+    )

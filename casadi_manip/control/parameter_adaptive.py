@@ -94,9 +94,11 @@ def _default(robot: Model, name: str, value):
 def _check_rigid(robot: Model) -> None:
     n_p = as_robot(robot).n_params
     if n_p % _N_BODY or n_p == 0:
-        raise ValueError(f"parameter adaptation needs the 10 standard inertial parameters of each body "
-                         f"(a Robot or MobileManipulator('consistent')); model {robot.model!r} has {n_p} "
-                         "parameters")
+        raise ValueError(
+            f"parameter adaptation needs the 10 standard inertial parameters of each body "
+            f"(a Robot or MobileManipulator('consistent')); model {robot.model!r} has {n_p} "
+            "parameters"
+        )
 
 
 def parameter_scales(robot: Model) -> np.ndarray:
@@ -137,8 +139,9 @@ def default_gamma_p(robot: Model, omega_p: float | None = None) -> float:
     return float(np.linalg.norm(M, 2) ** 2 / omega_p**2)
 
 
-def parameter_gain(robot: Model, Gam_p: ArrayLike | None = None, gamma_p: float | None = None,
-                   omega_p: float | None = None) -> np.ndarray:
+def parameter_gain(
+    robot: Model, Gam_p: ArrayLike | None = None, gamma_p: float | None = None, omega_p: float | None = None
+) -> np.ndarray:
     """``Gamma_p`` (``n_params x n_params``, symmetric positive definite): the given one
     (a scalar, ``n_params`` diagonal entries or a matrix, in the parameters' own units),
     else ``gamma_p S^-2`` (:func:`parameter_scales`) with ``gamma_p`` [J] given, the
@@ -173,8 +176,9 @@ class ParameterSet:
     def __post_init__(self) -> None:
         scales = real_array(self.scales, "scales")
         if scales.ndim != 1 or scales.size == 0 or scales.size % _N_BODY or np.any(scales <= 0):
-            raise ValueError(f"scales must be a vector of positive entries, {_N_BODY} per body, got shape "
-                             f"{scales.shape}")
+            raise ValueError(
+                f"scales must be a vector of positive entries, {_N_BODY} per body, got shape {scales.shape}"
+            )
         object.__setattr__(self, "scales", scales)
         object.__setattr__(self, "radius", as_positive(self.radius, "radius"))
         object.__setattr__(self, "layer", as_float(self.layer, "layer", low=0.0, high=1.0, low_open=True))
@@ -276,8 +280,10 @@ def _common(robot: Model, Lam, K, Gam_p, gamma_p, omega_p, radius, layer, projec
         off = Gam_p[idx].copy()
         off[np.arange(idx.size), idx] = 0.0
         if np.any(off != 0):
-            raise ValueError("Gamma_p must not couple a mass to another parameter (its rows of the masses "
-                             "must be diagonal) for the projection to keep the masses non-negative")
+            raise ValueError(
+                "Gamma_p must not couple a mass to another parameter (its rows of the masses "
+                "must be diagonal) for the projection to keep the masses non-negative"
+            )
         pset = ParameterSet(parameter_scales(robot), radius, layer)
     elif radius is not None or layer is not None:
         raise ValueError("radius and layer set the projection; they need projection=True")
@@ -298,10 +304,18 @@ def _rate(c: _Common, p_hat, centre, w) -> ca.SX:
     return u if c.pset is None else c.pset.project(p_hat, centre, u, Gam_inv)
 
 
-def slotine_li_parameters(robot: Model, Lam: ArrayLike | None = None, K: ArrayLike | None = None,
-                          Gam_p: ArrayLike | None = None, *, gamma_p: float | None = None,
-                          omega_p: float | None = None, radius: float | None = None,
-                          layer: float | None = None, projection: bool = True) -> Controller:
+def slotine_li_parameters(
+    robot: Model,
+    Lam: ArrayLike | None = None,
+    K: ArrayLike | None = None,
+    Gam_p: ArrayLike | None = None,
+    *,
+    gamma_p: float | None = None,
+    omega_p: float | None = None,
+    radius: float | None = None,
+    layer: float | None = None,
+    projection: bool = True,
+) -> Controller:
     """Slotine-Li adaptive control of the inertial parameters.
 
     ``tau = Y(q, qd, qd_r, qdd_r) p_hat + A qdd_r - K s + J^T F`` and
@@ -342,15 +356,27 @@ def slotine_li_parameters(robot: Model, Lam: ArrayLike | None = None, K: ArrayLi
     J = robot.functions["wrench_jacobian"](s.q)
     tau = Y @ s.z + tau_a - ca.DM(c.K) @ sliding + J.T @ s.F
     fn = s.function("slotine_li_parameters", tau, _rate(c, s.z, s.p, Y.T @ sliding), s.F)
-    return Controller("slotine_li_parameters", fn, c.gains(), robot.inertial_parameters(),
-                      robot.inertial_parameters())
+    return Controller(
+        "slotine_li_parameters", fn, c.gains(), robot.inertial_parameters(), robot.inertial_parameters()
+    )
 
 
-def composite(robot: Model, Lam: ArrayLike | None = None, K: ArrayLike | None = None,
-              Gam_p: ArrayLike | None = None, *, gamma_p: float | None = None, omega_p: float | None = None,
-              lambda_f: float | None = None, R: ArrayLike | None = None, kappa: float | None = None,
-              nu: float | None = None, radius: float | None = None, layer: float | None = None,
-              projection: bool = True) -> Controller:
+def composite(
+    robot: Model,
+    Lam: ArrayLike | None = None,
+    K: ArrayLike | None = None,
+    Gam_p: ArrayLike | None = None,
+    *,
+    gamma_p: float | None = None,
+    omega_p: float | None = None,
+    lambda_f: float | None = None,
+    R: ArrayLike | None = None,
+    kappa: float | None = None,
+    nu: float | None = None,
+    radius: float | None = None,
+    layer: float | None = None,
+    projection: bool = True,
+) -> Controller:
     """Composite adaptation: the tracking error and the filtered-torque prediction error.
 
     With the first-order filter ``x_f' = lambda_f (x - x_f)`` the controller keeps
@@ -405,12 +431,15 @@ def composite(robot: Model, Lam: ArrayLike | None = None, K: ArrayLike | None = 
     lam_f = as_positive(_default(robot, "lambda_f", lambda_f), "lambda_f")
     if R is not None and kappa is not None:
         raise ValueError("give R or kappa, not both")
-    R = (as_positive(_default(robot, "kappa", kappa), "kappa") * np.linalg.inv(c.K) if R is None
-         else spd_gain(R, robot.n_dof, "R"))
+    R = (
+        as_positive(_default(robot, "kappa", kappa), "kappa") * np.linalg.inv(c.K)
+        if R is None
+        else spd_gain(R, robot.n_dof, "R")
+    )
     nu = as_positive(_default(robot, "nu", nu), "nu")
     n, n_p = robot.n_dof, robot.n_params
     s = law_symbols(robot, n_z=n_p + n * n_p + n)
-    p_hat, Phi, T = s.z[:n_p], ca.reshape(s.z[n_p:n_p + n * n_p], n, n_p), s.z[n_p + n * n_p:]
+    p_hat, Phi, T = s.z[:n_p], ca.reshape(s.z[n_p : n_p + n * n_p], n, n_p), s.z[n_p + n * n_p :]
     sliding, qd_r, qdd_r = _sliding(s, c.Lam)
     Y, tau_a = slotine_li_regressor(robot, s.q, s.qd, qd_r, qdd_r)
     Y_M, m_a, Y_h, h_a = momentum_regressors(robot, s.q, s.qd)
@@ -426,12 +455,18 @@ def composite(robot: Model, Lam: ArrayLike | None = None, K: ArrayLike | None = 
     zdot = ca.vertcat(p_dot, ca.vec(Phi_dot), T_dot)
     fn = s.function("composite", tau_p + JtF, zdot, s.F)
     p0 = robot.inertial_parameters()
-    return Controller("composite", fn, {**c.gains(), "lambda_f": lam_f, "R": R, "nu": nu},
-                      np.concatenate([p0, np.zeros(n * n_p + n)]), p0)
+    return Controller(
+        "composite",
+        fn,
+        {**c.gains(), "lambda_f": lam_f, "R": R, "nu": nu},
+        np.concatenate([p0, np.zeros(n * n_p + n)]),
+        p0,
+    )
 
 
-def composite_z0(robot: Model, ctrl: Controller, q0: ArrayLike, qd0: ArrayLike,
-                 p_hat0: ArrayLike | None = None) -> np.ndarray:
+def composite_z0(
+    robot: Model, ctrl: Controller, q0: ArrayLike, qd0: ArrayLike, p_hat0: ArrayLike | None = None
+) -> np.ndarray:
     """The composite law's initial state for a start at ``(q0, qd0)``: ``Phi(0) =
     lambda_f Y_M(q0, qd0)``, ``T(0) = lambda_f m_a(q0, qd0)``, which make ``W(0) = 0``
     and ``eps = W p~`` hold from ``t = 0``; ``p_hat(0)`` defaults to the nominal ``p``."""
@@ -440,7 +475,7 @@ def composite_z0(robot: Model, ctrl: Controller, q0: ArrayLike, qd0: ArrayLike,
         raise ValueError(f"composite_z0 is for the composite law, got {ctrl.name!r}")
     n = robot.n_dof
     q0, qd0 = as_vector(q0, n, "q0"), as_vector(qd0, n, "qd0")
-    p_hat0 = ctrl.z0[:robot.n_params] if p_hat0 is None else as_vector(p_hat0, robot.n_params, "p_hat0")
+    p_hat0 = ctrl.z0[: robot.n_params] if p_hat0 is None else as_vector(p_hat0, robot.n_params, "p_hat0")
     q, qd = ca.SX.sym("q", n), ca.SX.sym("qd", n)
     Y_M, m_a, _, _ = momentum_regressors(robot, q, qd)
     Y_M0, m_a0 = (np.array(v) for v in ca.Function("m", [q, qd], [Y_M, m_a])(q0, qd0))
@@ -448,10 +483,20 @@ def composite_z0(robot: Model, ctrl: Controller, q0: ArrayLike, qd0: ArrayLike,
     return np.concatenate([p_hat0, (lam_f * Y_M0).ravel(order="F"), lam_f * m_a0.ravel()])
 
 
-def combined(robot: Model, Lam: ArrayLike | None = None, K: ArrayLike | None = None,
-             Gam_p: ArrayLike | None = None, Gam: ArrayLike | None = None, F_hat0: ArrayLike | None = None, *,
-             gamma_p: float | None = None, omega_p: float | None = None, radius: float | None = None,
-             layer: float | None = None, projection: bool = True) -> Controller:
+def combined(
+    robot: Model,
+    Lam: ArrayLike | None = None,
+    K: ArrayLike | None = None,
+    Gam_p: ArrayLike | None = None,
+    Gam: ArrayLike | None = None,
+    F_hat0: ArrayLike | None = None,
+    *,
+    gamma_p: float | None = None,
+    omega_p: float | None = None,
+    radius: float | None = None,
+    layer: float | None = None,
+    projection: bool = True,
+) -> Controller:
     """Payload and wrench adapted together.
 
     ``tau = Y p_hat + A qdd_r - K s + J^T F_hat``, ``p_hat' = Proj(-Gam_p^-1 Y^T s)``,

@@ -38,8 +38,9 @@ def coriolis_product(robot: Model, q: ca.SX, a: ca.SX, b: ca.SX, p: ca.SX) -> ca
     return 0.25 * (h(q, a + b, p) - h(q, a - b, p))
 
 
-def adaptive_dinv(robot: Model, Lam: ArrayLike | None = None, Gam: ArrayLike | None = None,
-                  F_hat0: ArrayLike | None = None) -> Controller:
+def adaptive_dinv(
+    robot: Model, Lam: ArrayLike | None = None, Gam: ArrayLike | None = None, F_hat0: ArrayLike | None = None
+) -> Controller:
     """Eq. 47 with ``F_hat' = -Gam^-1 J(q) D(q)^-1 s``, ``s = e' + Lam e``.
 
     The closed loop is ``s' = -Lam s + D^-1 J^T F~`` (Eq. 51), so with
@@ -60,8 +61,14 @@ def adaptive_dinv(robot: Model, Lam: ArrayLike | None = None, Gam: ArrayLike | N
     F_hat0 : array_like, shape (6,), optional
         The initial wrench estimate ``z0`` [N, N m]; default as ``Lam``.
     """
-    return eq47_law(robot, "adaptive_dinv", Lam, Gam, F_hat0,
-                    lambda robot, s, sliding: spd_solve(robot.functions["mass_matrix"](s.q, s.p), sliding))
+    return eq47_law(
+        robot,
+        "adaptive_dinv",
+        Lam,
+        Gam,
+        F_hat0,
+        lambda robot, s, sliding: spd_solve(robot.functions["mass_matrix"](s.q, s.p), sliding),
+    )
 
 
 def default_K(robot: Model, Lam: ArrayLike | None = None) -> np.ndarray:
@@ -71,8 +78,13 @@ def default_K(robot: Model, Lam: ArrayLike | None = None) -> np.ndarray:
     return np.diag(np.diag(Lam) * np.diag(robot.mass_matrix(robot.q_home)))
 
 
-def slotine_li(robot: Model, Lam: ArrayLike | None = None, K: ArrayLike | None = None,
-               Gam: ArrayLike | None = None, F_hat0: ArrayLike | None = None) -> Controller:
+def slotine_li(
+    robot: Model,
+    Lam: ArrayLike | None = None,
+    K: ArrayLike | None = None,
+    Gam: ArrayLike | None = None,
+    F_hat0: ArrayLike | None = None,
+) -> Controller:
     """Slotine-Li adaptive wrench compensation.
 
     ``qd_r = qd_d - Lam e``, ``s = qd - qd_r = e' + Lam e``,
@@ -107,9 +119,15 @@ def slotine_li(robot: Model, Lam: ArrayLike | None = None, K: ArrayLike | None =
     qd_r = s.qd_ref - L @ e
     qdd_r = s.qdd_ref - L @ ed
     J = f["wrench_jacobian"](s.q)
-    tau = (f["mass_matrix"](s.q, s.p) @ qdd_r + coriolis_product(robot, s.q, s.qd, qd_r, s.p)
-           + f["gravity_vector"](s.q, s.p)
-           - ca.DM(K) @ sliding + J.T @ s.z)
+    tau = (
+        f["mass_matrix"](s.q, s.p) @ qdd_r
+        + coriolis_product(robot, s.q, s.qd, qd_r, s.p)
+        + f["gravity_vector"](s.q, s.p)
+        - ca.DM(K) @ sliding
+        + J.T @ s.z
+    )
     zdot = -ca.DM(np.linalg.inv(Gam)) @ J @ sliding
     fn = s.function("slotine_li", tau, zdot, s.z)
-    return Controller("slotine_li", fn, {"Lambda": Lam, "K": K, "Gamma": Gam}, F_hat0, robot.inertial_parameters())
+    return Controller(
+        "slotine_li", fn, {"Lambda": Lam, "K": K, "Gamma": Gam}, F_hat0, robot.inertial_parameters()
+    )

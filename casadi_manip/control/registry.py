@@ -16,10 +16,18 @@ if TYPE_CHECKING:
 
 __all__ = ["CONTROLLERS", "make_controller"]
 
-CONTROLLERS = {"feedforward": feedforward, "feedback_linearization": feedback_linearization,
-               "impedance": impedance, "adaptive": adaptive, "adaptive_dinv": adaptive_dinv,
-               "slotine_li": slotine_li, "momentum_observer": momentum_observer,
-               "slotine_li_parameters": slotine_li_parameters, "composite": composite, "combined": combined}
+CONTROLLERS = {
+    "feedforward": feedforward,
+    "feedback_linearization": feedback_linearization,
+    "impedance": impedance,
+    "adaptive": adaptive,
+    "adaptive_dinv": adaptive_dinv,
+    "slotine_li": slotine_li,
+    "momentum_observer": momentum_observer,
+    "slotine_li_parameters": slotine_li_parameters,
+    "composite": composite,
+    "combined": combined,
+}
 
 
 def make_controller(name: str, robot: Model, **gains) -> Controller:

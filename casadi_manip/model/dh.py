@@ -91,15 +91,29 @@ class Rail:
         try:
             as_float(self.wheel_radius, "Rail.wheel_radius", low=0.0, low_open=True)
         except ValueError:
-            raise ValueError(f"Rail.wheel_radius must be positive and finite, got {self.wheel_radius!r}") from None
+            raise ValueError(
+                f"Rail.wheel_radius must be positive and finite, got {self.wheel_radius!r}"
+            ) from None
         for field in ("mass", "armature", "height", "com_height"):
-            object.__setattr__(self, field, as_float(getattr(self, field), f"Rail.{field}",
-                                                     low=0.0 if field in ("mass", "armature") else None))
+            object.__setattr__(
+                self,
+                field,
+                as_float(
+                    getattr(self, field), f"Rail.{field}", low=0.0 if field in ("mass", "armature") else None
+                ),
+            )
         object.__setattr__(self, "axis", tuple(as_array(self.axis, (3,), "Rail.axis")))
 
     def joint(self) -> Joint:
-        return Joint(self.name, "prismatic", -1, np.eye(4), np.asarray(self.axis, dtype=float),
-                     scale=self.wheel_radius, armature=self.armature)
+        return Joint(
+            self.name,
+            "prismatic",
+            -1,
+            np.eye(4),
+            np.asarray(self.axis, dtype=float),
+            scale=self.wheel_radius,
+            armature=self.armature,
+        )
 
     def body(self) -> Body:
         return Body("chassis", self.mass, np.array([0.0, 0.0, self.com_height]), np.zeros((3, 3)))
@@ -128,8 +142,16 @@ def _split(row: DHRow, convention: str) -> tuple[np.ndarray, np.ndarray]:
     return pre @ rot_z(row.theta) @ trans(z=row.d), np.eye(4)
 
 
-def dh_tree(rows: Sequence, convention: str = "standard", *, name: str = "dh_robot", masses=None, bodies=None,
-            base: Rail | np.ndarray | None = None, tool: str = "tool") -> dict:
+def dh_tree(
+    rows: Sequence,
+    convention: str = "standard",
+    *,
+    name: str = "dh_robot",
+    masses=None,
+    bodies=None,
+    base: Rail | np.ndarray | None = None,
+    tool: str = "tool",
+) -> dict:
     """The joints, bodies and tool of a serial DH chain (the arguments of ``Robot``).
 
     Parameters
@@ -178,11 +200,27 @@ def dh_tree(rows: Sequence, convention: str = "standard", *, name: str = "dh_rob
     for i, row in enumerate(rows):
         pre, post = _split(row, convention)
         parent = offset + i - 1
-        joints.append(Joint(row.name or f"joint{i + 1}", row.kind, parent, before @ pre, np.array([0.0, 0.0, 1.0]),
-                            lower=row.lower, upper=row.upper, velocity=row.velocity, effort=row.effort))
+        joints.append(
+            Joint(
+                row.name or f"joint{i + 1}",
+                row.kind,
+                parent,
+                before @ pre,
+                np.array([0.0, 0.0, 1.0]),
+                lower=row.lower,
+                upper=row.upper,
+                velocity=row.velocity,
+                effort=row.effort,
+            )
+        )
         b = bodies[i]
         tree_bodies.append(body_from_parameters(b.name, transform_parameters(b.parameters(), post)))
         before = post
     tool_frame = Tool(tool, len(joints) - 1, before)
-    return {"name": name, "joints": tuple(joints), "bodies": tuple(tree_bodies), "tool": tool_frame,
-            "base": placement}
+    return {
+        "name": name,
+        "joints": tuple(joints),
+        "bodies": tuple(tree_bodies),
+        "tool": tool_frame,
+        "base": placement,
+    }

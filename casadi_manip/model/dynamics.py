@@ -33,8 +33,17 @@ from numpy.typing import ArrayLike
 from .._checks import NumericalError, as_instance, as_vector, as_wrench, check_finite
 from .lagrangian import EquationsOfMotion, spd_reciprocal_condition
 
-__all__ = ["FUNCTION_SIGNATURES", "RCOND_MIN", "DynamicsModel", "FunctionTable", "Model", "as_model",
-           "check_mass_matrix", "deinterleave", "interleave"]
+__all__ = [
+    "FUNCTION_SIGNATURES",
+    "RCOND_MIN",
+    "DynamicsModel",
+    "FunctionTable",
+    "Model",
+    "as_model",
+    "check_mass_matrix",
+    "deinterleave",
+    "interleave",
+]
 
 #: Smallest reciprocal condition number ``1 / (|D|_1 |D^-1|_1)`` of the mass matrix (0 where
 #: ``D`` is not positive definite; :func:`~.lagrangian.spd_reciprocal_condition`) that the
@@ -94,7 +103,10 @@ def check_mass_matrix(rcond: float, q: np.ndarray, function: str, inputs: tuple[
             f"{function}: the mass matrix is singular or ill-conditioned at q={np.asarray(q).tolist()} "
             f"(reciprocal condition {rcond:.3g} < {RCOND_MIN:g}), so the accelerations are not defined there: "
             "a joint moves (almost) no inertia in this configuration; give the bodies it moves inertia "
-            "about its axis", function, inputs)
+            "about its axis",
+            function,
+            inputs,
+        )
 
 
 #: The Functions that solve with the mass matrix.
@@ -176,11 +188,18 @@ class DynamicsModel:
         self.eom = e
         self._compiled = None
         self._compile_lock = threading.Lock()
-        self.functions = FunctionTable({
-            "coriolis_matrix": lambda: self._function("coriolis_matrix", [e.q, e.qd, e.p], [e.christoffel()]),
-            "regressor": lambda: self._function("regressor", [e.q, e.qd, e.qdd],
-                                                [ca.jacobian(ca.substitute(e.inverse, e.F, ca.DM.zeros(6)), e.p)]),
-        })
+        self.functions = FunctionTable(
+            {
+                "coriolis_matrix": lambda: self._function(
+                    "coriolis_matrix", [e.q, e.qd, e.p], [e.christoffel()]
+                ),
+                "regressor": lambda: self._function(
+                    "regressor",
+                    [e.q, e.qd, e.qdd],
+                    [ca.jacobian(ca.substitute(e.inverse, e.F, ca.DM.zeros(6)), e.p)],
+                ),
+            }
+        )
         add = self._add
         add("mass_matrix", [e.q, e.p], [e.D])
         add("coriolis_vector", [e.q, e.qd, e.p], [e.Cqd])
@@ -201,10 +220,14 @@ class DynamicsModel:
         add("linearization", [x, e.tau, e.F, e.p], [ca.jacobian(xdot, x), ca.jacobian(xdot, e.tau)])
         # The reciprocal condition of D, and the Functions that solve with D with it as one
         # more output (one call for the numpy methods' check); built on first use.
-        rcond = {"mass_matrix_rcond": lambda: ca.Function("mass_matrix_rcond", [e.q, e.p],
-                                                          [spd_reciprocal_condition(e.D)], ["q", "p"], ["rcond"])}
-        self.check_functions = FunctionTable({**rcond, **{name: (lambda name=name: self._append_rcond(name))
-                                                         for name in _SOLVING}})
+        rcond = {
+            "mass_matrix_rcond": lambda: ca.Function(
+                "mass_matrix_rcond", [e.q, e.p], [spd_reciprocal_condition(e.D)], ["q", "p"], ["rcond"]
+            )
+        }
+        self.check_functions = FunctionTable(
+            {**rcond, **{name: (lambda name=name: self._append_rcond(name)) for name in _SOLVING}}
+        )
 
     def _append_rcond(self, name: str) -> ca.Function:
         fn = self.functions[name]
@@ -348,8 +371,14 @@ class DynamicsModel:
         """
         return self._eval("tool_position", self._q(q))[0].ravel()
 
-    def forward_dynamics(self, q: ArrayLike, qd: ArrayLike, tau: ArrayLike, wrench: ArrayLike | None = None,
-                         p: ArrayLike | None = None) -> np.ndarray:
+    def forward_dynamics(
+        self,
+        q: ArrayLike,
+        qd: ArrayLike,
+        tau: ArrayLike,
+        wrench: ArrayLike | None = None,
+        p: ArrayLike | None = None,
+    ) -> np.ndarray:
         """``qdd = D^-1 (tau - C qd - G - J^T F)``, shape ``(n_dof,)``.
 
         ``wrench`` is ``F = (Fx, Fy, Fz, Mx, My, Mz)`` in world axes at the wrench point,
@@ -372,8 +401,14 @@ class DynamicsModel:
         args = self._q(q), self._q(qd, "qd"), self._q(tau, "tau"), as_wrench(wrench), self._params(p)
         return self._eval_solving("forward_dynamics", *args)[0].ravel()
 
-    def inverse_dynamics(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, wrench: ArrayLike | None = None,
-                         p: ArrayLike | None = None) -> np.ndarray:
+    def inverse_dynamics(
+        self,
+        q: ArrayLike,
+        qd: ArrayLike,
+        qdd: ArrayLike,
+        wrench: ArrayLike | None = None,
+        p: ArrayLike | None = None,
+    ) -> np.ndarray:
         """``tau = D qdd + C qd + G + J^T F``, shape ``(n_dof,)``.
 
         Parameters
@@ -422,8 +457,9 @@ class DynamicsModel:
         T, U, _ = self._eval("energy", self._q(q), self._q(qd, "qd"), self._params(p))
         return float(T.item()), float(U.item())
 
-    def state_derivative(self, x: ArrayLike, u: ArrayLike, wrench: ArrayLike | None = None,
-                         p: ArrayLike | None = None) -> np.ndarray:
+    def state_derivative(
+        self, x: ArrayLike, u: ArrayLike, wrench: ArrayLike | None = None, p: ArrayLike | None = None
+    ) -> np.ndarray:
         """``f(x, u)`` of Eq. 36 with the interleaved state ``x = (q1, qd1, ...)``; the checks of
         :meth:`forward_dynamics`.
 
@@ -441,8 +477,9 @@ class DynamicsModel:
         args = as_vector(x, self.n_state, "x"), self._q(u, "u"), as_wrench(wrench), self._params(p)
         return self._eval_solving("state_derivative", *args)[0].ravel()
 
-    def linearize(self, x0: ArrayLike, u0: ArrayLike, wrench: ArrayLike | None = None,
-                  p: ArrayLike | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def linearize(
+        self, x0: ArrayLike, u0: ArrayLike, wrench: ArrayLike | None = None, p: ArrayLike | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """``A = df/dx`` and ``B = df/du`` of :meth:`state_derivative` at ``(x0, u0)`` (Eqs.
         38-39); the checks of :meth:`forward_dynamics`.
 
@@ -521,15 +558,29 @@ class Model(Protocol):
     def gravity_vector(self, q: ArrayLike, p: ArrayLike | None = None) -> np.ndarray: ...
     def wrench_jacobian(self, q: ArrayLike) -> np.ndarray: ...
     def tool_position(self, q: ArrayLike) -> np.ndarray: ...
-    def forward_dynamics(self, q: ArrayLike, qd: ArrayLike, tau: ArrayLike, wrench: ArrayLike | None = None,
-                         p: ArrayLike | None = None) -> np.ndarray: ...
-    def inverse_dynamics(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, wrench: ArrayLike | None = None,
-                         p: ArrayLike | None = None) -> np.ndarray: ...
+    def forward_dynamics(
+        self,
+        q: ArrayLike,
+        qd: ArrayLike,
+        tau: ArrayLike,
+        wrench: ArrayLike | None = None,
+        p: ArrayLike | None = None,
+    ) -> np.ndarray: ...
+    def inverse_dynamics(
+        self,
+        q: ArrayLike,
+        qd: ArrayLike,
+        qdd: ArrayLike,
+        wrench: ArrayLike | None = None,
+        p: ArrayLike | None = None,
+    ) -> np.ndarray: ...
     def regressor(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> np.ndarray: ...
-    def state_derivative(self, x: ArrayLike, u: ArrayLike, wrench: ArrayLike | None = None,
-                         p: ArrayLike | None = None) -> np.ndarray: ...
-    def linearize(self, x0: ArrayLike, u0: ArrayLike, wrench: ArrayLike | None = None,
-                  p: ArrayLike | None = None) -> tuple[np.ndarray, np.ndarray]: ...
+    def state_derivative(
+        self, x: ArrayLike, u: ArrayLike, wrench: ArrayLike | None = None, p: ArrayLike | None = None
+    ) -> np.ndarray: ...
+    def linearize(
+        self, x0: ArrayLike, u0: ArrayLike, wrench: ArrayLike | None = None, p: ArrayLike | None = None
+    ) -> tuple[np.ndarray, np.ndarray]: ...
 
 
 def as_model(robot, name: str = "robot") -> DynamicsModel:

@@ -11,8 +11,14 @@ import dataclasses
 
 import casadi as ca
 
-__all__ = ["EquationsOfMotion", "christoffel_matrix", "equations_of_motion", "ldl", "spd_reciprocal_condition",
-           "spd_solve"]
+__all__ = [
+    "EquationsOfMotion",
+    "christoffel_matrix",
+    "equations_of_motion",
+    "ldl",
+    "spd_reciprocal_condition",
+    "spd_solve",
+]
 
 
 def christoffel_matrix(D: ca.SX, q: ca.SX, qd: ca.SX) -> ca.SX:
@@ -126,8 +132,18 @@ class EquationsOfMotion:
         return christoffel_matrix(self.D, self.q, self.qd)
 
 
-def assemble(q: ca.SX, qd: ca.SX, p: ca.SX, T: ca.SX, U: ca.SX, D: ca.SX, Cqd: ca.SX, G: ca.SX,
-             J: ca.SX, recursive=None) -> EquationsOfMotion:
+def assemble(
+    q: ca.SX,
+    qd: ca.SX,
+    p: ca.SX,
+    T: ca.SX,
+    U: ca.SX,
+    D: ca.SX,
+    Cqd: ca.SX,
+    G: ca.SX,
+    J: ca.SX,
+    recursive=None,
+) -> EquationsOfMotion:
     """Complete ``D, C qd, G, J`` into forward and inverse dynamics.
 
     By default ``forward = D^-1 (tau - C qd - G - J^T F)`` through :func:`spd_solve` and

@@ -52,7 +52,8 @@ def parameter_table(data: dict[str, Any], path: str | Path) -> dict[str, Any]:
     """The ``name = value`` pairs of a parameter file read by :func:`read_toml`: its
     ``[parameters]`` table, or its top level when it has none.  ``ValueError`` naming
     ``path`` for a file with both (top-level keys beside the table would be ignored) or a
-    ``parameters`` that is not a table; other tables beside ``[parameters]`` are ignored.  The one reading of every robot's ``--params``.
+    ``parameters`` that is not a table; other tables beside ``[parameters]`` are ignored.
+    The one reading of every robot's ``--params``.
 
     Parameters
     ----------
@@ -67,8 +68,10 @@ def parameter_table(data: dict[str, Any], path: str | Path) -> dict[str, Any]:
     # not parameters and are left alone; a plain key beside [parameters] is ambiguous.
     extra = sorted(k for k, v in data.items() if k != "parameters" and not isinstance(v, dict))
     if extra:
-        raise ValueError(f"{path}: give the parameters either at top level or in a [parameters] table, "
-                         f"not both (top-level keys {extra})")
+        raise ValueError(
+            f"{path}: give the parameters either at top level or in a [parameters] table, "
+            f"not both (top-level keys {extra})"
+        )
     if not isinstance(data["parameters"], dict):
         raise ValueError(f"{path}: [parameters] must be a table of name = value")
     return data["parameters"]

@@ -68,7 +68,7 @@ def forward_kinematics(joints: Sequence[Joint], q: ca.SX, base: np.ndarray) -> l
     """World transform (4x4 SX) of each joint frame."""
     base = _snap(np.asarray(base, dtype=float))
     frames: list[ca.SX] = []
-    for (R, r), j in zip(link_placements(joints, q), joints):
+    for (R, r), j in zip(link_placements(joints, q), joints, strict=False):
         T = ca.SX.eye(4)
         T[0:3, 0:3], T[0:3, 3] = R, r
         frames.append((base if j.parent < 0 else frames[j.parent]) @ T)
@@ -79,7 +79,7 @@ def body_inertia(p: ca.SX, i: int) -> tuple[ca.SX, ca.SX, ca.SX]:
     """``(m, h, I)`` of body ``i``: mass, first moment ``m c`` and the rotational inertia
     about the joint-frame origin, from the 10 parameters at ``p[10 i : 10 i + 10]``."""
     k = N_BODY_PARAMETERS * i
-    m, h = p[k], p[k + 1:k + 4]
+    m, h = p[k], p[k + 1 : k + 4]
     Ixx, Ixy, Iyy, Ixz, Iyz, Izz = (p[k + 4 + j] for j in range(6))
     I = ca.vertcat(ca.horzcat(Ixx, Ixy, Ixz), ca.horzcat(Ixy, Iyy, Iyz), ca.horzcat(Ixz, Iyz, Izz))
     return m, h, I
@@ -96,8 +96,9 @@ def _motion_subspace(j: Joint) -> tuple[ca.DM, ca.DM]:
     return (a, zero) if j.kind == "revolute" else (zero, a)
 
 
-def rnea(joints: Sequence[Joint], q: ca.SX, qd, qdd, p: ca.SX, gravity: np.ndarray,
-         base: np.ndarray, load=None) -> ca.SX:
+def rnea(
+    joints: Sequence[Joint], q: ca.SX, qd, qdd, p: ca.SX, gravity: np.ndarray, base: np.ndarray, load=None
+) -> ca.SX:
     """Inverse dynamics ``tau = D(q) qdd + C(q, qd) qd + G(q)`` by the recursive
     Newton-Euler algorithm; ``qd = None`` or ``qdd = None`` stand for zeros, and a
     ``gravity`` of zeros drops ``G``.  The armature adds ``armature * qdd``.
@@ -126,7 +127,9 @@ def rnea(joints: Sequence[Joint], q: ca.SX, qd, qdd, p: ca.SX, gravity: np.ndarr
     for i, j in enumerate(joints):
         R, r = placements[i]
         E = R.T
-        pw, pdw, pa = (zero, zero, _snap(-g_base)) if j.parent < 0 else (w[j.parent], dw[j.parent], a[j.parent])
+        pw, pdw, pa = (
+            (zero, zero, _snap(-g_base)) if j.parent < 0 else (w[j.parent], dw[j.parent], a[j.parent])
+        )
         Sw, Sv = _motion_subspace(j)
         wi, dwi = E @ pw, E @ pdw
         ai = E @ (pa + ca.cross(pdw, r) + ca.cross(pw, ca.cross(pw, r)))
@@ -268,8 +271,16 @@ def _velocity_product_force(inertia, v: ca.SX) -> ca.SX:
     return ca.vertcat(ca.cross(w, I @ w) + ca.cross(h, ca.cross(w, u)), ca.cross(w, m * u - ca.cross(h, w)))
 
 
-def aba(joints: Sequence[Joint], q: ca.SX, qd: ca.SX, tau: ca.SX, p: ca.SX, gravity: np.ndarray,
-        base: np.ndarray, load=None) -> ca.SX:
+def aba(
+    joints: Sequence[Joint],
+    q: ca.SX,
+    qd: ca.SX,
+    tau: ca.SX,
+    p: ca.SX,
+    gravity: np.ndarray,
+    base: np.ndarray,
+    load=None,
+) -> ca.SX:
     """Forward dynamics ``qdd = D^-1 (tau - C qd - G)`` by the articulated-body algorithm
     (Featherstone): three recursions, ``O(n)`` operations, no mass matrix and no
     factorization.  The armature adds to each joint's articulated inertia; ``load`` as in
@@ -325,8 +336,9 @@ def tool_load(frames: list[ca.SX], joint: int, placement: np.ndarray, F: ca.SX):
     return joint, m_body + ca.cross(c, f_body), f_body
 
 
-def kinetic_potential_energy(joints: Sequence[Joint], q: ca.SX, qd: ca.SX, p: ca.SX, gravity: np.ndarray,
-                             base: np.ndarray) -> tuple[ca.SX, ca.SX]:
+def kinetic_potential_energy(
+    joints: Sequence[Joint], q: ca.SX, qd: ca.SX, p: ca.SX, gravity: np.ndarray, base: np.ndarray
+) -> tuple[ca.SX, ca.SX]:
     """``(T, U)``: kinetic energy ``1/2 sum v_i^T I_i v_i + 1/2 armature qd^2`` and
     potential energy ``-sum g^T (m_i p_i + R_i h_i)`` (world positions, by forward
     kinematics).  The independent, Lagrangian route to the same dynamics."""

@@ -86,9 +86,13 @@ def _check_build_size(n: int, max_joints: int) -> None:
             f"its dynamics would create about {nodes / 1e6:.3g} million expression nodes and need about "
             f"{format_bytes(nbytes)} of memory, growing as the square of the number of joints (60 joints take "
             f"10 to 30 s); pass max_joints={n} (--max-joints {n} on the command line) to build it anyway, or "
-            "model fewer joints (a fixed joint for each that does not move)")
-    check_memory(nbytes, f"a robot of {n} joints",
-                 hint="its dynamics grow as the square of the number of joints; model fewer joints")
+            "model fewer joints (a fixed joint for each that does not move)"
+        )
+    check_memory(
+        nbytes,
+        f"a robot of {n} joints",
+        hint="its dynamics grow as the square of the number of joints; model fewer joints",
+    )
 
 
 class Robot(DynamicsModel):
@@ -138,9 +142,17 @@ class Robot(DynamicsModel):
     (True, ['q', 'p'])
     """
 
-    def __init__(self, name: str, joints: Sequence[Joint], bodies: Sequence[Body], tool: Tool | None = None,
-                 gravity: ArrayLike = _GRAVITY, base: ArrayLike | None = None, *,
-                 max_joints: int = MAX_JOINTS) -> None:
+    def __init__(
+        self,
+        name: str,
+        joints: Sequence[Joint],
+        bodies: Sequence[Body],
+        tool: Tool | None = None,
+        gravity: ArrayLike = _GRAVITY,
+        base: ArrayLike | None = None,
+        *,
+        max_joints: int = MAX_JOINTS,
+    ) -> None:
         if not isinstance(name, str) or not name:
             raise ValueError(f"name must be a non-empty string, got {name!r}")
         max_joints = as_int(max_joints, "max_joints")
@@ -152,8 +164,10 @@ class Robot(DynamicsModel):
             if not isinstance(j, Joint):
                 raise ValueError(f"joints[{i}] must be a casadi_manip Joint, got {type(j).__name__}")
             if j.parent >= i:
-                raise ValueError(f"joint {j.name!r}: its parent ({j.parent}) must come before it (index {i}); "
-                                 "joints are in depth-first order")
+                raise ValueError(
+                    f"joint {j.name!r}: its parent ({j.parent}) must come before it (index {i}); "
+                    "joints are in depth-first order"
+                )
         names = [j.name for j in joints]
         if len(set(names)) != len(names):
             raise ValueError(f"joint names must be unique, got {names}")
@@ -177,8 +191,15 @@ class Robot(DynamicsModel):
         self.velocity_limit = np.array([j.velocity for j in joints])
         self.effort_limit = np.array([j.effort for j in joints])
         self.controller_defaults: dict = {}
-        self._arguments = {"name": name, "joints": joints, "bodies": bodies, "tool": tool,
-                           "gravity": self.gravity.copy(), "base": self.base.copy(), "max_joints": max_joints}
+        self._arguments = {
+            "name": name,
+            "joints": joints,
+            "bodies": bodies,
+            "tool": tool,
+            "gravity": self.gravity.copy(),
+            "base": self.base.copy(),
+            "max_joints": max_joints,
+        }
         self._build()
         self._check_mass_matrix()
 
@@ -189,7 +210,9 @@ class Robot(DynamicsModel):
         p = ca.SX.sym("p", N_BODY_PARAMETERS * n)
         js, g, base = self.joints, self.gravity, self.base
         frames = forward_kinematics(js, q, base)
-        tool_T = (ca.DM(base) if self.tool.joint < 0 else frames[self.tool.joint]) @ ca.DM(self.tool.placement)
+        tool_T = (ca.DM(base) if self.tool.joint < 0 else frames[self.tool.joint]) @ ca.DM(
+            self.tool.placement
+        )
         if self.tool.joint < 0:
             tool_T = ca.SX(tool_T)
         D = crba(js, q, p)
@@ -226,8 +249,10 @@ class Robot(DynamicsModel):
             try:
                 D = self.mass_matrix(q)
             except NumericalError:
-                raise ValueError(f"the mass matrix overflows at q = {q.tolist()}, a configuration within the joint "
-                                 "limits: the limits or the inertial data are too large") from None
+                raise ValueError(
+                    f"the mass matrix overflows at q = {q.tolist()}, a configuration within the joint "
+                    "limits: the limits or the inertial data are too large"
+                ) from None
             eig = np.linalg.eigvalsh(D)
             if eig.min() <= _SINGULAR * max(1e-300, float(np.abs(D).max())):
                 raise ValueError(self._why_singular(q, D, eig))
@@ -243,8 +268,10 @@ class Robot(DynamicsModel):
         at = f"at q = {np.round(q, 6).tolist()}"
         idle = [self.joint_names[i] for i in range(self.n_dof) if d[i] <= _SINGULAR * terms[i]]
         if idle:
-            return (f"the mass matrix is singular {at}: joint(s) {idle} move no mass or inertia about their axis; "
-                    "give the bodies they move inertial data")
+            return (
+                f"the mass matrix is singular {at}: joint(s) {idle} move no mass or inertia about their axis; "
+                "give the bodies they move inertial data"
+            )
         rcond = max(float(eig.min()), 0.0) / float(eig.max()) if eig.max() > 0 else 0.0
         condition = f"(reciprocal condition {rcond:.3g}, at most {_SINGULAR:g})"
         with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
@@ -252,13 +279,17 @@ class Robot(DynamicsModel):
             unit = np.linalg.eigvalsh(D * s[:, None] * s[None, :]) if np.all(np.isfinite(s)) else np.zeros(1)
         if unit.min() > _SINGULAR * unit.max():
             lo, hi = int(np.argmin(d)), int(np.argmax(d))
-            return (f"the mass matrix is ill-conditioned {at} {condition}: the inertia joint "
-                    f"{self.joint_names[lo]!r} moves (D = {d[lo]:.3g}) is {d[lo] / d[hi]:.3g} of the inertia joint "
-                    f"{self.joint_names[hi]!r} moves (D = {d[hi]:.3g}), more orders of magnitude apart than floating "
-                    "point resolves; give the bodies inertial data of comparable size, or make the joint of the "
-                    "smaller a fixed one")
-        return (f"the mass matrix is singular or ill-conditioned {at} {condition}: some joints move (nearly) the "
-                "same inertia only, such as parallel joints carrying the same bodies")
+            return (
+                f"the mass matrix is ill-conditioned {at} {condition}: the inertia joint "
+                f"{self.joint_names[lo]!r} moves (D = {d[lo]:.3g}) is {d[lo] / d[hi]:.3g} of the inertia joint "
+                f"{self.joint_names[hi]!r} moves (D = {d[hi]:.3g}), more orders of magnitude apart than floating "
+                "point resolves; give the bodies inertial data of comparable size, or make the joint of the "
+                "smaller a fixed one"
+            )
+        return (
+            f"the mass matrix is singular or ill-conditioned {at} {condition}: some joints move (nearly) the "
+            "same inertia only, such as parallel joints carrying the same bodies"
+        )
 
     # --------------------------------------------------------------- defaults
     @property
@@ -305,8 +336,19 @@ class Robot(DynamicsModel):
         return cls(**parse_urdf(source, tool=tool), max_joints=max_joints)
 
     @classmethod
-    def from_dh(cls, rows, convention: str = "standard", *, name: str = "dh_robot", masses=None, bodies=None,
-                base=None, gravity: ArrayLike = _GRAVITY, tool: str = "tool", max_joints: int = MAX_JOINTS) -> Robot:
+    def from_dh(
+        cls,
+        rows,
+        convention: str = "standard",
+        *,
+        name: str = "dh_robot",
+        masses=None,
+        bodies=None,
+        base=None,
+        gravity: ArrayLike = _GRAVITY,
+        tool: str = "tool",
+        max_joints: int = MAX_JOINTS,
+    ) -> Robot:
         """The robot of a DH table; see :func:`casadi_manip.model.dh.dh_tree`.
 
         Parameters
@@ -332,8 +374,11 @@ class Robot(DynamicsModel):
         """
         if isinstance(rows, Sequence) and not isinstance(rows, (str, bytes)):  # before the tree is made
             _check_build_size(len(rows) + isinstance(base, Rail), as_int(max_joints, "max_joints"))
-        return cls(**dh_tree(rows, convention, name=name, masses=masses, bodies=bodies, base=base, tool=tool),
-                   gravity=gravity, max_joints=max_joints)
+        return cls(
+            **dh_tree(rows, convention, name=name, masses=masses, bodies=bodies, base=base, tool=tool),
+            gravity=gravity,
+            max_joints=max_joints,
+        )
 
     def with_parameters(self, p: ArrayLike) -> Robot:
         """The same robot with other inertial parameters ``p`` (10 per body); ``ValueError``
@@ -348,11 +393,20 @@ class Robot(DynamicsModel):
         p = as_vector(p, self.n_params, "p")
         k = N_BODY_PARAMETERS
         try:
-            bodies = [body_from_parameters(b.name, p[k * i:k * i + k]) for i, b in enumerate(self.bodies)]
-            return Robot(self.name, self.joints, bodies, self.tool, self.gravity, self.base,
-                         max_joints=self._arguments["max_joints"])
+            bodies = [body_from_parameters(b.name, p[k * i : k * i + k]) for i, b in enumerate(self.bodies)]
+            return Robot(
+                self.name,
+                self.joints,
+                bodies,
+                self.tool,
+                self.gravity,
+                self.base,
+                max_joints=self._arguments["max_joints"],
+            )
         except NumericalError as exc:
-            raise NumericalError(f"p does not describe a valid robot: {exc}", exc.function, exc.inputs) from None
+            raise NumericalError(
+                f"p does not describe a valid robot: {exc}", exc.function, exc.inputs
+            ) from None
         except ValueError as exc:
             raise ValueError(f"p does not describe a valid robot: {exc}") from None
 
@@ -369,8 +423,9 @@ class Robot(DynamicsModel):
         table = parameter_table(read_toml(path), path)
         unknown = sorted(set(table) - set(self.parameter_names))
         if unknown:
-            raise ValueError(f"{path}: unknown parameter(s) {unknown}; this robot's are "
-                             f"{list(self.parameter_names)}")
+            raise ValueError(
+                f"{path}: unknown parameter(s) {unknown}; this robot's are {list(self.parameter_names)}"
+            )
         p = self.inertial_parameters()
         for name, value in table.items():
             p[self.parameter_names.index(name)] = as_float(value, f"{path}: parameter {name}")

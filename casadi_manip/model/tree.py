@@ -119,13 +119,16 @@ def check_inertia(mass: float, inertia: np.ndarray, what: str, triangle: bool = 
         raise ValueError(f"{what}: the inertia tensor must be symmetric, got {inertia.tolist()}")
     eig = _eigvalsh(inertia)
     if eig.min() < -_TOL * scale:
-        raise ValueError(f"{what}: the inertia tensor must be positive semidefinite, "
-                         f"principal moments {eig.tolist()}")
+        raise ValueError(
+            f"{what}: the inertia tensor must be positive semidefinite, principal moments {eig.tolist()}"
+        )
     for k in range(3 if triangle else 0):
         others = eig.sum() - eig[k]
         if others < eig[k] - _TOL * scale:
-            raise ValueError(f"{what}: the principal moments {eig.tolist()} break the triangle inequality "
-                             "(no rigid body has them)")
+            raise ValueError(
+                f"{what}: the principal moments {eig.tolist()} break the triangle inequality "
+                "(no rigid body has them)"
+            )
 
 
 def _eigh(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -193,7 +196,11 @@ class Joint(_ReadOnlyArrays):
         what = f"joint {self.name!r}"
         if self.kind not in JOINT_KINDS:
             raise ValueError(f"{what}: unknown kind {self.kind!r}; expected one of {list(JOINT_KINDS)}")
-        if isinstance(self.parent, bool) or not isinstance(self.parent, (int, np.integer)) or self.parent < -1:
+        if (
+            isinstance(self.parent, bool)
+            or not isinstance(self.parent, (int, np.integer))
+            or self.parent < -1
+        ):
             raise ValueError(f"{what}: parent must be a joint index or -1, got {self.parent!r}")
         origin = _finite(self.origin, (4, 4), f"{what}: origin")
         R = origin[:3, :3]
@@ -319,7 +326,9 @@ def body_from_parameters(name: str, pi) -> Body:
     with np.errstate(over="ignore", invalid="ignore"):
         I_c = I_o + m * _skew(c) @ _skew(c)
     if not np.all(np.isfinite(I_c)):
-        raise ValueError(f"body {name!r}: parameters {pi.tolist()} overflow the inertia about the centre of mass")
+        raise ValueError(
+            f"body {name!r}: parameters {pi.tolist()} overflow the inertia about the centre of mass"
+        )
     # Shifting to the centre of mass cancels terms of size m |c|^2, which may dwarf I_c:
     # clip the eigenvalues that rounding at that size made negative.
     eig, V = _eigh(I_c)

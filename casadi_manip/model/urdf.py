@@ -139,9 +139,13 @@ def _parse(text: str | bytes, shown: str | None = None) -> ET.Element:
 
 def _kind(mode: int) -> str:
     """What a file that is not a regular one is, for a message."""
-    for test, kind in ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a named pipe (FIFO)"),
-                       (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
-                       (stat.S_ISSOCK, "a socket")):
+    for test, kind in (
+        (stat.S_ISDIR, "a directory"),
+        (stat.S_ISFIFO, "a named pipe (FIFO)"),
+        (stat.S_ISCHR, "a character device"),
+        (stat.S_ISBLK, "a block device"),
+        (stat.S_ISSOCK, "a socket"),
+    ):
         if test(mode):
             return kind
     return "a special file"
@@ -152,16 +156,19 @@ def _read_root(source) -> ET.Element:
     if text is not None:
         return _parse(text)
     if not isinstance(source, (str, os.PathLike)):
-        raise ValueError(f"source must be a path to a .urdf file or a string of URDF XML, got "
-                         f"{type(source).__name__}")
+        raise ValueError(
+            f"source must be a path to a .urdf file or a string of URDF XML, got {type(source).__name__}"
+        )
     shown = repr(str(source))
     try:
         st = os.stat(source)
     except (OSError, ValueError) as exc:  # ValueError: a NUL character
         if isinstance(source, str) and any(c in source for c in "<>\n"):
-            raise ValueError(f"source {source[:60]!r}{'...' if len(source) > 60 else ''} is not URDF XML (the "
-                             "text must start with '<', after white space and a byte-order mark) and names no "
-                             "file") from None
+            raise ValueError(
+                f"source {source[:60]!r}{'...' if len(source) > 60 else ''} is not URDF XML (the "
+                "text must start with '<', after white space and a byte-order mark) and names no "
+                "file"
+            ) from None
         if isinstance(exc, FileNotFoundError):
             raise ValueError(f"URDF file {shown} does not exist") from None
         if isinstance(exc, ValueError):
@@ -237,9 +244,13 @@ def _link_body(link: ET.Element, name: str) -> Body:
         entries[key] = _attribute(inertia_element, key, f"{what}: inertia")
         if entries[key] is None:
             raise ValueError(f"{what}: <inertia> needs the attribute {key}")
-    I = np.array([[entries["ixx"], entries["ixy"], entries["ixz"]],
-                  [entries["ixy"], entries["iyy"], entries["iyz"]],
-                  [entries["ixz"], entries["iyz"], entries["izz"]]])
+    I = np.array(
+        [
+            [entries["ixx"], entries["ixy"], entries["ixz"]],
+            [entries["ixy"], entries["iyy"], entries["iyz"]],
+            [entries["ixz"], entries["iyz"], entries["izz"]],
+        ]
+    )
     check_inertia(mass, I, what)
     placement = _read_origin(inertial, f"{what}: inertial")
     R = placement[:3, :3]
@@ -360,18 +371,22 @@ def parse_urdf(source: str | os.PathLike, tool: str | None = None) -> dict:
         what = f"joint {name!r}"
         kind = joint.get("type")
         if kind in _UNSUPPORTED:
-            raise ValueError(f"{what} is {kind}: only revolute, continuous, prismatic and fixed joints "
-                             "are supported")
+            raise ValueError(
+                f"{what} is {kind}: only revolute, continuous, prismatic and fixed joints are supported"
+            )
         if kind not in _MOVABLE and kind != "fixed":
-            raise ValueError(f"{what} has unknown type {kind!r}; expected revolute, continuous, prismatic "
-                             "or fixed")
+            raise ValueError(
+                f"{what} has unknown type {kind!r}; expected revolute, continuous, prismatic or fixed"
+            )
         parent = _endpoint(joint, "parent", links, what)
         child = _endpoint(joint, "child", links, what)
         if parent == child:
             raise ValueError(f"{what} connects link {parent!r} to itself (closed loop)")
         if child in parent_joint:
-            raise ValueError(f"link {child!r} has two parent joints, {parent_joint[child]!r} and {name!r}: "
-                             "a URDF must be a tree (closed loops are not supported)")
+            raise ValueError(
+                f"link {child!r} has two parent joints, {parent_joint[child]!r} and {name!r}: "
+                "a URDF must be a tree (closed loops are not supported)"
+            )
         parent_joint[child] = name
         children[parent].append(name)
 
@@ -405,26 +420,48 @@ def parse_urdf(source: str | os.PathLike, tool: str | None = None) -> dict:
                     bodies[owner] = bodies[owner].merged(body, origin)
             else:
                 axis_element = joint.find("axis")
-                axis = _floats(None if axis_element is None else axis_element.get("xyz"), 3,
-                               f"{what}: axis", (1.0, 0.0, 0.0))
-                tree_joints.append(Joint(joint_name, _MOVABLE[kind], owner, origin, axis,
-                                         **_limits(joint, kind, what), armature=_armature(joint, what)))
+                axis = _floats(
+                    None if axis_element is None else axis_element.get("xyz"),
+                    3,
+                    f"{what}: axis",
+                    (1.0, 0.0, 0.0),
+                )
+                tree_joints.append(
+                    Joint(
+                        joint_name,
+                        _MOVABLE[kind],
+                        owner,
+                        origin,
+                        axis,
+                        **_limits(joint, kind, what),
+                        armature=_armature(joint, what),
+                    )
+                )
                 bodies.append(body)
                 frames[link] = (len(tree_joints) - 1, np.eye(4))
         stack.extend((joints[j].find("child").get("link"), j) for j in sorted(children[link], reverse=True))
 
     unreached = [name for name in links if name not in frames]
     if unreached:
-        raise ValueError(f"closed loop through links {_quoted(unreached)}: they cannot be reached from the "
-                         f"root link {roots[0]!r}")
+        raise ValueError(
+            f"closed loop through links {_quoted(unreached)}: they cannot be reached from the "
+            f"root link {roots[0]!r}"
+        )
     if not tree_joints:
-        raise ValueError(f"URDF robot {robot_name!r} has no movable joint (revolute, continuous or prismatic)")
+        raise ValueError(
+            f"URDF robot {robot_name!r} has no movable joint (revolute, continuous or prismatic)"
+        )
     tool_link = order[-1] if tool is None else tool
     if not isinstance(tool_link, str) or tool_link not in frames:
         raise ValueError(f"tool {tool_link!r} is not a link of the URDF (links {_quoted(order)})")
     owner, placement = frames[tool_link]
-    return {"name": robot_name, "joints": tuple(tree_joints), "bodies": tuple(bodies),
-            "tool": Tool(tool_link, owner, placement), "base": np.eye(4)}
+    return {
+        "name": robot_name,
+        "joints": tuple(tree_joints),
+        "bodies": tuple(bodies),
+        "tool": Tool(tool_link, owner, placement),
+        "base": np.eye(4),
+    }
 
 
 # ============================================================================ writing
@@ -432,9 +469,11 @@ def _as_robot(robot):
     """The robot tree of ``robot``: a ``Robot``, or the ``.robot`` of a ``MobileManipulator``."""
     if hasattr(robot, "robot"):
         if robot.robot is None:
-            raise ValueError("only a rigid-body model has a URDF, such as the MobileManipulator model "
-                             f"'consistent'; this one's model is {getattr(robot, 'model', None)!r} (the "
-                             "'paper' and 'eq39' energies are not those of a rigid-body chain)")
+            raise ValueError(
+                "only a rigid-body model has a URDF, such as the MobileManipulator model "
+                f"'consistent'; this one's model is {getattr(robot, 'model', None)!r} (the "
+                "'paper' and 'eq39' energies are not those of a rigid-body chain)"
+            )
         return robot.robot
     if all(hasattr(robot, attr) for attr in ("joints", "bodies", "tool")):
         return robot
@@ -444,7 +483,9 @@ def _as_robot(robot):
 def _tree(robot) -> tuple[tuple[Joint, ...], tuple[Body, ...], Tool | None]:
     joints, bodies = tuple(robot.joints), tuple(robot.bodies)
     if len(bodies) != len(joints) or not joints:
-        raise ValueError(f"a robot needs one body per joint, got {len(joints)} joints and {len(bodies)} bodies")
+        raise ValueError(
+            f"a robot needs one body per joint, got {len(joints)} joints and {len(bodies)} bodies"
+        )
     for j in joints:
         if not isinstance(j, Joint):
             raise ValueError(f"robot.joints must hold casadi_manip Joints, got {type(j).__name__}")
@@ -499,7 +540,7 @@ def urdf_armature(robot) -> np.ndarray:
         The model.
     """
     joints, _, _ = _tree(_as_robot(robot))
-    return np.array([joints[i].armature / joints[i].scale**2 for i in _urdf_order(joints)])
+    return np.array([joints[i].armature / joints[i].scale ** 2 for i in _urdf_order(joints)])
 
 
 def urdf_coordinate_scale(robot) -> np.ndarray:
@@ -609,12 +650,14 @@ def _inertial(body: Body, eps: float | None, indent: str) -> list[str]:
     I = body.inertia if eps is None else regularize_inertia(body.inertia, eps)
     names = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
     values = (I[0, 0], I[0, 1], I[0, 2], I[1, 1], I[1, 2], I[2, 2])
-    attrs = " ".join(f'{n}="{_num(v)}"' for n, v in zip(names, values))
-    return [f"{indent}<inertial>",
-            f'{indent}  <origin xyz="{_vec(body.com)}" rpy="0.0 0.0 0.0"/>',
-            f'{indent}  <mass value="{_num(body.mass)}"/>',
-            f"{indent}  <inertia {attrs}/>",
-            f"{indent}</inertial>"]
+    attrs = " ".join(f'{n}="{_num(v)}"' for n, v in zip(names, values, strict=False))
+    return [
+        f"{indent}<inertial>",
+        f'{indent}  <origin xyz="{_vec(body.com)}" rpy="0.0 0.0 0.0"/>',
+        f'{indent}  <mass value="{_num(body.mass)}"/>',
+        f"{indent}  <inertia {attrs}/>",
+        f"{indent}</inertial>",
+    ]
 
 
 def _limit(joint: Joint) -> str:
@@ -626,8 +669,10 @@ def _limit(joint: Joint) -> str:
     def finite(value: float, placeholder: float) -> str:
         return _num(value if math.isfinite(value) else placeholder)
 
-    return (f'<limit lower="{finite(lower, -PLACEHOLDER_LIMIT)}" upper="{finite(upper, PLACEHOLDER_LIMIT)}" '
-            f'effort="{finite(effort, PLACEHOLDER_LIMIT)}" velocity="{finite(velocity, PLACEHOLDER_LIMIT)}"/>')
+    return (
+        f'<limit lower="{finite(lower, -PLACEHOLDER_LIMIT)}" upper="{finite(upper, PLACEHOLDER_LIMIT)}" '
+        f'effort="{finite(effort, PLACEHOLDER_LIMIT)}" velocity="{finite(velocity, PLACEHOLDER_LIMIT)}"/>'
+    )
 
 
 def _unique(name: str, taken: set[str]) -> str:
@@ -711,44 +756,58 @@ def to_urdf(robot, regularize: float | None = None) -> str:
     root = _unique("world", set(link_names) | {tool_link})
 
     scaled = [j for j in joints if j.scale != 1.0]
-    out = ['<?xml version="1.0"?>',
-           f"<!-- Generated by casadi_manip.model.urdf.to_urdf from the robot {_comment(name)}.",
-           "     Not expressible in URDF:"]
+    out = [
+        '<?xml version="1.0"?>',
+        f"<!-- Generated by casadi_manip.model.urdf.to_urdf from the robot {_comment(name)}.",
+        "     Not expressible in URDF:",
+    ]
     if gravity is not None:
         out.append(f"     gravity {_vec(np.asarray(gravity, dtype=float).ravel())} m/s^2 (world frame);")
     if scaled:
-        out.append(f"     the transmissions of {_comment(_quoted(j.name for j in scaled))}: the URDF coordinate"
-                   " is x = scale*q;")
-    out += ["     the armature (rotor inertia, in URDF coordinates) in <casadi_manip:armature>.",
-            f"     Infinite joint limits are written as {_num(PLACEHOLDER_LIMIT)}."
-            + (f" Inertias regularized with eps = {_num(eps)} kg m^2." if eps is not None else ""),
-            "-->",
-            f'<robot name={quoteattr(name)} xmlns:casadi_manip="{NAMESPACE}">',
-            f"  <link name={quoteattr(root)}/>"]
-    for joint, body in zip(joints, bodies):
+        out.append(
+            f"     the transmissions of {_comment(_quoted(j.name for j in scaled))}: the URDF coordinate"
+            " is x = scale*q;"
+        )
+    out += [
+        "     the armature (rotor inertia, in URDF coordinates) in <casadi_manip:armature>.",
+        f"     Infinite joint limits are written as {_num(PLACEHOLDER_LIMIT)}."
+        + (f" Inertias regularized with eps = {_num(eps)} kg m^2." if eps is not None else ""),
+        "-->",
+        f'<robot name={quoteattr(name)} xmlns:casadi_manip="{NAMESPACE}">',
+        f"  <link name={quoteattr(root)}/>",
+    ]
+    for joint, body in zip(joints, bodies, strict=False):
         parent = root if joint.parent < 0 else bodies[joint.parent].name
         origin = base @ joint.origin if joint.parent < 0 else joint.origin
-        out += [f"  <joint name={quoteattr(joint.name)} type=\"{joint.kind}\">",
-                f"    <parent link={quoteattr(parent)}/>",
-                f"    <child link={quoteattr(body.name)}/>",
-                f"    {_origin(origin)}",
-                f'    <axis xyz="{_vec(joint.axis)}"/>',
-                f"    {_limit(joint)}"]
+        out += [
+            f'  <joint name={quoteattr(joint.name)} type="{joint.kind}">',
+            f"    <parent link={quoteattr(parent)}/>",
+            f"    <child link={quoteattr(body.name)}/>",
+            f"    {_origin(origin)}",
+            f'    <axis xyz="{_vec(joint.axis)}"/>',
+            f"    {_limit(joint)}",
+        ]
         if joint.scale != 1.0:
             out.append(f"    <!-- x = {_num(joint.scale)} * q -->")
         if joint.armature != 0.0:
             out.append(f'    <casadi_manip:armature value="{_num(joint.armature / joint.scale**2)}"/>')
-        out += ["  </joint>",
-                f"  <link name={quoteattr(body.name)}>", *_inertial(body, eps, "    "), "  </link>"]
+        out += [
+            "  </joint>",
+            f"  <link name={quoteattr(body.name)}>",
+            *_inertial(body, eps, "    "),
+            "  </link>",
+        ]
     if tool is not None:
         parent = root if tool.joint < 0 else bodies[tool.joint].name
         placement = base @ tool.placement if tool.joint < 0 else tool.placement
-        out += ["  <!-- The tool frame, where the external wrench acts. -->",
-                f'  <joint name={quoteattr(tool_joint)} type="fixed">',
-                f"    <parent link={quoteattr(parent)}/>",
-                f"    <child link={quoteattr(tool_link)}/>",
-                f"    {_origin(placement)}",
-                "  </joint>",
-                f"  <link name={quoteattr(tool_link)}/>"]
+        out += [
+            "  <!-- The tool frame, where the external wrench acts. -->",
+            f'  <joint name={quoteattr(tool_joint)} type="fixed">',
+            f"    <parent link={quoteattr(parent)}/>",
+            f"    <child link={quoteattr(tool_link)}/>",
+            f"    {_origin(placement)}",
+            "  </joint>",
+            f"  <link name={quoteattr(tool_link)}/>",
+        ]
     out += ["</robot>", ""]
     return "\n".join(out)

@@ -52,16 +52,18 @@ def as_parameters(robot, p, name: str = "p") -> np.ndarray:
     if big.size:
         i = int(big[0])
         label = f" ({names[i]})" if i < len(names) else ""
-        raise ValueError(f"{name}[{i}]{label} = {p[i]:g} is larger than MAX_PARAMETER = {MAX_PARAMETER:g} "
-                         "(the dynamics would overflow)")
+        raise ValueError(
+            f"{name}[{i}]{label} = {p[i]:g} is larger than MAX_PARAMETER = {MAX_PARAMETER:g} "
+            "(the dynamics would overflow)"
+        )
     rigid = getattr(robot, "robot", robot)  # the paper's robot: its rigid-body Robot, or None for a reading
     try:
         if rigid is None:
-            robot.params.replace(**dict(zip(names, p.tolist())))
+            robot.params.replace(**dict(zip(names, p.tolist(), strict=False)))
         else:
             k = N_BODY_PARAMETERS
             for i, body in enumerate(rigid.bodies):
-                body_from_parameters(body.name, p[k * i:k * i + k])
+                body_from_parameters(body.name, p[k * i : k * i + k])
     except ValueError as exc:
         raise ValueError(f"{name} does not describe a valid robot: {exc}") from None
     _VALID[robot] = key
@@ -87,5 +89,7 @@ def check_build(nbytes: float, seconds: float, argument: str, hint: str) -> None
     """
     check_memory(nbytes, argument, hint)
     if not seconds <= MAX_BUILD_SECONDS:
-        raise ValueError(f"{argument} would take about {seconds:.3g} s to build (estimated from the size of the "
-                         f"problem), more than the limit of {MAX_BUILD_SECONDS:g} s; {hint}")
+        raise ValueError(
+            f"{argument} would take about {seconds:.3g} s to build (estimated from the size of the "
+            f"problem), more than the limit of {MAX_BUILD_SECONDS:g} s; {hint}"
+        )

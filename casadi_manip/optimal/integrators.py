@@ -59,8 +59,9 @@ def rk4_interval(robot, substeps: int = 2) -> ca.Function:
         xk = x
         for _ in range(substeps):  # the project's RK4 step; the dynamics are autonomous here
             xk = rk4_step(lambda _t, state, _lo, _hi: f(state, u, F, p), 0.0, xk, dt)
-        cache[substeps] = ca.Function(f"rk4_interval_{substeps}", [x, u, h, F, p], [xk],
-                                      ["x", "u", "h", "F", "p"], ["x_next"])
+        cache[substeps] = ca.Function(
+            f"rk4_interval_{substeps}", [x, u, h, F, p], [xk], ["x", "u", "h", "F", "p"], ["x_next"]
+        )
     return cache[substeps]
 
 
@@ -78,8 +79,9 @@ def linearization_size(robot) -> float:
     if robot in _LINEARIZATIONS:
         return 0.0
     n = robot.n_dof
-    sd, ID, MM = (robot.functions[k].n_instructions() for k in ("state_derivative", "inverse_dynamics",
-                                                                  "mass_matrix"))
+    sd, ID, MM = (
+        robot.functions[k].n_instructions() for k in ("state_derivative", "inverse_dynamics", "mass_matrix")
+    )
     return 4.0 * (sd + n * ID + MM + 15.0 * n**3)
 
 
@@ -114,8 +116,12 @@ def interval_linearization(robot) -> ca.Function:
     if as_robot(robot) in _LINEARIZATIONS:
         return _LINEARIZATIONS[robot]
     size = linearization_size(robot)
-    check_build(size * BYTES_PER_INSTRUCTION, size * SECONDS_PER_INSTRUCTION,
-                f"the linearisation of a robot of {robot.n_dof} joints", "the RTI needs a shorter chain")
+    check_build(
+        size * BYTES_PER_INSTRUCTION,
+        size * SECONDS_PER_INSTRUCTION,
+        f"the linearisation of a robot of {robot.n_dof} joints",
+        "the RTI needs a shorter chain",
+    )
     n, ns, n_p = robot.n_dof, robot.n_state, robot.n_params
     sd, ID, MM = (robot.functions[k] for k in ("state_derivative", "inverse_dynamics", "mass_matrix"))
     x, u, h = ca.SX.sym("x", ns), ca.SX.sym("u", n), ca.SX.sym("h")
@@ -123,13 +129,18 @@ def interval_linearization(robot) -> ca.Function:
     qdd_s = ca.SX.sym("qdd", n)
     tau_id = ID(x[0::2], x[1::2], qdd_s, F, p)
     # reverse mode: n adjoint sweeps of the RNEA give d ID / dx (n x 2n) with qdd held
-    dID = ca.Function("rti_dID", [x, qdd_s, F, p],
-                      [ca.vertcat(*[ca.jtimes(tau_id, x, ca.DM.eye(n)[:, i], True).T for i in range(n)])])
+    dID = ca.Function(
+        "rti_dID",
+        [x, qdd_s, F, p],
+        [ca.vertcat(*[ca.jtimes(tau_id, x, ca.DM.eye(n)[:, i], True).T for i in range(n)])],
+    )
 
     def variational(_t, Z, _lo, _hi):
         xs, S = Z[:ns], ca.reshape(Z[ns:], ns, ns + n)
         xdot = sd(xs, u, F, p)
-        Z_n = _spd_solve(MM(xs[0::2], p), ca.horzcat(-dID(xs, xdot[1::2], F, p), ca.SX.eye(n)))  # [dqdd/dx, M^-1]
+        Z_n = _spd_solve(
+            MM(xs[0::2], p), ca.horzcat(-dID(xs, xdot[1::2], F, p), ca.SX.eye(n))
+        )  # [dqdd/dx, M^-1]
         J = ca.SX(ns, ns + n)
         for i in range(n):
             J[2 * i, 2 * i + 1] = 1
@@ -141,8 +152,14 @@ def interval_linearization(robot) -> ca.Function:
     S0 = ca.densify(ca.DM(np.eye(ns, ns + n)))  # d x / d(x, u) at the start of the interval
     Z_next = rk4_step(variational, 0.0, ca.vertcat(x, ca.vec(S0)), h)
     S_next = ca.reshape(Z_next[ns:], ns, ns + n)
-    fn = ca.Function("rti_interval", [x, u, h, F, p], [Z_next[:ns], S_next[:, :ns], S_next[:, ns:]],
-                     ["x", "u", "h", "F", "p"], ["x_next", "A", "B"], {"cse": True})
+    fn = ca.Function(
+        "rti_interval",
+        [x, u, h, F, p],
+        [Z_next[:ns], S_next[:, :ns], S_next[:, ns:]],
+        ["x", "u", "h", "F", "p"],
+        ["x_next", "A", "B"],
+        {"cse": True},
+    )
     _LINEARIZATIONS[robot] = fn
     return fn
 

@@ -110,14 +110,19 @@ def default_joint_bounds(robot) -> np.ndarray:
         The model.
     """
     n = robot.n_dof
-    default = np.array([PRISMATIC_BOUNDS if k == "prismatic" else REVOLUTE_BOUNDS for k in _joint_kinds(robot)])
+    default = np.array(
+        [PRISMATIC_BOUNDS if k == "prismatic" else REVOLUTE_BOUNDS for k in _joint_kinds(robot)]
+    )
     if _on_rail(robot):
         default[0] = RAIL_BOUNDS
     lower = np.asarray(getattr(robot, "lower", np.full(n, -np.inf)), dtype=float)
     upper = np.asarray(getattr(robot, "upper", np.full(n, np.inf)), dtype=float)
     width = default[:, 1] - default[:, 0]
-    lo = np.where(np.isfinite(lower), lower, np.where(np.isfinite(upper), np.minimum(default[:, 0], upper - width),
-                                                      default[:, 0]))
+    lo = np.where(
+        np.isfinite(lower),
+        lower,
+        np.where(np.isfinite(upper), np.minimum(default[:, 0], upper - width), default[:, 0]),
+    )
     hi = np.where(np.isfinite(upper), upper, np.maximum(default[:, 1], lo + width))
     return np.column_stack([lo, hi])
 
@@ -135,8 +140,11 @@ def as_torque_limit(value, n: int, name: str = "torque_limit") -> np.ndarray:
     name : str
         The argument's name, for the messages.
     """
-    if value is None or isinstance(value, (numbers.Number, np.generic, str, bytes)) or \
-            (isinstance(value, np.ndarray) and value.ndim == 0):
+    if (
+        value is None
+        or isinstance(value, (numbers.Number, np.generic, str, bytes))
+        or (isinstance(value, np.ndarray) and value.ndim == 0)
+    ):
         return np.full(n, as_positive(value, name))
     shape = _shape(value)
     if shape is not None and shape not in ((n,), (n, 1), (1, n)):
@@ -193,8 +201,10 @@ def check_inside(robot, q: np.ndarray, bounds: np.ndarray, name: str) -> None:
     if outside.any():
         i = int(np.argmax(outside))
         unit = joint_units(robot)[i]
-        raise ValueError(f"{name}[{i}] (joint {robot.joint_names[i]}) = {q[i]:g} {unit} lies outside its joint "
-                         f"bounds [{bounds[i, 0]:g}, {bounds[i, 1]:g}] {unit}")
+        raise ValueError(
+            f"{name}[{i}] (joint {robot.joint_names[i]}) = {q[i]:g} {unit} lies outside its joint "
+            f"bounds [{bounds[i, 0]:g}, {bounds[i, 1]:g}] {unit}"
+        )
 
 
 def check_holding(robot, q: np.ndarray, limit: np.ndarray, F: np.ndarray, p: np.ndarray, what: str) -> None:
@@ -222,7 +232,9 @@ def check_holding(robot, q: np.ndarray, limit: np.ndarray, F: np.ndarray, p: np.
         Names the configuration in the message.
     """
     n = robot.n_dof
-    tau = np.asarray(robot.functions["inverse_dynamics"](q, np.zeros(n), np.zeros(n), F, p), dtype=float).ravel()
+    tau = np.asarray(
+        robot.functions["inverse_dynamics"](q, np.zeros(n), np.zeros(n), F, p), dtype=float
+    ).ravel()
     check_finite(tau, "inverse_dynamics (the holding torque)", ("q", "F", "p"))
     # round-off (a rail's gravity of 5e-17 N m) is not an excess
     over = np.abs(tau) - limit > 1e-9 * max(1.0, float(np.abs(tau).max()))
@@ -230,7 +242,9 @@ def check_holding(robot, q: np.ndarray, limit: np.ndarray, F: np.ndarray, p: np.
         i = int(np.argmax(np.where(over, np.abs(tau) / limit, 0.0)))
         unit = "N" if joint_units(robot)[i] == "m" else "N m"
         cause = "gravity and the wrench" if np.any(F) else "gravity"
-        raise ValueError(f"holding {what} at rest needs {abs(tau[i]):.4g} {unit} at joint {robot.joint_names[i]} "
-                         f"({cause}), more than the torque limit {limit[i]:.4g} {unit} (torque_limit, "
-                         f"--torque-limit): no move can start or end there; raise the limit of "
-                         f"{robot.joint_names[i]} above {abs(tau[i]):.4g} {unit} or choose another configuration")
+        raise ValueError(
+            f"holding {what} at rest needs {abs(tau[i]):.4g} {unit} at joint {robot.joint_names[i]} "
+            f"({cause}), more than the torque limit {limit[i]:.4g} {unit} (torque_limit, "
+            f"--torque-limit): no move can start or end there; raise the limit of "
+            f"{robot.joint_names[i]} above {abs(tau[i]):.4g} {unit} or choose another configuration"
+        )

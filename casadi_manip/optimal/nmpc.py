@@ -113,13 +113,33 @@ __all__ = [
 #: (|F_hat| ~ 1e4 within 1 s).
 ADAPTIVE_GAMMA_FACTOR = 10.0
 
-_IPOPT = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False, "ipopt.max_iter": 100,
-          "ipopt.tol": 1e-8, "ipopt.acceptable_tol": 1e-6, "ipopt.warm_start_init_point": "yes",
-          "ipopt.mu_init": 1e-4}
-_SQP = {"qpsol": "qrqp", "qpsol_options": {"print_iter": False, "print_header": False, "print_info": False,
-                                           "error_on_fail": False},
-        "print_iteration": False, "print_header": False, "print_status": False, "print_time": False,
-        "max_iter": 50, "tol_pr": 1e-8, "tol_du": 1e-6, "error_on_fail": False}
+_IPOPT = {
+    "ipopt.print_level": 0,
+    "ipopt.sb": "yes",
+    "print_time": False,
+    "ipopt.max_iter": 100,
+    "ipopt.tol": 1e-8,
+    "ipopt.acceptable_tol": 1e-6,
+    "ipopt.warm_start_init_point": "yes",
+    "ipopt.mu_init": 1e-4,
+}
+_SQP = {
+    "qpsol": "qrqp",
+    "qpsol_options": {
+        "print_iter": False,
+        "print_header": False,
+        "print_info": False,
+        "error_on_fail": False,
+    },
+    "print_iteration": False,
+    "print_header": False,
+    "print_status": False,
+    "print_time": False,
+    "max_iter": 50,
+    "tol_pr": 1e-8,
+    "tol_du": 1e-6,
+    "error_on_fail": False,
+}
 #: Bytes and build time per instruction of the NLP (``horizon`` RK4 intervals and torque
 #: references), estimated before it is built as ``horizon (4 substeps n_sd + n_id)`` with
 #: ``n_sd``, ``n_id`` the instructions of ``state_derivative`` and ``inverse_dynamics``.
@@ -173,8 +193,10 @@ def _nlp_size(robot, horizon: int, substeps: int) -> float:
     """The instructions of the NMPC's NLP, estimated from the model's Functions before anything is
     built: ``horizon`` RK4 intervals of ``substeps`` steps (4 state derivatives each) and torque
     references, ``horizon (4 substeps n_sd + n_id)``."""
-    return float(horizon) * (4.0 * substeps * robot.functions["state_derivative"].n_instructions()
-                             + robot.functions["inverse_dynamics"].n_instructions())
+    return float(horizon) * (
+        4.0 * substeps * robot.functions["state_derivative"].n_instructions()
+        + robot.functions["inverse_dynamics"].n_instructions()
+    )
 
 
 class NMPC:
@@ -274,15 +296,31 @@ class NMPC:
     True
     """
 
-    def __init__(self, robot, horizon: int = 10, dt: float = 0.01, Q=None, R=None, Q_terminal=None,
-                 torque_limit=None, substeps: int = 1, solver: str = "ipopt",
-                 solver_options: dict[str, Any] | None = None, p=None, on_failure: str = "raise") -> None:
-        self._setup(TrackingProblem(robot, horizon, dt, Q, R, Q_terminal, torque_limit, p, substeps, on_failure),
-                    solver, solver_options)
+    def __init__(
+        self,
+        robot,
+        horizon: int = 10,
+        dt: float = 0.01,
+        Q=None,
+        R=None,
+        Q_terminal=None,
+        torque_limit=None,
+        substeps: int = 1,
+        solver: str = "ipopt",
+        solver_options: dict[str, Any] | None = None,
+        p=None,
+        on_failure: str = "raise",
+    ) -> None:
+        self._setup(
+            TrackingProblem(robot, horizon, dt, Q, R, Q_terminal, torque_limit, p, substeps, on_failure),
+            solver,
+            solver_options,
+        )
 
     @classmethod
-    def from_problem(cls, problem: TrackingProblem, solver: str = "ipopt",
-                     solver_options: dict[str, Any] | None = None) -> NMPC:
+    def from_problem(
+        cls, problem: TrackingProblem, solver: str = "ipopt", solver_options: dict[str, Any] | None = None
+    ) -> NMPC:
         """The NMPC of a :class:`~casadi_manip.optimal.problem.TrackingProblem` (the same as
         ``NMPC(robot, horizon=..., ...)`` with the problem's fields).
 
@@ -304,21 +342,33 @@ class NMPC:
         problem = as_instance(problem, TrackingProblem, "problem")
         solver = as_choice(solver, "solver", ("ipopt", "sqpmethod"))
         if isinstance(problem.Q_terminal, str):
-            raise ValueError("Q_terminal='lqr' (the LQR cost-to-go) is the RTI's; the NMPC takes a weight, as Q")
+            raise ValueError(
+                "Q_terminal='lqr' (the LQR cost-to-go) is the RTI's; the NMPC takes a weight, as Q"
+            )
         if solver_options is not None:
             as_instance(solver_options, dict, "solver_options")
         self.problem = problem
-        self.robot, self.horizon, self.dt, self.on_failure = problem.robot, problem.horizon, problem.dt, \
-            problem.on_failure
+        self.robot, self.horizon, self.dt, self.on_failure = (
+            problem.robot,
+            problem.horizon,
+            problem.dt,
+            problem.on_failure,
+        )
         self.Q, self.R, self.Q_terminal = problem.Q, problem.R, problem.Q_terminal
         self.torque_limit, self.p = problem.torque_limit, problem.p
         robot, horizon, substeps, ns = problem.robot, problem.horizon, problem.substeps, problem.robot.n_state
         size = _nlp_size(robot, horizon, substeps)
-        check_build(size * _BYTES_PER_INSTRUCTION, size * _SECONDS_PER_INSTRUCTION, problem.argument,
-                    "use a shorter horizon (or a longer dt for the same time span)"
-                    + (" or fewer substeps" if substeps > 1 else ""))
-        opts = {**(_IPOPT if solver == "ipopt" else _SQP), **check_solver_options(
-            solver, solver_options, _IPOPT if solver == "ipopt" else _SQP)}
+        check_build(
+            size * _BYTES_PER_INSTRUCTION,
+            size * _SECONDS_PER_INSTRUCTION,
+            problem.argument,
+            "use a shorter horizon (or a longer dt for the same time span)"
+            + (" or fewer substeps" if substeps > 1 else ""),
+        )
+        opts = {
+            **(_IPOPT if solver == "ipopt" else _SQP),
+            **check_solver_options(solver, solver_options, _IPOPT if solver == "ipopt" else _SQP),
+        }
         self.interval = rk4_interval(robot, substeps)
         self.solver_name = solver
         lim = np.tile(self.torque_limit, self.horizon)
@@ -341,14 +391,18 @@ class NMPC:
         X, U = S.sym("X", ns, H + 1), S.sym("U", n, H)
         x_ref = ca.vertcat(*[v for i in range(n) for v in (q_ref[i, :], qd_ref[i, :])])
         qdd_ref = (qd_ref[:, 1:] - qd_ref[:, :-1]) / dt
-        tau_ref = self.robot.functions["inverse_dynamics"].map(H)(q_ref[:, :-1], qd_ref[:, :-1], qdd_ref, F_hat,
-                                                                  theta)
+        tau_ref = self.robot.functions["inverse_dynamics"].map(H)(
+            q_ref[:, :-1], qd_ref[:, :-1], qdd_ref, F_hat, theta
+        )
         X_next = self.interval.map(H)(X[:, :-1], U, dt, F_hat, theta)
         g = ca.vertcat(X[:, 0] - x0, ca.vec(X[:, 1:] - X_next))
         E = X - x_ref
         dU = U - tau_ref
-        f = (ca.sum1(ca.sum2(E[:, 1:H] * (ca.DM(self.Q) @ E[:, 1:H]))) + ca.bilin(ca.DM(self.Q_terminal), E[:, H], E[:, H])
-             + ca.sum1(ca.sum2(dU * (ca.DM(self.R) @ dU))))
+        f = (
+            ca.sum1(ca.sum2(E[:, 1:H] * (ca.DM(self.Q) @ E[:, 1:H])))
+            + ca.bilin(ca.DM(self.Q_terminal), E[:, H], E[:, H])
+            + ca.sum1(ca.sum2(dU * (ca.DM(self.R) @ dU)))
+        )
         w = ca.vertcat(ca.vec(X), ca.vec(U))
         p = ca.vertcat(x0, ca.vec(q_ref), ca.vec(qd_ref), F_hat, theta)
         # Gauss-Newton: the cost is linear least squares in w, so its Hessian is the constant
@@ -356,12 +410,22 @@ class NMPC:
         blocks = [np.zeros((ns, ns))] + [self.Q] * (H - 1) + [self.Q_terminal] + [self.R] * H
         hess_f = ca.DM(ca.sparsify(ca.DM(2 * block_diag(*blocks))))
         lam_f, lam_g = S.sym("lam_f"), S.sym("lam_g", g.numel())
-        hess = ca.Function("nlp_hess_l", [w, p, lam_f, lam_g], [lam_f * ca.triu(hess_f)],
-                           ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
+        hess = ca.Function(
+            "nlp_hess_l",
+            [w, p, lam_f, lam_g],
+            [lam_f * ca.triu(hess_f)],
+            ["x", "p", "lam_f", "lam_g"],
+            ["triu_hess_gamma_x_x"],
+        )
         self.n_w, self.n_g, self.n_p = w.numel(), g.numel(), p.numel()
         if S is ca.SX:
-            self.tau_ref = ca.Function("nmpc_tau_ref", [q_ref, qd_ref, F_hat, theta], [tau_ref],
-                                       ["q_ref", "qd_ref", "F_hat", "p"], ["tau_ref"])
+            self.tau_ref = ca.Function(
+                "nmpc_tau_ref",
+                [q_ref, qd_ref, F_hat, theta],
+                [tau_ref],
+                ["q_ref", "qd_ref", "F_hat", "p"],
+                ["tau_ref"],
+            )
         return {"x": w, "p": p, "f": f, "g": g}, hess
 
     def _nlpsol(self, name: str, plugin: str, opts: dict[str, Any], S=ca.SX) -> ca.Function:
@@ -416,19 +480,22 @@ class NMPC:
         H, n, ns = self.horizon, self.robot.n_dof, self.robot.n_state
         params = as_vector(params, self.n_p, "params")
         k = ns + 2 * n * (H + 1)
-        q_ref = params[ns:ns + n * (H + 1)].reshape(H + 1, n).T
-        qd_ref = params[ns + n * (H + 1):k].reshape(H + 1, n).T
+        q_ref = params[ns : ns + n * (H + 1)].reshape(H + 1, n).T
+        qd_ref = params[ns + n * (H + 1) : k].reshape(H + 1, n).T
         X = np.empty((ns, H + 1))
         X[0::2], X[1::2] = q_ref, qd_ref
         X[:, 0] = params[:ns]
-        U = np.clip(np.array(self.tau_ref(q_ref, qd_ref, params[k:k + 6], params[k + 6:])),
-                    -self.torque_limit[:, None], self.torque_limit[:, None])
+        U = np.clip(
+            np.array(self.tau_ref(q_ref, qd_ref, params[k : k + 6], params[k + 6 :])),
+            -self.torque_limit[:, None],
+            self.torque_limit[:, None],
+        )
         return np.concatenate([X.T.ravel(), U.T.ravel()])
 
     def _shift(self, w: np.ndarray) -> np.ndarray:
         H, n, ns = self.horizon, self.robot.n_dof, self.robot.n_state
-        X = w[:ns * (H + 1)].reshape(H + 1, ns)
-        U = w[ns * (H + 1):].reshape(H, n)
+        X = w[: ns * (H + 1)].reshape(H + 1, ns)
+        U = w[ns * (H + 1) :].reshape(H, n)
         X = np.vstack([X[1:], X[-1:]])
         U = np.vstack([U[1:], U[-1:]])
         return np.concatenate([X.ravel(), U.ravel()])
@@ -463,8 +530,19 @@ class NMPC:
         name = self.solver.name()
         t0 = time.perf_counter()
         try:
-            out, why = self.solver(x0=w0, p=params, lbx=self.lbw, ubx=self.ubw, lbg=0, ubg=0,
-                                   lam_x0=self._lam_w, lam_g0=self._lam_g), ""
+            out, why = (
+                self.solver(
+                    x0=w0,
+                    p=params,
+                    lbx=self.lbw,
+                    ubx=self.ubw,
+                    lbg=0,
+                    ubg=0,
+                    lam_x0=self._lam_w,
+                    lam_g0=self._lam_g,
+                ),
+                "",
+            )
         except RuntimeError as exc:  # a solver option such as error_on_fail=True makes the nlpsol raise
             out, why = None, casadi_reason(exc)
         self.solve_times.append(time.perf_counter() - t0)
@@ -481,13 +559,19 @@ class NMPC:
         self.last_status = StepStatus(ok, status, iteration, name)
         if not ok:
             self._cold_start()
-            steps = "" if iteration is None else f" after {iteration} iteration{'s' if iteration != 1 else ''}"
+            steps = (
+                "" if iteration is None else f" after {iteration} iteration{'s' if iteration != 1 else ''}"
+            )
             raise SolverError(
                 f"{caller}: {name} did not solve the tracking problem (status {status!r}{steps}"
                 f"{'; ' + why if why else ''}) at the given {', '.join(_SOLVE_INPUTS)}: no torque is returned and "
                 "the next step starts from the reference (NMPC(..., on_failure='hold') holds the last good torque "
-                "and returns the status instead)", solver=name, status=status, iteration=iteration,
-                inputs=self._inputs(params))
+                "and returns the status instead)",
+                solver=name,
+                status=status,
+                iteration=iteration,
+                inputs=self._inputs(params),
+            )
         self._w = w
         self._lam_w = np.array(out["lam_x"]).ravel()
         self._lam_g = np.array(out["lam_g"]).ravel()
@@ -498,12 +582,18 @@ class NMPC:
         H, n, ns = self.horizon, self.robot.n_dof, self.robot.n_state
         cuts = np.cumsum([ns, n * (H + 1), n * (H + 1), 6])
         x, q_ref, qd_ref, F_hat, theta = np.split(params.copy(), cuts)
-        return dict(zip(_SOLVE_INPUTS, (x, q_ref.reshape(H + 1, n), qd_ref.reshape(H + 1, n), F_hat, theta)))
+        return dict(
+            zip(
+                _SOLVE_INPUTS,
+                (x, q_ref.reshape(H + 1, n), qd_ref.reshape(H + 1, n), F_hat, theta),
+                strict=False,
+            )
+        )
 
     def _unpack(self, w: np.ndarray, cost: float) -> dict[str, np.ndarray]:
         H, n, ns = self.horizon, self.robot.n_dof, self.robot.n_state
-        U = np.clip(w[ns * (H + 1):].reshape(H, n), -self.torque_limit, self.torque_limit)
-        return {"tau": U[0].copy(), "X": w[:ns * (H + 1)].reshape(H + 1, ns), "U": U, "cost": cost}
+        U = np.clip(w[ns * (H + 1) :].reshape(H, n), -self.torque_limit, self.torque_limit)
+        return {"tau": U[0].copy(), "X": w[: ns * (H + 1)].reshape(H + 1, ns), "U": U, "cost": cost}
 
     def step(self, x, q_ref_traj, qd_ref_traj, F_hat=None, p=None):
         """The torque to apply now (n,) [N m]: the first input of :meth:`solve`.
@@ -559,15 +649,22 @@ class NMPC:
         x0, F_hat = ca.MX.sym("x", ns), ca.MX.sym("F_hat", 6)
         theta = ca.MX.sym("p", self.robot.n_params)
         q_ref, qd_ref = ca.MX.sym("q_ref", n, H + 1), ca.MX.sym("qd_ref", n, H + 1)
-        w0, lam_w0, lam_g0 = ca.MX.sym("w0", self.n_w), ca.MX.sym("lam_w0", self.n_w), ca.MX.sym("lam_g0", self.n_g)
+        w0, lam_w0, lam_g0 = (
+            ca.MX.sym("w0", self.n_w),
+            ca.MX.sym("lam_w0", self.n_w),
+            ca.MX.sym("lam_g0", self.n_g),
+        )
         p = ca.vertcat(x0, ca.vec(q_ref), ca.vec(qd_ref), F_hat, theta)
         out = sqp(x0=w0, p=p, lbx=self.lbw, ubx=self.ubw, lbg=0, ubg=0, lam_x0=lam_w0, lam_g0=lam_g0)
         w = out["x"]
-        tau = ca.fmin(ca.fmax(w[ns * (H + 1):ns * (H + 1) + n], -self.torque_limit), self.torque_limit)
-        return ca.Function(name, [x0, q_ref, qd_ref, F_hat, w0, lam_w0, lam_g0, theta],
-                           [tau, w, out["lam_x"], out["lam_g"], out["f"]],
-                           ["x", "q_ref", "qd_ref", "F_hat", "w0", "lam_w0", "lam_g0", "p"],
-                           ["tau", "w", "lam_w", "lam_g", "cost"])
+        tau = ca.fmin(ca.fmax(w[ns * (H + 1) : ns * (H + 1) + n], -self.torque_limit), self.torque_limit)
+        return ca.Function(
+            name,
+            [x0, q_ref, qd_ref, F_hat, w0, lam_w0, lam_g0, theta],
+            [tau, w, out["lam_x"], out["lam_g"], out["f"]],
+            ["x", "q_ref", "qd_ref", "F_hat", "w0", "lam_w0", "lam_g0", "p"],
+            ["tau", "w", "lam_w", "lam_g", "cost"],
+        )
 
     def shift(self, w) -> np.ndarray:
         """A solution ``w`` moved one sample ahead (the last state and input repeated): a warm start.
@@ -607,10 +704,20 @@ class NMPCResult:
         self.t = t = real_array(self.t, "t")
         q = real_array(self.q, "q")
         if t.ndim != 1 or t.size < 1 or q.ndim != 2:
-            raise ValueError(f"t must have shape (K + 1,) and q (K + 1, n), got shapes {t.shape} and {q.shape}")
+            raise ValueError(
+                f"t must have shape (K + 1,) and q (K + 1, n), got shapes {t.shape} and {q.shape}"
+            )
         K, n = t.size - 1, q.shape[1]
-        shapes = {"q": (K + 1, n), "qd": (K + 1, n), "q_ref": (K + 1, n), "qd_ref": (K + 1, n), "tau": (K, n),
-                  "F_hat": (K + 1, 6), "wrench": (K + 1, 6), "solve_times": (K,)}
+        shapes = {
+            "q": (K + 1, n),
+            "qd": (K + 1, n),
+            "q_ref": (K + 1, n),
+            "qd_ref": (K + 1, n),
+            "tau": (K, n),
+            "F_hat": (K + 1, 6),
+            "wrench": (K + 1, 6),
+            "solve_times": (K,),
+        }
         for key, shape in shapes.items():
             value = getattr(self, key)
             empty = shape[0] == 0 and isinstance(value, (np.ndarray, list, tuple)) and len(value) == 0
@@ -661,8 +768,11 @@ class NMPCResult:
         out: dict[str, Any] = {}
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
-            out[f.name] = value.tolist() if isinstance(value, np.ndarray) else (
-                list(value) if isinstance(value, tuple) else value)
+            out[f.name] = (
+                value.tolist()
+                if isinstance(value, np.ndarray)
+                else (list(value) if isinstance(value, tuple) else value)
+            )
         return out
 
 
@@ -677,19 +787,26 @@ def _estimator(robot, estimator, gains: dict | None) -> tuple[str, Controller | 
         from ..control import CONTROLLERS, make_controller
 
         if estimator not in CONTROLLERS:
-            raise ValueError(f"estimator: unknown controller {estimator!r:.60}; expected 'none', 'true', a Controller "
-                             f"or one of {', '.join(map(repr, CONTROLLERS))}")
+            raise ValueError(
+                f"estimator: unknown controller {estimator!r:.60}; expected 'none', 'true', a Controller "
+                f"or one of {', '.join(map(repr, CONTROLLERS))}"
+            )
         defaults = {"Gam": adaptive_gamma(robot)} if estimator == "adaptive" else {}
         name, law = estimator, make_controller(estimator, robot, **{**defaults, **gains})
     else:
-        raise ValueError(f"estimator must be 'none', 'true', a controller name or a Controller, got {estimator!r}")
+        raise ValueError(
+            f"estimator must be 'none', 'true', a controller name or a Controller, got {estimator!r}"
+        )
     if name == "momentum_observer" or law.n_z != N_STATE:
-        raise ValueError(f"estimator {name!r}: its state must be a wrench estimate (6 entries) updated without "
-                         "its own torque; the momentum observer integrates the torque it would apply, not the "
-                         "NMPC's")
+        raise ValueError(
+            f"estimator {name!r}: its state must be a wrench estimate (6 entries) updated without "
+            "its own torque; the momentum observer integrates the torque it would apply, not the "
+            "NMPC's"
+        )
     if law.function.size1_in(1) != robot.n_dof:
-        raise ValueError(f"the estimator was built for {law.function.size1_in(1)} joints, the robot has "
-                         f"{robot.n_dof}")
+        raise ValueError(
+            f"the estimator was built for {law.function.size1_in(1)} joints, the robot has {robot.n_dof}"
+        )
     return name, law
 
 
@@ -700,8 +817,17 @@ def _held_torque(robot, law: Controller | None) -> Controller:
     n = robot.n_dof
     n_law = 0 if law is None else int(np.size(law.p0))
     sym = ca.SX.sym
-    s = LawSymbols(sym("t"), sym("q", n), sym("qd", n), sym("z", N_STATE), sym("q_ref", n), sym("qd_ref", n),
-                   sym("qdd_ref", n), sym("F", 6), sym("p", n + n_law))
+    s = LawSymbols(
+        sym("t"),
+        sym("q", n),
+        sym("qd", n),
+        sym("z", N_STATE),
+        sym("q_ref", n),
+        sym("qd_ref", n),
+        sym("qdd_ref", n),
+        sym("F", 6),
+        sym("p", n + n_law),
+    )
     u = s.p[:n]
     if law is None:
         zdot, F_hat = ca.SX.zeros(N_STATE), s.z
@@ -713,10 +839,26 @@ def _held_torque(robot, law: Controller | None) -> Controller:
     return Controller("nmpc_held_torque", fn, {}, np.zeros(N_STATE), np.concatenate([np.zeros(n), p_law0]))
 
 
-def simulate_nmpc(robot, reference: Signal, wrench=None, *, estimator="adaptive", t_final: float = 1.0,
-                  dt: float = 0.01, horizon: int = 10, q0=None, qd0=None, F_hat0=None, plant=None,
-                  plant_substeps: int = 10, nmpc: NMPC | None = None,
-                  estimator_gains: dict | None = None, p=None, p_plant=None, **nmpc_options) -> NMPCResult:
+def simulate_nmpc(
+    robot,
+    reference: Signal,
+    wrench=None,
+    *,
+    estimator="adaptive",
+    t_final: float = 1.0,
+    dt: float = 0.01,
+    horizon: int = 10,
+    q0=None,
+    qd0=None,
+    F_hat0=None,
+    plant=None,
+    plant_substeps: int = 10,
+    nmpc: NMPC | None = None,
+    estimator_gains: dict | None = None,
+    p=None,
+    p_plant=None,
+    **nmpc_options,
+) -> NMPCResult:
     """Close the loop of an :class:`NMPC` on the true plant.
 
     At every sample ``t_k = k dt`` the NMPC gets the measured state, the reference at
@@ -791,18 +933,49 @@ def simulate_nmpc(robot, reference: Signal, wrench=None, *, estimator="adaptive"
     ((6, 4), (5, 4), (6, 6), (5,))
     """
     if nmpc is None:
-        check_keywords(nmpc_options, NMPC, "option", "simulate_nmpc (for NMPC)", exclude=("robot", "horizon", "dt"))
+        check_keywords(
+            nmpc_options, NMPC, "option", "simulate_nmpc (for NMPC)", exclude=("robot", "horizon", "dt")
+        )
         nmpc = NMPC(robot, horizon=horizon, dt=dt, **nmpc_options)
     else:
         as_instance(nmpc, NMPC, "nmpc")
-    return run_mpc_loop(robot, reference, wrench, nmpc, estimator=estimator, t_final=t_final, dt=dt, q0=q0,
-                        qd0=qd0, F_hat0=F_hat0, plant=plant, plant_substeps=plant_substeps,
-                        estimator_gains=estimator_gains, p=p, p_plant=p_plant)
+    return run_mpc_loop(
+        robot,
+        reference,
+        wrench,
+        nmpc,
+        estimator=estimator,
+        t_final=t_final,
+        dt=dt,
+        q0=q0,
+        qd0=qd0,
+        F_hat0=F_hat0,
+        plant=plant,
+        plant_substeps=plant_substeps,
+        estimator_gains=estimator_gains,
+        p=p,
+        p_plant=p_plant,
+    )
 
 
-def run_mpc_loop(robot, reference: Signal, wrench, controller, *, estimator="adaptive", t_final: float = 1.0,
-                 dt: float = 0.01, q0=None, qd0=None, F_hat0=None, plant=None, plant_substeps: int = 10,
-                 estimator_gains: dict | None = None, p=None, p_plant=None) -> NMPCResult:
+def run_mpc_loop(
+    robot,
+    reference: Signal,
+    wrench,
+    controller,
+    *,
+    estimator="adaptive",
+    t_final: float = 1.0,
+    dt: float = 0.01,
+    q0=None,
+    qd0=None,
+    F_hat0=None,
+    plant=None,
+    plant_substeps: int = 10,
+    estimator_gains: dict | None = None,
+    p=None,
+    p_plant=None,
+) -> NMPCResult:
     """The sampled loop of a predictive controller on the true plant, shared by
     :func:`simulate_nmpc` and :func:`~casadi_manip.optimal.rti.simulate_rti`.
 
@@ -814,17 +987,24 @@ def run_mpc_loop(robot, reference: Signal, wrench, controller, *, estimator="ada
     one that holds is recorded in ``solver_success``.
     """
     as_robot(robot)
-    missing = [a for a in ("dt", "horizon", "p", "reset", "step", "solve_times", "successes")
-               if not hasattr(controller, a)]
+    missing = [
+        a
+        for a in ("dt", "horizon", "p", "reset", "step", "solve_times", "successes")
+        if not hasattr(controller, a)
+    ]
     if missing:
-        raise ValueError(f"controller must be an NMPC or an RTI (a predictive controller), got "
-                         f"{type(controller).__name__} without {', '.join(missing)}")
+        raise ValueError(
+            f"controller must be an NMPC or an RTI (a predictive controller), got "
+            f"{type(controller).__name__} without {', '.join(missing)}"
+        )
     plant = robot if plant is None else as_robot(plant, "plant")
     t_final, dt = as_positive(t_final, "t_final"), as_positive(dt, "dt")
     if dt > t_final:
         raise ValueError(f"dt must be in (0, t_final], got dt={dt!r}, t_final={t_final!r}")
     if abs(controller.dt - dt) > 1e-12 * max(1.0, dt):
-        raise ValueError(f"dt: the controller must have the same dt: its dt is {controller.dt}, the loop's {dt}")
+        raise ValueError(
+            f"dt: the controller must have the same dt: its dt is {controller.dt}, the loop's {dt}"
+        )
     if plant.n_dof != robot.n_dof:
         raise ValueError(f"plant: the plant has {plant.n_dof} joints, the prediction model {robot.n_dof}")
     reference = as_reference_signal(reference, robot.n_dof)
@@ -833,8 +1013,11 @@ def run_mpc_loop(robot, reference: Signal, wrench, controller, *, estimator="ada
     K = max(1, round(t_final / dt))
     # per sample: the state (the list and the stacked copy), the torque, two wrenches, the two
     # references (CasADi's and numpy's copies), and about 600 bytes of Python objects
-    check_memory(float(K + 1) * (8.0 * (2 * (ns + N_STATE) + 5 * n + 12) + 600.0),
-                 f"dt={dt:g} with t_final={t_final:g}", "use a larger dt or a shorter t_final")
+    check_memory(
+        float(K + 1) * (8.0 * (2 * (ns + N_STATE) + 5 * n + 12) + 600.0),
+        f"dt={dt:g} with t_final={t_final:g}",
+        "use a larger dt or a shorter t_final",
+    )
     name, law = _estimator(robot, estimator, estimator_gains)
     F_true = as_wrench_signal(wrench, "wrench")
     holding = getattr(controller, "on_failure", "raise") == "hold"
@@ -852,21 +1035,37 @@ def run_mpc_loop(robot, reference: Signal, wrench, controller, *, estimator="ada
     if law is None:
         p_law = np.zeros(0)
     else:
-        p_law = p_model if (p is not None and np.size(law.p0) == p_model.size) else np.asarray(law.p0, dtype=float)
+        p_law = (
+            p_model
+            if (p is not None and np.size(law.p0) == p_model.size)
+            else np.asarray(law.p0, dtype=float)
+        )
     t, X = ca.SX.sym("t"), ca.SX.sym("X", ns + N_STATE)
     Pp, Pc = ca.SX.sym("p_plant", plant.n_params), ca.SX.sym("p_controller", held.p0.size)
     h = dt / plant_substeps
 
     def rhs(time_, state, lo, hi):
         inside = read_inside(time_, lo, hi)
-        return closed_loop_rhs(plant, held, inside, state, Pp, Pc, reference.function(inside),
-                               F_true.function(inside), ca.DM.zeros(6))[0]
+        return closed_loop_rhs(
+            plant,
+            held,
+            inside,
+            state,
+            Pp,
+            Pc,
+            reference.function(inside),
+            F_true.function(inside),
+            ca.DM.zeros(6),
+        )[0]
 
     rk4 = ca.Function("mpc_plant_rk4", [X, t, Pp, Pc], [rk4_step(rhs, t, X, h)])
     sample = rk4.mapaccum("mpc_plant_sample", plant_substeps)
     q_r, qd_r, qdd_r = reference.function(t)
-    F_hat_of = ca.Function("mpc_estimate", [t, X, Pc],
-                           [held.function(t, X[0:ns:2], X[1:ns:2], X[ns:], q_r, qd_r, qdd_r, ca.DM.zeros(6), Pc)[2]])
+    F_hat_of = ca.Function(
+        "mpc_estimate",
+        [t, X, Pc],
+        [held.function(t, X[0:ns:2], X[1:ns:2], X[ns:], q_r, qd_r, qdd_r, ca.DM.zeros(6), Pc)[2]],
+    )
     ref_map = reference.function.map(H + 1)
     wrench_at = F_true.function
 
@@ -887,8 +1086,13 @@ def run_mpc_loop(robot, reference: Signal, wrench, controller, *, estimator="ada
         try:
             u = controller.step(state[:ns], q_r, qd_r, F_hats[-1], p_model)
         except SolverError as exc:
-            raise SolverError(f"the closed loop at the sample t = {tk:.6g} s: {exc}", solver=exc.solver,
-                              status=exc.status, iteration=exc.iteration, inputs={**exc.inputs, "t": tk}) from None
+            raise SolverError(
+                f"the closed loop at the sample t = {tk:.6g} s: {exc}",
+                solver=exc.solver,
+                status=exc.status,
+                iteration=exc.iteration,
+                inputs={**exc.inputs, "t": tk},
+            ) from None
         if holding:
             u, _ = u
         taus.append(u)
@@ -896,14 +1100,27 @@ def run_mpc_loop(robot, reference: Signal, wrench, controller, *, estimator="ada
         out = np.array(sample(state, tk + times, pp, pc))
         state = out[:, -1]
         if not np.all(np.isfinite(state)) or np.abs(state).max() > 1e6:
-            raise SimulationError(f"the predictive control loop diverged (a state non-finite or beyond 1e6) at "
-                                  f"t = {ts[k + 1]:.4g} s; try a smaller dt, more plant_substeps or other weights",
-                                  "mpc_plant_sample", ("t", "X"))
+            raise SimulationError(
+                f"the predictive control loop diverged (a state non-finite or beyond 1e6) at "
+                f"t = {ts[k + 1]:.4g} s; try a smaller dt, more plant_substeps or other weights",
+                "mpc_plant_sample",
+                ("t", "X"),
+            )
         Xs.append(state)
     S = np.array(Xs)
     refs = [np.array(o).T for o in reference.function.map(K + 1)(ts[None, :])]
-    return NMPCResult(t=ts, q=S[:, 0:ns:2], qd=S[:, 1:ns:2], q_ref=refs[0], qd_ref=refs[1], tau=np.array(taus),
-                      F_hat=np.array(F_hats), wrench=np.array(F_trues),
-                      solve_times=np.array(controller.solve_times[n_times:]),
-                      solver_success=np.array(controller.successes[n_times:]), estimator=name, model=plant.model,
-                      joint_names=tuple(plant.joint_names))
+    return NMPCResult(
+        t=ts,
+        q=S[:, 0:ns:2],
+        qd=S[:, 1:ns:2],
+        q_ref=refs[0],
+        qd_ref=refs[1],
+        tau=np.array(taus),
+        F_hat=np.array(F_hats),
+        wrench=np.array(F_trues),
+        solve_times=np.array(controller.solve_times[n_times:]),
+        solver_success=np.array(controller.successes[n_times:]),
+        estimator=name,
+        model=plant.model,
+        joint_names=tuple(plant.joint_names),
+    )

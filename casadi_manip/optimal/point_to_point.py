@@ -184,8 +184,11 @@ def memory_needed(robot, N: int, substeps: int, hessian: str = "exact") -> float
     key = "limited-memory" if hessian == "limited-memory" else "exact"
     m = robot.n_state + robot.n_dof + 1
     nodes = 4 * substeps * robot.functions["state_derivative"].n_nodes()
-    return (_BYTES_PER_NODE_VARIABLE[key] * nodes * m
-            + _BYTES_PER_INTERVAL_ENTRY[key] * N * m * (m + robot.n_state) + _BYTES_FIXED)
+    return (
+        _BYTES_PER_NODE_VARIABLE[key] * nodes * m
+        + _BYTES_PER_INTERVAL_ENTRY[key] * N * m * (m + robot.n_state)
+        + _BYTES_FIXED
+    )
 
 
 @dataclasses.dataclass
@@ -272,15 +275,15 @@ class PointToPointResult:
         """One sentence: the outcome, and for a failure what stopped IPOPT and what to change."""
         reasons = {
             "Maximum_Iterations_Exceeded": f"it reached the iteration limit max_iter={self.max_iter} (--max-iter) "
-                                           "before converging",
+            "before converging",
             "Maximum_WallTime_Exceeded": f"it reached the time limit time_limit={self.time_limit:g} s "
-                                         "(--time-limit) before converging",
+            "(--time-limit) before converging",
             "Maximum_CpuTime_Exceeded": "it reached its CPU-time limit (max_cpu_time) before converging",
             "Infeasible_Problem_Detected": "it found the constraints locally infeasible: the torque limits, joint "
-                                           "bounds and time bounds may not allow this move (a larger torque limit, "
-                                           "wider bounds or a longer duration may)",
+            "bounds and time bounds may not allow this move (a larger torque limit, "
+            "wider bounds or a longer duration may)",
             "Restoration_Failed": "its restoration phase failed to find a feasible point (the move may be "
-                                  "infeasible, or a larger N or another objective may help)",
+            "infeasible, or a larger N or another objective may help)",
         }
         done = f"IPOPT {self.status} after {self.iterations} iterations in {self.solve_time_s:.3g} s"
         if self.success:
@@ -308,14 +311,27 @@ class PointToPointResult:
         return out
 
 
-def point_to_point(robot, q_start, q_goal, *, torque_limit=None, joint_bounds=None,
-                   objective: str = "min_time", N: int = 50, T: float | None = None,
-                   method: str = "multiple_shooting", substeps: int | None = None, wrench=None,
-                   T_bounds: tuple[float, float] = DEFAULT_T_BOUNDS,
-                   ipopt_options: dict[str, Any] | None = None, p=None, max_iter: int | None = None,
-                   time_limit: float | None = None,
-                   progress: bool | Callable[[SolverProgress], None] | None = False,
-                   on_failure: str = "raise") -> PointToPointResult:
+def point_to_point(
+    robot,
+    q_start,
+    q_goal,
+    *,
+    torque_limit=None,
+    joint_bounds=None,
+    objective: str = "min_time",
+    N: int = 50,
+    T: float | None = None,
+    method: str = "multiple_shooting",
+    substeps: int | None = None,
+    wrench=None,
+    T_bounds: tuple[float, float] = DEFAULT_T_BOUNDS,
+    ipopt_options: dict[str, Any] | None = None,
+    p=None,
+    max_iter: int | None = None,
+    time_limit: float | None = None,
+    progress: bool | Callable[[SolverProgress], None] | None = False,
+    on_failure: str = "raise",
+) -> PointToPointResult:
     """A torque-limited move from rest at ``q_start`` to rest at ``q_goal``.
 
     Direct multiple shooting: the states ``x_k`` (interleaved, Eq. 37) at ``N + 1`` nodes and
@@ -445,7 +461,9 @@ def point_to_point(robot, q_start, q_goal, *, torque_limit=None, joint_bounds=No
     T_lo, T_hi = _time_bounds(T_bounds)
     if objective == "min_time":
         if T is not None:
-            raise ValueError("T is the fixed duration of a min_effort move; min_time chooses it (see T_bounds)")
+            raise ValueError(
+                "T is the fixed duration of a min_effort move; min_time chooses it (see T_bounds)"
+            )
     else:
         T = 1.0 if T is None else as_positive(T, "T")
     if substeps is not None:
@@ -457,21 +475,55 @@ def point_to_point(robot, q_start, q_goal, *, torque_limit=None, joint_bounds=No
     with contextlib.ExitStack() as stack:
         if progress is True:
             progress = stack.enter_context(SolverBar("point_to_point"))
-        res = _point_to_point(robot, t_call, n, q_start, q_goal, limit, bounds, objective, N, T, F, params,
-                              (T_lo, T_hi), substeps, opts, progress or None)
+        res = _point_to_point(
+            robot,
+            t_call,
+            n,
+            q_start,
+            q_goal,
+            limit,
+            bounds,
+            objective,
+            N,
+            T,
+            F,
+            params,
+            (T_lo, T_hi),
+            substeps,
+            opts,
+            progress or None,
+        )
     if not res.success and on_failure == "raise":
         reason = res.message.removesuffix("; the result holds the last iterate")
-        raise SolverError(f"point_to_point: {reason}; no trajectory is returned (on_failure='return' gives the "
-                          "last iterate, flagged success=False)", solver="ipopt", status=res.status,
-                          iteration=res.iterations, inputs={"q_start": q_start, "q_goal": q_goal, "N": N, "T": T,
-                                                            "torque_limit": limit, "p": params})
+        raise SolverError(
+            f"point_to_point: {reason}; no trajectory is returned (on_failure='return' gives the "
+            "last iterate, flagged success=False)",
+            solver="ipopt",
+            status=res.status,
+            iteration=res.iterations,
+            inputs={"q_start": q_start, "q_goal": q_goal, "N": N, "T": T, "torque_limit": limit, "p": params},
+        )
     return res
 
 
-def _point_to_point(robot, t_call: float, n: int, q_start: np.ndarray, q_goal: np.ndarray, limit: np.ndarray,
-                    bounds: np.ndarray, objective: str, N: int, T: float | None, F: np.ndarray, params: np.ndarray,
-                    T_bounds: tuple[float, float], substeps: int | None, opts: dict,
-                    progress: Callable[[SolverProgress], None] | None) -> PointToPointResult:
+def _point_to_point(
+    robot,
+    t_call: float,
+    n: int,
+    q_start: np.ndarray,
+    q_goal: np.ndarray,
+    limit: np.ndarray,
+    bounds: np.ndarray,
+    objective: str,
+    N: int,
+    T: float | None,
+    F: np.ndarray,
+    params: np.ndarray,
+    T_bounds: tuple[float, float],
+    substeps: int | None,
+    opts: dict,
+    progress: Callable[[SolverProgress], None] | None,
+) -> PointToPointResult:
     """:func:`point_to_point` once every argument is checked."""
     T_lo, T_hi = T_bounds
     check_holding(robot, q_start, limit, F, params, "the start q_start (--start)")
@@ -487,8 +539,19 @@ def _point_to_point(robot, t_call: float, n: int, q_start: np.ndarray, q_goal: n
         substeps = int(np.clip(np.ceil(T_guess / N / MAX_SUBSTEP - 1e-9), 1, _MAX_SUBSTEPS))
     hessian = str(opts.get("hessian_approximation", "exact"))
     memory = _check_size(robot, N, substeps, given, T_guess, hessian)
-    start = SolverProgress("build", -1, time.perf_counter() - t_call, float("nan"), float("nan"), N, substeps, memory,
-                           hessian, int(opts["max_iter"]), float(opts["max_wall_time"]))
+    start = SolverProgress(
+        "build",
+        -1,
+        time.perf_counter() - t_call,
+        float("nan"),
+        float("nan"),
+        N,
+        substeps,
+        memory,
+        hessian,
+        int(opts["max_iter"]),
+        float(opts["max_wall_time"]),
+    )
     if progress is not None:
         progress(start)
     interval = rk4_interval(robot, substeps)
@@ -522,7 +585,9 @@ def _point_to_point(robot, t_call: float, n: int, q_start: np.ndarray, q_goal: n
     X0[0::2] = Q0.T
     X0[1::2] = ((q_goal - q_start) / T_guess)[:, None]
     opti.set_initial(X, X0)
-    hold = robot.functions["inverse_dynamics"].map(N)(Q0[:-1].T, np.zeros((n, N)), np.zeros((n, N)), F, params)
+    hold = robot.functions["inverse_dynamics"].map(N)(
+        Q0[:-1].T, np.zeros((n, N)), np.zeros((n, N)), F, params
+    )
     opti.set_initial(U, np.clip(np.array(hold), -limit[:, None], limit[:, None]))
     opti.solver("ipopt", {"print_time": False, "error_on_fail": False}, opts)
     build_time = time.perf_counter() - t_build
@@ -538,14 +603,30 @@ def _point_to_point(robot, t_call: float, n: int, q_start: np.ndarray, q_goal: n
     status = str(stats.get("return_status", "unknown"))
     finite = bool(np.all(np.isfinite(Xv)) and np.all(np.isfinite(Uv)) and np.isfinite(Tv))
     return PointToPointResult(
-        success=bool(stats.get("success", False)) and status in _SUCCESS and finite, status=status,
-        objective=objective, cost=float(value(opti.f)), torque_limit=limit,
-        max_abs_torque=float(np.abs(Uv).max()), solve_time_s=solve_time, T=Tv,
-        t=np.linspace(0.0, Tv, N + 1), q=Xv[0::2].T.copy(), qd=Xv[1::2].T.copy(), tau=Uv.T.copy(),
-        iterations=int(stats.get("iter_count", 0)), substeps=substeps, build_time_s=build_time,
-        q_start=q_start, q_goal=q_goal, joint_bounds=bounds, joint_names=tuple(robot.joint_names), p=params,
-        wall_time_s=time.perf_counter() - t_call, max_iter=int(opts["max_iter"]),
-        time_limit=float(opts["max_wall_time"]))
+        success=bool(stats.get("success", False)) and status in _SUCCESS and finite,
+        status=status,
+        objective=objective,
+        cost=float(value(opti.f)),
+        torque_limit=limit,
+        max_abs_torque=float(np.abs(Uv).max()),
+        solve_time_s=solve_time,
+        T=Tv,
+        t=np.linspace(0.0, Tv, N + 1),
+        q=Xv[0::2].T.copy(),
+        qd=Xv[1::2].T.copy(),
+        tau=Uv.T.copy(),
+        iterations=int(stats.get("iter_count", 0)),
+        substeps=substeps,
+        build_time_s=build_time,
+        q_start=q_start,
+        q_goal=q_goal,
+        joint_bounds=bounds,
+        joint_names=tuple(robot.joint_names),
+        p=params,
+        wall_time_s=time.perf_counter() - t_call,
+        max_iter=int(opts["max_iter"]),
+        time_limit=float(opts["max_wall_time"]),
+    )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -605,9 +686,11 @@ class SolverBar(contextlib.AbstractContextManager):
         """
         if p.stage == "build":
             steps = f"{p.substeps} RK4 substep{'s' if p.substeps > 1 else ''}"
-            note(f"{self.prefix}: building N={p.N} intervals x {steps}, {p.hessian} Hessian (about "
-                 f"{format_bytes(p.memory_bytes)} of memory); IPOPT stops after {p.max_iter} iterations or "
-                 f"{p.time_limit:g} s")
+            note(
+                f"{self.prefix}: building N={p.N} intervals x {steps}, {p.hessian} Hessian (about "
+                f"{format_bytes(p.memory_bytes)} of memory); IPOPT stops after {p.max_iter} iterations or "
+                f"{p.time_limit:g} s"
+            )
             self.close()
             bar = progress_bar(None, desc=f"{self.prefix}: IPOPT", unit="it", enabled=self.enabled)
             self.bar = CallbackBar(bar, _describe_iterate, lambda q: q.iteration)
@@ -637,38 +720,64 @@ def _ipopt_options(ipopt_options, max_iter, time_limit) -> dict[str, Any]:
         ipopt_options = {}
     if not isinstance(ipopt_options, dict) or not all(isinstance(k, str) for k in ipopt_options):
         raise ValueError(f"ipopt_options must be a dict with option names as keys, got {ipopt_options!r:.80}")
-    check_solver_options("ipopt", ipopt_options, {"print_time": False, **{f"ipopt.{k}": v for k, v in
-                                                                           IPOPT_OPTIONS.items()}},
-                         "ipopt_options", prefix="ipopt.")
+    check_solver_options(
+        "ipopt",
+        ipopt_options,
+        {"print_time": False, **{f"ipopt.{k}": v for k, v in IPOPT_OPTIONS.items()}},
+        "ipopt_options",
+        prefix="ipopt.",
+    )
     for arg, option in (("max_iter", "max_iter"), ("time_limit", "max_wall_time")):
         if option in ipopt_options and {"max_iter": max_iter, "time_limit": time_limit}[arg] is not None:
             raise ValueError(f"give {arg} or ipopt_options[{option!r}], not both")
     max_iter = ipopt_options.get("max_iter", DEFAULT_MAX_ITER if max_iter is None else max_iter)
     time_limit = ipopt_options.get("max_wall_time", DEFAULT_TIME_LIMIT if time_limit is None else time_limit)
-    return {**IPOPT_OPTIONS, **ipopt_options, "max_iter": as_int(max_iter, "max_iter"),
-            "max_wall_time": as_positive(time_limit, "time_limit")}
+    return {
+        **IPOPT_OPTIONS,
+        **ipopt_options,
+        "max_iter": as_int(max_iter, "max_iter"),
+        "max_wall_time": as_positive(time_limit, "time_limit"),
+    }
 
 
 def _check_size(robot, N: int, substeps: int, given: bool, T_guess: float, hessian: str) -> float:
     """:func:`memory_needed`, refused naming ``N`` and the substeps if it exceeds half the memory
     available; the estimate [bytes]."""
     argument = f"N={N} (--N)" + (f" with substeps={substeps}" if given or substeps > 1 else "")
-    why = "" if given or substeps == 1 else (f"the {substeps} substeps are one RK4 step per {MAX_SUBSTEP * 1e3:g} ms "
-                                             f"of the {T_guess:.3g} s move; ")
-    return check_memory(memory_needed(robot, N, substeps, hessian), argument,
-                        f"{why}choose a smaller N, fewer substeps (substeps=), or the L-BFGS Hessian "
-                        "(ipopt_options={'hessian_approximation': 'limited-memory'}, --hessian limited-memory)")
+    why = (
+        ""
+        if given or substeps == 1
+        else (
+            f"the {substeps} substeps are one RK4 step per {MAX_SUBSTEP * 1e3:g} ms "
+            f"of the {T_guess:.3g} s move; "
+        )
+    )
+    return check_memory(
+        memory_needed(robot, N, substeps, hessian),
+        argument,
+        f"{why}choose a smaller N, fewer substeps (substeps=), or the L-BFGS Hessian "
+        "(ipopt_options={'hessian_approximation': 'limited-memory'}, --hessian limited-memory)",
+    )
 
 
-def _reporter(opti: ca.Opti, progress: Callable[[SolverProgress], None], start: SolverProgress,
-              t_call: float) -> Callable[[int], None]:
+def _reporter(
+    opti: ca.Opti, progress: Callable[[SolverProgress], None], start: SolverProgress, t_call: float
+) -> Callable[[int], None]:
     """The ``Opti.callback`` that passes a :class:`SolverProgress` to ``progress``."""
 
     def report(i: int) -> None:
         iterations = opti.debug.stats().get("iterations", {})
         last = {k: float(v[-1]) for k, v in iterations.items() if k in ("obj", "inf_pr") and len(v)}
-        progress(dataclasses.replace(start, stage="iterate", iteration=int(i), elapsed_s=time.perf_counter() - t_call,
-                                     cost=last.get("obj", float("nan")), infeasibility=last.get("inf_pr", float("nan"))))
+        progress(
+            dataclasses.replace(
+                start,
+                stage="iterate",
+                iteration=int(i),
+                elapsed_s=time.perf_counter() - t_call,
+                cost=last.get("obj", float("nan")),
+                infeasibility=last.get("inf_pr", float("nan")),
+            )
+        )
 
     return report
 
@@ -678,8 +787,10 @@ def _interrupts() -> Iterator[list]:
     """Record a Ctrl-C during the solve: CasADi turns it into the IPOPT status
     ``NonIpopt_Exception_Thrown`` (and a warning), so the caller re-raises it."""
     hits: list = []
-    if threading.current_thread() is not threading.main_thread() or \
-            signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
+    if (
+        threading.current_thread() is not threading.main_thread()
+        or signal.getsignal(signal.SIGINT) is not signal.default_int_handler
+    ):
         yield hits
         return
 
@@ -710,8 +821,9 @@ def _solve(opti: ca.Opti) -> tuple[Callable, dict]:
     except RuntimeError:  # no iterate at all: the solver could not start (its options were checked before)
         pass
     last = (failure.strip().splitlines() or ["no message"])[-1][-300:]
-    raise SolverError(f"point_to_point: IPOPT could not start: {last}",
-                      solver="ipopt", status="not_started") from None
+    raise SolverError(
+        f"point_to_point: IPOPT could not start: {last}", solver="ipopt", status="not_started"
+    ) from None
 
 
 def _interleave(q: np.ndarray, qd: np.ndarray) -> np.ndarray:

@@ -31,7 +31,15 @@ from ..control.base import as_robot, real_array, spd_gain
 from ._guards import as_parameters
 from .limits import as_torque_limit, default_torque_limit
 
-__all__ = ["DEFAULT_Q", "DEFAULT_R", "MAX_HORIZON", "MAX_SUBSTEPS", "ON_FAILURE", "TrackingProblem", "state_weight"]
+__all__ = [
+    "DEFAULT_Q",
+    "DEFAULT_R",
+    "MAX_HORIZON",
+    "MAX_SUBSTEPS",
+    "ON_FAILURE",
+    "TrackingProblem",
+    "state_weight",
+]
 
 #: Default state weight of every joint, ``(angle, rate)``: 1e4 per rad^2 (or m^2) of position
 #: error, 10 per (rad/s)^2 of rate error; tiled over the joints in the interleaved order of Eq. 37.
@@ -65,8 +73,10 @@ def state_weight(value, n: int, name: str) -> np.ndarray:
     if arr.shape == (2,):
         arr = np.tile(arr, n)
     elif arr.ndim > 0 and arr.shape not in ((2 * n,), (2 * n, 2 * n)):
-        raise ValueError(f"{name} must be a scalar, 2 weights (angle, rate) for every joint, {2 * n} diagonal "
-                         f"entries or a {2 * n}x{2 * n} matrix, got shape {arr.shape}")
+        raise ValueError(
+            f"{name} must be a scalar, 2 weights (angle, rate) for every joint, {2 * n} diagonal "
+            f"entries or a {2 * n}x{2 * n} matrix, got shape {arr.shape}"
+        )
     return spd_gain(arr, 2 * n, name, definite=False)
 
 
@@ -136,19 +146,27 @@ class TrackingProblem:
     def __post_init__(self) -> None:
         robot = as_robot(self.robot)
         n = robot.n_dof
-        checked = {"horizon": as_int(self.horizon, "horizon", maximum=MAX_HORIZON),
-                   "dt": as_positive(self.dt, "dt"),
-                   "substeps": as_int(self.substeps, "substeps", maximum=MAX_SUBSTEPS),
-                   "on_failure": as_choice(self.on_failure, "on_failure", ON_FAILURE)}
+        checked = {
+            "horizon": as_int(self.horizon, "horizon", maximum=MAX_HORIZON),
+            "dt": as_positive(self.dt, "dt"),
+            "substeps": as_int(self.substeps, "substeps", maximum=MAX_SUBSTEPS),
+            "on_failure": as_choice(self.on_failure, "on_failure", ON_FAILURE),
+        }
         checked["Q"] = Q = state_weight(DEFAULT_Q if self.Q is None else self.Q, n, "Q")
         checked["R"] = spd_gain(DEFAULT_R if self.R is None else self.R, n, "R", definite=True)
         terminal = self.Q_terminal
         if isinstance(terminal, str) and terminal != "lqr":
             raise ValueError(f"Q_terminal must be a weight or 'lqr', got {terminal!r:.60}")
-        checked["Q_terminal"] = Q if terminal is None else terminal if isinstance(terminal, str) else \
-            state_weight(terminal, n, "Q_terminal")
-        checked["torque_limit"] = as_torque_limit(default_torque_limit(robot) if self.torque_limit is None
-                                                  else self.torque_limit, n)
+        checked["Q_terminal"] = (
+            Q
+            if terminal is None
+            else terminal
+            if isinstance(terminal, str)
+            else state_weight(terminal, n, "Q_terminal")
+        )
+        checked["torque_limit"] = as_torque_limit(
+            default_torque_limit(robot) if self.torque_limit is None else self.torque_limit, n
+        )
         checked["p"] = as_parameters(robot, self.p)
         for key, value in checked.items():
             object.__setattr__(self, key, value)

@@ -98,8 +98,13 @@ DEFAULT_COMPILE_FLAGS = ("-O2", "-fPIC")
 
 #: qrqp's options; 100 iterations is far more than the QPs met need (at most 20).  The generated
 #: C returns nonzero (``nmpc_rti_step(...) != 0``, outputs not written) if qrqp fails.
-_QRQP = {"print_iter": False, "print_header": False, "print_info": False, "error_on_fail": False,
-         "max_iter": 100}
+_QRQP = {
+    "print_iter": False,
+    "print_header": False,
+    "print_info": False,
+    "error_on_fail": False,
+    "max_iter": 100,
+}
 #: Bytes of the condensed problem per block ``(i, j)`` of its ``H x H`` blocks, plus per entry of a
 #: block (measured: about 2.2 kB a block on the paper's robot, 130 MB for ``H = 240``), and the
 #: time to build one block (measured on 2 cores: 1 s for ``H = 100``, about 100 us a block).
@@ -141,10 +146,14 @@ def lqr_terminal_weight(robot, dt: float, Q, R, q=None, p=None) -> np.ndarray:
         if done:
             break
     else:
-        raise ValueError("Q_terminal='lqr': the Riccati equation of the linearised model did not converge "
-                         "(is Q positive definite?)")
+        raise ValueError(
+            "Q_terminal='lqr': the Riccati equation of the linearised model did not converge "
+            "(is Q positive definite?)"
+        )
     if not np.all(np.isfinite(Hk)):
-        raise ValueError("Q_terminal='lqr': the Riccati equation of the linearised model has no finite solution")
+        raise ValueError(
+            "Q_terminal='lqr': the Riccati equation of the linearised model has no finite solution"
+        )
     return Hk
 
 
@@ -229,12 +238,25 @@ class RTI:
     True
     """
 
-    def __init__(self, robot, horizon: int = 10, dt: float = 0.01, Q=None, R=None, Q_terminal=None,
-                 torque_limit=None, p=None, record: bool = False, on_failure: str = "raise") -> None:
+    def __init__(
+        self,
+        robot,
+        horizon: int = 10,
+        dt: float = 0.01,
+        Q=None,
+        R=None,
+        Q_terminal=None,
+        torque_limit=None,
+        p=None,
+        record: bool = False,
+        on_failure: str = "raise",
+    ) -> None:
         if not isinstance(record, (bool, np.bool_)):
             raise ValueError(f"record must be True or False, got {record!r:.60}")
-        self._setup(TrackingProblem(robot, horizon, dt, Q, R, Q_terminal, torque_limit, p, on_failure=on_failure),
-                    record)
+        self._setup(
+            TrackingProblem(robot, horizon, dt, Q, R, Q_terminal, torque_limit, p, on_failure=on_failure),
+            record,
+        )
 
     @classmethod
     def from_problem(cls, problem: TrackingProblem, record: bool = False) -> RTI:
@@ -259,8 +281,10 @@ class RTI:
         """Check the problem's size, then build the RTI's Functions."""
         problem = as_instance(problem, TrackingProblem, "problem")
         if problem.substeps != 1:
-            raise ValueError(f"substeps={problem.substeps}: the RTI linearises one RK4 step per interval "
-                             "(substeps=1); use a smaller dt instead")
+            raise ValueError(
+                f"substeps={problem.substeps}: the RTI linearises one RK4 step per interval "
+                "(substeps=1); use a smaller dt instead"
+            )
         self.problem = problem
         robot, horizon, dt, n = problem.robot, problem.horizon, problem.dt, problem.robot.n_dof
         self.on_failure = problem.on_failure
@@ -271,11 +295,19 @@ class RTI:
         # the size of the problem before anything is built: the condensed QP (horizon^2 blocks)
         # and the interval's linearisation (once per robot)
         blocks, lin = float(horizon) ** 2, linearization_size(robot)
-        check_build(blocks * (_BYTES_PER_BLOCK + _BYTES_PER_BLOCK_ENTRY * n**2) + lin * BYTES_PER_INSTRUCTION,
-                    blocks * _SECONDS_PER_BLOCK + lin * SECONDS_PER_INSTRUCTION,
-                    problem.argument, "the condensed problem grows as horizon^2 (use a shorter horizon, or a "
-                    "longer dt)" + (f"; the linearisation of an interval, built once per robot, as about joints^3 "
-                                    f"({lin:.3g} instructions for {n} joints)" if lin else ""))
+        check_build(
+            blocks * (_BYTES_PER_BLOCK + _BYTES_PER_BLOCK_ENTRY * n**2) + lin * BYTES_PER_INSTRUCTION,
+            blocks * _SECONDS_PER_BLOCK + lin * SECONDS_PER_INSTRUCTION,
+            problem.argument,
+            "the condensed problem grows as horizon^2 (use a shorter horizon, or a "
+            "longer dt)"
+            + (
+                f"; the linearisation of an interval, built once per robot, as about joints^3 "
+                f"({lin:.3g} instructions for {n} joints)"
+                if lin
+                else ""
+            ),
+        )
         if lqr:
             self.Q_terminal = lqr_terminal_weight(robot, dt, self.Q, self.R, p=self.p)
         self.interval = interval_linearization(robot)
@@ -300,8 +332,13 @@ class RTI:
         lim = ca.DM(np.tile(self.torque_limit, H))
         Qm, Rm, QT = (ca.sparsify(ca.DM(m)) for m in (self.Q, self.R, self.Q_terminal))
         MX = ca.MX
-        w, ref, F_hat, p, x = MX.sym("w", self.n_w), MX.sym("ref", ns, H + 1), MX.sym("F_hat", 6), \
-            MX.sym("p", self.robot.n_params), MX.sym("x", ns)
+        w, ref, F_hat, p, x = (
+            MX.sym("w", self.n_w),
+            MX.sym("ref", ns, H + 1),
+            MX.sym("F_hat", 6),
+            MX.sym("p", self.robot.n_params),
+            MX.sym("x", ns),
+        )
 
         def split(wv):
             return ca.reshape(wv[:nX], ns, H + 1), ca.reshape(wv[nX:], n, H)
@@ -309,7 +346,9 @@ class RTI:
         def tau_ref_of(ref_, F_, p_):
             q_ref, qd_ref = ref_[0::2, :], ref_[1::2, :]
             qdd_ref = (qd_ref[:, 1:] - qd_ref[:, :-1]) / dt
-            return self.robot.functions["inverse_dynamics"].map(H)(q_ref[:, :-1], qd_ref[:, :-1], qdd_ref, F_, p_)
+            return self.robot.functions["inverse_dynamics"].map(H)(
+                q_ref[:, :-1], qd_ref[:, :-1], qdd_ref, F_, p_
+            )
 
         # ---- preparation: linearise along w, condense (Gauss-Newton), factorise
         X, U = split(w)
@@ -317,8 +356,8 @@ class RTI:
         d = X_next - X[:, 1:]
         E = X - ref
         r = U - tau_ref_of(ref, F_hat, p)
-        Ak = [A[:, k * ns:(k + 1) * ns] for k in range(H)]
-        Bk = [B[:, k * n:(k + 1) * n] for k in range(H)]
+        Ak = [A[:, k * ns : (k + 1) * ns] for k in range(H)]
+        Bk = [B[:, k * n : (k + 1) * n] for k in range(H)]
         # free response c_k (dx_0 = 0, du = 0) and transition Phi_k = A_{k-1} ... A_0
         c, Phi = [MX.zeros(ns)], [MX.eye(ns)]
         for k in range(H):
@@ -349,23 +388,36 @@ class RTI:
         qp_parts = [Hc, g0, M, lb, ub, KK, A, B, d]
         qp = ca.vertcat(*[ca.vec(v) for v in qp_parts])
         sizes = [v.numel() for v in qp_parts]
-        preparation = ca.Function("nmpc_rti_preparation", [w, ref, F_hat, p], [qp], ["w", "ref", "F_hat", "p"],
-                                  ["qp"])
+        preparation = ca.Function(
+            "nmpc_rti_preparation", [w, ref, F_hat, p], [qp], ["w", "ref", "F_hat", "p"], ["qp"]
+        )
 
         # ---- feedback: fix x_0, solve the QP, expand and shift
-        solver = ca.conic("nmpc_rti_qrqp", "qrqp", {"h": ca.Sparsity.dense(nU, nU), "a": ca.Sparsity(0, nU)},
-                          dict(_QRQP))
-        hs, gs, lbs, ubs, du_s = MX.sym("H", nU, nU), MX.sym("g", nU), MX.sym("lb", nU), MX.sym("ub", nU), \
-            MX.sym("du", nU)
+        solver = ca.conic(
+            "nmpc_rti_qrqp", "qrqp", {"h": ca.Sparsity.dense(nU, nU), "a": ca.Sparsity(0, nU)}, dict(_QRQP)
+        )
+        hs, gs, lbs, ubs, du_s = (
+            MX.sym("H", nU, nU),
+            MX.sym("g", nU),
+            MX.sym("lb", nU),
+            MX.sym("ub", nU),
+            MX.sym("du", nU),
+        )
         # warm start: the active set of the previous sample, shifted (the torques of w at a bound:
         # their step's bound is 0); qrqp's iterations are about the changes to the active set
         eps = ca.DM(1e-9 * np.tile(self.torque_limit, H))
-        sol = solver(h=hs, g=gs, lbx=lbs, ubx=ubs,
-                     lam_x0=ca.if_else(ubs <= eps, 1.0, 0.0) - ca.if_else(lbs >= -eps, 1.0, 0.0))
+        sol = solver(
+            h=hs,
+            g=gs,
+            lbx=lbs,
+            ubx=ubs,
+            lam_x0=ca.if_else(ubs <= eps, 1.0, 0.0) - ca.if_else(lbs >= -eps, 1.0, 0.0),
+        )
         io = ["H", "g", "lb", "ub", "du_free"]
         # clipped: within the bounds to the last bit
-        boxed = ca.Function("nmpc_rti_qp", [hs, gs, lbs, ubs, du_s], [ca.fmin(ca.fmax(sol["x"], lbs), ubs)], io,
-                            ["du"])
+        boxed = ca.Function(
+            "nmpc_rti_qp", [hs, gs, lbs, ubs, du_s], [ca.fmin(ca.fmax(sol["x"], lbs), ubs)], io, ["du"]
+        )
         free = ca.Function("nmpc_rti_unconstrained", [hs, gs, lbs, ubs, du_s], [du_s], io, ["du"])
         branch = ca.Function.conditional("nmpc_rti_branch", [free], boxed)
 
@@ -383,35 +435,63 @@ class RTI:
             du = ca.reshape(branch(violated, Hq, g, lbq, ubq, du_free), n, H)
             dX = [dx0]
             for k in range(H):
-                dX.append(Aq[:, k * ns:(k + 1) * ns] @ dX[k] + Bq[:, k * n:(k + 1) * n] @ du[:, k] + dq[:, k])
+                dX.append(
+                    Aq[:, k * ns : (k + 1) * ns] @ dX[k] + Bq[:, k * n : (k + 1) * n] @ du[:, k] + dq[:, k]
+                )
             X_new, U_new = Xl + ca.horzcat(*dX), Ul + du
             lim0 = ca.DM(self.torque_limit)
             u0 = ca.fmin(ca.fmax(U_new[:, 0], -lim0), lim0)
             w_sol = ca.vertcat(ca.vec(X_new), ca.vec(U_new))
-            w_next = ca.vertcat(ca.vec(ca.horzcat(X_new[:, 1:], X_new[:, H])),
-                                ca.vec(ca.horzcat(U_new[:, 1:], U_new[:, H - 1])))
+            w_next = ca.vertcat(
+                ca.vec(ca.horzcat(X_new[:, 1:], X_new[:, H])),
+                ca.vec(ca.horzcat(U_new[:, 1:], U_new[:, H - 1])),
+            )
             return u0, w_next, w_sol
 
         qp_in = MX.sym("qp", qp.numel())
         offsets = np.cumsum([0, *sizes])
-        parts_in = [ca.reshape(qp_in[offsets[i]:offsets[i + 1]], v.size1(), v.size2()) for i, v in enumerate(qp_parts)]
+        parts_in = [
+            ca.reshape(qp_in[offsets[i] : offsets[i + 1]], v.size1(), v.size2())
+            for i, v in enumerate(qp_parts)
+        ]
         u0_f, w_next_f, _ = feedback_graph(x, w, parts_in)
-        feedback = ca.Function("nmpc_rti_feedback", [x, w, qp_in], [u0_f, w_next_f], ["x", "w", "qp"],
-                               ["u0", "w_next"])
+        feedback = ca.Function(
+            "nmpc_rti_feedback", [x, w, qp_in], [u0_f, w_next_f], ["x", "w", "qp"], ["u0", "w_next"]
+        )
         u0, w_next, w_sol = feedback_graph(x, w, qp_parts, factorised=False)
-        step = ca.Function("nmpc_rti_step", [x, w, ref, F_hat, p], [u0, w_next], ["x", "w", "ref", "F_hat", "p"],
-                           ["u0", "w_next"])
-        sqp_step = ca.Function("nmpc_rti_sqp_step", [x, w, ref, F_hat, p], [u0, w_sol],
-                               ["x", "w", "ref", "F_hat", "p"], ["u0", "w_solution"])
+        step = ca.Function(
+            "nmpc_rti_step",
+            [x, w, ref, F_hat, p],
+            [u0, w_next],
+            ["x", "w", "ref", "F_hat", "p"],
+            ["u0", "w_next"],
+        )
+        sqp_step = ca.Function(
+            "nmpc_rti_sqp_step",
+            [x, w, ref, F_hat, p],
+            [u0, w_sol],
+            ["x", "w", "ref", "F_hat", "p"],
+            ["u0", "w_solution"],
+        )
 
         # ---- cold start: the reference states (x_0 = x), the clipped reference torques
         X0 = ca.horzcat(x, ref[:, 1:])
         lim_nH = ca.reshape(lim, n, H)
         U0 = ca.fmin(ca.fmax(tau_ref_of(ref, F_hat, p), -lim_nH), lim_nH)
-        guess = ca.Function("nmpc_rti_initial_guess", [x, ref, F_hat, p], [ca.vertcat(ca.vec(X0), ca.vec(U0))],
-                            ["x", "ref", "F_hat", "p"], ["w"])
-        return {"step": step, "preparation": preparation, "feedback": feedback, "initial_guess": guess,
-                "sqp_step": sqp_step}
+        guess = ca.Function(
+            "nmpc_rti_initial_guess",
+            [x, ref, F_hat, p],
+            [ca.vertcat(ca.vec(X0), ca.vec(U0))],
+            ["x", "ref", "F_hat", "p"],
+            ["w"],
+        )
+        return {
+            "step": step,
+            "preparation": preparation,
+            "feedback": feedback,
+            "initial_guess": guess,
+            "sqp_step": sqp_step,
+        }
 
     def codegen_functions(self) -> list[ca.Function]:
         """The Functions to generate C from (interpreted): step, preparation, feedback, initial guess."""
@@ -433,15 +513,20 @@ class RTI:
         from ..codegen import compile_functions
 
         if stem is not None and not (isinstance(stem, str) and stem.isidentifier()):
-            raise ValueError(f"stem must be an identifier (letters, digits, underscores) or None, got {stem!r:.60}")
+            raise ValueError(
+                f"stem must be an identifier (letters, digits, underscores) or None, got {stem!r:.60}"
+            )
         if not (isinstance(flags, (tuple, list)) and all(isinstance(f, str) for f in flags)):
             raise ValueError(f"flags must be a tuple of compiler flags (strings), got {flags!r:.60}")
         stem = stem or f"rti_{self.robot.model}_{self.horizon}".replace("-", "_")
         compiled = compile_functions(self.codegen_functions(), stem, flags)
-        self.functions = {**self.functions, "step": compiled["nmpc_rti_step"],
-                          "preparation": compiled["nmpc_rti_preparation"],
-                          "feedback": compiled["nmpc_rti_feedback"],
-                          "initial_guess": compiled["nmpc_rti_initial_guess"]}
+        self.functions = {
+            **self.functions,
+            "step": compiled["nmpc_rti_step"],
+            "preparation": compiled["nmpc_rti_preparation"],
+            "feedback": compiled["nmpc_rti_feedback"],
+            "initial_guess": compiled["nmpc_rti_initial_guess"],
+        }
         self.compiled = True
         return self
 
@@ -524,7 +609,7 @@ class RTI:
             self._w = self._initial(x, ref, F_hat, theta)
         if self.records is not None:
             self.records.append((x.copy(), self._w.copy(), ref.copy(), F_hat.copy(), theta.copy()))
-        inputs = dict(zip(_INPUT_NAMES, (x, ref[0::2].T, ref[1::2].T, F_hat, theta)))
+        inputs = dict(zip(_INPUT_NAMES, (x, ref[0::2].T, ref[1::2].T, F_hat, theta), strict=False))
         return self._call("step", "RTI.step", inputs, x, self._w, ref, F_hat, theta)
 
     def _initial(self, x, ref, F_hat, theta) -> np.ndarray:
@@ -555,13 +640,20 @@ class RTI:
         self._w = None
         if self.on_failure == "hold":
             return self._hold.copy(), self.last_status
-        what = ("the QP returned an error" if status == "qp_failed" else
-                "its result is not finite: the linearisation overflowed")
-        raise SolverError(f"{caller}: the real-time iteration failed (status {status!r}: {what}) at the given "
-                          f"{', '.join(inputs)}: no torque is returned and the next sample starts from the reference "
-                          "(RTI(..., on_failure='hold') holds the last good torque and returns the status instead)",
-                          solver="nmpc_rti", status=status, iteration=1,
-                          inputs={k: np.array(v, dtype=float) for k, v in inputs.items()})
+        what = (
+            "the QP returned an error"
+            if status == "qp_failed"
+            else "its result is not finite: the linearisation overflowed"
+        )
+        raise SolverError(
+            f"{caller}: the real-time iteration failed (status {status!r}: {what}) at the given "
+            f"{', '.join(inputs)}: no torque is returned and the next sample starts from the reference "
+            "(RTI(..., on_failure='hold') holds the last good torque and returns the status instead)",
+            solver="nmpc_rti",
+            status=status,
+            iteration=1,
+            inputs={k: np.array(v, dtype=float) for k, v in inputs.items()},
+        )
 
     def prepare(self, q_ref_traj, qd_ref_traj, F_hat=None, p=None) -> None:
         """The preparation phase for the next sample (before its state is known): linearise
@@ -581,7 +673,7 @@ class RTI:
         if self._w is None:
             self._w = self._initial(ref[:, 0], ref, F_hat, theta)
         self._qp = np.array(self.functions["preparation"](self._w, ref, F_hat, theta)).ravel()
-        self._prepared = dict(zip(_INPUT_NAMES[1:], (ref[0::2].T, ref[1::2].T, F_hat, theta)))
+        self._prepared = dict(zip(_INPUT_NAMES[1:], (ref[0::2].T, ref[1::2].T, F_hat, theta), strict=False))
 
     def feedback(self, x):
         """The feedback phase: the QP of the last :meth:`prepare` with the measured state ``x``;
@@ -628,19 +720,45 @@ class RTI:
             u0, w = (np.array(v).ravel() for v in self.interpreted["sqp_step"](x, w, ref, F_hat, theta))
             if not (np.all(np.isfinite(u0)) and np.all(np.isfinite(w))):
                 self._w = None
-                raise SolverError(f"RTI.iterate: SQP step {k + 1} of {iterations} returned a non-finite result (the "
-                                  f"linearisation overflowed) at the given {', '.join(_INPUT_NAMES)}; the trajectory "
-                                  "is reset", solver="nmpc_rti_sqp_step", status="non_finite", iteration=k + 1,
-                                  inputs=dict(zip(_INPUT_NAMES, (x, ref[0::2].T, ref[1::2].T, F_hat, theta))))
+                raise SolverError(
+                    f"RTI.iterate: SQP step {k + 1} of {iterations} returned a non-finite result (the "
+                    f"linearisation overflowed) at the given {', '.join(_INPUT_NAMES)}; the trajectory "
+                    "is reset",
+                    solver="nmpc_rti_sqp_step",
+                    status="non_finite",
+                    iteration=k + 1,
+                    inputs=dict(zip(_INPUT_NAMES, (x, ref[0::2].T, ref[1::2].T, F_hat, theta), strict=False)),
+                )
         self._w = w
         H, n, ns = self.horizon, self.n_u, self.n_x
-        return {"tau": u0, "X": w[:ns * (H + 1)].reshape(H + 1, ns), "U": w[ns * (H + 1):].reshape(H, n), "w": w}
+        return {
+            "tau": u0,
+            "X": w[: ns * (H + 1)].reshape(H + 1, ns),
+            "U": w[ns * (H + 1) :].reshape(H, n),
+            "w": w,
+        }
 
 
-def simulate_rti(robot, reference: Signal, wrench=None, *, estimator="adaptive", t_final: float = 1.0,
-                 dt: float = 0.01, horizon: int = 10, q0=None, qd0=None, F_hat0=None, plant=None,
-                 plant_substeps: int = 10, rti: RTI | None = None, estimator_gains: dict | None = None,
-                 p=None, p_plant=None, **rti_options) -> NMPCResult:
+def simulate_rti(
+    robot,
+    reference: Signal,
+    wrench=None,
+    *,
+    estimator="adaptive",
+    t_final: float = 1.0,
+    dt: float = 0.01,
+    horizon: int = 10,
+    q0=None,
+    qd0=None,
+    F_hat0=None,
+    plant=None,
+    plant_substeps: int = 10,
+    rti: RTI | None = None,
+    estimator_gains: dict | None = None,
+    p=None,
+    p_plant=None,
+    **rti_options,
+) -> NMPCResult:
     """Close the loop of an :class:`RTI` on the true plant: the loop of
     :func:`~casadi_manip.optimal.simulate_nmpc` (same plant integration by
     :func:`~casadi_manip.simulate.closed_loop.closed_loop_rhs`, zero-order hold over the sample
@@ -707,10 +825,26 @@ def simulate_rti(robot, reference: Signal, wrench=None, *, estimator="adaptive",
     ((6, 4), (5, 4))
     """
     if rti is None:
-        check_keywords(rti_options, RTI, "option", "simulate_rti (for RTI)", exclude=("robot", "horizon", "dt"))
+        check_keywords(
+            rti_options, RTI, "option", "simulate_rti (for RTI)", exclude=("robot", "horizon", "dt")
+        )
         rti = RTI(robot, horizon=horizon, dt=dt, **rti_options)
     else:
         as_instance(rti, RTI, "rti")
-    return run_mpc_loop(robot, reference, wrench, rti, estimator=estimator, t_final=t_final, dt=dt, q0=q0, qd0=qd0,
-                        F_hat0=F_hat0, plant=plant, plant_substeps=plant_substeps, estimator_gains=estimator_gains,
-                        p=p, p_plant=p_plant)
+    return run_mpc_loop(
+        robot,
+        reference,
+        wrench,
+        rti,
+        estimator=estimator,
+        t_final=t_final,
+        dt=dt,
+        q0=q0,
+        qd0=qd0,
+        F_hat0=F_hat0,
+        plant=plant,
+        plant_substeps=plant_substeps,
+        estimator_gains=estimator_gains,
+        p=p,
+        p_plant=p_plant,
+    )

@@ -12,8 +12,13 @@ from .._checks import as_choice, as_instance
 __all__ = ["check_solver_options"]
 
 
-def check_solver_options(plugin: str, options: dict | None, base: dict | None = None,
-                         argument: str = "solver_options", prefix: str = "") -> dict:
+def check_solver_options(
+    plugin: str,
+    options: dict | None,
+    base: dict | None = None,
+    argument: str = "solver_options",
+    prefix: str = "",
+) -> dict:
     """``options`` if the nlpsol ``plugin`` accepts them, else ``ValueError`` naming the option.
 
     They are tried on a one-variable problem on top of ``base``, built and (for IPOPT,
@@ -51,7 +56,9 @@ def check_solver_options(plugin: str, options: dict | None, base: dict | None = 
 
     def refusal(opts: dict) -> str | None:
         try:
-            probe = ca.nlpsol("options_probe", plugin, nlp, {**base, **{prefix + k: v for k, v in opts.items()}})
+            probe = ca.nlpsol(
+                "options_probe", plugin, nlp, {**base, **{prefix + k: v for k, v in opts.items()}}
+            )
             probe(x0=0.0, lbg=-10.0, ubg=10.0)
         except RuntimeError as exc:
             return casadi_reason(exc)
@@ -64,4 +71,6 @@ def check_solver_options(plugin: str, options: dict | None, base: dict | None = 
         reason = refusal({key: value})
         if reason is not None:
             raise ValueError(f"{argument}[{key!r}] = {value!r:.60}: {plugin} refuses it ({reason})")
-    raise ValueError(f"{argument}: {plugin} refuses the options {sorted(options)} together ({refusal(options)})")
+    raise ValueError(
+        f"{argument}: {plugin} refuses the options {sorted(options)} together ({refusal(options)})"
+    )

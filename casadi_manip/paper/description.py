@@ -146,13 +146,24 @@ class RobotDescription:
         Raises ``ValueError`` if a dynamic link moves no inertia (a singular mass matrix).
         """
         b = self.base
-        rail = Rail(b.wheel_radius, b.n_wheels * b.wheel_mass + b.chassis_mass, b.n_wheels * b.wheel_inertia,
-                    b.height, b.com_height)
-        links = self.arm[:self.n_dynamic_links]
+        rail = Rail(
+            b.wheel_radius,
+            b.n_wheels * b.wheel_mass + b.chassis_mass,
+            b.n_wheels * b.wheel_inertia,
+            b.height,
+            b.com_height,
+        )
+        links = self.arm[: self.n_dynamic_links]
         rows = [DHRow(link.a, link.alpha, link.d, link.theta_offset) for link in links]
         bodies = [Body(f"link{i + 1}", link.mass, link.com, link.inertia) for i, link in enumerate(links)]
-        return Robot.from_dh(rows, name=self.name, bodies=bodies, base=rail, tool="wrist_centre",
-                             gravity=(0.0, 0.0, -self.gravity))
+        return Robot.from_dh(
+            rows,
+            name=self.name,
+            bodies=bodies,
+            base=rail,
+            tool="wrist_centre",
+            gravity=(0.0, 0.0, -self.gravity),
+        )
 
 
 def _world_aligned(params_R0: np.ndarray, com_world: np.ndarray, inertia_world: np.ndarray):
@@ -183,8 +194,14 @@ def paper_robot(params: Parameters | None = None) -> RobotDescription:
     """
     p = params or Parameters()
     half_pi = math.pi / 2
-    dh = [(0.0, half_pi, p.d1), (p.a2, 0.0, 0.0), (p.a3, half_pi, 0.0),
-          (0.0, half_pi, 0.0), (0.0, -half_pi, 0.0), (0.0, 0.0, p.d6)]
+    dh = [
+        (0.0, half_pi, p.d1),
+        (p.a2, 0.0, 0.0),
+        (p.a3, half_pi, 0.0),
+        (0.0, half_pi, 0.0),
+        (0.0, -half_pi, 0.0),
+        (0.0, 0.0, p.d6),
+    ]
     # Offsets of each link's COM from its DH frame origin, world-aligned at q = 0,
     # and its world-aligned inertia tensor (Eqs. 27-29).
     inertial = [
@@ -202,6 +219,13 @@ def paper_robot(params: Parameters | None = None) -> RobotDescription:
             links.append(DHLink(a, alpha, d, mass=mass, com=com, inertia=inertia))
         else:
             links.append(DHLink(a, alpha, d))
-    base = RailBase(wheel_radius=p.r, n_wheels=4, wheel_mass=p.m_w, wheel_inertia=p.I_wy,
-                    chassis_mass=p.m_b, height=p.l, com_height=p.l / 2)
+    base = RailBase(
+        wheel_radius=p.r,
+        n_wheels=4,
+        wheel_mass=p.m_w,
+        wheel_inertia=p.I_wy,
+        chassis_mass=p.m_b,
+        height=p.l,
+        com_height=p.l / 2,
+    )
     return RobotDescription("paper", base, tuple(links), n_dynamic_links=3, gravity=p.g)

@@ -25,31 +25,48 @@ from ..model.dynamics import as_model, interleave
 from .robot import MobileManipulator
 from .variants import PaperReading
 
-__all__ = ["EQ39_OPERATING_POINT", "PRINTED_A", "PRINTED_B", "OperatingPointFit", "fit_operating_point",
-           "reading_family", "search_readings"]
+__all__ = [
+    "EQ39_OPERATING_POINT",
+    "PRINTED_A",
+    "PRINTED_B",
+    "OperatingPointFit",
+    "fit_operating_point",
+    "reading_family",
+    "search_readings",
+]
 
 #: The operating point of Eq. 39 recovered by ``fit_operating_point`` for the
 #: ``eq39`` model (docs/paper-errata.md): ``q0``, ``qd0 = 0``, ``u0 = 0``.
-EQ39_OPERATING_POINT = {"q0": (0.0, 0.45, 0.45, 0.45), "qd0": (0.0, 0.0, 0.0, 0.0),
-                        "u0": (0.0, 0.0, 0.0, 0.0)}
+EQ39_OPERATING_POINT = {
+    "q0": (0.0, 0.45, 0.45, 0.45),
+    "qd0": (0.0, 0.0, 0.0, 0.0),
+    "u0": (0.0, 0.0, 0.0, 0.0),
+}
 #: Eq. 39, A as printed (every entry is legible).
-PRINTED_A = np.array([
-    [0, 1, 0, 0, 0, 0, 0, 0],
-    [0, 0, 1.1875, 0, -4.0049, 0, 0.8202, 0],
-    [0, 0, 0, 1, 0, 0, 0, 0],
-    [0, 0, -1.0638, 0, -1.0770, 0, 0.0833, 0],
-    [0, 0, 0, 0, 0, 1, 0, 0],
-    [0, 0, 0.3059, 0, -3.8195, 0, -6.6578, 0],
-    [0, 0, 0, 0, 0, 0, 0, 1],
-    [0, 0, 0.7797, 0, 42.3584, 0, 36.7394, 0],
-], dtype=float)
+PRINTED_A = np.array(
+    [
+        [0, 1, 0, 0, 0, 0, 0, 0],
+        [0, 0, 1.1875, 0, -4.0049, 0, 0.8202, 0],
+        [0, 0, 0, 1, 0, 0, 0, 0],
+        [0, 0, -1.0638, 0, -1.0770, 0, 0.0833, 0],
+        [0, 0, 0, 0, 0, 1, 0, 0],
+        [0, 0, 0.3059, 0, -3.8195, 0, -6.6578, 0],
+        [0, 0, 0, 0, 0, 0, 0, 1],
+        [0, 0, 0.7797, 0, 42.3584, 0, 36.7394, 0],
+    ],
+    dtype=float,
+)
 
 #: Eq. 39, the entries of B that survived the extraction intact, ``{(row, col): value}``
 #: (0-based).  Columns 1-2 are shredded; in column 4 the sign of ``55.4458`` and the
 #: leading digit of ``06.9782`` are lost (docs/paper-errata.md).
 PRINTED_B = {
-    (1, 2): 1.1915, (3, 2): 0.2669, (5, 2): 29.5068, (7, 2): -55.4458,
-    (1, 3): 3.0368, (3, 3): 0.6802,
+    (1, 2): 1.1915,
+    (3, 2): 0.2669,
+    (5, 2): 29.5068,
+    (7, 2): -55.4458,
+    (1, 3): 3.0368,
+    (3, 3): 0.6802,
 }
 
 
@@ -78,10 +95,16 @@ class OperatingPointFit:
         return interleave(self.q0, self.qd0)
 
     def as_dict(self) -> dict:
-        return {"model": self.model, "q0": self.q0.tolist(), "qd0": self.qd0.tolist(),
-                "u0": self.u0.tolist(), "max_abs_error_A": self.max_abs_error_A,
-                "max_rel_error_A": self.max_rel_error_A, "max_abs_error_B": self.max_abs_error_B,
-                "cost": self.cost}
+        return {
+            "model": self.model,
+            "q0": self.q0.tolist(),
+            "qd0": self.qd0.tolist(),
+            "u0": self.u0.tolist(),
+            "max_abs_error_A": self.max_abs_error_A,
+            "max_rel_error_A": self.max_rel_error_A,
+            "max_abs_error_B": self.max_abs_error_B,
+            "cost": self.cost,
+        }
 
 
 def _entries(M: np.ndarray | dict | None, shape: tuple[int, int], name: str) -> dict:
@@ -90,8 +113,11 @@ def _entries(M: np.ndarray | dict | None, shape: tuple[int, int], name: str) -> 
     if isinstance(M, dict):
         out = {}
         for key, v in M.items():
-            if not (isinstance(key, tuple) and len(key) == 2
-                    and all(isinstance(k, (int, np.integer)) and not isinstance(k, bool) for k in key)):
+            if not (
+                isinstance(key, tuple)
+                and len(key) == 2
+                and all(isinstance(k, (int, np.integer)) and not isinstance(k, bool) for k in key)
+            ):
                 raise ValueError(f"{name} keys must be (row, col) integer pairs, got {key!r}")
             i, j = key
             if not (0 <= i < shape[0] and 0 <= j < shape[1]):
@@ -102,8 +128,16 @@ def _entries(M: np.ndarray | dict | None, shape: tuple[int, int], name: str) -> 
     return {(i, j): float(M[i, j]) for i in range(shape[0]) for j in range(shape[1])}
 
 
-def fit_operating_point(robot: MobileManipulator, A: ArrayLike = PRINTED_A, B: ArrayLike | None = None, *, fit_velocity: bool = False,
-                        n_starts: int = 8, seed: int = 0, progress=False) -> OperatingPointFit:
+def fit_operating_point(
+    robot: MobileManipulator,
+    A: ArrayLike = PRINTED_A,
+    B: ArrayLike | None = None,
+    *,
+    fit_velocity: bool = False,
+    n_starts: int = 8,
+    seed: int = 0,
+    progress=False,
+) -> OperatingPointFit:
     """Fit ``(q0, u0)`` so that ``robot``'s linearization reproduces printed entries.
 
     Parameters
@@ -145,7 +179,7 @@ def fit_operating_point(robot: MobileManipulator, A: ArrayLike = PRINTED_A, B: A
     nq = n - 1
     z = ca.SX.sym("z", nq + (n if fit_velocity else 0) + n)
     q = ca.vertcat(0, z[:nq])
-    qd = z[nq:nq + n] if fit_velocity else ca.SX.zeros(n)
+    qd = z[nq : nq + n] if fit_velocity else ca.SX.zeros(n)
     u = z[-n:]
     x = ca.SX.zeros(nx)
     x[0::2], x[1::2] = q, qd
@@ -156,9 +190,18 @@ def fit_operating_point(robot: MobileManipulator, A: ArrayLike = PRINTED_A, B: A
     res = [Asym[i, j] - v for (i, j), v in a_entries.items()]
     res += [Bsym[i, j] - v for (i, j), v in b_entries.items()]
     r = ca.vertcat(*res)
-    solver = ca.nlpsol("operating_point_fit", "ipopt", {"x": z, "f": 0.5 * ca.dot(r, r)},
-                       {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-                        "ipopt.tol": 1e-14, "ipopt.max_iter": 300})
+    solver = ca.nlpsol(
+        "operating_point_fit",
+        "ipopt",
+        {"x": z, "f": 0.5 * ca.dot(r, r)},
+        {
+            "ipopt.print_level": 0,
+            "print_time": False,
+            "ipopt.sb": "yes",
+            "ipopt.tol": 1e-14,
+            "ipopt.max_iter": 300,
+        },
+    )
     lbz = -np.inf * np.ones(z.numel())
     ubz = np.inf * np.ones(z.numel())
     lbz[:nq], ubz[:nq] = -np.pi, np.pi
@@ -175,27 +218,42 @@ def fit_operating_point(robot: MobileManipulator, A: ArrayLike = PRINTED_A, B: A
             bar.update(1)
     cost, zopt = best
     q0 = np.concatenate([[0.0], zopt[:nq]])
-    qd0 = zopt[nq:nq + n] if fit_velocity else np.zeros(n)
+    qd0 = zopt[nq : nq + n] if fit_velocity else np.zeros(n)
     u0 = zopt[-n:]
-    Af, Bf = (np.array(M) for M in robot.functions["linearization"](np.column_stack([q0, qd0]).ravel(),
-                                                                     u0, np.zeros(6), p0))
+    Af, Bf = (
+        np.array(M)
+        for M in robot.functions["linearization"](np.column_stack([q0, qd0]).ravel(), u0, np.zeros(6), p0)
+    )
     errA = [abs(Af[i, j] - v) for (i, j), v in a_entries.items()]
     relA = [abs(Af[i, j] - v) / abs(v) for (i, j), v in a_entries.items() if v != 0]
     errB = [abs(Bf[i, j] - v) for (i, j), v in (b_entries or PRINTED_B).items()]
-    return OperatingPointFit(robot.model, q0, qd0, u0, Af, Bf, max(errA, default=0.0),
-                             max(relA, default=0.0), max(errB, default=0.0), cost)
+    return OperatingPointFit(
+        robot.model,
+        q0,
+        qd0,
+        u0,
+        Af,
+        Bf,
+        max(errA, default=0.0),
+        max(relA, default=0.0),
+        max(errB, default=0.0),
+        cost,
+    )
 
 
 def reading_family() -> list[PaperReading]:
     """The readings of Eqs. 22-31 searched: where the link-2 and link-3 kinetic-energy
     points sit (as printed or at mid-point), whether the inertia tensors rotate with
     their links, and 4 or 2 wheels -- 16 readings, the printed one first."""
-    return [PaperReading(link2_z=z2, link3_a3=a3, inertia_frame=fr, n_wheels=nw)
-            for z2, a3, fr, nw in itertools.product((1.0, 0.5), (1.0, 0.5), ("world", "link"), (4, 2))]
+    return [
+        PaperReading(link2_z=z2, link3_a3=a3, inertia_frame=fr, n_wheels=nw)
+        for z2, a3, fr, nw in itertools.product((1.0, 0.5), (1.0, 0.5), ("world", "link"), (4, 2))
+    ]
 
 
-def search_readings(readings=None, A: ArrayLike = PRINTED_A, B: ArrayLike | None = None, *, progress=False,
-                    **fit_options) -> list[tuple[PaperReading, OperatingPointFit]]:
+def search_readings(
+    readings=None, A: ArrayLike = PRINTED_A, B: ArrayLike | None = None, *, progress=False, **fit_options
+) -> list[tuple[PaperReading, OperatingPointFit]]:
     """Fit every reading (default :func:`reading_family`); best (lowest cost) first.
 
     Parameters

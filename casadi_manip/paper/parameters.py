@@ -85,8 +85,10 @@ class Parameters:
             if f.name in _NONNEGATIVE and value < 0.0:
                 raise ValueError(f"Parameters.{f.name} must be non-negative, got {value}")
             if value > MAX_PARAMETER:
-                raise ValueError(f"Parameters.{f.name} must be at most {MAX_PARAMETER:g} (the energies would "
-                                 f"overflow), got {value}")
+                raise ValueError(
+                    f"Parameters.{f.name} must be at most {MAX_PARAMETER:g} (the energies would "
+                    f"overflow), got {value}"
+                )
             object.__setattr__(self, f.name, value)
 
     # ------------------------------------------------------------------ helpers
@@ -123,9 +125,7 @@ class Parameters:
             raise ValueError(f"parameters must be a table of name = value, got {type(data).__name__}")
         unknown = sorted(set(data) - set(cls.names()))
         if unknown:
-            raise ValueError(
-                f"unknown parameter(s) {unknown}; expected a subset of {list(cls.names())}"
-            )
+            raise ValueError(f"unknown parameter(s) {unknown}; expected a subset of {list(cls.names())}")
         return cls(**data)
 
     @classmethod
@@ -151,7 +151,8 @@ class Parameters:
             The file to write; default none (the text only).
         """
         text = "# casadi-manip parameters (Table 2 symbols, SI units)\n" + tomli_w.dumps(
-            {"parameters": {k: float(v) for k, v in self.as_dict().items()}})
+            {"parameters": {k: float(v) for k, v in self.as_dict().items()}}
+        )
         if path is not None:
             Path(path).write_text(text, encoding="utf-8")
         return text

@@ -112,9 +112,9 @@ def printed_tool_pose(q7: Expr, p: KinematicParameters) -> Expr:
     # Eq. 2 (y). Extraction duplicated the fragment "c5 (c2 s1 s3 +", which also
     # unbalanced the parentheses. Repair: delete one copy. The bracket is
     # c5 s1 s23. Agrees with the DH chain.
-    y = p.d6 * (
-        s5 * c1 * s4 - s5 * c4 * s1 * c23 + c5 * (c2 * s1 * s3 + c3 * s1 * s2)
-    ) + s1 * (p.a2 * c2 + p.a3 * c23)
+    y = p.d6 * (s5 * c1 * s4 - s5 * c4 * s1 * c23 + c5 * (c2 * s1 * s3 + c3 * s1 * s2)) + s1 * (
+        p.a2 * c2 + p.a3 * c23
+    )
 
     # Eq. 3 (z). Only broken over lines by the extraction; nothing to repair.
     # The two half-d6 terms add up to -d6 c4 s5 s23. Agrees with the DH chain.

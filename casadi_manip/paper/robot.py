@@ -106,8 +106,12 @@ class MobileManipulator(DynamicsModel):
     ['q', 'qd', 'tau', 'F', 'p']
     """
 
-    def __init__(self, model: str | PaperReading = "consistent", params: Parameters | None = None,
-                 description: RobotDescription | None = None) -> None:
+    def __init__(
+        self,
+        model: str | PaperReading = "consistent",
+        params: Parameters | None = None,
+        description: RobotDescription | None = None,
+    ) -> None:
         if params is not None:
             as_instance(params, Parameters, "params")
         if description is not None:
@@ -117,8 +121,10 @@ class MobileManipulator(DynamicsModel):
         if description is not None and not variant.rigid_body:
             raise ValueError(f"a custom description needs model='consistent', got {self.model!r}")
         if description is not None and params is not None:
-            raise ValueError("give params or description, not both: a description carries its own masses and "
-                             "lengths (build it with paper_robot(params) to use Table 2 values)")
+            raise ValueError(
+                "give params or description, not both: a description carries its own masses and "
+                "lengths (build it with paper_robot(params) to use Table 2 values)"
+            )
         self.params = Parameters() if params is None else params
         self.description = description if description is not None else paper_robot(self.params)
         self.n_dof = self.description.n_dof
@@ -126,7 +132,9 @@ class MobileManipulator(DynamicsModel):
         self.joint_names = tuple(f"th{i}" for i in range(self.n_dof))
         paper = is_paper_robot(self)
         self.q_home = Q0_EQ62.copy() if paper else np.zeros(self.n_dof)
-        self.controller_defaults = {"Lambda": LAMBDA_EQ65, "Gamma": GAMMA_EQ65, "F_hat0": F_HAT0_EQ66} if paper else {}
+        self.controller_defaults = (
+            {"Lambda": LAMBDA_EQ65, "Gamma": GAMMA_EQ65, "F_hat0": F_HAT0_EQ66} if paper else {}
+        )
         self.robot = self.description.to_robot() if variant.rigid_body else None
         eom, self.parameter_names, self._p0 = variant.equations(self)
         wrist = ca.DM.zeros(self.n_joints - self.n_dof)
@@ -169,9 +177,13 @@ class MobileManipulator(DynamicsModel):
         self._add("tool_geometric_jacobian", [q7], [geometric_jacobian(T, q7)], ["q7"], ["J"])
         # Eq. 11, minimum-norm right inverse, and its damped least-squares form.
         self._add("inverse_velocity", [q7, pdot], [J.T @ spd_solve(JJt, pdot)], ["q7", "pdot"], ["q7d"])
-        self._add("inverse_velocity_dls", [q7, pdot, damping],
-                  [J.T @ spd_solve(JJt + damping**2 * ca.SX.eye(6), pdot)],
-                  ["q7", "pdot", "damping"], ["q7d"])
+        self._add(
+            "inverse_velocity_dls",
+            [q7, pdot, damping],
+            [J.T @ spd_solve(JJt + damping**2 * ca.SX.eye(6), pdot)],
+            ["q7", "pdot", "damping"],
+            ["q7d"],
+        )
         if self.description.name == "paper":
             self._add("tool_pose_printed", [q7], [printed_tool_pose(q7, self.params)], ["q7"], ["pose"])
 
@@ -242,11 +254,15 @@ class MobileManipulator(DynamicsModel):
             raise SingularConfigurationError(
                 f"the analytical Jacobian is not defined at q7={q7.tolist()}: the tool is at the Euler-angle "
                 f"singularity (cos(theta) = {cos_theta:.2e} < {EULER_COS_MIN:g}), where psi and phi are not "
-                "defined; use geometric_jacobian, which has no such singularity")
+                "defined; use geometric_jacobian, which has no such singularity"
+            )
         if cos_theta < EULER_COS_WARN:
-            warnings.warn(f"near the Euler-angle singularity (cos(theta) = {cos_theta:.2e} < {EULER_COS_WARN:g}): "
-                          f"the psi and phi rows of the analytical Jacobian are amplified {1 / cos_theta:.2g} times",
-                          SingularityWarning, stacklevel=2)
+            warnings.warn(
+                f"near the Euler-angle singularity (cos(theta) = {cos_theta:.2e} < {EULER_COS_WARN:g}): "
+                f"the psi and phi rows of the analytical Jacobian are amplified {1 / cos_theta:.2g} times",
+                SingularityWarning,
+                stacklevel=2,
+            )
         return self._eval("tool_jacobian", q7)[0]
 
     def geometric_jacobian(self, q7: ArrayLike) -> np.ndarray:
@@ -271,8 +287,9 @@ class MobileManipulator(DynamicsModel):
         sigma = np.linalg.svd(self.tool_jacobian(q7), compute_uv=False)
         return float(np.prod(sigma))
 
-    def inverse_velocity(self, q7: ArrayLike, pdot: ArrayLike, method: str = "pinv", damping: float = 1e-2,
-                         rcond: float = 1e-6) -> np.ndarray:
+    def inverse_velocity(
+        self, q7: ArrayLike, pdot: ArrayLike, method: str = "pinv", damping: float = 1e-2, rcond: float = 1e-6
+    ) -> np.ndarray:
         """Joint rates for a tool-pose rate ``pdot`` (Eq. 11), shape ``(n_joints,)``.
 
         Parameters
@@ -308,11 +325,15 @@ class MobileManipulator(DynamicsModel):
             if sigma[-1] < rcond * sigma[0]:
                 raise SingularConfigurationError(
                     f"J J^T is singular at q7={q7.tolist()} (sigma_min/sigma_max = "
-                    f"{sigma[-1] / sigma[0]:.2e} < rcond={rcond:g}); use method='dls'")
+                    f"{sigma[-1] / sigma[0]:.2e} < rcond={rcond:g}); use method='dls'"
+                )
             return self._eval("inverse_velocity", q7, pdot)[0].ravel()
         if sigma[-1] < damping:
-            warnings.warn(f"near a singular configuration (sigma_min(J) = {sigma[-1]:.2e} < "
-                          f"damping = {damping:g}): the damped solution does not achieve pdot "
-                          "exactly", SingularityWarning, stacklevel=2)
+            warnings.warn(
+                f"near a singular configuration (sigma_min(J) = {sigma[-1]:.2e} < "
+                f"damping = {damping:g}): the damped solution does not achieve pdot "
+                "exactly",
+                SingularityWarning,
+                stacklevel=2,
+            )
         return self._eval("inverse_velocity_dls", q7, pdot, damping)[0].ravel()
-

@@ -40,6 +40,7 @@ Q0_EQ62 = np.full(4, 0.1)
 
 def eq59_reference() -> Signal:
     """Eq. 59: ``theta_i = 5.2360 t^2 - 7.8540 t^3 + 3.1416 t^4 + (0, 0.1, 0.2, 0.3)_i``."""
+
     def q(t):
         base = 5.2360 * t**2 - 7.8540 * t**3 + 3.1416 * t**4
         return ca.vertcat(base, base + 0.1, base + 0.2, base + 0.3)
@@ -124,8 +125,15 @@ def bundle_scenario(controller: str) -> dict:
     from ..control.registry import CONTROLLERS
 
     controller = as_choice(controller, "controller", tuple(CONTROLLERS))
-    return {"reference": eq60_reference(), "wrench": pulse_eq64(),
-            "controller_wrench": F_HAT0_EQ66 if controller == "impedance" else None,
-            "summary": ("Section 4's last scenario",
-                        ("the closed loop of Section 4's last scenario (Eqs. 60-66: the reference of Eqs. 60-61, "
-                         "the wrench pulse of Eqs. 63-64)"))}
+    return {
+        "reference": eq60_reference(),
+        "wrench": pulse_eq64(),
+        "controller_wrench": F_HAT0_EQ66 if controller == "impedance" else None,
+        "summary": (
+            "Section 4's last scenario",
+            (
+                "the closed loop of Section 4's last scenario (Eqs. 60-66: the reference of Eqs. 60-61, "
+                "the wrench pulse of Eqs. 63-64)"
+            ),
+        ),
+    }

@@ -30,7 +30,14 @@ from .parameters import Parameters
 if TYPE_CHECKING:
     from .robot import MobileManipulator
 
-__all__ = ["PAPER_INERTIAL_FIELDS", "VARIANTS", "PaperReading", "RigidBody", "resolve_variant", "variant_names"]
+__all__ = [
+    "PAPER_INERTIAL_FIELDS",
+    "VARIANTS",
+    "PaperReading",
+    "RigidBody",
+    "resolve_variant",
+    "variant_names",
+]
 
 #: The inertial fields of Table 2: the parameter vector ``p`` of the printed energies.
 PAPER_INERTIAL_FIELDS = ("m_w", "m_b", "m1", "m2", "m3", "I_wy", "I_1z", "I_2y", "I_2z", "I_3y", "I_3z")
@@ -108,8 +115,10 @@ class PaperReading:
         """
         desc = mm.description
         if desc.name != "paper" or desc.n_dof != 4:
-            raise ValueError("the paper's printed energies exist only for the paper's 4-joint robot; "
-                             "use model='consistent' for another description")
+            raise ValueError(
+                "the paper's printed energies exist only for the paper's 4-joint robot; "
+                "use model='consistent' for another description"
+            )
         n = desc.n_dof
         q, qd = ca.SX.sym("q", n), ca.SX.sym("qd", n)
         p = ca.SX.sym("p", len(PAPER_INERTIAL_FIELDS))
@@ -135,8 +144,11 @@ class PaperReading:
         rho2 = p.a2 / 2 * ca.cos(th2)  # Eq. 23, x and y
         pos2 = ca.vertcat(rho2 * c1 + p.r * q[0], rho2 * s1, p.d1 + self.link2_z * p.a2 * ca.sin(th2))
         rho3 = p.a2 * ca.cos(th2) + self.link3_a3 * p.a3 * ca.cos(th2 + th3)  # Eq. 24
-        pos3 = ca.vertcat(rho3 * c1 + p.r * q[0], rho3 * s1,
-                          p.d1 + p.a2 * ca.sin(th2) + self.link3_a3 * p.a3 * ca.sin(th2 + th3))
+        pos3 = ca.vertcat(
+            rho3 * c1 + p.r * q[0],
+            rho3 * s1,
+            p.d1 + p.a2 * ca.sin(th2) + self.link3_a3 * p.a3 * ca.sin(th2 + th3),
+        )
         V2, V3 = ca.jtimes(pos2, q, qd), ca.jtimes(pos3, q, qd)
         vb = p.r * qd[0]  # Eq. 22
         # Eq. 25 angular velocities (in the frame turned by theta1 about Z).
@@ -169,10 +181,15 @@ def _ry(angle: ca.SX) -> ca.SX:
 
 #: name -> (one-line description, variant)
 VARIANTS: dict[str, tuple[str, RigidBody | PaperReading]] = {
-    "consistent": ("rigid-body model of the description (mid-point COMs, rotating inertia tensors)", RigidBody()),
+    "consistent": (
+        "rigid-body model of the description (mid-point COMs, rotating inertia tensors)",
+        RigidBody(),
+    ),
     "paper": ("Eqs. 12-31 exactly as printed", PaperReading()),
-    "eq39": ("the printed energies with Eq. 24 at the link-3 mid-point (a3/2): reproduces Eq. 39",
-             PaperReading(link3_a3=0.5)),
+    "eq39": (
+        "the printed energies with Eq. 24 at the link-3 mid-point (a3/2): reproduces Eq. 39",
+        PaperReading(link3_a3=0.5),
+    ),
 }
 
 

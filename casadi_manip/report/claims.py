@@ -54,8 +54,14 @@ CLAIM_METRIC = "joint_rms"
 #: and ``ee_max_mm`` are left out: in Section 4 both equal the 0.1-rad start offset of Eq. 62
 #: for every controller, so their ratio is 0 by construction; their values after the
 #: transient take their place.
-INFO_METRICS = ("joint_rms", "joint_rms_after_0.2s", "joint_iae", "joint_max_after_0.2s", "ee_rms_mm",
-                "ee_max_mm_after_0.2s")
+INFO_METRICS = (
+    "joint_rms",
+    "joint_rms_after_0.2s",
+    "joint_iae",
+    "joint_max_after_0.2s",
+    "ee_rms_mm",
+    "ee_max_mm_after_0.2s",
+)
 #: The coarsest output step [s] at which a verdict is given. The metrics integrate the output
 #: samples; the fastest closed-loop time constant of the gains of Eq. 65 is 1/80 s = 12.5 ms.
 #: For the continuous readings of Eq. 61 the claim values at 0.01 s and at 0.001 s agree to
@@ -137,8 +143,19 @@ def verdict(paper_value: float, ours: float, tolerance: float = TOLERANCE) -> st
 
 
 #: Columns of ``sweep.csv`` before the per-metric ones.
-SWEEP_COLUMNS = ("eq61", "claim", "baseline", "controller", "lambda_scale", "gamma_scale", "paper_pct",
-                 "metric", "ratio_pct", "reduction_pct", "verdict")
+SWEEP_COLUMNS = (
+    "eq61",
+    "claim",
+    "baseline",
+    "controller",
+    "lambda_scale",
+    "gamma_scale",
+    "paper_pct",
+    "metric",
+    "ratio_pct",
+    "reduction_pct",
+    "verdict",
+)
 
 
 def _csv_number(value: Any) -> str:
@@ -151,15 +168,28 @@ def _csv_number(value: Any) -> str:
 def _sweep_record(row: Mapping[str, Any]) -> list[str]:
     """One CSV record of one sweep row (see :func:`write_sweep_csv`)."""
     primary = row["compare"][CLAIM_METRIC]
-    head = [row["eq61"], row["claim"], row["baseline"], row["controller"], _csv_number(row["lambda_scale"]),
-            _csv_number(row.get("gamma_scale")), _csv_number(round(100.0 * row["paper_value"], 9)), CLAIM_METRIC,
-            _csv_number(100.0 * primary[READING]), _csv_number(100.0 * primary["reduction"]), row["verdict"]]
+    head = [
+        row["eq61"],
+        row["claim"],
+        row["baseline"],
+        row["controller"],
+        _csv_number(row["lambda_scale"]),
+        _csv_number(row.get("gamma_scale")),
+        _csv_number(round(100.0 * row["paper_value"], 9)),
+        CLAIM_METRIC,
+        _csv_number(100.0 * primary[READING]),
+        _csv_number(100.0 * primary["reduction"]),
+        row["verdict"],
+    ]
     tail = []
     for name in METRIC_NAMES:
         c = row["compare"].get(name, {})
-        tail += [_csv_number(row["metrics_a"].get(name)), _csv_number(row["metrics_b"].get(name)),
-                 _csv_number(100.0 * c["ratio"] if "ratio" in c else None),
-                 _csv_number(100.0 * c["reduction"] if "reduction" in c else None)]
+        tail += [
+            _csv_number(row["metrics_a"].get(name)),
+            _csv_number(row["metrics_b"].get(name)),
+            _csv_number(100.0 * c["ratio"] if "ratio" in c else None),
+            _csv_number(100.0 * c["reduction"] if "reduction" in c else None),
+        ]
     return head + tail
 
 

@@ -121,8 +121,10 @@ def _line(t: np.ndarray, value: Line, k: int, label: str) -> tuple[np.ndarray, n
     if y.ndim == 1 and k == 1:
         y = y[:, None]
     if t_i.ndim != 1 or y.shape != (t_i.size, k):
-        raise ValueError(f"line {label!r} must have shape ({t_i.size}, {k}) on a time vector (N,), "
-                         f"got shape {y.shape} on time shape {t_i.shape}")
+        raise ValueError(
+            f"line {label!r} must have shape ({t_i.size}, {k}) on a time vector (N,), "
+            f"got shape {y.shape} on time shape {t_i.shape}"
+        )
     return t_i, y
 
 
@@ -138,7 +140,7 @@ def _labels(k: int, names: Sequence[str] | None, units: str | Sequence[str]) -> 
     units = [units] * k if isinstance(units, str) else list(units)
     if len(names) != k or len(units) != k:
         raise ValueError(f"need {k} component names and units, got {len(names)} and {len(units)}")
-    return [f"{n} [{u}]" for n, u in zip(names, units)]
+    return [f"{n} [{u}]" for n, u in zip(names, units, strict=False)]
 
 
 def _set_yscale(ax, ys: Sequence[np.ndarray], yscale: str) -> None:
@@ -221,9 +223,11 @@ def plot_signals(
     nrows = math.ceil(k / ncols)
     fig = style.new_figure(6.0 * ncols, 2.2 * nrows + 1.4)
     axes = fig.subplots(nrows, ncols, squeeze=False).ravel()
-    for i, (ax, ylabel) in enumerate(zip(axes, ylabels)):
+    for i, (ax, ylabel) in enumerate(zip(axes, ylabels, strict=False)):
         for label, (t_i, y) in lines.items():
-            ax.plot(t_i, y[:, i], label=style.words(label), **{**style.line_style(label), **styles.get(label, {})})
+            ax.plot(
+                t_i, y[:, i], label=style.words(label), **{**style.line_style(label), **styles.get(label, {})}
+            )
         ax.set(xlabel="time [s]", ylabel=ylabel)
         _set_yscale(ax, [y[:, i] for _, y in lines.values()], yscale)
     for ax in axes[k:]:
@@ -328,7 +332,10 @@ def tracking_errors(path: str | Path, results: Mapping[str, SimulationResult], t
     first = _first(results)
     names = [f"|{label} error|" for label in joint_labels(first)] + ["tool error"]
     units = ["rad"] * len(first.joint_names) + ["mm"]
-    series = {label: (r.t, np.column_stack([np.abs(r.joint_error), r.tool_error_mm])) for label, r in results.items()}
+    series = {
+        label: (r.t, np.column_stack([np.abs(r.joint_error), r.tool_error_mm]))
+        for label, r in results.items()
+    }
     return plot_signals(path, first.t, series, units, title, names=names, yscale="auto")
 
 
@@ -345,8 +352,15 @@ def force_estimate(path: str | Path, result: SimulationResult, title: str) -> Pa
         The figure's title.
     """
     series = {"true wrench $F$": result.wrench, r"estimate $\hat{F}$": result.F_hat}
-    return plot_signals(path, result.t, series, WRENCH_UNITS, title, names=WRENCH,
-                        styles={"true wrench $F$": style.line_style(DESIRED)})  # the reference of the estimate
+    return plot_signals(
+        path,
+        result.t,
+        series,
+        WRENCH_UNITS,
+        title,
+        names=WRENCH,
+        styles={"true wrench $F$": style.line_style(DESIRED)},
+    )  # the reference of the estimate
 
 
 @style.styled
@@ -414,15 +428,29 @@ def kinematic_check(
     if len(paths) != 3 or len(titles) != 3:
         raise ValueError(f"need 3 paths and 3 titles, got {len(paths)} and {len(titles)}")
     return (
-        plot_signals(paths[0], t, {DESIRED: p_desired, "recovered (Eq. 11 + forward kinematics)": p_recovered},
-                     "m", titles[0], names=POSITION),
+        plot_signals(
+            paths[0],
+            t,
+            {DESIRED: p_desired, "recovered (Eq. 11 + forward kinematics)": p_recovered},
+            "m",
+            titles[0],
+            names=POSITION,
+        ),
         plot_signals(paths[1], t, {DESIRED: v_desired}, TOOL_VELOCITY_UNITS, titles[1], names=TOOL_VELOCITY),
-        plot_signals(paths[2], t, {"generating": qd_generating, "Eq. 11 minimum-norm": qd_inverse},
-                     "rad/s", titles[2], names=JOINT_RATES),
+        plot_signals(
+            paths[2],
+            t,
+            {"generating": qd_generating, "Eq. 11 minimum-norm": qd_inverse},
+            "rad/s",
+            titles[2],
+            names=JOINT_RATES,
+        ),
     )
 
 
-def _heatmap_values(panels: Mapping[str, np.ndarray], shape: tuple[int, int], what: str) -> dict[str, np.ndarray]:
+def _heatmap_values(
+    panels: Mapping[str, np.ndarray], shape: tuple[int, int], what: str
+) -> dict[str, np.ndarray]:
     """The arrays of ``panels``, each checked to have ``shape``."""
     out = {}
     for name, value in panels.items():
@@ -489,7 +517,7 @@ def sweep_heatmap(
     norm = Normalize(-top, top)
     fig = style.new_figure(1.8 + 0.9 * shape[1] * len(values) + 1.2, 1.9 + 0.45 * shape[0])
     axes = fig.subplots(1, len(values), sharey=True, squeeze=False)[0]
-    for ax, (name, v) in zip(axes, values.items()):
+    for ax, (name, v) in zip(axes, values.items(), strict=False):
         image = ax.imshow(np.ma.masked_invalid(v), cmap=HEATMAP_CMAP, norm=norm, aspect="auto")
         ax.set_xticks(range(shape[1]), col_labels)
         ax.set_yticks(range(shape[0]), row_labels)
@@ -497,17 +525,28 @@ def sweep_heatmap(
         ax.grid(False)
         for (i, j), text in np.ndenumerate(texts.get(name, np.full(shape, "", dtype=object))):
             dark = np.isfinite(v[i, j]) and abs(v[i, j]) > 0.6 * top
-            ax.text(j, i, str(text), ha="center", va="center", fontsize="x-small", color="white" if dark else "black")
-        for i, j in zip(*np.nonzero(framed.get(name, np.zeros(shape, dtype=bool)))):
-            ax.add_patch(Rectangle((j - 0.5, i - 0.5), 1.0, 1.0, fill=False, edgecolor="black", linewidth=2.2))
+            ax.text(
+                j,
+                i,
+                str(text),
+                ha="center",
+                va="center",
+                fontsize="x-small",
+                color="white" if dark else "black",
+            )
+        for i, j in zip(*np.nonzero(framed.get(name, np.zeros(shape, dtype=bool))), strict=False):
+            ax.add_patch(
+                Rectangle((j - 0.5, i - 0.5), 1.0, 1.0, fill=False, edgecolor="black", linewidth=2.2)
+            )
     fig.colorbar(image, ax=list(axes), label=colorbar_label, shrink=0.9)
     style.title(fig, title)
     return _save(fig, path)
 
 
 @style.styled
-def distributions(path: str | Path, samples: Mapping[str, np.ndarray], xlabel: str, title: str,
-                  kind: str = "hist") -> Path:
+def distributions(
+    path: str | Path, samples: Mapping[str, np.ndarray], xlabel: str, title: str, kind: str = "hist"
+) -> Path:
     """One figure of the distribution of ``samples`` per controller: overlaid histograms
     (``kind="hist"``) or a box plot (``kind="box"``), e.g. the Monte-Carlo aim errors.
 
@@ -534,8 +573,15 @@ def distributions(path: str | Path, samples: Mapping[str, np.ndarray], xlabel: s
     data = [np.asarray(samples[n], dtype=float).ravel() for n in names]
     if kind == "hist":
         edges = np.histogram_bin_edges(np.concatenate(data), bins=40)
-        for name, d in zip(names, data):
-            ax.hist(d, bins=edges, histtype="step", linewidth=1.5, label=style.words(name), **style.line_style(name))
+        for name, d in zip(names, data, strict=False):
+            ax.hist(
+                d,
+                bins=edges,
+                histtype="step",
+                linewidth=1.5,
+                label=style.words(name),
+                **style.line_style(name),
+            )
         ax.set_xlabel(xlabel)
         ax.set_ylabel("count")
         ax.legend()

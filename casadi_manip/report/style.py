@@ -93,8 +93,14 @@ WORDS = {
 }
 
 #: A colour per controller, the same in every figure.
-_COLORS = {"feedforward": OKABE_ITO[4], "feedback_linearization": OKABE_ITO[0], "impedance": OKABE_ITO[1],
-           "adaptive": OKABE_ITO[2], "adaptive_dinv": OKABE_ITO[3], "slotine_li": OKABE_ITO[5]}
+_COLORS = {
+    "feedforward": OKABE_ITO[4],
+    "feedback_linearization": OKABE_ITO[0],
+    "impedance": OKABE_ITO[1],
+    "adaptive": OKABE_ITO[2],
+    "adaptive_dinv": OKABE_ITO[3],
+    "slotine_li": OKABE_ITO[5],
+}
 _COLORS.update({WORDS[name]: color for name, color in list(_COLORS.items())})
 
 #: The reference line: thin, dashed, black, above the tracking curves (zorder 2).
@@ -148,7 +154,10 @@ def new_figure(width: float, height: float) -> Figure:
 
 def title(fig: Figure, text: str, fontsize: float | None = None) -> None:
     """Set the figure title, wrapped to the figure's width so that it is never clipped."""
-    size = fontsize or mpl.font_manager.FontProperties(size=mpl.rcParams["figure.titlesize"]).get_size_in_points()
+    size = (
+        fontsize
+        or mpl.font_manager.FontProperties(size=mpl.rcParams["figure.titlesize"]).get_size_in_points()
+    )
     # an average glyph of DejaVu Sans is about 0.6 em wide; keep a margin of 10 %
     chars = max(20, int(0.9 * fig.get_figwidth() * 72.0 / (0.6 * size)))
     fig.suptitle(textwrap.fill(text, chars), fontsize=size)
@@ -212,7 +221,7 @@ def log_limits(values: Iterable[np.ndarray], decades: float = 8.0) -> tuple[floa
     if positive.size == 0:
         return None
     top = float(positive.max())
-    return max(float(positive.min()), top * 10.0 ** -decades) / 1.5, 1.5 * top
+    return max(float(positive.min()), top * 10.0**-decades) / 1.5, 1.5 * top
 
 
 def spans_decades(values: Iterable[np.ndarray], decades: float = 2.0) -> bool:

@@ -27,8 +27,16 @@ from .signals import Signal, as_reference_signal, as_wrench_signal
 if TYPE_CHECKING:
     from ..model.dynamics import Model
 
-__all__ = ["EDGE", "ClosedLoop", "SimulationError", "casadi_reason", "closed_loop_rhs", "read_inside", "rk4_step",
-           "simulate"]
+__all__ = [
+    "EDGE",
+    "ClosedLoop",
+    "SimulationError",
+    "casadi_reason",
+    "closed_loop_rhs",
+    "read_inside",
+    "rk4_step",
+    "simulate",
+]
 
 
 EDGE = 1e-12  # [s] how far inside its segment a signal is read
@@ -37,7 +45,7 @@ _MAX_NUM_STEPS = 100000  # cvodes steps allowed within one output interval
 #: What a cvodes return flag means for a closed loop.
 _CVODES_FLAGS = {
     "CV_TOO_MUCH_WORK": f"more than {_MAX_NUM_STEPS} internal steps within one output interval (a stiff or very "
-                        "fast closed loop: large gains, or a state running away)",
+    "fast closed loop: large gains, or a state running away)",
     "CV_TOO_MUCH_ACC": "rtol and atol ask for more accuracy than double precision gives",
     "CV_ERR_FAILURE": "the error test failed repeatedly (a state running away, or a discontinuity inside a segment)",
     "CV_CONV_FAILURE": "the corrector iteration failed repeatedly (a stiff or diverging closed loop)",
@@ -100,7 +108,9 @@ def rk4_step(f, t, X, h):
     return X + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
-def closed_loop_rhs(plant: Model, controller: Controller, t, X, p_plant, p_controller, reference, F_plant, F_controller):
+def closed_loop_rhs(
+    plant: Model, controller: Controller, t, X, p_plant, p_controller, reference, F_plant, F_controller
+):
     """The closed-loop right-hand side, the one builder of every closed loop (simulator,
     Monte Carlo, NMPC plant, deployment bundle).
 
@@ -147,46 +157,68 @@ class ClosedLoop:
         known wrench), a constant guess, or nothing (zeros, default).
     """
 
-    def __init__(self, plant: Model, controller: Controller, reference: Signal, wrench: Signal | None = None,
-                 controller_wrench: Signal | np.ndarray | None = None) -> None:
+    def __init__(
+        self,
+        plant: Model,
+        controller: Controller,
+        reference: Signal,
+        wrench: Signal | None = None,
+        controller_wrench: Signal | np.ndarray | None = None,
+    ) -> None:
         as_robot(plant, "plant")
         as_instance(controller, Controller, "controller")
         if controller.function.size1_in(1) != plant.n_dof:
-            raise ValueError(f"controller: it was built for {controller.function.size1_in(1)} joints, the plant "
-                             f"has {plant.n_dof}")
+            raise ValueError(
+                f"controller: it was built for {controller.function.size1_in(1)} joints, the plant "
+                f"has {plant.n_dof}"
+            )
         self.plant, self.controller = plant, controller
         self.reference = as_reference_signal(reference, plant.n_dof)
         self.wrench = as_wrench_signal(wrench, "wrench")
         self.controller_wrench = controller_wrench = as_wrench_signal(controller_wrench, "controller_wrench")
-        self.breakpoints = tuple(sorted(set(self.reference.breakpoints) | set(self.wrench.breakpoints)
-                                        | set(controller_wrench.breakpoints)))
+        self.breakpoints = tuple(
+            sorted(
+                set(self.reference.breakpoints)
+                | set(self.wrench.breakpoints)
+                | set(controller_wrench.breakpoints)
+            )
+        )
         self.n_x = plant.n_state + controller.n_z
         self.p_plant, self.p_controller = plant.inertial_parameters(), np.asarray(controller.p0, dtype=float)
         t, X = ca.SX.sym("t"), ca.SX.sym("X", self.n_x)
         pp, pc = ca.SX.sym("p_plant", plant.n_params), ca.SX.sym("p_controller", self.p_controller.size)
-        q = X[0:plant.n_state:2]
+        q = X[0 : plant.n_state : 2]
         ref = self.reference.function(t)
         q_ref = ref[0]
         F_true = self.wrench.function(t)
-        Xdot, tau, qdd, F_hat = closed_loop_rhs(plant, controller, t, X, pp, pc, ref, F_true,
-                                                controller_wrench.function(t))
+        Xdot, tau, qdd, F_hat = closed_loop_rhs(
+            plant, controller, t, X, pp, pc, ref, F_true, controller_wrench.function(t)
+        )
         tool = plant.functions["tool_position"](q)
         tool_ref = plant.functions["tool_position"](q_ref)
         self._t, self._X, self._Xdot, self._P = t, X, Xdot, ca.vertcat(pp, pc)
         io = ["t", "X", "p_plant", "p_controller"]
         self.ode = ca.Function("closed_loop_ode", [t, X, pp, pc], [Xdot], io, ["Xdot"])
-        self.outputs = ca.Function("closed_loop_outputs", [t, X, pp, pc],
-                                   [tau, qdd, F_true, *ref, tool, tool_ref, F_hat],
-                                   io, ["tau", "qdd", "F", "q_ref", "qd_ref", "qdd_ref", "tool",
-                                        "tool_ref", "F_hat"])
+        self.outputs = ca.Function(
+            "closed_loop_outputs",
+            [t, X, pp, pc],
+            [tau, qdd, F_true, *ref, tool, tool_ref, F_hat],
+            io,
+            ["tau", "qdd", "F", "q_ref", "qd_ref", "qdd_ref", "tool", "tool_ref", "F_hat"],
+        )
         # Within a segment [lo, hi] every signal is read strictly inside it (see rk4_step).
         lo, hi, h = ca.SX.sym("lo"), ca.SX.sym("hi"), ca.SX.sym("h")
 
         def f(time, state, a=lo, b=hi):
             return ca.substitute(Xdot, ca.vertcat(t, X), ca.vertcat(read_inside(time, a, b), state))
 
-        self.rk4_step = ca.Function("closed_loop_step", [t, X, h, pp, pc], [rk4_step(f, t, X, h)],
-                                    ["t", "X", "h", "p_plant", "p_controller"], ["X_next"])
+        self.rk4_step = ca.Function(
+            "closed_loop_step",
+            [t, X, h, pp, pc],
+            [rk4_step(f, t, X, h)],
+            ["t", "X", "h", "p_plant", "p_controller"],
+            ["X_next"],
+        )
         self._segment_ode = f
         self._lo, self._hi = lo, hi
         self._cvodes: dict[tuple, ca.Function] = {}
@@ -197,7 +229,12 @@ class ClosedLoop:
     #: time ``t + c h`` and its state ``x + h sum(a_j k_j)``), the step ``x + h / denominator *
     #: sum(weights_i k_i)``.
     PLANT_SCHEMES = (
-        ("rk4", ((0.5, (0.5,)), (0.5, (0.0, 0.5)), (1.0, (0.0, 0.0, 1.0))), (1, 2, 2, 1), 6),  # classical, order 4
+        (
+            "rk4",
+            ((0.5, (0.5,)), (0.5, (0.0, 0.5)), (1.0, (0.0, 0.0, 1.0))),
+            (1, 2, 2, 1),
+            6,
+        ),  # classical, order 4
         ("rk3", ((0.5, (0.5,)), (1.0, (-1.0, 2.0))), (1, 4, 1), 6),  # Kutta's, order 3
         ("midpoint", ((0.5, (0.5,)),), (0, 1), 1),  # order 2
     )
@@ -207,8 +244,13 @@ class ClosedLoop:
     #: docs/benchmarks.md).
     INLINE_STEP_MAX = 6000
 
-    def rollout(self, n_steps: int, parameters: str = "inputs", sampling: str = "continuous",
-                plant_scheme: str = "rk4") -> ca.Function:
+    def rollout(
+        self,
+        n_steps: int,
+        parameters: str = "inputs",
+        sampling: str = "continuous",
+        plant_scheme: str = "rk4",
+    ) -> ca.Function:
         """``closed_loop_rollout(X0, t0, h, p_plant, p_controller) -> X``: ``n_steps`` steps
         of ``h`` from ``X0`` at ``t0``, ``X`` of shape ``(n_x, n_steps)`` (the state after each
         step), generated to C as nested calls of one step (:meth:`_accumulate`).
@@ -247,9 +289,13 @@ class ClosedLoop:
         sampling = as_choice(sampling, "sampling", ("continuous", "zoh"))
         plant_scheme = as_choice(plant_scheme, "plant_scheme", [scheme[0] for scheme in self.PLANT_SCHEMES])
         if sampling == "continuous" and plant_scheme != "rk4":
-            raise ValueError(f"plant_scheme={plant_scheme!r} needs sampling='zoh': the continuous rollout is RK4 of "
-                             "the whole closed loop")
-        name = "closed_loop_rollout" if sampling == "continuous" else f"closed_loop_rollout_zoh_{plant_scheme}"
+            raise ValueError(
+                f"plant_scheme={plant_scheme!r} needs sampling='zoh': the continuous rollout is RK4 of "
+                "the whole closed loop"
+            )
+        name = (
+            "closed_loop_rollout" if sampling == "continuous" else f"closed_loop_rollout_zoh_{plant_scheme}"
+        )
         nominal = parameters == "nominal"
         stages = self._stage_functions(sampling, nominal)
         step = self._step(name, stages, plant_scheme, nominal, ca.SX)
@@ -266,7 +312,13 @@ class ClosedLoop:
         the sample and ``plant(time, x, tau, t, h, [p_plant]) -> xdot`` the plant under the held
         ``tau`` and the wrench at ``time`` (read inside ``[t, t + h]``)."""
         pp, pc = ca.SX.sym("p_plant", self.p_plant.size), ca.SX.sym("p_controller", self.p_controller.size)
-        t, X, h, lo, hi = ca.SX.sym("t"), ca.SX.sym("X", self.n_x), ca.SX.sym("h"), ca.SX.sym("lo"), ca.SX.sym("hi")
+        t, X, h, lo, hi = (
+            ca.SX.sym("t"),
+            ca.SX.sym("X", self.n_x),
+            ca.SX.sym("h"),
+            ca.SX.sym("lo"),
+            ca.SX.sym("hi"),
+        )
         P = (ca.DM(self.p_plant), ca.DM(self.p_controller)) if nominal else (pp, pc)
 
         def function(fname, inputs, outputs, params):
@@ -276,24 +328,41 @@ class ClosedLoop:
             Xdot = ca.substitute(self._segment_ode(t, X, lo, hi), self._P, ca.vertcat(*P))
             return (function("closed_loop_stage", [t, X, lo, hi], [Xdot], [pp, pc]),)
         ns, tr = self.plant.n_state, read_inside(t, t, t + h)
-        Xdot, tau, _, _ = closed_loop_rhs(self.plant, self.controller, tr, X, *P, self.reference.function(tr),
-                                          self.wrench.function(tr), self.controller_wrench.function(tr))
+        Xdot, tau, _, _ = closed_loop_rhs(
+            self.plant,
+            self.controller,
+            tr,
+            X,
+            *P,
+            self.reference.function(tr),
+            self.wrench.function(tr),
+            self.controller_wrench.function(tr),
+        )
         time, x, u = ca.SX.sym("time"), ca.SX.sym("x", ns), ca.SX.sym("tau", self.plant.n_dof)
         xdot = ca.SX.zeros(ns)
         F = self.wrench.function(read_inside(time, t, t + h))
-        xdot[0::2], xdot[1::2] = x[1::2], self.plant.functions["forward_dynamics"](x[0::2], x[1::2], u, F, P[0])
-        return (function("closed_loop_sample", [t, X, h], [Xdot, tau], [pp, pc]),
-                function("plant_stage", [time, x, u, t, h], [xdot], [pp]))
+        xdot[0::2], xdot[1::2] = (
+            x[1::2],
+            self.plant.functions["forward_dynamics"](x[0::2], x[1::2], u, F, P[0]),
+        )
+        return (
+            function("closed_loop_sample", [t, X, h], [Xdot, tau], [pp, pc]),
+            function("plant_stage", [time, x, u, t, h], [xdot], [pp]),
+        )
 
-    def _step(self, name: str, stages: tuple[ca.Function, ...], plant_scheme: str, nominal: bool,
-              sym) -> ca.Function:
+    def _step(
+        self, name: str, stages: tuple[ca.Function, ...], plant_scheme: str, nominal: bool, sym
+    ) -> ca.Function:
         """``<name>_step(X, t, h, [p_plant, p_controller]) -> X_next`` from the ``stages`` of
         :meth:`_stage_functions` (``nominal``: they take no parameters): with ``sym = ca.SX`` the
         stages are inlined (common subexpressions eliminated across them), with ``ca.MX`` each
         is a call."""
         t, X, h = sym.sym("t"), sym.sym("X", self.n_x), sym.sym("h")
-        shared = [] if nominal else [sym.sym("p_plant", self.p_plant.size), sym.sym("p_controller",
-                                                                                     self.p_controller.size)]
+        shared = (
+            []
+            if nominal
+            else [sym.sym("p_plant", self.p_plant.size), sym.sym("p_controller", self.p_controller.size)]
+        )
         if len(stages) == 1:  # continuous: RK4 of the closed loop
             X_next = rk4_step(lambda time, state, lo, hi: stages[0](time, state, lo, hi, *shared), t, X, h)
         else:  # sampled: the controller once, the plant under the held torque
@@ -303,14 +372,27 @@ class ClosedLoop:
             _, stage_list, weights, denominator = next(s for s in self.PLANT_SCHEMES if s[0] == plant_scheme)
             x, ks = X[:ns], [Xdot[:ns]]  # the first stage is the closed loop's own plant derivative
             for c, a in stage_list:
-                ks.append(plant(t + c * h, x + h * sum(aj * kj for aj, kj in zip(a, ks) if aj), tau, t, h, *shared[:1]))
-            x_next = x + h / denominator * sum(w * k if w != 1 else k for w, k in zip(weights, ks) if w)
+                ks.append(
+                    plant(
+                        t + c * h,
+                        x + h * sum(aj * kj for aj, kj in zip(a, ks, strict=False) if aj),
+                        tau,
+                        t,
+                        h,
+                        *shared[:1],
+                    )
+                )
+            x_next = x + h / denominator * sum(
+                w * k if w != 1 else k for w, k in zip(weights, ks, strict=False) if w
+            )
             X_next = ca.vertcat(x_next, X[ns:] + h * Xdot[ns:])
         opts = {"cse": True} if sym is ca.SX else {}
         return ca.Function(f"{name}_step", [X, t, h, *shared], [X_next], opts)
 
     @staticmethod
-    def _accumulate(step: ca.Function, n_steps: int, name: str, names: list[str], base: int = 10) -> ca.Function:
+    def _accumulate(
+        step: ca.Function, n_steps: int, name: str, names: list[str], base: int = 10
+    ) -> ca.Function:
         """``name(X0, t0, h, *shared) -> X``: ``step(X, t, h, *shared) -> X_next`` applied
         ``n_steps`` times at ``t = t0 + k h``, the states after each step side by side.
 
@@ -321,8 +403,13 @@ class ClosedLoop:
         nx, n_shared = step.size1_in(0), step.n_in() - 3
 
         def symbols():
-            return (ca.MX.sym("X0", nx), ca.MX.sym("k0"), ca.MX.sym("t0"), ca.MX.sym("h"),
-                    [ca.MX.sym(f"s{k}", step.sparsity_in(3 + k)) for k in range(n_shared)])
+            return (
+                ca.MX.sym("X0", nx),
+                ca.MX.sym("k0"),
+                ca.MX.sym("t0"),
+                ca.MX.sym("h"),
+                [ca.MX.sym(f"s{k}", step.sparsity_in(3 + k)) for k in range(n_shared)],
+            )
 
         def chain(block, size: int, count: int, x, k0, t0, hh, shared) -> list:
             """``count`` calls of ``block`` (``size`` steps each, 1: ``step``) one after the other."""
@@ -337,8 +424,11 @@ class ClosedLoop:
         blocks, size = {1: None}, 1  # steps -> the block of that many steps (1: the step itself)
         while size * base <= n_steps:
             X0, k0, t0, hh, shared = symbols()
-            blocks[size * base] = ca.Function(f"{name}_{size * base}", [X0, k0, t0, hh, *shared],
-                                              [ca.horzcat(*chain(blocks[size], size, base, X0, k0, t0, hh, shared))])
+            blocks[size * base] = ca.Function(
+                f"{name}_{size * base}",
+                [X0, k0, t0, hh, *shared],
+                [ca.horzcat(*chain(blocks[size], size, base, X0, k0, t0, hh, shared))],
+            )
             size *= base
         X0, _, t0, hh, shared = symbols()
         out, x, done = [], X0, 0
@@ -372,12 +462,14 @@ class ClosedLoop:
         if key not in self._cvodes:
             tau, p = ca.SX.sym("tau"), ca.SX.sym("p", 2)  # p = (t0, t1)
             span = p[1] - p[0]
-            ode = span * ca.substitute(self._segment_ode(p[0] + span * tau, self._X),
-                                       ca.vertcat(self._lo, self._hi), p)
+            ode = span * ca.substitute(
+                self._segment_ode(p[0] + span * tau, self._X), ca.vertcat(self._lo, self._hi), p
+            )
             dae = {"t": tau, "x": self._X, "p": ca.vertcat(p, self._P), "ode": ode}
             opts = {"abstol": atol, "reltol": rtol, "max_num_steps": _MAX_NUM_STEPS}
-            self._cvodes[key] = ca.integrator(f"closed_loop_cvodes_{K}", "cvodes", dae, 0.0,
-                                              list(np.arange(1, K + 1) / K), opts)
+            self._cvodes[key] = ca.integrator(
+                f"closed_loop_cvodes_{K}", "cvodes", dae, 0.0, list(np.arange(1, K + 1) / K), opts
+            )
         return self._cvodes[key]
 
     def segments(self, t_final: float, dt: float) -> list[tuple[float, float, int]]:
@@ -394,9 +486,21 @@ class ClosedLoop:
         edges = [0.0] + [b for b in self.breakpoints if 0.0 < b < t_final] + [t_final]
         return [(a, b, max(1, round((b - a) / dt))) for a, b in itertools.pairwise(edges)]
 
-    def run(self, q0: ArrayLike, qd0: ArrayLike, z0: ArrayLike | None = None, *, t_final: float = 1.0, dt: float = 1e-3, method: str = "cvodes",
-            rtol: float = 1e-12, atol: float = 1e-12, substeps: int = 1, p_plant: ArrayLike | None = None,
-            p_controller: ArrayLike | None = None) -> SimulationResult:
+    def run(
+        self,
+        q0: ArrayLike,
+        qd0: ArrayLike,
+        z0: ArrayLike | None = None,
+        *,
+        t_final: float = 1.0,
+        dt: float = 1e-3,
+        method: str = "cvodes",
+        rtol: float = 1e-12,
+        atol: float = 1e-12,
+        substeps: int = 1,
+        p_plant: ArrayLike | None = None,
+        p_controller: ArrayLike | None = None,
+    ) -> SimulationResult:
         """Integrate from ``(q0, qd0, z0)``; outputs every ``dt`` and at each break point.
 
         ``p_plant`` and ``p_controller`` default to the nominal inertial parameters of the
@@ -444,11 +548,17 @@ class ClosedLoop:
         substeps = as_int(substeps, "substeps")
         X = self.initial_state(q0, qd0, z0)
         pp = self.p_plant if p_plant is None else as_vector(p_plant, self.p_plant.size, "p_plant")
-        pc = self.p_controller if p_controller is None else as_vector(p_controller, self.p_controller.size,
-                                                                     "p_controller")
+        pc = (
+            self.p_controller
+            if p_controller is None
+            else as_vector(p_controller, self.p_controller.size, "p_controller")
+        )
         segments = self.segments(t_final, dt)
-        check_memory(self._run_bytes(1 + sum(K for _, _, K in segments)), f"dt={dt:g} with t_final={t_final:g}",
-                     "use a larger dt or a shorter t_final")
+        check_memory(
+            self._run_bytes(1 + sum(K for _, _, K in segments)),
+            f"dt={dt:g} with t_final={t_final:g}",
+            "use a larger dt or a shorter t_final",
+        )
         self._check_start(X, pp, pc)
         times, states = [0.0], [X]
         for t0, t1, K in segments:
@@ -467,10 +577,14 @@ class ClosedLoop:
             bad_rows = ~np.all(np.isfinite(np.array(seg)) & (np.abs(np.array(seg)) < _DIVERGED), axis=1)
             if bad_rows.any():
                 bad = int(np.argmax(bad_rows))
-                raise SimulationError(f"the state diverged (non-finite or beyond {_DIVERGED:g}) at t = "
-                                      f"{times[-K + bad]:.6g} s in segment [{t0:g}, {t1:g}] s, which started from "
-                                      f"X = {_state_text(states[-K - 1])}; lower the gains, or use a "
-                                      "smaller dt with method='rk4'", "closed_loop_ode", ("t", "X"))
+                raise SimulationError(
+                    f"the state diverged (non-finite or beyond {_DIVERGED:g}) at t = "
+                    f"{times[-K + bad]:.6g} s in segment [{t0:g}, {t1:g}] s, which started from "
+                    f"X = {_state_text(states[-K - 1])}; lower the gains, or use a "
+                    "smaller dt with method='rk4'",
+                    "closed_loop_ode",
+                    ("t", "X"),
+                )
         return self._result(np.array(times), np.array(states), pp, pc)
 
     def _check_start(self, X: np.ndarray, pp: np.ndarray, pc: np.ndarray) -> None:
@@ -481,10 +595,15 @@ class ClosedLoop:
         if big.size:
             i, ns = int(big[0]), self.plant.n_state
             name, k = (("q0", i // 2) if i % 2 == 0 else ("qd0", i // 2)) if i < ns else ("z0", i - ns)
-            raise ValueError(f"{name} has the entry {X[i]:g} at {k}, beyond the {_DIVERGED:g} at which a run counts as "
-                             "diverged")
-        check_finite(np.array(self.ode(0.0, X, pp, pc)), self.ode.name(), ("q0", "qd0", "z0", "p_plant",
-                                                                            "p_controller"))
+            raise ValueError(
+                f"{name} has the entry {X[i]:g} at {k}, beyond the {_DIVERGED:g} at which a run counts as "
+                "diverged"
+            )
+        check_finite(
+            np.array(self.ode(0.0, X, pp, pc)),
+            self.ode.name(),
+            ("q0", "qd0", "z0", "p_plant", "p_controller"),
+        )
 
     def _run_bytes(self, n_samples: int) -> float:
         """Bytes a run of ``n_samples`` output samples holds at its peak: the states (the
@@ -494,13 +613,24 @@ class ClosedLoop:
         n_signals = 5 * self.plant.n_dof + 19  # tau, qdd, q_ref, qd_ref, qdd_ref, F, F_hat, tool, tool_ref, t
         return float(n_samples) * (8.0 * (4 * self.n_x + 2 * n_signals) + 200.0)
 
-    def _run_cvodes(self, K: int, rtol: float, atol: float, X: np.ndarray, t0: float, t1: float, pp: np.ndarray,
-                    pc: np.ndarray) -> list[np.ndarray]:
+    def _run_cvodes(
+        self,
+        K: int,
+        rtol: float,
+        atol: float,
+        X: np.ndarray,
+        t0: float,
+        t1: float,
+        pp: np.ndarray,
+        pc: np.ndarray,
+    ) -> list[np.ndarray]:
         """The K output states of cvodes over ``[t0, t1]`` from ``X``.  A failure raises
         :class:`SimulationError` naming the segment, the output interval where it failed (found
         again one interval at a time) and the state there, the reason and the remedies."""
         try:
-            return list(np.array(self._integrator(K, rtol, atol)(x0=X, p=np.concatenate([[t0, t1], pp, pc]))["xf"]).T)
+            return list(
+                np.array(self._integrator(K, rtol, atol)(x0=X, p=np.concatenate([[t0, t1], pp, pc]))["xf"]).T
+            )
         except RuntimeError as exc:
             message = str(exc)
         flag = re.search(r'CVode returned "(\w+)"', message)
@@ -509,12 +639,22 @@ class ClosedLoop:
         else:
             reason = casadi_reason(message)
         where = self._cvodes_failure(K, rtol, atol, X, t0, t1, pp, pc)
-        at = "" if where is None else (f"; it failed between t = {where[0]:.6g} and {where[1]:.6g} s, from "
-                                       f"X = {_state_text(where[2])}")
-        raise SimulationError(f"cvodes failed in [{t0:g}, {t1:g}] s starting from X = {_state_text(X)}: "
-                              f"{reason}{at}. Remedies: a smaller dt (each output interval has its own budget of "
-                              f"{_MAX_NUM_STEPS} steps), looser rtol/atol, method='rk4' with a small dt, or smaller "
-                              "gains", "cvodes", ("t", "X"))
+        at = (
+            ""
+            if where is None
+            else (
+                f"; it failed between t = {where[0]:.6g} and {where[1]:.6g} s, from "
+                f"X = {_state_text(where[2])}"
+            )
+        )
+        raise SimulationError(
+            f"cvodes failed in [{t0:g}, {t1:g}] s starting from X = {_state_text(X)}: "
+            f"{reason}{at}. Remedies: a smaller dt (each output interval has its own budget of "
+            f"{_MAX_NUM_STEPS} steps), looser rtol/atol, method='rk4' with a small dt, or smaller "
+            "gains",
+            "cvodes",
+            ("t", "X"),
+        )
 
     def _cvodes_failure(self, K, rtol, atol, X, t0, t1, pp, pc) -> tuple[float, float, np.ndarray] | None:
         """``(ta, tb, X(ta))``: the first output interval of ``[t0, t1]`` on which cvodes fails
@@ -539,14 +679,37 @@ class ClosedLoop:
         check_finite(outs, self.outputs.name(), ("t", "X", "p_plant", "p_controller"))
         tau, qdd, F, q_ref, qd_ref, qdd_ref, tool, tool_ref, F_hat = outs
         ns = self.plant.n_state
-        return SimulationResult(t=t, q=S[:, 0:ns:2], qd=S[:, 1:ns:2], qdd=qdd, tau=tau, F_hat=F_hat, wrench=F,
-                                q_ref=q_ref, qd_ref=qd_ref, qdd_ref=qdd_ref, tool_position=tool,
-                                tool_position_ref=tool_ref, controller=self.controller.name, model=self.plant.model,
-                                joint_names=tuple(self.plant.joint_names))
+        return SimulationResult(
+            t=t,
+            q=S[:, 0:ns:2],
+            qd=S[:, 1:ns:2],
+            qdd=qdd,
+            tau=tau,
+            F_hat=F_hat,
+            wrench=F,
+            q_ref=q_ref,
+            qd_ref=qd_ref,
+            qdd_ref=qdd_ref,
+            tool_position=tool,
+            tool_position_ref=tool_ref,
+            controller=self.controller.name,
+            model=self.plant.model,
+            joint_names=tuple(self.plant.joint_names),
+        )
 
 
-def simulate(plant: Model, controller: Controller, reference: Signal, wrench: Signal | None = None, *,
-             controller_wrench=None, q0: ArrayLike | None = None, qd0: ArrayLike | None = None, z0: ArrayLike | None = None, **options) -> SimulationResult:
+def simulate(
+    plant: Model,
+    controller: Controller,
+    reference: Signal,
+    wrench: Signal | None = None,
+    *,
+    controller_wrench=None,
+    q0: ArrayLike | None = None,
+    qd0: ArrayLike | None = None,
+    z0: ArrayLike | None = None,
+    **options,
+) -> SimulationResult:
     """Simulate the closed loop once; see :class:`ClosedLoop` and :meth:`ClosedLoop.run`.
 
     ``q0`` and ``qd0`` default to the reference at ``t = 0``.  ``options`` go to
@@ -576,4 +739,3 @@ def simulate(plant: Model, controller: Controller, reference: Signal, wrench: Si
     loop = ClosedLoop(plant, controller, reference, wrench, controller_wrench)
     r0 = loop.reference(0.0)
     return loop.run(r0[0] if q0 is None else q0, r0[1] if qd0 is None else qd0, z0, **options)
-

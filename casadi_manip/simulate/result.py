@@ -19,11 +19,17 @@ __all__ = ["SimulationResult"]
 #: signal -> (per-joint suffix, or the fixed component labels); the joint signals get one
 #: column per joint, named after the joint (``q_<joint>``, ``qd_<joint>``, ...).
 _SIGNALS = {
-    "q": "q_{}", "qd": "qd_{}", "qdd": "qdd_{}", "tau": "tau_{}",
+    "q": "q_{}",
+    "qd": "qd_{}",
+    "qdd": "qdd_{}",
+    "tau": "tau_{}",
     "F_hat": ["Fx_hat", "Fy_hat", "Fz_hat", "Mx_hat", "My_hat", "Mz_hat"],
     "wrench": ["Fx", "Fy", "Fz", "Mx", "My", "Mz"],
-    "q_ref": "q_ref_{}", "qd_ref": "qd_ref_{}", "qdd_ref": "qdd_ref_{}",
-    "tool_position": ["x", "y", "z"], "tool_position_ref": ["x_ref", "y_ref", "z_ref"],
+    "q_ref": "q_ref_{}",
+    "qd_ref": "qd_ref_{}",
+    "qdd_ref": "qdd_ref_{}",
+    "tool_position": ["x", "y", "z"],
+    "tool_position_ref": ["x_ref", "y_ref", "z_ref"],
 }
 
 
@@ -63,8 +69,9 @@ class SimulationResult:
     def __post_init__(self) -> None:
         self.t = t = real_array(self.t, "t")
         if t.ndim != 1 or t.size < 2:
-            raise ValueError(f"t must have shape (N,) with N >= 2 samples (a run from 0 to t_final), got shape "
-                             f"{t.shape}")
+            raise ValueError(
+                f"t must have shape (N,) with N >= 2 samples (a run from 0 to t_final), got shape {t.shape}"
+            )
         if np.any(np.diff(t) <= 0):
             raise ValueError("t must be strictly increasing")
         q = real_array(self.q, "q")
@@ -109,7 +116,11 @@ class SimulationResult:
             The file to write.
         """
         names, table = self.columns()
-        with _file_errors(path, "write"), atomic_file(path) as tmp, open(tmp, "w", newline="", encoding="utf-8") as f:
+        with (
+            _file_errors(path, "write"),
+            atomic_file(path) as tmp,
+            open(tmp, "w", newline="", encoding="utf-8") as f,
+        ):
             # The header through the csv module: a joint name holding a comma, a quote or a
             # line break is quoted (RFC 4180), so the columns still line up.
             csv.writer(f, lineterminator="\n").writerow(names)
@@ -125,8 +136,13 @@ class SimulationResult:
         """
         arrays = {k: getattr(self, k) for k in ["t", *_SIGNALS]}
         with _file_errors(path, "write"):
-            np.savez(path, controller=self.controller, model=self.model, joint_names=np.array(self.joint_names),
-                     **arrays)
+            np.savez(
+                path,
+                controller=self.controller,
+                model=self.model,
+                joint_names=np.array(self.joint_names),
+                **arrays,
+            )
 
     @classmethod
     def from_npz(cls, path: str | Path) -> SimulationResult:
@@ -145,7 +161,9 @@ class SimulationResult:
         with data:
             missing = [k for k in ["t", *_SIGNALS, "controller", "model"] if k not in data]
             if missing:
-                raise ValueError(f"path {os.fspath(path)!r} holds no SimulationResult: it lacks {', '.join(missing)}")
+                raise ValueError(
+                    f"path {os.fspath(path)!r} holds no SimulationResult: it lacks {', '.join(missing)}"
+                )
             kw = {k: data[k] for k in ["t", *_SIGNALS]}
             names = tuple(str(j) for j in data["joint_names"]) if "joint_names" in data else ()
             return cls(**kw, controller=str(data["controller"]), model=str(data["model"]), joint_names=names)
@@ -159,4 +177,6 @@ def _file_errors(path, what: str):
     try:
         yield
     except (OSError, EOFError, zipfile.BadZipFile, ValueError) as exc:
-        raise ValueError(f"path {shown!r}: cannot {what} it: {getattr(exc, 'strerror', None) or exc}") from None
+        raise ValueError(
+            f"path {shown!r}: cannot {what} it: {getattr(exc, 'strerror', None) or exc}"
+        ) from None

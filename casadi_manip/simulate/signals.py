@@ -39,7 +39,6 @@ __all__ = [
 ]
 
 
-
 @dataclasses.dataclass(frozen=True)
 class Signal:
     """A named casadi Function of ``t`` and its break points (sorted, in seconds)."""
@@ -51,7 +50,9 @@ class Signal:
         fn = as_instance(self.function, ca.Function, "function")
         if fn.n_in() != 1 or fn.numel_in(0) != 1:
             raise ValueError(f"function must take the time t alone, got the inputs {fn.name_in()}")
-        object.__setattr__(self, "breakpoints", tuple(sorted(_times(self.breakpoints, "breakpoints").tolist())))
+        object.__setattr__(
+            self, "breakpoints", tuple(sorted(_times(self.breakpoints, "breakpoints").tolist()))
+        )
 
     def __call__(self, t: float):
         """The outputs at the time ``t`` (a real number) as numpy vectors (a list of them for
@@ -124,12 +125,16 @@ def as_reference_signal(value, n_dof: int, name: str = "reference") -> Signal:
     """
     signal = _as_signal(value, name)
     if signal is None:
-        raise ValueError(f"{name} must be a Signal (or have a casadi function of t and breakpoints), got "
-                         f"{type(value).__name__} {value!r:.60}")
+        raise ValueError(
+            f"{name} must be a Signal (or have a casadi function of t and breakpoints), got "
+            f"{type(value).__name__} {value!r:.60}"
+        )
     fn = signal.function
     sizes = [fn.numel_out(i) for i in range(fn.n_out())]
     if len(sizes) != 3 or len(set(sizes)) != 1:
-        raise ValueError(f"{name} must give (q_ref, qd_ref, qdd_ref) of one size each, got outputs of sizes {sizes}")
+        raise ValueError(
+            f"{name} must give (q_ref, qd_ref, qdd_ref) of one size each, got outputs of sizes {sizes}"
+        )
     if sizes[0] != n_dof:
         raise ValueError(f"{name} does not fit: the reference has {sizes[0]} joints, the robot {n_dof}")
     return signal
@@ -151,8 +156,9 @@ def as_wrench_signal(value, name: str = "wrench") -> Signal:
     if signal is None:
         return constant_wrench(as_wrench(value, name))
     if signal.function.n_out() != 1 or signal.function.numel_out(0) != 6:
-        raise ValueError(f"{name} must be a Signal of 6 components (a wrench), got outputs "
-                         f"{signal.function.name_out()}")
+        raise ValueError(
+            f"{name} must be a Signal of 6 components (a wrench), got outputs {signal.function.name_out()}"
+        )
     return signal
 
 
@@ -233,7 +239,7 @@ def piecewise_constant_wrench(times: Sequence[float], values) -> Signal:
 
     def F(t):
         out = ca.DM.zeros(6)
-        for tk, vk in zip(times, values):
+        for tk, vk in zip(times, values, strict=False):
             out = ca.if_else(t >= tk, ca.DM(vk), out)
         return out
 

@@ -161,7 +161,9 @@ class RecoilDistribution:
         return shots
 
 
-def aim_errors(robot: Robot | MobileManipulator, q: ArrayLike, q_aim: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+def aim_errors(
+    robot: Robot | MobileManipulator, q: ArrayLike, q_aim: ArrayLike
+) -> tuple[np.ndarray, np.ndarray]:
     """Tool position error [mm] and pointing error [mrad] of each row of ``q`` (N, n_dof).
 
     The pointing error is the angle between the actual and the aimed barrel axes.
@@ -207,7 +209,7 @@ def shot_metrics(t, ee_mm, pointing_mrad, shot_times, band: Band = Band()) -> di
     for r in range(runs):
         idx = np.searchsorted(t, st[r] - 1e-9)
         ends = list(idx[1:]) + [t.size]
-        for k, (i0, i1) in enumerate(zip(idx, ends)):
+        for k, (i0, i1) in enumerate(zip(idx, ends, strict=False)):
             ee_at[r, k], pt_at[r, k] = ee[r, i0], pt[r, i0]
             out = np.nonzero(outside[r, i0:i1])[0]
             if out.size == 0:

@@ -7,8 +7,8 @@ on): a payload error ``delta`` scales that body's 10 standard inertial parameter
 are kept -- so the plant's parameters are ``p(delta) = p0 + delta pi`` with ``pi`` the
 nominal parameters of that body.  With ``payload_mass`` the payload is instead a point mass
 at the tool point, added to the tool's body in the nominal model (for a robot whose last
-body is light, such as the UR5's wrist), and ``delta`` scales it alone.  Every controller keeps the nominal model ``p0`` (its
-``p_controller``; the centre of the parameter-adaptive laws' projection); the
+body is light, such as the UR5's wrist), and ``delta`` scales it alone.  Every controller
+keeps the nominal model ``p0`` (its ``p_controller``; the centre of the parameter-adaptive laws' projection); the
 parameter-adaptive laws start from ``p_hat(0) = p0``, the wrench laws from ``F_hat(0) = 0``.
 
 The robot follows :func:`excitation_reference`, a sum of two cosines per joint around
@@ -73,8 +73,11 @@ WRENCH_LAWS = ("slotine_li", "adaptive")  # their state is F_hat, started at zer
 SCENARIOS = {
     "heavier": (0.5, 0.5, "the payload is 50 % heavier than the model says"),
     "lighter": (-0.5, -0.5, "the payload is 50 % lighter than the model says"),
-    "picked_up": (0.0, 0.5, ("the model is right until t_switch, then the payload gains half its mass "
-                             "(a part is picked up)")),
+    "picked_up": (
+        0.0,
+        0.5,
+        ("the model is right until t_switch, then the payload gains half its mass (a part is picked up)"),
+    ),
 }
 
 
@@ -85,8 +88,9 @@ def excitation_reference(robot, amplitude: float = 0.25) -> Signal:
     m], at most a tenth of a finite joint range."""
     amplitude = as_positive(amplitude, "amplitude")
     inf = np.full(robot.n_dof, np.inf)
-    span = (np.asarray(getattr(robot, "upper", inf), dtype=float)
-            - np.asarray(getattr(robot, "lower", -inf), dtype=float))
+    span = np.asarray(getattr(robot, "upper", inf), dtype=float) - np.asarray(
+        getattr(robot, "lower", -inf), dtype=float
+    )
     a = np.where(np.isfinite(span), np.minimum(amplitude, 0.1 * span), amplitude)
     home = ca.DM(np.asarray(robot.q_home, dtype=float))
 
@@ -130,8 +134,14 @@ def identifiable_subspace(robot, ref: Signal, t_final: float, samples: int = 400
     r_J, _ = _rank(JT)
     r_YJ, _ = _rank(np.hstack([Y / np.abs(Y).max(), JT / max(np.abs(JT).max(), 1e-300)]))
     Yp = Y / S  # the regressor in the parameters' own units
-    return {"basis": basis, "rank_Y": r_Y, "rank_J": r_J, "rank_YJ": r_YJ, "confounded": r_Y + r_J - r_YJ,
-            "gram": Yp.T @ Yp / (samples * robot.n_dof)}
+    return {
+        "basis": basis,
+        "rank_Y": r_Y,
+        "rank_J": r_J,
+        "rank_YJ": r_YJ,
+        "confounded": r_Y + r_J - r_YJ,
+        "gram": Yp.T @ Yp / (samples * robot.n_dof),
+    }
 
 
 def _robot_label(robot) -> str:
@@ -186,8 +196,11 @@ class PayloadStudy:
         self.scales = parameter_scales(robot)  # ValueError for a model without rigid bodies
         n_bodies = robot.n_params // 10
         body = n_bodies - 1 if self.body is None else self.body
-        if (isinstance(body, bool) or not isinstance(body, (int, np.integer))
-                or not -n_bodies <= body < n_bodies):
+        if (
+            isinstance(body, bool)
+            or not isinstance(body, (int, np.integer))
+            or not -n_bodies <= body < n_bodies
+        ):
             raise ValueError(f"body must be the index of one of the {n_bodies} bodies, got {self.body!r}")
         if self.payload_mass is not None:
             self._add_point_payload()  # on the tool's body
@@ -206,14 +219,17 @@ class PayloadStudy:
 
         unknown = [c for c in self.controllers if c not in CONTROLLERS]
         if unknown or not self.controllers or len(set(self.controllers)) != len(self.controllers):
-            raise ValueError(f"controllers must be distinct names of {list(CONTROLLERS)}, got "
-                             f"{list(self.controllers)}")
+            raise ValueError(
+                f"controllers must be distinct names of {list(CONTROLLERS)}, got {list(self.controllers)}"
+            )
         self.dt, self.t_final = as_positive(self.dt, "dt"), as_positive(self.t_final, "t_final")
         self.t_switch = as_positive(self.t_switch, "t_switch")
         steps = self.t_final / self.dt
-        check_memory(rollout_memory(steps, 2 * len(self.controllers)),
-                     f"dt={self.dt:g} (--dt) with t_final={self.t_final:g} (--t-final)",
-                     f"each controller's two rollouts are built over t_final / dt = {steps:.3g} steps; use a larger dt")
+        check_memory(
+            rollout_memory(steps, 2 * len(self.controllers)),
+            f"dt={self.dt:g} (--dt) with t_final={self.t_final:g} (--t-final)",
+            f"each controller's two rollouts are built over t_final / dt = {steps:.3g} steps; use a larger dt",
+        )
         self.n_steps = round(steps)
         if self.n_steps < 1 or abs(self.n_steps * self.dt - self.t_final) > 1e-9:
             raise ValueError("t_final must be a positive multiple of dt")
@@ -221,8 +237,9 @@ class PayloadStudy:
         if abs(k * self.dt - self.t_switch) > 1e-9 or not 0 < self.t_switch < self.t_final:
             raise ValueError("t_switch must be a multiple of dt inside (0, t_final)")
         self.reference = excitation_reference(robot, self.amplitude)
-        if not isinstance(self.gains, dict) or any(k not in self.controllers or not isinstance(v, dict)
-                                                   for k, v in self.gains.items()):
+        if not isinstance(self.gains, dict) or any(
+            k not in self.controllers or not isinstance(v, dict) for k, v in self.gains.items()
+        ):
             raise ValueError("gains must map names of the study's controllers to dicts of gains")
         self._controllers: dict = {}
         for name in self.controllers:
@@ -235,19 +252,22 @@ class PayloadStudy:
         from ..model.tree import body_parameters
 
         if not isinstance(self.robot, Robot):
-            raise ValueError("payload_mass puts a point mass on a Robot's tool body; this robot is a "
-                             f"{type(self.robot).__name__} (use its .robot, or payload_mass=None)")
+            raise ValueError(
+                "payload_mass puts a point mass on a Robot's tool body; this robot is a "
+                f"{type(self.robot).__name__} (use its .robot, or payload_mass=None)"
+            )
         mass = as_positive(self.payload_mass, "payload_mass")
         tool = self.robot.tool
         if tool.joint < 0:
             raise ValueError("the tool sits on the base: no body carries the payload")
         if self.body is not None and int(self.body) % self.robot.n_dof != tool.joint:
-            raise ValueError(f"a point payload sits on the tool's body ({tool.joint}), not on body "
-                             f"{self.body}")
+            raise ValueError(
+                f"a point payload sits on the tool's body ({tool.joint}), not on body {self.body}"
+            )
         self.body = tool.joint
         self._payload = body_parameters(mass, tool.placement[:3, 3], np.zeros((3, 3)))
         p = self.robot.inertial_parameters()
-        p[10 * tool.joint:10 * tool.joint + 10] += self._payload
+        p[10 * tool.joint : 10 * tool.joint + 10] += self._payload
         self.robot = self.robot.with_parameters(p)
 
     # ---------------------------------------------------------------- building
@@ -285,14 +305,14 @@ class PayloadStudy:
         n_p, nx = robot.n_params, robot.n_state + ctrl.n_z
         t, X, P = ca.SX.sym("t"), ca.SX.sym("X", nx), ca.SX.sym("P", 2 * n_p + 1)
         lo, hi = ca.SX.sym("lo"), ca.SX.sym("hi")
-        p_before, p_after, t_switch = P[:n_p], P[n_p:2 * n_p], P[2 * n_p]
+        p_before, p_after, t_switch = P[:n_p], P[n_p : 2 * n_p], P[2 * n_p]
         ref = self.reference.function
         tr = read_inside(t, lo, hi)
         p_plant = p_before + (tr >= t_switch) * (p_after - p_before)
         zero = ca.DM.zeros(6)
         Xdot = closed_loop_rhs(robot, ctrl, tr, X, p_plant, ca.DM(ctrl.p0), ref(tr), zero, zero)[0]
         rhs = ca.Function(f"payload_rhs_{name}", [t, X, P, lo, hi], [Xdot], {"cse": True})
-        q, q_ref = X[0:robot.n_state:2], ref(t)[0]
+        q, q_ref = X[0 : robot.n_state : 2], ref(t)[0]
         tool = robot.functions["tool_position"]
         E = ca.vertcat(1000 * ca.norm_2(tool(q) - tool(q_ref)), ca.norm_2(q - q_ref))
         errors = ca.Function(f"payload_errors_{name}", [t, X], [E], {"cse": True})
@@ -309,8 +329,10 @@ class PayloadStudy:
         X0, P = ca.MX.sym("X0", nx), ca.MX.sym("P", 2 * self.robot.n_params + 1)
         times = self.dt * ca.DM(list(range(self.n_steps))).T
         X, E = acc(X0, times, ca.DM.ones(1, self.n_steps) * self.dt, ca.repmat(P, 1, self.n_steps))
-        return (ca.Function(f"payload_run_{name}", [X0, P], [X, E], ["X0", "P"], ["X", "E"]),
-                ca.Function(f"payload_mc_{name}", [X0, P], [E], ["X0", "P"], ["E"]))
+        return (
+            ca.Function(f"payload_run_{name}", [X0, P], [X, E], ["X0", "P"], ["X", "E"]),
+            ca.Function(f"payload_mc_{name}", [X0, P], [E], ["X0", "P"], ["E"]),
+        )
 
     def compiled(self) -> dict[str, tuple[ca.Function, ca.Function]]:
         """The rollouts of every controller as generated, compiled C (cached on disk)."""
@@ -340,9 +362,16 @@ class PayloadStudy:
         X, E = np.column_stack([X0, X]).T, np.column_stack([np.zeros(2), E]).T
         t = self.dt * np.arange(self.n_steps + 1)
         n, n_p = self.robot.n_dof, self.robot.n_params
-        p_plant = np.where((t >= self.t_switch)[:, None], P[n_p:2 * n_p], P[:n_p])
-        out = {"t": t, "q": X[:, 0:2 * n:2], "qd": X[:, 1:2 * n:2], "z": X[:, 2 * n:], "p_plant": p_plant,
-               "tool_mm": E[:, 0], "joint_error": E[:, 1]}
+        p_plant = np.where((t >= self.t_switch)[:, None], P[n_p : 2 * n_p], P[:n_p])
+        out = {
+            "t": t,
+            "q": X[:, 0 : 2 * n : 2],
+            "qd": X[:, 1 : 2 * n : 2],
+            "z": X[:, 2 * n :],
+            "p_plant": p_plant,
+            "tool_mm": E[:, 0],
+            "joint_error": E[:, 1],
+        }
         out["p_hat"], out["F_hat"] = self._estimates(name, out["z"])
         out["V"] = self.lyapunov(name, out)
         sub = self.subspace()
@@ -357,7 +386,7 @@ class PayloadStudy:
         if name in WRENCH_LAWS:
             F_hat = z[:, :6]
         elif name == "combined":
-            F_hat = z[:, n_p:n_p + 6]
+            F_hat = z[:, n_p : n_p + 6]
         else:
             F_hat = np.zeros((N, 6))
         return p_hat, F_hat
@@ -398,11 +427,17 @@ class PayloadStudy:
     def check_memory(self, runs: int) -> int:
         """:meth:`memory_needed`, refused (``ValueError`` naming ``runs`` / ``--runs``) when it
         exceeds half the memory available."""
-        return int(check_memory(self.memory_needed(runs), f"runs={runs} (--runs) of {self.n_steps} steps each",
-                                "every run's errors are kept for the percentiles; use fewer runs or a larger dt"))
+        return int(
+            check_memory(
+                self.memory_needed(runs),
+                f"runs={runs} (--runs) of {self.n_steps} steps each",
+                "every run's errors are kept for the percentiles; use fewer runs or a larger dt",
+            )
+        )
 
-    def monte_carlo(self, runs: int, seed: int = 0, *, threads: int | None = None, chunk: int = 100,
-                    progress=False) -> dict:
+    def monte_carlo(
+        self, runs: int, seed: int = 0, *, threads: int | None = None, chunk: int = 100, progress=False
+    ) -> dict:
         """``runs`` payload errors ``delta ~ U(-0.5, 0.5)`` (constant along each run), each
         simulated with every controller.  Returns ``delta`` and, per controller, the RMS
         and the maximum over each run of the tool error [mm] (``tool_rms_mm``,
@@ -442,13 +477,15 @@ class PayloadStudy:
         with bar_for(progress, runs * len(self.controllers), desc="payload Monte Carlo", unit="run") as bar:
             for name in self.controllers:
                 bar.set_postfix_str(name, refresh=False)
-                out["controllers"][name] = self._monte_carlo_runs(name, compiled[name][1], P, delta, chunk, threads,
-                                                                  bar)
+                out["controllers"][name] = self._monte_carlo_runs(
+                    name, compiled[name][1], P, delta, chunk, threads, bar
+                )
         out["seconds"] = time.perf_counter() - start
         return out
 
-    def _monte_carlo_runs(self, name: str, rollout: ca.Function, P: np.ndarray, delta: np.ndarray, chunk: int,
-                          threads: int, bar) -> dict:
+    def _monte_carlo_runs(
+        self, name: str, rollout: ca.Function, P: np.ndarray, delta: np.ndarray, chunk: int, threads: int, bar
+    ) -> dict:
         """The runs of one controller for :meth:`monte_carlo`, ``chunk`` per mapped call,
         ``bar`` advanced by each chunk."""
         runs = delta.size
@@ -466,8 +503,11 @@ class PayloadStudy:
         if not np.all(np.isfinite(E)):
             bad = int(np.argmax(~np.all(np.isfinite(E), axis=(0, 2))))
             raise RuntimeError(f"{name}: run {bad} (payload error {delta[bad]:+.3f}) diverged")
-        return {"tool_rms_mm": np.sqrt(np.mean(E[0] ** 2, axis=1)), "tool_max_mm": E[0].max(axis=1),
-                "joint_rms": np.sqrt(np.mean(E[1] ** 2, axis=1))}
+        return {
+            "tool_rms_mm": np.sqrt(np.mean(E[0] ** 2, axis=1)),
+            "tool_max_mm": E[0].max(axis=1),
+            "joint_rms": np.sqrt(np.mean(E[1] ** 2, axis=1)),
+        }
 
 
 # --------------------------------------------------------------------- summary and report
@@ -492,12 +532,15 @@ def scenario_summary(study: PayloadStudy, key: str, runs: dict[str, dict]) -> di
     out = {}
     for name, r in runs.items():
         late = r["t"] >= study.t_switch
-        out[name] = {"tool_rms_mm": _rms(r["tool_mm"]), "tool_max_mm": float(r["tool_mm"].max()),
-                     "tool_rms_after_switch_mm": _rms(r["tool_mm"][late]),
-                     "parameter_error_end": float(r["parameter_error"][-1]),
-                     "torque_error_end": float(r["torque_error"][-1]),
-                     "V_end": float(r["V"][-1]),
-                     "V_max_increase": _increase(r["V"], r["t"], study.t_switch if before != after else None)}
+        out[name] = {
+            "tool_rms_mm": _rms(r["tool_mm"]),
+            "tool_max_mm": float(r["tool_mm"].max()),
+            "tool_rms_after_switch_mm": _rms(r["tool_mm"][late]),
+            "parameter_error_end": float(r["parameter_error"][-1]),
+            "torque_error_end": float(r["torque_error"][-1]),
+            "V_end": float(r["V"][-1]),
+            "V_max_increase": _increase(r["V"], r["t"], study.t_switch if before != after else None),
+        }
     return out
 
 
@@ -506,10 +549,12 @@ def monte_carlo_summary(mc: dict) -> dict:
     error, the 95th percentile of its maximum [mm] and of its RMS joint error."""
     out = {}
     for name, m in mc["controllers"].items():
-        out[name] = {"tool_rms_mm_p50": float(np.percentile(m["tool_rms_mm"], 50)),
-                     "tool_rms_mm_p95": float(np.percentile(m["tool_rms_mm"], 95)),
-                     "tool_max_mm_p95": float(np.percentile(m["tool_max_mm"], 95)),
-                     "joint_rms_p95": float(np.percentile(m["joint_rms"], 95))}
+        out[name] = {
+            "tool_rms_mm_p50": float(np.percentile(m["tool_rms_mm"], 50)),
+            "tool_rms_mm_p95": float(np.percentile(m["tool_rms_mm"], 95)),
+            "tool_max_mm_p95": float(np.percentile(m["tool_max_mm"], 95)),
+            "joint_rms_p95": float(np.percentile(m["joint_rms"], 95)),
+        }
     return out
 
 
@@ -520,11 +565,15 @@ def _scenario_figure(path, study: PayloadStudy, key: str, runs: dict[str, dict])
 
     from ..report.figures import DPI
 
-    panels = [("tool_mm", "tool error [mm]"), ("parameter_error", "|Pi S^-1 (p_hat - p)|"),
-              ("torque_error", "mispredicted torque [N m]"), ("V", "V [J]")]
+    panels = [
+        ("tool_mm", "tool error [mm]"),
+        ("parameter_error", "|Pi S^-1 (p_hat - p)|"),
+        ("torque_error", "mispredicted torque [N m]"),
+        ("V", "V [J]"),
+    ]
     fig = Figure(figsize=(12.0, 7.5), layout="constrained")
     axes = fig.subplots(2, 2).ravel()
-    for ax, (field, label) in zip(axes, panels):
+    for ax, (field, label) in zip(axes, panels, strict=False):
         top = max(float(np.max(r[field])) for r in runs.values())
         for name, r in runs.items():
             style = {"linestyle": "--"} if name not in PARAMETER_LAWS else {}
@@ -545,51 +594,90 @@ def _scenario_figure(path, study: PayloadStudy, key: str, runs: dict[str, dict])
 
 def _report_md(study: PayloadStudy, summary: dict) -> str:
     sub = summary["subspace"]
-    lines = ["# Payload study: adaptation of the inertial parameters", "",
-             (f"Robot: {summary['robot']}. The payload is body {study.body} "
-              + (f"(a point mass of {study.payload_mass:g} kg at the tool point, added to the nominal model)"
-                 if study.payload_mass is not None else "(the whole body: its 10 standard parameters)")
-              + f"; a payload error delta scales its parameters by 1 + delta (nominal payload mass "
-              f"{study.direction[10 * study.body]:.4g} kg). Every controller keeps the nominal model; the "
-              "parameter-adaptive laws start from it, the wrench laws from F_hat = 0."),
-             (f"Each run follows the two-cosine excitation reference (amplitude {study.amplitude:g}) for "
-              f"{study.t_final:g} s at {1 / study.dt:g} Hz (fixed-step RK4, compiled), starting at rest on "
-              "it."),
-             "",
-             (f"Identifiable along the reference: {sub['rank_Y']} of {study.robot.n_params} parameter "
-              f"directions (rank of the stacked regressor), {sub['rank_J']} of 6 wrench directions; stacked "
-              f"together they have rank {sub['rank_YJ']}, so {sub['confounded']} direction(s) of (p, F) give "
-              "the same torques along the run (a payload error the combined law may take for a wrench)."), ""]
-    header = ("| controller | tool RMS [mm] | tool max [mm] | tool RMS after t_switch [mm] | "
-              "parameter error at the end | mispredicted torque at the end [N m] | largest rise of V |")
+    lines = [
+        "# Payload study: adaptation of the inertial parameters",
+        "",
+        (
+            f"Robot: {summary['robot']}. The payload is body {study.body} "
+            + (
+                f"(a point mass of {study.payload_mass:g} kg at the tool point, added to the nominal model)"
+                if study.payload_mass is not None
+                else "(the whole body: its 10 standard parameters)"
+            )
+            + f"; a payload error delta scales its parameters by 1 + delta (nominal payload mass "
+            f"{study.direction[10 * study.body]:.4g} kg). Every controller keeps the nominal model; the "
+            "parameter-adaptive laws start from it, the wrench laws from F_hat = 0."
+        ),
+        (
+            f"Each run follows the two-cosine excitation reference (amplitude {study.amplitude:g}) for "
+            f"{study.t_final:g} s at {1 / study.dt:g} Hz (fixed-step RK4, compiled), starting at rest on "
+            "it."
+        ),
+        "",
+        (
+            f"Identifiable along the reference: {sub['rank_Y']} of {study.robot.n_params} parameter "
+            f"directions (rank of the stacked regressor), {sub['rank_J']} of 6 wrench directions; stacked "
+            f"together they have rank {sub['rank_YJ']}, so {sub['confounded']} direction(s) of (p, F) give "
+            "the same torques along the run (a payload error the combined law may take for a wrench)."
+        ),
+        "",
+    ]
+    header = (
+        "| controller | tool RMS [mm] | tool max [mm] | tool RMS after t_switch [mm] | "
+        "parameter error at the end | mispredicted torque at the end [N m] | largest rise of V |"
+    )
     for key, table in summary["scenarios"].items():
-        lines += [f"## {key}", "", f"{SCENARIOS[key][2].capitalize()} (t_switch = {study.t_switch:g} s).", "",
-                  header, "|---|---|---|---|---|---|---|"]
+        lines += [
+            f"## {key}",
+            "",
+            f"{SCENARIOS[key][2].capitalize()} (t_switch = {study.t_switch:g} s).",
+            "",
+            header,
+            "|---|---|---|---|---|---|---|",
+        ]
         for name, m in table.items():
-            lines.append(f"| {name} | {m['tool_rms_mm']:.4g} | {m['tool_max_mm']:.4g} | "
-                         f"{m['tool_rms_after_switch_mm']:.4g} | {m['parameter_error_end']:.3g} | "
-                         f"{m['torque_error_end']:.3g} | {m['V_max_increase']:.2g} |")
+            lines.append(
+                f"| {name} | {m['tool_rms_mm']:.4g} | {m['tool_max_mm']:.4g} | "
+                f"{m['tool_rms_after_switch_mm']:.4g} | {m['parameter_error_end']:.3g} | "
+                f"{m['torque_error_end']:.3g} | {m['V_max_increase']:.2g} |"
+            )
         lines += ["", f"![{key}](payload_{key}.png)", ""]
     mc = summary["monte_carlo"]
-    lines += ["## Monte Carlo", "",
-              (f"{mc['runs']} payload errors delta ~ U(-0.5, 0.5) (seed {mc['seed']}), constant along each "
-               f"run, each simulated with every controller ({mc['seconds']:.1f} s). Per run: the RMS and the "
-               "maximum of the tool error; then the percentiles over the runs."), "",
-              "| controller | tool RMS p50 [mm] | tool RMS p95 [mm] | tool max p95 [mm] | joint RMS p95 |",
-              "|---|---|---|---|---|"]
+    lines += [
+        "## Monte Carlo",
+        "",
+        (
+            f"{mc['runs']} payload errors delta ~ U(-0.5, 0.5) (seed {mc['seed']}), constant along each "
+            f"run, each simulated with every controller ({mc['seconds']:.1f} s). Per run: the RMS and the "
+            "maximum of the tool error; then the percentiles over the runs."
+        ),
+        "",
+        "| controller | tool RMS p50 [mm] | tool RMS p95 [mm] | tool max p95 [mm] | joint RMS p95 |",
+        "|---|---|---|---|---|",
+    ]
     for name, m in mc["controllers"].items():
-        lines.append(f"| {name} | {m['tool_rms_mm_p50']:.4g} | {m['tool_rms_mm_p95']:.4g} | "
-                     f"{m['tool_max_mm_p95']:.4g} | {m['joint_rms_p95']:.4g} |")
+        lines.append(
+            f"| {name} | {m['tool_rms_mm_p50']:.4g} | {m['tool_rms_mm_p95']:.4g} | "
+            f"{m['tool_max_mm_p95']:.4g} | {m['joint_rms_p95']:.4g} |"
+        )
     best = min(mc["controllers"], key=lambda n: mc["controllers"][n]["tool_rms_mm_p95"])
-    lines += ["", f"Lowest p95 tool error: **{best}**.", "", "![Monte Carlo](montecarlo_tool_rms.png)", "",
-              ("The parameter error is |Pi S^-1 (p_hat - p)|, the error in the subspace the reference "
-               "identifies, in the relative units of the parameter scales S; the mispredicted torque is the "
-               "RMS joint torque that p_hat - p gets wrong along the reference. V is each law's Lyapunov "
-               "function; only the parameter-adaptive laws' proofs claim it non-increasing under a payload "
-               "error, between switches (the composite law's filters remember the old payload for a few "
-               "1/lambda_f after one; docs/controllers.md). The largest rise of V is the largest increase "
-               "between two steps relative to max V, the step across the switch left out."),
-              ""]
+    lines += [
+        "",
+        f"Lowest p95 tool error: **{best}**.",
+        "",
+        "![Monte Carlo](montecarlo_tool_rms.png)",
+        "",
+        (
+            "The parameter error is |Pi S^-1 (p_hat - p)|, the error in the subspace the reference "
+            "identifies, in the relative units of the parameter scales S; the mispredicted torque is the "
+            "RMS joint torque that p_hat - p gets wrong along the reference. V is each law's Lyapunov "
+            "function; only the parameter-adaptive laws' proofs claim it non-increasing under a payload "
+            "error, between switches (the composite law's filters remember the old payload for a few "
+            "1/lambda_f after one; docs/controllers.md). The largest rise of V is the largest increase "
+            "between two steps relative to max V, the step across the switch left out."
+        ),
+        "",
+    ]
     return "\n".join(lines)
 
 
@@ -639,21 +727,33 @@ def run_study(out, runs: int = 300, seed: int = 0, *, progress=False, **options)
         note(f"compiling {len(study.controllers)} rollouts (cached after the first run) ...", progress)
         study.compiled()
         sub = study.subspace()
-        summary = {"robot": _robot_label(study.robot), "payload_body": study.body,
-                   "payload_mass_kg": float(study.direction[10 * study.body]),
-                   "subspace": {k: int(sub[k]) for k in ("rank_Y", "rank_J", "rank_YJ", "confounded")},
-                   "scenarios": {}}
+        summary = {
+            "robot": _robot_label(study.robot),
+            "payload_body": study.body,
+            "payload_mass_kg": float(study.direction[10 * study.body]),
+            "subspace": {k: int(sub[k]) for k in ("rank_Y", "rank_J", "rank_YJ", "confounded")},
+            "scenarios": {},
+        }
         note(f"running the {len(SCENARIOS)} scenarios ({', '.join(SCENARIOS)}) ...", progress)
         for key in SCENARIOS:
             res = study.scenario(key)
             summary["scenarios"][key] = scenario_summary(study, key, res)
             _scenario_figure(tmp / f"payload_{key}.png", study, key, res)
         mc = study.monte_carlo(runs, seed, progress=progress)
-        summary["monte_carlo"] = {"runs": runs, "seed": int(seed), "seconds": mc["seconds"],
-                                  "controllers": monte_carlo_summary(mc)}
+        summary["monte_carlo"] = {
+            "runs": runs,
+            "seed": int(seed),
+            "seconds": mc["seconds"],
+            "controllers": monte_carlo_summary(mc),
+        }
         samples = {n: m["tool_rms_mm"] for n, m in mc["controllers"].items()}
-        distributions(tmp / "montecarlo_tool_rms.png", samples, "RMS tool error over the run [mm]",
-                      "Payload error U(-50 %, +50 %): tool error (5-95 %)", kind="box")
+        distributions(
+            tmp / "montecarlo_tool_rms.png",
+            samples,
+            "RMS tool error over the run [mm]",
+            "Payload error U(-50 %, +50 %): tool error (5-95 %)",
+            kind="box",
+        )
         (tmp / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
         (tmp / "report.md").write_text(_report_md(study, summary))
     return summary

@@ -85,4 +85,3 @@ __all__ = [
     "stacked_regressor",
     "torque_rms",
 ]
-

@@ -15,7 +15,14 @@ from ..._checks import as_float, as_instance, as_int, as_real_array, as_vector
 from ...model.robot import Robot
 from .regressor import _random_states, _regressor_bytes, stacked_regressor
 
-__all__ = ["MAX_BASE_SAMPLES", "RANK_TOL", "BaseParameters", "base_for", "base_from_regressor", "base_parameters"]
+__all__ = [
+    "MAX_BASE_SAMPLES",
+    "RANK_TOL",
+    "BaseParameters",
+    "base_for",
+    "base_from_regressor",
+    "base_parameters",
+]
 
 #: Default relative tolerance of the structural rank (singular values of the column-normalized regressor).
 RANK_TOL = 1e-8
@@ -70,7 +77,7 @@ class BaseParameters:
     @property
     def unidentifiable(self) -> tuple[str, ...]:
         """Parameters that appear in no base parameter (the dynamics do not depend on them)."""
-        return tuple(n for n, col in zip(self.parameter_names, self.K.T) if not np.any(col))
+        return tuple(n for n, col in zip(self.parameter_names, self.K.T, strict=False) if not np.any(col))
 
     def beta(self, p: ArrayLike) -> np.ndarray:
         """``K p``: the base parameters of a full parameter vector.
@@ -130,11 +137,12 @@ class BaseParameters:
             Values of the base parameters to print beside them.
         """
         lines = []
-        for i, (name, text) in enumerate(zip(self.names, self.expressions())):
+        for i, (name, text) in enumerate(zip(self.names, self.expressions(), strict=False)):
             lines.append(f"{name} = {text}" + ("" if values is None else f"  = {float(values[i]):.6g}"))
         if self.unidentifiable:
-            lines.append("not in any base parameter (no effect on the dynamics): "
-                         + ", ".join(self.unidentifiable))
+            lines.append(
+                "not in any base parameter (no effect on the dynamics): " + ", ".join(self.unidentifiable)
+            )
         return "\n".join(lines)
 
 
@@ -169,8 +177,9 @@ def _independent_pivoted(Wn: np.ndarray, rank: int) -> list[int]:
     return sorted(keep)
 
 
-def base_from_regressor(W: np.ndarray, parameter_names: Sequence[str],
-                        tol: float = RANK_TOL) -> BaseParameters:
+def base_from_regressor(
+    W: np.ndarray, parameter_names: Sequence[str], tol: float = RANK_TOL
+) -> BaseParameters:
     """The base parameters of a stacked regressor ``W`` (rows: samples, columns: parameters).
 
     The columns are normalized to unit length (so that units do not matter) and the rank
@@ -216,8 +225,9 @@ def _check_tol(tol) -> float:
     return as_float(tol, "tol", low=0.0, high=1.0, low_open=True, high_open=True)
 
 
-def base_parameters(robot, n_samples: int | None = None, rng: np.random.Generator | None = None,
-                    tol: float = RANK_TOL) -> BaseParameters:
+def base_parameters(
+    robot, n_samples: int | None = None, rng: np.random.Generator | None = None, tol: float = RANK_TOL
+) -> BaseParameters:
     """The base parameters of ``robot`` from its regressor stacked at random states.
 
     Parameters
@@ -250,8 +260,10 @@ def base_parameters(robot, n_samples: int | None = None, rng: np.random.Generato
     default = max(50, math.ceil(4 * robot.n_params / robot.n_dof))
     n_samples = default if n_samples is None else as_int(n_samples, "n_samples", 1)
     if n_samples > MAX_BASE_SAMPLES:
-        raise ValueError(f"n_samples must be an integer <= {MAX_BASE_SAMPLES}, got {n_samples}: the rank needs a "
-                         f"few states per parameter (the default is {default}), more only cost time")
+        raise ValueError(
+            f"n_samples must be an integer <= {MAX_BASE_SAMPLES}, got {n_samples}: the rank needs a "
+            f"few states per parameter (the default is {default}), more only cost time"
+        )
     check_memory(_regressor_bytes(robot, n_samples), f"n_samples={n_samples}")
     W = stacked_regressor(robot, *_random_states(robot, n_samples, rng))
     return base_from_regressor(W, robot.parameter_names, tol)
@@ -271,6 +283,8 @@ def base_for(robot, base) -> BaseParameters:
         return base_parameters(robot)
     as_instance(base, BaseParameters, "base")
     if base.parameter_names != tuple(robot.parameter_names):
-        raise ValueError(f"base was computed for {base.n_params} parameters {list(base.parameter_names[:3])}..., "
-                         f"not for this robot's {robot.n_params} {list(robot.parameter_names[:3])}...")
+        raise ValueError(
+            f"base was computed for {base.n_params} parameters {list(base.parameter_names[:3])}..., "
+            f"not for this robot's {robot.n_params} {list(robot.parameter_names[:3])}..."
+        )
     return base

@@ -34,10 +34,15 @@ def _check_filter(window, order) -> int:
     if window % 2 == 0:
         raise ValueError(f"the Savitzky-Golay window must be an odd number of samples >= 3, got {window}")
     if order >= window:
-        raise ValueError(f"the Savitzky-Golay order must be in [0, window - 1] = [0, {window - 1}], got {order}")
+        raise ValueError(
+            f"the Savitzky-Golay order must be in [0, window - 1] = [0, {window - 1}], got {order}"
+        )
     # the Vandermonde matrix, its pseudo-inverse and the SVD's factors: about 4 copies
-    check_memory(4 * 8.0 * window * (order + 1), f"window={window} (order {order})",
-                 hint="the filter window is a number of samples, far fewer than the recording's")
+    check_memory(
+        4 * 8.0 * window * (order + 1),
+        f"window={window} (order {order})",
+        hint="the filter window is a number of samples, far fewer than the recording's",
+    )
     return window
 
 
@@ -109,10 +114,14 @@ def _default_window(dt, order, span) -> int:
     order = as_int(order, "order", 0, MAX_FILTER_ORDER)
     samples = span / dt
     if not samples < 1e15:
-        raise ValueError(f"span={span:g} s at dt={dt:g} s would be a window of {samples:.3g} samples, which would "
-                         f"need about {format_bytes(4 * 8.0 * samples * (order + 1))} of memory; pass a window")
+        raise ValueError(
+            f"span={span:g} s at dt={dt:g} s would be a window of {samples:.3g} samples, which would "
+            f"need about {format_bytes(4 * 8.0 * samples * (order + 1))} of memory; pass a window"
+        )
     window = max(2 * round(samples / 2) + 1, order + 3 + (order % 2 == 1))
-    check_memory(4 * 8.0 * window * (order + 1), f"span={span:g} s at dt={dt:g} s (a window of {window} samples)")
+    check_memory(
+        4 * 8.0 * window * (order + 1), f"span={span:g} s at dt={dt:g} s (a window of {window} samples)"
+    )
     return window
 
 
@@ -168,7 +177,9 @@ class SavitzkyGolay:
         return float(f[below[0]]) if below.size else 0.5 / self.dt
 
     def describe(self) -> str:
-        return (f"Savitzky-Golay, window {self.window} samples ({self.window * self.dt:.4g} s), polynomial "
-                f"order {self.order}, sample interval {self.dt:.6g} s; smoothing -3 dB at "
-                f"{self.cutoff:.3g} Hz; zero phase (symmetric window); {self.half} samples dropped at each "
-                "end")
+        return (
+            f"Savitzky-Golay, window {self.window} samples ({self.window * self.dt:.4g} s), polynomial "
+            f"order {self.order}, sample interval {self.dt:.6g} s; smoothing -3 dB at "
+            f"{self.cutoff:.3g} Hz; zero phase (symmetric window); {self.half} samples dropped at each "
+            "end"
+        )

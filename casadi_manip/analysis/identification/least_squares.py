@@ -29,9 +29,10 @@ def _check_rcond(rcond) -> float:
     try:
         return as_float(rcond, "rcond", low=MIN_RCOND, high=1.0, high_open=True)
     except ValueError as exc:
-        raise ValueError(f"{exc} (rcond, the relative singular value below which a base parameter counts as "
-                         f"unexcited, must be in [{MIN_RCOND:g}, 1))") from None
-
+        raise ValueError(
+            f"{exc} (rcond, the relative singular value below which a base parameter counts as "
+            f"unexcited, must be in [{MIN_RCOND:g}, 1))"
+        ) from None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -113,8 +114,9 @@ class Estimate:
     def table(self) -> str:
         """A Markdown table: name, expression, estimate, standard deviation, relative std."""
         rows = ["| base parameter | = | estimate | std | rel. std [%] |", "|---|---|---:|---:|---:|"]
-        for name, text, b, s, r in zip(self.base.names, self.base.expressions(), self.beta, self.std,
-                                       self.relative_std):
+        for name, text, b, s, r in zip(
+            self.base.names, self.base.expressions(), self.beta, self.std, self.relative_std, strict=False
+        ):
             rows.append(f"| {name} | {text} | {b:.6g} | {s:.3g} | {r:.3g} |")
         return "\n".join(rows)
 
@@ -154,15 +156,24 @@ def _unexcited(base: BaseParameters, Wb: np.ndarray, rcond: float) -> str | None
                 heavy.append(lead)
     more = " | ..." if weak.size > 6 else ""
     named = "; ".join(f"{base.names[i]} = {exprs[i]}" for i in sorted(involved))
-    return (f"too little excitation: the recording's base regressor has rank {base.rank - weak.size} of "
-            f"the {base.rank} structural base parameters (relative tolerance {rcond:g}), {weak.size} short; "
-            f"the data cannot see the direction(s) {' | '.join(directions)}{more} of beta, with the largest "
-            f"weights on {', '.join(heavy)} ({named}). Move every joint, with speed and acceleration, "
-            "through more of its range (casadi_manip.analysis.excitation.exciting_trajectory)")
+    return (
+        f"too little excitation: the recording's base regressor has rank {base.rank - weak.size} of "
+        f"the {base.rank} structural base parameters (relative tolerance {rcond:g}), {weak.size} short; "
+        f"the data cannot see the direction(s) {' | '.join(directions)}{more} of beta, with the largest "
+        f"weights on {', '.join(heavy)} ({named}). Move every joint, with speed and acceleration, "
+        "through more of its range (casadi_manip.analysis.excitation.exciting_trajectory)"
+    )
 
 
-def estimate(robot, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, tau: ArrayLike,
-             base: BaseParameters | None = None, rcond: float = EXCITATION_RCOND) -> Estimate:
+def estimate(
+    robot,
+    q: ArrayLike,
+    qd: ArrayLike,
+    qdd: ArrayLike,
+    tau: ArrayLike,
+    base: BaseParameters | None = None,
+    rcond: float = EXCITATION_RCOND,
+) -> Estimate:
     """Two-step weighted least squares of the base parameters from measured torques.
 
     1. Ordinary least squares of ``W_b beta = y`` with ``y = tau - tau_a`` stacked;
@@ -210,8 +221,10 @@ def estimate(robot, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, tau: ArrayLike,
     base = base_for(robot, base)
     r = base.rank
     if N * n < 2 * r:
-        raise ValueError(f"too few samples: {N} samples of {n} joints give {N * n} equations for {r} base "
-                         f"parameters; at least {math.ceil(2 * r / n)} samples are needed")
+        raise ValueError(
+            f"too few samples: {N} samples of {n} joints give {N * n} equations for {r} base "
+            f"parameters; at least {math.ceil(2 * r / n)} samples are needed"
+        )
     Wb = base.regressor(stacked_regressor(robot, q, qd, qdd))
     y = (tau - armature_torque(robot, q, qd, qdd)).ravel()
     problem = _unexcited(base, Wb, rcond)
@@ -246,16 +259,27 @@ def estimate(robot, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, tau: ArrayLike,
         info = info_n / scale**2
         beta, sigma = beta * scale, sigma * scale
         rms = np.sqrt(np.mean(res**2, axis=0)) * scale
-    hint = (f"the torques reach {np.abs(tau).max():.3g}: the covariance of the estimate does not fit in a float; "
-            "give them in other units")
+    hint = (
+        f"the torques reach {np.abs(tau).max():.3g}: the covariance of the estimate does not fit in a float; "
+        "give them in other units"
+    )
     check_finite([beta, sigma, cov, info, rms], "estimate", ("tau",), hint=hint)
     if np.any((info == 0) & (info_n != 0)) or np.any((cov == 0) & (cov_n != 0)):
-        raise NumericalError(f"estimate: the covariance or its inverse underflows; {hint}", "estimate", ("tau",))
+        raise NumericalError(
+            f"estimate: the covariance or its inverse underflows; {hint}", "estimate", ("tau",)
+        )
     return Estimate(base, beta, 0.5 * (cov + cov.T), info, sigma, rms, cond, N, tuple(robot.joint_names))
 
 
-def torque_rms(robot, beta_or_estimate, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, tau: ArrayLike,
-               base: BaseParameters | None = None) -> np.ndarray:
+def torque_rms(
+    robot,
+    beta_or_estimate,
+    q: ArrayLike,
+    qd: ArrayLike,
+    qdd: ArrayLike,
+    tau: ArrayLike,
+    base: BaseParameters | None = None,
+) -> np.ndarray:
     """RMS per joint of the measured ``tau`` minus the torques the parameters predict.
 
     Parameters

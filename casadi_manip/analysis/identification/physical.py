@@ -65,7 +65,6 @@ def pseudo_inertia(pi: ArrayLike) -> np.ndarray:
     return J
 
 
-
 def pseudo_inertia_eigenvalues(p: ArrayLike) -> np.ndarray:
     """The eigenvalues of every body's pseudo-inertia, shape ``(n_bodies, 4)``, ascending."""
     p = np.asarray(p, dtype=float)
@@ -85,8 +84,12 @@ def _log_cholesky_symbolic(theta: ca.SX) -> ca.SX:
     """``J = U U^T`` (SX) of Rucker & Wensing's log-Cholesky coordinates
     ``theta = (alpha, d1, d2, d3, s12, s23, s13, t1, t2, t3)``."""
     a, d1, d2, d3, s12, s23, s13, t1, t2, t3 = (theta[i] for i in range(10))
-    U = ca.exp(a) * ca.vertcat(ca.horzcat(ca.exp(d1), s12, s13, t1), ca.horzcat(0, ca.exp(d2), s23, t2),
-                               ca.horzcat(0, 0, ca.exp(d3), t3), ca.horzcat(0, 0, 0, 1))
+    U = ca.exp(a) * ca.vertcat(
+        ca.horzcat(ca.exp(d1), s12, s13, t1),
+        ca.horzcat(0, ca.exp(d2), s23, t2),
+        ca.horzcat(0, 0, ca.exp(d3), t3),
+        ca.horzcat(0, 0, 0, 1),
+    )
     return U @ U.T
 
 
@@ -134,8 +137,14 @@ class PhysicalEstimate:
     iterations: int
 
 
-def physically_consistent(robot, est: Estimate, prior: ArrayLike | None = None, regularization: float = 1e-3,
-                          max_iter: int = 500, progress=False) -> PhysicalEstimate:
+def physically_consistent(
+    robot,
+    est: Estimate,
+    prior: ArrayLike | None = None,
+    regularization: float = 1e-3,
+    max_iter: int = 500,
+    progress=False,
+) -> PhysicalEstimate:
     """The physically consistent parameters closest to an estimate.
 
     Each body's pseudo-inertia is ``J = U U^T`` with ``U`` upper triangular with a
@@ -212,7 +221,7 @@ def physically_consistent(robot, est: Estimate, prior: ArrayLike | None = None, 
     theta = ca.SX.sym("theta", 10 * nb)
     p_sym, divergence = [], 0
     for b in range(nb):
-        th = theta[10 * b:10 * b + 10]
+        th = theta[10 * b : 10 * b + 10]
         J = _log_cholesky_symbolic(th)
         p_sym += [J[3, 3], J[0, 3], J[1, 3], J[2, 3]]
         tr = J[0, 0] + J[1, 1] + J[2, 2]
@@ -233,18 +242,25 @@ def physically_consistent(robot, est: Estimate, prior: ArrayLike | None = None, 
     theta0 = np.concatenate(theta0)
     e0 = np.array(ca.Function("e0", [theta], [residual])(theta0)).ravel()
     nlp = {"x": ca.vertcat(theta, e), "f": ca.dot(e, e) + regularization * divergence, "g": residual - e}
-    opts = {"ipopt.print_level": 0, "ipopt.max_iter": int(max_iter), "ipopt.sb": "yes", "print_time": False,
-            "ipopt.tol": 1e-10, "show_eval_warnings": False}
+    opts = {
+        "ipopt.print_level": 0,
+        "ipopt.max_iter": int(max_iter),
+        "ipopt.sb": "yes",
+        "print_time": False,
+        "ipopt.tol": 1e-10,
+        "show_eval_warnings": False,
+    }
     with bar_for(progress, desc="physically consistent fit", unit="it") as bar:
         if is_enabled(progress):
-            opts["iteration_callback"] = ipopt_iterations("physically_consistent_progress", nlp["x"].numel(),
-                                                          nlp["g"].numel(), 0, bar)
+            opts["iteration_callback"] = ipopt_iterations(
+                "physically_consistent_progress", nlp["x"].numel(), nlp["g"].numel(), 0, bar
+            )
         solver = ca.nlpsol("physically_consistent", "ipopt", nlp, opts)
         sol = solver(x0=np.concatenate([theta0, e0]), lbg=0, ubg=0)
     stats = solver.stats()
     status, iterations = str(stats.get("return_status", "")), int(stats.get("iter_count", 0))
     x = np.array(sol["x"]).ravel()
-    p = np.array(ca.Function("p_of_theta", [theta], [p_expr])(x[:theta.numel()])).ravel()
+    p = np.array(ca.Function("p_of_theta", [theta], [p_expr])(x[: theta.numel()])).ravel()
     failure = None
     if not stats.get("success", False):
         failure = status
@@ -253,11 +269,15 @@ def physically_consistent(robot, est: Estimate, prior: ArrayLike | None = None, 
     elif not is_physical(p):
         failure = "not physical"
     if failure is not None:
-        raise SolverError(f"the physically consistent fit did not succeed: IPOPT returned {status} after "
-                          f"{iterations} iterations (max_iter={max_iter})"
-                          + ("" if failure == status else f", with a point that is {failure}"),
-                          solver="ipopt", status=failure, iteration=iterations,
-                          inputs={"regularization": regularization, "max_iter": max_iter})
+        raise SolverError(
+            f"the physically consistent fit did not succeed: IPOPT returned {status} after "
+            f"{iterations} iterations (max_iter={max_iter})"
+            + ("" if failure == status else f", with a point that is {failure}"),
+            solver="ipopt",
+            status=failure,
+            iteration=iterations,
+            inputs={"regularization": regularization, "max_iter": max_iter},
+        )
     beta = est.base.K @ p
     eig = pseudo_inertia_eigenvalues(p)
     return PhysicalEstimate(p, beta, est.chi2(beta), eig[:, 0], status, iterations)

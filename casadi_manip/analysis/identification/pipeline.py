@@ -65,9 +65,17 @@ class Identification:
     torque_rms: np.ndarray
 
 
-def check_recording(robot, t: ArrayLike, q: ArrayLike, tau: ArrayLike, qd: ArrayLike | None = None,
-                    window: int | None = None, order: int = 4, holdout: float = 0.25,
-                    base: BaseParameters | None = None) -> tuple:
+def check_recording(
+    robot,
+    t: ArrayLike,
+    q: ArrayLike,
+    tau: ArrayLike,
+    qd: ArrayLike | None = None,
+    window: int | None = None,
+    order: int = 4,
+    holdout: float = 0.25,
+    base: BaseParameters | None = None,
+) -> tuple:
     """Validate a recording before any work: ``(t, q, tau, qd, filter, n_fit, n_holdout)``.
 
     ``ValueError`` for NaN or infinite values (naming the sample and joint), masked or
@@ -103,8 +111,10 @@ def _recording(robot, t, q, tau, qd, window, order, holdout) -> tuple:
     jitter = np.abs(steps - dt)
     if jitter.max() > 1e-6 * dt:
         k = int(np.argmax(jitter))
-        raise ValueError(f"the sampling must be uniform (the filter assumes it): step {k} is "
-                         f"{steps[k]:.9g} s, the mean {dt:.9g} s; resample the recording to a uniform grid")
+        raise ValueError(
+            f"the sampling must be uniform (the filter assumes it): step {k} is "
+            f"{steps[k]:.9g} s, the mean {dt:.9g} s; resample the recording to a uniform grid"
+        )
     q = _samples(robot, q, "q", t.size)
     tau = _samples(robot, tau, "tau", t.size)
     qd = None if qd is None else _samples(robot, qd, "qd", t.size)
@@ -117,14 +127,18 @@ def _recording(robot, t, q, tau, qd, window, order, holdout) -> tuple:
     window = as_int(window, "window", 3) if given else _default_window(dt, order, 0.1)
     if window > t.size:
         what = "" if given else f", the default for 0.1 s at the step {dt:.6g} s"
-        raise ValueError(f"the filter window ({window} samples{what}) is longer than the recording ({t.size} "
-                         "samples): pass a shorter window")
+        raise ValueError(
+            f"the filter window ({window} samples{what}) is longer than the recording ({t.size} "
+            "samples): pass a shorter window"
+        )
     filt = SavitzkyGolay(window, order, dt)
     check_memory(_regressor_bytes(robot, t.size), f"the recording ({t.size} samples of {robot.n_dof} joints)")
     return t, q, tau, qd, filt, holdout
 
 
-def _split(robot, n_samples: int, filt: SavitzkyGolay, holdout: float, base: BaseParameters) -> tuple[int, int]:
+def _split(
+    robot, n_samples: int, filt: SavitzkyGolay, holdout: float, base: BaseParameters
+) -> tuple[int, int]:
     """``(n_fit, n_holdout)``, or ``ValueError`` when too few samples are left to fit ``base``."""
     kept = n_samples - 2 * filt.half
     n_holdout = round(holdout * kept) if kept > 0 else 0
@@ -132,16 +146,30 @@ def _split(robot, n_samples: int, filt: SavitzkyGolay, holdout: float, base: Bas
     need = math.ceil(2 * base.rank / robot.n_dof)
     if n_fit < need or (holdout > 0 and n_holdout < 1):
         least = need + 2 * filt.half + max(n_holdout, int(holdout > 0))
-        raise ValueError(f"too few samples: {n_samples} samples less {2 * filt.half} at the ends of the filter "
-                         f"window ({filt.window}) and {n_holdout} held out leave {max(n_fit, 0)} to fit "
-                         f"{base.rank} base parameters; at least {least} are needed")
+        raise ValueError(
+            f"too few samples: {n_samples} samples less {2 * filt.half} at the ends of the filter "
+            f"window ({filt.window}) and {n_holdout} held out leave {max(n_fit, 0)} to fit "
+            f"{base.rank} base parameters; at least {least} are needed"
+        )
     return n_fit, n_holdout
 
 
-def identify(robot, t: ArrayLike, q: ArrayLike, tau: ArrayLike, qd: ArrayLike | None = None, *,
-             window: int | None = None, order: int = 4, holdout: float = 0.25, prior: ArrayLike | None = None,
-             base: BaseParameters | None = None, rcond: float = EXCITATION_RCOND,
-             regularization: float = 1e-3, progress=False) -> Identification:
+def identify(
+    robot,
+    t: ArrayLike,
+    q: ArrayLike,
+    tau: ArrayLike,
+    qd: ArrayLike | None = None,
+    *,
+    window: int | None = None,
+    order: int = 4,
+    holdout: float = 0.25,
+    prior: ArrayLike | None = None,
+    base: BaseParameters | None = None,
+    rcond: float = EXCITATION_RCOND,
+    regularization: float = 1e-3,
+    progress=False,
+) -> Identification:
     """Identify the inertial parameters of ``robot`` from a recording.
 
     The positions ``q`` (and the rates ``qd``, when measured) are filtered and
@@ -215,7 +243,7 @@ def identify(robot, t: ArrayLike, q: ArrayLike, tau: ArrayLike, qd: ArrayLike | 
         qf = filt(q)
         qdf = filt(q, 1) if qd is None else filt(qd)
         qddf = filt(q, 2) if qd is None else filt(qd, 1)
-        tauf = tau[h:tau.shape[0] - h]
+        tauf = tau[h : tau.shape[0] - h]
         fit = slice(0, n_fit)
         stage("least squares")
         est = estimate(robot, qf[fit], qdf[fit], qddf[fit], tauf[fit], base, rcond)
@@ -236,8 +264,9 @@ def identify(robot, t: ArrayLike, q: ArrayLike, tau: ArrayLike, qd: ArrayLike | 
             scale = np.sqrt(np.mean(tauf[fit] ** 2, axis=0))
         stage(None)
     check_finite([p_ls, scale] + ([] if rms_ls is None else [rms_ls, rms_phys]), "identify", ("tau",))
-    return Identification(base, est, phys, p_ls, ls_physical, p, chosen, filt, n_fit, n_holdout, rms_ls,
-                          rms_phys, scale)
+    return Identification(
+        base, est, phys, p_ls, ls_physical, p, chosen, filt, n_fit, n_holdout, rms_ls, rms_phys, scale
+    )
 
 
 #: The stages of :func:`identify`, for its progress bar.

@@ -41,7 +41,6 @@ Both aggregates are sums of integers, so the summary is the same bit for bit wha
 runs the tasks.
 """
 
-
 from .executors import ClusterError, DaskExecutor, Executor, InProcess, check_scheduler, open_executor
 from .report import run_study, summarize
 from .stats import (

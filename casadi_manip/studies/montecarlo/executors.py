@@ -78,7 +78,8 @@ class DaskExecutor:
         self.window = as_int(window, "window")
 
     def map(self, fn: Callable, shared, items: Iterable) -> Iterator:
-        """Run ``fn(shared, item, 1)`` for every item on the cluster, at most ``window`` tasks in flight; yield the results in the order of ``items``.
+        """Run ``fn(shared, item, 1)`` for every item on the cluster, at most ``window`` tasks
+        in flight; yield the results in the order of ``items``.
 
         Parameters
         ----------
@@ -95,8 +96,10 @@ class DaskExecutor:
         pending: collections.deque = collections.deque()
         try:
             with _cluster_errors(self.client):
-                pending.extend(self.client.submit(fn, handle, item, self.threads, pure=False)
-                               for item in itertools.islice(items, self.window))
+                pending.extend(
+                    self.client.submit(fn, handle, item, self.threads, pure=False)
+                    for item in itertools.islice(items, self.window)
+                )
             while pending:
                 future = pending.popleft()
                 with _cluster_errors(self.client):
@@ -122,8 +125,10 @@ class ClusterError(RunError):
 def _lost_cluster(exc: BaseException) -> bool:
     """Whether ``exc``, raised while waiting for a task, means the cluster is gone (not that
     the task itself failed, which is a bug to show with its traceback)."""
-    return (isinstance(exc, (concurrent.futures.CancelledError, OSError, TimeoutError))
-            or type(exc).__name__ == "KilledWorker")
+    return (
+        isinstance(exc, (concurrent.futures.CancelledError, OSError, TimeoutError))
+        or type(exc).__name__ == "KilledWorker"
+    )
 
 
 @contextlib.contextmanager
@@ -136,9 +141,11 @@ def _cluster_errors(client) -> Iterator[None]:
             raise
         address = getattr(getattr(client, "scheduler", None), "address", None) or "the Dask scheduler"
         reason = " ".join(str(exc).split()) or type(exc).__name__
-        raise ClusterError(f"lost the Dask cluster at {address} in the middle of the run ({type(exc).__name__}: "
-                           f"{reason}); no result was written: restart the scheduler and its workers, then run "
-                           "the command again (the same seed gives the same summary)") from None
+        raise ClusterError(
+            f"lost the Dask cluster at {address} in the middle of the run ({type(exc).__name__}: "
+            f"{reason}); no result was written: restart the scheduler and its workers, then run "
+            "the command again (the same seed gives the same summary)"
+        ) from None
 
 
 #: Memory of one local Dask worker process with the rollouts loaded (Python, NumPy,
@@ -150,8 +157,9 @@ def _distributed():
     try:
         import distributed
     except ImportError:
-        raise ValueError("a Dask scheduler needs Dask: install the 'dask' extra, "
-                         "pip install 'casadi-manip[dask]'") from None
+        raise ValueError(
+            "a Dask scheduler needs Dask: install the 'dask' extra, pip install 'casadi-manip[dask]'"
+        ) from None
     return distributed
 
 
@@ -169,24 +177,33 @@ def check_scheduler(scheduler: str | None, workers: int | None = None) -> None:
     """
     if scheduler is None:
         if workers is not None:
-            raise ValueError("workers (--workers) needs the local Dask cluster: scheduler='local' (--scheduler local)")
+            raise ValueError(
+                "workers (--workers) needs the local Dask cluster: scheduler='local' (--scheduler local)"
+            )
         return
     if not isinstance(scheduler, str) or not scheduler.strip():
-        raise ValueError(f"scheduler (--scheduler) must be 'local' or the address of a Dask scheduler, "
-                         f"got {scheduler!r}")
+        raise ValueError(
+            f"scheduler (--scheduler) must be 'local' or the address of a Dask scheduler, got {scheduler!r}"
+        )
     if workers is not None:
         if scheduler != "local":
-            raise ValueError("workers (--workers) sets the size of the local cluster (--scheduler local); a "
-                             f"remote cluster at {scheduler!r} has the workers it was started with")
+            raise ValueError(
+                "workers (--workers) sets the size of the local cluster (--scheduler local); a "
+                f"remote cluster at {scheduler!r} has the workers it was started with"
+            )
         workers = as_int(workers, "workers (--workers)")
-        _budget.check_memory(workers * _WORKER_BYTES, f"workers={workers} (--workers)",
-                             f"each local Dask worker process takes about {_budget.format_bytes(_WORKER_BYTES)}")
+        _budget.check_memory(
+            workers * _WORKER_BYTES,
+            f"workers={workers} (--workers)",
+            f"each local Dask worker process takes about {_budget.format_bytes(_WORKER_BYTES)}",
+        )
     _distributed()
 
 
 @contextlib.contextmanager
-def open_executor(scheduler: str | None = None, workers: int | None = None,
-                  threads: int | None = None) -> Iterator[Executor]:
+def open_executor(
+    scheduler: str | None = None, workers: int | None = None, threads: int | None = None
+) -> Iterator[Executor]:
     """The executor of ``scheduler`` (see :func:`check_scheduler`), closed at the end:
     :class:`InProcess` (over ``threads``), or a :class:`DaskExecutor` on a new
     ``LocalCluster(n_workers=workers or the CPU count, threads_per_worker=1,
@@ -209,9 +226,17 @@ def open_executor(scheduler: str | None = None, workers: int | None = None,
     if scheduler == "local":
         n = workers if workers is not None else (os.cpu_count() or 1)
         # No dashboard; the scheduler's HTTP server (health, metrics) on a free local port, not 8787.
-        with distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                                      scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
-                                      silence_logs=logging.ERROR) as cluster, distributed.Client(cluster) as client:
+        with (
+            distributed.LocalCluster(
+                n_workers=n,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+                scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+                silence_logs=logging.ERROR,
+            ) as cluster,
+            distributed.Client(cluster) as client,
+        ):
             yield DaskExecutor(client)
         return
     try:
@@ -234,6 +259,5 @@ def _quiet_reconnects() -> Iterator[None]:
     try:
         yield
     finally:
-        for logger, level in zip(loggers, levels):
+        for logger, level in zip(loggers, levels, strict=False):
             logger.setLevel(level)
-

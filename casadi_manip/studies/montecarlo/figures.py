@@ -35,8 +35,9 @@ def boxes(path, stats: dict[str, StreamingStats], ylabel: str, title: str) -> No
     boxes = []
     for name, s in stats.items():
         q = [s.percentile(v)[0] for v in (5, 25, 50, 75, 95)]
-        boxes.append({"label": style.words(name), "whislo": q[0], "q1": q[1], "med": q[2], "q3": q[3],
-                      "whishi": q[4]})
+        boxes.append(
+            {"label": style.words(name), "whislo": q[0], "q1": q[1], "med": q[2], "q3": q[3], "whishi": q[4]}
+        )
     fig = style.new_figure(8.0, 4.5)
     ax = fig.add_subplot(1, 1, 1)
     ax.bxp(boxes, showfliers=False)

@@ -60,4 +60,3 @@ def _evaluate(f: ca.Function, *args: np.ndarray) -> np.ndarray:
     buf.set_res(0, memoryview(out))
     run()
     return out.reshape(f.size_out(0), order="F")
-

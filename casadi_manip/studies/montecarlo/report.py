@@ -18,9 +18,13 @@ __all__ = ["run_study", "summarize"]
 
 
 #: summary key -> streamed metric, for the p95 entries.
-_P95_KEYS = {"ee_error_mm_p95": "ee_mm", "pointing_error_mrad_p95": "pointing_mrad",
-             "settling_time_s_p95": "settling_s", "ee_max_mm_p95": "ee_max_mm",
-             "pointing_max_mrad_p95": "pointing_max_mrad"}
+_P95_KEYS = {
+    "ee_error_mm_p95": "ee_mm",
+    "pointing_error_mrad_p95": "pointing_mrad",
+    "settling_time_s_p95": "settling_s",
+    "ee_max_mm_p95": "ee_max_mm",
+    "pointing_max_mrad_p95": "pointing_max_mrad",
+}
 
 
 def summarize(raw: dict, runs: int, seed: int) -> dict:
@@ -49,71 +53,130 @@ def summarize(raw: dict, runs: int, seed: int) -> dict:
         for key, metric in _P95_KEYS.items():
             stats[key], b[key] = (float(v) for v in m[metric].percentile(95))
         stats["settling_censored_fraction"] = agg.censored / agg.shots
-        order = ("ee_error_mm_mean", "ee_error_mm_p95", "pointing_error_mrad_mean", "pointing_error_mrad_p95",
-                 "settling_time_s_p95", "settling_censored_fraction", "ee_max_mm_p95", "pointing_max_mrad_p95")
+        order = (
+            "ee_error_mm_mean",
+            "ee_error_mm_p95",
+            "pointing_error_mrad_mean",
+            "pointing_error_mrad_p95",
+            "settling_time_s_p95",
+            "settling_censored_fraction",
+            "ee_max_mm_p95",
+            "pointing_max_mrad_p95",
+        )
         ctrls[name], bounds[name] = {k: stats[k] for k in order}, b
     out = {"runs": runs, "seed": seed}
     for key in ("robot", "q_aim", "chunk"):
         if key in raw:
             out[key] = raw[key]
     if "chunk" in raw:
-        out["draw"] = (f"chunk i (runs {raw['chunk']} i to {raw['chunk']} (i + 1) - 1) from numpy "
-                       "SeedSequence(seed, spawn_key=(i,)), the i-th child of SeedSequence(seed).spawn(...)")
+        out["draw"] = (
+            f"chunk i (runs {raw['chunk']} i to {raw['chunk']} (i + 1) - 1) from numpy "
+            "SeedSequence(seed, spawn_key=(i,)), the i-th child of SeedSequence(seed).spawn(...)"
+        )
     percentiles = {
-        "method": (f"fixed histogram: [0, {HIST_LOW:g}), then log-spaced bins of ratio {HIST_RATIO:g} up to "
-                   f"{HIST_HIGH:g}, then [{HIST_HIGH:g}, max); each order statistic at the middle of its bin cut "
-                   "to [min, max], interpolated as np.percentile (linear)"),
-        "relative_error": PERCENTILE_RELATIVE_ERROR, "absolute_error": PERCENTILE_ABSOLUTE_ERROR,
-        "bound": ("|p_hat - np.percentile(values, q)| <= relative_error |value| + absolute_error (values below "
-                  f"{HIST_HIGH:g}); bounds: the bound of each p95 here"),
-        "bounds": bounds}
+        "method": (
+            f"fixed histogram: [0, {HIST_LOW:g}), then log-spaced bins of ratio {HIST_RATIO:g} up to "
+            f"{HIST_HIGH:g}, then [{HIST_HIGH:g}, max); each order statistic at the middle of its bin cut "
+            "to [min, max], interpolated as np.percentile (linear)"
+        ),
+        "relative_error": PERCENTILE_RELATIVE_ERROR,
+        "absolute_error": PERCENTILE_ABSOLUTE_ERROR,
+        "bound": (
+            "|p_hat - np.percentile(values, q)| <= relative_error |value| + absolute_error (values below "
+            f"{HIST_HIGH:g}); bounds: the bound of each p95 here"
+        ),
+        "bounds": bounds,
+    }
     return {**out, "controllers": ctrls, "percentiles": percentiles, "simulation_seconds": raw["seconds"]}
 
 
 def _report_md(summary: dict, mc: MonteCarlo) -> str:
     rows = []
     for name, s in summary["controllers"].items():
-        rows.append(f"| {name} | {s['ee_error_mm_mean']:.4g} | {s['ee_error_mm_p95']:.4g} | "
-                    f"{s['pointing_error_mrad_mean']:.4g} | {s['pointing_error_mrad_p95']:.4g} | "
-                    f"{s['settling_time_s_p95']:.3g} | {100 * s['settling_censored_fraction']:.1f} % | "
-                    f"{s['ee_max_mm_p95']:.4g} | {s['pointing_max_mrad_p95']:.4g} |")
-    best_point = min(summary["controllers"], key=lambda n: summary["controllers"][n]["pointing_error_mrad_p95"])
+        rows.append(
+            f"| {name} | {s['ee_error_mm_mean']:.4g} | {s['ee_error_mm_p95']:.4g} | "
+            f"{s['pointing_error_mrad_mean']:.4g} | {s['pointing_error_mrad_p95']:.4g} | "
+            f"{s['settling_time_s_p95']:.3g} | {100 * s['settling_censored_fraction']:.1f} % | "
+            f"{s['ee_max_mm_p95']:.4g} | {s['pointing_max_mrad_p95']:.4g} |"
+        )
+    best_point = min(
+        summary["controllers"], key=lambda n: summary["controllers"][n]["pointing_error_mrad_p95"]
+    )
     best_ee = min(summary["controllers"], key=lambda n: summary["controllers"][n]["ee_error_mm_p95"])
     d = mc.distribution
     u = mc.uncertainty
     runs_total = summary["runs"] * len(summary["controllers"])
-    return "\n".join([
-        "# Firing-recoil Monte Carlo", "",
-        (f"{summary['runs']} draws (seed {summary['seed']}) on {_robot_label(mc.robot)}, each simulated for "
-        f"{mc.t_final:g} s with each of {len(summary['controllers'])} controllers ({runs_total} runs, fixed-step "
-        f"RK4 at {1 / mc.dt:g} Hz, {summary['simulation_seconds']:.2f} s of simulation: "
-        f"{runs_total / summary['simulation_seconds']:.0f} runs/s)."),
-        (f"A draw is a burst of {d.n_shots} rounds: the first at U{d.first_shot} s, then every U{d.interval} s. "
-        f"Each round has a recoil impulse of U{d.impulse} N s along the barrel over U{d.duration} s. The draw also "
-        f"gives the plant its inertial parameters: each of its {mc.n_bodies} bodies is scaled as a whole (mass "
-        f"and inertia) by a ~ U(1 - {u:g}, 1 + {u:g}), and its rotational inertia about the centre of mass by a "
-        f"second, independent b ~ U(1 - {u:g}, 1 + {u:g}) (centres of mass and joint armatures unchanged). The "
-        "controllers keep the nominal model."),
-        (f"The robot starts at rest at the aim q = {np.round(mc.q_aim, 6).tolist()} and holds it. Its constant "
-        f"wrench guess (impedance) and F_hat(0) (adaptive laws) are {mc.initial_guess:g} on every component."), "",
-        ("Errors are taken at the shot instants, when each round leaves. Settling is the time from a shot until "
-        f"the tool error stays within {mc.band.ee_mm:g} mm and the pointing error within {mc.band.pointing_mrad:g} "
-        "mrad, up to the next shot. A run that never settles counts its whole window, and the share of such runs "
-        "is given as censored. The last two columns are the worst error over the run."), "",
-        (f"The runs were drawn and simulated in chunks of {mc.chunk}, and the statistics streamed chunk by chunk: "
-        "the means are exact, and each p95 comes from a fixed histogram of log-spaced bins, within "
-        f"{100 * summary['percentiles']['relative_error']:.2g} % of the value (plus "
-        f"{summary['percentiles']['absolute_error']:.2g} below {HIST_LOW:g}); summary.json gives the bound of "
-        "each."), "",
-        ("| controller | ee error mean [mm] | ee error p95 [mm] | pointing mean [mrad] | pointing p95 [mrad] | "
-        "settling p95 [s] | censored | ee max p95 [mm] | pointing max p95 [mrad] |"),
-        "|---|---|---|---|---|---|---|---|---|", *rows, "",
-        (f"Lowest pointing error at the shots (p95): **{best_point}**. Lowest tool error at the shots (p95): "
-        f"**{best_ee}**."), ""])
+    return "\n".join(
+        [
+            "# Firing-recoil Monte Carlo",
+            "",
+            (
+                f"{summary['runs']} draws (seed {summary['seed']}) on {_robot_label(mc.robot)}, each simulated for "
+                f"{mc.t_final:g} s with each of {len(summary['controllers'])} controllers "
+                f"({runs_total} runs, fixed-step "
+                f"RK4 at {1 / mc.dt:g} Hz, {summary['simulation_seconds']:.2f} s of simulation: "
+                f"{runs_total / summary['simulation_seconds']:.0f} runs/s)."
+            ),
+            (
+                f"A draw is a burst of {d.n_shots} rounds: the first at U{d.first_shot} s, then every U{d.interval} s. "
+                f"Each round has a recoil impulse of U{d.impulse} N s along the barrel over "
+                f"U{d.duration} s. The draw also "
+                f"gives the plant its inertial parameters: each of its {mc.n_bodies} bodies is scaled as a whole (mass "
+                f"and inertia) by a ~ U(1 - {u:g}, 1 + {u:g}), and its rotational inertia about the "
+                "centre of mass by a "
+                f"second, independent b ~ U(1 - {u:g}, 1 + {u:g}) (centres of mass and joint armatures unchanged). The "
+                "controllers keep the nominal model."
+            ),
+            (
+                f"The robot starts at rest at the aim q = {np.round(mc.q_aim, 6).tolist()} and holds it. Its constant "
+                f"wrench guess (impedance) and F_hat(0) (adaptive laws) are {mc.initial_guess:g} on every component."
+            ),
+            "",
+            (
+                "Errors are taken at the shot instants, when each round leaves. Settling is the time from a shot until "
+                f"the tool error stays within {mc.band.ee_mm:g} mm and the pointing error within "
+                f"{mc.band.pointing_mrad:g} "
+                "mrad, up to the next shot. A run that never settles counts its whole window, and "
+                "the share of such runs "
+                "is given as censored. The last two columns are the worst error over the run."
+            ),
+            "",
+            (
+                f"The runs were drawn and simulated in chunks of {mc.chunk}, and the statistics "
+                "streamed chunk by chunk: "
+                "the means are exact, and each p95 comes from a fixed histogram of log-spaced bins, within "
+                f"{100 * summary['percentiles']['relative_error']:.2g} % of the value (plus "
+                f"{summary['percentiles']['absolute_error']:.2g} below {HIST_LOW:g}); summary.json gives the bound of "
+                "each."
+            ),
+            "",
+            (
+                "| controller | ee error mean [mm] | ee error p95 [mm] | pointing mean [mrad] | pointing p95 [mrad] | "
+                "settling p95 [s] | censored | ee max p95 [mm] | pointing max p95 [mrad] |"
+            ),
+            "|---|---|---|---|---|---|---|---|---|",
+            *rows,
+            "",
+            (
+                f"Lowest pointing error at the shots (p95): **{best_point}**. Lowest tool error at the shots (p95): "
+                f"**{best_ee}**."
+            ),
+            "",
+        ]
+    )
 
-def run_study(out, runs: int, seed: int, *, progress=False,
-              scheduler: str | None = None, workers: int | None = None, executor: Executor | None = None,
-              **options) -> dict:
+
+def run_study(
+    out,
+    runs: int,
+    seed: int,
+    *,
+    progress=False,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    executor: Executor | None = None,
+    **options,
+) -> dict:
     """Run the Monte Carlo and write ``summary.json``, histograms, box plots and ``report.md``.
 
     ``options`` are those of :class:`MonteCarlo` (``robot=``, ``uncertainty=``,
@@ -174,16 +237,34 @@ def run_study(out, runs: int, seed: int, *, progress=False,
         mc.compiled()
         raw = mc.run(runs, seed, executor=ex, progress=progress)
         summary = summarize(raw, runs, seed)
-        stats = {metric: {n: agg.metrics[metric] for n, agg in raw["aggregates"].items()}
-                 for metric in ("ee_mm", "pointing_mrad")}
-        histograms(tmp / "hist_ee_error.png", stats["ee_mm"], "tool position error at the shot [mm]",
-                   "Tool error when each round leaves")
-        histograms(tmp / "hist_pointing_error.png", stats["pointing_mrad"], "pointing error at the shot [mrad]",
-                   "Pointing error when each round leaves")
-        boxes(tmp / "box_pointing_error.png", stats["pointing_mrad"], "pointing error at the shot [mrad]",
-              "Pointing error at the shots (whiskers 5-95 %)")
-        boxes(tmp / "box_ee_error.png", stats["ee_mm"], "tool position error at the shot [mm]",
-              "Tool error at the shots (whiskers 5-95 %)")
+        stats = {
+            metric: {n: agg.metrics[metric] for n, agg in raw["aggregates"].items()}
+            for metric in ("ee_mm", "pointing_mrad")
+        }
+        histograms(
+            tmp / "hist_ee_error.png",
+            stats["ee_mm"],
+            "tool position error at the shot [mm]",
+            "Tool error when each round leaves",
+        )
+        histograms(
+            tmp / "hist_pointing_error.png",
+            stats["pointing_mrad"],
+            "pointing error at the shot [mrad]",
+            "Pointing error when each round leaves",
+        )
+        boxes(
+            tmp / "box_pointing_error.png",
+            stats["pointing_mrad"],
+            "pointing error at the shot [mrad]",
+            "Pointing error at the shots (whiskers 5-95 %)",
+        )
+        boxes(
+            tmp / "box_ee_error.png",
+            stats["ee_mm"],
+            "tool position error at the shot [mm]",
+            "Tool error at the shots (whiskers 5-95 %)",
+        )
         (tmp / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
         (tmp / "report.md").write_text(_report_md(summary, mc))
     return summary

@@ -7,8 +7,16 @@ import math
 
 import numpy as np
 
-__all__ = ["HIST_HIGH", "HIST_LOW", "HIST_RATIO", "METRICS", "PERCENTILE_ABSOLUTE_ERROR",
-           "PERCENTILE_RELATIVE_ERROR", "ControllerStats", "StreamingStats"]
+__all__ = [
+    "HIST_HIGH",
+    "HIST_LOW",
+    "HIST_RATIO",
+    "METRICS",
+    "PERCENTILE_ABSOLUTE_ERROR",
+    "PERCENTILE_RELATIVE_ERROR",
+    "ControllerStats",
+    "StreamingStats",
+]
 
 #: The per-run metrics streamed for each controller: the errors at the shots, the settling
 #: times after them, and the worst errors of each run.
@@ -19,7 +27,9 @@ METRICS = ("ee_mm", "pointing_mrad", "settling_s", "ee_max_mm", "pointing_max_mr
 #: metric's unit (mm, mrad, s).
 HIST_LOW, HIST_HIGH, HIST_RATIO = 1e-6, 1e6, 1.001
 _N_LOG = math.ceil(math.log(HIST_HIGH / HIST_LOW) / math.log(HIST_RATIO))
-_EDGES = np.concatenate([[0.0], HIST_LOW * HIST_RATIO ** np.arange(_N_LOG + 1)])  # bin k + 1 = [_EDGES[k], _EDGES[k+1])
+_EDGES = np.concatenate(
+    [[0.0], HIST_LOW * HIST_RATIO ** np.arange(_N_LOG + 1)]
+)  # bin k + 1 = [_EDGES[k], _EDGES[k+1])
 #: ``|p_hat - p| <= PERCENTILE_RELATIVE_ERROR |p|`` for a percentile ``p`` (of the values,
 #: as ``np.percentile`` computes it) in ``[HIST_LOW, HIST_HIGH]``: half the widest relative bin.
 PERCENTILE_RELATIVE_ERROR = float(np.max(np.diff(_EDGES[1:]) / _EDGES[1:-1])) / 2
@@ -70,8 +80,17 @@ class StreamingStats:
             return np.zeros(0, np.int64), np.zeros(0, np.int64), 0, 0, math.inf, -math.inf
         if not np.all(np.isfinite(x)) or x.min() < 0:
             raise ValueError("streamed metrics must be finite and non-negative")
-        bins, counts = np.unique(np.where(x > 0, np.searchsorted(_EDGES, x, side="right"), 0), return_counts=True)
-        return bins.astype(np.int64), counts.astype(np.int64), x.size, _exact_sum(x), float(x.min()), float(x.max())
+        bins, counts = np.unique(
+            np.where(x > 0, np.searchsorted(_EDGES, x, side="right"), 0), return_counts=True
+        )
+        return (
+            bins.astype(np.int64),
+            counts.astype(np.int64),
+            x.size,
+            _exact_sum(x),
+            float(x.min()),
+            float(x.max()),
+        )
 
     def merge(self, part: tuple) -> None:
         """Add the partial statistics of a chunk (:meth:`partial`).
@@ -153,7 +172,10 @@ class StreamingStats:
             The display bins' edges.
         """
         nz = np.nonzero(self.counts)[0]
-        lower, upper = np.concatenate([[0.0], _EDGES])[nz], np.concatenate([[0.0], _EDGES[1:], [math.inf]])[nz]
+        lower, upper = (
+            np.concatenate([[0.0], _EDGES])[nz],
+            np.concatenate([[0.0], _EDGES[1:], [math.inf]])[nz],
+        )
         mid = (np.maximum(lower, self.minimum) + np.minimum(upper, self.maximum)) / 2
         idx = np.clip(np.searchsorted(edges, mid, side="right") - 1, 0, len(edges) - 2)
         return np.bincount(idx, weights=self.counts[nz], minlength=len(edges) - 1)
@@ -184,4 +206,3 @@ class ControllerStats:
     @property
     def nbytes(self) -> int:
         return sum(m.nbytes for m in self.metrics.values()) + 16
-

@@ -53,11 +53,14 @@ def _rigid_bodies(robot) -> tuple:
         return robot.bodies
     if isinstance(robot, MobileManipulator):
         if robot.robot is None:
-            raise ValueError(f"the Monte Carlo draws the plant's rigid-body inertial parameters, and model "
-                             f"{robot.model!r} (the printed energies) has none: use model='consistent' or a Robot")
+            raise ValueError(
+                f"the Monte Carlo draws the plant's rigid-body inertial parameters, and model "
+                f"{robot.model!r} (the printed energies) has none: use model='consistent' or a Robot"
+            )
         return robot.robot.bodies
-    raise ValueError(f"robot must be a casadi_manip Robot or MobileManipulator('consistent'), got "
-                     f"{type(robot).__name__}")
+    raise ValueError(
+        f"robot must be a casadi_manip Robot or MobileManipulator('consistent'), got {type(robot).__name__}"
+    )
 
 
 def _robot_label(robot) -> str:
@@ -124,8 +127,10 @@ class MonteCarlo:
             self.robot = MobileManipulator("consistent" if self.model is None else self.model)
         self.bodies = _rigid_bodies(self.robot)
         if N_BODY_PARAMETERS * len(self.bodies) != self.robot.n_params:
-            raise ValueError(f"the robot's p has {self.robot.n_params} entries, not 10 per body of its "
-                             f"{len(self.bodies)} bodies")
+            raise ValueError(
+                f"the robot's p has {self.robot.n_params} entries, not 10 per body of its "
+                f"{len(self.bodies)} bodies"
+            )
         self.controllers = tuple(self.controllers)
         unknown = [c for c in self.controllers if c not in MC_CONTROLLERS + ("feedback_linearization",)]
         if unknown or not self.controllers:
@@ -133,33 +138,48 @@ class MonteCarlo:
         if len(set(self.controllers)) != len(self.controllers):
             raise ValueError(f"controllers must not repeat, got {list(self.controllers)}")
         if not isinstance(self.distribution, RecoilDistribution):
-            raise ValueError(f"distribution must be a RecoilDistribution, got {type(self.distribution).__name__}")
+            raise ValueError(
+                f"distribution must be a RecoilDistribution, got {type(self.distribution).__name__}"
+            )
         if not isinstance(self.band, Band):
             raise ValueError(f"band must be a Band, got {type(self.band).__name__}")
         try:
             self.uncertainty = as_float(self.uncertainty, "uncertainty", low=0.0, high=1.0, high_open=True)
         except ValueError:
-            raise ValueError(f"uncertainty must be a real number in [0, 1), got {self.uncertainty!r}") from None
+            raise ValueError(
+                f"uncertainty must be a real number in [0, 1), got {self.uncertainty!r}"
+            ) from None
         self.initial_guess = as_float(self.initial_guess, "initial_guess")
         self.dt, self.t_final = as_positive(self.dt, "dt"), as_positive(self.t_final, "t_final")
-        self.q_aim = as_vector(default_aim(self.robot) if self.q_aim is None else self.q_aim, self.robot.n_dof,
-                               "q_aim")
+        self.q_aim = as_vector(
+            default_aim(self.robot) if self.q_aim is None else self.q_aim, self.robot.n_dof, "q_aim"
+        )
         steps = self.t_final / self.dt
-        _budget.check_memory(rollout_memory(steps, len(self.controllers)),
-                             f"dt={self.dt:g} with t_final={self.t_final:g} ({steps:.3g} steps)",
-                             "each controller's rollout is built over every step; use a larger dt")
+        _budget.check_memory(
+            rollout_memory(steps, len(self.controllers)),
+            f"dt={self.dt:g} with t_final={self.t_final:g} ({steps:.3g} steps)",
+            "each controller's rollout is built over every step; use a larger dt",
+        )
         self.n_steps = round(steps)
         if self.n_steps < 1 or abs(self.n_steps * self.dt - self.t_final) > 1e-9:
             raise ValueError("t_final must be a positive multiple of dt")
         d = self.distribution
         last = d.first_shot[1] + (d.n_shots - 1) * d.interval[1]
         if not last < self.t_final:
-            raise ValueError(f"the last shot of a burst may come at {last:g} s: t_final ({self.t_final:g} s) must "
-                             "be later, for every shot to fall inside the run")
+            raise ValueError(
+                f"the last shot of a burst may come at {last:g} s: t_final ({self.t_final:g} s) must "
+                "be later, for every shot to fall inside the run"
+            )
         self.chunk = as_int(self.chunk, "chunk")
-        self._draw = _Draw(d, self.dt, self.uncertainty,
-                           tuple((b.mass, np.array(b.com, dtype=float), np.array(b.inertia, dtype=float))
-                                 for b in self.bodies), self.chunk)
+        self._draw = _Draw(
+            d,
+            self.dt,
+            self.uncertainty,
+            tuple(
+                (b.mass, np.array(b.com, dtype=float), np.array(b.inertia, dtype=float)) for b in self.bodies
+            ),
+            self.chunk,
+        )
         self._rollouts: dict[str, ca.Function] | None = None
         self._library: tuple[str, tuple[str, ...]] | None = None
         self._controllers: dict[str, tuple] = {}
@@ -193,7 +213,9 @@ class MonteCarlo:
         name : str
             A controller of the study.
         """
-        return np.concatenate([interleave(self.q_aim, np.zeros(self.robot.n_dof)), self._controller(name)[0].z0])
+        return np.concatenate(
+            [interleave(self.q_aim, np.zeros(self.robot.n_dof)), self._controller(name)[0].z0]
+        )
 
     def rollout(self, name: str) -> ca.Function:
         """``mc_<name>(X0, P) -> E``: ``E`` (2 x n_steps) the tool error [mm] and the
@@ -213,7 +235,7 @@ class MonteCarlo:
         S, n = self.distribution.n_shots, robot.n_dof
         nx = robot.n_state + ctrl.n_z
         t, X, h, P = ca.SX.sym("t"), ca.SX.sym("X", nx), ca.SX.sym("h"), ca.SX.sym("P", self.n_params)
-        t_k, f_k, d_k, p_plant = P[0:S], P[S:2 * S], P[2 * S:3 * S], P[3 * S:]
+        t_k, f_k, d_k, p_plant = P[0:S], P[S : 2 * S], P[2 * S : 3 * S], P[3 * S :]
         p_controller = ca.DM(ctrl.p0)
         W = ca.DM(recoil_wrench(robot, self.q_aim))
         reference = (ca.DM(self.q_aim), ca.DM.zeros(n), ca.DM.zeros(n))
@@ -224,11 +246,12 @@ class MonteCarlo:
             on = ca.SX(0)
             for k in range(S):
                 on = on + f_k[k] * (tr >= t_k[k]) * (tr < t_k[k] + d_k[k])
-            return closed_loop_rhs(robot, ctrl, tr, state, p_plant, p_controller, reference, on * W,
-                                   F_controller)[0]
+            return closed_loop_rhs(
+                robot, ctrl, tr, state, p_plant, p_controller, reference, on * W, F_controller
+            )[0]
 
         X_next = rk4_step(f, t, X, h)
-        T = barrel_function(robot)(X_next[0:2 * n:2])
+        T = barrel_function(robot)(X_next[0 : 2 * n : 2])
         p_aim, b_aim = (ca.DM(v) for v in barrel(robot, self.q_aim))
         ee = 1000 * ca.norm_2(T[0:3, 3] - p_aim)
         b = T[0:3, 2]
@@ -276,7 +299,9 @@ class MonteCarlo:
             raise ValueError("the scale factors must be positive (a body keeps a positive mass and inertia)")
         return _plant_parameters(self._draw.bodies, a, b)
 
-    def draw_chunk(self, index: int, seed: int, runs: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def draw_chunk(
+        self, index: int, seed: int, runs: int | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(P, mass_scale, inertia_scale)`` of chunk ``index``: its first ``runs``
         (default :attr:`chunk`) draws, from ``SeedSequence(seed, spawn_key=(index,))``.
 
@@ -310,9 +335,14 @@ class MonteCarlo:
         """
         runs = as_int(runs, "runs")
         seed = as_int(seed, "seed", 0)
-        parts = [self._draw.chunk_draws(seed, i, min(self.chunk, runs - i * self.chunk))
-                 for i in range(-(-runs // self.chunk))]
-        return tuple(np.concatenate(x, axis=axis) for x, axis in zip(zip(*parts), (1, 0, 0)))
+        parts = [
+            self._draw.chunk_draws(seed, i, min(self.chunk, runs - i * self.chunk))
+            for i in range(-(-runs // self.chunk))
+        ]
+        return tuple(
+            np.concatenate(x, axis=axis)
+            for x, axis in zip(zip(*parts, strict=False), (1, 0, 0), strict=False)
+        )
 
     def draw(self, runs: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
         """``(P, shot_times)``: parameters ``(n_params, runs)`` and shot times ``(runs, n_shots)``.
@@ -325,7 +355,7 @@ class MonteCarlo:
             Random seed: same seed, same draws.
         """
         P, _, _ = self.draw_scales(runs, seed)
-        return P, P[0:self.distribution.n_shots].T.copy()
+        return P, P[0 : self.distribution.n_shots].T.copy()
 
     # ------------------------------------------------------------------- running
     def memory_needed(self, runs: int, *, keep_runs: bool = False) -> int:
@@ -361,8 +391,12 @@ class MonteCarlo:
             Every run kept as well.
         """
         need = self.memory_needed(runs, keep_runs=keep_runs)
-        hint = ("keep_runs keeps every run: without it the summary streams, in memory that does not grow with the "
-                "runs" if keep_runs else "use smaller chunks")
+        hint = (
+            "keep_runs keeps every run: without it the summary streams, in memory that does not grow with the "
+            "runs"
+            if keep_runs
+            else "use smaller chunks"
+        )
         _budget.check_memory(need, f"runs={runs} (--runs) in chunks of {self.chunk}", hint)
         return need
 
@@ -380,11 +414,28 @@ class MonteCarlo:
         """
         self.compiled()
         token, texts = self._library
-        return _Spec(self._draw, as_int(runs, "runs"), as_int(seed, "seed", 0), self.n_steps, self.band,
-                     {c: self.initial_state(c) for c in self.controllers}, token, texts, bool(keep_runs))
+        return _Spec(
+            self._draw,
+            as_int(runs, "runs"),
+            as_int(seed, "seed", 0),
+            self.n_steps,
+            self.band,
+            {c: self.initial_state(c) for c in self.controllers},
+            token,
+            texts,
+            bool(keep_runs),
+        )
 
-    def run(self, runs: int, seed: int = 0, *, executor: Executor | None = None, threads: int | None = None,
-            progress=False, keep_runs: bool = False) -> dict:
+    def run(
+        self,
+        runs: int,
+        seed: int = 0,
+        *,
+        executor: Executor | None = None,
+        threads: int | None = None,
+        progress=False,
+        keep_runs: bool = False,
+    ) -> dict:
         """Simulate ``runs`` draws with every controller and stream the metrics.
 
         One task per controller and chunk goes through ``executor`` (default
@@ -437,11 +488,22 @@ class MonteCarlo:
                     kept[name].append(per_run)
                 bar.set_postfix_str(name, refresh=False)
                 bar.update(min(runs, (i + 1) * self.chunk) - i * self.chunk)
-        out = {"aggregates": aggregates, "robot": _robot_label(self.robot), "q_aim": self.q_aim.tolist(),
-               "runs": runs, "seed": seed, "chunk": self.chunk, "seconds": time.perf_counter() - start}
+        out = {
+            "aggregates": aggregates,
+            "robot": _robot_label(self.robot),
+            "q_aim": self.q_aim.tolist(),
+            "runs": runs,
+            "seed": seed,
+            "chunk": self.chunk,
+            "seconds": time.perf_counter() - start,
+        }
         if keep_runs:
             P, a, b = self.draw_scales(runs, seed)
-            out.update(P=P, shot_times=P[0:self.distribution.n_shots].T.copy(), mass_scale=a, inertia_scale=b)
-            out["controllers"] = {name: {k: np.concatenate([c[k] for c in chunks]) for k in chunks[0]}
-                                  for name, chunks in kept.items()}
+            out.update(
+                P=P, shot_times=P[0 : self.distribution.n_shots].T.copy(), mass_scale=a, inertia_scale=b
+            )
+            out["controllers"] = {
+                name: {k: np.concatenate([c[k] for c in chunks]) for k in chunks[0]}
+                for name, chunks in kept.items()
+            }
         return out

@@ -36,17 +36,21 @@ class _Draw:
         for r in range(m):
             shots = self.distribution.draw(rng, self.dt)
             P[0:S, r] = [s.time for s in shots]
-            P[S:2 * S, r] = [s.force for s in shots]
-            P[2 * S:3 * S, r] = [s.duration for s in shots]
+            P[S : 2 * S, r] = [s.force for s in shots]
+            P[2 * S : 3 * S, r] = [s.duration for s in shots]
             factors = rng.uniform(1 - u, 1 + u, 2 * nb)
             a[r], b[r] = factors[:nb], factors[nb:]
-            P[3 * S:, r] = _plant_parameters(self.bodies, a[r], b[r])
+            P[3 * S :, r] = _plant_parameters(self.bodies, a[r], b[r])
         return P, a, b
 
 
 def _plant_parameters(bodies, a, b) -> np.ndarray:
-    return np.concatenate([body_parameters(ai * mass, com, (ai * bi) * inertia)
-                           for ai, bi, (mass, com, inertia) in zip(a, b, bodies)])
+    return np.concatenate(
+        [
+            body_parameters(ai * mass, com, (ai * bi) * inertia)
+            for ai, bi, (mass, com, inertia) in zip(a, b, bodies, strict=False)
+        ]
+    )
 
 
 # ----------------------------------------------------------------- the tasks
@@ -70,8 +74,9 @@ class _Spec:
         return -(-self.runs // self.draw.chunk)
 
 
-
-def _chunk_task(spec: _Spec, task: tuple[str, int], threads: int) -> tuple[tuple[str, int], dict, dict | None]:
+def _chunk_task(
+    spec: _Spec, task: tuple[str, int], threads: int
+) -> tuple[tuple[str, int], dict, dict | None]:
     """Run chunk ``index`` of controller ``name`` (``task``): ``(task, partial aggregate,
     per-run metrics or None)``."""
     name, index = task
@@ -85,13 +90,14 @@ def _chunk_task(spec: _Spec, task: tuple[str, int], threads: int) -> tuple[tuple
     finite = np.all(np.isfinite(ee), axis=1) & np.all(np.isfinite(pt), axis=1)
     if not np.all(finite):
         bad = int(np.argmax(~finite))
-        raise RuntimeError(f"{name}: run {lo + bad} diverged (non-finite state); its shots "
-                           f"{P[:3 * S, bad].round(4).tolist()}, mass scales {a[bad].round(4).tolist()}, "
-                           f"inertia scales {b[bad].round(4).tolist()}")
+        raise RuntimeError(
+            f"{name}: run {lo + bad} diverged (non-finite state); its shots "
+            f"{P[: 3 * S, bad].round(4).tolist()}, mass scales {a[bad].round(4).tolist()}, "
+            f"inertia scales {b[bad].round(4).tolist()}"
+        )
     t_grid = spec.draw.dt * np.arange(1, spec.n_steps + 1)
     metrics = shot_metrics(t_grid, ee, pt, P[0:S].T, spec.band)
     metrics["ee_max_mm"], metrics["pointing_max_mrad"] = ee.max(axis=1), pt.max(axis=1)
     part = {k: StreamingStats.partial(metrics[k]) for k in METRICS}
     part["censored"] = (int(np.count_nonzero(metrics["censored"])), metrics["censored"].size)
     return task, part, (metrics if spec.keep_runs else None)
-
