@@ -63,7 +63,7 @@ TARGETS.update(rti_suite.runner_targets())
 
 def _pinocchio():
     try:
-        from . import baselines
+        from tests.reference import baselines
 
         if not baselines.scipy_numpy_rhs_available():
             return None
@@ -205,7 +205,7 @@ def _closed_loop_rows(rows: list, loop, X0: np.ndarray, prefix: str, timed: dict
     (``timed``: label -> (seconds, Function)) and its largest joint error against cvodes of the
     same loop (the continuous one, or the sampled-data one for a zoh rollout), and the gap
     between the sampled-data and the continuous loop."""
-    from .sampled import max_joint_error, sampled_data_cvodes
+    from tests.reference.sampled import max_joint_error, sampled_data_cvodes
 
     ns = loop.plant.n_state
     q0, qd0 = X0[0:ns:2], X0[1:ns:2]

@@ -9,7 +9,8 @@ never return NaN or inf silently (:class:`NumericalError`).
 from __future__ import annotations
 
 import numbers
-from typing import Any
+from collections.abc import Iterable
+from typing import Any, TypeVar, overload
 
 import casadi as ca
 import numpy as np
@@ -31,6 +32,9 @@ __all__ = [
     "check_finite",
     "real_array",
 ]
+
+
+_T = TypeVar("_T")
 
 
 class NumericalError(ValueError):
@@ -229,7 +233,7 @@ def as_int(value: Any, name: str, minimum: int = 1, maximum: int | None = None) 
     return int(value)
 
 
-def as_choice(value: Any, name: str, choices) -> str:
+def as_choice(value: Any, name: str, choices: Iterable[str]) -> str:
     """``value`` if it is one of the strings ``choices``, else ``ValueError`` listing them."""
     choices = tuple(choices)
     if not isinstance(value, str) or value not in choices:
@@ -237,7 +241,11 @@ def as_choice(value: Any, name: str, choices) -> str:
     return value
 
 
-def as_instance(value: Any, cls, name: str):
+@overload
+def as_instance(value: Any, cls: type[_T], name: str) -> _T: ...
+@overload
+def as_instance(value: Any, cls: tuple[type, ...], name: str) -> Any: ...
+def as_instance(value: Any, cls: type | tuple[type, ...], name: str) -> Any:
     """``value`` if it is an instance of ``cls`` (a class or tuple of classes), else
     ``ValueError`` naming ``name``, the expected type and the type it got."""
     if not isinstance(value, cls):
@@ -246,7 +254,7 @@ def as_instance(value: Any, cls, name: str):
     return value
 
 
-def check_finite(outputs, function: str, inputs: tuple[str, ...] = (), hint: str = "") -> None:
+def check_finite(outputs: Any, function: str, inputs: tuple[str, ...] = (), hint: str = "") -> None:
     """Raise :class:`NumericalError` if any array of ``outputs`` holds NaN or inf.
 
     Called on the results of a computation whose inputs were checked finite, so a

@@ -1,5 +1,7 @@
 """Shared fixtures: one robot per variant, built once per test session."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -29,32 +31,37 @@ def random_states(rng, n, n_dof=4, speed=3.0):
     return q, qd
 
 
-#: The markers of each test module (registered in pyproject.toml): ``pytest -m "not slow"`` is
-#: the quick loop, ``-m "not needs_cc"`` runs without a C compiler.
+#: The markers of each test module (registered in pyproject.toml), by its path under tests/:
+#: ``pytest -m "not slow"`` is the quick loop, ``-m "not needs_cc"`` runs without a C compiler.
 MODULE_MARKERS = {
-    "test_hostile": ("slow",),
-    "test_codegen": ("needs_cc", "slow"),
-    "test_codegen_names": ("needs_cc", "slow"),
-    "test_cache_integrity": ("needs_cc",),
-    "test_valgrind": ("needs_cc", "valgrind", "slow"),
-    "test_docs": ("docs",),
-    "test_montecarlo_dask": ("dask", "slow"),
+    "project/test_campaign.py": ("slow",),
+    "codegen/test_codegen.py": ("needs_cc", "slow"),
+    "codegen/test_codegen_names.py": ("needs_cc", "slow"),
+    "codegen/test_cache_integrity.py": ("needs_cc",),
+    "codegen/test_valgrind.py": ("needs_cc", "valgrind", "slow"),
+    "project/test_docs.py": ("docs",),
+    "studies/test_montecarlo_dask.py": ("dask", "slow"),
 }
+TESTS = Path(__file__).resolve().parent
 
 
 def pytest_collection_modifyitems(config, items):
-    """Mark every test of a module in :data:`MODULE_MARKERS`."""
+    """Mark every test of a module in :data:`MODULE_MARKERS` (a key that names no test
+    module is an error: a moved module would silently lose its markers)."""
+    missing = [name for name in MODULE_MARKERS if not (TESTS / name).is_file()]
+    if missing:
+        raise pytest.UsageError(f"MODULE_MARKERS names test modules that do not exist: {missing}")
     for item in items:
-        module = getattr(item, "module", None)
-        name = module.__name__.rsplit(".", 1)[-1] if module is not None else ""
+        path = Path(item.path).resolve()
+        name = path.relative_to(TESTS).as_posix() if path.is_relative_to(TESTS) else ""
         for marker in MODULE_MARKERS.get(name, ()):
             item.add_marker(marker)
 
 
 def pytest_terminal_summary(terminalreporter):
-    """Print the counts of the hostile-input campaign, when it ran (tests/test_hostile.py)."""
-    from . import hostile_campaign
+    """Print the counts of the hostile-input campaign, when it ran (tests/project/test_campaign.py)."""
+    from tools.hostile_campaign import runner
 
-    for text in hostile_campaign._REPORTED:
+    for text in runner._REPORTED:
         terminalreporter.write_sep("-", "hostile-input campaign")
         terminalreporter.write_line(text)

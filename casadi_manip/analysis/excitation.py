@@ -29,6 +29,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -263,9 +264,10 @@ def _limits(robot: Robot, position_limits, velocity_limits, torque_limits, scale
 def _ldl_logdet(n: int) -> ca.Function:
     """``log det M`` of a symmetric positive-definite ``n x n`` SX matrix by an LDL^T factorization."""
     M = ca.SX.sym("M", n, n)
-    L = [[None] * n for _ in range(n)]
-    D = [None] * n
-    logdet = 0
+    # Only the entries the loop sets are read (L[i][k] with i > k, D[k] with k < j).
+    L: list[list[Any]] = [[None] * n for _ in range(n)]
+    D: list[Any] = [None] * n
+    logdet: Any = 0  # an SX from the first pivot on
     for j in range(n):
         D[j] = M[j, j] - sum((L[j][k] ** 2 * D[k] for k in range(j)), ca.SX(0))
         logdet += ca.log(D[j])
@@ -414,7 +416,7 @@ def exciting_trajectory(
     M = info(Q, QD, QDD)
     objective = ca.log(ca.trace(M) / r) - _ldl_logdet(r)(M) / r
 
-    g, lbg, ubg = (
+    g_parts, lbg_parts, ubg_parts = (
         [ca.vec(Q), ca.vec(QD)],
         [np.tile(lim["lower"], N), np.tile(-lim["velocity"], N)],
         [np.tile(lim["upper"], N), np.tile(lim["velocity"], N)],
@@ -424,12 +426,12 @@ def exciting_trajectory(
         tau = robot.functions["inverse_dynamics"].map(N)(
             Q, QD, QDD, ca.DM.zeros(6, N), ca.repmat(ca.DM(robot.inertial_parameters()), 1, N)
         )
-        g.append(ca.vec(tau[list(limited), :]))
+        g_parts.append(ca.vec(tau[list(limited), :]))
         e = lim["effort"][limited]
-        lbg.append(np.tile(-e, N))
-        ubg.append(np.tile(e, N))
-    g = ca.vertcat(*g)
-    lbg, ubg = np.concatenate(lbg), np.concatenate(ubg)
+        lbg_parts.append(np.tile(-e, N))
+        ubg_parts.append(np.tile(e, N))
+    g = ca.vertcat(*g_parts)
+    lbg, ubg = np.concatenate(lbg_parts), np.concatenate(ubg_parts)
 
     # A random start: half the velocity limit, shrunk into the position range.
     rng = np.random.default_rng(seed)
@@ -445,7 +447,7 @@ def exciting_trajectory(
     x0 = np.concatenate([mid, a0.ravel(order="F"), b0.ravel(order="F")])
     start = FourierTrajectory(period, mid, a0, b0)
 
-    opts = {
+    opts: dict[str, Any] = {
         "ipopt.print_level": 0,
         "ipopt.sb": "yes",
         "print_time": False,

@@ -143,7 +143,7 @@ def minimum_energy(
     lam, V = np.linalg.eigh(W)
     tol = max(lam.max(), 0.0) * n * np.finfo(float).eps
     reach = V[:, lam > tol]
-    if np.linalg.norm(d - reach @ (reach.T @ d)) > 1e-9 * max(1.0, np.linalg.norm(d)):
+    if np.linalg.norm(d - reach @ (reach.T @ d)) > 1e-9 * max(1.0, float(np.linalg.norm(d))):
         raise ValueError("x_target cannot be reached: it has a component in an uncontrollable direction")
     coeff = reach.T @ d
     return float(np.sum(coeff**2 / lam[lam > tol]))

@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from numpy.typing import ArrayLike
 
 from ..model.dynamics import Model, as_model
+
+if TYPE_CHECKING:
+    import control
 
 __all__ = ["linearize", "state_space"]
 
@@ -57,7 +62,7 @@ def linearize(
 
 def state_space(
     robot: Model, x0: ArrayLike, u0: ArrayLike, wrench: ArrayLike | None = None, p: ArrayLike | None = None
-) -> control.StateSpace:  # noqa: F821
+) -> control.StateSpace:
     """The linearization as a python-control ``StateSpace`` with ``C = I``, ``D = 0``.
 
     States are named after the joints and their rates (``th0, th0d, th1, th1d, ...`` for

@@ -32,7 +32,7 @@ def adaptive_lyapunov(robot: Model, Lam: ArrayLike, Gam: ArrayLike) -> ca.Functi
     1/2 s^T D' s + s^T J^T F~ + F~^T Gam F_hat'``, which equals ``Vdot`` identically.
     ``Lam`` is ``(n_dof, n_dof)`` and ``Gam`` ``(6, 6)``, the controller's gain matrices.
     """
-    robot = as_model(robot)
+    as_model(robot)
     n = robot.n_dof
     Lam, Gam = as_array(Lam, (n, n), "Lam"), as_array(Gam, (6, 6), "Gam")
     q, qd, qdd = ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("qdd", n)

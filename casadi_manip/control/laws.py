@@ -47,7 +47,9 @@ def _dynamics(robot: Model, q, qd, p):
     )
 
 
-def gains(robot: Model, Lam=None, Gam=None, F_hat0=None):
+def gains(
+    robot: Model, Lam: ArrayLike | None = None, Gam: ArrayLike | None = None, F_hat0: ArrayLike | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(Lambda, Gamma, F_hat0)`` validated, each defaulting to :func:`default_gain`."""
     as_robot(robot)
     Lam = spd_gain(default_gain(robot, "Lambda") if Lam is None else Lam, robot.n_dof, "Lambda")

@@ -173,7 +173,9 @@ class DynamicsModel:
 
     n_dof: int
     model: str
+    joint_names: tuple[str, ...]
     parameter_names: tuple[str, ...]
+    controller_defaults: dict
     _p0: np.ndarray
     _arguments: dict
 
@@ -237,7 +239,7 @@ class DynamicsModel:
         return ca.Function(name, ins, [*fn.call(ins), rcond], fn.name_in(), [*fn.name_out(), "rcond"])
 
     def _function(self, name: str, inputs: list, outputs: list) -> ca.Function:
-        names_in, names_out = FUNCTION_SIGNATURES.get(name, (None, None))
+        names_in, names_out = FUNCTION_SIGNATURES[name]  # (a name without an entry: no Function either)
         return ca.Function(name, inputs, outputs, names_in, names_out)
 
     def _add(self, name: str, inputs: list, outputs: list, names_in=None, names_out=None) -> None:

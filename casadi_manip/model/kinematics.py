@@ -1,9 +1,9 @@
-"""Kinematics of the DH chain (Eqs. 1-11) as CasADi SX expressions.
+"""Kinematics as CasADi SX expressions: the standard DH transform, Z-Y-X angles and poses,
+angular velocities and geometric Jacobians.
 
-World frame: X along the rail, Z up.  The tool transform is
-``T = Tx(r*theta0) Tz(l) A1 ... An`` with standard DH ``A_i = Rz(theta_i) Tz(d_i)
-Tx(a_i) Rx(alpha_i)`` (docs/conventions.md).  Jacobians come from automatic
-differentiation of these expressions, never from hand-typed formulas.
+Standard DH ``A_i = Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i)`` (docs/conventions.md).
+Jacobians come from automatic differentiation of these expressions, never from hand-typed
+formulas.
 """
 
 from __future__ import annotations
@@ -14,7 +14,6 @@ from .tree import cos_sin
 
 __all__ = [
     "angular_velocity",
-    "chain_frames",
     "dh_matrix",
     "geometric_jacobian",
     "pose_from_transform",
@@ -32,27 +31,6 @@ def dh_matrix(a: float, alpha: float, d: float, theta: ca.SX) -> ca.SX:
         ca.horzcat(0, sal, cal, d),
         ca.horzcat(0, 0, 0, 1),
     )
-
-
-def chain_frames(desc, q: ca.SX) -> list[ca.SX]:
-    """World transforms of the arm base frame and of DH frames 1..k, ``k = len(q) - 1``, of a
-    rail-guided DH description ``desc`` (its ``base`` and ``arm``, such as
-    :class:`casadi_manip.paper.RobotDescription`).
-
-    ``q = (theta0, theta1, ..., theta_k)``; ``frames[0]`` is the arm base
-    ``Tx(r*theta0) Tz(l)``, ``frames[i]`` the frame at the far end of link ``i``.
-    """
-    k = q.numel() - 1
-    if k > len(desc.arm):
-        raise ValueError(f"q has {q.numel()} joints but the chain has {desc.n_joints}")
-    base = ca.SX.eye(4)
-    base[0, 3] = desc.base.wheel_radius * q[0]
-    base[2, 3] = desc.base.height
-    frames = [base]
-    for i in range(k):
-        link = desc.arm[i]
-        frames.append(frames[-1] @ dh_matrix(link.a, link.alpha, link.d, q[i + 1] + link.theta_offset))
-    return frames
 
 
 def zyx_angles(R: ca.SX) -> ca.SX:

@@ -8,6 +8,7 @@
 from __future__ import annotations
 
 import dataclasses
+from typing import Any
 
 import casadi as ca
 
@@ -28,7 +29,7 @@ def christoffel_matrix(D: ca.SX, q: ca.SX, qd: ca.SX) -> ca.SX:
     C = ca.SX.zeros(n, n)
     for k in range(n):
         for j in range(n):
-            acc = 0
+            acc: Any = 0  # an SX from the first term on
             for i in range(n):
                 acc += 0.5 * (dD[j][k, i] + dD[i][k, j] - dD[j][i, k]) * qd[i]
             C[k, j] = acc
@@ -43,10 +44,11 @@ def ldl(M: ca.SX) -> tuple[list[list[ca.SX]], list[ca.SX]]:
     pivoting and no square root, so the generated code stays branch-free.
     """
     n = M.shape[0]
-    L: list[list[ca.SX]] = [[None] * n for _ in range(n)]
-    inv_d: list[ca.SX] = [None] * n
+    # Only the entries the loops set are ever read (L[i][k] and U[i][k] with i > k).
+    L: list[list[Any]] = [[None] * n for _ in range(n)]
+    inv_d: list[Any] = [None] * n
     # With U[i][k] = L[i][k] d[k] kept, each entry needs one multiply-add per term.
-    U: list[list[ca.SX]] = [[None] * n for _ in range(n)]
+    U: list[list[Any]] = [[None] * n for _ in range(n)]
     for j in range(n):
         dj = M[j, j]
         for k in range(j):
@@ -69,16 +71,16 @@ def spd_solve(M: ca.SX, b: ca.SX) -> ca.SX:
     return _ldl_solve(*ldl(M), b)
 
 
-def _ldl_solve(L: list[list[ca.SX]], inv_d: list[ca.SX], b: ca.SX) -> ca.SX:
+def _ldl_solve(L: list[list[ca.SX]], inv_d: list[ca.SX], b: ca.SX | ca.DM) -> ca.SX:
     """``x`` with ``L D L^T x = b`` (a vector ``b``), from the factors of :func:`ldl`."""
     n = len(inv_d)
-    y: list[ca.SX] = [None] * n
+    y: list[Any] = [None] * n  # y[k] is set before it is read, as x[k] below
     for i in range(n):
         yi = b[i]
         for k in range(i):
             yi -= L[i][k] * y[k]
         y[i] = yi
-    x: list[ca.SX] = [None] * n
+    x: list[Any] = [None] * n
     for i in reversed(range(n)):
         xi = y[i] * inv_d[i]
         for k in range(i + 1, n):

@@ -17,11 +17,16 @@ and the joint coordinates as SX columns; a joint moves ``scale * q`` and adds
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any, TypeAlias
 
 import casadi as ca
 import numpy as np
 
 from .tree import N_BODY_PARAMETERS, Joint, snap
+
+#: A CasADi expression of these algorithms: SX where it depends on the symbols, DM where it is a
+#: constant (a fixed placement, numeric parameters).
+Expr: TypeAlias = "ca.SX | ca.DM"
 
 __all__ = [
     "aba",
@@ -48,12 +53,14 @@ def _snap(M: np.ndarray) -> ca.DM:
     return ca.DM(snap(M))
 
 
-def link_placements(joints: Sequence[Joint], q: ca.SX) -> list[tuple[ca.SX, ca.SX]]:
+def link_placements(joints: Sequence[Joint], q: ca.SX) -> list[tuple[Expr, Expr]]:
     """``(R_i, r_i)`` of each joint frame in its parent's: ``R_i`` the rotation (parent
     axes of the child's), ``r_i`` the child origin in the parent's frame."""
-    out = []
+    out: list[tuple[Expr, Expr]] = []
     for i, j in enumerate(joints):
         R0, p0 = _snap(j.origin[:3, :3]), _snap(j.origin[:3, 3])
+        R: Expr
+        r: Expr
         if j.kind == "revolute":
             R = R0 @ _rotation_about(j.axis, j.scale * q[i])
             r = p0
@@ -66,12 +73,12 @@ def link_placements(joints: Sequence[Joint], q: ca.SX) -> list[tuple[ca.SX, ca.S
 
 def forward_kinematics(joints: Sequence[Joint], q: ca.SX, base: np.ndarray) -> list[ca.SX]:
     """World transform (4x4 SX) of each joint frame."""
-    base = _snap(np.asarray(base, dtype=float))
+    base_T = _snap(np.asarray(base, dtype=float))
     frames: list[ca.SX] = []
     for (R, r), j in zip(link_placements(joints, q), joints, strict=False):
         T = ca.SX.eye(4)
         T[0:3, 0:3], T[0:3, 3] = R, r
-        frames.append((base if j.parent < 0 else frames[j.parent]) @ T)
+        frames.append((base_T if j.parent < 0 else frames[j.parent]) @ T)
     return frames
 
 
@@ -123,7 +130,12 @@ def rnea(
     placements = link_placements(joints, q)
     g_base = np.asarray(base, dtype=float)[:3, :3].T @ np.asarray(gravity, dtype=float)
     zero = ca.DM.zeros(3)
-    w, dw, a, fn, ff = [None] * n, [None] * n, [None] * n, [None] * n, [None] * n
+    # Each joint's entries are set before they are read (a parent comes before its children).
+    w: list[Any] = [None] * n
+    dw: list[Any] = [None] * n
+    a: list[Any] = [None] * n
+    fn: list[Any] = [None] * n
+    ff: list[Any] = [None] * n
     for i, j in enumerate(joints):
         R, r = placements[i]
         E = R.T
@@ -150,7 +162,7 @@ def rnea(
         if load is not None and load[0] == i:
             n_i, f_i = n_i + load[1], f_i + load[2]
         w[i], dw[i], a[i], fn[i], ff[i] = wi, dwi, ai, n_i, f_i
-    tau = [None] * n
+    tau: list[Any] = [None] * n
     for i in reversed(range(n)):
         j = joints[i]
         Sw, Sv = _motion_subspace(j)
@@ -165,14 +177,14 @@ def rnea(
     return ca.vertcat(*tau)
 
 
-def _motion_in_child(R: ca.SX, r: ca.SX, m: ca.SX) -> ca.SX:
+def _motion_in_child(R: Expr, r: Expr, m: Expr) -> ca.SX:
     """``X m``: a motion ``m = (w, v)`` of the parent's frame in the child's, ``(E w, E (v - r x w))``
     with ``E = R^T`` (the 6x6 Plucker transform, applied with 3-vectors)."""
     E = R.T
     return ca.vertcat(E @ m[0:3], E @ (m[3:6] - ca.cross(r, m[0:3])))
 
 
-def _force_in_parent(R: ca.SX, r: ca.SX, f: ca.SX) -> ca.SX:
+def _force_in_parent(R: Expr, r: Expr, f: ca.SX) -> ca.SX:
     """``X^T f``: a force ``f = (n, f)`` of the child's frame in the parent's, ``(R n + r x R f, R f)``."""
     Rf = R @ f[3:6]
     return ca.vertcat(R @ f[0:3] + ca.cross(r, Rf), Rf)
@@ -189,7 +201,7 @@ def _symmetric(M: ca.SX) -> ca.SX:
     return out
 
 
-def _articulated_to_parent(R: ca.SX, r: ca.SX, M: ca.SX) -> ca.SX:
+def _articulated_to_parent(R: Expr, r: Expr, M: ca.SX) -> ca.SX:
     """``X^T M X``: a symmetric 6x6 inertia ``M = [[A, B], [B^T, C]]`` of the child's frame in the
     parent's, rotated by ``R`` block by block, then shifted by ``r``: ``C' = R C R^T``, ``B' = R B
     R^T + [r]x C'``, ``A' = R A R^T + [r]x (R B R^T)^T - (R B R^T) [r]x - [r]x C' [r]x`` (each
@@ -292,7 +304,11 @@ def aba(
     placements = link_placements(joints, q)
     S = [ca.vertcat(*_motion_subspace(j)) for j in joints]
     g_base = np.asarray(base, dtype=float)[:3, :3].T @ np.asarray(gravity, dtype=float)
-    v, c, IA, pA = [None] * n, [None] * n, [None] * n, [None] * n
+    # Each joint's entries are set before they are read (a parent comes before its children).
+    v: list[Any] = [None] * n
+    c: list[Any] = [None] * n
+    IA: list[Any] = [None] * n
+    pA: list[Any] = [None] * n
     for i, j in enumerate(joints):
         vj = S[i] * qd[i]
         v[i] = vj if j.parent < 0 else _motion_in_child(*placements[i], v[j.parent]) + vj
@@ -301,7 +317,9 @@ def aba(
         pA[i] = _velocity_product_force(body_inertia(p, i), v[i])
         if load is not None and load[0] == i:
             pA[i] = pA[i] + ca.vertcat(load[1], load[2])
-    U, d_inv, u = [None] * n, [None] * n, [None] * n
+    U: list[Any] = [None] * n
+    d_inv: list[Any] = [None] * n
+    u: list[Any] = [None] * n
     for i in reversed(range(n)):
         j = joints[i]
         U[i] = IA[i] @ S[i]
@@ -316,7 +334,8 @@ def aba(
             pA[j.parent] = pA[j.parent] + _force_in_parent(*placements[i], pa)
     # The base accelerates upwards at -g: gravity through the recursion.
     a_base = ca.DM(np.r_[0.0, 0.0, 0.0, -g_base])
-    a, qdd = [None] * n, [None] * n
+    a: list[Any] = [None] * n
+    qdd: list[Any] = [None] * n
     for i, j in enumerate(joints):
         a_in = _motion_in_child(*placements[i], a_base if j.parent < 0 else a[j.parent]) + c[i]
         qdd[i] = d_inv[i] * (u[i] - ca.dot(U[i], a_in))
@@ -344,7 +363,8 @@ def kinetic_potential_energy(
     kinematics).  The independent, Lagrangian route to the same dynamics."""
     frames = forward_kinematics(joints, q, base)
     g = ca.DM(np.asarray(gravity, dtype=float))
-    T, U = 0, 0
+    T: Any = 0  # an SX from the first joint on
+    U: Any = 0
     for i, j in enumerate(joints):
         R, pos = frames[i][0:3, 0:3], frames[i][0:3, 3]
         # Body velocity in its own frame: v = R^T d(pos)/dt, w from R^T dR/dt.

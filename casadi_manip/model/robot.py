@@ -210,11 +210,11 @@ class Robot(DynamicsModel):
         p = ca.SX.sym("p", N_BODY_PARAMETERS * n)
         js, g, base = self.joints, self.gravity, self.base
         frames = forward_kinematics(js, q, base)
-        tool_T = (ca.DM(base) if self.tool.joint < 0 else frames[self.tool.joint]) @ ca.DM(
-            self.tool.placement
+        tool_T: ca.SX = (
+            ca.SX(ca.DM(base) @ ca.DM(self.tool.placement))
+            if self.tool.joint < 0
+            else frames[self.tool.joint] @ ca.DM(self.tool.placement)
         )
-        if self.tool.joint < 0:
-            tool_T = ca.SX(tool_T)
         D = crba(js, q, p)
         G = rnea(js, q, None, None, p, g, base)
         Cqd = rnea(js, q, qd, None, p, np.zeros(3), base)

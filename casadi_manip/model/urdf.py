@@ -11,7 +11,7 @@ either unmaintained (``urdfpy``) or pull in mesh libraries (``yourdfpy``: trimes
 lxml) for the very parts ignored here.
 
 Reading follows Pinocchio's ``buildModel`` (checked against
-``pinocchio.buildModelFromXML`` in ``tests/test_urdf_import.py``):
+``pinocchio.buildModelFromXML`` in ``tests/model/test_urdf_import.py``):
 
 * **Joint order.**  Depth first from the root link; the child joints of a link are
   visited in the order of their *names* (urdfdom, the C++ parser under Pinocchio
@@ -83,6 +83,7 @@ import os
 import re
 import stat
 import xml.etree.ElementTree as ET
+from collections.abc import Set as AbstractSet
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
@@ -411,7 +412,7 @@ def parse_urdf(source: str | os.PathLike, tool: str | None = None) -> dict:
         else:
             joint = joints[joint_name]
             what = f"joint {joint_name!r}"
-            kind = joint.get("type")
+            kind = joint.attrib["type"]  # present: checked with the joints above
             owner, placement = frames[_endpoint(joint, "parent", links, what)]
             origin = placement @ _read_origin(joint, what)
             if kind == "fixed":
@@ -439,7 +440,10 @@ def parse_urdf(source: str | os.PathLike, tool: str | None = None) -> dict:
                 )
                 bodies.append(body)
                 frames[link] = (len(tree_joints) - 1, np.eye(4))
-        stack.extend((joints[j].find("child").get("link"), j) for j in sorted(children[link], reverse=True))
+        stack.extend(
+            (_endpoint(joints[j], "child", links, f"joint {j!r}"), j)
+            for j in sorted(children[link], reverse=True)
+        )
 
     unreached = [name for name in links if name not in frames]
     if unreached:
@@ -675,7 +679,7 @@ def _limit(joint: Joint) -> str:
     )
 
 
-def _unique(name: str, taken: set[str]) -> str:
+def _unique(name: str, taken: AbstractSet[str | None]) -> str:
     out, k = name, 0
     while out in taken:
         out, k = f"{name}_{k}", k + 1
@@ -798,6 +802,7 @@ def to_urdf(robot, regularize: float | None = None) -> str:
             "  </link>",
         ]
     if tool is not None:
+        assert tool_joint is not None and tool_link is not None  # set with the tool above
         parent = root if tool.joint < 0 else bodies[tool.joint].name
         placement = base @ tool.placement if tool.joint < 0 else tool.placement
         out += [

@@ -63,9 +63,9 @@ def _joint_kinds(robot) -> list[str]:
 
 def _on_rail(robot) -> bool:
     """Whether the first coordinate is the wheel angle of a rail base: a robot without joint
-    data whose description has a rail (a base with a wheel radius), as the paper's robot."""
-    base = getattr(getattr(robot, "description", None), "base", None)
-    return getattr(robot, "joints", None) is None and hasattr(base, "wheel_radius")
+    data whose description has a rail (with a wheel radius), as the paper's robot."""
+    rail = getattr(getattr(robot, "description", None), "rail", None)
+    return getattr(robot, "joints", None) is None and hasattr(rail, "wheel_radius")
 
 
 def joint_units(robot) -> list[str]:

@@ -168,7 +168,7 @@ def memory_needed(robot, N: int, substeps: int, hessian: str = "exact") -> float
     with ``a = 1000`` (exact Hessian) or ``400`` (``hessian="limited-memory"``) and ``b = 1000``
     or ``800``: measured peaks on the paper's robot and a UR5 rounded up by 30 %; the estimate
     is 1.3 to 2 times the measured peak (e.g. 9.6 GB for a measured 7.1 GB at N = 10 with 200
-    substeps, ``tests/test_optimize_limits.py``).
+    substeps, ``tests/optimal/test_optimize_limits.py``).
 
     Parameters
     ----------

@@ -7,7 +7,7 @@ Nothing outside ``paper/``, ``studies/`` and the command line imports this packa
 code receives the paper's scenario as data (a reference, a wrench, gains).
 """
 
-from .description import DHLink, RailBase, RobotDescription, dh_rotation, paper_robot
+from .description import RobotDescription, dh_rotation, paper_robot
 from .operating_point import (
     EQ39_OPERATING_POINT,
     PRINTED_A,
@@ -57,12 +57,10 @@ __all__ = [
     "PRINTED_A",
     "PRINTED_B",
     "Q0_EQ62",
-    "DHLink",
     "MobileManipulator",
     "OperatingPointFit",
     "PaperReading",
     "Parameters",
-    "RailBase",
     "RobotDescription",
     "SingularConfigurationError",
     "SingularityWarning",

@@ -1,8 +1,9 @@
-"""What a robot is: a rail-guided wheeled chassis and a DH arm with inertial data.
+"""What the paper's robot is: a DH chain (:class:`~casadi_manip.model.dh.DHRow` rows) on a
+:class:`~casadi_manip.model.dh.Rail`, with the inertial data of its dynamic links.
 
-The paper's robot (Tables 1 and 2) is :func:`paper_robot`; another arm is one
-:class:`RobotDescription` away (for example the full wrist with masses, by giving
-links 4-6 inertial data and ``n_dynamic_links=6``).
+The paper's robot (Tables 1 and 2) is :func:`paper_robot`; another rail-guided arm is one
+:class:`RobotDescription` away (for example the full wrist with masses, by giving links 4-6
+bodies too).
 """
 
 from __future__ import annotations
@@ -10,160 +11,145 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import casadi as ca
 import numpy as np
 
-from .._checks import as_array, as_float, as_instance, as_int
+from .._checks import as_float, as_instance
 from ..model.dh import DHRow, Rail
+from ..model.kinematics import dh_matrix
 from ..model.robot import Robot
 from ..model.tree import Body, as_items
 from .parameters import Parameters
 
-__all__ = ["DHLink", "RailBase", "RobotDescription", "dh_rotation", "paper_robot"]
-
-_Vec3 = tuple[float, float, float]
-_Mat3 = tuple[_Vec3, _Vec3, _Vec3]
-_ZERO3: _Mat3 = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+__all__ = ["RobotDescription", "chain_frames", "dh_rotation", "paper_robot"]
 
 
 def dh_rotation(alpha: float, theta: float) -> np.ndarray:
-    """Rotation part of the standard DH transform ``Rz(theta) Rx(alpha)``."""
-    ct, st, ca, sa = math.cos(theta), math.sin(theta), math.cos(alpha), math.sin(alpha)
-    return np.array([[ct, -st * ca, st * sa], [st, ct * ca, -ct * sa], [0.0, sa, ca]])
+    """Rotation part of the standard DH transform ``Rz(theta) Rx(alpha)``.
 
-
-@dataclasses.dataclass(frozen=True)
-class DHLink:
-    """One revolute arm joint and the link it moves (standard DH, Table 1).
-
-    ``A_i = Rz(theta_i + theta_offset) Tz(d) Tx(a) Rx(alpha)``.  The inertial data are
-    expressed in DH frame ``i`` (the frame at the link's far end): ``com`` is the
-    centre of mass and ``inertia`` the 3x3 inertia tensor about it [kg m^2].
+    Parameters
+    ----------
+    alpha, theta : float
+        The DH twist and joint angle [rad].
     """
-
-    a: float
-    alpha: float
-    d: float
-    theta_offset: float = 0.0
-    mass: float = 0.0
-    com: _Vec3 = (0.0, 0.0, 0.0)
-    inertia: _Mat3 = _ZERO3
-
-    def __post_init__(self) -> None:
-        for name in ("a", "alpha", "d", "theta_offset", "mass"):
-            object.__setattr__(self, name, as_float(getattr(self, name), f"DHLink.{name}"))
-        if self.mass < 0:
-            raise ValueError(f"DHLink.mass must be non-negative, got {self.mass}")
-        com = as_array(self.com, (3,), "DHLink.com")
-        inertia = as_array(self.inertia, (3, 3), "DHLink.inertia")
-        if not np.allclose(inertia, inertia.T, atol=1e-14):
-            raise ValueError("DHLink.inertia must be symmetric")
-        if np.linalg.eigvalsh(inertia).min() < -1e-14:
-            raise ValueError("DHLink.inertia must be positive semi-definite")
-        object.__setattr__(self, "com", tuple(float(c) for c in com))
-        object.__setattr__(self, "inertia", tuple(tuple(float(c) for c in row) for row in inertia))
-
-
-@dataclasses.dataclass(frozen=True)
-class RailBase:
-    """The chassis on its rail: ``x = wheel_radius * theta0``, arm base at ``height``.
-
-    Every wheel spins at ``theta0_dot`` about the world Y axis with moment of inertia
-    ``wheel_inertia``; wheels and chassis carry their mass at ``com_height`` (the
-    paper's ``l/2``, Eqs. 13-14; it only shifts the potential energy by a constant).
-    """
-
-    wheel_radius: float
-    n_wheels: int
-    wheel_mass: float
-    wheel_inertia: float
-    chassis_mass: float
-    height: float
-    com_height: float
-
-    def __post_init__(self) -> None:
-        if isinstance(self.n_wheels, bool) or not isinstance(self.n_wheels, int) or self.n_wheels < 1:
-            raise ValueError(f"RailBase.n_wheels must be a positive integer, got {self.n_wheels!r}")
-        for name in ("wheel_radius", "wheel_mass", "wheel_inertia", "chassis_mass", "height", "com_height"):
-            object.__setattr__(self, name, as_float(getattr(self, name), f"RailBase.{name}"))
-        if not self.wheel_radius > 0:
-            raise ValueError(f"RailBase.wheel_radius must be positive, got {self.wheel_radius}")
-        for name in ("wheel_mass", "wheel_inertia", "chassis_mass"):
-            if getattr(self, name) < 0:
-                raise ValueError(f"RailBase.{name} must be non-negative, got {getattr(self, name)}")
+    ct, st, ca_, sa = math.cos(theta), math.sin(theta), math.cos(alpha), math.sin(alpha)
+    return np.array([[ct, -st * ca_, st * sa], [st, ct * ca_, -ct * sa], [0.0, sa, ca_]])
 
 
 @dataclasses.dataclass(frozen=True)
 class RobotDescription:
-    """A rail-guided mobile manipulator: base, DH arm, and how much of it is dynamic.
+    """A rail-guided mobile manipulator: a standard-DH chain of revolute joints on a rail, and
+    the bodies of its dynamic links.
 
-    The kinematics use every arm link (joints ``theta0 ... theta_n``); the dynamics
-    use the rail joint and the first ``n_dynamic_links`` arm joints (the paper drops
-    the wrist, Section 2.2).  The wrench of docs/conventions.md acts at the origin of DH
-    frame ``n_dynamic_links`` (the wrist centre for the paper's robot).
+    The kinematics use every row (joints ``theta0 ... theta_n``, the rail's wheel angle first);
+    the dynamics use the rail joint and the first ``len(bodies)`` rows (the paper drops the
+    wrist, Section 2.2).  ``bodies[i]`` is the link moved by row ``i``, its inertial data in DH
+    frame ``i + 1`` (the frame at the link's far end).  The wrench of docs/conventions.md acts
+    at the origin of DH frame ``len(bodies)`` (the wrist centre for the paper's robot).
+
+    Parameters
+    ----------
+    name : str
+        The robot's name (``"paper"`` for the paper's robot).
+    rail : Rail
+        The chassis on its rail (the wheel radius, the translating mass, the wheels' spin
+        inertia, the arm base's height).
+    rows : sequence of DHRow
+        The standard DH table of the arm, revolute joints.
+    bodies : sequence of Body
+        The dynamic links, one per row from the first (at least one, at most one per row).
+    gravity : float
+        Gravitational acceleration along world -Z [m/s^2].
     """
 
     name: str
-    base: RailBase
-    arm: tuple[DHLink, ...]
-    n_dynamic_links: int
+    rail: Rail
+    rows: tuple[DHRow, ...]
+    bodies: tuple[Body, ...]
     gravity: float = 9.81
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
             raise ValueError(f"RobotDescription.name must be a non-empty string, got {self.name!r}")
-        as_instance(self.base, RailBase, "RobotDescription.base")
-        arm = as_items(self.arm, "RobotDescription.arm")
-        for i, link in enumerate(arm):
-            as_instance(link, DHLink, f"RobotDescription.arm[{i}]")
-        object.__setattr__(self, "arm", arm)
-        if not arm:
-            raise ValueError("RobotDescription.arm must have at least one DHLink")
-        try:
-            as_int(self.n_dynamic_links, "n_dynamic_links", minimum=1, maximum=len(arm))
-        except ValueError:
+        as_instance(self.rail, Rail, "RobotDescription.rail")
+        rows = as_items(self.rows, "RobotDescription.rows")
+        if not rows:
+            raise ValueError("RobotDescription.rows must have at least one DHRow")
+        for i, row in enumerate(rows):
+            as_instance(row, DHRow, f"RobotDescription.rows[{i}]")
+            if row.kind != "revolute":
+                raise ValueError(f"RobotDescription.rows[{i}] must be revolute, got {row.kind!r}")
+        bodies = as_items(self.bodies, "RobotDescription.bodies")
+        if not 1 <= len(bodies) <= len(rows):
             raise ValueError(
-                f"n_dynamic_links must be an integer between 1 and {len(arm)}, got {self.n_dynamic_links!r}"
-            ) from None
+                f"RobotDescription.bodies must have between 1 and {len(rows)} bodies (one per dynamic "
+                f"row), got {len(bodies)}"
+            )
+        for i, body in enumerate(bodies):
+            as_instance(body, Body, f"RobotDescription.bodies[{i}]")
+        object.__setattr__(self, "rows", rows)
+        object.__setattr__(self, "bodies", bodies)
         object.__setattr__(self, "gravity", as_float(self.gravity, "RobotDescription.gravity"))
 
     @property
     def n_joints(self) -> int:
         """Joints of the kinematic chain, rail joint included (7 for the paper)."""
-        return 1 + len(self.arm)
+        return 1 + len(self.rows)
+
+    @property
+    def n_dynamic_links(self) -> int:
+        """Arm links of the dynamic model (3 for the paper)."""
+        return len(self.bodies)
 
     @property
     def n_dof(self) -> int:
         """Joints of the dynamic model, rail joint included (4 for the paper)."""
         return 1 + self.n_dynamic_links
 
-    def to_robot(self):
-        """The dynamic part as a :class:`~casadi_manip.model.robot.Robot`: the rail (a
-        prismatic joint through the wheel radius, the wheels' spin inertia as its
-        armature, wheels and chassis as one translating body) and the first
-        ``n_dynamic_links`` DH links; the tool, ``wrist_centre``, at the origin of DH frame
-        ``n_dynamic_links``, where the wrench acts.
+    def to_robot(self) -> Robot:
+        """The dynamic part as a :class:`~casadi_manip.model.robot.Robot`:
+        ``Robot.from_dh(rows, base=rail)`` of the first ``n_dynamic_links`` rows, the tool,
+        ``wrist_centre``, at the origin of DH frame ``n_dynamic_links``, where the wrench acts.
 
         Raises ``ValueError`` if a dynamic link moves no inertia (a singular mass matrix).
         """
-        b = self.base
-        rail = Rail(
-            b.wheel_radius,
-            b.n_wheels * b.wheel_mass + b.chassis_mass,
-            b.n_wheels * b.wheel_inertia,
-            b.height,
-            b.com_height,
-        )
-        links = self.arm[: self.n_dynamic_links]
-        rows = [DHRow(link.a, link.alpha, link.d, link.theta_offset) for link in links]
-        bodies = [Body(f"link{i + 1}", link.mass, link.com, link.inertia) for i, link in enumerate(links)]
         return Robot.from_dh(
-            rows,
+            self.rows[: self.n_dynamic_links],
             name=self.name,
-            bodies=bodies,
-            base=rail,
+            bodies=self.bodies,
+            base=self.rail,
             tool="wrist_centre",
             gravity=(0.0, 0.0, -self.gravity),
         )
+
+
+def chain_frames(description: RobotDescription, q: ca.SX) -> list[ca.SX]:
+    """World transforms of the arm base frame and of DH frames 1..k, ``k = len(q) - 1``.
+
+    ``q = (theta0, theta1, ..., theta_k)``; ``frames[0]`` is the arm base ``T(axis * r *
+    theta0) Tz(height)`` of the rail, ``frames[i]`` the frame at the far end of link ``i``.
+
+    Parameters
+    ----------
+    description : RobotDescription
+        The robot.
+    q : casadi.SX
+        The first ``k + 1`` joints, the rail's wheel angle first.
+    """
+    k = q.numel() - 1
+    if k > len(description.rows):
+        raise ValueError(f"q has {q.numel()} joints but the chain has {description.n_joints}")
+    rail = description.rail
+    base = ca.SX.eye(4)
+    for axis, component in enumerate(rail.axis):
+        if component != 0.0:
+            base[axis, 3] = component * rail.wheel_radius * q[0]
+    base[2, 3] += rail.height
+    frames = [base]
+    for i in range(k):
+        row = description.rows[i]
+        frames.append(frames[-1] @ dh_matrix(row.a, row.alpha, row.d, q[i + 1] + row.theta))
+    return frames
 
 
 def _world_aligned(params_R0: np.ndarray, com_world: np.ndarray, inertia_world: np.ndarray):
@@ -178,7 +164,9 @@ def paper_robot(params: Parameters | None = None) -> RobotDescription:
     Link centres of mass sit at the links' mid-points (link 1 on the yaw axis at
     height ``l + d1/2``), and each inertia tensor is the paper's diagonal tensor of
     Eqs. 27-29 in a link-fixed frame aligned with the world at zero joint angles
-    (docs/conventions.md, variant ``consistent``).  The wrist links 4-6 are massless.
+    (docs/conventions.md, variant ``consistent``).  The wrist links 4-6 are massless, so
+    only links 1-3 have bodies.  The rail carries the 4 wheels and the chassis, their
+    centre of mass at ``l/2`` (Eqs. 13-14), and the wheels' spin inertia ``4 I_wy``.
 
     Parameters
     ----------
@@ -209,23 +197,19 @@ def paper_robot(params: Parameters | None = None) -> RobotDescription:
         (p.m2, np.array([-p.a2 / 2, 0.0, 0.0]), np.diag([0.0, p.I_2y, p.I_2z])),
         (p.m3, np.array([-p.a3 / 2, 0.0, 0.0]), np.diag([0.0, p.I_3y, p.I_3z])),
     ]
-    links = []
+    bodies = []
     R0 = np.eye(3)
-    for i, (a, alpha, d) in enumerate(dh):
-        R0 = R0 @ dh_rotation(alpha, 0.0)
-        if i < len(inertial):
-            mass, com_w, inertia_w = inertial[i]
-            com, inertia = _world_aligned(R0, com_w, inertia_w)
-            links.append(DHLink(a, alpha, d, mass=mass, com=com, inertia=inertia))
-        else:
-            links.append(DHLink(a, alpha, d))
-    base = RailBase(
+    for i, (mass, com_w, inertia_w) in enumerate(inertial):
+        R0 = R0 @ dh_rotation(dh[i][1], 0.0)
+        com, inertia = _world_aligned(R0, com_w, inertia_w)
+        bodies.append(Body(f"link{i + 1}", mass, com, inertia))
+    n_wheels = 4
+    rail = Rail(
         wheel_radius=p.r,
-        n_wheels=4,
-        wheel_mass=p.m_w,
-        wheel_inertia=p.I_wy,
-        chassis_mass=p.m_b,
+        mass=n_wheels * p.m_w + p.m_b,
+        armature=n_wheels * p.I_wy,
         height=p.l,
         com_height=p.l / 2,
     )
-    return RobotDescription("paper", base, tuple(links), n_dynamic_links=3, gravity=p.g)
+    rows = tuple(DHRow(a, alpha, d) for a, alpha, d in dh)
+    return RobotDescription("paper", rail, rows, tuple(bodies), gravity=p.g)

@@ -17,10 +17,10 @@ from numpy.typing import ArrayLike
 
 from .._checks import as_choice, as_float, as_instance, as_positive, as_vector
 from ..model.dynamics import DynamicsModel, deinterleave, interleave
-from ..model.kinematics import chain_frames, geometric_jacobian, pose_from_transform
+from ..model.kinematics import geometric_jacobian, pose_from_transform
 from ..model.lagrangian import spd_solve
 from ..model.urdf import to_urdf
-from .description import RobotDescription, paper_robot
+from .description import RobotDescription, chain_frames, paper_robot
 from .parameters import Parameters
 from .printed_kinematics import printed_tool_pose
 from .scenario import F_HAT0_EQ66, GAMMA_EQ65, LAMBDA_EQ65, Q0_EQ62
@@ -135,8 +135,9 @@ class MobileManipulator(DynamicsModel):
         self.controller_defaults = (
             {"Lambda": LAMBDA_EQ65, "Gamma": GAMMA_EQ65, "F_hat0": F_HAT0_EQ66} if paper else {}
         )
-        self.robot = self.description.to_robot() if variant.rigid_body else None
-        eom, self.parameter_names, self._p0 = variant.equations(self)
+        equations = variant.equations(self.description, self.params)
+        self.robot = equations.robot
+        eom, self.parameter_names, self._p0 = equations.eom, equations.parameter_names, equations.nominal
         wrist = ca.DM.zeros(self.n_joints - self.n_dof)
         self._build_dynamics(eom, chain_frames(self.description, ca.vertcat(eom.q, wrist))[-1][0:3, 3])
         wc = chain_frames(self.description, eom.q)[-1][0:3, 3]

@@ -1,8 +1,8 @@
 """The named model variants: which kinetic and potential energies the Lagrangian uses.
 
-* ``consistent`` -- the rigid-body energies of the :class:`RobotDescription`
+* ``consistent`` -- the rigid-body model of the :class:`~casadi_manip.paper.description.RobotDescription`
   (centres of mass at the link mid-points in both energies, inertia tensors that
-  rotate with their links), assembled from the DH chain.
+  rotate with their links): its :class:`~casadi_manip.model.robot.Robot`.
 * ``paper`` -- Eqs. 12-31 exactly as printed, inconsistencies included.
 * ``eq39`` -- the printed energies read differently in one place (Eq. 24 with the
   link-3 point at the mid-point ``a3/2``), the reading that reproduces the printed
@@ -10,37 +10,81 @@
   :func:`casadi_manip.paper.fit_operating_point`).
 
 The paper's printed energies belong to a family, :class:`PaperReading`; each of its
-members is a valid ``model=`` argument too.
+members is a valid ``model=`` argument too.  A variant is a function of the description and
+the parameters: ``variant.equations(description, params)`` gives the :class:`VariantEquations`.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import types
-from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
 
 from .._checks import as_choice, as_float, as_int
-from ..model.kinematics import chain_frames, geometric_jacobian
+from ..model.kinematics import geometric_jacobian
 from ..model.lagrangian import EquationsOfMotion, equations_of_motion
+from ..model.robot import Robot
+from .description import RobotDescription, chain_frames
 from .parameters import Parameters
-
-if TYPE_CHECKING:
-    from .robot import MobileManipulator
 
 __all__ = [
     "PAPER_INERTIAL_FIELDS",
     "VARIANTS",
     "PaperReading",
     "RigidBody",
+    "SymbolicParameters",
+    "VariantEquations",
     "resolve_variant",
+    "symbolic_parameters",
     "variant_names",
 ]
 
 #: The inertial fields of Table 2: the parameter vector ``p`` of the printed energies.
 PAPER_INERTIAL_FIELDS = ("m_w", "m_b", "m1", "m2", "m3", "I_wy", "I_1z", "I_2y", "I_2z", "I_3y", "I_3z")
+
+#: The type of :func:`symbolic_parameters`: every field of :class:`Parameters` as an attribute,
+#: the lengths and ``g`` floats, the inertial fields (:data:`PAPER_INERTIAL_FIELDS`) ``casadi.SX``
+#: symbols.  :meth:`PaperReading.energies` reads it, or a :class:`Parameters` (all floats).
+SymbolicParameters = types.SimpleNamespace
+
+
+def symbolic_parameters(params: Parameters, p: ca.SX) -> SymbolicParameters:
+    """``params`` with its inertial fields replaced by the entries of ``p``.
+
+    Parameters
+    ----------
+    params : Parameters
+        The lengths and ``g`` (and nominal inertial values, replaced).
+    p : casadi.SX, shape (len(PAPER_INERTIAL_FIELDS),)
+        The symbols of :data:`PAPER_INERTIAL_FIELDS`, in that order.
+    """
+    values: dict[str, float | ca.SX] = dict(params.as_dict())
+    values.update({name: p[k] for k, name in enumerate(PAPER_INERTIAL_FIELDS)})
+    return SymbolicParameters(**values)
+
+
+@dataclasses.dataclass(frozen=True)
+class VariantEquations:
+    """What a variant makes of a description and parameters.
+
+    Attributes
+    ----------
+    eom : EquationsOfMotion
+        The equations of motion, with the inertial parameters ``p`` as symbols.
+    parameter_names : tuple of str
+        The names of the entries of ``p``.
+    nominal : numpy.ndarray
+        The nominal value of ``p``.
+    robot : Robot or None
+        The rigid-body robot (``consistent``); ``None`` for the printed energies.
+    """
+
+    eom: EquationsOfMotion
+    parameter_names: tuple[str, ...]
+    nominal: np.ndarray
+    robot: Robot | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -53,9 +97,18 @@ class RigidBody:
     def label(self) -> str:
         return "consistent"
 
-    def equations(self, mm: MobileManipulator) -> tuple[EquationsOfMotion, tuple[str, ...], np.ndarray]:
-        robot = mm.robot
-        return robot.eom, robot.parameter_names, robot.inertial_parameters()
+    def equations(self, description: RobotDescription, params: Parameters) -> VariantEquations:
+        """The recursive algorithms of ``description.to_robot()``.
+
+        Parameters
+        ----------
+        description : RobotDescription
+            The robot.
+        params : Parameters
+            Unused: the description carries its own numbers.
+        """
+        robot = description.to_robot()
+        return VariantEquations(robot.eom, robot.parameter_names, robot.inertial_parameters(), robot)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -104,16 +157,18 @@ class PaperReading:
             diffs.append(f"Eq. 31 with {self.n_wheels} wheels")
         return "; ".join(diffs) if diffs else "as printed"
 
-    def equations(self, mm: MobileManipulator) -> tuple[EquationsOfMotion, tuple[str, ...], np.ndarray]:
+    def equations(self, description: RobotDescription, params: Parameters) -> VariantEquations:
         """The Lagrangian of the printed energies, with ``p`` the Table 2 inertial fields
         (:data:`PAPER_INERTIAL_FIELDS`) as symbols and the lengths as numbers.
 
         Parameters
         ----------
-        mm : MobileManipulator
-            The robot whose geometry the equations use.
+        description : RobotDescription
+            The paper's robot (``paper_robot(params)``), whose DH chain gives the wrench Jacobian.
+        params : Parameters
+            Table 2's values.
         """
-        desc = mm.description
+        desc = description
         if desc.name != "paper" or desc.n_dof != 4:
             raise ValueError(
                 "the paper's printed energies exist only for the paper's 4-joint robot; "
@@ -122,20 +177,19 @@ class PaperReading:
         n = desc.n_dof
         q, qd = ca.SX.sym("q", n), ca.SX.sym("qd", n)
         p = ca.SX.sym("p", len(PAPER_INERTIAL_FIELDS))
-        values = mm.params.as_dict()
-        values.update({name: p[k] for k, name in enumerate(PAPER_INERTIAL_FIELDS)})
-        T, U = self.energies(types.SimpleNamespace(**values), q, qd)
+        T, U = self.energies(symbolic_parameters(params, p), q, qd)
         J = geometric_jacobian(chain_frames(desc, q)[-1], q)
-        p0 = np.array([getattr(mm.params, name) for name in PAPER_INERTIAL_FIELDS])
-        return equations_of_motion(q, qd, T, U, J, p), PAPER_INERTIAL_FIELDS, p0
+        p0 = np.array([getattr(params, name) for name in PAPER_INERTIAL_FIELDS])
+        return VariantEquations(equations_of_motion(q, qd, T, U, J, p), PAPER_INERTIAL_FIELDS, p0)
 
-    def energies(self, p: Parameters, q: ca.SX, qd: ca.SX) -> tuple[ca.SX, ca.SX]:
-        """``(T, U)`` of Eqs. 12-31 under this reading (``p`` may hold SX masses and inertias).
+    def energies(self, p: Parameters | SymbolicParameters, q: ca.SX, qd: ca.SX) -> tuple[ca.SX, ca.SX]:
+        """``(T, U)`` of Eqs. 12-31 under this reading.
 
         Parameters
         ----------
-        p : Parameters
-            The paper's parameters (SX entries allowed).
+        p : Parameters or SymbolicParameters
+            The paper's parameters, numbers or (:func:`symbolic_parameters`) with SX masses
+            and inertias.
         q, qd : casadi.SX
             Joint positions and velocities.
         """

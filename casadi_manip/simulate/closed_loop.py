@@ -319,7 +319,9 @@ class ClosedLoop:
             ca.SX.sym("lo"),
             ca.SX.sym("hi"),
         )
-        P = (ca.DM(self.p_plant), ca.DM(self.p_controller)) if nominal else (pp, pc)
+        P: tuple[ca.SX | ca.DM, ca.SX | ca.DM] = (
+            (ca.DM(self.p_plant), ca.DM(self.p_controller)) if nominal else (pp, pc)
+        )
 
         def function(fname, inputs, outputs, params):
             return ca.Function(fname, inputs + ([] if nominal else params), outputs, {"cse": True})
@@ -421,7 +423,9 @@ class ClosedLoop:
                 x = x[:, -1]
             return out
 
-        blocks, size = {1: None}, 1  # steps -> the block of that many steps (1: the step itself)
+        # steps -> the block of that many steps (1: the step itself)
+        blocks: dict[int, ca.Function | None] = {1: None}
+        size = 1
         while size * base <= n_steps:
             X0, k0, t0, hh, shared = symbols()
             blocks[size * base] = ca.Function(

@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import numbers
 from collections.abc import Callable, Sequence
+from typing import Any, TypeAlias
 
 import casadi as ca
 import numpy as np
@@ -39,12 +40,18 @@ __all__ = [
 ]
 
 
+#: An expression of the time ``t`` (an SX symbol): an SX, a DM, a list of them, a real vector or a number.
+Expression: TypeAlias = "Callable[[ca.SX], ca.SX | ca.DM | Sequence[Any] | np.ndarray | float]"
+#: Times [s]: a sequence of real numbers.
+Times: TypeAlias = "Sequence[float] | np.ndarray"
+
+
 @dataclasses.dataclass(frozen=True)
 class Signal:
     """A named casadi Function of ``t`` and its break points (sorted, in seconds)."""
 
     function: ca.Function
-    breakpoints: tuple[float, ...] = ()
+    breakpoints: Times = ()  # a sorted tuple once built
 
     def __post_init__(self) -> None:
         fn = as_instance(self.function, ca.Function, "function")
@@ -72,7 +79,7 @@ def _times(values, name: str) -> np.ndarray:
     return as_vector(values, n, name)
 
 
-def _expression(name: str, expr: Callable[[ca.SX], ca.SX], rows: int | None = None) -> tuple[ca.SX, ca.SX]:
+def _expression(name: str, expr: Expression, rows: int | None = None) -> tuple[ca.SX, ca.SX]:
     """``(t, expr(t))`` for a fresh symbol ``t``: ``name`` an identifier, ``expr`` a callable
     returning a column (SX, DM, a list of them, a real vector or a number; ``rows`` entries
     when given)."""
@@ -81,7 +88,7 @@ def _expression(name: str, expr: Callable[[ca.SX], ca.SX], rows: int | None = No
     if not callable(expr):
         raise ValueError(f"expr must be a callable t -> expression, got {type(expr).__name__}")
     t = ca.SX.sym("t")
-    out = expr(t)
+    out: Any = expr(t)  # a user's callable: its result is checked below
     if isinstance(out, (list, tuple)):
         out = ca.vertcat(*out)
     numeric = isinstance(out, np.ndarray) and out.dtype.kind in "fiu" and out.ndim <= 1
@@ -162,7 +169,7 @@ def as_wrench_signal(value, name: str = "wrench") -> Signal:
     return signal
 
 
-def reference(name: str, expr: Callable[[ca.SX], ca.SX], breakpoints: Sequence[float] = ()) -> Signal:
+def reference(name: str, expr: Expression, breakpoints: Times = ()) -> Signal:
     """A joint reference from ``expr(t) -> q_ref`` (SX, piecewise via ``if_else``).
 
     Velocity and acceleration come from automatic differentiation in ``t``.
@@ -197,14 +204,14 @@ def home_reference(robot: Model, amplitude: float = 0.1, period: float = 1.0) ->
     period : float
         Its period [s] (default 1).
     """
-    robot = as_robot(robot)
+    as_robot(robot)
     amplitude = as_float(amplitude, "amplitude")
     period = as_positive(period, "period")
     home = ca.DM(np.asarray(robot.q_home, dtype=float))
     return reference("home_reference", lambda t: home + amplitude * (1 - ca.cos(2 * ca.pi * t / period)) / 2)
 
 
-def wrench_profile(name: str, expr: Callable[[ca.SX], ca.SX], breakpoints: Sequence[float] = ()) -> Signal:
+def wrench_profile(name: str, expr: Expression, breakpoints: Times = ()) -> Signal:
     """A wrench ``F(t)`` (6 components, docs/conventions.md) from an SX expression of ``t``.
 
     Parameters
@@ -220,7 +227,7 @@ def wrench_profile(name: str, expr: Callable[[ca.SX], ca.SX], breakpoints: Seque
     return Signal(ca.Function(name, [t], [F], ["t"], ["F"]), breakpoints)
 
 
-def piecewise_constant_wrench(times: Sequence[float], values) -> Signal:
+def piecewise_constant_wrench(times: Times, values) -> Signal:
     """``F(t) = values[k]`` for ``times[k] <= t < times[k+1]`` (zero before ``times[0]``).
 
     ``values`` has shape ``(len(times), 6)``; the last value holds after ``times[-1]``.

@@ -127,7 +127,7 @@ class BaseParameters:
             out.append("".join(terms))
         return tuple(out)
 
-    def describe(self, values: ArrayLike | None = None) -> str:
+    def describe(self, values: Sequence[float] | np.ndarray | None = None) -> str:
         """One line per base parameter, ``beta3 = Izz_link2 + 0.04 m_link3 + ...``, with its
         value when ``values`` is given; then the parameters that appear in none.
 

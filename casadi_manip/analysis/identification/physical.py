@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -213,23 +214,23 @@ def physically_consistent(
     heaviest = max(max(float(np.linalg.eigvalsh(J).max()) for J in J0), 1e-12)
     J0 = [_nearest_positive(J, 1e-2 * max(float(np.linalg.eigvalsh(J).max()), 1e-3 * heaviest)) for J in J0]
     start = est.base.full_parameters(est.beta, prior)
-    theta0 = []
+    theta0_bodies = []
     for b, pi in enumerate(start.reshape(nb, N_BODY_PARAMETERS)):
         J = pseudo_inertia(pi)
         floor = 1e-6 * max(float(np.linalg.eigvalsh(J).max()), float(np.linalg.eigvalsh(J0[b]).max()))
-        theta0.append(_log_cholesky(_nearest_positive(J, floor)))
+        theta0_bodies.append(_log_cholesky(_nearest_positive(J, floor)))
     theta = ca.SX.sym("theta", 10 * nb)
     p_sym, divergence = [], 0
     for b in range(nb):
         th = theta[10 * b : 10 * b + 10]
-        J = _log_cholesky_symbolic(th)
-        p_sym += [J[3, 3], J[0, 3], J[1, 3], J[2, 3]]
-        tr = J[0, 0] + J[1, 1] + J[2, 2]
-        I = tr * ca.DM.eye(3) - J[:3, :3]
+        Jb = _log_cholesky_symbolic(th)
+        p_sym += [Jb[3, 3], Jb[0, 3], Jb[1, 3], Jb[2, 3]]
+        tr = Jb[0, 0] + Jb[1, 1] + Jb[2, 2]
+        I = tr * ca.DM.eye(3) - Jb[:3, :3]
         p_sym += [I[0, 0], I[0, 1], I[1, 1], I[0, 2], I[1, 2], I[2, 2]]
         J0inv = np.linalg.inv(J0[b])
         logdet = 8 * th[0] + 2 * (th[1] + th[2] + th[3]) - np.linalg.slogdet(J0[b])[1]
-        divergence += ca.sum1(ca.sum2(ca.DM(J0inv) * J)) - logdet - 4
+        divergence += ca.sum1(ca.sum2(ca.DM(J0inv) * Jb)) - logdet - 4
     p_expr = ca.vertcat(*p_sym)
     # The chi-square distance as e^T e with e = L (K p - beta_hat), L^T L = Cov^-1, and e a variable
     # tied by equality constraints: the stiff data term (weights 1/std^2) then sits in the constraint
@@ -239,10 +240,10 @@ def physically_consistent(
     r = est.base.rank
     e = ca.SX.sym("e", r)
     residual = ca.DM(L @ est.base.K) @ p_expr - ca.DM(L @ est.beta)
-    theta0 = np.concatenate(theta0)
+    theta0 = np.concatenate(theta0_bodies)
     e0 = np.array(ca.Function("e0", [theta], [residual])(theta0)).ravel()
     nlp = {"x": ca.vertcat(theta, e), "f": ca.dot(e, e) + regularization * divergence, "g": residual - e}
-    opts = {
+    opts: dict[str, Any] = {
         "ipopt.print_level": 0,
         "ipopt.max_iter": int(max_iter),
         "ipopt.sb": "yes",

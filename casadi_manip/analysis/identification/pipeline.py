@@ -75,7 +75,7 @@ def check_recording(
     order: int = 4,
     holdout: float = 0.25,
     base: BaseParameters | None = None,
-) -> tuple:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None, SavitzkyGolay, int, int]:
     """Validate a recording before any work: ``(t, q, tau, qd, filter, n_fit, n_holdout)``.
 
     ``ValueError`` for NaN or infinite values (naming the sample and joint), masked or
@@ -90,7 +90,9 @@ def check_recording(
     return t, q, tau, qd, filt, n_fit, n_holdout
 
 
-def _recording(robot, t, q, tau, qd, window, order, holdout) -> tuple:
+def _recording(
+    robot, t, q, tau, qd, window, order, holdout
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None, SavitzkyGolay, float]:
     """The checks of :func:`check_recording` that do not need the base parameters:
     ``(t, q, tau, qd, filter, holdout)``."""
     as_instance(robot, Robot, "robot")
@@ -253,6 +255,8 @@ def identify(
         ls_physical = is_physical(p_ls)
         p, chosen = (p_ls, "least squares") if ls_physical else (phys.p, "physically consistent")
         stage("held-out prediction")
+        rms_ls: np.ndarray | None
+        rms_phys: np.ndarray | None
         if n_holdout:
             test = slice(n_fit, n_fit + n_holdout)
             args = (qf[test], qdf[test], qddf[test], tauf[test])

@@ -1,0 +1,1 @@
+"""Tests of the command line (casadi_manip.cli) and its progress output."""

@@ -1,0 +1,1 @@
+"""Tests of casadi_manip.studies."""
