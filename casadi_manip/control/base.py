@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._checks import as_choice, as_float, as_instance, as_int, as_vector, check_finite, real_array
-from ..model.dynamics import DynamicsModel, Model
+from ..model.dynamics import Model, as_model
 
 __all__ = [
     "CONTROLLER_INPUTS",
@@ -60,11 +60,9 @@ GENERIC_GAINS = {"Lambda": 20.0, "Gamma": 0.01, "F_hat0": np.zeros(6), "K_O": 10
 GAIN_BOUNDS = (1e-12, 1e12)
 
 
-def as_robot(robot: object, name: str = "robot") -> DynamicsModel:
-    """``robot`` if it is a model with dynamics Functions (a
-    :class:`~casadi_manip.model.dynamics.DynamicsModel`: a ``Robot`` or a ``MobileManipulator``),
-    else ``ValueError`` naming ``name``."""
-    return as_instance(robot, DynamicsModel, name)
+#: ``robot`` if it is a model with dynamics Functions, else ``ValueError`` naming the argument:
+#: :func:`casadi_manip.model.dynamics.as_model` under the name the control layer uses.
+as_robot = as_model
 
 
 def check_keywords(given: dict, function, what: str, owner: str, exclude: tuple[str, ...] = ()) -> None:

@@ -62,6 +62,7 @@ from .._checks import (
 )
 from .._progress import CallbackBar, note
 from .._progress import progress as progress_bar
+from ..model.dynamics import interleave
 from ._guards import as_parameters
 from .integrators import rk4_interval
 from .limits import (
@@ -568,8 +569,8 @@ def _point_to_point(
     h = duration / N
     X_next = interval.map(N, "thread", 2)(X[:, :-1], U, h, ca.DM(F), ca.DM(params))
     opti.subject_to(X[:, 1:] == X_next)
-    opti.subject_to(X[:, 0] == ca.DM(_interleave(q_start, np.zeros(n))))
-    opti.subject_to(X[:, -1] == ca.DM(_interleave(q_goal, np.zeros(n))))
+    opti.subject_to(X[:, 0] == ca.DM(interleave(q_start, np.zeros(n))))
+    opti.subject_to(X[:, -1] == ca.DM(interleave(q_goal, np.zeros(n))))
     lim = ca.repmat(ca.DM(limit), 1, N)
     opti.subject_to(opti.bounded(-lim, U, lim))
     lo, hi = (ca.repmat(ca.DM(bounds[:, j]), 1, N + 1) for j in (0, 1))
@@ -824,10 +825,6 @@ def _solve(opti: ca.Opti) -> tuple[Callable, dict]:
     raise SolverError(
         f"point_to_point: IPOPT could not start: {last}", solver="ipopt", status="not_started"
     ) from None
-
-
-def _interleave(q: np.ndarray, qd: np.ndarray) -> np.ndarray:
-    return np.column_stack([q, qd]).ravel()
 
 
 def _time_guess(robot, q_start: np.ndarray, q_goal: np.ndarray, limit: np.ndarray, p: np.ndarray) -> float:
