@@ -262,12 +262,17 @@ def run(args) -> int:
 
 
 def plot_trajectory(res: PointToPointResult, path: str | Path) -> Path:
-    """Joint angles with their bounds and torques with their limits, against time, as a PNG."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    """Joint angles with their bounds and torques with their limits, against time, as a PNG
+    in the report's style (:mod:`casadi_manip.report.style`)."""
+    from ..report import style  # matplotlib only when a figure is drawn
 
-    fig = Figure(figsize=(11, 6.5), layout="constrained")
-    FigureCanvasAgg(fig)
+    return style.styled(_draw_trajectory)(res, Path(path))
+
+
+def _draw_trajectory(res: PointToPointResult, path: Path) -> Path:
+    from ..report import style
+
+    fig = style.new_figure(11, 6.5)
     ax_q, ax_tau = fig.subplots(2, 1, sharex=True)
     colors = [f"C{i % 10}" for i in range(res.q.shape[1])]
     names = list(res.joint_names) or [f"q{i}" for i in range(res.q.shape[1])]
@@ -302,9 +307,10 @@ def plot_trajectory(res: PointToPointResult, path: str | Path) -> Path:
             )
     ax_q.set_ylabel("joint position [rad or m]")
     ax_q.plot([], [], color="gray", marker="x", linestyle="none", label="goal")
-    ax_q.set_title(
-        f"{res.objective}: T = {res.T:.4f} s, cost = {res.cost:.4g}, max |tau| = {res.max_abs_torque:.3g} N m, "
-        f"{res.status}"
+    style.title(
+        fig,
+        f"{style.words(res.objective)}: T = {res.T:.4f} s, cost = {res.cost:.4g}, "
+        f"max |tau| = {res.max_abs_torque:.3g} N m, {res.status}",
     )
     ax_q.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax_tau.set_ylabel("torque [N m or N]")
@@ -312,6 +318,6 @@ def plot_trajectory(res: PointToPointResult, path: str | Path) -> Path:
     ax_tau.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0))
     for ax in (ax_q, ax_tau):
         ax.grid(True, alpha=0.3)
-    path = Path(path)
-    fig.savefig(path, dpi=110)
+    style.write_png(fig, path)
+    fig.clear()
     return path

@@ -559,11 +559,15 @@ def monte_carlo_summary(mc: dict) -> dict:
 
 
 def _scenario_figure(path, study: PayloadStudy, key: str, runs: dict[str, dict]) -> None:
-    """Tool error, identifiable parameter error, mispredicted torque and V of every law."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    """Tool error, identifiable parameter error, mispredicted torque and V of every law, in
+    the report's style (:mod:`casadi_manip.report.style`)."""
+    from ..report import style  # matplotlib only when a figure is drawn
 
-    from ..report.figures import DPI
+    style.styled(_draw_scenario)(path, study, key, runs)
+
+
+def _draw_scenario(path, study: PayloadStudy, key: str, runs: dict[str, dict]) -> None:
+    from ..report import style
 
     panels = [
         ("tool_mm", "tool error [mm]"),
@@ -571,14 +575,14 @@ def _scenario_figure(path, study: PayloadStudy, key: str, runs: dict[str, dict])
         ("torque_error", "mispredicted torque [N m]"),
         ("V", "V [J]"),
     ]
-    fig = Figure(figsize=(12.0, 7.5), layout="constrained")
+    fig = style.new_figure(12.0, 7.5)
     axes = fig.subplots(2, 2).ravel()
     for ax, (field, label) in zip(axes, panels, strict=False):
         top = max(float(np.max(r[field])) for r in runs.values())
         for name, r in runs.items():
-            style = {"linestyle": "--"} if name not in PARAMETER_LAWS else {}
+            line = {**style.line_style(name), **({"linestyle": "--"} if name not in PARAMETER_LAWS else {})}
             y = np.asarray(r[field], dtype=float)
-            ax.plot(r["t"], np.where(y > 0, y, np.nan), label=name, linewidth=1.2, **style)
+            ax.plot(r["t"], np.where(y > 0, y, np.nan), label=style.words(name), linewidth=1.2, **line)
         ax.set(xlabel="time [s]", ylabel=label, yscale="log")
         if top > 0:  # five decades below the largest value: the numerical floor is not the story
             ax.set_ylim(1e-5 * top, 2 * top)
@@ -586,9 +590,8 @@ def _scenario_figure(path, study: PayloadStudy, key: str, runs: dict[str, dict])
             ax.axvline(study.t_switch, color="grey", linewidth=0.8)
         ax.grid(True, which="both", alpha=0.3)
     axes[0].legend(fontsize="small")
-    fig.suptitle(f"{key}: {SCENARIOS[key][2]}")
-    FigureCanvasAgg(fig)
-    fig.savefig(path, dpi=DPI, format="png")
+    style.title(fig, f"{key}: {SCENARIOS[key][2]}")
+    style.write_png(fig, path)
     fig.clear()
 
 
