@@ -87,7 +87,7 @@ def controllability_gramian(A: ArrayLike, B: ArrayLike, horizon: float) -> np.nd
     if not math.isfinite(steps):
         raise NumericalError(
             f"the Gramian over {T} s cannot be computed: |A| T overflows (A has entries up to "
-            f"{np.abs(A).max():.3g}); use a shorter horizon or scale the system",
+            f"{np.abs(A).max():.3g}); use a shorter horizon (--horizon) or check the operating point",
             "controllability_gramian",
             ("A", "B", "horizon"),
         )
@@ -96,14 +96,14 @@ def controllability_gramian(A: ArrayLike, B: ArrayLike, horizon: float) -> np.nd
     except np.linalg.LinAlgError as exc:
         raise NumericalError(
             f"the eigenvalues of A did not converge ({exc}; entries up to {np.abs(A).max():.3g}): "
-            "scale the system",
+            "check the operating point",
             "controllability_gramian",
             ("A", "B", "horizon"),
         ) from None
     if not growth <= 300:
         raise ValueError(
             f"horizon {T} s is too long for this A: e^(A T) overflows (max Re lambda * T = "
-            f"{growth:.3g} > 300); use a shorter horizon"
+            f"{growth:.3g} > 300); use a shorter horizon (--horizon)"
         )
     k = max(0, int(np.ceil(np.log2(max(steps, 1.0)))))
     h = math.ldexp(T, -k)  # T / 2^k, also where 2^k is beyond the floats
@@ -119,7 +119,7 @@ def controllability_gramian(A: ArrayLike, B: ArrayLike, horizon: float) -> np.nd
     if not np.all(np.isfinite(W)):
         raise NumericalError(
             f"the Gramian over {T} s overflows (A has entries up to {np.abs(A).max():.3g}, B up "
-            f"to {np.abs(B).max():.3g}): use a shorter horizon or scale the system",
+            f"to {np.abs(B).max():.3g}): use a shorter horizon (--horizon) or check the operating point",
             "controllability_gramian",
             ("A", "B", "horizon"),
         )
@@ -227,21 +227,32 @@ class GramianReport:
     input_scale: np.ndarray
 
     @property
+    def positive_definite(self) -> bool:
+        """``lambda_min > n * eps * lambda_max``: positive definite beyond rounding.
+
+        A smallest eigenvalue below that is not resolved by floating point (the eigenvalues
+        of ``W`` are accurate to about ``eps * lambda_max``): the Gramian then does not show
+        controllability over this horizon, whatever the rank says; a shorter horizon may.
+        """
+        lam = self.eigenvalues
+        return bool(lam[0] > lam.size * np.finfo(float).eps * lam[-1])
+
+    @property
     def condition_number(self) -> float:
-        """``lambda_max / lambda_min`` of the scaled Gramian (``inf`` if not controllable)."""
-        lo = self.eigenvalues[0]
-        return float(self.eigenvalues[-1] / lo) if lo > 0 else float("inf")
+        """``lambda_max / lambda_min`` of the scaled Gramian (``inf`` unless :attr:`positive_definite`)."""
+        return float(self.eigenvalues[-1] / self.eigenvalues[0]) if self.positive_definite else float("inf")
 
     @property
     def worst_energy(self) -> float:
-        """The largest least energy to reach a unit scaled state: ``1 / lambda_min``."""
-        lo = self.eigenvalues[0]
-        return float(1.0 / lo) if lo > 0 else float("inf")
+        """The largest least energy to reach a unit scaled state: ``1 / lambda_min``
+        (``inf`` unless :attr:`positive_definite`)."""
+        return float(1.0 / self.eigenvalues[0]) if self.positive_definite else float("inf")
 
     def as_dict(self) -> dict:
         return {
             "horizon": self.horizon,
             "gramian_eigenvalues": self.eigenvalues.tolist(),
+            "gramian_positive_definite": self.positive_definite,
             "gramian_condition_number": self.condition_number,
             "worst_unit_energy": self.worst_energy,
             "weakest_direction": self.weakest,

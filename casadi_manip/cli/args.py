@@ -292,6 +292,14 @@ def robot_parent() -> argparse.ArgumentParser:
         help="with --robot: the most movable joints accepted; building the dynamics takes time and "
         f"memory growing as the square of the joints (default: {MAX_JOINTS})",
     )
+    group.add_argument(
+        "--regularize",
+        metavar="EPS",
+        type=positive_float("--regularize"),
+        help="with --robot: replace each link inertia no rigid body has (a negative principal "
+        "moment, a broken triangle inequality) by a physical one with margin EPS [kg m^2] "
+        "(default: keep it as it is, with a warning)",
+    )
     return parent
 
 
@@ -316,6 +324,7 @@ def load_robot(args):
             robot_file,
             tool=args.tool,
             max_joints=max_joints,
+            regularize=getattr(args, "regularize", None),
         )
         if params is not None:
             robot = _reading(
@@ -326,6 +335,8 @@ def load_robot(args):
         raise ValueError("--tool names a link of a --robot URDF")
     if getattr(args, "max_joints", None) is not None:
         raise ValueError("--max-joints is for a --robot URDF")
+    if getattr(args, "regularize", None) is not None:
+        raise ValueError("--regularize is for a --robot URDF")
     return MobileManipulator(
         args.model, None if params is None else _reading("--params", Parameters.from_toml, params)
     )

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 
 import numpy as np
 
 from ..analysis.gramian import gramian_report
-from .args import joint_vector, load_robot, nonnegative_float, positive_float, robot_parent, vector
+from .args import joint_vector, load_robot, positive_float, robot_parent, vector
 
 __all__ = ["DEFAULT_SPEED_SCALE", "UNBOUNDED", "add_parser", "run", "state_and_input_scales"]
 
@@ -63,7 +64,7 @@ def add_parser(sub) -> None:
     c = sub.add_parser(
         "controllability",
         parents=[robot_parent()],
-        help="linearize at an operating point; rank of Eq. 41",
+        help="linearize at an operating point; is it controllable (staircase form, Eq. 41)",
         description="Linearize the state space at (q0, qd0, u0) and report the rank and singular "
         "values of the controllability matrix. By default the point is an equilibrium: "
         "q0 = the robot's home configuration (the recovered Eq. 39 point "
@@ -84,9 +85,17 @@ def add_parser(sub) -> None:
     )
     c.add_argument(
         "--tol",
-        type=nonnegative_float("--tol"),
+        type=positive_float("--tol"),
         default=None,
-        help="rank tolerance (default: sigma_max * max(n, n m) * eps, numpy's matrix_rank rule)",
+        help="relative tolerance of the staircase form that decides the rank: a singular value at or "
+        "below tol * max(|A|_F, |B|_F) of the (scaled) system counts as zero (default: n^2 * eps)",
+    )
+    c.add_argument(
+        "--scale",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="decide the rank in scaled variables: each state by half its joint range or its speed "
+        "limit, each torque by its limit, as the Gramian (--no-scale: in raw units)",
     )
     c.add_argument(
         "--horizon",
@@ -118,9 +127,10 @@ def run(args) -> int:
     u0 = joint_vector(args.u0, n, "--u0", robot.gravity_vector(q0) if args.u0 is None else None)
     x0 = interleave(q0, qd0)
     A, B = linearize(robot, x0, u0)
-    rep = controllability(A, B, tol=args.tol)
-    residual = float(np.linalg.norm(robot.state_derivative(x0, u0)))
     x_scale, u_scale = state_and_input_scales(robot, args.speed_scale)
+    scales = (x_scale, u_scale) if args.scale else (None, None)
+    rep = controllability(A, B, args.tol, *scales)
+    residual = float(np.linalg.norm(robot.state_derivative(x0, u0)))
     names = [name for j in robot.joint_names for name in (j, f"{j} velocity")]
     gram = gramian_report(A, B, args.horizon, names, x_scale, u_scale)
     if args.json:
@@ -156,10 +166,11 @@ def run(args) -> int:
     rows, cols = rep.matrix.shape
     print(
         f"rank of the controllability matrix [B AB ... A^{rows - 1} B] ({rows}x{cols}, Eq. 41): "
-        f"{rep.rank} of {rep.n_states} (tolerance {rep.tol:.3g})"
+        f"{rep.rank} of {rep.n_states} by the staircase form ({'scaled' if args.scale else 'unscaled'}, "
+        f"relative tolerance {rep.tol:.3g})"
     )
-    print("singular values: " + " ".join(f"{s:.6g}" for s in rep.singular_values))
-    print(f"condition number: {rep.condition_number:.6g}")
+    print("its singular values (information): " + " ".join(f"{s:.6g}" for s in rep.singular_values))
+    print(f"its condition number: {rep.condition_number:.6g}")
     print("controllable" if rep.controllable else "NOT controllable")
     print(
         f"\nfinite-horizon Gramian W(T), T = {gram.horizon:g} s, scaled: each state by half its joint range or "
@@ -170,6 +181,11 @@ def run(args) -> int:
         f"  condition number {gram.condition_number:.4g}; the hardest unit state needs {gram.worst_energy:.4g} "
         "(torque limit)^2 s of input energy"
     )
+    if rep.controllable and not gram.positive_definite:
+        print(
+            f"  its smallest eigenvalue is below the rounding of the largest: over {gram.horizon:g} s the "
+            "Gramian cannot show the controllability found above; try a shorter --horizon"
+        )
     print(f"  weakest direction: {gram.weakest}")
     print(f"  strongest direction: {gram.strongest}")
     return 0

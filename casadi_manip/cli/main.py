@@ -18,6 +18,9 @@ Errors take one path, :func:`main`:
   left as it was (:func:`casadi_manip._output.output_folder`);
 * a closed standard output (``casadi-manip ... | head``): silent, status 141.
 
+Warnings (an inertia that is not physical, a step near a singularity) print as one line,
+``casadi-manip: warning: <message>``, and the command goes on.
+
 Any other exception is a bug and is deliberately not caught: it shows its traceback.
 """
 
@@ -25,6 +28,7 @@ from __future__ import annotations
 
 import os
 import sys
+import warnings
 
 from .._checks import RunError
 from . import codegen, controllability, fit, identify, montecarlo, optimize, payload, reproduce
@@ -91,6 +95,12 @@ def _silence_stdout() -> None:
         pass
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """A warning as one line of the command line's own: ``casadi-manip: warning: <message>``
+    (not Python's ``file:line: Category: message``)."""
+    print(f"{PROG}: warning: {message}", file=sys.stderr if file is None else file)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line on ``argv`` (default ``sys.argv[1:]``) and return the exit
     status (see the module docstring).  A usage error is returned as status 2 after
@@ -102,6 +112,12 @@ def main(argv: list[str] | None = None) -> int:
     argv : list of str, optional
         The arguments after the program's name; default ``sys.argv[1:]``.
     """
+    with warnings.catch_warnings():
+        warnings.showwarning = _show_warning
+        return _main(argv)
+
+
+def _main(argv: list[str] | None) -> int:
     try:
         parser = build_parser()
         try:

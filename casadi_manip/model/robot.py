@@ -16,6 +16,7 @@ front in every case.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from pathlib import Path
@@ -35,7 +36,7 @@ from .rnea import aba, crba, forward_kinematics, kinetic_potential_energy, rnea,
 from .tree import N_BODY_PARAMETERS, PARAMETER_NAMES, Body, Joint, Tool, as_items, body_from_parameters
 from .urdf import parse_urdf, to_urdf
 
-__all__ = ["MAX_JOINTS", "Robot", "build_cost"]
+__all__ = ["MAX_JOINTS", "PhysicalReport", "Robot", "build_cost"]
 
 _GRAVITY = (0.0, 0.0, -9.81)
 #: From this many joints on, forward dynamics use the articulated-body algorithm (O(n));
@@ -93,6 +94,26 @@ def _check_build_size(n: int, max_joints: int) -> None:
         f"a robot of {n} joints",
         hint="its dynamics grow as the square of the number of joints; model fewer joints",
     )
+
+
+@dataclasses.dataclass(frozen=True)
+class PhysicalReport:
+    """Whether every body of a robot is a real rigid body (:meth:`Robot.is_physical`).
+
+    Attributes
+    ----------
+    physical : bool
+        True when no body's inertia has a violation; the report's truth value.
+    violations : tuple of (str, str)
+        ``(body name, violation)`` pairs, from
+        :func:`~casadi_manip.model.tree.inertia_violations`.
+    """
+
+    physical: bool
+    violations: tuple[tuple[str, str], ...]
+
+    def __bool__(self) -> bool:
+        return self.physical
 
 
 class Robot(DynamicsModel):
@@ -319,10 +340,20 @@ class Robot(DynamicsModel):
 
     # ---------------------------------------------------------- constructors
     @classmethod
-    def from_urdf(cls, source: str | Path, tool: str | None = None, *, max_joints: int = MAX_JOINTS) -> Robot:
+    def from_urdf(
+        cls,
+        source: str | Path,
+        tool: str | None = None,
+        *,
+        max_joints: int = MAX_JOINTS,
+        regularize: float | None = None,
+    ) -> Robot:
         """The robot of a URDF file or XML string; see :func:`casadi_manip.model.urdf.parse_urdf`.
 
-        ``tool`` names the link where the tool frame and the external wrench sit.
+        ``tool`` names the link where the tool frame and the external wrench sit.  A
+        link's inertia that no rigid body has loads as it is with an
+        :class:`~casadi_manip.model.tree.InertiaWarning` (:meth:`is_physical` reports
+        it), or regularized with ``regularize``.
 
         Parameters
         ----------
@@ -332,8 +363,25 @@ class Robot(DynamicsModel):
             The link of the tool; default the last link.
         max_joints : int
             The most movable joints accepted (default :data:`MAX_JOINTS`).
+        regularize : float, optional
+            ``eps`` [kg m^2]: replace each non-physical link inertia by the nearest one
+            of :func:`~casadi_manip.model.urdf.regularize_inertia` (the rule of
+            :func:`~casadi_manip.model.urdf.parse_urdf`).  Default: keep them.
         """
-        return cls(**parse_urdf(source, tool=tool), max_joints=max_joints)
+        return cls(**parse_urdf(source, tool=tool, regularize=regularize), max_joints=max_joints)
+
+    def is_physical(self) -> PhysicalReport:
+        """Which bodies have an inertia no rigid body has: a negative principal moment or
+        a break of the triangle inequality, beyond rounding
+        (:func:`~casadi_manip.model.tree.inertia_violations`).
+
+        Returns
+        -------
+        PhysicalReport
+            True (as a bool) when there is none; the bodies and violations otherwise.
+        """
+        violations = tuple((b.name, v) for b in self.bodies for v in b.violations())
+        return PhysicalReport(not violations, violations)
 
     @classmethod
     def from_dh(

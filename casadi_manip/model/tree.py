@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 from collections.abc import Iterable
 
 import numpy as np
@@ -30,6 +31,7 @@ __all__ = [
     "PARAMETER_NAMES",
     "SNAP",
     "Body",
+    "InertiaWarning",
     "Joint",
     "Tool",
     "as_items",
@@ -37,6 +39,7 @@ __all__ = [
     "body_parameters",
     "check_inertia",
     "cos_sin",
+    "inertia_violations",
     "snap",
     "transform",
 ]
@@ -107,28 +110,76 @@ def transform(R=None, p=None) -> np.ndarray:
     return T
 
 
-def check_inertia(mass: float, inertia: np.ndarray, what: str, triangle: bool = True) -> None:
-    """Raise ``ValueError`` naming ``what`` unless ``mass >= 0`` and the rotational inertia
-    about the centre of mass is symmetric, positive semidefinite and (``triangle=True``)
-    obeys the triangle inequalities of its principal moments (``Ixx + Iyy >= Izz`` and
-    permutations), which every real rigid body does."""
+class InertiaWarning(UserWarning):
+    """An inertia tensor that no rigid body has, accepted as it is (as Pinocchio does).
+
+    Real URDFs carry such tensors (TIAGo's ``base_antenna_left_link`` has a principal
+    moment of ``-3.5e-8``, its ``arm_1_link`` breaks the triangle inequality); the
+    dynamics are defined all the same.  The message names the body and the violation.
+    """
+
+
+def _check_defined(mass: float, inertia: np.ndarray, what: str) -> None:
+    """``ValueError`` naming ``what`` unless ``mass`` is finite and non-negative and
+    ``inertia`` symmetric (what the dynamics need)."""
     if not math.isfinite(mass) or mass < 0:
         raise ValueError(f"{what}: the mass must be finite and non-negative, got {mass}")
     scale = max(1.0, float(np.abs(inertia).max()))
     if not np.allclose(inertia, inertia.T, rtol=0, atol=_TOL * scale):
         raise ValueError(f"{what}: the inertia tensor must be symmetric, got {inertia.tolist()}")
+
+
+def inertia_violations(inertia: np.ndarray, triangle: bool = True) -> list[str]:
+    """What makes a finite symmetric rotational inertia (about the centre of mass) one that
+    no rigid body has: a negative principal moment and (``triangle=True``) a break of the
+    triangle inequality ``l1 + l2 >= l3`` of the principal moments, each with its numbers.
+
+    A violation up to ``1e-10 * max(1, max |I_ij|)`` [kg m^2] is rounding and not
+    reported; any larger one is, with its size: a negative moment relative to the trace
+    (the sum of the moments' magnitudes), a triangle deficit ``l3 - l1 - l2`` relative to
+    ``l1 + l2``.
+
+    Parameters
+    ----------
+    inertia : ndarray, shape (3, 3)
+        The tensor [kg m^2].
+    triangle : bool
+        Whether to check the triangle inequality too.
+
+    Returns
+    -------
+    list of str
+        One sentence per violation; empty for a physical tensor.
+    """
+    tol = _TOL * max(1.0, float(np.abs(inertia).max()))
     eig = _eigvalsh(inertia)
-    if eig.min() < -_TOL * scale:
-        raise ValueError(
-            f"{what}: the inertia tensor must be positive semidefinite, principal moments {eig.tolist()}"
+    size = float(np.abs(eig).sum())
+    problems = []
+    if eig.min() < -tol:
+        problems.append(
+            f"the inertia tensor is not positive semidefinite, principal moments {eig.tolist()} "
+            f"(the negative one is {100 * -eig.min() / size:.3g} % of the trace)"
         )
-    for k in range(3 if triangle else 0):
-        others = eig.sum() - eig[k]
-        if others < eig[k] - _TOL * scale:
-            raise ValueError(
-                f"{what}: the principal moments {eig.tolist()} break the triangle inequality "
-                "(no rigid body has them)"
+    if triangle:
+        l1, l2, l3 = eig
+        if l1 + l2 < l3 - tol:
+            by = f" by {100 * (l3 - l1 - l2) / (l1 + l2):.3g} %" if l1 + l2 > 0 else ""
+            problems.append(
+                f"the principal moments {eig.tolist()} break the triangle inequality{by}: "
+                f"{l1:.6g} + {l2:.6g} < {l3:.6g}"
             )
+    return problems
+
+
+def check_inertia(mass: float, inertia: np.ndarray, what: str, triangle: bool = True) -> None:
+    """Raise ``ValueError`` naming ``what`` unless ``mass >= 0`` and the rotational inertia
+    about the centre of mass is symmetric, positive semidefinite and (``triangle=True``)
+    obeys the triangle inequalities of its principal moments (``Ixx + Iyy >= Izz`` and
+    permutations), which every real rigid body does (:func:`inertia_violations`)."""
+    _check_defined(mass, inertia, what)
+    problems = inertia_violations(inertia, triangle)
+    if problems:
+        raise ValueError(f"{what}: {problems[0]}")
 
 
 def _eigh(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -234,9 +285,11 @@ class Body(_ReadOnlyArrays):
     """The rigid body moved by a joint: mass [kg], centre of mass [m] and the rotational
     inertia about the centre of mass [kg m^2], both in the joint frame.
 
-    The inertia must be symmetric positive semidefinite.  The triangle inequality of
-    the principal moments is not enforced here, because the paper's idealized links
-    (``diag(0, 0, I)``) break it; :meth:`is_physical` tells, and URDF import requires it.
+    The mass must be finite and non-negative and the inertia symmetric.  A tensor that is
+    not positive semidefinite (beyond rounding, :func:`inertia_violations`) is kept as it
+    is with an :class:`InertiaWarning`, as Pinocchio keeps it.  The triangle inequality
+    of the principal moments is not checked here, because the paper's idealized links
+    (``diag(0, 0, I)``) break it; :meth:`is_physical` tells.
     """
 
     name: str
@@ -251,7 +304,9 @@ class Body(_ReadOnlyArrays):
         mass = as_float(self.mass, f"{what}: mass", finite=False)
         com = _finite(self.com, (3,), f"{what}: com")
         inertia = _finite(self.inertia, (3, 3), f"{what}: inertia")
-        check_inertia(mass, inertia, what, triangle=False)
+        _check_defined(mass, inertia, what)
+        for problem in inertia_violations(inertia, triangle=False):
+            warnings.warn(f"{what}: {problem}", InertiaWarning, stacklevel=3)
         inertia = 0.5 * (inertia + inertia.T)
         object.__setattr__(self, "mass", mass)
         object.__setattr__(self, "com", com)
@@ -260,12 +315,13 @@ class Body(_ReadOnlyArrays):
         inertia.setflags(write=False)
 
     def is_physical(self) -> bool:
-        """Whether the principal moments obey the triangle inequality (a real rigid body)."""
-        try:
-            check_inertia(self.mass, self.inertia, self.name)
-        except ValueError:
-            return False
-        return True
+        """Whether the inertia is positive semidefinite and its principal moments obey the
+        triangle inequality (a real rigid body), up to rounding (:func:`inertia_violations`)."""
+        return not self.violations()
+
+    def violations(self) -> list[str]:
+        """What makes this body's inertia one no rigid body has (:func:`inertia_violations`)."""
+        return inertia_violations(self.inertia)
 
     def parameters(self) -> np.ndarray:
         """The 10 standard parameters (:func:`body_parameters`)."""
@@ -283,7 +339,7 @@ class Body(_ReadOnlyArrays):
             Its frame in this body's.
         """
         p_other = transform_parameters(other.parameters(), placement)
-        return body_from_parameters(self.name, self.parameters() + p_other)
+        return body_from_parameters(self.name, self.parameters() + p_other, strict=False)
 
 
 def _skew(v: np.ndarray) -> np.ndarray:
@@ -313,8 +369,14 @@ def transform_parameters(pi: np.ndarray, placement: np.ndarray) -> np.ndarray:
     return np.array([m, *h_a, I_a[0, 0], I_a[0, 1], I_a[1, 1], I_a[0, 2], I_a[1, 2], I_a[2, 2]])
 
 
-def body_from_parameters(name: str, pi) -> Body:
-    """The :class:`Body` of 10 standard parameters (``ValueError`` if they are not physical)."""
+def body_from_parameters(name: str, pi, strict: bool = True) -> Body:
+    """The :class:`Body` of 10 standard parameters.
+
+    ``ValueError`` for a negative mass, a first moment without mass and, if ``strict``
+    (default), an inertia about the centre of mass that is not positive semidefinite;
+    ``strict=False`` keeps such an inertia with an :class:`InertiaWarning` (the union of
+    bodies a URDF's fixed joints merge, one of which may be so).
+    """
     pi = _finite(pi, (N_BODY_PARAMETERS,), f"body {name!r}: parameters")
     m = pi[0]
     if m < 0:
@@ -335,6 +397,8 @@ def body_from_parameters(name: str, pi) -> Body:
     rounding = _TOL * max(1.0, float(np.abs(I_o).max()), m * float(c @ c))
     if -rounding <= eig.min() < -_TOL * max(1.0, float(np.abs(I_c).max())):
         I_c = V @ np.diag(np.maximum(eig, 0.0)) @ V.T
+    if strict:
+        check_inertia(m, I_c, f"body {name!r}", triangle=False)
     return Body(name, m, c, I_c)
 
 

@@ -35,7 +35,12 @@ Reading follows Pinocchio's ``buildModel`` (checked against
   other URDF parsers ignore.
 * **Inertia.**  The ``<inertial>`` origin places the centre of mass and rotates the
   inertia tensor; a link without ``<inertial>`` is massless.  Masses and tensors
-  must be physical (:func:`~casadi_manip.model.tree.check_inertia`).
+  must be finite, masses non-negative.  A tensor no rigid body has (a negative
+  principal moment or a break of the triangle inequality, beyond rounding:
+  :func:`~casadi_manip.model.tree.inertia_violations`) is kept as it is, as Pinocchio
+  keeps it, with an :class:`~casadi_manip.model.tree.InertiaWarning` naming the link
+  and the violation; ``parse_urdf(..., regularize=eps)`` replaces it by
+  :func:`regularize_inertia` ``(I, eps)`` instead.
 
 Writing (:func:`to_urdf`): the root link ``world`` (another name if a body has that
 one), each joint with its child link named after its body, and the tool as a fixed
@@ -82,13 +87,14 @@ import math
 import os
 import re
 import stat
+import warnings
 import xml.etree.ElementTree as ET
 from collections.abc import Set as AbstractSet
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from .tree import Body, Joint, Tool, check_inertia, cos_sin, transform
+from .tree import Body, InertiaWarning, Joint, Tool, _check_defined, cos_sin, inertia_violations, transform
 
 __all__ = [
     "MAX_URDF_BYTES",
@@ -228,8 +234,9 @@ def _attribute(element: ET.Element, name: str, what: str) -> float | None:
     return None if text is None else float(_floats(text, 1, f"{what}: {name}")[0])
 
 
-def _link_body(link: ET.Element, name: str) -> Body:
-    """The body of one URDF link, in the link frame."""
+def _link_body(link: ET.Element, name: str, eps: float | None) -> Body:
+    """The body of one URDF link, in the link frame; an ``InertiaWarning`` for a tensor no
+    rigid body has, kept as it is or (``eps``) regularized."""
     what = f"link {name!r}"
     inertial = link.find("inertial")
     if inertial is None:
@@ -252,10 +259,25 @@ def _link_body(link: ET.Element, name: str) -> Body:
             [entries["ixz"], entries["iyz"], entries["izz"]],
         ]
     )
-    check_inertia(mass, I, what)
+    _check_defined(mass, I, what)
+    problems = inertia_violations(I)
+    if problems:
+        message = f"{what}: {'; '.join(problems)}"
+        if eps is None:
+            message += " (kept as it is; regularize=eps makes it physical)"
+        else:
+            new = regularize_inertia(I, eps)
+            message += (
+                f"; regularized to principal moments {np.linalg.eigvalsh(new).tolist()} "
+                f"(changed by {float(np.linalg.norm(new - I)):.3g} kg m^2, Frobenius norm)"
+            )
+            I = new
+        warnings.warn(message, InertiaWarning, stacklevel=4)
     placement = _read_origin(inertial, f"{what}: inertial")
     R = placement[:3, :3]
-    return Body(name, mass, placement[:3, 3], R @ I @ R.T)
+    with warnings.catch_warnings():  # warned above, naming the link
+        warnings.simplefilter("ignore", InertiaWarning)
+        return Body(name, mass, placement[:3, 3], R @ I @ R.T)
 
 
 def _limits(joint: ET.Element, kind: str, what: str) -> dict[str, float]:
@@ -315,7 +337,7 @@ def _quoted(names) -> str:
     return shown + (f" and {len(names) - 5} more" if len(names) > 5 else "")
 
 
-def parse_urdf(source: str | os.PathLike, tool: str | None = None) -> dict:
+def parse_urdf(source: str | os.PathLike, tool: str | None = None, regularize: float | None = None) -> dict:
     """Read a URDF into the parts of a :class:`~casadi_manip.model.robot.Robot`.
 
     The rules (joint order, kinds, fixed joints, limits, armature) are those of the
@@ -333,6 +355,17 @@ def parse_urdf(source: str | os.PathLike, tool: str | None = None) -> dict:
         joints' names), a leaf of the tree, such as UR5's ``tool0``.  It may be a link
         merged by a fixed joint: the tool is then placed in its movable ancestor's
         joint frame (or the base) with the composed fixed placement.
+    regularize : float, optional
+        ``None`` (default): a link's inertia tensor that no rigid body has is kept as
+        it is, with an :class:`~casadi_manip.model.tree.InertiaWarning`.  A number
+        ``eps > 0`` [kg m^2]: each such tensor (only those) is replaced by
+        :func:`regularize_inertia` ``(I, eps)``, positive definite with the triangle
+        inequalities holding with margin ``eps``; its principal moments are only raised,
+        the negative ones to ``eps`` and the two smaller until they sum to the largest
+        plus ``eps``, so the change (Frobenius norm) is at most the violation (the
+        magnitude of the negative moment plus the deficit ``l3 - l1 - l2``) plus
+        ``3 eps``.  Masses, centres of mass and principal axes are kept, and so is a
+        physical tensor.  The warning then says what changed.
 
     Returns
     -------
@@ -352,9 +385,11 @@ def parse_urdf(source: str | os.PathLike, tool: str | None = None) -> dict:
         :data:`MAX_URDF_BYTES`, a text that is not XML, malformed XML, a root
         element other than ``<robot>``, a floating, planar or unknown joint type, a
         joint naming a missing link, a link with two parents (closed loops), several
-        root links, a non-physical inertia, a number that is not a finite decimal,
+        root links, a negative mass, a number that is not a finite decimal, a
+        ``regularize`` that is not a positive number,
         a ``tool`` that is not a link, or a URDF without a movable joint.
     """
+    eps = None if regularize is None else _check_eps(regularize)
     root = _read_root(source)
     if root.tag != "robot":
         raise ValueError(f"a URDF's root element is <robot>, got <{root.tag}>")
@@ -406,7 +441,7 @@ def parse_urdf(source: str | os.PathLike, tool: str | None = None) -> dict:
     while stack:
         link, joint_name = stack.pop()
         order.append(link)
-        body = _link_body(links[link], link)
+        body = _link_body(links[link], link, eps)
         if joint_name is None:
             frames[link] = (-1, np.eye(4))
         else:
@@ -418,7 +453,9 @@ def parse_urdf(source: str | os.PathLike, tool: str | None = None) -> dict:
             if kind == "fixed":
                 frames[link] = (owner, origin)
                 if owner >= 0:
-                    bodies[owner] = bodies[owner].merged(body, origin)
+                    with warnings.catch_warnings():  # the link's own warning said it
+                        warnings.simplefilter("ignore", InertiaWarning)
+                        bodies[owner] = bodies[owner].merged(body, origin)
             else:
                 axis_element = joint.find("axis")
                 axis = _floats(

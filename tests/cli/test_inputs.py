@@ -81,7 +81,7 @@ def _no_work(monkeypatch):
         (["codegen", "--out", "b", "--dt", "nan"], "--dt must be positive and finite"),  # gh-12
         (["controllability", "--horizon", "0"], "--horizon must be positive and finite"),  # gh-12
         (["controllability", "--speed-scale", "nan"], "--speed-scale must be positive and finite"),  # gh-12
-        (["controllability", "--tol", "-1"], "--tol must be non-negative and finite"),  # gh-12
+        (["controllability", "--tol", "0"], "--tol must be positive and finite"),  # gh-12, gh-19
         (["fit-operating-point", "--starts", "1e400"], "--starts must be at most"),  # gh-12
         (["identify", "--order", "1"], "--order must be an integer >= 2, got '1'"),  # gh-12
         (["identify", "--window", "0"], "--window must be a positive integer"),  # gh-12

@@ -259,8 +259,8 @@ def test_controllability_refuses_an_absurd_operating_point(robot):  # gh-12
     A, B = cm.linearize(robot, cm.interleave(Q, np.full(4, 1e40)), np.zeros(4))
     with pytest.raises(cm.NumericalError, match=r"cannot be decided.*qd0"):
         cm.controllability(A, B)
-    with pytest.raises(cm.NumericalError, match="cannot be decided"):
-        cm.controllability(np.full((2, 2), 1e300), [[0.0], [1.0]])
+    # gh-19: a uniformly huge A is no reason: the staircase form decides in units of A and B.
+    assert cm.controllability(np.full((2, 2), 1e300), [[0.0], [1.0]]).rank == 2
     with pytest.raises(cm.NumericalError, match="controllability_matrix returned a non-finite result"):
         controllability_matrix(np.full((4, 4), 1e200), np.ones((4, 1)))
     # An ordinary operating point still decides: the double integrator and the robot at rest.

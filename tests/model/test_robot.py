@@ -260,7 +260,6 @@ def test_paper_robot_is_one_robot():
         (lambda: cm.Joint("j", "revolute", -1, np.eye(4), [0, 0, 0]), "axis must not be zero"),
         (lambda: cm.Joint("j", "revolute", -1, 2 * np.eye(4), [0, 0, 1]), "rotation"),
         (lambda: cm.Body("b", -1.0), "non-negative"),
-        (lambda: cm.Body("b", 1.0, inertia=-np.eye(3)), "positive semidefinite"),
         (
             lambda: cm.Robot(
                 "r",
@@ -281,6 +280,16 @@ def test_paper_robot_is_one_robot():
 def test_bad_robots_raise_naming_the_problem(build, match):
     with pytest.raises(ValueError, match=match):
         build()
+
+
+def test_a_body_keeps_an_inertia_that_is_not_positive_semidefinite_with_a_warning():
+    """As Pinocchio does: the dynamics are defined; the warning names the body."""
+    from casadi_manip.model.tree import InertiaWarning
+
+    with pytest.warns(InertiaWarning, match="body 'b': the inertia tensor is not positive semidefinite"):
+        body = cm.Body("b", 1.0, inertia=-np.eye(3))
+    assert not body.is_physical()
+    np.testing.assert_array_equal(body.inertia, -np.eye(3))
 
 
 def test_every_controller_works_for_a_three_joint_robot():

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from casadi_manip.model.tree import Body, Joint, Tool, transform
+from casadi_manip.model.tree import Body, InertiaWarning, Joint, Tool, transform
 from casadi_manip.model.urdf import (
     NAMESPACE,
     PLACEHOLDER_LIMIT,
@@ -366,22 +366,6 @@ BAD = {
         _urdf('<link name="base"/>' + _joint("j", "base", "heavy") + _link("heavy", -1.0)),
         "link 'heavy': the mass must be finite and non-negative",
     ),
-    "not PSD": (
-        _urdf(
-            '<link name="base"/>'
-            + _joint("j", "base", "odd")
-            + _link("odd", 1.0, (0.01, 0.0, 0.0, -0.02, 0.0, 0.02))
-        ),
-        "link 'odd': the inertia tensor must be positive semidefinite",
-    ),
-    "triangle": (
-        _urdf(
-            '<link name="base"/>'
-            + _joint("j", "base", "rod")
-            + _link("rod", 1.0, (0.0, 0.0, 0.0, 0.0, 0.0, 1e-3))
-        ),
-        "link 'rod': the principal moments .* break the triangle inequality",
-    ),
     "NaN origin": (
         _urdf('<link name="base"/>' + _joint("j", "base", "a", inner='<origin xyz="nan 0 0"/>') + _link("a")),
         "joint 'j': origin xyz: 'nan' is not a finite decimal number",
@@ -695,8 +679,8 @@ def test_mujoco_needs_the_paper_s_inertia_regularized(mujoco):
     robot = _robot(parts)
     with pytest.raises(ValueError, match="inertia must have positive eigenvalues"):
         mujoco.MjModel.from_xml_string(to_urdf(robot))
-    with pytest.raises(ValueError, match="link 'link1'.*triangle inequality"):
-        parse_urdf(to_urdf(robot))  # nor does parse_urdf read a non-physical body
+    with pytest.warns(InertiaWarning, match="link 'link1'.*triangle inequality"):
+        parse_urdf(to_urdf(robot))  # parse_urdf reads it as it is, as Pinocchio does, and warns
     text = to_urdf(robot, regularize=1e-6)
     model = mujoco.MjModel.from_xml_string(text)
     np.testing.assert_allclose(np.sort(model.body_inertia[-1]), [5.005e-4, 5.005e-4, 1e-3], rtol=1e-12)
