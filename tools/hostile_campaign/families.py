@@ -14,6 +14,7 @@ import io
 import json
 import os
 import pickle
+import shlex
 import shutil
 import signal
 import subprocess
@@ -675,10 +676,11 @@ def _full_disk(argv: list[str], size: str = "96k") -> int:
     with tempfile.TemporaryDirectory() as tmp:
         disk = Path(tmp) / "disk"
         disk.mkdir()
+        q = shlex.quote  # every path and argument as one shell word
         script = (
-            f"mount -t tmpfs -o size={size} tmpfs {disk} && cd {tmp} && "
-            f"{sys.executable} -m casadi_manip {' '.join(argv)} --out {disk}/out; status=$?; "
-            f"ls -A {disk} >&2; exit $status"
+            f"mount -t tmpfs -o size={q(size)} tmpfs {q(str(disk))} && cd {q(tmp)} && "
+            f"{q(sys.executable)} -m casadi_manip {shlex.join(argv)} --out {q(str(disk / 'out'))}; status=$?; "
+            f"ls -A {q(str(disk))} >&2; exit $status"
         )
         unshare = shutil.which("unshare")
         command = (
