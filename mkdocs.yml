@@ -30,6 +30,7 @@ nav:
   - Command line:
       - controllability: cli/controllability.md
       - fit-operating-point: cli/fit-operating-point.md
+      - identify: cli/identify.md
       - reproduce: cli/reproduce.md
       - codegen: cli/codegen.md
       - montecarlo: cli/montecarlo.md

@@ -19,7 +19,7 @@ from .analysis import (
 from .model.dh import DHRow, Rail
 from .model.dynamics import deinterleave, interleave
 from .model.robot import Robot
-from .model.tree import Body, Joint, Tool
+from .model.tree import Body, Joint, Mimic, Tool
 from .paper import (
     EQ39_OPERATING_POINT,
     MobileManipulator,
@@ -40,6 +40,7 @@ __all__ = [
     "ControllabilityReport",
     "DHRow",
     "Joint",
+    "Mimic",
     "MobileManipulator",
     "NumericalError",
     "PaperReading",

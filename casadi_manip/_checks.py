@@ -9,7 +9,7 @@ never return NaN or inf silently (:class:`NumericalError`).
 from __future__ import annotations
 
 import numbers
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from typing import Any, TypeVar, overload
 
 import casadi as ca
@@ -169,11 +169,20 @@ def as_vector(value: Any, n: int, name: str) -> np.ndarray:
     return as_array(value, (n,), name)
 
 
-def as_wrench(value: Any, name: str = "wrench") -> np.ndarray:
-    """A wrench ``(Fx, Fy, Fz, Mx, My, Mz)``; ``None`` means no wrench (zeros)."""
+def as_wrench(value: Any, name: str = "wrench", n: int = 6, tools: Sequence[str] = ()) -> np.ndarray:
+    """A wrench ``(Fx, Fy, Fz, Mx, My, Mz)``, or ``n`` entries: one such 6-vector per tool,
+    stacked in the order of ``tools`` (their names, for the message); ``None`` means no wrench
+    (zeros).  A vector of another length raises ``ValueError`` naming ``name``, the entries
+    expected and, for several tools, the tools ("wrench must have 12 entries (6 per tool:
+    left_gripper, right_gripper)")."""
     if value is None:
-        return np.zeros(6)
-    return as_vector(value, 6, name)
+        return np.zeros(n)
+    if n != 6:
+        arr = as_real_array(value, name, f"a real vector of {n} entries")
+        if arr.size != n or arr.ndim > 2 or (arr.ndim == 2 and 1 not in arr.shape):
+            per = f"6 per tool: {', '.join(tools)}" if tools else "6 per tool"
+            raise ValueError(f"{name} must have {n} entries ({per}), got shape {arr.shape}")
+    return as_vector(value, n, name)
 
 
 def _shown(value: Any) -> str:

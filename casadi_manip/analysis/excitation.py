@@ -225,7 +225,7 @@ def _per_joint(value, n: int, name: str, finite: bool) -> np.ndarray:
 
 def _limits(robot: Robot, position_limits, velocity_limits, torque_limits, scale: float) -> dict:
     n = robot.n_dof
-    kinds = [j.kind for j in robot.joints]
+    kinds = [j.kind for j in robot.coordinate_joints]
     home = np.asarray(robot.q_home, dtype=float)
     half = np.array([DEFAULT_POSITION_RANGE[k] for k in kinds])
     lower = np.where(np.isfinite(robot.lower), robot.lower, home - half)
@@ -424,7 +424,7 @@ def exciting_trajectory(
     limited = np.flatnonzero(np.isfinite(lim["effort"]))
     if limited.size:
         tau = robot.functions["inverse_dynamics"].map(N)(
-            Q, QD, QDD, ca.DM.zeros(6, N), ca.repmat(ca.DM(robot.inertial_parameters()), 1, N)
+            Q, QD, QDD, ca.DM.zeros(robot.n_wrench, N), ca.repmat(ca.DM(robot.inertial_parameters()), 1, N)
         )
         g_parts.append(ca.vec(tau[list(limited), :]))
         e = lim["effort"][limited]

@@ -29,8 +29,8 @@ def linearize(
         Operating state, interleaved as in Eq. 37.
     u0 : array_like, shape (n_dof,)
         Operating torques.
-    wrench : array_like, shape (6,), optional
-        Constant wrench at the wrist centre (default none).
+    wrench : array_like, shape (n_wrench,), optional
+        Constant wrench at the wrist centre (at the tools: 6 entries per tool; default none).
     p : array_like, shape (n_params,), optional
         Inertial parameters (default: the robot's nominal ones).
 
@@ -76,8 +76,8 @@ def state_space(
         The operating state, interleaved (Eq. 37).
     u0 : array_like, shape (n_dof,)
         The operating torques [N m or N].
-    wrench : array_like, shape (6,), optional
-        A constant wrench at the operating point; default none.
+    wrench : array_like, shape (n_wrench,), optional
+        A constant wrench at the operating point (6 entries per tool); default none.
     p : array_like, optional
         Inertial parameters; default the nominal ones.
     """

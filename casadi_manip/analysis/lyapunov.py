@@ -30,14 +30,15 @@ def adaptive_lyapunov(robot: Model, Lam: ArrayLike, Gam: ArrayLike) -> ca.Functi
     ``Vdot`` is the exact time derivative for a wrench that is constant at that
     instant; ``Vdot_paper = -s^T Lam s`` (Eq. 58); ``Vdot_derived = -s^T D Lam s +
     1/2 s^T D' s + s^T J^T F~ + F~^T Gam F_hat'``, which equals ``Vdot`` identically.
-    ``Lam`` is ``(n_dof, n_dof)`` and ``Gam`` ``(6, 6)``, the controller's gain matrices.
+    ``Lam`` is ``(n_dof, n_dof)`` and ``Gam`` ``(n_wrench, n_wrench)`` (6 per tool), the
+    controller's gain matrices; the wrenches have ``n_wrench`` entries.
     """
     as_model(robot)
-    n = robot.n_dof
-    Lam, Gam = as_array(Lam, (n, n), "Lam"), as_array(Gam, (6, 6), "Gam")
+    n, n_w = robot.n_dof, robot.n_wrench
+    Lam, Gam = as_array(Lam, (n, n), "Lam"), as_array(Gam, (n_w, n_w), "Gam")
     q, qd, qdd = ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("qdd", n)
     qr, qdr, qddr = ca.SX.sym("q_ref", n), ca.SX.sym("qd_ref", n), ca.SX.sym("qdd_ref", n)
-    Fh, Fhd, F = ca.SX.sym("F_hat", 6), ca.SX.sym("F_hat_dot", 6), ca.SX.sym("F", 6)
+    Fh, Fhd, F = ca.SX.sym("F_hat", n_w), ca.SX.sym("F_hat_dot", n_w), ca.SX.sym("F", n_w)
     L, Gm = ca.DM(Lam), ca.DM(Gam)
     D = robot.functions["mass_matrix"](q, robot.inertial_parameters())
     J = robot.functions["wrench_jacobian"](q)
@@ -64,7 +65,7 @@ def evaluate_lyapunov(robot: Model, controller, result) -> dict[str, np.ndarray]
     N = result.t.size
     zdot = np.array(
         [
-            controller(t, q, qd, z, qr, qdr, qddr, np.zeros(6))[1]
+            controller(t, q, qd, z, qr, qdr, qddr, np.zeros(robot.n_wrench))[1]
             for t, q, qd, z, qr, qdr, qddr in zip(
                 result.t,
                 result.q,

@@ -31,10 +31,12 @@ import numpy as np
 from .._checks import as_float
 
 __all__ = [
+    "JOINT_MODEL_CHOICES",
     "MAX_INT",
     "HelpFormatter",
     "Parser",
     "_floats",
+    "add_gains_option",
     "check_out",
     "finite_float",
     "fraction",
@@ -47,6 +49,7 @@ __all__ = [
     "positive_float",
     "positive_int",
     "probability",
+    "read_gains",
     "real",
     "robot_parent",
     "vector",
@@ -268,8 +271,10 @@ def robot_parent() -> argparse.ArgumentParser:
     group.add_argument(
         "--tool",
         metavar="LINK",
+        nargs="+",
         type=_name("--tool"),
-        help="with --robot: the link where the tool and the wrench sit (default: the last link)",
+        help="with --robot: the link where the tool and the wrench sit (default: the last link); "
+        "several links make several tools, each with its own wrench (6 entries each, in this order)",
     )
     group.add_argument(
         "--model",
@@ -300,6 +305,31 @@ def robot_parent() -> argparse.ArgumentParser:
         "moment, a broken triangle inequality) by a physical one with margin EPS [kg m^2] "
         "(default: keep it as it is, with a warning)",
     )
+    group.add_argument(
+        "--lock",
+        metavar="JOINT=VALUE",
+        action="append",
+        type=_lock("--lock"),
+        help="with --robot: make the joint fixed at VALUE [rad or m], within its limits; repeat it for "
+        "more joints (locking a mimic joint's master locks the mimic too) (default: no joint locked)",
+    )
+    group.add_argument(
+        "--joint-model",
+        choices=JOINT_MODEL_CHOICES,
+        default=None,
+        help="with --robot: the joint model appended to the parameters: none, the armature Ia, viscous "
+        "(fv qd, Ia), coulomb-viscous (fv qd + fc tanh(qd/eps) + f0, Ia) or sigmoid (fc tanh(qd/eps) + f0, "
+        "Ia: no viscous term), each joint's nominal values from the URDF's <dynamics damping friction> "
+        "(default: none, the URDF's damping and friction carried but not modelled)",
+    )
+    group.add_argument(
+        "--coulomb-eps",
+        metavar="EPS",
+        type=positive_float("--coulomb-eps"),
+        default=None,
+        help="with a --joint-model with Coulomb friction: the velocity eps [rad/s or m/s] of its smooth "
+        "sign tanh(qd/eps) (default: 0.01)",
+    )
     return parent
 
 
@@ -307,7 +337,7 @@ def load_robot(args):
     """The robot the options name: ``Robot.from_urdf`` for ``--robot``, else the paper's
     ``MobileManipulator`` of ``--model``; ``--params`` applied.  A ``ValueError`` of a
     reader is given the option it comes from (``--robot: URDF file ... does not exist``)."""
-    from ..model.robot import MAX_JOINTS, Robot
+    from ..model.robot import MAX_JOINTS
     from ..paper import MobileManipulator, Parameters
     from ..paper.variants import resolve_variant
 
@@ -320,11 +350,13 @@ def load_robot(args):
         max_joints = getattr(args, "max_joints", None) or MAX_JOINTS
         robot = _reading(
             "--robot --tool" if args.tool else "--robot",
-            Robot.from_urdf,
+            _from_urdf,
             robot_file,
-            tool=args.tool,
+            tool=args.tool[0] if args.tool and len(args.tool) == 1 else args.tool,
             max_joints=max_joints,
             regularize=getattr(args, "regularize", None),
+            lock=_lock_table(getattr(args, "lock", None)),
+            **_joint_model(args),
         )
         if params is not None:
             robot = _reading(
@@ -337,21 +369,98 @@ def load_robot(args):
         raise ValueError("--max-joints is for a --robot URDF")
     if getattr(args, "regularize", None) is not None:
         raise ValueError("--regularize is for a --robot URDF")
+    if getattr(args, "lock", None) is not None:
+        raise ValueError("--lock is for a --robot URDF: it locks one of its joints")
+    if (
+        getattr(args, "joint_model", None) not in (None, "none")
+        or getattr(args, "coulomb_eps", None) is not None
+    ):
+        raise ValueError(
+            "--joint-model and --coulomb-eps are for a --robot URDF (the paper's robot has none)"
+        )
     return MobileManipulator(
         args.model, None if params is None else _reading("--params", Parameters.from_toml, params)
     )
 
 
+#: The values of ``--joint-model``: ``none`` and the joint models of
+#: :data:`casadi_manip.model.tree.JOINT_MODELS`.
+JOINT_MODEL_CHOICES = ("none", "armature", "viscous", "coulomb-viscous", "sigmoid")
+
+
+def _joint_model(args) -> dict:
+    """``joint_model=`` and ``coulomb_eps=`` of ``Robot.from_urdf`` from ``--joint-model`` and
+    ``--coulomb-eps``; ``ValueError`` for a ``--coulomb-eps`` without Coulomb friction to apply to."""
+    from ..model.tree import COULOMB_EPS, JOINT_MODELS
+
+    name = getattr(args, "joint_model", None)
+    model = None if name in (None, "none") else name
+    eps = getattr(args, "coulomb_eps", None)
+    if eps is not None and "fc" not in JOINT_MODELS.get(model or "", ()):
+        raise ValueError(
+            f"--coulomb-eps is the width of the Coulomb friction's smooth sign, and --joint-model {name or 'none'} "
+            "has no Coulomb friction (give --joint-model coulomb-viscous or sigmoid)"
+        )
+    return {"joint_model": model, "coulomb_eps": COULOMB_EPS if eps is None else eps}
+
+
+def _lock_table(pairs) -> dict[str, float] | None:
+    """The ``(joint, value)`` pairs of the ``--lock`` options as ``lock=`` of ``Robot.from_urdf``
+    (None for none); ``ValueError`` for a joint given twice."""
+    if pairs is None:
+        return None
+    table: dict[str, float] = {}
+    for name, value in pairs:
+        if name in table:
+            raise ValueError(f"--lock: joint {name!r} is given twice ({table[name]:g} and {value:g})")
+        table[name] = value
+    return table
+
+
+def _from_urdf(source, **kwargs):
+    """``Robot.from_urdf(source, **kwargs)``; its messages about ``lock=`` (they start with
+    ``lock:``) name the option ``--lock`` instead."""
+    from ..model.robot import Robot
+
+    try:
+        return Robot.from_urdf(source, **kwargs)
+    except ValueError as exc:
+        if str(exc).startswith("lock: "):
+            raise ValueError(f"--lock: {str(exc).removeprefix('lock: ')}") from exc
+        raise
+
+
 def _reading(option: str, reader, *args, **kwargs):
     """``reader(*args, **kwargs)``, its ``ValueError`` or ``OSError`` (a name too long, a
-    folder refused) as a ``ValueError`` prefixed with ``option``."""
+    folder refused) as a ``ValueError`` prefixed with ``option``, unless the message is one
+    of ``--lock`` already (:func:`_from_urdf`)."""
     try:
         return reader(*args, **kwargs)
     except ValueError as exc:
-        raise ValueError(f"{option}: {exc}") from exc
+        raise ValueError(str(exc) if str(exc).startswith("--lock: ") else f"{option}: {exc}") from exc
     except OSError as exc:
         where = exc.filename if exc.filename is not None else args[0]
         raise ValueError(f"{option}: cannot read {str(where)[:80]}: {exc.strerror or exc}") from exc
+
+
+def _lock(option: str):
+    """An argument type: ``JOINT=VALUE``, a joint's name and a finite number (split at the last
+    ``=``, so a name may hold one), as ``(name, value)``."""
+
+    def parse(text: str) -> tuple[str, float]:
+        name, equals, value = text.rpartition("=")
+        if not equals or not name.strip() or any(c in name for c in "\0\n\r"):
+            raise argparse.ArgumentTypeError(
+                f"{option} must be JOINT=VALUE (a joint's name, '=', its value), got {_shown(text)}"
+            )
+        try:
+            return name, as_float(float(value), option)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"{option} {_shown(name)}: the value must be a finite number [rad or m], got {_shown(value)}"
+            ) from None
+
+    return parse
 
 
 def _name(option: str):
@@ -363,3 +472,110 @@ def _name(option: str):
         return text
 
     return parse
+
+
+# ================================================================== gains
+def add_gains_option(parser: argparse.ArgumentParser, laws: str) -> None:
+    """Add ``--gains FILE.toml`` to the parser of a command that makes controllers (``laws``
+    says which, for the help): read by :func:`read_gains`."""
+    parser.add_argument(
+        "--gains",
+        metavar="FILE.toml",
+        type=input_file("--gains"),
+        help=f"TOML gains of {laws}, by the keyword names of the law (Lam, K, Gam, ...; SI units): "
+        "name = a number (times the identity), a list (diagonal entries) or a list of lists (a "
+        "matrix), at top level for every law that takes it or in a [law] table for one; a bundle's "
+        "gains.toml is such a file (default: the laws' defaults, derived from the robot)",
+    )
+
+
+def _gain_value(value, where: str):
+    """A value of a ``--gains`` file as the laws take it: a bool (``projection``), a float, or
+    an array of floats of 1 or 2 dimensions (not ragged); else ``ValueError`` naming ``where``."""
+
+    def numbers(v) -> bool:
+        if isinstance(v, list):
+            return all(numbers(x) for x in v)
+        return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+    if isinstance(value, bool):
+        return value
+    try:
+        if numbers(value):
+            arr = np.array(value, dtype=float)
+            if arr.ndim <= 2:
+                return float(arr) if arr.ndim == 0 else arr
+    except (ValueError, OverflowError):  # a ragged list, an integer beyond the floats
+        pass
+    raise ValueError(
+        f"{where} must be a number, a list of numbers (diagonal entries) or a list of lists of "
+        f"numbers (a matrix), got {value!r:.60}"
+    )
+
+
+def read_gains(path: str, laws, option: str = "--gains") -> dict[str, dict]:
+    """The gains of a ``--gains`` file for the controllers ``laws`` a command makes:
+    ``{law: {gain: value}}``, by the keyword names of each law.
+
+    The file holds ``name = value`` pairs at top level, for every law of ``laws`` that takes
+    ``name``, and ``[law]`` tables, for that law alone (over the top level).  A value is a
+    number, a list (diagonal entries) or a list of lists (a matrix); ``projection`` a bool.
+    ``ValueError`` "``option`` ``path``: ..." for a file that cannot be read or is not TOML, a
+    table that is not one of ``laws``, a gain no law of ``laws`` takes (naming the gains they
+    take) and a value of another kind; the shapes are the laws' to check
+    (``make_controller``: ``spd_gain``).
+
+    Parameters
+    ----------
+    path : str
+        The TOML file.
+    laws : sequence of str
+        Names of the control registry.
+    option : str
+        The option, for the messages.
+    """
+    from ..control.registry import accepted_gains
+    from ..model.parameters import read_toml
+
+    laws = tuple(laws)
+    where = f"{option} {path}"
+    try:
+        data = read_toml(path)
+    except ValueError as exc:
+        raise ValueError(f"{where}: {exc}") from None
+    taken = {law: accepted_gains(law) for law in laws}
+    tables = {k: v for k, v in data.items() if isinstance(v, dict)}
+    top = {k: v for k, v in data.items() if not isinstance(v, dict)}
+    stray = sorted(set(tables) - set(laws))
+    if stray:
+        raise ValueError(
+            f"{where}: [{stray[0]}] is not a table of a controller this command makes "
+            f"({', '.join(laws)}); a table names a law"
+        )
+
+    def refuse(names, law=None):
+        if law is not None or len(laws) == 1:
+            law = laws[0] if law is None else law
+            raise ValueError(
+                f"{where}: unknown gain(s) {', '.join(names)} of controller {law!r}; it takes "
+                f"{', '.join(taken[law]) or 'none'}"
+            )
+        every = sorted({g for names_ in taken.values() for g in names_})
+        raise ValueError(
+            f"{where}: unknown gain(s) {', '.join(names)}: none of the controllers {', '.join(laws)} "
+            f"takes them; they take {', '.join(every)}"
+        )
+
+    unknown = sorted(k for k in top if not any(k in names for names in taken.values()))
+    if unknown:
+        refuse(unknown)
+    out = {}
+    for law in laws:
+        own = tables.get(law, {})
+        unknown = sorted(k for k in own if k not in taken[law])
+        if unknown:
+            refuse(unknown, law)
+        chosen = {**{k: v for k, v in top.items() if k in taken[law]}, **own}
+        prefix = f"{where}: [{law}] " if law in tables else f"{where}: "
+        out[law] = {k: _gain_value(v, f"{prefix}{k}") for k, v in chosen.items()}
+    return out

@@ -45,9 +45,10 @@ def state_and_input_scales(robot, speed_scale: float = DEFAULT_SPEED_SCALE) -> t
     bounds = default_joint_bounds(robot)
     half_range = 0.5 * bounds[:, 1] - 0.5 * bounds[:, 0]  # no overflow at +-1e308
     if not np.all(half_range <= UNBOUNDED):  # only a Robot has limits
+        kinds = (j.kind for j in robot.coordinate_joints)
         none = [
             0.5 * (b[1] - b[0])
-            for b in (PRISMATIC_BOUNDS if j.kind == "prismatic" else REVOLUTE_BOUNDS for j in robot.joints)
+            for b in (PRISMATIC_BOUNDS if k == "prismatic" else REVOLUTE_BOUNDS for k in kinds)
         ]
         half_range = np.where(half_range <= UNBOUNDED, half_range, none)
     speed = np.asarray(getattr(robot, "velocity_limit", np.full(robot.n_dof, np.inf)), dtype=float)

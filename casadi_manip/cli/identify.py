@@ -2,13 +2,23 @@
 
 Reads ``t``, ``q_<joint>``, optionally ``qd_<joint>``, and ``tau_<joint>`` columns (the
 names of the URDF's joints; other columns are ignored, so the CSV of
-``SimulationResult.to_csv`` works as is), filters and differentiates with a zero-phase
+``SimulationResult.to_csv`` works as is; joints not recorded must be locked with
+``--lock``), splits it at its gaps and makes each segment uniform
+(:func:`casadi_manip.analysis.identification.uniform_segments`: jittered timestamps are
+resampled, ``--dt``, ``--max-gap``), filters and differentiates with a zero-phase
 Savitzky-Golay filter, estimates the base parameters by weighted least squares, fits a
 physically consistent parameter vector, and writes ``identified.toml`` (a ``--params``
 file), ``identified.urdf``, ``base_parameters.toml`` and ``report.md`` into ``--out`` (all
 or nothing: the folder is replaced as a whole when the run succeeds, so what it held before
 is gone).  The names of the user's files reach them as data: TOML through ``tomli_w``,
 Markdown escaped (:func:`_md`).
+
+``--friction`` (or ``--joint-model``) identifies each joint's friction, offset and armature
+with the bodies (:data:`FRICTIONS`); ``identified.urdf`` then carries the viscous and Coulomb
+coefficients in ``<dynamics damping friction>`` and ``identified.toml`` a ``[joints.<name>]``
+table per joint.  ``--validate OTHER.csv`` measures the identified and the prior model's
+torque prediction on another recording (``report.md``, ``validation_torques.png``,
+``validation_residuals.png`` and ``validation.pdf``).
 """
 
 from __future__ import annotations
@@ -20,7 +30,7 @@ from pathlib import Path
 import numpy as np
 import tomli_w
 
-from ..analysis.identification import MAX_FILTER_ORDER
+from ..analysis.identification import FRICTION_DOMINATED, GAP_FACTOR, MAX_FILTER_ORDER
 from ..codegen.encode import markdown_text, printable
 from .args import (
     check_out,
@@ -28,27 +38,41 @@ from .args import (
     input_file,
     integer,
     load_robot,
+    nonnegative_float,
     positive_float,
     positive_int,
     robot_parent,
 )
 
-__all__ = ["add_parser", "read_recording", "run"]
+__all__ = ["FRICTIONS", "add_parser", "read_recording", "run"]
+
+#: The values of ``--friction`` and the joint model (:data:`casadi_manip.model.tree.JOINT_MODELS`)
+#: each identifies: ``none`` the bodies alone (and the armature with ``--joint-model armature``),
+#: ``viscous`` ``fv qd`` and the armature, ``coulomb-viscous`` ``fv qd + fc tanh(qd / eps) + f0``
+#: and the armature, ``sigmoid`` ``fc tanh(qd / eps) + f0`` and the armature (the Stribeck-free
+#: sigmoid of Gaz et al. 2019, no viscous term; ``eps = --coulomb-eps``, a constant of the robot).
+FRICTIONS = {"none": None, "viscous": "viscous", "coulomb-viscous": "coulomb-viscous", "sigmoid": "sigmoid"}
 
 
 _DESCRIPTION = (
     "Identify the inertial parameters of a robot (--robot FILE.urdf) from a recording: a CSV with a header "
     "row and the columns t, q_<joint> and tau_<joint> (optionally qd_<joint>), named after the URDF's "
-    "joints; other columns are ignored (the CSV of SimulationResult.to_csv works as is). Time must increase "
-    "with a uniform step. q (and qd, when given) are filtered and differentiated with a Savitzky-Golay "
-    "filter: a least-squares polynomial of --order over a symmetric window of --window samples, its "
-    "derivatives giving qd and qdd; zero phase by construction; the window//2 samples at each end are "
-    "dropped. The torques are used unfiltered. The last --holdout of the samples is held out to measure the "
+    "joints; other columns are ignored (the CSV of SimulationResult.to_csv works as is). Joints the "
+    "recording lacks must be locked at the value they held (--lock JOINT=VALUE). Time must increase "
+    "strictly; jittered steps are fine: the positions are then resampled onto a uniform grid (--dt, default "
+    "the median step) by a cubic spline for the filter, and a step longer than --max-gap (default 10 "
+    "median steps) splits the recording into segments, never interpolated across. q (and qd, when given) "
+    "are filtered and differentiated with a Savitzky-Golay filter: a least-squares polynomial of --order "
+    "over a symmetric window of --window samples, its derivatives giving qd and qdd; zero phase by "
+    "construction; the window//2 samples at each end of each segment are dropped. The torques are used "
+    "unfiltered, at their recorded times. The last --holdout of the samples is held out to measure the "
     "torque-prediction error. Writes identified.toml ([parameters] named as robot.parameter_names, for "
     "--params), identified.urdf, base_parameters.toml (the base parameters and their standard deviations) "
     "and report.md into --out, all or nothing (the folder is replaced as a whole: what "
     "it held is gone). The --robot's parameters (or "
-    "--params) are the prior: what the data cannot identify keeps its value."
+    "--params) are the prior: what the data cannot identify keeps its value. --friction identifies each "
+    "joint's friction, torque offset and armature with them; --validate OTHER.csv predicts another "
+    "recording's torques with the identified and the prior model."
 )
 
 
@@ -90,21 +114,65 @@ def add_parser(sub) -> None:
         help="fraction of the samples (the last ones) held out for the torque-prediction error, in [0, 1)",
     )
     c.add_argument(
+        "--dt",
+        type=positive_float("--dt"),
+        default=None,
+        metavar="SECONDS",
+        help="step of the uniform grid a jittered recording is resampled onto for the filter (default: the "
+        "median step; a recording whose steps are all equal is used as it is)",
+    )
+    c.add_argument(
+        "--max-gap",
+        type=positive_float("--max-gap"),
+        default=None,
+        metavar="SECONDS",
+        help=f"a step longer than this splits the recording into segments, each filtered on its own and never "
+        f"interpolated across (default: {GAP_FACTOR:g} times the median step)",
+    )
+    c.add_argument(
         "--regularization",
         type=positive_float("--regularization"),
         default=1e-3,
         help="weight of the divergence to the prior in the physically consistent fit",
     )
+    c.add_argument(
+        "--friction",
+        choices=tuple(FRICTIONS),
+        default=None,
+        help="identify each joint's friction, torque offset and armature with the inertial parameters: none, "
+        "viscous (fv qd), coulomb-viscous (fv qd + fc tanh(qd/eps) + f0) or sigmoid (fc tanh(qd/eps) + f0, "
+        "no viscous term), each with the armature; eps is --coulomb-eps (default: as --joint-model, none)",
+    )
+    c.add_argument(
+        "--min-speed",
+        type=nonnegative_float("--min-speed"),
+        default=0.0,
+        metavar="SPEED",
+        help="leave out of the fit, the held-out error and the validation the samples where a joint moves "
+        "slower than SPEED [rad/s or m/s]: stiction is in no friction model",
+    )
+    c.add_argument(
+        "--validate",
+        metavar="OTHER.csv",
+        type=input_file("--validate"),
+        default=None,
+        help="another recording, of the --data format: the identified and the prior model's torque "
+        "predictions of it, per joint RMS and relative RMS errors in report.md, and validation_torques.png, "
+        "validation_residuals.png and validation.pdf (default: none)",
+    )
     c.set_defaults(func=run)
 
 
 # ============================================================================ input
-def read_recording(path: str | Path, joint_names) -> tuple:
+def read_recording(path: str | Path, joint_names, locked=None) -> tuple:
     """``(t, q, qd or None, tau)`` of a CSV recording for the joints ``joint_names``.
 
     The file is UTF-8 text, with or without a byte-order mark.  ``ValueError`` naming the
-    file and the problem: unreadable, no header, missing columns (all named), the columns
-    of another number of joints, non-numeric or non-finite cells (the column and the row).
+    file and the problem: unreadable, no header, missing columns (all named), a joint of
+    the robot not recorded (:func:`~casadi_manip.analysis.identification.match_joints`:
+    lock it), the columns of another robot's joints, the positions of a locked joint that
+    do not hold its value (:func:`~casadi_manip.analysis.identification.check_locked`),
+    non-numeric or non-finite cells (the column and the row).
 
     Parameters
     ----------
@@ -112,7 +180,11 @@ def read_recording(path: str | Path, joint_names) -> tuple:
         The CSV file.
     joint_names : sequence of str
         The robot's joints, in order: the columns ``q_<joint>`` and ``tau_<joint>``.
+    locked : mapping of str to float, optional
+        The joints locked (``--lock``), with their values: the recording may lack them.
     """
+    from ..analysis.identification import check_locked, match_joints
+
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"cannot read the recording {path}: not a file")
@@ -139,26 +211,15 @@ def read_recording(path: str | Path, joint_names) -> tuple:
     if len(set(names)) != len(names):
         twice = sorted({n for n in names if names.count(n) > 1})
         raise ValueError(f"the recording {path} names columns {twice} more than once")
-    joints = list(joint_names)
+    joints, locked = list(joint_names), dict(locked or {})
     in_data = [n[2:] for n in names if n.startswith("q_") and not n.startswith("q_ref_")]
+    # a joint with a torque column but no position column is recorded, its q_ column missing
+    recorded = in_data + [j for j in joints if j not in in_data and f"tau_{j}" in names]
+    held = match_joints(recorded, joints, locked, f"the recording {path}")
     required = ["t", *(f"q_{j}" for j in joints), *(f"tau_{j}" for j in joints)]
     missing = [c for c in required if c not in names]
     if missing:
-        extra = [j for j in in_data if j not in joints]
-        hint = ""
-        if len(in_data) != len(joints) and in_data:
-            hint = (
-                f"; the recording has the positions of {len(in_data)} joint(s) {in_data}, the robot "
-                f"{len(joints)} joint(s) {joints}"
-            )
-        elif extra:
-            hint = f"; the recording's joints {in_data} are not the robot's {joints}"
-        raise ValueError(f"the recording {path} lacks the column(s) {missing}{hint}")
-    if len(in_data) != len(joints):
-        raise ValueError(
-            f"wrong joint count: the recording {path} has the positions of {len(in_data)} "
-            f"joints {in_data}, the robot has {len(joints)} {joints}"
-        )
+        raise ValueError(f"the recording {path} lacks the column(s) {missing}")
     try:
         table = np.loadtxt(path, delimiter=",", skiprows=header_lines, ndmin=2, encoding="utf-8-sig")
     except ValueError as exc:
@@ -168,7 +229,7 @@ def read_recording(path: str | Path, joint_names) -> tuple:
             f"the recording {path} has {table.shape[1]} values per row and {len(names)} column names"
         )
     has_qd = all(f"qd_{j}" in names for j in joints)
-    used = required + ([f"qd_{j}" for j in joints] if has_qd else [])
+    used = required + ([f"qd_{j}" for j in joints] if has_qd else []) + [f"q_{j}" for j in held]
     for col in used:
         values = table[:, names.index(col)] if table.size else np.zeros(0)
         bad = np.flatnonzero(~np.isfinite(values))
@@ -177,6 +238,9 @@ def read_recording(path: str | Path, joint_names) -> tuple:
                 f"the recording {path}: column {col}, data row {bad[0] + 1}, is "
                 f"{values[bad[0]]} ({bad.size} non-finite value(s) in that column)"
             )
+    for j in held:
+        values = table[:, names.index(f"q_{j}")] if table.size else np.zeros(0)
+        check_locked(j, values, locked[j], f"the recording {path}")
 
     def cols(prefix: str) -> np.ndarray:
         return (
@@ -199,13 +263,57 @@ def _is_number(text: str) -> bool:
 
 # =========================================================================== output
 def _toml(robot, p: np.ndarray, which: str) -> str:
-    """identified.toml: the one table ``[parameters]`` (a ``--params`` file), written by
-    ``tomli_w``: the names are the user's, quoted and escaped as TOML keys, never spliced
-    into the text."""
-    table = {"parameters": {n: float(v) for n, v in zip(robot.parameter_names, p, strict=False)}}
+    """identified.toml, a ``--params`` file written by ``tomli_w`` (the names are the user's,
+    quoted and escaped as TOML keys, never spliced into the text): ``[parameters]``, the
+    bodies' parameters; with a joint model also ``[joint_model]`` (its name and, with Coulomb
+    friction, ``coulomb_eps``) and a ``[joints.<name>]`` table per coordinate joint of its
+    ``viscous``, ``coulomb``, ``offset`` and ``armature``
+    (:func:`casadi_manip.model.parameters.write_joint_tables`)."""
+    from ..model.parameters import write_joint_tables
+    from ..model.tree import JOINT_MODELS
+
+    n = robot.n_body_params
+    bodies = zip(robot.parameter_names[:n], p[:n], strict=True)
+    text = tomli_w.dumps({"parameters": {name: float(v) for name, v in bodies}})
+    if robot.joint_model is not None:
+        model: dict = {"name": robot.joint_model}
+        if "fc" in JOINT_MODELS[robot.joint_model]:
+            model["coulomb_eps"] = robot.coulomb_eps
+        text += (
+            "\n" + tomli_w.dumps({"joint_model": model}) + "\n" + write_joint_tables(robot.joint_tables(p))
+        )
     return (
-        f"# Inertial parameters identified by casadi-manip identify ({which} estimate).\n"
-        "# Read back with robot.parameters_from_toml(path) or --params.\n" + tomli_w.dumps(table)
+        f"# Parameters identified by casadi-manip identify ({which} estimate).\n"
+        "# Read back with robot.parameters_from_toml(path) or --params (with a [joint_model]: of a robot\n"
+        "# built with that joint model and coulomb_eps, --joint-model and --coulomb-eps).\n" + text
+    )
+
+
+def _identified_robot(robot, p: np.ndarray):
+    """The robot of ``p`` for identified.urdf: ``robot.with_parameters(p)``, and, with a joint
+    model, the damping, Coulomb friction and offset the model lacks written as 0 (the
+    identified model has none: the URDF's nominal values were not fitted)."""
+    from ..model.robot import Robot
+    from ..model.tree import JOINT_MODELS
+
+    identified = robot.with_parameters(p)
+    if robot.joint_model is None:
+        return identified
+    fields = {"fv": "damping", "fc": "friction", "f0": "torque_offset"}
+    absent = {field: 0.0 for term, field in fields.items() if term not in JOINT_MODELS[robot.joint_model]}
+    if not absent:
+        return identified
+    joints = tuple(dataclasses.replace(j, **absent) for j in identified.joints)
+    return Robot(
+        identified.name,
+        joints,
+        identified.bodies,
+        identified.tools,
+        identified.gravity,
+        identified.base,
+        max_joints=len(joints),
+        joint_model=robot.joint_model,
+        coulomb_eps=robot.coulomb_eps,
     )
 
 
@@ -245,7 +353,7 @@ def _vector(values) -> str:
     return ", ".join(f"{v:.4g}" for v in values)
 
 
-def _report(robot, args, result, t: np.ndarray, has_qd: bool) -> str:
+def _report(robot, args, result, t: np.ndarray, has_qd: bool, validation=None) -> str:
     """report.md; every name from the user's files (robot, joints, links, paths) through
     :func:`_md`, or :func:`_verbatim` inside the code block."""
     est, phys, filt, base = result.estimate, result.physical, result.filter, result.base
@@ -261,12 +369,26 @@ def _report(robot, args, result, t: np.ndarray, has_qd: bool) -> str:
             f"parameters, {base.rank} base parameters)"
         ),
         f"- prior: {prior} (what the data cannot identify keeps its value)",
+        f"- joint model: {_joint_model_text(robot)}",
         f"- data: {_md(args.data)}, {t.size} samples, t = {t[0]:.6g} .. {t[-1]:.6g} s",
+        *(f"- {line}" for line in result.recording.describe()),
+        *(f"- locked: {_md(j)} = {v:g}" for j, v in (getattr(args, "lock", None) or [])),
         (
             f"- fit on {result.n_fit} samples, {result.n_holdout} held out (the last {args.holdout:g} of the "
             "record)"
         ),
+        *(
+            [
+                (
+                    f"- left out of the fit and the held-out error: {result.n_slow} samples where a joint moved "
+                    f"slower than {result.min_speed:g} rad/s or m/s (--min-speed)"
+                )
+            ]
+            if result.min_speed > 0
+            else []
+        ),
         "",
+        *(["## Warnings", "", *(f"- {_md(w)}" for w in result.warnings), ""] if result.warnings else []),
         "## Filter",
         "",
         f"{filt.describe()}.",
@@ -335,12 +457,14 @@ def _report(robot, args, result, t: np.ndarray, has_qd: bool) -> str:
         f"| {n} | {b:.6g} | {c:.6g} | {(c - b) / s:.3g} |"
         for n, b, c, s in zip(base.names, est.beta, phys.beta, est.std, strict=False)
     ]
+    out += _joint_section(robot, result, joints)
     out += ["", "## Held-out torque prediction", ""]
     if result.holdout_rms is None:
-        out.append("No samples held out (--holdout 0).")
+        out.append("No samples held out (--holdout 0, or none moving at --min-speed).")
     else:
         out += [
-            f"RMS error over the {result.n_holdout} held-out samples.",
+            f"RMS error over the {result.n_holdout} held-out samples"
+            + (" (those where every joint moves at --min-speed or faster)." if result.min_speed > 0 else "."),
             "",
             "| joint | least squares | physically consistent | RMS torque |",
             "|---|---:|---:|---:|",
@@ -360,64 +484,353 @@ def _report(robot, args, result, t: np.ndarray, has_qd: bool) -> str:
             f"identified.toml and identified.urdf hold the **{result.chosen}** estimate ({reason}); "
             "base_parameters.toml the least-squares estimate of the base parameters and their standard "
             "deviations."
+            + (
+                " identified.urdf carries each joint's viscous friction as <dynamics damping> and its Coulomb "
+                "friction as <dynamics friction> (as Pinocchio and MuJoCo read them), the armature and the offset "
+                "in <casadi_manip:armature> and <casadi_manip:offset>, the terms the joint model lacks as 0; "
+                "identified.toml a [joints.<name>] table per joint."
+                if robot.joint_model is not None
+                else ""
+            )
         ),
         "",
     ]
+    if validation is not None:
+        out += _validation_section(robot, args, validation, joints)
     return "\n".join(out)
 
 
+def _joint_model_text(robot) -> str:
+    """The joint model of ``robot`` in words, for report.md."""
+    if robot.joint_model is None:
+        return (
+            "none (the armature a constant of the URDF; its damping and friction carried, not modelled or "
+            "identified)"
+        )
+    from ..model.tree import JOINT_MODELS
+
+    terms = {"fv": "fv qd", "fc": "fc tanh(qd / eps)", "f0": "f0", "Ia": "Ia qdd"}
+    model = JOINT_MODELS[robot.joint_model]
+    eps = f", eps = {robot.coulomb_eps:g} rad/s or m/s" if "fc" in model else ""
+    return f"{robot.joint_model}: tau = ID_rigid + {' + '.join(terms[t] for t in model)} per joint{eps}"
+
+
+def _joint_section(robot, result, joints) -> list[str]:
+    """report.md's section on the joint model: the identified values per joint, the
+    parameters that are not identifiable apart, and which joints are friction-dominated."""
+    from ..analysis.identification import FRICTION_DOMINATED
+
+    if robot.joint_model is None:
+        return []
+    n, base = robot.n_body_params, result.base
+    identified, prior = robot.joint_tables(result.p), robot.joint_tables()
+    keys = list(identified[robot.joint_names[0]])
+    out = [
+        "",
+        "## Joint friction, offsets and armature",
+        "",
+        (
+            f"Identified with the bodies ({_joint_model_text(robot)}); fv, fc and Ia bounded to >= 0 in the "
+            "physically consistent fit. The values written (the prior's in parentheses):"
+        ),
+        "",
+        "| joint | " + " | ".join(keys) + " |",
+        "|---|" + "---:|" * len(keys),
+    ]
+    for name, j in zip(robot.joint_names, joints, strict=True):
+        cells = [f"{identified[name][k]:.5g} ({prior[name][k]:.4g})" for k in keys]
+        out.append(f"| {j} | " + " | ".join(cells) + " |")
+    apart = []
+    for i in range(n, robot.n_params):
+        if i in base.independent:
+            continue
+        column = np.flatnonzero(base.K[:, i])
+        where = ", ".join(base.names[k] for k in column) or "no base parameter (no effect on the torques)"
+        apart.append(f"- {_md(robot.parameter_names[i])}: in {where}; kept at the prior's value")
+    if apart:
+        out += [
+            "",
+            (
+                "Not identifiable on their own (regrouped with a body's inertia: the first joint turns its body about "
+                "a fixed axis, so its armature and that inertia act as one):"
+            ),
+            "",
+            *apart,
+        ]
+    dominated = result.friction_dominated
+    if dominated is not None:
+        out += [
+            "",
+            (
+                f"A joint is friction-dominated when its friction torque RMS (fv qd + fc tanh(qd / eps), offsets "
+                f"not counted, over the fitting samples) is at least {FRICTION_DOMINATED:g} of its measured torque "
+                "RMS: its torques then say more about the friction than about the bodies."
+            ),
+            "",
+            "| joint | friction torque RMS | measured torque RMS | share | friction-dominated |",
+            "|---|---:|---:|---:|---|",
+        ]
+        rows = zip(joints, result.friction_rms, result.fit_torque_rms, dominated, strict=True)
+        for j, f, m, d in rows:
+            share = f / m if m > 0 else float("inf")
+            out.append(f"| {j} | {f:.4g} | {m:.4g} | {share:.3g} | {'yes' if d else 'no'} |")
+    return out
+
+
+def _validation_section(robot, args, validation, joints) -> list[str]:
+    """report.md's section on the prediction of the ``--validate`` recording."""
+    rec = validation.recording
+    rms, rel = validation.rms, validation.relative_rms
+    out = [
+        "",
+        f"## Validation on {_md(args.validate)}",
+        "",
+        (
+            f"{rec.t.size} samples filtered as the fit's ({rec.filter.describe()}); the errors over the "
+            f"{int(np.sum(rec.moving))} of them"
+            + (
+                f" where every joint moves at {rec.min_speed:g} rad/s or m/s or faster (--min-speed)"
+                if rec.min_speed > 0
+                else ""
+            )
+            + ". Relative: the RMS error over the RMS measured torque."
+        ),
+        "",
+        "| joint | RMS torque | identified: RMS error | relative | prior: RMS error | relative |",
+        "|---|---:|---:|---:|---:|---:|",
+    ]
+    rows = zip(
+        joints,
+        validation.torque_rms,
+        rms["identified"],
+        rel["identified"],
+        rms["prior"],
+        rel["prior"],
+        strict=True,
+    )
+    out += [f"| {j} | {s:.4g} | {a:.4g} | {ra:.3%} | {b:.4g} | {rb:.3%} |" for j, s, a, ra, b, rb in rows]
+    out += [
+        "",
+        (
+            "Figures: validation_torques.png (measured and predicted torques, one panel per joint), "
+            "validation_residuals.png (histograms of measured minus predicted, one panel per joint), both in "
+            "validation.pdf."
+        ),
+        "",
+    ]
+    return out
+
+
+# ========================================================================== figures
+#: The figures ``--validate`` writes (each also a page of validation.pdf).
+VALIDATION_FIGURES = ("validation_torques.png", "validation_residuals.png")
+#: The line of each model in the validation figures: colour (Okabe-Ito) and dashes.
+_MODEL_LINES = {"identified": {"color": "#0072B2"}, "prior": {"color": "#D55E00", "linestyle": (0, (4, 2))}}
+
+
+def _unit(joint) -> str:
+    return "N" if joint.kind == "prismatic" else "N m"
+
+
+def validation_figures(robot, validation, title: str):
+    """The two figures of ``--validate``, in the report's style (:mod:`casadi_manip.report.style`):
+    the measured and predicted torques against time, and the histograms of measured minus
+    predicted over the moving samples, each with one panel per joint.
+
+    Parameters
+    ----------
+    robot : Robot
+    validation : Validation
+        Of :func:`casadi_manip.analysis.identification.validate`, with the models
+        ``identified`` and ``prior``.
+    title : str
+        What the recording is (its file), for the figures' titles.
+
+    Returns
+    -------
+    list of Figure
+        In the order of :data:`VALIDATION_FIGURES`.
+    """
+    import matplotlib as mpl
+
+    from ..report import style
+
+    rec, n = validation.recording, robot.n_dof
+    with mpl.rc_context(style.RC):
+        torques = style.new_figure(7.0, 1.1 + 1.9 * n)
+        residuals = style.new_figure(7.0, 1.1 + 1.9 * n)
+        for fig, what in ((torques, "measured and predicted torques"), (residuals, "torque residuals")):
+            style.title(fig, f"{what}: {style.plain(title)}")
+        axes_t = torques.subplots(n, 1, sharex=True, squeeze=False)[:, 0]
+        axes_r = residuals.subplots(n, 1, squeeze=False)[:, 0]
+        for i, joint in enumerate(robot.coordinate_joints):
+            unit, name = _unit(joint), style.plain(joint.name)
+            ax = axes_t[i]
+            ax.plot(rec.t, rec.tau[:, i], color="black", linewidth=0.8, label="measured", zorder=3)
+            for model, line in _MODEL_LINES.items():
+                ax.plot(rec.t, validation.predicted[model][:, i], linewidth=1.2, label=model, **line)
+            ax.set_title(name)
+            ax.set_ylabel(f"torque [{unit}]")
+            ax = axes_r[i]
+            m = rec.moving
+            for model, line in _MODEL_LINES.items():
+                error = rec.tau[m, i] - validation.predicted[model][m, i]
+                ax.hist(error, bins=50, histtype="step", linewidth=1.4, color=line["color"], label=model)
+            ax.set_title(name)
+            ax.set_xlabel(f"measured - predicted [{unit}]")
+            ax.set_ylabel("samples")
+        axes_t[-1].set_xlabel("t [s]")
+        axes_t[0].legend(loc="upper right", ncols=3)
+        axes_r[0].legend(loc="upper right")
+        for fig in (torques, residuals):
+            fig.canvas.draw()
+    return [torques, residuals]
+
+
+def _write_validation_figures(folder: Path, robot, validation, title: str) -> None:
+    """Write :func:`validation_figures` as PNGs into ``folder`` and all of them into
+    ``folder/validation.pdf``, one page each."""
+    import matplotlib as mpl
+
+    from ..report import figure_book, style
+
+    figures = validation_figures(robot, validation, title)
+    with mpl.rc_context(style.RC), figure_book(folder / "validation.pdf") as pdf:
+        for name, fig in zip(VALIDATION_FIGURES, figures, strict=True):
+            style.write_png(fig, folder / name)
+            pdf.savefig(fig)
+
+
 # ============================================================================== run
+def _joint_model_option(args) -> None:
+    """Set ``args.joint_model`` from ``--friction`` (:data:`FRICTIONS`), or refuse a
+    ``--joint-model`` that contradicts it."""
+    friction = getattr(args, "friction", None)
+    if friction is None:
+        return
+    given = getattr(args, "joint_model", None)
+    wanted = FRICTIONS[friction]
+    if given in (None, "none") or given == wanted or (wanted is None and given == "armature"):
+        args.joint_model = given if wanted is None else wanted
+        return
+    raise ValueError(
+        f"--friction {friction} contradicts --joint-model {given}: give one of them (--friction {friction} is "
+        f"--joint-model {wanted or 'none'})"
+    )
+
+
+def _validation_recording(args, robot):
+    """The ``--validate`` recording read and filtered as the fit's, before any work; its
+    errors name the option."""
+    from ..analysis.identification import filter_recording
+
+    try:
+        tv, qv, qdv, tauv = read_recording(
+            args.validate, robot.joint_names, dict(getattr(args, "lock", None) or ())
+        )
+        return filter_recording(
+            robot,
+            tv,
+            qv,
+            tauv,
+            qdv,
+            window=args.window,
+            order=args.order,
+            max_gap=args.max_gap,
+            min_speed=args.min_speed,
+        )
+    except ValueError as exc:
+        raise ValueError(f"--validate: {exc}") from None
+
+
 def run(args) -> int:
     from .._output import output_folder
-    from ..analysis.identification import identify
+    from ..analysis.identification import identify, validate
     from ..model.robot import Robot
 
     if not getattr(args, "robot", None):
         raise ValueError("identify needs --robot FILE.urdf: the robot whose parameters are identified")
     if not 0 <= args.holdout < 1:  # finite already (its type); the range checked here
         raise ValueError(f"--holdout must be a fraction in [0, 1), got {args.holdout}")
-    out = check_out(args, args.data)
+    if args.dt is not None and args.max_gap is not None and args.max_gap < args.dt:
+        raise ValueError(f"--max-gap ({args.max_gap:g} s) must be at least --dt ({args.dt:g} s)")
+    _joint_model_option(args)
+    out = check_out(args, args.data, *([args.validate] if args.validate else []))
     robot = load_robot(args)
     if not isinstance(robot, Robot):
         raise ValueError("identify needs a rigid-body --robot")
-    t, q, qd, tau = read_recording(args.data, robot.joint_names)
+    t, q, qd, tau = read_recording(args.data, robot.joint_names, dict(getattr(args, "lock", None) or ()))
+    held_out = None if args.validate is None else _validation_recording(args, robot)
     # identify checks the recording and the options before any work, and refuses a non-finite
     # result (NumericalError) or a failed physically consistent fit (SolverError): nothing is
     # written then, and the command exits with status 2 or 1.
-    result = identify(
-        robot,
-        t,
-        q,
-        tau,
-        qd,
-        window=args.window,
-        order=args.order,
-        holdout=args.holdout,
-        regularization=args.regularization,
-        progress=True,
-    )
+    try:
+        result = identify(
+            robot,
+            t,
+            q,
+            tau,
+            qd,
+            window=args.window,
+            order=args.order,
+            holdout=args.holdout,
+            regularization=args.regularization,
+            progress=True,
+            dt=args.dt,
+            max_gap=args.max_gap,
+            min_speed=args.min_speed,
+        )
+    except ValueError as exc:  # the library names its argument min_speed; the option is --min-speed
+        if not str(exc).startswith("min_speed: "):
+            raise
+        raise ValueError(f"--min-speed: {str(exc).removeprefix('min_speed: ')}") from None
     base = result.base
-    identified = robot.with_parameters(result.p)
+    validation = None
+    if held_out is not None:
+        validation = validate(robot, held_out, {"identified": result.p, "prior": robot.inertial_parameters()})
     toml = _toml(robot, result.p, result.chosen)
     base_toml = _base_toml(result)
-    urdf = identified.to_urdf()
-    report = _report(robot, args, result, t, qd is not None)
+    urdf = _identified_robot(robot, result.p).to_urdf()
+    report = _report(robot, args, result, t, qd is not None, validation)
     with output_folder(out, "--out") as tmp:
         (tmp / "identified.toml").write_text(toml, encoding="utf-8")
         (tmp / "base_parameters.toml").write_text(base_toml, encoding="utf-8")
         (tmp / "identified.urdf").write_text(urdf, encoding="utf-8")
         (tmp / "report.md").write_text(report, encoding="utf-8")
+        if validation is not None:
+            _write_validation_figures(tmp, robot, validation, Path(args.validate).name)
+    for line in result.recording.describe():
+        print(line)
     print(
-        f"identified {base.rank} base parameters of {_verbatim(robot.name)} from {t.size} samples "
-        f"({result.filter.describe()})"
+        f"identified {base.rank} base parameters of {_verbatim(robot.name)} from "
+        f"{result.n_fit + result.n_holdout} of {t.size} samples ({result.filter.describe()})"
     )
     if result.holdout_rms is not None:
         print(
             f"held-out RMS torque error per joint: {_vector(result.holdout_rms)} (RMS torque "
             f"{_vector(result.torque_rms)})"
         )
+    if result.friction_dominated is not None:
+        share = result.friction_rms / np.where(result.fit_torque_rms > 0, result.fit_torque_rms, np.inf)
+        dominated = [
+            _verbatim(j) for j, d in zip(robot.joint_names, result.friction_dominated, strict=True) if d
+        ]
+        print(
+            f"friction torque RMS over measured torque RMS per joint: {_vector(share)}; friction-dominated "
+            f"(at least {FRICTION_DOMINATED:g}): {', '.join(dominated) or 'none'}"
+        )
+    if validation is not None:
+        for model in ("identified", "prior"):
+            relative = ", ".join(f"{r:.3%}" for r in validation.relative_rms[model])
+            print(
+                f"validation on {_verbatim(args.validate)}, {model} model: RMS torque error per joint "
+                f"{_vector(validation.rms[model])} (relative {relative})"
+            )
+    figures = (
+        ", validation_torques.png, validation_residuals.png, validation.pdf" if validation is not None else ""
+    )
     print(
-        f"wrote identified.toml, identified.urdf ({result.chosen} estimate), base_parameters.toml and "
-        f"report.md to {_verbatim(args.out)}"
+        f"wrote identified.toml, identified.urdf ({result.chosen} estimate), base_parameters.toml, "
+        f"report.md{figures} to {_verbatim(args.out)}"
     )
     return 0

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from .args import (
+    add_gains_option,
     check_out,
     finite_float,
     fraction,
@@ -10,6 +11,7 @@ from .args import (
     load_robot,
     nonnegative_int,
     positive_int,
+    read_gains,
     robot_parent,
     vector,
 )
@@ -61,8 +63,9 @@ def add_parser(sub) -> None:
         nargs="+",
         type=vector("--aim"),
         metavar="Q",
-        help="the joint angles held (one per joint; default: the paper's aim, or robot.q_home, the "
-        "middle of the joint limits, for a --robot)",
+        help="the joint angles held (one per joint; default: the paper's aim, or robot.q_home for a "
+        "--robot: the middle of the joint limits, or a nearby configuration where the tool Jacobian "
+        "keeps its rank if it loses it there)",
     )
     m.add_argument(
         "--scheduler",
@@ -77,14 +80,23 @@ def add_parser(sub) -> None:
         metavar="N",
         help="worker processes of --scheduler local (default: the CPU count)",
     )
+    add_gains_option(m, "the Monte Carlo's laws")
     m.set_defaults(func=run)
 
 
 def run(args) -> int:
+    from ..control import make_controller
     from ..studies.montecarlo import run_study
+    from ..studies.montecarlo.study import MC_CONTROLLERS
 
-    check_out(args)
+    check_out(args, args.gains)
+    gains = None if args.gains is None else read_gains(args.gains, MC_CONTROLLERS)
     robot = load_robot(args)  # run_study checks the rest (memory, scheduler) before compiling
+    for name, given in (gains or {}).items():  # the shapes, by each law's own checks, before any work
+        try:
+            make_controller(name, robot, **given)
+        except ValueError as exc:
+            raise ValueError(f"--gains {args.gains}: [{name}] {exc}") from None
     q_aim = None if args.aim is None else joint_vector(args.aim, robot.n_dof, "--aim")
     summary = run_study(
         args.out,
@@ -97,6 +109,7 @@ def run(args) -> int:
         scheduler=args.scheduler,
         workers=args.workers,
         progress=True,
+        gains={name: given for name, given in (gains or {}).items() if given},
     )
     rows = [
         (

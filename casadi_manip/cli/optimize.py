@@ -1,17 +1,24 @@
-"""``casadi-manip optimize``: a torque-limited point-to-point move of any robot, as JSON and a figure.
+"""``casadi-manip optimize``: a point-to-point move of any robot within its limits, as JSON, CSV and a figure.
 
 Registered on the main parser by :func:`add_parser`; the robot comes from the shared options
 (``--robot FILE.urdf --tool LINK`` or the paper's ``--model``, ``--params``;
 :func:`casadi_manip.cli.args.robot_parent`).  The command calls
-:func:`casadi_manip.optimal.point_to_point` and writes ``DIR/result.json`` and
-``DIR/optimal_trajectory.png``.  The default move, from rest to rest, is for the paper's robot
+:func:`casadi_manip.optimal.point_to_point` and writes ``DIR/result.json``, ``DIR/joints.csv``
+(the per-joint summary: start, goal, peak ``|qd|``, ``|tau|`` and ``|qdd|`` against their limits)
+and ``DIR/optimal_trajectory.png``, and prints the summary as a table.  The limits are the
+robot's (a URDF's ``effort``, ``velocity`` and ``drake:acceleration``) unless
+``--torque-limit``, ``--velocity-limit`` or ``--acceleration-limit`` give others (one number for
+every joint or one per joint, ``inf`` for none); ``--velocity-scale`` and
+``--acceleration-scale`` multiply the velocity and acceleration limits (a cautious move at
+``0.5``).  The default move, from rest to rest, is for the paper's robot
 
 * from ``q = (0, 0.1, 0.1, 0.1)`` rad (the Eq. 62 arm angles, chassis at the origin)
 * to ``q = (0.45, 1.0, 0.5, 0.3)`` rad (the rail at the 0.45 rad of Eq. 60, i.e. the chassis
   0.0675 m along the rail; the arm yawed by 0.9 rad, raised by 0.4 rad, the forearm by 0.2 rad);
 
 and for any other robot from its home configuration ``robot.q_home`` (the middle of the joint
-limits, 0 where there are none) to home plus :data:`GOAL_STEP_REVOLUTE` (0.3 rad) on every
+limits, 0 where there are none, or a nearby configuration where the tool Jacobian keeps its rank
+if it loses it there) to home plus :data:`GOAL_STEP_REVOLUTE` (0.3 rad) on every
 revolute joint and :data:`GOAL_STEP_PRISMATIC` (0.05 m) on every prismatic one, clipped into
 the joint bounds.
 
@@ -21,8 +28,10 @@ in memory, is refused at once.  IPOPT stops after ``--max-iter`` iterations or
 ``--time-limit`` seconds; the progress goes to stderr (the problem's size and the first iterate as
 lines, then a bar of the iterations when stderr is a terminal:
 :class:`~casadi_manip.optimal.point_to_point.SolverBar`), and a solve that stops without converging
-exits with status 1 and IPOPT's status (e.g. ``Maximum_Iterations_Exceeded``), after writing
-its last iterate with ``"success": false`` (``point_to_point(..., on_failure="return")``).  If
+exits with status 1 and IPOPT's status (e.g. ``Maximum_Iterations_Exceeded``, or
+``Constraint_Violated`` for a solution beyond a limit), after writing its last iterate with
+``"success": false`` (``point_to_point(..., on_failure="return")``).  Every hint names only
+options that exist and that would change something.  If
 IPOPT cannot start at all, the :class:`~casadi_manip.SolverError` exits with status 1 and
 nothing is written.
 """
@@ -31,6 +40,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -38,10 +48,14 @@ import numpy as np
 
 from .._checks import as_int
 from .._output import output_folder
+from ..codegen.encode import printable
+from ..optimal.limits import as_rate_limit, default_acceleration_limit, default_velocity_limit
 from ..optimal.point_to_point import (
     DEFAULT_MAX_ITER,
+    DEFAULT_N,
     DEFAULT_TIME_LIMIT,
     DEFAULT_TORQUE_LIMIT,
+    MAX_SUBSTEP,
     OBJECTIVES,
     PointToPointResult,
     SolverBar,
@@ -70,6 +84,7 @@ __all__ = [
     "add_parser",
     "default_move",
     "plot_trajectory",
+    "rate_vector",
     "run",
 ]
 
@@ -98,6 +113,9 @@ SUMMARY_KEYS = (
     "max_iter",
     "time_limit",
     "substeps",
+    "hessian",
+    "velocity_limit",
+    "acceleration_limit",
 )
 
 
@@ -107,11 +125,14 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "optimize",
         parents=[robot_parent()],
         help="torque-limited point-to-point move (Opti + IPOPT, multiple shooting)",
-        description="Minimum-time or minimum-effort move from rest at --start to rest at --goal; writes "
-        "DIR/result.json and DIR/optimal_trajectory.png. Default move: for the paper's robot "
+        description="Minimum-time or minimum-effort move from rest at --start to rest at --goal within the "
+        "torque, velocity, acceleration and position limits (the URDF's unless given); writes DIR/result.json, "
+        "DIR/joints.csv (per joint: start, goal, peak |qd|, |tau| and |qdd| against their limits, also printed) "
+        "and DIR/optimal_trajectory.png. Default move: for the paper's robot "
         f"{' '.join(map(str, DEFAULT_START))} -> {' '.join(map(str, DEFAULT_GOAL))} rad; for a "
-        "--robot URDF from its home configuration (the middle of the joint limits, 0 where there "
-        f"are none) to home + {GOAL_STEP_REVOLUTE:g} rad on every revolute joint and "
+        "--robot URDF from its home configuration robot.q_home (the middle of the joint limits, 0 where "
+        "there are none, or a nearby configuration where the tool Jacobian keeps its rank if it loses it "
+        f"there) to home + {GOAL_STEP_REVOLUTE:g} rad on every revolute joint and "
         f"+ {GOAL_STEP_PRISMATIC:g} m on every prismatic one, clipped into the joint bounds. "
         "Joint bounds: the URDF limits where given, else [-pi, pi] rad (revolute) and [-1, 1] m "
         "(prismatic); the paper's robot: rail [-2, 2] rad, arm [-pi, pi] rad.",
@@ -121,7 +142,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "--objective",
         default="min_time",
         choices=list(OBJECTIVES),
-        help="min_time: the shortest move within the torque limit; min_effort: the least integral of "
+        help="min_time: the shortest move within the limits (plus a small cost on the distance from the "
+        "straight line, which keeps the joints the move does not need still); min_effort: the least integral of "
         "|tau|^2 over a fixed --duration",
     )
     p.add_argument(
@@ -133,10 +155,47 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         f"URDF effort limits where given, else {DEFAULT_TORQUE_LIMIT:g})",
     )
     p.add_argument(
+        "--velocity-limit",
+        nargs="+",
+        type=rate_vector("--velocity-limit"),
+        default=None,
+        help="|qd_i| bound at every node [rad/s or m/s]: one number for every joint or one per joint, inf "
+        "for none (default: the URDF velocity limits where given, else none)",
+    )
+    p.add_argument(
+        "--velocity-scale",
+        type=positive_float("--velocity-scale"),
+        default=1.0,
+        metavar="S",
+        help="multiply the velocity limits by S (e.g. 0.5 for a cautious move)",
+    )
+    p.add_argument(
+        "--acceleration-limit",
+        nargs="+",
+        type=rate_vector("--acceleration-limit"),
+        default=None,
+        help="|qdd_i| bound at both ends of every interval [rad/s^2 or m/s^2]: one number for every joint "
+        "or one per joint, inf for none (default: the URDF's drake:acceleration where given, else none)",
+    )
+    p.add_argument(
+        "--acceleration-scale",
+        type=positive_float("--acceleration-scale"),
+        default=1.0,
+        metavar="S",
+        help="multiply the acceleration limits by S",
+    )
+    p.add_argument(
         "--N",
         type=integer("--N"),
-        default=50,
+        default=DEFAULT_N,
         help="shooting intervals (>= 2; the memory of the problem is estimated and checked first)",
+    )
+    p.add_argument(
+        "--substeps",
+        type=positive_int("--substeps"),
+        default=None,
+        help="RK4 steps per shooting interval (default: the fewest that keep each step within "
+        f"{MAX_SUBSTEP * 1e3:g} ms of the duration guessed or given)",
     )
     p.add_argument(
         "--duration",
@@ -148,8 +207,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "--hessian",
         default="exact",
         choices=["exact", "limited-memory"],
-        help="IPOPT's Hessian: exact or L-BFGS (cheaper iterations and less memory, often faster for "
-        "many joints)",
+        help="IPOPT's Hessian: exact or L-BFGS (cheaper iterations, more of them, and less memory)",
     )
     p.add_argument(
         "--max-iter",
@@ -192,12 +250,64 @@ def default_move(robot) -> tuple[np.ndarray, np.ndarray]:
     return start, np.clip(start + step, bounds[:, 0], bounds[:, 1])
 
 
+def rate_vector(name: str):
+    """An argument type for ``nargs="+"`` rate limits: positive numbers or ``inf`` (no limit),
+    each token may hold several separated by commas or spaces."""
+
+    def parse(text: str) -> list[float]:
+        parts = text.replace(",", " ").split()
+        try:
+            values = [float(part) for part in parts]
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"{name} must be numbers (inf for no limit), got {text!r}"
+            ) from None
+        if not values or not all(v > 0 for v in values):  # NaN fails too
+            raise argparse.ArgumentTypeError(
+                f"{name} must be positive numbers (inf for no limit), got {text!r}"
+            )
+        # Only the word inf means "no limit": a number too large for a float (1e400) is refused.
+        overflow = [
+            p
+            for p, v in zip(parts, values, strict=True)
+            if math.isinf(v) and p.lower().lstrip("+") not in ("inf", "infinity")
+        ]
+        if overflow:
+            raise argparse.ArgumentTypeError(
+                f"{name}: {overflow[0][:40]!r} is too large for a floating-point number (write inf for no limit)"
+            )
+        return values
+
+    return parse
+
+
+def _per_joint(values, n: int, name: str) -> float | list[float]:
+    """The tokens of a per-joint option: one number for every joint, or ``n``."""
+    flat = [v for chunk in values for v in chunk]
+    if len(flat) == 1:
+        return flat[0]
+    if len(flat) != n:
+        raise ValueError(
+            f"{name} must be 1 number (every joint) or {n} numbers (one per joint), got {len(flat)}"
+        )
+    return flat
+
+
 def _torque_limit(values, n: int):
     if values is None:
         return None
     flat = [v for chunk in values for v in chunk]
     limit = flat[0] if len(flat) == 1 else joint_vector(values, n, "--torque-limit")
     return as_torque_limit(limit, n, "--torque-limit")
+
+
+def _rate_limit(values, scale: float, robot_default, n: int, name: str):
+    """The velocity or acceleration limits of ``--X-limit`` (the robot's when not given), times
+    ``--X-scale``; None (the robot's, unscaled) when neither is given."""
+    if values is None and scale == 1.0:
+        return None
+    limit = robot_default if values is None else as_rate_limit(_per_joint(values, n, name), n, name)
+    return limit * scale
 
 
 def run(args) -> int:
@@ -214,16 +324,30 @@ def run(args) -> int:
     bounds = default_joint_bounds(robot)
     check_inside(robot, start, bounds, "--start")
     check_inside(robot, goal, bounds, "--goal")
+    torque = _torque_limit(args.torque_limit, n)
+    velocity = _rate_limit(
+        args.velocity_limit, args.velocity_scale, default_velocity_limit(robot), n, "--velocity-limit"
+    )
+    acceleration = _rate_limit(
+        args.acceleration_limit,
+        args.acceleration_scale,
+        default_acceleration_limit(robot),
+        n,
+        "--acceleration-limit",
+    )
     with SolverBar("optimize") as progress:
         res = point_to_point(
             robot,
             start,
             goal,
-            torque_limit=_torque_limit(args.torque_limit, n),
+            torque_limit=torque,
+            velocity_limit=velocity,
+            acceleration_limit=acceleration,
             joint_bounds=bounds,
             objective=args.objective,
             N=N,
             T=args.duration,
+            substeps=args.substeps,
             ipopt_options={"hessian_approximation": args.hessian},
             max_iter=args.max_iter,
             time_limit=args.time_limit,
@@ -245,16 +369,20 @@ def run(args) -> int:
         q=data["q"],
         qd=data["qd"],
         tau=data["tau"],
+        joints=res.joints(),
+        violations=data["violations"],
     )
-    with output_folder(out) as tmp:  # both files or neither
+    with output_folder(out) as tmp:  # all files or none
         (tmp / "result.json").write_text(json.dumps(payload, indent=2) + "\n")
+        (tmp / "joints.csv").write_text(res.report("csv"))
         plot_trajectory(res, tmp / "optimal_trajectory.png")
-    limits = " ".join(f"{v:g}" for v in np.unique(res.torque_limit))
     print(
-        f"{robot.model} ({n} joints) {res.objective}: {res.status}, T = {res.T:.4f} s, cost = {res.cost:.6g}, "
-        f"max |tau| = {res.max_abs_torque:.4g} N m (limit {limits}), IPOPT {res.solve_time_s:.2f} s, "
-        f"{res.iterations} iterations; wrote {out}/result.json and {out}/optimal_trajectory.png"
+        f"{printable(robot.model)} ({n} joints) {res.objective}: {res.status}, T = {res.T:.4f} s, "
+        f"cost = {res.cost:.6g}, IPOPT {res.solve_time_s:.2f} s, {res.iterations} iterations, "
+        f"{res.substeps} RK4 substep{'s' if res.substeps > 1 else ''} x N = {N}; wrote {printable(out)}/result.json, "
+        f"joints.csv and optimal_trajectory.png"
     )
+    print(res.report("text"), end="")
     if not res.success:
         print(f"casadi-manip: error: {res.message} (in {out}/result.json)", file=sys.stderr)
         return 1

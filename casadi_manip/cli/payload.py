@@ -3,7 +3,16 @@ computed torque under a wrong or changing payload (scenarios and a Monte Carlo).
 
 from __future__ import annotations
 
-from .args import check_out, load_robot, nonnegative_int, positive_float, positive_int, robot_parent
+from .args import (
+    add_gains_option,
+    check_out,
+    load_robot,
+    nonnegative_int,
+    positive_float,
+    positive_int,
+    read_gains,
+    robot_parent,
+)
 from .table import format_table
 
 __all__ = ["MAX_RUNS", "add_parser", "run"]
@@ -50,14 +59,22 @@ def add_parser(sub) -> None:
     m.add_argument(
         "--dt", type=positive_float("--dt"), default=1e-3, help="fixed RK4 step, the control period [s]"
     )
+    add_gains_option(m, "the study's laws")
     m.set_defaults(func=run)
 
 
 def run(args) -> int:
-    from ..studies.payload import run_study
+    from ..control import make_controller
+    from ..studies.payload import PAYLOAD_CONTROLLERS, run_study
 
-    check_out(args)
+    check_out(args, args.gains)
+    gains = None if args.gains is None else read_gains(args.gains, PAYLOAD_CONTROLLERS)
     robot = load_robot(args)
+    for name, given in (gains or {}).items():  # the shapes, by each law's own checks, before any work
+        try:
+            make_controller(name, robot, **given)
+        except ValueError as exc:
+            raise ValueError(f"--gains {args.gains}: [{name}] {exc}") from None
     summary = run_study(
         args.out,
         args.runs,
@@ -68,6 +85,7 @@ def run(args) -> int:
         t_final=args.t_final,
         t_switch=args.t_switch,
         dt=args.dt,
+        gains={name: given for name, given in (gains or {}).items() if given},
     )
     rows = [
         (name, f"{s['tool_rms_mm_p95']:.4g}", f"{s['tool_max_mm_p95']:.4g}")

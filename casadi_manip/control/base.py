@@ -3,8 +3,9 @@
 Every law is a ``casadi.Function`` named after it with inputs
 ``(t, q, qd, z, q_ref, qd_ref, qdd_ref, F, p)`` and outputs ``(tau, zdot, F_hat)``: ``z``
 is the controller state (the wrench estimate of the adaptive laws, the momentum
-integral of the observer; 6 entries unless a law says otherwise, unused for the
-laws without state), ``F`` the known or guessed wrench, ``p`` the inertial parameters
+integral of the observer; ``robot.n_wrench`` entries, 6 per tool, unless a law says
+otherwise, unused for the laws without state), ``F`` the known or guessed wrench
+(``robot.n_wrench`` entries: one ``(Fx, Fy, Fz, Mx, My, Mz)`` per tool, stacked), ``p`` the inertial parameters
 of the controller's model (so that generated C follows a new payload without being
 generated again), and ``F_hat`` the wrench the law currently assumes (its estimate,
 its input, or zero).  The simulator, the
@@ -34,18 +35,21 @@ __all__ = [
     "as_robot",
     "check_keywords",
     "default_gain",
+    "joint_friction",
     "law_symbols",
     "spd_gain",
 ]
 
 CONTROLLER_INPUTS = ["t", "q", "qd", "z", "q_ref", "qd_ref", "qdd_ref", "F", "p"]
 CONTROLLER_OUTPUTS = ["tau", "zdot", "F_hat"]
-N_STATE = 6  # default size of the controller state: a wrench estimate
+N_STATE = 6  # size of the controller state of a one-tool robot: a wrench estimate (robot.n_wrench in general)
 
-#: Gains of every law for a robot that brings none (``robot.controller_defaults``
-#: overrides them; the paper's robot brings Eqs. 65-66): ``Lambda = 20 I`` [1/s], error
-#: dynamics with a double pole at -20 rad/s; ``Gamma = 0.01 I``, an adaptation rate
-#: ``Gamma^-1 = 100``; ``F_hat(0) = 0``; the observer's ``K_O = 100 I`` [1/s].
+#: The fixed gains a default falls back on (:func:`default_gain`): for a robot that brings
+#: ``controller_defaults`` (the paper's: Eqs. 65-66), the gains it does not give, and ``F_hat(0)``
+#: of every robot; a robot that brings none gets its gains derived from it instead
+#: (:mod:`casadi_manip.control.defaults`, whose ``Lambda`` and ``K_O`` equal these).
+#: ``Lambda = 20 I`` [1/s], error dynamics with a double pole at -20 rad/s; ``Gamma = 0.01 I``,
+#: an adaptation rate ``Gamma^-1 = 100``; ``F_hat(0) = 0``; the observer's ``K_O = 100 I`` [1/s].
 GENERIC_GAINS = {"Lambda": 20.0, "Gamma": 0.01, "F_hat0": np.zeros(6), "K_O": 100.0}
 
 #: The range of the eigenvalues of every gain and weight (:func:`spd_gain`), in SI units: a
@@ -83,11 +87,65 @@ def check_keywords(given: dict, function, what: str, owner: str, exclude: tuple[
         )
 
 
-def default_gain(robot: Model, name: str):
-    """The default of gain ``name`` for ``robot``: its own ``controller_defaults`` entry, else
-    :data:`GENERIC_GAINS`."""
-    name = as_choice(name, "name", GENERIC_GAINS)
-    return getattr(as_robot(robot), "controller_defaults", {}).get(name, GENERIC_GAINS[name])
+def default_gain(robot: Model, name: str, law: str | None = None):
+    """The default of gain ``name`` of law ``law`` for ``robot``: the one rule of every law's
+    defaults.
+
+    The robot's own ``controller_defaults`` entry (the paper's robot: Eqs. 65-66); else, for a
+    robot that brings none, the gain derived from the robot for ``law``
+    (:func:`casadi_manip.control.defaults.default_gains`: a stated bandwidth and damping at
+    ``q_home``, stable under RK4 at the 1 ms control period with a margin of 2); else (a gain
+    not derived, no ``law``, or a robot that brings other gains) :data:`GENERIC_GAINS`, or
+    :data:`~casadi_manip.control.parameter_adaptive.PARAMETER_GAINS` for the parameter laws'
+    ``omega_p``, ``radius``, ``layer``, ``lambda_f``, ``kappa`` and ``nu``.
+
+    Parameters
+    ----------
+    robot : Robot or MobileManipulator
+        The model.
+    name : str
+        A key of :data:`GENERIC_GAINS` or of ``PARAMETER_GAINS``.
+    law : str, optional
+        The law (a name of the control registry) whose default is asked.
+    """
+    from .parameter_adaptive import PARAMETER_GAINS
+
+    generic = {**GENERIC_GAINS, **PARAMETER_GAINS}
+    name = as_choice(name, "name", generic)
+    own = getattr(as_robot(robot), "controller_defaults", {})
+    if name in own:
+        return own[name]
+    if law is not None and not own:
+        from .defaults import DERIVED, default_gains
+
+        derived = default_gains(robot, law)
+        if DERIVED.get(name) in derived:
+            return derived[DERIVED[name]]
+    return generic[name]
+
+
+def joint_friction(robot: Model, qd: ca.SX, p: ca.SX) -> ca.SX:
+    """The friction and offset of the model's joint model at the velocity ``qd``, the torque
+    the motors supply beyond ``D qdd + C qd + G``: ``F_j(qd, p) = fv qd + fc tanh(qd / eps) +
+    f0`` (``robot.functions["joint_torque"]``, docs/conventions.md), the one term every law adds
+    to compensate it.
+
+    For a model without a joint model (or with the armature alone, which is in ``D``) it is
+    constant zeros, so adding it leaves a law's expressions, and its Function, as they were.
+    The laws evaluate it at the measured ``qd`` (the plant's friction acts at ``qd``, so the
+    closed loops and the Lyapunov identities of docs/controllers.md keep their form), except
+    ``feedforward``, which uses no measurement and evaluates it along the reference.
+
+    Parameters
+    ----------
+    robot : Robot or MobileManipulator
+        The controller's model.
+    qd : casadi.SX, shape (n_dof,)
+        The joint velocities it is evaluated at [rad/s or m/s].
+    p : casadi.SX, shape (n_params,)
+        The model's parameters (the joint block after the bodies').
+    """
+    return as_robot(robot).functions["joint_torque"](qd, p)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -161,27 +219,28 @@ class LawSymbols:
     ) -> ca.Function:
         """The law as a named Function of the shared signature (missing outputs are zero).
 
-        ``tau`` has the size of ``q``, ``zdot`` that of ``z``, ``F_hat`` 6 entries (SX);
-        ``name`` is a valid identifier."""
+        ``tau`` has the size of ``q``, ``zdot`` that of ``z``, ``F_hat`` that of the wrench
+        ``F`` (6 per tool; SX); ``name`` is a valid identifier."""
         if not (isinstance(name, str) and name.isidentifier()):
             raise ValueError(f"name must be an identifier (letters, digits, underscores), got {name!r:.60}")
         zdot = ca.SX.zeros(self.z.numel()) if zdot is None else zdot
-        F_hat = ca.SX.zeros(6) if F_hat is None else F_hat
+        F_hat = ca.SX.zeros(self.F.numel()) if F_hat is None else F_hat
         for label, expr, size in (
             ("tau", tau, self.q.numel()),
             ("zdot", zdot, self.z.numel()),
-            ("F_hat", F_hat, 6),
+            ("F_hat", F_hat, self.F.numel()),
         ):
             if as_instance(expr, (ca.SX, ca.DM), label).numel() != size:
                 raise ValueError(f"{label} must have {size} entries, got shape {expr.shape}")
         return ca.Function(name, self.inputs(), [tau, zdot, F_hat], CONTROLLER_INPUTS, CONTROLLER_OUTPUTS)
 
 
-def law_symbols(robot: Model, n_z: int = N_STATE) -> LawSymbols:
-    """Fresh SX symbols for a law of ``robot`` (its ``n_dof`` joints and ``n_params``
-    inertial parameters) with ``n_z`` controller states."""
+def law_symbols(robot: Model, n_z: int | None = None) -> LawSymbols:
+    """Fresh SX symbols for a law of ``robot`` (its ``n_dof`` joints, ``n_params``
+    inertial parameters and ``n_wrench`` wrench entries) with ``n_z`` controller states
+    (default ``n_wrench``: a wrench estimate)."""
     n_dof = as_robot(robot).n_dof
-    n_z = as_int(n_z, "n_z", minimum=0)
+    n_z = as_int(robot.n_wrench if n_z is None else n_z, "n_z", minimum=0)
 
     def s(name, n):
         return ca.SX.sym(name, n)
@@ -194,7 +253,7 @@ def law_symbols(robot: Model, n_z: int = N_STATE) -> LawSymbols:
         s("q_ref", n_dof),
         s("qd_ref", n_dof),
         s("qdd_ref", n_dof),
-        s("F", 6),
+        s("F", robot.n_wrench),
         s("p", robot.n_params),
     )
 

@@ -15,17 +15,21 @@ projection: the prior the estimate may not stray far from (pass the nominal ``p`
 * :func:`combined` -- payload and wrench together: ``tau = Y p_hat + A qdd_r - K s +
   J^T F_hat``, ``p_hat' = Proj(-Gam_p^-1 Y^T s)``, ``F_hat' = -Gam^-1 J s``.
 
-``Y p = D(q, p) qdd_r + C(q, qd, p) qd_r + G(q, p) - A qdd_r`` is built by automatic
-differentiation in ``p`` (:func:`slotine_li_regressor`); ``A qdd_r``, the torque of the
-joint armatures (rotor inertias, not in ``p``), is a known term.  ``F`` is the known
+``Y p = D(q, p) qdd_r + C(q, qd, p) qd_r + G(q, p) + F_j(qd, p) - A qdd_r`` is built by
+automatic differentiation in ``p`` (:func:`slotine_li_regressor`); ``A qdd_r``, the torque of
+the joint armatures where they are not in ``p``, is a known term.  ``F_j`` is the friction
+and offset of a robot's joint model (``Robot(..., joint_model=...)``; ``joint_torque``, at
+the measured ``qd``, which keeps ``D s' + C s + K s = Y p~``): with one, ``p_hat`` holds its
+joint block too, adapted like the bodies' parameters.  ``F`` is the known
 wrench input (zeros when none): the first two laws feed it forward as the impedance law
 does.
 
-Gains default to ``robot.controller_defaults``, else to :data:`PARAMETER_GAINS` and
-:data:`~casadi_manip.control.base.GENERIC_GAINS`:
+Gains default to ``robot.controller_defaults``, else to the rule of
+:mod:`casadi_manip.control.defaults` (:func:`~casadi_manip.control.base.default_gain`) with
+:data:`PARAMETER_GAINS`:
 
 * ``Lambda``, ``K``: as for :func:`~casadi_manip.control.proven.slotine_li`
-  (``K = Lam diag(D(q_home))``).
+  (``K = Lam^1/2 D(q_home) Lam^1/2``; ``Lam diag(D(q_home))`` for the paper's robot).
 * ``Gamma_p = gamma_p S^-2``: ``S`` the scale of each parameter by its type
   (:func:`parameter_scales`: a body's mass ``m``, first moments ``m l``, inertias
   ``m l^2``), so that ``1/2 p~^T Gamma_p p~ = 1/2 gamma_p |S^-1 p~|^2`` weighs relative
@@ -47,7 +51,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._checks import as_float, as_instance, as_positive, as_vector, real_array
-from .base import Controller, LawSymbols, as_robot, law_symbols, spd_gain
+from .base import Controller, LawSymbols, as_robot, default_gain, joint_friction, law_symbols, spd_gain
 from .laws import gains
 from .proven import coriolis_product, default_K
 
@@ -85,14 +89,13 @@ _N_BODY = 10  # standard parameters per body: m, m c (3), I about the joint orig
 _MASS, _FIRST, _INERTIA = 0, (1, 2, 3), (4, 5, 6, 7, 8, 9)
 
 
-def _default(robot: Model, name: str, value):
-    if value is not None:
-        return value
-    return getattr(robot, "controller_defaults", {}).get(name, PARAMETER_GAINS[name])
+def _default(robot: Model, name: str, value, law: str | None = None):
+    """``value``, else :func:`~casadi_manip.control.base.default_gain` ``name`` of ``law``."""
+    return default_gain(robot, name, law) if value is None else value
 
 
 def _check_rigid(robot: Model) -> None:
-    n_p = as_robot(robot).n_params
+    n_p = getattr(as_robot(robot), "n_body_params", robot.n_params)  # without a joint block
     if n_p % _N_BODY or n_p == 0:
         raise ValueError(
             f"parameter adaptation needs the 10 standard inertial parameters of each body "
@@ -109,9 +112,12 @@ def parameter_scales(robot: Model) -> np.ndarray:
     that origin; the scales are ``m_i`` (mass), ``m_i l_i`` (the three first moments) and
     ``m_i l_i^2`` (the six inertias).  A massless body gets ``m_i = 1e-3 max_j m_j``, a
     body without inertia ``l_i = 0.01 max_j l_j`` (1 kg and 1 m if the robot has none).
+    The joint block of a robot's joint model follows, scaled by
+    :meth:`~casadi_manip.model.robot.Robot.joint_parameter_scales`.
     """
     _check_rigid(robot)
-    blocks = robot.inertial_parameters().reshape(-1, _N_BODY)
+    n_body = getattr(robot, "n_body_params", robot.n_params)
+    blocks = robot.inertial_parameters()[:n_body].reshape(-1, _N_BODY)
     m = blocks[:, 0].copy()
     m_top = m.max() if m.max() > 0 else 1.0
     m = np.maximum(m, 1e-3 * m_top)
@@ -122,7 +128,20 @@ def parameter_scales(robot: Model) -> np.ndarray:
     S[:, _MASS] = m
     S[:, list(_FIRST)] = (m * ell)[:, None]
     S[:, list(_INERTIA)] = (m * ell**2)[:, None]
-    return S.ravel()
+    if n_body == robot.n_params:
+        return S.ravel()
+    from ..model.robot import Robot  # (only a Robot has a joint model)
+
+    return np.concatenate([S.ravel(), as_instance(robot, Robot, "robot").joint_parameter_scales()])
+
+
+def _bounded(robot: Model) -> np.ndarray:
+    """The entries of ``p`` the projection keeps non-negative: every body's mass, and a joint
+    model's viscous and Coulomb friction and armature (``fv_``, ``fc_``, ``Ia_``; not the
+    offsets ``f0_``)."""
+    n_body = getattr(robot, "n_body_params", robot.n_params)
+    joints = getattr(robot, "nonnegative_joint_parameters", ())
+    return np.concatenate([np.arange(0, n_body, _N_BODY), joints]).astype(int)
 
 
 def default_gamma_p(robot: Model, omega_p: float | None = None) -> float:
@@ -140,12 +159,17 @@ def default_gamma_p(robot: Model, omega_p: float | None = None) -> float:
 
 
 def parameter_gain(
-    robot: Model, Gam_p: ArrayLike | None = None, gamma_p: float | None = None, omega_p: float | None = None
+    robot: Model,
+    Gam_p: ArrayLike | None = None,
+    gamma_p: float | None = None,
+    omega_p: float | None = None,
+    law: str | None = None,
 ) -> np.ndarray:
     """``Gamma_p`` (``n_params x n_params``, symmetric positive definite): the given one
     (a scalar, ``n_params`` diagonal entries or a matrix, in the parameters' own units),
     else ``gamma_p S^-2`` (:func:`parameter_scales`) with ``gamma_p`` [J] given, the
-    robot's, or :func:`default_gamma_p`."""
+    robot's, or :func:`default_gamma_p` (at ``omega_p`` given, else the default of ``law``:
+    :func:`~casadi_manip.control.base.default_gain`)."""
     _check_rigid(robot)
     if sum(v is not None for v in (Gam_p, gamma_p, omega_p)) > 1:
         raise ValueError("give one of Gam_p, gamma_p and omega_p")
@@ -153,6 +177,8 @@ def parameter_gain(
         return spd_gain(Gam_p, robot.n_params, "Gamma_p")
     if gamma_p is None and omega_p is None:
         gamma_p = getattr(robot, "controller_defaults", {}).get("gamma_p")
+        if gamma_p is None:
+            omega_p = _default(robot, "omega_p", None, law)
     gamma_p = default_gamma_p(robot, omega_p) if gamma_p is None else as_positive(gamma_p, "gamma_p")
     return np.diag(gamma_p / parameter_scales(robot) ** 2)
 
@@ -161,38 +187,50 @@ def parameter_gain(
 class ParameterSet:
     """The convex set the projection keeps ``p_hat`` in, around a centre ``p_c``.
 
-    ``Omega_0 = {p : |S^-1 (p - p_c)| <= radius and m_i >= layer s_i for every body}``
-    (``s_i`` the mass scale of body ``i``) is where the true ``p`` is assumed to lie;
-    ``Omega_1 = {p : |S^-1 (p - p_c)| <= radius sqrt(1 + layer) and m_i >= 0}`` is where
+    ``Omega_0 = {p : |S^-1 (p - p_c)| <= radius and p_i >= layer s_i for every bounded i}``
+    (``s_i`` the scale of entry ``i``) is where the true ``p`` is assumed to lie;
+    ``Omega_1 = {p : |S^-1 (p - p_c)| <= radius sqrt(1 + layer) and p_i >= 0}`` is where
     ``p_hat`` stays.  Each bound is ``P_j(p) <= 0`` (on ``Omega_0``) or ``<= layer`` (on
     ``Omega_1``) for the convex functions ``P_ball = |S^-1 (p - p_c)|^2 / radius^2 - 1``
-    and ``P_i = layer - m_i / s_i``.
+    and ``P_i = layer - p_i / s_i``.  The bounded entries (``bounded``) are by default
+    the masses, the first of each body's 10; the laws also bound a joint model's viscous
+    and Coulomb friction and armature (``fv_``, ``fc_``, ``Ia_`` of ``parameter_names``).
     """
 
     scales: np.ndarray
     radius: float
     layer: float
+    bounded: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         scales = real_array(self.scales, "scales")
-        if scales.ndim != 1 or scales.size == 0 or scales.size % _N_BODY or np.any(scales <= 0):
+        by_body = self.bounded is None
+        if scales.ndim != 1 or scales.size == 0 or (by_body and scales.size % _N_BODY) or np.any(scales <= 0):
             raise ValueError(
                 f"scales must be a vector of positive entries, {_N_BODY} per body, got shape {scales.shape}"
             )
+        if self.bounded is None:
+            bounded = np.arange(0, scales.size, _N_BODY)
+        else:
+            bounded = real_array(self.bounded, "bounded")
+            if bounded.ndim != 1 or np.any(bounded != np.round(bounded)) or np.any(bounded < 0):
+                raise ValueError("bounded must be a vector of indices of scales")
+            bounded = bounded.astype(int)
+            if np.any(bounded >= scales.size) or np.unique(bounded).size != bounded.size:
+                raise ValueError(
+                    f"bounded must be distinct indices below {scales.size}, got {bounded.tolist()}"
+                )
+        object.__setattr__(self, "bounded", bounded)
         object.__setattr__(self, "scales", scales)
         object.__setattr__(self, "radius", as_positive(self.radius, "radius"))
         object.__setattr__(self, "layer", as_float(self.layer, "layer", low=0.0, high=1.0, low_open=True))
-
-    @property
-    def mass_index(self) -> np.ndarray:
-        return np.arange(0, self.scales.size, _N_BODY)
 
     def constraints(self, p, centre):
         """``[(P_j, grad P_j)]`` at ``p`` (SX or DM)."""
         S = ca.DM(self.scales)
         d = (p - centre) / S
         out = [(ca.sumsqr(d) / self.radius**2 - 1, 2 * d / S / self.radius**2)]
-        for i in self.mass_index:
+        for i in self.bounded:
             i, grad = int(i), ca.DM.zeros(S.numel())
             grad[i] = -1.0 / self.scales[i]
             out.append((self.layer - p[i] / self.scales[i], grad))
@@ -220,13 +258,16 @@ class ParameterSet:
 
 
 def slotine_li_regressor(robot: Model, q: ca.SX, qd: ca.SX, qd_r: ca.SX, qdd_r: ca.SX) -> tuple[ca.SX, ca.SX]:
-    """``(Y, tau_a)`` with ``Y p + tau_a = D(q, p) qdd_r + C(q, qd, p) qd_r + G(q, p)`` for
-    every ``p`` (C the Christoffel matrix): ``Y`` is the Jacobian in ``p`` of the
+    """``(Y, tau_a)`` with ``Y p + tau_a = D(q, p) qdd_r + C(q, qd, p) qd_r + G(q, p) + F_j(qd, p)``
+    for every ``p`` (C the Christoffel matrix, ``F_j`` the joint model's friction and offset
+    at the measured ``qd``, ``joint_torque``): ``Y`` is the Jacobian in ``p`` of the
     right-hand side (automatic differentiation), ``tau_a`` the right-hand side at ``p = 0``,
-    the armature torque ``A qdd_r``.  ``ValueError`` if the model is not linear in ``p``."""
+    the armature torque ``A qdd_r`` (where the armature is not in ``p``).  ``ValueError``
+    if the model is not linear in ``p``."""
     p = ca.SX.sym("p", as_robot(robot).n_params)
     f = robot.functions
     rhs = f["mass_matrix"](q, p) @ qdd_r + coriolis_product(robot, q, qd, qd_r, p) + f["gravity_vector"](q, p)
+    rhs = rhs + joint_friction(robot, qd, p)
     Y = ca.jacobian(rhs, p)
     if ca.depends_on(Y, p):
         raise ValueError(f"the dynamics of model {robot.model!r} are not linear in its parameters p")
@@ -235,13 +276,15 @@ def slotine_li_regressor(robot: Model, q: ca.SX, qd: ca.SX, qd_r: ca.SX, qdd_r: 
 
 def momentum_regressors(robot: Model, q: ca.SX, qd: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
     """``(Y_M, m_a, Y_h, h_a)`` with ``D(q, p) qd = Y_M p + m_a`` (the momentum) and
-    ``-C(q, qd, p)^T qd + G(q, p) = Y_h p + h_a``, so that ``D qdd + C qd + G =
-    d/dt(Y_M p + m_a) + Y_h p + h_a`` (``D' = C + C^T``): the dynamics without ``qdd``."""
+    ``-C(q, qd, p)^T qd + G(q, p) + F_j(qd, p) = Y_h p + h_a``, so that ``D qdd + C qd + G +
+    F_j = d/dt(Y_M p + m_a) + Y_h p + h_a`` (``D' = C + C^T``; ``F_j`` the joint model's
+    friction and offset, ``joint_torque``): the dynamics without ``qdd``."""
     p = ca.SX.sym("p", as_robot(robot).n_params)
     f = robot.functions
     momentum = f["mass_matrix"](q, p) @ qd
     # -C^T qd = C qd - D' qd, without forming C.
     h = f["coriolis_vector"](q, qd, p) - ca.jtimes(momentum, q, qd) + f["gravity_vector"](q, p)
+    h = h + joint_friction(robot, qd, p)
     zero = ca.DM.zeros(robot.n_params)
     Y_M, Y_h = ca.jacobian(momentum, p), ca.jacobian(h, p)
     if ca.depends_on(ca.vertcat(Y_M, Y_h), p):
@@ -263,11 +306,11 @@ class _Common:
         return g
 
 
-def _common(robot: Model, Lam, K, Gam_p, gamma_p, omega_p, radius, layer, projection) -> _Common:
+def _common(robot: Model, law: str, Lam, K, Gam_p, gamma_p, omega_p, radius, layer, projection) -> _Common:
     _check_rigid(robot)
-    Lam, _, _ = gains(robot, Lam)
+    Lam, _, _ = gains(robot, Lam, law=law)
     K = default_K(robot, Lam) if K is None else spd_gain(K, robot.n_dof, "K")
-    Gam_p = parameter_gain(robot, Gam_p, gamma_p, omega_p)
+    Gam_p = parameter_gain(robot, Gam_p, gamma_p, omega_p, law)
     if not isinstance(projection, (bool, np.bool_)):
         raise ValueError(f"projection must be True or False, got {projection!r}")
     pset = None
@@ -276,15 +319,15 @@ def _common(robot: Model, Lam, K, Gam_p, gamma_p, omega_p, radius, layer, projec
         layer = as_positive(_default(robot, "layer", layer), "layer")
         if layer > 1:
             raise ValueError(f"layer must be in (0, 1], got {layer}")
-        idx = np.arange(0, robot.n_params, _N_BODY)
+        idx = _bounded(robot)
         off = Gam_p[idx].copy()
         off[np.arange(idx.size), idx] = 0.0
         if np.any(off != 0):
             raise ValueError(
-                "Gamma_p must not couple a mass to another parameter (its rows of the masses "
-                "must be diagonal) for the projection to keep the masses non-negative"
+                "Gamma_p must not couple a mass (or a joint's friction or armature) to another parameter "
+                "(its rows of those must be diagonal) for the projection to keep them non-negative"
             )
-        pset = ParameterSet(parameter_scales(robot), radius, layer)
+        pset = ParameterSet(parameter_scales(robot), radius, layer, idx)
     elif radius is not None or layer is not None:
         raise ValueError("radius and layer set the projection; they need projection=True")
     return _Common(Lam, K, Gam_p, pset)
@@ -331,10 +374,10 @@ def slotine_li_parameters(
     Lam : array_like, optional
         Lambda [1/s]: a number, ``n_dof`` diagonal entries or an ``(n_dof, n_dof)`` symmetric positive
         definite matrix; default the robot's (``robot.controller_defaults``; Eq. 65 for the paper's robot),
-        else ``GENERIC_GAINS``.
+        else derived from the robot (:func:`~casadi_manip.control.defaults.default_gains`).
     K : array_like, optional
         The damping gain of ``-K s`` (a number, ``n_dof`` entries or a matrix; symmetric positive definite);
-        default :func:`~casadi_manip.control.proven.default_K`, ``Lam diag(D(q_home))``.
+        default :func:`~casadi_manip.control.proven.default_K`, ``Lam^1/2 D(q_home) Lam^1/2``.
     Gam_p : array_like, optional
         Gamma_p, the parameter adaptation gain ``(n_params, n_params)``; default ``gamma_p S^-2``
         (:func:`parameter_gain`).
@@ -349,7 +392,7 @@ def slotine_li_parameters(
     projection : bool
         Keep ``p_hat`` in the projection set (default True); ``radius`` and ``layer`` need it.
     """
-    c = _common(robot, Lam, K, Gam_p, gamma_p, omega_p, radius, layer, projection)
+    c = _common(robot, "slotine_li_parameters", Lam, K, Gam_p, gamma_p, omega_p, radius, layer, projection)
     s = law_symbols(robot, n_z=robot.n_params)
     sliding, qd_r, qdd_r = _sliding(s, c.Lam)
     Y, tau_a = slotine_li_regressor(robot, s.q, s.qd, qd_r, qdd_r)
@@ -401,10 +444,10 @@ def composite(
     Lam : array_like, optional
         Lambda [1/s]: a number, ``n_dof`` diagonal entries or an ``(n_dof, n_dof)`` symmetric positive
         definite matrix; default the robot's (``robot.controller_defaults``; Eq. 65 for the paper's robot),
-        else ``GENERIC_GAINS``.
+        else derived from the robot (:func:`~casadi_manip.control.defaults.default_gains`).
     K : array_like, optional
         The damping gain of ``-K s`` (a number, ``n_dof`` entries or a matrix; symmetric positive definite);
-        default :func:`~casadi_manip.control.proven.default_K`, ``Lam diag(D(q_home))``.
+        default :func:`~casadi_manip.control.proven.default_K`, ``Lam^1/2 D(q_home) Lam^1/2``.
     Gam_p : array_like, optional
         Gamma_p, the parameter adaptation gain ``(n_params, n_params)``; default ``gamma_p S^-2``
         (:func:`parameter_gain`).
@@ -427,8 +470,8 @@ def composite(
     projection : bool
         Keep ``p_hat`` in the projection set (default True); ``radius`` and ``layer`` need it.
     """
-    c = _common(robot, Lam, K, Gam_p, gamma_p, omega_p, radius, layer, projection)
-    lam_f = as_positive(_default(robot, "lambda_f", lambda_f), "lambda_f")
+    c = _common(robot, "composite", Lam, K, Gam_p, gamma_p, omega_p, radius, layer, projection)
+    lam_f = as_positive(_default(robot, "lambda_f", lambda_f, "composite"), "lambda_f")
     if R is not None and kappa is not None:
         raise ValueError("give R or kappa, not both")
     R = (
@@ -436,7 +479,7 @@ def composite(
         if R is None
         else spd_gain(R, robot.n_dof, "R")
     )
-    nu = as_positive(_default(robot, "nu", nu), "nu")
+    nu = as_positive(_default(robot, "nu", nu, "composite"), "nu")
     n, n_p = robot.n_dof, robot.n_params
     s = law_symbols(robot, n_z=n_p + n * n_p + n)
     p_hat, Phi, T = s.z[:n_p], ca.reshape(s.z[n_p : n_p + n * n_p], n, n_p), s.z[n_p + n * n_p :]
@@ -513,18 +556,18 @@ def combined(
     Lam : array_like, optional
         Lambda [1/s]: a number, ``n_dof`` diagonal entries or an ``(n_dof, n_dof)`` symmetric positive
         definite matrix; default the robot's (``robot.controller_defaults``; Eq. 65 for the paper's robot),
-        else ``GENERIC_GAINS``.
+        else derived from the robot (:func:`~casadi_manip.control.defaults.default_gains`).
     K : array_like, optional
         The damping gain of ``-K s`` (a number, ``n_dof`` entries or a matrix; symmetric positive definite);
-        default :func:`~casadi_manip.control.proven.default_K`, ``Lam diag(D(q_home))``.
+        default :func:`~casadi_manip.control.proven.default_K`, ``Lam^1/2 D(q_home) Lam^1/2``.
     Gam_p : array_like, optional
         Gamma_p, the parameter adaptation gain ``(n_params, n_params)``; default ``gamma_p S^-2``
         (:func:`parameter_gain`).
     Gam : array_like, optional
-        Gamma, the wrench adaptation gain of ``F_hat' = -Gam^-1 J s``: a number, 6 diagonal entries or a
-        ``(6, 6)`` symmetric positive definite matrix; default as ``Lam``.
-    F_hat0 : array_like, shape (6,), optional
-        The initial wrench estimate ``z0`` [N, N m]; default as ``Lam``.
+        Gamma, the wrench adaptation gain of ``F_hat' = -Gam^-1 J s``: a number, ``n_wrench`` (6 per tool)
+        diagonal entries or an ``(n_wrench, n_wrench)`` symmetric positive definite matrix; default as ``Lam``.
+    F_hat0 : array_like, shape (n_wrench,), optional
+        The initial wrench estimate ``z0`` [N, N m], 6 per tool; default as ``Lam``.
     gamma_p : float, optional
         The scale of the default ``Gam_p`` [J]; default :func:`default_gamma_p`.
     omega_p : float, optional
@@ -536,10 +579,10 @@ def combined(
     projection : bool
         Keep ``p_hat`` in the projection set (default True); ``radius`` and ``layer`` need it.
     """
-    c = _common(robot, Lam, K, Gam_p, gamma_p, omega_p, radius, layer, projection)
-    _, Gam, F_hat0 = gains(robot, c.Lam, Gam, F_hat0)
+    c = _common(robot, "combined", Lam, K, Gam_p, gamma_p, omega_p, radius, layer, projection)
+    _, Gam, F_hat0 = gains(robot, c.Lam, Gam, F_hat0, law="combined")
     n_p = robot.n_params
-    s = law_symbols(robot, n_z=n_p + 6)
+    s = law_symbols(robot, n_z=n_p + robot.n_wrench)
     p_hat, F_hat = s.z[:n_p], s.z[n_p:]
     sliding, qd_r, qdd_r = _sliding(s, c.Lam)
     Y, tau_a = slotine_li_regressor(robot, s.q, s.qd, qd_r, qdd_r)

@@ -5,6 +5,17 @@ it, and nothing of the paper (:mod:`casadi_manip.paper`)."""
 from .dh import DHRow, Rail
 from .dynamics import DynamicsModel, deinterleave, interleave
 from .robot import Robot
-from .tree import Body, Joint, Tool
+from .tree import Body, Joint, Mimic, Tool
 
-__all__ = ["Body", "DHRow", "DynamicsModel", "Joint", "Rail", "Robot", "Tool", "deinterleave", "interleave"]
+__all__ = [
+    "Body",
+    "DHRow",
+    "DynamicsModel",
+    "Joint",
+    "Mimic",
+    "Rail",
+    "Robot",
+    "Tool",
+    "deinterleave",
+    "interleave",
+]

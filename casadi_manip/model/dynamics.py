@@ -67,6 +67,7 @@ FUNCTION_SIGNATURES = {
     "linearization": (["x", "u", "F", "p"], ["A", "B"]),
     "coriolis_matrix": (["q", "qd", "p"], ["C"]),
     "regressor": (["q", "qd", "qdd"], ["Y"]),
+    "joint_torque": (["qd", "p"], ["tau"]),
 }
 
 
@@ -161,7 +162,11 @@ class DynamicsModel:
 
     Subclasses set ``self.n_dof``, ``self.model``, ``self.parameter_names`` and the
     nominal ``self._p0``, then call :meth:`_build_dynamics` with the equations of motion
-    and the SX of the tool point.
+    and the SX of the tool point (the tools' points stacked, for several tools).
+
+    The wrench input ``F`` of every dynamics Function has :attr:`n_wrench` entries: one
+    ``(Fx, Fy, Fz, Mx, My, Mz)`` per tool, stacked in the order of :attr:`tool_names`
+    (6 for a model with one tool, such as the paper's robot).
 
     ``check_functions`` holds ``mass_matrix_rcond(q, p) -> rcond``, the reciprocal
     condition of ``D`` that the methods solving with it compare with :data:`RCOND_MIN`,
@@ -178,6 +183,10 @@ class DynamicsModel:
     controller_defaults: dict
     _p0: np.ndarray
     _arguments: dict
+    #: Entries of the wrench input ``F``: 6 per tool (set from the equations of motion).
+    n_wrench: int = 6
+    #: The tools' names, in the order their wrenches stack in ``F`` (empty: one unnamed tool).
+    tool_names: tuple[str, ...] = ()
 
     def __reduce__(self):
         # The SX Functions cannot be pickled: the model is built again from its arguments,
@@ -187,6 +196,7 @@ class DynamicsModel:
     # ----------------------------------------------------------------- building
     def _build_dynamics(self, e: EquationsOfMotion, tool_point: ca.SX) -> None:
         self.n_state = 2 * self.n_dof
+        self.n_wrench = e.F.numel()
         self.eom = e
         self._compiled = None
         self._compile_lock = threading.Lock()
@@ -198,7 +208,7 @@ class DynamicsModel:
                 "regressor": lambda: self._function(
                     "regressor",
                     [e.q, e.qd, e.qdd],
-                    [ca.jacobian(ca.substitute(e.inverse, e.F, ca.DM.zeros(6)), e.p)],
+                    [ca.jacobian(ca.substitute(e.inverse, e.F, ca.DM.zeros(e.F.numel())), e.p)],
                 ),
             }
         )
@@ -211,6 +221,7 @@ class DynamicsModel:
         add("forward_dynamics", [e.q, e.qd, e.tau, e.F, e.p], [e.forward])
         add("inverse_dynamics", [e.q, e.qd, e.qdd, e.F, e.p], [e.inverse])
         add("energy", [e.q, e.qd, e.p], [e.T, e.U, e.T + e.U])
+        add("joint_torque", [e.qd, e.p], [ca.SX.zeros(self.n_dof) if e.joint is None else e.joint])
         # State space of Eq. 37 (interleaved) and its linearization, Eqs. 36-39.
         x = ca.SX.sym("x", self.n_state)
         q, qd = x[0::2], x[1::2]
@@ -262,6 +273,32 @@ class DynamicsModel:
 
                 self._compiled = CompiledRobot(self)
             return self._compiled
+
+    # ------------------------------------------------------------------ wrench
+    @property
+    def n_tools(self) -> int:
+        """Number of tools, each with its own wrench (``n_wrench // 6``)."""
+        return self.n_wrench // 6
+
+    def as_wrench(self, value: ArrayLike | None, name: str = "wrench") -> np.ndarray:
+        """``value`` as this model's wrench input ``F``, shape ``(n_wrench,)``: one
+        ``(Fx, Fy, Fz, Mx, My, Mz)`` per tool, stacked in the order of :attr:`tool_names`;
+        ``None`` means none (zeros).
+
+        Parameters
+        ----------
+        value : array_like, shape (n_wrench,), or None
+            The wrench [N, N m].
+        name : str
+            The argument's name, for the message.
+
+        Raises
+        ------
+        ValueError
+            Naming ``name`` and the entries expected (6 per tool, the tools named) for any
+            other length, and for an entry that is not a finite real number.
+        """
+        return as_wrench(value, name, self.n_wrench, self.tool_names)
 
     # -------------------------------------------------------------- parameters
     @property
@@ -354,7 +391,8 @@ class DynamicsModel:
 
     def wrench_jacobian(self, q: ArrayLike) -> np.ndarray:
         """Geometric Jacobian ``[v; omega]`` (world axes) of the point where the wrench acts,
-        shape ``(6, n_dof)``.
+        shape ``(n_wrench, n_dof)``: for several tools their ``(6, n_dof)`` Jacobians
+        stacked in the order of :attr:`tool_names`, so that ``J^T F`` sums the tools'.
 
         Parameters
         ----------
@@ -364,7 +402,8 @@ class DynamicsModel:
         return self._eval("wrench_jacobian", self._q(q))[0]
 
     def tool_position(self, q: ArrayLike) -> np.ndarray:
-        """World position of the tool point, shape ``(3,)``.
+        """World position of the tool point, shape ``(3,)``; for several tools their
+        positions stacked in the order of :attr:`tool_names`, shape ``(3 n_tools,)``.
 
         Parameters
         ----------
@@ -381,11 +420,13 @@ class DynamicsModel:
         wrench: ArrayLike | None = None,
         p: ArrayLike | None = None,
     ) -> np.ndarray:
-        """``qdd = D^-1 (tau - C qd - G - J^T F)``, shape ``(n_dof,)``.
+        """``qdd = D^-1 (tau - C qd - G - J^T F)``, shape ``(n_dof,)``; ``tau`` less the
+        joint model's friction and offset (:meth:`joint_torque`) where the model has one.
 
         ``wrench`` is ``F = (Fx, Fy, Fz, Mx, My, Mz)`` in world axes at the wrench point,
-        the load the motors bear (default none).  Raises :class:`~casadi_manip.NumericalError`
-        where ``D(q)`` is singular or ill-conditioned (:data:`RCOND_MIN`) or the result overflows.
+        the load the motors bear (default none); one such 6-vector per tool, stacked.  Raises
+        :class:`~casadi_manip.NumericalError` where ``D(q)`` is singular or ill-conditioned
+        (:data:`RCOND_MIN`) or the result overflows.
 
         Parameters
         ----------
@@ -395,12 +436,13 @@ class DynamicsModel:
             Joint velocities [rad/s or m/s].
         tau : array_like, shape (n_dof,)
             Joint torques or forces [N m or N].
-        wrench : array_like, shape (6,), optional
-            ``F = (Fx, Fy, Fz, Mx, My, Mz)`` [N, N m] in world axes at the wrench point; default none.
+        wrench : array_like, shape (n_wrench,), optional
+            ``F = (Fx, Fy, Fz, Mx, My, Mz)`` [N, N m] in world axes at the wrench point, one per
+            tool (stacked); default none.
         p : array_like, shape (n_params,), optional
             Inertial parameters (10 per body, ``parameter_names`` order); default the nominal ones.
         """
-        args = self._q(q), self._q(qd, "qd"), self._q(tau, "tau"), as_wrench(wrench), self._params(p)
+        args = self._q(q), self._q(qd, "qd"), self._q(tau, "tau"), self.as_wrench(wrench), self._params(p)
         return self._eval_solving("forward_dynamics", *args)[0].ravel()
 
     def inverse_dynamics(
@@ -411,7 +453,8 @@ class DynamicsModel:
         wrench: ArrayLike | None = None,
         p: ArrayLike | None = None,
     ) -> np.ndarray:
-        """``tau = D qdd + C qd + G + J^T F``, shape ``(n_dof,)``.
+        """``tau = D qdd + C qd + G + J^T F``, shape ``(n_dof,)``, plus the joint model's
+        friction and offset (:meth:`joint_torque`) where the model has one.
 
         Parameters
         ----------
@@ -421,17 +464,35 @@ class DynamicsModel:
             Joint velocities [rad/s or m/s].
         qdd : array_like, shape (n_dof,)
             Joint accelerations [rad/s^2 or m/s^2].
-        wrench : array_like, shape (6,), optional
-            ``F = (Fx, Fy, Fz, Mx, My, Mz)`` [N, N m] in world axes at the wrench point; default none.
+        wrench : array_like, shape (n_wrench,), optional
+            ``F = (Fx, Fy, Fz, Mx, My, Mz)`` [N, N m] in world axes at the wrench point, one per
+            tool (stacked); default none.
         p : array_like, shape (n_params,), optional
             Inertial parameters (10 per body, ``parameter_names`` order); default the nominal ones.
         """
-        args = self._q(q), self._q(qd, "qd"), self._q(qdd, "qdd"), as_wrench(wrench), self._params(p)
+        args = self._q(q), self._q(qd, "qd"), self._q(qdd, "qdd"), self.as_wrench(wrench), self._params(p)
         return self._eval("inverse_dynamics", *args)[0].ravel()
+
+    def joint_torque(self, qd: ArrayLike, p: ArrayLike | None = None) -> np.ndarray:
+        """The joint model's friction and offset, ``fv qd + fc tanh(qd / eps) + f0``, shape
+        ``(n_dof,)``: the torque the motors supply beyond the rigid bodies' and the
+        armature's (zeros for a model without a joint model; see
+        :class:`~casadi_manip.model.robot.Robot`).
+
+        Parameters
+        ----------
+        qd : array_like, shape (n_dof,)
+            Joint velocities [rad/s or m/s].
+        p : array_like, shape (n_params,), optional
+            The parameters; default the nominal ones.
+        """
+        return self._eval("joint_torque", self._q(qd, "qd"), self._params(p))[0].ravel()
 
     def regressor(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> np.ndarray:
         """``Y(q, qd, qdd)``, shape ``(n_dof, n_params)``, with ``Y p = tau`` less the rotor
-        (armature) torques, which do not depend on ``p``; by automatic differentiation.
+        (armature) torques where they are not in ``p`` (no joint model: they do not depend
+        on ``p``); by automatic differentiation.  With a joint model ``Y p`` is the whole
+        ``tau``, friction, offset and armature included.
 
         Parameters
         ----------
@@ -471,12 +532,13 @@ class DynamicsModel:
             The state ``(q1, qd1, q2, qd2, ...)``.
         u : array_like, shape (n_dof,)
             Joint torques or forces [N m or N].
-        wrench : array_like, shape (6,), optional
-            ``F = (Fx, Fy, Fz, Mx, My, Mz)`` [N, N m] in world axes at the wrench point; default none.
+        wrench : array_like, shape (n_wrench,), optional
+            ``F = (Fx, Fy, Fz, Mx, My, Mz)`` [N, N m] in world axes at the wrench point, one per
+            tool (stacked); default none.
         p : array_like, shape (n_params,), optional
             Inertial parameters (10 per body, ``parameter_names`` order); default the nominal ones.
         """
-        args = as_vector(x, self.n_state, "x"), self._q(u, "u"), as_wrench(wrench), self._params(p)
+        args = as_vector(x, self.n_state, "x"), self._q(u, "u"), self.as_wrench(wrench), self._params(p)
         return self._eval_solving("state_derivative", *args)[0].ravel()
 
     def linearize(
@@ -491,8 +553,8 @@ class DynamicsModel:
             The operating state, interleaved as in Eq. 37.
         u0 : array_like, shape (n_dof,)
             The operating torques or forces [N m or N].
-        wrench : array_like, shape (6,), optional
-            A constant wrench at the wrench point [N, N m]; default none.
+        wrench : array_like, shape (n_wrench,), optional
+            A constant wrench at the wrench point [N, N m] (6 per tool, stacked); default none.
         p : array_like, shape (n_params,), optional
             Inertial parameters (10 per body, ``parameter_names`` order); default the nominal ones.
 
@@ -501,7 +563,7 @@ class DynamicsModel:
         A : ndarray, shape (2 n_dof, 2 n_dof)
         B : ndarray, shape (2 n_dof, n_dof)
         """
-        args = as_vector(x0, self.n_state, "x0"), self._q(u0, "u0"), as_wrench(wrench), self._params(p)
+        args = as_vector(x0, self.n_state, "x0"), self._q(u0, "u0"), self.as_wrench(wrench), self._params(p)
         A, B = self._eval_solving("linearization", *args, inputs=("x0", "u0", "wrench", "p"))
         return A, B
 
@@ -523,6 +585,12 @@ class Model(Protocol):
         Length of the interleaved state ``x`` (``2 n_dof``).
     n_params : int
         Length of the inertial-parameter vector ``p``.
+    n_wrench : int
+        Length of the wrench input ``F``: 6 per tool.
+    n_tools : int
+        Number of tools (``n_wrench // 6``).
+    tool_names : tuple of str
+        The tools' names, in the order of their wrenches (may be empty for one tool).
     model : str
         The model's name.
     joint_names : tuple of str
@@ -541,6 +609,12 @@ class Model(Protocol):
     def n_state(self) -> int: ...
     @property
     def n_params(self) -> int: ...
+    @property
+    def n_wrench(self) -> int: ...
+    @property
+    def n_tools(self) -> int: ...
+    @property
+    def tool_names(self) -> tuple[str, ...]: ...
     @property
     def model(self) -> str: ...
     @property

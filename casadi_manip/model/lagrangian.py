@@ -108,10 +108,12 @@ class EquationsOfMotion:
     """SX expressions of the dynamics in the symbols ``q, qd, qdd, tau, F`` and the
     inertial parameters ``p``.
 
-    ``D, Cqd, G`` are ``D(q, p)``, ``C(q, qd, p) qd`` and ``G(q, p)``; ``J`` is the 6 x n
-    Jacobian through which the wrench acts; ``forward`` and ``inverse`` the forward
-    and inverse dynamics.  The Christoffel matrix ``C`` is built only on request
-    (:meth:`christoffel`): it costs ``n^3`` symbols.
+    ``D, Cqd, G`` are ``D(q, p)``, ``C(q, qd, p) qd`` and ``G(q, p)``; ``J`` is the 6k x n
+    Jacobian through which the wrench ``F`` (6 entries per tool, ``k`` tools) acts;
+    ``forward`` and ``inverse`` the forward and inverse dynamics.  The Christoffel matrix ``C`` is built only on request
+    (:meth:`christoffel`): it costs ``n^3`` symbols.  ``joint`` is the torque of a robot's
+    joint model beyond its armature (which is in ``D``), ``fv qd + fc tanh(qd / eps) + f0``
+    in ``qd`` and ``p``, part of ``forward`` and ``inverse``; None for a model without one.
     """
 
     q: ca.SX
@@ -128,6 +130,7 @@ class EquationsOfMotion:
     J: ca.SX
     forward: ca.SX
     inverse: ca.SX
+    joint: ca.SX | None = None
 
     def christoffel(self) -> ca.SX:
         """The Christoffel-symbol ``C(q, qd, p)`` (:func:`christoffel_matrix` of ``D``)."""
@@ -145,24 +148,33 @@ def assemble(
     G: ca.SX,
     J: ca.SX,
     recursive=None,
+    *,
+    joint: ca.SX | None = None,
 ) -> EquationsOfMotion:
     """Complete ``D, C qd, G, J`` into forward and inverse dynamics.
 
     By default ``forward = D^-1 (tau - C qd - G - J^T F)`` through :func:`spd_solve` and
     ``inverse = D qdd + C qd + G + J^T F``.  ``recursive(qdd, tau, F) -> (forward,
     inverse)`` gives them another way (the recursive algorithms of a robot tree) in the
-    symbols it is handed.
+    symbols it is handed.  The wrench ``F`` has as many entries as ``J`` has rows: 6 per
+    tool (``J`` stacks the tools' 6 x n Jacobians, ``F`` their wrenches in the same order).
+    ``joint`` (the joint model's friction and offset, :class:`EquationsOfMotion`) is added
+    to the default ``inverse`` and taken from ``tau`` in the default ``forward``; a
+    ``recursive`` that is given includes it itself.
     """
     n = q.numel()
     qdd = ca.SX.sym("qdd", n)
     tau = ca.SX.sym("tau", n)
-    F = ca.SX.sym("F", 6)
+    F = ca.SX.sym("F", J.shape[0])
     if recursive is None:
-        forward = spd_solve(D, tau - Cqd - G - J.T @ F)
+        drive = tau if joint is None else tau - joint
+        forward = spd_solve(D, drive - Cqd - G - J.T @ F)
         inverse = D @ qdd + Cqd + G + J.T @ F
+        if joint is not None:
+            inverse = inverse + joint
     else:
         forward, inverse = recursive(qdd, tau, F)
-    return EquationsOfMotion(q, qd, qdd, tau, F, p, T, U, D, Cqd, G, J, forward, inverse)
+    return EquationsOfMotion(q, qd, qdd, tau, F, p, T, U, D, Cqd, G, J, forward, inverse, joint)
 
 
 def equations_of_motion(q: ca.SX, qd: ca.SX, T: ca.SX, U: ca.SX, J: ca.SX, p: ca.SX) -> EquationsOfMotion:
@@ -175,7 +187,8 @@ def equations_of_motion(q: ca.SX, qd: ca.SX, T: ca.SX, U: ca.SX, J: ca.SX, p: ca
     T, U : casadi.SX
         Kinetic and potential energy as scalar expressions of ``q, qd`` (and ``p``).
     J : casadi.SX
-        The 6xn Jacobian through which the wrench ``F`` acts (``J^T F``).
+        The 6xn Jacobian through which the wrench ``F`` acts (``J^T F``); 6k x n for ``k``
+        tools, stacked.
     p : casadi.SX
         The parameter symbols the energies depend on.
     """

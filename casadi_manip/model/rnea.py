@@ -11,7 +11,9 @@ expression is linear in them.
 
 The functions take the tree as a sequence of :class:`~casadi_manip.model.tree.Joint`
 and the joint coordinates as SX columns; a joint moves ``scale * q`` and adds
-``armature * qdd`` to its torque.
+``armature * qdd`` to its torque.  ``armature=`` (one entry per joint: numbers or SX
+symbols, such as the rotor inertias of a robot's joint model in ``p``) replaces the joints'
+own ``Joint.armature``.
 """
 
 from __future__ import annotations
@@ -103,16 +105,43 @@ def _motion_subspace(j: Joint) -> tuple[ca.DM, ca.DM]:
     return (a, zero) if j.kind == "revolute" else (zero, a)
 
 
+def _armatures(joints: Sequence[Joint], armature) -> list:
+    """The armature of each joint: ``armature`` (one number or SX per joint) when given,
+    else each ``Joint.armature``."""
+    return [j.armature for j in joints] if armature is None else list(armature)
+
+
+def _loads(load) -> list[tuple]:
+    """The loads of :func:`rnea` and :func:`aba` as a list of ``(i, n, f)``: ``load`` one
+    such tuple, ``None`` or a list of them (its ``None`` entries, tools on the base, dropped)."""
+    if load is None:
+        return []
+    if isinstance(load, tuple):
+        return [load]
+    return [item for item in load if item is not None]
+
+
 def rnea(
-    joints: Sequence[Joint], q: ca.SX, qd, qdd, p: ca.SX, gravity: np.ndarray, base: np.ndarray, load=None
+    joints: Sequence[Joint],
+    q: ca.SX,
+    qd,
+    qdd,
+    p: ca.SX,
+    gravity: np.ndarray,
+    base: np.ndarray,
+    load=None,
+    *,
+    armature=None,
 ) -> ca.SX:
     """Inverse dynamics ``tau = D(q) qdd + C(q, qd) qd + G(q)`` by the recursive
     Newton-Euler algorithm; ``qd = None`` or ``qdd = None`` stand for zeros, and a
-    ``gravity`` of zeros drops ``G``.  The armature adds ``armature * qdd``.
+    ``gravity`` of zeros drops ``G``.  The armature adds ``armature * qdd`` (``armature``:
+    one per joint, replacing ``Joint.armature``; see the module docstring).
 
     ``load = (i, n, f)``: a wrench the motors bear at body ``i`` (moment ``n`` about its
     origin and force ``f``, in its frame), which adds ``J_i^T (n, f)`` without forming the
-    Jacobian (:func:`tool_load`).
+    Jacobian (:func:`tool_load`); a list of such loads (one per tool, ``None`` entries
+    skipped) adds each.
 
     The forward pass propagates the angular velocity ``w``, the angular acceleration
     ``dw`` and the classical (not the spatial) linear acceleration ``a`` of each joint
@@ -127,6 +156,8 @@ def rnea(
     the spatial acceleration ``a_s = a - w x v``) in about 15 % fewer operations.  The
     base accelerates upwards at ``-g``: gravity through the recursion."""
     n = len(joints)
+    loads = _loads(load)
+    rotor = _armatures(joints, armature)
     placements = link_placements(joints, q)
     g_base = np.asarray(base, dtype=float)[:3, :3].T @ np.asarray(gravity, dtype=float)
     zero = ca.DM.zeros(3)
@@ -159,16 +190,17 @@ def rnea(
         if qd is not None:
             f_i = f_i + ca.cross(wi, ca.cross(wi, h))
             n_i = n_i + ca.cross(wi, I @ wi)
-        if load is not None and load[0] == i:
-            n_i, f_i = n_i + load[1], f_i + load[2]
+        for k, n_k, f_k in loads:
+            if k == i:
+                n_i, f_i = n_i + n_k, f_i + f_k
         w[i], dw[i], a[i], fn[i], ff[i] = wi, dwi, ai, n_i, f_i
     tau: list[Any] = [None] * n
     for i in reversed(range(n)):
         j = joints[i]
         Sw, Sv = _motion_subspace(j)
         tau[i] = ca.dot(Sw, fn[i]) + ca.dot(Sv, ff[i])
-        if qdd is not None and j.armature:
-            tau[i] = tau[i] + j.armature * qdd[i]
+        if qdd is not None and (isinstance(rotor[i], ca.SX) or rotor[i]):
+            tau[i] = tau[i] + rotor[i] * qdd[i]
         if j.parent >= 0:
             R, r = placements[i]
             f_p = R @ ff[i]
@@ -228,11 +260,12 @@ def _inertia_to_parent(m, h, I, R, r):
     return m, Rh + m * r, R @ I @ R.T - rx @ Rhx - Rhx @ rx - m * (rx @ rx)
 
 
-def crba(joints: Sequence[Joint], q: ca.SX, p: ca.SX) -> ca.SX:
+def crba(joints: Sequence[Joint], q: ca.SX, p: ca.SX, *, armature=None) -> ca.SX:
     """The joint-space inertia matrix ``D(q)`` by the composite-rigid-body algorithm
-    (armature on the diagonal), with the composite inertias in compact form
-    ``(m, h, I)`` (as Pinocchio keeps them)."""
+    (armature on the diagonal; ``armature`` as in :func:`rnea`), with the composite
+    inertias in compact form ``(m, h, I)`` (as Pinocchio keeps them)."""
     n = len(joints)
+    rotor = _armatures(joints, armature)
     placements = link_placements(joints, q)
     comp = [list(body_inertia(p, i)) for i in range(n)]
     D = ca.SX.zeros(n, n)
@@ -246,7 +279,7 @@ def crba(joints: Sequence[Joint], q: ca.SX, p: ca.SX) -> ca.SX:
             comp[j.parent][2] = comp[j.parent][2] + pI
         Sw, Sv = _motion_subspace(j)
         fn, ff = _apply_inertia(m, h, I, Sw, Sv)  # the force of a unit motion of joint i
-        D[i, i] = ca.dot(Sw, fn) + ca.dot(Sv, ff) + j.armature
+        D[i, i] = ca.dot(Sw, fn) + ca.dot(Sv, ff) + rotor[i]
         k = i
         while joints[k].parent >= 0:
             R, r = placements[k]
@@ -292,15 +325,20 @@ def aba(
     gravity: np.ndarray,
     base: np.ndarray,
     load=None,
+    *,
+    armature=None,
 ) -> ca.SX:
     """Forward dynamics ``qdd = D^-1 (tau - C qd - G)`` by the articulated-body algorithm
     (Featherstone): three recursions, ``O(n)`` operations, no mass matrix and no
-    factorization.  The armature adds to each joint's articulated inertia; ``load`` as in
-    :func:`rnea` (a wrench the motors bear, ``- J^T F`` on the right-hand side).
+    factorization.  The armature adds to each joint's articulated inertia; ``load`` and
+    ``armature`` as in :func:`rnea` (``load``: a wrench the motors bear, ``- J^T F`` on the
+    right-hand side).
 
     The transforms act on 3-vectors and 3x3 blocks, and the articulated inertias are kept
     symmetric (one expression per pair of entries), as Pinocchio does."""
     n = len(joints)
+    loads = _loads(load)
+    rotor = _armatures(joints, armature)
     placements = link_placements(joints, q)
     S = [ca.vertcat(*_motion_subspace(j)) for j in joints]
     g_base = np.asarray(base, dtype=float)[:3, :3].T @ np.asarray(gravity, dtype=float)
@@ -315,15 +353,16 @@ def aba(
         c[i] = _cross_motion(v[i], vj)
         IA[i] = _spatial_inertia(p, i)
         pA[i] = _velocity_product_force(body_inertia(p, i), v[i])
-        if load is not None and load[0] == i:
-            pA[i] = pA[i] + ca.vertcat(load[1], load[2])
+        for k, n_k, f_k in loads:
+            if k == i:
+                pA[i] = pA[i] + ca.vertcat(n_k, f_k)
     U: list[Any] = [None] * n
     d_inv: list[Any] = [None] * n
     u: list[Any] = [None] * n
     for i in reversed(range(n)):
         j = joints[i]
         U[i] = IA[i] @ S[i]
-        d_inv[i] = 1 / (ca.dot(S[i], U[i]) + j.armature)
+        d_inv[i] = 1 / (ca.dot(S[i], U[i]) + rotor[i])
         u[i] = tau[i] - ca.dot(S[i], pA[i])
         if j.parent >= 0:
             # U/d once per joint: CasADi writes x * (1/d) as x / d, one division per use.
@@ -356,16 +395,25 @@ def tool_load(frames: list[ca.SX], joint: int, placement: np.ndarray, F: ca.SX):
 
 
 def kinetic_potential_energy(
-    joints: Sequence[Joint], q: ca.SX, qd: ca.SX, p: ca.SX, gravity: np.ndarray, base: np.ndarray
+    joints: Sequence[Joint],
+    q: ca.SX,
+    qd: ca.SX,
+    p: ca.SX,
+    gravity: np.ndarray,
+    base: np.ndarray,
+    *,
+    armature=None,
 ) -> tuple[ca.SX, ca.SX]:
     """``(T, U)``: kinetic energy ``1/2 sum v_i^T I_i v_i + 1/2 armature qd^2`` and
     potential energy ``-sum g^T (m_i p_i + R_i h_i)`` (world positions, by forward
-    kinematics).  The independent, Lagrangian route to the same dynamics."""
+    kinematics).  The independent, Lagrangian route to the same dynamics; ``armature``
+    as in :func:`rnea`."""
     frames = forward_kinematics(joints, q, base)
+    rotor = _armatures(joints, armature)
     g = ca.DM(np.asarray(gravity, dtype=float))
     T: Any = 0  # an SX from the first joint on
     U: Any = 0
-    for i, j in enumerate(joints):
+    for i in range(len(joints)):
         R, pos = frames[i][0:3, 0:3], frames[i][0:3, 3]
         # Body velocity in its own frame: v = R^T d(pos)/dt, w from R^T dR/dt.
         Rdot = ca.reshape(ca.jtimes(ca.vec(R), q, qd), 3, 3)
@@ -374,6 +422,6 @@ def kinetic_potential_energy(
         v = R.T @ ca.jtimes(pos, q, qd)
         m, h, I = body_inertia(p, i)
         n_i, f_i = _apply_inertia(m, h, I, w, v)
-        T = T + 0.5 * (ca.dot(w, n_i) + ca.dot(v, f_i)) + 0.5 * j.armature * qd[i] ** 2
+        T = T + 0.5 * (ca.dot(w, n_i) + ca.dot(v, f_i)) + 0.5 * rotor[i] * qd[i] ** 2
         U = U - ca.dot(g, m * pos + R @ h)
     return T, U

@@ -4,9 +4,12 @@ A :class:`Robot` is built from a URDF (:meth:`Robot.from_urdf`), a DH table
 (:meth:`Robot.from_dh`) or its joints and bodies directly.  Its dynamics come from
 the recursive Newton-Euler algorithm (inverse dynamics, the bias terms), the
 composite-rigid-body algorithm (the mass matrix) and, from :data:`ABA_FROM` joints on,
-the articulated-body algorithm (forward dynamics) on CasADi SX, with the inertial
+the articulated-body algorithm (forward dynamics; a robot with mimic joints solves with
+its mass matrix instead, ``S^T D S`` of its tree) on CasADi SX, with the inertial
 parameters ``p`` (10 per body, Pinocchio's order) as a symbolic input of every
-dynamics Function; the numpy methods bind them to the nominal values.
+dynamics Function; the numpy methods bind them to the nominal values.  A robot built
+with a joint model (``joint_model=``, :data:`~casadi_manip.model.tree.JOINT_MODELS`)
+appends to ``p`` the friction, torque offset and armature of each coordinate joint.
 
 Building the Functions costs time and memory that grow as the square of the number of
 joints (:func:`build_cost`), so a robot of more than :data:`MAX_JOINTS` joints is refused
@@ -18,7 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import casadi as ca
@@ -26,14 +29,34 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._budget import check_memory, format_bytes
-from .._checks import NumericalError, as_array, as_float, as_int, as_vector
+from .._checks import (
+    NumericalError,
+    as_array,
+    as_choice,
+    as_float,
+    as_int,
+    as_positive,
+    as_vector,
+    check_finite,
+)
 from .dh import Rail, dh_tree
 from .dynamics import DynamicsModel
 from .kinematics import geometric_jacobian
 from .lagrangian import assemble, spd_solve
-from .parameters import parameter_table, read_toml
+from .parameters import JOINT_FIELDS, parameter_table, read_joint_tables, read_toml
 from .rnea import aba, crba, forward_kinematics, kinetic_potential_energy, rnea, tool_load
-from .tree import N_BODY_PARAMETERS, PARAMETER_NAMES, Body, Joint, Tool, as_items, body_from_parameters
+from .tree import (
+    COULOMB_EPS,
+    JOINT_MODELS,
+    N_BODY_PARAMETERS,
+    PARAMETER_NAMES,
+    Body,
+    Joint,
+    Tool,
+    as_items,
+    body_from_parameters,
+    mimic_coupling,
+)
 from .urdf import parse_urdf, to_urdf
 
 __all__ = ["MAX_JOINTS", "PhysicalReport", "Robot", "build_cost"]
@@ -78,6 +101,30 @@ def build_cost(n_joints: int) -> tuple[int, int]:
     return nodes, nodes * _BYTES_PER_NODE
 
 
+def _as_tools(tool, n_joints: int) -> tuple[Tool, ...]:
+    """``tool`` (a :class:`Tool` or a non-empty sequence of them, of distinct names, each on
+    a joint of a robot of ``n_joints`` joints or the base) as a tuple, else ``ValueError``
+    naming ``tool``."""
+    if isinstance(tool, Tool):
+        tools: tuple = (tool,)
+    elif isinstance(tool, Sequence) and not isinstance(tool, (str, bytes)):
+        tools = tuple(tool)
+        if not tools:
+            raise ValueError(
+                "tool must be a casadi_manip Tool or a non-empty sequence of them, got an empty one"
+            )
+    else:
+        raise ValueError(f"tool must be a casadi_manip Tool or a sequence of them, got {tool!r:.80}")
+    for t in tools:
+        if not isinstance(t, Tool) or not -1 <= t.joint < n_joints:
+            raise ValueError(f"tool must be a casadi_manip Tool on a joint of this robot, got {t!r}")
+    names = [t.name for t in tools]
+    twice = sorted({name for name in names if names.count(name) > 1})
+    if twice:
+        raise ValueError(f"tool: the tools must have distinct names, got {twice} more than once")
+    return tools
+
+
 def _check_build_size(n: int, max_joints: int) -> None:
     """Refuse a robot of ``n`` joints beyond ``max_joints``, or whose build would not fit in memory."""
     nodes, nbytes = build_cost(n)
@@ -94,6 +141,62 @@ def _check_build_size(n: int, max_joints: int) -> None:
         f"a robot of {n} joints",
         hint="its dynamics grow as the square of the number of joints; model fewer joints",
     )
+
+
+#: The ``Joint`` field of each joint-model parameter.
+_FIELDS = {"fv": "damping", "fc": "friction", "f0": "torque_offset", "Ia": "armature"}
+
+
+def _check_joint_model(joint_model, coulomb_eps) -> tuple[str | None, float]:
+    """``(joint_model, coulomb_eps)`` checked: None or a name of
+    :data:`~casadi_manip.model.tree.JOINT_MODELS`, and a positive velocity."""
+    if joint_model is not None:
+        joint_model = as_choice(joint_model, "joint_model", JOINT_MODELS)
+    return joint_model, as_positive(coulomb_eps, "coulomb_eps")
+
+
+class _Coordinates:
+    """How every joint of a tree follows the robot's coordinates: ``q_all = S q + c``,
+    ``qd_all = S qd``, and generalized forces back as ``S^T tau_all``
+    (:func:`~.tree.mimic_coupling`; mimic joints).  Without mimic joints ``S`` is the
+    identity and the expressions pass unchanged."""
+
+    def __init__(self, joints: Sequence[Joint]) -> None:
+        self.indices, S, self._c = mimic_coupling(joints)
+        self.identity = len(self.indices) == len(joints)
+        (n_joints, n), (rows, cols) = S.shape, np.nonzero(S)
+        self._S = ca.DM(ca.Sparsity.triplet(n_joints, n, rows.tolist(), cols.tolist()), S[rows, cols])
+
+    def expand(self, x, offset: bool = False):
+        """``S x`` (``+ c`` with ``offset``): every joint's value from the coordinates' ``x``."""
+        if self.identity:
+            return x
+        return self._S @ x + ca.DM(self._c) if offset else self._S @ x
+
+    def reduce(self, v):
+        """``S^T v``: the generalized forces on the coordinates of the joints' ``v``."""
+        return v if self.identity else self._S.T @ v
+
+    def energies(self, joints: Sequence[Joint], q, qd, p, gravity, base, armature=None) -> tuple:
+        """``(T, U)`` of :func:`~.rnea.kinetic_potential_energy` in the coordinates ``q, qd``
+        (symbols): it differentiates in its own joint symbols, substituted by ``S q + c``
+        and ``S qd`` after."""
+        if self.identity:
+            return kinetic_potential_energy(joints, q, qd, p, gravity, base, armature=armature)
+        qs, qds = ca.SX.sym("q_joints", len(joints)), ca.SX.sym("qd_joints", len(joints))
+        T, U = kinetic_potential_energy(joints, qs, qds, p, gravity, base, armature=armature)
+        return tuple(ca.substitute([T, U], [qs, qds], [self.expand(q, offset=True), self.expand(qd)]))
+
+    def reduce_matrix(self, M):
+        """``S^T M S`` of a symmetric ``M``, its lower triangle the mirror of its upper one."""
+        if self.identity:
+            return M
+        R = self._S.T @ M @ self._S
+        out = ca.SX(*R.shape)
+        for i in range(R.shape[0]):
+            for k in range(i, R.shape[0]):
+                out[i, k] = out[k, i] = R[i, k]
+        return out
 
 
 @dataclasses.dataclass(frozen=True)
@@ -124,11 +227,18 @@ class Robot(DynamicsModel):
     ----------
     name : str
     joints : sequence of Joint
-        The movable joints in Pinocchio's order: every parent before its children.
+        The movable joints in Pinocchio's order: every parent before its children.  A
+        joint with a :class:`~casadi_manip.model.tree.Mimic` moves with its master
+        (``q = multiplier * q_master + offset``) and is no coordinate: ``q`` holds the
+        other joints only (:attr:`coordinate_joints`).
     bodies : sequence of Body
         One per joint: the rigid body it moves (fixed children already merged).
-    tool : Tool, optional
+    tool : Tool or sequence of Tool, optional
         Where the tool frame and the external wrench sit (default: the last joint's frame).
+        Several tools (Baxter's two grippers) each bring a wrench of their own: the wrench
+        input ``F`` of every dynamics Function stacks one ``(Fx, Fy, Fz, Mx, My, Mz)`` per
+        tool in the order given, ``wrench_jacobian`` their ``(6, n)`` Jacobians and
+        ``tool_position`` their positions; each tool's wrench loads its own body.
     gravity : array_like, shape (3,)
         Gravitational acceleration in world axes (default ``(0, 0, -9.81)``).
     base : array_like, shape (4, 4), optional
@@ -136,12 +246,65 @@ class Robot(DynamicsModel):
     max_joints : int
         The most joints accepted (default :data:`MAX_JOINTS`): the cost of building the
         dynamics grows as the square of the joints (:func:`build_cost`).
+    joint_model : {None, "armature", "viscous", "coulomb-viscous", "sigmoid"}
+        Which joint parameters ``p`` carries beyond the bodies'
+        (:data:`~casadi_manip.model.tree.JOINT_MODELS`): ``None`` (default) none, the
+        armature being each ``Joint.armature``, a constant, and the joints' ``damping``,
+        ``friction`` and ``torque_offset`` not modelled (as in Pinocchio's algorithms);
+        ``"armature"`` the armature ``Ia`` of each coordinate joint; ``"viscous"`` also the
+        viscous friction ``fv``; ``"coulomb-viscous"`` ``(fv, fc, f0, Ia)``, with the
+        Coulomb friction ``fc`` and a torque offset ``f0``; ``"sigmoid"`` ``(fc, f0, Ia)``,
+        without the viscous term.  Each coordinate joint then
+        needs ``tau = ID_rigid + Ia qdd + fv qd + fc tanh(qd / coulomb_eps) + f0`` (the
+        terms of the model; friction opposes the motion, so it is torque the motor
+        supplies).  The nominal values are the joints' (``armature``, ``damping``,
+        ``friction``, ``torque_offset``), a mimic joint's added to its master's
+        (:meth:`joint_parameters`).
+    coulomb_eps : float
+        The velocity ``eps`` [rad/s or m/s] of the smooth sign ``tanh(qd / eps)`` of the
+        Coulomb friction (default :data:`~casadi_manip.model.tree.COULOMB_EPS`, 0.01).
+
+    Attributes
+    ----------
+    joints : tuple of Joint
+        Every movable joint of the tree, mimic joints included; ``bodies`` and the
+        parameters ``p`` have one entry per joint.
+    joint_model : str or None
+        The joint model (the argument).
+    n_body_params : int
+        The bodies' share of ``p``, its first ``10 len(bodies)`` entries; the joint block
+        follows (``n_params - n_body_params`` entries, named in
+        :attr:`joint_parameter_names`).
+    joint_parameter_names : tuple of str
+        The names of the joint block: ``fv_<joint>``, ``fc_<joint>``, ``f0_<joint>``,
+        ``Ia_<joint>`` (those of the joint model) per coordinate joint, in joint order.
+    nonnegative_joint_parameters : tuple of int
+        The indices in ``p`` of the joint block's entries that are physical only when not
+        negative, every ``fv``, ``fc`` and ``Ia`` (not the offsets ``f0``):
+        :meth:`with_parameters` refuses them negative, the adaptive laws' projection and the
+        physically consistent fit of the identification keep them so.
+    coordinate_joints : tuple of Joint
+        The joints that are coordinates (not mimic joints), in tree order: ``q``,
+        ``joint_names``, ``lower``, ``upper``, ``velocity_limit``, ``effort_limit`` and
+        ``acceleration_limit`` (a URDF's ``drake:acceleration``, ``inf`` for none) have
+        one entry per coordinate joint, and ``n_dof`` is their number.  A mimic joint's
+        own limits are not coordinate limits.
+    tool : Tool
+        The first tool.
+    tools : tuple of Tool
+        Every tool, in the order their wrenches stack in ``F``.
+    tool_names : tuple of str
+        Their names.
+    n_tools, n_wrench : int
+        The number of tools and the length of ``F`` (``6 n_tools``).
 
     Raises
     ------
     ValueError
         For a malformed tree (parent after child, duplicate names, bodies and joints of
-        different counts), more joints than ``max_joints`` or than the memory holds
+        different counts, a mimic of a joint that is missing, itself or a mimic), a ``tool``
+        that is not a Tool on a joint of the robot (or an empty
+        sequence, or two tools of one name), more joints than ``max_joints`` or than the memory holds
         (before anything is built), or a mass matrix that is singular or ill-conditioned:
         naming the joints that move no inertia where that is the cause, else giving its
         reciprocal condition.
@@ -168,15 +331,18 @@ class Robot(DynamicsModel):
         name: str,
         joints: Sequence[Joint],
         bodies: Sequence[Body],
-        tool: Tool | None = None,
+        tool: Tool | Sequence[Tool] | None = None,
         gravity: ArrayLike = _GRAVITY,
         base: ArrayLike | None = None,
         *,
         max_joints: int = MAX_JOINTS,
+        joint_model: str | None = None,
+        coulomb_eps: float = COULOMB_EPS,
     ) -> None:
         if not isinstance(name, str) or not name:
             raise ValueError(f"name must be a non-empty string, got {name!r}")
         max_joints = as_int(max_joints, "max_joints")
+        joint_model, coulomb_eps = _check_joint_model(joint_model, coulomb_eps)
         joints, bodies = as_items(joints, "joints"), as_items(bodies, "bodies")
         if not joints:
             raise ValueError("a robot needs at least one movable joint")
@@ -192,34 +358,48 @@ class Robot(DynamicsModel):
         names = [j.name for j in joints]
         if len(set(names)) != len(names):
             raise ValueError(f"joint names must be unique, got {names}")
+        self._coordinates = _Coordinates(joints)
+        self.coordinate_joints = tuple(joints[i] for i in self._coordinates.indices)
         if len(bodies) != len(joints) or not all(isinstance(b, Body) for b in bodies):
             raise ValueError(f"bodies must be {len(joints)} casadi_manip Body objects, one per joint")
         if tool is None:
             tool = Tool(bodies[-1].name, len(joints) - 1)
-        if not isinstance(tool, Tool) or not -1 <= tool.joint < len(joints):
-            raise ValueError(f"tool must be a casadi_manip Tool on a joint of this robot, got {tool!r}")
+        tools = _as_tools(tool, len(joints))
         self.name = name
         self.model = name
-        self.joints, self.bodies, self.tool = joints, bodies, tool
+        self.joints, self.bodies, self.tool, self.tools = joints, bodies, tools[0], tools
+        self.tool_names = tuple(t.name for t in tools)
         self.gravity = as_vector(gravity, 3, "gravity")
         self.base = np.eye(4) if base is None else np.array(as_array(base, (4, 4), "base"))
-        self.n_dof = len(joints)
-        self.joint_names = tuple(names)
-        self.parameter_names = tuple(f"{n}_{b.name}" for b in bodies for n in PARAMETER_NAMES)
-        self._p0 = np.concatenate([b.parameters() for b in bodies])
-        self.lower = np.array([j.lower for j in joints])
-        self.upper = np.array([j.upper for j in joints])
-        self.velocity_limit = np.array([j.velocity for j in joints])
-        self.effort_limit = np.array([j.effort for j in joints])
+        coordinates = self.coordinate_joints
+        self.n_dof = len(coordinates)
+        self.joint_names = tuple(j.name for j in coordinates)
+        self.joint_model, self.coulomb_eps = joint_model, coulomb_eps
+        self._joint_terms = JOINT_MODELS[joint_model] if joint_model else ()
+        self.n_body_params = N_BODY_PARAMETERS * len(bodies)
+        self.joint_parameter_names = tuple(f"{t}_{j.name}" for j in coordinates for t in self._joint_terms)
+        body_names = tuple(f"{n}_{b.name}" for b in bodies for n in PARAMETER_NAMES)
+        self.parameter_names = body_names + self.joint_parameter_names
+        self.nonnegative_joint_parameters = tuple(
+            i for i, n in enumerate(self.parameter_names) if i >= self.n_body_params and n[:3] != "f0_"
+        )
+        self._p0 = np.concatenate([*(b.parameters() for b in bodies), self._nominal_joint_parameters()])
+        self.lower = np.array([j.lower for j in coordinates])
+        self.upper = np.array([j.upper for j in coordinates])
+        self.velocity_limit = np.array([j.velocity for j in coordinates])
+        self.effort_limit = np.array([j.effort for j in coordinates])
+        self.acceleration_limit = np.array([j.acceleration for j in coordinates])
         self.controller_defaults: dict = {}
         self._arguments = {
             "name": name,
             "joints": joints,
             "bodies": bodies,
-            "tool": tool,
+            "tool": tools[0] if len(tools) == 1 else tools,
             "gravity": self.gravity.copy(),
             "base": self.base.copy(),
             "max_joints": max_joints,
+            "joint_model": joint_model,
+            "coulomb_eps": coulomb_eps,
         }
         self._build()
         self._check_mass_matrix()
@@ -228,38 +408,121 @@ class Robot(DynamicsModel):
     def _build(self) -> None:
         n = self.n_dof
         q, qd = ca.SX.sym("q", n), ca.SX.sym("qd", n)
-        p = ca.SX.sym("p", N_BODY_PARAMETERS * n)
+        p = ca.SX.sym("p", self.n_params)
         js, g, base = self.joints, self.gravity, self.base
-        frames = forward_kinematics(js, q, base)
-        tool_T: ca.SX = (
-            ca.SX(ca.DM(base) @ ca.DM(self.tool.placement))
-            if self.tool.joint < 0
-            else frames[self.tool.joint] @ ca.DM(self.tool.placement)
-        )
-        D = crba(js, q, p)
-        G = rnea(js, q, None, None, p, g, base)
-        Cqd = rnea(js, q, qd, None, p, np.zeros(3), base)
-        T, U = kinetic_potential_energy(js, q, qd, p, g, base)
-        J = geometric_jacobian(tool_T, q)
+        armature, friction = self._joint_model(p, qd)
+        # The recursions run on every joint of the tree, qt = S q + c and qdt = S qd (mimic
+        # joints; q and qd themselves without), and their forces come back as S^T tau.
+        cs = self._coordinates
+        qt, qdt = cs.expand(q, offset=True), cs.expand(qd)
+        frames = forward_kinematics(js, qt, base)
+        tool_Ts: list[ca.SX] = [
+            ca.SX(ca.DM(base) @ ca.DM(t.placement)) if t.joint < 0 else frames[t.joint] @ ca.DM(t.placement)
+            for t in self.tools
+        ]
+        D = cs.reduce_matrix(crba(js, qt, p, armature=armature))
+        G = cs.reduce(rnea(js, qt, None, None, p, g, base))
+        Cqd = cs.reduce(rnea(js, qt, qdt, None, p, np.zeros(3), base))
+        T, U = cs.energies(js, q, qd, p, g, base, armature)
+        J = ca.vertcat(*(geometric_jacobian(tool_T, q) for tool_T in tool_Ts))
 
         def recursive(qdd, tau, F):
             """Inverse dynamics in one RNEA pass, forward by ABA (or CRBA + LDL^T when small);
-            the wrench enters the recursions as a load on the tool's body, not through J^T."""
-            load = tool_load(frames, self.tool.joint, self.tool.placement, F)
-            inverse = rnea(js, q, qd, qdd, p, g, base, load)
-            if n >= ABA_FROM:
-                forward = aba(js, q, qd, tau, p, g, base, load)
+            each tool's wrench (its 6 entries of ``F``) enters the recursions as a load on
+            the tool's body, not through J^T.  The joint model's friction and offset add to
+            the inverse dynamics and are taken from ``tau`` before solving."""
+            load = [
+                tool_load(frames, t.joint, t.placement, F[6 * k : 6 * k + 6])
+                for k, t in enumerate(self.tools)
+            ]
+            inverse = cs.reduce(rnea(js, qt, qdt, cs.expand(qdd), p, g, base, load, armature=armature))
+            if friction is not None:
+                inverse, tau = inverse + friction, tau - friction
+            if n >= ABA_FROM and cs.identity:  # (ABA has no mimic joints: S^T D S with them)
+                forward = aba(js, q, qd, tau, p, g, base, load, armature=armature)
             else:
                 # The bias C qd + G + J^T F in one RNEA pass with the wrench as a load:
                 # cheaper than the three terms apart (357 against 513 operations on the
                 # paper's robot, 1003 against 1738 on the UR5).
-                forward = spd_solve(D, tau - rnea(js, q, qd, None, p, g, base, load))
+                forward = spd_solve(D, tau - cs.reduce(rnea(js, qt, qdt, None, p, g, base, load)))
             return forward, inverse
 
-        self._tool_T = tool_T
+        self._tool_T = tool_Ts[0]
         self._frames = frames
-        self._build_dynamics(assemble(q, qd, p, T, U, D, Cqd, G, J, recursive), tool_T[0:3, 3])
-        self._add("tool_transform", [q], [tool_T], ["q"], ["T"])
+        points = ca.vertcat(*(tool_T[0:3, 3] for tool_T in tool_Ts))
+        self._build_dynamics(assemble(q, qd, p, T, U, D, Cqd, G, J, recursive, joint=friction), points)
+        self._add("tool_transform", [q], [tool_Ts[0]], ["q"], ["T"])
+        # Every tool's transform (the first is functions["tool_transform"]), for tool_transform(q, tool=).
+        self._tool_transforms = (self.functions["tool_transform"],) + tuple(
+            ca.Function(f"tool_transform_{k}", [q], [tool_T], ["q"], ["T"])
+            for k, tool_T in enumerate(tool_Ts[1:], start=1)
+        )
+
+    def _joint_model(self, p: ca.SX, qd: ca.SX) -> tuple[list | None, ca.SX | None]:
+        """``(armature, friction)`` of the joint model in the symbols ``p`` and ``qd``.
+
+        ``armature``: one entry per joint of the tree for the recursions, the ``Ia`` of ``p``
+        on a coordinate joint and 0 on a mimic joint (its rotor is in its master's ``Ia``,
+        :meth:`joint_parameters`); None when ``Ia`` is not in ``p`` (each
+        ``Joint.armature``).  ``friction``: ``fv qd + fc tanh(qd / eps) + f0`` per
+        coordinate (the terms of the model), None when the model has none of them.
+        """
+        terms = self._joint_terms
+        if not terms:
+            return None, None
+        k, first = len(terms), self.n_body_params
+
+        def entry(term: str, c: int) -> ca.SX:
+            return p[first + k * c + terms.index(term)]
+
+        armature = None
+        if "Ia" in terms:
+            column = {i: c for c, i in enumerate(self._coordinates.indices)}
+            armature = [entry("Ia", column[i]) if i in column else 0.0 for i in range(len(self.joints))]
+        if not set(terms) - {"Ia"}:
+            return armature, None
+        rows = []
+        for c in range(self.n_dof):
+            row: ca.SX | float = 0.0
+            if "fv" in terms:
+                row = row + entry("fv", c) * qd[c]
+            if "fc" in terms:
+                row = row + entry("fc", c) * ca.tanh(qd[c] / self.coulomb_eps)
+            if "f0" in terms:
+                row = row + entry("f0", c)
+            rows.append(row)
+        return armature, ca.vertcat(*rows)
+
+    def _nominal_joint_parameters(self) -> np.ndarray:
+        """The joint block of the nominal ``p``: :meth:`joint_parameters` of the joints."""
+        values = self.joint_parameters()
+        return np.array([values[j.name][t] for j in self.coordinate_joints for t in self._joint_terms])
+
+    def joint_parameters(self) -> dict[str, dict[str, float]]:
+        """The nominal joint-model values of each coordinate joint, by joint name:
+        ``{"fv": damping, "fc": friction, "f0": torque_offset, "Ia": armature}`` [SI units].
+
+        A mimic joint's rotor and friction act on its master's coordinate
+        (``q = k q_master + c``): its share is added to the master's, ``k^2`` times its
+        armature and damping, ``|k|`` times its Coulomb friction and ``k`` times its
+        offset.  That is exact for the armature, the damping and the offset (the
+        generalized force on the master of ``d (k qd)`` is ``k^2 d qd``) and for the
+        Coulomb friction away from rest; near rest the master's ``tanh(qd / eps)`` stands
+        for the mimic's ``tanh(k qd / eps)``.  Whatever the joint model, all four are
+        given (the joint block of ``p`` holds those of :attr:`joint_model`).
+        """
+        out = {
+            j.name: {"fv": j.damping, "fc": j.friction, "f0": j.torque_offset, "Ia": j.armature}
+            for j in self.coordinate_joints
+        }
+        for j in self.joints:
+            if j.mimic is not None:
+                k, master = j.mimic.multiplier, out[self.joints[j.mimic.joint].name]
+                master["fv"] += k * k * j.damping
+                master["fc"] += abs(k) * j.friction
+                master["f0"] += k * j.torque_offset
+                master["Ia"] += k * k * j.armature
+        return out
 
     def _check_mass_matrix(self) -> None:
         """Refuse a robot whose mass matrix is singular or ill-conditioned at the home
@@ -315,11 +578,52 @@ class Robot(DynamicsModel):
     # --------------------------------------------------------------- defaults
     @property
     def q_home(self) -> np.ndarray:
-        """A home configuration: the middle of each finite joint range, else 0 (clipped)."""
+        """A home configuration that is not singular: the middle of each finite joint range (0
+        where there is none, clipped), unless the tool Jacobian loses rank there; then the first
+        nearby configuration, of a fixed list, where it does not.
+
+        The Jacobian (``wrench_jacobian``: of every tool) loses rank at ``q`` when fewer of its
+        singular values reach 0.01 of its largest than at a fixed random configuration
+        (``random_configuration(numpy.random.default_rng(0))``): the robot's generic rank,
+        ``min(6, n)`` for an arm whose every joint moves its tool, less for a tool on the base or
+        joints that do not move it.  A symmetric range makes the middle 0, often the arm
+        stretched straight (the iiwa straight up, the UR5 arm horizontal).  The candidates offset
+        joint ``i`` (from 0) by ``(-1)^i f s_i``, then by ``-(-1)^i f s_i``, for ``f = 0.05, 0.10,
+        0.15, 0.20, 0.25``, ``s_i`` the joint's range, at most a turn (2 pi) for a revolute joint
+        and 2 m for a prismatic one (those where there is no range), clipped into the limits.  If
+        none is better than 0.01, the middle.  Deterministic, computed once per set of limits.
+        """
+        fraction, steps = 0.01, (0.05, 0.10, 0.15, 0.20, 0.25)
+        key = (self.lower.tobytes(), self.upper.tobytes())
+        cached = self.__dict__.get("_q_home_cache")
+        if cached is not None and cached[0] == key:
+            return cached[1].copy()
         finite = np.isfinite(self.lower) & np.isfinite(self.upper)
         mid = np.zeros(self.n_dof)
         mid[finite] = 0.5 * self.lower[finite] + 0.5 * self.upper[finite]  # no overflow at +-1e308
-        return np.clip(mid, self.lower, self.upper)
+        mid = np.clip(mid, self.lower, self.upper)
+
+        def rank(q: np.ndarray) -> int:
+            sv = np.linalg.svd(np.array(self.functions["wrench_jacobian"](q), dtype=float), compute_uv=False)
+            top = sv.max(initial=0.0)
+            return int(np.sum(sv >= fraction * top)) if np.isfinite(top) and top > 0 else 0
+
+        home = mid
+        generic = rank(self.random_configuration(np.random.default_rng(0)))
+        if rank(mid) < generic:
+            turn = np.array([2 * math.pi if j.kind == "revolute" else 2.0 for j in self.joints])
+            with np.errstate(over="ignore", invalid="ignore"):
+                span = np.where(finite, np.minimum(self.upper - self.lower, turn), turn)
+            span = np.where(np.isfinite(span), span, turn)
+            signs = (-1.0) ** np.arange(self.n_dof)
+            candidates = (
+                np.clip(mid + f * sign * signs * span, self.lower, self.upper)
+                for f in steps
+                for sign in (1, -1)
+            )
+            home = next((q for q in candidates if rank(q) >= generic), mid)
+        self.__dict__["_q_home_cache"] = (key, home)
+        return home.copy()
 
     def random_configuration(self, rng: np.random.Generator) -> np.ndarray:
         """A configuration drawn uniformly within the joint limits (``[-pi, pi]`` where a
@@ -331,7 +635,7 @@ class Robot(DynamicsModel):
         rng : numpy.random.Generator
             The random generator.
         """
-        default = np.array([math.pi if j.kind == "revolute" else 1.0 for j in self.joints])
+        default = np.array([math.pi if j.kind == "revolute" else 1.0 for j in self.coordinate_joints])
         lo = np.where(np.isfinite(self.lower), self.lower, -default)
         hi = np.where(np.isfinite(self.upper), self.upper, default)
         with np.errstate(over="ignore"):
@@ -343,14 +647,19 @@ class Robot(DynamicsModel):
     def from_urdf(
         cls,
         source: str | Path,
-        tool: str | None = None,
+        tool: str | Sequence[str] | None = None,
         *,
         max_joints: int = MAX_JOINTS,
         regularize: float | None = None,
+        lock: Mapping[str, float] | None = None,
+        joint_model: str | None = None,
+        coulomb_eps: float = COULOMB_EPS,
     ) -> Robot:
         """The robot of a URDF file or XML string; see :func:`casadi_manip.model.urdf.parse_urdf`.
 
-        ``tool`` names the link where the tool frame and the external wrench sit.  A
+        ``tool`` names the link where the tool frame and the external wrench sit, or
+        several links, each a tool with its own wrench (``tool=["left_gripper",
+        "right_gripper"]`` for Baxter; the wrenches stack in that order).  A
         link's inertia that no rigid body has loads as it is with an
         :class:`~casadi_manip.model.tree.InertiaWarning` (:meth:`is_physical` reports
         it), or regularized with ``regularize``.
@@ -359,16 +668,32 @@ class Robot(DynamicsModel):
         ----------
         source : str or Path
             A URDF file or its XML text.
-        tool : str, optional
-            The link of the tool; default the last link.
+        tool : str or sequence of str, optional
+            The link of the tool, or the links of several; default the last link.
         max_joints : int
             The most movable joints accepted (default :data:`MAX_JOINTS`).
         regularize : float, optional
             ``eps`` [kg m^2]: replace each non-physical link inertia by the nearest one
             of :func:`~casadi_manip.model.urdf.regularize_inertia` (the rule of
             :func:`~casadi_manip.model.urdf.parse_urdf`).  Default: keep them.
+        lock : mapping of str to float, optional
+            Joints made fixed at a value [rad or m] within their limits, as Pinocchio's
+            ``buildReducedModel`` (``{"panda_finger_joint1": 0.02}``); locking a mimic
+            joint's master locks the mimic too, at ``multiplier * value + offset``.
+            Checked before anything is built (the rules of
+            :func:`~casadi_manip.model.urdf.parse_urdf`).  Default: none.
+        joint_model : {None, "armature", "viscous", "coulomb-viscous", "sigmoid"}
+            The joint parameters appended to ``p`` (see :class:`Robot`), with the nominal
+            values of the URDF's ``<dynamics damping friction>`` and the
+            ``<casadi_manip:armature>`` and ``<casadi_manip:offset>`` elements.  Default
+            None: none, as for a URDF without them (the damping and friction are then read
+            and written back but not modelled, as in Pinocchio's algorithms).
+        coulomb_eps : float
+            The velocity of the smooth sign of the Coulomb friction [rad/s or m/s].
         """
-        return cls(**parse_urdf(source, tool=tool, regularize=regularize), max_joints=max_joints)
+        joint_model, coulomb_eps = _check_joint_model(joint_model, coulomb_eps)
+        parts = parse_urdf(source, tool=tool, regularize=regularize, lock=lock)
+        return cls(**parts, max_joints=max_joints, joint_model=joint_model, coulomb_eps=coulomb_eps)
 
     def is_physical(self) -> PhysicalReport:
         """Which bodies have an inertia no rigid body has: a negative principal moment or
@@ -396,6 +721,8 @@ class Robot(DynamicsModel):
         gravity: ArrayLike = _GRAVITY,
         tool: str = "tool",
         max_joints: int = MAX_JOINTS,
+        joint_model: str | None = None,
+        coulomb_eps: float = COULOMB_EPS,
     ) -> Robot:
         """The robot of a DH table; see :func:`casadi_manip.model.dh.dh_tree`.
 
@@ -419,37 +746,60 @@ class Robot(DynamicsModel):
             Name of the tool frame.
         max_joints : int
             The most joints accepted, a rail included (default :data:`MAX_JOINTS`).
+        joint_model : {None, "armature", "viscous", "coulomb-viscous", "sigmoid"}
+            The joint parameters appended to ``p`` (see :class:`Robot`; a DH table gives no
+            friction, so their nominal values are 0, the armature a rail's).
+        coulomb_eps : float
+            The velocity of the smooth sign of the Coulomb friction [rad/s or m/s].
         """
         if isinstance(rows, Sequence) and not isinstance(rows, (str, bytes)):  # before the tree is made
             _check_build_size(len(rows) + isinstance(base, Rail), as_int(max_joints, "max_joints"))
+        joint_model, coulomb_eps = _check_joint_model(joint_model, coulomb_eps)
         return cls(
             **dh_tree(rows, convention, name=name, masses=masses, bodies=bodies, base=base, tool=tool),
             gravity=gravity,
             max_joints=max_joints,
+            joint_model=joint_model,
+            coulomb_eps=coulomb_eps,
         )
 
     def with_parameters(self, p: ArrayLike) -> Robot:
-        """The same robot with other inertial parameters ``p`` (10 per body); ``ValueError``
-        if a body's parameters are not physical (negative mass, inertia not positive
-        semidefinite).
+        """The same robot with other parameters ``p`` (10 per body, then the joint block of
+        the joint model); ``ValueError`` if a body's parameters are not physical (negative
+        mass, inertia not positive semidefinite) or a viscous friction ``fv``, Coulomb
+        friction ``fc`` or armature ``Ia`` is negative.
+
+        The joint block sets each coordinate joint's ``damping``, ``friction``,
+        ``torque_offset`` and ``armature`` (those of the joint model); a mimic joint's
+        become 0, its share being in its master's (:meth:`joint_parameters`), so that the
+        new robot's nominal ``p`` is ``p``.
 
         Parameters
         ----------
         p : array_like, shape (n_params,)
-            The new inertial parameters.
+            The new parameters.
         """
         p = as_vector(p, self.n_params, "p")
-        k = N_BODY_PARAMETERS
+        k, nb = N_BODY_PARAMETERS, self.n_body_params
+        negative = [i for i in self.nonnegative_joint_parameters if p[i] < 0]
+        if negative:
+            i = negative[0]
+            raise ValueError(
+                f"p does not describe a valid robot: p[{i}] ({self.parameter_names[i]}) = {p[i]:g} is negative; "
+                "viscous friction (fv), Coulomb friction (fc) and armature (Ia) must be >= 0"
+            )
         try:
             bodies = [body_from_parameters(b.name, p[k * i : k * i + k]) for i, b in enumerate(self.bodies)]
             return Robot(
                 self.name,
-                self.joints,
+                self._joints_with(p[nb:]),
                 bodies,
-                self.tool,
+                self._arguments["tool"],
                 self.gravity,
                 self.base,
                 max_joints=self._arguments["max_joints"],
+                joint_model=self.joint_model,
+                coulomb_eps=self.coulomb_eps,
             )
         except NumericalError as exc:
             raise NumericalError(
@@ -458,17 +808,76 @@ class Robot(DynamicsModel):
         except ValueError as exc:
             raise ValueError(f"p does not describe a valid robot: {exc}") from None
 
+    def _joints_with(self, values: np.ndarray) -> tuple[Joint, ...]:
+        """The joints with the joint block ``values`` of ``p`` (:meth:`with_parameters`)."""
+        terms = self._joint_terms
+        if not terms:
+            return self.joints
+        column = {i: c for c, i in enumerate(self._coordinates.indices)}
+        out = []
+        for i, j in enumerate(self.joints):
+            row = values[len(terms) * column[i] :] if i in column else np.zeros(len(terms))
+            out.append(dataclasses.replace(j, **{_FIELDS[t]: float(row[m]) for m, t in enumerate(terms)}))
+        return tuple(out)
+
+    def joint_tables(self, p: ArrayLike | None = None) -> dict[str, dict[str, float]]:
+        """The joint block of ``p`` as ``[joints.<name>]`` tables, ``{joint: {"viscous": fv,
+        "coulomb": fc, "offset": f0, "armature": Ia}}`` (the keys of the joint model;
+        :data:`~casadi_manip.model.parameters.JOINT_FIELDS`); write them with
+        :func:`~casadi_manip.model.parameters.write_joint_tables`, read them back with
+        :meth:`parameters_from_toml`.  Empty without a joint model.
+
+        Parameters
+        ----------
+        p : array_like, shape (n_params,), optional
+            The parameters; default the nominal ones.
+        """
+        p = self._params(p)
+        key = {term: field for field, term in JOINT_FIELDS.items()}
+        out: dict[str, dict[str, float]] = {}
+        for name, value in zip(self.joint_parameter_names, p[self.n_body_params :], strict=True):
+            term, joint = name.split("_", 1)
+            out.setdefault(joint, {})[key[term]] = float(value)
+        return out
+
+    def joint_parameter_scales(self) -> np.ndarray:
+        """The size of each entry of the joint block of ``p``, shape ``(n_params -
+        n_body_params,)``: its nominal magnitude, and at least a tenth of the torque that
+        accelerates the joint alone at 10 rad/s^2 (m/s^2), ``0.1 d 10`` with ``d = D_ii(q_home)``:
+        ``Ia >= 0.1 d``, ``fv >= d`` [per s], ``fc, f0 >= d`` [per s^2] (SI units; ``fv``
+        gives that torque at 1 rad/s).  The scale the adaptive laws and the physically
+        consistent fit weigh the joint parameters with.
+        """
+        d = np.diag(self.mass_matrix(self.q_home))
+        floor = {"fv": 1.0, "fc": 1.0, "f0": 1.0, "Ia": 0.1}
+        nominal = self._p0[self.n_body_params :]
+        least = [floor[t] * d[c] for c in range(self.n_dof) for t in self._joint_terms]
+        return np.maximum(np.abs(nominal), least)
+
     def parameters_from_toml(self, path: str | Path) -> np.ndarray:
         """The nominal ``p`` with the entries of a TOML file replaced: ``name = value`` pairs
         in a ``[parameters]`` table or at top level (not both; :func:`.parameters.parameter_table`),
-        named as :attr:`parameter_names` (``m_<body>``, ``mcx_<body>``, ...).
+        named as :attr:`parameter_names` (``m_<body>``, ``mcx_<body>``, ..., ``fv_<joint>``,
+        ...), and ``[joints.<name>]`` tables of a coordinate joint's ``viscous``,
+        ``coulomb``, ``offset`` and ``armature`` (:func:`.parameters.read_joint_tables`;
+        those of the joint model).
 
         Parameters
         ----------
         path : str or Path
             The TOML file.
+
+        Raises
+        ------
+        ValueError
+            Naming the file and the entry: an unknown parameter, a joint table of a joint
+            that is not a coordinate joint (the message lists them), a key the joint model
+            does not have, an entry given both by name and in a joint table, a value that is
+            not a finite number.
         """
-        table = parameter_table(read_toml(path), path)
+        data = read_toml(path)
+        joints = read_joint_tables(data, path)
+        table = parameter_table({k: v for k, v in data.items() if k != "joints"}, path)
         unknown = sorted(set(table) - set(self.parameter_names))
         if unknown:
             raise ValueError(
@@ -477,6 +886,24 @@ class Robot(DynamicsModel):
         p = self.inertial_parameters()
         for name, value in table.items():
             p[self.parameter_names.index(name)] = as_float(value, f"{path}: parameter {name}")
+        for joint, values in joints.items():
+            what = f"{path}: [joints] table of {joint!r}"
+            if joint not in self.joint_names:
+                raise ValueError(
+                    f"{what}: no coordinate joint of this robot has that name (a mimic joint has no "
+                    f"parameters of its own: give its master's); its joints are {list(self.joint_names)}"
+                )
+            for key, value in values.items():
+                name = f"{JOINT_FIELDS[key]}_{joint}"
+                if name not in self.parameter_names:
+                    raise ValueError(
+                        f"{what}: {key}: this robot's joint model {self.joint_model!r} has no such parameter "
+                        f"(it has {list(JOINT_MODELS.get(self.joint_model or '', ()))}); build the robot with "
+                        "joint_model='coulomb-viscous' for all four"
+                    )
+                if name in table:
+                    raise ValueError(f"{what}: {key} is given twice, also as {name}")
+                p[self.parameter_names.index(name)] = value
         return p
 
     def to_urdf(self, regularize: float | None = None) -> str:
@@ -493,12 +920,42 @@ class Robot(DynamicsModel):
         return f"Robot({self.name!r}, n_dof={self.n_dof}, joints={list(self.joint_names)})"
 
     # ------------------------------------------------------------------ calling
-    def tool_transform(self, q: ArrayLike) -> np.ndarray:
-        """World transform of the tool frame, shape ``(4, 4)``.
+    def tool_transform(self, q: ArrayLike, tool: int | str | None = None) -> np.ndarray:
+        """World transform of a tool frame, shape ``(4, 4)``: the first tool's by default.
 
         Parameters
         ----------
         q : array_like, shape (n_dof,)
             Joint positions [rad or m].
+        tool : int or str, optional
+            The tool: its index in :attr:`tools` or its name; default the first.
+
+        Raises
+        ------
+        ValueError
+            For a ``tool`` that is neither the index nor the name of a tool of this robot.
         """
-        return self._eval("tool_transform", self._q(q))[0]
+        k = self._tool_index(tool)
+        if k == 0:
+            return self._eval("tool_transform", self._q(q))[0]
+        fn = self._tool_transforms[k]
+        out = [np.array(o) for o in fn.call([self._q(q)])]
+        check_finite(out, fn.name(), ("q",))
+        return out[0]
+
+    def _tool_index(self, tool: int | str | None) -> int:
+        """The index in :attr:`tools` of ``tool`` (an index or a name; None: 0), else ``ValueError``."""
+        if tool is None:
+            return 0
+        if isinstance(tool, str):
+            if tool not in self.tool_names:
+                raise ValueError(
+                    f"tool {tool!r} is not a tool of this robot; its tools are {list(self.tool_names)}"
+                )
+            return self.tool_names.index(tool)
+        k = as_int(tool, "tool", minimum=0)
+        if k >= self.n_tools:
+            raise ValueError(
+                f"tool {k} is not a tool index of this robot: it has {self.n_tools} tool(s), {list(self.tool_names)}"
+            )
+        return k

@@ -6,7 +6,11 @@ a motion (a rotation about, or a translation along, a constant unit axis) and th
 rigid body it moves.  Fixed joints do not appear: their child bodies are merged into
 the parent body, as Pinocchio does.  A joint may move through a transmission
 (``scale``: the joint displacement is ``scale * q``, the paper's wheel radius) and
-carry a rotor inertia (``armature``, on ``q``).
+carry a rotor inertia (``armature``, on ``q``), viscous and Coulomb friction
+(``damping``, ``friction``) and a torque offset (``torque_offset``), the nominal values of
+a robot's joint model (:data:`JOINT_MODELS`).  A joint may *mimic* another
+(:class:`Mimic`, a URDF ``<mimic>``): it moves by ``multiplier * q_master + offset``
+and is no coordinate of its own (:func:`mimic_coupling`).
 
 Each body's inertia is given in its joint frame.  Its 10 standard parameters, in the
 order of Pinocchio's ``Inertia.toDynamicParameters()``, are
@@ -23,16 +27,19 @@ from collections.abc import Iterable
 
 import numpy as np
 
-from .._checks import as_array, as_float
+from .._checks import as_array, as_float, as_int
 
 __all__ = [
+    "COULOMB_EPS",
     "JOINT_KINDS",
+    "JOINT_MODELS",
     "N_BODY_PARAMETERS",
     "PARAMETER_NAMES",
     "SNAP",
     "Body",
     "InertiaWarning",
     "Joint",
+    "Mimic",
     "Tool",
     "as_items",
     "body_from_parameters",
@@ -40,6 +47,7 @@ __all__ = [
     "check_inertia",
     "cos_sin",
     "inertia_violations",
+    "mimic_coupling",
     "snap",
     "transform",
 ]
@@ -49,6 +57,24 @@ JOINT_KINDS = ("revolute", "prismatic")
 #: The standard parameters of one body, Pinocchio's order.
 PARAMETER_NAMES = ("m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")
 N_BODY_PARAMETERS = len(PARAMETER_NAMES)
+#: The joint models of a robot (``Robot(..., joint_model=...)``) and the parameters each
+#: appends to ``p`` per coordinate joint, in this order: viscous friction ``fv`` [N m s/rad
+#: or N s/m], Coulomb friction ``fc`` [N m or N], a torque offset ``f0`` [N m or N] and the
+#: armature ``Ia`` [kg m^2 or kg].  Each joint then needs the torque
+#: ``Ia qdd + fv qd + fc tanh(qd / eps) + f0`` on top of the rigid bodies' (``None``: no
+#: joint block; the armature is ``Joint.armature``, a constant).  ``"sigmoid"`` is the
+#: Stribeck-free sigmoid friction of torque-sensing arm identifications (Gaz et al. 2019,
+#: the Panda: ``phi1 / (1 + exp(-phi2 qd)) - phi1 / 2 = (phi1 / 2) tanh(phi2 qd / 2)``, so
+#: ``fc = phi1 / 2`` and ``eps = 2 / phi2``) with no viscous term, an offset and the armature.
+JOINT_MODELS = {
+    "armature": ("Ia",),
+    "viscous": ("fv", "Ia"),
+    "coulomb-viscous": ("fv", "fc", "f0", "Ia"),
+    "sigmoid": ("fc", "f0", "Ia"),
+}
+#: Default velocity scale ``eps`` of the smooth sign ``tanh(qd / eps)`` of Coulomb friction
+#: [rad/s or m/s]: at ``|qd| = 3 eps`` the friction is 99.5 % of ``fc``.
+COULOMB_EPS = 0.01
 
 #: Round-off threshold of constant geometry: an entry of a placement or an axis, or the cosine
 #: or sine of a constant angle, with ``|x|`` below this is an exact zero (``cos(pi/2)`` is
@@ -205,6 +231,32 @@ class _ReadOnlyArrays:
         self.__dict__.update(state)
 
 
+@dataclasses.dataclass(frozen=True)
+class Mimic:
+    """A joint that moves with another (URDF's ``<mimic>``, Pinocchio's mimic joints):
+    ``q = multiplier * q_master + offset``.
+
+    Parameters
+    ----------
+    joint : int
+        Index of the master among the robot's joints (``Robot.joints``, every movable
+        joint of the tree); the master is not a mimic joint itself.
+    multiplier : float
+        ``k`` in ``q = k q_master + c`` (default 1), finite.
+    offset : float
+        ``c`` [rad or m] (default 0), finite.
+    """
+
+    joint: int
+    multiplier: float = 1.0
+    offset: float = 0.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "joint", as_int(self.joint, "mimic: joint", minimum=0))
+        for attr in ("multiplier", "offset"):
+            object.__setattr__(self, attr, as_float(getattr(self, attr), f"mimic: {attr}"))
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class Joint(_ReadOnlyArrays):
     """One movable joint of the tree.
@@ -226,7 +278,30 @@ class Joint(_ReadOnlyArrays):
     scale : float
         Transmission: the joint turns or slides by ``scale * q`` (default 1).
     armature : float
-        Rotor inertia on the coordinate ``q`` [kg m^2 or kg] (default 0).
+        Rotor inertia on the coordinate ``q`` [kg m^2 or kg] (default 0), finite and
+        non-negative.
+    mimic : Mimic, optional
+        This joint moves with another, ``q = multiplier * q_master + offset``, and is
+        not a coordinate of the robot (its limits are not coordinate limits); default
+        None, an independent joint.
+    damping : float
+        Viscous friction coefficient on ``q`` [N m s/rad or N s/m] (default 0), finite and
+        non-negative: the URDF's ``<dynamics damping>``.
+    friction : float
+        Coulomb friction on ``q`` [N m or N] (default 0), finite and non-negative: the
+        URDF's ``<dynamics friction>``.
+    torque_offset : float
+        A constant torque the motor supplies on top [N m or N] (default 0), finite.
+    acceleration : float
+        Limit of ``|qdd|`` [rad/s^2 or m/s^2], positive; ``inf`` (the default) for none: a
+        URDF's ``drake:acceleration``.  Used by the planners (``point_to_point``), not the dynamics.
+
+    Notes
+    -----
+    ``damping``, ``friction`` and ``torque_offset`` enter the dynamics only through a
+    robot's joint model (``Robot(..., joint_model=...)``, :data:`JOINT_MODELS`); without
+    one they are carried (and written back to a URDF) but not modelled, as in Pinocchio's
+    algorithms.
     """
 
     name: str
@@ -240,11 +315,18 @@ class Joint(_ReadOnlyArrays):
     effort: float = math.inf
     scale: float = 1.0
     armature: float = 0.0
+    mimic: Mimic | None = None
+    damping: float = 0.0
+    friction: float = 0.0
+    torque_offset: float = 0.0
+    acceleration: float = math.inf
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
             raise ValueError(f"a joint needs a non-empty name, got {self.name!r}")
         what = f"joint {self.name!r}"
+        if self.mimic is not None and not isinstance(self.mimic, Mimic):
+            raise ValueError(f"{what}: mimic must be a casadi_manip Mimic or None, got {self.mimic!r:.80}")
         if self.kind not in JOINT_KINDS:
             raise ValueError(f"{what}: unknown kind {self.kind!r}; expected one of {list(JOINT_KINDS)}")
         if (
@@ -265,6 +347,14 @@ class Joint(_ReadOnlyArrays):
             raise ValueError(f"{what}: the axis must not be zero")
         for attr in ("lower", "upper", "velocity", "effort", "scale", "armature"):
             object.__setattr__(self, attr, as_float(getattr(self, attr), f"{what}: {attr}", finite=False))
+        for attr in ("damping", "friction"):
+            object.__setattr__(self, attr, as_float(getattr(self, attr), f"{what}: {attr}", low=0.0))
+        object.__setattr__(self, "torque_offset", as_float(self.torque_offset, f"{what}: torque_offset"))
+        object.__setattr__(
+            self,
+            "acceleration",
+            as_float(self.acceleration, f"{what}: acceleration", low=0.0, low_open=True, finite=False),
+        )
         if not self.lower <= self.upper:
             raise ValueError(f"{what}: lower limit {self.lower} is above the upper limit {self.upper}")
         if not (self.velocity > 0 and self.effort > 0):
@@ -278,6 +368,54 @@ class Joint(_ReadOnlyArrays):
         object.__setattr__(self, "axis", axis / norm)
         origin.setflags(write=False)
         self.axis.setflags(write=False)
+
+
+def mimic_coupling(joints) -> tuple[tuple[int, ...], np.ndarray, np.ndarray]:
+    """The coordinates of a tree whose joints may mimic others, and how every joint follows them.
+
+    The independent joints (no :class:`Mimic`) are the coordinates ``q``, in tree order;
+    every joint's displacement is ``q_all = S q + c`` (so ``qd_all = S qd``), where row ``i``
+    of ``S`` is a unit vector for an independent joint and ``multiplier`` times one for a
+    mimic joint, and ``c`` holds the offsets.
+
+    Parameters
+    ----------
+    joints : sequence of Joint
+        Every movable joint of the tree.
+
+    Returns
+    -------
+    coordinates : tuple of int
+        Indices in ``joints`` of the independent joints.
+    S : ndarray, shape (len(joints), len(coordinates))
+    c : ndarray, shape (len(joints),)
+
+    Raises
+    ------
+    ValueError
+        Naming the joint whose mimic names no joint of the tree, itself, or another mimic
+        joint (give the root master: ``q = k2 (k1 q0 + c1) + c2`` is ``k2 k1 q0 + k2 c1 + c2``).
+    """
+    joints = tuple(joints)
+    coordinates = tuple(i for i, j in enumerate(joints) if j.mimic is None)
+    column = {i: k for k, i in enumerate(coordinates)}
+    S, c = np.zeros((len(joints), len(coordinates))), np.zeros(len(joints))
+    for i, j in enumerate(joints):
+        if j.mimic is None:
+            S[i, column[i]] = 1.0
+            continue
+        master, what = j.mimic.joint, f"joint {j.name!r}"
+        if master >= len(joints):
+            raise ValueError(f"{what} mimics joint index {master}, but the robot has {len(joints)} joints")
+        if master == i:
+            raise ValueError(f"{what} mimics itself")
+        if master not in column:
+            raise ValueError(
+                f"{what} mimics {joints[master].name!r}, which is a mimic joint itself; give the master "
+                "of that one, with q = k2 (k1 q0 + c1) + c2 = k2 k1 q0 + (k2 c1 + c2)"
+            )
+        S[i, column[master]], c[i] = j.mimic.multiplier, j.mimic.offset
+    return coordinates, S, c
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

@@ -3,9 +3,9 @@
 :func:`parse_urdf` reads a URDF into the plain data of a
 :class:`~casadi_manip.model.robot.Robot` (``Robot.from_urdf`` calls it) and
 :func:`to_urdf` writes any robot back.  Both keep only what the dynamics need:
-joints, inertial data, a tool frame; geometry (visual, collision, meshes),
-transmissions, ``<dynamics>`` damping and friction, safety controllers and
-simulator extensions are ignored.  URDF is plain XML, so the parser is the
+joints, inertial data, the joints' ``<dynamics>`` damping and friction, the tool frames;
+geometry (visual, collision, meshes), transmissions, safety controllers and simulator
+extensions are ignored.  URDF is plain XML, so the parser is the
 standard library's :mod:`xml.etree.ElementTree`: the URDF packages on PyPI are
 either unmaintained (``urdfpy``) or pull in mesh libraries (``yourdfpy``: trimesh,
 lxml) for the very parts ignored here.
@@ -18,21 +18,45 @@ Reading follows Pinocchio's ``buildModel`` (checked against
   and ROS, keeps joints in a ``std::map``), not in file order.
 * **Joint kinds.**  ``revolute`` and ``prismatic`` joints are read as such,
   ``continuous`` as ``revolute`` without position limits; ``floating`` and
-  ``planar`` joints are refused.  ``<mimic>`` is ignored: every joint is
-  independent.  ``axis`` defaults to ``(1, 0, 0)`` and is normalized; ``origin`` is
-  ``xyz`` then fixed-axis roll-pitch-yaw, ``R = Rz(yaw) Ry(pitch) Rx(roll)``.
+  ``planar`` joints are refused.  ``axis`` defaults to ``(1, 0, 0)`` and is
+  normalized; ``origin`` is ``xyz`` then fixed-axis roll-pitch-yaw,
+  ``R = Rz(yaw) Ry(pitch) Rx(roll)``.
+* **Mimic joints**, as Pinocchio's ``buildModel(..., mimic=True)`` has them: a joint
+  with ``<mimic joint="master" multiplier="k" offset="c"/>`` (``k = 1``, ``c = 0`` by
+  default) moves by ``q = k q_master + c`` and is no coordinate
+  (:class:`~casadi_manip.model.tree.Mimic`).  A mimic of a mimic is resolved to the
+  root master (``k2 (k1 q + c1) + c2``; Pinocchio refuses it), and the master may come
+  after its mimic in joint order (Pinocchio refuses that too).  A mimic of a missing
+  or fixed joint, of itself, a chain that loops and a multiplier or offset that is not
+  a finite decimal are refused, naming the joint.
 * **Fixed joints** do not become joints: the child link is merged into the body of
   its nearest movable ancestor (or into the fixed base), and the placements of the
   joints below it are composed with the fixed placement.
+* **Locked joints** (``parse_urdf(..., lock={"joint": value})``, Pinocchio's
+  ``buildReducedModel``) are fixed joints at that value: the joint's motion at
+  ``value`` is composed into the fixed placement.
+* **xacro.**  A file whose name ends in ``.xacro``, or XML with xacro elements (a
+  namespace whose URI ends in ``xacro``, the ``xacro:`` prefix of ROS files), is
+  expanded with the ``xacro`` package (``pip install xacro``) when it is installed, and
+  refused with a message saying how to expand it otherwise.
 * **Limits.**  ``lower``/``upper`` are read for revolute and prismatic joints;
   ``lower = upper = 0`` (both default to 0 in the URDF specification, and exporters
   such as SolidWorks' write ``0 0`` for "not set") is read as no position limit, as
   are continuous joints.  A missing ``velocity`` or ``effort``, or one of ``0``
   (again the exporters' "not set"), means no limit.  A missing ``<limit>`` means
-  none (Pinocchio's parser requires one for revolute and prismatic joints).
+  none (Pinocchio's parser requires one for revolute and prismatic joints).  Drake's
+  ``<limit drake:acceleration="..."/>`` (namespace :data:`DRAKE_NAMESPACE`) is the joint's
+  acceleration limit (``robot.acceleration_limit``; not written back by :func:`to_urdf`).
 * **Armature.**  A joint's rotor inertia travels in the custom element
   ``<casadi_manip:armature value="..."/>`` (namespace :data:`NAMESPACE`), which
   other URDF parsers ignore.
+* **Friction.**  ``<dynamics damping="..." friction="..."/>`` (each 0 when missing; other
+  attributes, such as the Panda's ``mu_coulomb``, ignored) gives ``Joint.damping``, the
+  viscous coefficient, and ``Joint.friction``, the Coulomb friction, as Pinocchio reads
+  them (``model.damping``, ``model.friction``) and MuJoCo (``damping``,
+  ``frictionloss``); both must be finite and non-negative.  A torque offset travels in
+  ``<casadi_manip:offset value="..."/>`` (``Joint.torque_offset``).  They enter the
+  dynamics through a robot's joint model only (``Robot(..., joint_model=...)``).
 * **Inertia.**  The ``<inertial>`` origin places the centre of mass and rotates the
   inertia tensor; a link without ``<inertial>`` is massless.  Masses and tensors
   must be finite, masses non-negative.  A tensor no rigid body has (a negative
@@ -43,8 +67,8 @@ Reading follows Pinocchio's ``buildModel`` (checked against
   :func:`regularize_inertia` ``(I, eps)`` instead.
 
 Writing (:func:`to_urdf`): the root link ``world`` (another name if a body has that
-one), each joint with its child link named after its body, and the tool as a fixed
-child link named after ``robot.tool.name``.  Three things a URDF cannot say travel
+one), each joint with its child link named after its body, and each tool as a fixed
+child link named after it (``robot.tool_names``).  Three things a URDF cannot say travel
 beside it:
 
 * **Transmissions.**  A joint with ``scale != 1`` moves by ``x = s q``; the URDF
@@ -53,7 +77,10 @@ beside it:
   ``s = urdf_coordinate_scale(robot)`` and ``S = diag(s)``.  For the paper's robot
   the rail joint is the chassis position ``x = r * theta0`` (``tau0 = r f_x``).
 * **Armature**, in URDF coordinates ``armature / s^2`` (:func:`urdf_armature`; set
-  ``pinocchio.Model.armature`` with it), written in ``<casadi_manip:armature>``.
+  ``pinocchio.Model.armature`` with it), written in ``<casadi_manip:armature>``; likewise
+  the damping ``damping / s^2``, the Coulomb friction ``friction / |s|`` (in
+  ``<dynamics>``) and the torque offset ``torque_offset / s`` (in
+  ``<casadi_manip:offset>``).
   For the paper's robot it is the wheels' inertia seen by the rail coordinate
   ``x``, ``n_wheels * wheel_inertia / r^2``.
 * **Gravity**, in a comment (URDF has no gravity; set ``pinocchio.Model.gravity``).
@@ -83,18 +110,36 @@ Examples
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
+import importlib
+import io
 import math
 import os
 import re
 import stat
 import warnings
 import xml.etree.ElementTree as ET
+from collections.abc import Mapping, Sequence
 from collections.abc import Set as AbstractSet
+from xml.parsers.expat import ExpatError
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from .tree import Body, InertiaWarning, Joint, Tool, _check_defined, cos_sin, inertia_violations, transform
+from .._checks import as_float
+from .tree import (
+    Body,
+    InertiaWarning,
+    Joint,
+    Mimic,
+    Tool,
+    _check_defined,
+    cos_sin,
+    inertia_violations,
+    mimic_coupling,
+    transform,
+)
 
 __all__ = [
     "MAX_URDF_BYTES",
@@ -108,8 +153,12 @@ __all__ = [
     "urdf_joint_names",
 ]
 
-#: XML namespace of the custom ``<casadi_manip:armature value="..."/>`` element.
+#: XML namespace of the custom ``<casadi_manip:armature value="..."/>`` and
+#: ``<casadi_manip:offset value="..."/>`` elements.
 NAMESPACE = "urn:casadi-manip:urdf"
+#: XML namespace of Drake's URDF extensions: ``<limit drake:acceleration="..."/>`` is read as the
+#: joint's acceleration limit (:attr:`~casadi_manip.model.tree.Joint.acceleration`).
+DRAKE_NAMESPACE = "http://drake.mit.edu"
 #: What :func:`to_urdf` writes for an infinite limit: position limits ``-/+ 1e4`` [rad or m],
 #: velocity ``1e4`` [rad/s or m/s] and effort ``1e4`` [N m or N] (URDF requires finite numbers).
 PLACEHOLDER_LIMIT = 1.0e4
@@ -158,10 +207,55 @@ def _kind(mode: int) -> str:
     return "a special file"
 
 
+def _uses_xacro(root: ET.Element) -> bool:
+    """Whether the XML has xacro elements: a namespace whose URI ends in ``xacro``
+    (``http://www.ros.org/wiki/xacro``, bound to ``xacro:`` in ROS files).  The namespace
+    declaration alone is not: the URDFs xacro writes keep it."""
+    namespaces = (e.tag[1:].split("}")[0] for e in root.iter() if isinstance(e.tag, str) and e.tag[:1] == "{")
+    return any(uri.rstrip("/").endswith("xacro") for uri in namespaces)
+
+
+def _expand_xacro(shown: str, path=None, text: str | None = None) -> str:
+    """The URDF that the xacro package expands the file ``path`` (or the XML ``text``) to;
+    a ``ValueError`` naming ``shown`` when xacro is not installed or fails.  What xacro
+    prints (its warnings) becomes a ``UserWarning``."""
+    try:
+        xacro = importlib.import_module("xacro")
+    except ImportError:
+        raise ValueError(
+            f"{shown} is xacro, not plain URDF, and the xacro package is not installed: expand it with "
+            "`xacro FILE > FILE.urdf` (ROS's xacro, or `pip install xacro`) and read the .urdf, or "
+            "`pip install xacro` (the extra casadi-manip[xacro]) to have it expanded automatically"
+        ) from None
+    printed = io.StringIO()
+    try:
+        with contextlib.redirect_stderr(printed):
+            if path is not None:
+                doc = xacro.process_file(os.fspath(path))
+            else:
+                xacro.init_stacks(None)
+                doc = xacro.parse(text)
+                xacro.process_doc(doc)
+            expanded = doc.toxml()
+    except (xacro.XacroException, ExpatError, OSError, ValueError) as exc:  # the input's, as xacro says
+        hint = (
+            " ($(find ...) and the other $(...) substitutions need ROS: expand the file where ROS is "
+            "installed, with `xacro FILE > FILE.urdf`)"
+            if "substitution args" in str(exc)
+            else ""
+        )
+        raise ValueError(f"xacro could not expand {shown}: {exc}{hint}") from None
+    finally:
+        if printed.getvalue().strip():
+            warnings.warn(f"xacro, expanding {shown}: {' '.join(printed.getvalue().split())}", stacklevel=4)
+    return expanded
+
+
 def _read_root(source) -> ET.Element:
     text = _xml_text(source)
     if text is not None:
-        return _parse(text)
+        root = _parse(text)
+        return _parse(_expand_xacro("the XML", text=text)) if _uses_xacro(root) else root
     if not isinstance(source, (str, os.PathLike)):
         raise ValueError(
             f"source must be a path to a .urdf file or a string of URDF XML, got {type(source).__name__}"
@@ -184,13 +278,16 @@ def _read_root(source) -> ET.Element:
         raise ValueError(f"cannot read {where}: {getattr(exc, 'strerror', None) or exc}") from None
     if not stat.S_ISREG(st.st_mode):
         raise ValueError(f"URDF file {shown} is {_kind(st.st_mode)}, not a regular file")
+    if os.fsdecode(source).endswith(".xacro"):
+        return _parse(_expand_xacro(f"file {shown}", path=source), shown)
     try:
         with open(source, "rb") as f:
             data = f.read(MAX_URDF_BYTES + 1)
     except OSError as exc:
         raise ValueError(f"cannot read the URDF file {shown}: {exc.strerror or exc}") from None
     # Bytes: the parser follows the file's encoding declaration and skips a byte-order mark.
-    return _parse(data, shown)
+    root = _parse(data, shown)
+    return _parse(_expand_xacro(f"file {shown}", path=source), shown) if _uses_xacro(root) else root
 
 
 def _floats(text: str | None, count: int, what: str, default=None) -> np.ndarray:
@@ -281,12 +378,22 @@ def _link_body(link: ET.Element, name: str, eps: float | None) -> Body:
 
 
 def _limits(joint: ET.Element, kind: str, what: str) -> dict[str, float]:
-    out = {"lower": -math.inf, "upper": math.inf, "velocity": math.inf, "effort": math.inf}
+    out = {
+        "lower": -math.inf,
+        "upper": math.inf,
+        "velocity": math.inf,
+        "effort": math.inf,
+        "acceleration": math.inf,
+    }
     limit = joint.find("limit")
     if limit is None:
         return out
-    for key in ("velocity", "effort"):
-        value = _attribute(limit, key, f"{what}: limit")
+    for key, attribute in (
+        ("velocity", "velocity"),
+        ("effort", "effort"),
+        ("acceleration", f"{{{DRAKE_NAMESPACE}}}acceleration"),
+    ):
+        value = _attribute(limit, attribute, f"{what}: limit")
         if value is not None and value < 0:
             raise ValueError(f"{what}: the {key} limit must not be negative, got {value}")
         if value:  # None or 0: no limit
@@ -299,14 +406,33 @@ def _limits(joint: ET.Element, kind: str, what: str) -> dict[str, float]:
     return out
 
 
-def _armature(joint: ET.Element, what: str) -> float:
-    element = joint.find(f"{{{NAMESPACE}}}armature")
+def _custom(joint: ET.Element, tag: str, what: str) -> float:
+    """The value of a joint's ``<casadi_manip:TAG value="..."/>`` (0 without one)."""
+    element = joint.find(f"{{{NAMESPACE}}}{tag}")
     if element is None:
         return 0.0
-    value = _attribute(element, "value", f"{what}: armature")
+    value = _attribute(element, "value", f"{what}: {tag}")
     if value is None:
-        raise ValueError(f"{what}: <casadi_manip:armature> needs a value")
+        raise ValueError(f"{what}: <casadi_manip:{tag}> needs a value")
     return value
+
+
+def _armature(joint: ET.Element, what: str) -> float:
+    return _custom(joint, "armature", what)
+
+
+def _friction(joint: ET.Element, what: str) -> tuple[float, float, float]:
+    """``(damping, friction, torque_offset)`` of a joint: ``<dynamics damping friction>`` (each
+    0 when missing, refused negative) and ``<casadi_manip:offset>``."""
+    out = {"damping": 0.0, "friction": 0.0}
+    element = joint.find("dynamics")
+    if element is not None:
+        for key in out:
+            value = _attribute(element, key, f"{what}: dynamics")
+            if value is not None and value < 0:
+                raise ValueError(f"{what}: <dynamics {key}> must not be negative, got {value}")
+            out[key] = value or 0.0
+    return out["damping"], out["friction"], _custom(joint, "offset", what)
 
 
 def _names(elements: list[ET.Element], tag: str) -> dict[str, ET.Element]:
@@ -337,11 +463,169 @@ def _quoted(names) -> str:
     return shown + (f" and {len(names) - 5} more" if len(names) > 5 else "")
 
 
-def parse_urdf(source: str | os.PathLike, tool: str | None = None, regularize: float | None = None) -> dict:
+def _axis(joint: ET.Element, what: str) -> np.ndarray:
+    """The ``<axis xyz>`` of a joint as written (default ``(1, 0, 0)``)."""
+    element = joint.find("axis")
+    return _floats(None if element is None else element.get("xyz"), 3, f"{what}: axis", (1.0, 0.0, 0.0))
+
+
+def _displacement(joint: ET.Element, kind: str, value: float, what: str) -> np.ndarray:
+    """The motion (4x4) of a movable joint at ``value``: a rotation by ``value`` about its unit
+    axis (Rodrigues), or a translation by ``value`` along it."""
+    axis = _axis(joint, what)
+    norm = float(np.linalg.norm(axis))
+    if norm < 1e-9:
+        raise ValueError(f"{what}: the axis must not be zero")
+    axis = axis / norm
+    if kind == "prismatic":
+        return transform(p=axis * value)
+    c, s = cos_sin(value)
+    K = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+    return transform(np.eye(3) + s * K + (1.0 - c) * (K @ K))
+
+
+def _mimics(joints: dict[str, ET.Element]) -> dict[str, tuple[str, float, float]]:
+    """``name -> (master, multiplier, offset)`` of every movable joint with a ``<mimic>``,
+    chains resolved to the root master; ``ValueError`` naming the joint for a mimic of a
+    missing or fixed joint, of itself, a chain that loops, or a multiplier or offset that
+    is not a finite decimal."""
+    direct: dict[str, tuple[str, float, float]] = {}
+    for name, joint in joints.items():
+        element = joint.find("mimic")
+        if element is None or joint.get("type") not in _MOVABLE:  # a fixed joint's <mimic> moves nothing
+            continue
+        what = f"joint {name!r}"
+        master = element.get("joint")
+        if not master:
+            raise ValueError(f"{what}: <mimic> needs joint=... (the joint it follows)")
+        if master == name:
+            raise ValueError(f"{what} mimics itself")
+        if master not in joints:
+            raise ValueError(f"{what} mimics {master!r}, which is not a joint of the URDF")
+        if joints[master].get("type") not in _MOVABLE:
+            raise ValueError(
+                f"{what} mimics {master!r}, a {joints[master].get('type')} joint: only a revolute, continuous "
+                "or prismatic joint can be followed"
+            )
+        k = _attribute(element, "multiplier", f"{what}: mimic")
+        c = _attribute(element, "offset", f"{what}: mimic")
+        direct[name] = (master, 1.0 if k is None else k, 0.0 if c is None else c)
+    resolved: dict[str, tuple[str, float, float]] = {}
+    for name, (master, k, c) in direct.items():
+        chain = [name]
+        while master in direct:  # q = k q_master, q_master = k2 q_next + c2
+            if master in chain:
+                raise ValueError(f"joint {name!r}: its mimic chain {' -> '.join(chain + [master])} loops")
+            chain.append(master)
+            master, k2, c2 = direct[master]
+            k, c = k * k2, k * c2 + c
+        if not (math.isfinite(k) and math.isfinite(c)):
+            raise ValueError(
+                f"joint {name!r}: its mimic chain {' -> '.join(chain + [master])} has multiplier {k} and offset "
+                f"{c}, not finite"
+            )
+        resolved[name] = (master, k, c)
+    return resolved
+
+
+def _lock_values(lock) -> dict[str, float]:
+    """``lock`` (None or a mapping of joint names to finite values) as a dict, checked before
+    the file is read; ``ValueError`` starting with ``lock:`` otherwise."""
+    if lock is None:
+        return {}
+    if not isinstance(lock, Mapping):
+        raise ValueError(
+            "lock: must be a mapping of joint names to values, such as {'panda_finger_joint1': 0.02}, "
+            f"got {type(lock).__name__}"
+        )
+    out: dict[str, float] = {}
+    for name, value in lock.items():
+        if not isinstance(name, str) or not name:
+            raise ValueError(f"lock: a joint name must be a non-empty string, got {name!r:.60}")
+        out[name] = as_float(value, f"lock: the value of joint {name!r}")
+    return out
+
+
+def _locked(
+    joints: dict[str, ET.Element], locks: dict[str, float], mimics: dict[str, tuple[str, float, float]]
+) -> dict[str, float]:
+    """The joints ``locks`` fixes, each at its value, and the mimic joints of a locked master
+    at ``multiplier * value + offset``; ``ValueError`` starting with ``lock:`` and naming the
+    joint for a name that is not a movable joint, a mimic joint locked without its master (or
+    at another value than its master gives it), a value outside the joint's limits, or every
+    joint locked."""
+    if not locks:
+        return {}
+    movable = [name for name, joint in joints.items() if joint.get("type") in _MOVABLE]
+    for name in locks:
+        if name not in movable:
+            kind = f"a {joints[name].get('type')} joint" if name in joints else "not a joint"
+            raise ValueError(
+                f"lock: {name!r} is {kind} of the URDF; its movable joints are {', '.join(map(repr, movable))}"
+            )
+        if name in mimics and mimics[name][0] not in locks:
+            master = mimics[name][0]
+            raise ValueError(
+                f"lock: joint {name!r} mimics {master!r}: lock its master {master!r} instead (the mimic "
+                "joint is locked with it, at multiplier * value + offset)"
+            )
+    out = dict(locks)
+    for name, (master, k, c) in mimics.items():
+        if master in locks:
+            value = k * locks[master] + c
+            if name in locks and not math.isclose(locks[name], value, rel_tol=1e-12, abs_tol=1e-15):
+                raise ValueError(
+                    f"lock: joint {name!r} mimics {master!r}, locked at {locks[master]!r}, which puts it at "
+                    f"{value!r} ({k!r} * {locks[master]!r} + {c!r}), not {locks[name]!r}"
+                )
+            out[name] = value
+    for name, value in out.items():
+        limits = _limits(joints[name], joints[name].attrib["type"], f"joint {name!r}")
+        lower, upper = limits["lower"], limits["upper"]
+        slack = 0.0 if name in locks else 1e-12 * max(1.0, abs(lower), abs(upper))  # a mimic's rounding
+        if not lower - slack <= value <= upper + slack:
+            followed = None if name in locks else mimics[name][0]
+            why = "" if followed is None else f" (it mimics {followed!r}, locked at {locks[followed]!r})"
+            raise ValueError(
+                f"lock: joint {name!r} at {value!r}{why} is outside its limits [{lower!r}, {upper!r}]"
+            )
+    if len(out) == len(movable):
+        raise ValueError(
+            f"lock: every movable joint of the URDF ({', '.join(map(repr, movable))}) would be locked, "
+            "leaving nothing to move; leave at least one free"
+        )
+    return out
+
+
+def _tool_links(tool) -> list:
+    """The links ``tool`` names (a link's name or a non-empty sequence of distinct ones; None:
+    an empty list, the default link), checked before the file is read: ``ValueError`` naming
+    ``tool`` otherwise (whether each is a link of the URDF is checked once it is read)."""
+    if tool is None:
+        return []
+    links = list(tool) if isinstance(tool, Sequence) and not isinstance(tool, (str, bytes)) else [tool]
+    if not links:
+        raise ValueError("tool must name a link or a non-empty sequence of links, got an empty sequence")
+    for link in links:
+        if not isinstance(link, str):
+            raise ValueError(f"tool {link!r:.60} is not a link name (a string)")
+    twice = sorted({link for link in links if links.count(link) > 1})
+    if twice:
+        raise ValueError(f"tool names the link(s) {_quoted(twice)} more than once: each link is one tool")
+    return links
+
+
+def parse_urdf(
+    source: str | os.PathLike,
+    tool: str | Sequence[str] | None = None,
+    regularize: float | None = None,
+    lock: Mapping[str, float] | None = None,
+) -> dict:
     """Read a URDF into the parts of a :class:`~casadi_manip.model.robot.Robot`.
 
-    The rules (joint order, kinds, fixed joints, limits, armature) are those of the
-    module docstring.  ``Robot.from_urdf`` is ``Robot(**parse_urdf(source, tool=tool))``.
+    The rules (joint order, kinds, mimic, fixed and locked joints, limits, armature,
+    friction, xacro) are those of the module docstring.  ``Robot.from_urdf`` is
+    ``Robot(**parse_urdf(source, tool=tool))``.
 
     Parameters
     ----------
@@ -349,12 +633,14 @@ def parse_urdf(source: str | os.PathLike, tool: str | None = None, regularize: f
         The path of a ``.urdf`` file, or URDF XML itself (a ``str`` that starts,
         after a byte-order mark and white space, with ``<``); at most
         :data:`MAX_URDF_BYTES`.
-    tool : str, optional
+    tool : str or sequence of str, optional
         The link where the tool frame sits and the external wrench acts.  Default:
         the last link in depth-first order (visiting children in the order of their
         joints' names), a leaf of the tree, such as UR5's ``tool0``.  It may be a link
         merged by a fixed joint: the tool is then placed in its movable ancestor's
-        joint frame (or the base) with the composed fixed placement.
+        joint frame (or the base) with the composed fixed placement.  A sequence of
+        distinct links makes several tools, each with its own wrench, in that order
+        (``["left_gripper", "right_gripper"]`` for Baxter).
     regularize : float, optional
         ``None`` (default): a link's inertia tensor that no rigid body has is kept as
         it is, with an :class:`~casadi_manip.model.tree.InertiaWarning`.  A number
@@ -366,16 +652,27 @@ def parse_urdf(source: str | os.PathLike, tool: str | None = None, regularize: f
         magnitude of the negative moment plus the deficit ``l3 - l1 - l2``) plus
         ``3 eps``.  Masses, centres of mass and principal axes are kept, and so is a
         physical tensor.  The warning then says what changed.
+    lock : mapping of str to float, optional
+        Joints to lock, each at a value [rad or m] within its limits, as Pinocchio's
+        ``buildReducedModel``: a locked joint becomes a fixed joint at that value (its
+        child link merged into the parent body, the links below placed accordingly).
+        Locking a mimic's master locks the mimic too, at ``multiplier * value +
+        offset`` (which must be within the mimic's own limits); a mimic joint cannot be
+        locked alone (lock its master), and locked with its master only at that value.
+        Default: none.  A source that is xacro (see the module docstring) is expanded
+        first.
 
     Returns
     -------
     dict
         ``name`` (str, the robot's name), ``joints`` (tuple of
-        :class:`~casadi_manip.model.tree.Joint`, Pinocchio's order), ``bodies``
+        :class:`~casadi_manip.model.tree.Joint`, Pinocchio's order; a mimic joint with
+        its :class:`~casadi_manip.model.tree.Mimic`, on its root master), ``bodies``
         (tuple of :class:`~casadi_manip.model.tree.Body`, one per joint, named after
         the joint's child link, with the links fixed to it merged in), ``tool``
-        (:class:`~casadi_manip.model.tree.Tool`) and ``base`` (4x4 identity: the root
-        link is the base frame).
+        (:class:`~casadi_manip.model.tree.Tool`; a tuple of them, in the order given,
+        for a sequence of links) and ``base`` (4x4 identity: the root link is the base
+        frame).
 
     Raises
     ------
@@ -387,9 +684,19 @@ def parse_urdf(source: str | os.PathLike, tool: str | None = None, regularize: f
         joint naming a missing link, a link with two parents (closed loops), several
         root links, a negative mass, a number that is not a finite decimal, a
         ``regularize`` that is not a positive number,
-        a ``tool`` that is not a link, or a URDF without a movable joint.
+        a ``tool`` that is not a link (or an empty sequence, or a link named twice), or a
+        URDF without a movable joint.  A mimic of a missing or fixed joint, of itself, or
+        a chain of mimics that loops.  A source that is xacro when the ``xacro`` package
+        is not installed, or that xacro fails to expand (such as ``$(find pkg)`` without
+        ROS).  About ``lock`` (the message starts with ``lock:``, before the tree is
+        built): a name that is not a movable joint (the message lists them), a value
+        that is not finite or outside the joint's limits, a mimic joint locked without
+        its master, or every joint locked.
     """
     eps = None if regularize is None else _check_eps(regularize)
+    locks = _lock_values(lock)
+    several = isinstance(tool, Sequence) and not isinstance(tool, (str, bytes))
+    tool_links = _tool_links(tool)
     root = _read_root(source)
     if root.tag != "robot":
         raise ValueError(f"a URDF's root element is <robot>, got <{root.tag}>")
@@ -431,6 +738,8 @@ def parse_urdf(source: str | os.PathLike, tool: str | None = None, regularize: f
         raise ValueError(f"closed loop: every link has a parent joint (links {_quoted(links)})")
     if len(roots) > 1:
         raise ValueError(f"several root links {_quoted(roots)}: a URDF has exactly one")
+    mimics = _mimics(joints)
+    locked = _locked(joints, locks, mimics)
 
     tree_joints: list[Joint] = []
     bodies: list[Body] = []
@@ -450,29 +759,33 @@ def parse_urdf(source: str | os.PathLike, tool: str | None = None, regularize: f
             kind = joint.attrib["type"]  # present: checked with the joints above
             owner, placement = frames[_endpoint(joint, "parent", links, what)]
             origin = placement @ _read_origin(joint, what)
-            if kind == "fixed":
+            if joint_name in locked:  # a fixed joint at its locked value
+                origin = origin @ _displacement(joint, kind, locked[joint_name], what)
+            if kind == "fixed" or joint_name in locked:
                 frames[link] = (owner, origin)
                 if owner >= 0:
                     with warnings.catch_warnings():  # the link's own warning said it
                         warnings.simplefilter("ignore", InertiaWarning)
                         bodies[owner] = bodies[owner].merged(body, origin)
             else:
-                axis_element = joint.find("axis")
-                axis = _floats(
-                    None if axis_element is None else axis_element.get("xyz"),
-                    3,
-                    f"{what}: axis",
-                    (1.0, 0.0, 0.0),
-                )
+                limits = _limits(joint, kind, what)
+                damping, friction, offset = _friction(joint, what)
                 tree_joints.append(
                     Joint(
                         joint_name,
                         _MOVABLE[kind],
                         owner,
                         origin,
-                        axis,
-                        **_limits(joint, kind, what),
+                        _axis(joint, what),
+                        lower=limits["lower"],
+                        upper=limits["upper"],
+                        velocity=limits["velocity"],
+                        effort=limits["effort"],
+                        acceleration=limits["acceleration"],
                         armature=_armature(joint, what),
+                        damping=damping,
+                        friction=friction,
+                        torque_offset=offset,
                     )
                 )
                 bodies.append(body)
@@ -492,15 +805,22 @@ def parse_urdf(source: str | os.PathLike, tool: str | None = None, regularize: f
         raise ValueError(
             f"URDF robot {robot_name!r} has no movable joint (revolute, continuous or prismatic)"
         )
-    tool_link = order[-1] if tool is None else tool
-    if not isinstance(tool_link, str) or tool_link not in frames:
-        raise ValueError(f"tool {tool_link!r} is not a link of the URDF (links {_quoted(order)})")
-    owner, placement = frames[tool_link]
+    index = {j.name: i for i, j in enumerate(tree_joints)}
+    tree_joints = [  # the mimic joints on their masters' indices (a master may come after its mimic)
+        dataclasses.replace(j, mimic=Mimic(index[mimics[j.name][0]], *mimics[j.name][1:]))
+        if j.name in mimics
+        else j
+        for j in tree_joints
+    ]
+    for tool_link in tool_links or [order[-1]]:
+        if tool_link not in frames:
+            raise ValueError(f"tool {tool_link!r} is not a link of the URDF (links {_quoted(order)})")
+    tools = tuple(Tool(link, *frames[link]) for link in tool_links or [order[-1]])
     return {
         "name": robot_name,
         "joints": tuple(tree_joints),
         "bodies": tuple(bodies),
-        "tool": Tool(tool_link, owner, placement),
+        "tool": tools if several else tools[0],
         "base": np.eye(4),
     }
 
@@ -533,6 +853,7 @@ def _tree(robot) -> tuple[tuple[Joint, ...], tuple[Body, ...], Tool | None]:
     for b in bodies:
         if not isinstance(b, Body):
             raise ValueError(f"robot.bodies must hold casadi_manip Bodies, got {type(b).__name__}")
+    mimic_coupling(joints)  # the mimic joints follow joints of the tree
     return joints, bodies, getattr(robot, "tool", None)
 
 
@@ -550,13 +871,19 @@ def _urdf_order(joints: tuple[Joint, ...]) -> list[int]:
     return order
 
 
+def _coordinate_order(joints: tuple[Joint, ...]) -> list[int]:
+    """:func:`_urdf_order` without the mimic joints: Pinocchio's velocity order (``mimic=True``)."""
+    return [i for i in _urdf_order(joints) if joints[i].mimic is None]
+
+
 def urdf_joint_names(robot) -> list[str]:
-    """Names of the URDF's movable joints, in the order Pinocchio numbers them.
+    """Names of the URDF's movable joints that are coordinates, in the order Pinocchio numbers them.
 
     That is depth first, the children of a link by joint name: ``robot.joint_names``
     whenever sibling joints are in name order (a chain, or any robot read by
-    :func:`parse_urdf`).  :func:`urdf_armature` and :func:`urdf_coordinate_scale`
-    use the same order.
+    :func:`parse_urdf`).  Mimic joints have no coordinate and are left out, as in the
+    velocities of Pinocchio's model built with ``mimic=True``.  :func:`urdf_armature`
+    and :func:`urdf_coordinate_scale` use the same order.
 
     Parameters
     ----------
@@ -564,15 +891,16 @@ def urdf_joint_names(robot) -> list[str]:
         The model.
     """
     joints, _, _ = _tree(_as_robot(robot))
-    return [joints[i].name for i in _urdf_order(joints)]
+    return [joints[i].name for i in _coordinate_order(joints)]
 
 
 def urdf_armature(robot) -> np.ndarray:
     """Armature (rotor inertia) of each URDF joint in URDF coordinates, ``armature / scale^2``.
 
-    Shape ``(n_joints,)``, in :func:`urdf_joint_names` order.  For the paper's robot,
+    Shape ``(n_dof,)``, in :func:`urdf_joint_names` order.  For the paper's robot,
     entry 0 is the wheels' inertia seen by the rail coordinate ``x``,
-    ``n_wheels * wheel_inertia / r^2`` [kg].  Set it with
+    ``n_wheels * wheel_inertia / r^2`` [kg].  A mimic joint's rotor turns with its
+    master: ``multiplier^2 * armature`` of it adds to the master's entry.  Set it with
     ``pinocchio_model.armature = urdf_armature(robot)``.
 
     Parameters
@@ -581,11 +909,15 @@ def urdf_armature(robot) -> np.ndarray:
         The model.
     """
     joints, _, _ = _tree(_as_robot(robot))
-    return np.array([joints[i].armature / joints[i].scale ** 2 for i in _urdf_order(joints)])
+    rotor = [j.armature for j in joints]
+    for j in joints:
+        if j.mimic is not None:
+            rotor[j.mimic.joint] += j.mimic.multiplier**2 * j.armature
+    return np.array([rotor[i] / joints[i].scale ** 2 for i in _coordinate_order(joints)])
 
 
 def urdf_coordinate_scale(robot) -> np.ndarray:
-    """``s`` (the joints' ``scale``), shape ``(n_joints,)``: URDF coordinates are ``s * q``.
+    """``s`` (the joints' ``scale``), shape ``(n_dof,)``: URDF coordinates are ``s * q``.
 
     In :func:`urdf_joint_names` order.  Velocities and accelerations scale like
     ``q``, generalized forces inversely (``tau_urdf = tau / s``), and the mass matrix
@@ -598,7 +930,7 @@ def urdf_coordinate_scale(robot) -> np.ndarray:
         The model.
     """
     joints, _, _ = _tree(_as_robot(robot))
-    return np.array([joints[i].scale for i in _urdf_order(joints)])
+    return np.array([joints[i].scale for i in _coordinate_order(joints)])
 
 
 def regularize_inertia(inertia, eps: float) -> np.ndarray:
@@ -756,13 +1088,20 @@ def to_urdf(robot, regularize: float | None = None) -> str:
         joints on the base (the file has no base placement).  Joint ``i`` moves link
         ``bodies[i].name``; the tool is a fixed child link ``robot.tool.name`` (no
         extra link if the tool is a body's own frame, with that body's name).  Joint
-        coordinates are ``urdf_coordinate_scale(robot) * q``, the armature is
-        :func:`urdf_armature` in ``<casadi_manip:armature>``, infinite limits are
+        coordinates are ``urdf_coordinate_scale(robot) * q``, each joint's armature
+        ``armature / scale^2`` is in ``<casadi_manip:armature>``, its ``damping / scale^2``
+        and ``friction / |scale|`` in ``<dynamics damping friction>`` (where either is not
+        zero; Pinocchio's ``model.damping`` and ``model.friction``, MuJoCo's ``damping``
+        and ``frictionloss``) and its ``torque_offset / scale`` in
+        ``<casadi_manip:offset>``, a mimic joint has its
+        ``<mimic>`` (in URDF coordinates: multiplier ``k s / s_master``, offset ``c s``;
+        Pinocchio reads it with ``mimic=True``), infinite limits are
         written as :data:`PLACEHOLDER_LIMIT` (so a continuous joint is written as a
         revolute one with limits ``-/+ 1e4``, and a model built from the file has
         ``nq == nv``), and gravity is in a comment (module docstring).  For a robot
         with ``scale = 1`` everywhere, ``parse_urdf(to_urdf(robot))`` has the same
-        dynamics, to rounding, and ``parse_urdf(text, tool=robot.tool.name)`` its tool.
+        dynamics, to rounding, and ``parse_urdf(text, tool=robot.tool.name)`` its tool
+        (``tool=list(robot.tool_names)`` its tools: each is written, as one fixed link).
 
     Raises
     ------
@@ -773,7 +1112,7 @@ def to_urdf(robot, regularize: float | None = None) -> str:
         other than its own), or if ``regularize`` is not ``None`` or a positive number.
     """
     robot = _as_robot(robot)
-    joints, bodies, tool = _tree(robot)
+    joints, bodies, first_tool = _tree(robot)
     eps = None if regularize is None else _check_eps(regularize)
     name = str(getattr(robot, "name", None) or "robot")
     base = getattr(robot, "base", None)
@@ -784,17 +1123,19 @@ def to_urdf(robot, regularize: float | None = None) -> str:
     duplicated = sorted({n for n in link_names if link_names.count(n) > 1})
     if duplicated:
         raise ValueError(f"bodies {_quoted(duplicated)} appear twice: URDF link names must be unique")
-    tool_joint = tool_link = None
-    if tool is not None:
+    # (tool, its fixed joint, its link) of each tool that is not its body's own frame
+    tool_frames: list[tuple[Tool, str, str]] = []
+    taken = {j.name for j in joints}
+    for tool in getattr(robot, "tools", None) or ([] if first_tool is None else [first_tool]):
         at_body = tool.joint >= 0 and bodies[tool.joint].name == tool.name
         if at_body and np.allclose(tool.placement, np.eye(4), rtol=0, atol=1e-15):
-            tool = None  # the tool frame is its body's frame: that link is the tool
-        elif tool.name in link_names:
+            continue  # the tool frame is its body's frame: that link is the tool
+        if tool.name in link_names:
             raise ValueError(f"the tool {tool.name!r} is named like a body but is not that body's frame")
-        else:
-            tool_link = tool.name
-            tool_joint = _unique(f"{tool.name}_joint", {j.name for j in joints})
-    root = _unique("world", set(link_names) | {tool_link})
+        tool_joint = _unique(f"{tool.name}_joint", taken)
+        taken.add(tool_joint)
+        tool_frames.append((tool, tool_joint, tool.name))
+    root = _unique("world", set(link_names) | {link for _, _, link in tool_frames})
 
     scaled = [j for j in joints if j.scale != 1.0]
     out = [
@@ -810,7 +1151,8 @@ def to_urdf(robot, regularize: float | None = None) -> str:
             " is x = scale*q;"
         )
     out += [
-        "     the armature (rotor inertia, in URDF coordinates) in <casadi_manip:armature>.",
+        "     the armature (rotor inertia, in URDF coordinates) in <casadi_manip:armature>,",
+        "     a torque offset in <casadi_manip:offset>.",
         f"     Infinite joint limits are written as {_num(PLACEHOLDER_LIMIT)}."
         + (f" Inertias regularized with eps = {_num(eps)} kg m^2." if eps is not None else ""),
         "-->",
@@ -830,16 +1172,28 @@ def to_urdf(robot, regularize: float | None = None) -> str:
         ]
         if joint.scale != 1.0:
             out.append(f"    <!-- x = {_num(joint.scale)} * q -->")
+        if joint.mimic is not None:  # q = k q_master + c, in URDF coordinates x = s q
+            master, k, c = joints[joint.mimic.joint], joint.mimic.multiplier, joint.mimic.offset
+            out.append(
+                f"    <mimic joint={quoteattr(master.name)} multiplier="
+                f'"{_num(k * joint.scale / master.scale)}" offset="{_num(c * joint.scale)}"/>'
+            )
+        if joint.damping != 0.0 or joint.friction != 0.0:
+            out.append(
+                f'    <dynamics damping="{_num(joint.damping / joint.scale**2)}" '
+                f'friction="{_num(joint.friction / abs(joint.scale))}"/>'
+            )
         if joint.armature != 0.0:
             out.append(f'    <casadi_manip:armature value="{_num(joint.armature / joint.scale**2)}"/>')
+        if joint.torque_offset != 0.0:
+            out.append(f'    <casadi_manip:offset value="{_num(joint.torque_offset / joint.scale)}"/>')
         out += [
             "  </joint>",
             f"  <link name={quoteattr(body.name)}>",
             *_inertial(body, eps, "    "),
             "  </link>",
         ]
-    if tool is not None:
-        assert tool_joint is not None and tool_link is not None  # set with the tool above
+    for tool, tool_joint, tool_link in tool_frames:
         parent = root if tool.joint < 0 else bodies[tool.joint].name
         placement = base @ tool.placement if tool.joint < 0 else tool.placement
         out += [

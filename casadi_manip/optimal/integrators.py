@@ -54,7 +54,7 @@ def rk4_interval(robot, substeps: int = 2) -> ca.Function:
     if substeps not in cache:
         f = robot.functions["state_derivative"]
         x, u = ca.SX.sym("x", robot.n_state), ca.SX.sym("u", robot.n_dof)
-        h, F, p = ca.SX.sym("h"), ca.SX.sym("F", 6), ca.SX.sym("p", robot.n_params)
+        h, F, p = ca.SX.sym("h"), ca.SX.sym("F", robot.n_wrench), ca.SX.sym("p", robot.n_params)
         dt = h / substeps
         xk = x
         for _ in range(substeps):  # the project's RK4 step; the dynamics are autonomous here
@@ -125,7 +125,7 @@ def interval_linearization(robot) -> ca.Function:
     n, ns, n_p = robot.n_dof, robot.n_state, robot.n_params
     sd, ID, MM = (robot.functions[k] for k in ("state_derivative", "inverse_dynamics", "mass_matrix"))
     x, u, h = ca.SX.sym("x", ns), ca.SX.sym("u", n), ca.SX.sym("h")
-    F, p = ca.SX.sym("F", 6), ca.SX.sym("p", n_p)
+    F, p = ca.SX.sym("F", robot.n_wrench), ca.SX.sym("p", n_p)
     qdd_s = ca.SX.sym("qdd", n)
     tau_id = ID(x[0::2], x[1::2], qdd_s, F, p)
     # reverse mode: n adjoint sweeps of the RNEA give d ID / dx (n x 2n) with qdd held

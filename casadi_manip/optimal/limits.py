@@ -1,7 +1,9 @@
 """The limits of the optimal-control problems, taken from the robot: torque limits
 (:func:`default_torque_limit`, :func:`as_torque_limit`), joint bounds
-(:func:`default_joint_bounds`, :func:`check_inside`) and the torque needed to hold a
-configuration at rest (:func:`check_holding`).
+(:func:`default_joint_bounds`, :func:`check_inside`), velocity and acceleration limits
+(:func:`default_velocity_limit`, :func:`default_acceleration_limit`, :func:`as_rate_limit`), the
+torque needed to hold a configuration at rest (:func:`holding_torques`, :func:`check_holding`) and
+the shortest rest-to-rest time the rate limits allow (:func:`shortest_move`).
 
 Defaults (SI units; radians for revolute joints, metres for prismatic ones):
 
@@ -9,7 +11,12 @@ Defaults (SI units; radians for revolute joints, metres for prismatic ones):
   :data:`DEFAULT_TORQUE_LIMIT` = 10 N m.  The paper's robot has no effort limits, so 10 N m
   on every joint: its gravity torques are below 2 N m (about 1.96 N m on th2 and 0.49 N m on
   th3 with the arm stretched out horizontally), which leaves the motors about five times the
-  holding torque for accelerating;
+  holding torque for accelerating.  For a move (``default_torque_limit(robot, hold=...)``), a
+  joint whose limit cannot hold the move's configurations at rest (a URDF whose ``effort`` is
+  below its own links' weight) gets :data:`HOLDING_MARGIN` = 2 times the holding torque instead,
+  with a :class:`LimitWarning`;
+* velocity and acceleration limits: the robot's ``velocity_limit`` and ``acceleration_limit``
+  (a URDF's ``velocity`` and Drake's ``drake:acceleration``) where finite, else none (``inf``);
 * joint bounds: the robot's ``lower``/``upper`` where finite, else :data:`REVOLUTE_BOUNDS`
   ``[-pi, pi]`` rad for a revolute joint and :data:`PRISMATIC_BOUNDS` ``[-1, 1]`` m for a
   prismatic one.  A robot without joint data whose description has a rail base (the paper's
@@ -24,25 +31,36 @@ import numbers
 
 import numpy as np
 
-from .._checks import as_array, as_positive, as_vector, check_finite
+from .._checks import as_array, as_float, as_positive, as_real_array, as_vector, check_finite
 
 __all__ = [
     "DEFAULT_TORQUE_LIMIT",
+    "HOLDING_MARGIN",
     "PRISMATIC_BOUNDS",
     "RAIL_BOUNDS",
     "REVOLUTE_BOUNDS",
+    "LimitWarning",
     "as_joint_bounds",
+    "as_rate_limit",
     "as_torque_limit",
     "check_holding",
     "check_inside",
+    "default_acceleration_limit",
     "default_joint_bounds",
     "default_torque_limit",
+    "default_velocity_limit",
+    "holding_torques",
     "joint_units",
+    "shortest_move",
 ]
 
 #: Torque limit [N m] of a joint without an effort limit (the paper's robot: about five
 #: times its largest gravity torque).
 DEFAULT_TORQUE_LIMIT = 10.0
+#: Where a joint's own torque limit cannot hold a move's configurations at rest, its default
+#: limit for the move is this many times the largest holding torque: half of it left for
+#: accelerating.
+HOLDING_MARGIN = 2.0
 #: Bounds of a revolute joint without position limits [rad].
 REVOLUTE_BOUNDS = (-np.pi, np.pi)
 #: Bounds of a prismatic joint without position limits [m].
@@ -55,7 +73,7 @@ RAIL_BOUNDS = (-2.0, 2.0)
 def _joint_kinds(robot) -> list[str]:
     """``"revolute"`` or ``"prismatic"`` per joint; a robot without joint data (the paper's
     robot, whose coordinates are all angles): all revolute."""
-    joints = getattr(robot, "joints", None)
+    joints = getattr(robot, "coordinate_joints", None)  # a Robot's, one per coordinate (no mimic joint)
     if joints is None:
         return ["revolute"] * robot.n_dof
     return [j.kind for j in joints]
@@ -79,21 +97,71 @@ def joint_units(robot) -> list[str]:
     return ["m" if k == "prismatic" else "rad" for k in _joint_kinds(robot)]
 
 
-def default_torque_limit(robot) -> np.ndarray:
+class LimitWarning(UserWarning):
+    """A default limit of a move is not the robot's own: its torque limit cannot hold the move
+    at rest (:func:`default_torque_limit` with ``hold``)."""
+
+
+def default_torque_limit(robot, hold=None, F=None, p=None) -> np.ndarray:
     """``(n,)``: the robot's ``effort_limit`` where finite and positive, else
     :data:`DEFAULT_TORQUE_LIMIT` (always the latter for the paper's robot) [N m or N].
+
+    With ``hold``, the configurations a move passes through at rest (its start, goal and the
+    straight line between them), a joint whose limit is below the torque needed to hold one of
+    them (:func:`holding_torques`) gets :data:`HOLDING_MARGIN` times the largest such torque
+    instead, so that the default never makes the move impossible at its ends (a URDF whose
+    ``effort`` is below its own links' weight: the 12-joint test tree needs 134 N at a joint
+    given 13.3 N).
 
     Parameters
     ----------
     robot : Robot or MobileManipulator
         The model.
+    hold : array_like, shape (k, n), optional
+        Configurations to hold at rest [rad or m]; default none (the robot's limits as they are).
+    F : array_like, shape (n_wrench,), optional
+        The wrench acting while holding them (default none).
+    p : array_like, optional
+        The inertial parameters (default the nominal ones).
     """
     n = robot.n_dof
     effort = getattr(robot, "effort_limit", None)
     if effort is None:
-        return np.full(n, DEFAULT_TORQUE_LIMIT)
-    effort = np.asarray(effort, dtype=float)
-    return np.where(np.isfinite(effort) & (effort > 0), effort, DEFAULT_TORQUE_LIMIT)
+        limit = np.full(n, DEFAULT_TORQUE_LIMIT)
+    else:
+        effort = np.asarray(effort, dtype=float)
+        limit = np.where(np.isfinite(effort) & (effort > 0), effort, DEFAULT_TORQUE_LIMIT)
+    if hold is None:
+        return limit
+    need = np.abs(holding_torques(robot, hold, F, p)).max(axis=0)
+    return np.where(limit < need, HOLDING_MARGIN * need, limit)
+
+
+def holding_torques(robot, Q, F=None, p=None) -> np.ndarray:
+    """``(k, n)``: the torques ``G(q) + J(q)^T F`` that hold each configuration of ``Q`` at rest
+    (``inverse_dynamics`` with ``qd = qdd = 0``) [N m or N]; :class:`~casadi_manip.NumericalError`
+    if one is not finite.
+
+    Parameters
+    ----------
+    robot : Robot or MobileManipulator
+        The model.
+    Q : array_like, shape (k, n)
+        The configurations [rad or m].
+    F : array_like, shape (n_wrench,), optional
+        The wrench acting (default none).
+    p : array_like, optional
+        The inertial parameters (default the nominal ones).
+    """
+    n = robot.n_dof
+    Q = np.atleast_2d(np.asarray(Q, dtype=float))
+    k = Q.shape[0]
+    F = np.zeros(robot.functions["inverse_dynamics"].size1_in(3)) if F is None else np.asarray(F, dtype=float)
+    p = robot.inertial_parameters() if p is None else np.asarray(p, dtype=float)
+    zeros = np.zeros((n, k))
+    tau = np.array(robot.functions["inverse_dynamics"].map(k)(Q.T, zeros, zeros, F, p), dtype=float).T
+    check_finite(tau, "inverse_dynamics (the holding torque)", ("q", "F", "p"))
+    return tau
 
 
 def default_joint_bounds(robot) -> np.ndarray:
@@ -166,6 +234,91 @@ def _shape(value) -> tuple[int, ...] | None:
     return tuple(int(k) for k in shape)
 
 
+def default_velocity_limit(robot) -> np.ndarray:
+    """``(n,)``: the robot's ``velocity_limit`` where finite and positive, else ``inf`` (no
+    limit; always for the paper's robot) [rad/s or m/s].
+
+    Parameters
+    ----------
+    robot : Robot or MobileManipulator
+        The model.
+    """
+    return _rate_limit(robot, "velocity_limit")
+
+
+def default_acceleration_limit(robot) -> np.ndarray:
+    """``(n,)``: the robot's ``acceleration_limit`` (a URDF's ``drake:acceleration``) where
+    finite and positive, else ``inf`` (no limit) [rad/s^2 or m/s^2].
+
+    Parameters
+    ----------
+    robot : Robot or MobileManipulator
+        The model.
+    """
+    return _rate_limit(robot, "acceleration_limit")
+
+
+def _rate_limit(robot, attribute: str) -> np.ndarray:
+    value = getattr(robot, attribute, None)
+    if value is None:
+        return np.full(robot.n_dof, np.inf)
+    value = np.asarray(value, dtype=float)
+    return np.where(np.isfinite(value) & (value > 0), value, np.inf)
+
+
+def as_rate_limit(value, n: int, name: str) -> np.ndarray:
+    """A velocity or acceleration limit as ``n`` positive numbers, ``inf`` for none (a scalar
+    applies to every joint); ``ValueError`` naming ``name`` otherwise (NaN, zero, negative, a
+    string, a wrong shape, ...).
+
+    Parameters
+    ----------
+    value : float or array_like
+        The limit: a scalar or ``n`` entries.
+    n : int
+        The number of joints.
+    name : str
+        The argument's name, for the messages.
+    """
+    what = "positive (inf for no limit)"
+    if (
+        value is None
+        or isinstance(value, (numbers.Number, np.generic, str, bytes))
+        or (isinstance(value, np.ndarray) and value.ndim == 0)
+    ):
+        return np.full(n, as_float(value, name, low=0.0, low_open=True, finite=False))
+    arr = as_real_array(value, name, f"a scalar or {n} numbers")
+    if arr.shape not in ((n,), (n, 1), (1, n)):
+        raise ValueError(f"{name} must be a scalar or have shape ({n},), got shape {arr.shape}")
+    arr = arr.reshape(n)
+    if not np.all(arr > 0):  # NaN fails too
+        raise ValueError(f"{name} must be {what}, got {arr.tolist()}")
+    return arr
+
+
+def shortest_move(distance, velocity, acceleration) -> np.ndarray:
+    """The shortest time of a rest-to-rest move of each joint over ``distance`` within its
+    velocity and acceleration limits [s]: ``2 sqrt(d / a)`` (a triangle) when ``d <= v^2 / a``,
+    else ``d / v + v / a`` (a trapezoid); ``d / v`` without an acceleration limit,
+    ``2 sqrt(d / a)`` without a velocity limit, 0 without either.  A lower bound of any move
+    that also obeys torque limits.
+
+    Parameters
+    ----------
+    distance : array_like, shape (n,)
+        ``|q_goal - q_start|`` [rad or m].
+    velocity, acceleration : array_like, shape (n,)
+        The limits, ``inf`` for none.
+    """
+    d = np.abs(np.asarray(distance, dtype=float))
+    v, a = (np.asarray(x, dtype=float) for x in (velocity, acceleration))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        triangle = 2.0 * np.sqrt(d / a)
+        trapezoid = d / v + v / a
+        t = np.where(np.isfinite(a), np.where(d * a <= v * v, triangle, trapezoid), d / v)
+    return np.where(d > 0, t, 0.0)
+
+
 def as_joint_bounds(value, n: int) -> np.ndarray:
     """Joint bounds as an ``(n, 2)`` array with ``lower < upper`` in every row; ``ValueError``
     naming ``joint_bounds`` otherwise.
@@ -224,18 +377,14 @@ def check_holding(robot, q: np.ndarray, limit: np.ndarray, F: np.ndarray, p: np.
         The configuration held [rad or m].
     limit : ndarray, shape (n,)
         The torque limits [N m or N].
-    F : ndarray, shape (6,)
-        The wrench acting.
+    F : ndarray, shape (n_wrench,)
+        The wrench acting (6 entries per tool).
     p : ndarray, shape (n_params,)
         The inertial parameters.
     what : str
         Names the configuration in the message.
     """
-    n = robot.n_dof
-    tau = np.asarray(
-        robot.functions["inverse_dynamics"](q, np.zeros(n), np.zeros(n), F, p), dtype=float
-    ).ravel()
-    check_finite(tau, "inverse_dynamics (the holding torque)", ("q", "F", "p"))
+    tau = holding_torques(robot, np.asarray(q, dtype=float)[None, :], F, p)[0]
     # round-off (a rail's gravity of 5e-17 N m) is not an excess
     over = np.abs(tau) - limit > 1e-9 * max(1.0, float(np.abs(tau).max()))
     if over.any():

@@ -14,7 +14,7 @@ subject to ``x_0 = x`` (the measured, interleaved state of Eq. 37),
 ``tau^ref_k = inverse_dynamics(q_ref_k, qd_ref_k, (qd_ref_{k+1} - qd_ref_k) / dt, F_hat, p)``
 is what the model needs to follow the reference exactly with the wrench ``F_hat``; penalising
 ``u - tau^ref`` instead of ``u`` lets the loop hold a load without a steady offset, if
-``F_hat`` is right.  The wrench ``F_hat`` (6) and the inertial parameters ``p`` of the
+``F_hat`` is right.  The wrench ``F_hat`` (6 per tool) and the inertial parameters ``p`` of the
 prediction model are parameters of the problem, held constant over the horizon; ``p``
 defaults to the model's nominal ones, so a new payload needs no new build.
 
@@ -77,18 +77,16 @@ from .._checks import (
     as_int,
     as_positive,
     as_vector,
-    as_wrench,
 )
 from ..control.base import (
-    N_STATE,
     Controller,
     LawSymbols,
     as_robot,
     check_keywords,
-    default_gain,
     real_array,
     spd_gain,
 )
+from ..control.laws import wrench_default
 from ..simulate.closed_loop import EDGE, SimulationError, closed_loop_rhs, read_inside, rk4_step
 from ..simulate.signals import Signal, as_reference_signal, as_wrench_signal
 from ._guards import as_parameters, check_build
@@ -179,14 +177,17 @@ class StepStatus:
 
 def adaptive_gamma(robot) -> np.ndarray:
     """Gamma of the ``"adaptive"`` estimator of :func:`simulate_nmpc`: :data:`ADAPTIVE_GAMMA_FACTOR`
-    times the robot's default (``robot.controller_defaults``, else the generic gains), ``(6, 6)``.
+    times the default Gamma of the ``adaptive`` law (``robot.controller_defaults``, else derived
+    from the robot, :func:`~casadi_manip.control.defaults.default_gains`; for each tool:
+    :func:`~casadi_manip.control.laws.wrench_default`), ``(n_wrench, n_wrench)``.
 
     Parameters
     ----------
     robot : Robot or MobileManipulator
         The model.
     """
-    return ADAPTIVE_GAMMA_FACTOR * spd_gain(default_gain(as_robot(robot), "Gamma"), 6, "Gamma")
+    gamma = wrench_default(as_robot(robot), "Gamma", "adaptive")
+    return ADAPTIVE_GAMMA_FACTOR * spd_gain(gamma, robot.n_wrench, "Gamma")
 
 
 def _nlp_size(robot, horizon: int, substeps: int) -> float:
@@ -386,7 +387,7 @@ class NMPC:
         H, n, ns, dt = self.horizon, self.robot.n_dof, self.robot.n_state, self.dt
         x0 = S.sym("x0", ns)
         q_ref, qd_ref = S.sym("q_ref", n, H + 1), S.sym("qd_ref", n, H + 1)
-        F_hat = S.sym("F_hat", 6)
+        F_hat = S.sym("F_hat", self.robot.n_wrench)
         theta = S.sym("p", self.robot.n_params)
         X, U = S.sym("X", ns, H + 1), S.sym("U", n, H)
         x_ref = ca.vertcat(*[v for i in range(n) for v in (q_ref[i, :], qd_ref[i, :])])
@@ -455,8 +456,8 @@ class NMPC:
             The measured state, interleaved (Eq. 37).
         q_ref_traj, qd_ref_traj : array_like, shape (horizon + 1, n)
             The reference positions and velocities at ``t, t + dt, ..., t + H dt``.
-        F_hat : array_like, shape (6,), optional
-            The wrench estimate the prediction assumes [N, N m]; default zeros.
+        F_hat : array_like, shape (n_wrench,), optional
+            The wrench estimate the prediction assumes [N, N m], 6 per tool; default zeros.
         p : array_like, optional
             The inertial parameters of the prediction (physical); default :attr:`p`.
         """
@@ -464,7 +465,7 @@ class NMPC:
         x = as_vector(x, ns, "x")
         q_ref = as_array(q_ref_traj, (H + 1, n), "q_ref_traj")
         qd_ref = as_array(qd_ref_traj, (H + 1, n), "qd_ref_traj")
-        F_hat = as_wrench(F_hat, "F_hat")
+        F_hat = self.robot.as_wrench(F_hat, "F_hat")
         theta = self.p if p is None else as_parameters(self.robot, p)
         return np.concatenate([x, q_ref.ravel(), qd_ref.ravel(), F_hat, theta])
 
@@ -477,7 +478,7 @@ class NMPC:
         params : ndarray
             The nlpsol parameters of :meth:`parameters`.
         """
-        H, n, ns = self.horizon, self.robot.n_dof, self.robot.n_state
+        H, n, ns, n_w = self.horizon, self.robot.n_dof, self.robot.n_state, self.robot.n_wrench
         params = as_vector(params, self.n_p, "params")
         k = ns + 2 * n * (H + 1)
         q_ref = params[ns : ns + n * (H + 1)].reshape(H + 1, n).T
@@ -486,7 +487,7 @@ class NMPC:
         X[0::2], X[1::2] = q_ref, qd_ref
         X[:, 0] = params[:ns]
         U = np.clip(
-            np.array(self.tau_ref(q_ref, qd_ref, params[k : k + 6], params[k + 6 :])),
+            np.array(self.tau_ref(q_ref, qd_ref, params[k : k + n_w], params[k + n_w :])),
             -self.torque_limit[:, None],
             self.torque_limit[:, None],
         )
@@ -515,8 +516,8 @@ class NMPC:
             The measured state, interleaved (Eq. 37).
         q_ref_traj, qd_ref_traj : array_like, shape (horizon + 1, n)
             The reference positions and velocities at ``t, t + dt, ..., t + H dt``.
-        F_hat : array_like, shape (6,), optional
-            The wrench estimate the prediction assumes [N, N m]; default zeros.
+        F_hat : array_like, shape (n_wrench,), optional
+            The wrench estimate the prediction assumes [N, N m], 6 per tool; default zeros.
         p : array_like, optional
             The inertial parameters of the prediction; default :attr:`p`.
         """
@@ -580,7 +581,7 @@ class NMPC:
     def _inputs(self, params: np.ndarray) -> dict[str, np.ndarray]:
         """The step's inputs by name, from the nlpsol parameters (for a SolverError)."""
         H, n, ns = self.horizon, self.robot.n_dof, self.robot.n_state
-        cuts = np.cumsum([ns, n * (H + 1), n * (H + 1), 6])
+        cuts = np.cumsum([ns, n * (H + 1), n * (H + 1), self.robot.n_wrench])
         x, q_ref, qd_ref, F_hat, theta = np.split(params.copy(), cuts)
         return dict(
             zip(
@@ -610,8 +611,8 @@ class NMPC:
             The measured state, interleaved (Eq. 37).
         q_ref_traj, qd_ref_traj : array_like, shape (horizon + 1, n)
             The reference positions and velocities at ``t, t + dt, ..., t + H dt``.
-        F_hat : array_like, shape (6,), optional
-            The wrench estimate the prediction assumes [N, N m]; default zeros.
+        F_hat : array_like, shape (n_wrench,), optional
+            The wrench estimate the prediction assumes [N, N m], 6 per tool; default zeros.
         p : array_like, optional
             The inertial parameters of the prediction; default :attr:`p`.
         """
@@ -646,7 +647,7 @@ class NMPC:
             raise ValueError(f"name must be an identifier (letters, digits, underscores), got {name!r:.60}")
         sqp = self._nlpsol(name + "_sqp", "sqpmethod", dict(_SQP), ca.MX)
         H, n, ns = self.horizon, self.robot.n_dof, self.robot.n_state
-        x0, F_hat = ca.MX.sym("x", ns), ca.MX.sym("F_hat", 6)
+        x0, F_hat = ca.MX.sym("x", ns), ca.MX.sym("F_hat", self.robot.n_wrench)
         theta = ca.MX.sym("p", self.robot.n_params)
         q_ref, qd_ref = ca.MX.sym("q_ref", n, H + 1), ca.MX.sym("qd_ref", n, H + 1)
         w0, lam_w0, lam_g0 = (
@@ -682,7 +683,8 @@ class NMPCResult:
     """A closed NMPC loop sampled every ``dt`` (SI units; rad or m per joint), ``n`` joints.
 
     ``t`` has shape ``(K + 1,)``; ``q, qd, q_ref, qd_ref`` ``(K + 1, n)``; ``F_hat`` (the
-    estimate given to the NMPC) and ``wrench`` (the true one) ``(K + 1, 6)``; ``tau``
+    estimate given to the NMPC) and ``wrench`` (the true one) ``(K + 1, 6)`` (``(K + 1, 6 k)``
+    for ``k`` tools, as ``wrench`` has them); ``tau``
     ``(K, n)``, held on ``[t[k], t[k+1])``; ``solve_times`` and ``solver_success`` ``(K,)``.
     """
 
@@ -708,14 +710,16 @@ class NMPCResult:
                 f"t must have shape (K + 1,) and q (K + 1, n), got shapes {t.shape} and {q.shape}"
             )
         K, n = t.size - 1, q.shape[1]
+        columns = np.shape(real_array(self.wrench, "wrench"))
+        n_w = columns[1] if len(columns) == 2 and columns[1] > 0 and columns[1] % 6 == 0 else 6
         shapes = {
             "q": (K + 1, n),
             "qd": (K + 1, n),
             "q_ref": (K + 1, n),
             "qd_ref": (K + 1, n),
             "tau": (K, n),
-            "F_hat": (K + 1, 6),
-            "wrench": (K + 1, 6),
+            "F_hat": (K + 1, n_w),
+            "wrench": (K + 1, n_w),
             "solve_times": (K,),
         }
         for key, shape in shapes.items():
@@ -797,9 +801,10 @@ def _estimator(robot, estimator, gains: dict | None) -> tuple[str, Controller | 
         raise ValueError(
             f"estimator must be 'none', 'true', a controller name or a Controller, got {estimator!r}"
         )
-    if name == "momentum_observer" or law.n_z != N_STATE:
+    if name == "momentum_observer" or law.n_z != robot.n_wrench:
         raise ValueError(
-            f"estimator {name!r}: its state must be a wrench estimate (6 entries) updated without "
+            f"estimator {name!r}: its state must be a wrench estimate ({robot.n_wrench} entries, 6 per "
+            "tool) updated without "
             "its own torque; the momentum observer integrates the torque it would apply, not the "
             "NMPC's"
         )
@@ -814,29 +819,29 @@ def _held_torque(robot, law: Controller | None) -> Controller:
     """The plant's input during one sample as a controller of the shared signature: the NMPC
     torque ``u`` held (zero-order hold), carried in its parameters ``p = (u, p_law)``, and the
     estimator's state ``z`` (its ``zdot`` and ``F_hat``; without a law ``z = F_hat`` is held)."""
-    n = robot.n_dof
+    n, n_w = robot.n_dof, robot.n_wrench
     n_law = 0 if law is None else int(np.size(law.p0))
     sym = ca.SX.sym
     s = LawSymbols(
         sym("t"),
         sym("q", n),
         sym("qd", n),
-        sym("z", N_STATE),
+        sym("z", n_w),
         sym("q_ref", n),
         sym("qd_ref", n),
         sym("qdd_ref", n),
-        sym("F", 6),
+        sym("F", n_w),
         sym("p", n + n_law),
     )
     u = s.p[:n]
     if law is None:
-        zdot, F_hat = ca.SX.zeros(N_STATE), s.z
+        zdot, F_hat = ca.SX.zeros(n_w), s.z
         p_law0 = np.zeros(0)
     else:
         _, zdot, F_hat = law.function(s.t, s.q, s.qd, s.z, s.q_ref, s.qd_ref, s.qdd_ref, s.F, s.p[n:])
         p_law0 = np.asarray(law.p0, dtype=float)
     fn = s.function("nmpc_held_torque", u, zdot, F_hat)
-    return Controller("nmpc_held_torque", fn, {}, np.zeros(N_STATE), np.concatenate([np.zeros(n), p_law0]))
+    return Controller("nmpc_held_torque", fn, {}, np.zeros(n_w), np.concatenate([np.zeros(n), p_law0]))
 
 
 def simulate_nmpc(
@@ -877,7 +882,8 @@ def simulate_nmpc(
         :func:`casadi_manip.simulate.signals.reference` for any.
     wrench : Signal or array_like, optional
         The true wrench on the plant: a :class:`~casadi_manip.simulate.signals.Signal`
-        (e.g. :func:`~casadi_manip.paper.pulse_eq64`) or a constant 6-vector; default none.
+        (e.g. :func:`~casadi_manip.paper.pulse_eq64`) or a constant vector (6 entries per tool);
+        default none.
     estimator : str or Controller, default "adaptive"
         Where ``F_hat`` comes from: ``"none"`` (held at ``F_hat0``, zeros by default),
         ``"true"`` (the true wrench at the sample, an oracle), or a control law whose state
@@ -1007,19 +1013,24 @@ def run_mpc_loop(
         )
     if plant.n_dof != robot.n_dof:
         raise ValueError(f"plant: the plant has {plant.n_dof} joints, the prediction model {robot.n_dof}")
+    if plant.n_wrench != robot.n_wrench:
+        raise ValueError(
+            f"plant: the plant's wrench has {plant.n_wrench} entries, the prediction model's {robot.n_wrench} "
+            "(6 per tool)"
+        )
     reference = as_reference_signal(reference, robot.n_dof)
     plant_substeps = as_int(plant_substeps, "plant_substeps")
-    H, n, ns = controller.horizon, plant.n_dof, plant.n_state
+    H, n, ns, n_w = controller.horizon, plant.n_dof, plant.n_state, plant.n_wrench
     K = max(1, round(t_final / dt))
     # per sample: the state (the list and the stacked copy), the torque, two wrenches, the two
     # references (CasADi's and numpy's copies), and about 600 bytes of Python objects
     check_memory(
-        float(K + 1) * (8.0 * (2 * (ns + N_STATE) + 5 * n + 12) + 600.0),
+        float(K + 1) * (8.0 * (2 * (ns + n_w) + 5 * n + 2 * n_w) + 600.0),
         f"dt={dt:g} with t_final={t_final:g}",
         "use a larger dt or a shorter t_final",
     )
     name, law = _estimator(robot, estimator, estimator_gains)
-    F_true = as_wrench_signal(wrench, "wrench")
+    F_true = as_wrench_signal(wrench, "wrench", plant)
     holding = getattr(controller, "on_failure", "raise") == "hold"
     controller.reset()
     p_model = controller.p if p is None else as_parameters(robot, p)
@@ -1027,7 +1038,7 @@ def run_mpc_loop(
     r0 = reference(0.0)
     q0 = as_vector(r0[0] if q0 is None else q0, n, "q0")
     qd0 = as_vector(r0[1] if qd0 is None else qd0, n, "qd0")
-    z = np.zeros(N_STATE) if F_hat0 is None else as_wrench(F_hat0, "F_hat0")
+    z = robot.as_wrench(F_hat0, "F_hat0")
 
     # The sample step of plant and estimator, built once: plant_substeps RK4 steps of the one
     # closed-loop right-hand side, the "controller" being the held torque and the estimator.
@@ -1040,7 +1051,7 @@ def run_mpc_loop(
             if (p is not None and np.size(law.p0) == p_model.size)
             else np.asarray(law.p0, dtype=float)
         )
-    t, X = ca.SX.sym("t"), ca.SX.sym("X", ns + N_STATE)
+    t, X = ca.SX.sym("t"), ca.SX.sym("X", ns + n_w)
     Pp, Pc = ca.SX.sym("p_plant", plant.n_params), ca.SX.sym("p_controller", held.p0.size)
     h = dt / plant_substeps
 
@@ -1055,7 +1066,7 @@ def run_mpc_loop(
             Pc,
             reference.function(inside),
             F_true.function(inside),
-            ca.DM.zeros(6),
+            ca.DM.zeros(n_w),
         )[0]
 
     rk4 = ca.Function("mpc_plant_rk4", [X, t, Pp, Pc], [rk4_step(rhs, t, X, h)])
@@ -1064,7 +1075,7 @@ def run_mpc_loop(
     F_hat_of = ca.Function(
         "mpc_estimate",
         [t, X, Pc],
-        [held.function(t, X[0:ns:2], X[1:ns:2], X[ns:], q_r, qd_r, qdd_r, ca.DM.zeros(6), Pc)[2]],
+        [held.function(t, X[0:ns:2], X[1:ns:2], X[ns:], q_r, qd_r, qdd_r, ca.DM.zeros(n_w), Pc)[2]],
     )
     ref_map = reference.function.map(H + 1)
     wrench_at = F_true.function

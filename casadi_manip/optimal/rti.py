@@ -53,7 +53,7 @@ weights, set for the NMPC's 0.1 s, need a terminal cost for the rest:
 with ``x`` the measured interleaved state (``2n``), ``w`` the linearisation trajectory
 (:attr:`RTI.n_w` entries: the states column by column, then the torques, as in
 :class:`~casadi_manip.optimal.NMPC`; pass the previous ``w_next``), ``ref`` the reference
-states ``(2n, H + 1)`` (interleaved, at ``t, t + dt, ..., t + H dt``), ``F_hat`` (6) and the
+states ``(2n, H + 1)`` (interleaved, at ``t, t + dt, ..., t + H dt``), ``F_hat`` (6 per tool) and the
 inertial parameters ``p`` of the prediction model last.  Each returns 0 on success; if qrqp
 fails (not met in the benchmarks) the step returns nonzero and its outputs are not written.
 :meth:`RTI.compile` builds them with :func:`casadi_manip.codegen.compile_functions`.
@@ -75,7 +75,6 @@ from .._checks import (
     as_int,
     as_positive,
     as_vector,
-    as_wrench,
     check_finite,
 )
 from ..control.base import as_robot, check_keywords, spd_gain
@@ -136,7 +135,7 @@ def lqr_terminal_weight(robot, dt: float, Q, R, q=None, p=None) -> np.ndarray:
     x = np.zeros(2 * n)
     x[0::2] = q
     u = np.array(robot.functions["gravity_vector"](q, p)).ravel()
-    _, A, B = (np.array(v) for v in interval_linearization(robot)(x, u, dt, np.zeros(6), p))
+    _, A, B = (np.array(v) for v in interval_linearization(robot)(x, u, dt, np.zeros(robot.n_wrench), p))
     Ak, G, Hk, eye = A, B @ np.linalg.solve(R, B.T), Q.copy(), np.eye(2 * n)
     for _ in range(100):
         W = np.linalg.solve(eye + G @ Hk, eye)
@@ -335,7 +334,7 @@ class RTI:
         w, ref, F_hat, p, x = (
             MX.sym("w", self.n_w),
             MX.sym("ref", ns, H + 1),
-            MX.sym("F_hat", 6),
+            MX.sym("F_hat", self.robot.n_wrench),
             MX.sym("p", self.robot.n_params),
             MX.sym("x", ns),
         )
@@ -561,7 +560,7 @@ class RTI:
 
     def _inputs(self, q_ref_traj, qd_ref_traj, F_hat, p):
         ref = self.reference(q_ref_traj, qd_ref_traj)
-        F_hat = as_wrench(F_hat, "F_hat")
+        F_hat = self.robot.as_wrench(F_hat, "F_hat")
         theta = self.p if p is None else as_parameters(self.robot, p)
         return ref, F_hat, theta
 
@@ -574,8 +573,8 @@ class RTI:
             The measured state, interleaved (Eq. 37).
         q_ref_traj, qd_ref_traj : array_like, shape (horizon + 1, n)
             The reference positions and velocities at ``t, t + dt, ..., t + H dt``.
-        F_hat : array_like, shape (6,), optional
-            The wrench estimate the prediction assumes [N, N m]; default zeros.
+        F_hat : array_like, shape (n_wrench,), optional
+            The wrench estimate the prediction assumes [N, N m], 6 per tool; default zeros.
         p : array_like, optional
             The inertial parameters of the prediction; default :attr:`p`.
         """
@@ -587,7 +586,7 @@ class RTI:
         """One real-time iteration, both phases at once: the torque to apply now (n,) [N m].
 
         ``q_ref_traj, qd_ref_traj`` have shape ``(horizon + 1, n)`` (the reference at
-        ``t, t + dt, ..., t + H dt``), ``F_hat`` (6) the wrench estimate, ``p`` the inertial
+        ``t, t + dt, ..., t + H dt``), ``F_hat`` (``n_wrench``, 6 per tool) the wrench estimate, ``p`` the inertial
         parameters of the prediction (default :attr:`p`).  With ``on_failure="raise"`` (the
         default) the torque alone, and a failed step raises :class:`~casadi_manip.SolverError`;
         with ``on_failure="hold"`` the pair ``(u, status)`` (see the class's Notes).
@@ -598,8 +597,8 @@ class RTI:
             The measured state, interleaved (Eq. 37).
         q_ref_traj, qd_ref_traj : array_like, shape (horizon + 1, n)
             The reference positions and velocities at ``t, t + dt, ..., t + H dt``.
-        F_hat : array_like, shape (6,), optional
-            The wrench estimate the prediction assumes [N, N m]; default zeros.
+        F_hat : array_like, shape (n_wrench,), optional
+            The wrench estimate the prediction assumes [N, N m], 6 per tool; default zeros.
         p : array_like, optional
             The inertial parameters of the prediction; default :attr:`p`.
         """
@@ -664,8 +663,8 @@ class RTI:
         ----------
         q_ref_traj, qd_ref_traj : array_like, shape (horizon + 1, n)
             The reference positions and velocities at ``t, t + dt, ..., t + H dt``.
-        F_hat : array_like, shape (6,), optional
-            The wrench estimate the prediction assumes [N, N m]; default zeros.
+        F_hat : array_like, shape (n_wrench,), optional
+            The wrench estimate the prediction assumes [N, N m], 6 per tool; default zeros.
         p : array_like, optional
             The inertial parameters of the prediction; default :attr:`p`.
         """
@@ -705,8 +704,8 @@ class RTI:
             The measured state, interleaved (Eq. 37).
         q_ref_traj, qd_ref_traj : array_like, shape (horizon + 1, n)
             The reference positions and velocities at ``t, t + dt, ..., t + H dt``.
-        F_hat : array_like, shape (6,), optional
-            The wrench estimate the prediction assumes [N, N m]; default zeros.
+        F_hat : array_like, shape (n_wrench,), optional
+            The wrench estimate the prediction assumes [N, N m], 6 per tool; default zeros.
         p : array_like, optional
             The inertial parameters of the prediction; default :attr:`p`.
         iterations : int

@@ -1,7 +1,7 @@
 """Reporting of Section 4: tracking metrics, the verdicts on the paper's claims, the figures
 (Figs. 2-16, tracking errors, the gain-sweep heat map, all of them in one PDF) and ``report.md``."""
 
-from . import markdown, style
+from . import markdown, plots, style
 from .claims import (
     CLAIM_METRIC,
     NOT_ASSESSED,
@@ -30,6 +30,7 @@ from .figures import (
 )
 from .markdown import write_report
 from .metrics import METRIC_NAMES, compare, compute_metrics, improvement
+from .plots import move_figure, simulation_figure
 
 __all__ = [
     "CLAIM_METRIC",
@@ -50,8 +51,11 @@ __all__ = [
     "joint_comparison",
     "kinematic_check",
     "markdown",
+    "move_figure",
     "plot_signals",
+    "plots",
     "relative_gap",
+    "simulation_figure",
     "style",
     "sweep_heatmap",
     "tool_comparison",

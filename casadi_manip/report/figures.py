@@ -268,7 +268,7 @@ def joint_labels(result: SimulationResult, symbol: str = "theta") -> tuple[str, 
     names = result.joint_names
     if all(n == f"th{i}" for i, n in enumerate(names)):
         return tuple(rf"$\{symbol}_{i}$" for i in range(len(names)))
-    return tuple(f"{symbol.replace('theta', 'q')} {n}" for n in names)
+    return tuple(f"{symbol.replace('theta', 'q')} {style.plain(n)}" for n in names)
 
 
 def joint_comparison(path: str | Path, results: Mapping[str, SimulationResult], title: str) -> Path:

@@ -38,6 +38,7 @@ __all__ = [
     "line_style",
     "log_limits",
     "new_figure",
+    "plain",
     "spans_decades",
     "styled",
     "text_overflow_px",
@@ -228,3 +229,8 @@ def spans_decades(values: Iterable[np.ndarray], decades: float = 2.0) -> bool:
     """Whether the positive entries of ``values`` span more than ``decades`` decades."""
     limits = log_limits(values)
     return limits is not None and limits[1] / limits[0] > 1.5**2 * 10.0**decades
+
+
+def plain(text: str) -> str:
+    """``text`` shown as written by Matplotlib: every ``$`` escaped (no mathtext)."""
+    return str(text).replace("$", r"\$")

@@ -150,8 +150,8 @@ class ClosedLoop:
     reference : Signal
         ``t -> (q_ref, qd_ref, qdd_ref)``.
     wrench : Signal or array_like, optional
-        The true wrench ``F(t)`` acting on the plant: a profile or a constant 6-vector
-        (default none).
+        The true wrench ``F(t)`` acting on the plant: a profile or a constant vector of
+        ``plant.n_wrench`` entries, 6 per tool (default none).
     controller_wrench : Signal or array_like, optional
         What the controller's ``F`` input receives: the exact profile (impedance with a
         known wrench), a constant guess, or nothing (zeros, default).
@@ -172,10 +172,17 @@ class ClosedLoop:
                 f"controller: it was built for {controller.function.size1_in(1)} joints, the plant "
                 f"has {plant.n_dof}"
             )
+        if controller.function.numel_in(7) != plant.n_wrench:
+            raise ValueError(
+                f"controller: it was built for a wrench of {controller.function.numel_in(7)} entries, the "
+                f"plant's has {plant.n_wrench} (6 per tool)"
+            )
         self.plant, self.controller = plant, controller
         self.reference = as_reference_signal(reference, plant.n_dof)
-        self.wrench = as_wrench_signal(wrench, "wrench")
-        self.controller_wrench = controller_wrench = as_wrench_signal(controller_wrench, "controller_wrench")
+        self.wrench = as_wrench_signal(wrench, "wrench", plant)
+        self.controller_wrench = controller_wrench = as_wrench_signal(
+            controller_wrench, "controller_wrench", plant
+        )
         self.breakpoints = tuple(
             sorted(
                 set(self.reference.breakpoints)
@@ -614,7 +621,8 @@ class ClosedLoop:
         integrator's output, its numpy copy, the list of rows and the stacked array), the
         signals of the result (CasADi's and numpy's copies) and about 200 bytes of Python
         objects per sample."""
-        n_signals = 5 * self.plant.n_dof + 19  # tau, qdd, q_ref, qd_ref, qdd_ref, F, F_hat, tool, tool_ref, t
+        # tau, qdd, q_ref, qd_ref, qdd_ref (n each), F, F_hat (n_wrench each), tool, tool_ref (3 per tool), t
+        n_signals = 5 * self.plant.n_dof + 3 * self.plant.n_wrench + 1
         return float(n_samples) * (8.0 * (4 * self.n_x + 2 * n_signals) + 200.0)
 
     def _run_cvodes(
@@ -699,6 +707,7 @@ class ClosedLoop:
             controller=self.controller.name,
             model=self.plant.model,
             joint_names=tuple(self.plant.joint_names),
+            tool_names=tuple(self.plant.tool_names) if self.plant.n_tools > 1 else (),
         )
 
 

@@ -7,6 +7,7 @@ import csv
 import dataclasses
 import os
 import zipfile
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -43,7 +44,9 @@ class SimulationResult:
     impedance law's input, zero for the others) and ``wrench`` (the true wrench
     acting, docs/conventions.md) ``(N, 6)``;
     ``tool_position`` and ``tool_position_ref`` ``(N, 3)`` [m] -- the tool point with
-    the wrist joints locked at zero.
+    the wrist joints locked at zero.  For a robot of several tools, named ``tool_names``,
+    the wrenches are ``(N, 6 k)`` and the positions ``(N, 3 k)`` for ``k`` tools, stacked
+    in that order, and their CSV columns end in ``_<tool>``.
 
     Every signal is checked when the result is made: ``t`` finite and strictly increasing
     with ``N >= 2`` samples (a run from 0 to ``t_final``), the others finite real arrays of
@@ -65,6 +68,7 @@ class SimulationResult:
     controller: str = ""
     model: str = ""
     joint_names: tuple[str, ...] = ()
+    tool_names: tuple[str, ...] = ()  # several tools only; empty for one
 
     def __post_init__(self) -> None:
         self.t = t = real_array(self.t, "t")
@@ -78,8 +82,10 @@ class SimulationResult:
         if q.ndim != 2:
             raise ValueError(f"q must have shape (N, n), got shape {q.shape}")
         n = q.shape[1]
+        tools = as_instance(self.tool_names, (tuple, list, np.ndarray), "tool_names")
+        self.tool_names = tuple(str(name) for name in tools)
         for key, labels in _SIGNALS.items():
-            width = n if isinstance(labels, str) else len(labels)
+            width = n if isinstance(labels, str) else len(self._labels(labels))
             setattr(self, key, as_array(getattr(self, key), (t.size, width), key))
         self.controller = as_instance(self.controller, str, "controller")
         self.model = as_instance(self.model, str, "model")
@@ -88,6 +94,13 @@ class SimulationResult:
         if len(self.joint_names) != n:
             raise ValueError(f"joint_names must have {n} entries, got {len(self.joint_names)}")
 
+    def _labels(self, labels: Sequence[str]) -> list[str]:
+        """The column labels of a wrench or position signal: ``labels`` for one tool, each
+        suffixed with ``_<tool>`` for each of several tools."""
+        if len(self.tool_names) < 2:
+            return list(labels)
+        return [f"{label}_{tool}" for tool in self.tool_names for label in labels]
+
     @property
     def joint_error(self) -> np.ndarray:
         """``e(t) = q(t) - q_d(t)``, shape ``(N, n)``."""
@@ -95,14 +108,19 @@ class SimulationResult:
 
     @property
     def tool_error_mm(self) -> np.ndarray:
-        """``|p(t) - p_d(t)|`` of the tool point in mm, shape ``(N,)``."""
+        """``|p(t) - p_d(t)|`` of the tool point in mm, shape ``(N,)`` (for several tools, of
+        their positions stacked)."""
         return 1000.0 * np.linalg.norm(self.tool_position - self.tool_position_ref, axis=1)
 
     def columns(self) -> tuple[list[str], np.ndarray]:
-        """CSV header and the ``(N, 1 + 7 n + 18)`` table of every signal (``n`` joints)."""
+        """CSV header and the ``(N, 1 + 7 n + 18 k)`` table of every signal (``n`` joints, ``k`` tools)."""
         names, blocks = ["t"], [self.t[:, None]]
         for key, labels in _SIGNALS.items():
-            names += [labels.format(j) for j in self.joint_names] if isinstance(labels, str) else labels
+            names += (
+                [labels.format(j) for j in self.joint_names]
+                if isinstance(labels, str)
+                else self._labels(labels)
+            )
             blocks.append(getattr(self, key))
         return names, np.hstack(blocks)
 
@@ -135,6 +153,8 @@ class SimulationResult:
             The file to write.
         """
         arrays = {k: getattr(self, k) for k in ["t", *_SIGNALS]}
+        if self.tool_names:
+            arrays["tool_names"] = np.array(self.tool_names)
         with _file_errors(path, "write"):
             np.savez(
                 path,
@@ -166,7 +186,45 @@ class SimulationResult:
                 )
             kw = {k: data[k] for k in ["t", *_SIGNALS]}
             names = tuple(str(j) for j in data["joint_names"]) if "joint_names" in data else ()
-            return cls(**kw, controller=str(data["controller"]), model=str(data["model"]), joint_names=names)
+            tools = tuple(str(j) for j in data["tool_names"]) if "tool_names" in data else ()
+            return cls(
+                **kw,
+                controller=str(data["controller"]),
+                model=str(data["model"]),
+                joint_names=names,
+                tool_names=tools,
+            )
+
+    def plot(self, robot=None, *, joints=None, path=None):
+        """One figure of the run: per joint, ``q`` against the reference ``q_ref``, the tracking
+        error ``q - q_ref`` and ``tau`` against the robot's effort limits (dashed, where finite),
+        in the report's style (:func:`casadi_manip.report.plots.simulation_figure`).
+
+        Parameters
+        ----------
+        robot : Robot or MobileManipulator, optional
+            The robot simulated (the same joints): its effort limits and joint units; without
+            it no limit is drawn.
+        joints : str, int or sequence of str and int, optional
+            The joints to show, by name or index; default every joint of a robot with up to 7,
+            else the first 7 (at most 24 in one figure).
+        path : str or os.PathLike, optional
+            A PNG to write, replaced whole.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            Three panels per joint shown (not registered with ``pyplot``).
+
+        Raises
+        ------
+        ValueError
+            An unknown joint name, an index out of range, a robot with other joints, or a
+            ``path`` that cannot be written, before anything is drawn.
+        """
+        from ..report.plots import simulation_figure  # lazy: matplotlib only when a figure is drawn
+
+        return simulation_figure(self, robot, joints=joints, path=path)
 
 
 @contextlib.contextmanager

@@ -193,8 +193,13 @@ class PayloadStudy:
         robot = self.robot
         if not (hasattr(robot, "functions") and hasattr(robot, "inertial_parameters")):
             raise ValueError(f"robot must be a Robot or a MobileManipulator, got {type(robot).__name__}")
+        if getattr(robot, "n_wrench", 6) != 6:
+            raise ValueError(
+                f"robot: the payload study estimates the wrench of one tool; this robot has {robot.n_tools} "
+                f"tools {list(robot.tool_names)}: build it with one (--tool LINK)"
+            )
         self.scales = parameter_scales(robot)  # ValueError for a model without rigid bodies
-        n_bodies = robot.n_params // 10
+        n_bodies = getattr(robot, "n_body_params", robot.n_params) // 10  # not a joint model's block
         body = n_bodies - 1 if self.body is None else self.body
         if (
             isinstance(body, bool)

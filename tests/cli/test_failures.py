@@ -100,3 +100,46 @@ def test_malformed_params_file_on_the_cli(tmp_path, capsys):
     cm.Parameters(m3=0.7).to_toml(good)
     assert main(["controllability", "--params", str(good), "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["rank"] == 8
+
+
+@pytest.mark.parametrize(
+    "command,text,message",
+    [
+        (
+            "payload",
+            "Lam = 10.0\nbogus = 1.0\n",
+            (
+                r"unknown gain\(s\) bogus: none of the controllers feedback_linearization, slotine_li, "
+                r"adaptive, slotine_li_parameters, composite, combined takes them; they take F_hat0, Gam,"
+            ),
+        ),
+        (
+            "payload",
+            "[slotine_li]\nK = [1.0, 2.0]\n",
+            r"\[slotine_li\] K must be a scalar, 4 diagonal entries",
+        ),
+        (
+            "payload",
+            "[impedance]\nLam = 1.0\n",
+            r"\[impedance\] is not a table of a controller this command makes",
+        ),
+        (
+            "montecarlo",
+            "[adaptive]\nnu = 1.0\n",
+            r"unknown gain\(s\) nu of controller 'adaptive'; it takes Lam, Gam, F_hat0",
+        ),
+        ("montecarlo", "Gam = -1.0\n", r"\[adaptive\] Gamma must be positive definite"),
+    ],
+)
+def test_gains_files_of_the_studies_are_checked_before_any_work(tmp_path, capsys, command, text, message):
+    """issue 19: --gains on the commands that make controllers; a table per law or top-level gains
+    for every law that takes them; a bad file is refused naming --gains and the file, exit 2."""
+    import re
+
+    path = tmp_path / "g.toml"
+    path.write_text(text)
+    out = tmp_path / "out"
+    assert main([command, "--runs", "1", "--out", str(out), "--gains", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"casadi-manip: error: --gains {path}: ") and re.search(message, err), err
+    assert not out.exists()

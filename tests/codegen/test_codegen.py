@@ -663,7 +663,8 @@ def test_codegen_cli_with_a_urdf(tmp_path, capsys):
 
 def test_codegen_refuses_a_step_at_which_the_example_diverges(tmp_path):
     """gh-13: `codegen --dt 0.3` was accepted and the example blew up to 1e10. The step is
-    checked by running the fixed-step loop first; nothing is written."""
+    checked by running the fixed-step loop first; nothing is written.  The limit it names is
+    that of the loop linearized at the start: every h lambda in the RK4 stability region."""
     from casadi_manip.codegen.bundle import bundle_closed_loop, largest_stable_step
 
     out, robot = tmp_path / "bundle", cm.MobileManipulator()
@@ -675,11 +676,130 @@ def test_codegen_refuses_a_step_at_which_the_example_diverges(tmp_path):
     limit = largest_stable_step(loop, X0, 0.3)
     assert 1e-3 < limit < 0.3
     t, X, h = ca.SX.sym("t"), ca.SX.sym("X", loop.n_x), ca.SX.sym("h")
+    ode = ca.Function("a", [t, X], [ca.jacobian(loop.ode(t, X, loop.p_plant, loop.p_controller), X)])
+    lam = np.linalg.eigvals(np.array(ode(0.0, X0)))
+
+    def amplification(step):  # RK4 on x' = lambda x
+        z = step * lam
+        return np.abs(1 + z + z**2 / 2 + z**3 / 6 + z**4 / 24).max()
+
+    assert amplification(limit) <= 1 + 1e-9 < amplification(1.05 * limit)
     jac = ca.Function(
         "j", [t, X, h], [ca.jacobian(loop.rk4_step(t, X, h, loop.p_plant, loop.p_controller), X)]
     )
 
-    def radius(step):
+    def radius(step):  # the RK4 step of the loop itself, linearized at X0 (not a rest point)
         return np.abs(np.linalg.eigvals(np.array(jac(0.0, X0, step)))).max()
 
-    assert radius(limit) <= 1 + 1e-9 < radius(1.05 * limit)
+    assert radius(limit) <= 1 + 1e-5 and radius(1.05 * limit) > 1 + 1e-3
+
+
+def test_the_step_limit_leaves_out_the_neutral_modes():
+    """issue 19: the bisection on the spectral radius of the RK4 step took the unidentified
+    wrench and parameter directions (eigenvalue 0, defective: computed 1 + 1e-8) for unstable
+    and put the limit of the paper's combined law at 0.1 ms; its fastest mode is 237 rad/s."""
+    from casadi_manip.codegen.bundle import largest_stable_step
+
+    robot = cm.MobileManipulator()
+    _, loop = bundle_closed_loop(robot, "combined")
+    X0 = loop.initial_state(robot.q_home, np.zeros(4))
+    assert 0.01 < largest_stable_step(loop, X0, 1.0) < 0.013
+
+
+def test_a_refused_step_names_gains_that_are_stable_at_it(tmp_path):
+    """issue 19: the paper robot's adaptive_dinv (Eq. 65's Gamma with the D^-1 update) is unstable
+    at 1 ms at its Eq. 62 start, but its run stayed finite (9.7 rad from the reference) and the
+    bundle was written.  It is refused now, and the refusal gives the law's gains scaled to be
+    stable at that step, computed and checked: passed back, the bundle is written."""
+    import tomllib
+
+    from casadi_manip.control.defaults import GAIN_RATES
+
+    robot = cm.MobileManipulator()
+    out = tmp_path / "bundle"
+    with pytest.raises(ValueError) as info:
+        write_bundle(out, robot, "adaptive_dinv", **_scenario(robot, "adaptive_dinv"))
+    message = str(info.value)
+    assert not out.exists()
+    assert re.search(
+        r"dt = 0\.001 s \(--dt\): .* is unstable at its start; .* stable up to about dt = 0\.000968 s",
+        message,
+    )
+    c = float(re.search(r"scaled by c = ([\d.]+) would be stable at dt = 0\.001 s", message).group(1))
+    assert 0.8 < c < 0.968
+    lines = re.search(r"--gains FILE\.toml holding (.*)$", message).group(1)
+    gains = tomllib.loads(lines.replace("; ", "\n"))
+    assert sorted(gains) == ["Gam", "Lam"] and all(GAIN_RATES[k] for k in gains)
+    np.testing.assert_allclose(gains["Lam"], cm.paper.LAMBDA_EQ65 * c, rtol=2e-3)
+    b = write_bundle(out, robot, "adaptive_dinv", gains=gains, **_scenario(robot, "adaptive_dinv"))
+    written = tomllib.loads((b.folder / "gains.toml").read_text())
+    np.testing.assert_allclose(written["Lam"], gains["Lam"], rtol=1e-15)
+    np.testing.assert_allclose(written["Gam"], gains["Gam"], rtol=1e-15)
+
+
+def test_codegen_bundle_runs_at_its_own_rate_and_its_gains_come_back(tmp_path, capsys):
+    """issue 19, end to end on the panda (a 7-joint arm, light wrist) with slotine_li and its
+    defaults derived from the robot: codegen --dt 0.002 builds with the strict flags, the
+    example runs, control_loop.c and the README say 500 Hz and 0.002 s (not a fixed 1 kHz) and
+    the loop waits for its clock; gains.toml passed back with --gains gives the same gains."""
+    import tomllib
+
+    from casadi_manip.cli import main
+
+    panda = Path(__file__).parents[1] / "data" / "robots" / "panda.urdf"
+    out = tmp_path / "panda"
+    args = ["codegen", "--robot", str(panda), "--controller", "slotine_li", "--dt", "0.002"]
+    assert main([*args, "--out", str(out)]) == 0
+    assert "gains.toml" in capsys.readouterr().out
+    loop_c = (out / "control_loop.c").read_text()
+    assert "#define PERIOD_NS 2000000L /* 500 Hz: the bundle's dt, 0.002 s */" in loop_c
+    assert "cycles at 500 Hz" in loop_c and "1 kHz" not in loop_c
+    readme = (out / "README.md").read_text()
+    assert "500 Hz loop" in readme and "1 kHz" not in readme
+    proc = subprocess.run(
+        ["make", "-C", str(out), "example", "control_loop"], capture_output=True, text=True, check=False
+    )
+    assert proc.returncode == 0 and "warning" not in proc.stderr.lower(), proc.stdout + proc.stderr
+    csv = subprocess.run([str(out / "example")], check=True, capture_output=True, text=True).stdout
+    table = np.array([[float(v) for v in r.split(",")] for r in csv.strip().splitlines()[1:]])
+    n = 8
+    assert table.shape[0] == 501 and np.abs(table[:, 1 : 1 + n] - table[0, 1 : 1 + n]).max() < 0.2
+    t0 = time.perf_counter()
+    run = subprocess.run([str(out / "control_loop"), "5"], capture_output=True, text=True, check=True)
+    assert re.match(r"5 cycles at 500 Hz: \d+ overran the period", run.stdout), run.stdout
+    assert time.perf_counter() - t0 >= 0.008  # paced by the clock: 5 periods of 2 ms
+    first = tomllib.loads((out / "gains.toml").read_text())
+    assert sorted(first) == ["F_hat0", "Gam", "K", "Lam"] and first["Lam"] == 20.0
+    again = tmp_path / "again"
+    assert main([*args, "--out", str(again), "--gains", str(out / "gains.toml")]) == 0
+    assert tomllib.loads((again / "gains.toml").read_text()) == first
+
+
+@pytest.mark.parametrize(
+    "text,match",
+    [
+        (
+            "Lam = 10.0\nGam = 1.0\n",
+            r"unknown gain\(s\) Gam of controller 'feedback_linearization'; it takes Lam",
+        ),
+        ("Lam = [1.0, 2.0]\n", r"Lambda must be a scalar, 4 diagonal entries or a 4x4 matrix"),
+        ("Lam = -1.0\n", r"Lambda must be positive definite"),
+        ('Lam = "big"\n', r"Lam must be a number, a list of numbers"),
+        ("Lam = [[1.0, 2.0], [3.0]]\n", r"Lam must be a number"),
+        ("[adaptive]\nLam = 1.0\n", r"\[adaptive\] is not a table of a controller this command makes"),
+        ("Lam = \n", r"malformed TOML"),
+    ],
+)
+def test_codegen_refuses_bad_gains_before_any_work(tmp_path, capsys, text, match):
+    """issue 19: --gains FILE.toml; each problem is a message naming --gains and the file, exit
+    2, nothing written."""
+    from casadi_manip.cli import main
+
+    path = tmp_path / "g.toml"
+    path.write_text(text)
+    out = tmp_path / "b"
+    args = ["codegen", "--out", str(out), "--controller", "feedback_linearization", "--gains", str(path)]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"casadi-manip: error: --gains {path}: ") and re.search(match, err), err
+    assert not out.exists()

@@ -21,7 +21,16 @@ import pytest
 
 import casadi_manip as cm
 from casadi_manip import NumericalError, SolverError
-from casadi_manip.control import base, laws, make_controller, observer, parameter_adaptive, proven, registry
+from casadi_manip.control import (
+    base,
+    defaults,
+    laws,
+    make_controller,
+    observer,
+    parameter_adaptive,
+    proven,
+    registry,
+)
 from casadi_manip.control.base import GAIN_BOUNDS, Controller, LawSymbols, spd_gain
 from casadi_manip.optimal import NMPC, RTI, nmpc, problem, rti, simulate_nmpc, simulate_rti, solver_options
 from casadi_manip.paper import Q0_EQ62, eq59_reference, eq60_reference, scenario
@@ -572,7 +581,14 @@ SLOTS: list[Slot] = [
         {"robot": OBJ, "name": ()},
     ),
     *_slots(
-        "law_symbols", lambda c, kw: base.law_symbols(**{"robot": c.robot, **kw}), {"robot": OBJ, "n_z": ()}
+        "law_symbols",
+        lambda c, kw: base.law_symbols(**{"robot": c.robot, **kw}),
+        {"robot": OBJ, "n_z": OPTIONAL},
+    ),
+    *_slots(
+        "joint_friction",
+        lambda c, kw: base.joint_friction(kw["robot"], c.symbols.qd, c.symbols.p),
+        {"robot": OBJ},
     ),
     *_slots(
         "LawSymbols",
@@ -589,6 +605,49 @@ SLOTS: list[Slot] = [
         lambda c, kw: base.check_keywords(kw["given"], simulate, "option", "simulate"),
         {"given": OBJ},
     ),
+    # control.defaults, the gains of registry
+    *_slots(
+        "default_gains",
+        lambda c, kw: defaults.default_gains(**{"robot": c.pendulum, "law": "slotine_li", **kw}),
+        {"robot": OBJ, "law": (), "dt": ()},
+    ),
+    *_slots(
+        "damping_gain",
+        lambda c, kw: defaults.damping_gain(**{"robot": c.pendulum, "Lam": 20.0, **kw}),
+        {"robot": OBJ, "Lam": ()},
+        {"Lam": "Lambda"},
+    ),
+    *_slots(
+        "wrench_gain", lambda c, kw: defaults.wrench_gain(**{"A": np.eye(6), "omega": 20.0, **kw}), {"A": ()}
+    ),
+    *_slots(
+        "wrench_gain(omega)",
+        lambda c, kw: defaults.wrench_gain(**{"A": np.eye(6), "omega": 20.0, **kw}),
+        {"omega": ()},
+    ),
+    *_slots(
+        "linearisation",
+        lambda c, kw: defaults.linearisation(**{"robot": c.pendulum, "law": "adaptive", **kw}),
+        {"robot": OBJ, "law": (), "gains": OPTIONAL},
+    ),
+    *_slots(
+        "scale_gains",
+        lambda c, kw: defaults.scale_gains(**{"gains": {"Lam": 1.0}, "c": 0.5, **kw}),
+        {"gains": ()},
+    ),
+    *_slots(
+        "scale_gains(c)",
+        lambda c, kw: defaults.scale_gains(**{"gains": {"Lam": 1.0}, "c": 0.5, **kw}),
+        {"c": ()},
+    ),
+    *_slots("rk4_radius", lambda c, kw: defaults.rk4_radius(**kw), {"angle": ("negative", "shape")}),
+    *_slots(
+        "step_limit",
+        lambda c, kw: defaults.step_limit(**kw),
+        {"eigenvalues": ("complex", "negative", "shape")},
+    ),
+    *_slots("accepted_gains", lambda c, kw: registry.accepted_gains(**kw), {"name": ()}),
+    *_slots("controller_gains", lambda c, kw: registry.controller_gains(**kw), {"controller": OBJ}),
     # control.laws, observer, proven, registry
     *_slots(
         "make_controller",
@@ -786,6 +845,11 @@ SLOTS: list[Slot] = [
         "home_reference",
         lambda c, kw: home_reference(**{"robot": c.robot, **kw}),
         {"robot": OBJ, "amplitude": REAL, "period": POS},
+    ),
+    *_slots(
+        "home_swing",
+        lambda c, kw: signals.home_swing(**{"robot": c.robot, **kw}),
+        {"robot": OBJ, "amplitude": REAL},
     ),
     *_slots(
         "piecewise_constant_wrench",
@@ -1014,6 +1078,7 @@ def test_hostile_value_is_a_value_error_naming_the_argument(ctx, slot, key):  # 
 def test_the_sweep_covers_every_public_callable():  # gh-12
     modules = [
         base,
+        defaults,
         laws,
         observer,
         proven,
@@ -1060,6 +1125,16 @@ def test_the_sweep_covers_every_public_callable():  # gh-12
         "eq59_reference",
         "EQ61_ALTERNATIVE",
         "EQ61_FORMULAS",
+        "ADAPTATION_DAMPING",
+        "BANDWIDTH",
+        "CONTROL_PERIOD",
+        "DERIVED",
+        "GAIN_NAMES",
+        "GAIN_RATES",
+        "OBSERVER_RATIO",
+        "REGULARIZATION",
+        "STEP_MARGIN",
+        "HOME_SWING_FRACTION",
     }
     swept = {slot.label.split(":")[0].split(".")[0].split("(")[0] for slot in SLOTS}
     public = {name for m in modules for name in m.__all__} - constants

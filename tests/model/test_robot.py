@@ -354,3 +354,54 @@ def test_articulated_body_algorithm_equals_mass_matrix_solve():
             a, b = (np.array(x).ravel() for x in f(q, qd, tau, robot.inertial_parameters()))
             np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * max(1.0, np.abs(b).max()))
     assert random_tree(np.random.default_rng(9)).n_dof >= ABA_FROM > 4
+
+
+def _tool_singular_values(robot, q):
+    return np.linalg.svd(np.array(robot.functions["wrench_jacobian"](q)), compute_uv=False)
+
+
+def test_home_is_not_a_singular_configuration():
+    """issue 19: the middle of the iiwa's symmetric limits (all zeros) is its straight-up pose,
+    where its tool Jacobian has rank 3; q_home is then the first candidate of the rule (every
+    joint offset by 5 % of its range, alternating signs), where the Jacobian has full rank.
+    Robots whose middle is regular keep it: the panda, the double pendulum without limits, the
+    paper's robot (Eq. 62)."""
+    limits = np.radians([170, 120, 170, 120, 170, 120, 175])
+    rows = [
+        {"a": 0.0, "alpha": alpha, "d": d, "lower": -lim, "upper": lim}
+        for d, alpha, lim in zip(
+            (0.36, 0.0, 0.42, 0.0, 0.4, 0.0, 0.126),
+            (-1, 1, 1, -1, -1, 1, 0) * np.array(np.pi / 2),
+            limits,
+            strict=True,
+        )
+    ]
+    masses = (4.0, 4.0, 3.0, 2.7, 1.7, 1.8, 0.3)
+    bodies = [
+        cm.Body(f"link{i}", m, np.zeros(3), np.diag([0.02, 0.02, 0.01]) * m) for i, m in enumerate(masses)
+    ]
+    iiwa = cm.Robot.from_dh(rows, bodies=bodies, name="iiwa_like")
+    middle = _tool_singular_values(iiwa, np.zeros(7))
+    assert np.sum(middle > 1e-9 * middle[0]) == 3  # straight up: joints 1, 3, 5, 7 on one axis
+    home = iiwa.q_home
+    np.testing.assert_allclose(home, 0.05 * 2 * limits * (-1.0) ** np.arange(7), rtol=1e-12)
+    sv = _tool_singular_values(iiwa, home)
+    assert sv.size == 6 and sv[-1] >= 0.01 * sv[0]
+    assert np.all((iiwa.lower <= home) & (home <= iiwa.upper))
+    np.testing.assert_array_equal(iiwa.q_home, home)  # deterministic
+    from pathlib import Path
+
+    data = Path(__file__).parents[1] / "data" / "robots"
+    panda = cm.Robot.from_urdf(data / "panda.urdf")
+    np.testing.assert_array_equal(
+        panda.q_home, np.clip(0.5 * panda.lower + 0.5 * panda.upper, panda.lower, panda.upper)
+    )
+    np.testing.assert_array_equal(cm.Robot.from_urdf(data / "double_pendulum.urdf").q_home, np.zeros(2))
+    from casadi_manip.paper import Q0_EQ62
+
+    np.testing.assert_array_equal(cm.MobileManipulator().q_home, Q0_EQ62)
+    # The UR5's middle (all zeros: the arm stretched out) is singular too; its home is regular.
+    ur5 = cm.Robot.from_urdf(data / "ur5_robot.urdf")
+    assert _tool_singular_values(ur5, np.zeros(6))[-1] < 1e-9
+    sv = _tool_singular_values(ur5, ur5.q_home)
+    assert sv[-1] >= 0.01 * sv[0]

@@ -310,7 +310,8 @@ def test_adaptive_estimate_with_generic_gains_helps_the_arm(arm, arm_mpc, arm_re
         for est in ("none", "adaptive", "true")
     }
     e = {est: r.rms_error(0.2) for est, r in runs.items()}
-    # measured: 2.6e-3 rad blind, 1.4e-3 rad adaptive (Gamma = 10 x the generic 0.01), 1.9e-5 rad oracle
+    # measured: 2.6e-3 rad blind, 1.0e-3 rad adaptive (Gamma = 10 x the adaptive law's default derived
+    # from the arm; 1.4e-3 rad with 10 x the generic 0.01), 1.9e-5 rad oracle
     assert e["adaptive"] < 0.75 * e["none"]
     assert e["true"] < 0.1 * e["adaptive"]
     assert not np.allclose(runs["adaptive"].F_hat[-1], 0.0)
@@ -421,7 +422,7 @@ def test_cli_writes_result_json_and_figure(tmp_path, capsys):
     assert data["torque_limit"] == [12.0] * 4 and data["max_abs_torque"] <= 12.0 + BOUND_TOL
     assert np.array(data["t"]).shape == (13,) and np.array(data["tau"]).shape == (12, 4)
     assert np.allclose(data["q"][0], START) and np.allclose(data["q"][-1], GOAL, atol=1e-6)
-    assert data["cost"] == pytest.approx(data["T"], rel=1e-3)
+    assert data["T"] <= data["cost"] <= 1.02 * data["T"]  # T and the small regularisations (gh-19: the path)
     png = tmp_path / "opt" / "optimal_trajectory.png"
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "wrote" in capsys.readouterr().out

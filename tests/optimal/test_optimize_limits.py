@@ -5,6 +5,8 @@ Measured on 2 cores (paper's robot, default move): the holding-torque and memory
 under 1 ms; N = 10 with 5 substeps runs about 0.1 s per IPOPT iteration after a 1.5 s build.
 """
 
+import csv
+import io
 import json
 import os
 import re
@@ -94,7 +96,8 @@ def test_holding_check_of_a_prismatic_joint_is_in_newtons(tmp_path, no_solve):  
     urdf = tmp_path / "lift.urdf"
     urdf.write_text(_SLIDER)
     lift = cm.Robot.from_urdf(str(urdf))
-    message = _refused(point_to_point, lift, [0.1], [0.3])  # effort 1 N < 0.5 kg x 9.81 m/s^2 = 4.905 N
+    # effort 1 N < 0.5 kg x 9.81 m/s^2 = 4.905 N (given: the default would be raised, gh-19)
+    message = _refused(point_to_point, lift, [0.1], [0.3], torque_limit=1.0)
     assert "needs 4.905 N at joint lift (gravity), more than the torque limit 1 N (torque_limit" in message
 
 
@@ -307,3 +310,264 @@ def test_cli_ctrl_c_during_the_solve_exits_130(tmp_path):  # gh-12
         proc.kill()
     assert proc.returncode == 130 and "interrupted" in err, err
     assert not out.exists()
+
+
+# ------------------------------------------------------------------ gh-19: the robot's own limits
+# Measured on 2 cores: the Panda's min-time moves of these tests (N = 12, one RK4 substep) take 3 to
+# 8 s each; a 0.3 rad move of panda_joint1 keeps the other joints within 0.08 rad of their start
+# (N = 12; 0.13 rad without the path term, 1.31 rad without it and without velocity limits, as
+# before gh-19); every node of a min-time move is within 1e-6 of the velocity limits.
+PANDA = os.path.join(os.path.dirname(os.path.dirname(__file__)), "data", "robots", "panda.urdf")
+#: IPOPT's iterates stay within the bounds of the variables up to its bound_relax_factor (1e-8).
+RATE_TOL = 1e-6
+
+
+@pytest.fixture(scope="module")
+def panda():
+    return cm.Robot.from_urdf(PANDA, tool="panda_hand")
+
+
+@pytest.fixture(scope="module")
+def panda_move(panda):
+    """The CLI's default move of the Panda (every joint 0.3 rad or 0.02 m), minimum time."""
+    from casadi_manip.cli.optimize import default_move
+
+    start, goal = default_move(panda)
+    return point_to_point(panda, start, goal, N=12)
+
+
+def test_velocity_limits_from_the_urdf_hold_at_every_node(panda, panda_move):  # gh-19
+    res = panda_move
+    limit = np.asarray(panda.velocity_limit)
+    assert res.success and np.array_equal(res.velocity_limit, limit)
+    peak = np.abs(res.qd).max(axis=0)
+    assert np.all(peak <= limit * (1 + RATE_TOL)), (peak, limit)  # at every node
+    # they bind: minimum time runs the arm joints at their limits (the former problem: 79 rad/s)
+    assert np.all(peak[:7] >= limit[:7] * (1 - 1e-2)), (peak, limit)
+    assert np.all(np.abs(res.tau) <= res.torque_limit * (1 + RATE_TOL))
+    assert not res.violations and res.status == "Solve_Succeeded" and res.ipopt_status == res.status
+
+
+def test_velocity_limit_argument_overrides_the_urdf(panda):  # gh-19
+    start = np.array(panda.q_home)
+    goal = start.copy()
+    goal[0] += 0.3
+    res = point_to_point(panda, start, goal, N=10, velocity_limit=1.0)
+    assert res.success and np.array_equal(res.velocity_limit, np.ones(panda.n_dof))
+    assert np.abs(res.qd).max() <= 1.0 + RATE_TOL
+    assert np.abs(res.qd[:, 0]).max() >= 1.0 - 1e-3  # the slower limit binds ...
+    assert res.T > 0.3  # ... and the move takes longer than 0.3 rad at 1 rad/s
+
+
+def test_joints_the_move_does_not_need_stay_still(panda):  # gh-19
+    start = np.array(panda.q_home)
+    goal = start.copy()
+    goal[0] += 0.3  # panda_joint1 alone
+    res = point_to_point(panda, start, goal, N=12)
+    assert res.success
+    others = np.abs(res.q[:, 1:] - start[1:]).max()
+    assert others < 0.1, others  # 0.08 rad; 1.3 rad without velocity limits and path term, before gh-19
+    assert np.abs(res.q[:, 0] - start[0]).max() <= 0.3 + 1e-6  # no overshoot of the moved joint
+
+
+def test_acceleration_limits_from_a_drake_urdf_hold_at_both_ends_of_every_interval(tmp_path):  # gh-19
+    urdf = tmp_path / "lift.urdf"
+    urdf.write_text(
+        _SLIDER.replace(
+            '<robot name="lift">', '<robot name="lift" xmlns:drake="http://drake.mit.edu">'
+        ).replace('effort="1" velocity="1"/>', 'effort="20" velocity="1" drake:acceleration="4"/>')
+    )
+    lift = cm.Robot.from_urdf(str(urdf))
+    assert lift.acceleration_limit.tolist() == [4.0]
+    res = point_to_point(lift, [0.1], [0.3], N=10)
+    assert res.success and res.acceleration_limit.tolist() == [4.0]
+    # the accelerations of the model at both ends of every interval, with the interval's torque
+    f = lift.functions["forward_dynamics"]
+    p, F = lift.inertial_parameters(), np.zeros(lift.n_wrench)
+    qdd = [float(f(res.q[k + j], res.qd[k + j], res.tau[k], F, p)) for k in range(10) for j in (0, 1)]
+    assert max(map(abs, qdd)) <= 4.0 * (1 + 1e-5) and res.peak_qdd[0] == pytest.approx(max(map(abs, qdd)))
+    assert max(map(abs, qdd)) >= 4.0 * (1 - 1e-3)  # it binds: 20 N could give 40 - 9.81 m/s^2
+    # the triangle of 0.2 m at 4 m/s^2 takes 2 sqrt(0.2 / 4) = 0.447 s, the shortest possible
+    assert res.T >= 0.447 * (1 - 1e-3)
+
+
+@pytest.mark.parametrize(
+    "kwargs,message",
+    [
+        (
+            {"objective": "min_effort", "T": 0.1, "velocity_limit": 1.0},
+            (
+                r"moving joint th1 by 0.9 rad from rest to rest takes at least 0.9 s within its velocity "
+                r"limit 1 rad/s \(velocity_limit, --velocity-limit\), not less than the duration T = 0.1 s "
+                r"\(T, --duration\)"
+            ),
+        ),
+        (
+            {"acceleration_limit": [1, 1, 1, 1e-4]},
+            (
+                r"moving joint th3 by 0.2 rad .* within its acceleration limit 0.0001 rad/s\^2 "
+                r"\(acceleration_limit, --acceleration-limit\), not less than the longest T_bounds\[1\] = 10 s"
+            ),
+        ),
+        ({"velocity_limit": 0.0}, "velocity_limit must be > 0"),
+        ({"velocity_limit": [1, 2, np.nan, 4]}, r"velocity_limit must be positive \(inf for no limit\)"),
+        ({"velocity_limit": [1, 2]}, r"velocity_limit must be a scalar or have shape \(4,\)"),
+        ({"acceleration_limit": "fast"}, "acceleration_limit must be a real number"),
+    ],
+)
+def test_limits_no_move_can_keep_are_refused_before_any_work(consistent, no_solve, kwargs, message):  # gh-19
+    assert re.search(message, _refused(point_to_point, consistent, START, GOAL, **kwargs))
+
+
+def test_a_solution_beyond_a_limit_is_not_a_success(consistent):  # gh-19
+    # IPOPT told to relax its bounds by 1 % (and to tolerate that): it reports success with the
+    # torques 1 % beyond them
+    relaxed = {"bound_relax_factor": 0.01, "honor_original_bounds": "no", "constr_viol_tol": 0.1}
+    res = point_to_point(consistent, START, GOAL, N=10, ipopt_options=relaxed, on_failure="return")
+    assert res.ipopt_status == "Solve_Succeeded" and np.abs(res.tau).max() > 10.0 * (1 + 1e-3)
+    assert not res.success and res.status == "Constraint_Violated"
+    assert re.match(r"joint th\d.s \|torque\| reaches 10.0\d+ N m", res.violations[0]), res.violations
+    assert "above its limit 10 N m (torque_limit, --torque-limit)" in res.message
+    with pytest.raises(cm.SolverError, match=r"IPOPT Solve_Succeeded .* but its solution breaks") as info:
+        point_to_point(consistent, START, GOAL, N=10, ipopt_options=relaxed)
+    assert info.value.status == "Constraint_Violated" and "torque_limit" in str(info.value)
+
+
+def test_a_solution_off_its_dynamics_is_not_a_success(consistent):  # gh-19
+    # IPOPT told to accept any point: it stops at the initial guess, whose nodes break the dynamics
+    loose = {"tol": 1e20, "constr_viol_tol": 1e20, "dual_inf_tol": 1e20, "compl_inf_tol": 1e20}
+    res = point_to_point(consistent, START, GOAL, N=10, ipopt_options=loose, on_failure="return")
+    assert res.ipopt_status == "Solve_Succeeded" and res.status == "Constraint_Violated"
+    assert "off the RK4 step of the dynamics from node" in res.message
+
+
+def test_infeasible_limits_raise_naming_the_limits(consistent):  # gh-19
+    # th1 turns 0.9 rad at 1 rad/s in 0.95 s: it must reach 1 rad/s within 0.025 s, which takes
+    # about 2 N m of its inertia, not 0.3 (the rates alone allow it: no refusal up front)
+    limits = {"velocity_limit": 1.0, "torque_limit": [10, 0.3, 10, 10]}
+    with pytest.raises(cm.SolverError) as info:
+        point_to_point(consistent, START, GOAL, objective="min_effort", T=0.95, N=6, **limits)
+    message = str(info.value)
+    assert info.value.status == "Infeasible_Problem_Detected", message
+    assert "the limits of torque, position, velocity and time may not allow this move" in message
+    assert "a larger torque limit (torque_limit, --torque-limit)" in message
+    assert "larger velocity limits (velocity_limit, --velocity-limit, --velocity-scale)" in message
+    assert "a longer duration (T, --duration)" in message
+
+
+def test_the_default_torque_limit_holds_the_12_joint_tree(no_solve):  # gh-19
+    from casadi_manip.cli.optimize import default_move
+    from casadi_manip.optimal import HOLDING_MARGIN, LimitWarning
+    from casadi_manip.optimal.limits import default_torque_limit, holding_torques
+    from tests.reference.robots import tree_urdf
+
+    tree = cm.Robot.from_urdf(tree_urdf())
+    start, goal = default_move(tree)
+    own = default_torque_limit(tree)
+    need = np.abs(holding_torques(tree, start)).ravel()
+    assert own[1] == pytest.approx(13.34, abs=5e-3) and need[1] > 134.0  # m02: refused before gh-19
+    # no refusal: the checks pass and the problem is built (stopped there by no_solve)
+    with (
+        pytest.warns(LimitWarning, match=r"m02 13.34 -> 268.7 N") as seen,
+        pytest.raises(AssertionError, match="the problem was built"),
+    ):
+        point_to_point(tree, start, goal)
+    assert "give torque_limit (--torque-limit) to choose" in str(seen[0].message)
+    line = start + np.linspace(0, 1, 11)[:, None] * (goal - start)
+    limit = default_torque_limit(tree, hold=line)
+    held = np.abs(holding_torques(tree, line)).max(axis=0)
+    assert np.all(limit >= held) and np.all((limit == own) | (limit == HOLDING_MARGIN * held))
+    with pytest.raises(ValueError, match="needs 134.4 N at joint m02"):  # a limit given is never raised
+        point_to_point(tree, start, goal, torque_limit=own)
+
+
+def test_casadi_warnings_during_a_solve_become_one_explained_warning(capfd):  # gh-19
+    import casadi as ca
+
+    from casadi_manip.optimal import EvaluationWarning
+
+    x = ca.SX.sym("x")
+    solver = ca.nlpsol(
+        "nan",
+        "ipopt",
+        {"x": x, "f": (x - 3) ** 2, "g": ca.sqrt(x)},
+        {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes"},
+    )
+
+    def solve():
+        with ptp._explained_warnings():
+            solver(x0=-1.0, lbg=0.0, ubg=10.0)
+            print("kept", file=sys.stderr)  # anything else still reaches stderr
+
+    explained = (
+        r"the dynamics were not finite at \d+ of the points IPOPT tried \(CasADi: 'nan:nlp_.*NaN detected"
+    )
+    with pytest.warns(EvaluationWarning, match=explained + ".*IPOPT steps back"):
+        solve()
+    err = capfd.readouterr().err
+    assert "CasADi" not in err and "WARNING" not in err and "kept" in err
+
+
+# ------------------------------------------------------------------ gh-19: the per-joint summary
+def _result(names, units=None):
+    n = len(names)
+    return ptp.PointToPointResult(
+        success=True,
+        status="Solve_Succeeded",
+        objective="min_time",
+        cost=1.0,
+        torque_limit=np.full(n, 5.0),
+        max_abs_torque=4.0,
+        solve_time_s=1.0,
+        T=1.0,
+        t=np.linspace(0, 1, 3),
+        q=np.zeros((3, n)),
+        qd=np.tile(np.arange(1.0, n + 1), (3, 1)),
+        tau=np.full((2, n), -4.0),
+        q_start=np.zeros(n),
+        q_goal=np.full(n, 0.3),
+        joint_bounds=np.tile([-1.0, 1.0], (n, 1)),
+        joint_names=tuple(names),
+        velocity_limit=np.r_[np.full(n - 1, 10.0), np.inf],
+        acceleration_limit=np.full(n, np.inf),
+        peak_qdd=np.full(n, 7.0),
+        joint_units=units or ("rad",) * n,
+    )
+
+
+def test_the_summary_lists_every_joint(panda, panda_move):  # gh-19
+    rows = panda_move.joints()
+    assert [r["name"] for r in rows] == list(panda.joint_names)
+    for row, v, tau in zip(rows, panda.velocity_limit, panda_move.torque_limit, strict=True):
+        assert row["velocity_limit"] == v and row["torque_limit"] == tau
+        assert row["peak_qd"] <= v * (1 + RATE_TOL) and row["acceleration_limit"] is None
+    assert rows[-1]["unit"] == "m" and rows[0]["unit"] == "rad"
+    text = panda_move.report()
+    lines = text.splitlines()
+    assert len(lines) == panda.n_dof + 1 and lines[0].split()[0] == "joint"
+    for name, v, line in zip(panda.joint_names, panda.velocity_limit, lines[1:], strict=True):
+        assert line.startswith(name) and f" {v:.4g} " in line, line
+    csv_rows = list(csv.DictReader(io.StringIO(panda_move.report("csv"))))
+    assert [r["name"] for r in csv_rows] == list(panda.joint_names)
+    assert float(csv_rows[0]["peak_qd"]) == pytest.approx(np.abs(panda_move.qd[:, 0]).max(), rel=1e-15)
+    assert csv_rows[0]["acceleration_limit"] == ""  # none
+    data = json.loads(json.dumps(panda_move.as_dict()))
+    assert data["acceleration_limit"] == [None] * panda.n_dof and data["velocity_limit"][0] == 2.175
+
+
+def test_the_summary_encodes_joint_names_for_where_they_go():  # gh-19
+    hostile = ["a|b `c`", 'q"1,2\n*x*', "\x1b[31mred"]
+    res = _result(hostile)
+    md = res.report("markdown").splitlines()
+    assert len(md) == 2 + 3 and all(line.count("|") - line.count("\\|") == 10 for line in md)
+    assert "a\\|b \\`c\\`" in md[2] and "&#10;" in md[3] and "\x1b" not in "".join(md)
+    rows = list(csv.reader(io.StringIO(res.report("csv"))))
+    assert [r[0] for r in rows[1:]] == hostile  # quoted, read back exactly
+    assert (
+        rows[1][rows[0].index("velocity_limit")] == "10.0" and rows[3][rows[0].index("velocity_limit")] == ""
+    )
+    text = res.report("text")
+    assert "\x1b" not in text and "\\x1b[31mred" in text and len(text.splitlines()) == 4
+    assert text.splitlines()[3].split()[-5:] == ["-", "4", "5", "7", "-"]  # no velocity or acceleration limit
+    with pytest.raises(ValueError, match="fmt must be one of 'text', 'markdown', 'csv'"):
+        res.report("html")

@@ -238,11 +238,26 @@ def test_robots_tutorial_runs(tmp_path, monkeypatch):
     blocks = re.findall(r"```python\n(.*?)```", text, flags=re.DOTALL)
     assert len(blocks) >= 3
     monkeypatch.chdir(ROOT)
-    code = "\n".join(blocks).replace('"ur5.csv"', repr(str(tmp_path / "ur5.csv")))
+    code = (
+        "\n".join(blocks)
+        .replace('"ur5.csv"', repr(str(tmp_path / "ur5.csv")))
+        .replace('"panda_run.png"', repr(str(tmp_path / "panda_run.png")))
+    )
     namespace: dict = {}
     exec(compile(code, "docs/robots.md", "exec"), namespace)  # noqa: S102
     res, robot = namespace["res"], namespace["robot"]
     assert res.q.shape == (101, 6) and (tmp_path / "ur5.csv").exists()
+    # The vendor robots' section: the numbers its table and text give.
+    assert (tmp_path / "panda_run.png").exists()
+    panda_run = namespace["panda_run"]
+    assert abs(np.abs(panda_run.q - panda_run.q_ref).max() - 0.011) < 0.002  # the table's row
+    baxter, run = namespace["baxter"], namespace["run"]
+    e = np.abs(run.q - run.q_ref)
+    left = [i for i, n in enumerate(baxter.joint_names) if n.startswith("left")]
+    right = [i for i, n in enumerate(baxter.joint_names) if n.startswith("right")]
+    assert 0.01 < e[:, left].max() < 0.05 and e[:, right].max() < 1e-9
+    F_hat = run.F_hat[np.searchsorted(run.t, 1.4)]
+    np.testing.assert_allclose(F_hat, [0, 0, -20, 0, 0, 0] + [0] * 6, atol=0.05)
     # The payload line of the tutorial is not ignored: 2 kg more needs more torque.
     assert (
         abs(

@@ -23,9 +23,11 @@ LAYERS = [
 GENERIC = ["model", "analysis", "control", "simulate", "codegen", "optimal"]
 #: Shared private helpers, below every layer.
 BASE = {"_budget", "_checks", "_output"}
-#: The one upward arrow, taken lazily at call time: ``model.compiled()`` is a convenience
-#: that hands the model to ``codegen.compiled.CompiledRobot``.
-ALLOWED = {("model", "codegen")}
+#: The upward arrows, each taken lazily at call time (inside a method, never at import):
+#: ``model.compiled()`` is a convenience that hands the model to ``codegen.compiled.CompiledRobot``;
+#: ``SimulationResult.plot()`` and ``PointToPointResult.plot()`` hand the result to
+#: ``report.plots``.
+ALLOWED = {("model", "codegen"), ("simulate", "report"), ("optimal", "report")}
 
 
 def _layer(module: str) -> str | None:

@@ -5,7 +5,8 @@ industrial arms rarely do all at once: prismatic and continuous joints, a branch
 fixed joints (a mount on the root link, a flange in the middle of the main chain and a
 tool at the end of each chain), joint axes along and off the coordinate axes, random
 joint origins, full inertia tensors with a rotated inertial frame, a link without
-``<inertial>``, a ``<mimic>`` tag (to be ignored) and elements in shuffled file order.
+``<inertial>`` and elements in shuffled file order (mimic joints, which are not
+independent coordinates, are in ``tests/model/test_urdf_mimic.py``).
 
 The tree (movable joints in Pinocchio's order, which visits the children of a link in
 the order of their joints' names, so ``b01`` before ``m04``)::
@@ -121,11 +122,10 @@ def tree_urdf(seed: int = 0) -> str:
     for name, (kind, parent) in _MOVABLE.items():
         axis = np.array(_AXES.get(name) or rng.normal(size=3))
         axis /= np.linalg.norm(axis)
-        mimic = '<mimic joint="m01" multiplier="2.0"/>' if name == "b05" else ""
         elements.append(
             f'<joint name="{name}" type="{kind}"><parent link="{parent}"/>'
             f'<child link="{name}_link"/>{_origin(rng)}<axis xyz="{_vec(axis)}"/>'
-            f'{_limit(rng, kind)}<dynamics damping="0.1"/>{mimic}</joint>'
+            f'{_limit(rng, kind)}<dynamics damping="0.1"/></joint>'
         )
     for name, (parent, child) in _FIXED.items():
         elements.append(

@@ -472,6 +472,10 @@ def simulate_cases() -> list[Case]:
     return cases
 
 
+#: Options whose word ``inf`` means "no limit" (a number that overflows to inf is still refused).
+NO_LIMIT_OPTIONS = ("--velocity-limit", "--acceleration-limit")
+
+
 def cli_cases() -> list[Case]:
     """Every numeric and path option of every command, given values that must be refused."""
     from casadi_manip.cli.main import build_parser
@@ -507,7 +511,7 @@ def cli_cases() -> list[Case]:
                         f"cli {command} {opt} {value[:12]!r}",
                         "cli",
                         lambda a=argv: _run_cli(a),
-                        "error",
+                        "valid" if (value == "inf" and opt in NO_LIMIT_OPTIONS) else "error",
                         (opt,),
                     )
                 )

@@ -14,6 +14,10 @@ the regressor ``Y`` (``model.functions["regressor"]``) and the rotor (armature) 
   body's 4x4 pseudo-inertia positive definite, through the log-Cholesky
   parameterization of Rucker & Wensing (2022) solved with IPOPT
   (:func:`physically_consistent`);
+* splits a real log at its gaps and makes each segment uniform for the filter
+  (:func:`uniform_segments`: the jitter measured, the positions resampled by a cubic
+  spline, the torques used as measured), and warns about recordings that look wrong
+  (degrees, a joint that never moves, swapped torque columns);
 * filters and differentiates recorded joint positions with a zero-phase
   Savitzky-Golay filter (:class:`SavitzkyGolay`) and runs the whole chain on a
   recording (:func:`identify`).
@@ -21,7 +25,8 @@ the regressor ``Y`` (``model.functions["regressor"]``) and the rotor (armature) 
 The package, one module per step: :mod:`.regressor` (the samples and the stacked
 regressor), :mod:`.base` (base parameters), :mod:`.least_squares` (the weighted least
 squares), :mod:`.physical` (pseudo-inertias and the physically consistent fit),
-:mod:`.filter` (the Savitzky-Golay filter) and :mod:`.pipeline` (:func:`identify`).
+:mod:`.filter` (the Savitzky-Golay filter), :mod:`.recording` (what a recording is and how
+it becomes uniform segments) and :mod:`.pipeline` (:func:`identify`).
 Exciting trajectories are in :mod:`casadi_manip.analysis.excitation`.  The method, the
 filter and the file formats of ``casadi-manip identify`` are described in
 ``docs/identification.md``.
@@ -56,32 +61,74 @@ from .physical import (
     pseudo_inertia,
     pseudo_inertia_eigenvalues,
 )
-from .pipeline import Identification, check_recording, identify
+from .pipeline import (
+    FRICTION_DOMINATED,
+    FilteredRecording,
+    Identification,
+    Validation,
+    check_recording,
+    filter_recording,
+    identify,
+    predicted_torques,
+    validate,
+)
+from .recording import (
+    GAP_FACTOR,
+    STILL_RANGE,
+    UNIFORM_RTOL,
+    Jitter,
+    RecordingWarning,
+    Segment,
+    UniformSegments,
+    check_locked,
+    check_positions,
+    check_torques,
+    match_joints,
+    uniform_segments,
+)
 from .regressor import armature_torque, stacked_regressor
 
 __all__ = [
     "EXCITATION_RCOND",
+    "FRICTION_DOMINATED",
+    "GAP_FACTOR",
     "MAX_BASE_SAMPLES",
     "MAX_FILTER_ORDER",
     "MIN_RCOND",
     "RANK_TOL",
+    "STILL_RANGE",
+    "UNIFORM_RTOL",
     "BaseParameters",
     "Estimate",
+    "FilteredRecording",
     "Identification",
+    "Jitter",
     "PhysicalEstimate",
+    "RecordingWarning",
     "SavitzkyGolay",
+    "Segment",
+    "UniformSegments",
+    "Validation",
     "armature_torque",
     "base_from_regressor",
     "base_parameters",
+    "check_locked",
+    "check_positions",
     "check_recording",
+    "check_torques",
     "estimate",
+    "filter_recording",
     "identify",
     "is_physical",
+    "match_joints",
     "physically_consistent",
+    "predicted_torques",
     "pseudo_inertia",
     "pseudo_inertia_eigenvalues",
     "savgol_coefficients",
     "savgol_filter",
     "stacked_regressor",
     "torque_rms",
+    "uniform_segments",
+    "validate",
 ]

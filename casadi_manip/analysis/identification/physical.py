@@ -74,10 +74,25 @@ def pseudo_inertia_eigenvalues(p: ArrayLike) -> np.ndarray:
     return np.array([np.linalg.eigvalsh(pseudo_inertia(pi)) for pi in p.reshape(-1, N_BODY_PARAMETERS)])
 
 
-def is_physical(p: ArrayLike) -> bool:
+def is_physical(p: ArrayLike, robot: Robot | None = None) -> bool:
     """Whether every body's pseudo-inertia is positive definite (its smallest eigenvalue
-    above ``1e-12`` times its largest)."""
-    eig = pseudo_inertia_eigenvalues(p)
+    above ``1e-12`` times its largest).
+
+    Parameters
+    ----------
+    p : array_like
+        10 parameters per body; with ``robot``, that robot's whole ``p``.
+    robot : Robot, optional
+        Where ``p`` ends in the joint block of a joint model (``robot.n_body_params``
+        on): its viscous and Coulomb friction and armature must also be >= 0.
+    """
+    if robot is None:
+        eig = pseudo_inertia_eigenvalues(p)
+    else:
+        p = as_vector(p, as_instance(robot, Robot, "robot").n_params, "p")
+        if any(p[i] < 0 for i in robot.nonnegative_joint_parameters):
+            return False
+        eig = pseudo_inertia_eigenvalues(p[: robot.n_body_params])
     return bool(np.all(eig[:, 0] > 1e-12 * np.maximum(np.abs(eig[:, -1]), 1e-300)))
 
 
@@ -115,7 +130,8 @@ class PhysicalEstimate:
     Attributes
     ----------
     p : ndarray, shape (n_params,)
-        Every body's pseudo-inertia is positive definite.
+        Every body's pseudo-inertia is positive definite (and a joint model's ``fv``,
+        ``fc`` and ``Ia`` are not negative).
     beta : ndarray, shape (rank,)
         Its base parameters ``K p``.
     fit : float
@@ -169,6 +185,15 @@ def physically_consistent(
     (:meth:`BaseParameters.full_parameters`) and projected body by body onto the
     positive-definite pseudo-inertias (eigenvalues raised to 1e-6 of the largest).
 
+    A robot with a joint model (``Robot(..., joint_model=...)``) has its joint block ``w``
+    as further variables, bounded: each viscous friction ``fv``, Coulomb friction ``fc`` and
+    armature ``Ia`` at least 0 (IPOPT's bounds; the offsets ``f0`` are free), started at
+    the least-squares values clipped to the bounds, and regularized by
+    ``regularization * |(w - w0) / s|^2`` towards the prior ``w0`` with the scales ``s`` of
+    :meth:`~casadi_manip.model.robot.Robot.joint_parameter_scales` (an armature and the
+    inertia of the body it turns are one base parameter where the data cannot tell them
+    apart).
+
     Parameters
     ----------
     robot : Robot
@@ -206,21 +231,23 @@ def physically_consistent(
     regularization = as_positive(regularization, "regularization")
     max_iter = as_int(max_iter, "max_iter", 1)
     is_enabled(progress)
-    nb = robot.n_params // N_BODY_PARAMETERS
+    n_body = robot.n_body_params
+    nb = n_body // N_BODY_PARAMETERS
     # The prior bodies with their pseudo-inertia's eigenvalues raised to 1% of its largest (a
     # massless link: to 1e-5 of the heaviest body's): the divergence stays well conditioned, and
     # a thin prior link does not turn into a stiff pull on the data's directions.
-    J0 = [pseudo_inertia(pi) for pi in prior.reshape(nb, N_BODY_PARAMETERS)]
+    J0 = [pseudo_inertia(pi) for pi in prior[:n_body].reshape(nb, N_BODY_PARAMETERS)]
     heaviest = max(max(float(np.linalg.eigvalsh(J).max()) for J in J0), 1e-12)
     J0 = [_nearest_positive(J, 1e-2 * max(float(np.linalg.eigvalsh(J).max()), 1e-3 * heaviest)) for J in J0]
     start = est.base.full_parameters(est.beta, prior)
     theta0_bodies = []
-    for b, pi in enumerate(start.reshape(nb, N_BODY_PARAMETERS)):
+    for b, pi in enumerate(start[:n_body].reshape(nb, N_BODY_PARAMETERS)):
         J = pseudo_inertia(pi)
         floor = 1e-6 * max(float(np.linalg.eigvalsh(J).max()), float(np.linalg.eigvalsh(J0[b]).max()))
         theta0_bodies.append(_log_cholesky(_nearest_positive(J, floor)))
     theta = ca.SX.sym("theta", 10 * nb)
-    p_sym, divergence = [], 0
+    p_sym: list = []
+    divergence: Any = 0
     for b in range(nb):
         th = theta[10 * b : 10 * b + 10]
         Jb = _log_cholesky_symbolic(th)
@@ -231,7 +258,14 @@ def physically_consistent(
         J0inv = np.linalg.inv(J0[b])
         logdet = 8 * th[0] + 2 * (th[1] + th[2] + th[3]) - np.linalg.slogdet(J0[b])[1]
         divergence += ca.sum1(ca.sum2(ca.DM(J0inv) * Jb)) - logdet - 4
-    p_expr = ca.vertcat(*p_sym)
+    # A joint model's block: bounded variables (fv, fc, Ia >= 0), a quadratic pull to the prior.
+    w = ca.SX.sym("w", robot.n_params - n_body)
+    lbw = np.full(w.numel(), -np.inf)
+    lbw[[i - n_body for i in robot.nonnegative_joint_parameters]] = 0.0
+    w0 = np.maximum(start[n_body:], lbw)
+    if w.numel():
+        divergence += ca.sumsqr((w - ca.DM(prior[n_body:])) / ca.DM(robot.joint_parameter_scales()))
+    p_expr = ca.vertcat(*p_sym, w)
     # The chi-square distance as e^T e with e = L (K p - beta_hat), L^T L = Cov^-1, and e a variable
     # tied by equality constraints: the stiff data term (weights 1/std^2) then sits in the constraint
     # Jacobian, which IPOPT scales, instead of in a badly conditioned objective.
@@ -241,8 +275,8 @@ def physically_consistent(
     e = ca.SX.sym("e", r)
     residual = ca.DM(L @ est.base.K) @ p_expr - ca.DM(L @ est.beta)
     theta0 = np.concatenate(theta0_bodies)
-    e0 = np.array(ca.Function("e0", [theta], [residual])(theta0)).ravel()
-    nlp = {"x": ca.vertcat(theta, e), "f": ca.dot(e, e) + regularization * divergence, "g": residual - e}
+    e0 = np.array(ca.Function("e0", [theta, w], [residual])(theta0, w0)).ravel()
+    nlp = {"x": ca.vertcat(theta, w, e), "f": ca.dot(e, e) + regularization * divergence, "g": residual - e}
     opts: dict[str, Any] = {
         "ipopt.print_level": 0,
         "ipopt.max_iter": int(max_iter),
@@ -256,18 +290,22 @@ def physically_consistent(
             opts["iteration_callback"] = ipopt_iterations(
                 "physically_consistent_progress", nlp["x"].numel(), nlp["g"].numel(), 0, bar
             )
+        if w.numel():  # IPOPT relaxes bounds by 1e-8 unless told to honour them in its result
+            opts["ipopt.honor_original_bounds"] = "yes"
         solver = ca.nlpsol("physically_consistent", "ipopt", nlp, opts)
-        sol = solver(x0=np.concatenate([theta0, e0]), lbg=0, ubg=0)
+        bounds = {"lbx": np.concatenate([np.full(theta.numel(), -np.inf), lbw, np.full(r, -np.inf)])}
+        sol = solver(x0=np.concatenate([theta0, w0, e0]), lbg=0, ubg=0, **(bounds if w.numel() else {}))
     stats = solver.stats()
     status, iterations = str(stats.get("return_status", "")), int(stats.get("iter_count", 0))
     x = np.array(sol["x"]).ravel()
-    p = np.array(ca.Function("p_of_theta", [theta], [p_expr])(x[: theta.numel()])).ravel()
+    nt = theta.numel()
+    p = np.array(ca.Function("p_of_theta", [theta, w], [p_expr])(x[:nt], x[nt : nt + w.numel()])).ravel()
     failure = None
     if not stats.get("success", False):
         failure = status
     elif not np.all(np.isfinite(p)):
         failure = "non-finite"
-    elif not is_physical(p):
+    elif not is_physical(p, robot):
         failure = "not physical"
     if failure is not None:
         raise SolverError(
@@ -280,5 +318,5 @@ def physically_consistent(
             inputs={"regularization": regularization, "max_iter": max_iter},
         )
     beta = est.base.K @ p
-    eig = pseudo_inertia_eigenvalues(p)
+    eig = pseudo_inertia_eigenvalues(p[:n_body])
     return PhysicalEstimate(p, beta, est.chi2(beta), eig[:, 0], status, iterations)

@@ -63,12 +63,13 @@ def stacked_regressor(robot, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> np.
 
 def armature_torque(robot, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> np.ndarray:
     """The part of the inverse dynamics that does not depend on ``p`` (the rotor torques
-    ``armature * qdd``), shape ``(N, n_dof)``: the inverse dynamics with ``p = 0``."""
+    ``armature * qdd``), shape ``(N, n_dof)``: the inverse dynamics with ``p = 0``.  Zero for
+    a robot with a joint model, whose armature (with the friction and offsets) is in ``p``."""
     as_instance(robot, Robot, "robot")
     q, qd, qdd = _states(robot, q, qd, qdd)
     N = q.shape[0]
     f = robot.functions["inverse_dynamics"].map(N)
-    return np.array(f(q.T, qd.T, qdd.T, np.zeros((6, N)), np.zeros((robot.n_params, N)))).T
+    return np.array(f(q.T, qd.T, qdd.T, np.zeros((robot.n_wrench, N)), np.zeros((robot.n_params, N)))).T
 
 
 def _random_states(robot, n_samples: int, rng: np.random.Generator):

@@ -37,7 +37,7 @@ _ESTIMATORS = ("adaptive", "adaptive_dinv", "slotine_li")  # laws whose state is
 
 def default_aim(robot) -> np.ndarray:
     """The aim the study holds by default: :data:`AIM_Q` on the paper's robot, else
-    ``robot.q_home`` (the middle of the joint limits).
+    ``robot.q_home`` (the middle of the joint limits unless it is singular there).
 
     Parameters
     ----------
@@ -101,11 +101,14 @@ class MonteCarlo:
         Draws per chunk (default 200): chunk ``i`` draws from
         ``SeedSequence(seed, spawn_key=(i,))`` and is one task per controller.  The
         chunk size is part of the study: another one gives other draws.
+    gains : dict, optional
+        ``{controller: {gain: value}}`` passed to ``make_controller`` (default: the laws'
+        defaults; the estimators start from ``F_hat0`` of ``initial_guess`` unless given).
 
     Notes
     -----
-    The controllers' gains are the robot's (``robot.controller_defaults``: Eq. 65 for the
-    paper's robot), else :data:`~casadi_manip.control.base.GENERIC_GAINS`.
+    The controllers' gains are ``gains``, else the robot's (``robot.controller_defaults``: Eq. 65
+    for the paper's robot), else derived from the robot (:mod:`casadi_manip.control.defaults`).
     """
 
     robot: Robot | MobileManipulator | None = None
@@ -119,12 +122,18 @@ class MonteCarlo:
     q_aim: np.ndarray | None = None
     band: Band = dataclasses.field(default_factory=Band)
     chunk: int = 200
+    gains: dict = dataclasses.field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.robot is not None and self.model is not None:
             raise ValueError("give robot or model, not both")
         if self.robot is None:
             self.robot = MobileManipulator("consistent" if self.model is None else self.model)
+        if getattr(self.robot, "n_wrench", 6) != 6:
+            raise ValueError(
+                f"robot: the Monte Carlo fires along one tool's z axis; this robot has {self.robot.n_tools} "
+                f"tools {list(self.robot.tool_names)}: build it with one (--tool LINK)"
+            )
         self.bodies = _rigid_bodies(self.robot)
         if N_BODY_PARAMETERS * len(self.bodies) != self.robot.n_params:
             raise ValueError(
@@ -171,6 +180,10 @@ class MonteCarlo:
                 "be later, for every shot to fall inside the run"
             )
         self.chunk = as_int(self.chunk, "chunk")
+        if not isinstance(self.gains, dict) or any(
+            k not in self.controllers or not isinstance(v, dict) for k, v in self.gains.items()
+        ):
+            raise ValueError("gains must map names of the study's controllers to dicts of gains")
         self._draw = _Draw(
             d,
             self.dt,
@@ -198,11 +211,14 @@ class MonteCarlo:
     def _controller(self, name: str):
         """``(controller, constant wrench input)`` of ``name``, built once per study."""
         if name not in self._controllers:
-            guess = np.full(6, self.initial_guess)
+            guess, gains = np.full(6, self.initial_guess), self.gains.get(name, {})
             if name in _ESTIMATORS:
-                self._controllers[name] = make_controller(name, self.robot, F_hat0=guess), np.zeros(6)
+                self._controllers[name] = (
+                    make_controller(name, self.robot, **{"F_hat0": guess, **gains}),
+                    np.zeros(6),
+                )
             else:
-                self._controllers[name] = make_controller(name, self.robot), guess
+                self._controllers[name] = make_controller(name, self.robot, **gains), guess
         return self._controllers[name]
 
     def initial_state(self, name: str) -> np.ndarray:
