@@ -46,7 +46,7 @@ Reading follows Pinocchio's ``buildModel`` (checked against
   (again the exporters' "not set"), means no limit.  A missing ``<limit>`` means
   none (Pinocchio's parser requires one for revolute and prismatic joints).  Drake's
   ``<limit drake:acceleration="..."/>`` (namespace :data:`DRAKE_NAMESPACE`) is the joint's
-  acceleration limit (``robot.acceleration_limit``; not written back by :func:`to_urdf`).
+  acceleration limit (``robot.acceleration_limit``; :func:`to_urdf` writes it back).
 * **Armature.**  A joint's rotor inertia travels in the custom element
   ``<casadi_manip:armature value="..."/>`` (namespace :data:`NAMESPACE`), which
   other URDF parsers ignore.
@@ -1042,9 +1042,14 @@ def _limit(joint: Joint) -> str:
     def finite(value: float, placeholder: float) -> str:
         return _num(value if math.isfinite(value) else placeholder)
 
+    acceleration = (
+        f' drake:acceleration="{_num(abs(s) * joint.acceleration)}"'
+        if math.isfinite(joint.acceleration)
+        else ""
+    )
     return (
         f'<limit lower="{finite(lower, -PLACEHOLDER_LIMIT)}" upper="{finite(upper, PLACEHOLDER_LIMIT)}" '
-        f'effort="{finite(effort, PLACEHOLDER_LIMIT)}" velocity="{finite(velocity, PLACEHOLDER_LIMIT)}"/>'
+        f'effort="{finite(effort, PLACEHOLDER_LIMIT)}" velocity="{finite(velocity, PLACEHOLDER_LIMIT)}"{acceleration}/>'
     )
 
 
@@ -1156,7 +1161,9 @@ def to_urdf(robot, regularize: float | None = None) -> str:
         f"     Infinite joint limits are written as {_num(PLACEHOLDER_LIMIT)}."
         + (f" Inertias regularized with eps = {_num(eps)} kg m^2." if eps is not None else ""),
         "-->",
-        f'<robot name={quoteattr(name)} xmlns:casadi_manip="{NAMESPACE}">',
+        f'<robot name={quoteattr(name)} xmlns:casadi_manip="{NAMESPACE}"'
+        + (f' xmlns:drake="{DRAKE_NAMESPACE}"' if any(math.isfinite(j.acceleration) for j in joints) else "")
+        + ">",
         f"  <link name={quoteattr(root)}/>",
     ]
     for joint, body in zip(joints, bodies, strict=False):

@@ -737,3 +737,19 @@ def test_exported_ur5_in_mujoco_has_pinocchio_s_dynamics(mujoco):
         np.testing.assert_allclose(
             mj_data.qfrc_bias, pin.rnea(model, data, q, v, np.zeros(6)), rtol=1e-10, atol=1e-10
         )
+
+
+def test_drake_acceleration_limits_survive_export_and_import():  # gh-19
+    """``<limit drake:acceleration>`` is read as the joint's acceleration limit and written back (in
+    URDF coordinates), so a round trip keeps it; a robot without one writes no Drake namespace."""
+    from casadi_manip.model.robot import Robot
+
+    text = (DATA / "ur5_robot.urdf").read_text()
+    text = text.replace("<robot ", '<robot xmlns:drake="http://drake.mit.edu" ', 1)
+    text = text.replace('velocity="3.15"/>', 'velocity="3.15" drake:acceleration="7.5"/>')
+    robot = Robot.from_urdf(text)
+    assert robot.acceleration_limit.tolist() == [7.5] * 3 + [math.inf] * 3  # the shoulder and elbow
+    again = Robot.from_urdf(robot.to_urdf())
+    np.testing.assert_array_equal(again.acceleration_limit, robot.acceleration_limit)
+    plain = Robot.from_urdf(DATA / "ur5_robot.urdf")
+    assert np.isinf(plain.acceleration_limit).all() and "drake" not in plain.to_urdf()
