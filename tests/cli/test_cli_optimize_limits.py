@@ -285,14 +285,14 @@ def test_a_solve_that_stops_names_only_existing_options(tmp_path, capsys, option
             str(tmp_path / "opt"),
             "--N",
             "10",
-            "--time-limit",
-            "0.001",
+            "--max-iter",
+            "2",
             "--hessian",
             "limited-memory",
         ],
         capsys,
     )
-    assert code == 1 and "Maximum_WallTime_Exceeded" in err
+    assert code == 1 and "Maximum_Iterations_Exceeded" in err
     assert _named(err) <= options and "--hessian" not in err.split("error:")[1]
     assert "fewer intervals (--N)" not in err  # N = 10: nothing to gain
 

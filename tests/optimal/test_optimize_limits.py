@@ -218,9 +218,10 @@ def test_iteration_limit_reports_ipopt_status(consistent):  # gh-12
 
 
 def test_time_limit_reports_ipopt_wall_time_status(consistent):  # gh-12
-    res = point_to_point(consistent, START, GOAL, N=10, time_limit=1e-3, on_failure="return")
+    # 1 ns: no iteration takes less, so the limit stops the solve whatever the machine's speed
+    res = point_to_point(consistent, START, GOAL, N=10, time_limit=1e-9, on_failure="return")
     assert not res.success and res.status == "Maximum_WallTime_Exceeded"
-    assert res.time_limit == 1e-3 and "time limit time_limit=0.001 s (--time-limit)" in res.message
+    assert res.time_limit == 1e-9 and "time limit time_limit=1e-09 s (--time-limit)" in res.message
     assert res.iterations <= 1  # stopped by the limit, as the status says, not by convergence
     assert np.all(np.isfinite(res.q))
 
