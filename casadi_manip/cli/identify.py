@@ -164,7 +164,21 @@ def add_parser(sub) -> None:
 
 
 # ============================================================================ input
-def read_recording(path: str | Path, joint_names, locked=None) -> tuple:
+def mimic_couplings(robot) -> dict[str, tuple[str, float, float]]:
+    """``{mimic joint: (its master, k, c)}`` of ``robot`` (``q = k q_master + c``), for
+    :func:`read_recording`."""
+    return {
+        j.name: (robot.joints[j.mimic.joint].name, j.mimic.multiplier, j.mimic.offset)
+        for j in getattr(robot, "joints", ())
+        if getattr(j, "mimic", None) is not None
+    }
+
+
+#: How far [rad or m] a recorded mimic joint may stray from ``k q_master + c``.
+MIMIC_RANGE = 1e-2
+
+
+def read_recording(path: str | Path, joint_names, locked=None, mimics=None) -> tuple:
     """``(t, q, qd or None, tau)`` of a CSV recording for the joints ``joint_names``.
 
     The file is UTF-8 text, with or without a byte-order mark.  ``ValueError`` naming the
@@ -182,6 +196,12 @@ def read_recording(path: str | Path, joint_names, locked=None) -> tuple:
         The robot's joints, in order: the columns ``q_<joint>`` and ``tau_<joint>``.
     locked : mapping of str to float, optional
         The joints locked (``--lock``), with their values: the recording may lack them.
+    mimics : mapping of str to (str, float, float), optional
+        The robot's mimic joints (:func:`mimic_couplings`): a recording may have their
+        columns.  Their positions must follow their master's (``q = k q_master + c`` within
+        :data:`MIMIC_RANGE`, else ``ValueError``), and a mimic joint's torque acts on its
+        master's coordinate: ``tau_<master>`` becomes ``tau_master + k tau_mimic``, the
+        generalized force on the coordinate (``S^T tau``).
     """
     from ..analysis.identification import check_locked, match_joints
 
@@ -215,7 +235,13 @@ def read_recording(path: str | Path, joint_names, locked=None) -> tuple:
     in_data = [n[2:] for n in names if n.startswith("q_") and not n.startswith("q_ref_")]
     # a joint with a torque column but no position column is recorded, its q_ column missing
     recorded = in_data + [j for j in joints if j not in in_data and f"tau_{j}" in names]
-    held = match_joints(recorded, joints, locked, f"the recording {path}")
+    mimics = dict(mimics or {})
+    # a mimic joint of a locked master is locked with it, at k value + c
+    locked.update(
+        {j: k * locked[m] + c for j, (m, k, c) in mimics.items() if m in locked and j not in locked}
+    )
+    coupled = {j: m for j, m in mimics.items() if j in recorded and j not in locked and m[0] in joints}
+    held = match_joints([j for j in recorded if j not in coupled], joints, locked, f"the recording {path}")
     required = ["t", *(f"q_{j}" for j in joints), *(f"tau_{j}" for j in joints)]
     missing = [c for c in required if c not in names]
     if missing:
@@ -229,7 +255,8 @@ def read_recording(path: str | Path, joint_names, locked=None) -> tuple:
             f"the recording {path} has {table.shape[1]} values per row and {len(names)} column names"
         )
     has_qd = all(f"qd_{j}" in names for j in joints)
-    used = required + ([f"qd_{j}" for j in joints] if has_qd else []) + [f"q_{j}" for j in held]
+    following = [f"{x}_{j}" for j in coupled for x in ("q", "tau") if f"{x}_{j}" in names]
+    used = required + ([f"qd_{j}" for j in joints] if has_qd else []) + [f"q_{j}" for j in held] + following
     for col in used:
         values = table[:, names.index(col)] if table.size else np.zeros(0)
         bad = np.flatnonzero(~np.isfinite(values))
@@ -250,7 +277,21 @@ def read_recording(path: str | Path, joint_names, locked=None) -> tuple:
         )
 
     t = table[:, names.index("t")] if table.size else np.zeros(0)
-    return t, cols("q"), cols("qd") if has_qd else None, cols("tau")
+    q, tau = cols("q"), cols("tau")
+    for j, (master, k, c) in coupled.items():
+        m = joints.index(master)
+        if f"q_{j}" in names and table.size:
+            stray = np.abs(table[:, names.index(f"q_{j}")] - (k * q[:, m] + c))
+            if stray.max() > MIMIC_RANGE:
+                row = int(np.argmax(stray))
+                raise ValueError(
+                    f"the recording {path}: joint {j!r} mimics {master!r} (q = {k:g} q_{master} + {c:g}), but "
+                    f"data row {row + 1} has it {stray[row]:.3g} away from that (at most {MIMIC_RANGE:g}): the "
+                    "columns are not of this robot, or the coupling is not its URDF's"
+                )
+        if f"tau_{j}" in names and table.size:
+            tau[:, m] = tau[:, m] + k * table[:, names.index(f"tau_{j}")]
+    return t, q, cols("qd") if has_qd else None, tau
 
 
 def _is_number(text: str) -> bool:
@@ -726,7 +767,7 @@ def _validation_recording(args, robot):
 
     try:
         tv, qv, qdv, tauv = read_recording(
-            args.validate, robot.joint_names, dict(getattr(args, "lock", None) or ())
+            args.validate, robot.joint_names, dict(getattr(args, "lock", None) or ()), mimic_couplings(robot)
         )
         return filter_recording(
             robot,
@@ -759,7 +800,9 @@ def run(args) -> int:
     robot = load_robot(args)
     if not isinstance(robot, Robot):
         raise ValueError("identify needs a rigid-body --robot")
-    t, q, qd, tau = read_recording(args.data, robot.joint_names, dict(getattr(args, "lock", None) or ()))
+    t, q, qd, tau = read_recording(
+        args.data, robot.joint_names, dict(getattr(args, "lock", None) or ()), mimic_couplings(robot)
+    )
     held_out = None if args.validate is None else _validation_recording(args, robot)
     # identify checks the recording and the options before any work, and refuses a non-finite
     # result (NumericalError) or a failed physically consistent fit (SolverError): nothing is

@@ -38,9 +38,8 @@ def _box(name, mass, com, a, b, c):
     return Body(name, mass, np.array(com, dtype=float), np.diag(moments))
 
 
-def dh_arm() -> cm.Robot:
-    """Yaw, shoulder and elbow (standard DH) with box links; the tool frame at the elbow
-    link's tip, turned so that its z axis (the barrel) runs along the link."""
+def _arm_parts() -> dict:
+    """The parts of :func:`dh_arm` (``cm.Robot(**parts)``)."""
     rows = [
         DHRow(a=0.0, alpha=math.pi / 2, d=0.3, lower=-math.pi, upper=math.pi),
         DHRow(a=0.4, alpha=0.0, d=0.0, lower=0.0, upper=1.2),
@@ -56,7 +55,13 @@ def dh_arm() -> cm.Robot:
         [[0.0, 0.0, 1.0, 0.0], [0.0, 1.0, 0.0, 0.0], [-1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]]
     )
     parts["tool"] = Tool("muzzle", parts["tool"].joint, parts["tool"].placement @ z_along_x)
-    return cm.Robot(**parts)
+    return parts
+
+
+def dh_arm() -> cm.Robot:
+    """Yaw, shoulder and elbow (standard DH) with box links; the tool frame at the elbow
+    link's tip, turned so that its z axis (the barrel) runs along the link."""
+    return cm.Robot(**_arm_parts())
 
 
 @pytest.fixture(scope="module")
@@ -375,6 +380,36 @@ def test_the_drawn_plant_reaches_the_rollout(which, name, studies):
     for r in range(1, 4):
         assert np.abs(E[0, r] - E[0, 0]).max() > 1e-3
     assert np.all(E[0, :, first - 2] > 1e-4)  # sagged by more than 0.1 um before the shot
+
+
+def test_a_robot_with_joint_friction_runs_with_its_friction_in_every_plant(arm):
+    """A joint model (viscous and Coulomb friction, armature): the draws scale the bodies only,
+    the plant of every run carries the robot's nominal friction, and the compiled rollout
+    equals ClosedLoop on that plant, friction included (1e-9 mm), and differs from the
+    frictionless arm's (the friction reaches the rollout)."""
+    base = cm.Robot(**{**_arm_parts(), "joint_model": "coulomb-viscous"})
+    p = base.inertial_parameters()
+    block = {"fv": 2.0, "fc": 0.8, "f0": 0.1, "Ia": 0.05}
+    for i, name in enumerate(base.parameter_names):
+        if i >= base.n_body_params:
+            p[i] = block[name.split("_")[0]]
+    rough = base.with_parameters(p)
+    mc = MonteCarlo(robot=rough, distribution=TWO_SHOTS, controllers=("impedance",))
+    S = mc.distribution.n_shots
+    assert mc.n_params == 3 * S + rough.n_body_params
+    P, _ = mc.draw(2, seed=5)
+    assert P.shape == (mc.n_params, 2)
+    full = mc.plant_parameters(np.ones(mc.n_bodies), np.ones(mc.n_bodies))
+    np.testing.assert_array_equal(full, rough.inertial_parameters())
+    E = np.array(mc.compiled()["impedance"](mc.initial_state("impedance"), P[:, 0]))
+    p_plant = np.concatenate([P[3 * S :, 0], p[rough.n_body_params :]])
+    loop, _ = _closed_loop_errors(mc, "impedance", P[:, 0], rough)
+    res = loop.run(mc.q_aim, np.zeros(rough.n_dof), method="rk4", dt=mc.dt, p_plant=p_plant)
+    ee, point = aim_errors(rough, res.q[1:], mc.q_aim)
+    assert np.abs(ee - E[0]).max() < 1e-9 and np.abs(point - E[1]).max() < 1e-9
+    smooth = MonteCarlo(robot=arm, distribution=TWO_SHOTS, controllers=("impedance",))
+    E0 = np.array(smooth.compiled()["impedance"](smooth.initial_state("impedance"), P[:, 0]))
+    assert np.abs(E0[0] - E[0]).max() > 1e-3
 
 
 def test_same_seed_same_numbers(study):

@@ -135,11 +135,14 @@ class MonteCarlo:
                 f"tools {list(self.robot.tool_names)}: build it with one (--tool LINK)"
             )
         self.bodies = _rigid_bodies(self.robot)
-        if N_BODY_PARAMETERS * len(self.bodies) != self.robot.n_params:
+        n_body = getattr(self.robot, "n_body_params", self.robot.n_params)
+        if N_BODY_PARAMETERS * len(self.bodies) != n_body:
             raise ValueError(
-                f"the robot's p has {self.robot.n_params} entries, not 10 per body of its "
-                f"{len(self.bodies)} bodies"
+                f"the robot's p has {n_body} inertial entries, not 10 per body of its {len(self.bodies)} bodies"
             )
+        # A joint model's block of p (friction, offsets, armature) stays at its nominal values
+        # in every run: the draws scale the bodies only.
+        self._joint_block = np.asarray(self.robot.inertial_parameters(), dtype=float)[n_body:]
         self.controllers = tuple(self.controllers)
         unknown = [c for c in self.controllers if c not in MC_CONTROLLERS + ("feedback_linearization",)]
         if unknown or not self.controllers:
@@ -205,8 +208,9 @@ class MonteCarlo:
 
     @property
     def n_params(self) -> int:
-        """Length of a draw ``P``: the shots' times, forces and durations, then the plant's ``p``."""
-        return 3 * self.distribution.n_shots + self.robot.n_params
+        """Length of a draw ``P``: the shots' times, forces and durations, then the plant's
+        bodies' 10 parameters each (a joint model's block of ``p`` stays nominal)."""
+        return 3 * self.distribution.n_shots + N_BODY_PARAMETERS * self.n_bodies
 
     def _controller(self, name: str):
         """``(controller, constant wrench input)`` of ``name``, built once per study."""
@@ -236,7 +240,8 @@ class MonteCarlo:
     def rollout(self, name: str) -> ca.Function:
         """``mc_<name>(X0, P) -> E``: ``E`` (2 x n_steps) the tool error [mm] and the
         pointing error [mrad] after each step; ``P`` the shots' times, forces and
-        durations, then the plant's inertial parameters ``p_plant``.
+        durations, then the plant's bodies' inertial parameters; the plant's ``p`` is those, then
+        the robot's nominal joint block (its friction, offsets and armature, if it has a joint model).
 
         The step is :func:`~casadi_manip.simulate.closed_loop.closed_loop_rhs` under RK4,
         with the controller's nominal ``p0`` as its ``p_controller``.
@@ -251,7 +256,8 @@ class MonteCarlo:
         S, n = self.distribution.n_shots, robot.n_dof
         nx = robot.n_state + ctrl.n_z
         t, X, h, P = ca.SX.sym("t"), ca.SX.sym("X", nx), ca.SX.sym("h"), ca.SX.sym("P", self.n_params)
-        t_k, f_k, d_k, p_plant = P[0:S], P[S : 2 * S], P[2 * S : 3 * S], P[3 * S :]
+        t_k, f_k, d_k = P[0:S], P[S : 2 * S], P[2 * S : 3 * S]
+        p_plant = ca.vertcat(P[3 * S :], ca.DM(self._joint_block))
         p_controller = ca.DM(ctrl.p0)
         W = ca.DM(recoil_wrench(robot, self.q_aim))
         reference = (ca.DM(self.q_aim), ca.DM.zeros(n), ca.DM.zeros(n))
@@ -300,7 +306,8 @@ class MonteCarlo:
         """The plant's ``p`` with body ``i`` scaled by ``a_i = mass_scale[i]`` (the whole
         body: mass and inertia) and its rotational inertia about the centre of mass
         further by ``b_i = inertia_scale[i]``: ``m' = a m``, ``c' = c``, ``I_c' = a b I_c``.
-        Both factors must be positive; with all ones it is the nominal ``p``.
+        Both factors must be positive; with all ones it is the nominal ``p``.  A joint
+        model's block of ``p`` (after the bodies') keeps its nominal values.
 
         Parameters
         ----------
@@ -313,7 +320,7 @@ class MonteCarlo:
         a, b = as_vector(mass_scale, nb, "mass_scale"), as_vector(inertia_scale, nb, "inertia_scale")
         if np.any(a <= 0) or np.any(b <= 0):
             raise ValueError("the scale factors must be positive (a body keeps a positive mass and inertia)")
-        return _plant_parameters(self._draw.bodies, a, b)
+        return np.concatenate([_plant_parameters(self._draw.bodies, a, b), self._joint_block])
 
     def draw_chunk(
         self, index: int, seed: int, runs: int | None = None
