@@ -17,6 +17,7 @@ nav:
   - The model: model.md
   - Conventions: conventions.md
   - Your own robot: robots.md
+  - Mobile manipulators: mobile.md
   - Identification: identification.md
   - Tutorials:
       - Library: tutorials/library.md

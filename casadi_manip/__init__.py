@@ -16,10 +16,12 @@ from .analysis import (
     linearize,
     state_space,
 )
+from .control.whole_body import whole_body_tracking
 from .model.dh import DHRow, Rail
 from .model.dynamics import deinterleave, interleave
 from .model.robot import Robot
 from .model.tree import Body, Joint, Mimic, Tool
+from .model.wheeled import DifferentialDrive, Omnidirectional, WheeledRobot
 from .paper import (
     EQ39_OPERATING_POINT,
     MobileManipulator,
@@ -39,10 +41,12 @@ __all__ = [
     "Body",
     "ControllabilityReport",
     "DHRow",
+    "DifferentialDrive",
     "Joint",
     "Mimic",
     "MobileManipulator",
     "NumericalError",
+    "Omnidirectional",
     "PaperReading",
     "Parameters",
     "Rail",
@@ -52,6 +56,7 @@ __all__ = [
     "SingularityWarning",
     "SolverError",
     "Tool",
+    "WheeledRobot",
     "controllability",
     "controllability_matrix",
     "deinterleave",
@@ -61,4 +66,5 @@ __all__ = [
     "paper_robot",
     "search_readings",
     "state_space",
+    "whole_body_tracking",
 ]

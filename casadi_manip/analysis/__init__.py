@@ -1,5 +1,6 @@
-"""Analysis of the model: linearization, controllability, inertial-parameter identification
-and exciting trajectories (the paper's Eq. 39 operating-point fit is in :mod:`casadi_manip.paper`)."""
+"""Analysis of the model: linearization, controllability (linear, and by Lie brackets),
+inertial-parameter identification and exciting trajectories (the paper's Eq. 39
+operating-point fit is in :mod:`casadi_manip.paper`)."""
 
 from .controllability import ControllabilityReport, controllability, controllability_matrix
 from .excitation import ExcitingTrajectory, FourierTrajectory, exciting_trajectory
@@ -14,6 +15,7 @@ from .identification import (
     identify,
     physically_consistent,
 )
+from .lie import LieRankResult, lie_rank, robot_lie_rank, robot_vector_fields
 from .linearization import linearize, state_space
 
 __all__ = [
@@ -23,6 +25,7 @@ __all__ = [
     "ExcitingTrajectory",
     "FourierTrajectory",
     "Identification",
+    "LieRankResult",
     "PhysicalEstimate",
     "SavitzkyGolay",
     "base_parameters",
@@ -31,7 +34,10 @@ __all__ = [
     "estimate",
     "exciting_trajectory",
     "identify",
+    "lie_rank",
     "linearize",
     "physically_consistent",
+    "robot_lie_rank",
+    "robot_vector_fields",
     "state_space",
 ]

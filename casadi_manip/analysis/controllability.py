@@ -16,6 +16,7 @@ __all__ = [
     "controllability",
     "controllability_matrix",
     "controllable_dimension",
+    "decision_units",
 ]
 
 
@@ -112,6 +113,34 @@ def _power_of_two(x: float) -> float:
     return math.ldexp(1.0, math.frexp(x)[1] - 1) if x > 0 else 1.0
 
 
+def decision_units(A: np.ndarray, B: np.ndarray, tol: float) -> tuple[float, float, float]:
+    """The units of the staircase decision of :func:`controllable_dimension`.
+
+    ``a`` and ``b`` are the powers of two that bring the largest entries of ``A`` and ``B``
+    into ``[1, 2)`` (``1`` for a zero matrix): dividing by them is exact, and makes the
+    decision independent of the units of time and of the inputs.  In those units a singular
+    value at or below ``threshold = tol * max(|A / a|_F, |B / b|_F)`` counts as zero.  The
+    Lie-bracket test (:func:`casadi_manip.analysis.lie.lie_rank`) decides in the same units,
+    with ``A = df/dx`` and ``B = G``.
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, n)
+        The state matrix, finite.
+    B : ndarray, shape (n, m)
+        The input matrix, finite.
+    tol : float
+        The relative tolerance, positive.
+
+    Returns
+    -------
+    a, b, threshold : float
+    """
+    a, b = _power_of_two(float(np.abs(A).max())), _power_of_two(float(np.abs(B).max()))
+    # Now the largest entries of A / a (unless A = 0) and B / b are in [1, 2): no overflow, no denormals.
+    return a, b, tol * max(float(np.linalg.norm(A / a)), float(np.linalg.norm(B / b)))
+
+
 def controllable_dimension(A: np.ndarray, B: np.ndarray, tol: float) -> int:
     """Dimension of the controllable subspace of ``(A, B)`` by the staircase form.
 
@@ -124,7 +153,7 @@ def controllable_dimension(A: np.ndarray, B: np.ndarray, tol: float) -> int:
     64 states as at 2.  ``A`` and ``B`` are first each divided by the power of two that
     brings their largest entry into ``[1, 2)`` (exact, and the controllable subspace does
     not depend on it), so that the rank depends neither on the units of the inputs nor on
-    those of time.
+    those of time (:func:`decision_units`).
 
     Parameters
     ----------
@@ -140,12 +169,10 @@ def controllable_dimension(A: np.ndarray, B: np.ndarray, tol: float) -> int:
     int
         The dimension of the controllable subspace.
     """
-    big_a, big_b = float(np.abs(A).max()), float(np.abs(B).max())
-    if big_b == 0.0:
+    if float(np.abs(B).max()) == 0.0:
         return 0
-    A, B = A / _power_of_two(big_a), B / _power_of_two(big_b)
-    # Now the largest entries of A (unless A = 0) and B are in [1, 2): no overflow, no denormals.
-    absolute = tol * max(float(np.linalg.norm(A)), float(np.linalg.norm(B)))
+    a, b, absolute = decision_units(A, B, tol)
+    A, B = A / a, B / b
     n = A.shape[0]
     rank = 0
     Ak, Bk = A, B

@@ -330,17 +330,140 @@ def robot_parent() -> argparse.ArgumentParser:
         help="with a --joint-model with Coulomb friction: the velocity eps [rad/s or m/s] of its smooth "
         "sign tanh(qd/eps) (default: 0.01)",
     )
+    group.add_argument(
+        "--root-joint",
+        choices=ROOT_JOINT_CHOICES,
+        default=None,
+        help="with --robot: a mobile base, a planar (x, y, yaw) or floating (x, y, z, yaw, pitch, roll; "
+        "singular at pitch +-pi/2) joint between the world and the URDF's root link, its coordinates "
+        "root_x, root_y, ... first (default: a fixed base)",
+    )
+    group.add_argument(
+        "--base",
+        choices=BASE_CHOICES,
+        default=None,
+        help="with --robot: wheels that roll without slipping on a planar root joint: diff-drive (two wheels "
+        "on one axle) or omni (four mecanum wheels); the robot is then the reduced dynamics in the wheel "
+        "and arm rates (docs/mobile.md) (default: none; taken by controllability so far)",
+    )
+    group.add_argument(
+        "--wheels",
+        metavar="JOINT",
+        nargs="+",
+        type=_name("--wheels"),
+        help="with --base: the wheel joints, LEFT RIGHT for diff-drive, FRONT_LEFT FRONT_RIGHT REAR_LEFT "
+        "REAR_RIGHT for omni (default: none; --base needs them)",
+    )
+    group.add_argument(
+        "--wheel-radius",
+        metavar="R",
+        type=positive_float("--wheel-radius"),
+        help="with --base: the wheels' radius [m] (default: none; --base needs it)",
+    )
+    group.add_argument(
+        "--track",
+        metavar="W",
+        type=positive_float("--track"),
+        help="with --base diff-drive: the distance between the wheels' contact points [m] "
+        "(default: none; --base diff-drive needs it)",
+    )
+    group.add_argument(
+        "--half-length",
+        metavar="A",
+        type=positive_float("--half-length"),
+        help="with --base omni: half the distance between the front and rear axles [m] "
+        "(default: none; --base omni needs it)",
+    )
+    group.add_argument(
+        "--half-width",
+        metavar="B",
+        type=positive_float("--half-width"),
+        help="with --base omni: half the distance between the left and right wheels [m] "
+        "(default: none; --base omni needs it)",
+    )
     return parent
 
 
-def load_robot(args):
+#: The values of ``--base``.
+BASE_CHOICES = ("diff-drive", "omni")
+_BASE_OPTIONS = ("wheels", "wheel_radius", "track", "half_length", "half_width")
+
+
+def wheeled_base(args):
+    """The ``DifferentialDrive`` or ``Omnidirectional`` of ``--base`` and its options, or None
+    without ``--base``; ``ValueError`` naming the option for one missing, of the wrong count or
+    given without ``--base`` (before any file is read)."""
+    from ..model.wheeled import DifferentialDrive, Omnidirectional
+
+    kind = getattr(args, "base", None)
+    given = [o for o in _BASE_OPTIONS if getattr(args, o, None) is not None]
+    if kind is None:
+        if given:
+            raise ValueError(f"--{given[0].replace('_', '-')} is for a wheeled --base")
+        return None
+    if getattr(args, "robot", None) is None:
+        raise ValueError("--base is for a --robot URDF (its wheels roll on a planar root joint)")
+    if getattr(args, "root_joint", None) not in (None, "planar"):
+        raise ValueError(f"--base {kind} rolls on a planar root joint, not --root-joint {args.root_joint}")
+    needed = (
+        ("wheels", "wheel_radius", "track")
+        if kind == "diff-drive"
+        else ("wheels", "wheel_radius", "half_length", "half_width")
+    )
+    missing = [f"--{o.replace('_', '-')}" for o in needed if getattr(args, o, None) is None]
+    if missing:
+        raise ValueError(f"--base {kind} needs {' '.join(missing)}")
+    extra = [f"--{o.replace('_', '-')}" for o in given if o not in needed]
+    if extra:
+        raise ValueError(f"{extra[0]} is not an option of --base {kind}")
+    count = 2 if kind == "diff-drive" else 4
+    if len(args.wheels) != count:
+        raise ValueError(f"--wheels: --base {kind} has {count} wheels, got {len(args.wheels)}: {args.wheels}")
+    if kind == "diff-drive":
+        left, right = args.wheels
+        return _reading(
+            "--base", DifferentialDrive, left=left, right=right, radius=args.wheel_radius, track=args.track
+        )
+    return _reading(
+        "--base",
+        Omnidirectional,
+        wheels=tuple(args.wheels),
+        radius=args.wheel_radius,
+        half_length=args.half_length,
+        half_width=args.half_width,
+    )
+
+
+def load_model(args):
+    """:func:`load_robot`, or with ``--base`` the :class:`~casadi_manip.model.wheeled.WheeledRobot`
+    of the robot on its planar root joint under the wheels' constraints (its errors name
+    ``--base``)."""
+    from ..model.wheeled import WheeledRobot
+
+    base = wheeled_base(args)
+    if base is None:
+        return load_robot(args)
+    args.root_joint = "planar"
+    robot = load_robot(args, wheeled=True)
+    return _reading("--base", lambda _: WheeledRobot(robot, base), None)
+
+
+def load_robot(args, wheeled: bool = False):
     """The robot the options name: ``Robot.from_urdf`` for ``--robot``, else the paper's
     ``MobileManipulator`` of ``--model``; ``--params`` applied.  A ``ValueError`` of a
-    reader is given the option it comes from (``--robot: URDF file ... does not exist``)."""
+    reader is given the option it comes from (``--robot: URDF file ... does not exist``).
+    A ``--base`` is refused (a command that takes one calls :func:`load_model`) unless
+    ``wheeled``."""
     from ..model.robot import MAX_JOINTS
     from ..paper import MobileManipulator, Parameters
     from ..paper.variants import resolve_variant
 
+    if not wheeled and getattr(args, "base", None) is not None:
+        raise ValueError(
+            "--base: this command takes a robot whose every joint is driven; a wheeled base is analysed by "
+            "controllability so far (a holonomic base driven in x, y and yaw is --root-joint planar)"
+        )
+    wheeled_base(args)  # the wheel options checked before any file is read
     robot_file, params = getattr(args, "robot", None), getattr(args, "params", None)
     if robot_file is not None:
         if not resolve_variant(args.model)[1].rigid_body:
@@ -356,6 +479,7 @@ def load_robot(args):
             max_joints=max_joints,
             regularize=getattr(args, "regularize", None),
             lock=_lock_table(getattr(args, "lock", None)),
+            root_joint=getattr(args, "root_joint", None),
             **_joint_model(args),
         )
         if params is not None:
@@ -371,6 +495,8 @@ def load_robot(args):
         raise ValueError("--regularize is for a --robot URDF")
     if getattr(args, "lock", None) is not None:
         raise ValueError("--lock is for a --robot URDF: it locks one of its joints")
+    if getattr(args, "root_joint", None) is not None:
+        raise ValueError("--root-joint is for a --robot URDF (the paper's robot has its own base)")
     if (
         getattr(args, "joint_model", None) not in (None, "none")
         or getattr(args, "coulomb_eps", None) is not None
@@ -386,6 +512,8 @@ def load_robot(args):
 #: The values of ``--joint-model``: ``none`` and the joint models of
 #: :data:`casadi_manip.model.tree.JOINT_MODELS`.
 JOINT_MODEL_CHOICES = ("none", "armature", "viscous", "coulomb-viscous", "sigmoid")
+#: The values of ``--root-joint``: the keys of :data:`casadi_manip.model.tree.CHARTS`.
+ROOT_JOINT_CHOICES = ("planar", "floating")
 
 
 def _joint_model(args) -> dict:

@@ -1,4 +1,5 @@
-"""``casadi-manip controllability``: linearize at an operating point, rank of Eq. 41."""
+"""``casadi-manip controllability``: linearize at an operating point, rank of Eq. 41, and the
+rank of the accessibility distribution by Lie brackets beside it."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ import json
 import numpy as np
 
 from ..analysis.gramian import gramian_report
-from .args import joint_vector, load_robot, positive_float, robot_parent, vector
+from .args import joint_vector, load_model, positive_float, positive_int, robot_parent, vector
 
 __all__ = ["DEFAULT_SPEED_SCALE", "UNBOUNDED", "add_parser", "run", "state_and_input_scales"]
 
@@ -61,14 +62,39 @@ def _matrix_text(M: np.ndarray) -> str:
     return "\n".join("  " + " ".join(f"{v:10.4f}" for v in row) for row in M)
 
 
+def _print_side_by_side(rep, lie) -> None:
+    """The linear rank and the Lie-bracket rank, and the question each answers."""
+    n = rep.n_states
+    print("\nthe linear test and the nonlinear one, side by side:")
+    print(
+        f"  linear rank {rep.rank:>4} of {n}: is the linearization at x0 controllable, can linear feedback "
+        "steer every small deviation from the point? " + ("yes" if rep.controllable else "no")
+    )
+    print(
+        f"  Lie rank    {lie.rank:>4} of {n}: is the nonlinear system locally accessible at x0, does the set "
+        "it reaches from x0 have a nonempty interior? "
+        + ("yes" if lie.full else f"not shown by the brackets up to degree {lie.searched_depth}")
+    )
+    print(
+        f"  Lie brackets up to degree {lie.searched_depth} (of at most {lie.max_depth}): the rank after each "
+        f"degree {list(lie.growth)}, {lie.n_brackets} fields evaluated, relative tolerance {lie.tol:.3g}"
+    )
+    print(
+        "  the fields that span it: " + " ".join(lie.basis) + "  (g_i: the field of joint i's acceleration "
+        "at x0, f: the drift at zero torque)"
+    )
+
+
 def add_parser(sub) -> None:
     c = sub.add_parser(
         "controllability",
         parents=[robot_parent()],
-        help="linearize at an operating point; is it controllable (staircase form, Eq. 41)",
+        help="linearize at an operating point; is it controllable (staircase form, Eq. 41); "
+        "the Lie-bracket rank beside it",
         description="Linearize the state space at (q0, qd0, u0) and report the rank and singular "
-        "values of the controllability matrix. By default the point is an equilibrium: "
-        "q0 = the robot's home configuration (the recovered Eq. 39 point "
+        "values of the controllability matrix, and beside it the rank of the accessibility "
+        "distribution of the nonlinear dynamics by Lie brackets at x0 = (q0, qd0). By default the "
+        "point is an equilibrium: q0 = the robot's home configuration (the recovered Eq. 39 point "
         "0 0.45 0.45 0.45 for the paper's robot), qd0 = 0 and u0 = G(q0).",
     )
     c.add_argument(
@@ -89,7 +115,8 @@ def add_parser(sub) -> None:
         type=positive_float("--tol"),
         default=None,
         help="relative tolerance of the staircase form that decides the rank: a singular value at or "
-        "below tol * max(|A|_F, |B|_F) of the (scaled) system counts as zero (default: n^2 * eps)",
+        "below tol * max(|A|_F, |B|_F) of the (scaled) system counts as zero (default: n^2 * eps); "
+        "also that of the Lie-bracket rank (default there: sqrt(eps))",
     )
     c.add_argument(
         "--scale",
@@ -110,17 +137,91 @@ def add_parser(sub) -> None:
         default=DEFAULT_SPEED_SCALE,
         help="joint speed taken as one unit where the robot has no velocity limit [rad/s or m/s]",
     )
+    c.add_argument(
+        "--lie-depth",
+        type=positive_int("--lie-depth"),
+        default=None,
+        help="the highest degree of the Lie brackets searched (default: the number of states, or "
+        "less where the worst case would not fit the budget)",
+    )
     c.add_argument("--json", action="store_true", help="print JSON instead of text")
     c.set_defaults(func=run)
+
+
+def _run_wheeled(args, model) -> int:
+    """A robot on a wheeled base (``--base``): the linear rank of the reduced dynamics and its
+    two Lie-bracket ranks, kinematic and dynamic (:mod:`casadi_manip.analysis.wheeled`)."""
+    from ..analysis.wheeled import wheeled_controllability
+
+    q0 = joint_vector(args.q0, model.n_q, "--q0", model.robot.q_home)
+    nu0 = joint_vector(args.qd0, model.n_nu, "--qd0", np.zeros(model.n_nu))
+    u0 = None if args.u0 is None else joint_vector(args.u0, model.n_act, "--u0", None)
+    res = wheeled_controllability(model, q0, nu0, u0, tol=args.tol, max_depth=args.lie_depth)
+    if args.json:
+        print(
+            json.dumps(
+                {
+                    "base": args.base,
+                    "joints": list(model.joint_names),
+                    "pseudo_velocities": list(model.pseudo_velocity_names),
+                    "inputs": list(model.actuated_names),
+                    "q0": q0.tolist(),
+                    "nu0": nu0.tolist(),
+                    "A": res.A.tolist(),
+                    "B": res.B.tolist(),
+                    **res.as_dict(),
+                },
+                indent=2,
+            )
+        )
+        return 0
+    lin, kin, dyn = res.linear, res.kinematic, res.dynamic
+    print(f"robot on a {args.base} base: q0 = {q0.tolist()}, pseudo-velocities nu0 = {nu0.tolist()}")
+    print(
+        f"pseudo-velocities nu = ({', '.join(model.pseudo_velocity_names)}); "
+        f"inputs tau = ({', '.join(model.actuated_names)})"
+    )
+    left_out = [j for j in model.joint_names if j not in res.kept]
+    print(
+        f"state of the tests: ({', '.join(res.states)})"
+        + (
+            f"; the wheel angles {left_out} left out (the state derivative depends on them by at most "
+            f"{max(res.wheel_imbalance[j] for j in left_out):.2g} relative: balanced wheels)"
+            if left_out
+            else ""
+        )
+    )
+    n, nk = len(res.states), kin.n_states
+    print("\nthe linear test and the nonlinear ones, side by side:")
+    print(
+        f"  linear rank          {lin.rank:>4} of {n}: can linear feedback steer every small deviation from "
+        "the point (the linearization of the reduced dynamics)? " + ("yes" if lin.controllable else "no")
+    )
+    print(
+        f"  kinematic Lie rank   {kin.rank:>4} of {nk}: does qdot = G(q) nu reach every base pose and arm "
+        f"configuration near q0? {'yes' if kin.full else 'not shown'} (brackets up to degree {kin.searched_depth}, "
+        f"full at degree {kin.depth}: {' '.join(kin.basis)})"
+    )
+    print(
+        f"  dynamic Lie rank     {dyn.rank:>4} of {n}: is the mechanical system locally accessible from x0? "
+        f"{'yes' if dyn.full else 'not shown'} (degree {dyn.depth}, the rank after each degree {list(dyn.growth)})"
+    )
+    print("  (g_i: the field of pseudo-velocity i, f: the drift at zero torque)")
+    return 0
 
 
 def run(args) -> int:
     from .. import EQ39_OPERATING_POINT
     from ..analysis import controllability, linearize
+    from ..analysis.lie import robot_lie_rank
     from ..model.dynamics import interleave
     from ..model.robot import Robot
+    from ..model.wheeled import WheeledRobot
 
-    robot = load_robot(args)
+    model = load_model(args)
+    if isinstance(model, WheeledRobot):
+        return _run_wheeled(args, model)
+    robot = model
     n = robot.n_dof
     home = robot.q_home if isinstance(robot, Robot) else np.array(EQ39_OPERATING_POINT["q0"])
     q0 = joint_vector(args.q0, n, "--q0", home)
@@ -134,6 +235,9 @@ def run(args) -> int:
     residual = float(np.linalg.norm(robot.state_derivative(x0, u0)))
     names = [name for j in robot.joint_names for name in (j, f"{j} velocity")]
     gram = gramian_report(A, B, args.horizon, names, x_scale, u_scale)
+    lie = robot_lie_rank(
+        robot, x0, max_depth=args.lie_depth, tol=args.tol, state_scale=x_scale if args.scale else None
+    )
     if args.json:
         print(
             json.dumps(
@@ -148,6 +252,7 @@ def run(args) -> int:
                     "B": B.tolist(),
                     **rep.as_dict(),
                     **gram.as_dict(),
+                    **{f"lie_{key}": value for key, value in lie.as_dict().items()},
                 },
                 indent=2,
             )
@@ -173,6 +278,7 @@ def run(args) -> int:
     print("its singular values (information): " + " ".join(f"{s:.6g}" for s in rep.singular_values))
     print(f"its condition number: {rep.condition_number:.6g}")
     print("controllable" if rep.controllable else "NOT controllable")
+    _print_side_by_side(rep, lie)
     print(
         f"\nfinite-horizon Gramian W(T), T = {gram.horizon:g} s, scaled: each state by half its joint range or "
         "its speed limit, each torque by its limit"

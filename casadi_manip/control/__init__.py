@@ -6,6 +6,7 @@ from .observer import momentum_observer
 from .parameter_adaptive import PARAMETER_LAWS, combined, composite, slotine_li_parameters
 from .proven import adaptive_dinv, slotine_li
 from .registry import CONTROLLERS, make_controller
+from .whole_body import WholeBodyController, whole_body_tracking
 
 __all__ = [
     "CONTROLLERS",
@@ -13,6 +14,7 @@ __all__ = [
     "CONTROLLER_OUTPUTS",
     "PARAMETER_LAWS",
     "Controller",
+    "WholeBodyController",
     "adaptive",
     "adaptive_dinv",
     "combined",
@@ -25,4 +27,5 @@ __all__ = [
     "slotine_li",
     "slotine_li_parameters",
     "spd_gain",
+    "whole_body_tracking",
 ]

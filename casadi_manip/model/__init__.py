@@ -6,16 +6,20 @@ from .dh import DHRow, Rail
 from .dynamics import DynamicsModel, deinterleave, interleave
 from .robot import Robot
 from .tree import Body, Joint, Mimic, Tool
+from .wheeled import DifferentialDrive, Omnidirectional, WheeledRobot
 
 __all__ = [
     "Body",
     "DHRow",
+    "DifferentialDrive",
     "DynamicsModel",
     "Joint",
     "Mimic",
+    "Omnidirectional",
     "Rail",
     "Robot",
     "Tool",
+    "WheeledRobot",
     "deinterleave",
     "interleave",
 ]

@@ -23,6 +23,7 @@ import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, overload
 
 import casadi as ca
 import numpy as np
@@ -58,6 +59,9 @@ from .tree import (
     mimic_coupling,
 )
 from .urdf import parse_urdf, to_urdf
+
+if TYPE_CHECKING:
+    from .wheeled import DifferentialDrive, Omnidirectional, WheeledRobot
 
 __all__ = ["MAX_JOINTS", "PhysicalReport", "Robot", "build_cost"]
 
@@ -591,7 +595,9 @@ class Robot(DynamicsModel):
         joint ``i`` (from 0) by ``(-1)^i f s_i``, then by ``-(-1)^i f s_i``, for ``f = 0.05, 0.10,
         0.15, 0.20, 0.25``, ``s_i`` the joint's range, at most a turn (2 pi) for a revolute joint
         and 2 m for a prismatic one (those where there is no range), clipped into the limits.  If
-        none is better than 0.01, the middle.  Deterministic, computed once per set of limits.
+        none is better than 0.01, the middle.  The joints of a planar or floating base
+        (``Joint.chart``) are not offset (they move the tool rigidly) nor counted in ``i``.  Deterministic, computed
+        once per set of limits.
         """
         fraction, steps = 0.01, (0.05, 0.10, 0.15, 0.20, 0.25)
         key = (self.lower.tobytes(), self.upper.tobytes())
@@ -611,11 +617,14 @@ class Robot(DynamicsModel):
         home = mid
         generic = rank(self.random_configuration(np.random.default_rng(0)))
         if rank(mid) < generic:
-            turn = np.array([2 * math.pi if j.kind == "revolute" else 2.0 for j in self.joints])
+            turn = np.array([2 * math.pi if j.kind == "revolute" else 2.0 for j in self.coordinate_joints])
             with np.errstate(over="ignore", invalid="ignore"):
                 span = np.where(finite, np.minimum(self.upper - self.lower, turn), turn)
             span = np.where(np.isfinite(span), span, turn)
-            signs = (-1.0) ** np.arange(self.n_dof)
+            # a base's chart (planar, floating) stays at its middle: it moves the tool rigidly
+            arm = np.array([not j.chart for j in self.coordinate_joints])
+            signs = np.zeros(self.n_dof)
+            signs[arm] = (-1.0) ** np.arange(int(arm.sum()))  # i counts the joints off the chart
             candidates = (
                 np.clip(mid + f * sign * signs * span, self.lower, self.upper)
                 for f in steps
@@ -643,6 +652,38 @@ class Robot(DynamicsModel):
         return rng.uniform(np.where(unbounded, -default, lo), np.where(unbounded, default, hi))
 
     # ---------------------------------------------------------- constructors
+    @overload
+    @classmethod
+    def from_urdf(
+        cls,
+        source: str | Path,
+        tool: str | Sequence[str] | None = None,
+        *,
+        max_joints: int = ...,
+        regularize: float | None = ...,
+        lock: Mapping[str, float] | None = ...,
+        joint_model: str | None = ...,
+        coulomb_eps: float = ...,
+        root_joint: str | None = ...,
+        base: None = None,
+    ) -> Robot: ...
+
+    @overload
+    @classmethod
+    def from_urdf(
+        cls,
+        source: str | Path,
+        tool: str | Sequence[str] | None = None,
+        *,
+        max_joints: int = ...,
+        regularize: float | None = ...,
+        lock: Mapping[str, float] | None = ...,
+        joint_model: str | None = ...,
+        coulomb_eps: float = ...,
+        root_joint: str | None = ...,
+        base: DifferentialDrive | Omnidirectional,
+    ) -> WheeledRobot: ...
+
     @classmethod
     def from_urdf(
         cls,
@@ -654,7 +695,9 @@ class Robot(DynamicsModel):
         lock: Mapping[str, float] | None = None,
         joint_model: str | None = None,
         coulomb_eps: float = COULOMB_EPS,
-    ) -> Robot:
+        root_joint: str | None = None,
+        base: DifferentialDrive | Omnidirectional | None = None,
+    ) -> Robot | WheeledRobot:
         """The robot of a URDF file or XML string; see :func:`casadi_manip.model.urdf.parse_urdf`.
 
         ``tool`` names the link where the tool frame and the external wrench sit, or
@@ -690,10 +733,35 @@ class Robot(DynamicsModel):
             and written back but not modelled, as in Pinocchio's algorithms).
         coulomb_eps : float
             The velocity of the smooth sign of the Coulomb friction [rad/s or m/s].
+        root_joint : {None, "planar", "floating"}
+            A mobile base: a planar or floating joint ``root`` between the world and the
+            URDF's root link, as Pinocchio's ``buildModelFromUrdf(path,
+            JointModelPlanar())`` or ``JointModelFreeFlyer()``, modelled by its chart of
+            1-DoF joints, first in ``q``: ``root_x, root_y, root_yaw`` (positions in the
+            world, the yaw about z), or ``root_x, root_y, root_z`` and the Z-Y-X angles
+            ``root_yaw, root_pitch, root_roll`` (singular at ``pitch = +-pi/2``, where the mass
+            matrix is; a base that tumbles through it is out of this chart's scope); see
+            :func:`~casadi_manip.model.tree.chart_joints`.  Default None: a fixed base.
+        base : DifferentialDrive or Omnidirectional, optional
+            Wheels that roll without slipping: the robot is then returned as a
+            :class:`~casadi_manip.model.wheeled.WheeledRobot` (its reduced dynamics in the
+            pseudo-velocities) on a planar root joint (``root_joint`` None or ``"planar"``).
+            Default None: a :class:`Robot`.
         """
         joint_model, coulomb_eps = _check_joint_model(joint_model, coulomb_eps)
-        parts = parse_urdf(source, tool=tool, regularize=regularize, lock=lock)
-        return cls(**parts, max_joints=max_joints, joint_model=joint_model, coulomb_eps=coulomb_eps)
+        if base is not None:
+            from .wheeled import WheeledRobot
+
+            if root_joint not in (None, "planar"):
+                raise ValueError(
+                    f"root_joint: a wheeled base rolls on a planar root joint, not {root_joint!r}"
+                )
+            if not hasattr(base, "wheel_arguments"):
+                raise ValueError(f"base must be a DifferentialDrive or an Omnidirectional, got {base!r:.60}")
+            root_joint = "planar"
+        parts = parse_urdf(source, tool=tool, regularize=regularize, lock=lock, root_joint=root_joint)
+        robot = cls(**parts, max_joints=max_joints, joint_model=joint_model, coulomb_eps=coulomb_eps)
+        return robot if base is None else WheeledRobot(robot, base)
 
     def is_physical(self) -> PhysicalReport:
         """Which bodies have an inertia no rigid body has: a negative principal moment or

@@ -12,6 +12,23 @@ a robot's joint model (:data:`JOINT_MODELS`).  A joint may *mimic* another
 (:class:`Mimic`, a URDF ``<mimic>``): it moves by ``multiplier * q_master + offset``
 and is no coordinate of its own (:func:`mimic_coupling`).
 
+A joint of more than one degree of freedom (a URDF ``planar`` or ``floating`` joint, a
+mobile base) is a *chart*: a chain of 1-DoF joints (:func:`chart_joints`), so that the state stays
+``(q, qd)`` with ``len(q) == len(qd)``.  A planar joint of normal ``n`` (a unit vector of its
+frame) is ``<name>_x`` and ``<name>_y``, prismatic along the orthonormal ``e1, e2 = n x e1``
+of the plane (``e1`` the frame's x axis projected on the plane; its y axis where x is the
+normal), then ``<name>_yaw``, revolute about ``n``: ``q = (x, y, yaw)`` in the parent frame,
+``qd`` their rates (world rates, not Pinocchio's velocity in the moving frame), regular
+everywhere.  A floating joint is ``<name>_x``, ``_y``, ``_z``, prismatic along the frame's
+axes, then ``<name>_yaw``, ``_pitch``, ``_roll``, revolute about z, the new y and the new x:
+``R = Rz(yaw) Ry(pitch) Rx(roll)`` (the Z-Y-X angles, URDF's roll-pitch-yaw), pitch limited
+to ``[-pi/2, pi/2]``.  That chart is singular at ``pitch = +-pi/2`` (gimbal lock: yaw and
+roll turn about the same axis and the mass matrix is singular there); a base that tumbles
+through it is outside what this chart models.  Every joint of a chart but the last carries
+a massless body (``Body(name, 0.0)``); the last carries the moved link's body.  Each has
+``Joint.chart`` set to the kind, which :func:`~.urdf.to_urdf` reads to write the chain
+back as one URDF joint.
+
 Each body's inertia is given in its joint frame.  Its 10 standard parameters, in the
 order of Pinocchio's ``Inertia.toDynamicParameters()``, are
 ``(m, m cx, m cy, m cz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz)`` with the rotational inertia
@@ -27,9 +44,10 @@ from collections.abc import Iterable
 
 import numpy as np
 
-from .._checks import as_array, as_float, as_int
+from .._checks import as_array, as_choice, as_float, as_int
 
 __all__ = [
+    "CHARTS",
     "COULOMB_EPS",
     "JOINT_KINDS",
     "JOINT_MODELS",
@@ -44,16 +62,21 @@ __all__ = [
     "as_items",
     "body_from_parameters",
     "body_parameters",
+    "chart_joints",
     "check_inertia",
     "cos_sin",
     "inertia_violations",
     "mimic_coupling",
+    "plane_axes",
     "snap",
     "transform",
 ]
 
 #: Kinds of movable joint (a URDF ``continuous`` joint is a ``revolute`` one without limits).
 JOINT_KINDS = ("revolute", "prismatic")
+#: The joints of several degrees of freedom, each a chart of 1-DoF joints (:func:`chart_joints`): the
+#: suffixes of the chart's joint names, in tree order.
+CHARTS = {"planar": ("x", "y", "yaw"), "floating": ("x", "y", "z", "yaw", "pitch", "roll")}
 #: The standard parameters of one body, Pinocchio's order.
 PARAMETER_NAMES = ("m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")
 N_BODY_PARAMETERS = len(PARAMETER_NAMES)
@@ -295,6 +318,11 @@ class Joint(_ReadOnlyArrays):
     acceleration : float
         Limit of ``|qdd|`` [rad/s^2 or m/s^2], positive; ``inf`` (the default) for none: a
         URDF's ``drake:acceleration``.  Used by the planners (``point_to_point``), not the dynamics.
+    chart : {None, "planar", "floating"}
+        The joint is one coordinate of the chart of a joint of that kind (:func:`chart_joints`, a
+        URDF ``planar`` or ``floating`` joint, a mobile base); default None, a joint of its
+        own.  Only :func:`~.urdf.to_urdf` reads it, to write an intact chart back as one
+        URDF joint; the dynamics are those of the 1-DoF joints.
 
     Notes
     -----
@@ -320,11 +348,14 @@ class Joint(_ReadOnlyArrays):
     friction: float = 0.0
     torque_offset: float = 0.0
     acceleration: float = math.inf
+    chart: str | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
             raise ValueError(f"a joint needs a non-empty name, got {self.name!r}")
         what = f"joint {self.name!r}"
+        if self.chart is not None and self.chart not in CHARTS:
+            raise ValueError(f"{what}: chart must be None or one of {list(CHARTS)}, got {self.chart!r:.60}")
         if self.mimic is not None and not isinstance(self.mimic, Mimic):
             raise ValueError(f"{what}: mimic must be a casadi_manip Mimic or None, got {self.mimic!r:.80}")
         if self.kind not in JOINT_KINDS:
@@ -368,6 +399,87 @@ class Joint(_ReadOnlyArrays):
         object.__setattr__(self, "axis", axis / norm)
         origin.setflags(write=False)
         self.axis.setflags(write=False)
+
+
+def plane_axes(normal) -> np.ndarray:
+    """The axes ``(e1, e2, n)`` (rows, right-handed and orthonormal) of the chart of a planar
+    joint of ``normal``: ``e1`` the x axis projected on the plane (the y axis where x is
+    the normal), ``e2 = n x e1``.
+
+    Parameters
+    ----------
+    normal : array_like, shape (3,)
+        The plane's normal (non-zero; normalized here).
+    """
+    n = _finite(normal, (3,), "planar joint: axis")
+    norm = float(np.linalg.norm(n))
+    if norm < 1e-9:
+        raise ValueError("planar joint: the axis (the plane's normal) must not be zero")
+    n = n / norm
+    e1 = np.array([1.0, 0.0, 0.0]) - n[0] * n
+    if np.linalg.norm(e1) < 1e-6:  # x is (nearly) the normal
+        e1 = np.array([0.0, 1.0, 0.0]) - n[1] * n
+    e1 = snap(e1 / np.linalg.norm(e1))
+    return np.array([e1, snap(np.cross(n, e1)), n])
+
+
+def chart_joints(
+    kind: str, name: str, parent: int, first: int, origin, body: Body, normal=(0.0, 0.0, 1.0)
+) -> tuple[tuple[Joint, ...], tuple[Body, ...]]:
+    """The 1-DoF joints and bodies of the chart of a planar or floating joint (module docstring).
+
+    Parameters
+    ----------
+    kind : {"planar", "floating"}
+        The joint's kind (:data:`CHARTS`).
+    name : str
+        The joint's name; the chart's joints are ``<name>_<suffix>`` (:data:`CHARTS`).
+    parent : int
+        Index of the joint the chart hangs from (``-1``: the base).
+    first : int
+        Index the chart's first joint has in the tree (the others follow it).
+    origin : array_like, shape (4, 4)
+        The joint frame in the parent's, the first chart joint's origin (the others have
+        the identity).
+    body : Body
+        The body the joint moves, on the chart's last joint.
+    normal : array_like, shape (3,)
+        A planar joint's normal in its frame (:func:`plane_axes`); not used by a floating one.
+
+    Returns
+    -------
+    joints : tuple of Joint
+        ``x, y, yaw`` (planar) or ``x, y, z, yaw, pitch, roll`` (floating), each a child of
+        the one before, with ``chart=kind``; no limits but the floating pitch's
+        ``[-pi/2, pi/2]``.
+    bodies : tuple of Body
+        Massless bodies named like their joints, then ``body``.
+    """
+    suffixes = CHARTS[as_choice(kind, "kind", CHARTS)]
+    eye = np.eye(3)
+    motions: tuple[tuple[str, np.ndarray], ...]
+    if kind == "planar":
+        e1, e2, n = plane_axes(normal)
+        motions = (("prismatic", e1), ("prismatic", e2), ("revolute", n))
+    else:
+        motions = (*(("prismatic", eye[k]) for k in range(3)), *(("revolute", eye[k]) for k in (2, 1, 0)))
+    joints = []
+    for k, (suffix, (motion, axis)) in enumerate(zip(suffixes, motions, strict=True)):
+        pitch = kind == "floating" and suffix == "pitch"
+        joints.append(
+            Joint(
+                f"{name}_{suffix}",
+                motion,
+                parent if k == 0 else first + k - 1,
+                origin if k == 0 else np.eye(4),
+                axis,
+                lower=-math.pi / 2 if pitch else -math.inf,
+                upper=math.pi / 2 if pitch else math.inf,
+                chart=kind,
+            )
+        )
+    bodies = (*(Body(j.name, 0.0) for j in joints[:-1]), body)
+    return tuple(joints), bodies
 
 
 def mimic_coupling(joints) -> tuple[tuple[int, ...], np.ndarray, np.ndarray]:

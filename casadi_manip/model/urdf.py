@@ -17,10 +17,23 @@ Reading follows Pinocchio's ``buildModel`` (checked against
   visited in the order of their *names* (urdfdom, the C++ parser under Pinocchio
   and ROS, keeps joints in a ``std::map``), not in file order.
 * **Joint kinds.**  ``revolute`` and ``prismatic`` joints are read as such,
-  ``continuous`` as ``revolute`` without position limits; ``floating`` and
-  ``planar`` joints are refused.  ``axis`` defaults to ``(1, 0, 0)`` and is
-  normalized; ``origin`` is ``xyz`` then fixed-axis roll-pitch-yaw,
+  ``continuous`` as ``revolute`` without position limits.  ``axis`` defaults to
+  ``(1, 0, 0)`` and is normalized; ``origin`` is ``xyz`` then fixed-axis roll-pitch-yaw,
   ``R = Rz(yaw) Ry(pitch) Rx(roll)``.
+* **Planar and floating joints** become the chain of 1-DoF joints of their chart
+  (:func:`~casadi_manip.model.tree.chart_joints`): ``<name>_x, <name>_y, <name>_yaw``
+  (``q = (x, y, yaw)``) and ``<name>_x, _y, _z, _yaw, _pitch, _roll`` (``q`` the position
+  and the Z-Y-X angles, singular at ``pitch = +-pi/2``), where Pinocchio has one joint of
+  configuration ``(x, y, cos, sin)`` or ``(position, quaternion)``.  A planar joint's
+  ``axis`` is the plane's normal, ``(0, 0, 1)`` when missing (Pinocchio reads every planar
+  joint so and ignores the axis; this parser honours one given).  Their ``<limit>``,
+  ``<dynamics>`` and ``<mimic>`` are ignored, as the URDF specification has them for a
+  floating joint, and they cannot be locked or followed by a mimic joint.
+* **Root joint.**  ``parse_urdf(..., root_joint="planar")`` (or ``"floating"``) puts such a
+  joint, named ``root`` (joints ``root_x``, ...), between the base frame and the root
+  link, as Pinocchio's ``buildModelFromUrdf(path, pinocchio.JointModelPlanar())`` (or
+  ``JointModelFreeFlyer()``) does: the root link's body, with the links fixed to it, is
+  then the mobile base's.
 * **Mimic joints**, as Pinocchio's ``buildModel(..., mimic=True)`` has them: a joint
   with ``<mimic joint="master" multiplier="k" offset="c"/>`` (``k = 1``, ``c = 0`` by
   default) moves by ``q = k q_master + c`` and is no coordinate
@@ -85,6 +98,12 @@ beside it:
   ``x``, ``n_wheels * wheel_inertia / r^2``.
 * **Gravity**, in a comment (URDF has no gravity; set ``pinocchio.Model.gravity``).
 
+An intact chart (the joints and massless bodies :func:`~casadi_manip.model.tree.chart_joints`
+makes, marked by ``Joint.chart``, nothing else hanging on their inner bodies) is written back
+as one ``planar`` or ``floating`` joint of the chart's name, so that reading the file gives
+the same joints again; a chart that is not intact (a mass given to an inner body, a limit
+changed, a tool on an inner joint) is written as its 1-DoF joints.
+
 Examples
 --------
 >>> from casadi_manip.model.urdf import parse_urdf
@@ -127,14 +146,16 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from .._checks import as_float
+from .._checks import as_choice, as_float
 from .tree import (
+    CHARTS,
     Body,
     InertiaWarning,
     Joint,
     Mimic,
     Tool,
     _check_defined,
+    chart_joints,
     cos_sin,
     inertia_violations,
     mimic_coupling,
@@ -145,6 +166,7 @@ __all__ = [
     "MAX_URDF_BYTES",
     "NAMESPACE",
     "PLACEHOLDER_LIMIT",
+    "ROOT_JOINT",
     "parse_urdf",
     "regularize_inertia",
     "to_urdf",
@@ -167,7 +189,8 @@ PLACEHOLDER_LIMIT = 1.0e4
 MAX_URDF_BYTES = 16 * 2**20
 
 _MOVABLE = {"revolute": "revolute", "continuous": "revolute", "prismatic": "prismatic"}
-_UNSUPPORTED = ("floating", "planar")
+#: The name of the joint ``parse_urdf(..., root_joint=...)`` adds (joints ``root_x``, ...).
+ROOT_JOINT = "root"
 # A decimal number as urdfdom reads one (no "nan", "inf", "1_000" or hexadecimal, which float() accepts).
 _NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
 
@@ -463,10 +486,28 @@ def _quoted(names) -> str:
     return shown + (f" and {len(names) - 5} more" if len(names) > 5 else "")
 
 
+def _axis_text(joint: ET.Element) -> str | None:
+    element = joint.find("axis")
+    return None if element is None else element.get("xyz")
+
+
 def _axis(joint: ET.Element, what: str) -> np.ndarray:
     """The ``<axis xyz>`` of a joint as written (default ``(1, 0, 0)``)."""
-    element = joint.find("axis")
-    return _floats(None if element is None else element.get("xyz"), 3, f"{what}: axis", (1.0, 0.0, 0.0))
+    return _floats(_axis_text(joint), 3, f"{what}: axis", (1.0, 0.0, 0.0))
+
+
+def _check_chart_names(joints: Sequence[Joint], bodies: Sequence[Body]) -> None:
+    """``ValueError`` naming the clash when a chart's joint is named like another joint, or
+    its massless body like a link (``root_x``)."""
+    for what, names in (("joint", [j.name for j in joints]), ("link", [b.name for b in bodies])):
+        twice = sorted({n for n in names if names.count(n) > 1})
+        if twice:
+            charts = sorted({j.name.rsplit("_", 1)[0] for j in joints if j.chart and j.name in twice})
+            raise ValueError(
+                f"{what} name(s) {_quoted(twice)} appear twice: the planar or floating joint(s) "
+                f"{_quoted(charts)} are modelled by joints <name>_x, <name>_y, ... with massless "
+                f"links of those names, which clash with the URDF's; rename the URDF's {what}"
+            )
 
 
 def _displacement(joint: ET.Element, kind: str, value: float, what: str) -> np.ndarray:
@@ -547,13 +588,16 @@ def _lock_values(lock) -> dict[str, float]:
 
 
 def _locked(
-    joints: dict[str, ET.Element], locks: dict[str, float], mimics: dict[str, tuple[str, float, float]]
+    joints: dict[str, ET.Element],
+    locks: dict[str, float],
+    mimics: dict[str, tuple[str, float, float]],
+    charts: bool = False,
 ) -> dict[str, float]:
     """The joints ``locks`` fixes, each at its value, and the mimic joints of a locked master
     at ``multiplier * value + offset``; ``ValueError`` starting with ``lock:`` and naming the
     joint for a name that is not a movable joint, a mimic joint locked without its master (or
     at another value than its master gives it), a value outside the joint's limits, or every
-    joint locked."""
+    joint locked (unless ``charts``: a planar or floating joint, or a root joint, moves still)."""
     if not locks:
         return {}
     movable = [name for name, joint in joints.items() if joint.get("type") in _MOVABLE]
@@ -589,7 +633,7 @@ def _locked(
             raise ValueError(
                 f"lock: joint {name!r} at {value!r}{why} is outside its limits [{lower!r}, {upper!r}]"
             )
-    if len(out) == len(movable):
+    if len(out) == len(movable) and not charts:
         raise ValueError(
             f"lock: every movable joint of the URDF ({', '.join(map(repr, movable))}) would be locked, "
             "leaving nothing to move; leave at least one free"
@@ -620,11 +664,12 @@ def parse_urdf(
     tool: str | Sequence[str] | None = None,
     regularize: float | None = None,
     lock: Mapping[str, float] | None = None,
+    root_joint: str | None = None,
 ) -> dict:
     """Read a URDF into the parts of a :class:`~casadi_manip.model.robot.Robot`.
 
-    The rules (joint order, kinds, mimic, fixed and locked joints, limits, armature,
-    friction, xacro) are those of the module docstring.  ``Robot.from_urdf`` is
+    The rules (joint order, kinds, planar and floating joints, mimic, fixed and locked
+    joints, limits, armature, friction, xacro) are those of the module docstring.  ``Robot.from_urdf`` is
     ``Robot(**parse_urdf(source, tool=tool))``.
 
     Parameters
@@ -661,6 +706,13 @@ def parse_urdf(
         locked alone (lock its master), and locked with its master only at that value.
         Default: none.  A source that is xacro (see the module docstring) is expanded
         first.
+    root_joint : {None, "planar", "floating"}
+        A joint between the base frame and the root link (a mobile base), named
+        :data:`ROOT_JOINT` and modelled by its chart, joints ``root_x, root_y, root_yaw`` or
+        ``root_x, root_y, root_z, root_yaw, root_pitch, root_roll``
+        (:func:`~casadi_manip.model.tree.chart_joints`), first in the tree; Pinocchio's
+        ``buildModelFromUrdf(path, JointModelPlanar())`` or ``JointModelFreeFlyer()``.
+        Default None: the root link is fixed to the base frame.
 
     Returns
     -------
@@ -680,7 +732,9 @@ def parse_urdf(
         Naming the joint or link at fault: a missing file, a path that is a directory
         or another file that is not a regular one, a file or text larger than
         :data:`MAX_URDF_BYTES`, a text that is not XML, malformed XML, a root
-        element other than ``<robot>``, a floating, planar or unknown joint type, a
+        element other than ``<robot>``, an unknown joint type, a ``root_joint`` that is
+        not None, ``"planar"`` or ``"floating"`` (before the file is read), a chart joint
+        named like another joint (``root_x``) or its massless body like a link, a
         joint naming a missing link, a link with two parents (closed loops), several
         root links, a negative mass, a number that is not a finite decimal, a
         ``regularize`` that is not a positive number,
@@ -694,6 +748,8 @@ def parse_urdf(
         its master, or every joint locked.
     """
     eps = None if regularize is None else _check_eps(regularize)
+    if root_joint is not None:
+        root_joint = as_choice(root_joint, "root_joint", CHARTS)
     locks = _lock_values(lock)
     several = isinstance(tool, Sequence) and not isinstance(tool, (str, bytes))
     tool_links = _tool_links(tool)
@@ -713,13 +769,10 @@ def parse_urdf(
     for name, joint in joints.items():
         what = f"joint {name!r}"
         kind = joint.get("type")
-        if kind in _UNSUPPORTED:
+        if kind not in _MOVABLE and kind not in CHARTS and kind != "fixed":
             raise ValueError(
-                f"{what} is {kind}: only revolute, continuous, prismatic and fixed joints are supported"
-            )
-        if kind not in _MOVABLE and kind != "fixed":
-            raise ValueError(
-                f"{what} has unknown type {kind!r}; expected revolute, continuous, prismatic or fixed"
+                f"{what} has unknown type {kind!r}; expected revolute, continuous, prismatic, planar, "
+                "floating or fixed"
             )
         parent = _endpoint(joint, "parent", links, what)
         child = _endpoint(joint, "child", links, what)
@@ -739,7 +792,8 @@ def parse_urdf(
     if len(roots) > 1:
         raise ValueError(f"several root links {_quoted(roots)}: a URDF has exactly one")
     mimics = _mimics(joints)
-    locked = _locked(joints, locks, mimics)
+    charted = root_joint is not None or any(j.get("type") in CHARTS for j in joints.values())
+    locked = _locked(joints, locks, mimics, charted)
 
     tree_joints: list[Joint] = []
     bodies: list[Body] = []
@@ -751,7 +805,12 @@ def parse_urdf(
         link, joint_name = stack.pop()
         order.append(link)
         body = _link_body(links[link], link, eps)
-        if joint_name is None:
+        if joint_name is None and root_joint is not None:
+            new, new_bodies = chart_joints(root_joint, ROOT_JOINT, -1, 0, np.eye(4), body)
+            tree_joints += new
+            bodies += new_bodies
+            frames[link] = (len(tree_joints) - 1, np.eye(4))
+        elif joint_name is None:
             frames[link] = (-1, np.eye(4))
         else:
             joint = joints[joint_name]
@@ -761,7 +820,19 @@ def parse_urdf(
             origin = placement @ _read_origin(joint, what)
             if joint_name in locked:  # a fixed joint at its locked value
                 origin = origin @ _displacement(joint, kind, locked[joint_name], what)
-            if kind == "fixed" or joint_name in locked:
+            if kind in CHARTS:
+                normal = np.array([0.0, 0.0, 1.0])  # a floating joint has no axis
+                if kind == "planar":
+                    normal = _floats(_axis_text(joint), 3, f"{what}: axis", normal)
+                    if float(np.linalg.norm(normal)) < 1e-9:
+                        raise ValueError(f"{what}: the axis (the plane's normal) must not be zero")
+                new, new_bodies = chart_joints(
+                    kind, joint_name, owner, len(tree_joints), origin, body, normal
+                )
+                tree_joints += new
+                bodies += new_bodies
+                frames[link] = (len(tree_joints) - 1, np.eye(4))
+            elif kind == "fixed" or joint_name in locked:
                 frames[link] = (owner, origin)
                 if owner >= 0:
                     with warnings.catch_warnings():  # the link's own warning said it
@@ -805,6 +876,7 @@ def parse_urdf(
         raise ValueError(
             f"URDF robot {robot_name!r} has no movable joint (revolute, continuous or prismatic)"
         )
+    _check_chart_names(tree_joints, bodies)
     index = {j.name: i for i, j in enumerate(tree_joints)}
     tree_joints = [  # the mimic joints on their masters' indices (a master may come after its mimic)
         dataclasses.replace(j, mimic=Mimic(index[mimics[j.name][0]], *mimics[j.name][1:]))
@@ -842,6 +914,7 @@ def _as_robot(robot):
 
 
 def _tree(robot) -> tuple[tuple[Joint, ...], tuple[Body, ...], Tool | None]:
+    """``(joints, bodies, tool)`` of a robot tree, checked."""
     joints, bodies = tuple(robot.joints), tuple(robot.bodies)
     if len(bodies) != len(joints) or not joints:
         raise ValueError(
@@ -857,23 +930,88 @@ def _tree(robot) -> tuple[tuple[Joint, ...], tuple[Body, ...], Tool | None]:
     return joints, bodies, getattr(robot, "tool", None)
 
 
-def _urdf_order(joints: tuple[Joint, ...]) -> list[int]:
+def _tools(robot, first_tool: Tool | None) -> list[Tool]:
+    return list(getattr(robot, "tools", None) or ([] if first_tool is None else [first_tool]))
+
+
+def _same_joint(a: Joint, b: Joint) -> bool:
+    """Whether two joints are equal, field by field (arrays to ``1e-12``)."""
+    for field in dataclasses.fields(Joint):
+        x, y = getattr(a, field.name), getattr(b, field.name)
+        if isinstance(x, np.ndarray):
+            if not np.allclose(x, y, rtol=0.0, atol=1e-12):
+                return False
+        elif x != y:
+            return False
+    return True
+
+
+def _charts(joints: tuple[Joint, ...], bodies: tuple[Body, ...], tools: Sequence[Tool]) -> dict[int, str]:
+    """``{index of a chart's first joint: the chart's name}`` of every intact chart: joints
+    ``i, ..., i + n - 1`` and bodies exactly as :func:`~casadi_manip.model.tree.chart_joints`
+    makes them (``Joint.chart`` set, massless inner bodies), no other joint, tool or mimic on
+    its inner joints, no mimic of its joints, its name no other joint's.  :func:`to_urdf`
+    writes each as one ``planar`` or ``floating`` joint."""
+    out: dict[int, str] = {}
+    names = {j.name for j in joints}
+    for i, j in enumerate(joints):
+        kind = j.chart
+        if kind is None:
+            continue
+        suffixes = CHARTS[kind]
+        if not j.name.endswith("_" + suffixes[0]) or i + len(suffixes) > len(joints):
+            continue
+        n, name = len(suffixes), j.name[: -len(suffixes[0]) - 1]
+        chain = range(i, i + n)
+        normal = joints[i + 2].axis if kind == "planar" else (0.0, 0.0, 1.0)
+        try:
+            expected, expected_bodies = chart_joints(
+                kind, name, j.parent, i, j.origin, bodies[i + n - 1], normal
+            )
+        except ValueError:  # a name the joints cannot have
+            continue
+        inner = set(chain[:-1])
+        if (
+            name
+            and name not in names
+            and all(_same_joint(joints[k], e) for k, e in zip(chain, expected, strict=True))
+            and all(
+                bodies[k].name == b.name and not bodies[k].parameters().any()
+                for k, b in zip(chain[:-1], expected_bodies, strict=False)
+            )
+            and not any(joints[k].parent in inner for k in range(len(joints)) if k not in chain)
+            and not any(t.joint in inner for t in tools)
+            and not any(k.mimic is not None and k.mimic.joint in chain for k in joints)
+        ):
+            out[i] = name
+    return out
+
+
+def _urdf_order(joints: tuple[Joint, ...], charts: Mapping[int, str]) -> list[int]:
     """Indices of ``joints`` in the order Pinocchio numbers them in :func:`to_urdf`'s file
-    (depth first, the children of a joint by name): ``range(n)`` when siblings are sorted."""
+    (depth first, the children of a joint by the name it has in the file, a chart's
+    first joint by the chart's name): ``range(n)`` when siblings are sorted."""
     children: dict[int, list[int]] = {i: [] for i in range(-1, len(joints))}
     for i, j in enumerate(joints):
         children[j.parent].append(i)
-    order, stack = [], sorted(children[-1], key=lambda i: joints[i].name, reverse=True)
+
+    def key(i: int) -> str:
+        return charts.get(i, joints[i].name)
+
+    order, stack = [], sorted(children[-1], key=key, reverse=True)
     while stack:
         i = stack.pop()
         order.append(i)
-        stack.extend(sorted(children[i], key=lambda k: joints[k].name, reverse=True))
+        stack.extend(sorted(children[i], key=key, reverse=True))
     return order
 
 
-def _coordinate_order(joints: tuple[Joint, ...]) -> list[int]:
-    """:func:`_urdf_order` without the mimic joints: Pinocchio's velocity order (``mimic=True``)."""
-    return [i for i in _urdf_order(joints) if joints[i].mimic is None]
+def _coordinate_order(robot) -> tuple[tuple[Joint, ...], list[int]]:
+    """The joints of ``robot`` and :func:`_urdf_order` without the mimic joints: Pinocchio's
+    velocity order (``mimic=True``)."""
+    joints, bodies, tool = _tree(_as_robot(robot))
+    order = _urdf_order(joints, _charts(joints, bodies, _tools(_as_robot(robot), tool)))
+    return joints, [i for i in order if joints[i].mimic is None]
 
 
 def urdf_joint_names(robot) -> list[str]:
@@ -882,7 +1020,10 @@ def urdf_joint_names(robot) -> list[str]:
     That is depth first, the children of a link by joint name: ``robot.joint_names``
     whenever sibling joints are in name order (a chain, or any robot read by
     :func:`parse_urdf`).  Mimic joints have no coordinate and are left out, as in the
-    velocities of Pinocchio's model built with ``mimic=True``.  :func:`urdf_armature`
+    velocities of Pinocchio's model built with ``mimic=True``.  A planar or floating joint
+    written as such (an intact chart, :func:`to_urdf`) is one joint of 3 or 6 velocities in
+    Pinocchio, at the place of its chart's joints here; its velocities are the moving
+    frame's twist, not the chart's rates (``docs/mobile.md``).  :func:`urdf_armature`
     and :func:`urdf_coordinate_scale` use the same order.
 
     Parameters
@@ -890,8 +1031,8 @@ def urdf_joint_names(robot) -> list[str]:
     robot : Robot or MobileManipulator
         The model.
     """
-    joints, _, _ = _tree(_as_robot(robot))
-    return [joints[i].name for i in _coordinate_order(joints)]
+    joints, order = _coordinate_order(robot)
+    return [joints[i].name for i in order]
 
 
 def urdf_armature(robot) -> np.ndarray:
@@ -908,12 +1049,12 @@ def urdf_armature(robot) -> np.ndarray:
     robot : Robot or MobileManipulator
         The model.
     """
-    joints, _, _ = _tree(_as_robot(robot))
+    joints, order = _coordinate_order(robot)
     rotor = [j.armature for j in joints]
     for j in joints:
         if j.mimic is not None:
             rotor[j.mimic.joint] += j.mimic.multiplier**2 * j.armature
-    return np.array([rotor[i] / joints[i].scale ** 2 for i in _coordinate_order(joints)])
+    return np.array([rotor[i] / joints[i].scale ** 2 for i in order])
 
 
 def urdf_coordinate_scale(robot) -> np.ndarray:
@@ -929,8 +1070,8 @@ def urdf_coordinate_scale(robot) -> np.ndarray:
     robot : Robot or MobileManipulator
         The model.
     """
-    joints, _, _ = _tree(_as_robot(robot))
-    return np.array([joints[i].scale for i in _coordinate_order(joints)])
+    joints, order = _coordinate_order(robot)
+    return np.array([joints[i].scale for i in order])
 
 
 def regularize_inertia(inertia, eps: float) -> np.ndarray:
@@ -1064,6 +1205,33 @@ def _comment(text: str) -> str:
     return text.replace("--", "- -")
 
 
+def _chart_joint(
+    joints: tuple[Joint, ...], bodies: tuple[Body, ...], i: int, name: str, parent: str, origin, eps
+) -> list[str]:
+    """The lines of the ``planar`` or ``floating`` joint of the intact chart whose first joint
+    is ``joints[i]``, and of its child link."""
+    kind = joints[i].chart or ""
+    n = len(CHARTS[kind])
+    body = bodies[i + n - 1]
+    chain = ", ".join(j.name for j in joints[i : i + n])
+    out = [
+        f'  <joint name={quoteattr(name)} type="{kind}">',
+        f"    <!-- casadi-manip models it as the joints {_comment(chain)} (docs/mobile.md) -->",
+        f"    <parent link={quoteattr(parent)}/>",
+        f"    <child link={quoteattr(body.name)}/>",
+        f"    {_origin(origin)}",
+    ]
+    if kind == "planar":
+        out.append(f'    <axis xyz="{_vec(joints[i + 2].axis)}"/>')
+    return [
+        *out,
+        "  </joint>",
+        f"  <link name={quoteattr(body.name)}>",
+        *_inertial(body, eps, "    "),
+        "  </link>",
+    ]
+
+
 def to_urdf(robot, regularize: float | None = None) -> str:
     """URDF text of a robot tree: its joints, bodies and tool.
 
@@ -1103,7 +1271,9 @@ def to_urdf(robot, regularize: float | None = None) -> str:
         Pinocchio reads it with ``mimic=True``), infinite limits are
         written as :data:`PLACEHOLDER_LIMIT` (so a continuous joint is written as a
         revolute one with limits ``-/+ 1e4``, and a model built from the file has
-        ``nq == nv``), and gravity is in a comment (module docstring).  For a robot
+        ``nq == nv``), and gravity is in a comment (module docstring).  An intact chart of
+        a planar or floating joint (``Joint.chart``; module docstring) is written as that
+        one joint, any other chain of 1-DoF joints as it is.  For a robot
         with ``scale = 1`` everywhere, ``parse_urdf(to_urdf(robot))`` has the same
         dynamics, to rounding, and ``parse_urdf(text, tool=robot.tool.name)`` its tool
         (``tool=list(robot.tool_names)`` its tools: each is written, as one fixed link).
@@ -1130,8 +1300,10 @@ def to_urdf(robot, regularize: float | None = None) -> str:
         raise ValueError(f"bodies {_quoted(duplicated)} appear twice: URDF link names must be unique")
     # (tool, its fixed joint, its link) of each tool that is not its body's own frame
     tool_frames: list[tuple[Tool, str, str]] = []
-    taken = {j.name for j in joints}
-    for tool in getattr(robot, "tools", None) or ([] if first_tool is None else [first_tool]):
+    charts = _charts(joints, bodies, _tools(robot, first_tool))
+    written = {k for i in charts for k in range(i + 1, i + len(CHARTS[joints[i].chart or ""]))}
+    taken = {j.name for j in joints} | set(charts.values())
+    for tool in _tools(robot, first_tool):
         at_body = tool.joint >= 0 and bodies[tool.joint].name == tool.name
         if at_body and np.allclose(tool.placement, np.eye(4), rtol=0, atol=1e-15):
             continue  # the tool frame is its body's frame: that link is the tool
@@ -1166,9 +1338,14 @@ def to_urdf(robot, regularize: float | None = None) -> str:
         + ">",
         f"  <link name={quoteattr(root)}/>",
     ]
-    for joint, body in zip(joints, bodies, strict=False):
+    for i, (joint, body) in enumerate(zip(joints, bodies, strict=False)):
         parent = root if joint.parent < 0 else bodies[joint.parent].name
         origin = base @ joint.origin if joint.parent < 0 else joint.origin
+        if i in written:
+            continue  # with its chart's first joint
+        if i in charts:
+            out += _chart_joint(joints, bodies, i, charts[i], parent, origin, eps)
+            continue
         out += [
             f'  <joint name={quoteattr(joint.name)} type="{joint.kind}">',
             f"    <parent link={quoteattr(parent)}/>",

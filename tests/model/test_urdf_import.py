@@ -287,14 +287,6 @@ def test_mimic_is_ignored():
 # ------------------------------------------------------------------------ bad input
 _SPD = (0.01, 0.0, 0.0, 0.02, 0.0, 0.02)
 BAD = {
-    "floating": (
-        _urdf('<link name="base"/>' + _joint("free", "base", "a", "floating") + _link("a")),
-        "joint 'free' is floating: only revolute, continuous, prismatic and fixed joints are supported",
-    ),
-    "planar": (
-        _urdf('<link name="base"/>' + _joint("flat", "base", "a", "planar") + _link("a")),
-        "joint 'flat' is planar",
-    ),
     "unknown type": (
         _urdf('<link name="base"/>' + _joint("ball", "base", "a", "spherical") + _link("a")),
         "joint 'ball' has unknown type 'spherical'",

@@ -265,3 +265,22 @@ def test_robots_tutorial_runs(tmp_path, monkeypatch):
         ).max()
         > 1
     )
+
+
+def test_the_mobile_page_s_whole_body_example_runs(monkeypatch):
+    """The whole-body example of docs/mobile.md runs as written and tracks: the tool starts at
+    rest under a reference moving at 0.2 m/s, so its error peaks near 0.2 / (w e) = 7 mm and
+    has decayed below 1 mm after 1 s (w = 10 rad/s, critically damped)."""
+    import re
+
+    text = (ROOT / "docs" / "mobile.md").read_text()
+    block = next(
+        b for b in re.findall(r"```python\n(.*?)```", text, flags=re.DOTALL) if "simulate_whole_body(" in b
+    )
+    monkeypatch.chdir(ROOT)
+    namespace: dict = {}
+    exec(compile(block, "docs/mobile.md", "exec"), namespace)  # noqa: S102
+    run = namespace["run"]
+    err = np.linalg.norm(run.e, axis=1)
+    assert 0.006 < err.max() < 0.008
+    assert err[run.t >= 1.0].max() < 1e-3
