@@ -344,7 +344,7 @@ def robot_parent() -> argparse.ArgumentParser:
         default=None,
         help="with --robot: wheels that roll without slipping on a planar root joint: diff-drive (two wheels "
         "on one axle) or omni (four mecanum wheels); the robot is then the reduced dynamics in the wheel "
-        "and arm rates (docs/mobile.md) (default: none; taken by controllability so far)",
+        f"and arm rates (docs/mobile.md) (default: none; taken by {_listed(BASE_COMMANDS)})",
     )
     group.add_argument(
         "--wheels",
@@ -386,6 +386,17 @@ def robot_parent() -> argparse.ArgumentParser:
 
 #: The values of ``--base``.
 BASE_CHOICES = ("diff-drive", "omni")
+#: The commands that take a wheeled ``--base`` (they call :func:`load_model`), for the refusal of
+#: the others.
+BASE_COMMANDS = ("controllability", "codegen", "optimize", "montecarlo")
+
+
+def _listed(words) -> str:
+    """``a``, ``a and b``, ``a, b and c``."""
+    words = list(words)
+    return " and ".join([", ".join(words[:-1]), words[-1]] if len(words) > 1 else words)
+
+
 _BASE_OPTIONS = ("wheels", "wheel_radius", "track", "half_length", "half_width")
 
 
@@ -460,8 +471,8 @@ def load_robot(args, wheeled: bool = False):
 
     if not wheeled and getattr(args, "base", None) is not None:
         raise ValueError(
-            "--base: this command takes a robot whose every joint is driven; a wheeled base is analysed by "
-            "controllability so far (a holonomic base driven in x, y and yaw is --root-joint planar)"
+            "--base: this command takes a robot whose every joint is driven; the commands that take a wheeled "
+            f"base are {_listed(BASE_COMMANDS)} (a holonomic base driven in x, y and yaw is --root-joint planar)"
         )
     wheeled_base(args)  # the wheel options checked before any file is read
     robot_file, params = getattr(args, "robot", None), getattr(args, "params", None)

@@ -8,7 +8,7 @@ from .args import (
     finite_float,
     fraction,
     joint_vector,
-    load_robot,
+    load_model,
     nonnegative_int,
     positive_int,
     read_gains,
@@ -86,18 +86,22 @@ def add_parser(sub) -> None:
 
 def run(args) -> int:
     from ..control import make_controller
+    from ..model.wheeled import WheeledRobot
     from ..studies.montecarlo import run_study
     from ..studies.montecarlo.study import MC_CONTROLLERS
 
     check_out(args, args.gains)
+    if args.gains is not None and getattr(args, "base", None) is not None:
+        raise ValueError("--gains: the whole-body law of a wheeled --base takes its default gains here")
     gains = None if args.gains is None else read_gains(args.gains, MC_CONTROLLERS)
-    robot = load_robot(args)  # run_study checks the rest (memory, scheduler) before compiling
+    robot = load_model(args)  # run_study checks the rest (memory, scheduler) before compiling
     for name, given in (gains or {}).items():  # the shapes, by each law's own checks, before any work
         try:
             make_controller(name, robot, **given)
         except ValueError as exc:
             raise ValueError(f"--gains {args.gains}: [{name}] {exc}") from None
-    q_aim = None if args.aim is None else joint_vector(args.aim, robot.n_dof, "--aim")
+    n_q = robot.n_q if isinstance(robot, WheeledRobot) else robot.n_dof
+    q_aim = None if args.aim is None else joint_vector(args.aim, n_q, "--aim")
     summary = run_study(
         args.out,
         args.runs,

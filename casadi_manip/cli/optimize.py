@@ -22,6 +22,15 @@ if it loses it there) to home plus :data:`GOAL_STEP_REVOLUTE` (0.3 rad) on every
 revolute joint and :data:`GOAL_STEP_PRISMATIC` (0.05 m) on every prismatic one, clipped into
 the joint bounds.
 
+A robot on a wheeled base (``--base diff-drive|omni --wheels ... --wheel-radius R`` and the base's
+sizes, :func:`casadi_manip.cli.args.load_model`) is moved by its wheels and arm under the no-slip
+constraints (:func:`casadi_manip.optimal.wheeled.wheeled_point_to_point`): ``--start`` and
+``--goal`` give every joint of ``q = (root_x, root_y, root_yaw, wheels..., arm...)`` (the goal's
+wheel angles are not imposed), ``--torque-limit``, ``--velocity-limit`` and
+``--acceleration-limit`` one number or one per wheel and arm joint; the same files are written,
+``result.json`` with the pseudo-velocities ``nu`` and the largest slip speed of the wheels'
+contact points besides.
+
 Every option is checked before any work (exit 2 with a message naming it): a torque limit
 below the holding torque of the start or the goal, or an ``--N`` whose problem would not fit
 in memory, is refused at once.  IPOPT stops after ``--max-iter`` iterations or
@@ -49,7 +58,13 @@ import numpy as np
 from .._checks import as_int
 from .._output import output_folder
 from ..codegen.encode import printable
-from ..optimal.limits import as_rate_limit, default_acceleration_limit, default_velocity_limit
+from ..model.wheeled import WheeledRobot
+from ..optimal.limits import (
+    actuated_joints,
+    as_rate_limit,
+    default_acceleration_limit,
+    default_velocity_limit,
+)
 from ..optimal.point_to_point import (
     DEFAULT_MAX_ITER,
     DEFAULT_N,
@@ -65,11 +80,12 @@ from ..optimal.point_to_point import (
     joint_units,
     point_to_point,
 )
+from ..optimal.wheeled import WheeledPointToPointResult
 from .args import (
     check_out,
     integer,
     joint_vector,
-    load_robot,
+    load_model,
     positive_float,
     positive_int,
     robot_parent,
@@ -97,6 +113,8 @@ GOAL_STEP_REVOLUTE = 0.3
 #: ... and this on every prismatic joint [m] (then clipped into the joint bounds).
 GOAL_STEP_PRISMATIC = 0.05
 
+#: Keys of ``result.json`` of a wheeled robot besides those of every robot.
+WHEELED_KEYS = ("base", "pseudo_velocity_names", "actuated_names", "free_goal", "nu", "max_slip", "slip")
 #: Keys of ``result.json`` besides the trajectory.
 SUMMARY_KEYS = (
     "success",
@@ -135,7 +153,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         f"there) to home + {GOAL_STEP_REVOLUTE:g} rad on every revolute joint and "
         f"+ {GOAL_STEP_PRISMATIC:g} m on every prismatic one, clipped into the joint bounds. "
         "Joint bounds: the URDF limits where given, else [-pi, pi] rad (revolute) and [-1, 1] m "
-        "(prismatic); the paper's robot: rail [-2, 2] rad, arm [-pi, pi] rad.",
+        "(prismatic); the paper's robot: rail [-2, 2] rad, arm [-pi, pi] rad. With --base (a wheeled "
+        "base): the wheels and the arm move the robot without slipping, --start and --goal give every joint "
+        "(root_x root_y root_yaw, the wheels, the arm; the goal's wheel angles are free), the limits one number "
+        "or one per wheel and arm joint; the base and the wheels are unbounded.",
     )
     p.add_argument("--out", default="results/optimize", help="output folder")
     p.add_argument(
@@ -239,13 +260,15 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def default_move(robot) -> tuple[np.ndarray, np.ndarray]:
-    """``(start, goal)`` of the default move (see the module docstring)."""
+    """``(start, goal)`` of the default move (see the module docstring); a wheeled robot's from its
+    robot's home (the base at the origin)."""
     from ..paper import MobileManipulator
 
     if isinstance(robot, MobileManipulator):
         return np.array(DEFAULT_START, dtype=float), np.array(DEFAULT_GOAL, dtype=float)
     bounds = default_joint_bounds(robot)
-    start = np.clip(np.asarray(robot.q_home, dtype=float), bounds[:, 0], bounds[:, 1])
+    home = robot.robot.q_home if isinstance(robot, WheeledRobot) else robot.q_home
+    start = np.clip(np.asarray(home, dtype=float), bounds[:, 0], bounds[:, 1])
     step = np.array([GOAL_STEP_PRISMATIC if u == "m" else GOAL_STEP_REVOLUTE for u in joint_units(robot)])
     return start, np.clip(start + step, bounds[:, 0], bounds[:, 1])
 
@@ -281,32 +304,40 @@ def rate_vector(name: str):
     return parse
 
 
-def _per_joint(values, n: int, name: str) -> float | list[float]:
-    """The tokens of a per-joint option: one number for every joint, or ``n``."""
+def _per_joint(values, n: int, name: str, driven: str = "") -> float | list[float]:
+    """The tokens of a per-joint option: one number for every joint, or ``n``; ``driven`` lists
+    a wheeled robot's driven joints (wheels, then arm) for the message."""
     flat = [v for chunk in values for v in chunk]
     if len(flat) == 1:
         return flat[0]
     if len(flat) != n:
+        every = "wheel and arm joint" if driven else "joint"
         raise ValueError(
-            f"{name} must be 1 number (every joint) or {n} numbers (one per joint), got {len(flat)}"
+            f"{name} must be 1 number (every {every}) or {n} numbers (one per {every}"
+            f"{': ' + driven if driven else ''}), got {len(flat)}"
         )
     return flat
 
 
-def _torque_limit(values, n: int):
+def _torque_limit(values, n: int, driven: str = ""):
     if values is None:
         return None
     flat = [v for chunk in values for v in chunk]
-    limit = flat[0] if len(flat) == 1 else joint_vector(values, n, "--torque-limit")
+    if len(flat) == 1:
+        limit = flat[0]
+    elif not driven:
+        limit = joint_vector(values, n, "--torque-limit")
+    else:
+        limit = _per_joint(values, n, "--torque-limit", driven)
     return as_torque_limit(limit, n, "--torque-limit")
 
 
-def _rate_limit(values, scale: float, robot_default, n: int, name: str):
+def _rate_limit(values, scale: float, robot_default, n: int, name: str, driven: str = ""):
     """The velocity or acceleration limits of ``--X-limit`` (the robot's when not given), times
     ``--X-scale``; None (the robot's, unscaled) when neither is given."""
     if values is None and scale == 1.0:
         return None
-    limit = robot_default if values is None else as_rate_limit(_per_joint(values, n, name), n, name)
+    limit = robot_default if values is None else as_rate_limit(_per_joint(values, n, name, driven), n, name)
     return limit * scale
 
 
@@ -316,24 +347,39 @@ def run(args) -> int:
     if args.objective == "min_time" and args.duration is not None:
         raise ValueError("--duration fixes the length of a min_effort move; min_time chooses it")
     N = as_int(args.N, "--N", 2)
-    robot = load_robot(args)
-    n = robot.n_dof
+    robot = load_model(args)
+    wheeled = isinstance(robot, WheeledRobot)
+    n = len(robot.joint_names)
+    driven = actuated_joints(robot)
+    listed = " ".join(printable(robot.joint_names[i]) for i in driven) if wheeled else ""
     start0, goal0 = default_move(robot)
     start = joint_vector(args.start, n, "--start", start0)
     goal = joint_vector(args.goal, n, "--goal", goal0)
     bounds = default_joint_bounds(robot)
     check_inside(robot, start, bounds, "--start")
-    check_inside(robot, goal, bounds, "--goal")
-    torque = _torque_limit(args.torque_limit, n)
+    if wheeled:  # the goal's wheel angles are free: checked at the start's
+        free = [robot.joint_names.index(name) for name in robot.base.wheels]
+        goal_shown = goal.copy()
+        goal_shown[free] = start[free]
+        check_inside(robot, goal_shown, bounds, "--goal")
+    else:
+        check_inside(robot, goal, bounds, "--goal")
+    torque = _torque_limit(args.torque_limit, driven.size, listed)
     velocity = _rate_limit(
-        args.velocity_limit, args.velocity_scale, default_velocity_limit(robot), n, "--velocity-limit"
+        args.velocity_limit,
+        args.velocity_scale,
+        default_velocity_limit(robot),
+        driven.size,
+        "--velocity-limit",
+        listed,
     )
     acceleration = _rate_limit(
         args.acceleration_limit,
         args.acceleration_scale,
         default_acceleration_limit(robot),
-        n,
+        driven.size,
         "--acceleration-limit",
+        listed,
     )
     with SolverBar("optimize") as progress:
         res = point_to_point(
@@ -357,9 +403,10 @@ def run(args) -> int:
     out = Path(args.out)
     data = res.as_dict()
     payload = {k: data[k] for k in SUMMARY_KEYS}
+    model = robot.robot.model if wheeled else robot.model
     payload.update(
         message=res.message,
-        model=robot.model,
+        model=model,
         joint_names=data["joint_names"],
         N=N,
         q_start=data["q_start"],
@@ -371,13 +418,19 @@ def run(args) -> int:
         tau=data["tau"],
         joints=res.joints(),
         violations=data["violations"],
+        **{k: data[k] for k in WHEELED_KEYS if wheeled},
     )
     with output_folder(out) as tmp:  # all files or none
         (tmp / "result.json").write_text(json.dumps(payload, indent=2) + "\n")
         (tmp / "joints.csv").write_text(res.report("csv"))
         plot_trajectory(res, tmp / "optimal_trajectory.png")
+    on = (
+        f" on a {res.base} base, slip <= {res.max_slip:.1g} m/s"
+        if isinstance(res, WheeledPointToPointResult)
+        else ""
+    )
     print(
-        f"{printable(robot.model)} ({n} joints) {res.objective}: {res.status}, T = {res.T:.4f} s, "
+        f"{printable(model)} ({n} joints{on}) {res.objective}: {res.status}, T = {res.T:.4f} s, "
         f"cost = {res.cost:.6g}, IPOPT {res.solve_time_s:.2f} s, {res.iterations} iterations, "
         f"{res.substeps} RK4 substep{'s' if res.substeps > 1 else ''} x N = {N}; wrote {printable(out)}/result.json, "
         f"joints.csv and optimal_trajectory.png"
@@ -404,12 +457,19 @@ def _draw_trajectory(res: PointToPointResult, path: Path) -> Path:
     ax_q, ax_tau = fig.subplots(2, 1, sharex=True)
     colors = [f"C{i % 10}" for i in range(res.q.shape[1])]
     names = list(res.joint_names) or [f"q{i}" for i in range(res.q.shape[1])]
+    driven = np.isfinite(res.torque_limit)  # a wheeled base's x, y, yaw take no torque
     for i, c in enumerate(colors):
         ax_q.plot(res.t, res.q[:, i], color=c, marker=".", label=names[i])
-        ax_q.plot(res.t[-1], res.q_goal[i], color=c, marker="x", markersize=9, linestyle="none")
-        ax_tau.step(
-            res.t, np.append(res.tau[:, i], res.tau[-1, i]), where="post", color=c, label=f"tau {names[i]}"
-        )
+        if np.isfinite(res.q_goal[i]):  # a wheel has no goal
+            ax_q.plot(res.t[-1], res.q_goal[i], color=c, marker="x", markersize=9, linestyle="none")
+        if driven[i]:
+            ax_tau.step(
+                res.t,
+                np.append(res.tau[:, i], res.tau[-1, i]),
+                where="post",
+                color=c,
+                label=f"tau {names[i]}",
+            )
     lo, hi = res.joint_bounds[:, 0], res.joint_bounds[:, 1]
     span = max(float(res.q.max() - res.q.min()), 0.1)
     labelled = False
@@ -424,14 +484,15 @@ def _draw_trajectory(res: PointToPointResult, path: Path) -> Path:
                     label=None if labelled else "joint bounds (joint colour)",
                 )
                 labelled = True
-    for i, c in enumerate(colors):
+    shown = np.flatnonzero(driven)
+    for i in shown.tolist():
         for sign in (-1, 1):
             ax_tau.axhline(
                 sign * res.torque_limit[i],
-                color=c if np.ptp(res.torque_limit) else "black",
+                color=colors[i] if np.ptp(res.torque_limit[shown]) else "black",
                 linestyle="--",
                 linewidth=1,
-                label="torque limit" if (i == 0 and sign == 1) else None,
+                label="torque limit" if (i == shown[0] and sign == 1) else None,
             )
     ax_q.set_ylabel("joint position [rad or m]")
     ax_q.plot([], [], color="gray", marker="x", linestyle="none", label="goal")

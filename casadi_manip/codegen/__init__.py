@@ -7,7 +7,9 @@
 * :class:`CompiledRobot` -- ``model.compiled()``, the fast call path from Python, with
   the nominal inertial parameters as the default of ``p``.
 * :func:`~.bundle.write_bundle` -- the self-contained deployment folder of
-  ``casadi-manip codegen``, for any robot.
+  ``casadi-manip codegen``, for any robot;
+  :func:`~.wheeled_bundle.write_wheeled_bundle` -- that of a whole-body law on a wheeled
+  robot (``casadi-manip codegen --base``).
 
 Every build uses :data:`~.compiler.STRICT_FLAGS` (``-Wall -Wextra -Werror
 -Wno-unused-parameter``).

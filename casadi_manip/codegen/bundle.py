@@ -60,11 +60,16 @@ __all__ = [
     "Bundle",
     "allocation_counter_c",
     "bundle_closed_loop",
+    "c_comment",
     "check_fixed_step",
     "check_reentrant",
+    "check_rules",
+    "index_macros",
     "joint_macros",
     "largest_stable_step",
+    "parameter_lines",
     "write_bundle",
+    "write_folder",
 ]
 
 C_NAME = "casadi_manip_bundle"
@@ -356,35 +361,84 @@ def _preamble(robot, loop: ClosedLoop) -> str:
         *tools,
         "Joint order (q, qd, qdd, tau, q_ref, qd_ref, qdd_ref and the pairs of X): the",
         f"{JOINT_MACRO_PREFIX}* macros below, each the index of a joint, its name as a C string literal.",
-        f"Inertial-parameter order (p, p_plant, p_controller; {robot.n_params} entries), as C string literals:",
+        *parameter_lines(robot, "p, p_plant, p_controller"),
+        "Units: SI; [rad or m] means rad for a revolute joint and m for a prismatic one, in joint order.",
+        *(line for text in THREAD_SAFETY for line in textwrap.wrap(text, 96)),
+    ]
+    macros = index_macros(robot.joint_names, JOINT_MACRO_PREFIX, "CASADI_MANIP_N_JOINTS")
+    return "\n".join([c_comment(body), *macros])
+
+
+def c_comment(lines: list[str]) -> str:
+    """``lines`` as one C block comment, `` * `` before each line but the first.
+
+    Parameters
+    ----------
+    lines : list of str
+        The project's prose, any name in it already a C string literal
+        (:func:`~.encode.c_string_literal`).
+    """
+    return "\n".join([f"/* {lines[0]}", *(f" * {line}" for line in lines[1:])]) + " */"
+
+
+def parameter_lines(robot, inputs: str) -> list[str]:
+    """The header's lines on the order of the inertial parameters, every name a C string
+    literal, and their units; then the joint block's (:func:`_joint_block_note`).
+
+    Parameters
+    ----------
+    robot : Robot or MobileManipulator
+        The model.
+    inputs : str
+        The inputs that take the parameters (``"p, p_plant, p_controller"``).
+    """
+    return [
+        f"Inertial-parameter order ({inputs}; {robot.n_params} entries), as C string literals:",
         *(f"  {line}" for line in _listed([c_string_literal(n) for n in robot.parameter_names])),
         "  per body: m [kg], m c (mcx, mcy, mcz) [kg m], the inertia about the joint-frame origin",
         "  (Ixx, Ixy, Iyy, Ixz, Iyz, Izz) [kg m^2], in the joint frame.",
         *_joint_block_note(robot),
-        "Units: SI; [rad or m] means rad for a revolute joint and m for a prismatic one, in joint order.",
-        *(line for text in THREAD_SAFETY for line in textwrap.wrap(text, 96)),
     ]
-    comment = "\n".join([f"/* {body[0]}", *(f" * {line}" for line in body[1:])]) + " */"
-    macros = [f"#define CASADI_MANIP_N_JOINTS {robot.n_dof}"]
-    macros += [
+
+
+def index_macros(names, prefix: str, count: str) -> list[str]:
+    """The header's ``#define count n`` and one macro per name, its index, the name as a C string
+    literal in a comment.
+
+    Parameters
+    ----------
+    names : iterable of str
+        The names (from the user's file), in the order of the vector they index.
+    prefix : str
+        The macros' prefix (:func:`joint_macros`).
+    count : str
+        The macro of their number.
+    """
+    names = list(names)
+    return [f"#define {count} {len(names)}"] + [
         f"#define {macro} {i} /* {c_string_literal(name)} */"
-        for i, (macro, name) in enumerate(
-            zip(joint_macros(robot.joint_names), robot.joint_names, strict=False)
-        )
+        for i, (macro, name) in enumerate(zip(joint_macros(names, prefix), names, strict=True))
     ]
-    return "\n".join([comment, *macros])
 
 
-def joint_macros(joint_names) -> list[str]:
-    """The header's macro of each joint (its index in ``q``): :data:`JOINT_MACRO_PREFIX`
-    and the joint's name as a C identifier, unique (:func:`~.encode.unique_c_identifiers`).
+def joint_macros(joint_names, prefix: str = JOINT_MACRO_PREFIX) -> list[str]:
+    """The header's macro of each joint (its index in ``q``): ``prefix`` (default
+    :data:`JOINT_MACRO_PREFIX`) and the joint's name as a C identifier, unique
+    (:func:`~.encode.unique_c_identifiers`).
+
+    Parameters
+    ----------
+    joint_names : iterable of str
+        The names, in joint order (or of any vector: ``prefix``).
+    prefix : str
+        The macros' prefix.
 
     Examples
     --------
     >>> joint_macros(["elbow", "wrist 1", "wrist-1"])
     ['CASADI_MANIP_JOINT_elbow', 'CASADI_MANIP_JOINT_wrist_1', 'CASADI_MANIP_JOINT_wrist_1_2']
     """
-    return unique_c_identifiers(joint_names, JOINT_MACRO_PREFIX)
+    return unique_c_identifiers(joint_names, prefix)
 
 
 def _state_note(robot, controller) -> str:
@@ -764,14 +818,28 @@ def write_bundle(
     )
     q0 = np.asarray(robot.q_home, dtype=float) if q0 is None else as_vector(q0, robot.n_dof, "q0")
     check_fixed_step(loop, q0, dt, t_final)
+    scenario = summary if summary is not None else _scenario(robot, loop, reference is None, wrench is None)
+    return write_folder(out, lambda tmp: _write_bundle_into(tmp, robot, loop, dt, t_final, q0, scenario))
+
+
+def write_folder(out: str | Path, write) -> Bundle:
+    """``write(folder)`` into a private folder that replaces ``out`` as a whole once it returns
+    (:func:`casadi_manip._output.output_folder`: all or nothing); the :class:`Bundle` it returns,
+    with ``out`` as its folder.  An ``OSError`` (a full disk) names the file of ``out``, not of
+    the private folder.
+
+    Parameters
+    ----------
+    out : str or Path
+        The bundle's folder (checked before by :func:`~casadi_manip._output.check_output_folder`).
+    write : callable
+        ``write(folder) -> Bundle``: writes every file into ``folder``.
+    """
     out = Path(out)
     with output_folder(out) as tmp:
-        scenario = (
-            summary if summary is not None else _scenario(robot, loop, reference is None, wrench is None)
-        )
         try:
-            bundle = _write_bundle_into(tmp, robot, loop, dt, t_final, q0, scenario)
-        except OSError as exc:  # a full disk: name the file of out, not of the temporary folder
+            bundle = write(tmp)
+        except OSError as exc:
             raise _shown_in(exc, tmp, out) from None
     return dataclasses.replace(bundle, folder=out)
 
@@ -815,6 +883,27 @@ def _loop_rate(dt: float) -> dict[str, str]:
         "rate": rate,
         "period": f"{period_ns / 1e9:.9g}",
         "cycles": str(max(1, round(10.0 / (period_ns / 1e9)))),
+    }
+
+
+def check_rules(runs: list[str], also: str = "") -> dict[str, str]:
+    """The placeholders of the ``check`` target of ``Makefile`` and ``CMakeLists.txt``.
+
+    Parameters
+    ----------
+    runs : list of str
+        The commands ``make check`` runs, in order: a program of the bundle and its arguments
+        (fixed words, no name from a user's file).
+    also : str
+        What completes the templates' comment "the allocation check (``make check`` builds and
+        runs it...)".
+    """
+    programs = " ".join(dict.fromkeys(run.split()[0] for run in runs))
+    return {
+        "check_needs": programs,
+        "check_runs": "\n".join(f"\t./{run}" for run in runs),
+        "cmake_check": " ".join(f"COMMAND {run}" for run in runs) + f" DEPENDS {programs}",
+        "check_also": also,
     }
 
 
@@ -919,6 +1008,7 @@ def _write_bundle_into(
         "csv_header": _c_lines(csv_row(csv) + "\n"),
         "thread_safety": "\n\n".join(THREAD_SAFETY),
         "warnings": " ".join(f for f in STRICT_FLAGS if f.startswith("-W")),
+        **check_rules(["check_noalloc"]),
         "scenario_title": title,
         "scenario": scenario,
         "controller_signature": ctrl_if.signature(),

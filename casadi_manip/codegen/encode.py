@@ -494,10 +494,14 @@ def csv_row(fields: Iterable[str]) -> str:
     --------
     >>> print(csv_row(["t", 'q_a,b', 'q_"c" d']))
     t,"q_a,b","q_""c"" d"
+    >>> csv_row(["q_a\\nb"])
+    '"q_a\\nb"'
     """
     buffer = io.StringIO()
-    csv.writer(buffer, lineterminator="").writerow(list(fields))
-    return buffer.getvalue()
+    # The writer quotes a field holding a character of its line terminator: "\r\n", not "" (with
+    # which a name holding a line break went unquoted and split the row).
+    csv.writer(buffer, lineterminator="\r\n").writerow(list(fields))
+    return buffer.getvalue().removesuffix("\r\n")
 
 
 def shell_word(text: str) -> str:

@@ -1,6 +1,7 @@
-"""Optimal control of any robot: torque-limited point-to-point moves and nonlinear MPC tracking
-(converged, :class:`NMPC`, or one real-time iteration per sample, :class:`RTI`) of one
-:class:`TrackingProblem`; the RK4 intervals are :mod:`.integrators`, the limits :mod:`.limits`."""
+"""Optimal control of any robot: torque-limited point-to-point moves (of a wheeled robot too,
+:mod:`.wheeled`) and nonlinear MPC tracking (converged, :class:`NMPC`, or one real-time iteration
+per sample, :class:`RTI`) of one :class:`TrackingProblem`; the RK4 intervals are
+:mod:`.integrators`, the limits :mod:`.limits`."""
 
 from ._guards import MAX_BUILD_SECONDS
 from .integrators import rk4_interval
@@ -43,6 +44,7 @@ from .point_to_point import (
 )
 from .problem import DEFAULT_Q, DEFAULT_R, TrackingProblem
 from .rti import RTI, simulate_rti
+from .wheeled import SLIP_TOLERANCE, WheeledPointToPointResult, wheeled_point_to_point
 
 __all__ = [
     "ADAPTIVE_GAMMA_FACTOR",
@@ -65,6 +67,7 @@ __all__ = [
     "RAIL_BOUNDS",
     "REVOLUTE_BOUNDS",
     "RTI",
+    "SLIP_TOLERANCE",
     "EvaluationWarning",
     "LimitWarning",
     "NMPCResult",
@@ -72,6 +75,7 @@ __all__ = [
     "SolverProgress",
     "StepStatus",
     "TrackingProblem",
+    "WheeledPointToPointResult",
     "adaptive_gamma",
     "check_holding",
     "default_acceleration_limit",
@@ -83,4 +87,5 @@ __all__ = [
     "rk4_interval",
     "simulate_nmpc",
     "simulate_rti",
+    "wheeled_point_to_point",
 ]

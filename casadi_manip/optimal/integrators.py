@@ -33,11 +33,13 @@ def rk4_interval(robot, substeps: int = 2) -> ca.Function:
     with the torque ``u``, the wrench ``F`` and the inertial parameters ``p`` held constant.
 
     Built once per robot and ``substeps`` (cached), an SX Function on
-    :func:`casadi_manip.simulate.closed_loop.rk4_step`.
+    :func:`casadi_manip.simulate.closed_loop.rk4_step`; the sizes of ``x``, ``u``, ``F`` and ``p``
+    are those of ``state_derivative``'s inputs (a :class:`~casadi_manip.model.wheeled.WheeledRobot`'s
+    ``x = (q, nu)`` and ``tau`` of ``n_act``).
 
     Parameters
     ----------
-    robot : Robot or MobileManipulator
+    robot : Robot, MobileManipulator or WheeledRobot
         The model.
     substeps : int
         RK4 steps per interval (default 2).
@@ -53,8 +55,8 @@ def rk4_interval(robot, substeps: int = 2) -> ca.Function:
     cache = _INTERVALS.setdefault(robot, {})
     if substeps not in cache:
         f = robot.functions["state_derivative"]
-        x, u = ca.SX.sym("x", robot.n_state), ca.SX.sym("u", robot.n_dof)
-        h, F, p = ca.SX.sym("h"), ca.SX.sym("F", robot.n_wrench), ca.SX.sym("p", robot.n_params)
+        x, u, F, p = (ca.SX.sym(name, f.numel_in(i)) for i, name in enumerate("xuFp"))
+        h = ca.SX.sym("h")
         dt = h / substeps
         xk = x
         for _ in range(substeps):  # the project's RK4 step; the dynamics are autonomous here

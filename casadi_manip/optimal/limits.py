@@ -23,6 +23,12 @@ Defaults (SI units; radians for revolute joints, metres for prismatic ones):
   robot, whose coordinates are the rail wheel angle th0 and the arm angles) gets
   :data:`RAIL_BOUNDS` ``[-2, 2]`` rad on the wheel angle (the chassis within +-0.3 m of its
   start, r = 0.15 m) and ``[-pi, pi]`` on the arm joints.
+
+A :class:`~casadi_manip.model.wheeled.WheeledRobot` is taken too: its torques drive the joints of
+:func:`actuated_joints` (the wheels, then the arm; not the base's ``x, y, yaw``), so its torque,
+velocity and acceleration limits are those joints' (the robot's, as above), the torque that holds
+it at rest is that of its reduced dynamics, and its base's position and heading and its wheels'
+angles are unbounded.
 """
 
 from __future__ import annotations
@@ -40,6 +46,7 @@ __all__ = [
     "RAIL_BOUNDS",
     "REVOLUTE_BOUNDS",
     "LimitWarning",
+    "actuated_joints",
     "as_joint_bounds",
     "as_rate_limit",
     "as_torque_limit",
@@ -52,6 +59,7 @@ __all__ = [
     "holding_torques",
     "joint_units",
     "shortest_move",
+    "torque_names",
 ]
 
 #: Torque limit [N m] of a joint without an effort limit (the paper's robot: about five
@@ -70,9 +78,49 @@ PRISMATIC_BOUNDS = (-1.0, 1.0)
 RAIL_BOUNDS = (-2.0, 2.0)
 
 
+def _wheeled(robot) -> bool:
+    """Whether ``robot`` is a :class:`~casadi_manip.model.wheeled.WheeledRobot`."""
+    from ..model.wheeled import WheeledRobot
+
+    return isinstance(robot, WheeledRobot)
+
+
+def actuated_joints(robot) -> np.ndarray:
+    """The indices in ``robot.joint_names`` of the joints the torques drive, in the torques' order:
+    every joint of a fixed-base model; the ``actuated_names`` of a
+    :class:`~casadi_manip.model.wheeled.WheeledRobot` (its wheels, then its arm: not the base's
+    ``x, y, yaw``, which the ground moves).
+
+    Parameters
+    ----------
+    robot : Robot, MobileManipulator or WheeledRobot
+        The model.
+    """
+    if _wheeled(robot):
+        return np.array([robot.joint_names.index(name) for name in robot.actuated_names], dtype=int)
+    return np.arange(robot.n_dof)
+
+
+def torque_names(robot) -> list[tuple[str, str]]:
+    """``(joint name, unit)`` of each torque, in order (the joints of :func:`actuated_joints`):
+    ``"N"`` on a prismatic joint, else ``"N m"``.
+
+    Parameters
+    ----------
+    robot : Robot, MobileManipulator or WheeledRobot
+        The model.
+    """
+    units = joint_units(robot)
+    return [
+        (robot.joint_names[i], "N" if units[i] == "m" else "N m") for i in actuated_joints(robot).tolist()
+    ]
+
+
 def _joint_kinds(robot) -> list[str]:
     """``"revolute"`` or ``"prismatic"`` per joint; a robot without joint data (the paper's
     robot, whose coordinates are all angles): all revolute."""
+    if _wheeled(robot):
+        return _joint_kinds(robot.robot)
     joints = getattr(robot, "coordinate_joints", None)  # a Robot's, one per coordinate (no mimic joint)
     if joints is None:
         return ["revolute"] * robot.n_dof
@@ -91,7 +139,7 @@ def joint_units(robot) -> list[str]:
 
     Parameters
     ----------
-    robot : Robot or MobileManipulator
+    robot : Robot, MobileManipulator or WheeledRobot
         The model.
     """
     return ["m" if k == "prismatic" else "rad" for k in _joint_kinds(robot)]
@@ -111,11 +159,12 @@ def default_torque_limit(robot, hold=None, F=None, p=None) -> np.ndarray:
     them (:func:`holding_torques`) gets :data:`HOLDING_MARGIN` times the largest such torque
     instead, so that the default never makes the move impossible at its ends (a URDF whose
     ``effort`` is below its own links' weight: the 12-joint test tree needs 134 N at a joint
-    given 13.3 N).
+    given 13.3 N).  A :class:`~casadi_manip.model.wheeled.WheeledRobot`'s limits are those of its
+    actuated joints (:func:`actuated_joints`), ``(n_act,)``.
 
     Parameters
     ----------
-    robot : Robot or MobileManipulator
+    robot : Robot, MobileManipulator or WheeledRobot
         The model.
     hold : array_like, shape (k, n), optional
         Configurations to hold at rest [rad or m]; default none (the robot's limits as they are).
@@ -124,12 +173,12 @@ def default_torque_limit(robot, hold=None, F=None, p=None) -> np.ndarray:
     p : array_like, optional
         The inertial parameters (default the nominal ones).
     """
-    n = robot.n_dof
-    effort = getattr(robot, "effort_limit", None)
-    if effort is None:
-        limit = np.full(n, DEFAULT_TORQUE_LIMIT)
+    if _wheeled(robot):
+        limit = default_torque_limit(robot.robot)[actuated_joints(robot)]
+    elif getattr(robot, "effort_limit", None) is None:
+        limit = np.full(robot.n_dof, DEFAULT_TORQUE_LIMIT)
     else:
-        effort = np.asarray(effort, dtype=float)
+        effort = np.asarray(robot.effort_limit, dtype=float)
         limit = np.where(np.isfinite(effort) & (effort > 0), effort, DEFAULT_TORQUE_LIMIT)
     if hold is None:
         return limit
@@ -142,9 +191,13 @@ def holding_torques(robot, Q, F=None, p=None) -> np.ndarray:
     (``inverse_dynamics`` with ``qd = qdd = 0``) [N m or N]; :class:`~casadi_manip.NumericalError`
     if one is not finite.
 
+    A :class:`~casadi_manip.model.wheeled.WheeledRobot`: ``(k, n_act)``, the least torques (in
+    norm) of its reduced dynamics at rest, ``Br tau = hr(q, 0, F)``: the ground holds the base (on
+    a level floor the wheels need none).
+
     Parameters
     ----------
-    robot : Robot or MobileManipulator
+    robot : Robot, MobileManipulator or WheeledRobot
         The model.
     Q : array_like, shape (k, n)
         The configurations [rad or m].
@@ -153,9 +206,17 @@ def holding_torques(robot, Q, F=None, p=None) -> np.ndarray:
     p : array_like, optional
         The inertial parameters (default the nominal ones).
     """
-    n = robot.n_dof
     Q = np.atleast_2d(np.asarray(Q, dtype=float))
     k = Q.shape[0]
+    if _wheeled(robot):
+        rigid = robot.robot
+        F = np.zeros(rigid.n_wrench) if F is None else np.asarray(F, dtype=float)
+        p = rigid.inertial_parameters() if p is None else np.asarray(p, dtype=float)
+        hr = np.array(robot.functions["bias"].map(k)(Q.T, np.zeros((robot.n_nu, k)), F, p), dtype=float)
+        tau = (np.linalg.pinv(robot.input_matrix) @ hr).T
+        check_finite(tau, "bias (the holding torque)", ("q", "F", "p"))
+        return tau
+    n = robot.n_dof
     F = np.zeros(robot.functions["inverse_dynamics"].size1_in(3)) if F is None else np.asarray(F, dtype=float)
     p = robot.inertial_parameters() if p is None else np.asarray(p, dtype=float)
     zeros = np.zeros((n, k))
@@ -170,13 +231,20 @@ def default_joint_bounds(robot) -> np.ndarray:
     A joint without a limit gets :data:`REVOLUTE_BOUNDS` (revolute) or
     :data:`PRISMATIC_BOUNDS` (prismatic) on that side, and the rail wheel angle of a robot on a
     rail without joint data (the paper's robot's th0) :data:`RAIL_BOUNDS`.  A joint limited on
-    one side only keeps a range of the default width on the other.
+    one side only keeps a range of the default width on the other.  A
+    :class:`~casadi_manip.model.wheeled.WheeledRobot`'s base joints (``x, y, yaw``) and wheels are
+    unbounded (``-inf, inf``), its arm's joints as above.
 
     Parameters
     ----------
-    robot : Robot or MobileManipulator
+    robot : Robot, MobileManipulator or WheeledRobot
         The model.
     """
+    if _wheeled(robot):
+        bounds = default_joint_bounds(robot.robot)
+        free = [robot.joint_names.index(name) for name in (*robot.base.base, *robot.base.wheels)]
+        bounds[free] = (-np.inf, np.inf)
+        return bounds
     n = robot.n_dof
     default = np.array(
         [PRISMATIC_BOUNDS if k == "prismatic" else REVOLUTE_BOUNDS for k in _joint_kinds(robot)]
@@ -236,11 +304,12 @@ def _shape(value) -> tuple[int, ...] | None:
 
 def default_velocity_limit(robot) -> np.ndarray:
     """``(n,)``: the robot's ``velocity_limit`` where finite and positive, else ``inf`` (no
-    limit; always for the paper's robot) [rad/s or m/s].
+    limit; always for the paper's robot) [rad/s or m/s]; a
+    :class:`~casadi_manip.model.wheeled.WheeledRobot`'s actuated joints' (:func:`actuated_joints`).
 
     Parameters
     ----------
-    robot : Robot or MobileManipulator
+    robot : Robot, MobileManipulator or WheeledRobot
         The model.
     """
     return _rate_limit(robot, "velocity_limit")
@@ -248,17 +317,20 @@ def default_velocity_limit(robot) -> np.ndarray:
 
 def default_acceleration_limit(robot) -> np.ndarray:
     """``(n,)``: the robot's ``acceleration_limit`` (a URDF's ``drake:acceleration``) where
-    finite and positive, else ``inf`` (no limit) [rad/s^2 or m/s^2].
+    finite and positive, else ``inf`` (no limit) [rad/s^2 or m/s^2]; a
+    :class:`~casadi_manip.model.wheeled.WheeledRobot`'s actuated joints' (:func:`actuated_joints`).
 
     Parameters
     ----------
-    robot : Robot or MobileManipulator
+    robot : Robot, MobileManipulator or WheeledRobot
         The model.
     """
     return _rate_limit(robot, "acceleration_limit")
 
 
 def _rate_limit(robot, attribute: str) -> np.ndarray:
+    if _wheeled(robot):
+        return _rate_limit(robot.robot, attribute)[actuated_joints(robot)]
     value = getattr(robot, attribute, None)
     if value is None:
         return np.full(robot.n_dof, np.inf)
@@ -319,7 +391,7 @@ def shortest_move(distance, velocity, acceleration) -> np.ndarray:
     return np.where(d > 0, t, 0.0)
 
 
-def as_joint_bounds(value, n: int) -> np.ndarray:
+def as_joint_bounds(value, n: int, unbounded: bool = False) -> np.ndarray:
     """Joint bounds as an ``(n, 2)`` array with ``lower < upper`` in every row; ``ValueError``
     naming ``joint_bounds`` otherwise.
 
@@ -329,8 +401,18 @@ def as_joint_bounds(value, n: int) -> np.ndarray:
         ``(n, 2)``: ``(lower, upper)`` of each joint.
     n : int
         The number of joints.
+    unbounded : bool
+        Whether ``-inf`` and ``inf`` are allowed (a wheeled base's joints); NaN never is.
     """
-    bounds = as_array(value, (n, 2), "joint_bounds")
+    if not unbounded:
+        bounds = as_array(value, (n, 2), "joint_bounds")
+    else:
+        bounds = as_real_array(value, "joint_bounds", f"a real numeric array of shape ({n}x2)")
+        if bounds.shape != (n, 2):
+            raise ValueError(f"joint_bounds must have shape ({n}x2), got shape {bounds.shape}")
+        if np.isnan(bounds).any():
+            row = int(np.isnan(bounds).any(axis=1).argmax())
+            raise ValueError(f"joint_bounds must be numbers or +-inf, got NaN in row {row}")
     if not np.all(bounds[:, 0] < bounds[:, 1]):
         raise ValueError(f"joint_bounds must have lower < upper in every row, got {bounds.tolist()}")
     return bounds
@@ -341,7 +423,7 @@ def check_inside(robot, q: np.ndarray, bounds: np.ndarray, name: str) -> None:
 
     Parameters
     ----------
-    robot : Robot or MobileManipulator
+    robot : Robot, MobileManipulator or WheeledRobot
         The model.
     q : ndarray, shape (n,)
         The configuration [rad or m].
@@ -367,16 +449,18 @@ def check_holding(robot, q: np.ndarray, limit: np.ndarray, F: np.ndarray, p: np.
     it, with the torque ``tau = G(q) + J(q)^T F`` (``inverse_dynamics`` at rest), so each
     ``|tau_i|`` must be within ``limit_i``.  ``what`` names the configuration, e.g.
     ``"the start q_start (--start)"``.  The message names the joint, the torque needed, the limit
-    and the argument ``torque_limit`` (``--torque-limit``).
+    and the argument ``torque_limit`` (``--torque-limit``).  A
+    :class:`~casadi_manip.model.wheeled.WheeledRobot` is held by the torques of its actuated joints
+    (:func:`holding_torques`).
 
     Parameters
     ----------
-    robot : Robot or MobileManipulator
+    robot : Robot, MobileManipulator or WheeledRobot
         The model.
     q : ndarray, shape (n,)
         The configuration held [rad or m].
     limit : ndarray, shape (n,)
-        The torque limits [N m or N].
+        The torque limits [N m or N], one per torque (``n_act`` of a wheeled robot).
     F : ndarray, shape (n_wrench,)
         The wrench acting (6 entries per tool).
     p : ndarray, shape (n_params,)
@@ -389,11 +473,11 @@ def check_holding(robot, q: np.ndarray, limit: np.ndarray, F: np.ndarray, p: np.
     over = np.abs(tau) - limit > 1e-9 * max(1.0, float(np.abs(tau).max()))
     if over.any():
         i = int(np.argmax(np.where(over, np.abs(tau) / limit, 0.0)))
-        unit = "N" if joint_units(robot)[i] == "m" else "N m"
+        name, unit = torque_names(robot)[i]
         cause = "gravity and the wrench" if np.any(F) else "gravity"
         raise ValueError(
-            f"holding {what} at rest needs {abs(tau[i]):.4g} {unit} at joint {robot.joint_names[i]} "
+            f"holding {what} at rest needs {abs(tau[i]):.4g} {unit} at joint {name} "
             f"({cause}), more than the torque limit {limit[i]:.4g} {unit} (torque_limit, "
             f"--torque-limit): no move can start or end there; raise the limit of "
-            f"{robot.joint_names[i]} above {abs(tau[i]):.4g} {unit} or choose another configuration"
+            f"{name} above {abs(tau[i]):.4g} {unit} or choose another configuration"
         )

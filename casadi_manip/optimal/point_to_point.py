@@ -9,7 +9,10 @@
 ``state_derivative(x, u, F, p)`` (the interleaved state of Eq. 37) integrated over each
 shooting interval by RK4 with a few substeps, the torque held constant on the interval.
 The inertial parameters ``p`` are the model's nominal ones unless ``p=`` plans with others
-(a payload, identified parameters).
+(a payload, identified parameters).  A robot on a wheeled base
+(:class:`~casadi_manip.model.wheeled.WheeledRobot`) is moved by
+:func:`~casadi_manip.optimal.wheeled.wheeled_point_to_point`: the same transcription, options and
+checks on its reduced dynamics, its wheels rolling without slipping.
 
 Defaults (SI units; radians for revolute joints, metres for prismatic ones), taken from the
 robot (:func:`default_torque_limit`, :func:`default_joint_bounds`, defined with the other limit
@@ -64,6 +67,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import os
 import re
 import signal
 import sys
@@ -99,6 +103,7 @@ from .limits import (
     RAIL_BOUNDS,
     REVOLUTE_BOUNDS,
     LimitWarning,
+    actuated_joints,
     as_joint_bounds,
     as_rate_limit,
     as_torque_limit,
@@ -111,6 +116,7 @@ from .limits import (
     holding_torques,
     joint_units,
     shortest_move,
+    torque_names,
 )
 from .solver_options import check_solver_options
 
@@ -221,8 +227,9 @@ def _time_bounds(value) -> tuple[float, float]:
 def memory_needed(robot, N: int, substeps: int, hessian: str = "exact", accelerations: bool = False) -> float:
     """Estimated peak memory of :func:`point_to_point` [bytes], an upper estimate.
 
-    One interval has ``m = n_state + n + 1`` variables (state, torque, duration) and its RK4
-    Function about ``4 substeps`` copies of the ``state_derivative`` nodes (2 more for the
+    One interval has ``m = n_state + n_u + 1`` variables (state, torques, duration: the sizes of
+    the inputs of ``state_derivative``) and its RK4 Function about ``4 substeps`` copies of the
+    ``state_derivative`` nodes (2 more for the
     accelerations at its ends, with acceleration limits: measured 375 MB against 285 MB without
     on Drake's iiwa 14 at N = 30 with 2 substeps, estimated 514 MB).  IPOPT's derivatives
     are built symbolically from that Function (``m`` directions over its nodes), and the
@@ -238,7 +245,7 @@ def memory_needed(robot, N: int, substeps: int, hessian: str = "exact", accelera
 
     Parameters
     ----------
-    robot : Robot or MobileManipulator
+    robot : Robot, MobileManipulator or WheeledRobot
         The model.
     N : int
         Shooting intervals.
@@ -250,11 +257,13 @@ def memory_needed(robot, N: int, substeps: int, hessian: str = "exact", accelera
         Whether acceleration limits are imposed (default False).
     """
     key = "limited-memory" if hessian == "limited-memory" else "exact"
-    m = robot.n_state + robot.n_dof + 1
-    nodes = (4 * substeps + 2 * bool(accelerations)) * robot.functions["state_derivative"].n_nodes()
+    f = robot.functions["state_derivative"]
+    n_state = f.numel_in(0)
+    m = n_state + f.numel_in(1) + 1
+    nodes = (4 * substeps + 2 * bool(accelerations)) * f.n_nodes()
     return (
         _BYTES_PER_NODE_VARIABLE[key] * nodes * m
-        + _BYTES_PER_INTERVAL_ENTRY[key] * N * m * (m + robot.n_state)
+        + _BYTES_PER_INTERVAL_ENTRY[key] * N * m * (m + n_state)
         + _BYTES_FIXED
     )
 
@@ -305,9 +314,9 @@ class PointToPointResult:
     build_time_s : float
         Wall time spent building the ``Opti`` problem [s].
     q_start, q_goal : numpy.ndarray
-        ``(n,)`` the end points.
+        ``(n,)`` the end points; NaN in ``q_goal`` where a joint has no goal (a wheel).
     joint_bounds : numpy.ndarray
-        ``(n, 2)`` the joint bounds used.
+        ``(n, 2)`` the joint bounds used (``-inf, inf`` where none: a wheeled base's).
     joint_names : tuple of str
         The robot's joint names.
     p : numpy.ndarray
@@ -437,7 +446,8 @@ class PointToPointResult:
     def joints(self) -> list[dict[str, Any]]:
         """Per joint, in order: ``name``, ``unit`` (``"rad"`` or ``"m"``), ``start``, ``goal``,
         ``peak_qd`` and ``velocity_limit``, ``peak_tau`` and ``torque_limit``, ``peak_qdd`` and
-        ``acceleration_limit`` (floats; a limit is None where there is none)."""
+        ``acceleration_limit`` (floats; a limit is None where there is none, the goal None where
+        the joint has none: a wheel of a wheeled base)."""
         names = list(self.joint_names) or [f"q{i}" for i in range(self.q.shape[1])]
         n = len(names)
 
@@ -450,7 +460,7 @@ class PointToPointResult:
                 "name": name,
                 "unit": self.joint_units[i] if len(self.joint_units) == n else "rad",
                 "start": float(self.q_start[i]),
-                "goal": float(self.q_goal[i]),
+                "goal": float(self.q_goal[i]) if np.isfinite(self.q_goal[i]) else None,
                 "peak_qd": float(peak_qd[i]),
                 "velocity_limit": limit(self.velocity_limit, i),
                 "peak_tau": float(peak_tau[i]),
@@ -462,9 +472,9 @@ class PointToPointResult:
         ]
 
     def report(self, fmt: str = "text") -> str:
-        """The per-joint summary (:meth:`joints`) as a table, one row per joint: start, goal, peak
-        ``|qd|`` against its velocity limit, peak ``|tau|`` against its torque limit and peak
-        ``|qdd|`` against its acceleration limit (``-`` for none).  Joint names are encoded for
+        """The per-joint summary (:meth:`joints`) as a table, one row per joint: start, goal
+        (``free`` for none), peak ``|qd|`` against its velocity limit, peak ``|tau|`` against its
+        torque limit and peak ``|qdd|`` against its acceleration limit (``-`` for none).  Joint names are encoded for
         where the table goes (:mod:`casadi_manip.codegen.encode`): ``"text"`` for a terminal
         (unprintable characters escaped), ``"markdown"`` (no markup, no table break), ``"csv"``
         (RFC 4180 quoting, a header line and numbers in full precision, empty for no limit).
@@ -506,7 +516,7 @@ class PointToPointResult:
             [
                 row["name"],
                 f"{row['start']:.4g} {row['unit']}",
-                f"{row['goal']:.4g} {row['unit']}",
+                "free" if row["goal"] is None else f"{row['goal']:.4g} {row['unit']}",
                 num(row["peak_qd"]),
                 num(row["velocity_limit"]),
                 num(row["peak_tau"]),
@@ -529,13 +539,14 @@ class PointToPointResult:
         return "".join(line.rstrip() + "\n" for line in lines)
 
     def as_dict(self) -> dict[str, Any]:
-        """Every field as JSON-serialisable Python (floats, lists); ``torque_limit`` is a list of ``n``,
-        ``velocity_limit`` and ``acceleration_limit`` lists with None where there is no limit."""
+        """Every field as JSON-serialisable Python (floats, lists); ``torque_limit``,
+        ``velocity_limit``, ``acceleration_limit``, ``q_goal`` and ``joint_bounds`` with None
+        where there is no limit, goal or bound."""
         out: dict[str, Any] = {}
         for field in dataclasses.fields(self):
             value = getattr(self, field.name)
-            if field.name in ("velocity_limit", "acceleration_limit"):
-                value = [float(v) if np.isfinite(v) else None for v in value]
+            if field.name in _OPEN_FIELDS:
+                value = _listed(np.asarray(value, dtype=float))
             elif isinstance(value, np.ndarray):
                 value = value.tolist()
             elif isinstance(value, tuple):
@@ -614,9 +625,11 @@ def point_to_point(
 
     Parameters
     ----------
-    robot : Robot or MobileManipulator
+    robot : Robot, MobileManipulator or WheeledRobot
         Any model with the dynamics Functions of
-        :class:`~casadi_manip.model.dynamics.DynamicsModel`; ``n = robot.n_dof`` joints.
+        :class:`~casadi_manip.model.dynamics.DynamicsModel`; ``n = robot.n_dof`` joints.  A
+        :class:`~casadi_manip.model.wheeled.WheeledRobot` is passed on, with every argument, to
+        :func:`~casadi_manip.optimal.wheeled.wheeled_point_to_point` (its sizes and goal there).
     q_start, q_goal : array_like
         ``(n,)`` joint positions [rad or m], inside ``joint_bounds``.
     torque_limit : float or array_like, optional
@@ -739,7 +752,33 @@ def point_to_point(
     """
     t_call = time.perf_counter()
     from ..model.dynamics import DynamicsModel
+    from ..model.wheeled import WheeledRobot
 
+    as_choice(method, "method", ("multiple_shooting",))
+    if isinstance(robot, WheeledRobot):
+        from .wheeled import wheeled_point_to_point
+
+        return wheeled_point_to_point(
+            robot,
+            q_start,
+            q_goal,
+            torque_limit=torque_limit,
+            joint_bounds=joint_bounds,
+            objective=objective,
+            N=N,
+            T=T,
+            substeps=substeps,
+            wrench=wrench,
+            T_bounds=T_bounds,
+            ipopt_options=ipopt_options,
+            p=p,
+            max_iter=max_iter,
+            time_limit=time_limit,
+            progress=progress,
+            on_failure=on_failure,
+            velocity_limit=velocity_limit,
+            acceleration_limit=acceleration_limit,
+        )
     as_instance(robot, DynamicsModel, "robot")
     n = robot.n_dof
     q_start = as_vector(q_start, n, "q_start")
@@ -748,9 +787,9 @@ def point_to_point(
     bounds = as_joint_bounds(default_joint_bounds(robot) if joint_bounds is None else joint_bounds, n)
     check_inside(robot, q_start, bounds, "q_start")
     check_inside(robot, q_goal, bounds, "q_goal")
-    as_choice(objective, "objective", OBJECTIVES)
-    as_choice(method, "method", ("multiple_shooting",))
-    N = as_int(N, "N", 2)
+    N, T, T_bounds, substeps, opts = _solver_arguments(
+        objective, N, T, T_bounds, substeps, ipopt_options, max_iter, time_limit, progress, on_failure
+    )
     F = robot.as_wrench(wrench)
     params = as_parameters(robot, p)
     velocity = as_rate_limit(
@@ -761,6 +800,52 @@ def point_to_point(
         n,
         "acceleration_limit",
     )
+    _check_reachable(robot, q_goal - q_start, velocity, acceleration, objective, T, T_bounds[1])
+    if limit is None:
+        limit = _default_torque_limit(robot, q_start, q_goal, F, params)
+    limits = (limit, velocity, acceleration)
+    return _solved(
+        progress,
+        lambda shown: _point_to_point(
+            robot,
+            t_call,
+            n,
+            q_start,
+            q_goal,
+            limits,
+            bounds,
+            objective,
+            N,
+            T,
+            F,
+            params,
+            T_bounds,
+            substeps,
+            opts,
+            shown,
+        ),
+        on_failure,
+        {
+            "q_start": q_start,
+            "q_goal": q_goal,
+            "N": N,
+            "T": T,
+            "torque_limit": limit,
+            "velocity_limit": velocity,
+            "acceleration_limit": acceleration,
+            "p": params,
+        },
+    )
+
+
+def _solver_arguments(
+    objective, N, T, T_bounds, substeps, ipopt_options, max_iter, time_limit, progress, on_failure
+) -> tuple[int, float | None, tuple[float, float], int | None, dict[str, Any]]:
+    """The arguments of :func:`point_to_point` that do not depend on the model, checked (a
+    ``ValueError`` naming the first bad one): ``(N, T, T_bounds, substeps, IPOPT's options)``,
+    ``T`` 1 s for a ``min_effort`` move without one, None for ``min_time``."""
+    as_choice(objective, "objective", OBJECTIVES)
+    N = as_int(N, "N", 2)
     T_lo, T_hi = _time_bounds(T_bounds)
     if objective == "min_time":
         if T is not None:
@@ -769,36 +854,28 @@ def point_to_point(
             )
     else:
         T = 1.0 if T is None else as_positive(T, "T")
-    _check_reachable(robot, q_goal - q_start, velocity, acceleration, objective, T, T_hi)
-    if limit is None:
-        limit = _default_torque_limit(robot, q_start, q_goal, F, params)
     if substeps is not None:
         substeps = as_int(substeps, "substeps", maximum=_MAX_SUBSTEPS)
     opts = _ipopt_options(ipopt_options, max_iter, time_limit)
     if not (isinstance(progress, bool) or progress is None or callable(progress)):
         raise ValueError(f"progress must be a callable, True, False or None, got {type(progress).__name__}")
     as_choice(on_failure, "on_failure", ON_FAILURE)
+    return N, T, (T_lo, T_hi), substeps, opts
+
+
+def _solved(
+    progress,
+    solve: Callable[[Callable[[SolverProgress], None] | None], PointToPointResult],
+    on_failure: str,
+    inputs: dict[str, Any],
+) -> PointToPointResult:
+    """``solve(progress)``, with a :class:`SolverBar` for ``progress=True``; a result without
+    success raises :class:`~casadi_manip.SolverError` (with the move's ``inputs``) unless
+    ``on_failure="return"``."""
     with contextlib.ExitStack() as stack:
         if progress is True:
             progress = stack.enter_context(SolverBar("point_to_point"))
-        res = _point_to_point(
-            robot,
-            t_call,
-            n,
-            q_start,
-            q_goal,
-            (limit, velocity, acceleration),
-            bounds,
-            objective,
-            N,
-            T,
-            F,
-            params,
-            (T_lo, T_hi),
-            substeps,
-            opts,
-            progress or None,
-        )
+        res = solve(progress or None)
     if not res.success and on_failure == "raise":
         reason = res.message.removesuffix("; the result holds the last iterate").removesuffix(
             "; the result holds it"
@@ -809,16 +886,7 @@ def point_to_point(
             solver="ipopt",
             status=res.status,
             iteration=res.iterations,
-            inputs={
-                "q_start": q_start,
-                "q_goal": q_goal,
-                "N": N,
-                "T": T,
-                "torque_limit": limit,
-                "velocity_limit": velocity,
-                "acceleration_limit": acceleration,
-                "p": params,
-            },
+            inputs=inputs,
         )
     return res
 
@@ -853,26 +921,9 @@ def _point_to_point(
         T_guess = T
     else:
         T_guess = float(np.clip(_time_guess(robot, q_start, q_goal, limits, params), T_lo, T_hi))
-    given = substeps is not None
-    if not given:
-        substeps = int(np.clip(np.ceil(T_guess / N / MAX_SUBSTEP - 1e-9), 1, _MAX_SUBSTEPS))
-    hessian = str(opts.get("hessian_approximation", "exact"))
-    memory = _check_size(robot, N, substeps, given, T_guess, hessian, bool(np.isfinite(acceleration).any()))
-    start = SolverProgress(
-        "build",
-        -1,
-        time.perf_counter() - t_call,
-        float("nan"),
-        float("nan"),
-        N,
-        substeps,
-        memory,
-        hessian,
-        int(opts["max_iter"]),
-        float(opts["max_wall_time"]),
+    substeps, start = _prepare(
+        robot, N, T_guess, substeps, opts, bool(np.isfinite(acceleration).any()), progress, t_call
     )
-    if progress is not None:
-        progress(start)
     interval = rk4_interval(robot, substeps)
     # Initial guess: the straight line at the matching constant rate (within the velocity
     # limits), the torques that hold it at rest (within the torque limits).
@@ -928,23 +979,7 @@ def _point_to_point(
         opti.minimize(h * ca.sumsqr(U))
     opti.set_initial(X, X0)
     opti.set_initial(U, U0)
-    # CasADi's own warnings of non-finite evaluations are explained after the solve (_explained_warnings),
-    # from the main thread; another thread cannot swap sys.stderr safely, so there they are not shown
-    shown = threading.current_thread() is threading.main_thread()
-    nlpsol = {
-        "print_time": False,
-        "error_on_fail": False,
-        "detect_simple_bounds": True,
-        "show_eval_warnings": shown,
-    }
-    opti.solver("ipopt", nlpsol, opts)
-    build_time = time.perf_counter() - t_build
-
-    t0 = time.perf_counter()
-    if progress is not None:
-        opti.callback(_reporter(opti, progress, start, t_call))
-    value, stats = _solve(opti)
-    solve_time = time.perf_counter() - t0
+    value, stats, build_time, solve_time = _run_opti(opti, opts, progress, start, t_call, t_build)
     Tv = float(value(duration)) if objective == "min_time" else float(T)
     Xv = np.array(value(X)).reshape(robot.n_state, N + 1)
     Uv = np.array(value(U)).reshape(n, N)
@@ -982,7 +1017,7 @@ def _point_to_point(
         acceleration_limit=acceleration,
         peak_qdd=np.abs(qdd_v).max(axis=1),
         joint_units=tuple(joint_units(robot)),
-        hessian=hessian,
+        hessian=start.hessian,
         ipopt_status=status,
     )
     with np.errstate(invalid="ignore"):
@@ -991,6 +1026,82 @@ def _point_to_point(
     if res.success and res.violations:
         res.success, res.status = False, "Constraint_Violated"
     return res
+
+
+#: The fields of :class:`PointToPointResult` whose ``inf`` or NaN mean "none" (no limit, goal or
+#: bound): None in :meth:`~PointToPointResult.as_dict`.
+_OPEN_FIELDS = ("torque_limit", "velocity_limit", "acceleration_limit", "q_goal", "joint_bounds")
+
+
+def _listed(values: np.ndarray) -> list:
+    """``values`` as nested lists of floats, None where not finite."""
+    if values.ndim > 1:
+        return [_listed(row) for row in values]
+    return [float(v) if np.isfinite(v) else None for v in values]
+
+
+def _prepare(
+    robot,
+    N: int,
+    T_guess: float,
+    substeps: int | None,
+    opts: dict,
+    accelerations: bool,
+    progress: Callable[[SolverProgress], None] | None,
+    t_call: float,
+) -> tuple[int, SolverProgress]:
+    """Before the problem is built: the substeps (unless given, the fewest that keep a step within
+    :data:`MAX_SUBSTEP` of ``T_guess``), the memory checked (:func:`_check_size`) and the build
+    reported to ``progress``; ``(substeps, the build's SolverProgress)``."""
+    given = substeps is not None
+    if substeps is None:
+        substeps = int(np.clip(np.ceil(T_guess / N / MAX_SUBSTEP - 1e-9), 1, _MAX_SUBSTEPS))
+    hessian = str(opts.get("hessian_approximation", "exact"))
+    memory = _check_size(robot, N, substeps, given, T_guess, hessian, accelerations)
+    start = SolverProgress(
+        "build",
+        -1,
+        time.perf_counter() - t_call,
+        float("nan"),
+        float("nan"),
+        N,
+        substeps,
+        memory,
+        hessian,
+        int(opts["max_iter"]),
+        float(opts["max_wall_time"]),
+    )
+    if progress is not None:
+        progress(start)
+    return substeps, start
+
+
+def _run_opti(
+    opti: ca.Opti,
+    opts: dict,
+    progress: Callable[[SolverProgress], None] | None,
+    start: SolverProgress,
+    t_call: float,
+    t_build: float,
+) -> tuple[Callable, dict, float, float]:
+    """IPOPT on the built ``opti``, solved (:func:`_solve`): ``(value, stats, build time, solve
+    time)``, the build timed from ``t_build``."""
+    # CasADi's own warnings of non-finite evaluations are explained after the solve (_explained_warnings),
+    # from the main thread; another thread cannot swap sys.stderr safely, so there they are not shown
+    shown = threading.current_thread() is threading.main_thread()
+    nlpsol = {
+        "print_time": False,
+        "error_on_fail": False,
+        "detect_simple_bounds": True,
+        "show_eval_warnings": shown,
+    }
+    opti.solver("ipopt", nlpsol, opts)
+    build_time = time.perf_counter() - t_build
+    t0 = time.perf_counter()
+    if progress is not None:
+        opti.callback(_reporter(opti, progress, start, t_call))
+    value, stats = _solve(opti)
+    return value, stats, build_time, time.perf_counter() - t0
 
 
 #: How :func:`_defects` starts its phrases.
@@ -1053,13 +1164,16 @@ def _violations(res: PointToPointResult) -> tuple[str, ...]:
                 )
                 found.append((_excess(peak[i] - bound[i], bound[i]), text))
         (lo, hi), unit = res.joint_bounds[i], ("rad", "m")[linear[i]]
+        finite = [abs(float(b)) for b in (lo, hi) if np.isfinite(b)]
+        if not finite:  # unbounded (a wheeled base's joints)
+            continue
         low, high = float(res.q[:, i].min()), float(res.q[:, i].max())
         gap, reached = (lo - low, low) if lo - low > high - hi else (high - hi, high)
         text = (
             f"joint {name} reaches {reached:.6g} {unit}, outside its bounds "
             f"[{lo:.6g}, {hi:.6g}] {unit} (joint_bounds)"
         )
-        found.append((_excess(gap, max(abs(lo), abs(hi))), text))
+        found.append((_excess(gap, max(finite)), text))
     found.sort(key=lambda item: -item[0])
     return tuple(text for excess, text in found if excess > LIMIT_TOLERANCE)
 
@@ -1078,31 +1192,30 @@ def _default_torque_limit(robot, q_start: np.ndarray, q_goal: np.ndarray, F: np.
     limit = default_torque_limit(robot, hold=line, F=F, p=p)
     raised = np.flatnonzero(limit > own)
     if raised.size:
-        units = joint_units(robot)
-        shown = ", ".join(
-            f"{robot.joint_names[i]} {own[i]:.4g} -> {limit[i]:.4g} {'N' if units[i] == 'm' else 'N m'}"
-            for i in raised[:4]
-        )
+        names = torque_names(robot)
+        shown = ", ".join(f"{names[i][0]} {own[i]:.4g} -> {limit[i]:.4g} {names[i][1]}" for i in raised[:4])
         more = f" and {raised.size - 4} more" if raised.size > 4 else ""
         warnings.warn(
             f"the robot's torque limits cannot hold the move at rest (gravity{' and the wrench' if np.any(F) else ''}"
             f"): planning with {HOLDING_MARGIN:g} times the holding torque at {shown}{more}; give torque_limit "
             "(--torque-limit) to choose",
             LimitWarning,
-            stacklevel=3,
+            stacklevel=_stacklevel(),
         )
     return limit
 
 
 def _check_reachable(robot, distance, velocity, acceleration, objective: str, T, T_hi: float) -> None:
     """``ValueError`` if a joint's velocity and acceleration limits cannot move it from rest to
-    rest within the duration (``min_effort``'s ``T``, ``min_time``'s upper ``T_bounds``)."""
+    rest within the duration (``min_effort``'s ``T``, ``min_time``'s upper ``T_bounds``); the
+    arrays are over the joints the torques drive (:func:`~casadi_manip.optimal.limits.actuated_joints`)."""
     shortest = shortest_move(distance, velocity, acceleration)
     longest = T if objective == "min_effort" else T_hi
     i = int(np.argmax(shortest))
     if shortest[i] < longest:
         return
-    unit = joint_units(robot)[i]
+    joint = int(actuated_joints(robot)[i])
+    unit = joint_units(robot)[joint]
     limits = []
     if np.isfinite(velocity[i]):
         limits.append(f"velocity limit {velocity[i]:g} {unit}/s (velocity_limit, --velocity-limit)")
@@ -1115,7 +1228,7 @@ def _check_reachable(robot, distance, velocity, acceleration, objective: str, T,
     else:
         within = f"the longest T_bounds[1] = {T_hi:g} s"
     raise ValueError(
-        f"moving joint {robot.joint_names[i]} by {abs(distance[i]):.4g} {unit} from rest to rest takes at least "
+        f"moving joint {robot.joint_names[joint]} by {abs(distance[i]):.4g} {unit} from rest to rest takes at least "
         f"{shortest[i]:.4g} s within its {' and '.join(limits)}, not less than {within}: raise the limit or "
         "lengthen the move"
     )
@@ -1363,15 +1476,28 @@ def _explained_warnings() -> Iterator[None]:
             f"{nan[0]!r}): trial steps far outside the move (huge velocities, on joints without a velocity "
             "limit); IPOPT steps back from such points, and the result is checked against every limit",
             EvaluationWarning,
-            stacklevel=6,  # point_to_point's caller
+            stacklevel=_stacklevel(),
         )
     other = [m for m in kept.messages if m not in nan]
     if other:
         warnings.warn(
             f"point_to_point: CasADi warned {len(other)} time(s) during the solve: {other[0]!r}",
             EvaluationWarning,
-            stacklevel=6,  # point_to_point's caller
+            stacklevel=_stacklevel(),
         )
+
+
+def _stacklevel() -> int:
+    """The ``stacklevel`` that makes a warning raised by the caller of this function point at the
+    first frame outside :mod:`casadi_manip.optimal` (and :mod:`contextlib`): the user's call of
+    :func:`point_to_point`, however deep in the package the warning is raised."""
+    package = os.path.dirname(os.path.abspath(__file__)) + os.sep
+    level, frame = 2, sys._getframe(2)  # 1 is the caller itself
+    while frame is not None and (
+        frame.f_code.co_filename.startswith(package) or frame.f_code.co_filename == contextlib.__file__
+    ):
+        level, frame = level + 1, frame.f_back
+    return level
 
 
 def _solve(opti: ca.Opti) -> tuple[Callable, dict]:

@@ -24,7 +24,7 @@ from ..model.robot import Robot
 from ..model.wheeled import WheeledRobot
 from .closed_loop import rk4_step
 
-__all__ = ["WholeBodyRun", "simulate_whole_body"]
+__all__ = ["WholeBodyRun", "reference_function", "simulate_whole_body"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -39,6 +39,41 @@ class WholeBodyRun:
     qd: np.ndarray
     tau: np.ndarray
     e: np.ndarray
+
+
+def reference_function(reference: Callable[[ca.SX], object]) -> ca.Function:
+    """``tool_reference(t) -> (x_ref, xd_ref, xdd_ref)``: ``reference(t)`` (3 CasADi expressions
+    of an SX time, a list or a column, as :func:`~casadi_manip.simulate.simulate_whole_body`
+    takes it) and its first two derivatives by automatic differentiation.
+
+    Parameters
+    ----------
+    reference : callable
+        ``reference(t) -> x_ref`` [m, world axes] of an SX time ``t``.
+
+    Raises
+    ------
+    ValueError
+        ``reference`` not callable, failing on an SX time or not giving 3 expressions.
+    """
+    if not callable(reference):
+        raise ValueError(f"reference must be a callable reference(t) -> 3 expressions, got {reference!r:.60}")
+    t = ca.SX.sym("t")
+    try:
+        value = reference(t)
+        x_ref = ca.vertcat(*value) if isinstance(value, (list, tuple)) else ca.SX(value)  # type: ignore[call-overload]
+    except (TypeError, ValueError, RuntimeError, NotImplementedError) as exc:  # named, not deep
+        raise ValueError(f"reference(t) failed on an SX time: {exc}") from None
+    if x_ref.shape != (3, 1):
+        raise ValueError(f"reference(t) must give 3 expressions, got shape {x_ref.shape}")
+    xd_ref = ca.jacobian(x_ref, t)
+    return ca.Function(
+        "tool_reference",
+        [t],
+        [x_ref, xd_ref, ca.jacobian(xd_ref, t)],
+        ["t"],
+        ["x_ref", "xd_ref", "xdd_ref"],
+    )
 
 
 def simulate_whole_body(
@@ -110,18 +145,7 @@ def simulate_whole_body(
         robot.inertial_parameters() if p_plant is None else as_vector(p_plant, robot.n_params, "p_plant")
     )
     F = np.zeros(robot.n_wrench) if F is None else as_vector(F, robot.n_wrench, "F")
-    if not callable(reference):
-        raise ValueError(f"reference must be a callable reference(t) -> 3 expressions, got {reference!r:.60}")
-    t = ca.SX.sym("t")
-    try:
-        value = reference(t)
-        x_ref = ca.vertcat(*value) if isinstance(value, (list, tuple)) else ca.SX(value)  # type: ignore[call-overload]
-    except (TypeError, ValueError, RuntimeError, NotImplementedError) as exc:  # named, not deep
-        raise ValueError(f"reference(t) failed on an SX time: {exc}") from None
-    if x_ref.shape != (3, 1):
-        raise ValueError(f"reference(t) must give 3 expressions, got shape {x_ref.shape}")
-    xd_ref = ca.jacobian(x_ref, t)
-    ref = ca.Function("reference", [t], [x_ref, xd_ref, ca.jacobian(xd_ref, t)])
+    ref = reference_function(reference)
 
     if wheeled:
         G, fd = model.functions["velocity_map"], model.functions["forward_dynamics"]

@@ -68,6 +68,6 @@ def test_bad_base_options_exit_2(argv, message, capsys):
 
 
 def test_commands_that_take_no_wheeled_base_say_so(capsys, tmp_path):
-    assert main(["codegen", "--robot", BURGER, *DRIVE, *SIZES, "--out", str(tmp_path / "c")]) == 2
+    assert main(["payload", "--robot", BURGER, *DRIVE, *SIZES, "--out", str(tmp_path / "c")]) == 2
     assert "--base: this command takes a robot whose every joint is driven" in capsys.readouterr().err
     assert not (tmp_path / "c").exists()

@@ -50,7 +50,9 @@ def _no_work(monkeypatch):
         raise AssertionError("work started before the arguments were checked")
 
     for module in (codegen, identify, montecarlo, payload):
-        monkeypatch.setattr(module, "load_robot", boom)
+        for loader in ("load_robot", "load_model"):
+            if hasattr(module, loader):
+                monkeypatch.setattr(module, loader, boom)
     monkeypatch.setattr(reproduce, "_reproduce_into", boom)
 
 

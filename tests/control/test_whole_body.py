@@ -11,13 +11,15 @@ The generated C equals the interpreted law.
 
 from __future__ import annotations
 
+import warnings
+
 import casadi as ca
 import numpy as np
 import pytest
 
 import casadi_manip as cm
 from casadi_manip.codegen import compile_functions
-from casadi_manip.model.tree import Tool, transform
+from casadi_manip.model.tree import InertiaWarning, Tool, transform
 from casadi_manip.simulate import simulate_whole_body
 from tests.model.test_wheeled import AXLE_X, DRIVE, R, diff_drive_robot
 
@@ -111,6 +113,21 @@ def test_a_holonomic_planar_base_under_the_ur5():
     run = simulate_whole_body(law, _smooth(x0, [0.4, -0.3, 0.1], 2.0), q0, t_final=2.0, dt=1e-3)
     assert np.abs(run.e).max() < 2e-5
     assert np.abs(run.q[-1, :2]).max() > 0.05
+
+
+def test_the_pr2_tracks_with_its_omnidirectional_base_and_right_arm():
+    """A real mobile manipulator: the PR2 on a planar root (its omnidirectional base driven in
+    x, y and yaw), its right arm free, the rest locked (``tests/model/test_root_joints.py``)."""
+    from tests.model.test_root_joints import PR2, pr2_locks
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", InertiaWarning)  # two sensor links break the triangle inequality
+        robot = cm.Robot.from_urdf(PR2, root_joint="planar", lock=pr2_locks()[0], tool="r_gripper_tool_frame")
+    law = cm.whole_body_tracking(robot)
+    q0, x0 = _start(robot)
+    run = simulate_whole_body(law, _smooth(x0, [0.5, 0.3, -0.2], 2.0), q0, t_final=2.0, dt=1e-3)
+    assert np.abs(run.e).max() < 1e-4
+    assert np.abs(run.q[-1, :2]).max() > 0.05 and np.abs(run.q[-1, 3:] - q0[3:]).max() > 0.05
 
 
 @pytest.mark.needs_cc

@@ -16,9 +16,11 @@ from ..._progress import bar_for, is_enabled
 from ...codegen import compile_functions
 from ...codegen.generate import rollout_memory
 from ...control import make_controller
+from ...control.whole_body import whole_body_tracking
 from ...model.dynamics import interleave
 from ...model.robot import Robot
 from ...model.tree import N_BODY_PARAMETERS
+from ...model.wheeled import WheeledRobot
 from ...paper import MobileManipulator, is_paper_robot
 from ...simulate.closed_loop import closed_loop_rhs, read_inside, rk4_step
 from ..firing import Band, RecoilDistribution, barrel, barrel_function, recoil_wrench
@@ -27,11 +29,13 @@ from .library import _register
 from .stats import METRICS, ControllerStats, StreamingStats
 from .tasks import _chunk_task, _Draw, _plant_parameters, _Spec
 
-__all__ = ["AIM_Q", "MC_CONTROLLERS", "MonteCarlo", "default_aim"]
+__all__ = ["AIM_Q", "MC_CONTROLLERS", "WHEELED_CONTROLLERS", "MonteCarlo", "default_aim"]
 
 #: The aim held on the paper's robot: barrel 10.3 degrees up, 0.3 rad to the left.
 AIM_Q = np.array([0.2, 0.3, 0.8, 0.95])
 MC_CONTROLLERS = ("impedance", "adaptive", "adaptive_dinv", "slotine_li", "momentum_observer")
+#: The controllers of a robot on a wheeled base: the whole-body law holding the tool at the aim.
+WHEELED_CONTROLLERS = ("whole_body",)
 _ESTIMATORS = ("adaptive", "adaptive_dinv", "slotine_li")  # laws whose state is F_hat, starting at F_hat0
 
 
@@ -64,6 +68,11 @@ def _rigid_bodies(robot) -> tuple:
 
 
 def _robot_label(robot) -> str:
+    if isinstance(robot, WheeledRobot):
+        return (
+            f"robot {robot.robot.name!r} on a {type(robot.base).__name__} base ({robot.n_q} joints, "
+            f"tool {robot.robot.tool.name!r})"
+        )
     if is_paper_robot(robot):
         return f"the paper's robot (model {robot.model!r})"
     if isinstance(robot, MobileManipulator):
@@ -77,9 +86,12 @@ class MonteCarlo:
 
     Parameters
     ----------
-    robot : Robot or MobileManipulator, optional
+    robot : Robot, MobileManipulator or WheeledRobot, optional
         The nominal robot: any :class:`~casadi_manip.model.robot.Robot`, or the paper's
-        ``MobileManipulator("consistent")`` (the default).  The printed variants
+        ``MobileManipulator("consistent")`` (the default), or a robot on a wheeled base
+        (:class:`~casadi_manip.model.wheeled.WheeledRobot`), whose controller is the whole-body
+        law (:func:`~casadi_manip.control.whole_body.whole_body_tracking`, ``"whole_body"``)
+        holding the tool's position at the aim with the base and the arm.  The printed variants
         (``paper``, ``eq39``) have no rigid-body parameters and are refused.
     model : str, optional
         Shortcut for ``robot=MobileManipulator(model)``; give ``robot`` or ``model``.
@@ -111,7 +123,7 @@ class MonteCarlo:
     for the paper's robot), else derived from the robot (:mod:`casadi_manip.control.defaults`).
     """
 
-    robot: Robot | MobileManipulator | None = None
+    robot: Robot | MobileManipulator | WheeledRobot | None = None
     model: str | None = None
     controllers: tuple[str, ...] = MC_CONTROLLERS
     distribution: RecoilDistribution = dataclasses.field(default_factory=RecoilDistribution)
@@ -129,24 +141,33 @@ class MonteCarlo:
             raise ValueError("give robot or model, not both")
         if self.robot is None:
             self.robot = MobileManipulator("consistent" if self.model is None else self.model)
-        if getattr(self.robot, "n_wrench", 6) != 6:
+        # a wheeled robot's rigid body tree: its bodies, tool and barrel (its own state is (q, nu))
+        self.wheeled = isinstance(self.robot, WheeledRobot)
+        rigid = self.robot.robot if isinstance(self.robot, WheeledRobot) else self.robot
+        self.rigid = rigid
+        if getattr(rigid, "n_wrench", 6) != 6:
             raise ValueError(
-                f"robot: the Monte Carlo fires along one tool's z axis; this robot has {self.robot.n_tools} "
-                f"tools {list(self.robot.tool_names)}: build it with one (--tool LINK)"
+                f"robot: the Monte Carlo fires along one tool's z axis; this robot has {rigid.n_tools} "
+                f"tools {list(rigid.tool_names)}: build it with one (--tool LINK)"
             )
-        self.bodies = _rigid_bodies(self.robot)
-        n_body = getattr(self.robot, "n_body_params", self.robot.n_params)
+        if self.wheeled and tuple(self.controllers) == MC_CONTROLLERS:
+            self.controllers = WHEELED_CONTROLLERS
+        self.bodies = _rigid_bodies(rigid)
+        n_body = getattr(rigid, "n_body_params", rigid.n_params)
         if N_BODY_PARAMETERS * len(self.bodies) != n_body:
             raise ValueError(
                 f"the robot's p has {n_body} inertial entries, not 10 per body of its {len(self.bodies)} bodies"
             )
         # A joint model's block of p (friction, offsets, armature) stays at its nominal values
         # in every run: the draws scale the bodies only.
-        self._joint_block = np.asarray(self.robot.inertial_parameters(), dtype=float)[n_body:]
+        self._joint_block = np.asarray(rigid.inertial_parameters(), dtype=float)[n_body:]
         self.controllers = tuple(self.controllers)
-        unknown = [c for c in self.controllers if c not in MC_CONTROLLERS + ("feedback_linearization",)]
+        known = WHEELED_CONTROLLERS if self.wheeled else MC_CONTROLLERS + ("feedback_linearization",)
+        unknown = [c for c in self.controllers if c not in known]
         if unknown or not self.controllers:
-            raise ValueError(f"unknown controller(s) {unknown}; expected a subset of {list(MC_CONTROLLERS)}")
+            expected = list(WHEELED_CONTROLLERS if self.wheeled else MC_CONTROLLERS)
+            on = " on a wheeled base" if self.wheeled else ""
+            raise ValueError(f"unknown controller(s) {unknown}{on}; expected a subset of {expected}")
         if len(set(self.controllers)) != len(self.controllers):
             raise ValueError(f"controllers must not repeat, got {list(self.controllers)}")
         if not isinstance(self.distribution, RecoilDistribution):
@@ -163,9 +184,7 @@ class MonteCarlo:
             ) from None
         self.initial_guess = as_float(self.initial_guess, "initial_guess")
         self.dt, self.t_final = as_positive(self.dt, "dt"), as_positive(self.t_final, "t_final")
-        self.q_aim = as_vector(
-            default_aim(self.robot) if self.q_aim is None else self.q_aim, self.robot.n_dof, "q_aim"
-        )
+        self.q_aim = as_vector(default_aim(rigid) if self.q_aim is None else self.q_aim, rigid.n_dof, "q_aim")
         steps = self.t_final / self.dt
         _budget.check_memory(
             rollout_memory(steps, len(self.controllers)),
@@ -214,6 +233,12 @@ class MonteCarlo:
 
     def _controller(self, name: str):
         """``(controller, constant wrench input)`` of ``name``, built once per study."""
+        if name not in self._controllers and isinstance(self.robot, WheeledRobot):
+            # the whole-body law holds the tool at the aim, its posture the aim's arm joints
+            m = self.robot
+            arm = [m.joint_names.index(j) for j in m.pseudo_velocity_names[m.base.n_independent :]]
+            gains = {"posture": self.q_aim[arm], **self.gains.get(name, {})}
+            self._controllers[name] = whole_body_tracking(m, **gains), np.zeros(6)
         if name not in self._controllers:
             guess, gains = np.full(6, self.initial_guess), self.gains.get(name, {})
             if name in _ESTIMATORS:
@@ -233,6 +258,8 @@ class MonteCarlo:
         name : str
             A controller of the study.
         """
+        if isinstance(self.robot, WheeledRobot):
+            return np.concatenate([self.q_aim, np.zeros(self.robot.n_nu)])
         return np.concatenate(
             [interleave(self.q_aim, np.zeros(self.robot.n_dof)), self._controller(name)[0].z0]
         )
@@ -251,30 +278,47 @@ class MonteCarlo:
         name : str
             A controller of the study.
         """
-        robot = self.robot
+        robot, rigid = self.robot, self.rigid
         ctrl, F_guess = self._controller(name)
-        S, n = self.distribution.n_shots, robot.n_dof
-        nx = robot.n_state + ctrl.n_z
+        S, n = self.distribution.n_shots, rigid.n_dof
+        nx = robot.n_q + robot.n_nu if isinstance(robot, WheeledRobot) else robot.n_state + ctrl.n_z
         t, X, h, P = ca.SX.sym("t"), ca.SX.sym("X", nx), ca.SX.sym("h"), ca.SX.sym("P", self.n_params)
         t_k, f_k, d_k = P[0:S], P[S : 2 * S], P[2 * S : 3 * S]
         p_plant = ca.vertcat(P[3 * S :], ca.DM(self._joint_block))
-        p_controller = ca.DM(ctrl.p0)
-        W = ca.DM(recoil_wrench(robot, self.q_aim))
-        reference = (ca.DM(self.q_aim), ca.DM.zeros(n), ca.DM.zeros(n))
+        W = ca.DM(recoil_wrench(rigid, self.q_aim))
         F_controller = ca.DM(F_guess)
+        p_aim, b_aim = (ca.DM(v) for v in barrel(rigid, self.q_aim))
 
-        def f(time, state, lo, hi):
-            tr = read_inside(time, lo, hi)
+        def recoil(tr):
             on = ca.SX(0)
             for k in range(S):
                 on = on + f_k[k] * (tr >= t_k[k]) * (tr < t_k[k] + d_k[k])
-            return closed_loop_rhs(
-                robot, ctrl, tr, state, p_plant, p_controller, reference, on * W, F_controller
-            )[0]
+            return on * W
+
+        if isinstance(robot, WheeledRobot):
+            G, fd = robot.functions["velocity_map"], robot.functions["forward_dynamics"]
+            p0, zero = ca.DM(rigid.inertial_parameters()), ca.DM.zeros(3)
+
+            def f(time, state, lo, hi):
+                q, nu = state[:n], state[n:]
+                tau = ctrl.function(q, nu, p_aim, zero, zero, F_controller, p0)[0]
+                return ca.vertcat(G(q) @ nu, fd(q, nu, tau, recoil(read_inside(time, lo, hi)), p_plant))
+
+            positions = slice(0, n)
+        else:
+            p_controller = ca.DM(ctrl.p0)
+            reference = (ca.DM(self.q_aim), ca.DM.zeros(n), ca.DM.zeros(n))
+
+            def f(time, state, lo, hi):
+                tr = read_inside(time, lo, hi)
+                return closed_loop_rhs(
+                    robot, ctrl, tr, state, p_plant, p_controller, reference, recoil(tr), F_controller
+                )[0]
+
+            positions = slice(0, 2 * n, 2)
 
         X_next = rk4_step(f, t, X, h)
-        T = barrel_function(robot)(X_next[0 : 2 * n : 2])
-        p_aim, b_aim = (ca.DM(v) for v in barrel(robot, self.q_aim))
+        T = barrel_function(rigid)(X_next[positions])
         ee = 1000 * ca.norm_2(T[0:3, 3] - p_aim)
         b = T[0:3, 2]
         point = 1000 * ca.atan2(ca.norm_2(ca.cross(b, b_aim)), ca.dot(b, b_aim))
