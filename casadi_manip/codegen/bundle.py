@@ -744,6 +744,28 @@ def check_fixed_step(loop: ClosedLoop, q0: np.ndarray, dt: float, t_final: float
     ) from None
 
 
+def generate_bundle_c(lean_fns, folder, notes: dict, preamble: str, **options):
+    """``(interfaces, work)``: the bundle's C of ``lean_fns`` written in ``folder``
+    (``generate_c`` with ``avoid_stack``: every intermediate in the caller's ``w``, so that
+    the deployed code keeps no large arrays on the stack; and the return codes), checked
+    reentrant, with each Function's interface and work sizes as the header gives them (what
+    the README and work_sizes.json show).  ``options`` go to ``generate_c`` (``rcond=``)."""
+    source, header = generate_c(
+        lean_fns,
+        C_NAME,
+        folder,
+        notes=notes,
+        preamble=preamble,
+        avoid_stack=True,
+        return_codes=True,
+        **options,
+    )
+    check_reentrant(source.read_text())
+    sizes = header_work_sizes(header.read_text())
+    interfaces = [FunctionInterface.of(f, notes, sizes[f.name()]) for f in lean_fns]
+    return interfaces, {f.name: f.work for f in interfaces}
+
+
 def write_bundle(
     out: str | Path,
     robot,
@@ -940,23 +962,7 @@ def _write_bundle_into(
             f"{ctrl.name} returns {ctrl.function.name_out()}; the bundle's C expects tau, zdot first"
         )
     notes = _notes(robot, loop)
-    # avoid_stack: every intermediate in the caller's w (*_SZ_W == f.sz_w() for the SX
-    # Functions), so the deployed code keeps no large arrays on the stack.  The README
-    # and work_sizes.json give the header's sizes: what the C needs.
-    source, header = generate_c(
-        lean_fns,
-        C_NAME,
-        out,
-        notes=notes,
-        preamble=_preamble(robot, loop),
-        avoid_stack=True,
-        return_codes=True,
-        rcond=_RCOND,
-    )
-    check_reentrant(source.read_text())
-    sizes = header_work_sizes(header.read_text())
-    interfaces = [FunctionInterface.of(f, notes, sizes[f.name()]) for f in lean_fns]
-    work = {f.name: f.work for f in interfaces}
+    interfaces, work = generate_bundle_c(lean_fns, out, notes, _preamble(robot, loop), rcond=_RCOND)
     X0 = loop.initial_state(q0, np.zeros(robot.n_dof))
     names_out = loop.outputs.name_out()
     f_hat_out, tau_out = names_out.index("F_hat"), names_out.index("tau")

@@ -59,8 +59,8 @@ from .bundle import (
     _per_tool,
     allocation_counter_c,
     c_comment,
-    check_reentrant,
     check_rules,
+    generate_bundle_c,
     index_macros,
     joint_macros,
     parameter_lines,
@@ -68,8 +68,8 @@ from .bundle import (
 )
 from .compiler import STRICT_FLAGS
 from .encode import c_string_literal, csv_row, markdown_text
-from .generate import RETURN_CODES, generate_c, header_work_sizes, lean, write_file
-from .interface import FunctionInterface, signature_table, work_table
+from .generate import RETURN_CODES, lean, write_file
+from .interface import signature_table, work_table
 
 __all__ = [
     "DEFAULT_TRAVEL",
@@ -484,19 +484,7 @@ def _write_into(
     lean_fns = [lean(f) for f in functions]
     notes = _notes(model)
     wheels = _wheel_notes(model)
-    source, header = generate_c(
-        lean_fns,
-        C_NAME,
-        folder,
-        notes=notes,
-        preamble=_preamble(model, wheels),
-        avoid_stack=True,
-        return_codes=True,
-    )
-    check_reentrant(source.read_text())
-    sizes = header_work_sizes(header.read_text())
-    interfaces = [FunctionInterface.of(f, notes, sizes[f.name()]) for f in lean_fns]
-    work = {f.name: f.work for f in interfaces}
+    interfaces, work = generate_bundle_c(lean_fns, folder, notes, _preamble(model, wheels))
     csv = [
         "t",
         *(f"q_{j}" for j in model.joint_names),

@@ -28,6 +28,14 @@ are sized from its ``n_dof`` joints, the limits default to its effort limits
 :class:`~casadi_manip.optimal.RTI`: ``NMPC(robot, horizon=..., ...)`` makes it from its
 arguments, ``NMPC.from_problem(problem)`` takes one made beforehand.
 
+A :class:`~casadi_manip.model.wheeled.WheeledRobot` is taken too, through the same problem (its
+module docstring): the state ``x = (q, nu)`` (not interleaved), the reference ``q_ref_traj``
+``(H + 1, n_q)`` and ``qd_ref_traj`` the pseudo-velocities ``nu_ref`` ``(H + 1, n_nu)``, the
+torques those of the wheels and the arm (``actuated_names``), the intervals RK4 steps of the
+reduced dynamics (the wheels roll without slipping by construction), the torque reference
+``Br^+ (Mr nudot_ref + hr)``; the default ``Q`` weighs the wheels' angles 0 (they are free).
+:func:`simulate_nmpc` closes the loop of a fixed-base robot only.
+
 The problem is one ``nlpsol`` built once per :class:`NMPC`; its parameters are the state, the
 reference over the horizon, ``F_hat`` and ``p``.  The Hessian is the Gauss-Newton one (the cost is
 linear least squares in the decision variables, so it is the constant ``2 blockdiag(Q, ..., R)``;
@@ -190,13 +198,14 @@ def adaptive_gamma(robot) -> np.ndarray:
     return ADAPTIVE_GAMMA_FACTOR * spd_gain(gamma, robot.n_wrench, "Gamma")
 
 
-def _nlp_size(robot, horizon: int, substeps: int) -> float:
+def _nlp_size(robot, horizon: int, substeps: int, torque_reference: ca.Function | None = None) -> float:
     """The instructions of the NMPC's NLP, estimated from the model's Functions before anything is
     built: ``horizon`` RK4 intervals of ``substeps`` steps (4 state derivatives each) and torque
-    references, ``horizon (4 substeps n_sd + n_id)``."""
+    references, ``horizon (4 substeps n_sd + n_id)`` (``n_id`` those of ``torque_reference``,
+    default the robot's ``inverse_dynamics``)."""
+    reference = robot.functions["inverse_dynamics"] if torque_reference is None else torque_reference
     return float(horizon) * (
-        4.0 * substeps * robot.functions["state_derivative"].n_instructions()
-        + robot.functions["inverse_dynamics"].n_instructions()
+        4.0 * substeps * robot.functions["state_derivative"].n_instructions() + reference.n_instructions()
     )
 
 
@@ -205,8 +214,10 @@ class NMPC:
 
     Parameters
     ----------
-    robot : Robot or MobileManipulator
-        The prediction model, ``n = robot.n_dof`` joints.
+    robot : Robot, MobileManipulator or WheeledRobot
+        The prediction model, ``n = robot.n_dof`` joints; for a wheeled robot (the module
+        docstring) the sizes ``2n`` and ``n`` below are ``n_q + n_nu`` (the state ``(q, nu)``)
+        and ``n_act``.
     horizon : int, default 10
         Prediction steps ``H``.
     dt : float, default 0.01
@@ -214,7 +225,8 @@ class NMPC:
     Q : array_like, optional
         State weight, positive semidefinite, in the interleaved order of Eq. 37: a scalar, a
         pair ``(angle, rate)`` for every joint, ``2n`` diagonal entries or ``(2n, 2n)``.
-        Default :data:`DEFAULT_Q` on every joint.
+        Default :data:`DEFAULT_Q` on every joint.  A wheeled robot's is in the order
+        ``(q, nu)``; its pair ``(position, rate)`` weighs the wheels' angles 0.
     R : array_like, optional
         Torque weight, positive definite: a scalar, ``n`` diagonal entries or ``(n, n)``.
         Default :data:`DEFAULT_R`, which suits joints of about 0.05 kg m^2 (the paper's robot).
@@ -357,8 +369,9 @@ class NMPC:
         )
         self.Q, self.R, self.Q_terminal = problem.Q, problem.R, problem.Q_terminal
         self.torque_limit, self.p = problem.torque_limit, problem.p
-        robot, horizon, substeps, ns = problem.robot, problem.horizon, problem.substeps, problem.robot.n_state
-        size = _nlp_size(robot, horizon, substeps)
+        robot, substeps, ns = problem.robot, problem.substeps, problem.n_x
+        self.n_x, self.n_u, self._rigid = ns, problem.n_u, problem.rigid
+        size = _nlp_size(robot, problem.horizon, substeps, problem.torque_reference)
         check_build(
             size * _BYTES_PER_INSTRUCTION,
             size * _SECONDS_PER_INSTRUCTION,
@@ -384,17 +397,15 @@ class NMPC:
     # ----------------------------------------------------------------- building
     def _build(self, S) -> tuple[dict, ca.Function]:
         """The NLP ``{x, p, f, g}`` and its Gauss-Newton ``hess_lag`` in ``S`` (``ca.SX`` or ``ca.MX``)."""
-        H, n, ns, dt = self.horizon, self.robot.n_dof, self.robot.n_state, self.dt
+        H, n, ns, dt, problem = self.horizon, self.n_u, self.n_x, self.dt, self.problem
         x0 = S.sym("x0", ns)
-        q_ref, qd_ref = S.sym("q_ref", n, H + 1), S.sym("qd_ref", n, H + 1)
-        F_hat = S.sym("F_hat", self.robot.n_wrench)
-        theta = S.sym("p", self.robot.n_params)
+        q_ref, qd_ref = S.sym("q_ref", problem.n_q, H + 1), S.sym("qd_ref", problem.n_rate, H + 1)
+        F_hat = S.sym("F_hat", self._rigid.n_wrench)
+        theta = S.sym("p", self._rigid.n_params)
         X, U = S.sym("X", ns, H + 1), S.sym("U", n, H)
-        x_ref = ca.vertcat(*[v for i in range(n) for v in (q_ref[i, :], qd_ref[i, :])])
+        x_ref = ca.vertcat(q_ref, qd_ref)[problem.state_index.tolist(), :]
         qdd_ref = (qd_ref[:, 1:] - qd_ref[:, :-1]) / dt
-        tau_ref = self.robot.functions["inverse_dynamics"].map(H)(
-            q_ref[:, :-1], qd_ref[:, :-1], qdd_ref, F_hat, theta
-        )
+        tau_ref = problem.torque_reference.map(H)(q_ref[:, :-1], qd_ref[:, :-1], qdd_ref, F_hat, theta)
         X_next = self.interval.map(H)(X[:, :-1], U, dt, F_hat, theta)
         g = ca.vertcat(X[:, 0] - x0, ca.vec(X[:, 1:] - X_next))
         E = X - x_ref
@@ -438,7 +449,7 @@ class NMPC:
         """Forget the warm start (the next :meth:`step` starts from the reference) and the held
         torque (until the next successful step it is zeros)."""
         self._cold_start()
-        self._hold = np.zeros(self.robot.n_dof)
+        self._hold = np.zeros(self.n_u)
 
     def _cold_start(self) -> None:
         """Forget the warm start only (after a failed solve)."""
@@ -453,20 +464,22 @@ class NMPC:
         Parameters
         ----------
         x : array_like, shape (2 n,)
-            The measured state, interleaved (Eq. 37).
+            The measured state, interleaved (Eq. 37); a wheeled robot's ``(q, nu)``.
         q_ref_traj, qd_ref_traj : array_like, shape (horizon + 1, n)
-            The reference positions and velocities at ``t, t + dt, ..., t + H dt``.
+            The reference positions and velocities at ``t, t + dt, ..., t + H dt``; a wheeled
+            robot's ``(horizon + 1, n_q)`` positions and ``(horizon + 1, n_nu)``
+            pseudo-velocities.
         F_hat : array_like, shape (n_wrench,), optional
             The wrench estimate the prediction assumes [N, N m], 6 per tool; default zeros.
         p : array_like, optional
             The inertial parameters of the prediction (physical); default :attr:`p`.
         """
-        H, n, ns = self.horizon, self.robot.n_dof, self.robot.n_state
-        x = as_vector(x, ns, "x")
-        q_ref = as_array(q_ref_traj, (H + 1, n), "q_ref_traj")
-        qd_ref = as_array(qd_ref_traj, (H + 1, n), "qd_ref_traj")
-        F_hat = self.robot.as_wrench(F_hat, "F_hat")
-        theta = self.p if p is None else as_parameters(self.robot, p)
+        H, problem = self.horizon, self.problem
+        x = as_vector(x, self.n_x, "x")
+        q_ref = as_array(q_ref_traj, (H + 1, problem.n_q), "q_ref_traj")
+        qd_ref = as_array(qd_ref_traj, (H + 1, problem.n_rate), "qd_ref_traj")
+        F_hat = self._rigid.as_wrench(F_hat, "F_hat")
+        theta = self.p if p is None else as_parameters(self._rigid, p)
         return np.concatenate([x, q_ref.ravel(), qd_ref.ravel(), F_hat, theta])
 
     def initial_guess(self, params: np.ndarray) -> np.ndarray:
@@ -478,13 +491,13 @@ class NMPC:
         params : ndarray
             The nlpsol parameters of :meth:`parameters`.
         """
-        H, n, ns, n_w = self.horizon, self.robot.n_dof, self.robot.n_state, self.robot.n_wrench
+        H, ns, n_w = self.horizon, self.n_x, self._rigid.n_wrench
+        n_q, n_v = self.problem.n_q, self.problem.n_rate
         params = as_vector(params, self.n_p, "params")
-        k = ns + 2 * n * (H + 1)
-        q_ref = params[ns : ns + n * (H + 1)].reshape(H + 1, n).T
-        qd_ref = params[ns + n * (H + 1) : k].reshape(H + 1, n).T
-        X = np.empty((ns, H + 1))
-        X[0::2], X[1::2] = q_ref, qd_ref
+        k = ns + (n_q + n_v) * (H + 1)
+        q_ref = params[ns : ns + n_q * (H + 1)].reshape(H + 1, n_q).T
+        qd_ref = params[ns + n_q * (H + 1) : k].reshape(H + 1, n_v).T
+        X = np.vstack([q_ref, qd_ref])[self.problem.state_index]
         X[:, 0] = params[:ns]
         U = np.clip(
             np.array(self.tau_ref(q_ref, qd_ref, params[k : k + n_w], params[k + n_w :])),
@@ -494,7 +507,7 @@ class NMPC:
         return np.concatenate([X.T.ravel(), U.T.ravel()])
 
     def _shift(self, w: np.ndarray) -> np.ndarray:
-        H, n, ns = self.horizon, self.robot.n_dof, self.robot.n_state
+        H, n, ns = self.horizon, self.n_u, self.n_x
         X = w[: ns * (H + 1)].reshape(H + 1, ns)
         U = w[ns * (H + 1) :].reshape(H, n)
         X = np.vstack([X[1:], X[-1:]])
@@ -513,9 +526,11 @@ class NMPC:
         Parameters
         ----------
         x : array_like, shape (2 n,)
-            The measured state, interleaved (Eq. 37).
+            The measured state, interleaved (Eq. 37); a wheeled robot's ``(q, nu)``.
         q_ref_traj, qd_ref_traj : array_like, shape (horizon + 1, n)
-            The reference positions and velocities at ``t, t + dt, ..., t + H dt``.
+            The reference positions and velocities at ``t, t + dt, ..., t + H dt``; a wheeled
+            robot's ``(horizon + 1, n_q)`` positions and ``(horizon + 1, n_nu)``
+            pseudo-velocities.
         F_hat : array_like, shape (n_wrench,), optional
             The wrench estimate the prediction assumes [N, N m], 6 per tool; default zeros.
         p : array_like, optional
@@ -525,7 +540,7 @@ class NMPC:
 
     def _solve(self, params: np.ndarray, caller: str) -> dict[str, np.ndarray]:
         """:meth:`solve` from the nlpsol parameters; sets :attr:`last_status`."""
-        ns = self.robot.n_state
+        ns = self.n_x
         w0 = self.initial_guess(params) if self._w is None else self._shift(self._w)
         w0[:ns] = params[:ns]
         name = self.solver.name()
@@ -580,19 +595,19 @@ class NMPC:
 
     def _inputs(self, params: np.ndarray) -> dict[str, np.ndarray]:
         """The step's inputs by name, from the nlpsol parameters (for a SolverError)."""
-        H, n, ns = self.horizon, self.robot.n_dof, self.robot.n_state
-        cuts = np.cumsum([ns, n * (H + 1), n * (H + 1), self.robot.n_wrench])
+        H, n_q, n_v = self.horizon, self.problem.n_q, self.problem.n_rate
+        cuts = np.cumsum([self.n_x, n_q * (H + 1), n_v * (H + 1), self._rigid.n_wrench])
         x, q_ref, qd_ref, F_hat, theta = np.split(params.copy(), cuts)
         return dict(
             zip(
                 _SOLVE_INPUTS,
-                (x, q_ref.reshape(H + 1, n), qd_ref.reshape(H + 1, n), F_hat, theta),
+                (x, q_ref.reshape(H + 1, n_q), qd_ref.reshape(H + 1, n_v), F_hat, theta),
                 strict=False,
             )
         )
 
     def _unpack(self, w: np.ndarray, cost: float) -> dict[str, np.ndarray]:
-        H, n, ns = self.horizon, self.robot.n_dof, self.robot.n_state
+        H, n, ns = self.horizon, self.n_u, self.n_x
         U = np.clip(w[ns * (H + 1) :].reshape(H, n), -self.torque_limit, self.torque_limit)
         return {"tau": U[0].copy(), "X": w[: ns * (H + 1)].reshape(H + 1, ns), "U": U, "cost": cost}
 
@@ -608,9 +623,11 @@ class NMPC:
         Parameters
         ----------
         x : array_like, shape (2 n,)
-            The measured state, interleaved (Eq. 37).
+            The measured state, interleaved (Eq. 37); a wheeled robot's ``(q, nu)``.
         q_ref_traj, qd_ref_traj : array_like, shape (horizon + 1, n)
-            The reference positions and velocities at ``t, t + dt, ..., t + H dt``.
+            The reference positions and velocities at ``t, t + dt, ..., t + H dt``; a wheeled
+            robot's ``(horizon + 1, n_q)`` positions and ``(horizon + 1, n_nu)``
+            pseudo-velocities.
         F_hat : array_like, shape (n_wrench,), optional
             The wrench estimate the prediction assumes [N, N m], 6 per tool; default zeros.
         p : array_like, optional
@@ -646,10 +663,11 @@ class NMPC:
         if not (isinstance(name, str) and name.isidentifier()):
             raise ValueError(f"name must be an identifier (letters, digits, underscores), got {name!r:.60}")
         sqp = self._nlpsol(name + "_sqp", "sqpmethod", dict(_SQP), ca.MX)
-        H, n, ns = self.horizon, self.robot.n_dof, self.robot.n_state
-        x0, F_hat = ca.MX.sym("x", ns), ca.MX.sym("F_hat", self.robot.n_wrench)
-        theta = ca.MX.sym("p", self.robot.n_params)
-        q_ref, qd_ref = ca.MX.sym("q_ref", n, H + 1), ca.MX.sym("qd_ref", n, H + 1)
+        H, n, ns = self.horizon, self.n_u, self.n_x
+        x0, F_hat = ca.MX.sym("x", ns), ca.MX.sym("F_hat", self._rigid.n_wrench)
+        theta = ca.MX.sym("p", self._rigid.n_params)
+        q_ref = ca.MX.sym("q_ref", self.problem.n_q, H + 1)
+        qd_ref = ca.MX.sym("qd_ref", self.problem.n_rate, H + 1)
         w0, lam_w0, lam_g0 = (
             ca.MX.sym("w0", self.n_w),
             ca.MX.sym("lam_w0", self.n_w),

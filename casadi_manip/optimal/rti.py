@@ -25,6 +25,15 @@ and its variational equation), with the continuous Jacobian built from ``inverse
 operations per interval against 2.5e5 when AD differentiates RK4 of ``forward_dynamics``
 (whose C took 0.5 ms per interval and minutes to compile).
 
+**A wheeled base** (:class:`~casadi_manip.model.wheeled.WheeledRobot`) is taken through the same
+problem, as :class:`~casadi_manip.optimal.NMPC` takes it: the state ``x = (q, nu)`` (not
+interleaved), the reference ``(q_ref, nu_ref)``, the torques of the wheels and the arm, the torque
+reference :attr:`~casadi_manip.optimal.problem.TrackingProblem.torque_reference`; each interval is
+an RK4 step of the reduced dynamics (the wheels roll without slipping by construction), its
+Jacobians by AD of that step.  ``Q_terminal="lqr"`` is refused for it, and :func:`simulate_rti`
+closes the loop of a fixed-base robot only.  Everything else, the generated C included, is the
+same, sized by the problem (``2n`` is ``n_x = n_q + n_nu``, ``n`` is ``n_act``).
+
 **The QP** has only box constraints on the torques, so it is condensed (``n H`` variables,
 dense) and solved exactly in one of two ways: the unconstrained minimiser
 ``du = -H^-1 (g0 + M dx_0)`` (CasADi's ``ldl``) is the solution whenever it respects the
@@ -50,7 +59,7 @@ weights, set for the NMPC's 0.1 s, need a terminal cost for the rest:
   -- the same sample in its two phases (``qp`` a packed vector, :attr:`RTI.n_qp` entries);
 * ``nmpc_rti_initial_guess(x, ref, F_hat, p) -> w`` -- a cold start from the reference;
 
-with ``x`` the measured interleaved state (``2n``), ``w`` the linearisation trajectory
+with ``x`` the measured interleaved state (``2n``; a wheeled robot's ``(q, nu)``), ``w`` the linearisation trajectory
 (:attr:`RTI.n_w` entries: the states column by column, then the torques, as in
 :class:`~casadi_manip.optimal.NMPC`; pass the previous ``w_next``), ``ref`` the reference
 states ``(2n, H + 1)`` (interleaved, at ``t, t + dt, ..., t + H dt``), ``F_hat`` (6 per tool) and the
@@ -63,6 +72,7 @@ fails (not met in the benchmarks) the step returns nonzero and its outputs are n
 from __future__ import annotations
 
 import time
+import weakref
 from typing import Any
 
 import casadi as ca
@@ -85,6 +95,7 @@ from .integrators import (
     SECONDS_PER_INSTRUCTION,
     interval_linearization,
     linearization_size,
+    rk4_interval,
 )
 from .nmpc import NMPCResult, StepStatus, run_mpc_loop
 from .problem import TrackingProblem, state_weight
@@ -110,6 +121,40 @@ _QRQP = {
 _BYTES_PER_BLOCK, _BYTES_PER_BLOCK_ENTRY, _SECONDS_PER_BLOCK = 2000, 64, 1.5e-4
 #: The inputs of :meth:`RTI.step`, carried by a SolverError.
 _INPUT_NAMES = ("x", "q_ref_traj", "qd_ref_traj", "F_hat", "p")
+
+_WHEELED_LINEARIZATIONS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _wheeled_linearization_size(model) -> float:
+    """The instructions of :func:`_wheeled_linearization`, estimated before it is built: the RK4
+    step and one forward sweep of it per column of ``(A, B)``; 0 once it is cached."""
+    if model in _WHEELED_LINEARIZATIONS:
+        return 0.0
+    n_x, n_u = model.n_q + model.n_nu, model.n_act
+    return 4.0 * (1 + n_x + n_u) * model.functions["state_derivative"].n_instructions()
+
+
+def _wheeled_linearization(model) -> ca.Function:
+    """``rti_interval(x, u, h, F, p) -> (x_next, A, B)`` of a
+    :class:`~casadi_manip.model.wheeled.WheeledRobot`, as
+    :func:`~casadi_manip.optimal.integrators.interval_linearization` of a fixed-base robot: one RK4
+    step of the reduced dynamics (:func:`~casadi_manip.optimal.integrators.rk4_interval`, one
+    substep) and the exact Jacobians of that step, here by AD of it (an SX Function, cached per
+    model)."""
+    if model not in _WHEELED_LINEARIZATIONS:
+        step = rk4_interval(model, 1)
+        x, u, h = ca.SX.sym("x", step.numel_in(0)), ca.SX.sym("u", step.numel_in(1)), ca.SX.sym("h")
+        F, p = ca.SX.sym("F", step.numel_in(3)), ca.SX.sym("p", step.numel_in(4))
+        x_next = step(x, u, h, F, p)
+        _WHEELED_LINEARIZATIONS[model] = ca.Function(
+            "rti_interval",
+            [x, u, h, F, p],
+            [x_next, ca.densify(ca.jacobian(x_next, x)), ca.densify(ca.jacobian(x_next, u))],
+            ["x", "u", "h", "F", "p"],
+            ["x_next", "A", "B"],
+            {"cse": True},
+        )
+    return _WHEELED_LINEARIZATIONS[model]
 
 
 def lqr_terminal_weight(robot, dt: float, Q, R, q=None, p=None) -> np.ndarray:
@@ -162,8 +207,10 @@ class RTI:
 
     Parameters
     ----------
-    robot : Robot or MobileManipulator
-        The prediction model, ``n = robot.n_dof`` joints.
+    robot : Robot, MobileManipulator or WheeledRobot
+        The prediction model, ``n = robot.n_dof`` joints; for a wheeled robot (the module
+        docstring) the sizes ``2n`` and ``n`` below are ``n_q + n_nu`` (the state ``(q, nu)``)
+        and ``n_act``.
     horizon : int, default 10
         Prediction steps ``H`` (at least 1).
     dt : float, default 0.01
@@ -172,7 +219,7 @@ class RTI:
         As :class:`~casadi_manip.optimal.NMPC`: ``Q`` and ``Q_terminal`` positive
         semidefinite, ``R`` positive definite (it makes the condensed Hessian definite).
         ``Q_terminal="lqr"``: :func:`lqr_terminal_weight` of ``dt``, ``Q``, ``R`` and ``p``
-        (for a horizon shorter than the motion, such as 10 x 1 ms).
+        (for a horizon shorter than the motion, such as 10 x 1 ms; a fixed-base robot only).
     record : bool, default False
         Keep the inputs of every :meth:`step` in :attr:`records` (to replay them in C).
     on_failure : {"raise", "hold"}
@@ -284,16 +331,23 @@ class RTI:
                 f"substeps={problem.substeps}: the RTI linearises one RK4 step per interval "
                 "(substeps=1); use a smaller dt instead"
             )
-        self.problem = problem
-        robot, horizon, dt, n = problem.robot, problem.horizon, problem.dt, problem.robot.n_dof
-        self.on_failure = problem.on_failure
-        self.robot, self.horizon, self.dt = robot, horizon, dt
-        self.Q, self.R, self.torque_limit, self.p = problem.Q, problem.R, problem.torque_limit, problem.p
         lqr = isinstance(problem.Q_terminal, str)
+        if lqr and problem.wheeled:
+            raise ValueError(
+                "Q_terminal='lqr' is the LQR of a fixed-base robot held at rest; a WheeledRobot's "
+                "linearisation at rest does not reach every pose (a differential drive cannot move "
+                "sideways): give Q_terminal as a weight"
+            )
+        self.problem = problem
+        robot, horizon, dt, n = problem.robot, problem.horizon, problem.dt, problem.n_u
+        self.on_failure = problem.on_failure
+        self.robot, self.horizon, self.dt, self._rigid = robot, horizon, dt, problem.rigid
+        self.Q, self.R, self.torque_limit, self.p = problem.Q, problem.R, problem.torque_limit, problem.p
         self.Q_terminal = self.Q if lqr else problem.Q_terminal
         # the size of the problem before anything is built: the condensed QP (horizon^2 blocks)
         # and the interval's linearisation (once per robot)
-        blocks, lin = float(horizon) ** 2, linearization_size(robot)
+        blocks = float(horizon) ** 2
+        lin = _wheeled_linearization_size(robot) if problem.wheeled else linearization_size(robot)
         check_build(
             blocks * (_BYTES_PER_BLOCK + _BYTES_PER_BLOCK_ENTRY * n**2) + lin * BYTES_PER_INSTRUCTION,
             blocks * _SECONDS_PER_BLOCK + lin * SECONDS_PER_INSTRUCTION,
@@ -309,9 +363,12 @@ class RTI:
         )
         if lqr:
             self.Q_terminal = lqr_terminal_weight(robot, dt, self.Q, self.R, p=self.p)
-        self.interval = interval_linearization(robot)
+        self.interval = _wheeled_linearization(robot) if problem.wheeled else interval_linearization(robot)
         self.grid = dt * np.arange(horizon + 1)
-        self.n_x, self.n_u = robot.n_state, n
+        self.n_x, self.n_u = problem.n_x, n
+        # ref = vertcat(q_ref, rate_ref)[state_index]: the rows of q_ref and of the rates in ref
+        order = np.argsort(problem.state_index)
+        self._q_rows, self._rate_rows = order[: problem.n_q], order[problem.n_q :]
         self.n_w = self.n_x * (horizon + 1) + n * horizon
         self.interpreted = self._build()
         self.functions = dict(self.interpreted)
@@ -334,20 +391,19 @@ class RTI:
         w, ref, F_hat, p, x = (
             MX.sym("w", self.n_w),
             MX.sym("ref", ns, H + 1),
-            MX.sym("F_hat", self.robot.n_wrench),
-            MX.sym("p", self.robot.n_params),
+            MX.sym("F_hat", self._rigid.n_wrench),
+            MX.sym("p", self._rigid.n_params),
             MX.sym("x", ns),
         )
+        q_rows, rate_rows = self._q_rows.tolist(), self._rate_rows.tolist()
 
         def split(wv):
             return ca.reshape(wv[:nX], ns, H + 1), ca.reshape(wv[nX:], n, H)
 
         def tau_ref_of(ref_, F_, p_):
-            q_ref, qd_ref = ref_[0::2, :], ref_[1::2, :]
+            q_ref, qd_ref = ref_[q_rows, :], ref_[rate_rows, :]
             qdd_ref = (qd_ref[:, 1:] - qd_ref[:, :-1]) / dt
-            return self.robot.functions["inverse_dynamics"].map(H)(
-                q_ref[:, :-1], qd_ref[:, :-1], qdd_ref, F_, p_
-            )
+            return self.problem.torque_reference.map(H)(q_ref[:, :-1], qd_ref[:, :-1], qdd_ref, F_, p_)
 
         # ---- preparation: linearise along w, condense (Gauss-Newton), factorise
         X, U = split(w)
@@ -517,7 +573,8 @@ class RTI:
             )
         if not (isinstance(flags, (tuple, list)) and all(isinstance(f, str) for f in flags)):
             raise ValueError(f"flags must be a tuple of compiler flags (strings), got {flags!r:.60}")
-        stem = stem or f"rti_{self.robot.model}_{self.horizon}".replace("-", "_")
+        wheeled = "wheeled_" if self.problem.wheeled else ""
+        stem = stem or f"rti_{wheeled}{self._rigid.model}_{self.horizon}".replace("-", "_")
         compiled = compile_functions(self.codegen_functions(), stem, flags)
         self.functions = {
             **self.functions,
@@ -544,24 +601,28 @@ class RTI:
         return None if self._w is None else self._w.copy()
 
     def reference(self, q_ref_traj, qd_ref_traj) -> np.ndarray:
-        """The ``ref`` input ``(2n, H + 1)`` from ``q_ref_traj`` and ``qd_ref_traj`` of shape ``(H + 1, n)``.
+        """The ``ref`` input ``(2n, H + 1)`` from ``q_ref_traj`` and ``qd_ref_traj`` of shape
+        ``(H + 1, n)``: the reference states in the state's layout (a wheeled robot's ``(q, nu)``).
 
         Parameters
         ----------
         q_ref_traj, qd_ref_traj : array_like, shape (horizon + 1, n)
-            The reference positions and velocities at ``t, t + dt, ..., t + H dt``.
+            The reference positions and velocities at ``t, t + dt, ..., t + H dt`` (a wheeled
+            robot's: as in :meth:`step`).
         """
-        H, n = self.horizon, self.n_u
-        q_ref = as_array(q_ref_traj, (H + 1, n), "q_ref_traj")
-        qd_ref = as_array(qd_ref_traj, (H + 1, n), "qd_ref_traj")
-        ref = np.empty((2 * n, H + 1))
-        ref[0::2], ref[1::2] = q_ref.T, qd_ref.T
-        return ref
+        H = self.horizon
+        q_ref = as_array(q_ref_traj, (H + 1, self.problem.n_q), "q_ref_traj")
+        qd_ref = as_array(qd_ref_traj, (H + 1, self.problem.n_rate), "qd_ref_traj")
+        return np.vstack([q_ref.T, qd_ref.T])[self.problem.state_index]
+
+    def _split(self, ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(q_ref_traj, qd_ref_traj)`` of a ``ref`` (the inverse of :meth:`reference`)."""
+        return ref[self._q_rows].T, ref[self._rate_rows].T
 
     def _inputs(self, q_ref_traj, qd_ref_traj, F_hat, p):
         ref = self.reference(q_ref_traj, qd_ref_traj)
-        F_hat = self.robot.as_wrench(F_hat, "F_hat")
-        theta = self.p if p is None else as_parameters(self.robot, p)
+        F_hat = self._rigid.as_wrench(F_hat, "F_hat")
+        theta = self.p if p is None else as_parameters(self._rigid, p)
         return ref, F_hat, theta
 
     def initial_guess(self, x, q_ref_traj, qd_ref_traj, F_hat=None, p=None) -> np.ndarray:
@@ -570,9 +631,11 @@ class RTI:
         Parameters
         ----------
         x : array_like, shape (2 n,)
-            The measured state, interleaved (Eq. 37).
+            The measured state, interleaved (Eq. 37); a wheeled robot's ``(q, nu)``.
         q_ref_traj, qd_ref_traj : array_like, shape (horizon + 1, n)
-            The reference positions and velocities at ``t, t + dt, ..., t + H dt``.
+            The reference positions and velocities at ``t, t + dt, ..., t + H dt``; a wheeled
+            robot's ``(horizon + 1, n_q)`` positions and ``(horizon + 1, n_nu)``
+            pseudo-velocities.
         F_hat : array_like, shape (n_wrench,), optional
             The wrench estimate the prediction assumes [N, N m], 6 per tool; default zeros.
         p : array_like, optional
@@ -594,9 +657,11 @@ class RTI:
         Parameters
         ----------
         x : array_like, shape (2 n,)
-            The measured state, interleaved (Eq. 37).
+            The measured state, interleaved (Eq. 37); a wheeled robot's ``(q, nu)``.
         q_ref_traj, qd_ref_traj : array_like, shape (horizon + 1, n)
-            The reference positions and velocities at ``t, t + dt, ..., t + H dt``.
+            The reference positions and velocities at ``t, t + dt, ..., t + H dt``; a wheeled
+            robot's ``(horizon + 1, n_q)`` positions and ``(horizon + 1, n_nu)``
+            pseudo-velocities.
         F_hat : array_like, shape (n_wrench,), optional
             The wrench estimate the prediction assumes [N, N m], 6 per tool; default zeros.
         p : array_like, optional
@@ -608,7 +673,7 @@ class RTI:
             self._w = self._initial(x, ref, F_hat, theta)
         if self.records is not None:
             self.records.append((x.copy(), self._w.copy(), ref.copy(), F_hat.copy(), theta.copy()))
-        inputs = dict(zip(_INPUT_NAMES, (x, ref[0::2].T, ref[1::2].T, F_hat, theta), strict=False))
+        inputs = dict(zip(_INPUT_NAMES, (x, *self._split(ref), F_hat, theta), strict=False))
         return self._call("step", "RTI.step", inputs, x, self._w, ref, F_hat, theta)
 
     def _initial(self, x, ref, F_hat, theta) -> np.ndarray:
@@ -662,7 +727,8 @@ class RTI:
         Parameters
         ----------
         q_ref_traj, qd_ref_traj : array_like, shape (horizon + 1, n)
-            The reference positions and velocities at ``t, t + dt, ..., t + H dt``.
+            The reference positions and velocities at ``t, t + dt, ..., t + H dt`` (a wheeled
+            robot's: as in :meth:`step`).
         F_hat : array_like, shape (n_wrench,), optional
             The wrench estimate the prediction assumes [N, N m], 6 per tool; default zeros.
         p : array_like, optional
@@ -672,7 +738,7 @@ class RTI:
         if self._w is None:
             self._w = self._initial(ref[:, 0], ref, F_hat, theta)
         self._qp = np.array(self.functions["preparation"](self._w, ref, F_hat, theta)).ravel()
-        self._prepared = dict(zip(_INPUT_NAMES[1:], (ref[0::2].T, ref[1::2].T, F_hat, theta), strict=False))
+        self._prepared = dict(zip(_INPUT_NAMES[1:], (*self._split(ref), F_hat, theta), strict=False))
 
     def feedback(self, x):
         """The feedback phase: the QP of the last :meth:`prepare` with the measured state ``x``;
@@ -683,7 +749,7 @@ class RTI:
         Parameters
         ----------
         x : array_like, shape (2 n,)
-            The measured state, interleaved (Eq. 37).
+            The measured state, interleaved (Eq. 37); a wheeled robot's ``(q, nu)``.
         """
         if self._qp is None:
             raise ValueError("call prepare() before feedback()")
@@ -701,9 +767,11 @@ class RTI:
         Parameters
         ----------
         x : array_like, shape (2 n,)
-            The measured state, interleaved (Eq. 37).
+            The measured state, interleaved (Eq. 37); a wheeled robot's ``(q, nu)``.
         q_ref_traj, qd_ref_traj : array_like, shape (horizon + 1, n)
-            The reference positions and velocities at ``t, t + dt, ..., t + H dt``.
+            The reference positions and velocities at ``t, t + dt, ..., t + H dt``; a wheeled
+            robot's ``(horizon + 1, n_q)`` positions and ``(horizon + 1, n_nu)``
+            pseudo-velocities.
         F_hat : array_like, shape (n_wrench,), optional
             The wrench estimate the prediction assumes [N, N m], 6 per tool; default zeros.
         p : array_like, optional
@@ -726,7 +794,7 @@ class RTI:
                     solver="nmpc_rti_sqp_step",
                     status="non_finite",
                     iteration=k + 1,
-                    inputs=dict(zip(_INPUT_NAMES, (x, ref[0::2].T, ref[1::2].T, F_hat, theta), strict=False)),
+                    inputs=dict(zip(_INPUT_NAMES, (x, *self._split(ref), F_hat, theta), strict=False)),
                 )
         self._w = w
         H, n, ns = self.horizon, self.n_u, self.n_x
@@ -823,13 +891,17 @@ def simulate_rti(
     >>> res.q.shape, res.tau.shape
     ((6, 4), (5, 4))
     """
+    as_robot(robot)
     if rti is None:
         check_keywords(
             rti_options, RTI, "option", "simulate_rti (for RTI)", exclude=("robot", "horizon", "dt")
         )
         rti = RTI(robot, horizon=horizon, dt=dt, **rti_options)
-    else:
-        as_instance(rti, RTI, "rti")
+    elif as_instance(rti, RTI, "rti").problem.wheeled:
+        raise ValueError(
+            "rti: simulate_rti closes the loop of a fixed-base robot; an RTI of a WheeledRobot is "
+            "stepped by the caller (rti.step(x, q_ref_traj, nu_ref_traj))"
+        )
     return run_mpc_loop(
         robot,
         reference,
