@@ -86,7 +86,15 @@ def test_tracks_a_drive_then_an_arc(cart):
     x0 = np.zeros(7)
     x0[0] = -0.1
     X, U, slip, _ = closed_loop(cart, mpc, x0, drive_then_arc, 80)
-    q_ref, _ = drive_then_arc(dt * np.arange(81))
+    assert_tracks_drive_then_arc(mpc, X, U, slip, dt)
+
+
+def assert_tracks_drive_then_arc(controller, X, U, slip, dt: float) -> None:
+    """The closed loop of ``controller`` from 0.1 m behind the drive-then-arc reference: below
+    1e-3 m from 1 s on and 1e-4 m at the end, the heading within 1e-3 rad from 0.5 s after the
+    corner, no slip, the torques within their limits and at them at the start, every step solved."""
+    steps = len(U)
+    q_ref, _ = drive_then_arc(dt * np.arange(steps + 1))
     error = np.linalg.norm(X[:, :2] - q_ref[:, :2], axis=1)
     heading = np.abs(X[:, 2] - q_ref[:, 2])
     assert error[0] == pytest.approx(0.1)
@@ -96,7 +104,7 @@ def test_tracks_a_drive_then_an_arc(cart):
     assert slip.max() <= SLIP
     assert np.abs(U).max() <= LIMIT
     assert np.abs(U).max() == pytest.approx(LIMIT)  # the start is torque-limited
-    assert all(mpc.successes) and len(mpc.solve_times) == 80
+    assert all(controller.successes) and len(controller.solve_times) == steps
 
 
 def test_a_goal_beside_a_differential_drive(cart):

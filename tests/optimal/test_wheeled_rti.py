@@ -21,7 +21,13 @@ from casadi_manip.codegen import CompilerNotFoundError
 from casadi_manip.optimal import NMPC, RTI, TrackingProblem, simulate_rti
 from casadi_manip.paper import eq59_reference
 from tests.model.test_wheeled import DRIVE, diff_drive_robot
-from tests.optimal.test_wheeled_nmpc import LIMIT, SLIP, closed_loop, drive_then_arc
+from tests.optimal.test_wheeled_nmpc import (
+    LIMIT,
+    SLIP,
+    assert_tracks_drive_then_arc,
+    closed_loop,
+    drive_then_arc,
+)
 
 DT, HORIZON, STEPS = 0.05, 10, 80
 Q = (1e4, 1.0)  # the pair of the NMPC's test: position, rate (the wheel angles weighted 0)
@@ -56,17 +62,8 @@ def test_rti_tracks_a_drive_then_an_arc(loop):
     6e-5 m), the heading error below 1.2e-4 rad from 0.5 s after the corner; slip 1.5e-16 m/s
     at most; the start saturates the torques (the qrqp branch), within the limits."""
     rti, (X, U, slip, _) = loop
-    q_ref, _ = drive_then_arc(DT * np.arange(STEPS + 1))
-    error = np.linalg.norm(X[:, :2] - q_ref[:, :2], axis=1)
-    heading = np.abs(X[:, 2] - q_ref[:, 2])
-    assert error[0] == pytest.approx(0.1)
-    assert error[20:].max() < 1e-3, error[::10]
-    assert error[-1] < 1e-4, error[::10]
-    assert heading[30:].max() < 1e-3, heading[::10]
-    assert slip.max() <= SLIP
-    assert np.abs(U).max() <= LIMIT
-    assert np.abs(U).max() == pytest.approx(LIMIT)  # the start is torque-limited
-    assert all(rti.successes) and len(rti.solve_times) == STEPS
+    assert len(U) == STEPS
+    assert_tracks_drive_then_arc(rti, X, U, slip, DT)
 
 
 @pytest.mark.parametrize("t0, ahead, rates", [(0.0, 0.0, 0.0), (0.9, 0.4, 4.0)])
