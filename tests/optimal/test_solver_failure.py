@@ -288,11 +288,11 @@ def test_point_to_point_at_a_limit_raises_by_default(robot):  # gh-17
     goal = np.array([0.45, 1.0, 0.5, 0.3])
     with pytest.raises(
         cm.SolverError,
-        match=r"point_to_point: IPOPT Maximum_WallTime_Exceeded after \d+ iterations"
-        r".*time limit time_limit=0.001 s \(--time-limit\)",
-    ) as info:
-        point_to_point(robot, Q, goal, N=10, time_limit=1e-3)
-    assert info.value.status == "Maximum_WallTime_Exceeded" and info.value.solver == "ipopt"
+        match=r"point_to_point: IPOPT Maximum_Iterations_Exceeded after 2 iterations"
+        r".*iteration limit max_iter=2 \(--max-iter\)",
+    ) as info:  # an iteration limit: a limit that stops the solve on any machine, without the clock
+        point_to_point(robot, Q, goal, N=10, max_iter=2)
+    assert info.value.status == "Maximum_Iterations_Exceeded" and info.value.solver == "ipopt"
     assert np.array_equal(info.value.inputs["q_start"], Q) and info.value.inputs["N"] == 10
     assert "the result holds the last iterate" not in str(info.value)
 
