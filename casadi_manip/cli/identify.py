@@ -760,15 +760,21 @@ def _joint_model_option(args) -> None:
     )
 
 
+def _read(args, path, robot) -> tuple:
+    """:func:`read_recording` of ``path`` for ``robot``: its joints, the ``--lock`` values and
+    its mimic couplings."""
+    return read_recording(
+        path, robot.joint_names, dict(getattr(args, "lock", None) or ()), mimic_couplings(robot)
+    )
+
+
 def _validation_recording(args, robot):
     """The ``--validate`` recording read and filtered as the fit's, before any work; its
     errors name the option."""
     from ..analysis.identification import filter_recording
 
     try:
-        tv, qv, qdv, tauv = read_recording(
-            args.validate, robot.joint_names, dict(getattr(args, "lock", None) or ()), mimic_couplings(robot)
-        )
+        tv, qv, qdv, tauv = _read(args, args.validate, robot)
         return filter_recording(
             robot,
             tv,
@@ -800,9 +806,7 @@ def run(args) -> int:
     robot = load_robot(args)
     if not isinstance(robot, Robot):
         raise ValueError("identify needs a rigid-body --robot")
-    t, q, qd, tau = read_recording(
-        args.data, robot.joint_names, dict(getattr(args, "lock", None) or ()), mimic_couplings(robot)
-    )
+    t, q, qd, tau = _read(args, args.data, robot)
     held_out = None if args.validate is None else _validation_recording(args, robot)
     # identify checks the recording and the options before any work, and refuses a non-finite
     # result (NumericalError) or a failed physically consistent fit (SolverError): nothing is

@@ -744,6 +744,18 @@ def check_fixed_step(loop: ClosedLoop, q0: np.ndarray, dt: float, t_final: float
     ) from None
 
 
+def shared_values(q0, csv: list[str]) -> dict[str, str]:
+    """The template values every bundle fills alike: the start ``q0`` (shown and as C doubles),
+    the example's CSV header row ``csv`` (encoded), the thread-safety notes and the warning flags."""
+    return {
+        "q0": ", ".join(f"{v:g}" for v in q0),
+        "q0_c": ", ".join(repr(float(v)) for v in q0),
+        "csv_header": _c_lines(csv_row(csv) + "\n"),
+        "thread_safety": "\n\n".join(THREAD_SAFETY),
+        "warnings": " ".join(f for f in STRICT_FLAGS if f.startswith("-W")),
+    }
+
+
 def generate_bundle_c(lean_fns, folder, notes: dict, preamble: str, **options):
     """``(interfaces, work)``: the bundle's C of ``lean_fns`` written in ``folder``
     (``generate_c`` with ``avoid_stack``: every intermediate in the caller's ``w``, so that
@@ -1009,11 +1021,7 @@ def _write_bundle_into(
         "p_controller": _c_array(loop.p_controller),
         "x0": _c_array(X0),
         "z0": _c_array(ctrl.z0),
-        "q0": ", ".join(f"{v:g}" for v in q0),
-        "q0_c": ", ".join(repr(float(v)) for v in q0),
-        "csv_header": _c_lines(csv_row(csv) + "\n"),
-        "thread_safety": "\n\n".join(THREAD_SAFETY),
-        "warnings": " ".join(f for f in STRICT_FLAGS if f.startswith("-W")),
+        **shared_values(q0, csv),
         **check_rules(["check_noalloc"]),
         "scenario_title": title,
         "scenario": scenario,

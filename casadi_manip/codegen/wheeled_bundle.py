@@ -52,7 +52,6 @@ from .bundle import (
     THREAD_SAFETY,
     Bundle,
     _c_array,
-    _c_lines,
     _check_inputs,
     _fill,
     _loop_rate,
@@ -64,10 +63,10 @@ from .bundle import (
     index_macros,
     joint_macros,
     parameter_lines,
+    shared_values,
     write_folder,
 )
-from .compiler import STRICT_FLAGS
-from .encode import c_string_literal, csv_row, markdown_text
+from .encode import c_string_literal, markdown_text
 from .generate import RETURN_CODES, lean, write_file
 from .interface import signature_table, work_table
 
@@ -517,11 +516,7 @@ def _write_into(
         **_tables(model, controller, wheels),
         "p": _c_array(robot.inertial_parameters()),
         "x0": _c_array(np.concatenate([q0, np.zeros(model.n_nu)])),
-        "q0": ", ".join(f"{v:g}" for v in q0),
-        "q0_c": ", ".join(repr(float(v)) for v in q0),
-        "csv_header": _c_lines(csv_row(csv) + "\n"),
-        "thread_safety": "\n\n".join(THREAD_SAFETY),
-        "warnings": " ".join(f for f in STRICT_FLAGS if f.startswith("-W")),
+        **shared_values(q0, csv),
         **check_rules(_CHECK, ", after ./example example.csv"),
         "scenario_title": title,
         "scenario": text,

@@ -50,6 +50,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._checks import as_choice, as_instance, as_positive, real_array
+from ..model.dynamics import interleave
 from .base import GENERIC_GAINS, as_robot, spd_gain
 
 if TYPE_CHECKING:
@@ -336,7 +337,10 @@ def _linearisation(robot: Model, law: str, given: dict) -> tuple[np.ndarray, np.
     A[e, v] = np.eye(n)
     extra = np.zeros(0)
     if law == "feedforward":
-        A[v, e] = -Dinv @ _gravity_jacobian(robot, q)
+        # the plant at rest at q, held by its inverse dynamics there: qdd = -D^-1 dG/dq e, the
+        # model's own linearization
+        zero = np.zeros(n)
+        A[v, e] = robot.linearize(interleave(q, zero), robot.inverse_dynamics(q, zero, zero))[0][1::2, 0::2]
         return A, extra
     g = _full_gains(robot, law, given)
     Lam = g["Lam"]
@@ -375,14 +379,6 @@ def _sizing_regressor(robot: Model, q: np.ndarray) -> np.ndarray:
 
     n = robot.n_dof
     return np.asarray(robot.regressor(q, np.zeros(n), np.full(n, A_REF)), dtype=float)
-
-
-def _gravity_jacobian(robot: Model, q: np.ndarray) -> np.ndarray:
-    import casadi as ca
-
-    x = ca.SX.sym("q", robot.n_dof)
-    G = robot.functions["gravity_vector"](x, robot.inertial_parameters())
-    return np.array(ca.Function("dG", [x], [ca.jacobian(G, x)])(q))
 
 
 def _rk4_amplification(z: np.ndarray) -> np.ndarray:

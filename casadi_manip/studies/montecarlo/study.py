@@ -142,15 +142,13 @@ class MonteCarlo:
         if self.robot is None:
             self.robot = MobileManipulator("consistent" if self.model is None else self.model)
         # a wheeled robot's rigid body tree: its bodies, tool and barrel (its own state is (q, nu))
-        self.wheeled = isinstance(self.robot, WheeledRobot)
-        rigid = self.robot.robot if isinstance(self.robot, WheeledRobot) else self.robot
-        self.rigid = rigid
+        wheeled, rigid = isinstance(self.robot, WheeledRobot), self.rigid
         if getattr(rigid, "n_wrench", 6) != 6:
             raise ValueError(
                 f"robot: the Monte Carlo fires along one tool's z axis; this robot has {rigid.n_tools} "
                 f"tools {list(rigid.tool_names)}: build it with one (--tool LINK)"
             )
-        if self.wheeled and tuple(self.controllers) == MC_CONTROLLERS:
+        if wheeled and tuple(self.controllers) == MC_CONTROLLERS:
             self.controllers = WHEELED_CONTROLLERS
         self.bodies = _rigid_bodies(rigid)
         n_body = getattr(rigid, "n_body_params", rigid.n_params)
@@ -162,11 +160,11 @@ class MonteCarlo:
         # in every run: the draws scale the bodies only.
         self._joint_block = np.asarray(rigid.inertial_parameters(), dtype=float)[n_body:]
         self.controllers = tuple(self.controllers)
-        known = WHEELED_CONTROLLERS if self.wheeled else MC_CONTROLLERS + ("feedback_linearization",)
+        known = WHEELED_CONTROLLERS if wheeled else MC_CONTROLLERS + ("feedback_linearization",)
         unknown = [c for c in self.controllers if c not in known]
         if unknown or not self.controllers:
-            expected = list(WHEELED_CONTROLLERS if self.wheeled else MC_CONTROLLERS)
-            on = " on a wheeled base" if self.wheeled else ""
+            expected = list(WHEELED_CONTROLLERS if wheeled else MC_CONTROLLERS)
+            on = " on a wheeled base" if wheeled else ""
             raise ValueError(f"unknown controller(s) {unknown}{on}; expected a subset of {expected}")
         if len(set(self.controllers)) != len(self.controllers):
             raise ValueError(f"controllers must not repeat, got {list(self.controllers)}")
@@ -220,6 +218,12 @@ class MonteCarlo:
         self._controllers: dict[str, tuple] = {}
 
     # ------------------------------------------------------------------ building
+    @property
+    def rigid(self):
+        """The robot's tree of rigid bodies: ``robot``, or a wheeled robot's ``robot.robot`` (its
+        bodies, tool and barrel; its own state is ``(q, nu)``)."""
+        return self.robot.robot if isinstance(self.robot, WheeledRobot) else self.robot
+
     @property
     def n_bodies(self) -> int:
         """Bodies of the plant, each with 10 inertial parameters and two scale factors."""
