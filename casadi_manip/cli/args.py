@@ -344,7 +344,7 @@ def robot_parent() -> argparse.ArgumentParser:
         default=None,
         help="with --robot: wheels that roll without slipping on a planar root joint: diff-drive (two wheels "
         "on one axle) or omni (four mecanum wheels); the robot is then the reduced dynamics in the wheel "
-        f"and arm rates (docs/mobile.md) (default: none; taken by {_listed(BASE_COMMANDS)})",
+        "and arm rates (docs/mobile.md) (default: none)",
     )
     group.add_argument(
         "--wheels",
@@ -386,15 +386,6 @@ def robot_parent() -> argparse.ArgumentParser:
 
 #: The values of ``--base``.
 BASE_CHOICES = ("diff-drive", "omni")
-#: The commands that take a wheeled ``--base`` (they call :func:`load_model`), for the refusal of
-#: the others.
-BASE_COMMANDS = ("controllability", "codegen", "optimize", "montecarlo")
-
-
-def _listed(words) -> str:
-    """``a``, ``a and b``, ``a, b and c``."""
-    words = list(words)
-    return " and ".join([", ".join(words[:-1]), words[-1]] if len(words) > 1 else words)
 
 
 _BASE_OPTIONS = ("wheels", "wheel_radius", "track", "half_length", "half_width")
@@ -455,25 +446,19 @@ def load_model(args):
     if base is None:
         return load_robot(args)
     args.root_joint = "planar"
-    robot = load_robot(args, wheeled=True)
+    robot = load_robot(args)
     return _reading("--base", lambda _: WheeledRobot(robot, base), None)
 
 
-def load_robot(args, wheeled: bool = False):
+def load_robot(args):
     """The robot the options name: ``Robot.from_urdf`` for ``--robot``, else the paper's
     ``MobileManipulator`` of ``--model``; ``--params`` applied.  A ``ValueError`` of a
     reader is given the option it comes from (``--robot: URDF file ... does not exist``).
-    A ``--base`` is refused (a command that takes one calls :func:`load_model`) unless
-    ``wheeled``."""
+    A command that takes a wheeled ``--base`` calls :func:`load_model`."""
     from ..model.robot import MAX_JOINTS
     from ..paper import MobileManipulator, Parameters
     from ..paper.variants import resolve_variant
 
-    if not wheeled and getattr(args, "base", None) is not None:
-        raise ValueError(
-            "--base: this command takes a robot whose every joint is driven; the commands that take a wheeled "
-            f"base are {_listed(BASE_COMMANDS)} (a holonomic base driven in x, y and yaw is --root-joint planar)"
-        )
     wheeled_base(args)  # the wheel options checked before any file is read
     robot_file, params = getattr(args, "robot", None), getattr(args, "params", None)
     if robot_file is not None:

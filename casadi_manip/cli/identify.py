@@ -37,7 +37,7 @@ from .args import (
     finite_float,
     input_file,
     integer,
-    load_robot,
+    load_model,
     nonnegative_float,
     positive_float,
     positive_int,
@@ -178,7 +178,7 @@ def mimic_couplings(robot) -> dict[str, tuple[str, float, float]]:
 MIMIC_RANGE = 1e-2
 
 
-def read_recording(path: str | Path, joint_names, locked=None, mimics=None) -> tuple:
+def read_recording(path: str | Path, joint_names, locked=None, mimics=None, ignored=()) -> tuple:
     """``(t, q, qd or None, tau)`` of a CSV recording for the joints ``joint_names``.
 
     The file is UTF-8 text, with or without a byte-order mark.  ``ValueError`` naming the
@@ -202,6 +202,9 @@ def read_recording(path: str | Path, joint_names, locked=None, mimics=None) -> t
         :data:`MIMIC_RANGE`, else ``ValueError``), and a mimic joint's torque acts on its
         master's coordinate: ``tau_<master>`` becomes ``tau_master + k tau_mimic``, the
         generalized force on the coordinate (``S^T tau``).
+    ignored : sequence of str
+        Joints whose columns are not read, whether the recording has them or not (a wheeled
+        base's pose).
     """
     from ..analysis.identification import check_locked, match_joints
 
@@ -235,6 +238,7 @@ def read_recording(path: str | Path, joint_names, locked=None, mimics=None) -> t
     in_data = [n[2:] for n in names if n.startswith("q_") and not n.startswith("q_ref_")]
     # a joint with a torque column but no position column is recorded, its q_ column missing
     recorded = in_data + [j for j in joints if j not in in_data and f"tau_{j}" in names]
+    recorded = [j for j in recorded if j not in ignored]
     mimics = dict(mimics or {})
     # a mimic joint of a locked master is locked with it, at k value + c
     locked.update(
@@ -409,6 +413,7 @@ def _report(robot, args, result, t: np.ndarray, has_qd: bool, validation=None) -
             f"- robot: {_md(args.robot)} ({robot.n_dof} joints: {', '.join(joints)}; {robot.n_params} standard "
             f"parameters, {base.rank} base parameters)"
         ),
+        *_base_lines(robot),
         f"- prior: {prior} (what the data cannot identify keeps its value)",
         f"- joint model: {_joint_model_text(robot)}",
         f"- data: {_md(args.data)}, {t.size} samples, t = {t[0]:.6g} .. {t[-1]:.6g} s",
@@ -539,6 +544,24 @@ def _report(robot, args, result, t: np.ndarray, has_qd: bool, validation=None) -
     if validation is not None:
         out += _validation_section(robot, args, validation, joints)
     return "\n".join(out)
+
+
+def _base_lines(model) -> list[str]:
+    """report.md's line on a wheeled base (none for a robot)."""
+    from ..model.reduced import ReducedModel
+
+    if not isinstance(model, ReducedModel):
+        return []
+    wheeled = model.wheeled
+    wheels = ", ".join(_md(w) for w in wheeled.base.wheels)
+    return [
+        (
+            f"- base: {type(wheeled.base).__name__} on the wheels {wheels}; fitted on its reduced dynamics in the "
+            "coordinates of the joints above (their rates are the pseudo-velocities), with the generalized forces "
+            "Br tau of the recorded wheel and arm torques; the base's pose is not used (on a level floor the "
+            "dynamics do not depend on it)"
+        )
+    ]
 
 
 def _joint_model_text(robot) -> str:
@@ -760,23 +783,35 @@ def _joint_model_option(args) -> None:
     )
 
 
-def _read(args, path, robot) -> tuple:
-    """:func:`read_recording` of ``path`` for ``robot``: its joints, the ``--lock`` values and
-    its mimic couplings."""
-    return read_recording(
-        path, robot.joint_names, dict(getattr(args, "lock", None) or ()), mimic_couplings(robot)
+def _read(args, path, model) -> tuple:
+    """:func:`read_recording` of ``path`` for ``model``: its joints, the ``--lock`` values and
+    its mimic couplings.  For a wheeled robot's reduced model: the columns of every wheel and
+    arm joint (the base's pose ignored), returned as the reduced model's coordinates (the
+    independent wheels' and the arm's positions) and generalized forces ``Br tau``."""
+    from ..model.reduced import ReducedModel
+
+    reduced = isinstance(model, ReducedModel)
+    robot = model.robot if reduced else model
+    joints = model.actuated_names if reduced else robot.joint_names
+    ignored = model.wheeled.base.base if reduced else ()
+    t, q, qd, tau = read_recording(
+        path, joints, dict(getattr(args, "lock", None) or ()), mimic_couplings(robot), ignored
     )
+    if not reduced:
+        return t, q, qd, tau
+    index = [joints.index(j) for j in model.joint_names]
+    return t, q[:, index], None if qd is None else qd[:, index], model.generalized_forces(tau)
 
 
-def _validation_recording(args, robot):
+def _validation_recording(args, model):
     """The ``--validate`` recording read and filtered as the fit's, before any work; its
     errors name the option."""
     from ..analysis.identification import filter_recording
 
     try:
-        tv, qv, qdv, tauv = _read(args, args.validate, robot)
+        tv, qv, qdv, tauv = _read(args, args.validate, model)
         return filter_recording(
-            robot,
+            model,
             tv,
             qv,
             tauv,
@@ -793,7 +828,9 @@ def _validation_recording(args, robot):
 def run(args) -> int:
     from .._output import output_folder
     from ..analysis.identification import identify, validate
+    from ..model.reduced import ReducedModel
     from ..model.robot import Robot
+    from ..model.wheeled import WheeledRobot
 
     if not getattr(args, "robot", None):
         raise ValueError("identify needs --robot FILE.urdf: the robot whose parameters are identified")
@@ -803,17 +840,20 @@ def run(args) -> int:
         raise ValueError(f"--max-gap ({args.max_gap:g} s) must be at least --dt ({args.dt:g} s)")
     _joint_model_option(args)
     out = check_out(args, args.data, *([args.validate] if args.validate else []))
-    robot = load_robot(args)
+    loaded = load_model(args)
+    # on a wheeled base the fit runs on the reduced model; the files are of the robot
+    model = loaded.reduced if isinstance(loaded, WheeledRobot) else loaded
+    robot = model.robot if isinstance(model, ReducedModel) else model
     if not isinstance(robot, Robot):
         raise ValueError("identify needs a rigid-body --robot")
-    t, q, qd, tau = _read(args, args.data, robot)
-    held_out = None if args.validate is None else _validation_recording(args, robot)
+    t, q, qd, tau = _read(args, args.data, model)
+    held_out = None if args.validate is None else _validation_recording(args, model)
     # identify checks the recording and the options before any work, and refuses a non-finite
     # result (NumericalError) or a failed physically consistent fit (SolverError): nothing is
     # written then, and the command exits with status 2 or 1.
     try:
         result = identify(
-            robot,
+            model,
             t,
             q,
             tau,
@@ -834,18 +874,18 @@ def run(args) -> int:
     base = result.base
     validation = None
     if held_out is not None:
-        validation = validate(robot, held_out, {"identified": result.p, "prior": robot.inertial_parameters()})
+        validation = validate(model, held_out, {"identified": result.p, "prior": robot.inertial_parameters()})
     toml = _toml(robot, result.p, result.chosen)
     base_toml = _base_toml(result)
     urdf = _identified_robot(robot, result.p).to_urdf()
-    report = _report(robot, args, result, t, qd is not None, validation)
+    report = _report(model, args, result, t, qd is not None, validation)
     with output_folder(out, "--out") as tmp:
         (tmp / "identified.toml").write_text(toml, encoding="utf-8")
         (tmp / "base_parameters.toml").write_text(base_toml, encoding="utf-8")
         (tmp / "identified.urdf").write_text(urdf, encoding="utf-8")
         (tmp / "report.md").write_text(report, encoding="utf-8")
         if validation is not None:
-            _write_validation_figures(tmp, robot, validation, Path(args.validate).name)
+            _write_validation_figures(tmp, model, validation, Path(args.validate).name)
     for line in result.recording.describe():
         print(line)
     print(
@@ -860,7 +900,7 @@ def run(args) -> int:
     if result.friction_dominated is not None:
         share = result.friction_rms / np.where(result.fit_torque_rms > 0, result.fit_torque_rms, np.inf)
         dominated = [
-            _verbatim(j) for j, d in zip(robot.joint_names, result.friction_dominated, strict=True) if d
+            _verbatim(j) for j, d in zip(model.joint_names, result.friction_dominated, strict=True) if d
         ]
         print(
             f"friction torque RMS over measured torque RMS per joint: {_vector(share)}; friction-dominated "

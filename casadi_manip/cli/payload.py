@@ -6,7 +6,7 @@ from __future__ import annotations
 from .args import (
     add_gains_option,
     check_out,
-    load_robot,
+    load_model,
     nonnegative_int,
     positive_float,
     positive_int,
@@ -69,7 +69,9 @@ def run(args) -> int:
 
     check_out(args, args.gains)
     gains = None if args.gains is None else read_gains(args.gains, PAYLOAD_CONTROLLERS)
-    robot = load_robot(args)
+    robot = load_model(args)
+    if hasattr(robot, "reduced"):  # a wheeled base: the laws act on the wheel and arm coordinates
+        robot = robot.reduced
     for name, given in (gains or {}).items():  # the shapes, by each law's own checks, before any work
         try:
             make_controller(name, robot, **given)

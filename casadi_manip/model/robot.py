@@ -579,6 +579,22 @@ class Robot(DynamicsModel):
             "same inertia only, such as parallel joints carrying the same bodies"
         )
 
+    @property
+    def fixed_bodies(self) -> tuple[int, ...]:
+        """The bodies whose parameters the identification keeps at the prior: the massless links
+        inside a root joint's chart (every chart joint's but the last's,
+        :func:`~casadi_manip.model.tree.chart_joints`), which a planar or floating joint does
+        not have."""
+        js = self.joints
+        return tuple(
+            k
+            for k, j in enumerate(js)
+            if j.chart is not None
+            and k + 1 < len(js)
+            and js[k + 1].chart == j.chart
+            and js[k + 1].parent == k
+        )
+
     # --------------------------------------------------------------- defaults
     @property
     def q_home(self) -> np.ndarray:

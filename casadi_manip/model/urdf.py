@@ -712,7 +712,10 @@ def parse_urdf(
         ``root_x, root_y, root_z, root_yaw, root_pitch, root_roll``
         (:func:`~casadi_manip.model.tree.chart_joints`), first in the tree; Pinocchio's
         ``buildModelFromUrdf(path, JointModelPlanar())`` or ``JointModelFreeFlyer()``.
-        Default None: the root link is fixed to the base frame.
+        Default None: the root link is fixed to the base frame.  A file that has that joint
+        already (a joint of this kind named :data:`ROOT_JOINT`, the only one on a root link
+        without inertia, as :func:`to_urdf` writes it) is read as it is, so that a robot
+        written out loads back with the same ``root_joint``.
 
     Returns
     -------
@@ -792,6 +795,16 @@ def parse_urdf(
     if len(roots) > 1:
         raise ValueError(f"several root links {_quoted(roots)}: a URDF has exactly one")
     mimics = _mimics(joints)
+    kids = children[roots[0]]
+    if (
+        root_joint is not None
+        and kids == [ROOT_JOINT]
+        and joints[ROOT_JOINT].get("type") == root_joint
+        and links[roots[0]].find("inertial") is None
+    ):
+        # the file has the root joint already, from a world link (as to_urdf writes it): it is read as
+        # the file's own joint, whose chart is the root joint's
+        root_joint = None
     charted = root_joint is not None or any(j.get("type") in CHARTS for j in joints.values())
     locked = _locked(joints, locks, mimics, charted)
 

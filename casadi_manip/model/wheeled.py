@@ -32,6 +32,7 @@ mean of the wheel joints' positions in the plane), which need not be the chassis
 from __future__ import annotations
 
 import dataclasses
+import functools
 import itertools
 import math
 import re
@@ -47,6 +48,7 @@ from .._casadi_errors import casadi_reason
 from .._checks import NumericalError, as_instance, as_positive, as_vector, check_finite, real_array
 from .dynamics import check_mass_matrix
 from .lagrangian import spd_reciprocal_condition, spd_solve
+from .reduced import ReducedModel
 from .robot import Robot
 
 __all__ = ["PLANAR_ROOT", "DifferentialDrive", "Omnidirectional", "WheeledRobot", "WheeledTrajectory"]
@@ -421,6 +423,19 @@ class WheeledRobot:
         return (
             f"WheeledRobot({self.robot.name!r}, {type(self.base).__name__}, n_q={self.n_q}, n_nu={self.n_nu})"
         )
+
+    @functools.cached_property
+    def reduced(self) -> ReducedModel:
+        """The reduced dynamics in the wheel and arm coordinates ``theta`` (``theta' = nu``), with a
+        robot's interface for the identification: :class:`~casadi_manip.model.reduced.ReducedModel`
+        (built once, on first use).
+
+        Raises
+        ------
+        ValueError
+            On a tilted floor (gravity not along the yaw axis).
+        """
+        return ReducedModel(self)
 
     # ------------------------------------------------------------------ checks
     def _check_base(self, kind: str, base: tuple[str, ...], tree: dict[str, int]) -> np.ndarray:

@@ -65,9 +65,3 @@ def test_bad_base_options_exit_2(argv, message, capsys):
     err = capsys.readouterr().err
     assert err.startswith("casadi-manip: error: ")
     assert re.search(message, err), err
-
-
-def test_commands_that_take_no_wheeled_base_say_so(capsys, tmp_path):
-    assert main(["payload", "--robot", BURGER, *DRIVE, *SIZES, "--out", str(tmp_path / "c")]) == 2
-    assert "--base: this command takes a robot whose every joint is driven" in capsys.readouterr().err
-    assert not (tmp_path / "c").exists()

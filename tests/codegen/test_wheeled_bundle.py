@@ -32,7 +32,6 @@ import pytest
 
 import casadi_manip as cm
 from casadi_manip.cli import main
-from casadi_manip.cli.args import BASE_COMMANDS
 from casadi_manip.codegen.bundle import check_reentrant
 from casadi_manip.codegen.encode import c_identifier_problem, c_string_value, markdown_value
 from casadi_manip.codegen.wheeled_bundle import write_wheeled_bundle
@@ -303,16 +302,6 @@ def test_codegen_refuses_the_options_of_the_other_bundle(extra, base, message, t
     err = capsys.readouterr().err
     assert err.startswith("casadi-manip: error: ") and message in err, err
     assert not (tmp_path / "out").exists()
-
-
-def test_the_commands_that_take_no_base_name_those_that_do(tmp_path, capsys):
-    assert (
-        main(["payload", "--robot", BURGER, *BURGER_BASE, *BURGER_SIZES, "--out", str(tmp_path / "p")]) == 2
-    )
-    err = capsys.readouterr().err
-    assert "--base: this command takes a robot whose every joint is driven" in err
-    assert "codegen" in BASE_COMMANDS and all(command in err for command in BASE_COMMANDS), err
-    assert not (tmp_path / "p").exists()
 
 
 # ------------------------------------------------------------------ refusals, before any work

@@ -421,3 +421,21 @@ def test_every_command_with_a_robot_has_root_joint():
     assert with_robot
     for name in with_robot:
         assert any(a.dest == "root_joint" for a in sub.choices[name]._actions), name
+
+
+def test_a_written_planar_root_loads_back_with_the_same_root_joint():
+    """``to_urdf`` writes the planar root as a joint ``root`` from a link ``world``; reading that
+    file with ``root_joint="planar"`` again takes the file's joint instead of adding a second
+    one (whose chart's names would clash), and gives the same robot."""
+    burger = Path(__file__).resolve().parents[1] / "data" / "robots" / "turtlebot3_burger.urdf"
+    robot = Robot.from_urdf(burger, root_joint="planar")
+    text = robot.to_urdf()
+    assert '<joint name="root" type="planar">' in text
+    for root_joint in ("planar", None):
+        again = Robot.from_urdf(text, root_joint=root_joint)
+        assert again.joint_names == robot.joint_names
+        np.testing.assert_allclose(
+            again.inertial_parameters(), robot.inertial_parameters(), rtol=1e-12, atol=1e-15
+        )
+    with pytest.raises(ValueError, match="appear twice"):  # a floating root on top still clashes
+        Robot.from_urdf(text, root_joint="floating")

@@ -12,7 +12,8 @@ from numpy.typing import ArrayLike
 
 from ..._budget import check_memory
 from ..._checks import as_float, as_instance, as_int, as_real_array, as_vector
-from ...model.robot import Robot
+from ...model.tree import N_BODY_PARAMETERS
+from ._model import identification_model
 from .regressor import _random_states, _regressor_bytes, stacked_regressor
 
 __all__ = [
@@ -230,6 +231,9 @@ def base_parameters(
 ) -> BaseParameters:
     """The base parameters of ``robot`` from its regressor stacked at random states.
 
+    The parameters of ``robot.fixed_bodies`` (the massless links of a root joint's chart)
+    are in no base parameter: they keep the prior's values.
+
     Parameters
     ----------
     robot : Robot
@@ -254,7 +258,7 @@ def base_parameters(
         ``[1, MAX_BASE_SAMPLES]`` or too many for the memory, ``tol`` not in (0, 1), ``rng``
         not a ``numpy.random.Generator``.
     """
-    as_instance(robot, Robot, "robot")
+    robot = identification_model(robot)
     rng = np.random.default_rng(0) if rng is None else as_instance(rng, np.random.Generator, "rng")
     tol = _check_tol(tol)
     default = max(50, math.ceil(4 * robot.n_params / robot.n_dof))
@@ -266,6 +270,8 @@ def base_parameters(
         )
     check_memory(_regressor_bytes(robot, n_samples), f"n_samples={n_samples}")
     W = stacked_regressor(robot, *_random_states(robot, n_samples, rng))
+    for b in robot.fixed_bodies:  # kept at the prior: in no base parameter
+        W[:, N_BODY_PARAMETERS * b : N_BODY_PARAMETERS * (b + 1)] = 0.0
     return base_from_regressor(W, robot.parameter_names, tol)
 
 

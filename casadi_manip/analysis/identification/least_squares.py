@@ -10,8 +10,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..._budget import check_memory
-from ..._checks import NumericalError, as_float, as_instance, as_vector, check_finite
-from ...model.robot import Robot
+from ..._checks import NumericalError, as_float, as_vector, check_finite
+from ._model import identification_model
 from .base import BaseParameters, base_for
 from .regressor import _regressor_bytes, _samples, _states, armature_torque, stacked_regressor
 
@@ -212,7 +212,7 @@ def estimate(
         When the finite torques still give a non-finite estimate or covariance (torques so
         large, ``1e300``, that their squares overflow).
     """
-    as_instance(robot, Robot, "robot")
+    robot = identification_model(robot)
     rcond = _check_rcond(rcond)
     q, qd, qdd = _states(robot, q, qd, qdd)
     tau = _samples(robot, tau, "tau", q.shape[0])
@@ -292,7 +292,7 @@ def torque_rms(
     base : BaseParameters, optional
         The base of ``beta`` (default :func:`base_parameters` of ``robot``).
     """
-    as_instance(robot, Robot, "robot")
+    robot = identification_model(robot)
     if isinstance(beta_or_estimate, Estimate):
         base_for(robot, beta_or_estimate.base)
         pred = beta_or_estimate.predict(robot, q, qd, qdd)

@@ -15,6 +15,7 @@ from ..._checks import SolverError, as_instance, as_int, as_positive, as_vector
 from ..._progress import bar_for, ipopt_iterations, is_enabled
 from ...model.robot import Robot
 from ...model.tree import N_BODY_PARAMETERS, _inertia_from
+from ._model import identification_model
 from .base import base_for
 from .least_squares import Estimate
 
@@ -84,15 +85,18 @@ def is_physical(p: ArrayLike, robot: Robot | None = None) -> bool:
         10 parameters per body; with ``robot``, that robot's whole ``p``.
     robot : Robot, optional
         Where ``p`` ends in the joint block of a joint model (``robot.n_body_params``
-        on): its viscous and Coulomb friction and armature must also be >= 0.
+        on): its viscous and Coulomb friction and armature must also be >= 0.  Its
+        ``fixed_bodies`` (the massless links of a root joint's chart) are not checked.
     """
     if robot is None:
         eig = pseudo_inertia_eigenvalues(p)
     else:
-        p = as_vector(p, as_instance(robot, Robot, "robot").n_params, "p")
+        p = as_vector(p, identification_model(robot).n_params, "p")
         if any(p[i] < 0 for i in robot.nonnegative_joint_parameters):
             return False
         eig = pseudo_inertia_eigenvalues(p[: robot.n_body_params])
+        fixed = list(identification_model(robot).fixed_bodies)
+        eig = np.delete(eig, fixed, axis=0)  # a chart's massless links, kept at the prior
     return bool(np.all(eig[:, 0] > 1e-12 * np.maximum(np.abs(eig[:, -1]), 1e-300)))
 
 
@@ -183,7 +187,9 @@ def physically_consistent(
     weights sit in the constraint Jacobian, which IPOPT scales.  The start is the
     least-squares estimate made full with the prior
     (:meth:`BaseParameters.full_parameters`) and projected body by body onto the
-    positive-definite pseudo-inertias (eigenvalues raised to 1e-6 of the largest).
+    positive-definite pseudo-inertias (eigenvalues raised to 1e-6 of the largest).  The
+    robot's ``fixed_bodies`` (the massless links of a root joint's chart) are not fitted:
+    they keep the prior's parameters.
 
     A robot with a joint model (``Robot(..., joint_model=...)``) has its joint block ``w``
     as further variables, bounded: each viscous friction ``fv``, Coulomb friction ``fc`` and
@@ -224,7 +230,7 @@ def physically_consistent(
         When IPOPT does not succeed (its ``status``, e.g. ``Maximum_Iterations_Exceeded``,
         and ``iteration``), or hands back a point that is not finite or not physical.
     """
-    as_instance(robot, Robot, "robot")
+    robot = identification_model(robot)
     as_instance(est, Estimate, "est")
     base_for(robot, est.base)
     prior = _check_prior(robot, prior)
@@ -233,23 +239,34 @@ def physically_consistent(
     is_enabled(progress)
     n_body = robot.n_body_params
     nb = n_body // N_BODY_PARAMETERS
-    # The prior bodies with their pseudo-inertia's eigenvalues raised to 1% of its largest (a
-    # massless link: to 1e-5 of the heaviest body's): the divergence stays well conditioned, and
-    # a thin prior link does not turn into a stiff pull on the data's directions.
-    J0 = [pseudo_inertia(pi) for pi in prior[:n_body].reshape(nb, N_BODY_PARAMETERS)]
-    heaviest = max(max(float(np.linalg.eigvalsh(J).max()) for J in J0), 1e-12)
-    J0 = [_nearest_positive(J, 1e-2 * max(float(np.linalg.eigvalsh(J).max()), 1e-3 * heaviest)) for J in J0]
+    # The bodies fitted: all but the fixed ones (a chart's massless links), kept at the prior.
+    # Their prior with its pseudo-inertia's eigenvalues raised to 1% of its largest (a massless
+    # link: to 1e-5 of the heaviest body's): the divergence stays well conditioned, and a thin
+    # prior link does not turn into a stiff pull on the data's directions.
+    fixed = set(robot.fixed_bodies)
+    free = [b for b in range(nb) if b not in fixed]
+    bodies = prior[:n_body].reshape(nb, N_BODY_PARAMETERS)
+    J0 = {b: pseudo_inertia(bodies[b]) for b in free}
+    heaviest = max([float(np.linalg.eigvalsh(J).max()) for J in J0.values()] + [1e-12])
+    J0 = {
+        b: _nearest_positive(J, 1e-2 * max(float(np.linalg.eigvalsh(J).max()), 1e-3 * heaviest))
+        for b, J in J0.items()
+    }
     start = est.base.full_parameters(est.beta, prior)
     theta0_bodies = []
-    for b, pi in enumerate(start[:n_body].reshape(nb, N_BODY_PARAMETERS)):
-        J = pseudo_inertia(pi)
+    for b in free:
+        J = pseudo_inertia(start[N_BODY_PARAMETERS * b : N_BODY_PARAMETERS * (b + 1)])
         floor = 1e-6 * max(float(np.linalg.eigvalsh(J).max()), float(np.linalg.eigvalsh(J0[b]).max()))
         theta0_bodies.append(_log_cholesky(_nearest_positive(J, floor)))
-    theta = ca.SX.sym("theta", 10 * nb)
+    theta = ca.SX.sym("theta", 10 * len(free))
     p_sym: list = []
     divergence: Any = 0
     for b in range(nb):
-        th = theta[10 * b : 10 * b + 10]
+        if b in fixed:
+            p_sym += [ca.DM(v) for v in bodies[b]]
+            continue
+        k = free.index(b)
+        th = theta[10 * k : 10 * k + 10]
         Jb = _log_cholesky_symbolic(th)
         p_sym += [Jb[3, 3], Jb[0, 3], Jb[1, 3], Jb[2, 3]]
         tr = Jb[0, 0] + Jb[1, 1] + Jb[2, 2]

@@ -15,7 +15,7 @@ from numpy.typing import ArrayLike
 from ..._budget import check_memory
 from ..._checks import as_float, as_instance, as_int, as_positive, as_vector, check_finite
 from ..._progress import bar_for, is_enabled
-from ...model.robot import Robot
+from ._model import identification_model
 from .base import BaseParameters, base_for
 from .filter import MAX_FILTER_ORDER, SavitzkyGolay, _default_window
 from .least_squares import EXCITATION_RCOND, Estimate, _check_rcond, estimate, torque_rms
@@ -163,7 +163,7 @@ def _recording(
 ]:
     """The checks of :func:`check_recording` that do not need the base parameters:
     ``(t, q, tau, qd, segments, filter, holdout, warnings)``."""
-    as_instance(robot, Robot, "robot")
+    robot = identification_model(robot)
     t = _times(t)
     q = _samples(robot, q, "q", t.size)
     tau = _samples(robot, tau, "tau", t.size)
@@ -308,7 +308,7 @@ def identify(
     SolverError
         When the physically consistent fit fails (:func:`physically_consistent`).
     """
-    as_instance(robot, Robot, "robot")
+    robot = identification_model(robot)
     is_enabled(progress)
     rcond = _check_rcond(rcond)
     regularization = as_positive(regularization, "regularization")
@@ -442,7 +442,7 @@ def predicted_torques(robot, p: ArrayLike, q: ArrayLike, qd: ArrayLike, qdd: Arr
     q, qd, qdd : array_like, shape (N, n_dof)
         The samples, one row each.
     """
-    as_instance(robot, Robot, "robot")
+    robot = identification_model(robot)
     p = as_vector(p, robot.n_params, "p")
     q, qd, qdd = _states(robot, q, qd, qdd)
     N = q.shape[0]
@@ -582,7 +582,7 @@ def validate(robot, recording: FilteredRecording, parameters: Mapping[str, Array
     -------
     Validation
     """
-    as_instance(robot, Robot, "robot")
+    robot = identification_model(robot)
     as_instance(recording, FilteredRecording, "recording")
     if not isinstance(parameters, Mapping) or not parameters:
         raise ValueError("parameters must be a non-empty mapping of names to parameter vectors")

@@ -54,7 +54,7 @@ from scipy.interpolate import CubicSpline
 
 from ..._budget import check_memory
 from ..._checks import as_instance, as_positive, as_real_array, as_vector
-from ...model.robot import Robot
+from ._model import identification_model
 from .filter import SavitzkyGolay
 
 __all__ = [
@@ -497,7 +497,7 @@ def check_positions(robot, q: ArrayLike) -> tuple[str, ...]:
     * **Degrees**: a revolute joint whose positions span more than two turns while, read
       as degrees, they would span at most one; or a revolute joint with limits whose
       positions leave them (by more than 5% of the range) while, read as degrees, they lie
-      within them.
+      within them (not of a wheeled base's wheels, which roll any number of turns).
     * **Still**: a joint whose positions span less than :data:`STILL_RANGE` never moves,
       and the parameters only its motion reveals are not identifiable.
 
@@ -507,7 +507,7 @@ def check_positions(robot, q: ArrayLike) -> tuple[str, ...]:
     q : array_like, shape (N, n_dof)
         The recorded positions.
     """
-    as_instance(robot, Robot, "robot")
+    robot = identification_model(robot)
     q = _columns(q, "q", n_cols=robot.n_dof)
     lo, hi = q.min(axis=0), q.max(axis=0)
     span = hi - lo
@@ -527,8 +527,9 @@ def check_positions(robot, q: ArrayLike) -> tuple[str, ...]:
                 f"the parameters only their motion reveals are not identifiable; {advice}"
             )
         )
+    rolling = getattr(robot, "wheel_coordinates", ())  # a wheel rolls any number of turns
     for i, joint in enumerate(robot.coordinate_joints):
-        if joint.kind != "revolute" or i in still:
+        if joint.kind != "revolute" or i in still or i in rolling:
             continue
         lower, upper = robot.lower[i], robot.upper[i]
         limited = bool(np.isfinite(lower) and np.isfinite(upper))
@@ -585,7 +586,7 @@ def check_torques(
     p : array_like, shape (n_params,)
         The parameters whose prediction is the reference.
     """
-    as_instance(robot, Robot, "robot")
+    robot = identification_model(robot)
     q = _columns(q, "q", n_cols=robot.n_dof)
     qd, qdd, tau = (_columns(x, n, *q.shape) for x, n in ((qd, "qd"), (qdd, "qdd"), (tau, "tau")))
     p = as_vector(p, robot.n_params, "p")

@@ -6,8 +6,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..._budget import check_memory
-from ..._checks import as_instance, as_real_array
-from ...model.robot import Robot
+from ..._checks import as_real_array
+from ._model import identification_model
 
 __all__ = ["armature_torque", "stacked_regressor"]
 
@@ -53,7 +53,7 @@ def stacked_regressor(robot, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> np.
     q, qd, qdd : array_like, shape (N, n_dof)
         Joint positions, rates and accelerations, one row per sample.
     """
-    as_instance(robot, Robot, "robot")
+    robot = identification_model(robot)
     q, qd, qdd = _states(robot, q, qd, qdd)
     N, n = q.shape
     check_memory(_regressor_bytes(robot, N), f"the regressor of {N} samples")
@@ -65,7 +65,7 @@ def armature_torque(robot, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> np.nd
     """The part of the inverse dynamics that does not depend on ``p`` (the rotor torques
     ``armature * qdd``), shape ``(N, n_dof)``: the inverse dynamics with ``p = 0``.  Zero for
     a robot with a joint model, whose armature (with the friction and offsets) is in ``p``."""
-    as_instance(robot, Robot, "robot")
+    robot = identification_model(robot)
     q, qd, qdd = _states(robot, q, qd, qdd)
     N = q.shape[0]
     f = robot.functions["inverse_dynamics"].map(N)
