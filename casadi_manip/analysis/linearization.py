@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .._checks import as_instance
 from ..model.dynamics import Model, as_model
 
 if TYPE_CHECKING:
@@ -16,11 +17,20 @@ __all__ = ["linearize", "state_space"]
 
 
 def linearize(
-    robot: Model, x0: ArrayLike, u0: ArrayLike, wrench: ArrayLike | None = None, p: ArrayLike | None = None
+    robot: Model,
+    x0: ArrayLike,
+    u0: ArrayLike,
+    wrench: ArrayLike | None = None,
+    p: ArrayLike | None = None,
+    *,
+    compiled: bool = False,
 ) -> tuple[np.ndarray, np.ndarray]:
     """``A = df/dx`` and ``B = df/du`` at ``(x0, u0)`` (Eq. 38-39).
 
-    The model's :meth:`~casadi_manip.model.dynamics.DynamicsModel.linearize`.
+    The model's :meth:`~casadi_manip.model.dynamics.DynamicsModel.linearize`, or with
+    ``compiled=True`` the same Function in generated C
+    (:meth:`CompiledRobot.linearize <casadi_manip.codegen.compiled.CompiledRobot.linearize>`:
+    built on the first call and cached on disk; each call then some 40 times faster).
 
     Parameters
     ----------
@@ -33,6 +43,8 @@ def linearize(
         Constant wrench at the wrist centre (at the tools: 6 entries per tool; default none).
     p : array_like, shape (n_params,), optional
         Inertial parameters (default: the robot's nominal ones).
+    compiled : bool
+        Evaluate in generated C (default False: the interpreted Function).
 
     Returns
     -------
@@ -57,7 +69,10 @@ def linearize(
     >>> print(np.round(A[1, [2, 4, 6]], 4))
     [ 1.1875 -4.0049  0.8202]
     """
-    return as_model(robot).linearize(x0, u0, wrench, p)
+    model = as_model(robot)
+    if as_instance(compiled, bool, "compiled"):
+        return model.compiled().linearize(x0, u0, wrench, p)
+    return model.linearize(x0, u0, wrench, p)
 
 
 def state_space(

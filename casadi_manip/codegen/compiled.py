@@ -3,7 +3,11 @@
 from __future__ import annotations
 
 import re
-from collections.abc import Iterable
+import threading
+from collections.abc import Callable, Iterable
+
+import numpy as np
+from numpy.typing import ArrayLike
 
 from ..model.dynamics import RCOND_MIN, as_model
 from .fastcall import ConditionCheck, Method, build_fast_module
@@ -28,23 +32,28 @@ KINEMATICS = ("tool_transform", "tool_pose", "tool_jacobian")
 #: Function inputs that may be omitted when they come last, and their Python names:
 #: the wrench (zeros when omitted) and the inertial parameters (the nominal ones).
 _OPTIONAL = {"F": "wrench", "p": "p"}
+#: The Python names of the linearization's inputs: those of ``DynamicsModel.linearize``.
+_LINEARIZE_ARGS = {"x": "x0", "u": "u0"}
 
 
-def _method(model, name: str) -> Method:
-    # forward_dynamics solves with D(q): its Function with the reciprocal condition of D as a
-    # second output, checked in C at the same call, as the numpy method does.
-    solving = name == "forward_dynamics"
+def _method(model, name: str, rename: dict[str, str] | None = None) -> Method:
+    # The Functions that solve with D(q) (forward_dynamics, state_derivative, linearization):
+    # their Function with the reciprocal condition of D as the last output, checked in C at
+    # the same call, as the numpy methods do.
+    solving = name in model.check_functions.available()
     fn = model.check_functions[name] if solving else model.functions[name]
     names_in = fn.name_in()
     n_optional = 0
     while n_optional < len(names_in) and names_in[len(names_in) - 1 - n_optional] in _OPTIONAL:
         n_optional += 1
     optional = names_in[len(names_in) - n_optional :]
-    args = tuple(
-        _OPTIONAL.get(n, n) if i >= len(names_in) - n_optional else n for i, n in enumerate(names_in)
-    )
+    n_required, rename = len(names_in) - n_optional, rename or {}
+    args = tuple(rename.get(n, _OPTIONAL.get(n, n) if i >= n_required else n) for i, n in enumerate(names_in))
     defaults = tuple(model.inertial_parameters() if n == "p" else None for n in optional)
-    condition = ConditionCheck(RCOND_MIN, names_in.index("q")) if solving else None
+    condition = None
+    if solving:  # D at q, or at the q = x[0::2] of an interleaved state
+        shown = names_in.index("x") if "x" in names_in else names_in.index("q")
+        condition = ConditionCheck(RCOND_MIN, shown, 2 if names_in[shown] == "x" else 1)
     return Method(fn, args, n_optional, defaults, condition)
 
 
@@ -70,12 +79,19 @@ class CompiledRobot:
     singularity (``MobileManipulator.tool_jacobian`` does).  Built on first use and cached
     on disk, so a second process loads it in milliseconds.
 
+    :meth:`linearize` gives ``A`` and ``B`` of the model's ``linearization`` Function in C;
+    its module is built on its first call, not with the others (its C grows faster with the
+    joints and takes longer to compile).
+
     Parameters
     ----------
     model : Robot or MobileManipulator
     extra : iterable of str
-        More of ``model.functions`` to compile, each with one output, e.g.
-        ``("coriolis_matrix",)`` (not built by default: its cost grows as ``n^3``).
+        More of ``model.functions`` to compile, e.g. ``("coriolis_matrix",)`` (not built by
+        default: its cost grows as ``n^3``).  A Function with several outputs (``energy``)
+        returns a tuple of arrays; those that solve with the mass matrix
+        (``state_derivative``, ``linearization``) check its condition as ``forward_dynamics``
+        does.
 
     Examples
     --------
@@ -118,9 +134,59 @@ class CompiledRobot:
         self.methods = tuple(names)
         self._extra = extra
         methods = [_method(model, name) for name in names]
-        self.module = build_fast_module(methods, stem=re.sub(r"\W+", "_", model.model)[:16])
+        self._stem = re.sub(r"\W+", "_", model.model)[:16]
+        self.module = build_fast_module(methods, stem=self._stem)
         for name in names:
             setattr(self, name, getattr(self.module, name))
+        self._linearization: Callable | None = None  # the C function of linearize(), built on its first call
+        self._linearization_lock = threading.Lock()
+
+    def linearize(
+        self, x0: ArrayLike, u0: ArrayLike, wrench: ArrayLike | None = None, p: ArrayLike | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``A = df/dx`` and ``B = df/du`` at ``(x0, u0)`` in generated C: the model's
+        :meth:`~casadi_manip.model.dynamics.DynamicsModel.linearize` (its ``linearization``
+        Function, the same arguments, interleaved state, checks and errors).
+
+        The first call builds the C under a lock (from a cold cache about 6 s for the UR5 and
+        11 s for a 7-joint chain; cached on disk, so later processes load it); the next ones
+        call it directly.  From Python a call takes about as long as Pinocchio's
+        ``computeABADerivatives`` through its bindings (``benchmarks/linearize_compiled.py``).
+
+        Parameters
+        ----------
+        x0 : array_like, shape (2 n_dof,)
+            The operating state, interleaved ``(q1, qd1, q2, qd2, ...)``.
+        u0 : array_like, shape (n_dof,)
+            The operating torques or forces [N m or N].
+        wrench : array_like, shape (n_wrench,), optional
+            A constant wrench at the wrench point [N, N m] (6 per tool, stacked); default none.
+        p : array_like, shape (n_params,), optional
+            Inertial parameters; default the model's nominal ones (stored in the C).
+
+        Returns
+        -------
+        A : ndarray, shape (2 n_dof, 2 n_dof)
+        B : ndarray, shape (2 n_dof, n_dof)
+
+        Raises
+        ------
+        ValueError
+            For a bad ``x0``, ``u0``, ``wrench`` or ``p`` (shape, NaN, inf, not numeric), naming it.
+        NumericalError
+            Where the mass matrix is singular or ill-conditioned at ``q = x0[0::2]``
+            (reciprocal condition below :data:`~casadi_manip.model.dynamics.RCOND_MIN`) or
+            ``A``, ``B`` overflow.
+        """
+        fn = self._linearization
+        if fn is None:
+            with self._linearization_lock:
+                if self._linearization is None:
+                    method = _method(self.robot, "linearization", _LINEARIZE_ARGS)
+                    module = build_fast_module([method], stem=f"{self._stem}_lin")
+                    self._linearization = module.linearization
+                fn = self._linearization
+        return fn(x0, u0, wrench, p)
 
     def __reduce__(self):
         # The loaded extension module cannot be pickled: the model and the Function names are.

@@ -4,14 +4,16 @@ For each Function a small CPython extension method is generated next to the CasA
 code, in one translation unit.  It converts each argument with numpy (lists, other
 dtypes, non-contiguous arrays all work), checks its shape and finiteness, calls the
 generated function on stack work arrays sized by its ``*_SZ_*`` macros, and returns
-a new numpy array.  Bad input raises ``ValueError``; nothing is kept between calls.
+a new numpy array, or a tuple of them for a Function with several outputs (the
+linearization's ``A`` and ``B``).  Bad input raises ``ValueError``; nothing is kept
+between calls.
 
 A masked array is refused (its mask would be ignored).  Every result is checked before it
 is returned: an entry that is NaN or inf (finite inputs that overflowed) raises
 :class:`~casadi_manip.NumericalError` naming the function and its arguments, as the
 interpreted methods do.  A method may also carry a :class:`ConditionCheck`:
-``forward_dynamics`` computes the reciprocal condition of the mass matrix in the same call
-and refuses a singular or ill-conditioned one.
+``forward_dynamics`` and ``linearization`` compute the reciprocal condition of the mass
+matrix in the same call and refuse a singular or ill-conditioned one.
 """
 
 from __future__ import annotations
@@ -40,23 +42,29 @@ _WRAPPER_KEY = hashlib.sha256(Path(__file__).read_bytes()).hexdigest()
 class ConditionCheck:
     """Refuse a call where the mass matrix it solves with is singular or ill-conditioned.
 
-    The method's Function then has a second output: the reciprocal condition number of
-    the mass matrix at the same inputs (a model's ``check_functions``, whose common
-    subexpressions with the result cost little).  The wrapper raises
+    The method's Function then has one more output, its last: the reciprocal condition
+    number of the mass matrix at the same inputs (a model's ``check_functions``, whose
+    common subexpressions with the result cost little).  The wrapper raises
     :class:`~casadi_manip.NumericalError` where it is below ``rcond_min`` (or NaN),
-    showing the input numbered ``shown`` (``q``), and returns the first output only.
+    showing every ``stride``-th entry of the input numbered ``shown`` (``q``; stride 2 shows
+    the ``q`` of an interleaved state ``x``), and returns the other outputs only.
     """
 
     rcond_min: float
     shown: int = 0
+    stride: int = 1
 
     def key(self) -> str:
-        return f"{float(self.rcond_min).hex()}|{self.shown}"
+        return f"{float(self.rcond_min).hex()}|{self.shown}|{self.stride}"
 
 
 @dataclasses.dataclass(frozen=True)
 class Method:
     """A Python-callable wrapper of one Function.
+
+    It returns the Function's output as a numpy array (1-D for a column, else 2-D), or,
+    for a Function with several outputs, a tuple of them in order (less the reciprocal
+    condition of a :class:`ConditionCheck`).
 
     ``args`` are the Python argument names, one per Function input; the trailing
     ``n_optional`` of them may be omitted or ``None``.  ``defaults`` gives, for each
@@ -223,16 +231,17 @@ static void cm_raise_numerical(const char* message, const char* fname, const cha
   }
 }
 
-/* NumericalError unless every entry of out[n] is finite; args names the arguments. */
-static int cm_check_finite(const double* out, npy_intp n, const char* fname, const char* args,
-                           const char* const* names, int nin) {
+/* NumericalError unless every entry of out[n] is finite; which names the output ("" or " (output k)"),
+   args the arguments. */
+static int cm_check_finite(const double* out, npy_intp n, const char* fname, const char* which,
+                           const char* args, const char* const* names, int nin) {
   npy_intp i;
   char message[512];
   for (i = 0; i < n; ++i) {
     if (!isfinite(out[i])) {
-      snprintf(message, sizeof(message), "%s returned a non-finite result at the given %s: the inputs are "
-               "finite, so the computation overflowed or met a singular matrix (entry %ld is %g)", fname, args,
-               (long)i, out[i]);
+      snprintf(message, sizeof(message), "%s returned a non-finite result%s at the given %s: the inputs are "
+               "finite, so the computation overflowed or met a singular matrix (entry %ld is %g)", fname,
+               which, args, (long)i, out[i]);
       cm_raise_numerical(message, fname, names, nin);
       return -1;
     }
@@ -244,15 +253,16 @@ static int cm_check_finite(const double* out, npy_intp n, const char* fname, con
 
 #: C of the :class:`ConditionCheck` blocks, in a module only when a method has one.
 _CONDITION_HELPERS = r"""
-/* NumericalError: the mass matrix is singular or ill-conditioned at q[nq]. */
-static void cm_raise_ill_conditioned(const char* fname, const double* q, int nq, double rcond, double rcond_min,
-                                     const char* const* names, int nin) {
+/* NumericalError: the mass matrix is singular or ill-conditioned at q = (q[0], q[stride], ...)
+   (nq entries). */
+static void cm_raise_ill_conditioned(const char* fname, const double* q, int nq, int stride, double rcond,
+                                     double rcond_min, const char* const* names, int nin) {
   char message[2048];
   size_t at;
   int i;
   at = (size_t)snprintf(message, sizeof(message), "%s: the mass matrix is singular or ill-conditioned at q=[", fname);
   for (i = 0; i < nq && at < sizeof(message); ++i)
-    at += (size_t)snprintf(message + at, sizeof(message) - at, i ? ", %.6g" : "%.6g", q[i]);
+    at += (size_t)snprintf(message + at, sizeof(message) - at, i ? ", %.6g" : "%.6g", q[i * stride]);
   if (at < sizeof(message))
     snprintf(message + at, sizeof(message) - at, "] (reciprocal condition %.3g < %g), so the accelerations are "
              "not defined there: a joint moves (almost) no inertia in this configuration; give the bodies it "
@@ -262,14 +272,18 @@ static void cm_raise_ill_conditioned(const char* fname, const double* q, int nq,
 """
 
 
+def _returned(m: Method) -> int:
+    """How many outputs the wrapper of ``m`` returns: all but a :class:`ConditionCheck`'s."""
+    return m.function.n_out() - (m.condition is not None)
+
+
 def _method_c(m: Method) -> str:
     f = m.function
     name, n_in = f.name(), f.n_in()
     if len(m.args) != n_in:
         raise ValueError(f"{name}: {len(m.args)} argument names for {n_in} inputs")
     sizes = [f.numel_in(i) for i in range(n_in)]
-    out = f.sparsity_out(0)
-    rows, cols = out.size1(), out.size2()
+    n_ret = _returned(m)
     quoted = ", ".join(f'"{a}"' for a in m.args)
     lines = [
         (
@@ -291,7 +305,9 @@ def _method_c(m: Method) -> str:
         f"  casadi_real* res[{name}_SZ_RES + 1];",
         f"  casadi_int iw[{name}_SZ_IW + 1];",
         f"  casadi_real w[{name}_SZ_W + 1];",
-        "  PyObject* result;",
+        f"  PyObject* out[{n_ret}] = {{{', '.join(['NULL'] * n_ret)}}};",
+        "  int k;",
+        *(["  PyObject* tuple;"] if n_ret > 1 else []),
         *(["  double rc = 0.0;"] if m.condition is not None else []),
         "  (void)self;",
         (
@@ -309,50 +325,70 @@ def _method_c(m: Method) -> str:
             f'  if (slots[{i}] != NULL && cm_load(slots[{i}], in{i}, {s}, "{name}", names[{i}]) < 0) '
             "return NULL;"
         )
-    if cols == 1:
-        lines.append(
-            f"  {{ npy_intp dims[1] = {{{rows}}}; result = PyArray_SimpleNew(1, dims, NPY_DOUBLE); }}"
-        )
-    else:
-        lines.append(
-            f"  {{ npy_intp dims[2] = {{{rows}, {cols}}}; result = PyArray_New(&PyArray_Type, 2, dims, "
-            "NPY_DOUBLE, NULL, NULL, 0, NPY_ARRAY_FARRAY, NULL); }"
-        )
+    for k in range(n_ret):
+        rows, cols = f.size1_out(k), f.size2_out(k)
+        if cols == 1:
+            new = f"{{ npy_intp dims[1] = {{{rows}}}; out[{k}] = PyArray_SimpleNew(1, dims, NPY_DOUBLE); }}"
+        else:
+            new = (
+                f"{{ npy_intp dims[2] = {{{rows}, {cols}}}; out[{k}] = PyArray_New(&PyArray_Type, 2, dims, "
+                "NPY_DOUBLE, NULL, NULL, 0, NPY_ARRAY_FARRAY, NULL); }"
+            )
+        lines += [
+            f"  {new}",
+            f"  if (out[{k}] == NULL) goto fail;",
+            f"  res[{k}] = (casadi_real*)PyArray_DATA((PyArrayObject*)out[{k}]);",
+        ]
+    if m.condition is not None:
+        lines.append(f"  res[{n_ret}] = &rc;")
     lines += [
-        "  if (result == NULL) return NULL;",
-        "  res[0] = (casadi_real*)PyArray_DATA((PyArrayObject*)result);",
-        *(["  res[1] = &rc;"] if m.condition is not None else []),
         f"  if ({name}(arg, res, iw, w, 0)) {{",
-        f'    Py_DECREF(result); PyErr_SetString(PyExc_RuntimeError, "{name} failed"); return NULL;',
+        f'    PyErr_SetString(PyExc_RuntimeError, "{name} failed"); goto fail;',
         "  }",
     ]
     if m.condition is not None:
-        lines += _condition_c(m, name, n_in)
+        lines += _condition_c(m.condition, m.function)
+    for k in range(n_ret):
+        which = f" (output {k})" if n_ret > 1 else ""
+        lines.append(
+            f'  if (cm_check_finite(res[{k}], {f.numel_out(k)}, "{name}", "{which}", "{", ".join(m.args)}", '
+            f"names, {n_in}) < 0) goto fail;"
+        )
+    if n_ret == 1:
+        lines.append("  return out[0];")
+    else:
+        lines += [
+            f"  tuple = PyTuple_New({n_ret});",
+            "  if (tuple == NULL) goto fail;",
+            f"  for (k = 0; k < {n_ret}; ++k) PyTuple_SET_ITEM(tuple, k, out[k]); /* steals out[k] */",
+            "  return tuple;",
+        ]
     lines += [
-        f'  if (cm_check_finite(res[0], {rows * cols}, "{name}", "{", ".join(m.args)}", names, {n_in}) < 0) {{',
-        "    Py_DECREF(result); return NULL;",
-        "  }",
-        "  return result;",
+        "fail:",
+        f"  for (k = 0; k < {n_ret}; ++k) Py_XDECREF(out[k]);",
+        "  return NULL;",
         "}",
     ]
     return "\n".join(lines)
 
 
-def _condition_c(m: Method, name: str, n_in: int) -> list[str]:
-    """The lines of a wrapper that check ``m.condition`` (the second output, ``rc``)."""
-    c = m.condition
-    if m.function.numel_out(1) != 1 or not 0 <= c.shown < n_in or not 0 < c.rcond_min < 1:
+def _condition_c(c: ConditionCheck, f: ca.Function) -> list[str]:
+    """The lines of the wrapper of ``f`` that check ``c`` (on the last output, ``rc``)."""
+    name, n_in, last = f.name(), f.n_in(), f.n_out() - 1
+    shown = f.numel_in(c.shown) if 0 <= c.shown < n_in else 0
+    if f.numel_out(last) != 1 or not shown or not 0 < c.rcond_min < 1 or not 1 <= c.stride <= shown:
         raise ValueError(
-            f"{name}: a ConditionCheck needs a scalar second output, an input to show and "
-            f"rcond_min in (0, 1), got {m.function.numel_out(1)} entries, {c.shown}, {c.rcond_min}"
+            f"{name}: a ConditionCheck needs a scalar last output, an input to show, rcond_min in (0, 1) "
+            f"and a stride in [1, its size], got {f.numel_out(last)} entries, input {c.shown}, "
+            f"{c.rcond_min}, {c.stride}"
         )
     return [
         f"  if (!(rc >= {float(c.rcond_min)!r})) {{",
         (
-            f'    cm_raise_ill_conditioned("{name}", arg[{c.shown}], {m.function.numel_in(c.shown)}, rc, '
-            f"{float(c.rcond_min)!r}, names, {n_in});"
+            f'    cm_raise_ill_conditioned("{name}", arg[{c.shown}], {-(-shown // c.stride)}, {c.stride}, '
+            f"rc, {float(c.rcond_min)!r}, names, {n_in});"
         ),
-        "    Py_DECREF(result); return NULL;",
+        "    goto fail;",
         "  }",
     ]
 
@@ -399,13 +435,28 @@ def _module_c(module: str, c_name: str, methods: list[Method]) -> str:
 
 
 def build_fast_module(methods: list[Method], stem: str = "fast"):
-    """Generate, compile (cached on disk) and import the extension for ``methods``."""
+    """Generate, compile (cached on disk) and import the extension for ``methods``.
+
+    Parameters
+    ----------
+    methods : list of Method
+        One method of the module each, named after its Function; each Function needs an
+        output to return (besides the reciprocal condition of a :class:`ConditionCheck`).
+    stem : str
+        Part of the module's name (a C identifier).
+
+    Returns
+    -------
+    module
+        The extension module: ``module.<Function name>(...)`` returns an array, or a tuple of
+        arrays for several outputs.
+    """
     lean_methods = [dataclasses.replace(m, function=lean(m.function)) for m in methods]
     for m in lean_methods:
-        if m.function.n_out() != (1 if m.condition is None else 2):
+        if _returned(m) < 1:
             raise ValueError(
-                f"{m.function.name()}: the fast path handles one output (and a reciprocal condition "
-                "number with a ConditionCheck)"
+                f"{m.function.name()}: the fast path needs an output to return (besides the reciprocal "
+                "condition number of a ConditionCheck)"
             )
     functions = [m.function for m in lean_methods]
     cc = find_compiler()
