@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._checks import NumericalError, as_instance, as_vector, as_wrench, check_finite
-from .lagrangian import EquationsOfMotion, spd_reciprocal_condition
+from .lagrangian import EquationsOfMotion, _ldl_solve, ldl, spd_reciprocal_condition
 
 __all__ = [
     "FUNCTION_SIGNATURES",
@@ -157,6 +157,27 @@ def _rebuild(cls: type, arguments: dict, state: dict) -> DynamicsModel:
     return model
 
 
+def _inverse_linearization(e: EquationsOfMotion, x: ca.SX, qdd: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """``A, B`` of the interleaved state ``x`` from the inverse dynamics' derivatives: ``d qdd /
+    d(q, qd) = -D^-1 d ID / d(q, qd)`` at ``qdd = FD`` (``qdd``, in ``x``), ``d qdd / d tau = D^-1``
+    (:meth:`DynamicsModel._build_dynamics`)."""
+    n = e.q.numel()
+    q, qd = x[0::2], x[1::2]
+    dID = ca.substitute(
+        ca.jacobian(e.inverse, ca.vertcat(e.q, e.qd)), ca.vertcat(e.q, e.qd, e.qdd), ca.vertcat(q, qd, qdd)
+    )
+    L, inv_d = ldl(ca.substitute(e.D, e.q, q))
+    eye = ca.DM.eye(n)
+    A, B = ca.SX(2 * n, 2 * n), ca.SX(2 * n, n)
+    for i in range(n):
+        A[2 * i, 2 * i + 1] = 1
+    for j in range(n):  # the columns of q_j and qd_j, then of tau_j
+        A[1::2, 2 * j] = -_ldl_solve(L, inv_d, dID[:, j])
+        A[1::2, 2 * j + 1] = -_ldl_solve(L, inv_d, dID[:, n + j])
+        B[1::2, j] = _ldl_solve(L, inv_d, eye[:, j])
+    return A, B
+
+
 class DynamicsModel:
     """Named dynamics Functions of one model and numpy methods over them.
 
@@ -194,7 +215,20 @@ class DynamicsModel:
         return _rebuild, (type(self), self._arguments, {"controller_defaults": self.controller_defaults})
 
     # ----------------------------------------------------------------- building
-    def _build_dynamics(self, e: EquationsOfMotion, tool_point: ca.SX) -> None:
+    def _build_dynamics(
+        self, e: EquationsOfMotion, tool_point: ca.SX, inverse_derivatives: bool = False
+    ) -> None:
+        """Build the Function table from the equations of motion ``e`` and the tool point.
+
+        The ``linearization``: by default the Jacobian of the forward dynamics by automatic
+        differentiation.  With ``inverse_derivatives`` (for a model whose ``forward`` solves its
+        ``inverse``, ``inverse(q, qd, forward(q, qd, tau)) = tau``: a robot tree), the way the
+        fastest rigid-body libraries get it: ``d qdd / d(q, qd) = -D^-1 d ID / d(q, qd)`` at
+        ``qdd = FD`` and ``d qdd / d tau = D^-1``, the inverse dynamics differentiated (by AD)
+        and ``D^-1`` applied through its ``LDL^T`` factors, column by column (about 0.7 to 0.96
+        of the operations of the forward dynamics' Jacobian on chains of 7 to 40 joints,
+        ``docs/benchmarks.md``).
+        """
         self.n_state = 2 * self.n_dof
         self.n_wrench = e.F.numel()
         self.eom = e
@@ -230,7 +264,11 @@ class DynamicsModel:
         xdot[0::2] = qd
         xdot[1::2] = qdd
         add("state_derivative", [x, e.tau, e.F, e.p], [xdot])
-        add("linearization", [x, e.tau, e.F, e.p], [ca.jacobian(xdot, x), ca.jacobian(xdot, e.tau)])
+        if inverse_derivatives:
+            A, B = _inverse_linearization(e, x, qdd)
+        else:
+            A, B = ca.jacobian(xdot, x), ca.jacobian(xdot, e.tau)
+        add("linearization", [x, e.tau, e.F, e.p], [A, B])
         # The reciprocal condition of D, and the Functions that solve with D with it as one
         # more output (one call for the numpy methods' check); built on first use.
         rcond = {

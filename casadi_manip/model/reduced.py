@@ -188,7 +188,9 @@ class ReducedModel(DynamicsModel):
         self._p0 = robot.inertial_parameters()
         self._arguments = {"wheeled": wheeled}
         self._build_dynamics(
-            assemble(theta, nu, p, 0.5 * ca.dot(nu, D @ nu), U, D, Cqd, gravity, J, joint=joint), tool
+            assemble(theta, nu, p, 0.5 * ca.dot(nu, D @ nu), U, D, Cqd, gravity, J, joint=joint),
+            tool,
+            inverse_derivatives=True,
         )
         self.functions["joint_positions"] = ca.Function("joint_positions", [theta], [q], ["q"], ["q_robot"])
 

@@ -454,7 +454,11 @@ class Robot(DynamicsModel):
         self._tool_T = tool_Ts[0]
         self._frames = frames
         points = ca.vertcat(*(tool_T[0:3, 3] for tool_T in tool_Ts))
-        self._build_dynamics(assemble(q, qd, p, T, U, D, Cqd, G, J, recursive, joint=friction), points)
+        self._build_dynamics(
+            assemble(q, qd, p, T, U, D, Cqd, G, J, recursive, joint=friction),
+            points,
+            inverse_derivatives=True,
+        )
         self._add("tool_transform", [q], [tool_Ts[0]], ["q"], ["T"])
         # Every tool's transform (the first is functions["tool_transform"]), for tool_transform(q, tool=).
         self._tool_transforms = (self.functions["tool_transform"],) + tuple(
