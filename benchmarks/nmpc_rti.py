@@ -16,7 +16,15 @@ a swing of 0.3 rad around home from 0.02 rad off, no wrench, ``R = 1e-2``), hori
   ``clock_gettime`` -- after an untimed pass, ``repeats`` passes; the median of all calls, the
   99th percentile and the maximum over the steps of each step's median (the cost of the
   inputs, without the preemptions of a shared machine), and the 99th percentile of all calls
-  -- and counts heap allocations (``-Wl,--wrap=malloc,calloc,realloc``) during them.
+  -- and counts heap allocations (``-Wl,--wrap=malloc,calloc,realloc``) during them;
+* the bounded worst case (issue 22, :func:`measure_cap`): the UR5 at N = 10 and N = 20 from
+  0.3 rad off (1 s, the first steps saturated), with the default ``max_qp_iterations`` and with
+  a cap never reached (:data:`UNCAPPED`): the median and the maximum step time in C over the run
+  and their ratio (the issue's target: at most 3), the most QP iterations of a step and the
+  capped steps; and, to show what the cap bounds, the slowest step from 0.6 rad off with
+  alternating signs (0.3 s), where the QP needs more iterations than the default cap.
+
+``python -m benchmarks.nmpc_rti --cap-only`` runs only the last.
 
 ``python -m benchmarks.nmpc_rti [--quick] [--robot paper|ur5|both] [--out FILE]`` prints the
 table; the runner calls :func:`nmpc_rti` ``(robot, rows, quick)`` like its other suites, and
@@ -46,7 +54,7 @@ from casadi_manip.codegen.bundle import allocation_counter_c
 from casadi_manip.codegen.compiler import find_compiler
 from casadi_manip.codegen.generate import generate_c
 from casadi_manip.optimal import RTI, simulate_nmpc, simulate_rti
-from casadi_manip.optimal.rti import DEFAULT_COMPILE_FLAGS
+from casadi_manip.optimal.rti import DEFAULT_COMPILE_FLAGS, DEFAULT_MAX_QP_ITERATIONS, QP_CAPPED
 from casadi_manip.paper import eq59_reference, pulse_eq64
 from casadi_manip.simulate.signals import home_reference
 
@@ -54,8 +62,15 @@ UR5_URDF = Path(__file__).resolve().parent.parent / "tests" / "data" / "robots" 
 HORIZON = 10
 #: [rad] the start offset on every joint of the saturating transient
 STRESS_OFFSET = 0.3
-#: Targets of the issue, per step of the RTI timed in C at N = 10.
-TARGETS = {"median": 0.5e-3, "p99": 1e-3}
+#: Targets of the issue, per step of the RTI timed in C at N = 10; and the slowest step of a run
+#: from STRESS_OFFSET rad off over its median, with the default cap (issue 22).
+TARGETS = {"median": 0.5e-3, "p99": 1e-3, "max_over_median": 3.0}
+#: The horizons of :func:`measure_cap`, and its cap that is never reached (at most 4 iterations
+#: are needed from STRESS_OFFSET; from HARSH_OFFSET, 16 at N = 10 and 15 at N = 20).
+CAP_HORIZONS = (10, 20)
+UNCAPPED = 100
+#: [rad] the start offset of the harsh transient of :func:`measure_cap`, signs alternating by joint
+HARSH_OFFSET = 0.6
 
 _MAIN = r"""
 #define _POSIX_C_SOURCE 199309L
@@ -75,8 +90,8 @@ _MAIN = r"""
 #define REPEATS @REPEATS@
 @allocation_counter@
 static double now(void) { struct timespec t; clock_gettime(CLOCK_MONOTONIC, &t); return t.tv_sec + 1e-9 * t.tv_nsec; }
-static double rec[K][NREC], times[3][REPEATS][K], u_out[K][NU], u_split[K][NU];
-static double u0[NU], w_next[NW], qp[NQP];
+static double rec[K][NREC], times[3][REPEATS][K], u_out[K][NU], u_split[K][NU], qp_out[K][2];
+static double u0[NU], w_next[NW], qp[NQP], qp_status, qp_iterations;
 static double ws[nmpc_rti_step_SZ_W + 1], wp[nmpc_rti_preparation_SZ_W + 1], wf[nmpc_rti_feedback_SZ_W + 1];
 static long long iws[nmpc_rti_step_SZ_IW + 1], iwp[nmpc_rti_preparation_SZ_IW + 1], iwf[nmpc_rti_feedback_SZ_IW + 1];
 int main(int argc, char** argv) {
@@ -89,7 +104,8 @@ int main(int argc, char** argv) {
   f = fopen(argv[1], "rb");
   if (!f || fread(rec, sizeof(double), (size_t)K * NREC, f) != (size_t)K * NREC) return 2;
   fclose(f);
-  rs[0] = u0; rs[1] = w_next; rp[0] = qp; rf[0] = u0; rf[1] = w_next;
+  rs[0] = u0; rs[1] = w_next; rs[2] = &qp_status; rs[3] = &qp_iterations;
+  rp[0] = qp; rf[0] = u0; rf[1] = w_next; rf[2] = &qp_status; rf[3] = &qp_iterations;
   before = allocations;
   for (r = -1; r < REPEATS; ++r) {  /* pass -1 warms the caches and touches the work arrays, untimed */
     for (k = 0; k < K; ++k) {
@@ -100,6 +116,7 @@ int main(int argc, char** argv) {
       if (nmpc_rti_step(as, rs, iws, ws, 0)) return 3;
       if (r >= 0) times[0][r][k] = now() - t0;
       for (i = 0; i < NU; ++i) u_out[k][i] = u0[i];
+      qp_out[k][0] = qp_status; qp_out[k][1] = qp_iterations;
       ap[0] = w; ap[1] = ref; ap[2] = F; ap[3] = p;
       af[0] = x; af[1] = w; af[2] = qp;
       t0 = now();
@@ -117,6 +134,7 @@ int main(int argc, char** argv) {
   fwrite(times, sizeof(double), 3 * (size_t)REPEATS * K, f);
   fwrite(u_out, sizeof(double), (size_t)K * NU, f);
   fwrite(u_split, sizeof(double), (size_t)K * NU, f);
+  fwrite(qp_out, sizeof(double), (size_t)K * 2, f);
   fclose(f);
   return 0;
 }
@@ -134,8 +152,9 @@ def replay_c(
     ``(x, w, ref, F_hat, p)`` of :attr:`RTI.records`) in C, ``repeats`` passes.
 
     Returns ``{"step", "preparation", "feedback"}`` -> seconds ``(repeats, K)``, ``"u0"`` and
-    ``"u0_split"`` (the torques of the last pass, ``(K, n)``), ``"allocations"`` (heap
-    allocations counted during the calls) and ``"compile_seconds"``.
+    ``"u0_split"`` (the torques of the last pass, ``(K, n)``), ``"qp_status"`` and
+    ``"qp_iterations"`` of each step ``(K,)``, ``"allocations"`` (heap allocations counted during
+    the calls) and ``"compile_seconds"``.
     """
     K, n = len(records), rti.n_u
     values = {
@@ -192,7 +211,9 @@ def replay_c(
         "preparation": times[1],
         "feedback": times[2],
         "u0": rest[: K * n].reshape(K, n),
-        "u0_split": rest[K * n :].reshape(K, n),
+        "u0_split": rest[K * n : 2 * K * n].reshape(K, n),
+        "qp_status": rest[2 * K * n :][0::2],
+        "qp_iterations": rest[2 * K * n :][1::2],
         "allocations": int(out.split()[0]),
         "compile_seconds": compile_seconds,
     }
@@ -304,6 +325,80 @@ def measure(name: str, quick: bool = False, repeats: int | None = None) -> dict:
     return out
 
 
+def measure_cap(quick: bool = False, repeats: int | None = None) -> list[dict]:
+    """The bounded worst case on the UR5 (issue 22): for each horizon of :data:`CAP_HORIZONS` and
+    each cap (``DEFAULT_MAX_QP_ITERATIONS`` and :data:`UNCAPPED`), the closed loop of the RTI
+    (``on_failure="hold"``: a capped step applies the fallback) from STRESS_OFFSET rad off (1 s,
+    0.3 s if ``quick``) and from HARSH_OFFSET rad off with alternating signs (0.3 s), its steps
+    replayed in C (``repeats`` passes, default 15: the maximum over the steps of each step's
+    median needs more passes than the median on a shared machine).
+
+    Returns one dict per (horizon, cap): ``median``, ``max`` [s] of the steps from
+    STRESS_OFFSET, ``iterations`` (the most QP iterations of a step, from the C), ``capped``
+    (steps), ``steps``; ``harsh_max``, ``harsh_iterations``, ``harsh_capped``, ``harsh_steps``
+    likewise from HARSH_OFFSET; ``allocations`` in all the calls.
+    """
+    robot, reference, wrench, estimator, _, options = _scenario("ur5")
+    repeats = repeats or (3 if quick else 15)
+    home = reference(0.0)[0]
+    signs = (-1.0) ** np.arange(robot.n_dof)
+    runs = (
+        ("offset", home + STRESS_OFFSET, 0.3 if quick else 1.0),
+        ("harsh", home + HARSH_OFFSET * signs, 0.3),
+    )
+    out = []
+    for horizon in CAP_HORIZONS:
+        for cap in (DEFAULT_MAX_QP_ITERATIONS, UNCAPPED):
+            rti = RTI(
+                robot, horizon=horizon, record=True, on_failure="hold", max_qp_iterations=cap, **options
+            )
+            records = {}
+            for label, q0, t_final in runs:
+                rti.records = []
+                simulate_rti(
+                    robot, reference, wrench, dt=0.01, rti=rti, estimator=estimator, t_final=t_final, q0=q0
+                )
+                records[label] = rti.records
+            K = len(records["offset"])
+            c = replay_c(rti, records["offset"] + records["harsh"], repeats)
+            per_step = np.median(c["step"], axis=0)
+            entry = {"horizon": horizon, "cap": cap, "allocations": c["allocations"]}
+            for label, part in (("", slice(0, K)), ("harsh_", slice(K, None))):
+                entry[f"{label}max"] = float(per_step[part].max())
+                entry[f"{label}iterations"] = int(c["qp_iterations"][part].max())
+                entry[f"{label}capped"] = int(np.sum(c["qp_status"][part] == QP_CAPPED))
+                entry[f"{label}steps"] = len(per_step[part])
+            entry["median"] = float(np.median(c["step"][:, :K]))
+            out.append(entry)
+    return out
+
+
+def _cap_tag(horizon: int, cap: int) -> str:
+    what = "the default" if cap == DEFAULT_MAX_QP_ITERATIONS else "never reached"
+    return f"ur5: RTI 100 Hz, N = {horizon}, max_qp_iterations = {cap} ({what})"
+
+
+def rows_of_cap(entries: list[dict]) -> list[tuple]:
+    """The runner's rows of :func:`measure_cap`."""
+    s, rows = "nmpc_rti", []
+    for e in entries:
+        tag, off = _cap_tag(e["horizon"], e["cap"]), f"from {STRESS_OFFSET:g} rad off"
+        harsh = f"from {HARSH_OFFSET:g} rad off (alternating)"
+        rows += [
+            (s, f"{tag}, {off}: step median (C)", e["median"], "s", None, None),
+            (s, f"{tag}, {off}: step max (C)", e["max"], "s", None, None),
+            (s, f"{tag}, {off}: step max / median", e["max"] / e["median"], "-", None, None),
+            (s, f"{tag}, {off}: most QP iterations of a step", e["iterations"], "-", None, None),
+            (s, f"{tag}, {off}: capped steps of {e['steps']}", e["capped"], "-", None, None),
+            (s, f"{tag}, {harsh}: step max (C)", e["harsh_max"], "s", None, None),
+            (s, f"{tag}, {harsh}: step max / median {off}", e["harsh_max"] / e["median"], "-", None, None),
+            (s, f"{tag}, {harsh}: most QP iterations of a step", e["harsh_iterations"], "-", None, None),
+            (s, f"{tag}, {harsh}: capped steps of {e['harsh_steps']}", e["harsh_capped"], "-", None, None),
+            (s, f"{tag}: heap allocations", e["allocations"], "-", None, None),
+        ]
+    return rows
+
+
 def _tag(name: str, r: dict) -> str:
     terminal = ", LQR terminal weight" if r["dt"] < 0.01 else ""
     return f"{name}: RTI {1 / r['dt']:g} Hz, {HORIZON} x {r['dt'] * 1e3:g} ms{terminal}"
@@ -368,12 +463,18 @@ def rows_of(m: dict) -> list[tuple]:
 
 def runner_targets() -> dict[tuple[str, str], tuple[float, str]]:
     """The issue's targets as entries of the runner's ``TARGETS``: ``(suite, case) -> (bound, unit)``."""
-    out = {}
+    from .scaling import Target
+
+    out: dict = {}
     for name in ("paper", "ur5"):
         for _, config, _ in CONFIGS:
             tag = _tag(name, {"dt": config["dt"]})
             out[("nmpc_rti", f"{tag}, step median (C)")] = (TARGETS["median"], "s")
             out[("nmpc_rti", f"{tag}, step p99 (C)")] = (TARGETS["p99"], "s")
+    bound = TARGETS["max_over_median"]
+    for horizon in CAP_HORIZONS:
+        case = f"{_cap_tag(horizon, DEFAULT_MAX_QP_ITERATIONS)}, from {STRESS_OFFSET:g} rad off: step max / median"
+        out[("nmpc_rti", case)] = Target(bound, "value", True, f"<= {bound:g}")
     return out
 
 
@@ -382,12 +483,25 @@ def nmpc_rti(robot, rows: list, quick: bool) -> None:
     are fixed by the issue)."""
     for name in ("paper", "ur5"):
         rows += rows_of(measure(name, quick))
+    rows += rows_of_cap(measure_cap(quick))
 
 
 def _format(value: float, unit: str) -> str:
     if unit == "s":
         return f"{value * 1e3:10.4f} ms"
     return f"{value:13.6g}"
+
+
+def _print_rows(rows: list[tuple], targets: dict) -> None:
+    """Print ``rows``, each with its target, if it has one, met or missed."""
+    for suite, case, value, unit, base, ratio in rows:
+        target, flag = targets.get((suite, case)), ""
+        if isinstance(target, tuple):
+            flag = "  target met" if value <= target[0] else "  TARGET MISSED"
+        elif target is not None:
+            flag = "  target met" if target.met(value, ratio) else "  TARGET MISSED"
+        ratio_txt = f"{ratio:9.3g}x vs {base}" if ratio is not None else ""
+        print(f"{case:70s} {_format(value, unit)}  {ratio_txt}{flag}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -397,21 +511,26 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="0.3-s runs, 2 passes")
     parser.add_argument("--robot", choices=("paper", "ur5", "both"), default="both")
     parser.add_argument("--out", help="JSON file for the measurements")
+    parser.add_argument(
+        "--cap-only",
+        action="store_true",
+        help="only the bounded worst case: the UR5 at N = 10 and 20, with and without the QP cap",
+    )
     args = parser.parse_args(argv)
-    names = ("paper", "ur5") if args.robot == "both" else (args.robot,)
-    results = []
+    names = () if args.cap_only else ("paper", "ur5") if args.robot == "both" else (args.robot,)
+    results: list = []
+    targets = runner_targets()
     for name in names:
         print(f"measuring {name} ...", file=sys.stderr)
         m = measure(name, args.quick)
         results.append(m)
-        for _, case, value, unit, base, ratio in rows_of(m):
-            flag = ""
-            if case.endswith((", step median (C)", ", step p99 (C)")):
-                key = "p99" if "p99" in case else "median"
-                flag = "  target met" if value <= TARGETS[key] else "  TARGET MISSED"
-            ratio_txt = f"{ratio:9.3g}x vs {base}" if ratio is not None else ""
-            print(f"{case:70s} {_format(value, unit)}  {ratio_txt}{flag}")
+        _print_rows(rows_of(m), targets)
         print(json.dumps({k: v for k, v in m.items() if k.startswith("rti")}, indent=1), file=sys.stderr)
+    if args.cap_only or args.robot in ("ur5", "both"):
+        print("measuring the bounded worst case (ur5) ...", file=sys.stderr)
+        cap = measure_cap(args.quick)
+        results.append({"robot": "ur5", "cap": cap})
+        _print_rows(rows_of_cap(cap), targets)
     if args.out:
         meta = {
             "machine": platform.machine(),

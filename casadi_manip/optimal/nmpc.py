@@ -166,11 +166,13 @@ class StepStatus:
     success : bool
         The solver vouched for ``u`` (it converged, or for the RTI its QP was solved, with a
         finite result).  When False, ``u`` is the held torque: that of the last successful
-        step since the controller was built or reset, zeros if there was none.
+        step since the controller was built or reset, zeros if there was none -- except for
+        the RTI's ``"qp_capped"``, whose ``u`` is the QP's fallback (within the limits).
     status : str
         The solver's own status: IPOPT's or sqpmethod's ``return_status`` for the NMPC; for
-        the RTI ``"solved"``, ``"qp_failed"`` (the compiled QP returned an error) or
-        ``"non_finite"`` (NaN or inf in the step's result: the linearisation overflowed).
+        the RTI ``"solved"``, ``"qp_capped"`` (the QP reached ``max_qp_iterations`` unsolved),
+        ``"qp_failed"`` (the compiled step raised) or ``"non_finite"`` (NaN or inf in the
+        step's result: the linearisation overflowed).
     iteration : int or None
         The solver's iteration count (the RTI takes 1 SQP step), None if it never started.
     solver : str

@@ -35,17 +35,28 @@ closes the loop of a fixed-base robot only.  Everything else, the generated C in
 same, sized by the problem (``2n`` is ``n_x = n_q + n_nu``, ``n`` is ``n_act``).
 
 **The QP** has only box constraints on the torques, so it is condensed (``n H`` variables,
-dense) and solved exactly in one of two ways: the unconstrained minimiser
-``du = -H^-1 (g0 + M dx_0)`` (CasADi's ``ldl``) is the solution whenever it respects the
-bounds -- the usual case when tracking; only when it violates one is the QP solved by
-CasADi's active-set ``qrqp``, warm started with the active set of the previous sample
-(the torques of ``w`` at a limit), through a ``Function.conditional`` so that the generated
-C runs one branch.  HPIPM (``ca.conic(..., "hpipm")``, in the CasADi 3.8.2 wheel) is the
-structure-exploiting alternative on the sparse QP, but it is not used: its generated C calls
-``malloc`` five times per solve (``d_ocp_qp_*_memsize`` then ``malloc``), needs ``libhpipm`` and
-``libblasfeo`` at link time, and called from an MX Function that does not request every
-output it crashes (a null output pointer, CasADi 3.8.2).  ``qrqp`` and ``ldl`` are CasADi's own
-C runtime, use only the work arrays: the generated step allocates nothing.
+dense) and solved in one of two ways, through a ``Function.conditional`` so that the generated
+C runs one branch: the unconstrained minimiser ``du = -H^-1 (g0 + M dx_0)`` (CasADi's ``ldl``)
+is the solution whenever it respects the bounds -- the usual case when tracking; only when it
+violates one, at most ``max_qp_iterations`` iterations of an active-set method solve the box QP
+(:func:`_box_qp`: block principal pivoting, each iteration one ``ldl`` of the Hessian with the
+active torques fixed at their bounds, warm started with the active set of the previous sample,
+the torques of ``w`` at a limit).  That bounds the work of a step (a real-time loop needs a
+worst case): measured on the UR5 from 0.3 rad off, at most 4 iterations; a step that uses all 10
+of the default costs about 3.6 times the median step at N = 10 (``docs/nmpc.md``).  If the cap is
+reached before the QP is solved, the step's status is ``"qp_capped"`` and the torques are the
+**fallback**: of the iterates clipped to the box, the unconstrained minimiser's included, the one
+of least QP cost -- within the bounds, never costlier than the projected unconstrained step, but
+not the QP's solution (the class's Notes say what a step returns then).
+CasADi's active-set ``qrqp``, used before, has no such cap in C (its generated code returns an
+error at its iteration limit instead of the iterate) and took 0.14-0.25 ms per iteration
+against 0.065 ms here (UR5, N = 10; 4.2 ms for the first saturated step, 25 ms at N = 20).
+HPIPM (``ca.conic(..., "hpipm")``, in the CasADi 3.8.2 wheel) is the structure-exploiting
+alternative on the sparse QP, but it is not used: its generated C calls ``malloc`` five times
+per solve (``d_ocp_qp_*_memsize`` then ``malloc``), needs ``libhpipm`` and ``libblasfeo`` at link
+time, and called from an MX Function that does not request every output it crashes (a null
+output pointer, CasADi 3.8.2).  ``ldl`` is CasADi's own C runtime and uses only the work arrays:
+the generated step allocates nothing.
 
 **A 1 kHz loop** is ``dt = 1e-3``: ten intervals of 1 ms cover only 10 ms, so the default
 weights, set for the NMPC's 0.1 s, need a terminal cost for the rest:
@@ -54,17 +65,24 @@ weights, set for the NMPC's 0.1 s, need a terminal cost for the rest:
 
 **Code generation.**  :meth:`RTI.codegen_functions` returns the named Functions
 
-* ``nmpc_rti_step(x, w, ref, F_hat, p) -> (u0, w_next)`` -- the whole sample;
-* ``nmpc_rti_preparation(w, ref, F_hat, p) -> qp`` and ``nmpc_rti_feedback(x, w, qp) -> (u0, w_next)``
-  -- the same sample in its two phases (``qp`` a packed vector, :attr:`RTI.n_qp` entries);
+* ``nmpc_rti_step(x, w, ref, F_hat, p) -> (u0, w_next, qp_status, qp_iterations)`` -- the
+  whole sample;
+* ``nmpc_rti_preparation(w, ref, F_hat, p) -> qp`` and
+  ``nmpc_rti_feedback(x, w, qp) -> (u0, w_next, qp_status, qp_iterations)`` -- the same sample in
+  its two phases (``qp`` a packed vector, :attr:`RTI.n_qp` entries);
 * ``nmpc_rti_initial_guess(x, ref, F_hat, p) -> w`` -- a cold start from the reference;
 
 with ``x`` the measured interleaved state (``2n``; a wheeled robot's ``(q, nu)``), ``w`` the linearisation trajectory
 (:attr:`RTI.n_w` entries: the states column by column, then the torques, as in
 :class:`~casadi_manip.optimal.NMPC`; pass the previous ``w_next``), ``ref`` the reference
 states ``(2n, H + 1)`` (interleaved, at ``t, t + dt, ..., t + H dt``), ``F_hat`` (6 per tool) and the
-inertial parameters ``p`` of the prediction model last.  Each returns 0 on success; if qrqp
-fails (not met in the benchmarks) the step returns nonzero and its outputs are not written.
+inertial parameters ``p`` of the prediction model last.  ``qp_status`` says which torques the
+step and the feedback wrote: :data:`QP_UNCONSTRAINED` (0, the unconstrained minimiser),
+:data:`QP_SOLVED` (1, the box QP solved by the active-set iterations) or :data:`QP_CAPPED` (2,
+the cap reached: the fallback) -- a caller must look at it; ``qp_iterations`` is the count of
+active-set iterations (at most ``max_qp_iterations``).  Each function returns 0 (the QP has no
+failure of its own any more); NaN or inf in ``u0`` or ``w_next`` mean the linearisation
+overflowed.
 :meth:`RTI.compile` builds them with :func:`casadi_manip.codegen.compile_functions`.
 ``benchmarks/nmpc_rti.py`` times them in C on recorded closed loops (``docs/nmpc.md``).
 """
@@ -102,19 +120,29 @@ from .problem import TrackingProblem, state_weight
 
 __all__ = ["DEFAULT_COMPILE_FLAGS", "RTI", "interval_linearization", "lqr_terminal_weight", "simulate_rti"]
 
-#: Flags of :meth:`RTI.compile`: CasADi's generated QP code (qrqp) does not pass the
-#: project's ``-Wall -Wextra -Werror``, so only optimisation and position independence.
-DEFAULT_COMPILE_FLAGS = ("-O2", "-fPIC")
+#: Flags of :meth:`RTI.compile`: the project's strict warnings
+#: (:data:`~casadi_manip.codegen.compiler.STRICT_FLAGS`) at ``-O2``.
+DEFAULT_COMPILE_FLAGS = ("-O2", "-fPIC", "-Wall", "-Wextra", "-Werror", "-Wno-unused-parameter")
 
-#: qrqp's options; 100 iterations is far more than the QPs met need (at most 20).  The generated
-#: C returns nonzero (``nmpc_rti_step(...) != 0``, outputs not written) if qrqp fails.
-_QRQP = {
-    "print_iter": False,
-    "print_header": False,
-    "print_info": False,
-    "error_on_fail": False,
-    "max_iter": 100,
-}
+#: The default of ``max_qp_iterations``: the most active-set iterations of a step's QP (each one
+#: factorisation of the condensed Hessian).  Measured on the UR5 (``benchmarks/nmpc_rti.py``,
+#: ``docs/nmpc.md``): from 0.3 rad off at most 4 are needed at N = 10 and N = 20; a step that uses
+#: all 10 costs about 3.6 times the median step at N = 10, 5.5 times at N = 20 (8 would give 3 times
+#: at N = 10, but the 2-link arm of the tests needs 9 from 0.4 rad off).
+DEFAULT_MAX_QP_ITERATIONS = 10
+#: The largest ``max_qp_iterations`` accepted: the iterations are unrolled in the generated C.
+MAX_QP_ITERATIONS = 1000
+#: ``qp_status``, the third output of the generated step and feedback: the unconstrained
+#: minimiser is within the bounds, the active-set iterations solved the QP, the cap was reached
+#: (the fallback applied).
+QP_UNCONSTRAINED, QP_SOLVED, QP_CAPPED = 0, 1, 2
+_QP_OUTPUTS = ("qp_status", "qp_iterations")
+#: A KKT condition of the box QP holds when it is violated by at most this times the bound's
+#: span ``ub - lb`` (the primal ones), or ``H_ii`` times that span (the multipliers).
+_QP_TOL = 1e-10
+#: Full exchanges of the block principal pivoting allowed while the count of infeasible
+#: indices does not decrease, before single exchanges (Judice and Pires).
+_QP_EXCHANGES = 3
 #: Bytes of the condensed problem per block ``(i, j)`` of its ``H x H`` blocks, plus per entry of a
 #: block (measured: about 2.2 kB a block on the paper's robot, 130 MB for ``H = 240``), and the
 #: time to build one block (measured on 2 cores: 1 s for ``H = 100``, about 100 us a block).
@@ -155,6 +183,113 @@ def _wheeled_linearization(model) -> ca.Function:
             {"cse": True},
         )
     return _WHEELED_LINEARIZATIONS[model]
+
+
+def _box_qp(n_z: int, max_iterations: int, eps: np.ndarray) -> ca.Function:
+    """``nmpc_rti_qp(H, g, lb, ub, du_free) -> (du, qp_status, qp_iterations)``: the QP
+    ``min 1/2 du^T H du + g^T du`` on the box ``lb <= du <= ub`` (``H`` positive definite, ``n_z``
+    variables, ``du_free = -H^-1 g`` violating a bound) by at most ``max_iterations`` iterations
+    of block principal pivoting (the primal-dual active-set method of Hintermueller, Ito and
+    Kunisch, with Judice and Pires' single exchanges when the infeasible count stops
+    decreasing).
+
+    Each iteration fixes the active variables at their bounds, solves for the free ones (one
+    ``ldl`` of the masked ``H``) and moves the indices that violate a KKT condition: a free
+    variable beyond a bound becomes active at it, an active one whose multiplier has the wrong
+    sign becomes free.  The first active set is the bounds ``du_free`` violates and those the
+    previous sample's torques sat at (``ub <= eps`` or ``lb >= -eps``: a warm start).  When no
+    index violates a condition the iterate is the QP's solution (``qp_status`` 1, clipped to
+    the box to the last bit); else, after ``max_iterations``, ``qp_status`` is 2 and ``du`` the
+    fallback: of the iterates clipped to the box, ``du_free``'s included, the one of least cost
+    -- within the bounds and never costlier than the projected unconstrained step.  Each
+    iteration is a ``Function.conditional``: the C skips those after convergence.
+    """
+    MX = ca.MX
+    Hs, gs, lbs, ubs, du_free = (
+        MX.sym("H", n_z, n_z),
+        MX.sym("g", n_z),
+        MX.sym("lb", n_z),
+        MX.sym("ub", n_z),
+        MX.sym("du_free", n_z),
+    )
+    span = ubs - lbs
+    tol_z, tol_lam = _QP_TOL * span, _QP_TOL * ca.diag(Hs) * span
+    at_bound = ca.DM(eps)
+
+    def cost(z):
+        return 0.5 * ca.dot(z, Hs @ z) + ca.dot(gs, z)
+
+    def clip(z):  # as fmin(fmax(z, lb), ub), but a NaN stays a NaN
+        return ca.if_else(z < lbs, lbs, ca.if_else(z > ubs, ubs, z))
+
+    # the state of the iterations: the active sets (0/1), the iterate, the best clipped iterate
+    # and its cost, the least infeasible count met, the full exchanges left, done, iterations
+    names = ["upper", "lower", "z", "best", "best_cost", "least", "exchanges", "done", "iterations"]
+    state = [MX.sym(k, n_z if k in ("upper", "lower", "z", "best") else 1) for k in names]
+    upper, lower, _, best, best_cost, least, exchanges, _, iterations = state
+    active = upper + lower
+    free_ = 1 - active
+    z_act = upper * ubs + lower * lbs
+    masked = (free_ @ free_.T) * Hs + ca.diag(active)
+    z = ca.solve(masked, free_ * -(gs + Hs @ z_act) + z_act, "ldl")
+    lam = active * -(Hs @ z + gs)  # > 0 at an upper bound, < 0 at a lower one
+    candidate = clip(z)
+    c_cost = cost(candidate)
+    better = c_cost < best_cost
+    up, low = free_ * (z > ubs + tol_z), free_ * (z < lbs - tol_z)
+    wrong = upper * (lam < -tol_lam) + lower * (lam > tol_lam)
+    bad = up + low + wrong
+    count = ca.sum1(bad)
+    decreased = count < least
+    full = ca.logic_or(decreased, exchanges > 0)
+    # the single exchange: the index of the largest violation, scaled to a step of du
+    violation = (up * (z - ubs) + low * (lbs - z) + wrong * ca.fabs(lam) / ca.diag(Hs)) / span
+    move = ca.if_else(full, bad, bad * (violation >= ca.mmax(violation)))
+    iteration = ca.Function(
+        "nmpc_rti_qp_iteration",
+        [Hs, gs, lbs, ubs, *state],
+        [
+            upper * (1 - move * wrong) + move * up,
+            lower * (1 - move * wrong) + move * low,
+            z,
+            ca.if_else(better, candidate, best),
+            ca.if_else(better, c_cost, best_cost),
+            ca.fmin(count, least),
+            ca.if_else(decreased, _QP_EXCHANGES, ca.fmax(exchanges - 1, 0)),
+            count == 0,
+            iterations + 1,
+        ],
+        ["H", "g", "lb", "ub", *names],
+        [f"{k}_next" for k in names],
+    )
+    skip = ca.Function(
+        "nmpc_rti_qp_done", [Hs, gs, lbs, ubs, *state], state, iteration.name_in(), iteration.name_out()
+    )
+    body = ca.Function.conditional("nmpc_rti_qp_step", [iteration], skip)  # done = 0: iterate
+
+    above, below = du_free > ubs, du_free < lbs
+    start = clip(du_free)
+    current = [
+        ca.logic_or(above, ca.logic_and(ubs <= at_bound, 1 - below)),  # warm: the previous active set
+        ca.logic_or(below, ca.logic_and(lbs >= -at_bound, 1 - above)),
+        du_free,
+        start,
+        cost(start),
+        MX(n_z + 1),
+        MX(_QP_EXCHANGES),
+        MX(0),
+        MX(0),
+    ]
+    for _ in range(max_iterations):
+        current = list(body(current[7], Hs, gs, lbs, ubs, *current))
+    done = current[7]
+    return ca.Function(
+        "nmpc_rti_qp",
+        [Hs, gs, lbs, ubs, du_free],
+        [ca.if_else(done, clip(current[2]), current[3]), ca.if_else(done, QP_SOLVED, QP_CAPPED), current[8]],
+        ["H", "g", "lb", "ub", "du_free"],
+        ["du", *_QP_OUTPUTS],
+    )
 
 
 def lqr_terminal_weight(robot, dt: float, Q, R, q=None, p=None) -> np.ndarray:
@@ -201,6 +336,20 @@ def lqr_terminal_weight(robot, dt: float, Q, R, q=None, p=None) -> np.ndarray:
     return Hk
 
 
+def _rti_options(record, max_qp_iterations) -> tuple[bool, int]:
+    """``record`` and ``max_qp_iterations`` of :class:`RTI`, checked."""
+    if not isinstance(record, (bool, np.bool_)):
+        raise ValueError(f"record must be True or False, got {record!r:.60}")
+    return bool(record), as_int(max_qp_iterations, "max_qp_iterations", maximum=MAX_QP_ITERATIONS)
+
+
+def _status(u0: np.ndarray, w: np.ndarray, qp_status: np.ndarray) -> str:
+    """The status of a step from its outputs: ``"non_finite"``, ``"qp_capped"`` or ``"solved"``."""
+    if not (np.all(np.isfinite(u0)) and np.all(np.isfinite(w)) and np.all(np.isfinite(qp_status))):
+        return "non_finite"
+    return "qp_capped" if qp_status[0] == QP_CAPPED else "solved"
+
+
 class RTI:
     """Real-time-iteration NMPC on the model's dynamics: the problem of
     :class:`~casadi_manip.optimal.NMPC`, one Gauss-Newton SQP step per sample.
@@ -223,7 +372,15 @@ class RTI:
     record : bool, default False
         Keep the inputs of every :meth:`step` in :attr:`records` (to replay them in C).
     on_failure : {"raise", "hold"}
-        What :meth:`step` and :meth:`feedback` do when the step fails (see Notes).
+        What :meth:`step` and :meth:`feedback` do when the step fails or its QP is capped (see
+        Notes).
+    max_qp_iterations : int, default 10
+        The cap on the QP's active-set iterations per step, 1 to :data:`MAX_QP_ITERATIONS`
+        (each iteration one factorisation of the ``nH x nH`` condensed Hessian, about 0.065 ms
+        for the UR5 at N = 10 and 0.36 ms at N = 20): it bounds the work of a step.  The
+        default (:data:`DEFAULT_MAX_QP_ITERATIONS`) keeps the UR5's slowest step at N = 10
+        within about 3.6 times the median one; a longer horizon's iterations cost more (as
+        ``(n H)^3``), so a tighter bound there needs a smaller cap.
 
     Attributes
     ----------
@@ -241,7 +398,12 @@ class RTI:
         Wall time of every :meth:`step` or :meth:`feedback` [s] (the call from Python,
         overhead included; ``benchmarks/nmpc_rti.py`` times the C itself).
     successes : list of bool
-        Whether each step succeeded.
+        Whether each step succeeded (a capped QP is not a success).
+    qp_iterations : list of int
+        The QP's active-set iterations of each step: 0 when the unconstrained minimiser was
+        within the bounds, ``max_qp_iterations`` at most (-1 when the compiled step raised).
+    max_qp_iterations : int
+        The cap.
     last_status : StepStatus or None
         How the last step went (None before the first).
     on_failure : str
@@ -260,15 +422,26 @@ class RTI:
 
     Notes
     -----
-    A step fails when the compiled QP returns an error (status ``"qp_failed"``) or the step's
-    result holds NaN or inf (``"non_finite"``: the linearisation overflowed, e.g. at a state
-    of 1e150).  It never gives a torque as if it had succeeded: with ``on_failure="raise"``
-    (the default) :meth:`step` and :meth:`feedback` raise :class:`~casadi_manip.SolverError`;
-    with ``on_failure="hold"`` they return ``(u, status)`` at every step (a
+    A step fails when the compiled step raises (status ``"qp_failed"``) or the step's result
+    holds NaN or inf (``"non_finite"``: the linearisation overflowed, e.g. at a state of
+    1e150).  It never gives a torque as if it had succeeded: with ``on_failure="raise"`` (the
+    default) :meth:`step` and :meth:`feedback` raise :class:`~casadi_manip.SolverError`; with
+    ``on_failure="hold"`` they return ``(u, status)`` at every step (a
     :class:`~casadi_manip.optimal.nmpc.StepStatus`), ``u`` after a failure the torque of the
     last successful step (zeros if there was none since the controller was built or
     :meth:`reset`).  Either way the next sample starts from the reference, and the failure is
-    recorded in :attr:`successes`.  A successful step is one Gauss-Newton step on the model
+    recorded in :attr:`successes`.
+
+    A step whose QP reached ``max_qp_iterations`` unsolved has the status ``"qp_capped"``
+    (``success`` False): with ``on_failure="raise"`` it raises ``SolverError`` (status
+    ``"qp_capped"``) like a failure; with ``on_failure="hold"`` it returns ``(u, status)`` with
+    ``u`` the **fallback** -- the clipped QP iterate of least cost (the module docstring),
+    within the torque limits -- and the next sample goes on from the plan of that ``u``; the
+    held torque of later failures stays that of the last solved step.  :attr:`qp_iterations`
+    counts the iterations of every step.  :meth:`iterate` raises on a capped QP whatever
+    ``on_failure`` is.
+
+    A successful step is one Gauss-Newton step on the model
     linearised along the previous plan: the RTI does not iterate to convergence, so a state far
     from that plan gets the answer of the linearisation (typically saturated torques).
 
@@ -296,16 +469,22 @@ class RTI:
         p=None,
         record: bool = False,
         on_failure: str = "raise",
+        max_qp_iterations: int = DEFAULT_MAX_QP_ITERATIONS,
     ) -> None:
-        if not isinstance(record, (bool, np.bool_)):
-            raise ValueError(f"record must be True or False, got {record!r:.60}")
+        record, max_qp_iterations = _rti_options(record, max_qp_iterations)
         self._setup(
             TrackingProblem(robot, horizon, dt, Q, R, Q_terminal, torque_limit, p, on_failure=on_failure),
             record,
+            max_qp_iterations,
         )
 
     @classmethod
-    def from_problem(cls, problem: TrackingProblem, record: bool = False) -> RTI:
+    def from_problem(
+        cls,
+        problem: TrackingProblem,
+        record: bool = False,
+        max_qp_iterations: int = DEFAULT_MAX_QP_ITERATIONS,
+    ) -> RTI:
         """The RTI of a :class:`~casadi_manip.optimal.problem.TrackingProblem` (the same as
         ``RTI(robot, horizon=..., ...)`` with the problem's fields).
 
@@ -316,14 +495,15 @@ class RTI:
             ``Q_terminal="lqr"`` is resolved here (:func:`lqr_terminal_weight`).
         record : bool
             Keep the inputs of every :meth:`step` (default False).
+        max_qp_iterations : int
+            The cap on the QP's active-set iterations per step (as :class:`RTI`).
         """
-        if not isinstance(record, (bool, np.bool_)):
-            raise ValueError(f"record must be True or False, got {record!r:.60}")
+        record, max_qp_iterations = _rti_options(record, max_qp_iterations)
         controller = cls.__new__(cls)
-        controller._setup(problem, record)
+        controller._setup(problem, record, max_qp_iterations)
         return controller
 
-    def _setup(self, problem: TrackingProblem, record: bool) -> None:
+    def _setup(self, problem: TrackingProblem, record: bool, max_qp_iterations: int) -> None:
         """Check the problem's size, then build the RTI's Functions."""
         problem = as_instance(problem, TrackingProblem, "problem")
         if problem.substeps != 1:
@@ -338,7 +518,7 @@ class RTI:
                 "linearisation at rest does not reach every pose (a differential drive cannot move "
                 "sideways): give Q_terminal as a weight"
             )
-        self.problem = problem
+        self.problem, self.max_qp_iterations = problem, max_qp_iterations
         robot, horizon, dt, n = problem.robot, problem.horizon, problem.dt, problem.n_u
         self.on_failure = problem.on_failure
         self.robot, self.horizon, self.dt, self._rigid = robot, horizon, dt, problem.rigid
@@ -377,6 +557,7 @@ class RTI:
         self.record = bool(record)
         self.solve_times: list[float] = []
         self.successes: list[bool] = []
+        self.qp_iterations: list[int] = []
         self.last_status: StepStatus | None = None
         self.records: list[tuple] | None = [] if record else None
         self.reset()
@@ -448,32 +629,17 @@ class RTI:
         )
 
         # ---- feedback: fix x_0, solve the QP, expand and shift
-        solver = ca.conic(
-            "nmpc_rti_qrqp", "qrqp", {"h": ca.Sparsity.dense(nU, nU), "a": ca.Sparsity(0, nU)}, dict(_QRQP)
+        # the box QP: the unconstrained minimiser if it is within the bounds (status 0), else the
+        # capped active-set iterations (status 1 solved, 2 capped); C runs only one of the two
+        boxed = _box_qp(nU, self.max_qp_iterations, 1e-9 * np.tile(self.torque_limit, H))
+        hs, gs, lbs, ubs, du_s = (MX.sym(name, boxed.sparsity_in(name)) for name in boxed.name_in())
+        free = ca.Function(
+            "nmpc_rti_unconstrained",
+            [hs, gs, lbs, ubs, du_s],
+            [du_s, MX(0), MX(0)],
+            boxed.name_in(),
+            boxed.name_out(),
         )
-        hs, gs, lbs, ubs, du_s = (
-            MX.sym("H", nU, nU),
-            MX.sym("g", nU),
-            MX.sym("lb", nU),
-            MX.sym("ub", nU),
-            MX.sym("du", nU),
-        )
-        # warm start: the active set of the previous sample, shifted (the torques of w at a bound:
-        # their step's bound is 0); qrqp's iterations are about the changes to the active set
-        eps = ca.DM(1e-9 * np.tile(self.torque_limit, H))
-        sol = solver(
-            h=hs,
-            g=gs,
-            lbx=lbs,
-            ubx=ubs,
-            lam_x0=ca.if_else(ubs <= eps, 1.0, 0.0) - ca.if_else(lbs >= -eps, 1.0, 0.0),
-        )
-        io = ["H", "g", "lb", "ub", "du_free"]
-        # clipped: within the bounds to the last bit
-        boxed = ca.Function(
-            "nmpc_rti_qp", [hs, gs, lbs, ubs, du_s], [ca.fmin(ca.fmax(sol["x"], lbs), ubs)], io, ["du"]
-        )
-        free = ca.Function("nmpc_rti_unconstrained", [hs, gs, lbs, ubs, du_s], [du_s], io, ["du"])
         branch = ca.Function.conditional("nmpc_rti_branch", [free], boxed)
 
         def feedback_graph(x_, w_, parts, factorised=True):
@@ -487,7 +653,8 @@ class RTI:
                 du_free = -ca.solve(Hq, g, "ldl")
             # the unconstrained minimiser is the QP's solution if it is within the bounds
             violated = ca.mmax(ca.vertcat(lbq - du_free, du_free - ubq)) > 0
-            du = ca.reshape(branch(violated, Hq, g, lbq, ubq, du_free), n, H)
+            du, qp_status, qp_iterations = branch(violated, Hq, g, lbq, ubq, du_free)
+            du = ca.reshape(du, n, H)
             dX = [dx0]
             for k in range(H):
                 dX.append(
@@ -501,7 +668,7 @@ class RTI:
                 ca.vec(ca.horzcat(X_new[:, 1:], X_new[:, H])),
                 ca.vec(ca.horzcat(U_new[:, 1:], U_new[:, H - 1])),
             )
-            return u0, w_next, w_sol
+            return u0, w_next, w_sol, qp_status, qp_iterations
 
         qp_in = MX.sym("qp", qp.numel())
         offsets = np.cumsum([0, *sizes])
@@ -509,24 +676,28 @@ class RTI:
             ca.reshape(qp_in[offsets[i] : offsets[i + 1]], v.size1(), v.size2())
             for i, v in enumerate(qp_parts)
         ]
-        u0_f, w_next_f, _ = feedback_graph(x, w, parts_in)
+        u0_f, w_next_f, _, status_f, iterations_f = feedback_graph(x, w, parts_in)
         feedback = ca.Function(
-            "nmpc_rti_feedback", [x, w, qp_in], [u0_f, w_next_f], ["x", "w", "qp"], ["u0", "w_next"]
+            "nmpc_rti_feedback",
+            [x, w, qp_in],
+            [u0_f, w_next_f, status_f, iterations_f],
+            ["x", "w", "qp"],
+            ["u0", "w_next", *_QP_OUTPUTS],
         )
-        u0, w_next, w_sol = feedback_graph(x, w, qp_parts, factorised=False)
+        u0, w_next, w_sol, qp_status, qp_iterations = feedback_graph(x, w, qp_parts, factorised=False)
         step = ca.Function(
             "nmpc_rti_step",
             [x, w, ref, F_hat, p],
-            [u0, w_next],
+            [u0, w_next, qp_status, qp_iterations],
             ["x", "w", "ref", "F_hat", "p"],
-            ["u0", "w_next"],
+            ["u0", "w_next", *_QP_OUTPUTS],
         )
         sqp_step = ca.Function(
             "nmpc_rti_sqp_step",
             [x, w, ref, F_hat, p],
-            [u0, w_sol],
+            [u0, w_sol, qp_status, qp_iterations],
             ["x", "w", "ref", "F_hat", "p"],
-            ["u0", "w_solution"],
+            ["u0", "w_solution", *_QP_OUTPUTS],
         )
 
         # ---- cold start: the reference states (x_0 = x), the clipped reference torques
@@ -563,7 +734,8 @@ class RTI:
         stem : str, optional
             Part of the library's name; default from the problem.
         flags : tuple of str
-            Compiler flags (default ``-O2 -fPIC``).
+            Compiler flags (default :data:`DEFAULT_COMPILE_FLAGS`: ``-O2 -fPIC`` and the strict
+            warnings).
         """
         from ..codegen import compile_functions
 
@@ -688,31 +860,42 @@ class RTI:
         the reference."""
         t0 = time.perf_counter()
         try:
-            u0, w_next = (np.array(v).ravel() for v in self.functions[which](*args))
-            status = "solved" if np.all(np.isfinite(w_next)) and np.all(np.isfinite(u0)) else "non_finite"
-        except RuntimeError:  # the compiled QP (qrqp) returned an error
+            u0, w_next, qp_status, qp_iterations = (np.array(v).ravel() for v in self.functions[which](*args))
+            status = _status(u0, w_next, qp_status)
+            self.qp_iterations.append(int(qp_iterations[0]))
+        except RuntimeError:  # the compiled step returned an error
             status = "qp_failed"
+            self.qp_iterations.append(-1)
         self.solve_times.append(time.perf_counter() - t0)
         ok = status == "solved"
         self.successes.append(ok)
         self.last_status = StepStatus(ok, status, 1, "nmpc_rti")
-        if ok:
+        capped = status == "qp_capped"
+        if ok or (capped and self.on_failure == "hold"):
+            # a capped step applies its fallback and goes on from its plan; the held torque stays
+            # that of the last solved step
             self._w = w_next
-            self._hold = np.clip(u0, -self.torque_limit, self.torque_limit)
-            u = self._hold.copy()
+            u = np.clip(u0, -self.torque_limit, self.torque_limit)
+            if ok:
+                self._hold = u.copy()
             return (u, self.last_status) if self.on_failure == "hold" else u
         self._w = None
         if self.on_failure == "hold":
             return self._hold.copy(), self.last_status
-        what = (
-            "the QP returned an error"
-            if status == "qp_failed"
-            else "its result is not finite: the linearisation overflowed"
+        what = {
+            "qp_failed": "the QP returned an error",
+            "non_finite": "its result is not finite: the linearisation overflowed",
+            "qp_capped": f"the QP was not solved in max_qp_iterations={self.max_qp_iterations} iterations",
+        }[status]
+        fallback = (
+            "applies the fallback (the best clipped QP iterate) and returns the status"
+            if capped
+            else "holds the last good torque and returns the status instead"
         )
         raise SolverError(
             f"{caller}: the real-time iteration failed (status {status!r}: {what}) at the given "
             f"{', '.join(inputs)}: no torque is returned and the next sample starts from the reference "
-            "(RTI(..., on_failure='hold') holds the last good torque and returns the status instead)",
+            f"(RTI(..., on_failure='hold') {fallback})",
             solver="nmpc_rti",
             status=status,
             iteration=1,
@@ -761,8 +944,9 @@ class RTI:
         """``iterations`` full Gauss-Newton SQP steps at the same sample (no shift), from the
         current trajectory (or the cold start): at convergence the solution of the NMPC problem.
         Returns ``tau`` (n,), ``X`` (H+1, 2n), ``U`` (H, n) and ``w``; the trajectory is kept.
-        A step whose result is not finite raises :class:`~casadi_manip.SolverError` (status
-        ``"non_finite"``) whatever :attr:`on_failure` is, and resets the trajectory.
+        A step whose result is not finite, or whose QP reached ``max_qp_iterations`` unsolved,
+        raises :class:`~casadi_manip.SolverError` (status ``"non_finite"`` or ``"qp_capped"``)
+        whatever :attr:`on_failure` is, and resets the trajectory.
 
         Parameters
         ----------
@@ -784,15 +968,22 @@ class RTI:
         ref, F_hat, theta = self._inputs(q_ref_traj, qd_ref_traj, F_hat, p)
         w = self._w if self._w is not None else self._initial(x, ref, F_hat, theta)
         for k in range(iterations):
-            u0, w = (np.array(v).ravel() for v in self.interpreted["sqp_step"](x, w, ref, F_hat, theta))
-            if not (np.all(np.isfinite(u0)) and np.all(np.isfinite(w))):
+            u0, w, qp_status, _ = (
+                np.array(v).ravel() for v in self.interpreted["sqp_step"](x, w, ref, F_hat, theta)
+            )
+            status = _status(u0, w, qp_status)
+            if status != "solved":
                 self._w = None
+                what = (
+                    "a non-finite result (the linearisation overflowed)"
+                    if status == "non_finite"
+                    else f"a QP not solved in max_qp_iterations={self.max_qp_iterations} iterations"
+                )
                 raise SolverError(
-                    f"RTI.iterate: SQP step {k + 1} of {iterations} returned a non-finite result (the "
-                    f"linearisation overflowed) at the given {', '.join(_INPUT_NAMES)}; the trajectory "
-                    "is reset",
+                    f"RTI.iterate: SQP step {k + 1} of {iterations} returned {what} at the given "
+                    f"{', '.join(_INPUT_NAMES)}; the trajectory is reset",
                     solver="nmpc_rti_sqp_step",
-                    status="non_finite",
+                    status=status,
                     iteration=k + 1,
                     inputs=dict(zip(_INPUT_NAMES, (x, *self._split(ref), F_hat, theta), strict=False)),
                 )
@@ -834,7 +1025,8 @@ def simulate_rti(
 
     ``rti`` is a controller built beforehand (its ``dt`` must equal ``dt``; it is reset first,
     and it may be compiled); else one is built from ``horizon`` and ``rti_options``
-    (``Q``, ``R``, ``Q_terminal``, ``torque_limit``, ``on_failure``).
+    (``Q``, ``R``, ``Q_terminal``, ``torque_limit``, ``on_failure``,
+    ``max_qp_iterations``).
     ``solve_times`` of the result are the Python-side step times.
 
     Parameters
@@ -868,7 +1060,8 @@ def simulate_rti(
     p_plant : array_like, optional
         Inertial parameters of the plant; default its nominal ones.
     **rti_options
-        Passed to :class:`RTI` (``Q``, ``R``, ``Q_terminal``, ``torque_limit``, ``on_failure``).
+        Passed to :class:`RTI` (``Q``, ``R``, ``Q_terminal``, ``torque_limit``, ``on_failure``,
+        ``max_qp_iterations``).
 
     Returns
     -------
@@ -878,9 +1071,10 @@ def simulate_rti(
     Raises
     ------
     SolverError
-        When a step fails and the RTI's ``on_failure`` is ``"raise"`` (the default): the loop
-        stops at that sample (its time is in the message).  With ``on_failure="hold"`` the loop
-        goes on with the held torque and ``solver_success`` is False at that step.
+        When a step fails or its QP is capped and the RTI's ``on_failure`` is ``"raise"`` (the
+        default): the loop stops at that sample (its time is in the message).  With
+        ``on_failure="hold"`` the loop goes on with the held torque (a capped step: the
+        fallback) and ``solver_success`` is False at that step.
 
     Examples
     --------

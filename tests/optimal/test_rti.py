@@ -81,7 +81,7 @@ def test_interval_jacobians_are_those_of_the_rk4_step(which, robot, arm):
 @pytest.mark.parametrize("offset,saturated", [(0.02, False), (0.3, True)])
 def test_iterated_rti_reaches_the_nmpc_optimum(robot, offset, saturated):
     # one sample, Gauss-Newton steps without shift: the fixed point is the NMPC's solution
-    # (IPOPT); from 0.3 rad the torques saturate and the qrqp branch solves the QP
+    # (IPOPT); from 0.3 rad the torques saturate and the box QP is solved by the active-set iterations
     H = 5
     rti, mpc = RTI(robot, horizon=H), NMPC(robot, horizon=H)
     q_ref, qd_ref = _horizon_reference(eq59_reference(), 0.3, H)
@@ -199,7 +199,7 @@ def test_prepare_then_feedback_equals_the_step(robot):
 
 
 def _records(robot, rti: RTI) -> list[tuple]:
-    """Step inputs of a short closed loop from a large offset: saturated samples (the qrqp
+    """Step inputs of a short closed loop from a large offset: saturated samples (the box QP
     branch) and free ones."""
     rti.record, rti.records = True, []
     ref = eq59_reference()
@@ -226,14 +226,14 @@ def test_compiled_step_equals_interpreted(robot, records):
         pytest.skip("no C compiler")
     assert rti.compiled
     for rec in records:
-        ref_u, ref_w = (np.array(v) for v in rti.interpreted["step"](*rec))
-        got_u, got_w = (np.array(v) for v in rti.functions["step"](*rec))
+        ref_u, ref_w = (np.array(v) for v in rti.interpreted["step"](*rec)[:2])
+        got_u, got_w = (np.array(v) for v in rti.functions["step"](*rec)[:2])
         assert np.abs(got_u - ref_u).max() <= 1e-10 and np.abs(got_w - ref_w).max() <= 1e-10
         qp = rti.functions["preparation"](*rec[1:])
         assert np.abs(np.array(qp) - np.array(rti.interpreted["preparation"](*rec[1:]))).max() <= 1e-10 * max(
             1.0, float(np.abs(np.array(qp)).max())
         )
-        split_u, split_w = (np.array(v) for v in rti.functions["feedback"](rec[0], rec[1], qp))
+        split_u, split_w = (np.array(v) for v in rti.functions["feedback"](rec[0], rec[1], qp)[:2])
         assert np.abs(split_u - ref_u).max() <= 1e-10 and np.abs(split_w - ref_w).max() <= 1e-10
     # the compiled controller in closed loop: the same torques as the interpreted one
     ref = eq59_reference()
@@ -248,7 +248,7 @@ _NOALLOC = r"""
 #include "rti_noalloc.h"
 @allocation_counter@
 static const double REC[@K@][@NREC@] = {@RECORDS@};
-static double u0[@NU@], w_next[@NW@], qp[@NQP@];
+static double u0[@NU@], w_next[@NW@], qp[@NQP@], qp_status, qp_iterations;
 static double ws[nmpc_rti_step_SZ_W + 1], wp[nmpc_rti_preparation_SZ_W + 1], wf[nmpc_rti_feedback_SZ_W + 1];
 static long long iws[nmpc_rti_step_SZ_IW + 1], iwp[nmpc_rti_preparation_SZ_IW + 1], iwf[nmpc_rti_feedback_SZ_IW + 1];
 int main(void) {
@@ -256,7 +256,8 @@ int main(void) {
   double *rs[nmpc_rti_step_SZ_RES + 1], *rp[nmpc_rti_preparation_SZ_RES + 1], *rf[nmpc_rti_feedback_SZ_RES + 1];
   long before = allocations;
   int k, i;
-  rs[0] = u0; rs[1] = w_next; rp[0] = qp; rf[0] = u0; rf[1] = w_next;
+  rs[0] = u0; rs[1] = w_next; rs[2] = &qp_status; rs[3] = &qp_iterations;
+  rp[0] = qp; rf[0] = u0; rf[1] = w_next; rf[2] = &qp_status; rf[3] = &qp_iterations;
   for (k = 0; k < @K@; ++k) {
     const double *x = REC[k], *w = x + @NX@, *ref = w + @NW@, *F = ref + @NREF@, *p = F + 6;
     as[0] = x; as[1] = w; as[2] = ref; as[3] = F; as[4] = p;
@@ -322,7 +323,7 @@ def test_generated_c_allocates_nothing(robot, records, tmp_path):
     expected = np.array([np.array(rti.interpreted["step"](*r)[0]).ravel() for r in recs])
     assert np.abs(got[:, : rti.n_u] - expected).max() <= 1e-10
     assert np.abs(got[:, rti.n_u :] - expected).max() <= 1e-10
-    assert any(np.abs(expected).max(axis=1) >= 10 - 1e-9)  # the qrqp branch ran too
+    assert any(np.abs(expected).max(axis=1) >= 10 - 1e-9)  # the box QP branch ran too
 
 
 # ------------------------------------------------------------------------ bad input

@@ -109,11 +109,11 @@ def test_compiled_step_equals_interpreted(cart, loop):
     saturated = [np.abs(u).max() >= LIMIT - 1e-9 for u in U]
     assert any(saturated) and not all(saturated)  # both branches of the QP
     for rec in rti.records:
-        ref_u, ref_w = (np.array(v) for v in compiled.interpreted["step"](*rec))
-        got_u, got_w = (np.array(v) for v in compiled.functions["step"](*rec))
+        ref_u, ref_w = (np.array(v) for v in compiled.interpreted["step"](*rec)[:2])
+        got_u, got_w = (np.array(v) for v in compiled.functions["step"](*rec)[:2])
         assert np.abs(got_u - ref_u).max() <= 1e-12 and np.abs(got_w - ref_w).max() <= 1e-12
         qp = compiled.functions["preparation"](*rec[1:])
-        split_u, split_w = (np.array(v) for v in compiled.functions["feedback"](rec[0], rec[1], qp))
+        split_u, split_w = (np.array(v) for v in compiled.functions["feedback"](rec[0], rec[1], qp)[:2])
         assert np.abs(split_u - ref_u).max() <= 1e-12 and np.abs(split_w - ref_w).max() <= 1e-12
     _, U_c, slip, _ = closed_loop(cart, compiled, _start(), drive_then_arc, 40)
     assert np.abs(U_c - U[:40]).max() <= 1e-12 and slip.max() <= SLIP
