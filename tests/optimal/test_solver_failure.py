@@ -153,7 +153,7 @@ def test_rti_feedback_after_a_failed_preparation_raises(robot, rest):  # gh-17
 
 
 def test_a_compiled_qp_that_fails_is_a_solver_error(robot, rest):  # gh-17
-    # the generated C returns nonzero when qrqp fails; called from Python that is a RuntimeError
+    # a generated C function that returns nonzero, called from Python, is a RuntimeError
     x, q_ref, qd_ref, _ = rest
 
     def failing_qp(*args):
