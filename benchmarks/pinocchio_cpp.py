@@ -56,11 +56,10 @@ import numpy as np
 import casadi_manip as cm
 from casadi_manip.codegen.compiler import STRICT_FLAGS, find_compiler
 from casadi_manip.codegen.generate import generate_c, lean
-from casadi_manip.model.tree import Body
 from casadi_manip.model.urdf import urdf_coordinate_scale
 
 from .c_loop import _HEAD, _bench_c
-from .scaling import SEED, chain, ours
+from .scaling import SEED, chain, ours, random_body
 
 SOURCE = Path(__file__).with_name("pinocchio_bench.cpp")
 _UR5 = Path(__file__).resolve().parents[1] / "tests" / "data" / "robots" / "ur5_robot.urdf"
@@ -104,16 +103,7 @@ def tree(arm: int = 6, torso: int = 3, seed: int = SEED) -> cm.Robot:
         origin[:3, :3] = np.eye(3) + math.sin(angle) * K + (1.0 - math.cos(angle)) * K @ K
         origin[:3, 3] = np.asarray(offset) + rng.uniform(-0.05, 0.05, 3)
         joints.append(cm.Joint(f"joint{i + 1}", "revolute", parent, origin, rng.normal(size=3)))
-        A = 0.15 * rng.normal(size=(3, 3))
-        S = A @ A.T
-        bodies.append(
-            Body(
-                f"link{i + 1}",
-                float(rng.uniform(0.5, 3.0)),
-                rng.uniform(-0.15, 0.15, 3),
-                np.trace(S) * np.eye(3) - S,
-            )
-        )
+        bodies.append(random_body(rng, f"link{i + 1}"))
 
     for i in range(torso):
         add(i - 1, (0.0, 0.0, 0.3))

@@ -68,6 +68,15 @@ class Target:
 
 
 # ------------------------------------------------------------------------------ robots
+def random_body(rng: np.random.Generator, name: str) -> Body:
+    """A random physical body: mass in [0.5, 3] kg, centre of mass in a 0.3-m cube, inertia
+    ``tr(S) 1 - S`` about it with ``S = A A^T`` random positive semidefinite (principal moments
+    ``s_j + s_k``: the triangle inequality holds)."""
+    A = 0.15 * rng.normal(size=(3, 3))
+    S = A @ A.T
+    return Body(name, float(rng.uniform(0.5, 3.0)), rng.uniform(-0.15, 0.15, 3), np.trace(S) * np.eye(3) - S)
+
+
 def chain(n: int, seed: int = SEED) -> cm.Robot:
     """A serial chain of ``n`` revolute joints: standard DH ``a = 0.3``, ``d = 0.1``,
     ``alpha = +pi/2, -pi/2, ...``, random physical bodies (chain ``n`` is the first ``n``
@@ -75,18 +84,7 @@ def chain(n: int, seed: int = SEED) -> cm.Robot:
     inertia ``tr(S) 1 - S`` about it with ``S = A A^T`` random positive semidefinite
     (principal moments ``s_j + s_k``: the triangle inequality holds)."""
     rng = np.random.default_rng(seed)
-    bodies = []
-    for i in range(n):
-        A = 0.15 * rng.normal(size=(3, 3))
-        S = A @ A.T
-        bodies.append(
-            Body(
-                f"link{i + 1}",
-                float(rng.uniform(0.5, 3.0)),
-                rng.uniform(-0.15, 0.15, 3),
-                np.trace(S) * np.eye(3) - S,
-            )
-        )
+    bodies = [random_body(rng, f"link{i + 1}") for i in range(n)]
     rows = [{"a": 0.3, "alpha": math.pi / 2 if i % 2 == 0 else -math.pi / 2, "d": 0.1} for i in range(n)]
     return cm.Robot.from_dh(rows, bodies=bodies, name=f"chain{n}")
 
