@@ -36,7 +36,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._checks import as_instance, as_real_array
+from .._checks import as_instance, as_real_array, as_vector
 from .dynamics import DynamicsModel
 from .lagrangian import assemble
 
@@ -242,8 +242,6 @@ class ReducedModel(DynamicsModel):
         theta : array_like, shape (n_dof,)
             The positions of the wheels and the arm (``joint_names``) [rad, m].
         """
-        from .._checks import as_vector
-
         return np.array(self.functions["joint_positions"](as_vector(theta, self.n_dof, "theta"))).ravel()
 
     def generalized_forces(self, tau: ArrayLike) -> np.ndarray:

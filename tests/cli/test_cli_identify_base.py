@@ -22,20 +22,11 @@ from casadi_manip.analysis.identification import base_parameters
 from casadi_manip.cli import main
 from casadi_manip.model.wheeled import WheeledRobot
 from tests.analysis.test_identify_wheeled import BURGER, BURGER_DRIVE, PinocchioDynamics, _record
+from tests.cli.test_cli_base import DRIVE, SIZES
 
 pytest.importorskip("pinocchio")
 
-BURGER_OPTIONS = [
-    "--base",
-    "diff-drive",
-    "--wheels",
-    "wheel_left_joint",
-    "wheel_right_joint",
-    "--wheel-radius",
-    "0.033",
-    "--track",
-    "0.160",
-]
+BURGER_OPTIONS = [*DRIVE, *SIZES]  # the TurtleBot3's differential drive
 
 
 def _wheel(name: str, x: float, y: float) -> str:

@@ -80,22 +80,24 @@ CART = """<robot name="cart">
     <origin xyz="0.4 0 0" rpy="0 1.5707963267948966 0"/></joint>
 </robot>"""
 
+#: The options of CART's differential drive.
+CART_BASE = [
+    "--base",
+    "diff-drive",
+    "--wheels",
+    "wheel_l",
+    "wheel_r",
+    "--wheel-radius",
+    "0.1",
+    "--track",
+    "0.5",
+]
+
 
 def test_the_command_line_runs_it_from_a_urdf(tmp_path, capsys):
     urdf = tmp_path / "cart.urdf"
     urdf.write_text(CART)
-    base = [
-        "--base",
-        "diff-drive",
-        "--wheels",
-        "wheel_l",
-        "wheel_r",
-        "--wheel-radius",
-        "0.1",
-        "--track",
-        "0.5",
-    ]
-    argv = ["montecarlo", "--robot", str(urdf), "--tool", "muzzle", *base, "--runs", "4", "--out"]
+    argv = ["montecarlo", "--robot", str(urdf), "--tool", "muzzle", *CART_BASE, "--runs", "4", "--out"]
     assert main([*argv, str(tmp_path / "mc")]) == 0
     summary = json.loads((tmp_path / "mc" / "summary.json").read_text())
     row = summary["controllers"]["whole_body"]

@@ -20,19 +20,7 @@ import pytest
 from casadi_manip.cli import main
 from casadi_manip.model.wheeled import WheeledRobot
 from tests.model.test_wheeled import AXLE_X, DRIVE, diff_drive_robot
-from tests.studies.test_montecarlo_wheeled import CART
-
-CART_BASE = [
-    "--base",
-    "diff-drive",
-    "--wheels",
-    "wheel_l",
-    "wheel_r",
-    "--wheel-radius",
-    "0.1",
-    "--track",
-    "0.5",
-]
+from tests.studies.test_montecarlo_wheeled import CART, CART_BASE
 
 
 @pytest.fixture(scope="module")
