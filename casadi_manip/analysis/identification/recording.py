@@ -50,7 +50,6 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.interpolate import CubicSpline
 
 from ..._budget import check_memory
 from ..._checks import as_instance, as_positive, as_real_array, as_vector
@@ -177,6 +176,8 @@ def _spline(x: np.ndarray, y: np.ndarray, at: np.ndarray) -> np.ndarray:
     single point is constant."""
     if x.size == 1:
         return np.repeat(y, at.size, axis=0)
+    from scipy.interpolate import CubicSpline  # here: scipy.interpolate takes ~0.5 s to import
+
     return CubicSpline(x, y, axis=0)(at)
 
 

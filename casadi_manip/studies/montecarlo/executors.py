@@ -39,8 +39,19 @@ class Executor(Protocol):
 
 
 class InProcess:
-    """The tasks one after the other in this process, each over ``threads`` threads
-    (default: the CPU count).  The default executor: Dask is not imported."""
+    """The tasks in this process on ``threads`` cores (default: the CPU count).  The default
+    executor: Dask is not imported.
+
+    With one thread the tasks run one after the other in the calling thread.  With more, two
+    tasks run at a time on threads of their own, each over half the cores
+    (``Function.map(..., "thread")``, serial with two cores): the compiled rollouts release the
+    GIL, so one task draws its chunk or reduces its metrics while the other is in C, and no core
+    waits for the slower half of a chunk.  The results come back in the order of the items,
+    the same whatever the threads; at most two chunks are in flight, whatever the cores.
+    """
+
+    #: Tasks run at the same time (with more than one thread).
+    tasks_at_once = 2
 
     def __init__(self, threads: int | None = None) -> None:
         self.threads = as_int(threads, "threads") if threads is not None else (os.cpu_count() or 1)
@@ -57,8 +68,27 @@ class InProcess:
         items : iterable
             One task per item.
         """
-        for item in items:
-            yield fn(shared, item, self.threads)
+        if self.threads == 1:
+            for item in items:
+                yield fn(shared, item, 1)
+            return
+        workers = self.tasks_at_once
+        per_task = -(-self.threads // workers)
+        items = iter(items)
+        pending: collections.deque = collections.deque()
+        pool = concurrent.futures.ThreadPoolExecutor(workers, thread_name_prefix="casadi_manip-montecarlo")
+        try:
+            pending.extend(
+                pool.submit(fn, shared, item, per_task) for item in itertools.islice(items, 2 * workers)
+            )
+            while pending:
+                result = pending.popleft().result()
+                pending.extend(pool.submit(fn, shared, item, per_task) for item in itertools.islice(items, 1))
+                yield result
+        finally:
+            for future in pending:  # an error or an interrupt: the tasks not started never start
+                future.cancel()
+            pool.shutdown(wait=True, cancel_futures=True)
 
 
 class DaskExecutor:

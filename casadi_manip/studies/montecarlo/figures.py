@@ -3,12 +3,26 @@
 
 from __future__ import annotations
 
+import matplotlib as mpl
 import numpy as np
 
 from ...report import style
 from .stats import StreamingStats
 
 __all__ = ["boxes", "histograms"]
+
+
+def _write_png(fig, path) -> None:
+    """:func:`~casadi_manip.report.style.write_png` with the constrained layout run once.
+
+    ``savefig`` draws a figure that has a layout engine twice: once (not rendered) to lay it
+    out, then to render it.  The layout is run here at the PNG's resolution and kept; the
+    engine is then removed, so ``savefig`` draws once, the same pixels."""
+    fig.set_dpi(style.DPI)
+    fig.get_layout_engine().execute(fig)
+    with mpl.rc_context({"figure.autolayout": False, "figure.constrained_layout.use": False}):
+        fig.set_layout_engine(None)  # with both settings off: no engine
+    style.write_png(fig, path)
 
 
 @style.styled
@@ -25,7 +39,7 @@ def histograms(path, stats: dict[str, StreamingStats], xlabel: str, title: str) 
     ax.set_ylabel("count")
     ax.legend()
     style.title(fig, title)
-    style.write_png(fig, path)
+    _write_png(fig, path)
     fig.clear()
 
 
@@ -44,5 +58,5 @@ def boxes(path, stats: dict[str, StreamingStats], ylabel: str, title: str) -> No
     ax.set_xticks(range(1, len(boxes) + 1), [style.words(name) for name in stats], rotation=15)
     ax.set_ylabel(ylabel)
     style.title(fig, title)
-    style.write_png(fig, path)
+    _write_png(fig, path)
     fig.clear()

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import importlib
+import threading
 
 import numpy as np
 
@@ -166,6 +168,22 @@ def _report_md(summary: dict, mc: MonteCarlo) -> str:
     )
 
 
+def _import_meanwhile(module: str) -> threading.Thread:
+    """Start importing ``module`` on a thread of its own and return the thread.
+
+    The figures' module imports Matplotlib (half a second or more): imported while the
+    rollouts run in C, which releases the GIL, it shares the cores with them instead of adding
+    its time after them.  An error is left for the import that follows the ``join()`` to raise."""
+
+    def load() -> None:
+        with contextlib.suppress(Exception):
+            importlib.import_module(module)
+
+    thread = threading.Thread(target=load, name="casadi_manip-import")
+    thread.start()
+    return thread
+
+
 def run_study(
     out,
     runs: int,
@@ -217,7 +235,6 @@ def run_study(
     import json
 
     from ..._output import check_output_folder, output_folder
-    from .figures import boxes, histograms  # matplotlib: only when the figures are drawn
 
     check_output_folder(out, "out")
     runs = as_int(runs, "runs")
@@ -235,8 +252,12 @@ def run_study(
     with opened as ex, output_folder(out) as tmp:  # reach the cluster before creating the folder
         note(f"compiling {len(mc.controllers)} rollouts (cached after the first run) ...", progress)
         mc.compiled()
+        figures = _import_meanwhile(f"{__package__}.figures")  # matplotlib, while the runs are in C
         raw = mc.run(runs, seed, executor=ex, progress=progress)
         summary = summarize(raw, runs, seed)
+        figures.join()
+        from .figures import boxes, histograms
+
         stats = {
             metric: {n: agg.metrics[metric] for n, agg in raw["aggregates"].items()}
             for metric in ("ee_mm", "pointing_mrad")

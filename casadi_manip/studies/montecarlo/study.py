@@ -4,8 +4,8 @@ the draws of the plant and the bursts, and the run of every chunk through an exe
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import time
+import uuid
 
 import casadi as ca
 import numpy as np
@@ -13,7 +13,6 @@ import numpy as np
 from ... import _budget
 from ..._checks import as_float, as_int, as_positive, as_vector
 from ..._progress import bar_for, is_enabled
-from ...codegen import compile_functions
 from ...codegen.generate import rollout_memory
 from ...control import make_controller
 from ...control.whole_body import whole_body_tracking
@@ -25,7 +24,7 @@ from ...paper import MobileManipulator, is_paper_robot
 from ...simulate.closed_loop import closed_loop_rhs, read_inside, rk4_step
 from ..firing import Band, RecoilDistribution, barrel, barrel_function, recoil_wrench
 from .executors import Executor, InProcess
-from .library import _register
+from .library import _register, compile_rollouts
 from .stats import METRICS, ControllerStats, StreamingStats
 from .tasks import _chunk_task, _Draw, _plant_parameters, _Spec
 
@@ -214,7 +213,9 @@ class MonteCarlo:
             self.chunk,
         )
         self._rollouts: dict[str, ca.Function] | None = None
-        self._library: tuple[str, tuple[str, ...]] | None = None
+        self._functions: list[ca.Function] = []  # the rollouts before compiling
+        self._token = ""  # the library's name in the registry, once compiled
+        self._texts: tuple[str, ...] | None = None
         self._controllers: dict[str, tuple] = {}
 
     # ------------------------------------------------------------------ building
@@ -327,7 +328,9 @@ class MonteCarlo:
         b = T[0:3, 2]
         point = 1000 * ca.atan2(ca.norm_2(ca.cross(b, b_aim)), ca.dot(b, b_aim))
         step = ca.Function(f"mc_step_{name}", [X, t, h, P], [X_next, ca.vertcat(ee, point)], {"cse": True})
-        acc = step.mapaccum(f"mc_steps_{name}", self.n_steps)
+        # nested loops of up to 32 steps rather than CasADi's default 10: five rollouts build in
+        # about 0.19 s instead of 0.35 s, and run as fast, with the same numbers
+        acc = step.mapaccum(f"mc_steps_{name}", self.n_steps, 1, {"base": 32})
         X0, Pm = ca.MX.sym("X0", nx), ca.MX.sym("P", self.n_params)
         times = self.dt * ca.DM(list(range(self.n_steps))).T
         _, E = acc(X0, times, ca.DM.ones(1, self.n_steps) * self.dt, ca.repmat(Pm, 1, self.n_steps))
@@ -336,18 +339,26 @@ class MonteCarlo:
     def compiled(self) -> dict[str, ca.Function]:
         """The compiled rollouts (generated, compiled and cached on disk on first use).
 
-        The serialized rollouts are kept for the workers of a cluster: each compiles them
-        with :func:`~casadi_manip.codegen.compile_functions` into its own cache, and a
-        worker on this machine (same cache folder) finds the library already there."""
+        The workers of a cluster get the serialized rollouts (:attr:`_library`, serialized
+        when first asked for: a run in this process does not need them): each compiles them
+        with :func:`~casadi_manip.studies.montecarlo.library.compile_rollouts` into its own
+        cache, and a worker on this machine (same cache folder) finds the library already there."""
         if self._rollouts is None:
             fns = [self.rollout(c) for c in self.controllers]
-            lib = compile_functions(fns, "montecarlo")
-            texts = tuple(f.serialize() for f in fns)
-            token = hashlib.sha256("\0".join(texts).encode()).hexdigest()
+            lib = compile_rollouts(fns)
             self._rollouts = {c: lib[f"mc_{c}"] for c in self.controllers}
-            self._library = token, texts
-            _register(token, lib)
+            self._functions, self._token = fns, uuid.uuid4().hex
+            _register(self._token, lib)
         return self._rollouts
+
+    @property
+    def _library(self) -> tuple[str, tuple[str, ...]]:
+        """``(token, serialized rollouts)``: the library's name in each process's registry
+        (:mod:`~casadi_manip.studies.montecarlo.library`) and what a worker compiles."""
+        self.compiled()
+        if self._texts is None:
+            self._texts = tuple(f.serialize() for f in self._functions)
+        return self._token, self._texts
 
     # ------------------------------------------------------------------- drawing
     def plant_parameters(self, mass_scale, inertia_scale) -> np.ndarray:
@@ -368,7 +379,9 @@ class MonteCarlo:
         a, b = as_vector(mass_scale, nb, "mass_scale"), as_vector(inertia_scale, nb, "inertia_scale")
         if np.any(a <= 0) or np.any(b <= 0):
             raise ValueError("the scale factors must be positive (a body keeps a positive mass and inertia)")
-        return np.concatenate([_plant_parameters(self._draw.bodies, a, b), self._joint_block])
+        return np.concatenate(
+            [_plant_parameters(self._draw.bodies, a[None], b[None])[:, 0], self._joint_block]
+        )
 
     def draw_chunk(
         self, index: int, seed: int, runs: int | None = None
@@ -431,8 +444,9 @@ class MonteCarlo:
     # ------------------------------------------------------------------- running
     def memory_needed(self, runs: int, *, keep_runs: bool = False) -> int:
         """Bytes of bookkeeping :meth:`run` needs for ``runs`` draws on the client: the
-        streamed aggregates and the arrays of one chunk in flight (independent of
-        ``runs``), plus, with ``keep_runs``, every run's draw and metrics.
+        streamed aggregates and the arrays of the two chunks in flight (independent of
+        ``runs`` and of the cores: :class:`InProcess`), plus, with ``keep_runs``, every run's
+        draw and metrics.
 
         Parameters
         ----------
@@ -471,7 +485,7 @@ class MonteCarlo:
         _budget.check_memory(need, f"runs={runs} (--runs) in chunks of {self.chunk}", hint)
         return need
 
-    def spec(self, runs: int, seed: int, *, keep_runs: bool = False) -> _Spec:
+    def spec(self, runs: int, seed: int, *, keep_runs: bool = False, ship: bool = True) -> _Spec:
         """What a task needs (compiles the rollouts on first use).
 
         Parameters
@@ -482,9 +496,12 @@ class MonteCarlo:
             Random seed: same seed, same draws.
         keep_runs : bool
             Every run kept as well.
+        ship : bool
+            With the serialized rollouts, for workers in other processes (default); without,
+            the tasks run in this process, on the rollouts loaded here.
         """
-        self.compiled()
-        token, texts = self._library
+        rollouts = self.compiled()
+        token, texts = self._library if ship else (self._token, ())
         return _Spec(
             self._draw,
             as_int(runs, "runs"),
@@ -495,6 +512,7 @@ class MonteCarlo:
             token,
             texts,
             bool(keep_runs),
+            None if ship else {f"mc_{c}": f for c, f in rollouts.items()},
         )
 
     def run(
@@ -547,7 +565,7 @@ class MonteCarlo:
             raise ValueError("give executor or threads, not both (threads sets the in-process executor)")
         self.check_memory(runs, keep_runs=keep_runs)
         executor = InProcess(threads) if executor is None else executor
-        spec = self.spec(runs, seed, keep_runs=keep_runs)
+        spec = self.spec(runs, seed, keep_runs=keep_runs, ship=not isinstance(executor, InProcess))
         aggregates = {name: ControllerStats() for name in self.controllers}
         kept: dict[str, list] = {name: [] for name in self.controllers}
         tasks = ((name, i) for name in self.controllers for i in range(spec.n_chunks))

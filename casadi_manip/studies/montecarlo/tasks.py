@@ -28,8 +28,46 @@ class _Draw:
         return 3 * self.distribution.n_shots + N_BODY_PARAMETERS * len(self.bodies)
 
     def chunk_draws(self, seed: int, index: int, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(P (n_params, m), a (m, nb), b (m, nb))``: the first ``m`` draws of chunk ``index``."""
+        """``(P (n_params, m), a (m, nb), b (m, nb))``: the first ``m`` draws of chunk ``index``.
+
+        Run after run, the stream gives the burst (:meth:`RecoilDistribution.draw
+        <casadi_manip.studies.firing.RecoilDistribution.draw>`: the first shot's time, then per
+        shot a duration, an impulse and an interval) and then the ``2 nb`` factors ``a, b``, every
+        one a uniform draw of one double.  The chunk takes its ``m (1 + 3 S + 2 nb)`` doubles at
+        once and maps them as ``Generator.uniform`` does (``low + (high - low) u``), which gives
+        the same numbers, bit for bit, as drawing run after run (:meth:`_run_by_run`; a
+        distribution whose bounds ``uniform`` would refuse goes that way, to raise its error).
+        """
         rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(index,)))
+        d, nb, S = self.distribution, len(self.bodies), self.distribution.n_shots
+        lo_u, hi_u = 1 - self.uncertainty, 1 + self.uncertainty
+        bounds = (d.first_shot, d.duration, d.impulse, d.interval, (lo_u, hi_u))
+        if not all(_drawable(bound) for bound in bounds):
+            return self._run_by_run(rng, m)
+        state = rng.bit_generator.state
+        U = rng.random((m, 1 + 3 * S + 2 * nb))
+
+        def uniform(bound, u):
+            lo, hi = float(bound[0]), float(bound[1])
+            return lo + (hi - lo) * u
+
+        dt, P = self.dt, np.empty((self.n_params, m))
+        t = uniform(d.first_shot, U[:, 0])
+        for k in range(S):
+            duration = np.maximum(dt, dt * np.rint(uniform(d.duration, U[:, 1 + 3 * k]) / dt))
+            impulse = uniform(d.impulse, U[:, 2 + 3 * k])
+            P[k], P[S + k], P[2 * S + k] = dt * np.rint(t / dt), impulse / duration, duration
+            t = t + uniform(d.interval, U[:, 3 + 3 * k])
+        if not (np.all(P[0:S] >= 0) and np.all(np.isfinite(P[0 : 3 * S])) and np.all(P[S : 2 * S] >= 0)):
+            rng.bit_generator.state = state  # a shot that Shot refuses: raise its error, run by run
+            return self._run_by_run(rng, m)
+        factors = lo_u + (hi_u - lo_u) * U[:, 1 + 3 * S :]
+        a, b = factors[:, :nb].copy(), factors[:, nb:].copy()
+        P[3 * S :] = _plant_parameters(self.bodies, a, b)
+        return P, a, b
+
+    def _run_by_run(self, rng: np.random.Generator, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`chunk_draws` one run at a time from ``rng``: the definition of the draw."""
         nb, S, u = len(self.bodies), self.distribution.n_shots, self.uncertainty
         P = np.empty((self.n_params, m))
         a, b = np.empty((m, nb)), np.empty((m, nb))
@@ -40,24 +78,53 @@ class _Draw:
             P[2 * S : 3 * S, r] = [s.duration for s in shots]
             factors = rng.uniform(1 - u, 1 + u, 2 * nb)
             a[r], b[r] = factors[:nb], factors[nb:]
-            P[3 * S :, r] = _plant_parameters(self.bodies, a[r], b[r])
+            P[3 * S :, r] = np.concatenate(
+                [
+                    body_parameters(ai * mass, com, (ai * bi) * inertia)
+                    for ai, bi, (mass, com, inertia) in zip(a[r], b[r], self.bodies, strict=True)
+                ]
+            )
         return P, a, b
 
 
-def _plant_parameters(bodies, a, b) -> np.ndarray:
-    return np.concatenate(
-        [
-            body_parameters(ai * mass, com, (ai * bi) * inertia)
-            for ai, bi, (mass, com, inertia) in zip(a, b, bodies, strict=False)
+def _drawable(bound) -> bool:
+    """Whether ``Generator.uniform(*bound)`` draws (two finite bounds, ``low <= high``) rather than raises."""
+    try:
+        lo, hi = (float(x) for x in bound)
+    except (TypeError, ValueError):
+        return False
+    return bool(np.isfinite(hi - lo) and lo <= hi)
+
+
+def _plant_parameters(bodies, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The plants' body parameters ``(10 nb, m)`` of the factors ``a, b`` ``(m, nb)``: body ``i``
+    of run ``r`` is :func:`~casadi_manip.model.tree.body_parameters` of ``(a m, c, a b I_c)``,
+    computed for all runs at once with the same operations (the same numbers, bit for bit)."""
+    m = a.shape[0]
+    out = np.empty((N_BODY_PARAMETERS * len(bodies), m))
+    for i, (mass, com, inertia) in enumerate(bodies):
+        M, c = a[:, i] * mass, np.asarray(com, dtype=float)
+        K = np.array([[0.0, -c[2], c[1]], [c[2], 0.0, -c[0]], [-c[1], c[0], 0.0]])  # c x
+        I = (a[:, i] * b[:, i])[:, None, None] * inertia - (M[:, None, None] * K) @ K
+        out[N_BODY_PARAMETERS * i : N_BODY_PARAMETERS * (i + 1)] = [
+            M,
+            *(M[:, None] * c).T,
+            I[:, 0, 0],
+            I[:, 0, 1],
+            I[:, 1, 1],
+            I[:, 0, 2],
+            I[:, 1, 2],
+            I[:, 2, 2],
         ]
-    )
+    return out
 
 
 # ----------------------------------------------------------------- the tasks
 @dataclasses.dataclass(frozen=True)
 class _Spec:
     """What a task needs, shipped once to each worker: the draw, the initial states, the
-    serialized rollouts (a worker compiles them into its own cache, or finds them there)."""
+    serialized rollouts (a worker compiles them into its own cache, or finds them there);
+    in this process, the loaded rollouts instead (``rollouts``, by Function name)."""
 
     draw: _Draw
     runs: int
@@ -68,6 +135,7 @@ class _Spec:
     token: str
     functions: tuple[str, ...]
     keep_runs: bool
+    rollouts: dict | None = None
 
     @property
     def n_chunks(self) -> int:
