@@ -32,7 +32,7 @@ import numpy as np
 import casadi_manip as cm
 
 from .scaling import chain, pinocchio_model
-from .timing import per_call_seconds
+from .timing import load_average, per_call_seconds, print_load
 
 ROUNDS = 5  #: interleaved rounds
 TARGET = 2.0  #: ours / Pinocchio, at most (issue 22)
@@ -150,7 +150,7 @@ def main(argv: list[str] | None = None) -> int:
         "--no-cold", action="store_true", help="do not time the first build from a cold cache"
     )
     args = parser.parse_args(argv)
-    load = os.getloadavg() if hasattr(os, "getloadavg") else None
+    load = load_average()
     rows = run(args.quick, not args.no_cold)
     print(
         f"{'robot':16s} {'compiled (Python)':>18s} {'Pinocchio (Python)':>19s} {'interpreted':>12s} "
@@ -165,9 +165,7 @@ def main(argv: list[str] | None = None) -> int:
             f"{row['interpreted / pinocchio']:11.1f}x {row['agreement']:10.1e} {cold}"
             f"  [target ours/pin <= {TARGET:g}: {verdict}]"
         )
-    end = os.getloadavg() if hasattr(os, "getloadavg") else None
-    if load is not None and end is not None:
-        print(f"load average: {load[0]:.2f} at the start, {end[0]:.2f} at the end; {os.cpu_count()} cpus")
+    print_load(load)
     return 0
 
 

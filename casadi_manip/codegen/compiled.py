@@ -9,10 +9,11 @@ from collections.abc import Callable, Iterable
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .._checks import as_choice
 from ..model.dynamics import RCOND_MIN, as_model
 from .fastcall import ConditionCheck, Method, build_fast_module
 
-__all__ = ["KINEMATICS", "METHODS", "CompiledRobot"]
+__all__ = ["BUILDS", "KINEMATICS", "METHODS", "SPLIT_FROM", "SPLIT_LINEARIZATION_FROM", "CompiledRobot"]
 
 #: The methods every compiled model has (the numpy methods of ``DynamicsModel``).
 METHODS = (
@@ -34,14 +35,49 @@ KINEMATICS = ("tool_transform", "tool_pose", "tool_jacobian")
 _OPTIONAL = {"F": "wrench", "p": "p"}
 #: The Python names of the linearization's inputs: those of ``DynamicsModel.linearize``.
 _LINEARIZE_ARGS = {"x": "x0", "u": "u0"}
+#: How the C of a :class:`CompiledRobot` is built: ``"inline"`` each Function one SX expression
+#: (one straight-line C function), ``"split"`` the recursions' Functions as calls of small
+#: Functions shared by the joints (``Robot.split_functions``), ``"auto"`` split from
+#: :data:`SPLIT_FROM` degrees of freedom on (the linearization from :data:`SPLIT_LINEARIZATION_FROM`).
+BUILDS = ("auto", "inline", "split")
+#: From this many degrees of freedom on, ``compiled()`` builds a robot tree's recursions split
+#: (``build="auto"``).  Measured on the chains of ``benchmarks/build_size.py``
+#: (``docs/benchmarks.md``): at 20 joints the inline build takes 41 s of gcc against 12 s, and
+#: its calls run 1.15 to 1.7 times as fast as the split ones; at 30, 127 s and 1 GB against
+#: 18 s and 0.3 GB, the split calls taking 1.1 to 1.6 times as long (the mass matrix the most);
+#: at 40, 302 s and 1.6 GB against 18 s, 1.0 to 1.7 times as long.
+SPLIT_FROM = 30
+#: From this many degrees of freedom on, ``compiled().linearize`` is built split (``build="auto"``):
+#: the inline linearization takes 69 s of gcc and 0.7 GB at 12 joints, and minutes from 16 on;
+#: the split one 10 to 26 s and at most 0.35 GB up to 40 joints, its calls taking 3 to 5 times as
+#: long as the inline ones where both are built (7 and 12 joints).
+SPLIT_LINEARIZATION_FROM = 16
 
 
-def _method(model, name: str, rename: dict[str, str] | None = None) -> Method:
+def _split(model, build: str, joints: int) -> bool:
+    """Whether a model's C is built split: ``build`` (:data:`BUILDS`) for a model that has split
+    Functions (a ``Robot``; other models are always inline), ``"auto"`` from ``joints`` degrees of
+    freedom on."""
+    if not hasattr(model, "split_functions"):
+        if build == "split":
+            raise ValueError(
+                f"build='split' needs a robot tree (a casadi_manip Robot), got {type(model).__name__}; "
+                "its C is built inline"
+            )
+        return False
+    return build == "split" or (build == "auto" and model.n_dof >= joints)
+
+
+def _method(model, name: str, rename: dict[str, str] | None = None, split: bool = False) -> Method:
     # The Functions that solve with D(q) (forward_dynamics, state_derivative, linearization):
     # their Function with the reciprocal condition of D as the last output, checked in C at
-    # the same call, as the numpy methods do.
+    # the same call, as the numpy methods do.  A split build takes the split Function of the
+    # name where there is one (the recursions'), the inline one otherwise.
     solving = name in model.check_functions.available()
-    fn = model.check_functions[name] if solving else model.functions[name]
+    functions, checks = model.functions, model.check_functions
+    if split and name in model.split_functions.available():
+        functions, checks = model.split_functions, model.split_check_functions
+    fn = checks[name] if solving else functions[name]
     names_in = fn.name_in()
     n_optional = 0
     while n_optional < len(names_in) and names_in[len(names_in) - 1 - n_optional] in _OPTIONAL:
@@ -83,6 +119,16 @@ class CompiledRobot:
     its module is built on its first call, not with the others (its C grows faster with the
     joints and takes longer to compile).
 
+    The C of a robot tree of :data:`SPLIT_FROM` or more degrees of freedom is built *split*
+    (``build="auto"``; the linearization's from :data:`SPLIT_LINEARIZATION_FROM` on): the
+    recursions' Functions (forward and inverse dynamics, mass matrix, bias terms, regressor,
+    linearization) as calls of small Functions, one per kind of joint step, shared by the joints
+    (``Robot.split_functions``), instead of one straight-line C function each, whose compile time
+    and memory grow with the joints; the results equal the inline ones to rounding.  At 40 joints
+    a cold ``compiled()`` takes about 20 s instead of 5 minutes, and its calls take 1.0 to 1.7
+    times as long; the linearization's 26 s, where the inline one does not compile in minutes
+    (``docs/benchmarks.md``, ``benchmarks/build_size.py``).
+
     Parameters
     ----------
     model : Robot or MobileManipulator
@@ -92,6 +138,10 @@ class CompiledRobot:
         returns a tuple of arrays; those that solve with the mass matrix
         (``state_derivative``, ``linearization``) check its condition as ``forward_dynamics``
         does.
+    build : {"auto", "inline", "split"}
+        How the C is built (:data:`BUILDS`): ``"auto"`` (default) split from :data:`SPLIT_FROM`
+        degrees of freedom on (the linearization from :data:`SPLIT_LINEARIZATION_FROM`),
+        ``"inline"`` or ``"split"`` (a ``Robot`` only) to force either.
 
     Examples
     --------
@@ -107,14 +157,25 @@ class CompiledRobot:
 
     Notes
     -----
-    It pickles as its model and ``extra``: unpickling builds the model again and loads the
-    compiled module from the disk cache (compiling it only where the cache lacks it), the
-    same machine code, so the results are bitwise the same.  Without ``extra`` it is the
-    unpickled model's own :meth:`~casadi_manip.model.dynamics.DynamicsModel.compiled`.
+    It pickles as its model, ``extra`` and ``build``: unpickling builds the model again and
+    loads the compiled module from the disk cache (compiling it only where the cache lacks
+    it), the same machine code, so the results are bitwise the same.  Without ``extra`` and
+    with the default ``build`` it is the unpickled model's own
+    :meth:`~casadi_manip.model.dynamics.DynamicsModel.compiled`.
+
+    Attributes
+    ----------
+    split : bool
+        Whether the recursions' C is built split (see ``build``).
+    split_linearization : bool
+        Whether the C of :meth:`linearize` is built split.
     """
 
-    def __init__(self, model, extra: Iterable[str] = ()) -> None:
+    def __init__(self, model, extra: Iterable[str] = (), build: str = "auto") -> None:
         self.robot = as_model(model, "model")
+        self.build = as_choice(build, "build", BUILDS)
+        self.split = _split(model, self.build, SPLIT_FROM)
+        self.split_linearization = _split(model, self.build, SPLIT_LINEARIZATION_FROM)
         if isinstance(extra, str):
             extra = (extra,)
         extra = tuple(extra) if isinstance(extra, Iterable) else extra
@@ -133,7 +194,7 @@ class CompiledRobot:
                 names.append(name)
         self.methods = tuple(names)
         self._extra = extra
-        methods = [_method(model, name) for name in names]
+        methods = [_method(model, name, split=self.split) for name in names]
         self._stem = re.sub(r"\W+", "_", model.model)[:16]
         self.module = build_fast_module(methods, stem=self._stem)
         for name in names:
@@ -182,20 +243,22 @@ class CompiledRobot:
         if fn is None:
             with self._linearization_lock:
                 if self._linearization is None:
-                    method = _method(self.robot, "linearization", _LINEARIZE_ARGS)
+                    method = _method(self.robot, "linearization", _LINEARIZE_ARGS, self.split_linearization)
                     module = build_fast_module([method], stem=f"{self._stem}_lin")
                     self._linearization = module.linearization
                 fn = self._linearization
         return fn(x0, u0, wrench, p)
 
     def __reduce__(self):
-        # The loaded extension module cannot be pickled: the model and the Function names are.
-        return _unpickle, (self.robot, self._extra)
+        # The loaded extension module cannot be pickled: the model, the Function names and the
+        # build are.
+        return _unpickle, (self.robot, self._extra, self.build)
 
     def __repr__(self) -> str:
-        return f"CompiledRobot({self.robot!r}, module={self.module.__name__!r})"
+        return f"CompiledRobot({self.robot!r}, module={self.module.__name__!r}, split={self.split})"
 
 
-def _unpickle(model, extra: tuple[str, ...]) -> CompiledRobot:
-    """A pickled :class:`CompiledRobot`: ``model.compiled()``, or one with ``extra`` Functions."""
-    return CompiledRobot(model, extra) if extra else model.compiled()
+def _unpickle(model, extra: tuple[str, ...], build: str = "auto") -> CompiledRobot:
+    """A pickled :class:`CompiledRobot`: ``model.compiled()``, or one with ``extra`` Functions or
+    another ``build``."""
+    return CompiledRobot(model, extra, build) if extra or build != "auto" else model.compiled()

@@ -3,7 +3,8 @@
 For each Function a small CPython extension method is generated next to the CasADi
 code, in one translation unit.  It converts each argument with numpy (lists, other
 dtypes, non-contiguous arrays all work), checks its shape and finiteness, calls the
-generated function on stack work arrays sized by its ``*_SZ_*`` macros, and returns
+generated function on work arrays sized by its ``*_SZ_*`` macros (on the stack, but a work
+vector of more than 64 kB, from the heap for the call), and returns
 a new numpy array, or a tuple of them for a Function with several outputs (the
 linearization's ``A`` and ``B``).  Bad input raises ``ValueError``; nothing is kept
 between calls.
@@ -118,6 +119,10 @@ _HELPERS = r"""
 #include <numpy/arrayobject.h>
 #include <math.h>
 #include <string.h>
+
+/* The most work entries a wrapper keeps on the stack (64 kB); a Function that needs more (the
+   split build of a large robot) gets its work array from the heap for the call. */
+#define CM_STACK_W 8192
 
 /* casadi_manip.NumericalError and numpy.ma.MaskedArray, set when the module is imported. */
 static PyObject* cm_NumericalError = NULL;
@@ -272,6 +277,17 @@ static void cm_raise_ill_conditioned(const char* fname, const double* q, int nq,
 """
 
 
+#: Before the model code of an MX Function (the split build of a large robot): CasADi's C of an
+#: MX graph hands a called Function the address of a local scalar for a result through the
+#: caller's ``res`` array, used during the call only; gcc 12's ``-Wdangling-pointer`` (in
+#: ``-Wall``) takes it for a pointer that outlives the call.
+_DANGLING = (
+    "#if defined(__GNUC__) && !defined(__clang__) && __GNUC__ >= 12",
+    '#pragma GCC diagnostic ignored "-Wdangling-pointer"',
+    "#endif",
+)
+
+
 def _returned(m: Method) -> int:
     """How many outputs the wrapper of ``m`` returns: all but a :class:`ConditionCheck`'s."""
     return m.function.n_out() - (m.condition is not None)
@@ -304,7 +320,11 @@ def _method_c(m: Method) -> str:
         f"  const casadi_real* arg[{name}_SZ_ARG + 1];",
         f"  casadi_real* res[{name}_SZ_RES + 1];",
         f"  casadi_int iw[{name}_SZ_IW + 1];",
+        f"#if {name}_SZ_W > CM_STACK_W",
+        "  casadi_real* w;",
+        "#else",
         f"  casadi_real w[{name}_SZ_W + 1];",
+        "#endif",
         f"  PyObject* out[{n_ret}] = {{{', '.join(['NULL'] * n_ret)}}};",
         "  int k;",
         *(["  PyObject* tuple;"] if n_ret > 1 else []),
@@ -342,7 +362,17 @@ def _method_c(m: Method) -> str:
     if m.condition is not None:
         lines.append(f"  res[{n_ret}] = &rc;")
     lines += [
-        f"  if ({name}(arg, res, iw, w, 0)) {{",
+        f"#if {name}_SZ_W > CM_STACK_W",
+        f"  w = (casadi_real*)PyMem_Malloc(sizeof(casadi_real) * ({name}_SZ_W + 1));",
+        "  if (w == NULL) {",
+        "    PyErr_NoMemory(); goto fail;",
+        "  }",
+        f"  k = {name}(arg, res, iw, w, 0);",
+        "  PyMem_Free(w);",
+        "#else",
+        f"  k = {name}(arg, res, iw, w, 0);",
+        "#endif",
+        "  if (k) {",
         f'    PyErr_SetString(PyExc_RuntimeError, "{name} failed"); goto fail;',
         "  }",
     ]
@@ -404,6 +434,7 @@ def _module_c(module: str, c_name: str, methods: list[Method]) -> str:
             _HELPERS,
             *([_CONDITION_HELPERS] if any(m.condition is not None for m in methods) else []),
             f'#include "{c_name}.h"',
+            *(_DANGLING if any(not m.function.is_a("SXFunction") for m in methods) else []),
             f'#include "{c_name}.c"',
             "",
             *(_method_c(m) for m in methods),
@@ -434,7 +465,7 @@ def _module_c(module: str, c_name: str, methods: list[Method]) -> str:
     )
 
 
-def build_fast_module(methods: list[Method], stem: str = "fast"):
+def build_fast_module(methods: list[Method], stem: str = "fast", flags: tuple[str, ...] = STRICT_FLAGS):
     """Generate, compile (cached on disk) and import the extension for ``methods``.
 
     Parameters
@@ -444,6 +475,9 @@ def build_fast_module(methods: list[Method], stem: str = "fast"):
         output to return (besides the reciprocal condition of a :class:`ConditionCheck`).
     stem : str
         Part of the module's name (a C identifier).
+    flags : tuple of str
+        The compiler flags (default :data:`~casadi_manip.codegen.compiler.STRICT_FLAGS`; the
+        include folders of Python and numpy are added).
 
     Returns
     -------
@@ -461,7 +495,7 @@ def build_fast_module(methods: list[Method], stem: str = "fast"):
     functions = [m.function for m in lean_methods]
     cc = find_compiler()
     includes = (f"-I{sysconfig.get_paths()['include']}", f"-I{np.get_include()}")
-    flags = (*STRICT_FLAGS, *includes)
+    flags = (*flags, *includes)
     key = functions_key(
         functions,
         *(m.key() for m in lean_methods),

@@ -17,6 +17,7 @@ __all__ = [
     "christoffel_matrix",
     "equations_of_motion",
     "ldl",
+    "reciprocal_condition",
     "spd_reciprocal_condition",
     "spd_solve",
 ]
@@ -96,6 +97,12 @@ def spd_reciprocal_condition(M: ca.SX) -> ca.SX:
     n = M.shape[0]
     L, inv_d = ldl(M)
     inverse = ca.horzcat(*(_ldl_solve(L, inv_d, ca.DM.eye(n)[:, j]) for j in range(n)))
+    return reciprocal_condition(M, inv_d, inverse)
+
+
+def reciprocal_condition(M: Any, inv_d: list, inverse: Any) -> Any:
+    """:func:`spd_reciprocal_condition` of ``M`` from the reciprocal pivots ``inv_d`` of its
+    :func:`ldl` factors and its ``inverse`` (SX, or MX: the split build's, ``Robot.split_functions``)."""
     norm = ca.mmax(ca.sum1(ca.fabs(M))) * ca.mmax(ca.sum1(ca.fabs(inverse)))
     positive = inv_d[0] > 0
     for v in inv_d[1:]:

@@ -14,11 +14,19 @@ and the joint coordinates as SX columns; a joint moves ``scale * q`` and adds
 ``armature * qdd`` to its torque.  ``armature=`` (one entry per joint: numbers or SX
 symbols, such as the rotor inertias of a robot's joint model in ``p``) replaces the joints'
 own ``Joint.armature``.
+
+Each recursion is a sequence of per-joint steps, evaluated through a ``stage``: the default
+:data:`INLINE` evaluates each step where it is used, giving one SX expression (what the
+models' Functions are); a :class:`Calls` stage instead makes each step a call of a small SX
+Function in an MX graph, one Function shared by every joint whose step has the same
+structure, so that the generated C stays small for large robots (the same results to
+rounding; :mod:`casadi_manip.codegen.compiled` uses it above a number of joints).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import threading
+from collections.abc import Callable, Sequence
 from typing import Any, TypeAlias
 
 import casadi as ca
@@ -31,6 +39,9 @@ from .tree import N_BODY_PARAMETERS, Joint, snap
 Expr: TypeAlias = "ca.SX | ca.DM"
 
 __all__ = [
+    "INLINE",
+    "Calls",
+    "Inline",
     "aba",
     "body_inertia",
     "crba",
@@ -38,6 +49,7 @@ __all__ = [
     "kinetic_potential_energy",
     "link_placements",
     "rnea",
+    "rnea_regressor",
     "tool_load",
 ]
 
@@ -55,32 +67,303 @@ def _snap(M: np.ndarray) -> ca.DM:
     return ca.DM(snap(M))
 
 
+# ------------------------------------------------------------------------------ stages
+class Inline:
+    """The default stage: each step evaluated where it is used, so that a recursion is one SX
+    expression (CasADi folds the constants of every joint into it)."""
+
+    split = False
+
+    def __call__(self, step: Callable, *args):
+        """``step(*args)``."""
+        return step(*args)
+
+    def vertcat(self, items: Sequence) -> ca.SX:
+        """The column of ``items`` (scalars or columns)."""
+        return ca.vertcat(*items)
+
+    def matrix(self, shape: tuple[int, int], entries: dict) -> ca.SX:
+        """A matrix of ``shape`` with ``entries`` ``{(i, k): block}`` (each block's first entry
+        at ``(i, k)``), zeros elsewhere."""
+        M = ca.SX.zeros(*shape)
+        for (i, k), value in entries.items():
+            rows, cols = value.shape if hasattr(value, "shape") else (1, 1)
+            if (rows, cols) == (1, 1):
+                M[i, k] = value
+            else:
+                M[i : i + rows, k : k + cols] = value
+        return M
+
+    def mx(self, value):
+        """``value`` as it is (the MX form of a :class:`Calls` value)."""
+        return value
+
+
+#: The stage of the models' SX Functions: every step inline.
+INLINE = Inline()
+
+#: Constant entries that a step keeps in its code (every other constant is an input, so that
+#: joints of different numbers share one Function): exact zeros and units.
+_FOLDED = (0.0, 1.0, -1.0)
+
+
+def _flatten(tree, leaves: list):
+    """The structure of nested tuples and lists ``tree``, its other items appended to ``leaves``."""
+    if isinstance(tree, (tuple, list)):
+        return type(tree), tuple(_flatten(t, leaves) for t in tree)
+    leaves.append(tree)
+    return None
+
+
+def _unflatten(shape, items):
+    """Nested tuples and lists of ``shape`` (:func:`_flatten`) holding the next of ``items``."""
+    if shape is None:
+        return next(items)
+    kind, parts = shape
+    return kind(_unflatten(part, items) for part in parts)
+
+
+class _Value:
+    """A matrix that crosses from one step to another in a :class:`Calls` graph: its nonzeros,
+    each a constant (``("c", x)``, kept in the code of the steps that read it) or an index into
+    the MX (or DM) column ``values``.  The values of all the results of one call are one
+    column (the call's one output), so that a step reading several of them takes one pointer;
+    one entry may stand for several nonzeros (both triangles of a symmetric matrix)."""
+
+    __slots__ = ("pattern", "sparsity", "values")
+
+    def __init__(self, sparsity: ca.Sparsity, pattern: tuple, values) -> None:
+        self.sparsity, self.pattern, self.values = sparsity, pattern, values
+
+    @classmethod
+    def of(cls, leaf) -> _Value | None:
+        """``leaf`` as a value: an MX is all values; a DM keeps its zeros and units as constants;
+        anything else (a Python number, None) is no value but static, part of the step's code."""
+        if isinstance(leaf, _Value):
+            return leaf
+        if isinstance(leaf, ca.MX):
+            column = ca.vec(leaf) if leaf.is_dense() else leaf.nz[:]
+            return cls(leaf.sparsity(), tuple(range(leaf.nnz())), column if leaf.nnz() else None)
+        if isinstance(leaf, ca.DM):
+            pattern: list = []
+            values: list[float] = []
+            for x in leaf.nonzeros():
+                if x in _FOLDED:
+                    pattern.append(("c", float(x)))
+                else:
+                    pattern.append(len(values))
+                    values.append(x)
+            return cls(leaf.sparsity(), tuple(pattern), ca.MX(ca.DM(values)) if values else None)
+        return None
+
+    def key(self) -> tuple:
+        sp = self.sparsity
+        return sp.size1(), sp.size2(), sp.is_dense() or sp.serialize(), self.pattern
+
+    def symbolic(self, symbols: ca.SX) -> ca.SX:
+        """The matrix in ``symbols``, the SX column standing for :attr:`values` (empty without)."""
+        nz = [ca.SX(k[1]) if isinstance(k, tuple) else symbols[k] for k in self.pattern]
+        return ca.SX(self.sparsity, ca.vertcat(*nz)) if nz else ca.SX(self.sparsity)
+
+    def mx(self) -> ca.MX:
+        """The matrix as an MX."""
+        if self.values is not None and self.pattern == tuple(range(int(self.values.numel()))):
+            nz = self.values
+        else:
+            nz = _gather([(range(len(self.pattern)), self)], len(self.pattern))
+        if self.sparsity.is_dense():
+            return ca.reshape(nz, self.sparsity.size1(), self.sparsity.size2())
+        out = ca.MX(self.sparsity, 0)
+        out.nz[:] = nz
+        return out
+
+
+def _value(x) -> _Value:
+    """``x`` (a value of the graph, an MX or a DM) as a :class:`_Value`."""
+    v = _Value.of(x)
+    if v is None:
+        raise TypeError(
+            f"a value of a Calls graph must be an MX, a DM or a step's result, got {type(x).__name__}"
+        )
+    return v
+
+
+def _gather(items: list[tuple[Sequence[int], _Value]], size: int) -> ca.MX:
+    """A column of ``size`` entries holding, for each ``(targets, value)`` of ``items``, the
+    value's nonzeros at the entries ``targets``, zeros elsewhere: one concatenation of the
+    values' columns and one gather."""
+    columns: list = []
+    offsets: dict[int, int] = {}  # a values column (by identity) -> its start in the concatenation
+    constants: dict[float, int] = {0.0: 0}
+    source: list = [("c", 0)] * size
+    for targets, v in items:
+        if v.values is not None and id(v.values) not in offsets:
+            offsets[id(v.values)] = sum(int(c.numel()) for c in columns)
+            columns.append(v.values)
+        for at, t in zip(targets, v.pattern, strict=True):
+            if isinstance(t, tuple):
+                source[at] = ("c", constants.setdefault(t[1], len(constants)))
+            else:
+                source[at] = ("v", offsets[id(v.values)] + t)
+    n_values = sum(int(c.numel()) for c in columns)
+    everything = ca.vertcat(*columns, ca.MX(ca.DM(list(constants))))
+    return everything[[x if kind == "v" else n_values + x for kind, x in source]]
+
+
+class Calls:
+    """A stage that makes each step of the recursions a call of a small SX Function in an MX
+    graph (CasADi keeps a Function called with MX arguments a call), so that the C of a
+    recursion holds each kind of step once instead of once per joint.
+
+    The steps of joints with the same structure share one Function: the same step, the same
+    static arguments (joint kind, axis, flags), and arguments of the same shape whose zeros and
+    units sit at the same entries.  Every other number (a joint's offset, a general rotation
+    entry, the armature) is an input of the call, and a step's results cross to the next as
+    their non-constant entries only (one column per call), so that the zeros that make the
+    inline expression cheap stay folded.  The results equal the inline ones to rounding.
+
+    Parameters
+    ----------
+    prefix : str
+        The start of the Functions' names (a C identifier).
+    """
+
+    split = True
+
+    def __init__(self, prefix: str) -> None:
+        self.prefix = prefix
+        self.functions: dict = {}
+        self._lock = threading.Lock()  # one Function per structure, from many threads too
+
+    def __call__(self, step: Callable, *args):
+        """The results of ``step(*args)``, each a value of the MX graph, through the Function of
+        its structure (built on the first call of that structure)."""
+        leaves: list = []
+        shape = _flatten(args, leaves)
+        values = [_Value.of(leaf) for leaf in leaves]
+        # The inputs of the call: each values column once (the results of one call are one).
+        slots: dict[int, int] = {}
+        columns: list = []
+        leaf_keys: list = []
+        for v, leaf in zip(values, leaves, strict=True):
+            if v is None:
+                leaf_keys.append(("s", leaf))
+                continue
+            slot = None
+            if v.values is not None:
+                slot = slots.setdefault(id(v.values), len(columns))
+                if slot == len(columns):
+                    columns.append(v.values)
+            leaf_keys.append((slot, v.key()))
+        key = (step, shape, tuple(leaf_keys), tuple(int(c.numel()) for c in columns))
+        with self._lock:
+            entry = self.functions.get(key)
+            if entry is None:
+                entry = self.functions[key] = self._build(step, shape, leaves, values, leaf_keys, columns)
+        fn, out_shape, template = entry
+        packed = fn.call(columns)[0] if fn.n_out() else None
+        out = [t[1] if t[0] == "static" else _Value(t[1], t[2], packed) for t in template]
+        return _unflatten(out_shape, iter(out))
+
+    def _build(
+        self, step: Callable, shape, leaves: list, values: list, leaf_keys: list, columns: list
+    ) -> tuple:
+        symbols = [ca.SX.sym(f"i{k}", int(c.numel())) for k, c in enumerate(columns)]
+        inputs = [
+            leaf if v is None else v.symbolic(ca.SX() if k[0] is None else symbols[k[0]])
+            for v, leaf, k in zip(values, leaves, leaf_keys, strict=True)
+        ]
+        out_leaves: list = []
+        out_shape = _flatten(step(*_unflatten(shape, iter(inputs))), out_leaves)
+        template: list = []
+        distinct: list = []
+        index: dict[int, int] = {}  # an expression node -> its entry in the one output
+        for o in out_leaves:
+            if not isinstance(o, (ca.SX, ca.DM)):
+                template.append(("static", o))
+                continue
+            o = ca.SX(o)
+            pattern: list = []
+            for j in range(o.nnz()):
+                e = o.nz[j]
+                if e.is_constant():
+                    pattern.append(("c", float(ca.DM(e))))
+                    continue
+                k = index.setdefault(e.element_hash(), len(distinct))
+                if k == len(distinct):
+                    distinct.append(e)
+                pattern.append(k)
+            template.append(("value", o.sparsity(), tuple(pattern)))
+        name = f"{self.prefix}_{step.__name__.strip('_')}_{len(self.functions)}"
+        outputs = [ca.vertcat(*distinct)] if distinct else []
+        return ca.Function(name, symbols, outputs, {"cse": True}), out_shape, template
+
+    def vertcat(self, items: Sequence) -> ca.MX:
+        """The column of ``items`` (values of the graph, MX or DM, scalars or columns)."""
+        parts: list[tuple[Sequence[int], _Value]] = []
+        at = 0
+        for x in items:
+            v = _value(x)
+            parts.append((range(at, at + len(v.pattern)), v))
+            at += len(v.pattern)
+        return _gather(parts, at)
+
+    def matrix(self, shape: tuple[int, int], entries: dict) -> ca.MX:
+        """A dense matrix of ``shape`` with ``entries`` ``{(i, k): block}`` (values of the graph,
+        MX or DM, each block's first entry at ``(i, k)``), zeros elsewhere: one concatenation of
+        the blocks' values and one gather."""
+        parts: list[tuple[Sequence[int], _Value]] = []
+        for (i, k), value in entries.items():
+            v = _value(value)
+            rows, cols = v.sparsity.get_triplet()
+            parts.append(([(k + b) * shape[0] + i + a for a, b in zip(rows, cols, strict=True)], v))
+        return ca.reshape(_gather(parts, shape[0] * shape[1]), shape[0], shape[1])
+
+    def mx(self, value):
+        """A value of the graph as an MX (an MX or DM as it is)."""
+        return value.mx() if isinstance(value, _Value) else value
+
+
+def _placement(kind: tuple, R0: Expr, p0: Expr, qi) -> tuple[Expr, Expr]:
+    """``(R, r)`` of a joint of ``kind`` (:func:`_kind`) at ``qi``, placed at ``(R0, p0)``."""
+    name, axis, scale = kind
+    if name == "revolute":
+        return R0 @ _rotation_about(axis, scale * qi), p0
+    return R0, p0 + R0 @ (_snap(axis) * (scale * qi))
+
+
+def _kind(j: Joint) -> tuple[str, tuple[float, ...], float]:
+    """What shapes a joint's expressions: ``(kind, axis, scale)``."""
+    return j.kind, tuple(float(a) for a in j.axis), float(j.scale)
+
+
+def _placements(joints: Sequence[Joint], q, stage) -> list:
+    """``(R_i, r_i)`` of each joint (:func:`link_placements`) through ``stage``."""
+    return [
+        stage(_placement, _kind(j), _snap(j.origin[:3, :3]), _snap(j.origin[:3, 3]), q[i])
+        for i, j in enumerate(joints)
+    ]
+
+
 def link_placements(joints: Sequence[Joint], q: ca.SX) -> list[tuple[Expr, Expr]]:
     """``(R_i, r_i)`` of each joint frame in its parent's: ``R_i`` the rotation (parent
     axes of the child's), ``r_i`` the child origin in the parent's frame."""
-    out: list[tuple[Expr, Expr]] = []
-    for i, j in enumerate(joints):
-        R0, p0 = _snap(j.origin[:3, :3]), _snap(j.origin[:3, 3])
-        R: Expr
-        r: Expr
-        if j.kind == "revolute":
-            R = R0 @ _rotation_about(j.axis, j.scale * q[i])
-            r = p0
-        else:
-            R = R0
-            r = p0 + R0 @ (_snap(j.axis) * (j.scale * q[i]))
-        out.append((R, r))
-    return out
+    return _placements(joints, q, INLINE)
 
 
-def forward_kinematics(joints: Sequence[Joint], q: ca.SX, base: np.ndarray) -> list[ca.SX]:
-    """World transform (4x4 SX) of each joint frame."""
+def _frame(T_parent: Expr, R: Expr, r: Expr) -> ca.SX:
+    """The world transform of a joint frame from its parent's and its placement ``(R, r)``."""
+    T = ca.SX.eye(4)
+    T[0:3, 0:3], T[0:3, 3] = R, r
+    return T_parent @ T
+
+
+def forward_kinematics(joints: Sequence[Joint], q: ca.SX, base: np.ndarray, *, stage=INLINE) -> list[ca.SX]:
+    """World transform (4x4 SX) of each joint frame (``stage``: see the module docstring)."""
     base_T = _snap(np.asarray(base, dtype=float))
-    frames: list[ca.SX] = []
-    for (R, r), j in zip(link_placements(joints, q), joints, strict=False):
-        T = ca.SX.eye(4)
-        T[0:3, 0:3], T[0:3, 3] = R, r
-        frames.append((base_T if j.parent < 0 else frames[j.parent]) @ T)
+    frames: list = []
+    for (R, r), j in zip(_placements(joints, q, stage), joints, strict=False):
+        frames.append(stage(_frame, base_T if j.parent < 0 else frames[j.parent], R, r))
     return frames
 
 
@@ -99,10 +382,12 @@ def _apply_inertia(m, h, I, w, v):
     return I @ w + ca.cross(h, v), m * v - ca.cross(h, w)
 
 
-def _motion_subspace(j: Joint) -> tuple[ca.DM, ca.DM]:
-    a = _snap(j.axis) * j.scale
+def _motion_subspace(kind: tuple) -> tuple[ca.DM, ca.DM]:
+    """``(Sw, Sv)``: the motion of a unit velocity of a joint of ``kind`` (:func:`_kind`)."""
+    name, axis, scale = kind
+    a = _snap(axis) * scale
     zero = ca.DM.zeros(3)
-    return (a, zero) if j.kind == "revolute" else (zero, a)
+    return (a, zero) if name == "revolute" else (zero, a)
 
 
 def _armatures(joints: Sequence[Joint], armature) -> list:
@@ -121,6 +406,63 @@ def _loads(load) -> list[tuple]:
     return [item for item in load if item is not None]
 
 
+def _number(x):
+    """A joint's number (an armature) as a DM, an input of a shared step; a symbol as it is."""
+    return x if isinstance(x, (ca.SX, ca.MX)) else ca.DM(x)
+
+
+def _rnea_down(kind: tuple, R: Expr, r: Expr, qdi, qddi, body, parent: tuple, loads: list) -> tuple:
+    """One joint of the forward pass of :func:`rnea`: ``((w, dw, a), (n, f))`` of its body from its
+    parent's ``(w, dw, a)`` and its own parameters ``body`` (10), with ``loads`` ``[(n, f), ...]``."""
+    E = R.T
+    pw, pdw, pa = parent
+    Sw, Sv = _motion_subspace(kind)
+    wi, dwi = E @ pw, E @ pdw
+    ai = E @ (pa + ca.cross(pdw, r) + ca.cross(pw, ca.cross(pw, r)))
+    if qdi is not None:
+        wj = Sw * qdi
+        dwi = dwi + ca.cross(wi, wj)
+        if kind[0] != "revolute":  # the Coriolis term of a sliding origin
+            ai = ai + 2 * ca.cross(wi, Sv * qdi)
+        wi = wi + wj
+    if qddi is not None:
+        dwi, ai = dwi + Sw * qddi, ai + Sv * qddi
+    m, h, I = body_inertia(body, 0)
+    f_i = m * ai + ca.cross(dwi, h)
+    n_i = I @ dwi + ca.cross(h, ai)
+    if qdi is not None:
+        f_i = f_i + ca.cross(wi, ca.cross(wi, h))
+        n_i = n_i + ca.cross(wi, I @ wi)
+    for n_k, f_k in loads:
+        n_i, f_i = n_i + n_k, f_i + f_k
+    return (wi, dwi, ai), (n_i, f_i)
+
+
+def _rnea_up(kind: tuple, force: tuple, rotor, qddi, placement: tuple, parent_force: tuple | None) -> tuple:
+    """One joint of the backward pass of :func:`rnea`: its torque from its body's net ``force``
+    (its children's added), ``rotor * qddi`` added unless ``rotor`` is None, and its parent's
+    force with this one added (None for a root)."""
+    n_i, f_i = force
+    Sw, Sv = _motion_subspace(kind)
+    tau = ca.dot(Sw, n_i) + ca.dot(Sv, f_i)
+    if rotor is not None:
+        tau = tau + rotor * qddi
+    if parent_force is None:
+        return tau, None
+    R, r = placement
+    f_p = R @ f_i
+    pn, pf = parent_force
+    return tau, (pn + R @ n_i + ca.cross(r, f_p), pf + f_p)
+
+
+def _base_motion(gravity: np.ndarray, base: np.ndarray) -> tuple[ca.DM, ca.DM, ca.DM]:
+    """``(w, dw, a)`` of the base for :func:`rnea`: at rest, accelerating upwards at ``-g``
+    (gravity through the recursion), in the base's axes."""
+    g_base = np.asarray(base, dtype=float)[:3, :3].T @ np.asarray(gravity, dtype=float)
+    zero = ca.DM.zeros(3)
+    return zero, zero, _snap(-g_base)
+
+
 def rnea(
     joints: Sequence[Joint],
     q: ca.SX,
@@ -132,6 +474,7 @@ def rnea(
     load=None,
     *,
     armature=None,
+    stage=INLINE,
 ) -> ca.SX:
     """Inverse dynamics ``tau = D(q) qdd + C(q, qd) qd + G(q)`` by the recursive
     Newton-Euler algorithm; ``qd = None`` or ``qdd = None`` stand for zeros, and a
@@ -141,7 +484,7 @@ def rnea(
     ``load = (i, n, f)``: a wrench the motors bear at body ``i`` (moment ``n`` about its
     origin and force ``f``, in its frame), which adds ``J_i^T (n, f)`` without forming the
     Jacobian (:func:`tool_load`); a list of such loads (one per tool, ``None`` entries
-    skipped) adds each.
+    skipped) adds each.  ``stage``: see the module docstring.
 
     The forward pass propagates the angular velocity ``w``, the angular acceleration
     ``dw`` and the classical (not the spatial) linear acceleration ``a`` of each joint
@@ -158,55 +501,108 @@ def rnea(
     n = len(joints)
     loads = _loads(load)
     rotor = _armatures(joints, armature)
-    placements = link_placements(joints, q)
-    g_base = np.asarray(base, dtype=float)[:3, :3].T @ np.asarray(gravity, dtype=float)
-    zero = ca.DM.zeros(3)
+    placements = _placements(joints, q, stage)
+    base_motion = _base_motion(gravity, base)
+    k = N_BODY_PARAMETERS
     # Each joint's entries are set before they are read (a parent comes before its children).
-    w: list[Any] = [None] * n
-    dw: list[Any] = [None] * n
-    a: list[Any] = [None] * n
-    fn: list[Any] = [None] * n
-    ff: list[Any] = [None] * n
+    motion: list[Any] = [None] * n
+    force: list[Any] = [None] * n
     for i, j in enumerate(joints):
-        R, r = placements[i]
-        E = R.T
-        pw, pdw, pa = (
-            (zero, zero, _snap(-g_base)) if j.parent < 0 else (w[j.parent], dw[j.parent], a[j.parent])
+        motion[i], force[i] = stage(
+            _rnea_down,
+            _kind(j),
+            *placements[i],
+            None if qd is None else qd[i],
+            None if qdd is None else qdd[i],
+            p[k * i : k * i + k],
+            base_motion if j.parent < 0 else motion[j.parent],
+            [(n_k, f_k) for b, n_k, f_k in loads if b == i],
         )
-        Sw, Sv = _motion_subspace(j)
-        wi, dwi = E @ pw, E @ pdw
-        ai = E @ (pa + ca.cross(pdw, r) + ca.cross(pw, ca.cross(pw, r)))
-        if qd is not None:
-            wj = Sw * qd[i]
-            dwi = dwi + ca.cross(wi, wj)
-            if j.kind != "revolute":  # the Coriolis term of a sliding origin
-                ai = ai + 2 * ca.cross(wi, Sv * qd[i])
-            wi = wi + wj
-        if qdd is not None:
-            dwi, ai = dwi + Sw * qdd[i], ai + Sv * qdd[i]
-        m, h, I = body_inertia(p, i)
-        f_i = m * ai + ca.cross(dwi, h)
-        n_i = I @ dwi + ca.cross(h, ai)
-        if qd is not None:
-            f_i = f_i + ca.cross(wi, ca.cross(wi, h))
-            n_i = n_i + ca.cross(wi, I @ wi)
-        for k, n_k, f_k in loads:
-            if k == i:
-                n_i, f_i = n_i + n_k, f_i + f_k
-        w[i], dw[i], a[i], fn[i], ff[i] = wi, dwi, ai, n_i, f_i
     tau: list[Any] = [None] * n
     for i in reversed(range(n)):
         j = joints[i]
-        Sw, Sv = _motion_subspace(j)
-        tau[i] = ca.dot(Sw, fn[i]) + ca.dot(Sv, ff[i])
-        if qdd is not None and (isinstance(rotor[i], ca.SX) or rotor[i]):
-            tau[i] = tau[i] + rotor[i] * qdd[i]
+        moved = qdd is not None and (isinstance(rotor[i], (ca.SX, ca.MX)) or rotor[i])
+        tau[i], pushed = stage(
+            _rnea_up,
+            _kind(j),
+            force[i],
+            _number(rotor[i]) if moved else None,
+            qdd[i] if moved else None,
+            placements[i],
+            None if j.parent < 0 else force[j.parent],
+        )
         if j.parent >= 0:
-            R, r = placements[i]
-            f_p = R @ ff[i]
-            fn[j.parent] = fn[j.parent] + R @ fn[i] + ca.cross(r, f_p)
-            ff[j.parent] = ff[j.parent] + f_p
-    return ca.vertcat(*tau)
+            force[j.parent] = pushed
+    return stage.vertcat(tau)
+
+
+def _rnea_body_regressor(kind: tuple, R: Expr, r: Expr, qdi, qddi, parent: tuple) -> tuple:
+    """One joint of the forward pass of :func:`rnea_regressor`: ``(w, dw, a)`` of its body and
+    the 6 x 10 matrix that maps the body's parameters to its net force ``(n, f)``."""
+    body = ca.SX.sym("body", N_BODY_PARAMETERS)
+    motion, (n_i, f_i) = _rnea_down(kind, R, r, qdi, qddi, body, parent, [])
+    return motion, ca.jacobian(ca.vertcat(n_i, f_i), body)
+
+
+def _regressor_start(kind: tuple, Y: ca.SX) -> tuple:
+    """Body ``k``'s own entry of :func:`rnea_regressor`: joint ``k``'s motion ``S`` and ``S^T Y``."""
+    S = ca.vertcat(*_motion_subspace(kind))
+    return S, S.T @ Y
+
+
+def _regressor_entries(placement: tuple, motions: list, Y: ca.SX) -> tuple:
+    """The entries of a body below joints ``k`` in :func:`rnea_regressor`: their ``motions`` ``s``
+    carried from the parent's frame into the body's (``X s``) and ``(X s)^T Y``."""
+    R, r = placement
+    out, rows = [], []
+    for s in motions:
+        s = _motion_in_child(R, r, s)
+        out.append(s)
+        rows.append(s.T @ Y)
+    return out, rows
+
+
+def rnea_regressor(
+    joints: Sequence[Joint], q, qd, qdd, gravity: np.ndarray, base: np.ndarray, *, stage=INLINE
+):
+    """The regressor of :func:`rnea` in the bodies' parameters (no load): ``Y`` of shape
+    ``(n, 10 n)`` with ``rnea(..., p) = Y p`` for the parameters ``p`` of the bodies (the
+    armature, a constant, not included), computed without differentiating the recursion.
+
+    Joint ``k`` feels body ``b`` of its subtree through ``tau_k = S_k^T X_kb^* f_b``, with
+    ``f_b = Y_b p_b`` the body's net force, linear in its parameters (``Y_b``, 6 x 10, from
+    the forward pass of :func:`rnea`), so that the entry ``(k, b)`` is ``(X_bk S_k)^T Y_b``:
+    joint ``k``'s unit motion carried down to body ``b``, one motion transform per entry.
+    ``stage``: see the module docstring."""
+    n = len(joints)
+    placements = _placements(joints, q, stage)
+    base_motion = _base_motion(gravity, base)
+    motion: list[Any] = [None] * n
+    Y: list[Any] = [None] * n
+    for i, j in enumerate(joints):
+        motion[i], Y[i] = stage(
+            _rnea_body_regressor,
+            _kind(j),
+            *placements[i],
+            None if qd is None else qd[i],
+            None if qdd is None else qdd[i],
+            base_motion if j.parent < 0 else motion[j.parent],
+        )
+    k = N_BODY_PARAMETERS
+    blocks = {}
+    # The unit motions of the joints above each body (itself included), in its frame, by
+    # batches of (joint, motion).
+    motions: list[list[list]] = [[] for _ in range(n)]
+    for b, j in enumerate(joints):
+        if j.parent >= 0:
+            for batch in motions[j.parent]:
+                carried, rows = stage(_regressor_entries, placements[b], [s for _, s in batch], Y[b])
+                for (i, _), row in zip(batch, rows, strict=True):
+                    blocks[i, k * b] = row
+                motions[b].append([(i, s) for (i, _), s in zip(batch, carried, strict=True)])
+        own, blocks[b, k * b] = stage(_regressor_start, _kind(j), Y[b])
+        _join(motions[b], (b, own))
+    return stage.matrix((n, k * n), blocks)
 
 
 def _motion_in_child(R: Expr, r: Expr, m: Expr) -> ca.SX:
@@ -260,35 +656,86 @@ def _inertia_to_parent(m, h, I, R, r):
     return m, Rh + m * r, R @ I @ R.T - rx @ Rhx - Rhx @ rx - m * (rx @ rx)
 
 
-def crba(joints: Sequence[Joint], q: ca.SX, p: ca.SX, *, armature=None) -> ca.SX:
+def _composite(inertia) -> tuple:
+    """A composite inertia ``(m, h, I)`` of :func:`crba`: ``inertia`` itself, or a body's from its
+    10 parameters (a body with no child yet)."""
+    return inertia if isinstance(inertia, tuple) else body_inertia(inertia, 0)
+
+
+def _crba_composite(inertia, placement: tuple, parent) -> tuple:
+    """The parent's composite inertia ``(m, h, I)`` with a child's ``inertia`` added (:func:`crba`;
+    either of them a body's 10 parameters, :func:`_composite`)."""
+    pm, ph, pI = _inertia_to_parent(*_composite(inertia), *placement)
+    m, h, I = _composite(parent)
+    return m + pm, h + ph, I + pI
+
+
+def _crba_diagonal(kind: tuple, inertia, rotor) -> tuple:
+    """``((n, f), D_ii)``: the force of a unit motion of joint ``i`` of its composite ``inertia``
+    (:func:`_composite`), and its diagonal entry (with the armature ``rotor``), for :func:`crba`."""
+    Sw, Sv = _motion_subspace(kind)
+    m, h, I = _composite(inertia)
+    fn, ff = _apply_inertia(m, h, I, Sw, Sv)
+    return (fn, ff), ca.dot(Sw, fn) + ca.dot(Sv, ff) + rotor
+
+
+def _crba_transfer(kind: tuple, placement: tuple, forces: list) -> tuple:
+    """``([(n, f), ...], [D_ik, ...])``: ``forces`` carried from a joint's frame to its parent's,
+    joint ``k`` of ``kind``, and the entries of ``D`` they make there (:func:`crba`)."""
+    R, r = placement
+    Sw, Sv = _motion_subspace(kind)
+    out, entries = [], []
+    for fn, ff in forces:
+        ff = R @ ff
+        fn = R @ fn + ca.cross(r, ff)
+        out.append((fn, ff))
+        entries.append(ca.dot(Sw, fn) + ca.dot(Sv, ff))
+    return out, entries
+
+
+#: The most forces (:func:`crba`) or motions (:func:`rnea_regressor`) one step carries through
+#: a joint: the calls of a :class:`Calls` graph are fewer, each a little larger.
+_BATCH = 8
+
+
+def _join(batches: list[list], item) -> list[list]:
+    """``batches`` with ``item`` added to the last one, or to a new one where that is full."""
+    if batches and len(batches[-1]) < _BATCH:
+        batches[-1].append(item)
+    else:
+        batches.append([item])
+    return batches
+
+
+def crba(joints: Sequence[Joint], q: ca.SX, p: ca.SX, *, armature=None, stage=INLINE) -> ca.SX:
     """The joint-space inertia matrix ``D(q)`` by the composite-rigid-body algorithm
     (armature on the diagonal; ``armature`` as in :func:`rnea`), with the composite
-    inertias in compact form ``(m, h, I)`` (as Pinocchio keeps them)."""
+    inertias in compact form ``(m, h, I)`` (as Pinocchio keeps them).  ``stage``: see the
+    module docstring."""
     n = len(joints)
     rotor = _armatures(joints, armature)
-    placements = link_placements(joints, q)
-    comp = [list(body_inertia(p, i)) for i in range(n)]
-    D = ca.SX.zeros(n, n)
+    placements = _placements(joints, q, stage)
+    k = N_BODY_PARAMETERS
+    comp: list[Any] = [p[k * i : k * i + k] for i in range(n)]  # each body's parameters, then (m, h, I)
+    entries = {}
+    # The forces of unit motions of the joints below each joint, in its frame, by batches of
+    # (joint, force): each is carried up to the root, making one entry of D per joint it passes.
+    pending: list[list[list]] = [[] for _ in range(n)]
     for i in reversed(range(n)):
         j = joints[i]
-        m, h, I = comp[i]
         if j.parent >= 0:
-            pm, ph, pI = _inertia_to_parent(m, h, I, *placements[i])
-            comp[j.parent][0] = comp[j.parent][0] + pm
-            comp[j.parent][1] = comp[j.parent][1] + ph
-            comp[j.parent][2] = comp[j.parent][2] + pI
-        Sw, Sv = _motion_subspace(j)
-        fn, ff = _apply_inertia(m, h, I, Sw, Sv)  # the force of a unit motion of joint i
-        D[i, i] = ca.dot(Sw, fn) + ca.dot(Sv, ff) + rotor[i]
-        k = i
-        while joints[k].parent >= 0:
-            R, r = placements[k]
-            ff = R @ ff
-            fn = R @ fn + ca.cross(r, ff)
-            k = joints[k].parent
-            Sw, Sv = _motion_subspace(joints[k])
-            D[i, k] = D[k, i] = ca.dot(Sw, fn) + ca.dot(Sv, ff)
-    return D
+            comp[j.parent] = stage(_crba_composite, comp[i], placements[i], comp[j.parent])
+        force, entries[i, i] = stage(_crba_diagonal, _kind(j), comp[i], _number(rotor[i]))
+        if j.parent < 0:
+            continue
+        for batch in _join(pending[i], (i, force)):
+            forces, made = stage(
+                _crba_transfer, _kind(joints[j.parent]), placements[i], [f for _, f in batch]
+            )
+            for (b, _), d in zip(batch, made, strict=True):
+                entries[b, j.parent] = entries[j.parent, b] = d
+            pending[j.parent].append([(b, f) for (b, _), f in zip(batch, forces, strict=True)])
+    return stage.matrix((n, n), entries)
 
 
 def _spatial_inertia(p: ca.SX, i: int) -> ca.SX:
@@ -316,6 +763,48 @@ def _velocity_product_force(inertia, v: ca.SX) -> ca.SX:
     return ca.vertcat(ca.cross(w, I @ w) + ca.cross(h, ca.cross(w, u)), ca.cross(w, m * u - ca.cross(h, w)))
 
 
+def _aba_down(kind: tuple, placement: tuple, qdi, body, parent_v, loads: list) -> tuple:
+    """One joint of the first pass of :func:`aba`: the velocity ``v``, the velocity-product
+    acceleration ``c``, the spatial inertia and the bias force of its body (``loads`` added)."""
+    S = ca.vertcat(*_motion_subspace(kind))
+    vj = S * qdi
+    v = vj if parent_v is None else _motion_in_child(placement[0], placement[1], parent_v) + vj
+    pA = _velocity_product_force(body_inertia(body, 0), v)
+    for n_k, f_k in loads:
+        pA = pA + ca.vertcat(n_k, f_k)
+    return v, _cross_motion(v, vj), _spatial_inertia(body, 0), pA
+
+
+def _aba_up(kind: tuple, IA, pA, c, taui, rotor, placement: tuple, parent: tuple | None) -> tuple:
+    """One joint of the second pass of :func:`aba`: ``U``, ``1/d`` and ``u`` of the joint and its
+    parent's articulated inertia and bias force with this body's added (None for a root)."""
+    S = ca.vertcat(*_motion_subspace(kind))
+    U = IA @ S
+    d_inv = 1 / (ca.dot(S, U) + rotor)
+    u = taui - ca.dot(S, pA)
+    if parent is None:
+        return U, d_inv, u, None
+    # U/d once per joint: CasADi writes x * (1/d) as x / d, one division per use.
+    Ud = U * d_inv
+    Ia = _symmetric(IA - Ud @ U.T)
+    pa = pA + Ia @ c + Ud * u
+    R, r = placement
+    return (
+        U,
+        d_inv,
+        u,
+        (parent[0] + _articulated_to_parent(R, r, Ia), parent[1] + _force_in_parent(R, r, pa)),
+    )
+
+
+def _aba_accel(kind: tuple, placement: tuple, a_parent, c, U, d_inv, u) -> tuple:
+    """One joint of the last pass of :func:`aba`: its acceleration and its body's."""
+    S = ca.vertcat(*_motion_subspace(kind))
+    a_in = _motion_in_child(placement[0], placement[1], a_parent) + c
+    qdd = d_inv * (u - ca.dot(U, a_in))
+    return qdd, a_in + S * qdd
+
+
 def aba(
     joints: Sequence[Joint],
     q: ca.SX,
@@ -327,71 +816,83 @@ def aba(
     load=None,
     *,
     armature=None,
+    stage=INLINE,
 ) -> ca.SX:
     """Forward dynamics ``qdd = D^-1 (tau - C qd - G)`` by the articulated-body algorithm
     (Featherstone): three recursions, ``O(n)`` operations, no mass matrix and no
     factorization.  The armature adds to each joint's articulated inertia; ``load`` and
     ``armature`` as in :func:`rnea` (``load``: a wrench the motors bear, ``- J^T F`` on the
-    right-hand side).
+    right-hand side); ``stage``: see the module docstring.
 
     The transforms act on 3-vectors and 3x3 blocks, and the articulated inertias are kept
     symmetric (one expression per pair of entries), as Pinocchio does."""
     n = len(joints)
     loads = _loads(load)
     rotor = _armatures(joints, armature)
-    placements = link_placements(joints, q)
-    S = [ca.vertcat(*_motion_subspace(j)) for j in joints]
+    placements = _placements(joints, q, stage)
     g_base = np.asarray(base, dtype=float)[:3, :3].T @ np.asarray(gravity, dtype=float)
+    k = N_BODY_PARAMETERS
     # Each joint's entries are set before they are read (a parent comes before its children).
     v: list[Any] = [None] * n
     c: list[Any] = [None] * n
     IA: list[Any] = [None] * n
     pA: list[Any] = [None] * n
     for i, j in enumerate(joints):
-        vj = S[i] * qd[i]
-        v[i] = vj if j.parent < 0 else _motion_in_child(*placements[i], v[j.parent]) + vj
-        c[i] = _cross_motion(v[i], vj)
-        IA[i] = _spatial_inertia(p, i)
-        pA[i] = _velocity_product_force(body_inertia(p, i), v[i])
-        for k, n_k, f_k in loads:
-            if k == i:
-                pA[i] = pA[i] + ca.vertcat(n_k, f_k)
+        v[i], c[i], IA[i], pA[i] = stage(
+            _aba_down,
+            _kind(j),
+            placements[i],
+            qd[i],
+            p[k * i : k * i + k],
+            None if j.parent < 0 else v[j.parent],
+            [(n_k, f_k) for b, n_k, f_k in loads if b == i],
+        )
     U: list[Any] = [None] * n
     d_inv: list[Any] = [None] * n
     u: list[Any] = [None] * n
     for i in reversed(range(n)):
         j = joints[i]
-        U[i] = IA[i] @ S[i]
-        d_inv[i] = 1 / (ca.dot(S[i], U[i]) + rotor[i])
-        u[i] = tau[i] - ca.dot(S[i], pA[i])
+        parent = None if j.parent < 0 else (IA[j.parent], pA[j.parent])
+        U[i], d_inv[i], u[i], parent = stage(
+            _aba_up, _kind(j), IA[i], pA[i], c[i], tau[i], _number(rotor[i]), placements[i], parent
+        )
         if j.parent >= 0:
-            # U/d once per joint: CasADi writes x * (1/d) as x / d, one division per use.
-            Ud = U[i] * d_inv[i]
-            Ia = _symmetric(IA[i] - Ud @ U[i].T)
-            pa = pA[i] + Ia @ c[i] + Ud * u[i]
-            IA[j.parent] = IA[j.parent] + _articulated_to_parent(*placements[i], Ia)
-            pA[j.parent] = pA[j.parent] + _force_in_parent(*placements[i], pa)
+            IA[j.parent], pA[j.parent] = parent
     # The base accelerates upwards at -g: gravity through the recursion.
     a_base = ca.DM(np.r_[0.0, 0.0, 0.0, -g_base])
     a: list[Any] = [None] * n
     qdd: list[Any] = [None] * n
     for i, j in enumerate(joints):
-        a_in = _motion_in_child(*placements[i], a_base if j.parent < 0 else a[j.parent]) + c[i]
-        qdd[i] = d_inv[i] * (u[i] - ca.dot(U[i], a_in))
-        a[i] = a_in + S[i] * qdd[i]
-    return ca.vertcat(*qdd)
+        qdd[i], a[i] = stage(
+            _aba_accel,
+            _kind(j),
+            placements[i],
+            a_base if j.parent < 0 else a[j.parent],
+            c[i],
+            U[i],
+            d_inv[i],
+            u[i],
+        )
+    return stage.vertcat(qdd)
 
 
-def tool_load(frames: list[ca.SX], joint: int, placement: np.ndarray, F: ca.SX):
+def _wrench_in_body(T: Expr, c: Expr, F) -> tuple:
+    """``(n, f)`` of the wrench ``F`` (world axes, at the point ``c`` of the body whose world
+    transform is ``T``) in the body's frame (:func:`tool_load`)."""
+    R = T[0:3, 0:3]
+    f_body, m_body = R.T @ F[0:3], R.T @ F[3:6]
+    return m_body + ca.cross(c, f_body), f_body
+
+
+def tool_load(frames: list[ca.SX], joint: int, placement: np.ndarray, F: ca.SX, *, stage=INLINE):
     """The wrench ``F = (f, m)`` (world axes, at the tool origin; the load the motors bear)
     as ``(joint, n, f)`` in the frame of the body that carries the tool, for :func:`rnea`
-    and :func:`aba`; ``None`` for a tool on the base, which no joint feels."""
+    and :func:`aba`; ``None`` for a tool on the base, which no joint feels.  ``stage``: see
+    the module docstring."""
     if joint < 0:
         return None
-    R = frames[joint][0:3, 0:3]
-    f_body, m_body = R.T @ F[0:3], R.T @ F[3:6]
     c = _snap(np.asarray(placement, dtype=float)[:3, 3])
-    return joint, m_body + ca.cross(c, f_body), f_body
+    return (joint, *stage(_wrench_in_body, frames[joint], c, F))
 
 
 def kinetic_potential_energy(

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import threading
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, overload
@@ -41,11 +42,21 @@ from .._checks import (
     check_finite,
 )
 from .dh import Rail, dh_tree
-from .dynamics import DynamicsModel
+from .dynamics import FUNCTION_SIGNATURES, DynamicsModel, FunctionTable
 from .kinematics import geometric_jacobian
-from .lagrangian import assemble, spd_solve
+from .lagrangian import _ldl_solve, assemble, ldl, reciprocal_condition, spd_solve
 from .parameters import JOINT_FIELDS, parameter_table, read_joint_tables, read_toml
-from .rnea import aba, crba, forward_kinematics, kinetic_potential_energy, rnea, tool_load
+from .rnea import (
+    INLINE,
+    Calls,
+    aba,
+    crba,
+    forward_kinematics,
+    kinetic_potential_energy,
+    rnea,
+    rnea_regressor,
+    tool_load,
+)
 from .tree import (
     COULOMB_EPS,
     JOINT_MODELS,
@@ -85,6 +96,11 @@ _NODES_PER_SQUARED_JOINT = 700
 #: Memory per expression node while the Functions are built [bytes]: about 105 measured,
 #: rounded up.
 _BYTES_PER_NODE = 128
+#: Directions of derivative that one call of the split linearization's inverse-dynamics derivative
+#: carries (forward AD of its calls, one derivative Function of each step for this many).
+_SPLIT_DIRECTIONS = 8
+#: The block size of the split build's LDL^T factorization of the mass matrix (:func:`_ldl_blocks`).
+_LDL_BLOCK = 8
 #: A mass matrix whose smallest eigenvalue is at most this share of its largest entry is
 #: refused when the robot is built (singular or ill-conditioned).
 _SINGULAR = 1e-12
@@ -159,6 +175,78 @@ def _check_joint_model(joint_model, coulomb_eps) -> tuple[str | None, float]:
     return joint_model, as_positive(coulomb_eps, "coulomb_eps")
 
 
+def _ldl_factors(M: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """:func:`~.lagrangian.ldl` of ``M`` as matrices: ``L`` (strictly lower, zeros above) and the
+    column of reciprocal pivots."""
+    n = M.shape[0]
+    L, inv_d = ldl(M)
+    out = ca.SX(n, n)
+    for i in range(n):
+        for k in range(i):
+            out[i, k] = L[i][k]
+    return ca.densify(out), ca.vertcat(*inv_d)
+
+
+def _schur(S: ca.SX, A: ca.SX, B: ca.SX) -> ca.SX:
+    """``S - A B^T``: a block of :func:`_ldl_blocks` less the share of an earlier block column."""
+    return S - A @ B.T
+
+
+def _ldl_column_block(S: ca.SX, L: ca.SX, inv_d: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """``(L_IJ, U_IJ)`` of :func:`_ldl_blocks` below the diagonal block ``(L, 1/d)``: ``U = S L^-T``
+    by forward substitution (``L`` unit lower) and ``L_IJ = U D^-1``."""
+    b = S.shape[0]
+    U = ca.SX(b, b)
+    for r in range(b):
+        for c in range(b):
+            x = S[r, c]
+            for k in range(c):
+                x -= L[c, k] * U[r, k]
+            U[r, c] = x
+    return ca.horzcat(*(U[:, c] * inv_d[c] for c in range(b))), U
+
+
+def _ldl_blocks(D: ca.MX, stage) -> tuple[ca.MX, ca.MX]:
+    """``(L, 1/d)`` of ``D = L diag(d) L^T`` (an MX, symmetric) by blocks of :data:`_LDL_BLOCK`
+    (``D`` padded with the identity): a few shared Functions of one block each, called
+    ``O((n / b)^3)`` times, instead of one expression of ``n^3 / 6`` terms.  The same
+    factors as :func:`~.lagrangian.ldl` to rounding (the same, for ``n <= b``)."""
+    n, b = D.shape[0], _LDL_BLOCK
+    if n <= b:
+        factors, pivots = stage(_ldl_factors, D)
+        return stage.mx(factors), stage.mx(pivots)
+    nb = -(-n // b)
+    M = ca.diagcat(D, ca.MX(ca.DM.eye(nb * b - n))) if nb * b > n else D
+
+    def block(I: int, J: int) -> ca.MX:
+        return M[I * b : I * b + b, J * b : J * b + b]
+
+    L: dict = {}
+    U: dict = {}
+    inv_d: list = []
+    for J in range(nb):
+        S = block(J, J)
+        for K in range(J):
+            S = stage(_schur, S, L[J, K], U[J, K])
+        L[J, J], d_J = stage(_ldl_factors, S)
+        inv_d.append(d_J)
+        for I in range(J + 1, nb):
+            S = block(I, J)
+            for K in range(J):
+                S = stage(_schur, S, L[I, K], U[J, K])
+            L[I, J], U[I, J] = stage(_ldl_column_block, S, L[J, J], d_J)
+    full = stage.matrix((nb * b, nb * b), {(I * b, J * b): value for (I, J), value in L.items()})
+    return full[:n, :n], stage.vertcat(inv_d)[:n]
+
+
+def _ldl_solver(n: int) -> ca.Function:
+    """``x = M^-1 b`` from the factors of :func:`_ldl_factors` (one column), for any ``b``."""
+    L, inv_d, b = ca.SX.sym("L", n, n), ca.SX.sym("inv_d", n), ca.SX.sym("b", n)
+    rows = [[L[i, k] for k in range(n)] for i in range(n)]
+    x = _ldl_solve(rows, [inv_d[i] for i in range(n)], b)
+    return ca.Function("step_ldl_solve", [L, inv_d, b], [x], {"cse": True})
+
+
 class _Coordinates:
     """How every joint of a tree follows the robot's coordinates: ``q_all = S q + c``,
     ``qd_all = S qd``, and generalized forces back as ``S^T tau_all``
@@ -196,6 +284,8 @@ class _Coordinates:
         if self.identity:
             return M
         R = self._S.T @ M @ self._S
+        if isinstance(R, ca.MX):
+            return ca.densify(ca.triu(R) + ca.triu(R, False).T)
         out = ca.SX(*R.shape)
         for i in range(R.shape[0]):
             for k in range(i, R.shape[0]):
@@ -405,6 +495,8 @@ class Robot(DynamicsModel):
             "joint_model": joint_model,
             "coulomb_eps": coulomb_eps,
         }
+        self._split: tuple[FunctionTable, FunctionTable] | None = None
+        self._split_lock = threading.Lock()
         self._build()
         self._check_mass_matrix()
 
@@ -415,41 +507,14 @@ class Robot(DynamicsModel):
         p = ca.SX.sym("p", self.n_params)
         js, g, base = self.joints, self.gravity, self.base
         armature, friction = self._joint_model(p, qd)
-        # The recursions run on every joint of the tree, qt = S q + c and qdt = S qd (mimic
-        # joints; q and qd themselves without), and their forces come back as S^T tau.
         cs = self._coordinates
-        qt, qdt = cs.expand(q, offset=True), cs.expand(qd)
-        frames = forward_kinematics(js, qt, base)
+        frames, D, G, Cqd, recursive = self._recursions(q, qd, p, INLINE)
         tool_Ts: list[ca.SX] = [
             ca.SX(ca.DM(base) @ ca.DM(t.placement)) if t.joint < 0 else frames[t.joint] @ ca.DM(t.placement)
             for t in self.tools
         ]
-        D = cs.reduce_matrix(crba(js, qt, p, armature=armature))
-        G = cs.reduce(rnea(js, qt, None, None, p, g, base))
-        Cqd = cs.reduce(rnea(js, qt, qdt, None, p, np.zeros(3), base))
         T, U = cs.energies(js, q, qd, p, g, base, armature)
         J = ca.vertcat(*(geometric_jacobian(tool_T, q) for tool_T in tool_Ts))
-
-        def recursive(qdd, tau, F):
-            """Inverse dynamics in one RNEA pass, forward by ABA (or CRBA + LDL^T when small);
-            each tool's wrench (its 6 entries of ``F``) enters the recursions as a load on
-            the tool's body, not through J^T.  The joint model's friction and offset add to
-            the inverse dynamics and are taken from ``tau`` before solving."""
-            load = [
-                tool_load(frames, t.joint, t.placement, F[6 * k : 6 * k + 6])
-                for k, t in enumerate(self.tools)
-            ]
-            inverse = cs.reduce(rnea(js, qt, qdt, cs.expand(qdd), p, g, base, load, armature=armature))
-            if friction is not None:
-                inverse, tau = inverse + friction, tau - friction
-            if n >= ABA_FROM and cs.identity:  # (ABA has no mimic joints: S^T D S with them)
-                forward = aba(js, q, qd, tau, p, g, base, load, armature=armature)
-            else:
-                # The bias C qd + G + J^T F in one RNEA pass with the wrench as a load:
-                # cheaper than the three terms apart (357 against 513 operations on the
-                # paper's robot, 1003 against 1738 on the UR5).
-                forward = spd_solve(D, tau - cs.reduce(rnea(js, qt, qdt, None, p, g, base, load)))
-            return forward, inverse
 
         self._tool_T = tool_Ts[0]
         self._frames = frames
@@ -465,6 +530,178 @@ class Robot(DynamicsModel):
             ca.Function(f"tool_transform_{k}", [q], [tool_T], ["q"], ["T"])
             for k, tool_T in enumerate(tool_Ts[1:], start=1)
         )
+
+    def _recursions(self, q, qd, p, stage) -> tuple:
+        """``(frames, D, G, Cqd, recursive)`` in the symbols ``q, qd, p``: SX with the
+        :data:`~.rnea.INLINE` stage (the Functions of :attr:`functions`), MX calls with a
+        :class:`~.rnea.Calls` stage (:attr:`split_functions`).
+
+        ``recursive(qdd, tau, F) -> (forward, inverse)``: inverse dynamics in one RNEA pass,
+        forward by ABA (or CRBA + LDL^T when small); each tool's wrench (its 6 entries of ``F``)
+        enters the recursions as a load on the tool's body, not through J^T.  The joint
+        model's friction and offset add to the inverse dynamics and are taken from ``tau``
+        before solving."""
+        n = self.n_dof
+        js, g, base = self.joints, self.gravity, self.base
+        armature, friction = self._joint_model(p, qd)
+        # The recursions run on every joint of the tree, qt = S q + c and qdt = S qd (mimic
+        # joints; q and qd themselves without), and their forces come back as S^T tau.
+        cs = self._coordinates
+        qt, qdt = cs.expand(q, offset=True), cs.expand(qd)
+        frames = forward_kinematics(js, qt, base, stage=stage)
+        D = cs.reduce_matrix(crba(js, qt, p, armature=armature, stage=stage))
+        G = cs.reduce(rnea(js, qt, None, None, p, g, base, stage=stage))
+        Cqd = cs.reduce(rnea(js, qt, qdt, None, p, np.zeros(3), base, stage=stage))
+
+        def recursive(qdd, tau, F):
+            load = [
+                tool_load(frames, t.joint, t.placement, F[6 * k : 6 * k + 6], stage=stage)
+                for k, t in enumerate(self.tools)
+            ]
+            inverse = cs.reduce(
+                rnea(js, qt, qdt, cs.expand(qdd), p, g, base, load, armature=armature, stage=stage)
+            )
+            if friction is not None:
+                inverse, tau = inverse + friction, tau - friction
+            if n >= ABA_FROM and cs.identity:  # (ABA has no mimic joints: S^T D S with them)
+                forward = aba(js, q, qd, tau, p, g, base, load, armature=armature, stage=stage)
+            else:
+                # The bias C qd + G + J^T F in one RNEA pass with the wrench as a load:
+                # cheaper than the three terms apart (357 against 513 operations on the
+                # paper's robot, 1003 against 1738 on the UR5).
+                bias = cs.reduce(rnea(js, qt, qdt, None, p, g, base, load, stage=stage))
+                forward = stage.mx(stage(spd_solve, D, tau - bias))
+            return forward, inverse
+
+        return frames, D, G, Cqd, recursive
+
+    def _split_build(self) -> tuple[FunctionTable, FunctionTable]:
+        """:attr:`split_functions` and :attr:`split_check_functions`, their entries built on first use."""
+        n, cs = self.n_dof, self._coordinates
+        stage = Calls("step")
+        q, qd, qdd, tau = (ca.MX.sym(name, n) for name in ("q", "qd", "qdd", "tau"))
+        F, p = ca.MX.sym("F", self.n_wrench), ca.MX.sym("p", self.n_params)
+        _, D, G, Cqd, recursive = self._recursions(q, qd, p, stage)
+        forward, inverse = recursive(qdd, tau, F)
+
+        def function(name: str, inputs: list, outputs: list, names_out=None) -> ca.Function:
+            # never_inline: a call of it stays a call (in the symbols it was built in too).
+            names_in, default_out = FUNCTION_SIGNATURES[name]
+            options = {"cse": True, "never_inline": True}
+            return ca.Function(name, inputs, outputs, names_in, names_out or default_out, options)
+
+        # The mass matrix one Function, called where the others need D (its C once).
+        mass_matrix = function("mass_matrix", [q, p], [D])
+        D = mass_matrix(q, p)
+        # D^-1 through its LDL^T factors (by blocks), one solve Function called for each column
+        # (of the identity for the reciprocal condition and B, of dID for A).
+        L, inv_d = _ldl_blocks(D, stage)
+        solve = _ldl_solver(n)
+
+        def solve_columns(B) -> ca.MX:
+            return ca.horzcat(*(solve(L, inv_d, B[:, j]) for j in range(B.shape[1])))
+
+        D_inv = solve_columns(ca.DM.eye(n))
+        # The formula in MX: loops over the entries instead of one expression per entry.
+        rcond = reciprocal_condition(D, [inv_d[i] for i in range(n)], D_inv)
+
+        def linearization(with_rcond: bool) -> ca.Function:
+            # d qdd/d(q, qd) = -D^-1 dID/d(q, qd) at qdd = FD, B = D^-1 (the SX linearization's
+            # algorithm), dID by forward AD of the calls, a block of directions at a time through
+            # one Function whose input is the block's seeds (columns of the identity): its C, and
+            # that of one derivative of each step, once.
+            qqd = ca.MX.sym("qqd", 2 * n)
+            inverse_qqd = self._recursions(qqd[:n], qqd[n:], p, stage)[-1](qdd, tau, F)[1]
+            seed = ca.MX.sym("seed", 2 * n, _SPLIT_DIRECTIONS)
+            block = ca.Function(
+                "inverse_derivatives",
+                [qqd, qdd, F, p, seed],
+                [ca.jtimes(inverse_qqd, qqd, seed)],
+                {"cse": True, "never_inline": True},
+            )
+            columns = -(-2 * n // _SPLIT_DIRECTIONS) * _SPLIT_DIRECTIONS
+            units = ca.horzcat(ca.DM.eye(2 * n), ca.DM.zeros(2 * n, columns - 2 * n))
+            blocks = [
+                block(ca.vertcat(q, qd), forward, F, p, units[:, j : j + _SPLIT_DIRECTIONS])
+                for j in range(0, columns, _SPLIT_DIRECTIONS)
+            ]
+            dqdd = -solve_columns(ca.horzcat(*blocks)[:, : 2 * n])
+            A = ca.MX(2 * n, 2 * n)
+            A[0::2, 1::2] = ca.MX(ca.DM.eye(n))
+            A[1::2, 0::2], A[1::2, 1::2] = dqdd[:, :n], dqdd[:, n:]
+            B = ca.MX(2 * n, n)
+            B[1::2, :] = D_inv
+            outputs: list[ca.MX] = [ca.densify(A), ca.densify(B), *([rcond] if with_rcond else [])]
+            inner = ca.Function(
+                "linearization_qqd", [q, qd, tau, F, p], outputs, {"cse": True, "never_inline": True}
+            )
+            x = ca.MX.sym("x", 2 * n)
+            names_out = [*FUNCTION_SIGNATURES["linearization"][1], *(["rcond"] if with_rcond else [])]
+            lin = inner.call([x[0::2], x[1::2], tau, F, p])
+            return function("linearization", [x, tau, F, p], lin, names_out)
+
+        def regressor() -> ca.Function:
+            qt, qdt, qddt = cs.expand(q, offset=True), cs.expand(qd), cs.expand(qdd)
+            Y = cs.reduce(rnea_regressor(self.joints, qt, qdt, qddt, self.gravity, self.base, stage=stage))
+            if self._joint_terms:
+                Y = ca.horzcat(Y, stage.mx(stage(self._joint_regressor, qd, qdd)))
+            return function("regressor", [q, qd, qdd], [Y])
+
+        functions = FunctionTable(
+            {
+                "forward_dynamics": lambda: function("forward_dynamics", [q, qd, tau, F, p], [forward]),
+                "inverse_dynamics": lambda: function("inverse_dynamics", [q, qd, qdd, F, p], [inverse]),
+                "mass_matrix": lambda: mass_matrix,
+                "coriolis_vector": lambda: function("coriolis_vector", [q, qd, p], [Cqd]),
+                "gravity_vector": lambda: function("gravity_vector", [q, p], [G]),
+                "regressor": regressor,
+                "linearization": lambda: linearization(False),
+            }
+        )
+        checks = FunctionTable(
+            {
+                "forward_dynamics": lambda: function(
+                    "forward_dynamics", [q, qd, tau, F, p], [forward, rcond], ["qdd", "rcond"]
+                ),
+                "linearization": lambda: linearization(True),
+            }
+        )
+        return functions, checks
+
+    @property
+    def split_functions(self) -> FunctionTable:
+        """The dynamics Functions of :attr:`functions` that a split build of the C takes
+        (``forward_dynamics``, ``inverse_dynamics``, ``mass_matrix``, ``coriolis_vector``,
+        ``gravity_vector``, ``regressor``, ``linearization``), the same inputs and outputs, as
+        MX graphs of calls of small Functions, one per kind of joint step (a
+        :class:`~.rnea.Calls` stage): their C grows with the kinds of joints, not their number.
+        The results equal those of :attr:`functions` to rounding.  Built on first use."""
+        return self._split_tables()[0]
+
+    @property
+    def split_check_functions(self) -> FunctionTable:
+        """``forward_dynamics`` and ``linearization`` of :attr:`split_functions` with the
+        reciprocal condition of the mass matrix as one more output, as in
+        :attr:`check_functions`."""
+        return self._split_tables()[1]
+
+    def _split_tables(self) -> tuple[FunctionTable, FunctionTable]:
+        with self._split_lock:
+            if self._split is None:
+                self._split = self._split_build()
+            return self._split
+
+    def _joint_regressor(self, qd: ca.SX, qdd: ca.SX) -> ca.SX:
+        """The columns of the joint block of ``p`` in the regressor: the derivatives of the
+        joint model's torques (friction, offset, ``Ia qdd``) in its parameters."""
+        p = ca.SX.sym("p", self.n_params)
+        armature, friction = self._joint_model(p, qd)
+        cs = self._coordinates
+        terms = ca.SX.zeros(self.n_dof) if friction is None else friction
+        if armature is not None:
+            qddt = cs.expand(qdd)
+            terms = terms + cs.reduce(ca.vertcat(*(a * qddt[i] for i, a in enumerate(armature))))
+        return ca.jacobian(terms, p)[:, self.n_body_params :]
 
     def _joint_model(self, p: ca.SX, qd: ca.SX) -> tuple[list | None, ca.SX | None]:
         """``(armature, friction)`` of the joint model in the symbols ``p`` and ``qd``.
