@@ -28,7 +28,7 @@ import numpy as np
 
 import casadi_manip as cm
 from casadi_manip.codegen.fastcall import Method, build_fast_module
-from casadi_manip.model.tree import Body
+from casadi_manip.model.tree import Body, Joint, transform
 from casadi_manip.model.urdf import urdf_coordinate_scale, urdf_joint_names
 
 from .c_loop import c_loop_seconds
@@ -37,6 +37,7 @@ from .timing import per_call_seconds
 SUITE = "scaling"
 SIZES = tuple(range(2, 21))  #: joints of the serial chains
 TIMED = (4, 7, 12, 20)  #: chains timed in C and against Pinocchio (each costs a compilation)
+OBLIQUE = (7, 20)  #: joints of the chains on random axes (operation counts only)
 COMPILED = (7, 20)  #: chains whose ``robot.compiled()`` is timed from a cold cache
 FIT = (8, 21)  #: degrees of freedom of the growth-exponent fit (both ends included; the chains go to 20)
 SEED = 10
@@ -89,6 +90,31 @@ def chain(n: int, seed: int = SEED) -> cm.Robot:
     return cm.Robot.from_dh(rows, bodies=bodies, name=f"chain{n}")
 
 
+def oblique(n: int, seed: int = 1) -> cm.Robot:
+    """A serial chain of ``n`` revolute joints about random unit axes, each placed at a random
+    offset in a 0.4-m cube with no rotation, with :func:`random_body` bodies: no entry of a
+    joint's rotation is constant, the case where the recursions fold the fewest zeros."""
+    rng = np.random.default_rng(seed)
+    joints, bodies = [], []
+    for i in range(n):
+        axis = rng.normal(size=3)
+        joints.append(
+            Joint(
+                f"j{i}",
+                "revolute",
+                i - 1,
+                transform(p=rng.uniform(-0.2, 0.2, 3)),
+                axis / np.linalg.norm(axis),
+            )
+        )
+        bodies.append(random_body(rng, f"l{i}"))
+    return cm.Robot(f"oblique{n}", joints, bodies)
+
+
+def _oblique_label(n: int) -> str:
+    return f"oblique {n} (random axes)"
+
+
 def paper_robot() -> cm.Robot:
     """The paper's robot (``MobileManipulator("consistent").robot``) without the wheels'
     armature on the rail: a URDF cannot carry it to casadi_kin_dyn (it adds one
@@ -99,12 +125,13 @@ def paper_robot() -> cm.Robot:
 
 
 def robots(sizes=SIZES) -> dict[str, cm.Robot]:
-    """``label -> Robot``: the chains, the paper's robot and the UR5."""
+    """``label -> Robot``: the chains, the paper's robot, the UR5 and the chains on random axes."""
     out = {f"chain {n}": chain(n) for n in sizes}
     out["paper (4 dof)"] = paper_robot()
     out["UR5 (6 dof)"] = cm.Robot.from_urdf(
         _REPO / "tests" / "data" / "robots" / "ur5_robot.urdf", tool="tool0"
     )
+    out.update({_oblique_label(n): oblique(n) for n in OBLIQUE})
     return out
 
 
@@ -280,7 +307,11 @@ def _fit_label() -> str:
 def targets(sizes=SIZES, labels=None) -> dict[tuple[str, str], Target]:
     """The issue's targets, keyed like the rows: ``(suite, case) -> Target``."""
     labels = (
-        list(labels) if labels is not None else [_label(n) for n in sizes] + ["paper (4 dof)", "UR5 (6 dof)"]
+        list(labels)
+        if labels is not None
+        else [_label(n) for n in sizes]
+        + ["paper (4 dof)", "UR5 (6 dof)"]
+        + [_oblique_label(n) for n in OBLIQUE]
     )
     out = {}
     for label in labels:

@@ -635,7 +635,7 @@ def _articulated_to_parent(R: Expr, r: Expr, M: ca.SX) -> ca.SX:
     R^T + [r]x C'``, ``A' = R A R^T + [r]x (R B R^T)^T - (R B R^T) [r]x - [r]x C' [r]x`` (each
     symmetric block computed once)."""
     A, B, C = (M[0:3, 0:3], M[0:3, 3:6], M[3:6, 3:6])
-    A, B, C = _symmetric(R @ A @ R.T), R @ B @ R.T, _symmetric(R @ C @ R.T)
+    A, B, C = _rotated(R, A), R @ B @ R.T, _rotated(R, C)
     rx = ca.skew(r)
     rC = rx @ C
     out = ca.SX(6, 6)
@@ -646,14 +646,69 @@ def _articulated_to_parent(R: Expr, r: Expr, M: ca.SX) -> ca.SX:
     return out
 
 
+def _rotate_symmetric(R: Expr, S) -> ca.SX:
+    """``R S R^T`` of a symmetric 3x3 ``S`` and a rotation ``R``, symmetric by construction, in
+    about 60 operations instead of 90 (the decomposition of metapod's and Pinocchio's
+    ``Symmetric3``).
+
+    With ``s = S_22``, ``S = s 1 + L E^T + [w]x``, where ``E`` holds the first two columns of the
+    identity, ``L = [[S_00 - s, S_01], [S_01, S_11 - s], [2 S_02, 2 S_12]]`` and ``w = (-S_12,
+    S_02, 0)``.  A rotation keeps ``s 1``, carries ``[w]x`` to ``[R w]x`` and the trace: so the
+    lower entries of rows 1 and 2 are ``(R L)_i . R_j,01`` plus those of ``[R w]x``, and the first
+    diagonal entry is the trace less the other two.  It needs ``R`` orthonormal (joint origins
+    are, to rounding: ``Joint`` refuses a rotation off by more than 1e-9)."""
+    s = S[2, 2]
+    a, c = S[0, 0] - s, S[1, 1] - s
+    L = ca.vertcat(ca.horzcat(a, S[0, 1]), ca.horzcat(S[0, 1], c), ca.horzcat(2 * S[0, 2], 2 * S[1, 2]))
+    Y = [R[i, :] @ L for i in (1, 2)]  # rows 1 and 2 of R L
+    Rw = R[:, 1] * S[0, 2] - R[:, 0] * S[1, 2]
+
+    def P(i: int, j: int):
+        return Y[i - 1][0] * R[j, 0] + Y[i - 1][1] * R[j, 1]
+
+    out = ca.SX(3, 3)
+    p11, p22 = P(1, 1), P(2, 2)
+    out[0, 0] = a + c - p11 - p22 + s
+    out[1, 1], out[2, 2] = p11 + s, p22 + s
+    out[1, 0] = out[0, 1] = P(1, 0) + Rw[2]
+    out[2, 0] = out[0, 2] = P(2, 0) - Rw[1]
+    out[2, 1] = out[1, 2] = P(2, 1) + Rw[0]
+    return out
+
+
+def _rotated(R: Expr, S) -> ca.SX:
+    """``R S R^T`` of a symmetric ``S``, symmetric by construction: by :func:`_rotate_symmetric`
+    or the plain product, whichever takes fewer operations for this ``R`` (counted on a general
+    symmetric ``S``).  Where ``R`` has constant entries (an axis along one of the frame's), the
+    plain product folds them, and may cost less."""
+    R = ca.SX(R)
+    T = ca.tril2symm(ca.SX.sym("S", ca.Sparsity.lower(3)))
+    x = ca.vertcat(*ca.symvar(R), *ca.symvar(T))
+
+    def cost(rotate: Callable) -> int:
+        return ca.Function("cost", [x], [ca.vec(rotate(R, T))], {"cse": True}).n_instructions()
+
+    def plain(R: Expr, S) -> ca.SX:
+        return _symmetric(R @ S @ R.T)
+
+    return min((_rotate_symmetric, plain), key=cost)(R, S)
+
+
 def _inertia_to_parent(m, h, I, R, r):
     """A body's ``(m, h, I)`` (mass, first moment, rotational inertia about the origin) in
     its parent's frame: ``h' = R h + m r``, ``I' = R I R^T - [r]x[R h]x - [R h]x[r]x -
     m [r]x^2``.  Kept in this compact form, the composite inertias stay exact sums of
-    rigid-body terms, which CasADi folds better than a dense 6x6 product."""
+    rigid-body terms, which CasADi folds better than a dense 6x6 product.  With ``c = R h + m r
+    / 2`` the shift is ``2 (r . c) 1 - (r c^T + c r^T)``, symmetric by construction."""
     Rh = R @ h
-    rx, Rhx = ca.skew(r), ca.skew(Rh)
-    return m, Rh + m * r, R @ I @ R.T - rx @ Rhx - Rhx @ rx - m * (rx @ rx)
+    c = Rh + (m / 2) * r
+    rc = ca.dot(r, c)
+    out = _rotated(R, I)
+    for i in range(3):
+        for k in range(i, 3):
+            e = out[i, k] - (r[i] * c[k] + c[i] * r[k]) + (2 * rc if i == k else 0)
+            out[i, k] = out[k, i] = e
+    return m, Rh + m * r, out
 
 
 def _composite(inertia) -> tuple:
@@ -693,6 +748,16 @@ def _crba_transfer(kind: tuple, placement: tuple, forces: list) -> tuple:
     return out, entries
 
 
+def _crba_last_transfer(kind: tuple, placement: tuple, forces: list) -> tuple:
+    """``([], [D_ik, ...])``: the entries of ``D`` that ``forces`` make at a root joint ``k`` of
+    ``kind`` (:func:`crba`), which carries them no further: ``S_k . (X^T f) = (X S_k) . f``, the
+    joint's motion in the child's frame dotted with each force where it is, instead of each
+    force carried up (one 6-vector dot product instead of a transform)."""
+    R, r = placement
+    m = _motion_in_child(R, r, ca.vertcat(*_motion_subspace(kind)))
+    return [], [ca.dot(m[0:3], fn) + ca.dot(m[3:6], ff) for fn, ff in forces]
+
+
 #: The most forces (:func:`crba`) or motions (:func:`rnea_regressor`) one step carries through
 #: a joint: the calls of a :class:`Calls` graph are fewer, each a little larger.
 _BATCH = 8
@@ -728,13 +793,19 @@ def crba(joints: Sequence[Joint], q: ca.SX, p: ca.SX, *, armature=None, stage=IN
         force, entries[i, i] = stage(_crba_diagonal, _kind(j), comp[i], _number(rotor[i]))
         if j.parent < 0:
             continue
+        # Into a root joint the forces go no further: its entries alone (_crba_last_transfer).
+        last = joints[j.parent].parent < 0
         for batch in _join(pending[i], (i, force)):
             forces, made = stage(
-                _crba_transfer, _kind(joints[j.parent]), placements[i], [f for _, f in batch]
+                _crba_last_transfer if last else _crba_transfer,
+                _kind(joints[j.parent]),
+                placements[i],
+                [f for _, f in batch],
             )
             for (b, _), d in zip(batch, made, strict=True):
                 entries[b, j.parent] = entries[j.parent, b] = d
-            pending[j.parent].append([(b, f) for (b, _), f in zip(batch, forces, strict=True)])
+            if not last:
+                pending[j.parent].append([(b, f) for (b, _), f in zip(batch, forces, strict=True)])
     return stage.matrix((n, n), entries)
 
 
