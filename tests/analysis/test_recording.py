@@ -361,6 +361,10 @@ def test_torque_columns_that_look_swapped_or_negated_are_warned_about(pendulum, 
     flipped = tau * [1.0, -1.0]
     with pytest.warns(RecordingWarning, match=r"joint 'joint2' correlates negatively .* sign flipped"):
         check_torques(pendulum, q, qd, qdd, flipped, p)
+    # The swapped columns are the dynamics of no robot: with the default pull to the prior (1e-3)
+    # IPOPT's physically consistent fit of them may or may not converge in 500 iterations (it
+    # turns on rounding-level changes of the model); pulled hard to the prior it does.  The
+    # point here is the warnings.
     with pytest.warns(RecordingWarning, match="swapped"):
-        out = identify(pendulum, res.t[idx], q, tau[:, ::-1], base=base)
+        out = identify(pendulum, res.t[idx], q, tau[:, ::-1], base=base, regularization=100.0)
     assert sum("swapped" in w for w in out.warnings) == 2
