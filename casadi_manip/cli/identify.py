@@ -609,7 +609,11 @@ def _joint_section(robot, result, joints) -> list[str]:
         if i in base.independent:
             continue
         column = np.flatnonzero(base.K[:, i])
-        where = ", ".join(base.names[k] for k in column) or "no base parameter (no effect on the torques)"
+        where = ", ".join(base.names[k] for k in column) or (
+            "no base parameter (on the chart of the root joint: coordinates, not a driven joint)"
+            if i in robot.chart_joint_parameters
+            else "no base parameter (no effect on the torques)"
+        )
         apart.append(f"- {_md(robot.parameter_names[i])}: in {where}; kept at the prior's value")
     if apart:
         out += [

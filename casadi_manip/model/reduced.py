@@ -39,6 +39,7 @@ from numpy.typing import ArrayLike
 from .._checks import as_instance, as_real_array, as_vector
 from .dynamics import DynamicsModel
 from .lagrangian import assemble
+from .robot import fixed_parameter_indices
 
 if TYPE_CHECKING:
     from .wheeled import WheeledRobot
@@ -106,6 +107,13 @@ class ReducedModel(DynamicsModel):
         (:attr:`Robot.fixed_bodies <casadi_manip.model.robot.Robot.fixed_bodies>`) and the
         links of the base's ``x`` and ``y`` joints where they are massless (a planar joint has
         none).
+    chart_joint_parameters : tuple of int
+        The indices in ``p`` of the joint model's terms on the base's pose joints (``x``, ``y``,
+        ``yaw``, whose rates the wheels' determine) and the robot's
+        (:attr:`~casadi_manip.model.robot.Robot.chart_joint_parameters`): kept at the prior.
+    fixed_parameters : tuple of int
+        The indices in ``p`` kept at the prior: those of ``fixed_bodies`` and
+        ``chart_joint_parameters``.
     input_matrix : ndarray, shape (n_dof, wheeled.n_act)
         ``Br``: ``u = Br tau``.
     actuated_names : tuple of str
@@ -147,6 +155,10 @@ class ReducedModel(DynamicsModel):
         carried = [tree[b] for b in wheeled.base.base[:2]]
         massless = {k for k in carried if not np.any(p0[10 * k : 10 * k + 10])}
         self.fixed_bodies = tuple(sorted(set(robot.fixed_bodies) | massless))
+        # the joint model's terms on the base's pose joints: the wheels' rates determine theirs
+        on_base = robot.joint_parameter_indices(wheeled.base.base)
+        self.chart_joint_parameters = tuple(sorted(set(robot.chart_joint_parameters) | set(on_base)))
+        self.fixed_parameters = fixed_parameter_indices(self.fixed_bodies, self.chart_joint_parameters)
         self.wheel_coordinates = tuple(k for k, j in enumerate(self.joint_names) if j in wheeled.base.wheels)
         self._index = index
         # q(theta) = Q theta: the base's rows zero, the wheels' and the arm's those of G at the

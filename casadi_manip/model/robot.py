@@ -22,7 +22,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import threading
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, overload
 
@@ -247,6 +247,13 @@ def _ldl_solver(n: int) -> ca.Function:
     return ca.Function("step_ldl_solve", [L, inv_d, b], [x], {"cse": True})
 
 
+def fixed_parameter_indices(bodies: Sequence[int], joint_entries: Sequence[int]) -> tuple[int, ...]:
+    """The sorted indices in ``p`` of the ``N_BODY_PARAMETERS`` entries of each of ``bodies`` and
+    of ``joint_entries`` (``fixed_parameters`` of a robot and of a reduced model)."""
+    entries = {N_BODY_PARAMETERS * b + k for b in bodies for k in range(N_BODY_PARAMETERS)}
+    return tuple(sorted(entries | set(joint_entries)))
+
+
 class _Coordinates:
     """How every joint of a tree follows the robot's coordinates: ``q_all = S q + c``,
     ``qd_all = S qd``, and generalized forces back as ``S^T tau_all``
@@ -377,6 +384,12 @@ class Robot(DynamicsModel):
         negative, every ``fv``, ``fc`` and ``Ia`` (not the offsets ``f0``):
         :meth:`with_parameters` refuses them negative, the adaptive laws' projection and the
         physically consistent fit of the identification keep them so.
+    chart_joint_parameters : tuple of int
+        The indices in ``p`` of the joint block's entries on the joints of a root joint's chart
+        (``root_x``, ``root_y``, ``root_yaw`` of a planar base, ...; ``Joint.chart``): the chart
+        is coordinates, not driven joints, so the identification keeps them at the prior
+        (:attr:`fixed_parameters`).  On a wheeled base they would otherwise be collinear with the
+        wheels' friction, which the chassis's rates are combinations of.
     coordinate_joints : tuple of Joint
         The joints that are coordinates (not mimic joints), in tree order: ``q``,
         ``joint_names``, ``lower``, ``upper``, ``velocity_limit``, ``effort_limit`` and
@@ -477,6 +490,7 @@ class Robot(DynamicsModel):
         self.nonnegative_joint_parameters = tuple(
             i for i, n in enumerate(self.parameter_names) if i >= self.n_body_params and n[:3] != "f0_"
         )
+        self.chart_joint_parameters = self.joint_parameter_indices(j.name for j in coordinates if j.chart)
         self._p0 = np.concatenate([*(b.parameters() for b in bodies), self._nominal_joint_parameters()])
         self.lower = np.array([j.lower for j in coordinates])
         self.upper = np.array([j.upper for j in coordinates])
@@ -819,6 +833,27 @@ class Robot(DynamicsModel):
             f"the mass matrix is singular or ill-conditioned {at} {condition}: some joints move (nearly) the "
             "same inertia only, such as parallel joints carrying the same bodies"
         )
+
+    def joint_parameter_indices(self, joints: Iterable[str]) -> tuple[int, ...]:
+        """The indices in ``p`` of the joint block's entries (the joint model's terms) of the
+        coordinate joints named ``joints``, in ``p``'s order; none without a joint model.
+
+        Parameters
+        ----------
+        joints : iterable of str
+            Names of coordinate joints (:attr:`joint_names`).
+        """
+        names = [as_choice(name, "joints", self.joint_names) for name in joints]
+        k = len(self._joint_terms)
+        columns = sorted(self.joint_names.index(name) for name in set(names))
+        return tuple(self.n_body_params + k * c + t for c in columns for t in range(k))
+
+    @property
+    def fixed_parameters(self) -> tuple[int, ...]:
+        """The indices in ``p`` that the identification keeps at the prior (in no base
+        parameter, not fitted): the entries of :attr:`fixed_bodies` and
+        :attr:`chart_joint_parameters`."""
+        return fixed_parameter_indices(self.fixed_bodies, self.chart_joint_parameters)
 
     @property
     def fixed_bodies(self) -> tuple[int, ...]:

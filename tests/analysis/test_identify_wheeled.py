@@ -17,6 +17,7 @@ and mecanum bases carrying a two-joint arm (``tests/model/test_wheeled.py``).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -230,6 +231,54 @@ def test_identified_parameters_predict_a_second_recording(cases):
     assert np.all(validation.rms["identified"] <= 1.5 * noise), validation.rms["identified"] / noise
     clean = predicted_torques(wr, result.p, theta[:5], np.ones((5, 4)), np.zeros((5, 4)))
     assert clean.shape == (5, 4) and np.all(np.isfinite(clean))
+
+
+class DampedPinocchio(PinocchioDynamics):
+    """:class:`PinocchioDynamics` plus viscous friction ``fv qd`` on each joint of ``damping``."""
+
+    def __init__(self, wheeled: WheeledRobot, damping: dict[str, float], path: Path | None = None) -> None:
+        super().__init__(wheeled, path)
+        self.fv = np.array([damping.get(n, 0.0) for n in wheeled.robot.joint_names])
+
+    def __call__(self, q, qd, qdd) -> np.ndarray:
+        return super().__call__(q, qd, qdd) + self.fv * qd
+
+
+def _damped(name: str) -> tuple[WheeledRobot, dict[str, float], Path | None]:
+    """A wheeled robot with a viscous joint model, the damping of its driven joints, and the
+    URDF Pinocchio reads (None: the robot's own, written)."""
+    if name == "burger":
+        damping = {"wheel_left_joint": 0.004, "wheel_right_joint": 0.006}
+        return WheeledRobot.from_urdf(BURGER, BURGER_DRIVE, joint_model="viscous"), damping, BURGER
+    plain = diff_drive_robot(wheel_mass=1.5, axle_x=AXLE_X)
+    damping = {"wheel_l": 0.004, "wheel_r": 0.006, "arm_1": 0.02, "arm_2": 0.01}
+    joints = [dataclasses.replace(j, damping=damping.get(j.name, 0.0)) for j in plain.joints]
+    return (
+        WheeledRobot(cm.Robot(plain.name, joints, plain.bodies, joint_model="viscous"), DRIVE),
+        damping,
+        None,
+    )
+
+
+@pytest.mark.parametrize("name", ["mobile", "burger"])
+def test_the_wheels_friction_is_the_wheels_not_the_chart_s(name):
+    """A viscous joint model, damping on the wheels (and the arm) and none on the chart
+    (``root_x``, ``root_y``, ``root_yaw``: coordinates, not driven joints): each driven joint's
+    identified ``fv`` within 5% of the truth (measured: 0.04% to 2.9%), the chart's (``fv`` and
+    ``Ia``) kept at the prior's 0 (``chart_joint_parameters``).  With the chart's terms
+    fitted they are collinear with the wheels' (the chassis's rates are combinations of the
+    wheels'): the differential drive's chart then got 0.001, and the TurtleBot3's physically
+    consistent fit did not converge in 500 iterations."""
+    wr, damping, path = _damped(name)
+    robot = wr.robot
+    chart = [robot.parameter_names[i] for i in wr.reduced.chart_joint_parameters]
+    assert chart == [f"{t}_root_{j}" for j in ("x", "y", "yaw") for t in ("fv", "Ia")]
+    t, theta, u, _, _ = _record(wr, DampedPinocchio(wr, damping, path), T_FINAL, seed=7)
+    result = identify(wr, t, theta, u)
+    fv = dict(zip(robot.parameter_names, result.p, strict=True))
+    for joint, truth in damping.items():
+        assert fv[f"fv_{joint}"] == pytest.approx(truth, rel=0.05), (joint, fv[f"fv_{joint}"])
+    assert [fv[n] for n in chart] == [0.0] * 6
 
 
 def test_a_tilted_floor_is_refused():

@@ -439,3 +439,25 @@ def test_a_written_planar_root_loads_back_with_the_same_root_joint():
         )
     with pytest.raises(ValueError, match="appear twice"):  # a floating root on top still clashes
         Robot.from_urdf(text, root_joint="floating")
+
+
+def test_the_chart_joints_terms_are_kept_at_the_prior_by_the_identification():
+    """A floating UR5 with a viscous joint model: ``chart_joint_parameters`` are the ``fv`` and
+    ``Ia`` of the six chart joints and no other, ``fixed_parameters`` adds the chart's five
+    massless links, and the identification's base parameters leave them all out (their
+    columns are not in any base parameter)."""
+    from casadi_manip.analysis.identification import base_parameters
+
+    robot = Robot.from_urdf(UR5, root_joint="floating", joint_model="viscous")
+    chart = [j.name for j in robot.coordinate_joints if j.chart]
+    assert len(chart) == 6
+    names = [robot.parameter_names[i] for i in robot.chart_joint_parameters]
+    assert names == [f"{t}_{j}" for j in chart for t in ("fv", "Ia")]
+    fixed = set(robot.fixed_parameters)
+    assert set(robot.chart_joint_parameters) <= fixed
+    assert len(fixed) == 10 * len(robot.fixed_bodies) + 12 and len(robot.fixed_bodies) == 5
+    base = base_parameters(robot, n_samples=60)
+    assert not np.any(base.K[:, sorted(fixed)])
+    assert np.any(base.K[:, robot.joint_parameter_indices(["shoulder_pan_joint"])], axis=0).all()
+    with pytest.raises(ValueError, match="joints"):
+        robot.joint_parameter_indices(["no_such_joint"])

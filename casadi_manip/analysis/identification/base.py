@@ -12,7 +12,6 @@ from numpy.typing import ArrayLike
 
 from ..._budget import check_memory
 from ..._checks import as_float, as_instance, as_int, as_real_array, as_vector
-from ...model.tree import N_BODY_PARAMETERS
 from ._model import identification_model
 from .regressor import _random_states, _regressor_bytes, stacked_regressor
 
@@ -231,8 +230,9 @@ def base_parameters(
 ) -> BaseParameters:
     """The base parameters of ``robot`` from its regressor stacked at random states.
 
-    The parameters of ``robot.fixed_bodies`` (the massless links of a root joint's chart)
-    are in no base parameter: they keep the prior's values.
+    The parameters ``robot.fixed_parameters`` (those of the massless links of a root joint's
+    chart, and the joint model's on the chart's joints) are in no base parameter: they keep
+    the prior's values.
 
     Parameters
     ----------
@@ -270,8 +270,7 @@ def base_parameters(
         )
     check_memory(_regressor_bytes(robot, n_samples), f"n_samples={n_samples}")
     W = stacked_regressor(robot, *_random_states(robot, n_samples, rng))
-    for b in robot.fixed_bodies:  # kept at the prior: in no base parameter
-        W[:, N_BODY_PARAMETERS * b : N_BODY_PARAMETERS * (b + 1)] = 0.0
+    W[:, list(robot.fixed_parameters)] = 0.0  # kept at the prior: in no base parameter
     return base_from_regressor(W, robot.parameter_names, tol)
 
 

@@ -189,7 +189,8 @@ def physically_consistent(
     (:meth:`BaseParameters.full_parameters`) and projected body by body onto the
     positive-definite pseudo-inertias (eigenvalues raised to 1e-6 of the largest).  The
     robot's ``fixed_bodies`` (the massless links of a root joint's chart) are not fitted:
-    they keep the prior's parameters.
+    they keep the prior's parameters; so do the joint model's entries on the chart's joints
+    (``chart_joint_parameters``).
 
     A robot with a joint model (``Robot(..., joint_model=...)``) has its joint block ``w``
     as further variables, bounded: each viscous friction ``fv``, Coulomb friction ``fc`` and
@@ -279,7 +280,10 @@ def physically_consistent(
     w = ca.SX.sym("w", robot.n_params - n_body)
     lbw = np.full(w.numel(), -np.inf)
     lbw[[i - n_body for i in robot.nonnegative_joint_parameters]] = 0.0
-    w0 = np.maximum(start[n_body:], lbw)
+    ubw = np.full(w.numel(), np.inf)
+    chart = [i - n_body for i in robot.chart_joint_parameters]  # kept at the prior, as the fixed bodies
+    lbw[chart] = ubw[chart] = prior[n_body:][chart]
+    w0 = np.clip(start[n_body:], lbw, ubw)
     if w.numel():
         divergence += ca.sumsqr((w - ca.DM(prior[n_body:])) / ca.DM(robot.joint_parameter_scales()))
     p_expr = ca.vertcat(*p_sym, w)
@@ -310,7 +314,11 @@ def physically_consistent(
         if w.numel():  # IPOPT relaxes bounds by 1e-8 unless told to honour them in its result
             opts["ipopt.honor_original_bounds"] = "yes"
         solver = ca.nlpsol("physically_consistent", "ipopt", nlp, opts)
-        bounds = {"lbx": np.concatenate([np.full(theta.numel(), -np.inf), lbw, np.full(r, -np.inf)])}
+        free_theta, free_e = np.full(theta.numel(), np.inf), np.full(r, np.inf)
+        bounds = {
+            "lbx": np.concatenate([-free_theta, lbw, -free_e]),
+            "ubx": np.concatenate([free_theta, ubw, free_e]),
+        }
         sol = solver(x0=np.concatenate([theta0, w0, e0]), lbg=0, ubg=0, **(bounds if w.numel() else {}))
     stats = solver.stats()
     status, iterations = str(stats.get("return_status", "")), int(stats.get("iter_count", 0))
