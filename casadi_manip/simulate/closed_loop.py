@@ -155,6 +155,14 @@ class ClosedLoop:
     controller_wrench : Signal or array_like, optional
         What the controller's ``F`` input receives: the exact profile (impedance with a
         known wrench), a constant guess, or nothing (zeros, default).
+
+    Attributes
+    ----------
+    rk4_step : casadi.Function
+        ``closed_loop_step(t, X, h, p_plant, p_controller) -> X_next``: one RK4 step of the
+        closed loop, one SX expression; where that exceeds :attr:`INLINE_STEP_MAX` operations
+        (from 5 to 7 joints on), four calls of one stage Function, so that its C (a deployment
+        bundle's) holds the controller and the plant once, not four times.
     """
 
     def __init__(
@@ -219,15 +227,22 @@ class ClosedLoop:
         def f(time, state, a=lo, b=hi):
             return ca.substitute(Xdot, ca.vertcat(t, X), ca.vertcat(read_inside(time, a, b), state))
 
-        self.rk4_step = ca.Function(
-            "closed_loop_step",
-            [t, X, h, pp, pc],
-            [rk4_step(f, t, X, h)],
-            ["t", "X", "h", "p_plant", "p_controller"],
-            ["X_next"],
-        )
+        step_io = (["t", "X", "h", "p_plant", "p_controller"], ["X_next"])
+        self.rk4_step = ca.Function("closed_loop_step", [t, X, h, pp, pc], [rk4_step(f, t, X, h)], *step_io)
         self._segment_ode = f
         self._lo, self._hi = lo, hi
+        self._stages: dict[tuple[str, bool], tuple[ca.Function, ...]] = {}
+        if self.rk4_step.n_instructions() > self.INLINE_STEP_MAX:
+            # the four stages as calls of one Function (its C once: a deployment bundle's
+            # closed_loop_step, whose inline C would hold the controller and the plant four times)
+            calls = self._step(
+                "closed_loop_calls", self._stage_functions("continuous", False), "rk4", False, ca.MX
+            )
+            t_, X_, h_ = ca.MX.sym("t"), ca.MX.sym("X", self.n_x), ca.MX.sym("h")
+            pp_, pc_ = ca.MX.sym("p_plant", plant.n_params), ca.MX.sym("p_controller", self.p_controller.size)
+            self.rk4_step = ca.Function(
+                "closed_loop_step", [t_, X_, h_, pp_, pc_], [calls(X_, t_, h_, pp_, pc_)], *step_io
+            )
         self._cvodes: dict[tuple, ca.Function] = {}
         self._output_maps: dict[int, ca.Function] = {}
 
@@ -312,6 +327,14 @@ class ClosedLoop:
         return self._accumulate(step, n_steps, name, names)
 
     def _stage_functions(self, sampling: str, nominal: bool) -> tuple[ca.Function, ...]:
+        """:meth:`_build_stages`, built once per ``(sampling, nominal)`` (the rollouts and the
+        step share them: one C function each)."""
+        key = (sampling, nominal)
+        if key not in self._stages:
+            self._stages[key] = self._build_stages(sampling, nominal)
+        return self._stages[key]
+
+    def _build_stages(self, sampling: str, nominal: bool) -> tuple[ca.Function, ...]:
         """The SX Functions of a rollout's stages, with the nominal parameters folded in or as
         the last inputs.  ``continuous``: ``(ode,)``, ``ode(time, X, lo, hi, [p_plant,
         p_controller]) -> Xdot`` (the signals read inside ``[lo, hi]``).  ``zoh``: ``(sample,

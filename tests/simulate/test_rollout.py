@@ -1,6 +1,7 @@
 """ClosedLoop.rollout: the continuous RK4 rollout (unchanged) and the sampled-data rollout of a
 digital controller (``sampling="zoh"``), against hand evaluation and cvodes (issue 10)."""
 
+import casadi as ca
 import numpy as np
 import pytest
 
@@ -145,6 +146,29 @@ def test_called_stages_equal_inlined_stages(loop, X0, monkeypatch):
     for sampling, expected in inlined.items():
         f = loop.rollout(30, "nominal", sampling)
         np.testing.assert_allclose(np.array(f(X0, 0.6, 1e-3)), expected, rtol=0, atol=1e-12)
+
+
+def test_a_large_step_calls_its_stage_four_times_with_the_inline_numbers(paper, X0, monkeypatch):
+    """``ClosedLoop.rk4_step`` above INLINE_STEP_MAX operations is four calls of one stage
+    Function (a bundle's C holds the controller and the plant once): the inline step's
+    numbers (1e-13), and the stage Function is the rollout's own (one C function)."""
+    inline = ClosedLoop(paper, make_controller("adaptive", paper), eq60_reference(), pulse_eq64())
+    assert inline.rk4_step.is_a("SXFunction")
+    monkeypatch.setattr(ClosedLoop, "INLINE_STEP_MAX", 0)
+    calls = ClosedLoop(paper, make_controller("adaptive", paper), eq60_reference(), pulse_eq64())
+    assert calls.rk4_step.is_a("MXFunction") and calls.rk4_step.name_in() == inline.rk4_step.name_in()
+    rng = np.random.default_rng(2)
+    for t in (0.0, 0.31, 0.6 - 1e-3):
+        X = X0 + 0.05 * rng.normal(size=X0.size)
+        args = (t, X, 1e-3, inline.p_plant, inline.p_controller)
+        np.testing.assert_allclose(
+            np.array(calls.rk4_step(*args)), np.array(inline.rk4_step(*args)), rtol=0, atol=1e-13
+        )
+    assert calls._stage_functions("continuous", False) is calls._stage_functions("continuous", False)
+    gen = ca.CodeGenerator("step")
+    gen.add(calls.rk4_step)
+    gen.add(calls.rollout(10))
+    assert gen.dump().count("/* closed_loop_stage:") == 1  # the step's and the rollout's, one C function
 
 
 @pytest.mark.parametrize(
