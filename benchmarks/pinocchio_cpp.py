@@ -54,6 +54,7 @@ import casadi as ca
 import numpy as np
 
 import casadi_manip as cm
+from casadi_manip.codegen.compiled import SPLIT_LINEARIZATION_FROM
 from casadi_manip.codegen.compiler import STRICT_FLAGS, find_compiler
 from casadi_manip.codegen.generate import generate_c, lean
 from casadi_manip.model.urdf import urdf_coordinate_scale
@@ -128,15 +129,20 @@ def robot(label: str) -> cm.Robot:
 
 def linearization(r: cm.Robot) -> ca.Function:
     """``(x, u) -> (A, B)``: the robot's ``linearization`` with ``p`` the nominal values and the
-    tool wrench 0."""
-    f = r.functions["linearization"]
-    ins = f.sx_in()
+    tool wrench 0, built as ``robot.compiled().linearize`` builds it: inline (SX, the numbers
+    folded in), split from ``SPLIT_LINEARIZATION_FROM`` joints on (``Robot.split_functions``,
+    an MX graph of calls, whose inline C would not compile in minutes)."""
+    split = r.n_dof >= SPLIT_LINEARIZATION_FROM
+    f = (r.split_functions if split else r.functions)["linearization"]
+    ins = f.mx_in() if split else f.sx_in()
     args = list(ins)
     for k, name in enumerate(f.name_in()):
         if name == "p":
             args[k] = ca.DM(r.inertial_parameters())
         elif name == "F":
             args[k] = ca.DM.zeros(f.size_in(k))
+    if split:
+        args = [ca.MX(a) if isinstance(a, ca.DM) else a for a in args]
     return ca.Function("linearization", ins[:2], f.call(args), f.name_in()[:2], f.name_out())
 
 
@@ -433,9 +439,13 @@ def time_robot(label: str, exe: Path, folder: Path, rounds: int, ops: float, lim
     inputs = {"fd": [q, qd, tau], "mass": [q], "id": [q, qd, qdd], "lin": [cm.interleave(q, qd), tau]}
     calls, lean_fns = {}, {}
     for key, f in fns.items():
-        lean_fns[key] = lean(ca.Function(f"ours_{key}", f.sx_in(), f.call(f.sx_in())))
-        row[f"ops {key}"] = lean_fns[key].n_instructions()
-        calls[key] = max(20, int(ops / max(1, row[f"ops {key}"])))
+        if f.is_a("SXFunction"):
+            lean_fns[key] = lean(ca.Function(f"ours_{key}", f.sx_in(), f.call(f.sx_in())))
+            row[f"ops {key}"] = lean_fns[key].n_instructions()
+            calls[key] = max(20, int(ops / max(1, row[f"ops {key}"])))
+        else:  # the split linearization: calls, whose operations this does not count
+            lean_fns[key] = lean(ca.Function(f"ours_{key}", f.mx_in(), f.call(f.mx_in())))
+            calls[key] = 20
     programs = {}
     for group in (("fd", "mass", "id"), ("lin",)):
         cases = [(lean_fns[key], inputs[key], calls[key]) for key in group]
