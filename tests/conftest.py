@@ -18,6 +18,25 @@ def robots():
     return {name: cm.MobileManipulator(name) for name in cm.MobileManipulator.models()}
 
 
+#: IPOPT's own default ``max_wall_time`` [s], its "no limit".
+NO_WALL_TIME_LIMIT = 1e20
+
+
+@pytest.fixture
+def no_wall_clock(monkeypatch):
+    """The solves of a test without the wall-time limit (``point_to_point``'s and the
+    ``optimize`` command's default ``DEFAULT_TIME_LIMIT`` raised to IPOPT's own 1e20 s): a test's
+    outcome must not turn on how fast the machine is.  ``monkeypatch.undo()`` in a test brings
+    the shipped default back."""
+    import importlib
+
+    from casadi_manip.cli import optimize as cli_optimize
+
+    ptp = importlib.import_module("casadi_manip.optimal.point_to_point")  # the module, not the function
+    monkeypatch.setattr(ptp, "DEFAULT_TIME_LIMIT", NO_WALL_TIME_LIMIT)
+    monkeypatch.setattr(cli_optimize, "DEFAULT_TIME_LIMIT", NO_WALL_TIME_LIMIT)
+
+
 @pytest.fixture
 def rng():
     return np.random.default_rng(20261212)

@@ -23,6 +23,8 @@ from casadi_manip.optimal import point_to_point
 from casadi_manip.optimal.point_to_point import PointToPointResult
 
 ptp = sys.modules["casadi_manip.optimal.point_to_point"]
+#: No solve here runs against the clock (tests/conftest.py): the limits are iterations.
+pytestmark = pytest.mark.usefixtures("no_wall_clock")
 #: IPOPT's iterates stay within the bounds of the variables up to its bound_relax_factor (1e-8).
 RATE_TOL = 1e-6
 #: A one-joint lift: 0.5 kg on a vertical slider, effort 20 N, velocity 1 m/s, acceleration 4 m/s^2.

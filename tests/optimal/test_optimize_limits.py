@@ -26,6 +26,9 @@ from casadi_manip.optimal import memory_needed, point_to_point
 
 ptp = sys.modules["casadi_manip.optimal.point_to_point"]
 START, GOAL = np.array(DEFAULT_START), np.array(DEFAULT_GOAL)
+#: No solve here runs against the clock (tests/conftest.py): the limits are iterations and the
+#: time limit's plumbing is checked without it.
+pytestmark = pytest.mark.usefixtures("no_wall_clock")
 #: Holding torques of the paper's robot's th2 at the default start and goal [N m].
 G_TH2_START, G_TH2_GOAL = 1.945, 1.633
 
@@ -136,7 +139,7 @@ def peak():
 robot = cm.MobileManipulator("consistent")
 base = peak()
 point_to_point(robot, [0, 0.1, 0.1, 0.1], [0.45, 1.0, 0.5, 0.3], N=int(sys.argv[1]), substeps=int(sys.argv[2]),
-               max_iter=2, ipopt_options={"hessian_approximation": sys.argv[3]}, on_failure="return")
+               max_iter=2, time_limit=1e20, ipopt_options={"hessian_approximation": sys.argv[3]}, on_failure="return")
 print(peak() - base)
 """
 
@@ -150,7 +153,6 @@ def test_memory_estimate_is_generous_but_honest(consistent, N, substeps, hessian
         [sys.executable, "-c", _MEASURE, str(N), str(substeps), hessian],
         capture_output=True,
         text=True,
-        timeout=300,
         check=True,
     )
     measured = float(proc.stdout.split()[-1])
@@ -268,7 +270,8 @@ def test_cli_bad_input_exits_2_naming_the_option(tmp_path, capsys, no_solve, arg
     assert not out.exists()
 
 
-def test_cli_help_shows_the_limits_and_their_defaults(capsys):  # gh-12
+def test_cli_help_shows_the_limits_and_their_defaults(capsys, monkeypatch):  # gh-12
+    monkeypatch.undo()  # the shipped defaults, not no_wall_clock's
     with pytest.raises(SystemExit) as info:
         main(["optimize", "--help"])
     assert info.value.code == 0
@@ -323,7 +326,18 @@ def test_cli_solver_limit_exits_1_with_ipopt_status(
 def test_cli_ctrl_c_during_the_solve_exits_130(tmp_path):  # gh-12
     out = tmp_path / "opt"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "casadi_manip.cli", "optimize", "--out", str(out), "--N", "100"],
+        [
+            sys.executable,
+            "-m",
+            "casadi_manip.cli",
+            "optimize",
+            "--out",
+            str(out),
+            "--N",
+            "100",
+            "--time-limit",
+            "1e20",
+        ],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -334,7 +348,7 @@ def test_cli_ctrl_c_during_the_solve_exits_130(tmp_path):  # gh-12
             if "optimize: iteration 0" in line:
                 break
         proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=120)
+        _, err = proc.communicate()
     finally:
         proc.kill()
     assert proc.returncode == 130 and "interrupted" in err, err
