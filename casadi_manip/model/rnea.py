@@ -676,22 +676,34 @@ def _rotate_symmetric(R: Expr, S) -> ca.SX:
     return out
 
 
+def _plain_rotation(R: Expr, S) -> ca.SX:
+    """``R S R^T`` of a symmetric ``S`` by the product, its lower triangle mirrored."""
+    return _symmetric(R @ S @ R.T)
+
+
+#: The cheaper of the two rotations of :func:`_rotated` for each pattern of constant entries of a
+#: rotation (the entry where constant, None where not), counted once per pattern.
+_ROTATIONS: dict[tuple, Callable] = {}
+
+
 def _rotated(R: Expr, S) -> ca.SX:
     """``R S R^T`` of a symmetric ``S``, symmetric by construction: by :func:`_rotate_symmetric`
-    or the plain product, whichever takes fewer operations for this ``R`` (counted on a general
-    symmetric ``S``).  Where ``R`` has constant entries (an axis along one of the frame's), the
-    plain product folds them, and may cost less."""
+    or the plain product, whichever takes fewer operations for a rotation with ``R``'s constant
+    entries (counted on a general symmetric ``S``, once per pattern: :data:`_ROTATIONS`).  Where
+    ``R`` has constant entries (an axis along one of the frame's), the plain product folds them,
+    and may cost less."""
     R = ca.SX(R)
-    T = ca.tril2symm(ca.SX.sym("S", ca.Sparsity.lower(3)))
-    x = ca.vertcat(*ca.symvar(R), *ca.symvar(T))
+    entries = [R[i, k] for k in range(3) for i in range(3)]
+    key = tuple(float(ca.DM(e)) if e.is_constant() else None for e in entries)
+    if key not in _ROTATIONS:
+        T = ca.tril2symm(ca.SX.sym("S", ca.Sparsity.lower(3)))
+        x = ca.vertcat(*ca.symvar(R), *ca.symvar(T))
 
-    def cost(rotate: Callable) -> int:
-        return ca.Function("cost", [x], [ca.vec(rotate(R, T))], {"cse": True}).n_instructions()
+        def cost(rotate: Callable) -> int:
+            return ca.Function("cost", [x], [ca.vec(rotate(R, T))], {"cse": True}).n_instructions()
 
-    def plain(R: Expr, S) -> ca.SX:
-        return _symmetric(R @ S @ R.T)
-
-    return min((_rotate_symmetric, plain), key=cost)(R, S)
+        _ROTATIONS[key] = min((_rotate_symmetric, _plain_rotation), key=cost)
+    return _ROTATIONS[key](R, S)
 
 
 def _inertia_to_parent(m, h, I, R, r):
