@@ -55,6 +55,7 @@ import numpy as np
 
 import casadi_manip as cm
 from casadi_manip.codegen.compiled import SPLIT_LINEARIZATION_FROM
+from casadi_manip.codegen.compiled import _split as built_split  # compiled()'s own rule
 from casadi_manip.codegen.compiler import STRICT_FLAGS, find_compiler
 from casadi_manip.codegen.generate import generate_c, lean
 from casadi_manip.model.urdf import urdf_coordinate_scale
@@ -132,7 +133,7 @@ def linearization(r: cm.Robot) -> ca.Function:
     tool wrench 0, built as ``robot.compiled().linearize`` builds it: inline (SX, the numbers
     folded in), split from ``SPLIT_LINEARIZATION_FROM`` joints on (``Robot.split_functions``,
     an MX graph of calls, whose inline C would not compile in minutes)."""
-    split = r.n_dof >= SPLIT_LINEARIZATION_FROM
+    split = built_split(r, "auto", SPLIT_LINEARIZATION_FROM)
     f = (r.split_functions if split else r.functions)["linearization"]
     ins = f.mx_in() if split else f.sx_in()
     args = list(ins)
