@@ -604,17 +604,24 @@ def _joint_section(robot, result, joints) -> list[str]:
     for name, j in zip(robot.joint_names, joints, strict=True):
         cells = [f"{identified[name][k]:.5g} ({prior[name][k]:.4g})" for k in keys]
         out.append(f"| {j} | " + " | ".join(cells) + " |")
-    apart = []
+    apart, chart = [], []
     for i in range(n, robot.n_params):
         if i in base.independent:
             continue
+        if i in robot.chart_joint_parameters:
+            chart.append(_md(robot.parameter_names[i]))
+            continue
         column = np.flatnonzero(base.K[:, i])
-        where = ", ".join(base.names[k] for k in column) or (
-            "no base parameter (on the chart of the root joint: coordinates, not a driven joint)"
-            if i in robot.chart_joint_parameters
-            else "no base parameter (no effect on the torques)"
-        )
+        where = ", ".join(base.names[k] for k in column) or "no base parameter (no effect on the torques)"
         apart.append(f"- {_md(robot.parameter_names[i])}: in {where}; kept at the prior's value")
+    if chart:
+        out += [
+            "",
+            (
+                "Kept at the prior's values, not fitted: the joint model's terms on the base's pose joints (the "
+                "chart of its root joint: coordinates, not driven joints), " + ", ".join(chart) + "."
+            ),
+        ]
     if apart:
         out += [
             "",

@@ -141,7 +141,8 @@ class BaseParameters:
             lines.append(f"{name} = {text}" + ("" if values is None else f"  = {float(values[i]):.6g}"))
         if self.unidentifiable:
             lines.append(
-                "not in any base parameter (no effect on the dynamics): " + ", ".join(self.unidentifiable)
+                "not in any base parameter (no effect on the torques, or fixed: the prior's values are kept): "
+                + ", ".join(self.unidentifiable)
             )
         return "\n".join(lines)
 
