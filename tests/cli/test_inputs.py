@@ -176,11 +176,20 @@ def test_value_error_os_error_interrupt_and_bugs(tmp_path, monkeypatch, capsys):
         main(argv)
 
 
+#: ``python -m casadi_manip.cli`` with Python's own SIGINT handler installed first: a background job of
+#: a shell inherits SIGINT ignored, and Python then installs no KeyboardInterrupt handler, so a test
+#: launched that way would send its Ctrl-C to a child that ignores it.
+CLI_WITH_SIGINT = (
+    "import runpy, signal; signal.signal(signal.SIGINT, signal.default_int_handler); "
+    "runpy.run_module('casadi_manip.cli', run_name='__main__', alter_sys=True)"
+)
+
+
 def test_sigint_during_a_run_is_one_line_and_status_130(tmp_path):
     # gh-12: a real SIGINT to a running montecarlo: status 130, one line, no traceback, no output.
     out = tmp_path / "mc"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "casadi_manip.cli", "montecarlo", "--runs", "1000000", "--out", str(out)],
+        [sys.executable, "-c", CLI_WITH_SIGINT, "montecarlo", "--runs", "1000000", "--out", str(out)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,

@@ -23,6 +23,7 @@ from casadi_manip.cli import optimize as cli_optimize
 from casadi_manip.cli.main import main
 from casadi_manip.cli.optimize import DEFAULT_GOAL, DEFAULT_START
 from casadi_manip.optimal import memory_needed, point_to_point
+from tests.cli.test_inputs import CLI_WITH_SIGINT
 
 ptp = sys.modules["casadi_manip.optimal.point_to_point"]
 START, GOAL = np.array(DEFAULT_START), np.array(DEFAULT_GOAL)
@@ -328,8 +329,8 @@ def test_cli_ctrl_c_during_the_solve_exits_130(tmp_path):  # gh-12
     proc = subprocess.Popen(
         [
             sys.executable,
-            "-m",
-            "casadi_manip.cli",
+            "-c",
+            CLI_WITH_SIGINT,
             "optimize",
             "--out",
             str(out),
