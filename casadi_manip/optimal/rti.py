@@ -11,11 +11,13 @@ sample, instead of iterating to convergence:
 
 * **preparation** (before the new state is known): along the shifted trajectory
   ``w = (x_0..x_H, u_0..u_{H-1})``, linearise every interval,
-  ``dx_{k+1} = A_k dx_k + B_k du_k + d_k`` (``d_k`` the shooting gap), and condense the
-  Gauss-Newton QP onto the torque steps ``du`` -- Hessian ``H``, gradient ``g0 + M dx_0``,
-  bounds -- in ``O(H^2)`` block products, and factorise ``H``;
-* **feedback** (when the state ``x`` arrives): ``dx_0 = x - x_0``, solve the QP, apply
-  ``u_0 + du_0``, expand the new trajectory and shift it for the next sample.
+  ``dx_{k+1} = A_k dx_k + B_k du_k + d_k`` (``d_k`` the shooting gap), and run the Riccati
+  recursion of the Gauss-Newton QP backwards over the stages
+  (:mod:`~casadi_manip.optimal.riccati`): the affine policy ``du_k = K_k dx_k + k_k`` of the
+  unconstrained QP, ``O(H)`` stage operations;
+* **feedback** (when the state ``x`` arrives): ``dx_0 = x - x_0``, roll the policy out (the
+  unconstrained minimiser), solve the box QP if that violates a bound, apply ``u_0 + du_0``,
+  expand the new trajectory and shift it for the next sample.
 
 The Jacobians ``A_k, B_k`` are those of the RK4 map itself (internal numerical
 differentiation: :func:`~casadi_manip.simulate.closed_loop.rk4_step` applied to the state
@@ -34,29 +36,31 @@ Jacobians by AD of that step.  ``Q_terminal="lqr"`` is refused for it, and :func
 closes the loop of a fixed-base robot only.  Everything else, the generated C included, is the
 same, sized by the problem (``2n`` is ``n_x = n_q + n_nu``, ``n`` is ``n_act``).
 
-**The QP** has only box constraints on the torques, so it is condensed (``n H`` variables,
-dense) and solved in one of two ways, through a ``Function.conditional`` so that the generated
-C runs one branch: the unconstrained minimiser ``du = -H^-1 (g0 + M dx_0)`` (CasADi's ``ldl``)
-is the solution whenever it respects the bounds -- the usual case when tracking; only when it
-violates one, at most ``max_qp_iterations`` iterations of an active-set method solve the box QP
-(:func:`_box_qp`: block principal pivoting, each iteration one ``ldl`` of the Hessian with the
-active torques fixed at their bounds, warm started with the active set of the previous sample,
-the torques of ``w`` at a limit).  That bounds the work of a step (a real-time loop needs a
-worst case): measured on the UR5 from 0.3 rad off, at most 4 iterations; a step that uses all 10
-of the default costs about 3.6 times the median step at N = 10 (``docs/nmpc.md``).  If the cap is
+**The QP** has only box constraints on the torques.  It is kept on its stage structure and
+solved in one of two ways, through a ``Function.conditional`` so that the generated C runs one
+branch: the rollout of the Riccati policy is the solution whenever it respects the bounds -- the
+usual case when tracking; only when it violates one, at most ``max_qp_iterations`` iterations of
+an active-set method solve the box QP (:func:`~casadi_manip.optimal.riccati.box_qp`: block
+principal pivoting, each iteration one Riccati sweep with the active torques fixed at their
+bounds and two rollouts, warm started with the active set of the previous sample, the torques of
+``w`` at a limit).  That bounds the work of a step (a real-time loop needs a worst case):
+measured on the UR5 from 0.3 rad off, at most 4 iterations (``docs/nmpc.md``).  If the cap is
 reached before the QP is solved, the step's status is ``"qp_capped"`` and the torques are the
 **fallback**: of the iterates clipped to the box, the unconstrained minimiser's included, the one
 of least QP cost -- within the bounds, never costlier than the projected unconstrained step, but
 not the QP's solution (the class's Notes say what a step returns then).
-CasADi's active-set ``qrqp``, used before, has no such cap in C (its generated code returns an
-error at its iteration limit instead of the iterate) and took 0.14-0.25 ms per iteration
-against 0.065 ms here (UR5, N = 10; 4.2 ms for the first saturated step, 25 ms at N = 20).
-HPIPM (``ca.conic(..., "hpipm")``, in the CasADi 3.8.2 wheel) is the structure-exploiting
-alternative on the sparse QP, but it is not used: its generated C calls ``malloc`` five times
-per solve (``d_ocp_qp_*_memsize`` then ``malloc``), needs ``libhpipm`` and ``libblasfeo`` at link
-time, and called from an MX Function that does not request every output it crashes (a null
-output pointer, CasADi 3.8.2).  ``ldl`` is CasADi's own C runtime and uses only the work arrays:
-the generated step allocates nothing.
+The same QP condensed onto the torques (:meth:`RTI.condensed_qp`, dense ``n H x n H``) costs
+``O(H^2)`` block products and a factorisation of ``(n H)^3``: the RTI used it before, 1.7 and 2.3
+times slower per step on the UR5 at N = 10 and 20 (``docs/nmpc.md``); it stays as the reference the
+tests check the Riccati recursion against, and for another QP solver.
+CasADi's active-set ``qrqp``, used before that, has no cap in C (its generated code returns an
+error at its iteration limit instead of the iterate).  HPIPM (``ca.conic(..., "hpipm")``, in the
+CasADi 3.8.2 wheel) is the structure-exploiting solver of acados, but it is not used: its
+generated C calls ``malloc`` five times per solve (``d_ocp_qp_*_memsize`` then ``malloc``), needs
+``libhpipm`` and ``libblasfeo`` at link time, and called from an MX Function that does not request
+every output it crashes (a null output pointer, CasADi 3.8.2).  The Riccati recursion here is
+SX stage Functions called by ``mapaccum``: it uses only the work arrays, and the generated step
+allocates nothing.
 
 **A 1 kHz loop** is ``dt = 1e-3``: ten intervals of 1 ms cover only 10 ms, so the default
 weights, set for the NMPC's 0.1 s, need a terminal cost for the rest:
@@ -117,6 +121,7 @@ from .integrators import (
 )
 from .nmpc import NMPCResult, StepStatus, run_mpc_loop
 from .problem import TrackingProblem, state_weight
+from .riccati import QP_CAPPED, QP_SOLVED, Horizon, box_qp  # noqa: F401 (QP_SOLVED: a qp_status, re-exported)
 
 __all__ = ["DEFAULT_COMPILE_FLAGS", "RTI", "interval_linearization", "lqr_terminal_weight", "simulate_rti"]
 
@@ -125,7 +130,7 @@ __all__ = ["DEFAULT_COMPILE_FLAGS", "RTI", "interval_linearization", "lqr_termin
 DEFAULT_COMPILE_FLAGS = ("-O2", "-fPIC", "-Wall", "-Wextra", "-Werror", "-Wno-unused-parameter")
 
 #: The default of ``max_qp_iterations``: the most active-set iterations of a step's QP (each one
-#: factorisation of the condensed Hessian).  Measured on the UR5 (``benchmarks/nmpc_rti.py``,
+#: masked Riccati sweep and two rollouts).  Measured on the UR5 (``benchmarks/nmpc_rti.py``,
 #: ``docs/nmpc.md``): from 0.3 rad off at most 4 are needed at N = 10 and N = 20; a step that uses
 #: all 10 costs about 3.6 times the median step at N = 10, 5.5 times at N = 20 (8 would give 3 times
 #: at N = 10, but the 2-link arm of the tests needs 9 from 0.4 rad off).
@@ -133,20 +138,15 @@ DEFAULT_MAX_QP_ITERATIONS = 10
 #: The largest ``max_qp_iterations`` accepted: the iterations are unrolled in the generated C.
 MAX_QP_ITERATIONS = 1000
 #: ``qp_status``, the third output of the generated step and feedback: the unconstrained
-#: minimiser is within the bounds, the active-set iterations solved the QP, the cap was reached
-#: (the fallback applied).
-QP_UNCONSTRAINED, QP_SOLVED, QP_CAPPED = 0, 1, 2
+#: minimiser is within the bounds (0); the active-set iterations solved the QP
+#: (:data:`~casadi_manip.optimal.riccati.QP_SOLVED`, 1) or the cap was reached and the fallback
+#: applied (:data:`~casadi_manip.optimal.riccati.QP_CAPPED`, 2).
+QP_UNCONSTRAINED = 0
 _QP_OUTPUTS = ("qp_status", "qp_iterations")
-#: A KKT condition of the box QP holds when it is violated by at most this times the bound's
-#: span ``ub - lb`` (the primal ones), or ``H_ii`` times that span (the multipliers).
-_QP_TOL = 1e-10
-#: Full exchanges of the block principal pivoting allowed while the count of infeasible
-#: indices does not decrease, before single exchanges (Judice and Pires).
-_QP_EXCHANGES = 3
-#: Bytes of the condensed problem per block ``(i, j)`` of its ``H x H`` blocks, plus per entry of a
-#: block (measured: about 2.2 kB a block on the paper's robot, 130 MB for ``H = 240``), and the
-#: time to build one block (measured on 2 cores: 1 s for ``H = 100``, about 100 us a block).
-_BYTES_PER_BLOCK, _BYTES_PER_BLOCK_ENTRY, _SECONDS_PER_BLOCK = 2000, 64, 1.5e-4
+#: Bytes of the problem's graph per stage of the horizon, plus per entry of a stage's data, and the
+#: time to build one stage (measured on 2 cores, the paper's robot: 40 kB and 1.4 ms a stage from
+#: H = 100 to 1000, 1.5 s for H = 1000); rounded up.
+_BYTES_PER_STAGE, _BYTES_PER_STAGE_ENTRY, _SECONDS_PER_STAGE = 30000, 64, 2e-3
 #: The inputs of :meth:`RTI.step`, carried by a SolverError.
 _INPUT_NAMES = ("x", "q_ref_traj", "qd_ref_traj", "F_hat", "p")
 
@@ -183,113 +183,6 @@ def _wheeled_linearization(model) -> ca.Function:
             {"cse": True},
         )
     return _WHEELED_LINEARIZATIONS[model]
-
-
-def _box_qp(n_z: int, max_iterations: int, eps: np.ndarray) -> ca.Function:
-    """``nmpc_rti_qp(H, g, lb, ub, du_free) -> (du, qp_status, qp_iterations)``: the QP
-    ``min 1/2 du^T H du + g^T du`` on the box ``lb <= du <= ub`` (``H`` positive definite, ``n_z``
-    variables, ``du_free = -H^-1 g`` violating a bound) by at most ``max_iterations`` iterations
-    of block principal pivoting (the primal-dual active-set method of Hintermueller, Ito and
-    Kunisch, with Judice and Pires' single exchanges when the infeasible count stops
-    decreasing).
-
-    Each iteration fixes the active variables at their bounds, solves for the free ones (one
-    ``ldl`` of the masked ``H``) and moves the indices that violate a KKT condition: a free
-    variable beyond a bound becomes active at it, an active one whose multiplier has the wrong
-    sign becomes free.  The first active set is the bounds ``du_free`` violates and those the
-    previous sample's torques sat at (``ub <= eps`` or ``lb >= -eps``: a warm start).  When no
-    index violates a condition the iterate is the QP's solution (``qp_status`` 1, clipped to
-    the box to the last bit); else, after ``max_iterations``, ``qp_status`` is 2 and ``du`` the
-    fallback: of the iterates clipped to the box, ``du_free``'s included, the one of least cost
-    -- within the bounds and never costlier than the projected unconstrained step.  Each
-    iteration is a ``Function.conditional``: the C skips those after convergence.
-    """
-    MX = ca.MX
-    Hs, gs, lbs, ubs, du_free = (
-        MX.sym("H", n_z, n_z),
-        MX.sym("g", n_z),
-        MX.sym("lb", n_z),
-        MX.sym("ub", n_z),
-        MX.sym("du_free", n_z),
-    )
-    span = ubs - lbs
-    tol_z, tol_lam = _QP_TOL * span, _QP_TOL * ca.diag(Hs) * span
-    at_bound = ca.DM(eps)
-
-    def cost(z):
-        return 0.5 * ca.dot(z, Hs @ z) + ca.dot(gs, z)
-
-    def clip(z):  # as fmin(fmax(z, lb), ub), but a NaN stays a NaN
-        return ca.if_else(z < lbs, lbs, ca.if_else(z > ubs, ubs, z))
-
-    # the state of the iterations: the active sets (0/1), the iterate, the best clipped iterate
-    # and its cost, the least infeasible count met, the full exchanges left, done, iterations
-    names = ["upper", "lower", "z", "best", "best_cost", "least", "exchanges", "done", "iterations"]
-    state = [MX.sym(k, n_z if k in ("upper", "lower", "z", "best") else 1) for k in names]
-    upper, lower, _, best, best_cost, least, exchanges, _, iterations = state
-    active = upper + lower
-    free_ = 1 - active
-    z_act = upper * ubs + lower * lbs
-    masked = (free_ @ free_.T) * Hs + ca.diag(active)
-    z = ca.solve(masked, free_ * -(gs + Hs @ z_act) + z_act, "ldl")
-    lam = active * -(Hs @ z + gs)  # > 0 at an upper bound, < 0 at a lower one
-    candidate = clip(z)
-    c_cost = cost(candidate)
-    better = c_cost < best_cost
-    up, low = free_ * (z > ubs + tol_z), free_ * (z < lbs - tol_z)
-    wrong = upper * (lam < -tol_lam) + lower * (lam > tol_lam)
-    bad = up + low + wrong
-    count = ca.sum1(bad)
-    decreased = count < least
-    full = ca.logic_or(decreased, exchanges > 0)
-    # the single exchange: the index of the largest violation, scaled to a step of du
-    violation = (up * (z - ubs) + low * (lbs - z) + wrong * ca.fabs(lam) / ca.diag(Hs)) / span
-    move = ca.if_else(full, bad, bad * (violation >= ca.mmax(violation)))
-    iteration = ca.Function(
-        "nmpc_rti_qp_iteration",
-        [Hs, gs, lbs, ubs, *state],
-        [
-            upper * (1 - move * wrong) + move * up,
-            lower * (1 - move * wrong) + move * low,
-            z,
-            ca.if_else(better, candidate, best),
-            ca.if_else(better, c_cost, best_cost),
-            ca.fmin(count, least),
-            ca.if_else(decreased, _QP_EXCHANGES, ca.fmax(exchanges - 1, 0)),
-            count == 0,
-            iterations + 1,
-        ],
-        ["H", "g", "lb", "ub", *names],
-        [f"{k}_next" for k in names],
-    )
-    skip = ca.Function(
-        "nmpc_rti_qp_done", [Hs, gs, lbs, ubs, *state], state, iteration.name_in(), iteration.name_out()
-    )
-    body = ca.Function.conditional("nmpc_rti_qp_step", [iteration], skip)  # done = 0: iterate
-
-    above, below = du_free > ubs, du_free < lbs
-    start = clip(du_free)
-    current = [
-        ca.logic_or(above, ca.logic_and(ubs <= at_bound, 1 - below)),  # warm: the previous active set
-        ca.logic_or(below, ca.logic_and(lbs >= -at_bound, 1 - above)),
-        du_free,
-        start,
-        cost(start),
-        MX(n_z + 1),
-        MX(_QP_EXCHANGES),
-        MX(0),
-        MX(0),
-    ]
-    for _ in range(max_iterations):
-        current = list(body(current[7], Hs, gs, lbs, ubs, *current))
-    done = current[7]
-    return ca.Function(
-        "nmpc_rti_qp",
-        [Hs, gs, lbs, ubs, du_free],
-        [ca.if_else(done, clip(current[2]), current[3]), ca.if_else(done, QP_SOLVED, QP_CAPPED), current[8]],
-        ["H", "g", "lb", "ub", "du_free"],
-        ["du", *_QP_OUTPUTS],
-    )
 
 
 def lqr_terminal_weight(robot, dt: float, Q, R, q=None, p=None) -> np.ndarray:
@@ -366,7 +259,7 @@ class RTI:
         Prediction step [s]: the length of each of the ``horizon`` RK4 intervals.
     Q, R, Q_terminal, torque_limit, p
         As :class:`~casadi_manip.optimal.NMPC`: ``Q`` and ``Q_terminal`` positive
-        semidefinite, ``R`` positive definite (it makes the condensed Hessian definite).
+        semidefinite, ``R`` positive definite (it makes every stage of the Riccati recursion definite).
         ``Q_terminal="lqr"``: :func:`lqr_terminal_weight` of ``dt``, ``Q``, ``R`` and ``p``
         (for a horizon shorter than the motion, such as 10 x 1 ms; a fixed-base robot only).
     record : bool, default False
@@ -376,11 +269,9 @@ class RTI:
         Notes).
     max_qp_iterations : int, default 10
         The cap on the QP's active-set iterations per step, 1 to :data:`MAX_QP_ITERATIONS`
-        (each iteration one factorisation of the ``nH x nH`` condensed Hessian, about 0.065 ms
-        for the UR5 at N = 10 and 0.36 ms at N = 20): it bounds the work of a step.  The
-        default (:data:`DEFAULT_MAX_QP_ITERATIONS`) keeps the UR5's slowest step at N = 10
-        within about 3.6 times the median one; a longer horizon's iterations cost more (as
-        ``(n H)^3``), so a tighter bound there needs a smaller cap.
+        (each iteration one masked Riccati sweep over the ``H`` stages and two rollouts, about
+        a quarter of a median step for the UR5 at N = 10 and at N = 20): it bounds the work of a step
+        (``docs/nmpc.md`` measures the slowest step against the median one).
 
     Attributes
     ----------
@@ -417,8 +308,8 @@ class RTI:
         Before anything is built, for a wrong type, shape or range of any argument, a ``p``
         that is not physical, or a problem whose estimated memory (more than half the memory
         available) or build time (more than ``casadi_manip.optimal.MAX_BUILD_SECONDS``, 60 s)
-        is out of reach: the condensed problem grows as ``horizon^2``, the linearisation of
-        the interval (built once per robot) about as ``n^3``.
+        is out of reach: the problem grows as ``horizon``, the linearisation of the interval
+        (built once per robot) about as ``n^3``.
 
     Notes
     -----
@@ -524,16 +415,17 @@ class RTI:
         self.robot, self.horizon, self.dt, self._rigid = robot, horizon, dt, problem.rigid
         self.Q, self.R, self.torque_limit, self.p = problem.Q, problem.R, problem.torque_limit, problem.p
         self.Q_terminal = self.Q if lqr else problem.Q_terminal
-        # the size of the problem before anything is built: the condensed QP (horizon^2 blocks)
-        # and the interval's linearisation (once per robot)
-        blocks = float(horizon) ** 2
+        # the size of the problem before anything is built: the stages' data and calls (linear in
+        # the horizon) and the interval's linearisation (once per robot)
+        stages = float(horizon)
+        n_x = problem.n_x
         lin = _wheeled_linearization_size(robot) if problem.wheeled else linearization_size(robot)
         check_build(
-            blocks * (_BYTES_PER_BLOCK + _BYTES_PER_BLOCK_ENTRY * n**2) + lin * BYTES_PER_INSTRUCTION,
-            blocks * _SECONDS_PER_BLOCK + lin * SECONDS_PER_INSTRUCTION,
+            stages * (_BYTES_PER_STAGE + _BYTES_PER_STAGE_ENTRY * n_x * (2 * n_x + 2 * n))
+            + lin * BYTES_PER_INSTRUCTION,
+            stages * _SECONDS_PER_STAGE + lin * SECONDS_PER_INSTRUCTION,
             problem.argument,
-            "the condensed problem grows as horizon^2 (use a shorter horizon, or a "
-            "longer dt)"
+            "the problem grows as the horizon (use a shorter horizon, or a longer dt)"
             + (
                 f"; the linearisation of an interval, built once per robot, as about joints^3 "
                 f"({lin:.3g} instructions for {n} joints)"
@@ -551,6 +443,7 @@ class RTI:
         self._q_rows, self._rate_rows = order[: problem.n_q], order[problem.n_q :]
         self.n_w = self.n_x * (horizon + 1) + n * horizon
         self.interpreted = self._build()
+        self._condensed: ca.Function | None = None
         self.functions = dict(self.interpreted)
         self.n_qp = self.functions["preparation"].numel_out(0)
         self.compiled = False
@@ -563,65 +456,51 @@ class RTI:
         self.reset()
 
     # ----------------------------------------------------------------- building
-    def _build(self) -> dict[str, ca.Function]:
+    def _linearized(self, w, ref, F_hat, p) -> tuple:
+        """MX ``(X, U, A, B, d, r, E)`` of the trajectory ``w``: its states ``(2n, H + 1)`` and
+        torques ``(n, H)``, the intervals' Jacobians and gaps, the torque residuals ``U - tau_ref``
+        and the state errors ``X - ref`` of the nodes ``1 .. H``."""
         H, n, ns, dt = self.horizon, self.n_u, self.n_x, self.dt
-        nX, nU = ns * (H + 1), n * H
-        lim = ca.DM(np.tile(self.torque_limit, H))
-        Qm, Rm, QT = (ca.sparsify(ca.DM(m)) for m in (self.Q, self.R, self.Q_terminal))
+        nX = ns * (H + 1)
+        X, U = ca.reshape(w[:nX], ns, H + 1), ca.reshape(w[nX:], n, H)
+        X_next, A, B = self.interval.map(H)(X[:, :H], U, dt, F_hat, p)
+        return X, U, A, B, X_next - X[:, 1:], U - self._torque_reference(ref, F_hat, p), (X - ref)[:, 1:]
+
+    def _torque_reference(self, ref, F_hat, p):
+        """MX ``tau_ref`` ``(n, H)`` of the reference ``ref`` ``(2n, H + 1)`` (its accelerations by
+        differences of the rates)."""
+        q_ref, qd_ref = ref[self._q_rows.tolist(), :], ref[self._rate_rows.tolist(), :]
+        qdd_ref = (qd_ref[:, 1:] - qd_ref[:, :-1]) / self.dt
+        return self.problem.torque_reference.map(self.horizon)(
+            q_ref[:, :-1], qd_ref[:, :-1], qdd_ref, F_hat, p
+        )
+
+    def _symbols(self) -> tuple:
+        """The MX inputs ``(w, ref, F_hat, p, x)``."""
         MX = ca.MX
-        w, ref, F_hat, p, x = (
+        return (
             MX.sym("w", self.n_w),
-            MX.sym("ref", ns, H + 1),
+            MX.sym("ref", self.n_x, self.horizon + 1),
             MX.sym("F_hat", self._rigid.n_wrench),
             MX.sym("p", self._rigid.n_params),
-            MX.sym("x", ns),
+            MX.sym("x", self.n_x),
         )
-        q_rows, rate_rows = self._q_rows.tolist(), self._rate_rows.tolist()
 
-        def split(wv):
-            return ca.reshape(wv[:nX], ns, H + 1), ca.reshape(wv[nX:], n, H)
+    def _build(self) -> dict[str, ca.Function]:
+        H, n, ns = self.horizon, self.n_u, self.n_x
+        nX = ns * (H + 1)
+        lim = ca.DM(np.tile(self.torque_limit, H))
+        MX = ca.MX
+        horizon = Horizon(H, ns, n, self.Q, self.R, self.Q_terminal)
+        w, ref, F_hat, p, x = self._symbols()
 
-        def tau_ref_of(ref_, F_, p_):
-            q_ref, qd_ref = ref_[q_rows, :], ref_[rate_rows, :]
-            qdd_ref = (qd_ref[:, 1:] - qd_ref[:, :-1]) / dt
-            return self.problem.torque_reference.map(H)(q_ref[:, :-1], qd_ref[:, :-1], qdd_ref, F_, p_)
-
-        # ---- preparation: linearise along w, condense (Gauss-Newton), factorise
-        X, U = split(w)
-        X_next, A, B = self.interval.map(H)(X[:, :H], U, dt, F_hat, p)
-        d = X_next - X[:, 1:]
-        E = X - ref
-        r = U - tau_ref_of(ref, F_hat, p)
-        Ak = [A[:, k * ns : (k + 1) * ns] for k in range(H)]
-        Bk = [B[:, k * n : (k + 1) * n] for k in range(H)]
-        # free response c_k (dx_0 = 0, du = 0) and transition Phi_k = A_{k-1} ... A_0
-        c, Phi = [MX.zeros(ns)], [MX.eye(ns)]
-        for k in range(H):
-            c.append(Ak[k] @ c[k] + d[:, k])
-            Phi.append(Ak[k] @ Phi[k])
-        # P_k = sum_{m >= k} Phi(m, k)^T Q_m Phi(m, k) and lambda_k likewise for the residuals
-        P, lam = [None] * (H + 1), [None] * (H + 1)
-        P[H], lam[H] = QT, QT @ (E[:, H] + c[H])
-        for k in range(H - 1, 0, -1):
-            P[k] = Qm + Ak[k].T @ P[k + 1] @ Ak[k]
-            lam[k] = Qm @ (E[:, k] + c[k]) + Ak[k].T @ lam[k + 1]
-        BP = [Bk[j].T @ P[j + 1] for j in range(H)]
-        g0 = ca.vertcat(*[Bk[j].T @ lam[j + 1] + Rm @ r[:, j] for j in range(H)])
-        M = ca.vertcat(*[BP[j] @ Phi[j + 1] for j in range(H)])
-        blocks: list[list[Any]] = [[None] * H for _ in range(H)]
-        for j in range(H):
-            blocks[j][j] = BP[j] @ Bk[j] + Rm
-            G = Bk[j]  # d x_{i+1} / d u_j
-            for i in range(j + 1, H):
-                G = Ak[i] @ G
-                blocks[i][j] = BP[i] @ G
-                blocks[j][i] = blocks[i][j].T
-        Hc = ca.blockcat(blocks)
-        Hc = (Hc + Hc.T) / 2
+        # ---- preparation: linearise along w, the Riccati recursion of the unconstrained QP
+        _, U, A, B, d, r, E = self._linearized(w, ref, F_hat, p)
+        K, k, G_diag = horizon.policy(
+            horizon.reversed_data(A, B, d, r, E), ca.DM.ones(n, H), ca.DM.zeros(n, H)
+        )
         lb, ub = -lim - ca.vec(U), lim - ca.vec(U)
-        # the unconstrained step is k + K dx_0
-        KK = -ca.solve(Hc, ca.horzcat(g0, M), "ldl")  # only the preparation's output uses it
-        qp_parts = [Hc, g0, M, lb, ub, KK, A, B, d]
+        qp_parts = [K, k, ca.vec(G_diag), lb, ub, A, B, d, r, E]
         qp = ca.vertcat(*[ca.vec(v) for v in qp_parts])
         sizes = [v.numel() for v in qp_parts]
         preparation = ca.Function(
@@ -631,36 +510,24 @@ class RTI:
         # ---- feedback: fix x_0, solve the QP, expand and shift
         # the box QP: the unconstrained minimiser if it is within the bounds (status 0), else the
         # capped active-set iterations (status 1 solved, 2 capped); C runs only one of the two
-        boxed = _box_qp(nU, self.max_qp_iterations, 1e-9 * np.tile(self.torque_limit, H))
-        hs, gs, lbs, ubs, du_s = (MX.sym(name, boxed.sparsity_in(name)) for name in boxed.name_in())
+        boxed = box_qp(horizon, self.max_qp_iterations, 1e-9 * np.tile(self.torque_limit, H))
+        args = [MX.sym(name, boxed.sparsity_in(name)) for name in boxed.name_in()]
         free = ca.Function(
-            "nmpc_rti_unconstrained",
-            [hs, gs, lbs, ubs, du_s],
-            [du_s, MX(0), MX(0)],
-            boxed.name_in(),
-            boxed.name_out(),
+            "nmpc_rti_unconstrained", args, [args[-1], MX(0), MX(0)], boxed.name_in(), boxed.name_out()
         )
         branch = ca.Function.conditional("nmpc_rti_branch", [free], boxed)
 
-        def feedback_graph(x_, w_, parts, factorised=True):
-            Xl, Ul = split(w_)
-            Hq, g0q, Mq, lbq, ubq, KKq, Aq, Bq, dq = parts
+        def feedback_graph(x_, w_, parts):
+            Xl, Ul = ca.reshape(w_[:nX], ns, H + 1), ca.reshape(w_[nX:], n, H)
+            Kq, kq, Gq, lbq, ubq, *data = parts
             dx0 = x_ - Xl[:, 0]
-            g = g0q + Mq @ dx0
-            if factorised:  # the preparation solved for the affine unconstrained step
-                du_free = KKq[:, 0] + KKq[:, 1:] @ dx0
-            else:  # all at once: one right-hand side
-                du_free = -ca.solve(Hq, g, "ldl")
+            du_free = ca.vec(horizon.rollout(dx0, Kq, kq, *data)[1])
             # the unconstrained minimiser is the QP's solution if it is within the bounds
             violated = ca.mmax(ca.vertcat(lbq - du_free, du_free - ubq)) > 0
-            du, qp_status, qp_iterations = branch(violated, Hq, g, lbq, ubq, du_free)
+            du, qp_status, qp_iterations = branch(violated, *data, dx0, Gq, lbq, ubq, du_free)
             du = ca.reshape(du, n, H)
-            dX = [dx0]
-            for k in range(H):
-                dX.append(
-                    Aq[:, k * ns : (k + 1) * ns] @ dX[k] + Bq[:, k * n : (k + 1) * n] @ du[:, k] + dq[:, k]
-                )
-            X_new, U_new = Xl + ca.horzcat(*dX), Ul + du
+            dX = horizon.open_loop(dx0, du, *data)[0]
+            X_new, U_new = Xl + ca.horzcat(dx0, dX), Ul + du
             lim0 = ca.DM(self.torque_limit)
             u0 = ca.fmin(ca.fmax(U_new[:, 0], -lim0), lim0)
             w_sol = ca.vertcat(ca.vec(X_new), ca.vec(U_new))
@@ -684,7 +551,7 @@ class RTI:
             ["x", "w", "qp"],
             ["u0", "w_next", *_QP_OUTPUTS],
         )
-        u0, w_next, w_sol, qp_status, qp_iterations = feedback_graph(x, w, qp_parts, factorised=False)
+        u0, w_next, w_sol, qp_status, qp_iterations = feedback_graph(x, w, qp_parts)
         step = ca.Function(
             "nmpc_rti_step",
             [x, w, ref, F_hat, p],
@@ -703,7 +570,7 @@ class RTI:
         # ---- cold start: the reference states (x_0 = x), the clipped reference torques
         X0 = ca.horzcat(x, ref[:, 1:])
         lim_nH = ca.reshape(lim, n, H)
-        U0 = ca.fmin(ca.fmax(tau_ref_of(ref, F_hat, p), -lim_nH), lim_nH)
+        U0 = ca.fmin(ca.fmax(self._torque_reference(ref, F_hat, p), -lim_nH), lim_nH)
         guess = ca.Function(
             "nmpc_rti_initial_guess",
             [x, ref, F_hat, p],
@@ -718,6 +585,97 @@ class RTI:
             "initial_guess": guess,
             "sqp_step": sqp_step,
         }
+
+    def condensed_qp(self, x, w, ref, F_hat=None, p=None) -> tuple[np.ndarray, ...]:
+        """The QP of the step from ``x`` along ``w`` condensed onto the torque steps ``du``
+        (``n H``, stage after stage): ``(H, g, lb, ub)`` of ``min 1/2 du' H du + g' du`` on
+        ``lb <= du <= ub``, equal to the RTI's QP up to a constant -- to hand it to another QP
+        solver, or to check the RTI's.  The arguments are those of the generated step (and of
+        :attr:`records`): ``ref`` the reference ``(2n, H + 1)`` (:meth:`reference` builds it),
+        ``F_hat`` default zeros, ``p`` default :attr:`p`.  Built the first time it is called
+        (``O(H^2)`` block products, interpreted).
+
+        Parameters
+        ----------
+        x : array_like, shape (2 n,)
+            The measured state (a wheeled robot's ``(q, nu)``).
+        w : array_like, shape (n_w,)
+            The linearisation trajectory (:attr:`w`, or a record's).
+        ref : array_like, shape (2 n, horizon + 1)
+            The reference states at the nodes.
+        F_hat : array_like, shape (n_wrench,), optional
+            The wrench estimate [N, N m]; default zeros.
+        p : array_like, optional
+            The inertial parameters of the prediction; default :attr:`p`.
+
+        Returns
+        -------
+        H : numpy.ndarray, shape (n H, n H)
+            The Hessian, symmetric positive definite.
+        g, lb, ub : numpy.ndarray, shape (n H,)
+            The gradient at ``du = 0`` and the bounds of ``du``.
+
+        Examples
+        --------
+        >>> import numpy as np, casadi_manip as cm
+        >>> from casadi_manip.optimal import RTI
+        >>> rti = RTI(cm.MobileManipulator(), horizon=3)
+        >>> x = cm.interleave(np.array([0.0, 0.1, 0.1, 0.1]), np.zeros(4))
+        >>> ref = rti.reference(np.tile(x[0::2], (4, 1)), np.zeros((4, 4)))
+        >>> H, g, lb, ub = rti.condensed_qp(x, rti.initial_guess(x, ref[0::2].T, ref[1::2].T), ref)
+        >>> H.shape, bool(np.all(np.linalg.eigvalsh(H) > 0))
+        ((12, 12), True)
+        """
+        x, w = as_vector(x, self.n_x, "x"), as_vector(w, self.n_w, "w")
+        ref = as_array(ref, (self.n_x, self.horizon + 1), "ref")
+        F_hat = self._rigid.as_wrench(F_hat, "F_hat")
+        theta = self.p if p is None else as_parameters(self._rigid, p)
+        if self._condensed is None:
+            self._condensed = self._condensed_function()
+        out = self._condensed(x, w, ref, F_hat, theta)
+        return tuple(np.array(v) if i == 0 else np.array(v).ravel() for i, v in enumerate(out))
+
+    def _condensed_function(self) -> ca.Function:
+        """``(x, w, ref, F_hat, p) -> (H, g, lb, ub)`` of :meth:`condensed_qp`: the state steps
+        eliminated by ``dx_k = Phi_k dx_0 + sum_j G_kj du_j + c_k``."""
+        H, n, ns = self.horizon, self.n_u, self.n_x
+        lim = ca.DM(np.tile(self.torque_limit, H))
+        Qm, Rm, QT = (ca.sparsify(ca.DM(m)) for m in (self.Q, self.R, self.Q_terminal))
+        w, ref, F_hat, p, x = self._symbols()
+        X, U, A, B, d, r, E = self._linearized(w, ref, F_hat, p)
+        E = ca.horzcat(X[:, 0] - ref[:, 0], E)
+        Ak = [A[:, k * ns : (k + 1) * ns] for k in range(H)]
+        Bk = [B[:, k * n : (k + 1) * n] for k in range(H)]
+        # free response c_k (dx_0 = 0, du = 0) and transition Phi_k = A_{k-1} ... A_0
+        c, Phi = [ca.MX.zeros(ns)], [ca.MX.eye(ns)]
+        for k in range(H):
+            c.append(Ak[k] @ c[k] + d[:, k])
+            Phi.append(Ak[k] @ Phi[k])
+        # P_k = sum_{m >= k} Phi(m, k)^T Q_m Phi(m, k) and lambda_k likewise for the residuals
+        P, lam = [None] * (H + 1), [None] * (H + 1)
+        P[H], lam[H] = QT, QT @ (E[:, H] + c[H])
+        for k in range(H - 1, 0, -1):
+            P[k] = Qm + Ak[k].T @ P[k + 1] @ Ak[k]
+            lam[k] = Qm @ (E[:, k] + c[k]) + Ak[k].T @ lam[k + 1]
+        BP = [Bk[j].T @ P[j + 1] for j in range(H)]
+        g0 = ca.vertcat(*[Bk[j].T @ lam[j + 1] + Rm @ r[:, j] for j in range(H)])
+        M = ca.vertcat(*[BP[j] @ Phi[j + 1] for j in range(H)])
+        blocks: list[list[Any]] = [[None] * H for _ in range(H)]
+        for j in range(H):
+            blocks[j][j] = BP[j] @ Bk[j] + Rm
+            G = Bk[j]  # d x_{i+1} / d u_j
+            for i in range(j + 1, H):
+                G = Ak[i] @ G
+                blocks[i][j] = BP[i] @ G
+                blocks[j][i] = blocks[i][j].T
+        Hc = ca.blockcat(blocks)
+        return ca.Function(
+            "nmpc_rti_condensed_qp",
+            [x, w, ref, F_hat, p],
+            [(Hc + Hc.T) / 2, g0 + M @ (x - X[:, 0]), -lim - ca.vec(U), lim - ca.vec(U)],
+            ["x", "w", "ref", "F_hat", "p"],
+            ["H", "g", "lb", "ub"],
+        )
 
     def codegen_functions(self) -> list[ca.Function]:
         """The Functions to generate C from (interpreted): step, preparation, feedback, initial guess."""
@@ -904,7 +862,7 @@ class RTI:
 
     def prepare(self, q_ref_traj, qd_ref_traj, F_hat=None, p=None) -> None:
         """The preparation phase for the next sample (before its state is known): linearise
-        along the current trajectory and build the condensed QP.  After a :meth:`reset` the
+        along the current trajectory and run the Riccati recursion of its QP.  After a :meth:`reset` the
         trajectory is the cold start from the reference (its first state the reference's).
 
         Parameters

@@ -8,12 +8,11 @@ needs 4, 3, 3, 2, 2, 1, 2, 1 iterations at the first samples; with the cap at 1 
 steps are capped, and after 1 s the joint error is 5.06e-4 rad against 5.02e-4 rad uncapped.
 The 2-link arm's set point (needing up to 9 iterations) with the cap at 1: 62 of 150 steps
 capped, |e| 8.8e-6 rad after 1 s against 8.0e-6 rad.  The solved QP equals qpOASES' solution to
-5.5e-12 N m.
+4.1e-12 N m (the Riccati recursion; 5.5e-12 with the condensed QP before).
 """
 
 from __future__ import annotations
 
-import itertools
 import os
 import shutil
 import sys
@@ -54,14 +53,10 @@ def _first_sample(robot, H: int):
 
 
 def _qp(rti: RTI, x, w, ref, F_hat, p):
-    """The condensed QP of a step, ``(H, g, lb, ub)`` over the torque steps ``du`` (the packed
-    output of the preparation: H, g0, M, lb, ub, ...; ``g = g0 + M dx_0``)."""
-    nU, nx = rti.n_u * rti.horizon, rti.n_x
-    qp = np.array(rti.interpreted["preparation"](w, ref, F_hat, p)).ravel()
-    ends = np.cumsum([0, nU * nU, nU, nU * nx, nU, nU])
-    Hc, g0, M, lb, ub = (qp[a:b] for a, b in itertools.pairwise(ends))
-    g = g0 + M.reshape(nU, nx, order="F") @ (x - w[:nx])
-    return Hc.reshape(nU, nU, order="F"), g, lb, ub
+    """The condensed QP of a step, ``(H, g, lb, ub)`` over the torque steps ``du``
+    (:meth:`RTI.condensed_qp`: the state steps eliminated, the independent formulation the
+    RTI's Riccati recursion is checked against)."""
+    return rti.condensed_qp(x, w, ref, F_hat, p)
 
 
 def _du(rti: RTI, w, u0, w_next):
@@ -166,7 +161,7 @@ def test_a_large_cap_solves_the_qp_exactly(ur5):
         assert qp_status[0] == QP_SOLVED
         Hc, g, lb, ub = _qp(rti, *rec)
         exact = np.array(qpoases(h=Hc, g=g, lbx=lb, ubx=ub)["x"]).ravel()
-        # measured: 5.5e-12 N m at most, on steps of up to 150 N m
+        # measured: 4.1e-12 N m at most, on steps of up to 150 N m
         assert np.abs(_du(rti, rec[1], u0, w_next) - exact).max() <= 1e-10 * max(1.0, np.abs(exact).max())
     assert constrained >= 5  # measured: the first 7 steps
     # and the default cap does not bind here: the same torques

@@ -372,8 +372,8 @@ def test_a_long_build_is_refused_even_when_memory_would_fit(robot, nothing_built
     message = _refused(lambda: NMPC(robot, substeps=300))
     assert message.startswith("horizon=10 with substeps=300 would take about ")
     assert "s to build (estimated from the size of the problem), more than the limit of 60 s" in message
-    message = _refused(lambda: RTI(robot, horizon=1000))  # 10^6 blocks of the condensed problem
-    assert message.startswith("horizon=1000 would take about ") and "horizon^2" in message
+    message = _refused(lambda: RTI(robot, horizon=10**6))  # 10^6 stages of the Riccati recursion
+    assert message.startswith("horizon=1000000 would take about ") and "grows as the horizon" in message
 
 
 _REAL_LINEARIZATION = rti_module.interval_linearization  # before nothing_built replaces it
