@@ -29,6 +29,7 @@ iteration one masked backward sweep and two rollouts).
 
 from __future__ import annotations
 
+import functools
 from typing import Any, NamedTuple
 
 import casadi as ca
@@ -93,9 +94,10 @@ def _back_substitution(L: list[list[Any]], Y: ca.SX) -> ca.SX:
     return ca.vertcat(*rows)
 
 
+@functools.cache
 def stage_functions(n_x: int, n_u: int) -> StageFunctions:
     """The SX stage Functions of the LQ problem (module docstring) for ``n_x`` states and ``n_u``
-    torques.
+    torques, built once per size (cached).
 
     * ``backward(P, p, A, B, d, r, E, W, R, free, z) -> (P_prev, p_prev, K, k, G_diag)``: with
       ``P, p`` the cost-to-go of node ``k + 1`` (``P`` symmetric), ``E, W`` the error and weight of

@@ -628,8 +628,7 @@ class RTI:
         """
         x, w = as_vector(x, self.n_x, "x"), as_vector(w, self.n_w, "w")
         ref = as_array(ref, (self.n_x, self.horizon + 1), "ref")
-        F_hat = self._rigid.as_wrench(F_hat, "F_hat")
-        theta = self.p if p is None else as_parameters(self._rigid, p)
+        F_hat, theta = self._wrench_and_parameters(F_hat, p)
         if self._condensed is None:
             self._condensed = self._condensed_function()
         out = self._condensed(x, w, ref, F_hat, theta)
@@ -750,10 +749,11 @@ class RTI:
         return ref[self._q_rows].T, ref[self._rate_rows].T
 
     def _inputs(self, q_ref_traj, qd_ref_traj, F_hat, p):
-        ref = self.reference(q_ref_traj, qd_ref_traj)
-        F_hat = self._rigid.as_wrench(F_hat, "F_hat")
-        theta = self.p if p is None else as_parameters(self._rigid, p)
-        return ref, F_hat, theta
+        return (self.reference(q_ref_traj, qd_ref_traj), *self._wrench_and_parameters(F_hat, p))
+
+    def _wrench_and_parameters(self, F_hat, p) -> tuple[np.ndarray, np.ndarray]:
+        """``F_hat`` (default zeros) and ``p`` (default :attr:`p`), checked."""
+        return self._rigid.as_wrench(F_hat, "F_hat"), self.p if p is None else as_parameters(self._rigid, p)
 
     def initial_guess(self, x, q_ref_traj, qd_ref_traj, F_hat=None, p=None) -> np.ndarray:
         """A cold start ``w``: the reference states (the first one ``x``), the clipped reference torques.

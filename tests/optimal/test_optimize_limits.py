@@ -227,8 +227,8 @@ def test_time_limit_reaches_ipopt_and_its_status_names_the_option(consistent):  
     --time-limit (IPOPT's own Maximum_WallTime_Exceeded is its business, not timed here)."""
     assert ptp._ipopt_options(None, None, 0.25)["max_wall_time"] == 0.25
     assert ptp._ipopt_options(None, None, None)["max_wall_time"] == ptp.DEFAULT_TIME_LIMIT
-    res = point_to_point(consistent, START, GOAL, N=10, max_iter=2, time_limit=123.0, on_failure="return")
-    assert res.status == "Maximum_Iterations_Exceeded" and res.time_limit == 123.0
+    res = point_to_point(consistent, START, GOAL, N=10, max_iter=2, time_limit=1e19, on_failure="return")
+    assert res.status == "Maximum_Iterations_Exceeded" and res.time_limit == 1e19
     wall = "Maximum_WallTime_Exceeded"
     stopped = dataclasses.replace(res, status=wall, ipopt_status=wall, time_limit=1e-3)
     assert stopped.message.startswith(f"IPOPT {wall} after 2 iterations")
