@@ -110,6 +110,12 @@ def check_mass_matrix(rcond: float, q: np.ndarray, function: str, inputs: tuple[
         )
 
 
+#: Up to this many degrees of freedom the ``linearization`` Function is built with CasADi's
+#: common-subexpression elimination: 13 to 19 % fewer operations on the UR5, the paper's variants
+#: and a 7-joint chain for at most 0.1 s; from 12 joints on under 5 % for 0.3 s and more (7.7 s at
+#: 40 joints), as the recursions already share their terms.
+CSE_LINEARIZATION_MAX_DOF = 7
+
 #: The Functions that solve with the mass matrix.
 _SOLVING = ("forward_dynamics", "state_derivative", "linearization")
 #: Function input names that the numpy methods call otherwise.
@@ -160,14 +166,16 @@ def _rebuild(cls: type, arguments: dict, state: dict) -> DynamicsModel:
 def _inverse_linearization(e: EquationsOfMotion, x: ca.SX, qdd: ca.SX) -> tuple[ca.SX, ca.SX]:
     """``A, B`` of the interleaved state ``x`` from the inverse dynamics' derivatives: ``d qdd /
     d(q, qd) = -D^-1 d ID / d(q, qd)`` at ``qdd = FD`` (``qdd``, in ``x``), ``d qdd / d tau = D^-1``
-    (:meth:`DynamicsModel._build_dynamics`)."""
+    (:meth:`DynamicsModel._build_dynamics`).  ``d ID / d(q, qd)`` by reverse-mode AD, one adjoint
+    sweep of the inverse dynamics per row (``n`` sweeps): fewer operations than ``ca.jacobian``'s
+    choice (3.5 to 5.6 % on the UR5 and chains of 7 and 12 joints, 11 to 32 % on the paper's
+    Lagrangian variants)."""
     n = e.q.numel()
     q, qd = x[0::2], x[1::2]
-    dID = ca.substitute(
-        ca.jacobian(e.inverse, ca.vertcat(e.q, e.qd)), ca.vertcat(e.q, e.qd, e.qdd), ca.vertcat(q, qd, qdd)
-    )
+    qqd, eye = ca.vertcat(e.q, e.qd), ca.DM.eye(n)
+    rows = [ca.jtimes(e.inverse, qqd, eye[:, i], True).T for i in range(n)]
+    dID = ca.substitute(ca.vertcat(*rows), ca.vertcat(e.q, e.qd, e.qdd), ca.vertcat(q, qd, qdd))
     L, inv_d = ldl(ca.substitute(e.D, e.q, q))
-    eye = ca.DM.eye(n)
     A, B = ca.SX(2 * n, 2 * n), ca.SX(2 * n, n)
     for i in range(n):
         A[2 * i, 2 * i + 1] = 1
@@ -222,7 +230,8 @@ class DynamicsModel:
 
         The ``linearization``: by default the Jacobian of the forward dynamics by automatic
         differentiation.  With ``inverse_derivatives`` (for a model whose ``forward`` solves its
-        ``inverse``, ``inverse(q, qd, forward(q, qd, tau)) = tau``: a robot tree), the way the
+        ``inverse``, ``inverse(q, qd, forward(q, qd, tau)) = tau``: a robot tree, the paper's
+        Lagrangian variants), the way the
         fastest rigid-body libraries get it: ``d qdd / d(q, qd) = -D^-1 d ID / d(q, qd)`` at
         ``qdd = FD`` and ``d qdd / d tau = D^-1``, the inverse dynamics differentiated (by AD)
         and ``D^-1`` applied through its ``LDL^T`` factors, column by column (about 0.7 to 0.96
@@ -268,7 +277,15 @@ class DynamicsModel:
             A, B = _inverse_linearization(e, x, qdd)
         else:
             A, B = ca.jacobian(xdot, x), ca.jacobian(xdot, e.tau)
-        add("linearization", [x, e.tau, e.F, e.p], [A, B])
+        names_in, names_out = FUNCTION_SIGNATURES["linearization"]
+        self.functions["linearization"] = ca.Function(
+            "linearization",
+            [x, e.tau, e.F, e.p],
+            [A, B],
+            names_in,
+            names_out,
+            {"cse": self.n_dof <= CSE_LINEARIZATION_MAX_DOF},
+        )
         # The reciprocal condition of D, and the Functions that solve with D with it as one
         # more output (one call for the numpy methods' check); built on first use.
         rcond = {

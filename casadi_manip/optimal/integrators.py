@@ -12,7 +12,6 @@ import numpy as np
 
 from .._checks import as_int
 from ..control.base import as_robot
-from ..model.lagrangian import spd_solve
 from ..simulate.closed_loop import rk4_step
 from ._guards import check_build
 
@@ -69,9 +68,11 @@ def rk4_interval(robot, substeps: int = 2) -> ca.Function:
 
 def linearization_size(robot) -> float:
     """The instructions of :func:`interval_linearization`, estimated before it is built: per RK4
-    stage the state derivative, ``n`` reverse sweeps of the inverse dynamics, the mass matrix and
-    about ``15 n^3`` for its Cholesky solve and the sensitivity product (within 1.4 times the
-    built size on the paper's robot, 5 % on chains of 7 and 20 joints); 0 once it is cached.
+    stage the state derivative, the continuous linearization (the model's ``linearization``:
+    ``n`` reverse sweeps of the inverse dynamics and the mass matrix's solves, estimated from the
+    inverse dynamics and the mass matrix as it is not built yet) and about ``15 n^3`` for the
+    solves and the sensitivity product (within 1.4 times the built size on the paper's robot, 5 %
+    on chains of 7 and 20 joints); 0 once it is cached.
 
     Parameters
     ----------
@@ -95,10 +96,11 @@ def interval_linearization(robot) -> ca.Function:
 
     The Jacobians come from :func:`~casadi_manip.simulate.closed_loop.rk4_step` applied to the
     state together with its sensitivity ``S = d x / d(x_0, u)``, ``S' = J_x S + [0, J_u]``
-    (the RK4 step of the variational equation is the derivative of the RK4 step); the
-    continuous Jacobian is ``qd``'s selector on the angle rows and, on the rate rows,
-    ``d qdd / d(q, qd) = -M^-1 d ID / d(q, qd)`` (``ID = inverse_dynamics`` at ``qdd`` of the
-    forward dynamics, by reverse-mode AD: ``n`` sweeps of the RNEA) and ``d qdd / d tau = M^-1``.
+    (the RK4 step of the variational equation is the derivative of the RK4 step), with the
+    continuous Jacobians ``J_x, J_u`` the model's own ``linearization`` Function (for a robot
+    tree and the paper's variants ``d qdd / d(q, qd) = -M^-1 d ID / d(q, qd)`` at ``qdd`` of the
+    forward dynamics, ``n`` reverse sweeps of the RNEA, and ``d qdd / d tau = M^-1``).  Its
+    structural zeros and ones (the angle rows select ``qd``) stay out of the product.
     Refused (``ValueError``) before it is built when its estimated memory or build time
     (:func:`linearization_size`) is out of reach.
 
@@ -124,32 +126,17 @@ def interval_linearization(robot) -> ca.Function:
         f"the linearisation of a robot of {robot.n_dof} joints",
         "the RTI needs a shorter chain",
     )
-    n, ns, n_p = robot.n_dof, robot.n_state, robot.n_params
-    sd, ID, MM = (robot.functions[k] for k in ("state_derivative", "inverse_dynamics", "mass_matrix"))
+    n, ns = robot.n_dof, robot.n_state
+    sd, lin = robot.functions["state_derivative"], robot.functions["linearization"]
     x, u, h = ca.SX.sym("x", ns), ca.SX.sym("u", n), ca.SX.sym("h")
-    F, p = ca.SX.sym("F", robot.n_wrench), ca.SX.sym("p", n_p)
-    qdd_s = ca.SX.sym("qdd", n)
-    tau_id = ID(x[0::2], x[1::2], qdd_s, F, p)
-    # reverse mode: n adjoint sweeps of the RNEA give d ID / dx (n x 2n) with qdd held
-    dID = ca.Function(
-        "rti_dID",
-        [x, qdd_s, F, p],
-        [ca.vertcat(*[ca.jtimes(tau_id, x, ca.DM.eye(n)[:, i], True).T for i in range(n)])],
-    )
+    F, p = ca.SX.sym("F", robot.n_wrench), ca.SX.sym("p", robot.n_params)
 
     def variational(_t, Z, _lo, _hi):
         xs, S = Z[:ns], ca.reshape(Z[ns:], ns, ns + n)
-        xdot = sd(xs, u, F, p)
-        Z_n = _spd_solve(
-            MM(xs[0::2], p), ca.horzcat(-dID(xs, xdot[1::2], F, p), ca.SX.eye(n))
-        )  # [dqdd/dx, M^-1]
-        J = ca.SX(ns, ns + n)
-        for i in range(n):
-            J[2 * i, 2 * i + 1] = 1
-        J[1::2, :] = Z_n
-        Sdot = J[:, :ns] @ S
-        Sdot[:, ns:] += J[:, ns:]
-        return ca.vertcat(xdot, ca.vec(Sdot))
+        J_x, J_u = lin(xs, u, F, p)
+        S_dot = J_x @ S
+        S_dot[:, ns:] += J_u
+        return ca.vertcat(sd(xs, u, F, p), ca.vec(S_dot))
 
     S0 = ca.densify(ca.DM(np.eye(ns, ns + n)))  # d x / d(x, u) at the start of the interval
     Z_next = rk4_step(variational, 0.0, ca.vertcat(x, ca.vec(S0)), h)
@@ -164,9 +151,3 @@ def interval_linearization(robot) -> ca.Function:
     )
     _LINEARIZATIONS[robot] = fn
     return fn
-
-
-def _spd_solve(M: ca.SX, B: ca.SX) -> ca.SX:
-    """``M^-1 B`` for a symmetric positive definite SX ``M`` (small), column by column with
-    :func:`casadi_manip.model.lagrangian.spd_solve`."""
-    return ca.horzcat(*[spd_solve(M, B[:, j]) for j in range(B.size2())])

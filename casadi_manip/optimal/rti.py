@@ -21,11 +21,11 @@ sample, instead of iterating to convergence:
 
 The Jacobians ``A_k, B_k`` are those of the RK4 map itself (internal numerical
 differentiation: :func:`~casadi_manip.simulate.closed_loop.rk4_step` applied to the state
-and its variational equation), with the continuous Jacobian built from ``inverse_dynamics``:
-``d qdd / d(q, qd) = -M^-1 d ID / d(q, qd)`` at ``qdd = FD(q, qd, tau)`` and
-``d qdd / d tau = M^-1`` (:func:`interval_linearization`).  Exact, and for the UR5 5.1e4
-operations per interval against 2.5e5 when AD differentiates RK4 of ``forward_dynamics``
-(whose C took 0.5 ms per interval and minutes to compile).
+and its variational equation), with the continuous Jacobian the model's ``linearization``
+(from ``inverse_dynamics``: ``d qdd / d(q, qd) = -M^-1 d ID / d(q, qd)`` at
+``qdd = FD(q, qd, tau)`` and ``d qdd / d tau = M^-1``; :func:`interval_linearization`).  Exact,
+and for the UR5 3.9e4 operations per interval against 2.5e5 when AD differentiates RK4 of
+``forward_dynamics`` (whose C took 0.5 ms per interval and minutes to compile).
 
 **A wheeled base** (:class:`~casadi_manip.model.wheeled.WheeledRobot`) is taken through the same
 problem, as :class:`~casadi_manip.optimal.NMPC` takes it: the state ``x = (q, nu)`` (not

@@ -139,7 +139,14 @@ class MobileManipulator(DynamicsModel):
         self.robot = equations.robot
         eom, self.parameter_names, self._p0 = equations.eom, equations.parameter_names, equations.nominal
         wrist = ca.DM.zeros(self.n_joints - self.n_dof)
-        self._build_dynamics(eom, chain_frames(self.description, ca.vertcat(eom.q, wrist))[-1][0:3, 3])
+        # its forward dynamics solve its inverse dynamics (every variant: one Lagrangian), so A and
+        # B come from the inverse dynamics' derivatives (about 0.7 to 0.9 of the operations of the
+        # forward dynamics' Jacobian; equal to 3e-14)
+        self._build_dynamics(
+            eom,
+            chain_frames(self.description, ca.vertcat(eom.q, wrist))[-1][0:3, 3],
+            inverse_derivatives=True,
+        )
         wc = chain_frames(self.description, eom.q)[-1][0:3, 3]
         self._add("wrist_centre", [eom.q], [wc], ["q"], ["position"])
         self._build_kinematics_functions()

@@ -1,5 +1,6 @@
 """Linearization, controllability (Eqs. 36-41) and the Eq. 39 operating-point fit."""
 
+import casadi as ca
 import control
 import numpy as np
 import pytest
@@ -41,6 +42,21 @@ def test_linearization_against_finite_differences(robot, rng):
     )
     np.testing.assert_allclose(A, Afd, atol=1e-6 * max(1, np.abs(A).max()))
     np.testing.assert_allclose(B, Bfd, atol=1e-6 * max(1, np.abs(B).max()))
+
+
+def test_linearization_is_the_jacobian_of_the_state_derivative(robot, rng):
+    # The linearization comes from the inverse dynamics' derivatives (-D^-1 dID/d(q, qd) at
+    # qdd = FD, B = D^-1); the Jacobian of the forward dynamics by AD is the reference.
+    f = robot.functions["state_derivative"]
+    x, u, F, p = f.sx_in()
+    xdot = f(x, u, F, p)
+    jacobian = ca.Function("ad_jacobian", [x, u, F, p], [ca.jacobian(xdot, x), ca.jacobian(xdot, u)])
+    for _ in range(5):
+        x0, u0, F0 = rng.uniform(-1, 1, 8), rng.uniform(-20, 20, 4), rng.uniform(-5, 5, 6)
+        reference = jacobian(x0, u0, F0, robot.inertial_parameters())
+        for ours, ad in zip(cm.linearize(robot, x0, u0, F0), reference, strict=True):
+            ad = np.array(ad)
+            assert np.abs(ours - ad).max() <= 1e-12 * np.abs(ad).max()
 
 
 def test_B_is_inverse_mass_matrix(robot):
