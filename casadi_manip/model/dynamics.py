@@ -111,7 +111,7 @@ def check_mass_matrix(rcond: float, q: np.ndarray, function: str, inputs: tuple[
 
 
 #: Up to this many degrees of freedom the ``linearization`` Function is built with CasADi's
-#: common-subexpression elimination: 13 to 19 % fewer operations on the UR5, the paper's variants
+#: common-subexpression elimination: 13 to 30 % fewer operations on the UR5, the paper's variants
 #: and a 7-joint chain for at most 0.1 s; from 12 joints on under 5 % for 0.3 s and more (7.7 s at
 #: 40 joints), as the recursions already share their terms.
 CSE_LINEARIZATION_MAX_DOF = 7
@@ -167,9 +167,8 @@ def _inverse_linearization(e: EquationsOfMotion, x: ca.SX, qdd: ca.SX) -> tuple[
     """``A, B`` of the interleaved state ``x`` from the inverse dynamics' derivatives: ``d qdd /
     d(q, qd) = -D^-1 d ID / d(q, qd)`` at ``qdd = FD`` (``qdd``, in ``x``), ``d qdd / d tau = D^-1``
     (:meth:`DynamicsModel._build_dynamics`).  ``d ID / d(q, qd)`` by reverse-mode AD, one adjoint
-    sweep of the inverse dynamics per row (``n`` sweeps): fewer operations than ``ca.jacobian``'s
-    choice (3.5 to 5.6 % on the UR5 and chains of 7 and 12 joints, 11 to 32 % on the paper's
-    Lagrangian variants)."""
+    sweep of the inverse dynamics per row (``n`` sweeps): 3.5 to 5.6 % fewer operations than
+    ``ca.jacobian``'s choice on the UR5 and chains of 7 and 12 joints."""
     n = e.q.numel()
     q, qd = x[0::2], x[1::2]
     qqd, eye = ca.vertcat(e.q, e.qd), ca.DM.eye(n)

@@ -140,8 +140,9 @@ class MobileManipulator(DynamicsModel):
         eom, self.parameter_names, self._p0 = equations.eom, equations.parameter_names, equations.nominal
         wrist = ca.DM.zeros(self.n_joints - self.n_dof)
         # its forward dynamics solve its inverse dynamics (every variant: one Lagrangian), so A and
-        # B come from the inverse dynamics' derivatives (about 0.7 to 0.9 of the operations of the
-        # forward dynamics' Jacobian; equal to 3e-14)
+        # B come from the inverse dynamics' derivatives, as a robot tree's (with the elimination of
+        # common subexpressions, 0.69 to 0.89 of the operations of the forward dynamics' Jacobian;
+        # equal to 3e-14)
         self._build_dynamics(
             eom,
             chain_frames(self.description, ca.vertcat(eom.q, wrist))[-1][0:3, 3],
