@@ -110,11 +110,12 @@ def check_mass_matrix(rcond: float, q: np.ndarray, function: str, inputs: tuple[
         )
 
 
-#: Up to this many degrees of freedom the ``linearization`` Function is built with CasADi's
-#: common-subexpression elimination: 13 to 30 % fewer operations on the UR5, the paper's variants
-#: and a 7-joint chain for at most 0.1 s; from 12 joints on under 5 % for 0.3 s and more (7.7 s at
-#: 40 joints), as the recursions already share their terms.
-CSE_LINEARIZATION_MAX_DOF = 7
+#: Up to this many degrees of freedom a model's Functions are built with CasADi's
+#: common-subexpression elimination (the same results: equal subexpressions computed once).  The
+#: linearization has 13 to 30 % fewer operations on the UR5, the paper's variants and a 7-joint
+#: chain, for at most 0.1 s; from 12 joints on it gains under 5 % for 0.3 s and more (7.7 s at 40
+#: joints), as the recursions already share their terms.
+CSE_MAX_DOF = 7
 
 #: The Functions that solve with the mass matrix.
 _SOLVING = ("forward_dynamics", "state_derivative", "linearization")
@@ -276,15 +277,7 @@ class DynamicsModel:
             A, B = _inverse_linearization(e, x, qdd)
         else:
             A, B = ca.jacobian(xdot, x), ca.jacobian(xdot, e.tau)
-        names_in, names_out = FUNCTION_SIGNATURES["linearization"]
-        self.functions["linearization"] = ca.Function(
-            "linearization",
-            [x, e.tau, e.F, e.p],
-            [A, B],
-            names_in,
-            names_out,
-            {"cse": self.n_dof <= CSE_LINEARIZATION_MAX_DOF},
-        )
+        add("linearization", [x, e.tau, e.F, e.p], [A, B])
         # The reciprocal condition of D, and the Functions that solve with D with it as one
         # more output (one call for the numpy methods' check); built on first use.
         rcond = {
@@ -303,15 +296,15 @@ class DynamicsModel:
         rcond = self.check_functions["mass_matrix_rcond"](q, ins[-1])
         return ca.Function(name, ins, [*fn.call(ins), rcond], fn.name_in(), [*fn.name_out(), "rcond"])
 
-    def _function(self, name: str, inputs: list, outputs: list) -> ca.Function:
-        names_in, names_out = FUNCTION_SIGNATURES[name]  # (a name without an entry: no Function either)
-        return ca.Function(name, inputs, outputs, names_in, names_out)
+    def _function(self, name: str, inputs: list, outputs: list, names_in=None, names_out=None) -> ca.Function:
+        """The SX Function ``name`` (its names from :data:`FUNCTION_SIGNATURES` unless given), with
+        common-subexpression elimination up to :data:`CSE_MAX_DOF` degrees of freedom."""
+        if names_in is None:
+            names_in, names_out = FUNCTION_SIGNATURES[name]  # (a name without an entry: no Function either)
+        return ca.Function(name, inputs, outputs, names_in, names_out, {"cse": self.n_dof <= CSE_MAX_DOF})
 
     def _add(self, name: str, inputs: list, outputs: list, names_in=None, names_out=None) -> None:
-        if names_in is None:
-            self.functions[name] = self._function(name, inputs, outputs)
-        else:
-            self.functions[name] = ca.Function(name, inputs, outputs, names_in, names_out)
+        self.functions[name] = self._function(name, inputs, outputs, names_in, names_out)
 
     def compiled(self):
         """The dynamics methods running generated, compiled C.
