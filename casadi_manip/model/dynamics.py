@@ -223,20 +223,18 @@ class DynamicsModel:
         return _rebuild, (type(self), self._arguments, {"controller_defaults": self.controller_defaults})
 
     # ----------------------------------------------------------------- building
-    def _build_dynamics(
-        self, e: EquationsOfMotion, tool_point: ca.SX, inverse_derivatives: bool = False
-    ) -> None:
+    def _build_dynamics(self, e: EquationsOfMotion, tool_point: ca.SX) -> None:
         """Build the Function table from the equations of motion ``e`` and the tool point.
 
-        The ``linearization``: by default the Jacobian of the forward dynamics by automatic
-        differentiation.  With ``inverse_derivatives`` (for a model whose ``forward`` solves its
-        ``inverse``, ``inverse(q, qd, forward(q, qd, tau)) = tau``: a robot tree, the paper's
-        Lagrangian variants), the way the
-        fastest rigid-body libraries get it: ``d qdd / d(q, qd) = -D^-1 d ID / d(q, qd)`` at
-        ``qdd = FD`` and ``d qdd / d tau = D^-1``, the inverse dynamics differentiated (by AD)
-        and ``D^-1`` applied through its ``LDL^T`` factors, column by column (about 0.7 to 0.96
-        of the operations of the forward dynamics' Jacobian on chains of 7 to 40 joints,
-        ``docs/benchmarks.md``).
+        The ``linearization`` comes the way the fastest rigid-body libraries get it, which needs
+        ``e.forward`` to solve ``e.inverse`` (``inverse(q, qd, forward(q, qd, tau)) = tau``: a
+        robot tree and its reduced models, the paper's Lagrangian variants;
+        ``tests/analysis/test_analysis.py`` and ``tests/optimal/test_rti.py`` check A and B
+        against the Jacobian of the forward dynamics): ``d qdd / d(q, qd) = -D^-1 d ID / d(q,
+        qd)`` at ``qdd = FD`` and ``d qdd / d tau = D^-1``, the inverse dynamics differentiated
+        (:func:`_inverse_linearization`) and ``D^-1`` applied through its ``LDL^T`` factors,
+        column by column (0.66 to 0.93 of the operations of the forward dynamics' Jacobian on
+        chains of 7 to 40 joints, ``docs/benchmarks.md``).
         """
         self.n_state = 2 * self.n_dof
         self.n_wrench = e.F.numel()
@@ -273,10 +271,7 @@ class DynamicsModel:
         xdot[0::2] = qd
         xdot[1::2] = qdd
         add("state_derivative", [x, e.tau, e.F, e.p], [xdot])
-        if inverse_derivatives:
-            A, B = _inverse_linearization(e, x, qdd)
-        else:
-            A, B = ca.jacobian(xdot, x), ca.jacobian(xdot, e.tau)
+        A, B = _inverse_linearization(e, x, qdd)
         add("linearization", [x, e.tau, e.F, e.p], [A, B])
         # The reciprocal condition of D, and the Functions that solve with D with it as one
         # more output (one call for the numpy methods' check); built on first use.

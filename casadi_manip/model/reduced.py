@@ -202,7 +202,6 @@ class ReducedModel(DynamicsModel):
         self._build_dynamics(
             assemble(theta, nu, p, 0.5 * ca.dot(nu, D @ nu), U, D, Cqd, gravity, J, joint=joint),
             tool,
-            inverse_derivatives=True,
         )
         self.functions["joint_positions"] = ca.Function("joint_positions", [theta], [q], ["q"], ["q_robot"])
 

@@ -536,7 +536,6 @@ class Robot(DynamicsModel):
         self._build_dynamics(
             assemble(q, qd, p, T, U, D, Cqd, G, J, recursive, joint=friction),
             points,
-            inverse_derivatives=True,
         )
         self._add("tool_transform", [q], [tool_Ts[0]], ["q"], ["T"])
         # Every tool's transform (the first is functions["tool_transform"]), for tool_transform(q, tool=).

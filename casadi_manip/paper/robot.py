@@ -146,7 +146,6 @@ class MobileManipulator(DynamicsModel):
         self._build_dynamics(
             eom,
             chain_frames(self.description, ca.vertcat(eom.q, wrist))[-1][0:3, 3],
-            inverse_derivatives=True,
         )
         wc = chain_frames(self.description, eom.q)[-1][0:3, 3]
         self._add("wrist_centre", [eom.q], [wc], ["q"], ["position"])
